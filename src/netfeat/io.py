@@ -1,0 +1,191 @@
+"""``netfeat-problem-v1`` files (.npz): save, load and validate selection problems.
+
+Keys (float64 / int64 / bool):
+
+* ``format_version`` = 1; ``prior`` (n, n) = ``H_tilde``;
+* ``feature_ptr`` (m+1,), ``feature_index`` (sum s_f,): sorted state indices each ``H^f`` touches;
+* ``feature_block_ptr`` (m+1,), ``feature_block`` (sum s_f^2,): ``H^f`` on its support, row-major;
+* optional ``feature_id`` (m,), ``feature_probability`` (m,);
+* scene keys when the problem comes from a scene: ``dynamics`` (n, n), ``network`` (n, n),
+  ``positions`` (M+1, N, 3), ``camera_rotation`` (M+1, N, 3, 3), ``camera_offset`` (N, 3),
+  ``landmarks`` (m, 3), ``visible`` (m, M+1, N), ``sigma_vision`` (scalar or (N,)),
+  ``initial_covariance`` (3N, 3N), ``process_noise`` (3, 3) or (3N, 3N), ``transition`` (3, 3),
+  ``alpha``, ``beta``.
+
+Writing is atomic: a temporary file in the target folder is renamed over the target.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError, ProblemFileError
+from .features import FeatureSet
+from .problem import Problem
+
+__all__ = ["save_problem", "load_problem", "FORMAT_VERSION", "SCENE_KEYS", "atomic_write"]
+
+FORMAT_VERSION = 1
+_CORE = ("format_version", "prior", "feature_ptr", "feature_index", "feature_block_ptr", "feature_block")
+SCENE_KEYS = (
+    "dynamics", "network", "positions", "camera_rotation", "camera_offset", "landmarks", "visible",
+    "sigma_vision", "initial_covariance", "process_noise", "transition", "alpha", "beta",
+)
+_OPTIONAL = ("feature_id", "feature_probability")
+
+
+def atomic_write(path: str | os.PathLike, write, mode: str = "wb") -> Path:
+    """Call ``write(fileobj)`` on a temporary file beside ``path``, then rename it over ``path``.
+
+    An interrupted write leaves no partial file at ``path``.
+    """
+    path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise InputError(f"Cannot write '{path}': the folder '{folder}' does not exist.")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    try:
+        with os.fdopen(fd, mode) as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    return path
+
+
+def save_problem(path: str | os.PathLike, problem: Problem) -> Path:
+    """Write ``problem`` as a ``netfeat-problem-v1`` .npz file (atomically)."""
+    fs = problem.features
+    arrays: dict[str, np.ndarray] = {
+        "format_version": np.int64(FORMAT_VERSION),
+        "prior": problem.prior,
+        "feature_ptr": fs.ptr,
+        "feature_index": fs.index,
+        "feature_block_ptr": fs.block_ptr,
+        "feature_block": fs.block,
+        "feature_id": fs.ids,
+    }
+    if fs.probability is not None:
+        arrays["feature_probability"] = fs.probability
+    if problem.dynamics is not None:
+        arrays["dynamics"] = problem.dynamics
+    if problem.network is not None:
+        arrays["network"] = problem.network
+    for key, value in (problem.scene or {}).items():
+        if key in SCENE_KEYS:
+            v = np.asarray(value)
+            arrays[key] = v.astype(bool) if key == "visible" else v.astype(np.float64)
+    return atomic_write(path, lambda fh: np.savez(fh, **arrays))
+
+
+def _get(data, key: str, path) -> np.ndarray:
+    try:
+        return data[key]
+    except KeyError:
+        raise ProblemFileError(f"'{path}' has no '{key}' array; it is not a complete netfeat-problem-v1 file.") from None
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError) as exc:
+        raise ProblemFileError(f"'{path}': array '{key}' is unreadable ({exc}); the file is truncated or corrupt.") from None
+
+
+def _check_dtype(key: str, arr: np.ndarray, kind: str, path) -> np.ndarray:
+    names = {"f": "float64", "i": "int64", "b": "bool"}
+    ok = arr.dtype.kind == kind or (kind == "f" and arr.dtype.kind in "iu") or (kind == "i" and arr.dtype.kind == "u")
+    if not ok:
+        raise ProblemFileError(f"'{path}': '{key}' has dtype {arr.dtype}; expected {names[kind]}.")
+    return arr
+
+
+def load_problem(path: str | os.PathLike, validate: bool = True) -> Problem:
+    """Read and validate a ``netfeat-problem-v1`` file.
+
+    Raises
+    ------
+    ProblemFileError
+        The file is missing, truncated, foreign, of another version or inconsistent; the
+        message says which key is wrong.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ProblemFileError(f"Problem file '{path}' does not exist.")
+    try:
+        data = np.load(path, allow_pickle=False)
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError) as exc:
+        raise ProblemFileError(f"'{path}' is not a netfeat-problem-v1 file (not a readable .npz: {exc}).") from None
+    if not isinstance(data, np.lib.npyio.NpzFile):
+        raise ProblemFileError(f"'{path}' is a single .npy array, not a netfeat-problem-v1 .npz file.")
+    with data:
+        if "format_version" not in data.files:
+            raise ProblemFileError(f"'{path}' has no 'format_version'; it is not a netfeat-problem-v1 file.")
+        version = _get(data, "format_version", path)
+        if version.shape != () or int(version) != FORMAT_VERSION:
+            raise ProblemFileError(
+                f"'{path}' has format_version {version.tolist()}; this netfeat reads version {FORMAT_VERSION}."
+            )
+        arr = {k: _get(data, k, path) for k in _CORE}
+        for k in _OPTIONAL + SCENE_KEYS:
+            if k in data.files:
+                arr[k] = _get(data, k, path)
+    kinds = {"prior": "f", "feature_ptr": "i", "feature_index": "i", "feature_block_ptr": "i",
+             "feature_block": "f", "feature_id": "i", "feature_probability": "f", "visible": "b"}
+    for k, v in arr.items():
+        if k != "format_version":
+            _check_dtype(k, v, kinds.get(k, "f"), path)
+    prior = arr["prior"]
+    if prior.ndim != 2 or prior.shape[0] != prior.shape[1]:
+        raise ProblemFileError(f"'{path}': 'prior' must be a square (n, n) array; got shape {prior.shape}.")
+    n = prior.shape[0]
+    try:
+        fs = FeatureSet(n, arr["feature_ptr"], arr["feature_index"], arr["feature_block_ptr"], arr["feature_block"],
+                        ids=arr.get("feature_id"), probability=arr.get("feature_probability"), validate=validate)
+        m = len(fs)
+        scene = {k: arr[k] for k in SCENE_KEYS if k in arr and k not in ("dynamics", "network")}
+        _check_scene(scene, n, m)
+        problem = Problem(prior, fs, dynamics=arr.get("dynamics"), network=arr.get("network"),
+                          scene=scene or None, validate=validate)
+        if validate and problem.dynamics is not None and problem.network is not None:
+            scale = max(1.0, float(np.max(np.abs(prior))))
+            if np.max(np.abs(problem.dynamics + problem.network - prior)) > 1e-9 * scale:
+                raise InputError("'prior' must equal 'dynamics' + 'network'.")
+    except ProblemFileError:
+        raise
+    except InputError as exc:
+        raise ProblemFileError(f"'{path}': {exc}") from None
+    return problem
+
+
+def _check_scene(scene: dict, n: int, m: int) -> None:
+    if not scene:
+        return
+    pos = scene.get("positions")
+    if pos is None:
+        return
+    if pos.ndim != 3 or pos.shape[2] != 3:
+        raise InputError(f"'positions' must have shape (M+1, N, 3); got {pos.shape}.")
+    K, N, _ = pos.shape
+    if 3 * N * K != n:
+        raise InputError(f"'positions' has M+1 = {K} steps and N = {N} robots, so n should be {3 * N * K}, but the prior is {n} x {n}.")
+    expect = {
+        "camera_rotation": (K, N, 3, 3), "camera_offset": (N, 3), "landmarks": (m, 3), "visible": (m, K, N),
+        "initial_covariance": (3 * N, 3 * N), "transition": (3, 3), "alpha": (), "beta": (),
+    }
+    for k, shape in expect.items():
+        if k in scene and scene[k].shape != shape:
+            raise InputError(f"'{k}' must have shape {shape}; got {scene[k].shape}.")
+    if "process_noise" in scene and scene["process_noise"].shape not in ((3, 3), (3 * N, 3 * N)):
+        raise InputError(f"'process_noise' must have shape (3, 3) or ({3 * N}, {3 * N}); got {scene['process_noise'].shape}.")
+    if "sigma_vision" in scene and scene["sigma_vision"].shape not in ((), (N,)):
+        raise InputError(f"'sigma_vision' must be a scalar or have shape ({N},); got {scene['sigma_vision'].shape}.")
+    for k, v in scene.items():
+        if v.dtype.kind == "f" and not np.all(np.isfinite(v)):
+            raise InputError(f"'{k}' contains non-finite values.")

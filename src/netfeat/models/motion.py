@@ -1,0 +1,138 @@
+"""Motion prior over the horizon (paper section IV-A).
+
+Robot ``i`` follows ``x_tau = A x_{tau-1} + B u_tau + delta_tau`` with
+``delta ~ N(0, Lambda)`` (eq. robot_dynamics_lin_ith) and the team starts from
+``x_t ~ N(mu_t, Sigma_t)``.  The paper stacks the covariance of
+``x_{t:t+M}`` (eq. team_cov_mat_Sigma_tT) and inverts it (eq.
+team_initial_info_mat).  The inverse of a Gauss-Markov chain is block
+tridiagonal, so we build it directly:
+
+    H_bar[0, 0]   = Sigma_t^-1 + A^T Q^-1 A
+    H_bar[k, k]   = Q^-1 + A^T Q^-1 A        (0 < k < M)
+    H_bar[M, M]   = Q^-1
+    H_bar[k, k+1] = -A^T Q^-1,   H_bar[k+1, k] = -Q^-1 A
+
+with team matrices ``A = I_N (x) A`` and ``Q = I_N (x) Lambda`` (or a full
+3N x 3N process covariance).  This is the information form of the joint
+density p(x_t) prod_k p(x_{t+k} | x_{t+k-1}).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+import scipy.sparse as sp
+
+from .._validation import check_array, check_int, check_positive_definite, check_symmetric
+from ..errors import InputError
+
+__all__ = ["team_process_noise", "motion_information", "stacked_covariance"]
+
+
+def team_process_noise(process_noise: np.ndarray, robots: int) -> np.ndarray:
+    """Team process covariance: ``I_N (x) Lambda`` for a (3, 3) Lambda, or a (3N, 3N) one as is."""
+    lam = check_array(process_noise, "process_noise", ndim=2)
+    if lam.shape == (3, 3):
+        return np.kron(np.eye(robots), lam)
+    if lam.shape == (3 * robots, 3 * robots):
+        return lam
+    raise InputError(
+        f"'process_noise' must have shape (3, 3) or (3N, 3N) = ({3 * robots}, {3 * robots}); "
+        f"got {lam.shape} instead."
+    )
+
+
+def _checked(transition, initial_covariance, process_noise, robots, horizon):
+    robots = check_int(robots, "robots", low=1)
+    horizon = check_int(horizon, "horizon", low=0)
+    A = check_array(transition, "transition", shape=(3, 3))
+    d = 3 * robots
+    S0 = check_array(initial_covariance, "initial_covariance", shape=(d, d))
+    check_positive_definite(S0, "initial_covariance")
+    Q = team_process_noise(process_noise, robots)
+    check_positive_definite(Q, "process_noise")
+    return robots, horizon, np.kron(np.eye(robots), A), check_symmetric(S0, "initial_covariance"), check_symmetric(Q, "process_noise")
+
+
+def motion_information(
+    transition: np.ndarray,
+    initial_covariance: np.ndarray,
+    process_noise: np.ndarray,
+    robots: int,
+    horizon: int,
+) -> sp.csr_matrix:
+    """Information matrix ``H_bar`` of ``x_{t:t+M}`` under the motion model, sparse block tridiagonal.
+
+    Parameters
+    ----------
+    transition : (3, 3) float array
+        Per-robot state transition ``A``.
+    initial_covariance : (3N, 3N) float array
+        Covariance ``Sigma_t`` of the team state at the first step of the horizon.
+    process_noise : (3, 3) or (3N, 3N) float array
+        Process covariance ``Lambda`` (per robot) or the full team process covariance.
+    robots, horizon : int
+        ``N`` and ``M``; the result is ``n x n`` with ``n = 3N(M+1)``.
+
+    Returns
+    -------
+    (n, n) scipy.sparse.csr_matrix
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> H = motion_information(np.eye(3), np.eye(3), 0.1 * np.eye(3), robots=1, horizon=2)
+    >>> H.shape
+    (9, 9)
+    >>> np.allclose(np.linalg.inv(H.toarray()), stacked_covariance(np.eye(3), np.eye(3), 0.1 * np.eye(3), 1, 2))
+    True
+    """
+    N, M, A, S0, Q = _checked(transition, initial_covariance, process_noise, robots, horizon)
+    d = 3 * N
+    Qi = scipy.linalg.inv(Q)
+    Qi = 0.5 * (Qi + Qi.T)
+    S0i = scipy.linalg.inv(S0)
+    S0i = 0.5 * (S0i + S0i.T)
+    AtQiA = A.T @ Qi @ A
+    off = -A.T @ Qi  # block (k, k+1)
+    blocks: list[list[np.ndarray | None]] = [[None] * (M + 1) for _ in range(M + 1)]
+    for k in range(M + 1):
+        diag = S0i if k == 0 else Qi.copy()
+        if k < M:
+            diag = diag + AtQiA
+        blocks[k][k] = diag
+        if k < M:
+            blocks[k][k + 1] = off
+            blocks[k + 1][k] = off.T
+    if M == 0:
+        return sp.csr_matrix(S0i)
+    return sp.bmat(blocks, format="csr")
+
+
+def stacked_covariance(
+    transition: np.ndarray,
+    initial_covariance: np.ndarray,
+    process_noise: np.ndarray,
+    robots: int,
+    horizon: int,
+) -> np.ndarray:
+    """The paper's stacked covariance (eq. team_cov_mat_Sigma_tT), dense; a reference for tests.
+
+    ``Sigma_tau = A Sigma_{tau-1} A^T + Q`` on the diagonal and, for tau1 < tau2,
+    ``Cov(x_tau1, x_tau2) = Sigma_tau1 (A^T)^(tau2 - tau1)`` (PAPER-NOTES 5: the paper
+    writes ``A^(tau2-tau1) Sigma_tau1``, equal only for symmetric A).
+    """
+    N, M, A, S0, Q = _checked(transition, initial_covariance, process_noise, robots, horizon)
+    d = 3 * N
+    sig = [S0]
+    for _ in range(M):
+        sig.append(A @ sig[-1] @ A.T + Q)
+    C = np.zeros((d * (M + 1), d * (M + 1)))
+    for k1 in range(M + 1):
+        Ak = np.eye(d)
+        for k2 in range(k1, M + 1):
+            blk = sig[k1] @ Ak.T
+            C[k1 * d:(k1 + 1) * d, k2 * d:(k2 + 1) * d] = blk
+            C[k2 * d:(k2 + 1) * d, k1 * d:(k1 + 1) * d] = blk.T
+            Ak = A @ Ak
+    return C

@@ -1,0 +1,142 @@
+"""Relative-measurement network (paper section IV-B).
+
+Robots ``i`` and ``j`` measure ``xi = x_i - x_j + zeta`` with
+``zeta ~ N(0, P)`` (eq. relative_meas).  Choosing ``P^-1 = W (x) I_3`` makes the
+information of all relative measurements at one step ``L (x) I_3`` with
+``L = C W C^T`` (eq. team_relative_meas_info_mat): the edge weights *are*
+information, so a weak link is a noisy one (PAPER-NOTES 10).  Over the horizon
+the term is ``blkdiag(L_t (x) I_3, ..., L_{t+M} (x) I_3)``
+(eq. team_relative_meas_info_mat_t_M).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from .._validation import check_array, check_float
+from ..errors import InputError
+
+__all__ = [
+    "exponential_weights",
+    "edges_from_weights",
+    "incidence_matrix",
+    "laplacian",
+    "weights_from_graph",
+    "network_information",
+]
+
+
+def exponential_weights(
+    positions: np.ndarray, alpha: float = 1.0, beta: float = 1.0, radius: float | None = None
+) -> np.ndarray:
+    """Weights ``w_ij = alpha exp(-beta ||x_i - x_j||)`` (eq. exponential_weight_decay).
+
+    Parameters
+    ----------
+    positions : (N, 3) or (K, N, 3) float array
+        Robot positions at one step or at each of K steps.
+    alpha, beta : float
+        Link strength and decay rate, ``alpha >= 0``, ``beta >= 0``.
+    radius : float, optional
+        Cut-off distance: pairs farther apart than ``radius`` get weight 0.
+
+    Returns
+    -------
+    (N, N) or (K, N, N) float array, symmetric with zero diagonal.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> w = exponential_weights(np.array([[0.0, 0, 0], [1.0, 0, 0]]), alpha=2.0, beta=1.0)
+    >>> round(float(w[0, 1]), 6) == round(2 * np.exp(-1), 6)
+    True
+    """
+    alpha = check_float(alpha, "alpha", low=0.0)
+    beta = check_float(beta, "beta", low=0.0)
+    x = check_array(positions, "positions")
+    if x.shape[-1] != 3 or x.ndim not in (2, 3):
+        raise InputError(f"'positions' must have shape (N, 3) or (K, N, 3); got {x.shape} instead.")
+    dist = np.linalg.norm(x[..., :, None, :] - x[..., None, :, :], axis=-1)
+    w = alpha * np.exp(-beta * dist)
+    if radius is not None:
+        radius = check_float(radius, "radius", low=0.0)
+        w = np.where(dist <= radius, w, 0.0)
+    idx = np.arange(x.shape[-2])
+    w[..., idx, idx] = 0.0
+    return w
+
+
+def edges_from_weights(weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Edge list ``(edges (E, 2) int array with i < j, w (E,))`` of the positive entries of a weight matrix."""
+    i, j = np.nonzero(np.triu(weights, k=1) > 0)
+    return np.stack([i, j], axis=1).astype(np.int64), weights[i, j]
+
+
+def incidence_matrix(edges: np.ndarray, robots: int) -> np.ndarray:
+    """Incidence matrix ``C`` (N x E): -1 where edge ``e = (i, j)`` leaves ``i``, +1 where it enters ``j``."""
+    edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    C = np.zeros((robots, len(edges)))
+    e = np.arange(len(edges))
+    C[edges[:, 0], e] = -1.0
+    C[edges[:, 1], e] = 1.0
+    return C
+
+
+def laplacian(edges: np.ndarray, weights: np.ndarray, robots: int) -> np.ndarray:
+    """Graph Laplacian ``L = C W C^T`` of a weighted edge list."""
+    edges = check_array(edges, "edges", dtype=np.int64).reshape(-1, 2)
+    w = check_array(weights, "edge weights", ndim=1)
+    if len(w) != len(edges):
+        raise InputError(f"{len(edges)} edges but {len(w)} edge weights; give one weight per edge.")
+    if np.any(w < 0):
+        raise InputError("Edge weights must be non-negative (they are information).")
+    if edges.size and (edges.min() < 0 or edges.max() >= robots):
+        raise InputError(f"Edge endpoints must be robot indices in [0, {robots - 1}].")
+    C = incidence_matrix(edges, robots)
+    return (C * w) @ C.T
+
+
+def weights_from_graph(graph: Any, robots: int, weight: str = "weight") -> np.ndarray:
+    """Weight matrix (N, N) from a networkx graph whose nodes are ``0..N-1`` (edge attribute ``weight``)."""
+    W = np.zeros((robots, robots))
+    for i, j, data in graph.edges(data=True):
+        if not (0 <= i < robots and 0 <= j < robots):
+            raise InputError(f"Graph node {i if not 0 <= i < robots else j} is not a robot index in [0, {robots - 1}].")
+        w = float(data.get(weight, 1.0))
+        if w < 0 or not np.isfinite(w):
+            raise InputError(f"Edge ({i}, {j}) has invalid weight {w}; weights must be finite and >= 0.")
+        W[i, j] = W[j, i] = w
+    np.fill_diagonal(W, 0.0)
+    return W
+
+
+def network_information(weights: np.ndarray) -> sp.csr_matrix:
+    """Horizon network term ``blkdiag(L_k (x) I_3)`` from per-step weight matrices.
+
+    Parameters
+    ----------
+    weights : (K, N, N) float array
+        Symmetric, non-negative weight matrix of each of the K = M + 1 horizon steps.
+
+    Returns
+    -------
+    (3NK, 3NK) scipy.sparse.csr_matrix
+    """
+    W = check_array(weights, "weights", ndim=3)
+    K, N, _ = W.shape
+    if W.shape[2] != N:
+        raise InputError(f"'weights' must have shape (K, N, N); got {W.shape} instead.")
+    if np.any(W < 0):
+        raise InputError("Network weights must be non-negative (they are information).")
+    if not np.allclose(W, np.swapaxes(W, 1, 2)):
+        raise InputError("Network weights must be symmetric (w_ij = w_ji).")
+    # L = C W C^T equals diag(W 1) - W for a symmetric weight matrix with zero diagonal.
+    Wz = W.copy()
+    idx = np.arange(N)
+    Wz[:, idx, idx] = 0.0
+    L = -Wz
+    L[:, idx, idx] = Wz.sum(axis=2)
+    return sp.block_diag([sp.kron(L[k], sp.identity(3)) for k in range(K)], format="csr")

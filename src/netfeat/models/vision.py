@@ -1,0 +1,255 @@
+"""Vision model and per-feature information (paper section IV-C).
+
+Robot ``i`` at step ``tau`` sees landmark ``y_f`` along the unit bearing ``u``
+(camera frame); with ``U = skew(u)`` and the world-from-camera rotation
+``R = R_tau^i R_c^i`` the linear model is (eq. noisy_vision_model_ith_alt)
+
+    z = U R^T (x_tau^i - y_f) + eta,      eta ~ N(0, sigma_i^2 I_3).
+
+Stacking every observation of ``f`` over the horizon gives
+``z = F x + E y_f + eta`` (eq. camera_model_forward) and the Schur complement
+that marginalises the unknown landmark (eq. Hf_mat)
+
+    H^f = sigma^-2 (F^T F - F^T E (E^T E)^-1 E^T F).
+
+Because ``(U R^T)^T (U R^T) = I - b b^T`` with ``b = R u`` the world bearing
+(PAPER-NOTES 8), each observation contributes the projector ``P_o = I - b_o b_o^T``
+weighted by ``w_o = sigma_i^-2``, and on the support of ``f``
+
+    H^f[o, p] = delta_op w_o P_o - w_o P_o S^-1 w_p P_p,     S = sum_o w_o P_o.
+
+:func:`feature_information` evaluates this for all landmarks at once, batched by
+the number of observations; :func:`stacked_model` builds the literal ``F``, ``E``
+of the paper for brute-force checks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._validation import check_array, check_float
+from ..errors import InputError
+from ..features import FeatureSet
+from .geometry import skew
+
+__all__ = [
+    "VisionTerms",
+    "camera_centres",
+    "visibility",
+    "world_bearings",
+    "observation_jacobians",
+    "feature_information",
+    "stacked_model",
+    "TRIANGULATION_RTOL",
+]
+
+#: A landmark is triangulable when ``lambda_min(S) > TRIANGULATION_RTOL * lambda_max(S)``
+#: for ``S = sum_o w_o (I - b_o b_o^T)`` (``E^T E`` of the paper up to sigma).  For two
+#: bearings at angle ``phi`` this ratio is about ``(1 - cos phi) / 2``, so 1e-6 rejects
+#: parallax below about 0.1 degree, where the Schur complement is numerically meaningless.
+TRIANGULATION_RTOL = 1e-6
+
+
+@dataclass(frozen=True)
+class VisionTerms:
+    """Result of :func:`feature_information`.
+
+    Attributes
+    ----------
+    features : FeatureSet
+        ``H^f`` of every triangulable landmark; ``features.ids`` are landmark numbers.
+    rejected : dict[int, str]
+        Landmark number -> human-readable reason it was left out.
+    """
+
+    features: FeatureSet
+    rejected: dict[int, str]
+
+
+def camera_centres(positions: np.ndarray, camera_rotation: np.ndarray, camera_offset: np.ndarray) -> np.ndarray:
+    """Camera centres ``x + R_tau^i x_c^i``; (K, N, 3).
+
+    ``camera_offset`` (N, 3) is the camera position relative to its robot expressed in the
+    camera frame (``R_c^T x_c``), so the centre is ``x + camera_rotation @ camera_offset``.
+    """
+    return positions + np.einsum("knab,nb->kna", camera_rotation, camera_offset)
+
+
+def visibility(
+    positions: np.ndarray,
+    camera_rotation: np.ndarray,
+    camera_offset: np.ndarray,
+    landmarks: np.ndarray,
+    fov_deg: float = 90.0,
+    max_range: float = np.inf,
+    min_range: float = 0.0,
+) -> np.ndarray:
+    """Which landmark each camera sees: (L, K, N) bool.
+
+    A landmark is visible when it lies in front of the camera (the camera's optical axis is
+    its z axis), within ``fov_deg / 2`` of that axis, and at a distance in
+    ``[min_range, max_range]``.
+    """
+    fov = check_float(fov_deg, "fov_deg", low=0.0, high=180.0, low_open=True, high_open=True)
+    c = camera_centres(positions, camera_rotation, camera_offset)
+    d = landmarks[:, None, None, :] - c[None]  # (L, K, N, 3)
+    dist = np.linalg.norm(d, axis=-1)
+    axis = camera_rotation[..., :, 2]  # optical axis in world, (K, N, 3)
+    cosang = np.einsum("lkna,kna->lkn", d, axis) / np.maximum(dist, 1e-300)
+    return (cosang >= np.cos(np.deg2rad(fov / 2))) & (dist <= max_range) & (dist >= min_range) & (dist > 0)
+
+
+def world_bearings(positions, camera_rotation, camera_offset, landmarks) -> np.ndarray:
+    """Unit world bearings ``b = R u`` from every camera to every landmark, (L, K, N, 3)."""
+    c = camera_centres(positions, camera_rotation, camera_offset)
+    d = landmarks[:, None, None, :] - c[None]
+    return d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-300)
+
+
+def observation_jacobians(bearing_world: np.ndarray, camera_rotation: np.ndarray) -> np.ndarray:
+    """``J = U R^T`` with ``u = R^T b`` the camera-frame bearing (eq. noisy_vision_model_ith_alt); (..., 3, 3)."""
+    u = np.einsum("...ba,...b->...a", camera_rotation, bearing_world)
+    return skew(u) @ np.swapaxes(camera_rotation, -1, -2)
+
+
+def _sigma_per_robot(sigma_vision, robots: int) -> np.ndarray:
+    s = check_array(sigma_vision, "sigma_vision")
+    if s.ndim == 0:
+        s = np.full(robots, float(s))
+    if s.shape != (robots,):
+        raise InputError(f"'sigma_vision' must be a scalar or have shape ({robots},); got {s.shape} instead.")
+    if np.any(s <= 0):
+        raise InputError("'sigma_vision' must be positive (a noise standard deviation).")
+    return s
+
+
+def feature_information(
+    positions: np.ndarray,
+    camera_rotation: np.ndarray,
+    camera_offset: np.ndarray,
+    landmarks: np.ndarray,
+    visible: np.ndarray,
+    sigma_vision: float | np.ndarray,
+    triangulation_rtol: float = TRIANGULATION_RTOL,
+) -> VisionTerms:
+    """``H^f`` (eq. Hf_mat) of every landmark over the horizon, batched.
+
+    Parameters
+    ----------
+    positions : (K, N, 3) float array
+        Planned robot positions over the horizon, K = M + 1.
+    camera_rotation : (K, N, 3, 3) float array
+        World-from-camera rotations ``R_tau^i R_c^i``.
+    camera_offset : (N, 3) float array
+        Camera position relative to the robot, in the camera frame.
+    landmarks : (L, 3) float array
+    visible : (L, K, N) bool array
+    sigma_vision : float or (N,) float array
+        Bearing noise standard deviation ``sigma_i`` of each robot's camera.
+    triangulation_rtol : float
+        See :data:`TRIANGULATION_RTOL`.
+
+    Returns
+    -------
+    VisionTerms
+        The triangulable landmarks' ``H^f`` and the reasons for the others.
+    """
+    K, N = positions.shape[:2]
+    n = 3 * N * K
+    sig = _sigma_per_robot(sigma_vision, N)
+    L = len(landmarks)
+    vis = np.asarray(visible, dtype=bool)
+    if vis.shape != (L, K, N):
+        raise InputError(f"'visible' must have shape (L, K, N) = ({L}, {K}, {N}); got {vis.shape} instead.")
+    lm, kk, ii = np.nonzero(vis)  # observations ordered by (landmark, step, robot): supports come out sorted
+    c = camera_centres(positions, camera_rotation, camera_offset)
+    d = landmarks[lm] - c[kk, ii]
+    b = d / np.linalg.norm(d, axis=1, keepdims=True)
+    w = sig[ii] ** -2
+    G = w[:, None, None] * (np.eye(3) - b[:, :, None] * b[:, None, :])  # w_o P_o, (n_obs, 3, 3)
+    count = np.bincount(lm, minlength=L)
+    start = np.concatenate([[0], np.cumsum(count)])
+    S = np.zeros((L, 3, 3))
+    np.add.at(S, lm, G)
+    ev = np.linalg.eigvalsh(S)
+    rejected: dict[int, str] = {}
+    ok = np.zeros(L, dtype=bool)
+    for l in range(L):
+        if count[l] == 0:
+            rejected[l] = "not visible from any camera over the horizon"
+        elif count[l] == 1:
+            rejected[l] = "seen in a single frame: a single bearing cannot triangulate it"
+        elif ev[l, 0] <= triangulation_rtol * ev[l, 2]:
+            rejected[l] = (
+                f"not triangulable: its {count[l]} bearings are (nearly) parallel "
+                f"(lambda_min/lambda_max of E^T E = {ev[l, 0] / ev[l, 2]:.2g} <= {triangulation_rtol:g})"
+            )
+        else:
+            ok[l] = True
+    kept = np.flatnonzero(ok)
+    sizes = 3 * count[kept]
+    ptr = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+    bptr = np.concatenate([[0], np.cumsum(sizes * sizes)]).astype(np.int64)
+    index = np.empty(ptr[-1], dtype=np.int64)
+    block = np.empty(bptr[-1])
+    blk_state = 3 * (N * kk + ii)
+    Sinv = np.zeros_like(S)
+    Sinv[kept] = np.linalg.inv(S[kept])
+    pos_of = np.full(L, -1)
+    pos_of[kept] = np.arange(len(kept))
+    for no in np.unique(count[kept]):
+        sel = kept[count[kept] == no]  # landmarks with `no` observations
+        obs = start[sel][:, None] + np.arange(no)[None, :]  # (g, no)
+        Gg = G[obs]  # (g, no, 3, 3)
+        KG = np.einsum("gab,gpbc->gpac", Sinv[sel], Gg)  # S^-1 G_p
+        cross = np.einsum("goab,gpbc->goapc", Gg, KG)  # G_o S^-1 G_p, (g, no, 3, no, 3)
+        Hb = -cross
+        o = np.arange(no)
+        Hb[:, o, :, o, :] += Gg.transpose(1, 0, 2, 3)
+        s = 3 * no
+        Hb = Hb.reshape(len(sel), s, s)
+        Hb = 0.5 * (Hb + Hb.transpose(0, 2, 1))
+        p = pos_of[sel]
+        idx = (blk_state[obs][:, :, None] + np.arange(3)[None, None, :]).reshape(len(sel), s)
+        index[ptr[p][:, None] + np.arange(s)[None, :]] = idx
+        block[bptr[p][:, None] + np.arange(s * s)[None, :]] = Hb.reshape(len(sel), -1)
+    fs = FeatureSet(n, ptr, index, bptr, block, ids=kept.astype(np.int64), validate=False)
+    return VisionTerms(fs, rejected)
+
+
+def stacked_model(
+    positions: np.ndarray,
+    camera_rotation: np.ndarray,
+    camera_offset: np.ndarray,
+    landmark: np.ndarray,
+    visible: np.ndarray,
+    sigma_vision: float | np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The paper's literal stacked model of one landmark (eq. camera_model_forward), dense.
+
+    Returns ``F`` (3 n_f, n), ``E`` (3 n_f, 3) and the per-row noise standard deviations
+    (3 n_f,), built from ``U R^T`` for every observation.  A reference for tests: the
+    brute-force ``H^f`` is ``F^T D F - F^T D E (E^T D E)^-1 E^T D F`` with ``D = diag(sigma^-2)``.
+    """
+    K, N = positions.shape[:2]
+    n = 3 * N * K
+    sig = _sigma_per_robot(sigma_vision, N)
+    kk, ii = np.nonzero(np.asarray(visible, dtype=bool))
+    c = camera_centres(positions, camera_rotation, camera_offset)
+    rows_F, rows_E, s = [], [], []
+    for k, i in zip(kk, ii):
+        R = camera_rotation[k, i]
+        u = R.T @ (landmark - c[k, i])
+        u = u / np.linalg.norm(u)
+        J = skew(u) @ R.T
+        Fk = np.zeros((3, n))
+        j0 = 3 * (N * k + i)
+        Fk[:, j0:j0 + 3] = J
+        rows_F.append(Fk)
+        rows_E.append(-J)
+        s.append(np.full(3, sig[i]))
+    if not rows_F:
+        return np.zeros((0, n)), np.zeros((0, 3)), np.zeros(0)
+    return np.vstack(rows_F), np.vstack(rows_E), np.concatenate(s)

@@ -1,0 +1,115 @@
+"""The selection problem: prior information plus candidate features (eq. infor_mat_update_feature).
+
+A :class:`Problem` is data.  Selectors act on it and return a
+:class:`~netfeat.selection.Selection`.  ``prior`` is the information matrix
+``H_tilde = H_bar + blkdiag(L (x) I_3)`` (eq. inform_matrix_update_rel_meas);
+``H(Phi) = H_tilde + sum_{f in Phi} H^f``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from ._validation import check_array, check_positive_definite, check_symmetric
+from .errors import InputError
+from .features import FeatureSet
+
+__all__ = ["Problem"]
+
+
+def _dense(a) -> np.ndarray:
+    return a.toarray() if sp.issparse(a) else np.asarray(a, dtype=float)
+
+
+@dataclass(frozen=True, eq=False)
+class Problem:
+    """A feature-selection problem.
+
+    Parameters
+    ----------
+    prior : (n, n) float array or sparse matrix
+        Information matrix ``H_tilde`` without any feature (positive definite).
+    features : FeatureSet
+        The candidates ``Theta`` with their ``H^f``.
+    dynamics, network : (n, n) arrays, optional
+        The two parts of the prior, ``H_bar`` and the Laplacian term, when known.
+    scene : dict, optional
+        Scene arrays the matrices were built from (see :mod:`netfeat.io` for keys).
+    rejected : dict[int, str], optional
+        Landmarks left out of ``features`` and why.
+    validate : bool
+        Check symmetry and positive definiteness of ``prior`` (default True).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from netfeat import FeatureSet, Problem
+    >>> fs = FeatureSet.from_blocks(2, [np.array([0, 1])], [np.array([[1.0, -1.0], [-1.0, 1.0]])])
+    >>> p = Problem(np.eye(2), fs)
+    >>> p.information([0])
+    array([[ 2., -1.],
+           [-1.,  2.]])
+    """
+
+    prior: np.ndarray
+    features: FeatureSet
+    dynamics: np.ndarray | None = None
+    network: np.ndarray | None = None
+    scene: dict[str, Any] | None = None
+    rejected: dict[int, str] = field(default_factory=dict)
+    validate: bool = field(default=True, repr=False)
+
+    def __post_init__(self) -> None:
+        prior = check_array(_dense(self.prior), "prior", ndim=2)
+        if prior.shape[0] != prior.shape[1]:
+            raise InputError(f"'prior' must be square; got shape {prior.shape} instead.")
+        if self.validate:
+            prior = check_symmetric(prior, "prior")
+            check_positive_definite(prior, "prior")
+        object.__setattr__(self, "prior", prior)
+        if not isinstance(self.features, FeatureSet):
+            raise InputError(f"'features' must be a FeatureSet; got {type(self.features).__name__}.")
+        if self.features.n != prior.shape[0]:
+            raise InputError(
+                f"The features live in dimension {self.features.n} but the prior is {prior.shape[0]} x "
+                f"{prior.shape[0]}; both must use n = 3 N (M + 1)."
+            )
+        for name in ("dynamics", "network"):
+            v = getattr(self, name)
+            if v is not None:
+                v = check_array(_dense(v), name, shape=prior.shape)
+                object.__setattr__(self, name, v)
+
+    @property
+    def n(self) -> int:
+        """State dimension."""
+        return self.prior.shape[0]
+
+    @property
+    def m(self) -> int:
+        """Number of candidate features ``|Theta|``."""
+        return len(self.features)
+
+    def information(self, selected=None, weights=None) -> np.ndarray:
+        """``H(Phi) = H_tilde + sum_{f in Phi} c_f H^f`` (eq. infor_mat_update_feature), dense (n, n).
+
+        ``selected=None`` means all candidates (``H(Theta)``, eq. max_info_mat).  ``weights``
+        (one per selected entry) are optional multipliers, e.g. Spielman-Srivastava weights.
+        """
+        if selected is not None:
+            selected = np.asarray(selected, dtype=np.int64)
+            if selected.size and (selected.min() < 0 or selected.max() >= self.m):
+                raise InputError(f"Selected positions must lie in [0, {self.m - 1}].")
+        return self.prior + self.features.sum(selected, weights)
+
+    def with_features(self, features: FeatureSet) -> "Problem":
+        """The same prior with other candidates."""
+        return replace(self, features=features, validate=False)
+
+    def with_prior(self, prior, network=None) -> "Problem":
+        """The same candidates with another prior (e.g. another network term)."""
+        return replace(self, prior=prior, network=network, validate=True)

@@ -1,0 +1,139 @@
+"""A scene: planned trajectories, cameras, landmarks and noise; it builds a :class:`~netfeat.Problem`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._validation import check_array, check_float
+from ..errors import InputError
+from ..models.motion import motion_information
+from ..models.network import exponential_weights, network_information
+from ..models.vision import TRIANGULATION_RTOL, feature_information, visibility
+from ..problem import Problem
+
+__all__ = ["Scene", "camera_looking_along"]
+
+
+def camera_looking_along(forward: np.ndarray, up=(0.0, 0.0, 1.0)) -> np.ndarray:
+    """World-from-camera rotations whose optical (z) axis is ``forward`` (..., 3); x to the right, y down."""
+    f = np.asarray(forward, dtype=float)
+    f = f / np.linalg.norm(f, axis=-1, keepdims=True)
+    up = np.broadcast_to(np.asarray(up, dtype=float), f.shape)
+    x = np.cross(f, up)
+    bad = np.linalg.norm(x, axis=-1) < 1e-9
+    if np.any(bad):
+        x[bad] = np.cross(f[bad], np.array([0.0, 1.0, 0.0]))
+    x = x / np.linalg.norm(x, axis=-1, keepdims=True)
+    y = np.cross(f, x)
+    return np.stack([x, y, f], axis=-1)
+
+
+@dataclass(eq=False)
+class Scene:
+    """Everything a selection problem over ``[t : t+M]`` is built from.
+
+    Parameters
+    ----------
+    positions : (K, N, 3) float array
+        Planned positions of the N robots over the K = M + 1 steps of the horizon.
+    camera_rotation : (K, N, 3, 3) float array
+        World-from-camera rotations ``R_tau^i R_c^i`` (camera optical axis = its z axis).
+    camera_offset : (N, 3) float array
+        Camera position relative to the robot, in the camera frame.
+    landmarks : (L, 3) float array
+        Landmark positions (the candidate features).
+    sigma_vision : float or (N,) float array
+        Bearing-noise standard deviation ``sigma_i`` per camera.
+    initial_covariance : (3N, 3N) float array
+        ``Sigma_t``, covariance of the team state at the first step.
+    process_noise : (3, 3) or (3N, 3N) float array
+        ``Lambda``.
+    transition : (3, 3) float array
+        ``A`` (identity for the paper's single integrators).
+    alpha, beta : float
+        Network weights ``w_ij = alpha exp(-beta ||x_i - x_j||)``.
+    radius : float, optional
+        Cut-off distance of the network.
+    network_weights : (K, N, N) float array, optional
+        User-given weights, used instead of the exponential law.
+    fov_deg, max_range, min_range : float
+        Camera field of view (full angle, degrees) and range limits for visibility.
+    visible : (L, K, N) bool array, optional
+        Given visibility; computed from the cameras when omitted.
+    """
+
+    positions: np.ndarray
+    camera_rotation: np.ndarray
+    camera_offset: np.ndarray
+    landmarks: np.ndarray
+    sigma_vision: float | np.ndarray
+    initial_covariance: np.ndarray
+    process_noise: np.ndarray
+    transition: np.ndarray = field(default_factory=lambda: np.eye(3))
+    alpha: float = 1.0
+    beta: float = 1.0
+    radius: float | None = None
+    network_weights: np.ndarray | None = None
+    fov_deg: float = 90.0
+    max_range: float = np.inf
+    min_range: float = 0.0
+    visible: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        self.positions = check_array(self.positions, "positions", ndim=3)
+        K, N, three = self.positions.shape
+        if three != 3:
+            raise InputError(f"'positions' must have shape (K, N, 3); got {self.positions.shape}.")
+        self.camera_rotation = check_array(self.camera_rotation, "camera_rotation", shape=(K, N, 3, 3))
+        self.camera_offset = check_array(self.camera_offset, "camera_offset", shape=(N, 3))
+        self.landmarks = check_array(self.landmarks, "landmarks", ndim=2)
+        if self.landmarks.shape[1:] != (3,):
+            raise InputError(f"'landmarks' must have shape (L, 3); got {self.landmarks.shape}.")
+        self.alpha = check_float(self.alpha, "alpha", low=0.0)
+        self.beta = check_float(self.beta, "beta", low=0.0)
+        if self.visible is None:
+            self.visible = visibility(self.positions, self.camera_rotation, self.camera_offset, self.landmarks,
+                                      self.fov_deg, self.max_range, self.min_range)
+        else:
+            self.visible = check_array(self.visible, "visible", shape=(len(self.landmarks), K, N), dtype=bool)
+
+    @property
+    def robots(self) -> int:
+        return self.positions.shape[1]
+
+    @property
+    def horizon(self) -> int:
+        return self.positions.shape[0] - 1
+
+    def weights(self) -> np.ndarray:
+        """Network weights (K, N, N) at the planned positions."""
+        if self.network_weights is not None:
+            return check_array(self.network_weights, "network_weights", shape=(self.horizon + 1, self.robots, self.robots))
+        return exponential_weights(self.positions, self.alpha, self.beta, self.radius)
+
+    def build_problem(self, validate: bool = True) -> Problem:
+        """``H_bar`` (eq. team_initial_info_mat), the network term (eq. team_relative_meas_info_mat_t_M)
+        and ``H^f`` of every triangulable landmark (eq. Hf_mat), as a :class:`Problem`."""
+        N, M = self.robots, self.horizon
+        H_bar = motion_information(self.transition, self.initial_covariance, self.process_noise, N, M).toarray()
+        H_net = network_information(self.weights()).toarray()
+        terms = feature_information(self.positions, self.camera_rotation, self.camera_offset, self.landmarks,
+                                    self.visible, self.sigma_vision, TRIANGULATION_RTOL)
+        kept = terms.features.ids
+        scene = {
+            "positions": self.positions,
+            "camera_rotation": self.camera_rotation,
+            "camera_offset": self.camera_offset,
+            "landmarks": self.landmarks[kept],
+            "visible": self.visible[kept],
+            "sigma_vision": np.asarray(self.sigma_vision, dtype=float),
+            "initial_covariance": np.asarray(self.initial_covariance, dtype=float),
+            "process_noise": np.asarray(self.process_noise, dtype=float),
+            "transition": np.asarray(self.transition, dtype=float),
+            "alpha": float(self.alpha),
+            "beta": float(self.beta),
+        }
+        return Problem(H_bar + H_net, terms.features, dynamics=H_bar, network=H_net, scene=scene,
+                       rejected=terms.rejected, validate=validate)

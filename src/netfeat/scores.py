@@ -1,0 +1,85 @@
+"""Leverage scores, sampling probabilities, Theorem 2's sample count and the certificate (section V).
+
+With the maximal information ``H(Theta) = H_tilde + sum_f H^f`` (eq. max_info_mat)
+split as ``H_tilde^f = H_tilde / |Theta| + H^f`` (eq. indiv_info_mat), the leverage
+score of ``f`` is (Definition 1, eq. lever_score)
+
+    r_f = Tr(H(Theta)^-1 H_tilde^f) = Tr(H(Theta)^-1 H_tilde) / |Theta| + Tr(Sigma_SS B_f),
+
+and ``pi_f = r_f / n`` (Remark 1, eq. ind_prob).  Since the ``H_tilde^f`` sum to
+``H(Theta)``, ``sum_f r_f = Tr(I_n) = n``.  We compute one inverse ``Sigma`` of
+``H(Theta)`` and then only the support blocks ``Sigma_SS``: no dense n x n work
+per candidate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from ._linalg import gather_blocks, spd_inverse
+from ._validation import check_float, check_int
+from .errors import InputError
+from .problem import Problem
+
+__all__ = ["LeverageScores", "leverage_scores", "sample_count", "certificate"]
+
+
+@dataclass(frozen=True)
+class LeverageScores:
+    """Leverage scores ``r`` (m,) and probabilities ``pi = r / n`` (m,) of a problem's candidates."""
+
+    r: np.ndarray
+    pi: np.ndarray
+    n: int
+
+
+def leverage_scores(problem: Problem) -> LeverageScores:
+    """Leverage score of every candidate (eq. lever_score) and ``pi_f = r_f / n`` (eq. ind_prob).
+
+    Examples
+    --------
+    >>> from netfeat.scenarios import random_problem
+    >>> p = random_problem(robots=2, horizon=3, landmarks=15, rng=0)
+    >>> s = leverage_scores(p)
+    >>> bool(abs(s.r.sum() - p.n) < 1e-8 * p.n)
+    True
+    """
+    m = problem.m
+    if m == 0:
+        raise InputError("The problem has no candidate features; there is nothing to score.")
+    H = problem.information(None)
+    sigma = spd_inverse(H, "full information matrix H(Theta)")
+    shared = float(np.sum(sigma * problem.prior)) / m  # Tr(Sigma H_tilde) / |Theta|
+    t = np.zeros(m)
+    for g in problem.features.groups:
+        t[g.positions] = np.einsum("gab,gab->g", gather_blocks(sigma, g.index), g.block)
+    r = shared + t
+    return LeverageScores(r=r, pi=r / problem.n, n=problem.n)
+
+
+def sample_count(n: int, epsilon: float, delta: float) -> int:
+    """Theorem 2's number of draws ``q = 2 n ln(n / delta) / epsilon^2``, rounded up.
+
+    Examples
+    --------
+    >>> sample_count(630, 0.5, 0.5)
+    35889
+    """
+    n = check_int(n, "n", low=1)
+    eps = check_float(epsilon, "epsilon", low=0.0, high=1.0, low_open=True, high_open=True)
+    dlt = check_float(delta, "delta", low=0.0, high=0.75, low_open=True, high_open=True)
+    return int(np.ceil(2.0 * n * np.log(n / dlt) / eps**2))
+
+
+def certificate(problem: Problem, selected, weights=None, full_information: np.ndarray | None = None) -> float:
+    """``lambda_min(H(Theta)^-1/2 H(Phi) H(Theta)^-1/2)``: the worst-direction fraction of information kept.
+
+    It is the smallest generalized eigenvalue of the pencil ``(H(Phi), H(Theta))``; 1 means the
+    selection keeps all the information of the candidates in every direction.
+    """
+    HT = problem.information(None) if full_information is None else full_information
+    HP = problem.information(selected, weights)
+    return float(scipy.linalg.eigh(HP, HT, eigvals_only=True, subset_by_index=[0, 0], check_finite=False)[0])

@@ -1,0 +1,60 @@
+"""Selectors (optimizers) and their name registry.
+
+``SELECTORS`` maps the CLI's ``--method`` names to classes; Python users may pass
+any object with a ``select(problem, budget, rng)`` method instead.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ..errors import InputError
+from ..problem import Problem
+from .base import TIE_RTOL, Selection, Selector, check_budget, pick_best
+from .greedy import Greedy, LazyGreedy, StochasticGreedy
+from .sampling import LeverageSampler, UniformSampler, draw_distinct
+
+__all__ = [
+    "Selection", "Selector", "SELECTORS", "get_selector", "select",
+    "LeverageSampler", "UniformSampler", "Greedy", "LazyGreedy", "StochasticGreedy",
+    "TIE_RTOL", "check_budget", "pick_best", "draw_distinct",
+]
+
+#: Method name -> selector class.
+SELECTORS: dict[str, type] = {
+    "leverage": LeverageSampler,
+    "uniform": UniformSampler,
+    "greedy": Greedy,
+    "lazy-greedy": LazyGreedy,
+    "stochastic-greedy": StochasticGreedy,
+}
+
+
+def get_selector(method: "str | Selector", **params: Any) -> Selector:
+    """A selector from a registry name and its parameters, or an object passed through.
+
+    Examples
+    --------
+    >>> get_selector("greedy", measure="trace").objective.name
+    'trace'
+    """
+    if isinstance(method, str):
+        try:
+            cls = SELECTORS[method]
+        except KeyError:
+            raise InputError(f"Unknown method '{method}'; choose one of: {', '.join(SELECTORS)}.") from None
+        try:
+            return cls(**params)
+        except TypeError as exc:
+            raise InputError(f"Bad parameters for method '{method}': {exc}") from None
+    if params:
+        raise InputError("Parameters can only be given with a method name, not with a selector object.")
+    if not hasattr(method, "select"):
+        raise InputError(f"method must be a name ({', '.join(SELECTORS)}) or a selector; got {type(method).__name__}.")
+    return method
+
+
+def select(problem: Problem, method: "str | Selector" = "leverage", budget: int | None = None, rng=None,
+           **params: Any) -> Selection:
+    """Select features: ``get_selector(method, **params).select(problem, budget, rng)``."""
+    return get_selector(method, **params).select(problem, budget, rng)

@@ -1,0 +1,136 @@
+"""The selector contract and the :class:`Selection` result."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from .._validation import check_int
+from ..errors import InputError
+from ..measures import all_measures
+from ..problem import Problem
+from ..scores import certificate
+
+__all__ = ["Selection", "Selector", "check_budget", "TIE_RTOL", "pick_best"]
+
+#: Gains within ``TIE_RTOL * |best|`` of the best are ties, broken by the lowest position.
+#: Rounding of the low-rank updates is about 1e-13 relative, so true ties (duplicated
+#: features) are never split by noise, while distinct gains differ by far more.
+TIE_RTOL = 1e-10
+
+
+def pick_best(gains: np.ndarray, positions: np.ndarray) -> int:
+    """Index into ``positions`` of the best gain; ties (see :data:`TIE_RTOL`) go to the lowest position."""
+    best = float(np.max(gains))
+    tie = gains >= best - TIE_RTOL * max(abs(best), np.finfo(float).tiny)
+    cand = np.flatnonzero(tie)
+    return int(cand[np.argmin(positions[cand])])
+
+
+def check_budget(budget: int | None, problem: Problem, allow_none: bool = False) -> int | None:
+    """Validate a budget ``k`` in ``[1, m]``."""
+    if budget is None:
+        if allow_none:
+            return None
+        raise InputError("A budget (number of features to select) is required.")
+    if problem.m == 0:
+        raise InputError("The problem has no candidate features to select from.")
+    try:
+        return check_int(budget, "budget", low=1, high=problem.m)
+    except InputError:
+        raise InputError(
+            f"The 'budget' must be an int in the range [1, {problem.m}] (the number of candidates); "
+            f"got {budget!r} instead."
+        ) from None
+
+
+@dataclass(frozen=True, eq=False)
+class Selection:
+    """Result of a selector.
+
+    Attributes
+    ----------
+    method : str
+        Registry name of the selector.
+    selected : (k,) int array
+        Chosen positions in the problem's candidates, in pick order.
+    ids : (k,) int array
+        User-facing ids of the chosen features (``problem.features.ids[selected]``).
+    gains : (k,) float array or None
+        Gain of each pick under the greedy objective (None for samplers).
+    seconds : float
+        Wall time of the selection itself.
+    draws : int or None
+        Number of random draws made by a sampler.
+    weights : (k,) float array or None
+        Multipliers of each chosen ``H^f`` in ``H(Phi)`` (Spielman-Srivastava reweighting), or None.
+    params : dict
+        Parameters of the selector.
+    problem : Problem
+        The problem; used to evaluate :attr:`measures` and :attr:`certificate` on demand.
+    """
+
+    method: str
+    selected: np.ndarray
+    problem: Problem = field(repr=False)
+    gains: np.ndarray | None = None
+    seconds: float = 0.0
+    draws: int | None = None
+    weights: np.ndarray | None = None
+    params: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def ids(self) -> np.ndarray:
+        return self.problem.features.ids[self.selected]
+
+    def information(self) -> np.ndarray:
+        """``H(Phi)`` of this selection, dense (n, n)."""
+        return self.problem.information(self.selected, self.weights)
+
+    @cached_property
+    def measures(self) -> dict[str, float]:
+        """``{"logdet", "trace_inverse", "spectral"}`` of ``H(Phi)`` (computed on first access)."""
+        return all_measures(self.information())
+
+    @cached_property
+    def certificate(self) -> float:
+        """``lambda_min(H(Theta)^-1/2 H(Phi) H(Theta)^-1/2)`` (computed on first access)."""
+        return certificate(self.problem, self.selected, self.weights)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary: ``selected``, ``ids``, ``gains``, ``measures``, ``certificate``, timing."""
+        return {
+            "method": self.method,
+            "params": self.params,
+            "selected": [int(f) for f in self.selected],
+            "ids": [int(f) for f in self.ids],
+            "gains": None if self.gains is None else [float(g) for g in self.gains],
+            "draws": self.draws,
+            "weights": None if self.weights is None else [float(w) for w in self.weights],
+            "measures": self.measures,
+            "certificate": self.certificate,
+            "seconds": self.seconds,
+        }
+
+
+@runtime_checkable
+class Selector(Protocol):
+    """A feature selector: ``select(problem, budget, rng)`` returns a :class:`Selection`."""
+
+    name: str
+
+    def select(self, problem: Problem, budget: int | None = None, rng=None) -> Selection:
+        ...
+
+
+class _Timer:
+    def __enter__(self):
+        self.t0 = time.perf_counter()
+        return self
+
+    def __exit__(self, *exc):
+        self.seconds = time.perf_counter() - self.t0

@@ -1,0 +1,163 @@
+"""Greedy selectors: exact greedy, lazy greedy (Minoux) and stochastic greedy (Mirzasoleiman et al.)."""
+
+from __future__ import annotations
+
+import heapq
+import math
+
+import numpy as np
+
+from .._validation import check_float, check_random_state
+from ..errors import InputError
+from ..measures import Objective, get_objective
+from ..problem import Problem
+from .base import TIE_RTOL, Selection, _Timer, check_budget, pick_best
+
+__all__ = ["Greedy", "LazyGreedy", "StochasticGreedy"]
+
+
+def _measure_name(objective) -> str:
+    return getattr(objective, "name", type(objective).__name__)
+
+
+class Greedy:
+    """Pick, ``budget`` times, the candidate with the largest gain of the objective.
+
+    The set is exactly the one a from-scratch recomputation of the measure would pick;
+    gains come from low-rank updates on the supports (:mod:`netfeat.measures`).  Ties
+    (within :data:`~netfeat.selection.base.TIE_RTOL`) go to the lowest position.
+
+    Parameters
+    ----------
+    measure : {"logdet", "trace", "spectral"} or Objective
+    """
+
+    name = "greedy"
+
+    def __init__(self, measure: "str | Objective" = "logdet"):
+        self.objective = get_objective(measure)
+
+    def select(self, problem: Problem, budget: int | None = None, rng=None) -> Selection:
+        k = check_budget(budget, problem)
+        obj = self.objective
+        with _Timer() as t:
+            obj.initialize(problem)
+            remaining = np.arange(problem.m)
+            chosen, gains = [], []
+            for _ in range(k):
+                g = obj.gains(remaining)
+                j = pick_best(g, remaining)
+                f = int(remaining[j])
+                obj.commit(f)
+                chosen.append(f)
+                gains.append(float(g[j]))
+                remaining = np.delete(remaining, j)
+        return Selection(self.name, np.array(chosen, dtype=np.int64), problem, gains=np.array(gains),
+                         seconds=t.seconds, params={"measure": _measure_name(obj), "budget": k})
+
+
+class LazyGreedy:
+    """Minoux's lazy greedy for a submodular objective (log det): the same picks as :class:`Greedy`.
+
+    Stale gains are upper bounds (diminishing returns), so a candidate whose fresh gain
+    beats every other bound is the greedy choice; candidates within the tie tolerance are
+    all refreshed so the lowest position wins ties exactly as in :class:`Greedy`.
+    """
+
+    name = "lazy-greedy"
+
+    def __init__(self, measure: "str | Objective" = "logdet"):
+        self.objective = get_objective(measure)
+        if not getattr(self.objective, "submodular", False):
+            raise InputError(
+                f"lazy-greedy needs a submodular measure (logdet); '{_measure_name(self.objective)}' is not. "
+                "Use --method greedy for it."
+            )
+
+    def select(self, problem: Problem, budget: int | None = None, rng=None) -> Selection:
+        k = check_budget(budget, problem)
+        obj = self.objective
+        with _Timer() as t:
+            obj.initialize(problem)
+            first = obj.gains(np.arange(problem.m))
+            # Heap entries: (-bound, position, round at which the bound was computed).
+            heap = [(-float(g), int(f), 0) for f, g in enumerate(first)]
+            heapq.heapify(heap)
+            chosen, gains, evaluations = [], [], problem.m
+            for rnd in range(k):
+                while True:
+                    b, f, stamp = heap[0]
+                    if stamp != rnd:  # stale bound on top: refresh it
+                        heapq.heapreplace(heap, (-float(obj.gains(np.array([f]))[0]), f, rnd))
+                        evaluations += 1
+                        continue
+                    best = -b
+                    tol = TIE_RTOL * max(abs(best), np.finfo(float).tiny)
+                    # A stale bound that could still tie with `best` must be refreshed too.
+                    stale = [i for i, e in enumerate(heap) if e[2] != rnd and -e[0] >= best - tol]
+                    if not stale:
+                        break
+                    pos = np.array([heap[i][1] for i in stale])
+                    for i, g_ in zip(stale, obj.gains(pos)):
+                        heap[i] = (-float(g_), heap[i][1], rnd)
+                    evaluations += len(stale)
+                    heapq.heapify(heap)
+                best = -heap[0][0]
+                tol = TIE_RTOL * max(abs(best), np.finfo(float).tiny)
+                f, g = min((e[1], -e[0]) for e in heap if e[2] == rnd and -e[0] >= best - tol)
+                heap = [e for e in heap if e[1] != f]
+                heapq.heapify(heap)
+                obj.commit(f)
+                chosen.append(f)
+                gains.append(g)
+        return Selection(self.name, np.array(chosen, dtype=np.int64), problem, gains=np.array(gains),
+                         seconds=t.seconds,
+                         params={"measure": _measure_name(obj), "budget": k, "evaluations": evaluations})
+
+
+class StochasticGreedy:
+    """Stochastic greedy (Mirzasoleiman et al., AAAI 2015).
+
+    Each step evaluates a random subset of ``ceil((m / k) ln(1 / epsilon))`` remaining
+    candidates (without replacement) and takes the best.  For a monotone submodular
+    objective the result is within ``1 - 1/e - epsilon`` of optimal in expectation.
+
+    Parameters
+    ----------
+    measure : {"logdet", "trace", "spectral"} or Objective
+    epsilon : float in (0, 1)
+        Accuracy parameter (default 0.1: subsets of about 2.3 m / k).
+    """
+
+    name = "stochastic-greedy"
+
+    def __init__(self, measure: "str | Objective" = "logdet", epsilon: float = 0.1):
+        self.objective = get_objective(measure)
+        self.epsilon = check_float(epsilon, "epsilon", low=0.0, high=1.0, low_open=True, high_open=True)
+
+    def subset_size(self, m: int, k: int) -> int:
+        """``ceil((m / k) ln(1 / epsilon))``, at least 1."""
+        return max(1, math.ceil(m / k * math.log(1.0 / self.epsilon)))
+
+    def select(self, problem: Problem, budget: int | None = None, rng=None) -> Selection:
+        k = check_budget(budget, problem)
+        gen = check_random_state(rng)
+        obj = self.objective
+        size = self.subset_size(problem.m, k)
+        with _Timer() as t:
+            obj.initialize(problem)
+            remaining = np.arange(problem.m)
+            chosen, gains = [], []
+            for _ in range(k):
+                sub = np.sort(gen.choice(remaining, size=min(size, len(remaining)), replace=False))
+                g = obj.gains(sub)
+                j = pick_best(g, sub)
+                f = int(sub[j])
+                obj.commit(f)
+                chosen.append(f)
+                gains.append(float(g[j]))
+                remaining = remaining[remaining != f]
+        return Selection(self.name, np.array(chosen, dtype=np.int64), problem, gains=np.array(gains),
+                         seconds=t.seconds,
+                         params={"measure": _measure_name(obj), "budget": k, "epsilon": self.epsilon,
+                                 "subset_size": size})

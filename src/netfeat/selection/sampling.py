@@ -1,0 +1,111 @@
+"""Randomized samplers: leverage-score sampling (Algorithm 1) and the uniform baseline."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._validation import check_int, check_random_state
+from ..errors import InputError
+from ..problem import Problem
+from ..scores import leverage_scores
+from .base import Selection, _Timer, check_budget
+
+__all__ = ["LeverageSampler", "UniformSampler", "draw_distinct"]
+
+#: Draws made per vectorised batch in budget mode; any value gives the same picks
+#: for a given seed because batches are consumed in order.
+_CHUNK = 64
+
+
+def draw_distinct(p: np.ndarray, rng: np.random.Generator, budget: int | None, draws: int | None):
+    """I.i.d. draws from ``p`` with replacement, keeping first occurrences (PAPER-NOTES 6).
+
+    * ``draws=q``: exactly ``q`` draws (Algorithm 1), stopping early once ``budget`` distinct
+      features are held (if a budget is given).
+    * ``draws=None``: draw until ``budget`` distinct features are held.
+
+    Returns ``(chosen positions in first-draw order, number of draws, counts per chosen)``.
+    """
+    p = np.asarray(p, dtype=float)
+    support = int(np.count_nonzero(p > 0))
+    if budget is not None and draws is None and budget > support:
+        raise InputError(
+            f"Cannot draw {budget} distinct features: only {support} candidates have non-zero probability."
+        )
+    p = p / p.sum()
+    chosen: list[int] = []
+    seen: dict[int, int] = {}
+    made = 0
+    limit = np.inf if draws is None else draws
+    while made < limit and (budget is None or len(chosen) < budget):
+        batch = int(min(_CHUNK, limit - made))
+        for f in rng.choice(len(p), size=batch, p=p):
+            made += 1
+            f = int(f)
+            if f in seen:
+                seen[f] += 1
+            else:
+                seen[f] = 1
+                chosen.append(f)
+                if budget is not None and len(chosen) >= budget:
+                    break
+    counts = np.array([seen[f] for f in chosen], dtype=float)
+    return np.array(chosen, dtype=np.int64), made, counts
+
+
+class _Sampler:
+    name = "sampler"
+
+    def __init__(self, draws: int | None = None, reweight: bool = False):
+        self.draws = None if draws is None else check_int(draws, "draws", low=1)
+        self.reweight = bool(reweight)
+
+    def _probabilities(self, problem: Problem) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def select(self, problem: Problem, budget: int | None = None, rng=None) -> Selection:
+        """Sample features; see the class docstring for the two modes."""
+        budget = check_budget(budget, problem, allow_none=self.draws is not None)
+        gen = check_random_state(rng)
+        with _Timer() as t:
+            p = self._probabilities(problem)
+            chosen, made, counts = draw_distinct(p, gen, budget, self.draws)
+            weights = None
+            if self.reweight:
+                # Spielman-Srivastava: each draw adds H^f / (q pi_f); repeats add up.
+                pn = p / p.sum()
+                weights = counts / (made * pn[chosen])
+        return Selection(
+            self.name, chosen, problem, seconds=t.seconds, draws=made, weights=weights,
+            params={"draws": self.draws, "reweight": self.reweight, "budget": budget},
+        )
+
+
+class LeverageSampler(_Sampler):
+    """Algorithm 1: i.i.d. draws from ``pi_f = r_f / n``, duplicates kept once.
+
+    Parameters
+    ----------
+    draws : int, optional
+        ``q``, the number of draws (Algorithm 1).  Without it, draw until ``budget``
+        distinct features are held (budget mode).  With both, stop at whichever comes first.
+    reweight : bool
+        Add each chosen ``H^f`` with weight ``count_f / (q pi_f)`` (Spielman-Srivastava) instead
+        of 1.  Off by default, as in the paper's algorithm.
+    """
+
+    name = "leverage"
+
+    def _probabilities(self, problem):
+        r = leverage_scores(problem).r
+        # Scores are non-negative in exact arithmetic; clip rounding below zero.
+        return np.maximum(r, 0.0)
+
+
+class UniformSampler(_Sampler):
+    """Uniform sampling baseline with the same two modes as :class:`LeverageSampler`."""
+
+    name = "uniform"
+
+    def _probabilities(self, problem):
+        return np.ones(problem.m)
