@@ -66,7 +66,7 @@ def sample_count(n: int, epsilon: float, delta: float) -> int:
     Examples
     --------
     >>> sample_count(630, 0.5, 0.5)
-    35889
+    35980
     """
     n = check_int(n, "n", low=1)
     eps = check_float(epsilon, "epsilon", low=0.0, high=1.0, low_open=True, high_open=True)

@@ -1,0 +1,187 @@
+"""Command line: ``netfeat problem|scores|select|run|bench|sweep``.
+
+Thin by design: it parses arguments, calls the library and prints.  Every
+:class:`~netfeat.errors.NetfeatError` (a ``ValueError``) becomes one line on
+stderr and exit status 2; nothing is left half-written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from .errors import NetfeatError
+
+__all__ = ["main", "build_parser", "register_command"]
+
+#: Sub-commands contributed by other modules: name -> (add_arguments, run).
+_EXTRA: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int]]] = {}
+
+
+def register_command(name: str, help: str, add_arguments, run) -> None:
+    """Let a module add a sub-command (used by the case study, benchmark and sweeps)."""
+    _EXTRA[name] = (help, add_arguments, run)
+
+
+class _Parser(argparse.ArgumentParser):
+    """ArgumentParser whose errors are one line and exit status 2."""
+
+    def error(self, message: str):  # noqa: D401 - argparse API
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _dump(obj: Any) -> str:
+    return json.dumps(obj, indent=None, allow_nan=False)
+
+
+def _cmd_problem_random(a: argparse.Namespace) -> int:
+    from .io import save_problem
+    from .scenarios import random_scene
+
+    scene = random_scene(a.robots, a.horizon, a.landmarks, a.seed, fov_deg=a.fov, max_range=a.range,
+                         sigma_vision=a.sigma_vision, alpha=a.alpha, beta=a.beta)
+    problem = scene.build_problem()
+    save_problem(a.output, problem)
+    print(f"wrote {a.output}: n = {problem.n} states, m = {problem.m} candidate features "
+          f"({len(problem.rejected)} landmarks left out: not triangulable)")
+    return 0
+
+
+def _cmd_scores(a: argparse.Namespace) -> int:
+    from .io import load_problem
+    from .scores import leverage_scores
+
+    problem = load_problem(a.file)
+    s = leverage_scores(problem)
+    if a.json:
+        print(_dump({"scores": s.r.tolist(), "pi": s.pi.tolist()}))
+    else:
+        print(f"n = {problem.n}, m = {problem.m}, sum r_f = {s.r.sum():.6f}")
+        print(f"{'pos':>5} {'id':>6} {'r_f':>12} {'pi_f':>12}")
+        for f in range(problem.m):
+            print(f"{f:5d} {int(problem.features.ids[f]):6d} {s.r[f]:12.6f} {s.pi[f]:12.6f}")
+    return 0
+
+
+def _cmd_select(a: argparse.Namespace) -> int:
+    from .io import load_problem
+    from .measures import all_measures
+    from .selection import SELECTORS, get_selector
+
+    problem = load_problem(a.file)
+    params: dict[str, Any] = {}
+    if a.method in ("leverage", "uniform"):
+        if a.draws is not None:
+            params["draws"] = a.draws
+        if a.reweight:
+            params["reweight"] = True
+    else:
+        if a.draws is not None:
+            raise NetfeatError(f"--draws applies to the samplers (leverage, uniform), not to '{a.method}'.")
+        params["measure"] = a.measure
+    if a.method == "stochastic-greedy" and a.epsilon is not None:
+        params["epsilon"] = a.epsilon
+    selector = get_selector(a.method, **params)
+    sel = selector.select(problem, a.budget, rng=a.seed)
+    before = all_measures(problem.prior)
+    out = sel.to_dict()
+    out["measures_before"] = before
+    if a.json:
+        print(_dump(out))
+    else:
+        print(f"method {sel.method} {sel.params}: {len(sel.selected)} of {problem.m} features in {sel.seconds * 1e3:.1f} ms")
+        print("selected (positions, pick order):", " ".join(map(str, sel.selected)))
+        print(f"{'measure':<14} {'before':>14} {'after':>14}")
+        for k in ("logdet", "trace_inverse", "spectral"):
+            print(f"{k:<14} {before[k]:14.6g} {sel.measures[k]:14.6g}")
+        print(f"certificate lambda_min(H(Theta)^-1/2 H(Phi) H(Theta)^-1/2) = {sel.certificate:.6g}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``netfeat`` argument parser."""
+    from . import __version__
+    from .measures import MEASURES
+    from .selection import SELECTORS
+
+    p = _Parser(prog="netfeat", description="Networked visual feature selection for robot teams.")
+    p.add_argument("--version", action="version", version=f"netfeat {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    pr = sub.add_parser("problem", help="make or export selection problems (netfeat-problem-v1 files)")
+    prs = pr.add_subparsers(dest="problem_command", required=True, parser_class=_Parser)
+    r = prs.add_parser("random", help="a random scene written as a problem file")
+    r.add_argument("--robots", type=int, default=3, help="number of robots N (default 3)")
+    r.add_argument("--horizon", type=int, default=5, help="horizon M (default 5)")
+    r.add_argument("--landmarks", type=int, default=50, help="number of landmarks (default 50)")
+    r.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    r.add_argument("--fov", type=float, default=90.0, help="camera field of view, degrees (default 90)")
+    r.add_argument("--range", type=float, default=8.0, help="camera range (default 8)")
+    r.add_argument("--sigma-vision", type=float, default=0.05, help="bearing noise sigma (default 0.05)")
+    r.add_argument("--alpha", type=float, default=1.0, help="network weight scale alpha (default 1)")
+    r.add_argument("--beta", type=float, default=1.0, help="network weight decay beta (default 1)")
+    r.add_argument("-o", "--output", required=True, help="output .npz file")
+    r.set_defaults(func=_cmd_problem_random)
+
+    s = sub.add_parser("scores", help="leverage scores r_f and probabilities pi_f of a problem file")
+    s.add_argument("file")
+    s.add_argument("--json", action="store_true", help='print {"scores": [...], "pi": [...]}')
+    s.set_defaults(func=_cmd_scores)
+
+    se = sub.add_parser("select", help="select features from a problem file")
+    se.add_argument("file")
+    se.add_argument("--method", required=True, choices=list(SELECTORS), metavar="NAME",
+                    help=f"one of: {', '.join(SELECTORS)}")
+    se.add_argument("--budget", type=int, required=True, help="number of features to select, 1..m")
+    se.add_argument("--draws", type=int, default=None, help="samplers: number of draws q (Algorithm 1)")
+    se.add_argument("--measure", default="logdet", choices=list(MEASURES), help="greedy objective (default logdet)")
+    se.add_argument("--epsilon", type=float, default=None, help="stochastic-greedy accuracy (default 0.1)")
+    se.add_argument("--reweight", action="store_true", help="samplers: Spielman-Srivastava weights 1/(q pi_f)")
+    se.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    se.add_argument("--json", action="store_true", help="print one JSON object")
+    se.set_defaults(func=_cmd_select)
+
+    problem_subparsers = prs
+    for name, (help_, add_args, run) in _EXTRA.items():
+        if name.startswith("problem "):
+            q = problem_subparsers.add_parser(name.split(" ", 1)[1], help=help_)
+        else:
+            q = sub.add_parser(name, help=help_)
+        add_args(q)
+        q.set_defaults(func=run)
+    return p
+
+
+def _load_extensions() -> None:
+    """Import the modules that register sub-commands (they import heavy libraries lazily)."""
+    import importlib
+
+    for mod in ("netfeat.experiments.cli", "netfeat.bench", "netfeat.experiments.sweep_cli"):
+        try:
+            importlib.import_module(mod)
+        except ModuleNotFoundError as exc:
+            if exc.name != mod:
+                raise
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``netfeat`` command; returns the exit status."""
+    _load_extensions()
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except NetfeatError as exc:
+        print(f"netfeat: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("netfeat: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
