@@ -18,12 +18,16 @@ from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
-import scipy.sparse as sp
 
+from ._linalg import flat_block_index
 from ._validation import PSD_RTOL, SYM_RTOL, check_array
 from .errors import InputError, NotPositiveDefiniteError
 
 __all__ = ["FeatureSet", "FeatureGroup"]
+
+#: Entries scattered per ``np.add.at`` call in :meth:`FeatureSet.add_to`: 4M entries keep the
+#: temporary flat positions at 32 MB whatever the problem size.
+_CHUNK_ENTRIES = 1 << 22
 
 
 @dataclass(frozen=True)
@@ -215,33 +219,76 @@ class FeatureSet:
         return FeatureSet(self.n, self.ptr, self.index, self.block_ptr, self.block, ids=self.ids,
                           probability=probability, validate=False)
 
-    def sum(self, positions: np.ndarray | None = None, weights: np.ndarray | None = None) -> np.ndarray:
-        """Dense ``sum_f c_f p_f H^f`` over ``positions`` (all by default), an ``(n, n)`` array.
-
-        Assembled through a sparse COO sum, never through per-feature dense matrices.
-        """
-        m = len(self)
-        coef = np.zeros(m)
+    def _coefficients(self, positions, weights) -> np.ndarray:
+        """``c_f`` of each feature for :meth:`sum`: ones, or the (summed) weights at ``positions``."""
+        coef = np.zeros(len(self))
         if positions is None:
             coef[:] = 1.0
         else:
             positions = np.asarray(positions, dtype=np.int64)
             np.add.at(coef, positions, 1.0 if weights is None else np.asarray(weights, float))
-        rows, cols, vals = [], [], []
+        return coef
+
+    def add_to(self, out: np.ndarray, positions: np.ndarray | None = None, weights: np.ndarray | None = None) -> np.ndarray:
+        """``out += sum_f c_f p_f H^f`` in place and return ``out``, a C-contiguous (n, n) float array.
+
+        ``positions`` (all by default) may repeat; ``weights`` are the ``c_f`` of each entry
+        (default 1).  Each group is scattered with one ``np.add.at`` on flat positions, in
+        chunks of at most :data:`_CHUNK_ENTRIES` entries: no per-feature dense matrix and no
+        COO copy of the data.
+        """
+        if out.shape != (self.n, self.n) or not out.flags.c_contiguous or out.dtype != np.float64:
+            raise InputError(f"'out' must be a C-contiguous float64 array of shape ({self.n}, {self.n}).")
+        coef = self._coefficients(positions, weights)
+        flat_out = out.reshape(-1)
         for g in self.groups:
             c = coef[g.positions]
-            keep = c != 0
-            if not np.any(keep):
-                continue
-            idx = g.index[keep]
-            s = g.size
-            rows.append(np.repeat(idx, s, axis=1).ravel())
-            cols.append(np.tile(idx, (1, s)).ravel())
-            vals.append((g.block[keep] * c[keep][:, None, None]).ravel())
-        if not rows:
-            return np.zeros((self.n, self.n))
-        M = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(self.n, self.n))
-        return M.toarray()
+            if np.all(c == 1.0):
+                idx, blk = g.index, g.block
+            else:
+                keep = np.flatnonzero(c)
+                if not len(keep):
+                    continue
+                idx, blk = g.index[keep], g.block[keep] * c[keep][:, None, None]
+            step = max(1, _CHUNK_ENTRIES // (g.size * g.size))
+            for a in range(0, len(idx), step):
+                np.add.at(flat_out, flat_block_index(idx[a:a + step], self.n).ravel(), blk[a:a + step].ravel())
+        return out
+
+    def sum(self, positions: np.ndarray | None = None, weights: np.ndarray | None = None) -> np.ndarray:
+        """Dense ``sum_f c_f p_f H^f`` over ``positions`` (all by default), an ``(n, n)`` array.
+
+        Scattered straight into the dense result (:meth:`add_to`), never through per-feature
+        dense matrices.
+        """
+        return self.add_to(np.zeros((self.n, self.n)), positions, weights)
+
+    @classmethod
+    def from_groups(cls, n: int, m: int, groups: list[tuple[np.ndarray, np.ndarray, np.ndarray]], ids=None) -> "FeatureSet":
+        """Build from blocks already stacked by support size, without validation.
+
+        ``groups`` holds ``(positions (g,), index (g, s), block (g, s, s))`` per support size;
+        every position in ``0..m-1`` appears in exactly one group, with ``s > 0``.  The stacks
+        become :attr:`groups` as they are (no second copy is gathered from the flat layout).
+        """
+        groups = sorted(groups, key=lambda t: t[1].shape[1])
+        sizes = np.zeros(m, dtype=np.int64)
+        for pos, idx, _ in groups:
+            sizes[pos] = idx.shape[1]
+        ptr = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        bptr = np.concatenate([[0], np.cumsum(sizes * sizes)]).astype(np.int64)
+        index = np.empty(ptr[-1], dtype=np.int64)
+        pieces: list = [None] * m
+        for pos, idx, blk in groups:
+            s = idx.shape[1]
+            index[ptr[pos][:, None] + np.arange(s)[None, :]] = idx
+            flat = blk.reshape(len(pos), s * s)
+            for r, f in enumerate(pos.tolist()):
+                pieces[f] = flat[r]
+        block = np.concatenate(pieces) if m else np.zeros(0)
+        fs = cls(int(n), ptr, index, bptr, block, ids=ids, validate=False)
+        fs.__dict__["groups"] = tuple(FeatureGroup(np.asarray(p, dtype=np.int64), i, b) for p, i, b in groups)
+        return fs
 
     @classmethod
     def from_blocks(cls, n: int, supports: list[np.ndarray], blocks: list[np.ndarray], ids=None, probability=None) -> "FeatureSet":

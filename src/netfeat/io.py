@@ -54,6 +54,9 @@ def atomic_write(path: str | os.PathLike, write, mode: str = "wb") -> Path:
             write(fh)
             fh.flush()
             os.fsync(fh.fileno())
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; give the file ordinary permissions
         os.replace(tmp, path)
     except BaseException:
         try:
@@ -128,7 +131,8 @@ def load_problem(path: str | os.PathLike, validate: bool = True) -> Problem:
         if "format_version" not in data.files:
             raise ProblemFileError(f"'{path}' has no 'format_version'; it is not a netfeat-problem-v1 file.")
         version = _get(data, "format_version", path)
-        if version.shape != () or int(version) != FORMAT_VERSION:
+        # An integer scalar only: int() of a text or NaN version would raise a bare ValueError.
+        if version.shape != () or version.dtype.kind not in "iu" or int(version) != FORMAT_VERSION:
             raise ProblemFileError(
                 f"'{path}' has format_version {version.tolist()}; this netfeat reads version {FORMAT_VERSION}."
             )

@@ -19,12 +19,16 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from ._linalg import gather_blocks, spd_inverse
+from ._linalg import flat_block_index, spd_inverse
 from ._validation import check_float, check_int
 from .errors import InputError
 from .problem import Problem
 
 __all__ = ["LeverageScores", "leverage_scores", "sample_count", "certificate"]
+
+#: Support-block entries gathered at once in :func:`leverage_scores`: 4M entries keep the
+#: temporaries (flat positions and gathered values) at 64 MB at any problem size.
+_CHUNK_ENTRIES = 1 << 22
 
 
 @dataclass(frozen=True)
@@ -50,12 +54,21 @@ def leverage_scores(problem: Problem) -> LeverageScores:
     m = problem.m
     if m == 0:
         raise InputError("The problem has no candidate features; there is nothing to score.")
-    H = problem.information(None)
-    sigma = spd_inverse(H, "full information matrix H(Theta)")
-    shared = float(np.sum(sigma * problem.prior)) / m  # Tr(Sigma H_tilde) / |Theta|
+    fs = problem.features
+    n = problem.n
+    # H(Theta) = H_tilde + sum_f H^f (eq. max_info_mat), scattered into one dense copy of the prior.
+    H = fs.add_to(np.array(problem.prior, dtype=np.float64, order="C", copy=True))
+    sigma = spd_inverse(H, "full information matrix H(Theta)", overwrite=True)
+    shared = float(np.vdot(sigma, problem.prior)) / m  # Tr(Sigma H_tilde) / |Theta|
     t = np.zeros(m)
-    for g in problem.features.groups:
-        t[g.positions] = np.einsum("gab,gab->g", gather_blocks(sigma, g.index), g.block)
+    sigma_flat = sigma.reshape(-1)
+    for g in fs.groups:
+        step = max(1, _CHUNK_ENTRIES // (g.size * g.size))
+        for a in range(0, len(g.positions), step):
+            rows = slice(a, a + step)
+            # Tr(Sigma_SS B_f) = sum_ab Sigma_SS[a, b] B_f[a, b]  (both symmetric)
+            sig_SS = sigma_flat.take(flat_block_index(g.index[rows], n))
+            t[g.positions[rows]] = np.einsum("gab,gab->g", sig_SS, g.block[rows])
     r = shared + t
     return LeverageScores(r=r, pi=r / problem.n, n=problem.n)
 

@@ -37,8 +37,8 @@ def rotation_zyx(alpha: np.ndarray, beta: np.ndarray, gamma: np.ndarray) -> np.n
     --------
     >>> import numpy as np
     >>> R = rotation_zyx(0.0, np.pi / 2, np.pi / 2)
-    >>> np.round(R @ np.array([0.0, 0.0, 1.0]), 12)  # a z-forward camera looks along +y
-    array([0., 1., 0.])
+    >>> np.round(R @ np.array([0.0, 0.0, 1.0]), 12) + 0.0  # the body z axis points along -y
+    array([ 0., -1.,  0.])
     """
     a, b, g = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (alpha, beta, gamma)))
     ca, sa, cb, sb, cg, sg = np.cos(a), np.sin(a), np.cos(b), np.sin(b), np.cos(g), np.sin(g)

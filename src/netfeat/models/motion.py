@@ -100,10 +100,12 @@ def motion_information(
         diag = S0i if k == 0 else Qi.copy()
         if k < M:
             diag = diag + AtQiA
-        blocks[k][k] = diag
+        # Sparse blocks: with M = 1 a list of equal-shape dense arrays would make sp.bmat
+        # see one 4-D array instead of a 2 x 2 grid of blocks.
+        blocks[k][k] = sp.csr_matrix(diag)
         if k < M:
-            blocks[k][k + 1] = off
-            blocks[k + 1][k] = off.T
+            blocks[k][k + 1] = sp.csr_matrix(off)
+            blocks[k + 1][k] = sp.csr_matrix(off.T)
     if M == 0:
         return sp.csr_matrix(S0i)
     return sp.bmat(blocks, format="csr")

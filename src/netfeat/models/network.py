@@ -51,7 +51,7 @@ def exponential_weights(
     --------
     >>> import numpy as np
     >>> w = exponential_weights(np.array([[0.0, 0, 0], [1.0, 0, 0]]), alpha=2.0, beta=1.0)
-    >>> round(float(w[0, 1]), 6) == round(2 * np.exp(-1), 6)
+    >>> bool(round(float(w[0, 1]), 6) == round(2 * np.exp(-1), 6))
     True
     """
     alpha = check_float(alpha, "alpha", low=0.0)

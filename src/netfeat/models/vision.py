@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._validation import check_array, check_float
+from .._linalg import blas_threads
 from ..errors import InputError
 from ..features import FeatureSet
 from .geometry import skew
@@ -172,50 +173,46 @@ def feature_information(
     count = np.bincount(lm, minlength=L)
     start = np.concatenate([[0], np.cumsum(count)])
     S = np.zeros((L, 3, 3))
-    np.add.at(S, lm, G)
-    ev = np.linalg.eigvalsh(S)
+    seen = np.flatnonzero(count)
+    if len(seen):
+        S[seen] = np.add.reduceat(G, start[seen], axis=0)  # S = sum_o w_o P_o; observations are grouped by landmark
+    with blas_threads(1):
+        ev = np.linalg.eigvalsh(S)
+    ok = (count >= 2) & (ev[:, 0] > triangulation_rtol * ev[:, 2])
     rejected: dict[int, str] = {}
-    ok = np.zeros(L, dtype=bool)
-    for l in range(L):
+    for l in np.flatnonzero(~ok).tolist():
         if count[l] == 0:
             rejected[l] = "not visible from any camera over the horizon"
         elif count[l] == 1:
             rejected[l] = "seen in a single frame: a single bearing cannot triangulate it"
-        elif ev[l, 0] <= triangulation_rtol * ev[l, 2]:
+        else:
             rejected[l] = (
                 f"not triangulable: its {count[l]} bearings are (nearly) parallel "
                 f"(lambda_min/lambda_max of E^T E = {ev[l, 0] / ev[l, 2]:.2g} <= {triangulation_rtol:g})"
             )
-        else:
-            ok[l] = True
     kept = np.flatnonzero(ok)
-    sizes = 3 * count[kept]
-    ptr = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
-    bptr = np.concatenate([[0], np.cumsum(sizes * sizes)]).astype(np.int64)
-    index = np.empty(ptr[-1], dtype=np.int64)
-    block = np.empty(bptr[-1])
     blk_state = 3 * (N * kk + ii)
-    Sinv = np.zeros_like(S)
-    Sinv[kept] = np.linalg.inv(S[kept])
     pos_of = np.full(L, -1)
     pos_of[kept] = np.arange(len(kept))
-    for no in np.unique(count[kept]):
-        sel = kept[count[kept] == no]  # landmarks with `no` observations
-        obs = start[sel][:, None] + np.arange(no)[None, :]  # (g, no)
-        Gg = G[obs]  # (g, no, 3, 3)
-        KG = np.einsum("gab,gpbc->gpac", Sinv[sel], Gg)  # S^-1 G_p
-        cross = np.einsum("goab,gpbc->goapc", Gg, KG)  # G_o S^-1 G_p, (g, no, 3, no, 3)
-        Hb = -cross
-        o = np.arange(no)
-        Hb[:, o, :, o, :] += Gg.transpose(1, 0, 2, 3)
-        s = 3 * no
-        Hb = Hb.reshape(len(sel), s, s)
-        Hb = 0.5 * (Hb + Hb.transpose(0, 2, 1))
-        p = pos_of[sel]
-        idx = (blk_state[obs][:, :, None] + np.arange(3)[None, None, :]).reshape(len(sel), s)
-        index[ptr[p][:, None] + np.arange(s)[None, :]] = idx
-        block[bptr[p][:, None] + np.arange(s * s)[None, :]] = Hb.reshape(len(sel), -1)
-    fs = FeatureSet(n, ptr, index, bptr, block, ids=kept.astype(np.int64), validate=False)
+    groups = []
+    with blas_threads(1):
+        Sinv = np.linalg.inv(S[kept])
+        for no in np.unique(count[kept]):
+            sel = kept[count[kept] == no]  # landmarks with `no` observations
+            g, s = len(sel), 3 * no
+            obs = start[sel][:, None] + np.arange(no)[None, :]  # (g, no)
+            C = G[obs].reshape(g, s, 3)  # [G_1; ...; G_no], rows (o, a)
+            # H^f = blkdiag(G_o) - C S^-1 C^T  (eq. Hf_mat with F^T F = blkdiag(G_o), F^T E = -C)
+            X = C @ (Sinv[pos_of[sel]] @ C.transpose(0, 2, 1))  # G_o (S^-1 G_p), (g, s, s)
+            np.negative(X, out=X)
+            # The diagonal 3 x 3 blocks X[o, o] as a writable (g, no, 3, 3) view: += G_o.
+            e = X.itemsize
+            np.lib.stride_tricks.as_strided(X, (g, no, 3, 3), (s * s * e, (3 * s + 3) * e, s * e, e))[...] += C.reshape(g, no, 3, 3)
+            Hb = np.add(X, X.transpose(0, 2, 1))  # exactly symmetric
+            Hb *= 0.5
+            idx = (blk_state[obs][:, :, None] + np.arange(3)[None, None, :]).reshape(g, s)
+            groups.append((pos_of[sel], idx, Hb))
+    fs = FeatureSet.from_groups(n, len(kept), groups, ids=kept.astype(np.int64))
     return VisionTerms(fs, rejected)
 
 

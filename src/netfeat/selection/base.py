@@ -70,6 +70,8 @@ class Selection:
         Multipliers of each chosen ``H^f`` in ``H(Phi)`` (Spielman-Srivastava reweighting), or None.
     params : dict
         Parameters of the selector.
+    scores : (m,) float array or None
+        Leverage scores ``r_f`` of all candidates when the selector computed them.
     problem : Problem
         The problem; used to evaluate :attr:`measures` and :attr:`certificate` on demand.
     """
@@ -82,6 +84,7 @@ class Selection:
     draws: int | None = None
     weights: np.ndarray | None = None
     params: dict[str, Any] = field(default_factory=dict)
+    scores: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def ids(self) -> np.ndarray:

@@ -20,12 +20,28 @@ def _measure_name(objective) -> str:
     return getattr(objective, "name", type(objective).__name__)
 
 
+def _pools(problem: Problem) -> list[np.ndarray]:
+    """Candidate positions in order of consideration: informative ones, then those without information.
+
+    A feature with survival probability ``p_f = 0`` (or an empty support) adds nothing to
+    ``H(Phi)``: its gain is zero, up to the rounding of the spectral oracle, so it could win a
+    tie against an informative feature whose gain is also (nearly) zero, and a stochastic-greedy
+    subset could hold nothing else.  The greedy selectors take such features only once every
+    informative candidate is chosen.  Without probabilities the first pool holds everything.
+    """
+    fs = problem.features
+    live = (fs.weights > 0) & (fs.sizes > 0)
+    return [pool for pool in (np.flatnonzero(live), np.flatnonzero(~live)) if len(pool)]
+
+
 class Greedy:
     """Pick, ``budget`` times, the candidate with the largest gain of the objective.
 
     The set is exactly the one a from-scratch recomputation of the measure would pick;
     gains come from low-rank updates on the supports (:mod:`netfeat.measures`).  Ties
-    (within :data:`~netfeat.selection.base.TIE_RTOL`) go to the lowest position.
+    (within :data:`~netfeat.selection.base.TIE_RTOL`) go to the lowest position.  Candidates
+    without expected information (survival probability ``p_f = 0``) are taken only after every
+    informative one, here and in the other greedy selectors.
 
     Parameters
     ----------
@@ -42,16 +58,19 @@ class Greedy:
         obj = self.objective
         with _Timer() as t:
             obj.initialize(problem)
-            remaining = np.arange(problem.m)
+            pools = _pools(problem)
             chosen, gains = [], []
             for _ in range(k):
+                remaining = pools[0]
                 g = obj.gains(remaining)
                 j = pick_best(g, remaining)
                 f = int(remaining[j])
                 obj.commit(f)
                 chosen.append(f)
                 gains.append(float(g[j]))
-                remaining = np.delete(remaining, j)
+                pools[0] = np.delete(remaining, j)
+                if not len(pools[0]):
+                    pools.pop(0)
         return Selection(self.name, np.array(chosen, dtype=np.int64), problem, gains=np.array(gains),
                          seconds=t.seconds, params={"measure": _measure_name(obj), "budget": k})
 
@@ -80,11 +99,16 @@ class LazyGreedy:
         with _Timer() as t:
             obj.initialize(problem)
             first = obj.gains(np.arange(problem.m))
-            # Heap entries: (-bound, position, round at which the bound was computed).
-            heap = [(-float(g), int(f), 0) for f, g in enumerate(first)]
+            # Heap entries: (-bound, position, round at which the bound was computed).  Candidates
+            # without information wait in a reserve until the informative ones are all chosen.
+            pools = _pools(problem)
+            heap = [(-float(first[f]), int(f), 0) for f in pools.pop(0)]
             heapq.heapify(heap)
             chosen, gains, evaluations = [], [], problem.m
             for rnd in range(k):
+                if not heap:
+                    heap = [(-float(first[f]), int(f), 0) for f in pools.pop(0)]  # stale bounds: refreshed below
+                    heapq.heapify(heap)
                 while True:
                     b, f, stamp = heap[0]
                     if stamp != rnd:  # stale bound on top: refresh it
@@ -146,9 +170,10 @@ class StochasticGreedy:
         size = self.subset_size(problem.m, k)
         with _Timer() as t:
             obj.initialize(problem)
-            remaining = np.arange(problem.m)
+            pools = _pools(problem)
             chosen, gains = [], []
             for _ in range(k):
+                remaining = pools[0]
                 sub = np.sort(gen.choice(remaining, size=min(size, len(remaining)), replace=False))
                 g = obj.gains(sub)
                 j = pick_best(g, sub)
@@ -156,7 +181,9 @@ class StochasticGreedy:
                 obj.commit(f)
                 chosen.append(f)
                 gains.append(float(g[j]))
-                remaining = remaining[remaining != f]
+                pools[0] = remaining[remaining != f]
+                if not len(pools[0]):
+                    pools.pop(0)
         return Selection(self.name, np.array(chosen, dtype=np.int64), problem, gains=np.array(gains),
                          seconds=t.seconds,
                          params={"measure": _measure_name(obj), "budget": k, "epsilon": self.epsilon,

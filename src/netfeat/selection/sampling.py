@@ -60,16 +60,39 @@ class _Sampler:
         self.draws = None if draws is None else check_int(draws, "draws", low=1)
         self.reweight = bool(reweight)
 
-    def _probabilities(self, problem: Problem) -> np.ndarray:  # pragma: no cover - abstract
+    def _probabilities(self, problem: Problem) -> tuple[np.ndarray, np.ndarray | None]:  # pragma: no cover
+        """``(sampling weights, leverage scores or None)``."""
         raise NotImplementedError
 
-    def select(self, problem: Problem, budget: int | None = None, rng=None) -> Selection:
-        """Sample features; see the class docstring for the two modes."""
+    def select(self, problem: Problem, budget: int | None = None, rng=None, keys: np.ndarray | None = None) -> Selection:
+        """Sample features; see the class docstring for the two modes.
+
+        ``keys`` (m,) positive floats, optional: budget mode by an exponential race instead of
+        draws.  With ``keys[f] ~ Exp(1)`` i.i.d., taking the ``budget`` smallest ``keys[f] / p_f``
+        is distributed exactly like drawing with replacement until ``budget`` distinct features
+        are held (both are successive sampling without replacement, in the same order).  Holding
+        the keys of the same landmarks fixed from one planning step to the next keeps the samples
+        coherent over time; the case study uses this (see :mod:`netfeat.experiments.casestudy`).
+        """
         budget = check_budget(budget, problem, allow_none=self.draws is not None)
         gen = check_random_state(rng)
+        if keys is not None:
+            if self.draws is not None or self.reweight or budget is None:
+                raise InputError("keys (exponential race) work in budget mode only, without draws or reweighting.")
+            keys = np.asarray(keys, dtype=float)
+            if keys.shape != (problem.m,) or np.any(~(keys > 0)) or not np.all(np.isfinite(keys)):
+                raise InputError(f"keys must be {problem.m} positive finite numbers, one per candidate.")
         with _Timer() as t:
-            p = self._probabilities(problem)
-            chosen, made, counts = draw_distinct(p, gen, budget, self.draws)
+            p, scores = self._probabilities(problem)
+            if keys is not None:
+                with np.errstate(divide="ignore"):
+                    race = np.where(p > 0, keys / np.where(p > 0, p, 1.0), np.inf)
+                order = np.argsort(race, kind="stable")[:budget]
+                if not np.all(np.isfinite(race[order])):
+                    raise InputError(f"Cannot pick {budget} distinct features: too few have non-zero probability.")
+                chosen, made, counts = order.astype(np.int64), None, np.ones(len(order))
+            else:
+                chosen, made, counts = draw_distinct(p, gen, budget, self.draws)
             weights = None
             if self.reweight:
                 # Spielman-Srivastava: each draw adds H^f / (q pi_f); repeats add up.
@@ -77,7 +100,7 @@ class _Sampler:
                 weights = counts / (made * pn[chosen])
         return Selection(
             self.name, chosen, problem, seconds=t.seconds, draws=made, weights=weights,
-            params={"draws": self.draws, "reweight": self.reweight, "budget": budget},
+            params={"draws": self.draws, "reweight": self.reweight, "budget": budget}, scores=scores,
         )
 
 
@@ -99,7 +122,7 @@ class LeverageSampler(_Sampler):
     def _probabilities(self, problem):
         r = leverage_scores(problem).r
         # Scores are non-negative in exact arithmetic; clip rounding below zero.
-        return np.maximum(r, 0.0)
+        return np.maximum(r, 0.0), r
 
 
 class UniformSampler(_Sampler):
@@ -108,4 +131,4 @@ class UniformSampler(_Sampler):
     name = "uniform"
 
     def _probabilities(self, problem):
-        return np.ones(problem.m)
+        return np.ones(problem.m), None

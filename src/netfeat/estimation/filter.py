@@ -1,0 +1,158 @@
+"""An exact information filter for the team and the landmarks it tracks.
+
+The joint state is ``[x_t; y_1; ...; y_L]``: the team's positions (3N) and the
+positions of the landmarks currently tracked.  Everything is linear and Gaussian:
+
+* motion ``x_{t+1} = A x_t + B u_t + delta``, ``delta ~ N(0, I_N (x) Lambda)``
+  (eq. robot_dynamics_team): augment, then marginalise ``x_t`` (Schur complement);
+* relative measurements ``xi_ij = x_i - x_j + zeta``, ``zeta ~ N(0, I_3 / w_ij)``
+  (eq. relative_meas with ``P^-1 = W (x) I_3``);
+* bearings ``z = J (x_i - y_f) + eta``, ``J = U R^T``, ``eta ~ N(0, sigma_i^2 I_3)``
+  (eq. noisy_vision_model_ith_alt).
+
+Landmarks are unknown: they enter with *no* prior (zero information) and are
+marginalised out, with a pseudo-inverse Schur complement (exact for a flat prior:
+a PSD matrix's off-diagonal block lies in the range of its diagonal block), when the
+selection stops tracking them.  A landmark tracked again later enters as a new
+unknown; that discards the tie between its two tracks, which loses information but
+keeps the filter exactly consistent.  The team marginal ``N(mu_t, Sigma_t)`` is the
+Schur complement over the tracked landmarks.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["TeamFilter"]
+
+#: Eigenvalues below ``PINV_RTOL * lambda_max`` of a landmark block count as zero in the
+#: pseudo-inverse: a landmark seen along one bearing only has an exactly null direction,
+#: which rounding fills to about 1e-16 relative.
+PINV_RTOL = 1e-10
+
+
+def _pinv_psd(A: np.ndarray) -> np.ndarray:
+    if A.size == 0:
+        return A
+    w, V = np.linalg.eigh(0.5 * (A + A.T))
+    keep = w > PINV_RTOL * max(float(w[-1]), np.finfo(float).tiny)
+    return (V[:, keep] / w[keep]) @ V[:, keep].T
+
+
+class TeamFilter:
+    """Information filter over the team state and its tracked landmarks.
+
+    Parameters
+    ----------
+    mean : (N, 3) float array
+        Initial estimate ``mu_0``.
+    covariance : (3N, 3N) float array
+        Initial covariance ``Sigma_0``.
+    """
+
+    def __init__(self, mean: np.ndarray, covariance: np.ndarray):
+        mean = np.asarray(mean, dtype=float)
+        self.N = mean.shape[0]
+        self.d = 3 * self.N
+        Hx = np.linalg.inv(covariance)
+        self.J = 0.5 * (Hx + Hx.T)  # joint information matrix
+        self.h = self.J @ mean.ravel()  # joint information vector
+        self.landmarks: list[int] = []  # ids of tracked landmarks, in state order
+
+    # -- bookkeeping -----------------------------------------------------------
+    def _slot(self, landmark: int) -> int:
+        """State offset of a landmark, adding it with zero information if new."""
+        try:
+            return self.d + 3 * self.landmarks.index(landmark)
+        except ValueError:
+            self.landmarks.append(int(landmark))
+            self.J = np.pad(self.J, ((0, 3), (0, 3)))
+            self.h = np.pad(self.h, (0, 3))
+            return self.d + 3 * (len(self.landmarks) - 1)
+
+    def marginalize_landmarks(self, keep) -> None:
+        """Marginalise every tracked landmark not in ``keep`` (flat-prior Schur complement)."""
+        keep = set(int(k) for k in keep)
+        drop = [j for j, l in enumerate(self.landmarks) if l not in keep]
+        if not drop:
+            return
+        idx_drop = np.concatenate([self.d + 3 * j + np.arange(3) for j in drop])
+        mask = np.ones(len(self.h), dtype=bool)
+        mask[idx_drop] = False
+        idx_keep = np.flatnonzero(mask)
+        Jkd = self.J[np.ix_(idx_keep, idx_drop)]
+        P = _pinv_psd(self.J[np.ix_(idx_drop, idx_drop)])
+        self.J = self.J[np.ix_(idx_keep, idx_keep)] - Jkd @ P @ Jkd.T
+        self.J = 0.5 * (self.J + self.J.T)
+        self.h = self.h[idx_keep] - Jkd @ (P @ self.h[idx_drop])
+        self.landmarks = [l for j, l in enumerate(self.landmarks) if j not in set(drop)]
+
+    # -- filter steps ----------------------------------------------------------
+    def predict(self, control: np.ndarray, process_noise: np.ndarray, transition: np.ndarray | None = None) -> None:
+        """Motion step ``x+ = A x + u + delta``: augment with ``x+`` and marginalise ``x``.
+
+        ``control`` (N, 3) is ``B u``; ``process_noise`` is the (3N, 3N) team covariance.
+        """
+        d = self.d
+        A = np.eye(d) if transition is None else np.kron(np.eye(self.N), transition)
+        Qi = np.linalg.inv(process_noise)
+        Qi = 0.5 * (Qi + Qi.T)
+        u = np.asarray(control, dtype=float).ravel()
+        # Joint over (x, x+, y): factor (x+ - A x - u)^T Qi (x+ - A x - u).
+        Jxx = self.J[:d, :d] + A.T @ Qi @ A
+        Jxp = -A.T @ Qi  # (x, x+)
+        Jxy = self.J[:d, d:]
+        hx = self.h[:d] - A.T @ Qi @ u
+        hp = Qi @ u
+        # Marginalise x: blocks over (x+, y).
+        C = np.hstack([Jxp, Jxy])  # coupling of x with (x+, y)
+        Jrest = np.zeros((len(self.h), len(self.h)))
+        Jrest[:d, :d] = Qi
+        Jrest[d:, d:] = self.J[d:, d:]
+        L = np.linalg.cholesky(Jxx)
+        W = np.linalg.solve(L, C)
+        self.J = Jrest - W.T @ W
+        self.J = 0.5 * (self.J + self.J.T)
+        hrest = np.concatenate([hp, self.h[d:]])
+        self.h = hrest - W.T @ np.linalg.solve(L, hx)
+
+    def update_relative(self, weights: np.ndarray, measurements: dict[tuple[int, int], np.ndarray]) -> None:
+        """Fuse ``xi_ij = x_i - x_j + zeta`` with information ``w_ij I_3`` for each measured pair."""
+        for (i, j), xi in measurements.items():
+            w = float(weights[i, j])
+            a, b = 3 * i, 3 * j
+            for (r, sr) in ((a, 1.0), (b, -1.0)):
+                for (c, sc) in ((a, 1.0), (b, -1.0)):
+                    self.J[r:r + 3, c:c + 3] += sr * sc * w * np.eye(3)
+            self.h[a:a + 3] += w * xi
+            self.h[b:b + 3] -= w * xi
+
+    def update_bearing(self, robot: int, landmark: int, jacobian: np.ndarray, z: np.ndarray, sigma: float) -> None:
+        """Fuse ``z = J (x_robot - y_landmark) + eta``, ``eta ~ N(0, sigma^2 I_3)``."""
+        s = self._slot(landmark)
+        a = 3 * robot
+        G = jacobian.T @ jacobian / sigma**2
+        g = jacobian.T @ z / sigma**2
+        self.J[a:a + 3, a:a + 3] += G
+        self.J[s:s + 3, s:s + 3] += G
+        self.J[a:a + 3, s:s + 3] -= G
+        self.J[s:s + 3, a:a + 3] -= G
+        self.h[a:a + 3] += g
+        self.h[s:s + 3] -= g
+
+    def team_information(self) -> tuple[np.ndarray, np.ndarray]:
+        """Marginal information ``(H_t, b_t)`` of the team state (landmarks marginalised)."""
+        d = self.d
+        if len(self.h) == d:
+            return self.J.copy(), self.h.copy()
+        Jxy = self.J[:d, d:]
+        P = _pinv_psd(self.J[d:, d:])
+        H = self.J[:d, :d] - Jxy @ P @ Jxy.T
+        return 0.5 * (H + H.T), self.h[:d] - Jxy @ (P @ self.h[d:])
+
+    def estimate(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(mu_t (N, 3), Sigma_t (3N, 3N), H_t (3N, 3N))`` of the team."""
+        H, b = self.team_information()
+        cov = np.linalg.inv(H)
+        cov = 0.5 * (cov + cov.T)
+        return (cov @ b).reshape(self.N, 3), cov, H

@@ -1,0 +1,1 @@
+"""Experiments: the paper's case study (:mod:`.casestudy`), its run folder (:mod:`.run`) and configs."""

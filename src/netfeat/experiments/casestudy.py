@@ -1,0 +1,279 @@
+"""The case study of section VI: a receding-horizon simulation with a real estimator.
+
+At each step ``t`` (:func:`simulate`):
+
+1. plan the window ``[t : t+M]`` from the current estimate ``mu_t`` (anticipation): the first
+   step at ``mu_t``, later ones at the reference that the control law steers to;
+2. build ``H_bar`` (with ``Sigma_t`` the filter's covariance), the network term and ``H^f`` of
+   every planned-visible, triangulable landmark, and select ``budget`` of them;
+3. move the true robots, ``x_{t+1} = x_t + u_t + delta`` with ``u_t = x_ref_{t+1} - mu_t``
+   (eq. control_input_ith_mu), so that estimation error feeds back into motion;
+4. draw the relative measurements of every linked pair and the bearings of the selected
+   landmarks seen at ``t+1`` from the linear models the planner used, and fuse them with the
+   information filter (:class:`~netfeat.estimation.TeamFilter`); landmarks are unknown to it.
+
+Samplers and tracks
+-------------------
+A landmark informs the motion between two steps only if it is tracked at both.  Drawing
+Algorithm 1 afresh at every step re-selects different landmarks each time, so tracks last
+one step.  With ``coherent_sampling`` (the default) the samplers draw their budget by an
+exponential race with one Exp(1) key per landmark held for the whole run: at every step the
+choice is distributed exactly as Algorithm 1's draw-until-``budget``-distinct (both are
+successive sampling proportional to ``pi``), but a landmark stays selected while its
+probability stays high.  ``coherent_sampling = false`` gives independent draws per step.
+
+The planner's geometry (bearings, visibility, link weights at ``t+1``) is evaluated at the
+planned positions, and measurements are drawn from exactly that linear model, so the filter is
+exactly consistent (its NEES follows a chi-square law; tested).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..estimation import TeamFilter
+from ..models.network import exponential_weights
+from ..models.vision import camera_centres, observation_jacobians
+from ..problem import Problem
+from ..scenarios.paper import PaperScenario, paper_landmarks, reference_positions, stream, window_scene
+from ..selection import get_selector
+
+__all__ = ["TrialResult", "simulate", "selector_for", "problem_at", "time_one_step", "MIN_WEIGHT"]
+
+#: Links weaker than this (relative to alpha) carry no measurement: their noise standard
+#: deviation would exceed 1e6 times that of a unit link, so they add nothing but rounding.
+MIN_WEIGHT = 1e-12
+
+
+@dataclass
+class TrialResult:
+    """Everything one trial records, indexed by time step ``0..steps``.
+
+    Attributes
+    ----------
+    scenario : PaperScenario
+    truth, estimate : (T+1, N, 3) float arrays
+        True positions ``x_t`` and estimates ``mu_t``.
+    theta : (T+1,) float array
+        Localization error ``||x_t - mu_t||`` (eq. estimation_error).
+    psi : (T+1,) float array
+        Covariance ratio ``lambda_max(Sigma_t) / lambda_min(I_N (x) Lambda)`` (eq. estimation_covariance_ratio).
+    spectral : (T+1,) float array
+        ``rho_lambda(H_t) = lambda_max(Sigma_t)`` of the filter.
+    nees : (T+1,) float array
+        ``(x_t - mu_t)^T Sigma_t^-1 (x_t - mu_t)``, chi-square with 3N dof when consistent.
+    selection_seconds, build_seconds, filter_seconds : (T,) float arrays
+        Time of the selection, of building the problem, and of the filter update, per step.
+    candidates : (T,) int array
+        Number of candidate features per step.
+    selected : list of (k,) int arrays
+        Landmark ids selected at each step.
+    pi : list of (m,) float arrays
+        ``pi_f = r_f / n`` of every candidate at each step (leverage runs only, else empty).
+    planned : dict[str, (T,) float array]
+        Measures of the planned window ``H(Phi_t)`` at the steps listed in ``planned_steps``.
+    """
+
+    scenario: PaperScenario
+    truth: np.ndarray
+    estimate: np.ndarray
+    theta: np.ndarray
+    psi: np.ndarray
+    spectral: np.ndarray
+    nees: np.ndarray
+    selection_seconds: np.ndarray
+    build_seconds: np.ndarray
+    filter_seconds: np.ndarray
+    candidates: np.ndarray
+    selected: list = field(default_factory=list)
+    pi: list = field(default_factory=list)
+    planned_steps: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    planned: dict = field(default_factory=dict)
+
+
+def selector_for(sc: PaperScenario):
+    """The selector object of a scenario's ``method`` (greedy ones use ``greedy_measure``)."""
+    if sc.method in ("leverage", "uniform"):
+        return get_selector(sc.method)
+    return get_selector(sc.method, measure=sc.greedy_measure)
+
+
+class _Loop:
+    """State of one running trial; :meth:`step` advances it by one time step."""
+
+    def __init__(self, sc: PaperScenario):
+        self.sc = sc
+        self.N = sc.robots
+        self.landmarks = paper_landmarks(sc)
+        self.rng_process = stream(sc.seed, "process")
+        self.rng_meas = stream(sc.seed, "measurement")
+        self.rng_sel = stream(sc.seed, "selection")
+        self.selector = selector_for(sc)
+        # One Exp(1) key per landmark for the samplers' coherent exponential race (see select()).
+        self.keys = stream(sc.seed, "selection").exponential(size=len(self.landmarks)) if sc.coherent_sampling else None
+        S0 = sc.initial_std**2 * np.eye(3 * self.N)
+        mu0 = reference_positions(sc, [0])[0]
+        self.x = mu0 + stream(sc.seed, "initial").normal(0.0, sc.initial_std, size=mu0.shape)
+        self.filter = TeamFilter(mu0, S0)
+        self.Q = np.kron(np.eye(self.N), sc.process_noise)
+        self.t = 0
+
+    def plan(self) -> Problem:
+        mu, cov, _ = self.filter.estimate()
+        self.scene = window_scene(self.sc, self.t, mu, cov, self.landmarks)
+        self.mu = mu
+        return self.scene.build_problem(validate=False)
+
+    def select(self, problem: Problem):
+        if problem.m == 0:
+            return None, np.zeros(0, dtype=np.int64)
+        k = min(self.sc.budget, problem.m)
+        if self.keys is not None and self.sc.method in ("leverage", "uniform"):
+            sel = self.selector.select(problem, k, rng=self.rng_sel, keys=self.keys[problem.features.ids])
+        else:
+            sel = self.selector.select(problem, k, rng=self.rng_sel)
+        return sel, problem.features.ids[sel.selected]
+
+    def advance(self, chosen_ids: np.ndarray) -> None:
+        sc, N, scene, f = self.sc, self.N, self.scene, self.filter
+        f.marginalize_landmarks(chosen_ids)
+        ref_next = reference_positions(sc, [self.t + 1])[0]
+        u = ref_next - self.mu
+        self.x = self.x + u + self.rng_process.multivariate_normal(np.zeros(3), sc.process_noise, size=N)
+        f.predict(u, self.Q)
+        # Relative measurements at t+1, weights at the planned positions (P = (W (x) I_3)^-1).
+        W = exponential_weights(scene.positions[1], sc.alpha, sc.beta)
+        meas = {}
+        for i in range(N):
+            for j in range(i + 1, N):
+                if W[i, j] > MIN_WEIGHT * max(sc.alpha, np.finfo(float).tiny):
+                    meas[(i, j)] = self.x[i] - self.x[j] + self.rng_meas.normal(0.0, W[i, j] ** -0.5, size=3)
+        f.update_relative(W, meas)
+        # Bearings of the selected landmarks seen at t+1, with J = U R^T at the planned pose.
+        if len(chosen_ids):
+            R = scene.camera_rotation[1]
+            c = camera_centres(scene.positions[1:2], scene.camera_rotation[1:2], scene.camera_offset)[0]
+            for l in chosen_ids:
+                seen = np.flatnonzero(scene.visible[l, 1])
+                if not len(seen):
+                    continue
+                d = self.landmarks[l] - c[seen]
+                b = d / np.linalg.norm(d, axis=1, keepdims=True)
+                J = observation_jacobians(b, R[seen])
+                for i, Ji in zip(seen, J):
+                    z = Ji @ (self.x[i] - self.landmarks[l]) + self.rng_meas.normal(0.0, sc.sigma_vision, size=3)
+                    f.update_bearing(int(i), int(l), Ji, z, sc.sigma_vision)
+        self.t += 1
+
+
+def simulate(sc: PaperScenario, planned_every: int = 0) -> TrialResult:
+    """Run one trial of the case study (see module docstring).
+
+    Parameters
+    ----------
+    sc : PaperScenario
+        All parameters, including ``method``, ``beta`` and ``seed``.
+    planned_every : int
+        Also evaluate the three measures of the planned window ``H(Phi_t)`` every that many
+        steps (0: never).  Costs a dense factorisation of ``n x n`` each time.
+    """
+    from ..measures import all_measures
+
+    loop = _Loop(sc)
+    T, N = sc.steps, sc.robots
+    truth = np.zeros((T + 1, N, 3))
+    est = np.zeros((T + 1, N, 3))
+    theta, psi, spec, nees = (np.zeros(T + 1) for _ in range(4))
+    tsel, tbuild, tfilt = (np.zeros(T) for _ in range(3))
+    cand = np.zeros(T, dtype=np.int64)
+    chosen_all, pis = [], []
+    planned_steps, planned = [], {"logdet": [], "trace_inverse": [], "spectral": []}
+    lam_min = float(np.linalg.eigvalsh(sc.process_noise)[0])  # lambda_min(I_N (x) Lambda)
+
+    def record(k):
+        mu, cov, H = loop.filter.estimate()
+        e = (loop.x - mu).ravel()
+        truth[k], est[k] = loop.x, mu
+        theta[k] = float(np.linalg.norm(e))
+        top = float(np.linalg.eigvalsh(cov)[-1])
+        spec[k] = top
+        psi[k] = top / lam_min
+        nees[k] = float(e @ H @ e)
+
+    record(0)
+    for t in range(T):
+        t0 = time.perf_counter()
+        problem = loop.plan()
+        t1 = time.perf_counter()
+        sel, ids = loop.select(problem)
+        tsel[t] = sel.seconds if sel is not None else 0.0
+        tbuild[t] = t1 - t0
+        cand[t] = problem.m
+        chosen_all.append(ids)
+        if sel is not None and sel.scores is not None:
+            pis.append(sel.scores / problem.n)
+        if planned_every and t % planned_every == 0 and sel is not None:
+            ms = all_measures(sel.information())
+            planned_steps.append(t)
+            for key in planned:
+                planned[key].append(ms[key])
+        t2 = time.perf_counter()
+        loop.advance(ids)
+        record(t + 1)
+        tfilt[t] = time.perf_counter() - t2
+    return TrialResult(
+        scenario=sc, truth=truth, estimate=est, theta=theta, psi=psi, spectral=spec, nees=nees,
+        selection_seconds=tsel, build_seconds=tbuild, filter_seconds=tfilt, candidates=cand,
+        selected=chosen_all, pi=pis, planned_steps=np.array(planned_steps, dtype=np.int64),
+        planned={k: np.array(v) for k, v in planned.items()},
+    )
+
+
+def problem_at(sc: PaperScenario, time_step: int) -> Problem:
+    """The selection problem the planner faces at step ``time_step`` of a trial (with scene keys).
+
+    The trial runs with ``sc.method`` up to ``time_step`` so that the estimate, and with it the
+    planned window, is the one the loop would see.
+    """
+    from ..errors import ConfigError
+
+    if not 0 <= int(time_step) < sc.steps:
+        raise ConfigError(f"The time step must be in [0, {sc.steps - 1}] (the scenario has {sc.steps} steps); got {time_step}.")
+    loop = _Loop(sc)
+    for _ in range(int(time_step)):
+        problem = loop.plan()
+        _, ids = loop.select(problem)
+        loop.advance(ids)
+    loop.plan()
+    return loop.scene.build_problem(validate=True)
+
+
+def time_one_step(method: str = "leverage", seed: int = 0, repeats: int = 5, warm_steps: int = 20,
+                  **scenario) -> dict[str, float]:
+    """Median seconds of one whole loop step (build + select + filter) at the paper size.
+
+    Runs ``warm_steps`` steps first so the filter tracks landmarks as in a real run.
+    Returns ``{"build", "select", "filter", "total"}`` medians over ``repeats`` further steps.
+    """
+    sc = PaperScenario(method=method, seed=seed, **scenario)
+    loop = _Loop(sc)
+    for _ in range(warm_steps):
+        problem = loop.plan()
+        _, ids = loop.select(problem)
+        loop.advance(ids)
+    rows = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        problem = loop.plan()
+        t1 = time.perf_counter()
+        _, ids = loop.select(problem)
+        t2 = time.perf_counter()
+        loop.advance(ids)
+        loop.filter.estimate()
+        t3 = time.perf_counter()
+        rows.append((t1 - t0, t2 - t1, t3 - t2, t3 - t0))
+    med = np.median(np.array(rows), axis=0)
+    return {"build": float(med[0]), "select": float(med[1]), "filter": float(med[2]), "total": float(med[3])}

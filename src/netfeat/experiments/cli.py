@@ -1,0 +1,93 @@
+"""Sub-commands of the case study: ``netfeat run`` and ``netfeat problem export``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from ..cli import register_command
+
+
+def _add_run(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", default=None, help="TOML config ([scenario] and [run] tables); default: the paper scenario")
+    p.add_argument("--out", default="netfeat-runs", help="folder under which a new run-NNN folder is made (default netfeat-runs)")
+    p.add_argument("--seeds", type=int, default=None, help="number of seeds (overrides run.seeds)")
+    p.add_argument("--workers", type=int, default=None, help="processes (overrides run.workers)")
+    p.add_argument("--quick", action="store_true", help="the reduced configuration (6 robots, 40 steps, 2 seeds)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _run(a: argparse.Namespace) -> int:
+    import dataclasses
+
+    from .config import load_config
+    from .run import write_run
+
+    cfg = load_config(a.config, quick=a.quick)
+    over = {}
+    if a.seeds is not None:
+        over["seeds"] = a.seeds
+    if a.workers is not None:
+        over["workers"] = a.workers
+    if over:
+        cfg = dataclasses.replace(cfg, **over)
+    t0 = time.perf_counter()
+    n_trials = len(cfg.trials())
+    bar = None
+    if not a.no_progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=n_trials, desc="netfeat run", unit="trial", file=sys.stderr, dynamic_ncols=True)
+
+    def progress(done, total):
+        if bar is not None:
+            bar.update(done - bar.n)
+
+    try:
+        out = write_run(cfg, a.out, progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    el = time.perf_counter() - t0
+    s = out.summary
+    print(f"wrote {out.folder} ({n_trials} trials) in {el:.1f} s")
+    for m, v in s["by_method"].items():
+        print(f"  {m:<18} mean theta {v['mean_theta']:.4f}  mean psi {v['mean_psi']:.3f}  "
+              f"selection {out.timing['per_method'][m]['selection_ms_mean']:.2f} ms/step")
+    for b, v in s["by_beta"].items():
+        h = v.get("histogram", {})
+        print(f"  beta = {b:<4} mean rho_lambda {v['mean_spectral']:.5f}  pi std {h.get('std', float('nan')):.4f}")
+    print(f"report: {out.folder / 'report.md'}")
+    print(f"elapsed: {el:.1f} s")
+    return 0
+
+
+def _add_export(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scenario", default="paper", choices=["paper"], help="built-in scenario (paper)")
+    p.add_argument("--config", default=None, help="TOML config whose [scenario] overrides the defaults")
+    p.add_argument("--time", type=int, required=True, help="time step T of the planning problem")
+    p.add_argument("--beta", type=float, default=None, help="network decay beta (default: the scenario's)")
+    p.add_argument("--seed", type=int, default=None, help="trial seed (default: the scenario's)")
+    p.add_argument("--method", default=None, help="selector driving the run up to T (default: the scenario's)")
+    p.add_argument("-o", "--output", required=True, help="output .npz file")
+
+
+def _export(a: argparse.Namespace) -> int:
+    from ..io import save_problem
+    from .casestudy import problem_at
+    from .config import load_config
+
+    sc = load_config(a.config).scenario
+    changes = {k: v for k, v in (("beta", a.beta), ("seed", a.seed), ("method", a.method)) if v is not None}
+    if changes:
+        sc = sc.replace(**changes)
+    problem = problem_at(sc, a.time)
+    save_problem(a.output, problem)
+    print(f"wrote {a.output}: paper scenario at t = {a.time} (beta = {sc.beta:g}, seed {sc.seed}): "
+          f"n = {problem.n}, m = {problem.m} candidates")
+    return 0
+
+
+register_command("run", "the paper's case study end to end: figures, summary.json, report.md", _add_run, _run)
+register_command("problem export", "write the case study's problem at one step as a problem file", _add_export, _export)

@@ -1,0 +1,175 @@
+"""Run configuration of the case study, read from and written to TOML.
+
+A config file has two tables::
+
+    [scenario]          # any field of netfeat.scenarios.paper.PaperScenario
+    robots = 10
+    beta = 1.0          # the beta at which the methods are compared
+    seed = 0            # first seed; trial seeds are seed, seed + 1, ...
+
+    [run]
+    methods = ["leverage", "greedy", "uniform"]
+    betas = [0.0, 1.0, 2.0, 5.0]      # connectivity study
+    connectivity_method = "leverage"
+    seeds = 3
+    planned_every = 10                # measures of the planned window every 10 steps
+    workers = 2                       # processes
+
+Unknown keys, wrong types and out-of-range values raise :class:`~netfeat.errors.ConfigError`
+naming the key.  :func:`dump_config` writes every parameter, so a run's ``config.toml``
+reproduces it exactly.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .._validation import check_int
+from ..errors import ConfigError, InputError
+from ..scenarios.paper import PaperScenario
+
+__all__ = ["RunConfig", "load_config", "dump_config", "config_from_dict", "QUICK_SCENARIO", "QUICK_RUN"]
+
+#: The reduced configuration of ``netfeat run --quick`` (and of the CI tests): 6 robots,
+#: horizon 10, 40 steps; about 40 candidates per step and a budget of 6.
+QUICK_SCENARIO = {"robots": 6, "horizon": 10, "steps": 40, "landmarks": 160, "budget": 6}
+QUICK_RUN = {"seeds": 2, "planned_every": 5}
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """What ``netfeat run`` does (see module docstring)."""
+
+    scenario: PaperScenario = field(default_factory=PaperScenario)
+    methods: tuple[str, ...] = ("leverage", "greedy", "uniform")
+    betas: tuple[float, ...] = (0.0, 1.0, 2.0, 5.0)
+    connectivity_method: str = "leverage"
+    seeds: int = 3
+    planned_every: int = 10
+    workers: int = 2
+
+    def __post_init__(self) -> None:
+        from ..selection import SELECTORS
+
+        if not self.methods:
+            raise ConfigError("The 'run.methods' list must not be empty.")
+        for m in list(self.methods) + [self.connectivity_method]:
+            if m not in SELECTORS:
+                raise ConfigError(f"Unknown method '{m}' in 'run.methods'/'run.connectivity_method'; choose from {', '.join(SELECTORS)}.")
+        if not self.betas:
+            raise ConfigError("The 'run.betas' list must not be empty.")
+        for b in self.betas:
+            if isinstance(b, bool) or not isinstance(b, (int, float)) or b < 0:
+                raise ConfigError(f"Every value of 'run.betas' must be a number >= 0; got {b!r}.")
+        for name, low in (("seeds", 1), ("planned_every", 0), ("workers", 1)):
+            try:
+                check_int(getattr(self, name), f"run.{name}", low=low)
+            except InputError as exc:
+                raise ConfigError(str(exc)) from None
+
+    def trials(self) -> list[PaperScenario]:
+        """Every trial: each method at ``scenario.beta``, and the connectivity method at each beta, per seed."""
+        out, seen = [], set()
+        for s in range(self.seeds):
+            seed = self.scenario.seed + s
+            combos = [(m, float(self.scenario.beta)) for m in self.methods]
+            combos += [(self.connectivity_method, float(b)) for b in self.betas]
+            for m, b in combos:
+                if (m, b, seed) not in seen:
+                    seen.add((m, b, seed))
+                    out.append(self.scenario.replace(method=m, beta=b, seed=seed))
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "scenario": self.scenario.to_dict(),
+            "run": {
+                "methods": list(self.methods),
+                "betas": [float(b) for b in self.betas],
+                "connectivity_method": self.connectivity_method,
+                "seeds": self.seeds,
+                "planned_every": self.planned_every,
+                "workers": self.workers,
+            },
+        }
+
+
+def _typed(key: str, value: Any, default: Any) -> Any:
+    """Coerce ``value`` to the type of ``default`` where that is lossless, else refuse naming ``key``."""
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(f"'{key}' must be true or false; got {value!r}.")
+        return value
+    if isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"'{key}' must be an integer; got {value!r}.")
+        return value
+    if isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"'{key}' must be a number; got {value!r}.")
+        return float(value)
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise ConfigError(f"'{key}' must be a string; got {value!r}.")
+        return value
+    return value
+
+
+def config_from_dict(data: dict[str, Any], base: RunConfig | None = None) -> RunConfig:
+    """A :class:`RunConfig` from a parsed TOML document (``{"scenario": {...}, "run": {...}}``)."""
+    base = base or RunConfig()
+    unknown = set(data) - {"scenario", "run"}
+    if unknown:
+        raise ConfigError(f"Unknown table(s) in the config: {', '.join(sorted(unknown))} (expected [scenario] and [run]).")
+    sc_data = data.get("scenario", {}) or {}
+    run_data = data.get("run", {}) or {}
+    if not isinstance(sc_data, dict) or not isinstance(run_data, dict):
+        raise ConfigError("[scenario] and [run] must be TOML tables.")
+    fields = {f.name: getattr(base.scenario, f.name) for f in dataclasses.fields(PaperScenario)}
+    for k in sc_data:
+        if k not in fields:
+            raise ConfigError(f"Unknown key 'scenario.{k}'; valid keys: {', '.join(fields)}.")
+    changes = {k: _typed(f"scenario.{k}", v, fields[k]) for k, v in sc_data.items()}
+    scenario = base.scenario.replace(**changes)
+    run_fields = {f.name for f in dataclasses.fields(RunConfig)} - {"scenario"}
+    for k in run_data:
+        if k not in run_fields:
+            raise ConfigError(f"Unknown key 'run.{k}'; valid keys: {', '.join(sorted(run_fields))}.")
+    kw: dict[str, Any] = {}
+    for k, v in run_data.items():
+        if k in ("methods", "betas"):
+            if not isinstance(v, list):
+                raise ConfigError(f"'run.{k}' must be a list; got {v!r}.")
+            kw[k] = tuple(v)
+        else:
+            kw[k] = _typed(f"run.{k}", v, getattr(base, k))
+    return dataclasses.replace(base, scenario=scenario, **kw)
+
+
+def load_config(path: str | os.PathLike | None, quick: bool = False) -> RunConfig:
+    """Read a TOML config (or the defaults when ``path`` is None); ``quick`` starts from the quick preset."""
+    base = RunConfig()
+    if quick:
+        base = dataclasses.replace(base, scenario=base.scenario.replace(**QUICK_SCENARIO), **QUICK_RUN)
+    if path is None:
+        return base
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"Config file '{p}' does not exist.")
+    try:
+        data = tomllib.loads(p.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"'{p}' is not valid TOML: {exc}.") from None
+    return config_from_dict(data, base)
+
+
+def dump_config(config: RunConfig) -> str:
+    """TOML text with every parameter of ``config``."""
+    import tomli_w
+
+    return "# netfeat run configuration: `netfeat run --config config.toml` reproduces this run.\n" + tomli_w.dumps(config.to_dict())

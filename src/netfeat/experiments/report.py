@@ -1,0 +1,215 @@
+"""Figures, trajectories, 3-D view and ``report.md`` of a case-study run."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..plotting import figures as F
+from .casestudy import TrialResult
+from .config import RunConfig
+
+__all__ = ["write_artifacts", "FIGURES"]
+
+#: Figure file stem -> the paper's figure it reproduces.
+FIGURES = {
+    "estimation_error": "Fig. estimation_error (localization error per method)",
+    "covariance_ratio": "Fig. covariance ratio (psi per method)",
+    "connectivity_covariance": "Fig. network_connectivity_vs covariance (spectral measure per beta)",
+    "histogram_pi": "Fig. histogram_of_probability (pi_f = r_f / n per beta)",
+    "selection_time": "selection time per step (the paper's complexity argument)",
+}
+
+
+def _runs(results: list[TrialResult], method: str, beta: float, attr: str) -> np.ndarray:
+    return np.array([getattr(r, attr) for r in results if r.scenario.method == method and float(r.scenario.beta) == float(beta)])
+
+
+def _figures(folder: Path, config: RunConfig, results: list[TrialResult]) -> None:
+    beta0 = float(config.scenario.beta)
+    t = np.arange(config.scenario.steps + 1)
+    theta = {m: _runs(results, m, beta0, "theta") for m in config.methods}
+    psi = {m: _runs(results, m, beta0, "psi") for m in config.methods}
+    fig, ax = F.new_figure()
+    F.plot_estimation_error_on_axes(ax, t, theta, beta0)
+    F.save_figure(fig, folder / "estimation_error")
+    fig, ax = F.new_figure()
+    F.plot_covariance_ratio_on_axes(ax, t, psi, beta0)
+    F.save_figure(fig, folder / "covariance_ratio")
+    cm = config.connectivity_method
+    betas = sorted(float(b) for b in config.betas)
+    fig, ax = F.new_figure()
+    F.plot_connectivity_on_axes(ax, t, {b: _runs(results, cm, b, "spectral") for b in betas}, cm)
+    F.save_figure(fig, folder / "connectivity_covariance")
+    fig, axes = F.new_figure(width=3.2 * len(betas), height=3.2, ncols=len(betas))
+    axes = np.atleast_1d(axes)
+    for ax, b in zip(axes, betas):
+        pis = [np.concatenate(r.pi) for r in results if r.scenario.method == cm and float(r.scenario.beta) == b and r.pi]
+        F.plot_histogram_on_axes(ax, np.concatenate(pis) if pis else np.zeros(0), b)
+    F.save_figure(fig, folder / "histogram_pi")
+    fig, ax = F.new_figure()
+    F.plot_selection_time_on_axes(ax, {m: _runs(results, m, beta0, "selection_seconds") for m in config.methods})
+    F.save_figure(fig, folder / "selection_time")
+
+
+def _trajectories(folder: Path, config: RunConfig, results: list[TrialResult]) -> dict[str, Any]:
+    from .trajectories import write_team_trajectories
+
+    beta0 = float(config.scenario.beta)
+    seed = config.scenario.seed
+    first = [r for r in results if r.scenario.seed == seed and float(r.scenario.beta) == beta0 and r.scenario.method in config.methods]
+    if not first:
+        return {}
+    t = np.arange(config.scenario.steps + 1, dtype=float)
+    paths = write_team_trajectories(folder / "trajectories", t, first[0].truth,
+                                    {r.scenario.method: r.estimate for r in first})
+    return {"seed": seed, "files": sum(len(v) for v in paths.values())}
+
+
+def _scene_view(folder: Path, config: RunConfig, results: list[TrialResult]) -> dict[str, Any]:
+    """3-D view of the planning step in the middle of the first leverage trial."""
+    from ..errors import InputError
+    from ..plotting.scene3d import scene_html, scene_png
+    from ..scores import leverage_scores
+    from .casestudy import problem_at, selector_for
+
+    beta0 = float(config.scenario.beta)
+    sc = config.scenario.replace(method="leverage", beta=beta0)
+    step = config.scenario.steps // 2
+    problem = problem_at(sc, step)
+    if problem.m == 0:
+        return {}
+    scores = leverage_scores(problem).pi
+    sel = selector_for(sc).select(problem, min(sc.budget, problem.m), rng=0)
+    run = next((r for r in results if r.scenario.method == "leverage" and float(r.scenario.beta) == beta0
+                and r.scenario.seed == sc.seed), None)
+    positions = run.truth if run is not None else problem.scene["positions"]
+    estimated = run.estimate if run is not None else None
+    title = f"Step {step}: candidates coloured by pi_f = r_f / n, {len(sel.selected)} leverage picks marked"
+    lm = problem.scene["landmarks"]
+    scene_png(folder / "scene.png", positions, lm, scores, sel.selected, estimated=estimated, title=title,
+              score_label="pi_f")
+    out = {"step": step, "png": "scene.png"}
+    try:
+        scene_html(folder / "scene.html", positions, lm, scores, sel.selected, estimated=estimated, title=title,
+                   score_label="pi_f")
+        out["html"] = "scene.html"
+    except InputError as exc:  # plotly missing: the PNG still documents the step
+        out["html_skipped"] = str(exc)
+    return out
+
+
+def _verdict(ok: bool) -> str:
+    return "**supported**" if ok else "**not supported**"
+
+
+def _report(config: RunConfig, summary: dict, timing: dict, extras: dict) -> str:
+    bm, bb, cl = summary["by_method"], summary["by_beta"], summary["claims"]
+    beta0 = summary["comparison_beta"]
+    sc = config.scenario
+    lines = [
+        "# netfeat case study report",
+        "",
+        f"netfeat {summary['netfeat_version']}; N = {sc.robots} robots, horizon M = {sc.horizon}, "
+        f"{sc.steps} steps, budget {sc.budget} features per step, {config.seeds} seeds from seed {sc.seed}; "
+        f"methods compared at beta = {beta0:g}; connectivity study with {summary['connectivity_method']} at "
+        f"beta in {{{', '.join(bb)}}}. Elapsed {timing['elapsed_seconds']:.1f} s. "
+        "`config.toml` reproduces this run.",
+        "",
+        "## Numbers",
+        "",
+        "| method | mean theta | final theta | mean psi | selection ms/step | ANEES (95% interval) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for m, v in bm.items():
+        lo, hi = v["nees"]["interval_95"]
+        lines.append(
+            f"| {m} | {v['mean_theta']:.4f} | {v['final_theta']:.4f} | {v['mean_psi']:.3f} | "
+            f"{timing['per_method'][m]['selection_ms_mean']:.2f} | {v['nees']['mean']:.2f} ({lo:.2f}, {hi:.2f}) |"
+        )
+    lines += [
+        "",
+        "| beta | mean rho_lambda(H_t) | final rho_lambda(H_t) | mean theta | pi mean | pi std | ANEES |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for b, v in bb.items():
+        h = v.get("histogram", {"mean": float("nan"), "std": float("nan")})
+        lines.append(
+            f"| {b} | {v['mean_spectral']:.5f} | {v['final_spectral']:.5f} | {v['mean_theta']:.4f} | "
+            f"{h['mean']:.4f} | {h['std']:.4f} | {v['nees']['mean']:.2f} |"
+        )
+    lines += ["", "## The paper's claims", ""]
+    if "estimation_error" in cl:
+        e, c = cl["estimation_error"], cl["covariance_ratio"]
+        lines += [
+            f"**Leverage sampling is close to greedy and both beat uniform sampling on localization error "
+            f"(Fig. estimation_error).** {_verdict(e['leverage_beats_uniform'] and e['greedy_beats_uniform'])}: "
+            f"mean theta leverage/uniform = {e['leverage_over_uniform']:.3f}, greedy/leverage = {e['greedy_over_leverage']:.3f}.",
+            "",
+            f"**The same holds for the covariance ratio psi (Fig. covariance ratio).** "
+            f"{_verdict(c['leverage_beats_uniform'] and c['greedy_beats_uniform'])}: mean psi leverage/uniform = "
+            f"{c['leverage_over_uniform']:.4f}, greedy/leverage = {c['greedy_over_leverage']:.4f}. psi is the largest "
+            "eigenvalue of the covariance, which lies along the team's common translation: features and links are "
+            "blind to a common shift (PAPER-NOTES 8, 10), so selection can only slow its drift (visual odometry), and "
+            "the ratios stay close to 1.",
+            "",
+        ]
+    cmono = cl["connectivity_monotone"]
+    lines += [
+        f"**Covariance falls as connectivity rises (Theorem 1, Fig. network_connectivity_vs covariance).** "
+        f"{_verdict(cmono['spectral_increases_with_beta'])} for the filter's rho_lambda(H_t): means "
+        + ", ".join(f"{v:.5f}" for v in cmono["mean_spectral"]) + f" for beta = {', '.join(bb)}."
+    ]
+    if "planned_trace_inverse" in cmono:
+        lines[-1] += (
+            " On the planned window H(Phi_t): trace of the inverse "
+            + ", ".join(f"{v:.4f}" for v in cmono["planned_trace_inverse"])
+            + f" ({'monotone' if cmono['planned_trace_inverse_increases_with_beta'] else 'not monotone'}), spectral "
+            + ", ".join(f"{v:.4f}" for v in cmono["planned_spectral"])
+            + f" ({'monotone' if cmono['planned_spectral_increases_with_beta'] else 'not monotone'})."
+        )
+    lines.append("")
+    if "histogram_spread" in cl:
+        hs = cl["histogram_spread"]
+        lines += [
+            f"**Stronger connectivity makes features more alike: the spread of pi_f narrows as connectivity grows "
+            f"(Theorem 3, Fig. histogram_of_probability).** {_verdict(hs['std_increases_with_beta'])}: std of pi = "
+            + ", ".join(f"{v:.4f}" for v in hs["std"]) + f" for beta = {', '.join(bb)} "
+            "(the paper's histograms: 0.0033, 0.0072, 0.0088, 0.0099).",
+            "",
+        ]
+    lines += [
+        f"**The estimator is honest.** {_verdict(cl['estimator_consistent'])}: the average NEES of every group lies in "
+        "its two-sided 95% chi-square interval (tables above).",
+        "",
+        "## Figures",
+        "",
+    ]
+    for stem, what in FIGURES.items():
+        lines += [f"### {what}", "", f"![{stem}]({stem}.png)", "", f"PDF: [{stem}.pdf]({stem}.pdf)", ""]
+    if extras.get("scene"):
+        s = extras["scene"]
+        lines += [f"### The scene at step {s['step']} (seed {sc.seed}, leverage)", "", "![scene](scene.png)", ""]
+        if "html" in s:
+            lines += [f"Interactive view: [scene.html](scene.html) (self-contained, opens offline).", ""]
+    if extras.get("trajectories"):
+        lines += [
+            "## Trajectories",
+            "",
+            f"`trajectories/` holds each robot's true and estimated trajectory (seed {extras['trajectories']['seed']}) "
+            "in TUM format: `evo_ape tum trajectories/truth_robot00.txt trajectories/leverage_robot00.txt`.",
+            "",
+        ]
+    return "\n".join(lines)
+
+
+def write_artifacts(folder: Path, config: RunConfig, results: list[TrialResult], summary: dict, timing: dict) -> None:
+    """Figures, trajectories, scene view and ``report.md`` into ``folder``."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    _figures(folder, config, results)
+    extras = {"trajectories": _trajectories(folder, config, results), "scene": _scene_view(folder, config, results)}
+    (folder / "report.md").write_text(_report(config, summary, timing, extras) + "\n")

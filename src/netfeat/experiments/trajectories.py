@@ -1,0 +1,163 @@
+"""Trajectories in TUM format, for evo and other SLAM evaluation tools.
+
+A TUM trajectory file has one pose per line,
+
+    timestamp x y z qx qy qz qw
+
+with the orientation as a unit quaternion, scalar last.  netfeat's states are positions
+only, so every pose gets the identity orientation ``0 0 0 1``; ``evo_ape tum truth.txt
+estimate.txt`` (translation part, the default) then reads the files unchanged and its APE
+RMSE is the RMS over the steps of ``||x_hat_k - x_k||`` for that robot
+(:func:`position_rmse`).
+
+Numbers are written in the shortest form that reads back as the same float64 (Python's
+``repr``), so evo sees bit-for-bit the arrays netfeat had.
+
+Examples
+--------
+>>> import numpy as np, tempfile, pathlib
+>>> folder = pathlib.Path(tempfile.mkdtemp())
+>>> t = np.arange(3.0)
+>>> truth = np.zeros((3, 2, 3))
+>>> paths = write_team_trajectories(folder, t, truth, {"leverage": truth + 0.5})
+>>> [p.name for p in paths["leverage"]]
+['leverage_robot00.txt', 'leverage_robot01.txt']
+>>> paths["truth"][1].read_text().splitlines()[2]
+'1.0 0.0 0.0 0.0 0 0 0 1'
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import re
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+
+from .._validation import check_array
+from ..errors import InputError
+from ..io import atomic_write
+
+__all__ = ["write_tum", "write_team_trajectories", "position_rmse", "TRUTH", "trajectory_filename"]
+
+#: Name under which :func:`write_team_trajectories` writes the true trajectories.
+TRUTH = "truth"
+
+#: Method names become file-name prefixes: letters, digits, ``-``, ``_`` and ``.`` only.
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+
+#: Identity orientation ``qx qy qz qw`` (scalar last, as TUM files order it).
+_IDENTITY = "0 0 0 1"
+
+
+def _check_timestamps(timestamps, steps: int) -> np.ndarray:
+    t = check_array(timestamps, "timestamps", ndim=1)
+    if len(t) != steps:
+        raise InputError(f"'timestamps' has {len(t)} entries but the trajectory has {steps} steps; give one per step.")
+    if np.any(np.diff(t) <= 0):
+        raise InputError("'timestamps' must be strictly increasing (evo associates poses by time stamp).")
+    return t
+
+
+def write_tum(path: str | os.PathLike, timestamps, positions) -> Path:
+    """Write one trajectory as a TUM file ``timestamp x y z 0 0 0 1`` (atomically).
+
+    Parameters
+    ----------
+    path : str or path-like
+        Target file; its folder must exist.
+    timestamps : (T,) float array
+        Strictly increasing time stamps (e.g. the step index times the step length).
+    positions : (T, 3) float array
+        Positions at those times.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
+    x = check_array(positions, "positions", ndim=2)
+    if x.shape[1] != 3:
+        raise InputError(f"'positions' must have shape (T, 3); got {x.shape} instead.")
+    t = _check_timestamps(timestamps, len(x))
+    buf = io.StringIO()
+    buf.write("# timestamp x y z qx qy qz qw (netfeat; identity orientation: positions only)\n")
+    for tk, xk in zip(t, x):
+        buf.write(" ".join(repr(float(v)) for v in (tk, *xk)) + f" {_IDENTITY}\n")
+    data = buf.getvalue().encode("ascii")
+    return atomic_write(path, lambda fh: fh.write(data))
+
+
+def trajectory_filename(method: str, robot: int, robots: int) -> str:
+    """``{method}_robot{i:02d}.txt``, zero-padded to the width of the largest robot index (at least 2)."""
+    width = max(2, len(str(robots - 1)))
+    return f"{method}_robot{robot:0{width}d}.txt"
+
+
+def write_team_trajectories(
+    folder: str | os.PathLike,
+    timestamps,
+    truth,
+    estimates: Mapping[str, np.ndarray],
+) -> dict[str, list[Path]]:
+    """Write every robot's true and estimated trajectories, one TUM file per robot and method.
+
+    Files are ``truth_robot03.txt``, ``leverage_robot03.txt``, ... (see
+    :func:`trajectory_filename`), so that ``evo_ape tum truth_robot03.txt
+    leverage_robot03.txt`` compares robot 3's leverage-selection estimate with its truth.
+
+    Parameters
+    ----------
+    folder : str or path-like
+        Output folder (created if missing).
+    timestamps : (T,) float array
+        Strictly increasing time stamps of the steps.
+    truth : (T, N, 3) float array
+        True positions.
+    estimates : mapping of str to (T, N, 3) float arrays
+        Estimated positions per method name (letters, digits, ``-``, ``_``, ``.``; not ``"truth"``).
+
+    Returns
+    -------
+    dict of str to list of pathlib.Path
+        ``{"truth": [robot 0, ..., robot N-1], method: [...], ...}``.
+    """
+    x = check_array(truth, "truth", ndim=3)
+    T, N, three = x.shape
+    if three != 3:
+        raise InputError(f"'truth' must have shape (T, N, 3); got {x.shape} instead.")
+    t = _check_timestamps(timestamps, T)
+    est: dict[str, np.ndarray] = {}
+    for name, value in estimates.items():
+        if not isinstance(name, str) or not _NAME.match(name):
+            raise InputError(
+                f"Method name {name!r} cannot be a file-name prefix; use letters, digits, '-', '_' or '.'."
+            )
+        if name == TRUTH:
+            raise InputError(f"'{TRUTH}' is reserved for the true trajectories; rename that method.")
+        est[name] = check_array(value, f"estimates[{name!r}]", shape=(T, N, 3))
+    out_dir = Path(folder)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths: dict[str, list[Path]] = {}
+    for name, arr in ((TRUTH, x), *est.items()):
+        paths[name] = [write_tum(out_dir / trajectory_filename(name, i, N), t, arr[:, i]) for i in range(N)]
+    return paths
+
+
+def position_rmse(truth, estimate) -> np.ndarray:
+    """Per-robot RMS over the steps of the position error ``||x_hat_k^i - x_k^i||``, (N,) float array.
+
+    This is what ``evo_ape`` reports as the RMSE of the translation part without alignment.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> position_rmse(np.zeros((2, 1, 3)), np.array([[[3.0, 4.0, 0.0]], [[0.0, 0.0, 0.0]]]))
+    array([3.53553391])
+    """
+    x = check_array(truth, "truth", ndim=3)
+    xh = check_array(estimate, "estimate", shape=x.shape)
+    err = np.linalg.norm(xh - x, axis=-1)  # (T, N)
+    return np.sqrt(np.mean(err**2, axis=0))

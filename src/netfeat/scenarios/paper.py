@@ -1,0 +1,220 @@
+"""The paper's case study scenario (section VI), every parameter overridable.
+
+Trajectories (eq. robot_trajectory_simulation), for robot ``i = 1..N``:
+
+    p_ref = s ((i + 1/2) + 0.1 sin(pi tau / 10))
+    y_ref = -2 (t_e + M) / t_e + 10 tau / t_e
+    z_ref = sin(4 pi (i - N/2) tau / (N t_e))
+
+The paper prints ``s = 10^4``, which puts neighbours 10^4 apart so that every
+weight ``exp(-beta d)`` with ``beta > 0`` underflows to 0 and the network term
+vanishes, although its histograms differ with beta (PAPER-NOTES 1).  We expose
+``s`` as ``trajectory_scale`` with default 1: neighbours 1 apart, the whole team
+within 9 units, so that ``beta`` in {0, 1, 2, 5} spans a complete graph of unit
+weights (beta = 0) down to links of ``exp(-5) = 0.007`` between neighbours.
+
+Cameras: the robot's orientation comes from the Euler angles of eq. Euler_angles, z-y-x
+sequence (``R_tau = Rz(alpha) Ry(beta) Rx(gamma)``).  With that matrix the body z axis points
+along -y, so a camera mounted along body z would look backwards; we mount it with
+``R_c = diag(1, -1, -1)`` (optical axis along body -z), and it looks along about +y, the
+direction of travel, as PAPER-NOTES 9 intends.  Field of view and range are parameters.
+
+Landmarks: ``landmarks`` points uniform in the box spanned by the reference
+trajectories over ``[0, steps + horizon]``, grown by ``landmark_margin`` in p and z and
+by ``max_range`` ahead in y (where the cameras look).  The defaults (250 landmarks,
+60 degree field of view, range 6) give about 60 triangulable candidates per step, close
+to the 62 implied by the paper's histograms (PAPER-NOTES 2), and the default budget of
+10 features is well below that.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._validation import check_float, check_int
+from ..errors import ConfigError, InputError
+from ..models.geometry import rotation_zyx
+from .scene import Scene
+
+__all__ = ["PaperScenario", "reference_positions", "camera_rotations", "paper_landmarks", "window_scene", "stream"]
+
+
+@dataclass(frozen=True)
+class PaperScenario:
+    """Parameters of one case-study trial (defaults reproduce the paper's setup; see module docstring).
+
+    Attributes
+    ----------
+    robots, horizon, steps : int
+        ``N`` (10), ``M`` (20) and ``t_e`` (200 steps simulated).
+    trajectory_scale : float
+        ``s`` in ``p_ref`` (1; the paper's 10^4 empties the network, see module docstring).
+    process_std : float
+        Process noise standard deviation per axis and step: ``Lambda = process_std^2 I_3`` (0.2).
+    initial_std : float
+        ``Sigma_0 = initial_std^2 I`` at the start of the run (0.3).
+    sigma_vision : float
+        Bearing model noise ``sigma_i`` (0.1, distance units of the linear model).
+    alpha, beta : float
+        Network weights ``alpha exp(-beta d)``; relative-measurement noise ``P = (W (x) I_3)^-1`` (1, 1).
+        The weights are information, so with ``alpha = 1`` a link between robots at distance d
+        has noise standard deviation ``exp(beta d / 2)``.  The noise defaults above are chosen
+        on the same scale (a unit link informs about as much as one step of motion, 1/0.2^2 = 25,
+        or one bearing, 1/0.1^2 = 100), so that the network matters and beta changes the results.
+    fov_deg, max_range : float
+        Camera field of view (full angle, degrees; 60) and range (6).
+    landmarks, landmark_margin : int, float
+        Number of landmarks (250) and the growth of their box (2).
+    budget : int
+        Features selected per step (10).
+    method : str
+        Selector name (``leverage``, ``greedy``, ``uniform``, ``lazy-greedy``, ``stochastic-greedy``).
+    greedy_measure : str
+        Objective of the greedy selectors (``logdet``).
+    coherent_sampling : bool
+        Samplers keep one random key per landmark over the run, so that their picks are
+        coherent in time (see :mod:`netfeat.experiments.casestudy`); True.
+    seed : int
+        Seed of the trial: landmarks, process noise, measurement noise and sampling draw
+        from separate streams of it, so that methods with the same seed share the landmarks.
+    """
+
+    robots: int = 10
+    horizon: int = 20
+    steps: int = 200
+    trajectory_scale: float = 1.0
+    process_std: float = 0.2
+    initial_std: float = 0.3
+    sigma_vision: float = 0.1
+    alpha: float = 1.0
+    beta: float = 1.0
+    fov_deg: float = 60.0
+    max_range: float = 6.0
+    landmarks: int = 250
+    landmark_margin: float = 2.0
+    budget: int = 10
+    method: str = "leverage"
+    greedy_measure: str = "logdet"
+    coherent_sampling: bool = True
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        try:
+            for name in ("robots", "horizon", "steps", "landmarks", "budget"):
+                check_int(getattr(self, name), name, low=1)
+            check_int(self.robots, "robots", low=2)
+            check_int(self.seed, "seed", low=0)
+            for name in ("trajectory_scale", "process_std", "initial_std", "sigma_vision", "max_range"):
+                check_float(getattr(self, name), name, low=0.0, low_open=True)
+            check_float(self.alpha, "alpha", low=0.0)
+            check_float(self.beta, "beta", low=0.0)
+            check_float(self.landmark_margin, "landmark_margin", low=0.0)
+            check_float(self.fov_deg, "fov_deg", low=0.0, high=180.0, low_open=True, high_open=True)
+        except InputError as exc:
+            raise ConfigError(str(exc)) from None
+        if not isinstance(self.coherent_sampling, bool):
+            raise ConfigError(f"The 'coherent_sampling' parameter must be true or false; got {self.coherent_sampling!r}.")
+        from ..measures import MEASURES
+        from ..selection import SELECTORS
+
+        if self.method not in SELECTORS:
+            raise ConfigError(f"The 'method' parameter must be one of {', '.join(SELECTORS)}; got '{self.method}'.")
+        if self.greedy_measure not in MEASURES:
+            raise ConfigError(f"The 'greedy_measure' parameter must be one of {', '.join(MEASURES)}; got '{self.greedy_measure}'.")
+
+    def replace(self, **changes) -> "PaperScenario":
+        """A copy with some parameters changed (validated)."""
+        unknown = set(changes) - {f.name for f in dataclasses.fields(self)}
+        if unknown:
+            raise ConfigError(f"Unknown scenario parameter(s): {', '.join(sorted(unknown))}.")
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @property
+    def process_noise(self) -> np.ndarray:
+        """``Lambda`` (3, 3)."""
+        return self.process_std**2 * np.eye(3)
+
+
+def stream(seed: int, name: str) -> np.random.Generator:
+    """Independent random stream ``name`` of a trial seed (numpy SeedSequence spawning by key)."""
+    keys = {"landmarks": 0, "process": 1, "measurement": 2, "selection": 3, "initial": 4}
+    return np.random.default_rng([int(seed), keys[name]])
+
+
+def _phase(sc: PaperScenario, tau):
+    i = np.arange(1, sc.robots + 1)
+    return i, np.asarray(tau, dtype=float)[..., None]
+
+
+def reference_positions(sc: PaperScenario, tau) -> np.ndarray:
+    """Reference positions (eq. robot_trajectory_simulation) at times ``tau`` (T,): (T, N, 3)."""
+    i, t = _phase(sc, tau)
+    N, te, M = sc.robots, sc.steps, sc.horizon
+    p = sc.trajectory_scale * ((i + 0.5) + 0.1 * np.sin(np.pi * t / 10.0))
+    y = -2.0 * (te + M) / te + 10.0 * t / te + 0.0 * i
+    z = np.sin(4.0 * np.pi / (N * te) * (i - N / 2) * t)
+    return np.stack([p, y, z], axis=-1)
+
+
+#: Camera mount ``R_c``: optical axis along the body's -z axis (the OpenGL convention).  With the
+#: z-y-x matrix ``Rz(alpha) Ry(beta) Rx(gamma)`` and ``beta = gamma = pi/2`` the body z axis points
+#: along -y; mounted this way the cameras look along +y, the direction of travel (PAPER-NOTES 9).
+CAMERA_MOUNT = np.diag([1.0, -1.0, -1.0])
+
+
+def camera_rotations(sc: PaperScenario, tau) -> np.ndarray:
+    """World-from-camera rotations ``R_tau^i R_c`` with ``R_tau^i`` from eq. Euler_angles (z-y-x), (T, N, 3, 3)."""
+    i, t = _phase(sc, tau)
+    N, te = sc.robots, sc.steps
+    a = np.zeros(np.broadcast(i, t).shape)
+    b = np.pi / 2 + np.pi / 5 * np.sin(4.0 * np.pi / (N * te) * (i - N / 2) * t)
+    g = np.pi / 2 + np.pi / 10 * np.sin(np.pi / N * (i - N / 2) + np.pi / 10 * t)
+    return rotation_zyx(a, b, g) @ CAMERA_MOUNT
+
+
+def paper_landmarks(sc: PaperScenario) -> np.ndarray:
+    """Landmarks uniform in the grown box of the reference trajectories (seeded), (L, 3)."""
+    ref = reference_positions(sc, np.arange(sc.steps + sc.horizon + 1)).reshape(-1, 3)
+    m = sc.landmark_margin
+    lo = ref.min(axis=0) - np.array([m, m, m])
+    hi = ref.max(axis=0) + np.array([m, sc.max_range, m])
+    return stream(sc.seed, "landmarks").uniform(lo, hi, size=(sc.landmarks, 3))
+
+
+def window_scene(
+    sc: PaperScenario,
+    t: int,
+    current: np.ndarray,
+    covariance: np.ndarray,
+    landmarks: np.ndarray,
+    beta: float | None = None,
+) -> Scene:
+    """The scene of the window ``[t : t+M]`` planned from the current estimate.
+
+    The first step uses the current estimate ``current`` (N, 3); later steps the reference,
+    which the control law ``u = x_ref - mu`` (eq. control_input_ith_mu) steers the estimate to.
+    ``covariance`` (3N, 3N) is the estimator's current covariance ``Sigma_t``.
+    """
+    tau = t + np.arange(sc.horizon + 1)
+    pos = reference_positions(sc, tau)
+    pos[0] = current
+    return Scene(
+        positions=pos,
+        camera_rotation=camera_rotations(sc, tau),
+        camera_offset=np.zeros((sc.robots, 3)),
+        landmarks=landmarks,
+        sigma_vision=sc.sigma_vision,
+        initial_covariance=covariance,
+        process_noise=sc.process_noise,
+        transition=np.eye(3),
+        alpha=sc.alpha,
+        beta=sc.beta if beta is None else beta,
+        fov_deg=sc.fov_deg,
+        max_range=sc.max_range,
+    )
