@@ -24,6 +24,7 @@ from .problem import Problem
 from .scenarios import Scene, random_problem, random_scene
 from .scores import LeverageScores, certificate, leverage_scores, sample_count
 from .selection import SELECTORS, Selection, Selector, get_selector, select
+from .experiments.sweep import sweep
 
 __version__ = "0.1.0"
 
@@ -35,4 +36,5 @@ __all__ = [
     "leverage_scores", "LeverageScores", "sample_count", "certificate",
     "logdet", "trace_inverse", "spectral", "all_measures", "MEASURES", "Objective",
     "select", "get_selector", "SELECTORS", "Selection", "Selector",
+    "sweep",
 ]

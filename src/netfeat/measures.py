@@ -37,7 +37,7 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse.linalg as spla
 
-from ._linalg import gather_blocks, spd_inverse, spd_logdet
+from ._linalg import THREADED_MIN_N, blas_threads, flat_block_index, spd_inverse, spd_logdet
 from .errors import InputError
 from .problem import Problem
 
@@ -99,74 +99,158 @@ class Objective(Protocol):
         """Add feature ``f`` to the chosen set."""
 
 
+#: Eigenvalues of ``B_f`` at most this fraction of its largest are dropped from the factor
+#: ``B_f = C_f C_f^T`` used to score a group.  Vision blocks have rank ``2 n_f - 3`` of
+#: ``3 n_f`` (PAPER-NOTES 8); their null eigenvalues come out at 1e-16 to 1e-11 of the largest.
+#: Dropping eigenvalues below 1e-12 moves a gain by at most ``1e-12 lambda_max(B_f) ||Sigma_SS||``.
+RANK_RTOL = 1e-12
+
+
+def _psd_factor(block: np.ndarray, rtol: float = RANK_RTOL) -> np.ndarray:
+    """``C`` (g, s, r) with ``C C^T = block`` (g, s, s) but for eigenvalues ``<= rtol lambda_max``.
+
+    ``r`` is the largest numerical rank in the stack; lower-rank blocks get zero columns.
+    """
+    w, V = np.linalg.eigh(block)  # ascending
+    keep = w > rtol * np.maximum(w[:, -1:], 0.0)
+    r = max(1, int(keep.sum(axis=1).max()))
+    w_r = np.where(keep[:, -r:], w[:, -r:], 0.0)
+    return V[:, :, -r:] * np.sqrt(w_r)[:, None, :]
+
+
+def _add_identity(A: np.ndarray) -> np.ndarray:
+    """``A + I`` in place for a stack of square matrices (g, r, r)."""
+    d = np.arange(A.shape[-1])
+    A[:, d, d] += 1.0
+    return A
+
+
 class _CovarianceObjective:
-    """Shared state: the covariance ``Sigma = H(Phi)^-1`` kept up to date by Woodbury updates."""
+    """Shared state: the covariance ``Sigma = H(Phi)^-1`` kept up to date by Woodbury updates.
+
+    Candidates are scored per support-size group with one batched call: ``Sigma_SS`` of every
+    candidate comes from one ``take`` on flat positions (computed once per group).  A group
+    that is scored in full more than :attr:`FACTOR_AFTER` times (plain greedy scores every
+    remaining candidate at every step) gets its blocks factored once, ``B_f = C_f C_f^T``
+    (:func:`_psd_factor`), so that each later score works in the rank ``r < s`` of ``B_f``
+    with a Cholesky factorisation of a symmetric positive definite ``r x r`` matrix instead of
+    an LU factorisation of ``s x s``.  Batched kernels run BLAS on one thread
+    (:func:`~netfeat._linalg.blas_threads`).
+    """
 
     name = "base"
     submodular = False
+    #: Full scorings of a group before its blocks are factored.  The eigendecompositions cost
+    #: about as much as five full scorings, and save about 40% of each later one; lazy greedy
+    #: scores every group in full only once and never pays for them.
+    FACTOR_AFTER = 1
 
     def initialize(self, problem: Problem) -> None:
         self.problem = problem
         self.sigma = spd_inverse(problem.prior, "prior")
         self.chosen: list[int] = []
         fs = problem.features
-        # Where each feature sits in the groups, for batched evaluation of any candidate subset.
-        self._group_of = np.empty(len(fs), dtype=np.int64)
-        self._row_of = np.empty(len(fs), dtype=np.int64)
-        for gi, g in enumerate(fs.groups):
+        self._groups = fs.groups
+        # Where each feature sits in the groups (group -1: empty support, gain 0).
+        self._group_of = np.full(len(fs), -1, dtype=np.int64)
+        self._row_of = np.zeros(len(fs), dtype=np.int64)
+        for gi, g in enumerate(self._groups):
             self._group_of[g.positions] = gi
             self._row_of[g.positions] = np.arange(len(g.positions))
-        sizes = fs.sizes
-        self._empty = sizes == 0
+        self._flat: list[np.ndarray | None] = [None] * len(self._groups)
+        self._factor: list[np.ndarray | None] = [None] * len(self._groups)
+        self._full_scorings = [0] * len(self._groups)
         self._version = 0
 
-    def _batches(self, candidates: np.ndarray):
-        """Yield ``(where, index (g, s), block (g, s, s))`` for the candidates, grouped by size."""
-        groups = self.problem.features.groups
-        cand = np.asarray(candidates, dtype=np.int64)
-        live = ~self._empty[cand]
-        gid = self._group_of[cand]
-        for gi in np.unique(gid[live]):
-            where = np.flatnonzero(live & (gid == gi))
-            rows = self._row_of[cand[where]]
-            g = groups[gi]
-            yield where, g.index[rows], g.block[rows]
-
     def gains(self, candidates: np.ndarray) -> np.ndarray:
-        cand = np.asarray(candidates, dtype=np.int64)
+        cand = np.asarray(candidates, dtype=np.int64).reshape(-1)
         out = np.zeros(len(cand))
-        for where, idx, blk in self._batches(cand):
-            out[where] = self._gain_batch(idx, blk)
+        gid = self._group_of[cand]
+        with blas_threads(1):
+            if len(cand) == 1:
+                if gid[0] >= 0:
+                    out[0] = self._score(int(gid[0]), self._row_of[cand], full=False)[0]
+                return out
+            order = np.argsort(gid, kind="stable")
+            cuts = np.flatnonzero(np.diff(gid[order])) + 1
+            for seg in np.split(order, cuts):
+                gi = int(gid[seg[0]]) if len(seg) else -1
+                if gi < 0:
+                    continue
+                rows = self._row_of[cand[seg]]
+                size = len(self._groups[gi].positions)
+                full = len(rows) == size and np.array_equal(np.sort(rows), np.arange(size))
+                if full:
+                    out[seg[np.argsort(rows)]] = self._score(gi, None, full=True)
+                else:
+                    out[seg] = self._score(gi, rows, full=False)
         return out
 
-    def _gain_batch(self, idx: np.ndarray, blk: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
+    def _score(self, gi: int, rows: np.ndarray | None, full: bool) -> np.ndarray:
+        """Gains of the group's rows (all of them, in group order, when ``full``)."""
+        g = self._groups[gi]
+        if full:
+            self._full_scorings[gi] += 1
+            if self._flat[gi] is None:
+                self._flat[gi] = flat_block_index(g.index, self.problem.n)
+            if self._factor[gi] is None and self._full_scorings[gi] > self.FACTOR_AFTER:
+                self._factor[gi] = _psd_factor(g.block)
+            flat, blk, fac = self._flat[gi], g.block, self._factor[gi]
+        else:
+            flat = self._flat[gi][rows] if self._flat[gi] is not None else flat_block_index(g.index[rows], self.problem.n)
+            blk = g.block[rows]
+            fac = None if self._factor[gi] is None else self._factor[gi][rows]
+        return self._gain_batch(flat, blk, fac)
+
+    def _gain_batch(self, flat: np.ndarray, blk: np.ndarray, fac: np.ndarray | None) -> np.ndarray:  # pragma: no cover
         raise NotImplementedError
 
     def commit(self, f: int) -> None:
         fs = self.problem.features
         S = fs.support(f)
+        n = self.problem.n
         if len(S):
-            B = fs.block_of(f)
-            sig_S = self.sigma[:, S]  # (n, s)
-            # (I + B Sigma_SS)^-1 B is symmetric: (B^-1 + Sigma_SS)^-1 when B is invertible.
-            K = np.linalg.solve(np.eye(len(S)) + B @ sig_S[S], B)
-            K = 0.5 * (K + K.T)
-            self.sigma -= sig_S @ K @ sig_S.T
-            self.sigma = 0.5 * (self.sigma + self.sigma.T)
+            # B = C C^T (exact: only eigenvalues <= 0, i.e. rounding, are dropped).  With
+            # P = I + C^T Sigma_SS C = L L^T the Woodbury update
+            #   Sigma <- Sigma - Sigma_:S (I + B Sigma_SS)^-1 B Sigma_S:
+            # is Sigma <- Sigma - V V^T with V = Sigma_:S C L^-T: exactly symmetric.
+            with blas_threads(1):
+                w, Q = np.linalg.eigh(fs.block_of(f))
+            pos = w > 0
+            if np.any(pos):
+                with blas_threads(1 if n < THREADED_MIN_N else None):
+                    C = Q[:, pos] * np.sqrt(w[pos])
+                    UC = self.sigma[:, S] @ C  # (n, r)
+                    P = _add_identity((C.T @ UC[S])[None])[0]
+                    with blas_threads(1):
+                        L = np.linalg.cholesky(0.5 * (P + P.T))
+                        V = scipy.linalg.solve_triangular(L, UC.T, lower=True, check_finite=False)
+                    self._downdate(np.ascontiguousarray(V.T))
         self.chosen.append(int(f))
         self._version += 1
 
+    def _downdate(self, V: np.ndarray) -> None:
+        """``Sigma <- Sigma - V V^T``."""
+        self.sigma -= V @ V.T  # numpy computes V V^T by syrk: exactly symmetric
+
 
 class LogDetObjective(_CovarianceObjective):
-    """``log det H(Phi)``: gain ``log det(I + Sigma_SS B_f)`` (matrix determinant lemma); submodular."""
+    """``log det H(Phi)``: gain ``log det(I + Sigma_SS B_f)`` (matrix determinant lemma); submodular.
+
+    With a factor ``B_f = C_f C_f^T`` the gain is ``log det(I_r + C_f^T Sigma_SS C_f)``
+    (Sylvester's determinant identity), by Cholesky.
+    """
 
     name = "logdet"
     submodular = True
 
-    def _gain_batch(self, idx, blk):
-        s = idx.shape[1]
-        M = np.eye(s) + gather_blocks(self.sigma, idx) @ blk
-        sign, ld = np.linalg.slogdet(M)
+    def _gain_batch(self, flat, blk, fac):
+        sig_SS = self.sigma.reshape(-1).take(flat)
+        if fac is not None:
+            P = _add_identity(np.swapaxes(fac, 1, 2) @ (sig_SS @ fac))
+            L = np.linalg.cholesky(P)
+            return 2.0 * np.log(np.diagonal(L, axis1=1, axis2=2)).sum(axis=1)
+        sign, ld = np.linalg.slogdet(_add_identity(sig_SS @ blk))
         return ld
 
     def value(self) -> float:
@@ -174,22 +258,37 @@ class LogDetObjective(_CovarianceObjective):
 
 
 class TraceInverseObjective(_CovarianceObjective):
-    """``Tr(H(Phi)^-1)``: gain ``Tr((I + B Sigma_SS)^-1 B (Sigma^2)_SS)`` (Woodbury)."""
+    """``Tr(H(Phi)^-1)``: gain ``Tr((I + B Sigma_SS)^-1 B (Sigma^2)_SS)`` (Woodbury).
+
+    ``Sigma^2`` is kept up to date by the same low-rank downdate as ``Sigma`` (three
+    ``n x n x r`` products per pick instead of one ``n^3`` product).  With a factor the gain is
+    ``Tr((I_r + C^T Sigma_SS C)^-1 C^T (Sigma^2)_SS C)`` (push-through identity).
+    """
 
     name = "trace"
 
     def initialize(self, problem: Problem) -> None:
         super().initialize(problem)
-        self._sigma2 = None
-        self._sigma2_version = -1
+        n = problem.n
+        with blas_threads(1 if n < THREADED_MIN_N else None):
+            self._sigma2 = self.sigma @ self.sigma.T  # Sigma^2 (Sigma is symmetric), by syrk
 
-    def _gain_batch(self, idx, blk):
-        if self._sigma2_version != self._version:
-            self._sigma2 = self.sigma @ self.sigma
-            self._sigma2_version = self._version
-        s = idx.shape[1]
-        K = np.linalg.solve(np.eye(s) + blk @ gather_blocks(self.sigma, idx), blk)
-        return np.einsum("gab,gba->g", K, gather_blocks(self._sigma2, idx))
+    def _downdate(self, V: np.ndarray) -> None:
+        # (Sigma - V V^T)^2 = Sigma^2 - Y V^T - V Y^T  with  Y = Sigma V - V (V^T V) / 2.
+        Y = self.sigma @ V - 0.5 * V @ (V.T @ V)
+        self._sigma2 -= np.hstack([Y, V]) @ np.hstack([V, Y]).T
+        super()._downdate(V)
+
+    def _gain_batch(self, flat, blk, fac):
+        sig_SS = self.sigma.reshape(-1).take(flat)
+        sig2_SS = self._sigma2.reshape(-1).take(flat)
+        if fac is not None:
+            fac_T = np.swapaxes(fac, 1, 2)
+            P = _add_identity(fac_T @ (sig_SS @ fac))
+            Y = fac_T @ (sig2_SS @ fac)
+            return np.trace(np.linalg.solve(P, Y), axis1=1, axis2=2)
+        K = np.linalg.solve(_add_identity(blk @ sig_SS), blk)
+        return np.einsum("gab,gba->g", K, sig2_SS)
 
     def value(self) -> float:
         return trace_inverse(self.problem.information(self.chosen))
@@ -211,6 +310,11 @@ class SpectralObjective(_CovarianceObjective):
     def initialize(self, problem: Problem) -> None:
         super().initialize(problem)
         self._eig_version = -1
+
+    def _score(self, gi, rows, full):
+        g = self._groups[gi]
+        sel = slice(None) if full else rows
+        return self._gain_batch(g.index[sel], g.block[sel])
 
     def _refresh(self):
         if self._eig_version != self._version:

@@ -26,9 +26,12 @@ from .problem import Problem
 
 __all__ = ["LeverageScores", "leverage_scores", "sample_count", "certificate"]
 
-#: Support-block entries gathered at once in :func:`leverage_scores`: 4M entries keep the
-#: temporaries (flat positions and gathered values) at 64 MB at any problem size.
+#: Support-block entries scattered or gathered at once in :func:`leverage_scores`: 4M entries
+#: keep each temporary (flat positions, gathered values) at 32 MB at any problem size.
 _CHUNK_ENTRIES = 1 << 22
+#: The flat positions of all support blocks are kept between the scatter and the gather when
+#: there are at most this many (16M: 128 MB), and recomputed otherwise.
+_KEEP_ENTRIES = 1 << 24
 
 
 @dataclass(frozen=True)
@@ -56,19 +59,30 @@ def leverage_scores(problem: Problem) -> LeverageScores:
         raise InputError("The problem has no candidate features; there is nothing to score.")
     fs = problem.features
     n = problem.n
+    # Flat positions of every support block, computed once for the scatter and the gather
+    # (kept when they fit in _KEEP_ENTRIES, else recomputed chunk by chunk).
+    chunks = []
+    for g in fs.groups:
+        step = max(1, _CHUNK_ENTRIES // (g.size * g.size))
+        chunks += [(g, slice(a, a + step)) for a in range(0, len(g.positions), step)]
+    keep = sum(int(np.prod(g.index[rows].shape)) * g.size for g, rows in chunks) <= _KEEP_ENTRIES
+    flats = []
     # H(Theta) = H_tilde + sum_f H^f (eq. max_info_mat), scattered into one dense copy of the prior.
-    H = fs.add_to(np.array(problem.prior, dtype=np.float64, order="C", copy=True))
+    H = np.array(problem.prior, dtype=np.float64, order="C", copy=True)
+    H_flat = H.reshape(-1)
+    for g, rows in chunks:
+        flat = flat_block_index(g.index[rows], n)
+        np.add.at(H_flat, flat.ravel(), g.block[rows].ravel())
+        flats.append(flat if keep else None)
     sigma = spd_inverse(H, "full information matrix H(Theta)", overwrite=True)
     shared = float(np.vdot(sigma, problem.prior)) / m  # Tr(Sigma H_tilde) / |Theta|
     t = np.zeros(m)
     sigma_flat = sigma.reshape(-1)
-    for g in fs.groups:
-        step = max(1, _CHUNK_ENTRIES // (g.size * g.size))
-        for a in range(0, len(g.positions), step):
-            rows = slice(a, a + step)
-            # Tr(Sigma_SS B_f) = sum_ab Sigma_SS[a, b] B_f[a, b]  (both symmetric)
-            sig_SS = sigma_flat.take(flat_block_index(g.index[rows], n))
-            t[g.positions[rows]] = np.einsum("gab,gab->g", sig_SS, g.block[rows])
+    for (g, rows), flat in zip(chunks, flats):
+        if flat is None:
+            flat = flat_block_index(g.index[rows], n)
+        # Tr(Sigma_SS B_f) = sum_ab Sigma_SS[a, b] B_f[a, b]  (both symmetric)
+        t[g.positions[rows]] = np.einsum("gab,gab->g", sigma_flat.take(flat), g.block[rows])
     r = shared + t
     return LeverageScores(r=r, pi=r / problem.n, n=problem.n)
 

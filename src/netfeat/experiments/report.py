@@ -120,25 +120,25 @@ def _report(config: RunConfig, summary: dict, timing: dict, extras: dict) -> str
         "",
         "## Numbers",
         "",
-        "| method | mean theta | final theta | mean psi | selection ms/step | ANEES (95% interval) |",
+        "| method | mean theta | final theta | mean psi | selection ms/step | final ANEES (95% interval) |",
         "|---|---|---|---|---|---|",
     ]
     for m, v in bm.items():
         lo, hi = v["nees"]["interval_95"]
         lines.append(
             f"| {m} | {v['mean_theta']:.4f} | {v['final_theta']:.4f} | {v['mean_psi']:.3f} | "
-            f"{timing['per_method'][m]['selection_ms_mean']:.2f} | {v['nees']['mean']:.2f} ({lo:.2f}, {hi:.2f}) |"
+            f"{timing['per_method'][m]['selection_ms_mean']:.2f} | {v['nees']['final']:.2f} ({lo:.2f}, {hi:.2f}) |"
         )
     lines += [
         "",
-        "| beta | mean rho_lambda(H_t) | final rho_lambda(H_t) | mean theta | pi mean | pi std | ANEES |",
+        "| beta | mean rho_lambda(H_t) | final rho_lambda(H_t) | mean theta | pi mean | pi std | final ANEES |",
         "|---|---|---|---|---|---|---|",
     ]
     for b, v in bb.items():
         h = v.get("histogram", {"mean": float("nan"), "std": float("nan")})
         lines.append(
             f"| {b} | {v['mean_spectral']:.5f} | {v['final_spectral']:.5f} | {v['mean_theta']:.4f} | "
-            f"{h['mean']:.4f} | {h['std']:.4f} | {v['nees']['mean']:.2f} |"
+            f"{h['mean']:.4f} | {h['std']:.4f} | {v['nees']['final']:.2f} |"
         )
     lines += ["", "## The paper's claims", ""]
     if "estimation_error" in cl:
@@ -181,8 +181,11 @@ def _report(config: RunConfig, summary: dict, timing: dict, extras: dict) -> str
             "",
         ]
     lines += [
-        f"**The estimator is honest.** {_verdict(cl['estimator_consistent'])}: the average NEES of every group lies in "
-        "its two-sided 95% chi-square interval (tables above).",
+        f"**The estimator is honest.** {_verdict(cl['estimator_consistent'])}: over all {summary['nees_pooled']['runs']} "
+        f"trials, the average NEES at the final step is {summary['nees_pooled']['final_mean']:.2f} for "
+        f"{summary['nees_pooled']['dof']} degrees of freedom, inside the two-sided 95% interval chi2(R dof) / R = "
+        f"({summary['nees_pooled']['interval_95'][0]:.2f}, {summary['nees_pooled']['interval_95'][1]:.2f}); "
+        "per-group values are in the tables (few seeds each, so each group's own interval is wide).",
         "",
         "## Figures",
         "",

@@ -116,11 +116,15 @@ def _stats(group: list[TrialResult]) -> dict[str, Any]:
         "mean_spectral": float(spec[:, 1:].mean()),
         "final_spectral": float(spec[:, -1].mean()),
         "mean_candidates": float(np.mean([r.candidates.mean() for r in group])),
+        # The runs are independent, so the average NEES at one step over R runs is chi2(R dof) / R
+        # exactly; the verdict uses the final step.  NEES is strongly autocorrelated in time (the
+        # team's drift persists), so the time average is reported but not tested against that interval.
         "nees": {
             "dof": dof,
             "mean": float(anees.mean()),
+            "final": float(anees[-1]),
             "interval_95": [lo, hi],
-            "consistent": bool(lo <= anees.mean() <= hi),
+            "consistent": bool(lo <= anees[-1] <= hi),
             "fraction_of_steps_inside": float(np.mean((anees >= lo) & (anees <= hi))),
         },
     }
@@ -138,7 +142,10 @@ def summarize(config: RunConfig, results: list[TrialResult]) -> dict[str, Any]:
     cm = config.connectivity_method
     by_beta = {f"{float(b):g}": _stats(_group(results, cm, b)) for b in sorted(config.betas)}
     claims = _claims(config, by_method, by_beta)
+    pooled = _pooled_nees(results)
+    claims["estimator_consistent"] = pooled["consistent"]
     return {
+        "nees_pooled": pooled,
         "netfeat_version": __version__,
         "comparison_beta": beta0,
         "connectivity_method": cm,
@@ -178,8 +185,16 @@ def _claims(config: RunConfig, by_method: dict, by_beta: dict) -> dict[str, Any]
     if all("histogram" in by_beta[b] for b in betas):
         stds = [by_beta[b]["histogram"]["std"] for b in betas]
         out["histogram_spread"] = {"std": stds, "std_increases_with_beta": _increasing(stds)}
-    out["estimator_consistent"] = all(v["nees"]["consistent"] for v in list(by_method.values()) + list(by_beta.values()))
     return out
+
+
+def _pooled_nees(results: list[TrialResult]) -> dict[str, Any]:
+    """Final-step NEES of every trial pooled: R independent runs give chi2(R dof) / R exactly."""
+    final = np.array([r.nees[-1] for r in results])
+    dof = 3 * results[0].scenario.robots
+    lo, hi = nees_interval(dof, len(final))
+    return {"runs": int(len(final)), "dof": dof, "final_mean": float(final.mean()), "interval_95": [lo, hi],
+            "consistent": bool(lo <= final.mean() <= hi)}
 
 
 def timing(config: RunConfig, results: list[TrialResult], elapsed: float) -> dict[str, Any]:

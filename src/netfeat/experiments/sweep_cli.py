@@ -1,0 +1,64 @@
+"""``netfeat sweep``: run or resume a Monte Carlo sweep, or report on one.
+
+``netfeat sweep --config sweep.toml [--out DIR] [--workers K | --scheduler tcp://HOST:PORT]``
+runs every trial not yet finished in ``DIR/results.sqlite`` (see :mod:`netfeat.experiments.sweep`).
+``netfeat sweep --report DIR`` writes ``DIR/summary.csv``, ``DIR/summary.md`` and
+``DIR/figures/`` (see :mod:`netfeat.experiments.sweep_report`).
+
+Exit status: 0 when every trial of the sweep finished, 1 when some trials failed (their rows hold
+the error; rerunning the command retries them), 2 for bad input (config, out folder, options),
+130 when interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..cli import register_command
+
+
+def _add(p: argparse.ArgumentParser) -> None:
+    p.epilog = ("Exit status: 0 when every trial finished, 1 when some failed (rerun to retry them), "
+                "2 for bad input, 130 when interrupted. Finished trials are kept in OUT/results.sqlite; "
+                "rerunning the same command resumes.")
+    what = p.add_mutually_exclusive_group(required=True)
+    what.add_argument("--config", help="sweep TOML: base, seeds, [scenario] overrides and [grid] lists")
+    what.add_argument("--report", metavar="DIR", help="aggregate the table in DIR into summary.csv/.md and figures")
+    p.add_argument("--out", default="netfeat-sweep", help="out folder of the results table (default netfeat-sweep)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, default=None, help="local processes (default: all cores)")
+    where.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="run on the Dask cluster of this scheduler (tcp://HOST:PORT); needs netfeat[distributed]")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-figures", action="store_true", help="--report: tables only")
+
+
+def _run(a: argparse.Namespace) -> int:
+    if a.report is not None:
+        from .sweep_report import write_report
+
+        rep = write_report(a.report, figures=not a.no_figures)
+        print(f"wrote {rep.folder / 'summary.csv'}, {rep.folder / 'summary.md'}"
+              + (f" and {len(rep.figures)} figures in {rep.folder / 'figures'}" if rep.figures else "")
+              + f" ({rep.ok} trials ok, {rep.failed} failed)")
+        return 0
+    from .sweep import ResultsTable, sweep
+
+    out = sweep(a.config, out=a.out, workers=a.workers, scheduler=a.scheduler, progress=not a.no_progress)
+    print(f"{out.folder / 'results.sqlite'}: {out.total} trials, {out.skipped} already done, ran {out.ran}, "
+          f"{out.failed} failed, in {out.elapsed:.1f} s")
+    if out.failed:
+        with ResultsTable(out.folder) as t:
+            bad = t.rows("failed")
+        for r in bad[:5]:
+            print(f"  failed {r['trial_id']} (method {r['method']}, beta {r['beta']:g}, seed {r['seed']}): {r['error']}",
+                  file=sys.stderr)
+        if len(bad) > 5:
+            print(f"  ... and {len(bad) - 5} more; rerun the command to retry them", file=sys.stderr)
+        return 1
+    print(f"report: netfeat sweep --report {out.folder}")
+    return 0
+
+
+register_command("sweep", "Monte Carlo sweep over a grid of scenarios x seeds (resumable; local or Dask)", _add, _run)

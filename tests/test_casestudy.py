@@ -1,0 +1,201 @@
+"""The case study (issue 3) on the reduced, seeded configuration of ``netfeat run --quick``."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from netfeat.errors import ConfigError
+from netfeat.experiments.casestudy import problem_at, simulate
+from netfeat.experiments.config import RunConfig, config_from_dict, dump_config, load_config
+from netfeat.experiments.run import nees_interval, run_trials, summarize, write_run
+from netfeat.io import SCENE_KEYS, load_problem
+from netfeat.scenarios.paper import PaperScenario, camera_rotations, reference_positions
+
+
+@pytest.fixture(scope="module")
+def quick():
+    cfg = dataclasses.replace(load_config(None, quick=True), workers=1)
+    results = run_trials(cfg)
+    return cfg, results, summarize(cfg, results)
+
+
+def test_leverage_and_greedy_beat_uniform(quick):
+    _, _, s = quick
+    L, G, U = (s["by_method"][m] for m in ("leverage", "greedy", "uniform"))
+    for key in ("mean_theta", "mean_psi"):
+        assert L[key] < U[key], key
+        assert G[key] < U[key], key
+    # Greedy optimises the information directly: at least as good as leverage on psi, up to 2%.
+    assert G["mean_psi"] <= 1.02 * L["mean_psi"]
+
+
+def test_covariance_monotone_in_connectivity(quick):
+    """Theorem 1: stronger links (smaller beta) never worsen the covariance."""
+    _, _, s = quick
+    betas = sorted(s["by_beta"], key=float)
+    spec = [s["by_beta"][b]["mean_spectral"] for b in betas]
+    assert all(a < b for a, b in zip(spec, spec[1:])), spec
+    planned = [s["by_beta"][b]["planned_window"]["trace_inverse"] for b in betas]
+    assert all(a < b for a, b in zip(planned, planned[1:])), planned
+
+
+def test_spread_of_pi_grows_as_connectivity_falls(quick):
+    """Theorem 3 and the paper's histograms: the std of pi increases from beta = 0 to beta = 5."""
+    _, _, s = quick
+    betas = sorted(s["by_beta"], key=float)
+    std = [s["by_beta"][b]["histogram"]["std"] for b in betas]
+    assert std[0] < std[-1]
+    assert std[0] < std[1]
+    assert all(b >= a * (1 - 1e-3) for a, b in zip(std, std[1:])), std
+    means = [s["by_beta"][b]["histogram"]["mean"] for b in betas]
+    # pi sums to 1 over the candidates of a step: its mean is the mean of 1 / |Theta_t|.
+    assert np.allclose(means, means[0], rtol=0.05)
+
+
+def test_nees_consistent_in_quick_run(quick):
+    _, results, s = quick
+    pooled = s["nees_pooled"]
+    assert s["claims"]["estimator_consistent"] and pooled["runs"] == len(results)
+    lo, hi = pooled["interval_95"]
+    assert lo <= pooled["final_mean"] <= hi
+
+
+def _nees_runs(method, runs=48):
+    base = PaperScenario(robots=3, horizon=4, steps=10, landmarks=60, budget=4, method=method)
+    return np.array([simulate(base.replace(seed=s)).nees for s in range(runs)]), 3 * base.robots
+
+
+def test_nees_monte_carlo():
+    """Seeded Monte Carlo over independent runs: the average NEES at the final step lies in the
+    two-sided 95% interval chi2(R dof) / R (exact for R independent consistent runs)."""
+    nees, dof = _nees_runs("leverage")
+    lo, hi = nees_interval(dof, len(nees))
+    assert lo <= nees[:, -1].mean() <= hi, (nees[:, -1].mean(), lo, hi)
+    assert lo <= nees[:, len(nees[0]) // 2].mean() <= hi
+
+
+def test_nees_detects_a_wrong_covariance():
+    """The same statistic for a covariance off by a factor 2 falls outside: the test can fail."""
+    nees, dof = _nees_runs("uniform")
+    lo, hi = nees_interval(dof, len(nees))
+    assert lo <= nees[:, -1].mean() <= hi
+    assert not lo <= nees[:, -1].mean() / 2.0 <= hi
+    assert not lo <= nees[:, -1].mean() * 2.0 <= hi
+
+
+def test_same_seed_identical_summary(tmp_path):
+    cfg = dataclasses.replace(
+        load_config(None, quick=True), seeds=1, workers=1, betas=(0.0, 5.0), methods=("leverage", "uniform"),
+        scenario=load_config(None, quick=True).scenario.replace(steps=10),
+    )
+    a = write_run(cfg, tmp_path / "a")
+    b = write_run(cfg, tmp_path / "b")
+    assert (a.folder / "summary.json").read_bytes() == (b.folder / "summary.json").read_bytes()
+    # The written config reproduces the run exactly.
+    again = load_config(a.folder / "config.toml")
+    assert again == cfg
+    c = write_run(again, tmp_path / "c")
+    assert (c.folder / "summary.json").read_bytes() == (a.folder / "summary.json").read_bytes()
+    # Never over an earlier run: a second run in the same folder gets a new name.
+    d = write_run(cfg, tmp_path / "a")
+    assert d.folder.name == "run-002" and (a.folder / "summary.json").exists()
+    for name in ("estimation_error", "covariance_ratio", "connectivity_covariance", "histogram_pi", "selection_time"):
+        assert (a.folder / f"{name}.png").stat().st_size > 1000
+        assert (a.folder / f"{name}.pdf").stat().st_size > 1000
+    report = (a.folder / "report.md").read_text()
+    assert "estimation_error.png" in report and "supported" in report
+    assert len(list((a.folder / "trajectories").glob("*.txt"))) == 3 * cfg.scenario.robots
+
+
+def test_interrupted_run_leaves_nothing_complete(tmp_path, monkeypatch):
+    import netfeat.experiments.report as report
+
+    def boom(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(report, "write_artifacts", boom)
+    cfg = dataclasses.replace(load_config(None, quick=True), seeds=1, workers=1, betas=(1.0,), methods=("uniform",),
+                              scenario=load_config(None, quick=True).scenario.replace(steps=3))
+    with pytest.raises(KeyboardInterrupt):
+        write_run(cfg, tmp_path)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_camera_looks_along_travel():
+    """PAPER-NOTES 9: the cameras look along about +y, where y_ref grows (the direction of travel)."""
+    sc = PaperScenario()
+    tau = np.arange(0, sc.steps, 7)
+    axis = camera_rotations(sc, tau)[..., :, 2]  # optical axes in the world, (T, N, 3)
+    assert np.all(axis[..., 1] > 0.9)
+    travel = reference_positions(sc, [sc.steps])[0] - reference_positions(sc, [0])[0]
+    assert np.all(travel[:, 1] > 0)
+
+
+def test_default_candidates_close_to_paper():
+    """About 62 candidates per step (PAPER-NOTES 2), well above the budget."""
+    sc = PaperScenario(method="uniform")
+    m = [problem_at(sc, t).m for t in (0, 5)]
+    assert all(40 <= x <= 90 for x in m), m
+    assert sc.budget < min(m) / 3
+
+
+def test_problem_export(tmp_path):
+    out = tmp_path / "p.npz"
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[scenario]\nrobots = 4\nhorizon = 5\nsteps = 10\nlandmarks = 80\nbudget = 3\n")
+    r = subprocess.run([sys.executable, "-m", "netfeat", "problem", "export", "--scenario", "paper", "--config", str(cfg),
+                        "--time", "3", "--beta", "2", "-o", str(out)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    p = load_problem(out)
+    assert p.n == 3 * 4 * 6 and p.m > 0
+    assert float(p.scene["beta"]) == 2.0
+    for key in SCENE_KEYS:
+        assert key in p.scene or key in ("dynamics", "network")
+    assert p.dynamics is not None and p.network is not None
+
+
+@pytest.mark.parametrize(
+    "toml, key",
+    [
+        ("[scenario]\nbogus = 1\n", "scenario.bogus"),
+        ("[run]\nbogus = 1\n", "run.bogus"),
+        ("[scenario]\nrobots = 0\n", "robots"),
+        ("[scenario]\nsteps = -3\n", "steps"),
+        ("[scenario]\nbudget = 0\n", "budget"),
+        ("[run]\nseeds = 0\n", "run.seeds"),
+        ("[scenario]\nbeta = -1.0\n", "beta"),
+        ("[run]\nbetas = [0.0, -2.0]\n", "run.betas"),
+        ("[scenario]\nfov_deg = 0.0\n", "fov_deg"),
+        ("[scenario]\nfov_deg = 180.0\n", "fov_deg"),
+        ("[scenario]\nbudget = 500\n", "scenario.budget"),
+        ("[scenario]\nmethod = 'nope'\n", "method"),
+        ("[run]\nmethods = []\n", "run.methods"),
+        ("[scenario]\nrobots = 'ten'\n", "scenario.robots"),
+    ],
+)
+def test_invalid_config_refused(tmp_path, toml, key):
+    path = tmp_path / "bad.toml"
+    path.write_text(toml)
+    r = subprocess.run([sys.executable, "-m", "netfeat", "run", "--quick", "--config", str(path), "--out", str(tmp_path / "out"),
+                        "--no-progress"], capture_output=True, text=True)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and key in lines[0] and "Traceback" not in r.stderr, r.stderr
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
+def test_config_round_trip():
+    cfg = load_config(None)
+    import tomllib
+
+    assert config_from_dict(tomllib.loads(dump_config(cfg))) == cfg
+    with pytest.raises(ConfigError, match="scenario.nope"):
+        config_from_dict({"scenario": {"nope": 1}})
+    with pytest.raises(ConfigError, match="run.methods"):
+        RunConfig(methods=())
