@@ -55,3 +55,9 @@ def tiny_problem() -> nf.Problem:
 def synthetic_problem() -> nf.Problem:
     """A problem that does not come from a scene: random PSD blocks on random supports."""
     return reference.synthetic_problem(np.random.default_rng(2024), n=18, m=9)
+
+
+@pytest.fixture
+def rng():
+    """A fresh seeded Generator for each test."""
+    return np.random.default_rng(20261213)
