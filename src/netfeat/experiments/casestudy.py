@@ -172,6 +172,11 @@ class _Loop:
 def simulate(sc: PaperScenario, planned_every: int = 0) -> TrialResult:
     """Run one trial of the case study (see module docstring).
 
+    BLAS runs on one thread throughout: every matrix of the loop is at most n x n with
+    n = 3 N (M + 1) (630 at the paper's size), where OpenBLAS's threads gain little on an idle
+    machine and lose 10x and more on a busy one (see :mod:`netfeat._linalg`); parallelism comes
+    from running trials in separate processes.
+
     Parameters
     ----------
     sc : PaperScenario
@@ -180,6 +185,13 @@ def simulate(sc: PaperScenario, planned_every: int = 0) -> TrialResult:
         Also evaluate the three measures of the planned window ``H(Phi_t)`` every that many
         steps (0: never).  Costs a dense factorisation of ``n x n`` each time.
     """
+    from .._linalg import blas_threads
+
+    with blas_threads(1):
+        return _simulate(sc, planned_every)
+
+
+def _simulate(sc: PaperScenario, planned_every: int) -> TrialResult:
     from ..measures import all_measures
 
     loop = _Loop(sc)
@@ -258,7 +270,14 @@ def time_one_step(method: str = "leverage", seed: int = 0, repeats: int = 5, war
     Runs ``warm_steps`` steps first so the filter tracks landmarks as in a real run.
     Returns ``{"build", "select", "filter", "total"}`` medians over ``repeats`` further steps.
     """
+    from .._linalg import blas_threads
+
     sc = PaperScenario(method=method, seed=seed, **scenario)
+    with blas_threads(1):
+        return _time_steps(sc, repeats, warm_steps)
+
+
+def _time_steps(sc: PaperScenario, repeats: int, warm_steps: int) -> dict[str, float]:
     loop = _Loop(sc)
     for _ in range(warm_steps):
         problem = loop.plan()

@@ -94,21 +94,23 @@ def motion_information(
     S0i = scipy.linalg.inv(S0)
     S0i = 0.5 * (S0i + S0i.T)
     AtQiA = A.T @ Qi @ A
-    off = -A.T @ Qi  # block (k, k+1)
-    blocks: list[list[np.ndarray | None]] = [[None] * (M + 1) for _ in range(M + 1)]
-    for k in range(M + 1):
-        diag = S0i if k == 0 else Qi.copy()
-        if k < M:
-            diag = diag + AtQiA
-        # Sparse blocks: with M = 1 a list of equal-shape dense arrays would make sp.bmat
-        # see one 4-D array instead of a 2 x 2 grid of blocks.
-        blocks[k][k] = sp.csr_matrix(diag)
-        if k < M:
-            blocks[k][k + 1] = sp.csr_matrix(off)
-            blocks[k + 1][k] = sp.csr_matrix(off.T)
-    if M == 0:
-        return sp.csr_matrix(S0i)
-    return sp.bmat(blocks, format="csr")
+    diag = np.broadcast_to(Qi, (M + 1, d, d)).copy()
+    diag[0] = S0i
+    diag[:M] += AtQiA
+    off = np.broadcast_to(-A.T @ Qi, (M, d, d))  # block (k, k+1); its transpose is (k+1, k)
+    # One COO assembly of the block tridiagonal pattern (much faster than sparse.bmat).
+    r = np.arange(d)[:, None]
+    c = np.arange(d)[None, :]
+    k = np.arange(M + 1)[:, None, None] * d
+    ko = np.arange(M)[:, None, None] * d
+    rows = np.concatenate([np.broadcast_to(k + r, diag.shape).ravel(), np.broadcast_to(ko + r, off.shape).ravel(),
+                           np.broadcast_to(ko + d + c, off.shape).ravel()])
+    cols = np.concatenate([np.broadcast_to(k + c, diag.shape).ravel(), np.broadcast_to(ko + d + c, off.shape).ravel(),
+                           np.broadcast_to(ko + r, off.shape).ravel()])
+    vals = np.concatenate([diag.ravel(), off.ravel(), off.ravel()])
+    keep = vals != 0
+    n = d * (M + 1)
+    return sp.csr_matrix((vals[keep], (rows[keep], cols[keep])), shape=(n, n))
 
 
 def stacked_covariance(

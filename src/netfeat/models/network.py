@@ -139,4 +139,11 @@ def network_information(weights: np.ndarray) -> sp.csr_matrix:
     Wz[:, idx, idx] = 0.0
     L = -Wz
     L[:, idx, idx] = Wz.sum(axis=2)
-    return sp.block_diag([sp.kron(L[k], sp.identity(3)) for k in range(K)], format="csr")
+    # blkdiag_k(L_k (x) I_3): entry (k, i, j) of L gives the three entries (3(kN+i)+a, 3(kN+j)+a).
+    k, i, j = np.nonzero(L)
+    a = np.arange(3)
+    rows = (3 * (k * N + i))[:, None] + a
+    cols = (3 * (k * N + j))[:, None] + a
+    vals = np.repeat(L[k, i, j][:, None], 3, axis=1)
+    n = 3 * N * K
+    return sp.csr_matrix((vals.ravel(), (rows.ravel(), cols.ravel())), shape=(n, n))
