@@ -155,19 +155,23 @@ def naive_feature_information(scene) -> list[np.ndarray]:
     return out
 
 
-def naive_leverage_scores(prior: np.ndarray, dense: list[np.ndarray]) -> np.ndarray:
+def naive_leverage_scores(prior: np.ndarray, dense: "list[np.ndarray] | Callable[[int], np.ndarray]",
+                          m: int | None = None) -> np.ndarray:
     """``r_f = Tr(H(Theta)^-1 H~^f)`` with ``H~^f = H_tilde / m + H^f`` (eq. lever_score), all dense.
 
-    ``H(Theta)^-1`` by ``numpy.linalg.inv``; each trace as ``sum(Sigma * H~^f)``, the O(n^2)
-    form of ``Tr(Sigma H~^f)`` for symmetric matrices (cheaper than the product, so the
-    speed-ups reported against it are conservative).
+    ``dense`` is the list of dense ``H^f`` or a function ``f -> H^f`` (then ``m`` is needed; the
+    matrices are made twice, once for ``H(Theta)`` and once for the traces, so that only one is
+    held at a time).  ``H(Theta)^-1`` by ``numpy.linalg.inv``; each trace as ``sum(Sigma * H~^f)``,
+    the O(n^2) form of ``Tr(Sigma H~^f)`` for symmetric matrices (cheaper than the product, so
+    the speed-ups reported against it are conservative).
     """
-    m = len(dense)
+    get = dense.__getitem__ if not callable(dense) else dense
+    m = len(dense) if m is None else m
     H = prior.copy()
-    for Hf in dense:
-        H += Hf
+    for f in range(m):
+        H += get(f)
     sigma = np.linalg.inv(H)
-    return np.array([float(np.sum(sigma * (prior / m + Hf))) for Hf in dense])
+    return np.array([float(np.sum(sigma * (prior / m + get(f)))) for f in range(m)])
 
 
 def naive_greedy(prior: np.ndarray, dense: list[np.ndarray], budget: int, measure: str = "logdet") -> tuple[np.ndarray, np.ndarray]:
@@ -297,48 +301,57 @@ def _ops_on(rows: _Rows, size: str, scene, problem, plan: dict[str, Any], seed: 
     return out
 
 
-def _naive_section(rows: _Rows, scene, problem, k_logdet: int, k_trace: int, seed: int, repeats: int) -> dict[str, Any]:
-    """Naive dense reference vs the fast paths on one instance; checks, then speed-ups."""
+def _naive_section(rows: _Rows, small: tuple, paper: tuple, k_logdet: int, k_trace: int, seed: int,
+                   repeats: int) -> dict[str, Any]:
+    """Naive dense reference against the fast paths; checks first, then speed-ups.
+
+    ``small`` = (scene, problem) with few candidates (the case study's 62): every naive path
+    runs on it, from the stacked-model ``H^f`` on.  ``paper`` = the 2,500-candidate problem:
+    naive leverage scores (c, b) run on it too, with dense ``H^f`` made from the stored blocks
+    one at a time (8 GB would not fit at once).  Both paths run BLAS on one thread, as the fast
+    path does at n < THREADED_MIN_N.
+    """
+    from ._linalg import blas_threads
+    from ._validation import check_random_state
     from .models.vision import TRIANGULATION_RTOL, feature_information
     from .scores import leverage_scores
     from .selection import LeverageSampler, draw_distinct, get_selector
-    from ._validation import check_random_state
 
+    scene, problem = small
+    big = paper[1]
     size = f"naive/m{problem.m}"
-    res: dict[str, Any] = {"n": problem.n, "m": problem.m, "k_logdet": k_logdet, "k_trace": k_trace, "checks": {}}
+    res: dict[str, Any] = {"n": problem.n, "m": problem.m, "m_scores": big.m, "k_logdet": k_logdet, "k_trace": k_trace,
+                           "checks": {}}
     args = (scene.positions, scene.camera_rotation, scene.camera_offset, scene.landmarks, scene.visible,
             scene.sigma_vision, TRIANGULATION_RTOL)
     t_naive: dict[str, float] = {}
-    t0 = time.perf_counter()
-    dense = naive_feature_information(scene)
-    t_naive["a"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    r_naive = naive_leverage_scores(problem.prior, dense)
-    t_naive["b"] = time.perf_counter() - t0
-
-    def naive_c():
-        r = naive_leverage_scores(problem.prior, dense)
-        return draw_distinct(np.maximum(r, 0.0), check_random_state(seed), k_logdet, None)[0]
-
-    t0 = time.perf_counter()
-    picks_c = naive_c()
-    t_naive["c"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    picks_d, gains_d = naive_greedy(problem.prior, dense, k_logdet, "logdet")
-    t_naive["d"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    picks_f, gains_f = naive_greedy(problem.prior, dense, k_trace, "trace")
-    t_naive["f"] = time.perf_counter() - t0
-
-    fs = problem.features
     checks = res["checks"]
+    with blas_threads(1):
+        t0 = time.perf_counter()
+        dense = naive_feature_information(scene)
+        t_naive["a"] = time.perf_counter() - t0
+        r_small = naive_leverage_scores(problem.prior, dense)
+        t0 = time.perf_counter()
+        r_big = naive_leverage_scores(big.prior, big.features.dense, big.m)
+        picks_c = draw_distinct(np.maximum(r_big, 0.0), check_random_state(seed), k_logdet, None)[0]
+        t_naive["c"] = time.perf_counter() - t0
+        t_naive["b"] = t_naive["c"]  # the draws take microseconds
+        t0 = time.perf_counter()
+        picks_d, gains_d = naive_greedy(problem.prior, dense, k_logdet, "logdet")
+        t_naive["d"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        picks_f, gains_f = naive_greedy(problem.prior, dense, k_trace, "trace")
+        t_naive["f"] = time.perf_counter() - t0
+    fs = problem.features
     checks["H^f"] = max(_rel(fs.dense(f), dense[f]) for f in range(problem.m))
-    row, lev = rows.measure("b", size, lambda: leverage_scores(problem), repeats)
-    checks["scores"] = _rel(lev.r, r_naive)
-    t_fast = {"b": row["median_s"]}
+    checks["scores"] = _rel(leverage_scores(problem).r, r_small)
+    t_fast: dict[str, float] = {}
     row, _ = rows.measure("a", size, lambda: feature_information(*args), repeats)
     t_fast["a"] = row["median_s"]
-    row, sel_c = rows.measure("c", size, lambda: LeverageSampler().select(problem, k_logdet, seed), repeats, k=k_logdet)
+    row, lev = rows.measure("b", f"naive/m{big.m}", lambda: leverage_scores(big), repeats)
+    t_fast["b"] = row["median_s"]
+    checks[f"scores m={big.m}"] = _rel(lev.r, r_big)
+    row, sel_c = rows.measure("c", f"naive/m{big.m}", lambda: LeverageSampler().select(big, k_logdet, seed), repeats, k=k_logdet)
     t_fast["c"] = row["median_s"]
     checks["picks c"] = bool(np.array_equal(sel_c.selected, picks_c))
     row, sel_d = rows.measure("d", size, lambda: get_selector("greedy", measure="logdet").select(problem, k_logdet, seed),
@@ -359,20 +372,25 @@ def _naive_section(rows: _Rows, scene, problem, k_logdet: int, k_trace: int, see
     res["ok"] = ok
     res["naive_s"] = t_naive
     res["fast_s"] = t_fast
-    _say(f"  naive dense reference on n = {problem.n}, m = {problem.m} (greedy log det k = {k_logdet}, trace k = {k_trace}):")
+    _say(f"  naive dense reference, n = {problem.n}: H^f, greedy log det (k = {k_logdet}) and trace (k = {k_trace}) on "
+         f"m = {problem.m}; leverage scores and selection (k = {k_logdet}) on m = {big.m}")
     for key, v in checks.items():
         if isinstance(v, float):
-            _say(f"      check {key:<8} max|fast - naive| / max|naive| = {v:.2e}  {'ok' if v <= CHECK_RTOL else 'FAIL'} (<= {CHECK_RTOL:g})")
+            _say(f"      check {key:<14} max|fast - naive| / max|naive| = {v:.2e}  {'ok' if v <= CHECK_RTOL else 'FAIL'} "
+                 f"(<= {CHECK_RTOL:g})")
         else:
-            _say(f"      check {key:<8} {'identical picks' if v else 'DIFFERENT PICKS'}")
+            _say(f"      check {key:<14} {'identical picks' if v else 'DIFFERENT PICKS'}")
     # (e) is compared with naive greedy (same picks, same k); (c) is naive scores + the same draws.
     ref = {"a": "a", "b": "b", "c": "c", "d": "d", "e": "d", "f": "f"}
+    what = {"a": f"m = {problem.m}", "b": f"m = {big.m}", "c": f"m = {big.m}", "d": f"m = {problem.m}",
+            "e": f"m = {problem.m}", "f": f"m = {problem.m}"}
     res["speedup"] = {}
     for op in "abcdef":
         if ok:
             sp = t_naive[ref[op]] / t_fast[op]
             res["speedup"][op] = sp
-            _say(f"      ({op}) naive {_fmt_s(t_naive[ref[op]]):>9}  fast {_fmt_s(t_fast[op]):>9}  speed-up {sp:10.0f}x")
+            _say(f"      ({op}) {what[op]:<9} naive {_fmt_s(t_naive[ref[op]]):>9}  fast {_fmt_s(t_fast[op]):>9}  "
+                 f"speed-up {sp:8.0f}x")
         else:
             _say(f"      ({op}) speed-up not reported: a check failed")
     return res
@@ -540,9 +558,8 @@ def run_benchmark(quick: bool = False, seed: int = 0, json_path: str | None = No
         failed |= bool(sel.get("failed"))
 
     _say("")
-    sc62, p62 = scenes["paper-62"]
-    naive = _naive_section(rows, sc62, p62, k_logdet=5 if quick else 20, k_trace=3 if quick else 10, seed=seed,
-                           repeats=5)
+    naive = _naive_section(rows, scenes["paper-62"], scenes["paper-2500"], k_logdet=5 if quick else 20,
+                           k_trace=3 if quick else 10, seed=seed, repeats=5)
     failed |= not naive["ok"]
     result["naive"] = naive
 

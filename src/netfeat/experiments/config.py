@@ -33,7 +33,7 @@ from .._validation import check_int
 from ..errors import ConfigError, InputError
 from ..scenarios.paper import PaperScenario
 
-__all__ = ["RunConfig", "load_config", "dump_config", "config_from_dict", "QUICK_SCENARIO", "QUICK_RUN"]
+__all__ = ["RunConfig", "load_config", "dump_config", "config_from_dict", "read_toml", "QUICK_SCENARIO", "QUICK_RUN"]
 
 #: The reduced configuration of ``netfeat run --quick`` (and of the CI tests): 6 robots,
 #: horizon 10, 40 steps; about 40 candidates per step and a budget of 6.
@@ -158,14 +158,18 @@ def load_config(path: str | os.PathLike | None, quick: bool = False) -> RunConfi
         base = dataclasses.replace(base, scenario=base.scenario.replace(**QUICK_SCENARIO), **QUICK_RUN)
     if path is None:
         return base
+    return config_from_dict(read_toml(path, "Config file"), base)
+
+
+def read_toml(path: str | os.PathLike, what: str = "Config file") -> dict[str, Any]:
+    """Parse a TOML file, or raise :class:`ConfigError` saying that ``what`` is missing or invalid."""
     p = Path(path)
     if not p.is_file():
-        raise ConfigError(f"Config file '{p}' does not exist.")
+        raise ConfigError(f"{what} '{p}' does not exist.")
     try:
-        data = tomllib.loads(p.read_text())
+        return tomllib.loads(p.read_text())
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"'{p}' is not valid TOML: {exc}.") from None
-    return config_from_dict(data, base)
 
 
 def dump_config(config: RunConfig) -> str:

@@ -256,16 +256,9 @@ def _seeds(value: Any, scenario: PaperScenario, seed_given: bool) -> tuple[int, 
 
 def load_sweep(path: str | os.PathLike) -> SweepConfig:
     """Read and validate a sweep TOML file."""
-    import tomllib
+    from .config import read_toml
 
-    p = Path(path)
-    if not p.is_file():
-        raise ConfigError(f"Sweep config '{p}' does not exist.")
-    try:
-        data = tomllib.loads(p.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"'{p}' is not valid TOML: {exc}.") from None
-    return sweep_from_dict(data)
+    return sweep_from_dict(read_toml(path, "Sweep config"))
 
 
 def _as_config(config: SweepConfig | dict | str | os.PathLike) -> SweepConfig:

@@ -98,13 +98,17 @@ def plot_connectivity_on_axes(ax, t: np.ndarray, spectral: Mapping[float, np.nda
 def plot_histogram_on_axes(ax, pi: np.ndarray, beta: float) -> None:
     """Fig. histogram_of_probability: frequencies (summing to 1) of ``pi_f = r_f / n``, bins of 0.001."""
     pi = np.asarray(pi, dtype=float)
-    counts, edges = np.histogram(np.clip(pi, HIST_BINS[0], HIST_BINS[-1]), bins=HIST_BINS)
-    freq = counts / max(len(pi), 1)
+    counts, edges = np.histogram(pi, bins=HIST_BINS)
+    freq = counts / max(len(pi), 1)  # over all scores: bins beyond 0.06 are not drawn but counted
     ax.bar(edges[:-1], freq, width=np.diff(edges), align="edge", color="C0", edgecolor="C0", alpha=0.8)
     ax.set_xlim(HIST_BINS[0], HIST_BINS[-1])
     ax.set_xlabel(r"leverage score $\pi_f = r_f / n$")
     ax.set_ylabel("frequency")
-    ax.set_title(rf"$\beta = {beta:g}$: mean {pi.mean():.4f}, sd {pi.std():.4f}")
+    title = rf"$\beta = {beta:g}$: mean {pi.mean():.4f}, sd {pi.std():.4f}" if len(pi) else rf"$\beta = {beta:g}$"
+    above = float(np.mean(pi > HIST_BINS[-1])) if len(pi) else 0.0
+    if above > 0:
+        title += f"\n({100 * above:.1f}% above {HIST_BINS[-1]:g})"
+    ax.set_title(title, fontsize=9)
     ax.grid(alpha=0.3)
 
 
