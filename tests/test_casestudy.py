@@ -199,3 +199,22 @@ def test_config_round_trip():
         config_from_dict({"scenario": {"nope": 1}})
     with pytest.raises(ConfigError, match="run.methods"):
         RunConfig(methods=())
+
+
+def test_lazy_greedy_in_the_loop_is_greedy():
+    """The case study's default lazy evaluation of greedy log det gives the same run as plain greedy."""
+    base = PaperScenario(robots=5, horizon=6, steps=12, landmarks=120, budget=5, method="greedy")
+    a, b = simulate(base.replace(lazy_greedy=True)), simulate(base.replace(lazy_greedy=False))
+    assert all(np.array_equal(x, y) for x, y in zip(a.selected, b.selected))
+    assert np.array_equal(a.theta, b.theta) and np.array_equal(a.nees, b.nees)
+
+
+def test_coherent_sampling_switch():
+    """Independent draws per step change the picks but not the consistency of the filter."""
+    base = PaperScenario(robots=4, horizon=5, steps=10, landmarks=80, budget=4, method="leverage")
+    a, b = simulate(base), simulate(base.replace(coherent_sampling=False))
+    assert any(not np.array_equal(x, y) for x, y in zip(a.selected, b.selected))
+    # Coherent picks keep landmarks from one step to the next far more often.
+    def kept(r):
+        return np.mean([len(set(x) & set(y)) for x, y in zip(r.selected, r.selected[1:])])
+    assert kept(a) > kept(b)

@@ -174,26 +174,30 @@ def naive_leverage_scores(prior: np.ndarray, dense: "list[np.ndarray] | Callable
     return np.array([float(np.sum(sigma * (prior / m + get(f)))) for f in range(m)])
 
 
-def naive_greedy(prior: np.ndarray, dense: list[np.ndarray], budget: int, measure: str = "logdet") -> tuple[np.ndarray, np.ndarray]:
+def naive_greedy(prior: np.ndarray, dense: "list[np.ndarray] | Callable[[int], np.ndarray]", budget: int,
+                 measure: str = "logdet", m: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Greedy selection that recomputes the measure from scratch for every candidate.
 
     ``measure`` is ``"logdet"`` (gain ``log det(H + H^f) - log det H``) or ``"trace"`` (gain
-    ``Tr(H^-1) - Tr((H + H^f)^-1)``), each by a dense Cholesky of ``H + H^f``.  Ties go to
+    ``Tr(H^-1) - Tr((H + H^f)^-1)``), each by a dense Cholesky of ``H + H^f``.  ``dense`` is
+    the list of dense ``H^f`` or a function ``f -> H^f`` (then ``m`` is needed).  Ties go to
     the lowest position, as in :func:`netfeat.selection.pick_best`.  Returns (picks, gains).
     """
     from .measures import logdet, trace_inverse
     from .selection import pick_best
 
+    get = dense.__getitem__ if not callable(dense) else dense
+    m = len(dense) if m is None else m
     value = logdet if measure == "logdet" else (lambda H: -trace_inverse(H))
     H = prior.copy()
-    remaining = np.arange(len(dense))
+    remaining = np.arange(m)
     chosen, gains = [], []
     for _ in range(budget):
         now = value(H)
-        g = np.array([value(H + dense[f]) - now for f in remaining])
+        g = np.array([value(H + get(f)) - now for f in remaining])
         j = pick_best(g, remaining)
         f = int(remaining[j])
-        H = H + dense[f]
+        H = H + get(f)
         chosen.append(f)
         gains.append(float(g[j]))
         remaining = np.delete(remaining, j)
@@ -302,14 +306,15 @@ def _ops_on(rows: _Rows, size: str, scene, problem, plan: dict[str, Any], seed: 
 
 
 def _naive_section(rows: _Rows, small: tuple, paper: tuple, k_logdet: int, k_trace: int, seed: int,
-                   repeats: int) -> dict[str, Any]:
+                   repeats: int, k_big: int = 0) -> dict[str, Any]:
     """Naive dense reference against the fast paths; checks first, then speed-ups.
 
     ``small`` = (scene, problem) with few candidates (the case study's 62): every naive path
     runs on it, from the stacked-model ``H^f`` on.  ``paper`` = the 2,500-candidate problem:
     naive leverage scores (c, b) run on it too, with dense ``H^f`` made from the stored blocks
-    one at a time (8 GB would not fit at once).  Both paths run BLAS on one thread, as the fast
-    path does at n < THREADED_MIN_N.
+    one at a time (8 GB would not fit at once), and so does naive greedy log det with budget
+    ``k_big`` when it is positive (each step is 2,500 dense Cholesky factorisations).  Both
+    paths run BLAS on one thread, as the fast path does at n < THREADED_MIN_N.
     """
     from ._linalg import blas_threads
     from ._validation import check_random_state
@@ -342,6 +347,10 @@ def _naive_section(rows: _Rows, small: tuple, paper: tuple, k_logdet: int, k_tra
         t0 = time.perf_counter()
         picks_f, gains_f = naive_greedy(problem.prior, dense, k_trace, "trace")
         t_naive["f"] = time.perf_counter() - t0
+        if k_big:
+            t0 = time.perf_counter()
+            picks_D, gains_D = naive_greedy(big.prior, big.features.dense, k_big, "logdet", big.m)
+            t_naive["D"] = time.perf_counter() - t0
     fs = problem.features
     checks["H^f"] = max(_rel(fs.dense(f), dense[f]) for f in range(problem.m))
     checks["scores"] = _rel(leverage_scores(problem).r, r_small)
@@ -363,6 +372,12 @@ def _naive_section(rows: _Rows, small: tuple, paper: tuple, k_logdet: int, k_tra
     row, sel_f = rows.measure("f", size, lambda: get_selector("greedy", measure="trace").select(problem, k_trace, seed),
                               repeats, k=k_trace)
     t_fast["f"] = row["median_s"]
+    if k_big:
+        row, sel_D = rows.measure("d", f"naive/m{big.m}", lambda: get_selector("greedy", measure="logdet").select(big, k_big, seed),
+                                  repeats, k=k_big)
+        t_fast["D"] = row["median_s"]
+        checks[f"picks d m={big.m}"] = bool(np.array_equal(sel_D.selected, picks_D))
+        checks[f"gains d m={big.m}"] = _rel(sel_D.gains, gains_D)
     checks["picks d"] = bool(np.array_equal(sel_d.selected, picks_d))
     checks["gains d"] = _rel(sel_d.gains, gains_d)
     checks["picks e"] = bool(np.array_equal(sel_e.selected, picks_d))
@@ -381,16 +396,18 @@ def _naive_section(rows: _Rows, small: tuple, paper: tuple, k_logdet: int, k_tra
         else:
             _say(f"      check {key:<14} {'identical picks' if v else 'DIFFERENT PICKS'}")
     # (e) is compared with naive greedy (same picks, same k); (c) is naive scores + the same draws.
-    ref = {"a": "a", "b": "b", "c": "c", "d": "d", "e": "d", "f": "f"}
+    ref = {"a": "a", "b": "b", "c": "c", "d": "d", "D": "D", "e": "d", "f": "f"}
     what = {"a": f"m = {problem.m}", "b": f"m = {big.m}", "c": f"m = {big.m}", "d": f"m = {problem.m}",
-            "e": f"m = {problem.m}", "f": f"m = {problem.m}"}
+            "D": f"m = {big.m}", "e": f"m = {problem.m}", "f": f"m = {problem.m}"}
     res["speedup"] = {}
-    for op in "abcdef":
+    for op in ["a", "b", "c", "d"] + (["D"] if k_big else []) + ["e", "f"]:
         if ok:
             sp = t_naive[ref[op]] / t_fast[op]
             res["speedup"][op] = sp
-            _say(f"      ({op}) {what[op]:<9} naive {_fmt_s(t_naive[ref[op]]):>9}  fast {_fmt_s(t_fast[op]):>9}  "
-                 f"speed-up {sp:8.0f}x")
+            label = "d" if op == "D" else op
+            kk = {"c": k_logdet, "d": k_logdet, "e": k_logdet, "f": k_trace, "D": k_big}.get(op)
+            _say(f"      ({label}) {what[op]:<9} {'' if kk is None else 'k=' + str(kk):<5} naive {_fmt_s(t_naive[ref[op]]):>9}  "
+                 f"fast {_fmt_s(t_fast[op]):>9}  speed-up {sp:8.0f}x")
         else:
             _say(f"      ({op}) speed-up not reported: a check failed")
     return res
@@ -418,36 +435,33 @@ def _casestudy_section(rows: _Rows, quick: bool, seed: int) -> dict[str, Any]:
     return out
 
 
-def _sweeps(quick: bool, seed: int, large: tuple | None) -> dict[str, Any]:
-    """Times of (a), (b), (d) and (e) (k = 20) against m at N = 10 and against N at m = 250 N."""
+def _sweeps(quick: bool, seed: int, built: dict[tuple[int, int], tuple]) -> dict[str, Any]:
+    """Times of (a), (b), (d) and (e) (k = 20) against m at N = 10 and against N at m = 250 N.
+
+    ``built`` maps (N, m) to scenes and problems already made (they are reused).
+    """
     from .models.vision import TRIANGULATION_RTOL, feature_information
     from .scores import leverage_scores
     from .selection import get_selector
 
-    def point(scene, problem, reps):
+    def point(N, m, reps):
+        if (N, m) not in built:
+            sc = bench_scene(N, m, seed)
+            built[(N, m)] = (sc, _problem_of(sc))
+        scene, problem = built[(N, m)]
         args = (scene.positions, scene.camera_rotation, scene.camera_offset, scene.landmarks, scene.visible,
                 scene.sigma_vision, TRIANGULATION_RTOL)
         k = min(20, problem.m)
-        t = {"a": float(np.median(_timed(lambda: feature_information(*args), reps)[0])),
-             "b": float(np.median(_timed(lambda: leverage_scores(problem), reps)[0])),
-             "d": float(np.median(_timed(lambda: get_selector("greedy").select(problem, k, seed), 1)[0])),
-             "e": float(np.median(_timed(lambda: get_selector("lazy-greedy").select(problem, k, seed), reps)[0]))}
-        return t
+        return {"N": N, "m": m, "n": problem.n,
+                "a": float(np.median(_timed(lambda: feature_information(*args), reps)[0])),
+                "b": float(np.median(_timed(lambda: leverage_scores(problem), reps)[0])),
+                "d": float(np.median(_timed(lambda: get_selector("greedy").select(problem, k, seed), 1)[0])),
+                "e": float(np.median(_timed(lambda: get_selector("lazy-greedy").select(problem, k, seed), reps)[0]))}
 
     ms = [62, 250, 1000, 2500] if quick else [62, 250, 1000, 2500, 5000]
-    Ns = [2, 5, 10, 20] if quick else [2, 5, 10, 20, 50, 100]
-    out: dict[str, Any] = {"k": 20, "vs_m": [], "vs_N": []}
-    for m in ms:
-        sc = bench_scene(10, m, seed)
-        out["vs_m"].append({"N": 10, "m": m, **point(sc, _problem_of(sc), 3)})
-    for N in Ns:
-        if N == 100 and large is not None:
-            sc, p = large
-        else:
-            sc = bench_scene(N, 250 * N, seed)
-            p = _problem_of(sc)
-        out["vs_N"].append({"N": N, "m": 250 * N, "n": p.n, **point(sc, p, 1 if N >= 50 else 3)})
-    return out
+    Ns = [2, 5, 10] if quick else [2, 5, 10, 20, 50, 100]
+    return {"k": 20, "vs_m": [point(10, m, 3) for m in ms],
+            "vs_N": [point(N, 250 * N, 1 if N >= 50 else 3) for N in Ns]}
 
 
 def plot_sweeps(sweeps: dict[str, Any], path: str) -> None:
@@ -503,7 +517,7 @@ def _targets_table(rows: _Rows, naive: dict[str, Any] | None, large_mem: float |
         "g/uniform": med("g", "case-study/uniform"),
         "g/greedy": med("g", "case-study/greedy"),
         "speedup/b": None if not naive or not naive.get("ok") else naive["speedup"]["b"],
-        "speedup/d": None if not naive or not naive.get("ok") else naive["speedup"]["d"],
+        "speedup/d": None if not naive or not naive.get("ok") else naive["speedup"].get("D", naive["speedup"]["d"]),
         "b@large": med("b", "large-25000"),
         "b@large/mem": large_mem,
     }
@@ -557,9 +571,21 @@ def run_benchmark(quick: bool = False, seed: int = 0, json_path: str | None = No
         sel = _ops_on(rows, label, sc, p, plan, seed)
         failed |= bool(sel.get("failed"))
 
+    if not quick:
+        _say("")
+        sc = bench_scene(10, 2500, seed, fov_deg=90.0, max_range=8.0)
+        p = _problem_of(sc)
+        st = result["scenes"]["paper-2500-wide"] = _scene_stats(p)
+        _say(f"paper-2500-wide (reference, no targets: camera fov 90 deg, range 8, the CLI's default): n = {st['n']}, "
+             f"m = {st['m']}, mean support {st['mean_support']:.1f} states (max {st['max_support']}), "
+             f"H^f blocks {st['block_MiB']:.1f} MiB")
+        _ops_on(rows, "paper-2500-wide", sc, p, {"repeats": 3, "leverage_k": [100], "lazy_k": [100], "lazy_repeats": 1,
+                                                 "greedy_memory": False}, seed)
+        del sc, p
+
     _say("")
     naive = _naive_section(rows, scenes["paper-62"], scenes["paper-2500"], k_logdet=5 if quick else 20,
-                           k_trace=3 if quick else 10, seed=seed, repeats=5)
+                           k_trace=3 if quick else 10, seed=seed, repeats=5, k_big=0 if quick else 2)
     failed |= not naive["ok"]
     result["naive"] = naive
 
@@ -592,7 +618,10 @@ def run_benchmark(quick: bool = False, seed: int = 0, json_path: str | None = No
 
     _say("")
     _say("sweeps for the plot (k = 20):")
-    sweeps = _sweeps(quick, seed, large_pair)
+    built = {(10, 62): scenes["paper-62"], (10, 2500): scenes["paper-2500"]}
+    if large_pair is not None:
+        built[(100, 25_000)] = large_pair
+    sweeps = _sweeps(quick, seed, built)
     for key in ("vs_m", "vs_N"):
         for pt in sweeps[key]:
             _say(f"  N = {pt['N']:>3}, m = {pt['m']:>6}: (a) {_fmt_s(pt['a']):>9}  (b) {_fmt_s(pt['b']):>9}  "

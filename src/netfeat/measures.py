@@ -99,23 +99,18 @@ class Objective(Protocol):
         """Add feature ``f`` to the chosen set."""
 
 
-#: Eigenvalues of ``B_f`` at most this fraction of its largest are dropped from the factor
-#: ``B_f = C_f C_f^T`` used to score a group.  Vision blocks have rank ``2 n_f - 3`` of
-#: ``3 n_f`` (PAPER-NOTES 8); their null eigenvalues come out at 1e-16 to 1e-11 of the largest.
-#: Dropping eigenvalues below 1e-12 moves a gain by at most ``1e-12 lambda_max(B_f) ||Sigma_SS||``.
-RANK_RTOL = 1e-12
+#: A block ``B_f`` has the bearing structure when, for every 3 x 3 diagonal block ``o`` of its
+#: support, the null direction ``u_o`` of that block satisfies ``|B_f u_o| <= STRUCTURE_RTOL
+#: max|B_f|``.  Vision blocks satisfy it exactly in exact arithmetic (``u_o`` is the bearing
+#: ``b_o``, PAPER-NOTES 8) and to 1e-16 .. 1e-13 in floating point; 1e-12 keeps every gain within
+#: about 1e-12 of its generic value (far inside the 1e-10 greedy tie tolerance).
+STRUCTURE_RTOL = 1e-12
 
-
-def _psd_factor(block: np.ndarray, rtol: float = RANK_RTOL) -> np.ndarray:
-    """``C`` (g, s, r) with ``C C^T = block`` (g, s, s) but for eigenvalues ``<= rtol lambda_max``.
-
-    ``r`` is the largest numerical rank in the stack; lower-rank blocks get zero columns.
-    """
-    w, V = np.linalg.eigh(block)  # ascending
-    keep = w > rtol * np.maximum(w[:, -1:], 0.0)
-    r = max(1, int(keep.sum(axis=1).max()))
-    w_r = np.where(keep[:, -r:], w[:, -r:], 0.0)
-    return V[:, :, -r:] * np.sqrt(w_r)[:, None, :]
+#: Eigenvalues of a picked ``B_f`` at most this fraction of its largest are left out of the
+#: factor ``B_f = C C^T`` of its Woodbury update: they are the rounding of exact zeros (vision
+#: blocks have rank ``2 n_f - 3``), and leaving them out changes ``Sigma`` by about 1e-14
+#: relative while keeping the update's rank, and its cost ``n^2 r``, at the true rank.
+COMMIT_RTOL = 1e-13
 
 
 def _add_identity(A: np.ndarray) -> np.ndarray:
@@ -125,25 +120,64 @@ def _add_identity(A: np.ndarray) -> np.ndarray:
     return A
 
 
+def _project(X: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """``T^T X T`` for ``X`` (g, 3q, 3q) and ``T = blkdiag(T_1, ..., T_q)`` given as (g, q, 3, 2): (g, 2q, 2q)."""
+    g, q = T.shape[:2]
+    Y = np.matmul(np.swapaxes(T, 2, 3), X.reshape(g, q, 3, 3 * q))  # rows: T_o^T X[o, :]
+    Y = Y.reshape(g, 2 * q, q, 3).transpose(0, 2, 1, 3)  # (g, q_p, 2q, 3)
+    Z = np.matmul(Y, T)  # columns: X[:, p] T_p
+    return Z.transpose(0, 2, 1, 3).reshape(g, 2 * q, 2 * q)
+
+
+class _Structure:
+    """Bearing structure of a group's blocks: ``B_f = T_f Bt_f T_f^T`` (see :data:`STRUCTURE_RTOL`).
+
+    ``T_f = blkdiag(T_o)`` spans, in each 3 x 3 diagonal block ``o`` of the support, the plane
+    orthogonal to the null direction ``u_o`` of ``B_f[o, o]`` (the bearing of observation
+    ``o`` for vision features), and ``Bt_f = T_f^T B_f T_f`` is ``2 s/3 x 2 s/3``.
+
+    Attributes: ``slot`` (g,) row -> index into ``T``/``Bt`` or -1 (generic row); ``T``
+    (k, q, 3, 2); ``Bt`` (k, 2q, 2q); ``all`` whether every row has the structure.
+    """
+
+    def __init__(self, block: np.ndarray):
+        G, s = block.shape[:2]
+        self.slot = np.full(G, -1, dtype=np.int64)
+        self.T = self.Bt = None
+        self.all = False
+        if s % 3 or G == 0:
+            return
+        q = s // 3
+        e = block.itemsize
+        diag = np.lib.stride_tricks.as_strided(block, (G, q, 3, 3), (s * s * e, (3 * s + 3) * e, s * e, e))
+        w, V = np.linalg.eigh(diag)  # ascending: V[..., 0] is the null direction u_o
+        u = V[..., 0]
+        resid = np.abs(np.einsum("gsoc,goc->gso", block.reshape(G, s, q, 3), u)).max(axis=(1, 2))
+        ok = resid <= STRUCTURE_RTOL * np.abs(block).max(axis=(1, 2))
+        if not np.any(ok):
+            return
+        rows = np.flatnonzero(ok)
+        self.slot[rows] = np.arange(len(rows))
+        self.T = np.ascontiguousarray(V[rows][..., 1:])
+        Bt = _project(block[rows], self.T)
+        self.Bt = 0.5 * (Bt + Bt.transpose(0, 2, 1))
+        self.all = len(rows) == G
+
+
 class _CovarianceObjective:
     """Shared state: the covariance ``Sigma = H(Phi)^-1`` kept up to date by Woodbury updates.
 
     Candidates are scored per support-size group with one batched call: ``Sigma_SS`` of every
-    candidate comes from one ``take`` on flat positions (computed once per group).  A group
-    that is scored in full more than :attr:`FACTOR_AFTER` times (plain greedy scores every
-    remaining candidate at every step) gets its blocks factored once, ``B_f = C_f C_f^T``
-    (:func:`_psd_factor`), so that each later score works in the rank ``r < s`` of ``B_f``
-    with a Cholesky factorisation of a symmetric positive definite ``r x r`` matrix instead of
-    an LU factorisation of ``s x s``.  Batched kernels run BLAS on one thread
-    (:func:`~netfeat._linalg.blas_threads`).
+    candidate comes from one ``take`` on flat positions (computed once per group).  Blocks
+    with the bearing structure of vision features (:class:`_Structure`, found once per group)
+    are scored in the ``2 s/3``-dimensional space ``T_f``: with ``St = T^T Sigma_SS T``,
+    ``log det(I + Sigma_SS B) = log det(I + St Bt)`` (Sylvester), about a third of the flops
+    of the ``s x s`` form, which is kept for other blocks.  Batched kernels run BLAS on one
+    thread (:func:`~netfeat._linalg.blas_threads`).
     """
 
     name = "base"
     submodular = False
-    #: Full scorings of a group before its blocks are factored.  The eigendecompositions cost
-    #: about as much as five full scorings, and save about 40% of each later one; lazy greedy
-    #: scores every group in full only once and never pays for them.
-    FACTOR_AFTER = 1
 
     def initialize(self, problem: Problem) -> None:
         self.problem = problem
@@ -158,8 +192,7 @@ class _CovarianceObjective:
             self._group_of[g.positions] = gi
             self._row_of[g.positions] = np.arange(len(g.positions))
         self._flat: list[np.ndarray | None] = [None] * len(self._groups)
-        self._factor: list[np.ndarray | None] = [None] * len(self._groups)
-        self._full_scorings = [0] * len(self._groups)
+        self._struct: list[_Structure | None] = [None] * len(self._groups)
         self._version = 0
 
     def gains(self, candidates: np.ndarray) -> np.ndarray:
@@ -169,7 +202,7 @@ class _CovarianceObjective:
         with blas_threads(1):
             if len(cand) == 1:
                 if gid[0] >= 0:
-                    out[0] = self._score(int(gid[0]), self._row_of[cand], full=False)[0]
+                    out[0] = self._score(int(gid[0]), self._row_of[cand])[0]
                 return out
             order = np.argsort(gid, kind="stable")
             cuts = np.flatnonzero(np.diff(gid[order])) + 1
@@ -179,47 +212,70 @@ class _CovarianceObjective:
                     continue
                 rows = self._row_of[cand[seg]]
                 size = len(self._groups[gi].positions)
-                full = len(rows) == size and np.array_equal(np.sort(rows), np.arange(size))
-                if full:
-                    out[seg[np.argsort(rows)]] = self._score(gi, None, full=True)
+                if len(rows) == size and np.array_equal(np.sort(rows), np.arange(size)):
+                    out[seg[np.argsort(rows)]] = self._score(gi, None)
                 else:
-                    out[seg] = self._score(gi, rows, full=False)
+                    out[seg] = self._score(gi, rows)
         return out
 
-    def _score(self, gi: int, rows: np.ndarray | None, full: bool) -> np.ndarray:
-        """Gains of the group's rows (all of them, in group order, when ``full``)."""
+    def _score(self, gi: int, rows: np.ndarray | None) -> np.ndarray:
+        """Gains of the group's ``rows`` (all of them, in group order, when None)."""
         g = self._groups[gi]
-        if full:
-            self._full_scorings[gi] += 1
-            if self._flat[gi] is None:
-                self._flat[gi] = flat_block_index(g.index, self.problem.n)
-            if self._factor[gi] is None and self._full_scorings[gi] > self.FACTOR_AFTER:
-                self._factor[gi] = _psd_factor(g.block)
-            flat, blk, fac = self._flat[gi], g.block, self._factor[gi]
-        else:
-            flat = self._flat[gi][rows] if self._flat[gi] is not None else flat_block_index(g.index[rows], self.problem.n)
-            blk = g.block[rows]
-            fac = None if self._factor[gi] is None else self._factor[gi][rows]
-        return self._gain_batch(flat, blk, fac)
+        flat, st = self._group_state(gi)
+        if rows is None and st.all:
+            return self._gain_structured(flat, st.T, st.Bt)
+        if rows is None:
+            rows = np.arange(len(g.positions))
+        slot = st.slot[rows]
+        ok = slot >= 0
+        out = np.empty(len(rows))
+        if np.any(ok):
+            out[ok] = self._gain_structured(flat[rows[ok]], st.T[slot[ok]], st.Bt[slot[ok]])
+        if not np.all(ok):
+            out[~ok] = self._gain_batch(flat[rows[~ok]], g.block[rows[~ok]])
+        return out
 
-    def _gain_batch(self, flat: np.ndarray, blk: np.ndarray, fac: np.ndarray | None) -> np.ndarray:  # pragma: no cover
+    def _gain_batch(self, flat: np.ndarray, blk: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
+
+    def _gain_structured(self, flat: np.ndarray, T: np.ndarray, Bt: np.ndarray) -> np.ndarray:  # pragma: no cover
+        raise NotImplementedError
+
+    def _group_state(self, gi: int) -> tuple[np.ndarray, "_Structure"]:
+        """Flat positions and bearing structure of group ``gi``, made on first use."""
+        if self._flat[gi] is None:
+            g = self._groups[gi]
+            self._flat[gi] = flat_block_index(g.index, self.problem.n)
+            self._struct[gi] = _Structure(g.block)
+        return self._flat[gi], self._struct[gi]
+
+    def _factor_of(self, f: int) -> np.ndarray:
+        """``C`` (s, r) with ``C C^T = p_f H^f`` but for eigenvalues below :data:`COMMIT_RTOL` of the largest."""
+        gi = int(self._group_of[f])
+        _, st = self._group_state(gi)
+        slot = st.slot[self._row_of[f]]
+        with blas_threads(1):
+            if slot >= 0:  # B = T Bt T^T: factor the 2s/3 x 2s/3 Bt
+                w, Q = np.linalg.eigh(st.Bt[slot])
+                keep = w > COMMIT_RTOL * max(float(w[-1]), 0.0)
+                T = st.T[slot]  # (q, 3, 2)
+                q = T.shape[0]
+                return (T @ (Q[:, keep] * np.sqrt(w[keep])).reshape(q, 2, -1)).reshape(3 * q, -1)
+            w, Q = np.linalg.eigh(self.problem.features.block_of(f))
+            keep = w > COMMIT_RTOL * max(float(w[-1]), 0.0)
+            return Q[:, keep] * np.sqrt(w[keep])
 
     def commit(self, f: int) -> None:
         fs = self.problem.features
         S = fs.support(f)
         n = self.problem.n
-        if len(S):
-            # B = C C^T (exact: only eigenvalues <= 0, i.e. rounding, are dropped).  With
-            # P = I + C^T Sigma_SS C = L L^T the Woodbury update
+        if len(S) and self._group_of[f] >= 0:
+            # B = C C^T.  With P = I + C^T Sigma_SS C = L L^T the Woodbury update
             #   Sigma <- Sigma - Sigma_:S (I + B Sigma_SS)^-1 B Sigma_S:
             # is Sigma <- Sigma - V V^T with V = Sigma_:S C L^-T: exactly symmetric.
-            with blas_threads(1):
-                w, Q = np.linalg.eigh(fs.block_of(f))
-            pos = w > 0
-            if np.any(pos):
+            C = self._factor_of(f)
+            if C.shape[1]:
                 with blas_threads(1 if n < THREADED_MIN_N else None):
-                    C = Q[:, pos] * np.sqrt(w[pos])
                     UC = self.sigma[:, S] @ C  # (n, r)
                     P = _add_identity((C.T @ UC[S])[None])[0]
                     with blas_threads(1):
@@ -237,20 +293,20 @@ class _CovarianceObjective:
 class LogDetObjective(_CovarianceObjective):
     """``log det H(Phi)``: gain ``log det(I + Sigma_SS B_f)`` (matrix determinant lemma); submodular.
 
-    With a factor ``B_f = C_f C_f^T`` the gain is ``log det(I_r + C_f^T Sigma_SS C_f)``
-    (Sylvester's determinant identity), by Cholesky.
+    With the bearing structure ``B_f = T Bt T^T`` the gain is ``log det(I + St Bt)``,
+    ``St = T^T Sigma_SS T`` (Sylvester's determinant identity).
     """
 
     name = "logdet"
     submodular = True
 
-    def _gain_batch(self, flat, blk, fac):
-        sig_SS = self.sigma.reshape(-1).take(flat)
-        if fac is not None:
-            P = _add_identity(np.swapaxes(fac, 1, 2) @ (sig_SS @ fac))
-            L = np.linalg.cholesky(P)
-            return 2.0 * np.log(np.diagonal(L, axis1=1, axis2=2)).sum(axis=1)
-        sign, ld = np.linalg.slogdet(_add_identity(sig_SS @ blk))
+    def _gain_batch(self, flat, blk):
+        sign, ld = np.linalg.slogdet(_add_identity(self.sigma.reshape(-1).take(flat) @ blk))
+        return ld
+
+    def _gain_structured(self, flat, T, Bt):
+        St = _project(self.sigma.reshape(-1).take(flat), T)
+        sign, ld = np.linalg.slogdet(_add_identity(St @ Bt))
         return ld
 
     def value(self) -> float:
@@ -261,8 +317,9 @@ class TraceInverseObjective(_CovarianceObjective):
     """``Tr(H(Phi)^-1)``: gain ``Tr((I + B Sigma_SS)^-1 B (Sigma^2)_SS)`` (Woodbury).
 
     ``Sigma^2`` is kept up to date by the same low-rank downdate as ``Sigma`` (three
-    ``n x n x r`` products per pick instead of one ``n^3`` product).  With a factor the gain is
-    ``Tr((I_r + C^T Sigma_SS C)^-1 C^T (Sigma^2)_SS C)`` (push-through identity).
+    ``n x n x r`` products per pick instead of one ``n^3`` product).  With the bearing
+    structure the gain is ``Tr((I + Bt St)^-1 Bt St2)``, ``St2 = T^T (Sigma^2)_SS T``
+    (push-through identity).
     """
 
     name = "trace"
@@ -279,16 +336,17 @@ class TraceInverseObjective(_CovarianceObjective):
         self._sigma2 -= np.hstack([Y, V]) @ np.hstack([V, Y]).T
         super()._downdate(V)
 
-    def _gain_batch(self, flat, blk, fac):
+    def _gain_batch(self, flat, blk):
         sig_SS = self.sigma.reshape(-1).take(flat)
         sig2_SS = self._sigma2.reshape(-1).take(flat)
-        if fac is not None:
-            fac_T = np.swapaxes(fac, 1, 2)
-            P = _add_identity(fac_T @ (sig_SS @ fac))
-            Y = fac_T @ (sig2_SS @ fac)
-            return np.trace(np.linalg.solve(P, Y), axis1=1, axis2=2)
         K = np.linalg.solve(_add_identity(blk @ sig_SS), blk)
         return np.einsum("gab,gba->g", K, sig2_SS)
+
+    def _gain_structured(self, flat, T, Bt):
+        St = _project(self.sigma.reshape(-1).take(flat), T)
+        St2 = _project(self._sigma2.reshape(-1).take(flat), T)
+        K = np.linalg.solve(_add_identity(Bt @ St), Bt)
+        return np.einsum("gab,gba->g", K, St2)
 
     def value(self) -> float:
         return trace_inverse(self.problem.information(self.chosen))
@@ -311,9 +369,9 @@ class SpectralObjective(_CovarianceObjective):
         super().initialize(problem)
         self._eig_version = -1
 
-    def _score(self, gi, rows, full):
+    def _score(self, gi, rows):
         g = self._groups[gi]
-        sel = slice(None) if full else rows
+        sel = slice(None) if rows is None else rows
         return self._gain_batch(g.index[sel], g.block[sel])
 
     def _refresh(self):

@@ -95,9 +95,15 @@ class TrialResult:
 
 
 def selector_for(sc: PaperScenario):
-    """The selector object of a scenario's ``method`` (greedy ones use ``greedy_measure``)."""
+    """The selector object of a scenario's ``method`` (greedy ones use ``greedy_measure``).
+
+    ``greedy`` with the log det measure runs as lazy greedy when ``sc.lazy_greedy``: the same
+    picks (submodularity; tested), far fewer evaluations.
+    """
     if sc.method in ("leverage", "uniform"):
         return get_selector(sc.method)
+    if sc.method == "greedy" and sc.lazy_greedy and sc.greedy_measure == "logdet":
+        return get_selector("lazy-greedy", measure="logdet")
     return get_selector(sc.method, measure=sc.greedy_measure)
 
 

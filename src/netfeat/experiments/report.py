@@ -115,7 +115,7 @@ def _report(config: RunConfig, summary: dict, timing: dict, extras: dict) -> str
         f"netfeat {summary['netfeat_version']}; N = {sc.robots} robots, horizon M = {sc.horizon}, "
         f"{sc.steps} steps, budget {sc.budget} features per step, {config.seeds} seeds from seed {sc.seed}; "
         f"methods compared at beta = {beta0:g}; connectivity study with {summary['connectivity_method']} at "
-        f"beta in {{{', '.join(bb)}}}. Elapsed {timing['elapsed_seconds']:.1f} s. "
+        f"beta in {{{', '.join(bb)}}}. Simulation took {timing['elapsed_seconds']:.1f} s (see timing.json). "
         "`config.toml` reproduces this run.",
         "",
         "## Numbers",
@@ -152,8 +152,8 @@ def _report(config: RunConfig, summary: dict, timing: dict, extras: dict) -> str
             f"{_verdict(c['leverage_beats_uniform'] and c['greedy_beats_uniform'])}: mean psi leverage/uniform = "
             f"{c['leverage_over_uniform']:.4f}, greedy/leverage = {c['greedy_over_leverage']:.4f}. psi is the largest "
             "eigenvalue of the covariance, which lies along the team's common translation: features and links are "
-            "blind to a common shift (PAPER-NOTES 8, 10), so selection can only slow its drift (visual odometry), and "
-            "the ratios stay close to 1.",
+            "blind to a common shift (PAPER-NOTES 8, 10), so selection acts on psi only by slowing that drift "
+            "(features tracked from step to step work as visual odometry).",
             "",
         ]
     cmono = cl["connectivity_monotone"]
@@ -173,11 +173,15 @@ def _report(config: RunConfig, summary: dict, timing: dict, extras: dict) -> str
     lines.append("")
     if "histogram_spread" in cl:
         hs = cl["histogram_spread"]
+        ratio = hs["std"][-1] / hs["std"][0] if hs["std"][0] > 0 else float("nan")
+        strength = "" if ratio >= 1.5 else f" (weakly: the largest beta's std is {ratio:.2f} times the smallest's, against 3.0 in the paper)"
         lines += [
             f"**Stronger connectivity makes features more alike: the spread of pi_f narrows as connectivity grows "
-            f"(Theorem 3, Fig. histogram_of_probability).** {_verdict(hs['std_increases_with_beta'])}: std of pi = "
+            f"(Theorem 3, Fig. histogram_of_probability).** {_verdict(hs['std_increases_with_beta'])}{strength}: std of pi = "
             + ", ".join(f"{v:.4f}" for v in hs["std"]) + f" for beta = {', '.join(bb)} "
-            "(the paper's histograms: 0.0033, 0.0072, 0.0088, 0.0099).",
+            "(the paper's histograms: 0.0033, 0.0072, 0.0088, 0.0099). How much the network evens the scores out "
+            "depends on how informative a link is next to a feature (alpha against sigma_vision), which the paper "
+            "does not state.",
             "",
         ]
     lines += [

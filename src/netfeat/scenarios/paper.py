@@ -74,6 +74,10 @@ class PaperScenario:
         Selector name (``leverage``, ``greedy``, ``uniform``, ``lazy-greedy``, ``stochastic-greedy``).
     greedy_measure : str
         Objective of the greedy selectors (``logdet``).
+    lazy_greedy : bool
+        ``method = "greedy"`` with the submodular log det measure is computed with Minoux's lazy
+        evaluations, which pick exactly the same features (tested) with far fewer gain
+        evaluations; True.  False runs the plain greedy loop.
     coherent_sampling : bool
         Samplers keep one random key per landmark over the run, so that their picks are
         coherent in time (see :mod:`netfeat.experiments.casestudy`); True.
@@ -98,6 +102,7 @@ class PaperScenario:
     budget: int = 10
     method: str = "leverage"
     greedy_measure: str = "logdet"
+    lazy_greedy: bool = True
     coherent_sampling: bool = True
     seed: int = 0
 
@@ -115,8 +120,9 @@ class PaperScenario:
             check_float(self.fov_deg, "fov_deg", low=0.0, high=180.0, low_open=True, high_open=True)
         except InputError as exc:
             raise ConfigError(str(exc)) from None
-        if not isinstance(self.coherent_sampling, bool):
-            raise ConfigError(f"The 'coherent_sampling' parameter must be true or false; got {self.coherent_sampling!r}.")
+        for name in ("coherent_sampling", "lazy_greedy"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"The '{name}' parameter must be true or false; got {getattr(self, name)!r}.")
         from ..measures import MEASURES
         from ..selection import SELECTORS
 
