@@ -53,26 +53,36 @@ class Greedy:
     def __init__(self, measure: "str | Objective" = "logdet"):
         self.objective = get_objective(measure)
 
+    def _considered(self, remaining: np.ndarray, gen: np.random.Generator | None) -> np.ndarray:
+        """The candidates evaluated at one step (all remaining ones; sorted)."""
+        return remaining
+
+    def _params(self, problem: Problem, k: int) -> dict:
+        return {"measure": _measure_name(self.objective), "budget": k}
+
     def select(self, problem: Problem, budget: int | None = None, rng=None) -> Selection:
         k = check_budget(budget, problem)
+        gen = check_random_state(rng)
         obj = self.objective
+        params = self._params(problem, k)
         with _Timer() as t:
             obj.initialize(problem)
             pools = _pools(problem)
             chosen, gains = [], []
             for _ in range(k):
                 remaining = pools[0]
-                g = obj.gains(remaining)
-                j = pick_best(g, remaining)
-                f = int(remaining[j])
+                cand = self._considered(remaining, gen)
+                g = obj.gains(cand)
+                j = pick_best(g, cand)
+                f = int(cand[j])
                 obj.commit(f)
                 chosen.append(f)
                 gains.append(float(g[j]))
-                pools[0] = np.delete(remaining, j)
+                pools[0] = remaining[remaining != f]
                 if not len(pools[0]):
                     pools.pop(0)
         return Selection(self.name, np.array(chosen, dtype=np.int64), problem, gains=np.array(gains),
-                         seconds=t.seconds, params={"measure": _measure_name(obj), "budget": k})
+                         seconds=t.seconds, params=params)
 
 
 class LazyGreedy:
@@ -139,7 +149,7 @@ class LazyGreedy:
                          params={"measure": _measure_name(obj), "budget": k, "evaluations": evaluations})
 
 
-class StochasticGreedy:
+class StochasticGreedy(Greedy):
     """Stochastic greedy (Mirzasoleiman et al., AAAI 2015).
 
     Each step evaluates a random subset of ``ceil((m / k) ln(1 / epsilon))`` remaining
@@ -156,35 +166,16 @@ class StochasticGreedy:
     name = "stochastic-greedy"
 
     def __init__(self, measure: "str | Objective" = "logdet", epsilon: float = 0.1):
-        self.objective = get_objective(measure)
+        super().__init__(measure)
         self.epsilon = check_float(epsilon, "epsilon", low=0.0, high=1.0, low_open=True, high_open=True)
 
     def subset_size(self, m: int, k: int) -> int:
         """``ceil((m / k) ln(1 / epsilon))``, at least 1."""
         return max(1, math.ceil(m / k * math.log(1.0 / self.epsilon)))
 
-    def select(self, problem: Problem, budget: int | None = None, rng=None) -> Selection:
-        k = check_budget(budget, problem)
-        gen = check_random_state(rng)
-        obj = self.objective
-        size = self.subset_size(problem.m, k)
-        with _Timer() as t:
-            obj.initialize(problem)
-            pools = _pools(problem)
-            chosen, gains = [], []
-            for _ in range(k):
-                remaining = pools[0]
-                sub = np.sort(gen.choice(remaining, size=min(size, len(remaining)), replace=False))
-                g = obj.gains(sub)
-                j = pick_best(g, sub)
-                f = int(sub[j])
-                obj.commit(f)
-                chosen.append(f)
-                gains.append(float(g[j]))
-                pools[0] = remaining[remaining != f]
-                if not len(pools[0]):
-                    pools.pop(0)
-        return Selection(self.name, np.array(chosen, dtype=np.int64), problem, gains=np.array(gains),
-                         seconds=t.seconds,
-                         params={"measure": _measure_name(obj), "budget": k, "epsilon": self.epsilon,
-                                 "subset_size": size})
+    def _params(self, problem: Problem, k: int) -> dict:
+        self._size = self.subset_size(problem.m, k)
+        return {**super()._params(problem, k), "epsilon": self.epsilon, "subset_size": self._size}
+
+    def _considered(self, remaining: np.ndarray, gen: np.random.Generator | None) -> np.ndarray:
+        return np.sort(gen.choice(remaining, size=min(self._size, len(remaining)), replace=False))
