@@ -20,12 +20,12 @@ from typing import Iterator
 
 import numpy as np
 import scipy.linalg
-from scipy.linalg import lapack
+from scipy.linalg import blas, lapack
 
 from .errors import NotPositiveDefiniteError
 
 __all__ = ["spd_inverse", "spd_logdet", "gather_blocks", "flat_block_index", "take_blocks", "blas_threads",
-           "THREADED_MIN_N"]
+           "subtract_outer", "THREADED_MIN_N"]
 
 #: Dense factorizations of matrices smaller than this run BLAS on one thread (:func:`blas_threads`).
 #: OpenBLAS synchronises its threads several times per call; at n = 630 two threads gave 7 ms
@@ -114,6 +114,24 @@ def flat_block_index(index: np.ndarray, n: int) -> np.ndarray:
 def take_blocks(A: np.ndarray, flat: np.ndarray) -> np.ndarray:
     """``A[S_f, S_f]`` for flat positions from :func:`flat_block_index`; same result as :func:`gather_blocks`."""
     return A.reshape(-1).take(flat)
+
+
+def subtract_outer(A: np.ndarray, X: np.ndarray, Y: np.ndarray | None = None) -> None:
+    """``A <- A - X Y^T`` in place, for a C-contiguous (n, n) ``A`` and ``X``, ``Y`` (n, r).
+
+    With ``Y`` None (``X X^T``) below :data:`THREADED_MIN_N`, numpy's ``X @ X.T`` (syrk) keeps
+    ``A`` exactly symmetric.  From :data:`THREADED_MIN_N` on, one BLAS ``dgemm`` with
+    ``beta = 1`` writes into ``A`` directly (no ``n x n`` temporary: 317 MB at n = 6,300).  It
+    works on ``A.T``, which is ``A`` read in Fortran order, so it needs ``X Y^T`` symmetric
+    (true for the Woodbury downdates that use it).
+    """
+    n = A.shape[0]
+    if n < THREADED_MIN_N:
+        A -= X @ (X if Y is None else Y).T
+        return
+    out = blas.dgemm(-1.0, X, X if Y is None else Y, beta=1.0, c=A.T, trans_b=1, overwrite_c=1)
+    if not np.shares_memory(out, A):  # pragma: no cover - scipy copied c: write back
+        A[...] = out.T
 
 
 # -- BLAS threads ----------------------------------------------------------------------

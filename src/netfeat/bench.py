@@ -9,7 +9,8 @@ case-study loop (``netfeat.experiments.casestudy.time_one_step``),
 
 at the sizes of issue 6: *paper* (N = 10 robots, M = 20, n = 630) with 62 and 2,500 candidates,
 budgets 20 and 100; *large* (N = 100, M = 20, n = 6,300) with 25,000 candidates, budget 200
-(full run only).  Peak memory is the ``tracemalloc`` peak of the allocations made during one
+(full run only; greedy (d) and (f) there with ``--large-greedy-budget``, 20 by default, since
+200 picks take about 4 and 9 minutes).  ``--only`` runs some sections (:data:`SECTIONS`).  Peak memory is the ``tracemalloc`` peak of the allocations made during one
 extra, untimed call (numpy reports its buffers to tracemalloc; BLAS workspaces are not
 counted); the process's peak resident size (``resource.getrusage``) is printed at the end.
 
@@ -282,7 +283,7 @@ def _ops_on(rows: _Rows, size: str, scene, problem, plan: dict[str, Any], seed: 
             scene.sigma_vision, TRIANGULATION_RTOL)
     out: dict[str, Any] = {}
     R = plan["repeats"]
-    rows.measure("a", size, lambda: feature_information(*args), R)
+    rows.measure("a", size, lambda: feature_information(*args), plan.get("build_repeats", R))
     rows.measure("b", size, lambda: leverage_scores(problem), R)
     for k in plan.get("leverage_k", []):
         rows.measure("c", size, lambda: get_selector("leverage").select(problem, k, seed), R, k=k)
@@ -326,7 +327,7 @@ def _naive_section(rows: _Rows, small: tuple, paper: tuple, k_logdet: int, k_tra
     big = paper[1]
     size = f"naive/m{problem.m}"
     res: dict[str, Any] = {"n": problem.n, "m": problem.m, "m_scores": big.m, "k_logdet": k_logdet, "k_trace": k_trace,
-                           "checks": {}}
+                           "k_big": k_big, "checks": {}}
     args = (scene.positions, scene.camera_rotation, scene.camera_offset, scene.landmarks, scene.visible,
             scene.sigma_vision, TRIANGULATION_RTOL)
     t_naive: dict[str, float] = {}
@@ -357,7 +358,7 @@ def _naive_section(rows: _Rows, small: tuple, paper: tuple, k_logdet: int, k_tra
     t_fast: dict[str, float] = {}
     row, _ = rows.measure("a", size, lambda: feature_information(*args), repeats)
     t_fast["a"] = row["median_s"]
-    row, lev = rows.measure("b", f"naive/m{big.m}", lambda: leverage_scores(big), repeats)
+    row, lev = rows.measure("b", f"naive/m{big.m}", lambda: leverage_scores(big), 2 * repeats + 1)
     t_fast["b"] = row["median_s"]
     checks[f"scores m={big.m}"] = _rel(lev.r, r_big)
     row, sel_c = rows.measure("c", f"naive/m{big.m}", lambda: LeverageSampler().select(big, k_logdet, seed), repeats, k=k_logdet)
@@ -521,26 +522,42 @@ def _targets_table(rows: _Rows, naive: dict[str, Any] | None, large_mem: float |
         "b@large": med("b", "large-25000"),
         "b@large/mem": large_mem,
     }
+    where = {}
+    if naive and naive.get("ok"):
+        where["speedup/b"] = f" (m = {naive['m_scores']})"
+        where["speedup/d"] = (f" (m = {naive['m_scores']}, k = {naive['k_big']})" if "D" in naive["speedup"]
+                              else f" (m = {naive['m']}, k = {naive['k_logdet']})")
     out = []
     _say("")
-    _say(f"{'target':<56} {'measured':>12} {'target':>10}  status")
+    _say(f"{'target':<66} {'measured':>12} {'target':>10}  status")
     for key, v in values.items():
         desc, limit, unit = TARGETS[key]
+        desc += where.get(key, "")
         tgt, st = _status(key, v)
         shown = "-" if v is None else (f"{v:.0f}x" if unit == "x" else f"{v / 2**30:.2f} GiB" if unit == "B" else _fmt_s(v))
-        _say(f"{desc:<56} {shown:>12} {tgt:>10}  {st}")
+        _say(f"{desc:<66} {shown:>12} {tgt:>10}  {st}")
         out.append({"target": key, "description": desc, "measured": v, "limit": limit, "unit": unit, "status": st})
     return out
 
 
-def run_benchmark(quick: bool = False, seed: int = 0, json_path: str | None = None, plot_path: str | None = "netfeat-bench.png",
-                  large: bool | None = None) -> int:
-    """Run the benchmark and print the table; returns 0, or 1 when a fast/naive check failed."""
-    from .scores import leverage_scores
+#: The benchmark's sections, in the order they run (``--only`` picks some).
+SECTIONS = ("paper", "naive", "casestudy", "large", "sweeps")
 
+
+def run_benchmark(quick: bool = False, seed: int = 0, json_path: str | None = None, plot_path: str | None = "netfeat-bench.png",
+                  large: bool | None = None, large_greedy_budget: int = 20, only: "set[str] | None" = None) -> int:
+    """Run the benchmark and print the table; returns 0, or 1 when a fast/naive check failed.
+
+    ``large`` (default: not ``quick``) runs the N = 100 size: (a), (b), (c) and (e) with budget
+    200, (d) and (f) with ``large_greedy_budget`` (20 by default: with 200 they take about 4
+    and 9 minutes here).  ``only`` restricts the run to some of :data:`SECTIONS`.
+    """
     _LOG.clear()
     t_start = time.perf_counter()
     large = (not quick) if large is None else large
+    only = set(SECTIONS) if only is None else set(only)
+    if not large:
+        only.discard("large")
     rows = _Rows()
     load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
     _say(f"netfeat bench ({'quick' if quick else 'full'}), seed {seed}: {platform.machine()}, {os.cpu_count()} cores, "
@@ -568,10 +585,11 @@ def run_benchmark(quick: bool = False, seed: int = 0, json_path: str | None = No
         else:
             plan = {"repeats": 7, "leverage_k": [20, 100], "greedy_k": [20, 100], "lazy_k": [20, 100], "trace_k": [20, 100],
                     "greedy_repeats": 3, "lazy_repeats": 5}
-        sel = _ops_on(rows, label, sc, p, plan, seed)
-        failed |= bool(sel.get("failed"))
+        if "paper" in only:
+            sel = _ops_on(rows, label, sc, p, plan, seed)
+            failed |= bool(sel.get("failed"))
 
-    if not quick:
+    if not quick and "paper" in only:
         _say("")
         sc = bench_scene(10, 2500, seed, fov_deg=90.0, max_range=8.0)
         p = _problem_of(sc)
@@ -583,18 +601,21 @@ def run_benchmark(quick: bool = False, seed: int = 0, json_path: str | None = No
                                                  "greedy_memory": False}, seed)
         del sc, p
 
-    _say("")
-    naive = _naive_section(rows, scenes["paper-62"], scenes["paper-2500"], k_logdet=5 if quick else 20,
-                           k_trace=3 if quick else 10, seed=seed, repeats=5, k_big=0 if quick else 2)
-    failed |= not naive["ok"]
-    result["naive"] = naive
+    naive = None
+    if "naive" in only:
+        _say("")
+        naive = _naive_section(rows, scenes["paper-62"], scenes["paper-2500"], k_logdet=5 if quick else 20,
+                               k_trace=3 if quick else 10, seed=seed, repeats=5, k_big=0 if quick else 2)
+        failed |= not naive["ok"]
+        result["naive"] = naive
 
-    _say("")
-    result["casestudy"] = _casestudy_section(rows, quick, seed)
+    if "casestudy" in only:
+        _say("")
+        result["casestudy"] = _casestudy_section(rows, quick, seed)
 
     large_pair = None
     large_mem = None
-    if large:
+    if "large" in only:
         _say("")
         t0 = time.perf_counter()
         sc = bench_scene(100, 25_000, seed)
@@ -603,8 +624,8 @@ def run_benchmark(quick: bool = False, seed: int = 0, json_path: str | None = No
         st = result.setdefault("scenes", {})["large-25000"] = _scene_stats(p)
         _say(f"large-25000: n = {st['n']}, m = {st['m']}, mean support {st['mean_support']:.1f} states (max {st['max_support']}), "
              f"H^f blocks {st['block_MiB']:.1f} MiB (scene built in {time.perf_counter() - t0:.1f} s)")
-        plan = {"repeats": 3, "leverage_k": [200], "greedy_k": [200], "lazy_k": [200], "trace_k": [200],
-                "greedy_repeats": 1, "lazy_repeats": 1, "greedy_memory": False}
+        plan = {"repeats": 3, "build_repeats": 5, "leverage_k": [200], "greedy_k": [large_greedy_budget], "lazy_k": [200],
+                "trace_k": [large_greedy_budget], "greedy_repeats": 1, "lazy_repeats": 1, "greedy_memory": False}
         sel = _ops_on(rows, "large-25000", sc, p, plan, seed)
         failed |= bool(sel.get("failed"))
         lev = rows.find("b", "large-25000")
@@ -616,20 +637,21 @@ def run_benchmark(quick: bool = False, seed: int = 0, json_path: str | None = No
         # A Johnson-Lindenstrauss estimate is not needed: the exact dense path meets the target.
         del lev
 
-    _say("")
-    _say("sweeps for the plot (k = 20):")
-    built = {(10, 62): scenes["paper-62"], (10, 2500): scenes["paper-2500"]}
-    if large_pair is not None:
-        built[(100, 25_000)] = large_pair
-    sweeps = _sweeps(quick, seed, built)
-    for key in ("vs_m", "vs_N"):
-        for pt in sweeps[key]:
-            _say(f"  N = {pt['N']:>3}, m = {pt['m']:>6}: (a) {_fmt_s(pt['a']):>9}  (b) {_fmt_s(pt['b']):>9}  "
-                 f"(d) {_fmt_s(pt['d']):>9}  (e) {_fmt_s(pt['e']):>9}")
-    result["sweeps"] = sweeps
-    if plot_path:
-        plot_sweeps(sweeps, plot_path)
-        _say(f"wrote {plot_path}")
+    if "sweeps" in only:
+        _say("")
+        _say("sweeps for the plot (k = 20):")
+        built = {(10, 62): scenes["paper-62"], (10, 2500): scenes["paper-2500"]}
+        if large_pair is not None:
+            built[(100, 25_000)] = large_pair
+        sweeps = _sweeps(quick or not large, seed, built)
+        for key in ("vs_m", "vs_N"):
+            for pt in sweeps[key]:
+                _say(f"  N = {pt['N']:>3}, m = {pt['m']:>6}: (a) {_fmt_s(pt['a']):>9}  (b) {_fmt_s(pt['b']):>9}  "
+                     f"(d) {_fmt_s(pt['d']):>9}  (e) {_fmt_s(pt['e']):>9}")
+        result["sweeps"] = sweeps
+        if plot_path:
+            plot_sweeps(sweeps, plot_path)
+            _say(f"wrote {plot_path}")
 
     result["targets"] = _targets_table(rows, naive, large_mem)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # ru_maxrss is in KiB on Linux
@@ -666,11 +688,25 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plot", metavar="FILE", default="netfeat-bench.png", help="log-log plot (default netfeat-bench.png)")
     p.add_argument("--seed", type=int, default=0, help="scene seed (default 0)")
     p.add_argument("--no-large", action="store_true", help="skip the large size (N = 100, 25,000 candidates)")
+    p.add_argument("--large-greedy-budget", type=int, default=20, metavar="K",
+                   help="budget of greedy log det and trace at the large size (default 20; 200 takes ~13 min)")
+    p.add_argument("--only", default=None, metavar="SECTIONS",
+                   help=f"comma-separated subset of: {', '.join(SECTIONS)} (default all)")
 
 
 def _run(a: argparse.Namespace) -> int:
+    from .errors import InputError
+
+    only = None
+    if a.only:
+        only = {x.strip() for x in a.only.split(",") if x.strip()}
+        bad = only - set(SECTIONS)
+        if bad:
+            raise InputError(f"Unknown section(s) {', '.join(sorted(bad))} for --only; choose from: {', '.join(SECTIONS)}.")
+    if a.large_greedy_budget < 1:
+        raise InputError(f"--large-greedy-budget must be at least 1; got {a.large_greedy_budget}.")
     return run_benchmark(quick=a.quick, seed=a.seed, json_path=a.json, plot_path=a.plot,
-                         large=False if a.no_large else None)
+                         large=False if a.no_large else None, large_greedy_budget=a.large_greedy_budget, only=only)
 
 
 register_command("bench", "time the kernels against issue 6's targets and a naive dense reference", add_arguments, _run)

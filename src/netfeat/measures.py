@@ -37,7 +37,7 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse.linalg as spla
 
-from ._linalg import THREADED_MIN_N, blas_threads, flat_block_index, spd_inverse, spd_logdet
+from ._linalg import THREADED_MIN_N, blas_threads, flat_block_index, spd_inverse, spd_logdet, subtract_outer
 from .errors import InputError
 from .problem import Problem
 
@@ -224,6 +224,12 @@ class _CovarianceObjective:
         flat, st = self._group_state(gi)
         if rows is None and st.all:
             return self._gain_structured(flat, st.T, st.Bt)
+        if rows is not None and len(rows) == 1:  # one candidate (lazy greedy): views, no copies
+            r = int(rows[0])
+            k = int(st.slot[r])
+            if k >= 0:
+                return self._gain_structured(flat[r:r + 1], st.T[k:k + 1], st.Bt[k:k + 1])
+            return self._gain_batch(flat[r:r + 1], g.block[r:r + 1])
         if rows is None:
             rows = np.arange(len(g.positions))
         slot = st.slot[rows]
@@ -286,8 +292,8 @@ class _CovarianceObjective:
         self._version += 1
 
     def _downdate(self, V: np.ndarray) -> None:
-        """``Sigma <- Sigma - V V^T``."""
-        self.sigma -= V @ V.T  # numpy computes V V^T by syrk: exactly symmetric
+        """``Sigma <- Sigma - V V^T``, in place (exactly symmetric at n < THREADED_MIN_N)."""
+        subtract_outer(self.sigma, V)
 
 
 class LogDetObjective(_CovarianceObjective):
@@ -333,7 +339,7 @@ class TraceInverseObjective(_CovarianceObjective):
     def _downdate(self, V: np.ndarray) -> None:
         # (Sigma - V V^T)^2 = Sigma^2 - Y V^T - V Y^T  with  Y = Sigma V - V (V^T V) / 2.
         Y = self.sigma @ V - 0.5 * V @ (V.T @ V)
-        self._sigma2 -= np.hstack([Y, V]) @ np.hstack([V, Y]).T
+        subtract_outer(self._sigma2, np.hstack([Y, V]), np.hstack([V, Y]))
         super()._downdate(V)
 
     def _gain_batch(self, flat, blk):

@@ -9,7 +9,11 @@ score of ``f`` is (Definition 1, eq. lever_score)
 and ``pi_f = r_f / n`` (Remark 1, eq. ind_prob).  Since the ``H_tilde^f`` sum to
 ``H(Theta)``, ``sum_f r_f = Tr(I_n) = n``.  We compute one inverse ``Sigma`` of
 ``H(Theta)`` and then only the support blocks ``Sigma_SS``: no dense n x n work
-per candidate.
+per candidate.  ``H(Theta)`` is assembled by scattering every block into one copy of the
+prior (``np.add.at`` on flat positions), inverted in place by Cholesky, and the blocks
+``Sigma_SS`` are gathered with one ``take`` per support-size group.  At n = 6,300 the one dense
+inverse is about 2 to 3 s on 2 cores, so no sparse or randomized estimate is needed there
+(``netfeat bench`` measures it).
 """
 
 from __future__ import annotations
@@ -29,9 +33,6 @@ __all__ = ["LeverageScores", "leverage_scores", "sample_count", "certificate"]
 #: Support-block entries scattered or gathered at once in :func:`leverage_scores`: 4M entries
 #: keep each temporary (flat positions, gathered values) at 32 MB at any problem size.
 _CHUNK_ENTRIES = 1 << 22
-#: The flat positions of all support blocks are kept between the scatter and the gather when
-#: there are at most this many (16M: 128 MB), and recomputed otherwise.
-_KEEP_ENTRIES = 1 << 24
 
 
 @dataclass(frozen=True)
@@ -59,30 +60,25 @@ def leverage_scores(problem: Problem) -> LeverageScores:
         raise InputError("The problem has no candidate features; there is nothing to score.")
     fs = problem.features
     n = problem.n
-    # Flat positions of every support block, computed once for the scatter and the gather
-    # (kept when they fit in _KEEP_ENTRIES, else recomputed chunk by chunk).
+    # Chunks of at most _CHUNK_ENTRIES block entries; their flat positions are computed in the
+    # scatter and again in the gather (cheaper than keeping them: fresh memory costs page faults).
     chunks = []
     for g in fs.groups:
         step = max(1, _CHUNK_ENTRIES // (g.size * g.size))
         chunks += [(g, slice(a, a + step)) for a in range(0, len(g.positions), step)]
-    keep = sum(int(np.prod(g.index[rows].shape)) * g.size for g, rows in chunks) <= _KEEP_ENTRIES
-    flats = []
     # H(Theta) = H_tilde + sum_f H^f (eq. max_info_mat), scattered into one dense copy of the prior.
     H = np.array(problem.prior, dtype=np.float64, order="C", copy=True)
     H_flat = H.reshape(-1)
     for g, rows in chunks:
-        flat = flat_block_index(g.index[rows], n)
-        np.add.at(H_flat, flat.ravel(), g.block[rows].ravel())
-        flats.append(flat if keep else None)
+        np.add.at(H_flat, flat_block_index(g.index[rows], n).ravel(), g.block[rows].ravel())
     sigma = spd_inverse(H, "full information matrix H(Theta)", overwrite=True)
     shared = float(np.vdot(sigma, problem.prior)) / m  # Tr(Sigma H_tilde) / |Theta|
     t = np.zeros(m)
     sigma_flat = sigma.reshape(-1)
-    for (g, rows), flat in zip(chunks, flats):
-        if flat is None:
-            flat = flat_block_index(g.index[rows], n)
+    for g, rows in chunks:
         # Tr(Sigma_SS B_f) = sum_ab Sigma_SS[a, b] B_f[a, b]  (both symmetric)
-        t[g.positions[rows]] = np.einsum("gab,gab->g", sigma_flat.take(flat), g.block[rows])
+        sig_SS = sigma_flat.take(flat_block_index(g.index[rows], n))
+        t[g.positions[rows]] = np.einsum("gab,gab->g", sig_SS, g.block[rows])
     r = shared + t
     return LeverageScores(r=r, pi=r / problem.n, n=problem.n)
 
