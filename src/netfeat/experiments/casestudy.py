@@ -116,7 +116,7 @@ class _Loop:
         self.landmarks = paper_landmarks(sc)
         self.rng_process = stream(sc.seed, "process")
         self.rng_meas = stream(sc.seed, "measurement")
-        self.rng_sel = stream(sc.seed, "selection")
+        self.rng_sel = stream(sc.seed, "draws")  # per-step draws (independent sampling, stochastic greedy)
         self.selector = selector_for(sc)
         # One Exp(1) key per landmark for the samplers' coherent exponential race (see select()).
         self.keys = stream(sc.seed, "selection").exponential(size=len(self.landmarks)) if sc.coherent_sampling else None
@@ -258,15 +258,18 @@ def problem_at(sc: PaperScenario, time_step: int) -> Problem:
     """
     from ..errors import ConfigError
 
+    from .._linalg import blas_threads
+
     if not 0 <= int(time_step) < sc.steps:
         raise ConfigError(f"The time step must be in [0, {sc.steps - 1}] (the scenario has {sc.steps} steps); got {time_step}.")
-    loop = _Loop(sc)
-    for _ in range(int(time_step)):
-        problem = loop.plan()
-        _, ids = loop.select(problem)
-        loop.advance(ids)
-    loop.plan()
-    return loop.scene.build_problem(validate=True)
+    with blas_threads(1):
+        loop = _Loop(sc)
+        for _ in range(int(time_step)):
+            problem = loop.plan()
+            _, ids = loop.select(problem)
+            loop.advance(ids)
+        loop.plan()
+        return loop.scene.build_problem(validate=True)
 
 
 def time_one_step(method: str = "leverage", seed: int = 0, repeats: int = 5, warm_steps: int = 20,

@@ -149,7 +149,7 @@ class PaperScenario:
 
 def stream(seed: int, name: str) -> np.random.Generator:
     """Independent random stream ``name`` of a trial seed (numpy SeedSequence spawning by key)."""
-    keys = {"landmarks": 0, "process": 1, "measurement": 2, "selection": 3, "initial": 4}
+    keys = {"landmarks": 0, "process": 1, "measurement": 2, "selection": 3, "initial": 4, "draws": 5}
     return np.random.default_rng([int(seed), keys[name]])
 
 
