@@ -47,7 +47,7 @@ def _cmd_problem_random(a: argparse.Namespace) -> int:
     problem = scene.build_problem()
     save_problem(a.output, problem)
     print(f"wrote {a.output}: n = {problem.n} states, m = {problem.m} candidate features "
-          f"({len(problem.rejected)} landmarks left out: not triangulable)")
+          f"({len(problem.rejected)} landmarks left out: not seen from two non-parallel bearings)")
     return 0
 
 
