@@ -200,7 +200,9 @@ def _report(config: RunConfig, summary: dict, timing: dict, extras: dict) -> str
         s = extras["scene"]
         lines += [f"### The scene at step {s['step']} (seed {sc.seed}, leverage)", "", "![scene](scene.png)", ""]
         if "html" in s:
-            lines += [f"Interactive view: [scene.html](scene.html) (self-contained, opens offline).", ""]
+            lines += ["Interactive view: [scene.html](scene.html) (self-contained, opens offline).", ""]
+        elif "html_skipped" in s:
+            lines += [f"No interactive view: {s['html_skipped']}", ""]
     if extras.get("trajectories"):
         lines += [
             "## Trajectories",
