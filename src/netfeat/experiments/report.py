@@ -144,9 +144,10 @@ def _report(config: RunConfig, summary: dict, timing: dict, extras: dict) -> str
     if "estimation_error" in cl:
         e, c = cl["estimation_error"], cl["covariance_ratio"]
         lines += [
-            f"**Leverage sampling is close to greedy and both beat uniform sampling on localization error "
-            f"(Fig. estimation_error).** {_verdict(e['leverage_beats_uniform'] and e['greedy_beats_uniform'])}: "
-            f"mean theta leverage/uniform = {e['leverage_over_uniform']:.3f}, greedy/leverage = {e['greedy_over_leverage']:.3f}.",
+            f"**Leverage sampling and greedy both beat uniform sampling on localization error, leverage coming close "
+            f"to greedy (Fig. estimation_error).** {_verdict(e['leverage_beats_uniform'] and e['greedy_beats_uniform'])} "
+            f"for the first part: mean theta leverage/uniform = {e['leverage_over_uniform']:.3f}; how close leverage "
+            f"comes to greedy is for the reader to judge: greedy/leverage = {e['greedy_over_leverage']:.3f}.",
             "",
             f"**The same holds for the covariance ratio psi (Fig. covariance ratio).** "
             f"{_verdict(c['leverage_beats_uniform'] and c['greedy_beats_uniform'])}: mean psi leverage/uniform = "
