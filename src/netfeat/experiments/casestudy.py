@@ -127,11 +127,17 @@ class _Loop:
         self.Q = np.kron(np.eye(self.N), sc.process_noise)
         self.t = 0
 
-    def plan(self) -> Problem:
+    def plan(self, validate: bool = False) -> Problem:
         mu, cov, _ = self.filter.estimate()
         self.scene = window_scene(self.sc, self.t, mu, cov, self.landmarks)
         self.mu = mu
-        return self.scene.build_problem(validate=False)
+        return self.scene.build_problem(validate=validate)
+
+    def run_to(self, t: int) -> None:
+        """Plan, select and advance until the loop stands at step ``t``."""
+        while self.t < t:
+            _, ids = self.select(self.plan())
+            self.advance(ids)
 
     def select(self, problem: Problem):
         if problem.m == 0:
@@ -264,12 +270,8 @@ def problem_at(sc: PaperScenario, time_step: int) -> Problem:
         raise ConfigError(f"The time step must be in [0, {sc.steps - 1}] (the scenario has {sc.steps} steps); got {time_step}.")
     with blas_threads(1):
         loop = _Loop(sc)
-        for _ in range(int(time_step)):
-            problem = loop.plan()
-            _, ids = loop.select(problem)
-            loop.advance(ids)
-        loop.plan()
-        return loop.scene.build_problem(validate=True)
+        loop.run_to(int(time_step))
+        return loop.plan(validate=True)
 
 
 def time_one_step(method: str = "leverage", seed: int = 0, repeats: int = 5, warm_steps: int = 20,
@@ -288,10 +290,7 @@ def time_one_step(method: str = "leverage", seed: int = 0, repeats: int = 5, war
 
 def _time_steps(sc: PaperScenario, repeats: int, warm_steps: int) -> dict[str, float]:
     loop = _Loop(sc)
-    for _ in range(warm_steps):
-        problem = loop.plan()
-        _, ids = loop.select(problem)
-        loop.advance(ids)
+    loop.run_to(warm_steps)
     rows = []
     for _ in range(repeats):
         t0 = time.perf_counter()

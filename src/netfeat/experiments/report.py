@@ -10,6 +10,7 @@ import numpy as np
 from ..plotting import figures as F
 from .casestudy import TrialResult
 from .config import RunConfig
+from .run import group_results
 
 __all__ = ["write_artifacts", "FIGURES"]
 
@@ -24,7 +25,7 @@ FIGURES = {
 
 
 def _runs(results: list[TrialResult], method: str, beta: float, attr: str) -> np.ndarray:
-    return np.array([getattr(r, attr) for r in results if r.scenario.method == method and float(r.scenario.beta) == float(beta)])
+    return np.array([getattr(r, attr) for r in group_results(results, method, beta)])
 
 
 def _figures(folder: Path, config: RunConfig, results: list[TrialResult]) -> None:
@@ -46,7 +47,7 @@ def _figures(folder: Path, config: RunConfig, results: list[TrialResult]) -> Non
     fig, axes = F.new_figure(width=3.2 * len(betas), height=3.2, ncols=len(betas))
     axes = np.atleast_1d(axes)
     for ax, b in zip(axes, betas):
-        pis = [np.concatenate(r.pi) for r in results if r.scenario.method == cm and float(r.scenario.beta) == b and r.pi]
+        pis = [np.concatenate(r.pi) for r in group_results(results, cm, b) if r.pi]
         F.plot_histogram_on_axes(ax, np.concatenate(pis) if pis else np.zeros(0), b)
     F.save_figure(fig, folder / "histogram_pi")
     fig, ax = F.new_figure()
@@ -83,8 +84,7 @@ def _scene_view(folder: Path, config: RunConfig, results: list[TrialResult]) -> 
         return {}
     scores = leverage_scores(problem).pi
     sel = selector_for(sc).select(problem, min(sc.budget, problem.m), rng=0)
-    run = next((r for r in results if r.scenario.method == "leverage" and float(r.scenario.beta) == beta0
-                and r.scenario.seed == sc.seed), None)
+    run = next((r for r in group_results(results, "leverage", beta0) if r.scenario.seed == sc.seed), None)
     positions = run.truth if run is not None else problem.scene["positions"]
     estimated = run.estimate if run is not None else None
     title = f"Step {step}: candidates coloured by pi_f = r_f / n, {len(sel.selected)} leverage picks marked"

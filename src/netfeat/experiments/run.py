@@ -36,7 +36,8 @@ from ..scenarios.paper import PaperScenario
 from .casestudy import TrialResult, simulate
 from .config import RunConfig, dump_config
 
-__all__ = ["run_trials", "summarize", "nees_interval", "write_run", "new_run_folder", "RunOutput", "check_budget_fits"]
+__all__ = ["run_trials", "summarize", "nees_interval", "write_run", "new_run_folder", "RunOutput", "check_budget_fits",
+           "group_results"]
 
 
 def _worker_init() -> None:
@@ -90,7 +91,8 @@ def nees_interval(dof: int, runs: int, level: float = 0.95) -> tuple[float, floa
     return float(stats.chi2.ppf(a, runs * dof) / runs), float(stats.chi2.ppf(1 - a, runs * dof) / runs)
 
 
-def _group(results: list[TrialResult], method: str, beta: float) -> list[TrialResult]:
+def group_results(results: list[TrialResult], method: str, beta: float) -> list[TrialResult]:
+    """The trials of one method at one beta, in trial order."""
     return [r for r in results if r.scenario.method == method and float(r.scenario.beta) == float(beta)]
 
 
@@ -138,9 +140,9 @@ def _stats(group: list[TrialResult]) -> dict[str, Any]:
 def summarize(config: RunConfig, results: list[TrialResult]) -> dict[str, Any]:
     """The deterministic summary of a run (see module docstring), with the claims' verdicts."""
     beta0 = float(config.scenario.beta)
-    by_method = {m: _stats(_group(results, m, beta0)) for m in config.methods}
+    by_method = {m: _stats(group_results(results, m, beta0)) for m in config.methods}
     cm = config.connectivity_method
-    by_beta = {f"{float(b):g}": _stats(_group(results, cm, b)) for b in sorted(config.betas)}
+    by_beta = {f"{float(b):g}": _stats(group_results(results, cm, b)) for b in sorted(config.betas)}
     claims = _claims(config, by_method, by_beta)
     pooled = _pooled_nees(results)
     claims["estimator_consistent"] = pooled["consistent"]
@@ -202,7 +204,7 @@ def timing(config: RunConfig, results: list[TrialResult], elapsed: float) -> dic
     beta0 = float(config.scenario.beta)
     per = {}
     for m in config.methods:
-        g = _group(results, m, beta0)
+        g = group_results(results, m, beta0)
         sel = np.concatenate([r.selection_seconds for r in g]) * 1e3
         per[m] = {
             "selection_ms_mean": float(sel.mean()),
