@@ -11,6 +11,7 @@ A config file has two tables::
     methods = ["leverage", "greedy", "uniform"]
     betas = [0.0, 1.0, 2.0, 5.0]      # connectivity study
     connectivity_method = "leverage"
+    corollary = true                  # leverage and uniform also at the smallest and largest beta
     seeds = 3
     planned_every = 10                # measures of the planned window every 10 steps
     workers = 2                       # processes
@@ -49,6 +50,10 @@ class RunConfig:
     methods: tuple[str, ...] = ("leverage", "greedy", "uniform")
     betas: tuple[float, ...] = (0.0, 1.0, 2.0, 5.0)
     connectivity_method: str = "leverage"
+    #: Also run leverage and uniform at the smallest and the largest beta of ``betas``, to test the
+    #: paper's corollary of Theorem 3 (on a strongly connected team uniform sampling does as well as
+    #: leverage sampling); the verdict is ``summary.json``'s ``claims.uniform_corollary``.
+    corollary: bool = True
     seeds: int = 3
     planned_every: int = 10
     workers: int = 2
@@ -66,6 +71,8 @@ class RunConfig:
         for b in self.betas:
             if isinstance(b, bool) or not isinstance(b, (int, float)) or b < 0:
                 raise ConfigError(f"Every value of 'run.betas' must be a number >= 0; got {b!r}.")
+        if not isinstance(self.corollary, bool):
+            raise ConfigError(f"'run.corollary' must be true or false; got {self.corollary!r}.")
         for name, low in (("seeds", 1), ("planned_every", 0), ("workers", 1)):
             try:
                 check_int(getattr(self, name), f"run.{name}", low=low)
@@ -79,11 +86,18 @@ class RunConfig:
             seed = self.scenario.seed + s
             combos = [(m, float(self.scenario.beta)) for m in self.methods]
             combos += [(self.connectivity_method, float(b)) for b in self.betas]
+            combos += [(m, b) for b in self.corollary_betas for m in ("leverage", "uniform")]
             for m, b in combos:
                 if (m, b, seed) not in seen:
                     seen.add((m, b, seed))
                     out.append(self.scenario.replace(method=m, beta=b, seed=seed))
         return out
+
+    @property
+    def corollary_betas(self) -> tuple[float, ...]:
+        """``(min(betas), max(betas))`` when the corollary is tested, else ``()``."""
+        lo, hi = min(float(b) for b in self.betas), max(float(b) for b in self.betas)
+        return (lo, hi) if self.corollary and lo < hi else ()
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -92,6 +106,7 @@ class RunConfig:
                 "methods": list(self.methods),
                 "betas": [float(b) for b in self.betas],
                 "connectivity_method": self.connectivity_method,
+                "corollary": self.corollary,
                 "seeds": self.seeds,
                 "planned_every": self.planned_every,
                 "workers": self.workers,

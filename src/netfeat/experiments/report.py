@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from ..data import paper_histograms
 from ..plotting import figures as F
 from .casestudy import TrialResult
 from .config import RunConfig
@@ -44,11 +45,12 @@ def _figures(folder: Path, config: RunConfig, results: list[TrialResult]) -> Non
     fig, ax = F.new_figure()
     F.plot_connectivity_on_axes(ax, t, {b: _runs(results, cm, b, "spectral") for b in betas}, cm)
     F.save_figure(fig, folder / "connectivity_covariance")
-    fig, axes = F.new_figure(width=3.2 * len(betas), height=3.2, ncols=len(betas))
+    paper = paper_histograms()
+    fig, axes = F.new_figure(width=3.2 * len(betas), height=3.4, ncols=len(betas))
     axes = np.atleast_1d(axes)
     for ax, b in zip(axes, betas):
         pis = [np.concatenate(r.pi) for r in group_results(results, cm, b) if r.pi]
-        F.plot_histogram_on_axes(ax, np.concatenate(pis) if pis else np.zeros(0), b)
+        F.plot_histogram_on_axes(ax, np.concatenate(pis) if pis else np.zeros(0), b, paper=paper.get(b))
     F.save_figure(fig, folder / "histogram_pi")
     fig, ax = F.new_figure()
     F.plot_selection_time_on_axes(ax, {m: _runs(results, m, beta0, "selection_seconds") for m in config.methods})
@@ -105,6 +107,49 @@ def _verdict(ok: bool) -> str:
     return "**supported**" if ok else "**not supported**"
 
 
+def _histogram_claim(hs: dict, betas: list[str]) -> list[str]:
+    """Theorem 3's histogram claim: direction (std grows with beta) and magnitude (against the paper's stds)."""
+    stds = hs["std"]
+    ratio = stds[-1] / stds[0] if stds[0] > 0 else float("nan")
+    direction = hs["std_increases_with_beta"]
+    if "paper_std" in hs:
+        magnitude = hs["std_within_tolerance_of_paper"]
+        word = ("**supported** in direction and magnitude" if direction and magnitude else
+                "**supported in direction only**" if direction else "**not supported**")
+        paper_ratio = hs["paper_std"][-1] / hs["paper_std"][0]
+        table = ["", "| beta | std of pi (netfeat) | std of pi (paper) | netfeat / paper - 1 |", "|---|---|---|---|"]
+        table += [f"| {b:g} | {next(v for k, v in zip(betas, stds) if float(k) == b):.4f} | {p:.4f} | {r:+.0%} |"
+                  for b, p, r in zip(hs["paper_betas"], hs["paper_std"], hs["std_relative_to_paper"])]
+        detail = (f": the largest beta's std is {ratio:.2f} times the smallest's (paper: {paper_ratio:.2f}); "
+                  f"magnitude means every std within {hs['tolerance']:.0%} of the paper's histogram "
+                  "(the black outlines of Fig. histogram_of_probability).")
+    else:
+        word, table = _verdict(direction), []
+        detail = f": the largest beta's std is {ratio:.2f} times the smallest's."
+    return [
+        "**Stronger connectivity makes features more alike: the spread of pi_f narrows as connectivity grows "
+        f"(Theorem 3, Fig. histogram_of_probability).** {word}{detail} std of pi = "
+        + ", ".join(f"{v:.4f}" for v in stds) + f" for beta = {', '.join(betas)}. How much the network evens the "
+        "scores out depends on how informative a link is next to a feature (alpha against sigma_vision); "
+        "the README's regime map shows where the effect lives."
+    ] + table
+
+
+def _corollary_claim(c: dict) -> list[str]:
+    """The corollary of Theorem 3 (uniform as good as leverage on a strongly connected team)."""
+    def part(k: int) -> str:
+        lo, hi = c["interval_95"][k]
+        ci = "no interval with one seed" if lo is None else f"95% interval ({lo:.3f}, {hi:.3f})"
+        return f"{c['leverage_over_uniform_theta'][k]:.3f} at beta = {c['betas'][k]:g} ({ci})"
+
+    return [
+        "**On a strongly connected team uniform sampling does as well as leverage sampling (the corollary after "
+        f"Theorem 3).** **{c['verdict']}**: mean theta leverage / uniform = {part(0)} and {part(1)}, over "
+        f"{c['seeds']} paired seeds. Supported means the interval at the smallest beta contains 1 while the one at "
+        "the largest lies below 1; not supported means leverage and uniform differ detectably at the smallest beta."
+    ]
+
+
 def _report(config: RunConfig, summary: dict, timing: dict, extras: dict) -> str:
     bm, bb, cl = summary["by_method"], summary["by_beta"], summary["claims"]
     beta0 = summary["comparison_beta"]
@@ -153,7 +198,7 @@ def _report(config: RunConfig, summary: dict, timing: dict, extras: dict) -> str
             f"{_verdict(c['leverage_beats_uniform'] and c['greedy_beats_uniform'])}: mean psi leverage/uniform = "
             f"{c['leverage_over_uniform']:.4f}, greedy/leverage = {c['greedy_over_leverage']:.4f}. psi is the largest "
             "eigenvalue of the covariance, which lies along the team's common translation: features and links are "
-            "blind to a common shift (PAPER-NOTES 8, 10), so selection acts on psi only by slowing that drift "
+            "blind to a common shift of the team (the null space of every H^f and of the Laplacian), so selection acts on psi only by slowing that drift "
             "(features tracked from step to step work as visual odometry).",
             "",
         ]
@@ -173,18 +218,9 @@ def _report(config: RunConfig, summary: dict, timing: dict, extras: dict) -> str
         )
     lines.append("")
     if "histogram_spread" in cl:
-        hs = cl["histogram_spread"]
-        ratio = hs["std"][-1] / hs["std"][0] if hs["std"][0] > 0 else float("nan")
-        strength = "" if ratio >= 1.5 else f" (weakly: the largest beta's std is {ratio:.2f} times the smallest's, against 3.0 in the paper)"
-        lines += [
-            f"**Stronger connectivity makes features more alike: the spread of pi_f narrows as connectivity grows "
-            f"(Theorem 3, Fig. histogram_of_probability).** {_verdict(hs['std_increases_with_beta'])}{strength}: std of pi = "
-            + ", ".join(f"{v:.4f}" for v in hs["std"]) + f" for beta = {', '.join(bb)} "
-            "(the paper's histograms: 0.0033, 0.0072, 0.0088, 0.0099). How much the network evens the scores out "
-            "depends on how informative a link is next to a feature (alpha against sigma_vision), which the paper "
-            "does not state.",
-            "",
-        ]
+        lines += _histogram_claim(cl["histogram_spread"], list(bb)) + [""]
+    if "uniform_corollary" in cl:
+        lines += _corollary_claim(cl["uniform_corollary"]) + [""]
     lines += [
         f"**The estimator is honest.** {_verdict(cl['estimator_consistent'])}: over all {summary['nees_pooled']['runs']} "
         f"trials, the average NEES at the final step is {summary['nees_pooled']['final_mean']:.2f} for "

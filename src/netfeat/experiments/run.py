@@ -36,7 +36,7 @@ from ..scenarios.paper import PaperScenario
 from .casestudy import TrialResult, simulate
 from .config import RunConfig, dump_config
 
-__all__ = ["run_trials", "summarize", "nees_interval", "write_run", "new_run_folder", "RunOutput", "check_budget_fits",
+__all__ = ["run_trials", "summarize", "nees_interval", "ratio_interval", "corollary_verdict", "write_run", "new_run_folder", "RunOutput", "check_budget_fits",
            "group_results"]
 
 
@@ -143,7 +143,7 @@ def summarize(config: RunConfig, results: list[TrialResult]) -> dict[str, Any]:
     by_method = {m: _stats(group_results(results, m, beta0)) for m in config.methods}
     cm = config.connectivity_method
     by_beta = {f"{float(b):g}": _stats(group_results(results, cm, b)) for b in sorted(config.betas)}
-    claims = _claims(config, by_method, by_beta)
+    claims = _claims(config, by_method, by_beta, results)
     pooled = _pooled_nees(results)
     claims["estimator_consistent"] = pooled["consistent"]
     return {
@@ -161,7 +161,7 @@ def _increasing(values: list[float]) -> bool:
     return all(a < b for a, b in zip(values, values[1:]))
 
 
-def _claims(config: RunConfig, by_method: dict, by_beta: dict) -> dict[str, Any]:
+def _claims(config: RunConfig, by_method: dict, by_beta: dict, results: list[TrialResult]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     if {"leverage", "greedy", "uniform"} <= set(by_method):
         L, G, U = by_method["leverage"], by_method["greedy"], by_method["uniform"]
@@ -187,7 +187,94 @@ def _claims(config: RunConfig, by_method: dict, by_beta: dict) -> dict[str, Any]
     if all("histogram" in by_beta[b] for b in betas):
         stds = [by_beta[b]["histogram"]["std"] for b in betas]
         out["histogram_spread"] = {"std": stds, "std_increases_with_beta": _increasing(stds)}
+        out["histogram_spread"].update(_against_paper(by_beta, betas))
+    if config.corollary_betas:
+        out["uniform_corollary"] = _corollary(config, results)
     return out
+
+
+#: The histogram claim holds in magnitude when every std is within this fraction of the paper's.
+PAPER_STD_TOLERANCE = 0.2
+
+
+def _against_paper(by_beta: dict, betas: list[str]) -> dict[str, Any]:
+    """Our histogram stds against the paper's panels (netfeat.data) at the betas the paper shows."""
+    from ..data import paper_histograms
+
+    paper = paper_histograms()
+    common = [b for b in betas if float(b) in paper]
+    if not common:
+        return {}
+    ours = [by_beta[b]["histogram"]["std"] for b in common]
+    theirs = [paper[float(b)].std for b in common]
+    rel = [a / p - 1.0 for a, p in zip(ours, theirs)]
+    return {
+        "paper_betas": [float(b) for b in common],
+        "paper_std": theirs,
+        "std_relative_to_paper": rel,
+        "std_within_tolerance_of_paper": bool(all(abs(r) <= PAPER_STD_TOLERANCE for r in rel)),
+        "tolerance": PAPER_STD_TOLERANCE,
+    }
+
+
+def ratio_interval(num: np.ndarray, den: np.ndarray, level: float = 0.95) -> tuple[float, float, float]:
+    """Mean of the per-seed ratios ``num / den`` and its two-sided Student-t ``level`` interval.
+
+    The seeds are paired (both methods see the same landmarks and noise streams), so the ratio is
+    taken per seed; with one seed the interval is ``(nan, nan)``.
+    """
+    r = np.asarray(num, dtype=float) / np.asarray(den, dtype=float)
+    mean = float(r.mean())
+    if len(r) < 2:
+        return mean, float("nan"), float("nan")
+    half = float(stats.t.ppf(0.5 + level / 2, len(r) - 1) * r.std(ddof=1) / np.sqrt(len(r)))
+    return mean, mean - half, mean + half
+
+
+def corollary_verdict(strong: tuple[float, float], weak: tuple[float, float], seeds: int) -> str:
+    """Verdict on the corollary from the 95% intervals of leverage / uniform at the smallest beta
+    (``strong`` connectivity) and the largest (``weak``); see :func:`_corollary`.
+
+    Examples
+    --------
+    >>> corollary_verdict((0.9, 1.1), (0.7, 0.9), 5), corollary_verdict((0.7, 0.9), (0.6, 0.8), 5)
+    ('supported', 'not supported')
+    >>> corollary_verdict((0.9, 1.1), (0.8, 1.05), 5), corollary_verdict((0.9, 1.1), (0.7, 0.9), 1)
+    ('too few seeds to tell', 'too few seeds to tell')
+    """
+    if seeds < 2:
+        return "too few seeds to tell"
+    if not strong[0] <= 1.0 <= strong[1]:
+        return "not supported"
+    return "supported" if weak[1] < 1.0 else "too few seeds to tell"
+
+
+def _corollary(config: RunConfig, results: list[TrialResult]) -> dict[str, Any]:
+    """The paper's corollary of Theorem 3: on a strongly connected team uniform does as well as leverage.
+
+    Ratio leverage / uniform of each seed's mean theta at the smallest and the largest beta, with 95%
+    intervals over the seeds.  Verdict: *supported* when the interval at the smallest beta contains 1
+    (no detectable difference on the strongly connected team) while the one at the largest beta lies
+    below 1 (leverage helps the weakly connected team); *not supported* when the interval at the smallest
+    beta excludes 1; otherwise *too few seeds to tell* (no contrast can be shown with these seeds).
+    """
+    rows = {}
+    for b in config.corollary_betas:
+        lev = {r.scenario.seed: r.theta[1:].mean() for r in group_results(results, "leverage", b)}
+        uni = {r.scenario.seed: r.theta[1:].mean() for r in group_results(results, "uniform", b)}
+        seeds = sorted(set(lev) & set(uni))
+        mean, lo, hi = ratio_interval(np.array([lev[s] for s in seeds]), np.array([uni[s] for s in seeds]))
+        rows[b] = (mean, lo, hi, len(seeds))
+    (b_lo, (m_lo, lo_lo, hi_lo, n)), (b_hi, (m_hi, lo_hi, hi_hi, _)) = rows.items()
+    verdict = corollary_verdict((lo_lo, hi_lo), (lo_hi, hi_hi), n)
+    return {
+        "betas": [b_lo, b_hi],
+        "seeds": n,
+        "leverage_over_uniform_theta": [m_lo, m_hi],
+        # null with one seed: an interval needs two (JSON has no NaN)
+        "interval_95": [[None, None] if n < 2 else [a, b] for a, b in ((lo_lo, hi_lo), (lo_hi, hi_hi))],
+        "verdict": verdict,
+    }
 
 
 def _pooled_nees(results: list[TrialResult]) -> dict[str, Any]:

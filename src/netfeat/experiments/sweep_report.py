@@ -25,6 +25,7 @@ import csv
 import io
 import math
 import os
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -34,7 +35,7 @@ from scipy import stats
 from ..io import atomic_write
 from .sweep import METRICS, PI_BINS, TIMING_METRICS, ResultsTable
 
-__all__ = ["write_report", "summarize_rows", "group_keys", "mean_ci", "SweepReport"]
+__all__ = ["write_report", "summarize_rows", "group_keys", "mean_ci", "SweepReport", "regime_map", "RegimeMap"]
 
 #: Metrics shown in summary.md (summary.csv has all of METRICS and TIMING_METRICS).
 MD_METRICS = ("mean_theta", "final_theta", "mean_psi", "mean_spectral", "nees_mean", "pi_std", "selection_ms")
@@ -252,6 +253,54 @@ def _by_parameter_figure(rows: list[dict], keys: list[str], param: str):
     return fig
 
 
+@dataclass(frozen=True)
+class RegimeMap:
+    """Spread ratio of the leverage scores over an (alpha, sigma_vision) grid (see :func:`regime_map`)."""
+
+    alphas: np.ndarray
+    sigmas: np.ndarray
+    betas: tuple[float, float]
+    ratio: np.ndarray  # (len(sigmas), len(alphas)); NaN where a cell lacks trials at either beta
+
+
+def regime_map(rows: list[dict]) -> RegimeMap | None:
+    """``std(pi | beta_hi) / std(pi | beta_lo)`` per (alpha, sigma_vision), the stds averaged over seeds.
+
+    ``beta_lo``/``beta_hi`` are the smallest and largest beta among the leverage trials.  None unless the
+    rows vary alpha, sigma_vision and beta with leverage scores recorded (``examples/regime.toml``).
+    """
+    lev = [r for r in rows if r.get("pi_std") is not None]
+    alphas = np.array(sorted({float(r["alpha"]) for r in lev}))
+    sigmas = np.array(sorted({float(r["sigma_vision"]) for r in lev}))
+    betas = sorted({float(r["beta"]) for r in lev})
+    if len(alphas) < 2 or len(sigmas) < 2 or len(betas) < 2:
+        return None
+    lo, hi = betas[0], betas[-1]
+    ratio = np.full((len(sigmas), len(alphas)), np.nan)
+    for i, s in enumerate(sigmas):
+        for j, a in enumerate(alphas):
+            cell = [r for r in lev if float(r["alpha"]) == a and float(r["sigma_vision"]) == s]
+            std_lo = [r["pi_std"] for r in cell if float(r["beta"]) == lo]
+            std_hi = [r["pi_std"] for r in cell if float(r["beta"]) == hi]
+            if std_lo and std_hi:
+                ratio[i, j] = float(np.mean(std_hi) / np.mean(std_lo))
+    return RegimeMap(alphas, sigmas, (lo, hi), ratio)
+
+
+def _regime_figure(rm: RegimeMap):
+    from ..data import paper_histograms
+    from ..plotting.figures import new_figure, plot_regime_map_on_axes
+    from ..scenarios.paper import PaperScenario
+
+    default = PaperScenario()
+    paper = paper_histograms()
+    paper_ratio = paper[rm.betas[1]].std / paper[rm.betas[0]].std if set(rm.betas) <= set(paper) else None
+    fig, ax = new_figure(width=7.0, height=4.2)
+    plot_regime_map_on_axes(ax, rm.alphas, rm.sigmas, rm.ratio, mark=(default.alpha, default.sigma_vision),
+                            betas=rm.betas, paper_ratio=paper_ratio)
+    return fig
+
+
 def _figures(folder: Path, rows: list[dict], keys: list[str], varied: list[str]) -> list[str]:
     made = []
     groups = _groups(rows, keys)
@@ -269,6 +318,10 @@ def _figures(folder: Path, rows: list[dict], keys: list[str], varied: list[str])
     if any(r.get("pi_hist") is not None for r in rows):
         _save(_histogram_figure(rows), folder, "histogram_pi")
         made.append("histogram_pi")
+    rm = regime_map(rows)
+    if rm is not None:
+        _save(_regime_figure(rm), folder, "regime_map")
+        made.append("regime_map")
     for param in varied:
         if len({r[param] for r in rows}) > 1:
             _save(_by_parameter_figure(rows, keys, param), folder, f"by_{param}")

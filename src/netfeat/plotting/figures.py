@@ -20,6 +20,7 @@ __all__ = [
     "plot_connectivity_on_axes",
     "plot_histogram_on_axes",
     "plot_selection_time_on_axes",
+    "plot_regime_map_on_axes",
     "new_figure",
     "save_figure",
 ]
@@ -95,16 +96,26 @@ def plot_connectivity_on_axes(ax, t: np.ndarray, spectral: Mapping[float, np.nda
     ax.set_title("Impact of network connectivity on estimation covariance")
 
 
-def plot_histogram_on_axes(ax, pi: np.ndarray, beta: float) -> None:
-    """Fig. histogram_of_probability: frequencies (summing to 1) of ``pi_f = r_f / n``, bins of 0.001."""
+def plot_histogram_on_axes(ax, pi: np.ndarray, beta: float, paper=None) -> None:
+    """Fig. histogram_of_probability: frequencies (summing to 1) of ``pi_f = r_f / n``, bins of 0.001.
+
+    ``paper`` (a :class:`netfeat.data.PaperHistogram`, optional) is the paper's panel at the same beta,
+    drawn as a black outline over ours on the same bins, with its std in the title.
+    """
     pi = np.asarray(pi, dtype=float)
     counts, edges = np.histogram(pi, bins=HIST_BINS)
     freq = counts / max(len(pi), 1)  # over all scores: bins beyond 0.06 are not drawn but counted
-    ax.bar(edges[:-1], freq, width=np.diff(edges), align="edge", color="C0", edgecolor="C0", alpha=0.8)
+    ax.bar(edges[:-1], freq, width=np.diff(edges), align="edge", color="C0", edgecolor="C0", alpha=0.8,
+           label="netfeat")
+    if paper is not None:
+        ax.stairs(paper.frequency, paper.edges, color="k", lw=1.0, label="paper")
+        ax.legend(fontsize=7, loc="upper right")
     ax.set_xlim(HIST_BINS[0], HIST_BINS[-1])
     ax.set_xlabel(r"leverage score $\pi_f = r_f / n$")
     ax.set_ylabel("frequency")
     title = rf"$\beta = {beta:g}$: mean {pi.mean():.4f}, sd {pi.std():.4f}" if len(pi) else rf"$\beta = {beta:g}$"
+    if paper is not None:
+        title += f"\n(paper: mean {paper.mean:.4f}, sd {paper.std:.4f})"
     above = float(np.mean(pi > HIST_BINS[-1])) if len(pi) else 0.0
     if above > 0:
         title += f"\n({100 * above:.1f}% above {HIST_BINS[-1]:g})"
@@ -121,3 +132,45 @@ def plot_selection_time_on_axes(ax, seconds: Mapping[str, np.ndarray]) -> None:
     ax.set_ylabel("selection time per step [ms]")
     ax.set_title("Selection time")
     ax.grid(alpha=0.3, axis="y")
+
+
+def plot_regime_map_on_axes(ax, alphas: np.ndarray, sigmas: np.ndarray, ratio: np.ndarray,
+                            mark: tuple[float, float] | None = None, betas: tuple[float, float] = (0.0, 5.0),
+                            paper_ratio: float | None = None) -> None:
+    """Where Theorem 3's effect lives: the spread ratio ``std(pi | beta_hi) / std(pi | beta_lo)`` over a grid.
+
+    ``ratio`` is (len(sigmas), len(alphas)) (NaN where a cell has no trials); columns are the link
+    strengths ``alpha``, rows the bearing noises ``sigma_vision``.  ``mark`` = (alpha, sigma) outlines a
+    cell (the default scene); ``paper_ratio`` is named in the colour bar.
+    """
+    ratio = np.asarray(ratio, dtype=float)
+    im = ax.imshow(ratio, origin="lower", aspect="auto", cmap="viridis",
+                   vmin=1.0, vmax=max(np.nanmax(ratio) if np.isfinite(ratio).any() else 1.0, 1.5))
+    for i in range(ratio.shape[0]):
+        for j in range(ratio.shape[1]):
+            if np.isfinite(ratio[i, j]):
+                light = ratio[i, j] < 0.5 * (1.0 + im.get_clim()[1])
+                ax.text(j, i, f"{ratio[i, j]:.2f}", ha="center", va="center", fontsize=8,
+                        color="w" if light else "k")
+    ax.set_xticks(np.arange(len(alphas)), [f"{a:g}" for a in alphas])
+    ax.set_yticks(np.arange(len(sigmas)), [f"{s:g}" for s in sigmas])
+    ax.set_xlabel(r"link information $\alpha$ (a link's std at zero distance is $\alpha^{-1/2}$)")
+    ax.set_ylabel(r"bearing noise $\sigma_{\mathrm{vision}}$")
+    if mark is not None:
+        a, s = mark
+        ja = np.flatnonzero(np.isclose(alphas, a))
+        js = np.flatnonzero(np.isclose(sigmas, s))
+        if ja.size and js.size:
+            ax.add_patch(_rectangle((ja[0] - 0.5, js[0] - 0.5), 1.0, 1.0))
+            ax.text(ja[0], js[0] + 0.38, "default", ha="center", va="center", fontsize=7, color="r")
+    label = rf"spread ratio std($\pi$ | $\beta$={betas[1]:g}) / std($\pi$ | $\beta$={betas[0]:g})"
+    if paper_ratio is not None:
+        label += f"\n(paper: {paper_ratio:.2f})"
+    ax.figure.colorbar(im, ax=ax, label=label)
+    ax.set_title("Theorem 3's effect needs the network to rival the features")
+
+
+def _rectangle(xy, w, h):
+    from matplotlib.patches import Rectangle
+
+    return Rectangle(xy, w, h, fill=False, edgecolor="r", lw=2.0)

@@ -8,7 +8,7 @@ Trajectories (eq. robot_trajectory_simulation), for robot ``i = 1..N``:
 
 The paper prints ``s = 10^4``, which puts neighbours 10^4 apart so that every
 weight ``exp(-beta d)`` with ``beta > 0`` underflows to 0 and the network term
-vanishes, although its histograms differ with beta (PAPER-NOTES 1).  We expose
+vanishes, although its histograms differ with beta.  We expose
 ``s`` as ``trajectory_scale`` with default 1: neighbours 1 apart, the whole team
 within 9 units, so that ``beta`` in {0, 1, 2, 5} spans a complete graph of unit
 weights (beta = 0) down to links of ``exp(-5) = 0.007`` between neighbours.
@@ -17,13 +17,13 @@ Cameras: the robot's orientation comes from the Euler angles of eq. Euler_angles
 sequence (``R_tau = Rz(alpha) Ry(beta) Rx(gamma)``).  With that matrix the body z axis points
 along -y, so a camera mounted along body z would look backwards; we mount it with
 ``R_c = diag(1, -1, -1)`` (optical axis along body -z), and it looks along about +y, the
-direction of travel, as PAPER-NOTES 9 intends.  Field of view and range are parameters.
+direction of travel, as the paper intends (the robots look where they go).  Field of view and range are parameters.
 
 Landmarks: ``landmarks`` points uniform in the box spanned by the reference
 trajectories over ``[0, steps + horizon]``, grown by ``landmark_margin`` in p and z and
-by ``max_range`` ahead in y (where the cameras look).  The defaults (250 landmarks,
+by ``max_range`` ahead in y (where the cameras look).  The defaults (265 landmarks,
 60 degree field of view, range 6) give about 60 triangulable candidates per step, close
-to the 62 implied by the paper's histograms (PAPER-NOTES 2), and the default budget of
+to the 62 implied by the paper's histograms (mean pi_f = 0.016 = 1/62), and the default budget of
 10 features is well below that.
 """
 
@@ -53,21 +53,29 @@ class PaperScenario:
     trajectory_scale : float
         ``s`` in ``p_ref`` (1; the paper's 10^4 empties the network, see module docstring).
     process_std : float
-        Process noise standard deviation per axis and step: ``Lambda = process_std^2 I_3`` (0.2).
+        Process noise standard deviation per axis and step: ``Lambda = process_std^2 I_3`` (0.05,
+        the length of one step of the reference, which advances 10 units in 200 steps).
     initial_std : float
-        ``Sigma_0 = initial_std^2 I`` at the start of the run (0.3).
+        ``Sigma_0 = initial_std^2 I`` at the start of the run (0.1: two steps' length).
     sigma_vision : float
-        Bearing model noise ``sigma_i`` (0.1, distance units of the linear model).
+        Bearing model noise ``sigma_i`` (0.04, distance units of the linear model).  The model's
+        residual ``U R^T (x - l)`` has length ``d sin(delta)`` for an angular error ``delta`` at
+        distance ``d``, so ``sigma_vision`` is an angular noise of ``sigma_vision / d`` radians:
+        0.49 degrees at the median distance of an observation, 4.7 (0.84 degrees at the 10%
+        quantile, 2.7).
     alpha, beta : float
-        Network weights ``alpha exp(-beta d)``; relative-measurement noise ``P = (W (x) I_3)^-1`` (1, 1).
-        The weights are information, so with ``alpha = 1`` a link between robots at distance d
-        has noise standard deviation ``exp(beta d / 2)``.  The noise defaults above are chosen
-        on the same scale (a unit link informs about as much as one step of motion, 1/0.2^2 = 25,
-        or one bearing, 1/0.1^2 = 100), so that the network matters and beta changes the results.
+        Network weights ``w = alpha exp(-beta d)`` (eq. exponential_weight_decay); relative-measurement
+        noise ``P = (W (x) I_3)^-1``, so a weight is information and a link at distance ``d`` is a
+        relative-position sensor of standard deviation ``alpha^-1/2 exp(beta d / 2)`` per axis
+        (1600, 1): ``alpha = 1 / s^2`` for a sensor of std ``s = 0.025`` at zero distance.  The paper's
+        caption says ``alpha = 1`` in units it does not state; what matters is a link's information
+        next to a bearing's (``alpha sigma_vision^2``), and with 1 the network is too weak for beta to
+        change the scores (see the README's regime map).
     fov_deg, max_range : float
         Camera field of view (full angle, degrees; 60) and range (6).
     landmarks, landmark_margin : int, float
-        Number of landmarks (250) and the growth of their box (2).
+        Number of landmarks (265: about 60 candidates per step, the paper's 62) and the growth of
+        their box (2).
     budget : int
         Features selected per step (10).
     method : str
@@ -90,14 +98,14 @@ class PaperScenario:
     horizon: int = 20
     steps: int = 200
     trajectory_scale: float = 1.0
-    process_std: float = 0.2
-    initial_std: float = 0.3
-    sigma_vision: float = 0.1
-    alpha: float = 1.0
+    process_std: float = 0.05
+    initial_std: float = 0.1
+    sigma_vision: float = 0.04
+    alpha: float = 1600.0
     beta: float = 1.0
     fov_deg: float = 60.0
     max_range: float = 6.0
-    landmarks: int = 250
+    landmarks: int = 265
     landmark_margin: float = 2.0
     budget: int = 10
     method: str = "leverage"
@@ -170,7 +178,7 @@ def reference_positions(sc: PaperScenario, tau) -> np.ndarray:
 
 #: Camera mount ``R_c``: optical axis along the body's -z axis (the OpenGL convention).  With the
 #: z-y-x matrix ``Rz(alpha) Ry(beta) Rx(gamma)`` and ``beta = gamma = pi/2`` the body z axis points
-#: along -y; mounted this way the cameras look along +y, the direction of travel (PAPER-NOTES 9).
+#: along -y; mounted this way the cameras look along +y, the direction of travel.
 CAMERA_MOUNT = np.diag([1.0, -1.0, -1.0])
 
 
