@@ -1,9 +1,8 @@
-"""The case study (issue 3) on the reduced, seeded configuration of ``netfeat run --quick``."""
+"""The case study (section VI) on the reduced, seeded configuration of ``netfeat run --quick``."""
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import subprocess
 import sys
 
@@ -128,7 +127,7 @@ def test_interrupted_run_leaves_nothing_complete(tmp_path, monkeypatch):
 
 
 def test_camera_looks_along_travel():
-    """PAPER-NOTES 9: the cameras look along about +y, where y_ref grows (the direction of travel)."""
+    """docs/paper-notes.md, note 9: the cameras look along about +y, where y_ref grows (the direction of travel)."""
     sc = PaperScenario()
     tau = np.arange(0, sc.steps, 7)
     axis = camera_rotations(sc, tau)[..., :, 2]  # optical axes in the world, (T, N, 3)
@@ -138,7 +137,7 @@ def test_camera_looks_along_travel():
 
 
 def test_default_candidates_close_to_paper():
-    """About 62 candidates per step (PAPER-NOTES 2), well above the budget."""
+    """About 62 candidates per step (docs/paper-notes.md, note 2), well above the budget."""
     sc = PaperScenario(method="uniform")
     m = [problem_at(sc, t).m for t in (0, 5)]
     assert all(40 <= x <= 90 for x in m), m

@@ -1,6 +1,6 @@
 """The fast kernels against the naive dense reference that ships with the benchmark.
 
-Speed must not change results (issue 6): on small instances the fast and naive paths agree
+Speed must not change results: on small instances the fast and naive paths agree
 to ``CHECK_RTOL`` (1e-9, relative to the largest entry) on ``H^f`` and on the leverage scores,
 and give identical greedy picks for log det and trace of the inverse.  The naive reference
 (:mod:`netfeat.bench`) builds every ``H^f`` as a dense ``n x n`` matrix from the paper's

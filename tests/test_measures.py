@@ -34,7 +34,7 @@ def test_measures_match_numpy(d):
 
 
 def test_spectral_is_largest_covariance_eigenvalue_not_smallest():
-    """lambda_max(H^-1) (PAPER-NOTES 4), not Table I's lambda_min(H^-1)."""
+    """lambda_max(H^-1) (docs/paper-notes.md, note 4), not Table I's lambda_min(H^-1)."""
     H = np.diag([0.5, 2.0, 8.0])
     assert spectral(H) == pytest.approx(2.0)
     assert trace_inverse(H) == pytest.approx(2.0 + 0.5 + 0.125)

@@ -47,7 +47,7 @@ def test_stacked_covariance_matches_independent_construction(full_noise):
 
 
 def test_cross_covariance_uses_transpose_of_A():
-    """Cov(x_t1, x_t2) = Sigma_t1 (A^T)^(t2 - t1) (PAPER-NOTES 5), not A^(t2-t1) Sigma_t1."""
+    """Cov(x_t1, x_t2) = Sigma_t1 (A^T)^(t2 - t1) (docs/paper-notes.md, note 5), not A^(t2-t1) Sigma_t1."""
     robots, horizon = 1, 2
     A, S0, Q = _case(3, robots, horizon, False)
     C = stacked_covariance(A, S0, Q, robots, horizon)

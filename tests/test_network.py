@@ -48,7 +48,7 @@ def test_incidence_matrix_columns():
 
 @given(seed=st.integers(0, 2**32 - 1), steps=st.integers(1, 4), robots=st.integers(1, 3))
 def test_network_term_is_psd_and_blind_to_common_translation(seed, steps, robots):
-    """A Laplacian never fixes the team's absolute position (PAPER-NOTES 10)."""
+    """A Laplacian never fixes the team's absolute position (docs/paper-notes.md, note 10)."""
     W = _random_weights(seed, steps, robots)
     H = network_information(W).toarray()
     assert np.linalg.eigvalsh(H)[0] >= -1e-12 * max(1.0, np.abs(H).max())

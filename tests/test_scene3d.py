@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import re
-import sys
 
 import numpy as np
 import pytest
@@ -33,7 +32,6 @@ def _figure_data(page: str) -> list[dict]:
 
 
 def test_html_is_self_contained_and_holds_the_data(tmp_path, view):
-    pytest.importorskip("plotly")
     pos, lm, scores, sel, est = view
     out = scene_html(tmp_path / "scene.html", pos, lm, scores, sel, estimated=est, title="step 7")
     page = out.read_text(encoding="utf-8")
@@ -61,7 +59,6 @@ def test_html_is_self_contained_and_holds_the_data(tmp_path, view):
 
 
 def test_html_without_estimate_or_selection(tmp_path, view):
-    pytest.importorskip("plotly")
     pos, lm, scores, _, _ = view
     page = scene_html(tmp_path / "s.html", pos, lm, scores, []).read_text(encoding="utf-8")
     names = [t["name"] for t in _figure_data(page)]
@@ -69,22 +66,9 @@ def test_html_without_estimate_or_selection(tmp_path, view):
 
 
 def test_html_title_is_escaped(tmp_path, view):
-    pytest.importorskip("plotly")
     pos, lm, scores, sel, _ = view
     page = scene_html(tmp_path / "s.html", pos, lm, scores, sel, title="<script>x</script>").read_text()
     assert "<script>x</script>" not in page
-
-
-def test_missing_plotly_is_a_clear_error(tmp_path, view, monkeypatch):
-    pos, lm, scores, sel, _ = view
-    for name in [m for m in sys.modules if m == "plotly" or m.startswith("plotly.")]:
-        monkeypatch.delitem(sys.modules, name)
-    monkeypatch.setitem(sys.modules, "plotly", None)  # makes `import plotly...` raise ImportError
-    with pytest.raises(InputError, match=r"pip install 'netfeat\[viz\]'"):
-        scene_html(tmp_path / "s.html", pos, lm, scores, sel)
-    assert not (tmp_path / "s.html").exists()
-    scene_png(tmp_path / "s.png", pos, lm, scores, sel)  # the PNG needs matplotlib only
-    assert (tmp_path / "s.png").stat().st_size > 0
 
 
 def test_png_is_written(tmp_path, view):

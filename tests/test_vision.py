@@ -62,7 +62,7 @@ def test_scalar_sigma_scales_information():
 
 
 def test_observation_information_depends_only_on_world_bearing():
-    """(U R^T)^T (U R^T) = I - b b^T with b = R u (PAPER-NOTES 8)."""
+    """(U R^T)^T (U R^T) = I - b b^T with b = R u (docs/paper-notes.md, note 8)."""
     rng = np.random.default_rng(4)
     R = np.array([random_rotation(rng) for _ in range(5)])
     b = rng.normal(size=(5, 3))

@@ -141,12 +141,9 @@ _BLAS: list | None = None  # threadpoolctl controllers of the loaded BLAS librar
 def _blas_controllers() -> list:
     global _BLAS
     if _BLAS is None:
-        try:
-            from threadpoolctl import ThreadpoolController
-        except ImportError:  # optional: without it BLAS keeps its own threading
-            _BLAS = []
-        else:
-            _BLAS = [lc for lc in ThreadpoolController().lib_controllers if lc.user_api == "blas"]
+        from threadpoolctl import ThreadpoolController
+
+        _BLAS = [lc for lc in ThreadpoolController().lib_controllers if lc.user_api == "blas"]
     return _BLAS
 
 
@@ -154,8 +151,7 @@ def _blas_controllers() -> list:
 def blas_threads(limit: int | None = 1) -> Iterator[None]:
     """Run BLAS/LAPACK on at most ``limit`` threads inside the block (``None``: leave as is).
 
-    Costs about a microsecond per library on entry and exit.  A no-op when threadpoolctl is
-    not installed.
+    Costs about a microsecond per library on entry and exit (threadpoolctl).
 
     Examples
     --------

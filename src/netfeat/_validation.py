@@ -141,22 +141,6 @@ def check_symmetric(a: np.ndarray, name: str, rtol: float = SYM_RTOL) -> np.ndar
     return 0.5 * (a + np.swapaxes(a, -1, -2))
 
 
-def check_psd(a: np.ndarray, name: str, rtol: float = PSD_RTOL) -> None:
-    """Check that a symmetric matrix (or stack) is positive semi-definite to ``rtol``."""
-    if a.size == 0:
-        return
-    w = np.linalg.eigvalsh(a)
-    lo = w[..., 0]
-    hi = np.maximum(np.abs(w[..., -1]), np.finfo(float).tiny)
-    bad = lo < -rtol * hi
-    if np.any(bad):
-        where = np.flatnonzero(np.atleast_1d(bad))[0]
-        raise NotPositiveDefiniteError(
-            f"'{name}' is indefinite (entry {where}: smallest eigenvalue "
-            f"{float(np.atleast_1d(lo)[where]):.3g}); an information matrix must be PSD."
-        )
-
-
 def check_positive_definite(a: np.ndarray, name: str) -> np.ndarray:
     """Check that ``a`` is symmetric positive definite; return its lower Cholesky factor."""
     a = check_symmetric(a, name)

@@ -7,7 +7,7 @@ It times, on seeded random scenes (median of several repeats, ``time.perf_counte
 (e) lazy greedy log det, (f) greedy trace of the inverse, and (g) one whole step of the
 case-study loop (``netfeat.experiments.casestudy.time_one_step``),
 
-at the sizes of issue 6: *paper* (N = 10 robots, M = 20, n = 630) with 62 and 2,500 candidates,
+at the sizes of :data:`TARGETS`: *paper* (N = 10 robots, M = 20, n = 630) with 62 and 2,500 candidates,
 budgets 20 and 100; *large* (N = 100, M = 20, n = 6,300) with 25,000 candidates, budget 200
 (full run only; greedy (d) and (f) there with ``--large-greedy-budget``, 20 by default, since
 200 picks take about 4 and 9 minutes).  ``--only`` runs some sections (:data:`SECTIONS`).  Peak memory is the ``tracemalloc`` peak of the allocations made during one
@@ -65,7 +65,7 @@ CHECK_RTOL = 1e-9
 #: Camera of the benchmark scenes (see module docstring): full field of view, degrees, and range.
 FOV_DEG, MAX_RANGE = 60.0, 4.0
 
-#: Targets of issue 6 on a 2-core machine: key -> (description, limit, unit).
+#: Speed and memory targets on a 2-core machine: key -> (description, limit, unit).
 TARGETS: dict[str, tuple[str, float, str]] = {
     "a@paper-2500": ("all H^f, paper size, 2,500 candidates", 0.050, "s"),
     "b@paper-2500": ("all leverage scores, paper size, 2,500 candidates", 0.030, "s"),
@@ -80,12 +80,8 @@ TARGETS: dict[str, tuple[str, float, str]] = {
     "b@large/mem": ("peak memory of the leverage scores, large size", 4.0 * 2**30, "B"),
 }
 
-_LOG: list[str] = []
-
-
 def _say(line: str = "") -> None:
     print(line, flush=True)
-    _LOG.append(line)
 
 
 # -- scenes ----------------------------------------------------------------------------
@@ -415,12 +411,9 @@ def _naive_section(rows: _Rows, small: tuple, paper: tuple, k_logdet: int, k_tra
 
 
 def _casestudy_section(rows: _Rows, quick: bool, seed: int) -> dict[str, Any]:
-    try:
-        from .experiments.casestudy import time_one_step
-    except ImportError:
-        _say("  (g) not available yet")
-        return {"available": False}
-    out: dict[str, Any] = {"available": True}
+    from .experiments.casestudy import time_one_step
+
+    out: dict[str, Any] = {}
     for method in ("leverage", "uniform", "greedy"):
         kw = {"repeats": 3, "warm_steps": 5} if quick else {}
         t0 = time.perf_counter()
@@ -552,7 +545,6 @@ def run_benchmark(quick: bool = False, seed: int = 0, json_path: str | None = No
     200, (d) and (f) with ``large_greedy_budget`` (20 by default: with 200 they take about 4
     and 9 minutes here).  ``only`` restricts the run to some of :data:`SECTIONS`.
     """
-    _LOG.clear()
     t_start = time.perf_counter()
     large = (not quick) if large is None else large
     only = set(SECTIONS) if only is None else set(only)
@@ -709,12 +701,12 @@ def _run(a: argparse.Namespace) -> int:
                          large=False if a.no_large else None, large_greedy_budget=a.large_greedy_budget, only=only)
 
 
-register_command("bench", "time the kernels against issue 6's targets and a naive dense reference", add_arguments, _run)
+register_command("bench", "time the kernels against the speed targets and a naive dense reference", add_arguments, _run)
 
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m netfeat.bench [--quick] [--json FILE]``."""
-    p = argparse.ArgumentParser(prog="python -m netfeat.bench", description="netfeat benchmark (issue 6)")
+    p = argparse.ArgumentParser(prog="python -m netfeat.bench", description="netfeat benchmark")
     add_arguments(p)
     return _run(p.parse_args(argv))
 

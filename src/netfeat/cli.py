@@ -12,8 +12,6 @@ import json
 import sys
 from typing import Any, Callable, Sequence
 
-import numpy as np
-
 from .errors import NetfeatError
 
 __all__ = ["main", "build_parser", "register_command"]
@@ -70,7 +68,7 @@ def _cmd_scores(a: argparse.Namespace) -> int:
 def _cmd_select(a: argparse.Namespace) -> int:
     from .io import load_problem
     from .measures import all_measures
-    from .selection import SELECTORS, get_selector
+    from .selection import get_selector
 
     problem = load_problem(a.file)
     params: dict[str, Any] = {}

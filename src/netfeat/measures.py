@@ -9,7 +9,7 @@ matrix ``H`` (lower is better):
 
 Table I prints ``lambda_min(H^-1)`` for the spectral measure; that is not decreasing in
 ``H`` as Theorem 1 requires and the covariance-ratio figure uses the spectral norm of the
-covariance, so we implement ``lambda_max(H^-1)`` (PAPER-NOTES 4).
+covariance, so we implement ``lambda_max(H^-1)`` (docs/paper-notes.md, note 4).
 
 Objectives
 ----------
@@ -102,7 +102,7 @@ class Objective(Protocol):
 #: A block ``B_f`` has the bearing structure when, for every 3 x 3 diagonal block ``o`` of its
 #: support, the null direction ``u_o`` of that block satisfies ``|B_f u_o| <= STRUCTURE_RTOL
 #: max|B_f|``.  Vision blocks satisfy it exactly in exact arithmetic (``u_o`` is the bearing
-#: ``b_o``, PAPER-NOTES 8) and to 1e-16 .. 1e-13 in floating point; 1e-12 keeps every gain within
+#: ``b_o``: docs/paper-notes.md, note 8) and to 1e-16 .. 1e-13 in floating point; 1e-12 keeps every gain within
 #: about 1e-12 of its generic value (far inside the 1e-10 greedy tie tolerance).
 STRUCTURE_RTOL = 1e-12
 

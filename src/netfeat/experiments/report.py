@@ -71,7 +71,6 @@ def _trajectories(folder: Path, config: RunConfig, results: list[TrialResult]) -
 
 def _scene_view(folder: Path, config: RunConfig, results: list[TrialResult]) -> dict[str, Any]:
     """3-D view of the planning step in the middle of the first leverage trial."""
-    from ..errors import InputError
     from ..plotting.scene3d import scene_html, scene_png
     from ..scores import leverage_scores
     from .casestudy import problem_at, selector_for
@@ -91,14 +90,9 @@ def _scene_view(folder: Path, config: RunConfig, results: list[TrialResult]) -> 
     lm = problem.scene["landmarks"]
     scene_png(folder / "scene.png", positions, lm, scores, sel.selected, estimated=estimated, title=title,
               score_label="pi_f")
-    out = {"step": step, "png": "scene.png"}
-    try:
-        scene_html(folder / "scene.html", positions, lm, scores, sel.selected, estimated=estimated, title=title,
-                   score_label="pi_f")
-        out["html"] = "scene.html"
-    except InputError as exc:  # plotly missing: the PNG still documents the step
-        out["html_skipped"] = str(exc)
-    return out
+    scene_html(folder / "scene.html", positions, lm, scores, sel.selected, estimated=estimated, title=title,
+               score_label="pi_f")
+    return {"step": step, "png": "scene.png", "html": "scene.html"}
 
 
 def _verdict(ok: bool) -> str:
@@ -153,7 +147,7 @@ def _report(config: RunConfig, summary: dict, timing: dict, extras: dict) -> str
             f"{_verdict(c['leverage_beats_uniform'] and c['greedy_beats_uniform'])}: mean psi leverage/uniform = "
             f"{c['leverage_over_uniform']:.4f}, greedy/leverage = {c['greedy_over_leverage']:.4f}. psi is the largest "
             "eigenvalue of the covariance, which lies along the team's common translation: features and links are "
-            "blind to a common shift (PAPER-NOTES 8, 10), so selection acts on psi only by slowing that drift "
+            "blind to a common shift (docs/paper-notes.md, notes 8 and 10), so selection acts on psi only by slowing that drift "
             "(features tracked from step to step work as visual odometry).",
             "",
         ]
@@ -200,10 +194,7 @@ def _report(config: RunConfig, summary: dict, timing: dict, extras: dict) -> str
     if extras.get("scene"):
         s = extras["scene"]
         lines += [f"### The scene at step {s['step']} (seed {sc.seed}, leverage)", "", "![scene](scene.png)", ""]
-        if "html" in s:
-            lines += ["Interactive view: [scene.html](scene.html) (self-contained, opens offline).", ""]
-        elif "html_skipped" in s:
-            lines += [f"No interactive view: {s['html_skipped']}", ""]
+        lines += ["Interactive view: [scene.html](scene.html) (self-contained, opens offline).", ""]
     if extras.get("trajectories"):
         lines += [
             "## Trajectories",

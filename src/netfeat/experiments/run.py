@@ -32,7 +32,6 @@ from scipy import stats
 
 from .. import __version__
 from ..errors import ConfigError, InputError
-from ..scenarios.paper import PaperScenario
 from .casestudy import TrialResult, simulate
 from .config import RunConfig, dump_config
 

@@ -123,7 +123,7 @@ def stacked_covariance(
     """The paper's stacked covariance (eq. team_cov_mat_Sigma_tT), dense; a reference for tests.
 
     ``Sigma_tau = A Sigma_{tau-1} A^T + Q`` on the diagonal and, for tau1 < tau2,
-    ``Cov(x_tau1, x_tau2) = Sigma_tau1 (A^T)^(tau2 - tau1)`` (PAPER-NOTES 5: the paper
+    ``Cov(x_tau1, x_tau2) = Sigma_tau1 (A^T)^(tau2 - tau1)`` (docs/paper-notes.md, note 5: the paper
     writes ``A^(tau2-tau1) Sigma_tau1``, equal only for symmetric A).
     """
     N, M, A, S0, Q = _checked(transition, initial_covariance, process_noise, robots, horizon)

@@ -4,7 +4,7 @@ Robots ``i`` and ``j`` measure ``xi = x_i - x_j + zeta`` with
 ``zeta ~ N(0, P)`` (eq. relative_meas).  Choosing ``P^-1 = W (x) I_3`` makes the
 information of all relative measurements at one step ``L (x) I_3`` with
 ``L = C W C^T`` (eq. team_relative_meas_info_mat): the edge weights *are*
-information, so a weak link is a noisy one (PAPER-NOTES 10).  Over the horizon
+information, so a weak link is a noisy one (docs/paper-notes.md, note 10).  Over the horizon
 the term is ``blkdiag(L_t (x) I_3, ..., L_{t+M} (x) I_3)``
 (eq. team_relative_meas_info_mat_t_M).
 """

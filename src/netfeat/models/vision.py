@@ -13,7 +13,7 @@ that marginalises the unknown landmark (eq. Hf_mat)
     H^f = sigma^-2 (F^T F - F^T E (E^T E)^-1 E^T F).
 
 Because ``(U R^T)^T (U R^T) = I - b b^T`` with ``b = R u`` the world bearing
-(PAPER-NOTES 8), each observation contributes the projector ``P_o = I - b_o b_o^T``
+(docs/paper-notes.md, note 8), each observation contributes the projector ``P_o = I - b_o b_o^T``
 weighted by ``w_o = sigma_i^-2``, and on the support of ``f``
 
     H^f[o, p] = delta_op w_o P_o - w_o P_o S^-1 w_p P_p,     S = sum_o w_o P_o.

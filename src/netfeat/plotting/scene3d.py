@@ -3,7 +3,7 @@
 Two renderings of the same view:
 
 * :func:`scene_html` writes a self-contained interactive plotly page (the plotly.js bundle is
-  inlined, no CDN: it opens offline).  plotly is optional: ``pip install 'netfeat[viz]'``.
+  inlined, no CDN: it opens offline).
 * :func:`plot_scene_on_axes` draws on a matplotlib 3-D axes; :func:`scene_png` wraps it in a
   figure (Agg, no pyplot state) and writes a PNG for the Markdown report.  Only matplotlib needed.
 
@@ -85,13 +85,8 @@ def _score_range(scores: np.ndarray) -> tuple[float, float]:
 
 # --------------------------------------------------------------------------- plotly
 def _plotly():
-    try:
-        import plotly.graph_objects as go
-    except ImportError:
-        raise InputError(
-            "The interactive scene page needs plotly, which is not installed; "
-            "install it with: pip install 'netfeat[viz]' (or pip install plotly)."
-        ) from None
+    import plotly.graph_objects as go
+
     return go
 
 

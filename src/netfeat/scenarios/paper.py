@@ -8,7 +8,7 @@ Trajectories (eq. robot_trajectory_simulation), for robot ``i = 1..N``:
 
 The paper prints ``s = 10^4``, which puts neighbours 10^4 apart so that every
 weight ``exp(-beta d)`` with ``beta > 0`` underflows to 0 and the network term
-vanishes, although its histograms differ with beta (PAPER-NOTES 1).  We expose
+vanishes, although its histograms differ with beta (docs/paper-notes.md, note 1).  We expose
 ``s`` as ``trajectory_scale`` with default 1: neighbours 1 apart, the whole team
 within 9 units, so that ``beta`` in {0, 1, 2, 5} spans a complete graph of unit
 weights (beta = 0) down to links of ``exp(-5) = 0.007`` between neighbours.
@@ -17,13 +17,13 @@ Cameras: the robot's orientation comes from the Euler angles of eq. Euler_angles
 sequence (``R_tau = Rz(alpha) Ry(beta) Rx(gamma)``).  With that matrix the body z axis points
 along -y, so a camera mounted along body z would look backwards; we mount it with
 ``R_c = diag(1, -1, -1)`` (optical axis along body -z), and it looks along about +y, the
-direction of travel, as PAPER-NOTES 9 intends.  Field of view and range are parameters.
+direction of travel, as docs/paper-notes.md, note 9 intends.  Field of view and range are parameters.
 
 Landmarks: ``landmarks`` points uniform in the box spanned by the reference
 trajectories over ``[0, steps + horizon]``, grown by ``landmark_margin`` in p and z and
 by ``max_range`` ahead in y (where the cameras look).  The defaults (250 landmarks,
 60 degree field of view, range 6) give about 60 triangulable candidates per step, close
-to the 62 implied by the paper's histograms (PAPER-NOTES 2), and the default budget of
+to the 62 implied by the paper's histograms (docs/paper-notes.md, note 2), and the default budget of
 10 features is well below that.
 """
 
@@ -170,7 +170,7 @@ def reference_positions(sc: PaperScenario, tau) -> np.ndarray:
 
 #: Camera mount ``R_c``: optical axis along the body's -z axis (the OpenGL convention).  With the
 #: z-y-x matrix ``Rz(alpha) Ry(beta) Rx(gamma)`` and ``beta = gamma = pi/2`` the body z axis points
-#: along -y; mounted this way the cameras look along +y, the direction of travel (PAPER-NOTES 9).
+#: along -y; mounted this way the cameras look along +y, the direction of travel (docs/paper-notes.md, note 9).
 CAMERA_MOUNT = np.diag([1.0, -1.0, -1.0])
 
 

@@ -18,7 +18,7 @@ _CHUNK = 64
 
 
 def draw_distinct(p: np.ndarray, rng: np.random.Generator, budget: int | None, draws: int | None):
-    """I.i.d. draws from ``p`` with replacement, keeping first occurrences (PAPER-NOTES 6).
+    """I.i.d. draws from ``p`` with replacement, keeping first occurrences (docs/paper-notes.md, note 6).
 
     * ``draws=q``: exactly ``q`` draws (Algorithm 1), stopping early once ``budget`` distinct
       features are held (if a budget is given).
