@@ -12,7 +12,8 @@ import pytest
 from netfeat.errors import ConfigError
 from netfeat.experiments.casestudy import problem_at, simulate
 from netfeat.experiments.config import RunConfig, config_from_dict, dump_config, load_config
-from netfeat.experiments.run import nees_interval, run_trials, summarize, write_run
+from netfeat.experiments.results import RunSummary, nees_interval
+from netfeat.experiments.run import run_case_study, run_trials, summarize, write_run
 from netfeat.io import SCENE_KEYS, load_problem
 from netfeat.scenarios.paper import PaperScenario, camera_rotations, reference_positions
 
@@ -26,43 +27,43 @@ def quick():
 
 def test_leverage_and_greedy_beat_uniform(quick):
     _, _, s = quick
-    L, G, U = (s["by_method"][m] for m in ("leverage", "greedy", "uniform"))
+    L, G, U = (s.by_method[m] for m in ("leverage", "greedy", "uniform"))
     for key in ("mean_theta", "mean_psi"):
-        assert L[key] < U[key], key
-        assert G[key] < U[key], key
+        assert getattr(L, key) < getattr(U, key), key
+        assert getattr(G, key) < getattr(U, key), key
     # Greedy optimises the information directly: at least as good as leverage on psi, up to 2%.
-    assert G["mean_psi"] <= 1.02 * L["mean_psi"]
+    assert G.mean_psi <= 1.02 * L.mean_psi
 
 
 def test_covariance_monotone_in_connectivity(quick):
     """Theorem 1: stronger links (smaller beta) never worsen the covariance."""
     _, _, s = quick
-    betas = sorted(s["by_beta"], key=float)
-    spec = [s["by_beta"][b]["mean_spectral"] for b in betas]
+    betas = sorted(s.by_beta, key=float)
+    spec = [s.by_beta[b].mean_spectral for b in betas]
     assert all(a < b for a, b in zip(spec, spec[1:])), spec
-    planned = [s["by_beta"][b]["planned_window"]["trace_inverse"] for b in betas]
+    planned = [s.by_beta[b].planned_window["trace_inverse"] for b in betas]
     assert all(a < b for a, b in zip(planned, planned[1:])), planned
 
 
 def test_spread_of_pi_grows_as_connectivity_falls(quick):
     """Theorem 3 and the paper's histograms: the std of pi increases from beta = 0 to beta = 5."""
     _, _, s = quick
-    betas = sorted(s["by_beta"], key=float)
-    std = [s["by_beta"][b]["histogram"]["std"] for b in betas]
+    betas = sorted(s.by_beta, key=float)
+    std = [s.by_beta[b].histogram.std for b in betas]
     assert std[0] < std[-1]
     assert std[0] < std[1]
     assert all(b >= a * (1 - 1e-3) for a, b in zip(std, std[1:])), std
-    means = [s["by_beta"][b]["histogram"]["mean"] for b in betas]
+    means = [s.by_beta[b].histogram.mean for b in betas]
     # pi sums to 1 over the candidates of a step: its mean is the mean of 1 / |Theta_t|.
     assert np.allclose(means, means[0], rtol=0.05)
 
 
 def test_nees_consistent_in_quick_run(quick):
     _, results, s = quick
-    pooled = s["nees_pooled"]
-    assert s["claims"]["estimator_consistent"] and pooled["runs"] == len(results)
-    lo, hi = pooled["interval_95"]
-    assert lo <= pooled["final_mean"] <= hi
+    pooled = s.nees_pooled
+    assert s.claims["estimator_consistent"] and pooled.runs == len(results)
+    lo, hi = pooled.interval_95
+    assert lo <= pooled.final_mean <= hi
 
 
 def _nees_runs(method, runs=48):
@@ -93,16 +94,19 @@ def test_same_seed_identical_summary(tmp_path):
         load_config(None, quick=True), seeds=1, workers=1, betas=(0.0, 5.0), methods=("leverage", "uniform"),
         scenario=load_config(None, quick=True).scenario.replace(steps=10),
     )
-    a = write_run(cfg, tmp_path / "a")
-    b = write_run(cfg, tmp_path / "b")
+    a = write_run(run_case_study(cfg), tmp_path / "a")
+    b = write_run(run_case_study(cfg), tmp_path / "b")
     assert (a.folder / "summary.json").read_bytes() == (b.folder / "summary.json").read_bytes()
+    # summary.json reads back into the same RunSummary.
+    text = (a.folder / "summary.json").read_text()
+    assert RunSummary.from_json(text) == a.summary and RunSummary.from_json(text).to_json() == text
     # The written config reproduces the run exactly.
     again = load_config(a.folder / "config.toml")
     assert again == cfg
-    c = write_run(again, tmp_path / "c")
+    c = write_run(run_case_study(again), tmp_path / "c")
     assert (c.folder / "summary.json").read_bytes() == (a.folder / "summary.json").read_bytes()
     # Never over an earlier run: a second run in the same folder gets a new name.
-    d = write_run(cfg, tmp_path / "a")
+    d = write_run(run_case_study(cfg), tmp_path / "a")
     assert d.folder.name == "run-002" and (a.folder / "summary.json").exists()
     for name in ("estimation_error", "covariance_ratio", "connectivity_covariance", "histogram_pi", "selection_time"):
         assert (a.folder / f"{name}.png").stat().st_size > 1000

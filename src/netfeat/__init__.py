@@ -13,7 +13,11 @@ The public API:
 * scores and measures: :func:`leverage_scores`, :func:`sample_count`, :func:`certificate`,
   :func:`logdet`, :func:`trace_inverse`, :func:`spectral`
 * selection: :func:`select`, :func:`get_selector`, :data:`SELECTORS`, :class:`Selection`
+* experiments (loaded on first use, not by ``import netfeat``): :func:`sweep`; the case study
+  and its reports are in :mod:`netfeat.experiments`.
 """
+
+from typing import Any
 
 from .errors import ConfigError, InputError, NetfeatError, NotPositiveDefiniteError, ProblemFileError
 from .features import FeatureSet
@@ -24,9 +28,16 @@ from .problem import Problem
 from .scenarios import Scene, random_problem, random_scene
 from .scores import LeverageScores, certificate, leverage_scores, sample_count
 from .selection import SELECTORS, Selection, Selector, get_selector, select
-from .experiments.sweep import sweep
+from ._version import __version__
 
-__version__ = "0.1.0"
+
+def __getattr__(name: str) -> Any:
+    # The experiments layer (sqlite3, process pools, scenarios) loads only when asked for.
+    if name == "sweep":
+        from .experiments.sweep import sweep
+
+        return sweep
+    raise AttributeError(f"module 'netfeat' has no attribute {name!r}")
 
 __all__ = [
     "__version__",

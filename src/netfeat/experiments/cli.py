@@ -22,7 +22,7 @@ def _run(a: argparse.Namespace) -> int:
     import dataclasses
 
     from .config import load_config
-    from .run import write_run
+    from .run import run_case_study, write_run
 
     cfg = load_config(a.config, quick=a.quick)
     over = {}
@@ -45,19 +45,20 @@ def _run(a: argparse.Namespace) -> int:
             bar.update(done - bar.n)
 
     try:
-        out = write_run(cfg, a.out, progress)
+        study = run_case_study(cfg, progress)
     finally:
         if bar is not None:
             bar.close()
+    out = write_run(study, a.out)
     el = time.perf_counter() - t0
     s = out.summary
     print(f"wrote {out.folder} ({n_trials} trials) in {el:.1f} s")
-    for m, v in s["by_method"].items():
-        print(f"  {m:<18} mean theta {v['mean_theta']:.4f}  mean psi {v['mean_psi']:.3f}  "
+    for m, v in s.by_method.items():
+        print(f"  {m:<18} mean theta {v.mean_theta:.4f}  mean psi {v.mean_psi:.3f}  "
               f"selection {out.timing['per_method'][m]['selection_ms_mean']:.2f} ms/step")
-    for b, v in s["by_beta"].items():
-        h = v.get("histogram", {})
-        print(f"  beta = {b:<4} mean rho_lambda {v['mean_spectral']:.5f}  pi std {h.get('std', float('nan')):.4f}")
+    for b, v in s.by_beta.items():
+        std = v.histogram.std if v.histogram is not None else float("nan")
+        print(f"  beta = {b:<4} mean rho_lambda {v.mean_spectral:.5f}  pi std {std:.4f}")
     print(f"report: {out.folder / 'report.md'}")
     print(f"elapsed: {el:.1f} s")
     return 0

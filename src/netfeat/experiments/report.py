@@ -3,14 +3,16 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..plotting import figures as F
-from .casestudy import TrialResult
 from .config import RunConfig
-from .run import group_results
+from .results import RunSummary, TrialResult, group_results
+
+if TYPE_CHECKING:
+    from .run import CaseStudy
 
 __all__ = ["write_artifacts", "FIGURES"]
 
@@ -99,16 +101,17 @@ def _verdict(ok: bool) -> str:
     return "**supported**" if ok else "**not supported**"
 
 
-def _report(config: RunConfig, summary: dict, timing: dict, extras: dict) -> str:
-    bm, bb, cl = summary["by_method"], summary["by_beta"], summary["claims"]
-    beta0 = summary["comparison_beta"]
+def _report(config: RunConfig, summary: RunSummary, timing: dict, extras: dict) -> str:
+    bm, bb, cl = summary.by_method, summary.by_beta, summary.claims
+    beta0 = summary.comparison_beta
     sc = config.scenario
+    pooled = summary.nees_pooled
     lines = [
         "# netfeat case study report",
         "",
-        f"netfeat {summary['netfeat_version']}; N = {sc.robots} robots, horizon M = {sc.horizon}, "
+        f"netfeat {summary.netfeat_version}; N = {sc.robots} robots, horizon M = {sc.horizon}, "
         f"{sc.steps} steps, budget {sc.budget} features per step, {config.seeds} seeds from seed {sc.seed}; "
-        f"methods compared at beta = {beta0:g}; connectivity study with {summary['connectivity_method']} at "
+        f"methods compared at beta = {beta0:g}; connectivity study with {summary.connectivity_method} at "
         f"beta in {{{', '.join(bb)}}}. Simulation took {timing['elapsed_seconds']:.1f} s (see timing.json). "
         "`config.toml` reproduces this run.",
         "",
@@ -118,10 +121,10 @@ def _report(config: RunConfig, summary: dict, timing: dict, extras: dict) -> str
         "|---|---|---|---|---|---|",
     ]
     for m, v in bm.items():
-        lo, hi = v["nees"]["interval_95"]
+        lo, hi = v.nees.interval_95
         lines.append(
-            f"| {m} | {v['mean_theta']:.4f} | {v['final_theta']:.4f} | {v['mean_psi']:.3f} | "
-            f"{timing['per_method'][m]['selection_ms_mean']:.2f} | {v['nees']['final']:.2f} ({lo:.2f}, {hi:.2f}) |"
+            f"| {m} | {v.mean_theta:.4f} | {v.final_theta:.4f} | {v.mean_psi:.3f} | "
+            f"{timing['per_method'][m]['selection_ms_mean']:.2f} | {v.nees.final:.2f} ({lo:.2f}, {hi:.2f}) |"
         )
     lines += [
         "",
@@ -129,10 +132,10 @@ def _report(config: RunConfig, summary: dict, timing: dict, extras: dict) -> str
         "|---|---|---|---|---|---|---|",
     ]
     for b, v in bb.items():
-        h = v.get("histogram", {"mean": float("nan"), "std": float("nan")})
+        hm, hs = (v.histogram.mean, v.histogram.std) if v.histogram is not None else (float("nan"), float("nan"))
         lines.append(
-            f"| {b} | {v['mean_spectral']:.5f} | {v['final_spectral']:.5f} | {v['mean_theta']:.4f} | "
-            f"{h['mean']:.4f} | {h['std']:.4f} | {v['nees']['final']:.2f} |"
+            f"| {b} | {v.mean_spectral:.5f} | {v.final_spectral:.5f} | {v.mean_theta:.4f} | "
+            f"{hm:.4f} | {hs:.4f} | {v.nees.final:.2f} |"
         )
     lines += ["", "## The paper's claims", ""]
     if "estimation_error" in cl:
@@ -180,10 +183,10 @@ def _report(config: RunConfig, summary: dict, timing: dict, extras: dict) -> str
             "",
         ]
     lines += [
-        f"**The estimator is honest.** {_verdict(cl['estimator_consistent'])}: over all {summary['nees_pooled']['runs']} "
-        f"trials, the average NEES at the final step is {summary['nees_pooled']['final_mean']:.2f} for "
-        f"{summary['nees_pooled']['dof']} degrees of freedom, inside the two-sided 95% interval chi2(R dof) / R = "
-        f"({summary['nees_pooled']['interval_95'][0]:.2f}, {summary['nees_pooled']['interval_95'][1]:.2f}); "
+        f"**The estimator is honest.** {_verdict(cl['estimator_consistent'])}: over all {pooled.runs} "
+        f"trials, the average NEES at the final step is {pooled.final_mean:.2f} for "
+        f"{pooled.dof} degrees of freedom, inside the two-sided 95% interval chi2(R dof) / R = "
+        f"({pooled.interval_95[0]:.2f}, {pooled.interval_95[1]:.2f}); "
         "per-group values are in the tables (few seeds each, so each group's own interval is wide).",
         "",
         "## Figures",
@@ -206,11 +209,9 @@ def _report(config: RunConfig, summary: dict, timing: dict, extras: dict) -> str
     return "\n".join(lines)
 
 
-def write_artifacts(folder: Path, config: RunConfig, results: list[TrialResult], summary: dict, timing: dict) -> None:
-    """Figures, trajectories, scene view and ``report.md`` into ``folder``."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
+def write_artifacts(folder: Path, study: "CaseStudy") -> None:
+    """Figures, trajectories, scene view and ``report.md`` of a computed run into ``folder``."""
+    config, results = study.config, study.results
     _figures(folder, config, results)
     extras = {"trajectories": _trajectories(folder, config, results), "scene": _scene_view(folder, config, results)}
-    (folder / "report.md").write_text(_report(config, summary, timing, extras) + "\n")
+    (folder / "report.md").write_text(_report(config, study.summary, study.timing, extras) + "\n")

@@ -12,6 +12,8 @@ from typing import Mapping
 
 import numpy as np
 
+from .bins import HIST_BINS
+
 __all__ = [
     "HIST_BINS",
     "plot_band_on_axes",
@@ -24,8 +26,6 @@ __all__ = [
     "save_figure",
 ]
 
-#: Bins of the paper's histograms (Fig. histogram_of_probability): width 0.001 on [0, 0.06].
-HIST_BINS = np.linspace(0.0, 0.06, 61)
 
 _COLORS = {"leverage": "C0", "greedy": "C3", "uniform": "C2", "lazy-greedy": "C1", "stochastic-greedy": "C4"}
 _BETA_COLORS = ["C0", "C1", "C2", "C3", "C4", "C5", "C6"]

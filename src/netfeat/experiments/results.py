@@ -1,0 +1,404 @@
+"""What the case study computes: per-trial results, the one reducer, and the run summary.
+
+Everything that turns simulated trials into numbers lives here, so that ``netfeat run``
+(:mod:`.run`, :mod:`.report`) and ``netfeat sweep`` (:mod:`.sweep`, :mod:`.sweep_report`)
+compute their metrics the same way:
+
+* :class:`TrialResult`: everything one trial records, per time step;
+* :func:`reduce_trials`: the one reducer, from a group of trials (one method at one beta, over
+  seeds) to its scalar metrics; on a single trial it gives a sweep row's metrics
+  (:func:`trial_metrics`);
+* :class:`RunSummary`: the deterministic summary of a run, written to and read from
+  ``summary.json`` through :meth:`RunSummary.to_dict` / :meth:`RunSummary.from_dict`.
+
+The ``summary.json`` schema (version :data:`SCHEMA_VERSION`)
+-------------------------------------------------------------
+One JSON object, keys sorted, 2-space indent::
+
+    netfeat_version       str     the netfeat that computed it
+    comparison_beta       float   the beta at which the methods are compared
+    connectivity_method   str     the method of the connectivity study
+    by_method             {method: group}     each method at comparison_beta
+    by_beta               {"%g" % beta: group} the connectivity method at each beta
+    nees_pooled           {runs, dof, final_mean, interval_95: [lo, hi], consistent}
+    claims                {name: verdicts}    the paper's claims (see :func:`claims_of`)
+
+and a *group* (:class:`GroupSummary`) is::
+
+    seeds                 [int]   the trials' seeds
+    mean_theta, final_theta, mean_psi, final_psi, mean_spectral, final_spectral
+                          float   means over steps 1..T (step 0 is the prior) and at step T,
+                                  averaged over the seeds (eqs. estimation_error,
+                                  estimation_covariance_ratio; rho_lambda = lambda_max(Sigma_t))
+    mean_candidates       float   candidate features per step
+    nees                  {dof, mean, final, interval_95, consistent, fraction_of_steps_inside}
+    planned_window        {logdet, trace_inverse, spectral}   optional: measures of H(Phi_t)
+    histogram             {mean, std, count}   optional: pi_f = r_f / n of every candidate
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+from scipy import stats
+
+from ..scenarios.paper import PaperScenario
+
+__all__ = [
+    "TrialResult", "group_results", "reduce_trials", "trial_metrics", "nees_interval", "GroupSummary",
+    "NeesSummary", "HistogramSummary", "PooledNees", "RunSummary", "summarize_groups", "pooled_nees", "claims_of",
+    "METRICS", "TIMING_METRICS", "SCHEMA_VERSION",
+]
+
+#: Version of the ``summary.json`` schema above.  Bump it when a key changes meaning.
+SCHEMA_VERSION = 1
+
+#: Scalar metrics of one trial that depend only on its parameters (identical wherever it runs).
+#: ``pi_mean`` and ``pi_std`` are None unless the method reports leverage scores.
+METRICS = (
+    "mean_theta", "final_theta", "mean_psi", "final_psi", "mean_spectral", "final_spectral",
+    "nees_mean", "pi_mean", "pi_std", "mean_candidates",
+)
+#: Timing metrics: they vary from run to run and machine to machine.
+TIMING_METRICS = ("selection_ms",)
+
+
+@dataclass
+class TrialResult:
+    """Everything one trial records, indexed by time step ``0..steps``.
+
+    Attributes
+    ----------
+    scenario : PaperScenario
+    truth, estimate : (T+1, N, 3) float arrays
+        True positions ``x_t`` and estimates ``mu_t``.
+    theta : (T+1,) float array
+        Localization error ``||x_t - mu_t||`` (eq. estimation_error).
+    psi : (T+1,) float array
+        Covariance ratio ``lambda_max(Sigma_t) / lambda_min(I_N (x) Lambda)`` (eq. estimation_covariance_ratio).
+    spectral : (T+1,) float array
+        ``rho_lambda(H_t) = lambda_max(Sigma_t)`` of the filter.
+    nees : (T+1,) float array
+        ``(x_t - mu_t)^T Sigma_t^-1 (x_t - mu_t)``, chi-square with 3N dof when consistent.
+    selection_seconds, build_seconds, filter_seconds : (T,) float arrays
+        Time of the selection, of building the problem, and of the filter update, per step.
+    candidates : (T,) int array
+        Number of candidate features per step.
+    selected : list of (k,) int arrays
+        Landmark ids selected at each step.
+    pi : list of (m,) float arrays
+        ``pi_f = r_f / n`` of every candidate at each step (leverage runs only, else empty).
+    planned : dict[str, (T,) float array]
+        Measures of the planned window ``H(Phi_t)`` at the steps listed in ``planned_steps``.
+    """
+
+    scenario: PaperScenario
+    truth: np.ndarray
+    estimate: np.ndarray
+    theta: np.ndarray
+    psi: np.ndarray
+    spectral: np.ndarray
+    nees: np.ndarray
+    selection_seconds: np.ndarray
+    build_seconds: np.ndarray
+    filter_seconds: np.ndarray
+    candidates: np.ndarray
+    selected: list = field(default_factory=list)
+    pi: list = field(default_factory=list)
+    planned_steps: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    planned: dict = field(default_factory=dict)
+
+
+def group_results(results: Sequence[TrialResult], method: str, beta: float) -> list[TrialResult]:
+    """The trials of one method at one beta, in trial order."""
+    return [r for r in results if r.scenario.method == method and float(r.scenario.beta) == float(beta)]
+
+
+def nees_interval(dof: int, runs: int, level: float = 0.95) -> tuple[float, float]:
+    """Two-sided ``level`` interval of the average NEES of ``runs`` consistent runs: chi2(runs dof) / runs."""
+    a = (1 - level) / 2
+    return float(stats.chi2.ppf(a, runs * dof) / runs), float(stats.chi2.ppf(1 - a, runs * dof) / runs)
+
+
+def reduce_trials(group: Sequence[TrialResult]) -> dict[str, Any]:
+    """The metrics of a group of trials of equal length (the one per-trial reducer).
+
+    Parameters
+    ----------
+    group : sequence of TrialResult
+        One or more trials (R of them), each with ``T + 1`` steps.
+
+    Returns
+    -------
+    dict
+        :data:`METRICS` and :data:`TIMING_METRICS` (means over steps ``1..T`` and over the R
+        trials, values at step T averaged over the trials), and arrays: ``anees`` (T,) the
+        average NEES over the trials at each step ``1..T``, ``pi`` every candidate's
+        ``pi_f`` pooled over the trials and steps.  On a single trial these are its own
+        metrics (a sweep row); ``nees_mean`` is the mean of ``anees``.
+    """
+    theta = np.array([r.theta for r in group])
+    psi = np.array([r.psi for r in group])
+    spec = np.array([r.spectral for r in group])
+    nees = np.array([r.nees[1:] for r in group])  # step 0 is the prior, consistent by construction
+    anees = nees.mean(axis=0)  # average over runs at each step
+    pi = np.concatenate([np.concatenate(r.pi) for r in group if r.pi]) if any(r.pi for r in group) else np.zeros(0)
+    return {
+        "mean_theta": float(theta[:, 1:].mean()),
+        "final_theta": float(theta[:, -1].mean()),
+        "mean_psi": float(psi[:, 1:].mean()),
+        "final_psi": float(psi[:, -1].mean()),
+        "mean_spectral": float(spec[:, 1:].mean()),
+        "final_spectral": float(spec[:, -1].mean()),
+        "nees_mean": float(anees.mean()),
+        "pi_mean": float(pi.mean()) if pi.size else None,
+        "pi_std": float(pi.std()) if pi.size else None,
+        "mean_candidates": float(np.mean([r.candidates.mean() for r in group])),
+        "selection_ms": float(np.concatenate([r.selection_seconds for r in group]).mean() * 1e3),
+        "anees": anees,
+        "pi": pi,
+    }
+
+
+def trial_metrics(result: TrialResult) -> dict[str, Any]:
+    """The scalar metrics (:data:`METRICS`, :data:`TIMING_METRICS`) and series of one trial.
+
+    Parameters
+    ----------
+    result : TrialResult
+        From :func:`~netfeat.experiments.casestudy.simulate`.
+
+    Returns
+    -------
+    dict
+        :func:`reduce_trials` of the one trial, plus ``series`` (per-step lists of theta, psi,
+        spectral and NEES) and ``pi_hist`` (counts of ``pi_f`` in the paper's histogram bins,
+        :func:`netfeat.plotting.bins.pi_histogram`, or None without scores).
+    """
+    from ..plotting.bins import pi_histogram
+
+    red = reduce_trials([result])
+    out = {k: red[k] for k in METRICS + TIMING_METRICS}
+    out["series"] = {k: [float(x) for x in getattr(result, k)] for k in ("theta", "psi", "spectral", "nees")}
+    out["pi_hist"] = pi_histogram(red["pi"]).tolist() if red["pi"].size else None
+    return out
+
+
+# --------------------------------------------------------------------------- the run summary
+
+
+@dataclass(frozen=True)
+class NeesSummary:
+    """NEES of a group: the average over its R runs is chi2(R dof) / R at each step."""
+
+    dof: int
+    mean: float
+    final: float
+    interval_95: tuple[float, float]
+    consistent: bool
+    fraction_of_steps_inside: float
+
+
+@dataclass(frozen=True)
+class HistogramSummary:
+    """Mean, standard deviation and count of every candidate's ``pi_f`` in a group."""
+
+    mean: float
+    std: float
+    count: int
+
+
+@dataclass(frozen=True)
+class GroupSummary:
+    """One method at one beta, over the seeds (see the module docstring)."""
+
+    seeds: tuple[int, ...]
+    mean_theta: float
+    final_theta: float
+    mean_psi: float
+    final_psi: float
+    mean_spectral: float
+    final_spectral: float
+    mean_candidates: float
+    nees: NeesSummary
+    planned_window: dict[str, float] | None = None
+    histogram: HistogramSummary | None = None
+
+    @classmethod
+    def of(cls, group: Sequence[TrialResult]) -> "GroupSummary":
+        """Reduce a group of trials (:func:`reduce_trials`)."""
+        red = reduce_trials(group)
+        anees = red["anees"]
+        dof = 3 * group[0].scenario.robots
+        lo, hi = nees_interval(dof, len(group))
+        planned = None
+        if group[0].planned_steps.size:
+            planned = {key: float(np.mean([r.planned[key].mean() for r in group])) for key in group[0].planned}
+        pi = red["pi"]
+        # The runs are independent, so the average NEES at one step over R runs is chi2(R dof) / R
+        # exactly; the verdict uses the final step.  NEES is strongly autocorrelated in time (the
+        # team's drift persists), so the time average is reported but not tested against that interval.
+        nees = NeesSummary(dof=dof, mean=red["nees_mean"], final=float(anees[-1]), interval_95=(lo, hi),
+                           consistent=bool(lo <= anees[-1] <= hi),
+                           fraction_of_steps_inside=float(np.mean((anees >= lo) & (anees <= hi))))
+        return cls(seeds=tuple(int(r.scenario.seed) for r in group),
+                   **{k: red[k] for k in ("mean_theta", "final_theta", "mean_psi", "final_psi", "mean_spectral",
+                                          "final_spectral", "mean_candidates")},
+                   nees=nees, planned_window=planned,
+                   histogram=HistogramSummary(float(pi.mean()), float(pi.std()), int(pi.size)) if pi.size else None)
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {
+            "seeds": list(self.seeds), "mean_theta": self.mean_theta, "final_theta": self.final_theta,
+            "mean_psi": self.mean_psi, "final_psi": self.final_psi, "mean_spectral": self.mean_spectral,
+            "final_spectral": self.final_spectral, "mean_candidates": self.mean_candidates,
+            "nees": {**vars(self.nees), "interval_95": list(self.nees.interval_95)},
+        }
+        if self.planned_window is not None:
+            out["planned_window"] = dict(self.planned_window)
+        if self.histogram is not None:
+            out["histogram"] = dict(vars(self.histogram))
+        return out
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "GroupSummary":
+        n = d["nees"]
+        h = d.get("histogram")
+        return cls(seeds=tuple(d["seeds"]), **{k: d[k] for k in ("mean_theta", "final_theta", "mean_psi", "final_psi",
+                                                                  "mean_spectral", "final_spectral", "mean_candidates")},
+                   nees=NeesSummary(**{**n, "interval_95": tuple(n["interval_95"])}),
+                   planned_window=d.get("planned_window"),
+                   histogram=None if h is None else HistogramSummary(**h))
+
+
+@dataclass(frozen=True)
+class PooledNees:
+    """Final-step NEES of every trial of a run pooled: R independent runs give chi2(R dof) / R."""
+
+    runs: int
+    dof: int
+    final_mean: float
+    interval_95: tuple[float, float]
+    consistent: bool
+
+    def to_dict(self) -> dict[str, Any]:
+        return {**vars(self), "interval_95": list(self.interval_95)}
+
+
+def pooled_nees(results: Sequence[TrialResult]) -> PooledNees:
+    """:class:`PooledNees` of all ``results``."""
+    final = np.array([r.nees[-1] for r in results])
+    dof = 3 * results[0].scenario.robots
+    lo, hi = nees_interval(dof, len(final))
+    return PooledNees(runs=int(len(final)), dof=dof, final_mean=float(final.mean()), interval_95=(lo, hi),
+                      consistent=bool(lo <= final.mean() <= hi))
+
+
+def summarize_groups(results: Sequence[TrialResult], methods: Sequence[str], comparison_beta: float,
+                     connectivity_method: str, betas: Sequence[float]
+                     ) -> tuple[dict[str, GroupSummary], dict[str, GroupSummary]]:
+    """``(by_method, by_beta)``: each method at ``comparison_beta``; the connectivity method at each beta."""
+    by_method = {m: GroupSummary.of(group_results(results, m, comparison_beta)) for m in methods}
+    by_beta = {f"{float(b):g}": GroupSummary.of(group_results(results, connectivity_method, b)) for b in sorted(betas)}
+    return by_method, by_beta
+
+
+def _increasing(values: list[float]) -> bool:
+    return all(a < b for a, b in zip(values, values[1:]))
+
+
+def claims_of(by_method: dict[str, GroupSummary], by_beta: dict[str, GroupSummary], pooled: PooledNees
+              ) -> dict[str, Any]:
+    """The verdicts on the paper's claims (section VI), as JSON-ready values.
+
+    ``estimation_error`` and ``covariance_ratio`` (when leverage, greedy and uniform ran): who beats
+    uniform, and the ratios; ``connectivity_monotone`` (Theorem 1): the spectral measure per beta
+    and whether it grows with beta (also on the planned window when measured);
+    ``histogram_spread`` (Theorem 3): the std of ``pi_f`` per beta; ``estimator_consistent``:
+    the pooled NEES inside its 95% interval.
+    """
+    out: dict[str, Any] = {}
+    if {"leverage", "greedy", "uniform"} <= set(by_method):
+        L, G, U = by_method["leverage"], by_method["greedy"], by_method["uniform"]
+        for key, name in (("mean_theta", "estimation_error"), ("mean_psi", "covariance_ratio")):
+            lv, gv, uv = getattr(L, key), getattr(G, key), getattr(U, key)
+            out[name] = {
+                "leverage_beats_uniform": lv < uv,
+                "greedy_beats_uniform": gv < uv,
+                "greedy_over_leverage": gv / lv,
+                "leverage_over_uniform": lv / uv,
+            }
+    betas = list(by_beta)
+    spec = [by_beta[b].mean_spectral for b in betas]
+    mono: dict[str, Any] = {
+        "betas": [float(b) for b in betas],
+        "mean_spectral": spec,
+        "spectral_increases_with_beta": _increasing(spec),
+    }
+    out["connectivity_monotone"] = mono
+    planned = [by_beta[b].planned_window for b in betas]
+    if all(p is not None for p in planned):
+        for key in ("spectral", "trace_inverse"):
+            vals = [p[key] for p in planned if p is not None]
+            mono[f"planned_{key}"] = vals
+            mono[f"planned_{key}_increases_with_beta"] = _increasing(vals)
+    hists = [by_beta[b].histogram for b in betas]
+    if all(h is not None for h in hists):
+        stds = [h.std for h in hists if h is not None]
+        out["histogram_spread"] = {"std": stds, "std_increases_with_beta": _increasing(stds)}
+    out["estimator_consistent"] = pooled.consistent
+    return out
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """The deterministic summary of a case-study run: ``summary.json`` (see the module docstring).
+
+    ``claims`` is a plain dict of JSON values so that new claims need no new field.
+    """
+
+    netfeat_version: str
+    comparison_beta: float
+    connectivity_method: str
+    by_method: dict[str, GroupSummary]
+    by_beta: dict[str, GroupSummary]
+    nees_pooled: PooledNees
+    claims: dict[str, Any]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON object of ``summary.json``."""
+        return {
+            "nees_pooled": self.nees_pooled.to_dict(),
+            "netfeat_version": self.netfeat_version,
+            "comparison_beta": self.comparison_beta,
+            "connectivity_method": self.connectivity_method,
+            "by_method": {m: g.to_dict() for m, g in self.by_method.items()},
+            "by_beta": {b: g.to_dict() for b, g in self.by_beta.items()},
+            "claims": self.claims,
+        }
+
+    def to_json(self) -> str:
+        """``summary.json``'s text: sorted keys, 2-space indent, a final newline."""
+        import json
+
+        return json.dumps(self.to_dict(), indent=2, sort_keys=True) + "\n"
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "RunSummary":
+        """Read a parsed ``summary.json``."""
+        p = d["nees_pooled"]
+        return cls(netfeat_version=d["netfeat_version"], comparison_beta=d["comparison_beta"],
+                   connectivity_method=d["connectivity_method"],
+                   by_method={m: GroupSummary.from_dict(g) for m, g in d["by_method"].items()},
+                   by_beta={b: GroupSummary.from_dict(g) for b, g in d["by_beta"].items()},
+                   nees_pooled=PooledNees(**{**p, "interval_95": tuple(p["interval_95"])}),
+                   claims=d["claims"])
+
+    @classmethod
+    def from_json(cls, text: str) -> "RunSummary":
+        """Read ``summary.json``'s text."""
+        import json
+
+        return cls.from_dict(json.loads(text))

@@ -1,0 +1,213 @@
+"""The results table of a sweep: one SQLite row per trial, and the lock on its folder.
+
+The results table
+-----------------
+``OUT/results.sqlite`` (stdlib :mod:`sqlite3`), table ``trials``: one row per trial, keyed by
+the trial id, with every scenario parameter as a column (and all of them as JSON in
+``params``), ``status`` (``ok`` or ``failed``), ``error`` and ``traceback`` of a failed trial,
+the scalar metrics (:data:`METRICS`, :data:`TIMING_METRICS`), the per-step series as JSON
+(``series``: theta, psi, spectral, nees; ``pi_hist``: counts of ``pi_f`` in :data:`PI_BINS`),
+the netfeat version that computed it, ``elapsed_seconds`` and ``finished_at``.  Table ``meta``
+holds the config hash and the config itself.
+
+Why SQLite rather than Parquet: every finished trial is committed by the collecting process in
+its own one-row transaction, and SQLite transactions are atomic and durable, so killing the
+sweep at any moment (SIGINT or SIGKILL) loses at most the trials in flight and never leaves a
+torn table; Parquet files are immutable, so appending row by row would mean rewriting a file or
+keeping many part files.  The database runs in WAL mode (readers such as ``--report`` do not
+block the writer, and a killed writer's log is recovered on the next open) with
+``synchronous = FULL`` (a commit survives a power cut, not only a killed process; a commit costs
+far less than a trial).
+
+An OUT folder whose table belongs to another config hash is refused with a ConfigError rather
+than mixed.  Rerunning the same sweep resumes it: trials with status ``ok`` are skipped, missing
+and failed ones run again.  A lock file (``OUT/.sweep.lock``, ``flock``) refuses a second sweep
+writing to the same folder at once; the kernel releases it when the process dies.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sqlite3
+from contextlib import contextmanager
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any, Iterator
+
+from .._version import __version__
+from ..errors import ConfigError, InputError
+from ..scenarios.paper import PaperScenario
+from .results import METRICS, TIMING_METRICS
+from .sweep_config import _DEFAULTS, _FIELDS, SweepConfig, _canonical, trial_id, trial_params
+
+__all__ = ["ResultsTable", "RESULTS_FILE", "SCHEMA_VERSION", "exclusive"]
+
+#: The results table's file name inside the out folder.
+RESULTS_FILE = "results.sqlite"
+
+#: Bump when the table's columns change; a table of another schema is refused.
+SCHEMA_VERSION = 1
+
+
+def _sql_type(name: str) -> str:
+    d = _DEFAULTS[name]
+    return "INTEGER" if isinstance(d, (bool, int)) else "REAL" if isinstance(d, float) else "TEXT"
+
+
+def _q(name: str) -> str:
+    return '"' + name.replace('"', '""') + '"'
+
+
+_PARAM_COLUMNS = tuple(_FIELDS)
+_COLUMNS = (("trial_id", "TEXT PRIMARY KEY"), ("status", "TEXT NOT NULL CHECK (status IN ('ok', 'failed'))"),
+            *((p, _sql_type(p)) for p in _PARAM_COLUMNS), ("params", "TEXT NOT NULL"),
+            ("error", "TEXT"), ("traceback", "TEXT"),
+            *((m, "REAL") for m in METRICS + TIMING_METRICS),
+            ("series", "TEXT"), ("pi_hist", "TEXT"),
+            ("netfeat_version", "TEXT NOT NULL"), ("elapsed_seconds", "REAL"), ("finished_at", "TEXT NOT NULL"))
+_COLUMN_NAMES = tuple(c for c, _ in _COLUMNS)
+
+
+class ResultsTable:
+    """The SQLite results table of one sweep in ``folder`` (see module docstring).
+
+    ``ResultsTable(folder, config)`` opens or creates the table for ``config`` and refuses one
+    of another sweep; ``ResultsTable(folder)`` opens an existing table read-only in spirit (for
+    reports), whatever its config.
+    """
+
+    def __init__(self, folder: str | os.PathLike, config: SweepConfig | None = None):
+        self.folder = Path(folder)
+        self.path = self.folder / RESULTS_FILE
+        if config is None:
+            if not self.path.is_file():
+                raise InputError(f"'{self.folder}' holds no sweep results ({RESULTS_FILE} is missing).")
+            self.conn = self._connect(f"file:{self.path}?mode=rw")
+            self.meta = self._read_meta()
+            if self.meta is None:
+                self.conn.close()
+                raise ConfigError(f"'{self.path}' is not a netfeat sweep table (no meta table).")
+            return
+        if self.folder.exists() and not self.folder.is_dir():
+            raise InputError(f"--out '{self.folder}' exists and is not a folder.")
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.conn = self._connect(f"file:{self.path}?mode=rwc")
+        try:
+            self._init(config)
+        except BaseException:
+            self.conn.close()
+            raise
+
+    @staticmethod
+    def _connect(uri: str) -> sqlite3.Connection:
+        try:
+            conn = sqlite3.connect(uri, uri=True, timeout=30.0)
+            conn.execute("PRAGMA journal_mode=WAL")
+            conn.execute("PRAGMA synchronous=FULL")
+        except sqlite3.DatabaseError as exc:
+            raise ConfigError(f"'{uri.split('?')[0][5:]}' is not a readable SQLite database ({exc}).") from None
+        conn.row_factory = sqlite3.Row
+        return conn
+
+    def _read_meta(self) -> dict[str, str] | None:
+        try:
+            rows = self.conn.execute("SELECT key, value FROM meta").fetchall()
+        except sqlite3.OperationalError:
+            return None
+        return {r["key"]: r["value"] for r in rows}
+
+    def _init(self, config: SweepConfig) -> None:
+        h = config.config_hash()
+        meta = self._read_meta()
+        if meta is None:
+            has_tables = self.conn.execute("SELECT count(*) FROM sqlite_master").fetchone()[0]
+            if has_tables:
+                raise ConfigError(f"'{self.path}' is not a netfeat sweep table; choose another --out folder.")
+            cols = ", ".join(f"{_q(c)} {t}" for c, t in _COLUMNS)
+            with self.conn:  # one transaction: a kill here leaves no half-made table
+                self.conn.execute("CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)")
+                self.conn.execute(f"CREATE TABLE trials ({cols})")
+                self.conn.executemany("INSERT INTO meta VALUES (?, ?)", [
+                    ("schema_version", str(SCHEMA_VERSION)), ("config_hash", h),
+                    ("config", _canonical(config.to_dict())), ("created_by", __version__),
+                    ("created_at", _now())])
+            meta = self._read_meta()
+        if meta.get("schema_version") != str(SCHEMA_VERSION):
+            raise ConfigError(f"'{self.path}' has table schema {meta.get('schema_version')}; this netfeat writes "
+                              f"schema {SCHEMA_VERSION}. Choose another --out folder.")
+        if meta.get("config_hash") != h:
+            raise ConfigError(
+                f"'{self.folder}' holds the results of a different sweep (config hash {meta.get('config_hash', '?')[:12]}, "
+                f"this config {h[:12]}); choose another --out folder or delete that one. Results are never mixed.")
+        self.meta = meta
+
+    def config(self) -> dict[str, Any]:
+        """The sweep config stored with the table (as :meth:`SweepConfig.to_dict`)."""
+        return json.loads(self.meta["config"])
+
+    def status(self) -> dict[str, str]:
+        """``{trial_id: status}`` of every recorded trial."""
+        return {r[0]: r[1] for r in self.conn.execute("SELECT trial_id, status FROM trials")}
+
+    def record(self, sc: PaperScenario, rec: dict[str, Any]) -> None:
+        """Commit one trial's row at once (insert, or replace an earlier failed attempt)."""
+        row = {c: None for c in _COLUMN_NAMES}
+        params = trial_params(sc)
+        row.update(params)
+        row["coherent_sampling"] = int(sc.coherent_sampling)
+        row.update(trial_id=trial_id(sc), params=_canonical(params), finished_at=_now())
+        for k in ("status", "error", "traceback", "netfeat_version", "elapsed_seconds", *METRICS, *TIMING_METRICS):
+            row[k] = rec.get(k)
+        for k in ("series", "pi_hist"):
+            row[k] = None if rec.get(k) is None else json.dumps(rec[k])
+        cols = ", ".join(_q(c) for c in _COLUMN_NAMES)
+        marks = ", ".join("?" for _ in _COLUMN_NAMES)
+        with self.conn:  # one-row transaction, committed now
+            self.conn.execute(f"INSERT OR REPLACE INTO trials ({cols}) VALUES ({marks})",
+                              [row[c] for c in _COLUMN_NAMES])
+
+    def rows(self, status: str | None = None) -> list[dict[str, Any]]:
+        """Every row as a dict (JSON columns decoded), in trial-id order."""
+        q = "SELECT * FROM trials" + (" WHERE status = ?" if status else "") + " ORDER BY trial_id"
+        out = []
+        for r in self.conn.execute(q, (status,) if status else ()):
+            d = dict(r)
+            for k in ("params", "series", "pi_hist"):
+                if d[k] is not None:
+                    d[k] = json.loads(d[k])
+            d["coherent_sampling"] = bool(d["coherent_sampling"])
+            out.append(d)
+        return out
+
+    def close(self) -> None:
+        self.conn.close()
+
+    def __enter__(self) -> "ResultsTable":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _now() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+
+
+@contextmanager
+def exclusive(folder: Path) -> Iterator[None]:
+    """Refuse a second sweep writing to ``folder`` at the same time (flock; released on death)."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX: no lock
+        yield
+        return
+    fh = open(folder / ".sweep.lock", "a")
+    try:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise InputError(f"Another sweep is writing to '{folder}'; wait for it or choose another --out.") from None
+        yield
+    finally:
+        fh.close()
