@@ -3,16 +3,17 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import subprocess
 import sys
 
 import numpy as np
 import pytest
 
-from netfeat.errors import ConfigError
+from netfeat.errors import ConfigError, InputError
 from netfeat.experiments.casestudy import problem_at, simulate
 from netfeat.experiments.config import RunConfig, config_from_dict, dump_config, load_config
-from netfeat.experiments.results import RunSummary, nees_interval
+from netfeat.experiments.results import SCHEMA_VERSION, RunSummary, nees_interval
 from netfeat.experiments.run import run_case_study, run_trials, summarize, write_run
 from netfeat.io import SCENE_KEYS, load_problem
 from netfeat.scenarios.paper import PaperScenario, camera_rotations, reference_positions
@@ -100,6 +101,9 @@ def test_same_seed_identical_summary(tmp_path):
     # summary.json reads back into the same RunSummary.
     text = (a.folder / "summary.json").read_text()
     assert RunSummary.from_json(text) == a.summary and RunSummary.from_json(text).to_json() == text
+    assert json.loads(text)["schema_version"] == SCHEMA_VERSION
+    with pytest.raises(InputError, match="schema_version"):
+        RunSummary.from_dict({**json.loads(text), "schema_version": SCHEMA_VERSION + 1})
     # The written config reproduces the run exactly.
     again = load_config(a.folder / "config.toml")
     assert again == cfg

@@ -15,6 +15,7 @@ The ``summary.json`` schema (version :data:`SCHEMA_VERSION`)
 -------------------------------------------------------------
 One JSON object, keys sorted, 2-space indent::
 
+    schema_version        int     SCHEMA_VERSION (a reader refuses a version it does not know)
     netfeat_version       str     the netfeat that computed it
     comparison_beta       float   the beta at which the methods are compared
     connectivity_method   str     the method of the connectivity study
@@ -370,6 +371,7 @@ class RunSummary:
     def to_dict(self) -> dict[str, Any]:
         """The JSON object of ``summary.json``."""
         return {
+            "schema_version": SCHEMA_VERSION,
             "nees_pooled": self.nees_pooled.to_dict(),
             "netfeat_version": self.netfeat_version,
             "comparison_beta": self.comparison_beta,
@@ -387,7 +389,12 @@ class RunSummary:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "RunSummary":
-        """Read a parsed ``summary.json``."""
+        """Read a parsed ``summary.json`` (refuses another :data:`SCHEMA_VERSION`)."""
+        from ..errors import InputError
+
+        version = d.get("schema_version")
+        if version != SCHEMA_VERSION:
+            raise InputError(f"summary.json has schema_version {version!r}; this netfeat reads version {SCHEMA_VERSION}.")
         p = d["nees_pooled"]
         return cls(netfeat_version=d["netfeat_version"], comparison_beta=d["comparison_beta"],
                    connectivity_method=d["connectivity_method"],

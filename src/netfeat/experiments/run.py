@@ -8,7 +8,7 @@ The output folder ``<out>/run-NNN`` is built as ``<out>/.run-NNN.partial`` and r
 when everything is written, so an interrupted run leaves nothing that looks complete and
 never touches an earlier run.  It holds:
 
-* ``summary.json``: per method (at the comparison beta) and per beta (connectivity
+* ``summary.json`` (:class:`~netfeat.experiments.results.RunSummary`, with its ``schema_version``): per method (at the comparison beta) and per beta (connectivity
   method): mean and final theta, mean psi, spectral measure, histogram mean/std of pi,
   NEES and its 95% interval, the claims' verdicts.  Deterministic: the same config gives
   byte-identical files.
