@@ -279,3 +279,13 @@ def test_kill_9_mid_sweep_then_resume_equals_an_uninterrupted_run(tmp_path):
     for tid in resumed:
         assert resumed[tid]["status"] == "ok"
         assert_same_metrics(resumed[tid], uninterrupted[tid])
+
+
+def test_stored_pi_counts_keep_scores_beyond_the_last_bin():
+    """A trial's pi_hist is the paper's 60 bins plus the count above 0.06: nothing is clipped."""
+    r = simulate(PaperScenario(**TINY, method="leverage"))
+    pi = np.concatenate(r.pi)
+    h = trial_metrics(r)["pi_hist"]
+    assert len(h) == len(PI_BINS) and sum(h) == pi.size
+    assert h[-1] == np.count_nonzero(pi > PI_BINS[-1]) > 0  # 11 to 21 candidates: many pi_f above 0.06
+    np.testing.assert_array_equal(h[:-1], np.histogram(pi[pi <= PI_BINS[-1]], bins=PI_BINS)[0])

@@ -6,7 +6,8 @@ The results table
 the trial id, with every scenario parameter as a column (and all of them as JSON in
 ``params``), ``status`` (``ok`` or ``failed``), ``error`` and ``traceback`` of a failed trial,
 the scalar metrics (:data:`METRICS`, :data:`TIMING_METRICS`), the per-step series as JSON
-(``series``: theta, psi, spectral, nees; ``pi_hist``: counts of ``pi_f`` in :data:`PI_BINS`),
+(``series``: theta, psi, spectral, nees; ``pi_hist``: the 60 counts of ``pi_f`` in the paper's bins
+and the count beyond 0.06, :func:`netfeat.plotting.bins.pi_histogram`),
 the netfeat version that computed it, ``elapsed_seconds`` and ``finished_at``.  Table ``meta``
 holds the config hash and the config itself.
 
@@ -46,8 +47,9 @@ __all__ = ["ResultsTable", "RESULTS_FILE", "SCHEMA_VERSION", "exclusive"]
 #: The results table's file name inside the out folder.
 RESULTS_FILE = "results.sqlite"
 
-#: Bump when the table's columns change; a table of another schema is refused.
-SCHEMA_VERSION = 1
+#: Bump when the table's columns change; a table of another schema is refused.  Version 2:
+#: ``pi_hist`` holds 61 counts (the scores beyond 0.06 in the last), no longer clipped into 60.
+SCHEMA_VERSION = 2
 
 
 def _sql_type(name: str) -> str:

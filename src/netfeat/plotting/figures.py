@@ -1,21 +1,26 @@
 """The case study's figures (paper section VI), drawn from plain arrays.
 
 Each ``plot_*_on_axes(ax, ...)`` draws on a matplotlib ``Axes`` and returns
-nothing; :func:`save_figure` writes PNG and PDF.  Numbers come from
-:mod:`netfeat.experiments.run`; nothing here computes results.
+nothing; :func:`new_figure` makes a figure without pyplot state and :func:`save_figure` writes
+it as PNG and PDF, atomically.  Numbers come from :mod:`netfeat.experiments`; nothing here
+computes results.  :data:`METHOD_COLORS` is the one colour table of every netfeat figure.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Mapping
+from typing import Any, Literal, Mapping
 
 import numpy as np
+from scipy import stats
 
-from .bins import HIST_BINS
+from ..io import atomic_write
+from .bins import HIST_BINS, pi_histogram
 
 __all__ = [
     "HIST_BINS",
+    "METHOD_COLORS",
+    "series_color",
     "plot_band_on_axes",
     "plot_estimation_error_on_axes",
     "plot_covariance_ratio_on_axes",
@@ -27,11 +32,18 @@ __all__ = [
 ]
 
 
-_COLORS = {"leverage": "C0", "greedy": "C3", "uniform": "C2", "lazy-greedy": "C1", "stochastic-greedy": "C4"}
-_BETA_COLORS = ["C0", "C1", "C2", "C3", "C4", "C5", "C6"]
+#: The colour of each selection method in every figure (matplotlib's cycle colours).
+METHOD_COLORS = {"leverage": "C0", "greedy": "C3", "uniform": "C2", "lazy-greedy": "C1", "stochastic-greedy": "C4"}
 
 
-def new_figure(width: float = 6.4, height: float = 4.0, ncols: int = 1):
+def series_color(k: int, method: str | None = None) -> str:
+    """The colour of a method (:data:`METHOD_COLORS`), or of the ``k``-th series when ``method`` is None."""
+    if method is not None and method in METHOD_COLORS:
+        return METHOD_COLORS[method]
+    return f"C{k % 10}"
+
+
+def new_figure(width: float = 6.4, height: float = 4.0, ncols: int = 1) -> tuple[Any, Any]:
     """A figure (no pyplot state) and its axes."""
     from matplotlib.figure import Figure
 
@@ -40,30 +52,42 @@ def new_figure(width: float = 6.4, height: float = 4.0, ncols: int = 1):
     return fig, (axes[0] if ncols == 1 else axes)
 
 
-def save_figure(fig, path_stem: str | Path) -> list[Path]:
-    """Save ``fig`` as ``<stem>.png`` (150 dpi) and ``<stem>.pdf``; returns both paths."""
+def save_figure(fig, path_stem: str | Path, formats: tuple[str, ...] = ("png", "pdf"), dpi: int = 150) -> list[Path]:
+    """Save ``fig`` as ``<stem>.png`` (``dpi``) and ``<stem>.pdf``, each atomically; returns the paths.
+
+    Each file is written to a temporary file beside it and renamed, so an interrupted save
+    leaves the previous file whole.
+    """
     stem = Path(path_stem)
     out = []
-    for ext in ("png", "pdf"):
-        p = stem.with_suffix("." + ext)
-        fig.savefig(p, dpi=150)
+    for ext in formats:
+        p = stem.with_name(stem.name + "." + ext)
+        atomic_write(p, lambda fh, ext=ext: fig.savefig(fh, format=ext, dpi=dpi))
         out.append(p)
     return out
 
 
-def plot_band_on_axes(ax, t: np.ndarray, runs: np.ndarray, label: str, color: str | None = None) -> None:
-    """Mean over runs (rows of ``runs``, shape (R, T)) with a band of +-1 standard deviation."""
+def plot_band_on_axes(ax, t: np.ndarray, runs: np.ndarray, label: str, color: str | None = None,
+                      band: Literal["sd", "ci95"] = "sd") -> None:
+    """Mean over runs (rows of ``runs``, shape (R, T)) with a band across runs.
+
+    ``band = "sd"``: +-1 sample standard deviation; ``"ci95"``: the 95% Student-t confidence
+    interval of the mean, ``+- t_{0.975, R-1} sd / sqrt(R)``.  No band for one run.
+    """
     runs = np.atleast_2d(runs)
     mean = runs.mean(axis=0)
     ax.plot(t, mean, label=label, color=color, lw=1.6)
-    if runs.shape[0] > 1:
-        sd = runs.std(axis=0, ddof=1)
-        ax.fill_between(t, mean - sd, mean + sd, color=color, alpha=0.2, lw=0)
+    R = runs.shape[0]
+    if R > 1:
+        half = runs.std(axis=0, ddof=1)
+        if band == "ci95":
+            half = stats.t.ppf(0.975, R - 1) * half / np.sqrt(R)
+        ax.fill_between(t, mean - half, mean + half, color=color, alpha=0.2, lw=0)
 
 
 def _methods(ax, t, data: Mapping[str, np.ndarray]) -> None:
     for name, runs in data.items():
-        plot_band_on_axes(ax, t, runs, name, _COLORS.get(name))
+        plot_band_on_axes(ax, t, runs, name, series_color(0, name))
     ax.legend(title="selection")
     ax.grid(alpha=0.3)
     ax.set_xlabel(r"time step $t$")
@@ -87,7 +111,7 @@ def plot_connectivity_on_axes(ax, t: np.ndarray, spectral: Mapping[float, np.nda
                               ylabel: str = r"$\rho_\lambda(H_t) = \lambda_{\max}(H_t^{-1})$") -> None:
     """Fig. network_connectivity_vs covariance: the spectral measure over time for each beta."""
     for k, (beta, runs) in enumerate(sorted(spectral.items())):
-        plot_band_on_axes(ax, t, runs, rf"$\beta = {beta:g}$", _BETA_COLORS[k % len(_BETA_COLORS)])
+        plot_band_on_axes(ax, t, runs, rf"$\beta = {beta:g}$", series_color(k))
     ax.legend(title=f"{method} selection")
     ax.grid(alpha=0.3)
     ax.set_xlabel(r"time step $t$")
@@ -95,19 +119,38 @@ def plot_connectivity_on_axes(ax, t: np.ndarray, spectral: Mapping[float, np.nda
     ax.set_title("Impact of network connectivity on estimation covariance")
 
 
-def plot_histogram_on_axes(ax, pi: np.ndarray, beta: float) -> None:
-    """Fig. histogram_of_probability: frequencies (summing to 1) of ``pi_f = r_f / n``, bins of 0.001."""
-    pi = np.asarray(pi, dtype=float)
-    counts, edges = np.histogram(pi, bins=HIST_BINS)
-    freq = counts / max(len(pi), 1)  # over all scores: bins beyond 0.06 are not drawn but counted
+def plot_histogram_on_axes(ax, pi: np.ndarray | None, beta: float, counts: np.ndarray | None = None,
+                           extra: Mapping[str, np.ndarray] | None = None) -> None:
+    """Fig. histogram_of_probability: frequencies (summing to 1) of ``pi_f = r_f / n``, bins of 0.001.
+
+    Give the scores ``pi`` or their ``counts`` (:func:`~netfeat.plotting.bins.pi_histogram`,
+    the count beyond the last bin last).  Scores beyond the last bin (0.06) count in the
+    frequencies but are not drawn; the title says how many there are.  ``extra`` maps labels
+    to other series of frequencies on the same bins (60 values each), drawn as outlines.
+    """
+    if counts is None:
+        pi = np.asarray(pi, dtype=float)
+        counts = pi_histogram(pi)
+    counts = np.asarray(counts, dtype=float)
+    total = counts.sum()
+    freq = counts[:-1] / max(total, 1.0)
+    edges = HIST_BINS
     ax.bar(edges[:-1], freq, width=np.diff(edges), align="edge", color="C0", edgecolor="C0", alpha=0.8)
-    ax.set_xlim(HIST_BINS[0], HIST_BINS[-1])
+    for k, (label, series) in enumerate((extra or {}).items()):
+        ax.stairs(np.asarray(series, dtype=float), edges, label=label, color=series_color(k + 1), lw=1.2)
+    if extra:
+        ax.legend(fontsize="small")
+    ax.set_xlim(edges[0], edges[-1])
     ax.set_xlabel(r"leverage score $\pi_f = r_f / n$")
     ax.set_ylabel("frequency")
-    title = rf"$\beta = {beta:g}$: mean {pi.mean():.4f}, sd {pi.std():.4f}" if len(pi) else rf"$\beta = {beta:g}$"
-    above = float(np.mean(pi > HIST_BINS[-1])) if len(pi) else 0.0
-    if above > 0:
-        title += f"\n({100 * above:.1f}% above {HIST_BINS[-1]:g})"
+    if pi is not None and len(pi):
+        title = rf"$\beta = {beta:g}$: mean {pi.mean():.4f}, sd {pi.std():.4f}"
+    elif total:  # from counts alone the mean is unknown (the scores beyond the last bin have no value)
+        title = rf"$\beta = {beta:g}$: {int(total)} scores"
+    else:
+        title = rf"$\beta = {beta:g}$"
+    if counts[-1] > 0:
+        title += f"\n({100 * counts[-1] / total:.1f}% above {edges[-1]:g})"
     ax.set_title(title, fontsize=9)
     ax.grid(alpha=0.3)
 
