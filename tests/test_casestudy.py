@@ -10,6 +10,7 @@ import sys
 import numpy as np
 import pytest
 
+from netfeat.cli import main
 from netfeat.errors import ConfigError, InputError
 from netfeat.experiments.casestudy import problem_at, simulate
 from netfeat.experiments.config import RunConfig, config_from_dict, dump_config, load_config
@@ -186,14 +187,15 @@ def test_problem_export(tmp_path):
         ("[scenario]\nrobots = 'ten'\n", "scenario.robots"),
     ],
 )
-def test_invalid_config_refused(tmp_path, toml, key):
+def test_invalid_config_refused(tmp_path, capsys, toml, key):
+    """In-process through the CLI's entry point: exit status 2 and one line naming the key."""
     path = tmp_path / "bad.toml"
     path.write_text(toml)
-    r = subprocess.run([sys.executable, "-m", "netfeat", "run", "--quick", "--config", str(path), "--out", str(tmp_path / "out"),
-                        "--no-progress"], capture_output=True, text=True)
-    assert r.returncode == 2, r.stderr
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and key in lines[0] and "Traceback" not in r.stderr, r.stderr
+    status = main(["run", "--quick", "--config", str(path), "--out", str(tmp_path / "out"), "--no-progress"])
+    err = capsys.readouterr().err
+    assert status == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and key in lines[0] and "Traceback" not in err, err
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
 
 

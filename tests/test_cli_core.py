@@ -115,8 +115,11 @@ def test_bad_inputs_exit_2_with_one_line(tmp_path, problem_file):
         (["select", problem_file, "--method", "best", "--budget", 2], "invalid choice: 'best'"),
         (["select", problem_file, "--method", "greedy", "--budget", 2, "--measure", "det"], "invalid choice: 'det'"),
         (["select", problem_file, "--method", "lazy-greedy", "--budget", 2, "--measure", "trace"], "submodular"),
-        (["select", problem_file, "--method", "greedy", "--budget", 2, "--draws", 5], "--draws applies to the samplers"),
+        (["select", problem_file, "--method", "greedy", "--budget", 2, "--draws", 5], "--draws applies to leverage, uniform, not to 'greedy'"),
         (["select", problem_file, "--method", "leverage", "--budget", 2, "--seed", -1], "seed must be a non-negative"),
+        (["select", problem_file, "--method", "leverage", "--budget", 2, "--epsilon", 0.2],
+         "--epsilon applies to stochastic-greedy, not to 'leverage'"),
+        (["select", problem_file, "--method", "greedy", "--budget", 2, "--reweight"], "--reweight applies to leverage"),
         (["select", problem_file, "--method", "greedy", "--budget", "two"], "invalid int value: 'two'"),
         (["problem", "random", "--robots", 0, "-o", tmp_path / "x.npz"], "'robots' parameter must be an int"),
     ]

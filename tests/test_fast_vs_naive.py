@@ -3,7 +3,7 @@
 Speed must not change results: on small instances the fast and naive paths agree
 to ``CHECK_RTOL`` (1e-9, relative to the largest entry) on ``H^f`` and on the leverage scores,
 and give identical greedy picks for log det and trace of the inverse.  The naive reference
-(:mod:`netfeat.bench`) builds every ``H^f`` as a dense ``n x n`` matrix from the paper's
+(:mod:`netfeat.bench.naive`) builds every ``H^f`` as a dense ``n x n`` matrix from the paper's
 stacked model and recomputes the measure from scratch for every candidate.
 
 The last test runs ``netfeat bench --quick`` end to end once (about 45 s, marked slow).
@@ -211,3 +211,4 @@ def test_bench_quick_runs(tmp_path):
     assert res["ok"] and res["naive"]["ok"] and png.stat().st_size > 0
     assert {t["target"] for t in res["targets"]} == set(bench.TARGETS)
     assert res["seconds"] > 0
+    assert [p["m"] for p in res["size_scans"]["vs_m"]] == [62, 250, 1000, 2500]  # the size scans of the plot

@@ -10,19 +10,11 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from typing import Any, Callable, Sequence
+from typing import Any, Sequence
 
 from .errors import NetfeatError
 
-__all__ = ["main", "build_parser", "register_command"]
-
-#: Sub-commands contributed by other modules: name -> (add_arguments, run).
-_EXTRA: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int]]] = {}
-
-
-def register_command(name: str, help: str, add_arguments, run) -> None:
-    """Let a module add a sub-command (used by the case study, benchmark and sweeps)."""
-    _EXTRA[name] = (help, add_arguments, run)
+__all__ = ["main", "build_parser"]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -68,21 +60,18 @@ def _cmd_scores(a: argparse.Namespace) -> int:
 def _cmd_select(a: argparse.Namespace) -> int:
     from .io import load_problem
     from .measures import all_measures
-    from .selection import get_selector
+    from .selection import SELECTORS, get_selector, selector_options
 
     problem = load_problem(a.file)
-    params: dict[str, Any] = {}
-    if a.method in ("leverage", "uniform"):
-        if a.draws is not None:
-            params["draws"] = a.draws
-        if a.reweight:
-            params["reweight"] = True
-    else:
-        if a.draws is not None:
-            raise NetfeatError(f"--draws applies to the samplers (leverage, uniform), not to '{a.method}'.")
-        params["measure"] = a.measure
-    if a.method == "stochastic-greedy" and a.epsilon is not None:
-        params["epsilon"] = a.epsilon
+    options = selector_options(SELECTORS[a.method])
+    params: dict[str, Any] = {"measure": a.measure} if "measure" in options else {}
+    for name, value in (("draws", a.draws), ("reweight", a.reweight or None), ("epsilon", a.epsilon)):
+        if value is None:
+            continue
+        if name not in options:
+            takers = ", ".join(m for m, cls in SELECTORS.items() if name in selector_options(cls))
+            raise NetfeatError(f"--{name} applies to {takers}, not to '{a.method}'.")
+        params[name] = value
     selector = get_selector(a.method, **params)
     sel = selector.select(problem, a.budget, rng=a.seed)
     before = all_measures(problem.prior)
@@ -102,7 +91,7 @@ def _cmd_select(a: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``netfeat`` argument parser."""
-    from . import __version__
+    from ._version import __version__
     from .measures import MEASURES
     from .selection import SELECTORS
 
@@ -143,32 +132,30 @@ def build_parser() -> argparse.ArgumentParser:
     se.add_argument("--json", action="store_true", help="print one JSON object")
     se.set_defaults(func=_cmd_select)
 
-    problem_subparsers = prs
-    for name, (help_, add_args, run) in _EXTRA.items():
-        if name.startswith("problem "):
-            q = problem_subparsers.add_parser(name.split(" ", 1)[1], help=help_)
-        else:
-            q = sub.add_parser(name, help=help_)
-        add_args(q)
-        q.set_defaults(func=run)
+    # The sub-commands of the layers above the core: one static list, no loading by name.
+    from .bench import cli as bench_cli
+    from .experiments import cli as experiments_cli
+    from .experiments import sweep_cli
+
+    ex = prs.add_parser("export", help="write the case study's problem at one step as a problem file")
+    experiments_cli.add_export_arguments(ex)
+    ex.set_defaults(func=experiments_cli.export_command)
+    for name, help_, add_arguments, command in (
+        ("run", "the paper's case study end to end: figures, summary.json, report.md",
+         experiments_cli.add_run_arguments, experiments_cli.run_command),
+        ("bench", "time the kernels against the speed targets and a naive dense reference",
+         bench_cli.add_arguments, bench_cli.run_command),
+        ("sweep", "Monte Carlo sweep over a grid of scenarios x seeds (resumable; local or Dask)",
+         sweep_cli.add_arguments, sweep_cli.run_command),
+    ):
+        q = sub.add_parser(name, help=help_)
+        add_arguments(q)
+        q.set_defaults(func=command)
     return p
-
-
-def _load_extensions() -> None:
-    """Import the modules that register sub-commands (they import heavy libraries lazily)."""
-    import importlib
-
-    for mod in ("netfeat.experiments.cli", "netfeat.bench", "netfeat.experiments.sweep_cli"):
-        try:
-            importlib.import_module(mod)
-        except ModuleNotFoundError as exc:
-            if exc.name != mod:
-                raise
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``netfeat`` command; returns the exit status."""
-    _load_extensions()
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -38,7 +38,7 @@ from ..models.network import exponential_weights
 from ..models.vision import camera_centres, observation_jacobians
 from ..problem import Problem
 from ..scenarios.paper import PaperScenario, paper_landmarks, reference_positions, stream, window_scene
-from ..selection import get_selector
+from ..selection import SELECTORS, get_selector, select_accepts, selector_options
 from .results import TrialResult
 
 __all__ = ["TrialResult", "simulate", "selector_for", "problem_at", "time_one_step", "MIN_WEIGHT"]
@@ -54,11 +54,10 @@ def selector_for(sc: PaperScenario):
     ``greedy`` with the log det measure runs as lazy greedy when ``sc.lazy_greedy``: the same
     picks (submodularity; tested), far fewer evaluations.
     """
-    if sc.method in ("leverage", "uniform"):
-        return get_selector(sc.method)
     if sc.method == "greedy" and sc.lazy_greedy and sc.greedy_measure == "logdet":
         return get_selector("lazy-greedy", measure="logdet")
-    return get_selector(sc.method, measure=sc.greedy_measure)
+    takes_measure = "measure" in selector_options(SELECTORS[sc.method])
+    return get_selector(sc.method, **({"measure": sc.greedy_measure} if takes_measure else {}))
 
 
 class _Loop:
@@ -97,7 +96,7 @@ class _Loop:
         if problem.m == 0:
             return None, np.zeros(0, dtype=np.int64)
         k = min(self.sc.budget, problem.m)
-        if self.keys is not None and self.sc.method in ("leverage", "uniform"):
+        if self.keys is not None and select_accepts(self.selector, "keys"):
             sel = self.selector.select(problem, k, rng=self.rng_sel, keys=self.keys[problem.features.ids])
         else:
             sel = self.selector.select(problem, k, rng=self.rng_sel)

@@ -1,4 +1,8 @@
-"""Sub-commands of the case study: ``netfeat run`` and ``netfeat problem export``."""
+"""Sub-commands of the case study: ``netfeat run`` and ``netfeat problem export``.
+
+Each is a pair ``add_*_arguments(parser)`` and ``*_command(args) -> exit status``, listed by
+:mod:`netfeat.cli`; this module imports nothing of the CLI.
+"""
 
 from __future__ import annotations
 
@@ -6,10 +10,8 @@ import argparse
 import sys
 import time
 
-from ..cli import register_command
 
-
-def _add_run(p: argparse.ArgumentParser) -> None:
+def add_run_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", default=None, help="TOML config ([scenario] and [run] tables); default: the paper scenario")
     p.add_argument("--out", default="netfeat-runs", help="folder under which a new run-NNN folder is made (default netfeat-runs)")
     p.add_argument("--seeds", type=int, default=None, help="number of seeds (overrides run.seeds)")
@@ -18,7 +20,7 @@ def _add_run(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def _run(a: argparse.Namespace) -> int:
+def run_command(a: argparse.Namespace) -> int:
     import dataclasses
 
     from .config import load_config
@@ -64,7 +66,7 @@ def _run(a: argparse.Namespace) -> int:
     return 0
 
 
-def _add_export(p: argparse.ArgumentParser) -> None:
+def add_export_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenario", default="paper", choices=["paper"], help="built-in scenario (paper)")
     p.add_argument("--config", default=None, help="TOML config whose [scenario] overrides the defaults")
     p.add_argument("--time", type=int, required=True, help="time step T of the planning problem")
@@ -74,7 +76,7 @@ def _add_export(p: argparse.ArgumentParser) -> None:
     p.add_argument("-o", "--output", required=True, help="output .npz file")
 
 
-def _export(a: argparse.Namespace) -> int:
+def export_command(a: argparse.Namespace) -> int:
     from ..io import save_problem
     from .casestudy import problem_at
     from .config import load_config
@@ -88,7 +90,3 @@ def _export(a: argparse.Namespace) -> int:
     print(f"wrote {a.output}: paper scenario at t = {a.time} (beta = {sc.beta:g}, seed {sc.seed}): "
           f"n = {problem.n}, m = {problem.m} candidates")
     return 0
-
-
-register_command("run", "the paper's case study end to end: figures, summary.json, report.md", _add_run, _run)
-register_command("problem export", "write the case study's problem at one step as a problem file", _add_export, _export)

@@ -15,10 +15,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..cli import register_command
 
-
-def _add(p: argparse.ArgumentParser) -> None:
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.epilog = ("Exit status: 0 when every trial finished, 1 when some failed (rerun to retry them), "
                 "2 for bad input, 130 when interrupted. Finished trials are kept in OUT/results.sqlite; "
                 "rerunning the same command resumes.")
@@ -34,7 +32,7 @@ def _add(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-figures", action="store_true", help="--report: tables only")
 
 
-def _run(a: argparse.Namespace) -> int:
+def run_command(a: argparse.Namespace) -> int:
     if a.report is not None:
         from .sweep_report import write_report
 
@@ -59,6 +57,3 @@ def _run(a: argparse.Namespace) -> int:
         return 1
     print(f"report: netfeat sweep --report {out.folder}")
     return 0
-
-
-register_command("sweep", "Monte Carlo sweep over a grid of scenarios x seeds (resumable; local or Dask)", _add, _run)

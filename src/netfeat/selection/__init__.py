@@ -10,14 +10,14 @@ from typing import Any
 
 from ..errors import InputError
 from ..problem import Problem
-from .base import TIE_RTOL, Selection, Selector, check_budget, pick_best
+from .base import TIE_RTOL, Selection, Selector, check_budget, pick_best, select_accepts, selector_options
 from .greedy import Greedy, LazyGreedy, StochasticGreedy
 from .sampling import LeverageSampler, UniformSampler, draw_distinct
 
 __all__ = [
     "Selection", "Selector", "SELECTORS", "get_selector", "select",
     "LeverageSampler", "UniformSampler", "Greedy", "LazyGreedy", "StochasticGreedy",
-    "TIE_RTOL", "check_budget", "pick_best", "draw_distinct",
+    "TIE_RTOL", "check_budget", "pick_best", "draw_distinct", "selector_options", "select_accepts",
 ]
 
 #: Method name -> selector class.

@@ -130,6 +130,32 @@ class Selector(Protocol):
         ...
 
 
+def selector_options(selector: "type | Selector") -> frozenset[str]:
+    """The options a selector takes: the keyword parameters of its class's constructor.
+
+    Callers ask this instead of branching on method names (the CLI passes ``--draws`` only to
+    a selector that takes ``draws``).
+
+    Examples
+    --------
+    >>> from netfeat.selection import Greedy, LeverageSampler
+    >>> sorted(selector_options(LeverageSampler)), sorted(selector_options(Greedy()))
+    (['draws', 'reweight'], ['measure'])
+    """
+    import inspect
+
+    cls = selector if isinstance(selector, type) else type(selector)
+    params = inspect.signature(cls.__init__).parameters.values()
+    return frozenset(p.name for p in params if p.name != "self" and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY))
+
+
+def select_accepts(selector: "Selector", name: str) -> bool:
+    """Whether ``selector.select`` takes the keyword ``name`` (e.g. the samplers' ``keys``)."""
+    import inspect
+
+    return name in inspect.signature(selector.select).parameters
+
+
 class _Timer:
     def __enter__(self):
         self.t0 = time.perf_counter()

@@ -1,0 +1,280 @@
+"""The benchmark's measuring: timing, peak memory, rows, and the sections it runs.
+
+Times are medians of several repeats (``time.perf_counter``).  Peak memory is the
+``tracemalloc`` peak of the allocations made during one extra, untimed call (numpy reports its
+buffers to tracemalloc; BLAS workspaces are not counted).
+"""
+
+from __future__ import annotations
+
+import time
+import tracemalloc
+from typing import Any, Callable
+
+import numpy as np
+
+from .naive import CHECK_RTOL, naive_feature_information, naive_greedy, naive_leverage_scores
+from .scenes import bench_scene
+
+__all__ = ["Rows", "timed", "peak_bytes", "fmt_s", "rel", "say", "ops_on", "naive_section", "casestudy_section",
+           "size_scans"]
+
+
+def say(line: str = "") -> None:
+    """Print one line of the benchmark's output at once."""
+    print(line, flush=True)
+
+
+def timed(fn: Callable[[], Any], repeats: int) -> tuple[list[float], Any]:
+    times, out = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return times, out
+
+
+def peak_bytes(fn: Callable[[], Any]) -> int:
+    """tracemalloc peak of the allocations made during one call of ``fn``."""
+    was = tracemalloc.is_tracing()
+    if not was:
+        tracemalloc.start()
+    tracemalloc.reset_peak()
+    base = tracemalloc.get_traced_memory()[0]
+    fn()
+    peak = tracemalloc.get_traced_memory()[1] - base
+    if not was:
+        tracemalloc.stop()
+    return int(peak)
+
+
+class Rows:
+    """Collects measurement rows and prints them as a table."""
+
+    def __init__(self) -> None:
+        self.rows: list[dict[str, Any]] = []
+
+    def measure(self, op: str, size: str, fn: Callable[[], Any], repeats: int, k: int | None = None,
+                memory: bool = True, note: str = "") -> tuple[dict[str, Any], Any]:
+        times, out = timed(fn, repeats)
+        row = {"op": op, "size": size, "k": k, "median_s": float(np.median(times)), "min_s": float(min(times)),
+               "repeats": repeats, "peak_bytes": peak_bytes(fn) if memory else None, "note": note}
+        self.rows.append(row)
+        say(f"  {op:<3} {size:<14} {'' if k is None else 'k=' + str(k):<6} median {fmt_s(row['median_s']):>9}"
+             f"  min {fmt_s(row['min_s']):>9}  x{repeats}"
+             + ("" if row["peak_bytes"] is None else f"  peak {row['peak_bytes'] / 2**20:8.1f} MiB") + (f"  {note}" if note else ""))
+        return row, out
+
+    def find(self, op: str, size: str, k: int | None = None) -> dict[str, Any] | None:
+        for r in self.rows:
+            if r["op"] == op and r["size"] == size and r["k"] == k:
+                return r
+        return None
+
+
+def fmt_s(t: float | None) -> str:
+    if t is None:
+        return "-"
+    if t < 1e-3:
+        return f"{t * 1e6:.0f} us"
+    if t < 1.0:
+        return f"{t * 1e3:.1f} ms"
+    return f"{t:.2f} s"
+
+
+def rel(a: np.ndarray, b: np.ndarray) -> float:
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return float(np.max(np.abs(a - b)) / max(float(np.max(np.abs(b))), np.finfo(float).tiny)) if b.size else 0.0
+
+
+def problem_of(scene):
+    return scene.build_problem(validate=False)
+
+
+def ops_on(rows: Rows, size: str, scene, problem, plan: dict[str, Any], seed: int) -> dict[str, Any]:
+    """Time (a)-(f) on one scene as ``plan`` says; returns the selections made."""
+    from ..models.vision import TRIANGULATION_RTOL, feature_information
+    from ..scores import leverage_scores
+    from ..selection import get_selector
+
+    args = (scene.positions, scene.camera_rotation, scene.camera_offset, scene.landmarks, scene.visible,
+            scene.sigma_vision, TRIANGULATION_RTOL)
+    out: dict[str, Any] = {}
+    R = plan["repeats"]
+    rows.measure("a", size, lambda: feature_information(*args), plan.get("build_repeats", R))
+    rows.measure("b", size, lambda: leverage_scores(problem), R)
+    for k in plan.get("leverage_k", []):
+        rows.measure("c", size, lambda: get_selector("leverage").select(problem, k, seed), R, k=k)
+    for k in plan.get("greedy_k", []):
+        _, out[("d", k)] = rows.measure("d", size, lambda: get_selector("greedy", measure="logdet").select(problem, k, seed),
+                                        plan.get("greedy_repeats", 1), k=k, memory=plan.get("greedy_memory", True))
+    for k in plan.get("lazy_k", []):
+        _, out[("e", k)] = rows.measure("e", size, lambda: get_selector("lazy-greedy", measure="logdet").select(problem, k, seed),
+                                        plan.get("lazy_repeats", R), k=k, memory=plan.get("greedy_memory", True))
+        d = out.get(("d", k))
+        if d is not None:
+            same = bool(np.array_equal(d.selected, out[("e", k)].selected))
+            rows.rows[-1]["same_picks_as_greedy"] = same
+            say(f"      lazy greedy picks {'identical to' if same else 'DIFFER from'} greedy's (k = {k})")
+            if not same:
+                out["failed"] = True
+    for k in plan.get("trace_k", []):
+        _, out[("f", k)] = rows.measure("f", size, lambda: get_selector("greedy", measure="trace").select(problem, k, seed),
+                                        plan.get("greedy_repeats", 1), k=k, memory=plan.get("greedy_memory", True))
+    return out
+
+
+def naive_section(rows: Rows, small: tuple, paper: tuple, k_logdet: int, k_trace: int, seed: int,
+                   repeats: int, k_big: int = 0) -> dict[str, Any]:
+    """Naive dense reference against the fast paths; checks first, then speed-ups.
+
+    ``small`` = (scene, problem) with few candidates (the case study's 62): every naive path
+    runs on it, from the stacked-model ``H^f`` on.  ``paper`` = the 2,500-candidate problem:
+    naive leverage scores (c, b) run on it too, with dense ``H^f`` made from the stored blocks
+    one at a time (8 GB would not fit at once), and so does naive greedy log det with budget
+    ``k_big`` when it is positive (each step is 2,500 dense Cholesky factorisations).  Both
+    paths run BLAS on one thread, as the fast path does at n < THREADED_MIN_N.
+    """
+    from .._linalg import blas_threads
+    from .._validation import check_random_state
+    from ..models.vision import TRIANGULATION_RTOL, feature_information
+    from ..scores import leverage_scores
+    from ..selection import LeverageSampler, draw_distinct, get_selector
+
+    scene, problem = small
+    big = paper[1]
+    size = f"naive/m{problem.m}"
+    res: dict[str, Any] = {"n": problem.n, "m": problem.m, "m_scores": big.m, "k_logdet": k_logdet, "k_trace": k_trace,
+                           "k_big": k_big, "checks": {}}
+    args = (scene.positions, scene.camera_rotation, scene.camera_offset, scene.landmarks, scene.visible,
+            scene.sigma_vision, TRIANGULATION_RTOL)
+    t_naive: dict[str, float] = {}
+    checks = res["checks"]
+    with blas_threads(1):
+        t0 = time.perf_counter()
+        dense = naive_feature_information(scene)
+        t_naive["a"] = time.perf_counter() - t0
+        r_small = naive_leverage_scores(problem.prior, dense)
+        t0 = time.perf_counter()
+        r_big = naive_leverage_scores(big.prior, big.features.dense, big.m)
+        picks_c = draw_distinct(np.maximum(r_big, 0.0), check_random_state(seed), k_logdet, None)[0]
+        t_naive["c"] = time.perf_counter() - t0
+        t_naive["b"] = t_naive["c"]  # the draws take microseconds
+        t0 = time.perf_counter()
+        picks_d, gains_d = naive_greedy(problem.prior, dense, k_logdet, "logdet")
+        t_naive["d"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        picks_f, gains_f = naive_greedy(problem.prior, dense, k_trace, "trace")
+        t_naive["f"] = time.perf_counter() - t0
+        if k_big:
+            t0 = time.perf_counter()
+            picks_D, gains_D = naive_greedy(big.prior, big.features.dense, k_big, "logdet", big.m)
+            t_naive["D"] = time.perf_counter() - t0
+    fs = problem.features
+    checks["H^f"] = max(rel(fs.dense(f), dense[f]) for f in range(problem.m))
+    checks["scores"] = rel(leverage_scores(problem).r, r_small)
+    t_fast: dict[str, float] = {}
+    row, _ = rows.measure("a", size, lambda: feature_information(*args), repeats)
+    t_fast["a"] = row["median_s"]
+    row, lev = rows.measure("b", f"naive/m{big.m}", lambda: leverage_scores(big), 2 * repeats + 1)
+    t_fast["b"] = row["median_s"]
+    checks[f"scores m={big.m}"] = rel(lev.r, r_big)
+    row, sel_c = rows.measure("c", f"naive/m{big.m}", lambda: LeverageSampler().select(big, k_logdet, seed), repeats, k=k_logdet)
+    t_fast["c"] = row["median_s"]
+    checks["picks c"] = bool(np.array_equal(sel_c.selected, picks_c))
+    row, sel_d = rows.measure("d", size, lambda: get_selector("greedy", measure="logdet").select(problem, k_logdet, seed),
+                              repeats, k=k_logdet)
+    t_fast["d"] = row["median_s"]
+    row, sel_e = rows.measure("e", size, lambda: get_selector("lazy-greedy", measure="logdet").select(problem, k_logdet, seed),
+                              repeats, k=k_logdet)
+    t_fast["e"] = row["median_s"]
+    row, sel_f = rows.measure("f", size, lambda: get_selector("greedy", measure="trace").select(problem, k_trace, seed),
+                              repeats, k=k_trace)
+    t_fast["f"] = row["median_s"]
+    if k_big:
+        row, sel_D = rows.measure("d", f"naive/m{big.m}", lambda: get_selector("greedy", measure="logdet").select(big, k_big, seed),
+                                  repeats, k=k_big)
+        t_fast["D"] = row["median_s"]
+        checks[f"picks d m={big.m}"] = bool(np.array_equal(sel_D.selected, picks_D))
+        checks[f"gains d m={big.m}"] = rel(sel_D.gains, gains_D)
+    checks["picks d"] = bool(np.array_equal(sel_d.selected, picks_d))
+    checks["gains d"] = rel(sel_d.gains, gains_d)
+    checks["picks e"] = bool(np.array_equal(sel_e.selected, picks_d))
+    checks["picks f"] = bool(np.array_equal(sel_f.selected, picks_f))
+    checks["gains f"] = rel(sel_f.gains, gains_f)
+    ok = all((v <= CHECK_RTOL) if isinstance(v, float) else v for v in checks.values())
+    res["ok"] = ok
+    res["naive_s"] = t_naive
+    res["fast_s"] = t_fast
+    say(f"  naive dense reference, n = {problem.n}: H^f, greedy log det (k = {k_logdet}) and trace (k = {k_trace}) on "
+         f"m = {problem.m}; leverage scores and selection (k = {k_logdet}) on m = {big.m}")
+    for key, v in checks.items():
+        if isinstance(v, float):
+            say(f"      check {key:<14} max|fast - naive| / max|naive| = {v:.2e}  {'ok' if v <= CHECK_RTOL else 'FAIL'} "
+                 f"(<= {CHECK_RTOL:g})")
+        else:
+            say(f"      check {key:<14} {'identical picks' if v else 'DIFFERENT PICKS'}")
+    # (e) is compared with naive greedy (same picks, same k); (c) is naive scores + the same draws.
+    ref = {"a": "a", "b": "b", "c": "c", "d": "d", "D": "D", "e": "d", "f": "f"}
+    what = {"a": f"m = {problem.m}", "b": f"m = {big.m}", "c": f"m = {big.m}", "d": f"m = {problem.m}",
+            "D": f"m = {big.m}", "e": f"m = {problem.m}", "f": f"m = {problem.m}"}
+    res["speedup"] = {}
+    for op in ["a", "b", "c", "d"] + (["D"] if k_big else []) + ["e", "f"]:
+        if ok:
+            sp = t_naive[ref[op]] / t_fast[op]
+            res["speedup"][op] = sp
+            label = "d" if op == "D" else op
+            kk = {"c": k_logdet, "d": k_logdet, "e": k_logdet, "f": k_trace, "D": k_big}.get(op)
+            say(f"      ({label}) {what[op]:<9} {'' if kk is None else 'k=' + str(kk):<5} naive {fmt_s(t_naive[ref[op]]):>9}  "
+                 f"fast {fmt_s(t_fast[op]):>9}  speed-up {sp:8.0f}x")
+        else:
+            say(f"      ({op}) speed-up not reported: a check failed")
+    return res
+
+
+def casestudy_section(rows: Rows, quick: bool, seed: int) -> dict[str, Any]:
+    from ..experiments.casestudy import time_one_step
+
+    out: dict[str, Any] = {}
+    for method in ("leverage", "uniform", "greedy"):
+        kw = {"repeats": 3, "warm_steps": 5} if quick else {}
+        t0 = time.perf_counter()
+        parts = time_one_step(method, seed, **kw)
+        out[method] = parts
+        row = {"op": "g", "size": f"case-study/{method}", "k": None, "median_s": float(parts["total"]),
+               "min_s": None, "repeats": kw.get("repeats", 5), "peak_bytes": None,
+               "note": "build {build:.1f} ms, select {select:.1f} ms, filter {filter:.1f} ms".format(
+                   **{k: v * 1e3 for k, v in parts.items() if k != "total"})}
+        rows.rows.append(row)
+        say(f"  g   {'case-study':<14} {method:<6} median {fmt_s(row['median_s']):>9}  ({row['note']};"
+             f" {time.perf_counter() - t0:.1f} s with warm-up)")
+    return out
+
+
+def size_scans(quick: bool, seed: int, built: dict[tuple[int, int], tuple]) -> dict[str, Any]:
+    """Size scans: times of (a), (b), (d) and (e) (k = 20) against m at N = 10 and against N at m = 250 N.
+
+    ``built`` maps (N, m) to scenes and problems already made (they are reused).
+    """
+    from ..models.vision import TRIANGULATION_RTOL, feature_information
+    from ..scores import leverage_scores
+    from ..selection import get_selector
+
+    def point(N, m, reps):
+        if (N, m) not in built:
+            sc = bench_scene(N, m, seed)
+            built[(N, m)] = (sc, problem_of(sc))
+        scene, problem = built[(N, m)]
+        args = (scene.positions, scene.camera_rotation, scene.camera_offset, scene.landmarks, scene.visible,
+                scene.sigma_vision, TRIANGULATION_RTOL)
+        k = min(20, problem.m)
+        return {"N": N, "m": m, "n": problem.n,
+                "a": float(np.median(timed(lambda: feature_information(*args), reps)[0])),
+                "b": float(np.median(timed(lambda: leverage_scores(problem), reps)[0])),
+                "d": float(np.median(timed(lambda: get_selector("greedy").select(problem, k, seed), 1)[0])),
+                "e": float(np.median(timed(lambda: get_selector("lazy-greedy").select(problem, k, seed), reps)[0]))}
+
+    ms = [62, 250, 1000, 2500] if quick else [62, 250, 1000, 2500, 5000]
+    Ns = [2, 5, 10] if quick else [2, 5, 10, 20, 50, 100]
+    return {"k": 20, "vs_m": [point(10, m, 3) for m in ms],
+            "vs_N": [point(N, 250 * N, 1 if N >= 50 else 3) for N in Ns]}
