@@ -134,6 +134,7 @@ def run_benchmark(quick: bool = False, seed: int = 0, json_path: str | None = No
         sel = ops_on(rows, "large-25000", sc, p, plan, seed)
         failed |= bool(sel.get("failed"))
         lev = rows.find("b", "large-25000")
+        assert lev is not None  # measured just above
         problem_bytes = p.prior.nbytes + sum(a.nbytes for a in (p.dynamics, p.network) if a is not None) \
             + p.features.block.nbytes + sum(g.block.nbytes + g.index.nbytes for g in p.features.groups)
         large_mem = lev["peak_bytes"] + problem_bytes

@@ -57,7 +57,7 @@ class Rows:
     def measure(self, op: str, size: str, fn: Callable[[], Any], repeats: int, k: int | None = None,
                 memory: bool = True, note: str = "") -> tuple[dict[str, Any], Any]:
         times, out = timed(fn, repeats)
-        row = {"op": op, "size": size, "k": k, "median_s": float(np.median(times)), "min_s": float(min(times)),
+        row: dict[str, Any] = {"op": op, "size": size, "k": k, "median_s": float(np.median(times)), "min_s": float(min(times)),
                "repeats": repeats, "peak_bytes": peak_bytes(fn) if memory else None, "note": note}
         self.rows.append(row)
         say(f"  {op:<3} {size:<14} {'' if k is None else 'k=' + str(k):<6} median {fmt_s(row['median_s']):>9}"
@@ -99,7 +99,7 @@ def ops_on(rows: Rows, size: str, scene, problem, plan: dict[str, Any], seed: in
 
     args = (scene.positions, scene.camera_rotation, scene.camera_offset, scene.landmarks, scene.visible,
             scene.sigma_vision, TRIANGULATION_RTOL)
-    out: dict[str, Any] = {}
+    out: dict[Any, Any] = {}
     R = plan["repeats"]
     rows.measure("a", size, lambda: feature_information(*args), plan.get("build_repeats", R))
     rows.measure("b", size, lambda: leverage_scores(problem), R)
@@ -241,7 +241,7 @@ def casestudy_section(rows: Rows, quick: bool, seed: int) -> dict[str, Any]:
         t0 = time.perf_counter()
         parts = time_one_step(method, seed, **kw)
         out[method] = parts
-        row = {"op": "g", "size": f"case-study/{method}", "k": None, "median_s": float(parts["total"]),
+        row: dict[str, Any] = {"op": "g", "size": f"case-study/{method}", "k": None, "median_s": float(parts["total"]),
                "min_s": None, "repeats": kw.get("repeats", 5), "peak_bytes": None,
                "note": "build {build:.1f} ms, select {select:.1f} ms, filter {filter:.1f} ms".format(
                    **{k: v * 1e3 for k, v in parts.items() if k != "total"})}

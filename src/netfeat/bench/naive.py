@@ -57,8 +57,9 @@ def naive_leverage_scores(prior: np.ndarray, dense: "list[np.ndarray] | Callable
     the O(n^2) form of ``Tr(Sigma H~^f)`` for symmetric matrices (cheaper than the product, so
     the speed-ups reported against it are conservative).
     """
-    get = dense.__getitem__ if not callable(dense) else dense
-    m = len(dense) if m is None else m
+    get = dense if callable(dense) else dense.__getitem__
+    m = len(dense) if m is None and not callable(dense) else m
+    assert m is not None, "give m with a function of f"
     H = prior.copy()
     for f in range(m):
         H += get(f)
@@ -78,16 +79,17 @@ def naive_greedy(prior: np.ndarray, dense: "list[np.ndarray] | Callable[[int], n
     from ..measures import logdet, trace_inverse
     from ..selection import pick_best
 
-    get = dense.__getitem__ if not callable(dense) else dense
-    m = len(dense) if m is None else m
+    get = dense if callable(dense) else dense.__getitem__
+    m = len(dense) if m is None and not callable(dense) else m
+    assert m is not None, "give m with a function of f"
     value = logdet if measure == "logdet" else (lambda H: -trace_inverse(H))
     H = prior.copy()
     remaining = np.arange(m)
     chosen, gains = [], []
     for _ in range(budget):
         now = value(H)
-        g = np.array([value(H + get(f)) - now for f in remaining])
-        j = pick_best(g, remaining)
+        g = np.array([value(H + get(int(f))) - now for f in remaining])
+        j = int(pick_best(g, remaining))
         f = int(remaining[j])
         H = H + get(f)
         chosen.append(f)

@@ -50,7 +50,7 @@ def bench_scene(robots: int, candidates: int, seed: int = 0, fov_deg: float = FO
         if len(lm):
             terms = feature_information(pos, base.camera_rotation, base.camera_offset, lm, vis,
                                         base.sigma_vision, TRIANGULATION_RTOL)
-            ok = terms.features.ids
+            ok = np.asarray(terms.features.ids)
             kept_lm.append(lm[ok])
             kept_vis.append(vis[ok])
             have += len(ok)

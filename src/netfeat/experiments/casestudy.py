@@ -167,7 +167,8 @@ def _simulate(sc: PaperScenario, planned_every: int) -> TrialResult:
     tsel, tbuild, tfilt = (np.zeros(T) for _ in range(3))
     cand = np.zeros(T, dtype=np.int64)
     chosen_all, pis = [], []
-    planned_steps, planned = [], {"logdet": [], "trace_inverse": [], "spectral": []}
+    planned_steps: list[int] = []
+    planned: dict[str, list[float]] = {"logdet": [], "trace_inverse": [], "spectral": []}
     lam_min = float(np.linalg.eigvalsh(sc.process_noise)[0])  # lambda_min(I_N (x) Lambda)
 
     def record(k):

@@ -155,7 +155,8 @@ def load_config(path: str | os.PathLike | None, quick: bool = False) -> RunConfi
     """Read a TOML config (or the defaults when ``path`` is None); ``quick`` starts from the quick preset."""
     base = RunConfig()
     if quick:
-        base = dataclasses.replace(base, scenario=base.scenario.replace(**QUICK_SCENARIO), **QUICK_RUN)
+        base = dataclasses.replace(base, scenario=base.scenario.replace(**QUICK_SCENARIO),
+                                   seeds=QUICK_RUN["seeds"], planned_every=QUICK_RUN["planned_every"])
     if path is None:
         return base
     return config_from_dict(read_toml(path, "Config file"), base)

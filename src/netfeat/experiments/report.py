@@ -3,16 +3,13 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from ..plotting import figures as F
 from .config import RunConfig
-from .results import RunSummary, TrialResult, group_results
-
-if TYPE_CHECKING:
-    from .run import CaseStudy
+from .results import CaseStudy, RunSummary, TrialResult, group_results
 
 __all__ = ["write_artifacts", "FIGURES"]
 
@@ -86,10 +83,11 @@ def _scene_view(folder: Path, config: RunConfig, results: list[TrialResult]) -> 
     scores = leverage_scores(problem).pi
     sel = selector_for(sc).select(problem, min(sc.budget, problem.m), rng=0)
     run = next((r for r in group_results(results, "leverage", beta0) if r.scenario.seed == sc.seed), None)
-    positions = run.truth if run is not None else problem.scene["positions"]
+    scene = problem.scene or {}
+    positions = run.truth if run is not None else scene["positions"]
     estimated = run.estimate if run is not None else None
     title = f"Step {step}: candidates coloured by pi_f = r_f / n, {len(sel.selected)} leverage picks marked"
-    lm = problem.scene["landmarks"]
+    lm = scene["landmarks"]
     scene_png(folder / "scene.png", positions, lm, scores, sel.selected, estimated=estimated, title=title,
               score_label="pi_f")
     scene_html(folder / "scene.html", positions, lm, scores, sel.selected, estimated=estimated, title=title,
@@ -209,7 +207,7 @@ def _report(config: RunConfig, summary: RunSummary, timing: dict, extras: dict) 
     return "\n".join(lines)
 
 
-def write_artifacts(folder: Path, study: "CaseStudy") -> None:
+def write_artifacts(folder: Path, study: CaseStudy) -> None:
     """Figures, trajectories, scene view and ``report.md`` of a computed run into ``folder``."""
     config, results = study.config, study.results
     _figures(folder, config, results)

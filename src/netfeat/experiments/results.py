@@ -46,9 +46,10 @@ import numpy as np
 from scipy import stats
 
 from ..scenarios.paper import PaperScenario
+from .config import RunConfig
 
 __all__ = [
-    "TrialResult", "group_results", "reduce_trials", "trial_metrics", "nees_interval", "GroupSummary",
+    "TrialResult", "CaseStudy", "group_results", "reduce_trials", "trial_metrics", "nees_interval", "GroupSummary",
     "NeesSummary", "HistogramSummary", "PooledNees", "RunSummary", "summarize_groups", "pooled_nees", "claims_of",
     "METRICS", "TIMING_METRICS", "SCHEMA_VERSION",
 ]
@@ -409,3 +410,23 @@ class RunSummary:
         import json
 
         return cls.from_dict(json.loads(text))
+
+
+@dataclass
+class CaseStudy:
+    """A computed run (:func:`netfeat.experiments.run.run_case_study`): nothing written yet.
+
+    Attributes
+    ----------
+    config : RunConfig
+    results : list of TrialResult
+        Every trial, in trial order.
+    summary : RunSummary
+    timing : dict
+        Milliseconds per step per method, and the elapsed seconds (``timing.json``).
+    """
+
+    config: RunConfig
+    results: list[TrialResult]
+    summary: RunSummary
+    timing: dict[str, Any]

@@ -37,7 +37,7 @@ from ..errors import ConfigError, InputError
 from .casestudy import simulate
 from .config import RunConfig, dump_config
 from .executor import run_local
-from .results import RunSummary, TrialResult, claims_of, group_results, pooled_nees, summarize_groups
+from .results import CaseStudy, RunSummary, TrialResult, claims_of, group_results, pooled_nees, summarize_groups
 
 __all__ = ["run_trials", "summarize", "write_run", "run_case_study", "new_run_folder", "CaseStudy", "RunOutput",
            "check_budget_fits"]
@@ -109,16 +109,6 @@ def new_run_folder(out: str | os.PathLike) -> tuple[Path, Path]:
             k += 1
             continue
         return partial, final
-
-
-@dataclass
-class CaseStudy:
-    """A computed run: its config, trials (in trial order), summary and timings (nothing written)."""
-
-    config: RunConfig
-    results: list[TrialResult]
-    summary: RunSummary
-    timing: dict[str, Any]
 
 
 @dataclass

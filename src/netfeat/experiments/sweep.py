@@ -1,24 +1,8 @@
 """Monte Carlo sweeps of the case study: a grid of scenarios x seeds, resumable, local or on Dask.
 
-A sweep file (TOML) names a base scenario, fixed overrides, lists of values and seeds::
-
-    base = "paper"            # the only base scenario for now (PaperScenario defaults)
-    seeds = 5                 # seeds scenario.seed, ..., scenario.seed + 4; or a list [0, 3, 7]
-
-    [scenario]                # fixed overrides: any field of PaperScenario
-    robots = 6
-    steps = 40
-
-    [grid]                    # lists of values: every combination x every seed is one trial
-    method = ["leverage", "greedy", "uniform"]
-    beta = [0.0, 1.0, 2.0]
-    budget = [5, 10]
-
-Unknown keys, wrong types, empty lists and repeated values raise
-:class:`~netfeat.errors.ConfigError` naming the key, before anything runs.
-
-See :mod:`.sweep_config` for trials and their ids, :mod:`.sweep_table` for the results
-table, :mod:`.executor` for the pools.
+A sweep file (TOML) names a base scenario, fixed overrides, lists of values and seeds; its
+format and checks are in :mod:`.sweep_config`, trials and their ids too.  See
+:mod:`.sweep_table` for the results table, :mod:`.executor` for the pools.
 
 Execution
 ---------

@@ -157,7 +157,7 @@ def sweep_report(folder: str | os.PathLike) -> SweepReport:
         config = table.config()
         rows = table.rows("ok")
         failed = table.rows("failed")
-        meta, path = dict(table.meta), table.path
+        meta, path = dict(table.meta or {}), table.path
     keys = group_keys(config)
     varied = [k for k in keys if k in config.get("grid", {})]
     return SweepReport(folder, path, meta, keys, varied, rows, failed, summarize_rows(rows, keys))

@@ -135,6 +135,7 @@ class ResultsTable:
                     ("config", _canonical(config.to_dict())), ("created_by", __version__),
                     ("created_at", _now())])
             meta = self._read_meta()
+        assert meta is not None  # just created
         if meta.get("schema_version") != str(SCHEMA_VERSION):
             raise ConfigError(f"'{self.path}' has table schema {meta.get('schema_version')}; this netfeat writes "
                               f"schema {SCHEMA_VERSION}. Choose another --out folder.")
@@ -146,7 +147,7 @@ class ResultsTable:
 
     def config(self) -> dict[str, Any]:
         """The sweep config stored with the table (as :meth:`SweepConfig.to_dict`)."""
-        return json.loads(self.meta["config"])
+        return json.loads((self.meta or {})["config"])
 
     def status(self) -> dict[str, str]:
         """``{trial_id: status}`` of every recorded trial."""
@@ -154,7 +155,7 @@ class ResultsTable:
 
     def record(self, sc: PaperScenario, rec: dict[str, Any]) -> None:
         """Commit one trial's row at once (insert, or replace an earlier failed attempt)."""
-        row = {c: None for c in _COLUMN_NAMES}
+        row: dict[str, Any] = {c: None for c in _COLUMN_NAMES}
         params = trial_params(sc)
         row.update(params)
         row["coherent_sampling"] = int(sc.coherent_sampling)

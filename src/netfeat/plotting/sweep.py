@@ -102,7 +102,7 @@ def by_parameter_figure(rows: list[dict], keys: list[str], param: str):
 
 
 def sweep_figures(folder: Path, rows: list[dict], keys: list[str], varied: list[str]) -> list[str]:
-    made = []
+    made: list[str] = []
     groups = group_rows(rows, keys)
     if not groups:
         return made
