@@ -1,1 +1,12 @@
-"""Experiments: the paper's case study (:mod:`.casestudy`), its run folder (:mod:`.run`) and configs."""
+"""Experiments: the paper's case study, its run folders and reports, and Monte Carlo sweeps.
+
+Nothing here is loaded by ``import netfeat``.  Compute and write are separate steps:
+
+* :mod:`.results`: :class:`~.results.TrialResult`, the one reducer, :class:`~.results.RunSummary`
+  (the ``summary.json`` schema) and :class:`~.results.CaseStudy`;
+* :mod:`.casestudy`: one trial (:func:`~.casestudy.simulate`); :mod:`.config`: run configs;
+* :mod:`.run`: :func:`~.run.run_case_study` computes, :func:`~.run.write_run` writes;
+  :mod:`.report` draws and writes the report of a computed run;
+* :mod:`.executor`: the local process pool and Dask;
+* :mod:`.sweep_config`, :mod:`.sweep_table`, :mod:`.sweep`, :mod:`.sweep_report`: sweeps.
+"""
