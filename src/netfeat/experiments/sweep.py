@@ -66,8 +66,7 @@ def run_trial(params: dict[str, Any] | PaperScenario) -> dict[str, Any]:
         sc = params if isinstance(params, PaperScenario) else PaperScenario(**params)
         rec: dict[str, Any] = {"status": "ok", "error": None, "traceback": None, **trial_metrics(simulate(sc))}
     except Exception as exc:  # a failing trial is data, not a crash of the sweep
-        msg = " ".join(str(exc).split()) or "(no message)"
-        rec = {"status": "failed", "error": f"{type(exc).__name__}: {msg}", "traceback": traceback.format_exc()}
+        rec = _failed(exc)
     rec["netfeat_version"] = __version__
     rec["elapsed_seconds"] = time.perf_counter() - t0
     return rec
