@@ -6,20 +6,19 @@ format and checks are in :mod:`.sweep_config`, trials and their ids too.  See
 
 Execution
 ---------
-Without a Dask client, trials run in a :class:`concurrent.futures.ProcessPoolExecutor` (spawn
-context, ``workers`` processes, all cores by default), each worker limited to one BLAS thread
-(the pool already uses every core); ``workers = 1`` runs the trials in this process.  With a
-``client`` (a ``dask.distributed.Client``) or a ``scheduler`` address, the same trials go to
-that cluster through ``Client.submit`` and ``as_completed``; Dask is imported only then
-(``pip install 'netfeat[distributed]'``), and its workers need the same netfeat installed.
-Dask's nanny starts workers with ``OMP/MKL/OPENBLAS_NUM_THREADS = 1``, so there too each trial
-runs on one BLAS thread.  A trial computes the same metrics wherever it runs (tested: local
+Through :mod:`.executor`: without a Dask client, trials run in a local process pool (spawn
+context, ``workers`` processes, all cores by default); ``workers = 1`` runs them in this
+process.  With a ``client`` (a ``dask.distributed.Client``) or a ``scheduler`` address, the
+same trials go to that cluster through ``Client.submit`` and ``as_completed``; Dask is imported
+only then (``pip install 'netfeat[distributed]'``), and its workers need the same netfeat
+installed.  Everywhere each trial runs BLAS on one thread.  A trial computes the same metrics wherever it runs (tested: local
 pool, Dask, and a lone :func:`~netfeat.experiments.casestudy.simulate`).
 
 A trial that raises is recorded as failed with its message and the sweep goes on; a worker
 process that dies fails the trials it was running (a local pool that breaks fails the rest of
 this run, which the next run retries).
 """
+
 from __future__ import annotations
 
 import os
