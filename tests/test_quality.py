@@ -15,14 +15,13 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 TESTS = Path(__file__).resolve().parent
 PACKAGE = SRC / "netfeat"
 
-#: Modules whose mypy errors come from the core's annotations (``FeatureSet.ids`` and the scene
-#: arrays typed optional although always set) and are left to the work on those modules; an
-#: error anywhere else fails the test.  Empty this tuple when they are fixed.
+#: Modules with mypy errors left to the work on the core (``FeatureSet.ids`` and the scene arrays
+#: are typed optional although always set; casestudy's loop indexes them): 23 errors in these 7
+#: files on 2026-12-14.  An error anywhere else fails the test.  Empty this tuple when they are fixed.
 MYPY_PENDING = (
     "src/netfeat/measures.py", "src/netfeat/selection/greedy.py", "src/netfeat/selection/base.py",
-    "src/netfeat/models/motion.py", "src/netfeat/models/network.py", "src/netfeat/io.py", "src/netfeat/_linalg.py",
-    "src/netfeat/scores.py", "src/netfeat/scenarios/scene.py", "src/netfeat/problem.py",
-    "src/netfeat/features.py", "src/netfeat/experiments/casestudy.py", "src/netfeat/cli.py",
+    "src/netfeat/io.py", "src/netfeat/scenarios/scene.py", "src/netfeat/features.py",
+    "src/netfeat/experiments/casestudy.py",
 )
 
 

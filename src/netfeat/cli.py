@@ -12,6 +12,8 @@ import json
 import sys
 from typing import Any, Sequence
 
+import numpy as np
+
 from .errors import NetfeatError
 
 __all__ = ["main", "build_parser"]
@@ -52,8 +54,9 @@ def _cmd_scores(a: argparse.Namespace) -> int:
     else:
         print(f"n = {problem.n}, m = {problem.m}, sum r_f = {s.r.sum():.6f}")
         print(f"{'pos':>5} {'id':>6} {'r_f':>12} {'pi_f':>12}")
+        ids = np.asarray(problem.features.ids)  # always set (0..m-1 by default)
         for f in range(problem.m):
-            print(f"{f:5d} {int(problem.features.ids[f]):6d} {s.r[f]:12.6f} {s.pi[f]:12.6f}")
+            print(f"{f:5d} {int(ids[f]):6d} {s.r[f]:12.6f} {s.pi[f]:12.6f}")
     return 0
 
 

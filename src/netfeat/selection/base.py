@@ -145,8 +145,8 @@ def selector_options(selector: "type | Selector") -> frozenset[str]:
     import inspect
 
     cls = selector if isinstance(selector, type) else type(selector)
-    params = inspect.signature(cls.__init__).parameters.values()
-    return frozenset(p.name for p in params if p.name != "self" and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY))
+    params = inspect.signature(cls).parameters.values()  # the constructor's, without self
+    return frozenset(p.name for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY))
 
 
 def select_accepts(selector: "Selector", name: str) -> bool:
