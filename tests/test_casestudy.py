@@ -1,4 +1,4 @@
-"""The case study (issue 3) on the reduced, seeded configuration of ``netfeat run --quick``."""
+"""The case study (section VI) on the reduced, seeded configuration of ``netfeat run --quick``."""
 
 from __future__ import annotations
 
@@ -10,10 +10,12 @@ import sys
 import numpy as np
 import pytest
 
-from netfeat.errors import ConfigError
+from netfeat.cli import main
+from netfeat.errors import ConfigError, InputError
 from netfeat.experiments.casestudy import problem_at, simulate
 from netfeat.experiments.config import RunConfig, config_from_dict, dump_config, load_config
-from netfeat.experiments.run import nees_interval, run_trials, summarize, write_run
+from netfeat.experiments.results import SCHEMA_VERSION, RunSummary, nees_interval
+from netfeat.experiments.run import run_case_study, run_trials, summarize, write_run
 from netfeat.io import SCENE_KEYS, load_problem
 from netfeat.scenarios.paper import PaperScenario, camera_rotations, reference_positions
 
@@ -34,41 +36,41 @@ def test_leverage_and_greedy_beat_uniform(quick):
     are in the README.
     """
     _, _, s = quick
-    L, G, U = (s["by_method"][m]["planned_window"] for m in ("leverage", "greedy", "uniform"))
+    L, G, U = (s.by_method[m].planned_window for m in ("leverage", "greedy", "uniform"))
     assert G["logdet"] > L["logdet"] > U["logdet"]
     assert G["trace_inverse"] < L["trace_inverse"] < U["trace_inverse"]
-    assert s["by_method"]["greedy"]["mean_theta"] < 0.9 * s["by_method"]["uniform"]["mean_theta"]
+    assert s.by_method["greedy"].mean_theta < 0.9 * s.by_method["uniform"].mean_theta
 
 
 def test_covariance_monotone_in_connectivity(quick):
     """Theorem 1: stronger links (smaller beta) never worsen the covariance."""
     _, _, s = quick
-    betas = sorted(s["by_beta"], key=float)
-    spec = [s["by_beta"][b]["mean_spectral"] for b in betas]
+    betas = sorted(s.by_beta, key=float)
+    spec = [s.by_beta[b].mean_spectral for b in betas]
     assert all(a < b for a, b in zip(spec, spec[1:])), spec
-    planned = [s["by_beta"][b]["planned_window"]["trace_inverse"] for b in betas]
+    planned = [s.by_beta[b].planned_window["trace_inverse"] for b in betas]
     assert all(a < b for a, b in zip(planned, planned[1:])), planned
 
 
 def test_spread_of_pi_grows_as_connectivity_falls(quick):
     """Theorem 3 and the paper's histograms: the std of pi increases from beta = 0 to beta = 5."""
     _, _, s = quick
-    betas = sorted(s["by_beta"], key=float)
-    std = [s["by_beta"][b]["histogram"]["std"] for b in betas]
+    betas = sorted(s.by_beta, key=float)
+    std = [s.by_beta[b].histogram.std for b in betas]
     assert std[0] < std[-1]
     assert std[0] < std[1]
     assert all(b >= a * (1 - 1e-3) for a, b in zip(std, std[1:])), std
-    means = [s["by_beta"][b]["histogram"]["mean"] for b in betas]
+    means = [s.by_beta[b].histogram.mean for b in betas]
     # pi sums to 1 over the candidates of a step: its mean is the mean of 1 / |Theta_t|.
     assert np.allclose(means, means[0], rtol=0.05)
 
 
 def test_nees_consistent_in_quick_run(quick):
     _, results, s = quick
-    pooled = s["nees_pooled"]
-    assert s["claims"]["estimator_consistent"] and pooled["runs"] == len(results)
-    lo, hi = pooled["interval_95"]
-    assert lo <= pooled["final_mean"] <= hi
+    pooled = s.nees_pooled
+    assert s.claims["estimator_consistent"] and pooled.runs == len(results)
+    lo, hi = pooled.interval_95
+    assert lo <= pooled.final_mean <= hi
 
 
 def _nees_runs(method, runs=48):
@@ -99,16 +101,22 @@ def test_same_seed_identical_summary(tmp_path):
         load_config(None, quick=True), seeds=1, workers=1, betas=(0.0, 5.0), methods=("leverage", "uniform"),
         scenario=load_config(None, quick=True).scenario.replace(steps=10),
     )
-    a = write_run(cfg, tmp_path / "a")
-    b = write_run(cfg, tmp_path / "b")
+    a = write_run(run_case_study(cfg), tmp_path / "a")
+    b = write_run(run_case_study(cfg), tmp_path / "b")
     assert (a.folder / "summary.json").read_bytes() == (b.folder / "summary.json").read_bytes()
+    # summary.json reads back into the same RunSummary.
+    text = (a.folder / "summary.json").read_text()
+    assert RunSummary.from_json(text) == a.summary and RunSummary.from_json(text).to_json() == text
+    assert json.loads(text)["schema_version"] == SCHEMA_VERSION
+    with pytest.raises(InputError, match="schema_version"):
+        RunSummary.from_dict({**json.loads(text), "schema_version": SCHEMA_VERSION + 1})
     # The written config reproduces the run exactly.
     again = load_config(a.folder / "config.toml")
     assert again == cfg
-    c = write_run(again, tmp_path / "c")
+    c = write_run(run_case_study(again), tmp_path / "c")
     assert (c.folder / "summary.json").read_bytes() == (a.folder / "summary.json").read_bytes()
     # Never over an earlier run: a second run in the same folder gets a new name.
-    d = write_run(cfg, tmp_path / "a")
+    d = write_run(run_case_study(cfg), tmp_path / "a")
     assert d.folder.name == "run-002" and (a.folder / "summary.json").exists()
     for name in ("estimation_error", "covariance_ratio", "connectivity_covariance", "histogram_pi", "selection_time"):
         assert (a.folder / f"{name}.png").stat().st_size > 1000
@@ -133,7 +141,7 @@ def test_interrupted_run_leaves_nothing_complete(tmp_path, monkeypatch):
 
 
 def test_camera_looks_along_travel():
-    """PAPER-NOTES 9: the cameras look along about +y, where y_ref grows (the direction of travel)."""
+    """docs/paper-notes.md, note 9: the cameras look along about +y, where y_ref grows (the direction of travel)."""
     sc = PaperScenario()
     tau = np.arange(0, sc.steps, 7)
     axis = camera_rotations(sc, tau)[..., :, 2]  # optical axes in the world, (T, N, 3)
@@ -143,7 +151,7 @@ def test_camera_looks_along_travel():
 
 
 def test_default_candidates_close_to_paper():
-    """About 62 candidates per step (PAPER-NOTES 2), well above the budget."""
+    """About 62 candidates per step (docs/paper-notes.md, note 2), well above the budget."""
     sc = PaperScenario(method="uniform")
     m = [problem_at(sc, t).m for t in (0, 5)]
     assert all(40 <= x <= 90 for x in m), m
@@ -184,14 +192,15 @@ def test_problem_export(tmp_path):
         ("[scenario]\nrobots = 'ten'\n", "scenario.robots"),
     ],
 )
-def test_invalid_config_refused(tmp_path, toml, key):
+def test_invalid_config_refused(tmp_path, capsys, toml, key):
+    """In-process through the CLI's entry point: exit status 2 and one line naming the key."""
     path = tmp_path / "bad.toml"
     path.write_text(toml)
-    r = subprocess.run([sys.executable, "-m", "netfeat", "run", "--quick", "--config", str(path), "--out", str(tmp_path / "out"),
-                        "--no-progress"], capture_output=True, text=True)
-    assert r.returncode == 2, r.stderr
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and key in lines[0] and "Traceback" not in r.stderr, r.stderr
+    status = main(["run", "--quick", "--config", str(path), "--out", str(tmp_path / "out"), "--no-progress"])
+    err = capsys.readouterr().err
+    assert status == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and key in lines[0] and "Traceback" not in err, err
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
 
 

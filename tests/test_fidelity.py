@@ -13,7 +13,7 @@ from scipy import stats
 from netfeat.data import paper_histograms
 from netfeat.errors import ConfigError
 from netfeat.experiments.config import RunConfig, config_from_dict, load_config
-from netfeat.experiments.run import corollary_verdict, ratio_interval
+from netfeat.experiments.claims import corollary_verdict, ratio_interval
 from netfeat.experiments.sweep_report import regime_map
 from netfeat.scenarios.paper import PaperScenario
 

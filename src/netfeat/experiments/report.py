@@ -9,9 +9,8 @@ import numpy as np
 
 from ..data import paper_histograms
 from ..plotting import figures as F
-from .casestudy import TrialResult
 from .config import RunConfig
-from .run import group_results
+from .results import CaseStudy, RunSummary, TrialResult, group_results
 
 __all__ = ["write_artifacts", "FIGURES"]
 
@@ -73,7 +72,6 @@ def _trajectories(folder: Path, config: RunConfig, results: list[TrialResult]) -
 
 def _scene_view(folder: Path, config: RunConfig, results: list[TrialResult]) -> dict[str, Any]:
     """3-D view of the planning step in the middle of the first leverage trial."""
-    from ..errors import InputError
     from ..plotting.scene3d import scene_html, scene_png
     from ..scores import leverage_scores
     from .casestudy import problem_at, selector_for
@@ -87,24 +85,30 @@ def _scene_view(folder: Path, config: RunConfig, results: list[TrialResult]) -> 
     scores = leverage_scores(problem).pi
     sel = selector_for(sc).select(problem, min(sc.budget, problem.m), rng=0)
     run = next((r for r in group_results(results, "leverage", beta0) if r.scenario.seed == sc.seed), None)
-    positions = run.truth if run is not None else problem.scene["positions"]
+    scene = problem.scene or {}
+    positions = run.truth if run is not None else scene["positions"]
     estimated = run.estimate if run is not None else None
     title = f"Step {step}: candidates coloured by pi_f = r_f / n, {len(sel.selected)} leverage picks marked"
-    lm = problem.scene["landmarks"]
+    lm = scene["landmarks"]
     scene_png(folder / "scene.png", positions, lm, scores, sel.selected, estimated=estimated, title=title,
               score_label="pi_f")
-    out = {"step": step, "png": "scene.png"}
-    try:
-        scene_html(folder / "scene.html", positions, lm, scores, sel.selected, estimated=estimated, title=title,
-                   score_label="pi_f")
-        out["html"] = "scene.html"
-    except InputError as exc:  # plotly missing: the PNG still documents the step
-        out["html_skipped"] = str(exc)
-    return out
+    scene_html(folder / "scene.html", positions, lm, scores, sel.selected, estimated=estimated, title=title,
+               score_label="pi_f")
+    return {"step": step, "png": "scene.png", "html": "scene.html"}
 
 
 def _verdict(ok: bool) -> str:
     return "**supported**" if ok else "**not supported**"
+
+
+def _beats_uniform(c: dict) -> str:
+    """Verdict on "leverage and greedy beat uniform", saying which part fails when one does."""
+    lev, gre = c["leverage_beats_uniform"], c["greedy_beats_uniform"]
+    if lev and gre:
+        return "**supported**"
+    if lev or gre:
+        return f"**supported for {'leverage' if lev else 'greedy'} only** ({'greedy' if lev else 'leverage'} does not beat uniform)"
+    return "**not supported**"
 
 
 def _histogram_claim(hs: dict, betas: list[str]) -> list[str]:
@@ -150,16 +154,17 @@ def _corollary_claim(c: dict) -> list[str]:
     ]
 
 
-def _report(config: RunConfig, summary: dict, timing: dict, extras: dict) -> str:
-    bm, bb, cl = summary["by_method"], summary["by_beta"], summary["claims"]
-    beta0 = summary["comparison_beta"]
+def _report(config: RunConfig, summary: RunSummary, timing: dict, extras: dict) -> str:
+    bm, bb, cl = summary.by_method, summary.by_beta, summary.claims
+    beta0 = summary.comparison_beta
     sc = config.scenario
+    pooled = summary.nees_pooled
     lines = [
         "# netfeat case study report",
         "",
-        f"netfeat {summary['netfeat_version']}; N = {sc.robots} robots, horizon M = {sc.horizon}, "
+        f"netfeat {summary.netfeat_version}; N = {sc.robots} robots, horizon M = {sc.horizon}, "
         f"{sc.steps} steps, budget {sc.budget} features per step, {config.seeds} seeds from seed {sc.seed}; "
-        f"methods compared at beta = {beta0:g}; connectivity study with {summary['connectivity_method']} at "
+        f"methods compared at beta = {beta0:g}; connectivity study with {summary.connectivity_method} at "
         f"beta in {{{', '.join(bb)}}}. Simulation took {timing['elapsed_seconds']:.1f} s (see timing.json). "
         "`config.toml` reproduces this run.",
         "",
@@ -169,10 +174,10 @@ def _report(config: RunConfig, summary: dict, timing: dict, extras: dict) -> str
         "|---|---|---|---|---|---|",
     ]
     for m, v in bm.items():
-        lo, hi = v["nees"]["interval_95"]
+        lo, hi = v.nees.interval_95
         lines.append(
-            f"| {m} | {v['mean_theta']:.4f} | {v['final_theta']:.4f} | {v['mean_psi']:.3f} | "
-            f"{timing['per_method'][m]['selection_ms_mean']:.2f} | {v['nees']['final']:.2f} ({lo:.2f}, {hi:.2f}) |"
+            f"| {m} | {v.mean_theta:.4f} | {v.final_theta:.4f} | {v.mean_psi:.3f} | "
+            f"{timing['per_method'][m]['selection_ms_mean']:.2f} | {v.nees.final:.2f} ({lo:.2f}, {hi:.2f}) |"
         )
     lines += [
         "",
@@ -180,22 +185,22 @@ def _report(config: RunConfig, summary: dict, timing: dict, extras: dict) -> str
         "|---|---|---|---|---|---|---|",
     ]
     for b, v in bb.items():
-        h = v.get("histogram", {"mean": float("nan"), "std": float("nan")})
+        hm, hs = (v.histogram.mean, v.histogram.std) if v.histogram is not None else (float("nan"), float("nan"))
         lines.append(
-            f"| {b} | {v['mean_spectral']:.5f} | {v['final_spectral']:.5f} | {v['mean_theta']:.4f} | "
-            f"{h['mean']:.4f} | {h['std']:.4f} | {v['nees']['final']:.2f} |"
+            f"| {b} | {v.mean_spectral:.5f} | {v.final_spectral:.5f} | {v.mean_theta:.4f} | "
+            f"{hm:.4f} | {hs:.4f} | {v.nees.final:.2f} |"
         )
     lines += ["", "## The paper's claims", ""]
     if "estimation_error" in cl:
         e, c = cl["estimation_error"], cl["covariance_ratio"]
         lines += [
             f"**Leverage sampling and greedy both beat uniform sampling on localization error, leverage coming close "
-            f"to greedy (Fig. estimation_error).** {_verdict(e['leverage_beats_uniform'] and e['greedy_beats_uniform'])} "
+            f"to greedy (Fig. estimation_error).** {_beats_uniform(e)} "
             f"for the first part: mean theta leverage/uniform = {e['leverage_over_uniform']:.3f}; how close leverage "
             f"comes to greedy is for the reader to judge: greedy/leverage = {e['greedy_over_leverage']:.3f}.",
             "",
             f"**The same holds for the covariance ratio psi (Fig. covariance ratio).** "
-            f"{_verdict(c['leverage_beats_uniform'] and c['greedy_beats_uniform'])}: mean psi leverage/uniform = "
+            f"{_beats_uniform(c)}: mean psi leverage/uniform = "
             f"{c['leverage_over_uniform']:.4f}, greedy/leverage = {c['greedy_over_leverage']:.4f}. psi is the largest "
             "eigenvalue of the covariance, which lies along the team's common translation: features and links are "
             "blind to a common shift of the team (the null space of every H^f and of the Laplacian), so selection acts on psi only by slowing that drift "
@@ -222,10 +227,10 @@ def _report(config: RunConfig, summary: dict, timing: dict, extras: dict) -> str
     if "uniform_corollary" in cl:
         lines += _corollary_claim(cl["uniform_corollary"]) + [""]
     lines += [
-        f"**The estimator is honest.** {_verdict(cl['estimator_consistent'])}: over all {summary['nees_pooled']['runs']} "
-        f"trials, the average NEES at the final step is {summary['nees_pooled']['final_mean']:.2f} for "
-        f"{summary['nees_pooled']['dof']} degrees of freedom, inside the two-sided 95% interval chi2(R dof) / R = "
-        f"({summary['nees_pooled']['interval_95'][0]:.2f}, {summary['nees_pooled']['interval_95'][1]:.2f}); "
+        f"**The estimator is honest.** {_verdict(cl['estimator_consistent'])}: over all {pooled.runs} "
+        f"trials, the average NEES at the final step is {pooled.final_mean:.2f} for "
+        f"{pooled.dof} degrees of freedom, inside the two-sided 95% interval chi2(R dof) / R = "
+        f"({pooled.interval_95[0]:.2f}, {pooled.interval_95[1]:.2f}); "
         "per-group values are in the tables (few seeds each, so each group's own interval is wide).",
         "",
         "## Figures",
@@ -236,10 +241,7 @@ def _report(config: RunConfig, summary: dict, timing: dict, extras: dict) -> str
     if extras.get("scene"):
         s = extras["scene"]
         lines += [f"### The scene at step {s['step']} (seed {sc.seed}, leverage)", "", "![scene](scene.png)", ""]
-        if "html" in s:
-            lines += ["Interactive view: [scene.html](scene.html) (self-contained, opens offline).", ""]
-        elif "html_skipped" in s:
-            lines += [f"No interactive view: {s['html_skipped']}", ""]
+        lines += ["Interactive view: [scene.html](scene.html) (self-contained, opens offline).", ""]
     if extras.get("trajectories"):
         lines += [
             "## Trajectories",
@@ -251,11 +253,9 @@ def _report(config: RunConfig, summary: dict, timing: dict, extras: dict) -> str
     return "\n".join(lines)
 
 
-def write_artifacts(folder: Path, config: RunConfig, results: list[TrialResult], summary: dict, timing: dict) -> None:
-    """Figures, trajectories, scene view and ``report.md`` into ``folder``."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
+def write_artifacts(folder: Path, study: CaseStudy) -> None:
+    """Figures, trajectories, scene view and ``report.md`` of a computed run into ``folder``."""
+    config, results = study.config, study.results
     _figures(folder, config, results)
     extras = {"trajectories": _trajectories(folder, config, results), "scene": _scene_view(folder, config, results)}
-    (folder / "report.md").write_text(_report(config, summary, timing, extras) + "\n")
+    (folder / "report.md").write_text(_report(config, study.summary, study.timing, extras) + "\n")
