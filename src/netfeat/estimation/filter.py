@@ -17,11 +17,19 @@ selection stops tracking them.  A landmark tracked again later enters as a new
 unknown; that discards the tie between its two tracks, which loses information but
 keeps the filter exactly consistent.  The team marginal ``N(mu_t, Sigma_t)`` is the
 Schur complement over the tracked landmarks.
+
+The nonlinear world (unit bearings with angular noise, :mod:`netfeat.estimation.measurements`)
+makes it an *extended* information filter: :meth:`TeamFilter.update_unit_bearings` linearises
+each bearing's tangent-plane residual at the current estimate (robots: the team mean; landmarks:
+see :meth:`TeamFilter.linearization_point`) and fuses the linearised measurement.  Everything
+else stays linear.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from .measurements import MIN_PARALLAX_RATIO, bearing_residual, parallax_ratio, triangulate
 
 __all__ = ["TeamFilter"]
 
@@ -58,6 +66,10 @@ class TeamFilter:
         self.J = 0.5 * (Hx + Hx.T)  # joint information matrix
         self.h = self.J @ mean.ravel()  # joint information vector
         self.landmarks: list[int] = []  # ids of tracked landmarks, in state order
+        # Extended filter only: rays (estimated camera centre, world direction) of the tracked
+        # landmarks seen so far, and the planner-distance guess on the first ray.
+        self._rays: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
+        self._first_guess: dict[int, np.ndarray] = {}
 
     # -- bookkeeping -----------------------------------------------------------
     def _slot(self, landmark: int) -> int:
@@ -86,6 +98,10 @@ class TeamFilter:
         self.J = 0.5 * (self.J + self.J.T)
         self.h = self.h[idx_keep] - Jkd @ (P @ self.h[idx_drop])
         self.landmarks = [l for j, l in enumerate(self.landmarks) if j not in set(drop)]
+        for l in list(self._rays):
+            if l not in keep:
+                del self._rays[l]
+                self._first_guess.pop(l, None)
 
     # -- filter steps ----------------------------------------------------------
     def predict(self, control: np.ndarray, process_noise: np.ndarray, transition: np.ndarray | None = None) -> None:
@@ -139,6 +155,100 @@ class TeamFilter:
         self.J[s:s + 3, a:a + 3] -= G
         self.h[a:a + 3] += g
         self.h[s:s + 3] -= g
+
+    def commit(self) -> None:
+        """End of a time step (nothing to do for the filter; iSAM2 runs its update here)."""
+
+    # -- extended filter (nonlinear world) ---------------------------------------
+    def joint_mean(self) -> tuple[np.ndarray, dict[int, np.ndarray]]:
+        """``(mu (N, 3), {landmark: y_hat (3,)})``: the team mean and the landmarks the filter determines.
+
+        A tracked landmark counts as determined when its diagonal information block has
+        ``lambda_min > MIN_PARALLAX_RATIO * lambda_max``; the others are marginalised first
+        (pseudo-inverse Schur complement), and the rest is solved jointly.
+        """
+        d = self.d
+        det = []
+        for j in range(len(self.landmarks)):
+            ev = np.linalg.eigvalsh(self.J[d + 3 * j:d + 3 * j + 3, d + 3 * j:d + 3 * j + 3])
+            det.append(bool(ev[-1] > 0 and ev[0] > MIN_PARALLAX_RATIO * ev[-1]))
+        keep = np.concatenate([np.arange(d)] + [d + 3 * j + np.arange(3) for j in range(len(det)) if det[j]])
+        drop = np.setdiff1d(np.arange(len(self.h)), keep)
+        J, h = self.J[np.ix_(keep, keep)], self.h[keep]
+        if drop.size:
+            Jkd = self.J[np.ix_(keep, drop)]
+            P = _pinv_psd(self.J[np.ix_(drop, drop)])
+            J = J - Jkd @ P @ Jkd.T
+            h = h - Jkd @ (P @ self.h[drop])
+        s = np.linalg.solve(0.5 * (J + J.T), h)
+        ids = [l for j, l in enumerate(self.landmarks) if det[j]]
+        return s[:d].reshape(self.N, 3), {l: s[d + 3 * k:d + 3 * k + 3] for k, l in enumerate(ids)}
+
+    def linearization_point(self, landmark: int, determined: dict[int, np.ndarray]) -> np.ndarray | None:
+        """Where a landmark's bearings are linearised (the rule of the extended filter and of iSAM2).
+
+        1. the estimator's own estimate, once its information determines the landmark;
+        2. before that, the triangulation of every ray it was seen along so far (from the
+           estimated camera centres of each view), once they have parallax
+           (:data:`~netfeat.estimation.measurements.MIN_PARALLAX_RATIO`);
+        3. before that (one view, or parallel rays), the point on its first ray at the
+           planner's distance (from the estimated camera centre to the planner's map point).
+        """
+        if landmark in determined:
+            return determined[landmark]
+        rays = self._rays.get(landmark, [])
+        if len(rays) >= 2:
+            c = np.array([r[0] for r in rays])
+            b = np.array([r[1] for r in rays])
+            if parallax_ratio(b) >= MIN_PARALLAX_RATIO:
+                return triangulate(c, b)
+        return self._first_guess.get(landmark)
+
+    def update_unit_bearings(self, observations, sigma_angle: float, map_points: dict[int, np.ndarray],
+                             camera_offset: np.ndarray | None = None) -> None:
+        """Extended update with unit bearings ``m`` (camera frame) of one time step.
+
+        Each residual ``e = B_m h(c, y)`` (:func:`~netfeat.estimation.measurements.bearing_residual`)
+        is linearised at the estimate before this step's bearings (robots: the team mean;
+        landmarks: :meth:`linearization_point`), ``e ~ e0 + H (s - s0)``, and fused as the linear
+        measurement ``H s = H s0 - e0 + v``, ``v ~ N(0, sigma_angle^2 I_2)``.
+
+        Parameters
+        ----------
+        observations : iterable of (robot, landmark, R (3, 3), m (3,))
+            World-from-camera rotation and measured unit bearing of each observation.
+        sigma_angle : float
+            Angular noise (radians) per tangent-plane axis.
+        map_points : dict[int, (3,) float array]
+            The planner's position of each observed landmark (only its distance is used, rule 3).
+        camera_offset : (N, 3) float array, optional
+            Camera positions relative to the robots in the camera frame (zero by default).
+        """
+        observations = list(observations)
+        if not observations:
+            return
+        mu, determined = self.joint_mean()
+        off = np.zeros((self.N, 3)) if camera_offset is None else np.asarray(camera_offset, dtype=float)
+        # Record this step's rays first, so that views of one step can triangulate together.
+        for i, l, R, m in observations:
+            c = mu[i] + R @ off[i]
+            b = R @ m
+            if l not in determined:
+                self._rays.setdefault(int(l), []).append((c, b))
+                if int(l) not in self._first_guess:
+                    self._first_guess[int(l)] = c + b * float(np.linalg.norm(map_points[l] - c))
+        lin = {int(l): self.linearization_point(int(l), determined) for _, l, _, _ in observations}
+        w = sigma_angle ** -2
+        for i, l, R, m in observations:
+            y0 = lin[int(l)]
+            e0, Hc, Hy = bearing_residual(mu[i] + R @ off[i], R, y0, m)
+            s = self._slot(int(l))
+            a = 3 * int(i)
+            z = Hc @ mu[i] + Hy @ y0 - e0  # pseudo-measurement of H s
+            for (r, Hr) in ((a, Hc), (s, Hy)):
+                self.h[r:r + 3] += w * Hr.T @ z
+                for (c_, Hc_) in ((a, Hc), (s, Hy)):
+                    self.J[r:r + 3, c_:c_ + 3] += w * Hr.T @ Hc_
 
     def team_information(self) -> tuple[np.ndarray, np.ndarray]:
         """Marginal information ``(H_t, b_t)`` of the team state (landmarks marginalised)."""

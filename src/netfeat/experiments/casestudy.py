@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..estimation import TeamFilter
+from .world import make_estimator, nonlinear_bearings
 from ..models.network import exponential_weights
 from ..models.vision import camera_centres, observation_jacobians
 from ..problem import Problem
@@ -123,7 +123,7 @@ class _Loop:
         S0 = sc.initial_std**2 * np.eye(3 * self.N)
         mu0 = reference_positions(sc, [0])[0]
         self.x = mu0 + stream(sc.seed, "initial").normal(0.0, sc.initial_std, size=mu0.shape)
-        self.filter = TeamFilter(mu0, S0)
+        self.filter = make_estimator(sc, mu0, S0)  # TeamFilter, or TeamISAM2 (sc.estimator)
         self.Q = np.kron(np.eye(self.N), sc.process_noise)
         self.t = 0
 
@@ -164,8 +164,12 @@ class _Loop:
                 if W[i, j] > MIN_WEIGHT * max(sc.alpha, np.finfo(float).tiny):
                     meas[(i, j)] = self.x[i] - self.x[j] + self.rng_meas.normal(0.0, W[i, j] ** -0.5, size=3)
         f.update_relative(W, meas)
+        if sc.world == "nonlinear":  # unit bearings from the true positions (experiments.world)
+            obs = nonlinear_bearings(sc, self.x, scene.camera_rotation[1], scene.camera_offset, self.landmarks,
+                                     chosen_ids, self.rng_meas)
+            f.update_unit_bearings(obs, sc.sigma_angle, {l: self.landmarks[l] for l in chosen_ids}, scene.camera_offset)
         # Bearings of the selected landmarks seen at t+1, with J = U R^T at the planned pose.
-        if len(chosen_ids):
+        elif len(chosen_ids):
             R = scene.camera_rotation[1]
             c = camera_centres(scene.positions[1:2], scene.camera_rotation[1:2], scene.camera_offset)[0]
             for l in chosen_ids:
@@ -178,6 +182,7 @@ class _Loop:
                 for i, Ji in zip(seen, J):
                     z = Ji @ (self.x[i] - self.landmarks[l]) + self.rng_meas.normal(0.0, sc.sigma_vision, size=3)
                     f.update_bearing(int(i), int(l), Ji, z, sc.sigma_vision)
+        f.commit()
         self.t += 1
 
 

@@ -39,7 +39,19 @@ from ..errors import ConfigError, InputError
 from ..models.geometry import rotation_zyx
 from .scene import Scene
 
-__all__ = ["PaperScenario", "reference_positions", "camera_rotations", "paper_landmarks", "window_scene", "stream"]
+__all__ = ["PaperScenario", "WORLDS", "ESTIMATORS", "TYPICAL_DISTANCE", "reference_positions", "camera_rotations", "paper_landmarks", "window_scene", "stream"]
+
+
+#: Values of ``PaperScenario.world`` and ``PaperScenario.estimator``.
+WORLDS = ("linear", "nonlinear")
+ESTIMATORS = ("filter", "isam2")
+
+#: ``D_TYP = mean(d^-2)^(-1/2)`` over the camera-landmark distances of every planned observation
+#: of the candidates of the default scenario (60 degree field of view, range 6; measured over
+#: steps 0, 10, ..., 190 of seed 0: mean distance 4.5, median 4.8, this average 3.40): the distance
+#: at which ``sigma_angle = sigma_vision / D_TYP`` gives the nonlinear world's bearings the same
+#: information, on average, as the linear world's.
+TYPICAL_DISTANCE = 3.4
 
 
 @dataclass(frozen=True)
@@ -84,6 +96,27 @@ class PaperScenario:
     seed : int
         Seed of the trial: landmarks, process noise, measurement noise and sampling draw
         from separate streams of it, so that methods with the same seed share the landmarks.
+    world : str
+        How the simulated bearings are made (the planner always uses the linear model):
+        ``"linear"`` draws them from the planner's linear model at the planned geometry
+        (the paper's setting); ``"nonlinear"`` measures unit bearings in the camera frame
+        from the *true* positions with angular noise ``sigma_angle`` on the tangent plane,
+        and a landmark behind the camera, outside the field of view or out of range at the
+        true position is not seen (:mod:`netfeat.estimation.measurements`).  "linear".
+    estimator : str
+        ``"filter"``: the team information filter (extended in the nonlinear world);
+        ``"isam2"``: GTSAM's iSAM2 smoother (needs ``pip install ".[gtsam]"``).  "filter".
+    sigma_angle : float
+        Angular noise of the nonlinear world, radians, per tangent-plane axis.  The linear
+        model's noise is a distance: ``z = U R^T (x - y)`` has magnitude ``d sin(angle)``, so
+        an angular error ``a`` at distance ``d`` is a linear error of about ``d a`` and one
+        bearing carries the information ``(I - b b^T) / sigma_vision^2`` in the linear world
+        and ``(I - b b^T) / (sigma_angle d)^2`` in the nonlinear one.  Both worlds describe the
+        same camera when ``sigma_angle = sigma_vision / D_TYP`` with ``D_TYP`` the distance at
+        which the information agrees on average, ``D_TYP = mean(d^-2)^(-1/2)`` over the
+        observations of the candidates: 3.4 for the default field of view (60 degrees) and
+        range (6) (:data:`TYPICAL_DISTANCE`).  The default 0.03 rad (1.7 degrees) is
+        ``0.1 / 3.4`` for ``sigma_vision = 0.1``; set it again when ``sigma_vision`` changes.
     """
 
     robots: int = 10
@@ -105,6 +138,9 @@ class PaperScenario:
     lazy_greedy: bool = True
     coherent_sampling: bool = True
     seed: int = 0
+    world: str = "linear"
+    estimator: str = "filter"
+    sigma_angle: float = 0.03
 
     def __post_init__(self) -> None:
         try:
@@ -116,6 +152,7 @@ class PaperScenario:
                 check_float(getattr(self, name), name, low=0.0, low_open=True)
             check_float(self.alpha, "alpha", low=0.0)
             check_float(self.beta, "beta", low=0.0)
+            check_float(self.sigma_angle, "sigma_angle", low=0.0, high=float(np.pi / 2), low_open=True)
             check_float(self.landmark_margin, "landmark_margin", low=0.0)
             check_float(self.fov_deg, "fov_deg", low=0.0, high=180.0, low_open=True, high_open=True)
         except InputError as exc:
@@ -123,6 +160,14 @@ class PaperScenario:
         for name in ("coherent_sampling", "lazy_greedy"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"The '{name}' parameter must be true or false; got {getattr(self, name)!r}.")
+        if self.world not in WORLDS:
+            raise ConfigError(f"The 'world' parameter must be one of {', '.join(WORLDS)}; got {self.world!r}.")
+        if self.estimator not in ESTIMATORS:
+            raise ConfigError(f"The 'estimator' parameter must be one of {', '.join(ESTIMATORS)}; got {self.estimator!r}.")
+        if self.estimator == "isam2":
+            from ..estimation.isam2 import require_gtsam
+
+            require_gtsam()  # one-line ConfigError naming the extra to install
         from ..measures import MEASURES
         from ..selection import SELECTORS
 

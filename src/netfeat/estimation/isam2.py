@@ -1,0 +1,287 @@
+"""GTSAM's iSAM2 as the case study's back end, beside the information filter.
+
+The factor graph holds every team position ``x(k, i)`` (a ``Point3`` per robot and step) and one
+``Point3`` per landmark *track* (a landmark selected again after a gap starts a new track, as in
+:class:`~netfeat.estimation.TeamFilter`):
+
+* the initial prior ``N(mu_0, Sigma_0)``: ``PriorFactorPoint3`` per robot (``Sigma_0`` block
+  diagonal), otherwise one linear ``CustomFactor`` over the whole team;
+* motion ``x(k+1, i) - x(k, i) = u_i + delta`` (eq. robot_dynamics_team): ``BetweenFactorPoint3``;
+* relative measurements ``x_i - x_j = xi_ij + zeta``, information ``w_ij I_3`` (eq. relative_meas):
+  ``BetweenFactorPoint3``;
+* bearings.  Linear world (eq. noisy_vision_model_ith_alt): ``z = J (x - y) + eta`` with
+  ``J = U R^T`` of rank 2; the factor keeps the two rows ``Q^T J`` with ``Q`` (3, 2) an orthonormal
+  basis of ``range(J)`` and the noise ``sigma I_2`` (the dropped row ``u^T z`` is pure noise, so
+  the information is exactly ``J^T J / sigma^2``).  Nonlinear world: the tangent-plane residual
+  ``B_m h(x + R x_c, y)`` of :func:`~netfeat.estimation.measurements.bearing_residual` with its
+  analytic Jacobians, noise ``sigma_angle I_2``.  GTSAM's ``BearingFactor3D`` needs a ``Pose3``,
+  and the robot states here are positions (the orientation is the planned one), so both bearing
+  factors are ``CustomFactor``.
+
+A landmark enters the graph (with its buffered bearing factors) only once they determine it:
+its information block ``sum_o A_o^T A_o`` has ``lambda_min > TRIANGULATION_RTOL * lambda_max``
+(linear world), or its rays have parallax (``MIN_PARALLAX_RATIO``, nonlinear world); its
+initial value is the least-squares point of those factors at the current robot estimates (the
+ray triangulation in the nonlinear world).  A track that ends before that is dropped: a single
+bearing of an unknown landmark carries no information about the robots, which is also what the
+filter's flat-prior Schur complement gives.  One ``ISAM2.update`` per time step
+(:meth:`TeamISAM2.commit`); the team's joint marginal covariance comes from
+``ISAM2.jointMarginalCovariance``.
+
+gtsam is imported when a :class:`TeamISAM2` is made, so that netfeat works without it;
+:func:`require_gtsam` raises a one-line :class:`~netfeat.errors.ConfigError` when it is missing.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from typing import Any
+
+import numpy as np
+
+from ..errors import ConfigError
+from .measurements import MIN_PARALLAX_RATIO, bearing_residual, parallax_ratio, triangulate
+
+__all__ = ["TeamISAM2", "require_gtsam", "gtsam_available", "bearing_factor", "linear_bearing_factor"]
+
+#: Admission of a landmark in the linear world: the same rule as the planner's triangulability
+#: test (``netfeat.models.vision.TRIANGULATION_RTOL``).
+TRIANGULATION_RTOL = 1e-6
+
+
+def gtsam_available() -> bool:
+    """Whether the optional ``gtsam`` package can be imported."""
+    return importlib.util.find_spec("gtsam") is not None
+
+
+def require_gtsam():
+    """Import and return ``gtsam``, or raise a one-line ConfigError saying what to install."""
+    if not gtsam_available():
+        raise ConfigError("estimator = \"isam2\" needs GTSAM: pip install \".[gtsam]\" (or pip install gtsam).")
+    import gtsam
+
+    return gtsam
+
+
+def linear_bearing_factor(gtsam, x_key: int, y_key: int, A: np.ndarray, b: np.ndarray, sigma: float):
+    """``CustomFactor`` with error ``A (x - y) - b`` (2,), noise ``sigma I_2``."""
+    A = np.array(A, dtype=float)
+    b = np.array(b, dtype=float)
+
+    def error(this, values, H):
+        if H is not None:
+            H[0] = A
+            H[1] = -A
+        return A @ (values.atPoint3(x_key) - values.atPoint3(y_key)) - b
+
+    return gtsam.CustomFactor(gtsam.noiseModel.Isotropic.Sigma(2, sigma), [x_key, y_key], error)
+
+
+def bearing_factor(gtsam, x_key: int, y_key: int, rotation: np.ndarray, measured: np.ndarray, sigma_angle: float,
+                   offset: np.ndarray | None = None):
+    """``CustomFactor`` with the tangent-plane residual ``B_m h(x + R x_c, y)`` (2,) and its analytic Jacobians."""
+    R = np.array(rotation, dtype=float)
+    m = np.array(measured, dtype=float)
+    shift = np.zeros(3) if offset is None else R @ np.asarray(offset, dtype=float)
+
+    def error(this, values, H):
+        e, Hc, Hy = bearing_residual(values.atPoint3(x_key) + shift, R, values.atPoint3(y_key), m)
+        if H is not None:
+            H[0] = Hc
+            H[1] = Hy
+        return e
+
+    return gtsam.CustomFactor(gtsam.noiseModel.Isotropic.Sigma(2, sigma_angle), [x_key, y_key], error)
+
+
+class _Track:
+    """A landmark track not yet in the graph: its buffered factors and what admits it."""
+
+    def __init__(self, key: int):
+        self.key = key
+        self.factors: list[Any] = []
+        self.info = np.zeros((3, 3))  # linear world: sum A^T A / sigma^2
+        self.rhs: list[tuple[int, np.ndarray, np.ndarray, float]] = []  # (robot key, A, b, sigma)
+        self.rays: list[tuple[np.ndarray, np.ndarray]] = []  # nonlinear world: (centre, direction)
+
+
+class TeamISAM2:
+    """iSAM2 over the team positions and the selected landmarks, with the filter's interface.
+
+    Parameters
+    ----------
+    mean : (N, 3) float array
+        Initial estimate ``mu_0``.
+    covariance : (3N, 3N) float array
+        Initial covariance ``Sigma_0``.
+    relinearize_threshold : float
+        ``ISAM2Params.relinearizeThreshold`` (GTSAM's default 0.1).
+    relinearize_skip : int
+        ``ISAM2Params.relinearizeSkip``: check for relinearization every that many updates
+        (1: at every update, so that the nonlinear world is relinearized at each step).
+    """
+
+    def __init__(self, mean: np.ndarray, covariance: np.ndarray, relinearize_threshold: float = 0.1,
+                 relinearize_skip: int = 1):
+        gtsam = require_gtsam()
+        self._g = gtsam
+        mean = np.asarray(mean, dtype=float)
+        self.N = mean.shape[0]
+        self.d = 3 * self.N
+        params = gtsam.ISAM2Params()
+        params.setRelinearizeThreshold(relinearize_threshold)
+        params.relinearizeSkip = int(relinearize_skip)
+        self.isam = gtsam.ISAM2(params)
+        self.k = 0
+        self.landmarks: list[int] = []  # ids of the tracked landmarks (pending or in the graph)
+        self._track: dict[int, int] = {}  # landmark id -> key of its current track
+        self._pending: dict[int, _Track] = {}
+        self._in_graph: set[int] = set()
+        self._next_track = 0
+        self._graph = gtsam.NonlinearFactorGraph()
+        self._values = gtsam.Values()
+        self._cache: tuple | None = None
+        self._mu = mean.copy()
+        cov = np.asarray(covariance, dtype=float)
+        keys = [self._x(0, i) for i in range(self.N)]
+        for i, key in enumerate(keys):
+            self._values.insert(key, mean[i])
+        mask = np.kron(np.eye(self.N), np.ones((3, 3))) == 0
+        if not np.any(cov[mask]):
+            for i, key in enumerate(keys):
+                self._graph.add(gtsam.PriorFactorPoint3(key, mean[i], gtsam.noiseModel.Gaussian.Covariance(cov[3 * i:3 * i + 3, 3 * i:3 * i + 3])))
+        else:
+            mu0 = mean.ravel()
+
+            def prior(this, values, H):
+                if H is not None:
+                    for j in range(self.N):
+                        Hj = np.zeros((self.d, 3))
+                        Hj[3 * j:3 * j + 3] = np.eye(3)
+                        H[j] = Hj
+                return np.concatenate([values.atPoint3(k) for k in keys]) - mu0
+
+            self._graph.add(gtsam.CustomFactor(gtsam.noiseModel.Gaussian.Covariance(cov), keys, prior))
+        self.commit()
+
+    # -- keys ------------------------------------------------------------------
+    def _x(self, k: int, i: int) -> int:
+        return self._g.symbol("x", self.N * k + i)
+
+    def _track_key(self, landmark: int) -> int:
+        if landmark not in self._track:
+            self._track[landmark] = self._g.symbol("l", self._next_track)
+            self._next_track += 1
+            self._pending[landmark] = _Track(self._track[landmark])
+            self.landmarks.append(int(landmark))
+        return self._track[landmark]
+
+    def _add_bearing(self, landmark: int, factor) -> _Track | None:
+        key = self._track_key(landmark)
+        if landmark in self._pending:
+            self._pending[landmark].factors.append(factor)
+            return self._pending[landmark]
+        self._graph.add(factor)
+        assert key in self._in_graph
+        return None
+
+    # -- the filter's interface ------------------------------------------------
+    def marginalize_landmarks(self, keep) -> None:
+        """End the track of every landmark not in ``keep`` (its variable stays in the smoother)."""
+        keep = set(int(k) for k in keep)
+        for l in [l for l in self.landmarks if l not in keep]:
+            self._pending.pop(l, None)
+            del self._track[l]
+        self.landmarks = [l for l in self.landmarks if l in keep]
+
+    def predict(self, control: np.ndarray, process_noise: np.ndarray, transition: np.ndarray | None = None) -> None:
+        """Motion step: ``BetweenFactorPoint3`` ``x(k+1, i) - x(k, i) = u_i`` with covariance ``Lambda_i``."""
+        if transition is not None and not np.array_equal(transition, np.eye(3)):
+            raise ConfigError("The iSAM2 back end supports the transition A = I only.")
+        g = self._g
+        u = np.asarray(control, dtype=float)
+        for i in range(self.N):
+            noise = g.noiseModel.Gaussian.Covariance(process_noise[3 * i:3 * i + 3, 3 * i:3 * i + 3])
+            self._graph.add(g.BetweenFactorPoint3(self._x(self.k, i), self._x(self.k + 1, i), u[i], noise))
+            self._values.insert(self._x(self.k + 1, i), self._mu[i] + u[i])
+        self._mu = self._mu + u
+        self.k += 1
+
+    def update_relative(self, weights: np.ndarray, measurements: dict[tuple[int, int], np.ndarray]) -> None:
+        """``x_i - x_j = xi_ij`` with information ``w_ij I_3``: ``BetweenFactorPoint3(x_j, x_i, xi_ij)``."""
+        g = self._g
+        for (i, j), xi in measurements.items():
+            noise = g.noiseModel.Isotropic.Sigma(3, float(weights[i, j]) ** -0.5)
+            self._graph.add(g.BetweenFactorPoint3(self._x(self.k, j), self._x(self.k, i), np.asarray(xi, dtype=float), noise))
+
+    def update_bearing(self, robot: int, landmark: int, jacobian: np.ndarray, z: np.ndarray, sigma: float) -> None:
+        """Linear bearing ``z = J (x - y) + eta``: the two rows of ``range(J)``, noise ``sigma I_2``."""
+        U, sv, _ = np.linalg.svd(jacobian)
+        Q = U[:, :2]  # range(J): J = U R^T has rank 2
+        A, b = Q.T @ jacobian, Q.T @ z
+        xk = self._x(self.k, int(robot))
+        key = self._track_key(int(landmark))
+        tr = self._add_bearing(int(landmark), linear_bearing_factor(self._g, xk, key, A, b, sigma))
+        if tr is not None:
+            tr.info += A.T @ A / sigma**2
+            tr.rhs.append((xk, A, b, sigma))
+
+    def update_unit_bearings(self, observations, sigma_angle: float, map_points: dict[int, np.ndarray],
+                             camera_offset: np.ndarray | None = None) -> None:
+        """Nonlinear bearings: one :func:`bearing_factor` per ``(robot, landmark, R, m)``."""
+        off = np.zeros((self.N, 3)) if camera_offset is None else np.asarray(camera_offset, dtype=float)
+        for i, l, R, m in observations:
+            xk = self._x(self.k, int(i))
+            key = self._track_key(int(l))
+            tr = self._add_bearing(int(l), bearing_factor(self._g, xk, key, R, m, sigma_angle, off[int(i)]))
+            if tr is not None:
+                tr.rays.append((self._mu[int(i)] + R @ off[int(i)], R @ m))
+
+    def _admit(self) -> None:
+        """Move every pending track that its factors now determine into the graph."""
+        for l, tr in list(self._pending.items()):
+            y0 = None
+            if tr.rhs:
+                ev = np.linalg.eigvalsh(tr.info)
+                if ev[-1] > 0 and ev[0] > TRIANGULATION_RTOL * ev[-1]:
+                    # Least-squares point of the linear factors at the current robot estimates.
+                    rhs = sum(A.T @ (A @ self._point(xk) - b) / s**2 for xk, A, b, s in tr.rhs)
+                    y0 = np.linalg.solve(tr.info, rhs)
+            elif len(tr.rays) >= 2:
+                b = np.array([r[1] for r in tr.rays])
+                if parallax_ratio(b) >= MIN_PARALLAX_RATIO:
+                    y0 = triangulate(np.array([r[0] for r in tr.rays]), b)
+            if y0 is None:
+                continue
+            for f in tr.factors:
+                self._graph.add(f)
+            self._values.insert(tr.key, y0)
+            self._in_graph.add(tr.key)
+            del self._pending[l]
+
+    def _point(self, key: int) -> np.ndarray:
+        if self._values.exists(key):
+            return self._values.atPoint3(key)
+        return self.isam.calculateEstimatePoint3(key)
+
+    def commit(self) -> None:
+        """The step's single ``ISAM2.update`` with every factor and variable added since the last one."""
+        self._admit()
+        self.isam.update(self._graph, self._values)
+        self._graph = self._g.NonlinearFactorGraph()
+        self._values = self._g.Values()
+        self._cache = None
+        est = self.isam.calculateBestEstimate()
+        self._mu = np.array([est.atPoint3(self._x(self.k, i)) for i in range(self.N)])
+
+    def estimate(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(mu_t (N, 3), Sigma_t (3N, 3N), H_t (3N, 3N))``: the current team's iSAM2 marginal."""
+        if self._cache is None:
+            keys = [self._x(self.k, i) for i in range(self.N)]
+            jm = self.isam.jointMarginalCovariance(keys)
+            cov = np.block([[jm.at(a, b) for b in keys] for a in keys])
+            cov = 0.5 * (cov + cov.T)
+            H = np.linalg.inv(cov)
+            self._cache = (self._mu.copy(), cov, 0.5 * (H + H.T))
+        mu, cov, H = self._cache
+        return mu.copy(), cov.copy(), H.copy()

@@ -1,0 +1,125 @@
+"""The nonlinear camera: unit bearings with angular noise, their residual, Jacobians and triangulation.
+
+A camera at centre ``c`` with world-from-camera rotation ``R`` sees a landmark ``y`` along the
+unit bearing (camera frame)
+
+    h(c, y) = R^T (y - c) / ||y - c||.
+
+The measurement is ``m = exp_u(n)``: the true bearing ``u = h(c, y)`` moved along the great
+circle by the tangent-plane noise ``n = B_u^T xi``, ``xi ~ N(0, sigma_angle^2 I_2)`` (``B_u``
+(2, 3): an orthonormal basis of the plane orthogonal to ``u``), so that the angle between ``m``
+and ``u`` is ``||xi||``.  The estimators use the residual on the tangent plane of the
+*measurement*
+
+    e(c, y) = B_m h(c, y)        (2,),   e = -xi + O(|xi|^2) at the truth,
+
+with noise ``sigma_angle^2 I_2`` and the analytic Jacobians (``b = (y - c) / d``, ``d = ||y - c||``)
+
+    de/dy = B_m R^T (I - b b^T) / d,     de/dc = -de/dy.
+
+Its information about ``y`` is ``R B_m^T B_m R^T / (sigma d)^2 ~ (I - b b^T) / (sigma d)^2``:
+the linear model's ``(I - b b^T) / sigma_vision^2`` (eq. noisy_vision_model_ith_alt) with
+``sigma_vision = sigma_angle d`` (see ``PaperScenario.sigma_angle``).
+
+Everything here is pure numpy; the filter and the iSAM2 back end use the same residual.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "tangent_basis",
+    "bearing",
+    "perturb_bearing",
+    "bearing_residual",
+    "triangulate",
+    "parallax_ratio",
+    "MIN_PARALLAX_RATIO",
+]
+
+#: A landmark is initialised by triangulation only when its rays have parallax:
+#: ``lambda_min / lambda_max`` of ``sum_o (I - b_o b_o^T)`` above this.  For two rays at angle
+#: ``phi`` the ratio is about ``(1 - cos phi) / 2``: 1e-4 asks for about 1.6 degrees, below which
+#: the depth of a triangulated point is too uncertain to linearise at.
+MIN_PARALLAX_RATIO = 1e-4
+
+
+def tangent_basis(u: np.ndarray) -> np.ndarray:
+    """Orthonormal basis ``B`` (2, 3) of the plane orthogonal to the unit vector ``u`` (3,).
+
+    Deterministic in ``u`` (the same ``u`` always gives the same basis): the first row is
+    ``u x a`` normalised, with ``a`` the coordinate axis least aligned with ``u``.
+    """
+    u = np.asarray(u, dtype=float)
+    a = np.zeros(3)
+    a[int(np.argmin(np.abs(u)))] = 1.0
+    e1 = np.cross(u, a)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(u, e1)
+    return np.stack([e1, e2])
+
+
+def bearing(centre: np.ndarray, rotation: np.ndarray, landmark: np.ndarray) -> tuple[np.ndarray, float]:
+    """``(h, d)``: the unit bearing ``R^T (y - c) / d`` (3,) in the camera frame and the distance ``d``."""
+    w = np.asarray(landmark, dtype=float) - np.asarray(centre, dtype=float)
+    d = float(np.linalg.norm(w))
+    return rotation.T @ (w / d), d
+
+
+def perturb_bearing(u: np.ndarray, sigma_angle: float, rng: np.random.Generator) -> np.ndarray:
+    """``exp_u(B_u^T xi)`` with ``xi ~ N(0, sigma_angle^2 I_2)``: a unit vector at angle ``||xi||`` from ``u``."""
+    xi = rng.normal(0.0, sigma_angle, size=2)
+    n = tangent_basis(u).T @ xi
+    a = float(np.linalg.norm(n))
+    if a == 0.0:
+        return np.array(u, dtype=float)
+    m = np.cos(a) * u + np.sin(a) * (n / a)
+    return m / np.linalg.norm(m)
+
+
+def bearing_residual(
+    centre: np.ndarray, rotation: np.ndarray, landmark: np.ndarray, measured: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Residual ``e = B_m h(c, y)`` (2,) and its Jacobians ``de/dc``, ``de/dy`` (2, 3) each.
+
+    Parameters
+    ----------
+    centre : (3,) float array
+        Camera centre ``c`` (the robot position when the camera sits at the robot).
+    rotation : (3, 3) float array
+        World-from-camera rotation ``R``.
+    landmark : (3,) float array
+        Landmark position ``y``.
+    measured : (3,) float array
+        The measured unit bearing ``m`` (camera frame).
+    """
+    B = tangent_basis(measured)
+    w = np.asarray(landmark, dtype=float) - np.asarray(centre, dtype=float)
+    d = float(np.linalg.norm(w))
+    b = w / d
+    Hy = B @ rotation.T @ (np.eye(3) - np.outer(b, b)) / d
+    return B @ (rotation.T @ b), -Hy, Hy
+
+
+def parallax_ratio(directions: np.ndarray) -> float:
+    """``lambda_min / lambda_max`` of ``sum_o (I - b_o b_o^T)`` for unit world directions (k, 3)."""
+    b = np.asarray(directions, dtype=float)
+    S = len(b) * np.eye(3) - b.T @ b
+    ev = np.linalg.eigvalsh(S)
+    return float(ev[0] / ev[-1]) if ev[-1] > 0 else 0.0
+
+
+def triangulate(centres: np.ndarray, directions: np.ndarray) -> np.ndarray:
+    """Least-squares intersection of rays ``c_o + s b_o``: ``argmin_y sum_o ||(I - b_o b_o^T)(y - c_o)||^2``.
+
+    Parameters
+    ----------
+    centres : (k, 3) float array
+    directions : (k, 3) float array
+        Unit world directions ``b_o = R_o m_o``; needs two non-parallel rays.
+    """
+    c = np.asarray(centres, dtype=float)
+    b = np.asarray(directions, dtype=float)
+    P = np.eye(3)[None] - b[:, :, None] * b[:, None, :]
+    return np.linalg.solve(P.sum(axis=0), np.einsum("kab,kb->a", P, c))
