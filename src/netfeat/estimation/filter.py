@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .measurements import MIN_PARALLAX_RATIO, bearing_residual, parallax_ratio, triangulate
+from .measurements import MIN_PARALLAX_RATIO, bearing_residual, initial_point
 
 __all__ = ["TeamFilter"]
 
@@ -184,13 +184,14 @@ class TeamFilter:
         ids = [l for j, l in enumerate(self.landmarks) if det[j]]
         return s[:d].reshape(self.N, 3), {l: s[d + 3 * k:d + 3 * k + 3] for k, l in enumerate(ids)}
 
-    def linearization_point(self, landmark: int, determined: dict[int, np.ndarray]) -> np.ndarray | None:
+    def linearization_point(self, landmark: int, determined: dict[int, np.ndarray],
+                            sigma_angle: float = 0.0) -> np.ndarray | None:
         """Where a landmark's bearings are linearised (the rule of the extended filter and of iSAM2).
 
         1. the estimator's own estimate, once its information determines the landmark;
         2. before that, the triangulation of every ray it was seen along so far (from the
-           estimated camera centres of each view), once they have parallax
-           (:data:`~netfeat.estimation.measurements.MIN_PARALLAX_RATIO`);
+           estimated camera centres of each view), once they have parallax beyond the noise
+           and the point lies in front of them (:func:`~netfeat.estimation.measurements.initial_point`);
         3. before that (one view, or parallel rays), the point on its first ray at the
            planner's distance (from the estimated camera centre to the planner's map point).
         """
@@ -198,10 +199,9 @@ class TeamFilter:
             return determined[landmark]
         rays = self._rays.get(landmark, [])
         if len(rays) >= 2:
-            c = np.array([r[0] for r in rays])
-            b = np.array([r[1] for r in rays])
-            if parallax_ratio(b) >= MIN_PARALLAX_RATIO:
-                return triangulate(c, b)
+            y = initial_point(np.array([r[0] for r in rays]), np.array([r[1] for r in rays]), sigma_angle)
+            if y is not None:
+                return y
         return self._first_guess.get(landmark)
 
     def update_unit_bearings(self, observations, sigma_angle: float, map_points: dict[int, np.ndarray],
@@ -237,7 +237,7 @@ class TeamFilter:
                 self._rays.setdefault(int(l), []).append((c, b))
                 if int(l) not in self._first_guess:
                     self._first_guess[int(l)] = c + b * float(np.linalg.norm(map_points[l] - c))
-        lin = {int(l): self.linearization_point(int(l), determined) for _, l, _, _ in observations}
+        lin = {int(l): self.linearization_point(int(l), determined, sigma_angle) for _, l, _, _ in observations}
         w = sigma_angle ** -2
         for i, l, R, m in observations:
             y0 = lin[int(l)]

@@ -20,7 +20,8 @@ The factor graph holds every team position ``x(k, i)`` (a ``Point3`` per robot a
 
 A landmark enters the graph (with its buffered bearing factors) only once they determine it:
 its information block ``sum_o A_o^T A_o`` has ``lambda_min > TRIANGULATION_RTOL * lambda_max``
-(linear world), or its rays have parallax (``MIN_PARALLAX_RATIO``, nonlinear world); its
+(linear world), or its rays have parallax beyond the noise and meet in front of the cameras
+(:func:`~netfeat.estimation.measurements.initial_point`, nonlinear world); its
 initial value is the least-squares point of those factors at the current robot estimates (the
 ray triangulation in the nonlinear world).  A track that ends before that is dropped: a single
 bearing of an unknown landmark carries no information about the robots, which is also what the
@@ -40,7 +41,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
-from .measurements import MIN_PARALLAX_RATIO, bearing_residual, parallax_ratio, triangulate
+from .measurements import bearing_residual, initial_point
 
 __all__ = ["TeamISAM2", "require_gtsam", "gtsam_available", "bearing_factor", "linear_bearing_factor"]
 
@@ -103,6 +104,7 @@ class _Track:
         self.info = np.zeros((3, 3))  # linear world: sum A^T A / sigma^2
         self.rhs: list[tuple[int, np.ndarray, np.ndarray, float]] = []  # (robot key, A, b, sigma)
         self.rays: list[tuple[np.ndarray, np.ndarray]] = []  # nonlinear world: (centre, direction)
+        self.sigma_angle = 0.0
 
 
 class TeamISAM2:
@@ -119,10 +121,18 @@ class TeamISAM2:
     relinearize_skip : int
         ``ISAM2Params.relinearizeSkip``: check for relinearization every that many updates
         (1: at every update, so that the nonlinear world is relinearized at each step).
+    landmark_prior_std : float, optional
+        Nonlinear world only: a ``PriorFactorPoint3`` of this standard deviation at the
+        triangulated point of each landmark entering the graph.  The case study passes the
+        camera range (a landmark that was seen lies within ``max_range`` of the camera): without
+        it a landmark seen from two nearby views only can drift to infinity when the robot
+        estimates move (its depth is then unobservable and Gauss-Newton diverges; GTSAM reports
+        an indeterminate system).  Its information, ``1 / max_range^2`` (0.03 for range 6), is
+        small beside a bearing's ``1 / (sigma_angle d)^2`` (about 70).
     """
 
     def __init__(self, mean: np.ndarray, covariance: np.ndarray, relinearize_threshold: float = 0.1,
-                 relinearize_skip: int = 1):
+                 relinearize_skip: int = 1, landmark_prior_std: float | None = None):
         gtsam = require_gtsam()
         self._g = gtsam
         mean = np.asarray(mean, dtype=float)
@@ -132,6 +142,7 @@ class TeamISAM2:
         params.setRelinearizeThreshold(relinearize_threshold)
         params.relinearizeSkip = int(relinearize_skip)
         self.isam = gtsam.ISAM2(params)
+        self.landmark_prior_std = landmark_prior_std
         self.k = 0
         self.landmarks: list[int] = []  # ids of the tracked landmarks (pending or in the graph)
         self._track: dict[int, int] = {}  # landmark id -> key of its current track
@@ -236,6 +247,7 @@ class TeamISAM2:
             tr = self._add_bearing(int(l), bearing_factor(self._g, xk, key, R, m, sigma_angle, off[int(i)]))
             if tr is not None:
                 tr.rays.append((self._mu[int(i)] + R @ off[int(i)], R @ m))
+                tr.sigma_angle = float(sigma_angle)
 
     def _admit(self) -> None:
         """Move every pending track that its factors now determine into the graph."""
@@ -248,9 +260,16 @@ class TeamISAM2:
                     rhs = sum(A.T @ (A @ self._point(xk) - b) / s**2 for xk, A, b, s in tr.rhs)
                     y0 = np.linalg.solve(tr.info, rhs)
             elif len(tr.rays) >= 2:
-                b = np.array([r[1] for r in tr.rays])
-                if parallax_ratio(b) >= MIN_PARALLAX_RATIO:
-                    y0 = triangulate(np.array([r[0] for r in tr.rays]), b)
+                y0 = initial_point(np.array([r[0] for r in tr.rays]), np.array([r[1] for r in tr.rays]), tr.sigma_angle)
+                if y0 is not None:
+                    # The factors linearised there must determine the point, as GTSAM will need.
+                    info = sum(Hy.T @ Hy for Hy in (bearing_residual(c, np.eye(3), y0, b)[2] for c, b in tr.rays))
+                    ev = np.linalg.eigvalsh(info)
+                    if not ev[0] > TRIANGULATION_RTOL * ev[-1]:
+                        y0 = None
+                if y0 is not None and self.landmark_prior_std is not None:
+                    tr.factors.append(self._g.PriorFactorPoint3(
+                        tr.key, y0, self._g.noiseModel.Isotropic.Sigma(3, float(self.landmark_prior_std))))
             if y0 is None:
                 continue
             for f in tr.factors:

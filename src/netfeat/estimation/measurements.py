@@ -36,6 +36,8 @@ __all__ = [
     "triangulate",
     "parallax_ratio",
     "MIN_PARALLAX_RATIO",
+    "PARALLAX_SIGMAS",
+    "initial_point",
 ]
 
 #: A landmark is initialised by triangulation only when its rays have parallax:
@@ -43,6 +45,12 @@ __all__ = [
 #: ``phi`` the ratio is about ``(1 - cos phi) / 2``: 1e-4 asks for about 1.6 degrees, below which
 #: the depth of a triangulated point is too uncertain to linearise at.
 MIN_PARALLAX_RATIO = 1e-4
+
+
+#: With angular noise ``sigma_angle`` two rays of the *same* point differ by about
+#: ``sqrt(2) sigma_angle`` even without any baseline, so parallax counts only beyond
+#: ``PARALLAX_SIGMAS * sigma_angle`` (ratio ``(PARALLAX_SIGMAS sigma_angle)^2 / 4``).
+PARALLAX_SIGMAS = 3.0
 
 
 def tangent_basis(u: np.ndarray) -> np.ndarray:
@@ -123,3 +131,21 @@ def triangulate(centres: np.ndarray, directions: np.ndarray) -> np.ndarray:
     b = np.asarray(directions, dtype=float)
     P = np.eye(3)[None] - b[:, :, None] * b[:, None, :]
     return np.linalg.solve(P.sum(axis=0), np.einsum("kab,kb->a", P, c))
+
+
+def initial_point(centres: np.ndarray, directions: np.ndarray, sigma_angle: float = 0.0) -> np.ndarray | None:
+    """The triangulated point of the rays if they determine it, else None.
+
+    Needs two rays or more whose parallax ratio (:func:`parallax_ratio`) is at least
+    ``max(MIN_PARALLAX_RATIO, (PARALLAX_SIGMAS sigma_angle)^2 / 4)`` and a point in front of
+    every ray (positive depth).
+    """
+    if len(directions) < 2:
+        return None
+    b = np.asarray(directions, dtype=float)
+    if parallax_ratio(b) < max(MIN_PARALLAX_RATIO, (PARALLAX_SIGMAS * sigma_angle) ** 2 / 4):
+        return None
+    y = triangulate(centres, b)
+    if np.any(np.einsum("ka,ka->k", y[None] - np.asarray(centres, dtype=float), b) <= 0):
+        return None
+    return y

@@ -27,7 +27,8 @@ def make_estimator(sc: PaperScenario, mean: np.ndarray, covariance: np.ndarray):
     if sc.estimator == "isam2":
         from ..estimation.isam2 import TeamISAM2
 
-        return TeamISAM2(mean, covariance)
+        # A weak prior of the camera range on each landmark of the nonlinear world (see TeamISAM2).
+        return TeamISAM2(mean, covariance, landmark_prior_std=sc.max_range if sc.world == "nonlinear" else None)
     return TeamFilter(mean, covariance)
 
 

@@ -1,0 +1,300 @@
+"""The paper's claims re-checked in the nonlinear world and with iSAM2 (issue 14).
+
+Three pieces for the run report, ``summary.json`` and ``netfeat bench``:
+
+* :func:`nonlinear_claims` (pure): from the :class:`~netfeat.experiments.casestudy.TrialResult`
+  list of one or more runs, per ``(world, estimator)``: leverage and greedy against uniform on
+  theta and psi (paired by seed, 95% t intervals of the difference), covariance against beta,
+  and consistency as ANEES with its chi-square interval (how optimistic the estimator is);
+* :func:`claims_markdown`: the report section's markdown lines, the worlds and estimators side
+  by side for the same seeds;
+* :func:`time_estimators`: milliseconds per loop step of the filter and of iSAM2 at a given
+  size (the paper's by default).
+
+``python -m netfeat.experiments.nonlinear --seeds 3 --json out.json`` runs every
+``(world, estimator)`` combination and prints the section.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from typing import Any, Iterable
+
+import numpy as np
+from scipy import stats
+
+from ..scenarios.paper import PaperScenario
+from .casestudy import TrialResult
+
+__all__ = ["nonlinear_claims", "claims_markdown", "time_estimators", "anees_interval", "run_combinations"]
+
+#: Two-sided level of every interval in this section.
+LEVEL = 0.95
+
+
+def anees_interval(dof: int, runs: int, level: float = LEVEL) -> tuple[float, float]:
+    """``level`` interval of the average NEES of ``runs`` independent consistent runs: chi2(runs dof) / runs."""
+    a = (1 - level) / 2
+    return float(stats.chi2.ppf(a, runs * dof) / runs), float(stats.chi2.ppf(1 - a, runs * dof) / runs)
+
+
+def _paired(diff: np.ndarray) -> dict[str, Any]:
+    """Mean of per-seed differences with its two-sided 95% t interval (None with one seed)."""
+    n = len(diff)
+    mean = float(diff.mean())
+    if n < 2:
+        return {"mean": mean, "ci_95": None, "seeds": n}
+    half = float(stats.t.ppf(0.5 + LEVEL / 2, n - 1) * diff.std(ddof=1) / np.sqrt(n))
+    return {"mean": mean, "ci_95": [mean - half, mean + half], "seeds": n}
+
+
+def _label(sc: PaperScenario) -> str:
+    return f"{sc.world}/{sc.estimator}"
+
+
+def nonlinear_claims(results: Iterable[TrialResult], beta: float | None = None,
+                     connectivity_method: str = "leverage") -> dict[str, Any]:
+    """The claims per ``"world/estimator"`` (see module docstring).
+
+    Parameters
+    ----------
+    results : iterable of TrialResult
+        Trials of any mix of worlds and estimators; the methods are compared at ``beta``.
+    beta : float, optional
+        Comparison beta (default: the beta of the first trial, which is the run's
+        ``scenario.beta``).
+    connectivity_method : str
+        The method whose trials at several betas test "covariance against beta".
+
+    Returns
+    -------
+    dict
+        ``{label: {"methods": {m: {"mean_theta", "mean_psi", "seeds"}},
+        "vs_uniform": {m: {"theta": {...}, "psi": {...}}}, "covariance_vs_beta": {...},
+        "anees": {...}}}``.  ``vs_uniform[m][q]`` has the per-seed paired difference
+        ``m - uniform`` (``mean``, ``ci_95``), the ratio of the means and the verdicts
+        ``beats_uniform`` (mean difference < 0) and ``beats_uniform_95`` (the whole interval
+        below 0).  ``anees`` pools the final-step NEES of every trial (independent runs):
+        ``final`` against ``interval_95`` (chi2(R dof) / R), ``consistent``, and the optimism
+        ``final_over_dof`` and ``mean_over_dof`` (NEES / dof averaged over runs and steps 1..T;
+        1 for a consistent estimator, above 1 when its covariance is too small).
+    """
+    results = list(results)
+    if not results:
+        return {}
+    beta0 = float(results[0].scenario.beta if beta is None else beta)
+    out: dict[str, Any] = {}
+    for label in sorted({_label(r.scenario) for r in results}):
+        rs = [r for r in results if _label(r.scenario) == label]
+        at = [r for r in rs if float(r.scenario.beta) == beta0]
+        methods: dict[str, dict[str, Any]] = {}
+        per_seed: dict[str, dict[int, tuple[float, float]]] = {}
+        for r in at:
+            per_seed.setdefault(r.scenario.method, {})[int(r.scenario.seed)] = (float(r.theta[1:].mean()), float(r.psi[1:].mean()))
+        for m, d in per_seed.items():
+            v = np.array(list(d.values()))
+            methods[m] = {"mean_theta": float(v[:, 0].mean()), "mean_psi": float(v[:, 1].mean()), "seeds": sorted(d)}
+        vs: dict[str, Any] = {}
+        if "uniform" in per_seed:
+            U = per_seed["uniform"]
+            for m in (m for m in per_seed if m != "uniform"):
+                seeds = sorted(set(per_seed[m]) & set(U))
+                if not seeds:
+                    continue
+                row = {}
+                for q, name in ((0, "theta"), (1, "psi")):
+                    a = np.array([per_seed[m][s][q] for s in seeds])
+                    b = np.array([U[s][q] for s in seeds])
+                    p = _paired(a - b)
+                    p["ratio"] = float(a.mean() / b.mean())
+                    p["beats_uniform"] = bool(p["mean"] < 0)
+                    p["beats_uniform_95"] = bool(p["ci_95"] is not None and p["ci_95"][1] < 0)
+                    row[name] = p
+                vs[m] = row
+        conn = {}
+        for r in rs:
+            if r.scenario.method == connectivity_method:
+                conn.setdefault(float(r.scenario.beta), []).append(float(r.spectral[1:].mean()))
+        betas = sorted(conn)
+        spec = [float(np.mean(conn[b])) for b in betas]
+        final = np.array([r.nees[-1] for r in rs])
+        dof = 3 * rs[0].scenario.robots
+        lo, hi = anees_interval(dof, len(final))
+        out[label] = {
+            "world": rs[0].scenario.world,
+            "estimator": rs[0].scenario.estimator,
+            "sigma_angle": float(rs[0].scenario.sigma_angle),
+            "comparison_beta": beta0,
+            "methods": methods,
+            "vs_uniform": vs,
+            "covariance_vs_beta": {
+                "method": connectivity_method,
+                "betas": betas,
+                "mean_spectral": spec,
+                "spectral_increases_with_beta": bool(len(spec) > 1 and all(a < b for a, b in zip(spec, spec[1:]))),
+            },
+            "anees": {
+                "runs": int(len(final)),
+                "dof": dof,
+                "final": float(final.mean()),
+                "interval_95": [lo, hi],
+                "consistent": bool(lo <= final.mean() <= hi),
+                "final_over_dof": float(final.mean() / dof),
+                "mean_over_dof": float(np.mean([r.nees[1:].mean() for r in rs]) / dof),
+            },
+        }
+    return out
+
+
+def _ci(p: dict[str, Any]) -> str:
+    if p["ci_95"] is None:
+        return f"{p['mean']:+.3g}"
+    return f"{p['mean']:+.3g} [{p['ci_95'][0]:+.3g}, {p['ci_95'][1]:+.3g}]"
+
+
+def claims_markdown(claims: dict[str, Any]) -> list[str]:
+    """Markdown lines of the report section for :func:`nonlinear_claims` output (worlds side by side)."""
+    if not claims:
+        return []
+    labels = list(claims)
+    lines = ["## Linear and nonlinear worlds, filter and iSAM2", ""]
+    lines.append("Same seeds in every column. The difference to uniform is paired by seed, mean and 95% t interval "
+                 "(negative: better than uniform).")
+    lines.append("")
+    methods = sorted({m for c in claims.values() for m in c["methods"]}, key=lambda m: (m == "uniform", m))
+    for q, key in (("theta", "mean_theta"), ("psi", "mean_psi")):
+        lines.append(f"| {q} (mean over steps) | " + " | ".join(labels) + " |")
+        lines.append("|---|" + "---|" * len(labels))
+        for m in methods:
+            cells = []
+            for lab in labels:
+                c = claims[lab]
+                if m not in c["methods"]:
+                    cells.append("-")
+                    continue
+                cell = f"{c['methods'][m][key]:.4g}"
+                if m in c["vs_uniform"]:
+                    cell += f"; vs uniform {_ci(c['vs_uniform'][m][q])}"
+                cells.append(cell)
+            lines.append(f"| {m} | " + " | ".join(cells) + " |")
+        lines.append("")
+    lines.append("| consistency | " + " | ".join(labels) + " |")
+    lines.append("|---|" + "---|" * len(labels))
+    lines.append("| final ANEES (95% interval) | " + " | ".join(
+        f"{claims[l]['anees']['final']:.3g} ({claims[l]['anees']['interval_95'][0]:.3g}-{claims[l]['anees']['interval_95'][1]:.3g})"
+        for l in labels) + " |")
+    lines.append("| ANEES / dof, final; over all steps | " + " | ".join(
+        f"{claims[l]['anees']['final_over_dof']:.2f}; {claims[l]['anees']['mean_over_dof']:.2f}" for l in labels) + " |")
+    lines.append("| covariance falls as connectivity rises | " + " | ".join(
+        ("yes" if claims[l]["covariance_vs_beta"]["spectral_increases_with_beta"] else
+         ("n/a" if len(claims[l]["covariance_vs_beta"]["betas"]) < 2 else "no")) for l in labels) + " |")
+    lines.append("")
+    for lab in labels:
+        c = claims[lab]
+        verdicts = []
+        for m, row in c["vs_uniform"].items():
+            for q in ("theta", "psi"):
+                p = row[q]
+                word = "beats" if p["beats_uniform_95"] else ("is ahead of, within noise," if p["beats_uniform"] else "does not beat")
+                verdicts.append(f"{m} {word} uniform on {q} (ratio {p['ratio']:.2f})")
+        a = c["anees"]
+        cons = ("consistent" if a["consistent"] else
+                f"{'optimistic' if a['final_over_dof'] > 1 else 'pessimistic'} by a factor {a['final_over_dof']:.2f} at the final step")
+        lines.append(f"- **{lab}** (sigma_angle = {c['sigma_angle']:g} rad): " + "; ".join(verdicts)
+                     + f". ANEES over {a['runs']} runs: {cons}.")
+    lines.append("")
+    return lines
+
+
+def time_estimators(steps: int | None = None, seed: int = 0, method: str = "leverage", world: str = "linear",
+                    **scenario) -> dict[str, Any]:
+    """Milliseconds per loop step of the filter and of iSAM2 in one trial each, same scenario.
+
+    The estimator's share of a step is the bearing/relative fusion, the motion step and the
+    team marginal (``TrialResult.filter_seconds``).  Runs the whole trial (``steps``, the
+    scenario's by default), because iSAM2's graph grows with time.
+
+    Returns
+    -------
+    dict
+        ``{"filter_ms", "isam2_ms"}`` (mean per step), ``"filter_ms_median"``,
+        ``"isam2_ms_median"``, ``"isam2_ms_last_quarter"``, ``"ratio"`` (isam2 / filter, means),
+        ``"step_ms"`` (the whole loop step of the filter run, for scale) and the scenario size.
+    """
+    from .._linalg import blas_threads
+    from .casestudy import _simulate
+
+    base = PaperScenario(method=method, seed=seed, world=world, **scenario)
+    if steps is not None:
+        base = base.replace(steps=steps)
+    out: dict[str, Any] = {"robots": base.robots, "horizon": base.horizon, "steps": base.steps, "world": world}
+    with blas_threads(1):
+        for est in ("filter", "isam2"):
+            r = _simulate(base.replace(estimator=est), 0)
+            ms = r.filter_seconds * 1e3
+            out[f"{est}_ms"] = float(ms.mean())
+            out[f"{est}_ms_median"] = float(np.median(ms))
+            out[f"{est}_ms_last_quarter"] = float(ms[3 * len(ms) // 4:].mean())
+            if est == "filter":
+                out["step_ms"] = float((r.filter_seconds + r.selection_seconds + r.build_seconds).mean() * 1e3)
+    out["ratio"] = out["isam2_ms"] / out["filter_ms"]
+    return out
+
+
+def run_combinations(base: PaperScenario, seeds: int, methods=("leverage", "greedy", "uniform"),
+                     combos=(("linear", "filter"), ("nonlinear", "filter"), ("nonlinear", "isam2")),
+                     betas: tuple[float, ...] = (), workers: int = 1) -> list[TrialResult]:
+    """Every method x seed (and the leverage trials at ``betas``) for each ``(world, estimator)``."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from .casestudy import simulate
+
+    trials = []
+    for w, e in combos:
+        for s in range(seeds):
+            for m in methods:
+                trials.append(base.replace(world=w, estimator=e, method=m, seed=base.seed + s))
+            for b in betas:
+                if float(b) != float(base.beta):
+                    trials.append(base.replace(world=w, estimator=e, method="leverage", beta=float(b), seed=base.seed + s))
+    if workers <= 1:
+        return [simulate(sc) for sc in trials]
+    import multiprocessing as mp
+
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+        return list(pool.map(simulate, trials))
+
+
+def _main(argv: list[str] | None = None) -> None:  # pragma: no cover - a measurement script
+    p = argparse.ArgumentParser(prog="python -m netfeat.experiments.nonlinear")
+    p.add_argument("--seeds", type=int, default=3)
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--betas", type=float, nargs="*", default=[])
+    p.add_argument("--combos", nargs="*", default=["linear/filter", "nonlinear/filter", "nonlinear/isam2"])
+    p.add_argument("--set", nargs="*", default=[], help="scenario overrides key=value (numbers as floats/ints)")
+    p.add_argument("--json", default=None)
+    p.add_argument("--time", action="store_true", help="also time_estimators at this size")
+    a = p.parse_args(argv)
+    kw: dict[str, Any] = {}
+    for item in a.set:
+        k, v = item.split("=", 1)
+        kw[k] = int(v) if v.lstrip("-").isdigit() else (float(v) if v.replace(".", "", 1).replace("e-", "", 1).isdigit() else v)
+    base = PaperScenario(**kw)
+    t0 = time.perf_counter()
+    combos = [tuple(c.split("/")) for c in a.combos]
+    res = run_combinations(base, a.seeds, combos=combos, betas=tuple(a.betas), workers=a.workers)
+    claims = nonlinear_claims(res, beta=base.beta)
+    print("\n".join(claims_markdown(claims)))
+    out = {"claims": claims, "elapsed_seconds": time.perf_counter() - t0, "scenario": base.to_dict()}
+    if a.time:
+        out["time_estimators"] = time_estimators(**{k: v for k, v in kw.items()})
+        print(json.dumps(out["time_estimators"], indent=2))
+    if a.json:
+        with open(a.json, "w") as fh:
+            json.dump(out, fh, indent=2, sort_keys=True)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    _main()

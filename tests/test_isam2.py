@@ -1,0 +1,114 @@
+"""The iSAM2 back end: GTSAM's ISAM2 agrees with the information filter where both are exact (the
+linear world), its bearing factors' Jacobians match numerical derivatives, and it runs the
+nonlinear world."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from netfeat.experiments.casestudy import _Loop, simulate
+from netfeat.experiments.nonlinear import time_estimators
+from netfeat.scenarios.paper import PaperScenario
+
+gtsam = pytest.importorskip("gtsam")
+
+from netfeat.estimation.isam2 import bearing_factor, linear_bearing_factor  # noqa: E402
+from netfeat.estimation.measurements import bearing, perturb_bearing  # noqa: E402
+from netfeat.models.geometry import rotation_zyx  # noqa: E402
+
+#: The issue's agreement tolerance (means absolute, marginals relative to their largest entry).
+AGREE = 1e-6
+JAC_ATOL = 1e-7
+
+
+def _run_both(sc: PaperScenario, steps: int):
+    loops = [_Loop(sc.replace(estimator=e)) for e in ("filter", "isam2")]
+    for lp in loops:
+        lp.run_to(steps)
+    return [lp.filter.estimate() for lp in loops], loops
+
+
+@pytest.mark.parametrize("eps", [1e-3, 1.0])
+def test_linear_world_filter_and_isam2_agree(eps):
+    """Same seeds, same selections: the final team means and joint marginals agree to 1e-6."""
+    sc = PaperScenario(robots=3, horizon=5, steps=12, landmarks=80, budget=4, method="uniform", seed=4,
+                       initial_std=0.3 * eps, process_std=0.2 * eps, sigma_vision=0.1 * eps, alpha=eps**-2)
+    ((mf, Sf, Hf), (mi, Si, Hi)), loops = _run_both(sc, sc.steps)
+    np.testing.assert_allclose(mi, mf, atol=AGREE, rtol=0)
+    np.testing.assert_allclose(Si, Sf, atol=AGREE * np.abs(Sf).max(), rtol=0)
+    # The runs did fuse landmarks (else the agreement would be trivial), and the truths agree.
+    assert loops[1].filter._in_graph
+    np.testing.assert_allclose(loops[0].x, loops[1].x, atol=1e-9)  # the control uses the estimate
+
+
+def test_linear_world_trials_agree_step_by_step():
+    sc = PaperScenario(robots=3, horizon=5, steps=10, landmarks=80, budget=4, method="leverage", seed=1)
+    rf, ri = simulate(sc), simulate(sc.replace(estimator="isam2"))
+    np.testing.assert_allclose(ri.estimate, rf.estimate, atol=AGREE, rtol=0)
+    np.testing.assert_allclose(ri.nees, rf.nees, rtol=AGREE)
+    assert [list(a) for a in ri.selected] == [list(a) for a in rf.selected]
+
+
+def _values(x, y):
+    v = gtsam.Values()
+    v.insert(0, x)
+    v.insert(1, y)
+    return v
+
+
+def _numeric_jacobian(factor, x, y, h=1e-6):
+    cols = []
+    for which in (0, 1):
+        for k in range(3):
+            e = np.zeros(3)
+            e[k] = h
+            pts = [x.copy(), y.copy()]
+            pts[which] = pts[which] + e
+            plus = factor.unwhitenedError(_values(*pts))
+            pts[which] = pts[which] - 2 * e
+            minus = factor.unwhitenedError(_values(*pts))
+            cols.append((plus - minus) / (2 * h))
+    return np.stack(cols, axis=1)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_bearing_factor_jacobian_matches_numerical_derivative(seed):
+    rng = np.random.default_rng(seed)
+    R = rotation_zyx(*rng.uniform(-np.pi, np.pi, size=3))
+    x = rng.normal(size=3)
+    y = x + R @ np.array([0.2, -0.1, rng.uniform(2.0, 6.0)])
+    m = perturb_bearing(bearing(x, R, y)[0], 0.03, rng)
+    sigma = 0.03
+    f = bearing_factor(gtsam, 0, 1, R, m, sigma, offset=np.array([0.05, 0.0, 0.1]))
+    A, b = f.linearize(_values(x, y)).jacobian()
+    np.testing.assert_allclose(A * sigma, _numeric_jacobian(f, x, y), atol=JAC_ATOL, rtol=0)
+    np.testing.assert_allclose(-b * sigma, f.unwhitenedError(_values(x, y)), atol=1e-14)
+
+
+def test_linear_bearing_factor_jacobian():
+    rng = np.random.default_rng(0)
+    A0, b0 = rng.normal(size=(2, 3)), rng.normal(size=2)
+    f = linear_bearing_factor(gtsam, 0, 1, A0, b0, 0.1)
+    x, y = rng.normal(size=3), rng.normal(size=3)
+    np.testing.assert_allclose(_numeric_jacobian(f, x, y), np.hstack([A0, -A0]), atol=JAC_ATOL)
+    np.testing.assert_allclose(f.unwhitenedError(_values(x, y)), A0 @ (x - y) - b0, atol=1e-14)
+
+
+def test_isam2_runs_the_nonlinear_world_and_is_consistent_at_small_noise():
+    eps = 1e-3
+    runs = [simulate(PaperScenario(robots=3, horizon=5, steps=8, landmarks=80, budget=5, world="nonlinear",
+                                   estimator="isam2", method="uniform", initial_std=eps, process_std=eps,
+                                   sigma_angle=eps, sigma_vision=3.4 * eps, alpha=eps**-2, seed=s))
+            for s in range(10)]
+    from netfeat.experiments.nonlinear import anees_interval
+
+    final = np.array([r.nees[-1] for r in runs])
+    lo, hi = anees_interval(9, len(final))
+    assert lo <= final.mean() <= hi
+
+
+def test_time_estimators_reports_both():
+    out = time_estimators(steps=4, robots=3, horizon=4, landmarks=60, budget=3)
+    assert out["filter_ms"] > 0 and out["isam2_ms"] > 0
+    assert np.isclose(out["ratio"], out["isam2_ms"] / out["filter_ms"])
