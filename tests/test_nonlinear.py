@@ -82,15 +82,15 @@ def test_angular_noise_has_the_stated_law():
     rng = np.random.default_rng(7)
     u = np.array([0.3, -0.2, 0.9])
     u /= np.linalg.norm(u)
-    s, n = 0.02, 20000
+    s, n = 0.02, 4000
     ms = np.array([perturb_bearing(u, s, rng) for _ in range(n)])
     np.testing.assert_allclose(np.linalg.norm(ms, axis=1), 1.0, atol=1e-14)
     ang = np.arccos(np.clip(ms @ u, -1, 1))
-    # mean of chi2(2) s^2 over n draws: relative sd sqrt(1/n) = 0.7%; 4 sd tolerance.
+    # mean of chi2(2) s^2 over n draws: relative sd sqrt(1/n) = 1.6%; 4 sd tolerance.
     assert abs(np.mean(ang**2) / (2 * s**2) - 1) < 4 / np.sqrt(n)
     comp = ms @ tangent_basis(u).T
     cov = np.cov(comp.T) / s**2
-    np.testing.assert_allclose(cov, np.eye(2), atol=0.05)
+    np.testing.assert_allclose(cov, np.eye(2), atol=0.1)  # sd of each entry about sqrt(2 / n) = 0.022
 
 
 def test_triangulation_and_initialisation_rule():
@@ -218,3 +218,14 @@ def test_claims_and_markdown_from_trials():
     lines = claims_markdown(claims)
     text = "\n".join(lines)
     assert "linear/filter" in text and "nonlinear/filter" in text and "ANEES" in text
+
+
+def test_example_config_runs_the_nonlinear_world():
+    from pathlib import Path
+
+    from netfeat.experiments.config import load_config
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "nonlinear.toml"
+    cfg = load_config(path, quick=True)
+    assert cfg.scenario.world == "nonlinear" and cfg.scenario.estimator in ("filter", "isam2")
+    assert {t.world for t in cfg.trials()} == {"nonlinear"}

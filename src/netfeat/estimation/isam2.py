@@ -105,6 +105,7 @@ class _Track:
         self.rhs: list[tuple[int, np.ndarray, np.ndarray, float]] = []  # (robot key, A, b, sigma)
         self.rays: list[tuple[np.ndarray, np.ndarray]] = []  # nonlinear world: (centre, direction)
         self.sigma_angle = 0.0
+        self.first_guess: np.ndarray | None = None  # the point on the first ray at the planner's distance
 
 
 class TeamISAM2:
@@ -116,11 +117,14 @@ class TeamISAM2:
         Initial estimate ``mu_0``.
     covariance : (3N, 3N) float array
         Initial covariance ``Sigma_0``.
-    relinearize_threshold : float
-        ``ISAM2Params.relinearizeThreshold`` (GTSAM's default 0.1).
+    relinearize_threshold : float or None
+        ``ISAM2Params.relinearizeThreshold`` (GTSAM's default 0.1); None disables
+        relinearization (``enableRelinearization = False``), which is exact for the linear
+        world, where every factor is linear, and spares re-eliminating the relinearized part
+        of the tree.
     relinearize_skip : int
         ``ISAM2Params.relinearizeSkip``: check for relinearization every that many updates
-        (1: at every update, so that the nonlinear world is relinearized at each step).
+        (GTSAM's default 10).
     landmark_prior_std : float, optional
         Nonlinear world only: a ``PriorFactorPoint3`` of this standard deviation at the
         triangulated point of each landmark entering the graph.  The case study passes the
@@ -131,18 +135,25 @@ class TeamISAM2:
         small beside a bearing's ``1 / (sigma_angle d)^2`` (about 70).
     """
 
-    def __init__(self, mean: np.ndarray, covariance: np.ndarray, relinearize_threshold: float = 0.1,
-                 relinearize_skip: int = 1, landmark_prior_std: float | None = None):
+    def __init__(self, mean: np.ndarray, covariance: np.ndarray, relinearize_threshold: float | None = 0.1,
+                 relinearize_skip: int = 10, landmark_prior_std: float | None = None,
+                 landmark_init: str = "triangulate"):
         gtsam = require_gtsam()
         self._g = gtsam
         mean = np.asarray(mean, dtype=float)
         self.N = mean.shape[0]
         self.d = 3 * self.N
         params = gtsam.ISAM2Params()
-        params.setRelinearizeThreshold(relinearize_threshold)
-        params.relinearizeSkip = int(relinearize_skip)
+        if relinearize_threshold is None:
+            params.enableRelinearization = False
+        else:
+            params.setRelinearizeThreshold(relinearize_threshold)
+            params.relinearizeSkip = int(relinearize_skip)
         self.isam = gtsam.ISAM2(params)
         self.landmark_prior_std = landmark_prior_std
+        if landmark_init not in ("triangulate", "planner") or (landmark_init == "planner" and landmark_prior_std is None):
+            raise ConfigError("landmark_init must be 'triangulate', or 'planner' together with a landmark_prior_std.")
+        self.landmark_init = landmark_init
         self.k = 0
         self.landmarks: list[int] = []  # ids of the tracked landmarks (pending or in the graph)
         self._track: dict[int, int] = {}  # landmark id -> key of its current track
@@ -246,8 +257,11 @@ class TeamISAM2:
             key = self._track_key(int(l))
             tr = self._add_bearing(int(l), bearing_factor(self._g, xk, key, R, m, sigma_angle, off[int(i)]))
             if tr is not None:
-                tr.rays.append((self._mu[int(i)] + R @ off[int(i)], R @ m))
+                c = self._mu[int(i)] + R @ off[int(i)]
+                tr.rays.append((c, R @ m))
                 tr.sigma_angle = float(sigma_angle)
+                if tr.first_guess is None:
+                    tr.first_guess = c + (R @ m) * float(np.linalg.norm(np.asarray(map_points[l]) - c))
 
     def _admit(self) -> None:
         """Move every pending track that its factors now determine into the graph."""
@@ -267,6 +281,8 @@ class TeamISAM2:
                     ev = np.linalg.eigvalsh(info)
                     if not ev[0] > TRIANGULATION_RTOL * ev[-1]:
                         y0 = None
+                if y0 is None and self.landmark_init == "planner" and tr.first_guess is not None:
+                    y0 = tr.first_guess  # determined by the weak prior until a second view arrives
                 if y0 is not None and self.landmark_prior_std is not None:
                     tr.factors.append(self._g.PriorFactorPoint3(
                         tr.key, y0, self._g.noiseModel.Isotropic.Sigma(3, float(self.landmark_prior_std))))

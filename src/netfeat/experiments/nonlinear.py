@@ -272,6 +272,7 @@ def _main(argv: list[str] | None = None) -> None:  # pragma: no cover - a measur
     p.add_argument("--seeds", type=int, default=3)
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--betas", type=float, nargs="*", default=[])
+    p.add_argument("--methods", nargs="*", default=["leverage", "greedy", "uniform"])
     p.add_argument("--combos", nargs="*", default=["linear/filter", "nonlinear/filter", "nonlinear/isam2"])
     p.add_argument("--set", nargs="*", default=[], help="scenario overrides key=value (numbers as floats/ints)")
     p.add_argument("--json", default=None)
@@ -284,12 +285,12 @@ def _main(argv: list[str] | None = None) -> None:  # pragma: no cover - a measur
     base = PaperScenario(**kw)
     t0 = time.perf_counter()
     combos = [tuple(c.split("/")) for c in a.combos]
-    res = run_combinations(base, a.seeds, combos=combos, betas=tuple(a.betas), workers=a.workers)
+    res = run_combinations(base, a.seeds, methods=tuple(a.methods), combos=combos, betas=tuple(a.betas), workers=a.workers)
     claims = nonlinear_claims(res, beta=base.beta)
     print("\n".join(claims_markdown(claims)))
     out = {"claims": claims, "elapsed_seconds": time.perf_counter() - t0, "scenario": base.to_dict()}
     if a.time:
-        out["time_estimators"] = time_estimators(**{k: v for k, v in kw.items()})
+        out["time_estimators"] = {w: time_estimators(**{**kw, "world": w}) for w in ("linear", "nonlinear")}
         print(json.dumps(out["time_estimators"], indent=2))
     if a.json:
         with open(a.json, "w") as fh:

@@ -27,8 +27,12 @@ def make_estimator(sc: PaperScenario, mean: np.ndarray, covariance: np.ndarray):
     if sc.estimator == "isam2":
         from ..estimation.isam2 import TeamISAM2
 
-        # A weak prior of the camera range on each landmark of the nonlinear world (see TeamISAM2).
-        return TeamISAM2(mean, covariance, landmark_prior_std=sc.max_range if sc.world == "nonlinear" else None)
+        if sc.world == "linear":  # every factor is linear: nothing to relinearize
+            return TeamISAM2(mean, covariance, relinearize_threshold=None)
+        # The filter's landmark rule (a landmark enters at its first view, at the planner's distance
+        # on its ray, held by a weak prior of the camera range) and a relinearization check every
+        # 10 updates (GTSAM's default; every update is 2x less optimistic and 6x slower, README-nonlinear).
+        return TeamISAM2(mean, covariance, landmark_prior_std=sc.max_range, landmark_init="planner")
     return TeamFilter(mean, covariance)
 
 
