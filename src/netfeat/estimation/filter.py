@@ -237,7 +237,11 @@ class TeamFilter:
                 self._rays.setdefault(int(l), []).append((c, b))
                 if int(l) not in self._first_guess:
                     self._first_guess[int(l)] = c + b * float(np.linalg.norm(map_points[l] - c))
-        lin = {int(l): self.linearization_point(int(l), determined, sigma_angle) for _, l, _, _ in observations}
+        lin: dict[int, np.ndarray] = {}
+        for _, l, _, _ in observations:
+            y0 = self.linearization_point(int(l), determined, sigma_angle)
+            assert y0 is not None  # rule 3 always applies: the first guess was recorded above
+            lin[int(l)] = y0
         w = sigma_angle ** -2
         for i, l, R, m in observations:
             y0 = lin[int(l)]

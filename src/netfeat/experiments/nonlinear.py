@@ -113,7 +113,7 @@ def nonlinear_claims(results: Iterable[TrialResult], beta: float | None = None,
                     p["beats_uniform_95"] = bool(p["ci_95"] is not None and p["ci_95"][1] < 0)
                     row[name] = p
                 vs[m] = row
-        conn = {}
+        conn: dict[float, list[float]] = {}
         for r in rs:
             if r.scenario.method == connectivity_method:
                 conn.setdefault(float(r.scenario.beta), []).append(float(r.spectral[1:].mean()))
