@@ -304,7 +304,7 @@ def test_custom_objective_through_the_contract(small_problem):
 
 # ---------------------------------------------------------------------------- bad input
 def test_registry():
-    assert set(SELECTORS) == {"leverage", "uniform", "greedy", "lazy-greedy", "stochastic-greedy"}
+    assert set(SELECTORS) == {"leverage", "uniform", "greedy", "lazy-greedy", "stochastic-greedy", "decentralized-leverage"}
     for name, cls in SELECTORS.items():
         s = get_selector(name)
         assert isinstance(s, cls) and s.name == name and isinstance(s, Selector)

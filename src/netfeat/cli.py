@@ -43,7 +43,7 @@ def _cmd_problem_random(a: argparse.Namespace) -> int:
     from .scenarios import random_scene
 
     scene = random_scene(a.robots, a.horizon, a.landmarks, a.seed, fov_deg=a.fov, max_range=a.range,
-                         sigma_vision=a.sigma_vision, alpha=a.alpha, beta=a.beta)
+                         sigma_vision=a.sigma_vision, alpha=a.alpha, beta=a.beta, comm_range=a.comm_range)
     problem = scene.build_problem()
     save_problem(a.output, problem)
     print(f"wrote {a.output}: n = {problem.n} states, m = {problem.m} candidate features "
@@ -79,10 +79,16 @@ def _cmd_select(a: argparse.Namespace) -> int:
             params["draws"] = a.draws
         if a.reweight:
             params["reweight"] = True
+    elif a.method == "decentralized-leverage":
+        if a.draws is not None or a.reweight:
+            raise NetfeatError("--draws and --reweight apply to leverage and uniform, not to 'decentralized-leverage'.")
+        params["hops"] = 2 if a.hops is None else a.hops
     else:
         if a.draws is not None:
             raise NetfeatError(f"--draws applies to the samplers (leverage, uniform), not to '{a.method}'.")
         params["measure"] = a.measure
+    if a.hops is not None and a.method != "decentralized-leverage":
+        raise NetfeatError(f"--hops applies to 'decentralized-leverage', not to '{a.method}'.")
     if a.method == "stochastic-greedy" and a.epsilon is not None:
         params["epsilon"] = a.epsilon
     selector = get_selector(a.method, **params)
@@ -124,6 +130,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--sigma-vision", type=float, default=0.05, help="bearing noise sigma (default 0.05)")
     r.add_argument("--alpha", type=float, default=1.0, help="network weight scale alpha (default 1)")
     r.add_argument("--beta", type=float, default=1.0, help="network weight decay beta (default 1)")
+    r.add_argument("--comm-range", type=float, default=float("inf"),
+                   help="communication range: robots link only while closer than this (default inf)")
     r.add_argument("-o", "--output", required=True, help="output .npz file")
     r.set_defaults(func=_cmd_problem_random)
 
@@ -141,6 +149,7 @@ def build_parser() -> argparse.ArgumentParser:
     se.add_argument("--measure", default="logdet", choices=list(MEASURES), help="greedy objective (default logdet)")
     se.add_argument("--epsilon", type=float, default=None, help="stochastic-greedy accuracy (default 0.1)")
     se.add_argument("--reweight", action="store_true", help="samplers: Spielman-Srivastava weights 1/(q pi_f)")
+    se.add_argument("--hops", type=int, default=None, help="decentralized-leverage: neighbourhood radius in hops (default 2)")
     se.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     se.add_argument("--json", action="store_true", help="print one JSON object")
     se.set_defaults(func=_cmd_select)

@@ -92,6 +92,7 @@ class TrialResult:
     pi: list = field(default_factory=list)
     planned_steps: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     planned: dict = field(default_factory=dict)
+    messages: list = field(default_factory=list)  # per step, selectors that report them (decentralized)
 
 
 def selector_for(sc: PaperScenario):
@@ -102,6 +103,8 @@ def selector_for(sc: PaperScenario):
     """
     if sc.method in ("leverage", "uniform"):
         return get_selector(sc.method)
+    if sc.method == "decentralized-leverage":
+        return get_selector(sc.method, hops=sc.hops)
     if sc.method == "greedy" and sc.lazy_greedy and sc.greedy_measure == "logdet":
         return get_selector("lazy-greedy", measure="logdet")
     return get_selector(sc.method, measure=sc.greedy_measure)
@@ -143,7 +146,7 @@ class _Loop:
         if problem.m == 0:
             return None, np.zeros(0, dtype=np.int64)
         k = min(self.sc.budget, problem.m)
-        if self.keys is not None and self.sc.method in ("leverage", "uniform"):
+        if self.keys is not None and self.sc.method in ("leverage", "uniform", "decentralized-leverage"):
             sel = self.selector.select(problem, k, rng=self.rng_sel, keys=self.keys[problem.features.ids])
         else:
             sel = self.selector.select(problem, k, rng=self.rng_sel)
@@ -157,7 +160,7 @@ class _Loop:
         self.x = self.x + u + self.rng_process.multivariate_normal(np.zeros(3), sc.process_noise, size=N)
         f.predict(u, self.Q)
         # Relative measurements at t+1, weights at the planned positions (P = (W (x) I_3)^-1).
-        W = exponential_weights(scene.positions[1], sc.alpha, sc.beta)
+        W = exponential_weights(scene.positions[1], sc.alpha, sc.beta, comm_range=sc.comm_range)
         meas = {}
         for i in range(N):
             for j in range(i + 1, N):
@@ -213,7 +216,7 @@ def _simulate(sc: PaperScenario, planned_every: int) -> TrialResult:
     theta, psi, spec, nees = (np.zeros(T + 1) for _ in range(4))
     tsel, tbuild, tfilt = (np.zeros(T) for _ in range(3))
     cand = np.zeros(T, dtype=np.int64)
-    chosen_all, pis = [], []
+    chosen_all, pis, msgs = [], [], []
     planned_steps, planned = [], {"logdet": [], "trace_inverse": [], "spectral": []}
     lam_min = float(np.linalg.eigvalsh(sc.process_noise)[0])  # lambda_min(I_N (x) Lambda)
 
@@ -239,6 +242,8 @@ def _simulate(sc: PaperScenario, planned_every: int) -> TrialResult:
         chosen_all.append(ids)
         if sel is not None and sel.scores is not None:
             pis.append(sel.scores / problem.n)
+        if getattr(sel, "messages", None):
+            msgs.append(sel.messages)
         if planned_every and t % planned_every == 0 and sel is not None:
             ms = all_measures(sel.information())
             planned_steps.append(t)
@@ -252,7 +257,7 @@ def _simulate(sc: PaperScenario, planned_every: int) -> TrialResult:
         scenario=sc, truth=truth, estimate=est, theta=theta, psi=psi, spectral=spec, nees=nees,
         selection_seconds=tsel, build_seconds=tbuild, filter_seconds=tfilt, candidates=cand,
         selected=chosen_all, pi=pis, planned_steps=np.array(planned_steps, dtype=np.int64),
-        planned={k: np.array(v) for k, v in planned.items()},
+        planned={k: np.array(v) for k, v in planned.items()}, messages=msgs,
     )
 
 

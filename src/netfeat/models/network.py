@@ -26,11 +26,14 @@ __all__ = [
     "laplacian",
     "weights_from_graph",
     "network_information",
+    "link_mask",
+    "check_comm_range",
 ]
 
 
 def exponential_weights(
-    positions: np.ndarray, alpha: float = 1.0, beta: float = 1.0, radius: float | None = None
+    positions: np.ndarray, alpha: float = 1.0, beta: float = 1.0, radius: float | None = None,
+    comm_range: float = np.inf,
 ) -> np.ndarray:
     """Weights ``w_ij = alpha exp(-beta ||x_i - x_j||)`` (eq. exponential_weight_decay).
 
@@ -42,6 +45,9 @@ def exponential_weights(
         Link strength and decay rate, ``alpha >= 0``, ``beta >= 0``.
     radius : float, optional
         Cut-off distance: pairs farther apart than ``radius`` get weight 0.
+    comm_range : float
+        Communication range: a link exists only where ``d < comm_range`` (:func:`link_mask`);
+        ``inf`` (the default) keeps every pair.
 
     Returns
     -------
@@ -64,6 +70,8 @@ def exponential_weights(
     if radius is not None:
         radius = check_float(radius, "radius", low=0.0)
         w = np.where(dist <= radius, w, 0.0)
+    if comm_range != np.inf:
+        w = np.where(link_mask(x, comm_range), w, 0.0)
     idx = np.arange(x.shape[-2])
     w[..., idx, idx] = 0.0
     return w
@@ -147,3 +155,41 @@ def network_information(weights: np.ndarray) -> sp.csr_matrix:
     vals = np.repeat(L[k, i, j][:, None], 3, axis=1)
     n = 3 * N * K
     return sp.csr_matrix((vals.ravel(), (rows.ravel(), cols.ravel())), shape=(n, n))
+
+
+def link_mask(positions: np.ndarray, comm_range: float) -> np.ndarray:
+    """Links within communication range: ``d_ij < comm_range`` (issue 13), zero diagonal.
+
+    Parameters
+    ----------
+    positions : (N, 3) or (K, N, 3) float array
+    comm_range : float
+        ``> 0``; ``inf`` links every pair.
+
+    Returns
+    -------
+    (N, N) or (K, N, N) bool array, symmetric.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> link_mask(np.array([[0.0, 0, 0], [1.0, 0, 0], [3.0, 0, 0]]), 2.0).astype(int)
+    array([[0, 1, 0],
+           [1, 0, 0],
+           [0, 0, 0]])
+    """
+    r = check_comm_range(comm_range)
+    x = check_array(positions, "positions")
+    if x.shape[-1] != 3 or x.ndim not in (2, 3):
+        raise InputError(f"'positions' must have shape (N, 3) or (K, N, 3); got {x.shape} instead.")
+    mask = np.linalg.norm(x[..., :, None, :] - x[..., None, :, :], axis=-1) < r
+    idx = np.arange(x.shape[-2])
+    mask[..., idx, idx] = False
+    return mask
+
+
+def check_comm_range(value, name: str = "comm_range") -> float:
+    """A communication range: a real number ``> 0``, or ``inf`` (no limit)."""
+    if not isinstance(value, bool) and isinstance(value, (int, float, np.floating, np.integer)) and value == np.inf:
+        return float("inf")
+    return check_float(value, name, low=0.0, low_open=True)

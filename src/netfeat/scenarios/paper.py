@@ -37,6 +37,7 @@ import numpy as np
 from .._validation import check_float, check_int
 from ..errors import ConfigError, InputError
 from ..models.geometry import rotation_zyx
+from ..models.network import check_comm_range
 from .scene import Scene
 
 __all__ = ["PaperScenario", "reference_positions", "camera_rotations", "paper_landmarks", "window_scene", "stream"]
@@ -81,6 +82,11 @@ class PaperScenario:
     coherent_sampling : bool
         Samplers keep one random key per landmark over the run, so that their picks are
         coherent in time (see :mod:`netfeat.experiments.casestudy`); True.
+    comm_range : float
+        Communication range: robots link (and measure each other) only while closer than this,
+        at each planned step (inf: every pair, the paper's setup).
+    hops : int
+        Neighbourhood radius of ``decentralized-leverage`` in hops of the link graph (2).
     seed : int
         Seed of the trial: landmarks, process noise, measurement noise and sampling draw
         from separate streams of it, so that methods with the same seed share the landmarks.
@@ -105,6 +111,8 @@ class PaperScenario:
     lazy_greedy: bool = True
     coherent_sampling: bool = True
     seed: int = 0
+    comm_range: float = float("inf")
+    hops: int = 2
 
     def __post_init__(self) -> None:
         try:
@@ -118,6 +126,8 @@ class PaperScenario:
             check_float(self.beta, "beta", low=0.0)
             check_float(self.landmark_margin, "landmark_margin", low=0.0)
             check_float(self.fov_deg, "fov_deg", low=0.0, high=180.0, low_open=True, high_open=True)
+            check_comm_range(self.comm_range)
+            check_int(self.hops, "hops", low=1)
         except InputError as exc:
             raise ConfigError(str(exc)) from None
         for name in ("coherent_sampling", "lazy_greedy"):
@@ -139,12 +149,22 @@ class PaperScenario:
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        """Every parameter; ``comm_range`` and ``hops`` only when changed from their defaults
+        (inf, 2), so that configs, sweep ids and JSON of the centralized setup stay as they were."""
+        d = dataclasses.asdict(self)
+        for name in ("comm_range", "hops"):
+            if d[name] == _LATE_DEFAULTS[name]:
+                del d[name]
+        return d
 
     @property
     def process_noise(self) -> np.ndarray:
         """``Lambda`` (3, 3)."""
         return self.process_std**2 * np.eye(3)
+
+
+#: Parameters added by issue 13, left out of :meth:`PaperScenario.to_dict` at these values.
+_LATE_DEFAULTS = {"comm_range": float("inf"), "hops": 2}
 
 
 def stream(seed: int, name: str) -> np.random.Generator:
@@ -223,4 +243,5 @@ def window_scene(
         beta=sc.beta if beta is None else beta,
         fov_deg=sc.fov_deg,
         max_range=sc.max_range,
+        comm_range=sc.comm_range,
     )

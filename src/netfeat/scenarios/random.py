@@ -26,6 +26,7 @@ def random_scene(
     initial_std: float = 0.1,
     alpha: float = 1.0,
     beta: float = 1.0,
+    comm_range: float = np.inf,
 ) -> Scene:
     """A random scene with smooth trajectories (documented distribution, seeded).
 
@@ -39,6 +40,7 @@ def random_scene(
     * Landmarks are uniform in the box that holds the trajectories, grown by ``max_range / 2``
       in every horizontal direction and by 2 in height.
     * Noise: ``Sigma_t = initial_std^2 I``, ``Lambda = process_std^2 I``, ``A = I``.
+    * Links ``alpha exp(-beta d)`` between robots closer than ``comm_range`` (inf: all pairs).
     """
     N = check_int(robots, "robots", low=1)
     M = check_int(horizon, "horizon", low=1)
@@ -78,6 +80,7 @@ def random_scene(
         beta=beta,
         fov_deg=fov_deg,
         max_range=max_range,
+        comm_range=comm_range,
     )
 
 

@@ -9,7 +9,7 @@ import numpy as np
 from .._validation import check_array, check_float
 from ..errors import InputError
 from ..models.motion import motion_information
-from ..models.network import exponential_weights, network_information
+from ..models.network import check_comm_range, exponential_weights, network_information
 from ..models.vision import TRIANGULATION_RTOL, feature_information, visibility
 from ..problem import Problem
 
@@ -56,6 +56,8 @@ class Scene:
         Network weights ``w_ij = alpha exp(-beta ||x_i - x_j||)``.
     radius : float, optional
         Cut-off distance of the network.
+    comm_range : float
+        Communication range: robots link only while ``d < comm_range`` at a step (inf: always).
     network_weights : (K, N, N) float array, optional
         User-given weights, used instead of the exponential law.
     fov_deg, max_range, min_range : float
@@ -80,6 +82,7 @@ class Scene:
     max_range: float = np.inf
     min_range: float = 0.0
     visible: np.ndarray | None = None
+    comm_range: float = np.inf
 
     def __post_init__(self) -> None:
         self.positions = check_array(self.positions, "positions", ndim=3)
@@ -93,6 +96,7 @@ class Scene:
             raise InputError(f"'landmarks' must have shape (L, 3); got {self.landmarks.shape}.")
         self.alpha = check_float(self.alpha, "alpha", low=0.0)
         self.beta = check_float(self.beta, "beta", low=0.0)
+        self.comm_range = check_comm_range(self.comm_range)
         if self.visible is None:
             self.visible = visibility(self.positions, self.camera_rotation, self.camera_offset, self.landmarks,
                                       self.fov_deg, self.max_range, self.min_range)
@@ -111,7 +115,7 @@ class Scene:
         """Network weights (K, N, N) at the planned positions."""
         if self.network_weights is not None:
             return check_array(self.network_weights, "network_weights", shape=(self.horizon + 1, self.robots, self.robots))
-        return exponential_weights(self.positions, self.alpha, self.beta, self.radius)
+        return exponential_weights(self.positions, self.alpha, self.beta, self.radius, comm_range=self.comm_range)
 
     def build_problem(self, validate: bool = True) -> Problem:
         """``H_bar`` (eq. team_initial_info_mat), the network term (eq. team_relative_meas_info_mat_t_M)

@@ -12,12 +12,13 @@ from ..errors import InputError
 from ..problem import Problem
 from .base import TIE_RTOL, Selection, Selector, check_budget, pick_best
 from .greedy import Greedy, LazyGreedy, StochasticGreedy
+from .decentralized import DecentralizedLeverage, DecentralizedSelection
 from .sampling import LeverageSampler, UniformSampler, draw_distinct
 
 __all__ = [
     "Selection", "Selector", "SELECTORS", "get_selector", "select",
     "LeverageSampler", "UniformSampler", "Greedy", "LazyGreedy", "StochasticGreedy",
-    "TIE_RTOL", "check_budget", "pick_best", "draw_distinct",
+    "TIE_RTOL", "check_budget", "pick_best", "draw_distinct", "DecentralizedLeverage", "DecentralizedSelection",
 ]
 
 #: Method name -> selector class.
@@ -27,6 +28,7 @@ SELECTORS: dict[str, type] = {
     "greedy": Greedy,
     "lazy-greedy": LazyGreedy,
     "stochastic-greedy": StochasticGreedy,
+    "decentralized-leverage": DecentralizedLeverage,
 }
 
 

@@ -1,0 +1,255 @@
+"""Figures of merit of decentralized leverage selection (issue 13, item 3), as pure functions.
+
+* :func:`score_errors`: median relative error of the robots' local scores against the central
+  ones, per ``hops``, on planning problems of the case study with a finite ``comm_range``;
+* :func:`team_accuracy`: mean theta and psi per method over seeds, with 95% confidence intervals;
+* :func:`message_costs`: bytes per robot per step against N on ``netfeat problem random`` scenes;
+* :func:`messages_summary`: a trial's per-step messages averaged (for ``by_method.<m>.messages``);
+* :func:`report_lines`: the report's markdown lines.
+
+``python -m netfeat.experiments.decentral --out DIR`` runs all of them and writes
+``DIR/decentral.json`` and the figure ``DIR/decentral.png`` (:mod:`netfeat.plotting.decentral`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Sequence
+
+import numpy as np
+import scipy.stats
+
+from ..scenarios.paper import PaperScenario
+from ..scores import leverage_scores
+from ..selection.decentralized import central_message_cost, knowledge_from_problem, run_team
+
+__all__ = ["score_errors", "team_accuracy", "message_costs", "messages_summary", "report_lines",
+           "mean_ci", "DEFAULT_COMM_RANGE"]
+
+#: The communication range of the figures of merit.  The paper's robots fly 1 apart in p (and up to
+#: about 2 apart in z): at d = 2.5 a link's weight is exp(-2.5) = 0.08 of a unit link (beta = 1), so the
+#: links cut away carry little information, yet each robot hears only its 2 to 4 nearest team mates
+#: and the link graph of N = 10 has a diameter of about 5: hops = 2 is a real neighbourhood.
+DEFAULT_COMM_RANGE = 2.5
+
+
+def mean_ci(values: Sequence[float], level: float = 0.95) -> dict[str, float]:
+    """Mean and the Student-t confidence interval of the mean, ``{"mean", "lo", "hi", "n"}``."""
+    v = np.asarray(values, dtype=float)
+    m = float(v.mean())
+    if len(v) < 2:
+        return {"mean": m, "lo": m, "hi": m, "n": int(len(v))}
+    half = float(scipy.stats.t.ppf(0.5 + level / 2, len(v) - 1) * v.std(ddof=1) / np.sqrt(len(v)))
+    return {"mean": m, "lo": m - half, "hi": m + half, "n": int(len(v))}
+
+
+def _problems(sc: PaperScenario, times: Sequence[int]):
+    """Planning problems of one trial (driven by ``sc.method``) at the given steps."""
+    from .._linalg import blas_threads
+    from .casestudy import _Loop
+
+    out = []
+    with blas_threads(1):
+        loop = _Loop(sc)
+        for t in sorted(times):
+            loop.run_to(t)
+            out.append(loop.plan(validate=False))
+    return out
+
+
+def score_errors(scenario: PaperScenario, seeds: Sequence[int], times: Sequence[int],
+                 hops: Sequence[int] = (1, 2, 3), rounds: int = 50, outside: str = "condition") -> dict[str, Any]:
+    """Median relative error ``|r_f^loc - r_f| / r_f`` of the local scores, per hops.
+
+    The problems are those the case study plans at ``times`` of each seed's trial (driven by
+    ``scenario.method``).  Returns ``{"hops": [...], "median": [...], "p90": [...], "median_t": [...],
+    "problems": count}``; ``median_t`` is the error of the neighbourhood term ``t_f`` alone (with
+    the exact shared term), separating truncation from consensus error.
+    """
+    errs: dict[int, list] = {h: [] for h in hops}
+    errs_t: dict[int, list] = {h: [] for h in hops}
+    count = 0
+    for seed in seeds:
+        for p in _problems(scenario.replace(seed=int(seed)), times):
+            if p.m == 0:
+                continue
+            count += 1
+            r = leverage_scores(p).r
+            kn = knowledge_from_problem(p)
+            for h in hops:
+                team = run_team(kn, p.m, 1, hops=h, rounds=rounds, outside=outside, rng=0)
+                errs[h].append(np.abs(team.scores - r) / r)
+                # exact shared term: (n - sum t) / m with the local t
+                t_exact_shared = (p.n - team.t.sum()) / p.m + team.t
+                errs_t[h].append(np.abs(t_exact_shared - r) / r)
+    return {
+        "hops": [int(h) for h in hops],
+        "median": [float(np.median(np.concatenate(errs[h]))) for h in hops],
+        "p90": [float(np.quantile(np.concatenate(errs[h]), 0.9)) for h in hops],
+        "median_t": [float(np.median(np.concatenate(errs_t[h]))) for h in hops],
+        "problems": count, "rounds": int(rounds), "outside": outside,
+    }
+
+
+def _trial(sc: PaperScenario) -> dict[str, Any]:
+    from .casestudy import simulate
+
+    res = simulate(sc)
+    return {"method": sc.method, "seed": sc.seed, "mean_theta": float(np.mean(res.theta)),
+            "mean_psi": float(np.mean(res.psi)), "final_theta": float(res.theta[-1]),
+            "selected_per_step": float(np.mean([len(s) for s in res.selected])),
+            "messages": messages_summary(res.messages)}
+
+
+def team_accuracy(scenario: PaperScenario, methods: Sequence[str], seeds: Sequence[int],
+                  workers: int = 1) -> dict[str, Any]:
+    """Mean theta and psi (time-averaged per trial) per method with 95% CIs over seeds.
+
+    Returns ``{method: {"mean_theta": ci, "mean_psi": ci, "final_theta": ci, "selected_per_step": mean,
+    "messages": {...} or None, "trials": [...]}}`` with ``ci`` from :func:`mean_ci`.
+    """
+    trials = [scenario.replace(method=m, seed=int(s)) for m in methods for s in seeds]
+    if workers > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(workers) as ex:
+            rows = list(ex.map(_trial, trials))
+    else:
+        rows = [_trial(t) for t in trials]
+    out: dict[str, Any] = {}
+    for m in methods:
+        mine = [r for r in rows if r["method"] == m]
+        msgs = [r["messages"] for r in mine if r["messages"]]
+        out[m] = {
+            "mean_theta": mean_ci([r["mean_theta"] for r in mine]),
+            "mean_psi": mean_ci([r["mean_psi"] for r in mine]),
+            "final_theta": mean_ci([r["final_theta"] for r in mine]),
+            "selected_per_step": float(np.mean([r["selected_per_step"] for r in mine])),
+            "messages": ({k: float(np.mean([x[k] for x in msgs])) for k in msgs[0]} if msgs else None),
+            "trials": mine,
+        }
+    return out
+
+
+def messages_summary(per_step: Sequence[dict]) -> dict[str, float] | None:
+    """Per-step ``{"bytes_per_robot", "messages_per_robot", "rounds"}`` averaged over a trial (None if none)."""
+    if not per_step:
+        return None
+    return {k: float(np.mean([s[k] for s in per_step])) for k in ("bytes_per_robot", "messages_per_robot", "rounds")}
+
+
+def message_costs(robots: Sequence[int] = (10, 30, 100), horizon: int = 10, seeds: Sequence[int] = (0, 1, 2),
+                  comm_range: float = DEFAULT_COMM_RANGE, hops: int = 2, rounds: int = 50, budget: int = 10,
+                  landmarks_per_robot: float = 20.0) -> dict[str, Any]:
+    """Bytes per robot per step of decentralized-leverage and of the central method against N.
+
+    Scenes are ``netfeat problem random --robots N --horizon M --comm-range R`` with
+    ``landmarks_per_robot * N`` landmarks (the scene's box grows with the line of robots, so this
+    keeps the candidates per robot about constant).  Returns ``{"robots": [...], "decentralized":
+    [...], "central": [...], "centre_in": [...], "candidates_per_robot": [...], "degree": [...]}``
+    (means over seeds).
+    """
+    from ..scenarios import random_problem
+
+    rows = {k: [] for k in ("decentralized", "central", "centre_in", "candidates_per_robot", "degree", "messages")}
+    for N in robots:
+        acc = {k: [] for k in rows}
+        for seed in seeds:
+            p = random_problem(robots=int(N), horizon=horizon, landmarks=int(round(landmarks_per_robot * N)),
+                               rng=int(seed), comm_range=comm_range)
+            kn = knowledge_from_problem(p)
+            team = run_team(kn, p.m, min(budget, p.m), hops=hops, rounds=rounds, rng=0)
+            c = central_message_cost(kn, min(budget, p.m))
+            acc["decentralized"].append(team.messages()["bytes_per_robot"])
+            acc["messages"].append(team.messages()["messages_per_robot"])
+            acc["central"].append(c["bytes_per_robot"])
+            acc["centre_in"].append(c["centre_bytes_in"])
+            acc["candidates_per_robot"].append(p.m / N)
+            acc["degree"].append(float(np.mean([len(k.neighbours) for k in kn])))
+        for k in rows:
+            rows[k].append(float(np.mean(acc[k])))
+    return {"robots": [int(n) for n in robots], "horizon": horizon, "comm_range": comm_range, "hops": hops, **rows}
+
+
+def report_lines(errors: dict | None = None, accuracy: dict | None = None, costs: dict | None = None) -> list[str]:
+    """Markdown lines for the run report: the three figures of merit and their targets."""
+    lines: list[str] = []
+    if errors:
+        lines += ["### Decentralized scores against central ones", "",
+                  f"{errors['problems']} planning problems, consensus rounds {errors['rounds']}, outside = {errors['outside']}.", "",
+                  "| hops | median rel. error of r_f | 90th percentile | median, exact shared term |", "|---|---|---|---|"]
+        for h, a, b, c in zip(errors["hops"], errors["median"], errors["p90"], errors["median_t"]):
+            lines.append(f"| {h} | {a:.4f} | {b:.4f} | {c:.4f} |")
+        lines.append("")
+    if accuracy:
+        lines += ["### Accuracy (95% CI over seeds)", "",
+                  "| method | mean theta | mean psi | features per step | bytes per robot per step |", "|---|---|---|---|---|"]
+        for m, v in accuracy.items():
+            th, ps = v["mean_theta"], v["mean_psi"]
+            b = "" if not v.get("messages") else f"{v['messages']['bytes_per_robot']:.3g}"
+            lines.append(f"| {m} | {th['mean']:.4f} [{th['lo']:.4f}, {th['hi']:.4f}] | "
+                         f"{ps['mean']:.3f} [{ps['lo']:.3f}, {ps['hi']:.3f}] | {v['selected_per_step']:.2f} | {b} |")
+        if "decentralized-leverage" in accuracy and "leverage" in accuracy:
+            d = accuracy["decentralized-leverage"]["mean_theta"]["mean"]
+            c = accuracy["leverage"]["mean_theta"]["mean"]
+            gap = d / c - 1.0
+            lines += ["", f"Target: mean theta within 5% of central leverage: {100 * gap:+.1f}% "
+                          f"({'met' if abs(gap) <= 0.05 else 'missed'})."]
+        lines.append("")
+    if costs:
+        lines += ["### Bytes per robot per step", "", "| N | decentralized | central (relayed to a centre) | candidates per robot | mean degree |",
+                  "|---|---|---|---|---|"]
+        for row in zip(costs["robots"], costs["decentralized"], costs["central"], costs["candidates_per_robot"], costs["degree"]):
+            lines.append(f"| {row[0]} | {row[1]:.4g} | {row[2]:.4g} | {row[3]:.2f} | {row[4]:.2f} |")
+        R = costs["robots"]
+        if 30 in R and 100 in R:
+            a, b = R.index(30), R.index(100)
+            g = costs["decentralized"][b] / costs["decentralized"][a] - 1.0
+            gc = costs["central"][b] / costs["central"][a] - 1.0
+            lines += ["", f"Target: flat within 20% from N = 30 to 100: decentralized {100 * g:+.1f}% "
+                          f"({'met' if abs(g) <= 0.2 else 'missed'}); central {100 * gc:+.1f}%."]
+        lines.append("")
+    return lines
+
+
+def _main(argv: Sequence[str] | None = None) -> int:  # pragma: no cover - thin wrapper, run by hand
+    import argparse
+    import json
+    from pathlib import Path
+
+    ap = argparse.ArgumentParser(prog="python -m netfeat.experiments.decentral")
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--steps", type=int, default=200)
+    ap.add_argument("--horizon", type=int, default=20)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--comm-range", type=float, default=DEFAULT_COMM_RANGE)
+    ap.add_argument("--skip", default="", help="comma list of parts to skip: errors,accuracy,costs")
+    a = ap.parse_args(argv)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    skip = set(filter(None, a.skip.split(",")))
+    sc = PaperScenario(steps=a.steps, horizon=a.horizon, comm_range=a.comm_range)
+    result: dict[str, Any] = {"scenario": dataclasses.asdict(sc)}
+    seeds = list(range(a.seeds))
+    if "costs" not in skip:
+        result["costs"] = message_costs(comm_range=a.comm_range)
+        print(json.dumps(result["costs"]), flush=True)
+    if "errors" not in skip:
+        times = list(range(0, a.steps, max(1, a.steps // 4)))
+        result["errors"] = score_errors(sc.replace(method="leverage"), seeds, times)
+        print(json.dumps(result["errors"]), flush=True)
+    if "accuracy" not in skip:
+        result["accuracy"] = team_accuracy(sc, ["decentralized-leverage", "leverage", "greedy", "uniform"], seeds, a.workers)
+    (out / "decentral.json").write_text(json.dumps(result, indent=1, default=float))
+    (out / "decentral.md").write_text("\n".join(report_lines(result.get("errors"), result.get("accuracy"), result.get("costs"))))
+    if "errors" in result and "costs" in result:
+        from ..plotting.decentral import decentral_figure
+
+        decentral_figure(result["errors"], result["costs"]).savefig(out / "decentral.png", dpi=120)
+    print("\n".join(report_lines(result.get("errors"), result.get("accuracy"), result.get("costs"))))
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(_main())

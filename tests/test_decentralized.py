@@ -1,0 +1,360 @@
+"""Decentralized leverage selection and the communication range (issue 13)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import netfeat as nf
+from netfeat.errors import ConfigError, InputError
+from netfeat.models.network import exponential_weights, link_mask
+from netfeat.scenarios import random_problem, random_scene
+from netfeat.selection.decentralized import (
+    DecentralizedLeverage, MessageNetwork, Robot, central_message_cost, knowledge_from_problem, run_team,
+)
+
+
+def _central_t(problem):
+    """Dense brute force: Sigma = H(Theta)^-1 and t_f = Tr(Sigma H^f), and r_f (eq. lever_score)."""
+    H = problem.information(None)
+    sigma = np.linalg.inv(H)
+    t = np.array([np.trace(sigma @ problem.features.dense(f)) for f in range(problem.m)])
+    r = np.trace(sigma @ problem.prior) / problem.m + t
+    return t, r
+
+
+def _line_problem(seed, robots=7, comm_range=2.5, landmarks=150, horizon=3):
+    return random_problem(robots=robots, horizon=horizon, landmarks=landmarks, rng=seed, comm_range=comm_range)
+
+
+def _hop_distances(knowledge):
+    N = len(knowledge)
+    D = np.full((N, N), -1)
+    for s in range(N):
+        D[s, s] = 0
+        fr = [s]
+        while fr:
+            nx = []
+            for a in fr:
+                for b in knowledge[a].neighbours:
+                    if D[s, b] < 0:
+                        D[s, b] = D[s, a] + 1
+                        nx.append(int(b))
+            fr = nx
+    return D
+
+
+# -- the communication range -------------------------------------------------------------------
+def test_link_mask_is_strict_distance_test_against_brute_force():
+    rng = np.random.default_rng(0)
+    x = rng.uniform(0, 4, size=(3, 6, 3))
+    x[0, 1] = x[0, 0] + [2.0, 0, 0]  # exactly at the range: no link (d < R is strict)
+    mask = link_mask(x, 2.0)
+    for k in range(3):
+        for i in range(6):
+            for j in range(6):
+                d = np.linalg.norm(x[k, i] - x[k, j])
+                assert mask[k, i, j] == (i != j and d < 2.0)
+    w = exponential_weights(x, 1.0, 1.0, comm_range=2.0)
+    assert np.array_equal(w > 0, mask)
+    np.testing.assert_array_equal(exponential_weights(x, 1.0, 1.0, comm_range=np.inf), exponential_weights(x, 1.0, 1.0))
+
+
+def test_comm_range_inf_and_far_range_leave_problem_unchanged_and_finite_range_cuts_links():
+    base = random_scene(4, 3, 40, rng=3).build_problem()
+    far = random_scene(4, 3, 40, rng=3, comm_range=1e9).build_problem()
+    np.testing.assert_array_equal(base.prior, far.prior)
+    near = random_scene(4, 3, 40, rng=3, comm_range=1.0).build_problem()
+    pos = base.scene["positions"]
+    N = pos.shape[1]
+    for k in range(pos.shape[0]):
+        for i in range(N):
+            for j in range(i + 1, N):
+                a, b = 3 * (N * k + i), 3 * (N * k + j)
+                d = np.linalg.norm(pos[k, i] - pos[k, j])
+                if d < 1.0:
+                    assert near.network[a, b] == base.network[a, b] != 0
+                else:
+                    assert near.network[a, b] == 0
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, float("nan"), "far"])
+def test_bad_comm_range_is_refused(bad):
+    with pytest.raises(InputError, match="comm_range"):
+        random_scene(3, 2, 10, rng=0, comm_range=bad)
+    with pytest.raises(ConfigError, match="comm_range"):
+        nf.scenarios.paper.PaperScenario(comm_range=bad)
+
+
+def test_bad_hops_and_selector_parameters_are_refused():
+    with pytest.raises(ConfigError, match="hops"):
+        nf.scenarios.paper.PaperScenario(hops=0)
+    with pytest.raises(InputError, match="hops"):
+        DecentralizedLeverage(hops=0)
+    with pytest.raises(InputError, match="outside"):
+        DecentralizedLeverage(outside="ignore")
+    fs = nf.FeatureSet.from_blocks(3, [np.array([0, 1])], [np.eye(2)])
+    with pytest.raises(InputError, match="positions"):
+        DecentralizedLeverage().select(nf.Problem(np.eye(3), fs), 1)
+
+
+# -- ownership and locality ----------------------------------------------------------------------
+def test_owner_is_the_robot_that_observes_most_ties_to_lowest_id():
+    p = _line_problem(1)
+    team = run_team(knowledge_from_problem(p), p.m, 5, hops=1, rounds=0, rng=0)
+    counts = p.scene["visible"].sum(axis=1)  # (m, N) observations per robot in the window
+    for f in range(p.m):
+        best = np.flatnonzero(counts[f] == counts[f].max())
+        assert team.owner[f] == best[0]
+
+
+def test_knowledge_holds_no_view_of_the_global_problem():
+    p = _line_problem(2)
+    kn = knowledge_from_problem(p)
+    globals_ = [p.prior, p.network, p.dynamics, p.features.block, p.features.index]
+    for k in kn:
+        arrays = list(k.prior_blocks.values()) + list(k.links.values()) + list(k.blocks) + list(k.supports)
+        arrays += [a for a in (k.sigma0, k.process_noise, k.transition) if a is not None]
+        for a in arrays:
+            assert isinstance(a, np.ndarray) and a.size < p.n * p.n
+            assert not any(np.shares_memory(a, g) for g in globals_ if g is not None)
+        robot = Robot(k, 2, "condition")
+        for value in vars(robot).values():
+            assert not isinstance(value, (nf.Problem, nf.FeatureSet, list)) or value == []
+
+
+def test_features_travel_as_bearings_that_rebuild_h_f_exactly():
+    from netfeat.selection.decentralized import _decode_feature, payload_bytes
+
+    p = _line_problem(2)
+    kn = knowledge_from_problem(p)
+    encs = [(f, e) for k in kn for f, e in zip(k.feature_position, k.encodings)]
+    assert len(encs) == p.m and all("pairs" in e for _, e in encs)
+    for f, e in encs:
+        sup, B = _decode_feature(e)
+        np.testing.assert_array_equal(sup, p.features.support(f))
+        np.testing.assert_allclose(B, p.features.block_of(f), rtol=0, atol=1e-9 * np.abs(B).max())
+        s = len(sup)
+        assert payload_bytes(e) < 4 * s + 8 * s * (s + 1) // 2  # smaller than the dense upper triangle
+    # survival probabilities scale the weights; a problem without scene keys would send dense blocks
+    q = p.with_features(p.features.with_probability(np.linspace(0.2, 1.0, p.m)))
+    for k in knowledge_from_problem(q):
+        for f, e in zip(k.feature_position, k.encodings):
+            np.testing.assert_allclose(_decode_feature(e)[1], q.features.block_of(f), atol=1e-9)
+
+
+def test_network_refuses_messages_out_of_range():
+    p = _line_problem(3)
+    kn = knowledge_from_problem(p)
+    robots = [Robot(k, 1, "condition") for k in kn]
+    net = MessageNetwork(robots)
+    far = [b for b in range(len(kn)) if b != 0 and b not in robots[0].neighbours]
+    assert far, "the scene must have a robot out of range of robot 0"
+    robots[0].outbox = {far[0]: np.zeros(1)}
+    with pytest.raises(RuntimeError, match="out of range"):
+        net.deliver()
+
+
+@pytest.mark.parametrize("outside", ["condition", "marginal"])
+def test_robot_scores_depend_only_on_its_h_hop_neighbourhood(outside):
+    """Poisoning everything a robot beyond h hops knows leaves robot i's local scores unchanged."""
+    p = _line_problem(4, robots=8)
+    kn = knowledge_from_problem(p)
+    D = _hop_distances(kn)
+    h = 1
+    i = 0
+    far = [b for b in range(len(kn)) if D[i, b] > h or D[i, b] < 0]
+    assert far
+    ref = run_team(kn, p.m, 5, hops=h, rounds=0, outside=outside, rng=0)
+    rng = np.random.default_rng(0)
+    poisoned = []
+    for b, k in enumerate(kn):
+        if b in far:
+            k = type(k)(**{**vars(k), "prior_blocks": {c: v * rng.uniform(2, 3) for c, v in k.prior_blocks.items()},
+                           "blocks": [B * 7.0 for B in k.blocks],
+                           "encodings": [{**e, "weight": e["weight"] * 7.0} if "weight" in e else
+                                         {**e, "upper": e["upper"] * 7.0} for e in k.encodings],
+                           "sigma0": None if k.sigma0 is None else k.sigma0 * 0.5,
+                           "links": {c: w * 3.0 for c, w in k.links.items()}})
+        poisoned.append(k)
+    new = run_team(poisoned, p.m, 5, hops=h, rounds=0, outside=outside, rng=0)
+    own = ref.owner == i
+    assert own.any()
+    np.testing.assert_array_equal(new.t[own], ref.t[own])
+    assert not np.array_equal(new.t[~own], ref.t[~own])  # the poison did reach the far robots
+
+
+# -- accuracy of the approximations ----------------------------------------------------------------
+@pytest.mark.parametrize("outside", ["condition", "marginal"])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_whole_graph_neighbourhood_gives_the_central_scores(outside, seed):
+    p = _line_problem(seed, robots=5)
+    kn = knowledge_from_problem(p)
+    D = _hop_distances(kn)
+    if np.any(D < 0):
+        pytest.skip("disconnected link graph")
+    team = run_team(kn, p.m, 4, hops=int(D.max()), rounds=400, outside=outside, rng=0)
+    t, r = _central_t(p)
+    np.testing.assert_allclose(team.t, t, rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(team.scores, r, rtol=1e-6)
+    np.testing.assert_allclose(team.scores, nf.leverage_scores(p).r, rtol=1e-6)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_marginal_mode_is_conservative(seed):
+    """Outside = marginal: Sigma_i >= Sigma_SS, so t_f^loc >= t_f for every support inside S."""
+    p = _line_problem(seed, robots=7)
+    kn = knowledge_from_problem(p)
+    team = run_team(kn, p.m, 4, hops=1, rounds=0, outside="marginal", rng=0)
+    t, _ = _central_t(p)
+    N = len(kn)
+    D = _hop_distances(kn)
+    checked = 0
+    for f in range(p.m):
+        robots_seen = np.unique((p.features.support(f) // 3) % N)
+        o = team.owner[f]
+        if np.all((D[o, robots_seen] >= 0) & (D[o, robots_seen] <= 1)):
+            assert team.t[f] >= t[f] * (1 - 1e-9) - 1e-12
+            checked += 1
+    assert checked >= 5
+    # and strictly larger somewhere: the truncation is not vacuous
+    assert np.any(team.t > t * (1 + 1e-6))
+
+
+@pytest.mark.parametrize("outside", ["condition", "marginal"])
+def test_error_falls_with_hops(outside):
+    errs = {h: [] for h in (1, 2, 3)}
+    for seed in range(4):
+        p = _line_problem(seed, robots=9, horizon=2, landmarks=200)
+        kn = knowledge_from_problem(p)
+        _, r = _central_t(p)
+        for h in errs:
+            team = run_team(kn, p.m, 4, hops=h, rounds=300, outside=outside, rng=0)
+            errs[h].append(np.median(np.abs(team.scores - r) / r))
+    med = {h: np.median(v) for h, v in errs.items()}
+    assert med[1] > med[2] > med[3]
+    assert med[3] < 0.5 * med[1]
+
+
+def test_consensus_error_falls_geometrically_with_rounds():
+    p = _line_problem(5, robots=8)
+    kn = knowledge_from_problem(p)
+    exact = run_team(kn, p.m, 4, hops=2, rounds=2000, rng=0)
+    err = {}
+    for R in (0, 5, 20, 80):
+        team = run_team(kn, p.m, 4, hops=2, rounds=R, rng=0)
+        np.testing.assert_array_equal(team.t, exact.t)  # rounds touch only the shared term
+        err[R] = np.max(np.abs(team.shared - exact.shared)) / abs(exact.shared[0])
+    assert np.ptp(exact.shared) < 1e-10 * abs(exact.shared[0])  # converged: every robot agrees
+    assert err[0] > err[5] > err[20] > err[80]
+    assert err[80] < 1e-3
+
+
+# -- the budget and the draws --------------------------------------------------------------------------
+def test_quotas_sum_to_budget_and_picks_are_budget_in_expectation():
+    p = _line_problem(6, robots=6)
+    kn = knowledge_from_problem(p)
+    k = 7
+    sizes = []
+    for seed in range(300):
+        team = run_team(kn, p.m, k, hops=2, rounds=300, rng=seed)
+        assert len(np.unique(team.selected)) == len(team.selected)
+        for i in range(len(kn)):
+            assert np.all(team.owner[team.selected[team.owner[team.selected] == i]] == i)
+        sizes.append(len(team.selected))
+    np.testing.assert_allclose(team.quota.sum(), k, rtol=1e-8)
+    sizes = np.array(sizes)
+    se = sizes.std(ddof=1) / np.sqrt(len(sizes))
+    assert abs(sizes.mean() - k) < 4 * se + 1e-9
+    assert sizes.std() < 2.0
+
+
+def test_keys_give_the_race_within_each_robot_and_are_deterministic():
+    p = _line_problem(7, robots=6)
+    keys = np.random.default_rng(1).exponential(size=p.m)
+    a = DecentralizedLeverage(hops=2).select(p, 6, rng=3, keys=keys)
+    b = DecentralizedLeverage(hops=2).select(p, 6, rng=3, keys=keys)
+    np.testing.assert_array_equal(a.selected, b.selected)
+    team = a.team
+    for i in np.unique(team.owner[a.selected]):
+        mine = np.flatnonzero(team.owner == i)
+        race = keys[mine] / team.scores[mine]
+        chosen = a.selected[team.owner[a.selected] == i]
+        np.testing.assert_array_equal(np.sort(chosen), np.sort(mine[np.argsort(race)[:len(chosen)]]))
+
+
+# -- messages --------------------------------------------------------------------------------------------
+def test_consensus_messages_are_counted_exactly():
+    p = _line_problem(8, robots=6)
+    kn = knowledge_from_problem(p)
+    a = run_team(kn, p.m, 4, hops=2, rounds=0, rng=0)
+    b = run_team(kn, p.m, 4, hops=2, rounds=10, rng=0)
+    deg = np.array([len(k.neighbours) for k in kn])
+    np.testing.assert_array_equal(b.messages_sent - a.messages_sent, 10 * deg)
+    np.testing.assert_array_equal(b.bytes_sent - a.bytes_sent, 10 * deg * 16)  # (c_i, T_i): two float64
+    assert b.rounds - a.rounds == 10 and a.rounds == 2 * 2 - 1 + 2
+
+
+def test_bytes_per_robot_match_a_hand_count_and_central_relays_along_shortest_paths():
+    """hops = 1, no consensus: robot i sends its neighbour list (id + d_i ids) and its package to each of
+    its d_i neighbours; the central method relays every package hop by hop to the centre."""
+    from netfeat.selection.decentralized import payload_bytes
+
+    p = _line_problem(9, robots=6)
+    kn = knowledge_from_problem(p)
+    team = run_team(kn, p.m, 4, hops=1, rounds=0, rng=0)
+    robots = [Robot(k, 1, "condition") for k in kn]
+    for r in robots:
+        r.send_discovery()
+    MessageNetwork(robots).deliver()
+    for r in robots:
+        r.read_discovery()
+    for i, (k, r) in enumerate(zip(kn, robots)):
+        d = len(k.neighbours)
+        pkg = r._own_package()
+        assert team.bytes_sent[i] == d * (4 + 4 * d + payload_bytes(pkg))
+        assert team.messages_sent[i] == 2 * d
+    D = _hop_distances(kn)
+    if np.any(D < 0):
+        pytest.skip("disconnected link graph")
+    centre = int(np.argmin(D.sum(axis=1)))
+    full = []
+    for k in kn:
+        r = Robot(k, len(kn), "condition")  # 2h covers everyone: the package holds every prior block
+        r._graph = {b: tuple(int(x) for x in kn[b].neighbours) for b in range(len(kn))}
+        full.append(payload_bytes(r._own_package()))
+    c = central_message_cost(kn, 4)
+    expect = (np.dot(full, D[centre]) + len(kn) * 4 * 4) / len(kn)
+    assert c["bytes_per_robot"] == pytest.approx(expect, rel=1e-12)
+    assert c["rounds"] == 2 * D[centre].max()
+
+
+# -- interfaces ------------------------------------------------------------------------------------------
+def test_registry_and_cli_json_messages(tmp_path, capsys):
+    from netfeat.cli import main
+
+    assert isinstance(nf.get_selector("decentralized-leverage", hops=3), DecentralizedLeverage)
+    f = tmp_path / "p.npz"
+    assert main(["problem", "random", "--robots", "5", "--horizon", "3", "--landmarks", "80", "--comm-range", "2.5",
+                 "-o", str(f)]) == 0
+    capsys.readouterr()
+    assert main(["select", str(f), "--method", "decentralized-leverage", "--hops", "1", "--budget", "4", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out["messages"]) == {"bytes_per_robot", "messages_per_robot", "rounds"}
+    assert out["messages"]["rounds"] == 1 + 1 + 50 and out["messages"]["bytes_per_robot"] > 0
+    assert out["params"]["hops"] == 1
+    assert main(["select", str(f), "--method", "leverage", "--hops", "1", "--budget", "4"]) == 2
+    assert "--hops" in capsys.readouterr().err
+
+
+def test_case_study_runs_decentralized_with_finite_range():
+    from netfeat.experiments.casestudy import simulate
+    from netfeat.scenarios.paper import PaperScenario
+
+    sc = PaperScenario(robots=4, horizon=4, steps=4, landmarks=80, budget=4, method="decentralized-leverage",
+                       comm_range=2.5, hops=1)
+    res = simulate(sc)
+    assert np.all(np.isfinite(res.theta)) and len(res.selected) == 4
+    assert sum(len(s) for s in res.selected) > 0
