@@ -358,3 +358,51 @@ def test_case_study_runs_decentralized_with_finite_range():
     res = simulate(sc)
     assert np.all(np.isfinite(res.theta)) and len(res.selected) == 4
     assert sum(len(s) for s in res.selected) > 0
+
+
+# -- figures-of-merit harness and its figure ----------------------------------------------------------
+def test_mean_ci_matches_the_t_interval():
+    import scipy.stats
+
+    from netfeat.experiments.decentral import mean_ci
+
+    v = np.array([1.0, 2.0, 4.0, 7.0])
+    ci = mean_ci(v)
+    lo, hi = scipy.stats.t.interval(0.95, 3, loc=v.mean(), scale=scipy.stats.sem(v))
+    assert ci["mean"] == pytest.approx(3.5) and ci["lo"] == pytest.approx(lo) and ci["hi"] == pytest.approx(hi)
+
+
+def test_score_errors_vanish_when_hops_cover_the_team():
+    from netfeat.experiments.decentral import score_errors
+    from netfeat.scenarios.paper import PaperScenario
+
+    sc = PaperScenario(robots=6, horizon=3, steps=3, landmarks=120, budget=3, comm_range=1.5, method="leverage")
+    e = score_errors(sc, seeds=[0], times=[0, 2], hops=(1, 5), rounds=1500)
+    assert e["hops"] == [1, 5] and e["problems"] == 2
+    assert e["median_t"][1] < 1e-8 and e["median"][1] < 1e-6
+    assert e["median_t"][0] > 1e-4  # one hop is a real truncation here
+
+
+def test_report_lines_and_figure_show_the_numbers():
+    from netfeat.experiments.decentral import messages_summary, report_lines
+    from netfeat.plotting.decentral import decentral_figure
+
+    errors = {"hops": [1, 2, 3], "median": [0.03, 0.01, 0.005], "p90": [0.1, 0.05, 0.02],
+              "median_t": [0.02, 0.004, 0.0001], "problems": 5, "rounds": 50, "outside": "condition"}
+    costs = {"robots": [10, 30, 100], "decentralized": [1e5, 1.1e5, 1.15e5], "central": [1e5, 3e5, 1e6],
+             "candidates_per_robot": [5.0, 5.0, 5.0], "degree": [3.0, 3.5, 3.5], "comm_range": 2.5, "hops": 2}
+    ci = {"mean": 1.0, "lo": 0.9, "hi": 1.1, "n": 10}
+    acc = {"decentralized-leverage": {"mean_theta": {**ci, "mean": 1.03}, "mean_psi": ci, "selected_per_step": 9.8,
+                                      "messages": {"bytes_per_robot": 1e5}},
+           "leverage": {"mean_theta": ci, "mean_psi": ci, "selected_per_step": 10.0, "messages": None}}
+    text = "\n".join(report_lines(errors, acc, costs))
+    assert "| 2 | 0.0100 | 0.0500 | 0.0040 |" in text
+    assert "+3.0% (met)" in text and "decentralized +4.5% (met); central +233.3%" in text
+    fig = decentral_figure(errors, costs)
+    a, b = fig.axes
+    np.testing.assert_allclose(a.lines[0].get_ydata(), errors["median"])
+    np.testing.assert_allclose(b.lines[1].get_ydata(), costs["central"])
+    assert messages_summary([]) is None
+    assert messages_summary([{"bytes_per_robot": 2.0, "messages_per_robot": 4.0, "rounds": 6},
+                             {"bytes_per_robot": 4.0, "messages_per_robot": 6.0, "rounds": 6}]) == \
+        {"bytes_per_robot": 3.0, "messages_per_robot": 5.0, "rounds": 6.0}

@@ -147,7 +147,10 @@ class _Loop:
             return None, np.zeros(0, dtype=np.int64)
         k = min(self.sc.budget, problem.m)
         if self.keys is not None and self.sc.method in ("leverage", "uniform", "decentralized-leverage"):
-            sel = self.selector.select(problem, k, rng=self.rng_sel, keys=self.keys[problem.features.ids])
+            # decentralized: the robots' rounding draws U_i come from the trial seed, held for the run
+            # like the keys, so that a robot's share changes only when its score mass does.
+            rng = self.sc.seed if self.sc.method == "decentralized-leverage" else self.rng_sel
+            sel = self.selector.select(problem, k, rng=rng, keys=self.keys[problem.features.ids])
         else:
             sel = self.selector.select(problem, k, rng=self.rng_sel)
         return sel, problem.features.ids[sel.selected]

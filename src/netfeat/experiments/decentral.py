@@ -151,9 +151,9 @@ def message_costs(robots: Sequence[int] = (10, 30, 100), horizon: int = 10, seed
     """
     from ..scenarios import random_problem
 
-    rows = {k: [] for k in ("decentralized", "central", "centre_in", "candidates_per_robot", "degree", "messages")}
+    rows: dict[str, list] = {k: [] for k in ("decentralized", "central", "centre_in", "candidates_per_robot", "degree", "messages")}
     for N in robots:
-        acc = {k: [] for k in rows}
+        acc: dict[str, list] = {k: [] for k in rows}
         for seed in seeds:
             p = random_problem(robots=int(N), horizon=horizon, landmarks=int(round(landmarks_per_robot * N)),
                                rng=int(seed), comm_range=comm_range)

@@ -35,7 +35,11 @@ The algorithm, per planning step (all rounds synchronous, one message per link a
    known to all).  Robot ``i`` takes ``floor(q_i + U_i)`` picks, ``U_i ~ U(0, 1)`` its own draw,
    at most the candidates it owns: the total is ``k`` in expectation (randomized rounding),
    not always exactly ``k``.  It samples them by Algorithm 1 from ``pi_f ~ r_f`` over its own
-   candidates, or by the exponential race on the coherent keys the case study holds.
+   candidates, or by the exponential race on the coherent keys the case study holds.  The case
+   study passes the trial seed as ``rng``, so each ``U_i`` is held for the whole run like the keys:
+   a robot's share then changes only when its score mass does, and its tracks persist (with a
+   fresh ``U_i`` per step the shares flicker; seed 2 of the reduced case study: mean theta 1.47
+   against 1.15 held, central leverage 1.11).
 
 Each robot is a :class:`Robot` built from a :class:`RobotKnowledge` (what it senses by itself)
 and holding no reference to the problem, the other robots or the network: it reads only its
@@ -223,6 +227,7 @@ def knowledge_from_problem(problem: Problem) -> list[RobotKnowledge]:
     N, M = team_layout(problem)
     K = M + 1
     prior, net = problem.prior, problem.network
+    assert net is not None  # team_layout checked it
     rows = [_robot_rows(N, K, i) for i in range(N)]
     # Link weights w_ib at step k: minus the network term's (3(Nk+i), 3(Nk+b)) entry (L (x) I_3).
     first = 3 * (N * np.arange(K)[:, None] + np.arange(N)[None, :])  # (K, N) first index of each (k, i)
@@ -271,7 +276,7 @@ def knowledge_from_problem(problem: Problem) -> list[RobotKnowledge]:
             sigma0=None if S0 is None else np.asarray(S0, dtype=float)[3 * i:3 * i + 3].copy(),
             process_noise=None if lam is None else lam[3 * i:3 * i + 3, 3 * i:3 * i + 3].copy(),
             transition=None if A is None else np.asarray(A, dtype=float).copy(),
-            links=links, feature_position=pos, feature_id=fs.ids[pos].copy(),
+            links=links, feature_position=pos, feature_id=np.asarray(fs.ids)[pos].copy(),
             supports=supports[i], blocks=blocks[i], encodings=[encodings[f] for f in positions[i]],
         ))
     return out
@@ -442,6 +447,7 @@ class Robot:
                         W[:, p, rank[b]] = w
             S0 = 0.5 * (S0 + S0.T)
             W = np.maximum(W, W.transpose(0, 2, 1))  # both ends report a link; take it once
+            assert A is not None  # S holds at least this robot
             H += motion_information(A, S0, lam, s, K - 1).toarray()
             H += network_information(W).toarray()
         own_terms = []
@@ -689,15 +695,15 @@ def central_message_cost(knowledge: list[RobotKnowledge], budget: int) -> dict[s
         return {"bytes_per_robot": float("inf"), "centre_bytes_in": float("inf"),
                 "messages_per_robot": float("inf"), "rounds": -1}
     centre = int(np.argmin(dist.sum(axis=1)))
-    sizes = []
+    size_list: list[int] = []
     for k in knowledge:
         prior = {}
         for b, blk in k.prior_blocks.items():
             r, c = np.nonzero(blk)
             prior[int(b)] = (r.astype(np.int32), c.astype(np.int32), blk[r, c])
         pkg = {"robot": int(k.robot), "prior": prior, "features": list(zip((int(f) for f in k.feature_id), k.encodings))}
-        sizes.append(payload_bytes(pkg))
-    sizes = np.array(sizes, dtype=float)
+        size_list.append(payload_bytes(pkg))
+    sizes = np.array(size_list, dtype=float)
     hops = dist[centre]
     total = float(np.dot(sizes, hops)) + N * budget * INT_BYTES  # relays in, then the ids flooded out
     msgs = float(hops.sum()) + N
@@ -750,7 +756,7 @@ class DecentralizedLeverage:
     def select(self, problem: Problem, budget: int | None = None, rng=None,
                keys: np.ndarray | None = None) -> DecentralizedSelection:
         """Run one decentralized step; ``keys`` as in :meth:`LeverageSampler.select`."""
-        budget = check_budget(budget, problem)
+        budget = int(check_budget(budget, problem))  # type: ignore[arg-type]
         if keys is not None:
             keys = np.asarray(keys, dtype=float)
             if keys.shape != (problem.m,) or np.any(~(keys > 0)) or not np.all(np.isfinite(keys)):
