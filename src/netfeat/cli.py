@@ -35,7 +35,7 @@ def _cmd_problem_random(a: argparse.Namespace) -> int:
     from .scenarios import random_scene
 
     scene = random_scene(a.robots, a.horizon, a.landmarks, a.seed, fov_deg=a.fov, max_range=a.range,
-                         sigma_vision=a.sigma_vision, alpha=a.alpha, beta=a.beta)
+                         sigma_vision=a.sigma_vision, alpha=a.alpha, beta=a.beta, comm_range=a.comm_range)
     problem = scene.build_problem()
     save_problem(a.output, problem)
     print(f"wrote {a.output}: n = {problem.n} states, m = {problem.m} candidate features "
@@ -68,7 +68,7 @@ def _cmd_select(a: argparse.Namespace) -> int:
     problem = load_problem(a.file)
     options = selector_options(SELECTORS[a.method])
     params: dict[str, Any] = {"measure": a.measure} if "measure" in options else {}
-    for name, value in (("draws", a.draws), ("reweight", a.reweight or None), ("epsilon", a.epsilon)):
+    for name, value in (("draws", a.draws), ("reweight", a.reweight or None), ("epsilon", a.epsilon), ("hops", a.hops)):
         if value is None:
             continue
         if name not in options:
@@ -114,6 +114,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--sigma-vision", type=float, default=0.05, help="bearing noise sigma (default 0.05)")
     r.add_argument("--alpha", type=float, default=1.0, help="network weight scale alpha (default 1)")
     r.add_argument("--beta", type=float, default=1.0, help="network weight decay beta (default 1)")
+    r.add_argument("--comm-range", type=float, default=float("inf"),
+                   help="communication range: robots link only while closer than this (default inf)")
     r.add_argument("-o", "--output", required=True, help="output .npz file")
     r.set_defaults(func=_cmd_problem_random)
 
@@ -131,6 +133,7 @@ def build_parser() -> argparse.ArgumentParser:
     se.add_argument("--measure", default="logdet", choices=list(MEASURES), help="greedy objective (default logdet)")
     se.add_argument("--epsilon", type=float, default=None, help="stochastic-greedy accuracy (default 0.1)")
     se.add_argument("--reweight", action="store_true", help="samplers: Spielman-Srivastava weights 1/(q pi_f)")
+    se.add_argument("--hops", type=int, default=None, help="decentralized-leverage: neighbourhood radius in hops (default 2)")
     se.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     se.add_argument("--json", action="store_true", help="print one JSON object")
     se.set_defaults(func=_cmd_select)

@@ -54,6 +54,9 @@ def selector_for(sc: PaperScenario):
     ``greedy`` with the log det measure runs as lazy greedy when ``sc.lazy_greedy``: the same
     picks (submodularity; tested), far fewer evaluations.
     """
+    options = selector_options(SELECTORS[sc.method])
+    if "hops" in options:
+        return get_selector(sc.method, hops=sc.hops)
     if sc.method == "greedy" and sc.lazy_greedy and sc.greedy_measure == "logdet":
         return get_selector("lazy-greedy", measure="logdet")
     takes_measure = "measure" in selector_options(SELECTORS[sc.method])
@@ -97,7 +100,10 @@ class _Loop:
             return None, np.zeros(0, dtype=np.int64)
         k = min(self.sc.budget, problem.m)
         if self.keys is not None and select_accepts(self.selector, "keys"):
-            sel = self.selector.select(problem, k, rng=self.rng_sel, keys=self.keys[problem.features.ids])
+            # A selector that holds its random draws for the run (decentralized: each robot's rounding
+            # draw) gets the trial seed, so that its choice changes only when the scores do.
+            rng = self.sc.seed if getattr(self.selector, "holds_draws_for_run", False) else self.rng_sel
+            sel = self.selector.select(problem, k, rng=rng, keys=self.keys[problem.features.ids])
         else:
             sel = self.selector.select(problem, k, rng=self.rng_sel)
         return sel, problem.features.ids[sel.selected]
@@ -110,7 +116,7 @@ class _Loop:
         self.x = self.x + u + self.rng_process.multivariate_normal(np.zeros(3), sc.process_noise, size=N)
         f.predict(u, self.Q)
         # Relative measurements at t+1, weights at the planned positions (P = (W (x) I_3)^-1).
-        W = exponential_weights(scene.positions[1], sc.alpha, sc.beta)
+        W = exponential_weights(scene.positions[1], sc.alpha, sc.beta, comm_range=sc.comm_range)
         meas = {}
         for i in range(N):
             for j in range(i + 1, N):
@@ -171,7 +177,7 @@ def _simulate(sc: PaperScenario, planned_every: int) -> TrialResult:
     theta, psi, spec, nees = (np.zeros(T + 1) for _ in range(4))
     tsel, tbuild, tfilt = (np.zeros(T) for _ in range(3))
     cand = np.zeros(T, dtype=np.int64)
-    chosen_all, pis = [], []
+    chosen_all, pis, msgs = [], [], []
     planned_steps: list[int] = []
     planned: dict[str, list[float]] = {"logdet": [], "trace_inverse": [], "spectral": []}
     lam_min = float(np.linalg.eigvalsh(sc.process_noise)[0])  # lambda_min(I_N (x) Lambda)
@@ -198,6 +204,8 @@ def _simulate(sc: PaperScenario, planned_every: int) -> TrialResult:
         chosen_all.append(ids)
         if sel is not None and sel.scores is not None:
             pis.append(sel.scores / problem.n)
+        if getattr(sel, "messages", None):
+            msgs.append(sel.messages)
         if planned_every and t % planned_every == 0 and sel is not None:
             ms = all_measures(sel.information())
             planned_steps.append(t)
@@ -211,7 +219,7 @@ def _simulate(sc: PaperScenario, planned_every: int) -> TrialResult:
         scenario=sc, truth=truth, estimate=est, theta=theta, psi=psi, spectral=spec, nees=nees,
         selection_seconds=tsel, build_seconds=tbuild, filter_seconds=tfilt, candidates=cand,
         selected=chosen_all, pi=pis, planned_steps=np.array(planned_steps, dtype=np.int64),
-        planned={k: np.array(v) for k, v in planned.items()},
+        planned={k: np.array(v) for k, v in planned.items()}, messages=msgs,
     )
 
 

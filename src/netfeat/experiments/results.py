@@ -111,6 +111,7 @@ class TrialResult:
     pi: list = field(default_factory=list)
     planned_steps: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     planned: dict = field(default_factory=dict)
+    messages: list = field(default_factory=list)  # per step, for selectors that report them (decentralized)
 
 
 def group_results(results: Sequence[TrialResult], method: str, beta: float) -> list[TrialResult]:
