@@ -56,7 +56,7 @@ def test_scores_json(problem_file):
     res = run("scores", problem_file, "--json")
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
-    assert set(out) == {"scores", "pi"}
+    assert set(out) == {"scores", "pi", "solver", "sketch_size"}  # solver keys: issue 12
     p = nf.load_problem(problem_file)
     r, pi = np.array(out["scores"]), np.array(out["pi"])
     assert len(r) == len(pi) == p.m

@@ -42,8 +42,11 @@ def _cmd_problem_random(a: argparse.Namespace) -> int:
     from .io import save_problem
     from .scenarios import random_scene
 
-    scene = random_scene(a.robots, a.horizon, a.landmarks, a.seed, fov_deg=a.fov, max_range=a.range,
-                         sigma_vision=a.sigma_vision, alpha=a.alpha, beta=a.beta)
+    if a.landmarks is not None and a.landmarks_per_robot is not None:
+        raise NetfeatError("Give --landmarks (total) or --landmarks-per-robot, not both.")
+    scene = random_scene(a.robots, a.horizon, 50 if a.landmarks is None else a.landmarks, a.seed, fov_deg=a.fov,
+                         max_range=a.range, sigma_vision=a.sigma_vision, alpha=a.alpha, beta=a.beta,
+                         landmarks_per_robot=a.landmarks_per_robot, min_link_weight=a.min_link_weight)
     problem = scene.build_problem()
     save_problem(a.output, problem)
     print(f"wrote {a.output}: n = {problem.n} states, m = {problem.m} candidate features "
@@ -56,11 +59,12 @@ def _cmd_scores(a: argparse.Namespace) -> int:
     from .scores import leverage_scores
 
     problem = load_problem(a.file)
-    s = leverage_scores(problem)
+    s = leverage_scores(problem, solver=a.solver, sketch_size=a.sketch_size, rng=a.seed)
     if a.json:
-        print(_dump({"scores": s.r.tolist(), "pi": s.pi.tolist()}))
+        print(_dump({"scores": s.r.tolist(), "pi": s.pi.tolist(), "solver": s.solver, "sketch_size": s.sketch_size}))
     else:
-        print(f"n = {problem.n}, m = {problem.m}, sum r_f = {s.r.sum():.6f}")
+        print(f"n = {problem.n}, m = {problem.m}, sum r_f = {s.r.sum():.6f} (solver {s.solver}"
+              + (f", sketch size {s.sketch_size})" if s.sketch_size else ")"))
         print(f"{'pos':>5} {'id':>6} {'r_f':>12} {'pi_f':>12}")
         for f in range(problem.m):
             print(f"{f:5d} {int(problem.features.ids[f]):6d} {s.r[f]:12.6f} {s.pi[f]:12.6f}")
@@ -79,6 +83,11 @@ def _cmd_select(a: argparse.Namespace) -> int:
             params["draws"] = a.draws
         if a.reweight:
             params["reweight"] = True
+        if a.method == "leverage":
+            params["solver"] = a.solver
+            params["sketch_size"] = a.sketch_size
+        elif a.solver != "auto" or a.sketch_size is not None:
+            pass  # uniform sampling computes no scores: every solver gives the same picks
     else:
         if a.draws is not None:
             raise NetfeatError(f"--draws applies to the samplers (leverage, uniform), not to '{a.method}'.")
@@ -87,7 +96,13 @@ def _cmd_select(a: argparse.Namespace) -> int:
         params["epsilon"] = a.epsilon
     selector = get_selector(a.method, **params)
     sel = selector.select(problem, a.budget, rng=a.seed)
-    before = all_measures(problem.prior)
+    if problem.is_sparse:
+        from .measures import sparse_measures
+        from .scores import problem_ordering
+
+        before = sparse_measures(problem.prior, problem_ordering(problem))
+    else:
+        before = all_measures(problem.prior)
     out = sel.to_dict()
     out["measures_before"] = before
     if a.json:
@@ -100,6 +115,13 @@ def _cmd_select(a: argparse.Namespace) -> int:
             print(f"{k:<14} {before[k]:14.6g} {sel.measures[k]:14.6g}")
         print(f"certificate lambda_min(H(Theta)^-1/2 H(Phi) H(Theta)^-1/2) = {sel.certificate:.6g}")
     return 0
+
+
+def _add_solver_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--solver", default="auto", choices=["auto", "dense", "sparse", "sketch"],
+                   help="how leverage scores are computed (default auto: by size and sparsity)")
+    p.add_argument("--sketch-size", type=int, default=None, metavar="K",
+                   help="probes of the sketch solver (default 400)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -117,7 +139,11 @@ def build_parser() -> argparse.ArgumentParser:
     r = prs.add_parser("random", help="a random scene written as a problem file")
     r.add_argument("--robots", type=int, default=3, help="number of robots N (default 3)")
     r.add_argument("--horizon", type=int, default=5, help="horizon M (default 5)")
-    r.add_argument("--landmarks", type=int, default=50, help="number of landmarks (default 50)")
+    r.add_argument("--landmarks", type=int, default=None, help="number of landmarks in all (default 50)")
+    r.add_argument("--landmarks-per-robot", type=float, default=None, metavar="K",
+                   help="K N landmarks instead (constant density as N grows)")
+    r.add_argument("--min-link-weight", type=float, default=None, metavar="W",
+                   help="drop network links weaker than W alpha (default 1e-9)")
     r.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     r.add_argument("--fov", type=float, default=90.0, help="camera field of view, degrees (default 90)")
     r.add_argument("--range", type=float, default=8.0, help="camera range (default 8)")
@@ -129,7 +155,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("scores", help="leverage scores r_f and probabilities pi_f of a problem file")
     s.add_argument("file")
-    s.add_argument("--json", action="store_true", help='print {"scores": [...], "pi": [...]}')
+    s.add_argument("--json", action="store_true", help='print {"scores": [...], "pi": [...], "solver": ...}')
+    _add_solver_arguments(s)
+    s.add_argument("--seed", type=int, default=0, help="random seed of the sketch (default 0)")
     s.set_defaults(func=_cmd_scores)
 
     se = sub.add_parser("select", help="select features from a problem file")
@@ -142,6 +170,7 @@ def build_parser() -> argparse.ArgumentParser:
     se.add_argument("--epsilon", type=float, default=None, help="stochastic-greedy accuracy (default 0.1)")
     se.add_argument("--reweight", action="store_true", help="samplers: Spielman-Srivastava weights 1/(q pi_f)")
     se.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    _add_solver_arguments(se)
     se.add_argument("--json", action="store_true", help="print one JSON object")
     se.set_defaults(func=_cmd_select)
 

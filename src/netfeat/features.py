@@ -19,7 +19,7 @@ from functools import cached_property
 
 import numpy as np
 
-from ._linalg import flat_block_index
+from ._linalg import blas_threads, flat_block_index
 from ._validation import PSD_RTOL, SYM_RTOL, check_array
 from .errors import InputError, NotPositiveDefiniteError
 
@@ -140,7 +140,8 @@ class FeatureSet:
                 f = int(g.positions[np.argmax(asym > SYM_RTOL * scale)])
                 raise InputError(f"Feature {f}: its block is not symmetric (max |H - H^T| = {asym.max():.3g}).")
             if blk.size:
-                w = np.linalg.eigvalsh(0.5 * (blk + np.swapaxes(blk, 1, 2)))
+                with blas_threads(1):  # batched small problems: threads cost more than they save
+                    w = np.linalg.eigvalsh(0.5 * (blk + np.swapaxes(blk, 1, 2)))
                 bad = w[:, 0] < -PSD_RTOL * np.maximum(np.abs(w[:, -1]), np.finfo(float).tiny)
                 if np.any(bad):
                     f = int(g.positions[np.argmax(bad)])
@@ -262,6 +263,26 @@ class FeatureSet:
         dense matrices.
         """
         return self.add_to(np.zeros((self.n, self.n)), positions, weights)
+
+    def sum_sparse(self, positions: np.ndarray | None = None, weights: np.ndarray | None = None):
+        """``sum_f c_f p_f H^f`` over ``positions`` (all by default) as a scipy.sparse CSR (n, n) matrix."""
+        import scipy.sparse as sp
+
+        coef = self._coefficients(positions, weights)
+        rows, cols, vals = [], [], []
+        for g in self.groups:
+            c = coef[g.positions]
+            keep = np.flatnonzero(c)
+            if not len(keep):
+                continue
+            idx, blk = g.index[keep], g.block[keep] * c[keep][:, None, None]
+            s = g.size
+            rows.append(np.broadcast_to(idx[:, :, None], (len(idx), s, s)).ravel())
+            cols.append(np.broadcast_to(idx[:, None, :], (len(idx), s, s)).ravel())
+            vals.append(blk.ravel())
+        if not rows:
+            return sp.csr_matrix((self.n, self.n))
+        return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(self.n, self.n))
 
     @classmethod
     def from_groups(cls, n: int, m: int, groups: list[tuple[np.ndarray, np.ndarray, np.ndarray]], ids=None) -> "FeatureSet":

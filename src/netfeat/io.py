@@ -1,6 +1,12 @@
-"""``netfeat-problem-v1`` files (.npz): save, load and validate selection problems.
+"""``netfeat-problem-v1`` and ``-v2`` files (.npz): save, load and validate selection problems.
 
-Keys (float64 / int64 / bool):
+A problem with a dense prior is written as v1 (unchanged); one with a sparse prior as v2,
+which differs only in how the three matrices are stored: instead of ``prior`` (n, n),
+``prior_data`` (nnz,), ``prior_indices`` (nnz,), ``prior_indptr`` (n+1,) and ``prior_shape``
+(2,) hold it as CSR arrays (``format_version`` = 2), and likewise ``dynamics_*`` and
+``network_*`` when present.  Both versions load, with the same validation.
+
+Keys of v1 (float64 / int64 / bool):
 
 * ``format_version`` = 1; ``prior`` (n, n) = ``H_tilde``;
 * ``feature_ptr`` (m+1,), ``feature_index`` (sum s_f,): sorted state indices each ``H^f`` touches;
@@ -23,14 +29,18 @@ import zipfile
 from pathlib import Path
 
 import numpy as np
+import scipy.sparse as sp
 
 from .errors import InputError, ProblemFileError
 from .features import FeatureSet
 from .problem import Problem
 
-__all__ = ["save_problem", "load_problem", "FORMAT_VERSION", "SCENE_KEYS", "atomic_write"]
+__all__ = ["save_problem", "load_problem", "FORMAT_VERSION", "SPARSE_FORMAT_VERSION", "SCENE_KEYS", "atomic_write"]
 
 FORMAT_VERSION = 1
+#: ``netfeat-problem-v2``: the prior (and dynamics, network) as CSR arrays.
+SPARSE_FORMAT_VERSION = 2
+_CSR_PARTS = ("data", "indices", "indptr", "shape")
 _CORE = ("format_version", "prior", "feature_ptr", "feature_index", "feature_block_ptr", "feature_block")
 SCENE_KEYS = (
     "dynamics", "network", "positions", "camera_rotation", "camera_offset", "landmarks", "visible",
@@ -67,24 +77,35 @@ def atomic_write(path: str | os.PathLike, write, mode: str = "wb") -> Path:
     return path
 
 
+def _put_matrix(arrays: dict, key: str, value) -> None:
+    if sp.issparse(value):
+        A = sp.csr_matrix(value)
+        arrays[f"{key}_data"] = A.data.astype(np.float64)
+        arrays[f"{key}_indices"] = A.indices.astype(np.int64)
+        arrays[f"{key}_indptr"] = A.indptr.astype(np.int64)
+        arrays[f"{key}_shape"] = np.array(A.shape, dtype=np.int64)
+    else:
+        arrays[key] = value
+
+
 def save_problem(path: str | os.PathLike, problem: Problem) -> Path:
-    """Write ``problem`` as a ``netfeat-problem-v1`` .npz file (atomically)."""
+    """Write ``problem`` as a ``netfeat-problem-v1`` .npz file, or v2 when its prior is sparse (atomically)."""
     fs = problem.features
     arrays: dict[str, np.ndarray] = {
-        "format_version": np.int64(FORMAT_VERSION),
-        "prior": problem.prior,
+        "format_version": np.int64(SPARSE_FORMAT_VERSION if problem.is_sparse else FORMAT_VERSION),
         "feature_ptr": fs.ptr,
         "feature_index": fs.index,
         "feature_block_ptr": fs.block_ptr,
         "feature_block": fs.block,
         "feature_id": fs.ids,
     }
+    _put_matrix(arrays, "prior", problem.prior)
     if fs.probability is not None:
         arrays["feature_probability"] = fs.probability
     if problem.dynamics is not None:
-        arrays["dynamics"] = problem.dynamics
+        _put_matrix(arrays, "dynamics", problem.dynamics)
     if problem.network is not None:
-        arrays["network"] = problem.network
+        _put_matrix(arrays, "network", problem.network)
     for key, value in (problem.scene or {}).items():
         if key in SCENE_KEYS:
             v = np.asarray(value)
@@ -99,6 +120,29 @@ def _get(data, key: str, path) -> np.ndarray:
         raise ProblemFileError(f"'{path}' has no '{key}' array; it is not a complete netfeat-problem-v1 file.") from None
     except (zipfile.BadZipFile, EOFError, OSError, ValueError) as exc:
         raise ProblemFileError(f"'{path}': array '{key}' is unreadable ({exc}); the file is truncated or corrupt.") from None
+
+
+def _get_csr(data, key: str, path) -> sp.csr_matrix:
+    """A CSR matrix from ``{key}_data``, ``_indices``, ``_indptr``, ``_shape``, checked like any array."""
+    d, i, p, shp = (_get(data, f"{key}_{part}", path) for part in _CSR_PARTS)
+    d = _check_dtype(f"{key}_data", d, "f", path)
+    for name, a in ((f"{key}_indices", i), (f"{key}_indptr", p), (f"{key}_shape", shp)):
+        _check_dtype(name, a, "i", path)
+    if shp.shape != (2,) or d.ndim != 1 or i.ndim != 1 or p.ndim != 1:
+        raise ProblemFileError(f"'{path}': '{key}' CSR arrays must be 1-D with a (2,) '{key}_shape'.")
+    rows, cols = int(shp[0]), int(shp[1])
+    if rows != cols or rows < 0:
+        raise ProblemFileError(f"'{path}': '{key}' must be a square (n, n) matrix; got shape {(rows, cols)}.")
+    if len(p) != rows + 1 or p[0] != 0 or p[-1] != len(i) or len(i) != len(d) or np.any(np.diff(p) < 0):
+        raise ProblemFileError(
+            f"'{path}': '{key}_indptr' must have n + 1 = {rows + 1} non-decreasing entries from 0 to "
+            f"len('{key}_indices') = {len(i)}, and '{key}_data' as many entries as '{key}_indices'."
+        )
+    if len(i) and (i.min() < 0 or i.max() >= cols):
+        raise ProblemFileError(f"'{path}': '{key}_indices' holds column indices outside [0, {cols - 1}].")
+    if not np.all(np.isfinite(d)):
+        raise ProblemFileError(f"'{path}': '{key}_data' contains non-finite values.")
+    return sp.csr_matrix((d.astype(np.float64), i.astype(np.int64), p.astype(np.int64)), shape=(rows, cols))
 
 
 def _check_dtype(key: str, arr: np.ndarray, kind: str, path) -> np.ndarray:
@@ -132,21 +176,28 @@ def load_problem(path: str | os.PathLike, validate: bool = True) -> Problem:
             raise ProblemFileError(f"'{path}' has no 'format_version'; it is not a netfeat-problem-v1 file.")
         version = _get(data, "format_version", path)
         # An integer scalar only: int() of a text or NaN version would raise a bare ValueError.
-        if version.shape != () or version.dtype.kind not in "iu" or int(version) != FORMAT_VERSION:
+        if version.shape != () or version.dtype.kind not in "iu" or int(version) not in (FORMAT_VERSION, SPARSE_FORMAT_VERSION):
             raise ProblemFileError(
-                f"'{path}' has format_version {version.tolist()}; this netfeat reads version {FORMAT_VERSION}."
+                f"'{path}' has format_version {version.tolist()}; this netfeat reads versions "
+                f"{FORMAT_VERSION} and {SPARSE_FORMAT_VERSION}."
             )
-        arr = {k: _get(data, k, path) for k in _CORE}
+        v2 = int(version) == SPARSE_FORMAT_VERSION
+        core = tuple(k for k in _CORE if not (v2 and k == "prior"))
+        arr = {k: _get(data, k, path) for k in core}
         for k in _OPTIONAL + SCENE_KEYS:
-            if k in data.files:
+            if k in data.files and not (v2 and k in ("dynamics", "network")):
                 arr[k] = _get(data, k, path)
+        if v2:
+            for key in ("prior", "dynamics", "network"):
+                if key == "prior" or f"{key}_data" in data.files:
+                    arr[key] = _get_csr(data, key, path)
     kinds = {"prior": "f", "feature_ptr": "i", "feature_index": "i", "feature_block_ptr": "i",
              "feature_block": "f", "feature_id": "i", "feature_probability": "f", "visible": "b"}
     for k, v in arr.items():
-        if k != "format_version":
+        if k != "format_version" and not sp.issparse(v):
             _check_dtype(k, v, kinds.get(k, "f"), path)
     prior = arr["prior"]
-    if prior.ndim != 2 or prior.shape[0] != prior.shape[1]:
+    if len(prior.shape) != 2 or prior.shape[0] != prior.shape[1]:
         raise ProblemFileError(f"'{path}': 'prior' must be a square (n, n) array; got shape {prior.shape}.")
     n = prior.shape[0]
     try:
@@ -158,8 +209,12 @@ def load_problem(path: str | os.PathLike, validate: bool = True) -> Problem:
         problem = Problem(prior, fs, dynamics=arr.get("dynamics"), network=arr.get("network"),
                           scene=scene or None, validate=validate)
         if validate and problem.dynamics is not None and problem.network is not None:
-            scale = max(1.0, float(np.max(np.abs(prior))))
-            if np.max(np.abs(problem.dynamics + problem.network - prior)) > 1e-9 * scale:
+            if sp.issparse(prior):
+                scale = max(1.0, float(abs(prior).max()))
+                diff = abs(sp.csr_matrix(problem.dynamics) + sp.csr_matrix(problem.network) - prior)
+                if diff.nnz and float(diff.max()) > 1e-9 * scale:
+                    raise InputError("'prior' must equal 'dynamics' + 'network'.")
+            elif np.max(np.abs(problem.dynamics + problem.network - prior)) > 1e-9 * max(1.0, float(np.max(np.abs(prior)))):
                 raise InputError("'prior' must equal 'dynamics' + 'network'.")
     except ProblemFileError:
         raise

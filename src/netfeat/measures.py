@@ -51,6 +51,8 @@ __all__ = [
     "TraceInverseObjective",
     "SpectralObjective",
     "MEASURES",
+    "sparse_measures",
+    "GREEDY_MAX_N",
     "get_objective",
 ]
 
@@ -81,6 +83,38 @@ def all_measures(information: np.ndarray) -> dict[str, float]:
     """The three measures as ``{"logdet", "trace_inverse", "spectral"}``."""
     H = np.asarray(information, dtype=float)
     return {"logdet": logdet(H), "trace_inverse": trace_inverse(H), "spectral": spectral(H)}
+
+
+def sparse_measures(information, order=None) -> dict[str, float]:
+    """:func:`all_measures` of a sparse ``H`` (scipy.sparse), from its block-tridiagonal factor.
+
+    ``logdet`` from the factor, ``spectral`` = ``1 / lambda_min(H)`` by Lanczos on ``H^-1``
+    (solves with the factor; relative tolerance 1e-10), ``trace_inverse`` from the diagonal of
+    the selected inverse.  ``order`` (a :class:`~netfeat.sparse.BandOrdering` whose band holds
+    the pattern of ``H``, e.g. that of ``H(Theta)``) is found by RCM when omitted.
+    """
+    import scipy.sparse as sp
+
+    from .sparse import assemble
+
+    H = sp.csr_matrix(information)
+    bt = assemble(H, None, order).factor("information matrix")
+    n = H.shape[0]
+    if n <= 2:
+        lam_max_inv = float(np.linalg.eigvalsh(bt.solve(np.eye(n)))[-1])
+    else:
+        op = spla.LinearOperator((n, n), matvec=lambda x: bt.solve(np.asarray(x).reshape(-1)), dtype=float)
+        lam_max_inv = float(spla.eigsh(op, k=1, which="LA", tol=1e-10, return_eigenvectors=False)[0])
+    logdet_ = float(bt.logdet)
+    trace = float(np.sum(bt.selected_inverse().diagonal()))
+    return {"logdet": logdet_, "trace_inverse": trace, "spectral": lam_max_inv}
+
+
+#: Greedy selectors keep the dense covariance ``Sigma`` (n x n) and downdate it at each pick
+#: (``O(n^2 s)`` flops).  Above this n they are refused up front: at n = 12,000 ``Sigma`` alone
+#: is 1.15 GB and each pick of a 135-state feature about 4e10 flops (10 to 20 s here), so k = 300
+#: picks would take more than an hour; at N = 1,000, M = 10 (n = 33,000) ``Sigma`` is 8.7 GB.
+GREEDY_MAX_N = 12_000
 
 
 @runtime_checkable
@@ -180,8 +214,14 @@ class _CovarianceObjective:
     submodular = False
 
     def initialize(self, problem: Problem) -> None:
+        if problem.n > GREEDY_MAX_N:
+            raise InputError(
+                f"Greedy selection keeps a dense {problem.n} x {problem.n} covariance ({8 * problem.n ** 2 / 2 ** 30:.1f} GiB) "
+                f"and downdates it at every pick; it is refused above n = {GREEDY_MAX_N} states. "
+                "Use --method leverage (or uniform) with --solver sparse or sketch."
+            )
         self.problem = problem
-        self.sigma = spd_inverse(problem.prior, "prior")
+        self.sigma = spd_inverse(problem.dense_prior, "prior")
         self.chosen: list[int] = []
         fs = problem.features
         self._groups = fs.groups

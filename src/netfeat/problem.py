@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from ._validation import check_array, check_positive_definite, check_symmetric
+from ._validation import SYM_RTOL, check_array, check_positive_definite, check_symmetric
 from .errors import InputError
 from .features import FeatureSet
 
@@ -25,14 +25,36 @@ def _dense(a) -> np.ndarray:
     return a.toarray() if sp.issparse(a) else np.asarray(a, dtype=float)
 
 
+def _check_sparse_prior(prior, name: str, validate: bool) -> sp.csr_matrix:
+    """A sparse prior as a canonical float64 CSR matrix, checked like a dense one."""
+    A = sp.csr_matrix(prior, dtype=np.float64)
+    A.sum_duplicates()
+    A.sort_indices()
+    if A.shape[0] != A.shape[1]:
+        raise InputError(f"'{name}' must be square; got shape {A.shape} instead.")
+    if A.nnz and not np.all(np.isfinite(A.data)):
+        raise InputError(f"'{name}' contains non-finite values (NaN or inf).")
+    if validate:
+        scale = float(np.max(np.abs(A.data))) if A.nnz else 0.0
+        asym = abs(A - A.T)
+        if asym.nnz and float(asym.max()) > SYM_RTOL * max(scale, np.finfo(float).tiny):
+            raise InputError(f"'{name}' is not symmetric (max |A - A^T| = {float(asym.max()):.3g}).")
+        from .sparse import assemble
+
+        assemble(A, None).factor(name)  # raises NotPositiveDefiniteError
+    return A
+
+
 @dataclass(frozen=True, eq=False)
 class Problem:
     """A feature-selection problem.
 
     Parameters
     ----------
-    prior : (n, n) float array or sparse matrix
-        Information matrix ``H_tilde`` without any feature (positive definite).
+    prior : (n, n) float array or scipy.sparse matrix
+        Information matrix ``H_tilde`` without any feature (positive definite).  A sparse
+        prior is kept sparse (CSR, :attr:`is_sparse`) and validated the same way (symmetry,
+        positive definiteness by a sparse Cholesky); a dense one is kept dense.
     features : FeatureSet
         The candidates ``Theta`` with their ``H^f``.
     dynamics, network : (n, n) arrays, optional
@@ -64,12 +86,15 @@ class Problem:
     validate: bool = field(default=True, repr=False)
 
     def __post_init__(self) -> None:
-        prior = check_array(_dense(self.prior), "prior", ndim=2)
-        if prior.shape[0] != prior.shape[1]:
-            raise InputError(f"'prior' must be square; got shape {prior.shape} instead.")
-        if self.validate:
-            prior = check_symmetric(prior, "prior")
-            check_positive_definite(prior, "prior")
+        if sp.issparse(self.prior):
+            prior = _check_sparse_prior(self.prior, "prior", self.validate)
+        else:
+            prior = check_array(_dense(self.prior), "prior", ndim=2)
+            if prior.shape[0] != prior.shape[1]:
+                raise InputError(f"'prior' must be square; got shape {prior.shape} instead.")
+            if self.validate:
+                prior = check_symmetric(prior, "prior")
+                check_positive_definite(prior, "prior")
         object.__setattr__(self, "prior", prior)
         if not isinstance(self.features, FeatureSet):
             raise InputError(f"'features' must be a FeatureSet; got {type(self.features).__name__}.")
@@ -81,13 +106,28 @@ class Problem:
         for name in ("dynamics", "network"):
             v = getattr(self, name)
             if v is not None:
-                v = check_array(_dense(v), name, shape=prior.shape)
+                if sp.issparse(v):
+                    v = sp.csr_matrix(v, dtype=np.float64)
+                    if v.shape != prior.shape:
+                        raise InputError(f"'{name}' must have shape {prior.shape}; got {v.shape} instead.")
+                else:
+                    v = check_array(_dense(v), name, shape=prior.shape)
                 object.__setattr__(self, name, v)
 
     @property
     def n(self) -> int:
         """State dimension."""
         return self.prior.shape[0]
+
+    @property
+    def is_sparse(self) -> bool:
+        """True when :attr:`prior` is a scipy.sparse CSR matrix."""
+        return sp.issparse(self.prior)
+
+    @property
+    def dense_prior(self) -> np.ndarray:
+        """``H_tilde`` as a dense (n, n) array (a copy when the prior is sparse)."""
+        return self.prior.toarray() if sp.issparse(self.prior) else self.prior
 
     @property
     def m(self) -> int:
@@ -104,7 +144,17 @@ class Problem:
             selected = np.asarray(selected, dtype=np.int64)
             if selected.size and (selected.min() < 0 or selected.max() >= self.m):
                 raise InputError(f"Selected positions must lie in [0, {self.m - 1}].")
+        if sp.issparse(self.prior):
+            return self.features.add_to(self.prior.toarray(), selected, weights)
         return self.prior + self.features.sum(selected, weights)
+
+    def information_sparse(self, selected=None, weights=None) -> sp.csr_matrix:
+        """``H(Phi)`` (eq. infor_mat_update_feature) as a sparse (n, n) CSR matrix, never dense."""
+        if selected is not None:
+            selected = np.asarray(selected, dtype=np.int64)
+            if selected.size and (selected.min() < 0 or selected.max() >= self.m):
+                raise InputError(f"Selected positions must lie in [0, {self.m - 1}].")
+        return sp.csr_matrix(self.prior) + self.features.sum_sparse(selected, weights)
 
     def with_features(self, features: FeatureSet) -> "Problem":
         """The same prior with other candidates."""

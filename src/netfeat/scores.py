@@ -22,30 +22,114 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+import scipy.sparse as sp
 
 from ._linalg import flat_block_index, spd_inverse
-from ._validation import check_float, check_int
+from ._validation import RandomLike, check_float, check_int, check_random_state
 from .errors import InputError
 from .problem import Problem
 
-__all__ = ["LeverageScores", "leverage_scores", "sample_count", "certificate"]
+__all__ = ["LeverageScores", "leverage_scores", "choose_solver", "SOLVERS", "DEFAULT_SKETCH_SIZE", "sample_count", "certificate"]
 
 #: Support-block entries scattered or gathered at once in :func:`leverage_scores`: 4M entries
 #: keep each temporary (flat positions, gathered values) at 32 MB at any problem size.
 _CHUNK_ENTRIES = 1 << 22
 
 
+#: Solvers of :func:`leverage_scores`.
+SOLVERS = ("auto", "dense", "sparse", "sketch")
+
+#: Below this state dimension ``solver="auto"`` always uses the dense inverse: at the paper's
+#: size (n = 630) it is a few milliseconds, and its numbers are the reference.
+AUTO_DENSE_MAX_N = 2000
+
+#: ``solver="auto"`` takes the exact sparse path when its block size ``b`` is at most this
+#: fraction of ``n``: the block recurrences cost about ``8 n b^2`` flops against ``n^3`` for
+#: the dense inverse, so ``b <= n / 4`` is at least twice as fast.
+AUTO_SPARSE_MAX_BAND = 0.25
+
+#: Memory (bytes) ``solver="auto"`` allows the exact paths: the dense inverse needs ``8 n^2``
+#: bytes; the sparse one ``2 x 8 (2 nb - 1) b^2`` (the blocks and a gather).  Beyond, the sketch.
+AUTO_MEMORY_BYTES = 4 << 30
+
+#: Default probes ``k`` of the sketch: its relative error per score has standard deviation at
+#: most ``sqrt(2 / k)`` (7 % at 400), and in practice far less because ``Sigma_SS B_f`` has many
+#: comparable eigenvalues (see docs/README-scale.md for the measured errors).
+DEFAULT_SKETCH_SIZE = 400
+
+
 @dataclass(frozen=True)
 class LeverageScores:
-    """Leverage scores ``r`` (m,) and probabilities ``pi = r / n`` (m,) of a problem's candidates."""
+    """Leverage scores ``r`` (m,) and probabilities ``pi = r / n`` (m,) of a problem's candidates.
+
+    ``solver`` is the method that computed them ("dense", "sparse" or "sketch") and
+    ``sketch_size`` the number of probes of the sketch (None otherwise).
+    """
 
     r: np.ndarray
     pi: np.ndarray
     n: int
+    solver: str = "dense"
+    sketch_size: int | None = None
 
 
-def leverage_scores(problem: Problem) -> LeverageScores:
+def _robots(problem: Problem) -> int | None:
+    pos = (problem.scene or {}).get("positions")
+    return None if pos is None else int(np.shape(pos)[1])
+
+
+def problem_ordering(problem: Problem):
+    """The :class:`~netfeat.sparse.BandOrdering` of ``H(Theta)`` used by the sparse and sketch solvers."""
+    from .sparse import band_ordering
+
+    return band_ordering(sp.csr_matrix(problem.prior), problem.features, robots=_robots(problem))
+
+
+def choose_solver(problem: Problem, order=None) -> str:
+    """The solver ``solver="auto"`` uses for ``problem``: "dense", "sparse" or "sketch".
+
+    * ``n < AUTO_DENSE_MAX_N`` (2,000): dense.
+    * Otherwise the band of the reverse Cuthill-McKee order of ``H(Theta)`` decides: sparse when
+      its block size is at most ``AUTO_SPARSE_MAX_BAND n`` and its blocks fit in
+      ``AUTO_MEMORY_BYTES``; else dense when ``8 n^2`` bytes fit; else the sketch.
+    """
+    n = problem.n
+    if n < AUTO_DENSE_MAX_N:
+        return "dense"
+    if order is None:
+        order = problem_ordering(problem)
+    sparse_bytes = 2 * 8 * (2 * order.nb - 1) * order.b * order.b
+    if order.b <= AUTO_SPARSE_MAX_BAND * n and sparse_bytes <= AUTO_MEMORY_BYTES:
+        return "sparse"
+    if 8 * n * n <= AUTO_MEMORY_BYTES:
+        return "dense"
+    return "sketch"
+
+
+def leverage_scores(problem: Problem, solver: str = "auto", sketch_size: int | None = None,
+                    rng: RandomLike = None) -> LeverageScores:
     """Leverage score of every candidate (eq. lever_score) and ``pi_f = r_f / n`` (eq. ind_prob).
+
+    Parameters
+    ----------
+    problem : Problem
+    solver : {"auto", "dense", "sparse", "sketch"}
+        * ``"dense"``: one dense Cholesky inverse of ``H(Theta)``; exact.
+        * ``"sparse"``: block-tridiagonal Cholesky of the banded ``H(Theta)`` and its selected
+          inverse (:mod:`netfeat.sparse`); exact, ``O(n b^2)``.
+        * ``"sketch"``: ``Tr(Sigma B_f) ~ ||Q L^-1 G_f||^2`` with a ``k x n`` Gaussian ``Q``;
+          the shared term ``Tr(Sigma H_tilde)`` with the same probes.  Unbiased; relative
+          standard deviation at most ``sqrt(2 / k)`` per score.
+        * ``"auto"``: see :func:`choose_solver`.
+    sketch_size : int, optional
+        ``k`` for the sketch (default :data:`DEFAULT_SKETCH_SIZE`); only with ``solver="sketch"``
+        or ``"auto"``.
+    rng : None, int or numpy.random.Generator
+        Randomness of the sketch.
+
+    Returns
+    -------
+    LeverageScores
 
     Examples
     --------
@@ -54,12 +138,39 @@ def leverage_scores(problem: Problem) -> LeverageScores:
     >>> s = leverage_scores(p)
     >>> bool(abs(s.r.sum() - p.n) < 1e-8 * p.n)
     True
+    >>> bool(abs(leverage_scores(p, solver="sparse").r - s.r).max() < 1e-9)
+    True
     """
-    m = problem.m
-    if m == 0:
+    if solver not in SOLVERS:
+        raise InputError(f"Unknown solver {solver!r}; choose one of {', '.join(SOLVERS)}.")
+    if sketch_size is not None:
+        sketch_size = check_int(sketch_size, "sketch_size", low=1)
+        if solver not in ("sketch", "auto"):
+            raise InputError(f"'sketch_size' applies to the sketch solver, not to solver={solver!r}.")
+    if problem.m == 0:
         raise InputError("The problem has no candidate features; there is nothing to score.")
+    order = None
+    if solver == "auto":
+        if problem.n >= AUTO_DENSE_MAX_N:
+            order = problem_ordering(problem)
+        solver = choose_solver(problem, order)
+    if solver == "dense":
+        r = _dense_scores(problem)
+        return LeverageScores(r=r, pi=r / problem.n, n=problem.n, solver="dense")
+    if solver == "sparse":
+        r = _sparse_scores(problem, order)
+        return LeverageScores(r=r, pi=r / problem.n, n=problem.n, solver="sparse")
+    k = DEFAULT_SKETCH_SIZE if sketch_size is None else sketch_size
+    r = _sketch_scores(problem, k, check_random_state(rng), order)
+    return LeverageScores(r=r, pi=r / problem.n, n=problem.n, solver="sketch", sketch_size=k)
+
+
+def _dense_scores(problem: Problem) -> np.ndarray:
+    """Exact scores from one dense inverse (the reference; unchanged numbers)."""
+    m = problem.m
     fs = problem.features
     n = problem.n
+    prior = problem.dense_prior
     # Chunks of at most _CHUNK_ENTRIES block entries; their flat positions are computed in the
     # scatter and again in the gather (cheaper than keeping them: fresh memory costs page faults).
     chunks = []
@@ -67,20 +178,66 @@ def leverage_scores(problem: Problem) -> LeverageScores:
         step = max(1, _CHUNK_ENTRIES // (g.size * g.size))
         chunks += [(g, slice(a, a + step)) for a in range(0, len(g.positions), step)]
     # H(Theta) = H_tilde + sum_f H^f (eq. max_info_mat), scattered into one dense copy of the prior.
-    H = np.array(problem.prior, dtype=np.float64, order="C", copy=True)
+    H = np.array(prior, dtype=np.float64, order="C", copy=True)
     H_flat = H.reshape(-1)
     for g, rows in chunks:
         np.add.at(H_flat, flat_block_index(g.index[rows], n).ravel(), g.block[rows].ravel())
     sigma = spd_inverse(H, "full information matrix H(Theta)", overwrite=True)
-    shared = float(np.vdot(sigma, problem.prior)) / m  # Tr(Sigma H_tilde) / |Theta|
+    shared = float(np.vdot(sigma, prior)) / m  # Tr(Sigma H_tilde) / |Theta|
     t = np.zeros(m)
     sigma_flat = sigma.reshape(-1)
     for g, rows in chunks:
         # Tr(Sigma_SS B_f) = sum_ab Sigma_SS[a, b] B_f[a, b]  (both symmetric)
         sig_SS = sigma_flat.take(flat_block_index(g.index[rows], n))
         t[g.positions[rows]] = np.einsum("gab,gab->g", sig_SS, g.block[rows])
-    r = shared + t
-    return LeverageScores(r=r, pi=r / problem.n, n=problem.n)
+    return shared + t
+
+
+def _sparse_scores(problem: Problem, order=None) -> np.ndarray:
+    """Exact scores from the selected inverse of the block-tridiagonal ``H(Theta)``."""
+    from .sparse import assemble
+
+    prior = sp.csr_matrix(problem.prior)
+    bt = assemble(prior, problem.features, order if order is not None else problem_ordering(problem))
+    bt.selected_inverse()
+    pc = prior.tocoo()
+    # Tr(Sigma H_tilde) = sum over the prior's entries of Sigma_ij H_ij (all inside the band).
+    shared = float(np.dot(bt.gather(pc.row, pc.col), pc.data)) / problem.m
+    t = np.zeros(problem.m)
+    for g in problem.features.groups:
+        s = g.size
+        step = max(1, _CHUNK_ENTRIES // (s * s))
+        for a in range(0, len(g.positions), step):
+            idx = g.index[a:a + step]
+            sig_SS = bt.gather(idx[:, :, None], idx[:, None, :])  # (g, s, s)
+            t[g.positions[a:a + step]] = np.einsum("gab,gab->g", sig_SS, g.block[a:a + step])
+    return shared + t
+
+
+def _sketch_scores(problem: Problem, k: int, gen: np.random.Generator, order=None) -> np.ndarray:
+    """Sketched scores: ``Sigma ~ W^T W`` with ``W^T = L^-T Q^T`` and ``E[Q^T Q] = I``."""
+    from .sparse import assemble
+
+    prior = sp.csr_matrix(problem.prior)
+    bt = assemble(prior, problem.features, order if order is not None else problem_ordering(problem)).factor()
+    o = bt.order
+    Qt = gen.standard_normal((problem.n, k)) / np.sqrt(k)  # Q^T in state order: E[Q^T Q] = I_n
+    Z = np.zeros((o.nb * o.b, k))
+    Z[o.inv] = Qt
+    del Qt
+    WT = bt.solve_transposed_factor(Z)[o.inv]  # (n, k), rows in state order
+    del Z, bt
+    # Tr(Sigma H_tilde) ~ Tr(W H_tilde W^T), with the same probes.
+    shared = float(np.sum(WT * (prior @ WT))) / problem.m
+    t = np.zeros(problem.m)
+    for g in problem.features.groups:
+        s = g.size
+        step = max(1, _CHUNK_ENTRIES // (s * max(s, k)))
+        for a in range(0, len(g.positions), step):
+            Y = WT[g.index[a:a + step]]  # (g, s, k) = W_S^T
+            # Tr(W_S B_f W_S^T) = sum_{a,r} (B_f W_S^T)[a, r] W_S^T[a, r]
+            t[g.positions[a:a + step]] = np.einsum("gar,gar->g", g.block[a:a + step] @ Y, Y)
+    return shared + t
 
 
 def sample_count(n: int, epsilon: float, delta: float) -> int:
@@ -103,6 +260,43 @@ def certificate(problem: Problem, selected, weights=None, full_information: np.n
     It is the smallest generalized eigenvalue of the pencil ``(H(Phi), H(Theta))``; 1 means the
     selection keeps all the information of the candidates in every direction.
     """
+    if problem.is_sparse and full_information is None:
+        return _sparse_certificate(problem, selected, weights)
     HT = problem.information(None) if full_information is None else full_information
     HP = problem.information(selected, weights)
     return float(scipy.linalg.eigh(HP, HT, eigvals_only=True, subset_by_index=[0, 0], check_finite=False)[0])
+
+
+def _sparse_certificate(problem: Problem, selected, weights=None) -> float:
+    """:func:`certificate` of a sparse problem: ``1 - lambda_max(L^-1 (H(Theta) - H(Phi)) L^-T)``.
+
+    ``H(Theta) = L L^T`` from the block-tridiagonal factor; the largest eigenvalue by Lanczos
+    (relative tolerance 1e-10), never a dense matrix.
+    """
+    import scipy.sparse.linalg as spla
+
+    from .sparse import assemble
+
+    order = problem_ordering(problem)
+    bt = assemble(sp.csr_matrix(problem.prior), problem.features, order).factor()
+    fs = problem.features
+    sel = np.asarray(selected, dtype=np.int64)
+    coef = np.ones(problem.m)
+    np.add.at(coef, sel, -(1.0 if weights is None else np.asarray(weights, dtype=float)))
+    # H(Theta) - H(Phi) = sum_f (1 - c_f) H^f; with weights it may be indefinite: then use both ends.
+    D = fs.sum_sparse(np.arange(problem.m), coef)
+    o = bt.order
+    nbb = o.nb * o.b  # the operator acts in block positions; padding rows map to zero
+
+    def matvec(x):
+        z = bt.solve_transposed_factor(np.asarray(x, dtype=float).reshape(-1, 1))  # L^-T x
+        w = np.zeros((nbb, 1))
+        w[o.inv, 0] = D @ z[o.inv, 0]
+        return bt.solve_factor(w)[:, 0]  # L^-1 D L^-T x
+
+    op = spla.LinearOperator((nbb, nbb), matvec=matvec, dtype=float)
+    if nbb <= 2:
+        M = np.column_stack([matvec(e) for e in np.eye(nbb)])
+        return float(1.0 - np.linalg.eigvalsh(0.5 * (M + M.T))[-1])
+    mu = float(spla.eigsh(op, k=1, which="LA", tol=1e-10, return_eigenvectors=False)[0])
+    return 1.0 - mu

@@ -89,6 +89,8 @@ def motion_information(
     """
     N, M, A, S0, Q = _checked(transition, initial_covariance, process_noise, robots, horizon)
     d = 3 * N
+    if d >= SPARSE_MOTION_MIN_DIM:
+        return _motion_information_sparse(A, S0, Q, N, M)
     Qi = scipy.linalg.inv(Q)
     Qi = 0.5 * (Qi + Qi.T)
     S0i = scipy.linalg.inv(S0)
@@ -111,6 +113,51 @@ def motion_information(
     keep = vals != 0
     n = d * (M + 1)
     return sp.csr_matrix((vals[keep], (rows[keep], cols[keep])), shape=(n, n))
+
+
+#: From this team dimension 3N on, :func:`motion_information` is assembled with sparse
+#: products (block-diagonal inverses of ``Sigma_t`` and ``Q`` when they are block diagonal):
+#: the dense (3N, 3N) products would cost O(N^3) flops and the COO assembly O(M N^2) memory
+#: (3 GB at N = 1,000).  Smaller teams keep the dense assembly, whose numbers are the reference.
+SPARSE_MOTION_MIN_DIM = 600
+
+
+def _block_diagonal_inverse(S: np.ndarray, robots: int) -> sp.csr_matrix:
+    """Inverse of a (3N, 3N) matrix as CSR: per 3 x 3 block when it is block diagonal, else dense."""
+    d = 3 * robots
+    B = S.reshape(robots, 3, robots, 3)
+    idx = np.arange(robots)
+    diag = B[idx, :, idx, :].copy()  # (N, 3, 3)
+    off = np.abs(S).sum() - np.abs(diag).sum()
+    if off == 0:
+        inv = np.linalg.inv(diag)
+        inv = 0.5 * (inv + np.swapaxes(inv, 1, 2))
+        return sp.block_diag(list(inv), format="csr")
+    inv = scipy.linalg.inv(S)
+    inv = 0.5 * (inv + inv.T)
+    out = sp.csr_matrix(inv)
+    out.eliminate_zeros()
+    assert out.shape == (d, d)
+    return out
+
+
+def _motion_information_sparse(A, S0, Q, N, M) -> sp.csr_matrix:
+    """The same block tridiagonal ``H_bar`` as :func:`motion_information`, from sparse products."""
+    As = sp.csr_matrix(A)
+    As.eliminate_zeros()
+    Qi = _block_diagonal_inverse(Q, N)
+    S0i = _block_diagonal_inverse(S0, N)
+    AtQiA = (As.T @ Qi @ As).tocsr()
+    off = (-(As.T @ Qi)).tocsr()  # block (k, k+1); its transpose is block (k+1, k)
+    K = M + 1
+    first = sp.csr_matrix(([1.0], ([0], [0])), shape=(K, K))
+    head = sp.diags(np.r_[np.ones(M), 0.0], format="csr")  # A^T Q^-1 A on blocks 0..M-1
+    tail = sp.diags(np.r_[0.0, np.ones(M)], format="csr")  # Q^-1 on blocks 1..M
+    up = sp.diags(np.ones(M), 1, shape=(K, K), format="csr")
+    H = sp.kron(first, S0i) + sp.kron(head, AtQiA) + sp.kron(tail, Qi) + sp.kron(up, off) + sp.kron(up.T, off.T)
+    H = H.tocsr()
+    H.eliminate_zeros()
+    return H
 
 
 def stacked_covariance(

@@ -26,11 +26,37 @@ __all__ = [
     "laplacian",
     "weights_from_graph",
     "network_information",
+    "sparse_network_information",
+    "link_cutoff_distance",
+    "DEFAULT_MIN_LINK_WEIGHT",
 ]
+
+#: Links weaker than ``DEFAULT_MIN_LINK_WEIGHT * alpha`` are dropped from the network term.
+#: A link of weight ``w`` is a relative measurement of information ``w`` per axis (PAPER-NOTES
+#: 10); dropping every link below ``1e-9 alpha`` changes ``H`` by a PSD matrix of norm at most
+#: ``2 x 1e-9 alpha`` per dropped link, about ``1e-10`` of one step of motion information
+#: (``1 / 0.05^2 = 400`` for :func:`~netfeat.scenarios.random_scene`) and far below what any
+#: selection measure resolves.  With ``w = alpha exp(-beta d)`` it keeps links up to
+#: ``d = ln(1e9) / beta = 20.7 / beta``: every link of the paper's case study (10 robots, 9
+#: units across) at ``beta <= 2``, and at ``beta = 5`` all but the pairs more than 4.1 apart
+#: (weights below ``1e-9``, which change its scores by less than ``1e-9`` relative).  It is what
+#: makes the network term of a large formation sparse: at spacing 1 and ``beta = 1`` each robot
+#: keeps about 41 neighbours whatever N.
+DEFAULT_MIN_LINK_WEIGHT = 1e-9
+
+
+def link_cutoff_distance(alpha: float, beta: float, radius: float | None = None,
+                         min_link_weight: float = DEFAULT_MIN_LINK_WEIGHT) -> float:
+    """Distance beyond which no link is kept: ``min(radius, ln(1 / min_link_weight) / beta)`` (may be inf)."""
+    d = np.inf if radius is None else float(radius)
+    if min_link_weight > 0 and beta > 0:
+        d = min(d, float(np.log(1.0 / min_link_weight) / beta)) if min_link_weight < 1 else 0.0
+    return d
 
 
 def exponential_weights(
-    positions: np.ndarray, alpha: float = 1.0, beta: float = 1.0, radius: float | None = None
+    positions: np.ndarray, alpha: float = 1.0, beta: float = 1.0, radius: float | None = None,
+    min_link_weight: float = 0.0,
 ) -> np.ndarray:
     """Weights ``w_ij = alpha exp(-beta ||x_i - x_j||)`` (eq. exponential_weight_decay).
 
@@ -42,6 +68,9 @@ def exponential_weights(
         Link strength and decay rate, ``alpha >= 0``, ``beta >= 0``.
     radius : float, optional
         Cut-off distance: pairs farther apart than ``radius`` get weight 0.
+    min_link_weight : float
+        Relative to ``alpha``: weights below ``min_link_weight * alpha`` become 0 (default 0
+        here; scenes use :data:`DEFAULT_MIN_LINK_WEIGHT`).
 
     Returns
     -------
@@ -64,6 +93,9 @@ def exponential_weights(
     if radius is not None:
         radius = check_float(radius, "radius", low=0.0)
         w = np.where(dist <= radius, w, 0.0)
+    mlw = check_float(min_link_weight, "min_link_weight", low=0.0)
+    if mlw > 0:
+        w = np.where(w >= mlw * alpha, w, 0.0)
     idx = np.arange(x.shape[-2])
     w[..., idx, idx] = 0.0
     return w
@@ -147,3 +179,64 @@ def network_information(weights: np.ndarray) -> sp.csr_matrix:
     vals = np.repeat(L[k, i, j][:, None], 3, axis=1)
     n = 3 * N * K
     return sp.csr_matrix((vals.ravel(), (rows.ravel(), cols.ravel())), shape=(n, n))
+
+
+def sparse_network_information(
+    positions: np.ndarray, alpha: float = 1.0, beta: float = 1.0, radius: float | None = None,
+    min_link_weight: float = DEFAULT_MIN_LINK_WEIGHT,
+) -> sp.csr_matrix:
+    """``blkdiag(L_k (x) I_3)`` (eq. team_relative_meas_info_mat_t_M) for exponential weights, never dense.
+
+    The same matrix as ``network_information(exponential_weights(positions, alpha, beta, radius,
+    min_link_weight))`` up to rounding, with the pairs within :func:`link_cutoff_distance` found
+    by a ``scipy.spatial.cKDTree`` at each step: memory O(links), not O(K N^2).
+
+    Parameters
+    ----------
+    positions : (K, N, 3) float array
+    alpha, beta, radius, min_link_weight
+        As in :func:`exponential_weights`.
+
+    Returns
+    -------
+    (3NK, 3NK) scipy.sparse.csr_matrix
+    """
+    from scipy.spatial import cKDTree
+
+    alpha = check_float(alpha, "alpha", low=0.0)
+    beta = check_float(beta, "beta", low=0.0)
+    mlw = check_float(min_link_weight, "min_link_weight", low=0.0)
+    if radius is not None:
+        radius = check_float(radius, "radius", low=0.0)
+    x = check_array(positions, "positions", ndim=3)
+    K, N, _ = x.shape
+    n = 3 * N * K
+    cut = link_cutoff_distance(alpha, beta, radius, mlw)
+    rows, cols, vals = [], [], []
+    a3 = np.arange(3)
+    for k in range(K):
+        if np.isinf(cut):
+            i, j = np.triu_indices(N, k=1)
+            pairs = np.stack([i, j], axis=1)
+        else:
+            pairs = cKDTree(x[k]).query_pairs(cut, output_type="ndarray")
+        if not len(pairs):
+            continue
+        i, j = pairs[:, 0], pairs[:, 1]
+        d = np.linalg.norm(x[k, i] - x[k, j], axis=1)
+        w = alpha * np.exp(-beta * d)
+        ok = (w > 0) & (w >= mlw * alpha)
+        if radius is not None:
+            ok &= d <= radius
+        i, j, w = i[ok], j[ok], w[ok]
+        deg = np.bincount(i, w, N) + np.bincount(j, w, N)
+        base = 3 * k * N
+        for r, c, v in ((i, j, -w), (j, i, -w), (np.arange(N), np.arange(N), deg)):
+            rows.append((base + 3 * r[:, None] + a3).ravel())
+            cols.append((base + 3 * c[:, None] + a3).ravel())
+            vals.append(np.repeat(v, 3))
+    if not rows:
+        return sp.csr_matrix((n, n))
+    out = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+    out.eliminate_zeros()
+    return out

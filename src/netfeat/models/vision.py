@@ -43,6 +43,7 @@ __all__ = [
     "observation_jacobians",
     "feature_information",
     "stacked_model",
+    "visible_observations",
     "TRIANGULATION_RTOL",
 ]
 
@@ -102,6 +103,45 @@ def visibility(
     return (cosang >= np.cos(np.deg2rad(fov / 2))) & (dist <= max_range) & (dist >= min_range) & (dist > 0)
 
 
+def visible_observations(
+    positions: np.ndarray,
+    camera_rotation: np.ndarray,
+    camera_offset: np.ndarray,
+    landmarks: np.ndarray,
+    fov_deg: float = 90.0,
+    max_range: float = np.inf,
+    min_range: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The true entries of :func:`visibility` as ``(landmark, step, robot)`` arrays, sorted in that order.
+
+    With a finite ``max_range`` the (landmark, camera) pairs within range come from a
+    ``scipy.spatial.cKDTree`` (memory O(pairs in range), never an (L, K, N) array); the same
+    tests as :func:`visibility` then keep those in the field of view.
+    """
+    from scipy.spatial import cKDTree
+
+    fov = check_float(fov_deg, "fov_deg", low=0.0, high=180.0, low_open=True, high_open=True)
+    K, N = positions.shape[:2]
+    c = camera_centres(positions, camera_rotation, camera_offset).reshape(-1, 3)  # camera k N + i
+    axis = camera_rotation[..., :, 2].reshape(-1, 3)
+    if np.isfinite(max_range):
+        pairs = cKDTree(landmarks).sparse_distance_matrix(cKDTree(c), float(max_range) * (1 + 1e-9) + 1e-12,
+                                                          output_type="ndarray")
+        lm = pairs["i"].astype(np.int64)
+        cam = pairs["j"].astype(np.int64)
+    else:
+        lm = np.repeat(np.arange(len(landmarks), dtype=np.int64), len(c))
+        cam = np.tile(np.arange(len(c), dtype=np.int64), len(landmarks))
+    d = landmarks[lm] - c[cam]
+    dist = np.linalg.norm(d, axis=-1)
+    cosang = np.einsum("pa,pa->p", d, axis[cam]) / np.maximum(dist, 1e-300)
+    ok = (cosang >= np.cos(np.deg2rad(fov / 2))) & (dist <= max_range) & (dist >= min_range) & (dist > 0)
+    lm, cam = lm[ok], cam[ok]
+    order = np.lexsort((cam, lm))
+    lm, cam = lm[order], cam[order]
+    return lm, cam // N, cam % N
+
+
 def world_bearings(positions, camera_rotation, camera_offset, landmarks) -> np.ndarray:
     """Unit world bearings ``b = R u`` from every camera to every landmark, (L, K, N, 3)."""
     c = camera_centres(positions, camera_rotation, camera_offset)
@@ -146,7 +186,9 @@ def feature_information(
     camera_offset : (N, 3) float array
         Camera position relative to the robot, in the camera frame.
     landmarks : (L, 3) float array
-    visible : (L, K, N) bool array
+    visible : (L, K, N) bool array, or a tuple of (landmark, step, robot) int arrays
+        Which camera sees which landmark: dense, or the observations of
+        :func:`visible_observations` (sorted by landmark, step, robot).
     sigma_vision : float or (N,) float array
         Bearing noise standard deviation ``sigma_i`` of each robot's camera.
     triangulation_rtol : float
@@ -161,10 +203,17 @@ def feature_information(
     n = 3 * N * K
     sig = _sigma_per_robot(sigma_vision, N)
     L = len(landmarks)
-    vis = np.asarray(visible, dtype=bool)
-    if vis.shape != (L, K, N):
-        raise InputError(f"'visible' must have shape (L, K, N) = ({L}, {K}, {N}); got {vis.shape} instead.")
-    lm, kk, ii = np.nonzero(vis)  # observations ordered by (landmark, step, robot): supports come out sorted
+    if isinstance(visible, tuple):
+        lm, kk, ii = (np.asarray(v, dtype=np.int64) for v in visible)
+        key = (lm * K + kk) * N + ii
+        if len(key) and (np.any(np.diff(key) <= 0) or lm.min() < 0 or lm.max() >= L or kk.min() < 0
+                         or kk.max() >= K or ii.min() < 0 or ii.max() >= N):
+            raise InputError("Observations must be unique (landmark, step, robot) triples in range, sorted in that order.")
+    else:
+        vis = np.asarray(visible, dtype=bool)
+        if vis.shape != (L, K, N):
+            raise InputError(f"'visible' must have shape (L, K, N) = ({L}, {K}, {N}); got {vis.shape} instead.")
+        lm, kk, ii = np.nonzero(vis)  # observations ordered by (landmark, step, robot): supports come out sorted
     c = camera_centres(positions, camera_rotation, camera_offset)
     d = landmarks[lm] - c[kk, ii]
     b = d / np.linalg.norm(d, axis=1, keepdims=True)

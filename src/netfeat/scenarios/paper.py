@@ -223,4 +223,5 @@ def window_scene(
         beta=sc.beta if beta is None else beta,
         fov_deg=sc.fov_deg,
         max_range=sc.max_range,
+        min_link_weight=0.0,  # a team of ten: keep every link, however weak (exact; see Scene)
     )

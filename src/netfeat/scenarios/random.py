@@ -26,6 +26,8 @@ def random_scene(
     initial_std: float = 0.1,
     alpha: float = 1.0,
     beta: float = 1.0,
+    landmarks_per_robot: float | None = None,
+    min_link_weight: float | None = None,
 ) -> Scene:
     """A random scene with smooth trajectories (documented distribution, seeded).
 
@@ -39,9 +41,16 @@ def random_scene(
     * Landmarks are uniform in the box that holds the trajectories, grown by ``max_range / 2``
       in every horizontal direction and by 2 in height.
     * Noise: ``Sigma_t = initial_std^2 I``, ``Lambda = process_std^2 I``, ``A = I``.
+    * Density: the formation keeps its ``spacing`` whatever N, and the box grows with it, so
+      ``landmarks_per_robot`` (which, when given, replaces ``landmarks`` by
+      ``round(landmarks_per_robot * N)``) keeps the landmarks per unit area, the neighbours of
+      each robot and the observations per landmark constant as N grows.
+    * ``min_link_weight``: see :class:`~netfeat.scenarios.Scene` (default there).
     """
     N = check_int(robots, "robots", low=1)
     M = check_int(horizon, "horizon", low=1)
+    if landmarks_per_robot is not None:
+        landmarks = int(round(check_float(landmarks_per_robot, "landmarks_per_robot", low=0.0) * N))
     L = check_int(landmarks, "landmarks", low=0)
     speed = check_float(speed, "speed", low=0.0)
     g = check_random_state(rng)
@@ -65,7 +74,9 @@ def random_scene(
     lo = pos.reshape(-1, 3).min(axis=0) - [max_range / 2, max_range / 2, 2.0]
     hi = pos.reshape(-1, 3).max(axis=0) + [max_range / 2, max_range / 2, 2.0]
     lm = g.uniform(lo, hi, (L, 3))
+    extra = {} if min_link_weight is None else {"min_link_weight": min_link_weight}
     return Scene(
+        **extra,
         positions=pos,
         camera_rotation=rot,
         camera_offset=np.zeros((N, 3)),

@@ -9,11 +9,23 @@ import numpy as np
 from .._validation import check_array, check_float
 from ..errors import InputError
 from ..models.motion import motion_information
-from ..models.network import exponential_weights, network_information
-from ..models.vision import TRIANGULATION_RTOL, feature_information, visibility
+import scipy.sparse as sp
+
+from ..models.network import (DEFAULT_MIN_LINK_WEIGHT, exponential_weights, network_information,
+                              sparse_network_information)
+from ..models.vision import TRIANGULATION_RTOL, feature_information, visibility, visible_observations
 from ..problem import Problem
 
-__all__ = ["Scene", "camera_looking_along"]
+__all__ = ["Scene", "camera_looking_along", "SPARSE_PRIOR_MIN_N", "DENSE_VISIBILITY_MAX"]
+
+#: :meth:`Scene.build_problem` builds a sparse (CSR) prior from this state dimension on: below,
+#: the dense prior costs at most 32 MB and its numbers are the reference (the paper's n = 630).
+SPARSE_PRIOR_MIN_N = 2000
+
+#: Scenes with more (landmark, step, robot) triples than this find visibility with a
+#: ``cKDTree`` (:func:`~netfeat.models.vision.visible_observations`) and keep only the
+#: observations: the dense (L, K, N) array would be 110 MB at N = 1,000, L = 10,000, K = 11.
+DENSE_VISIBILITY_MAX = 20_000_000
 
 
 def camera_looking_along(forward: np.ndarray, up=(0.0, 0.0, 1.0)) -> np.ndarray:
@@ -61,7 +73,11 @@ class Scene:
     fov_deg, max_range, min_range : float
         Camera field of view (full angle, degrees) and range limits for visibility.
     visible : (L, K, N) bool array, optional
-        Given visibility; computed from the cameras when omitted.
+        Given visibility; computed from the cameras when omitted.  Large scenes (more than
+        :data:`DENSE_VISIBILITY_MAX` triples) keep only :attr:`observations` and leave it None.
+    min_link_weight : float
+        Links with ``w_ij < min_link_weight * alpha`` are dropped from the network term
+        (default :data:`~netfeat.models.network.DEFAULT_MIN_LINK_WEIGHT`, 1e-9; see there).
     """
 
     positions: np.ndarray
@@ -80,6 +96,7 @@ class Scene:
     max_range: float = np.inf
     min_range: float = 0.0
     visible: np.ndarray | None = None
+    min_link_weight: float = DEFAULT_MIN_LINK_WEIGHT
 
     def __post_init__(self) -> None:
         self.positions = check_array(self.positions, "positions", ndim=3)
@@ -93,11 +110,37 @@ class Scene:
             raise InputError(f"'landmarks' must have shape (L, 3); got {self.landmarks.shape}.")
         self.alpha = check_float(self.alpha, "alpha", low=0.0)
         self.beta = check_float(self.beta, "beta", low=0.0)
+        self.min_link_weight = check_float(self.min_link_weight, "min_link_weight", low=0.0)
+        self._observations = None
         if self.visible is None:
-            self.visible = visibility(self.positions, self.camera_rotation, self.camera_offset, self.landmarks,
-                                      self.fov_deg, self.max_range, self.min_range)
+            if len(self.landmarks) * K * N > DENSE_VISIBILITY_MAX:
+                self._observations = visible_observations(self.positions, self.camera_rotation, self.camera_offset,
+                                                          self.landmarks, self.fov_deg, self.max_range, self.min_range)
+            else:
+                self.visible = visibility(self.positions, self.camera_rotation, self.camera_offset, self.landmarks,
+                                          self.fov_deg, self.max_range, self.min_range)
         else:
             self.visible = check_array(self.visible, "visible", shape=(len(self.landmarks), K, N), dtype=bool)
+
+    @property
+    def observations(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Visible (landmark, step, robot) triples, sorted in that order (three int arrays)."""
+        if self._observations is None:
+            return tuple(v.astype(np.int64) for v in np.nonzero(self.visible))  # type: ignore[return-value]
+        return self._observations
+
+    def visible_of(self, landmarks: np.ndarray) -> np.ndarray:
+        """Dense visibility (len(landmarks), K, N) of some landmarks, from the observations if needed."""
+        landmarks = np.asarray(landmarks, dtype=np.int64)
+        if self.visible is not None:
+            return self.visible[landmarks]
+        lm, kk, ii = self._observations
+        row = np.full(len(self.landmarks), -1, dtype=np.int64)
+        row[landmarks] = np.arange(len(landmarks))
+        keep = row[lm] >= 0
+        out = np.zeros((len(landmarks), self.horizon + 1, self.robots), dtype=bool)
+        out[row[lm[keep]], kk[keep], ii[keep]] = True
+        return out
 
     @property
     def robots(self) -> int:
@@ -111,23 +154,42 @@ class Scene:
         """Network weights (K, N, N) at the planned positions."""
         if self.network_weights is not None:
             return check_array(self.network_weights, "network_weights", shape=(self.horizon + 1, self.robots, self.robots))
-        return exponential_weights(self.positions, self.alpha, self.beta, self.radius)
+        return exponential_weights(self.positions, self.alpha, self.beta, self.radius, self.min_link_weight)
 
-    def build_problem(self, validate: bool = True) -> Problem:
+    def build_problem(self, validate: bool = True, sparse: bool | None = None) -> Problem:
         """``H_bar`` (eq. team_initial_info_mat), the network term (eq. team_relative_meas_info_mat_t_M)
-        and ``H^f`` of every triangulable landmark (eq. Hf_mat), as a :class:`Problem`."""
+        and ``H^f`` of every triangulable landmark (eq. Hf_mat), as a :class:`Problem`.
+
+        ``sparse`` (default: from ``n >= SPARSE_PRIOR_MIN_N`` on) builds the prior, dynamics and
+        network as scipy.sparse CSR matrices; the network pairs then come from a cKDTree.
+        """
         N, M = self.robots, self.horizon
-        H_bar = motion_information(self.transition, self.initial_covariance, self.process_noise, N, M).toarray()
-        H_net = network_information(self.weights()).toarray()
+        n = 3 * N * (M + 1)
+        if sparse is None:
+            sparse = n >= SPARSE_PRIOR_MIN_N
+        H_bar = motion_information(self.transition, self.initial_covariance, self.process_noise, N, M)
+        if sparse:
+            if self.network_weights is not None:
+                H_net = network_information(self.weights())
+            else:
+                H_net = sparse_network_information(self.positions, self.alpha, self.beta, self.radius,
+                                                   self.min_link_weight)
+            H_bar = sp.csr_matrix(H_bar)
+            prior = (H_bar + H_net).tocsr()
+        else:
+            H_bar = H_bar.toarray()
+            H_net = network_information(self.weights()).toarray()
+            prior = H_bar + H_net
+        vis = self.visible if self.visible is not None else self._observations
         terms = feature_information(self.positions, self.camera_rotation, self.camera_offset, self.landmarks,
-                                    self.visible, self.sigma_vision, TRIANGULATION_RTOL)
+                                    vis, self.sigma_vision, TRIANGULATION_RTOL)
         kept = terms.features.ids
         scene = {
             "positions": self.positions,
             "camera_rotation": self.camera_rotation,
             "camera_offset": self.camera_offset,
             "landmarks": self.landmarks[kept],
-            "visible": self.visible[kept],
+            "visible": self.visible_of(kept),
             "sigma_vision": np.asarray(self.sigma_vision, dtype=float),
             "initial_covariance": np.asarray(self.initial_covariance, dtype=float),
             "process_noise": np.asarray(self.process_noise, dtype=float),
@@ -135,5 +197,5 @@ class Scene:
             "alpha": float(self.alpha),
             "beta": float(self.beta),
         }
-        return Problem(H_bar + H_net, terms.features, dynamics=H_bar, network=H_net, scene=scene,
+        return Problem(prior, terms.features, dynamics=H_bar, network=H_net, scene=scene,
                        rejected=terms.rejected, validate=validate)

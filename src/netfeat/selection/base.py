@@ -96,7 +96,17 @@ class Selection:
 
     @cached_property
     def measures(self) -> dict[str, float]:
-        """``{"logdet", "trace_inverse", "spectral"}`` of ``H(Phi)`` (computed on first access)."""
+        """``{"logdet", "trace_inverse", "spectral"}`` of ``H(Phi)`` (computed on first access).
+
+        A problem with a sparse prior is measured from a sparse factorization of ``H(Phi)``
+        (:func:`~netfeat.measures.sparse_measures`), never a dense matrix.
+        """
+        if self.problem.is_sparse:
+            from ..measures import sparse_measures
+            from ..scores import problem_ordering
+
+            H = self.problem.information_sparse(self.selected, self.weights)
+            return sparse_measures(H, problem_ordering(self.problem))
         return all_measures(self.information())
 
     @cached_property

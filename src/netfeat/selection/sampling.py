@@ -7,7 +7,7 @@ import numpy as np
 from .._validation import check_int, check_random_state
 from ..errors import InputError
 from ..problem import Problem
-from ..scores import leverage_scores
+from ..scores import SOLVERS, leverage_scores
 from .base import Selection, _Timer, check_budget
 
 __all__ = ["LeverageSampler", "UniformSampler", "draw_distinct"]
@@ -56,9 +56,15 @@ def draw_distinct(p: np.ndarray, rng: np.random.Generator, budget: int | None, d
 class _Sampler:
     name = "sampler"
 
-    def __init__(self, draws: int | None = None, reweight: bool = False):
+    def __init__(self, draws: int | None = None, reweight: bool = False, solver: str = "auto",
+                 sketch_size: int | None = None):
         self.draws = None if draws is None else check_int(draws, "draws", low=1)
         self.reweight = bool(reweight)
+        if solver not in SOLVERS:
+            raise InputError(f"Unknown solver {solver!r}; choose one of {', '.join(SOLVERS)}.")
+        self.solver = solver
+        self.sketch_size = None if sketch_size is None else check_int(sketch_size, "sketch_size", low=1)
+        self._rng = None
 
     def _probabilities(self, problem: Problem) -> tuple[np.ndarray, np.ndarray | None]:  # pragma: no cover
         """``(sampling weights, leverage scores or None)``."""
@@ -76,6 +82,7 @@ class _Sampler:
         """
         budget = check_budget(budget, problem, allow_none=self.draws is not None)
         gen = check_random_state(rng)
+        self._rng = gen
         if keys is not None:
             if self.draws is not None or self.reweight or budget is None:
                 raise InputError("keys (exponential race) work in budget mode only, without draws or reweighting.")
@@ -100,8 +107,12 @@ class _Sampler:
                 weights = counts / (made * pn[chosen])
         return Selection(
             self.name, chosen, problem, seconds=t.seconds, draws=made, weights=weights,
-            params={"draws": self.draws, "reweight": self.reweight, "budget": budget}, scores=scores,
+            params=self._params(budget), scores=scores,
         )
+
+
+    def _params(self, budget) -> dict:
+        return {"draws": self.draws, "reweight": self.reweight, "budget": budget}
 
 
 class LeverageSampler(_Sampler):
@@ -115,12 +126,25 @@ class LeverageSampler(_Sampler):
     reweight : bool
         Add each chosen ``H^f`` with weight ``count_f / (q pi_f)`` (Spielman-Srivastava) instead
         of 1.  Off by default, as in the paper's algorithm.
+    solver : {"auto", "dense", "sparse", "sketch"}
+        How the scores are computed (:func:`~netfeat.scores.leverage_scores`); the sketch draws
+        its probes from the selector's ``rng`` before the samples.
+    sketch_size : int, optional
+        Probes of the sketch.
     """
 
     name = "leverage"
 
+    def _params(self, budget) -> dict:
+        out = super()._params(budget)
+        if self.solver != "auto" or self.sketch_size is not None:
+            out["solver"] = self.solver
+            out["sketch_size"] = self.sketch_size
+        return out
+
     def _probabilities(self, problem):
-        r = leverage_scores(problem).r
+        sk = self.sketch_size if self.solver in ("auto", "sketch") else None
+        r = leverage_scores(problem, solver=self.solver, sketch_size=sk, rng=self._rng).r
         # Scores are non-negative in exact arithmetic; clip rounding below zero.
         return np.maximum(r, 0.0), r
 

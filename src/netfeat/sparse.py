@@ -1,0 +1,365 @@
+"""Sparse information matrices: a banded block-tridiagonal Cholesky, its selected inverse and a sketch.
+
+The information ``H(Theta) = H_tilde + sum_f H^f`` (eq. max_info_mat) of a team is sparse:
+robots far apart neither talk nor see the same landmarks, the motion prior is block
+tridiagonal in time, and each ``H^f`` touches only the (robot, step) pairs that see ``f``.
+Ordered by reverse Cuthill-McKee on the (robot, step) graph, the matrix is banded with a
+half-bandwidth ``b`` that stays constant as a formation of fixed spacing grows.  Cut into
+blocks of ``b`` states, a banded matrix is **block tridiagonal**, so with dense ``b x b``
+blocks (LAPACK through numpy/scipy only)
+
+* the Cholesky factor ``H = L L^T`` is block lower bidiagonal: ``L_k L_k^T = A_k - C_{k-1} C_{k-1}^T``,
+  ``C_k = B_k L_k^-T`` (``A_k`` diagonal blocks, ``B_k = H[k+1, k]``);
+* the **selected inverse** (Takahashi's recurrences on the factor's pattern, which here is the
+  band) gives every entry of ``Sigma = H^-1`` inside the band, from the last block backwards
+  with ``X_k = C_k L_k^-1``:
+
+      Sigma[k+1, k] = -Sigma[k+1, k+1] X_k,
+      Sigma[k, k]   = (L_k L_k^T)^-1 + X_k^T Sigma[k+1, k+1] X_k;
+
+* a **sketch** ``W^T = L^-T Q^T`` with a ``k x n`` Gaussian ``Q`` (``E[Q^T Q] = I``) gives
+  ``Sigma ~ W^T W``, so ``Tr(Sigma_SS B_f) ~ ||W_S G_f||^2`` for ``B_f = G_f G_f^T`` (a
+  Hutchinson estimate with relative standard deviation at most ``sqrt(2/k)``).
+
+Every support block ``Sigma_SS`` and every entry of the prior lies within the band, hence
+in a diagonal or first sub-diagonal block: the scores need nothing else.  Cost
+``O(n b^2)`` flops and ``O(n b)`` memory, against ``O(n^3)`` and ``O(n^2)`` dense.
+
+Why not a general sparse direct solver: scikit-sparse (CHOLMOD) needs the SuiteSparse
+headers and library of the system and does not build with ``pip install .`` alone; QDLDL and
+cholespy solve but do not expose the factor, which the selected inverse needs; scipy's
+``splu`` is an LU without a symmetric mode for the recurrences.  The band structure is what a
+team of robots gives, and dense BLAS-3 blocks run at the floor's speed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+import scipy.sparse as sp
+from scipy.linalg import lapack
+from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+from ._linalg import blas_threads
+from .errors import NotPositiveDefiniteError
+
+__all__ = ["BandOrdering", "BlockTridiagonal", "band_ordering", "assemble", "node_graph_from_features"]
+
+#: Entries scattered or gathered at once (keeps each temporary at about 32 MB).
+_CHUNK_ENTRIES = 1 << 22
+
+#: BLAS threads of the block recurrences.  One: OpenBLAS's threaded Cholesky of a 1,848 block
+#: took 6.8 s against 0.32 s on one thread on this (busy, 2-core) machine, and the blocks
+#: already run at one core's peak (see :data:`netfeat._linalg.THREADED_MIN_N`).
+_THREADS = 1
+
+
+@dataclass(frozen=True)
+class BandOrdering:
+    """A symmetric permutation and a block size that make a matrix block tridiagonal.
+
+    Attributes
+    ----------
+    perm : (n,) int array
+        ``H[perm][:, perm]`` is banded; state ``perm[p]`` goes to position ``p``.
+    inv : (n,) int array
+        Position of each state: ``inv[perm] = arange(n)``.
+    b : int
+        Block size (at least the half-bandwidth plus one, so entries lie in adjacent blocks).
+    nb : int
+        Number of blocks; positions ``n .. nb b - 1`` are padding (identity).
+    """
+
+    perm: np.ndarray
+    inv: np.ndarray
+    b: int
+    nb: int
+
+    @property
+    def n(self) -> int:
+        return len(self.perm)
+
+    def positions(self, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+        """Flat positions of ``H[i, j]`` in the storage of :class:`BlockTridiagonal` (same shapes).
+
+        Entries above the diagonal blocks map to their mirror below (the matrix is symmetric).
+        """
+        b, bb = self.b, self.b * self.b
+        p = self.inv[i]
+        q = self.inv[j]
+        P, Q = p // b, q // b
+        up = Q > P
+        p, q = np.where(up, q, p), np.where(up, p, q)
+        P, Q = np.where(up, Q, P), np.where(up, P, Q)
+        if np.any(P - Q > 1):
+            raise ValueError("an entry lies outside the band of the ordering")  # pragma: no cover - by construction
+        base = np.where(P == Q, P * bb, (self.nb + Q) * bb)
+        return base + (p % b) * b + (q % b)
+
+
+def node_graph_from_features(features, nodes: int, block: int = 3) -> sp.csr_matrix:
+    """Pattern (nodes, nodes) of ``sum_f H^f`` on groups of ``block`` states (one (robot, step) pair)."""
+    rows, cols = [], []
+    for g in features.groups:
+        nd = g.index[:, ::block] // block  # (g, s / block) when supports are whole nodes
+        whole = g.size % block == 0 and np.array_equal(
+            g.index, (nd[:, :, None] * block + np.arange(block)).reshape(len(nd), -1))
+        if not whole:  # supports not made of whole nodes: use every index
+            nd = g.index // block
+        w = nd.shape[1]
+        step = max(1, _CHUNK_ENTRIES // (w * w))
+        for a in range(0, len(nd), step):
+            x = nd[a:a + step]
+            rows.append(np.broadcast_to(x[:, :, None], (len(x), w, w)).ravel())
+            cols.append(np.broadcast_to(x[:, None, :], (len(x), w, w)).ravel())
+    if not rows:
+        return sp.csr_matrix((nodes, nodes))
+    r = np.concatenate(rows)
+    c = np.concatenate(cols)
+    key = np.unique(r.astype(np.int64) * nodes + c)
+    return sp.csr_matrix((np.ones(len(key)), (key // nodes, key % nodes)), shape=(nodes, nodes))
+
+
+def _half_bandwidth(G: sp.coo_matrix, node_inv: np.ndarray) -> int:
+    return int(np.max(np.abs(node_inv[G.row] - node_inv[G.col]))) if G.nnz else 0
+
+
+def band_ordering(prior: sp.spmatrix, features, block: int = 3, robots: int | None = None) -> BandOrdering:
+    """A banding order of ``H(Theta)``'s pattern, on (robot, step) nodes of ``block`` states.
+
+    Two orders are tried and the one with the smaller half-bandwidth is kept: reverse
+    Cuthill-McKee, and (with ``robots`` given) robot-major order, all the steps of robot 0,
+    then of robot 1, ... (nodes are ``k N + i`` for step k, robot i).  For a formation whose
+    robots are numbered along it, as in :func:`~netfeat.scenarios.random_scene`, the second is
+    about twice narrower: RCM's level sets hold every step of the robots within reach.
+
+    Parameters
+    ----------
+    prior : (n, n) sparse matrix
+        ``H_tilde``.
+    features : FeatureSet or None
+    block : int
+        States per node (3 for a position); ``n`` must be a multiple of it, else 1 is used.
+    robots : int, optional
+        N, when the states are ordered by (step, robot, axis).
+    """
+    n = prior.shape[0]
+    if n % block:
+        block = 1
+    nodes = n // block
+    pc = sp.coo_matrix(prior)
+    G = sp.csr_matrix((np.ones(pc.nnz), (pc.row // block, pc.col // block)), shape=(nodes, nodes))
+    if features is not None:
+        G = G + node_graph_from_features(features, nodes, block)
+    G = (G + G.T).tocsr()
+    G.data[:] = 1.0
+    Gc = G.tocoo()
+    candidates = [reverse_cuthill_mckee(G, symmetric_mode=True).astype(np.int64)]
+    if robots is not None and block == 3 and robots > 0 and nodes % robots == 0:
+        K = nodes // robots
+        candidates.append((np.arange(K)[None, :] * robots + np.arange(robots)[:, None]).ravel())
+    best = None
+    for node_perm in candidates:
+        node_inv = np.empty(nodes, dtype=np.int64)
+        node_inv[node_perm] = np.arange(nodes)
+        half = _half_bandwidth(Gc, node_inv)
+        if best is None or half < best[0]:
+            best = (half, node_perm)
+    half, node_perm = best
+    perm = (node_perm[:, None] * block + np.arange(block)[None, :]).ravel()
+    inv = np.empty(n, dtype=np.int64)
+    inv[perm] = np.arange(n)
+    b = min(n, block * (half + 1))
+    nb = -(-n // b)
+    return BandOrdering(perm, inv, b, nb)
+
+
+class BlockTridiagonal:
+    """A symmetric positive definite matrix stored as ``nb`` diagonal and ``nb - 1`` sub-diagonal blocks.
+
+    ``data[:nb]`` are the diagonal blocks ``A_k`` (full), ``data[nb:]`` the blocks ``H[k+1, k]``,
+    in the positions of a :class:`BandOrdering`.  :meth:`factor` overwrites them with the
+    Cholesky factor; :meth:`selected_inverse` then with ``Sigma`` on the same blocks.
+    """
+
+    def __init__(self, order: BandOrdering, data: np.ndarray):
+        self.order = order
+        self.data = data  # (2 nb - 1, b, b)
+        self.state = "matrix"
+        self.logdet: float | None = None
+
+    @property
+    def flat(self) -> np.ndarray:
+        return self.data.reshape(-1)
+
+    def factor(self, name: str = "full information matrix H(Theta)") -> "BlockTridiagonal":
+        """``H = L L^T`` in place: diagonal blocks become ``L_k`` (lower), sub-diagonal ones ``C_k``."""
+        nb = self.order.nb
+        D, O = self.data[:nb], self.data[nb:]
+        logdet = 0.0
+        with blas_threads(_THREADS):
+            logdet = self._factor(D, O, nb, name)
+        self.state = "factor"
+        self.logdet = logdet
+        return self
+
+    def _factor(self, D, O, nb, name) -> float:
+        logdet = 0.0
+        for k in range(nb):
+            if k > 0:
+                C = O[k - 1]
+                D[k] -= C @ C.T
+            c, info = lapack.dpotrf(D[k], lower=True, clean=True, overwrite_a=False)
+            if info != 0:
+                raise NotPositiveDefiniteError(
+                    f"The {name} is not positive definite (block Cholesky failed in block {k}); "
+                    "every state needs prior information."
+                )
+            D[k] = c
+            logdet += 2.0 * float(np.sum(np.log(np.diag(c))))
+            if k < nb - 1:
+                # C_k = B_k L_k^-T: solve C_k L_k^T = B_k.
+                O[k] = scipy.linalg.solve_triangular(c, O[k].T, lower=True, check_finite=False).T
+        return logdet
+
+    def selected_inverse(self) -> "BlockTridiagonal":
+        """``Sigma = H^-1`` on the stored blocks, from the factor, in place (Takahashi's recurrences)."""
+        if self.state != "factor":
+            self.factor()
+        with blas_threads(_THREADS):
+            self._selected_inverse()
+        self.state = "inverse"
+        return self
+
+    def _selected_inverse(self) -> None:
+        nb = self.order.nb
+        D, O = self.data[:nb], self.data[nb:]
+        S_next = None
+        for k in range(nb - 1, -1, -1):
+            Lk = D[k]
+            inv, info = lapack.dpotri(Lk, lower=True)
+            if info != 0:  # pragma: no cover - potri fails only on a singular factor, caught in factor()
+                raise NotPositiveDefiniteError("The information matrix is singular.")
+            inv = np.tril(inv) + np.tril(inv, -1).T  # (L_k L_k^T)^-1, full
+            if k < nb - 1:
+                # X_k = C_k L_k^-1: solve X_k L_k = C_k, i.e. L_k^T X_k^T = C_k^T.
+                X = scipy.linalg.solve_triangular(Lk, O[k].T, lower=True, trans="T", check_finite=False).T
+                off = -(S_next @ X)  # Sigma[k+1, k]
+                inv -= X.T @ off  # + X^T Sigma[k+1, k+1] X
+                inv = 0.5 * (inv + inv.T)
+                O[k] = off
+            D[k] = inv
+            S_next = D[k]
+
+    def solve_transposed_factor(self, Z: np.ndarray) -> np.ndarray:
+        """``L^-T Z`` for ``Z`` (nb b, k) in block positions (block back substitution on the factor)."""
+        if self.state != "factor":
+            raise RuntimeError("solve_transposed_factor needs the factor (call factor() first)")  # pragma: no cover
+        nb, b = self.order.nb, self.order.b
+        D, O = self.data[:nb], self.data[nb:]
+        X = np.array(Z, dtype=float, copy=True).reshape(nb, b, -1)
+        with blas_threads(_THREADS):
+            for k in range(nb - 1, -1, -1):
+                if k < nb - 1:
+                    X[k] -= O[k].T @ X[k + 1]  # z_k - C_k^T x_{k+1}
+                X[k] = scipy.linalg.solve_triangular(D[k], X[k], lower=True, trans="T", check_finite=False)
+        return X.reshape(nb * b, -1)
+
+    def solve_factor(self, Y: np.ndarray) -> np.ndarray:
+        """``L^-1 Y`` for ``Y`` (nb b, k) in block positions (block forward substitution)."""
+        nb, b = self.order.nb, self.order.b
+        D, O = self.data[:nb], self.data[nb:]
+        X = np.array(Y, dtype=float, copy=True).reshape(nb, b, -1)
+        with blas_threads(_THREADS):
+            for k in range(nb):
+                if k > 0:
+                    X[k] -= O[k - 1] @ X[k - 1]
+                X[k] = scipy.linalg.solve_triangular(D[k], X[k], lower=True, check_finite=False)
+        return X.reshape(nb * b, -1)
+
+    def solve(self, y: np.ndarray) -> np.ndarray:
+        """``H^-1 y`` for ``y`` (n,) or (n, r) in the original state order, from the factor."""
+        if self.state != "factor":
+            raise RuntimeError("solve needs the factor (call factor() first)")  # pragma: no cover
+        o = self.order
+        nb, b = o.nb, o.b
+        D, O = self.data[:nb], self.data[nb:]
+        y2 = y.reshape(o.n, -1)
+        X = np.zeros((nb * b, y2.shape[1]))
+        X[:o.n] = y2[o.perm]
+        X = X.reshape(nb, b, -1)
+        with blas_threads(_THREADS):
+            for k in range(nb):  # forward: L x = y
+                if k > 0:
+                    X[k] -= O[k - 1] @ X[k - 1]
+                X[k] = scipy.linalg.solve_triangular(D[k], X[k], lower=True, check_finite=False)
+        X = self.solve_transposed_factor(X.reshape(nb * b, -1))
+        out = X[o.inv]
+        return out.reshape(y.shape)
+
+    def gather(self, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+        """Stored entries ``M[i, j]`` (any shapes, broadcast together)."""
+        i, j = np.broadcast_arrays(np.asarray(i, dtype=np.int64), np.asarray(j, dtype=np.int64))
+        return self.flat.take(self.order.positions(i.ravel(), j.ravel())).reshape(i.shape)
+
+    def diagonal(self) -> np.ndarray:
+        """The diagonal of the stored matrix, (n,) in the original order."""
+        idx = np.arange(self.order.n)
+        return self.gather(idx, idx)
+
+
+def assemble(prior: sp.spmatrix, features, order: BandOrdering | None = None, with_features: bool = True) -> BlockTridiagonal:
+    """``H(Theta) = H_tilde + sum_f p_f H^f`` (eq. max_info_mat) in block-tridiagonal storage.
+
+    ``with_features=False`` stores ``H_tilde`` alone (in the same ordering).
+    """
+    if order is None:
+        order = band_ordering(prior, features)
+    nb, b = order.nb, order.b
+    size = (2 * nb - 1) * b * b
+    flat = np.zeros(size)
+    # Scattered entries are buffered and summed with one bincount per ~_CHUNK_ENTRIES x 4 entries:
+    # a bincount per small group would allocate (and fault in) the whole storage each time.
+    buf_pos: list[np.ndarray] = []
+    buf_val: list[np.ndarray] = []
+    held = 0
+
+    def flush() -> None:
+        nonlocal held
+        if buf_pos:
+            flat[...] += np.bincount(np.concatenate(buf_pos), weights=np.concatenate(buf_val), minlength=size)
+            buf_pos.clear()
+            buf_val.clear()
+        held = 0
+
+    def push(i: np.ndarray, j: np.ndarray, v: np.ndarray) -> None:
+        nonlocal held
+        keep = order.inv[i] // b >= order.inv[j] // b  # the mirror above the diagonal blocks is not stored
+        buf_pos.append(order.positions(i[keep], j[keep]))
+        buf_val.append(v[keep])
+        held += int(np.count_nonzero(keep))
+        if held >= 4 * _CHUNK_ENTRIES:
+            flush()
+
+    pc = sp.coo_matrix(prior)
+    push(pc.row.astype(np.int64), pc.col.astype(np.int64), pc.data)
+    if with_features and features is not None:
+        for g in features.groups:
+            s = g.size
+            step = max(1, _CHUNK_ENTRIES // (s * s))
+            for a in range(0, len(g.index), step):
+                idx = g.index[a:a + step]
+                push(np.broadcast_to(idx[:, :, None], (len(idx), s, s)).ravel(),
+                     np.broadcast_to(idx[:, None, :], (len(idx), s, s)).ravel(), g.block[a:a + step].ravel())
+    flush()
+    data = flat.reshape(2 * nb - 1, b, b)
+    # Padding beyond n: identity, decoupled from the real states.
+    pad = np.arange(order.n, nb * b)
+    if len(pad):
+        data[nb - 1, pad - (nb - 1) * b, pad - (nb - 1) * b] = 1.0
+    # Diagonal blocks hold both triangles; make them exactly symmetric.
+    D = data[:nb]
+    D[...] = 0.5 * (D + D.transpose(0, 2, 1))
+    return BlockTridiagonal(order, data)
