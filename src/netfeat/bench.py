@@ -692,6 +692,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="budget of greedy log det and trace at the large size (default 20; 200 takes ~13 min)")
     p.add_argument("--only", default=None, metavar="SECTIONS",
                    help=f"comma-separated subset of: {', '.join(SECTIONS)} (default all)")
+    # issue 12: the scaling figure (netfeat.scaling); the lead may move these into bench/.
+    p.add_argument("--scaling", action="store_true",
+                   help="time dense/sparse/sketch scores and lazy greedy for N in 10..1000 instead (writes --scaling-plot)")
+    p.add_argument("--scaling-sizes", default="10,30,100,300,1000", metavar="N,N,...", help="team sizes of --scaling")
+    p.add_argument("--scaling-plot", default="netfeat-scaling.png", metavar="FILE", help="figure of --scaling")
 
 
 def _run(a: argparse.Namespace) -> int:
@@ -705,8 +710,37 @@ def _run(a: argparse.Namespace) -> int:
             raise InputError(f"Unknown section(s) {', '.join(sorted(bad))} for --only; choose from: {', '.join(SECTIONS)}.")
     if a.large_greedy_budget < 1:
         raise InputError(f"--large-greedy-budget must be at least 1; got {a.large_greedy_budget}.")
+    if getattr(a, "scaling", False):
+        return _run_scaling(a)
     return run_benchmark(quick=a.quick, seed=a.seed, json_path=a.json, plot_path=a.plot,
                          large=False if a.no_large else None, large_greedy_budget=a.large_greedy_budget, only=only)
+
+
+def _run_scaling(a: argparse.Namespace) -> int:
+    """``netfeat bench --scaling`` (issue 12): :func:`netfeat.scaling.run_scaling` and its figure."""
+    from .errors import InputError
+    from .plotting.scaling import save_scaling_figure
+    from .scaling import format_slopes, run_scaling
+
+    try:
+        sizes = [int(x) for x in a.scaling_sizes.split(",") if x.strip()]
+    except ValueError:
+        raise InputError(f"--scaling-sizes must be comma-separated integers; got {a.scaling_sizes!r}.") from None
+    if not sizes or min(sizes) < 2:
+        raise InputError(f"--scaling-sizes needs team sizes of at least 2; got {a.scaling_sizes!r}.")
+    _say(f"netfeat bench --scaling, seed {a.seed}: N in {sizes}, M = 10, 10 landmarks per robot; each measurement in a "
+         "fresh process (time.perf_counter, peak RSS from getrusage)")
+    res = run_scaling(sizes, seed=a.seed, progress=_say)
+    _say("fitted log-log slopes against N:")
+    for line in format_slopes(res):
+        _say(line)
+    path = save_scaling_figure(res, a.scaling_plot)
+    _say(f"wrote {path}")
+    if a.json:
+        with open(a.json, "w") as fh:
+            json.dump(_jsonable(res.to_dict()), fh, indent=1, allow_nan=True)
+        _say(f"wrote {a.json}")
+    return 0
 
 
 register_command("bench", "time the kernels against issue 6's targets and a naive dense reference", add_arguments, _run)

@@ -30,6 +30,25 @@ __all__ = ["FeatureSet", "FeatureGroup"]
 _CHUNK_ENTRIES = 1 << 22
 
 
+def _psd_by_cholesky(blk: np.ndarray) -> bool:
+    """True when every ``blk + delta I`` has a Cholesky factor, ``delta = PSD_RTOL max|B|`` per block.
+
+    ``max|B_ab| <= lambda_max(B)`` for a PSD ``B``, so success proves ``lambda_min > -delta >=
+    -PSD_RTOL lambda_max``: the eigenvalue test of :meth:`FeatureSet._validate` passes, at about a
+    tenth of its cost.  On failure the caller runs the eigenvalue test (and its message).
+    """
+    sym = 0.5 * (blk + np.swapaxes(blk, 1, 2))
+    delta = PSD_RTOL * np.max(np.abs(sym), axis=(1, 2))
+    i = np.arange(sym.shape[1])
+    sym[:, i, i] += np.maximum(delta, np.finfo(float).tiny)[:, None]
+    try:
+        with blas_threads(1):
+            np.linalg.cholesky(sym)
+    except np.linalg.LinAlgError:
+        return False
+    return True
+
+
 @dataclass(frozen=True)
 class FeatureGroup:
     """Features of one support size ``s``, stacked for batched kernels.
@@ -139,6 +158,8 @@ class FeatureSet:
             if np.any(asym > SYM_RTOL * scale):
                 f = int(g.positions[np.argmax(asym > SYM_RTOL * scale)])
                 raise InputError(f"Feature {f}: its block is not symmetric (max |H - H^T| = {asym.max():.3g}).")
+            if blk.size and _psd_by_cholesky(blk):
+                continue
             if blk.size:
                 with blas_threads(1):  # batched small problems: threads cost more than they save
                     w = np.linalg.eigvalsh(0.5 * (blk + np.swapaxes(blk, 1, 2)))

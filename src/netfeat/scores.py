@@ -82,7 +82,11 @@ def problem_ordering(problem: Problem):
     """The :class:`~netfeat.sparse.BandOrdering` of ``H(Theta)`` used by the sparse and sketch solvers."""
     from .sparse import band_ordering
 
-    return band_ordering(sp.csr_matrix(problem.prior), problem.features, robots=_robots(problem))
+    cached = problem.__dict__.get("_band_ordering")
+    if cached is None:  # kept on the (immutable) problem: measures and certificates reuse it
+        cached = band_ordering(sp.csr_matrix(problem.prior), problem.features, robots=_robots(problem))
+        object.__setattr__(problem, "_band_ordering", cached)
+    return cached
 
 
 def choose_solver(problem: Problem, order=None) -> str:
@@ -268,10 +272,11 @@ def certificate(problem: Problem, selected, weights=None, full_information: np.n
 
 
 def _sparse_certificate(problem: Problem, selected, weights=None) -> float:
-    """:func:`certificate` of a sparse problem: ``1 - lambda_max(L^-1 (H(Theta) - H(Phi)) L^-T)``.
+    """:func:`certificate` of a sparse problem: ``1 - lambda_max(I - L^-1 H(Phi) L^-T)``.
 
-    ``H(Theta) = L L^T`` from the block-tridiagonal factor; the largest eigenvalue by Lanczos
-    (relative tolerance 1e-10), never a dense matrix.
+    ``H(Theta) = L L^T`` from the block-tridiagonal factor, ``H(Phi)`` sparse (the prior and
+    the selected blocks only); the largest eigenvalue by Lanczos (relative tolerance 1e-10),
+    never a dense matrix.
     """
     import scipy.sparse.linalg as spla
 
@@ -279,24 +284,23 @@ def _sparse_certificate(problem: Problem, selected, weights=None) -> float:
 
     order = problem_ordering(problem)
     bt = assemble(sp.csr_matrix(problem.prior), problem.features, order).factor()
-    fs = problem.features
-    sel = np.asarray(selected, dtype=np.int64)
-    coef = np.ones(problem.m)
-    np.add.at(coef, sel, -(1.0 if weights is None else np.asarray(weights, dtype=float)))
-    # H(Theta) - H(Phi) = sum_f (1 - c_f) H^f; with weights it may be indefinite: then use both ends.
-    D = fs.sum_sparse(np.arange(problem.m), coef)
+    HP = problem.information_sparse(selected, weights)
     o = bt.order
-    nbb = o.nb * o.b  # the operator acts in block positions; padding rows map to zero
+    nbb = o.nb * o.b  # the operator acts in block positions; padding rows are left alone (eigenvalue 0)
+    pad = np.arange(o.n, nbb)
 
     def matvec(x):
-        z = bt.solve_transposed_factor(np.asarray(x, dtype=float).reshape(-1, 1))  # L^-T x
+        x = np.asarray(x, dtype=float).reshape(-1, 1)
+        z = bt.solve_transposed_factor(x)  # L^-T x
         w = np.zeros((nbb, 1))
-        w[o.inv, 0] = D @ z[o.inv, 0]
-        return bt.solve_factor(w)[:, 0]  # L^-1 D L^-T x
+        w[o.inv, 0] = HP @ z[o.inv, 0]
+        y = x - bt.solve_factor(w)  # (I - L^-1 H(Phi) L^-T) x
+        y[pad] = 0.0
+        return y[:, 0]
 
-    op = spla.LinearOperator((nbb, nbb), matvec=matvec, dtype=float)
     if nbb <= 2:
         M = np.column_stack([matvec(e) for e in np.eye(nbb)])
         return float(1.0 - np.linalg.eigvalsh(0.5 * (M + M.T))[-1])
+    op = spla.LinearOperator((nbb, nbb), matvec=matvec, dtype=float)
     mu = float(spla.eigsh(op, k=1, which="LA", tol=1e-10, return_eigenvectors=False)[0])
     return 1.0 - mu

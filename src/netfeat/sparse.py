@@ -99,27 +99,36 @@ class BandOrdering:
         return base + (p % b) * b + (q % b)
 
 
+def _node_supports(g, block: int):
+    """``(g, w)`` node indices of a group whose supports are whole nodes of ``block`` states, else None."""
+    if g.size % block:
+        return None
+    nd = g.index[:, ::block] // block
+    if not np.array_equal(g.index, (nd[:, :, None] * block + np.arange(block)).reshape(len(nd), -1)):
+        return None
+    return nd
+
+
 def node_graph_from_features(features, nodes: int, block: int = 3) -> sp.csr_matrix:
-    """Pattern (nodes, nodes) of ``sum_f H^f`` on groups of ``block`` states (one (robot, step) pair)."""
+    """Pattern (nodes, nodes) of ``sum_f H^f`` on groups of ``block`` states (one (robot, step) pair).
+
+    The union of the supports' cliques is ``F F^T`` for the (nodes, features) incidence ``F``:
+    one sparse product, never the list of every feature's pairs.
+    """
     rows, cols = [], []
+    col0 = 0
     for g in features.groups:
-        nd = g.index[:, ::block] // block  # (g, s / block) when supports are whole nodes
-        whole = g.size % block == 0 and np.array_equal(
-            g.index, (nd[:, :, None] * block + np.arange(block)).reshape(len(nd), -1))
-        if not whole:  # supports not made of whole nodes: use every index
+        nd = _node_supports(g, block)
+        if nd is None:  # supports not made of whole nodes: every index's node (duplicates are harmless)
             nd = g.index // block
-        w = nd.shape[1]
-        step = max(1, _CHUNK_ENTRIES // (w * w))
-        for a in range(0, len(nd), step):
-            x = nd[a:a + step]
-            rows.append(np.broadcast_to(x[:, :, None], (len(x), w, w)).ravel())
-            cols.append(np.broadcast_to(x[:, None, :], (len(x), w, w)).ravel())
+        rows.append(nd.ravel())
+        cols.append(np.repeat(np.arange(col0, col0 + len(nd)), nd.shape[1]))
+        col0 += len(nd)
     if not rows:
         return sp.csr_matrix((nodes, nodes))
-    r = np.concatenate(rows)
-    c = np.concatenate(cols)
-    key = np.unique(r.astype(np.int64) * nodes + c)
-    return sp.csr_matrix((np.ones(len(key)), (key // nodes, key % nodes)), shape=(nodes, nodes))
+    F = sp.csr_matrix((np.ones(sum(len(r) for r in rows)), (np.concatenate(rows), np.concatenate(cols))),
+                      shape=(nodes, col0))
+    return (F @ F.T).tocsr()
 
 
 def _half_bandwidth(G: sp.coo_matrix, node_inv: np.ndarray) -> int:
@@ -310,6 +319,29 @@ class BlockTridiagonal:
         return self.gather(idx, idx)
 
 
+def _push_node_blocks(g, nd, node_inv, order: BandOrdering, buf_pos: list, buf_val: list) -> None:
+    """Positions of a group's blocks when supports are whole 3-state nodes and blocks hold whole nodes.
+
+    A node's three states are consecutive in the ordering and in one block, so each 3 x 3
+    node pair needs one position: 9 times less index arithmetic than entry by entry.  Only pairs
+    in a diagonal or sub-diagonal block are kept (their mirrors are the other pairs).
+    """
+    b, bb, nb = order.b, order.b * order.b, order.nb
+    w = nd.shape[1]
+    off3 = (np.arange(3)[:, None] * b + np.arange(3)[None, :]).ravel()  # (a, c) -> a b + c
+    step = max(1, _CHUNK_ENTRIES // (9 * w * w))
+    for a in range(0, len(nd), step):
+        p0 = 3 * node_inv[nd[a:a + step]]  # (g, w) position of each node's first state
+        B, off = p0 // b, p0 % b
+        I, J = B[:, :, None], B[:, None, :]
+        keep = I >= J  # (g, w, w)
+        base = np.where(I == J, I * bb, (nb + J) * bb) + off[:, :, None] * b + off[:, None, :]
+        pos = base[keep][:, None] + off3[None, :]  # (pairs, 9)
+        blk = g.block[a:a + step].reshape(-1, w, 3, w, 3).transpose(0, 1, 3, 2, 4)  # (g, w, w, 3, 3)
+        buf_pos.append(pos.ravel())
+        buf_val.append(blk[keep].reshape(-1))
+
+
 def assemble(prior: sp.spmatrix, features, order: BandOrdering | None = None, with_features: bool = True) -> BlockTridiagonal:
     """``H(Theta) = H_tilde + sum_f p_f H^f`` (eq. max_info_mat) in block-tridiagonal storage.
 
@@ -345,8 +377,18 @@ def assemble(prior: sp.spmatrix, features, order: BandOrdering | None = None, wi
 
     pc = sp.coo_matrix(prior)
     push(pc.row.astype(np.int64), pc.col.astype(np.int64), pc.data)
+    node_inv = order.inv[::3] // 3 if order.n % 3 == 0 and b % 3 == 0 else None
+    if node_inv is not None and not np.array_equal(order.inv, (node_inv[:, None] * 3 + np.arange(3)).ravel()):
+        node_inv = None  # the ordering splits nodes: use the entry-wise path
     if with_features and features is not None:
         for g in features.groups:
+            nd = _node_supports(g, 3) if node_inv is not None else None
+            if nd is not None:
+                _push_node_blocks(g, nd, node_inv, order, buf_pos, buf_val)
+                held += g.block.size
+                if held >= 4 * _CHUNK_ENTRIES:
+                    flush()
+                continue
             s = g.size
             step = max(1, _CHUNK_ENTRIES // (s * s))
             for a in range(0, len(g.index), step):

@@ -39,7 +39,9 @@ def random_scene(
       +-30 degrees and pitched by +-10 degrees; it has field of view ``fov_deg`` and range
       ``max_range``.
     * Landmarks are uniform in the box that holds the trajectories, grown by ``max_range / 2``
-      in every horizontal direction and by 2 in height.
+      in every horizontal direction and by 2 in height: an axis-aligned box with ``landmarks``,
+      the box in the formation's own frame (across, along the heading, up) with
+      ``landmarks_per_robot``.
     * Noise: ``Sigma_t = initial_std^2 I``, ``Lambda = process_std^2 I``, ``A = I``.
     * Density: the formation keeps its ``spacing`` whatever N, and the box grows with it, so
       ``landmarks_per_robot`` (which, when given, replaces ``landmarks`` by
@@ -71,9 +73,18 @@ def random_scene(
     h = np.arctan2(vel[..., 1], vel[..., 0]) + yaw
     look = np.stack([np.cos(h) * np.cos(pitch), np.sin(h) * np.cos(pitch), np.broadcast_to(np.sin(pitch), h.shape)], axis=-1)
     rot = camera_looking_along(look)
-    lo = pos.reshape(-1, 3).min(axis=0) - [max_range / 2, max_range / 2, 2.0]
-    hi = pos.reshape(-1, 3).max(axis=0) + [max_range / 2, max_range / 2, 2.0]
-    lm = g.uniform(lo, hi, (L, 3))
+    if landmarks_per_robot is None:
+        lo = pos.reshape(-1, 3).min(axis=0) - [max_range / 2, max_range / 2, 2.0]
+        hi = pos.reshape(-1, 3).max(axis=0) + [max_range / 2, max_range / 2, 2.0]
+        lm = g.uniform(lo, hi, (L, 3))
+    else:
+        # The box in the formation's frame (side, forward, up): its area grows like N, so the
+        # density is constant (an axis-aligned box of a diagonal formation grows like N^2).
+        frame = np.stack([side, fwd, np.array([0.0, 0.0, 1.0])])  # rows: the frame's axes in world
+        local = pos.reshape(-1, 3) @ frame.T
+        lo = local.min(axis=0) - [max_range / 2, max_range / 2, 2.0]
+        hi = local.max(axis=0) + [max_range / 2, max_range / 2, 2.0]
+        lm = g.uniform(lo, hi, (L, 3)) @ frame
     extra = {} if min_link_weight is None else {"min_link_weight": min_link_weight}
     return Scene(
         **extra,
