@@ -27,7 +27,7 @@ from netfeat.models.vision import visibility, visible_observations
 from netfeat.scenarios import random_scene
 from netfeat.scores import certificate, choose_solver, leverage_scores, problem_ordering
 from netfeat.selection import get_selector
-from netfeat.sparse import BandOrdering, assemble, band_ordering
+from netfeat.sparse import assemble, band_ordering
 
 
 def _pair(N=6, M=4, lpr=12, seed=0, **kw):

@@ -541,7 +541,7 @@ def _targets_table(rows: _Rows, naive: dict[str, Any] | None, large_mem: float |
 
 
 #: The benchmark's sections, in the order they run (``--only`` picks some).
-SECTIONS = ("paper", "naive", "casestudy", "large", "sweeps")
+SECTIONS = ("paper", "naive", "casestudy", "large", "sweeps", "floors")
 
 
 def run_benchmark(quick: bool = False, seed: int = 0, json_path: str | None = None, plot_path: str | None = "netfeat-bench.png",
@@ -652,6 +652,14 @@ def run_benchmark(quick: bool = False, seed: int = 0, json_path: str | None = No
         if plot_path:
             plot_sweeps(sweeps, plot_path)
             _say(f"wrote {plot_path}")
+
+    if "floors" in only:  # issue 12: the paper size against its floor, ratios beside targets
+        from .floors import floor_ratios
+
+        _say("")
+        _say("paper size against the floor (one single-thread 630 x 630 dpotrf + dpotri, measured in this run):")
+        result["floors"] = floor_ratios(seed, repeats=1 if quick else 7, say=_say, warm_steps=3 if quick else 20)
+        _say(f"  floor = {result['floors']['floor_s'] * 1e3:.2f} ms")
 
     result["targets"] = _targets_table(rows, naive, large_mem)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # ru_maxrss is in KiB on Linux

@@ -121,7 +121,7 @@ def _add_solver_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--solver", default="auto", choices=["auto", "dense", "sparse", "sketch"],
                    help="how leverage scores are computed (default auto: by size and sparsity)")
     p.add_argument("--sketch-size", type=int, default=None, metavar="K",
-                   help="probes of the sketch solver (default 400)")
+                   help="probes of the sketch solver (default 64)")
 
 
 def build_parser() -> argparse.ArgumentParser:

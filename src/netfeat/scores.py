@@ -52,10 +52,12 @@ AUTO_SPARSE_MAX_BAND = 0.25
 #: bytes; the sparse one ``2 x 8 (2 nb - 1) b^2`` (the blocks and a gather).  Beyond, the sketch.
 AUTO_MEMORY_BYTES = 4 << 30
 
-#: Default probes ``k`` of the sketch: its relative error per score has standard deviation at
-#: most ``sqrt(2 / k)`` (7 % at 400), and in practice far less because ``Sigma_SS B_f`` has many
-#: comparable eigenvalues (see docs/README-scale.md for the measured errors).
-DEFAULT_SKETCH_SIZE = 400
+#: Default probes ``k`` of the sketch.  The estimate of ``Tr(Sigma_SS B_f)`` has relative
+#: standard deviation at most ``sqrt(2 / k)`` (18 % at 64), and the score ``r_f`` adds the
+#: shared term, estimated from all ``n`` states at once: measured median relative errors of
+#: ``r_f`` at N = 300 (M = 10, 10 landmarks per robot) were 2.2 % (k = 16), 1.6 % (32) and
+#: 1.1 % (64), within the 5 % target with room; the cost grows with k only in the solves.
+DEFAULT_SKETCH_SIZE = 64
 
 
 @dataclass(frozen=True)
