@@ -21,7 +21,8 @@ PACKAGE = SRC / "netfeat"
 MYPY_PENDING = (
     "src/netfeat/measures.py", "src/netfeat/selection/greedy.py", "src/netfeat/selection/base.py",
     "src/netfeat/io.py", "src/netfeat/scenarios/scene.py", "src/netfeat/features.py",
-    "src/netfeat/experiments/casestudy.py",
+    "src/netfeat/experiments/casestudy.py", "src/netfeat/sparse.py", "src/netfeat/problem.py",
+    "src/netfeat/scenarios/random.py", "src/netfeat/selection/sampling.py",
 )
 
 

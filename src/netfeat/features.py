@@ -19,7 +19,7 @@ from functools import cached_property
 
 import numpy as np
 
-from ._linalg import flat_block_index
+from ._linalg import blas_threads, flat_block_index
 from ._validation import PSD_RTOL, SYM_RTOL, check_array
 from .errors import InputError, NotPositiveDefiniteError
 
@@ -28,6 +28,25 @@ __all__ = ["FeatureSet", "FeatureGroup"]
 #: Entries scattered per ``np.add.at`` call in :meth:`FeatureSet.add_to`: 4M entries keep the
 #: temporary flat positions at 32 MB whatever the problem size.
 _CHUNK_ENTRIES = 1 << 22
+
+
+def _psd_by_cholesky(blk: np.ndarray) -> bool:
+    """True when every ``blk + delta I`` has a Cholesky factor, ``delta = PSD_RTOL max|B|`` per block.
+
+    ``max|B_ab| <= lambda_max(B)`` for a PSD ``B``, so success proves ``lambda_min > -delta >=
+    -PSD_RTOL lambda_max``: the eigenvalue test of :meth:`FeatureSet._validate` passes, at about a
+    tenth of its cost.  On failure the caller runs the eigenvalue test (and its message).
+    """
+    sym = 0.5 * (blk + np.swapaxes(blk, 1, 2))
+    delta = PSD_RTOL * np.max(np.abs(sym), axis=(1, 2))
+    i = np.arange(sym.shape[1])
+    sym[:, i, i] += np.maximum(delta, np.finfo(float).tiny)[:, None]
+    try:
+        with blas_threads(1):
+            np.linalg.cholesky(sym)
+    except np.linalg.LinAlgError:
+        return False
+    return True
 
 
 @dataclass(frozen=True)
@@ -139,8 +158,11 @@ class FeatureSet:
             if np.any(asym > SYM_RTOL * scale):
                 f = int(g.positions[np.argmax(asym > SYM_RTOL * scale)])
                 raise InputError(f"Feature {f}: its block is not symmetric (max |H - H^T| = {asym.max():.3g}).")
+            if blk.size and _psd_by_cholesky(blk):
+                continue
             if blk.size:
-                w = np.linalg.eigvalsh(0.5 * (blk + np.swapaxes(blk, 1, 2)))
+                with blas_threads(1):  # batched small problems: threads cost more than they save
+                    w = np.linalg.eigvalsh(0.5 * (blk + np.swapaxes(blk, 1, 2)))
                 bad = w[:, 0] < -PSD_RTOL * np.maximum(np.abs(w[:, -1]), np.finfo(float).tiny)
                 if np.any(bad):
                     f = int(g.positions[np.argmax(bad)])
@@ -262,6 +284,26 @@ class FeatureSet:
         dense matrices.
         """
         return self.add_to(np.zeros((self.n, self.n)), positions, weights)
+
+    def sum_sparse(self, positions: np.ndarray | None = None, weights: np.ndarray | None = None):
+        """``sum_f c_f p_f H^f`` over ``positions`` (all by default) as a scipy.sparse CSR (n, n) matrix."""
+        import scipy.sparse as sp
+
+        coef = self._coefficients(positions, weights)
+        rows, cols, vals = [], [], []
+        for g in self.groups:
+            c = coef[g.positions]
+            keep = np.flatnonzero(c)
+            if not len(keep):
+                continue
+            idx, blk = g.index[keep], g.block[keep] * c[keep][:, None, None]
+            s = g.size
+            rows.append(np.broadcast_to(idx[:, :, None], (len(idx), s, s)).ravel())
+            cols.append(np.broadcast_to(idx[:, None, :], (len(idx), s, s)).ravel())
+            vals.append(blk.ravel())
+        if not rows:
+            return sp.csr_matrix((self.n, self.n))
+        return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(self.n, self.n))
 
     @classmethod
     def from_groups(cls, n: int, m: int, groups: list[tuple[np.ndarray, np.ndarray, np.ndarray]], ids=None) -> "FeatureSet":

@@ -51,6 +51,7 @@ __all__ = [
     "TraceInverseObjective",
     "SpectralObjective",
     "MEASURES",
+    "GREEDY_MAX_N",
     "get_objective",
 ]
 
@@ -81,6 +82,13 @@ def all_measures(information: np.ndarray) -> dict[str, float]:
     """The three measures as ``{"logdet", "trace_inverse", "spectral"}``."""
     H = np.asarray(information, dtype=float)
     return {"logdet": logdet(H), "trace_inverse": trace_inverse(H), "spectral": spectral(H)}
+
+
+#: Greedy selectors keep the dense covariance ``Sigma`` (n x n) and downdate it at each pick
+#: (``O(n^2 s)`` flops).  Above this n they are refused up front: at n = 12,000 ``Sigma`` alone
+#: is 1.15 GB and each pick of a 135-state feature about 4e10 flops (10 to 20 s here), so k = 300
+#: picks would take more than an hour; at N = 1,000, M = 10 (n = 33,000) ``Sigma`` is 8.7 GB.
+GREEDY_MAX_N = 12_000
 
 
 @runtime_checkable
@@ -180,8 +188,14 @@ class _CovarianceObjective:
     submodular = False
 
     def initialize(self, problem: Problem) -> None:
+        if problem.n > GREEDY_MAX_N:
+            raise InputError(
+                f"Greedy selection keeps a dense {problem.n} x {problem.n} covariance ({8 * problem.n ** 2 / 2 ** 30:.1f} GiB) "
+                f"and downdates it at every pick; it is refused above n = {GREEDY_MAX_N} states. "
+                "Use --method leverage (or uniform) with --solver sparse or sketch."
+            )
         self.problem = problem
-        self.sigma = spd_inverse(problem.prior, "prior")
+        self.sigma = spd_inverse(problem.dense_prior, "prior")
         self.chosen: list[int] = []
         fs = problem.features
         self._groups = fs.groups

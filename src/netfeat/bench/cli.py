@@ -47,7 +47,7 @@ from .targets import targets_table
 __all__ = ["run_benchmark", "add_arguments", "run_command", "main", "SECTIONS"]
 
 #: The benchmark's sections, in the order they run (``--only`` picks some).
-SECTIONS = ("paper", "naive", "casestudy", "large", "sizes")
+SECTIONS = ("paper", "naive", "casestudy", "large", "sizes", "floors")
 
 
 def run_benchmark(quick: bool = False, seed: int = 0, json_path: str | None = None, plot_path: str | None = "netfeat-bench.png",
@@ -161,6 +161,14 @@ def run_benchmark(quick: bool = False, seed: int = 0, json_path: str | None = No
             plot_size_scans(scans, plot_path)
             say(f"wrote {plot_path}")
 
+    if "floors" in only:  # the paper size against its floor, each ratio beside its target
+        from .floors import floor_ratios
+
+        say("")
+        say("paper size against the floor (one single-thread 630 x 630 dpotrf + dpotri, measured in this run):")
+        result["floors"] = floor_ratios(seed, repeats=1 if quick else 7, say=say, warm_steps=3 if quick else 20)
+        say(f"  floor = {result['floors']['floor_s'] * 1e3:.2f} ms")
+
     result["targets"] = targets_table(rows, naive, large_mem)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # ru_maxrss is in KiB on Linux
     result["max_rss_bytes"] = rss
@@ -199,6 +207,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="budget of greedy log det and trace at the large size (default 20; 200 takes ~13 min)")
     p.add_argument("--only", default=None, metavar="SECTIONS",
                    help=f"comma-separated subset of: {', '.join(SECTIONS)} (default all)")
+    p.add_argument("--scaling", action="store_true",
+                   help="time dense/sparse/sketch scores and lazy greedy for N in 10..1000 instead (writes --scaling-plot)")
+    p.add_argument("--scaling-sizes", default="10,30,100,300,1000", metavar="N,N,...", help="team sizes of --scaling")
+    p.add_argument("--scaling-plot", default="netfeat-scaling.png", metavar="FILE", help="figure of --scaling")
 
 
 def run_command(a: argparse.Namespace) -> int:
@@ -212,8 +224,37 @@ def run_command(a: argparse.Namespace) -> int:
             raise InputError(f"Unknown section(s) {', '.join(sorted(bad))} for --only; choose from: {', '.join(SECTIONS)}.")
     if a.large_greedy_budget < 1:
         raise InputError(f"--large-greedy-budget must be at least 1; got {a.large_greedy_budget}.")
+    if a.scaling:
+        return _run_scaling(a)
     return run_benchmark(quick=a.quick, seed=a.seed, json_path=a.json, plot_path=a.plot,
                          large=False if a.no_large else None, large_greedy_budget=a.large_greedy_budget, only=only)
+
+
+def _run_scaling(a: argparse.Namespace) -> int:
+    """``netfeat bench --scaling``: :func:`netfeat.bench.scaling.run_scaling` and its figure."""
+    from ..errors import InputError
+    from ..plotting.scaling import save_scaling_figure
+    from .scaling import format_slopes, run_scaling
+
+    try:
+        sizes = [int(x) for x in a.scaling_sizes.split(",") if x.strip()]
+    except ValueError:
+        raise InputError(f"--scaling-sizes must be comma-separated integers; got {a.scaling_sizes!r}.") from None
+    if not sizes or min(sizes) < 2:
+        raise InputError(f"--scaling-sizes needs team sizes of at least 2; got {a.scaling_sizes!r}.")
+    say(f"netfeat bench --scaling, seed {a.seed}: N in {sizes}, M = 10, 10 landmarks per robot; each measurement in a "
+        "fresh process (time.perf_counter, peak RSS from getrusage)")
+    res = run_scaling(sizes, seed=a.seed, progress=say)
+    say("fitted log-log slopes against N:")
+    for line in format_slopes(res):
+        say(line)
+    path = save_scaling_figure(res, a.scaling_plot)
+    say(f"wrote {path}")
+    if a.json:
+        with open(a.json, "w") as fh:
+            json.dump(_jsonable(res.to_dict()), fh, indent=1, allow_nan=True)
+        say(f"wrote {a.json}")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:

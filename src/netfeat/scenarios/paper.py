@@ -297,4 +297,5 @@ def window_scene(
         fov_deg=sc.fov_deg,
         max_range=sc.max_range,
         comm_range=sc.comm_range,
+        min_link_weight=0.0,  # a team of ten: keep every link, however weak (exact; see Scene)
     )

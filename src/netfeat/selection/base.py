@@ -96,7 +96,17 @@ class Selection:
 
     @cached_property
     def measures(self) -> dict[str, float]:
-        """``{"logdet", "trace_inverse", "spectral"}`` of ``H(Phi)`` (computed on first access)."""
+        """``{"logdet", "trace_inverse", "spectral"}`` of ``H(Phi)`` (computed on first access).
+
+        A problem with a sparse prior is measured from a sparse factorization of ``H(Phi)``
+        (:func:`~netfeat.sparse.sparse_measures`), never a dense matrix.
+        """
+        if self.problem.is_sparse:
+            from ..sparse import sparse_measures
+            from ..scores import problem_ordering
+
+            H = self.problem.information_sparse(self.selected, self.weights)
+            return sparse_measures(H, problem_ordering(self.problem))
         return all_measures(self.information())
 
     @cached_property
@@ -140,7 +150,7 @@ def selector_options(selector: "type | Selector") -> frozenset[str]:
     --------
     >>> from netfeat.selection import Greedy, LeverageSampler
     >>> sorted(selector_options(LeverageSampler)), sorted(selector_options(Greedy()))
-    (['draws', 'reweight'], ['measure'])
+    (['draws', 'reweight', 'sketch_size', 'solver'], ['measure'])
     """
     import inspect
 
