@@ -5,7 +5,8 @@ It times, on seeded random scenes (median of several repeats, ``time.perf_counte
 (a) building every ``H^f`` (:func:`~netfeat.models.vision.feature_information`),
 (b) all leverage scores, (c) leverage selection in budget mode, (d) greedy log det,
 (e) lazy greedy log det, (f) greedy trace of the inverse, and (g) one whole step of the
-case-study loop (``netfeat.experiments.casestudy.time_one_step``),
+case-study loop (``netfeat.experiments.casestudy.time_one_step``); the ``estimators`` section
+(:mod:`.estimators`) times GTSAM's iSAM2 against the filter, ms per step, beside its 3x aim;
 
 at the sizes of :data:`netfeat.bench.targets.TARGETS`: *paper* (N = 10 robots, M = 20, n = 630) with 62 and 2,500 candidates,
 budgets 20 and 100; *large* (N = 100, M = 20, n = 6,300) with 25,000 candidates, budget 200
@@ -40,6 +41,7 @@ from typing import Any
 
 import numpy as np
 
+from .estimators import estimators_section
 from .harness import Rows, casestudy_section, naive_section, ops_on, problem_of, say, size_scans, fmt_s
 from .scenes import FOV_DEG, MAX_RANGE, bench_scene, scene_stats
 from .targets import targets_table
@@ -47,7 +49,7 @@ from .targets import targets_table
 __all__ = ["run_benchmark", "add_arguments", "run_command", "main", "SECTIONS"]
 
 #: The benchmark's sections, in the order they run (``--only`` picks some).
-SECTIONS = ("paper", "naive", "casestudy", "large", "sizes")
+SECTIONS = ("paper", "naive", "casestudy", "estimators", "large", "sizes")
 
 
 def run_benchmark(quick: bool = False, seed: int = 0, json_path: str | None = None, plot_path: str | None = "netfeat-bench.png",
@@ -117,6 +119,10 @@ def run_benchmark(quick: bool = False, seed: int = 0, json_path: str | None = No
     if "casestudy" in only:
         say("")
         result["casestudy"] = casestudy_section(rows, quick, seed)
+
+    if "estimators" in only:
+        say("")
+        result["estimators"] = estimators_section(quick, seed)
 
     large_pair = None
     large_mem = None

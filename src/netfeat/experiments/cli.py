@@ -35,7 +35,7 @@ def run_command(a: argparse.Namespace) -> int:
     if over:
         cfg = dataclasses.replace(cfg, **over)
     t0 = time.perf_counter()
-    n_trials = len(cfg.trials())
+    n_trials = len(cfg.trials()) + len(cfg.world_trials())  # run.worlds adds trials
     bar = None
     if not a.no_progress:
         from tqdm import tqdm

@@ -15,6 +15,7 @@ A config file has two tables::
     seeds = 3
     planned_every = 10                # measures of the planned window every 10 steps
     workers = 2                       # processes
+    worlds = ["linear/filter", "nonlinear/isam2"]  # extra "world/estimator" comparisons, same seeds
 
 Unknown keys, wrong types and out-of-range values raise :class:`~netfeat.errors.ConfigError`
 naming the key.  :func:`dump_config` writes every parameter, so a run's ``config.toml``
@@ -57,6 +58,10 @@ class RunConfig:
     seeds: int = 3
     planned_every: int = 10
     workers: int = 2
+    #: Extra ``"world/estimator"`` combinations run on the same seeds (the methods at the comparison
+    #: beta, the connectivity method at ``betas``); ``summary.json``'s ``worlds`` compares them with
+    #: ``scenario.world/estimator``.  Empty (the default): only the scenario's own world and estimator.
+    worlds: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         from ..selection import SELECTORS
@@ -78,6 +83,7 @@ class RunConfig:
                 check_int(getattr(self, name), f"run.{name}", low=low)
             except InputError as exc:
                 raise ConfigError(str(exc)) from None
+        _check_worlds(self.worlds)
 
     def trials(self) -> list[PaperScenario]:
         """Every trial: each method at ``scenario.beta``, and the connectivity method at each beta, per seed."""
@@ -91,6 +97,29 @@ class RunConfig:
                 if (m, b, seed) not in seen:
                     seen.add((m, b, seed))
                     out.append(self.scenario.replace(method=m, beta=b, seed=seed))
+        return out
+
+    @property
+    def world_label(self) -> str:
+        """``"world/estimator"`` of ``scenario``."""
+        return f"{self.scenario.world}/{self.scenario.estimator}"
+
+    def world_trials(self) -> list[PaperScenario]:
+        """The extra trials of ``worlds`` (those other than ``world_label``): per seed, each method at
+        ``scenario.beta`` and the connectivity method at each beta."""
+        out, seen = [], set()
+        for label in self.worlds:
+            if label == self.world_label:
+                continue
+            w, e = label.split("/")
+            for s in range(self.seeds):
+                seed = self.scenario.seed + s
+                combos = [(m, float(self.scenario.beta)) for m in self.methods]
+                combos += [(self.connectivity_method, float(b)) for b in self.betas]
+                for m, b in combos:
+                    if (label, m, b, seed) not in seen:
+                        seen.add((label, m, b, seed))
+                        out.append(self.scenario.replace(world=w, estimator=e, method=m, beta=b, seed=seed))
         return out
 
     @property
@@ -110,8 +139,26 @@ class RunConfig:
                 "seeds": self.seeds,
                 "planned_every": self.planned_every,
                 "workers": self.workers,
+                "worlds": list(self.worlds),
             },
         }
+
+
+def _check_worlds(worlds: Any) -> None:
+    """Refuse a ``run.worlds`` entry that is not ``"world/estimator"``, a repeat, or iSAM2 without gtsam."""
+    from ..scenarios.paper import ESTIMATORS, WORLDS
+
+    for label in worlds:
+        parts = label.split("/") if isinstance(label, str) else []
+        if len(parts) != 2 or parts[0] not in WORLDS or parts[1] not in ESTIMATORS:
+            raise ConfigError(f"Every value of 'run.worlds' must be \"world/estimator\" with world one of "
+                              f"{', '.join(WORLDS)} and estimator one of {', '.join(ESTIMATORS)}; got {label!r}.")
+    if len(set(worlds)) != len(worlds):
+        raise ConfigError(f"'run.worlds' lists a combination twice: {list(worlds)!r}.")
+    if any(label.endswith("/isam2") for label in worlds):
+        from ..estimation.isam2 import require_gtsam
+
+        require_gtsam()  # the one-line ConfigError naming the extra to install
 
 
 def _typed(key: str, value: Any, default: Any) -> Any:
@@ -157,7 +204,7 @@ def config_from_dict(data: dict[str, Any], base: RunConfig | None = None) -> Run
             raise ConfigError(f"Unknown key 'run.{k}'; valid keys: {', '.join(sorted(run_fields))}.")
     kw: dict[str, Any] = {}
     for k, v in run_data.items():
-        if k in ("methods", "betas"):
+        if k in ("methods", "betas", "worlds"):
             if not isinstance(v, list):
                 raise ConfigError(f"'run.{k}' must be a list; got {v!r}.")
             kw[k] = tuple(v)

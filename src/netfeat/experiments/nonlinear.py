@@ -209,12 +209,13 @@ def claims_markdown(claims: dict[str, Any]) -> list[str]:
 
 
 def time_estimators(steps: int | None = None, seed: int = 0, method: str = "leverage", world: str = "linear",
-                    **scenario) -> dict[str, Any]:
+                    warm: int = 0, **scenario) -> dict[str, Any]:
     """Milliseconds per loop step of the filter and of iSAM2 in one trial each, same scenario.
 
     The estimator's share of a step is the bearing/relative fusion, the motion step and the
     team marginal (``TrialResult.filter_seconds``).  Runs the whole trial (``steps``, the
-    scenario's by default), because iSAM2's graph grows with time.
+    scenario's by default), because iSAM2's graph grows with time; the first ``warm`` steps are
+    left out of the statistics (warm-up).
 
     Returns
     -------
@@ -233,12 +234,12 @@ def time_estimators(steps: int | None = None, seed: int = 0, method: str = "leve
     with blas_threads(1):
         for est in ("filter", "isam2"):
             r = _simulate(base.replace(estimator=est), 0)
-            ms = r.filter_seconds * 1e3
+            ms = r.filter_seconds[warm:] * 1e3
             out[f"{est}_ms"] = float(ms.mean())
             out[f"{est}_ms_median"] = float(np.median(ms))
             out[f"{est}_ms_last_quarter"] = float(ms[3 * len(ms) // 4:].mean())
             if est == "filter":
-                out["step_ms"] = float((r.filter_seconds + r.selection_seconds + r.build_seconds).mean() * 1e3)
+                out["step_ms"] = float((r.filter_seconds + r.selection_seconds + r.build_seconds)[warm:].mean() * 1e3)
     out["ratio"] = out["isam2_ms"] / out["filter_ms"]
     return out
 

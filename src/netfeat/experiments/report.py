@@ -154,6 +154,23 @@ def _corollary_claim(c: dict) -> list[str]:
     ]
 
 
+def _worlds_section(summary: RunSummary, timing: dict) -> list[str]:
+    """``run.worlds``: the claims per world/estimator side by side, and the estimator's ms per step."""
+    if not summary.worlds:
+        return []
+    from .nonlinear import claims_markdown
+
+    lines = claims_markdown(summary.worlds)
+    est = timing.get("estimators", {})
+    if est:
+        lines += ["Estimator time per step (bearing and link fusion, motion step, team marginal; every trial of "
+                  "the combination, see timing.json `estimators`):", "",
+                  "| world/estimator | ms per step, mean | median |", "|---|---|---|"]
+        lines += [f"| {k} | {v['ms_mean']:.1f} | {v['ms_median']:.1f} |" for k, v in est.items()]
+        lines.append("")
+    return lines
+
+
 def _report(config: RunConfig, summary: RunSummary, timing: dict, extras: dict) -> str:
     bm, bb, cl = summary.by_method, summary.by_beta, summary.claims
     beta0 = summary.comparison_beta
@@ -233,6 +250,9 @@ def _report(config: RunConfig, summary: RunSummary, timing: dict, extras: dict) 
         f"({pooled.interval_95[0]:.2f}, {pooled.interval_95[1]:.2f}); "
         "per-group values are in the tables (few seeds each, so each group's own interval is wide).",
         "",
+    ]
+    lines += _worlds_section(summary, timing)
+    lines += [
         "## Figures",
         "",
     ]

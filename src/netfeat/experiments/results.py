@@ -23,6 +23,8 @@ One JSON object, keys sorted, 2-space indent::
     by_beta               {"%g" % beta: group} the connectivity method at each beta
     nees_pooled           {runs, dof, final_mean, interval_95: [lo, hi], consistent}
     claims                {name: verdicts}    the paper's claims (see :func:`claims_of`)
+    worlds                {"world/estimator": claims}  only with ``run.worlds``: the claims per world
+                                  and estimator on the same seeds (``nonlinear.nonlinear_claims``)
 
 and a *group* (:class:`GroupSummary`) is::
 
@@ -369,10 +371,12 @@ class RunSummary:
     by_beta: dict[str, GroupSummary]
     nees_pooled: PooledNees
     claims: dict[str, Any]
+    worlds: dict[str, Any] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON object of ``summary.json``."""
-        return {
+        extra = {} if self.worlds is None else {"worlds": self.worlds}
+        return {**extra,
             "schema_version": SCHEMA_VERSION,
             "nees_pooled": self.nees_pooled.to_dict(),
             "netfeat_version": self.netfeat_version,
@@ -403,7 +407,7 @@ class RunSummary:
                    by_method={m: GroupSummary.from_dict(g) for m, g in d["by_method"].items()},
                    by_beta={b: GroupSummary.from_dict(g) for b, g in d["by_beta"].items()},
                    nees_pooled=PooledNees(**{**p, "interval_95": tuple(p["interval_95"])}),
-                   claims=d["claims"])
+                   claims=d["claims"], worlds=d.get("worlds"))
 
     @classmethod
     def from_json(cls, text: str) -> "RunSummary":
@@ -425,9 +429,12 @@ class CaseStudy:
     summary : RunSummary
     timing : dict
         Milliseconds per step per method, and the elapsed seconds (``timing.json``).
+    world_results : list of TrialResult
+        The extra trials of ``run.worlds`` (empty without it).
     """
 
     config: RunConfig
     results: list[TrialResult]
     summary: RunSummary
     timing: dict[str, Any]
+    world_results: list[TrialResult] = field(default_factory=list)

@@ -12,7 +12,8 @@ never touches an earlier run.  It holds:
   method): mean and final theta, mean psi, spectral measure, histogram mean/std of pi,
   NEES and its 95% interval, the claims' verdicts.  Deterministic: the same config gives
   byte-identical files.
-* ``timing.json``: selection, build and filter times per step, and the elapsed time
+* ``timing.json``: selection, build and filter times per step, and the elapsed time; with
+  ``run.worlds``, ``estimators``: the estimator's ms per step per ``"world/estimator"``
   (timings differ between runs, so they are kept out of ``summary.json``).
 * ``config.toml``: every parameter; ``netfeat run --config config.toml`` reproduces the run.
 * figures as PNG and PDF, ``report.md``, the trajectories in TUM format (``trajectories/``)
@@ -40,7 +41,7 @@ from .config import RunConfig, dump_config
 from .executor import run_local
 from .results import CaseStudy, RunSummary, TrialResult, claims_of, group_results, pooled_nees, summarize_groups
 
-__all__ = ["run_trials", "summarize", "write_run", "run_case_study", "new_run_folder", "CaseStudy", "RunOutput",
+__all__ = ["run_trials", "summarize", "worlds_claims", "estimator_timing", "write_run", "run_case_study", "new_run_folder", "CaseStudy", "RunOutput",
            "check_budget_fits"]
 
 
@@ -50,9 +51,9 @@ def _simulate(args):
 
 
 def run_trials(config: RunConfig, progress: Callable[[int, int], None] | None = None,
-               workers: int | None = None) -> list[TrialResult]:
-    """Simulate every trial of ``config`` (in ``workers`` processes); results in trial order."""
-    jobs = [(sc, config.planned_every) for sc in config.trials()]
+               workers: int | None = None, scenarios: list | None = None) -> list[TrialResult]:
+    """Simulate every trial of ``config`` (or ``scenarios``), in ``workers`` processes; results in trial order."""
+    jobs = [(sc, config.planned_every) for sc in (config.trials() if scenarios is None else scenarios)]
     results: list[TrialResult | None] = [None] * len(jobs)
     for done, (i, value, error) in enumerate(run_local(_simulate, jobs, config.workers if workers is None else workers), 1):
         if error is not None:
@@ -63,8 +64,22 @@ def run_trials(config: RunConfig, progress: Callable[[int, int], None] | None = 
     return results  # type: ignore[return-value]
 
 
-def summarize(config: RunConfig, results: list[TrialResult]) -> RunSummary:
-    """The deterministic summary of a run, with the claims' verdicts."""
+def worlds_claims(config: RunConfig, results: list[TrialResult], extra: list[TrialResult]) -> dict[str, Any] | None:
+    """``summary.json``'s ``worlds``: :func:`~.nonlinear.nonlinear_claims` of the main world/estimator and of
+    ``run.worlds`` on the same trial set (methods at the comparison beta, the connectivity method at the
+    betas); None when ``run.worlds`` is empty."""
+    if not config.worlds:
+        return None
+    from .nonlinear import nonlinear_claims
+
+    beta0 = float(config.scenario.beta)
+    wanted = {(m, beta0) for m in config.methods} | {(config.connectivity_method, float(b)) for b in config.betas}
+    same = [r for r in results if (r.scenario.method, float(r.scenario.beta)) in wanted]
+    return nonlinear_claims(same + list(extra), beta=beta0, connectivity_method=config.connectivity_method)
+
+
+def summarize(config: RunConfig, results: list[TrialResult], extra: list[TrialResult] | None = None) -> RunSummary:
+    """The deterministic summary of a run, with the claims' verdicts (``extra``: the trials of ``run.worlds``)."""
     beta0 = float(config.scenario.beta)
     by_method, by_beta = summarize_groups(results, config.methods, beta0, config.connectivity_method, config.betas)
     pooled = pooled_nees(results)
@@ -74,7 +89,8 @@ def summarize(config: RunConfig, results: list[TrialResult]) -> RunSummary:
     if config.corollary_betas:
         claims["uniform_corollary"] = corollary(config, results)
     return RunSummary(netfeat_version=__version__, comparison_beta=beta0, connectivity_method=config.connectivity_method,
-                      by_method=by_method, by_beta=by_beta, nees_pooled=pooled, claims=claims)
+                      by_method=by_method, by_beta=by_beta, nees_pooled=pooled, claims=claims,
+                      worlds=worlds_claims(config, results, extra or []))
 
 
 def timing(config: RunConfig, results: list[TrialResult], elapsed: float) -> dict[str, Any]:
@@ -91,6 +107,16 @@ def timing(config: RunConfig, results: list[TrialResult], elapsed: float) -> dic
             "filter_ms_mean": float(np.concatenate([r.filter_seconds for r in g]).mean() * 1e3),
         }
     return {"elapsed_seconds": elapsed, "per_method": per, "workers": config.workers}
+
+
+def estimator_timing(results: list[TrialResult]) -> dict[str, Any]:
+    """Estimator ms per step (fusion, motion step, team marginal) per ``"world/estimator"``, over all its trials."""
+    out: dict[str, Any] = {}
+    for label in sorted({f"{r.scenario.world}/{r.scenario.estimator}" for r in results}):
+        ms = np.concatenate([r.filter_seconds for r in results
+                             if f"{r.scenario.world}/{r.scenario.estimator}" == label]) * 1e3
+        out[label] = {"ms_mean": float(ms.mean()), "ms_median": float(np.median(ms)), "steps": int(ms.size)}
+    return out
 
 
 def new_run_folder(out: str | os.PathLike) -> tuple[Path, Path]:
@@ -146,9 +172,14 @@ def run_case_study(config: RunConfig, progress: Callable[[int, int], None] | Non
     """
     check_budget_fits(config)
     t0 = time.perf_counter()
-    results = run_trials(config, progress)
-    summary = summarize(config, results)
-    return CaseStudy(config, results, summary, timing(config, results, time.perf_counter() - t0))
+    main = config.trials()
+    every = run_trials(config, progress, scenarios=main + config.world_trials())
+    results, extra = every[:len(main)], every[len(main):]
+    summary = summarize(config, results, extra)
+    tim = timing(config, results, time.perf_counter() - t0)
+    if config.worlds:
+        tim["estimators"] = estimator_timing(results + extra)
+    return CaseStudy(config, results, summary, tim, extra)
 
 
 def write_run(study: CaseStudy | RunConfig, out: str | os.PathLike,

@@ -1,0 +1,44 @@
+"""The ``estimators`` section of ``netfeat bench``: iSAM2 against the filter, ms per step at the paper's size.
+
+:func:`estimators_section` runs :func:`netfeat.experiments.nonlinear.time_estimators` (one leverage
+trial per estimator, same scenario and seed, N = 10, M = 20, the default 265 landmarks) for a few
+steps in the linear and the nonlinear world, and prints both estimators' ms per step (the
+estimator's share: fusion, motion step and team marginal) beside the aim of :data:`ISAM2_AIM`.
+The first step is left out of the means (warm-up: imports, GTSAM's first graph).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from .harness import say
+
+__all__ = ["estimators_section", "ISAM2_AIM", "ESTIMATOR_STEPS"]
+
+#: Issue 14's aim: iSAM2 at most this many times the filter's ms per step at the paper's size.
+ISAM2_AIM = 3.0
+#: Steps timed per trial: (quick, full).  iSAM2's graph grows with time, so these are early steps.
+ESTIMATOR_STEPS = (4, 12)
+
+
+def estimators_section(quick: bool, seed: int) -> dict[str, Any]:
+    """``{world: time_estimators(...) + {"aim", "meets_aim"}}``, or ``{"skipped": why}`` without gtsam."""
+    from ..estimation.isam2 import gtsam_available
+    from ..experiments.nonlinear import time_estimators
+
+    say("estimators (paper size N = 10, M = 20; leverage, seed %d): ms per step of the estimator, isam2 vs filter" % seed)
+    if not gtsam_available():
+        say('  skipped: gtsam is not installed (pip install ".[gtsam]")')
+        return {"skipped": "gtsam is not installed"}
+    steps = ESTIMATOR_STEPS[0] if quick else ESTIMATOR_STEPS[1]
+    out: dict[str, Any] = {"steps": steps, "aim": ISAM2_AIM}
+    for world in ("linear", "nonlinear"):
+        t0 = time.perf_counter()
+        r = time_estimators(steps=steps, seed=seed, world=world, warm=1)
+        r["meets_aim"] = bool(r["ratio"] <= ISAM2_AIM)
+        out[world] = r
+        say(f"  {world:<9}: filter {r['filter_ms']:7.1f} ms, isam2 {r['isam2_ms']:7.1f} ms (median {r['isam2_ms_median']:.1f}),"
+            f" ratio {r['ratio']:.2f}x, aim <= {ISAM2_AIM:g}x: {'met' if r['meets_aim'] else 'MISSED'}"
+            f" ({steps} steps, {time.perf_counter() - t0:.1f} s)")
+    return out
