@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import signal
 import sys
 from typing import Any, Sequence
 
@@ -31,9 +33,11 @@ def _dump(obj: Any) -> str:
 
 
 def _cmd_problem_random(a: argparse.Namespace) -> int:
+    from ._outputs import check_output_file
     from .io import save_problem
     from .scenarios import random_scene
 
+    check_output_file(a.output, "-o")
     scene = random_scene(a.robots, a.horizon, a.landmarks, a.seed, fov_deg=a.fov, max_range=a.range,
                          sigma_vision=a.sigma_vision, alpha=a.alpha, beta=a.beta)
     problem = scene.build_problem()
@@ -157,18 +161,69 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _say_error(message: str) -> None:
+    try:
+        print(f"netfeat: error: {message}", file=sys.stderr)
+    except (OSError, AttributeError):  # stderr closed or full too: the exit status alone tells
+        pass
+
+
+def _silence_stdout() -> None:
+    """Point fd 1 at /dev/null so the interpreter's final flush cannot fail a second time."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, 1)
+        os.close(devnull)
+    except OSError:
+        pass
+
+
+def _sigterm(signum, frame):  # SIGTERM is handled as Ctrl-C: partial outputs are removed
+    raise KeyboardInterrupt
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``netfeat`` command; returns the exit status."""
+    """Entry point of the ``netfeat`` command; returns the exit status.
+
+    Exit status 2 with one line on stderr for bad input, an output that cannot be written
+    (standard output closed or full, a refused path) and a request larger than the machine's
+    memory; 130 for Ctrl-C or SIGTERM; quiet exit 0 when the reader of a pipe has gone (EPIPE).
+    """
+    from ._outputs import describe_os_error, stdout_is_open
+
+    if not stdout_is_open():
+        _say_error("standard output is closed; redirect it to a file or /dev/null instead of closing it (>&-).")
+        return 2
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args.func(args) or 0)
+        previous = signal.signal(signal.SIGTERM, _sigterm)
+    except ValueError:  # not the main thread (an embedding application): keep its handler
+        previous = None
+    try:
+        status = int(args.func(args) or 0)
+        sys.stdout.flush()  # surface EPIPE / ENOSPC here, not in the interpreter's exit
+        return status
     except NetfeatError as exc:
-        print(f"netfeat: error: {exc}", file=sys.stderr)
+        _say_error(str(exc))
         return 2
     except KeyboardInterrupt:
         print("netfeat: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        _silence_stdout()  # the reader (head) has what it wanted
+        return 0
+    except MemoryError:
+        _say_error("out of memory; lower the problem size (robots, horizon, landmarks) or use a larger machine.")
+        return 2
+    except OSError as exc:
+        _silence_stdout()
+        where = f"'{exc.filename}'" if exc.filename else "writing standard output"
+        _say_error(f"{where}: {describe_os_error(exc)}.")
+        return 2
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":  # pragma: no cover

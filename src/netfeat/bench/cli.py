@@ -171,8 +171,9 @@ def run_benchmark(quick: bool = False, seed: int = 0, json_path: str | None = No
     say(f"process peak resident memory (getrusage ru_maxrss): {rss / 2**30:.2f} GiB; "
          f"benchmark took {result['seconds']:.1f} s; {'all fast/naive checks passed' if not failed else 'A CHECK FAILED'}")
     if json_path:
-        with open(json_path, "w") as fh:
-            json.dump(_jsonable(result), fh, indent=1, allow_nan=True)
+        from ..io import atomic_write
+
+        atomic_write(json_path, lambda fh: json.dump(_jsonable(result), fh, indent=1, allow_nan=True), mode="w")
         say(f"wrote {json_path}")
     return 0 if not failed else 1
 
@@ -212,6 +213,11 @@ def run_command(a: argparse.Namespace) -> int:
             raise InputError(f"Unknown section(s) {', '.join(sorted(bad))} for --only; choose from: {', '.join(SECTIONS)}.")
     if a.large_greedy_budget < 1:
         raise InputError(f"--large-greedy-budget must be at least 1; got {a.large_greedy_budget}.")
+    from .._outputs import check_output_file
+
+    for flag, path in (("--json", a.json), ("--plot", a.plot)):
+        if path:
+            check_output_file(path, flag)  # before the benchmark runs, not after
     return run_benchmark(quick=a.quick, seed=a.seed, json_path=a.json, plot_path=a.plot,
                          large=False if a.no_large else None, large_greedy_budget=a.large_greedy_budget, only=only)
 

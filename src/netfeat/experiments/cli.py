@@ -23,9 +23,11 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
 def run_command(a: argparse.Namespace) -> int:
     import dataclasses
 
+    from .._outputs import check_output_folder
     from .config import load_config
     from .run import run_case_study, write_run
 
+    check_output_folder(a.out)  # before the trials run, not after
     cfg = load_config(a.config, quick=a.quick)
     over = {}
     if a.seeds is not None:
@@ -77,10 +79,12 @@ def add_export_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def export_command(a: argparse.Namespace) -> int:
+    from .._outputs import check_output_file
     from ..io import save_problem
     from .casestudy import problem_at
     from .config import load_config
 
+    check_output_file(a.output, "-o")
     sc = load_config(a.config).scenario
     changes = {k: v for k, v in (("beta", a.beta), ("seed", a.seed), ("method", a.method)) if v is not None}
     if changes:
