@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._outputs import OutputError, check_output_file, describe_os_error
 from .errors import InputError, ProblemFileError
 from .features import FeatureSet
 from .problem import Problem
@@ -42,13 +43,16 @@ _OPTIONAL = ("feature_id", "feature_probability")
 def atomic_write(path: str | os.PathLike, write, mode: str = "wb") -> Path:
     """Call ``write(fileobj)`` on a temporary file beside ``path``, then rename it over ``path``.
 
-    An interrupted write leaves no partial file at ``path``.
+    An interrupted write leaves no partial file at ``path``.  Only a regular file or a new path is
+    written (:func:`netfeat._outputs.check_output_file`); an operating-system error (a full disk)
+    becomes an :class:`~netfeat._outputs.OutputError` naming the path.
     """
-    path = Path(path)
+    path = check_output_file(path)
     folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise InputError(f"Cannot write '{path}': the folder '{folder}' does not exist.")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    except OSError as exc:
+        raise OutputError(f"Cannot write '{path}': {describe_os_error(exc)}.") from None
     try:
         with os.fdopen(fd, mode) as fh:
             write(fh)
@@ -58,11 +62,13 @@ def atomic_write(path: str | os.PathLike, write, mode: str = "wb") -> Path:
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; give the file ordinary permissions
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         try:
             os.unlink(tmp)
         except FileNotFoundError:
             pass
+        if isinstance(exc, OSError):
+            raise OutputError(f"Cannot write '{path}': {describe_os_error(exc)}.") from None
         raise
     return path
 
@@ -121,6 +127,7 @@ def load_problem(path: str | os.PathLike, validate: bool = True) -> Problem:
     path = Path(path)
     if not path.is_file():
         raise ProblemFileError(f"Problem file '{path}' does not exist.")
+    _check_declared_size(path)
     try:
         data = np.load(path, allow_pickle=False)
     except (zipfile.BadZipFile, EOFError, OSError, ValueError) as exc:
@@ -166,6 +173,20 @@ def load_problem(path: str | os.PathLike, validate: bool = True) -> Problem:
     except InputError as exc:
         raise ProblemFileError(f"'{path}': {exc}") from None
     return problem
+
+
+def _check_declared_size(path: Path) -> None:
+    """Refuse a file whose .npy headers declare more than this machine's memory (read without loading)."""
+    from ._memory import check_fits, npz_array_bytes
+
+    try:
+        sizes = npz_array_bytes(path)
+    except (zipfile.BadZipFile, OSError, EOFError, ValueError):
+        return  # not a readable zip: np.load below says so
+    if sizes:
+        big = max(sizes, key=sizes.__getitem__)
+        check_fits(sum(sizes.values()), f"Loading '{path}' (its headers declare {len(sizes)} arrays, '{big}' the largest)",
+                   "The file is corrupt or was made for a larger machine.")
 
 
 def _check_scene(scene: dict, n: int, m: int) -> None:

@@ -150,13 +150,26 @@ def sweep_from_dict(data: dict[str, Any]) -> SweepConfig:
         if len(set(typed)) != len(typed):
             raise ConfigError(f"'grid.{k}' lists a value more than once: {list(typed)}.")
         grid.append((k, typed))
-    seeds = _seeds(data.get("seeds", 1), scenario, "seed" in sc_data)
+    combos = 1
+    for _, typed in grid:
+        combos *= len(typed)
+    seeds = _seeds(data.get("seeds", 1), scenario, "seed" in sc_data, combos)
     cfg = SweepConfig(scenario=scenario, grid=tuple(grid), seeds=seeds, base=base)
     cfg.trials()  # validates every combination (PaperScenario raises ConfigError naming the parameter)
     return cfg
 
 
-def _seeds(value: Any, scenario: PaperScenario, seed_given: bool) -> tuple[int, ...]:
+#: Largest seed a results table can hold: SQLite INTEGER is a signed 64-bit integer.
+MAX_SEED = 2**63 - 1
+#: Memory per trial while a sweep is planned and run: planning measured about 0.3 KiB a trial
+#: (tracemalloc, 10,000 seeds, CPython 3.11); running adds its future, id and table row, so 4 KiB
+#: is an upper estimate used only to refuse a sweep too large to plan at all.
+_TRIAL_BYTES = 4096
+
+
+def _seeds(value: Any, scenario: PaperScenario, seed_given: bool, combos: int = 1) -> tuple[int, ...]:
+    from .._memory import check_fits
+
     if isinstance(value, list):
         if not value:
             raise ConfigError("'seeds' is an empty list; give at least one seed, or a count (seeds = 3).")
@@ -165,11 +178,18 @@ def _seeds(value: Any, scenario: PaperScenario, seed_given: bool) -> tuple[int, 
         for s in value:
             if isinstance(s, bool) or not isinstance(s, int) or s < 0:
                 raise ConfigError(f"Every value of 'seeds' must be an integer >= 0; got {s!r}.")
+            if s > MAX_SEED:
+                raise ConfigError(f"The seed {s} in 'seeds' does not fit the results table (at most 2**63 - 1).")
         if len(set(value)) != len(value):
             raise ConfigError(f"'seeds' lists a seed more than once: {value}.")
         return tuple(value)
     if isinstance(value, bool) or not isinstance(value, int) or value < 1:
         raise ConfigError(f"'seeds' must be a count >= 1 or a list of seeds; got {value!r}.")
+    if scenario.seed + value - 1 > MAX_SEED:
+        raise ConfigError(f"'scenario.seed' = {scenario.seed} with seeds = {value} reaches seed {scenario.seed + value - 1}, "
+                          "which does not fit the results table (at most 2**63 - 1); lower 'scenario.seed'.")
+    check_fits(value * combos * _TRIAL_BYTES, f"A sweep of {value * combos} trials ({value} seeds x {combos} grid points)",
+               "Lower 'seeds' or split the sweep.")
     return tuple(range(scenario.seed, scenario.seed + value))
 
 

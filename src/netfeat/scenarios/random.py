@@ -44,6 +44,8 @@ def random_scene(
     M = check_int(horizon, "horizon", low=1)
     L = check_int(landmarks, "landmarks", low=0)
     speed = check_float(speed, "speed", low=0.0)
+    max_range = check_float(max_range, "max_range", low=0.0, low_open=True)  # finite: it sizes the landmark box
+    _check_memory(N, M, L)
     g = check_random_state(rng)
     heading = g.uniform(0, 2 * np.pi)
     fwd = np.array([np.cos(heading), np.sin(heading), 0.0])
@@ -79,6 +81,17 @@ def random_scene(
         fov_deg=fov_deg,
         max_range=max_range,
     )
+
+
+def _check_memory(N: int, M: int, L: int) -> None:
+    """Refuse a scene whose problem cannot fit: build_problem makes the dense (n, n) ``H_bar``,
+    network term and prior (three float64 matrices, n = 3 N (M + 1)) and the (L, M+1, N) visibility."""
+    from .._memory import check_fits, dense_problem_bytes
+
+    n = 3 * N * (M + 1)
+    check_fits(dense_problem_bytes(n) + L * (M + 1) * N,
+               f"A random scene with {N} robots and horizon {M} (three dense ({n}, {n}) float64 matrices)",
+               "Lower --robots or --horizon.")
 
 
 def random_problem(robots: int = 3, horizon: int = 5, landmarks: int = 50, rng: RandomLike = None, **kw) -> Problem:

@@ -1,0 +1,119 @@
+"""Memory a request needs, estimated before anything is allocated, against what the machine has.
+
+A request past the machine's available memory is refused with both figures, e.g.
+``needs 26.8 GiB; this machine has 23 GiB available``, instead of climbing until a
+``MemoryError`` traceback (or the kernel's OOM killer) ends it.
+
+* :func:`available_bytes`: ``MemAvailable`` of ``/proc/meminfo``, lowered to the cgroup's
+  ``memory.max`` less its ``memory.current`` where a container sets one; elsewhere
+  ``os.sysconf`` physical pages (an over-estimate, so nothing valid is refused).
+* :func:`npz_array_bytes`: the size each array of an ``.npz`` declares in its ``.npy`` header,
+  read with :mod:`numpy.lib.format` without loading the data.
+* :func:`check_fits`: the refusal.
+"""
+
+from __future__ import annotations
+
+import os
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+
+__all__ = ["MemoryRequestError", "available_bytes", "check_fits", "format_bytes", "npz_array_bytes",
+           "dense_problem_bytes"]
+
+
+class MemoryRequestError(InputError):
+    """A request needs more memory than this machine has available."""
+
+
+def format_bytes(n: float) -> str:
+    """``28776591360`` -> ``'26.8 GiB'`` (binary units)."""
+    for unit, scale in (("TiB", 2**40), ("GiB", 2**30), ("MiB", 2**20), ("KiB", 2**10)):
+        if n >= scale:
+            return f"{n / scale:.3g} {unit}" if n / scale < 100 else f"{n / scale:.0f} {unit}"
+    return f"{int(n)} B"
+
+
+def _cgroup_room() -> int | None:
+    try:
+        limit = Path("/sys/fs/cgroup/memory.max").read_text().strip()
+        if limit == "max":
+            return None
+        used = int(Path("/sys/fs/cgroup/memory.current").read_text().strip())
+        return max(0, int(limit) - used)
+    except (OSError, ValueError):
+        return None
+
+
+def available_bytes() -> int:
+    """Bytes this process can still allocate without swapping (see module docstring)."""
+    avail = None
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                avail = int(line.split()[1]) * 1024
+                break
+    except (OSError, ValueError, IndexError):
+        avail = None
+    if avail is None:
+        try:
+            avail = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+        except (ValueError, OSError, AttributeError):
+            return 2**62  # unknown: refuse nothing
+    room = _cgroup_room()
+    return min(avail, room) if room is not None else avail
+
+
+def check_fits(nbytes: float, what: str, hint: str = "") -> None:
+    """Raise :class:`MemoryRequestError` when ``nbytes`` exceeds :func:`available_bytes`.
+
+    Parameters
+    ----------
+    nbytes : float
+        Estimated peak of the request.
+    what : str
+        What needs it, for the message (``"a dense (63000, 63000) prior and its two parts"``).
+    hint : str
+        What to do instead, appended to the message.
+    """
+    avail = available_bytes()
+    if nbytes > avail:
+        raise MemoryRequestError(f"{what} needs {format_bytes(nbytes)}; this machine has {format_bytes(avail)} "
+                                 f"available. {hint}".rstrip())
+
+
+def dense_problem_bytes(n: int, copies: int = 3) -> int:
+    """Bytes of ``copies`` dense (n, n) float64 matrices (a problem's prior, ``H_bar`` and network term)."""
+    return copies * 8 * int(n) * int(n)
+
+
+def npz_array_bytes(path: str | os.PathLike) -> dict[str, int]:
+    """Declared size in bytes of each array of an ``.npz``, from its headers only (no data read).
+
+    Members whose header cannot be read are left out (the loader reports them).
+    """
+    sizes: dict[str, int] = {}
+    with zipfile.ZipFile(path) as zf:
+        for info in zf.infolist():
+            if not info.filename.endswith(".npy"):
+                continue
+            try:
+                with zf.open(info) as fh:
+                    version = np.lib.format.read_magic(fh)
+                    if version == (1, 0):
+                        shape, _, dtype = np.lib.format.read_array_header_1_0(fh)
+                    elif version == (2, 0):
+                        shape, _, dtype = np.lib.format.read_array_header_2_0(fh)
+                    else:
+                        continue
+            except (ValueError, OSError, EOFError, zipfile.BadZipFile, SyntaxError, TypeError):
+                continue
+            count = 1
+            for d in shape:
+                count *= int(d)
+            sizes[info.filename[:-4]] = count * dtype.itemsize
+    return sizes
