@@ -21,8 +21,10 @@ from .features import FeatureSet
 __all__ = ["Problem"]
 
 
-def _dense(a) -> np.ndarray:
-    return a.toarray() if sp.issparse(a) else np.asarray(a, dtype=float)
+def _dense(a):
+    # No dtype here: check_array converts and refuses text and complex values with an InputError
+    # (np.asarray(..., dtype=float) raised a bare ValueError for "abc" and dropped imaginary parts).
+    return a.toarray() if sp.issparse(a) else a
 
 
 @dataclass(frozen=True, eq=False)
