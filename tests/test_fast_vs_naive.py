@@ -86,7 +86,7 @@ def test_feature_groups_match_flat_layout(scene_problem):
 @pytest.mark.parametrize("which", ["scene", "generic"])
 def test_leverage_scores_match_naive(which, scene_problem, generic_problem):
     p = scene_problem[1] if which == "scene" else generic_problem
-    r_naive = bench.naive_leverage_scores(p.prior, _dense(p))
+    r_naive = bench.naive_leverage_scores(p.prior, _dense(p), probability=p.features.probability)
     s = nf.leverage_scores(p)
     assert _rel(s.r, r_naive) <= RTOL
     assert abs(s.r.sum() - p.n) <= 1e-9 * p.n

@@ -85,9 +85,9 @@ def test_zero_probability_is_never_picked_by_greedy(problem, method, params):
     sel = nf.select(_with_p(problem, p), method, budget=live, rng=0, **params)
     assert not set(sel.selected.tolist()) & set(dead.tolist())
     assert len(set(sel.selected.tolist())) == live
-    if method != "stochastic-greedy":  # its random subsets may miss every live candidate; greedy never does
-        sel = nf.select(_with_p(problem, p), method, budget=problem.m, rng=0, **params)
-        assert set(sel.selected[live:].tolist()) == set(dead.tolist())  # taken only when nothing else is left
+    # A budget beyond the live candidates is refused (issue 11): p_f = 0 features are never taken.
+    with pytest.raises(nf.InputError, match=f"larger than the {live} usable"):
+        nf.select(_with_p(problem, p), method, budget=problem.m, rng=0, **params)
 
 
 def test_zero_probability_feature_adds_no_information(problem):
@@ -104,12 +104,17 @@ def test_zero_probability_feature_adds_no_information(problem):
 def test_scores_equal_hand_scaled_blocks(problem):
     p = _probabilities(problem.m)
     a, b = nf.leverage_scores(_with_p(problem, p)), nf.leverage_scores(_scaled_by_hand(problem, p))
-    np.testing.assert_allclose(a.r, b.r, rtol=1e-12)
+    # The H^f terms equal the hand-scaled ones; the shared term Tr(H(Theta)^-1 H_tilde) goes in
+    # proportion to p_f instead of 1 / m (issue 11: a feature with p_f = 0 scores 0).
+    H = _scaled_by_hand(problem, p).information(None)
+    tr = np.trace(np.linalg.solve(H, problem.prior))
+    np.testing.assert_allclose(a.r, b.r + tr * (p / p.sum() - 1.0 / problem.m), rtol=1e-10, atol=1e-12)
     assert abs(a.r.sum() - problem.n) < 1e-8 * problem.n  # still a partition of Tr(I_n)
     assert not np.allclose(a.r, nf.leverage_scores(problem).r)  # and p_f does change them
 
 
-@pytest.mark.parametrize("method, params", SELECTOR_CASES)
+# Leverage is left out: its shared term follows p_f (issue 11), so it differs from hand-scaled blocks.
+@pytest.mark.parametrize("method, params", [c for c in SELECTOR_CASES if c[0] != "leverage"])
 def test_picks_and_measures_equal_hand_scaled_blocks(problem, method, params):
     p = _probabilities(problem.m)
     a = nf.select(_with_p(problem, p), method, budget=6, rng=5, **params)

@@ -30,8 +30,12 @@ def test_scores_use_survival_probability(synthetic_problem):
     p = synthetic_problem
     prob = np.linspace(0.2, 1.0, p.m)
     q = p.with_features(p.features.with_probability(prob))
-    want = bf_scores(p.prior, [c * H for c, H in zip(prob, dense_blocks(p.features))])
+    Hfs = [c * H for c, H in zip(prob, dense_blocks(p.features))]
+    # The shared term Tr(H(Theta)^-1 H_tilde) goes in proportion to p_f (issue 11), not 1 / m.
+    HTi = np.linalg.inv(p.prior + sum(Hfs))
+    want = np.array([np.trace(HTi @ (c / prob.sum() * p.prior + H)) for c, H in zip(prob, Hfs)])
     np.testing.assert_allclose(leverage_scores(q).r, want, rtol=1e-9)
+    np.testing.assert_allclose(leverage_scores(q).r.sum(), p.n, rtol=1e-9)
 
 
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(3, 24), m=st.integers(1, 12))

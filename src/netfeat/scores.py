@@ -72,7 +72,12 @@ def leverage_scores(problem: Problem) -> LeverageScores:
     for g, rows in chunks:
         np.add.at(H_flat, flat_block_index(g.index[rows], n).ravel(), g.block[rows].ravel())
     sigma = spd_inverse(H, "full information matrix H(Theta)", overwrite=True)
-    shared = float(np.vdot(sigma, problem.prior)) / m  # Tr(Sigma H_tilde) / |Theta|
+    # Definition 1 spreads Tr(Sigma H_tilde) equally, 1 / |Theta| to each candidate.  With survival
+    # probabilities it goes in proportion to p_f instead (p_f / sum_g p_g; the same when all p_f are
+    # equal), so a feature with p_f = 0 has r_f = 0 and is never drawn; sum_f r_f = n still holds.
+    pw = fs.weights
+    tr = float(np.vdot(sigma, problem.prior))
+    shared = tr * pw / pw.sum() if pw.sum() > 0 else np.zeros(m)  # (tr * 1) / m: bitwise Definition 1 when p is None
     t = np.zeros(m)
     sigma_flat = sigma.reshape(-1)
     for g, rows in chunks:

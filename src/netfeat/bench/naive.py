@@ -48,8 +48,11 @@ def naive_feature_information(scene) -> list[np.ndarray]:
 
 
 def naive_leverage_scores(prior: np.ndarray, dense: "list[np.ndarray] | Callable[[int], np.ndarray]",
-                          m: int | None = None) -> np.ndarray:
+                          m: int | None = None, probability: np.ndarray | None = None) -> np.ndarray:
     """``r_f = Tr(H(Theta)^-1 H~^f)`` with ``H~^f = H_tilde / m + H^f`` (eq. lever_score), all dense.
+
+    With survival ``probability`` p (the ``H^f`` given already scaled by ``p_f``), the shared term
+    is ``H_tilde p_f / sum_g p_g`` instead of ``H_tilde / m``, as in :func:`netfeat.leverage_scores`.
 
     ``dense`` is the list of dense ``H^f`` or a function ``f -> H^f`` (then ``m`` is needed; the
     matrices are made twice, once for ``H(Theta)`` and once for the traces, so that only one is
@@ -64,7 +67,8 @@ def naive_leverage_scores(prior: np.ndarray, dense: "list[np.ndarray] | Callable
     for f in range(m):
         H += get(f)
     sigma = np.linalg.inv(H)
-    return np.array([float(np.sum(sigma * (prior / m + get(f)))) for f in range(m)])
+    share = np.full(m, 1.0 / m) if probability is None else np.asarray(probability, float) / np.sum(probability)
+    return np.array([float(np.sum(sigma * (prior * share[f] + get(f)))) for f in range(m)])
 
 
 def naive_greedy(prior: np.ndarray, dense: "list[np.ndarray] | Callable[[int], np.ndarray]", budget: int,

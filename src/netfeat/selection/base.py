@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -10,7 +11,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from .._validation import check_int
-from ..errors import InputError
+from ..errors import InputError, NotPositiveDefiniteError
 from ..measures import all_measures
 from ..problem import Problem
 from ..scores import certificate
@@ -24,11 +25,35 @@ TIE_RTOL = 1e-10
 
 
 def pick_best(gains: np.ndarray, positions: np.ndarray) -> int:
-    """Index into ``positions`` of the best gain; ties (see :data:`TIE_RTOL`) go to the lowest position."""
+    """Index into ``positions`` of the best gain; ties (see :data:`TIE_RTOL`) go to the lowest position.
+
+    Raises InputError when a gain is not finite (NaN or inf: the problem's scale overflows float64).
+    """
+    if not np.all(np.isfinite(gains)):
+        bad = int(np.count_nonzero(~np.isfinite(gains)))
+        raise InputError(f"{bad} candidate gain(s) are not finite (NaN or inf): the problem's scale overflows "
+                         "float64. Rescale the prior and the H^f (e.g. divide by their largest entry).")
     best = float(np.max(gains))
     tie = gains >= best - TIE_RTOL * max(abs(best), np.finfo(float).tiny)
     cand = np.flatnonzero(tie)
     return int(cand[np.argmin(positions[cand])])
+
+
+def linalg_refused(select):
+    """Decorator of a selector's ``select``: a factorization that fails on the problem's numbers
+    (blocks near 1e300 overflow float64) raises :class:`NotPositiveDefiniteError`, not LinAlgError."""
+
+    @functools.wraps(select)
+    def wrapper(self, problem, *args, **kwargs):
+        try:
+            return select(self, problem, *args, **kwargs)
+        except np.linalg.LinAlgError as exc:
+            raise NotPositiveDefiniteError(
+                f"{getattr(self, 'name', 'the selector')}: a factorization of H(Phi) failed ({exc}); the matrices are not "
+                "positive definite in float64 at this scale. Rescale the prior and the H^f (e.g. divide by their largest entry)."
+            ) from None
+
+    return wrapper
 
 
 def check_budget(budget: int | None, problem: Problem, allow_none: bool = False) -> int | None:
@@ -40,12 +65,20 @@ def check_budget(budget: int | None, problem: Problem, allow_none: bool = False)
     if problem.m == 0:
         raise InputError("The problem has no candidate features to select from.")
     try:
-        return check_int(budget, "budget", low=1, high=problem.m)
+        k = check_int(budget, "budget", low=1, high=problem.m)
     except InputError:
         raise InputError(
             f"The 'budget' must be an int in the range [1, {problem.m}] (the number of candidates); "
             f"got {budget!r} instead."
         ) from None
+    fs = problem.features
+    usable = int(np.count_nonzero((fs.weights > 0) & (fs.sizes > 0)))  # p_f > 0 and a non-empty support
+    if k > usable:
+        raise InputError(
+            f"The 'budget' ({k}) is larger than the {usable} usable candidates: {problem.m - usable} of the "
+            f"{problem.m} have survival probability p_f = 0 or no support, and add no information. Lower the budget."
+        )
+    return k
 
 
 @dataclass(frozen=True, eq=False)

@@ -11,7 +11,7 @@ from .._validation import check_float, check_random_state
 from ..errors import InputError
 from ..measures import Objective, get_objective
 from ..problem import Problem
-from .base import TIE_RTOL, Selection, _Timer, check_budget, pick_best
+from .base import TIE_RTOL, Selection, _Timer, check_budget, linalg_refused, pick_best
 
 __all__ = ["Greedy", "LazyGreedy", "StochasticGreedy"]
 
@@ -60,6 +60,7 @@ class Greedy:
     def _params(self, problem: Problem, k: int) -> dict:
         return {"measure": _measure_name(self.objective), "budget": k}
 
+    @linalg_refused
     def select(self, problem: Problem, budget: int | None = None, rng=None) -> Selection:
         k = check_budget(budget, problem)
         gen = check_random_state(rng)
@@ -74,6 +75,9 @@ class Greedy:
                 cand = self._considered(remaining, gen)
                 g = obj.gains(cand)
                 j = pick_best(g, cand)
+                if not g[j] > 0:  # a zero-gain pick adds nothing: stop early and say so
+                    params["stopped_early"] = f"after {len(chosen)} of {k} picks: no considered candidate adds information"
+                    break
                 f = int(cand[j])
                 obj.commit(f)
                 chosen.append(f)
@@ -103,12 +107,15 @@ class LazyGreedy:
                 "Use --method greedy for it."
             )
 
+    @linalg_refused
     def select(self, problem: Problem, budget: int | None = None, rng=None) -> Selection:
         k = check_budget(budget, problem)
         obj = self.objective
         with _Timer() as t:
             obj.initialize(problem)
             first = obj.gains(np.arange(problem.m))
+            pick_best(first, np.arange(problem.m))  # refuses non-finite gains
+            stopped = None
             # Heap entries: (-bound, position, round at which the bound was computed).  Candidates
             # without information wait in a reserve until the informative ones are all chosen.
             pools = _pools(problem)
@@ -138,6 +145,11 @@ class LazyGreedy:
                     heapq.heapify(heap)
                 best = -heap[0][0]
                 tol = TIE_RTOL * max(abs(best), np.finfo(float).tiny)
+                if not np.isfinite(best):
+                    pick_best(np.array([best]), np.array([0]))  # raises the non-finite-gain error
+                if not best > 0:  # a zero-gain pick adds nothing: stop early and say so
+                    stopped = f"after {len(chosen)} of {k} picks: no candidate adds information"
+                    break
                 f, g = min((e[1], -e[0]) for e in heap if e[2] == rnd and -e[0] >= best - tol)
                 heap = [e for e in heap if e[1] != f]
                 heapq.heapify(heap)
@@ -146,7 +158,8 @@ class LazyGreedy:
                 gains.append(g)
         return Selection(self.name, np.array(chosen, dtype=np.int64), problem, gains=np.array(gains),
                          seconds=t.seconds,
-                         params={"measure": _measure_name(obj), "budget": k, "evaluations": evaluations})
+                         params={"measure": _measure_name(obj), "budget": k, "evaluations": evaluations,
+                                 **({"stopped_early": stopped} if stopped else {})})
 
 
 class StochasticGreedy(Greedy):

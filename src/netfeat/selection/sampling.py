@@ -28,6 +28,8 @@ def draw_distinct(p: np.ndarray, rng: np.random.Generator, budget: int | None, d
     """
     p = np.asarray(p, dtype=float)
     support = int(np.count_nonzero(p > 0))
+    if support == 0:
+        raise InputError("No candidate has non-zero probability (every p_f = 0?); there is nothing to draw.")
     if budget is not None and draws is None and budget > support:
         raise InputError(
             f"Cannot draw {budget} distinct features: only {support} candidates have non-zero probability."
