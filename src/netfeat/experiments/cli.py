@@ -25,9 +25,11 @@ def run_command(a: argparse.Namespace) -> int:
 
     from .._outputs import check_output_folder
     from .config import load_config
-    from .run import run_case_study, write_run
+    from .run import run_case_study, stale_partials, write_run
 
     check_output_folder(a.out)  # before the trials run, not after
+    for note in stale_partials(a.out):
+        print(f"netfeat: {note}", file=sys.stderr)
     cfg = load_config(a.config, quick=a.quick)
     over = {}
     if a.seeds is not None:

@@ -40,7 +40,7 @@ from .executor import run_local
 from .results import CaseStudy, RunSummary, TrialResult, claims_of, group_results, pooled_nees, summarize_groups
 
 __all__ = ["run_trials", "summarize", "write_run", "run_case_study", "new_run_folder", "CaseStudy", "RunOutput",
-           "check_budget_fits"]
+           "check_budget_fits", "stale_partials"]
 
 
 def _simulate(args):
@@ -88,6 +88,44 @@ def timing(config: RunConfig, results: list[TrialResult], elapsed: float) -> dic
     return {"elapsed_seconds": elapsed, "per_method": per, "workers": config.workers}
 
 
+#: File in a ``.run-NNN.partial`` folder naming the process that writes it (removed before the rename).
+OWNER_FILE = ".owner-pid"
+
+
+def stale_partials(out: str | os.PathLike, remove: bool = True) -> list[str]:
+    """Find (and remove) ``.run-NNN.partial`` folders under ``out`` left by a killed run.
+
+    A partial folder whose owner process (:data:`OWNER_FILE`) is gone is removed (when
+    ``remove``); one without an owner file (an older netfeat) is only reported.  Returns one
+    line per folder, for the command line to print.
+    """
+    out = Path(out)
+    notes: list[str] = []
+    if not out.is_dir():
+        return notes
+    for p in sorted(out.iterdir()):
+        if not re.fullmatch(r"\.run-\d+\.partial", p.name) or not p.is_dir():
+            continue
+        try:
+            pid = int((p / OWNER_FILE).read_text().strip())
+        except (OSError, ValueError):
+            notes.append(f"'{p}' is left from an interrupted run (owner unknown); remove it if no run is writing it.")
+            continue
+        try:
+            os.kill(pid, 0)
+            continue  # its run is still writing
+        except ProcessLookupError:
+            pass
+        except PermissionError:
+            continue  # alive, another user's
+        if remove:
+            shutil.rmtree(p, ignore_errors=True)
+            notes.append(f"removed '{p}', left by run process {pid}, which was killed.")
+        else:
+            notes.append(f"'{p}' was left by run process {pid}, which was killed.")
+    return notes
+
+
 def new_run_folder(out: str | os.PathLike) -> tuple[Path, Path]:
     """``(partial, final)`` paths of the next ``run-NNN`` folder under ``out`` (created if missing)."""
     out = Path(out)
@@ -108,6 +146,7 @@ def new_run_folder(out: str | os.PathLike) -> tuple[Path, Path]:
             partial.rmdir()
             k += 1
             continue
+        (partial / OWNER_FILE).write_text(f"{os.getpid()}\n")  # lets the next run tell a killed run's leftover
         return partial, final
 
 
@@ -166,6 +205,7 @@ def write_run(study: CaseStudy | RunConfig, out: str | os.PathLike,
         (partial / "timing.json").write_text(json.dumps(tim, indent=2) + "\n")
         # summary.json last: its presence marks a complete folder even before the rename.
         (partial / "summary.json").write_text(study.summary.to_json())
+        (partial / OWNER_FILE).unlink(missing_ok=True)
         os.replace(partial, final)
     except BaseException:
         shutil.rmtree(partial, ignore_errors=True)

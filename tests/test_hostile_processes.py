@@ -1,0 +1,111 @@
+"""Issue 11, cause 3 and the process promises: SIGTERM is Ctrl-C, no orphan workers, stale partials.
+
+The run is a subprocess; every wait has a short timeout.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from netfeat.experiments.run import OWNER_FILE, stale_partials
+
+pytestmark = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc (Linux)")
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                stat = (d / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                out.append(int(d.name))
+    return out
+
+
+def _alive(pids) -> list[int]:
+    alive = []
+    for p in pids:
+        try:
+            state = Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            continue
+        if state != "Z":
+            alive.append(p)
+    return alive
+
+
+def _start_run(tmp_path):
+    proc = subprocess.Popen([sys.executable, "-m", "netfeat", "run", "--quick", "--workers", "2", "--no-progress",
+                             "--out", str(tmp_path / "runs")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        kids = [k for k in _children(proc.pid)
+                if b"spawn_main" in Path(f"/proc/{k}/cmdline").read_bytes()]
+        if len(kids) >= 2:
+            time.sleep(1.0)  # let the workers reach their first job
+            return proc, kids
+        time.sleep(0.2)
+    proc.kill()
+    pytest.fail("the run did not start two workers in 30 s")
+
+
+def _wait_gone(pids, seconds=10.0) -> list[int]:
+    deadline = time.monotonic() + seconds
+    while _alive(pids) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    return _alive(pids)
+
+
+def test_sigterm_is_ctrl_c_and_stops_the_workers(tmp_path):
+    proc, workers = _start_run(tmp_path)
+    proc.send_signal(signal.SIGTERM)
+    try:
+        out, err = proc.communicate(timeout=30)
+    finally:
+        proc.kill()
+    left = _wait_gone(workers)
+    for p in left:
+        os.kill(p, signal.SIGKILL)
+    assert proc.returncode == 130
+    assert "netfeat: interrupted" in err and "Traceback" not in err
+    assert not left
+    assert not list((tmp_path / "runs").glob(".run-*.partial"))
+
+
+def test_kill_9_leaves_no_orphan_workers(tmp_path):
+    proc, workers = _start_run(tmp_path)
+    proc.kill()
+    proc.communicate(timeout=30)
+    left = _wait_gone(workers)
+    for p in left:
+        os.kill(p, signal.SIGKILL)
+    assert not left, f"workers {left} outlived their killed parent"
+
+
+def test_stale_partial_is_removed_or_reported(tmp_path):
+    runs = tmp_path / "runs"
+    dead = runs / ".run-001.partial"
+    dead.mkdir(parents=True)
+    # A pid that is surely gone: a child that has exited and been reaped.
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    child.wait(timeout=30)
+    (dead / OWNER_FILE).write_text(f"{child.pid}\n")
+    unknown = runs / ".run-002.partial"
+    unknown.mkdir()
+    live = runs / ".run-003.partial"
+    live.mkdir()
+    (live / OWNER_FILE).write_text(f"{os.getpid()}\n")
+    notes = stale_partials(runs)
+    assert not dead.exists() and unknown.exists() and live.exists()
+    assert len(notes) == 2 and "removed" in notes[0] and "interrupted run" in notes[1]
