@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Any, Iterator
 
 from .._version import __version__
-from ..errors import InputError
+from ..errors import ConfigError, InputError
 from ..plotting.bins import HIST_BINS as PI_BINS
 from ..scenarios.paper import PaperScenario
 from .executor import dask_client, run_dask, run_local
@@ -186,6 +186,7 @@ def sweep(config: SweepConfig | dict | str | os.PathLike, client=None, *, out: s
     with exclusive(folder), ResultsTable(folder, cfg) as table:
         done = table.status()
         pending = [sc for sc in trials if done.get(trial_id(sc)) != "ok"]
+        _check_budgets(pending)
         skipped = len(trials) - len(pending)
         own_client = None
         if pending and client is None and scheduler is not None:
@@ -204,6 +205,29 @@ def sweep(config: SweepConfig | dict | str | os.PathLike, client=None, *, out: s
         failed = sum(1 for s in table.status().values() if s == "failed")
     return SweepOutcome(folder=folder, total=len(trials), skipped=skipped, ran=ran, failed=failed,
                         elapsed=time.perf_counter() - t0)
+
+
+def _check_budgets(pending: list[PaperScenario]) -> None:
+    """Refuse, as ``netfeat run`` does, a budget above the candidates of a trial's first planning
+    step; checked once per grid point at the first pending seed, as ``run`` checks its first seed
+    (method, beta and the sampling flags do not change the candidates)."""
+    from .casestudy import problem_at
+
+    seen: dict[str, int] = {}
+    for sc in pending:
+        scene = sc.replace(method="uniform", beta=1.0, greedy_measure="logdet", lazy_greedy=True,
+                           coherent_sampling=True, budget=1, seed=pending[0].seed)
+        key = trial_id(scene)
+        if key not in seen:
+            try:
+                seen[key] = problem_at(scene, 0).m
+            except Exception:  # noqa: BLE001 - a scene that cannot be built fails as a trial, recorded with its error
+                seen[key] = -1
+        if 0 <= seen[key] < sc.budget:
+            raise ConfigError(
+                f"Trial {trial_id(sc)} (seed {sc.seed}): 'budget' = {sc.budget} is larger than the {seen[key]} candidate "
+                "features at its first step; lower it or add landmarks."
+            )
 
 
 def _collect(results: Iterator[tuple[PaperScenario, dict]], table: ResultsTable, n: int, skipped: int,

@@ -30,13 +30,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                        help="run on the Dask cluster of this scheduler (tcp://HOST:PORT); needs netfeat[distributed]")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-figures", action="store_true", help="--report: tables only")
+    p.add_argument("--skip-bad", action="store_true", help="--report: leave out unreadable rows (after saying how many)")
 
 
 def run_command(a: argparse.Namespace) -> int:
     if a.report is not None:
         from .sweep_report import write_report
 
-        rep = write_report(a.report, figures=not a.no_figures)
+        rep = write_report(a.report, figures=not a.no_figures, skip_bad=a.skip_bad)
+        if rep.skipped:
+            print(f"netfeat: skipped {len(rep.skipped)} unreadable row(s): "
+                  + ", ".join(f"trial {t} ({c})" for t, c, _ in rep.skipped[:5])
+                  + (" ..." if len(rep.skipped) > 5 else ""), file=sys.stderr)
         print(f"wrote {rep.folder / 'summary.csv'}, {rep.folder / 'summary.md'}"
               + (f" and {len(rep.figures)} figures in {rep.folder / 'figures'}" if rep.figures else "")
               + f" ({rep.ok} trials ok, {rep.failed} failed)")

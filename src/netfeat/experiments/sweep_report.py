@@ -135,6 +135,7 @@ class SweepReport:
     failed_rows: list[dict]
     summary: list[dict]
     figures: list[str] = field(default_factory=list)
+    skipped: list[tuple[str, str, str]] = field(default_factory=list)  # unreadable rows left out (--skip-bad)
 
     @property
     def ok(self) -> int:
@@ -150,17 +151,23 @@ class SweepReport:
         return f"SweepReport({self.folder}, ok={self.ok}, failed={self.failed}, figures={len(self.figures)})"
 
 
-def sweep_report(folder: str | os.PathLike) -> SweepReport:
-    """Aggregate ``folder/results.sqlite`` across seeds (see module docstring); writes nothing."""
+def sweep_report(folder: str | os.PathLike, skip_bad: bool = False) -> SweepReport:
+    """Aggregate ``folder/results.sqlite`` across seeds (see module docstring); writes nothing.
+
+    Unreadable rows raise :class:`~netfeat.experiments.sweep_table.UnreadableRowsError`, or with
+    ``skip_bad`` are left out and listed in ``report.skipped``.
+    """
     folder = Path(folder)
     with ResultsTable(folder) as table:
         config = table.config()
-        rows = table.rows("ok")
-        failed = table.rows("failed")
+        rows = table.rows("ok", skip_bad=skip_bad)
+        skipped = list(table.skipped)
+        failed = table.rows("failed", skip_bad=skip_bad)
+        skipped += table.skipped
         meta, path = dict(table.meta or {}), table.path
     keys = group_keys(config)
     varied = [k for k in keys if k in config.get("grid", {})]
-    return SweepReport(folder, path, meta, keys, varied, rows, failed, summarize_rows(rows, keys))
+    return SweepReport(folder, path, meta, keys, varied, rows, failed, summarize_rows(rows, keys), skipped=skipped)
 
 
 def write_sweep_report(report: SweepReport, figures: bool = True) -> SweepReport:
@@ -180,6 +187,6 @@ def write_sweep_report(report: SweepReport, figures: bool = True) -> SweepReport
     return report
 
 
-def write_report(folder: str | os.PathLike, figures: bool = True) -> SweepReport:
+def write_report(folder: str | os.PathLike, figures: bool = True, skip_bad: bool = False) -> SweepReport:
     """:func:`sweep_report` of ``folder``, then :func:`write_sweep_report`."""
-    return write_sweep_report(sweep_report(folder), figures)
+    return write_sweep_report(sweep_report(folder, skip_bad=skip_bad), figures)

@@ -42,7 +42,7 @@ from ..scenarios.paper import PaperScenario
 from .results import METRICS, TIMING_METRICS
 from .sweep_config import _DEFAULTS, _FIELDS, SweepConfig, _canonical, trial_id, trial_params
 
-__all__ = ["ResultsTable", "RESULTS_FILE", "SCHEMA_VERSION", "exclusive"]
+__all__ = ["ResultsTable", "RESULTS_FILE", "SCHEMA_VERSION", "exclusive", "UnreadableRowsError"]
 
 #: The results table's file name inside the out folder.
 RESULTS_FILE = "results.sqlite"
@@ -71,6 +71,43 @@ _COLUMNS = (("trial_id", "TEXT PRIMARY KEY"), ("status", "TEXT NOT NULL CHECK (s
 _COLUMN_NAMES = tuple(c for c, _ in _COLUMNS)
 
 
+class _Undecodable(bytes):
+    """A TEXT cell that is not valid UTF-8 (see :func:`_text`)."""
+
+
+def _text(raw: bytes) -> str | bytes:
+    # The connection's text_factory: a bad cell becomes a marker that rows() reports by trial id,
+    # instead of an OperationalError that dumps the raw bytes and stops the whole query.
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError:
+        return _Undecodable(raw)
+
+
+class UnreadableRowsError(ConfigError):
+    """Rows of a results table that cannot be read (a corrupted cell); ``--skip-bad`` leaves them out."""
+
+
+_NUMERIC = frozenset(m for m in METRICS + TIMING_METRICS) | {"elapsed_seconds"}
+
+
+def _bad_cell(d: dict[str, Any]) -> tuple[str, str] | None:
+    """``(column, why)`` of the first unreadable cell of a row (JSON columns decoded in place), or None."""
+    for k, v in d.items():
+        if isinstance(v, _Undecodable):
+            return k, "is not valid UTF-8 text"
+    for k in ("params", "series", "pi_hist"):
+        if d[k] is not None:
+            try:
+                d[k] = json.loads(d[k])
+            except (ValueError, TypeError):
+                return k, "is not valid JSON (cut short?)"
+    for k in _NUMERIC:
+        if d.get(k) is not None and (isinstance(d[k], (str, bytes)) or not isinstance(d[k], (int, float))):
+            return k, "is not a number"
+    return None
+
+
 class ResultsTable:
     """The SQLite results table of one sweep in ``folder`` (see module docstring).
 
@@ -78,6 +115,9 @@ class ResultsTable:
     of another sweep; ``ResultsTable(folder)`` opens an existing table read-only in spirit (for
     reports), whatever its config.
     """
+
+    #: Rows the last :meth:`rows` call left out: ``(trial id, column, why)``.
+    skipped: list[tuple[str, str, str]] = []
 
     def __init__(self, folder: str | os.PathLike, config: SweepConfig | None = None):
         self.folder = Path(folder)
@@ -110,6 +150,7 @@ class ResultsTable:
         except sqlite3.DatabaseError as exc:
             raise ConfigError(f"'{uri.split('?')[0][5:]}' is not a readable SQLite database ({exc}).") from None
         conn.row_factory = sqlite3.Row
+        conn.text_factory = _text
         return conn
 
     def _read_meta(self) -> dict[str, str] | None:
@@ -170,17 +211,31 @@ class ResultsTable:
             self.conn.execute(f"INSERT OR REPLACE INTO trials ({cols}) VALUES ({marks})",
                               [row[c] for c in _COLUMN_NAMES])
 
-    def rows(self, status: str | None = None) -> list[dict[str, Any]]:
-        """Every row as a dict (JSON columns decoded), in trial-id order."""
-        q = "SELECT * FROM trials" + (" WHERE status = ?" if status else "") + " ORDER BY trial_id"
-        out = []
+    def rows(self, status: str | None = None, skip_bad: bool = False) -> list[dict[str, Any]]:
+        """Every row as a dict (JSON columns decoded), in trial-id order.
+
+        A row with an unreadable cell (invalid UTF-8, JSON cut short, text in a number column)
+        raises :class:`UnreadableRowsError` naming the trial ids, or with ``skip_bad`` is left out
+        and listed in :attr:`skipped` as ``(trial id, column, why)``.
+        """
+        q = "SELECT rowid AS _rowid, * FROM trials" + (" WHERE status = ?" if status else "") + " ORDER BY trial_id"
+        out, bad = [], []
         for r in self.conn.execute(q, (status,) if status else ()):
             d = dict(r)
-            for k in ("params", "series", "pi_hist"):
-                if d[k] is not None:
-                    d[k] = json.loads(d[k])
+            rowid = d.pop("_rowid")
+            why = _bad_cell(d)
+            if why is not None:
+                tid = d["trial_id"] if isinstance(d["trial_id"], str) else f"(row {rowid})"
+                bad.append((tid, *why))
+                continue
             d["coherent_sampling"] = bool(d["coherent_sampling"])
             out.append(d)
+        self.skipped = bad
+        if bad and not skip_bad:
+            first = "; ".join(f"trial {t}: column '{c}' {w}" for t, c, w in bad[:3])
+            more = f" and {len(bad) - 3} more" if len(bad) > 3 else ""
+            raise UnreadableRowsError(f"'{self.path}' has {len(bad)} unreadable row(s): {first}{more}. "
+                                      "Rerun the report with --skip-bad to leave them out.")
         return out
 
     def close(self) -> None:
