@@ -109,3 +109,29 @@ def test_stale_partial_is_removed_or_reported(tmp_path):
     notes = stale_partials(runs)
     assert not dead.exists() and unknown.exists() and live.exists()
     assert len(notes) == 2 and "removed" in notes[0] and "interrupted run" in notes[1]
+
+
+_SMALL_RUN = """
+import os, signal, sys, time
+from netfeat.experiments import report
+from netfeat.cli import main
+
+def stall(folder, study):  # SIGTERM arrives while the run folder is being written
+    (folder / "half-written.png").write_bytes(b"x")
+    os.kill(os.getpid(), signal.SIGTERM)
+    time.sleep(20)
+
+report.write_artifacts = stall
+sys.exit(main(["run", "--config", sys.argv[1], "--no-progress", "--workers", "1", "--out", sys.argv[2]]))
+"""
+
+
+def test_sigterm_while_writing_removes_the_partial_folder(tmp_path):
+    cfg = tmp_path / "small.toml"
+    cfg.write_text("[scenario]\nrobots = 4\nhorizon = 4\nsteps = 6\nlandmarks = 60\nbudget = 3\n[run]\nseeds = 1\n")
+    runs = tmp_path / "runs"
+    r = subprocess.run([sys.executable, "-c", _SMALL_RUN, str(cfg), str(runs)], capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 130, r.stderr
+    assert "netfeat: interrupted" in r.stderr and "Traceback" not in r.stderr
+    assert runs.is_dir() and not any(runs.iterdir())  # neither a partial nor a complete-looking folder

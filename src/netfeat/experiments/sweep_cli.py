@@ -46,8 +46,10 @@ def run_command(a: argparse.Namespace) -> int:
               + (f" and {len(rep.figures)} figures in {rep.folder / 'figures'}" if rep.figures else "")
               + f" ({rep.ok} trials ok, {rep.failed} failed)")
         return 0
+    from .._outputs import check_output_folder
     from .sweep import ResultsTable, sweep
 
+    check_output_folder(a.out)
     out = sweep(a.config, out=a.out, workers=a.workers, scheduler=a.scheduler, progress=not a.no_progress)
     print(f"{out.folder / 'results.sqlite'}: {out.total} trials, {out.skipped} already done, ran {out.ran}, "
           f"{out.failed} failed, in {out.elapsed:.1f} s")
