@@ -171,6 +171,19 @@ def leverage_scores(problem: Problem, solver: str = "auto", sketch_size: int | N
     return LeverageScores(r=r, pi=r / problem.n, n=problem.n, solver="sketch", sketch_size=k)
 
 
+def _shared_term(tr: float, problem: Problem) -> np.ndarray:
+    """Each candidate's share of ``Tr(Sigma H_tilde)`` (eq. indiv_info_mat), (m,).
+
+    Definition 1 spreads it equally, ``1 / |Theta|`` to each candidate.  With survival probabilities
+    it goes in proportion to ``p_f`` instead (``p_f / sum_g p_g``; the same when all ``p_f`` are equal),
+    so a feature with ``p_f = 0`` has ``r_f = 0`` and is never drawn, and ``sum_f r_f = n`` still holds.
+    Without probabilities ``tr * 1 / m`` is bitwise Definition 1's ``tr / m``.
+    """
+    pw = problem.features.weights
+    total = pw.sum()
+    return tr * pw / total if total > 0 else np.zeros(problem.m)
+
+
 def _dense_scores(problem: Problem) -> np.ndarray:
     """Exact scores from one dense inverse (the reference; unchanged numbers)."""
     m = problem.m
@@ -189,7 +202,7 @@ def _dense_scores(problem: Problem) -> np.ndarray:
     for g, rows in chunks:
         np.add.at(H_flat, flat_block_index(g.index[rows], n).ravel(), g.block[rows].ravel())
     sigma = spd_inverse(H, "full information matrix H(Theta)", overwrite=True)
-    shared = float(np.vdot(sigma, prior)) / m  # Tr(Sigma H_tilde) / |Theta|
+    shared = _shared_term(float(np.vdot(sigma, prior)), problem)  # Tr(Sigma H_tilde), spread over Theta
     t = np.zeros(m)
     sigma_flat = sigma.reshape(-1)
     for g, rows in chunks:
@@ -208,7 +221,7 @@ def _sparse_scores(problem: Problem, order=None) -> np.ndarray:
     bt.selected_inverse()
     pc = prior.tocoo()
     # Tr(Sigma H_tilde) = sum over the prior's entries of Sigma_ij H_ij (all inside the band).
-    shared = float(np.dot(bt.gather(pc.row, pc.col), pc.data)) / problem.m
+    shared = _shared_term(float(np.dot(bt.gather(pc.row, pc.col), pc.data)), problem)
     t = np.zeros(problem.m)
     for g in problem.features.groups:
         s = g.size
@@ -234,7 +247,7 @@ def _sketch_scores(problem: Problem, k: int, gen: np.random.Generator, order=Non
     WT = bt.solve_transposed_factor(Z)[o.inv]  # (n, k), rows in state order
     del Z, bt
     # Tr(Sigma H_tilde) ~ Tr(W H_tilde W^T), with the same probes.
-    shared = float(np.sum(WT * (prior @ WT))) / problem.m
+    shared = _shared_term(float(np.sum(WT * (prior @ WT))), problem)
     t = np.zeros(problem.m)
     for g in problem.features.groups:
         s = g.size

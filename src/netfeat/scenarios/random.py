@@ -57,6 +57,8 @@ def random_scene(
         landmarks = int(round(check_float(landmarks_per_robot, "landmarks_per_robot", low=0.0) * N))
     L = check_int(landmarks, "landmarks", low=0)
     speed = check_float(speed, "speed", low=0.0)
+    max_range = check_float(max_range, "max_range", low=0.0, low_open=True)  # finite: it sizes the landmark box
+    _check_memory(N, M, L)
     g = check_random_state(rng)
     heading = g.uniform(0, 2 * np.pi)
     fwd = np.array([np.cos(heading), np.sin(heading), 0.0])
@@ -104,6 +106,34 @@ def random_scene(
         max_range=max_range,
         comm_range=comm_range,
     )
+
+
+def _check_memory(N: int, M: int, L: int) -> None:
+    """Refuse a scene whose problem cannot fit, before anything is allocated.
+
+    Below :data:`~netfeat.scenarios.scene.SPARSE_PRIOR_MIN_N` states ``build_problem`` makes the
+    dense (n, n) ``H_bar``, network term and prior (three float64 matrices, n = 3 N (M + 1)) and the
+    (L, M+1, N) visibility; above it the prior is sparse and the scores work on a band of the
+    team's width, so the estimate is :data:`SPARSE_BYTES_PER_STATE` per state (measured).
+    """
+    from .._memory import check_fits, dense_problem_bytes
+    from .scene import SPARSE_PRIOR_MIN_N
+
+    n = 3 * N * (M + 1)
+    if n < SPARSE_PRIOR_MIN_N:
+        check_fits(dense_problem_bytes(n) + L * (M + 1) * N,
+                   f"A random scene with {N} robots and horizon {M} (three dense ({n}, {n}) float64 matrices)",
+                   "Lower --robots or --horizon.")
+    else:
+        check_fits(SPARSE_BYTES_PER_STATE * n,
+                   f"A random scene with {N} robots and horizon {M} (a sparse problem of {n} states)",
+                   "Lower --robots or --horizon.")
+
+
+#: Memory per state of a sparse problem built and scored: the measured peak of `netfeat problem
+#: random` and `netfeat scores --solver sketch` at N = 1,000, M = 10 (n = 33,000) was 4.3 to 4.5 GB,
+#: about 140 kB per state (the scores hold several copies of a band about 700 states wide).
+SPARSE_BYTES_PER_STATE = 140_000
 
 
 def random_problem(robots: int = 3, horizon: int = 5, landmarks: int = 50, rng: RandomLike = None, **kw) -> Problem:
