@@ -55,11 +55,11 @@ def test_npz_declaring_7_tib_is_refused(tmp_path, capsys):
 
 def test_random_scene_too_large_is_refused_before_allocating(capsys):
     tracemalloc.start()
-    with pytest.raises(MemoryRequestError, match=r"needs .* TiB; this machine has"):
+    with pytest.raises(MemoryRequestError, match=r"needs .* GiB; this machine has"):
         random_scene(20000, 5, 50, 0)
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
-    assert peak < 2**24  # nothing of the 2.8 TiB was attempted
+    assert peak < 2**24  # nothing of the 46.9 GiB was attempted
     assert isinstance(MemoryRequestError("x"), InputError)
     assert main(["problem", "random", "--robots", "20000", "-o", "unused.npz"]) == 2
     assert "Lower --robots or --horizon" in capsys.readouterr().err
