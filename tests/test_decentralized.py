@@ -407,3 +407,47 @@ def test_report_lines_and_figure_show_the_numbers():
     assert messages_summary([{"bytes_per_robot": 2.0, "messages_per_robot": 4.0, "rounds": 6},
                              {"bytes_per_robot": 4.0, "messages_per_robot": 6.0, "rounds": 6}]) == \
         {"bytes_per_robot": 3.0, "messages_per_robot": 5.0, "rounds": 6.0}
+
+
+# -- integration in `netfeat run` (summary.json messages, the report's figure) ---------------------------
+def test_run_summary_has_the_trials_messages_and_the_report_its_figure(tmp_path):
+    import dataclasses
+
+    from netfeat.experiments.config import load_config
+    from netfeat.experiments.results import GroupSummary, RunSummary
+    from netfeat.experiments.run import run_case_study, write_run
+
+    base = load_config(None, quick=True)
+    sc = base.scenario.replace(robots=4, horizon=3, steps=4, landmarks=80, budget=4, comm_range=2.5, hops=1)
+    cfg = dataclasses.replace(base, scenario=sc, seeds=2, workers=1, betas=(1.0,), planned_every=0,
+                              methods=("leverage", "decentralized-leverage"))
+    run = write_run(run_case_study(cfg), tmp_path / "out")
+    d = json.loads((run.folder / "summary.json").read_text())
+    assert "messages" not in d["by_method"]["leverage"] and "messages" not in d["by_beta"]["1"]
+    got = d["by_method"]["decentralized-leverage"]["messages"]
+    # independently: the same two trials simulated by hand, every step's counts averaged
+    from netfeat.experiments.casestudy import simulate
+
+    steps = [s for k in range(2) for s in simulate(sc.replace(method="decentralized-leverage", beta=1.0,
+                                                               seed=sc.seed + k)).messages]
+    assert len(steps) == 2 * sc.steps
+    for key in ("bytes_per_robot", "messages_per_robot", "rounds"):
+        assert got[key] == pytest.approx(np.mean([s[key] for s in steps]), rel=1e-12)
+    assert got["rounds"] == 1 + 1 + 50 and got["bytes_per_robot"] > 0
+    g = run.summary.by_method["decentralized-leverage"]
+    assert GroupSummary.from_dict(g.to_dict()) == g and RunSummary.from_json(run.summary.to_json()) == run.summary
+    report = (run.folder / "report.md").read_text()
+    assert "## Decentralized selection (`decentralized-leverage`)" in report and "decentral.png" in report
+    assert f"each robot sent {got['bytes_per_robot']:.4g} bytes" in report
+    assert "| 1 |" in report and "| 16 |" in report  # the hops table and the bytes-against-N table
+    assert (run.folder / "decentral.png").stat().st_size > 1000 and (run.folder / "decentral.pdf").exists()
+
+
+def test_example_decentral_config_loads():
+    from pathlib import Path
+
+    from netfeat.experiments.config import load_config
+
+    cfg = load_config(Path(__file__).parents[1] / "examples" / "decentral.toml")
+    assert "decentralized-leverage" in cfg.methods and {"leverage", "greedy", "uniform"} <= set(cfg.methods)
+    assert cfg.scenario.comm_range == 2.5 and cfg.scenario.hops == 2

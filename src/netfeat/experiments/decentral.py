@@ -5,7 +5,8 @@
 * :func:`team_accuracy`: mean theta and psi per method over seeds, with 95% confidence intervals;
 * :func:`message_costs`: bytes per robot per step against N on ``netfeat problem random`` scenes;
 * :func:`messages_summary`: a trial's per-step messages averaged (for ``by_method.<m>.messages``);
-* :func:`report_lines`: the report's markdown lines.
+* :func:`report_lines`: the report's markdown lines;
+* :func:`report_section`: the run report's section and figure when ``decentralized-leverage`` ran.
 
 ``python -m netfeat.experiments.decentral --out DIR`` runs all of them and writes
 ``DIR/decentral.json`` and the figure ``DIR/decentral.png`` (:mod:`netfeat.plotting.decentral`).
@@ -22,9 +23,10 @@ import scipy.stats
 from ..scenarios.paper import PaperScenario
 from ..scores import leverage_scores
 from ..selection.decentralized import central_message_cost, knowledge_from_problem, run_team
+from .results import messages_summary
 
 __all__ = ["score_errors", "team_accuracy", "message_costs", "messages_summary", "report_lines",
-           "mean_ci", "DEFAULT_COMM_RANGE"]
+           "report_section", "mean_ci", "DEFAULT_COMM_RANGE"]
 
 #: The communication range of the figures of merit.  The paper's robots fly 1 apart in p (and up to
 #: about 2 apart in z): at d = 2.5 a link's weight is exp(-2.5) = 0.08 of a unit link (beta = 1), so the
@@ -131,13 +133,6 @@ def team_accuracy(scenario: PaperScenario, methods: Sequence[str], seeds: Sequen
     return out
 
 
-def messages_summary(per_step: Sequence[dict]) -> dict[str, float] | None:
-    """Per-step ``{"bytes_per_robot", "messages_per_robot", "rounds"}`` averaged over a trial (None if none)."""
-    if not per_step:
-        return None
-    return {k: float(np.mean([s[k] for s in per_step])) for k in ("bytes_per_robot", "messages_per_robot", "rounds")}
-
-
 def message_costs(robots: Sequence[int] = (10, 30, 100), horizon: int = 10, seeds: Sequence[int] = (0, 1, 2),
                   comm_range: float = DEFAULT_COMM_RANGE, hops: int = 2, rounds: int = 50, budget: int = 10,
                   landmarks_per_robot: float = 20.0) -> dict[str, Any]:
@@ -210,6 +205,35 @@ def report_lines(errors: dict | None = None, accuracy: dict | None = None, costs
                           f"({'met' if abs(g) <= 0.2 else 'missed'}); central {100 * gc:+.1f}%."]
         lines.append("")
     return lines
+
+
+def report_section(folder, scenario: PaperScenario, messages: dict[str, float] | None,
+                   robots: Sequence[int] = (4, 8, 16)) -> list[str]:
+    """The run report's decentralized section; writes ``folder/decentral.png`` and ``.pdf``.
+
+    Kept small so the run stays fast: the score errors on two planning problems of the run's
+    scenario (its first seed, steps 0 and T/2, hops 1, 2, 3) and the bytes per robot on one
+    ``netfeat problem random`` scene per N in ``robots`` (horizon min(M, 5), the run's
+    ``comm_range`` and ``hops``).  ``messages`` is the run's own ``by_method.<m>.messages``.
+    """
+    from pathlib import Path
+
+    from ..plotting.decentral import decentral_figure
+    from ..plotting.figures import save_figure
+
+    errors = score_errors(scenario.replace(method="leverage"), [scenario.seed], [0, scenario.steps // 2])
+    costs = message_costs(robots=robots, horizon=min(scenario.horizon, 5), seeds=(0,),
+                          comm_range=scenario.comm_range, hops=scenario.hops)
+    save_figure(decentral_figure(errors, costs), Path(folder) / "decentral")
+    lines = ["## Decentralized selection (`decentralized-leverage`)", "",
+             f"comm_range = {scenario.comm_range:g}, hops = {scenario.hops}. "
+             "The figure's numbers are a small check made for this report (the README has the 10-seed ones).", ""]
+    if messages:
+        lines += [f"In this run each robot sent {messages['bytes_per_robot']:.4g} bytes in "
+                  f"{messages['messages_per_robot']:.4g} messages over {messages['rounds']:.4g} rounds per step "
+                  "(`summary.json`: `by_method.decentralized-leverage.messages`).", ""]
+    lines += report_lines(errors, None, costs)
+    return lines + ["![decentral](decentral.png)", "", "PDF: [decentral.pdf](decentral.pdf)", ""]
 
 
 def _main(argv: Sequence[str] | None = None) -> int:  # pragma: no cover - thin wrapper, run by hand

@@ -258,4 +258,10 @@ def write_artifacts(folder: Path, study: CaseStudy) -> None:
     config, results = study.config, study.results
     _figures(folder, config, results)
     extras = {"trajectories": _trajectories(folder, config, results), "scene": _scene_view(folder, config, results)}
-    (folder / "report.md").write_text(_report(config, study.summary, study.timing, extras) + "\n")
+    text = _report(config, study.summary, study.timing, extras) + "\n"
+    if "decentralized-leverage" in config.methods:  # issue 13: error against hops, bytes against N
+        from .decentral import report_section
+
+        bm = study.summary.by_method["decentralized-leverage"]
+        text += "\n" + "\n".join(report_section(folder, config.scenario, bm.messages))
+    (folder / "report.md").write_text(text)

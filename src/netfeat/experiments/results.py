@@ -35,6 +35,8 @@ and a *group* (:class:`GroupSummary`) is::
     nees                  {dof, mean, final, interval_95, consistent, fraction_of_steps_inside}
     planned_window        {logdet, trace_inverse, spectral}   optional: measures of H(Phi_t)
     histogram             {mean, std, count}   optional: pi_f = r_f / n of every candidate
+    messages              {bytes_per_robot, messages_per_robot, rounds}   optional: per step, averaged over the
+                                  trials' steps, for selectors that report messages (decentralized-leverage)
 """
 
 from __future__ import annotations
@@ -51,7 +53,7 @@ from .config import RunConfig
 __all__ = [
     "TrialResult", "CaseStudy", "group_results", "reduce_trials", "trial_metrics", "nees_interval", "GroupSummary",
     "NeesSummary", "HistogramSummary", "PooledNees", "RunSummary", "summarize_groups", "pooled_nees", "claims_of",
-    "METRICS", "TIMING_METRICS", "SCHEMA_VERSION",
+    "messages_summary", "METRICS", "TIMING_METRICS", "SCHEMA_VERSION",
 ]
 
 #: Version of the ``summary.json`` schema above.  Bump it when a key changes meaning.
@@ -112,6 +114,13 @@ class TrialResult:
     planned_steps: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     planned: dict = field(default_factory=dict)
     messages: list = field(default_factory=list)  # per step, for selectors that report them (decentralized)
+
+
+def messages_summary(per_step: Sequence[dict]) -> dict[str, float] | None:
+    """Per-step ``{"bytes_per_robot", "messages_per_robot", "rounds"}`` averaged over the steps (None if none)."""
+    if not per_step:
+        return None
+    return {k: float(np.mean([s[k] for s in per_step])) for k in ("bytes_per_robot", "messages_per_robot", "rounds")}
 
 
 def group_results(results: Sequence[TrialResult], method: str, beta: float) -> list[TrialResult]:
@@ -228,6 +237,7 @@ class GroupSummary:
     nees: NeesSummary
     planned_window: dict[str, float] | None = None
     histogram: HistogramSummary | None = None
+    messages: dict[str, float] | None = None
 
     @classmethod
     def of(cls, group: Sequence[TrialResult]) -> "GroupSummary":
@@ -250,7 +260,8 @@ class GroupSummary:
                    **{k: red[k] for k in ("mean_theta", "final_theta", "mean_psi", "final_psi", "mean_spectral",
                                           "final_spectral", "mean_candidates")},
                    nees=nees, planned_window=planned,
-                   histogram=HistogramSummary(float(pi.mean()), float(pi.std()), int(pi.size)) if pi.size else None)
+                   histogram=HistogramSummary(float(pi.mean()), float(pi.std()), int(pi.size)) if pi.size else None,
+                   messages=messages_summary([s for r in group for s in r.messages]))
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {
@@ -263,6 +274,8 @@ class GroupSummary:
             out["planned_window"] = dict(self.planned_window)
         if self.histogram is not None:
             out["histogram"] = dict(vars(self.histogram))
+        if self.messages is not None:
+            out["messages"] = dict(self.messages)
         return out
 
     @classmethod
@@ -273,7 +286,7 @@ class GroupSummary:
                                                                   "mean_spectral", "final_spectral", "mean_candidates")},
                    nees=NeesSummary(**{**n, "interval_95": tuple(n["interval_95"])}),
                    planned_window=d.get("planned_window"),
-                   histogram=None if h is None else HistogramSummary(**h))
+                   histogram=None if h is None else HistogramSummary(**h), messages=d.get("messages"))
 
 
 @dataclass(frozen=True)
