@@ -1,4 +1,4 @@
-"""Small aggregation helpers shared by the sweep report and its figures (numpy/scipy only)."""
+"""Small aggregation helpers shared by the run summary, the sweep report and its figures (numpy/scipy only)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from typing import Any, Sequence
 import numpy as np
 from scipy import stats
 
-__all__ = ["mean_ci", "sort_key", "group_rows"]
+__all__ = ["mean_ci", "sort_key", "group_rows", "nees_interval", "messages_summary"]
 
 
 def mean_ci(values: Sequence[float | None], level: float = 0.95) -> tuple[int, float, float, float, float]:
@@ -46,3 +46,16 @@ def group_rows(rows: list[dict], keys: Sequence[str]) -> dict[tuple, list[dict]]
     for r in rows:
         out.setdefault(tuple(r[k] for k in keys), []).append(r)
     return {g: sorted(out[g], key=lambda r: r["seed"]) for g in sorted(out, key=lambda g: tuple(map(sort_key, g)))}
+
+
+def nees_interval(dof: int, runs: int, level: float = 0.95) -> tuple[float, float]:
+    """Two-sided ``level`` interval of the average NEES of ``runs`` consistent runs: chi2(runs dof) / runs."""
+    a = (1 - level) / 2
+    return float(stats.chi2.ppf(a, runs * dof) / runs), float(stats.chi2.ppf(1 - a, runs * dof) / runs)
+
+
+def messages_summary(per_step: Sequence[dict]) -> dict[str, float] | None:
+    """Per-step ``{"bytes_per_robot", "messages_per_robot", "rounds"}`` averaged over the steps (None if none)."""
+    if not per_step:
+        return None
+    return {k: float(np.mean([s[k] for s in per_step])) for k in ("bytes_per_robot", "messages_per_robot", "rounds")}

@@ -37,6 +37,8 @@ and a *group* (:class:`GroupSummary`) is::
     nees                  {dof, mean, final, interval_95, consistent, fraction_of_steps_inside}
     planned_window        {logdet, trace_inverse, spectral}   optional: measures of H(Phi_t)
     histogram             {mean, std, count}   optional: pi_f = r_f / n of every candidate
+    messages              {bytes_per_robot, messages_per_robot, rounds}   optional: per step, averaged over the
+                                  trials' steps, for selectors that report messages (decentralized-leverage)
 """
 
 from __future__ import annotations
@@ -45,15 +47,15 @@ from dataclasses import dataclass, field
 from typing import Any, Sequence
 
 import numpy as np
-from scipy import stats
 
+from .._aggregate import messages_summary, nees_interval
 from ..scenarios.paper import PaperScenario
 from .config import RunConfig
 
 __all__ = [
     "TrialResult", "CaseStudy", "group_results", "reduce_trials", "trial_metrics", "nees_interval", "GroupSummary",
     "NeesSummary", "HistogramSummary", "PooledNees", "RunSummary", "summarize_groups", "pooled_nees", "claims_of",
-    "METRICS", "TIMING_METRICS", "SCHEMA_VERSION",
+    "messages_summary", "METRICS", "TIMING_METRICS", "SCHEMA_VERSION",
 ]
 
 #: Version of the ``summary.json`` schema above.  Bump it when a key changes meaning.
@@ -119,12 +121,6 @@ class TrialResult:
 def group_results(results: Sequence[TrialResult], method: str, beta: float) -> list[TrialResult]:
     """The trials of one method at one beta, in trial order."""
     return [r for r in results if r.scenario.method == method and float(r.scenario.beta) == float(beta)]
-
-
-def nees_interval(dof: int, runs: int, level: float = 0.95) -> tuple[float, float]:
-    """Two-sided ``level`` interval of the average NEES of ``runs`` consistent runs: chi2(runs dof) / runs."""
-    a = (1 - level) / 2
-    return float(stats.chi2.ppf(a, runs * dof) / runs), float(stats.chi2.ppf(1 - a, runs * dof) / runs)
 
 
 def reduce_trials(group: Sequence[TrialResult]) -> dict[str, Any]:
@@ -230,6 +226,7 @@ class GroupSummary:
     nees: NeesSummary
     planned_window: dict[str, float] | None = None
     histogram: HistogramSummary | None = None
+    messages: dict[str, float] | None = None
 
     @classmethod
     def of(cls, group: Sequence[TrialResult]) -> "GroupSummary":
@@ -252,7 +249,8 @@ class GroupSummary:
                    **{k: red[k] for k in ("mean_theta", "final_theta", "mean_psi", "final_psi", "mean_spectral",
                                           "final_spectral", "mean_candidates")},
                    nees=nees, planned_window=planned,
-                   histogram=HistogramSummary(float(pi.mean()), float(pi.std()), int(pi.size)) if pi.size else None)
+                   histogram=HistogramSummary(float(pi.mean()), float(pi.std()), int(pi.size)) if pi.size else None,
+                   messages=messages_summary([s for r in group for s in r.messages]))
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {
@@ -265,6 +263,8 @@ class GroupSummary:
             out["planned_window"] = dict(self.planned_window)
         if self.histogram is not None:
             out["histogram"] = dict(vars(self.histogram))
+        if self.messages is not None:
+            out["messages"] = dict(self.messages)
         return out
 
     @classmethod
@@ -275,7 +275,7 @@ class GroupSummary:
                                                                   "mean_spectral", "final_spectral", "mean_candidates")},
                    nees=NeesSummary(**{**n, "interval_95": tuple(n["interval_95"])}),
                    planned_window=d.get("planned_window"),
-                   histogram=None if h is None else HistogramSummary(**h))
+                   histogram=None if h is None else HistogramSummary(**h), messages=d.get("messages"))
 
 
 @dataclass(frozen=True)
