@@ -15,15 +15,9 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 TESTS = Path(__file__).resolve().parent
 PACKAGE = SRC / "netfeat"
 
-#: Modules with mypy errors left to the work on the core (``FeatureSet.ids`` and the scene arrays
-#: are typed optional although always set; casestudy's loop indexes them): 23 errors in these 7
-#: files on 2026-12-14.  An error anywhere else fails the test.  Empty this tuple when they are fixed.
-MYPY_PENDING = (
-    "src/netfeat/measures.py", "src/netfeat/selection/greedy.py", "src/netfeat/selection/base.py",
-    "src/netfeat/io.py", "src/netfeat/scenarios/scene.py", "src/netfeat/features.py",
-    "src/netfeat/experiments/casestudy.py", "src/netfeat/sparse.py", "src/netfeat/problem.py",
-    "src/netfeat/scenarios/random.py", "src/netfeat/selection/sampling.py",
-)
+#: Source files whose mypy errors are tolerated for now (paths from the repository root, e.g.
+#: ``"src/netfeat/io.py"``); an error anywhere else fails the test.  Empty: ``mypy src`` is clean.
+MYPY_PENDING: tuple[str, ...] = ()
 
 
 def _module_name(path: Path) -> str:

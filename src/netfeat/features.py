@@ -234,6 +234,7 @@ class FeatureSet:
             if len(positions) else np.zeros(0)
         )
         prob = None if self.probability is None else self.probability[positions]
+        assert self.ids is not None  # __post_init__ always sets ids
         return FeatureSet(self.n, ptr, index, bptr, block, ids=self.ids[positions], probability=prob, validate=False)
 
     def with_probability(self, probability: np.ndarray | None) -> "FeatureSet":

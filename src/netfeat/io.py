@@ -27,6 +27,7 @@ import os
 import tempfile
 import zipfile
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 import scipy.sparse as sp
@@ -97,7 +98,8 @@ def _put_matrix(arrays: dict, key: str, value) -> None:
 def save_problem(path: str | os.PathLike, problem: Problem) -> Path:
     """Write ``problem`` as a ``netfeat-problem-v1`` .npz file, or v2 when its prior is sparse (atomically)."""
     fs = problem.features
-    arrays: dict[str, np.ndarray] = {
+    assert fs.ids is not None  # FeatureSet always sets ids
+    arrays: dict[str, np.ndarray | np.generic] = {
         "format_version": np.int64(SPARSE_FORMAT_VERSION if problem.is_sparse else FORMAT_VERSION),
         "feature_ptr": fs.ptr,
         "feature_index": fs.index,
@@ -116,7 +118,9 @@ def save_problem(path: str | os.PathLike, problem: Problem) -> Path:
         if key in SCENE_KEYS:
             v = np.asarray(value)
             arrays[key] = v.astype(bool) if key == "visible" else v.astype(np.float64)
-    return atomic_write(path, lambda fh: np.savez(fh, **arrays))
+    # cast: numpy's stub gives savez a keyword ``allow_pickle: bool``, which mypy matches against
+    # every entry of ``**arrays``; the keys here are array names only.
+    return atomic_write(path, lambda fh: np.savez(fh, **cast(dict[str, Any], arrays)))
 
 
 def _get(data, key: str, path) -> np.ndarray:

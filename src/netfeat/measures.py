@@ -31,7 +31,7 @@ so that evaluating a candidate costs work on its ``s x s`` support only:
 
 from __future__ import annotations
 
-from typing import Protocol, runtime_checkable
+from typing import Protocol, cast, runtime_checkable
 
 import numpy as np
 import scipy.linalg
@@ -236,13 +236,14 @@ class _CovarianceObjective:
         """Gains of the group's ``rows`` (all of them, in group order, when None)."""
         g = self._groups[gi]
         flat, st = self._group_state(gi)
+        T, Bt = cast(np.ndarray, st.T), cast(np.ndarray, st.Bt)  # None only if no slot >= 0: then unused
         if rows is None and st.all:
-            return self._gain_structured(flat, st.T, st.Bt)
+            return self._gain_structured(flat, T, Bt)
         if rows is not None and len(rows) == 1:  # one candidate (lazy greedy): views, no copies
             r = int(rows[0])
             k = int(st.slot[r])
             if k >= 0:
-                return self._gain_structured(flat[r:r + 1], st.T[k:k + 1], st.Bt[k:k + 1])
+                return self._gain_structured(flat[r:r + 1], T[k:k + 1], Bt[k:k + 1])
             return self._gain_batch(flat[r:r + 1], g.block[r:r + 1])
         if rows is None:
             rows = np.arange(len(g.positions))
@@ -250,7 +251,7 @@ class _CovarianceObjective:
         ok = slot >= 0
         out = np.empty(len(rows))
         if np.any(ok):
-            out[ok] = self._gain_structured(flat[rows[ok]], st.T[slot[ok]], st.Bt[slot[ok]])
+            out[ok] = self._gain_structured(flat[rows[ok]], T[slot[ok]], Bt[slot[ok]])
         if not np.all(ok):
             out[~ok] = self._gain_batch(flat[rows[~ok]], g.block[rows[~ok]])
         return out
@@ -263,11 +264,12 @@ class _CovarianceObjective:
 
     def _group_state(self, gi: int) -> tuple[np.ndarray, "_Structure"]:
         """Flat positions and bearing structure of group ``gi``, made on first use."""
-        if self._flat[gi] is None:
+        flat, struct = self._flat[gi], self._struct[gi]
+        if flat is None or struct is None:  # both are set together, on first use
             g = self._groups[gi]
-            self._flat[gi] = flat_block_index(g.index, self.problem.n)
-            self._struct[gi] = _Structure(g.block)
-        return self._flat[gi], self._struct[gi]
+            flat = self._flat[gi] = flat_block_index(g.index, self.problem.n)
+            struct = self._struct[gi] = _Structure(g.block)
+        return flat, struct
 
     def _factor_of(self, f: int) -> np.ndarray:
         """``C`` (s, r) with ``C C^T = p_f H^f`` but for eigenvalues below :data:`COMMIT_RTOL` of the largest."""
@@ -276,6 +278,7 @@ class _CovarianceObjective:
         slot = st.slot[self._row_of[f]]
         with blas_threads(1):
             if slot >= 0:  # B = T Bt T^T: factor the 2s/3 x 2s/3 Bt
+                assert st.T is not None and st.Bt is not None  # a slot >= 0 implies T and Bt are set
                 w, Q = np.linalg.eigh(st.Bt[slot])
                 keep = w > COMMIT_RTOL * max(float(w[-1]), 0.0)
                 T = st.T[slot]  # (q, 3, 2)

@@ -9,7 +9,7 @@ A :class:`Problem` is data.  Selectors act on it and return a
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import scipy.sparse as sp
@@ -79,10 +79,10 @@ class Problem:
            [-1.,  2.]])
     """
 
-    prior: np.ndarray
+    prior: np.ndarray | sp.csr_matrix
     features: FeatureSet
-    dynamics: np.ndarray | None = None
-    network: np.ndarray | None = None
+    dynamics: np.ndarray | sp.csr_matrix | None = None
+    network: np.ndarray | sp.csr_matrix | None = None
     scene: dict[str, Any] | None = None
     rejected: dict[int, str] = field(default_factory=dict)
     validate: bool = field(default=True, repr=False)
@@ -129,7 +129,7 @@ class Problem:
     @property
     def dense_prior(self) -> np.ndarray:
         """``H_tilde`` as a dense (n, n) array (a copy when the prior is sparse)."""
-        return self.prior.toarray() if sp.issparse(self.prior) else self.prior
+        return cast(sp.csr_matrix, self.prior).toarray() if sp.issparse(self.prior) else self.prior
 
     @property
     def m(self) -> int:
@@ -147,7 +147,7 @@ class Problem:
             if selected.size and (selected.min() < 0 or selected.max() >= self.m):
                 raise InputError(f"Selected positions must lie in [0, {self.m - 1}].")
         if sp.issparse(self.prior):
-            return self.features.add_to(self.prior.toarray(), selected, weights)
+            return self.features.add_to(cast(sp.csr_matrix, self.prior).toarray(), selected, weights)
         return self.prior + self.features.sum(selected, weights)
 
     def information_sparse(self, selected=None, weights=None) -> sp.csr_matrix:

@@ -169,13 +169,14 @@ def band_ordering(prior: sp.spmatrix, features, block: int = 3, robots: int | No
     if robots is not None and block == 3 and robots > 0 and nodes % robots == 0:
         K = nodes // robots
         candidates.append((np.arange(K)[None, :] * robots + np.arange(robots)[:, None]).ravel())
-    best = None
+    best: tuple[int, np.ndarray] | None = None
     for node_perm in candidates:
         node_inv = np.empty(nodes, dtype=np.int64)
         node_inv[node_perm] = np.arange(nodes)
         half = _half_bandwidth(Gc, node_inv)
         if best is None or half < best[0]:
             best = (half, node_perm)
+    assert best is not None  # candidates always holds the RCM ordering
     half, node_perm = best
     perm = (node_perm[:, None] * block + np.arange(block)[None, :]).ravel()
     inv = np.empty(n, dtype=np.int64)
@@ -296,7 +297,7 @@ class BlockTridiagonal:
         nb, b = o.nb, o.b
         D, O = self.data[:nb], self.data[nb:]
         y2 = y.reshape(o.n, -1)
-        X = np.zeros((nb * b, y2.shape[1]))
+        X: np.ndarray = np.zeros((nb * b, y2.shape[1]))
         X[:o.n] = y2[o.perm]
         X = X.reshape(nb, b, -1)
         with blas_threads(_THREADS):
@@ -425,6 +426,7 @@ def sparse_measures(information, order=None) -> dict[str, float]:
     else:
         op = spla.LinearOperator((n, n), matvec=lambda x: bt.solve(np.asarray(x).reshape(-1)), dtype=float)
         lam_max_inv = float(spla.eigsh(op, k=1, which="LA", tol=1e-10, return_eigenvectors=False)[0])
+    assert bt.logdet is not None  # factor() sets it
     logdet_ = float(bt.logdet)
     trace = float(np.sum(bt.selected_inverse().diagonal()))
     return {"logdet": logdet_, "trace_inverse": trace, "spectral": lam_max_inv}

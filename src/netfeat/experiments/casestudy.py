@@ -99,14 +99,16 @@ class _Loop:
         if problem.m == 0:
             return None, np.zeros(0, dtype=np.int64)
         k = min(self.sc.budget, problem.m)
+        ids = problem.features.ids
+        assert ids is not None  # FeatureSet always sets ids
         if self.keys is not None and select_accepts(self.selector, "keys"):
             # A selector that holds its random draws for the run (decentralized: each robot's rounding
             # draw) gets the trial seed, so that its choice changes only when the scores do.
             rng = self.sc.seed if getattr(self.selector, "holds_draws_for_run", False) else self.rng_sel
-            sel = self.selector.select(problem, k, rng=rng, keys=self.keys[problem.features.ids])
+            sel = self.selector.select(problem, k, rng=rng, keys=self.keys[ids])
         else:
             sel = self.selector.select(problem, k, rng=self.rng_sel)
-        return sel, problem.features.ids[sel.selected]
+        return sel, ids[sel.selected]
 
     def advance(self, chosen_ids: np.ndarray) -> None:
         sc, N, scene, f = self.sc, self.N, self.scene, self.filter
@@ -131,6 +133,7 @@ class _Loop:
         elif len(chosen_ids):
             R = scene.camera_rotation[1]
             c = camera_centres(scene.positions[1:2], scene.camera_rotation[1:2], scene.camera_offset)[0]
+            assert scene.visible is not None  # a case-study window is far below DENSE_VISIBILITY_MAX
             for l in chosen_ids:
                 seen = np.flatnonzero(scene.visible[l, 1])
                 if not len(seen):
@@ -138,9 +141,9 @@ class _Loop:
                 d = self.landmarks[l] - c[seen]
                 b = d / np.linalg.norm(d, axis=1, keepdims=True)
                 J = observation_jacobians(b, R[seen])
-                for i, Ji in zip(seen, J):
-                    z = Ji @ (self.x[i] - self.landmarks[l]) + self.rng_meas.normal(0.0, sc.sigma_vision, size=3)
-                    f.update_bearing(int(i), int(l), Ji, z, sc.sigma_vision)
+                for r, Ji in zip(seen, J):  # r: a robot that sees l
+                    z = Ji @ (self.x[r] - self.landmarks[l]) + self.rng_meas.normal(0.0, sc.sigma_vision, size=3)
+                    f.update_bearing(int(r), int(l), Ji, z, sc.sigma_vision)
         f.commit()
         self.t += 1
 

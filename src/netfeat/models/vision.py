@@ -171,7 +171,7 @@ def feature_information(
     camera_rotation: np.ndarray,
     camera_offset: np.ndarray,
     landmarks: np.ndarray,
-    visible: np.ndarray,
+    visible: np.ndarray | tuple[np.ndarray, np.ndarray, np.ndarray],
     sigma_vision: float | np.ndarray,
     triangulation_rtol: float = TRIANGULATION_RTOL,
 ) -> VisionTerms:

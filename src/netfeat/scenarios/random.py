@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._validation import RandomLike, check_float, check_int, check_random_state
+from ..models.network import DEFAULT_MIN_LINK_WEIGHT
 from ..problem import Problem
 from .scene import Scene, camera_looking_along
 
@@ -89,9 +90,8 @@ def random_scene(
         lo = local.min(axis=0) - [max_range / 2, max_range / 2, 2.0]
         hi = local.max(axis=0) + [max_range / 2, max_range / 2, 2.0]
         lm = g.uniform(lo, hi, (L, 3)) @ frame
-    extra = {} if min_link_weight is None else {"min_link_weight": min_link_weight}
     return Scene(
-        **extra,
+        min_link_weight=DEFAULT_MIN_LINK_WEIGHT if min_link_weight is None else min_link_weight,
         positions=pos,
         camera_rotation=rot,
         camera_offset=np.zeros((N, 3)),

@@ -115,7 +115,7 @@ class Scene:
         self.beta = check_float(self.beta, "beta", low=0.0)
         self.comm_range = check_comm_range(self.comm_range)
         self.min_link_weight = check_float(self.min_link_weight, "min_link_weight", low=0.0)
-        self._observations = None
+        self._observations: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         if self.visible is None:
             if len(self.landmarks) * K * N > DENSE_VISIBILITY_MAX:
                 self._observations = visible_observations(self.positions, self.camera_rotation, self.camera_offset,
@@ -130,7 +130,9 @@ class Scene:
     def observations(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Visible (landmark, step, robot) triples, sorted in that order (three int arrays)."""
         if self._observations is None:
-            return tuple(v.astype(np.int64) for v in np.nonzero(self.visible))  # type: ignore[return-value]
+            assert self.visible is not None  # __post_init__ sets visible or _observations
+            lm, kk, ii = np.nonzero(self.visible)
+            return lm.astype(np.int64), kk.astype(np.int64), ii.astype(np.int64)
         return self._observations
 
     def visible_of(self, landmarks: np.ndarray) -> np.ndarray:
@@ -138,6 +140,7 @@ class Scene:
         landmarks = np.asarray(landmarks, dtype=np.int64)
         if self.visible is not None:
             return self.visible[landmarks]
+        assert self._observations is not None  # __post_init__ sets visible or _observations
         lm, kk, ii = self._observations
         row = np.full(len(self.landmarks), -1, dtype=np.int64)
         row[landmarks] = np.arange(len(landmarks))
@@ -186,9 +189,11 @@ class Scene:
             H_net = network_information(self.weights()).toarray()
             prior = H_bar + H_net
         vis = self.visible if self.visible is not None else self._observations
+        assert vis is not None  # __post_init__ sets visible or _observations
         terms = feature_information(self.positions, self.camera_rotation, self.camera_offset, self.landmarks,
                                     vis, self.sigma_vision, TRIANGULATION_RTOL)
         kept = terms.features.ids
+        assert kept is not None  # FeatureSet always sets ids
         scene = {
             "positions": self.positions,
             "camera_rotation": self.camera_rotation,

@@ -6,7 +6,7 @@ import functools
 import time
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, Literal, Protocol, overload, runtime_checkable
 
 import numpy as np
 
@@ -56,6 +56,10 @@ def linalg_refused(select):
     return wrapper
 
 
+@overload
+def check_budget(budget: int | None, problem: Problem, allow_none: Literal[False] = False) -> int: ...
+@overload
+def check_budget(budget: int | None, problem: Problem, allow_none: bool) -> int | None: ...
 def check_budget(budget: int | None, problem: Problem, allow_none: bool = False) -> int | None:
     """Validate a budget ``k`` in ``[1, m]``."""
     if budget is None:
@@ -121,7 +125,9 @@ class Selection:
 
     @property
     def ids(self) -> np.ndarray:
-        return self.problem.features.ids[self.selected]
+        ids = self.problem.features.ids
+        assert ids is not None  # FeatureSet always sets ids
+        return ids[self.selected]
 
     def information(self) -> np.ndarray:
         """``H(Phi)`` of this selection, dense (n, n)."""

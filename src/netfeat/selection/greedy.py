@@ -53,7 +53,7 @@ class Greedy:
     def __init__(self, measure: "str | Objective" = "logdet"):
         self.objective = get_objective(measure)
 
-    def _considered(self, remaining: np.ndarray, gen: np.random.Generator | None) -> np.ndarray:
+    def _considered(self, remaining: np.ndarray, gen: np.random.Generator) -> np.ndarray:
         """The candidates evaluated at one step (all remaining ones; sorted)."""
         return remaining
 
@@ -69,7 +69,8 @@ class Greedy:
         with _Timer() as t:
             obj.initialize(problem)
             pools = _pools(problem)
-            chosen, gains = [], []
+            chosen: list[int] = []
+            gains: list[float] = []
             for _ in range(k):
                 remaining = pools[0]
                 cand = self._considered(remaining, gen)
@@ -121,7 +122,9 @@ class LazyGreedy:
             pools = _pools(problem)
             heap = [(-float(first[f]), int(f), 0) for f in pools.pop(0)]
             heapq.heapify(heap)
-            chosen, gains, evaluations = [], [], problem.m
+            chosen: list[int] = []
+            gains: list[float] = []
+            evaluations = problem.m
             for rnd in range(k):
                 if not heap:
                     heap = [(-float(first[f]), int(f), 0) for f in pools.pop(0)]  # stale bounds: refreshed below
@@ -190,5 +193,5 @@ class StochasticGreedy(Greedy):
         self._size = self.subset_size(problem.m, k)
         return {**super()._params(problem, k), "epsilon": self.epsilon, "subset_size": self._size}
 
-    def _considered(self, remaining: np.ndarray, gen: np.random.Generator | None) -> np.ndarray:
+    def _considered(self, remaining: np.ndarray, gen: np.random.Generator) -> np.ndarray:
         return np.sort(gen.choice(remaining, size=min(self._size, len(remaining)), replace=False))

@@ -66,7 +66,7 @@ class _Sampler:
             raise InputError(f"Unknown solver {solver!r}; choose one of {', '.join(SOLVERS)}.")
         self.solver = solver
         self.sketch_size = None if sketch_size is None else check_int(sketch_size, "sketch_size", low=1)
-        self._rng = None
+        self._rng: np.random.Generator | None = None
 
     def _probabilities(self, problem: Problem) -> tuple[np.ndarray, np.ndarray | None]:  # pragma: no cover
         """``(sampling weights, leverage scores or None)``."""
