@@ -337,26 +337,20 @@ def run_team(knowledge: list[RobotKnowledge], m: int, budget: int, hops: int = 2
     base = int(gen.integers(0, 2**62))
     robots = [Robot(k, hops, outside) for k in knowledge]
     net = MessageNetwork(robots)
-    for _ in range(max(2 * hops - 1, 1)):
-        for r in robots:
-            r.send_discovery()
-        net.deliver()
-        for r in robots:
-            r.read_discovery()
-    for _ in range(hops):
-        for r in robots:
-            r.send_data()
-        net.deliver()
-        for r in robots:
-            r.read_data()
+    def exchange(send, read, times: int) -> None:
+        # ``times`` synchronous rounds: every robot sends, the network delivers, every robot reads.
+        for _ in range(times):
+            for r in robots:
+                send(r)
+            net.deliver()
+            for r in robots:
+                read(r)
+
+    exchange(Robot.send_discovery, Robot.read_discovery, max(2 * hops - 1, 1))
+    exchange(Robot.send_data, Robot.read_data, hops)
     for r in robots:
         r.compute_scores()
-    for _ in range(rounds):
-        for r in robots:
-            r.send_consensus()
-        net.deliver()
-        for r in robots:
-            r.read_consensus()
+    exchange(Robot.send_consensus, Robot.read_consensus, rounds)
     scores = np.zeros(m)
     t = np.zeros(m)
     owner = np.zeros(m, dtype=np.int64)
