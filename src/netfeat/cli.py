@@ -88,7 +88,7 @@ def _cmd_select(a: argparse.Namespace) -> int:
     selector = get_selector(a.method, **params)
     sel = selector.select(problem, a.budget, rng=a.seed)
     if problem.is_sparse:
-        from .sparse import sparse_measures
+        from .spectra import sparse_measures
         from .scores import problem_ordering
 
         before = sparse_measures(problem.prior, problem_ordering(problem))

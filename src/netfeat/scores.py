@@ -287,35 +287,8 @@ def certificate(problem: Problem, selected, weights=None, full_information: np.n
 
 
 def _sparse_certificate(problem: Problem, selected, weights=None) -> float:
-    """:func:`certificate` of a sparse problem: ``1 - lambda_max(I - L^-1 H(Phi) L^-T)``.
+    """:func:`certificate` of a sparse problem (:func:`netfeat.spectra.sparse_certificate`), never a dense matrix."""
+    from .spectra import sparse_certificate
 
-    ``H(Theta) = L L^T`` from the block-tridiagonal factor, ``H(Phi)`` sparse (the prior and
-    the selected blocks only); the largest eigenvalue by Lanczos (relative tolerance 1e-10),
-    never a dense matrix.
-    """
-    import scipy.sparse.linalg as spla
-
-    from .sparse import assemble
-
-    order = problem_ordering(problem)
-    bt = assemble(sp.csr_matrix(problem.prior), problem.features, order).factor()
-    HP = problem.information_sparse(selected, weights)
-    o = bt.order
-    nbb = o.nb * o.b  # the operator acts in block positions; padding rows are left alone (eigenvalue 0)
-    pad = np.arange(o.n, nbb)
-
-    def matvec(x):
-        x = np.asarray(x, dtype=float).reshape(-1, 1)
-        z = bt.solve_transposed_factor(x)  # L^-T x
-        w = np.zeros((nbb, 1))
-        w[o.inv, 0] = HP @ z[o.inv, 0]
-        y = x - bt.solve_factor(w)  # (I - L^-1 H(Phi) L^-T) x
-        y[pad] = 0.0
-        return y[:, 0]
-
-    if nbb <= 2:
-        M = np.column_stack([matvec(e) for e in np.eye(nbb)])
-        return float(1.0 - np.linalg.eigvalsh(0.5 * (M + M.T))[-1])
-    op = spla.LinearOperator((nbb, nbb), matvec=matvec, dtype=float)
-    mu = float(spla.eigsh(op, k=1, which="LA", tol=1e-10, return_eigenvectors=False)[0])
-    return 1.0 - mu
+    return sparse_certificate(problem.prior, problem.features, problem.information_sparse(selected, weights),
+                              problem_ordering(problem))

@@ -45,7 +45,7 @@ from scipy.sparse.csgraph import reverse_cuthill_mckee
 from ._linalg import blas_threads
 from .errors import NotPositiveDefiniteError
 
-__all__ = ["BandOrdering", "BlockTridiagonal", "band_ordering", "assemble", "node_graph_from_features", "sparse_measures"]
+__all__ = ["BandOrdering", "BlockTridiagonal", "band_ordering", "assemble", "node_graph_from_features"]
 
 #: Entries scattered or gathered at once (keeps each temporary at about 32 MB).
 _CHUNK_ENTRIES = 1 << 22
@@ -353,8 +353,9 @@ def assemble(prior: sp.spmatrix, features, order: BandOrdering | None = None, wi
     nb, b = order.nb, order.b
     size = (2 * nb - 1) * b * b
     flat = np.zeros(size)
-    # Scattered entries are buffered and summed with one bincount per ~_CHUNK_ENTRIES x 4 entries:
-    # a bincount per small group would allocate (and fault in) the whole storage each time.
+    # Scattered entries are buffered and added with one ``np.add.at`` per ~_CHUNK_ENTRIES x 4 entries
+    # (numpy >= 2's unbuffered add: 0.3 s for 16M entries into a 46M-entry storage, against 9 s for
+    # a bincount, which allocates and faults in the whole storage each time).
     buf_pos: list[np.ndarray] = []
     buf_val: list[np.ndarray] = []
     held = 0
@@ -362,7 +363,7 @@ def assemble(prior: sp.spmatrix, features, order: BandOrdering | None = None, wi
     def flush() -> None:
         nonlocal held
         if buf_pos:
-            flat[...] += np.bincount(np.concatenate(buf_pos), weights=np.concatenate(buf_val), minlength=size)
+            np.add.at(flat, np.concatenate(buf_pos), np.concatenate(buf_val))
             buf_pos.clear()
             buf_val.clear()
         held = 0
@@ -406,27 +407,3 @@ def assemble(prior: sp.spmatrix, features, order: BandOrdering | None = None, wi
     D = data[:nb]
     D[...] = 0.5 * (D + D.transpose(0, 2, 1))
     return BlockTridiagonal(order, data)
-
-
-def sparse_measures(information, order=None) -> dict[str, float]:
-    """:func:`netfeat.measures.all_measures` of a sparse ``H`` (scipy.sparse), from its block-tridiagonal factor.
-
-    ``logdet`` from the factor, ``spectral`` = ``1 / lambda_min(H)`` by Lanczos on ``H^-1``
-    (solves with the factor; relative tolerance 1e-10), ``trace_inverse`` from the diagonal of
-    the selected inverse.  ``order`` (a :class:`~netfeat.sparse.BandOrdering` whose band holds
-    the pattern of ``H``, e.g. that of ``H(Theta)``) is found by RCM when omitted.
-    """
-    import scipy.sparse.linalg as spla
-
-    H = sp.csr_matrix(information)
-    bt = assemble(H, None, order).factor("information matrix")
-    n = H.shape[0]
-    if n <= 2:
-        lam_max_inv = float(np.linalg.eigvalsh(bt.solve(np.eye(n)))[-1])
-    else:
-        op = spla.LinearOperator((n, n), matvec=lambda x: bt.solve(np.asarray(x).reshape(-1)), dtype=float)
-        lam_max_inv = float(spla.eigsh(op, k=1, which="LA", tol=1e-10, return_eigenvectors=False)[0])
-    assert bt.logdet is not None  # factor() sets it
-    logdet_ = float(bt.logdet)
-    trace = float(np.sum(bt.selected_inverse().diagonal()))
-    return {"logdet": logdet_, "trace_inverse": trace, "spectral": lam_max_inv}

@@ -138,10 +138,10 @@ class Selection:
         """``{"logdet", "trace_inverse", "spectral"}`` of ``H(Phi)`` (computed on first access).
 
         A problem with a sparse prior is measured from a sparse factorization of ``H(Phi)``
-        (:func:`~netfeat.sparse.sparse_measures`), never a dense matrix.
+        (:func:`~netfeat.spectra.sparse_measures`), never a dense matrix.
         """
         if self.problem.is_sparse:
-            from ..sparse import sparse_measures
+            from ..spectra import sparse_measures
             from ..scores import problem_ordering
 
             H = self.problem.information_sparse(self.selected, self.weights)
