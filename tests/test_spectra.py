@@ -96,3 +96,35 @@ def test_lambda_min_band_equals_dense_and_needs_a_proven_shift(seed, monkeypatch
     # A rough bound far off (or a shift list whose first shifts overshoot) still gives the same value.
     monkeypatch.setattr(spectra, "SHIFTS", (-0.5, 1e-3, 1.0))
     assert spectra.lambda_min_band(stored, bt) == pytest.approx(want, rel=1e-10)
+
+
+def test_sparse_scores_with_node_and_partial_supports_equal_dense():
+    """Supports of whole nodes take the node-pair positions (sub-diagonal blocks doubled); others entry by entry."""
+    from reference import bf_scores
+
+    from netfeat._bandindex import node_supports
+    from netfeat.features import FeatureSet
+    from netfeat.problem import Problem
+    from netfeat.scores import leverage_scores
+
+    N = 20
+    base = _sparse_problem(N, 3, 10, 7)
+    g = np.random.default_rng(7)
+    supports, blocks = [], []
+    for f in range(base.m):
+        s, b = base.features.support(f), base.features.block_of(f)
+        supports.append(s)
+        blocks.append(b)
+    for v in g.choice(base.n // 3 - N, size=8, replace=False):  # partial nodes: robot i at steps k and k + 1
+        s = np.array([3 * v + 1, 3 * v + 2, 3 * (v + N)])
+        X = g.normal(size=(3, 2))
+        supports.append(s)
+        blocks.append(X @ X.T)
+    p = Problem(base.prior, FeatureSet.from_blocks(base.n, supports, blocks), scene=base.scene)
+    order = problem_ordering(p)
+    assert order.nb >= 2  # sub-diagonal blocks exist
+    assert sum(node_supports(grp) is None for grp in p.features.groups) >= 1  # both paths run
+    got = leverage_scores(p, solver="sparse").r
+    Hfs = [p.features.dense(f) for f in range(p.m)]
+    np.testing.assert_allclose(got, bf_scores(p.prior.toarray(), Hfs), rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(got, leverage_scores(p, solver="dense").r, rtol=1e-10, atol=1e-13)

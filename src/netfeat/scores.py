@@ -214,6 +214,7 @@ def _dense_scores(problem: Problem) -> np.ndarray:
 
 def _sparse_scores(problem: Problem, order=None) -> np.ndarray:
     """Exact scores from the selected inverse of the block-tridiagonal ``H(Theta)``."""
+    from ._bandindex import node_inverse, node_supports
     from .sparse import assemble
 
     prior = sp.csr_matrix(problem.prior)
@@ -223,12 +224,20 @@ def _sparse_scores(problem: Problem, order=None) -> np.ndarray:
     # Tr(Sigma H_tilde) = sum over the prior's entries of Sigma_ij H_ij (all inside the band).
     shared = _shared_term(float(np.dot(bt.gather(pc.row, pc.col), pc.data)), problem)
     t = np.zeros(problem.m)
-    for g in problem.features.groups:
+    node_inv = node_inverse(bt.order)
+    groups = [(g, node_supports(g, 3) if node_inv is not None else None) for g in problem.features.groups]
+    # Entry by entry first; then the node supports, which read the sub-diagonal blocks doubled.
+    for g, nd in sorted(groups, key=lambda gn: gn[1] is not None):
+        if nd is not None and not bt.doubled:
+            bt.double_subdiagonal()
         s = g.size
         step = max(1, _CHUNK_ENTRIES // (s * s))
         for a in range(0, len(g.positions), step):
-            idx = g.index[a:a + step]
-            sig_SS = bt.gather(idx[:, :, None], idx[:, None, :])  # (g, s, s)
+            if nd is not None:  # Tr(Sigma_SS B_f) from positions per node pair (netfeat._bandindex)
+                sig_SS = bt.node_blocks(node_inv, nd[a:a + step])
+            else:
+                idx = g.index[a:a + step]
+                sig_SS = bt.gather(idx[:, :, None], idx[:, None, :])  # (g, s, s)
             t[g.positions[a:a + step]] = np.einsum("gab,gab->g", sig_SS, g.block[a:a + step])
     return shared + t
 

@@ -42,6 +42,7 @@ import scipy.sparse as sp
 from scipy.linalg import lapack
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
+from ._bandindex import discard_slots, node_entry_positions, node_inverse, node_supports
 from ._linalg import blas_threads
 from .errors import NotPositiveDefiniteError
 
@@ -99,16 +100,6 @@ class BandOrdering:
         return base + (p % b) * b + (q % b)
 
 
-def _node_supports(g, block: int):
-    """``(g, w)`` node indices of a group whose supports are whole nodes of ``block`` states, else None."""
-    if g.size % block:
-        return None
-    nd = g.index[:, ::block] // block
-    if not np.array_equal(g.index, (nd[:, :, None] * block + np.arange(block)).reshape(len(nd), -1)):
-        return None
-    return nd
-
-
 def node_graph_from_features(features, nodes: int, block: int = 3) -> sp.csr_matrix:
     """Pattern (nodes, nodes) of ``sum_f H^f`` on groups of ``block`` states (one (robot, step) pair).
 
@@ -118,7 +109,7 @@ def node_graph_from_features(features, nodes: int, block: int = 3) -> sp.csr_mat
     rows, cols = [], []
     col0 = 0
     for g in features.groups:
-        nd = _node_supports(g, block)
+        nd = node_supports(g, block)
         if nd is None:  # supports not made of whole nodes: every index's node (duplicates are harmless)
             nd = g.index // block
         rows.append(nd.ravel())
@@ -194,9 +185,11 @@ class BlockTridiagonal:
     Cholesky factor; :meth:`selected_inverse` then with ``Sigma`` on the same blocks.
     """
 
-    def __init__(self, order: BandOrdering, data: np.ndarray):
+    def __init__(self, order: BandOrdering, data: np.ndarray, buffer: np.ndarray | None = None):
         self.order = order
         self.data = data  # (2 nb - 1, b, b)
+        self._buffer = buffer  # data's storage followed by zeros (from assemble), for node_blocks
+        self.doubled = False
         self.state = "matrix"
         self.logdet: float | None = None
 
@@ -314,33 +307,27 @@ class BlockTridiagonal:
         i, j = np.broadcast_arrays(np.asarray(i, dtype=np.int64), np.asarray(j, dtype=np.int64))
         return self.flat.take(self.order.positions(i.ravel(), j.ravel())).reshape(i.shape)
 
+    def node_blocks(self, node_inv: np.ndarray, nd: np.ndarray) -> np.ndarray:
+        """Stored entries of the node supports ``nd`` (g, w), (g, 3w, 3w), pairs above the diagonal blocks read as 0.
+
+        With the sub-diagonal blocks doubled first (:meth:`double_subdiagonal`), ``sum(M_SS * B)``
+        is the full ``Tr(M_SS B)`` of a symmetric ``B``.  Needs storage from :func:`assemble`
+        (zeros past its end).
+        """
+        if not self.doubled or self._buffer is None:
+            raise ValueError("node_blocks needs storage from assemble() with its sub-diagonal blocks doubled")
+        g, w = nd.shape
+        return self._buffer.take(node_entry_positions(self.order, node_inv, nd)).reshape(g, 3 * w, 3 * w)
+
+    def double_subdiagonal(self) -> None:
+        """Multiply the stored sub-diagonal blocks by 2, in place (exact); for :meth:`node_blocks` traces."""
+        self.data[self.order.nb:] *= 2.0
+        self.doubled = True
+
     def diagonal(self) -> np.ndarray:
         """The diagonal of the stored matrix, (n,) in the original order."""
         idx = np.arange(self.order.n)
         return self.gather(idx, idx)
-
-
-def _push_node_blocks(g, nd, node_inv, order: BandOrdering, buf_pos: list, buf_val: list) -> None:
-    """Positions of a group's blocks when supports are whole 3-state nodes and blocks hold whole nodes.
-
-    A node's three states are consecutive in the ordering and in one block, so each 3 x 3
-    node pair needs one position: 9 times less index arithmetic than entry by entry.  Only pairs
-    in a diagonal or sub-diagonal block are kept (their mirrors are the other pairs).
-    """
-    b, bb, nb = order.b, order.b * order.b, order.nb
-    w = nd.shape[1]
-    off3 = (np.arange(3)[:, None] * b + np.arange(3)[None, :]).ravel()  # (a, c) -> a b + c
-    step = max(1, _CHUNK_ENTRIES // (9 * w * w))
-    for a in range(0, len(nd), step):
-        p0 = 3 * node_inv[nd[a:a + step]]  # (g, w) position of each node's first state
-        B, off = p0 // b, p0 % b
-        I, J = B[:, :, None], B[:, None, :]
-        keep = I >= J  # (g, w, w)
-        base = np.where(I == J, I * bb, (nb + J) * bb) + off[:, :, None] * b + off[:, None, :]
-        pos = base[keep][:, None] + off3[None, :]  # (pairs, 9)
-        blk = g.block[a:a + step].reshape(-1, w, 3, w, 3).transpose(0, 1, 3, 2, 4)  # (g, w, w, 3, 3)
-        buf_pos.append(pos.ravel())
-        buf_val.append(blk[keep].reshape(-1))
 
 
 def assemble(prior: sp.spmatrix, features, order: BandOrdering | None = None, with_features: bool = True) -> BlockTridiagonal:
@@ -352,7 +339,7 @@ def assemble(prior: sp.spmatrix, features, order: BandOrdering | None = None, wi
         order = band_ordering(prior, features)
     nb, b = order.nb, order.b
     size = (2 * nb - 1) * b * b
-    flat = np.zeros(size)
+    flat = np.zeros(size + discard_slots(order))  # the slots past ``size`` take what is thrown away
     # Scattered entries are buffered and added with one ``np.add.at`` per ~_CHUNK_ENTRIES x 4 entries
     # (numpy >= 2's unbuffered add: 0.3 s for 16M entries into a 46M-entry storage, against 9 s for
     # a bincount, which allocates and faults in the whole storage each time).
@@ -379,17 +366,18 @@ def assemble(prior: sp.spmatrix, features, order: BandOrdering | None = None, wi
 
     pc = sp.coo_matrix(prior)
     push(pc.row.astype(np.int64), pc.col.astype(np.int64), pc.data)
-    node_inv = order.inv[::3] // 3 if order.n % 3 == 0 and b % 3 == 0 else None
-    if node_inv is not None and not np.array_equal(order.inv, (node_inv[:, None] * 3 + np.arange(3)).ravel()):
-        node_inv = None  # the ordering splits nodes: use the entry-wise path
+    node_inv = node_inverse(order)
     if with_features and features is not None:
         for g in features.groups:
-            nd = _node_supports(g, 3) if node_inv is not None else None
-            if nd is not None:
-                _push_node_blocks(g, nd, node_inv, order, buf_pos, buf_val)
-                held += g.block.size
-                if held >= 4 * _CHUNK_ENTRIES:
-                    flush()
+            nd = node_supports(g, 3) if node_inv is not None else None
+            if nd is not None:  # whole nodes: positions per node pair, in the block's own order
+                step = max(1, _CHUNK_ENTRIES // g.block[0].size)
+                for a in range(0, len(nd), step):
+                    buf_pos.append(node_entry_positions(order, node_inv, nd[a:a + step]).ravel())
+                    buf_val.append(g.block[a:a + step].ravel())
+                    held += buf_val[-1].size
+                    if held >= 4 * _CHUNK_ENTRIES:
+                        flush()
                 continue
             s = g.size
             step = max(1, _CHUNK_ENTRIES // (s * s))
@@ -398,7 +386,8 @@ def assemble(prior: sp.spmatrix, features, order: BandOrdering | None = None, wi
                 push(np.broadcast_to(idx[:, :, None], (len(idx), s, s)).ravel(),
                      np.broadcast_to(idx[:, None, :], (len(idx), s, s)).ravel(), g.block[a:a + step].ravel())
     flush()
-    data = flat.reshape(2 * nb - 1, b, b)
+    flat[size:] = 0.0  # zeros from here on: gathers of node positions read them (netfeat._bandindex)
+    data = flat[:size].reshape(2 * nb - 1, b, b)
     # Padding beyond n: identity, decoupled from the real states.
     pad = np.arange(order.n, nb * b)
     if len(pad):
@@ -406,4 +395,4 @@ def assemble(prior: sp.spmatrix, features, order: BandOrdering | None = None, wi
     # Diagonal blocks hold both triangles; make them exactly symmetric.
     D = data[:nb]
     D[...] = 0.5 * (D + D.transpose(0, 2, 1))
-    return BlockTridiagonal(order, data)
+    return BlockTridiagonal(order, data, buffer=flat)
