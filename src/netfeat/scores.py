@@ -234,6 +234,7 @@ def _sparse_scores(problem: Problem, order=None) -> np.ndarray:
         step = max(1, _CHUNK_ENTRIES // (s * s))
         for a in range(0, len(g.positions), step):
             if nd is not None:  # Tr(Sigma_SS B_f) from positions per node pair (netfeat._bandindex)
+                assert node_inv is not None  # nd is only found with it
                 sig_SS = bt.node_blocks(node_inv, nd[a:a + step])
             else:
                 idx = g.index[a:a + step]

@@ -371,6 +371,7 @@ def assemble(prior: sp.spmatrix, features, order: BandOrdering | None = None, wi
         for g in features.groups:
             nd = node_supports(g, 3) if node_inv is not None else None
             if nd is not None:  # whole nodes: positions per node pair, in the block's own order
+                assert node_inv is not None  # nd is only found with it
                 step = max(1, _CHUNK_ENTRIES // g.block[0].size)
                 for a in range(0, len(nd), step):
                     buf_pos.append(node_entry_positions(order, node_inv, nd[a:a + step]).ravel())
