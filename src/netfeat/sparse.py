@@ -340,29 +340,13 @@ def assemble(prior: sp.spmatrix, features, order: BandOrdering | None = None, wi
     nb, b = order.nb, order.b
     size = (2 * nb - 1) * b * b
     flat = np.zeros(size + discard_slots(order))  # the slots past ``size`` take what is thrown away
-    # Scattered entries are buffered and added with one ``np.add.at`` per ~_CHUNK_ENTRIES x 4 entries
-    # (numpy >= 2's unbuffered add: 0.3 s for 16M entries into a 46M-entry storage, against 9 s for
-    # a bincount, which allocates and faults in the whole storage each time).
-    buf_pos: list[np.ndarray] = []
-    buf_val: list[np.ndarray] = []
-    held = 0
-
-    def flush() -> None:
-        nonlocal held
-        if buf_pos:
-            np.add.at(flat, np.concatenate(buf_pos), np.concatenate(buf_val))
-            buf_pos.clear()
-            buf_val.clear()
-        held = 0
+    # Entries are added chunk by chunk with ``np.add.at`` (numpy >= 2's unbuffered add: 0.3 s for
+    # 16M entries into a 46M-entry storage, against 9 s for a bincount, which allocates and
+    # faults in the whole storage each time).
 
     def push(i: np.ndarray, j: np.ndarray, v: np.ndarray) -> None:
-        nonlocal held
         keep = order.inv[i] // b >= order.inv[j] // b  # the mirror above the diagonal blocks is not stored
-        buf_pos.append(order.positions(i[keep], j[keep]))
-        buf_val.append(v[keep])
-        held += int(np.count_nonzero(keep))
-        if held >= 4 * _CHUNK_ENTRIES:
-            flush()
+        np.add.at(flat, order.positions(i[keep], j[keep]), v[keep])
 
     pc = sp.coo_matrix(prior)
     push(pc.row.astype(np.int64), pc.col.astype(np.int64), pc.data)
@@ -370,23 +354,16 @@ def assemble(prior: sp.spmatrix, features, order: BandOrdering | None = None, wi
     if with_features and features is not None:
         for g in features.groups:
             nd = node_supports(g, 3) if node_inv is not None else None
-            if nd is not None:  # whole nodes: positions per node pair, in the block's own order
-                assert node_inv is not None  # nd is only found with it
-                step = max(1, _CHUNK_ENTRIES // g.block[0].size)
-                for a in range(0, len(nd), step):
-                    buf_pos.append(node_entry_positions(order, node_inv, nd[a:a + step]).ravel())
-                    buf_val.append(g.block[a:a + step].ravel())
-                    held += buf_val[-1].size
-                    if held >= 4 * _CHUNK_ENTRIES:
-                        flush()
-                continue
             s = g.size
             step = max(1, _CHUNK_ENTRIES // (s * s))
             for a in range(0, len(g.index), step):
+                if nd is not None:  # whole nodes: positions per node pair, in the block's own order
+                    assert node_inv is not None  # nd is only found with it
+                    np.add.at(flat, node_entry_positions(order, node_inv, nd[a:a + step]).ravel(), g.block[a:a + step].ravel())
+                    continue
                 idx = g.index[a:a + step]
                 push(np.broadcast_to(idx[:, :, None], (len(idx), s, s)).ravel(),
                      np.broadcast_to(idx[:, None, :], (len(idx), s, s)).ravel(), g.block[a:a + step].ravel())
-    flush()
     flat[size:] = 0.0  # zeros from here on: gathers of node positions read them (netfeat._bandindex)
     data = flat[:size].reshape(2 * nb - 1, b, b)
     # Padding beyond n: identity, decoupled from the real states.
