@@ -35,9 +35,12 @@ from typing import Protocol, cast, runtime_checkable
 
 import numpy as np
 import scipy.linalg
+from scipy.linalg import blas
 import scipy.sparse.linalg as spla
 
-from ._linalg import THREADED_MIN_N, blas_threads, flat_block_index, spd_inverse, spd_logdet, subtract_outer
+from ._linalg import THREADED_MIN_N, blas_threads, flat_block_index, spd_inverse, subtract_outer
+from ._greedy_kernels import _add_identity, _project, _upper_flat_index
+from ._measure_values import all_measures, logdet, spectral, trace_inverse  # re-exported
 from .errors import InputError
 from .problem import Problem
 
@@ -54,34 +57,6 @@ __all__ = [
     "GREEDY_MAX_N",
     "get_objective",
 ]
-
-
-def logdet(information: np.ndarray) -> float:
-    """``log det H`` (higher is better; the paper's entropy measure is its negative)."""
-    return spd_logdet(np.asarray(information, dtype=float))
-
-
-def trace_inverse(information: np.ndarray) -> float:
-    """``Tr(H^-1)``, the total error variance (lower is better)."""
-    return float(np.trace(spd_inverse(np.asarray(information, dtype=float))))
-
-
-def _lambda_min(H: np.ndarray) -> float:
-    return float(scipy.linalg.eigh(H, eigvals_only=True, subset_by_index=[0, 0], check_finite=False)[0])
-
-
-def spectral(information: np.ndarray) -> float:
-    """``lambda_max(H^-1) = 1 / lambda_min(H)``, the spectral norm of the covariance (lower is better)."""
-    lam = _lambda_min(np.asarray(information, dtype=float))
-    if lam <= 0:
-        raise InputError("The information matrix is not positive definite; its spectral measure is undefined.")
-    return 1.0 / lam
-
-
-def all_measures(information: np.ndarray) -> dict[str, float]:
-    """The three measures as ``{"logdet", "trace_inverse", "spectral"}``."""
-    H = np.asarray(information, dtype=float)
-    return {"logdet": logdet(H), "trace_inverse": trace_inverse(H), "spectral": spectral(H)}
 
 
 #: Greedy selectors keep the dense covariance ``Sigma`` (n x n) and downdate it at each pick
@@ -119,22 +94,6 @@ STRUCTURE_RTOL = 1e-12
 #: blocks have rank ``2 n_f - 3``), and leaving them out changes ``Sigma`` by about 1e-14
 #: relative while keeping the update's rank, and its cost ``n^2 r``, at the true rank.
 COMMIT_RTOL = 1e-13
-
-
-def _add_identity(A: np.ndarray) -> np.ndarray:
-    """``A + I`` in place for a stack of square matrices (g, r, r)."""
-    d = np.arange(A.shape[-1])
-    A[:, d, d] += 1.0
-    return A
-
-
-def _project(X: np.ndarray, T: np.ndarray) -> np.ndarray:
-    """``T^T X T`` for ``X`` (g, 3q, 3q) and ``T = blkdiag(T_1, ..., T_q)`` given as (g, q, 3, 2): (g, 2q, 2q)."""
-    g, q = T.shape[:2]
-    Y = np.matmul(np.swapaxes(T, 2, 3), X.reshape(g, q, 3, 3 * q))  # rows: T_o^T X[o, :]
-    Y = Y.reshape(g, 2 * q, q, 3).transpose(0, 2, 1, 3)  # (g, q_p, 2q, 3)
-    Z = np.matmul(Y, T)  # columns: X[:, p] T_p
-    return Z.transpose(0, 2, 1, 3).reshape(g, 2 * q, 2 * q)
 
 
 class _Structure:
@@ -186,6 +145,11 @@ class _CovarianceObjective:
 
     name = "base"
     submodular = False
+    #: Keep only the upper triangle of ``Sigma`` (C order) up to date (below THREADED_MIN_N):
+    #: the downdate is one in-place ``syrk`` on that triangle, with no ``n x n`` temporary and
+    #: no mirror, and ``Sigma_SS`` is gathered from it (:func:`_upper_flat_index`).  Only for
+    #: objectives that read ``Sigma`` through support blocks and columns (log det).
+    upper_only = False
 
     def initialize(self, problem: Problem) -> None:
         if problem.n > GREEDY_MAX_N:
@@ -196,6 +160,7 @@ class _CovarianceObjective:
             )
         self.problem = problem
         self.sigma = spd_inverse(problem.dense_prior, "prior")
+        self._upper = self.upper_only and problem.n < THREADED_MIN_N
         self.chosen: list[int] = []
         fs = problem.features
         self._groups = fs.groups
@@ -267,7 +232,8 @@ class _CovarianceObjective:
         flat, struct = self._flat[gi], self._struct[gi]
         if flat is None or struct is None:  # both are set together, on first use
             g = self._groups[gi]
-            flat = self._flat[gi] = flat_block_index(g.index, self.problem.n)
+            index = _upper_flat_index if self._upper else flat_block_index
+            flat = self._flat[gi] = index(g.index, self.problem.n)
             struct = self._struct[gi] = _Structure(g.block)
         return flat, struct
 
@@ -299,7 +265,7 @@ class _CovarianceObjective:
             C = self._factor_of(f)
             if C.shape[1]:
                 with blas_threads(1 if n < THREADED_MIN_N else None):
-                    UC = self.sigma[:, S] @ C  # (n, r)
+                    UC = self._columns(S) @ C  # (n, r)
                     P = _add_identity((C.T @ UC[S])[None])[0]
                     with blas_threads(1):
                         L = np.linalg.cholesky(0.5 * (P + P.T))
@@ -308,8 +274,28 @@ class _CovarianceObjective:
         self.chosen.append(int(f))
         self._version += 1
 
+    def _columns(self, S: np.ndarray) -> np.ndarray:
+        """``Sigma[:, S]`` as an F-ordered (n, s) array, the layout numpy's ``sigma[:, S]`` has (and hence
+        the same products), from the upper triangle when only it is kept."""
+        if not self._upper:
+            return self.sigma[:, S]
+        # Column S_a holds Sigma[i, S_a] for i <= S_a (upper) and Sigma[S_a, i] below.
+        rows = self.sigma[S]  # (s, n): valid right of the diagonal
+        above = np.arange(self.sigma.shape[0])[None, :] <= S[:, None]
+        return np.where(above, self.sigma[:, S].T, rows).T
+
     def _downdate(self, V: np.ndarray) -> None:
-        """``Sigma <- Sigma - V V^T``, in place (exactly symmetric at n < THREADED_MIN_N)."""
+        """``Sigma <- Sigma - V V^T``, in place (exactly symmetric at n < THREADED_MIN_N).
+
+        With :attr:`upper_only` (below THREADED_MIN_N) one BLAS ``syrk`` updates the upper
+        triangle in place: the same call, hence the same numbers, as numpy's ``V @ V.T``, whose
+        upper triangle it mirrors.
+        """
+        if self._upper:
+            out = blas.dsyrk(-1.0, V.T, beta=1.0, c=self.sigma.T, lower=1, trans=1, overwrite_c=1)
+            if not np.shares_memory(out, self.sigma):  # pragma: no cover - scipy copied c: write back
+                self.sigma[...] = out.T
+            return
         subtract_outer(self.sigma, V)
 
 
@@ -322,6 +308,7 @@ class LogDetObjective(_CovarianceObjective):
 
     name = "logdet"
     submodular = True
+    upper_only = True
 
     def _gain_batch(self, flat, blk):
         sign, ld = np.linalg.slogdet(_add_identity(self.sigma.reshape(-1).take(flat) @ blk))

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import heapq
 import math
 
 import numpy as np
@@ -116,53 +115,64 @@ class LazyGreedy:
             obj.initialize(problem)
             first = obj.gains(np.arange(problem.m))
             pick_best(first, np.arange(problem.m))  # refuses non-finite gains
-            stopped = None
-            # Heap entries: (-bound, position, round at which the bound was computed).  Candidates
-            # without information wait in a reserve until the informative ones are all chosen.
-            pools = _pools(problem)
-            heap = [(-float(first[f]), int(f), 0) for f in pools.pop(0)]
-            heapq.heapify(heap)
-            chosen: list[int] = []
-            gains: list[float] = []
-            evaluations = problem.m
-            for rnd in range(k):
-                if not heap:
-                    heap = [(-float(first[f]), int(f), 0) for f in pools.pop(0)]  # stale bounds: refreshed below
-                    heapq.heapify(heap)
-                while True:
-                    b, f, stamp = heap[0]
-                    if stamp != rnd:  # stale bound on top: refresh it
-                        heapq.heapreplace(heap, (-float(obj.gains(np.array([f]))[0]), f, rnd))
-                        evaluations += 1
-                        continue
-                    best = -b
-                    tol = TIE_RTOL * max(abs(best), np.finfo(float).tiny)
-                    # A stale bound that could still tie with `best` must be refreshed too.
-                    stale = [i for i, e in enumerate(heap) if e[2] != rnd and -e[0] >= best - tol]
-                    if not stale:
-                        break
-                    pos = np.array([heap[i][1] for i in stale])
-                    for i, g_ in zip(stale, obj.gains(pos)):
-                        heap[i] = (-float(g_), heap[i][1], rnd)
-                    evaluations += len(stale)
-                    heapq.heapify(heap)
-                best = -heap[0][0]
-                tol = TIE_RTOL * max(abs(best), np.finfo(float).tiny)
-                if not np.isfinite(best):
-                    pick_best(np.array([best]), np.array([0]))  # raises the non-finite-gain error
-                if not best > 0:  # a zero-gain pick adds nothing: stop early and say so
-                    stopped = f"after {len(chosen)} of {k} picks: no candidate adds information"
-                    break
-                f, g = min((e[1], -e[0]) for e in heap if e[2] == rnd and -e[0] >= best - tol)
-                heap = [e for e in heap if e[1] != f]
-                heapq.heapify(heap)
-                obj.commit(f)
-                chosen.append(f)
-                gains.append(g)
+            chosen, gains, evaluations, stopped = self._rounds(obj, problem, first, k)
         return Selection(self.name, np.array(chosen, dtype=np.int64), problem, gains=np.array(gains),
                          seconds=t.seconds,
                          params={"measure": _measure_name(obj), "budget": k, "evaluations": evaluations,
                                  **({"stopped_early": stopped} if stopped else {})})
+
+    @staticmethod
+    def _rounds(obj, problem: Problem, first: np.ndarray, k: int) -> tuple[list[int], list[float], int, str | None]:
+        """The lazy rounds: ``(chosen, gains, evaluations, stopped_early or None)``.
+
+        The live candidates are kept in increasing position (``cand``) beside their bounds
+        (``bound``) and the round at which each bound was computed (``stamp``): the top of a
+        max-heap ordered by (bound, lowest position) is ``argmax(bound)`` (first maximum), so
+        the refresh sequence and the picks are those of a heap, without the O(m) Python scans
+        of heap entries per refresh.  Candidates without information wait in a reserve until
+        the informative ones are all chosen.
+        """
+        pools = _pools(problem)
+        cand = pools.pop(0)
+        bound = first[cand].astype(float)
+        stamp = np.zeros(len(cand), dtype=np.int64)
+        chosen: list[int] = []
+        gains: list[float] = []
+        evaluations = problem.m
+        one = np.zeros(1, dtype=np.int64)
+        for rnd in range(k):
+            if not len(cand):
+                cand = pools.pop(0)  # stale bounds (round 0): refreshed below
+                bound = first[cand].astype(float)
+                stamp = np.zeros(len(cand), dtype=np.int64)
+            while True:
+                top = int(np.argmax(bound))
+                if stamp[top] != rnd:  # stale bound on top: refresh it
+                    one[0] = cand[top]
+                    bound[top] = float(obj.gains(one)[0])
+                    stamp[top] = rnd
+                    evaluations += 1
+                    continue
+                best = float(bound[top])
+                tol = TIE_RTOL * max(abs(best), np.finfo(float).tiny)
+                # A stale bound that could still tie with `best` must be refreshed too.
+                stale = np.flatnonzero((stamp != rnd) & (bound >= best - tol))
+                if not len(stale):
+                    break
+                bound[stale] = obj.gains(cand[stale])
+                stamp[stale] = rnd
+                evaluations += len(stale)
+            if not np.isfinite(best):
+                pick_best(np.array([best]), np.array([0]))  # raises the non-finite-gain error
+            if not best > 0:  # a zero-gain pick adds nothing: stop early and say so
+                return chosen, gains, evaluations, f"after {len(chosen)} of {k} picks: no candidate adds information"
+            j = int(np.flatnonzero((stamp == rnd) & (bound >= best - tol))[0])  # lowest position within the tie
+            f, g = int(cand[j]), float(bound[j])
+            cand, bound, stamp = np.delete(cand, j), np.delete(bound, j), np.delete(stamp, j)
+            obj.commit(f)
+            chosen.append(f)
+            gains.append(g)
+        return chosen, gains, evaluations, None
 
 
 class StochasticGreedy(Greedy):

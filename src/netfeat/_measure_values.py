@@ -1,0 +1,43 @@
+"""The three performance measures of Table I as functions of a dense information matrix ``H``.
+
+Re-exported by :mod:`netfeat.measures` (which also holds their greedy objectives); see its
+docstring for the measures and the choice of ``lambda_max(H^-1)`` for the spectral one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+from ._linalg import spd_inverse, spd_logdet
+from .errors import InputError
+
+__all__ = ["logdet", "trace_inverse", "spectral", "all_measures"]
+
+
+def logdet(information: np.ndarray) -> float:
+    """``log det H`` (higher is better; the paper's entropy measure is its negative)."""
+    return spd_logdet(np.asarray(information, dtype=float))
+
+
+def trace_inverse(information: np.ndarray) -> float:
+    """``Tr(H^-1)``, the total error variance (lower is better)."""
+    return float(np.trace(spd_inverse(np.asarray(information, dtype=float))))
+
+
+def _lambda_min(H: np.ndarray) -> float:
+    return float(scipy.linalg.eigh(H, eigvals_only=True, subset_by_index=[0, 0], check_finite=False)[0])
+
+
+def spectral(information: np.ndarray) -> float:
+    """``lambda_max(H^-1) = 1 / lambda_min(H)``, the spectral norm of the covariance (lower is better)."""
+    lam = _lambda_min(np.asarray(information, dtype=float))
+    if lam <= 0:
+        raise InputError("The information matrix is not positive definite; its spectral measure is undefined.")
+    return 1.0 / lam
+
+
+def all_measures(information: np.ndarray) -> dict[str, float]:
+    """The three measures as ``{"logdet", "trace_inverse", "spectral"}``."""
+    H = np.asarray(information, dtype=float)
+    return {"logdet": logdet(H), "trace_inverse": trace_inverse(H), "spectral": spectral(H)}
