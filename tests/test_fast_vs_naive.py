@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 import netfeat as nf
-from netfeat import bench, measures
+from netfeat import _greedy_kernels, bench, measures
 from netfeat._linalg import flat_block_index, gather_blocks, spd_inverse, take_blocks
 from netfeat.models.vision import TRIANGULATION_RTOL, feature_information
 from netfeat.selection import Greedy, LazyGreedy, get_selector
@@ -119,7 +119,7 @@ def test_structured_and_generic_gains_agree(scene_problem, monkeypatch):
     p = scene_problem[1]
     fast = {m: Greedy(m).select(p, 6) for m in ("logdet", "trace")}
     assert all(st.all for st in _structures(p))
-    monkeypatch.setattr(measures, "STRUCTURE_RTOL", -1.0)  # no block qualifies: generic path only
+    monkeypatch.setattr(_greedy_kernels, "STRUCTURE_RTOL", -1.0)  # no block qualifies: generic path only
     assert not any(st.all for st in _structures(p))
     for m, sel in fast.items():
         gen = Greedy(m).select(p, 6)

@@ -129,3 +129,16 @@ def test_lazy_greedy_leaves_uninformative_candidates():
     sel = LazyGreedy().select(q, q.m - 2)  # every usable candidate
     assert sorted(sel.selected.tolist()) == sorted(set(range(q.m)) - {0, 3})
     assert sel.selected.tolist() == Greedy("logdet").select(q, q.m - 2).selected.tolist()
+
+
+def test_gain_of_equals_gains_bitwise(problem):
+    """Lazy greedy's one-candidate path gives exactly the batched gains, before and after commits."""
+    obj = measures.LogDetObjective()
+    obj.initialize(problem)
+    for f in (None, 0, problem.m // 2):
+        if f is not None:
+            obj.commit(f)
+        batched = obj.gains(np.arange(problem.m))
+        one = np.array([obj.gain_of(g) for g in range(problem.m)])
+        assert np.array_equal(one, batched)
+        assert np.array_equal(one, np.array([obj.gains(np.array([g]))[0] for g in range(problem.m)]))

@@ -1,8 +1,16 @@
-"""Small batched kernels of the greedy objectives (:mod:`netfeat.measures`)."""
+"""Small batched kernels of the greedy objectives (:mod:`netfeat.measures`) and the bearing structure of vision blocks."""
 
 from __future__ import annotations
 
 import numpy as np
+
+#: A block ``B_f`` has the bearing structure when, for every 3 x 3 diagonal block ``o`` of its
+#: support, the null direction ``u_o`` of that block satisfies ``|B_f u_o| <= STRUCTURE_RTOL
+#: max|B_f|``.  Vision blocks satisfy it exactly in exact arithmetic (``u_o`` is the bearing
+#: ``b_o``: docs/paper-notes.md, note 8) and to 1e-16 .. 1e-13 in floating point; 1e-12 keeps every gain within
+#: about 1e-12 of its generic value (far inside the 1e-10 greedy tie tolerance).
+STRUCTURE_RTOL = 1e-12
+
 
 def _add_identity(A: np.ndarray) -> np.ndarray:
     """``A + I`` in place for a stack of square matrices (g, r, r)."""
@@ -27,3 +35,38 @@ def _upper_flat_index(index: np.ndarray, n: int) -> np.ndarray:
     index = np.asarray(index, dtype=np.intp)
     a, b = index[:, :, None], index[:, None, :]
     return np.minimum(a, b) * n + np.maximum(a, b)
+
+
+class _Structure:
+    """Bearing structure of a group's blocks: ``B_f = T_f Bt_f T_f^T`` (see :data:`STRUCTURE_RTOL`).
+
+    ``T_f = blkdiag(T_o)`` spans, in each 3 x 3 diagonal block ``o`` of the support, the plane
+    orthogonal to the null direction ``u_o`` of ``B_f[o, o]`` (the bearing of observation
+    ``o`` for vision features), and ``Bt_f = T_f^T B_f T_f`` is ``2 s/3 x 2 s/3``.
+
+    Attributes: ``slot`` (g,) row -> index into ``T``/``Bt`` or -1 (generic row); ``T``
+    (k, q, 3, 2); ``Bt`` (k, 2q, 2q); ``all`` whether every row has the structure.
+    """
+
+    def __init__(self, block: np.ndarray):
+        G, s = block.shape[:2]
+        self.slot = np.full(G, -1, dtype=np.int64)
+        self.T = self.Bt = None
+        self.all = False
+        if s % 3 or G == 0:
+            return
+        q = s // 3
+        e = block.itemsize
+        diag = np.lib.stride_tricks.as_strided(block, (G, q, 3, 3), (s * s * e, (3 * s + 3) * e, s * e, e))
+        w, V = np.linalg.eigh(diag)  # ascending: V[..., 0] is the null direction u_o
+        u = V[..., 0]
+        resid = np.abs(np.einsum("gsoc,goc->gso", block.reshape(G, s, q, 3), u)).max(axis=(1, 2))
+        ok = resid <= STRUCTURE_RTOL * np.abs(block).max(axis=(1, 2))
+        if not np.any(ok):
+            return
+        rows = np.flatnonzero(ok)
+        self.slot[rows] = np.arange(len(rows))
+        self.T = np.ascontiguousarray(V[rows][..., 1:])
+        Bt = _project(block[rows], self.T)
+        self.Bt = 0.5 * (Bt + Bt.transpose(0, 2, 1))
+        self.all = len(rows) == G

@@ -39,7 +39,7 @@ from scipy.linalg import blas
 import scipy.sparse.linalg as spla
 
 from ._linalg import THREADED_MIN_N, blas_threads, flat_block_index, spd_inverse, subtract_outer
-from ._greedy_kernels import _add_identity, _project, _upper_flat_index
+from ._greedy_kernels import _add_identity, _project, _Structure, _upper_flat_index
 from ._measure_values import all_measures, logdet, spectral, trace_inverse  # re-exported
 from .errors import InputError
 from .problem import Problem
@@ -82,53 +82,11 @@ class Objective(Protocol):
         """Add feature ``f`` to the chosen set."""
 
 
-#: A block ``B_f`` has the bearing structure when, for every 3 x 3 diagonal block ``o`` of its
-#: support, the null direction ``u_o`` of that block satisfies ``|B_f u_o| <= STRUCTURE_RTOL
-#: max|B_f|``.  Vision blocks satisfy it exactly in exact arithmetic (``u_o`` is the bearing
-#: ``b_o``: docs/paper-notes.md, note 8) and to 1e-16 .. 1e-13 in floating point; 1e-12 keeps every gain within
-#: about 1e-12 of its generic value (far inside the 1e-10 greedy tie tolerance).
-STRUCTURE_RTOL = 1e-12
-
 #: Eigenvalues of a picked ``B_f`` at most this fraction of its largest are left out of the
 #: factor ``B_f = C C^T`` of its Woodbury update: they are the rounding of exact zeros (vision
 #: blocks have rank ``2 n_f - 3``), and leaving them out changes ``Sigma`` by about 1e-14
 #: relative while keeping the update's rank, and its cost ``n^2 r``, at the true rank.
 COMMIT_RTOL = 1e-13
-
-
-class _Structure:
-    """Bearing structure of a group's blocks: ``B_f = T_f Bt_f T_f^T`` (see :data:`STRUCTURE_RTOL`).
-
-    ``T_f = blkdiag(T_o)`` spans, in each 3 x 3 diagonal block ``o`` of the support, the plane
-    orthogonal to the null direction ``u_o`` of ``B_f[o, o]`` (the bearing of observation
-    ``o`` for vision features), and ``Bt_f = T_f^T B_f T_f`` is ``2 s/3 x 2 s/3``.
-
-    Attributes: ``slot`` (g,) row -> index into ``T``/``Bt`` or -1 (generic row); ``T``
-    (k, q, 3, 2); ``Bt`` (k, 2q, 2q); ``all`` whether every row has the structure.
-    """
-
-    def __init__(self, block: np.ndarray):
-        G, s = block.shape[:2]
-        self.slot = np.full(G, -1, dtype=np.int64)
-        self.T = self.Bt = None
-        self.all = False
-        if s % 3 or G == 0:
-            return
-        q = s // 3
-        e = block.itemsize
-        diag = np.lib.stride_tricks.as_strided(block, (G, q, 3, 3), (s * s * e, (3 * s + 3) * e, s * e, e))
-        w, V = np.linalg.eigh(diag)  # ascending: V[..., 0] is the null direction u_o
-        u = V[..., 0]
-        resid = np.abs(np.einsum("gsoc,goc->gso", block.reshape(G, s, q, 3), u)).max(axis=(1, 2))
-        ok = resid <= STRUCTURE_RTOL * np.abs(block).max(axis=(1, 2))
-        if not np.any(ok):
-            return
-        rows = np.flatnonzero(ok)
-        self.slot[rows] = np.arange(len(rows))
-        self.T = np.ascontiguousarray(V[rows][..., 1:])
-        Bt = _project(block[rows], self.T)
-        self.Bt = 0.5 * (Bt + Bt.transpose(0, 2, 1))
-        self.all = len(rows) == G
 
 
 class _CovarianceObjective:
@@ -310,6 +268,10 @@ class LogDetObjective(_CovarianceObjective):
     submodular = True
     upper_only = True
 
+    def initialize(self, problem: Problem) -> None:
+        super().initialize(problem)
+        self._one: dict[int, tuple] = {}  # position -> views of gain_of, made on first use
+
     def _gain_batch(self, flat, blk):
         sign, ld = np.linalg.slogdet(_add_identity(self.sigma.reshape(-1).take(flat) @ blk))
         return ld
@@ -318,6 +280,41 @@ class LogDetObjective(_CovarianceObjective):
         St = _project(self.sigma.reshape(-1).take(flat), T)
         sign, ld = np.linalg.slogdet(_add_identity(St @ Bt))
         return ld
+
+    def gain_of(self, f: int) -> float:
+        """``gains([f])[0]`` (bitwise) with fewer numpy calls: lazy greedy's refresh of one candidate.
+
+        The views ``(flat, T^T, T, Bt)`` of ``f`` are kept after first use, and the steps of
+        :meth:`_gain_structured` (the projection of :func:`_project`, ``+ I``, slogdet) run on
+        them with the same operands and strides, hence the same numbers.
+        """
+        v = self._one.get(f)
+        if v is None:
+            v = self._one[f] = self._views(f)
+        if not v:  # empty support
+            return 0.0
+        with blas_threads(1):
+            if len(v) == 2:  # no bearing structure: the s x s form
+                return float(self._gain_batch(*v)[0])
+            flat, Tsw, T, Bt = v
+            q = T.shape[1]
+            X = self.sigma.reshape(-1).take(flat).reshape(1, q, 3, 3 * q)
+            Y = np.matmul(Tsw, X).reshape(1, 2 * q, q, 3).transpose(0, 2, 1, 3)
+            A = np.matmul(Y, T).transpose(0, 2, 1, 3).reshape(1, 2 * q, 2 * q) @ Bt  # St Bt
+            A.reshape(-1)[:: 2 * q + 1] += 1.0
+            return float(np.linalg.slogdet(A)[1][0])
+
+    def _views(self, f: int) -> tuple:
+        gi = int(self._group_of[f])
+        if gi < 0:
+            return ()
+        r = int(self._row_of[f])
+        flat, st = self._group_state(gi)
+        k = int(st.slot[r])
+        if k < 0:
+            return flat[r:r + 1], self._groups[gi].block[r:r + 1]
+        T = cast(np.ndarray, st.T)[k:k + 1]
+        return flat[r:r + 1], np.swapaxes(T, 2, 3), T, cast(np.ndarray, st.Bt)[k:k + 1]
 
     def value(self) -> float:
         return logdet(self.problem.information(self.chosen))

@@ -140,6 +140,7 @@ class LazyGreedy:
         gains: list[float] = []
         evaluations = problem.m
         one = np.zeros(1, dtype=np.int64)
+        gain_of = getattr(obj, "gain_of", None)  # a one-candidate fast path (log det), if the objective has one
         for rnd in range(k):
             if not len(cand):
                 cand = pools.pop(0)  # stale bounds (round 0): refreshed below
@@ -148,8 +149,11 @@ class LazyGreedy:
             while True:
                 top = int(np.argmax(bound))
                 if stamp[top] != rnd:  # stale bound on top: refresh it
-                    one[0] = cand[top]
-                    bound[top] = float(obj.gains(one)[0])
+                    if gain_of is not None:
+                        bound[top] = gain_of(int(cand[top]))
+                    else:
+                        one[0] = cand[top]
+                        bound[top] = float(obj.gains(one)[0])
                     stamp[top] = rnd
                     evaluations += 1
                     continue
