@@ -142,3 +142,23 @@ def test_gain_of_equals_gains_bitwise(problem):
         one = np.array([obj.gain_of(g) for g in range(problem.m)])
         assert np.array_equal(one, batched)
         assert np.array_equal(one, np.array([obj.gains(np.array([g]))[0] for g in range(problem.m)]))
+
+
+def test_shifted_window_visibility_equals_full():
+    """The case study's visibility, shifted from the last window, is exactly the full computation."""
+    from netfeat.experiments.casestudy import _Loop
+    from netfeat.models.vision import visibility
+    from netfeat.scenarios.paper import PaperScenario
+
+    sc = PaperScenario(robots=4, horizon=6, steps=14, landmarks=80, method="uniform", seed=3)
+    loop = _Loop(sc)
+    seen = 0
+    for t in range(12):
+        problem = loop.plan()
+        s = loop.scene
+        full = visibility(s.positions, s.camera_rotation, s.camera_offset, s.landmarks, sc.fov_deg, sc.max_range)
+        assert np.array_equal(s.visible, full)
+        seen += int(full[:, 0].any(axis=1).sum())
+        _, ids = loop.select(problem)
+        loop.advance(ids)
+    assert seen > 0  # landmarks are seen at the re-planned first step

@@ -37,7 +37,9 @@ from .world import make_estimator, nonlinear_bearings
 from ..models.network import exponential_weights
 from ..models.vision import camera_centres, observation_jacobians
 from ..problem import Problem
-from ..scenarios.paper import PaperScenario, paper_landmarks, reference_positions, stream, window_scene
+from ..scenarios.paper import (PaperScenario, paper_landmarks, reference_positions, stream, window_scene,
+                               window_visibility)
+from ..scenarios.scene import DENSE_VISIBILITY_MAX
 from ..selection import SELECTORS, get_selector, select_accepts, selector_options
 from .results import TrialResult
 
@@ -82,12 +84,27 @@ class _Loop:
         self.filter = make_estimator(sc, mu0, S0)  # TeamFilter, or TeamISAM2 (sc.estimator)
         self.Q = np.kron(np.eye(self.N), sc.process_noise)
         self.t = 0
+        self._last_visibility: tuple[int, np.ndarray] | None = None  # (t, visibility) of the last plan
 
     def plan(self, validate: bool = False) -> Problem:
         mu, cov, _ = self.filter.estimate()
-        self.scene = window_scene(self.sc, self.t, mu, cov, self.landmarks)
+        self.scene = window_scene(self.sc, self.t, mu, cov, self.landmarks, visible=self._visibility(mu))
         self.mu = mu
         return self.scene.build_problem(validate=validate)
+
+    def _visibility(self, mu: np.ndarray) -> np.ndarray | None:
+        """The window's visibility, shifted from the last window's when that was the one before.
+
+        None (the scene computes its own) for scenes too large for a dense visibility.
+        """
+        sc = self.sc
+        if len(self.landmarks) * (sc.horizon + 1) * sc.robots > DENSE_VISIBILITY_MAX:
+            return None
+        last = self._last_visibility
+        previous = last[1] if last is not None and last[0] == self.t - 1 else None
+        vis = window_visibility(sc, self.t, mu, self.landmarks, previous)
+        self._last_visibility = (self.t, vis)
+        return vis
 
     def run_to(self, t: int) -> None:
         """Plan, select and advance until the loop stands at step ``t``."""

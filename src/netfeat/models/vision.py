@@ -251,14 +251,15 @@ def feature_information(
             g, s = len(sel), 3 * no
             obs = start[sel][:, None] + np.arange(no)[None, :]  # (g, no)
             C = G[obs].reshape(g, s, 3)  # [G_1; ...; G_no], rows (o, a)
-            # H^f = blkdiag(G_o) - C S^-1 C^T  (eq. Hf_mat with F^T F = blkdiag(G_o), F^T E = -C)
-            X = C @ (Sinv[pos_of[sel]] @ C.transpose(0, 2, 1))  # G_o (S^-1 G_p), (g, s, s)
-            np.negative(X, out=X)
-            # The diagonal 3 x 3 blocks X[o, o] as a writable (g, no, 3, 3) view: += G_o.
+            # H^f = blkdiag(G_o) - C S^-1 C^T  (eq. Hf_mat with F^T F = blkdiag(G_o), F^T E = -C),
+            # made exactly symmetric as (X + X^T) / 2.  The sign and the 1/2 go on the small
+            # (g, 3, s) factor: scaling by -1/2 is exact, so X / 2 comes out bitwise as if X were
+            # formed, negated and halved (two passes over the (g, s, s) blocks fewer).
+            X = C @ (-0.5 * (Sinv[pos_of[sel]] @ C.transpose(0, 2, 1)))  # -G_o (S^-1 G_p) / 2, (g, s, s)
+            # The diagonal 3 x 3 blocks X[o, o] as a writable (g, no, 3, 3) view: += G_o / 2.
             e = X.itemsize
-            np.lib.stride_tricks.as_strided(X, (g, no, 3, 3), (s * s * e, (3 * s + 3) * e, s * e, e))[...] += C.reshape(g, no, 3, 3)
+            np.lib.stride_tricks.as_strided(X, (g, no, 3, 3), (s * s * e, (3 * s + 3) * e, s * e, e))[...] += 0.5 * C.reshape(g, no, 3, 3)
             Hb = np.add(X, X.transpose(0, 2, 1))  # exactly symmetric
-            Hb *= 0.5
             idx = (blk_state[obs][:, :, None] + np.arange(3)[None, None, :]).reshape(g, s)
             groups.append((pos_of[sel], idx, Hb))
     fs = FeatureSet.from_groups(n, len(kept), groups, ids=kept.astype(np.int64))

@@ -273,19 +273,20 @@ def window_scene(
     covariance: np.ndarray,
     landmarks: np.ndarray,
     beta: float | None = None,
+    visible: np.ndarray | None = None,
 ) -> Scene:
     """The scene of the window ``[t : t+M]`` planned from the current estimate.
 
     The first step uses the current estimate ``current`` (N, 3); later steps the reference,
     which the control law ``u = x_ref - mu`` (eq. control_input_ith_mu) steers the estimate to.
-    ``covariance`` (3N, 3N) is the estimator's current covariance ``Sigma_t``.
+    ``covariance`` (3N, 3N) is the estimator's current covariance ``Sigma_t``.  ``visible``
+    (L, M + 1, N), when given, is the window's visibility (see :func:`window_visibility`).
     """
-    tau = t + np.arange(sc.horizon + 1)
-    pos = reference_positions(sc, tau)
-    pos[0] = current
+    pos, rot = window_poses(sc, t, current)
     return Scene(
         positions=pos,
-        camera_rotation=camera_rotations(sc, tau),
+        camera_rotation=rot,
+        visible=visible,
         camera_offset=np.zeros((sc.robots, 3)),
         landmarks=landmarks,
         sigma_vision=sc.sigma_vision,
@@ -299,3 +300,33 @@ def window_scene(
         comm_range=sc.comm_range,
         min_link_weight=0.0,  # a team of ten: keep every link, however weak (exact; see Scene)
     )
+
+
+def window_poses(sc: PaperScenario, t: int, current: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Planned positions (M + 1, N, 3) and camera rotations (M + 1, N, 3, 3) of the window ``[t : t+M]``."""
+    tau = t + np.arange(sc.horizon + 1)
+    pos = reference_positions(sc, tau)
+    pos[0] = current
+    return pos, camera_rotations(sc, tau)
+
+
+def window_visibility(sc: PaperScenario, t: int, current: np.ndarray, landmarks: np.ndarray,
+                      previous: np.ndarray | None = None) -> np.ndarray:
+    """Visibility (L, M + 1, N) of the window ``[t : t+M]``, as :class:`Scene` computes it.
+
+    ``previous`` is the visibility of the window ``[t-1 : t-1+M]``.  Its steps 2..M are this
+    window's steps 1..M-1, at the same reference poses: only step 0 (planned at ``current``)
+    and step M (new) are computed, each element exactly as in the full computation.
+    """
+    from ..models.vision import visibility
+
+    pos, rot = window_poses(sc, t, current)
+    M = sc.horizon
+    offset = np.zeros((sc.robots, 3))
+    if previous is None or M < 2:
+        return visibility(pos, rot, offset, landmarks, sc.fov_deg, sc.max_range)
+    vis = np.empty((len(landmarks), M + 1, sc.robots), dtype=bool)
+    vis[:, 1:M] = previous[:, 2:]
+    ends = [0, M]
+    vis[:, ends] = visibility(pos[ends], rot[ends], offset, landmarks, sc.fov_deg, sc.max_range)
+    return vis
