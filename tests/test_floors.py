@@ -14,6 +14,7 @@ import pytest
 
 import netfeat as nf
 from netfeat import bench, measures
+from netfeat._linalg import blas_threads
 from netfeat.selection import Greedy, LazyGreedy
 from netfeat.selection.base import TIE_RTOL
 
@@ -139,7 +140,8 @@ def test_gain_of_equals_gains_bitwise(problem):
         if f is not None:
             obj.commit(f)
         batched = obj.gains(np.arange(problem.m))
-        one = np.array([obj.gain_of(g) for g in range(problem.m)])
+        with blas_threads(1):  # gain_of's contract, as gains() runs
+            one = np.array([obj.gain_of(g) for g in range(problem.m)])
         assert np.array_equal(one, batched)
         assert np.array_equal(one, np.array([obj.gains(np.array([g]))[0] for g in range(problem.m)]))
 

@@ -89,6 +89,15 @@ class Objective(Protocol):
 COMMIT_RTOL = 1e-13
 
 
+def _slogdet(A: np.ndarray):
+    """``np.linalg.slogdet`` of a stack of float64 matrices: its gufunc without the wrapper's checks
+    (bitwise the same numbers; numpy's own when the private module is missing)."""
+    return _SLOGDET(A, signature="d->dd") if _SLOGDET is not None else np.linalg.slogdet(A)
+
+
+_SLOGDET = getattr(getattr(np.linalg, "_umath_linalg", None), "slogdet", None)
+
+
 class _CovarianceObjective:
     """Shared state: the covariance ``Sigma = H(Phi)^-1`` kept up to date by Woodbury updates.
 
@@ -284,25 +293,25 @@ class LogDetObjective(_CovarianceObjective):
     def gain_of(self, f: int) -> float:
         """``gains([f])[0]`` (bitwise) with fewer numpy calls: lazy greedy's refresh of one candidate.
 
-        The views ``(flat, T^T, T, Bt)`` of ``f`` are kept after first use, and the steps of
-        :meth:`_gain_structured` (the projection of :func:`_project`, ``+ I``, slogdet) run on
-        them with the same operands and strides, hence the same numbers.
+        Call it with BLAS on one thread (inside :func:`~netfeat._linalg.blas_threads`), as
+        :meth:`gains` runs.  The views ``(flat, T^T, T, Bt)`` of ``f`` are kept after first
+        use, and the steps of :meth:`_gain_structured` (the projection of :func:`_project`,
+        ``+ I``, slogdet) run on them with the same operands and strides, hence the same numbers.
         """
         v = self._one.get(f)
         if v is None:
             v = self._one[f] = self._views(f)
         if not v:  # empty support
             return 0.0
-        with blas_threads(1):
-            if len(v) == 2:  # no bearing structure: the s x s form
-                return float(self._gain_batch(*v)[0])
-            flat, Tsw, T, Bt = v
-            q = T.shape[1]
-            X = self.sigma.reshape(-1).take(flat).reshape(1, q, 3, 3 * q)
-            Y = np.matmul(Tsw, X).reshape(1, 2 * q, q, 3).transpose(0, 2, 1, 3)
-            A = np.matmul(Y, T).transpose(0, 2, 1, 3).reshape(1, 2 * q, 2 * q) @ Bt  # St Bt
-            A.reshape(-1)[:: 2 * q + 1] += 1.0
-            return float(np.linalg.slogdet(A)[1][0])
+        if len(v) == 2:  # no bearing structure: the s x s form
+            return float(self._gain_batch(*v)[0])
+        flat, Tsw, T, Bt = v
+        q = T.shape[1]
+        X = self.sigma.reshape(-1).take(flat).reshape(1, q, 3, 3 * q)
+        Y = np.matmul(Tsw, X).reshape(1, 2 * q, q, 3).transpose(0, 2, 1, 3)
+        A = np.matmul(Y, T).transpose(0, 2, 1, 3).reshape(1, 2 * q, 2 * q) @ Bt  # St Bt
+        A.reshape(-1)[:: 2 * q + 1] += 1.0
+        return float(_slogdet(A)[1][0])
 
     def _views(self, f: int) -> tuple:
         gi = int(self._group_of[f])

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from .._linalg import blas_threads
 from .._validation import check_float, check_random_state
 from ..errors import InputError
 from ..measures import Objective, get_objective
@@ -148,14 +149,17 @@ class LazyGreedy:
                 stamp = np.zeros(len(cand), dtype=np.int64)
             while True:
                 top = int(np.argmax(bound))
-                if stamp[top] != rnd:  # stale bound on top: refresh it
-                    if gain_of is not None:
-                        bound[top] = gain_of(int(cand[top]))
-                    else:
-                        one[0] = cand[top]
-                        bound[top] = float(obj.gains(one)[0])
-                    stamp[top] = rnd
-                    evaluations += 1
+                if stamp[top] != rnd:  # stale bound on top: refresh it (and the next stale tops)
+                    with blas_threads(1):  # as gains() runs
+                        while stamp[top] != rnd:
+                            if gain_of is not None:
+                                bound[top] = gain_of(int(cand[top]))
+                            else:
+                                one[0] = cand[top]
+                                bound[top] = float(obj.gains(one)[0])
+                            stamp[top] = rnd
+                            evaluations += 1
+                            top = int(np.argmax(bound))
                     continue
                 best = float(bound[top])
                 tol = TIE_RTOL * max(abs(best), np.finfo(float).tiny)
