@@ -35,9 +35,12 @@ from typing import Protocol, cast, runtime_checkable
 
 import numpy as np
 import scipy.linalg
+from scipy.linalg import blas
 import scipy.sparse.linalg as spla
 
-from ._linalg import THREADED_MIN_N, blas_threads, flat_block_index, spd_inverse, spd_logdet, subtract_outer
+from ._linalg import THREADED_MIN_N, blas_threads, flat_block_index, spd_inverse, subtract_outer
+from ._greedy_kernels import _add_identity, _project, _Structure, _upper_flat_index
+from ._measure_values import all_measures, logdet, spectral, trace_inverse  # re-exported
 from .errors import InputError
 from .problem import Problem
 
@@ -54,34 +57,6 @@ __all__ = [
     "GREEDY_MAX_N",
     "get_objective",
 ]
-
-
-def logdet(information: np.ndarray) -> float:
-    """``log det H`` (higher is better; the paper's entropy measure is its negative)."""
-    return spd_logdet(np.asarray(information, dtype=float))
-
-
-def trace_inverse(information: np.ndarray) -> float:
-    """``Tr(H^-1)``, the total error variance (lower is better)."""
-    return float(np.trace(spd_inverse(np.asarray(information, dtype=float))))
-
-
-def _lambda_min(H: np.ndarray) -> float:
-    return float(scipy.linalg.eigh(H, eigvals_only=True, subset_by_index=[0, 0], check_finite=False)[0])
-
-
-def spectral(information: np.ndarray) -> float:
-    """``lambda_max(H^-1) = 1 / lambda_min(H)``, the spectral norm of the covariance (lower is better)."""
-    lam = _lambda_min(np.asarray(information, dtype=float))
-    if lam <= 0:
-        raise InputError("The information matrix is not positive definite; its spectral measure is undefined.")
-    return 1.0 / lam
-
-
-def all_measures(information: np.ndarray) -> dict[str, float]:
-    """The three measures as ``{"logdet", "trace_inverse", "spectral"}``."""
-    H = np.asarray(information, dtype=float)
-    return {"logdet": logdet(H), "trace_inverse": trace_inverse(H), "spectral": spectral(H)}
 
 
 #: Greedy selectors keep the dense covariance ``Sigma`` (n x n) and downdate it at each pick
@@ -107,13 +82,6 @@ class Objective(Protocol):
         """Add feature ``f`` to the chosen set."""
 
 
-#: A block ``B_f`` has the bearing structure when, for every 3 x 3 diagonal block ``o`` of its
-#: support, the null direction ``u_o`` of that block satisfies ``|B_f u_o| <= STRUCTURE_RTOL
-#: max|B_f|``.  Vision blocks satisfy it exactly in exact arithmetic (``u_o`` is the bearing
-#: ``b_o``: docs/paper-notes.md, note 8) and to 1e-16 .. 1e-13 in floating point; 1e-12 keeps every gain within
-#: about 1e-12 of its generic value (far inside the 1e-10 greedy tie tolerance).
-STRUCTURE_RTOL = 1e-12
-
 #: Eigenvalues of a picked ``B_f`` at most this fraction of its largest are left out of the
 #: factor ``B_f = C C^T`` of its Woodbury update: they are the rounding of exact zeros (vision
 #: blocks have rank ``2 n_f - 3``), and leaving them out changes ``Sigma`` by about 1e-14
@@ -121,55 +89,13 @@ STRUCTURE_RTOL = 1e-12
 COMMIT_RTOL = 1e-13
 
 
-def _add_identity(A: np.ndarray) -> np.ndarray:
-    """``A + I`` in place for a stack of square matrices (g, r, r)."""
-    d = np.arange(A.shape[-1])
-    A[:, d, d] += 1.0
-    return A
+def _slogdet(A: np.ndarray):
+    """``np.linalg.slogdet`` of a stack of float64 matrices: its gufunc without the wrapper's checks
+    (bitwise the same numbers; numpy's own when the private module is missing)."""
+    return _SLOGDET(A, signature="d->dd") if _SLOGDET is not None else np.linalg.slogdet(A)
 
 
-def _project(X: np.ndarray, T: np.ndarray) -> np.ndarray:
-    """``T^T X T`` for ``X`` (g, 3q, 3q) and ``T = blkdiag(T_1, ..., T_q)`` given as (g, q, 3, 2): (g, 2q, 2q)."""
-    g, q = T.shape[:2]
-    Y = np.matmul(np.swapaxes(T, 2, 3), X.reshape(g, q, 3, 3 * q))  # rows: T_o^T X[o, :]
-    Y = Y.reshape(g, 2 * q, q, 3).transpose(0, 2, 1, 3)  # (g, q_p, 2q, 3)
-    Z = np.matmul(Y, T)  # columns: X[:, p] T_p
-    return Z.transpose(0, 2, 1, 3).reshape(g, 2 * q, 2 * q)
-
-
-class _Structure:
-    """Bearing structure of a group's blocks: ``B_f = T_f Bt_f T_f^T`` (see :data:`STRUCTURE_RTOL`).
-
-    ``T_f = blkdiag(T_o)`` spans, in each 3 x 3 diagonal block ``o`` of the support, the plane
-    orthogonal to the null direction ``u_o`` of ``B_f[o, o]`` (the bearing of observation
-    ``o`` for vision features), and ``Bt_f = T_f^T B_f T_f`` is ``2 s/3 x 2 s/3``.
-
-    Attributes: ``slot`` (g,) row -> index into ``T``/``Bt`` or -1 (generic row); ``T``
-    (k, q, 3, 2); ``Bt`` (k, 2q, 2q); ``all`` whether every row has the structure.
-    """
-
-    def __init__(self, block: np.ndarray):
-        G, s = block.shape[:2]
-        self.slot = np.full(G, -1, dtype=np.int64)
-        self.T = self.Bt = None
-        self.all = False
-        if s % 3 or G == 0:
-            return
-        q = s // 3
-        e = block.itemsize
-        diag = np.lib.stride_tricks.as_strided(block, (G, q, 3, 3), (s * s * e, (3 * s + 3) * e, s * e, e))
-        w, V = np.linalg.eigh(diag)  # ascending: V[..., 0] is the null direction u_o
-        u = V[..., 0]
-        resid = np.abs(np.einsum("gsoc,goc->gso", block.reshape(G, s, q, 3), u)).max(axis=(1, 2))
-        ok = resid <= STRUCTURE_RTOL * np.abs(block).max(axis=(1, 2))
-        if not np.any(ok):
-            return
-        rows = np.flatnonzero(ok)
-        self.slot[rows] = np.arange(len(rows))
-        self.T = np.ascontiguousarray(V[rows][..., 1:])
-        Bt = _project(block[rows], self.T)
-        self.Bt = 0.5 * (Bt + Bt.transpose(0, 2, 1))
-        self.all = len(rows) == G
+_SLOGDET = getattr(getattr(np.linalg, "_umath_linalg", None), "slogdet", None)
 
 
 class _CovarianceObjective:
@@ -186,6 +112,11 @@ class _CovarianceObjective:
 
     name = "base"
     submodular = False
+    #: Keep only the upper triangle of ``Sigma`` (C order) up to date (below THREADED_MIN_N):
+    #: the downdate is one in-place ``syrk`` on that triangle, with no ``n x n`` temporary and
+    #: no mirror, and ``Sigma_SS`` is gathered from it (:func:`_upper_flat_index`).  Only for
+    #: objectives that read ``Sigma`` through support blocks and columns (log det).
+    upper_only = False
 
     def initialize(self, problem: Problem) -> None:
         if problem.n > GREEDY_MAX_N:
@@ -196,6 +127,7 @@ class _CovarianceObjective:
             )
         self.problem = problem
         self.sigma = spd_inverse(problem.dense_prior, "prior")
+        self._upper = self.upper_only and problem.n < THREADED_MIN_N
         self.chosen: list[int] = []
         fs = problem.features
         self._groups = fs.groups
@@ -267,7 +199,8 @@ class _CovarianceObjective:
         flat, struct = self._flat[gi], self._struct[gi]
         if flat is None or struct is None:  # both are set together, on first use
             g = self._groups[gi]
-            flat = self._flat[gi] = flat_block_index(g.index, self.problem.n)
+            index = _upper_flat_index if self._upper else flat_block_index
+            flat = self._flat[gi] = index(g.index, self.problem.n)
             struct = self._struct[gi] = _Structure(g.block)
         return flat, struct
 
@@ -299,7 +232,7 @@ class _CovarianceObjective:
             C = self._factor_of(f)
             if C.shape[1]:
                 with blas_threads(1 if n < THREADED_MIN_N else None):
-                    UC = self.sigma[:, S] @ C  # (n, r)
+                    UC = self._columns(S) @ C  # (n, r)
                     P = _add_identity((C.T @ UC[S])[None])[0]
                     with blas_threads(1):
                         L = np.linalg.cholesky(0.5 * (P + P.T))
@@ -308,8 +241,28 @@ class _CovarianceObjective:
         self.chosen.append(int(f))
         self._version += 1
 
+    def _columns(self, S: np.ndarray) -> np.ndarray:
+        """``Sigma[:, S]`` as an F-ordered (n, s) array, the layout numpy's ``sigma[:, S]`` has (and hence
+        the same products), from the upper triangle when only it is kept."""
+        if not self._upper:
+            return self.sigma[:, S]
+        # Column S_a holds Sigma[i, S_a] for i <= S_a (upper) and Sigma[S_a, i] below.
+        rows = self.sigma[S]  # (s, n): valid right of the diagonal
+        above = np.arange(self.sigma.shape[0])[None, :] <= S[:, None]
+        return np.where(above, self.sigma[:, S].T, rows).T
+
     def _downdate(self, V: np.ndarray) -> None:
-        """``Sigma <- Sigma - V V^T``, in place (exactly symmetric at n < THREADED_MIN_N)."""
+        """``Sigma <- Sigma - V V^T``, in place (exactly symmetric at n < THREADED_MIN_N).
+
+        With :attr:`upper_only` (below THREADED_MIN_N) one BLAS ``syrk`` updates the upper
+        triangle in place: the same call, hence the same numbers, as numpy's ``V @ V.T``, whose
+        upper triangle it mirrors.
+        """
+        if self._upper:
+            out = blas.dsyrk(-1.0, V.T, beta=1.0, c=self.sigma.T, lower=1, trans=1, overwrite_c=1)
+            if not np.shares_memory(out, self.sigma):  # pragma: no cover - scipy copied c: write back
+                self.sigma[...] = out.T
+            return
         subtract_outer(self.sigma, V)
 
 
@@ -322,6 +275,11 @@ class LogDetObjective(_CovarianceObjective):
 
     name = "logdet"
     submodular = True
+    upper_only = True
+
+    def initialize(self, problem: Problem) -> None:
+        super().initialize(problem)
+        self._one: dict[int, tuple] = {}  # position -> views of gain_of, made on first use
 
     def _gain_batch(self, flat, blk):
         sign, ld = np.linalg.slogdet(_add_identity(self.sigma.reshape(-1).take(flat) @ blk))
@@ -331,6 +289,41 @@ class LogDetObjective(_CovarianceObjective):
         St = _project(self.sigma.reshape(-1).take(flat), T)
         sign, ld = np.linalg.slogdet(_add_identity(St @ Bt))
         return ld
+
+    def gain_of(self, f: int) -> float:
+        """``gains([f])[0]`` (bitwise) with fewer numpy calls: lazy greedy's refresh of one candidate.
+
+        Call it with BLAS on one thread (inside :func:`~netfeat._linalg.blas_threads`), as
+        :meth:`gains` runs.  The views ``(flat, T^T, T, Bt)`` of ``f`` are kept after first
+        use, and the steps of :meth:`_gain_structured` (the projection of :func:`_project`,
+        ``+ I``, slogdet) run on them with the same operands and strides, hence the same numbers.
+        """
+        v = self._one.get(f)
+        if v is None:
+            v = self._one[f] = self._views(f)
+        if not v:  # empty support
+            return 0.0
+        if len(v) == 2:  # no bearing structure: the s x s form
+            return float(self._gain_batch(*v)[0])
+        flat, Tsw, T, Bt = v
+        q = T.shape[1]
+        X = self.sigma.reshape(-1).take(flat).reshape(1, q, 3, 3 * q)
+        Y = np.matmul(Tsw, X).reshape(1, 2 * q, q, 3).transpose(0, 2, 1, 3)
+        A = np.matmul(Y, T).transpose(0, 2, 1, 3).reshape(1, 2 * q, 2 * q) @ Bt  # St Bt
+        A.reshape(-1)[:: 2 * q + 1] += 1.0
+        return float(_slogdet(A)[1][0])
+
+    def _views(self, f: int) -> tuple:
+        gi = int(self._group_of[f])
+        if gi < 0:
+            return ()
+        r = int(self._row_of[f])
+        flat, st = self._group_state(gi)
+        k = int(st.slot[r])
+        if k < 0:
+            return flat[r:r + 1], self._groups[gi].block[r:r + 1]
+        T = cast(np.ndarray, st.T)[k:k + 1]
+        return flat[r:r + 1], np.swapaxes(T, 2, 3), T, cast(np.ndarray, st.Bt)[k:k + 1]
 
     def value(self) -> float:
         return logdet(self.problem.information(self.chosen))
