@@ -158,7 +158,11 @@ def test_stochastic_greedy_unchanged_by_grouping(scene_problem):
         obj.commit(int(f))
 
 
-def test_spd_inverse_in_place_and_symmetric():
+@pytest.mark.parametrize("mask_max_n", [2048, 0])  # the masked copy, and the tiles
+def test_spd_inverse_in_place_and_symmetric(mask_max_n, monkeypatch):
+    from netfeat import _linalg
+
+    monkeypatch.setattr(_linalg, "_MIRROR_MASK_MAX_N", mask_max_n)
     rng = np.random.default_rng(0)
     for n in (1, 3, 255, 256, 300):
         A = rng.normal(size=(n, n))

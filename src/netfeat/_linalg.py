@@ -15,6 +15,8 @@ Speed notes (see :mod:`netfeat.bench` for the measurements):
 
 from __future__ import annotations
 
+import functools
+
 from contextlib import contextmanager
 from typing import Iterator
 
@@ -38,9 +40,24 @@ THREADED_MIN_N = 2000
 _MIRROR_TILE = 256
 
 
+#: Up to this size :func:`_mirror_lower` copies through a cached strict-upper mask in one
+#: ``np.copyto`` (0.9 ms against 1.9 ms for the tiles at n = 630; the mask is n^2 bytes).
+_MIRROR_MASK_MAX_N = 2048
+
+
+@functools.lru_cache(maxsize=4)
+def _strict_upper_mask(n: int) -> np.ndarray:
+    mask = np.triu(np.ones((n, n), dtype=bool), 1)
+    mask.setflags(write=False)
+    return mask
+
+
 def _mirror_lower(A: np.ndarray) -> None:
     """Copy the lower triangle of the square C-ordered ``A`` onto its upper triangle, in place."""
     n = A.shape[0]
+    if n <= _MIRROR_MASK_MAX_N:
+        np.copyto(A, A.T, where=_strict_upper_mask(n))
+        return
     for j0 in range(0, n, _MIRROR_TILE):
         j1 = min(j0 + _MIRROR_TILE, n)
         D = A[j0:j1, j0:j1]
