@@ -30,7 +30,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .errors import NotPositiveDefiniteError
+from .errors import NetfeatError, NotPositiveDefiniteError
 from .sparse import BandOrdering, BlockTridiagonal, assemble
 
 __all__ = ["sparse_measures", "sparse_certificate", "band_matmul", "largest_eigenvalue", "lambda_min_band"]
@@ -84,7 +84,11 @@ def largest_eigenvalue(apply, size: int, tol: float = EIG_TOL) -> float:
 
     op = spla.LinearOperator((size, size), matvec=mv, matmat=mv, dtype=float)
     v0 = np.random.default_rng(0).standard_normal(size)  # a fixed generic start: the same problem, the same run
-    return float(spla.eigsh(op, k=1, which="LA", tol=tol, v0=v0, return_eigenvectors=False)[0])
+    try:
+        return float(spla.eigsh(op, k=1, which="LA", tol=tol, v0=v0, return_eigenvectors=False)[0])
+    except spla.ArpackNoConvergence as exc:  # pragma: no cover - not seen on information matrices
+        raise NetfeatError(f"Lanczos did not converge for an extreme eigenvalue of a {size}-state problem "
+                           f"({exc}); the matrix is too ill-conditioned for the spectral measure.") from None
 
 
 def lambda_min_band(stored: np.ndarray, factor: BlockTridiagonal) -> float:
