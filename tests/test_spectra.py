@@ -128,3 +128,13 @@ def test_sparse_scores_with_node_and_partial_supports_equal_dense():
     Hfs = [p.features.dense(f) for f in range(p.m)]
     np.testing.assert_allclose(got, bf_scores(p.prior.toarray(), Hfs), rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(got, leverage_scores(p, solver="dense").r, rtol=1e-10, atol=1e-13)
+
+
+def test_gather_refuses_a_doubled_storage():
+    p = _sparse_problem(6, 3, 10, 0)
+    bt = assemble(p.prior, p.features, problem_ordering(p))
+    v = bt.gather(np.arange(p.n), np.arange(p.n))
+    bt.double_subdiagonal()
+    with pytest.raises(RuntimeError, match="doubled"):
+        bt.gather(np.arange(p.n), np.arange(p.n))
+    np.testing.assert_array_equal(np.diagonal(bt.data[:bt.order.nb], axis1=1, axis2=2).ravel()[bt.order.inv], v)

@@ -304,6 +304,8 @@ class BlockTridiagonal:
 
     def gather(self, i: np.ndarray, j: np.ndarray) -> np.ndarray:
         """Stored entries ``M[i, j]`` (any shapes, broadcast together)."""
+        if self.doubled:  # the sub-diagonal blocks hold 2 M[i, j] now (see double_subdiagonal)
+            raise RuntimeError("gather after double_subdiagonal() would read doubled entries")
         i, j = np.broadcast_arrays(np.asarray(i, dtype=np.int64), np.asarray(j, dtype=np.int64))
         return self.flat.take(self.order.positions(i.ravel(), j.ravel())).reshape(i.shape)
 
