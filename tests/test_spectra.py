@@ -138,3 +138,17 @@ def test_gather_refuses_a_doubled_storage():
     with pytest.raises(RuntimeError, match="doubled"):
         bt.gather(np.arange(p.n), np.arange(p.n))
     np.testing.assert_array_equal(np.diagonal(bt.data[:bt.order.nb], axis1=1, axis2=2).ravel()[bt.order.inv], v)
+
+
+def test_selection_builds_h_phi_once_for_measures_and_certificate(monkeypatch):
+    from netfeat.problem import Problem
+    from netfeat.selection import get_selector
+
+    p = _sparse_problem(5, 3, 10, 3)
+    sel = get_selector("leverage", solver="sparse").select(p, p.m // 3, rng=0)
+    want = certificate(p, sel.selected, sel.weights)
+    calls = []
+    original = Problem.information_sparse
+    monkeypatch.setattr(Problem, "information_sparse", lambda self, *a, **k: calls.append(a) or original(self, *a, **k))
+    assert sel.measures["logdet"] > 0 and sel.certificate == pytest.approx(want, rel=1e-12)
+    assert len(calls) == 1

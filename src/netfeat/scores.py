@@ -283,22 +283,24 @@ def sample_count(n: int, epsilon: float, delta: float) -> int:
     return int(np.ceil(2.0 * n * np.log(n / dlt) / eps**2))
 
 
-def certificate(problem: Problem, selected, weights=None, full_information: np.ndarray | None = None) -> float:
+def certificate(problem: Problem, selected, weights=None, full_information: np.ndarray | None = None,
+                selected_information: sp.spmatrix | None = None) -> float:
     """``lambda_min(H(Theta)^-1/2 H(Phi) H(Theta)^-1/2)``: the worst-direction fraction of information kept.
 
     It is the smallest generalized eigenvalue of the pencil ``(H(Phi), H(Theta))``; 1 means the
     selection keeps all the information of the candidates in every direction.
+    ``selected_information``: ``H(Phi)`` of a sparse problem when the caller has built it already.
     """
     if problem.is_sparse and full_information is None:
-        return _sparse_certificate(problem, selected, weights)
+        return _sparse_certificate(problem, selected, weights, selected_information)
     HT = problem.information(None) if full_information is None else full_information
     HP = problem.information(selected, weights)
     return float(scipy.linalg.eigh(HP, HT, eigvals_only=True, subset_by_index=[0, 0], check_finite=False)[0])
 
 
-def _sparse_certificate(problem: Problem, selected, weights=None) -> float:
+def _sparse_certificate(problem: Problem, selected, weights=None, selected_information=None) -> float:
     """:func:`certificate` of a sparse problem (:func:`netfeat.spectra.sparse_certificate`), never a dense matrix."""
     from .spectra import sparse_certificate
 
-    return sparse_certificate(problem.prior, problem.features, problem.information_sparse(selected, weights),
-                              problem_ordering(problem))
+    HP = problem.information_sparse(selected, weights) if selected_information is None else selected_information
+    return sparse_certificate(problem.prior, problem.features, HP, problem_ordering(problem))

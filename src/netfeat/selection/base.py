@@ -144,13 +144,19 @@ class Selection:
             from ..spectra import sparse_measures
             from ..scores import problem_ordering
 
-            H = self.problem.information_sparse(self.selected, self.weights)
-            return sparse_measures(H, problem_ordering(self.problem))
+            return sparse_measures(self._sparse_information, problem_ordering(self.problem))
         return all_measures(self.information())
+
+    @cached_property
+    def _sparse_information(self):
+        """``H(Phi)`` as CSR, built once for :attr:`measures` and :attr:`certificate` of a sparse problem."""
+        return self.problem.information_sparse(self.selected, self.weights)
 
     @cached_property
     def certificate(self) -> float:
         """``lambda_min(H(Theta)^-1/2 H(Phi) H(Theta)^-1/2)`` (computed on first access)."""
+        if self.problem.is_sparse:
+            return certificate(self.problem, self.selected, self.weights, selected_information=self._sparse_information)
         return certificate(self.problem, self.selected, self.weights)
 
     def to_dict(self) -> dict[str, Any]:
