@@ -111,3 +111,190 @@ def test_blocks_near_1e300_are_refused_by_every_greedy(base):  # cause 8: LinAlg
     for method in ("greedy", "lazy-greedy", "stochastic-greedy"):
         with pytest.raises(NotPositiveDefiniteError, match="Rescale"):
             get_selector(method).select(big, 3, rng=0)
+
+
+# --- one CSR validator for files and callers: no segfault, no shared or mutated caller arrays ----
+
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+
+import scipy.sparse as sp  # noqa: E402
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+from netfeat._validation import check_csr_arrays, check_sparse_matrix  # noqa: E402
+from netfeat.errors import ProblemFileError  # noqa: E402
+from netfeat.io import load_problem, save_problem  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def v2_arrays(base, tmp_path_factory):
+    f = tmp_path_factory.mktemp("v2") / "s.npz"
+    save_problem(f, Problem(sp.csr_matrix(base.prior), base.features))
+    with np.load(f) as z:
+        return {k: z[k] for k in z.files}
+
+
+def _uint64_far(a):
+    a = a.astype(np.uint64)
+    a[3] = a[-1] + 10**6  # non-monotone; np.diff on uint64 wraps and calls it increasing
+    return a
+
+
+def _uint64_wrap(a):
+    a = a.astype(np.uint64)
+    a[-1] = 2**64 - 1
+    return a
+
+
+_CRAFTED = [  # (key, change, what the one line must name)
+    ("prior_indptr", _uint64_far, "non-decreasing"),
+    ("prior_indptr", _uint64_wrap, "int64 range"),
+    ("prior_indptr", lambda a: np.where(np.arange(len(a)) == 5, a[4] - 3, a), "non-decreasing"),
+    ("prior_indptr", lambda a: np.where(np.arange(len(a)) == len(a) - 1, a[-1] + 7, a), "must end at"),
+    ("prior_indptr", lambda a: a + 1, "must start at 0"),
+    ("prior_indices", lambda a: np.where(np.arange(len(a)) == 7, 10**6, a), r"outside \[0, "),
+    ("prior_indices", lambda a: np.where(np.arange(len(a)) == 7, 2**64 - 1, a).astype(np.uint64), "int64 range"),
+    ("prior_indices", lambda a: a.astype(np.float64), "must hold integers"),
+    ("prior_data", lambda a: a[:-1], "as many entries"),
+    ("prior_data", lambda a: a * (1 + 1j), "real numbers"),
+    ("prior_shape", lambda a: np.array([2**64 - 1] * 2, dtype=np.uint64), "below 2\\*\\*63"),
+]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("key,change,match", _CRAFTED)
+def test_crafted_v2_file_is_one_line_in_a_subprocess(tmp_path, v2_arrays, key, change, match):
+    arrays = dict(v2_arrays)
+    arrays[key] = change(arrays[key])
+    f = tmp_path / "crafted.npz"
+    np.savez(f, **arrays)
+    r = subprocess.run([sys.executable, "-m", "netfeat", "scores", str(f)], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 2, (r.returncode, r.stderr[-500:])  # -11 was the segfault
+    assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr and r.stdout == ""
+    assert key in r.stderr
+    with pytest.raises(ProblemFileError, match=match):
+        load_problem(f)
+
+
+_API_CRASH = """
+import numpy as np, scipy.sparse as sp, sys
+from netfeat import Problem
+from netfeat.errors import NetfeatError
+from netfeat.scenarios import random_problem
+p = random_problem(robots=2, horizon=3, landmarks=40, rng=1)
+A = sp.csr_matrix(p.prior)
+if sys.argv[1] == "indptr":
+    A.indptr[3] = A.nnz + 10**6
+else:
+    A.indices[5] = 10**6
+try:
+    Problem(A, p.features)
+except NetfeatError as exc:
+    print(type(exc).__name__, exc)
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case,match", [("indptr", "non-decreasing"), ("indices", "outside")])
+def test_caller_csr_beyond_its_data_is_an_input_error_in_a_subprocess(case, match):
+    r = subprocess.run([sys.executable, "-c", _API_CRASH, case], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and r.stderr == "", (r.returncode, r.stderr[-500:])  # -11 / RuntimeError before
+    assert r.stdout.startswith("InputError") and match in r.stdout
+
+
+def _csr_parts(A):
+    return A.data, A.indices, A.indptr, A.shape
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 7), st.integers(0, 30), st.integers(0, 2**31 - 1))
+def test_csr_validator_canonicalises_a_copy_like_scipy(n, nnz, seed):
+    g = np.random.default_rng(seed)
+    rows, cols = np.sort(g.integers(0, n, nnz)), g.integers(0, n, nnz)  # repeats and unsorted columns
+    vals = g.normal(size=nnz)
+    ptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=n))])
+    parts = [vals, cols.astype(np.int32), ptr.astype(np.uint64)]
+    before = [a.copy() for a in parts]
+    for a in parts:
+        a.flags.writeable = False  # read-only caller arrays work
+    A = check_csr_arrays(*parts, (n, n), "A")
+    dense = np.zeros((n, n))
+    np.add.at(dense, (rows, cols), vals)
+    np.testing.assert_allclose(A.toarray(), dense, rtol=1e-13, atol=1e-13)
+    assert A.has_canonical_format and A.dtype == np.float64
+    for a, b in zip(parts, before):
+        assert np.array_equal(a, b) and not np.shares_memory(a, A.data) and not np.shares_memory(a, A.indices)
+    for fmt in ("csc", "coo", "lil", "dok", "bsr"):
+        np.testing.assert_allclose(check_sparse_matrix(sp.csr_matrix(dense).asformat(fmt), "A").toarray(), dense)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(2, 6), st.lists(st.integers(-3, 40), min_size=0, max_size=8), st.integers(0, 2**31 - 1))
+def test_csr_validator_refuses_any_broken_indptr(n, ptr, seed):
+    """A random indptr is either a valid structure or an InputError, never a scipy call on bad data."""
+    nnz = 6
+    idx = np.random.default_rng(seed).integers(0, n, nnz)
+    p = np.asarray(ptr, dtype=np.int64)
+    valid = len(p) == n + 1 and p[0] == 0 and p[-1] == nnz and np.all(np.diff(p) >= 0)
+    if valid:
+        assert check_csr_arrays(np.ones(nnz), idx, p, (n, n), "A").nnz <= nnz
+    else:
+        with pytest.raises(InputError, match="A.indptr"):
+            check_csr_arrays(np.ones(nnz), idx, p, (n, n), "A")
+
+
+def test_caller_csr_is_copied_not_canonicalised_in_place(base):
+    A = sp.csr_matrix(base.prior)
+    # a duplicate entry: the first stored value split in two, so the matrix is unchanged
+    k = 0
+    data = np.insert(A.data, k, 0.5 * A.data[k])
+    data[k + 1] *= 0.5
+    indices = np.insert(A.indices, k, A.indices[k])
+    indptr = A.indptr.copy()
+    indptr[1:] += 1
+    B = sp.csr_matrix((data, indices, indptr), shape=A.shape)
+    kept = [a.copy() for a in _csr_parts(B)[:3]]
+    for a in _csr_parts(B)[:3]:
+        a.flags.writeable = False
+    p = Problem(B, base.features)
+    assert B.nnz == A.nnz + 1 and all(np.array_equal(a, b) for a, b in zip(_csr_parts(B)[:3], kept))
+    assert p.prior.nnz == A.nnz and not np.shares_memory(p.prior.data, B.data)
+    np.testing.assert_allclose(p.prior.toarray(), base.prior, rtol=1e-15)
+    D = sp.csr_matrix(base.dynamics)
+    q = Problem(A, base.features, dynamics=D, network=np.array(base.network))
+    A.data[:] = 0.0  # later edits by the caller do not reach the Problem
+    D.data[:] = 0.0
+    assert q.prior.nnz and np.abs(q.prior.data).max() > 0 and np.abs(q.dynamics.data).max() > 0
+
+
+def test_dense_arrays_are_not_shared_either(base):
+    H = np.array(base.prior)
+    for validate in (True, False):
+        p = Problem(H, base.features, network=H, validate=validate)
+        assert not np.shares_memory(p.prior, H) and not np.shares_memory(p.network, H)
+    assert base.with_features(base.features).prior is base.prior  # no copy among Problems
+
+
+@pytest.mark.parametrize("part", ["prior", "dynamics", "network"])
+@pytest.mark.parametrize("bad", ["complex", "nan"])
+def test_complex_or_nan_sparse_matrices_are_refused(base, part, bad):
+    M = sp.csr_matrix(base.prior if part == "prior" else getattr(base, part)).astype(complex if bad == "complex" else float)
+    if bad == "nan":
+        M.data[0] = np.nan
+    kw = {"prior": sp.csr_matrix(base.prior), "features": base.features, part: M}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(InputError, match="real numbers" if bad == "complex" else "non-finite"):
+            Problem(**kw)
+
+
+def test_scipy_value_errors_become_input_errors(base):
+    A = sp.coo_matrix(base.prior)
+    A.row = A.row[:-1]  # scipy would refuse it with a bare ValueError
+    with pytest.raises(InputError, match="same length"):
+        Problem(A, base.features)
+    B = sp.bsr_matrix(base.dynamics, blocksize=(3, 3))
+    B.indptr[1] = B.indptr[2] + 5  # scipy's conversion raises a bare ValueError
+    with pytest.raises(InputError, match="not a usable sparse matrix"):
+        Problem(sp.csr_matrix(base.prior), base.features, dynamics=B)

@@ -10,8 +10,9 @@ import numbers
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 
-from .errors import InputError, NotPositiveDefiniteError
+from .errors import InputError, NetfeatError, NotPositiveDefiniteError
 
 #: Relative tolerance for symmetry and positive semi-definiteness checks:
 #: ``|A - A^T| <= SYM_RTOL * max|A|`` and ``lambda_min >= -PSD_RTOL * lambda_max``.
@@ -151,3 +152,163 @@ def check_positive_definite(a: np.ndarray, name: str) -> np.ndarray:
             f"'{name}' is not positive definite (Cholesky failed); add prior information "
             "so that every state is observable."
         ) from None
+
+
+# --- CSR structure -----------------------------------------------------------------------------
+# scipy trusts the structure of a CSR matrix it is handed: an ``indptr`` that is not monotone or
+# points past the data, or a column index past n, reads or writes out of bounds in its C++ kernels
+# (a segfault, not an exception).  Every CSR that reaches scipy from a file or a caller passes
+# :func:`check_csr_arrays` first, which works on copies and never hands scipy an unchecked array.
+
+_INT64_MAX = int(np.iinfo(np.int64).max)
+
+
+def _index_array(a: Any, label: str) -> np.ndarray:
+    """A 1-D integer array as a fresh int64 copy; a uint64 entry past 2**63 - 1 is refused, not wrapped."""
+    a = np.asarray(a)
+    if a.ndim != 1:
+        raise InputError(f"'{label}' must be a 1-D array; got shape {a.shape} instead.")
+    if a.size and a.dtype.kind not in "iu":
+        raise InputError(f"'{label}' must hold integers (int64 or int32); got dtype {a.dtype} instead.")
+    if a.dtype.kind == "u" and a.size and int(a.max()) > _INT64_MAX:
+        raise InputError(f"'{label}' holds {int(a.max())}, beyond the int64 range of an index.")
+    return a.astype(np.int64, copy=True)
+
+
+def _real_data(a: Any, label: str) -> np.ndarray:
+    """The values of a sparse matrix as a fresh 1-D finite float64 copy (complex and text refused)."""
+    a = np.asarray(a)
+    if a.ndim != 1:
+        raise InputError(f"'{label}' must be a 1-D array; got shape {a.shape} instead.")
+    if a.size and a.dtype.kind not in "fiub":
+        raise InputError(f"'{label}' must hold real numbers; got dtype {a.dtype} instead.")
+    a = a.astype(np.float64, copy=True)
+    if not np.all(np.isfinite(a)):
+        bad = int(np.count_nonzero(~np.isfinite(a)))
+        raise InputError(f"'{label}' contains {bad} non-finite value(s) (NaN or inf); replace them.")
+    return a
+
+
+def _shape_pair(shape: Any, label: str) -> tuple[int, int]:
+    s = np.asarray(shape)
+    if s.shape != (2,) or (s.size and s.dtype.kind not in "iu"):
+        raise InputError(f"'{label}' must be two non-negative integers (rows, columns); got {s.tolist()!r}.")
+    rows, cols = (int(v) for v in s)
+    if min(rows, cols) < 0 or max(rows, cols) > _INT64_MAX:
+        raise InputError(f"'{label}' must be two non-negative integers below 2**63; got {(rows, cols)}.")
+    return rows, cols
+
+
+def check_csr_arrays(data: Any, indices: Any, indptr: Any, shape: Any, name: str,
+                     label: str = "{name}.{part}") -> sp.csr_matrix:
+    """A canonical float64 CSR matrix built from checked copies of its three arrays.
+
+    Checks, in order: integer ``indices`` and ``indptr`` (int64, int32 or unsigned, cast to int64
+    with a range check, so a uint64 entry cannot wrap); ``len(indptr) == rows + 1``;
+    ``indptr[0] == 0``; ``indptr`` non-decreasing; ``indptr[-1] == len(indices) == len(data)``;
+    ``0 <= indices < columns``; finite real ``data``.  Column indices that are unsorted or
+    repeated within a row are canonicalised (repeats summed, as scipy does) on the copy.  The
+    caller's arrays are never modified nor shared.
+
+    Parameters
+    ----------
+    data : (nnz,) real array
+    indices : (nnz,) integer array
+        Column of each entry.
+    indptr : (rows + 1,) integer array
+        Row ``i`` holds entries ``indptr[i]:indptr[i+1]``.
+    shape : (2,) integers
+        ``(rows, columns)``.
+    name : str
+        The matrix, for messages.
+    label : str
+        How a part is named in messages: ``"{name}.{part}"`` (API) or ``"{name}_{part}"`` (files).
+
+    Raises
+    ------
+    InputError
+        Naming the array and what is wrong with it.
+    """
+    def lab(part: str) -> str:
+        return label.format(name=name, part=part)
+
+    rows, cols = _shape_pair(shape, lab("shape"))
+    ptr = _index_array(indptr, lab("indptr"))
+    idx = _index_array(indices, lab("indices"))
+    val = _real_data(data, lab("data"))
+    nnz = len(idx)
+    _check_indptr(ptr, rows, nnz, lab)
+    if len(val) != nnz:
+        raise InputError(f"'{lab('data')}' must have as many entries as '{lab('indices')}' ({nnz}); got {len(val)}.")
+    if nnz and (int(idx.min()) < 0 or int(idx.max()) >= cols):
+        raise InputError(f"'{lab('indices')}' holds column indices outside [0, {cols - 1}].")
+    A = sp.csr_matrix((val, idx, ptr), shape=(rows, cols))
+    if not _canonical(idx, ptr):
+        A.sum_duplicates()  # sorts too; on our copy only
+    A.has_canonical_format = True
+    return A
+
+
+def _check_indptr(ptr: np.ndarray, rows: int, nnz: int, lab) -> None:
+    """``indptr`` of ``rows + 1`` entries rising from 0 to ``nnz`` (its int64 copy, so no wrap-around)."""
+    where = lab("indptr")
+    if len(ptr) != rows + 1:
+        raise InputError(f"'{where}' must have rows + 1 = {rows + 1} entries; got {len(ptr)}.")
+    if ptr[0] != 0:
+        raise InputError(f"'{where}' must start at 0; got {int(ptr[0])}.")
+    drops = np.flatnonzero(ptr[1:] < ptr[:-1])
+    if len(drops):
+        k = int(drops[0]) + 1
+        raise InputError(f"'{where}' must be non-decreasing; entry {k} ({int(ptr[k])}) is below entry {k - 1} "
+                         f"({int(ptr[k - 1])}).")
+    if ptr[-1] != nnz:
+        raise InputError(f"'{where}' must end at len('{lab('indices')}') = {nnz}; got {int(ptr[-1])}.")
+
+
+def _canonical(indices: np.ndarray, indptr: np.ndarray) -> bool:
+    """True when the column indices increase strictly within every row."""
+    if len(indices) < 2:
+        return True
+    same_row = np.ones(len(indices) - 1, dtype=bool)
+    starts = indptr[1:-1]
+    starts = starts[(starts > 0) & (starts < len(indices))]
+    same_row[starts - 1] = False
+    return bool(np.all(np.diff(indices)[same_row] > 0))
+
+
+def check_sparse_matrix(value: Any, name: str) -> sp.csr_matrix:
+    """Any scipy.sparse matrix or array as a checked canonical float64 CSR copy (see :func:`check_csr_arrays`).
+
+    CSR and CSC arrays are checked before scipy touches them; COO triplets are checked and
+    sorted here; other formats (BSR, DIA, LIL, DOK) go through scipy's conversion to COO first,
+    whose errors become an :class:`InputError`.
+    """
+    fmt = getattr(value, "format", None)
+    try:
+        if fmt == "csr":
+            return check_csr_arrays(value.data, value.indices, value.indptr, value.shape, name)
+        if fmt == "csc":
+            At = check_csr_arrays(value.data, value.indices, value.indptr, value.shape[::-1], name)
+            return sp.csr_matrix(At.T)
+        coo = value if fmt == "coo" else value.tocoo()
+        return _coo_to_csr(coo.data, coo.row, coo.col, coo.shape, name)
+    except NetfeatError:
+        raise
+    except (ValueError, TypeError, IndexError, AttributeError, OverflowError) as exc:
+        raise InputError(f"'{name}' is not a usable sparse matrix ({type(exc).__name__}: {exc}).") from None
+
+
+def _coo_to_csr(data: Any, row: Any, col: Any, shape: Any, name: str) -> sp.csr_matrix:
+    rows, cols = _shape_pair(shape, f"{name}.shape")
+    r, c = _index_array(row, f"{name}.row"), _index_array(col, f"{name}.col")
+    val = _real_data(data, f"{name}.data")
+    if not len(r) == len(c) == len(val):
+        raise InputError(f"'{name}.row', '.col' and '.data' must have the same length; "
+                         f"got {len(r)}, {len(c)} and {len(val)}.")
+    for a, hi, part in ((r, rows, "row"), (c, cols, "col")):
+        if len(a) and (int(a.min()) < 0 or int(a.max()) >= hi):
+            raise InputError(f"'{name}.{part}' holds indices outside [0, {hi - 1}].")
+    order = np.lexsort((c, r))
+    ptr = np.zeros(rows + 1, dtype=np.int64)
+    np.cumsum(np.bincount(r, minlength=rows), out=ptr[1:])
+    return check_csr_arrays(val[order], c[order], ptr, (rows, cols), name)

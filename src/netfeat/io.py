@@ -33,6 +33,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ._outputs import OutputError, check_output_file, describe_os_error
+from ._validation import check_csr_arrays
 from .errors import InputError, ProblemFileError
 from .features import FeatureSet
 from .problem import Problem
@@ -133,26 +134,12 @@ def _get(data, key: str, path) -> np.ndarray:
 
 
 def _get_csr(data, key: str, path) -> sp.csr_matrix:
-    """A CSR matrix from ``{key}_data``, ``_indices``, ``_indptr``, ``_shape``, checked like any array."""
+    """A CSR matrix from ``{key}_data``, ``_indices``, ``_indptr``, ``_shape``, through the one CSR validator."""
     d, i, p, shp = (_get(data, f"{key}_{part}", path) for part in _CSR_PARTS)
-    d = _check_dtype(f"{key}_data", d, "f", path)
-    for name, a in ((f"{key}_indices", i), (f"{key}_indptr", p), (f"{key}_shape", shp)):
-        _check_dtype(name, a, "i", path)
-    if shp.shape != (2,) or d.ndim != 1 or i.ndim != 1 or p.ndim != 1:
-        raise ProblemFileError(f"'{path}': '{key}' CSR arrays must be 1-D with a (2,) '{key}_shape'.")
-    rows, cols = int(shp[0]), int(shp[1])
-    if rows != cols or rows < 0:
-        raise ProblemFileError(f"'{path}': '{key}' must be a square (n, n) matrix; got shape {(rows, cols)}.")
-    if len(p) != rows + 1 or p[0] != 0 or p[-1] != len(i) or len(i) != len(d) or np.any(np.diff(p) < 0):
-        raise ProblemFileError(
-            f"'{path}': '{key}_indptr' must have n + 1 = {rows + 1} non-decreasing entries from 0 to "
-            f"len('{key}_indices') = {len(i)}, and '{key}_data' as many entries as '{key}_indices'."
-        )
-    if len(i) and (i.min() < 0 or i.max() >= cols):
-        raise ProblemFileError(f"'{path}': '{key}_indices' holds column indices outside [0, {cols - 1}].")
-    if not np.all(np.isfinite(d)):
-        raise ProblemFileError(f"'{path}': '{key}_data' contains non-finite values.")
-    return sp.csr_matrix((d.astype(np.float64), i.astype(np.int64), p.astype(np.int64)), shape=(rows, cols))
+    try:
+        return check_csr_arrays(d, i, p, shp, key, label="{name}_{part}")
+    except InputError as exc:
+        raise ProblemFileError(f"'{path}': {exc}") from None
 
 
 def _check_dtype(key: str, arr: np.ndarray, kind: str, path) -> np.ndarray:

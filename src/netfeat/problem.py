@@ -8,13 +8,14 @@ A :class:`Problem` is data.  Selectors act on it and return a
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field, replace
 from typing import Any, cast
 
 import numpy as np
 import scipy.sparse as sp
 
-from ._validation import SYM_RTOL, check_array, check_positive_definite, check_symmetric
+from ._validation import SYM_RTOL, check_array, check_positive_definite, check_sparse_matrix, check_symmetric
 from .errors import InputError
 from .features import FeatureSet
 
@@ -27,15 +28,17 @@ def _dense(a):
     return a.toarray() if sp.issparse(a) else a
 
 
+def _own_dense(value, name: str, shape: tuple[int, ...] | None = None) -> np.ndarray:
+    """A checked float64 copy of a dense matrix: the Problem never shares an array with its caller."""
+    a = check_array(value, name, ndim=2, shape=shape)
+    return a.copy() if isinstance(value, np.ndarray) and np.may_share_memory(a, value) else a
+
+
 def _check_sparse_prior(prior, name: str, validate: bool) -> sp.csr_matrix:
-    """A sparse prior as a canonical float64 CSR matrix, checked like a dense one."""
-    A = sp.csr_matrix(prior, dtype=np.float64)
-    A.sum_duplicates()
-    A.sort_indices()
+    """A sparse prior as a canonical float64 CSR copy, checked like a dense one."""
+    A = check_sparse_matrix(prior, name)  # structure first: scipy trusts it blindly
     if A.shape[0] != A.shape[1]:
         raise InputError(f"'{name}' must be square; got shape {A.shape} instead.")
-    if A.nnz and not np.all(np.isfinite(A.data)):
-        raise InputError(f"'{name}' contains non-finite values (NaN or inf).")
     if validate:
         scale = float(np.max(np.abs(A.data))) if A.nnz else 0.0
         asym = abs(A - A.T)
@@ -45,6 +48,15 @@ def _check_sparse_prior(prior, name: str, validate: bool) -> sp.csr_matrix:
 
         assemble(A, None).factor(name)  # raises NotPositiveDefiniteError
     return A
+
+
+def _check_part(value, name: str, shape: tuple[int, int]):
+    """``dynamics`` or ``network``: a checked copy of the prior's shape, sparse kept sparse."""
+    if not sp.issparse(value):
+        return _own_dense(_dense(value), name, shape=shape)
+    if tuple(value.shape) != shape:
+        raise InputError(f"'{name}' must have shape {shape}; got {tuple(value.shape)} instead.")
+    return check_sparse_matrix(value, name)
 
 
 @dataclass(frozen=True, eq=False)
@@ -88,33 +100,37 @@ class Problem:
     validate: bool = field(default=True, repr=False)
 
     def __post_init__(self) -> None:
+        if not isinstance(self.features, FeatureSet):
+            raise InputError(f"'features' must be a FeatureSet; got {type(self.features).__name__}.")
         if sp.issparse(self.prior):
+            shape = tuple(self.prior.shape)  # checked before any (n + 1,) array of a wrong n is made
+            if len(shape) != 2 or shape[0] != shape[1]:
+                raise InputError(f"'prior' must be square; got shape {shape} instead.")
+            if shape[0] != self.features.n:
+                self._dimension_error(shape[0])
             prior = _check_sparse_prior(self.prior, "prior", self.validate)
         else:
             prior = check_array(_dense(self.prior), "prior", ndim=2)
             if prior.shape[0] != prior.shape[1]:
                 raise InputError(f"'prior' must be square; got shape {prior.shape} instead.")
             if self.validate:
-                prior = check_symmetric(prior, "prior")
+                prior = check_symmetric(prior, "prior")  # a new array
                 check_positive_definite(prior, "prior")
+            elif isinstance(self.prior, np.ndarray) and np.may_share_memory(prior, self.prior):
+                prior = prior.copy()  # never share the caller's array
         object.__setattr__(self, "prior", prior)
-        if not isinstance(self.features, FeatureSet):
-            raise InputError(f"'features' must be a FeatureSet; got {type(self.features).__name__}.")
         if self.features.n != prior.shape[0]:
-            raise InputError(
-                f"The features live in dimension {self.features.n} but the prior is {prior.shape[0]} x "
-                f"{prior.shape[0]}; both must use n = 3 N (M + 1)."
-            )
+            self._dimension_error(prior.shape[0])
         for name in ("dynamics", "network"):
             v = getattr(self, name)
             if v is not None:
-                if sp.issparse(v):
-                    v = sp.csr_matrix(v, dtype=np.float64)
-                    if v.shape != prior.shape:
-                        raise InputError(f"'{name}' must have shape {prior.shape}; got {v.shape} instead.")
-                else:
-                    v = check_array(_dense(v), name, shape=prior.shape)
-                object.__setattr__(self, name, v)
+                object.__setattr__(self, name, _check_part(v, name, prior.shape))
+
+    def _dimension_error(self, n: int):
+        raise InputError(
+            f"The features live in dimension {self.features.n} but the prior is {n} x "
+            f"{n}; both must use n = 3 N (M + 1)."
+        )
 
     @property
     def n(self) -> int:
@@ -159,8 +175,14 @@ class Problem:
         return sp.csr_matrix(self.prior) + self.features.sum_sparse(selected, weights)
 
     def with_features(self, features: FeatureSet) -> "Problem":
-        """The same prior with other candidates."""
-        return replace(self, features=features, validate=False)
+        """The same prior with other candidates (the matrices are shared with ``self``, not copied)."""
+        if not isinstance(features, FeatureSet):
+            raise InputError(f"'features' must be a FeatureSet; got {type(features).__name__}.")
+        if features.n != self.n:
+            raise InputError(f"The features live in dimension {features.n} but the prior is {self.n} x {self.n}.")
+        new = copy.copy(self)
+        object.__setattr__(new, "features", features)
+        return new
 
     def with_prior(self, prior, network=None) -> "Problem":
         """The same candidates with another prior (e.g. another network term)."""
