@@ -298,3 +298,34 @@ def test_scipy_value_errors_become_input_errors(base):
     B.indptr[1] = B.indptr[2] + 5  # scipy's conversion raises a bare ValueError
     with pytest.raises(InputError, match="not a usable sparse matrix"):
         Problem(sp.csr_matrix(base.prior), base.features, dynamics=B)
+
+
+# --- one InputError for any non-Problem argument ------------------------------------------------
+
+import netfeat as nf  # noqa: E402
+from netfeat.selection import SELECTORS  # noqa: E402
+
+_PROBLEM_TAKERS = {
+    "leverage_scores": lambda x: nf.leverage_scores(x),
+    "certificate": lambda x: nf.certificate(x, [0]),
+    "save_problem": lambda x: nf.save_problem("never-written.npz", x),
+    "select": lambda x: nf.select(x, "greedy", 1),
+    **{f"{name}.select": (lambda x, c=cls: c().select(x, 1)) for name, cls in SELECTORS.items()},
+}
+
+
+@pytest.mark.parametrize("bad", ["abc", None, 3, [[1.0]], np.eye(2)])
+@pytest.mark.parametrize("call", sorted(_PROBLEM_TAKERS))
+def test_non_problem_argument_is_one_input_error(call, bad, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(InputError, match=r"needs a netfeat\.Problem; got \w+ instead"):
+        _PROBLEM_TAKERS[call](bad)
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("fn", [nf.logdet, nf.trace_inverse, nf.spectral, nf.all_measures])
+@pytest.mark.parametrize("bad,match", [("abc", "real numbers"), ([[1.0, 2.0, 3.0]], "square"),
+                                       (np.eye(2) * 1j, "real numbers"), ([[np.nan]], "non-finite")])
+def test_measures_refuse_text_complex_nan_and_non_square(fn, bad, match):
+    with pytest.raises(InputError, match=match):
+        fn(bad)

@@ -10,19 +10,28 @@ import numpy as np
 import scipy.linalg
 
 from ._linalg import spd_inverse, spd_logdet
+from ._validation import check_array
 from .errors import InputError
 
 __all__ = ["logdet", "trace_inverse", "spectral", "all_measures"]
 
 
+def _matrix(information) -> np.ndarray:
+    """A square finite float matrix, or an InputError (text, complex, NaN or a wrong shape)."""
+    H = check_array(information, "information", ndim=2)
+    if H.shape[0] != H.shape[1]:
+        raise InputError(f"'information' must be square; got shape {H.shape} instead.")
+    return H
+
+
 def logdet(information: np.ndarray) -> float:
     """``log det H`` (higher is better; the paper's entropy measure is its negative)."""
-    return spd_logdet(np.asarray(information, dtype=float))
+    return spd_logdet(_matrix(information))
 
 
 def trace_inverse(information: np.ndarray) -> float:
     """``Tr(H^-1)``, the total error variance (lower is better)."""
-    return float(np.trace(spd_inverse(np.asarray(information, dtype=float))))
+    return float(np.trace(spd_inverse(_matrix(information))))
 
 
 def _lambda_min(H: np.ndarray) -> float:
@@ -31,7 +40,7 @@ def _lambda_min(H: np.ndarray) -> float:
 
 def spectral(information: np.ndarray) -> float:
     """``lambda_max(H^-1) = 1 / lambda_min(H)``, the spectral norm of the covariance (lower is better)."""
-    lam = _lambda_min(np.asarray(information, dtype=float))
+    lam = _lambda_min(_matrix(information))
     if lam <= 0:
         raise InputError("The information matrix is not positive definite; its spectral measure is undefined.")
     return 1.0 / lam
@@ -39,5 +48,5 @@ def spectral(information: np.ndarray) -> float:
 
 def all_measures(information: np.ndarray) -> dict[str, float]:
     """The three measures as ``{"logdet", "trace_inverse", "spectral"}``."""
-    H = np.asarray(information, dtype=float)
+    H = _matrix(information)
     return {"logdet": logdet(H), "trace_inverse": trace_inverse(H), "spectral": spectral(H)}

@@ -36,7 +36,7 @@ from ._outputs import OutputError, check_output_file, describe_os_error
 from ._validation import check_csr_arrays
 from .errors import InputError, ProblemFileError
 from .features import FeatureSet
-from .problem import Problem
+from .problem import Problem, check_problem
 
 __all__ = ["save_problem", "load_problem", "FORMAT_VERSION", "SPARSE_FORMAT_VERSION", "SCENE_KEYS", "atomic_write"]
 
@@ -98,6 +98,7 @@ def _put_matrix(arrays: dict, key: str, value) -> None:
 
 def save_problem(path: str | os.PathLike, problem: Problem) -> Path:
     """Write ``problem`` as a ``netfeat-problem-v1`` .npz file, or v2 when its prior is sparse (atomically)."""
+    check_problem(problem, "save_problem")
     fs = problem.features
     assert fs.ids is not None  # FeatureSet always sets ids
     arrays: dict[str, np.ndarray | np.generic] = {

@@ -19,7 +19,7 @@ from ._validation import SYM_RTOL, check_array, check_positive_definite, check_s
 from .errors import InputError
 from .features import FeatureSet
 
-__all__ = ["Problem"]
+__all__ = ["Problem", "check_problem"]
 
 
 def _dense(a):
@@ -187,3 +187,15 @@ class Problem:
     def with_prior(self, prior, network=None) -> "Problem":
         """The same candidates with another prior (e.g. another network term)."""
         return replace(self, prior=prior, network=network, validate=True)
+
+
+def check_problem(value: Any, where: str) -> Problem:
+    """``value`` if it is a :class:`Problem`, else one :class:`InputError` naming ``where`` and the type.
+
+    Every public function that takes a problem starts here, so ``leverage_scores("abc")`` is an
+    ``InputError``, not an ``AttributeError`` from deep inside.
+    """
+    if not isinstance(value, Problem):
+        raise InputError(f"{where} needs a netfeat.Problem; got {type(value).__name__} instead. Build one with "
+                         "Problem(prior, features), random_problem(...) or load_problem(path).")
+    return value

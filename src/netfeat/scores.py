@@ -27,7 +27,7 @@ import scipy.sparse as sp
 from ._linalg import flat_block_index, spd_inverse
 from ._validation import RandomLike, check_float, check_int, check_random_state
 from .errors import InputError
-from .problem import Problem
+from .problem import Problem, check_problem
 
 __all__ = ["LeverageScores", "leverage_scores", "choose_solver", "SOLVERS", "DEFAULT_SKETCH_SIZE", "sample_count", "certificate"]
 
@@ -147,6 +147,7 @@ def leverage_scores(problem: Problem, solver: str = "auto", sketch_size: int | N
     >>> bool(abs(leverage_scores(p, solver="sparse").r - s.r).max() < 1e-9)
     True
     """
+    check_problem(problem, "leverage_scores")
     if solver not in SOLVERS:
         raise InputError(f"Unknown solver {solver!r}; choose one of {', '.join(SOLVERS)}.")
     if sketch_size is not None:
@@ -291,6 +292,7 @@ def certificate(problem: Problem, selected, weights=None, full_information: np.n
     selection keeps all the information of the candidates in every direction.
     ``selected_information``: ``H(Phi)`` of a sparse problem when the caller has built it already.
     """
+    check_problem(problem, "certificate")
     if problem.is_sparse and full_information is None:
         return _sparse_certificate(problem, selected, weights, selected_information)
     HT = problem.information(None) if full_information is None else full_information

@@ -13,7 +13,7 @@ import numpy as np
 from .._validation import check_int
 from ..errors import InputError, NotPositiveDefiniteError
 from ..measures import all_measures
-from ..problem import Problem
+from ..problem import Problem, check_problem
 from ..scores import certificate
 
 __all__ = ["Selection", "Selector", "check_budget", "TIE_RTOL", "pick_best"]
@@ -61,7 +61,8 @@ def check_budget(budget: int | None, problem: Problem, allow_none: Literal[False
 @overload
 def check_budget(budget: int | None, problem: Problem, allow_none: bool) -> int | None: ...
 def check_budget(budget: int | None, problem: Problem, allow_none: bool = False) -> int | None:
-    """Validate a budget ``k`` in ``[1, m]``."""
+    """Validate a budget ``k`` in ``[1, m]`` (and that ``problem`` is a :class:`Problem`: every selector starts here)."""
+    check_problem(problem, "select")
     if budget is None:
         if allow_none:
             return None
