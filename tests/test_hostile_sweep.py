@@ -53,3 +53,81 @@ def test_sweep_budget_above_candidates_is_refused(tmp_path):
     cfg = {"seeds": 2, "scenario": {**CFG["scenario"], "budget": 500}}
     with pytest.raises(ConfigError, match="'budget' = 500 is larger than the"):
         sweep(cfg, out=tmp_path, workers=1, progress=False)
+
+
+# --- comm_range = inf in a grid; SQLite errors are one line; a refused sweep leaves no table ----
+
+from netfeat.errors import ResultsTableError  # noqa: E402
+from netfeat.experiments.sweep_config import _canonical  # noqa: E402
+from netfeat.experiments.sweep_table import ResultsTable  # noqa: E402
+
+
+def test_canonical_json_writes_inf_and_leaves_finite_configs_as_they_were():
+    assert _canonical({"b": [2.5, float("inf")], "a": 1.0}) == '{"a":1.0,"b":[2.5,"inf"]}'
+    assert _canonical({"x": -float("inf")}) == '{"x":"-inf"}'
+    with pytest.raises(ValueError):
+        _canonical({"x": float("nan")})
+
+
+def test_sweep_over_comm_range_inf_runs_and_reports(tmp_path):
+    cfg = {"seeds": 1, "scenario": CFG["scenario"], "grid": {"comm_range": [2.5, float("inf")]}}
+    out = sweep(cfg, out=tmp_path / "s", workers=1, progress=False)
+    assert (out.total, out.ran, out.failed) == (2, 2, 0)
+    assert len(sweep_report(tmp_path / "s").rows) == 2
+
+
+def test_refused_sweep_leaves_no_table_behind(tmp_path):
+    cfg = {"seeds": 2, "scenario": {**CFG["scenario"], "budget": 500}}
+    with pytest.raises(ConfigError, match="larger than the"):
+        sweep(cfg, out=tmp_path / "new", workers=1, progress=False)
+    assert not (tmp_path / "new").exists()
+    (tmp_path / "old").mkdir()
+    with pytest.raises(ConfigError):
+        sweep(cfg, out=tmp_path / "old", workers=1, progress=False)
+    assert not list((tmp_path / "old").iterdir())
+
+
+def _fill_disk_after_first_record(monkeypatch):
+    real = ResultsTable.record
+
+    def record(self, sc, rec):
+        real(self, sc, rec)
+        pages = self.conn.execute("PRAGMA page_count").fetchone()[0]
+        self.conn.execute(f"PRAGMA max_page_count = {pages}")  # SQLite's own "database or disk is full"
+
+    monkeypatch.setattr(ResultsTable, "record", record)
+
+
+def test_disk_full_during_a_sweep_is_one_line_and_keeps_the_recorded_trials(tmp_path, monkeypatch, capsys):
+    _fill_disk_after_first_record(monkeypatch)
+    cfg = tmp_path / "s.toml"
+    cfg.write_text("seeds = 4\n[scenario]\nrobots = 4\nhorizon = 4\nsteps = 6\nlandmarks = 60\nbudget = 3\n")
+    with pytest.raises(ResultsTableError, match=r"disk is full.* trial\(s\) recorded by this run are kept"):
+        sweep(str(cfg), out=tmp_path / "api", workers=1, progress=False)
+    assert main(["sweep", "--config", str(cfg), "--out", str(tmp_path / "cli"), "--workers", "1",
+                 "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err and "disk is full" in err
+    kept = int(err.split(" trial(s) recorded")[0].rsplit(" ", 1)[1])
+    assert 1 <= kept < 4
+    monkeypatch.undo()
+    again = sweep(str(cfg), out=tmp_path / "cli", workers=1, progress=False)  # resumes
+    assert (again.skipped, again.ran, again.failed) == (kept, 4 - kept, 0)
+
+
+def test_scribbled_table_page_is_one_line_even_with_skip_bad(tmp_path, capsys):
+    d = tmp_path / "s"
+    sweep(CFG, out=d, workers=1, progress=False)
+    con = sqlite3.connect(d / "results.sqlite")
+    con.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+    page, count = (con.execute(f"PRAGMA {k}").fetchone()[0] for k in ("page_size", "page_count"))
+    con.close()
+    data = bytearray((d / "results.sqlite").read_bytes())
+    for p in range(2, count):  # every page header but the first two
+        data[p * page:p * page + 64] = b"\xab" * 64
+    (d / "results.sqlite").write_bytes(bytes(data))
+    for flags in ([], ["--skip-bad"]):
+        assert main(["sweep", "--report", str(d), "--no-figures", *flags]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "Traceback" not in err and "cannot be read" in err
+    assert not (d / "summary.csv").exists() and not (d / "summary.md").exists()

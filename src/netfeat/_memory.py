@@ -23,7 +23,7 @@ import numpy as np
 from .errors import InputError
 
 __all__ = ["MemoryRequestError", "available_bytes", "check_fits", "format_bytes", "npz_array_bytes",
-           "dense_problem_bytes"]
+           "dense_problem_bytes", "check_scores_memory"]
 
 
 class MemoryRequestError(InputError):
@@ -32,9 +32,10 @@ class MemoryRequestError(InputError):
 
 def format_bytes(n: float) -> str:
     """``28776591360`` -> ``'26.8 GiB'`` (binary units)."""
-    for unit, scale in (("TiB", 2**40), ("GiB", 2**30), ("MiB", 2**20), ("KiB", 2**10)):
+    for unit, scale in (("EiB", 2**60), ("PiB", 2**50), ("TiB", 2**40), ("GiB", 2**30), ("MiB", 2**20),
+                        ("KiB", 2**10)):
         if n >= scale:
-            return f"{n / scale:.3g} {unit}" if n / scale < 100 else f"{n / scale:.0f} {unit}"
+            return f"{n / scale:.3g} {unit}" if not 100 <= n / scale < 1e6 else f"{n / scale:.0f} {unit}"
     return f"{int(n)} B"
 
 
@@ -89,6 +90,30 @@ def check_fits(nbytes: float, what: str, hint: str = "") -> None:
 def dense_problem_bytes(n: int, copies: int = 3) -> int:
     """Bytes of ``copies`` dense (n, n) float64 matrices (a problem's prior, ``H_bar`` and network term)."""
     return copies * 8 * int(n) * int(n)
+
+
+#: (n, k) float64 arrays the sketch holds at its peak: the probes Q^T, their band-ordered copy Z,
+#: W^T = L^-T Q^T and H_tilde W^T.
+SKETCH_PROBE_COPIES = 4
+
+
+def check_scores_memory(n: int, solver: str, sketch_size: int | None, sparse: bool) -> None:
+    """Refuse leverage scores whose dense matrices or sketch probes cannot fit, before any is made.
+
+    * ``"dense"``: ``H(Theta)`` as one dense (n, n) float64 copy inverted in place, plus the dense
+      copy of a sparse prior (``dense_prior``): one or two (n, n) arrays.
+    * ``"sketch"``: :data:`SKETCH_PROBE_COPIES` (n, k) float64 arrays (the band factor comes on top).
+    """
+    if solver == "dense":
+        copies = 2 if sparse else 1
+        check_fits(dense_problem_bytes(n, copies),
+                   f"The dense solver on n = {n} states ({copies} dense ({n}, {n}) float64 "
+                   f"{'copies' if copies > 1 else 'copy'} of H(Theta){' and the sparse prior' if sparse else ''})",
+                   "Use --solver sparse or sketch (solver='sparse' or 'sketch').")
+    elif solver == "sketch" and sketch_size is not None:
+        check_fits(SKETCH_PROBE_COPIES * 8 * int(n) * int(sketch_size),
+                   f"The sketch with k = {sketch_size} probes on n = {n} states ({SKETCH_PROBE_COPIES} ({n}, "
+                   f"{sketch_size}) float64 arrays)", "Lower --sketch-size (sketch_size; default 64).")
 
 
 def npz_array_bytes(path: str | os.PathLike) -> dict[str, int]:

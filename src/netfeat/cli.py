@@ -75,6 +75,8 @@ def _cmd_select(a: argparse.Namespace) -> int:
     from .selection import SELECTORS, get_selector, selector_options
 
     problem = load_problem(a.file)
+    if a.hops is not None:
+        _check_hops(a.hops, problem)
     options = selector_options(SELECTORS[a.method])
     params: dict[str, Any] = {"measure": a.measure} if "measure" in options else {}
     for name, value in (("draws", a.draws), ("reweight", a.reweight or None), ("epsilon", a.epsilon), ("hops", a.hops),
@@ -106,6 +108,20 @@ def _cmd_select(a: argparse.Namespace) -> int:
             print(f"{k:<14} {before[k]:14.6g} {sel.measures[k]:14.6g}")
         print(f"certificate lambda_min(H(Theta)^-1/2 H(Phi) H(Theta)^-1/2) = {sel.certificate:.6g}")
     return 0
+
+
+def _check_hops(hops: int, problem) -> None:
+    """``--hops`` in [1, N]: more hops than the link graph's diameter (at most N - 1) change nothing,
+    and the neighbourhood search is linear in hops."""
+    from ._validation import check_int
+
+    pos = (problem.scene or {}).get("positions")
+    robots = int(np.shape(pos)[1]) if pos is not None and np.ndim(pos) == 3 else max(1, problem.n // 3)
+    try:
+        check_int(hops, "hops", low=1, high=max(1, robots))
+    except NetfeatError as exc:
+        raise NetfeatError(f"{exc} A team of {robots} robots has a link graph of diameter at most {robots - 1}; "
+                           "more hops change nothing.") from None
 
 
 def _add_solver_arguments(p: argparse.ArgumentParser) -> None:

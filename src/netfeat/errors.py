@@ -14,6 +14,7 @@ __all__ = [
     "NotPositiveDefiniteError",
     "ProblemFileError",
     "ConfigError",
+    "ResultsTableError",
 ]
 
 
@@ -35,3 +36,7 @@ class ProblemFileError(InputError):
 
 class ConfigError(InputError):
     """A scenario, run or sweep configuration is invalid."""
+
+
+class ResultsTableError(InputError):
+    """A sweep's SQLite results table cannot be written (a full disk) or read (a damaged page)."""

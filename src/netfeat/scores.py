@@ -25,6 +25,7 @@ import scipy.linalg
 import scipy.sparse as sp
 
 from ._linalg import flat_block_index, spd_inverse
+from ._memory import check_scores_memory
 from ._validation import RandomLike, check_float, check_int, check_random_state
 from .errors import InputError
 from .problem import Problem, check_problem
@@ -161,6 +162,7 @@ def leverage_scores(problem: Problem, solver: str = "auto", sketch_size: int | N
         if problem.n >= AUTO_DENSE_MAX_N:
             order = problem_ordering(problem)
         solver = choose_solver(problem, order)
+    check_scores_memory(problem.n, solver, DEFAULT_SKETCH_SIZE if sketch_size is None else sketch_size, problem.is_sparse)
     if solver == "dense":
         r = _dense_scores(problem)
         return LeverageScores(r=r, pi=r / problem.n, n=problem.n, solver="dense")

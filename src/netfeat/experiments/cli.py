@@ -25,7 +25,7 @@ def run_command(a: argparse.Namespace) -> int:
 
     from .._outputs import check_output_folder
     from .config import load_config
-    from .run import run_case_study, stale_partials, write_run
+    from .run import check_plan_fits, run_case_study, stale_partials, write_run
 
     check_output_folder(a.out)  # before the trials run, not after
     for note in stale_partials(a.out):
@@ -38,6 +38,7 @@ def run_command(a: argparse.Namespace) -> int:
         over["workers"] = a.workers
     if over:
         cfg = dataclasses.replace(cfg, **over)
+    check_plan_fits(cfg)  # before the plan below is made
     t0 = time.perf_counter()
     n_trials = len(cfg.trials()) + len(cfg.world_trials())  # run.worlds adds trials
     bar = None

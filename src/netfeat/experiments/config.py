@@ -69,7 +69,7 @@ class RunConfig:
         if not self.methods:
             raise ConfigError("The 'run.methods' list must not be empty.")
         for m in list(self.methods) + [self.connectivity_method]:
-            if m not in SELECTORS:
+            if not isinstance(m, str) or m not in SELECTORS:  # a list entry is unhashable: check the type first
                 raise ConfigError(f"Unknown method '{m}' in 'run.methods'/'run.connectivity_method'; choose from {', '.join(SELECTORS)}.")
         if not self.betas:
             raise ConfigError("The 'run.betas' list must not be empty.")
@@ -233,6 +233,11 @@ def read_toml(path: str | os.PathLike, what: str = "Config file") -> dict[str, A
         return tomllib.loads(p.read_text())
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"'{p}' is not valid TOML: {exc}.") from None
+    except RecursionError:  # tomllib parses nested arrays recursively: a 3,000-line traceback before
+        raise ConfigError(f"'{p}' nests arrays or tables too deeply for a config (thousands of levels); "
+                          "netfeat configs hold flat lists of values.") from None
+    except OSError as exc:
+        raise ConfigError(f"{what} '{p}' cannot be read: {exc.strerror or exc}.") from None
 
 
 def dump_config(config: RunConfig) -> str:

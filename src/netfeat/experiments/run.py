@@ -191,6 +191,31 @@ class RunOutput:
     results: list[TrialResult]
 
 
+#: Memory per trial of a run, kept until the summary: its planned scenario (about 0.3 KiB) and its
+#: TrialResult (pickled 33 KiB at 40 steps, so about 0.85 KiB a step).  An upper estimate, used
+#: only to refuse a plan too large to hold.
+TRIAL_BYTES = 4096
+TRIAL_BYTES_PER_STEP = 1024
+
+
+def planned_trials_bound(config: RunConfig) -> int:
+    """An upper bound on ``len(config.trials()) + len(config.world_trials())``, counted without planning."""
+    per_seed = len(config.methods) + len(config.betas) + (4 if config.corollary else 0)
+    worlds = sum(1 for w in config.worlds if w != config.world_label)
+    return config.seeds * (per_seed + worlds * (len(config.methods) + len(config.betas)))
+
+
+def check_plan_fits(config: RunConfig) -> None:
+    """Refuse a run whose planned trials and their results cannot be held in memory, before planning them."""
+    from .._memory import check_fits
+
+    trials = planned_trials_bound(config)
+    per = TRIAL_BYTES + TRIAL_BYTES_PER_STEP * config.scenario.steps
+    check_fits(trials * per, f"A run of up to {trials} trials ({config.seeds} seeds x {len(config.methods)} methods "
+               f"and {len(config.betas)} betas, {config.scenario.steps} steps each, all results kept for the summary)",
+               "Lower 'seeds' (--seeds) or the 'run.betas' list, or use 'netfeat sweep', which keeps its results on disk.")
+
+
 def check_budget_fits(config: RunConfig) -> None:
     """Refuse a budget larger than the candidates of the first planning step."""
     from .casestudy import problem_at
@@ -209,6 +234,7 @@ def run_case_study(config: RunConfig, progress: Callable[[int, int], None] | Non
 
     ``progress(done, total)`` is called as trials finish.
     """
+    check_plan_fits(config)
     check_budget_fits(config)
     t0 = time.perf_counter()
     main = config.trials()

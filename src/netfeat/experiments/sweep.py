@@ -21,6 +21,7 @@ this run, which the next run retries).
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 import traceback
@@ -29,7 +30,7 @@ from pathlib import Path
 from typing import Any, Iterator
 
 from .._version import __version__
-from ..errors import ConfigError, InputError
+from ..errors import ConfigError, InputError, ResultsTableError
 from ..plotting.bins import HIST_BINS as PI_BINS
 from ..scenarios.paper import PaperScenario
 from .executor import dask_client, run_dask, run_local
@@ -182,29 +183,86 @@ def sweep(config: SweepConfig | dict | str | os.PathLike, client=None, *, out: s
     folder = Path(out)
     if folder.exists() and not folder.is_dir():
         raise InputError(f"--out '{folder}' exists and is not a folder.")
-    folder.mkdir(parents=True, exist_ok=True)
-    with exclusive(folder), ResultsTable(folder, cfg) as table:
-        done = table.status()
-        pending = [sc for sc in trials if done.get(trial_id(sc)) != "ok"]
-        _check_budgets(pending)
-        skipped = len(trials) - len(pending)
-        own_client = None
-        if pending and client is None and scheduler is not None:
-            own_client = client = dask_client(scheduler)
-        try:
-            if not pending:
-                results: Iterator = iter(())
-            elif client is not None:
-                results = _dask(pending, client)
-            else:
-                results = _local(pending, workers or os.cpu_count() or 1)
-            ran = _collect(results, table, len(pending), skipped, progress)
-        finally:
-            if own_client is not None:
-                own_client.close()
-        failed = sum(1 for s in table.status().values() if s == "failed")
+    made_folder, new_table = not folder.exists(), not (folder / RESULTS_FILE).exists()
+    if new_table:
+        _check_budgets(trials)  # a refusal before the table exists leaves nothing behind
+    recorded = [0]
+    try:
+        with table_errors(folder / RESULTS_FILE, recorded):
+            folder.mkdir(parents=True, exist_ok=True)
+            with exclusive(folder), ResultsTable(folder, cfg) as table:
+                skipped, ran = _run_pending(table, trials, client, scheduler, workers, progress, recorded)
+                failed = sum(1 for s in table.status().values() if s == "failed")
+    except BaseException:
+        if new_table and not recorded[0]:
+            _remove_new_table(folder, made_folder)
+        raise
     return SweepOutcome(folder=folder, total=len(trials), skipped=skipped, ran=ran, failed=failed,
                         elapsed=time.perf_counter() - t0)
+
+
+def _run_pending(table: ResultsTable, trials: list[PaperScenario], client, scheduler, workers, progress: bool,
+                 recorded: list[int]) -> tuple[int, int]:
+    """Run the trials not yet ok in ``table``; returns (skipped, ran)."""
+    done = table.status()
+    pending = [sc for sc in trials if done.get(trial_id(sc)) != "ok"]
+    _check_budgets(pending)
+    skipped = len(trials) - len(pending)
+    own_client = None
+    if pending and client is None and scheduler is not None:
+        own_client = client = dask_client(scheduler)
+    try:
+        if not pending:
+            results: Iterator = iter(())
+        elif client is not None:
+            results = _dask(pending, client)
+        else:
+            results = _local(pending, workers or os.cpu_count() or 1)
+        ran = _collect(results, table, len(pending), skipped, progress, recorded)
+    finally:
+        if own_client is not None:
+            own_client.close()
+    return skipped, ran
+
+
+@contextlib.contextmanager
+def table_errors(path: Path, recorded: list[int] | None = None, reading: bool = False) -> Iterator[None]:
+    """Turn an SQLite error on the results table into one :class:`~netfeat.errors.ResultsTableError` line.
+
+    Writing (a full disk): the trials already recorded are kept, each in its own transaction, and
+    rerunning the command resumes.  Reading (``reading``: a damaged page of the file): ``--skip-bad``
+    leaves out unreadable rows, but a damaged page is below the rows.
+    """
+    import sqlite3
+
+    try:
+        yield
+    except sqlite3.Error as exc:
+        why = " ".join(str(exc).split()) or type(exc).__name__
+        if reading:
+            raise ResultsTableError(
+                f"'{path}' cannot be read (SQLite: {why}): the file is damaged below the rows, which --skip-bad "
+                f"cannot skip. Recover what is left with `sqlite3 {path} .recover`, or rerun the sweep into a new "
+                "--out folder.") from None
+        kept = f"the {recorded[0]} trial(s) recorded by this run are kept; " if recorded else ""
+        raise ResultsTableError(f"'{path}' cannot be written (SQLite: {why}); {kept}free space (or fix the file) "
+                                "and rerun the same command to resume.") from None
+
+
+def _remove_new_table(folder: Path, made_folder: bool) -> None:
+    """Remove a results table this call created before it recorded any trial (and its folder if new)."""
+    for name in (RESULTS_FILE, RESULTS_FILE + "-wal", RESULTS_FILE + "-shm", RESULTS_FILE + "-journal", ".sweep.lock"):
+        try:
+            (folder / name).unlink()
+        except FileNotFoundError:
+            pass
+        except OSError:
+            return
+    if made_folder:
+        try:
+            folder.rmdir()
+        except OSError:
+            pass
 
 
 def _check_budgets(pending: list[PaperScenario]) -> None:
@@ -231,7 +289,7 @@ def _check_budgets(pending: list[PaperScenario]) -> None:
 
 
 def _collect(results: Iterator[tuple[PaperScenario, dict]], table: ResultsTable, n: int, skipped: int,
-             progress: bool) -> int:
+             progress: bool, recorded: list[int]) -> int:
     bar = None
     if progress and n:
         import sys
@@ -244,6 +302,7 @@ def _collect(results: Iterator[tuple[PaperScenario, dict]], table: ResultsTable,
     try:
         for sc, rec in results:
             table.record(sc, rec)
+            recorded[0] += 1
             ran += 1
             failed += rec["status"] == "failed"
             if bar is not None:

@@ -35,9 +35,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run_command(a: argparse.Namespace) -> int:
     if a.report is not None:
+        from pathlib import Path
+
+        from .sweep import RESULTS_FILE, table_errors
         from .sweep_report import write_report
 
-        rep = write_report(a.report, figures=not a.no_figures, skip_bad=a.skip_bad)
+        with table_errors(Path(a.report) / RESULTS_FILE, reading=True):
+            rep = write_report(a.report, figures=not a.no_figures, skip_bad=a.skip_bad)
         if rep.skipped:
             print(f"netfeat: skipped {len(rep.skipped)} unreadable row(s): "
                   + ", ".join(f"trial {t} ({c})" for t, c, _ in rep.skipped[:5])

@@ -33,6 +33,7 @@ import dataclasses
 import hashlib
 import itertools
 import json
+import math
 import os
 from dataclasses import dataclass, field
 from typing import Any
@@ -50,8 +51,21 @@ _FIELDS = {f.name: f for f in dataclasses.fields(PaperScenario)}
 _DEFAULTS = dataclasses.asdict(PaperScenario())
 
 
+def _json_safe(obj: Any) -> Any:
+    """``obj`` with every infinite float as the string ``"inf"`` or ``"-inf"`` (JSON has no infinity)."""
+    if isinstance(obj, float) and math.isinf(obj):
+        return "inf" if obj > 0 else "-inf"
+    if isinstance(obj, dict):
+        return {k: _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_safe(v) for v in obj]
+    return obj
+
+
 def _canonical(obj: Any) -> str:
-    return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    """Canonical JSON (sorted keys, no spaces); an infinite value (``comm_range = inf``) is written as
+    the string ``"inf"``.  Finite configs are written exactly as before, so their ids are unchanged."""
+    return json.dumps(_json_safe(obj), sort_keys=True, separators=(",", ":"), allow_nan=False)
 
 
 def trial_params(sc: PaperScenario) -> dict[str, Any]:
@@ -156,6 +170,10 @@ def sweep_from_dict(data: dict[str, Any]) -> SweepConfig:
     seeds = _seeds(data.get("seeds", 1), scenario, "seed" in sc_data, combos)
     cfg = SweepConfig(scenario=scenario, grid=tuple(grid), seeds=seeds, base=base)
     cfg.trials()  # validates every combination (PaperScenario raises ConfigError naming the parameter)
+    try:
+        _canonical(cfg.to_dict())  # what the table stores: checked before anything is written
+    except ValueError as exc:
+        raise ConfigError(f"The sweep config cannot be stored as JSON ({exc}); remove NaN values.") from None
     return cfg
 
 

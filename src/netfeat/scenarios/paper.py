@@ -172,7 +172,9 @@ class PaperScenario:
             check_float(self.landmark_margin, "landmark_margin", low=0.0)
             check_float(self.fov_deg, "fov_deg", low=0.0, high=180.0, low_open=True, high_open=True)
             check_comm_range(self.comm_range)
-            check_int(self.hops, "hops", low=1)
+            # More hops than the link graph's diameter (at most robots - 1) change nothing; the bound keeps
+            # the neighbourhood search finite (its cost is linear in hops).
+            check_int(self.hops, "hops", low=1, high=max(1, int(self.robots)))
         except InputError as exc:
             raise ConfigError(str(exc)) from None
         for name in ("coherent_sampling", "lazy_greedy"):

@@ -59,7 +59,7 @@ def random_scene(
     L = check_int(landmarks, "landmarks", low=0)
     speed = check_float(speed, "speed", low=0.0)
     max_range = check_float(max_range, "max_range", low=0.0, low_open=True)  # finite: it sizes the landmark box
-    _check_memory(N, M, L)
+    _check_memory(N, M, 0)
     g = check_random_state(rng)
     heading = g.uniform(0, 2 * np.pi)
     fwd = np.array([np.cos(heading), np.sin(heading), 0.0])
@@ -78,10 +78,10 @@ def random_scene(
     h = np.arctan2(vel[..., 1], vel[..., 0]) + yaw
     look = np.stack([np.cos(h) * np.cos(pitch), np.sin(h) * np.cos(pitch), np.broadcast_to(np.sin(pitch), h.shape)], axis=-1)
     rot = camera_looking_along(look)
+    frame = None
     if landmarks_per_robot is None:
         lo = pos.reshape(-1, 3).min(axis=0) - [max_range / 2, max_range / 2, 2.0]
         hi = pos.reshape(-1, 3).max(axis=0) + [max_range / 2, max_range / 2, 2.0]
-        lm = g.uniform(lo, hi, (L, 3))
     else:
         # The box in the formation's frame (side, forward, up): its area grows like N, so the
         # density is constant (an axis-aligned box of a diagonal formation grows like N^2).
@@ -89,7 +89,8 @@ def random_scene(
         local = pos.reshape(-1, 3) @ frame.T
         lo = local.min(axis=0) - [max_range / 2, max_range / 2, 2.0]
         hi = local.max(axis=0) + [max_range / 2, max_range / 2, 2.0]
-        lm = g.uniform(lo, hi, (L, 3)) @ frame
+    _check_memory(N, M, L, _landmark_bytes(pos, rot, lo, hi, frame, fov_deg, max_range, L))
+    lm = g.uniform(lo, hi, (L, 3)) if frame is None else g.uniform(lo, hi, (L, 3)) @ frame
     return Scene(
         min_link_weight=DEFAULT_MIN_LINK_WEIGHT if min_link_weight is None else min_link_weight,
         positions=pos,
@@ -108,26 +109,84 @@ def random_scene(
     )
 
 
-def _check_memory(N: int, M: int, L: int) -> None:
+def _check_memory(N: int, M: int, L: int, per_landmark: float = 0.0) -> None:
     """Refuse a scene whose problem cannot fit, before anything is allocated.
 
     Below :data:`~netfeat.scenarios.scene.SPARSE_PRIOR_MIN_N` states ``build_problem`` makes the
-    dense (n, n) ``H_bar``, network term and prior (three float64 matrices, n = 3 N (M + 1)) and the
-    (L, M+1, N) visibility; above it the prior is sparse and the scores work on a band of the
-    team's width, so the estimate is :data:`SPARSE_BYTES_PER_STATE` per state (measured).
+    dense (n, n) ``H_bar``, network term and prior (three float64 matrices, n = 3 N (M + 1)); above
+    it the prior is sparse and the scores work on a band of the team's width, so the estimate is
+    :data:`SPARSE_BYTES_PER_STATE` per state (measured).  ``L`` landmarks add ``per_landmark``
+    bytes each (:func:`_landmark_bytes`), added to the dense figure and compared with the sparse
+    one (which was measured with its scene's blocks).
     """
     from .._memory import check_fits, dense_problem_bytes
     from .scene import SPARSE_PRIOR_MIN_N
 
     n = 3 * N * (M + 1)
+    lm = f" and {L} landmarks" if L else ""
     if n < SPARSE_PRIOR_MIN_N:
-        check_fits(dense_problem_bytes(n) + L * (M + 1) * N,
-                   f"A random scene with {N} robots and horizon {M} (three dense ({n}, {n}) float64 matrices)",
-                   "Lower --robots or --horizon.")
+        what = f"three dense ({n}, {n}) float64 matrices"
+        nbytes = dense_problem_bytes(n) + L * per_landmark
     else:
-        check_fits(SPARSE_BYTES_PER_STATE * n,
-                   f"A random scene with {N} robots and horizon {M} (a sparse problem of {n} states)",
-                   "Lower --robots or --horizon.")
+        # The measured per-state figure includes the H^f blocks of its scene: the larger of the two.
+        what = f"a sparse problem of {n} states"
+        nbytes = max(SPARSE_BYTES_PER_STATE * n, L * per_landmark)
+    if L:
+        what += f", landmark arrays, visibility and H^f blocks of about {per_landmark / 1e3:.3g} kB per landmark"
+    check_fits(nbytes, f"A random scene with {N} robots, horizon {M}{lm} ({what})",
+               "Lower --landmarks, --robots or --horizon." if L else "Lower --robots or --horizon.")
+
+
+#: A pilot of this many landmarks, drawn with their own fixed seed from the scene's box, gives the
+#: expected number of cameras within range of a landmark and seeing it (the random scene's draws
+#: are untouched).
+PILOT_LANDMARKS = 256
+#: Bytes per landmark independent of the views: its (3,) float64 position, the uniform draw's
+#: temporaries, the cKDTree's copy and index, the kept landmark in the scene dict (5 x 24 + 16).
+LANDMARK_BYTES = 136
+#: Bytes per (landmark, camera) entry of the dense visibility test (an (L, K, N, 3) difference,
+#: distances, cosines and masks: 24 + 8 + 8 + 8), used when L K N <= DENSE_VISIBILITY_MAX.
+DENSE_VISIBILITY_BYTES = 48
+#: Bytes per (landmark, camera) pair within range on the cKDTree path: the distance matrix
+#: (24), int64 copies of its indices (16), differences (24), distances, cosines, masks and sorts.
+PAIR_BYTES = 112
+#: Bytes per entry of an H^f block (8 (3 o)^2 for o views): the block, its copy in the size
+#: groups, and the temporaries of feature_information (measured 2.5 x 8 at L = 200,000).
+BLOCK_ENTRY_BYTES = 24
+
+
+def _landmark_bytes(pos, rot, lo, hi, frame, fov_deg: float, max_range: float, L: int) -> float:
+    """Expected peak bytes per landmark of ``build_problem`` and writing its file, from a pilot.
+
+    The pilot's landmarks come from the same box as the scene's; for each, the cameras within
+    range (the cKDTree's pairs) and those that see it (its H^f block is ``3 o x 3 o``) are
+    counted with the tests of :func:`~netfeat.models.vision.visibility`, in chunks.
+    """
+    from ..models.vision import camera_centres
+    from .scene import DENSE_VISIBILITY_MAX
+
+    if L == 0:
+        return 0.0
+    K, N = pos.shape[:2]
+    pilot = np.random.default_rng(0).uniform(lo, hi, (min(L, PILOT_LANDMARKS), 3))
+    if frame is not None:
+        pilot = pilot @ frame
+    cams = camera_centres(pos, rot, np.zeros((N, 3))).reshape(-1, 3)
+    axis = rot[..., :, 2].reshape(-1, 3)
+    cos_half = np.cos(np.deg2rad(check_float(fov_deg, "fov_deg", low=0.0, high=180.0) / 2))
+    near, seen = np.zeros(len(pilot)), np.zeros(len(pilot))
+    step = max(1, 2_000_000 // len(cams))  # at most 2e6 (landmark, camera) entries at a time
+    for a in range(0, len(pilot), step):
+        d = pilot[a:a + step, None, :] - cams[None]
+        dist = np.linalg.norm(d, axis=-1)
+        in_range = (dist <= max_range) & (dist > 0)
+        cos = np.einsum("lca,ca->lc", d, axis) / np.maximum(dist, 1e-300)
+        near[a:a + step] = in_range.sum(axis=1)
+        seen[a:a + step] = (in_range & (cos >= cos_half)).sum(axis=1)
+    dense = L * K * N <= DENSE_VISIBILITY_MAX
+    vis = DENSE_VISIBILITY_BYTES * K * N if dense else PAIR_BYTES * float(near.mean())
+    blocks = BLOCK_ENTRY_BYTES * float(np.mean(np.where(seen >= 2, (3 * seen) ** 2, 0.0)))
+    return LANDMARK_BYTES + vis + blocks
 
 
 #: Memory per state of a sparse problem built and scored: the measured peak of `netfeat problem
