@@ -329,3 +329,65 @@ def test_non_problem_argument_is_one_input_error(call, bad, tmp_path, monkeypatc
 def test_measures_refuse_text_complex_nan_and_non_square(fn, bad, match):
     with pytest.raises(InputError, match=match):
         fn(bad)
+
+
+# --- extreme noise, a broken GTSAM install, greedy at extreme scales -----------------------------
+
+from netfeat.errors import ConfigError  # noqa: E402
+
+
+@pytest.mark.parametrize("sigma", [1e-300, 1e-7, 0.0])
+def test_sigma_angle_below_a_thousandth_of_a_pixel_is_refused(sigma):
+    from netfeat.scenarios.paper import PaperScenario
+
+    with pytest.raises(ConfigError, match=r"'sigma_angle' parameter must be in the range \[1e-06"):
+        PaperScenario(world="nonlinear", sigma_angle=sigma)
+    assert PaperScenario(world="nonlinear", sigma_angle=1e-6).sigma_angle == 1e-6
+
+
+def test_filter_weight_of_a_tiny_sigma_angle_is_an_input_error_not_overflow():
+    from netfeat.estimation.measurements import bearing_weight
+
+    assert bearing_weight(0.5) == 4.0
+    with pytest.raises(InputError, match="overflows float64"):
+        bearing_weight(1e-300)
+
+
+_BROKEN_GTSAM = """
+import sys
+from netfeat.estimation.isam2 import gtsam_available
+print(gtsam_available())
+sys.exit(__import__("netfeat.cli", fromlist=["main"]).main(["run", "--config", sys.argv[1], "--out", sys.argv[2]]))
+"""
+
+
+@pytest.mark.slow
+def test_broken_gtsam_install_is_the_one_line_hint(tmp_path):
+    fake = tmp_path / "site" / "gtsam"
+    fake.mkdir(parents=True)
+    (fake / "__init__.py").write_text('raise ImportError("libgtsam.so.4: cannot open shared object file")\n')
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[scenario]\nworld = "nonlinear"\nestimator = "isam2"\n')
+    env = {**__import__("os").environ, "PYTHONPATH": str(tmp_path / "site")}
+    r = subprocess.run([sys.executable, "-c", _BROKEN_GTSAM, str(cfg), str(tmp_path / "runs")], capture_output=True,
+                       text=True, timeout=120, env=env)
+    assert r.returncode == 2 and r.stdout.strip() == "False", (r.returncode, r.stdout, r.stderr[-400:])
+    assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
+    assert 'pip install ".[gtsam]"' in r.stderr and "libgtsam.so.4" in r.stderr
+
+
+@pytest.mark.parametrize("scale", [1e300, 1e-300])
+@pytest.mark.parametrize("method,measure", [("greedy", "logdet"), ("greedy", "trace"), ("greedy", "spectral"),
+                                            ("lazy-greedy", "logdet"), ("stochastic-greedy", "trace")])
+def test_greedy_at_extreme_scales_gives_no_warning_lines(base, scale, method, measure):
+    fs = base.features
+    for prior_scale in (1.0, scale):
+        p = Problem(base.prior * prior_scale, FeatureSet(fs.n, fs.ptr, fs.index, fs.block_ptr, fs.block * scale,
+                                                         ids=fs.ids))
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # a RuntimeWarning fails the test
+            try:
+                sel = get_selector(method, measure=measure).select(p, 3, rng=0)
+            except NetfeatError:
+                continue  # the clean one-line refusal
+            sel.measures, sel.certificate

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .measurements import MIN_PARALLAX_RATIO, bearing_residual, initial_point
+from .measurements import MIN_PARALLAX_RATIO, bearing_residual, bearing_weight, initial_point
 
 __all__ = ["TeamFilter"]
 
@@ -242,7 +242,7 @@ class TeamFilter:
             y0 = self.linearization_point(int(l), determined, sigma_angle)
             assert y0 is not None  # rule 3 always applies: the first guess was recorded above
             lin[int(l)] = y0
-        w = sigma_angle ** -2
+        w = bearing_weight(sigma_angle)  # 1 / sigma_angle^2, refused where it overflows
         for i, l, R, m in observations:
             y0 = lin[int(l)]
             e0, Hc, Hy = bearing_residual(mu[i] + R @ off[i], R, y0, m)

@@ -50,15 +50,31 @@ __all__ = ["TeamISAM2", "require_gtsam", "gtsam_available", "bearing_factor", "l
 TRIANGULATION_RTOL = 1e-6
 
 
+#: Why the last ``import gtsam`` failed (one line), or None.
+_GTSAM_ERROR: str | None = None
+
+
 def gtsam_available() -> bool:
-    """Whether the optional ``gtsam`` package can be imported."""
-    return importlib.util.find_spec("gtsam") is not None
+    """Whether the optional ``gtsam`` package imports: tried, not only found, so that a broken install
+    (a missing shared library, a mismatched numpy) counts as unavailable instead of raising later."""
+    global _GTSAM_ERROR
+    if importlib.util.find_spec("gtsam") is None:
+        _GTSAM_ERROR = None
+        return False
+    try:
+        importlib.import_module("gtsam")
+    except Exception as exc:  # noqa: BLE001 - a broken install raises ImportError, OSError, AttributeError, ...
+        _GTSAM_ERROR = f"{type(exc).__name__}: {' '.join(str(exc).split())}"
+        return False
+    _GTSAM_ERROR = None
+    return True
 
 
 def require_gtsam():
     """Import and return ``gtsam``, or raise a one-line ConfigError saying what to install."""
     if not gtsam_available():
-        raise ConfigError("estimator = \"isam2\" needs GTSAM: pip install \".[gtsam]\" (or pip install gtsam).")
+        broken = f" The installed gtsam does not import ({_GTSAM_ERROR}); reinstall it." if _GTSAM_ERROR else ""
+        raise ConfigError(f"estimator = \"isam2\" needs GTSAM: pip install \".[gtsam]\" (or pip install gtsam).{broken}")
     import gtsam
 
     return gtsam

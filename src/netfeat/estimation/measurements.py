@@ -28,6 +28,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._validation import check_float
+from ..errors import InputError
+
 __all__ = [
     "tangent_basis",
     "bearing",
@@ -38,6 +41,8 @@ __all__ = [
     "MIN_PARALLAX_RATIO",
     "PARALLAX_SIGMAS",
     "initial_point",
+    "SIGMA_ANGLE_MIN",
+    "bearing_weight",
 ]
 
 #: A landmark is initialised by triangulation only when its rays have parallax:
@@ -45,6 +50,26 @@ __all__ = [
 #: ``phi`` the ratio is about ``(1 - cos phi) / 2``: 1e-4 asks for about 1.6 degrees, below which
 #: the depth of a triangulated point is too uncertain to linearise at.
 MIN_PARALLAX_RATIO = 1e-4
+
+
+#: Smallest angular noise a scenario accepts, radians: 1e-6 rad is 0.2 arc-seconds, a thousandth of
+#: a camera pixel (about 1e-3 rad).  Below it one bearing carries 1 / sigma_angle^2 > 1e12 times the
+#: information of a unit-variance motion prior, and the factorizations of the filter and of iSAM2
+#: have no float64 digits left for the prior (iSAM2 reported an indeterminate system from 1e-7).
+SIGMA_ANGLE_MIN = 1e-6
+
+
+def bearing_weight(sigma_angle: float) -> float:
+    """``1 / sigma_angle^2``, the information weight of a bearing residual, as a finite float.
+
+    Raises :class:`~netfeat.errors.InputError` for a ``sigma_angle`` that is not positive or whose
+    inverse square overflows float64 (``1e-300 ** -2`` raised a bare OverflowError).
+    """
+    s = check_float(sigma_angle, "sigma_angle", low=0.0, low_open=True)
+    if s < 1e-150:  # s^-2 > 1e300: beyond float64 (and far beyond any factorization's digits)
+        raise InputError(f"The 'sigma_angle' parameter {s:g} is too small: 1 / sigma_angle^2 overflows float64; "
+                         f"use sigma_angle >= {SIGMA_ANGLE_MIN:g} rad.")
+    return 1.0 / (s * s)
 
 
 #: With angular noise ``sigma_angle`` two rays of the *same* point differ by about

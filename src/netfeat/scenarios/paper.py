@@ -37,6 +37,7 @@ import numpy as np
 from .._validation import check_float, check_int
 from ..errors import ConfigError, InputError
 from ..models.geometry import rotation_zyx
+from ..estimation.measurements import SIGMA_ANGLE_MIN
 from ..models.network import check_comm_range
 from .scene import Scene
 
@@ -168,7 +169,9 @@ class PaperScenario:
                 check_float(getattr(self, name), name, low=0.0, low_open=True)
             check_float(self.alpha, "alpha", low=0.0)
             check_float(self.beta, "beta", low=0.0)
-            check_float(self.sigma_angle, "sigma_angle", low=0.0, high=float(np.pi / 2), low_open=True)
+            # Bounded below by SIGMA_ANGLE_MIN (a thousandth of a pixel): smaller noise leaves the
+            # filter and iSAM2 factorizations no float64 digits for the prior.
+            check_float(self.sigma_angle, "sigma_angle", low=SIGMA_ANGLE_MIN, high=float(np.pi / 2))
             check_float(self.landmark_margin, "landmark_margin", low=0.0)
             check_float(self.fov_deg, "fov_deg", low=0.0, high=180.0, low_open=True, high_open=True)
             check_comm_range(self.comm_range)

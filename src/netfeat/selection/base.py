@@ -41,12 +41,16 @@ def pick_best(gains: np.ndarray, positions: np.ndarray) -> int:
 
 def linalg_refused(select):
     """Decorator of a selector's ``select``: a factorization that fails on the problem's numbers
-    (blocks near 1e300 overflow float64) raises :class:`NotPositiveDefiniteError`, not LinAlgError."""
+    (blocks near 1e300 overflow float64) raises :class:`NotPositiveDefiniteError`, not LinAlgError.
+
+    numpy's floating-point warnings are silenced inside: at such scales they come before the one
+    clean error (non-finite gains are refused by :func:`pick_best`, failed factorizations here)."""
 
     @functools.wraps(select)
     def wrapper(self, problem, *args, **kwargs):
         try:
-            return select(self, problem, *args, **kwargs)
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                return select(self, problem, *args, **kwargs)
         except np.linalg.LinAlgError as exc:
             raise NotPositiveDefiniteError(
                 f"{getattr(self, 'name', 'the selector')}: a factorization of H(Phi) failed ({exc}); the matrices are not "
