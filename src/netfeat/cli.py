@@ -259,7 +259,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         _silence_stdout()  # the reader (head) has what it wanted
         return 0
     except MemoryError:
-        _say_error("out of memory; lower the problem size (robots, horizon, landmarks) or use a larger machine.")
+        _say_error("out of memory: the request needs more than this machine has available; lower its size (the "
+                   "problem's robots, horizon or landmarks, --sketch-size, --seeds) or use a larger machine.")
         return 2
     except OSError as exc:
         _silence_stdout()
