@@ -191,7 +191,8 @@ def sweep(config: SweepConfig | dict | str | os.PathLike, client=None, *, out: s
         with table_errors(folder / RESULTS_FILE, recorded):
             folder.mkdir(parents=True, exist_ok=True)
             with exclusive(folder), ResultsTable(folder, cfg) as table:
-                skipped, ran = _run_pending(table, trials, client, scheduler, workers, progress, recorded)
+                skipped, ran = _run_pending(table, trials, client, scheduler, workers, progress, recorded,
+                                            budgets_checked=new_table)
                 failed = sum(1 for s in table.status().values() if s == "failed")
     except BaseException:
         if new_table and not recorded[0]:
@@ -202,11 +203,12 @@ def sweep(config: SweepConfig | dict | str | os.PathLike, client=None, *, out: s
 
 
 def _run_pending(table: ResultsTable, trials: list[PaperScenario], client, scheduler, workers, progress: bool,
-                 recorded: list[int]) -> tuple[int, int]:
+                 recorded: list[int], budgets_checked: bool = False) -> tuple[int, int]:
     """Run the trials not yet ok in ``table``; returns (skipped, ran)."""
     done = table.status()
     pending = [sc for sc in trials if done.get(trial_id(sc)) != "ok"]
-    _check_budgets(pending)
+    if not budgets_checked:
+        _check_budgets(pending)
     skipped = len(trials) - len(pending)
     own_client = None
     if pending and client is None and scheduler is not None:
