@@ -78,17 +78,7 @@ def random_scene(
     h = np.arctan2(vel[..., 1], vel[..., 0]) + yaw
     look = np.stack([np.cos(h) * np.cos(pitch), np.sin(h) * np.cos(pitch), np.broadcast_to(np.sin(pitch), h.shape)], axis=-1)
     rot = camera_looking_along(look)
-    frame = None
-    if landmarks_per_robot is None:
-        lo = pos.reshape(-1, 3).min(axis=0) - [max_range / 2, max_range / 2, 2.0]
-        hi = pos.reshape(-1, 3).max(axis=0) + [max_range / 2, max_range / 2, 2.0]
-    else:
-        # The box in the formation's frame (side, forward, up): its area grows like N, so the
-        # density is constant (an axis-aligned box of a diagonal formation grows like N^2).
-        frame = np.stack([side, fwd, np.array([0.0, 0.0, 1.0])])  # rows: the frame's axes in world
-        local = pos.reshape(-1, 3) @ frame.T
-        lo = local.min(axis=0) - [max_range / 2, max_range / 2, 2.0]
-        hi = local.max(axis=0) + [max_range / 2, max_range / 2, 2.0]
+    lo, hi, frame = _landmark_box(pos, side, fwd, max_range, landmarks_per_robot is not None)
     _check_memory(N, M, L, _landmark_bytes(pos, rot, lo, hi, frame, fov_deg, max_range, L))
     lm = g.uniform(lo, hi, (L, 3)) if frame is None else g.uniform(lo, hi, (L, 3)) @ frame
     return Scene(
@@ -107,6 +97,16 @@ def random_scene(
         max_range=max_range,
         comm_range=comm_range,
     )
+
+
+def _landmark_box(pos, side, fwd, max_range: float, formation_frame: bool):
+    """``(lo, hi, frame)`` of the landmarks' uniform box: axis-aligned (``frame`` None), or in the
+    formation's frame (side, forward, up), whose area grows like N, so that the density is constant
+    (an axis-aligned box of a diagonal formation grows like N^2)."""
+    frame = np.stack([side, fwd, np.array([0.0, 0.0, 1.0])]) if formation_frame else None  # rows: axes
+    local = pos.reshape(-1, 3) if frame is None else pos.reshape(-1, 3) @ frame.T
+    grow = [max_range / 2, max_range / 2, 2.0]
+    return local.min(axis=0) - grow, local.max(axis=0) + grow, frame
 
 
 def _check_memory(N: int, M: int, L: int, per_landmark: float = 0.0) -> None:
