@@ -391,3 +391,13 @@ def test_greedy_at_extreme_scales_gives_no_warning_lines(base, scale, method, me
             except NetfeatError:
                 continue  # the clean one-line refusal
             sel.measures, sel.certificate
+
+
+@pytest.mark.parametrize("selected,weights,match", [(["a"], None, "'selected' must hold integers"),
+                                                    ([[0]], None, "1-D"), ([0.5], None, "must hold integers"),
+                                                    ([0], ["x"], "'weights' must hold real numbers"),
+                                                    ([0, 1], [1.0], "'weights' must have shape")])
+def test_information_refuses_bad_positions_and_weights(base, selected, weights, match):
+    for fn in (base.information, base.information_sparse):
+        with pytest.raises(InputError, match=match):
+            fn(selected, weights)

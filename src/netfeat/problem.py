@@ -158,21 +158,26 @@ class Problem:
         ``selected=None`` means all candidates (``H(Theta)``, eq. max_info_mat).  ``weights``
         (one per selected entry) are optional multipliers, e.g. Spielman-Srivastava weights.
         """
-        if selected is not None:
-            selected = np.asarray(selected, dtype=np.int64)
-            if selected.size and (selected.min() < 0 or selected.max() >= self.m):
-                raise InputError(f"Selected positions must lie in [0, {self.m - 1}].")
+        selected, weights = self._check_selection(selected, weights)
         if sp.issparse(self.prior):
             return self.features.add_to(cast(sp.csr_matrix, self.prior).toarray(), selected, weights)
         return self.prior + self.features.sum(selected, weights)
 
     def information_sparse(self, selected=None, weights=None) -> sp.csr_matrix:
         """``H(Phi)`` (eq. infor_mat_update_feature) as a sparse (n, n) CSR matrix, never dense."""
-        if selected is not None:
-            selected = np.asarray(selected, dtype=np.int64)
-            if selected.size and (selected.min() < 0 or selected.max() >= self.m):
-                raise InputError(f"Selected positions must lie in [0, {self.m - 1}].")
+        selected, weights = self._check_selection(selected, weights)
         return sp.csr_matrix(self.prior) + self.features.sum_sparse(selected, weights)
+
+    def _check_selection(self, selected, weights):
+        """``selected`` as 1-D int64 positions in ``[0, m)`` and ``weights`` as one finite float each."""
+        if selected is None:
+            return None, weights
+        selected = check_array(selected, "selected", ndim=1, dtype=np.int64)
+        if selected.size and (selected.min() < 0 or selected.max() >= self.m):
+            raise InputError(f"Selected positions must lie in [0, {self.m - 1}].")
+        if weights is not None:
+            weights = check_array(weights, "weights", shape=(len(selected),))
+        return selected, weights
 
     def with_features(self, features: FeatureSet) -> "Problem":
         """The same prior with other candidates (the matrices are shared with ``self``, not copied)."""
