@@ -1,4 +1,4 @@
-"""Sparse against dense leverage scores on one problem file, interleaved in one process (issue 12, N = 100).
+"""Sparse against dense leverage scores on one problem file, interleaved in one process (N = 100).
 
     netfeat problem random --robots 100 --horizon 10 --landmarks-per-robot 10 -o p100.npz
     python docs/scale_checks/sparse_vs_dense.py p100.npz 7

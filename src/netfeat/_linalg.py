@@ -136,8 +136,8 @@ def take_blocks(A: np.ndarray, flat: np.ndarray) -> np.ndarray:
 def subtract_outer(A: np.ndarray, X: np.ndarray, Y: np.ndarray | None = None) -> None:
     """``A <- A - X Y^T`` in place, for a C-contiguous (n, n) ``A`` and ``X``, ``Y`` (n, r).
 
-    With ``Y`` None (``X X^T``) below :data:`THREADED_MIN_N`, numpy's ``X @ X.T`` (syrk) keeps
-    ``A`` exactly symmetric.  From :data:`THREADED_MIN_N` on, one BLAS ``dgemm`` with
+    With ``Y`` None (``X X^T``) below ``THREADED_MIN_N``, numpy's ``X @ X.T`` (syrk) keeps
+    ``A`` exactly symmetric.  From ``THREADED_MIN_N`` on, one BLAS ``dgemm`` with
     ``beta = 1`` writes into ``A`` directly (no ``n x n`` temporary: 317 MB at n = 6,300).  It
     works on ``A.T``, which is ``A`` read in Fortran order, so it needs ``X Y^T`` symmetric
     (true for the Woodbury downdates that use it).

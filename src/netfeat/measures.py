@@ -294,7 +294,7 @@ class LogDetObjective(_CovarianceObjective):
         """``gains([f])[0]`` (bitwise) with fewer numpy calls: lazy greedy's refresh of one candidate.
 
         Call it with BLAS on one thread (inside :func:`~netfeat._linalg.blas_threads`), as
-        :meth:`gains` runs.  The views ``(flat, T^T, T, Bt)`` of ``f`` are kept after first
+        ``gains`` runs.  The views ``(flat, T^T, T, Bt)`` of ``f`` are kept after first
         use, and the steps of :meth:`_gain_structured` (the projection of :func:`_project`,
         ``+ I``, slogdet) run on them with the same operands and strides, hence the same numbers.
         """

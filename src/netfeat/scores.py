@@ -2,7 +2,7 @@
 
 With the maximal information ``H(Theta) = H_tilde + sum_f H^f`` (eq. max_info_mat)
 split as ``H_tilde^f = H_tilde / |Theta| + H^f`` (eq. indiv_info_mat), the leverage
-score of ``f`` is (Definition 1, eq. lever_score)
+score of ``f`` is (Definition 1, eq. lever_score)::
 
     r_f = Tr(H(Theta)^-1 H_tilde^f) = Tr(H(Theta)^-1 H_tilde) / |Theta| + Tr(Sigma_SS B_f),
 

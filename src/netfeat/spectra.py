@@ -97,7 +97,7 @@ def lambda_min_band(stored: np.ndarray, factor: BlockTridiagonal) -> float:
     Parameters
     ----------
     stored : (2 nb - 1, b, b) array
-        The blocks of ``H`` (a copy of :attr:`BlockTridiagonal.data` before factoring).
+        The blocks of ``H`` (a copy of ``BlockTridiagonal.data`` before factoring).
     factor : BlockTridiagonal
         ``H``'s Cholesky factor, in the same ordering.
 

@@ -2,11 +2,11 @@
 
 It times, on seeded random scenes (median of several repeats, ``time.perf_counter``):
 
-(a) building every ``H^f`` (:func:`~netfeat.models.vision.feature_information`),
-(b) all leverage scores, (c) leverage selection in budget mode, (d) greedy log det,
-(e) lazy greedy log det, (f) greedy trace of the inverse, and (g) one whole step of the
-case-study loop (``netfeat.experiments.casestudy.time_one_step``); the ``estimators`` section
-(:mod:`.estimators`) times GTSAM's iSAM2 against the filter, ms per step, beside its 3x aim;
+building every ``H^f`` (a, :func:`~netfeat.models.vision.feature_information`), all leverage
+scores (b), leverage selection in budget mode (c), greedy log det (d), lazy greedy log det (e),
+greedy trace of the inverse (f), and one whole step of the case-study loop (g,
+``netfeat.experiments.casestudy.time_one_step``); the ``estimators`` section (:mod:`.estimators`)
+times GTSAM's iSAM2 against the filter, ms per step, beside its 3x aim;
 
 at the sizes of :data:`netfeat.bench.targets.TARGETS`: *paper* (N = 10 robots, M = 20, n = 630) with 62 and 2,500 candidates,
 budgets 20 and 100; *large* (N = 100, M = 20, n = 6,300) with 25,000 candidates, budget 200

@@ -16,7 +16,7 @@ from .harness import say
 
 __all__ = ["estimators_section", "ISAM2_AIM", "ESTIMATOR_STEPS"]
 
-#: Issue 14's aim: iSAM2 at most this many times the filter's ms per step at the paper's size.
+#: The aim: iSAM2 at most this many times the filter's ms per step at the paper's size.
 ISAM2_AIM = 3.0
 #: Steps timed per trial: (quick, full).  iSAM2's graph grows with time, so these are early steps.
 ESTIMATOR_STEPS = (4, 12)

@@ -1,4 +1,4 @@
-"""The paper size against its floor: one single-thread 630 x 630 Cholesky inverse (issue 12, deliverable 6).
+"""The paper size against its floor: one single-thread 630 x 630 Cholesky inverse.
 
 The floor is what any exact method must pay at least once at the paper's size (N = 10,
 M = 20, n = 630): ``dpotrf`` + ``dpotri`` of an SPD ``n x n`` matrix on one BLAS thread.
@@ -22,7 +22,7 @@ from scipy.linalg import lapack
 
 __all__ = ["FLOOR_TARGETS", "floor_seconds", "floor_ratios"]
 
-#: Targets of issue 12 (deliverable 6), in floors.
+#: The targets, in floors.
 FLOOR_TARGETS = {"leverage_scores_2500": 1.5, "casestudy_step_leverage": 2.0, "lazy_greedy_k100": 30.0}
 
 

@@ -9,7 +9,7 @@ The measurement is ``m = exp_u(n)``: the true bearing ``u = h(c, y)`` moved alon
 circle by the tangent-plane noise ``n = B_u^T xi``, ``xi ~ N(0, sigma_angle^2 I_2)`` (``B_u``
 (2, 3): an orthonormal basis of the plane orthogonal to ``u``), so that the angle between ``m``
 and ``u`` is ``||xi||``.  The estimators use the residual on the tangent plane of the
-*measurement*
+*measurement*::
 
     e(c, y) = B_m h(c, y)        (2,),   e = -xi + O(|xi|^2) at the truth,
 

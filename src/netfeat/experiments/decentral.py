@@ -1,4 +1,4 @@
-"""Figures of merit of decentralized leverage selection (issue 13, item 3), as pure functions.
+"""Figures of merit of decentralized leverage selection, as pure functions.
 
 * :func:`score_errors`: median relative error of the robots' local scores against the central
   ones, per ``hops``, on planning problems of the case study with a finite ``comm_range``;

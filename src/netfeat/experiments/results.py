@@ -1,7 +1,7 @@
 """What the case study computes: per-trial results, the one reducer, and the run summary.
 
 Everything that turns simulated trials into numbers lives here, so that ``netfeat run``
-(:mod:`.run`, :mod:`.report`) and ``netfeat sweep`` (:mod:`.sweep`, :mod:`.sweep_report`)
+(:mod:`.run`, :mod:`.report`) and ``netfeat sweep`` (:mod:`~netfeat.experiments.sweep`, :mod:`.sweep_report`)
 compute their metrics the same way:
 
 * :class:`TrialResult`: everything one trial records, per time step;

@@ -190,7 +190,7 @@ def network_information(weights: np.ndarray) -> sp.csr_matrix:
 
 
 def link_mask(positions: np.ndarray, comm_range: float) -> np.ndarray:
-    """Links within communication range: ``d_ij < comm_range`` (issue 13), zero diagonal.
+    """Links within communication range: ``d_ij < comm_range``, zero diagonal.
 
     Parameters
     ----------

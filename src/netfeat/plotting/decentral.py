@@ -1,4 +1,4 @@
-"""The figure of decentralized selection (issue 13): score error against hops, bytes against N.
+"""The figure of decentralized selection: score error against hops, bytes against N.
 
 Numbers come from :mod:`netfeat.experiments.decentral`; nothing here computes results.
 """

@@ -1,4 +1,4 @@
-"""The scaling figure: time and peak memory against N on log-log axes, with fitted slopes (issue 12).
+"""The scaling figure: time and peak memory against N on log-log axes, with fitted slopes.
 
 Draws a :class:`~netfeat.bench.scaling.ScalingResult`; computes nothing.
 """

@@ -216,7 +216,7 @@ class PaperScenario:
         return self.process_std**2 * np.eye(3)
 
 
-#: Parameters added by issue 13, left out of :meth:`PaperScenario.to_dict` at these values.
+#: Parameters of decentralized selection, left out of :meth:`PaperScenario.to_dict` at these values.
 _LATE_DEFAULTS = {"comm_range": float("inf"), "hops": 2}
 
 

@@ -23,8 +23,8 @@ from ._team import INT_BYTES, RobotKnowledge, _decode_feature, _pack_upper, _unp
 class Robot:
     """One robot: its own knowledge, an inbox, an outbox; no view of anything else.
 
-    The phases are driven by :func:`run_team`; each ``send_*`` fills :attr:`outbox`
-    (``{neighbour: payload}``) and each ``read_*`` consumes :attr:`inbox` (``[(sender, payload)]``).
+    The phases are driven by :func:`run_team`; each ``send_*`` fills ``outbox``
+    (``{neighbour: payload}``) and each ``read_*`` consumes ``inbox`` (``[(sender, payload)]``).
     """
 
     def __init__(self, knowledge: RobotKnowledge, hops: int, outside: str):
