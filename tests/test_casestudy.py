@@ -27,6 +27,7 @@ def quick():
     return cfg, results, summarize(cfg, results)
 
 
+@pytest.mark.slow
 def test_leverage_and_greedy_beat_uniform(quick):
     """On the planned windows (what the selectors decide on) greedy > leverage > uniform in log det and
     the reverse in the trace of the covariance; greedy's lower localization error shows in the filter.
@@ -42,6 +43,7 @@ def test_leverage_and_greedy_beat_uniform(quick):
     assert s.by_method["greedy"].mean_theta < 0.9 * s.by_method["uniform"].mean_theta
 
 
+@pytest.mark.slow
 def test_covariance_monotone_in_connectivity(quick):
     """Theorem 1: stronger links (smaller beta) never worsen the covariance."""
     _, _, s = quick
@@ -52,6 +54,7 @@ def test_covariance_monotone_in_connectivity(quick):
     assert all(a < b for a, b in zip(planned, planned[1:])), planned
 
 
+@pytest.mark.slow
 def test_spread_of_pi_grows_as_connectivity_falls(quick):
     """Theorem 3 and the paper's histograms: the std of pi increases from beta = 0 to beta = 5."""
     _, _, s = quick
@@ -65,6 +68,7 @@ def test_spread_of_pi_grows_as_connectivity_falls(quick):
     assert np.allclose(means, means[0], rtol=0.05)
 
 
+@pytest.mark.slow
 def test_nees_consistent_in_quick_run(quick):
     _, results, s = quick
     pooled = s.nees_pooled
@@ -78,6 +82,7 @@ def _nees_runs(method, runs=48):
     return np.array([simulate(base.replace(seed=s)).nees for s in range(runs)]), 3 * base.robots
 
 
+@pytest.mark.slow
 def test_nees_monte_carlo():
     """Seeded Monte Carlo over independent runs: the average NEES at the final step lies in the
     two-sided 95% interval chi2(R dof) / R (exact for R independent consistent runs)."""
@@ -87,6 +92,7 @@ def test_nees_monte_carlo():
     assert lo <= nees[:, len(nees[0]) // 2].mean() <= hi
 
 
+@pytest.mark.slow
 def test_nees_detects_a_wrong_covariance():
     """The same statistic for a covariance off by a factor 2 falls outside: the test can fail."""
     nees, dof = _nees_runs("uniform")
@@ -96,6 +102,7 @@ def test_nees_detects_a_wrong_covariance():
     assert not lo <= nees[:, -1].mean() * 2.0 <= hi
 
 
+@pytest.mark.slow
 def test_same_seed_identical_summary(tmp_path):
     cfg = dataclasses.replace(
         load_config(None, quick=True), seeds=1, workers=1, betas=(0.0, 5.0), methods=("leverage", "uniform"),
@@ -126,6 +133,7 @@ def test_same_seed_identical_summary(tmp_path):
     assert len(list((a.folder / "trajectories").glob("*.txt"))) == 3 * cfg.scenario.robots
 
 
+@pytest.mark.slow
 def test_interrupted_run_leaves_nothing_complete(tmp_path, monkeypatch):
     import netfeat.experiments.report as report
 
@@ -158,6 +166,7 @@ def test_default_candidates_close_to_paper():
     assert sc.budget < min(m) / 3
 
 
+@pytest.mark.slow
 def test_problem_export(tmp_path):
     out = tmp_path / "p.npz"
     cfg = tmp_path / "c.toml"
@@ -215,6 +224,7 @@ def test_config_round_trip():
         RunConfig(methods=())
 
 
+@pytest.mark.slow
 def test_lazy_greedy_in_the_loop_is_greedy():
     """The case study's default lazy evaluation of greedy log det gives the same run as plain greedy."""
     base = PaperScenario(robots=5, horizon=6, steps=12, landmarks=120, budget=5, method="greedy")
@@ -223,6 +233,7 @@ def test_lazy_greedy_in_the_loop_is_greedy():
     assert np.array_equal(a.theta, b.theta) and np.array_equal(a.nees, b.nees)
 
 
+@pytest.mark.slow
 def test_coherent_sampling_switch():
     """Independent draws per step change the picks but not the consistency of the filter."""
     base = PaperScenario(robots=4, horizon=5, steps=10, landmarks=80, budget=4, method="leverage")

@@ -14,6 +14,9 @@ from reference import bf_certificate, bf_logdet, bf_scores, bf_spectral, bf_trac
 import netfeat as nf
 from netfeat.io import SCENE_KEYS
 
+# Every test runs the netfeat command in a subprocess.
+pytestmark = pytest.mark.slow
+
 
 def run(*args, cwd=None):
     return subprocess.run([sys.executable, "-m", "netfeat", *map(str, args)], capture_output=True, text=True,

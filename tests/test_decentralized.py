@@ -254,6 +254,7 @@ def test_consensus_error_falls_geometrically_with_rounds():
 
 
 # -- the budget and the draws --------------------------------------------------------------------------
+@pytest.mark.slow
 def test_quotas_sum_to_budget_and_picks_are_budget_in_expectation():
     p = _line_problem(6, robots=6)
     kn = knowledge_from_problem(p)
@@ -350,6 +351,7 @@ def test_registry_and_cli_json_messages(tmp_path, capsys):
     assert "--hops" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_case_study_runs_decentralized_with_finite_range():
     from netfeat.experiments.casestudy import simulate
     from netfeat.scenarios.paper import PaperScenario
@@ -373,6 +375,7 @@ def test_mean_ci_matches_the_t_interval():
     assert ci["mean"] == pytest.approx(3.5) and ci["lo"] == pytest.approx(lo) and ci["hi"] == pytest.approx(hi)
 
 
+@pytest.mark.slow
 def test_score_errors_vanish_when_hops_cover_the_team():
     from netfeat.experiments.decentral import score_errors
     from netfeat.scenarios.paper import PaperScenario
@@ -410,6 +413,7 @@ def test_report_lines_and_figure_show_the_numbers():
 
 
 # -- integration in `netfeat run` (summary.json messages, the report's figure) ---------------------------
+@pytest.mark.slow
 def test_run_summary_has_the_trials_messages_and_the_report_its_figure(tmp_path):
     import dataclasses
 

@@ -99,6 +99,7 @@ def test_bench_json_path_checked_before_running(tmp_path, capsys):  # cause 4: b
              "does not exist")
 
 
+@pytest.mark.slow
 def test_epipe_is_quiet(small_problem):  # cause 4: netfeat scores big.npz --json | head -c 1
     big = small_problem.parent / "big.npz"
     assert main(["problem", "random", "--robots", "3", "--horizon", "4", "--landmarks", "3000", "-o", str(big)]) == 0
@@ -109,6 +110,7 @@ def test_epipe_is_quiet(small_problem):  # cause 4: netfeat scores big.npz --jso
     assert p.wait(timeout=60) == 0 and err == ""
 
 
+@pytest.mark.slow
 def test_enospc_on_stdout_is_exit_2(small_problem):  # cause 4: > /dev/full
     if not os.path.exists("/dev/full"):
         pytest.skip("no /dev/full")
@@ -118,6 +120,7 @@ def test_enospc_on_stdout_is_exit_2(small_problem):  # cause 4: > /dev/full
     assert r.stderr.count("\n") == 1 and "No space left" in r.stderr
 
 
+@pytest.mark.slow
 def test_closed_stdout_is_an_error(small_problem):  # cause 4: >&-
     r = subprocess.run(PY + ["scores", str(small_problem)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                        text=True, timeout=60, pass_fds=(), preexec_fn=lambda: os.close(1))

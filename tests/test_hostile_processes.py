@@ -16,7 +16,9 @@ import pytest
 
 from netfeat.experiments.run import OWNER_FILE, stale_partials
 
-pytestmark = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc (Linux)")
+# Every test runs netfeat in a subprocess and signals it.
+pytestmark = [pytest.mark.slow,
+              pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc (Linux)")]
 
 
 def _children(pid: int) -> list[int]:

@@ -12,6 +12,9 @@ from netfeat.experiments.sweep import sweep
 from netfeat.experiments.sweep_report import sweep_report
 from netfeat.experiments.sweep_table import UnreadableRowsError
 
+# Every test runs a sweep.
+pytestmark = pytest.mark.slow
+
 CFG = {"seeds": 3, "scenario": {"robots": 4, "horizon": 4, "steps": 6, "landmarks": 60, "budget": 3}}
 
 

@@ -42,6 +42,7 @@ def test_linear_world_filter_and_isam2_agree(eps):
     np.testing.assert_allclose(loops[0].x, loops[1].x, atol=1e-9)  # the control uses the estimate
 
 
+@pytest.mark.slow
 def test_linear_world_trials_agree_step_by_step():
     sc = PaperScenario(robots=3, horizon=5, steps=10, landmarks=80, budget=4, method="leverage", seed=1)
     rf, ri = simulate(sc), simulate(sc.replace(estimator="isam2"))
@@ -95,6 +96,7 @@ def test_linear_bearing_factor_jacobian():
     np.testing.assert_allclose(f.unwhitenedError(_values(x, y)), A0 @ (x - y) - b0, atol=1e-14)
 
 
+@pytest.mark.slow
 def test_isam2_runs_the_nonlinear_world_and_is_consistent_at_small_noise():
     eps = 1e-3
     runs = [simulate(PaperScenario(robots=3, horizon=5, steps=8, landmarks=80, budget=5, world="nonlinear",
@@ -108,6 +110,7 @@ def test_isam2_runs_the_nonlinear_world_and_is_consistent_at_small_noise():
     assert lo <= final.mean() <= hi
 
 
+@pytest.mark.slow
 def test_time_estimators_reports_both():
     out = time_estimators(steps=4, robots=3, horizon=4, landmarks=60, budget=3)
     assert out["filter_ms"] > 0 and out["isam2_ms"] > 0

@@ -152,6 +152,7 @@ def _small_noise(seed: int, eps: float = 1e-3, **kw) -> PaperScenario:
     return PaperScenario(**base)
 
 
+@pytest.mark.slow
 def test_extended_filter_is_consistent_in_the_small_noise_limit():
     """sigma_angle -> 0 with the other noises: the final NEES of 20 independent runs lies in its 95% band.
 
@@ -165,6 +166,7 @@ def test_extended_filter_is_consistent_in_the_small_noise_limit():
     assert all(r.candidates.min() > 0 for r in runs)  # the runs did see landmarks
 
 
+@pytest.mark.slow
 def test_extended_filter_is_optimistic_with_large_errors():
     """The same runs with the paper-like noise (errors of a unit at distances of a few units):
     the EKF's NEES is far above its chi-square band (this is what the report quantifies)."""
@@ -194,6 +196,7 @@ def test_filter_joint_mean_matches_dense_solve():
     np.testing.assert_allclose(det[7], np.linalg.solve(Jd, hd)[3 * N:], atol=1e-9)
 
 
+@pytest.mark.slow
 def test_claims_and_markdown_from_trials():
     sc = PaperScenario(robots=3, horizon=5, steps=6, landmarks=80, budget=4)
     res = [simulate(sc.replace(world=w, method=m, seed=s)) for w in ("linear", "nonlinear")

@@ -8,6 +8,9 @@ import pytest
 from netfeat.errors import InputError
 from netfeat.bench.scaling import format_slopes, run_scaling
 
+# Every test measures in fresh subprocesses.
+pytestmark = pytest.mark.slow
+
 
 def test_run_scaling_measures_fits_and_plots(tmp_path):
     res = run_scaling((4, 6, 3), methods=("dense", "sparse"), horizon=2, landmarks_per_robot=8, seed=1)

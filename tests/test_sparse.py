@@ -318,6 +318,7 @@ def _run(*args):
     return subprocess.run([sys.executable, "-m", "netfeat", *map(str, args)], capture_output=True, text=True, timeout=120)
 
 
+@pytest.mark.slow
 def test_cli_solvers_and_landmarks_per_robot(tmp_path):
     f = tmp_path / "p.npz"
     res = _run("problem", "random", "--robots", 6, "--horizon", 3, "--landmarks-per-robot", 10, "--seed", 1, "-o", f)

@@ -100,6 +100,7 @@ def test_bad_configs_are_refused_naming_the_key(data, match):
         sweep_from_dict(data)
 
 
+@pytest.mark.slow
 def test_cli_refuses_bad_config_with_one_line_and_status_2(tmp_path):
     for grid, match in (({"beta": [0.0], "robot": [2]}, "Unknown parameter 'grid.robot'"),
                         ({"method": []}, "'grid.method' is an empty list")):
@@ -113,6 +114,7 @@ def test_cli_refuses_bad_config_with_one_line_and_status_2(tmp_path):
 # --------------------------------------------------------------------------- table, failures, report
 
 
+@pytest.mark.slow
 def test_failing_trial_is_recorded_and_the_sweep_goes_on(tmp_path):
     cfg = write(tmp_path / "sweep.toml", config({"method": ["leverage"], "initial_std": [0.3, FAILING]}, seeds=2))
     res = cli("--config", cfg, "--out", tmp_path / "out", "--workers", 1, "--no-progress")
@@ -138,6 +140,7 @@ def test_failing_trial_is_recorded_and_the_sweep_goes_on(tmp_path):
     assert "## Failed trials" in md and md.count("LinAlgError") == 2
 
 
+@pytest.mark.slow
 def test_out_folder_of_another_sweep_is_refused(tmp_path):
     out = tmp_path / "out"
     sweep(config({"method": ["uniform"]}, seeds=1), out=out, workers=1, progress=False)
@@ -183,6 +186,7 @@ def dask_client():
         yield client
 
 
+@pytest.mark.slow
 def test_local_dask_and_lone_trials_give_identical_metrics(local_sweep, dask_client, tmp_path):
     res = sweep(config(), client=dask_client, out=tmp_path / "dask", progress=False)
     assert (res.total, res.ran, res.failed) == (12, 12, 0)
@@ -201,6 +205,7 @@ def test_local_dask_and_lone_trials_give_identical_metrics(local_sweep, dask_cli
     assert (again.skipped, again.ran) == (12, 0)
 
 
+@pytest.mark.slow
 def test_report_summary_and_figures(local_sweep):
     from scipy import stats
 
@@ -239,6 +244,7 @@ def _rows(path) -> int:
         return 0
 
 
+@pytest.mark.slow
 def test_kill_9_mid_sweep_then_resume_equals_an_uninterrupted_run(tmp_path):
     psutil = pytest.importorskip("psutil")
     cfg_dict = config({"method": ["leverage", "uniform"], "beta": [0.0, 1.0, 2.0]}, seeds=6, steps=10)  # 36 trials
@@ -281,6 +287,7 @@ def test_kill_9_mid_sweep_then_resume_equals_an_uninterrupted_run(tmp_path):
         assert_same_metrics(resumed[tid], uninterrupted[tid])
 
 
+@pytest.mark.slow
 def test_stored_pi_counts_keep_scores_beyond_the_last_bin():
     """A trial's pi_hist is the paper's 60 bins plus the count above 0.06: nothing is clipped."""
     r = simulate(PaperScenario(**TINY, method="leverage"))

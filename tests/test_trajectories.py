@@ -71,6 +71,7 @@ def test_evo_ape_equals_rms_of_position_errors(tmp_path, rng):
             np.testing.assert_allclose(rmse, ours[i], rtol=1e-12)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(shutil.which("evo_ape") is None, reason="the evo_ape command is not installed")
 def test_evo_ape_command_line_reads_the_files(tmp_path, rng):
     """``evo_ape tum truth.txt estimate.txt`` works on the files unchanged and prints the same RMSE."""

@@ -67,6 +67,7 @@ def studies():
     return plain, both
 
 
+@pytest.mark.slow
 def test_summary_worlds_key(studies):
     plain, both = studies
     assert "worlds" not in plain.summary.to_dict() and plain.summary.worlds is None
@@ -86,6 +87,7 @@ def test_summary_worlds_key(studies):
     assert RunSummary.from_json(both.summary.to_json()) == both.summary
 
 
+@pytest.mark.slow
 def test_timing_and_report_section(studies):
     from netfeat.experiments.report import _report
 
@@ -101,6 +103,7 @@ def test_timing_and_report_section(studies):
     assert "Linear and nonlinear worlds" not in _report(plain.config, plain.summary, plain.timing, {})
 
 
+@pytest.mark.slow
 def test_bench_estimators_section(monkeypatch):
     import netfeat.estimation.isam2 as isam2
     import netfeat.experiments.nonlinear as nl
