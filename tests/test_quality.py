@@ -1,5 +1,6 @@
 """The tree's own rules: layering without import circles, a light ``import netfeat``, short
-modules, and clean pyflakes / mypy runs (skipped only where the tool is not installed)."""
+modules and functions, no private name imported across files, and clean pyflakes / mypy runs
+(skipped only where the tool is not installed)."""
 
 from __future__ import annotations
 
@@ -14,6 +15,42 @@ import pytest
 SRC = Path(__file__).resolve().parents[1] / "src"
 TESTS = Path(__file__).resolve().parent
 PACKAGE = SRC / "netfeat"
+
+#: Functions longer than :data:`MAX_FUNCTION_LINES` that predate the rule, as ``module:qualified name``
+#: with today's length.  The list only shrinks: split a function and remove its entry (the test fails
+#: on an entry that is no longer long, so the list cannot go stale); the goal is an empty list.
+LONG_FUNCTIONS: dict[str, int] = {
+    "netfeat.bench.cli:run_benchmark": 138,
+    "netfeat.bench.harness:naive_section": 106,
+    "netfeat.bench.scaling:run_scaling": 100,
+    "netfeat.experiments.nonlinear:nonlinear_claims": 92,
+    "netfeat.experiments.report:_report": 100,
+    "netfeat.models.vision:feature_information": 98,
+    "netfeat.scenarios.random:random_scene": 94,
+    "netfeat.selection._robots:Robot.compute_scores": 82,
+}
+MAX_FUNCTION_LINES = 80
+
+#: Private names (one leading underscore) imported from another file, as ``importer: module.name``,
+#: that predate the rule.  Shrinking like :data:`LONG_FUNCTIONS`; the goal is an empty list.
+PRIVATE_IMPORTS: frozenset[str] = frozenset({
+    "netfeat.experiments.decentral: netfeat.experiments.casestudy._Loop",
+    "netfeat.experiments.nonlinear: netfeat.experiments.casestudy._simulate",
+    "netfeat.experiments.sweep_config: netfeat.experiments.config._typed",
+    "netfeat.experiments.sweep_table: netfeat.experiments.sweep_config._DEFAULTS",
+    "netfeat.experiments.sweep_table: netfeat.experiments.sweep_config._FIELDS",
+    "netfeat.experiments.sweep_table: netfeat.experiments.sweep_config._canonical",
+    "netfeat.measures: netfeat._greedy_kernels._Structure",
+    "netfeat.measures: netfeat._greedy_kernels._add_identity",
+    "netfeat.measures: netfeat._greedy_kernels._project",
+    "netfeat.measures: netfeat._greedy_kernels._upper_flat_index",
+    "netfeat.selection._robots: netfeat.selection._team._decode_feature",
+    "netfeat.selection._robots: netfeat.selection._team._pack_upper",
+    "netfeat.selection._robots: netfeat.selection._team._unpack_upper",
+    "netfeat.selection.decentralized: netfeat.selection.base._Timer",
+    "netfeat.selection.greedy: netfeat.selection.base._Timer",
+    "netfeat.selection.sampling: netfeat.selection.base._Timer",
+})
 
 #: Source files whose mypy errors are tolerated for now (paths from the repository root, e.g.
 #: ``"src/netfeat/io.py"``); an error anywhere else fails the test.  Empty: ``mypy src`` is clean.
@@ -46,6 +83,51 @@ def _imports(path: Path) -> set[str]:
         else:
             continue
         out.update(t for t in targets if t in modules and t != name)
+    return out
+
+
+def _function_lengths(source: str, module: str) -> dict[str, int]:
+    """``{"module:Class.method": lines}`` of every function in ``source``, nested ones included
+    (a function's lines run from its ``def`` to its last line, docstring and comments included)."""
+    out: dict[str, int] = {}
+
+    def walk(node: ast.AST, prefix: str) -> None:
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                out[f"{module}:{prefix}{child.name}"] = (child.end_lineno or child.lineno) - child.lineno + 1
+                walk(child, f"{prefix}{child.name}.")
+            elif isinstance(child, ast.ClassDef):
+                walk(child, f"{prefix}{child.name}.")
+            else:
+                walk(child, prefix)
+
+    walk(ast.parse(source), "")
+    return out
+
+
+def _private_imports(path: Path, modules: set[str]) -> set[str]:
+    """``importer: module.name`` for every private name that ``path`` imports from another module
+    (``from .base import _Timer``); private *modules* (``from . import _team``) are package
+    internals and allowed."""
+    name = _module_name(path)
+    package = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
+    return _private_imports_in(path.read_text(), name, package, modules)
+
+
+def _private_imports_in(source: str, name: str, package: str, modules: set[str]) -> set[str]:
+    out = set()
+    for node in ast.walk(ast.parse(source)):
+        if not isinstance(node, ast.ImportFrom):
+            continue
+        if node.level:
+            base = package.split(".")
+            mod = ".".join(base[: len(base) - node.level + 1] + ([node.module] if node.module else []))
+        else:
+            mod = node.module or ""
+        for alias in node.names:
+            private = alias.name.startswith("_") and not alias.name.startswith("__")
+            if private and f"{mod}.{alias.name}" not in modules:
+                out.add(f"{name}: {mod}.{alias.name}")
     return out
 
 
@@ -102,6 +184,39 @@ def test_import_netfeat_loads_the_core_only():
 def test_no_module_over_450_lines():
     long = {str(p.relative_to(SRC)): n for p in PACKAGE.rglob("*.py") if (n := len(p.read_text().splitlines())) > 450}
     assert not long, long
+
+
+def test_no_function_over_80_lines():
+    lengths: dict[str, int] = {}
+    for p in PACKAGE.rglob("*.py"):
+        lengths.update(_function_lengths(p.read_text(), _module_name(p)))
+    long = {f: n for f, n in lengths.items() if n > MAX_FUNCTION_LINES}
+    new = {f: n for f, n in long.items() if f not in LONG_FUNCTIONS}
+    assert not new, f"functions over {MAX_FUNCTION_LINES} lines (split them): {new}"
+    grown = {f: (LONG_FUNCTIONS[f], n) for f, n in long.items() if f in LONG_FUNCTIONS and n > LONG_FUNCTIONS[f]}
+    assert not grown, f"allow-listed functions grew (allowed, now): {grown}"
+    stale = sorted(set(LONG_FUNCTIONS) - set(long))
+    assert not stale, f"no longer over {MAX_FUNCTION_LINES} lines (or gone): remove from LONG_FUNCTIONS: {stale}"
+    # The measure itself can fail: a planted 81-line function is found, nested and in a class.
+    body = "\n".join(["    x = 0"] * 79)
+    planted = _function_lengths(f"class C:\n    def f(self):\n    {body.replace(chr(10), chr(10) + '    ')}\n"
+                                f"        return x\n", "m")
+    assert planted == {"m:C.f": 81}
+
+
+def test_no_private_name_imported_across_files():
+    modules = {_module_name(p) for p in PACKAGE.rglob("*.py")}
+    found: set[str] = set()
+    for p in PACKAGE.rglob("*.py"):
+        found |= _private_imports(p, modules)
+    new = sorted(found - PRIVATE_IMPORTS)
+    assert not new, f"private names imported across files (make them public or move them): {new}"
+    stale = sorted(PRIVATE_IMPORTS - found)
+    assert not stale, f"no longer imported: remove from PRIVATE_IMPORTS: {stale}"
+    # The detector itself can fail: a private name is found, a private module and a dunder are not.
+    planted = "from .base import _Timer, Selection\nfrom . import _team\nfrom ..x import __version__\n"
+    assert _private_imports_in(planted, "netfeat.selection.greedy", "netfeat.selection", modules) == {
+        "netfeat.selection.greedy: netfeat.selection.base._Timer"}
 
 
 @pytest.mark.skipif(importlib.util.find_spec("pyflakes") is None, reason="pyflakes is not installed")
