@@ -214,7 +214,7 @@ def test_bench_quick_runs(tmp_path):
     res = json.loads(out.read_text())
     assert res["ok"] and res["naive"]["ok"] and png.stat().st_size > 0
     assert {t["target"] for t in res["targets"]} == set(bench.TARGETS)
-    from netfeat.bench.floors import FLOOR_TARGETS  # issue 12: ratios to the floor, beside their targets
+    from netfeat.bench.floors import FLOOR_TARGETS  # ratios to the floor, beside their targets
 
     assert {r["name"] for r in res["floors"]["rows"]} == set(FLOOR_TARGETS)
     assert all(r["floors"] > 0 and r["target_floors"] == FLOOR_TARGETS[r["name"]] for r in res["floors"]["rows"])

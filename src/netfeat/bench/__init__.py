@@ -4,15 +4,17 @@
 * :mod:`.naive`: the naive dense reference of the fast paths (also used by the tests);
 * :mod:`.harness`: timing, memory, and the sections that run;
 * :mod:`.targets`: the speed and memory targets and their table;
-* :mod:`.cli`: :func:`run_benchmark` and the command line.
+* :mod:`.cli`: :class:`~.cli.BenchResult`, :func:`~.cli.compute_benchmark` (measures),
+  :func:`~.cli.print_summary`, :func:`~.cli.write_json`, :func:`~.cli.write_plot`, :func:`run_benchmark`
+  (all four) and the command line.
 """
 
-from .cli import SECTIONS, main, run_benchmark
+from .cli import SECTIONS, BenchResult, compute_benchmark, main, run_benchmark
 from .naive import CHECK_RTOL, naive_feature_information, naive_greedy, naive_leverage_scores
 from .scenes import bench_scene
 from .targets import TARGETS
 
 __all__ = [
     "TARGETS", "CHECK_RTOL", "SECTIONS", "bench_scene", "naive_feature_information", "naive_leverage_scores",
-    "naive_greedy", "run_benchmark", "main",
+    "naive_greedy", "BenchResult", "compute_benchmark", "run_benchmark", "main",
 ]

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from typing import Any
 
-from .harness import Rows, fmt_s, say
+from .harness import Rows, fmt_s
 
-__all__ = ["TARGETS", "status", "targets_table"]
+__all__ = ["TARGETS", "status", "targets_table", "targets_lines"]
 
 
 #: Speed and memory targets on a 2-core machine: key -> (description, limit, unit).
@@ -39,6 +39,7 @@ def status(key: str, value: float | None) -> tuple[str, str]:
 
 
 def targets_table(rows: Rows, naive: dict[str, Any] | None, large_mem: float | None) -> list[dict[str, Any]]:
+    """One row per target of :data:`TARGETS`: measured value, limit, unit and status (nothing printed)."""
     def med(op, size, k=None):
         r = rows.find(op, size, k)
         return None if r is None else r["median_s"]
@@ -62,16 +63,22 @@ def targets_table(rows: Rows, naive: dict[str, Any] | None, large_mem: float | N
         where["speedup/d"] = (f" (m = {naive['m_scores']}, k = {naive['k_big']})" if "D" in naive["speedup"]
                               else f" (m = {naive['m']}, k = {naive['k_logdet']})")
     out = []
-    say("")
-    say(f"{'target':<66} {'measured':>12} {'target':>10}  status")
     for key, v in values.items():
         desc, limit, unit = TARGETS[key]
-        desc += where.get(key, "")
-        tgt, st = status(key, v)
-        shown = "-" if v is None else (f"{v:.0f}x" if unit == "x" else f"{v / 2**30:.2f} GiB" if unit == "B" else fmt_s(v))
-        say(f"{desc:<66} {shown:>12} {tgt:>10}  {st}")
-        out.append({"target": key, "description": desc, "measured": v, "limit": limit, "unit": unit, "status": st})
+        out.append({"target": key, "description": desc + where.get(key, ""), "measured": v, "limit": limit,
+                    "unit": unit, "status": status(key, v)[1]})
     return out
+
+
+def targets_lines(table: list[dict[str, Any]]) -> list[str]:
+    """The printed table of :func:`targets_table`'s rows: a header, then one line per target."""
+    lines = [f"{'target':<66} {'measured':>12} {'target':>10}  status"]
+    for row in table:
+        v, unit = row["measured"], row["unit"]
+        tgt, st = status(row["target"], v)
+        shown = "-" if v is None else (f"{v:.0f}x" if unit == "x" else f"{v / 2**30:.2f} GiB" if unit == "B" else fmt_s(v))
+        lines.append(f"{row['description']:<66} {shown:>12} {tgt:>10}  {st}")
+    return lines
 
 
 #: The benchmark's sections, in the order they run (``--only`` picks some).
