@@ -76,8 +76,9 @@ def _cmd_select(a: argparse.Namespace) -> int:
 
     problem = load_problem(a.file)
     options = selector_options(SELECTORS[a.method])
-    params: dict[str, Any] = {"measure": a.measure} if "measure" in options else {}
-    for name, value in (("draws", a.draws), ("reweight", a.reweight or None), ("epsilon", a.epsilon), ("hops", a.hops),
+    params: dict[str, Any] = {}
+    for name, value in (("measure", a.measure), ("draws", a.draws), ("reweight", a.reweight or None),
+                        ("epsilon", a.epsilon), ("hops", a.hops),
                         ("solver", None if a.solver == "auto" else a.solver), ("sketch_size", a.sketch_size)):
         if value is None:
             continue
@@ -85,8 +86,12 @@ def _cmd_select(a: argparse.Namespace) -> int:
             takers = ", ".join(m for m, cls in SELECTORS.items() if name in selector_options(cls))
             raise NetfeatError(f"--{name.replace('_', '-')} applies to {takers}, not to '{a.method}'.")
         params[name] = value
+    if a.budget is None and a.draws is None:
+        raise NetfeatError("--budget is required (or --draws, the number of draws of leverage or uniform).")
     selector = get_selector(a.method, **params)
     sel = selector.select(problem, a.budget, rng=a.seed)
+    if a.draws is not None and a.budget is not None and len(sel.selected) < a.budget:
+        _say_note(f"--draws {a.draws} gave {len(sel.selected)} distinct features, fewer than --budget {a.budget}.")
     if problem.is_sparse:
         from .spectra import sparse_measures
         from .scores import problem_ordering
@@ -115,17 +120,44 @@ def _add_solver_arguments(p: argparse.ArgumentParser) -> None:
                    help="probes of the sketch solver (default 64)")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The ``netfeat`` argument parser."""
-    from ._version import __version__
+def _add_select_parser(sub: Any) -> None:
+    """The ``select`` sub-command."""
     from .measures import MEASURES
     from .selection import SELECTORS
 
-    p = _Parser(prog="netfeat", description="Networked visual feature selection for robot teams.")
+    se = sub.add_parser("select", help="select features from a problem file",
+                        description="Select features from a problem file with one method; print the picks, the "
+                                    "measures before and after, and the certificate.")
+    se.add_argument("file", help="a problem file (netfeat-problem-v1 or -v2 .npz)")
+    se.add_argument("--method", required=True, choices=list(SELECTORS), metavar="NAME",
+                    help=f"one of: {', '.join(SELECTORS)}")
+    se.add_argument("--budget", type=int, default=None,
+                    help="number of features to select, 1..m (required unless --draws is given)")
+    se.add_argument("--draws", type=int, default=None,
+                    help="leverage, uniform: exactly q draws (Algorithm 1); with --budget, stop at budget distinct")
+    se.add_argument("--measure", default=None, choices=list(MEASURES),
+                    help="greedy, lazy-greedy, stochastic-greedy: objective (default logdet)")
+    se.add_argument("--epsilon", type=float, default=None, help="stochastic-greedy accuracy (default 0.1)")
+    se.add_argument("--reweight", action="store_true", help="samplers: Spielman-Srivastava weights 1/(q pi_f)")
+    se.add_argument("--hops", type=int, default=None, help="decentralized-leverage: neighbourhood radius in hops (default 2)")
+    se.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    _add_solver_arguments(se)
+    se.add_argument("--json", action="store_true", help="print one JSON object")
+    se.set_defaults(func=_cmd_select)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``netfeat`` argument parser."""
+    from ._version import __version__
+
+    p = _Parser(prog="netfeat", description="Networked visual feature selection for robot teams.",
+                epilog="Problem files are netfeat-problem-v1 (dense prior) or netfeat-problem-v2 (sparse CSR "
+                       "prior) .npz files; every command reads both.")
     p.add_argument("--version", action="version", version=f"netfeat {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    pr = sub.add_parser("problem", help="make or export selection problems (netfeat-problem-v1 files)")
+    pr = sub.add_parser("problem", help="make or export selection problems (netfeat-problem-v1 or -v2 files)",
+                        description="Make a selection problem and write it as a problem file (v1 dense, v2 sparse).")
     prs = pr.add_subparsers(dest="problem_command", required=True, parser_class=_Parser)
     r = prs.add_parser("random", help="a random scene written as a problem file")
     r.add_argument("--robots", type=int, default=3, help="number of robots N (default 3)")
@@ -146,27 +178,16 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("-o", "--output", required=True, help="output .npz file")
     r.set_defaults(func=_cmd_problem_random)
 
-    s = sub.add_parser("scores", help="leverage scores r_f and probabilities pi_f of a problem file")
-    s.add_argument("file")
+    s = sub.add_parser("scores", help="leverage scores r_f and probabilities pi_f of a problem file",
+                       description="Leverage scores r_f (Definition 1) and probabilities pi_f = r_f / n of every "
+                                   "candidate of a problem file.")
+    s.add_argument("file", help="a problem file (netfeat-problem-v1 or -v2 .npz)")
     s.add_argument("--json", action="store_true", help='print {"scores": [...], "pi": [...], "solver": ...}')
     _add_solver_arguments(s)
     s.add_argument("--seed", type=int, default=0, help="random seed of the sketch (default 0)")
     s.set_defaults(func=_cmd_scores)
 
-    se = sub.add_parser("select", help="select features from a problem file")
-    se.add_argument("file")
-    se.add_argument("--method", required=True, choices=list(SELECTORS), metavar="NAME",
-                    help=f"one of: {', '.join(SELECTORS)}")
-    se.add_argument("--budget", type=int, required=True, help="number of features to select, 1..m")
-    se.add_argument("--draws", type=int, default=None, help="samplers: number of draws q (Algorithm 1)")
-    se.add_argument("--measure", default="logdet", choices=list(MEASURES), help="greedy objective (default logdet)")
-    se.add_argument("--epsilon", type=float, default=None, help="stochastic-greedy accuracy (default 0.1)")
-    se.add_argument("--reweight", action="store_true", help="samplers: Spielman-Srivastava weights 1/(q pi_f)")
-    se.add_argument("--hops", type=int, default=None, help="decentralized-leverage: neighbourhood radius in hops (default 2)")
-    se.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    _add_solver_arguments(se)
-    se.add_argument("--json", action="store_true", help="print one JSON object")
-    se.set_defaults(func=_cmd_select)
+    _add_select_parser(sub)
 
     # The sub-commands of the layers above the core: one static list, no loading by name.
     from .bench import cli as bench_cli
@@ -184,10 +205,18 @@ def build_parser() -> argparse.ArgumentParser:
         ("sweep", "Monte Carlo sweep over a grid of scenarios x seeds (resumable; local or Dask)",
          sweep_cli.add_arguments, sweep_cli.run_command),
     ):
-        q = sub.add_parser(name, help=help_)
+        q = sub.add_parser(name, help=help_, description=help_[0].upper() + help_[1:] + ".")
         add_arguments(q)
         q.set_defaults(func=command)
     return p
+
+
+def _say_note(message: str) -> None:
+    """One line on stderr about a result the flags shaped (never an error)."""
+    try:
+        print(f"netfeat: note: {message}", file=sys.stderr)
+    except (OSError, AttributeError):
+        pass
 
 
 def _say_error(message: str) -> None:

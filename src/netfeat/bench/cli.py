@@ -20,7 +20,7 @@ matrix from the paper's stacked model (eq. Hf_mat), leverage as ``Tr(H(Theta)^-1
 with dense matrices, and greedy selection that recomputes the measure from scratch for every
 candidate.  It checks that the fast and naive paths give the same ``H^f`` and scores (to
 ``netfeat.bench.naive.CHECK_RTOL`` relative to the largest entry) and identical picks before it prints the
-speed-up of each fast path, and it writes a log-log plot of time against the number of
+speed-up of each fast path; with ``--plot FILE`` it draws a log-log plot of time against the number of
 candidates (N = 10) and against N (250 candidates per robot): the size scans.
 
 Scenes: :mod:`netfeat.bench.scenes`.  The command line's default camera (90 degrees, range 8) makes
@@ -81,7 +81,7 @@ class BenchResult:
                 "seconds": self.seconds, "ok": self.ok}
 
 
-def run_benchmark(quick: bool = False, seed: int = 0, json_path: str | None = None, plot_path: str | None = "netfeat-bench.png",
+def run_benchmark(quick: bool = False, seed: int = 0, json_path: str | None = None, plot_path: str | None = None,
                   large: bool | None = None, large_greedy_budget: int = 20, only: "set[str] | None" = None) -> int:
     """Run the benchmark, print its table and write its files; returns 0, or 1 when a fast/naive check failed.
 
@@ -273,7 +273,8 @@ def _jsonable(x):
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quick", action="store_true", help="small run for CI (under a minute): no large size")
     p.add_argument("--json", metavar="FILE", default=None, help="also write all numbers as JSON")
-    p.add_argument("--plot", metavar="FILE", default="netfeat-bench.png", help="log-log plot (default netfeat-bench.png)")
+    p.add_argument("--plot", metavar="FILE", default=None,
+                   help="also draw the size scans as a log-log plot into FILE (default: no plot)")
     p.add_argument("--seed", type=int, default=0, help="scene seed (default 0)")
     p.add_argument("--no-large", action="store_true", help="skip the large size (N = 100, 25,000 candidates)")
     p.add_argument("--large-greedy-budget", type=int, default=20, metavar="K",

@@ -20,7 +20,6 @@ the sizes a method ran at.
 
 from __future__ import annotations
 
-import math
 import multiprocessing as mp
 import os
 import tempfile
@@ -244,7 +243,3 @@ def format_slopes(res: ScalingResult) -> list[str]:
         out.append(f"  {method:<12} time ~ N^{t:<5} peak RSS ~ N^{mem:<5}"
                    + ("runs at every size" if stop is None else f"stops at N = {stop['N']}: {stop['reason']}"))
     return out
-
-
-def _finite(x) -> bool:
-    return x is not None and math.isfinite(x)

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import io
+from io import StringIO  # the standard library's, not netfeat.io
 import math
 import os
 from pathlib import Path
@@ -69,7 +69,7 @@ def _fmt(x: float) -> str:
 
 
 def _csv(summary: list[dict], keys: list[str]) -> str:
-    buf = io.StringIO()
+    buf = StringIO()
     w = csv.writer(buf, lineterminator="\n")
     cols = keys + ["metric", "n", "mean", "std", "ci95_low", "ci95_high"]
     w.writerow(cols)

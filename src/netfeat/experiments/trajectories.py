@@ -28,7 +28,7 @@ Examples
 
 from __future__ import annotations
 
-import io
+from io import StringIO  # the standard library's, not netfeat.io
 import os
 import re
 from pathlib import Path
@@ -82,7 +82,7 @@ def write_tum(path: str | os.PathLike, timestamps, positions) -> Path:
     if x.shape[1] != 3:
         raise InputError(f"'positions' must have shape (T, 3); got {x.shape} instead.")
     t = _check_timestamps(timestamps, len(x))
-    buf = io.StringIO()
+    buf = StringIO()
     buf.write("# timestamp x y z qx qy qz qw (netfeat; identity orientation: positions only)\n")
     for tk, xk in zip(t, x):
         buf.write(" ".join(repr(float(v)) for v in (tk, *xk)) + f" {_IDENTITY}\n")

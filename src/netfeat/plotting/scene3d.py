@@ -32,7 +32,7 @@ True
 from __future__ import annotations
 
 import html as _html
-import io
+from io import BytesIO  # the standard library's, not netfeat.io
 import os
 from pathlib import Path
 
@@ -288,7 +288,7 @@ def scene_png(
     norm = Normalize(*_score_range(sc))
     plot_scene_on_axes(ax, pos, lm, sc, sel, est, title=title, norm=norm, cmap=CMAP)
     fig.colorbar(cm.ScalarMappable(norm=norm, cmap=CMAP), ax=ax, shrink=0.6, pad=0.08, label=score_label)
-    buf = io.BytesIO()
+    buf = BytesIO()
     fig.savefig(buf, format="png")
     data = buf.getvalue()
     return atomic_write(path, lambda fh: fh.write(data))
