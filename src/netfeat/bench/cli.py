@@ -56,7 +56,7 @@ SECTIONS = ("paper", "naive", "casestudy", "estimators", "large", "sizes", "floo
 
 @dataclass
 class BenchResult:
-    """What one benchmark run measured; :meth:`to_dict` is the ``--json`` file.
+    """What one benchmark run measured; :meth:`BenchResult.to_dict` is the ``--json`` file.
 
     ``sections`` holds the results of the sections that ran, by JSON key and in run order
     (``naive``, ``casestudy``, ``estimators``, ``size_scans``, ``floors``); ``targets`` the rows of
