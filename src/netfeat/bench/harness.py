@@ -135,53 +135,84 @@ def naive_section(rows: Rows, small: tuple, paper: tuple, k_logdet: int, k_trace
     ``k_big`` when it is positive (each step is 2,500 dense Cholesky factorisations).  Both
     paths run BLAS on one thread, as the fast path does at n < THREADED_MIN_N.
     """
-    from .._linalg import blas_threads
-    from .._validation import check_random_state
-    from ..models.vision import TRIANGULATION_RTOL, feature_information
-    from ..scores import leverage_scores
-    from ..selection import LeverageSampler, draw_distinct, get_selector
-
     scene, problem = small
     big = paper[1]
-    size = f"naive/m{problem.m}"
     res: dict[str, Any] = {"n": problem.n, "m": problem.m, "m_scores": big.m, "k_logdet": k_logdet, "k_trace": k_trace,
                            "k_big": k_big, "checks": {}}
-    args = (scene.positions, scene.camera_rotation, scene.camera_offset, scene.landmarks, scene.visible,
-            scene.sigma_vision, TRIANGULATION_RTOL)
-    t_naive: dict[str, float] = {}
+    naive = _naive_reference(scene, problem, big, k_logdet, k_trace, k_big, seed)
+    t_fast = _fast_against_naive(rows, res["checks"], small, big, naive, k_logdet, k_trace, k_big, seed, repeats)
     checks = res["checks"]
+    ok = all((v <= CHECK_RTOL) if isinstance(v, float) else v for v in checks.values())
+    res["ok"] = ok
+    res["naive_s"] = naive["t"]
+    res["fast_s"] = t_fast
+    say(f"  naive dense reference, n = {problem.n}: H^f, greedy log det (k = {k_logdet}) and trace (k = {k_trace}) on "
+         f"m = {problem.m}; leverage scores and selection (k = {k_logdet}) on m = {big.m}")
+    for key, v in checks.items():
+        if isinstance(v, float):
+            say(f"      check {key:<14} max|fast - naive| / max|naive| = {v:.2e}  {'ok' if v <= CHECK_RTOL else 'FAIL'} "
+                 f"(<= {CHECK_RTOL:g})")
+        else:
+            say(f"      check {key:<14} {'identical picks' if v else 'DIFFERENT PICKS'}")
+    res["speedup"] = _speedups(naive["t"], t_fast, ok, problem.m, big.m, k_logdet, k_trace, k_big)
+    return res
+
+
+def _naive_reference(scene: Any, problem: Any, big: Any, k_logdet: int, k_trace: int, k_big: int,
+                     seed: int) -> dict[str, Any]:
+    """Every naive path, timed (``"t"``), with the scores, picks and gains the fast paths must match."""
+    from .._linalg import blas_threads
+    from .._validation import check_random_state
+    from ..selection import draw_distinct
+
+    t: dict[str, float] = {}
+    out: dict[str, Any] = {"t": t}
     with blas_threads(1):
         t0 = time.perf_counter()
-        dense = naive_feature_information(scene)
-        t_naive["a"] = time.perf_counter() - t0
-        r_small = naive_leverage_scores(problem.prior, dense)
+        out["dense"] = naive_feature_information(scene)
+        t["a"] = time.perf_counter() - t0
+        out["r_small"] = naive_leverage_scores(problem.prior, out["dense"])
         t0 = time.perf_counter()
-        r_big = naive_leverage_scores(big.prior, big.features.dense, big.m)
-        picks_c = draw_distinct(np.maximum(r_big, 0.0), check_random_state(seed), k_logdet, None)[0]
-        t_naive["c"] = time.perf_counter() - t0
-        t_naive["b"] = t_naive["c"]  # the draws take microseconds
+        out["r_big"] = naive_leverage_scores(big.prior, big.features.dense, big.m)
+        out["picks_c"] = draw_distinct(np.maximum(out["r_big"], 0.0), check_random_state(seed), k_logdet, None)[0]
+        t["c"] = time.perf_counter() - t0
+        t["b"] = t["c"]  # the draws take microseconds
         t0 = time.perf_counter()
-        picks_d, gains_d = naive_greedy(problem.prior, dense, k_logdet, "logdet")
-        t_naive["d"] = time.perf_counter() - t0
+        out["picks_d"], out["gains_d"] = naive_greedy(problem.prior, out["dense"], k_logdet, "logdet")
+        t["d"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        picks_f, gains_f = naive_greedy(problem.prior, dense, k_trace, "trace")
-        t_naive["f"] = time.perf_counter() - t0
+        out["picks_f"], out["gains_f"] = naive_greedy(problem.prior, out["dense"], k_trace, "trace")
+        t["f"] = time.perf_counter() - t0
         if k_big:
             t0 = time.perf_counter()
-            picks_D, gains_D = naive_greedy(big.prior, big.features.dense, k_big, "logdet", big.m)
-            t_naive["D"] = time.perf_counter() - t0
+            out["picks_D"], out["gains_D"] = naive_greedy(big.prior, big.features.dense, k_big, "logdet", big.m)
+            t["D"] = time.perf_counter() - t0
+    return out
+
+
+def _fast_against_naive(rows: Rows, checks: dict[str, Any], small: tuple, big: Any, naive: dict[str, Any],
+                        k_logdet: int, k_trace: int, k_big: int, seed: int, repeats: int) -> dict[str, float]:
+    """Time the fast paths and fill ``checks`` with their agreement with ``naive``; returns the fast times."""
+    from ..models.vision import TRIANGULATION_RTOL, feature_information
+    from ..scores import leverage_scores
+    from ..selection import LeverageSampler, get_selector
+
+    scene, problem = small
+    size = f"naive/m{problem.m}"
+    args = (scene.positions, scene.camera_rotation, scene.camera_offset, scene.landmarks, scene.visible,
+            scene.sigma_vision, TRIANGULATION_RTOL)
     fs = problem.features
-    checks["H^f"] = max(rel(fs.dense(f), dense[f]) for f in range(problem.m))
-    checks["scores"] = rel(leverage_scores(problem).r, r_small)
+    checks["H^f"] = max(rel(fs.dense(f), naive["dense"][f]) for f in range(problem.m))
+    checks["scores"] = rel(leverage_scores(problem).r, naive["r_small"])
     t_fast: dict[str, float] = {}
     row, _ = rows.measure("a", size, lambda: feature_information(*args), repeats)
     t_fast["a"] = row["median_s"]
     row, lev = rows.measure("b", f"naive/m{big.m}", lambda: leverage_scores(big), 2 * repeats + 1)
     t_fast["b"] = row["median_s"]
-    checks[f"scores m={big.m}"] = rel(lev.r, r_big)
+    checks[f"scores m={big.m}"] = rel(lev.r, naive["r_big"])
     row, sel_c = rows.measure("c", f"naive/m{big.m}", lambda: LeverageSampler().select(big, k_logdet, seed), repeats, k=k_logdet)
     t_fast["c"] = row["median_s"]
-    checks["picks c"] = bool(np.array_equal(sel_c.selected, picks_c))
+    checks["picks c"] = bool(np.array_equal(sel_c.selected, naive["picks_c"]))
     row, sel_d = rows.measure("d", size, lambda: get_selector("greedy", measure="logdet").select(problem, k_logdet, seed),
                               repeats, k=k_logdet)
     t_fast["d"] = row["median_s"]
@@ -195,41 +226,35 @@ def naive_section(rows: Rows, small: tuple, paper: tuple, k_logdet: int, k_trace
         row, sel_D = rows.measure("d", f"naive/m{big.m}", lambda: get_selector("greedy", measure="logdet").select(big, k_big, seed),
                                   repeats, k=k_big)
         t_fast["D"] = row["median_s"]
-        checks[f"picks d m={big.m}"] = bool(np.array_equal(sel_D.selected, picks_D))
-        checks[f"gains d m={big.m}"] = rel(sel_D.gains, gains_D)
-    checks["picks d"] = bool(np.array_equal(sel_d.selected, picks_d))
-    checks["gains d"] = rel(sel_d.gains, gains_d)
-    checks["picks e"] = bool(np.array_equal(sel_e.selected, picks_d))
-    checks["picks f"] = bool(np.array_equal(sel_f.selected, picks_f))
-    checks["gains f"] = rel(sel_f.gains, gains_f)
-    ok = all((v <= CHECK_RTOL) if isinstance(v, float) else v for v in checks.values())
-    res["ok"] = ok
-    res["naive_s"] = t_naive
-    res["fast_s"] = t_fast
-    say(f"  naive dense reference, n = {problem.n}: H^f, greedy log det (k = {k_logdet}) and trace (k = {k_trace}) on "
-         f"m = {problem.m}; leverage scores and selection (k = {k_logdet}) on m = {big.m}")
-    for key, v in checks.items():
-        if isinstance(v, float):
-            say(f"      check {key:<14} max|fast - naive| / max|naive| = {v:.2e}  {'ok' if v <= CHECK_RTOL else 'FAIL'} "
-                 f"(<= {CHECK_RTOL:g})")
-        else:
-            say(f"      check {key:<14} {'identical picks' if v else 'DIFFERENT PICKS'}")
+        checks[f"picks d m={big.m}"] = bool(np.array_equal(sel_D.selected, naive["picks_D"]))
+        checks[f"gains d m={big.m}"] = rel(sel_D.gains, naive["gains_D"])
+    checks["picks d"] = bool(np.array_equal(sel_d.selected, naive["picks_d"]))
+    checks["gains d"] = rel(sel_d.gains, naive["gains_d"])
+    checks["picks e"] = bool(np.array_equal(sel_e.selected, naive["picks_d"]))
+    checks["picks f"] = bool(np.array_equal(sel_f.selected, naive["picks_f"]))
+    checks["gains f"] = rel(sel_f.gains, naive["gains_f"])
+    return t_fast
+
+
+def _speedups(t_naive: dict[str, float], t_fast: dict[str, float], ok: bool, m_small: int, m_big: int,
+              k_logdet: int, k_trace: int, k_big: int) -> dict[str, float]:
+    """Print and return naive time / fast time per operation (none when a check failed)."""
     # (e) is compared with naive greedy (same picks, same k); (c) is naive scores + the same draws.
     ref = {"a": "a", "b": "b", "c": "c", "d": "d", "D": "D", "e": "d", "f": "f"}
-    what = {"a": f"m = {problem.m}", "b": f"m = {big.m}", "c": f"m = {big.m}", "d": f"m = {problem.m}",
-            "D": f"m = {big.m}", "e": f"m = {problem.m}", "f": f"m = {problem.m}"}
-    res["speedup"] = {}
+    what = {"a": f"m = {m_small}", "b": f"m = {m_big}", "c": f"m = {m_big}", "d": f"m = {m_small}",
+            "D": f"m = {m_big}", "e": f"m = {m_small}", "f": f"m = {m_small}"}
+    speedup: dict[str, float] = {}
     for op in ["a", "b", "c", "d"] + (["D"] if k_big else []) + ["e", "f"]:
         if ok:
             sp = t_naive[ref[op]] / t_fast[op]
-            res["speedup"][op] = sp
+            speedup[op] = sp
             label = "d" if op == "D" else op
             kk = {"c": k_logdet, "d": k_logdet, "e": k_logdet, "f": k_trace, "D": k_big}.get(op)
             say(f"      ({label}) {what[op]:<9} {'' if kk is None else 'k=' + str(kk):<5} naive {fmt_s(t_naive[ref[op]]):>9}  "
                  f"fast {fmt_s(t_fast[op]):>9}  speed-up {sp:8.0f}x")
         else:
             say(f"      ({op}) speed-up not reported: a check failed")
-    return res
+    return speedup
 
 
 def casestudy_section(rows: Rows, quick: bool, seed: int) -> dict[str, Any]:
