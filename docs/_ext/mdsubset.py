@@ -5,8 +5,8 @@ it, this extension reads ``.md`` pages by translating them to reStructuredText a
 Sphinx's own parser. It understands what the pages use and nothing more: ATX headings, paragraphs,
 ``*``/``-``/``1.`` lists (nested by indentation), fenced and indented code, MyST directive fences
 (```` ```{name} argument ````, and ```` ```{eval-rst} ````), pipe tables, block images, HTML
-comments, and inline code, emphasis and links. A link to another page
-(``[text](formats.md)``) becomes a ``:doc:`` reference, so a missing page fails ``sphinx-build -n``.
+comments, and inline code, emphasis and links. A link to another page (``[text](formats.md)``, or
+a ``.rst`` page) becomes a ``:doc:`` reference, so a missing page fails ``sphinx-build -n``.
 """
 
 from __future__ import annotations
@@ -42,8 +42,8 @@ def _link(match: re.Match[str]) -> str:
     if target.startswith(("http://", "https://", "mailto:")):
         return f"`{label} <{target}>`__"
     page = target.split("#", 1)[0]
-    if page.endswith(".md"):
-        return f":doc:`{label} <{page[:-3]}>`"
+    if page.endswith((".md", ".rst")):
+        return f":doc:`{label} <{page.rsplit('.', 1)[0]}>`"
     return label if not page else f"`{label} <{target}>`__"
 
 
@@ -81,7 +81,7 @@ def _cells(row: str) -> list[str]:
     while i < len(row):
         ch = row[i]
         if ch == "\\" and i + 1 < len(row) and row[i + 1] == "|":
-            cur += "\\|"
+            cur += "|" if in_code else "\\|"  # GFM: an escaped pipe is a plain one, in code too
             i += 2
             continue
         if ch == "`":
