@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import sys
 from pathlib import Path
 
@@ -25,13 +24,10 @@ extensions = [
     "benchtable",
     "reexports",
 ]
-# Markdown pages: MyST when installed (the ``docs`` extra), else the bundled CommonMark reader.
-if importlib.util.find_spec("myst_parser") is not None:
-    extensions.append("myst_parser")
-    myst_heading_anchors = 3
-    suppress_warnings = ["myst.header"]
-else:
-    extensions.append("mdsubset")
+# Markdown pages are read by MyST (the ``docs`` extra).
+extensions.append("myst_parser")
+myst_heading_anchors = 3
+suppress_warnings = ["myst.header"]
 
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
 root_doc = "index"

@@ -12,8 +12,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 
-pytestmark = pytest.mark.skipif(importlib.util.find_spec("sphinx") is None,
-                                reason="sphinx is not installed (the docs extra)")
+pytestmark = pytest.mark.skipif(importlib.util.find_spec("sphinx") is None or importlib.util.find_spec("myst_parser") is None,
+                                reason="sphinx or myst-parser is not installed (the docs extra)")
 
 
 @pytest.mark.slow
@@ -52,29 +52,3 @@ def test_broken_reference_fails_the_build(tmp_path):
     assert out.returncode != 0
     assert "nowhere" in out.stderr
 
-
-def test_markdown_reader_translates_what_the_pages_use():
-    """The bundled reader (used where MyST is not installed), on each construct the pages use."""
-    sys.path.insert(0, str(DOCS / "_ext"))
-    try:
-        from mdsubset import to_rst
-    finally:
-        sys.path.remove(str(DOCS / "_ext"))
-    page = "\n".join([
-        "# Title", "", "Text with `code`s, a [page](formats.md), an [API](api.rst), a [site](https://x.org),",
-        "a |value| and name_ here.", "", "| a | b |", "|---|---|", "| `x \\| y` | 2 |", "",
-        "* item one", "  continued", "  * nested", "* item two", "", "```toml", "k = 1", "```", "",
-        "```{bench-table} b.json", ":commit: abc", "```", "", "<!-- hidden -->", "![alt](fig.png)",
-    ])
-    rst = to_rst(page).splitlines()
-    assert rst[1:3] == ["Title", "====="]
-    assert "Text with ``code``\\ s, a :doc:`page <formats>`, an :doc:`API <api>`, a `site <https://x.org>`__," in rst
-    assert "a \\|value\\| and name\\_ here." in rst
-    assert ".. list-table::" in rst and "   * - ``x | y``" in rst and "     - 2" in rst
-    items = [line for line in rst if line.startswith(("* ", "  * "))]
-    assert items == ["* item one", "  * nested", "* item two"]
-    assert rst[rst.index("  * nested") - 1] == ""  # reST needs the blank line before a nested list
-    assert ".. code-block:: toml" in rst and "   k = 1" in rst
-    assert ".. bench-table:: b.json" in rst and "   :commit: abc" in rst
-    assert not any("hidden" in line for line in rst)
-    assert ".. image:: fig.png" in rst

@@ -102,7 +102,7 @@ def check_scores_memory(n: int, solver: str, sketch_size: int | None, sparse: bo
 
     * ``"dense"``: ``H(Theta)`` as one dense (n, n) float64 copy inverted in place, plus the dense
       copy of a sparse prior (``dense_prior``): one or two (n, n) arrays.
-    * ``"sketch"``: :data:`SKETCH_PROBE_COPIES` (n, k) float64 arrays (the band factor comes on top).
+    * ``"sketch"``: ``SKETCH_PROBE_COPIES`` (n, k) float64 arrays (the band factor comes on top).
     """
     if solver == "dense":
         copies = 2 if sparse else 1
