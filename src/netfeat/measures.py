@@ -39,7 +39,7 @@ from scipy.linalg import blas
 import scipy.sparse.linalg as spla
 
 from ._linalg import THREADED_MIN_N, blas_threads, flat_block_index, spd_inverse, subtract_outer
-from ._greedy_kernels import _add_identity, _project, _Structure, _upper_flat_index
+from ._greedy_kernels import Packed, _add_identity, _project, _slogdet, _Structure, _upper_flat_index
 from ._measure_values import all_measures, logdet, spectral, trace_inverse  # re-exported
 from .errors import InputError
 from .problem import Problem
@@ -87,15 +87,6 @@ class Objective(Protocol):
 #: blocks have rank ``2 n_f - 3``), and leaving them out changes ``Sigma`` by about 1e-14
 #: relative while keeping the update's rank, and its cost ``n^2 r``, at the true rank.
 COMMIT_RTOL = 1e-13
-
-
-def _slogdet(A: np.ndarray):
-    """``np.linalg.slogdet`` of a stack of float64 matrices: its gufunc without the wrapper's checks
-    (bitwise the same numbers; numpy's own when the private module is missing)."""
-    return _SLOGDET(A, signature="d->dd") if _SLOGDET is not None else np.linalg.slogdet(A)
-
-
-_SLOGDET = getattr(getattr(np.linalg, "_umath_linalg", None), "slogdet", None)
 
 
 class _CovarianceObjective:
@@ -280,6 +271,20 @@ class LogDetObjective(_CovarianceObjective):
     def initialize(self, problem: Problem) -> None:
         super().initialize(problem)
         self._one: dict[int, tuple] = {}  # position -> views of gain_of, made on first use
+        self._packed: Packed | None = None  # the compiled kernel's layout, made on first use
+
+    def refresh_tops(self, bound: np.ndarray, stamp: np.ndarray, rnd: int, cand: np.ndarray) -> tuple[int, int] | None:
+        """Lazy greedy's refreshes of stale tops in the compiled kernel: ``(top, refreshes)``, or
+        None on the numpy path (:mod:`netfeat.kernels`); gains equal :meth:`gain_of`'s to ~1e-15."""
+        from .kernels import numba_kernels
+        kern = numba_kernels()
+        if kern is None:
+            return None
+        if self._packed is None:
+            self._packed = Packed(self.problem.features, self._groups,
+                                  [self._group_state(gi)[1] for gi in range(len(self._groups))])
+        top, evals = kern.refresh_tops(self.sigma, bound, stamp, rnd, cand, *self._packed.arrays())
+        return int(top), int(evals)
 
     def _gain_batch(self, flat, blk):
         sign, ld = np.linalg.slogdet(_add_identity(self.sigma.reshape(-1).take(flat) @ blk))

@@ -142,13 +142,20 @@ class LazyGreedy:
         evaluations = problem.m
         one = np.zeros(1, dtype=np.int64)
         gain_of = getattr(obj, "gain_of", None)  # a one-candidate fast path (log det), if the objective has one
+        compiled = getattr(obj, "refresh_tops", None)  # the refresh loop compiled (log det), if available
         for rnd in range(k):
             if not len(cand):
                 cand = pools.pop(0)  # stale bounds (round 0): refreshed below
                 bound = first[cand].astype(float)
                 stamp = np.zeros(len(cand), dtype=np.int64)
             while True:
-                top = int(np.argmax(bound))
+                done = compiled(bound, stamp, rnd, cand) if compiled is not None else None
+                if done is None:  # the numpy path: refreshes below
+                    compiled = None
+                    top = int(np.argmax(bound))
+                else:  # the stale tops were refreshed in the kernel: the top is fresh
+                    top, refreshed = done
+                    evaluations += refreshed
                 if stamp[top] != rnd:  # stale bound on top: refresh it (and the next stale tops)
                     with blas_threads(1):  # as gains() runs
                         while stamp[top] != rnd:
@@ -176,6 +183,9 @@ class LazyGreedy:
                 return chosen, gains, evaluations, f"after {len(chosen)} of {k} picks: no candidate adds information"
             j = int(np.flatnonzero((stamp == rnd) & (bound >= best - tol))[0])  # lowest position within the tie
             f, g = int(cand[j]), float(bound[j])
+            if compiled is not None and gain_of is not None:
+                with blas_threads(1):  # the gain reported as the numpy path computes it (bitwise)
+                    g = float(gain_of(f))
             cand, bound, stamp = np.delete(cand, j), np.delete(bound, j), np.delete(stamp, j)
             obj.commit(f)
             chosen.append(f)

@@ -1,0 +1,99 @@
+"""Compiled kernels (numba) of the inner loops, with the numpy path as their fallback.
+
+The backend is chosen once per process:
+
+* ``NETFEAT_KERNELS=numpy`` selects the numpy path (the reference the kernels are tested
+  against, and the comparison of ``netfeat bench``);
+* ``NETFEAT_KERNELS=numba`` (or unset) selects the compiled kernels when numba imports, and
+  falls back to numpy, silently, when it does not;
+* any other value is refused (:class:`~netfeat.errors.InputError`) on first use.
+
+Kernels are compiled on first call with ``@njit(cache=True)``: the machine code is cached
+beside the source (or, when that folder is read-only, in numba's user-wide cache directory,
+``NUMBA_CACHE_DIR``), so later processes load it instead of compiling.  When no cache folder is
+writable they compile without a cache.  :func:`warm_up` compiles (or loads) every kernel and
+says how long that took, so benchmarks report it apart from the steady state.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from contextlib import contextmanager
+from functools import lru_cache
+from types import ModuleType
+from typing import Iterator
+
+from ..errors import InputError
+
+__all__ = ["backend", "numba_kernels", "warm_up", "using", "ENV", "BACKENDS"]
+
+#: The backends: the compiled kernels and the numpy path.
+BACKENDS = ("numba", "numpy")
+_OVERRIDE: list[str] = []  # set by :func:`using`
+
+#: Environment variable naming the backend: ``numba`` (default) or ``numpy``.
+ENV = "NETFEAT_KERNELS"
+
+
+@lru_cache(maxsize=None)
+def _load() -> ModuleType | None:
+    choice = os.environ.get(ENV, "").strip().lower() or "numba"
+    if choice not in BACKENDS:
+        raise InputError(f"{ENV}={choice!r} is not a kernel backend; set it to one of: {', '.join(BACKENDS)} (or unset it).")
+    if choice == "numpy":
+        return None
+    try:
+        from . import _compiled
+    except ImportError:  # numba missing or broken: the numpy path
+        return None
+    return _compiled
+
+
+def backend() -> str:
+    """``"numba"`` or ``"numpy"``: the backend in use (from :data:`ENV`, read once, or :func:`using`)."""
+    return "numpy" if numba_kernels() is None else "numba"
+
+
+def numba_kernels() -> ModuleType | None:
+    """The module of compiled kernels, or None on the numpy path."""
+    if _OVERRIDE and _OVERRIDE[-1] == "numpy":
+        return None
+    return _load()
+
+
+@contextmanager
+def using(name: str) -> Iterator[str]:
+    """Run a block on backend ``name`` (``"numba"`` or ``"numpy"``), for side-by-side benchmarks.
+
+    ``"numba"`` where numba is missing (or :data:`ENV` says ``numpy``) still runs the numpy
+    path; the name it yields is the backend actually in use.
+
+    Examples
+    --------
+    >>> from netfeat import kernels
+    >>> with kernels.using("numpy") as name:
+    ...     name
+    'numpy'
+    """
+    if name not in BACKENDS:
+        raise InputError(f"Unknown kernel backend {name!r}; choose one of: {', '.join(BACKENDS)}.")
+    _OVERRIDE.append(name)
+    try:
+        yield backend()
+    finally:
+        _OVERRIDE.pop()
+
+
+def warm_up() -> dict[str, float | str | bool]:
+    """Compile (or load from the cache) every kernel; ``{"backend", "seconds", "cached"}``.
+
+    ``seconds`` is the first-call price, which a benchmark reports apart from its steady-state
+    timings; ``cached`` says whether the kernels have an on-disk cache.
+    """
+    mod = _load()
+    if mod is None:
+        return {"backend": "numpy", "seconds": 0.0, "cached": False}
+    t0 = time.perf_counter()
+    mod.warm_up()
+    return {"backend": "numba", "seconds": time.perf_counter() - t0, "cached": bool(mod.CACHED)}

@@ -1,0 +1,152 @@
+"""Compiled kernels (netfeat.kernels) against the numpy path they replace, and the backend switch."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
+
+import netfeat as nf
+from netfeat import InputError, kernels
+from netfeat._linalg import blas_threads
+from netfeat.measures import LogDetObjective
+from netfeat.selection import LazyGreedy
+
+pytest.importorskip("numba")
+comp = kernels.numba_kernels()
+pytestmark = pytest.mark.skipif(comp is None, reason="the numpy path is selected (NETFEAT_KERNELS=numpy)")
+
+
+def _generic(problem: nf.Problem, rng) -> nf.Problem:
+    """The problem with every block rotated on its support: no bearing structure (the s x s form)."""
+    fs = problem.features
+    blocks = []
+    for f in range(len(fs)):
+        s = fs.sizes[f]
+        Q = np.linalg.qr(rng.standard_normal((s, s)))[0]
+        B = Q @ fs.block_of(f) @ Q.T
+        blocks.append((0.5 * (B + B.T)).ravel())
+    new = nf.FeatureSet(fs.n, fs.ptr, fs.index, fs.block_ptr, np.concatenate(blocks), ids=fs.ids, validate=False)
+    return problem.with_features(new)
+
+
+def _objective_after_picks(problem, picks):
+    obj = LogDetObjective()
+    obj.initialize(problem)
+    obj.gains(np.arange(problem.m))
+    for f in picks:
+        obj.commit(f)
+    return obj
+
+
+@pytest.mark.parametrize("generic", [False, True])
+@pytest.mark.parametrize("seed", range(3))
+def test_kernel_gains_equal_numpy_gains(seed, generic):
+    p = nf.random_problem(robots=3, horizon=4, landmarks=60, rng=seed)
+    if generic:
+        p = _generic(p, np.random.default_rng(seed))
+    obj = _objective_after_picks(p, [0, 3])
+    bound = np.zeros(p.m)
+    stamp = np.full(p.m, 7, dtype=np.int64)
+    obj.refresh_tops(bound, stamp, 7, np.arange(p.m))  # builds the packed layout (nothing stale)
+    packed = obj._packed
+    assert (packed.kind == 2).sum() > p.m // 2 if generic else (packed.kind == 1).all()
+    with blas_threads(1):
+        ref = np.array([obj.gain_of(f) for f in range(p.m)])
+    got = np.array([comp.gain_one(obj.sigma, f, *packed.arrays()) for f in range(p.m)])
+    assert np.all(ref > 0)
+    np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-13)
+
+
+def test_kernel_gains_are_logdet_differences(small_problem):
+    p = small_problem
+    obj = _objective_after_picks(p, [1])
+    obj.refresh_tops(np.zeros(p.m), np.zeros(p.m, dtype=np.int64), 0, np.arange(p.m))
+    H = p.information([1])
+    base = np.linalg.slogdet(H)[1]
+    for f in range(p.m):
+        dense = np.linalg.slogdet(H + p.features.dense(f))[1] - base
+        assert comp.gain_one(obj.sigma, f, *obj._packed.arrays()) == pytest.approx(dense, rel=1e-9, abs=1e-11)
+
+
+@pytest.mark.parametrize("generic", [False, True])
+@pytest.mark.parametrize("seed", range(4))
+def test_lazy_greedy_kernel_and_numpy_give_the_same_selection(seed, generic):
+    p = nf.random_problem(robots=4, horizon=5, landmarks=80, rng=seed)
+    if generic:
+        p = _generic(p, np.random.default_rng(seed))
+    k = min(p.m, 25)
+    with kernels.using("numpy"):
+        ref = LazyGreedy().select(p, k)
+    with kernels.using("numba") as name:
+        assert name == "numba"
+        got = LazyGreedy().select(p, k)
+    assert got.selected.tolist() == ref.selected.tolist()
+    assert np.array_equal(got.gains, ref.gains)  # reported gains: the numpy formula, bitwise
+    assert got.params == ref.params  # the same refresh sequence: as many evaluations
+
+
+def test_refresh_tops_is_the_python_loop(small_problem):
+    p = small_problem
+    obj = _objective_after_picks(p, [2, 5])
+    rng = np.random.default_rng(1)
+    with blas_threads(1):
+        fresh = np.array([obj.gain_of(f) for f in range(p.m)])
+    bound = fresh + rng.uniform(0.0, 1.0, p.m)  # stale upper bounds
+    stamp = rng.integers(0, 2, p.m)  # some of them fresh already (round 1)
+    bound[stamp == 1] = fresh[stamp == 1]
+    stamp[np.argmax(bound)] = 0  # the top is stale
+    b2, s2 = bound.copy(), stamp.copy()
+    top, evals = obj.refresh_tops(bound, stamp, 1, np.arange(p.m))
+    n = 0  # the loop of LazyGreedy._rounds on the numpy path
+    t = int(np.argmax(b2))
+    while s2[t] != 1:
+        b2[t], s2[t], n = fresh[t], 1, n + 1
+        t = int(np.argmax(b2))
+    assert (top, evals) == (t, n) and evals > 0
+    assert np.array_equal(stamp, s2)
+    np.testing.assert_allclose(bound, b2, rtol=1e-12)
+
+
+@given(hnp.arrays(np.float64, st.integers(1, 30), elements=st.sampled_from([0.0, 1.0, -2.0, 3.5, np.nan, np.inf])))
+def test_argmax_is_numpys(x):
+    assert comp._argmax_first(x) == int(np.argmax(x))
+
+
+@pytest.mark.parametrize("n", [1, 2, 5, 17, 40])
+def test_lu_logabsdet_matches_slogdet(n):
+    rng = np.random.default_rng(n)
+    A = rng.standard_normal((n, n))
+    A[0, 0] = 0.0  # needs a pivot
+    ref = np.linalg.slogdet(A)[1]
+    assert comp._lu_logabsdet(A.copy()) == pytest.approx(ref, rel=1e-12, abs=1e-12)
+    assert comp._lu_logabsdet(np.zeros((n, n))) == -np.inf
+
+
+def test_backend_switch(monkeypatch):
+    assert kernels.backend() == "numba"
+    with kernels.using("numpy") as name:
+        assert name == "numpy" and kernels.numba_kernels() is None
+    assert kernels.backend() == "numba"
+    with pytest.raises(InputError, match="Unknown kernel backend 'fortran'"):
+        with kernels.using("fortran"):
+            pass
+    kernels._load.cache_clear()
+    try:
+        monkeypatch.setenv(kernels.ENV, "numpy")
+        assert kernels.backend() == "numpy"
+        kernels._load.cache_clear()
+        monkeypatch.setenv(kernels.ENV, "fast")
+        with pytest.raises(InputError, match="NETFEAT_KERNELS='fast' is not a kernel backend"):
+            kernels.backend()
+    finally:
+        kernels._load.cache_clear()
+        monkeypatch.delenv(kernels.ENV)
+    assert kernels.backend() == "numba"
+
+
+def test_warm_up_reports_compile_time():
+    out = kernels.warm_up()
+    assert out["backend"] == "numba" and out["seconds"] >= 0.0 and isinstance(out["cached"], bool)
