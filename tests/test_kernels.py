@@ -150,3 +150,50 @@ def test_backend_switch(monkeypatch):
 def test_warm_up_reports_compile_time():
     out = kernels.warm_up()
     assert out["backend"] == "numba" and out["seconds"] >= 0.0 and isinstance(out["cached"], bool)
+
+
+# ---------------------------------------------------------------------------- leverage scores
+@pytest.mark.parametrize("seed", range(3))
+def test_scatter_is_np_add_at_bitwise(seed):
+    p = nf.random_problem(robots=4, horizon=5, landmarks=80, rng=seed)
+    H1 = np.array(p.dense_prior, order="C", copy=True)
+    H2 = H1.copy()
+    H3 = H1.copy()
+    for g in p.features.groups:
+        comp.scatter_group(H1, g.index, g.block, False)
+        comp.scatter_group(H3, g.index, g.block, True)
+        np.add.at(H2.reshape(-1), (g.index[:, :, None] * p.n + g.index[:, None, :]).ravel(), g.block.ravel())
+    assert np.array_equal(H1, H2)
+    low = np.tril_indices(p.n)
+    assert np.array_equal(H3[low], H2[low])  # the lower triangle: bitwise
+    assert np.array_equal(np.triu(H3, 1), np.triu(p.dense_prior, 1))  # nothing added above
+    with kernels.using("numpy"):  # hence bitwise the same covariance
+        from netfeat._linalg import spd_inverse
+        assert np.array_equal(spd_inverse(H3), spd_inverse(H2))
+    assert np.allclose(H1, p.information(None), rtol=1e-13, atol=1e-12 * np.abs(H1).max())
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_scores_kernel_equal_numpy_and_dense_brute_force(seed):
+    p = nf.random_problem(robots=4, horizon=5, landmarks=80, rng=seed)
+    with kernels.using("numpy"):
+        ref = nf.leverage_scores(p, solver="dense").r
+    got = nf.leverage_scores(p, solver="dense").r
+    assert np.array_equal(got, ref)  # bitwise: the scatter's lower triangle and the gathered values are
+    Sigma = np.linalg.inv(p.information(None))
+    shared = np.trace(Sigma @ p.dense_prior) / p.m
+    brute = np.array([shared + np.trace(Sigma @ p.features.dense(f)) for f in range(p.m)])
+    np.testing.assert_allclose(got, brute, rtol=1e-9)
+    assert got.sum() == pytest.approx(p.n, rel=1e-10)
+
+
+def test_fused_traces_equal_einsum(small_problem):
+    p = small_problem
+    Sigma = np.linalg.inv(p.information(None))
+    Sigma = 0.5 * (Sigma + Sigma.T)
+    for g in p.features.groups:
+        out = np.zeros(p.m)
+        comp.trace_group(Sigma, g.index, g.block, out, g.positions)
+        sig_SS = comp.gather_group(Sigma, g.index)
+        assert np.array_equal(sig_SS, Sigma[g.index[:, :, None], g.index[:, None, :]])
+        np.testing.assert_allclose(out[g.positions], np.einsum("gab,gab->g", sig_SS, g.block), rtol=1e-12)

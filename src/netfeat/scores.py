@@ -27,6 +27,7 @@ import scipy.sparse as sp
 from ._linalg import flat_block_index, spd_inverse
 from ._validation import RandomLike, check_float, check_int, check_random_state
 from .errors import InputError
+from .kernels import numba_kernels
 from .problem import Problem
 
 __all__ = ["LeverageScores", "leverage_scores", "choose_solver", "SOLVERS", "DEFAULT_SKETCH_SIZE", "sample_count", "certificate"]
@@ -198,16 +199,23 @@ def _dense_scores(problem: Problem) -> np.ndarray:
         chunks += [(g, slice(a, a + step)) for a in range(0, len(g.positions), step)]
     # H(Theta) = H_tilde + sum_f H^f (eq. max_info_mat), scattered into one dense copy of the prior.
     H = np.array(prior, dtype=np.float64, order="C", copy=True)
-    H_flat = H.reshape(-1)
-    for g, rows in chunks:
-        np.add.at(H_flat, flat_block_index(g.index[rows], n).ravel(), g.block[rows].ravel())
+    kern = numba_kernels()
+    if kern is not None:  # the compiled scatter and gather
+        for g in fs.groups:  # the lower triangle, all spd_inverse reads: bitwise np.add.at's sums there
+            kern.scatter_group(H, g.index, g.block, True)
+    else:
+        for g, rows in chunks:
+            np.add.at(H.reshape(-1), flat_block_index(g.index[rows], n).ravel(), g.block[rows].ravel())
     sigma = spd_inverse(H, "full information matrix H(Theta)", overwrite=True)
     shared = _shared_term(float(np.vdot(sigma, prior)), problem)  # Tr(Sigma H_tilde), spread over Theta
     t = np.zeros(m)
     sigma_flat = sigma.reshape(-1)
     for g, rows in chunks:
         # Tr(Sigma_SS B_f) = sum_ab Sigma_SS[a, b] B_f[a, b]  (both symmetric)
-        sig_SS = sigma_flat.take(flat_block_index(g.index[rows], n))
+        if kern is not None:  # the same values as take's, without the flat positions
+            sig_SS = kern.gather_group(sigma, g.index[rows])
+        else:
+            sig_SS = sigma_flat.take(flat_block_index(g.index[rows], n))
         t[g.positions[rows]] = np.einsum("gab,gab->g", sig_SS, g.block[rows])
     return shared + t
 

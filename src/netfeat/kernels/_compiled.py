@@ -1,5 +1,11 @@
 """The numba kernels (nopython, cached on disk); imported only through :mod:`netfeat.kernels`.
 
+The score pipeline's scatter and its fused gather and traces (:func:`netfeat.scores.leverage_scores`,
+dense solver): :func:`scatter_group` adds a group's blocks into ``H`` in ``np.add.at``'s order
+(bitwise its sums), into the lower triangle only when that is all the reader reads; :func:`trace_group` reads ``Sigma_SS`` and forms ``Tr(Sigma_SS B_f)`` in one
+pass over the upper triangle (``Sigma`` and ``B_f`` symmetric), a different order of summation
+from ``einsum``'s: equal to 1e-12, not bitwise.
+
 Lazy greedy's one-candidate refreshes (:meth:`netfeat.measures.LogDetObjective.refresh_tops`):
 the log det gain ``log det(I + Sigma_SS B_f)`` of a candidate (matrix determinant lemma), in the
 bearing-structured form ``log det(I + St Bt)``, ``St = T^T Sigma_SS T`` (Sylvester) when the
@@ -15,7 +21,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["CACHED", "refresh_tops", "gain_one", "warm_up"]
+__all__ = ["CACHED", "refresh_tops", "gain_one", "scatter_group", "gather_group", "trace_group", "warm_up"]
 
 CACHED = True
 
@@ -115,17 +121,10 @@ def _gain_structured(X, T, Bt):
 
 @_jit
 def _gain_generic(X, B):
-    """``log det(I + X B)`` for square ``X`` and ``B`` of one size."""
-    n = X.shape[0]
-    A = np.zeros((n, n))
-    for a in range(n):
-        row = A[a]
-        for b in range(n):
-            x = X[a, b]
-            rowb = B[b]
-            for c in range(n):
-                row[c] += x * rowb[c]
-        row[a] += 1.0
+    """``log det(I + X B)`` for square ``X`` and ``B`` of one size (the product by BLAS ``dgemm``)."""
+    A = np.dot(X, B)
+    for a in range(A.shape[0]):
+        A[a, a] += 1.0
     return _lu_logabsdet(A)
 
 
@@ -163,6 +162,62 @@ def refresh_tops(sigma, bound, stamp, rnd, cand, kind, ptr, index, tptr, T, mptr
     return top, evals
 
 
+@_jit
+def scatter_group(H, idx, blk, lower):
+    """``H[S_f, S_f] += B_f`` for every row ``f`` of a group: ``idx`` (g, s), ``blk`` (g, s, s).
+
+    The additions run row by row, entry by entry, as ``np.add.at`` on the raveled flat positions
+    does: the same sums in the same order, hence bitwise the same ``H``.  With ``lower`` only the
+    entries on and below the diagonal (``S_a >= S_b``; supports are sorted) are added: half the
+    work, for a reader of the lower triangle only (:func:`netfeat._linalg.spd_inverse`).
+    """
+    for r in range(idx.shape[0]):
+        S = idx[r]
+        B = blk[r]
+        for a in range(S.shape[0]):
+            row = H[S[a]]
+            Ba = B[a]
+            for b in range(a + 1 if lower else S.shape[0]):
+                row[S[b]] += Ba[b]
+
+
+@_jit
+def gather_group(sigma, idx):
+    """``Sigma[S_f, S_f]`` for every row of ``idx`` (g, s): (g, s, s), the values ``take`` reads."""
+    g, s = idx.shape
+    out = np.empty((g, s, s))
+    for r in range(g):
+        S = idx[r]
+        for a in range(s):
+            row = sigma[S[a]]
+            o = out[r, a]
+            for b in range(s):
+                o[b] = row[S[b]]
+    return out
+
+
+@_jit
+def trace_group(sigma, idx, blk, out, pos):
+    """``out[pos[r]] = Tr(Sigma_SS B_f) = sum_ab Sigma[S_a, S_b] B_f[a, b]`` for each row ``r`` of a group.
+
+    With ``Sigma`` and ``B_f`` symmetric, the sum is the diagonal plus twice the strict upper
+    triangle (``Sigma[S_a, S_b]`` read with ``S_a < S_b``): half the reads of the full gather.
+    """
+    for r in range(idx.shape[0]):
+        S = idx[r]
+        B = blk[r]
+        s = S.shape[0]
+        diag = 0.0
+        off = 0.0
+        for a in range(s):
+            row = sigma[S[a]]
+            Ba = B[a]
+            diag += row[S[a]] * Ba[a]
+            for b in range(a + 1, s):
+                off += row[S[b]] * Ba[b]
+        out[pos[r]] = diag + 2.0 * off
+
+
 def warm_up() -> None:
     """Run every kernel once on a tiny instance (compiles, or loads the cache)."""
     sigma = np.eye(6)
@@ -177,3 +232,8 @@ def warm_up() -> None:
     bound = np.array([1.0, 2.0, 0.5])
     stamp = np.zeros(3, dtype=np.int64)
     refresh_tops(sigma, bound, stamp, 1, np.arange(3, dtype=np.int64), kind, ptr, index, tptr, T, mptr, M)
+    idx = index[:3].reshape(1, 3)
+    blk = np.eye(3).reshape(1, 3, 3)
+    scatter_group(sigma, idx, blk, True)
+    trace_group(sigma, idx, blk, bound, np.zeros(1, dtype=np.int64))
+    gather_group(sigma, idx)
