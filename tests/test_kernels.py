@@ -187,13 +187,36 @@ def test_scores_kernel_equal_numpy_and_dense_brute_force(seed):
     assert got.sum() == pytest.approx(p.n, rel=1e-10)
 
 
-def test_fused_traces_equal_einsum(small_problem):
-    p = small_problem
-    Sigma = np.linalg.inv(p.information(None))
-    Sigma = 0.5 * (Sigma + Sigma.T)
-    for g in p.features.groups:
-        out = np.zeros(p.m)
-        comp.trace_group(Sigma, g.index, g.block, out, g.positions)
-        sig_SS = comp.gather_group(Sigma, g.index)
-        assert np.array_equal(sig_SS, Sigma[g.index[:, :, None], g.index[:, None, :]])
-        np.testing.assert_allclose(out[g.positions], np.einsum("gab,gab->g", sig_SS, g.block), rtol=1e-12)
+# ---------------------------------------------------------------------------- vision H^f
+def _blas_is_an_fma_chain() -> bool:
+    """Whether numpy's stacked matmul with inner size 3 rounds as ``fma(a2, b2, fma(a1, b1, a0 b0))``."""
+    g = np.random.default_rng(5)
+    A, B = g.standard_normal((4, 6, 3)), g.standard_normal((4, 3, 6))
+    ref = A @ B
+    return all(comp._dot3(*A[r, i], *B[r, :, j]) == ref[r, i, j] for r in range(4) for i in range(6) for j in range(6))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_vision_blocks_equal_numpy_and_stacked_model(seed):
+    from netfeat.models.vision import feature_information, stacked_model
+
+    p = nf.random_problem(robots=4, horizon=5, landmarks=80, rng=seed)
+    sc = p.scene
+    args = (sc["positions"], sc["camera_rotation"], sc["camera_offset"], sc["landmarks"])
+    vis, sv = np.asarray(sc["visible"], dtype=bool), sc["sigma_vision"]
+    with kernels.using("numpy"):
+        ref = feature_information(*args, vis, sv).features
+    got = feature_information(*args, vis, sv).features
+    assert len(got) == len(ref) > 5 and np.array_equal(got.index, ref.index) and np.array_equal(got.ptr, ref.ptr)
+    scale = max(float(np.abs(ref.block).max()), 1.0)
+    np.testing.assert_allclose(got.block, ref.block, rtol=0, atol=1e-12 * scale)
+    if _blas_is_an_fma_chain():  # numpy's BLAS forms length-3 products as the kernel does: bitwise
+        assert np.array_equal(got.block, ref.block)
+    for f in range(len(got)):
+        B = got.block_of(f)
+        assert np.array_equal(B, B.T)  # exactly symmetric, as the numpy path
+    f = int(np.argmax(got.sizes))  # one landmark against the paper's stacked model, dense
+    F, E, sd = stacked_model(*args[:3], args[3][got.ids[f]], vis[got.ids[f]], sv)
+    D = np.diag(sd ** -2.0)
+    dense = F.T @ D @ F - F.T @ D @ E @ np.linalg.solve(E.T @ D @ E, E.T @ D @ F)
+    np.testing.assert_allclose(got.dense(f), dense, rtol=0, atol=1e-9 * np.abs(dense).max())

@@ -1,10 +1,16 @@
 """The numba kernels (nopython, cached on disk); imported only through :mod:`netfeat.kernels`.
 
-The score pipeline's scatter and its fused gather and traces (:func:`netfeat.scores.leverage_scores`,
-dense solver): :func:`scatter_group` adds a group's blocks into ``H`` in ``np.add.at``'s order
-(bitwise its sums), into the lower triangle only when that is all the reader reads; :func:`trace_group` reads ``Sigma_SS`` and forms ``Tr(Sigma_SS B_f)`` in one
-pass over the upper triangle (``Sigma`` and ``B_f`` symmetric), a different order of summation
-from ``einsum``'s: equal to 1e-12, not bitwise.
+The score pipeline's scatter and gather (:func:`netfeat.scores.leverage_scores`, dense solver):
+:func:`scatter_group` adds a group's blocks into ``H`` in ``np.add.at``'s order (bitwise its
+sums), into the lower triangle only when that is all the reader reads; :func:`gather_group`
+copies ``Sigma_SS`` without the flat positions ``take`` needs (bitwise its values).  The traces
+stay numpy's ``einsum``, whose order of summation a kernel would not reproduce.
+
+The vision information ``H^f`` of a window (:func:`netfeat.models.vision.feature_information`):
+:func:`vision_blocks` forms each landmark's block from its observations' ``w_o P_o`` and ``S^-1``
+in one pass, without the stacked small matrix products.  Its length-3 inner products are the FMA
+chains of an FMA ``dgemm`` kernel (OpenBLAS's on x86-64 with FMA), so the blocks are bitwise the
+numpy path's where numpy's BLAS forms them so, and equal to 1e-12 elsewhere.
 
 Lazy greedy's one-candidate refreshes (:meth:`netfeat.measures.LogDetObjective.refresh_tops`):
 the log det gain ``log det(I + Sigma_SS B_f)`` of a candidate (matrix determinant lemma), in the
@@ -18,10 +24,13 @@ from __future__ import annotations
 
 import math
 
+import llvmlite.ir as llvm_ir
 import numba
 import numpy as np
+from numba.core import cgutils, types
+from numba.extending import intrinsic
 
-__all__ = ["CACHED", "refresh_tops", "gain_one", "scatter_group", "gather_group", "trace_group", "warm_up"]
+__all__ = ["CACHED", "refresh_tops", "gain_one", "scatter_group", "gather_group", "vision_blocks", "warm_up"]
 
 CACHED = True
 
@@ -34,6 +43,25 @@ def _jit(fn):
     except RuntimeError:  # numba: "cannot cache function ...: no locator available"
         CACHED = False
         return numba.njit(cache=False, nogil=True, error_model="numpy", fastmath={"contract"})(fn)
+
+
+@intrinsic
+def _fma(typingctx, a, b, c):
+    """``a * b + c`` rounded once (LLVM's ``llvm.fma``): the step of BLAS's FMA micro-kernels."""
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):
+        d = llvm_ir.DoubleType()
+        fn = cgutils.get_or_insert_function(builder.module, llvm_ir.FunctionType(d, [d, d, d]), "llvm.fma.f64")
+        return builder.call(fn, args)
+
+    return sig, codegen
+
+
+@_jit
+def _dot3(a0, a1, a2, b0, b1, b2):
+    """``a . b`` of 3-vectors as an FMA ``dgemm`` kernel forms it: ``fma(a2, b2, fma(a1, b1, a0 b0))``."""
+    return _fma(a2, b2, _fma(a1, b1, a0 * b0))
 
 
 @_jit
@@ -197,25 +225,42 @@ def gather_group(sigma, idx):
 
 
 @_jit
-def trace_group(sigma, idx, blk, out, pos):
-    """``out[pos[r]] = Tr(Sigma_SS B_f) = sum_ab Sigma[S_a, S_b] B_f[a, b]`` for each row ``r`` of a group.
+def vision_blocks(G, start, no, Sinv):
+    """``H^f`` (eq. Hf_mat) of landmarks seen ``no`` times: ``blkdiag(G_o) - C S^-1 C^T``, exactly symmetric.
 
-    With ``Sigma`` and ``B_f`` symmetric, the sum is the diagonal plus twice the strict upper
-    triangle (``Sigma[S_a, S_b]`` read with ``S_a < S_b``): half the reads of the full gather.
+    ``G`` (n_obs, 3, 3) holds ``w_o P_o`` per observation, landmark ``r``'s at ``start[r] ..
+    start[r] + no - 1``; ``Sinv`` (g, 3, 3) is ``S^-1``; ``C = [G_1; ...; G_no]``.  As the numpy
+    path: ``X = C (-S^-1 C^T / 2)``, ``X[o, o] += G_o / 2``, ``H^f = X + X^T``; (g, 3 no, 3 no).
     """
-    for r in range(idx.shape[0]):
-        S = idx[r]
-        B = blk[r]
-        s = S.shape[0]
-        diag = 0.0
-        off = 0.0
+    g = start.shape[0]
+    s = 3 * no
+    out = np.empty((g, s, s))
+    M = np.empty((3, s))
+    X = np.empty((s, s))
+    for r in range(g):
+        st = start[r]
+        Si = Sinv[r]
+        for p in range(no):  # M = -S^-1 C^T / 2, column block p: -S^-1 G_p^T / 2
+            Gp = G[st + p]
+            for c in range(3):
+                for j in range(3):
+                    M[c, 3 * p + j] = -0.5 * _dot3(Si[c, 0], Si[c, 1], Si[c, 2], Gp[j, 0], Gp[j, 1], Gp[j, 2])
+        for o in range(no):
+            Go = G[st + o]
+            for a in range(3):
+                g0, g1, g2 = Go[a, 0], Go[a, 1], Go[a, 2]
+                Xa = X[3 * o + a]
+                for b in range(s):
+                    Xa[b] = _dot3(g0, g1, g2, M[0, b], M[1, b], M[2, b])
+                for b in range(3):
+                    Xa[3 * o + b] += 0.5 * Go[a, b]
+        H = out[r]
         for a in range(s):
-            row = sigma[S[a]]
-            Ba = B[a]
-            diag += row[S[a]] * Ba[a]
-            for b in range(a + 1, s):
-                off += row[S[b]] * Ba[b]
-        out[pos[r]] = diag + 2.0 * off
+            for b in range(a, s):
+                v = X[a, b] + X[b, a]
+                H[a, b] = v
+                H[b, a] = v
+    return out
 
 
 def warm_up() -> None:
@@ -235,5 +280,5 @@ def warm_up() -> None:
     idx = index[:3].reshape(1, 3)
     blk = np.eye(3).reshape(1, 3, 3)
     scatter_group(sigma, idx, blk, True)
-    trace_group(sigma, idx, blk, bound, np.zeros(1, dtype=np.int64))
     gather_group(sigma, idx)
+    vision_blocks(np.eye(3)[None].repeat(2, 0), np.zeros(1, dtype=np.int64), 2, np.eye(3)[None])

@@ -33,6 +33,7 @@ from .._validation import check_array, check_float
 from .._linalg import blas_threads
 from ..errors import InputError
 from ..features import FeatureSet
+from ..kernels import numba_kernels
 from .geometry import skew
 
 __all__ = [
@@ -244,12 +245,17 @@ def feature_information(
     pos_of = np.full(L, -1)
     pos_of[kept] = np.arange(len(kept))
     groups = []
+    kern = numba_kernels()
     with blas_threads(1):
         Sinv = np.linalg.inv(S[kept])
         for no in np.unique(count[kept]):
             sel = kept[count[kept] == no]  # landmarks with `no` observations
             g, s = len(sel), 3 * no
             obs = start[sel][:, None] + np.arange(no)[None, :]  # (g, no)
+            idx = (blk_state[obs][:, :, None] + np.arange(3)[None, None, :]).reshape(g, s)
+            if kern is not None:  # the same blocks in one compiled pass (equal to 1e-12)
+                groups.append((pos_of[sel], idx, kern.vision_blocks(G, start[sel], int(no), Sinv[pos_of[sel]])))
+                continue
             C = G[obs].reshape(g, s, 3)  # [G_1; ...; G_no], rows (o, a)
             # H^f = blkdiag(G_o) - C S^-1 C^T  (eq. Hf_mat with F^T F = blkdiag(G_o), F^T E = -C),
             # made exactly symmetric as (X + X^T) / 2.  The sign and the 1/2 go on the small
@@ -260,7 +266,6 @@ def feature_information(
             e = X.itemsize
             np.lib.stride_tricks.as_strided(X, (g, no, 3, 3), (s * s * e, (3 * s + 3) * e, s * e, e))[...] += 0.5 * C.reshape(g, no, 3, 3)
             Hb = np.add(X, X.transpose(0, 2, 1))  # exactly symmetric
-            idx = (blk_state[obs][:, :, None] + np.arange(3)[None, None, :]).reshape(g, s)
             groups.append((pos_of[sel], idx, Hb))
     fs = FeatureSet.from_groups(n, len(kept), groups, ids=kept.astype(np.int64))
     return VisionTerms(fs, rejected)
