@@ -45,7 +45,7 @@ def _cmd_problem_random(a: argparse.Namespace) -> int:
                          landmarks_per_robot=a.landmarks_per_robot, min_link_weight=a.min_link_weight,
                          comm_range=a.comm_range)
     problem = scene.build_problem()
-    save_problem(a.output, problem)
+    save_problem(a.output, problem, version=3 if a.format_version == 3 else None)
     print(f"wrote {a.output}: n = {problem.n} states, m = {problem.m} candidate features "
           f"({len(problem.rejected)} landmarks left out: not seen from two non-parallel bearings)")
     return 0
@@ -143,6 +143,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--beta", type=float, default=1.0, help="network weight decay beta (default 1)")
     r.add_argument("--comm-range", type=float, default=float("inf"),
                    help="communication range: robots link only while closer than this (default inf)")
+    r.add_argument("--format-version", type=int, choices=(1, 3), default=1,
+                   help="1: netfeat-problem-v1 (v2 for a sparse prior; default); 3: netfeat-problem-v3, "
+                        "blocks as low-rank factors, members memory-mapped on load")
     r.add_argument("-o", "--output", required=True, help="output .npz file")
     r.set_defaults(func=_cmd_problem_random)
 

@@ -124,7 +124,11 @@ class FeatureSet:
             self._validate()
 
     # -- layout -----------------------------------------------------------------
-    def _validate(self) -> None:
+    def validate_layout(self) -> None:
+        """The checks of ``validate=True`` but the PSD one: for blocks PSD by construction (``G^T G``)."""
+        self._validate(psd=False)
+
+    def _validate(self, psd: bool = True) -> None:
         m, n = len(self), self.n
         if m < 0 or len(self.block_ptr) != m + 1:
             raise InputError(
@@ -158,7 +162,7 @@ class FeatureSet:
             if np.any(asym > SYM_RTOL * scale):
                 f = int(g.positions[np.argmax(asym > SYM_RTOL * scale)])
                 raise InputError(f"Feature {f}: its block is not symmetric (max |H - H^T| = {asym.max():.3g}).")
-            if blk.size and _psd_by_cholesky(blk):
+            if not psd or (blk.size and _psd_by_cholesky(blk)):
                 continue
             if blk.size:
                 with blas_threads(1):  # batched small problems: threads cost more than they save

@@ -4,7 +4,10 @@ A problem with a dense prior is written as v1 (unchanged); one with a sparse pri
 which differs only in how the three matrices are stored: instead of ``prior`` (n, n),
 ``prior_data`` (nnz,), ``prior_indices`` (nnz,), ``prior_indptr`` (n+1,) and ``prior_shape``
 (2,) hold it as CSR arrays (``format_version`` = 2), and likewise ``dynamics_*`` and
-``network_*`` when present.  Both versions load, with the same validation.
+``network_*`` when present.  Both versions load, with the same validation.  Version 3
+(``save_problem(..., version=3)``, :mod:`netfeat._problem_v3`) stores each feature's block as a
+low-rank factor where that is smaller and exact, and is memory-mapped on load; docs/formats.md
+describes all three.
 
 Keys of v1 (float64 / int64 / bool):
 
@@ -35,13 +38,17 @@ import scipy.sparse as sp
 from ._outputs import OutputError, check_output_file, describe_os_error
 from .errors import InputError, ProblemFileError
 from .features import FeatureSet
+from ._problem_v3 import FACTOR_FORMAT_VERSION, V3_FEATURE_KEYS, blocks_from_factors, factor_arrays, mapped_members
 from .problem import Problem
 
-__all__ = ["save_problem", "load_problem", "FORMAT_VERSION", "SPARSE_FORMAT_VERSION", "SCENE_KEYS", "atomic_write"]
+__all__ = ["save_problem", "load_problem", "FORMAT_VERSION", "SPARSE_FORMAT_VERSION", "FACTOR_FORMAT_VERSION",
+           "READ_VERSIONS", "SCENE_KEYS", "atomic_write"]
 
 FORMAT_VERSION = 1
 #: ``netfeat-problem-v2``: the prior (and dynamics, network) as CSR arrays.
 SPARSE_FORMAT_VERSION = 2
+#: Versions :func:`load_problem` reads (v3: :data:`~netfeat._problem_v3.FACTOR_FORMAT_VERSION`).
+READ_VERSIONS = (FORMAT_VERSION, SPARSE_FORMAT_VERSION, FACTOR_FORMAT_VERSION)
 _CSR_PARTS = ("data", "indices", "indptr", "shape")
 _CORE = ("format_version", "prior", "feature_ptr", "feature_index", "feature_block_ptr", "feature_block")
 SCENE_KEYS = (
@@ -95,8 +102,14 @@ def _put_matrix(arrays: dict, key: str, value) -> None:
         arrays[key] = value
 
 
-def save_problem(path: str | os.PathLike, problem: Problem) -> Path:
-    """Write ``problem`` as a ``netfeat-problem-v1`` .npz file, or v2 when its prior is sparse (atomically)."""
+def save_problem(path: str | os.PathLike, problem: Problem, version: int | None = None) -> Path:
+    """Write ``problem`` as a ``netfeat-problem-v1`` .npz file, or v2 when its prior is sparse (atomically).
+
+    ``version=3`` writes ``netfeat-problem-v3``: the matrices as v1 or v2 do, each feature's
+    block as its low-rank factor where smaller and exact (:mod:`netfeat._problem_v3`).
+    """
+    if version not in (None, FORMAT_VERSION, SPARSE_FORMAT_VERSION, FACTOR_FORMAT_VERSION):
+        raise InputError(f"Unknown problem-file version {version!r}; write 1, 2 (by the prior's kind) or 3.")
     fs = problem.features
     assert fs.ids is not None  # FeatureSet always sets ids
     arrays: dict[str, np.ndarray | np.generic] = {
@@ -118,6 +131,8 @@ def save_problem(path: str | os.PathLike, problem: Problem) -> Path:
         if key in SCENE_KEYS:
             v = np.asarray(value)
             arrays[key] = v.astype(bool) if key == "visible" else v.astype(np.float64)
+    if version == FACTOR_FORMAT_VERSION:
+        arrays.update(format_version=np.int64(FACTOR_FORMAT_VERSION), **factor_arrays(fs))
     # cast: numpy's stub gives savez a keyword ``allow_pickle: bool``, which mypy matches against
     # every entry of ``**arrays``; the keys here are array names only.
     return atomic_write(path, lambda fh: np.savez(fh, **cast(dict[str, Any], arrays)))
@@ -187,11 +202,13 @@ def load_problem(path: str | os.PathLike, validate: bool = True) -> Problem:
             raise ProblemFileError(f"'{path}' has no 'format_version'; it is not a netfeat-problem-v1 file.")
         version = _get(data, "format_version", path)
         # An integer scalar only: int() of a text or NaN version would raise a bare ValueError.
-        if version.shape != () or version.dtype.kind not in "iu" or int(version) not in (FORMAT_VERSION, SPARSE_FORMAT_VERSION):
+        if version.shape != () or version.dtype.kind not in "iu" or int(version) not in READ_VERSIONS:
             raise ProblemFileError(
                 f"'{path}' has format_version {version.tolist()}; this netfeat reads versions "
-                f"{FORMAT_VERSION} and {SPARSE_FORMAT_VERSION}."
+                f"{', '.join(map(str, READ_VERSIONS))}."
             )
+        if int(version) == FACTOR_FORMAT_VERSION:
+            return _load_v3(path, validate)
         v2 = int(version) == SPARSE_FORMAT_VERSION
         core = tuple(k for k in _CORE if not (v2 and k == "prior"))
         arr = {k: _get(data, k, path) for k in core}
@@ -273,3 +290,50 @@ def _check_scene(scene: dict, n: int, m: int) -> None:
     for k, v in scene.items():
         if v.dtype.kind == "f" and not np.all(np.isfinite(v)):
             raise InputError(f"'{k}' contains non-finite values.")
+
+
+
+# -- netfeat-problem-v3 (factors and mapped members: netfeat._problem_v3) ------------------------------
+def _load_v3(path: Path, validate: bool) -> Problem:
+    """A ``netfeat-problem-v3`` file: members memory-mapped, blocks from factors, PSD checked where stored whole."""
+    arr = mapped_members(path)
+    kinds = {"feature_ptr": "i", "feature_index": "i", "feature_id": "i", "feature_factor_rows": "i",
+             "feature_factor_ptr": "i", "feature_block_ptr": "i", "visible": "b"}
+    for k in ("feature_ptr", "feature_index") + V3_FEATURE_KEYS:
+        _check_dtype(k, _get(arr, k, path), kinds.get(k, "f"), path)
+    mats = {}
+    for key in ("prior", "dynamics", "network"):
+        if key in arr:
+            mats[key] = _check_dtype(key, arr[key], "f", path)
+        elif key == "prior" or f"{key}_data" in arr:
+            mats[key] = _get_csr(arr, key, path)
+    prior = mats["prior"]
+    if len(prior.shape) != 2 or prior.shape[0] != prior.shape[1]:
+        raise ProblemFileError(f"'{path}': 'prior' must be a square (n, n) array; got shape {prior.shape}.")
+    try:
+        ptr = np.asarray(arr["feature_ptr"], dtype=np.int64)
+        if ptr.ndim != 1 or len(ptr) < 1 or ptr[0] != 0 or np.any(np.diff(ptr) < 0):
+            raise ProblemFileError(f"'{path}': 'feature_ptr' must be a non-decreasing 1-D array from 0.")
+        bptr, block, whole = blocks_from_factors(ptr, arr, path)
+        fs = FeatureSet(prior.shape[0], ptr, arr["feature_index"], bptr, block, ids=arr.get("feature_id"),
+                        probability=arr.get("feature_probability"), validate=False)
+        if validate:
+            fs.validate_layout()  # factored blocks are G^T G: PSD by construction
+            if whole.any():  # blocks stored whole: the PSD check too
+                sub = fs.subset(np.flatnonzero(whole))
+                FeatureSet(sub.n, sub.ptr, sub.index, sub.block_ptr, sub.block, ids=np.flatnonzero(whole), validate=True)
+        scene = {k: _check_dtype(k, np.asarray(arr[k]), kinds.get(k, "f"), path)
+                 for k in SCENE_KEYS if k in arr and k not in ("dynamics", "network")}
+        _check_scene(scene, prior.shape[0], len(fs))
+        problem = Problem(prior if sp.issparse(prior) else np.array(prior), fs, dynamics=mats.get("dynamics"),
+                          network=mats.get("network"), scene=scene or None, validate=validate)
+        if validate and problem.dynamics is not None and problem.network is not None:
+            D, N_, P = (sp.csr_matrix(x) for x in (problem.dynamics, problem.network, problem.prior))
+            diff = abs(D + N_ - P)
+            if diff.nnz and float(diff.max()) > 1e-9 * max(1.0, float(abs(P).max())):
+                raise InputError("'prior' must equal 'dynamics' + 'network'.")
+        return problem
+    except ProblemFileError:
+        raise
+    except InputError as exc:
+        raise ProblemFileError(f"'{path}': {exc}") from None
