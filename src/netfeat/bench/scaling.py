@@ -7,7 +7,8 @@ density, the neighbours per robot and the support sizes stay constant) and times
 * ``dense``, ``sparse``, ``sketch``: :func:`~netfeat.scores.leverage_scores` with that solver;
 * ``lazy-greedy``: lazy greedy log det with budget ``greedy_budget``;
 
-each in a fresh process (``multiprocessing`` spawn) that loads the problem file and reports
+each in a fresh process (``multiprocessing`` spawn; it inherits ``NETFEAT_KERNELS``, and
+``settings["kernels"]`` records the backend: :mod:`netfeat.kernels`) that loads the problem file and reports
 its wall time and its peak resident memory (``resource.getrusage``; it includes the
 interpreter and the problem, about 100 MB plus the problem's size).  A method is not run at a
 size where it is predicted to pass ``time_limit_s`` (its previous time scaled by its expected
@@ -48,7 +49,8 @@ class ScalingResult:
     ----------
     rows : list of dict
         One per (method, N): ``method``, ``N``, ``n``, ``m``, ``seconds`` (None when not
-        run), ``peak_rss_bytes``, ``status`` ("ok", or why it did not run).
+        run), ``peak_rss_bytes``, ``status`` ("ok", or why it did not run), and for a run
+        ``kernels_first_call_s`` (compile or cache load of the kernels, before ``seconds``).
     problems : list of dict
         One per N: ``N``, ``n``, ``m``, ``build_seconds``, ``build_peak_rss_bytes``.
     slopes : dict
@@ -95,7 +97,10 @@ def _child_method(path: str, method: str, seed: int, budget: int, sketch_size: i
     from ..scores import leverage_scores
     from ..selection import get_selector
 
+    from ..kernels import warm_up
+
     p = load_problem(path, validate=False)
+    first = warm_up()["seconds"]  # the kernels' compile or cache load: reported apart, not timed below
     t0 = time.perf_counter()
     try:
         if method == "lazy-greedy":
@@ -105,7 +110,7 @@ def _child_method(path: str, method: str, seed: int, budget: int, sketch_size: i
     except Exception as exc:  # reported as the row's status, not raised: the harness goes on
         out.put({"error": f"{type(exc).__name__}: {exc}"})
         return
-    out.put({"seconds": time.perf_counter() - t0, "peak_rss_bytes": _rss_bytes()})
+    out.put({"seconds": time.perf_counter() - t0, "peak_rss_bytes": _rss_bytes(), "kernels_first_call_s": first})
 
 
 def _in_child(target: Callable, args: tuple, timeout: float) -> dict[str, Any]:
@@ -168,6 +173,7 @@ def run_scaling(
     ScalingResult
     """
     from ..errors import InputError
+    from ..kernels import backend
     from ..measures import GREEDY_MAX_N
 
     bad = [m for m in methods if m not in SCALING_METHODS]
@@ -177,7 +183,8 @@ def run_scaling(
     res = ScalingResult(settings={"sizes": list(sizes), "methods": list(methods), "horizon": horizon,
                                   "landmarks_per_robot": landmarks_per_robot, "seed": seed,
                                   "greedy_budget": greedy_budget, "sketch_size": sketch_size,
-                                  "time_limit_s": time_limit_s, "memory_limit_bytes": memory_limit_bytes})
+                                  "time_limit_s": time_limit_s, "memory_limit_bytes": memory_limit_bytes,
+                                  "kernels": backend()})
     last: dict[str, tuple[int, float]] = {}
     with tempfile.TemporaryDirectory(prefix="netfeat-scaling-") as tmp:
         for N in sorted(sizes):
@@ -213,6 +220,7 @@ def run_scaling(
                         reason = out["error"]
                     else:
                         row["seconds"], row["peak_rss_bytes"] = out["seconds"], out["peak_rss_bytes"]
+                        row["kernels_first_call_s"] = out["kernels_first_call_s"]
                         last[method] = (n, out["seconds"])
                         if out["peak_rss_bytes"] > memory_limit_bytes or out["seconds"] > time_limit_s:
                             res.stops[method] = {"N": N, "reason": "measured past the limits"}
