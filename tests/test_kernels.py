@@ -220,3 +220,11 @@ def test_vision_blocks_equal_numpy_and_stacked_model(seed):
     D = np.diag(sd ** -2.0)
     dense = F.T @ D @ F - F.T @ D @ E @ np.linalg.solve(E.T @ D @ E, E.T @ D @ F)
     np.testing.assert_allclose(got.dense(f), dense, rtol=0, atol=1e-9 * np.abs(dense).max())
+
+
+def test_kernels_compile_without_a_cache_where_none_is_writable(monkeypatch):
+    ns: dict = {}
+    exec("def f(x):\n    return x + 1\n", ns)  # no source file: numba finds no cache folder for it
+    monkeypatch.setattr(comp, "CACHED", True)
+    g = comp._jit(ns["f"])
+    assert g(1) == 2 and comp.CACHED is False
