@@ -228,3 +228,18 @@ def test_kernels_compile_without_a_cache_where_none_is_writable(monkeypatch):
     monkeypatch.setattr(comp, "CACHED", True)
     g = comp._jit(ns["f"])
     assert g(1) == 2 and comp.CACHED is False
+
+
+def test_large_supports_take_lapack_and_agree():
+    p = nf.random_problem(robots=6, horizon=8, landmarks=30, rng=0)
+    assert (2 * p.features.sizes // 3 > comp.LU_MAX_N).any()  # some structured gains above the LU loop's size
+    obj = _objective_after_picks(p, [0])
+    obj.refresh_tops(np.zeros(p.m), np.zeros(p.m, dtype=np.int64), 0, np.arange(p.m))
+    with blas_threads(1):
+        ref = np.array([obj.gain_of(f) for f in range(p.m)])
+    got = np.array([comp.gain_one(obj.sigma, f, *obj._packed.arrays()) for f in range(p.m)])
+    np.testing.assert_allclose(got, ref, rtol=1e-12)
+    with kernels.using("numpy"):
+        a = LazyGreedy().select(p, 6)
+    b = LazyGreedy().select(p, 6)
+    assert a.selected.tolist() == b.selected.tolist() and np.array_equal(a.gains, b.gains)

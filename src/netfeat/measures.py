@@ -283,7 +283,8 @@ class LogDetObjective(_CovarianceObjective):
         if self._packed is None:
             self._packed = Packed(self.problem.features, self._groups,
                                   [self._group_state(gi)[1] for gi in range(len(self._groups))])
-        top, evals = kern.refresh_tops(self.sigma, bound, stamp, rnd, cand, *self._packed.arrays())
+        with blas_threads(1):  # the kernel's products call BLAS: one thread, as gains() runs
+            top, evals = kern.refresh_tops(self.sigma, bound, stamp, rnd, cand, *self._packed.arrays())
         return int(top), int(evals)
 
     def _gain_batch(self, flat, blk):

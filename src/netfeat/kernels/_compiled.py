@@ -33,6 +33,9 @@ from numba.extending import intrinsic
 __all__ = ["CACHED", "refresh_tops", "gain_one", "scatter_group", "gather_group", "vision_blocks", "warm_up"]
 
 CACHED = True
+#: Above this size the log det of ``I + St Bt`` comes from LAPACK (blocked ``getrf``, as numpy's
+#: ``slogdet``) instead of the unblocked LU loop, which runs at about 8 GFlop/s on one core.
+LU_MAX_N = 64
 
 
 def _jit(fn):
@@ -153,6 +156,8 @@ def _gain_generic(X, B):
     A = np.dot(X, B)
     for a in range(A.shape[0]):
         A[a, a] += 1.0
+    if A.shape[0] > LU_MAX_N:  # LAPACK's blocked getrf (numba's slogdet) beats the unblocked loop
+        return np.linalg.slogdet(A)[1]
     return _lu_logabsdet(A)
 
 
