@@ -1,4 +1,4 @@
-"""Scaling benchmark: time and peak memory of the score solvers and lazy greedy against N (issue 12).
+"""Scaling benchmark: time and peak memory of the score solvers and lazy greedy against N.
 
 :func:`run_scaling` builds, for each team size N, the random problem of the command line
 (``random_scene(N, horizon, landmarks_per_robot=...)``: a formation of fixed spacing, so the
