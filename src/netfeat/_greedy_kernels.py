@@ -72,7 +72,7 @@ class _Structure:
         self.all = len(rows) == G
 
 
-def _slogdet(A: np.ndarray):
+def slogdet_stack(A: np.ndarray):
     """``np.linalg.slogdet`` of a stack of float64 matrices: its gufunc without the wrapper's checks
     (bitwise the same numbers; numpy's own when the private module is missing)."""
     return _SLOGDET(A, signature="d->dd") if _SLOGDET is not None else np.linalg.slogdet(A)

@@ -39,7 +39,7 @@ from scipy.linalg import blas
 import scipy.sparse.linalg as spla
 
 from ._linalg import THREADED_MIN_N, blas_threads, flat_block_index, spd_inverse, subtract_outer
-from ._greedy_kernels import Packed, _add_identity, _project, _slogdet, _Structure, _upper_flat_index
+from ._greedy_kernels import Packed, _add_identity, _project, slogdet_stack, _Structure, _upper_flat_index
 from ._measure_values import all_measures, logdet, spectral, trace_inverse  # re-exported
 from .errors import InputError
 from .problem import Problem
@@ -317,7 +317,7 @@ class LogDetObjective(_CovarianceObjective):
         Y = np.matmul(Tsw, X).reshape(1, 2 * q, q, 3).transpose(0, 2, 1, 3)
         A = np.matmul(Y, T).transpose(0, 2, 1, 3).reshape(1, 2 * q, 2 * q) @ Bt  # St Bt
         A.reshape(-1)[:: 2 * q + 1] += 1.0
-        return float(_slogdet(A)[1][0])
+        return float(slogdet_stack(A)[1][0])
 
     def _views(self, f: int) -> tuple:
         gi = int(self._group_of[f])

@@ -136,6 +136,25 @@ def _fit(xs: list[float], ys: list[float]) -> float | None:
     return float(np.polyfit(np.log(xs), np.log(ys), 1)[0])
 
 
+def _skip_reason(method: str, n: int, stops: dict, last: dict[str, tuple[int, float]],
+                 time_limit_s: float, memory_limit_bytes: int) -> str | None:
+    """Why ``method`` is not run at ``n`` states (None: run it): a stop, memory, or a predicted time."""
+    from ..measures import GREEDY_MAX_N
+
+    if method in stops:
+        return "stopped at a smaller N"
+    if method == "dense" and 3 * 8 * n * n > memory_limit_bytes:
+        return f"memory: 3 x 8 n^2 = {3 * 8 * n * n / 2**30:.1f} GiB > {memory_limit_bytes / 2**30:.0f} GiB"
+    if method == "lazy-greedy" and n > GREEDY_MAX_N:
+        return f"refused: n = {n} > GREEDY_MAX_N = {GREEDY_MAX_N} (dense {n} x {n} covariance)"
+    if method in last:
+        n0, t0 = last[method]
+        pred = t0 * (n / n0) ** _EXPONENT[method]
+        if pred > time_limit_s:
+            return f"time: predicted {pred:.0f} s > {time_limit_s:.0f} s"
+    return None
+
+
 def run_scaling(
     sizes=DEFAULT_SIZES,
     methods=SCALING_METHODS,
@@ -173,7 +192,6 @@ def run_scaling(
     """
     from ..errors import InputError
     from ..kernels import backend
-    from ..measures import GREEDY_MAX_N
 
     bad = [m for m in methods if m not in SCALING_METHODS]
     if bad:
@@ -200,18 +218,7 @@ def run_scaling(
             say(f"N = {N}: n = {n}, m = {m}, built in {b['seconds']:.2f} s (peak RSS {b['peak_rss_bytes'] / 2**20:.0f} MiB)")
             for method in methods:
                 row = {"method": method, "N": N, "n": n, "m": m, "seconds": None, "peak_rss_bytes": None}
-                reason = None
-                if method in res.stops:
-                    reason = "stopped at a smaller N"
-                elif method == "dense" and 3 * 8 * n * n > memory_limit_bytes:
-                    reason = f"memory: 3 x 8 n^2 = {3 * 8 * n * n / 2**30:.1f} GiB > {memory_limit_bytes / 2**30:.0f} GiB"
-                elif method == "lazy-greedy" and n > GREEDY_MAX_N:
-                    reason = f"refused: n = {n} > GREEDY_MAX_N = {GREEDY_MAX_N} (dense {n} x {n} covariance)"
-                elif method in last:
-                    n0, t0 = last[method]
-                    pred = t0 * (n / n0) ** _EXPONENT[method]
-                    if pred > time_limit_s:
-                        reason = f"time: predicted {pred:.0f} s > {time_limit_s:.0f} s"
+                reason = _skip_reason(method, n, res.stops, last, time_limit_s, memory_limit_bytes)
                 if reason is None:
                     out = _in_child(_child_method, (path, method, seed, greedy_budget, sketch_size),
                                     timeout=2 * time_limit_s + 60)

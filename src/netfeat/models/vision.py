@@ -229,17 +229,7 @@ def feature_information(
     with blas_threads(1):
         ev = np.linalg.eigvalsh(S)
     ok = (count >= 2) & (ev[:, 0] > triangulation_rtol * ev[:, 2])
-    rejected: dict[int, str] = {}
-    for l in np.flatnonzero(~ok).tolist():
-        if count[l] == 0:
-            rejected[l] = "not visible from any camera over the horizon"
-        elif count[l] == 1:
-            rejected[l] = "seen in a single frame: a single bearing cannot triangulate it"
-        else:
-            rejected[l] = (
-                f"not triangulable: its {count[l]} bearings are (nearly) parallel "
-                f"(lambda_min/lambda_max of E^T E = {ev[l, 0] / ev[l, 2]:.2g} <= {triangulation_rtol:g})"
-            )
+    rejected = _rejection_reasons(count, ev, ok, triangulation_rtol)
     kept = np.flatnonzero(ok)
     blk_state = 3 * (N * kk + ii)
     pos_of = np.full(L, -1)
@@ -256,19 +246,42 @@ def feature_information(
             if kern is not None:  # the same blocks in one compiled pass (equal to 1e-12)
                 groups.append((pos_of[sel], idx, kern.vision_blocks(G, start[sel], int(no), Sinv[pos_of[sel]])))
                 continue
-            C = G[obs].reshape(g, s, 3)  # [G_1; ...; G_no], rows (o, a)
-            # H^f = blkdiag(G_o) - C S^-1 C^T  (eq. Hf_mat with F^T F = blkdiag(G_o), F^T E = -C),
-            # made exactly symmetric as (X + X^T) / 2.  The sign and the 1/2 go on the small
-            # (g, 3, s) factor: scaling by -1/2 is exact, so X / 2 comes out bitwise as if X were
-            # formed, negated and halved (two passes over the (g, s, s) blocks fewer).
-            X = C @ (-0.5 * (Sinv[pos_of[sel]] @ C.transpose(0, 2, 1)))  # -G_o (S^-1 G_p) / 2, (g, s, s)
-            # The diagonal 3 x 3 blocks X[o, o] as a writable (g, no, 3, 3) view: += G_o / 2.
-            e = X.itemsize
-            np.lib.stride_tricks.as_strided(X, (g, no, 3, 3), (s * s * e, (3 * s + 3) * e, s * e, e))[...] += 0.5 * C.reshape(g, no, 3, 3)
-            Hb = np.add(X, X.transpose(0, 2, 1))  # exactly symmetric
-            groups.append((pos_of[sel], idx, Hb))
+            groups.append((pos_of[sel], idx, _group_blocks(G[obs].reshape(g, s, 3), Sinv[pos_of[sel]], int(no))))
     fs = FeatureSet.from_groups(n, len(kept), groups, ids=kept.astype(np.int64))
     return VisionTerms(fs, rejected)
+
+
+def _rejection_reasons(count: np.ndarray, ev: np.ndarray, ok: np.ndarray, rtol: float) -> dict[int, str]:
+    """Why each landmark that is not ``ok`` has no ``H^f`` (keyed by landmark)."""
+    rejected: dict[int, str] = {}
+    for l in np.flatnonzero(~ok).tolist():
+        if count[l] == 0:
+            rejected[l] = "not visible from any camera over the horizon"
+        elif count[l] == 1:
+            rejected[l] = "seen in a single frame: a single bearing cannot triangulate it"
+        else:
+            rejected[l] = (
+                f"not triangulable: its {count[l]} bearings are (nearly) parallel "
+                f"(lambda_min/lambda_max of E^T E = {ev[l, 0] / ev[l, 2]:.2g} <= {rtol:g})"
+            )
+    return rejected
+
+
+def _group_blocks(C: np.ndarray, Sinv: np.ndarray, no: int) -> np.ndarray:
+    """``H^f`` of ``g`` landmarks with ``no`` observations each (numpy path), (g, s, s), s = 3 no.
+
+    ``C`` is (g, s, 3), ``[G_1; ...; G_no]`` with rows (o, a); ``Sinv`` is (g, 3, 3).
+    """
+    g, s = C.shape[0], 3 * no
+    # H^f = blkdiag(G_o) - C S^-1 C^T  (eq. Hf_mat with F^T F = blkdiag(G_o), F^T E = -C),
+    # made exactly symmetric as (X + X^T) / 2.  The sign and the 1/2 go on the small
+    # (g, 3, s) factor: scaling by -1/2 is exact, so X / 2 comes out bitwise as if X were
+    # formed, negated and halved (two passes over the (g, s, s) blocks fewer).
+    X = C @ (-0.5 * (Sinv @ C.transpose(0, 2, 1)))  # -G_o (S^-1 G_p) / 2, (g, s, s)
+    # The diagonal 3 x 3 blocks X[o, o] as a writable (g, no, 3, 3) view: += G_o / 2.
+    e = X.itemsize
+    np.lib.stride_tricks.as_strided(X, (g, no, 3, 3), (s * s * e, (3 * s + 3) * e, s * e, e))[...] += 0.5 * C.reshape(g, no, 3, 3)
+    return np.add(X, X.transpose(0, 2, 1))  # exactly symmetric
 
 
 def stacked_model(
