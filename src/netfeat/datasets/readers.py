@@ -1,0 +1,209 @@
+"""Readers of a real stereo stream: GTSAM's stereo factor file, its calibration, KITTI pose files.
+
+Every reader validates what it reads and raises :class:`DatasetFileError` (an
+:class:`~netfeat.errors.InputError`, hence a ``ValueError``) with one line naming the file, the
+line and what is wrong.  A path ending in ``.xz`` or ``.gz`` is decompressed as it is read.
+
+Formats
+-------
+stereo factor file (GTSAM ``VO_stereo_factors*.txt``)
+    One observation a line, ``frame landmark uL uR v X Y Z``: integers ``frame >= 0`` and
+    ``landmark >= 0``, the left and right columns and the row in pixels (``uL >= uR``: the
+    disparity of a point in front of a rectified pair is not negative), and the point
+    triangulated from this observation in the left camera's frame (``Z > 0``, metres).  A
+    (frame, landmark) pair appears at most once.
+calibration (GTSAM ``VO_calibration*.txt``)
+    One line ``fx fy skew cx cy baseline`` (pixels, metres), ``fx, fy, baseline > 0`` and
+    ``skew = 0`` (a rectified pair has none, and GTSAM's ``StereoCamera`` ignores it).
+KITTI poses (``poses/NN.txt``)
+    One frame a line, the 3x4 matrix ``[R t]`` row by row (12 numbers), the left camera of
+    frame k in the frame of frame 0; ``R`` must be a rotation to the printed precision.
+times (KITTI ``times.txt``)
+    One timestamp (seconds) a line, increasing.
+"""
+
+from __future__ import annotations
+
+import gzip
+import lzma
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+
+__all__ = [
+    "DatasetFileError", "StereoObservations", "read_stereo_factors", "read_stereo_calibration",
+    "read_kitti_poses", "read_times", "read_frame_poses", "ROTATION_ATOL",
+]
+
+#: KITTI pose files print 7 significant digits, so ``R^T R`` of a true rotation is the identity
+#: to about 1e-6; 1e-4 accepts every such file and refuses a matrix that is not a rotation.
+ROTATION_ATOL = 1e-4
+
+
+class DatasetFileError(InputError):
+    """A dataset file (stereo factors, calibration, poses, times) is missing, truncated or inconsistent."""
+
+
+@dataclass(frozen=True)
+class StereoObservations:
+    """Stereo observations sorted by (frame, landmark).
+
+    Attributes
+    ----------
+    frame, landmark : (n_obs,) int arrays
+    uv : (n_obs, 3) float array
+        ``uL, uR, v`` in pixels.
+    point : (n_obs, 3) float array
+        The point triangulated from the observation alone, in the left camera frame (metres).
+    """
+
+    frame: np.ndarray
+    landmark: np.ndarray
+    uv: np.ndarray
+    point: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.frame)
+
+    @property
+    def frames(self) -> int:
+        """Number of frames (the largest frame index plus one)."""
+        return int(self.frame.max()) + 1 if len(self.frame) else 0
+
+
+def _read_text(path: str | os.PathLike) -> str:
+    p = Path(path)
+    opener = lzma.open if p.suffix == ".xz" else gzip.open if p.suffix == ".gz" else open
+    try:
+        with opener(p, "rt", encoding="utf-8") as fh:  # type: ignore[operator]
+            return fh.read()
+    except FileNotFoundError:
+        raise DatasetFileError(f"'{p}': no such file.") from None
+    except IsADirectoryError:
+        raise DatasetFileError(f"'{p}' is a folder, not a file.") from None
+    except (OSError, EOFError, lzma.LZMAError, UnicodeDecodeError) as exc:
+        raise DatasetFileError(f"'{p}' cannot be read ({type(exc).__name__}: {exc}); is it truncated or not text?") from None
+
+
+def _table(path: str | os.PathLike, width: int, what: str) -> tuple[np.ndarray, np.ndarray]:
+    """The numbers of a whitespace table with ``width`` columns, (rows, width), and each row's line number.
+
+    Blank lines are skipped.
+    """
+    lines = [(i + 1, line) for i, line in enumerate(_read_text(path).splitlines()) if line.strip()]
+    if not lines:
+        raise DatasetFileError(f"'{path}' holds no {what}: the file is empty.")
+    rows = []
+    for no, line in lines:
+        parts = line.split()
+        if len(parts) != width:
+            raise DatasetFileError(f"'{path}' line {no}: expected {width} numbers ({what}), got {len(parts)}.")
+        try:
+            rows.append([float(x) for x in parts])
+        except ValueError:
+            bad = next(x for x in parts if not _is_float(x))
+            raise DatasetFileError(f"'{path}' line {no}: '{bad}' is not a number.") from None
+    out = np.array(rows)
+    finite = np.isfinite(out).all(axis=1)
+    if not finite.all():
+        raise DatasetFileError(f"'{path}' line {lines[int(np.argmin(finite))][0]}: a value is NaN or infinite.")
+    return out, np.array([no for no, _ in lines])
+
+
+def _is_float(x: str) -> bool:
+    try:
+        float(x)
+    except ValueError:
+        return False
+    return True
+
+
+def _line_of(path, lines: np.ndarray, bad: np.ndarray, message: str) -> DatasetFileError:
+    """The error for the first row where ``bad`` holds, naming its line."""
+    no = int(lines[int(np.flatnonzero(bad)[0])])
+    return DatasetFileError(f"'{path}' line {no}: {message}")
+
+
+def read_stereo_factors(path: str | os.PathLike) -> StereoObservations:
+    """Read a GTSAM stereo factor file (``frame landmark uL uR v X Y Z`` a line).
+
+    Returns the observations sorted by (frame, landmark); see the module docstring for the checks.
+    """
+    t, nos = _table(path, 8, "frame landmark uL uR v X Y Z")
+    ints = t[:, :2]
+    if np.any(ints != np.round(ints)) or np.any(ints < 0):
+        bad = np.any((ints != np.round(ints)) | (ints < 0), axis=1)
+        raise _line_of(path, nos, bad, "frame and landmark must be non-negative integers.")
+    if np.any(t[:, 2] < t[:, 3]):
+        raise _line_of(path, nos, t[:, 2] < t[:, 3], "uL < uR: a negative disparity (are the columns swapped?).")
+    if np.any(t[:, 7] <= 0):
+        raise _line_of(path, nos, t[:, 7] <= 0, "the point's depth Z must be positive (in front of the camera).")
+    frame, landmark = ints[:, 0].astype(np.int64), ints[:, 1].astype(np.int64)
+    order = np.lexsort((landmark, frame))
+    key = frame[order] * (int(landmark.max()) + 1) + landmark[order]
+    dup = np.flatnonzero(np.diff(key) == 0)
+    if len(dup):
+        f, lm = int(frame[order][dup[0]]), int(landmark[order][dup[0]])
+        raise DatasetFileError(f"'{path}': landmark {lm} is observed twice in frame {f}; each (frame, landmark) once.")
+    return StereoObservations(frame[order], landmark[order], t[order, 2:5].copy(), t[order, 5:8].copy())
+
+
+def read_stereo_calibration(path: str | os.PathLike):
+    """Read ``fx fy skew cx cy baseline`` (one line) as a :class:`~netfeat.models.stereo.StereoCalibration`."""
+    from ..models.stereo import StereoCalibration
+
+    t, _ = _table(path, 6, "fx fy skew cx cy baseline")
+    if len(t) != 1:
+        raise DatasetFileError(f"'{path}': expected one line 'fx fy skew cx cy baseline', got {len(t)} lines.")
+    fx, fy, s, cx, cy, b = (float(v) for v in t[0])
+    if fx <= 0 or fy <= 0 or b <= 0:
+        raise DatasetFileError(f"'{path}': fx, fy and baseline must be positive; got fx={fx:g}, fy={fy:g}, baseline={b:g}.")
+    if s != 0:
+        raise DatasetFileError(f"'{path}': skew {s:g} of a rectified stereo pair must be 0 (GTSAM's StereoCamera ignores it).")
+    return StereoCalibration(fx, fy, s, cx, cy, b)
+
+
+def _check_rotations(path, nos: np.ndarray, R: np.ndarray) -> None:
+    err = np.abs(np.einsum("kba,kbc->kac", R, R) - np.eye(3)).max(axis=(1, 2))
+    det = np.linalg.det(R)
+    bad = (err > ROTATION_ATOL) | (det <= 0)
+    if np.any(bad):
+        i = int(np.flatnonzero(bad)[0])
+        raise _line_of(path, nos, bad, f"the 3x3 part is not a rotation (max |R^T R - I| = {err[i]:.2g}, det {det[i]:.3g}).")
+
+
+def read_kitti_poses(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
+    """Read a KITTI pose file: ``(R (K, 3, 3), t (K, 3))``, camera of frame k in the frame of frame 0."""
+    t, nos = _table(path, 12, "a 3x4 pose [R t] row by row")
+    P = t.reshape(-1, 3, 4)
+    _check_rotations(path, nos, P[:, :, :3])
+    return P[:, :, :3].copy(), P[:, :, 3].copy()
+
+
+def read_frame_poses(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
+    """Read GTSAM's ``frame`` + 4x4 pose lines (``VO_camera_poses*.txt``): ``(R (K, 3, 3), t (K, 3))``.
+
+    Frames must be 0, 1, ..., K-1 in order and the last row of each matrix ``0 0 0 1``.
+    """
+    t, nos = _table(path, 17, "frame then a 4x4 pose row by row")
+    if not np.array_equal(t[:, 0], np.arange(len(t))):
+        raise _line_of(path, nos, t[:, 0] != np.arange(len(t)), "frames must be numbered 0, 1, 2, ... in order.")
+    T = t[:, 1:].reshape(-1, 4, 4)
+    last = np.abs(T[:, 3] - [0, 0, 0, 1]).max(axis=1) > ROTATION_ATOL
+    if np.any(last):
+        raise _line_of(path, nos, last, "the last row of a pose must be 0 0 0 1.")
+    _check_rotations(path, nos, T[:, :3, :3])
+    return T[:, :3, :3].copy(), T[:, :3, 3].copy()
+
+
+def read_times(path: str | os.PathLike) -> np.ndarray:
+    """Read one timestamp a line (seconds), strictly increasing; (K,) float array."""
+    tab, nos = _table(path, 1, "a timestamp in seconds")
+    t = tab[:, 0]
+    if np.any(np.diff(t) <= 0):
+        raise _line_of(path, nos, np.concatenate([[False], np.diff(t) <= 0]), "timestamps must increase strictly.")
+    return t
