@@ -34,17 +34,55 @@ def test_information_equals_brute_force_schur_complement():
     vis = rng.random((7, 5)) < 0.7
     vis[0] = False
     vis[1] = [True, False, False, False, False]
+    vis[4] = [False, False, True, False, False]  # a rejected landmark between informative ones
     lm, kk = np.nonzero(vis)
     sigma = 1.7
     terms = stereo_information(R, t, p, lm, kk, CAL, sigma=sigma)
     fs = terms.features
-    assert 0 in terms.rejected and 1 in terms.rejected
+    assert {0, 1, 4} <= set(terms.rejected)
     assert fs.n == POSE_DIM * 5
     for f, lid in enumerate(fs.ids):
         F, E = stacked_stereo_model(R, t, p[lid], np.flatnonzero(vis[lid]), CAL)
         H = (F.T @ F - F.T @ E @ np.linalg.solve(E.T @ E, E.T @ F)) / sigma**2
         np.testing.assert_allclose(fs.dense(f), H, rtol=1e-9, atol=1e-9 * np.abs(H).max())
     assert set(fs.ids.tolist()) | set(terms.rejected) == set(range(7))
+
+
+def test_information_with_prior_point_information_equals_brute_force():
+    """Past observations as a prior P_f on the point: H^f = F^T F - F^T E (E^T E + P_f)^-1 E^T F."""
+    rng = np.random.default_rng(4)
+    R, t, p = _scene(rng, K=3, L=3)
+    lm, kk = np.array([0, 1, 1, 2]), np.array([1, 0, 2, 0])
+    P = np.zeros((3, 3, 3))
+    X = rng.normal(size=(3, 3))
+    P[0] = X @ X.T
+    P[1] = 2 * np.eye(3)
+    terms = stereo_information(R, t, p, lm, kk, CAL, sigma=1.0, point_information=P)
+    assert terms.features.ids.tolist() == [0, 1] and 2 in terms.rejected  # one frame and no prior: nothing
+    for f, lid in enumerate(terms.features.ids):
+        F, E = stacked_stereo_model(R, t, p[lid], kk[lm == lid], CAL)
+        H = F.T @ F - F.T @ E @ np.linalg.solve(E.T @ E + P[lid], E.T @ F)
+        np.testing.assert_allclose(terms.features.dense(f), H, rtol=1e-9, atol=1e-9 * np.abs(H).max())
+
+
+def test_fast_leverage_scores_equal_the_generic_scores_of_the_problem():
+    from netfeat import Problem
+    from netfeat.models.stereo import stereo_factors, stereo_leverage_scores
+    from netfeat.scores import leverage_scores
+
+    rng = np.random.default_rng(8)
+    R, t, p = _scene(rng, K=4, L=12)
+    vis = rng.random((12, 4)) < 0.6
+    lm, kk = np.nonzero(vis)
+    P = np.zeros((12, 3, 3))
+    P[::3] = 0.5 * np.eye(3)
+    X = rng.normal(size=(24, 24))
+    prior = X @ X.T + 24 * np.eye(24)
+    fac = stereo_factors(R, t, p, lm, kk, CAL, sigma=1.3, point_information=P)
+    terms = stereo_information(R, t, p, lm, kk, CAL, sigma=1.3, point_information=P)
+    assert np.array_equal(fac.kept, terms.features.ids)
+    ref = leverage_scores(Problem(prior, terms.features), solver="dense").r
+    np.testing.assert_allclose(stereo_leverage_scores(prior, fac), ref, rtol=1e-8)
 
 
 def test_jacobians_match_gtsam_generic_stereo_factor():

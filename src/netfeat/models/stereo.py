@@ -35,8 +35,8 @@ from ..features import FeatureSet
 from .geometry import skew
 
 __all__ = [
-    "StereoCalibration", "StereoTerms", "POSE_DIM", "camera_points", "stereo_jacobians",
-    "stereo_information", "stacked_stereo_model", "stereo_visible", "triangulate",
+    "StereoCalibration", "StereoTerms", "StereoFactors", "POSE_DIM", "camera_points", "stereo_jacobians",
+    "stereo_factors", "stereo_blocks", "stereo_information", "stereo_leverage_scores", "stacked_stereo_model", "stereo_visible", "triangulate",
 ]
 
 #: State dimension of one frame: a 6-DoF pose ``[omega, nu]``.
@@ -157,8 +157,75 @@ def triangulate(R: np.ndarray, t: np.ndarray, q: np.ndarray, calibration: Stereo
         return ids, np.linalg.solve(Ws, b[..., None])[..., 0]
 
 
+@dataclass(frozen=True)
+class StereoFactors:
+    """The pieces of every informative landmark's ``H^f = blkdiag(A_o) - C S^-1 C^T``.
+
+    Attributes
+    ----------
+    kept : (m,) int array
+        Landmarks (positions in the input) with a non-zero ``H^f``, increasing.
+    rejected : dict[int, str]
+        The others and why.
+    obs_feature, obs_frame : (n_obs,) int arrays
+        Feature position (in ``kept``) and horizon frame of each of their observations, grouped by feature.
+    A : (n_obs, 6, 6) float array
+        ``F_o^T F_o / sigma^2``.
+    U : (n_obs, 6, 3) float array
+        ``B_o L_f`` with ``B_o = F_o^T E_o / sigma^2`` and ``L_f L_f^T = S_f^-1``, so that
+        ``C S^-1 C^T = U_f U_f^T`` with ``U_f`` the stacked ``U_o`` of feature ``f``.
+    frames : int
+        K, the number of horizon frames.
+    """
+
+    kept: np.ndarray
+    rejected: dict[int, str]
+    obs_feature: np.ndarray
+    obs_frame: np.ndarray
+    A: np.ndarray
+    U: np.ndarray
+    frames: int
+
+
+def stereo_factors(R: np.ndarray, t: np.ndarray, landmarks: np.ndarray, landmark: np.ndarray, frame: np.ndarray,
+                   calibration: StereoCalibration, sigma: float = 1.0,
+                   point_information: np.ndarray | None = None) -> StereoFactors:
+    """The factors of :func:`stereo_information` (same parameters), without forming the blocks."""
+    K, L = len(R), len(landmarks)
+    lm, kk = np.asarray(landmark, dtype=np.int64), np.asarray(frame, dtype=np.int64)
+    key = lm * K + kk
+    if len(key) and (np.any(np.diff(key) <= 0) or lm.min() < 0 or lm.max() >= L or kk.min() < 0 or kk.max() >= K):
+        raise InputError("Observations must be unique (landmark, frame) pairs in range, sorted in that order.")
+    if not sigma > 0:
+        raise InputError(f"'sigma' must be a positive pixel noise; got {sigma!r}.")
+    count = np.bincount(lm, minlength=L)
+    has_prior = np.zeros(L, dtype=bool) if point_information is None else np.any(point_information != 0, axis=(1, 2))
+    informative = (count >= 2) | ((count == 1) & has_prior)
+    kept = np.flatnonzero(informative)
+    rejected = {int(f): ("not planned to be seen in any frame" if count[f] == 0 else
+                         "planned to be seen in one frame: one stereo observation only fixes the point")
+                for f in np.flatnonzero(~informative)}
+    use = informative[lm]
+    lm, kk = lm[use], kk[use]
+    F, E = stereo_jacobians(R[kk], t[kk], landmarks[lm], calibration)
+    Ft = np.swapaxes(F, 1, 2) / sigma**2
+    A, B = Ft @ F, Ft @ E  # F_o^T F_o, F_o^T E_o over sigma^2: (n_obs, 6, 6), (n_obs, 6, 3)
+    G = np.swapaxes(E, 1, 2) @ E / sigma**2
+    pos_of = np.full(L, -1)
+    pos_of[kept] = np.arange(len(kept))
+    feat = pos_of[lm]
+    S = np.zeros((len(kept), 3, 3)) if point_information is None else np.array(point_information, dtype=float)[kept]
+    if len(feat):
+        start = np.flatnonzero(np.concatenate([[True], np.diff(feat) != 0]))
+        S += np.add.reduceat(G, start, axis=0)  # S = P_f + sum_o E_o^T E_o / sigma^2; every kept feature has one
+    with blas_threads(1):
+        Lf = np.linalg.cholesky(np.linalg.inv(S)) if len(kept) else np.zeros((0, 3, 3))
+    return StereoFactors(kept, rejected, feat, kk, A, B @ Lf[feat], K)
+
+
 def stereo_information(R: np.ndarray, t: np.ndarray, landmarks: np.ndarray, landmark: np.ndarray,
-                       frame: np.ndarray, calibration: StereoCalibration, sigma: float = 1.0) -> StereoTerms:
+                       frame: np.ndarray, calibration: StereoCalibration, sigma: float = 1.0,
+                       point_information: np.ndarray | None = None) -> StereoTerms:
     """``H^f`` (eq. Hf_mat) of every landmark on the horizon's poses, batched by observation count.
 
     Parameters
@@ -173,50 +240,68 @@ def stereo_information(R: np.ndarray, t: np.ndarray, landmarks: np.ndarray, land
     calibration : StereoCalibration
     sigma : float
         Pixel noise standard deviation of each of the three rows.
+    point_information : (L, 3, 3) float array, optional
+        Information ``P_f`` the landmark already has from outside the horizon (its observations
+        in past frames, whose poses are taken as known): the Schur complement then uses
+        ``S + P_f``, and a landmark seen in one planned frame informs that frame's pose.
 
     Returns
     -------
     StereoTerms
-        ``H^f`` of the landmarks seen in two frames or more, on states ``6 frame + j``.
+        ``H^f`` of the landmarks seen in two frames or more (or in one, with ``P_f != 0``), on
+        states ``6 frame + j``.
     """
-    K, L = len(R), len(landmarks)
-    lm, kk = np.asarray(landmark, dtype=np.int64), np.asarray(frame, dtype=np.int64)
-    key = lm * K + kk
-    if len(key) and (np.any(np.diff(key) <= 0) or lm.min() < 0 or lm.max() >= L or kk.min() < 0 or kk.max() >= K):
-        raise InputError("Observations must be unique (landmark, frame) pairs in range, sorted in that order.")
-    if not sigma > 0:
-        raise InputError(f"'sigma' must be a positive pixel noise; got {sigma!r}.")
-    F, E = stereo_jacobians(R[kk], t[kk], landmarks[lm], calibration)
-    Ft = np.swapaxes(F, 1, 2) / sigma**2
-    A, B = Ft @ F, Ft @ E  # F_o^T F_o, F_o^T E_o over sigma^2: (n_obs, 6, 6), (n_obs, 6, 3)
-    G = np.swapaxes(E, 1, 2) @ E / sigma**2
-    count = np.bincount(lm, minlength=L)
+    fac = stereo_factors(R, t, landmarks, landmark, frame, calibration, sigma, point_information)
+    return StereoTerms(stereo_blocks(fac), fac.rejected)
+
+
+def stereo_blocks(fac: StereoFactors) -> FeatureSet:
+    """The ``H^f`` blocks of :func:`stereo_factors`' features as a FeatureSet (``ids`` = ``fac.kept``)."""
+    count = np.bincount(fac.obs_feature, minlength=len(fac.kept))
     start = np.concatenate([[0], np.cumsum(count)])
-    kept = np.flatnonzero(count >= 2)
-    rejected = {int(f): ("not planned to be seen in any frame" if count[f] == 0 else
-                         "planned to be seen in one frame: one stereo observation only fixes the point")
-                for f in np.flatnonzero(count < 2)}
     groups = []
-    if len(kept):
-        S = np.add.reduceat(G, start[kept], axis=0)  # S = sum_o E_o^T E_o / sigma^2 (observations grouped)
-        with blas_threads(1):
-            Sinv = np.linalg.inv(S)
-        pos_of = np.full(L, -1)
-        pos_of[kept] = np.arange(len(kept))
-        for no in np.unique(count[kept]):
-            sel = kept[count[kept] == no]
-            g, s = len(sel), POSE_DIM * no
-            obs = start[sel][:, None] + np.arange(no)[None, :]  # (g, no)
-            C = B[obs].reshape(g, s, 3)  # [B_1; ...; B_no]
-            H = -(C @ (Sinv[pos_of[sel]] @ C.transpose(0, 2, 1)))  # -B_o S^-1 B_p^T, (g, s, s)
-            d = np.arange(no)
-            Hv = H.reshape(g, no, POSE_DIM, no, POSE_DIM)
-            Hv[:, d, :, d, :] += A[obs].transpose(1, 0, 2, 3)  # + delta_op A_o
-            H = 0.5 * (H + H.transpose(0, 2, 1))  # exactly symmetric
-            idx = (POSE_DIM * kk[obs][:, :, None] + np.arange(POSE_DIM)[None, None, :]).reshape(g, s)
-            groups.append((pos_of[sel], idx, H))
-    fs = FeatureSet.from_groups(POSE_DIM * K, len(kept), groups, ids=kept.astype(np.int64))
-    return StereoTerms(fs, rejected)
+    for no in np.unique(count):
+        sel = np.flatnonzero(count == no)
+        g, s = len(sel), POSE_DIM * no
+        obs = start[sel][:, None] + np.arange(no)[None, :]  # (g, no)
+        Uf = fac.U[obs].reshape(g, s, 3)
+        H = -(Uf @ Uf.transpose(0, 2, 1))  # -B_o S^-1 B_p^T, (g, s, s)
+        d = np.arange(no)
+        Hv = H.reshape(g, no, POSE_DIM, no, POSE_DIM)
+        Hv[:, d, :, d, :] += fac.A[obs].transpose(1, 0, 2, 3)  # + delta_op A_o
+        H = 0.5 * (H + H.transpose(0, 2, 1))  # exactly symmetric
+        idx = (POSE_DIM * fac.obs_frame[obs][:, :, None] + np.arange(POSE_DIM)[None, None, :]).reshape(g, s)
+        groups.append((sel, idx, H))
+    return FeatureSet.from_groups(POSE_DIM * fac.frames, len(fac.kept), groups, ids=fac.kept.astype(np.int64))
+
+
+def stereo_leverage_scores(prior: np.ndarray, factors: StereoFactors) -> np.ndarray:
+    """Leverage scores ``r_f`` (eq. lever_score) of the factors' features, without forming any ``H^f``.
+
+    ``H(Theta) = H_tilde + sum_o scatter(A_o) - U U^T`` with ``U`` (n, 3 m) the features' ``U_f``
+    side by side, so one (n x 3m) product builds it; then ``r_f = Tr(Sigma H_tilde) / m +
+    sum_o Tr(Sigma_oo A_o) - ||L_Sigma^T U_f||^2``, the same numbers as
+    :func:`netfeat.scores.leverage_scores` on the problem of :func:`stereo_information`.
+    """
+    K, m = factors.frames, len(factors.kept)
+    n = POSE_DIM * K
+    Ud = np.zeros((m, K, POSE_DIM, 3))
+    Ud[factors.obs_feature, factors.obs_frame] = factors.U
+    Uflat = Ud.reshape(m, n, 3).transpose(1, 0, 2).reshape(n, 3 * m)
+    Ad = np.zeros((K, POSE_DIM, POSE_DIM))
+    np.add.at(Ad, factors.obs_frame, factors.A)
+    H = np.array(prior, dtype=float)
+    for k in range(K):
+        H[POSE_DIM * k:POSE_DIM * (k + 1), POSE_DIM * k:POSE_DIM * (k + 1)] += Ad[k]
+    with blas_threads(1):
+        H -= Uflat @ Uflat.T
+        Sigma = np.linalg.inv(H)
+        SU = (Sigma @ Uflat).reshape(n, m, 3)
+    Sdiag = Sigma.reshape(K, POSE_DIM, K, POSE_DIM)[np.arange(K), :, np.arange(K), :]  # (K, 6, 6)
+    r = np.zeros(m)
+    np.add.at(r, factors.obs_feature, np.einsum("oab,oab->o", Sdiag[factors.obs_frame], factors.A))
+    r -= np.einsum("nfi,nfi->f", SU, Uflat.reshape(n, m, 3))
+    return r + float(np.vdot(Sigma, prior)) / max(m, 1)
 
 
 def stacked_stereo_model(R: np.ndarray, t: np.ndarray, point: np.ndarray, frames: np.ndarray,
@@ -224,7 +309,8 @@ def stacked_stereo_model(R: np.ndarray, t: np.ndarray, point: np.ndarray, frames
     """The literal stacked model of one landmark seen in ``frames`` (eq. camera_model_forward), dense.
 
     Returns ``F`` (3 n_f, 6 K) and ``E`` (3 n_f, 3), one observation at a time; for brute-force
-    checks, ``H^f = (F^T F - F^T E (E^T E)^-1 E^T F) / sigma^2``.
+    checks, ``H^f = (F^T F - F^T E (E^T E)^-1 E^T F) / sigma^2`` (with ``E^T E + sigma^2 P_f``
+    inside the inverse when the point has prior information ``P_f``).
     """
     K = len(R)
     rows_F, rows_E = [], []

@@ -1,0 +1,275 @@
+"""Anticipatory feature selection on a real stereo stream, closed loop with a real estimator.
+
+At each frame ``t`` (:func:`run_stream`):
+
+1. **predict** the poses of frames ``t..t+M`` from the estimate only, by constant velocity: the
+   last estimated motion ``D = T_{t-2}^-1 T_{t-1}`` repeated, ``T_{t+j} = T_{t-1} D^{j+1}``
+   (zero motion at frame 1; frame 0 is the origin);
+2. **estimate** every candidate landmark (those observed at ``t``) from its observations so far,
+   each one's own stereo point placed with the estimated pose of its frame (the predicted pose
+   at ``t``), fused by information (:func:`~netfeat.models.stereo.triangulate`);
+3. **predict visibility** in frames ``t+1..t+M`` by projecting that estimate into the predicted
+   poses (image bounds :data:`IMAGE_SIZE`, depth range up to :func:`max_depth`); it is seen at
+   ``t`` by definition;
+4. **select** ``k`` of the landmarks with a non-zero ``H^f`` on the horizon's 6-DoF poses
+   (:func:`~netfeat.models.stereo.stereo_information`) against the prior of the motion model
+   (:func:`motion_prior`): ``leverage`` (Algorithm 1), ``lazy-greedy`` (log det) or ``uniform``.
+   The samplers draw by the exponential race with one Exp(1) key per landmark held for the
+   run, as the case study does, so picks stay coherent over frames while their probability
+   stays high; leverage and uniform of one seed share the keys (common random numbers);
+5. the **estimator** (:class:`~netfeat.experiments.stereo_estimator.StereoISAM2`) receives the
+   real observations of the selected landmarks only: at ``t``, and those of their tracks before
+   ``t`` that it does not hold yet (a tracker keeps them; the planner counted them as the point's
+   prior information ``P_f``); ``all`` keeps every observation.
+
+The ground truth is used nowhere in this loop; it only scores the result.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..models.geometry import skew
+from ..models.stereo import (POSE_DIM, stereo_blocks, stereo_factors, stereo_jacobians, stereo_leverage_scores,
+                             stereo_visible, triangulate)
+from ..problem import Problem
+from ..selection import LazyGreedy
+from .stereo_estimator import MOTION_SIGMAS, StereoISAM2
+
+__all__ = ["METHODS", "IMAGE_SIZE", "MIN_DEPTH", "MIN_DISPARITY", "StreamRun", "StreamPlanner", "run_stream",
+           "motion_prior", "max_depth", "selection_keys", "usable", "choose"]
+
+#: Selection methods of the stream; ``all`` is the reference that keeps every observation.
+METHODS = ("leverage", "lazy-greedy", "uniform", "all")
+#: KITTI odometry's rectified images are 1241 x 376 pixels (the stream's columns reach 1237, rows 372.7).
+IMAGE_SIZE = (1241.0, 376.0)
+#: Nearest predicted depth counted as visible (metres); the stream's nearest point is 4.1 m away.
+MIN_DEPTH = 1.0
+#: Observations with a smaller disparity (pixels) are left out of the stream, for selection and
+#: estimation alike: at 2 px (193 m here) one pixel of noise moves the point by half its depth,
+#: and below it the estimate of such a point can cross infinity to behind the camera, where the
+#: stereo factor has no Jacobian (iSAM2 then fails).  This drops 1% of the shipped observations.
+MIN_DISPARITY = 2.0
+
+
+def max_depth(calibration) -> float:
+    """Farthest visible depth, where the disparity ``fx b / Z`` falls to :data:`MIN_DISPARITY` (193 m here)."""
+    return calibration.fx * calibration.baseline / MIN_DISPARITY
+
+
+def usable(observations):
+    """The observations with disparity ``uL - uR >= MIN_DISPARITY`` (a new StereoObservations)."""
+    from ..datasets import StereoObservations
+
+    ok = observations.uv[:, 0] - observations.uv[:, 1] >= MIN_DISPARITY
+    o = observations
+    return StereoObservations(o.frame[ok], o.landmark[ok], o.uv[ok], o.point[ok])
+
+
+def selection_keys(seed: int, size: int) -> np.ndarray:
+    """One Exp(1) key per landmark id for the samplers' exponential race, keyed by the seed only."""
+    return np.random.default_rng(np.random.SeedSequence([int(seed), 0x57E2E0])).exponential(size=size)
+
+
+def _adjoint(R: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """GTSAM's ``Pose3`` adjoint for ``[omega, nu]``: ``[[R, 0], [skew(t) R, R]]``."""
+    A = np.zeros((6, 6))
+    A[:3, :3] = A[3:, 3:] = R
+    A[3:, :3] = skew(t) @ R
+    return A
+
+
+def motion_prior(K: int, motion: tuple[np.ndarray, np.ndarray], sigmas: np.ndarray = MOTION_SIGMAS) -> np.ndarray:
+    """``H_tilde`` of the horizon's ``K`` poses from the constant-velocity model alone, (6K, 6K).
+
+    The pose at ``t`` is predicted from the estimate at ``t-1``, taken as known, with noise
+    ``diag(sigmas^2)``; each later step adds the residual ``xi_{k+1} - Ad(D^-1) xi_k`` of the
+    relative pose ``T_k^-1 T_{k+1} = D`` (right perturbations) with the same noise.
+    """
+    Qi = np.diag(1.0 / np.asarray(sigmas, float) ** 2)
+    R, t = motion
+    J = np.hstack([-_adjoint(R.T, -R.T @ t), np.eye(6)])  # d(residual) / d(xi_k, xi_{k+1})
+    step = J.T @ Qi @ J
+    H = np.zeros((POSE_DIM * K, POSE_DIM * K))
+    H[:6, :6] = Qi
+    for k in range(K - 1):
+        H[6 * k:6 * k + 12, 6 * k:6 * k + 12] += step
+    return H
+
+
+def _predict(R_est, t_est, t: int, K: int):
+    """Constant-velocity poses of frames ``t..t+K-1`` and the motion ``D``: ``(R (K,3,3), t (K,3), D)``."""
+    if t == 0:
+        D = (np.eye(3), np.zeros(3))
+        return np.stack([np.eye(3)] * K), np.zeros((K, 3)), D
+    if t == 1:
+        D = (np.eye(3), np.zeros(3))
+    else:
+        R0, t0, R1, t1 = R_est[t - 2], t_est[t - 2], R_est[t - 1], t_est[t - 1]
+        D = (R0.T @ R1, R0.T @ (t1 - t0))
+    R, tr = np.empty((K, 3, 3)), np.empty((K, 3))
+    Rc, tc = R_est[t - 1], t_est[t - 1]
+    for k in range(K):
+        tc = tc + Rc @ D[1]
+        Rc = Rc @ D[0]
+        R[k], tr[k] = Rc, tc
+    return R, tr, D
+
+
+class StreamPlanner:
+    """Index of a stream's observations and the per-frame selection problem (steps 1-4)."""
+
+    def __init__(self, stream, horizon: int = 10, sigma: float = 1.0):
+        o = self.obs = usable(stream.observations)
+        self.stream, self.M, self.sigma = stream, int(horizon), float(sigma)
+        self.cal = stream.calibration
+        self.depth = (MIN_DEPTH, max_depth(self.cal))
+        self.frame_ptr = np.searchsorted(o.frame, np.arange(stream.frames + 1))
+        self.by_lm = np.lexsort((o.frame, o.landmark))  # observation rows by (landmark, frame)
+        lm_sorted = o.landmark[self.by_lm]
+        ids = np.arange(int(o.landmark.max()) + 2)
+        self.lm_ptr = np.searchsorted(lm_sorted, ids)
+
+    def unsent(self, chosen: np.ndarray, t: int, given: np.ndarray) -> np.ndarray:
+        """Rows of every observation of the ``chosen`` landmarks up to frame ``t`` not yet ``given``.
+
+        A landmark chosen at ``t`` hands the estimator its observation at ``t`` and those of its
+        track before ``t`` that it does not hold yet (the planner counted them as ``P_f``).
+        """
+        chosen = np.asarray(chosen, dtype=np.int64)
+        start, stop = self.lm_ptr[chosen], self.lm_ptr[chosen + 1]
+        n = stop - start
+        rows = self.by_lm[np.repeat(start - np.cumsum(n) + n, n) + np.arange(n.sum())]
+        rows = rows[(self.obs.frame[rows] <= t) & ~given[rows]]
+        return np.sort(rows)
+
+    def rows(self, t: int) -> slice:
+        """Observation rows of frame ``t`` (sorted by landmark)."""
+        return slice(self.frame_ptr[t], self.frame_ptr[t + 1])
+
+    def plan(self, t: int, R_est: np.ndarray, t_est: np.ndarray):
+        """``(factors, candidate ids, prior (6K, 6K), predicted poses, motion D)`` of frame ``t``.
+
+        ``R_est, t_est`` hold the estimated poses of frames ``0..t-1`` (later rows are ignored).
+        The factors' ``kept`` are positions in the candidate ids: the candidates with a non-zero
+        ``H^f`` (:func:`~netfeat.models.stereo.stereo_factors`).
+        """
+        o, K = self.obs, self.M + 1
+        Rp, tp, D = _predict(R_est, t_est, t, K)
+        cand = o.landmark[self.rows(t)]
+        start, stop = self.lm_ptr[cand], self.lm_ptr[cand + 1]
+        n = stop - start
+        group = np.repeat(np.arange(len(cand)), n)
+        rows = self.by_lm[np.repeat(start - np.cumsum(n) + n, n) + np.arange(n.sum())]
+        past = o.frame[rows] <= t
+        rows, group = rows[past], group[past]
+        f = o.frame[rows]
+        Rf = np.where((f == t)[:, None, None], Rp[0], R_est[np.minimum(f, max(t - 1, 0))])
+        tf = np.where((f == t)[:, None], tp[0], t_est[np.minimum(f, max(t - 1, 0))])
+        _, points = triangulate(Rf, tf, o.point[rows], self.cal, group, self.sigma)
+        old = f < t  # past observations at estimated poses, taken as known: a prior P_f on the point
+        _, E = stereo_jacobians(Rf[old], tf[old], points[group[old]], self.cal)
+        P = np.zeros((len(cand), 3, 3))
+        np.add.at(P, group[old], np.swapaxes(E, 1, 2) @ E / self.sigma**2)
+        vis = np.ones((len(cand), K), dtype=bool)
+        vis[:, 1:] = stereo_visible(Rp[None, 1:], tp[None, 1:], points[:, None, :], self.cal, IMAGE_SIZE, self.depth)
+        lm, kk = np.nonzero(vis)
+        fac = stereo_factors(Rp, tp, points, lm, kk, self.cal, self.sigma, point_information=P)
+        return fac, cand, motion_prior(K, D), (Rp, tp), D
+
+    def problem(self, t: int, R_est: np.ndarray, t_est: np.ndarray) -> tuple[Problem, np.ndarray]:
+        """The selection :class:`~netfeat.problem.Problem` of frame ``t`` and its candidates' landmark ids."""
+        fac, cand, prior, _, _ = self.plan(t, R_est, t_est)
+        return Problem(prior, stereo_blocks(fac), validate=False), cand[fac.kept]
+
+
+@dataclass(frozen=True)
+class StreamRun:
+    """One closed-loop run over the stream.
+
+    Attributes
+    ----------
+    method : str
+    budget : int or None
+        Landmarks selected a frame (None for ``all``).
+    seed : int
+    rotation, translation : (K, 3, 3), (K, 3) float arrays
+        The estimator's final trajectory.
+    selection_s, estimator_s : (K,) float arrays
+        Wall time of planning + selection, and of the estimator's update, per frame.
+    candidates, kept : (K,) int arrays
+        Landmarks with a non-zero ``H^f`` per frame, and landmarks whose observations were kept.
+    """
+
+    method: str
+    budget: int | None
+    seed: int
+    rotation: np.ndarray
+    translation: np.ndarray
+    selection_s: np.ndarray
+    estimator_s: np.ndarray
+    candidates: np.ndarray
+    kept: np.ndarray
+
+
+def _race(p: np.ndarray, keys: np.ndarray, k: int) -> np.ndarray:
+    """The ``k`` smallest ``keys / p`` (p > 0): the samplers' exponential race (``LeverageSampler(keys=)``)."""
+    with np.errstate(divide="ignore"):
+        race = np.where(p > 0, keys / np.where(p > 0, p, 1.0), np.inf)
+    return np.argsort(race, kind="stable")[:k]
+
+
+def choose(method: str, factors, prior: np.ndarray, k: int, keys: np.ndarray) -> np.ndarray:
+    """Positions (in ``factors.kept``) of the ``k`` chosen features; all of them when ``k >= m``.
+
+    ``leverage`` draws by the race on ``pi_f = r_f / n`` from
+    :func:`~netfeat.models.stereo.stereo_leverage_scores` (the picks of
+    :class:`~netfeat.selection.LeverageSampler` with the same keys, without forming the blocks);
+    ``uniform`` by the race on equal weights; ``lazy-greedy`` runs
+    :class:`~netfeat.selection.LazyGreedy` (log det) on the problem's blocks.
+    """
+    m = len(factors.kept)
+    if k >= m:
+        return np.arange(m)
+    if method == "lazy-greedy":
+        return LazyGreedy("logdet").select(Problem(prior, stereo_blocks(factors), validate=False), k).selected
+    if method == "leverage":
+        return _race(np.maximum(stereo_leverage_scores(prior, factors), 0.0), keys, k)
+    return _race(np.ones(m), keys, k)
+
+
+def run_stream(stream, method: str, budget: int | None, seed: int = 0, horizon: int = 10, sigma: float = 1.0,
+               planner: StreamPlanner | None = None) -> StreamRun:
+    """Run selection and the estimator over the whole stream (steps 1-5 of the module docstring)."""
+    planner = planner or StreamPlanner(stream, horizon, sigma)
+    o, K = planner.obs, stream.frames
+    est = StereoISAM2(stream.calibration, sigma)
+    given = np.zeros(len(o), dtype=bool)  # observation rows handed to the estimator
+    keys = selection_keys(seed, int(o.landmark.max()) + 1)
+    R_est, t_est = np.zeros((K, 3, 3)), np.zeros((K, 3))
+    sel_s, est_s = np.zeros(K), np.zeros(K)
+    cands, kept = np.zeros(K, np.int64), np.zeros(K, np.int64)
+    for t in range(K):
+        rows = planner.rows(t)
+        a = time.perf_counter()
+        if method == "all":
+            Rp, tp, D = _predict(R_est, t_est, t, 1)
+            chosen = o.landmark[rows]
+            cands[t] = len(chosen)
+        else:
+            fac, cand, prior, (Rp, tp), D = planner.plan(t, R_est, t_est)
+            ids = cand[fac.kept]
+            chosen = ids[choose(method, fac, prior, int(budget or 0), keys[ids])]
+            cands[t] = len(ids)
+        b = time.perf_counter()
+        r = planner.unsent(chosen, t, given)
+        given[r] = True
+        est.add_frame(Rp[0], tp[0], None if t == 0 else D, o.landmark[r], o.uv[r], o.point[r], o.frame[r])
+        for k in range(t + 1):
+            R_est[k], t_est[k] = est.pose(k)
+        sel_s[t], est_s[t], kept[t] = b - a, time.perf_counter() - b, len(chosen)
+    R, tr = est.trajectory()
+    return StreamRun(method, None if method == "all" else budget, int(seed), R, tr, sel_s, est_s, cands, kept)
