@@ -171,7 +171,7 @@ def build_parser() -> argparse.ArgumentParser:
     # The sub-commands of the layers above the core: one static list, no loading by name.
     from .bench import cli as bench_cli
     from .experiments import cli as experiments_cli
-    from .experiments import sweep_cli
+    from .experiments import stereo_cli, sweep_cli
 
     ex = prs.add_parser("export", help="write the case study's problem at one step as a problem file")
     experiments_cli.add_export_arguments(ex)
@@ -183,6 +183,8 @@ def build_parser() -> argparse.ArgumentParser:
          bench_cli.add_arguments, bench_cli.run_command),
         ("sweep", "Monte Carlo sweep over a grid of scenarios x seeds (resumable; local or Dask)",
          sweep_cli.add_arguments, sweep_cli.run_command),
+        ("stereo", "anticipatory selection on a real stereo stream (KITTI 00), scored against ground truth",
+         stereo_cli.add_arguments, stereo_cli.run_command),
     ):
         q = sub.add_parser(name, help=help_)
         add_arguments(q)

@@ -1,0 +1,175 @@
+"""The stereo study: every (method, budget, seed) closed-loop run over a stream, scored and summarised.
+
+:func:`run_study` runs :func:`~netfeat.experiments.stereo.run_stream` for each method and budget
+(``leverage`` and ``uniform`` once per seed; ``lazy-greedy`` is deterministic and runs once;
+``all`` once, without budget) and scores each trajectory against the ground truth
+(:mod:`~netfeat.experiments.stereo_metrics`).  :func:`summarize` builds ``summary.json``:
+
+* ``runs``: one row per run (method, budget, seed, ``ate_m``, ``rpe_translation_percent``,
+  ``rpe_rotation_deg_per_m``, ``selection_ms_per_frame``, ``estimator_ms_per_frame``, the
+  trajectory files);
+* ``by_method``: per method and budget, each metric's mean and Student-t 95% interval over seeds;
+* ``comparisons``: per budget the paired per-seed ratio leverage / uniform of ATE and of RPE
+  (both methods of one seed share the landmarks' race keys), its 95% interval and a verdict:
+  ``supported`` only when the interval excludes 1, else ``not shown``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from .._aggregate import mean_ci
+from ..errors import ConfigError
+from .stereo import METHODS, StreamPlanner, StreamRun, run_stream
+from .stereo_metrics import ate, rpe
+
+__all__ = ["StereoStudy", "ScoredRun", "run_study", "summarize", "RANDOM_METHODS", "METRICS", "RPE_DELTA"]
+
+#: Methods whose picks depend on the seed; the others run once.
+RANDOM_METHODS = ("leverage", "uniform")
+#: The metrics of every run, in summary order.
+METRICS = ("ate_m", "rpe_translation_percent", "rpe_rotation_deg_per_m", "selection_ms_per_frame",
+           "estimator_ms_per_frame")
+#: Segment length of the relative pose error, frames (1 s at 10 Hz).
+RPE_DELTA = 10
+
+
+@dataclass(frozen=True)
+class ScoredRun:
+    """A :class:`~netfeat.experiments.stereo.StreamRun` and its metrics (keys of :data:`METRICS`)."""
+
+    run: StreamRun
+    metrics: dict[str, float]
+
+    @property
+    def name(self) -> str:
+        r = self.run
+        return "all" if r.method == "all" else f"{r.method}_k{r.budget}_s{r.seed}"
+
+
+@dataclass
+class StereoStudy:
+    """Settings and results of a study."""
+
+    budgets: list[int]
+    methods: list[str]
+    seeds: int
+    horizon: int
+    runs: list[ScoredRun] = field(default_factory=list)
+    wall_s: float = 0.0
+
+
+def _check(budgets: Sequence[int], methods: Sequence[str], seeds: int, horizon: int) -> None:
+    bad = [m for m in methods if m not in METHODS]
+    if bad:
+        raise ConfigError(f"Unknown stereo method {bad[0]!r}; choose from {', '.join(METHODS)}.")
+    if not methods:
+        raise ConfigError("Give at least one method.")
+    if any(not isinstance(k, (int, np.integer)) or k < 1 for k in budgets):
+        raise ConfigError(f"Budgets must be positive integers (landmarks a frame); got {list(budgets)}.")
+    if any(m != "all" for m in methods) and not budgets:
+        raise ConfigError("Give at least one --budget for the selection methods.")
+    if not isinstance(seeds, (int, np.integer)) or seeds < 1:
+        raise ConfigError(f"--seeds must be a positive integer; got {seeds!r}.")
+    if not isinstance(horizon, (int, np.integer)) or not 1 <= horizon <= 50:
+        raise ConfigError(f"--horizon must be an integer in [1, 50] (frames ahead); got {horizon!r}.")
+
+
+def score(run: StreamRun, stream) -> ScoredRun:
+    """The metrics of one run against the stream's ground truth."""
+    e = rpe(run.rotation, run.translation, stream.truth_rotation, stream.truth_translation, RPE_DELTA)
+    return ScoredRun(run, {
+        "ate_m": ate(run.translation, stream.truth_translation),
+        "rpe_translation_percent": e.translation_percent,
+        "rpe_rotation_deg_per_m": e.rotation_deg_per_m,
+        "selection_ms_per_frame": float(1e3 * run.selection_s.mean()),
+        "estimator_ms_per_frame": float(1e3 * run.estimator_s.mean()),
+    })
+
+
+def run_study(stream, budgets: Sequence[int], methods: Sequence[str] = METHODS, seeds: int = 10, horizon: int = 10,
+              progress: Callable[[int, int], None] | None = None) -> StereoStudy:
+    """Run and score every (method, budget, seed); see the module docstring."""
+    budgets = list(budgets)
+    _check(budgets, methods, seeds, horizon)
+    budgets = [int(k) for k in budgets]
+    if stream.frames <= RPE_DELTA:
+        raise ConfigError(f"The stream has {stream.frames} frames; the relative pose error needs more than {RPE_DELTA}.")
+    jobs = []
+    for m in methods:
+        if m == "all":
+            jobs.append((m, None, 0))
+            continue
+        for k in budgets:
+            jobs += [(m, k, s) for s in (range(seeds) if m in RANDOM_METHODS else [0])]
+    study = StereoStudy(list(budgets), list(methods), int(seeds), int(horizon))
+    planner = StreamPlanner(stream, horizon)
+    t0 = time.perf_counter()
+    for i, (m, k, s) in enumerate(jobs):
+        study.runs.append(score(run_stream(stream, m, k, s, horizon, planner=planner), stream))
+        if progress is not None:
+            progress(i + 1, len(jobs))
+    study.wall_s = time.perf_counter() - t0
+    return study
+
+
+def _interval(values: Sequence[float]) -> dict[str, Any]:
+    n, mean, sd, lo, hi = mean_ci(list(values))
+    f = lambda v: None if not np.isfinite(v) else float(v)  # noqa: E731 - JSON has no NaN
+    return {"n": n, "mean": f(mean), "std": f(sd), "low": f(lo), "high": f(hi)}
+
+
+def _verdict(iv: dict[str, Any]) -> str:
+    if iv["low"] is None:
+        return "not shown (one seed)"
+    if iv["high"] < 1.0:
+        return "supported: leverage lower"
+    if iv["low"] > 1.0:
+        return "supported: leverage higher"
+    return "not shown"
+
+
+def _comparisons(study: StereoStudy) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    if not {"leverage", "uniform"} <= set(study.methods):
+        return out
+    for k in study.budgets:
+        lev = {r.run.seed: r.metrics for r in study.runs if r.run.method == "leverage" and r.run.budget == k}
+        uni = {r.run.seed: r.metrics for r in study.runs if r.run.method == "uniform" and r.run.budget == k}
+        seeds = sorted(set(lev) & set(uni))
+        row: dict[str, Any] = {"seeds": len(seeds)}
+        for key in ("ate_m", "rpe_translation_percent", "rpe_rotation_deg_per_m"):
+            iv = _interval([lev[s][key] / uni[s][key] for s in seeds])
+            row[key] = {"ratio": iv, "verdict": _verdict(iv)}
+        out[str(k)] = row
+    return out
+
+
+def summarize(study: StereoStudy, stream, files: dict[str, dict[str, str]] | None = None) -> dict[str, Any]:
+    """The ``summary.json`` object of a study (see the module docstring; ``files`` maps run names to paths)."""
+    from ..datasets import KITTI00_NOTICE
+
+    files = files or {}
+    rows = [{"method": r.run.method, "budget": r.run.budget, "seed": r.run.seed, **r.metrics,
+             "selection_ms_max": float(1e3 * r.run.selection_s.max()),
+             "candidates_median": float(np.median(r.run.candidates)), "trajectory": files.get(r.name, {})}
+            for r in study.runs]
+    by_method: dict[str, Any] = {}
+    for m in study.methods:
+        budgets = [None] if m == "all" else study.budgets
+        by_method[m] = {}
+        for k in budgets:
+            group = [r for r in study.runs if r.run.method == m and r.run.budget == k]
+            by_method[m]["all" if k is None else str(k)] = {key: _interval([g.metrics[key] for g in group])
+                                                           for key in METRICS}
+    return {
+        "format": "netfeat-stereo-summary-v1",
+        "data": stream.source, "notice": KITTI00_NOTICE, "frames": stream.frames,
+        "observations": int(len(stream.observations)), "horizon": study.horizon, "budgets": study.budgets,
+        "methods": study.methods, "seeds": study.seeds, "rpe_delta_frames": RPE_DELTA,
+        "wall_s": study.wall_s, "by_method": by_method, "comparisons": _comparisons(study), "runs": rows,
+    }
