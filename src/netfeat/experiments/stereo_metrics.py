@@ -84,8 +84,11 @@ def rpe(R: np.ndarray, t: np.ndarray, truth_R: np.ndarray, truth_t: np.ndarray, 
     step = np.linalg.norm(np.diff(truth_t, axis=0), axis=1)
     cum = np.concatenate([[0.0], np.cumsum(step)])
     length = cum[delta:] - cum[:-delta]
-    cos = np.clip((np.trace(Rerr, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
-    angle = np.degrees(np.arccos(cos))
+    # The angle of the nearest rotation (scipy projects onto SO(3)): arccos((tr - 1) / 2) of a
+    # matrix orthonormal only to KITTI's printed 1e-6 is off by 1e-3 relative at 0.1 degree.
+    from scipy.spatial.transform import Rotation
+
+    angle = np.degrees(Rotation.from_matrix(Rerr).magnitude())
     tn = np.linalg.norm(terr, axis=1)
     return RelativeError(float(np.mean(tn / length) * 100.0), float(np.mean(angle / length)), tn, length)
 

@@ -1,0 +1,138 @@
+"""Anticipatory selection on the stereo stream: prior, prediction without ground truth, samplers, closed loop."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from netfeat import Problem
+from netfeat.datasets import load_kitti00
+from netfeat.experiments import stereo as S
+from netfeat.models.stereo import stereo_blocks
+from netfeat.selection import LeverageSampler, UniformSampler
+
+
+@pytest.fixture(scope="module")
+def stream():
+    return load_kitti00()
+
+
+def _short(stream, frames: int):
+    """The first ``frames`` frames of a stream."""
+    o = stream.observations
+    keep = o.frame < frames
+    obs = dataclasses.replace(o, frame=o.frame[keep], landmark=o.landmark[keep], uv=o.uv[keep], point=o.point[keep])
+    return dataclasses.replace(stream, observations=obs, truth_rotation=stream.truth_rotation[:frames],
+                               truth_translation=stream.truth_translation[:frames], times=stream.times[:frames],
+                               reference=None)
+
+
+def test_motion_prior_is_the_brute_force_chain_with_gtsam_adjoints():
+    gtsam = pytest.importorskip("gtsam")
+    rng = np.random.default_rng(0)
+    pose = gtsam.Pose3.Expmap(rng.normal(scale=[0.05, 0.05, 0.05, 0.1, 0.1, 1.0]))
+    D = (pose.rotation().matrix(), np.asarray(pose.translation()))
+    K = 4
+    H = S.motion_prior(K, D)
+    Qi = np.diag(1 / S.MOTION_SIGMAS**2)
+    Ad = pose.inverse().AdjointMap()  # residual of T_k^-1 T_{k+1} = D: xi_{k+1} - Ad(D^-1) xi_k
+    ref = np.zeros((6 * K, 6 * K))
+    ref[:6, :6] = Qi
+    for k in range(K - 1):
+        J = np.zeros((6, 6 * K))
+        J[:, 6 * k:6 * k + 6] = -Ad
+        J[:, 6 * k + 6:6 * k + 12] = np.eye(6)
+        ref += J.T @ Qi @ J
+    np.testing.assert_allclose(H, ref, rtol=1e-12, atol=1e-9)
+    assert np.linalg.eigvalsh(H)[0] > 0
+
+
+def test_planning_never_reads_the_ground_truth(stream):
+    """The plan at frame t depends on the estimated poses only: replacing the truth changes nothing."""
+    planner = S.StreamPlanner(stream, 10)
+    R, t = stream.reference  # some estimate of frames 0..t-1
+    fake = dataclasses.replace(stream, truth_rotation=np.zeros_like(stream.truth_rotation),
+                               truth_translation=np.full_like(stream.truth_translation, np.nan))
+    a = planner.plan(30, R, t)
+    b = S.StreamPlanner(fake, 10).plan(30, R, t)
+    np.testing.assert_array_equal(a[0].kept, b[0].kept)
+    np.testing.assert_array_equal(a[0].U, b[0].U)
+    np.testing.assert_array_equal(a[2], b[2])
+
+
+def test_prediction_is_constant_velocity_from_the_last_two_estimates(stream):
+    R, t = stream.truth_rotation.copy(), stream.truth_translation.copy()
+    Rp, tp, D = S._predict(R, t, 20, 3)
+    np.testing.assert_allclose(D[0], R[18].T @ R[19], atol=1e-12)
+    np.testing.assert_allclose(tp[0], t[19] + R[19] @ D[1], atol=1e-12)
+    np.testing.assert_allclose(tp[2] - tp[1], Rp[1] @ D[1], atol=1e-12)
+
+
+def test_leverage_and_uniform_choices_are_the_registry_samplers_picks(stream):
+    planner = S.StreamPlanner(stream, 10)
+    R, t = stream.reference
+    fac, cand, prior, _, _ = planner.plan(25, R, t)
+    keys = S.selection_keys(3, int(stream.observations.landmark.max()) + 1)[cand[fac.kept]]
+    problem = Problem(prior, stereo_blocks(fac))
+    for k in (10, 50):
+        lev = LeverageSampler().select(problem, k, keys=keys).selected
+        np.testing.assert_array_equal(S.choose("leverage", fac, prior, k, keys), lev)
+        uni = UniformSampler().select(problem, k, keys=keys).selected
+        np.testing.assert_array_equal(S.choose("uniform", fac, prior, k, keys), uni)
+    assert len(S.choose("leverage", fac, prior, 10**6, keys)) == len(fac.kept)
+
+
+@pytest.mark.slow
+def test_closed_loop_keeps_only_selected_landmarks_and_tracks_the_truth(stream):
+    short = _short(stream, 20)
+    planner = S.StreamPlanner(short, 5)
+    run = S.run_stream(short, "leverage", 15, seed=1, horizon=5, planner=planner)
+    assert np.all(run.kept == 15)
+    from netfeat.experiments.stereo_metrics import ate
+
+    all_run = S.run_stream(short, "all", None, planner=planner)
+    # 20 frames, 17 m: both within a few decimetres of the truth after alignment.
+    assert ate(run.translation, short.truth_translation) < 0.5
+    assert ate(all_run.translation, short.truth_translation) < 0.5
+    assert np.all(all_run.kept == np.bincount(planner.obs.frame))
+
+
+@pytest.mark.slow
+def test_cli_writes_summary_figure_and_trajectories_and_refuses_a_used_out(stream, tmp_path):
+    data = tmp_path / "data"
+    data.mkdir()
+    short = _short(stream, 16)
+    o = short.observations
+    np.savetxt(data / "stereo_factors.txt", np.column_stack([o.frame, o.landmark, o.uv, o.point]),
+               fmt=["%d", "%d"] + ["%.6f"] * 6)
+    c = short.calibration
+    (data / "calibration.txt").write_text(f"{c.fx} {c.fy} 0 {c.cx} {c.cy} {c.baseline}\n")
+    np.savetxt(data / "groundtruth_poses.txt",
+               np.concatenate([short.truth_rotation, short.truth_translation[:, :, None]], axis=2).reshape(16, 12))
+    np.savetxt(data / "times.txt", short.times)
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "netfeat", "stereo", "--data", str(data), "--budget", "8", "--method", "leverage",
+           "uniform", "all", "--seeds", "2", "--horizon", "4", "--out", str(out), "--no-progress"]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["budgets"] == [8] and summary["seeds"] == 2 and summary["frames"] == 16
+    assert {row["method"] for row in summary["runs"]} == {"leverage", "uniform", "all"}
+    assert summary["by_method"]["leverage"]["8"]["ate_m"]["n"] == 2
+    assert summary["comparisons"]["8"]["ate_m"]["verdict"].startswith(("supported", "not shown"))
+    assert (out / "stereo_ate.png").stat().st_size > 10_000
+    assert (out / "trajectories" / "leverage_k8_s1.tum").is_file() and (out / "trajectories" / "all.kitti").is_file()
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 2 and "already holds" in again.stderr and again.stderr.count("\n") == 1
+    bad_cmd = list(cmd)
+    bad_cmd[cmd.index("--data") + 1] = str(tmp_path / "nothing")
+    bad_cmd[cmd.index("--out") + 1] = str(tmp_path / "o2")
+    bad = subprocess.run(bad_cmd, capture_output=True, text=True, timeout=600)
+    assert bad.returncode == 2 and "not a folder" in bad.stderr and "Traceback" not in bad.stderr
+    shutil.rmtree(out)
