@@ -14,6 +14,7 @@ import shutil
 import sys
 import tempfile
 from pathlib import Path
+from typing import Any
 
 from ..errors import ConfigError
 from .stereo import METHODS
@@ -21,7 +22,7 @@ from .stereo import METHODS
 #: Outputs of a study inside ``--out``.
 OUTPUTS = ("summary.json", "stereo_ate.png", "trajectories")
 #: Settings a ``[stereo]`` table of ``--config`` may hold, with their defaults.
-DEFAULTS = {"budgets": None, "methods": list(METHODS), "seeds": 10, "horizon": 10}
+DEFAULTS: dict[str, Any] = {"budgets": None, "methods": list(METHODS), "seeds": 10, "horizon": 10}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -39,7 +40,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def settings(a: argparse.Namespace) -> dict:
+def settings(a: argparse.Namespace) -> dict[str, Any]:
     """The study's settings: defaults, then the ``[stereo]`` table of ``--config``, then the flags."""
     out = dict(DEFAULTS)
     if a.config is not None:

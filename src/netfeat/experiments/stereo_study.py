@@ -99,13 +99,13 @@ def run_study(stream, budgets: Sequence[int], methods: Sequence[str] = METHODS, 
     budgets = [int(k) for k in budgets]
     if stream.frames <= RPE_DELTA:
         raise ConfigError(f"The stream has {stream.frames} frames; the relative pose error needs more than {RPE_DELTA}.")
-    jobs = []
+    jobs: list[tuple[str, int | None, int]] = []
     for m in methods:
         if m == "all":
             jobs.append((m, None, 0))
             continue
-        for k in budgets:
-            jobs += [(m, k, s) for s in (range(seeds) if m in RANDOM_METHODS else [0])]
+        for b in budgets:
+            jobs += [(m, b, s) for s in (range(seeds) if m in RANDOM_METHODS else [0])]
     study = StereoStudy(list(budgets), list(methods), int(seeds), int(horizon))
     planner = StreamPlanner(stream, horizon)
     t0 = time.perf_counter()
