@@ -90,6 +90,7 @@ def test_leverage_and_uniform_choices_are_the_registry_samplers_picks(stream):
 
 @pytest.mark.slow
 def test_closed_loop_keeps_only_selected_landmarks_and_tracks_the_truth(stream):
+    pytest.importorskip("gtsam")
     short = _short(stream, 20)
     planner = S.StreamPlanner(short, 5)
     run = S.run_stream(short, "leverage", 15, seed=1, horizon=5, planner=planner)
@@ -105,6 +106,7 @@ def test_closed_loop_keeps_only_selected_landmarks_and_tracks_the_truth(stream):
 
 @pytest.mark.slow
 def test_cli_writes_summary_figure_and_trajectories_and_refuses_a_used_out(stream, tmp_path):
+    pytest.importorskip("gtsam")
     data = tmp_path / "data"
     data.mkdir()
     short = _short(stream, 16)
