@@ -200,6 +200,9 @@ class StreamRun:
         The estimator's final trajectory.
     selection_s, estimator_s : (K,) float arrays
         Wall time of planning + selection, and of the estimator's update, per frame.
+    selection_cpu_s, estimator_cpu_s : (K,) float arrays
+        The same as CPU time of the process (``time.process_time``): on a shared machine the
+        wall time also counts the time other processes held the core.
     candidates, kept : (K,) int arrays
         Landmarks with a non-zero ``H^f`` per frame, and landmarks whose observations were kept.
     """
@@ -213,6 +216,8 @@ class StreamRun:
     estimator_s: np.ndarray
     candidates: np.ndarray
     kept: np.ndarray
+    selection_cpu_s: np.ndarray
+    estimator_cpu_s: np.ndarray
 
 
 def _race(p: np.ndarray, keys: np.ndarray, k: int) -> np.ndarray:
@@ -250,11 +255,11 @@ def run_stream(stream, method: str, budget: int | None, seed: int = 0, horizon: 
     given = np.zeros(len(o), dtype=bool)  # observation rows handed to the estimator
     keys = selection_keys(seed, int(o.landmark.max()) + 1)
     R_est, t_est = np.zeros((K, 3, 3)), np.zeros((K, 3))
-    sel_s, est_s = np.zeros(K), np.zeros(K)
+    sel_s, est_s, sel_cpu, est_cpu = np.zeros(K), np.zeros(K), np.zeros(K), np.zeros(K)
     cands, kept = np.zeros(K, np.int64), np.zeros(K, np.int64)
     for t in range(K):
         rows = planner.rows(t)
-        a = time.perf_counter()
+        a, ca = time.perf_counter(), time.process_time()
         if method == "all":
             Rp, tp, D = _predict(R_est, t_est, t, 1)
             chosen = o.landmark[rows]
@@ -264,12 +269,14 @@ def run_stream(stream, method: str, budget: int | None, seed: int = 0, horizon: 
             ids = cand[fac.kept]
             chosen = ids[choose(method, fac, prior, int(budget or 0), keys[ids])]
             cands[t] = len(ids)
-        b = time.perf_counter()
+        b, cb = time.perf_counter(), time.process_time()
         r = planner.unsent(chosen, t, given)
         given[r] = True
         est.add_frame(Rp[0], tp[0], None if t == 0 else D, o.landmark[r], o.uv[r], o.point[r], o.frame[r])
         for k in range(t + 1):
             R_est[k], t_est[k] = est.pose(k)
         sel_s[t], est_s[t], kept[t] = b - a, time.perf_counter() - b, len(chosen)
+        sel_cpu[t], est_cpu[t] = cb - ca, time.process_time() - cb
     R, tr = est.trajectory()
-    return StreamRun(method, None if method == "all" else budget, int(seed), R, tr, sel_s, est_s, cands, kept)
+    return StreamRun(method, None if method == "all" else budget, int(seed), R, tr, sel_s, est_s, cands, kept,
+                     sel_cpu, est_cpu)

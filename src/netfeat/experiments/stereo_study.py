@@ -6,8 +6,9 @@
 (:mod:`~netfeat.experiments.stereo_metrics`).  :func:`summarize` builds ``summary.json``:
 
 * ``runs``: one row per run (method, budget, seed, ``ate_m``, ``rpe_translation_percent``,
-  ``rpe_rotation_deg_per_m``, ``selection_ms_per_frame``, ``estimator_ms_per_frame``, the
-  trajectory files);
+  ``rpe_rotation_deg_per_m``, ``selection_ms_per_frame``, ``estimator_ms_per_frame`` (wall) and
+  their CPU-time twins ``selection_cpu_ms_per_frame``, ``estimator_cpu_ms_per_frame``,
+  ``selection_ms_max``, ``selection_ms_median``, ``candidates_median``, the trajectory files);
 * ``by_method``: per method and budget, each metric's mean and Student-t 95% interval over seeds;
 * ``comparisons``: per budget the paired per-seed ratio leverage / uniform of ATE and of RPE
   (both methods of one seed share the landmarks' race keys), its 95% interval and a verdict:
@@ -33,7 +34,7 @@ __all__ = ["StereoStudy", "ScoredRun", "run_study", "summarize", "RANDOM_METHODS
 RANDOM_METHODS = ("leverage", "uniform")
 #: The metrics of every run, in summary order.
 METRICS = ("ate_m", "rpe_translation_percent", "rpe_rotation_deg_per_m", "selection_ms_per_frame",
-           "estimator_ms_per_frame")
+           "estimator_ms_per_frame", "selection_cpu_ms_per_frame", "estimator_cpu_ms_per_frame")
 #: Segment length of the relative pose error, frames (1 s at 10 Hz).
 RPE_DELTA = 10
 
@@ -88,6 +89,8 @@ def score(run: StreamRun, stream) -> ScoredRun:
         "rpe_rotation_deg_per_m": e.rotation_deg_per_m,
         "selection_ms_per_frame": float(1e3 * run.selection_s.mean()),
         "estimator_ms_per_frame": float(1e3 * run.estimator_s.mean()),
+        "selection_cpu_ms_per_frame": float(1e3 * run.selection_cpu_s.mean()),
+        "estimator_cpu_ms_per_frame": float(1e3 * run.estimator_cpu_s.mean()),
     })
 
 
@@ -156,6 +159,7 @@ def summarize(study: StereoStudy, stream, files: dict[str, dict[str, str]] | Non
     files = files or {}
     rows = [{"method": r.run.method, "budget": r.run.budget, "seed": r.run.seed, **r.metrics,
              "selection_ms_max": float(1e3 * r.run.selection_s.max()),
+             "selection_ms_median": float(1e3 * np.median(r.run.selection_s)),
              "candidates_median": float(np.median(r.run.candidates)), "trajectory": files.get(r.name, {})}
             for r in study.runs]
     by_method: dict[str, Any] = {}
