@@ -138,3 +138,27 @@ def test_cli_writes_summary_figure_and_trajectories_and_refuses_a_used_out(strea
     bad = subprocess.run(bad_cmd, capture_output=True, text=True, timeout=600)
     assert bad.returncode == 2 and "not a folder" in bad.stderr and "Traceback" not in bad.stderr
     shutil.rmtree(out)
+
+
+def test_study_settings_are_checked_before_anything_runs(stream, tmp_path):
+    import argparse
+
+    from netfeat.errors import ConfigError
+    from netfeat.experiments.stereo_cli import settings
+    from netfeat.experiments.stereo_study import _verdict, run_study
+
+    for kwargs, match in (({"budgets": [0]}, "positive integers"), ({"budgets": [5], "methods": ["best"]}, "Unknown"),
+                          ({"budgets": [], "methods": ["uniform"]}, "at least one --budget"),
+                          ({"budgets": [5], "seeds": 0}, "--seeds"), ({"budgets": [5], "horizon": 0}, "--horizon")):
+        with pytest.raises(ConfigError, match=match):
+            run_study(stream, **kwargs)
+    cfg = tmp_path / "s.toml"
+    cfg.write_text("[stereo]\nbudgets = [3]\nsedes = 2\n")
+    a = argparse.Namespace(config=str(cfg), budget=None, method=None, seeds=None, horizon=None)
+    with pytest.raises(ConfigError, match="unknown key 'sedes'"):
+        settings(a)
+    cfg.write_text("[stereo]\nbudgets = [3]\nseeds = 2\n")
+    assert settings(a)["budgets"] == [3] and settings(argparse.Namespace(**{**vars(a), "budget": [7]}))["budgets"] == [7]
+    assert _verdict({"low": 0.9, "high": 0.99}) == "supported: leverage lower"
+    assert _verdict({"low": 1.01, "high": 1.2}) == "supported: leverage higher"
+    assert _verdict({"low": 0.9, "high": 1.01}) == "not shown"

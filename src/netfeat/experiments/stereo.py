@@ -51,7 +51,7 @@ MIN_DEPTH = 1.0
 #: Observations with a smaller disparity (pixels) are left out of the stream, for selection and
 #: estimation alike: at 2 px (193 m here) one pixel of noise moves the point by half its depth,
 #: and below it the estimate of such a point can cross infinity to behind the camera, where the
-#: stereo factor has no Jacobian (iSAM2 then fails).  This drops 1% of the shipped observations.
+#: stereo factor has no Jacobian (iSAM2 then fails).  This drops 401 (0.8%) of the shipped observations.
 MIN_DISPARITY = 2.0
 
 
