@@ -95,17 +95,103 @@ def test_linear_bearing_factor_jacobian():
     np.testing.assert_allclose(f.unwhitenedError(_values(x, y)), A0 @ (x - y) - b0, atol=1e-14)
 
 
-def test_isam2_runs_the_nonlinear_world_and_is_consistent_at_small_noise():
-    eps = 1e-3
-    runs = [simulate(PaperScenario(robots=3, horizon=5, steps=8, landmarks=80, budget=5, world="nonlinear",
-                                   estimator="isam2", method="uniform", initial_std=eps, process_std=eps,
-                                   sigma_angle=eps, sigma_vision=3.4 * eps, alpha=eps**-2, seed=s))
-            for s in range(10)]
+#: iSAM2's graph error at its estimate may exceed batch Levenberg-Marquardt's on the same graph by
+#: this fraction (the issue's 0.1%).  GTSAM's shipped defaults (threshold 0.1, every 10th update,
+#: one update a step) miss it by 0.4-8% on the run below.
+LM_AGREE = 1e-3
+
+
+def _lm_error(graph, start) -> float:
+    params = gtsam.LevenbergMarquardtParams()
+    params.setRelativeErrorTol(1e-12)
+    params.setAbsoluteErrorTol(1e-12)
+    params.setMaxIterations(100)
+    return graph.error(gtsam.LevenbergMarquardtOptimizer(graph, start, params).optimize())
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed, robots, sigma_angle", [(8, 3, 0.012), (1, 4, 0.012), (2, 4, 0.003)])
+def test_isam2_reaches_batch_lm_on_its_own_graph_at_the_default_noise(seed, robots, sigma_angle):
+    """At the default process, initial and link noise, iSAM2's estimate minimises its own graph."""
+    sc = PaperScenario(robots=robots, horizon=5, steps=20, landmarks=100, budget=5, world="nonlinear",
+                       estimator="isam2", method="uniform", seed=seed, sigma_angle=sigma_angle)
+    lp = _Loop(sc)
+    for t in (5, 10, 15, 20):
+        lp.run_to(t)
+        graph = lp.filter.isam.getFactorsUnsafe()
+        est = lp.filter.isam.calculateBestEstimate()
+        assert lp.filter._in_graph  # landmarks did enter
+        e_isam, e_lm = graph.error(est), _lm_error(graph, est)
+        assert e_isam <= (1 + LM_AGREE) * e_lm, (t, e_isam, e_lm)
+    assert max(lp.filter.iterations) <= sc.isam2_max_iterations
+
+
+def test_shipped_gtsam_defaults_do_not_reach_lm():
+    """The same check fails with GTSAM's defaults: the test above can fail."""
+    sc = PaperScenario(robots=3, horizon=5, steps=20, landmarks=100, budget=5, world="nonlinear", estimator="isam2",
+                       method="uniform", seed=8, isam2_relinearize_threshold=0.1, isam2_relinearize_skip=10,
+                       isam2_max_iterations=1)
+    lp = _Loop(sc)
+    lp.run_to(15)
+    graph = lp.filter.isam.getFactorsUnsafe()
+    est = lp.filter.isam.calculateBestEstimate()
+    assert graph.error(est) > (1 + 10 * LM_AGREE) * _lm_error(graph, est)
+
+
+@pytest.mark.slow
+def test_isam2_is_consistent_at_the_default_noise():
+    """Final NEES over 12 seeds at the default noise (no shrinking) lies in its chi-square band."""
     from netfeat.experiments.nonlinear import anees_interval
 
+    runs = [simulate(PaperScenario(robots=3, horizon=5, steps=10, landmarks=80, budget=5, world="nonlinear",
+                                   estimator="isam2", method="uniform", seed=s)) for s in range(12)]
     final = np.array([r.nees[-1] for r in runs])
     lo, hi = anees_interval(9, len(final))
-    assert lo <= final.mean() <= hi
+    assert lo <= final.mean() <= hi, final
+
+
+def test_landmarks_enter_from_the_corrected_estimate():
+    """A pending track is tried at the estimate after this step's motion and links, not the prediction."""
+    sc = PaperScenario(robots=3, horizon=5, steps=6, landmarks=80, budget=5, world="nonlinear", estimator="isam2",
+                       method="uniform", seed=3)
+    lp = _Loop(sc)
+    seen = []
+    f = lp.filter
+    original = f._initial_value
+
+    def spy(tr, estimate):
+        if tr.rays:
+            seen.append(max(float(np.abs(estimate(xk) - f.isam.calculateBestEstimate().atPoint3(xk)).max())
+                            for xk, _, _ in tr.rays))
+        return original(tr, estimate)
+
+    f._initial_value = spy
+    lp.run_to(6)
+    assert seen and max(seen) < 1e-9
+
+
+def test_isam2_scenario_keys_are_validated():
+    from netfeat.errors import ConfigError
+
+    for bad in (dict(isam2_relinearize_threshold=0.0), dict(isam2_relinearize_threshold=float("nan")),
+                dict(isam2_relinearize_skip=0), dict(isam2_max_iterations=0), dict(isam2_max_iterations=1.5)):
+        with pytest.raises(ConfigError, match="isam2_"):
+            PaperScenario(**bad)
+    sc = PaperScenario()
+    assert np.isclose(sc.relinearize_threshold, 0.025 * sc.sigma_angle * 3.4)
+    assert "isam2_max_iterations" not in sc.to_dict()  # defaults stay out of configs and sweep ids
+    assert PaperScenario(isam2_relinearize_threshold=1).to_dict()["isam2_relinearize_threshold"] == 1.0
+
+
+def test_indeterminate_isam2_is_one_line():
+    """sigma_angle far below the other noise: GTSAM's indeterminate system becomes one NetfeatError line."""
+    from netfeat.errors import NetfeatError
+
+    sc = PaperScenario(robots=3, horizon=5, steps=6, landmarks=80, budget=5, world="nonlinear", estimator="isam2",
+                       method="uniform", seed=0, sigma_angle=1e-9)
+    with pytest.raises(NetfeatError, match="iSAM2 could not solve") as info:
+        simulate(sc)
+    assert "\n" not in str(info.value)
 
 
 def test_time_estimators_reports_both():

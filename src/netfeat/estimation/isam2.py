@@ -43,7 +43,11 @@ import numpy as np
 from ..errors import ConfigError
 from .measurements import bearing_residual, initial_point
 
-__all__ = ["TeamISAM2", "require_gtsam", "gtsam_available", "bearing_factor", "linear_bearing_factor"]
+__all__ = ["TeamISAM2", "EstimationError", "require_gtsam", "gtsam_available", "bearing_factor", "linear_bearing_factor"]
+
+class EstimationError(ConfigError):
+    """The estimator cannot go on with the given noise levels (a :class:`~netfeat.errors.NetfeatError`)."""
+
 
 #: Admission of a landmark in the linear world: the same rule as the planner's triangulability
 #: test (``netfeat.models.vision.TRIANGULATION_RTOL``).
@@ -103,9 +107,11 @@ class _Track:
         self.factors: list[Any] = []
         self.info = np.zeros((3, 3))  # linear world: sum A^T A / sigma^2
         self.rhs: list[tuple[int, np.ndarray, np.ndarray, float]] = []  # (robot key, A, b, sigma)
-        self.rays: list[tuple[np.ndarray, np.ndarray]] = []  # nonlinear world: (centre, direction)
+        # Nonlinear world: (robot key, camera shift R x_c, world direction R m) per view; the camera
+        # centres are taken from the estimate when the track is tried (after the step's corrections).
+        self.rays: list[tuple[int, np.ndarray, np.ndarray]] = []
         self.sigma_angle = 0.0
-        self.first_guess: np.ndarray | None = None  # the point on the first ray at the planner's distance
+        self.map_point: np.ndarray | None = None  # the planner's point (its distance from the first view)
 
 
 class TeamISAM2:
@@ -125,6 +131,11 @@ class TeamISAM2:
     relinearize_skip : int
         ``ISAM2Params.relinearizeSkip``: check for relinearization every that many updates
         (GTSAM's default 10).
+    max_iterations : int
+        Cap on ``ISAM2.update`` calls per time step (:meth:`commit`).  With relinearization on,
+        a step iterates until no variable's update exceeds ``relinearize_threshold`` (after which
+        a further update would relinearize nothing) or the cap is reached; 1 is GTSAM's usual one
+        update (one Gauss-Newton iteration) per step.
     landmark_prior_std : float, optional
         Nonlinear world only: a ``PriorFactorPoint3`` of this standard deviation at the
         triangulated point of each landmark entering the graph.  The case study passes the
@@ -137,13 +148,17 @@ class TeamISAM2:
 
     def __init__(self, mean: np.ndarray, covariance: np.ndarray, relinearize_threshold: float | None = 0.1,
                  relinearize_skip: int = 10, landmark_prior_std: float | None = None,
-                 landmark_init: str = "triangulate"):
+                 landmark_init: str = "triangulate", max_iterations: int = 1):
         gtsam = require_gtsam()
         self._g = gtsam
         mean = np.asarray(mean, dtype=float)
         self.N = mean.shape[0]
         self.d = 3 * self.N
         params = gtsam.ISAM2Params()
+        self.relinearize_threshold = relinearize_threshold
+        self.max_iterations = int(max_iterations)
+        self.iterations: list[int] = []  # ISAM2.update calls of each commit
+        self.sigma_angle: float | None = None
         if relinearize_threshold is None:
             params.enableRelinearization = False
         else:
@@ -252,42 +267,57 @@ class TeamISAM2:
                              camera_offset: np.ndarray | None = None) -> None:
         """Nonlinear bearings: one :func:`bearing_factor` per ``(robot, landmark, R, m)``."""
         off = np.zeros((self.N, 3)) if camera_offset is None else np.asarray(camera_offset, dtype=float)
+        self.sigma_angle = float(sigma_angle)
         for i, l, R, m in observations:
             xk = self._x(self.k, int(i))
             key = self._track_key(int(l))
             tr = self._add_bearing(int(l), bearing_factor(self._g, xk, key, R, m, sigma_angle, off[int(i)]))
             if tr is not None:
-                c = self._mu[int(i)] + R @ off[int(i)]
-                tr.rays.append((c, R @ m))
+                tr.rays.append((xk, R @ off[int(i)], R @ m))
                 tr.sigma_angle = float(sigma_angle)
-                if tr.first_guess is None:
-                    tr.first_guess = c + (R @ m) * float(np.linalg.norm(np.asarray(map_points[l]) - c))
+                if tr.map_point is None:
+                    tr.map_point = np.asarray(map_points[l], dtype=float)
 
-    def _admit(self) -> None:
+    def _initial_value(self, tr: _Track, estimate) -> np.ndarray | None:
+        """Where a pending track enters the graph, or None while its factors do not determine it.
+
+        Linear world: the least-squares point of its factors once their information has
+        ``lambda_min > TRIANGULATION_RTOL lambda_max``.  Nonlinear world, with two views or more:
+        the rule of :meth:`~netfeat.estimation.TeamFilter.linearization_point` from the camera
+        centres of ``estimate`` (the corrected estimate of this step, as the filter's
+        ``joint_mean``): the triangulation when the rays have parallax beyond the noise, else
+        (``landmark_init = "planner"``) the point on the first ray at the planner's distance.
+        """
+        if tr.rhs:
+            ev = np.linalg.eigvalsh(tr.info)
+            if ev[-1] > 0 and ev[0] > TRIANGULATION_RTOL * ev[-1]:
+                rhs = sum(A.T @ (A @ estimate(xk) - b) / s**2 for xk, A, b, s in tr.rhs)
+                return np.linalg.solve(tr.info, rhs)
+            return None
+        if len(tr.rays) < 2:
+            return None
+        centres = np.array([estimate(xk) + shift for xk, shift, _ in tr.rays])
+        dirs = np.array([b for _, _, b in tr.rays])
+        y0 = initial_point(centres, dirs, tr.sigma_angle)
+        if y0 is not None:
+            # The factors linearised there must determine the point, as GTSAM will need.
+            info = sum(Hy.T @ Hy for Hy in (bearing_residual(c, np.eye(3), y0, b)[2] for c, b in zip(centres, dirs)))
+            ev = np.linalg.eigvalsh(info)
+            if not ev[0] > TRIANGULATION_RTOL * ev[-1]:
+                y0 = None
+        if y0 is None and self.landmark_init == "planner" and tr.map_point is not None:
+            y0 = centres[0] + dirs[0] * float(np.linalg.norm(tr.map_point - centres[0]))
+        return y0
+
+    def _admit(self, estimate) -> None:
         """Move every pending track that its factors now determine into the graph."""
         for l, tr in list(self._pending.items()):
-            y0 = None
-            if tr.rhs:
-                ev = np.linalg.eigvalsh(tr.info)
-                if ev[-1] > 0 and ev[0] > TRIANGULATION_RTOL * ev[-1]:
-                    # Least-squares point of the linear factors at the current robot estimates.
-                    rhs = sum(A.T @ (A @ self._point(xk) - b) / s**2 for xk, A, b, s in tr.rhs)
-                    y0 = np.linalg.solve(tr.info, rhs)
-            elif len(tr.rays) >= 2:
-                y0 = initial_point(np.array([r[0] for r in tr.rays]), np.array([r[1] for r in tr.rays]), tr.sigma_angle)
-                if y0 is not None:
-                    # The factors linearised there must determine the point, as GTSAM will need.
-                    info = sum(Hy.T @ Hy for Hy in (bearing_residual(c, np.eye(3), y0, b)[2] for c, b in tr.rays))
-                    ev = np.linalg.eigvalsh(info)
-                    if not ev[0] > TRIANGULATION_RTOL * ev[-1]:
-                        y0 = None
-                if y0 is None and self.landmark_init == "planner" and tr.first_guess is not None:
-                    y0 = tr.first_guess  # determined by the weak prior until a second view arrives
-                if y0 is not None and self.landmark_prior_std is not None:
-                    tr.factors.append(self._g.PriorFactorPoint3(
-                        tr.key, y0, self._g.noiseModel.Isotropic.Sigma(3, float(self.landmark_prior_std))))
+            y0 = self._initial_value(tr, estimate)
             if y0 is None:
                 continue
+            if not tr.rhs and self.landmark_prior_std is not None:
+                tr.factors.append(self._g.PriorFactorPoint3(
+                    tr.key, y0, self._g.noiseModel.Isotropic.Sigma(3, float(self.landmark_prior_std))))
             for f in tr.factors:
                 self._graph.add(f)
             self._values.insert(tr.key, y0)
@@ -300,14 +330,51 @@ class TeamISAM2:
         return self.isam.calculateEstimatePoint3(key)
 
     def commit(self) -> None:
-        """The step's single ``ISAM2.update`` with every factor and variable added since the last one."""
-        self._admit()
-        self.isam.update(self._graph, self._values)
-        self._graph = self._g.NonlinearFactorGraph()
-        self._values = self._g.Values()
+        """The step's ``ISAM2.update`` calls, with every factor and variable added since the last step.
+
+        Linear world (no relinearization): one update, which is exact.  Nonlinear world: one
+        update with the step's motion, links and the bearings of landmarks already in the graph;
+        then the pending tracks are tried at that corrected estimate (:meth:`_initial_value`) and
+        enter in a second update; then updates without new factors until the largest change of
+        any variable in the last update is at most the relinearization threshold, or
+        ``max_iterations`` updates in all.  The number made is appended to ``iterations``.
+        """
+        if self.relinearize_threshold is None:
+            self._admit(self._point)
+            self._update()
+            n = 1
+        else:
+            self._update()
+            self._admit(self._point)
+            n = 1
+            if self._graph.size() or self._values.size():
+                self._update()
+                n += 1
+            while n < self.max_iterations and self._largest_delta() > self.relinearize_threshold:
+                self._update()
+                n += 1
+        self.iterations.append(n)
         self._cache = None
         est = self.isam.calculateBestEstimate()
         self._mu = np.array([est.atPoint3(self._x(self.k, i)) for i in range(self.N)])
+
+    def _update(self) -> None:
+        """One ``ISAM2.update`` with the buffered factors and values; GTSAM's failures as one line."""
+        try:
+            self.isam.update(self._graph, self._values)
+        except RuntimeError as exc:  # GTSAM's IndeterminateSystemException and the like
+            first = " ".join(str(exc).split()).split(". ")[0].rstrip(".") or "no message"  # GTSAM's first sentence
+            noise = "" if self.sigma_angle is None else f" (sigma_angle = {self.sigma_angle:g})"
+            raise EstimationError(
+                f"iSAM2 could not solve its factor graph at step {self.k}{noise}: {first[:200]}. The noise levels "
+                "are too far apart for GTSAM's elimination; use a larger sigma_angle or estimator = \"filter\".") from None
+        self._graph = self._g.NonlinearFactorGraph()
+        self._values = self._g.Values()
+
+    def _largest_delta(self) -> float:
+        """Largest coordinate of iSAM2's current update ``delta`` (what its relinearization check compares)."""
+        v = self.isam.getDelta().vector()
+        return float(np.abs(v).max()) if v.size else 0.0
 
     def estimate(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(mu_t (N, 3), Sigma_t (3N, 3N), H_t (3N, 3N))``: the current team's iSAM2 marginal."""

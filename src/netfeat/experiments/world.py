@@ -29,10 +29,12 @@ def make_estimator(sc: PaperScenario, mean: np.ndarray, covariance: np.ndarray):
 
         if sc.world == "linear":  # every factor is linear: nothing to relinearize
             return TeamISAM2(mean, covariance, relinearize_threshold=None)
-        # The filter's landmark rule (a landmark enters at its first view, at the planner's distance
-        # on its ray, held by a weak prior of the camera range) and a relinearization check every
-        # 10 updates (GTSAM's default; every update is 2x less optimistic and 6x slower, README-nonlinear).
-        return TeamISAM2(mean, covariance, landmark_prior_std=sc.max_range, landmark_init="planner")
+        # The filter's landmark rule (from its second view: triangulated, else at the planner's distance
+        # on its first ray; held by a weak prior of the camera range), relinearization fitted to the
+        # bearing noise and iterations to convergence (docs/nonlinear.md).
+        return TeamISAM2(mean, covariance, relinearize_threshold=sc.relinearize_threshold,
+                         relinearize_skip=sc.isam2_relinearize_skip, max_iterations=sc.isam2_max_iterations,
+                         landmark_prior_std=sc.max_range, landmark_init="planner")
     return TeamFilter(mean, covariance)
 
 

@@ -54,6 +54,13 @@ ESTIMATORS = ("filter", "isam2")
 #: information, on average, as the linear world's.
 TYPICAL_DISTANCE = 3.4
 
+#: The noise-fitted iSAM2 relinearization threshold as a fraction of a bearing's standard deviation
+#: at the typical distance, ``sigma_angle * D_TYP`` (see ``PaperScenario.isam2_relinearize_threshold``):
+#: a variable moved by a fortieth of that changes its factors' Jacobians by far less than the noise.
+ISAM2_THRESHOLD_FRACTION = 0.025
+#: Upper bound of ``isam2_max_iterations`` (each iteration is a full ``ISAM2.update``).
+ISAM2_MAX_ITERATIONS_CAP = 1000
+
 
 @dataclass(frozen=True)
 class PaperScenario:
@@ -131,7 +138,20 @@ class PaperScenario:
         observations of the candidates: 3.4 for the default field of view (60 degrees) and
         range (6) (:data:`TYPICAL_DISTANCE`).  The default 0.012 rad (0.67 degrees) is
         ``0.04 / 3.4`` for the default ``sigma_vision = 0.04``; set it again when ``sigma_vision`` changes.
-    """
+    isam2_relinearize_threshold : float or None
+        iSAM2 in the nonlinear world: a variable is relinearized when its update moves it by more
+        than this (distance units, per coordinate; ``ISAM2Params.relinearizeThreshold``), and each
+        step iterates until no variable moves by more.  None (the default) fits it to the bearing
+        noise: ``ISAM2_THRESHOLD_FRACTION * sigma_angle * D_TYP`` (1.0e-3 at the default
+        ``sigma_angle``), a fortieth of a bearing's standard deviation at the typical distance.
+        GTSAM's own default, 0.1, is 2.5 such standard deviations.
+    isam2_relinearize_skip : int
+        Check for relinearization every that many ``ISAM2.update`` calls (1: every call; GTSAM's
+        default is 10).
+    isam2_max_iterations : int
+        Cap on ``ISAM2.update`` calls per time step (10); fewer are made once the update's change
+        is below the threshold.
+"""
 
     robots: int = 10
     horizon: int = 20
@@ -157,6 +177,9 @@ class PaperScenario:
     sigma_angle: float = 0.012
     comm_range: float = float("inf")
     hops: int = 2
+    isam2_relinearize_threshold: float | None = None
+    isam2_relinearize_skip: int = 1
+    isam2_max_iterations: int = 10
 
     def __post_init__(self) -> None:
         try:
@@ -173,6 +196,11 @@ class PaperScenario:
             check_float(self.fov_deg, "fov_deg", low=0.0, high=180.0, low_open=True, high_open=True)
             check_comm_range(self.comm_range)
             check_int(self.hops, "hops", low=1)
+            if self.isam2_relinearize_threshold is not None:
+                object.__setattr__(self, "isam2_relinearize_threshold", check_float(
+                    self.isam2_relinearize_threshold, "isam2_relinearize_threshold", low=0.0, low_open=True))
+            check_int(self.isam2_relinearize_skip, "isam2_relinearize_skip", low=1)
+            check_int(self.isam2_max_iterations, "isam2_max_iterations", low=1, high=ISAM2_MAX_ITERATIONS_CAP)
         except InputError as exc:
             raise ConfigError(str(exc)) from None
         for name in ("coherent_sampling", "lazy_greedy"):
@@ -203,12 +231,20 @@ class PaperScenario:
 
     def to_dict(self) -> dict:
         """Every parameter; ``comm_range`` and ``hops`` only when changed from their defaults
-        (inf, 2), so that configs, sweep ids and JSON of the centralized setup stay as they were."""
+        (inf, 2), and the iSAM2 keys at theirs, so that configs, sweep ids and JSON of the
+        centralized setup stay as they were."""
         d = dataclasses.asdict(self)
-        for name in ("comm_range", "hops"):
+        for name in _LATE_DEFAULTS:
             if d[name] == _LATE_DEFAULTS[name]:
                 del d[name]
         return d
+
+    @property
+    def relinearize_threshold(self) -> float:
+        """iSAM2's relinearization threshold: ``isam2_relinearize_threshold``, or the noise-fitted default."""
+        if self.isam2_relinearize_threshold is not None:
+            return float(self.isam2_relinearize_threshold)
+        return ISAM2_THRESHOLD_FRACTION * self.sigma_angle * TYPICAL_DISTANCE
 
     @property
     def process_noise(self) -> np.ndarray:
@@ -216,8 +252,9 @@ class PaperScenario:
         return self.process_std**2 * np.eye(3)
 
 
-#: Parameters added by issue 13, left out of :meth:`PaperScenario.to_dict` at these values.
-_LATE_DEFAULTS = {"comm_range": float("inf"), "hops": 2}
+#: Parameters added after the first releases, left out of :meth:`PaperScenario.to_dict` at these values.
+_LATE_DEFAULTS = {"comm_range": float("inf"), "hops": 2, "isam2_relinearize_threshold": None,
+                  "isam2_relinearize_skip": 1, "isam2_max_iterations": 10}
 
 
 def stream(seed: int, name: str) -> np.random.Generator:
