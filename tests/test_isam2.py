@@ -160,7 +160,7 @@ def test_landmarks_enter_from_the_corrected_estimate():
     original = f._initial_value
 
     def spy(tr, estimate):
-        if tr.rays:
+        if len(tr.rays) >= 2:  # a track that may enter
             seen.append(max(float(np.abs(estimate(xk) - f.isam.calculateBestEstimate().atPoint3(xk)).max())
                             for xk, _, _ in tr.rays))
         return original(tr, estimate)
@@ -178,7 +178,7 @@ def test_isam2_scenario_keys_are_validated():
         with pytest.raises(ConfigError, match="isam2_"):
             PaperScenario(**bad)
     sc = PaperScenario()
-    assert np.isclose(sc.relinearize_threshold, 0.025 * sc.sigma_angle * 3.4)
+    assert np.isclose(sc.relinearize_threshold, 0.25 * sc.sigma_angle * 3.4)
     assert "isam2_max_iterations" not in sc.to_dict()  # defaults stay out of configs and sweep ids
     assert PaperScenario(isam2_relinearize_threshold=1).to_dict()["isam2_relinearize_threshold"] == 1.0
 

@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
-from .measurements import bearing_residual, initial_point
+from .measurements import bearing_residual, initial_point, tangent_basis
 
 __all__ = ["TeamISAM2", "EstimationError", "require_gtsam", "gtsam_available", "bearing_factor", "linear_bearing_factor"]
 
@@ -84,15 +84,24 @@ def linear_bearing_factor(gtsam, x_key: int, y_key: int, A: np.ndarray, b: np.nd
 
 def bearing_factor(gtsam, x_key: int, y_key: int, rotation: np.ndarray, measured: np.ndarray, sigma_angle: float,
                    offset: np.ndarray | None = None):
-    """``CustomFactor`` with the tangent-plane residual ``B_m h(x + R x_c, y)`` (2,) and its analytic Jacobians."""
+    """``CustomFactor`` with the tangent-plane residual ``B_m h(x + R x_c, y)`` (2,) and its analytic Jacobians.
+
+    The residual of :func:`~netfeat.estimation.measurements.bearing_residual` with its constant
+    part ``M = B_m R^T`` (2, 3) computed once: ``e = M b``, ``de/dy = (M - e b^T) / d``
+    (``= M (I - b b^T) / d``), ``de/dx = -de/dy``, ``b = (y - c) / d``.
+    """
     R = np.array(rotation, dtype=float)
-    m = np.array(measured, dtype=float)
+    M = tangent_basis(np.asarray(measured, dtype=float)) @ R.T
     shift = np.zeros(3) if offset is None else R @ np.asarray(offset, dtype=float)
 
     def error(this, values, H):
-        e, Hc, Hy = bearing_residual(values.atPoint3(x_key) + shift, R, values.atPoint3(y_key), m)
+        w = values.atPoint3(y_key) - values.atPoint3(x_key) - shift
+        d = float(np.sqrt(w @ w))
+        b = w / d
+        e = M @ b
         if H is not None:
-            H[0] = Hc
+            Hy = (M - np.outer(e, b)) / d
+            H[0] = -Hy
             H[1] = Hy
         return e
 
@@ -335,7 +344,7 @@ class TeamISAM2:
         Linear world (no relinearization): one update, which is exact.  Nonlinear world: one
         update with the step's motion, links and the bearings of landmarks already in the graph;
         then the pending tracks are tried at that corrected estimate (:meth:`_initial_value`) and
-        enter in a second update; then updates without new factors until the largest change of
+        enter in a second update (the first is skipped when no pending track has two views); then updates without new factors until the largest change of
         any variable in the last update is at most the relinearization threshold, or
         ``max_iterations`` updates in all.  The number made is appended to ``iterations``.
         """
@@ -344,10 +353,12 @@ class TeamISAM2:
             self._update()
             n = 1
         else:
-            self._update()
+            n = 0
+            if any(len(tr.rays) >= 2 for tr in self._pending.values()):  # a track may enter: correct first
+                self._update()
+                n = 1
             self._admit(self._point)
-            n = 1
-            if self._graph.size() or self._values.size():
+            if n == 0 or self._graph.size() or self._values.size():
                 self._update()
                 n += 1
             while n < self.max_iterations and self._largest_delta() > self.relinearize_threshold:

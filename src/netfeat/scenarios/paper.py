@@ -55,9 +55,10 @@ ESTIMATORS = ("filter", "isam2")
 TYPICAL_DISTANCE = 3.4
 
 #: The noise-fitted iSAM2 relinearization threshold as a fraction of a bearing's standard deviation
-#: at the typical distance, ``sigma_angle * D_TYP`` (see ``PaperScenario.isam2_relinearize_threshold``):
-#: a variable moved by a fortieth of that changes its factors' Jacobians by far less than the noise.
-ISAM2_THRESHOLD_FRACTION = 0.025
+#: at the typical distance, ``sigma_angle * D_TYP`` (see ``PaperScenario.isam2_relinearize_threshold``).
+#: Measured (docs/nonlinear.md): at a quarter, iSAM2's graph error is within 2e-6 of batch
+#: Levenberg-Marquardt's on its own graph; a fortieth gives the same NEES at 1.7x the time.
+ISAM2_THRESHOLD_FRACTION = 0.25
 #: Upper bound of ``isam2_max_iterations`` (each iteration is a full ``ISAM2.update``).
 ISAM2_MAX_ITERATIONS_CAP = 1000
 
@@ -142,8 +143,8 @@ class PaperScenario:
         iSAM2 in the nonlinear world: a variable is relinearized when its update moves it by more
         than this (distance units, per coordinate; ``ISAM2Params.relinearizeThreshold``), and each
         step iterates until no variable moves by more.  None (the default) fits it to the bearing
-        noise: ``ISAM2_THRESHOLD_FRACTION * sigma_angle * D_TYP`` (1.0e-3 at the default
-        ``sigma_angle``), a fortieth of a bearing's standard deviation at the typical distance.
+        noise: ``ISAM2_THRESHOLD_FRACTION * sigma_angle * D_TYP`` (0.0102 at the default
+        ``sigma_angle``), a quarter of a bearing's standard deviation at the typical distance.
         GTSAM's own default, 0.1, is 2.5 such standard deviations.
     isam2_relinearize_skip : int
         Check for relinearization every that many ``ISAM2.update`` calls (1: every call; GTSAM's
