@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .measurements import MIN_PARALLAX_RATIO, bearing_residual, initial_point
+from .measurements import MIN_PARALLAX_RATIO, PARALLAX_SIGMAS, bearing_residual, initial_point, parallax_ratio
 
 __all__ = ["TeamFilter"]
 
@@ -37,6 +37,17 @@ __all__ = ["TeamFilter"]
 #: pseudo-inverse: a landmark seen along one bearing only has an exactly null direction,
 #: which rounding fills to about 1e-16 relative.
 PINV_RTOL = 1e-10
+
+
+#: Rule 1 of :meth:`TeamFilter.linearization_point` (the nonlinear world): a landmark's bearings are
+#: linearised at the filter's own estimate only once the standard deviation of its depth from the
+#: camera that saw it last, from the filter's joint covariance of ``y - c``, is at most this fraction
+#: of that depth.  The joint covariance counts the robots' position uncertainty with its
+#: correlations (only the *relative* position of camera and landmark matters) as well as the
+#: angular noise.  A bearing's Jacobian scales with ``1 / d``, so a depth off by 10% (one
+#: standard deviation) changes a linearised bearing's information by about 20%; a landmark at
+#: 2 degrees of parallax with ``sigma_angle = 0.012`` has a depth std of about half its depth.
+DEPTH_RTOL = 0.1
 
 
 def _pinv_psd(A: np.ndarray) -> np.ndarray:
@@ -68,8 +79,11 @@ class TeamFilter:
         self.landmarks: list[int] = []  # ids of tracked landmarks, in state order
         # Extended filter only: rays (estimated camera centre, world direction) of the tracked
         # landmarks seen so far, and the planner-distance guess on the first ray.
-        self._rays: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
+        # Each ray also keeps the standard deviation of its camera centre at the time (the square root
+        # of the largest eigenvalue of the robot's marginal covariance).
+        self._rays: dict[int, list[tuple[np.ndarray, np.ndarray, float]]] = {}
         self._first_guess: dict[int, np.ndarray] = {}
+        self._observer: dict[int, tuple[int, np.ndarray]] = {}  # landmark -> (robot, camera shift R x_c) of its last view
 
     # -- bookkeeping -----------------------------------------------------------
     def _slot(self, landmark: int) -> int:
@@ -102,6 +116,9 @@ class TeamFilter:
             if l not in keep:
                 del self._rays[l]
                 self._first_guess.pop(l, None)
+        for l in list(self._observer):
+            if l not in keep:
+                del self._observer[l]
 
     # -- filter steps ----------------------------------------------------------
     def predict(self, control: np.ndarray, process_noise: np.ndarray, transition: np.ndarray | None = None) -> None:
@@ -164,15 +181,35 @@ class TeamFilter:
         """``(mu (N, 3), {landmark: y_hat (3,)})``: the team mean and the landmarks the filter determines.
 
         A tracked landmark counts as determined when its diagonal information block has
-        ``lambda_min > MIN_PARALLAX_RATIO * lambda_max``; the others are marginalised first
-        (pseudo-inverse Schur complement), and the rest is solved jointly.
+        ``lambda_min > MIN_PARALLAX_RATIO * lambda_max`` and, for a landmark seen by unit bearings,
+        the standard deviation of its depth from its last camera is at most ``DEPTH_RTOL`` of that
+        depth (from the joint covariance of ``y - c``, so the robots' uncertainty counts); the
+        others are marginalised first (pseudo-inverse Schur complement), and the rest is solved jointly.
         """
+        mu, det, _ = self._joint_solve()
+        return mu, det
+
+    def _joint_solve(self) -> tuple[np.ndarray, dict[int, np.ndarray], np.ndarray]:
+        """:meth:`joint_mean` and the team's marginal covariance (3N, 3N)."""
         d = self.d
-        det = []
+        cand = []
         for j in range(len(self.landmarks)):
             ev = np.linalg.eigvalsh(self.J[d + 3 * j:d + 3 * j + 3, d + 3 * j:d + 3 * j + 3])
-            det.append(bool(ev[-1] > 0 and ev[0] > MIN_PARALLAX_RATIO * ev[-1]))
-        keep = np.concatenate([np.arange(d)] + [d + 3 * j + np.arange(3) for j in range(len(det)) if det[j]])
+            if ev[-1] > 0 and ev[0] > MIN_PARALLAX_RATIO * ev[-1]:
+                cand.append(j)
+        while True:
+            s, S = self._reduced_solve(cand)
+            ok = [j for k, j in enumerate(cand) if self._depth_known(j, k, s, S)]
+            if len(ok) == len(cand):
+                break
+            cand = ok
+        ids = [self.landmarks[j] for j in cand]
+        return s[:d].reshape(self.N, 3), {l: s[d + 3 * k:d + 3 * k + 3] for k, l in enumerate(ids)}, S[:d, :d]
+
+    def _reduced_solve(self, cand: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        """Mean and covariance over the team and the landmarks ``cand`` (the others marginalised)."""
+        d = self.d
+        keep = np.concatenate([np.arange(d)] + [d + 3 * j + np.arange(3) for j in cand])
         drop = np.setdiff1d(np.arange(len(self.h)), keep)
         J, h = self.J[np.ix_(keep, keep)], self.h[keep]
         if drop.size:
@@ -180,18 +217,35 @@ class TeamFilter:
             P = _pinv_psd(self.J[np.ix_(drop, drop)])
             J = J - Jkd @ P @ Jkd.T
             h = h - Jkd @ (P @ self.h[drop])
-        s = np.linalg.solve(0.5 * (J + J.T), h)
-        ids = [l for j, l in enumerate(self.landmarks) if det[j]]
-        return s[:d].reshape(self.N, 3), {l: s[d + 3 * k:d + 3 * k + 3] for k, l in enumerate(ids)}
+        S = np.linalg.inv(0.5 * (J + J.T))
+        S = 0.5 * (S + S.T)
+        return S @ h, S
+
+    def _depth_known(self, j: int, k: int, s: np.ndarray, S: np.ndarray) -> bool:
+        """Rule 1's depth test for the ``k``-th kept landmark (state slot ``j``); True without unit bearings."""
+        view = self._observer.get(self.landmarks[j])
+        if view is None:
+            return True
+        i, shift = view
+        iy, ix = self.d + 3 * k + np.arange(3), 3 * i + np.arange(3)
+        w = s[iy] - s[ix] - shift
+        dist = float(np.linalg.norm(w))
+        b = w / dist
+        C = S[np.ix_(iy, iy)] + S[np.ix_(ix, ix)] - S[np.ix_(iy, ix)] - S[np.ix_(ix, iy)]
+        return bool(b @ C @ b <= (DEPTH_RTOL * dist) ** 2)
 
     def linearization_point(self, landmark: int, determined: dict[int, np.ndarray],
                             sigma_angle: float = 0.0) -> np.ndarray | None:
         """Where a landmark's bearings are linearised (the rule of the extended filter and of iSAM2).
 
-        1. the estimator's own estimate, once its information determines the landmark;
+        1. the estimator's own estimate, once its information determines the landmark and its
+           depth is known to ``DEPTH_RTOL`` (:meth:`joint_mean`);
         2. before that, the triangulation of every ray it was seen along so far (from the
            estimated camera centres of each view), once they have parallax beyond the noise
-           and the point lies in front of them (:func:`~netfeat.estimation.measurements.initial_point`);
+           and the point lies in front of them (:func:`~netfeat.estimation.measurements.initial_point`),
+           and the parallax also exceeds ``PARALLAX_SIGMAS (sigma_angle + sigma_c / d)``, with
+           ``sigma_c`` the largest standard deviation of a camera centre when it saw the
+           landmark and ``d`` the nearest camera's distance;
         3. before that (one view, or parallel rays), the point on its first ray at the
            planner's distance (from the estimated camera centre to the planner's map point).
         """
@@ -199,9 +253,14 @@ class TeamFilter:
             return determined[landmark]
         rays = self._rays.get(landmark, [])
         if len(rays) >= 2:
-            y = initial_point(np.array([r[0] for r in rays]), np.array([r[1] for r in rays]), sigma_angle)
+            c = np.array([r[0] for r in rays])
+            b = np.array([r[1] for r in rays])
+            y = initial_point(c, b, sigma_angle)
             if y is not None:
-                return y
+                # The parallax must also exceed what the camera centres' uncertainty moves a ray by.
+                sigma = sigma_angle + max(r[2] for r in rays) / float(np.linalg.norm(y - c, axis=1).min())
+                if parallax_ratio(b) >= (PARALLAX_SIGMAS * sigma) ** 2 / 4:
+                    return y
         return self._first_guess.get(landmark)
 
     def update_unit_bearings(self, observations, sigma_angle: float, map_points: dict[int, np.ndarray],
@@ -227,14 +286,16 @@ class TeamFilter:
         observations = list(observations)
         if not observations:
             return
-        mu, determined = self.joint_mean()
+        mu, determined, cov = self._joint_solve()
         off = np.zeros((self.N, 3)) if camera_offset is None else np.asarray(camera_offset, dtype=float)
         # Record this step's rays first, so that views of one step can triangulate together.
         for i, l, R, m in observations:
             c = mu[i] + R @ off[i]
             b = R @ m
+            self._observer[int(l)] = (int(i), R @ off[i])
             if l not in determined:
-                self._rays.setdefault(int(l), []).append((c, b))
+                sigma_c = float(np.sqrt(max(np.linalg.eigvalsh(cov[3 * i:3 * i + 3, 3 * i:3 * i + 3])[-1], 0.0)))
+                self._rays.setdefault(int(l), []).append((c, b, sigma_c))
                 if int(l) not in self._first_guess:
                     self._first_guess[int(l)] = c + b * float(np.linalg.norm(map_points[l] - c))
         lin: dict[int, np.ndarray] = {}
