@@ -101,14 +101,6 @@ def test_linear_bearing_factor_jacobian():
 LM_AGREE = 1e-3
 
 
-def _lm_error(graph, start) -> float:
-    params = gtsam.LevenbergMarquardtParams()
-    params.setRelativeErrorTol(1e-12)
-    params.setAbsoluteErrorTol(1e-12)
-    params.setMaxIterations(100)
-    return graph.error(gtsam.LevenbergMarquardtOptimizer(graph, start, params).optimize())
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("seed, robots, sigma_angle", [(8, 3, 0.012), (1, 4, 0.012), (2, 4, 0.003)])
 def test_isam2_reaches_batch_lm_on_its_own_graph_at_the_default_noise(seed, robots, sigma_angle):
@@ -118,10 +110,8 @@ def test_isam2_reaches_batch_lm_on_its_own_graph_at_the_default_noise(seed, robo
     lp = _Loop(sc)
     for t in (5, 10, 15, 20):
         lp.run_to(t)
-        graph = lp.filter.isam.getFactorsUnsafe()
-        est = lp.filter.isam.calculateBestEstimate()
         assert lp.filter._in_graph  # landmarks did enter
-        e_isam, e_lm = graph.error(est), _lm_error(graph, est)
+        e_isam, e_lm = lp.filter.graph_errors()
         assert e_isam <= (1 + LM_AGREE) * e_lm, (t, e_isam, e_lm)
     assert max(lp.filter.iterations) <= sc.isam2_max_iterations
 
@@ -133,9 +123,8 @@ def test_shipped_gtsam_defaults_do_not_reach_lm():
                        isam2_max_iterations=1)
     lp = _Loop(sc)
     lp.run_to(15)
-    graph = lp.filter.isam.getFactorsUnsafe()
-    est = lp.filter.isam.calculateBestEstimate()
-    assert graph.error(est) > (1 + 10 * LM_AGREE) * _lm_error(graph, est)
+    e_isam, e_lm = lp.filter.graph_errors()
+    assert e_isam > (1 + 10 * LM_AGREE) * e_lm
 
 
 @pytest.mark.slow

@@ -4,7 +4,10 @@
 trial per estimator, same scenario and seed, N = 10, M = 20, the default 265 landmarks) for a few
 steps in the linear and the nonlinear world, and prints both estimators' ms per step (the
 estimator's share: fusion, motion step and team marginal) beside the aim of :data:`ISAM2_AIM`.
-The first step is left out of the means (warm-up: imports, GTSAM's first graph).
+iSAM2 runs converged (the scenario's iteration settings: relinearization fitted to the noise,
+updates until no variable moves by more); in the nonlinear world the section also prints the
+updates per step and checks the last step's graph error against batch Levenberg-Marquardt on
+the same graph.  The first step is left out of the means (warm-up: imports, GTSAM's first graph).
 """
 
 from __future__ import annotations
@@ -16,10 +19,10 @@ from .harness import say
 
 __all__ = ["estimators_section", "ISAM2_AIM", "ESTIMATOR_STEPS"]
 
-#: Issue 14's aim: iSAM2 at most this many times the filter's ms per step at the paper's size.
+#: The aim: converged iSAM2 at most this many times the filter's ms per step at the paper's size.
 ISAM2_AIM = 3.0
-#: Steps timed per trial: (quick, full).  iSAM2's graph grows with time, so these are early steps.
-ESTIMATOR_STEPS = (4, 12)
+#: Steps timed per trial: (quick, full).  iSAM2's graph grows with time: the full run times 40 steps.
+ESTIMATOR_STEPS = (6, 40)
 
 
 def estimators_section(quick: bool, seed: int) -> dict[str, Any]:
@@ -35,10 +38,14 @@ def estimators_section(quick: bool, seed: int) -> dict[str, Any]:
     out: dict[str, Any] = {"steps": steps, "aim": ISAM2_AIM}
     for world in ("linear", "nonlinear"):
         t0 = time.perf_counter()
-        r = time_estimators(steps=steps, seed=seed, world=world, warm=1)
+        r = time_estimators(steps=steps, seed=seed, world=world, warm=1, check_lm=True)
         r["meets_aim"] = bool(r["ratio"] <= ISAM2_AIM)
         out[world] = r
+        conv = ""
+        if "lm_graph_error" in r:
+            gap = (r["isam2_graph_error"] - r["lm_graph_error"]) / max(r["lm_graph_error"], 1e-300)
+            conv = f"; converged: {r['isam2_iterations_mean']:.1f} updates/step, graph error {gap:+.1e} of LM's"
         say(f"  {world:<9}: filter {r['filter_ms']:7.1f} ms, isam2 {r['isam2_ms']:7.1f} ms (median {r['isam2_ms_median']:.1f}),"
             f" ratio {r['ratio']:.2f}x, aim <= {ISAM2_AIM:g}x: {'met' if r['meets_aim'] else 'MISSED'}"
-            f" ({steps} steps, {time.perf_counter() - t0:.1f} s)")
+            f" ({steps} steps, {time.perf_counter() - t0:.1f} s{conv})")
     return out

@@ -387,6 +387,22 @@ class TeamISAM2:
         v = self.isam.getDelta().vector()
         return float(np.abs(v).max()) if v.size else 0.0
 
+    def graph_errors(self, max_iterations: int = 100) -> tuple[float, float]:
+        """``(iSAM2's error, batch LM's error)`` of the whole factor graph (``getFactorsUnsafe``).
+
+        The first at iSAM2's estimate (``calculateBestEstimate``); the second after
+        Levenberg-Marquardt on the same graph started there (tolerances 1e-12).  A converged
+        iSAM2 has the two equal up to the optimiser's tolerance.
+        """
+        g = self._g
+        graph = self.isam.getFactorsUnsafe()
+        start = self.isam.calculateBestEstimate()
+        params = g.LevenbergMarquardtParams()
+        params.setRelativeErrorTol(1e-12)
+        params.setAbsoluteErrorTol(1e-12)
+        params.setMaxIterations(int(max_iterations))
+        return float(graph.error(start)), float(graph.error(g.LevenbergMarquardtOptimizer(graph, start, params).optimize()))
+
     def estimate(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(mu_t (N, 3), Sigma_t (3N, 3N), H_t (3N, 3N))``: the current team's iSAM2 marginal."""
         if self._cache is None:

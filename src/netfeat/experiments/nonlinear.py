@@ -77,9 +77,12 @@ def nonlinear_claims(results: Iterable[TrialResult], beta: float | None = None,
         ``m - uniform`` (``mean``, ``ci_95``), the ratio of the means and the verdicts
         ``beats_uniform`` (mean difference < 0) and ``beats_uniform_95`` (the whole interval
         below 0).  ``anees`` pools the final-step NEES of every trial (independent runs):
-        ``final`` against ``interval_95`` (chi2(R dof) / R), ``consistent``, and the optimism
-        ``final_over_dof`` and ``mean_over_dof`` (NEES / dof averaged over runs and steps 1..T;
-        1 for a consistent estimator, above 1 when its covariance is too small).
+        ``final`` (their mean) against ``interval_95`` (chi2(R dof) / R), ``consistent``, their
+        median ``final_median`` beside it (a consistent run's median NEES is chi2(dof)'s, about
+        dof - 2/3), the optimism ``final_over_dof``, ``final_median_over_dof`` and
+        ``mean_over_dof`` (NEES / dof averaged over runs and steps 1..T; 1 for a consistent
+        estimator, above 1 when its covariance is too small), and ``runs_above_97_5``: how many
+        runs lie above a single run's 97.5% chi-square quantile (the outliers).
     """
     results = list(results)
     if not results:
@@ -139,9 +142,12 @@ def nonlinear_claims(results: Iterable[TrialResult], beta: float | None = None,
                 "runs": int(len(final)),
                 "dof": dof,
                 "final": float(final.mean()),
+                "final_median": float(np.median(final)),
                 "interval_95": [lo, hi],
                 "consistent": bool(lo <= final.mean() <= hi),
                 "final_over_dof": float(final.mean() / dof),
+                "final_median_over_dof": float(np.median(final) / dof),
+                "runs_above_97_5": int(np.sum(final > stats.chi2.ppf(0.5 + LEVEL / 2, dof))),
                 "mean_over_dof": float(np.mean([r.nees[1:].mean() for r in rs]) / dof),
             },
         }
@@ -182,11 +188,14 @@ def claims_markdown(claims: dict[str, Any]) -> list[str]:
         lines.append("")
     lines.append("| consistency | " + " | ".join(labels) + " |")
     lines.append("|---|" + "---|" * len(labels))
-    lines.append("| final ANEES (95% interval) | " + " | ".join(
-        f"{claims[l]['anees']['final']:.3g} ({claims[l]['anees']['interval_95'][0]:.3g}-{claims[l]['anees']['interval_95'][1]:.3g})"
-        for l in labels) + " |")
-    lines.append("| ANEES / dof, final; over all steps | " + " | ".join(
-        f"{claims[l]['anees']['final_over_dof']:.2f}; {claims[l]['anees']['mean_over_dof']:.2f}" for l in labels) + " |")
+    lines.append("| final NEES, mean (95% interval); median | " + " | ".join(
+        f"{claims[l]['anees']['final']:.3g} ({claims[l]['anees']['interval_95'][0]:.3g}-{claims[l]['anees']['interval_95'][1]:.3g});"
+        f" {claims[l]['anees'].get('final_median', float('nan')):.3g}" for l in labels) + " |")
+    lines.append("| NEES / dof, final mean; final median; mean over all steps | " + " | ".join(
+        f"{claims[l]['anees']['final_over_dof']:.2f}; {claims[l]['anees'].get('final_median_over_dof', float('nan')):.2f};"
+        f" {claims[l]['anees']['mean_over_dof']:.2f}" for l in labels) + " |")
+    lines.append("| runs above a single run's 97.5% quantile | " + " | ".join(
+        f"{claims[l]['anees'].get('runs_above_97_5', 0)} of {claims[l]['anees']['runs']}" for l in labels) + " |")
     lines.append("| covariance falls as connectivity rises | " + " | ".join(
         ("yes" if claims[l]["covariance_vs_beta"]["spectral_increases_with_beta"] else
          ("n/a" if len(claims[l]["covariance_vs_beta"]["betas"]) < 2 else "no")) for l in labels) + " |")
@@ -203,29 +212,34 @@ def claims_markdown(claims: dict[str, Any]) -> list[str]:
         cons = ("consistent" if a["consistent"] else
                 f"{'optimistic' if a['final_over_dof'] > 1 else 'pessimistic'} by a factor {a['final_over_dof']:.2f} at the final step")
         lines.append(f"- **{lab}** (sigma_angle = {c['sigma_angle']:g} rad): " + "; ".join(verdicts)
-                     + f". ANEES over {a['runs']} runs: {cons}.")
+                     + f". ANEES over {a['runs']} runs: {cons} (median NEES / dof"
+                     f" {a.get('final_median_over_dof', float('nan')):.2f}).")
     lines.append("")
     return lines
 
 
 def time_estimators(steps: int | None = None, seed: int = 0, method: str = "leverage", world: str = "linear",
-                    warm: int = 0, **scenario) -> dict[str, Any]:
+                    warm: int = 0, check_lm: bool = False, **scenario) -> dict[str, Any]:
     """Milliseconds per loop step of the filter and of iSAM2 in one trial each, same scenario.
 
     The estimator's share of a step is the bearing/relative fusion, the motion step and the
-    team marginal (``TrialResult.filter_seconds``).  Runs the whole trial (``steps``, the
-    scenario's by default), because iSAM2's graph grows with time; the first ``warm`` steps are
-    left out of the statistics (warm-up).
+    team marginal (what ``TrialResult.filter_seconds`` counts).  Runs the whole trial (``steps``,
+    the scenario's by default), because iSAM2's graph grows with time; the first ``warm`` steps
+    are left out of the statistics (warm-up).  iSAM2 runs with the scenario's iteration settings
+    (converged by default, see :class:`~netfeat.estimation.isam2.TeamISAM2`).
 
     Returns
     -------
     dict
         ``{"filter_ms", "isam2_ms"}`` (mean per step), ``"filter_ms_median"``,
-        ``"isam2_ms_median"``, ``"isam2_ms_last_quarter"``, ``"ratio"`` (isam2 / filter, means),
-        ``"step_ms"`` (the whole loop step of the filter run, for scale) and the scenario size.
+        ``"isam2_ms_median"``, ``"*_ms_last_quarter"``, ``"ratio"`` (isam2 / filter, means),
+        ``"step_ms"`` (the whole loop step of the filter run, for scale),
+        ``"isam2_iterations_mean"`` (``ISAM2.update`` calls per step) and the scenario size;
+        with ``check_lm``, ``"isam2_graph_error"`` and ``"lm_graph_error"`` at the last step
+        (:meth:`~netfeat.estimation.isam2.TeamISAM2.graph_errors`, nonlinear world).
     """
     from .._linalg import blas_threads
-    from .casestudy import _simulate
+    from .casestudy import _Loop
 
     base = PaperScenario(method=method, seed=seed, world=world, **scenario)
     if steps is not None:
@@ -233,13 +247,26 @@ def time_estimators(steps: int | None = None, seed: int = 0, method: str = "leve
     out: dict[str, Any] = {"robots": base.robots, "horizon": base.horizon, "steps": base.steps, "world": world}
     with blas_threads(1):
         for est in ("filter", "isam2"):
-            r = _simulate(base.replace(estimator=est), 0)
-            ms = r.filter_seconds[warm:] * 1e3
+            loop = _Loop(base.replace(estimator=est))
+            fused, whole = np.zeros(base.steps), np.zeros(base.steps)
+            for t in range(base.steps):
+                t0 = time.perf_counter()
+                _, ids = loop.select(loop.plan())
+                t1 = time.perf_counter()
+                loop.advance(ids)
+                loop.filter.estimate()
+                t2 = time.perf_counter()
+                fused[t], whole[t] = t2 - t1, t2 - t0
+            ms = fused[warm:] * 1e3
             out[f"{est}_ms"] = float(ms.mean())
             out[f"{est}_ms_median"] = float(np.median(ms))
             out[f"{est}_ms_last_quarter"] = float(ms[3 * len(ms) // 4:].mean())
             if est == "filter":
-                out["step_ms"] = float((r.filter_seconds + r.selection_seconds + r.build_seconds)[warm:].mean() * 1e3)
+                out["step_ms"] = float(whole[warm:].mean() * 1e3)
+            else:
+                out["isam2_iterations_mean"] = float(np.mean(loop.filter.iterations[1 + warm:]))
+                if check_lm and world == "nonlinear":
+                    out["isam2_graph_error"], out["lm_graph_error"] = loop.filter.graph_errors()
     out["ratio"] = out["isam2_ms"] / out["filter_ms"]
     return out
 
