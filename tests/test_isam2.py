@@ -86,13 +86,16 @@ def test_bearing_factor_jacobian_matches_numerical_derivative(seed):
     np.testing.assert_allclose(-b * sigma, f.unwhitenedError(_values(x, y)), atol=1e-14)
 
 
-def test_linear_bearing_factor_jacobian():
+def test_linear_bearing_factor_is_the_linear_residual():
     rng = np.random.default_rng(0)
     A0, b0 = rng.normal(size=(2, 3)), rng.normal(size=2)
     f = linear_bearing_factor(gtsam, 0, 1, A0, b0, 0.1)
     x, y = rng.normal(size=3), rng.normal(size=3)
-    np.testing.assert_allclose(_numeric_jacobian(f, x, y), np.hstack([A0, -A0]), atol=JAC_ATOL)
-    np.testing.assert_allclose(f.unwhitenedError(_values(x, y)), A0 @ (x - y) - b0, atol=1e-14)
+    r = (A0 @ (x - y) - b0) / 0.1
+    np.testing.assert_allclose(f.error(_values(x, y)), 0.5 * r @ r, rtol=1e-12)
+    A, b = f.linearize(_values(x, y)).jacobian()
+    np.testing.assert_allclose(A, np.hstack([A0, -A0]) / 0.1, atol=1e-12)
+    np.testing.assert_allclose(b, -r, atol=1e-12)
 
 
 #: iSAM2's graph error at its estimate may exceed batch Levenberg-Marquardt's on the same graph by

@@ -12,11 +12,13 @@ The factor graph holds every team position ``x(k, i)`` (a ``Point3`` per robot a
 * bearings.  Linear world (eq. noisy_vision_model_ith_alt): ``z = J (x - y) + eta`` with
   ``J = U R^T`` of rank 2; the factor keeps the two rows ``Q^T J`` with ``Q`` (3, 2) an orthonormal
   basis of ``range(J)`` and the noise ``sigma I_2`` (the dropped row ``u^T z`` is pure noise, so
-  the information is exactly ``J^T J / sigma^2``).  Nonlinear world: the tangent-plane residual
+  the information is exactly ``J^T J / sigma^2``), as GTSAM's own ``JacobianFactor`` in a
+  ``LinearContainerFactor``.  Nonlinear world: the tangent-plane residual
   ``B_m h(x + R x_c, y)`` of :func:`~netfeat.estimation.measurements.bearing_residual` with its
-  analytic Jacobians, noise ``sigma_angle I_2``.  GTSAM's ``BearingFactor3D`` needs a ``Pose3``,
-  and the robot states here are positions (the orientation is the planned one), so both bearing
-  factors are ``CustomFactor``.
+  analytic Jacobians, noise ``sigma_angle I_2``, as a ``CustomFactor``: GTSAM's
+  ``BearingFactor3D`` needs a ``Pose3``, and the robot states here are positions (the
+  orientation is the planned one); docs/nonlinear.md measures why a ``Pose3`` state with a
+  tight attitude prior would not pay.
 
 A landmark enters the graph (with its buffered bearing factors) only once they determine it:
 its information block ``sum_o A_o^T A_o`` has ``lambda_min > TRIANGULATION_RTOL * lambda_max``
@@ -25,8 +27,9 @@ its information block ``sum_o A_o^T A_o`` has ``lambda_min > TRIANGULATION_RTOL 
 initial value is the least-squares point of those factors at the current robot estimates (the
 ray triangulation in the nonlinear world).  A track that ends before that is dropped: a single
 bearing of an unknown landmark carries no information about the robots, which is also what the
-filter's flat-prior Schur complement gives.  One ``ISAM2.update`` per time step
-(:meth:`TeamISAM2.commit`); the team's joint marginal covariance comes from
+filter's flat-prior Schur complement gives.  Linear world: one ``ISAM2.update`` per time step,
+without relinearization (exact); nonlinear world: updates until converged
+(:meth:`TeamISAM2.commit`).  The team's joint marginal covariance comes from
 ``ISAM2.jointMarginalCovariance``.
 
 gtsam is imported when a :class:`TeamISAM2` is made, so that netfeat works without it;
@@ -69,17 +72,18 @@ def require_gtsam():
 
 
 def linear_bearing_factor(gtsam, x_key: int, y_key: int, A: np.ndarray, b: np.ndarray, sigma: float):
-    """``CustomFactor`` with error ``A (x - y) - b`` (2,), noise ``sigma I_2``."""
+    """GTSAM's own linear factor with error ``A (x - y) - b`` (2,), noise ``sigma I_2``.
+
+    A ``JacobianFactor`` ``[A, -A] [x; y] = b`` inside a ``LinearContainerFactor`` linearised at
+    ``x = y = 0``: its error at any point is the linear factor's at that point, exactly (a
+    ``Point3``'s local coordinates at 0 are the point), and GTSAM evaluates it in C++.
+    """
     A = np.array(A, dtype=float)
-    b = np.array(b, dtype=float)
-
-    def error(this, values, H):
-        if H is not None:
-            H[0] = A
-            H[1] = -A
-        return A @ (values.atPoint3(x_key) - values.atPoint3(y_key)) - b
-
-    return gtsam.CustomFactor(gtsam.noiseModel.Isotropic.Sigma(2, sigma), [x_key, y_key], error)
+    jf = gtsam.JacobianFactor(x_key, A, y_key, -A, np.array(b, dtype=float), gtsam.noiseModel.Isotropic.Sigma(2, sigma))
+    origin = gtsam.Values()
+    origin.insert(x_key, np.zeros(3))
+    origin.insert(y_key, np.zeros(3))
+    return gtsam.LinearContainerFactor(jf, origin)
 
 
 def bearing_factor(gtsam, x_key: int, y_key: int, rotation: np.ndarray, measured: np.ndarray, sigma_angle: float,
