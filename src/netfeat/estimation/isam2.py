@@ -371,7 +371,11 @@ class TeamISAM2:
         self.iterations.append(n)
         self._cache = None
         est = self.isam.calculateBestEstimate()
-        self._mu = np.array([est.atPoint3(self._x(self.k, i)) for i in range(self.N)])
+        self._mu = np.array([self._position(est, self._x(self.k, i)) for i in range(self.N)])
+
+    def _position(self, values, key: int) -> np.ndarray:
+        """A robot's position in ``values`` (a ``Point3`` here)."""
+        return values.atPoint3(key)
 
     def _update(self) -> None:
         """One ``ISAM2.update`` with the buffered factors and values; GTSAM's failures as one line."""
