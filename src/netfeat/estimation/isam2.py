@@ -143,7 +143,8 @@ class TeamISAM2:
         of the tree.
     relinearize_skip : int
         ``ISAM2Params.relinearizeSkip``: check for relinearization every that many updates
-        (GTSAM's default 10).
+        (GTSAM's default 10).  With relinearization on, each update takes a dogleg step
+        (``ISAM2DoglegParams``) rather than GTSAM's default Gauss-Newton step.
     max_iterations : int
         Cap on ``ISAM2.update`` calls per time step (:meth:`commit`).  With relinearization on,
         a step iterates until no variable's update exceeds ``relinearize_threshold`` (after which
@@ -177,6 +178,10 @@ class TeamISAM2:
         else:
             params.setRelinearizeThreshold(relinearize_threshold)
             params.relinearizeSkip = int(relinearize_skip)
+            # Powell's dogleg (a trust region) instead of plain Gauss-Newton: a landmark whose depth
+            # only the weak prior holds made Gauss-Newton steps of hundreds of metres that flipped
+            # sign every update, so no step converged (docs/nonlinear.md).
+            params.setOptimizationParams(gtsam.ISAM2DoglegParams())
         self.isam = gtsam.ISAM2(params)
         self.landmark_prior_std = landmark_prior_std
         if landmark_init not in ("triangulate", "planner") or (landmark_init == "planner" and landmark_prior_std is None):
