@@ -100,7 +100,7 @@ def test_linear_bearing_factor_is_the_linear_residual():
 
 #: iSAM2's graph error at its estimate may exceed batch Levenberg-Marquardt's on the same graph by
 #: this fraction (the issue's 0.1%).  GTSAM's shipped defaults (threshold 0.1, every 10th update,
-#: one update a step) miss it by 0.4-8% on the run below.
+#: one update a step) miss it by up to 1.4% on the run below.
 LM_AGREE = 1e-3
 
 
@@ -125,9 +125,12 @@ def test_shipped_gtsam_defaults_do_not_reach_lm():
                        method="uniform", seed=8, isam2_relinearize_threshold=0.1, isam2_relinearize_skip=10,
                        isam2_max_iterations=1)
     lp = _Loop(sc)
-    lp.run_to(15)
-    e_isam, e_lm = lp.filter.graph_errors()
-    assert e_isam > (1 + 10 * LM_AGREE) * e_lm
+    gaps = []
+    for t in (5, 10, 15, 20):
+        lp.run_to(t)
+        e_isam, e_lm = lp.filter.graph_errors()
+        gaps.append(e_isam / e_lm - 1)
+    assert max(gaps) > 10 * LM_AGREE, gaps
 
 
 @pytest.mark.slow
@@ -153,7 +156,7 @@ def test_landmarks_enter_from_the_corrected_estimate():
 
     def spy(tr, estimate):
         if len(tr.rays) >= 2:  # a track that may enter
-            seen.append(max(float(np.abs(estimate(xk) - f.isam.calculateBestEstimate().atPoint3(xk)).max())
+            seen.append(max(float(np.abs(estimate(xk) - f._position(f.isam.calculateBestEstimate(), xk)).max())
                             for xk, _, _ in tr.rays))
         return original(tr, estimate)
 
@@ -190,3 +193,22 @@ def test_time_estimators_reports_both():
     out = time_estimators(steps=4, robots=3, horizon=4, landmarks=60, budget=3)
     assert out["filter_ms"] > 0 and out["isam2_ms"] > 0
     assert np.isclose(out["ratio"], out["isam2_ms"] / out["filter_ms"])
+
+
+@pytest.mark.parametrize("baseline, enters", [(0.05, False), (0.3, False), (2.0, True)])
+def test_a_track_enters_once_its_views_know_its_depth(baseline, enters):
+    """Two exact views of a landmark 4 ahead, sigma_angle 0.01: 0.7 degrees of parallax is within the noise;
+    4.3 degrees triangulate but leave the depth std at about 19% (over DEPTH_RTOL, it waits); 28 degrees
+    determine it (it enters)."""
+    from netfeat.estimation.isam2 import TeamISAM2
+
+    x = np.array([[0.0, 0.0, 0.0], [baseline, 0.0, 0.0]])
+    y = np.array([0.2, 4.0, 0.1])
+    f = TeamISAM2(x, 1e-4 * np.eye(6), relinearize_threshold=1e-3, relinearize_skip=1, max_iterations=5,
+                  landmark_prior_std=6.0, landmark_init="triangulate")
+    f.predict(np.zeros((2, 3)), 1e-6 * np.eye(6))
+    f.update_unit_bearings([(i, 5, np.eye(3), bearing(x[i], np.eye(3), y)[0]) for i in range(2)], 0.01, {5: y})
+    f.commit()
+    assert bool(f._in_graph) == enters
+    if enters:
+        np.testing.assert_allclose(f.isam.calculateBestEstimate().atPoint3(f._track[5]), y, atol=1e-3)

@@ -44,9 +44,16 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
+from .filter import DEPTH_RTOL
 from .measurements import bearing_residual, initial_point, tangent_basis
 
 __all__ = ["TeamISAM2", "EstimationError", "require_gtsam", "gtsam_available", "bearing_factor", "linear_bearing_factor"]
+
+#: Dogleg's wildfire threshold: back-substitution stops where the update changes by less than this.
+#: GTSAM's dogleg default, 1e-5, re-solves far more of the tree than its Gauss-Newton default, 1e-3,
+#: which is used here for both.
+DOGLEG_WILDFIRE = 1e-3
+
 
 class EstimationError(ConfigError):
     """The estimator cannot go on with the given noise levels (a :class:`~netfeat.errors.NetfeatError`)."""
@@ -143,8 +150,12 @@ class TeamISAM2:
         of the tree.
     relinearize_skip : int
         ``ISAM2Params.relinearizeSkip``: check for relinearization every that many updates
-        (GTSAM's default 10).  With relinearization on, each update takes a dogleg step
-        (``ISAM2DoglegParams``) rather than GTSAM's default Gauss-Newton step.
+        (GTSAM's default 10).
+    dogleg : bool
+        With relinearization on, each update takes a dogleg step (``ISAM2DoglegParams``, a trust
+        region) rather than GTSAM's Gauss-Newton step.  Robust where a variable is weakly held,
+        but at the paper's size about 9x the time per step (docs/nonlinear.md); the case study
+        keeps Gauss-Newton and admits only landmarks whose depth is known instead.
     max_iterations : int
         Cap on ``ISAM2.update`` calls per time step (:meth:`commit`).  With relinearization on,
         a step iterates until no variable's update exceeds ``relinearize_threshold`` (after which
@@ -162,7 +173,7 @@ class TeamISAM2:
 
     def __init__(self, mean: np.ndarray, covariance: np.ndarray, relinearize_threshold: float | None = 0.1,
                  relinearize_skip: int = 10, landmark_prior_std: float | None = None,
-                 landmark_init: str = "triangulate", max_iterations: int = 1):
+                 landmark_init: str = "triangulate", max_iterations: int = 1, dogleg: bool = False):
         gtsam = require_gtsam()
         self._g = gtsam
         mean = np.asarray(mean, dtype=float)
@@ -178,10 +189,10 @@ class TeamISAM2:
         else:
             params.setRelinearizeThreshold(relinearize_threshold)
             params.relinearizeSkip = int(relinearize_skip)
-            # Powell's dogleg (a trust region) instead of plain Gauss-Newton: a landmark whose depth
-            # only the weak prior holds made Gauss-Newton steps of hundreds of metres that flipped
-            # sign every update, so no step converged (docs/nonlinear.md).
-            params.setOptimizationParams(gtsam.ISAM2DoglegParams())
+            if dogleg:  # Powell's dogleg (a trust region) instead of GTSAM's Gauss-Newton step
+                dl = gtsam.ISAM2DoglegParams()
+                dl.setWildfireThreshold(DOGLEG_WILDFIRE)
+                params.setOptimizationParams(dl)
         self.isam = gtsam.ISAM2(params)
         self.landmark_prior_std = landmark_prior_std
         if landmark_init not in ("triangulate", "planner") or (landmark_init == "planner" and landmark_prior_std is None):
@@ -303,8 +314,10 @@ class TeamISAM2:
         ``lambda_min > TRIANGULATION_RTOL lambda_max``.  Nonlinear world, with two views or more:
         the rule of :meth:`~netfeat.estimation.TeamFilter.linearization_point` from the camera
         centres of ``estimate`` (the corrected estimate of this step, as the filter's
-        ``joint_mean``): the triangulation when the rays have parallax beyond the noise, else
-        (``landmark_init = "planner"``) the point on the first ray at the planner's distance.
+        ``joint_mean``): the triangulation when the rays have parallax beyond the noise and
+        (``landmark_init = "triangulate"``) the views' own information gives its depth from the
+        last view to ``DEPTH_RTOL``, else (``landmark_init = "planner"``) the point on the first
+        ray at the planner's distance.
         """
         if tr.rhs:
             ev = np.linalg.eigvalsh(tr.info)
@@ -323,6 +336,12 @@ class TeamISAM2:
             ev = np.linalg.eigvalsh(info)
             if not ev[0] > TRIANGULATION_RTOL * ev[-1]:
                 y0 = None
+            elif self.landmark_init == "triangulate":
+                # Its depth from the last view, by the views' own information, within DEPTH_RTOL.
+                w = y0 - centres[-1]
+                b = w / np.linalg.norm(w)
+                if b @ np.linalg.solve(info, b) * tr.sigma_angle**2 > (DEPTH_RTOL * float(np.linalg.norm(w))) ** 2:
+                    y0 = None
         if y0 is None and self.landmark_init == "planner" and tr.map_point is not None:
             y0 = centres[0] + dirs[0] * float(np.linalg.norm(tr.map_point - centres[0]))
         return y0

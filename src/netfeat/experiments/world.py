@@ -29,12 +29,15 @@ def make_estimator(sc: PaperScenario, mean: np.ndarray, covariance: np.ndarray):
 
         if sc.world == "linear":  # every factor is linear: nothing to relinearize
             return TeamISAM2(mean, covariance, relinearize_threshold=None)
-        # The filter's landmark rule (from its second view: triangulated, else at the planner's distance
-        # on its first ray; held by a weak prior of the camera range), relinearization fitted to the
-        # bearing noise and iterations to convergence (docs/nonlinear.md).
-        return TeamISAM2(mean, covariance, relinearize_threshold=sc.relinearize_threshold,
-                         relinearize_skip=sc.isam2_relinearize_skip, max_iterations=sc.isam2_max_iterations,
-                         landmark_prior_std=sc.max_range, landmark_init="planner")
+        from ..estimation.isam2_pose3 import TeamISAM2Pose3
+
+        # The filter's landmark rule from a track's second view (triangulated, else at the planner's
+        # distance; held by a weak prior of the camera range), at the corrected estimate;
+        # relinearization fitted to the bearing noise; dogleg updates until converged; GTSAM's own
+        # bearing factors on Pose3 robots of known attitude (docs/nonlinear.md).
+        return TeamISAM2Pose3(mean, covariance, relinearize_threshold=sc.relinearize_threshold,
+                              relinearize_skip=sc.isam2_relinearize_skip, max_iterations=sc.isam2_max_iterations,
+                              landmark_prior_std=sc.max_range, landmark_init="planner", dogleg=True)
     return TeamFilter(mean, covariance)
 
 
