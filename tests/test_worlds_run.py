@@ -113,10 +113,13 @@ def test_bench_estimators_section(monkeypatch):
     monkeypatch.setattr(isam2, "gtsam_available", lambda: True)
     calls = []
 
-    def fake(steps, seed, world, warm):
+    def fake(steps, seed, world, warm, check_lm=False):
         calls.append((steps, seed, world, warm))
         f, i = 10.0, (20.0 if world == "linear" else 40.0)
-        return {"filter_ms": f, "isam2_ms": i, "isam2_ms_median": i, "ratio": i / f}
+        out = {"filter_ms": f, "isam2_ms": i, "isam2_ms_median": i, "ratio": i / f}
+        if check_lm and world == "nonlinear":
+            out.update(isam2_iterations_mean=3.0, isam2_graph_error=100.0, lm_graph_error=100.0)
+        return out
 
     monkeypatch.setattr(nl, "time_estimators", fake)
     out = estimators_section(True, 3)
