@@ -15,10 +15,11 @@ The factor graph holds every team position ``x(k, i)`` (a ``Point3`` per robot a
   the information is exactly ``J^T J / sigma^2``), as GTSAM's own ``JacobianFactor`` in a
   ``LinearContainerFactor``.  Nonlinear world: the tangent-plane residual
   ``B_m h(x + R x_c, y)`` of :func:`~netfeat.estimation.measurements.bearing_residual` with its
-  analytic Jacobians, noise ``sigma_angle I_2``, as a ``CustomFactor``: GTSAM's
-  ``BearingFactor3D`` needs a ``Pose3``, and the robot states here are positions (the
-  orientation is the planned one); docs/nonlinear.md measures why a ``Pose3`` state with a
-  tight attitude prior would not pay.
+  analytic Jacobians, noise ``sigma_angle I_2``, as a ``CustomFactor`` (GTSAM's
+  ``BearingFactor3D`` needs a ``Pose3``, and the robot states here are positions).  The case
+  study's nonlinear back end is :class:`~netfeat.estimation.isam2_pose3.TeamISAM2Pose3`, with
+  ``Pose3`` robots of known attitude and GTSAM's ``BearingFactor3D``, which a dogleg step's error
+  evaluations make 3.5x cheaper (docs/nonlinear.md).
 
 A landmark enters the graph (with its buffered bearing factors) only once they determine it:
 its information block ``sum_o A_o^T A_o`` has ``lambda_min > TRIANGULATION_RTOL * lambda_max``
