@@ -17,7 +17,7 @@ from netfeat.estimation.isam2 import bearing_factor, linear_bearing_factor  # no
 from netfeat.estimation.measurements import bearing, perturb_bearing  # noqa: E402
 from netfeat.models.geometry import rotation_zyx  # noqa: E402
 
-#: The issue's agreement tolerance (means absolute, marginals relative to their largest entry).
+#: The agreement tolerance (means absolute, marginals relative to their largest entry).
 AGREE = 1e-6
 JAC_ATOL = 1e-7
 
@@ -99,7 +99,7 @@ def test_linear_bearing_factor_is_the_linear_residual():
 
 
 #: iSAM2's graph error at its estimate may exceed batch Levenberg-Marquardt's on the same graph by
-#: this fraction (the issue's 0.1%).  GTSAM's shipped defaults (threshold 0.1, every 10th update,
+#: this fraction (0.1%).  GTSAM's shipped defaults (threshold 0.1, every 10th update,
 #: one update a step) miss it by up to 1.4% on the run below.
 LM_AGREE = 1e-3
 

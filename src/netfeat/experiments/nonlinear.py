@@ -1,4 +1,4 @@
-"""The paper's claims re-checked in the nonlinear world and with iSAM2 (issue 14).
+"""The paper's claims re-checked in the nonlinear world and with iSAM2.
 
 Three pieces for the run report, ``summary.json`` and ``netfeat bench``:
 
