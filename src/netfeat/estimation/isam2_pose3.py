@@ -31,8 +31,10 @@ from .isam2 import TeamISAM2
 __all__ = ["TeamISAM2Pose3", "ROT_SIGMA"]
 
 #: Standard deviation (rad) of the rotation part of the prior, motion and link factors: the known
-#: attitude.  1e-4 of the default bearing noise (0.012 rad), far from GTSAM's indeterminate range.
-ROT_SIGMA = 1e-6
+#: attitude.  A thirtieth of the smallest angular noise tested (0.003 rad; 1/120 of the default
+#: 0.012), so a rotation takes up at most about 1/900 of a bearing's information.  1e-6 made GTSAM's
+#: elimination indeterminate (at sigma_angle 0.003, beta 5, step 36), which 1e-4 does not.
+ROT_SIGMA = 1e-4
 
 
 class TeamISAM2Pose3(TeamISAM2):
