@@ -12,11 +12,14 @@ The factor graph holds every team position ``x(k, i)`` (a ``Point3`` per robot a
 * bearings.  Linear world (eq. noisy_vision_model_ith_alt): ``z = J (x - y) + eta`` with
   ``J = U R^T`` of rank 2; the factor keeps the two rows ``Q^T J`` with ``Q`` (3, 2) an orthonormal
   basis of ``range(J)`` and the noise ``sigma I_2`` (the dropped row ``u^T z`` is pure noise, so
-  the information is exactly ``J^T J / sigma^2``).  Nonlinear world: the tangent-plane residual
+  the information is exactly ``J^T J / sigma^2``), as GTSAM's own ``JacobianFactor`` in a
+  ``LinearContainerFactor``.  Nonlinear world: the tangent-plane residual
   ``B_m h(x + R x_c, y)`` of :func:`~netfeat.estimation.measurements.bearing_residual` with its
-  analytic Jacobians, noise ``sigma_angle I_2``.  GTSAM's ``BearingFactor3D`` needs a ``Pose3``,
-  and the robot states here are positions (the orientation is the planned one), so both bearing
-  factors are ``CustomFactor``.
+  analytic Jacobians, noise ``sigma_angle I_2``, as a ``CustomFactor`` (GTSAM's
+  ``BearingFactor3D`` needs a ``Pose3``, and the robot states here are positions).  The case
+  study's nonlinear back end is :class:`~netfeat.estimation.isam2_pose3.TeamISAM2Pose3`, with
+  ``Pose3`` robots of known attitude and GTSAM's ``BearingFactor3D``, which a dogleg step's error
+  evaluations make 3.5x cheaper (docs/nonlinear.md).
 
 A landmark enters the graph (with its buffered bearing factors) only once they determine it:
 its information block ``sum_o A_o^T A_o`` has ``lambda_min > TRIANGULATION_RTOL * lambda_max``
@@ -25,8 +28,9 @@ its information block ``sum_o A_o^T A_o`` has ``lambda_min > TRIANGULATION_RTOL 
 initial value is the least-squares point of those factors at the current robot estimates (the
 ray triangulation in the nonlinear world).  A track that ends before that is dropped: a single
 bearing of an unknown landmark carries no information about the robots, which is also what the
-filter's flat-prior Schur complement gives.  One ``ISAM2.update`` per time step
-(:meth:`TeamISAM2.commit`); the team's joint marginal covariance comes from
+filter's flat-prior Schur complement gives.  Linear world: one ``ISAM2.update`` per time step,
+without relinearization (exact); nonlinear world: updates until converged
+(:meth:`TeamISAM2.commit`).  The team's joint marginal covariance comes from
 ``ISAM2.jointMarginalCovariance``.
 
 gtsam is imported when a :class:`TeamISAM2` is made, so that netfeat works without it;
@@ -41,9 +45,20 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
-from .measurements import bearing_residual, initial_point
+from .filter import DEPTH_RTOL
+from .measurements import bearing_residual, initial_point, tangent_basis
 
-__all__ = ["TeamISAM2", "require_gtsam", "gtsam_available", "bearing_factor", "linear_bearing_factor"]
+__all__ = ["TeamISAM2", "EstimationError", "require_gtsam", "gtsam_available", "bearing_factor", "linear_bearing_factor"]
+
+#: Dogleg's wildfire threshold: back-substitution stops where the update changes by less than this.
+#: GTSAM's dogleg default, 1e-5, re-solves far more of the tree than its Gauss-Newton default, 1e-3,
+#: which is used here for both.
+DOGLEG_WILDFIRE = 1e-3
+
+
+class EstimationError(ConfigError):
+    """The estimator cannot go on with the given noise levels (a :class:`~netfeat.errors.NetfeatError`)."""
+
 
 #: Admission of a landmark in the linear world: the same rule as the planner's triangulability
 #: test (``netfeat.models.vision.TRIANGULATION_RTOL``).
@@ -81,30 +96,40 @@ def require_gtsam():
 
 
 def linear_bearing_factor(gtsam, x_key: int, y_key: int, A: np.ndarray, b: np.ndarray, sigma: float):
-    """``CustomFactor`` with error ``A (x - y) - b`` (2,), noise ``sigma I_2``."""
+    """GTSAM's own linear factor with error ``A (x - y) - b`` (2,), noise ``sigma I_2``.
+
+    A ``JacobianFactor`` ``[A, -A] [x; y] = b`` inside a ``LinearContainerFactor`` linearised at
+    ``x = y = 0``: its error at any point is the linear factor's at that point, exactly (a
+    ``Point3``'s local coordinates at 0 are the point), and GTSAM evaluates it in C++.
+    """
     A = np.array(A, dtype=float)
-    b = np.array(b, dtype=float)
-
-    def error(this, values, H):
-        if H is not None:
-            H[0] = A
-            H[1] = -A
-        return A @ (values.atPoint3(x_key) - values.atPoint3(y_key)) - b
-
-    return gtsam.CustomFactor(gtsam.noiseModel.Isotropic.Sigma(2, sigma), [x_key, y_key], error)
+    jf = gtsam.JacobianFactor(x_key, A, y_key, -A, np.array(b, dtype=float), gtsam.noiseModel.Isotropic.Sigma(2, sigma))
+    origin = gtsam.Values()
+    origin.insert(x_key, np.zeros(3))
+    origin.insert(y_key, np.zeros(3))
+    return gtsam.LinearContainerFactor(jf, origin)
 
 
 def bearing_factor(gtsam, x_key: int, y_key: int, rotation: np.ndarray, measured: np.ndarray, sigma_angle: float,
                    offset: np.ndarray | None = None):
-    """``CustomFactor`` with the tangent-plane residual ``B_m h(x + R x_c, y)`` (2,) and its analytic Jacobians."""
+    """``CustomFactor`` with the tangent-plane residual ``B_m h(x + R x_c, y)`` (2,) and its analytic Jacobians.
+
+    The residual of :func:`~netfeat.estimation.measurements.bearing_residual` with its constant
+    part ``M = B_m R^T`` (2, 3) computed once: ``e = M b``, ``de/dy = (M - e b^T) / d``
+    (``= M (I - b b^T) / d``), ``de/dx = -de/dy``, ``b = (y - c) / d``.
+    """
     R = np.array(rotation, dtype=float)
-    m = np.array(measured, dtype=float)
+    M = tangent_basis(np.asarray(measured, dtype=float)) @ R.T
     shift = np.zeros(3) if offset is None else R @ np.asarray(offset, dtype=float)
 
     def error(this, values, H):
-        e, Hc, Hy = bearing_residual(values.atPoint3(x_key) + shift, R, values.atPoint3(y_key), m)
+        w = values.atPoint3(y_key) - values.atPoint3(x_key) - shift
+        d = float(np.sqrt(w @ w))
+        b = w / d
+        e = M @ b
         if H is not None:
-            H[0] = Hc
+            Hy = (M - np.outer(e, b)) / d
+            H[0] = -Hy
             H[1] = Hy
         return e
 
@@ -119,9 +144,11 @@ class _Track:
         self.factors: list[Any] = []
         self.info = np.zeros((3, 3))  # linear world: sum A^T A / sigma^2
         self.rhs: list[tuple[int, np.ndarray, np.ndarray, float]] = []  # (robot key, A, b, sigma)
-        self.rays: list[tuple[np.ndarray, np.ndarray]] = []  # nonlinear world: (centre, direction)
+        # Nonlinear world: (robot key, camera shift R x_c, world direction R m) per view; the camera
+        # centres are taken from the estimate when the track is tried (after the step's corrections).
+        self.rays: list[tuple[int, np.ndarray, np.ndarray]] = []
         self.sigma_angle = 0.0
-        self.first_guess: np.ndarray | None = None  # the point on the first ray at the planner's distance
+        self.map_point: np.ndarray | None = None  # the planner's point (its distance from the first view)
 
 
 class TeamISAM2:
@@ -141,6 +168,16 @@ class TeamISAM2:
     relinearize_skip : int
         ``ISAM2Params.relinearizeSkip``: check for relinearization every that many updates
         (GTSAM's default 10).
+    dogleg : bool
+        With relinearization on, each update takes a dogleg step (``ISAM2DoglegParams``, a trust
+        region) rather than GTSAM's Gauss-Newton step.  Robust where a variable is weakly held,
+        but at the paper's size about 9x the time per step (docs/nonlinear.md); the case study
+        keeps Gauss-Newton and admits only landmarks whose depth is known instead.
+    max_iterations : int
+        Cap on ``ISAM2.update`` calls per time step (:meth:`commit`).  With relinearization on,
+        a step iterates until no variable's update exceeds ``relinearize_threshold`` (after which
+        a further update would relinearize nothing) or the cap is reached; 1 is GTSAM's usual one
+        update (one Gauss-Newton iteration) per step.
     landmark_prior_std : float, optional
         Nonlinear world only: a ``PriorFactorPoint3`` of this standard deviation at the
         triangulated point of each landmark entering the graph.  The case study passes the
@@ -153,18 +190,26 @@ class TeamISAM2:
 
     def __init__(self, mean: np.ndarray, covariance: np.ndarray, relinearize_threshold: float | None = 0.1,
                  relinearize_skip: int = 10, landmark_prior_std: float | None = None,
-                 landmark_init: str = "triangulate"):
+                 landmark_init: str = "triangulate", max_iterations: int = 1, dogleg: bool = False):
         gtsam = require_gtsam()
         self._g = gtsam
         mean = np.asarray(mean, dtype=float)
         self.N = mean.shape[0]
         self.d = 3 * self.N
         params = gtsam.ISAM2Params()
+        self.relinearize_threshold = relinearize_threshold
+        self.max_iterations = int(max_iterations)
+        self.iterations: list[int] = []  # ISAM2.update calls of each commit
+        self.sigma_angle: float | None = None
         if relinearize_threshold is None:
             params.enableRelinearization = False
         else:
             params.setRelinearizeThreshold(relinearize_threshold)
             params.relinearizeSkip = int(relinearize_skip)
+            if dogleg:  # Powell's dogleg (a trust region) instead of GTSAM's Gauss-Newton step
+                dl = gtsam.ISAM2DoglegParams()
+                dl.setWildfireThreshold(DOGLEG_WILDFIRE)
+                params.setOptimizationParams(dl)
         self.isam = gtsam.ISAM2(params)
         self.landmark_prior_std = landmark_prior_std
         if landmark_init not in ("triangulate", "planner") or (landmark_init == "planner" and landmark_prior_std is None):
@@ -268,42 +313,65 @@ class TeamISAM2:
                              camera_offset: np.ndarray | None = None) -> None:
         """Nonlinear bearings: one :func:`bearing_factor` per ``(robot, landmark, R, m)``."""
         off = np.zeros((self.N, 3)) if camera_offset is None else np.asarray(camera_offset, dtype=float)
+        self.sigma_angle = float(sigma_angle)
         for i, l, R, m in observations:
             xk = self._x(self.k, int(i))
             key = self._track_key(int(l))
             tr = self._add_bearing(int(l), bearing_factor(self._g, xk, key, R, m, sigma_angle, off[int(i)]))
             if tr is not None:
-                c = self._mu[int(i)] + R @ off[int(i)]
-                tr.rays.append((c, R @ m))
+                tr.rays.append((xk, R @ off[int(i)], R @ m))
                 tr.sigma_angle = float(sigma_angle)
-                if tr.first_guess is None:
-                    tr.first_guess = c + (R @ m) * float(np.linalg.norm(np.asarray(map_points[l]) - c))
+                if tr.map_point is None:
+                    tr.map_point = np.asarray(map_points[l], dtype=float)
 
-    def _admit(self) -> None:
+    def _initial_value(self, tr: _Track, estimate) -> np.ndarray | None:
+        """Where a pending track enters the graph, or None while its factors do not determine it.
+
+        Linear world: the least-squares point of its factors once their information has
+        ``lambda_min > TRIANGULATION_RTOL lambda_max``.  Nonlinear world, with two views or more:
+        the rule of :meth:`~netfeat.estimation.TeamFilter.linearization_point` from the camera
+        centres of ``estimate`` (the corrected estimate of this step, as the filter's
+        ``joint_mean``): the triangulation when the rays have parallax beyond the noise and
+        (``landmark_init = "triangulate"``) the views' own information gives its depth from the
+        last view to ``DEPTH_RTOL``, else (``landmark_init = "planner"``) the point on the first
+        ray at the planner's distance.
+        """
+        if tr.rhs:
+            ev = np.linalg.eigvalsh(tr.info)
+            if ev[-1] > 0 and ev[0] > TRIANGULATION_RTOL * ev[-1]:
+                rhs = sum(A.T @ (A @ estimate(xk) - b) / s**2 for xk, A, b, s in tr.rhs)
+                return np.linalg.solve(tr.info, rhs)
+            return None
+        if len(tr.rays) < 2:
+            return None
+        centres = np.array([estimate(xk) + shift for xk, shift, _ in tr.rays])
+        dirs = np.array([b for _, _, b in tr.rays])
+        y0 = initial_point(centres, dirs, tr.sigma_angle)
+        if y0 is not None:
+            # The factors linearised there must determine the point, as GTSAM will need.
+            info = sum(Hy.T @ Hy for Hy in (bearing_residual(c, np.eye(3), y0, b)[2] for c, b in zip(centres, dirs)))
+            ev = np.linalg.eigvalsh(info)
+            if not ev[0] > TRIANGULATION_RTOL * ev[-1]:
+                y0 = None
+            elif self.landmark_init == "triangulate":
+                # Its depth from the last view, by the views' own information, within DEPTH_RTOL.
+                w = y0 - centres[-1]
+                b = w / np.linalg.norm(w)
+                if b @ np.linalg.solve(info, b) * tr.sigma_angle**2 > (DEPTH_RTOL * float(np.linalg.norm(w))) ** 2:
+                    y0 = None
+        if y0 is None and self.landmark_init == "planner" and tr.map_point is not None:
+            y0 = centres[0] + dirs[0] * float(np.linalg.norm(tr.map_point - centres[0]))
+        return y0
+
+    def _admit(self, estimate) -> None:
         """Move every pending track that its factors now determine into the graph."""
         for l, tr in list(self._pending.items()):
-            y0 = None
-            if tr.rhs:
-                ev = np.linalg.eigvalsh(tr.info)
-                if ev[-1] > 0 and ev[0] > TRIANGULATION_RTOL * ev[-1]:
-                    # Least-squares point of the linear factors at the current robot estimates.
-                    rhs = sum(A.T @ (A @ self._point(xk) - b) / s**2 for xk, A, b, s in tr.rhs)
-                    y0 = np.linalg.solve(tr.info, rhs)
-            elif len(tr.rays) >= 2:
-                y0 = initial_point(np.array([r[0] for r in tr.rays]), np.array([r[1] for r in tr.rays]), tr.sigma_angle)
-                if y0 is not None:
-                    # The factors linearised there must determine the point, as GTSAM will need.
-                    info = sum(Hy.T @ Hy for Hy in (bearing_residual(c, np.eye(3), y0, b)[2] for c, b in tr.rays))
-                    ev = np.linalg.eigvalsh(info)
-                    if not ev[0] > TRIANGULATION_RTOL * ev[-1]:
-                        y0 = None
-                if y0 is None and self.landmark_init == "planner" and tr.first_guess is not None:
-                    y0 = tr.first_guess  # determined by the weak prior until a second view arrives
-                if y0 is not None and self.landmark_prior_std is not None:
-                    tr.factors.append(self._g.PriorFactorPoint3(
-                        tr.key, y0, self._g.noiseModel.Isotropic.Sigma(3, float(self.landmark_prior_std))))
+            y0 = self._initial_value(tr, estimate)
             if y0 is None:
                 continue
+            if not tr.rhs and self.landmark_prior_std is not None:
+                tr.factors.append(self._g.PriorFactorPoint3(
+                    tr.key, y0, self._g.noiseModel.Isotropic.Sigma(3, float(self.landmark_prior_std))))
             for f in tr.factors:
                 self._graph.add(f)
             self._values.insert(tr.key, y0)
@@ -316,14 +384,73 @@ class TeamISAM2:
         return self.isam.calculateEstimatePoint3(key)
 
     def commit(self) -> None:
-        """The step's single ``ISAM2.update`` with every factor and variable added since the last one."""
-        self._admit()
-        self.isam.update(self._graph, self._values)
-        self._graph = self._g.NonlinearFactorGraph()
-        self._values = self._g.Values()
+        """The step's ``ISAM2.update`` calls, with every factor and variable added since the last step.
+
+        Linear world (no relinearization): one update, which is exact.  Nonlinear world: one
+        update with the step's motion, links and the bearings of landmarks already in the graph;
+        then the pending tracks are tried at that corrected estimate (:meth:`_initial_value`) and
+        enter in a second update (the first is skipped when no pending track has two views); then updates without new factors until the largest change of
+        any variable in the last update is at most the relinearization threshold, or
+        ``max_iterations`` updates in all.  The number made is appended to ``iterations``.
+        """
+        if self.relinearize_threshold is None:
+            self._admit(self._point)
+            self._update()
+            n = 1
+        else:
+            n = 0
+            if any(len(tr.rays) >= 2 for tr in self._pending.values()):  # a track may enter: correct first
+                self._update()
+                n = 1
+            self._admit(self._point)
+            if n == 0 or self._graph.size() or self._values.size():
+                self._update()
+                n += 1
+            while n < self.max_iterations and self._largest_delta() > self.relinearize_threshold:
+                self._update()
+                n += 1
+        self.iterations.append(n)
         self._cache = None
         est = self.isam.calculateBestEstimate()
-        self._mu = np.array([est.atPoint3(self._x(self.k, i)) for i in range(self.N)])
+        self._mu = np.array([self._position(est, self._x(self.k, i)) for i in range(self.N)])
+
+    def _position(self, values, key: int) -> np.ndarray:
+        """A robot's position in ``values`` (a ``Point3`` here)."""
+        return values.atPoint3(key)
+
+    def _update(self) -> None:
+        """One ``ISAM2.update`` with the buffered factors and values; GTSAM's failures as one line."""
+        try:
+            self.isam.update(self._graph, self._values)
+        except RuntimeError as exc:  # GTSAM's IndeterminateSystemException and the like
+            first = " ".join(str(exc).split()).split(". ")[0].rstrip(".") or "no message"  # GTSAM's first sentence
+            noise = "" if self.sigma_angle is None else f" (sigma_angle = {self.sigma_angle:g})"
+            raise EstimationError(
+                f"iSAM2 could not solve its factor graph at step {self.k}{noise}: {first[:200]}. The noise levels "
+                "are too far apart for GTSAM's elimination; use a larger sigma_angle or estimator = \"filter\".") from None
+        self._graph = self._g.NonlinearFactorGraph()
+        self._values = self._g.Values()
+
+    def _largest_delta(self) -> float:
+        """Largest coordinate of iSAM2's current update ``delta`` (what its relinearization check compares)."""
+        v = self.isam.getDelta().vector()
+        return float(np.abs(v).max()) if v.size else 0.0
+
+    def graph_errors(self, max_iterations: int = 100) -> tuple[float, float]:
+        """``(iSAM2's error, batch LM's error)`` of the whole factor graph (``getFactorsUnsafe``).
+
+        The first at iSAM2's estimate (``calculateBestEstimate``); the second after
+        Levenberg-Marquardt on the same graph started there (tolerances 1e-12).  A converged
+        iSAM2 has the two equal up to the optimiser's tolerance.
+        """
+        g = self._g
+        graph = self.isam.getFactorsUnsafe()
+        start = self.isam.calculateBestEstimate()
+        params = g.LevenbergMarquardtParams()
+        params.setRelativeErrorTol(1e-12)
+        params.setAbsoluteErrorTol(1e-12)
+        params.setMaxIterations(int(max_iterations))
+        return float(graph.error(start)), float(graph.error(g.LevenbergMarquardtOptimizer(graph, start, params).optimize()))
 
     def estimate(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(mu_t (N, 3), Sigma_t (3N, 3N), H_t (3N, 3N))``: the current team's iSAM2 marginal."""
