@@ -355,7 +355,7 @@ def test_filter_weight_of_a_tiny_sigma_angle_is_an_input_error_not_overflow():
 
 _BROKEN_GTSAM = """
 import sys
-from netfeat.estimation.isam2 import gtsam_available
+from netfeat.estimation.gtsam_support import gtsam_available
 print(gtsam_available())
 sys.exit(__import__("netfeat.cli", fromlist=["main"]).main(["run", "--config", sys.argv[1], "--out", sys.argv[2]]))
 """

@@ -184,7 +184,9 @@ def test_indeterminate_isam2_is_one_line():
     from netfeat.errors import NetfeatError
 
     sc = PaperScenario(robots=3, horizon=5, steps=6, landmarks=80, budget=5, world="nonlinear", estimator="isam2",
-                       method="uniform", seed=0, sigma_angle=1e-9)
+                       method="uniform", seed=0)
+    # The scenario refuses sigma_angle below 1e-6; the estimator's own guard is tested past that check.
+    object.__setattr__(sc, "sigma_angle", 1e-9)
     with pytest.raises(NetfeatError, match="iSAM2 could not solve") as info:
         simulate(sc)
     assert "\n" not in str(info.value)

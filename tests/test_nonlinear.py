@@ -136,7 +136,7 @@ def test_scenario_fields_are_validated():
 
 
 def test_isam2_without_gtsam_is_refused_in_one_line(monkeypatch):
-    import netfeat.estimation.isam2 as isam2
+    import netfeat.estimation.gtsam_support as isam2
 
     monkeypatch.setattr(isam2, "gtsam_available", lambda: False)
     with pytest.raises(ConfigError, match=r'pip install "\.\[gtsam\]"') as info:

@@ -21,7 +21,6 @@ PACKAGE = SRC / "netfeat"
 #: on an entry that is no longer long, so the list cannot go stale); the goal is an empty list.
 LONG_FUNCTIONS: dict[str, int] = {
     "netfeat.bench.scaling:run_scaling": 100,
-    "netfeat.experiments.nonlinear:nonlinear_claims": 92,
     "netfeat.experiments.report:_report": 100,
     "netfeat.models.vision:feature_information": 98,
     "netfeat.scenarios.random:random_scene": 94,
@@ -33,7 +32,7 @@ MAX_FUNCTION_LINES = 80
 #: that predate the rule.  Shrinking like :data:`LONG_FUNCTIONS`; the goal is an empty list.
 PRIVATE_IMPORTS: frozenset[str] = frozenset({
     "netfeat.experiments.decentral: netfeat.experiments.casestudy._Loop",
-    "netfeat.experiments.nonlinear: netfeat.experiments.casestudy._simulate",
+    "netfeat.experiments.nonlinear: netfeat.experiments.casestudy._Loop",
     "netfeat.experiments.sweep_config: netfeat.experiments.config._typed",
     "netfeat.experiments.sweep_table: netfeat.experiments.sweep_config._DEFAULTS",
     "netfeat.experiments.sweep_table: netfeat.experiments.sweep_config._FIELDS",

@@ -35,7 +35,7 @@ def test_bad_worlds_are_refused_in_one_line(value, match):
 
 
 def test_isam2_in_worlds_without_gtsam_is_refused_up_front(monkeypatch):
-    import netfeat.estimation.isam2 as isam2
+    import netfeat.estimation.gtsam_support as isam2
 
     monkeypatch.setattr(isam2, "gtsam_available", lambda: False)
     with pytest.raises(ConfigError, match=r'estimator = "isam2" needs GTSAM: pip install "\.\[gtsam\]"') as info:
@@ -105,7 +105,7 @@ def test_timing_and_report_section(studies):
 
 @pytest.mark.slow
 def test_bench_estimators_section(monkeypatch):
-    import netfeat.estimation.isam2 as isam2
+    import netfeat.estimation.gtsam_support as isam2
     import netfeat.experiments.nonlinear as nl
     from netfeat.bench import SECTIONS
     from netfeat.bench.estimators import ISAM2_AIM, estimators_section
@@ -133,7 +133,7 @@ def test_bench_estimators_section(monkeypatch):
 def test_example_compares_both_estimators_with_the_linear_world():
     from pathlib import Path
 
-    from netfeat.estimation.isam2 import gtsam_available
+    from netfeat.estimation.gtsam_support import gtsam_available
     from netfeat.experiments.config import load_config
 
     if not gtsam_available():

@@ -27,7 +27,7 @@ ESTIMATOR_STEPS = (6, 40)
 
 def estimators_section(quick: bool, seed: int) -> dict[str, Any]:
     """``{world: time_estimators(...) + {"aim", "meets_aim"}}``, or ``{"skipped": why}`` without gtsam."""
-    from ..estimation.isam2 import gtsam_available
+    from ..estimation.gtsam_support import gtsam_available
     from ..experiments.nonlinear import time_estimators
 
     say("estimators (paper size N = 10, M = 20; leverage, seed %d): ms per step of the estimator, isam2 vs filter" % seed)

@@ -39,16 +39,16 @@ gtsam is imported when a :class:`TeamISAM2` is made, so that netfeat works witho
 
 from __future__ import annotations
 
-import importlib.util
 from typing import Any
 
 import numpy as np
 
 from ..errors import ConfigError
 from .filter import DEPTH_RTOL
+from .gtsam_support import EstimationError, require_gtsam
 from .measurements import bearing_residual, initial_point, tangent_basis
 
-__all__ = ["TeamISAM2", "EstimationError", "require_gtsam", "gtsam_available", "bearing_factor", "linear_bearing_factor"]
+__all__ = ["TeamISAM2", "bearing_factor", "linear_bearing_factor"]
 
 #: Dogleg's wildfire threshold: back-substitution stops where the update changes by less than this.
 #: GTSAM's dogleg default, 1e-5, re-solves far more of the tree than its Gauss-Newton default, 1e-3,
@@ -56,43 +56,9 @@ __all__ = ["TeamISAM2", "EstimationError", "require_gtsam", "gtsam_available", "
 DOGLEG_WILDFIRE = 1e-3
 
 
-class EstimationError(ConfigError):
-    """The estimator cannot go on with the given noise levels (a :class:`~netfeat.errors.NetfeatError`)."""
-
-
 #: Admission of a landmark in the linear world: the same rule as the planner's triangulability
 #: test (``netfeat.models.vision.TRIANGULATION_RTOL``).
 TRIANGULATION_RTOL = 1e-6
-
-
-#: Why the last ``import gtsam`` failed (one line), or None.
-_GTSAM_ERROR: str | None = None
-
-
-def gtsam_available() -> bool:
-    """Whether the optional ``gtsam`` package imports: tried, not only found, so that a broken install
-    (a missing shared library, a mismatched numpy) counts as unavailable instead of raising later."""
-    global _GTSAM_ERROR
-    if importlib.util.find_spec("gtsam") is None:
-        _GTSAM_ERROR = None
-        return False
-    try:
-        importlib.import_module("gtsam")
-    except Exception as exc:  # noqa: BLE001 - a broken install raises ImportError, OSError, AttributeError, ...
-        _GTSAM_ERROR = f"{type(exc).__name__}: {' '.join(str(exc).split())}"
-        return False
-    _GTSAM_ERROR = None
-    return True
-
-
-def require_gtsam():
-    """Import and return ``gtsam``, or raise a one-line ConfigError saying what to install."""
-    if not gtsam_available():
-        broken = f" The installed gtsam does not import ({_GTSAM_ERROR}); reinstall it." if _GTSAM_ERROR else ""
-        raise ConfigError(f"estimator = \"isam2\" needs GTSAM: pip install \".[gtsam]\" (or pip install gtsam).{broken}")
-    import gtsam
-
-    return gtsam
 
 
 def linear_bearing_factor(gtsam, x_key: int, y_key: int, A: np.ndarray, b: np.ndarray, sigma: float):

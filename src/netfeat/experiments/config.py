@@ -156,7 +156,7 @@ def _check_worlds(worlds: Any) -> None:
     if len(set(worlds)) != len(worlds):
         raise ConfigError(f"'run.worlds' lists a combination twice: {list(worlds)!r}.")
     if any(label.endswith("/isam2") for label in worlds):
-        from ..estimation.isam2 import require_gtsam
+        from ..estimation.gtsam_support import require_gtsam
 
         require_gtsam()  # the one-line ConfigError naming the extra to install
 

@@ -99,23 +99,7 @@ def nonlinear_claims(results: Iterable[TrialResult], beta: float | None = None,
         for m, d in per_seed.items():
             v = np.array(list(d.values()))
             methods[m] = {"mean_theta": float(v[:, 0].mean()), "mean_psi": float(v[:, 1].mean()), "seeds": sorted(d)}
-        vs: dict[str, Any] = {}
-        if "uniform" in per_seed:
-            U = per_seed["uniform"]
-            for m in (m for m in per_seed if m != "uniform"):
-                seeds = sorted(set(per_seed[m]) & set(U))
-                if not seeds:
-                    continue
-                row = {}
-                for q, name in ((0, "theta"), (1, "psi")):
-                    a = np.array([per_seed[m][s][q] for s in seeds])
-                    b = np.array([U[s][q] for s in seeds])
-                    p = _paired(a - b)
-                    p["ratio"] = float(a.mean() / b.mean())
-                    p["beats_uniform"] = bool(p["mean"] < 0)
-                    p["beats_uniform_95"] = bool(p["ci_95"] is not None and p["ci_95"][1] < 0)
-                    row[name] = p
-                vs[m] = row
+        vs = _vs_uniform(per_seed)
         conn: dict[float, list[float]] = {}
         for r in rs:
             if r.scenario.method == connectivity_method:
@@ -124,7 +108,6 @@ def nonlinear_claims(results: Iterable[TrialResult], beta: float | None = None,
         spec = [float(np.mean(conn[b])) for b in betas]
         final = np.array([r.nees[-1] for r in rs])
         dof = 3 * rs[0].scenario.robots
-        lo, hi = anees_interval(dof, len(final))
         out[label] = {
             "world": rs[0].scenario.world,
             "estimator": rs[0].scenario.estimator,
@@ -138,20 +121,49 @@ def nonlinear_claims(results: Iterable[TrialResult], beta: float | None = None,
                 "mean_spectral": spec,
                 "spectral_increases_with_beta": bool(len(spec) > 1 and all(a < b for a, b in zip(spec, spec[1:]))),
             },
-            "anees": {
-                "runs": int(len(final)),
-                "dof": dof,
-                "final": float(final.mean()),
-                "final_median": float(np.median(final)),
-                "interval_95": [lo, hi],
-                "consistent": bool(lo <= final.mean() <= hi),
-                "final_over_dof": float(final.mean() / dof),
-                "final_median_over_dof": float(np.median(final) / dof),
-                "runs_above_97_5": int(np.sum(final > stats.chi2.ppf(0.5 + LEVEL / 2, dof))),
-                "mean_over_dof": float(np.mean([r.nees[1:].mean() for r in rs]) / dof),
-            },
+            "anees": _anees(final, dof, [r.nees for r in rs]),
         }
     return out
+
+
+def _vs_uniform(per_seed: dict[str, dict[int, tuple[float, float]]]) -> dict[str, Any]:
+    """Each method against uniform on its paired seeds: ``{m: {"theta": {...}, "psi": {...}}}``."""
+    vs: dict[str, Any] = {}
+    if "uniform" not in per_seed:
+        return vs
+    U = per_seed["uniform"]
+    for m in (m for m in per_seed if m != "uniform"):
+        seeds = sorted(set(per_seed[m]) & set(U))
+        if not seeds:
+            continue
+        row = {}
+        for q, name in ((0, "theta"), (1, "psi")):
+            a = np.array([per_seed[m][s][q] for s in seeds])
+            b = np.array([U[s][q] for s in seeds])
+            p = _paired(a - b)
+            p["ratio"] = float(a.mean() / b.mean())
+            p["beats_uniform"] = bool(p["mean"] < 0)
+            p["beats_uniform_95"] = bool(p["ci_95"] is not None and p["ci_95"][1] < 0)
+            row[name] = p
+        vs[m] = row
+    return vs
+
+
+def _anees(final: np.ndarray, dof: int, nees: list[np.ndarray]) -> dict[str, Any]:
+    """The pooled final-step NEES of independent runs against its chi-square interval."""
+    lo, hi = anees_interval(dof, len(final))
+    return {
+        "runs": int(len(final)),
+        "dof": dof,
+        "final": float(final.mean()),
+        "final_median": float(np.median(final)),
+        "interval_95": [lo, hi],
+        "consistent": bool(lo <= final.mean() <= hi),
+        "final_over_dof": float(final.mean() / dof),
+        "final_median_over_dof": float(np.median(final) / dof),
+        "runs_above_97_5": int(np.sum(final > stats.chi2.ppf(0.5 + LEVEL / 2, dof))),
+        "mean_over_dof": float(np.mean([x[1:].mean() for x in nees]) / dof),
+    }
 
 
 def _ci(p: dict[str, Any]) -> str:

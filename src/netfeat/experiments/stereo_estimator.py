@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..estimation.isam2 import require_gtsam
+from ..estimation.gtsam_support import require_gtsam
 from ..models.stereo import camera_points, stereo_jacobians
 
 __all__ = ["StereoISAM2", "track_pose", "HUBER_K", "ORIGIN_SIGMA", "MOTION_SIGMAS", "RELINEARIZE_THRESHOLD",

@@ -217,7 +217,7 @@ class PaperScenario:
         if self.estimator not in ESTIMATORS:
             raise ConfigError(f"The 'estimator' parameter must be one of {', '.join(ESTIMATORS)}; got {self.estimator!r}.")
         if self.estimator == "isam2":
-            from ..estimation.isam2 import require_gtsam
+            from ..estimation.gtsam_support import require_gtsam
 
             require_gtsam()  # one-line ConfigError naming the extra to install
         from ..measures import MEASURES
