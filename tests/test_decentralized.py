@@ -451,3 +451,22 @@ def test_example_decentral_config_loads():
     cfg = load_config(Path(__file__).parents[1] / "examples" / "decentral.toml")
     assert "decentralized-leverage" in cfg.methods and {"leverage", "greedy", "uniform"} <= set(cfg.methods)
     assert cfg.scenario.comm_range == 2.5 and cfg.scenario.hops == 2
+
+
+def test_case_study_passes_the_trial_seed_to_the_decentralized_selector(monkeypatch):
+    """The selector holds its draws for the run: every step's ``rng`` is the trial seed itself."""
+    from netfeat.experiments.casestudy import simulate
+
+    assert DecentralizedLeverage.holds_draws_for_run is True
+    seen = []
+    original = DecentralizedLeverage.select
+
+    def spy(self, problem, budget=None, rng=None, keys=None):
+        seen.append(rng)
+        return original(self, problem, budget, rng=rng, keys=keys)
+
+    monkeypatch.setattr(DecentralizedLeverage, "select", spy)
+    sc = PaperScenario(robots=4, horizon=3, steps=3, landmarks=80, budget=4, method="decentralized-leverage",
+                       comm_range=2.5, hops=1, seed=17)
+    simulate(sc)
+    assert len(seen) == 3 and all(type(r) is int and r == 17 for r in seen)

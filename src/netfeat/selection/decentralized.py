@@ -105,6 +105,10 @@ class DecentralizedLeverage:
 
     name = "decentralized-leverage"
 
+    #: The case study passes the trial seed (not a per-step stream) to a selector with this
+    #: attribute, so each robot's own random draws are held for the whole run, like the keys.
+    holds_draws_for_run = True
+
     def __init__(self, hops: int = 2, rounds: int = 50, outside: str = "condition"):
         self.hops = check_int(hops, "hops", low=1)
         self.rounds = check_int(rounds, "rounds", low=0)
