@@ -127,7 +127,7 @@ def test_knowledge_holds_no_view_of_the_global_problem():
 
 
 def test_features_travel_as_bearings_that_rebuild_h_f_exactly():
-    from netfeat.selection._team import _decode_feature, payload_bytes
+    from netfeat.selection.decentralized.knowledge import _decode_feature, payload_bytes
 
     p = _line_problem(2)
     kn = knowledge_from_problem(p)
@@ -254,13 +254,13 @@ def test_consensus_error_falls_geometrically_with_rounds():
 
 
 # -- the budget and the draws --------------------------------------------------------------------------
-def test_quotas_sum_to_budget_and_picks_are_budget_in_expectation():
+def test_share_rule_quotas_sum_to_budget_and_picks_are_budget_in_expectation():
     p = _line_problem(6, robots=6)
     kn = knowledge_from_problem(p)
     k = 7
     sizes = []
     for seed in range(300):
-        team = run_team(kn, p.m, k, hops=2, rounds=300, rng=seed)
+        team = run_team(kn, p.m, k, hops=2, rng=seed, budget_rule="share")
         assert len(np.unique(team.selected)) == len(team.selected)
         for i in range(len(kn)):
             assert np.all(team.owner[team.selected[team.owner[team.selected] == i]] == i)
@@ -295,7 +295,10 @@ def test_consensus_messages_are_counted_exactly():
     deg = np.array([len(k.neighbours) for k in kn])
     np.testing.assert_array_equal(b.messages_sent - a.messages_sent, 10 * deg)
     np.testing.assert_array_equal(b.bytes_sent - a.bytes_sent, 10 * deg * 16)  # (c_i, T_i): two float64
-    assert b.rounds - a.rounds == 10 and a.rounds == 2 * 2 - 1 + 2
+    assert b.rounds - a.rounds == 10 and b.phase_rounds["consensus"] == 10
+    assert a.phase_rounds["discovery"] == 2 * 2 - 1 and a.phase_rounds["data"] == 2
+    assert a.rounds == sum(a.phase_rounds.values())
+    np.testing.assert_array_equal(sum(a.phase_bytes.values()), a.bytes_sent)
 
 
 def test_bytes_per_robot_match_a_hand_count_and_central_relays_along_shortest_paths():
@@ -315,8 +318,7 @@ def test_bytes_per_robot_match_a_hand_count_and_central_relays_along_shortest_pa
     for i, (k, r) in enumerate(zip(kn, robots)):
         d = len(k.neighbours)
         pkg = r._own_package()
-        assert team.bytes_sent[i] == d * (4 + 4 * d + payload_bytes(pkg))
-        assert team.messages_sent[i] == 2 * d
+        assert team.phase_bytes["discovery"][i] + team.phase_bytes["data"][i] == d * (4 + 4 * d + payload_bytes(pkg))
     D = _hop_distances(kn)
     if np.any(D < 0):
         pytest.skip("disconnected link graph")
@@ -344,7 +346,9 @@ def test_registry_and_cli_json_messages(tmp_path, capsys):
     assert main(["select", str(f), "--method", "decentralized-leverage", "--hops", "1", "--budget", "4", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert set(out["messages"]) == {"bytes_per_robot", "messages_per_robot", "rounds"}
-    assert out["messages"]["rounds"] == 1 + 1 + 50 and out["messages"]["bytes_per_robot"] > 0
+    assert len(out["selected"]) == 4 and out["messages"]["bytes_per_robot"] > 0
+    again = DecentralizedLeverage(hops=1).select(nf.load_problem(f), 4)
+    assert out["messages"]["rounds"] == again.messages["rounds"] == again.team.rounds > 1 + 1
     assert out["params"]["hops"] == 1
     assert main(["select", str(f), "--method", "leverage", "--hops", "1", "--budget", "4"]) == 2
     assert "--hops" in capsys.readouterr().err
@@ -433,7 +437,7 @@ def test_run_summary_has_the_trials_messages_and_the_report_its_figure(tmp_path)
     assert len(steps) == 2 * sc.steps
     for key in ("bytes_per_robot", "messages_per_robot", "rounds"):
         assert got[key] == pytest.approx(np.mean([s[key] for s in steps]), rel=1e-12)
-    assert got["rounds"] == 1 + 1 + 50 and got["bytes_per_robot"] > 0
+    assert got["rounds"] > 1 + 1 and got["bytes_per_robot"] > 0
     g = run.summary.by_method["decentralized-leverage"]
     assert GroupSummary.from_dict(g.to_dict()) == g and RunSummary.from_json(run.summary.to_json()) == run.summary
     report = (run.folder / "report.md").read_text()
@@ -470,3 +474,172 @@ def test_case_study_passes_the_trial_seed_to_the_decentralized_selector(monkeypa
                        comm_range=2.5, hops=1, seed=17)
     simulate(sc)
     assert len(seen) == 3 and all(type(r) is int and r == 17 for r in seen)
+
+
+# -- exactly k picks, and the central picks where the scores are central ---------------------------------
+def _race_brute_force(scores, keys, k):
+    """The k smallest key_f / max(r_f, 0) by (race, position), from the scores alone (central rule)."""
+    p = np.maximum(scores, 0.0)
+    with np.errstate(divide="ignore"):
+        race = np.where(p > 0, keys / np.where(p > 0, p, 1.0), np.inf)
+    order = np.lexsort((np.arange(len(race)), race))[:k]
+    return order[np.isfinite(race[order])]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_exact_rule_picks_k_at_every_budget_the_teams_k_smallest_races(seed):
+    p = _line_problem(seed, robots=7, comm_range=2.5)
+    kn = knowledge_from_problem(p)
+    connected = not np.any(_hop_distances(kn) < 0)
+    keys = np.random.default_rng(seed).exponential(size=p.m)
+    for k in (1, 3, 10, 25):
+        for hops in (1, 2):
+            team = run_team(kn, p.m, k, hops=hops, rng=seed, keys=keys)
+            assert len(np.unique(team.selected)) == len(team.selected)
+            if connected:
+                assert len(team.selected) == k and np.all(team.component_budget == k)
+                # with the robots' own local scores, the k smallest races of the team, in race order
+                np.testing.assert_array_equal(team.selected, _race_brute_force(team.scores, keys, k))
+            else:
+                assert len(team.selected) <= k
+
+
+def test_exact_rule_without_keys_picks_k_and_follows_algorithm_1_in_distribution():
+    """Own Exp(1) keys per robot: the race is successive sampling, so the chance that f is the first
+    pick is pi_f; checked against the scores over seeded repeats (binomial 4-sigma bands)."""
+    p = _line_problem(11, robots=5, landmarks=60)
+    kn = knowledge_from_problem(p)
+    reps = 500
+    first = np.zeros(p.m)
+    for seed in range(reps):
+        team = run_team(kn, p.m, 4, hops=1, rng=seed)
+        assert len(team.selected) == 4
+        first[team.selected[0]] += 1
+    pi = np.maximum(team.scores, 0) / np.maximum(team.scores, 0).sum()
+    band = 4 * np.sqrt(reps * pi * (1 - pi)) + 1
+    assert np.all(np.abs(first - reps * pi) <= band)
+    assert np.corrcoef(first, pi)[0, 1] > 0.8
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_hops_at_least_diameter_give_exactly_the_central_picks(seed):
+    from netfeat.selection import LeverageSampler
+
+    p = _line_problem(seed, robots=6, comm_range=2.5, landmarks=140)
+    kn = knowledge_from_problem(p)
+    D = _hop_distances(kn)
+    if np.any(D < 0):
+        pytest.skip("disconnected link graph")
+    keys = np.random.default_rng(100 + seed).exponential(size=p.m)
+    for k in (1, 5, 12):
+        d = DecentralizedLeverage(hops=int(D.max())).select(p, k, rng=seed, keys=keys)
+        c = LeverageSampler().select(p, k, keys=keys)
+        np.testing.assert_array_equal(d.selected, c.selected)
+        np.testing.assert_allclose(d.scores, c.scores, rtol=1e-9)
+    # with a truncated neighbourhood the picks are still k but may differ: the test is not vacuous
+    assert len(DecentralizedLeverage(hops=1).select(p, 12, keys=keys).selected) == 12
+
+
+def test_disconnected_team_takes_each_components_floor_share():
+    p = _line_problem(3, robots=8, comm_range=1.2)
+    kn = knowledge_from_problem(p)
+    D = _hop_distances(kn)
+    assert np.any(D < 0), "the scene must split the team"
+    comp = [frozenset(np.flatnonzero(D[i] >= 0)) for i in range(len(kn))]
+    team = run_team(kn, p.m, 10, hops=2, rng=0, keys=np.ones(p.m))
+    for i, c in enumerate(comp):
+        assert team.component_budget[i] == (10 * len(c)) // len(kn)
+    for c in set(comp):
+        owned = np.isin(team.owner[team.selected], list(c))
+        usable = np.count_nonzero(np.isin(team.owner, list(c)) & (team.scores > 0))
+        assert owned.sum() == min((10 * len(c)) // len(kn), usable)
+    assert len(team.selected) <= 10
+
+
+# -- sparse problems and p_f = 0 ---------------------------------------------------------------------------
+def test_sparse_problem_gives_the_same_knowledge_and_picks_as_the_dense_one():
+    scene = random_scene(6, 3, 120, rng=4, comm_range=2.5)
+    dense, sparse = scene.build_problem(sparse=False), scene.build_problem(sparse=True)
+    assert sparse.is_sparse and not dense.is_sparse
+    a, b = knowledge_from_problem(dense), knowledge_from_problem(sparse)
+    for x, y in zip(a, b):
+        assert set(x.prior_blocks) == set(y.prior_blocks) and set(x.links) == set(y.links)
+        for c in x.prior_blocks:
+            np.testing.assert_allclose(x.prior_blocks[c], y.prior_blocks[c], rtol=0, atol=1e-12)
+            rows = (3 * (6 * np.arange(4)[:, None] + x.robot) + np.arange(3)).ravel()
+            cols = (3 * (6 * np.arange(4)[:, None] + c) + np.arange(3)).ravel()
+            np.testing.assert_array_equal(x.prior_blocks[c], dense.prior[np.ix_(rows, cols)])
+        for c in x.links:
+            np.testing.assert_allclose(x.links[c], y.links[c], rtol=1e-12)
+        np.testing.assert_array_equal(x.neighbours, y.neighbours)
+    keys = np.random.default_rng(0).exponential(size=dense.m)
+    np.testing.assert_array_equal(DecentralizedLeverage().select(dense, 8, keys=keys).selected,
+                                  DecentralizedLeverage().select(sparse, 8, keys=keys).selected)
+
+
+def test_sparse_problem_above_2000_states_matches_the_central_picks():
+    from netfeat.selection import LeverageSampler
+
+    p = random_scene(3, 223, 160, rng=2, comm_range=2.5).build_problem()
+    assert p.is_sparse and p.n >= 2000
+    keys = np.random.default_rng(5).exponential(size=p.m)
+    kn = knowledge_from_problem(p)
+    D = _hop_distances(kn)
+    assert not np.any(D < 0)
+    d = DecentralizedLeverage(hops=int(D.max())).select(p, 10, keys=keys)
+    c = LeverageSampler().select(p, 10, keys=keys)
+    np.testing.assert_array_equal(d.selected, c.selected)
+    np.testing.assert_allclose(d.scores, c.scores, rtol=1e-9)
+
+
+def test_candidates_with_zero_survival_probability_are_never_picked_and_scores_match_central():
+    from netfeat.selection import LeverageSampler
+
+    p = _line_problem(5, robots=5, comm_range=np.inf, landmarks=90)
+    w = np.linspace(0.3, 1.0, p.m)
+    zero = np.arange(0, p.m, 4)
+    w[zero] = 0.0
+    q = p.with_features(p.features.with_probability(w))
+    keys = np.random.default_rng(2).exponential(size=q.m)
+    usable = q.m - len(zero)
+    for k in (3, usable):
+        d = DecentralizedLeverage(hops=1).select(q, k, keys=keys)  # fully linked: one hop is the diameter
+        c = LeverageSampler().select(q, k, keys=keys)
+        np.testing.assert_array_equal(d.selected, c.selected)
+        assert len(d.selected) == k and not np.isin(d.selected, zero).any()
+        np.testing.assert_allclose(d.scores, c.scores, rtol=1e-9, atol=1e-12)
+    assert np.all(d.scores[zero] == 0)
+    # the share rule and Algorithm 1 draws also run with p_f = 0
+    s = DecentralizedLeverage(budget_rule="share").select(q, 5, rng=0)
+    assert not np.isin(s.selected, zero).any()
+    one = np.zeros(q.m)
+    one[7] = 1.0
+    only = p.with_features(p.features.with_probability(one))
+    assert DecentralizedLeverage().select(only, 1, rng=0).selected.tolist() == [7]
+
+
+@pytest.mark.slow
+def test_case_study_at_70_robots_runs_decentralized_on_its_sparse_problems():
+    from netfeat.experiments.casestudy import simulate
+
+    sc = PaperScenario(robots=70, horizon=9, steps=2, method="decentralized-leverage", comm_range=2.5, hops=2)
+    assert 3 * sc.robots * (sc.horizon + 1) >= 2000  # the planner's problems are sparse
+    res = simulate(sc)
+    assert [len(s) for s in res.selected] == [sc.budget, sc.budget] and np.all(np.isfinite(res.theta))
+
+
+@pytest.mark.slow
+def test_cli_select_on_a_100_robot_sparse_file_returns_exactly_k(tmp_path):
+    import subprocess
+    import sys
+
+    f = tmp_path / "big.npz"
+    cmd = [sys.executable, "-m", "netfeat"]
+    subprocess.run(cmd + ["problem", "random", "--robots", "100", "--horizon", "10", "--landmarks", "1000",
+                          "--comm-range", "2.5", "-o", str(f)], check=True, capture_output=True)
+    out = subprocess.run(cmd + ["select", str(f), "--method", "decentralized-leverage", "--budget", "30", "--json"],
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    d = json.loads(out.stdout)
+    assert len(d["selected"]) == len(set(d["selected"])) == 30
+    assert d["messages"]["bytes_per_robot"] > 0 and d["messages"]["rounds"] > 0

@@ -1,8 +1,8 @@
 """What each robot of a decentralized selection knows and sends (see :mod:`netfeat.selection.decentralized`).
 
 :class:`RobotKnowledge` is a robot's own share of a problem (its prior rows, its links, the
-observations of its candidates), built by :func:`knowledge_from_problem`; :func:`payload_bytes`
-counts the bytes of a message.
+observations of its candidates), built by :func:`knowledge_from_problem` from a dense or a sparse
+(CSR) problem alike; :func:`payload_bytes` counts the bytes of a message.
 """
 
 from __future__ import annotations
@@ -12,9 +12,10 @@ from functools import lru_cache
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 
-from ..errors import InputError
-from ..problem import Problem
+from ...errors import InputError
+from ...problem import Problem
 
 
 #: Ways to treat the states outside a robot's neighbourhood (module docstring, step 4).
@@ -72,10 +73,13 @@ class RobotKnowledge:
     blocks : list of (s_f, s_f) float arrays
         ``p_f H^f`` on its support.
     encodings : list of dict
-        How each own ``H^f`` goes on the wire: ``{"pairs", "bearing", "weight"}`` (the (step, robot)
-        pair ``N k + i``, the unit world bearing and ``w_o = p_f / sigma_i^2`` of each observation, from
-        which eq. Hf_mat rebuilds ``H^f`` exactly), or ``{"support", "upper"}`` (the dense upper
-        triangle) when the scene keys do not reproduce the block.
+        How each own ``H^f`` goes on the wire: ``{"pairs", "bearing", "weight", "probability"}`` (the
+        (step, robot) pair ``N k + i``, the unit world bearing and ``w_o = 1 / sigma_i^2`` of each
+        observation, from which eq. Hf_mat rebuilds ``H^f`` exactly, and ``p_f``, which scales it), or
+        ``{"support", "upper"}`` (the dense upper triangle of ``p_f H^f``) when the scene keys do not
+        reproduce the block.
+    probability : (c,) float array or None
+        ``p_f`` of its own candidates (None: all 1).
     """
 
     robot: int
@@ -92,6 +96,12 @@ class RobotKnowledge:
     supports: list
     blocks: list
     encodings: list = field(default_factory=list)
+    probability: np.ndarray | None = None
+
+    @property
+    def weights(self) -> np.ndarray:
+        """``p_f`` of its own candidates, (c,) float array (ones without survival probabilities)."""
+        return np.ones(len(self.feature_position)) if self.probability is None else self.probability
 
 
 def _feature_from_bearings(pairs: np.ndarray, bearing: np.ndarray, weight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -108,8 +118,10 @@ def _feature_from_bearings(pairs: np.ndarray, bearing: np.ndarray, weight: np.nd
 
 
 def _decode_feature(enc: dict) -> tuple[np.ndarray, np.ndarray]:
+    """``(support, p_f H^f)`` of a wire encoding (see :class:`RobotKnowledge`)."""
     if "pairs" in enc:
-        return _feature_from_bearings(enc["pairs"], enc["bearing"], enc["weight"])
+        sup, B = _feature_from_bearings(enc["pairs"], enc["bearing"], enc["weight"])
+        return sup, B * float(enc.get("probability", 1.0))
     sup = enc["support"].astype(np.int64)
     return sup, _unpack_upper(enc["upper"], len(sup))
 
@@ -121,7 +133,7 @@ def _encodings(problem: Problem, N: int) -> list[dict]:
     need = ("positions", "camera_rotation", "camera_offset", "landmarks", "sigma_vision")
     bearings = None
     if all(k in scene for k in need) and np.asarray(scene["landmarks"]).shape == (problem.m, 3):
-        from ..models.vision import world_bearings
+        from ...models.vision import world_bearings
 
         bearings = world_bearings(np.asarray(scene["positions"], float), np.asarray(scene["camera_rotation"], float),
                                   np.asarray(scene["camera_offset"], float), np.asarray(scene["landmarks"], float))
@@ -135,10 +147,11 @@ def _encodings(problem: Problem, N: int) -> list[dict]:
             pairs = sup[0::3] // 3
             if np.array_equal((3 * pairs[:, None] + np.arange(3)).ravel(), sup):
                 k, i = pairs // N, pairs % N
-                w = fs.weights[f] / sig[i] ** 2
-                cand = {"pairs": pairs.astype(np.int32), "bearing": bearings[f, k, i].copy(), "weight": w}
-                _, B2 = _feature_from_bearings(cand["pairs"], cand["bearing"], cand["weight"])
-                if np.max(np.abs(B2 - B)) <= 1e-9 * max(float(np.max(np.abs(B))), np.finfo(float).tiny):
+                cand = {"pairs": pairs.astype(np.int32), "bearing": bearings[f, k, i].copy(),
+                        "weight": 1.0 / sig[i] ** 2, "probability": float(fs.weights[f])}
+                with np.errstate(all="ignore"):
+                    _, B2 = _decode_feature(cand)
+                if np.all(np.isfinite(B2)) and np.max(np.abs(B2 - B)) <= 1e-9 * max(float(np.max(np.abs(B))), np.finfo(float).tiny):
                     enc = cand
         if enc is None:
             enc = {"support": sup.astype(np.int32), "upper": _pack_upper(B)}
@@ -166,66 +179,89 @@ def _robot_rows(N: int, K: int, i: int) -> np.ndarray:
     return (3 * (N * np.arange(K)[:, None] + i) + np.arange(3)[None, :]).ravel()
 
 
+def _prior_blocks(prior, N: int, K: int) -> list[dict]:
+    """``H_tilde[rows_i, rows_b]`` for every robot pair with a non-zero block (and ``b = i``), from the
+    non-zeros of a dense or CSR prior: per robot ``i``, ``{b: (3K, 3K) float array}``."""
+    coo = sp.coo_matrix(prior)
+    r, c, v = coo.row.astype(np.int64), coo.col.astype(np.int64), coo.data.astype(np.float64)
+    keep = v != 0
+    r, c, v = r[keep], c[keep], v[keep]
+    ri, ci = (r // 3) % N, (c // 3) % N  # robot of each row and column
+    lr, lc = 3 * (r // (3 * N)) + r % 3, 3 * (c // (3 * N)) + c % 3  # (step, coordinate) within the robot
+    out: list[dict] = [{i: np.zeros((3 * K, 3 * K))} for i in range(N)]
+    pair = ri * N + ci
+    order = np.argsort(pair, kind="stable")
+    cuts = np.flatnonzero(np.diff(pair[order])) + 1
+    for grp in np.split(order, cuts):
+        if len(grp) == 0:
+            continue
+        i, b = int(ri[grp[0]]), int(ci[grp[0]])
+        blk = out[i].setdefault(b, np.zeros((3 * K, 3 * K)))
+        np.add.at(blk, (lr[grp], lc[grp]), v[grp])
+    return out
+
+
+def _link_weights(net, N: int, K: int) -> np.ndarray:
+    """Link weights ``w_ib`` at each step, (K, N, N): minus the network term's ``(3(Nk+i), 3(Nk+b))``
+    entries (``L (x) I_3``), from a dense or CSR network term."""
+    coo = sp.coo_matrix(net)
+    r, c, v = coo.row.astype(np.int64), coo.col.astype(np.int64), coo.data
+    step = r // (3 * N)
+    keep = (r % 3 == 0) & (c % 3 == 0) & (c // (3 * N) == step) & (r != c)
+    W = np.zeros((K, N, N))
+    np.add.at(W, (step[keep], (r[keep] // 3) % N, (c[keep] // 3) % N), -v[keep])
+    return np.maximum(W, 0.0)
+
+
+def _process_noise(scene: dict, N: int):
+    """The (3N, 3N) team process noise, or None when absent or correlated between robots."""
+    lam = scene.get("process_noise")
+    if lam is None:
+        return None
+    lam = np.asarray(lam, dtype=float)
+    if lam.shape == (3, 3):
+        lam = np.kron(np.eye(N), lam)
+    off = lam - np.kron(np.eye(N), np.ones((3, 3))) * lam
+    return None if np.any(off != 0) else lam  # correlated: the marginal mode is unavailable
+
+
 def knowledge_from_problem(problem: Problem) -> list[RobotKnowledge]:
     """Split a problem into what each robot senses by itself (the only step that reads it whole).
 
-    Ownership: each candidate goes to the robot with the most (step, robot) pairs in its support
-    (the robot that observes it most in the window); ties to the lowest id.
+    Works on dense and sparse (CSR) problems alike (the prior and the network term are read from
+    their non-zeros).  Ownership: each candidate goes to the robot with the most (step, robot) pairs
+    in its support (the robot that observes it most in the window); ties to the lowest id.
     """
     N, M = team_layout(problem)
     K = M + 1
-    prior, net = problem.prior, problem.network
+    net = problem.network
     assert net is not None  # team_layout checked it
-    rows = [_robot_rows(N, K, i) for i in range(N)]
-    # Link weights w_ib at step k: minus the network term's (3(Nk+i), 3(Nk+b)) entry (L (x) I_3).
-    first = 3 * (N * np.arange(K)[:, None] + np.arange(N)[None, :])  # (K, N) first index of each (k, i)
-    W = -net[first[:, :, None], first[:, None, :]]  # (K, N, N)
-    idx = np.arange(N)
-    W[:, idx, idx] = 0.0
-    W = np.maximum(W, 0.0)
+    W = _link_weights(net, N, K)
+    blocks_of = _prior_blocks(problem.prior, N, K)
     scene = problem.scene or {}
-    S0 = scene.get("initial_covariance")
-    lam = scene.get("process_noise")
-    A = scene.get("transition")
-    if lam is not None:
-        lam = np.asarray(lam, dtype=float)
-        if lam.shape == (3, 3):
-            lam = np.kron(np.eye(N), lam)
-        off = lam - np.kron(np.eye(N), np.ones((3, 3))) * lam
-        if np.any(off != 0):
-            lam = None  # robots' process noises are correlated: the marginal mode is unavailable
+    S0, A = scene.get("initial_covariance"), scene.get("transition")
+    lam = _process_noise(scene, N)
     fs = problem.features
     encodings = _encodings(problem, N)
-    owner = np.zeros(problem.m, dtype=np.int64)
-    supports: list[list] = [[] for _ in range(N)]
-    blocks: list[list] = [[] for _ in range(N)]
     positions: list[list] = [[] for _ in range(N)]
     for f in range(problem.m):
-        sup = fs.support(f)
-        counts = np.bincount((sup // 3) % N, minlength=N)  # three states per (step, robot) pair
-        o = int(np.argmax(counts))  # argmax: ties to the lowest id
-        owner[f] = o
-        positions[o].append(f)
-        supports[o].append(sup.copy())
-        blocks[o].append(fs.block_of(f).copy())
+        counts = np.bincount((fs.support(f) // 3) % N, minlength=N)  # three states per (step, robot) pair
+        positions[int(np.argmax(counts))].append(f)  # argmax: ties to the lowest id
     out = []
     for i in range(N):
-        pb = {}
-        for b in range(N):
-            blk = prior[np.ix_(rows[i], rows[b])]
-            if b == i or np.any(blk != 0):
-                pb[b] = blk.copy()
         links = {int(b): W[:, i, b].copy() for b in range(N) if b != i and np.any(W[:, i, b] > 0)}
         pos = np.array(positions[i], dtype=np.int64)
         out.append(RobotKnowledge(
             robot=i, robots=N, horizon=M,
             neighbours=np.flatnonzero(W[0, i] > 0).astype(np.int64),
-            prior_blocks=pb,
+            prior_blocks=blocks_of[i],
             sigma0=None if S0 is None else np.asarray(S0, dtype=float)[3 * i:3 * i + 3].copy(),
             process_noise=None if lam is None else lam[3 * i:3 * i + 3, 3 * i:3 * i + 3].copy(),
             transition=None if A is None else np.asarray(A, dtype=float).copy(),
             links=links, feature_position=pos, feature_id=np.asarray(fs.ids)[pos].copy(),
-            supports=supports[i], blocks=blocks[i], encodings=[encodings[f] for f in positions[i]],
+            supports=[fs.support(f).copy() for f in pos], blocks=[fs.block_of(f).copy() for f in pos],
+            encodings=[encodings[f] for f in pos],
+            probability=None if fs.probability is None else np.asarray(fs.weights, dtype=float)[pos].copy(),
         ))
     return out
 

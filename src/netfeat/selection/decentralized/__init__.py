@@ -25,21 +25,30 @@ The algorithm, per planning step (all rounds synchronous, one message per link a
      and so is every ``t_f`` whose support lies inside ``S`` (tested).
 
    ``t_f = Tr(Sigma_i B_f)`` on the support inside ``S`` (eq. lever_score's second term).
-5. **Shared term by consensus** (``rounds`` rounds).  ``r_f = Tr(Sigma H_tilde) / m + t_f`` and
-   ``Tr(Sigma H_tilde) = n - sum_f t_f``, so with ``c_i`` the number of candidates robot ``i``
-   owns and ``T_i`` their ``t_f`` sum, ``Tr(Sigma H_tilde) / m = (3 K - mean T) / mean c``
-   (``n = 3 K N``; N cancels).  Metropolis-weighted average consensus on ``(c_i, T_i)``
-   estimates both means.  Exact as ``rounds`` grows on a connected graph (tested).
-6. **Budget.**  The scores of all candidates sum to ``n``, so robot ``i``'s share of the budget
-   ``k`` is ``q_i = k R_i / n`` with ``R_i`` its score mass (no further messages; ``n = 3 K N`` is
-   known to all).  Robot ``i`` takes ``floor(q_i + U_i)`` picks, ``U_i ~ U(0, 1)`` its own draw,
-   at most the candidates it owns: the total is ``k`` in expectation (randomized rounding),
-   not always exactly ``k``.  It samples them by Algorithm 1 from ``pi_f ~ r_f`` over its own
-   candidates, or by the exponential race on the coherent keys the case study holds.  The case
-   study passes the trial seed as ``rng``, so each ``U_i`` is held for the whole run like the keys:
-   a robot's share then changes only when its score mass does, and its tracks persist (with a
-   fresh ``U_i`` per step the shares flicker; seed 2 of the reduced case study: mean theta 1.47
-   against 1.15 held, central leverage 1.11).
+5. **Spanning tree** (about the diameter of the link graph, plus one round).  Robots flood
+   ``(leader, depth)`` to build a BFS tree rooted at the lowest id of each connected component
+   (:mod:`~netfeat.selection.decentralized.tree`).
+6. **Shared term** (twice the tree's depth).  ``r_f = p_f Tr(Sigma H_tilde) / sum_g p_g + t_f`` (eq.
+   lever_score, the shared term in proportion to ``p_f`` as :func:`~netfeat.scores.leverage_scores`
+   does; ``1 / m`` without survival probabilities) and ``Tr(Sigma H_tilde) = n - sum_f t_f``.  The
+   sums ``(robots, sum p_f, sum t_f)`` go up the tree and back down: exact up to rounding.  With
+   ``rounds`` set, Metropolis-weighted average consensus on ``(P_i, T_i)`` over that many rounds
+   estimates the means instead (``n = 3 K N``; N cancels); exact as ``rounds`` grows (tested).
+7. **Budget** (twice the tree's depth).  The central sampler with keys takes the ``k`` smallest
+   ``key_f / p_f`` (``p_f = max(r_f, 0)``).  Each robot sends up the ``k`` smallest
+   ``(key_f / p_f, position)`` pairs of its subtree (its own merged with its children's); the root
+   sends the ``k``-th smallest down as the threshold, and each robot takes its own candidates at
+   or below it.  So ``|S| = k`` at every step on a connected link graph, and with the central
+   scores (``hops`` at least the diameter, an exact shared term) the picks are exactly
+   :class:`~netfeat.selection.LeverageSampler`'s with the same keys (tested).  On a disconnected
+   graph each component of ``N_c`` robots takes ``floor(k N_c / N)``: ``|S| <= k``.  Without
+   coherent keys each robot draws Exp(1) keys for its own candidates from its own stream: the
+   race over the team is then distributed exactly as Algorithm 1's draws until ``k`` distinct
+   features are held.  The old rule stays as the option ``budget_rule="share"``: robot ``i``
+   takes ``floor(q_i + U_i)`` picks with ``q_i = k R_i / n`` (its score mass) and ``U_i ~ U(0, 1)``
+   its own draw, which is ``k`` only in expectation.  The case study passes the trial seed as
+   ``rng`` (:attr:`DecentralizedLeverage.holds_draws_for_run`), so each robot's draws are held for
+   the run like the keys.
 
 Each robot is a :class:`Robot` built from a :class:`RobotKnowledge` (what it senses by itself)
 and holding no reference to the problem, the other robots or the network: it reads only its
@@ -54,25 +63,21 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import check_int
-from ..errors import InputError
-from ..problem import Problem
-from .base import Selection, _Timer, check_budget
-from ._robots import MessageNetwork, Robot, TeamResult, central_message_cost, run_team
-from ._team import OUTSIDE, RobotKnowledge, knowledge_from_problem, payload_bytes, team_layout
+from ..._validation import check_int
+from ...errors import InputError
+from ...problem import Problem
+from ..base import Selection, _Timer, check_budget
+from .knowledge import OUTSIDE, RobotKnowledge, knowledge_from_problem, payload_bytes, team_layout
+from .robot import Robot
+from .team import BUDGET_RULES, MessageNetwork, TeamResult, central_message_cost, run_team
 
 __all__ = [
     "DecentralizedLeverage", "DecentralizedSelection", "RobotKnowledge", "Robot", "MessageNetwork",
     "knowledge_from_problem", "run_team", "TeamResult", "team_layout", "central_message_cost", "payload_bytes",
-    "OUTSIDE",
+    "OUTSIDE", "BUDGET_RULES",
 ]
 
 
-
-
-# --------------------------------------------------------------------------------------------
-# The selector
-# --------------------------------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
 class DecentralizedSelection(Selection):
     """A :class:`Selection` with the communication cost (``messages``) and the team's outcome."""
@@ -89,18 +94,22 @@ class DecentralizedSelection(Selection):
 class DecentralizedLeverage:
     """Leverage sampling computed by the robots themselves, each talking to its neighbours only.
 
-    See the module docstring for the algorithm and :func:`run_team` for the simulation.
+    See the package docstring for the algorithm and :func:`run_team` for the simulation.
 
     Parameters
     ----------
     hops : int
         Neighbourhood radius ``h`` in hops of the link graph (2).  With ``h`` at least the
         graph's diameter the local scores equal the central ones (tested).
-    rounds : int
-        Rounds of average consensus for the shared score term (50).  Its error falls
-        geometrically with ``rounds`` (tested).
+    rounds : int or None
+        None (default): the shared score term from exact sums over the spanning tree.  An int:
+        from that many rounds of average consensus instead (its error falls geometrically with
+        ``rounds``; tested).
     outside : {"condition", "marginal"}
-        Treatment of the states outside the neighbourhood (module docstring, step 4).
+        Treatment of the states outside the neighbourhood (package docstring, step 4).
+    budget_rule : {"exact", "share"}
+        ``"exact"`` (default): exactly ``k`` picks, the team's ``k`` smallest ``key_f / p_f``.
+        ``"share"``: each robot ``floor(q_i + U_i)`` picks (``k`` in expectation).
     """
 
     name = "decentralized-leverage"
@@ -109,12 +118,16 @@ class DecentralizedLeverage:
     #: attribute, so each robot's own random draws are held for the whole run, like the keys.
     holds_draws_for_run = True
 
-    def __init__(self, hops: int = 2, rounds: int = 50, outside: str = "condition"):
+    def __init__(self, hops: int = 2, rounds: int | None = None, outside: str = "condition",
+                 budget_rule: str = "exact"):
         self.hops = check_int(hops, "hops", low=1)
-        self.rounds = check_int(rounds, "rounds", low=0)
+        self.rounds = None if rounds is None else check_int(rounds, "rounds", low=0)
         if outside not in OUTSIDE:
             raise InputError(f"The 'outside' parameter must be one of {', '.join(OUTSIDE)}; got {outside!r}.")
+        if budget_rule not in BUDGET_RULES:
+            raise InputError(f"The 'budget_rule' parameter must be one of {', '.join(BUDGET_RULES)}; got {budget_rule!r}.")
         self.outside = outside
+        self.budget_rule = budget_rule
 
     def select(self, problem: Problem, budget: int | None = None, rng=None,
                keys: np.ndarray | None = None) -> DecentralizedSelection:
@@ -126,9 +139,11 @@ class DecentralizedLeverage:
                 raise InputError(f"keys must be {problem.m} positive finite numbers, one per candidate.")
         knowledge = knowledge_from_problem(problem)
         with _Timer() as tm:
-            team = run_team(knowledge, problem.m, budget, self.hops, self.rounds, self.outside, rng, keys)
+            team = run_team(knowledge, problem.m, budget, self.hops, self.rounds, self.outside, rng, keys,
+                            self.budget_rule)
         return DecentralizedSelection(
             self.name, team.selected, problem, seconds=tm.seconds,
-            params={"hops": self.hops, "rounds": self.rounds, "outside": self.outside, "budget": budget},
+            params={"hops": self.hops, "rounds": self.rounds, "outside": self.outside,
+                    "budget_rule": self.budget_rule, "budget": budget},
             scores=team.scores, messages=team.messages(), team=team,
         )

@@ -1,0 +1,282 @@
+"""A robot of a decentralized selection as a message-passing object (see :mod:`netfeat.selection.decentralized`).
+
+A :class:`Robot` reads only its inbox and writes only its outbox; its phases are driven by
+:func:`~netfeat.selection.decentralized.team.run_team`.  The team-wide sums and the budget's
+threshold go over a spanning tree (:class:`~netfeat.selection.decentralized.tree.TreeMember`).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+
+from ...errors import InputError
+from ...models.motion import motion_information
+from ...models.network import network_information
+from .knowledge import RobotKnowledge, _decode_feature, _pack_upper, _unpack_upper
+from .tree import TreeMember
+
+
+class Robot(TreeMember):
+    """One robot: its own knowledge, an inbox, an outbox; no view of anything else.
+
+    The phases are driven by :func:`run_team`; each ``send_*`` fills :attr:`outbox`
+    (``{neighbour: payload}``) and each ``read_*`` consumes :attr:`inbox` (``[(sender, payload)]``).
+    """
+
+    def __init__(self, knowledge: RobotKnowledge, hops: int, outside: str):
+        self._k = knowledge
+        self.id = knowledge.robot
+        self.hops = hops
+        self.outside = outside
+        self.neighbours = tuple(int(b) for b in knowledge.neighbours)
+        self.own_positions = np.asarray(knowledge.feature_position, dtype=np.int64)  # sorted
+        self.inbox: list = []
+        self.outbox: dict = {}
+        self._graph: dict[int, tuple] = {self.id: self.neighbours}
+        self._new_records = {self.id: self.neighbours}
+        self._packages: dict[int, dict] = {}
+        self._new_packages: dict[int, dict] = {}
+        self.tree_start()
+        # Set by the later phases: local scores, the tree's sums, the race and the picks.
+        self.t = self.r = self.race = np.zeros(0)
+        self.x = np.zeros(2)
+        self.shared, self.quota = 0.0, 0.0
+        self.team_sums = np.zeros(4)  # (robots, sum p_f, sum t_f, k_c) of the component
+        self.threshold: tuple[np.ndarray, np.ndarray] = (np.array([-np.inf]), np.array([-1], dtype=np.int32))
+        self.picks = np.zeros(0, dtype=np.int64)
+        self.neighbourhood = np.zeros(0, dtype=np.int64)
+
+    # -- phase 1: discovery of the link graph up to 2h hops --------------------------------------
+    def send_discovery(self) -> None:
+        payload = {int(a): np.array(nb, dtype=np.int32) for a, nb in self._new_records.items()}
+        self.outbox = {b: payload for b in self.neighbours} if payload else {}
+
+    def read_discovery(self) -> None:
+        new = {}
+        for _, payload in self.inbox:
+            for a, nb in payload.items():
+                if a not in self._graph:
+                    self._graph[a] = tuple(int(x) for x in nb)
+                    new[a] = self._graph[a]
+        self.inbox = []
+        self._new_records = new
+
+    def _distances(self) -> dict[int, int]:
+        dist = {self.id: 0}
+        frontier = [self.id]
+        while frontier:
+            nxt = []
+            for a in frontier:
+                for b in self._graph.get(a, ()):
+                    if b not in dist:
+                        dist[b] = dist[a] + 1
+                        nxt.append(b)
+            frontier = nxt
+        return dist
+
+    @property
+    def degree(self) -> int:
+        return len(self.neighbours)
+
+    def neighbour_degree(self, b: int) -> int:
+        return len(self._graph[b])
+
+    # -- phase 2: flood own package h hops --------------------------------------------------------
+    def _own_package(self) -> dict:
+        k, h = self._k, self.hops
+        dist = self._distances()
+        near = sorted(b for b, d in dist.items() if d <= 2 * h)  # receivers' neighbourhoods lie in N_2h
+        pkg: dict[str, Any] = {"robot": int(self.id)}
+        if self.outside == "condition":
+            prior = {}
+            for b in near:
+                blk = k.prior_blocks.get(b)
+                if blk is None:
+                    continue
+                r, c = np.nonzero(blk)
+                prior[int(b)] = (r.astype(np.int32), c.astype(np.int32), blk[r, c])
+            pkg["prior"] = prior
+        else:
+            if k.sigma0 is None or k.process_noise is None or k.transition is None:
+                raise InputError("outside='marginal' needs the scene keys 'initial_covariance', 'process_noise' "
+                                 "(uncorrelated between robots) and 'transition'.")
+            pkg["sigma0"] = {int(b): k.sigma0[:, 3 * b:3 * b + 3].copy() for b in near}
+            pkg["process_noise"] = _pack_upper(k.process_noise)
+            pkg["transition"] = k.transition.ravel().copy()
+            pkg["links"] = {int(b): w for b, w in k.links.items()}
+        pkg["features"] = list(zip((int(f) for f in k.feature_id), k.encodings))
+        return pkg
+
+    def send_data(self) -> None:
+        if not self._packages:
+            own = self._own_package()
+            self._packages[self.id] = own
+            self._new_packages = {self.id: own}
+        payload = list(self._new_packages.values())
+        self.outbox = {b: payload for b in self.neighbours} if payload else {}
+
+    def read_data(self) -> None:
+        new = {}
+        for _, payload in self.inbox:
+            for pkg in payload:
+                a = pkg["robot"]
+                if a not in self._packages:
+                    self._packages[a] = pkg
+                    new[a] = pkg
+        self.inbox = []
+        self._new_packages = new
+
+    # -- phase 3: local scores --------------------------------------------------------------------
+    def _layout(self) -> tuple[np.ndarray, dict, np.ndarray]:
+        """``(S, rank, rank_of)``: the robots of N_h(i) (sorted), id -> position, and the (N,) map (-1 outside)."""
+        S = np.array(sorted(self._packages), dtype=np.int64)
+        rank_of = np.full(self._k.robots, -1, dtype=np.int64)
+        rank_of[S] = np.arange(len(S))
+        return S, {int(a): p for p, a in enumerate(S)}, rank_of
+
+    def _prior_information(self, S: np.ndarray, rank: dict) -> np.ndarray:
+        """The known prior terms on the states of ``S`` (module docstring of the package, step 4)."""
+        k = self._k
+        K, s = k.horizon + 1, len(S)
+        own_local = (3 * (s * np.arange(K)[:, None]) + np.arange(3)[None, :]).ravel()  # robot-block pattern
+        H = np.zeros((3 * K * s, 3 * K * s))
+        if self.outside == "condition":
+            for a in S:
+                ra = own_local + 3 * rank[int(a)]
+                for b, (r, c, v) in self._packages[int(a)]["prior"].items():
+                    if b in rank:
+                        H[ra[r], (own_local + 3 * rank[b])[c]] += v
+            return H
+        S0, lam, W = np.zeros((3 * s, 3 * s)), np.zeros((3 * s, 3 * s)), np.zeros((K, s, s))
+        A = None
+        for a in S:
+            pa, p = self._packages[int(a)], rank[int(a)]
+            for b, blk in pa["sigma0"].items():
+                if b in rank:
+                    S0[3 * p:3 * p + 3, 3 * rank[b]:3 * rank[b] + 3] = blk
+            lam[3 * p:3 * p + 3, 3 * p:3 * p + 3] = _unpack_upper(pa["process_noise"], 3)
+            A = pa["transition"].reshape(3, 3)
+            for b, w in pa["links"].items():
+                if b in rank:
+                    W[:, p, rank[b]] = w
+        W = np.maximum(W, W.transpose(0, 2, 1))  # both ends report a link; take it once
+        assert A is not None  # S holds at least this robot
+        H += motion_information(A, 0.5 * (S0 + S0.T), lam, s, K - 1).toarray()
+        H += network_information(W).toarray()
+        return H
+
+    def compute_scores(self) -> None:
+        """``t_f = Tr(Sigma_i B_f)`` of the own candidates from the neighbourhood's information ``H_i``."""
+        k = self._k
+        N = k.robots
+        S, rank, rank_of = self._layout()
+        s = len(S)
+        H = self._prior_information(S, rank)
+        own_terms = []
+        for a in S:
+            for fid, enc in self._packages[int(a)]["features"]:
+                sup, B = _decode_feature(enc)
+                step, p, c = sup // (3 * N), rank_of[(sup // 3) % N], sup % 3
+                inside = p >= 0
+                if not np.any(inside):
+                    continue
+                li = 3 * (s * step[inside] + p[inside]) + c[inside]  # local indices of the support inside S
+                Bin = B[np.ix_(inside, inside)]
+                out = ~inside
+                if self.outside == "marginal" and np.any(out):
+                    # Schur complement of H^f onto S: its information on S with the outside free.
+                    Bio = B[np.ix_(inside, out)]
+                    Bin = Bin - Bio @ np.linalg.pinv(B[np.ix_(out, out)], rcond=1e-12, hermitian=True) @ Bio.T
+                    Bin = 0.5 * (Bin + Bin.T)
+                H[np.ix_(li, li)] += Bin
+                if int(a) == self.id:
+                    own_terms.append((li, Bin))
+        self.t = self._traces(H, own_terms)
+        self.neighbourhood = S
+        self.x = np.array([float(k.weights.sum()), float(self.t.sum())])  # consensus state (P_i, T_i)
+
+    def _traces(self, H: np.ndarray, own_terms: list) -> np.ndarray:
+        """``Tr(Sigma_i B_f)`` per own term, with ``Sigma_i`` only on the columns of their supports."""
+        if not own_terms:
+            return np.zeros(0)
+        dim = H.shape[0]
+        cols = np.unique(np.concatenate([li for li, _ in own_terms]))
+        where = np.full(dim, -1, dtype=np.int64)
+        where[cols] = np.arange(len(cols))
+        E = np.zeros((dim, len(cols)))
+        E[cols, np.arange(len(cols))] = 1.0
+        try:
+            sigma_cols = scipy.linalg.cho_solve(scipy.linalg.cho_factor(H, check_finite=False), E, check_finite=False)
+        except np.linalg.LinAlgError:
+            raise InputError(f"Robot {self.id}: the information of its neighbourhood is not positive definite.") from None
+        sig = sigma_cols[cols]  # Sigma_i[cols, cols]
+        return np.array([float(np.vdot(sig[np.ix_(where[li], where[li])], Bin)) for li, Bin in own_terms])
+
+    # -- phase 4 (option): average consensus on (P_i, T_i) ----------------------------------------
+    def send_consensus(self) -> None:
+        self.outbox = {b: self.x.copy() for b in self.neighbours}
+
+    def read_consensus(self) -> None:
+        # Metropolis weights 1 / (1 + max(d_i, d_j)): doubly stochastic, so the mean is kept.
+        x = self.x.copy()
+        for b, xb in self.inbox:
+            x += (xb - self.x) / (1.0 + max(self.degree, self.neighbour_degree(b)))
+        self.x = x
+        self.inbox = []
+
+    # -- phase 5: scores and the own picks --------------------------------------------------------
+    def set_scores(self, consensus: bool) -> None:
+        """``r_f = p_f Tr(Sigma H_tilde) / sum_g p_g + t_f`` (eq. lever_score with the shared term in
+        proportion to ``p_f``, as :func:`~netfeat.scores.leverage_scores`), with
+        ``Tr(Sigma H_tilde) = n - sum_f t_f``: from the tree's exact sums over the component, or from
+        the consensus estimates of the means (``n = 3 K N`` over ``N``: N cancels)."""
+        k = self._k
+        K = k.horizon + 1
+        if consensus:
+            P, T, n = self.x[0], self.x[1], 3.0 * K
+        else:
+            count, P, T = self.team_sums[:3]
+            n = 3.0 * K * count
+        self.shared = (n - T) / P if P > 0 else 0.0  # per unit of p_f
+        self.r = self.shared * k.weights + self.t
+
+    def set_race(self, keys: np.ndarray | None, rng: np.random.Generator) -> None:
+        """``key_f / p_f`` of the own candidates (``inf`` where ``p_f = max(r_f, 0) = 0``); without
+        coherent keys, fresh Exp(1) keys from the robot's own stream (an exponential race over the
+        team is distributed as Algorithm 1's draws until ``k`` distinct features are held)."""
+        p = np.maximum(self.r, 0.0)
+        if keys is None:
+            keys = rng.exponential(size=len(p))
+        with np.errstate(divide="ignore"):
+            self.race = np.where(p > 0, keys / np.where(p > 0, p, 1.0), np.inf)
+
+    def pick_below(self) -> None:
+        """The own candidates at or below the team's threshold ``(race, position)`` (lexicographic)."""
+        tau, tau_pos = self.threshold
+        pos = self._k.feature_position
+        mine = np.isfinite(self.race) & ((self.race < tau) | ((self.race == tau) & (pos <= tau_pos)))
+        order = np.lexsort((pos[mine], self.race[mine]))
+        self.picks = pos[mine][order]
+
+    def pick_share(self, budget: int, u: float, rng: np.random.Generator, keys: np.ndarray | None) -> None:
+        """The budget-share option: ``floor(q_i + U_i)`` picks, ``q_i = k R_i / n`` (the total is ``k``
+        only in expectation), by the race on ``keys`` or by Algorithm 1's draws."""
+        k = self._k
+        p = np.maximum(self.r, 0.0)
+        self.quota = budget * float(p.sum()) / (3 * (k.horizon + 1) * k.robots)
+        take = min(int(np.floor(self.quota + u)), int(np.count_nonzero(p > 0)))
+        if take <= 0:
+            self.picks = np.zeros(0, dtype=np.int64)
+            return
+        if keys is not None:
+            with np.errstate(divide="ignore"):
+                race = np.where(p > 0, keys / np.where(p > 0, p, 1.0), np.inf)
+            order = np.argsort(race, kind="stable")[:take]
+        else:
+            from ..sampling import draw_distinct
+
+            order, _, _ = draw_distinct(p, rng, take, None)
+        self.picks = k.feature_position[order]

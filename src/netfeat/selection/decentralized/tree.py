@@ -1,0 +1,105 @@
+"""Team-wide sums and the budget's threshold over a spanning tree of the link graph.
+
+A robot's part (:class:`TreeMember`, mixed into :class:`~netfeat.selection.decentralized.robot.Robot`):
+
+1. **Tree.**  Every robot floods the pair ``(leader, depth)``, keeping the smallest leader id it
+   hears (a BFS tree rooted at the lowest id of its connected component; the parent is the
+   neighbour that gave it, ties to the lowest id).  A robot sends only when its pair changed; the
+   phase ends when a round carries no message.  Then each robot tells its parent it is a child.
+2. **Convergecast and broadcast.**  A robot sends its subtree's value to its parent once all its
+   children have sent theirs; the root combines them and sends the result down the tree.  Used
+   twice: for the sums ``(robots, sum p_f, sum t_f)`` (the shared score term, exact up to rounding),
+   and for the ``k`` smallest ``(key_f / p_f, position)`` of the component, whose largest is the
+   threshold below which the robots take their own candidates: exactly ``k`` picks in all.
+
+Each message is sized by :func:`~netfeat.selection.decentralized.knowledge.payload_bytes`.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import numpy as np
+
+__all__ = ["TreeMember", "merge_smallest"]
+
+
+def merge_smallest(parts: list, budget: int) -> tuple[np.ndarray, np.ndarray]:
+    """The ``budget`` smallest ``(race, position)`` pairs of several ``(races, positions)`` lists (lexicographic)."""
+    race = np.concatenate([p[0] for p in parts]) if parts else np.zeros(0)
+    pos = np.concatenate([p[1] for p in parts]).astype(np.int32) if parts else np.zeros(0, np.int32)
+    order = np.lexsort((pos, race))[:budget]
+    return race[order].copy(), pos[order].copy()
+
+
+class TreeMember:
+    """A robot's state and messages for the spanning tree (module docstring)."""
+
+    id: int
+    neighbours: tuple
+    inbox: list
+    outbox: dict
+
+    def tree_start(self) -> None:
+        self.leader, self.depth, self.parent = self.id, 0, -1
+        self.children: tuple = ()
+        self._tree_changed = True
+
+    # -- the tree ------------------------------------------------------------------------------
+    def send_tree(self) -> None:
+        msg = np.array([self.leader, self.depth], dtype=np.int32)
+        self.outbox = {b: msg for b in self.neighbours} if self._tree_changed else {}
+        self._tree_changed = False
+
+    def read_tree(self) -> None:
+        best = (self.leader, self.depth, self.parent)
+        for b, msg in self.inbox:
+            cand = (int(msg[0]), int(msg[1]) + 1, int(b))
+            if cand < best and cand[0] < self.id:
+                best = cand
+        if best != (self.leader, self.depth, self.parent):
+            self.leader, self.depth, self.parent = best
+            self._tree_changed = True
+        self.inbox = []
+
+    def send_parent(self) -> None:
+        self.outbox = {self.parent: "child"} if self.parent >= 0 else {}
+
+    def read_parent(self) -> None:
+        self.children = tuple(sorted(int(b) for b, _ in self.inbox))
+        self.inbox = []
+
+    # -- one convergecast and broadcast --------------------------------------------------------
+    def wave_start(self, own: Any, combine: Callable[[list], Any], finish: Callable[[Any], Any]) -> None:
+        """Start a wave: ``own`` is this robot's value, ``combine`` merges a list of values, and the
+        root applies ``finish`` to the component's value to get what it sends down."""
+        self._parts = [own]
+        self._pending = set(self.children)
+        self._combine, self._finish = combine, finish
+        self._sent_up = False
+        self.result: Any = None
+        self._send_down = False
+
+    def send_wave(self) -> None:
+        self.outbox = {}
+        if not self._sent_up and not self._pending:
+            self._sent_up = True
+            value = self._combine(self._parts)
+            if self.parent >= 0:
+                self.outbox = {self.parent: ("up", value)}
+            else:
+                self.result = self._finish(value)
+                self._send_down = True
+        if self._send_down:
+            self._send_down = False
+            self.outbox.update({c: ("down", self.result) for c in self.children})
+
+    def read_wave(self) -> None:
+        for b, (tag, value) in self.inbox:
+            if tag == "up":
+                self._parts.append(value)
+                self._pending.discard(int(b))
+            else:
+                self.result = value
+                self._send_down = True
+        self.inbox = []
