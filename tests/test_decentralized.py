@@ -102,48 +102,85 @@ def test_bad_hops_and_selector_parameters_are_refused():
 
 
 # -- ownership and locality ----------------------------------------------------------------------
-def test_owner_is_the_robot_that_observes_most_ties_to_lowest_id():
+@pytest.mark.parametrize("hops", [1, 2, 9])
+def test_ownership_agreed_among_the_observers_each_robot_hears_of(hops):
+    """Robot c claims f when it has the most observations of f among the observers within h hops of
+    it (ties to the lowest id); with h at least the diameter that is the global rule."""
     p = _line_problem(1)
-    team = run_team(knowledge_from_problem(p), p.m, 5, hops=1, rounds=0, rng=0)
+    kn = knowledge_from_problem(p)
+    D = _hop_distances(kn)
+    team = run_team(kn, p.m, 5, hops=hops, rng=0, keys=np.ones(p.m))
     counts = p.scene["visible"].sum(axis=1)  # (m, N) observations per robot in the window
+    claims = 0
     for f in range(p.m):
-        best = np.flatnonzero(counts[f] == counts[f].max())
-        assert team.owner[f] == best[0]
+        claimants = []
+        for c in np.flatnonzero(counts[f] > 0):
+            heard = np.flatnonzero((counts[f] > 0) & (D[c] >= 0) & (D[c] <= hops))
+            best = heard[counts[f, heard] == counts[f, heard].max()]
+            if best[0] == c:
+                claimants.append(c)
+        assert team.owner[f] in claimants
+        claims += len(claimants)
+        if hops >= D.max() and not np.any(D < 0):
+            assert claimants == [np.flatnonzero(counts[f] == counts[f].max())[0]]
+    assert claims >= p.m
 
 
 def test_knowledge_holds_no_view_of_the_global_problem():
     p = _line_problem(2)
     kn = knowledge_from_problem(p)
     globals_ = [p.prior, p.network, p.dynamics, p.features.block, p.features.index]
+    N = len(kn)
     for k in kn:
-        arrays = list(k.prior_blocks.values()) + list(k.links.values()) + list(k.blocks) + list(k.supports)
+        arrays = list(k.prior_blocks.values()) + list(k.links.values())
+        arrays += [a for e in k.encodings for a in e.values() if isinstance(a, np.ndarray)]
         arrays += [a for a in (k.sigma0, k.process_noise, k.transition) if a is not None]
         for a in arrays:
             assert isinstance(a, np.ndarray) and a.size < p.n * p.n
             assert not any(np.shares_memory(a, g) for g in globals_ if g is not None)
+        for e in k.encodings:  # only its own observations
+            assert np.all(e["pairs"] % N == k.robot)
         robot = Robot(k, 2, "condition")
         for value in vars(robot).values():
             assert not isinstance(value, (nf.Problem, nf.FeatureSet, list)) or value == []
 
 
-def test_features_travel_as_bearings_that_rebuild_h_f_exactly():
+def test_each_robot_sends_its_own_observations_and_together_they_rebuild_h_f_exactly():
     from netfeat.selection.decentralized.knowledge import _decode_feature, payload_bytes
+    from netfeat.selection.decentralized.robot import _merge_observations
 
     p = _line_problem(2)
-    kn = knowledge_from_problem(p)
-    encs = [(f, e) for k in kn for f, e in zip(k.feature_position, k.encodings)]
-    assert len(encs) == p.m and all("pairs" in e for _, e in encs)
-    for f, e in encs:
-        sup, B = _decode_feature(e)
-        np.testing.assert_array_equal(sup, p.features.support(f))
-        np.testing.assert_allclose(B, p.features.block_of(f), rtol=0, atol=1e-9 * np.abs(B).max())
-        s = len(sup)
-        assert payload_bytes(e) < 4 * s + 8 * s * (s + 1) // 2  # smaller than the dense upper triangle
-    # survival probabilities scale the weights; a problem without scene keys would send dense blocks
     q = p.with_features(p.features.with_probability(np.linspace(0.2, 1.0, p.m)))
-    for k in knowledge_from_problem(q):
-        for f, e in zip(k.feature_position, k.encodings):
-            np.testing.assert_allclose(_decode_feature(e)[1], q.features.block_of(f), atol=1e-9)
+    for prob in (p, q):
+        kn = knowledge_from_problem(prob)
+        by_f: dict = {}
+        for k in kn:
+            assert len(k.feature_position) == len(k.encodings)
+            for f, e in zip(k.feature_position, k.encodings):
+                assert "pairs" in e
+                by_f.setdefault(int(f), []).append(e)
+        assert sorted(by_f) == list(range(prob.m))
+        for f, es in by_f.items():
+            sup, B = _decode_feature(_merge_observations(es))
+            order = np.argsort(sup)
+            np.testing.assert_array_equal(sup[order], prob.features.support(f))
+            np.testing.assert_allclose(B[np.ix_(order, order)], prob.features.block_of(f), rtol=0,
+                                       atol=1e-9 * np.abs(B).max())
+            s = len(sup)
+            assert sum(payload_bytes(e) for e in es) < 4 * s + 8 * s * (s + 1) // 2  # below the dense triangle
+
+
+def test_one_bearing_alone_carries_no_information():
+    from netfeat.selection.decentralized.knowledge import _feature_from_bearings
+
+    b = np.array([[0.0, 0.6, 0.8]])
+    _, B = _feature_from_bearings(np.array([0]), b, np.array([4.0]))
+    np.testing.assert_allclose(B, 0, atol=1e-12)
+    two = np.array([[0.0, 0.6, 0.8], [0.0, 0.6, 0.8]])  # parallel: the landmark is free along them
+    _, B2 = _feature_from_bearings(np.array([0, 1]), two, np.array([1.0, 1.0]))
+    v = np.concatenate([two[0], two[0]])
+    np.testing.assert_allclose(B2 @ v, 0, atol=1e-12)
+    np.testing.assert_allclose(B2 @ np.ones(6), 0, atol=1e-12)  # a common shift is invisible
 
 
 def test_network_refuses_messages_out_of_range():
@@ -174,7 +211,6 @@ def test_robot_scores_depend_only_on_its_h_hop_neighbourhood(outside):
     for b, k in enumerate(kn):
         if b in far:
             k = type(k)(**{**vars(k), "prior_blocks": {c: v * rng.uniform(2, 3) for c, v in k.prior_blocks.items()},
-                           "blocks": [B * 7.0 for B in k.blocks],
                            "encodings": [{**e, "weight": e["weight"] * 7.0} if "weight" in e else
                                          {**e, "upper": e["upper"] * 7.0} for e in k.encodings],
                            "sigma0": None if k.sigma0 is None else k.sigma0 * 0.5,
@@ -242,10 +278,10 @@ def test_error_falls_with_hops(outside):
 def test_consensus_error_falls_geometrically_with_rounds():
     p = _line_problem(5, robots=8)
     kn = knowledge_from_problem(p)
-    exact = run_team(kn, p.m, 4, hops=2, rounds=2000, rng=0)
+    exact = run_team(kn, p.m, 4, hops=2, rounds=2000, rng=0, budget_rule="share")
     err = {}
     for R in (0, 5, 20, 80):
-        team = run_team(kn, p.m, 4, hops=2, rounds=R, rng=0)
+        team = run_team(kn, p.m, 4, hops=2, rounds=R, rng=0, budget_rule="share")
         np.testing.assert_array_equal(team.t, exact.t)  # rounds touch only the shared term
         err[R] = np.max(np.abs(team.shared - exact.shared)) / abs(exact.shared[0])
     assert np.ptp(exact.shared) < 1e-10 * abs(exact.shared[0])  # converged: every robot agrees
@@ -550,9 +586,8 @@ def test_disconnected_team_takes_each_components_floor_share():
     for i, c in enumerate(comp):
         assert team.component_budget[i] == (10 * len(c)) // len(kn)
     for c in set(comp):
-        owned = np.isin(team.owner[team.selected], list(c))
-        usable = np.count_nonzero(np.isin(team.owner, list(c)) & (team.scores > 0))
-        assert owned.sum() == min((10 * len(c)) // len(kn), usable)
+        took = np.unique(np.concatenate([team.robot_picks[i] for i in c]))
+        assert len(took) == (10 * len(c)) // len(kn)  # enough usable candidates in each part here
     assert len(team.selected) <= 10
 
 

@@ -48,7 +48,7 @@ def payload_bytes(obj: Any) -> int:
 # --------------------------------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
 class RobotKnowledge:
-    """What robot ``robot`` knows before any message: its own rows, links and candidates.
+    """What robot ``robot`` knows before any message: its own rows, links and observations.
 
     Attributes
     ----------
@@ -67,19 +67,16 @@ class RobotKnowledge:
     links : dict[int, (K,) float array]
         Its link weights ``w_ib`` at each step, for every robot it is ever linked to.
     feature_position, feature_id : (c,) int arrays
-        Its own candidates: positions in the problem and ids.
-    supports : list of (s_f,) int arrays
-        Global state indices of each own ``H^f``.
-    blocks : list of (s_f, s_f) float arrays
-        ``p_f H^f`` on its support.
+        The candidates it observes in the window: positions in the problem's candidate list (a
+        numbering the team shares, like the landmark ids) and ids.
     encodings : list of dict
-        How each own ``H^f`` goes on the wire: ``{"pairs", "bearing", "weight", "probability"}`` (the
-        (step, robot) pair ``N k + i``, the unit world bearing and ``w_o = 1 / sigma_i^2`` of each
-        observation, from which eq. Hf_mat rebuilds ``H^f`` exactly, and ``p_f``, which scales it), or
-        ``{"support", "upper"}`` (the dense upper triangle of ``p_f H^f``) when the scene keys do not
-        reproduce the block.
+        Its own observations of each: ``{"pairs", "bearing", "weight", "probability"}`` (the (step,
+        robot) pair ``N k + i`` and the unit world bearing of each of its observations, its
+        ``1 / sigma_i^2`` and ``p_f``; the observations of all robots rebuild ``p_f H^f`` exactly by
+        eq. Hf_mat).  When the scene keys do not reproduce a block, the robot that observes it most
+        holds it whole instead, ``{"support", "upper"}`` (the dense upper triangle of ``p_f H^f``).
     probability : (c,) float array or None
-        ``p_f`` of its own candidates (None: all 1).
+        ``p_f`` of those candidates (None: all 1).
     """
 
     robot: int
@@ -93,8 +90,6 @@ class RobotKnowledge:
     links: dict
     feature_position: np.ndarray
     feature_id: np.ndarray
-    supports: list
-    blocks: list
     encodings: list = field(default_factory=list)
     probability: np.ndarray | None = None
 
@@ -106,11 +101,19 @@ class RobotKnowledge:
 
 def _feature_from_bearings(pairs: np.ndarray, bearing: np.ndarray, weight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(support, H^f)`` from the observations (eq. Hf_mat, PAPER-NOTES 8):
-    ``H^f[o, p] = delta_op w_o P_o - w_o P_o S^-1 w_p P_p`` with ``P_o = I - b_o b_o^T``, ``S = sum_o w_o P_o``."""
+    ``H^f[o, p] = delta_op w_o P_o - w_o P_o S^-1 w_p P_p`` with ``P_o = I - b_o b_o^T``, ``S = sum_o w_o P_o``
+    (``S^+`` when the observations do not triangulate)."""
     o = len(pairs)
+    weight = np.broadcast_to(np.asarray(weight, dtype=float), (o,))  # one per observation, or one for all
     G = weight[:, None, None] * (np.eye(3) - bearing[:, :, None] * bearing[:, None, :])  # (o, 3, 3)
     Gs = G.reshape(3 * o, 3)
-    B = -Gs @ np.linalg.solve(G.sum(axis=0), Gs.T)
+    # S^+ (pseudo-inverse): a subset of the observations that does not triangulate (one bearing,
+    # or parallel ones) leaves the landmark free along some direction, which then carries nothing.
+    S = G.sum(axis=0)
+    lam, V = np.linalg.eigh(0.5 * (S + S.T))
+    keep = lam > 1e-12 * max(float(lam[-1]), np.finfo(float).tiny)
+    S_pinv = (V[:, keep] / lam[keep]) @ V[:, keep].T
+    B = -Gs @ S_pinv @ Gs.T
     for q in range(o):
         B[3 * q:3 * q + 3, 3 * q:3 * q + 3] += G[q]
     sup = (3 * pairs.astype(np.int64)[:, None] + np.arange(3)[None, :]).ravel()
@@ -229,8 +232,8 @@ def knowledge_from_problem(problem: Problem) -> list[RobotKnowledge]:
     """Split a problem into what each robot senses by itself (the only step that reads it whole).
 
     Works on dense and sparse (CSR) problems alike (the prior and the network term are read from
-    their non-zeros).  Ownership: each candidate goes to the robot with the most (step, robot) pairs
-    in its support (the robot that observes it most in the window); ties to the lowest id.
+    their non-zeros).  Each robot gets its own observations of every candidate it sees; who owns a
+    candidate is agreed later by messages (:meth:`Robot._claims`).
     """
     N, M = team_layout(problem)
     K = M + 1
@@ -242,15 +245,21 @@ def knowledge_from_problem(problem: Problem) -> list[RobotKnowledge]:
     S0, A = scene.get("initial_covariance"), scene.get("transition")
     lam = _process_noise(scene, N)
     fs = problem.features
-    encodings = _encodings(problem, N)
-    positions: list[list] = [[] for _ in range(N)]
-    for f in range(problem.m):
-        counts = np.bincount((fs.support(f) // 3) % N, minlength=N)  # three states per (step, robot) pair
-        positions[int(np.argmax(counts))].append(f)  # argmax: ties to the lowest id
+    mine: list[list] = [[] for _ in range(N)]  # per robot: (position, encoding of its observations)
+    for f, enc in enumerate(_encodings(problem, N)):
+        robot_of = (fs.support(f) // 3) % N  # three states per (step, robot) pair
+        if "pairs" not in enc:  # whole block: the robot that observes it most (ties to the lowest id)
+            mine[int(np.argmax(np.bincount(robot_of, minlength=N)))].append((f, enc))
+            continue
+        who = enc["pairs"] % N
+        for i in np.unique(who):
+            sel = who == i
+            mine[int(i)].append((f, {"pairs": enc["pairs"][sel].copy(), "bearing": enc["bearing"][sel].copy(),
+                                     "weight": float(enc["weight"][sel][0]), "probability": enc["probability"]}))
     out = []
     for i in range(N):
         links = {int(b): W[:, i, b].copy() for b in range(N) if b != i and np.any(W[:, i, b] > 0)}
-        pos = np.array(positions[i], dtype=np.int64)
+        pos = np.array([f for f, _ in mine[i]], dtype=np.int64)
         out.append(RobotKnowledge(
             robot=i, robots=N, horizon=M,
             neighbours=np.flatnonzero(W[0, i] > 0).astype(np.int64),
@@ -259,8 +268,7 @@ def knowledge_from_problem(problem: Problem) -> list[RobotKnowledge]:
             process_noise=None if lam is None else lam[3 * i:3 * i + 3, 3 * i:3 * i + 3].copy(),
             transition=None if A is None else np.asarray(A, dtype=float).copy(),
             links=links, feature_position=pos, feature_id=np.asarray(fs.ids)[pos].copy(),
-            supports=[fs.support(f).copy() for f in pos], blocks=[fs.block_of(f).copy() for f in pos],
-            encodings=[encodings[f] for f in pos],
+            encodings=[e for _, e in mine[i]],
             probability=None if fs.probability is None else np.asarray(fs.weights, dtype=float)[pos].copy(),
         ))
     return out

@@ -19,6 +19,21 @@ from .knowledge import RobotKnowledge, _decode_feature, _pack_upper, _unpack_upp
 from .tree import TreeMember
 
 
+def _merge_observations(encs: list[dict]) -> dict:
+    """One bearing encoding of ``H^f`` from the observations several robots sent of the same candidate."""
+    if len(encs) == 1:
+        return encs[0]
+    return {"pairs": np.concatenate([e["pairs"] for e in encs]), "bearing": np.concatenate([e["bearing"] for e in encs]),
+            "weight": np.concatenate([np.broadcast_to(e["weight"], len(e["pairs"])) for e in encs]),
+            "probability": encs[0].get("probability", 1.0)}
+
+
+def _probability_of(k: RobotKnowledge, pos: int) -> float:
+    """``p_f`` of a candidate the robot sent as a whole block (its own knowledge)."""
+    where = np.flatnonzero(k.feature_position == pos)
+    return float(k.weights[where[0]]) if len(where) else 1.0
+
+
 class Robot(TreeMember):
     """One robot: its own knowledge, an inbox, an outbox; no view of anything else.
 
@@ -32,13 +47,15 @@ class Robot(TreeMember):
         self.hops = hops
         self.outside = outside
         self.neighbours = tuple(int(b) for b in knowledge.neighbours)
-        self.own_positions = np.asarray(knowledge.feature_position, dtype=np.int64)  # sorted
+        self.own_positions = np.zeros(0, dtype=np.int64)  # the candidates it owns (sorted), from the data phase
+        self.own_weights = np.zeros(0)  # their p_f
         self.inbox: list = []
         self.outbox: dict = {}
         self._graph: dict[int, tuple] = {self.id: self.neighbours}
         self._new_records = {self.id: self.neighbours}
         self._packages: dict[int, dict] = {}
         self._new_packages: dict[int, dict] = {}
+        self._data_round = 0
         self.tree_start()
         # Set by the later phases: local scores, the tree's sums, the race and the picks.
         self.t = self.r = self.race = np.zeros(0)
@@ -64,10 +81,12 @@ class Robot(TreeMember):
         self.inbox = []
         self._new_records = new
 
-    def _distances(self) -> dict[int, int]:
-        dist = {self.id: 0}
-        frontier = [self.id]
-        while frontier:
+    def _distances(self, source: int | None = None, limit: int | None = None) -> dict[int, int]:
+        """Hop distances from ``source`` (this robot) in the known part of the link graph, up to ``limit``."""
+        src = self.id if source is None else source
+        dist = {src: 0}
+        frontier = [src]
+        while frontier and (limit is None or dist[frontier[0]] < limit):
             nxt = []
             for a in frontier:
                 for b in self._graph.get(a, ()):
@@ -84,8 +103,10 @@ class Robot(TreeMember):
     def neighbour_degree(self, b: int) -> int:
         return len(self._graph[b])
 
-    # -- phase 2: flood own package h hops --------------------------------------------------------
+    # -- phase 2: each package to every robot within h hops, once ----------------------------------
     def _own_package(self) -> dict:
+        """Its prior rows towards the robots of ``N_2h`` with an id at least its own (the receiver
+        mirrors them), or its marginal-mode rows, and its own observations of the candidates it sees."""
         k, h = self._k, self.hops
         dist = self._distances()
         near = sorted(b for b, d in dist.items() if d <= 2 * h)  # receivers' neighbourhoods lie in N_2h
@@ -94,7 +115,7 @@ class Robot(TreeMember):
             prior = {}
             for b in near:
                 blk = k.prior_blocks.get(b)
-                if blk is None:
+                if blk is None or b < self.id:
                     continue
                 r, c = np.nonzero(blk)
                 prior[int(b)] = (r.astype(np.int32), c.astype(np.int32), blk[r, c])
@@ -107,16 +128,27 @@ class Robot(TreeMember):
             pkg["process_noise"] = _pack_upper(k.process_noise)
             pkg["transition"] = k.transition.ravel().copy()
             pkg["links"] = {int(b): w for b, w in k.links.items()}
-        pkg["features"] = list(zip((int(f) for f in k.feature_id), k.encodings))
+        pkg["features"] = list(zip((int(f) for f in k.feature_position), k.encodings))
         return pkg
 
     def send_data(self) -> None:
-        if not self._packages:
+        """Round ``r``: the packages that arrived in round ``r - 1`` go on to the neighbours ``b`` at ``r``
+        hops from their origin ``a``, only from the lowest-id neighbour of ``b`` at ``r - 1`` hops from
+        ``a`` (known from the discovery): each robot of ``N_h(a)`` gets ``a``'s package exactly once."""
+        self._data_round += 1
+        if self._data_round == 1:
             own = self._own_package()
             self._packages[self.id] = own
-            self._new_packages = {self.id: own}
-        payload = list(self._new_packages.values())
-        self.outbox = {b: payload for b in self.neighbours} if payload else {}
+            self.outbox = {b: [own] for b in self.neighbours}
+            return
+        r = self._data_round
+        out: dict[int, list] = {}
+        for a, pkg in self._new_packages.items():
+            dist = self._distances(a, limit=r)
+            for b in self.neighbours:
+                if dist.get(b) == r and min(c for c in self._graph[b] if dist.get(c) == r - 1) == self.id:
+                    out.setdefault(b, []).append(pkg)
+        self.outbox = out
 
     def read_data(self) -> None:
         new = {}
@@ -148,7 +180,10 @@ class Robot(TreeMember):
                 ra = own_local + 3 * rank[int(a)]
                 for b, (r, c, v) in self._packages[int(a)]["prior"].items():
                     if b in rank:
-                        H[ra[r], (own_local + 3 * rank[b])[c]] += v
+                        rb = own_local + 3 * rank[b]
+                        H[ra[r], rb[c]] += v
+                        if b != a:  # robot a sends the blocks towards ids >= a; the mirror is implied
+                            H[rb[c], ra[r]] += v
             return H
         S0, lam, W = np.zeros((3 * s, 3 * s)), np.zeros((3 * s, 3 * s)), np.zeros((K, s, s))
         A = None
@@ -168,6 +203,29 @@ class Robot(TreeMember):
         H += network_information(W).toarray()
         return H
 
+    def _known_features(self) -> dict[int, list]:
+        """Candidate position -> ``[(observer, encoding), ...]`` from the packages of ``N_h(i)``."""
+        known: dict[int, list] = {}
+        for a in sorted(self._packages):
+            for pos, enc in self._packages[a]["features"]:
+                known.setdefault(int(pos), []).append((int(a), enc))
+        return known
+
+    def _claims(self, known: dict[int, list]) -> list[tuple[int, int, dict]]:
+        """``(position, H^f encoding)`` of the candidates this robot owns: those where it has the most
+        observations among the observers it heard of (ties to the lowest id), each with the observations
+        of all of them merged; a candidate sent as a whole block belongs to the robot that sent it."""
+        out = []
+        for pos in sorted(known):
+            obs = known[pos]
+            if "support" in obs[0][1]:
+                owner, enc = obs[0]
+            else:
+                owner = min(obs, key=lambda o: (-len(o[1]["pairs"]), o[0]))[0]
+                enc = _merge_observations([e for _, e in obs])
+            out.append((pos, owner, enc))
+        return out
+
     def compute_scores(self) -> None:
         """``t_f = Tr(Sigma_i B_f)`` of the own candidates from the neighbourhood's information ``H_i``."""
         k = self._k
@@ -175,28 +233,31 @@ class Robot(TreeMember):
         S, rank, rank_of = self._layout()
         s = len(S)
         H = self._prior_information(S, rank)
-        own_terms = []
-        for a in S:
-            for fid, enc in self._packages[int(a)]["features"]:
-                sup, B = _decode_feature(enc)
-                step, p, c = sup // (3 * N), rank_of[(sup // 3) % N], sup % 3
-                inside = p >= 0
-                if not np.any(inside):
-                    continue
-                li = 3 * (s * step[inside] + p[inside]) + c[inside]  # local indices of the support inside S
-                Bin = B[np.ix_(inside, inside)]
-                out = ~inside
-                if self.outside == "marginal" and np.any(out):
-                    # Schur complement of H^f onto S: its information on S with the outside free.
-                    Bio = B[np.ix_(inside, out)]
-                    Bin = Bin - Bio @ np.linalg.pinv(B[np.ix_(out, out)], rcond=1e-12, hermitian=True) @ Bio.T
-                    Bin = 0.5 * (Bin + Bin.T)
-                H[np.ix_(li, li)] += Bin
-                if int(a) == self.id:
-                    own_terms.append((li, Bin))
+        own_terms, own_pos, own_w = [], [], []
+        for pos, owner, enc in self._claims(self._known_features()):
+            sup, B = _decode_feature(enc)
+            step, p, c = sup // (3 * N), rank_of[(sup // 3) % N], sup % 3
+            inside = p >= 0
+            if not np.any(inside):
+                continue
+            li = 3 * (s * step[inside] + p[inside]) + c[inside]  # local indices of the support inside S
+            Bin = B[np.ix_(inside, inside)]
+            out = ~inside
+            if self.outside == "marginal" and np.any(out):
+                # Schur complement of H^f onto S: its information on S with the outside free.
+                Bio = B[np.ix_(inside, out)]
+                Bin = Bin - Bio @ np.linalg.pinv(B[np.ix_(out, out)], rcond=1e-12, hermitian=True) @ Bio.T
+                Bin = 0.5 * (Bin + Bin.T)
+            H[np.ix_(li, li)] += Bin
+            if owner == self.id:
+                own_terms.append((li, Bin))
+                own_pos.append(pos)
+                own_w.append(float(enc.get("probability", 1.0)) if "pairs" in enc else _probability_of(k, pos))
+        self.own_positions = np.array(own_pos, dtype=np.int64)
+        self.own_weights = np.array(own_w, dtype=float)
         self.t = self._traces(H, own_terms)
         self.neighbourhood = S
-        self.x = np.array([float(k.weights.sum()), float(self.t.sum())])  # consensus state (P_i, T_i)
+        self.x = np.array([float(self.own_weights.sum()), float(self.t.sum())])  # consensus state (P_i, T_i)
 
     def _traces(self, H: np.ndarray, own_terms: list) -> np.ndarray:
         """``Tr(Sigma_i B_f)`` per own term, with ``Sigma_i`` only on the columns of their supports."""
@@ -241,7 +302,7 @@ class Robot(TreeMember):
             count, P, T = self.team_sums[:3]
             n = 3.0 * K * count
         self.shared = (n - T) / P if P > 0 else 0.0  # per unit of p_f
-        self.r = self.shared * k.weights + self.t
+        self.r = self.shared * self.own_weights + self.t
 
     def set_race(self, keys: np.ndarray | None, rng: np.random.Generator) -> None:
         """``key_f / p_f`` of the own candidates (``inf`` where ``p_f = max(r_f, 0) = 0``); without
@@ -256,7 +317,7 @@ class Robot(TreeMember):
     def pick_below(self) -> None:
         """The own candidates at or below the team's threshold ``(race, position)`` (lexicographic)."""
         tau, tau_pos = self.threshold
-        pos = self._k.feature_position
+        pos = self.own_positions
         mine = np.isfinite(self.race) & ((self.race < tau) | ((self.race == tau) & (pos <= tau_pos)))
         order = np.lexsort((pos[mine], self.race[mine]))
         self.picks = pos[mine][order]
@@ -279,4 +340,4 @@ class Robot(TreeMember):
             from ..sampling import draw_distinct
 
             order, _, _ = draw_distinct(p, rng, take, None)
-        self.picks = k.feature_position[order]
+        self.picks = self.own_positions[order]

@@ -85,6 +85,8 @@ class TeamResult:
         (with ``rounds``) and ``"threshold"`` (``"exact"`` rule); they add up to ``bytes_sent``.
     phase_rounds : dict[str, int]
         Rounds by phase.
+    robot_picks : list of int arrays
+        What each robot took (a candidate two robots claimed may appear twice; ``selected`` once).
     component_budget : (N,) int array
         The budget of each robot's connected component: ``k`` on a connected graph, else
         ``floor(k N_c / N)`` (``"exact"`` rule; zeros otherwise).
@@ -103,6 +105,7 @@ class TeamResult:
     component_budget: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     phase_bytes: dict = field(default_factory=dict)
     phase_rounds: dict = field(default_factory=dict)
+    robot_picks: list = field(default_factory=list)
 
     def messages(self) -> dict[str, float]:
         """``{"bytes_per_robot", "messages_per_robot", "rounds"}``: means over robots, this step."""
@@ -228,17 +231,28 @@ def run_team(knowledge: list[RobotKnowledge], m: int, budget: int, hops: int = 2
 
 def _result(robots: list[Robot], knowledge: list[RobotKnowledge], net: MessageNetwork, m: int,
             budget_rule: str) -> TeamResult:
-    scores, t, owner = np.zeros(m), np.zeros(m), np.zeros(m, dtype=np.int64)
-    for r, kn in zip(robots, knowledge):
-        scores[kn.feature_position] = r.r
-        t[kn.feature_position] = r.t
-        owner[kn.feature_position] = r.id
-    picks = [r.picks for r in robots]
+    """The team's outcome.  A candidate two robots both claimed (observers out of each other's reach)
+    is picked once and reported with the claim of smallest ``key_f / p_f`` (``"exact"``; the one the
+    threshold saw) or of the lowest id (``"share"``)."""
+    scores, t, owner = np.zeros(m), np.zeros(m), np.full(m, -1, dtype=np.int64)
+    best = np.full(m, np.inf)
+    for r in robots:
+        pos = r.own_positions
+        if budget_rule == "exact":
+            new = (owner[pos] < 0) | (r.race < best[pos])
+            best[pos[new]] = r.race[new]
+        else:
+            new = owner[pos] < 0
+        pos = pos[new]
+        scores[pos], t[pos], owner[pos] = r.r[new], r.t[new], r.id
+    picks = [r.picks for r in robots if len(r.picks)]
     selected = np.concatenate(picks).astype(np.int64) if picks else np.zeros(0, dtype=np.int64)
-    if budget_rule == "exact":  # the central race's order: increasing (key_f / p_f, position)
-        race = np.concatenate([r.race[np.searchsorted(r.own_positions, r.picks)] if len(r.picks) else np.zeros(0)
-                               for r in robots]) if picks else np.zeros(0)
-        selected = selected[np.lexsort((selected, race))]
+    if budget_rule == "exact" and picks:  # the central race's order: increasing (key_f / p_f, position)
+        race = np.concatenate([r.race[np.searchsorted(r.own_positions, r.picks)] for r in robots if len(r.picks)])
+        order = np.lexsort((selected, race))
+        selected, race = selected[order], race[order]
+    _, first = np.unique(selected, return_index=True)
+    selected = selected[np.sort(first)]
     ids = sorted(net.bytes)
     return TeamResult(
         selected=selected, scores=scores, t=t, owner=owner,
@@ -248,7 +262,7 @@ def _result(robots: list[Robot], knowledge: list[RobotKnowledge], net: MessageNe
         rounds=net.rounds, neighbourhood_size=np.array([len(r.neighbourhood) for r in robots], dtype=np.int64),
         component_budget=np.array([int(r.team_sums[3]) for r in robots], dtype=np.int64),
         phase_bytes={ph: np.array([per.get(i, 0) for i in ids], dtype=np.int64) for ph, per in net.phase_bytes.items()},
-        phase_rounds=dict(net.phase_rounds),
+        phase_rounds=dict(net.phase_rounds), robot_picks=[r.picks.copy() for r in robots],
     )
 
 
@@ -288,6 +302,8 @@ def central_message_cost(knowledge: list[RobotKnowledge], budget: int) -> dict[s
     for k in knowledge:
         prior = {}
         for b, blk in k.prior_blocks.items():
+            if b < k.robot:  # the centre mirrors the blocks below the diagonal
+                continue
             r, c = np.nonzero(blk)
             prior[int(b)] = (r.astype(np.int32), c.astype(np.int32), blk[r, c])
         pkg = {"robot": int(k.robot), "prior": prior, "features": list(zip((int(f) for f in k.feature_id), k.encodings))}

@@ -25,10 +25,13 @@ __all__ = ["TreeMember", "merge_smallest"]
 
 
 def merge_smallest(parts: list, budget: int) -> tuple[np.ndarray, np.ndarray]:
-    """The ``budget`` smallest ``(race, position)`` pairs of several ``(races, positions)`` lists (lexicographic)."""
+    """The ``budget`` smallest ``(race, position)`` pairs of several ``(races, positions)`` lists
+    (lexicographic), each position once (with its smallest race: two robots may claim one candidate)."""
     race = np.concatenate([p[0] for p in parts]) if parts else np.zeros(0)
     pos = np.concatenate([p[1] for p in parts]).astype(np.int32) if parts else np.zeros(0, np.int32)
-    order = np.lexsort((pos, race))[:budget]
+    order = np.lexsort((pos, race))
+    _, first = np.unique(pos[order], return_index=True)
+    order = order[np.sort(first)][:budget]
     return race[order].copy(), pos[order].copy()
 
 
