@@ -678,3 +678,26 @@ def test_cli_select_on_a_100_robot_sparse_file_returns_exactly_k(tmp_path):
     d = json.loads(out.stdout)
     assert len(d["selected"]) == len(set(d["selected"])) == 30
     assert d["messages"]["bytes_per_robot"] > 0 and d["messages"]["rounds"] > 0
+
+
+@pytest.mark.parametrize("hops", [1, 2, 3])
+def test_each_package_reaches_every_robot_within_h_hops_exactly_once(hops):
+    """Data-phase bytes are sum over robots a of (|N_h(a)| - 1) packages of a: no copy is sent twice."""
+    from netfeat.selection.decentralized import payload_bytes
+
+    p = _line_problem(12, robots=9, comm_range=2.5)
+    kn = knowledge_from_problem(p)
+    D = _hop_distances(kn)
+    team = run_team(kn, p.m, 4, hops=hops, rng=0)
+    robots = [Robot(k, hops, "condition") for k in kn]
+    net = MessageNetwork(robots)
+    for _ in range(2 * hops - 1):
+        for r in robots:
+            r.send_discovery()
+        net.deliver()
+        for r in robots:
+            r.read_discovery()
+    sizes = np.array([payload_bytes(r._own_package()) for r in robots])
+    reach = ((D >= 1) & (D <= hops)).sum(axis=1)
+    assert team.phase_bytes["data"].sum() == int(np.dot(sizes, reach))
+    assert np.all(team.neighbourhood_size == reach + 1)

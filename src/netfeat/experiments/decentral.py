@@ -3,6 +3,8 @@
 * :func:`score_errors`: median relative error of the robots' local scores against the central
   ones, per ``hops``, on planning problems of the case study with a finite ``comm_range``;
 * :func:`team_accuracy`: mean theta and psi per method over seeds, with 95% confidence intervals;
+* :func:`paired_ratios`: theta and psi of decentralized-leverage per ``hops`` as paired ratios to
+  central leverage and to uniform (per-seed ratio, Student-t 95% interval), with bytes and rounds;
 * :func:`message_costs`: bytes per robot per step against N on ``netfeat problem random`` scenes;
 * :func:`messages_summary`: a trial's per-step messages averaged (for ``by_method.<m>.messages``);
 * :func:`report_lines`: the report's markdown lines;
@@ -25,7 +27,7 @@ from ..scores import leverage_scores
 from ..selection.decentralized import central_message_cost, knowledge_from_problem, run_team
 from .results import messages_summary
 
-__all__ = ["score_errors", "team_accuracy", "message_costs", "messages_summary", "report_lines",
+__all__ = ["score_errors", "team_accuracy", "paired_ratios", "message_costs", "messages_summary", "report_lines",
            "report_section", "mean_ci", "DEFAULT_COMM_RANGE"]
 
 #: The communication range of the figures of merit.  The paper's robots fly 1 apart in p (and up to
@@ -60,7 +62,7 @@ def _problems(sc: PaperScenario, times: Sequence[int]):
 
 
 def score_errors(scenario: PaperScenario, seeds: Sequence[int], times: Sequence[int],
-                 hops: Sequence[int] = (1, 2, 3), rounds: int = 50, outside: str = "condition") -> dict[str, Any]:
+                 hops: Sequence[int] = (1, 2, 3), rounds: int | None = None, outside: str = "condition") -> dict[str, Any]:
     """Median relative error ``|r_f^loc - r_f| / r_f`` of the local scores, per hops.
 
     The problems are those the case study plans at ``times`` of each seed's trial (driven by
@@ -89,7 +91,7 @@ def score_errors(scenario: PaperScenario, seeds: Sequence[int], times: Sequence[
         "median": [float(np.median(np.concatenate(errs[h]))) for h in hops],
         "p90": [float(np.quantile(np.concatenate(errs[h]), 0.9)) for h in hops],
         "median_t": [float(np.median(np.concatenate(errs_t[h]))) for h in hops],
-        "problems": count, "rounds": int(rounds), "outside": outside,
+        "problems": count, "rounds": None if rounds is None else int(rounds), "outside": outside,
     }
 
 
@@ -133,8 +135,47 @@ def team_accuracy(scenario: PaperScenario, methods: Sequence[str], seeds: Sequen
     return out
 
 
+def paired_ratios(scenario: PaperScenario, seeds: Sequence[int], hops: Sequence[int] = (1, 2, 3),
+                  baselines: Sequence[str] = ("leverage", "uniform"), known: Sequence[dict] = ()) -> dict[str, Any]:
+    """Paired ratios of decentralized-leverage to each baseline, per ``hops``.
+
+    Every trial of a seed sees the same landmarks and noise streams, so the ratio of the time-averaged
+    theta (and psi) is taken per seed and summarised by :func:`~netfeat.experiments.claims.ratio_interval`
+    (mean and Student-t 95% interval).  ``known``: trials already run (rows of an earlier call's
+    ``"trials"``, same scenario) that are reused instead of run again.  Returns ``{"trials": [...], "ratios": {"h=<h>": {baseline:
+    {"theta": [mean, lo, hi], "psi": [...]}}}, "messages": {"h=<h>": {...}}, "seeds": [...]}``.
+    """
+    from .claims import ratio_interval
+
+    have = {(r["method"], r.get("hops"), r["seed"]): r for r in known}
+    plan = [(m, None, int(s)) for s in seeds for m in baselines]
+    plan += [("decentralized-leverage", int(h), int(s)) for h in hops for s in seeds]
+    rows = []
+    for m, h, s in plan:
+        if (m, h, s) not in have:
+            sc = scenario.replace(method=m, seed=s, **({} if h is None else {"hops": h}))
+            have[(m, h, s)] = {**_trial(sc), "hops": h}
+        rows.append(have[(m, h, s)])
+    out: dict[str, Any] = {"trials": rows, "ratios": {}, "messages": {}, "seeds": [int(s) for s in seeds]}
+
+    def per_seed(method: str, key: str, h: int | None = None) -> np.ndarray:
+        got = {r["seed"]: r[key] for r in rows if r["method"] == method and r.get("hops") == h}
+        return np.array([got[int(s)] for s in seeds])
+
+    for h in hops:
+        name = f"h={int(h)}"
+        out["ratios"][name] = {
+            b: {q: list(ratio_interval(per_seed("decentralized-leverage", f"mean_{q}", int(h)), per_seed(b, f"mean_{q}")))
+                for q in ("theta", "psi")} for b in baselines}
+        msgs = [r["messages"] for r in rows if r.get("hops") == int(h) and r["messages"]]
+        summary = {k: float(np.mean([x[k] for x in msgs])) for k in msgs[0]} if msgs else {}
+        summary["selected_per_step"] = float(np.mean([r["selected_per_step"] for r in rows if r.get("hops") == int(h)]))
+        out["messages"][name] = summary
+    return out
+
+
 def message_costs(robots: Sequence[int] = (10, 30, 100), horizon: int = 10, seeds: Sequence[int] = (0, 1, 2),
-                  comm_range: float = DEFAULT_COMM_RANGE, hops: int = 2, rounds: int = 50, budget: int = 10,
+                  comm_range: float = DEFAULT_COMM_RANGE, hops: int = 2, rounds: int | None = None, budget: int = 10,
                   landmarks_per_robot: float = 20.0) -> dict[str, Any]:
     """Bytes per robot per step of decentralized-leverage and of the central method against N.
 
@@ -171,7 +212,9 @@ def report_lines(errors: dict | None = None, accuracy: dict | None = None, costs
     lines: list[str] = []
     if errors:
         lines += ["### Decentralized scores against central ones", "",
-                  f"{errors['problems']} planning problems, consensus rounds {errors['rounds']}, outside = {errors['outside']}.", "",
+                  f"{errors['problems']} planning problems, shared term from "
+                  f"{'the tree sums' if errors['rounds'] is None else str(errors['rounds']) + ' consensus rounds'}, "
+                  f"outside = {errors['outside']}.", "",
                   "| hops | median rel. error of r_f | 90th percentile | median, exact shared term |", "|---|---|---|---|"]
         for h, a, b, c in zip(errors["hops"], errors["median"], errors["p90"], errors["median_t"]):
             lines.append(f"| {h} | {a:.4f} | {b:.4f} | {c:.4f} |")
