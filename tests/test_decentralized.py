@@ -701,3 +701,22 @@ def test_each_package_reaches_every_robot_within_h_hops_exactly_once(hops):
     reach = ((D >= 1) & (D <= hops)).sum(axis=1)
     assert team.phase_bytes["data"].sum() == int(np.dot(sizes, reach))
     assert np.all(team.neighbourhood_size == reach + 1)
+
+
+def test_prior_blocks_travel_as_kron_factors_when_isotropic_and_as_triplets_otherwise():
+    from netfeat.selection.decentralized.knowledge import decode_block, encode_block, payload_bytes
+
+    rng = np.random.default_rng(0)
+    K = 4
+    C = rng.normal(size=(K, K)) * (rng.random((K, K)) < 0.5)
+    iso = np.kron(C, np.eye(3))
+    other = iso.copy()
+    other[1, 2] = 0.5  # no longer C (x) I_3
+    for blk, tag in ((iso, "kron"), (other, None)):
+        enc = encode_block(blk)
+        assert isinstance(enc[0], str) == (tag == "kron")
+        r, c, v = decode_block(enc)
+        back = np.zeros_like(blk)
+        back[r, c] = v
+        np.testing.assert_array_equal(back, blk)
+    assert payload_bytes(encode_block(iso)) * 2.9 < payload_bytes(encode_block(other))

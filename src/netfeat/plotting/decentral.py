@@ -16,7 +16,7 @@ def plot_error_vs_hops_on_axes(ax, errors: Mapping) -> None:
     ``errors`` is :func:`netfeat.experiments.decentral.score_errors`'s result.
     """
     h = list(errors["hops"])
-    ax.semilogy(h, errors["median"], "o-", color="C0", label="median, consensus shared term")
+    ax.semilogy(h, errors["median"], "o-", color="C0", label="median, the robots' shared term")
     ax.semilogy(h, errors["p90"], "s--", color="C0", alpha=0.6, label="90th percentile")
     ax.semilogy(h, errors["median_t"], "^:", color="C1", label="median, exact shared term")
     ax.set_xticks(h)

@@ -70,8 +70,8 @@ class RobotKnowledge:
         The candidates it observes in the window: positions in the problem's candidate list (a
         numbering the team shares, like the landmark ids) and ids.
     encodings : list of dict
-        Its own observations of each: ``{"pairs", "bearing", "weight", "probability"}`` (the (step,
-        robot) pair ``N k + i`` and the unit world bearing of each of its observations, its
+        Its own observations of each: ``{"pairs", "angles", "weight", "probability"}`` (the (step,
+        robot) pair ``N k + i`` and the world bearing's azimuth and elevation of each of its observations, its
         ``1 / sigma_i^2`` and ``p_f``; the observations of all robots rebuild ``p_f H^f`` exactly by
         eq. Hf_mat).  When the scene keys do not reproduce a block, the robot that observes it most
         holds it whole instead, ``{"support", "upper"}`` (the dense upper triangle of ``p_f H^f``).
@@ -120,10 +120,23 @@ def _feature_from_bearings(pairs: np.ndarray, bearing: np.ndarray, weight: np.nd
     return sup, 0.5 * (B + B.T)
 
 
+def bearing_angles(bearing: np.ndarray) -> np.ndarray:
+    """Unit bearings ``(o, 3)`` as ``(azimuth, elevation)`` ``(o, 2)``: two floats on the wire instead of three."""
+    b = np.asarray(bearing, dtype=float)
+    return np.stack([np.arctan2(b[:, 1], b[:, 0]), np.arctan2(b[:, 2], np.hypot(b[:, 0], b[:, 1]))], axis=1)
+
+
+def angles_bearing(angles: np.ndarray) -> np.ndarray:
+    """The unit bearings of :func:`bearing_angles`, ``(o, 3)`` (to about 1e-16)."""
+    az, el = angles[:, 0], angles[:, 1]
+    return np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=1)
+
+
 def _decode_feature(enc: dict) -> tuple[np.ndarray, np.ndarray]:
     """``(support, p_f H^f)`` of a wire encoding (see :class:`RobotKnowledge`)."""
     if "pairs" in enc:
-        sup, B = _feature_from_bearings(enc["pairs"], enc["bearing"], enc["weight"])
+        bearing = enc["bearing"] if "bearing" in enc else angles_bearing(enc["angles"])
+        sup, B = _feature_from_bearings(enc["pairs"], bearing, enc["weight"])
         return sup, B * float(enc.get("probability", 1.0))
     sup = enc["support"].astype(np.int64)
     return sup, _unpack_upper(enc["upper"], len(sup))
@@ -254,7 +267,7 @@ def knowledge_from_problem(problem: Problem) -> list[RobotKnowledge]:
         who = enc["pairs"] % N
         for i in np.unique(who):
             sel = who == i
-            mine[int(i)].append((f, {"pairs": enc["pairs"][sel].copy(), "bearing": enc["bearing"][sel].copy(),
+            mine[int(i)].append((f, {"pairs": enc["pairs"][sel].copy(), "angles": bearing_angles(enc["bearing"][sel]),
                                      "weight": float(enc["weight"][sel][0]), "probability": enc["probability"]}))
     out = []
     for i in range(N):
@@ -272,6 +285,29 @@ def knowledge_from_problem(problem: Problem) -> list[RobotKnowledge]:
             probability=None if fs.probability is None else np.asarray(fs.weights, dtype=float)[pos].copy(),
         ))
     return out
+
+
+def encode_block(blk: np.ndarray) -> tuple:
+    """A prior block on the wire, ``(3K, 3K)`` in (step, coordinate) order: ``("kron", k, l, v)`` when it
+    is ``C (x) I_3`` (the isotropic motion and network terms: one value per step pair), else the
+    sparse triplets ``(r, c, v)`` of its non-zeros."""
+    K = blk.shape[0] // 3
+    B4 = blk.reshape(K, 3, K, 3)
+    C = B4[:, 0, :, 0]
+    if np.array_equal(B4, C[:, None, :, None] * np.eye(3)[None, :, None, :]):
+        k, l = np.nonzero(C)
+        return ("kron", k.astype(np.int32), l.astype(np.int32), C[k, l])
+    r, c = np.nonzero(blk)
+    return (r.astype(np.int32), c.astype(np.int32), blk[r, c])
+
+
+def decode_block(enc: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(r, c, v)`` of the non-zeros of a block encoded by :func:`encode_block`."""
+    if len(enc) == 4:
+        _, k, l, v = enc
+        a = np.arange(3)
+        return ((3 * k[:, None] + a).ravel(), (3 * l[:, None] + a).ravel(), np.repeat(v, 3))
+    return enc
 
 
 # --------------------------------------------------------------------------------------------

@@ -15,7 +15,7 @@ import scipy.linalg
 from ...errors import InputError
 from ...models.motion import motion_information
 from ...models.network import network_information
-from .knowledge import RobotKnowledge, _decode_feature, _pack_upper, _unpack_upper
+from .knowledge import RobotKnowledge, _decode_feature, _pack_upper, _unpack_upper, decode_block, encode_block
 from .tree import TreeMember
 
 
@@ -23,7 +23,7 @@ def _merge_observations(encs: list[dict]) -> dict:
     """One bearing encoding of ``H^f`` from the observations several robots sent of the same candidate."""
     if len(encs) == 1:
         return encs[0]
-    return {"pairs": np.concatenate([e["pairs"] for e in encs]), "bearing": np.concatenate([e["bearing"] for e in encs]),
+    return {"pairs": np.concatenate([e["pairs"] for e in encs]), "angles": np.concatenate([e["angles"] for e in encs]),
             "weight": np.concatenate([np.broadcast_to(e["weight"], len(e["pairs"])) for e in encs]),
             "probability": encs[0].get("probability", 1.0)}
 
@@ -117,8 +117,7 @@ class Robot(TreeMember):
                 blk = k.prior_blocks.get(b)
                 if blk is None or b < self.id:
                     continue
-                r, c = np.nonzero(blk)
-                prior[int(b)] = (r.astype(np.int32), c.astype(np.int32), blk[r, c])
+                prior[int(b)] = encode_block(blk)
             pkg["prior"] = prior
         else:
             if k.sigma0 is None or k.process_noise is None or k.transition is None:
@@ -178,8 +177,9 @@ class Robot(TreeMember):
         if self.outside == "condition":
             for a in S:
                 ra = own_local + 3 * rank[int(a)]
-                for b, (r, c, v) in self._packages[int(a)]["prior"].items():
+                for b, enc in self._packages[int(a)]["prior"].items():
                     if b in rank:
+                        r, c, v = decode_block(enc)
                         rb = own_local + 3 * rank[b]
                         H[ra[r], rb[c]] += v
                         if b != a:  # robot a sends the blocks towards ids >= a; the mirror is implied

@@ -11,7 +11,7 @@ from typing import Callable
 import numpy as np
 
 from ..._validation import check_random_state
-from .knowledge import INT_BYTES, RobotKnowledge, payload_bytes
+from .knowledge import INT_BYTES, RobotKnowledge, encode_block, payload_bytes
 from .robot import Robot
 from .tree import merge_smallest
 
@@ -304,8 +304,7 @@ def central_message_cost(knowledge: list[RobotKnowledge], budget: int) -> dict[s
         for b, blk in k.prior_blocks.items():
             if b < k.robot:  # the centre mirrors the blocks below the diagonal
                 continue
-            r, c = np.nonzero(blk)
-            prior[int(b)] = (r.astype(np.int32), c.astype(np.int32), blk[r, c])
+            prior[int(b)] = encode_block(blk)
         pkg = {"robot": int(k.robot), "prior": prior, "features": list(zip((int(f) for f in k.feature_id), k.encodings))}
         size_list.append(payload_bytes(pkg))
     sizes = np.array(size_list, dtype=float)
