@@ -148,7 +148,7 @@ def paired_ratios(scenario: PaperScenario, seeds: Sequence[int], hops: Sequence[
     from .claims import ratio_interval
 
     have = {(r["method"], r.get("hops"), r["seed"]): r for r in known}
-    plan = [(m, None, int(s)) for s in seeds for m in baselines]
+    plan: list[tuple[str, int | None, int]] = [(m, None, int(s)) for s in seeds for m in baselines]
     plan += [("decentralized-leverage", int(h), int(s)) for h in hops for s in seeds]
     rows = []
     for m, h, s in plan:
