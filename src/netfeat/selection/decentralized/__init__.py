@@ -3,28 +3,29 @@ talking only to the robots within communication range.
 
 The algorithm, per planning step (all rounds synchronous, one message per link and round):
 
-1. **Ownership.**  Robot ``i`` owns the candidates it observes most in the window (the most
-   (step, robot) pairs in the support of ``H^f``); ties go to the lowest robot id.
-2. **Discovery** (``2 h - 1`` rounds).  Robots flood their neighbour lists, so that each knows
+1. **Discovery** (``2 h - 1`` rounds).  Robots flood their neighbour lists, so that each knows
    the link graph up to ``2 h`` hops: its neighbourhood ``N_h(i)`` and, for the blocks it sends,
    ``N_2h(i)``.  The link graph is that of the first step of the window (who is in range now).
-3. **Data** (``h`` rounds).  Each robot floods one package: its rows of the prior restricted to
-   the robots of ``N_2h`` (``outside="condition"``), or its rows of ``Sigma_t``, its process
-   noise and its link weights (``outside="marginal"``), and ``H^f`` of the candidates it owns
-   (as the bearing and weight of each observation, from which eq. Hf_mat rebuilds it).  After ``h`` rounds robot ``i`` holds the packages of ``N_h(i)``.
+2. **Data** (``h`` rounds).  Each robot's package reaches every robot of ``N_h`` exactly once:
+   its rows of the prior towards the robots of ``N_2h`` with an id at least its own
+   (``outside="condition"``), or its rows of ``Sigma_t``, its process noise and its link weights
+   (``outside="marginal"``), and its own observations of every candidate it sees (step, bearing,
+   ``1 / sigma_i^2``, ``p_f``; eq. Hf_mat rebuilds ``p_f H^f`` exactly from all observers').
+3. **Ownership.**  Robot ``i`` owns a candidate when it has the most observations of it among the
+   observers it heard of (ties to the lowest id): the global rule when ``h`` covers the team.
 4. **Local scores.**  Robot ``i`` forms the information ``H_i`` of the states ``S`` of
-   ``N_h(i)`` (all steps of the window) and inverts it once:
+   ``N_h(i)`` (all steps of the window) and factors it once.  Each ``H^f`` is rebuilt from the
+   observations of the robots of ``S``; leaving out those of free outside states is exactly the
+   Schur complement of ``H^f`` onto ``S``.  The prior:
 
-   * ``outside="condition"``: ``H_i = H(Theta)[S, S]`` from the known terms: the prior's
-     sub-block plus each known ``H^f`` on ``S x S``.  This conditions on the outside states
-     (as if they were known), so the local covariance is too small near the boundary.
-   * ``outside="marginal"``: every term is replaced by its marginal on ``S`` (the motion prior
-     with ``Sigma_t[S, S]``, only the links inside ``S``, the Schur complement of each ``H^f``
-     onto ``S``), and unknown terms are dropped.  A Schur complement is monotone, so
-     ``H_i <= (H(Theta)^-1)[S, S]^-1``: the local covariance is conservative (never too small),
-     and so is every ``t_f`` whose support lies inside ``S`` (tested).
+   * ``outside="condition"``: the prior's sub-block on ``S``: this conditions on the outside
+     states (as if they were known), so the local covariance is too small near the boundary.
+   * ``outside="marginal"``: the motion prior with ``Sigma_t[S, S]`` and only the links inside
+     ``S``.  A Schur complement is monotone, so ``H_i <= (H(Theta)^-1)[S, S]^-1``: the local
+     covariance is conservative (never too small), and so is every ``t_f`` whose support lies
+     inside ``S`` (tested).
 
-   ``t_f = Tr(Sigma_i B_f)`` on the support inside ``S`` (eq. lever_score's second term).
+   ``t_f = Tr(Sigma_i B_f)`` for its own candidates (eq. lever_score's second term).
 5. **Spanning tree** (about the diameter of the link graph, plus one round).  Robots flood
    ``(leader, depth)`` to build a BFS tree rooted at the lowest id of each connected component
    (:mod:`~netfeat.selection.decentralized.tree`).
