@@ -24,7 +24,6 @@ LONG_FUNCTIONS: dict[str, int] = {
     "netfeat.experiments.report:_report": 100,
     "netfeat.models.vision:feature_information": 98,
     "netfeat.scenarios.random:random_scene": 94,
-    "netfeat.selection._robots:Robot.compute_scores": 82,
 }
 MAX_FUNCTION_LINES = 80
 
@@ -41,9 +40,6 @@ PRIVATE_IMPORTS: frozenset[str] = frozenset({
     "netfeat.measures: netfeat._greedy_kernels._add_identity",
     "netfeat.measures: netfeat._greedy_kernels._project",
     "netfeat.measures: netfeat._greedy_kernels._upper_flat_index",
-    "netfeat.selection._robots: netfeat.selection._team._decode_feature",
-    "netfeat.selection._robots: netfeat.selection._team._pack_upper",
-    "netfeat.selection._robots: netfeat.selection._team._unpack_upper",
     "netfeat.selection.decentralized: netfeat.selection.base._Timer",
     "netfeat.selection.greedy: netfeat.selection.base._Timer",
     "netfeat.selection.sampling: netfeat.selection.base._Timer",
@@ -211,7 +207,7 @@ def test_no_private_name_imported_across_files():
     stale = sorted(PRIVATE_IMPORTS - found)
     assert not stale, f"no longer imported: remove from PRIVATE_IMPORTS: {stale}"
     # The detector itself can fail: a private name is found, a private module and a dunder are not.
-    planted = "from .base import _Timer, Selection\nfrom . import _team\nfrom ..x import __version__\n"
+    planted = "from .base import _Timer, Selection\nfrom .. import _linalg\nfrom ..x import __version__\n"
     assert _private_imports_in(planted, "netfeat.selection.greedy", "netfeat.selection", modules) == {
         "netfeat.selection.greedy: netfeat.selection.base._Timer"}
 
