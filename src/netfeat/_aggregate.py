@@ -1,21 +1,20 @@
-"""Small aggregation helpers shared by the run summary, the sweep report and its figures (numpy/scipy only)."""
+"""Small aggregation helpers shared by the run summary, the sweep report and its figures.
+
+Intervals come from :mod:`netfeat.stats` (``nees_interval`` is re-exported from there)."""
 
 from __future__ import annotations
 
-import math
 from typing import Any, Sequence
 
 import numpy as np
-from scipy import stats
+
+from .stats import mean_interval, nees_interval
 
 __all__ = ["mean_ci", "sort_key", "group_rows", "nees_interval", "messages_summary"]
 
 
 def mean_ci(values: Sequence[float | None], level: float = 0.95) -> tuple[int, float, float, float, float]:
-    """``(n, mean, std, low, high)``: the Student-t ``level`` interval of the mean (NaN for n < 2).
-
-    ``None`` values are left out.  ``std`` is the sample standard deviation (ddof 1), and the
-    interval is ``mean +- t_{(1 + level) / 2, n - 1} std / sqrt(n)``.
+    """``(n, mean, std, low, high)`` of :func:`netfeat.stats.mean_interval` (NaN interval for n < 2).
 
     Examples
     --------
@@ -23,16 +22,8 @@ def mean_ci(values: Sequence[float | None], level: float = 0.95) -> tuple[int, f
     >>> n, m, s, round(lo, 4), round(hi, 4)
     (3, 2.0, 1.0, -0.4841, 4.4841)
     """
-    x = np.asarray([v for v in values if v is not None], dtype=float)
-    n = int(x.size)
-    if n == 0:
-        return 0, math.nan, math.nan, math.nan, math.nan
-    mean = float(x.mean())
-    if n < 2:
-        return n, mean, math.nan, math.nan, math.nan
-    sd = float(x.std(ddof=1))
-    half = float(stats.t.ppf(0.5 + level / 2, n - 1)) * sd / math.sqrt(n)
-    return n, mean, sd, mean - half, mean + half
+    iv = mean_interval(values, level)
+    return iv.n, iv.mean, iv.sd, iv.low, iv.high
 
 
 def sort_key(value: Any) -> tuple:
@@ -46,12 +37,6 @@ def group_rows(rows: list[dict], keys: Sequence[str]) -> dict[tuple, list[dict]]
     for r in rows:
         out.setdefault(tuple(r[k] for k in keys), []).append(r)
     return {g: sorted(out[g], key=lambda r: r["seed"]) for g in sorted(out, key=lambda g: tuple(map(sort_key, g)))}
-
-
-def nees_interval(dof: int, runs: int, level: float = 0.95) -> tuple[float, float]:
-    """Two-sided ``level`` interval of the average NEES of ``runs`` consistent runs: chi2(runs dof) / runs."""
-    a = (1 - level) / 2
-    return float(stats.chi2.ppf(a, runs * dof) / runs), float(stats.chi2.ppf(1 - a, runs * dof) / runs)
 
 
 def messages_summary(per_step: Sequence[dict]) -> dict[str, float] | None:

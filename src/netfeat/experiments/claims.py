@@ -14,8 +14,8 @@ from __future__ import annotations
 from typing import Any, Sequence
 
 import numpy as np
-from scipy import stats
 
+from ..stats import paired_ratio
 from .config import RunConfig
 from .results import GroupSummary, TrialResult, group_results
 
@@ -47,17 +47,10 @@ def against_paper(by_beta: dict[str, GroupSummary]) -> dict[str, Any]:
 
 
 def ratio_interval(num: np.ndarray, den: np.ndarray, level: float = 0.95) -> tuple[float, float, float]:
-    """Mean of the per-seed ratios ``num / den`` and its two-sided Student-t ``level`` interval.
-
-    The seeds are paired (both methods see the same landmarks and noise streams), so the ratio is
-    taken per seed; with one seed the interval is ``(nan, nan)``.
-    """
-    r = np.asarray(num, dtype=float) / np.asarray(den, dtype=float)
-    mean = float(r.mean())
-    if len(r) < 2:
-        return mean, float("nan"), float("nan")
-    half = float(stats.t.ppf(0.5 + level / 2, len(r) - 1) * r.std(ddof=1) / np.sqrt(len(r)))
-    return mean, mean - half, mean + half
+    """``(mean, low, high)`` of :func:`netfeat.stats.paired_ratio`: the mean of the per-seed ratios
+    ``num / den`` and its Student-t ``level`` interval (``(nan, nan)`` with one seed)."""
+    iv = paired_ratio(num, den, level)
+    return iv.mean, iv.low, iv.high
 
 
 def corollary_verdict(strong: tuple[float, float], weak: tuple[float, float], seeds: int) -> str:

@@ -48,7 +48,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .._aggregate import messages_summary, nees_interval
+from .._aggregate import messages_summary
+from ..stats import nees_interval
 from ..scenarios.paper import PaperScenario
 from .config import RunConfig
 

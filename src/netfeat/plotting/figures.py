@@ -12,9 +12,9 @@ from pathlib import Path
 from typing import Any, Literal, Mapping
 
 import numpy as np
-from scipy import stats
 
 from ..io import atomic_write
+from ..stats import t_half_width
 from .bins import HIST_BINS, pi_histogram
 
 __all__ = [
@@ -82,7 +82,7 @@ def plot_band_on_axes(ax, t: np.ndarray, runs: np.ndarray, label: str, color: st
     if R > 1:
         half = runs.std(axis=0, ddof=1)
         if band == "ci95":
-            half = stats.t.ppf(0.975, R - 1) * half / np.sqrt(R)
+            half = t_half_width(half, R, 0.95)
         ax.fill_between(t, mean - half, mean + half, color=color, alpha=0.2, lw=0)
 
 

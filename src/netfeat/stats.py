@@ -1,0 +1,173 @@
+"""The statistics of netfeat's claims, in one place: every interval and verdict a report states.
+
+* :func:`mean_interval`: the two-sided Student-t interval of a mean;
+* :func:`paired_ratio`: the mean over paired seeds of the per-seed ratio ``num / den`` and its
+  Student-t interval (the seeds are paired: both methods see the same landmarks and, with common
+  random numbers, the same noise, so the ratio is taken seed by seed);
+* :func:`nees_interval`: the two-sided chi-square interval of the average NEES of ``runs``
+  independent consistent runs, ``chi2(runs dof) / runs``;
+* :func:`ratio_verdict`: "supported" when a ratio's interval lies below 1, "contradicted" when it
+  lies above 1, else "not shown".
+
+One rule for too few values
+---------------------------
+An interval needs two values.  With ``n < 2`` (after leaving out ``None``) the interval is
+``(nan, nan)`` (:attr:`Interval.low`, :attr:`Interval.high`; ``None`` in JSON through
+:meth:`Interval.json_interval`), and the verdict is "not shown": nothing is claimed from one seed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+from scipy import stats as _scipy_stats
+
+__all__ = ["Interval", "mean_interval", "paired_ratio", "nees_interval", "t_half_width", "ratio_verdict",
+           "LEVEL", "VERDICTS"]
+
+#: Two-sided level of every interval netfeat reports.
+LEVEL = 0.95
+
+#: The three verdicts of :func:`ratio_verdict`.
+VERDICTS = ("supported", "contradicted", "not shown")
+
+
+@dataclass(frozen=True)
+class Interval:
+    """A mean and its two-sided Student-t interval.
+
+    Attributes
+    ----------
+    n : int
+        Number of values used.
+    mean : float
+        Their mean (NaN for none).
+    sd : float
+        Sample standard deviation (ddof 1; NaN for n < 2).
+    low, high : float
+        ``mean -+ t_{(1 + level) / 2, n - 1} sd / sqrt(n)`` (NaN for n < 2).
+    """
+
+    n: int
+    mean: float
+    sd: float
+    low: float
+    high: float
+
+    def json_interval(self) -> list[float] | None:
+        """``[low, high]``, or None when there is no interval (n < 2): JSON has no NaN."""
+        return None if self.n < 2 else [self.low, self.high]
+
+
+def t_half_width(sd, n: int, level: float = LEVEL):
+    """Half width ``t_{(1 + level) / 2, n - 1} sd / sqrt(n)`` of the Student-t interval of a mean.
+
+    ``sd`` may be an array (e.g. one standard deviation per time step); ``n >= 2``.
+
+    Examples
+    --------
+    >>> round(float(t_half_width(1.0, 3)), 4)
+    2.4841
+    """
+    return float(_scipy_stats.t.ppf(0.5 + level / 2, n - 1)) * sd / math.sqrt(n)
+
+
+def mean_interval(values: Sequence[float | None], level: float = LEVEL) -> Interval:
+    """The mean of ``values`` (``None`` left out) with its two-sided Student-t ``level`` interval.
+
+    Parameters
+    ----------
+    values : sequence of float or None
+        (n,) values; ``None`` entries are left out.
+    level : float
+        Two-sided level (0.95).
+
+    Returns
+    -------
+    Interval
+        With ``low = high = nan`` (and ``sd = nan``) for n < 2; ``mean = nan`` for n = 0.
+
+    Examples
+    --------
+    >>> iv = mean_interval([1.0, 2.0, 3.0])
+    >>> iv.n, iv.mean, iv.sd, round(iv.low, 4), round(iv.high, 4)
+    (3, 2.0, 1.0, -0.4841, 4.4841)
+    >>> mean_interval([2.0]).json_interval() is None
+    True
+    """
+    x = np.asarray([v for v in values if v is not None], dtype=float)
+    n = int(x.size)
+    if n == 0:
+        return Interval(0, math.nan, math.nan, math.nan, math.nan)
+    mean = float(x.mean())
+    if n < 2:
+        return Interval(n, mean, math.nan, math.nan, math.nan)
+    sd = float(x.std(ddof=1))
+    half = t_half_width(sd, n, level)
+    return Interval(n, mean, sd, mean - half, mean + half)
+
+
+def paired_ratio(num: Sequence[float], den: Sequence[float], level: float = LEVEL) -> Interval:
+    """Mean over paired seeds of the per-seed ratio ``num[s] / den[s]``, with its Student-t interval.
+
+    Parameters
+    ----------
+    num, den : (n,) float arrays
+        The two methods' values on the same seeds, in the same order.
+
+    Returns
+    -------
+    Interval
+        Of the n per-seed ratios (:func:`mean_interval`).
+
+    Examples
+    --------
+    >>> iv = paired_ratio([0.9, 1.8, 2.7], [1.0, 2.0, 3.0])
+    >>> round(iv.mean, 12), round(iv.sd, 12)
+    (0.9, 0.0)
+    """
+    a, b = np.asarray(num, dtype=float), np.asarray(den, dtype=float)
+    if a.shape != b.shape or a.ndim != 1:
+        from .errors import InputError
+
+        raise InputError(f"paired_ratio needs two 1-D arrays of the same length; got shapes {a.shape} and {b.shape}.")
+    return mean_interval((a / b).tolist(), level)
+
+
+def nees_interval(dof: int, runs: int, level: float = LEVEL) -> tuple[float, float]:
+    """Two-sided ``level`` interval of the average NEES of ``runs`` consistent runs: chi2(runs dof) / runs.
+
+    Each run's NEES ``e^T Sigma^-1 e`` of a consistent estimator is chi-square with ``dof`` degrees of
+    freedom; the sum over independent runs is chi-square with ``runs dof``.
+
+    Examples
+    --------
+    >>> lo, hi = nees_interval(3, 1)
+    >>> round(lo, 4), round(hi, 4)
+    (0.2158, 9.3484)
+    """
+    a = (1 - level) / 2
+    return (float(_scipy_stats.chi2.ppf(a, runs * dof) / runs),
+            float(_scipy_stats.chi2.ppf(1 - a, runs * dof) / runs))
+
+
+def ratio_verdict(interval: Interval) -> str:
+    """"supported" when ``interval`` lies below 1, "contradicted" above 1, else (or for n < 2) "not shown".
+
+    Examples
+    --------
+    >>> ratio_verdict(Interval(5, 0.9, 0.1, 0.8, 0.95)), ratio_verdict(Interval(5, 1.1, 0.1, 1.02, 1.2))
+    ('supported', 'contradicted')
+    >>> ratio_verdict(Interval(5, 1.0, 0.1, 0.9, 1.1)), ratio_verdict(Interval(1, 0.5, math.nan, math.nan, math.nan))
+    ('not shown', 'not shown')
+    """
+    if interval.n < 2 or not (math.isfinite(interval.low) and math.isfinite(interval.high)):
+        return "not shown"
+    if interval.high < 1.0:
+        return "supported"
+    if interval.low > 1.0:
+        return "contradicted"
+    return "not shown"
