@@ -22,6 +22,13 @@ choice is distributed exactly as Algorithm 1's draw-until-``budget``-distinct (b
 successive sampling proportional to ``pi``), but a landmark stays selected while its
 probability stays high.  ``coherent_sampling = false`` gives independent draws per step.
 
+Random draws
+------------
+Every draw is keyed by what it is (common random numbers, :mod:`netfeat.experiments.draws`):
+process noise by (seed, step, robot), link noise by (seed, step, i, j), bearing noise by (seed,
+step, robot, landmark), selection draws by (seed, step).  Two methods on one seed then differ
+only by what they select.
+
 The planner's geometry (bearings, visibility, link weights at ``t+1``) is evaluated at the
 planned positions, and measurements are drawn from exactly that linear model, so the filter is
 exactly consistent (its NEES follows a chi-square law; tested).
@@ -33,6 +40,7 @@ import time
 
 import numpy as np
 
+from .draws import bearing_noise, keyed_rng, link_noise, process_noise, selection_rng
 from .world import make_estimator, nonlinear_bearings
 from ..models.network import exponential_weights
 from ..models.vision import camera_centres, observation_jacobians
@@ -72,9 +80,10 @@ class _Loop:
         self.sc = sc
         self.N = sc.robots
         self.landmarks = paper_landmarks(sc)
-        self.rng_process = stream(sc.seed, "process")
-        self.rng_meas = stream(sc.seed, "measurement")
-        self.rng_sel = stream(sc.seed, "draws")  # per-step draws (independent sampling, stochastic greedy)
+        # Process, link, bearing and selection draws are keyed by their meaning (common random numbers,
+        # netfeat.experiments.draws); delta = sqrt_Q z with sqrt_Q sqrt_Q^T = Lambda.
+        w, V = np.linalg.eigh(sc.process_noise)
+        self.sqrt_process = V * np.sqrt(np.clip(w, 0.0, None))
         self.selector = selector_for(sc)
         # One Exp(1) key per landmark for the samplers' coherent exponential race (see select()).
         self.keys = stream(sc.seed, "selection").exponential(size=len(self.landmarks)) if sc.coherent_sampling else None
@@ -118,13 +127,14 @@ class _Loop:
         k = min(self.sc.budget, problem.m)
         ids = problem.features.ids
         assert ids is not None  # FeatureSet always sets ids
+        # A selector that holds its random draws for the run (decentralized: each robot's rounding draw)
+        # gets the trial seed, so that its choice changes only when the scores do; the others get the
+        # step's keyed generator (draws.selection_rng).
+        rng = self.sc.seed if getattr(self.selector, "holds_draws_for_run", False) else selection_rng(self.sc.seed, self.t)
         if self.keys is not None and select_accepts(self.selector, "keys"):
-            # A selector that holds its random draws for the run (decentralized: each robot's rounding
-            # draw) gets the trial seed, so that its choice changes only when the scores do.
-            rng = self.sc.seed if getattr(self.selector, "holds_draws_for_run", False) else self.rng_sel
             sel = self.selector.select(problem, k, rng=rng, keys=self.keys[ids])
         else:
-            sel = self.selector.select(problem, k, rng=self.rng_sel)
+            sel = self.selector.select(problem, k, rng=rng)
         return sel, ids[sel.selected]
 
     def advance(self, chosen_ids: np.ndarray) -> None:
@@ -132,19 +142,19 @@ class _Loop:
         f.marginalize_landmarks(chosen_ids)
         ref_next = reference_positions(sc, [self.t + 1])[0]
         u = ref_next - self.mu
-        self.x = self.x + u + self.rng_process.multivariate_normal(np.zeros(3), sc.process_noise, size=N)
+        self.x = self.x + u + process_noise(sc.seed, self.t, self.sqrt_process, N)
         f.predict(u, self.Q)
         # Relative measurements at t+1, weights at the planned positions (P = (W (x) I_3)^-1).
         W = exponential_weights(scene.positions[1], sc.alpha, sc.beta, comm_range=sc.comm_range)
+        z_link = link_noise(sc.seed, self.t, N)
         meas = {}
         for i in range(N):
             for j in range(i + 1, N):
                 if W[i, j] > MIN_WEIGHT * max(sc.alpha, np.finfo(float).tiny):
-                    meas[(i, j)] = self.x[i] - self.x[j] + self.rng_meas.normal(0.0, W[i, j] ** -0.5, size=3)
+                    meas[(i, j)] = self.x[i] - self.x[j] + W[i, j] ** -0.5 * z_link[i, j]
         f.update_relative(W, meas)
         if sc.world == "nonlinear":  # unit bearings from the true positions (experiments.world)
-            obs = nonlinear_bearings(sc, self.x, scene.camera_rotation[1], scene.camera_offset, self.landmarks,
-                                     chosen_ids, self.rng_meas)
+            obs = self._nonlinear_bearings(chosen_ids)
             f.update_unit_bearings(obs, sc.sigma_angle, {l: self.landmarks[l] for l in chosen_ids}, scene.camera_offset)
         # Bearings of the selected landmarks seen at t+1, with J = U R^T at the planned pose.
         elif len(chosen_ids):
@@ -158,11 +168,26 @@ class _Loop:
                 d = self.landmarks[l] - c[seen]
                 b = d / np.linalg.norm(d, axis=1, keepdims=True)
                 J = observation_jacobians(b, R[seen])
+                z_bearing = bearing_noise(sc.seed, self.t, int(l), N)
                 for r, Ji in zip(seen, J):  # r: a robot that sees l
-                    z = Ji @ (self.x[r] - self.landmarks[l]) + self.rng_meas.normal(0.0, sc.sigma_vision, size=3)
+                    z = Ji @ (self.x[r] - self.landmarks[l]) + sc.sigma_vision * z_bearing[r]
                     f.update_bearing(int(r), int(l), Ji, z, sc.sigma_vision)
         f.commit()
         self.t += 1
+
+    def _nonlinear_bearings(self, chosen_ids: np.ndarray) -> list:
+        """Unit bearings of the chosen landmarks from the true positions, each (robot, landmark) pair's
+        noise from its own keyed generator (landmark-major order, as :func:`nonlinear_bearings`)."""
+        sc, scene = self.sc, self.scene
+        rot, off = scene.camera_rotation[1], scene.camera_offset
+        out = []
+        for l in np.asarray(chosen_ids, dtype=np.int64).tolist():
+            for r in range(self.N):
+                rng = keyed_rng(sc.seed, "nonlinear_bearing", self.t, r, l)
+                for _, _, Rr, m in nonlinear_bearings(sc, self.x[r:r + 1], rot[r:r + 1], off[r:r + 1],
+                                                      self.landmarks, [l], rng):
+                    out.append((r, l, Rr, m))
+        return out
 
 
 def simulate(sc: PaperScenario, planned_every: int = 0) -> TrialResult:
