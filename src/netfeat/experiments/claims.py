@@ -1,5 +1,9 @@
-"""Claims of the case study beyond the core verdicts of :func:`netfeat.experiments.results.claims_of`.
+"""The claims of the case study: ``summary.json``'s ``claims``.
 
+* :func:`claims_of`: the core verdicts (who beats uniform, monotone covariance, histogram spread,
+  consistency) from the groups' means;
+* :func:`paired_ratios`: ``claims.paired_ratios``, the paired per-seed ratios of the methods with
+  their 95% intervals and interval-only verdicts (:mod:`netfeat.stats`);
 * :func:`against_paper`: the histogram stds against the paper's own histograms (shipped in
   :mod:`netfeat.data`), so the histogram claim is judged in magnitude as well as direction;
 * :func:`corollary`: the corollary after Theorem 3 (on a strongly connected team uniform sampling does
@@ -15,15 +19,61 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..stats import paired_ratio
+from ..stats import paired_ratio, ratio_verdict
 from .config import RunConfig
-from .results import GroupSummary, TrialResult, group_results
+from .results import GroupSummary, PooledNees, TrialResult, group_results
 
-__all__ = ["against_paper", "corollary", "corollary_verdict", "ratio_interval", "PAPER_STD_TOLERANCE"]
+__all__ = ["claims_of", "paired_ratios", "against_paper", "corollary", "corollary_verdict", "ratio_interval",
+           "PAIRS", "PAIRED_METRICS", "PAPER_STD_TOLERANCE"]
 
 
 #: The histogram claim holds in magnitude when every std is within this fraction of the paper's.
 PAPER_STD_TOLERANCE = 0.2
+
+
+#: The pairs of ``claims.paired_ratios``: numerator method / denominator method.
+PAIRS = (("leverage", "uniform"), ("greedy", "uniform"), ("leverage", "greedy"))
+#: The metrics of ``claims.paired_ratios`` (lower is better for both).
+PAIRED_METRICS = ("mean_theta", "mean_psi")
+
+
+def paired_ratios(per_seed: dict[str, dict[str, list]], pairs=PAIRS, metrics=PAIRED_METRICS) -> dict[str, Any]:
+    """``claims.paired_ratios``: per pair ``"a/b"`` and metric, the paired ratio with its interval and verdict.
+
+    Parameters
+    ----------
+    per_seed : dict of method to ``{"seeds": [...], metric: [...], ...}``
+        Each method's per-trial values (``by_method.<method>.per_seed``).  Pairs with a method
+        missing are left out.
+
+    Returns
+    -------
+    dict
+        ``{"a/b": {metric: {"ratio", "interval_95", "seeds", "verdict"}}}``: ``ratio`` the mean over the
+        seeds both methods ran of the per-seed ratio ``a / b`` (:func:`netfeat.stats.paired_ratio`),
+        ``interval_95`` its Student-t interval (None with one seed), ``seeds`` how many seeds were paired,
+        ``verdict`` "supported" (interval below 1: ``a`` lower), "contradicted" (above 1) or "not shown".
+
+    Examples
+    --------
+    >>> ps = {"leverage": {"seeds": [0, 1, 2], "mean_theta": [0.9, 0.8, 0.85]},
+    ...       "uniform": {"seeds": [0, 1, 2], "mean_theta": [1.0, 1.0, 1.0]}}
+    >>> paired_ratios(ps, metrics=("mean_theta",))["leverage/uniform"]["mean_theta"]["verdict"]
+    'supported'
+    """
+    out: dict[str, Any] = {}
+    for a, b in pairs:
+        if a not in per_seed or b not in per_seed:
+            continue
+        ia = {s: k for k, s in enumerate(per_seed[a]["seeds"])}
+        ib = {s: k for k, s in enumerate(per_seed[b]["seeds"])}
+        seeds = sorted(set(ia) & set(ib))
+        row = {}
+        for m in metrics:
+            iv = paired_ratio([per_seed[a][m][ia[s]] for s in seeds], [per_seed[b][m][ib[s]] for s in seeds])
+            row[m] = {"ratio": iv.mean, "interval_95": iv.json_interval(), "seeds": iv.n, "verdict": ratio_verdict(iv)}
+        out[f"{a}/{b}"] = row
+    return out
 
 
 def against_paper(by_beta: dict[str, GroupSummary]) -> dict[str, Any]:
@@ -97,3 +147,53 @@ def corollary(config: RunConfig, results: Sequence[TrialResult]) -> dict[str, An
         "interval_95": [[None, None] if n < 2 else [a, b] for a, b in ((lo_lo, hi_lo), (lo_hi, hi_hi))],
         "verdict": verdict,
     }
+
+
+def _increasing(values: list[float]) -> bool:
+    return all(a < b for a, b in zip(values, values[1:]))
+
+
+def claims_of(by_method: dict[str, GroupSummary], by_beta: dict[str, GroupSummary], pooled: PooledNees
+              ) -> dict[str, Any]:
+    """The verdicts on the paper's claims (section VI), as JSON-ready values.
+
+    ``estimation_error`` and ``covariance_ratio`` (when leverage, greedy and uniform ran): who beats
+    uniform, and the ratios; ``connectivity_monotone`` (Theorem 1): the spectral measure per beta
+    and whether it grows with beta (also on the planned window when measured);
+    ``histogram_spread`` (Theorem 3): the std of ``pi_f`` per beta; ``estimator_consistent``:
+    the pooled NEES inside its 95% interval.
+    """
+    out: dict[str, Any] = {}
+    if {"leverage", "greedy", "uniform"} <= set(by_method):
+        L, G, U = by_method["leverage"], by_method["greedy"], by_method["uniform"]
+        for key, name in (("mean_theta", "estimation_error"), ("mean_psi", "covariance_ratio")):
+            lv, gv, uv = getattr(L, key), getattr(G, key), getattr(U, key)
+            out[name] = {
+                "leverage_beats_uniform": lv < uv,
+                "greedy_beats_uniform": gv < uv,
+                "greedy_over_leverage": gv / lv,
+                "leverage_over_uniform": lv / uv,
+            }
+    betas = list(by_beta)
+    spec = [by_beta[b].mean_spectral for b in betas]
+    mono: dict[str, Any] = {
+        "betas": [float(b) for b in betas],
+        "mean_spectral": spec,
+        "spectral_increases_with_beta": _increasing(spec),
+    }
+    out["connectivity_monotone"] = mono
+    planned = [by_beta[b].planned_window for b in betas]
+    if all(p is not None for p in planned):
+        for key in ("spectral", "trace_inverse"):
+            vals = [p[key] for p in planned if p is not None]
+            mono[f"planned_{key}"] = vals
+            mono[f"planned_{key}_increases_with_beta"] = _increasing(vals)
+    hists = [by_beta[b].histogram for b in betas]
+    if all(h is not None for h in hists):
+        stds = [h.std for h in hists if h is not None]
+        out["histogram_spread"] = {"std": stds, "std_increases_with_beta": _increasing(stds)}
+    out["estimator_consistent"] = pooled.consistent
+    per = {m: g.per_seed for m, g in by_method.items() if g.per_seed is not None}
+    if any(a in per and b in per for a, b in PAIRS):
+        out["paired_ratios"] = paired_ratios(per)
+    return out

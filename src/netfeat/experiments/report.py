@@ -101,14 +101,54 @@ def _verdict(ok: bool) -> str:
     return "**supported**" if ok else "**not supported**"
 
 
-def _beats_uniform(c: dict) -> str:
-    """Verdict on "leverage and greedy beat uniform", saying which part fails when one does."""
-    lev, gre = c["leverage_beats_uniform"], c["greedy_beats_uniform"]
-    if lev and gre:
-        return "**supported**"
-    if lev or gre:
-        return f"**supported for {'leverage' if lev else 'greedy'} only** ({'greedy' if lev else 'leverage'} does not beat uniform)"
-    return "**not supported**"
+def _iv(c: dict) -> str:
+    iv = c["interval_95"]
+    return "no interval (one seed)" if iv is None else f"[{iv[0]:.3f}, {iv[1]:.3f}]"
+
+
+def _paired_claims(pr: dict) -> list[str]:
+    """The method comparisons, with verdicts from the paired intervals only (``claims.paired_ratios``)."""
+    names = {"mean_theta": "mean theta", "mean_psi": "mean psi"}
+    lines = ["| ratio (per seed, then averaged) | metric | ratio | 95% interval | seeds | verdict |",
+             "|---|---|---|---|---|---|"]
+    lines += [f"| {pair} | {names[m]} | {c['ratio']:.3f} | {_iv(c)} | {c['seeds']} | {c['verdict']} |"
+              for pair, row in pr.items() for m, c in row.items()]
+
+    def say(pair: str, metric: str) -> str:
+        c = pr[pair][metric]
+        return f"{pair} = {c['ratio']:.3f} {_iv(c)}: **{c['verdict']}**"
+
+    out = ["A ratio below 1 means the first method's error is lower. A comparison is *supported* when its paired "
+           "95% interval lies below 1, *contradicted* when it lies above 1, and *not shown* otherwise; the seeds are "
+           "paired (common random numbers: both methods see the same landmarks and the same noise on the same "
+           "measurement), so the interval is that of the per-seed ratio.", "", *lines, ""]
+    for metric, claim in (("mean_theta", "**Leverage sampling and greedy both beat uniform sampling on localization "
+                                         "error, leverage coming close to greedy (Fig. estimation_error).**"),
+                          ("mean_psi", "**The same holds for the covariance ratio psi (Fig. covariance ratio).**")):
+        parts = [say(p, metric) for p in ("leverage/uniform", "greedy/uniform", "leverage/greedy") if p in pr]
+        out += [f"{claim} " + "; ".join(parts) + ".", ""]
+    out += ["psi is the largest eigenvalue of the covariance, which lies along the team's common translation: "
+            "features and links are blind to a common shift of the team (the null space of every H^f and of the "
+            "Laplacian), so selection acts on psi only by slowing that drift (features tracked from step to step work "
+            "as visual odometry; the tracks' mean length is in the table above).", ""]
+    return out
+
+
+def _nees_flags(summary: RunSummary) -> list[str]:
+    """One line per group whose final ANEES lies outside its chi-square 95% interval."""
+    groups = [(f"{m} (beta = {summary.comparison_beta:g})", g) for m, g in summary.by_method.items()]
+    groups += [(f"{summary.connectivity_method} at beta = {b}", g) for b, g in summary.by_beta.items()]
+    out = []
+    for name, g in groups:
+        lo, hi = g.nees.interval_95
+        if not lo <= g.nees.final <= hi:
+            side = "below (the filter is pessimistic there)" if g.nees.final < lo else "above (the filter is optimistic there)"
+            out.append(f"- **{name}**: final ANEES {g.nees.final:.2f} lies {side} its 95% interval "
+                       f"({lo:.2f}, {hi:.2f}) over {len(g.seeds)} runs.")
+    if not out:
+        return ["Every group's final ANEES lies inside its own chi-square 95% interval.", ""]
+    return ["**Groups whose NEES lies outside its chi-square 95% interval** (one group in twenty does by chance "
+            "when the filter is consistent):", "", *out, ""]
 
 
 def _histogram_claim(hs: dict, betas: list[str]) -> list[str]:
@@ -187,14 +227,17 @@ def _report(config: RunConfig, summary: RunSummary, timing: dict, extras: dict) 
         "",
         "## Numbers",
         "",
-        "| method | mean theta | final theta | mean psi | selection ms/step | final ANEES (95% interval) |",
-        "|---|---|---|---|---|---|",
+        "| method | mean theta | final theta | mean psi | mean track length (steps) | selection ms/step "
+        "| final ANEES (95% interval) |",
+        "|---|---|---|---|---|---|---|",
     ]
     for m, v in bm.items():
         lo, hi = v.nees.interval_95
+        track = "-" if v.mean_track_length is None else f"{v.mean_track_length:.2f}"
+        flag = "" if lo <= v.nees.final <= hi else " **outside**"
         lines.append(
-            f"| {m} | {v.mean_theta:.4f} | {v.final_theta:.4f} | {v.mean_psi:.3f} | "
-            f"{timing['per_method'][m]['selection_ms_mean']:.2f} | {v.nees.final:.2f} ({lo:.2f}, {hi:.2f}) |"
+            f"| {m} | {v.mean_theta:.4f} | {v.final_theta:.4f} | {v.mean_psi:.3f} | {track} | "
+            f"{timing['per_method'][m]['selection_ms_mean']:.2f} | {v.nees.final:.2f} ({lo:.2f}, {hi:.2f}){flag} |"
         )
     lines += [
         "",
@@ -208,22 +251,8 @@ def _report(config: RunConfig, summary: RunSummary, timing: dict, extras: dict) 
             f"{hm:.4f} | {hs:.4f} | {v.nees.final:.2f} |"
         )
     lines += ["", "## The paper's claims", ""]
-    if "estimation_error" in cl:
-        e, c = cl["estimation_error"], cl["covariance_ratio"]
-        lines += [
-            f"**Leverage sampling and greedy both beat uniform sampling on localization error, leverage coming close "
-            f"to greedy (Fig. estimation_error).** {_beats_uniform(e)} "
-            f"for the first part: mean theta leverage/uniform = {e['leverage_over_uniform']:.3f}; how close leverage "
-            f"comes to greedy is for the reader to judge: greedy/leverage = {e['greedy_over_leverage']:.3f}.",
-            "",
-            f"**The same holds for the covariance ratio psi (Fig. covariance ratio).** "
-            f"{_beats_uniform(c)}: mean psi leverage/uniform = "
-            f"{c['leverage_over_uniform']:.4f}, greedy/leverage = {c['greedy_over_leverage']:.4f}. psi is the largest "
-            "eigenvalue of the covariance, which lies along the team's common translation: features and links are "
-            "blind to a common shift of the team (the null space of every H^f and of the Laplacian), so selection acts on psi only by slowing that drift "
-            "(features tracked from step to step work as visual odometry).",
-            "",
-        ]
+    if "paired_ratios" in cl:
+        lines += _paired_claims(cl["paired_ratios"])
     cmono = cl["connectivity_monotone"]
     lines += [
         f"**Covariance falls as connectivity rises (Theorem 1, Fig. network_connectivity_vs covariance).** "
@@ -250,6 +279,7 @@ def _report(config: RunConfig, summary: RunSummary, timing: dict, extras: dict) 
         f"({pooled.interval_95[0]:.2f}, {pooled.interval_95[1]:.2f}); "
         "per-group values are in the tables (few seeds each, so each group's own interval is wide).",
         "",
+        *_nees_flags(summary),
     ]
     lines += _worlds_section(summary, timing)
     lines += [

@@ -22,7 +22,7 @@ One JSON object, keys sorted, 2-space indent::
     by_method             {method: group}     each method at comparison_beta
     by_beta               {"%g" % beta: group} the connectivity method at each beta
     nees_pooled           {runs, dof, final_mean, interval_95: [lo, hi], consistent}
-    claims                {name: verdicts}    the paper's claims (see :func:`claims_of`)
+    claims                {name: verdicts}    the paper's claims (see :func:`.claims.claims_of`)
     worlds                {"world/estimator": claims}  only with ``run.worlds``: the claims per world
                                   and estimator on the same seeds (``nonlinear.nonlinear_claims``)
 
@@ -39,6 +39,10 @@ and a *group* (:class:`GroupSummary`) is::
     histogram             {mean, std, count}   optional: pi_f = r_f / n of every candidate
     messages              {bytes_per_robot, messages_per_robot, rounds}   optional: per step, averaged over the
                                   trials' steps, for selectors that report messages (decentralized-leverage)
+    per_seed              {seeds, mean_theta, final_theta, mean_psi, final_psi}   each a list in seed order:
+                                  the same metrics of every trial of the group, for paired comparisons
+    mean_track_length     float   mean number of consecutive steps a selected landmark stays selected
+                                  (every maximal run of every landmark of every trial; null if none selected)
 """
 
 from __future__ import annotations
@@ -55,8 +59,9 @@ from .config import RunConfig
 
 __all__ = [
     "TrialResult", "CaseStudy", "group_results", "reduce_trials", "trial_metrics", "nees_interval", "GroupSummary",
-    "NeesSummary", "HistogramSummary", "PooledNees", "RunSummary", "summarize_groups", "pooled_nees", "claims_of",
-    "messages_summary", "METRICS", "TIMING_METRICS", "SCHEMA_VERSION",
+    "NeesSummary", "HistogramSummary", "PooledNees", "RunSummary", "summarize_groups", "pooled_nees",
+    "messages_summary", "mean_track_length", "per_seed", "PER_SEED_METRICS", "METRICS", "TIMING_METRICS",
+    "SCHEMA_VERSION",
 ]
 
 #: Version of the ``summary.json`` schema above.  Bump it when a key changes meaning.
@@ -164,6 +169,50 @@ def reduce_trials(group: Sequence[TrialResult]) -> dict[str, Any]:
     }
 
 
+#: The per-trial metrics of ``per_seed`` (:func:`per_seed`).
+PER_SEED_METRICS = ("mean_theta", "final_theta", "mean_psi", "final_psi")
+
+
+def per_seed(group: Sequence[TrialResult]) -> dict[str, list]:
+    """``{"seeds": [...], "mean_theta": [...], "final_theta": [...], "mean_psi": [...], "final_psi": [...]}``
+    of a group's trials in seed order (means over steps ``1..T``, values at step T)."""
+    trials = sorted(group, key=lambda r: r.scenario.seed)
+    series = {k: np.array([getattr(r, k.split("_")[1]) for r in trials]) for k in PER_SEED_METRICS}
+    return {"seeds": [int(r.scenario.seed) for r in trials],
+            **{k: [float(v) for v in (x[:, 1:].mean(axis=1) if k.startswith("mean") else x[:, -1])]
+               for k, x in series.items()}}
+
+
+def mean_track_length(selected: Sequence[Sequence[np.ndarray]]) -> float | None:
+    """Mean length of the maximal runs of consecutive steps during which a landmark stays selected.
+
+    Parameters
+    ----------
+    selected : sequence of trials, each a sequence of (k_t,) int arrays
+        The landmark ids selected at each step of each trial.
+
+    Returns
+    -------
+    float or None
+        Steps per run, pooled over every landmark and trial (None when nothing was selected).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> mean_track_length([[np.array([1, 2]), np.array([1]), np.array([1, 2])]])  # runs 3 (id 1), 1, 1 (id 2)
+    1.6666666666666667
+    """
+    runs = steps = 0
+    for trial in selected:
+        previous: set[int] = set()
+        for ids in trial:
+            now = {int(i) for i in ids}
+            runs += len(now - previous)  # a run starts where a landmark was not selected at the step before
+            steps += len(now)
+            previous = now
+    return steps / runs if runs else None
+
+
 def trial_metrics(result: TrialResult) -> dict[str, Any]:
     """The scalar metrics (:data:`METRICS`, :data:`TIMING_METRICS`) and series of one trial.
 
@@ -228,6 +277,8 @@ class GroupSummary:
     planned_window: dict[str, float] | None = None
     histogram: HistogramSummary | None = None
     messages: dict[str, float] | None = None
+    per_seed: dict[str, list] | None = None
+    mean_track_length: float | None = None
 
     @classmethod
     def of(cls, group: Sequence[TrialResult]) -> "GroupSummary":
@@ -251,7 +302,8 @@ class GroupSummary:
                                           "final_spectral", "mean_candidates")},
                    nees=nees, planned_window=planned,
                    histogram=HistogramSummary(float(pi.mean()), float(pi.std()), int(pi.size)) if pi.size else None,
-                   messages=messages_summary([s for r in group for s in r.messages]))
+                   messages=messages_summary([s for r in group for s in r.messages]),
+                   per_seed=per_seed(group), mean_track_length=mean_track_length([r.selected for r in group]))
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {
@@ -266,6 +318,9 @@ class GroupSummary:
             out["histogram"] = dict(vars(self.histogram))
         if self.messages is not None:
             out["messages"] = dict(self.messages)
+        if self.per_seed is not None:
+            out["per_seed"] = {k: list(v) for k, v in self.per_seed.items()}
+            out["mean_track_length"] = self.mean_track_length
         return out
 
     @classmethod
@@ -276,7 +331,8 @@ class GroupSummary:
                                                                   "mean_spectral", "final_spectral", "mean_candidates")},
                    nees=NeesSummary(**{**n, "interval_95": tuple(n["interval_95"])}),
                    planned_window=d.get("planned_window"),
-                   histogram=None if h is None else HistogramSummary(**h), messages=d.get("messages"))
+                   histogram=None if h is None else HistogramSummary(**h), messages=d.get("messages"),
+                   per_seed=d.get("per_seed"), mean_track_length=d.get("mean_track_length"))
 
 
 @dataclass(frozen=True)
@@ -309,53 +365,6 @@ def summarize_groups(results: Sequence[TrialResult], methods: Sequence[str], com
     by_method = {m: GroupSummary.of(group_results(results, m, comparison_beta)) for m in methods}
     by_beta = {f"{float(b):g}": GroupSummary.of(group_results(results, connectivity_method, b)) for b in sorted(betas)}
     return by_method, by_beta
-
-
-def _increasing(values: list[float]) -> bool:
-    return all(a < b for a, b in zip(values, values[1:]))
-
-
-def claims_of(by_method: dict[str, GroupSummary], by_beta: dict[str, GroupSummary], pooled: PooledNees
-              ) -> dict[str, Any]:
-    """The verdicts on the paper's claims (section VI), as JSON-ready values.
-
-    ``estimation_error`` and ``covariance_ratio`` (when leverage, greedy and uniform ran): who beats
-    uniform, and the ratios; ``connectivity_monotone`` (Theorem 1): the spectral measure per beta
-    and whether it grows with beta (also on the planned window when measured);
-    ``histogram_spread`` (Theorem 3): the std of ``pi_f`` per beta; ``estimator_consistent``:
-    the pooled NEES inside its 95% interval.
-    """
-    out: dict[str, Any] = {}
-    if {"leverage", "greedy", "uniform"} <= set(by_method):
-        L, G, U = by_method["leverage"], by_method["greedy"], by_method["uniform"]
-        for key, name in (("mean_theta", "estimation_error"), ("mean_psi", "covariance_ratio")):
-            lv, gv, uv = getattr(L, key), getattr(G, key), getattr(U, key)
-            out[name] = {
-                "leverage_beats_uniform": lv < uv,
-                "greedy_beats_uniform": gv < uv,
-                "greedy_over_leverage": gv / lv,
-                "leverage_over_uniform": lv / uv,
-            }
-    betas = list(by_beta)
-    spec = [by_beta[b].mean_spectral for b in betas]
-    mono: dict[str, Any] = {
-        "betas": [float(b) for b in betas],
-        "mean_spectral": spec,
-        "spectral_increases_with_beta": _increasing(spec),
-    }
-    out["connectivity_monotone"] = mono
-    planned = [by_beta[b].planned_window for b in betas]
-    if all(p is not None for p in planned):
-        for key in ("spectral", "trace_inverse"):
-            vals = [p[key] for p in planned if p is not None]
-            mono[f"planned_{key}"] = vals
-            mono[f"planned_{key}_increases_with_beta"] = _increasing(vals)
-    hists = [by_beta[b].histogram for b in betas]
-    if all(h is not None for h in hists):
-        stds = [h.std for h in hists if h is not None]
-        out["histogram_spread"] = {"std": stds, "std_increases_with_beta": _increasing(stds)}
-    out["estimator_consistent"] = pooled.consistent
-    return out
 
 
 @dataclass(frozen=True)

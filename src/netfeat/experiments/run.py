@@ -36,10 +36,10 @@ import numpy as np
 from .._version import __version__
 from ..errors import ConfigError, InputError
 from .casestudy import simulate
-from .claims import against_paper, corollary
+from .claims import against_paper, claims_of, corollary
 from .config import RunConfig, dump_config
 from .executor import run_local
-from .results import CaseStudy, RunSummary, TrialResult, claims_of, group_results, pooled_nees, summarize_groups
+from .results import CaseStudy, RunSummary, TrialResult, group_results, pooled_nees, summarize_groups
 
 __all__ = ["run_trials", "summarize", "worlds_claims", "estimator_timing", "write_run", "run_case_study",
            "new_run_folder", "CaseStudy", "RunOutput", "check_budget_fits", "stale_partials"]
