@@ -35,7 +35,8 @@ def _noisy_team(rng: np.random.Generator, T: int = 40, N: int = 3):
 def test_file_layout_and_exact_round_trip(tmp_path, rng):
     t, truth, est = _noisy_team(rng)
     paths = write_team_trajectories(tmp_path / "traj", t, truth, est)
-    assert set(paths) == {"truth", "leverage", "uniform"}
+    assert set(paths) == {"leverage", "leverage_truth", "uniform", "uniform_truth"}
+    assert not list((tmp_path / "traj").glob("truth_*"))  # no shared truth file
     assert [p.name for p in paths["leverage"]] == [f"leverage_robot0{i}.txt" for i in range(3)]
     rows = np.loadtxt(paths["uniform"][2])
     assert rows.shape == (len(t), 8)
@@ -43,6 +44,40 @@ def test_file_layout_and_exact_round_trip(tmp_path, rng):
     np.testing.assert_array_equal(rows[:, 1:4], est["uniform"][:, 2])
     np.testing.assert_array_equal(rows[:, 4:], np.tile([0.0, 0.0, 0.0, 1.0], (len(t), 1)))
     assert not list((tmp_path / "traj").glob(".*.tmp"))  # atomic writes leave no temporaries
+
+
+def test_each_method_is_written_beside_its_own_truth(tmp_path, rng):
+    """Two methods whose truths differ (a closed loop): each truth file holds its own method's truth."""
+    t, truth, est = _noisy_team(rng)
+    truths = {"leverage": truth, "uniform": truth + np.array([0.5, -0.25, 0.0])}
+    paths = write_team_trajectories(tmp_path, t, truths, est)
+    for method in ("leverage", "uniform"):
+        assert [p.name for p in paths[f"{method}_truth"]] == [f"{method}_truth_robot0{i}.txt" for i in range(3)]
+        for i in range(3):
+            np.testing.assert_array_equal(np.loadtxt(paths[f"{method}_truth"][i])[:, 1:4], truths[method][:, i])
+    assert not np.array_equal(np.loadtxt(paths["leverage_truth"][0]), np.loadtxt(paths["uniform_truth"][0]))
+    with pytest.raises(InputError, match="No truth for method 'uniform'"):
+        write_team_trajectories(tmp_path / "x", t, {"leverage": truth}, est)
+
+
+@pytest.mark.slow
+def test_run_writes_every_method_with_its_truth(tmp_path):
+    """The case-study writer pairs every method's estimate with the truth of that method's trial."""
+    from netfeat.experiments.config import RunConfig
+    from netfeat.experiments.report import _trajectories
+    from netfeat.experiments.run import run_trials
+    from netfeat.scenarios.paper import PaperScenario
+
+    cfg = RunConfig(scenario=PaperScenario(robots=3, horizon=4, steps=6, landmarks=80, budget=2),
+                    methods=("leverage", "uniform"), betas=(1.0,), corollary=False, seeds=1, workers=1)
+    results = run_trials(cfg)
+    _trajectories(tmp_path, cfg, results)
+    by = {r.scenario.method: r for r in results}
+    assert not np.array_equal(by["leverage"].truth, by["uniform"].truth)  # the loop is closed
+    for m in ("leverage", "uniform"):
+        np.testing.assert_array_equal(np.loadtxt(tmp_path / "trajectories" / f"{m}_truth_robot01.txt")[:, 1:4],
+                                      by[m].truth[:, 1])
+    assert not list((tmp_path / "trajectories").glob("truth_*"))
 
 
 def test_filename_padding():
@@ -59,7 +94,7 @@ def test_evo_ape_equals_rms_of_position_errors(tmp_path, rng):
     for method in ("leverage", "uniform"):
         ours = position_rmse(truth, est[method])
         for i in range(truth.shape[1]):
-            ref = file_interface.read_tum_trajectory_file(str(paths["truth"][i]))
+            ref = file_interface.read_tum_trajectory_file(str(paths[f"{method}_truth"][i]))
             traj = file_interface.read_tum_trajectory_file(str(paths[method][i]))
             ref, traj = sync.associate_trajectories(ref, traj)  # what evo_ape does; a no-op here
             assert ref.num_poses == traj.num_poses == len(t)
@@ -77,7 +112,7 @@ def test_evo_ape_command_line_reads_the_files(tmp_path, rng):
     t, truth, est = _noisy_team(rng, T=20, N=2)
     paths = write_team_trajectories(tmp_path, t, truth, est)
     run = subprocess.run(
-        ["evo_ape", "tum", str(paths["truth"][1]), str(paths["leverage"][1]), "--no_warnings"],
+        ["evo_ape", "tum", str(paths["leverage_truth"][1]), str(paths["leverage"][1]), "--no_warnings"],
         capture_output=True, text=True, timeout=120, cwd=tmp_path,
         env={**os.environ, "HOME": str(tmp_path), "MPLBACKEND": "Agg"},  # evo keeps settings in ~/.evo
     )
@@ -120,6 +155,7 @@ def test_write_tum_needs_an_existing_folder(tmp_path):
     "estimates, match",
     [
         ({"truth": np.zeros((3, 2, 3))}, "reserved"),
+        ({"greedy_truth": np.zeros((3, 2, 3))}, "reserved"),
         ({"lev/../x": np.zeros((3, 2, 3))}, "file-name prefix"),
         ({"leverage": np.zeros((3, 1, 3))}, r"must have shape \(3, 2, 3\)"),
     ],

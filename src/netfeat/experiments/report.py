@@ -65,7 +65,7 @@ def _trajectories(folder: Path, config: RunConfig, results: list[TrialResult]) -
     if not first:
         return {}
     t = np.arange(config.scenario.steps + 1, dtype=float)
-    paths = write_team_trajectories(folder / "trajectories", t, first[0].truth,
+    paths = write_team_trajectories(folder / "trajectories", t, {r.scenario.method: r.truth for r in first},
                                     {r.scenario.method: r.estimate for r in first})
     return {"seed": seed, "files": sum(len(v) for v in paths.values())}
 
@@ -297,7 +297,8 @@ def _report(config: RunConfig, summary: RunSummary, timing: dict, extras: dict) 
             "## Trajectories",
             "",
             f"`trajectories/` holds each robot's true and estimated trajectory (seed {extras['trajectories']['seed']}) "
-            "in TUM format: `evo_ape tum trajectories/truth_robot00.txt trajectories/leverage_robot00.txt`.",
+            "in TUM format, each method beside its own truth (the loop is closed, so every method's robots move "
+            "differently): `evo_ape tum trajectories/leverage_truth_robot00.txt trajectories/leverage_robot00.txt`.",
             "",
         ]
     return "\n".join(lines)

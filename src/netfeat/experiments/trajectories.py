@@ -19,11 +19,15 @@ Examples
 >>> folder = pathlib.Path(tempfile.mkdtemp())
 >>> t = np.arange(3.0)
 >>> truth = np.zeros((3, 2, 3))
->>> paths = write_team_trajectories(folder, t, truth, {"leverage": truth + 0.5})
+>>> paths = write_team_trajectories(folder, t, {"leverage": truth}, {"leverage": truth + 0.5})
 >>> [p.name for p in paths["leverage"]]
 ['leverage_robot00.txt', 'leverage_robot01.txt']
->>> paths["truth"][1].read_text().splitlines()[2]
-'1.0 0.0 0.0 0.0 0 0 0 1'
+>>> paths["leverage_truth"][1].name, paths["leverage_truth"][1].read_text().splitlines()[2]
+('leverage_truth_robot01.txt', '1.0 0.0 0.0 0.0 0 0 0 1')
+
+Every method has its own truth: in the case study the loop is closed (the control is computed
+from the estimate), so each method's robots move differently and an estimate is only compared with
+the truth of its own run.
 """
 
 from __future__ import annotations
@@ -42,7 +46,7 @@ from ..io import atomic_write
 
 __all__ = ["write_tum", "write_team_trajectories", "position_rmse", "TRUTH", "trajectory_filename"]
 
-#: Name under which :func:`write_team_trajectories` writes the true trajectories.
+#: Suffix of the true trajectories: ``<method>_truth_robotNN.txt`` beside ``<method>_robotNN.txt``.
 TRUTH = "truth"
 
 #: Method names become file-name prefixes: letters, digits, ``-``, ``_`` and ``.`` only.
@@ -104,9 +108,9 @@ def write_team_trajectories(
 ) -> dict[str, list[Path]]:
     """Write every robot's true and estimated trajectories, one TUM file per robot and method.
 
-    Files are ``truth_robot03.txt``, ``leverage_robot03.txt``, ... (see
-    :func:`trajectory_filename`), so that ``evo_ape tum truth_robot03.txt
-    leverage_robot03.txt`` compares robot 3's leverage-selection estimate with its truth.
+    Files are ``leverage_robot03.txt`` and its truth ``leverage_truth_robot03.txt``, ... (see
+    :func:`trajectory_filename`), so that ``evo_ape tum leverage_truth_robot03.txt
+    leverage_robot03.txt`` compares robot 3's leverage-selection estimate with its own truth.
 
     Parameters
     ----------
@@ -114,35 +118,49 @@ def write_team_trajectories(
         Output folder (created if missing).
     timestamps : (T,) float array
         Strictly increasing time stamps of the steps.
-    truth : (T, N, 3) float array
-        True positions.
+    truth : mapping of str to (T, N, 3) float arrays, or one (T, N, 3) float array
+        True positions per method name (every method of ``estimates``), or one array that is every
+        method's truth (an open-loop simulation).
     estimates : mapping of str to (T, N, 3) float arrays
-        Estimated positions per method name (letters, digits, ``-``, ``_``, ``.``; not ``"truth"``).
+        Estimated positions per method name (letters, digits, ``-``, ``_``, ``.``; not ``"truth"``
+        and not ending in ``"_truth"``).
 
     Returns
     -------
     dict of str to list of pathlib.Path
-        ``{"truth": [robot 0, ..., robot N-1], method: [...], ...}``.
+        ``{method: [robot 0, ..., robot N-1], method + "_truth": [...], ...}``.
     """
-    x = check_array(truth, "truth", ndim=3)
-    T, N, three = x.shape
-    if three != 3:
-        raise InputError(f"'truth' must have shape (T, N, 3); got {x.shape} instead.")
-    t = _check_timestamps(timestamps, T)
-    est: dict[str, np.ndarray] = {}
+    if not isinstance(truth, Mapping):
+        truth = {name: truth for name in estimates}
+    est: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    shape = None
     for name, value in estimates.items():
         if not isinstance(name, str) or not _NAME.match(name):
             raise InputError(
                 f"Method name {name!r} cannot be a file-name prefix; use letters, digits, '-', '_' or '.'."
             )
-        if name == TRUTH:
-            raise InputError(f"'{TRUTH}' is reserved for the true trajectories; rename that method.")
-        est[name] = check_array(value, f"estimates[{name!r}]", shape=(T, N, 3))
+        if name == TRUTH or name.endswith("_" + TRUTH):
+            raise InputError(f"Method name {name!r}: '{TRUTH}' and names ending in '_{TRUTH}' are reserved for the "
+                             "true trajectories; rename that method.")
+        if name not in truth:
+            raise InputError(f"No truth for method {name!r}; give truth as one array or one per method.")
+        x = check_array(truth[name], f"truth[{name!r}]", ndim=3)
+        if x.shape[2] != 3:
+            raise InputError(f"'truth[{name!r}]' must have shape (T, N, 3); got {x.shape} instead.")
+        shape = shape or x.shape
+        est[name] = (check_array(x, f"truth[{name!r}]", shape=shape),
+                     check_array(value, f"estimates[{name!r}]", shape=shape))
+    if shape is None:
+        return {}
+    T, N, _ = shape
+    t = _check_timestamps(timestamps, T)
     out_dir = Path(folder)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths: dict[str, list[Path]] = {}
-    for name, arr in ((TRUTH, x), *est.items()):
-        paths[name] = [write_tum(out_dir / trajectory_filename(name, i, N), t, arr[:, i]) for i in range(N)]
+    for name, (x, xh) in est.items():
+        paths[name] = [write_tum(out_dir / trajectory_filename(name, i, N), t, xh[:, i]) for i in range(N)]
+        tn = f"{name}_{TRUTH}"
+        paths[tn] = [write_tum(out_dir / trajectory_filename(tn, i, N), t, x[:, i]) for i in range(N)]
     return paths
 
 
