@@ -2,8 +2,9 @@
 
 ``netfeat sweep --config sweep.toml [--out DIR] [--workers K | --scheduler tcp://HOST:PORT]``
 runs every trial not yet finished in ``DIR/results.sqlite`` (see :mod:`netfeat.experiments.sweep`).
-``netfeat sweep --report DIR`` writes ``DIR/summary.csv``, ``DIR/summary.md`` and
-``DIR/figures/`` (see :mod:`netfeat.experiments.sweep_report`).
+``netfeat sweep --report DIR`` writes ``DIR/summary.csv``, ``DIR/summary.md``, ``DIR/figures/`` and,
+when the sweep compares methods, ``DIR/claims.md`` and ``DIR/claims.json``
+(see :mod:`netfeat.experiments.sweep_report`).
 
 Exit status: 0 when every trial of the sweep finished, 1 when some trials failed (their rows hold
 the error; rerunning the command retries them), 2 for bad input (config, out folder, options),
@@ -42,7 +43,8 @@ def run_command(a: argparse.Namespace) -> int:
             print(f"netfeat: skipped {len(rep.skipped)} unreadable row(s): "
                   + ", ".join(f"trial {t} ({c})" for t, c, _ in rep.skipped[:5])
                   + (" ..." if len(rep.skipped) > 5 else ""), file=sys.stderr)
-        print(f"wrote {rep.folder / 'summary.csv'}, {rep.folder / 'summary.md'}"
+        claims = " and claims.md/.json" if (rep.folder / "claims.json").exists() else ""
+        print(f"wrote {rep.folder / 'summary.csv'}, {rep.folder / 'summary.md'}{claims}"
               + (f" and {len(rep.figures)} figures in {rep.folder / 'figures'}" if rep.figures else "")
               + f" ({rep.ok} trials ok, {rep.failed} failed)")
         return 0

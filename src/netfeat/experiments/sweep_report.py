@@ -17,6 +17,10 @@ report interrupted halfway leaves the previous files whole):
 * ``figures/regime_map``: when the grid varies ``alpha``, ``sigma_vision`` and ``beta`` with leverage
   trials (``examples/regime.toml``), the spread ratio of the scores per cell (:func:`regime_map`),
   the default scene outlined;
+* ``claims.json`` and ``claims.md``: the paired ratios of the methods per cell, with their 95%
+  intervals and verdicts (:mod:`netfeat.experiments.sweep_claims`; the rule of a run's
+  ``claims.paired_ratios``), when a cell holds two methods of a pair; ``figures/selection_map``
+  when the grid varies ``budget`` and ``alpha`` (``examples/selection_map.toml``);
 * ``summary.md``: the tables, the failed trials and links to the figures (written last).
 
 Only trials with status ``ok`` enter the aggregates; failed ones are listed.
@@ -38,6 +42,7 @@ import numpy as np
 from .._aggregate import group_rows, mean_ci
 from ..io import atomic_write
 from .results import METRICS, TIMING_METRICS
+from .sweep_claims import claims_json, claims_markdown, sweep_claims
 from .sweep_table import ResultsTable
 
 __all__ = ["sweep_report", "write_sweep_report", "write_report", "summarize_rows", "group_keys", "mean_ci",
@@ -240,6 +245,17 @@ def write_sweep_report(report: SweepReport, figures: bool = True) -> SweepReport
         made = sweep_figures(fig_dir, report.rows, report.keys, report.varied)
         if report.regime is not None:
             made.append(_regime_figure(fig_dir, report.regime))
+    claims = sweep_claims(report.rows, report.keys)
+    if claims is not None:
+        figure = None
+        if figures and {"budget", "alpha"} <= set(report.varied):
+            from ..plotting.figures import save_figure
+            from ..plotting.sweep import selection_map_figure
+
+            save_figure(selection_map_figure(claims["cells"]), folder / "figures" / "selection_map")
+            made.append(figure := "selection_map")
+        atomic_write(folder / "claims.json", lambda fh: fh.write(claims_json(claims)), mode="w")
+        atomic_write(folder / "claims.md", lambda fh: fh.write(claims_markdown(claims, figure)), mode="w")
     report = dataclasses.replace(report, figures=made)
     text = _md(report)
     atomic_write(folder / "summary.md", lambda fh: fh.write(text), mode="w")

@@ -17,7 +17,7 @@ import numpy as np
 from .._aggregate import group_rows, mean_ci, sort_key
 from .figures import new_figure, plot_band_on_axes, plot_histogram_on_axes, save_figure, series_color
 
-__all__ = ["time_figure", "histogram_figure", "by_parameter_figure", "sweep_figures", "regime_figure"]
+__all__ = ["time_figure", "histogram_figure", "by_parameter_figure", "sweep_figures", "regime_figure", "selection_map_figure"]
 
 
 def _label(keys: list[str], g: tuple, drop: Sequence[str]) -> str:
@@ -131,4 +131,44 @@ def regime_figure(alphas: np.ndarray, sigmas: np.ndarray, ratio: np.ndarray, **k
 
     fig, ax = new_figure(width=7.0, height=4.2)
     plot_regime_map_on_axes(ax, alphas, sigmas, ratio, **kwargs)
+    return fig
+
+
+def selection_map_figure(cells: list[dict], x: str = "budget", panel: str = "alpha",
+                         pairs: Sequence[str] = ("leverage/uniform", "greedy/uniform"),
+                         metrics: Sequence[str] = ("mean_theta", "mean_psi")):
+    """Paired ratios per cell with their 95% intervals: one panel per (metric, ``panel`` value), ``x`` along.
+
+    ``cells`` are ``claims.json``'s cells (``{"params": {...}, "paired_ratios": {pair: {metric: {ratio,
+    interval_95, ...}}}}``); the dashed line at 1 is no effect, below it the first method is better.
+    """
+    panels = sorted({c["params"][panel] for c in cells}, key=sort_key)
+    xs = sorted({c["params"][x] for c in cells}, key=sort_key)
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(4.2 * len(panels), 3.4 * len(metrics)), constrained_layout=True)
+    axes = fig.subplots(len(metrics), len(panels), squeeze=False)
+    names = {"mean_theta": r"mean $\theta$ ratio", "mean_psi": r"mean $\psi$ ratio"}
+    for i, metric in enumerate(metrics):
+        for j, pv in enumerate(panels):
+            ax = axes[i, j]
+            for k, pair in enumerate(pairs):
+                pts = [(xs.index(c["params"][x]), c["paired_ratios"][pair][metric]) for c in cells
+                       if c["params"][panel] == pv and pair in c["paired_ratios"]]
+                if not pts:
+                    continue
+                pos = np.array([p for p, _ in pts]) + (k - (len(pairs) - 1) / 2) * 0.15
+                r = np.array([c["ratio"] for _, c in pts])
+                iv = np.array([c["interval_95"] or [np.nan, np.nan] for _, c in pts], dtype=float)
+                ax.errorbar(pos, r, yerr=[r - iv[:, 0], iv[:, 1] - r], fmt="o", capsize=3, label=pair,
+                            color=series_color(k, pair.split("/")[0]))
+            ax.axhline(1.0, color="0.4", ls="--", lw=1)
+            ax.set_xticks(range(len(xs)), [f"{v:g}" if isinstance(v, float) else str(v) for v in xs])
+            ax.set_xlabel(x)
+            ax.set_ylabel(names.get(metric, metric))
+            ax.set_title(f"{panel} = {pv:g}" if isinstance(pv, float) else f"{panel} = {pv}", fontsize="medium")
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize="small")
+    fig.suptitle("Paired per-seed ratios with 95% intervals (below 1: the first method's error is lower)",
+                 fontsize="medium")
     return fig

@@ -1,0 +1,86 @@
+"""The paired claims of a sweep: ``claims.json`` and ``claims.md`` of ``netfeat sweep --report DIR``.
+
+The trials of a sweep are grouped into *cells* by every group key but ``method`` (``beta`` and the
+other parameters its grid varies); within a cell the methods are paired by seed, and each pair of
+:data:`~netfeat.experiments.claims.PAIRS` and metric of
+:data:`~netfeat.experiments.claims.PAIRED_METRICS` gets what a case-study run's
+``claims.paired_ratios`` gets (:func:`~netfeat.experiments.claims.paired_ratios`, the same rule):
+the mean over paired seeds of the per-seed ratio, its Student-t 95% interval, the number of seeds,
+and the verdict "supported" (interval below 1), "contradicted" (above 1) or "not shown".
+
+``claims.json``::
+
+    rule      str     the verdict rule, in words
+    pairs     [str]   "leverage/uniform", "greedy/uniform", "leverage/greedy"
+    metrics   [str]   "mean_theta", "mean_psi"
+    cells     [{"params": {key: value}, "paired_ratios": {pair: {metric: {ratio, interval_95, seeds,
+              verdict}}}}]   one per cell with at least one pair, in the report's group order
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+from .._aggregate import group_rows
+from .claims import PAIRED_METRICS, PAIRS, paired_ratios
+
+__all__ = ["sweep_claims", "claims_json", "claims_markdown", "RULE"]
+
+#: The verdict rule of every paired comparison.
+RULE = ("ratio = mean over paired seeds of the per-seed ratio a/b; interval_95 = its two-sided Student-t 95% "
+        "interval; verdict 'supported' if the interval lies below 1, 'contradicted' if above 1, else 'not shown' "
+        "(also with fewer than 2 seeds)")
+
+
+def sweep_claims(rows: list[dict], keys: list[str]) -> dict[str, Any] | None:
+    """``claims.json``'s object for the ok ``rows`` grouped by ``keys`` (see module docstring).
+
+    None when no cell holds both methods of any pair.
+    """
+    cell_keys = [k for k in keys if k != "method"]
+    cells = []
+    for g, members in group_rows(rows, cell_keys).items():
+        per: dict[str, dict[str, list]] = {}
+        for r in members:  # group_rows keeps the members in seed order
+            d = per.setdefault(r["method"], {"seeds": [], **{m: [] for m in PAIRED_METRICS}})
+            d["seeds"].append(r["seed"])
+            for m in PAIRED_METRICS:
+                d[m].append(r[m])
+        pr = paired_ratios(per)
+        if pr:
+            cells.append({"params": dict(zip(cell_keys, g)), "paired_ratios": pr})
+    if not cells:
+        return None
+    return {"rule": RULE, "pairs": [f"{a}/{b}" for a, b in PAIRS], "metrics": list(PAIRED_METRICS), "cells": cells}
+
+
+def claims_json(claims: dict[str, Any]) -> str:
+    """``claims.json``'s text: sorted keys, 2-space indent, a final newline."""
+    return json.dumps(claims, indent=2, sort_keys=True) + "\n"
+
+
+def _value(v: Any) -> str:
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def claims_markdown(claims: dict[str, Any], figure: str | None = None) -> str:
+    """``claims.md``: one table row per cell, pair and metric, with the rule and (optionally) a figure."""
+    cells = claims["cells"]
+    keys = list(cells[0]["params"])
+    lines = ["# Paired claims of the sweep", "", f"Rule: {claims['rule']}.", "",
+             "| " + " | ".join(keys) + " | pair | metric | ratio | 95% interval | seeds | verdict |",
+             "|" + "---|" * (len(keys) + 6)]
+    counts = {"supported": 0, "contradicted": 0, "not shown": 0}
+    for cell in cells:
+        head = "| " + " | ".join(_value(cell["params"][k]) for k in keys)
+        for pair, row in cell["paired_ratios"].items():
+            for metric, c in row.items():
+                iv = c["interval_95"]
+                ci = "-" if iv is None else f"[{iv[0]:.3f}, {iv[1]:.3f}]"
+                counts[c["verdict"]] += 1
+                lines.append(f"{head} | {pair} | {metric} | {c['ratio']:.3f} | {ci} | {c['seeds']} | {c['verdict']} |")
+    lines += ["", "Verdicts: " + ", ".join(f"{n} {v}" for v, n in counts.items()) + ".", ""]
+    if figure:
+        lines += [f"![{figure}](figures/{figure}.png)", ""]
+    return "\n".join(lines)
