@@ -110,7 +110,7 @@ def mean_interval(values: Sequence[float | None], level: float = LEVEL) -> Inter
     return Interval(n, mean, sd, mean - half, mean + half)
 
 
-def paired_ratio(num: Sequence[float], den: Sequence[float], level: float = LEVEL) -> Interval:
+def paired_ratio(num: Sequence[float] | np.ndarray, den: Sequence[float] | np.ndarray, level: float = LEVEL) -> Interval:
     """Mean over paired seeds of the per-seed ratio ``num[s] / den[s]``, with its Student-t interval.
 
     Parameters
