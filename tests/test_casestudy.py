@@ -232,3 +232,65 @@ def test_coherent_sampling_switch():
     def kept(r):
         return np.mean([len(set(x) & set(y)) for x, y in zip(r.selected, r.selected[1:])])
     assert kept(a) > kept(b)
+
+
+def test_per_seed_values_and_paired_ratios_of_the_summary(quick):
+    """per_seed holds each trial in seed order; claims.paired_ratios is recomputed from it independently."""
+    from netfeat.experiments.results import group_results
+    from netfeat.stats import paired_ratio
+
+    cfg, results, s = quick
+    for m, g in s.by_method.items():
+        trials = sorted(group_results(results, m, cfg.scenario.beta), key=lambda r: r.scenario.seed)
+        assert g.per_seed["seeds"] == [r.scenario.seed for r in trials] == sorted(g.per_seed["seeds"])
+        np.testing.assert_allclose(g.per_seed["final_psi"], [r.psi[-1] for r in trials], rtol=1e-15)
+        assert np.mean(g.per_seed["mean_theta"]) == pytest.approx(g.mean_theta, rel=1e-12)
+    pr = s.claims["paired_ratios"]
+    assert set(pr) == {"leverage/uniform", "greedy/uniform", "leverage/greedy"}
+    L, U = s.by_method["leverage"].per_seed, s.by_method["uniform"].per_seed
+    iv = paired_ratio(L["mean_psi"], U["mean_psi"])
+    got = pr["leverage/uniform"]["mean_psi"]
+    assert got["ratio"] == iv.mean and got["interval_95"] == [iv.low, iv.high] and got["seeds"] == cfg.seeds
+    assert RunSummary.from_json(s.to_json()).to_json() == s.to_json()
+
+
+def test_mean_track_length_against_a_scan_per_landmark():
+    from netfeat.experiments.results import mean_track_length
+
+    rng = np.random.default_rng(5)
+    trials = [[rng.choice(12, size=rng.integers(0, 5), replace=False) for _ in range(30)] for _ in range(3)]
+    lengths = []
+    for trial in trials:
+        on = np.zeros((len(trial), 12), dtype=bool)
+        for t, ids in enumerate(trial):
+            on[t, ids] = True
+        for f in range(12):
+            run = 0
+            for x in list(on[:, f]) + [False]:
+                if x:
+                    run += 1
+                elif run:
+                    lengths.append(run)
+                    run = 0
+    assert mean_track_length(trials) == pytest.approx(np.mean(lengths), rel=1e-14)
+    assert mean_track_length([[np.zeros(0, dtype=int)]]) is None
+
+
+def test_report_flags_groups_outside_their_nees_interval_and_states_interval_verdicts(quick):
+    from netfeat.experiments.report import _nees_flags, _paired_claims
+
+    _, _, s = quick
+    g = s.by_method["greedy"]
+    lo, hi = g.nees.interval_95
+    bad = dataclasses.replace(g, nees=dataclasses.replace(g.nees, final=lo * 0.5))
+    flagged = dataclasses.replace(s, by_method={**s.by_method, "greedy": bad})
+    text = "\n".join(_nees_flags(flagged))
+    assert "**greedy (beta = 1)**" in text and "below" in text
+    assert "greedy" not in "\n".join(_nees_flags(s)) or not lo <= g.nees.final <= hi
+    pr = {"leverage/uniform": {"mean_theta": {"ratio": 0.9, "interval_95": [0.85, 0.95], "seeds": 12,
+                                              "verdict": "supported"},
+                               "mean_psi": {"ratio": 1.0, "interval_95": [0.9, 1.1], "seeds": 12,
+                                            "verdict": "not shown"}}}
+    text = "\n".join(_paired_claims(pr))
+    assert "leverage/uniform = 0.900 [0.850, 0.950]: **supported**" in text
+    assert "leverage/uniform = 1.000 [0.900, 1.100]: **not shown**" in text
