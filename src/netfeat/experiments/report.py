@@ -268,7 +268,10 @@ def _report(config: RunConfig, summary: RunSummary, timing: dict, extras: dict) 
             + f" ({'monotone' if cmono['planned_spectral_increases_with_beta'] else 'not monotone'})."
         )
     lines.append("")
-    if "histogram_spread" in cl:
+    if len(bb) < 2:  # a trend needs two betas: say so rather than a vacuous "supported"
+        lines[-2:] = ["**Covariance falls as connectivity rises (Theorem 1) and the spread of pi_f narrows as "
+                      f"connectivity grows (Theorem 3).** **not tested**: this run has one beta ({', '.join(bb)}).", ""]
+    elif "histogram_spread" in cl:
         lines += _histogram_claim(cl["histogram_spread"], list(bb)) + [""]
     if "uniform_corollary" in cl:
         lines += _corollary_claim(cl["uniform_corollary"]) + [""]
