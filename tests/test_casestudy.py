@@ -123,7 +123,9 @@ def test_same_seed_identical_summary(tmp_path):
         assert (a.folder / f"{name}.pdf").stat().st_size > 1000
     report = (a.folder / "report.md").read_text()
     assert "estimation_error.png" in report and "supported" in report
-    assert len(list((a.folder / "trajectories").glob("*.txt"))) == 3 * cfg.scenario.robots
+    # every method's estimate beside its own truth, no shared truth file
+    assert len(list((a.folder / "trajectories").glob("*.txt"))) == 2 * len(cfg.methods) * cfg.scenario.robots
+    assert not list((a.folder / "trajectories").glob("truth_*"))
 
 
 def test_interrupted_run_leaves_nothing_complete(tmp_path, monkeypatch):
