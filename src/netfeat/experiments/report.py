@@ -313,7 +313,7 @@ def write_artifacts(folder: Path, study: CaseStudy) -> None:
     _figures(folder, config, results)
     extras = {"trajectories": _trajectories(folder, config, results), "scene": _scene_view(folder, config, results)}
     text = _report(config, study.summary, study.timing, extras) + "\n"
-    if "decentralized-leverage" in config.methods:  # issue 13: error against hops, bytes against N
+    if "decentralized-leverage" in config.methods:  # error against hops, bytes against N
         from .decentral import report_section
 
         bm = study.summary.by_method["decentralized-leverage"]
