@@ -40,7 +40,7 @@ def _bearing_noise_seen(method: str, monkeypatch, steps: int = 8) -> dict:
     orig = TeamFilter.update_bearing
     monkeypatch.setattr(TeamFilter, "update_bearing",
                         lambda self, r, l, J, z, s: (seen.append((r, l, J, z)), orig(self, r, l, J, z, s))[1])
-    loop = casestudy._Loop(sc)
+    loop = casestudy.TrialLoop(sc)
     out = {}
     for t in range(steps):
         _, ids = loop.select(loop.plan())

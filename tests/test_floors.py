@@ -148,12 +148,12 @@ def test_gain_of_equals_gains_bitwise(problem):
 
 def test_shifted_window_visibility_equals_full():
     """The case study's visibility, shifted from the last window, is exactly the full computation."""
-    from netfeat.experiments.casestudy import _Loop
+    from netfeat.experiments.casestudy import TrialLoop
     from netfeat.models.vision import visibility
     from netfeat.scenarios.paper import PaperScenario
 
     sc = PaperScenario(robots=4, horizon=6, steps=14, landmarks=80, method="uniform", seed=3)
-    loop = _Loop(sc)
+    loop = TrialLoop(sc)
     seen = 0
     for t in range(12):
         problem = loop.plan()

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from netfeat.experiments.casestudy import _Loop, simulate
+from netfeat.experiments.casestudy import TrialLoop, simulate
 from netfeat.experiments.nonlinear import time_estimators
 from netfeat.scenarios.paper import PaperScenario
 
@@ -23,7 +23,7 @@ JAC_ATOL = 1e-7
 
 
 def _run_both(sc: PaperScenario, steps: int):
-    loops = [_Loop(sc.replace(estimator=e)) for e in ("filter", "isam2")]
+    loops = [TrialLoop(sc.replace(estimator=e)) for e in ("filter", "isam2")]
     for lp in loops:
         lp.run_to(steps)
     return [lp.filter.estimate() for lp in loops], loops
@@ -110,7 +110,7 @@ def test_isam2_reaches_batch_lm_on_its_own_graph_at_the_default_noise(seed, robo
     """At the default process, initial and link noise, iSAM2's estimate minimises its own graph."""
     sc = PaperScenario(robots=robots, horizon=5, steps=20, landmarks=100, budget=5, world="nonlinear",
                        estimator="isam2", method="uniform", seed=seed, sigma_angle=sigma_angle)
-    lp = _Loop(sc)
+    lp = TrialLoop(sc)
     for t in (5, 10, 15, 20):
         lp.run_to(t)
         assert lp.filter._in_graph  # landmarks did enter
@@ -125,7 +125,7 @@ def test_shipped_gtsam_defaults_do_not_reach_lm():
     sc = PaperScenario(robots=3, horizon=5, steps=20, landmarks=100, budget=5, world="nonlinear", estimator="isam2",
                        method="uniform", seed=8, isam2_relinearize_threshold=0.1, isam2_relinearize_skip=10,
                        isam2_max_iterations=1)
-    lp = _Loop(sc)
+    lp = TrialLoop(sc)
     gaps = []
     for t in (5, 10, 15, 20):
         lp.run_to(t)
@@ -150,7 +150,7 @@ def test_landmarks_enter_from_the_corrected_estimate():
     """A pending track is tried at the estimate after this step's motion and links, not the prediction."""
     sc = PaperScenario(robots=3, horizon=5, steps=6, landmarks=80, budget=5, world="nonlinear", estimator="isam2",
                        method="uniform", seed=3)
-    lp = _Loop(sc)
+    lp = TrialLoop(sc)
     seen = []
     f = lp.filter
     original = f._initial_value

@@ -30,8 +30,6 @@ MAX_FUNCTION_LINES = 80
 #: Private names (one leading underscore) imported from another file, as ``importer: module.name``,
 #: that predate the rule.  Shrinking like :data:`LONG_FUNCTIONS`; the goal is an empty list.
 PRIVATE_IMPORTS: frozenset[str] = frozenset({
-    "netfeat.experiments.decentral: netfeat.experiments.casestudy._Loop",
-    "netfeat.experiments.nonlinear: netfeat.experiments.casestudy._Loop",
     "netfeat.experiments.sweep_config: netfeat.experiments.config._typed",
     "netfeat.experiments.sweep_table: netfeat.experiments.sweep_config._DEFAULTS",
     "netfeat.experiments.sweep_table: netfeat.experiments.sweep_config._FIELDS",

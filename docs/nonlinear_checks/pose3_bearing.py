@@ -32,7 +32,7 @@ def _run(sc: PaperScenario, steps: int, pose3: bool, dogleg: bool = False):
                        dogleg=dogleg)
         casestudy.make_estimator = make
     try:
-        lp = casestudy._Loop(sc)
+        lp = casestudy.TrialLoop(sc)
     finally:
         casestudy.make_estimator = original
     ms, nees = [], []

@@ -51,7 +51,7 @@ from ..scenarios.scene import DENSE_VISIBILITY_MAX
 from ..selection import SELECTORS, get_selector, select_accepts, selector_options
 from .results import TrialResult
 
-__all__ = ["TrialResult", "simulate", "selector_for", "problem_at", "time_one_step", "MIN_WEIGHT"]
+__all__ = ["TrialResult", "TrialLoop", "simulate", "selector_for", "problem_at", "time_one_step", "MIN_WEIGHT"]
 
 #: Links weaker than this (relative to alpha) carry no measurement: their noise standard
 #: deviation would exceed 1e6 times that of a unit link, so they add nothing but rounding.
@@ -73,8 +73,10 @@ def selector_for(sc: PaperScenario):
     return get_selector(sc.method, **({"measure": sc.greedy_measure} if takes_measure else {}))
 
 
-class _Loop:
-    """State of one running trial; :meth:`step` advances it by one time step."""
+class TrialLoop:
+    """State of one running trial of section VI's receding-horizon loop; :meth:`step` advances it by one
+    time step (:func:`simulate` runs it to the end; the benchmarks and the nonlinear checks drive it
+    step by step)."""
 
     def __init__(self, sc: PaperScenario):
         self.sc = sc
@@ -215,7 +217,7 @@ def simulate(sc: PaperScenario, planned_every: int = 0) -> TrialResult:
 def _simulate(sc: PaperScenario, planned_every: int) -> TrialResult:
     from ..measures import all_measures
 
-    loop = _Loop(sc)
+    loop = TrialLoop(sc)
     T, N = sc.steps, sc.robots
     truth = np.zeros((T + 1, N, 3))
     est = np.zeros((T + 1, N, 3))
@@ -281,7 +283,7 @@ def problem_at(sc: PaperScenario, time_step: int) -> Problem:
     if not 0 <= int(time_step) < sc.steps:
         raise ConfigError(f"The time step must be in [0, {sc.steps - 1}] (the scenario has {sc.steps} steps); got {time_step}.")
     with blas_threads(1):
-        loop = _Loop(sc)
+        loop = TrialLoop(sc)
         loop.run_to(int(time_step))
         return loop.plan(validate=True)
 
@@ -301,7 +303,7 @@ def time_one_step(method: str = "leverage", seed: int = 0, repeats: int = 5, war
 
 
 def _time_steps(sc: PaperScenario, repeats: int, warm_steps: int) -> dict[str, float]:
-    loop = _Loop(sc)
+    loop = TrialLoop(sc)
     loop.run_to(warm_steps)
     rows = []
     for _ in range(repeats):

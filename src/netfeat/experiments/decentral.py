@@ -20,11 +20,11 @@ import dataclasses
 from typing import Any, Sequence
 
 import numpy as np
-import scipy.stats
 
 from ..scenarios.paper import PaperScenario
 from ..scores import leverage_scores
 from ..selection.decentralized import central_message_cost, knowledge_from_problem, run_team
+from ..stats import mean_interval
 from .results import messages_summary
 
 __all__ = ["score_errors", "team_accuracy", "paired_ratios", "message_costs", "messages_summary", "report_lines",
@@ -38,23 +38,20 @@ DEFAULT_COMM_RANGE = 2.5
 
 
 def mean_ci(values: Sequence[float], level: float = 0.95) -> dict[str, float]:
-    """Mean and the Student-t confidence interval of the mean, ``{"mean", "lo", "hi", "n"}``."""
-    v = np.asarray(values, dtype=float)
-    m = float(v.mean())
-    if len(v) < 2:
-        return {"mean": m, "lo": m, "hi": m, "n": int(len(v))}
-    half = float(scipy.stats.t.ppf(0.5 + level / 2, len(v) - 1) * v.std(ddof=1) / np.sqrt(len(v)))
-    return {"mean": m, "lo": m - half, "hi": m + half, "n": int(len(v))}
+    """Mean and the Student-t interval of the mean (:func:`netfeat.stats.mean_interval`),
+    ``{"mean", "lo", "hi", "n"}``; ``lo = hi = nan`` below two values (the one rule of ``netfeat.stats``)."""
+    iv = mean_interval(list(values), level)
+    return {"mean": iv.mean, "lo": iv.low, "hi": iv.high, "n": iv.n}
 
 
 def _problems(sc: PaperScenario, times: Sequence[int]):
     """Planning problems of one trial (driven by ``sc.method``) at the given steps."""
     from .._linalg import blas_threads
-    from .casestudy import _Loop
+    from .casestudy import TrialLoop
 
     out = []
     with blas_threads(1):
-        loop = _Loop(sc)
+        loop = TrialLoop(sc)
         for t in sorted(times):
             loop.run_to(t)
             out.append(loop.plan(validate=False))

@@ -26,6 +26,7 @@ import numpy as np
 from scipy import stats
 
 from ..scenarios.paper import PaperScenario
+from ..stats import mean_interval, nees_interval
 from .casestudy import TrialResult
 
 __all__ = ["nonlinear_claims", "claims_markdown", "time_estimators", "anees_interval", "run_combinations"]
@@ -35,19 +36,16 @@ LEVEL = 0.95
 
 
 def anees_interval(dof: int, runs: int, level: float = LEVEL) -> tuple[float, float]:
-    """``level`` interval of the average NEES of ``runs`` independent consistent runs: chi2(runs dof) / runs."""
-    a = (1 - level) / 2
-    return float(stats.chi2.ppf(a, runs * dof) / runs), float(stats.chi2.ppf(1 - a, runs * dof) / runs)
+    """``level`` interval of the average NEES of ``runs`` independent consistent runs: chi2(runs dof) / runs
+    (:func:`netfeat.stats.nees_interval`)."""
+    return nees_interval(dof, runs, level)
 
 
 def _paired(diff: np.ndarray) -> dict[str, Any]:
-    """Mean of per-seed differences with its two-sided 95% t interval (None with one seed)."""
-    n = len(diff)
-    mean = float(diff.mean())
-    if n < 2:
-        return {"mean": mean, "ci_95": None, "seeds": n}
-    half = float(stats.t.ppf(0.5 + LEVEL / 2, n - 1) * diff.std(ddof=1) / np.sqrt(n))
-    return {"mean": mean, "ci_95": [mean - half, mean + half], "seeds": n}
+    """Mean of per-seed differences with its two-sided t interval (:func:`netfeat.stats.mean_interval`;
+    None below two seeds)."""
+    iv = mean_interval(np.asarray(diff, dtype=float).tolist(), LEVEL)
+    return {"mean": iv.mean, "ci_95": iv.json_interval(), "seeds": iv.n}
 
 
 def _label(sc: PaperScenario) -> str:
@@ -251,7 +249,7 @@ def time_estimators(steps: int | None = None, seed: int = 0, method: str = "leve
         (:meth:`~netfeat.estimation.isam2.TeamISAM2.graph_errors`, nonlinear world).
     """
     from .._linalg import blas_threads
-    from .casestudy import _Loop
+    from .casestudy import TrialLoop
 
     base = PaperScenario(method=method, seed=seed, world=world, **scenario)
     if steps is not None:
@@ -259,7 +257,7 @@ def time_estimators(steps: int | None = None, seed: int = 0, method: str = "leve
     out: dict[str, Any] = {"robots": base.robots, "horizon": base.horizon, "steps": base.steps, "world": world}
     with blas_threads(1):
         for est in ("filter", "isam2"):
-            loop = _Loop(base.replace(estimator=est))
+            loop = TrialLoop(base.replace(estimator=est))
             fused, whole = np.zeros(base.steps), np.zeros(base.steps)
             for t in range(base.steps):
                 t0 = time.perf_counter()
