@@ -74,7 +74,7 @@ def selector_for(sc: PaperScenario):
 
 
 class TrialLoop:
-    """State of one running trial of section VI's receding-horizon loop; :meth:`step` advances it by one
+    """State of one running trial of section VI's receding-horizon loop; ``step()`` advances it by one
     time step (:func:`simulate` runs it to the end; the benchmarks and the nonlinear checks drive it
     step by step)."""
 

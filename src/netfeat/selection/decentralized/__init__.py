@@ -132,7 +132,7 @@ class DecentralizedLeverage:
 
     def select(self, problem: Problem, budget: int | None = None, rng=None,
                keys: np.ndarray | None = None) -> DecentralizedSelection:
-        """Run one decentralized step; ``keys`` as in :meth:`LeverageSampler.select`."""
+        """Run one decentralized step; ``keys`` as in :class:`~netfeat.selection.sampling.LeverageSampler`'s ``select``."""
         budget = int(check_budget(budget, problem))  # type: ignore[arg-type]
         if keys is not None:
             keys = np.asarray(keys, dtype=float)
