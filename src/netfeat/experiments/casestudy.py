@@ -74,9 +74,9 @@ def selector_for(sc: PaperScenario):
 
 
 class TrialLoop:
-    """State of one running trial of section VI's receding-horizon loop; ``step()`` advances it by one
-    time step (:func:`simulate` runs it to the end; the benchmarks and the nonlinear checks drive it
-    step by step)."""
+    """State of one running trial of section VI's receding-horizon loop: ``plan()``, ``select()`` and
+    ``advance()`` make one time step, ``run_to(t)`` runs steps up to a time (:func:`simulate` runs it to
+    the end; the benchmarks and the nonlinear checks drive it step by step)."""
 
     def __init__(self, sc: PaperScenario):
         self.sc = sc
