@@ -37,6 +37,7 @@ from ..models.stereo import (POSE_DIM, stereo_blocks, stereo_factors, stereo_jac
                              stereo_visible, triangulate)
 from ..problem import Problem
 from ..selection import LazyGreedy
+from ..selection.sampling import race_keys
 from .stereo_estimator import MOTION_SIGMAS, StereoISAM2
 
 __all__ = ["METHODS", "IMAGE_SIZE", "MIN_DEPTH", "MIN_DISPARITY", "StreamRun", "StreamPlanner", "run_stream",
@@ -222,9 +223,7 @@ class StreamRun:
 
 def _race(p: np.ndarray, keys: np.ndarray, k: int) -> np.ndarray:
     """The ``k`` smallest ``keys / p`` (p > 0): the samplers' exponential race (``LeverageSampler(keys=)``)."""
-    with np.errstate(divide="ignore"):
-        race = np.where(p > 0, keys / np.where(p > 0, p, 1.0), np.inf)
-    return np.argsort(race, kind="stable")[:k]
+    return np.argsort(race_keys(p, keys), kind="stable")[:k]
 
 
 def choose(method: str, factors, prior: np.ndarray, k: int, keys: np.ndarray) -> np.ndarray:

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
+from .config import read_toml
 from .stereo import METHODS
 
 #: Outputs of a study inside ``--out``.
@@ -44,13 +45,7 @@ def settings(a: argparse.Namespace) -> dict[str, Any]:
     """The study's settings: defaults, then the ``[stereo]`` table of ``--config``, then the flags."""
     out = dict(DEFAULTS)
     if a.config is not None:
-        import tomllib
-
-        try:
-            with open(a.config, "rb") as fh:
-                table = tomllib.load(fh).get("stereo", {})
-        except (OSError, tomllib.TOMLDecodeError) as exc:
-            raise ConfigError(f"Cannot read --config '{a.config}': {exc}") from None
+        table = read_toml(a.config, "--config").get("stereo", {})
         unknown = sorted(set(table) - set(DEFAULTS))
         if unknown:
             raise ConfigError(f"'{a.config}' [stereo]: unknown key {unknown[0]!r}; known: {', '.join(DEFAULTS)}.")

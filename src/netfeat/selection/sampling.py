@@ -10,11 +10,26 @@ from ..problem import Problem
 from ..scores import SOLVERS, leverage_scores
 from .base import Selection, _Timer, check_budget
 
-__all__ = ["LeverageSampler", "UniformSampler", "draw_distinct"]
+__all__ = ["race_keys", "LeverageSampler", "UniformSampler", "draw_distinct"]
 
 #: Draws made per vectorised batch in budget mode; any value gives the same picks
 #: for a given seed because batches are consumed in order.
 _CHUNK = 64
+
+
+def race_keys(p: np.ndarray, keys: np.ndarray) -> np.ndarray:
+    """The exponential race's values ``key_f / p_f``, ``inf`` where ``p_f = 0``; the features with the
+    ``k`` smallest values (a stable sort) are the race's ``k`` picks.
+
+    Parameters
+    ----------
+    p : (m,) float array
+        Sampling probabilities (or any non-negative weights).
+    keys : (m,) float array
+        Positive Exp(1) keys, one per candidate.
+    """
+    with np.errstate(divide="ignore"):
+        return np.where(p > 0, keys / np.where(p > 0, p, 1.0), np.inf)
 
 
 def draw_distinct(p: np.ndarray, rng: np.random.Generator, budget: int | None, draws: int | None):
@@ -94,8 +109,7 @@ class _Sampler:
         with _Timer() as t:
             p, scores = self._probabilities(problem)
             if keys is not None:
-                with np.errstate(divide="ignore"):
-                    race = np.where(p > 0, keys / np.where(p > 0, p, 1.0), np.inf)
+                race = race_keys(p, keys)
                 order = np.argsort(race, kind="stable")[:budget]
                 if not np.all(np.isfinite(race[order])):
                     raise InputError(f"Cannot pick {budget} distinct features: too few have non-zero probability.")

@@ -16,6 +16,7 @@ from ...errors import InputError
 from ...models.motion import motion_information
 from ...models.network import network_information
 from .knowledge import RobotKnowledge, decode_feature, pack_upper, unpack_upper, decode_block, encode_block
+from ..sampling import race_keys
 from .tree import TreeMember
 
 
@@ -311,8 +312,7 @@ class Robot(TreeMember):
         p = np.maximum(self.r, 0.0)
         if keys is None:
             keys = rng.exponential(size=len(p))
-        with np.errstate(divide="ignore"):
-            self.race = np.where(p > 0, keys / np.where(p > 0, p, 1.0), np.inf)
+        self.race = race_keys(p, keys)
 
     def pick_below(self) -> None:
         """The own candidates at or below the team's threshold ``(race, position)`` (lexicographic)."""
@@ -333,9 +333,7 @@ class Robot(TreeMember):
             self.picks = np.zeros(0, dtype=np.int64)
             return
         if keys is not None:
-            with np.errstate(divide="ignore"):
-                race = np.where(p > 0, keys / np.where(p > 0, p, 1.0), np.inf)
-            order = np.argsort(race, kind="stable")[:take]
+            order = np.argsort(race_keys(p, keys), kind="stable")[:take]
         else:
             from ..sampling import draw_distinct
 
