@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 import sys
 from pathlib import Path
 
@@ -37,6 +38,9 @@ nitpicky = True
 
 # API reference from the numpydoc docstrings.
 autosummary_generate = True
+# The generated pages are rebuilt on every build (never committed): a module that moved or went away
+# must not leave a stale page behind that fails the build.
+shutil.rmtree(DOCS / "generated", ignore_errors=True)
 # Each object is documented once, in the module that defines it; ``reexports`` links the names
 # users import (``netfeat.Problem``) to it.
 autosummary_imported_members = False

@@ -12,7 +12,7 @@ import pytest
 
 from netfeat.cli import main
 from netfeat.errors import ConfigError, InputError
-from netfeat.experiments.casestudy import problem_at, simulate
+from netfeat.simulation import problem_at, simulate
 from netfeat.experiments.config import RunConfig, config_from_dict, dump_config, load_config
 from netfeat.experiments.results import SCHEMA_VERSION, RunSummary, nees_interval
 from netfeat.experiments.run import run_case_study, run_trials, summarize, write_run

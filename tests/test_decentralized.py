@@ -393,7 +393,7 @@ def test_registry_and_cli_json_messages(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_case_study_runs_decentralized_with_finite_range():
-    from netfeat.experiments.casestudy import simulate
+    from netfeat.simulation import simulate
     from netfeat.scenarios.paper import PaperScenario
 
     sc = PaperScenario(robots=4, horizon=4, steps=4, landmarks=80, budget=4, method="decentralized-leverage",
@@ -470,7 +470,7 @@ def test_run_summary_has_the_trials_messages_and_the_report_its_figure(tmp_path)
     assert "messages" not in d["by_method"]["leverage"] and "messages" not in d["by_beta"]["1"]
     got = d["by_method"]["decentralized-leverage"]["messages"]
     # independently: the same two trials simulated by hand, every step's counts averaged
-    from netfeat.experiments.casestudy import simulate
+    from netfeat.simulation import simulate
 
     steps = [s for k in range(2) for s in simulate(sc.replace(method="decentralized-leverage", beta=1.0,
                                                                seed=sc.seed + k)).messages]
@@ -499,7 +499,7 @@ def test_example_decentral_config_loads():
 
 def test_case_study_passes_the_trial_seed_to_the_decentralized_selector(monkeypatch):
     """The selector holds its draws for the run: every step's ``rng`` is the trial seed itself."""
-    from netfeat.experiments.casestudy import simulate
+    from netfeat.simulation import simulate
 
     assert DecentralizedLeverage.holds_draws_for_run is True
     seen = []
@@ -659,7 +659,7 @@ def test_candidates_with_zero_survival_probability_are_never_picked_and_scores_m
 
 @pytest.mark.slow
 def test_case_study_at_70_robots_runs_decentralized_on_its_sparse_problems():
-    from netfeat.experiments.casestudy import simulate
+    from netfeat.simulation import simulate
 
     sc = PaperScenario(robots=70, horizon=9, steps=2, method="decentralized-leverage", comm_range=2.5, hops=2)
     assert 3 * sc.robots * (sc.horizon + 1) >= 2000  # the planner's problems are sparse

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from netfeat.estimation import TeamFilter
-from netfeat.experiments import casestudy
-from netfeat.experiments.draws import bearing_noise, keyed_rng, link_noise, process_noise, selection_rng
+from netfeat.simulation import loop as casestudy
+from netfeat.simulation.draws import bearing_noise, keyed_rng, link_noise, process_noise, selection_rng
 from netfeat.scenarios.paper import PaperScenario
 
 

@@ -10,7 +10,7 @@ import pytest
 from netfeat.estimation import TeamFilter
 from netfeat.estimation.filter import DEPTH_RTOL
 from netfeat.estimation.measurements import PARALLAX_SIGMAS, bearing
-from netfeat.experiments.casestudy import simulate
+from netfeat.simulation import simulate
 from netfeat.scenarios.paper import PaperScenario
 
 SIGMA = 0.01

@@ -148,7 +148,7 @@ def test_gain_of_equals_gains_bitwise(problem):
 
 def test_shifted_window_visibility_equals_full():
     """The case study's visibility, shifted from the last window, is exactly the full computation."""
-    from netfeat.experiments.casestudy import TrialLoop
+    from netfeat.simulation import TrialLoop
     from netfeat.models.vision import visibility
     from netfeat.scenarios.paper import PaperScenario
 

@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from netfeat.experiments.casestudy import TrialLoop, simulate
-from netfeat.experiments.nonlinear import time_estimators
+from netfeat.simulation import TrialLoop, simulate
+from netfeat.simulation import time_estimators
 from netfeat.scenarios.paper import PaperScenario
 
 gtsam = pytest.importorskip("gtsam")

@@ -19,9 +19,9 @@ from netfeat.estimation.measurements import (
     tangent_basis,
     triangulate,
 )
-from netfeat.experiments.casestudy import simulate
+from netfeat.simulation import simulate
 from netfeat.experiments.nonlinear import anees_interval, claims_markdown, nonlinear_claims
-from netfeat.experiments.world import nonlinear_bearings
+from netfeat.simulation.world import nonlinear_bearings
 from netfeat.models.geometry import rotation_zyx
 from netfeat.scenarios.paper import PaperScenario
 

@@ -152,7 +152,8 @@ def test_no_import_circle_counting_function_level_imports():
 
 
 def test_layers_import_only_downwards():
-    """Numerics never import the experiments, plotting, the CLI or the benchmark."""
+    """Numerics (the simulation included) never import the experiments, plotting, the CLI or the
+    benchmark; the benchmark never imports the experiments."""
     upper = ("netfeat.experiments", "netfeat.plotting", "netfeat.cli", "netfeat.bench")
     for p in PACKAGE.rglob("*.py"):
         name = _module_name(p)
@@ -162,6 +163,10 @@ def test_layers_import_only_downwards():
         assert not bad, f"{name} imports {bad}"
     for p in (PACKAGE / "plotting").rglob("*.py"):
         bad = sorted(m for m in _imports(p) if m.startswith(upper[:1] + upper[2:]))
+        assert not bad, f"{_module_name(p)} imports {bad}"
+    # The benchmarks time the loop through netfeat.simulation, never through the experiments layer.
+    for p in (PACKAGE / "bench").rglob("*.py"):
+        bad = sorted(m for m in _imports(p) if m.startswith("netfeat.experiments"))
         assert not bad, f"{_module_name(p)} imports {bad}"
 
 

@@ -20,7 +20,7 @@ import pytest
 import tomli_w
 
 from netfeat.errors import ConfigError, InputError
-from netfeat.experiments.casestudy import simulate
+from netfeat.simulation import simulate
 from netfeat.experiments.sweep import (
     METRICS, PI_BINS, RESULTS_FILE, ResultsTable, sweep, sweep_from_dict, trial_id, trial_metrics,
 )

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from netfeat.errors import InputError
-from netfeat.experiments.trajectories import (
+from netfeat.simulation.trajectories import (
     position_rmse,
     trajectory_filename,
     write_team_trajectories,

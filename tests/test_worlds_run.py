@@ -106,7 +106,7 @@ def test_timing_and_report_section(studies):
 @pytest.mark.slow
 def test_bench_estimators_section(monkeypatch):
     import netfeat.estimation.gtsam_support as isam2
-    import netfeat.experiments.nonlinear as nl
+    import netfeat.simulation.timing as nl
     from netfeat.bench import SECTIONS
     from netfeat.bench.estimators import ISAM2_AIM, estimators_section
 

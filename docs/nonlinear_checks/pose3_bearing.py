@@ -19,7 +19,7 @@ import numpy as np
 from netfeat._linalg import blas_threads
 from netfeat.estimation.isam2 import TeamISAM2
 from netfeat.estimation.isam2_pose3 import TeamISAM2Pose3
-from netfeat.experiments import casestudy
+from netfeat.simulation import loop as casestudy
 from netfeat.scenarios.paper import PaperScenario
 
 def _run(sc: PaperScenario, steps: int, pose3: bool, dogleg: bool = False):

@@ -5,7 +5,7 @@ It times, on seeded random scenes (median of several repeats, ``time.perf_counte
 building every ``H^f`` (a, :func:`~netfeat.models.vision.feature_information`), all leverage
 scores (b), leverage selection in budget mode (c), greedy log det (d), lazy greedy log det (e),
 greedy trace of the inverse (f), and one whole step of the case-study loop (g,
-``netfeat.experiments.casestudy.time_one_step``); the ``estimators`` section (:mod:`.estimators`)
+``netfeat.simulation.timing.time_one_step``); the ``estimators`` section (:mod:`.estimators`)
 times GTSAM's iSAM2 against the filter, ms per step, beside its 3x aim;
 
 at the sizes of :data:`netfeat.bench.targets.TARGETS`: *paper* (N = 10 robots, M = 20, n = 630) with 62 and 2,500 candidates,

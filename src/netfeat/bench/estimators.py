@@ -1,6 +1,6 @@
 """The ``estimators`` section of ``netfeat bench``: iSAM2 against the filter, ms per step at the paper's size.
 
-:func:`estimators_section` runs :func:`netfeat.experiments.nonlinear.time_estimators` (one leverage
+:func:`estimators_section` runs :func:`netfeat.simulation.timing.time_estimators` (one leverage
 trial per estimator, same scenario and seed, N = 10, M = 20, the default 265 landmarks) for a few
 steps in the linear and the nonlinear world, and prints both estimators' ms per step (the
 estimator's share: fusion, motion step and team marginal) beside the aim of :data:`ISAM2_AIM`.
@@ -28,7 +28,7 @@ ESTIMATOR_STEPS = (6, 40)
 def estimators_section(quick: bool, seed: int) -> dict[str, Any]:
     """``{world: time_estimators(...) + {"aim", "meets_aim"}}``, or ``{"skipped": why}`` without gtsam."""
     from ..estimation.gtsam_support import gtsam_available
-    from ..experiments.nonlinear import time_estimators
+    from ..simulation.timing import time_estimators
 
     say("estimators (paper size N = 10, M = 20; leverage, seed %d): ms per step of the estimator, isam2 vs filter" % seed)
     if not gtsam_available():

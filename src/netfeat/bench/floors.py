@@ -85,7 +85,7 @@ def floor_ratios(seed: int = 0, repeats: int = 7, say: Callable[[str], None] | N
     from .. import kernels
     from .._linalg import blas_threads
     from .scenes import bench_scene
-    from ..experiments.casestudy import time_one_step
+    from ..simulation.timing import time_one_step
     from ..scores import leverage_scores
     from ..selection import get_selector
 

@@ -258,7 +258,7 @@ def _speedups(t_naive: dict[str, float], t_fast: dict[str, float], ok: bool, m_s
 
 
 def casestudy_section(rows: Rows, quick: bool, seed: int) -> dict[str, Any]:
-    from ..experiments.casestudy import time_one_step
+    from ..simulation.timing import time_one_step
 
     out: dict[str, Any] = {}
     for method in ("leverage", "uniform", "greedy"):

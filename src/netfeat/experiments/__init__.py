@@ -2,9 +2,10 @@
 
 Nothing here is loaded by ``import netfeat``.  Compute and write are separate steps:
 
-* :mod:`.results`: :class:`~.results.TrialResult`, the one reducer, :class:`~.results.RunSummary`
-  (the ``summary.json`` schema) and :class:`~.results.CaseStudy`;
-* :mod:`.casestudy`: one trial (:func:`~.casestudy.simulate`); :mod:`.config`: run configs;
+* :mod:`.results`: the one reducer of trials, :class:`~.results.RunSummary` (the ``summary.json``
+  schema) and :class:`~.results.CaseStudy`; the trials themselves come from :mod:`netfeat.simulation`
+  (:func:`~netfeat.simulation.trial.simulate`);
+* :mod:`.config`: run configs;
 * :mod:`.run`: :func:`~.run.run_case_study` computes, :func:`~.run.write_run` writes;
   :mod:`.report` draws and writes the report of a computed run;
 * :mod:`.executor`: the local process pool and Dask;

@@ -21,7 +21,8 @@ import numpy as np
 
 from ..stats import paired_ratio, ratio_verdict
 from .config import RunConfig
-from .results import GroupSummary, PooledNees, TrialResult, group_results
+from ..simulation.results import TrialResult
+from .results import GroupSummary, PooledNees, group_results
 
 __all__ = ["claims_of", "paired_ratios", "against_paper", "corollary", "corollary_verdict", "ratio_interval",
            "PAIRS", "PAIRED_METRICS", "PAPER_STD_TOLERANCE"]

@@ -84,7 +84,7 @@ def add_export_arguments(p: argparse.ArgumentParser) -> None:
 def export_command(a: argparse.Namespace) -> int:
     from .._outputs import check_output_file
     from ..io import save_problem
-    from .casestudy import problem_at
+    from ..simulation.trial import problem_at
     from .config import load_config
 
     check_output_file(a.output, "-o")

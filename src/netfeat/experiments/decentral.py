@@ -47,7 +47,7 @@ def mean_ci(values: Sequence[float], level: float = 0.95) -> dict[str, float]:
 def _problems(sc: PaperScenario, times: Sequence[int]):
     """Planning problems of one trial (driven by ``sc.method``) at the given steps."""
     from .._linalg import blas_threads
-    from .casestudy import TrialLoop
+    from ..simulation.loop import TrialLoop
 
     out = []
     with blas_threads(1):
@@ -93,7 +93,7 @@ def score_errors(scenario: PaperScenario, seeds: Sequence[int], times: Sequence[
 
 
 def _trial(sc: PaperScenario) -> dict[str, Any]:
-    from .casestudy import simulate
+    from ..simulation.trial import simulate
 
     res = simulate(sc)
     return {"method": sc.method, "seed": sc.seed, "mean_theta": float(np.mean(res.theta)),

@@ -1,15 +1,13 @@
 """The paper's claims re-checked in the nonlinear world and with iSAM2.
 
-Three pieces for the run report, ``summary.json`` and ``netfeat bench``:
+Two pieces for the run report, ``summary.json`` and ``netfeat bench``:
 
-* :func:`nonlinear_claims` (pure): from the :class:`~netfeat.experiments.casestudy.TrialResult`
+* :func:`nonlinear_claims` (pure): from the :class:`~netfeat.simulation.results.TrialResult`
   list of one or more runs, per ``(world, estimator)``: leverage and greedy against uniform on
   theta and psi (paired by seed, 95% t intervals of the difference), covariance against beta,
   and consistency as ANEES with its chi-square interval (how optimistic the estimator is);
 * :func:`claims_markdown`: the report section's markdown lines, the worlds and estimators side
   by side for the same seeds;
-* :func:`time_estimators`: milliseconds per loop step of the filter and of iSAM2 at a given
-  size (the paper's by default).
 
 ``python -m netfeat.experiments.nonlinear --seeds 3 --json out.json`` runs every
 ``(world, estimator)`` combination and prints the section.
@@ -27,9 +25,9 @@ from scipy import stats
 
 from ..scenarios.paper import PaperScenario
 from ..stats import mean_interval, nees_interval
-from .casestudy import TrialResult
+from ..simulation.results import TrialResult
 
-__all__ = ["nonlinear_claims", "claims_markdown", "time_estimators", "anees_interval", "run_combinations"]
+__all__ = ["nonlinear_claims", "claims_markdown", "anees_interval", "run_combinations"]
 
 #: Two-sided level of every interval in this section.
 LEVEL = 0.95
@@ -228,66 +226,13 @@ def claims_markdown(claims: dict[str, Any]) -> list[str]:
     return lines
 
 
-def time_estimators(steps: int | None = None, seed: int = 0, method: str = "leverage", world: str = "linear",
-                    warm: int = 0, check_lm: bool = False, **scenario) -> dict[str, Any]:
-    """Milliseconds per loop step of the filter and of iSAM2 in one trial each, same scenario.
-
-    The estimator's share of a step is the bearing/relative fusion, the motion step and the
-    team marginal (what ``TrialResult.filter_seconds`` counts).  Runs the whole trial (``steps``,
-    the scenario's by default), because iSAM2's graph grows with time; the first ``warm`` steps
-    are left out of the statistics (warm-up).  iSAM2 runs with the scenario's iteration settings
-    (converged by default, see :class:`~netfeat.estimation.isam2.TeamISAM2`).
-
-    Returns
-    -------
-    dict
-        ``{"filter_ms", "isam2_ms"}`` (mean per step), ``"filter_ms_median"``,
-        ``"isam2_ms_median"``, ``"*_ms_last_quarter"``, ``"ratio"`` (isam2 / filter, means),
-        ``"step_ms"`` (the whole loop step of the filter run, for scale),
-        ``"isam2_iterations_mean"`` (``ISAM2.update`` calls per step) and the scenario size;
-        with ``check_lm``, ``"isam2_graph_error"`` and ``"lm_graph_error"`` at the last step
-        (:meth:`~netfeat.estimation.isam2.TeamISAM2.graph_errors`, nonlinear world).
-    """
-    from .._linalg import blas_threads
-    from .casestudy import TrialLoop
-
-    base = PaperScenario(method=method, seed=seed, world=world, **scenario)
-    if steps is not None:
-        base = base.replace(steps=steps)
-    out: dict[str, Any] = {"robots": base.robots, "horizon": base.horizon, "steps": base.steps, "world": world}
-    with blas_threads(1):
-        for est in ("filter", "isam2"):
-            loop = TrialLoop(base.replace(estimator=est))
-            fused, whole = np.zeros(base.steps), np.zeros(base.steps)
-            for t in range(base.steps):
-                t0 = time.perf_counter()
-                _, ids = loop.select(loop.plan())
-                t1 = time.perf_counter()
-                loop.advance(ids)
-                loop.filter.estimate()
-                t2 = time.perf_counter()
-                fused[t], whole[t] = t2 - t1, t2 - t0
-            ms = fused[warm:] * 1e3
-            out[f"{est}_ms"] = float(ms.mean())
-            out[f"{est}_ms_median"] = float(np.median(ms))
-            out[f"{est}_ms_last_quarter"] = float(ms[3 * len(ms) // 4:].mean())
-            if est == "filter":
-                out["step_ms"] = float(whole[warm:].mean() * 1e3)
-            else:
-                out["isam2_iterations_mean"] = float(np.mean(loop.filter.iterations[1 + warm:]))
-                if check_lm and world == "nonlinear":
-                    out["isam2_graph_error"], out["lm_graph_error"] = loop.filter.graph_errors()
-    out["ratio"] = out["isam2_ms"] / out["filter_ms"]
-    return out
-
-
 def run_combinations(base: PaperScenario, seeds: int, methods=("leverage", "greedy", "uniform"),
                      combos=(("linear", "filter"), ("nonlinear", "filter"), ("nonlinear", "isam2")),
                      betas: tuple[float, ...] = (), workers: int = 1) -> list[TrialResult]:
     """Every method x seed (and the leverage trials at ``betas``) for each ``(world, estimator)``."""
     from concurrent.futures import ProcessPoolExecutor
 
-    from .casestudy import simulate
+    from ..simulation.trial import simulate
 
     trials = []
     for w, e in combos:
@@ -328,6 +273,8 @@ def _main(argv: list[str] | None = None) -> None:  # pragma: no cover - a measur
     print("\n".join(claims_markdown(claims)))
     out = {"claims": claims, "elapsed_seconds": time.perf_counter() - t0, "scenario": base.to_dict()}
     if a.time:
+        from ..simulation.timing import time_estimators
+
         out["time_estimators"] = {w: time_estimators(**{**kw, "world": w}) for w in ("linear", "nonlinear")}
         print(json.dumps(out["time_estimators"], indent=2))
     if a.json:

@@ -10,7 +10,8 @@ import numpy as np
 from ..data import paper_histograms
 from ..plotting import figures as F
 from .config import RunConfig
-from .results import CaseStudy, RunSummary, TrialResult, group_results
+from ..simulation.results import TrialResult
+from .results import CaseStudy, RunSummary, group_results
 
 __all__ = ["write_artifacts", "FIGURES"]
 
@@ -57,7 +58,7 @@ def _figures(folder: Path, config: RunConfig, results: list[TrialResult]) -> Non
 
 
 def _trajectories(folder: Path, config: RunConfig, results: list[TrialResult]) -> dict[str, Any]:
-    from .trajectories import write_team_trajectories
+    from ..simulation.trajectories import write_team_trajectories
 
     beta0 = float(config.scenario.beta)
     seed = config.scenario.seed
@@ -74,7 +75,7 @@ def _scene_view(folder: Path, config: RunConfig, results: list[TrialResult]) -> 
     """3-D view of the planning step in the middle of the first leverage trial."""
     from ..plotting.scene3d import scene_html, scene_png
     from ..scores import leverage_scores
-    from .casestudy import problem_at, selector_for
+    from ..simulation import problem_at, selector_for
 
     beta0 = float(config.scenario.beta)
     sc = config.scenario.replace(method="leverage", beta=beta0)

@@ -4,7 +4,8 @@ Everything that turns simulated trials into numbers lives here, so that ``netfea
 (:mod:`.run`, :mod:`.report`) and ``netfeat sweep`` (:mod:`~netfeat.experiments.sweep`, :mod:`.sweep_report`)
 compute their metrics the same way:
 
-* :class:`TrialResult`: everything one trial records, per time step;
+* :class:`~netfeat.simulation.results.TrialResult` (from :mod:`netfeat.simulation`): everything one
+  trial records, per time step;
 * :func:`reduce_trials`: the one reducer, from a group of trials (one method at one beta, over
   seeds) to its scalar metrics; on a single trial it gives a sweep row's metrics
   (:func:`trial_metrics`);
@@ -54,11 +55,11 @@ import numpy as np
 
 from .._aggregate import messages_summary
 from ..stats import nees_interval
-from ..scenarios.paper import PaperScenario
+from ..simulation.results import TrialResult
 from .config import RunConfig
 
 __all__ = [
-    "TrialResult", "CaseStudy", "group_results", "reduce_trials", "trial_metrics", "nees_interval", "GroupSummary",
+    "CaseStudy", "group_results", "reduce_trials", "trial_metrics", "nees_interval", "GroupSummary",
     "NeesSummary", "HistogramSummary", "PooledNees", "RunSummary", "summarize_groups", "pooled_nees",
     "messages_summary", "mean_track_length", "per_seed", "PER_SEED_METRICS", "METRICS", "TIMING_METRICS",
     "SCHEMA_VERSION",
@@ -75,53 +76,6 @@ METRICS = (
 )
 #: Timing metrics: they vary from run to run and machine to machine.
 TIMING_METRICS = ("selection_ms",)
-
-
-@dataclass
-class TrialResult:
-    """Everything one trial records, indexed by time step ``0..steps``.
-
-    Attributes
-    ----------
-    scenario : PaperScenario
-    truth, estimate : (T+1, N, 3) float arrays
-        True positions ``x_t`` and estimates ``mu_t``.
-    theta : (T+1,) float array
-        Localization error ``||x_t - mu_t||`` (eq. estimation_error).
-    psi : (T+1,) float array
-        Covariance ratio ``lambda_max(Sigma_t) / lambda_min(I_N (x) Lambda)`` (eq. estimation_covariance_ratio).
-    spectral : (T+1,) float array
-        ``rho_lambda(H_t) = lambda_max(Sigma_t)`` of the filter.
-    nees : (T+1,) float array
-        ``(x_t - mu_t)^T Sigma_t^-1 (x_t - mu_t)``, chi-square with 3N dof when consistent.
-    selection_seconds, build_seconds, filter_seconds : (T,) float arrays
-        Time of the selection, of building the problem, and of the filter update, per step.
-    candidates : (T,) int array
-        Number of candidate features per step.
-    selected : list of (k,) int arrays
-        Landmark ids selected at each step.
-    pi : list of (m,) float arrays
-        ``pi_f = r_f / n`` of every candidate at each step (leverage runs only, else empty).
-    planned : dict[str, (T,) float array]
-        Measures of the planned window ``H(Phi_t)`` at the steps listed in ``planned_steps``.
-    """
-
-    scenario: PaperScenario
-    truth: np.ndarray
-    estimate: np.ndarray
-    theta: np.ndarray
-    psi: np.ndarray
-    spectral: np.ndarray
-    nees: np.ndarray
-    selection_seconds: np.ndarray
-    build_seconds: np.ndarray
-    filter_seconds: np.ndarray
-    candidates: np.ndarray
-    selected: list = field(default_factory=list)
-    pi: list = field(default_factory=list)
-    planned_steps: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
-    planned: dict = field(default_factory=dict)
-    messages: list = field(default_factory=list)  # per step, for selectors that report them (decentralized)
 
 
 def group_results(results: Sequence[TrialResult], method: str, beta: float) -> list[TrialResult]:
@@ -219,7 +173,7 @@ def trial_metrics(result: TrialResult) -> dict[str, Any]:
     Parameters
     ----------
     result : TrialResult
-        From :func:`~netfeat.experiments.casestudy.simulate`.
+        From :func:`~netfeat.simulation.trial.simulate`.
 
     Returns
     -------

@@ -35,11 +35,12 @@ import numpy as np
 
 from .._version import __version__
 from ..errors import ConfigError, InputError
-from .casestudy import simulate
+from ..simulation.trial import simulate
 from .claims import against_paper, claims_of, corollary
 from .config import RunConfig, dump_config
 from .executor import run_local
-from .results import CaseStudy, RunSummary, TrialResult, group_results, pooled_nees, summarize_groups
+from ..simulation.results import TrialResult
+from .results import CaseStudy, RunSummary, group_results, pooled_nees, summarize_groups
 
 __all__ = ["run_trials", "summarize", "worlds_claims", "estimator_timing", "write_run", "run_case_study",
            "new_run_folder", "CaseStudy", "RunOutput", "check_budget_fits", "stale_partials"]
@@ -218,7 +219,7 @@ def check_plan_fits(config: RunConfig) -> None:
 
 def check_budget_fits(config: RunConfig) -> None:
     """Refuse a budget larger than the candidates of the first planning step."""
-    from .casestudy import problem_at
+    from ..simulation.trial import problem_at
 
     sc = config.scenario
     m = problem_at(sc.replace(method="uniform"), 0).m

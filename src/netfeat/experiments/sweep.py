@@ -12,7 +12,7 @@ process.  With a ``client`` (a ``dask.distributed.Client``) or a ``scheduler`` a
 same trials go to that cluster through ``Client.submit`` and ``as_completed``; Dask is imported
 only then (``pip install 'netfeat[distributed]'``), and its workers need the same netfeat
 installed.  Everywhere each trial runs BLAS on one thread.  A trial computes the same metrics wherever it runs (tested: local
-pool, Dask, and a lone :func:`~netfeat.experiments.casestudy.simulate`).
+pool, Dask, and a lone :func:`~netfeat.simulation.trial.simulate`).
 
 A trial that raises is recorded as failed with its message and the sweep goes on; a worker
 process that dies fails the trials it was running (a local pool that breaks fails the rest of
@@ -59,7 +59,7 @@ def run_trial(params: dict[str, Any] | PaperScenario) -> dict[str, Any]:
         metrics of :func:`trial_metrics` (absent when failed), ``netfeat_version`` of the process
         that ran it and ``elapsed_seconds``.
     """
-    from .casestudy import simulate
+    from ..simulation.trial import simulate
 
     t0 = time.perf_counter()
     try:
@@ -271,7 +271,7 @@ def _check_budgets(pending: list[PaperScenario]) -> None:
     """Refuse, as ``netfeat run`` does, a budget above the candidates of a trial's first planning
     step; checked once per grid point at the first pending seed, as ``run`` checks its first seed
     (method, beta and the sampling flags do not change the candidates)."""
-    from .casestudy import problem_at
+    from ..simulation.trial import problem_at
 
     seen: dict[str, int] = {}
     for sc in pending:

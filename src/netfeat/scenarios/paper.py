@@ -110,7 +110,7 @@ class PaperScenario:
         evaluations; True.  False runs the plain greedy loop.
     coherent_sampling : bool
         Samplers keep one random key per landmark over the run, so that their picks are
-        coherent in time (see :mod:`netfeat.experiments.casestudy`); True.
+        coherent in time (see :mod:`netfeat.simulation.loop`); True.
     comm_range : float
         Communication range: robots link (and measure each other) only while closer than this,
         at each planned step (inf: every pair, the paper's setup).

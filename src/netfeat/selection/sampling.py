@@ -95,7 +95,7 @@ class _Sampler:
         is distributed exactly like drawing with replacement until ``budget`` distinct features
         are held (both are successive sampling without replacement, in the same order).  Holding
         the keys of the same landmarks fixed from one planning step to the next keeps the samples
-        coherent over time; the case study uses this (see :mod:`netfeat.experiments.casestudy`).
+        coherent over time; the case study uses this (see :mod:`netfeat.simulation.loop`).
         """
         budget = check_budget(budget, problem, allow_none=self.draws is not None)
         gen = check_random_state(rng)

@@ -1,6 +1,6 @@
 """The case study of section VI: a receding-horizon simulation with a real estimator.
 
-At each step ``t`` (:func:`simulate`):
+At each step ``t`` (:class:`TrialLoop`; :func:`~netfeat.simulation.trial.simulate` runs a whole trial):
 
 1. plan the window ``[t : t+M]`` from the current estimate ``mu_t`` (anticipation): the first
    step at ``mu_t``, later ones at the reference that the control law steers to;
@@ -24,7 +24,7 @@ probability stays high.  ``coherent_sampling = false`` gives independent draws p
 
 Random draws
 ------------
-Every draw is keyed by what it is (common random numbers, :mod:`netfeat.experiments.draws`):
+Every draw is keyed by what it is (common random numbers, :mod:`netfeat.simulation.draws`):
 process noise by (seed, step, robot), link noise by (seed, step, i, j), bearing noise by (seed,
 step, robot, landmark), selection draws by (seed, step).  Two methods on one seed then differ
 only by what they select.
@@ -35,8 +35,6 @@ exactly consistent (its NEES follows a chi-square law; tested).
 """
 
 from __future__ import annotations
-
-import time
 
 import numpy as np
 
@@ -49,9 +47,8 @@ from ..scenarios.paper import (PaperScenario, paper_landmarks, reference_positio
                                window_visibility)
 from ..scenarios.scene import DENSE_VISIBILITY_MAX
 from ..selection import SELECTORS, get_selector, select_accepts, selector_options
-from .results import TrialResult
 
-__all__ = ["TrialResult", "TrialLoop", "simulate", "selector_for", "problem_at", "time_one_step", "MIN_WEIGHT"]
+__all__ = ["TrialLoop", "selector_for", "MIN_WEIGHT"]
 
 #: Links weaker than this (relative to alpha) carry no measurement: their noise standard
 #: deviation would exceed 1e6 times that of a unit link, so they add nothing but rounding.
@@ -75,7 +72,7 @@ def selector_for(sc: PaperScenario):
 
 class TrialLoop:
     """State of one running trial of section VI's receding-horizon loop: ``plan()``, ``select()`` and
-    ``advance()`` make one time step, ``run_to(t)`` runs steps up to a time (:func:`simulate` runs it to
+    ``advance()`` make one time step, ``run_to(t)`` runs steps up to a time (:func:`~netfeat.simulation.trial.simulate` runs it to
     the end; the benchmarks and the nonlinear checks drive it step by step)."""
 
     def __init__(self, sc: PaperScenario):
@@ -83,7 +80,7 @@ class TrialLoop:
         self.N = sc.robots
         self.landmarks = paper_landmarks(sc)
         # Process, link, bearing and selection draws are keyed by their meaning (common random numbers,
-        # netfeat.experiments.draws); delta = sqrt_Q z with sqrt_Q sqrt_Q^T = Lambda.
+        # netfeat.simulation.draws); delta = sqrt_Q z with sqrt_Q sqrt_Q^T = Lambda.
         w, V = np.linalg.eigh(sc.process_noise)
         self.sqrt_process = V * np.sqrt(np.clip(w, 0.0, None))
         self.selector = selector_for(sc)
@@ -155,7 +152,7 @@ class TrialLoop:
                 if W[i, j] > MIN_WEIGHT * max(sc.alpha, np.finfo(float).tiny):
                     meas[(i, j)] = self.x[i] - self.x[j] + W[i, j] ** -0.5 * z_link[i, j]
         f.update_relative(W, meas)
-        if sc.world == "nonlinear":  # unit bearings from the true positions (experiments.world)
+        if sc.world == "nonlinear":  # unit bearings from the true positions (simulation.world)
             obs = self._nonlinear_bearings(chosen_ids)
             f.update_unit_bearings(obs, sc.sigma_angle, {l: self.landmarks[l] for l in chosen_ids}, scene.camera_offset)
         # Bearings of the selected landmarks seen at t+1, with J = U R^T at the planned pose.
@@ -190,131 +187,3 @@ class TrialLoop:
                                                       self.landmarks, [l], rng):
                     out.append((r, l, Rr, m))
         return out
-
-
-def simulate(sc: PaperScenario, planned_every: int = 0) -> TrialResult:
-    """Run one trial of the case study (see module docstring).
-
-    BLAS runs on one thread throughout: every matrix of the loop is at most n x n with
-    n = 3 N (M + 1) (630 at the paper's size), where OpenBLAS's threads gain little on an idle
-    machine and lose 10x and more on a busy one (see :mod:`netfeat._linalg`); parallelism comes
-    from running trials in separate processes.
-
-    Parameters
-    ----------
-    sc : PaperScenario
-        All parameters, including ``method``, ``beta`` and ``seed``.
-    planned_every : int
-        Also evaluate the three measures of the planned window ``H(Phi_t)`` every that many
-        steps (0: never).  Costs a dense factorisation of ``n x n`` each time.
-    """
-    from .._linalg import blas_threads
-
-    with blas_threads(1):
-        return _simulate(sc, planned_every)
-
-
-def _simulate(sc: PaperScenario, planned_every: int) -> TrialResult:
-    from ..measures import all_measures
-
-    loop = TrialLoop(sc)
-    T, N = sc.steps, sc.robots
-    truth = np.zeros((T + 1, N, 3))
-    est = np.zeros((T + 1, N, 3))
-    theta, psi, spec, nees = (np.zeros(T + 1) for _ in range(4))
-    tsel, tbuild, tfilt = (np.zeros(T) for _ in range(3))
-    cand = np.zeros(T, dtype=np.int64)
-    chosen_all, pis, msgs = [], [], []
-    planned_steps: list[int] = []
-    planned: dict[str, list[float]] = {"logdet": [], "trace_inverse": [], "spectral": []}
-    lam_min = float(np.linalg.eigvalsh(sc.process_noise)[0])  # lambda_min(I_N (x) Lambda)
-
-    def record(k):
-        mu, cov, H = loop.filter.estimate()
-        e = (loop.x - mu).ravel()
-        truth[k], est[k] = loop.x, mu
-        theta[k] = float(np.linalg.norm(e))
-        top = float(np.linalg.eigvalsh(cov)[-1])
-        spec[k] = top
-        psi[k] = top / lam_min
-        nees[k] = float(e @ H @ e)
-
-    record(0)
-    for t in range(T):
-        t0 = time.perf_counter()
-        problem = loop.plan()
-        t1 = time.perf_counter()
-        sel, ids = loop.select(problem)
-        tsel[t] = sel.seconds if sel is not None else 0.0
-        tbuild[t] = t1 - t0
-        cand[t] = problem.m
-        chosen_all.append(ids)
-        if sel is not None and sel.scores is not None:
-            pis.append(sel.scores / problem.n)
-        if getattr(sel, "messages", None):
-            msgs.append(sel.messages)
-        if planned_every and t % planned_every == 0 and sel is not None:
-            ms = all_measures(sel.information())
-            planned_steps.append(t)
-            for key in planned:
-                planned[key].append(ms[key])
-        t2 = time.perf_counter()
-        loop.advance(ids)
-        record(t + 1)
-        tfilt[t] = time.perf_counter() - t2
-    return TrialResult(
-        scenario=sc, truth=truth, estimate=est, theta=theta, psi=psi, spectral=spec, nees=nees,
-        selection_seconds=tsel, build_seconds=tbuild, filter_seconds=tfilt, candidates=cand,
-        selected=chosen_all, pi=pis, planned_steps=np.array(planned_steps, dtype=np.int64),
-        planned={k: np.array(v) for k, v in planned.items()}, messages=msgs,
-    )
-
-
-def problem_at(sc: PaperScenario, time_step: int) -> Problem:
-    """The selection problem the planner faces at step ``time_step`` of a trial (with scene keys).
-
-    The trial runs with ``sc.method`` up to ``time_step`` so that the estimate, and with it the
-    planned window, is the one the loop would see.
-    """
-    from ..errors import ConfigError
-
-    from .._linalg import blas_threads
-
-    if not 0 <= int(time_step) < sc.steps:
-        raise ConfigError(f"The time step must be in [0, {sc.steps - 1}] (the scenario has {sc.steps} steps); got {time_step}.")
-    with blas_threads(1):
-        loop = TrialLoop(sc)
-        loop.run_to(int(time_step))
-        return loop.plan(validate=True)
-
-
-def time_one_step(method: str = "leverage", seed: int = 0, repeats: int = 5, warm_steps: int = 20,
-                  **scenario) -> dict[str, float]:
-    """Median seconds of one whole loop step (build + select + filter) at the paper size.
-
-    Runs ``warm_steps`` steps first so the filter tracks landmarks as in a real run.
-    Returns ``{"build", "select", "filter", "total"}`` medians over ``repeats`` further steps.
-    """
-    from .._linalg import blas_threads
-
-    sc = PaperScenario(method=method, seed=seed, **scenario)
-    with blas_threads(1):
-        return _time_steps(sc, repeats, warm_steps)
-
-
-def _time_steps(sc: PaperScenario, repeats: int, warm_steps: int) -> dict[str, float]:
-    loop = TrialLoop(sc)
-    loop.run_to(warm_steps)
-    rows = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        problem = loop.plan()
-        t1 = time.perf_counter()
-        _, ids = loop.select(problem)
-        t2 = time.perf_counter()
-        loop.advance(ids)
-        loop.filter.estimate()
-        t3 = time.perf_counter()
-        rows.append((t1 - t0, t2 - t1, t3 - t2, t3 - t0))
-    med = np.median(np.array(rows), axis=0)
-    return {"build": float(med[0]), "select": float(med[1]), "filter": float(med[2]), "total": float(med[3])}

@@ -1,7 +1,7 @@
 """The case study's world model and estimator choice (``PaperScenario.world``, ``.estimator``).
 
 ``world = "linear"`` keeps the paper's setting (bearings drawn from the planner's linear model,
-in :mod:`netfeat.experiments.casestudy`).  ``world = "nonlinear"`` measures, for each selected
+in :mod:`netfeat.simulation.loop`).  ``world = "nonlinear"`` measures, for each selected
 landmark, a unit bearing in the camera frame from the *true* robot position (the camera
 orientation is the scheduled one, eq. Euler_angles), with angular noise ``sigma_angle`` on the
 tangent plane (:func:`netfeat.estimation.measurements.perturb_bearing`).  A landmark that is

@@ -1,0 +1,62 @@
+"""What one trial of the case study records: :class:`TrialResult`.
+
+The reductions of trials to a run's numbers (and the ``summary.json`` schema) live above, in
+:mod:`netfeat.experiments.results`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..scenarios.paper import PaperScenario
+
+__all__ = ["TrialResult"]
+
+
+@dataclass
+class TrialResult:
+    """Everything one trial records, indexed by time step ``0..steps``.
+
+    Attributes
+    ----------
+    scenario : PaperScenario
+    truth, estimate : (T+1, N, 3) float arrays
+        True positions ``x_t`` and estimates ``mu_t``.
+    theta : (T+1,) float array
+        Localization error ``||x_t - mu_t||`` (eq. estimation_error).
+    psi : (T+1,) float array
+        Covariance ratio ``lambda_max(Sigma_t) / lambda_min(I_N (x) Lambda)`` (eq. estimation_covariance_ratio).
+    spectral : (T+1,) float array
+        ``rho_lambda(H_t) = lambda_max(Sigma_t)`` of the filter.
+    nees : (T+1,) float array
+        ``(x_t - mu_t)^T Sigma_t^-1 (x_t - mu_t)``, chi-square with 3N dof when consistent.
+    selection_seconds, build_seconds, filter_seconds : (T,) float arrays
+        Time of the selection, of building the problem, and of the filter update, per step.
+    candidates : (T,) int array
+        Number of candidate features per step.
+    selected : list of (k,) int arrays
+        Landmark ids selected at each step.
+    pi : list of (m,) float arrays
+        ``pi_f = r_f / n`` of every candidate at each step (leverage runs only, else empty).
+    planned : dict[str, (T,) float array]
+        Measures of the planned window ``H(Phi_t)`` at the steps listed in ``planned_steps``.
+    """
+
+    scenario: PaperScenario
+    truth: np.ndarray
+    estimate: np.ndarray
+    theta: np.ndarray
+    psi: np.ndarray
+    spectral: np.ndarray
+    nees: np.ndarray
+    selection_seconds: np.ndarray
+    build_seconds: np.ndarray
+    filter_seconds: np.ndarray
+    candidates: np.ndarray
+    selected: list = field(default_factory=list)
+    pi: list = field(default_factory=list)
+    planned_steps: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    planned: dict = field(default_factory=dict)
+    messages: list = field(default_factory=list)  # per step, for selectors that report them (decentralized)

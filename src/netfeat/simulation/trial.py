@@ -1,0 +1,111 @@
+"""One whole trial of the case study (:func:`simulate`) and the problem a trial faces at a step
+(:func:`problem_at`); the loop itself is :class:`~netfeat.simulation.loop.TrialLoop`."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..problem import Problem
+from ..scenarios.paper import PaperScenario
+from .loop import TrialLoop
+from .results import TrialResult
+
+__all__ = ["simulate", "problem_at"]
+
+
+def simulate(sc: PaperScenario, planned_every: int = 0) -> TrialResult:
+    """Run one trial of the case study (see module docstring).
+
+    BLAS runs on one thread throughout: every matrix of the loop is at most n x n with
+    n = 3 N (M + 1) (630 at the paper's size), where OpenBLAS's threads gain little on an idle
+    machine and lose 10x and more on a busy one (see :mod:`netfeat._linalg`); parallelism comes
+    from running trials in separate processes.
+
+    Parameters
+    ----------
+    sc : PaperScenario
+        All parameters, including ``method``, ``beta`` and ``seed``.
+    planned_every : int
+        Also evaluate the three measures of the planned window ``H(Phi_t)`` every that many
+        steps (0: never).  Costs a dense factorisation of ``n x n`` each time.
+    """
+    from .._linalg import blas_threads
+
+    with blas_threads(1):
+        return _simulate(sc, planned_every)
+
+
+def _simulate(sc: PaperScenario, planned_every: int) -> TrialResult:
+    from ..measures import all_measures
+
+    loop = TrialLoop(sc)
+    T, N = sc.steps, sc.robots
+    truth = np.zeros((T + 1, N, 3))
+    est = np.zeros((T + 1, N, 3))
+    theta, psi, spec, nees = (np.zeros(T + 1) for _ in range(4))
+    tsel, tbuild, tfilt = (np.zeros(T) for _ in range(3))
+    cand = np.zeros(T, dtype=np.int64)
+    chosen_all, pis, msgs = [], [], []
+    planned_steps: list[int] = []
+    planned: dict[str, list[float]] = {"logdet": [], "trace_inverse": [], "spectral": []}
+    lam_min = float(np.linalg.eigvalsh(sc.process_noise)[0])  # lambda_min(I_N (x) Lambda)
+
+    def record(k):
+        mu, cov, H = loop.filter.estimate()
+        e = (loop.x - mu).ravel()
+        truth[k], est[k] = loop.x, mu
+        theta[k] = float(np.linalg.norm(e))
+        top = float(np.linalg.eigvalsh(cov)[-1])
+        spec[k] = top
+        psi[k] = top / lam_min
+        nees[k] = float(e @ H @ e)
+
+    record(0)
+    for t in range(T):
+        t0 = time.perf_counter()
+        problem = loop.plan()
+        t1 = time.perf_counter()
+        sel, ids = loop.select(problem)
+        tsel[t] = sel.seconds if sel is not None else 0.0
+        tbuild[t] = t1 - t0
+        cand[t] = problem.m
+        chosen_all.append(ids)
+        if sel is not None and sel.scores is not None:
+            pis.append(sel.scores / problem.n)
+        if getattr(sel, "messages", None):
+            msgs.append(sel.messages)
+        if planned_every and t % planned_every == 0 and sel is not None:
+            ms = all_measures(sel.information())
+            planned_steps.append(t)
+            for key in planned:
+                planned[key].append(ms[key])
+        t2 = time.perf_counter()
+        loop.advance(ids)
+        record(t + 1)
+        tfilt[t] = time.perf_counter() - t2
+    return TrialResult(
+        scenario=sc, truth=truth, estimate=est, theta=theta, psi=psi, spectral=spec, nees=nees,
+        selection_seconds=tsel, build_seconds=tbuild, filter_seconds=tfilt, candidates=cand,
+        selected=chosen_all, pi=pis, planned_steps=np.array(planned_steps, dtype=np.int64),
+        planned={k: np.array(v) for k, v in planned.items()}, messages=msgs,
+    )
+
+
+def problem_at(sc: PaperScenario, time_step: int) -> Problem:
+    """The selection problem the planner faces at step ``time_step`` of a trial (with scene keys).
+
+    The trial runs with ``sc.method`` up to ``time_step`` so that the estimate, and with it the
+    planned window, is the one the loop would see.
+    """
+    from ..errors import ConfigError
+
+    from .._linalg import blas_threads
+
+    if not 0 <= int(time_step) < sc.steps:
+        raise ConfigError(f"The time step must be in [0, {sc.steps - 1}] (the scenario has {sc.steps} steps); got {time_step}.")
+    with blas_threads(1):
+        loop = TrialLoop(sc)
+        loop.run_to(int(time_step))
+        return loop.plan(validate=True)
