@@ -7,11 +7,13 @@ and how to fix it.
 from __future__ import annotations
 
 import numbers
+import weakref
 from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
 
+from ._linalg import blas_threads
 from .errors import InputError, NetfeatError, NotPositiveDefiniteError
 
 #: Relative tolerance for symmetry and positive semi-definiteness checks:
@@ -22,6 +24,8 @@ SYM_RTOL = 1e-9
 PSD_RTOL = 1e-9
 
 RandomLike = None | int | np.random.Generator
+
+_INT64_MAX = int(np.iinfo(np.int64).max)
 
 
 def check_random_state(rng: RandomLike) -> np.random.Generator:
@@ -108,6 +112,8 @@ def check_array(
     elif dtype is np.int64:
         if arr.size and arr.dtype.kind not in "iu":
             raise InputError(f"'{name}' must hold integers; got dtype {arr.dtype} instead.")
+        if arr.size and arr.dtype.kind == "u" and int(arr.max()) > _INT64_MAX:  # astype would wrap it to a negative
+            raise InputError(f"'{name}' holds {int(arr.max())}, beyond the int64 range (at most 2**63 - 1).")
         arr = arr.astype(np.int64, copy=False)
     elif dtype is bool:
         if arr.size and arr.dtype.kind != "b":
@@ -154,13 +160,57 @@ def check_positive_definite(a: np.ndarray, name: str) -> np.ndarray:
         ) from None
 
 
+# --- feature blocks -------------------------------------------------------------------------
+def _psd_by_cholesky(blk: np.ndarray) -> bool:
+    """True when every ``blk + delta I`` has a Cholesky factor, ``delta = PSD_RTOL max|B|`` per block.
+
+    ``max|B_ab| <= lambda_max(B)`` for a PSD ``B``, so success proves ``lambda_min > -delta >=
+    -PSD_RTOL lambda_max``: the eigenvalue test of :func:`check_psd_blocks` passes, at about a
+    tenth of its cost.  On failure the caller runs the eigenvalue test (and its message).
+    """
+    sym = 0.5 * (blk + np.swapaxes(blk, 1, 2))
+    delta = PSD_RTOL * np.max(np.abs(sym), axis=(1, 2))
+    i = np.arange(sym.shape[1])
+    sym[:, i, i] += np.maximum(delta, np.finfo(float).tiny)[:, None]
+    try:
+        with blas_threads(1):
+            np.linalg.cholesky(sym)
+    except np.linalg.LinAlgError:
+        return False
+    return True
+
+
+def check_psd_blocks(positions: np.ndarray, blk: np.ndarray, psd: bool = True) -> None:
+    """Refuse an asymmetric block of ``blk`` (g, s, s), or (``psd``) an indefinite one, naming its feature.
+
+    ``positions`` (g,) are the blocks' positions in their FeatureSet, which the message names.
+    """
+    if not blk.size:
+        return
+    asym = np.max(np.abs(blk - np.swapaxes(blk, 1, 2)), axis=(1, 2))
+    scale = np.maximum(np.max(np.abs(blk), axis=(1, 2)), np.finfo(float).tiny)
+    if np.any(asym > SYM_RTOL * scale):
+        f = int(positions[np.argmax(asym > SYM_RTOL * scale)])
+        raise InputError(f"Feature {f}: its block is not symmetric (max |H - H^T| = {asym.max():.3g}).")
+    if not psd or _psd_by_cholesky(blk):
+        return
+    with blas_threads(1):  # batched small problems: threads cost more than they save
+        w = np.linalg.eigvalsh(0.5 * (blk + np.swapaxes(blk, 1, 2)))
+    bad = w[:, 0] < -PSD_RTOL * np.maximum(np.abs(w[:, -1]), np.finfo(float).tiny)
+    if np.any(bad):
+        f = int(positions[np.argmax(bad)])
+        raise NotPositiveDefiniteError(
+            f"Feature {f}: its block is indefinite (smallest eigenvalue {w[np.argmax(bad), 0]:.3g}); "
+            "an information matrix H^f must be PSD."
+        )
+
+
 # --- CSR structure -----------------------------------------------------------------------------
 # scipy trusts the structure of a CSR matrix it is handed: an ``indptr`` that is not monotone or
 # points past the data, or a column index past n, reads or writes out of bounds in its C++ kernels
 # (a segfault, not an exception).  Every CSR that reaches scipy from a file or a caller passes
 # :func:`check_csr_arrays` first, which works on copies and never hands scipy an unchecked array.
 
-_INT64_MAX = int(np.iinfo(np.int64).max)
 
 
 def _index_array(a: Any, label: str) -> np.ndarray:
@@ -276,13 +326,31 @@ def _canonical(indices: np.ndarray, indptr: np.ndarray) -> bool:
     return bool(np.all(np.diff(indices)[same_row] > 0))
 
 
+#: Matrices fresh from :func:`check_csr_arrays` that their maker handed on (:func:`mark_checked`),
+#: by ``id``; weak, so an entry goes with its matrix.
+_HANDED_ON: weakref.WeakValueDictionary[int, Any] = weakref.WeakValueDictionary()
+
+
+def mark_checked(A: sp.csr_matrix) -> None:
+    """Let the next :func:`check_sparse_matrix` of ``A`` return it as it is, once.
+
+    For a matrix just made by :func:`check_csr_arrays` that no one else holds (a file loader's),
+    so that it is checked and copied once, not again by :class:`~netfeat.Problem`.
+    """
+    _HANDED_ON[id(A)] = A
+
+
 def check_sparse_matrix(value: Any, name: str) -> sp.csr_matrix:
     """Any scipy.sparse matrix or array as a checked canonical float64 CSR copy (see :func:`check_csr_arrays`).
 
     CSR and CSC arrays are checked before scipy touches them; COO triplets are checked and
     sorted here; other formats (BSR, DIA, LIL, DOK) go through scipy's conversion to COO first,
-    whose errors become an :class:`InputError`.
+    whose errors become an :class:`InputError`.  A matrix passed to :func:`mark_checked` is
+    returned as it is (once).
     """
+    if _HANDED_ON.get(id(value)) is value:
+        del _HANDED_ON[id(value)]
+        return value
     fmt = getattr(value, "format", None)
     try:
         if fmt == "csr":

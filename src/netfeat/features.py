@@ -14,67 +14,26 @@ numpy call handles all of them.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import FrozenInstanceError
 from functools import cached_property
+from typing import Iterator
 
 import numpy as np
 
-from ._linalg import blas_threads, flat_block_index
-from ._validation import PSD_RTOL, SYM_RTOL, check_array
-from .errors import InputError, NotPositiveDefiniteError
+from ._linalg import flat_block_index
+from ._lowrank import BlockFactors, FactorGroup, FeatureGroup, block_chunks, factor_chunks
+from ._validation import check_array, check_psd_blocks
+from .errors import InputError
 
-__all__ = ["FeatureSet", "FeatureGroup"]
+__all__ = ["FeatureSet", "FeatureGroup", "FactorGroup"]
 
 #: Entries scattered per ``np.add.at`` call in :meth:`FeatureSet.add_to`: 4M entries keep the
 #: temporary flat positions at 32 MB whatever the problem size.
 _CHUNK_ENTRIES = 1 << 22
 
 
-def _psd_by_cholesky(blk: np.ndarray) -> bool:
-    """True when every ``blk + delta I`` has a Cholesky factor, ``delta = PSD_RTOL max|B|`` per block.
-
-    ``max|B_ab| <= lambda_max(B)`` for a PSD ``B``, so success proves ``lambda_min > -delta >=
-    -PSD_RTOL lambda_max``: the eigenvalue test of :meth:`FeatureSet._validate` passes, at about a
-    tenth of its cost.  On failure the caller runs the eigenvalue test (and its message).
-    """
-    sym = 0.5 * (blk + np.swapaxes(blk, 1, 2))
-    delta = PSD_RTOL * np.max(np.abs(sym), axis=(1, 2))
-    i = np.arange(sym.shape[1])
-    sym[:, i, i] += np.maximum(delta, np.finfo(float).tiny)[:, None]
-    try:
-        with blas_threads(1):
-            np.linalg.cholesky(sym)
-    except np.linalg.LinAlgError:
-        return False
-    return True
-
-
-@dataclass(frozen=True)
-class FeatureGroup:
-    """Features of one support size ``s``, stacked for batched kernels.
-
-    Attributes
-    ----------
-    positions : (g,) int array
-        Positions of these features in the :class:`FeatureSet`.
-    index : (g, s) int array
-        Sorted state indices of each support.
-    block : (g, s, s) float array
-        ``p_f H^f`` on the support (scaled by the survival probability if any).
-    """
-
-    positions: np.ndarray
-    index: np.ndarray
-    block: np.ndarray
-
-    @property
-    def size(self) -> int:
-        return self.index.shape[1]
-
-
-@dataclass(frozen=True, eq=False)
 class FeatureSet:
-    """The candidate features' information matrices on their supports.
+    """The candidate features' information matrices on their supports (immutable).
 
     Parameters
     ----------
@@ -85,43 +44,121 @@ class FeatureSet:
     index : (sum s_f,) int array
     block_ptr : (m+1,) int array
         ``block[block_ptr[f]:block_ptr[f+1]]`` is ``H^f`` on its support, row-major ``s_f x s_f``.
-    block : (sum s_f^2,) float array
+        None with ``factors`` (the blocks are then built from them when first asked for).
+    block : (sum s_f^2,) float array, or None with ``factors``
     ids : (m,) int array, optional
         User-facing feature ids (default ``0..m-1``), e.g. landmark numbers.
     probability : (m,) float array, optional
         Survival probability ``p_f`` in [0, 1]: the expected information ``p_f H^f`` is used
         everywhere (by scores, selectors and measures). ``None`` means ``p_f = 1``.
     validate : bool
-        Check the layout, symmetry and positive semi-definiteness (default True).
+        Check the layout, symmetry and positive semi-definiteness (default True); factored
+        blocks are PSD and symmetric by construction, so only their layout is checked.
+    copy : bool
+        Copy the arrays (default True), so that changing them later leaves the FeatureSet as it
+        was; False shares them (for arrays made for it, or read-only ones).
+    factors : BlockFactors, optional
+        The blocks as low-rank factors ``H^f = G_f^T G_f`` where smaller (:mod:`netfeat._lowrank`,
+        the layout of ``netfeat-problem-v3``); see :meth:`from_factors`.
     """
 
     n: int
     ptr: np.ndarray
     index: np.ndarray
-    block_ptr: np.ndarray
-    block: np.ndarray
-    ids: np.ndarray | None = None
-    probability: np.ndarray | None = None
-    validate: bool = field(default=True, repr=False)
+    ids: np.ndarray | None
+    probability: np.ndarray | None
+    validate: bool
+    factors: BlockFactors | None
+    _block_ptr: np.ndarray | None
+    _block: np.ndarray | None
 
-    def __post_init__(self) -> None:
+    def __init__(self, n: int, ptr, index, block_ptr, block, ids=None, probability=None, validate: bool = True,
+                 *, copy: bool = True, factors: BlockFactors | None = None) -> None:
         set_ = object.__setattr__
-        set_(self, "ptr", check_array(self.ptr, "feature_ptr", ndim=1, dtype=np.int64))
-        set_(self, "index", check_array(self.index, "feature_index", ndim=1, dtype=np.int64))
-        set_(self, "block_ptr", check_array(self.block_ptr, "feature_block_ptr", ndim=1, dtype=np.int64))
-        set_(self, "block", check_array(self.block, "feature_block", ndim=1))
+
+        def own(value, name: str, **kw) -> np.ndarray:
+            a = check_array(value, name, **kw)
+            return a.copy() if copy and isinstance(value, np.ndarray) and np.may_share_memory(a, value) else a
+
+        set_(self, "n", n)
+        set_(self, "validate", validate)
+        set_(self, "ptr", own(ptr, "feature_ptr", ndim=1, dtype=np.int64))
+        set_(self, "index", own(index, "feature_index", ndim=1, dtype=np.int64))
         m = len(self.ptr) - 1
-        if self.ids is None:
-            set_(self, "ids", np.arange(m, dtype=np.int64))
+        if factors is None:
+            if block_ptr is None or block is None:
+                raise InputError("Give 'block_ptr' and 'block', or 'factors' (FeatureSet.from_factors).")
+            set_(self, "_block_ptr", own(block_ptr, "feature_block_ptr", ndim=1, dtype=np.int64))
+            set_(self, "_block", own(block, "feature_block", ndim=1))
         else:
-            set_(self, "ids", check_array(self.ids, "feature_id", shape=(m,), dtype=np.int64))
-        if self.probability is not None:
-            p = check_array(self.probability, "feature_probability", shape=(m,))
+            i8 = {"ndim": 1, "dtype": np.int64}
+            factors = BlockFactors(own(factors.rows, "feature_factor_rows", **i8), own(factors.ptr, "feature_factor_ptr", **i8),
+                                   own(factors.data, "feature_factor", ndim=1),
+                                   own(factors.whole_ptr, "feature_block_ptr", **i8), own(factors.whole, "feature_block", ndim=1))
+            if m < 0:
+                raise InputError("'feature_ptr' must have m + 1 >= 1 entries.")
+            factors.check(np.diff(self.ptr))  # always: the lazy blocks index by it
+            built = block_ptr is not None and block is not None  # blocks already built from these factors
+            set_(self, "_block_ptr", own(block_ptr, "feature_block_ptr", ndim=1, dtype=np.int64) if built else None)
+            set_(self, "_block", own(block, "feature_block", ndim=1) if built else None)
+        set_(self, "factors", factors)
+        set_(self, "ids", np.arange(m, dtype=np.int64) if ids is None else own(ids, "feature_id", shape=(m,), dtype=np.int64))
+        set_(self, "probability", None)
+        if probability is not None:
+            p = own(probability, "feature_probability", shape=(m,))
             if np.any((p < 0) | (p > 1)):
                 raise InputError("'feature_probability' must lie in [0, 1] (a survival probability).")
             set_(self, "probability", p)
-        if self.validate:
+        if validate:
             self._validate()
+
+    @classmethod
+    def from_factors(cls, n: int, ptr, index, factors: BlockFactors, ids=None, probability=None,
+                     validate: bool = True, copy: bool = True) -> "FeatureSet":
+        """Features whose blocks are stored as factors (:class:`~netfeat._lowrank.BlockFactors`).
+
+        Scores and assembly use the factors directly; :attr:`block`, :attr:`block_ptr` and
+        :attr:`groups` are built from them only when first asked for.
+        """
+        return cls(n, ptr, index, None, None, ids=ids, probability=probability, validate=validate, copy=copy,
+                   factors=factors)
+
+    def __setattr__(self, name: str, value) -> None:
+        raise FrozenInstanceError(f"cannot assign to field {name!r}: a FeatureSet is immutable")
+
+    def __delattr__(self, name: str) -> None:
+        raise FrozenInstanceError(f"cannot delete field {name!r}: a FeatureSet is immutable")
+
+    def __repr__(self) -> str:
+        kind = "factored" if self.factors is not None else "blocks"
+        return f"FeatureSet(n={self.n}, m={len(self)}, {kind}, probability={self.probability is not None})"
+
+    @property
+    def has_blocks(self) -> bool:
+        """Whether the whole blocks exist (always without factors; with them, once one was asked for)."""
+        return self._block is not None or "groups" in self.__dict__
+
+    @property
+    def block_ptr(self) -> np.ndarray:
+        """(m+1,) int64 array: ``block[block_ptr[f]:block_ptr[f+1]]`` is ``H^f``."""
+        if self._block_ptr is None:
+            self._build_blocks()
+        assert self._block_ptr is not None  # built
+        return self._block_ptr
+
+    @property
+    def block(self) -> np.ndarray:
+        """(sum s_f^2,) float64 array: every ``H^f`` on its support, row-major (built from factors on first use)."""
+        if self._block is None:
+            self._build_blocks()
+        assert self._block is not None  # built
+        return self._block
+
+    def _build_blocks(self) -> None:
+        assert self.factors is not None  # blocks are missing only with factors
+        bptr, block = self.factors.flat_blocks(self.sizes, _CHUNK_ENTRIES)
+        object.__setattr__(self, "_block_ptr", bptr)
+        object.__setattr__(self, "_block", block)
 
     # -- layout -----------------------------------------------------------------
     def validate_layout(self) -> None:
@@ -130,19 +167,22 @@ class FeatureSet:
 
     def _validate(self, psd: bool = True) -> None:
         m, n = len(self), self.n
-        if m < 0 or len(self.block_ptr) != m + 1:
-            raise InputError(
-                f"'feature_ptr' has {len(self.ptr)} entries and 'feature_block_ptr' {len(self.block_ptr)}; "
-                "both must have m + 1 entries."
-            )
-        for name, p, total in (("feature_ptr", self.ptr, len(self.index)), ("feature_block_ptr", self.block_ptr, len(self.block))):
+        pairs = [("feature_ptr", self.ptr, len(self.index))]
+        if self.factors is None:
+            if len(self.block_ptr) != m + 1:
+                raise InputError(
+                    f"'feature_ptr' has {len(self.ptr)} entries and 'feature_block_ptr' {len(self.block_ptr)}; "
+                    "both must have m + 1 entries."
+                )
+            pairs.append(("feature_block_ptr", self.block_ptr, len(self.block)))
+        for name, p, total in pairs:
             if p[0] != 0 or p[-1] != total or np.any(np.diff(p) < 0):
                 raise InputError(
                     f"'{name}' must start at 0, be non-decreasing and end at {total} (the length of its data); "
                     f"got start {p[0]}, end {p[-1]}."
                 )
         s = np.diff(self.ptr)
-        if not np.array_equal(np.diff(self.block_ptr), s * s):
+        if self.factors is None and not np.array_equal(np.diff(self.block_ptr), s * s):
             f = int(np.flatnonzero(np.diff(self.block_ptr) != s * s)[0])
             raise InputError(f"Feature {f}: its block has {np.diff(self.block_ptr)[f]} entries but its support has {s[f]} indices (need s^2).")
         if self.index.size and (self.index.min() < 0 or self.index.max() >= n):
@@ -155,25 +195,19 @@ class FeatureSet:
             k = int(np.flatnonzero(inside & (d <= 0))[0])
             f = int(np.searchsorted(self.ptr, k, side="right") - 1)
             raise InputError(f"Feature {f}: its support indices must be sorted and unique (check 'feature_index').")
-        for g in self.groups:
-            blk = g.block if self.probability is None else self._raw_blocks(g)
-            asym = np.max(np.abs(blk - np.swapaxes(blk, 1, 2)), axis=(1, 2)) if blk.size else np.zeros(0)
-            scale = np.maximum(np.max(np.abs(blk), axis=(1, 2)), np.finfo(float).tiny) if blk.size else np.zeros(0)
-            if np.any(asym > SYM_RTOL * scale):
-                f = int(g.positions[np.argmax(asym > SYM_RTOL * scale)])
-                raise InputError(f"Feature {f}: its block is not symmetric (max |H - H^T| = {asym.max():.3g}).")
-            if not psd or (blk.size and _psd_by_cholesky(blk)):
-                continue
-            if blk.size:
-                with blas_threads(1):  # batched small problems: threads cost more than they save
-                    w = np.linalg.eigvalsh(0.5 * (blk + np.swapaxes(blk, 1, 2)))
-                bad = w[:, 0] < -PSD_RTOL * np.maximum(np.abs(w[:, -1]), np.finfo(float).tiny)
-                if np.any(bad):
-                    f = int(g.positions[np.argmax(bad)])
-                    raise NotPositiveDefiniteError(
-                        f"Feature {f}: its block is indefinite (smallest eigenvalue {w[np.argmax(bad), 0]:.3g}); "
-                        "an information matrix H^f must be PSD."
-                    )
+        for positions, blk in self._stored_blocks():
+            check_psd_blocks(positions, blk, psd)
+
+    def _stored_blocks(self):
+        """``(positions (g,), blocks (g, s, s))`` of every block stored whole, unscaled, by support size."""
+        if self.factors is None:
+            for g in self.groups:
+                yield g.positions, (g.block if self.probability is None else self._raw_blocks(g))
+            return
+        whole, sizes = self.factors.is_whole, self.sizes
+        for s in np.unique(sizes[whole & (sizes > 0)]).tolist():
+            pos = np.flatnonzero(whole & (sizes == s))
+            yield pos, self.factors.whole_stack(pos, s)
 
     def _raw_blocks(self, g: FeatureGroup) -> np.ndarray:
         s = g.size
@@ -198,8 +232,11 @@ class FeatureSet:
         return self.index[self.ptr[f]:self.ptr[f + 1]]
 
     def block_of(self, f: int) -> np.ndarray:
-        """``p_f H^f`` on its support, an ``(s_f, s_f)`` array."""
-        s = self.ptr[f + 1] - self.ptr[f]
+        """``p_f H^f`` on its support, an ``(s_f, s_f)`` array (from its factor when the blocks are not built)."""
+        s = int(self.ptr[f + 1] - self.ptr[f])
+        if self._block is None:
+            assert self.factors is not None  # blocks are missing only with factors
+            return self.factors.blocks(np.array([f]), s)[0] * self.weights[f]
         blk = self.block[self.block_ptr[f]:self.block_ptr[f + 1]].reshape(s, s)
         return blk * self.weights[f]
 
@@ -220,31 +257,70 @@ class FeatureSet:
                 continue
             pos = np.flatnonzero(sizes == s)
             idx = self.index[self.ptr[pos][:, None] + np.arange(s)[None, :]]
-            blk = self.block[self.block_ptr[pos][:, None] + np.arange(s * s)[None, :]].reshape(-1, s, s)
+            if self._block is None:
+                assert self.factors is not None  # blocks are missing only with factors
+                blk = self.factors.blocks(pos, int(s))
+            else:
+                blk = self.block[self.block_ptr[pos][:, None] + np.arange(s * s)[None, :]].reshape(-1, s, s)
             if self.probability is not None:
                 blk = blk * self.probability[pos][:, None, None]
             out.append(FeatureGroup(pos, idx, blk))
         return tuple(out)
 
+    def support_groups(self) -> Iterator[FeatureGroup]:
+        """Groups by support size whose ``index`` (g, s) and ``positions`` are those of :attr:`groups`.
+
+        Without building a block: for a factored set before its :attr:`groups` exist, each
+        group's ``block`` is an empty (0, s, s) array.
+        """
+        if self.factors is None or "groups" in self.__dict__:
+            yield from self.groups
+            return
+        sizes = self.sizes
+        for s in np.unique(sizes[sizes > 0]).tolist():
+            pos = np.flatnonzero(sizes == s)
+            yield FeatureGroup(pos, self.index[self.ptr[pos][:, None] + np.arange(s)[None, :]], np.zeros((0, s, s)))
+
+    def block_chunks(self, chunk_entries: int) -> Iterator[FeatureGroup]:
+        """The features as :attr:`groups` hold them, in chunks of at most ``chunk_entries // s^2`` (at least 1).
+
+        The same blocks in the same order as slices of :attr:`groups`; for a factored set each
+        chunk's blocks are built from the factors as it comes, never all at once.
+        """
+        return block_chunks(self, chunk_entries, "groups" in self.__dict__)
+
+    def factor_chunks(self, chunk_entries: int, width: int = 0) -> Iterator[FactorGroup | FeatureGroup]:
+        """Every feature once, factored ones as :class:`FactorGroup`, the others as :class:`FeatureGroup`.
+
+        A chunk holds at most ``chunk_entries // (s max(s, width))`` features (at least 1): room
+        for an ``(s, width)`` product per feature.
+        """
+        return factor_chunks(self, chunk_entries, width)
+
     def subset(self, positions: np.ndarray) -> "FeatureSet":
-        """A new FeatureSet holding the features at ``positions`` (in that order)."""
+        """A new FeatureSet holding the features at ``positions`` (in that order); factored stays factored."""
         positions = np.asarray(positions, dtype=np.int64)
         sizes = self.sizes[positions]
         ptr = np.concatenate([[0], np.cumsum(sizes)])
-        bptr = np.concatenate([[0], np.cumsum(sizes * sizes)])
         index = np.concatenate([self.support(f) for f in positions]) if len(positions) else np.zeros(0, np.int64)
+        prob = None if self.probability is None else self.probability[positions]
+        assert self.ids is not None  # __init__ always sets ids
+        if self.factors is not None and self._block is None:
+            return FeatureSet.from_factors(self.n, ptr, index, self.factors.subset(positions, sizes), ids=self.ids[positions],
+                                           probability=prob, validate=False, copy=False)
+        bptr = np.concatenate([[0], np.cumsum(sizes * sizes)])
         block = (
             np.concatenate([self.block[self.block_ptr[f]:self.block_ptr[f + 1]] for f in positions])
             if len(positions) else np.zeros(0)
         )
-        prob = None if self.probability is None else self.probability[positions]
-        assert self.ids is not None  # __post_init__ always sets ids
-        return FeatureSet(self.n, ptr, index, bptr, block, ids=self.ids[positions], probability=prob, validate=False)
+        return FeatureSet(self.n, ptr, index, bptr, block, ids=self.ids[positions], probability=prob, validate=False,
+                          copy=False)
 
     def with_probability(self, probability: np.ndarray | None) -> "FeatureSet":
-        """The same features with survival probabilities ``p_f`` (``None`` removes them)."""
-        return FeatureSet(self.n, self.ptr, self.index, self.block_ptr, self.block, ids=self.ids,
-                          probability=probability, validate=False)
+        """The same features with survival probabilities ``p_f`` (``None`` removes them); the arrays are shared."""
+        prob = None if probability is None else np.array(probability)  # the caller's copy stays the caller's
+        return FeatureSet(self.n, self.ptr, self.index, self._block_ptr, self._block, ids=self.ids, probability=prob,
+                          validate=False, copy=False, factors=self.factors)
 
     def _coefficients(self, positions, weights) -> np.ndarray:
         """``c_f`` of each feature for :meth:`sum`: ones, or the (summed) weights at ``positions``."""
@@ -333,7 +409,7 @@ class FeatureSet:
             for r, f in enumerate(pos.tolist()):
                 pieces[f] = flat[r]
         block = np.concatenate(pieces) if m else np.zeros(0)
-        fs = cls(int(n), ptr, index, bptr, block, ids=ids, validate=False)
+        fs = cls(int(n), ptr, index, bptr, block, ids=ids, validate=False, copy=False)
         fs.__dict__["groups"] = tuple(FeatureGroup(np.asarray(p, dtype=np.int64), i, b) for p, i, b in groups)
         return fs
 

@@ -36,10 +36,10 @@ import numpy as np
 import scipy.sparse as sp
 
 from ._outputs import OutputError, check_output_file, describe_os_error
-from ._validation import check_csr_arrays
+from ._validation import check_csr_arrays, mark_checked
 from .errors import InputError, ProblemFileError
 from .features import FeatureSet
-from ._problem_v3 import FACTOR_FORMAT_VERSION, V3_FEATURE_KEYS, blocks_from_factors, factor_arrays, mapped_members
+from ._problem_v3 import FACTOR_FORMAT_VERSION, V3_FEATURE_KEYS, factor_arrays, factors_from_arrays, mapped_members
 from .problem import Problem, check_problem
 
 __all__ = ["save_problem", "load_problem", "FORMAT_VERSION", "SPARSE_FORMAT_VERSION", "FACTOR_FORMAT_VERSION",
@@ -51,7 +51,6 @@ SPARSE_FORMAT_VERSION = 2
 #: Versions :func:`load_problem` reads (v3: :data:`~netfeat._problem_v3.FACTOR_FORMAT_VERSION`).
 READ_VERSIONS = (FORMAT_VERSION, SPARSE_FORMAT_VERSION, FACTOR_FORMAT_VERSION)
 _CSR_PARTS = ("data", "indices", "indptr", "shape")
-_CORE = ("format_version", "prior", "feature_ptr", "feature_index", "feature_block_ptr", "feature_block")
 SCENE_KEYS = (
     "dynamics", "network", "positions", "camera_rotation", "camera_offset", "landmarks", "visible",
     "sigma_vision", "initial_covariance", "process_noise", "transition", "alpha", "beta",
@@ -118,10 +117,10 @@ def save_problem(path: str | os.PathLike, problem: Problem, version: int | None 
         "format_version": np.int64(SPARSE_FORMAT_VERSION if problem.is_sparse else FORMAT_VERSION),
         "feature_ptr": fs.ptr,
         "feature_index": fs.index,
-        "feature_block_ptr": fs.block_ptr,
-        "feature_block": fs.block,
         "feature_id": fs.ids,
     }
+    if version != FACTOR_FORMAT_VERSION:  # v3 stores factors instead (a factored set builds no block for it)
+        arrays.update(feature_block_ptr=fs.block_ptr, feature_block=fs.block)
     _put_matrix(arrays, "prior", problem.prior)
     if fs.probability is not None:
         arrays["feature_probability"] = fs.probability
@@ -158,6 +157,11 @@ def _get_csr(data, key: str, path) -> sp.csr_matrix:
         raise ProblemFileError(f"'{path}': {exc}") from None
 
 
+#: The dtype kind of each array a file may hold ("f" where not listed).
+_KINDS = {"feature_ptr": "i", "feature_index": "i", "feature_block_ptr": "i", "feature_id": "i", "feature_factor_rows": "i",
+          "feature_factor_ptr": "i", "visible": "b"}
+
+
 def _check_dtype(key: str, arr: np.ndarray, kind: str, path) -> np.ndarray:
     names = {"f": "float64", "i": "int64", "b": "bool"}
     ok = arr.dtype.kind == kind or (kind == "f" and arr.dtype.kind in "iu") or (kind == "i" and arr.dtype.kind == "u")
@@ -167,7 +171,11 @@ def _check_dtype(key: str, arr: np.ndarray, kind: str, path) -> np.ndarray:
 
 
 def load_problem(path: str | os.PathLike, validate: bool = True) -> Problem:
-    """Read and validate a ``netfeat-problem-v1`` file.
+    """Read and validate a ``netfeat-problem-v1``, ``-v2`` or ``-v3`` file.
+
+    A v3 file's members are memory-mapped and its factored blocks stay factors
+    (:meth:`FeatureSet.from_factors <netfeat.FeatureSet.from_factors>`): whole blocks are built
+    only when a consumer asks for them, and only blocks stored whole are PSD-checked.
 
     Raises
     ------
@@ -195,48 +203,76 @@ def load_problem(path: str | os.PathLike, validate: bool = True) -> Problem:
                 f"'{path}' has format_version {version.tolist()}; this netfeat reads versions "
                 f"{', '.join(map(str, READ_VERSIONS))}."
             )
-        if int(version) == FACTOR_FORMAT_VERSION:
-            return _load_v3(path, validate)
-        v2 = int(version) == SPARSE_FORMAT_VERSION
-        core = tuple(k for k in _CORE if not (v2 and k == "prior"))
-        arr = {k: _get(data, k, path) for k in core}
-        for k in _OPTIONAL + SCENE_KEYS:
-            if k in data.files and not (v2 and k in ("dynamics", "network")):
-                arr[k] = _get(data, k, path)
-        if v2:
-            for key in ("prior", "dynamics", "network"):
-                if key == "prior" or f"{key}_data" in data.files:
-                    arr[key] = _get_csr(data, key, path)
-    kinds = {"prior": "f", "feature_ptr": "i", "feature_index": "i", "feature_block_ptr": "i",
-             "feature_block": "f", "feature_id": "i", "feature_probability": "f", "visible": "b"}
-    for k, v in arr.items():
-        if k != "format_version" and not sp.issparse(v):
-            _check_dtype(k, v, kinds.get(k, "f"), path)
+        if int(version) != FACTOR_FORMAT_VERSION:
+            arr = _read_arrays(data, set(data.files), int(version), path)
+    if int(version) == FACTOR_FORMAT_VERSION:  # members mapped, not read through the zip reader
+        members = mapped_members(path)
+        arr = _read_arrays(members, set(members), FACTOR_FORMAT_VERSION, path)
+    return _build_problem(arr, path, validate)
+
+
+def _matrix(data, names: set, key: str, version: int, path, required: bool):
+    """``key`` as a dense array (v1, v3) or a checked CSR matrix (v2, v3), or None when absent and optional."""
+    if version != SPARSE_FORMAT_VERSION and key in names:
+        return _check_dtype(key, _get(data, key, path), "f", path)
+    if version != FORMAT_VERSION and (required or f"{key}_data" in names):
+        A = _get_csr(data, key, path)
+        mark_checked(A)  # checked and copied once here: Problem adopts it as it is
+        return A
+    return _get(data, key, path) if required else None  # a missing v1 'prior' raises
+
+
+def _read_arrays(data, names: set, version: int, path) -> dict:
+    """Every array of a problem file, dtype-checked, with the matrices dense or CSR; ``version`` in ``arr``."""
+    feature_keys = ("feature_ptr", "feature_index") + (
+        V3_FEATURE_KEYS if version == FACTOR_FORMAT_VERSION else ("feature_block_ptr", "feature_block"))
+    arr: dict[str, Any] = {"version": version, "prior": _matrix(data, names, "prior", version, path, required=True)}
+    keys = feature_keys + tuple(k for k in _OPTIONAL + SCENE_KEYS if k in names and k not in ("dynamics", "network"))
+    arr.update({k: _get(data, k, path) for k in keys})
+    for k in keys:  # after every read: a missing key is named before a wrong dtype
+        _check_dtype(k, arr[k], _KINDS.get(k, "f"), path)
+    for key in ("dynamics", "network"):
+        arr[key] = _matrix(data, names, key, version, path, required=False)
+    return arr
+
+
+def _build_problem(arr: dict, path: Path, validate: bool) -> Problem:
+    """The :class:`Problem` of arrays from :func:`_read_arrays`, validated as ``validate`` says."""
     prior = arr["prior"]
     if len(prior.shape) != 2 or prior.shape[0] != prior.shape[1]:
         raise ProblemFileError(f"'{path}': 'prior' must be a square (n, n) array; got shape {prior.shape}.")
     n = prior.shape[0]
     try:
-        fs = FeatureSet(n, arr["feature_ptr"], arr["feature_index"], arr["feature_block_ptr"], arr["feature_block"],
-                        ids=arr.get("feature_id"), probability=arr.get("feature_probability"), validate=validate)
-        m = len(fs)
+        ids, prob = arr.get("feature_id"), arr.get("feature_probability")
+        if arr["version"] == FACTOR_FORMAT_VERSION:  # factored blocks are G^T G: PSD by construction, checked for layout
+            fs = FeatureSet.from_factors(n, arr["feature_ptr"], arr["feature_index"], factors_from_arrays(arr), ids=ids,
+                                         probability=prob, validate=validate, copy=False)
+        else:
+            fs = FeatureSet(n, arr["feature_ptr"], arr["feature_index"], arr["feature_block_ptr"], arr["feature_block"],
+                            ids=ids, probability=prob, validate=validate, copy=False)
         scene = {k: arr[k] for k in SCENE_KEYS if k in arr and k not in ("dynamics", "network")}
-        _check_scene(scene, n, m)
-        problem = Problem(prior, fs, dynamics=arr.get("dynamics"), network=arr.get("network"),
-                          scene=scene or None, validate=validate)
+        _check_scene(scene, n, len(fs))
+        problem = Problem(prior, fs, dynamics=arr["dynamics"], network=arr["network"], scene=scene or None, validate=validate)
         if validate and problem.dynamics is not None and problem.network is not None:
-            if sp.issparse(prior):
-                scale = max(1.0, float(abs(prior).max()))
-                diff = abs(sp.csr_matrix(problem.dynamics) + sp.csr_matrix(problem.network) - prior)
-                if diff.nnz and float(diff.max()) > 1e-9 * scale:
-                    raise InputError("'prior' must equal 'dynamics' + 'network'.")
-            elif np.max(np.abs(problem.dynamics + problem.network - prior)) > 1e-9 * max(1.0, float(np.max(np.abs(prior)))):
-                raise InputError("'prior' must equal 'dynamics' + 'network'.")
+            _check_parts_sum(problem)
     except ProblemFileError:
         raise
     except InputError as exc:
         raise ProblemFileError(f"'{path}': {exc}") from None
     return problem
+
+
+def _check_parts_sum(problem: Problem) -> None:
+    """``prior = dynamics + network`` to 1e-9 of the prior's largest entry (dense stays dense)."""
+    P, D, N_ = problem.prior, problem.dynamics, problem.network
+    assert D is not None and N_ is not None  # called with both parts
+    if not any(sp.issparse(x) for x in (P, D, N_)):
+        bad = np.max(np.abs(D + N_ - P)) > 1e-9 * max(1.0, float(np.max(np.abs(P))))
+    else:
+        diff = abs(sp.csr_matrix(D) + sp.csr_matrix(N_) - sp.csr_matrix(P))
+        bad = bool(diff.nnz) and float(diff.max()) > 1e-9 * max(1.0, float(abs(P).max()))
+    if bad:
+        raise InputError("'prior' must equal 'dynamics' + 'network'.")
 
 
 def _check_declared_size(path: Path) -> None:
@@ -278,50 +314,3 @@ def _check_scene(scene: dict, n: int, m: int) -> None:
     for k, v in scene.items():
         if v.dtype.kind == "f" and not np.all(np.isfinite(v)):
             raise InputError(f"'{k}' contains non-finite values.")
-
-
-
-# -- netfeat-problem-v3 (factors and mapped members: netfeat._problem_v3) ------------------------------
-def _load_v3(path: Path, validate: bool) -> Problem:
-    """A ``netfeat-problem-v3`` file: members memory-mapped, blocks from factors, PSD checked where stored whole."""
-    arr = mapped_members(path)
-    kinds = {"feature_ptr": "i", "feature_index": "i", "feature_id": "i", "feature_factor_rows": "i",
-             "feature_factor_ptr": "i", "feature_block_ptr": "i", "visible": "b"}
-    for k in ("feature_ptr", "feature_index") + V3_FEATURE_KEYS:
-        _check_dtype(k, _get(arr, k, path), kinds.get(k, "f"), path)
-    mats = {}
-    for key in ("prior", "dynamics", "network"):
-        if key in arr:
-            mats[key] = _check_dtype(key, arr[key], "f", path)
-        elif key == "prior" or f"{key}_data" in arr:
-            mats[key] = _get_csr(arr, key, path)
-    prior = mats["prior"]
-    if len(prior.shape) != 2 or prior.shape[0] != prior.shape[1]:
-        raise ProblemFileError(f"'{path}': 'prior' must be a square (n, n) array; got shape {prior.shape}.")
-    try:
-        ptr = np.asarray(arr["feature_ptr"], dtype=np.int64)
-        if ptr.ndim != 1 or len(ptr) < 1 or ptr[0] != 0 or np.any(np.diff(ptr) < 0):
-            raise ProblemFileError(f"'{path}': 'feature_ptr' must be a non-decreasing 1-D array from 0.")
-        bptr, block, whole = blocks_from_factors(ptr, arr, path)
-        fs = FeatureSet(prior.shape[0], ptr, arr["feature_index"], bptr, block, ids=arr.get("feature_id"),
-                        probability=arr.get("feature_probability"), validate=False)
-        if validate:
-            fs.validate_layout()  # factored blocks are G^T G: PSD by construction
-            if whole.any():  # blocks stored whole: the PSD check too
-                sub = fs.subset(np.flatnonzero(whole))
-                FeatureSet(sub.n, sub.ptr, sub.index, sub.block_ptr, sub.block, ids=np.flatnonzero(whole), validate=True)
-        scene = {k: _check_dtype(k, np.asarray(arr[k]), kinds.get(k, "f"), path)
-                 for k in SCENE_KEYS if k in arr and k not in ("dynamics", "network")}
-        _check_scene(scene, prior.shape[0], len(fs))
-        problem = Problem(prior if sp.issparse(prior) else np.array(prior), fs, dynamics=mats.get("dynamics"),
-                          network=mats.get("network"), scene=scene or None, validate=validate)
-        if validate and problem.dynamics is not None and problem.network is not None:
-            D, N_, P = (sp.csr_matrix(x) for x in (problem.dynamics, problem.network, problem.prior))
-            diff = abs(D + N_ - P)
-            if diff.nnz and float(diff.max()) > 1e-9 * max(1.0, float(abs(P).max())):
-                raise InputError("'prior' must equal 'dynamics' + 'network'.")
-        return problem
-    except ProblemFileError:
-        raise
-    except InputError as exc:
-        raise ProblemFileError(f"'{path}': {exc}") from None

@@ -256,7 +256,7 @@ def _sparse_scores(problem: Problem, order=None) -> np.ndarray:
 
 def _sketch_scores(problem: Problem, k: int, gen: np.random.Generator, order=None) -> np.ndarray:
     """Sketched scores: ``Sigma ~ W^T W`` with ``W^T = L^-T Q^T`` and ``E[Q^T Q] = I``."""
-    from .sparse import assemble
+    from .sparse import assemble, sketch_traces
 
     prior = sp.csr_matrix(problem.prior)
     bt = assemble(prior, problem.features, order if order is not None else problem_ordering(problem)).factor()
@@ -269,15 +269,7 @@ def _sketch_scores(problem: Problem, k: int, gen: np.random.Generator, order=Non
     del Z, bt
     # Tr(Sigma H_tilde) ~ Tr(W H_tilde W^T), with the same probes.
     shared = _shared_term(float(np.sum(WT * (prior @ WT))), problem)
-    t = np.zeros(problem.m)
-    for g in problem.features.groups:
-        s = g.size
-        step = max(1, _CHUNK_ENTRIES // (s * max(s, k)))
-        for a in range(0, len(g.positions), step):
-            Y = WT[g.index[a:a + step]]  # (g, s, k) = W_S^T
-            # Tr(W_S B_f W_S^T) = sum_{a,r} (B_f W_S^T)[a, r] W_S^T[a, r]
-            t[g.positions[a:a + step]] = np.einsum("gar,gar->g", g.block[a:a + step] @ Y, Y)
-    return shared + t
+    return shared + sketch_traces(WT, problem.features)  # Tr(W_S B_f W_S^T), from factors where stored so
 
 
 def sample_count(n: int, epsilon: float, delta: float) -> int:

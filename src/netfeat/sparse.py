@@ -46,7 +46,7 @@ from ._bandindex import discard_slots, node_entry_positions, node_inverse, node_
 from ._linalg import blas_threads
 from .errors import NotPositiveDefiniteError
 
-__all__ = ["BandOrdering", "BlockTridiagonal", "band_ordering", "assemble", "node_graph_from_features"]
+__all__ = ["BandOrdering", "BlockTridiagonal", "band_ordering", "assemble", "node_graph_from_features", "sketch_traces"]
 
 #: Entries scattered or gathered at once (keeps each temporary at about 32 MB).
 _CHUNK_ENTRIES = 1 << 22
@@ -108,7 +108,7 @@ def node_graph_from_features(features, nodes: int, block: int = 3) -> sp.csr_mat
     """
     rows, cols = [], []
     col0 = 0
-    for g in features.groups:
+    for g in features.support_groups():
         nd = node_supports(g, block)
         if nd is None:  # supports not made of whole nodes: every index's node (duplicates are harmless)
             nd = g.index // block
@@ -354,18 +354,17 @@ def assemble(prior: sp.spmatrix, features, order: BandOrdering | None = None, wi
     push(pc.row.astype(np.int64), pc.col.astype(np.int64), pc.data)
     node_inv = node_inverse(order)
     if with_features and features is not None:
-        for g in features.groups:
+        # Chunk by chunk, in the order of features.groups; a factored set builds each chunk's
+        # blocks G_f^T G_f as it comes (FeatureSet.block_chunks), never all of them at once.
+        for g in features.block_chunks(_CHUNK_ENTRIES):
             nd = node_supports(g, 3) if node_inv is not None else None
-            s = g.size
-            step = max(1, _CHUNK_ENTRIES // (s * s))
-            for a in range(0, len(g.index), step):
-                if nd is not None:  # whole nodes: positions per node pair, in the block's own order
-                    assert node_inv is not None  # nd is only found with it
-                    np.add.at(flat, node_entry_positions(order, node_inv, nd[a:a + step]).ravel(), g.block[a:a + step].ravel())
-                    continue
-                idx = g.index[a:a + step]
-                push(np.broadcast_to(idx[:, :, None], (len(idx), s, s)).ravel(),
-                     np.broadcast_to(idx[:, None, :], (len(idx), s, s)).ravel(), g.block[a:a + step].ravel())
+            if nd is not None:  # whole nodes: positions per node pair, in the block's own order
+                assert node_inv is not None  # nd is only found with it
+                np.add.at(flat, node_entry_positions(order, node_inv, nd).ravel(), g.block.ravel())
+                continue
+            s, idx = g.size, g.index
+            push(np.broadcast_to(idx[:, :, None], (len(idx), s, s)).ravel(),
+                 np.broadcast_to(idx[:, None, :], (len(idx), s, s)).ravel(), g.block.ravel())
     flat[size:] = 0.0  # zeros from here on: gathers of node positions read them (netfeat._bandindex)
     data = flat[:size].reshape(2 * nb - 1, b, b)
     # Padding beyond n: identity, decoupled from the real states.
@@ -376,3 +375,24 @@ def assemble(prior: sp.spmatrix, features, order: BandOrdering | None = None, wi
     D = data[:nb]
     D[...] = 0.5 * (D + D.transpose(0, 2, 1))
     return BlockTridiagonal(order, data, buffer=flat)
+
+
+def sketch_traces(WT: np.ndarray, features) -> np.ndarray:
+    """``Tr(W_S p_f H^f W_S^T)`` of every feature, (m,), for the sketch ``W^T`` (n, k) in state order.
+
+    From a factor, ``p_f ||G_f W_S^T||^2`` (``r_f s_f k`` flops, and no block is built); from a
+    whole block, ``sum((B_f W_S^T) * W_S^T)``.  Batched products on one BLAS thread, which runs
+    them at one core's peak (OpenBLAS's threads made them several times slower on a busy machine).
+    """
+    from .features import FactorGroup
+
+    t = np.zeros(len(features))
+    with blas_threads(1):
+        for g in features.factor_chunks(_CHUNK_ENTRIES, WT.shape[1]):
+            Y = WT[g.index]  # (g, s, k) = W_S^T
+            if isinstance(g, FactorGroup):
+                P = g.factor @ Y  # (g, r, k) = G_f W_S^T
+                t[g.positions] = g.weight * np.einsum("grk,grk->g", P, P)
+            else:  # Tr(W_S B_f W_S^T) = sum_{a,r} (B_f W_S^T)[a, r] W_S^T[a, r]
+                t[g.positions] = np.einsum("gar,gar->g", g.block @ Y, Y)
+    return t

@@ -1,0 +1,267 @@
+"""Feature blocks stored as low-rank factors: ``H^f = G_f^T G_f`` with ``G_f`` (``r_f x s_f``).
+
+A vision block of ``n_f`` observations has rank ``2 n_f - 3`` against ``s_f = 3 n_f``, so its
+factor has about two thirds of the block's entries, and products with ``H^f`` cost two thirds
+of the block's: ``H^f y = G_f^T (G_f y)`` and ``y^T H^f y = ||G_f y||^2``.  Such a block is PSD
+by construction.  :class:`BlockFactors` holds the factors of a :class:`~netfeat.FeatureSet` in
+the layout of ``netfeat-problem-v3`` (docs/formats.md): a factor where it is smaller and exact,
+the whole block elsewhere.  Whole blocks are rebuilt from it only on request, chunk by chunk.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterator
+
+import numpy as np
+
+from ._linalg import blas_threads
+from .errors import InputError
+
+__all__ = ["FACTOR_RTOL", "FACTOR_EXACT_RTOL", "BlockFactors", "FeatureGroup", "FactorGroup", "factor_blocks", "gram",
+           "block_chunks", "factor_chunks"]
+
+#: Eigenvalues of a block at most this fraction of its largest are left out of its factor: the
+#: rounding of exact zeros (a vision block of ``n_f`` observations has rank ``2 n_f - 3``).
+FACTOR_RTOL = 1e-13
+#: A factor is kept only when ``G_f^T G_f`` reproduces the block to this fraction of its largest
+#: entry; otherwise the block is kept whole (and PSD-checked on validation).
+FACTOR_EXACT_RTOL = 1e-12
+
+
+@dataclass(frozen=True)
+class FeatureGroup:
+    """Features of one support size ``s``, stacked for batched kernels.
+
+    Attributes
+    ----------
+    positions : (g,) int array
+        Positions of these features in the :class:`FeatureSet`.
+    index : (g, s) int array
+        Sorted state indices of each support.
+    block : (g, s, s) float array
+        ``p_f H^f`` on the support (scaled by the survival probability if any).
+    """
+
+    positions: np.ndarray
+    index: np.ndarray
+    block: np.ndarray
+
+    @property
+    def size(self) -> int:
+        return self.index.shape[1]
+
+
+@dataclass(frozen=True)
+class FactorGroup:
+    """Factored features of one support size ``s`` and rank ``r``: ``H^f = G_f^T G_f``.
+
+    Attributes
+    ----------
+    positions : (g,) int array
+        Positions of these features in the :class:`FeatureSet`.
+    index : (g, s) int array
+        Sorted state indices of each support.
+    factor : (g, r, s) float array
+        ``G_f`` (not scaled by the survival probability).
+    weight : (g,) float array
+        ``p_f`` (ones without probabilities): the expected information is ``p_f G_f^T G_f``.
+    """
+
+    positions: np.ndarray
+    index: np.ndarray
+    factor: np.ndarray
+    weight: np.ndarray
+
+    @property
+    def size(self) -> int:
+        return self.index.shape[1]
+
+
+def gram(G: np.ndarray) -> np.ndarray:
+    """``G^T G`` of a stack ``G`` (g, r, s), made exactly symmetric: (g, s, s).
+
+    One BLAS thread: a batch of small products runs at one core's peak, and OpenBLAS's threads
+    slowed it several times on a busy 2-core machine.
+    """
+    with blas_threads(1):
+        B = np.matmul(np.swapaxes(G, 1, 2), G)
+    out = B + np.swapaxes(B, 1, 2)
+    out *= 0.5  # 0.5 (B + B^T), bitwise
+    return out
+
+
+def _slices(data: np.ndarray, starts: np.ndarray, length: int) -> np.ndarray:
+    """``data[a:a + length]`` for each ``a`` in ``starts``, stacked (g, length): slice copies, no index array."""
+    out = np.empty((len(starts), length))
+    for i, a in enumerate(starts.tolist()):
+        out[i] = data[a:a + length]
+    return out
+
+
+def _ptr(counts: np.ndarray) -> np.ndarray:
+    out = np.zeros(len(counts) + 1, dtype=np.int64)
+    np.cumsum(counts, out=out[1:])
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class BlockFactors:
+    """The blocks of ``m`` features, each as a factor ``G_f`` or whole (``netfeat-problem-v3`` layout).
+
+    Attributes
+    ----------
+    rows : (m,) int64 array
+        ``r_f``, the rows of ``G_f``; -1 where the block is stored whole.
+    ptr : (m+1,) int64 array
+        ``data[ptr[f]:ptr[f+1]]`` is ``G_f``, row-major ``r_f x s_f`` (no entries for a whole block).
+    data : (sum r_f s_f,) float64 array
+    whole_ptr : (m+1,) int64 array
+        ``whole[whole_ptr[f]:whole_ptr[f+1]]`` is a whole block, row-major ``s_f x s_f``
+        (no entries for a factored one).
+    whole : (sum of s_f^2 over whole blocks,) float64 array
+    """
+
+    rows: np.ndarray
+    ptr: np.ndarray
+    data: np.ndarray
+    whole_ptr: np.ndarray
+    whole: np.ndarray
+
+    def check(self, sizes: np.ndarray) -> None:
+        """Refuse a layout inconsistent with the support sizes ``sizes`` (m,) (one :class:`InputError`)."""
+        m = len(sizes)
+        if self.rows.shape != (m,):
+            raise InputError(f"'feature_factor_rows' must have m = {m} entries; got shape {self.rows.shape}.")
+        if np.any(self.rows < -1) or np.any(self.rows > sizes):
+            raise InputError("'feature_factor_rows' must hold -1 (a whole block) or 0 <= r_f <= s_f.")
+        whole = self.rows < 0
+        for name, p, want, total in (("feature_factor_ptr", self.ptr, np.where(whole, 0, self.rows * sizes), len(self.data)),
+                                     ("feature_block_ptr", self.whole_ptr, np.where(whole, sizes * sizes, 0), len(self.whole))):
+            if p.shape != (m + 1,) or p[0] != 0 or p[-1] != total or not np.array_equal(np.diff(p), want):
+                raise InputError(
+                    f"'{name}' must have m + 1 = {m + 1} entries from 0 to {total}, each feature's count "
+                    "matching 'feature_factor_rows' (r_f s_f entries for a factor, s_f^2 for a whole block).")
+
+    @property
+    def is_whole(self) -> np.ndarray:
+        """(m,) bool: the blocks stored whole."""
+        return self.rows < 0
+
+    def stack(self, positions: np.ndarray, s: int, r: int) -> np.ndarray:
+        """The factors (g, r, s) of the features at ``positions``, all of support ``s`` and rank ``r``."""
+        return _slices(self.data, self.ptr[positions], r * s).reshape(-1, r, s)
+
+    def whole_stack(self, positions: np.ndarray, s: int) -> np.ndarray:
+        """The whole blocks (g, s, s) of the features at ``positions``, all stored whole, of support ``s``."""
+        return _slices(self.whole, self.whole_ptr[positions], s * s).reshape(-1, s, s)
+
+    def blocks(self, positions: np.ndarray, s: int) -> np.ndarray:
+        """The blocks ``H^f`` (g, s, s) of the features at ``positions``, all of support ``s``.
+
+        A factored block is :func:`gram` of its factor, so exactly symmetric; a whole one is copied.
+        """
+        rows = self.rows[positions]
+        if len(rows) and np.all(rows == rows[0]):  # one kind: no copy into a shared stack
+            r = int(rows[0])
+            return self.whole_stack(positions, s) if r < 0 else gram(self.stack(positions, s, r))
+        out = np.empty((len(positions), s, s))
+        for r in np.unique(rows).tolist():
+            sel = np.flatnonzero(rows == r)
+            out[sel] = self.whole_stack(positions[sel], s) if r < 0 else gram(self.stack(positions[sel], s, r))
+        return out
+
+    def flat_blocks(self, sizes: np.ndarray, chunk_entries: int) -> tuple[np.ndarray, np.ndarray]:
+        """Every block in the flat layout of :class:`~netfeat.FeatureSet`: ``(block_ptr (m+1,), block (sum s_f^2,))``."""
+        bptr = _ptr(sizes * sizes)
+        out = np.empty(int(bptr[-1]))
+        for s in np.unique(sizes[sizes > 0]).tolist():
+            pos = np.flatnonzero(sizes == s)
+            step = max(1, chunk_entries // (s * s))
+            for a in range(0, len(pos), step):
+                p = pos[a:a + step]
+                out[bptr[p][:, None] + np.arange(s * s)[None, :]] = self.blocks(p, s).reshape(len(p), -1)
+        return bptr, out
+
+    def subset(self, positions: np.ndarray, sizes: np.ndarray) -> "BlockFactors":
+        """The factors of the features at ``positions`` (``sizes`` their support sizes), in that order."""
+        rows = self.rows[positions]
+        whole = rows < 0
+        take = [self.data[self.ptr[f]:self.ptr[f + 1]] for f in positions.tolist()]
+        take_w = [self.whole[self.whole_ptr[f]:self.whole_ptr[f + 1]] for f in positions.tolist()]
+        cat = lambda parts: np.concatenate(parts) if parts else np.zeros(0)  # noqa: E731
+        return BlockFactors(rows.copy(), _ptr(np.where(whole, 0, rows * sizes)), cat(take),
+                            _ptr(np.where(whole, sizes * sizes, 0)), cat(take_w))
+
+
+def factor_blocks(sizes: np.ndarray, block_ptr: np.ndarray, block: np.ndarray) -> BlockFactors:
+    """Factors of whole blocks: ``G_f`` where smaller and exact to :data:`FACTOR_EXACT_RTOL`, the block elsewhere.
+
+    ``G_f = (Q_+ sqrt(Lambda_+))^T`` from the eigendecomposition, keeping eigenvalues above
+    :data:`FACTOR_RTOL` of the largest; an indefinite or full-rank block stays whole.
+    """
+    m = len(sizes)
+    rows = np.full(m, -1, dtype=np.int64)
+    factors: list[np.ndarray] = [np.zeros(0)] * m
+    whole: list[np.ndarray] = [np.zeros(0)] * m
+    for s in np.unique(sizes[sizes > 0]).tolist():
+        pos = np.flatnonzero(sizes == s)
+        raw = block[block_ptr[pos][:, None] + np.arange(s * s)[None, :]].reshape(-1, s, s)
+        with blas_threads(1):
+            w, Q = np.linalg.eigh(raw)
+        for i, f in enumerate(pos.tolist()):
+            keep = w[i] > FACTOR_RTOL * max(float(w[i, -1]), 0.0)
+            G = (Q[i][:, keep] * np.sqrt(w[i][keep])).T  # (r, s)
+            err = np.max(np.abs(gram(G[None])[0] - raw[i]))
+            if G.shape[0] < s and err <= FACTOR_EXACT_RTOL * max(float(np.max(np.abs(raw[i]))), np.finfo(float).tiny):
+                rows[f], factors[f] = G.shape[0], np.ascontiguousarray(G).ravel()
+            else:
+                whole[f] = raw[i].ravel()
+    return BlockFactors(rows, _ptr(np.array([len(p) for p in factors], dtype=np.int64)), np.concatenate(factors) if m else np.zeros(0),
+                        _ptr(np.array([len(p) for p in whole], dtype=np.int64)), np.concatenate(whole) if m else np.zeros(0))
+
+
+def _support_index(fs, positions: np.ndarray, s: int) -> np.ndarray:
+    return fs.index[fs.ptr[positions][:, None] + np.arange(s)[None, :]]
+
+
+def block_chunks(fs, chunk_entries: int, from_groups: bool) -> Iterator[FeatureGroup]:
+    """:meth:`FeatureSet.block_chunks <netfeat.FeatureSet.block_chunks>` of ``fs`` (slices of its groups when ``from_groups``)."""
+    if fs.factors is None or from_groups:
+        for g in fs.groups:
+            step = max(1, chunk_entries // (g.size * g.size))
+            for a in range(0, len(g.positions), step):
+                yield FeatureGroup(g.positions[a:a + step], g.index[a:a + step], g.block[a:a + step])
+        return
+    sizes = fs.sizes
+    for s in np.unique(sizes[sizes > 0]).tolist():
+        pos = np.flatnonzero(sizes == s)
+        step = max(1, chunk_entries // (s * s))
+        for a in range(0, len(pos), step):
+            p = pos[a:a + step]
+            blk = fs.factors.blocks(p, s)
+            if fs.probability is not None:  # as FeatureSet.groups scales them
+                blk = blk * fs.probability[p][:, None, None]
+            yield FeatureGroup(p, _support_index(fs, p, s), blk)
+
+
+def factor_chunks(fs, chunk_entries: int, width: int) -> Iterator[FactorGroup | FeatureGroup]:
+    """:meth:`FeatureSet.factor_chunks <netfeat.FeatureSet.factor_chunks>` of ``fs``."""
+    fac = fs.factors
+    if fac is None:
+        for g in fs.groups:
+            step = max(1, chunk_entries // (g.size * max(g.size, width)))
+            for a in range(0, len(g.positions), step):
+                yield FeatureGroup(g.positions[a:a + step], g.index[a:a + step], g.block[a:a + step])
+        return
+    sizes, weights = fs.sizes, fs.weights
+    for s in np.unique(sizes[sizes > 0]).tolist():
+        step = max(1, chunk_entries // (s * max(s, width)))
+        for r in np.unique(fac.rows[sizes == s]).tolist():
+            pos = np.flatnonzero((sizes == s) & (fac.rows == r))
+            for a in range(0, len(pos), step):
+                p = pos[a:a + step]
+                if r < 0:
+                    yield FeatureGroup(p, _support_index(fs, p, s), fac.whole_stack(p, s) * weights[p][:, None, None])
+                else:
+                    yield FactorGroup(p, _support_index(fs, p, s), fac.stack(p, s, r), weights[p])
