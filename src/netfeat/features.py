@@ -10,6 +10,11 @@ Nothing here ever forms a dense ``n x n`` matrix per feature, except
 Numerical kernels work on *groups*: features with the same support size are
 stacked into ``(g, s)`` index and ``(g, s, s)`` block arrays so that one batched
 numpy call handles all of them.
+
+A set may instead hold each block as a low-rank factor ``H^f = G_f^T G_f``
+(:meth:`FeatureSet.from_factors`, the layout of ``netfeat-problem-v3``): the blocks are then
+built from the factors only when first asked for, and :meth:`FeatureSet.factor_chunks` and
+:meth:`FeatureSet.block_chunks` serve the solvers without building them all.
 """
 
 from __future__ import annotations
@@ -290,7 +295,7 @@ class FeatureSet:
         return block_chunks(self, chunk_entries, "groups" in self.__dict__)
 
     def factor_chunks(self, chunk_entries: int, width: int = 0) -> Iterator[FactorGroup | FeatureGroup]:
-        """Every feature once, factored ones as :class:`FactorGroup`, the others as :class:`FeatureGroup`.
+        """Every feature once, factored ones as ``FactorGroup``, the others as ``FeatureGroup``.
 
         A chunk holds at most ``chunk_entries // (s max(s, width))`` features (at least 1): room
         for an ``(s, width)`` product per feature.
