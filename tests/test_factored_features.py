@@ -8,6 +8,8 @@ import pickle
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 import scipy.linalg
 import scipy.sparse as sp
 
@@ -19,6 +21,7 @@ from netfeat._lowrank import BlockFactors, factor_blocks
 from netfeat.errors import ProblemFileError
 from netfeat.io import load_problem, save_problem
 from netfeat.scores import problem_ordering
+from netfeat.sparse import sketch_traces
 
 import reference
 
@@ -198,3 +201,31 @@ def test_a_feature_set_does_not_share_the_callers_arrays():
     block = f0.block.copy()
     shared = nf.FeatureSet(f0.n, f0.ptr, f0.index, f0.block_ptr, block, copy=False)
     assert np.shares_memory(shared.block, block)  # copy=False: the caller's arrays, as promised
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.integers(1, 7), st.integers(1, 5))
+def test_traces_from_factors_blocks_and_dense_agree(seed, m, k):
+    """``sketch_traces`` from factors of any rank (0 included) and whole blocks, as a factored and as a
+    block set, against ``Tr(W_S^T p_f H^f W_S)`` formed densely."""
+    rng = np.random.default_rng(seed)
+    n = 12
+    supports, blocks = [], []
+    for _ in range(m):
+        s = int(rng.integers(1, 7))
+        G = rng.normal(size=(int(rng.integers(0, s + 1)), s))
+        supports.append(np.sort(rng.choice(n, size=s, replace=False)))
+        blocks.append(G.T @ G + (np.eye(s) if rng.random() < 0.3 else 0.0))  # some of full rank: whole
+    prob = rng.uniform(0.1, 1.0, m)
+    fs = nf.FeatureSet.from_blocks(n, supports, blocks, probability=prob)
+    ff = nf.FeatureSet.from_factors(n, fs.ptr, fs.index, factor_blocks(fs.sizes, fs.block_ptr, fs.block), probability=prob)
+    WT = rng.normal(size=(n, k))
+    brute = np.array([np.trace(WT.T @ fs.dense(f) @ WT) for f in range(m)])
+    scale = np.abs(brute).max() + 1.0
+    np.testing.assert_allclose(sketch_traces(WT, ff), brute, rtol=0, atol=1e-11 * scale)
+    np.testing.assert_allclose(sketch_traces(WT, fs), brute, rtol=0, atol=1e-11 * scale)
+    chunks = list(ff.block_chunks(40))
+    assert sorted(np.concatenate([c.positions for c in chunks]).tolist()) == list(range(m))
+    for c in chunks:
+        for i, f in enumerate(c.positions.tolist()):
+            np.testing.assert_allclose(c.block[i], fs.block_of(f), rtol=0, atol=1e-12 * (np.abs(fs.block_of(f)).max() + 1))

@@ -36,7 +36,7 @@ class FeatureGroup:
     Attributes
     ----------
     positions : (g,) int array
-        Positions of these features in the :class:`FeatureSet`.
+        Positions of these features in the :class:`~netfeat.FeatureSet`.
     index : (g, s) int array
         Sorted state indices of each support.
     block : (g, s, s) float array
@@ -59,7 +59,7 @@ class FactorGroup:
     Attributes
     ----------
     positions : (g,) int array
-        Positions of these features in the :class:`FeatureSet`.
+        Positions of these features in the :class:`~netfeat.FeatureSet`.
     index : (g, s) int array
         Sorted state indices of each support.
     factor : (g, r, s) float array
@@ -150,16 +150,16 @@ class BlockFactors:
 
     def stack(self, positions: np.ndarray, s: int, r: int) -> np.ndarray:
         """The factors (g, r, s) of the features at ``positions``, all of support ``s`` and rank ``r``."""
-        return _slices(self.data, self.ptr[positions], r * s).reshape(-1, r, s)
+        return _slices(self.data, self.ptr[positions], r * s).reshape(len(positions), r, s)
 
     def whole_stack(self, positions: np.ndarray, s: int) -> np.ndarray:
         """The whole blocks (g, s, s) of the features at ``positions``, all stored whole, of support ``s``."""
-        return _slices(self.whole, self.whole_ptr[positions], s * s).reshape(-1, s, s)
+        return _slices(self.whole, self.whole_ptr[positions], s * s).reshape(len(positions), s, s)
 
     def blocks(self, positions: np.ndarray, s: int) -> np.ndarray:
         """The blocks ``H^f`` (g, s, s) of the features at ``positions``, all of support ``s``.
 
-        A factored block is :func:`gram` of its factor, so exactly symmetric; a whole one is copied.
+        A factored block is ``gram`` of its factor, so exactly symmetric; a whole one is copied.
         """
         rows = self.rows[positions]
         if len(rows) and np.all(rows == rows[0]):  # one kind: no copy into a shared stack

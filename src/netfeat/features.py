@@ -100,8 +100,9 @@ class FeatureSet:
             factors = BlockFactors(own(factors.rows, "feature_factor_rows", **i8), own(factors.ptr, "feature_factor_ptr", **i8),
                                    own(factors.data, "feature_factor", ndim=1),
                                    own(factors.whole_ptr, "feature_block_ptr", **i8), own(factors.whole, "feature_block", ndim=1))
-            if m < 0:
-                raise InputError("'feature_ptr' must have m + 1 >= 1 entries.")
+            p = self.ptr
+            if m < 0 or p[0] != 0 or p[-1] != len(self.index) or np.any(np.diff(p) < 0):
+                raise InputError(f"'feature_ptr' must rise from 0 to len('feature_index') = {len(self.index)}.")
             factors.check(np.diff(self.ptr))  # always: the lazy blocks index by it
             built = block_ptr is not None and block is not None  # blocks already built from these factors
             set_(self, "_block_ptr", own(block_ptr, "feature_block_ptr", ndim=1, dtype=np.int64) if built else None)

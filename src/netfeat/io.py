@@ -174,7 +174,7 @@ def load_problem(path: str | os.PathLike, validate: bool = True) -> Problem:
     """Read and validate a ``netfeat-problem-v1``, ``-v2`` or ``-v3`` file.
 
     A v3 file's members are memory-mapped and its factored blocks stay factors
-    (:meth:`FeatureSet.from_factors <netfeat.FeatureSet.from_factors>`): whole blocks are built
+    (``FeatureSet.from_factors``): whole blocks are built
     only when a consumer asks for them, and only blocks stored whole are PSD-checked.
 
     Raises
