@@ -112,22 +112,26 @@ def test_bench_estimators_section(monkeypatch):
 
     assert "estimators" in SECTIONS
     monkeypatch.setattr(isam2, "gtsam_available", lambda: False)
-    assert "skipped" in estimators_section(True, 0)
+    assert estimators_section(True, 0).skipped == "gtsam is not installed"
     monkeypatch.setattr(isam2, "gtsam_available", lambda: True)
     calls = []
 
     def fake(steps, seed, world, warm, check_lm=False):
         calls.append((steps, seed, world, warm))
         f, i = 10.0, (20.0 if world == "linear" else 40.0)
-        out = {"filter_ms": f, "isam2_ms": i, "isam2_ms_median": i, "ratio": i / f}
+        out = {"robots": 10, "horizon": 20, "steps": steps, "world": world, "filter_ms": f, "filter_ms_median": f,
+               "filter_ms_last_quarter": f, "step_ms": 2 * f, "isam2_ms": i, "isam2_ms_median": i,
+               "isam2_ms_last_quarter": i, "isam2_iterations_mean": 3.0}
         if check_lm and world == "nonlinear":
-            out.update(isam2_iterations_mean=3.0, isam2_graph_error=100.0, lm_graph_error=100.0)
+            out.update(isam2_graph_error=100.0, lm_graph_error=100.0)
+        out["ratio"] = i / f
         return out
 
     monkeypatch.setattr(nl, "time_estimators", fake)
     out = estimators_section(True, 3)
     assert [c[2] for c in calls] == ["linear", "nonlinear"] and all(c[1] == 3 and c[3] == 1 for c in calls)
-    assert out["linear"]["meets_aim"] is (2.0 <= ISAM2_AIM) and out["nonlinear"]["meets_aim"] is (4.0 <= ISAM2_AIM)
+    assert out.linear is not None and out.nonlinear is not None
+    assert out.linear.meets_aim is (2.0 <= ISAM2_AIM) and out.nonlinear.meets_aim is (4.0 <= ISAM2_AIM)
 
 
 def test_example_compares_both_estimators_with_the_linear_world():

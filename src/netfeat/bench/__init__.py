@@ -3,13 +3,16 @@
 * :mod:`.scenes`: the seeded scenes;
 * :mod:`.naive`: the naive dense reference of the fast paths (also used by the tests);
 * :mod:`.harness`: timing, memory, and the sections that run;
+* :mod:`.result`: :class:`~.result.BenchResult`, the typed record of a run (its sections and rows), and
+  its JSON object;
+* :mod:`.text`: the printed text of a result (computes nothing);
 * :mod:`.targets`: the speed and memory targets and their table;
-* :mod:`.cli`: :class:`~.cli.BenchResult`, :func:`~.cli.compute_benchmark` (measures),
-  :func:`~.cli.print_summary`, :func:`~.cli.write_json`, :func:`~.cli.write_plot`, :func:`run_benchmark`
-  (all four) and the command line.
+* :mod:`.cli`: :func:`~.cli.compute_benchmark` (measures), :func:`~.cli.print_summary`,
+  :func:`~.cli.write_json`, :func:`~.cli.write_plot`, :func:`run_benchmark` (all four) and the command line.
 """
 
-from .cli import SECTIONS, BenchResult, compute_benchmark, main, run_benchmark
+from .cli import SECTIONS, compute_benchmark, main, run_benchmark
+from .result import BenchResult
 from .naive import CHECK_RTOL, naive_feature_information, naive_greedy, naive_leverage_scores
 from .scenes import bench_scene
 from .targets import TARGETS

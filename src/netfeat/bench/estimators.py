@@ -2,7 +2,7 @@
 
 :func:`estimators_section` runs :func:`netfeat.simulation.timing.time_estimators` (one leverage
 trial per estimator, same scenario and seed, N = 10, M = 20, the default 265 landmarks) for a few
-steps in the linear and the nonlinear world, and prints both estimators' ms per step (the
+steps in the linear and the nonlinear world, and records both estimators' ms per step (the
 estimator's share: fusion, motion step and team marginal) beside the aim of :data:`ISAM2_AIM`.
 iSAM2 runs converged (the scenario's iteration settings: relinearization fitted to the noise,
 updates until no variable moves by more); in the nonlinear world the section also prints the
@@ -13,9 +13,8 @@ the same graph.  The first step is left out of the means (warm-up: imports, GTSA
 from __future__ import annotations
 
 import time
-from typing import Any
 
-from .harness import say
+from .result import EstimatorsSection, EstimatorWorld
 
 __all__ = ["estimators_section", "ISAM2_AIM", "ESTIMATOR_STEPS"]
 
@@ -25,27 +24,19 @@ ISAM2_AIM = 3.0
 ESTIMATOR_STEPS = (6, 40)
 
 
-def estimators_section(quick: bool, seed: int) -> dict[str, Any]:
-    """``{world: time_estimators(...) + {"aim", "meets_aim"}}``, or ``{"skipped": why}`` without gtsam."""
+def estimators_section(quick: bool, seed: int) -> EstimatorsSection:
+    """Both worlds' :func:`~netfeat.simulation.timing.time_estimators` beside the aim, or why it was skipped."""
     from ..estimation.gtsam_support import gtsam_available
     from ..simulation.timing import time_estimators
 
-    say("estimators (paper size N = 10, M = 20; leverage, seed %d): ms per step of the estimator, isam2 vs filter" % seed)
     if not gtsam_available():
-        say('  skipped: gtsam is not installed (pip install ".[gtsam]")')
-        return {"skipped": "gtsam is not installed"}
+        return EstimatorsSection(skipped="gtsam is not installed")
     steps = ESTIMATOR_STEPS[0] if quick else ESTIMATOR_STEPS[1]
-    out: dict[str, Any] = {"steps": steps, "aim": ISAM2_AIM}
+    out = EstimatorsSection(steps=steps, aim=ISAM2_AIM)
     for world in ("linear", "nonlinear"):
         t0 = time.perf_counter()
         r = time_estimators(steps=steps, seed=seed, world=world, warm=1, check_lm=True)
-        r["meets_aim"] = bool(r["ratio"] <= ISAM2_AIM)
-        out[world] = r
-        conv = ""
-        if "lm_graph_error" in r:
-            gap = (r["isam2_graph_error"] - r["lm_graph_error"]) / max(r["lm_graph_error"], 1e-300)
-            conv = f"; converged: {r['isam2_iterations_mean']:.1f} updates/step, graph error {gap:+.1e} of LM's"
-        say(f"  {world:<9}: filter {r['filter_ms']:7.1f} ms, isam2 {r['isam2_ms']:7.1f} ms (median {r['isam2_ms_median']:.1f}),"
-            f" ratio {r['ratio']:.2f}x, aim <= {ISAM2_AIM:g}x: {'met' if r['meets_aim'] else 'MISSED'}"
-            f" ({steps} steps, {time.perf_counter() - t0:.1f} s{conv})")
+        timed = EstimatorWorld(**r, meets_aim=bool(r["ratio"] <= ISAM2_AIM))
+        timed.wall_s = time.perf_counter() - t0
+        setattr(out, world, timed)
     return out

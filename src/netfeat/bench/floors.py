@@ -24,6 +24,9 @@ from typing import Any, Callable
 import numpy as np
 from scipy.linalg import lapack
 
+from .result import FloorRow, FloorsSection, KernelsWarmUp
+from .text import floors_body_lines
+
 __all__ = ["FLOOR_TARGETS", "floor_seconds", "floor_ratios"]
 
 #: Targets in floors (None: reported without a target).
@@ -73,14 +76,14 @@ def _timed(backends, repeats: int, jobs: dict[str, Callable[[], Any]]) -> dict[t
 
 
 def floor_ratios(seed: int = 0, repeats: int = 7, say: Callable[[str], None] | None = None,
-                 warm_steps: int = 20, backends: tuple[str, ...] = ("numba", "numpy")) -> dict[str, Any]:
+                 warm_steps: int = 20, backends: tuple[str, ...] = ("numba", "numpy")) -> FloorsSection:
     """Time the paper-size operations and the floor in one run, on each backend; ratios beside targets.
 
-    ``warm_steps``: loop steps run before the case-study steps are timed (fewer for a quick run).
+    ``warm_steps``: loop steps run before the case-study steps are timed (fewer for a quick run);
+    ``say``, when given, receives the lines of :func:`~netfeat.bench.text.floors_body_lines` at the end.
 
-    Returns ``{"floor_s", "n", "m", "kernels": {"backend", "seconds", "cached"}, "rows": [{"name",
-    "backend", "seconds", "floors", "target_floors", "status"}]}``; ``kernels`` is the first
-    call of the compiled kernels (compile or cache load), timed apart.
+    Returns a :class:`~netfeat.bench.result.FloorsSection`; its ``kernels`` is the first call of the
+    compiled kernels (compile or cache load), timed apart.
     """
     from .. import kernels
     from .._linalg import blas_threads
@@ -89,10 +92,7 @@ def floor_ratios(seed: int = 0, repeats: int = 7, say: Callable[[str], None] | N
     from ..scores import leverage_scores
     from ..selection import get_selector
 
-    say = say or (lambda line: None)
     first = kernels.warm_up()
-    say(f"  kernels: {first['backend']}, first call {first['seconds']:.2f} s (compile or cache load"
-        f"{', cached on disk' if first['cached'] else ', no writable cache'}), not in the timings below")
     problem = bench_scene(10, 2500, seed).build_problem(validate=False)
     floors = [floor_seconds(problem.n, repeats=3 * repeats, seed=seed)]
     with blas_threads(1):
@@ -115,7 +115,11 @@ def floor_ratios(seed: int = 0, repeats: int = 7, say: Callable[[str], None] | N
             t = float(np.median(times[(name, b)]))
             ratio = t / floor
             status = "-" if target is None else "PASS" if ratio <= target else f"MISS ({ratio / target:.2f}x the target)"
-            rows.append({"name": name, "backend": b, "seconds": t, "floors": ratio, "target_floors": target, "status": status})
-            say(f"  {name:<26} {b:<6} {t * 1e3:9.2f} ms = {ratio:6.2f} floors   "
-                f"target {'-' if target is None else f'<= {target:g}':<7} {status}")
-    return {"floor_s": floor, "n": problem.n, "m": problem.m, "kernels": first, "rows": rows}
+            rows.append(FloorRow(name=name, backend=b, seconds=t, floors=ratio, target_floors=target, status=status))
+    section = FloorsSection(floor_s=floor, n=problem.n, m=problem.m, rows=rows,
+                            kernels=KernelsWarmUp(backend=str(first["backend"]), seconds=float(first["seconds"]),
+                                                  cached=bool(first["cached"])))
+    if say is not None:
+        for line in floors_body_lines(section):
+            say(line)
+    return section

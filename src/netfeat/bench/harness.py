@@ -1,4 +1,5 @@
-"""The benchmark's measuring: timing, peak memory, rows, and the sections it runs.
+"""The benchmark's measuring: timing, peak memory, rows, and the sections it runs (nothing printed here:
+:mod:`netfeat.bench.text` makes the text of what these return).
 
 Times are medians of several repeats (``time.perf_counter``).  Peak memory is the
 ``tracemalloc`` peak of the allocations made during one extra, untimed call (numpy reports its
@@ -9,20 +10,17 @@ from __future__ import annotations
 
 import time
 import tracemalloc
+from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
 
 from .naive import CHECK_RTOL, naive_feature_information, naive_greedy, naive_leverage_scores
+from .result import NaiveSection, Row, SizePoint, SizeScans, StepTimes
 from .scenes import bench_scene
 
-__all__ = ["Rows", "timed", "peak_bytes", "fmt_s", "rel", "say", "ops_on", "naive_section", "casestudy_section",
+__all__ = ["Rows", "Plan", "timed", "peak_bytes", "rel", "problem_of", "ops_on", "naive_section", "casestudy_section",
            "size_scans"]
-
-
-def say(line: str = "") -> None:
-    """Print one line of the benchmark's output at once."""
-    print(line, flush=True)
 
 
 def timed(fn: Callable[[], Any], repeats: int) -> tuple[list[float], Any]:
@@ -49,37 +47,23 @@ def peak_bytes(fn: Callable[[], Any]) -> int:
 
 
 class Rows:
-    """Collects measurement rows and prints them as a table."""
+    """Collects the measurement rows (:class:`~netfeat.bench.result.Row`) in the order measured."""
 
     def __init__(self) -> None:
-        self.rows: list[dict[str, Any]] = []
+        self.rows: list[Row] = []
 
     def measure(self, op: str, size: str, fn: Callable[[], Any], repeats: int, k: int | None = None,
-                memory: bool = True, note: str = "") -> tuple[dict[str, Any], Any]:
+                memory: bool = True, note: str = "") -> tuple[Row, Any]:
+        """Time ``fn`` ``repeats`` times (and its peak memory once more); returns its row and its last output."""
         times, out = timed(fn, repeats)
-        row: dict[str, Any] = {"op": op, "size": size, "k": k, "median_s": float(np.median(times)), "min_s": float(min(times)),
-               "repeats": repeats, "peak_bytes": peak_bytes(fn) if memory else None, "note": note}
+        row = Row(op=op, size=size, k=k, median_s=float(np.median(times)), min_s=float(min(times)), repeats=repeats,
+                  peak_bytes=peak_bytes(fn) if memory else None, note=note)
         self.rows.append(row)
-        say(f"  {op:<3} {size:<14} {'' if k is None else 'k=' + str(k):<6} median {fmt_s(row['median_s']):>9}"
-             f"  min {fmt_s(row['min_s']):>9}  x{repeats}"
-             + ("" if row["peak_bytes"] is None else f"  peak {row['peak_bytes'] / 2**20:8.1f} MiB") + (f"  {note}" if note else ""))
         return row, out
 
-    def find(self, op: str, size: str, k: int | None = None) -> dict[str, Any] | None:
-        for r in self.rows:
-            if r["op"] == op and r["size"] == size and r["k"] == k:
-                return r
-        return None
-
-
-def fmt_s(t: float | None) -> str:
-    if t is None:
-        return "-"
-    if t < 1e-3:
-        return f"{t * 1e6:.0f} us"
-    if t < 1.0:
-        return f"{t * 1e3:.1f} ms"
-    return f"{t:.2f} s"
+    def find(self, op: str, size: str, k: int | None = None) -> Row | None:
+        """The first row of ``op`` on ``size`` with budget ``k`` (None: not measured)."""
+        return next((r for r in self.rows if r.op == op and r.size == size and r.k == k), None)
 
 
 def rel(a: np.ndarray, b: np.ndarray) -> float:
@@ -88,44 +72,61 @@ def rel(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def problem_of(scene):
+    """The scene's problem, unvalidated (the benchmark's scenes are valid by construction)."""
     return scene.build_problem(validate=False)
 
 
-def ops_on(rows: Rows, size: str, scene, problem, plan: dict[str, Any], seed: int) -> dict[str, Any]:
-    """Time (a)-(f) on one scene as ``plan`` says; returns the selections made."""
+@dataclass(frozen=True)
+class Plan:
+    """What :func:`ops_on` times on one scene: repeats of each operation and the budgets of (c)-(f).
+
+    ``build_repeats`` (of (a)) and ``lazy_repeats`` default to ``repeats``; ``greedy_memory``: measure the
+    peak memory of (d)-(f) too (one more call each).
+    """
+
+    repeats: int
+    leverage_k: tuple[int, ...] = ()
+    greedy_k: tuple[int, ...] = ()
+    lazy_k: tuple[int, ...] = ()
+    trace_k: tuple[int, ...] = ()
+    greedy_repeats: int = 1
+    lazy_repeats: int | None = None
+    build_repeats: int | None = None
+    greedy_memory: bool = True
+
+
+def ops_on(rows: Rows, size: str, scene, problem, plan: Plan, seed: int) -> bool:
+    """Time (a)-(f) on one scene as ``plan`` says; True when lazy greedy's picks differ from greedy's."""
     from ..models.vision import TRIANGULATION_RTOL, feature_information
     from ..scores import leverage_scores
     from ..selection import get_selector
 
     args = (scene.positions, scene.camera_rotation, scene.camera_offset, scene.landmarks, scene.visible,
             scene.sigma_vision, TRIANGULATION_RTOL)
-    out: dict[Any, Any] = {}
-    R = plan["repeats"]
-    rows.measure("a", size, lambda: feature_information(*args), plan.get("build_repeats", R))
+    greedy: dict[int, Any] = {}
+    failed = False
+    R = plan.repeats
+    rows.measure("a", size, lambda: feature_information(*args), plan.build_repeats or R)
     rows.measure("b", size, lambda: leverage_scores(problem), R)
-    for k in plan.get("leverage_k", []):
+    for k in plan.leverage_k:
         rows.measure("c", size, lambda: get_selector("leverage").select(problem, k, seed), R, k=k)
-    for k in plan.get("greedy_k", []):
-        _, out[("d", k)] = rows.measure("d", size, lambda: get_selector("greedy", measure="logdet").select(problem, k, seed),
-                                        plan.get("greedy_repeats", 1), k=k, memory=plan.get("greedy_memory", True))
-    for k in plan.get("lazy_k", []):
-        _, out[("e", k)] = rows.measure("e", size, lambda: get_selector("lazy-greedy", measure="logdet").select(problem, k, seed),
-                                        plan.get("lazy_repeats", R), k=k, memory=plan.get("greedy_memory", True))
-        d = out.get(("d", k))
-        if d is not None:
-            same = bool(np.array_equal(d.selected, out[("e", k)].selected))
-            rows.rows[-1]["same_picks_as_greedy"] = same
-            say(f"      lazy greedy picks {'identical to' if same else 'DIFFER from'} greedy's (k = {k})")
-            if not same:
-                out["failed"] = True
-    for k in plan.get("trace_k", []):
-        _, out[("f", k)] = rows.measure("f", size, lambda: get_selector("greedy", measure="trace").select(problem, k, seed),
-                                        plan.get("greedy_repeats", 1), k=k, memory=plan.get("greedy_memory", True))
-    return out
+    for k in plan.greedy_k:
+        _, greedy[k] = rows.measure("d", size, lambda: get_selector("greedy", measure="logdet").select(problem, k, seed),
+                                    plan.greedy_repeats, k=k, memory=plan.greedy_memory)
+    for k in plan.lazy_k:
+        row, lazy = rows.measure("e", size, lambda: get_selector("lazy-greedy", measure="logdet").select(problem, k, seed),
+                                 plan.lazy_repeats or R, k=k, memory=plan.greedy_memory)
+        if k in greedy:
+            row.same_picks_as_greedy = bool(np.array_equal(greedy[k].selected, lazy.selected))
+            failed |= not row.same_picks_as_greedy
+    for k in plan.trace_k:
+        rows.measure("f", size, lambda: get_selector("greedy", measure="trace").select(problem, k, seed),
+                     plan.greedy_repeats, k=k, memory=plan.greedy_memory)
+    return failed
 
 
 def naive_section(rows: Rows, small: tuple, paper: tuple, k_logdet: int, k_trace: int, seed: int,
-                   repeats: int, k_big: int = 0) -> dict[str, Any]:
+                   repeats: int, k_big: int = 0) -> NaiveSection:
     """Naive dense reference against the fast paths; checks first, then speed-ups.
 
     ``small`` = (scene, problem) with few candidates (the case study's 62): every naive path
@@ -137,25 +138,16 @@ def naive_section(rows: Rows, small: tuple, paper: tuple, k_logdet: int, k_trace
     """
     scene, problem = small
     big = paper[1]
-    res: dict[str, Any] = {"n": problem.n, "m": problem.m, "m_scores": big.m, "k_logdet": k_logdet, "k_trace": k_trace,
-                           "k_big": k_big, "checks": {}}
+    checks: dict[str, float | bool] = {}
     naive = _naive_reference(scene, problem, big, k_logdet, k_trace, k_big, seed)
-    t_fast = _fast_against_naive(rows, res["checks"], small, big, naive, k_logdet, k_trace, k_big, seed, repeats)
-    checks = res["checks"]
+    t_fast = _fast_against_naive(rows, checks, small, big, naive, k_logdet, k_trace, k_big, seed, repeats)
     ok = all((v <= CHECK_RTOL) if isinstance(v, float) else v for v in checks.values())
-    res["ok"] = ok
-    res["naive_s"] = naive["t"]
-    res["fast_s"] = t_fast
-    say(f"  naive dense reference, n = {problem.n}: H^f, greedy log det (k = {k_logdet}) and trace (k = {k_trace}) on "
-         f"m = {problem.m}; leverage scores and selection (k = {k_logdet}) on m = {big.m}")
-    for key, v in checks.items():
-        if isinstance(v, float):
-            say(f"      check {key:<14} max|fast - naive| / max|naive| = {v:.2e}  {'ok' if v <= CHECK_RTOL else 'FAIL'} "
-                 f"(<= {CHECK_RTOL:g})")
-        else:
-            say(f"      check {key:<14} {'identical picks' if v else 'DIFFERENT PICKS'}")
-    res["speedup"] = _speedups(naive["t"], t_fast, ok, problem.m, big.m, k_logdet, k_trace, k_big)
-    return res
+    # (e) is compared with naive greedy (same picks, same k); (c) is naive scores + the same draws.
+    ref = {"a": "a", "b": "b", "c": "c", "d": "d", "D": "D", "e": "d", "f": "f"}
+    ops = ["a", "b", "c", "d"] + (["D"] if k_big else []) + ["e", "f"]
+    speedup = {op: naive["t"][ref[op]] / t_fast[op] for op in ops} if ok else {}
+    return NaiveSection(n=problem.n, m=problem.m, m_scores=big.m, k_logdet=k_logdet, k_trace=k_trace, k_big=k_big,
+                        checks=checks, ok=ok, naive_s=naive["t"], fast_s=t_fast, speedup=speedup)
 
 
 def _naive_reference(scene: Any, problem: Any, big: Any, k_logdet: int, k_trace: int, k_big: int,
@@ -206,26 +198,26 @@ def _fast_against_naive(rows: Rows, checks: dict[str, Any], small: tuple, big: A
     checks["scores"] = rel(leverage_scores(problem).r, naive["r_small"])
     t_fast: dict[str, float] = {}
     row, _ = rows.measure("a", size, lambda: feature_information(*args), repeats)
-    t_fast["a"] = row["median_s"]
+    t_fast["a"] = row.median_s
     row, lev = rows.measure("b", f"naive/m{big.m}", lambda: leverage_scores(big), 2 * repeats + 1)
-    t_fast["b"] = row["median_s"]
+    t_fast["b"] = row.median_s
     checks[f"scores m={big.m}"] = rel(lev.r, naive["r_big"])
     row, sel_c = rows.measure("c", f"naive/m{big.m}", lambda: LeverageSampler().select(big, k_logdet, seed), repeats, k=k_logdet)
-    t_fast["c"] = row["median_s"]
+    t_fast["c"] = row.median_s
     checks["picks c"] = bool(np.array_equal(sel_c.selected, naive["picks_c"]))
     row, sel_d = rows.measure("d", size, lambda: get_selector("greedy", measure="logdet").select(problem, k_logdet, seed),
                               repeats, k=k_logdet)
-    t_fast["d"] = row["median_s"]
+    t_fast["d"] = row.median_s
     row, sel_e = rows.measure("e", size, lambda: get_selector("lazy-greedy", measure="logdet").select(problem, k_logdet, seed),
                               repeats, k=k_logdet)
-    t_fast["e"] = row["median_s"]
+    t_fast["e"] = row.median_s
     row, sel_f = rows.measure("f", size, lambda: get_selector("greedy", measure="trace").select(problem, k_trace, seed),
                               repeats, k=k_trace)
-    t_fast["f"] = row["median_s"]
+    t_fast["f"] = row.median_s
     if k_big:
         row, sel_D = rows.measure("d", f"naive/m{big.m}", lambda: get_selector("greedy", measure="logdet").select(big, k_big, seed),
                                   repeats, k=k_big)
-        t_fast["D"] = row["median_s"]
+        t_fast["D"] = row.median_s
         checks[f"picks d m={big.m}"] = bool(np.array_equal(sel_D.selected, naive["picks_D"]))
         checks[f"gains d m={big.m}"] = rel(sel_D.gains, naive["gains_D"])
     checks["picks d"] = bool(np.array_equal(sel_d.selected, naive["picks_d"]))
@@ -236,47 +228,25 @@ def _fast_against_naive(rows: Rows, checks: dict[str, Any], small: tuple, big: A
     return t_fast
 
 
-def _speedups(t_naive: dict[str, float], t_fast: dict[str, float], ok: bool, m_small: int, m_big: int,
-              k_logdet: int, k_trace: int, k_big: int) -> dict[str, float]:
-    """Print and return naive time / fast time per operation (none when a check failed)."""
-    # (e) is compared with naive greedy (same picks, same k); (c) is naive scores + the same draws.
-    ref = {"a": "a", "b": "b", "c": "c", "d": "d", "D": "D", "e": "d", "f": "f"}
-    what = {"a": f"m = {m_small}", "b": f"m = {m_big}", "c": f"m = {m_big}", "d": f"m = {m_small}",
-            "D": f"m = {m_big}", "e": f"m = {m_small}", "f": f"m = {m_small}"}
-    speedup: dict[str, float] = {}
-    for op in ["a", "b", "c", "d"] + (["D"] if k_big else []) + ["e", "f"]:
-        if ok:
-            sp = t_naive[ref[op]] / t_fast[op]
-            speedup[op] = sp
-            label = "d" if op == "D" else op
-            kk = {"c": k_logdet, "d": k_logdet, "e": k_logdet, "f": k_trace, "D": k_big}.get(op)
-            say(f"      ({label}) {what[op]:<9} {'' if kk is None else 'k=' + str(kk):<5} naive {fmt_s(t_naive[ref[op]]):>9}  "
-                 f"fast {fmt_s(t_fast[op]):>9}  speed-up {sp:8.0f}x")
-        else:
-            say(f"      ({op}) speed-up not reported: a check failed")
-    return speedup
-
-
-def casestudy_section(rows: Rows, quick: bool, seed: int) -> dict[str, Any]:
+def casestudy_section(rows: Rows, quick: bool, seed: int) -> dict[str, StepTimes]:
+    """One whole case-study step with each selection method (a row ``g`` each); the step's parts by method."""
     from ..simulation.timing import time_one_step
 
-    out: dict[str, Any] = {}
+    out: dict[str, StepTimes] = {}
     for method in ("leverage", "uniform", "greedy"):
         kw = {"repeats": 3, "warm_steps": 5} if quick else {}
         t0 = time.perf_counter()
         parts = time_one_step(method, seed, **kw)
-        out[method] = parts
-        row: dict[str, Any] = {"op": "g", "size": f"case-study/{method}", "k": None, "median_s": float(parts["total"]),
-               "min_s": None, "repeats": kw.get("repeats", 5), "peak_bytes": None,
-               "note": "build {build:.1f} ms, select {select:.1f} ms, filter {filter:.1f} ms".format(
-                   **{k: v * 1e3 for k, v in parts.items() if k != "total"})}
-        rows.rows.append(row)
-        say(f"  g   {'case-study':<14} {method:<6} median {fmt_s(row['median_s']):>9}  ({row['note']};"
-             f" {time.perf_counter() - t0:.1f} s with warm-up)")
+        step = StepTimes(build=parts["build"], select=parts["select"], filter=parts["filter"], total=parts["total"])
+        note = f"build {step.build * 1e3:.1f} ms, select {step.select * 1e3:.1f} ms, filter {step.filter * 1e3:.1f} ms"
+        rows.rows.append(Row(op="g", size=f"case-study/{method}", k=None, median_s=float(step.total), min_s=None,
+                             repeats=kw.get("repeats", 5), peak_bytes=None, note=note))
+        step.wall_s = time.perf_counter() - t0
+        out[method] = step
     return out
 
 
-def size_scans(quick: bool, seed: int, built: dict[tuple[int, int], tuple]) -> dict[str, Any]:
+def size_scans(quick: bool, seed: int, built: dict[tuple[int, int], tuple]) -> SizeScans:
     """Size scans: times of (a), (b), (d) and (e) (k = 20) against m at N = 10 and against N at m = 250 N.
 
     ``built`` maps (N, m) to scenes and problems already made (they are reused).
@@ -285,7 +255,7 @@ def size_scans(quick: bool, seed: int, built: dict[tuple[int, int], tuple]) -> d
     from ..scores import leverage_scores
     from ..selection import get_selector
 
-    def point(N, m, reps):
+    def point(N: int, m: int, reps: int) -> SizePoint:
         if (N, m) not in built:
             sc = bench_scene(N, m, seed)
             built[(N, m)] = (sc, problem_of(sc))
@@ -293,13 +263,12 @@ def size_scans(quick: bool, seed: int, built: dict[tuple[int, int], tuple]) -> d
         args = (scene.positions, scene.camera_rotation, scene.camera_offset, scene.landmarks, scene.visible,
                 scene.sigma_vision, TRIANGULATION_RTOL)
         k = min(20, problem.m)
-        return {"N": N, "m": m, "n": problem.n,
-                "a": float(np.median(timed(lambda: feature_information(*args), reps)[0])),
-                "b": float(np.median(timed(lambda: leverage_scores(problem), reps)[0])),
-                "d": float(np.median(timed(lambda: get_selector("greedy").select(problem, k, seed), 1)[0])),
-                "e": float(np.median(timed(lambda: get_selector("lazy-greedy").select(problem, k, seed), reps)[0]))}
+        return SizePoint(N=N, m=m, n=problem.n,
+                         a=float(np.median(timed(lambda: feature_information(*args), reps)[0])),
+                         b=float(np.median(timed(lambda: leverage_scores(problem), reps)[0])),
+                         d=float(np.median(timed(lambda: get_selector("greedy").select(problem, k, seed), 1)[0])),
+                         e=float(np.median(timed(lambda: get_selector("lazy-greedy").select(problem, k, seed), reps)[0])))
 
     ms = [62, 250, 1000, 2500] if quick else [62, 250, 1000, 2500, 5000]
     Ns = [2, 5, 10] if quick else [2, 5, 10, 20, 50, 100]
-    return {"k": 20, "vs_m": [point(10, m, 3) for m in ms],
-            "vs_N": [point(N, 250 * N, 1 if N >= 50 else 3) for N in Ns]}
+    return SizeScans(k=20, vs_m=[point(10, m, 3) for m in ms], vs_N=[point(N, 250 * N, 1 if N >= 50 else 3) for N in Ns])

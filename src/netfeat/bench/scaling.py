@@ -155,6 +155,31 @@ def _skip_reason(method: str, n: int, stops: dict, last: dict[str, tuple[int, fl
     return None
 
 
+def _measure(method: str, path: str, N: int, n: int, m: int, stops: dict[str, dict[str, Any]],
+             last: dict[str, tuple[int, float]], seed: int, greedy_budget: int, sketch_size: int | None,
+             time_limit_s: float, memory_limit_bytes: int) -> dict[str, Any]:
+    """One method at one size in a fresh process (or why not): its row; updates ``stops`` and ``last``."""
+    row: dict[str, Any] = {"method": method, "N": N, "n": n, "m": m, "seconds": None, "peak_rss_bytes": None}
+    reason = _skip_reason(method, n, stops, last, time_limit_s, memory_limit_bytes)
+    if reason is None:
+        out = _in_child(_child_method, (path, method, seed, greedy_budget, sketch_size), timeout=2 * time_limit_s + 60)
+        if "error" in out:
+            reason = out["error"]
+        else:
+            row["seconds"], row["peak_rss_bytes"] = out["seconds"], out["peak_rss_bytes"]
+            row["kernels_first_call_s"] = out["kernels_first_call_s"]
+            last[method] = (n, out["seconds"])
+            if out["peak_rss_bytes"] > memory_limit_bytes or out["seconds"] > time_limit_s:
+                stops[method] = {"N": N, "reason": "measured past the limits"}
+    if reason is not None:
+        row["status"] = reason
+        if method not in stops:
+            stops[method] = {"N": N, "reason": reason}
+    else:
+        row["status"] = "ok"
+    return row
+
+
 def run_scaling(
     sizes=DEFAULT_SIZES,
     methods=SCALING_METHODS,
@@ -217,25 +242,8 @@ def run_scaling(
                                  "build_peak_rss_bytes": b["peak_rss_bytes"]})
             say(f"N = {N}: n = {n}, m = {m}, built in {b['seconds']:.2f} s (peak RSS {b['peak_rss_bytes'] / 2**20:.0f} MiB)")
             for method in methods:
-                row = {"method": method, "N": N, "n": n, "m": m, "seconds": None, "peak_rss_bytes": None}
-                reason = _skip_reason(method, n, res.stops, last, time_limit_s, memory_limit_bytes)
-                if reason is None:
-                    out = _in_child(_child_method, (path, method, seed, greedy_budget, sketch_size),
-                                    timeout=2 * time_limit_s + 60)
-                    if "error" in out:
-                        reason = out["error"]
-                    else:
-                        row["seconds"], row["peak_rss_bytes"] = out["seconds"], out["peak_rss_bytes"]
-                        row["kernels_first_call_s"] = out["kernels_first_call_s"]
-                        last[method] = (n, out["seconds"])
-                        if out["peak_rss_bytes"] > memory_limit_bytes or out["seconds"] > time_limit_s:
-                            res.stops[method] = {"N": N, "reason": "measured past the limits"}
-                if reason is not None:
-                    row["status"] = reason
-                    if method not in res.stops:
-                        res.stops[method] = {"N": N, "reason": reason}
-                else:
-                    row["status"] = "ok"
+                row = _measure(method, path, N, n, m, res.stops, last, seed, greedy_budget, sketch_size,
+                               time_limit_s, memory_limit_bytes)
                 res.rows.append(row)
                 shown = "-" if row["seconds"] is None else f"{row['seconds']:.3f} s, peak RSS {row['peak_rss_bytes'] / 2**20:.0f} MiB"
                 say(f"  {method:<12} {shown}" + ("" if row["status"] == "ok" else f"  ({row['status']})"))

@@ -10,9 +10,10 @@ horizontally and 2 vertically); the first ``m`` triangulable ones are kept.
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
 
 import numpy as np
+
+from .result import SceneStats
 
 __all__ = ["bench_scene", "scene_stats", "FOV_DEG", "MAX_RANGE"]
 
@@ -61,7 +62,8 @@ def bench_scene(robots: int, candidates: int, seed: int = 0, fov_deg: float = FO
     return dataclasses.replace(base, landmarks=lm, visible=vis)
 
 
-def scene_stats(problem) -> dict[str, Any]:
+def scene_stats(problem) -> SceneStats:
+    """The size of ``problem``: n, m, the support sizes ``s_f`` and the memory of the ``H^f`` blocks."""
     s = problem.features.sizes
-    return {"n": problem.n, "m": problem.m, "mean_support": float(s.mean()), "max_support": int(s.max()),
-            "block_MiB": float((s.astype(float) ** 2).sum() * 8 / 2**20), "groups": len(problem.features.groups)}
+    return SceneStats(n=problem.n, m=problem.m, mean_support=float(s.mean()), max_support=int(s.max()),
+                      block_MiB=float((s.astype(float) ** 2).sum() * 8 / 2**20), groups=len(problem.features.groups))

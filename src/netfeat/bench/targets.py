@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-from typing import Any
+from .result import NaiveSection, Row, TargetRow
+from .text import status
 
-from .harness import Rows, fmt_s
-
-__all__ = ["TARGETS", "status", "targets_table", "targets_lines"]
+__all__ = ["TARGETS", "targets_table"]
 
 
 #: Speed and memory targets on a 2-core machine: key -> (description, limit, unit).
@@ -24,26 +23,12 @@ TARGETS: dict[str, tuple[str, float, str]] = {
     "b@large/mem": ("peak memory of the leverage scores, large size", 4.0 * 2**30, "B"),
 }
 
-def status(key: str, value: float | None) -> tuple[str, str]:
-    desc, limit, unit = TARGETS[key]
-    if value is None:
-        return "-", "not run"
-    if unit == "x":
-        ok = value >= limit
-        return f">= {limit:.0f}x", ("PASS" if ok else f"MISS ({value / limit:.2f} of the target)")
-    if unit == "B":
-        ok = value <= limit
-        return f"<= {limit / 2**30:.0f} GiB", ("PASS" if ok else f"MISS ({value / limit:.2f}x the limit)")
-    ok = value <= limit
-    return f"<= {fmt_s(limit)}", ("PASS" if ok else f"MISS ({value / limit:.2f}x the limit)")
-
-
-def targets_table(rows: Rows, naive: dict[str, Any] | None, large_mem: float | None) -> list[dict[str, Any]]:
+def targets_table(rows: list[Row], naive: NaiveSection | None, large_mem: float | None) -> list[TargetRow]:
     """One row per target of :data:`TARGETS`: measured value, limit, unit and status (nothing printed)."""
     def med(op, size, k=None):
-        r = rows.find(op, size, k)
-        return None if r is None else r["median_s"]
+        return next((r.median_s for r in rows if r.op == op and r.size == size and r.k == k), None)
 
+    ok = naive is not None and naive.ok
     values = {
         "a@paper-2500": med("a", "paper-2500"),
         "b@paper-2500": med("b", "paper-2500"),
@@ -52,33 +37,19 @@ def targets_table(rows: Rows, naive: dict[str, Any] | None, large_mem: float | N
         "g/leverage": med("g", "case-study/leverage"),
         "g/uniform": med("g", "case-study/uniform"),
         "g/greedy": med("g", "case-study/greedy"),
-        "speedup/b": None if not naive or not naive.get("ok") else naive["speedup"]["b"],
-        "speedup/d": None if not naive or not naive.get("ok") else naive["speedup"].get("D", naive["speedup"]["d"]),
+        "speedup/b": naive.speedup["b"] if naive is not None and ok else None,
+        "speedup/d": naive.speedup.get("D", naive.speedup["d"]) if naive is not None and ok else None,
         "b@large": med("b", "large-25000"),
         "b@large/mem": large_mem,
     }
     where = {}
-    if naive and naive.get("ok"):
-        where["speedup/b"] = f" (m = {naive['m_scores']})"
-        where["speedup/d"] = (f" (m = {naive['m_scores']}, k = {naive['k_big']})" if "D" in naive["speedup"]
-                              else f" (m = {naive['m']}, k = {naive['k_logdet']})")
+    if naive is not None and ok:
+        where["speedup/b"] = f" (m = {naive.m_scores})"
+        where["speedup/d"] = (f" (m = {naive.m_scores}, k = {naive.k_big})" if "D" in naive.speedup
+                              else f" (m = {naive.m}, k = {naive.k_logdet})")
     out = []
     for key, v in values.items():
         desc, limit, unit = TARGETS[key]
-        out.append({"target": key, "description": desc + where.get(key, ""), "measured": v, "limit": limit,
-                    "unit": unit, "status": status(key, v)[1]})
+        out.append(TargetRow(target=key, description=desc + where.get(key, ""), measured=v, limit=limit, unit=unit,
+                             status=status(v, limit, unit)[1]))
     return out
-
-
-def targets_lines(table: list[dict[str, Any]]) -> list[str]:
-    """The printed table of :func:`targets_table`'s rows: a header, then one line per target."""
-    lines = [f"{'target':<66} {'measured':>12} {'target':>10}  status"]
-    for row in table:
-        v, unit = row["measured"], row["unit"]
-        tgt, st = status(row["target"], v)
-        shown = "-" if v is None else (f"{v:.0f}x" if unit == "x" else f"{v / 2**30:.2f} GiB" if unit == "B" else fmt_s(v))
-        lines.append(f"{row['description']:<66} {shown:>12} {tgt:>10}  {st}")
-    return lines
-
-
-#: The benchmark's sections, in the order they run (``--only`` picks some).
