@@ -61,15 +61,15 @@ def test_sweep_budget_above_candidates_is_refused(tmp_path):
 # --- comm_range = inf in a grid; SQLite errors are one line; a refused sweep leaves no table ----
 
 from netfeat.errors import ResultsTableError  # noqa: E402
-from netfeat.experiments.sweep_config import _canonical  # noqa: E402
+from netfeat.experiments.sweep_config import canonical_json  # noqa: E402
 from netfeat.experiments.sweep_table import ResultsTable  # noqa: E402
 
 
 def test_canonical_json_writes_inf_and_leaves_finite_configs_as_they_were():
-    assert _canonical({"b": [2.5, float("inf")], "a": 1.0}) == '{"a":1.0,"b":[2.5,"inf"]}'
-    assert _canonical({"x": -float("inf")}) == '{"x":"-inf"}'
+    assert canonical_json({"b": [2.5, float("inf")], "a": 1.0}) == '{"a":1.0,"b":[2.5,"inf"]}'
+    assert canonical_json({"x": -float("inf")}) == '{"x":"-inf"}'
     with pytest.raises(ValueError):
-        _canonical({"x": float("nan")})
+        canonical_json({"x": float("nan")})
 
 
 def test_sweep_over_comm_range_inf_runs_and_reports(tmp_path):

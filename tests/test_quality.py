@@ -1,5 +1,6 @@
 """The tree's own rules: layering without import circles, a light ``import netfeat``, short
-modules and functions, no private name imported across files, and clean pyflakes / mypy runs
+modules and functions, no private name imported across files, no re-export from a plain module, and
+clean pyflakes / mypy runs
 (skipped only where the tool is not installed)."""
 
 from __future__ import annotations
@@ -29,17 +30,38 @@ MAX_FUNCTION_LINES = 80
 #: Private names (one leading underscore) imported from another file, as ``importer: module.name``,
 #: that predate the rule.  Shrinking like :data:`LONG_FUNCTIONS`; the goal is an empty list.
 PRIVATE_IMPORTS: frozenset[str] = frozenset({
-    "netfeat.experiments.sweep_config: netfeat.experiments.config._typed",
-    "netfeat.experiments.sweep_table: netfeat.experiments.sweep_config._DEFAULTS",
-    "netfeat.experiments.sweep_table: netfeat.experiments.sweep_config._FIELDS",
-    "netfeat.experiments.sweep_table: netfeat.experiments.sweep_config._canonical",
     "netfeat.measures: netfeat._greedy_kernels._Structure",
     "netfeat.measures: netfeat._greedy_kernels._add_identity",
     "netfeat.measures: netfeat._greedy_kernels._project",
     "netfeat.measures: netfeat._greedy_kernels._upper_flat_index",
-    "netfeat.selection.decentralized: netfeat.selection.base._Timer",
-    "netfeat.selection.greedy: netfeat.selection.base._Timer",
-    "netfeat.selection.sampling: netfeat.selection.base._Timer",
+})
+
+#: Names that a plain module (not a package's ``__init__``) re-exports: lists in ``__all__`` without
+#: defining them, or imports without using them, as ``module: name``; they predate the rule.  Shrinking
+#: like :data:`LONG_FUNCTIONS`: import a name from the module that defines it.  The goal is an empty list.
+REEXPORTS: frozenset[str] = frozenset({
+    "netfeat.experiments.decentral: messages_summary",
+    "netfeat.experiments.results: messages_summary",
+    "netfeat.experiments.results: nees_interval",
+    "netfeat.experiments.run: CaseStudy",
+    "netfeat.experiments.sweep: BASES",
+    "netfeat.experiments.sweep: METRICS",
+    "netfeat.experiments.sweep: PI_BINS",
+    "netfeat.experiments.sweep: RESULTS_FILE",
+    "netfeat.experiments.sweep: ResultsTable",
+    "netfeat.experiments.sweep: SweepConfig",
+    "netfeat.experiments.sweep: TIMING_METRICS",
+    "netfeat.experiments.sweep: load_sweep",
+    "netfeat.experiments.sweep: sweep_from_dict",
+    "netfeat.experiments.sweep: trial_id",
+    "netfeat.experiments.sweep: trial_metrics",
+    "netfeat.experiments.sweep: trial_params",
+    "netfeat.experiments.sweep_report: mean_ci",
+    "netfeat.io: FACTOR_FORMAT_VERSION",
+    "netfeat.measures: all_measures",
+    "netfeat.measures: logdet",
+    "netfeat.measures: spectral",
+    "netfeat.measures: trace_inverse",
 })
 
 #: Source files whose mypy errors are tolerated for now (paths from the repository root, e.g.
@@ -118,6 +140,54 @@ def _private_imports_in(source: str, name: str, package: str, modules: set[str])
             private = alias.name.startswith("_") and not alias.name.startswith("__")
             if private and f"{mod}.{alias.name}" not in modules:
                 out.add(f"{name}: {mod}.{alias.name}")
+    return out
+
+
+def _module_statements(tree: ast.Module) -> list[ast.stmt]:
+    """The statements that run at module level, those inside ``if``, ``try`` and ``with`` blocks included."""
+    out: list[ast.stmt] = []
+    todo: list[ast.stmt] = list(tree.body)
+    while todo:
+        node = todo.pop(0)
+        out.append(node)
+        if isinstance(node, (ast.If, ast.Try, ast.With)):
+            for block in ("body", "orelse", "finalbody"):
+                todo.extend(getattr(node, block, []))
+            for handler in getattr(node, "handlers", []):
+                todo.extend(handler.body)
+    return out
+
+
+def _reexports_in(source: str, module: str) -> set[str]:
+    """``module: name`` for every name that ``source`` (a plain module) re-exports: a name in its
+    ``__all__`` that it binds only by an import, or a name it imports at module level (``from x
+    import name``) and never uses, in code or in a string annotation."""
+    tree = ast.parse(source)
+    imported: dict[str, ast.stmt] = {}
+    defined: set[str] = set()
+    listed: list[str] = []
+    for node in _module_statements(tree):
+        if isinstance(node, (ast.Import, ast.ImportFrom)):
+            imported.update({a.asname or a.name.split(".")[0]: node for a in node.names})
+        elif isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            defined.add(node.name)
+        elif isinstance(node, (ast.Assign, ast.AnnAssign, ast.AugAssign)):
+            for target in node.targets if isinstance(node, ast.Assign) else [node.target]:
+                names = {n.id for n in ast.walk(target) if isinstance(n, ast.Name)}
+                defined |= names
+                if "__all__" in names and node.value is not None:
+                    listed += [c.value for c in ast.walk(node.value) if isinstance(c, ast.Constant)
+                               and isinstance(c.value, str)]
+    used = {n.id for n in ast.walk(tree) if isinstance(n, ast.Name) and not isinstance(n.ctx, ast.Store)}
+    for const in ast.walk(tree):  # "Problem" in a string annotation is a use
+        if isinstance(const, ast.Constant) and isinstance(const.value, str):
+            try:
+                used |= {n.id for n in ast.walk(ast.parse(const.value, mode="eval")) if isinstance(n, ast.Name)}
+            except SyntaxError:
+                pass
+    out = {f"{module}: {name}" for name in listed if name in imported and name not in defined}
+    out |= {f"{module}: {name}" for name, node in imported.items()
+            if isinstance(node, ast.ImportFrom) and node.module != "__future__" and name not in used | defined}
     return out
 
 
@@ -212,6 +282,24 @@ def test_no_private_name_imported_across_files():
     planted = "from .base import _Timer, Selection\nfrom .. import _linalg\nfrom ..x import __version__\n"
     assert _private_imports_in(planted, "netfeat.selection.greedy", "netfeat.selection", modules) == {
         "netfeat.selection.greedy: netfeat.selection.base._Timer"}
+
+
+def test_no_reexport_from_a_plain_module():
+    """Only a package's ``__init__`` gathers names from other modules; a plain module exports what it defines."""
+    found: set[str] = set()
+    for p in PACKAGE.rglob("*.py"):
+        if p.name != "__init__.py":
+            found |= _reexports_in(p.read_text(), _module_name(p))
+    new = sorted(found - REEXPORTS)
+    assert not new, f"names re-exported from plain modules (import them from where they are defined): {new}"
+    stale = sorted(REEXPORTS - found)
+    assert not stale, f"no longer re-exported: remove from REEXPORTS: {stale}"
+    # The detector itself can fail: a listed import and an unused one are found; a name defined here, a
+    # used import, one used in a string annotation and ``from __future__`` are not.
+    planted = ("from __future__ import annotations\nfrom .bins import HIST_BINS, pi_histogram\n"
+               "from .base import Selection\nfrom .problem import Problem\nfrom .x import spare  # noqa: F401\n"
+               "__all__ = ['HIST_BINS', 'plot']\n\ndef plot(p: 'Problem'):\n    return pi_histogram(p), Selection\n")
+    assert _reexports_in(planted, "netfeat.plotting.m") == {"netfeat.plotting.m: HIST_BINS", "netfeat.plotting.m: spare"}
 
 
 @pytest.mark.skipif(importlib.util.find_spec("pyflakes") is None, reason="pyflakes is not installed")

@@ -24,7 +24,7 @@ from netfeat.simulation import simulate
 from netfeat.experiments.sweep import (
     METRICS, PI_BINS, RESULTS_FILE, ResultsTable, sweep, sweep_from_dict, trial_id, trial_metrics,
 )
-from netfeat.plotting.figures import HIST_BINS
+from netfeat.plotting.bins import HIST_BINS
 from netfeat.scenarios.paper import PaperScenario
 
 TINY = {"robots": 4, "horizon": 4, "steps": 6, "landmarks": 60, "budget": 3}

@@ -1,6 +1,6 @@
 """Small aggregation helpers shared by the run summary, the sweep report and its figures.
 
-Intervals come from :mod:`netfeat.stats` (``nees_interval`` is re-exported from there)."""
+Intervals come from :mod:`netfeat.stats`."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .stats import mean_interval, nees_interval
+from .stats import mean_interval
 
-__all__ = ["mean_ci", "sort_key", "group_rows", "nees_interval", "messages_summary"]
+__all__ = ["mean_ci", "sort_key", "group_rows", "messages_summary"]
 
 
 def mean_ci(values: Sequence[float | None], level: float = 0.95) -> tuple[int, float, float, float, float]:

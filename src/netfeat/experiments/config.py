@@ -35,7 +35,8 @@ from .._validation import check_int
 from ..errors import ConfigError, InputError
 from ..scenarios.paper import PaperScenario
 
-__all__ = ["RunConfig", "load_config", "dump_config", "config_from_dict", "read_toml", "QUICK_SCENARIO", "QUICK_RUN"]
+__all__ = ["RunConfig", "load_config", "dump_config", "config_from_dict", "read_toml", "typed_value", "QUICK_SCENARIO",
+           "QUICK_RUN"]
 
 #: The reduced configuration of ``netfeat run --quick`` (and of the CI tests): 6 robots,
 #: horizon 10, 40 steps; about 40 candidates per step and a budget of 6.
@@ -161,7 +162,7 @@ def _check_worlds(worlds: Any) -> None:
         require_gtsam()  # the one-line ConfigError naming the extra to install
 
 
-def _typed(key: str, value: Any, default: Any) -> Any:
+def typed_value(key: str, value: Any, default: Any) -> Any:
     """Coerce ``value`` to the type of ``default`` where that is lossless, else refuse naming ``key``."""
     if isinstance(default, bool):
         if not isinstance(value, bool):
@@ -196,7 +197,7 @@ def config_from_dict(data: dict[str, Any], base: RunConfig | None = None) -> Run
     for k in sc_data:
         if k not in fields:
             raise ConfigError(f"Unknown key 'scenario.{k}'; valid keys: {', '.join(fields)}.")
-    changes = {k: _typed(f"scenario.{k}", v, fields[k]) for k, v in sc_data.items()}
+    changes = {k: typed_value(f"scenario.{k}", v, fields[k]) for k, v in sc_data.items()}
     scenario = base.scenario.replace(**changes)
     run_fields = {f.name for f in dataclasses.fields(RunConfig)} - {"scenario"}
     for k in run_data:
@@ -209,7 +210,7 @@ def config_from_dict(data: dict[str, Any], base: RunConfig | None = None) -> Run
                 raise ConfigError(f"'run.{k}' must be a list; got {v!r}.")
             kw[k] = tuple(v)
         else:
-            kw[k] = _typed(f"run.{k}", v, getattr(base, k))
+            kw[k] = typed_value(f"run.{k}", v, getattr(base, k))
     return dataclasses.replace(base, scenario=scenario, **kw)
 
 

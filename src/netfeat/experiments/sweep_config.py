@@ -40,15 +40,18 @@ from typing import Any
 
 from ..errors import ConfigError, InputError
 from ..scenarios.paper import PaperScenario
-from .config import _typed, read_toml
+from .config import read_toml, typed_value
 
-__all__ = ["SweepConfig", "load_sweep", "sweep_from_dict", "as_sweep_config", "trial_id", "trial_params", "BASES"]
+__all__ = ["SweepConfig", "load_sweep", "sweep_from_dict", "as_sweep_config", "trial_id", "trial_params", "BASES",
+           "SCENARIO_FIELDS", "SCENARIO_DEFAULTS", "canonical_json"]
 
 #: Base scenarios a sweep can start from.
 BASES = {"paper": PaperScenario}
 
-_FIELDS = {f.name: f for f in dataclasses.fields(PaperScenario)}
-_DEFAULTS = dataclasses.asdict(PaperScenario())
+#: The scenario's fields by name: the parameters a sweep may set (and the results table's columns).
+SCENARIO_FIELDS = {f.name: f for f in dataclasses.fields(PaperScenario)}
+#: The default scenario as a dict: each parameter's default value gives its type.
+SCENARIO_DEFAULTS = dataclasses.asdict(PaperScenario())
 
 
 def _json_safe(obj: Any) -> Any:
@@ -62,7 +65,7 @@ def _json_safe(obj: Any) -> Any:
     return obj
 
 
-def _canonical(obj: Any) -> str:
+def canonical_json(obj: Any) -> str:
     """Canonical JSON (sorted keys, no spaces); an infinite value (``comm_range = inf``) is written as
     the string ``"inf"``.  Finite configs are written exactly as before, so their ids are unchanged."""
     return json.dumps(_json_safe(obj), sort_keys=True, separators=(",", ":"), allow_nan=False)
@@ -70,7 +73,7 @@ def _canonical(obj: Any) -> str:
 
 def trial_params(sc: PaperScenario) -> dict[str, Any]:
     """All parameters of a trial, each as its field's type (``beta = 1`` becomes ``1.0``)."""
-    return {k: float(v) if isinstance(_DEFAULTS[k], float) else v for k, v in sc.to_dict().items()}
+    return {k: float(v) if isinstance(SCENARIO_DEFAULTS[k], float) else v for k, v in sc.to_dict().items()}
 
 
 def trial_id(sc: PaperScenario) -> str:
@@ -82,7 +85,7 @@ def trial_id(sc: PaperScenario) -> str:
     >>> trial_id(a) == trial_id(PaperScenario(seed=3, beta=1.0)), len(trial_id(a))
     (True, 16)
     """
-    return hashlib.sha256(_canonical(trial_params(sc)).encode()).hexdigest()[:16]
+    return hashlib.sha256(canonical_json(trial_params(sc)).encode()).hexdigest()[:16]
 
 
 @dataclass(frozen=True)
@@ -143,24 +146,26 @@ def sweep_from_dict(data: dict[str, Any]) -> SweepConfig:
     for name, table in (("scenario", sc_data), ("grid", grid_data)):
         if not isinstance(table, dict):
             raise ConfigError(f"'{name}' must be a TOML table ([{name}]); got {table!r}.")
-    valid = ", ".join(_FIELDS)
+    valid = ", ".join(SCENARIO_FIELDS)
     for prefix, table in (("scenario", sc_data), ("grid", grid_data)):
         for k in table:
-            if k not in _FIELDS:
+            if k not in SCENARIO_FIELDS:
                 raise ConfigError(f"Unknown parameter '{prefix}.{k}'; valid parameters: {valid}.")
     if "seed" in grid_data:
         raise ConfigError("'grid.seed' is not allowed: list the seeds in the top-level 'seeds' key.")
     both = sorted(set(sc_data) & set(grid_data))
     if both:
         raise ConfigError(f"Parameter(s) {', '.join(both)} appear in both [scenario] and [grid]; keep one.")
-    scenario = BASES[base]().replace(**{k: _typed(f"scenario.{k}", v, _DEFAULTS[k]) for k, v in sc_data.items()})
+    scenario = BASES[base]().replace(**{k: typed_value(f"scenario.{k}", v, SCENARIO_DEFAULTS[k])
+                                        for k, v in sc_data.items()})
     grid = []
     for k, values in grid_data.items():
         if not isinstance(values, list):
-            raise ConfigError(f"'grid.{k}' must be a list of values, e.g. {k} = [{_DEFAULTS[k]!r}]; got {values!r}.")
+            raise ConfigError(f"'grid.{k}' must be a list of values, e.g. {k} = [{SCENARIO_DEFAULTS[k]!r}]; "
+                              f"got {values!r}.")
         if not values:
             raise ConfigError(f"'grid.{k}' is an empty list; give at least one value (or remove the key).")
-        typed = tuple(_typed(f"grid.{k}[{i}]", v, _DEFAULTS[k]) for i, v in enumerate(values))
+        typed = tuple(typed_value(f"grid.{k}[{i}]", v, SCENARIO_DEFAULTS[k]) for i, v in enumerate(values))
         if len(set(typed)) != len(typed):
             raise ConfigError(f"'grid.{k}' lists a value more than once: {list(typed)}.")
         grid.append((k, typed))
@@ -171,7 +176,7 @@ def sweep_from_dict(data: dict[str, Any]) -> SweepConfig:
     cfg = SweepConfig(scenario=scenario, grid=tuple(grid), seeds=seeds, base=base)
     cfg.trials()  # validates every combination (PaperScenario raises ConfigError naming the parameter)
     try:
-        _canonical(cfg.to_dict())  # what the table stores: checked before anything is written
+        canonical_json(cfg.to_dict())  # what the table stores: checked before anything is written
     except ValueError as exc:
         raise ConfigError(f"The sweep config cannot be stored as JSON ({exc}); remove NaN values.") from None
     return cfg

@@ -40,7 +40,7 @@ from .._version import __version__
 from ..errors import ConfigError, InputError
 from ..scenarios.paper import PaperScenario
 from .results import METRICS, TIMING_METRICS
-from .sweep_config import _DEFAULTS, _FIELDS, SweepConfig, _canonical, trial_id, trial_params
+from .sweep_config import SCENARIO_DEFAULTS, SCENARIO_FIELDS, SweepConfig, canonical_json, trial_id, trial_params
 
 __all__ = ["ResultsTable", "RESULTS_FILE", "SCHEMA_VERSION", "exclusive", "UnreadableRowsError"]
 
@@ -53,7 +53,7 @@ SCHEMA_VERSION = 2
 
 
 def _sql_type(name: str) -> str:
-    d = _DEFAULTS[name]
+    d = SCENARIO_DEFAULTS[name]
     return "INTEGER" if isinstance(d, (bool, int)) else "REAL" if isinstance(d, float) else "TEXT"
 
 
@@ -61,7 +61,7 @@ def _q(name: str) -> str:
     return '"' + name.replace('"', '""') + '"'
 
 
-_PARAM_COLUMNS = tuple(_FIELDS)
+_PARAM_COLUMNS = tuple(SCENARIO_FIELDS)
 _COLUMNS = (("trial_id", "TEXT PRIMARY KEY"), ("status", "TEXT NOT NULL CHECK (status IN ('ok', 'failed'))"),
             *((p, _sql_type(p)) for p in _PARAM_COLUMNS), ("params", "TEXT NOT NULL"),
             ("error", "TEXT"), ("traceback", "TEXT"),
@@ -173,7 +173,7 @@ class ResultsTable:
                 self.conn.execute(f"CREATE TABLE trials ({cols})")
                 self.conn.executemany("INSERT INTO meta VALUES (?, ?)", [
                     ("schema_version", str(SCHEMA_VERSION)), ("config_hash", h),
-                    ("config", _canonical(config.to_dict())), ("created_by", __version__),
+                    ("config", canonical_json(config.to_dict())), ("created_by", __version__),
                     ("created_at", _now())])
             meta = self._read_meta()
         assert meta is not None  # just created
@@ -200,7 +200,7 @@ class ResultsTable:
         params = trial_params(sc)
         row.update(params)
         row["coherent_sampling"] = int(sc.coherent_sampling)
-        row.update(trial_id=trial_id(sc), params=_canonical(params), finished_at=_now())
+        row.update(trial_id=trial_id(sc), params=canonical_json(params), finished_at=_now())
         for k in ("status", "error", "traceback", "netfeat_version", "elapsed_seconds", *METRICS, *TIMING_METRICS):
             row[k] = rec.get(k)
         for k in ("series", "pi_hist"):

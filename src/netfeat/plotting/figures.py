@@ -18,7 +18,6 @@ from ..stats import t_half_width
 from .bins import HIST_BINS, pi_histogram
 
 __all__ = [
-    "HIST_BINS",
     "METHOD_COLORS",
     "series_color",
     "plot_band_on_axes",

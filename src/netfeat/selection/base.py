@@ -16,7 +16,7 @@ from ..measures import all_measures
 from ..problem import Problem, check_problem
 from ..scores import certificate
 
-__all__ = ["Selection", "Selector", "check_budget", "TIE_RTOL", "pick_best"]
+__all__ = ["Selection", "Selector", "check_budget", "TIE_RTOL", "pick_best", "Timer"]
 
 #: Gains within ``TIE_RTOL * |best|`` of the best are ties, broken by the lowest position.
 #: Rounding of the low-rank updates is about 1e-13 relative, so true ties (duplicated
@@ -216,7 +216,9 @@ def select_accepts(selector: "Selector", name: str) -> bool:
     return name in inspect.signature(selector.select).parameters
 
 
-class _Timer:
+class Timer:
+    """Wall-clock seconds of a ``with`` block (``time.perf_counter``): ``with Timer() as t: ...; t.seconds``."""
+
     def __enter__(self):
         self.t0 = time.perf_counter()
         return self

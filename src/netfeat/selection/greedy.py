@@ -11,7 +11,7 @@ from .._validation import check_float, check_random_state
 from ..errors import InputError
 from ..measures import Objective, get_objective
 from ..problem import Problem
-from .base import TIE_RTOL, Selection, _Timer, check_budget, linalg_refused, pick_best
+from .base import TIE_RTOL, Selection, Timer, check_budget, linalg_refused, pick_best
 
 __all__ = ["Greedy", "LazyGreedy", "StochasticGreedy"]
 
@@ -66,7 +66,7 @@ class Greedy:
         gen = check_random_state(rng)
         obj = self.objective
         params = self._params(problem, k)
-        with _Timer() as t:
+        with Timer() as t:
             obj.initialize(problem)
             pools = _pools(problem)
             chosen: list[int] = []
@@ -112,7 +112,7 @@ class LazyGreedy:
     def select(self, problem: Problem, budget: int | None = None, rng=None) -> Selection:
         k = check_budget(budget, problem)
         obj = self.objective
-        with _Timer() as t:
+        with Timer() as t:
             obj.initialize(problem)
             first = obj.gains(np.arange(problem.m))
             pick_best(first, np.arange(problem.m))  # refuses non-finite gains

@@ -8,7 +8,7 @@ from .._validation import check_int, check_random_state
 from ..errors import InputError
 from ..problem import Problem
 from ..scores import SOLVERS, leverage_scores
-from .base import Selection, _Timer, check_budget
+from .base import Selection, Timer, check_budget
 
 __all__ = ["race_keys", "LeverageSampler", "UniformSampler", "draw_distinct"]
 
@@ -106,7 +106,7 @@ class _Sampler:
             keys = np.asarray(keys, dtype=float)
             if keys.shape != (problem.m,) or np.any(~(keys > 0)) or not np.all(np.isfinite(keys)):
                 raise InputError(f"keys must be {problem.m} positive finite numbers, one per candidate.")
-        with _Timer() as t:
+        with Timer() as t:
             p, scores = self._probabilities(problem)
             if keys is not None:
                 race = race_keys(p, keys)

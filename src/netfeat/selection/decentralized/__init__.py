@@ -67,7 +67,7 @@ import numpy as np
 from ..._validation import check_int
 from ...errors import InputError
 from ...problem import Problem
-from ..base import Selection, _Timer, check_budget
+from ..base import Selection, Timer, check_budget
 from .knowledge import OUTSIDE, RobotKnowledge, knowledge_from_problem, payload_bytes, team_layout
 from .robot import Robot
 from .team import BUDGET_RULES, MessageNetwork, TeamResult, central_message_cost, run_team
@@ -139,7 +139,7 @@ class DecentralizedLeverage:
             if keys.shape != (problem.m,) or np.any(~(keys > 0)) or not np.all(np.isfinite(keys)):
                 raise InputError(f"keys must be {problem.m} positive finite numbers, one per candidate.")
         knowledge = knowledge_from_problem(problem)
-        with _Timer() as tm:
+        with Timer() as tm:
             team = run_team(knowledge, problem.m, budget, self.hops, self.rounds, self.outside, rng, keys,
                             self.budget_rule)
         return DecentralizedSelection(
