@@ -116,6 +116,20 @@ class _Track:
         self.sigma_angle = 0.0
         self.map_point: np.ndarray | None = None  # the planner's point (its distance from the first view)
 
+    def add_ray(self, robot_key: int, shift: np.ndarray, direction: np.ndarray, sigma_angle: float,
+                map_point: np.ndarray) -> None:
+        """One more view: the camera shift ``R x_c`` and world direction ``R m`` from robot ``robot_key``."""
+        self.rays.append((robot_key, shift, direction))
+        self.sigma_angle = float(sigma_angle)
+        if self.map_point is None:
+            self.map_point = np.asarray(map_point, dtype=float)
+
+
+def check_transition(transition: np.ndarray | None) -> None:
+    """Refuse a motion model other than ``x(k+1) = x(k) + u`` (the iSAM2 back ends' only one)."""
+    if transition is not None and not np.array_equal(transition, np.eye(3)):
+        raise ConfigError("The iSAM2 back end supports the transition A = I only.")
+
 
 class TeamISAM2:
     """iSAM2 over the team positions and the selected landmarks, with the filter's interface.
@@ -245,8 +259,7 @@ class TeamISAM2:
 
     def predict(self, control: np.ndarray, process_noise: np.ndarray, transition: np.ndarray | None = None) -> None:
         """Motion step: ``BetweenFactorPoint3`` ``x(k+1, i) - x(k, i) = u_i`` with covariance ``Lambda_i``."""
-        if transition is not None and not np.array_equal(transition, np.eye(3)):
-            raise ConfigError("The iSAM2 back end supports the transition A = I only.")
+        check_transition(transition)
         g = self._g
         u = np.asarray(control, dtype=float)
         for i in range(self.N):
@@ -277,18 +290,20 @@ class TeamISAM2:
 
     def update_unit_bearings(self, observations, sigma_angle: float, map_points: dict[int, np.ndarray],
                              camera_offset: np.ndarray | None = None) -> None:
-        """Nonlinear bearings: one :func:`bearing_factor` per ``(robot, landmark, R, m)``."""
+        """Nonlinear bearings: one :meth:`_unit_bearing_factor` per ``(robot, landmark, R, m)``."""
         off = np.zeros((self.N, 3)) if camera_offset is None else np.asarray(camera_offset, dtype=float)
         self.sigma_angle = float(sigma_angle)
         for i, l, R, m in observations:
             xk = self._x(self.k, int(i))
             key = self._track_key(int(l))
-            tr = self._add_bearing(int(l), bearing_factor(self._g, xk, key, R, m, sigma_angle, off[int(i)]))
+            tr = self._add_bearing(int(l), self._unit_bearing_factor(xk, key, R, m, sigma_angle, off[int(i)]))
             if tr is not None:
-                tr.rays.append((xk, R @ off[int(i)], R @ m))
-                tr.sigma_angle = float(sigma_angle)
-                if tr.map_point is None:
-                    tr.map_point = np.asarray(map_points[l], dtype=float)
+                tr.add_ray(xk, R @ off[int(i)], R @ m, sigma_angle, map_points[l])
+
+    def _unit_bearing_factor(self, x_key: int, y_key: int, rotation: np.ndarray, measured: np.ndarray,
+                             sigma_angle: float, camera_offset: np.ndarray):
+        """The factor of one unit bearing: :func:`bearing_factor` on ``Point3`` robots."""
+        return bearing_factor(self._g, x_key, y_key, rotation, measured, sigma_angle, camera_offset)
 
     def _initial_value(self, tr: _Track, estimate) -> np.ndarray | None:
         """Where a pending track enters the graph, or None while its factors do not determine it.
@@ -345,8 +360,13 @@ class TeamISAM2:
             del self._pending[l]
 
     def _point(self, key: int) -> np.ndarray:
+        """A variable's position: its value if added this step, else iSAM2's estimate."""
         if self._values.exists(key):
-            return self._values.atPoint3(key)
+            return self._position(self._values, key)
+        return self._estimate_of(key)
+
+    def _estimate_of(self, key: int) -> np.ndarray:
+        """iSAM2's estimate of one position variable (a ``Point3`` here)."""
         return self.isam.calculateEstimatePoint3(key)
 
     def commit(self) -> None:
@@ -422,10 +442,13 @@ class TeamISAM2:
         """``(mu_t (N, 3), Sigma_t (3N, 3N), H_t (3N, 3N))``: the current team's iSAM2 marginal."""
         if self._cache is None:
             keys = [self._x(self.k, i) for i in range(self.N)]
-            jm = self.isam.jointMarginalCovariance(keys)
-            cov = np.block([[jm.at(a, b) for b in keys] for a in keys])
+            cov = self._team_covariance(keys, self.isam.jointMarginalCovariance(keys))
             cov = 0.5 * (cov + cov.T)
             H = np.linalg.inv(cov)
             self._cache = (self._mu.copy(), cov, 0.5 * (H + H.T))
         mu, cov, H = self._cache
         return mu.copy(), cov.copy(), H.copy()
+
+    def _team_covariance(self, keys: list[int], joint) -> np.ndarray:
+        """The team's ``(3N, 3N)`` position covariance from GTSAM's joint marginal of ``keys``."""
+        return np.block([[joint.at(a, b) for b in keys] for a in keys])

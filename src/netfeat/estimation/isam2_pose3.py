@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ConfigError
-from .isam2 import TeamISAM2
+from .isam2 import TeamISAM2, check_transition
 
 __all__ = ["TeamISAM2Pose3", "ROT_SIGMA"]
 
@@ -65,8 +65,7 @@ class TeamISAM2Pose3(TeamISAM2):
 
     def predict(self, control: np.ndarray, process_noise: np.ndarray, transition: np.ndarray | None = None) -> None:
         """Motion step (factors made at :meth:`commit`, once this step's rotations are known)."""
-        if transition is not None and not np.array_equal(transition, np.eye(3)):
-            raise ConfigError("The iSAM2 back end supports the transition A = I only.")
+        check_transition(transition)
         u = np.asarray(control, dtype=float)
         self._motion = [(u[i], process_noise[3 * i:3 * i + 3, 3 * i:3 * i + 3]) for i in range(self.N)]
         self._mu = self._mu + u
@@ -76,31 +75,38 @@ class TeamISAM2Pose3(TeamISAM2):
         """Links ``x_i - x_j = xi_ij`` with information ``w_ij I_3`` (factors made at :meth:`commit`)."""
         self._links = [(i, j, np.asarray(xi, dtype=float), float(weights[i, j])) for (i, j), xi in measurements.items()]
 
-    def update_bearing(self, *args, **kwargs) -> None:
+    def update_bearing(self, robot: int, landmark: int, jacobian: np.ndarray, z: np.ndarray, sigma: float) -> None:
+        """Refused: linear bearings belong to the ``Point3`` back end."""
         raise ConfigError("The Pose3 iSAM2 back end takes unit bearings (the nonlinear world) only.")
 
     def update_unit_bearings(self, observations, sigma_angle: float, map_points: dict[int, np.ndarray],
                              camera_offset: np.ndarray | None = None) -> None:
-        """One ``BearingFactor3D`` per ``(robot, landmark, R, m)``; the robot's rotation at this step is ``R``."""
+        """One ``BearingFactor3D`` per ``(robot, landmark, R, m)``; the robot's rotation at this step is ``R``.
+
+        The tracks as :meth:`TeamISAM2.update_unit_bearings`; a bearing of a landmark already in
+        the graph waits for :meth:`commit`, which adds the step's ``Pose3`` values first.
+        """
         if camera_offset is not None and np.any(np.asarray(camera_offset) != 0):
             raise ConfigError("The Pose3 iSAM2 back end needs the camera at the robot (zero camera_offset).")
-        g = self._g
-        self.sigma_angle = float(sigma_angle)
-        noise = g.noiseModel.Isotropic.Sigma(2, sigma_angle)
-        for i, l, R, m in observations:
-            xk = self._x(self.k, int(i))
-            self._rot[xk] = np.asarray(R, dtype=float)
-            key = self._track_key(int(l))
-            factor = g.BearingFactor3D(xk, key, g.Unit3(np.asarray(m, dtype=float)), noise)
-            if int(l) not in self._pending:
-                self._bearings.append(factor)
-                continue
-            tr = self._pending[int(l)]
-            tr.factors.append(factor)
-            tr.rays.append((xk, np.zeros(3), R @ m))
-            tr.sigma_angle = float(sigma_angle)
-            if tr.map_point is None:
-                tr.map_point = np.asarray(map_points[l], dtype=float)
+        self._bearing_noise = self._g.noiseModel.Isotropic.Sigma(2, sigma_angle)
+        for i, _, R, _ in observations:
+            self._rot[self._x(self.k, int(i))] = np.asarray(R, dtype=float)
+        super().update_unit_bearings(observations, sigma_angle, map_points, None)
+
+    def _unit_bearing_factor(self, x_key: int, y_key: int, rotation: np.ndarray, measured: np.ndarray,
+                             sigma_angle: float, camera_offset: np.ndarray):
+        """GTSAM's ``BearingFactor3D`` of the ``Pose3`` robot (its rotation is the camera's)."""
+        return self._g.BearingFactor3D(x_key, y_key, self._g.Unit3(np.asarray(measured, dtype=float)),
+                                       self._bearing_noise)
+
+    def _add_bearing(self, landmark: int, factor):
+        """A pending track buffers ``factor``; one in the graph waits for :meth:`commit`."""
+        self._track_key(landmark)
+        if landmark in self._pending:
+            self._pending[landmark].factors.append(factor)
+            return self._pending[landmark]
+        self._bearings.append(factor)
+        return None
 
     def _build_step(self) -> None:
         """This step's ``Pose3`` values, its prior or motion factors, links and bearings."""
@@ -133,24 +139,14 @@ class TeamISAM2Pose3(TeamISAM2):
         self._build_step()
         super().commit()
 
-    def _point(self, key: int) -> np.ndarray:
-        if self._values.exists(key):
-            return self._values.atPose3(key).translation()
+    def _estimate_of(self, key: int) -> np.ndarray:
         return self.isam.calculateEstimatePose3(key).translation()
 
     def _position(self, values, key: int) -> np.ndarray:
         return values.atPose3(key).translation()
 
-    def estimate(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(mu_t (N, 3), Sigma_t (3N, 3N), H_t (3N, 3N))``: the translation part, rotated to the world frame."""
-        if self._cache is None:
-            keys = [self._x(self.k, i) for i in range(self.N)]
-            jm = self.isam.jointMarginalCovariance(keys)
-            R = [self._rot[k] for k in keys]
-            cov = np.block([[R[a] @ jm.at(ka, kb)[3:, 3:] @ R[b].T for b, kb in enumerate(keys)]
-                            for a, ka in enumerate(keys)])
-            cov = 0.5 * (cov + cov.T)
-            H = np.linalg.inv(cov)
-            self._cache = (self._mu.copy(), cov, 0.5 * (H + H.T))
-        mu, cov, H = self._cache
-        return mu.copy(), cov.copy(), H.copy()
+    def _team_covariance(self, keys: list[int], joint) -> np.ndarray:
+        """The translation part of each ``Pose3``, rotated to the world frame: ``R_a Sigma_ab R_b^T``."""
+        R = [self._rot[k] for k in keys]
+        return np.block([[R[a] @ joint.at(ka, kb)[3:, 3:] @ R[b].T for b, kb in enumerate(keys)]
+                         for a, ka in enumerate(keys)])

@@ -67,6 +67,7 @@ def time_estimators(steps: int | None = None, seed: int = 0, method: str = "leve
         (:meth:`~netfeat.estimation.isam2.TeamISAM2.graph_errors`, nonlinear world).
     """
     from .._linalg import blas_threads
+    from ..estimation import TeamISAM2
 
     base = PaperScenario(method=method, seed=seed, world=world, **scenario)
     if steps is not None:
@@ -91,8 +92,10 @@ def time_estimators(steps: int | None = None, seed: int = 0, method: str = "leve
             if est == "filter":
                 out["step_ms"] = float(whole[warm:].mean() * 1e3)
             else:
-                out["isam2_iterations_mean"] = float(np.mean(loop.filter.iterations[1 + warm:]))
+                isam = loop.filter
+                assert isinstance(isam, TeamISAM2)  # estimator = "isam2" (its Pose3 form in the nonlinear world)
+                out["isam2_iterations_mean"] = float(np.mean(isam.iterations[1 + warm:]))
                 if check_lm and world == "nonlinear":
-                    out["isam2_graph_error"], out["lm_graph_error"] = loop.filter.graph_errors()
+                    out["isam2_graph_error"], out["lm_graph_error"] = isam.graph_errors()
     out["ratio"] = out["isam2_ms"] / out["filter_ms"]
     return out

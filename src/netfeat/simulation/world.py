@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..estimation import TeamFilter
+from ..estimation import Estimator, TeamFilter
 from ..estimation.measurements import bearing, perturb_bearing
 from ..models.vision import camera_centres, visibility
 from ..scenarios.paper import PaperScenario
@@ -22,7 +22,7 @@ from ..scenarios.paper import PaperScenario
 __all__ = ["make_estimator", "nonlinear_bearings"]
 
 
-def make_estimator(sc: PaperScenario, mean: np.ndarray, covariance: np.ndarray):
+def make_estimator(sc: PaperScenario, mean: np.ndarray, covariance: np.ndarray) -> Estimator:
     """The estimator of ``sc.estimator`` started at ``N(mean (N, 3), covariance (3N, 3N))``."""
     if sc.estimator == "isam2":
         from ..estimation.isam2 import TeamISAM2
