@@ -5,6 +5,7 @@ Every fast path is checked against the dense reference on small problems (N <= 3
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -26,7 +27,7 @@ from netfeat.models.network import (DEFAULT_MIN_LINK_WEIGHT, exponential_weights
                                     network_information, sparse_network_information)
 from netfeat.models.vision import visibility, visible_observations
 from netfeat.scenarios import random_scene
-from netfeat.scores import certificate, choose_solver, leverage_scores, problem_ordering
+from netfeat.scores import certificate, choose_solver, leverage_scores
 from netfeat.selection import get_selector
 from netfeat.sparse import assemble, band_ordering
 
@@ -61,11 +62,13 @@ def test_selected_inverse_equals_dense_inverse_in_the_band(n, bw, seed):
 
 def test_band_ordering_puts_every_entry_in_adjacent_blocks():
     _, ps = _pair(8, 3, 10, seed=3)
-    o = problem_ordering(ps)
+    o = ps.ordering
     H = ps.information_sparse().tocoo()
     P, Q = o.inv[H.row] // o.b, o.inv[H.col] // o.b
     assert np.max(np.abs(P - Q)) <= 1
     assert sorted(o.perm.tolist()) == list(range(ps.n))
+    assert ps.ordering is o  # computed once per problem (a cached property)
+    assert dataclasses.replace(ps).ordering is not o  # a new problem orders its own H(Theta)
     # robot-major is tried: never wider than RCM alone
     assert o.b <= band_ordering(ps.prior, ps.features).b
 
@@ -156,7 +159,7 @@ def test_sparse_measures_and_certificate_equal_dense():
     sel = np.arange(0, pd.m, 2)
     w = np.linspace(0.5, 2.0, len(sel))
     dense = all_measures(pd.information(sel, w))
-    sparse_ = sparse_measures(ps.information_sparse(sel, w), problem_ordering(ps))
+    sparse_ = sparse_measures(ps.information_sparse(sel, w), ps.ordering)
     for k in dense:
         assert sparse_[k] == pytest.approx(dense[k], rel=1e-9)
     assert certificate(ps, sel) == pytest.approx(certificate(pd, sel), rel=1e-8, abs=1e-10)

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from reference import bf_certificate
 
 from netfeat.scenarios import random_scene
-from netfeat.scores import certificate, problem_ordering
+from netfeat.scores import certificate
 from netfeat.sparse import assemble
 from netfeat.spectra import band_matmul, largest_eigenvalue, sparse_certificate, sparse_measures
 
@@ -52,7 +52,7 @@ def test_sparse_certificate_equals_brute_force_with_weights(seed):
     w = g.uniform(0.2, 3.0, size=len(sel))
     HT = p.information_sparse(None).toarray()
     HP = p.information_sparse(sel, w).toarray()
-    got = sparse_certificate(p.prior, p.features, p.information_sparse(sel, w), problem_ordering(p))
+    got = sparse_certificate(p.prior, p.features, p.information_sparse(sel, w), p.ordering)
     assert got == pytest.approx(bf_certificate(HT, HP), rel=1e-9)
     assert certificate(p, sel, w) == pytest.approx(got, rel=1e-12)
 
@@ -75,7 +75,7 @@ def test_sparse_certificate_grows_with_the_selection():
 def test_sparse_measures_of_the_prior_equal_dense():
     p = _sparse_problem(6, 3, 10, 4)
     H = p.prior.toarray()
-    got = sparse_measures(p.prior, problem_ordering(p))
+    got = sparse_measures(p.prior, p.ordering)
     w = np.linalg.eigvalsh(H)
     assert got["logdet"] == pytest.approx(np.sum(np.log(w)), rel=1e-10)
     assert got["spectral"] == pytest.approx(1.0 / w[0], rel=1e-9)
@@ -88,7 +88,7 @@ def test_lambda_min_band_equals_dense_and_needs_a_proven_shift(seed, monkeypatch
 
     p = _sparse_problem(6, 3, 10, seed)
     H = p.information_sparse(np.arange(0, p.m, 3))
-    bt = assemble(H, None, problem_ordering(p))
+    bt = assemble(H, None, p.ordering)
     stored = bt.data.copy()
     bt.factor()
     want = np.linalg.eigvalsh(H.toarray())[0]
@@ -121,7 +121,7 @@ def test_sparse_scores_with_node_and_partial_supports_equal_dense():
         supports.append(s)
         blocks.append(X @ X.T)
     p = Problem(base.prior, FeatureSet.from_blocks(base.n, supports, blocks), scene=base.scene)
-    order = problem_ordering(p)
+    order = p.ordering
     assert order.nb >= 2  # sub-diagonal blocks exist
     assert sum(node_supports(grp) is None for grp in p.features.groups) >= 1  # both paths run
     got = leverage_scores(p, solver="sparse").r
@@ -132,7 +132,7 @@ def test_sparse_scores_with_node_and_partial_supports_equal_dense():
 
 def test_gather_refuses_a_doubled_storage():
     p = _sparse_problem(6, 3, 10, 0)
-    bt = assemble(p.prior, p.features, problem_ordering(p))
+    bt = assemble(p.prior, p.features, p.ordering)
     v = bt.gather(np.arange(p.n), np.arange(p.n))
     bt.double_subdiagonal()
     with pytest.raises(RuntimeError, match="doubled"):

@@ -1,12 +1,12 @@
 """N = 300: Algorithm 1 (budget mode) with sketched vs exact scores, log det over 20 draws."""
 import numpy as np, time, sys, scipy.sparse as sp
 from netfeat.io import load_problem
-from netfeat.scores import leverage_scores, problem_ordering
+from netfeat.scores import leverage_scores
 from netfeat.selection.sampling import draw_distinct
 from netfeat.sparse import assemble
 p = load_problem(sys.argv[1], validate=False)
 budget = int(sys.argv[2]); k = int(sys.argv[3])
-o = problem_ordering(p)
+o = p.ordering
 ex = leverage_scores(p, solver="sparse").r
 def logdet(sel):
     return assemble(p.information_sparse(sel), None, o).factor().logdet

@@ -14,7 +14,7 @@ import time
 import numpy as np
 
 from netfeat.io import load_problem
-from netfeat.scores import leverage_scores, problem_ordering
+from netfeat.scores import leverage_scores
 
 p = load_problem(sys.argv[1])
 rounds = int(sys.argv[2]) if len(sys.argv) > 2 else 5
@@ -23,11 +23,11 @@ for _ in range(rounds):
     t = time.perf_counter()
     d = leverage_scores(p, solver="dense")
     td.append(time.perf_counter() - t)
-    p.__dict__.pop("_band_ordering", None)
+    p.__dict__.pop("ordering", None)  # the cached Problem.ordering
     t = time.perf_counter()
-    problem_ordering(p)
+    p.ordering
     to.append(time.perf_counter() - t)
-    p.__dict__.pop("_band_ordering", None)
+    p.__dict__.pop("ordering", None)  # the cached Problem.ordering
     t = time.perf_counter()
     s = leverage_scores(p, solver="sparse")
     ts.append(time.perf_counter() - t)

@@ -96,9 +96,8 @@ def _cmd_select(a: argparse.Namespace) -> int:
         _say_note(f"--draws {a.draws} gave {len(sel.selected)} distinct features, fewer than --budget {a.budget}.")
     if problem.is_sparse:
         from .spectra import sparse_measures
-        from .scores import problem_ordering
 
-        before = sparse_measures(problem.prior, problem_ordering(problem))
+        before = sparse_measures(problem.prior, problem.ordering)
     else:
         before = all_measures(problem.prior)
     out = sel.to_dict()

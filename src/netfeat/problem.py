@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from typing import Any, cast
 
 import numpy as np
@@ -136,6 +137,18 @@ class Problem:
     def n(self) -> int:
         """State dimension."""
         return self.prior.shape[0]
+
+    @cached_property
+    def ordering(self):
+        """The :class:`~netfeat.sparse.BandOrdering` of ``H(Theta)`` that the sparse and sketch solvers use.
+
+        Computed once per problem (a problem is immutable): scores, measures and certificates reuse it.
+        """
+        from .sparse import band_ordering
+
+        positions = (self.scene or {}).get("positions")
+        robots = None if positions is None else int(np.shape(positions)[1])
+        return band_ordering(sp.csr_matrix(self.prior), self.features, robots=robots)
 
     @property
     def is_sparse(self) -> bool:

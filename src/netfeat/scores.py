@@ -77,22 +77,6 @@ class LeverageScores:
     sketch_size: int | None = None
 
 
-def _robots(problem: Problem) -> int | None:
-    pos = (problem.scene or {}).get("positions")
-    return None if pos is None else int(np.shape(pos)[1])
-
-
-def problem_ordering(problem: Problem):
-    """The :class:`~netfeat.sparse.BandOrdering` of ``H(Theta)`` used by the sparse and sketch solvers."""
-    from .sparse import band_ordering
-
-    cached = problem.__dict__.get("_band_ordering")
-    if cached is None:  # kept on the (immutable) problem: measures and certificates reuse it
-        cached = band_ordering(sp.csr_matrix(problem.prior), problem.features, robots=_robots(problem))
-        object.__setattr__(problem, "_band_ordering", cached)
-    return cached
-
-
 def choose_solver(problem: Problem, order=None) -> str:
     """The solver ``solver="auto"`` uses for ``problem``: "dense", "sparse" or "sketch".
 
@@ -105,7 +89,7 @@ def choose_solver(problem: Problem, order=None) -> str:
     if n < AUTO_DENSE_MAX_N:
         return "dense"
     if order is None:
-        order = problem_ordering(problem)
+        order = problem.ordering
     sparse_bytes = 2 * 8 * (2 * order.nb - 1) * order.b * order.b
     if order.b <= AUTO_SPARSE_MAX_BAND * n and sparse_bytes <= AUTO_MEMORY_BYTES:
         return "sparse"
@@ -161,7 +145,7 @@ def leverage_scores(problem: Problem, solver: str = "auto", sketch_size: int | N
     order = None
     if solver == "auto":
         if problem.n >= AUTO_DENSE_MAX_N:
-            order = problem_ordering(problem)
+            order = problem.ordering
         solver = choose_solver(problem, order)
     check_scores_memory(problem.n, solver, DEFAULT_SKETCH_SIZE if sketch_size is None else sketch_size, problem.is_sparse)
     if solver == "dense":
@@ -229,7 +213,7 @@ def _sparse_scores(problem: Problem, order=None) -> np.ndarray:
     from .sparse import assemble
 
     prior = sp.csr_matrix(problem.prior)
-    bt = assemble(prior, problem.features, order if order is not None else problem_ordering(problem))
+    bt = assemble(prior, problem.features, order if order is not None else problem.ordering)
     bt.selected_inverse()
     pc = prior.tocoo()
     # Tr(Sigma H_tilde) = sum over the prior's entries of Sigma_ij H_ij (all inside the band).
@@ -259,7 +243,7 @@ def _sketch_scores(problem: Problem, k: int, gen: np.random.Generator, order=Non
     from .sparse import assemble
 
     prior = sp.csr_matrix(problem.prior)
-    bt = assemble(prior, problem.features, order if order is not None else problem_ordering(problem)).factor()
+    bt = assemble(prior, problem.features, order if order is not None else problem.ordering).factor()
     o = bt.order
     Qt = gen.standard_normal((problem.n, k)) / np.sqrt(k)  # Q^T in state order: E[Q^T Q] = I_n
     Z = np.zeros((o.nb * o.b, k))
@@ -315,4 +299,4 @@ def _sparse_certificate(problem: Problem, selected, weights=None, selected_infor
     from .spectra import sparse_certificate
 
     HP = problem.information_sparse(selected, weights) if selected_information is None else selected_information
-    return sparse_certificate(problem.prior, problem.features, HP, problem_ordering(problem))
+    return sparse_certificate(problem.prior, problem.features, HP, problem.ordering)

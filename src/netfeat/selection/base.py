@@ -147,9 +147,8 @@ class Selection:
         """
         if self.problem.is_sparse:
             from ..spectra import sparse_measures
-            from ..scores import problem_ordering
 
-            return sparse_measures(self._sparse_information, problem_ordering(self.problem))
+            return sparse_measures(self._sparse_information, self.problem.ordering)
         return all_measures(self.information())
 
     @cached_property
