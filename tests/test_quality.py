@@ -23,7 +23,6 @@ PACKAGE = SRC / "netfeat"
 LONG_FUNCTIONS: dict[str, int] = {
     "netfeat.experiments.report:_report": 100,
     "netfeat.models.vision:feature_information": 98,
-    "netfeat.scenarios.random:random_scene": 94,
 }
 MAX_FUNCTION_LINES = 80
 

@@ -61,23 +61,7 @@ def random_scene(
     max_range = check_float(max_range, "max_range", low=0.0, low_open=True)  # finite: it sizes the landmark box
     _check_memory(N, M, 0)
     g = check_random_state(rng)
-    heading = g.uniform(0, 2 * np.pi)
-    fwd = np.array([np.cos(heading), np.sin(heading), 0.0])
-    side = np.array([-fwd[1], fwd[0], 0.0])
-    k = np.arange(M + 1)[:, None]
-    start = (np.arange(N) - (N - 1) / 2)[:, None] * spacing * side + g.normal(0, 0.2 * spacing, (N, 3)) * [1, 1, 0.5]
-    amp = g.uniform(0, 0.5, (N, 2))
-    period = g.uniform(8, 20, (N, 2))
-    phase = g.uniform(0, 2 * np.pi, (N, 2))
-    weave_side = amp[:, 0] * np.sin(2 * np.pi * k / period[:, 0] + phase[:, 0])  # (K, N)
-    weave_up = amp[:, 1] * np.sin(2 * np.pi * k / period[:, 1] + phase[:, 1])
-    pos = start[None] + speed * k[:, :, None] * fwd + weave_side[:, :, None] * side + weave_up[:, :, None] * np.array([0, 0, 1.0])
-    vel = np.gradient(pos, axis=0)
-    yaw = g.uniform(-np.pi / 6, np.pi / 6, N)
-    pitch = g.uniform(-np.pi / 18, np.pi / 18, N)
-    h = np.arctan2(vel[..., 1], vel[..., 0]) + yaw
-    look = np.stack([np.cos(h) * np.cos(pitch), np.sin(h) * np.cos(pitch), np.broadcast_to(np.sin(pitch), h.shape)], axis=-1)
-    rot = camera_looking_along(look)
+    pos, rot, side, fwd = _trajectories(g, N, M, speed, spacing)
     lo, hi, frame = _landmark_box(pos, side, fwd, max_range, landmarks_per_robot is not None)
     _check_memory(N, M, L, _landmark_bytes(pos, rot, lo, hi, frame, fov_deg, max_range, L))
     lm = g.uniform(lo, hi, (L, 3)) if frame is None else g.uniform(lo, hi, (L, 3)) @ frame
@@ -97,6 +81,32 @@ def random_scene(
         max_range=max_range,
         comm_range=comm_range,
     )
+
+
+def _trajectories(g: np.random.Generator, N: int, M: int, speed: float, spacing: float):
+    """The formation's ``(positions (K, N, 3), camera rotations (K, N, 3, 3), side, forward)``, K = M + 1.
+
+    Draws from ``g``, in this order: the heading, the start jitter, the weaves' amplitudes, periods
+    and phases, the cameras' yaws and pitches (see :func:`random_scene`).
+    """
+    heading = g.uniform(0, 2 * np.pi)
+    fwd = np.array([np.cos(heading), np.sin(heading), 0.0])
+    side = np.array([-fwd[1], fwd[0], 0.0])
+    k = np.arange(M + 1)[:, None]
+    start = (np.arange(N) - (N - 1) / 2)[:, None] * spacing * side + g.normal(0, 0.2 * spacing, (N, 3)) * [1, 1, 0.5]
+    amp = g.uniform(0, 0.5, (N, 2))
+    period = g.uniform(8, 20, (N, 2))
+    phase = g.uniform(0, 2 * np.pi, (N, 2))
+    weave_side = amp[:, 0] * np.sin(2 * np.pi * k / period[:, 0] + phase[:, 0])  # (K, N)
+    weave_up = amp[:, 1] * np.sin(2 * np.pi * k / period[:, 1] + phase[:, 1])
+    pos = start[None] + speed * k[:, :, None] * fwd + weave_side[:, :, None] * side + weave_up[:, :, None] * np.array([0, 0, 1.0])
+    vel = np.gradient(pos, axis=0)
+    yaw = g.uniform(-np.pi / 6, np.pi / 6, N)
+    pitch = g.uniform(-np.pi / 18, np.pi / 18, N)
+    h = np.arctan2(vel[..., 1], vel[..., 0]) + yaw
+    look = np.stack([np.cos(h) * np.cos(pitch), np.sin(h) * np.cos(pitch), np.broadcast_to(np.sin(pitch), h.shape)], axis=-1)
+    rot = camera_looking_along(look)
+    return pos, rot, side, fwd
 
 
 def _landmark_box(pos, side, fwd, max_range: float, formation_frame: bool):
@@ -159,10 +169,10 @@ def _landmark_bytes(pos, rot, lo, hi, frame, fov_deg: float, max_range: float, L
     """Expected peak bytes per landmark of ``build_problem`` and writing its file, from a pilot.
 
     The pilot's landmarks come from the same box as the scene's; for each, the cameras within
-    range (the cKDTree's pairs) and those that see it (its H^f block is ``3 o x 3 o``) are
-    counted with the tests of :func:`~netfeat.models.vision.visibility`, in chunks.
+    range (the cKDTree's pairs) and those that see it (by :func:`~netfeat.models.vision.visibility`;
+    its H^f block is ``3 o x 3 o``) are counted, in chunks.
     """
-    from ..models.vision import camera_centres
+    from ..models.vision import camera_centres, visibility
     from .scene import DENSE_VISIBILITY_MAX
 
     if L == 0:
@@ -171,18 +181,15 @@ def _landmark_bytes(pos, rot, lo, hi, frame, fov_deg: float, max_range: float, L
     pilot = np.random.default_rng(0).uniform(lo, hi, (min(L, PILOT_LANDMARKS), 3))
     if frame is not None:
         pilot = pilot @ frame
-    cams = camera_centres(pos, rot, np.zeros((N, 3))).reshape(-1, 3)
-    axis = rot[..., :, 2].reshape(-1, 3)
-    cos_half = np.cos(np.deg2rad(check_float(fov_deg, "fov_deg", low=0.0, high=180.0) / 2))
+    offset = np.zeros((N, 3))
+    cams = camera_centres(pos, rot, offset).reshape(-1, 3)
     near, seen = np.zeros(len(pilot)), np.zeros(len(pilot))
     step = max(1, 2_000_000 // len(cams))  # at most 2e6 (landmark, camera) entries at a time
     for a in range(0, len(pilot), step):
-        d = pilot[a:a + step, None, :] - cams[None]
-        dist = np.linalg.norm(d, axis=-1)
-        in_range = (dist <= max_range) & (dist > 0)
-        cos = np.einsum("lca,ca->lc", d, axis) / np.maximum(dist, 1e-300)
-        near[a:a + step] = in_range.sum(axis=1)
-        seen[a:a + step] = (in_range & (cos >= cos_half)).sum(axis=1)
+        chunk = pilot[a:a + step]
+        dist = np.linalg.norm(chunk[:, None, :] - cams[None], axis=-1)
+        near[a:a + step] = ((dist <= max_range) & (dist > 0)).sum(axis=1)
+        seen[a:a + step] = visibility(pos, rot, offset, chunk, fov_deg, max_range).reshape(len(chunk), -1).sum(axis=1)
     dense = L * K * N <= DENSE_VISIBILITY_MAX
     vis = DENSE_VISIBILITY_BYTES * K * N if dense else PAIR_BYTES * float(near.mean())
     blocks = BLOCK_ENTRY_BYTES * float(np.mean(np.where(seen >= 2, (3 * seen) ** 2, 0.0)))
