@@ -23,9 +23,9 @@ def _one_line_error(capsys, argv, match):
     assert err.count("\n") == 1 and match in err, err
 
 
-def test_top_level_help_names_both_problem_file_versions():
-    text = build_parser().format_help()
-    assert "netfeat-problem-v1" in text and "netfeat-problem-v2" in text
+def test_top_level_help_names_every_problem_file_version():
+    text = " ".join(build_parser().format_help().split())  # argparse wraps the epilog
+    assert all(f"netfeat-problem-v{v}" in text for v in (1, 2, 3))
 
 
 @pytest.mark.parametrize("command", ["run", "select", "scores", "bench", "sweep"])
@@ -40,7 +40,7 @@ def test_every_command_has_a_description(command, capsys):
 def test_select_file_argument_has_help(capsys):
     with pytest.raises(SystemExit):
         main(["select", "--help"])
-    assert "a problem file (netfeat-problem-v1 or -v2 .npz)" in capsys.readouterr().out
+    assert "a problem file (netfeat-problem-v1, -v2 or -v3 .npz)" in " ".join(capsys.readouterr().out.split())
 
 
 def test_measure_is_refused_where_it_would_be_ignored(problem_file, capsys):

@@ -724,3 +724,12 @@ def test_prior_blocks_travel_as_kron_factors_when_isotropic_and_as_triplets_othe
         back[r, c] = v
         np.testing.assert_array_equal(back, blk)
     assert payload_bytes(encode_block(iso)) * 2.9 < payload_bytes(encode_block(other))
+
+
+def test_hop_distances_are_breadth_first_depths_up_to_the_limit():
+    from netfeat.selection.decentralized.tree import hop_distances
+
+    graph = {0: (1,), 1: (0, 2, 3), 2: (1, 3), 3: (1, 2, 5), 4: (), 5: (3,)}  # 4 alone
+    assert hop_distances(graph, 0) == {0: 0, 1: 1, 2: 2, 3: 2, 5: 3}
+    assert hop_distances(graph, 0, limit=2) == {0: 0, 1: 1, 2: 2, 3: 2}
+    assert hop_distances(graph, 4) == {4: 0}

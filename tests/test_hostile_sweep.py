@@ -60,9 +60,9 @@ def test_sweep_budget_above_candidates_is_refused(tmp_path):
 
 # --- comm_range = inf in a grid; SQLite errors are one line; a refused sweep leaves no table ----
 
-from netfeat.errors import ResultsTableError  # noqa: E402
+from netfeat.errors import InputError, ResultsTableError  # noqa: E402
 from netfeat.experiments.sweep_config import canonical_json  # noqa: E402
-from netfeat.experiments.sweep_table import ResultsTable  # noqa: E402
+from netfeat.experiments.sweep_table import ResultsTable, exclusive  # noqa: E402
 
 
 def test_canonical_json_writes_inf_and_leaves_finite_configs_as_they_were():
@@ -134,3 +134,42 @@ def test_scribbled_table_page_is_one_line_even_with_skip_bad(tmp_path, capsys):
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and "Traceback" not in err and "cannot be read" in err
     assert not (d / "summary.csv").exists() and not (d / "summary.md").exists()
+
+
+def test_the_lock_refuses_a_second_sweep_and_is_gone_when_the_sweep_ends(tmp_path):
+    lock = tmp_path / ".sweep.lock"
+    with exclusive(tmp_path):
+        assert lock.exists()
+        with pytest.raises(InputError, match="Another sweep is writing to"):
+            with exclusive(tmp_path):
+                pass
+        assert lock.exists()  # the refused one leaves the holder's lock alone
+    assert not lock.exists()
+    with exclusive(tmp_path):  # the next sweep locks again, and leaves nothing either
+        assert lock.exists()
+    assert not lock.exists()
+
+
+def test_a_lock_file_removed_under_a_waiting_sweep_is_not_held_twice(tmp_path, monkeypatch):
+    """A sweep whose lock file was removed (by the sweep before, as it ended) between its open and its
+    flock must lock the file at the path, or a third sweep could hold the lock beside it."""
+    import fcntl
+
+    lock = tmp_path / ".sweep.lock"
+    real_flock, calls = fcntl.flock, []
+
+    def flock(fh, op):
+        calls.append(op)
+        real_flock(fh, op)
+        if len(calls) == 1:  # the first file is removed and replaced after it was locked
+            lock.unlink()
+            lock.write_text("")
+
+    monkeypatch.setattr(fcntl, "flock", flock)
+    with exclusive(tmp_path):
+        monkeypatch.setattr(fcntl, "flock", real_flock)
+        assert len(calls) == 2  # the replaced file was locked in its turn
+        with pytest.raises(InputError, match="Another sweep"):
+            with exclusive(tmp_path):
+                pass
+    assert not lock.exists()

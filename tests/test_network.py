@@ -118,3 +118,15 @@ def test_rejected_inputs():
         exponential_weights(np.zeros((2, 3)), alpha=-1.0)
     with pytest.raises(InputError, match=r"'positions' must have shape \(N, 3\) or \(K, N, 3\)"):
         exponential_weights(np.zeros((2, 2)))
+
+
+def test_a_subnormal_beta_keeps_every_link_without_an_overflow_warning():
+    import warnings
+
+    from netfeat.models.network import link_cutoff_distance
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # an overflow in the cut-off would be a RuntimeWarning
+        assert link_cutoff_distance(1.0, 5e-324) == np.inf
+        assert link_cutoff_distance(1.0, 5e-324, radius=3.0) == 3.0
+    assert link_cutoff_distance(1.0, 2.0) == pytest.approx(np.log(1e9) / 2.0, rel=1e-15)

@@ -1,4 +1,4 @@
-"""Sparse prior, sparse / sketch solvers, cKDTree visibility and network, v2 files (issue 12).
+"""Sparse prior, sparse / sketch solvers, cKDTree visibility and network, v2 files.
 
 Every fast path is checked against the dense reference on small problems (N <= 30).
 """

@@ -143,7 +143,7 @@ def _add_select_parser(sub: Any) -> None:
     se = sub.add_parser("select", help="select features from a problem file",
                         description="Select features from a problem file with one method; print the picks, the "
                                     "measures before and after, and the certificate.")
-    se.add_argument("file", help="a problem file (netfeat-problem-v1 or -v2 .npz)")
+    se.add_argument("file", help="a problem file (netfeat-problem-v1, -v2 or -v3 .npz)")
     se.add_argument("--method", required=True, choices=list(SELECTORS), metavar="NAME",
                     help=f"one of: {', '.join(SELECTORS)}")
     se.add_argument("--budget", type=int, default=None,
@@ -166,13 +166,15 @@ def build_parser() -> argparse.ArgumentParser:
     from ._version import __version__
 
     p = _Parser(prog="netfeat", description="Networked visual feature selection for robot teams.",
-                epilog="Problem files are netfeat-problem-v1 (dense prior) or netfeat-problem-v2 (sparse CSR "
-                       "prior) .npz files; every command reads both.")
+                epilog="Problem files are netfeat-problem-v1 (dense prior), netfeat-problem-v2 (sparse CSR "
+                       "prior) or netfeat-problem-v3 (blocks as low-rank factors) .npz files; every command reads "
+                       "all three.")
     p.add_argument("--version", action="version", version=f"netfeat {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    pr = sub.add_parser("problem", help="make or export selection problems (netfeat-problem-v1 or -v2 files)",
-                        description="Make a selection problem and write it as a problem file (v1 dense, v2 sparse).")
+    pr = sub.add_parser("problem", help="make or export selection problems (netfeat-problem-v1, -v2 or -v3 files)",
+                        description="Make a selection problem and write it as a problem file (v1 dense, v2 sparse, "
+                                    "v3 low-rank factors).")
     prs = pr.add_subparsers(dest="problem_command", required=True, parser_class=_Parser)
     r = prs.add_parser("random", help="a random scene written as a problem file")
     r.add_argument("--robots", type=int, default=3, help="number of robots N (default 3)")
@@ -199,7 +201,7 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("scores", help="leverage scores r_f and probabilities pi_f of a problem file",
                        description="Leverage scores r_f (Definition 1) and probabilities pi_f = r_f / n of every "
                                    "candidate of a problem file.")
-    s.add_argument("file", help="a problem file (netfeat-problem-v1 or -v2 .npz)")
+    s.add_argument("file", help="a problem file (netfeat-problem-v1, -v2 or -v3 .npz)")
     s.add_argument("--json", action="store_true", help='print {"scores": [...], "pi": [...], "solver": ...}')
     _add_solver_arguments(s)
     s.add_argument("--seed", type=int, default=0, help="random seed of the sketch (default 0)")

@@ -23,7 +23,8 @@ far less than a trial).
 An OUT folder whose table belongs to another config hash is refused with a ConfigError rather
 than mixed.  Rerunning the same sweep resumes it: trials with status ``ok`` are skipped, missing
 and failed ones run again.  A lock file (``OUT/.sweep.lock``, ``flock``) refuses a second sweep
-writing to the same folder at once; the kernel releases it when the process dies.
+writing to the same folder at once; the kernel releases it when the process dies, and a sweep that
+ends removes it.
 """
 
 from __future__ import annotations
@@ -254,18 +255,37 @@ def _now() -> str:
 
 @contextmanager
 def exclusive(folder: Path) -> Iterator[None]:
-    """Refuse a second sweep writing to ``folder`` at the same time (flock; released on death)."""
+    """Refuse a second sweep writing to ``folder`` at the same time (flock; released on death).
+
+    The lock file ``folder/.sweep.lock`` is removed when the sweep ends, while still locked; a sweep
+    that locked a file just removed (it opened it before the removal) sees that the path no longer
+    names its file and locks the new one, so two sweeps never both hold the lock.
+    """
     try:
         import fcntl
     except ImportError:  # pragma: no cover - not POSIX: no lock
         yield
         return
-    fh = open(folder / ".sweep.lock", "a")
-    try:
+    path = folder / ".sweep.lock"
+    while True:
+        fh = open(path, "a")
         try:
             fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
+            fh.close()
             raise InputError(f"Another sweep is writing to '{folder}'; wait for it or choose another --out.") from None
+        try:
+            ours = os.path.samestat(os.fstat(fh.fileno()), os.stat(path))
+        except FileNotFoundError:
+            ours = False
+        if ours:
+            break
+        fh.close()  # the sweep before removed it as it ended: lock the file at the path now
+    try:
         yield
     finally:
+        try:
+            path.unlink()
+        except OSError:
+            pass  # already gone, or a read-only folder: the empty file stays
         fh.close()

@@ -52,7 +52,8 @@ def link_cutoff_distance(alpha: float, beta: float, radius: float | None = None,
     """Distance beyond which no link is kept: ``min(radius, ln(1 / min_link_weight) / beta)`` (may be inf)."""
     d = np.inf if radius is None else float(radius)
     if min_link_weight > 0 and beta > 0:
-        d = min(d, float(np.log(1.0 / min_link_weight) / beta)) if min_link_weight < 1 else 0.0
+        with np.errstate(over="ignore"):  # a subnormal beta: the quotient is inf, no cut-off (not a warning)
+            d = min(d, float(np.log(1.0 / min_link_weight) / beta)) if min_link_weight < 1 else 0.0
     return d
 
 

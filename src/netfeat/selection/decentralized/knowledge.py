@@ -190,11 +190,6 @@ def team_layout(problem: Problem) -> tuple[int, int]:
     return int(N), int(K - 1)
 
 
-def _robot_rows(N: int, K: int, i: int) -> np.ndarray:
-    """Global state indices of robot ``i`` in (step, coordinate) order, (3K,)."""
-    return (3 * (N * np.arange(K)[:, None] + i) + np.arange(3)[None, :]).ravel()
-
-
 def _prior_blocks(prior, N: int, K: int) -> list[dict]:
     """``H_tilde[rows_i, rows_b]`` for every robot pair with a non-zero block (and ``b = i``), from the
     non-zeros of a dense or CSR prior: per robot ``i``, ``{b: (3K, 3K) float array}``."""

@@ -17,7 +17,7 @@ from ...models.motion import motion_information
 from ...models.network import network_information
 from .knowledge import RobotKnowledge, decode_feature, pack_upper, unpack_upper, decode_block, encode_block
 from ..sampling import race_keys
-from .tree import TreeMember
+from .tree import TreeMember, hop_distances
 
 
 def _merge_observations(encs: list[dict]) -> dict:
@@ -84,18 +84,7 @@ class Robot(TreeMember):
 
     def _distances(self, source: int | None = None, limit: int | None = None) -> dict[int, int]:
         """Hop distances from ``source`` (this robot) in the known part of the link graph, up to ``limit``."""
-        src = self.id if source is None else source
-        dist = {src: 0}
-        frontier = [src]
-        while frontier and (limit is None or dist[frontier[0]] < limit):
-            nxt = []
-            for a in frontier:
-                for b in self._graph.get(a, ()):
-                    if b not in dist:
-                        dist[b] = dist[a] + 1
-                        nxt.append(b)
-            frontier = nxt
-        return dist
+        return hop_distances(self._graph, self.id if source is None else source, limit)
 
     @property
     def degree(self) -> int:

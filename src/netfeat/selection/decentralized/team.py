@@ -13,7 +13,7 @@ import numpy as np
 from ..._validation import check_random_state
 from .knowledge import INT_BYTES, RobotKnowledge, encode_block, payload_bytes
 from .robot import Robot
-from .tree import merge_smallest
+from .tree import hop_distances, merge_smallest
 
 __all__ = ["MessageNetwork", "TeamResult", "run_team", "central_message_cost", "BUDGET_RULES"]
 
@@ -277,23 +277,11 @@ def central_message_cost(knowledge: list[RobotKnowledge], budget: int) -> dict[s
     centre, twice)``}``; ``inf`` bytes when the graph is disconnected (no centre can hear everyone).
     """
     N = len(knowledge)
-    adj = [tuple(int(b) for b in k.neighbours) for k in knowledge]
-
-    def bfs(src):
-        d = np.full(N, -1)
-        d[src] = 0
-        fr = [src]
-        while fr:
-            nx = []
-            for a in fr:
-                for b in adj[a]:
-                    if d[b] < 0:
-                        d[b] = d[a] + 1
-                        nx.append(b)
-            fr = nx
-        return d
-
-    dist = np.array([bfs(i) for i in range(N)])
+    adj = {i: tuple(int(b) for b in k.neighbours) for i, k in enumerate(knowledge)}
+    dist = np.full((N, N), -1)  # hop distances, -1 where not connected
+    for i in range(N):
+        for b, d in hop_distances(adj, i).items():
+            dist[i, b] = d
     if np.any(dist < 0):
         return {"bytes_per_robot": float("inf"), "centre_bytes_in": float("inf"),
                 "messages_per_robot": float("inf"), "rounds": -1}

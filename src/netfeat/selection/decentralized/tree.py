@@ -17,11 +17,27 @@ Each message is sized by :func:`~netfeat.selection.decentralized.knowledge.paylo
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
 
-__all__ = ["TreeMember", "merge_smallest"]
+__all__ = ["TreeMember", "merge_smallest", "hop_distances"]
+
+
+def hop_distances(graph: Mapping[int, Iterable[int]], source: int, limit: int | None = None) -> dict[int, int]:
+    """Hop distances from ``source`` in the link graph ``graph`` (robot -> its neighbours), breadth first,
+    up to ``limit`` hops (None: all); robots not reached are absent.  A BFS tree's depths."""
+    dist = {source: 0}
+    frontier = [source]
+    while frontier and (limit is None or dist[frontier[0]] < limit):
+        nxt = []
+        for a in frontier:
+            for b in graph.get(a, ()):
+                if b not in dist:
+                    dist[b] = dist[a] + 1
+                    nxt.append(b)
+        frontier = nxt
+    return dist
 
 
 def merge_smallest(parts: list, budget: int) -> tuple[np.ndarray, np.ndarray]:
