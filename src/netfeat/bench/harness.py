@@ -125,6 +125,23 @@ def ops_on(rows: Rows, size: str, scene, problem, plan: Plan, seed: int) -> bool
     return failed
 
 
+@dataclass
+class _NaiveReference:
+    """The naive dense paths' seconds by operation (``t``), and what the fast paths must match."""
+
+    t: dict[str, float]
+    dense: Any  # every H^f, dense (n, n)
+    r_small: np.ndarray
+    r_big: np.ndarray
+    picks_c: np.ndarray
+    picks_d: np.ndarray
+    gains_d: np.ndarray
+    picks_f: np.ndarray
+    gains_f: np.ndarray
+    picks_D: np.ndarray | None = None
+    gains_D: np.ndarray | None = None
+
+
 def naive_section(rows: Rows, small: tuple, paper: tuple, k_logdet: int, k_trace: int, seed: int,
                    repeats: int, k_big: int = 0) -> NaiveSection:
     """Naive dense reference against the fast paths; checks first, then speed-ups.
@@ -145,44 +162,44 @@ def naive_section(rows: Rows, small: tuple, paper: tuple, k_logdet: int, k_trace
     # (e) is compared with naive greedy (same picks, same k); (c) is naive scores + the same draws.
     ref = {"a": "a", "b": "b", "c": "c", "d": "d", "D": "D", "e": "d", "f": "f"}
     ops = ["a", "b", "c", "d"] + (["D"] if k_big else []) + ["e", "f"]
-    speedup = {op: naive["t"][ref[op]] / t_fast[op] for op in ops} if ok else {}
+    speedup = {op: naive.t[ref[op]] / t_fast[op] for op in ops} if ok else {}
     return NaiveSection(n=problem.n, m=problem.m, m_scores=big.m, k_logdet=k_logdet, k_trace=k_trace, k_big=k_big,
-                        checks=checks, ok=ok, naive_s=naive["t"], fast_s=t_fast, speedup=speedup)
+                        checks=checks, ok=ok, naive_s=naive.t, fast_s=t_fast, speedup=speedup)
 
 
 def _naive_reference(scene: Any, problem: Any, big: Any, k_logdet: int, k_trace: int, k_big: int,
-                     seed: int) -> dict[str, Any]:
-    """Every naive path, timed (``"t"``), with the scores, picks and gains the fast paths must match."""
+                     seed: int) -> _NaiveReference:
+    """Every naive path, timed, with the scores, picks and gains the fast paths must match."""
     from .._linalg import blas_threads
     from .._validation import check_random_state
     from ..selection import draw_distinct
 
     t: dict[str, float] = {}
-    out: dict[str, Any] = {"t": t}
     with blas_threads(1):
         t0 = time.perf_counter()
-        out["dense"] = naive_feature_information(scene)
+        dense = naive_feature_information(scene)
         t["a"] = time.perf_counter() - t0
-        out["r_small"] = naive_leverage_scores(problem.prior, out["dense"])
+        r_small = naive_leverage_scores(problem.prior, dense)
         t0 = time.perf_counter()
-        out["r_big"] = naive_leverage_scores(big.prior, big.features.dense, big.m)
-        out["picks_c"] = draw_distinct(np.maximum(out["r_big"], 0.0), check_random_state(seed), k_logdet, None)[0]
+        r_big = naive_leverage_scores(big.prior, big.features.dense, big.m)
+        picks_c = draw_distinct(np.maximum(r_big, 0.0), check_random_state(seed), k_logdet, None)[0]
         t["c"] = time.perf_counter() - t0
         t["b"] = t["c"]  # the draws take microseconds
         t0 = time.perf_counter()
-        out["picks_d"], out["gains_d"] = naive_greedy(problem.prior, out["dense"], k_logdet, "logdet")
+        picks_d, gains_d = naive_greedy(problem.prior, dense, k_logdet, "logdet")
         t["d"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        out["picks_f"], out["gains_f"] = naive_greedy(problem.prior, out["dense"], k_trace, "trace")
+        picks_f, gains_f = naive_greedy(problem.prior, dense, k_trace, "trace")
         t["f"] = time.perf_counter() - t0
+        picks_D = gains_D = None
         if k_big:
             t0 = time.perf_counter()
-            out["picks_D"], out["gains_D"] = naive_greedy(big.prior, big.features.dense, k_big, "logdet", big.m)
+            picks_D, gains_D = naive_greedy(big.prior, big.features.dense, k_big, "logdet", big.m)
             t["D"] = time.perf_counter() - t0
-    return out
+    return _NaiveReference(t, dense, r_small, r_big, picks_c, picks_d, gains_d, picks_f, gains_f, picks_D, gains_D)
 
 
-def _fast_against_naive(rows: Rows, checks: dict[str, Any], small: tuple, big: Any, naive: dict[str, Any],
+def _fast_against_naive(rows: Rows, checks: dict[str, Any], small: tuple, big: Any, naive: _NaiveReference,
                         k_logdet: int, k_trace: int, k_big: int, seed: int, repeats: int) -> dict[str, float]:
     """Time the fast paths and fill ``checks`` with their agreement with ``naive``; returns the fast times."""
     from ..models.vision import TRIANGULATION_RTOL, feature_information
@@ -194,17 +211,17 @@ def _fast_against_naive(rows: Rows, checks: dict[str, Any], small: tuple, big: A
     args = (scene.positions, scene.camera_rotation, scene.camera_offset, scene.landmarks, scene.visible,
             scene.sigma_vision, TRIANGULATION_RTOL)
     fs = problem.features
-    checks["H^f"] = max(rel(fs.dense(f), naive["dense"][f]) for f in range(problem.m))
-    checks["scores"] = rel(leverage_scores(problem).r, naive["r_small"])
+    checks["H^f"] = max(rel(fs.dense(f), naive.dense[f]) for f in range(problem.m))
+    checks["scores"] = rel(leverage_scores(problem).r, naive.r_small)
     t_fast: dict[str, float] = {}
     row, _ = rows.measure("a", size, lambda: feature_information(*args), repeats)
     t_fast["a"] = row.median_s
     row, lev = rows.measure("b", f"naive/m{big.m}", lambda: leverage_scores(big), 2 * repeats + 1)
     t_fast["b"] = row.median_s
-    checks[f"scores m={big.m}"] = rel(lev.r, naive["r_big"])
+    checks[f"scores m={big.m}"] = rel(lev.r, naive.r_big)
     row, sel_c = rows.measure("c", f"naive/m{big.m}", lambda: LeverageSampler().select(big, k_logdet, seed), repeats, k=k_logdet)
     t_fast["c"] = row.median_s
-    checks["picks c"] = bool(np.array_equal(sel_c.selected, naive["picks_c"]))
+    checks["picks c"] = bool(np.array_equal(sel_c.selected, naive.picks_c))
     row, sel_d = rows.measure("d", size, lambda: get_selector("greedy", measure="logdet").select(problem, k_logdet, seed),
                               repeats, k=k_logdet)
     t_fast["d"] = row.median_s
@@ -215,16 +232,17 @@ def _fast_against_naive(rows: Rows, checks: dict[str, Any], small: tuple, big: A
                               repeats, k=k_trace)
     t_fast["f"] = row.median_s
     if k_big:
+        assert naive.picks_D is not None and naive.gains_D is not None  # the naive run had k_big too
         row, sel_D = rows.measure("d", f"naive/m{big.m}", lambda: get_selector("greedy", measure="logdet").select(big, k_big, seed),
                                   repeats, k=k_big)
         t_fast["D"] = row.median_s
-        checks[f"picks d m={big.m}"] = bool(np.array_equal(sel_D.selected, naive["picks_D"]))
-        checks[f"gains d m={big.m}"] = rel(sel_D.gains, naive["gains_D"])
-    checks["picks d"] = bool(np.array_equal(sel_d.selected, naive["picks_d"]))
-    checks["gains d"] = rel(sel_d.gains, naive["gains_d"])
-    checks["picks e"] = bool(np.array_equal(sel_e.selected, naive["picks_d"]))
-    checks["picks f"] = bool(np.array_equal(sel_f.selected, naive["picks_f"]))
-    checks["gains f"] = rel(sel_f.gains, naive["gains_f"])
+        checks[f"picks d m={big.m}"] = bool(np.array_equal(sel_D.selected, naive.picks_D))
+        checks[f"gains d m={big.m}"] = rel(sel_D.gains, naive.gains_D)
+    checks["picks d"] = bool(np.array_equal(sel_d.selected, naive.picks_d))
+    checks["gains d"] = rel(sel_d.gains, naive.gains_d)
+    checks["picks e"] = bool(np.array_equal(sel_e.selected, naive.picks_d))
+    checks["picks f"] = bool(np.array_equal(sel_f.selected, naive.picks_f))
+    checks["gains f"] = rel(sel_f.gains, naive.gains_f)
     return t_fast
 
 
