@@ -13,7 +13,7 @@ from netfeat.scenarios.paper import PaperScenario
 
 gtsam = pytest.importorskip("gtsam")
 
-from netfeat.estimation.isam2 import bearing_factor, linear_bearing_factor  # noqa: E402
+from netfeat.estimation.gtsam_support import bearing_factor, linear_bearing_factor  # noqa: E402
 from netfeat.estimation.measurements import bearing, perturb_bearing  # noqa: E402
 from netfeat.models.geometry import rotation_zyx  # noqa: E402
 

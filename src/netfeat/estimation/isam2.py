@@ -45,10 +45,10 @@ import numpy as np
 
 from ..errors import ConfigError
 from .filter import DEPTH_RTOL
-from .gtsam_support import EstimationError, require_gtsam
-from .measurements import bearing_residual, initial_point, tangent_basis
+from .gtsam_support import EstimationError, bearing_factor, linear_bearing_factor, require_gtsam
+from .measurements import bearing_residual, initial_point
 
-__all__ = ["TeamISAM2", "bearing_factor", "linear_bearing_factor"]
+__all__ = ["TeamISAM2", "check_transition"]
 
 #: Dogleg's wildfire threshold: back-substitution stops where the update changes by less than this.
 #: GTSAM's dogleg default, 1e-5, re-solves far more of the tree than its Gauss-Newton default, 1e-3,
@@ -59,47 +59,6 @@ DOGLEG_WILDFIRE = 1e-3
 #: Admission of a landmark in the linear world: the same rule as the planner's triangulability
 #: test (``netfeat.models.vision.TRIANGULATION_RTOL``).
 TRIANGULATION_RTOL = 1e-6
-
-
-def linear_bearing_factor(gtsam, x_key: int, y_key: int, A: np.ndarray, b: np.ndarray, sigma: float):
-    """GTSAM's own linear factor with error ``A (x - y) - b`` (2,), noise ``sigma I_2``.
-
-    A ``JacobianFactor`` ``[A, -A] [x; y] = b`` inside a ``LinearContainerFactor`` linearised at
-    ``x = y = 0``: its error at any point is the linear factor's at that point, exactly (a
-    ``Point3``'s local coordinates at 0 are the point), and GTSAM evaluates it in C++.
-    """
-    A = np.array(A, dtype=float)
-    jf = gtsam.JacobianFactor(x_key, A, y_key, -A, np.array(b, dtype=float), gtsam.noiseModel.Isotropic.Sigma(2, sigma))
-    origin = gtsam.Values()
-    origin.insert(x_key, np.zeros(3))
-    origin.insert(y_key, np.zeros(3))
-    return gtsam.LinearContainerFactor(jf, origin)
-
-
-def bearing_factor(gtsam, x_key: int, y_key: int, rotation: np.ndarray, measured: np.ndarray, sigma_angle: float,
-                   offset: np.ndarray | None = None):
-    """``CustomFactor`` with the tangent-plane residual ``B_m h(x + R x_c, y)`` (2,) and its analytic Jacobians.
-
-    The residual of :func:`~netfeat.estimation.measurements.bearing_residual` with its constant
-    part ``M = B_m R^T`` (2, 3) computed once: ``e = M b``, ``de/dy = (M - e b^T) / d``
-    (``= M (I - b b^T) / d``), ``de/dx = -de/dy``, ``b = (y - c) / d``.
-    """
-    R = np.array(rotation, dtype=float)
-    M = tangent_basis(np.asarray(measured, dtype=float)) @ R.T
-    shift = np.zeros(3) if offset is None else R @ np.asarray(offset, dtype=float)
-
-    def error(this, values, H):
-        w = values.atPoint3(y_key) - values.atPoint3(x_key) - shift
-        d = float(np.sqrt(w @ w))
-        b = w / d
-        e = M @ b
-        if H is not None:
-            Hy = (M - np.outer(e, b)) / d
-            H[0] = -Hy
-            H[1] = Hy
-        return e
-
-    return gtsam.CustomFactor(gtsam.noiseModel.Isotropic.Sigma(2, sigma_angle), [x_key, y_key], error)
 
 
 class _Track:
@@ -290,7 +249,7 @@ class TeamISAM2:
 
     def update_unit_bearings(self, observations, sigma_angle: float, map_points: dict[int, np.ndarray],
                              camera_offset: np.ndarray | None = None) -> None:
-        """Nonlinear bearings: one :meth:`_unit_bearing_factor` per ``(robot, landmark, R, m)``."""
+        """Nonlinear bearings: one factor (``_unit_bearing_factor``) per ``(robot, landmark, R, m)``."""
         off = np.zeros((self.N, 3)) if camera_offset is None else np.asarray(camera_offset, dtype=float)
         self.sigma_angle = float(sigma_angle)
         for i, l, R, m in observations:
@@ -302,7 +261,7 @@ class TeamISAM2:
 
     def _unit_bearing_factor(self, x_key: int, y_key: int, rotation: np.ndarray, measured: np.ndarray,
                              sigma_angle: float, camera_offset: np.ndarray):
-        """The factor of one unit bearing: :func:`bearing_factor` on ``Point3`` robots."""
+        """The factor of one unit bearing: :func:`~netfeat.estimation.gtsam_support.bearing_factor` on ``Point3`` robots."""
         return bearing_factor(self._g, x_key, y_key, rotation, measured, sigma_angle, camera_offset)
 
     def _initial_value(self, tr: _Track, estimate) -> np.ndarray | None:
