@@ -253,7 +253,7 @@ class LargeRun:
 
 @dataclass
 class BenchResult:
-    """What one benchmark run measured; :meth:`to_dict` is the ``--json`` file.
+    """What one benchmark run measured; :meth:`BenchResult.to_dict` is the ``--json`` file.
 
     A section is None when it did not run; ``rows`` holds every timing row in the order measured,
     ``targets`` the rows of :func:`~netfeat.bench.targets.targets_table`.
