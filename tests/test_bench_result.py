@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from netfeat.bench.cli import _jsonable, print_summary, write_json, write_plot
+from netfeat.bench.cli import print_summary, write_json, write_plot
 from netfeat.bench.result import BenchResult, LargeRun, Machine, Row, SceneStats, TargetRow
 from netfeat.bench.targets import TARGETS
 from netfeat.bench.text import large_lines, result_lines, targets_lines
@@ -47,9 +47,10 @@ def test_json_keeps_the_key_order_and_plain_values(tmp_path):
 
 
 @pytest.mark.parametrize("name", ["bench-quick", "bench-paper"])
-def test_json_round_trip_keeps_every_key_in_its_place(name):
+def test_json_round_trip_keeps_every_key_in_its_place(name, tmp_path):
     data, _ = _recorded(name)
-    again = _jsonable(BenchResult.from_dict(data).to_dict())
+    write_json(BenchResult.from_dict(data), str(tmp_path / "again.json"))
+    again = json.loads((tmp_path / "again.json").read_text())
     assert json.dumps(again) == json.dumps(data)  # same keys, same order, same values
     assert BenchResult.from_dict(again) == BenchResult.from_dict(data)
 
