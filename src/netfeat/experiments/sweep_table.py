@@ -23,7 +23,8 @@ far less than a trial).
 An OUT folder whose table belongs to another config hash is refused with a ConfigError rather
 than mixed.  Rerunning the same sweep resumes it: trials with status ``ok`` are skipped, missing
 and failed ones run again.  A lock file (``OUT/.sweep.lock``, ``flock``) refuses a second sweep
-writing to the same folder at once; the kernel releases it when the process dies.
+writing to the same folder at once; the kernel releases it when the process dies, and a sweep that
+ends removes it.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ from .._version import __version__
 from ..errors import ConfigError, InputError
 from ..scenarios.paper import PaperScenario
 from .results import METRICS, TIMING_METRICS
-from .sweep_config import _DEFAULTS, _FIELDS, SweepConfig, _canonical, trial_id, trial_params
+from .sweep_config import SCENARIO_DEFAULTS, SCENARIO_FIELDS, SweepConfig, canonical_json, trial_id, trial_params
 
 __all__ = ["ResultsTable", "RESULTS_FILE", "SCHEMA_VERSION", "exclusive", "UnreadableRowsError"]
 
@@ -53,7 +54,7 @@ SCHEMA_VERSION = 2
 
 
 def _sql_type(name: str) -> str:
-    d = _DEFAULTS[name]
+    d = SCENARIO_DEFAULTS[name]
     return "INTEGER" if isinstance(d, (bool, int)) else "REAL" if isinstance(d, float) else "TEXT"
 
 
@@ -61,7 +62,7 @@ def _q(name: str) -> str:
     return '"' + name.replace('"', '""') + '"'
 
 
-_PARAM_COLUMNS = tuple(_FIELDS)
+_PARAM_COLUMNS = tuple(SCENARIO_FIELDS)
 _COLUMNS = (("trial_id", "TEXT PRIMARY KEY"), ("status", "TEXT NOT NULL CHECK (status IN ('ok', 'failed'))"),
             *((p, _sql_type(p)) for p in _PARAM_COLUMNS), ("params", "TEXT NOT NULL"),
             ("error", "TEXT"), ("traceback", "TEXT"),
@@ -173,7 +174,7 @@ class ResultsTable:
                 self.conn.execute(f"CREATE TABLE trials ({cols})")
                 self.conn.executemany("INSERT INTO meta VALUES (?, ?)", [
                     ("schema_version", str(SCHEMA_VERSION)), ("config_hash", h),
-                    ("config", _canonical(config.to_dict())), ("created_by", __version__),
+                    ("config", canonical_json(config.to_dict())), ("created_by", __version__),
                     ("created_at", _now())])
             meta = self._read_meta()
         assert meta is not None  # just created
@@ -200,7 +201,7 @@ class ResultsTable:
         params = trial_params(sc)
         row.update(params)
         row["coherent_sampling"] = int(sc.coherent_sampling)
-        row.update(trial_id=trial_id(sc), params=_canonical(params), finished_at=_now())
+        row.update(trial_id=trial_id(sc), params=canonical_json(params), finished_at=_now())
         for k in ("status", "error", "traceback", "netfeat_version", "elapsed_seconds", *METRICS, *TIMING_METRICS):
             row[k] = rec.get(k)
         for k in ("series", "pi_hist"):
@@ -254,18 +255,37 @@ def _now() -> str:
 
 @contextmanager
 def exclusive(folder: Path) -> Iterator[None]:
-    """Refuse a second sweep writing to ``folder`` at the same time (flock; released on death)."""
+    """Refuse a second sweep writing to ``folder`` at the same time (flock; released on death).
+
+    The lock file ``folder/.sweep.lock`` is removed when the sweep ends, while still locked; a sweep
+    that locked a file just removed (it opened it before the removal) sees that the path no longer
+    names its file and locks the new one, so two sweeps never both hold the lock.
+    """
     try:
         import fcntl
     except ImportError:  # pragma: no cover - not POSIX: no lock
         yield
         return
-    fh = open(folder / ".sweep.lock", "a")
-    try:
+    path = folder / ".sweep.lock"
+    while True:
+        fh = open(path, "a")
         try:
             fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
+            fh.close()
             raise InputError(f"Another sweep is writing to '{folder}'; wait for it or choose another --out.") from None
+        try:
+            ours = os.path.samestat(os.fstat(fh.fileno()), os.stat(path))
+        except FileNotFoundError:
+            ours = False
+        if ours:
+            break
+        fh.close()  # the sweep before removed it as it ended: lock the file at the path now
+    try:
         yield
     finally:
+        try:
+            path.unlink()
+        except OSError:
+            pass  # already gone, or a read-only folder: the empty file stays
         fh.close()
