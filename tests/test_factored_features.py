@@ -20,7 +20,6 @@ from netfeat import InputError
 from netfeat._lowrank import BlockFactors, factor_blocks
 from netfeat.errors import ProblemFileError
 from netfeat.io import load_problem, save_problem
-from netfeat.scores import problem_ordering
 from netfeat.sparse import sketch_traces
 
 import reference
@@ -44,7 +43,7 @@ def _brute_sketch(p: nf.Problem, k: int, seed: int) -> np.ndarray:
     """The sketched scores from dense matrices: ``L`` the Cholesky factor of ``H(Theta)`` in the band order,
     ``W^T = L^-T Q^T``, ``r_f = p_f Tr(W H_tilde W^T) / sum p + Tr(W_S p_f H^f W_S^T)`` with each ``H^f``
     dense from its factor."""
-    o = problem_ordering(p)
+    o = p.ordering
     fac, fs = p.features.factors, p.features
     Hfs = []
     for f in range(p.m):
@@ -80,8 +79,8 @@ def test_sketch_from_factors_equals_the_block_path_to_rounding(scene):
                                            q.features.block, ids=q.features.ids))
     from netfeat.sparse import assemble
 
-    a = assemble(sp.csr_matrix(q.prior), _factored(scene).features, problem_ordering(q))
-    b = assemble(sp.csr_matrix(q.prior), blocks.features, problem_ordering(q))
+    a = assemble(sp.csr_matrix(q.prior), _factored(scene).features, q.ordering)
+    b = assemble(sp.csr_matrix(q.prior), blocks.features, q.ordering)
     assert np.array_equal(a.data, b.data)
     r1 = nf.leverage_scores(_factored(scene), solver="sketch", rng=3).r
     r2 = nf.leverage_scores(blocks, solver="sketch", rng=3).r

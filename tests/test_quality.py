@@ -56,7 +56,6 @@ REEXPORTS: frozenset[str] = frozenset({
     "netfeat.experiments.sweep: trial_metrics",
     "netfeat.experiments.sweep: trial_params",
     "netfeat.experiments.sweep_report: mean_ci",
-    "netfeat.io: FACTOR_FORMAT_VERSION",
     "netfeat.measures: all_measures",
     "netfeat.measures: logdet",
     "netfeat.measures: spectral",

@@ -2,7 +2,7 @@
 memory-mapped .npz members (:mod:`netfeat.io` writes and reads the files; docs/formats.md).
 
 A block ``H^f`` (``s_f x s_f``, PSD) is stored as ``G_f`` (``r_f x s_f``) with ``H^f = G_f^T G_f``
-when ``r_f < s_f`` and the factor reproduces the block to :data:`FACTOR_EXACT_RTOL`: vision
+when ``r_f < s_f`` and the factor reproduces the block to ``netfeat._lowrank.FACTOR_EXACT_RTOL``: vision
 blocks of ``n_f`` observations have rank ``2 n_f - 3`` against ``s_f = 3 n_f``.  Such blocks are
 PSD by construction, so the loader checks only the layout of them, and keeps them as factors
 (:class:`~netfeat._lowrank.BlockFactors`): whole blocks are built only when a consumer asks.
@@ -17,16 +17,13 @@ from typing import Literal
 
 import numpy as np
 
-from ._lowrank import FACTOR_EXACT_RTOL, FACTOR_RTOL, BlockFactors, factor_blocks
+from ._lowrank import BlockFactors, factor_blocks
 from .errors import ProblemFileError
 from .features import FeatureSet
 
-__all__ = ["FACTOR_FORMAT_VERSION", "FACTOR_RTOL", "FACTOR_EXACT_RTOL", "V3_FEATURE_KEYS", "factor_arrays",
+__all__ = ["V3_FEATURE_KEYS", "factor_arrays",
            "factors_from_arrays", "mapped_members"]
 
-#: ``netfeat-problem-v3``: each feature's block as a factor ``G_f`` (``H^f = G_f^T G_f``) where that
-#: is smaller and exact; members stored uncompressed and memory-mapped on load (docs/formats.md).
-FACTOR_FORMAT_VERSION = 3
 #: The keys of :class:`~netfeat._lowrank.BlockFactors`' arrays, in its order.
 V3_FEATURE_KEYS = ("feature_factor_rows", "feature_factor_ptr", "feature_factor", "feature_block_ptr", "feature_block")
 

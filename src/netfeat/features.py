@@ -30,7 +30,7 @@ from ._lowrank import BlockFactors, FactorGroup, FeatureGroup, block_chunks, fac
 from ._validation import check_array, check_psd_blocks
 from .errors import InputError
 
-__all__ = ["FeatureSet", "FeatureGroup", "FactorGroup"]
+__all__ = ["FeatureSet"]
 
 #: Entries scattered per ``np.add.at`` call in :meth:`FeatureSet.add_to`: 4M entries keep the
 #: temporary flat positions at 32 MB whatever the problem size.

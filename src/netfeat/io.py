@@ -39,7 +39,7 @@ from ._outputs import OutputError, check_output_file, describe_os_error
 from ._validation import check_csr_arrays, mark_checked
 from .errors import InputError, ProblemFileError
 from .features import FeatureSet
-from ._problem_v3 import FACTOR_FORMAT_VERSION, V3_FEATURE_KEYS, factor_arrays, factors_from_arrays, mapped_members
+from ._problem_v3 import V3_FEATURE_KEYS, factor_arrays, factors_from_arrays, mapped_members
 from .problem import Problem, check_problem
 
 __all__ = ["save_problem", "load_problem", "FORMAT_VERSION", "SPARSE_FORMAT_VERSION", "FACTOR_FORMAT_VERSION",
@@ -48,7 +48,10 @@ __all__ = ["save_problem", "load_problem", "FORMAT_VERSION", "SPARSE_FORMAT_VERS
 FORMAT_VERSION = 1
 #: ``netfeat-problem-v2``: the prior (and dynamics, network) as CSR arrays.
 SPARSE_FORMAT_VERSION = 2
-#: Versions :func:`load_problem` reads (v3: :data:`~netfeat._problem_v3.FACTOR_FORMAT_VERSION`).
+#: ``netfeat-problem-v3``: each feature's block as a factor ``G_f`` (``H^f = G_f^T G_f``) where that
+#: is smaller and exact; members stored uncompressed and memory-mapped on load (docs/formats.md).
+FACTOR_FORMAT_VERSION = 3
+#: Versions :func:`load_problem` reads.
 READ_VERSIONS = (FORMAT_VERSION, SPARSE_FORMAT_VERSION, FACTOR_FORMAT_VERSION)
 _CSR_PARTS = ("data", "indices", "indptr", "shape")
 SCENE_KEYS = (

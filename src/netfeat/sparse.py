@@ -384,7 +384,7 @@ def sketch_traces(WT: np.ndarray, features) -> np.ndarray:
     whole block, ``sum((B_f W_S^T) * W_S^T)``.  Batched products on one BLAS thread, which runs
     them at one core's peak (OpenBLAS's threads made them several times slower on a busy machine).
     """
-    from .features import FactorGroup
+    from ._lowrank import FactorGroup
 
     t = np.zeros(len(features))
     with blas_threads(1):
