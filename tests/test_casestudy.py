@@ -146,7 +146,7 @@ def test_interrupted_run_leaves_nothing_complete(tmp_path, monkeypatch):
     cfg = dataclasses.replace(load_config(None, quick=True), seeds=1, workers=1, betas=(1.0,), methods=("uniform",),
                               scenario=load_config(None, quick=True).scenario.replace(steps=3))
     with pytest.raises(KeyboardInterrupt):
-        write_run(cfg, tmp_path)
+        write_run(run_case_study(cfg), tmp_path)
     assert list(tmp_path.iterdir()) == []
 
 

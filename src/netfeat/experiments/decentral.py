@@ -8,7 +8,9 @@
 * :func:`message_costs`: bytes per robot per step against N on ``netfeat problem random`` scenes;
 * :func:`messages_summary`: a trial's per-step messages averaged (for ``by_method.<m>.messages``);
 * :func:`report_lines`: the report's markdown lines;
-* :func:`report_section`: the run report's section and figure when ``decentralized-leverage`` ran.
+* :func:`report_figures_of_merit`: the small figures of merit a run computes for its report;
+* :func:`report_section`: the run report's section and figure when ``decentralized-leverage`` ran
+  (it only formats and draws what the run computed).
 
 ``python -m netfeat.experiments.decentral --out DIR`` runs all of them and writes
 ``DIR/decentral.json`` and the figure ``DIR/decentral.png`` (:mod:`netfeat.plotting.decentral`).
@@ -28,7 +30,7 @@ from ..stats import mean_interval
 from .results import messages_summary
 
 __all__ = ["score_errors", "team_accuracy", "paired_ratios", "message_costs", "messages_summary", "report_lines",
-           "report_section", "mean_ci", "DEFAULT_COMM_RANGE"]
+           "report_figures_of_merit", "report_section", "mean_ci", "DEFAULT_COMM_RANGE"]
 
 #: The communication range of the figures of merit.  The paper's robots fly 1 apart in p (and up to
 #: about 2 apart in z): at d = 2.5 a link's weight is exp(-2.5) = 0.08 of a unit link (beta = 1), so the
@@ -247,23 +249,33 @@ def report_lines(errors: dict | None = None, accuracy: dict | None = None, costs
     return lines
 
 
+def report_figures_of_merit(scenario: PaperScenario, robots: Sequence[int] = (4, 8, 16)) -> dict[str, Any]:
+    """The figures of merit of the run report's decentralized section: ``{"errors", "costs"}``.
+
+    Kept small so the run stays fast: the score errors (:func:`score_errors`) on two planning
+    problems of the run's scenario (its first seed, steps 0 and T/2, hops 1, 2, 3) and the bytes
+    per robot (:func:`message_costs`) on one ``netfeat problem random`` scene per N in ``robots``
+    (horizon min(M, 5), the run's ``comm_range`` and ``hops``).
+    """
+    errors = score_errors(scenario.replace(method="leverage"), [scenario.seed], [0, scenario.steps // 2])
+    costs = message_costs(robots=robots, horizon=min(scenario.horizon, 5), seeds=(0,),
+                          comm_range=scenario.comm_range, hops=scenario.hops)
+    return {"errors": errors, "costs": costs}
+
+
 def report_section(folder, scenario: PaperScenario, messages: dict[str, float] | None,
-                   robots: Sequence[int] = (4, 8, 16)) -> list[str]:
+                   merit: dict[str, Any]) -> list[str]:
     """The run report's decentralized section; writes ``folder/decentral.png`` and ``.pdf``.
 
-    Kept small so the run stays fast: the score errors on two planning problems of the run's
-    scenario (its first seed, steps 0 and T/2, hops 1, 2, 3) and the bytes per robot on one
-    ``netfeat problem random`` scene per N in ``robots`` (horizon min(M, 5), the run's
-    ``comm_range`` and ``hops``).  ``messages`` is the run's own ``by_method.<m>.messages``.
+    ``merit`` is :func:`report_figures_of_merit` of the run's scenario (computed with the run);
+    ``messages`` is the run's own ``by_method.<m>.messages``.  Computes nothing.
     """
     from pathlib import Path
 
     from ..plotting.decentral import decentral_figure
     from ..plotting.figures import save_figure
 
-    errors = score_errors(scenario.replace(method="leverage"), [scenario.seed], [0, scenario.steps // 2])
-    costs = message_costs(robots=robots, horizon=min(scenario.horizon, 5), seeds=(0,),
-                          comm_range=scenario.comm_range, hops=scenario.hops)
+    errors, costs = merit["errors"], merit["costs"]
     save_figure(decentral_figure(errors, costs), Path(folder) / "decentral")
     lines = ["## Decentralized selection (`decentralized-leverage`)", "",
              f"comm_range = {scenario.comm_range:g}, hops = {scenario.hops}. "

@@ -71,31 +71,26 @@ def _trajectories(folder: Path, config: RunConfig, results: list[TrialResult]) -
     return {"seed": seed, "files": sum(len(v) for v in paths.values())}
 
 
-def _scene_view(folder: Path, config: RunConfig, results: list[TrialResult]) -> dict[str, Any]:
-    """3-D view of the planning step in the middle of the first leverage trial."""
+def _scene_view(folder: Path, study: CaseStudy) -> dict[str, Any]:
+    """3-D view of the planning step in the middle of the first leverage trial (``study.scene``)."""
     from ..plotting.scene3d import scene_html, scene_png
-    from ..scores import leverage_scores
-    from ..simulation import problem_at, selector_for
 
-    beta0 = float(config.scenario.beta)
-    sc = config.scenario.replace(method="leverage", beta=beta0)
-    step = config.scenario.steps // 2
-    problem = problem_at(sc, step)
-    if problem.m == 0:
+    shot = study.scene
+    if shot is None or shot.problem.m == 0:
         return {}
-    scores = leverage_scores(problem).pi
-    sel = selector_for(sc).select(problem, min(sc.budget, problem.m), rng=0)
-    run = next((r for r in group_results(results, "leverage", beta0) if r.scenario.seed == sc.seed), None)
-    scene = problem.scene or {}
+    beta0 = float(study.config.scenario.beta)
+    seed = study.config.scenario.seed
+    run = next((r for r in group_results(study.results, "leverage", beta0) if r.scenario.seed == seed), None)
+    scene = shot.problem.scene or {}
     positions = run.truth if run is not None else scene["positions"]
     estimated = run.estimate if run is not None else None
-    title = f"Step {step}: candidates coloured by pi_f = r_f / n, {len(sel.selected)} leverage picks marked"
+    title = f"Step {shot.step}: candidates coloured by pi_f = r_f / n, {len(shot.picks)} leverage picks marked"
     lm = scene["landmarks"]
-    scene_png(folder / "scene.png", positions, lm, scores, sel.selected, estimated=estimated, title=title,
+    scene_png(folder / "scene.png", positions, lm, shot.pi, shot.picks, estimated=estimated, title=title,
               score_label="pi_f")
-    scene_html(folder / "scene.html", positions, lm, scores, sel.selected, estimated=estimated, title=title,
+    scene_html(folder / "scene.html", positions, lm, shot.pi, shot.picks, estimated=estimated, title=title,
                score_label="pi_f")
-    return {"step": step, "png": "scene.png", "html": "scene.html"}
+    return {"step": shot.step, "png": "scene.png", "html": "scene.html"}
 
 
 def _verdict(ok: bool) -> str:
@@ -312,11 +307,11 @@ def write_artifacts(folder: Path, study: CaseStudy) -> None:
     """Figures, trajectories, scene view and ``report.md`` of a computed run into ``folder``."""
     config, results = study.config, study.results
     _figures(folder, config, results)
-    extras = {"trajectories": _trajectories(folder, config, results), "scene": _scene_view(folder, config, results)}
+    extras = {"trajectories": _trajectories(folder, config, results), "scene": _scene_view(folder, study)}
     text = _report(config, study.summary, study.timing, extras) + "\n"
-    if "decentralized-leverage" in config.methods:  # error against hops, bytes against N
+    if study.decentral is not None:  # error against hops, bytes against N
         from .decentral import report_section
 
         bm = study.summary.by_method["decentralized-leverage"]
-        text += "\n" + "\n".join(report_section(folder, config.scenario, bm.messages))
+        text += "\n" + "\n".join(report_section(folder, config.scenario, bm.messages, study.decentral))
     (folder / "report.md").write_text(text)

@@ -55,7 +55,7 @@ import numpy as np
 
 from .._aggregate import messages_summary
 from ..stats import nees_interval
-from ..simulation.results import TrialResult
+from ..simulation.results import Snapshot, TrialResult
 from .config import RunConfig
 
 __all__ = [
@@ -395,6 +395,13 @@ class CaseStudy:
         Milliseconds per step per method, and the elapsed seconds (``timing.json``).
     world_results : list of TrialResult
         The extra trials of ``run.worlds`` (empty without it).
+    scene : Snapshot or None
+        The planning step the report's scene view draws (the first seed's leverage trial at the
+        comparison beta, step ``steps // 2``); None when there is none to draw.
+    decentral : dict or None
+        With ``decentralized-leverage`` among the methods, the report's figures of merit:
+        ``{"errors": score_errors(...), "costs": message_costs(...)}``
+        (:func:`~netfeat.experiments.decentral.report_figures_of_merit`); else None.
     """
 
     config: RunConfig
@@ -402,3 +409,5 @@ class CaseStudy:
     summary: RunSummary
     timing: dict[str, Any]
     world_results: list[TrialResult] = field(default_factory=list)
+    scene: Snapshot | None = None
+    decentral: dict[str, Any] | None = None

@@ -35,26 +35,38 @@ import numpy as np
 
 from .._version import __version__
 from ..errors import ConfigError, InputError
-from ..simulation.trial import simulate
+from ..scenarios.paper import PaperScenario
+from ..simulation.trial import first_step_candidates, problem_at, simulate, snapshot
 from .claims import against_paper, claims_of, corollary
 from .config import RunConfig, dump_config
 from .executor import run_local
-from ..simulation.results import TrialResult
+from ..simulation.results import Snapshot, TrialResult
 from .results import CaseStudy, RunSummary, group_results, pooled_nees, summarize_groups
 
 __all__ = ["run_trials", "summarize", "worlds_claims", "estimator_timing", "write_run", "run_case_study",
-           "new_run_folder", "CaseStudy", "RunOutput", "check_budget_fits", "stale_partials"]
+           "new_run_folder", "RunOutput", "check_budget_fits", "stale_partials", "scene_scenario"]
 
 
 def _simulate(args):
-    sc, planned_every = args
-    return simulate(sc, planned_every=planned_every)
+    sc, planned_every, snapshot_at = args
+    return simulate(sc, planned_every=planned_every, snapshot_at=snapshot_at)
+
+
+def scene_scenario(config: RunConfig) -> PaperScenario:
+    """The trial whose middle planning step the report's scene view draws: the first seed's leverage
+    trial at the comparison beta (a :class:`~netfeat.simulation.results.Snapshot` at ``steps // 2``)."""
+    return config.scenario.replace(method="leverage", beta=float(config.scenario.beta))
 
 
 def run_trials(config: RunConfig, progress: Callable[[int, int], None] | None = None,
                workers: int | None = None, scenarios: list | None = None) -> list[TrialResult]:
-    """Simulate every trial of ``config`` (or ``scenarios``), in ``workers`` processes; results in trial order."""
-    jobs = [(sc, config.planned_every) for sc in (config.trials() if scenarios is None else scenarios)]
+    """Simulate every trial of ``config`` (or ``scenarios``), in ``workers`` processes; results in trial order.
+
+    The trial of :func:`scene_scenario`, when among them, also records its snapshot at ``steps // 2``.
+    """
+    shot, step = scene_scenario(config), config.scenario.steps // 2
+    jobs = [(sc, config.planned_every, step if sc == shot else None)
+            for sc in (config.trials() if scenarios is None else scenarios)]
     results: list[TrialResult | None] = [None] * len(jobs)
     for done, (i, value, error) in enumerate(run_local(_simulate, jobs, config.workers if workers is None else workers), 1):
         if error is not None:
@@ -217,17 +229,32 @@ def check_plan_fits(config: RunConfig) -> None:
                "Lower 'seeds' (--seeds) or the 'run.betas' list, or use 'netfeat sweep', which keeps its results on disk.")
 
 
-def check_budget_fits(config: RunConfig) -> None:
-    """Refuse a budget larger than the candidates of the first planning step."""
-    from ..simulation.trial import problem_at
+def check_budget_fits(sc: PaperScenario, candidates: int | None = None, subject: str | None = None) -> None:
+    """Refuse a budget larger than the candidates of a trial's first planning step (``netfeat run``
+    and ``netfeat sweep``).
 
-    sc = config.scenario
-    m = problem_at(sc.replace(method="uniform"), 0).m
+    ``candidates``: the count when already known, else
+    :func:`~netfeat.simulation.trial.first_step_candidates` (no estimator is run).  ``subject``
+    names the budget in the message (default: ``scenario.budget``).
+    """
+    m = first_step_candidates(sc) if candidates is None else int(candidates)
     if sc.budget > m:
-        raise ConfigError(
-            f"The 'scenario.budget' parameter ({sc.budget}) is larger than the {m} candidate features at the "
-            "first step; lower it or add landmarks."
-        )
+        what = f"The 'scenario.budget' parameter ({sc.budget})" if subject is None else subject
+        raise ConfigError(f"{what} is larger than the {m} candidate features at the first step; lower it or add "
+                          "landmarks.")
+
+
+def _scene_snapshot(config: RunConfig, results: list[TrialResult]) -> Snapshot | None:
+    """The snapshot recorded by the trial of :func:`scene_scenario`; computed apart (up to its step)
+    when that trial is not part of the run."""
+    want = scene_scenario(config)
+    got = next((r for r in results if r.scenario == want), None)
+    if got is not None and got.snapshot is not None:
+        return got.snapshot
+    if config.scenario.steps < 1:
+        return None
+    step = config.scenario.steps // 2
+    return snapshot(want, step, problem_at(want, step))
 
 
 def run_case_study(config: RunConfig, progress: Callable[[int, int], None] | None = None) -> CaseStudy:
@@ -236,7 +263,7 @@ def run_case_study(config: RunConfig, progress: Callable[[int, int], None] | Non
     ``progress(done, total)`` is called as trials finish.
     """
     check_plan_fits(config)
-    check_budget_fits(config)
+    check_budget_fits(config.scenario)
     t0 = time.perf_counter()
     main = config.trials()
     every = run_trials(config, progress, scenarios=main + config.world_trials())
@@ -245,20 +272,20 @@ def run_case_study(config: RunConfig, progress: Callable[[int, int], None] | Non
     tim = timing(config, results, time.perf_counter() - t0)
     if config.worlds:
         tim["estimators"] = estimator_timing(results + extra)
-    return CaseStudy(config, results, summary, tim, extra)
+    decentral = None
+    if "decentralized-leverage" in config.methods:  # error against hops, bytes against N, for the report
+        from .decentral import report_figures_of_merit
+
+        decentral = report_figures_of_merit(config.scenario)
+    return CaseStudy(config, results, summary, tim, extra, scene=_scene_snapshot(config, results),
+                     decentral=decentral)
 
 
-def write_run(study: CaseStudy | RunConfig, out: str | os.PathLike,
-              progress: Callable[[int, int], None] | None = None) -> RunOutput:
-    """Write a computed run into a new ``run-NNN`` folder under ``out``, atomically (see module docstring).
-
-    ``study`` may also be a :class:`RunConfig`, which is first computed by :func:`run_case_study`
-    (with ``progress``).
-    """
+def write_run(study: CaseStudy, out: str | os.PathLike) -> RunOutput:
+    """Write a computed run (:func:`run_case_study`) into a new ``run-NNN`` folder under ``out``,
+    atomically (see module docstring).  Only writes: nothing is simulated here."""
     from . import report
 
-    if isinstance(study, RunConfig):
-        study = run_case_study(study, progress)
     t0 = time.perf_counter()
     partial, final = new_run_folder(out)
     try:

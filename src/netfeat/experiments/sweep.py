@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Any, Iterator
 
 from .._version import __version__
-from ..errors import ConfigError, InputError, ResultsTableError
+from ..errors import InputError, ResultsTableError
 from ..plotting.bins import HIST_BINS as PI_BINS
 from ..scenarios.paper import PaperScenario
 from .executor import dask_client, run_dask, run_local
@@ -268,10 +268,12 @@ def _remove_new_table(folder: Path, made_folder: bool) -> None:
 
 
 def _check_budgets(pending: list[PaperScenario]) -> None:
-    """Refuse, as ``netfeat run`` does, a budget above the candidates of a trial's first planning
-    step; checked once per grid point at the first pending seed, as ``run`` checks its first seed
-    (method, beta and the sampling flags do not change the candidates)."""
-    from ..simulation.trial import problem_at
+    """Refuse, as ``netfeat run`` does (:func:`~netfeat.experiments.run.check_budget_fits`), a budget
+    above the candidates of a trial's first planning step; counted once per grid point at the first
+    pending seed, as ``run`` checks its first seed (method, beta and the sampling flags do not change
+    the candidates)."""
+    from ..simulation.trial import first_step_candidates
+    from .run import check_budget_fits
 
     seen: dict[str, int] = {}
     for sc in pending:
@@ -280,14 +282,11 @@ def _check_budgets(pending: list[PaperScenario]) -> None:
         key = trial_id(scene)
         if key not in seen:
             try:
-                seen[key] = problem_at(scene, 0).m
+                seen[key] = first_step_candidates(scene)
             except Exception:  # noqa: BLE001 - a scene that cannot be built fails as a trial, recorded with its error
                 seen[key] = -1
-        if 0 <= seen[key] < sc.budget:
-            raise ConfigError(
-                f"Trial {trial_id(sc)} (seed {sc.seed}): 'budget' = {sc.budget} is larger than the {seen[key]} candidate "
-                "features at its first step; lower it or add landmarks."
-            )
+        if seen[key] >= 0:
+            check_budget_fits(sc, seen[key], subject=f"Trial {trial_id(sc)} (seed {sc.seed}): 'budget' = {sc.budget}")
 
 
 def _collect(results: Iterator[tuple[PaperScenario, dict]], table: ResultsTable, n: int, skipped: int,

@@ -10,9 +10,33 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..problem import Problem
 from ..scenarios.paper import PaperScenario
 
-__all__ = ["TrialResult"]
+__all__ = ["TrialResult", "Snapshot"]
+
+
+@dataclass
+class Snapshot:
+    """One planning step of a trial, as the run report's scene view draws it.
+
+    Attributes
+    ----------
+    step : int
+        The time step ``t`` of the planning problem.
+    problem : Problem
+        The selection problem the planner faced at ``t`` (with its ``scene`` keys).
+    pi : (m,) float array
+        ``pi_f = r_f / n`` of every candidate (leverage scores, eq. lever_score).
+    picks : (k,) int array
+        Candidate indices of one leverage draw of ``min(budget, m)`` features on ``problem``
+        (``rng = 0``: a fixed draw for the figure, not the trial's own keyed draw).
+    """
+
+    step: int
+    problem: Problem
+    pi: np.ndarray
+    picks: np.ndarray
 
 
 @dataclass
@@ -42,6 +66,10 @@ class TrialResult:
         ``pi_f = r_f / n`` of every candidate at each step (leverage runs only, else empty).
     planned : dict[str, (T,) float array]
         Measures of the planned window ``H(Phi_t)`` at the steps listed in ``planned_steps``.
+    messages : list of dict
+        Per step, the message counts of selectors that report them (decentralized), else empty.
+    snapshot : Snapshot or None
+        The planning step asked for by ``simulate(..., snapshot_at=t)``, else None.
     """
 
     scenario: PaperScenario
@@ -59,4 +87,5 @@ class TrialResult:
     pi: list = field(default_factory=list)
     planned_steps: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     planned: dict = field(default_factory=dict)
-    messages: list = field(default_factory=list)  # per step, for selectors that report them (decentralized)
+    messages: list = field(default_factory=list)
+    snapshot: Snapshot | None = None

@@ -1,5 +1,8 @@
 """One whole trial of the case study (:func:`simulate`) and the problem a trial faces at a step
-(:func:`problem_at`); the loop itself is :class:`~netfeat.simulation.loop.TrialLoop`."""
+(:func:`problem_at`); the loop itself is :class:`~netfeat.simulation.loop.TrialLoop`.
+
+:func:`snapshot` records one planning step for the run report's scene view;
+:func:`first_step_candidates` counts the candidates of step 0 without running a filter."""
 
 from __future__ import annotations
 
@@ -10,12 +13,12 @@ import numpy as np
 from ..problem import Problem
 from ..scenarios.paper import PaperScenario
 from .loop import TrialLoop
-from .results import TrialResult
+from .results import Snapshot, TrialResult
 
-__all__ = ["simulate", "problem_at"]
+__all__ = ["simulate", "problem_at", "snapshot", "first_step_candidates"]
 
 
-def simulate(sc: PaperScenario, planned_every: int = 0) -> TrialResult:
+def simulate(sc: PaperScenario, planned_every: int = 0, snapshot_at: int | None = None) -> TrialResult:
     """Run one trial of the case study (see module docstring).
 
     BLAS runs on one thread throughout: every matrix of the loop is at most n x n with
@@ -30,14 +33,16 @@ def simulate(sc: PaperScenario, planned_every: int = 0) -> TrialResult:
     planned_every : int
         Also evaluate the three measures of the planned window ``H(Phi_t)`` every that many
         steps (0: never).  Costs a dense factorisation of ``n x n`` each time.
+    snapshot_at : int or None
+        Record the planning step ``snapshot_at`` in ``TrialResult.snapshot`` (:func:`snapshot`).
     """
     from .._linalg import blas_threads
 
     with blas_threads(1):
-        return _simulate(sc, planned_every)
+        return _simulate(sc, planned_every, snapshot_at)
 
 
-def _simulate(sc: PaperScenario, planned_every: int) -> TrialResult:
+def _simulate(sc: PaperScenario, planned_every: int, snapshot_at: int | None) -> TrialResult:
     from ..measures import all_measures
 
     loop = TrialLoop(sc)
@@ -51,6 +56,7 @@ def _simulate(sc: PaperScenario, planned_every: int) -> TrialResult:
     planned_steps: list[int] = []
     planned: dict[str, list[float]] = {"logdet": [], "trace_inverse": [], "spectral": []}
     lam_min = float(np.linalg.eigvalsh(sc.process_noise)[0])  # lambda_min(I_N (x) Lambda)
+    shot: Snapshot | None = None
 
     def record(k):
         mu, cov, H = loop.filter.estimate()
@@ -67,6 +73,8 @@ def _simulate(sc: PaperScenario, planned_every: int) -> TrialResult:
         t0 = time.perf_counter()
         problem = loop.plan()
         t1 = time.perf_counter()
+        if t == snapshot_at:
+            shot = snapshot(sc, t, problem)
         sel, ids = loop.select(problem)
         tsel[t] = sel.seconds if sel is not None else 0.0
         tbuild[t] = t1 - t0
@@ -89,7 +97,7 @@ def _simulate(sc: PaperScenario, planned_every: int) -> TrialResult:
         scenario=sc, truth=truth, estimate=est, theta=theta, psi=psi, spectral=spec, nees=nees,
         selection_seconds=tsel, build_seconds=tbuild, filter_seconds=tfilt, candidates=cand,
         selected=chosen_all, pi=pis, planned_steps=np.array(planned_steps, dtype=np.int64),
-        planned={k: np.array(v) for k, v in planned.items()}, messages=msgs,
+        planned={k: np.array(v) for k, v in planned.items()}, messages=msgs, snapshot=shot,
     )
 
 
@@ -109,3 +117,46 @@ def problem_at(sc: PaperScenario, time_step: int) -> Problem:
         loop = TrialLoop(sc)
         loop.run_to(int(time_step))
         return loop.plan(validate=True)
+
+
+def snapshot(sc: PaperScenario, time_step: int, problem: Problem) -> Snapshot:
+    """The :class:`~netfeat.simulation.results.Snapshot` of ``problem``, planned at ``time_step``.
+
+    ``pi`` are its leverage scores ``r_f / n`` (eq. lever_score) and ``picks`` one leverage draw of
+    ``min(sc.budget, m)`` candidates with ``rng = 0`` (empty when there are no candidates).
+    """
+    from ..scores import leverage_scores
+    from .loop import selector_for
+
+    if problem.m == 0:
+        return Snapshot(int(time_step), problem, np.zeros(0), np.zeros(0, dtype=np.int64))
+    pi = leverage_scores(problem).pi
+    sel = selector_for(sc.replace(method="leverage")).select(problem, min(sc.budget, problem.m), rng=0)
+    return Snapshot(int(time_step), problem, pi, np.asarray(sel.selected))
+
+
+def first_step_candidates(sc: PaperScenario) -> int:
+    """Candidate features of a trial's first planning step, counted without running an estimator.
+
+    At step 0 every estimator stands at its prior mean, the reference positions at ``tau = 0``:
+    the window is planned from there (:func:`~netfeat.scenarios.paper.window_poses`), and its
+    candidates are the landmarks that are triangulable from that window's visible bearings
+    (:func:`~netfeat.models.vision.feature_information`, the rule ``Scene.build_problem``
+    applies).  Neither the prior, nor the network, nor a filter is built.  Equals
+    ``problem_at(sc, 0).m`` (tested).
+    """
+    from ..models.vision import TRIANGULATION_RTOL, feature_information, visible_observations
+    from ..scenarios.paper import paper_landmarks, reference_positions, window_poses, window_visibility
+    from ..scenarios.scene import DENSE_VISIBILITY_MAX
+
+    landmarks = paper_landmarks(sc)
+    mu0 = reference_positions(sc, [0])[0]
+    pos, rot = window_poses(sc, 0, mu0)
+    offset = np.zeros((sc.robots, 3))
+    vis: np.ndarray | tuple[np.ndarray, np.ndarray, np.ndarray]
+    if len(landmarks) * (sc.horizon + 1) * sc.robots > DENSE_VISIBILITY_MAX:
+        vis = visible_observations(pos, rot, offset, landmarks, sc.fov_deg, sc.max_range)
+    else:
+        vis = window_visibility(sc, 0, mu0, landmarks)
+    terms = feature_information(pos, rot, offset, landmarks, vis, sc.sigma_vision, TRIANGULATION_RTOL)
+    return len(terms.features)

@@ -1,0 +1,148 @@
+"""A run's writer only writes: what the report draws is recorded while computing (the scene's
+snapshot, the decentralized figures of merit), and the budget check counts candidates without a filter."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from netfeat.errors import ConfigError
+from netfeat.scenarios.paper import PaperScenario
+from netfeat.simulation.trial import first_step_candidates, problem_at
+
+
+@pytest.mark.parametrize("changes", [
+    {},  # the paper's scenario
+    {"robots": 4, "horizon": 3, "steps": 5, "landmarks": 80},
+    {"robots": 6, "horizon": 10, "steps": 12, "landmarks": 160, "seed": 3, "fov_deg": 90.0},
+    {"robots": 5, "horizon": 4, "steps": 6, "landmarks": 300, "seed": 7, "max_range": 3.0, "trajectory_scale": 2.0},
+    {"robots": 3, "horizon": 2, "steps": 4, "landmarks": 30, "estimator": "isam2"},
+    {"robots": 3, "horizon": 2, "steps": 4, "landmarks": 30, "world": "nonlinear", "estimator": "isam2"},
+    {"robots": 3, "horizon": 2, "steps": 4, "landmarks": 40, "world": "nonlinear", "seed": 11},
+])
+def test_first_step_candidates_equal_those_of_the_first_planned_problem(changes):
+    sc = PaperScenario(**changes)
+    m = problem_at(sc, 0).m
+    assert m > 0
+    assert first_step_candidates(sc) == m
+
+
+def test_first_step_candidates_on_the_sparse_visibility_path(monkeypatch):
+    """Scenes above DENSE_VISIBILITY_MAX find visibility with a tree; the count follows the same path."""
+    import netfeat.scenarios.scene as scene_module
+    import netfeat.simulation.loop as loop_module
+
+    sc = PaperScenario(robots=4, horizon=3, steps=5, landmarks=120, seed=2)
+    dense = first_step_candidates(sc)
+    monkeypatch.setattr(scene_module, "DENSE_VISIBILITY_MAX", 10)
+    monkeypatch.setattr(loop_module, "DENSE_VISIBILITY_MAX", 10)
+    assert first_step_candidates(sc) == problem_at(sc, 0).m == dense
+
+
+def test_budget_above_the_first_step_candidates_is_refused():
+    from netfeat.experiments.run import check_budget_fits
+
+    sc = PaperScenario(robots=4, horizon=3, steps=5, landmarks=80)
+    m = problem_at(sc, 0).m
+    check_budget_fits(sc.replace(budget=m))  # exactly the candidates: accepted
+    with pytest.raises(ConfigError, match=rf"'scenario.budget' parameter \({m + 1}\) is larger than the {m} candidate"):
+        check_budget_fits(sc.replace(budget=m + 1))
+    with pytest.raises(ConfigError, match="^Trial x: 'budget' = 99 is larger than the 3 candidate"):
+        check_budget_fits(sc.replace(budget=99), candidates=3, subject="Trial x: 'budget' = 99")
+
+
+@pytest.mark.slow
+def test_snapshot_is_the_problem_the_loop_plans_at_that_step():
+    """simulate(snapshot_at=t) records the problem problem_at(sc, t) rebuilds, its leverage pi and a rng = 0 draw."""
+    from netfeat.scores import leverage_scores
+    from netfeat.simulation import selector_for, simulate
+
+    sc = PaperScenario(robots=4, horizon=3, steps=6, landmarks=80, budget=4, method="leverage")
+    res = simulate(sc, snapshot_at=3)
+    shot = res.snapshot
+    assert shot is not None and shot.step == 3
+    again = problem_at(sc, 3)
+    assert shot.problem.m == again.m > 0
+    np.testing.assert_array_equal(shot.problem.features.ids, again.features.ids)
+    np.testing.assert_array_equal(shot.problem.dense_prior, again.dense_prior)
+    np.testing.assert_array_equal(shot.problem.scene["landmarks"], again.scene["landmarks"])
+    np.testing.assert_array_equal(shot.pi, leverage_scores(again).pi)
+    np.testing.assert_array_equal(shot.picks, selector_for(sc).select(again, 4, rng=0).selected)
+    assert simulate(sc).snapshot is None
+    np.testing.assert_array_equal(simulate(sc).theta, res.theta)  # recording changes nothing of the trial
+
+
+@pytest.fixture(scope="module")
+def study():
+    from netfeat.experiments.config import load_config
+    from netfeat.experiments.run import run_case_study
+
+    base = load_config(None, quick=True)
+    sc = base.scenario.replace(robots=4, horizon=3, steps=4, landmarks=80, budget=4, comm_range=2.5, hops=1)
+    cfg = dataclasses.replace(base, scenario=sc, seeds=2, workers=1, betas=(1.0, 2.0), planned_every=0,
+                              methods=("leverage", "uniform", "decentralized-leverage"))
+    return run_case_study(cfg)
+
+
+@pytest.mark.slow
+def test_a_computed_run_is_written_with_the_trial_loop_out_of_reach(study, tmp_path, monkeypatch):
+    import netfeat.experiments.decentral as decentral
+    import netfeat.scores as scores
+    import netfeat.selection.decentralized as team
+    import netfeat.simulation as simulation
+    import netfeat.simulation.loop as loop
+    import netfeat.simulation.trial as trial
+    from netfeat.experiments.run import write_run
+
+    def boom(*a, **k):
+        raise AssertionError("the writer ran a simulation")
+
+    for method in ("__init__", "plan", "select", "advance", "run_to"):  # also where a module holds the class
+        monkeypatch.setattr(loop.TrialLoop, method, boom)
+    for module, names in ((trial, ("simulate", "problem_at", "snapshot", "first_step_candidates", "TrialLoop")),
+                          (simulation, ("simulate", "problem_at", "TrialLoop", "selector_for")),
+                          (loop, ("TrialLoop", "selector_for")),
+                          (decentral, ("score_errors", "message_costs", "report_figures_of_merit", "run_team",
+                                       "team_accuracy", "paired_ratios", "leverage_scores")),
+                          (team, ("run_team",)), (scores, ("leverage_scores",))):
+        for name in names:
+            monkeypatch.setattr(module, name, boom)
+
+    out = write_run(study, tmp_path)
+    for name in ("summary.json", "report.md", "config.toml", "timing.json", "scene.png", "scene.html",
+                 "decentral.png", "estimation_error.png", "histogram_pi.png"):
+        assert (out.folder / name).stat().st_size > 0, name
+    report = (out.folder / "report.md").read_text()
+    assert "## Decentralized selection (`decentralized-leverage`)" in report
+    assert f"### The scene at step {study.scene.step} (seed 0, leverage)" in report
+    assert "| 1 | " in report and "| 16 | " in report  # the hops table and the bytes-against-N table
+    assert out.summary == study.summary
+
+
+@pytest.mark.slow
+def test_the_run_records_the_scene_of_its_first_leverage_trial(study):
+    sc = study.config.scenario
+    first = next(r for r in study.results if r.scenario == sc.replace(method="leverage", beta=float(sc.beta)))
+    assert first.snapshot is study.scene and study.scene.step == sc.steps // 2
+    assert sum(r.snapshot is not None for r in study.results) == 1  # only the trial the report draws
+    assert study.decentral is not None and set(study.decentral) == {"errors", "costs"}
+    assert study.decentral["errors"]["hops"] == [1, 2, 3] and study.decentral["costs"]["robots"] == [4, 8, 16]
+
+
+@pytest.mark.slow
+def test_a_run_without_that_trial_computes_the_scene_apart():
+    """With leverage run at no beta of the comparison the snapshot is computed by the run, not the writer."""
+    from netfeat.experiments.config import load_config
+    from netfeat.experiments.run import run_case_study
+    from netfeat.scores import leverage_scores
+
+    base = load_config(None, quick=True)
+    sc = base.scenario.replace(robots=4, horizon=3, steps=4, landmarks=80, budget=4)
+    cfg = dataclasses.replace(base, scenario=sc, seeds=1, workers=1, betas=(2.0,), planned_every=0, corollary=False,
+                              methods=("uniform",), connectivity_method="uniform")
+    got = run_case_study(cfg)
+    assert got.scene is not None and got.decentral is None
+    want = problem_at(sc.replace(method="leverage"), 2)
+    np.testing.assert_array_equal(got.scene.pi, leverage_scores(want).pi)
