@@ -72,7 +72,7 @@ def test_spread_of_pi_grows_as_connectivity_falls(quick):
 def test_nees_consistent_in_quick_run(quick):
     _, results, s = quick
     pooled = s.nees_pooled
-    assert s.claims["estimator_consistent"] and pooled.runs == len(results)
+    assert s.claims.estimator_consistent and s.claims.verdict == "supported" and pooled.runs == len(results)
     lo, hi = pooled.interval_95
     assert lo <= pooled.final_mean <= hi
 
@@ -258,12 +258,12 @@ def test_per_seed_values_and_paired_ratios_of_the_summary(quick):
         assert g.per_seed["seeds"] == [r.scenario.seed for r in trials] == sorted(g.per_seed["seeds"])
         np.testing.assert_allclose(g.per_seed["final_psi"], [r.psi[-1] for r in trials], rtol=1e-15)
         assert np.mean(g.per_seed["mean_theta"]) == pytest.approx(g.mean_theta, rel=1e-12)
-    pr = s.claims["paired_ratios"]
-    assert set(pr) == {"leverage/uniform", "greedy/uniform", "leverage/greedy"}
+    pr = s.claims.paired_ratios
+    assert pr is not None and set(pr) == {"leverage/uniform", "greedy/uniform", "leverage/greedy"}
     L, U = s.by_method["leverage"].per_seed, s.by_method["uniform"].per_seed
     iv = paired_ratio(L["mean_psi"], U["mean_psi"])
     got = pr["leverage/uniform"]["mean_psi"]
-    assert got["ratio"] == iv.mean and got["interval_95"] == [iv.low, iv.high] and got["seeds"] == cfg.seeds
+    assert got.ratio == iv.mean and got.interval_95 == (iv.low, iv.high) and got.seeds == cfg.seeds
     assert RunSummary.from_json(s.to_json()).to_json() == s.to_json()
 
 
@@ -300,10 +300,10 @@ def test_report_flags_groups_outside_their_nees_interval_and_states_interval_ver
     text = "\n".join(_nees_flags(flagged))
     assert "**greedy (beta = 1)**" in text and "below" in text
     assert "greedy" not in "\n".join(_nees_flags(s)) or not lo <= g.nees.final <= hi
-    pr = {"leverage/uniform": {"mean_theta": {"ratio": 0.9, "interval_95": [0.85, 0.95], "seeds": 12,
-                                              "verdict": "supported"},
-                               "mean_psi": {"ratio": 1.0, "interval_95": [0.9, 1.1], "seeds": 12,
-                                            "verdict": "not shown"}}}
+    from netfeat.experiments.verdicts import PairedRatio
+
+    pr = {"leverage/uniform": {"mean_theta": PairedRatio(0.9, (0.85, 0.95), 12, "supported"),
+                               "mean_psi": PairedRatio(1.0, (0.9, 1.1), 12, "not shown")}}
     text = "\n".join(_paired_claims(pr))
     assert "leverage/uniform = 0.900 [0.850, 0.950]: **supported**" in text
     assert "leverage/uniform = 1.000 [0.900, 1.100]: **not shown**" in text

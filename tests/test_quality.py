@@ -21,7 +21,6 @@ PACKAGE = SRC / "netfeat"
 #: on an entry that is no longer long, so the list cannot go stale); the goal is an empty list.
 LONG_FUNCTIONS: dict[str, int] = {
     "netfeat.bench.scaling:run_scaling": 100,
-    "netfeat.experiments.report:_report": 100,
     "netfeat.models.vision:feature_information": 98,
     "netfeat.scenarios.random:random_scene": 94,
 }

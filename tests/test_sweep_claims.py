@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from netfeat.experiments.claims import paired_ratios
-from netfeat.experiments.sweep_claims import claims_markdown, sweep_claims
+from netfeat.experiments.sweep_claims import RULE, claims_json, claims_markdown, sweep_claims
 from netfeat.stats import paired_ratio
 
 
@@ -31,13 +31,13 @@ def test_cells_pair_by_seed_with_the_runs_rule(rng):
     rows = _rows(rng, {"leverage": lambda b: 0.8 if b == 3 else 1.0, "greedy": lambda b: 1.2, "uniform": lambda b: 1.0})
     rows = rows[::-1]  # order of the table must not matter
     c = sweep_claims(rows, ["method", "beta", "budget", "alpha"])
-    assert c["pairs"] == ["leverage/uniform", "greedy/uniform", "leverage/greedy"]
-    assert [tuple(cell["params"].values()) for cell in c["cells"]] == [
+    assert c.pairs == ("leverage/uniform", "greedy/uniform", "leverage/greedy")
+    assert [tuple(cell.params.values()) for cell in c.cells] == [
         (1.0, 3, 160.0), (1.0, 3, 1600.0), (1.0, 10, 160.0), (1.0, 10, 1600.0)]
-    first = c["cells"][0]["paired_ratios"]
-    assert first["leverage/uniform"]["mean_theta"]["verdict"] == "supported"
-    assert first["greedy/uniform"]["mean_theta"]["verdict"] == "contradicted"
-    assert c["cells"][2]["paired_ratios"]["leverage/uniform"]["mean_theta"]["verdict"] == "not shown"
+    first = c.cells[0].paired_ratios
+    assert first["leverage/uniform"]["mean_theta"].verdict == "supported"
+    assert first["greedy/uniform"]["mean_theta"].verdict == "contradicted"
+    assert c.cells[2].paired_ratios["leverage/uniform"]["mean_theta"].verdict == "not shown"
     # independent recomputation of one entry from the rows
     lev = sorted((r["seed"], r["mean_theta"]) for r in rows if r["method"] == "leverage" and r["budget"] == 3
                  and r["alpha"] == 160.0)
@@ -45,9 +45,13 @@ def test_cells_pair_by_seed_with_the_runs_rule(rng):
                  and r["alpha"] == 160.0)
     iv = paired_ratio([v for _, v in lev], [v for _, v in uni])
     got = first["leverage/uniform"]["mean_theta"]
-    assert got["ratio"] == pytest.approx(iv.mean, rel=1e-14) and got["seeds"] == 6
-    assert got["interval_95"] == pytest.approx([iv.low, iv.high], rel=1e-13)
-    json.dumps(c, allow_nan=False)  # JSON-ready
+    assert got.ratio == pytest.approx(iv.mean, rel=1e-14) and got.seeds == 6
+    assert got.interval_95 == pytest.approx((iv.low, iv.high), rel=1e-13)
+    d = json.loads(claims_json(c))  # JSON-ready, and read back the same
+    json.dumps(d, allow_nan=False)
+    assert d["cells"][0]["paired_ratios"]["leverage/uniform"]["mean_theta"] == {
+        "ratio": got.ratio, "interval_95": list(got.interval_95), "seeds": 6, "verdict": "supported"}
+    assert d["pairs"] == list(c.pairs) and d["metrics"] == ["mean_theta", "mean_psi"] and d["rule"] == RULE
     md = claims_markdown(c, "selection_map")
     assert md.count("| leverage/uniform | mean_theta |") == 4 and "figures/selection_map.png" in md
 
@@ -57,12 +61,12 @@ def test_pairs_use_only_seeds_both_methods_ran():
           "uniform": {"seeds": [1, 2], "mean_theta": [1.2, 1.4], "mean_psi": [1, 1]}}
     pr = paired_ratios(ps)
     assert set(pr) == {"leverage/uniform"}
-    assert pr["leverage/uniform"]["mean_theta"]["seeds"] == 2
-    assert pr["leverage/uniform"]["mean_theta"]["ratio"] == pytest.approx(0.5)
+    assert pr["leverage/uniform"]["mean_theta"].seeds == 2
+    assert pr["leverage/uniform"]["mean_theta"].ratio == pytest.approx(0.5)
     one = paired_ratios({"leverage": {"seeds": [0], "mean_theta": [1.0], "mean_psi": [1.0]},
                          "uniform": {"seeds": [0], "mean_theta": [2.0], "mean_psi": [1.0]}})
-    assert one["leverage/uniform"]["mean_theta"]["interval_95"] is None
-    assert one["leverage/uniform"]["mean_theta"]["verdict"] == "not shown"
+    assert one["leverage/uniform"]["mean_theta"].interval_95 is None
+    assert one["leverage/uniform"]["mean_theta"].verdict == "not shown"
 
 
 def test_no_claims_without_a_pair(rng):
@@ -77,7 +81,7 @@ def test_selection_map_figure_draws_every_cell(rng, tmp_path):
 
     rows = _rows(rng, {"leverage": lambda b: 0.9, "greedy": lambda b: 1.0, "uniform": lambda b: 1.0})
     c = sweep_claims(rows, ["method", "beta", "budget", "alpha"])
-    fig = selection_map_figure(c["cells"])
+    fig = selection_map_figure(c.to_dict()["cells"])
     axes = fig.get_axes()
     assert len(axes) == 4  # (theta, psi) x (alpha 160, 1600)
     assert all(len(ax.containers) == 2 for ax in axes)  # two error-bar series per panel

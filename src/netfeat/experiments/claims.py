@@ -9,20 +9,23 @@
 * :func:`corollary`: the corollary after Theorem 3 (on a strongly connected team uniform sampling does
   as well as leverage sampling), from paired seeds at the smallest and largest beta.
 
-Both return JSON-ready dicts that :func:`netfeat.experiments.run.summarize` merges into
-``summary.json``'s ``claims`` (``claims.histogram_spread`` gains keys; ``claims.uniform_corollary``).
+Each returns the claim dataclasses of :mod:`netfeat.experiments.verdicts`, one verdict each, that
+:func:`netfeat.experiments.run.summarize` gathers into a :class:`~netfeat.experiments.verdicts.Claims`
+(``summary.json``'s ``claims``).
 """
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from typing import Sequence
 
 import numpy as np
 
-from ..stats import paired_ratio, ratio_verdict
+from ..stats import paired_ratio
 from .config import RunConfig
 from ..simulation.results import TrialResult
 from .results import GroupSummary, PooledNees, group_results
+from .verdicts import (Claims, ConnectivityClaim, CorollaryClaim, HistogramClaim, MethodsClaim, PairedRatio,
+                       PairedRatios, PaperStd)
 
 __all__ = ["claims_of", "paired_ratios", "against_paper", "corollary", "corollary_verdict", "ratio_interval",
            "PAIRS", "PAIRED_METRICS", "PAPER_STD_TOLERANCE"]
@@ -38,7 +41,7 @@ PAIRS = (("leverage", "uniform"), ("greedy", "uniform"), ("leverage", "greedy"))
 PAIRED_METRICS = ("mean_theta", "mean_psi")
 
 
-def paired_ratios(per_seed: dict[str, dict[str, list]], pairs=PAIRS, metrics=PAIRED_METRICS) -> dict[str, Any]:
+def paired_ratios(per_seed: dict[str, dict[str, list]], pairs=PAIRS, metrics=PAIRED_METRICS) -> PairedRatios:
     """``claims.paired_ratios``: per pair ``"a/b"`` and metric, the paired ratio with its interval and verdict.
 
     Parameters
@@ -50,19 +53,19 @@ def paired_ratios(per_seed: dict[str, dict[str, list]], pairs=PAIRS, metrics=PAI
     Returns
     -------
     dict
-        ``{"a/b": {metric: {"ratio", "interval_95", "seeds", "verdict"}}}``: ``ratio`` the mean over the
-        seeds both methods ran of the per-seed ratio ``a / b`` (:func:`netfeat.stats.paired_ratio`),
-        ``interval_95`` its Student-t interval (None with one seed), ``seeds`` how many seeds were paired,
-        ``verdict`` "supported" (interval below 1: ``a`` lower), "contradicted" (above 1) or "not shown".
+        ``{"a/b": {metric: PairedRatio}}``: ``ratio`` the mean over the seeds both methods ran of the
+        per-seed ratio ``a / b`` (:func:`netfeat.stats.paired_ratio`), ``interval_95`` its Student-t
+        interval (None with one seed), ``seeds`` how many seeds were paired, ``verdict`` "supported"
+        (interval below 1: ``a`` lower), "contradicted" (above 1) or "not shown".
 
     Examples
     --------
     >>> ps = {"leverage": {"seeds": [0, 1, 2], "mean_theta": [0.9, 0.8, 0.85]},
     ...       "uniform": {"seeds": [0, 1, 2], "mean_theta": [1.0, 1.0, 1.0]}}
-    >>> paired_ratios(ps, metrics=("mean_theta",))["leverage/uniform"]["mean_theta"]["verdict"]
+    >>> paired_ratios(ps, metrics=("mean_theta",))["leverage/uniform"]["mean_theta"].verdict
     'supported'
     """
-    out: dict[str, Any] = {}
+    out: PairedRatios = {}
     for a, b in pairs:
         if a not in per_seed or b not in per_seed:
             continue
@@ -72,29 +75,24 @@ def paired_ratios(per_seed: dict[str, dict[str, list]], pairs=PAIRS, metrics=PAI
         row = {}
         for m in metrics:
             iv = paired_ratio([per_seed[a][m][ia[s]] for s in seeds], [per_seed[b][m][ib[s]] for s in seeds])
-            row[m] = {"ratio": iv.mean, "interval_95": iv.json_interval(), "seeds": iv.n, "verdict": ratio_verdict(iv)}
+            row[m] = PairedRatio.of(iv)
         out[f"{a}/{b}"] = row
     return out
 
 
-def against_paper(by_beta: dict[str, GroupSummary]) -> dict[str, Any]:
-    """Our histogram stds against the paper's panels (netfeat.data) at the betas the paper shows."""
+def against_paper(by_beta: dict[str, GroupSummary]) -> PaperStd | None:
+    """Our histogram stds against the paper's panels (netfeat.data) at the betas the paper shows (None: no
+    beta in common)."""
     from ..data import paper_histograms
 
     paper = paper_histograms()
     common = [b for b in by_beta if float(b) in paper and by_beta[b].histogram is not None]
     if not common:
-        return {}
+        return None
     ours = [by_beta[b].histogram.std for b in common]  # type: ignore[union-attr]
     theirs = [paper[float(b)].std for b in common]
     rel = [a / p - 1.0 for a, p in zip(ours, theirs)]
-    return {
-        "paper_betas": [float(b) for b in common],
-        "paper_std": theirs,
-        "std_relative_to_paper": rel,
-        "std_within_tolerance_of_paper": bool(all(abs(r) <= PAPER_STD_TOLERANCE for r in rel)),
-        "tolerance": PAPER_STD_TOLERANCE,
-    }
+    return PaperStd([float(b) for b in common], theirs, rel, PAPER_STD_TOLERANCE)
 
 
 def ratio_interval(num: np.ndarray, den: np.ndarray, level: float = 0.95) -> tuple[float, float, float]:
@@ -122,7 +120,7 @@ def corollary_verdict(strong: tuple[float, float], weak: tuple[float, float], se
     return "supported" if weak[1] < 1.0 else "too few seeds to tell"
 
 
-def corollary(config: RunConfig, results: Sequence[TrialResult]) -> dict[str, Any]:
+def corollary(config: RunConfig, results: Sequence[TrialResult]) -> CorollaryClaim:
     """The paper's corollary of Theorem 3: on a strongly connected team uniform does as well as leverage.
 
     Ratio leverage / uniform of each seed's mean theta at the smallest and the largest beta, with 95%
@@ -140,61 +138,44 @@ def corollary(config: RunConfig, results: Sequence[TrialResult]) -> dict[str, An
         rows[b] = (mean, lo, hi, len(seeds))
     (b_lo, (m_lo, lo_lo, hi_lo, n)), (b_hi, (m_hi, lo_hi, hi_hi, _)) = rows.items()
     verdict = corollary_verdict((lo_lo, hi_lo), (lo_hi, hi_hi), n)
-    return {
-        "betas": [b_lo, b_hi],
-        "seeds": n,
-        "leverage_over_uniform_theta": [m_lo, m_hi],
-        # null with one seed: an interval needs two (JSON has no NaN)
-        "interval_95": [[None, None] if n < 2 else [a, b] for a, b in ((lo_lo, hi_lo), (lo_hi, hi_hi))],
-        "verdict": verdict,
-    }
+    # null with one seed: an interval needs two (JSON has no NaN)
+    intervals: list[list[float | None]] = [[None, None] if n < 2 else [a, b] for a, b in ((lo_lo, hi_lo), (lo_hi, hi_hi))]
+    return CorollaryClaim(betas=[b_lo, b_hi], seeds=n, leverage_over_uniform_theta=[m_lo, m_hi],
+                          interval_95=intervals, verdict=verdict)
 
 
-def _increasing(values: list[float]) -> bool:
-    return all(a < b for a, b in zip(values, values[1:]))
-
-
-def claims_of(by_method: dict[str, GroupSummary], by_beta: dict[str, GroupSummary], pooled: PooledNees
-              ) -> dict[str, Any]:
-    """The verdicts on the paper's claims (section VI), as JSON-ready values.
+def claims_of(by_method: dict[str, GroupSummary], by_beta: dict[str, GroupSummary], pooled: PooledNees,
+              paper: bool = False, corollary_claim: CorollaryClaim | None = None) -> Claims:
+    """The verdicts on the paper's claims (section VI), as a :class:`~netfeat.experiments.verdicts.Claims`.
 
     ``estimation_error`` and ``covariance_ratio`` (when leverage, greedy and uniform ran): who beats
     uniform, and the ratios; ``connectivity_monotone`` (Theorem 1): the spectral measure per beta
     and whether it grows with beta (also on the planned window when measured);
-    ``histogram_spread`` (Theorem 3): the std of ``pi_f`` per beta; ``estimator_consistent``:
-    the pooled NEES inside its 95% interval.
+    ``histogram_spread`` (Theorem 3): the std of ``pi_f`` per beta (against the paper's
+    histograms with ``paper``, :func:`against_paper`); ``estimator_consistent``: the pooled NEES
+    inside its 95% interval; ``paired_ratios`` (:func:`paired_ratios`); ``uniform_corollary``:
+    ``corollary_claim`` (:func:`corollary`) when given.
     """
-    out: dict[str, Any] = {}
+    methods: dict[str, MethodsClaim] = {}
     if {"leverage", "greedy", "uniform"} <= set(by_method):
         L, G, U = by_method["leverage"], by_method["greedy"], by_method["uniform"]
         for key, name in (("mean_theta", "estimation_error"), ("mean_psi", "covariance_ratio")):
             lv, gv, uv = getattr(L, key), getattr(G, key), getattr(U, key)
-            out[name] = {
-                "leverage_beats_uniform": lv < uv,
-                "greedy_beats_uniform": gv < uv,
-                "greedy_over_leverage": gv / lv,
-                "leverage_over_uniform": lv / uv,
-            }
+            methods[name] = MethodsClaim(leverage_beats_uniform=lv < uv, greedy_beats_uniform=gv < uv,
+                                         greedy_over_leverage=gv / lv, leverage_over_uniform=lv / uv)
     betas = list(by_beta)
-    spec = [by_beta[b].mean_spectral for b in betas]
-    mono: dict[str, Any] = {
-        "betas": [float(b) for b in betas],
-        "mean_spectral": spec,
-        "spectral_increases_with_beta": _increasing(spec),
-    }
-    out["connectivity_monotone"] = mono
     planned = [by_beta[b].planned_window for b in betas]
-    if all(p is not None for p in planned):
-        for key in ("spectral", "trace_inverse"):
-            vals = [p[key] for p in planned if p is not None]
-            mono[f"planned_{key}"] = vals
-            mono[f"planned_{key}_increases_with_beta"] = _increasing(vals)
+    measured = all(p is not None for p in planned)
+    mono = ConnectivityClaim(
+        betas=[float(b) for b in betas], mean_spectral=[by_beta[b].mean_spectral for b in betas],
+        planned_spectral=[p["spectral"] for p in planned if p is not None] if measured else None,
+        planned_trace_inverse=[p["trace_inverse"] for p in planned if p is not None] if measured else None)
     hists = [by_beta[b].histogram for b in betas]
+    spread = None
     if all(h is not None for h in hists):
-        stds = [h.std for h in hists if h is not None]
-        out["histogram_spread"] = {"std": stds, "std_increases_with_beta": _increasing(stds)}
-    out["estimator_consistent"] = pooled.consistent
+        spread = HistogramClaim([h.std for h in hists if h is not None], against_paper(by_beta) if paper else None)
     per = {m: g.per_seed for m, g in by_method.items() if g.per_seed is not None}
-    if any(a in per and b in per for a, b in PAIRS):
-        out["paired_ratios"] = paired_ratios(per)
-    return out
+    pr = paired_ratios(per) if any(a in per and b in per for a, b in PAIRS) else None
+    return Claims(connectivity_monotone=mono, estimator_consistent=pooled.consistent,
+                  estimation_error=methods.get("estimation_error"), covariance_ratio=methods.get("covariance_ratio"),
+                  histogram_spread=spread, paired_ratios=pr, uniform_corollary=corollary_claim)

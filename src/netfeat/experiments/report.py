@@ -12,6 +12,7 @@ from ..plotting import figures as F
 from .config import RunConfig
 from ..simulation.results import TrialResult
 from .results import CaseStudy, RunSummary, group_results
+from .verdicts import ConnectivityClaim, CorollaryClaim, HistogramClaim, PairedRatio, PairedRatios, increasing
 
 __all__ = ["write_artifacts", "FIGURES"]
 
@@ -97,22 +98,22 @@ def _verdict(ok: bool) -> str:
     return "**supported**" if ok else "**not supported**"
 
 
-def _iv(c: dict) -> str:
-    iv = c["interval_95"]
+def _iv(c: PairedRatio) -> str:
+    iv = c.interval_95
     return "no interval (one seed)" if iv is None else f"[{iv[0]:.3f}, {iv[1]:.3f}]"
 
 
-def _paired_claims(pr: dict) -> list[str]:
+def _paired_claims(pr: PairedRatios) -> list[str]:
     """The method comparisons, with verdicts from the paired intervals only (``claims.paired_ratios``)."""
     names = {"mean_theta": "mean theta", "mean_psi": "mean psi"}
     lines = ["| ratio (per seed, then averaged) | metric | ratio | 95% interval | seeds | verdict |",
              "|---|---|---|---|---|---|"]
-    lines += [f"| {pair} | {names[m]} | {c['ratio']:.3f} | {_iv(c)} | {c['seeds']} | {c['verdict']} |"
+    lines += [f"| {pair} | {names[m]} | {c.ratio:.3f} | {_iv(c)} | {c.seeds} | {c.verdict} |"
               for pair, row in pr.items() for m, c in row.items()]
 
     def say(pair: str, metric: str) -> str:
         c = pr[pair][metric]
-        return f"{pair} = {c['ratio']:.3f} {_iv(c)}: **{c['verdict']}**"
+        return f"{pair} = {c.ratio:.3f} {_iv(c)}: **{c.verdict}**"
 
     out = ["A ratio below 1 means the first method's error is lower. A comparison is *supported* when its paired "
            "95% interval lies below 1, *contradicted* when it lies above 1, and *not shown* otherwise; the seeds are "
@@ -147,25 +148,22 @@ def _nees_flags(summary: RunSummary) -> list[str]:
             "when the filter is consistent):", "", *out, ""]
 
 
-def _histogram_claim(hs: dict, betas: list[str]) -> list[str]:
+def _histogram_claim(hs: HistogramClaim, betas: list[str]) -> list[str]:
     """Theorem 3's histogram claim: direction (std grows with beta) and magnitude (against the paper's stds)."""
-    stds = hs["std"]
+    stds = hs.std
     ratio = stds[-1] / stds[0] if stds[0] > 0 else float("nan")
-    direction = hs["std_increases_with_beta"]
-    if "paper_std" in hs:
-        magnitude = hs["std_within_tolerance_of_paper"]
-        word = ("**supported** in direction and magnitude" if direction and magnitude else
-                "**supported in direction only**" if direction else "**not supported**")
-        paper_ratio = hs["paper_std"][-1] / hs["paper_std"][0]
+    word = {"supported in direction and magnitude": "**supported** in direction and magnitude",
+            "supported in direction only": "**supported in direction only**"}.get(hs.verdict, f"**{hs.verdict}**")
+    table: list[str] = []
+    detail = f": the largest beta's std is {ratio:.2f} times the smallest's."
+    if hs.paper is not None:
+        paper = hs.paper
         table = ["", "| beta | std of pi (netfeat) | std of pi (paper) | netfeat / paper - 1 |", "|---|---|---|---|"]
         table += [f"| {b:g} | {next(v for k, v in zip(betas, stds) if float(k) == b):.4f} | {p:.4f} | {r:+.0%} |"
-                  for b, p, r in zip(hs["paper_betas"], hs["paper_std"], hs["std_relative_to_paper"])]
-        detail = (f": the largest beta's std is {ratio:.2f} times the smallest's (paper: {paper_ratio:.2f}); "
-                  f"magnitude means every std within {hs['tolerance']:.0%} of the paper's histogram "
-                  "(the black outlines of Fig. histogram_of_probability).")
-    else:
-        word, table = _verdict(direction), []
-        detail = f": the largest beta's std is {ratio:.2f} times the smallest's."
+                  for b, p, r in zip(paper.paper_betas, paper.paper_std, paper.std_relative_to_paper)]
+        detail = (f": the largest beta's std is {ratio:.2f} times the smallest's (paper: "
+                  f"{paper.paper_std[-1] / paper.paper_std[0]:.2f}); magnitude means every std within "
+                  f"{paper.tolerance:.0%} of the paper's histogram (the black outlines of Fig. histogram_of_probability).")
     return [
         "**Stronger connectivity makes features more alike: the spread of pi_f narrows as connectivity grows "
         f"(Theorem 3, Fig. histogram_of_probability).** {word}{detail} std of pi = "
@@ -175,17 +173,17 @@ def _histogram_claim(hs: dict, betas: list[str]) -> list[str]:
     ] + table
 
 
-def _corollary_claim(c: dict) -> list[str]:
+def _corollary_claim(c: CorollaryClaim) -> list[str]:
     """The corollary of Theorem 3 (uniform as good as leverage on a strongly connected team)."""
     def part(k: int) -> str:
-        lo, hi = c["interval_95"][k]
+        lo, hi = c.interval_95[k]
         ci = "no interval with one seed" if lo is None else f"95% interval ({lo:.3f}, {hi:.3f})"
-        return f"{c['leverage_over_uniform_theta'][k]:.3f} at beta = {c['betas'][k]:g} ({ci})"
+        return f"{c.leverage_over_uniform_theta[k]:.3f} at beta = {c.betas[k]:g} ({ci})"
 
     return [
         "**On a strongly connected team uniform sampling does as well as leverage sampling (the corollary after "
-        f"Theorem 3).** **{c['verdict']}**: mean theta leverage / uniform = {part(0)} and {part(1)}, over "
-        f"{c['seeds']} paired seeds. Supported means the interval at the smallest beta contains 1 while the one at "
+        f"Theorem 3).** **{c.verdict}**: mean theta leverage / uniform = {part(0)} and {part(1)}, over "
+        f"{c.seeds} paired seeds. Supported means the interval at the smallest beta contains 1 while the one at "
         "the largest lies below 1; not supported means leverage and uniform differ detectably at the smallest beta."
     ]
 
@@ -207,19 +205,18 @@ def _worlds_section(summary: RunSummary, timing: dict) -> list[str]:
     return lines
 
 
-def _report(config: RunConfig, summary: RunSummary, timing: dict, extras: dict) -> str:
-    bm, bb, cl = summary.by_method, summary.by_beta, summary.claims
-    beta0 = summary.comparison_beta
+def _numbers(config: RunConfig, summary: RunSummary, timing: dict) -> list[str]:
+    """The report's head and its two tables (per method, per beta)."""
+    bm, bb = summary.by_method, summary.by_beta
     sc = config.scenario
-    pooled = summary.nees_pooled
     lines = [
         "# netfeat case study report",
         "",
         f"netfeat {summary.netfeat_version}; N = {sc.robots} robots, horizon M = {sc.horizon}, "
         f"{sc.steps} steps, budget {sc.budget} features per step, {config.seeds} seeds from seed {sc.seed}; "
-        f"methods compared at beta = {beta0:g}; connectivity study with {summary.connectivity_method} at "
-        f"beta in {{{', '.join(bb)}}}. Simulation took {timing['elapsed_seconds']:.1f} s (see timing.json). "
-        "`config.toml` reproduces this run.",
+        f"methods compared at beta = {summary.comparison_beta:g}; connectivity study with "
+        f"{summary.connectivity_method} at beta in {{{', '.join(bb)}}}. Simulation took "
+        f"{timing['elapsed_seconds']:.1f} s (see timing.json). `config.toml` reproduces this run.",
         "",
         "## Numbers",
         "",
@@ -246,33 +243,42 @@ def _report(config: RunConfig, summary: RunSummary, timing: dict, extras: dict) 
             f"| {b} | {v.mean_spectral:.5f} | {v.final_spectral:.5f} | {v.mean_theta:.4f} | "
             f"{hm:.4f} | {hs:.4f} | {v.nees.final:.2f} |"
         )
-    lines += ["", "## The paper's claims", ""]
-    if "paired_ratios" in cl:
-        lines += _paired_claims(cl["paired_ratios"])
-    cmono = cl["connectivity_monotone"]
-    lines += [
-        f"**Covariance falls as connectivity rises (Theorem 1, Fig. network_connectivity_vs covariance).** "
-        f"{_verdict(cmono['spectral_increases_with_beta'])} for the filter's rho_lambda(H_t): means "
-        + ", ".join(f"{v:.5f}" for v in cmono["mean_spectral"]) + f" for beta = {', '.join(bb)}."
-    ]
-    if "planned_trace_inverse" in cmono:
-        lines[-1] += (
+    return lines
+
+
+def _connectivity_claim(c: ConnectivityClaim, betas: list[str]) -> list[str]:
+    """Theorem 1's claim on the filter's spectral measure, and on the planned window when measured."""
+    line = (f"**Covariance falls as connectivity rises (Theorem 1, Fig. network_connectivity_vs covariance).** "
+            f"{_verdict(c.spectral_increases_with_beta)} for the filter's rho_lambda(H_t): means "
+            + ", ".join(f"{v:.5f}" for v in c.mean_spectral) + f" for beta = {', '.join(betas)}.")
+    if c.planned_trace_inverse is not None and c.planned_spectral is not None:
+        line += (
             " On the planned window H(Phi_t): trace of the inverse "
-            + ", ".join(f"{v:.4f}" for v in cmono["planned_trace_inverse"])
-            + f" ({'monotone' if cmono['planned_trace_inverse_increases_with_beta'] else 'not monotone'}), spectral "
-            + ", ".join(f"{v:.4f}" for v in cmono["planned_spectral"])
-            + f" ({'monotone' if cmono['planned_spectral_increases_with_beta'] else 'not monotone'})."
+            + ", ".join(f"{v:.4f}" for v in c.planned_trace_inverse)
+            + f" ({'monotone' if increasing(c.planned_trace_inverse) else 'not monotone'}), spectral "
+            + ", ".join(f"{v:.4f}" for v in c.planned_spectral)
+            + f" ({'monotone' if increasing(c.planned_spectral) else 'not monotone'})."
         )
-    lines.append("")
+    return [line, ""]
+
+
+def _claims_section(summary: RunSummary) -> list[str]:
+    """"The paper's claims": one paragraph per claim with its verdict."""
+    cl, bb, pooled = summary.claims, list(summary.by_beta), summary.nees_pooled
+    lines = ["", "## The paper's claims", ""]
+    if cl.paired_ratios is not None:
+        lines += _paired_claims(cl.paired_ratios)
     if len(bb) < 2:  # a trend needs two betas: say so rather than a vacuous "supported"
-        lines[-2:] = ["**Covariance falls as connectivity rises (Theorem 1) and the spread of pi_f narrows as "
-                      f"connectivity grows (Theorem 3).** **not tested**: this run has one beta ({', '.join(bb)}).", ""]
-    elif "histogram_spread" in cl:
-        lines += _histogram_claim(cl["histogram_spread"], list(bb)) + [""]
-    if "uniform_corollary" in cl:
-        lines += _corollary_claim(cl["uniform_corollary"]) + [""]
-    lines += [
-        f"**The estimator is honest.** {_verdict(cl['estimator_consistent'])}: over all {pooled.runs} "
+        lines += ["**Covariance falls as connectivity rises (Theorem 1) and the spread of pi_f narrows as "
+                  f"connectivity grows (Theorem 3).** **not tested**: this run has one beta ({', '.join(bb)}).", ""]
+    else:
+        lines += _connectivity_claim(cl.connectivity_monotone, bb)
+        if cl.histogram_spread is not None:
+            lines += _histogram_claim(cl.histogram_spread, bb) + [""]
+    if cl.uniform_corollary is not None:
+        lines += _corollary_claim(cl.uniform_corollary) + [""]
+    return lines + [
+        f"**The estimator is honest.** {_verdict(cl.estimator_consistent)}: over all {pooled.runs} "
         f"trials, the average NEES at the final step is {pooled.final_mean:.2f} for "
         f"{pooled.dof} degrees of freedom, inside the two-sided 95% interval chi2(R dof) / R = "
         f"({pooled.interval_95[0]:.2f}, {pooled.interval_95[1]:.2f}); "
@@ -280,16 +286,16 @@ def _report(config: RunConfig, summary: RunSummary, timing: dict, extras: dict) 
         "",
         *_nees_flags(summary),
     ]
-    lines += _worlds_section(summary, timing)
-    lines += [
-        "## Figures",
-        "",
-    ]
+
+
+def _figures_section(seed: int, extras: dict) -> list[str]:
+    """The figures, the scene view and the trajectories."""
+    lines = ["## Figures", ""]
     for stem, what in FIGURES.items():
         lines += [f"### {what}", "", f"![{stem}]({stem}.png)", "", f"PDF: [{stem}.pdf]({stem}.pdf)", ""]
     if extras.get("scene"):
         s = extras["scene"]
-        lines += [f"### The scene at step {s['step']} (seed {sc.seed}, leverage)", "", "![scene](scene.png)", ""]
+        lines += [f"### The scene at step {s['step']} (seed {seed}, leverage)", "", "![scene](scene.png)", ""]
         lines += ["Interactive view: [scene.html](scene.html) (self-contained, opens offline).", ""]
     if extras.get("trajectories"):
         lines += [
@@ -300,7 +306,12 @@ def _report(config: RunConfig, summary: RunSummary, timing: dict, extras: dict) 
             "differently): `evo_ape tum trajectories/leverage_truth_robot00.txt trajectories/leverage_robot00.txt`.",
             "",
         ]
-    return "\n".join(lines)
+    return lines
+
+
+def _report(config: RunConfig, summary: RunSummary, timing: dict, extras: dict) -> str:
+    lines = _numbers(config, summary, timing) + _claims_section(summary) + _worlds_section(summary, timing)
+    return "\n".join(lines + _figures_section(config.scenario.seed, extras))
 
 
 def write_artifacts(folder: Path, study: CaseStudy) -> None:

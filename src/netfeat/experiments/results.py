@@ -57,6 +57,7 @@ from .._aggregate import messages_summary
 from ..stats import nees_interval
 from ..simulation.results import Snapshot, TrialResult
 from .config import RunConfig
+from .verdicts import Claims
 
 __all__ = [
     "CaseStudy", "group_results", "reduce_trials", "trial_metrics", "nees_interval", "GroupSummary",
@@ -325,7 +326,9 @@ def summarize_groups(results: Sequence[TrialResult], methods: Sequence[str], com
 class RunSummary:
     """The deterministic summary of a case-study run: ``summary.json`` (see the module docstring).
 
-    ``claims`` is a plain dict of JSON values so that new claims need no new field.
+    ``claims`` (:class:`~netfeat.experiments.verdicts.Claims`) holds one dataclass per claim, each
+    with its verdict; ``worlds`` (``run.worlds``) is the plain JSON object of
+    :func:`~netfeat.experiments.nonlinear.nonlinear_claims`.
     """
 
     netfeat_version: str
@@ -334,7 +337,7 @@ class RunSummary:
     by_method: dict[str, GroupSummary]
     by_beta: dict[str, GroupSummary]
     nees_pooled: PooledNees
-    claims: dict[str, Any]
+    claims: Claims
     worlds: dict[str, Any] | None = None
 
     def to_dict(self) -> dict[str, Any]:
@@ -348,7 +351,7 @@ class RunSummary:
             "connectivity_method": self.connectivity_method,
             "by_method": {m: g.to_dict() for m, g in self.by_method.items()},
             "by_beta": {b: g.to_dict() for b, g in self.by_beta.items()},
-            "claims": self.claims,
+            "claims": self.claims.to_dict(),
         }
 
     def to_json(self) -> str:
@@ -371,7 +374,7 @@ class RunSummary:
                    by_method={m: GroupSummary.from_dict(g) for m, g in d["by_method"].items()},
                    by_beta={b: GroupSummary.from_dict(g) for b, g in d["by_beta"].items()},
                    nees_pooled=PooledNees(**{**p, "interval_95": tuple(p["interval_95"])}),
-                   claims=d["claims"], worlds=d.get("worlds"))
+                   claims=Claims.from_dict(d["claims"]), worlds=d.get("worlds"))
 
     @classmethod
     def from_json(cls, text: str) -> "RunSummary":

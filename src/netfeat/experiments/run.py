@@ -37,7 +37,7 @@ from .._version import __version__
 from ..errors import ConfigError, InputError
 from ..scenarios.paper import PaperScenario
 from ..simulation.trial import first_step_candidates, problem_at, simulate, snapshot
-from .claims import against_paper, claims_of, corollary
+from .claims import claims_of, corollary
 from .config import RunConfig, dump_config
 from .executor import run_local
 from ..simulation.results import Snapshot, TrialResult
@@ -96,11 +96,8 @@ def summarize(config: RunConfig, results: list[TrialResult], extra: list[TrialRe
     beta0 = float(config.scenario.beta)
     by_method, by_beta = summarize_groups(results, config.methods, beta0, config.connectivity_method, config.betas)
     pooled = pooled_nees(results)
-    claims = claims_of(by_method, by_beta, pooled)
-    if "histogram_spread" in claims:
-        claims["histogram_spread"].update(against_paper(by_beta))
-    if config.corollary_betas:
-        claims["uniform_corollary"] = corollary(config, results)
+    claims = claims_of(by_method, by_beta, pooled, paper=True,
+                       corollary_claim=corollary(config, results) if config.corollary_betas else None)
     return RunSummary(netfeat_version=__version__, comparison_beta=beta0, connectivity_method=config.connectivity_method,
                       by_method=by_method, by_beta=by_beta, nees_pooled=pooled, claims=claims,
                       worlds=worlds_claims(config, results, extra or []))

@@ -20,12 +20,14 @@ and the verdict "supported" (interval below 1), "contradicted" (above 1) or "not
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from typing import Any
 
 from .._aggregate import group_rows
 from .claims import PAIRED_METRICS, PAIRS, paired_ratios
+from .verdicts import PairedRatios, paired_to_dict
 
-__all__ = ["sweep_claims", "claims_json", "claims_markdown", "RULE"]
+__all__ = ["SweepClaims", "Cell", "sweep_claims", "claims_json", "claims_markdown", "RULE"]
 
 #: The verdict rule of every paired comparison.
 RULE = ("ratio = mean over paired seeds of the per-seed ratio a/b; interval_95 = its two-sided Student-t 95% "
@@ -33,8 +35,33 @@ RULE = ("ratio = mean over paired seeds of the per-seed ratio a/b; interval_95 =
         "(also with fewer than 2 seeds)")
 
 
-def sweep_claims(rows: list[dict], keys: list[str]) -> dict[str, Any] | None:
-    """``claims.json``'s object for the ok ``rows`` grouped by ``keys`` (see module docstring).
+@dataclass(frozen=True)
+class Cell:
+    """One cell of a sweep: its parameters (every group key but ``method``) and its paired ratios."""
+
+    params: dict[str, Any]
+    paired_ratios: PairedRatios
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"params": dict(self.params), "paired_ratios": paired_to_dict(self.paired_ratios)}
+
+
+@dataclass(frozen=True)
+class SweepClaims:
+    """``claims.json`` of a sweep (see the module docstring); :meth:`to_dict` is its JSON object."""
+
+    cells: list[Cell]
+    rule: str = RULE
+    pairs: tuple[str, ...] = tuple(f"{a}/{b}" for a, b in PAIRS)
+    metrics: tuple[str, ...] = PAIRED_METRICS
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"rule": self.rule, "pairs": list(self.pairs), "metrics": list(self.metrics),
+                "cells": [c.to_dict() for c in self.cells]}
+
+
+def sweep_claims(rows: list[dict], keys: list[str]) -> SweepClaims | None:
+    """The paired claims of the ok ``rows`` grouped by ``keys`` (see module docstring).
 
     None when no cell holds both methods of any pair.
     """
@@ -49,37 +76,37 @@ def sweep_claims(rows: list[dict], keys: list[str]) -> dict[str, Any] | None:
                 d[m].append(r[m])
         pr = paired_ratios(per)
         if pr:
-            cells.append({"params": dict(zip(cell_keys, g)), "paired_ratios": pr})
+            cells.append(Cell(dict(zip(cell_keys, g)), pr))
     if not cells:
         return None
-    return {"rule": RULE, "pairs": [f"{a}/{b}" for a, b in PAIRS], "metrics": list(PAIRED_METRICS), "cells": cells}
+    return SweepClaims(cells)
 
 
-def claims_json(claims: dict[str, Any]) -> str:
+def claims_json(claims: SweepClaims) -> str:
     """``claims.json``'s text: sorted keys, 2-space indent, a final newline."""
-    return json.dumps(claims, indent=2, sort_keys=True) + "\n"
+    return json.dumps(claims.to_dict(), indent=2, sort_keys=True) + "\n"
 
 
 def _value(v: Any) -> str:
     return f"{v:g}" if isinstance(v, float) else str(v)
 
 
-def claims_markdown(claims: dict[str, Any], figure: str | None = None) -> str:
+def claims_markdown(claims: SweepClaims, figure: str | None = None) -> str:
     """``claims.md``: one table row per cell, pair and metric, with the rule and (optionally) a figure."""
-    cells = claims["cells"]
-    keys = list(cells[0]["params"])
-    lines = ["# Paired claims of the sweep", "", f"Rule: {claims['rule']}.", "",
+    cells = claims.cells
+    keys = list(cells[0].params)
+    lines = ["# Paired claims of the sweep", "", f"Rule: {claims.rule}.", "",
              "| " + " | ".join(keys) + " | pair | metric | ratio | 95% interval | seeds | verdict |",
              "|" + "---|" * (len(keys) + 6)]
     counts = {"supported": 0, "contradicted": 0, "not shown": 0}
     for cell in cells:
-        head = "| " + " | ".join(_value(cell["params"][k]) for k in keys)
-        for pair, row in cell["paired_ratios"].items():
+        head = "| " + " | ".join(_value(cell.params[k]) for k in keys)
+        for pair, row in cell.paired_ratios.items():
             for metric, c in row.items():
-                iv = c["interval_95"]
+                iv = c.interval_95
                 ci = "-" if iv is None else f"[{iv[0]:.3f}, {iv[1]:.3f}]"
-                counts[c["verdict"]] += 1
-                lines.append(f"{head} | {pair} | {metric} | {c['ratio']:.3f} | {ci} | {c['seeds']} | {c['verdict']} |")
+                counts[c.verdict] += 1
+                lines.append(f"{head} | {pair} | {metric} | {c.ratio:.3f} | {ci} | {c.seeds} | {c.verdict} |")
     lines += ["", "Verdicts: " + ", ".join(f"{n} {v}" for v, n in counts.items()) + ".", ""]
     if figure:
         lines += [f"![{figure}](figures/{figure}.png)", ""]

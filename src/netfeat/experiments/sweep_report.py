@@ -252,7 +252,7 @@ def write_sweep_report(report: SweepReport, figures: bool = True) -> SweepReport
             from ..plotting.figures import save_figure
             from ..plotting.sweep import selection_map_figure
 
-            save_figure(selection_map_figure(claims["cells"]), folder / "figures" / "selection_map")
+            save_figure(selection_map_figure(claims.to_dict()["cells"]), folder / "figures" / "selection_map")
             made.append(figure := "selection_map")
         atomic_write(folder / "claims.json", lambda fh: fh.write(claims_json(claims)), mode="w")
         atomic_write(folder / "claims.md", lambda fh: fh.write(claims_markdown(claims, figure)), mode="w")

@@ -1,0 +1,256 @@
+"""The claims of a case-study run as dataclasses, one verdict each: ``summary.json``'s ``claims``.
+
+:mod:`netfeat.experiments.claims` computes them; :class:`Claims` holds them and reads and
+writes ``summary.json``'s ``claims`` object (``to_dict`` / ``from_dict``: the same JSON, key for
+key).  Every claim has a ``verdict``:
+
+* :class:`PairedRatio`: "supported" (95% interval below 1), "contradicted" (above 1) or "not shown";
+* :class:`MethodsClaim`: "supported" when leverage and greedy both beat uniform on the group means;
+* :class:`ConnectivityClaim`: "supported" when the spectral measure grows with beta, "not tested"
+  with one beta;
+* :class:`HistogramClaim`: "supported in direction and magnitude", "supported in direction only",
+  "supported" (no paper comparison) or "not supported";
+* :class:`CorollaryClaim`: "supported", "not supported" or "too few seeds to tell";
+* :class:`Claims` (the estimator's consistency): "supported" when the pooled NEES is inside its interval.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from ..stats import Interval, ratio_verdict
+
+__all__ = ["Claims", "PairedRatio", "MethodsClaim", "ConnectivityClaim", "HistogramClaim", "PaperStd",
+           "CorollaryClaim", "increasing"]
+
+
+def increasing(values: list[float]) -> bool:
+    """Strictly increasing."""
+    return all(a < b for a, b in zip(values, values[1:]))
+
+
+def _supported(ok: bool) -> str:
+    return "supported" if ok else "not supported"
+
+
+@dataclass(frozen=True)
+class PairedRatio:
+    """One paired comparison ``a / b`` of a metric: the mean of the per-seed ratios, its Student-t
+    95% interval (None with one seed), the seeds paired and the verdict (:func:`netfeat.stats.ratio_verdict`)."""
+
+    ratio: float
+    interval_95: tuple[float, float] | None
+    seeds: int
+    verdict: str
+
+    @classmethod
+    def of(cls, iv: Interval) -> "PairedRatio":
+        got = iv.json_interval()
+        return cls(iv.mean, None if got is None else (got[0], got[1]), iv.n, ratio_verdict(iv))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"ratio": self.ratio, "interval_95": None if self.interval_95 is None else list(self.interval_95),
+                "seeds": self.seeds, "verdict": self.verdict}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "PairedRatio":
+        iv = d["interval_95"]
+        return cls(d["ratio"], None if iv is None else (iv[0], iv[1]), d["seeds"], d["verdict"])
+
+
+#: ``{"a/b": {metric: PairedRatio}}``.
+PairedRatios = dict[str, dict[str, PairedRatio]]
+
+
+def paired_to_dict(pr: PairedRatios) -> dict[str, Any]:
+    return {pair: {m: c.to_dict() for m, c in row.items()} for pair, row in pr.items()}
+
+
+def paired_from_dict(d: dict[str, Any]) -> PairedRatios:
+    return {pair: {m: PairedRatio.from_dict(c) for m, c in row.items()} for pair, row in d.items()}
+
+
+@dataclass(frozen=True)
+class MethodsClaim:
+    """Leverage and greedy against uniform on one metric's group means (``estimation_error``: mean
+    theta, ``covariance_ratio``: mean psi)."""
+
+    leverage_beats_uniform: bool
+    greedy_beats_uniform: bool
+    greedy_over_leverage: float
+    leverage_over_uniform: float
+
+    @property
+    def verdict(self) -> str:
+        return _supported(self.leverage_beats_uniform and self.greedy_beats_uniform)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dict(vars(self))
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "MethodsClaim":
+        return cls(**d)
+
+
+@dataclass(frozen=True)
+class ConnectivityClaim:
+    """Theorem 1: covariance falls as connectivity rises, i.e. the filter's ``rho_lambda(H_t)`` (mean over
+    steps) grows with beta; also on the planned window ``H(Phi_t)`` when it was measured."""
+
+    betas: list[float]
+    mean_spectral: list[float]
+    planned_spectral: list[float] | None = None
+    planned_trace_inverse: list[float] | None = None
+
+    @property
+    def spectral_increases_with_beta(self) -> bool:
+        return increasing(self.mean_spectral)
+
+    @property
+    def verdict(self) -> str:
+        return "not tested" if len(self.betas) < 2 else _supported(self.spectral_increases_with_beta)
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"betas": list(self.betas), "mean_spectral": list(self.mean_spectral),
+                               "spectral_increases_with_beta": self.spectral_increases_with_beta}
+        for key in ("spectral", "trace_inverse"):
+            vals = getattr(self, f"planned_{key}")
+            if vals is not None:
+                out[f"planned_{key}"] = list(vals)
+                out[f"planned_{key}_increases_with_beta"] = increasing(vals)
+        return out
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "ConnectivityClaim":
+        return cls(d["betas"], d["mean_spectral"], d.get("planned_spectral"), d.get("planned_trace_inverse"))
+
+
+@dataclass(frozen=True)
+class PaperStd:
+    """The std of ``pi_f`` against the paper's histograms, at the betas both show."""
+
+    paper_betas: list[float]
+    paper_std: list[float]
+    std_relative_to_paper: list[float]
+    tolerance: float
+
+    @property
+    def std_within_tolerance_of_paper(self) -> bool:
+        return bool(all(abs(r) <= self.tolerance for r in self.std_relative_to_paper))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"paper_betas": list(self.paper_betas), "paper_std": list(self.paper_std),
+                "std_relative_to_paper": list(self.std_relative_to_paper),
+                "std_within_tolerance_of_paper": self.std_within_tolerance_of_paper, "tolerance": self.tolerance}
+
+
+@dataclass(frozen=True)
+class HistogramClaim:
+    """Theorem 3: the spread (std) of ``pi_f`` grows with beta (narrows as connectivity grows); in
+    magnitude against the paper's histograms when ``paper`` is there."""
+
+    std: list[float]
+    paper: PaperStd | None = None
+
+    @property
+    def std_increases_with_beta(self) -> bool:
+        return increasing(self.std)
+
+    @property
+    def verdict(self) -> str:
+        direction = self.std_increases_with_beta
+        if self.paper is None or not direction:
+            return _supported(direction)
+        return ("supported in direction and magnitude" if self.paper.std_within_tolerance_of_paper
+                else "supported in direction only")
+
+    def to_dict(self) -> dict[str, Any]:
+        out = {"std": list(self.std), "std_increases_with_beta": self.std_increases_with_beta}
+        return out if self.paper is None else {**out, **self.paper.to_dict()}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "HistogramClaim":
+        paper = None
+        if "paper_std" in d:
+            paper = PaperStd(d["paper_betas"], d["paper_std"], d["std_relative_to_paper"], d["tolerance"])
+        return cls(d["std"], paper)
+
+
+@dataclass(frozen=True)
+class CorollaryClaim:
+    """The corollary of Theorem 3 (uniform as good as leverage on a strongly connected team): the mean
+    theta leverage / uniform at the smallest and the largest beta, over paired seeds
+    (:func:`~netfeat.experiments.claims.corollary`)."""
+
+    betas: list[float]
+    seeds: int
+    leverage_over_uniform_theta: list[float]
+    interval_95: list[list[float | None]]  # [[None, None], [None, None]] with one seed (JSON has no NaN)
+    verdict: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"betas": list(self.betas), "seeds": self.seeds,
+                "leverage_over_uniform_theta": list(self.leverage_over_uniform_theta),
+                "interval_95": [list(iv) for iv in self.interval_95], "verdict": self.verdict}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "CorollaryClaim":
+        return cls(**d)
+
+
+@dataclass(frozen=True)
+class Claims:
+    """``summary.json``'s ``claims`` (:func:`~netfeat.experiments.claims.claims_of`); absent claims are None.
+
+    Attributes
+    ----------
+    connectivity_monotone : ConnectivityClaim
+    estimator_consistent : bool
+        The pooled final-step NEES inside its chi-square 95% interval (``nees_pooled``).
+    estimation_error, covariance_ratio : MethodsClaim or None
+        When leverage, greedy and uniform ran.
+    histogram_spread : HistogramClaim or None
+        When every beta's trials report ``pi_f``.
+    paired_ratios : dict or None
+        ``{"a/b": {metric: PairedRatio}}`` (:data:`~netfeat.experiments.claims.PAIRS`).
+    uniform_corollary : CorollaryClaim or None
+        With ``run.corollary`` and two betas.
+    """
+
+    connectivity_monotone: ConnectivityClaim
+    estimator_consistent: bool
+    estimation_error: MethodsClaim | None = None
+    covariance_ratio: MethodsClaim | None = None
+    histogram_spread: HistogramClaim | None = None
+    paired_ratios: PairedRatios | None = None
+    uniform_corollary: CorollaryClaim | None = None
+
+    @property
+    def verdict(self) -> str:
+        """The estimator's own claim (the others carry theirs): "supported" when it is consistent."""
+        return _supported(self.estimator_consistent)
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"connectivity_monotone": self.connectivity_monotone.to_dict(),
+                               "estimator_consistent": self.estimator_consistent}
+        for key in ("estimation_error", "covariance_ratio", "histogram_spread", "uniform_corollary"):
+            claim = getattr(self, key)
+            if claim is not None:
+                out[key] = claim.to_dict()
+        if self.paired_ratios is not None:
+            out["paired_ratios"] = paired_to_dict(self.paired_ratios)
+        return out
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "Claims":
+        def opt(key, read):
+            return None if key not in d else read(d[key])
+
+        return cls(connectivity_monotone=ConnectivityClaim.from_dict(d["connectivity_monotone"]),
+                   estimator_consistent=d["estimator_consistent"],
+                   estimation_error=opt("estimation_error", MethodsClaim.from_dict),
+                   covariance_ratio=opt("covariance_ratio", MethodsClaim.from_dict),
+                   histogram_spread=opt("histogram_spread", HistogramClaim.from_dict),
+                   paired_ratios=opt("paired_ratios", paired_from_dict),
+                   uniform_corollary=opt("uniform_corollary", CorollaryClaim.from_dict))
