@@ -4,6 +4,8 @@ scenario fields and the claims/report helpers."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from scipy import stats
@@ -209,15 +211,21 @@ def test_claims_and_markdown_from_trials():
     th = {(r.scenario.method, r.scenario.seed): r.theta[1:].mean() for r in res
           if r.scenario.world == "linear" and r.scenario.beta == 1.0}
     d = np.array([th[("leverage", s)] - th[("uniform", s)] for s in (0, 1)])
-    p = lin["vs_uniform"]["leverage"]["theta"]
-    assert np.isclose(p["mean"], d.mean())
+    p = lin.vs_uniform["leverage"]["theta"]
+    assert np.isclose(p.mean, d.mean())
     half = stats.t.ppf(0.975, 1) * d.std(ddof=1) / np.sqrt(2)
-    np.testing.assert_allclose(p["ci_95"], [d.mean() - half, d.mean() + half])
-    assert p["beats_uniform"] == bool(d.mean() < 0)
-    assert lin["covariance_vs_beta"]["betas"] == [0.0, 1.0]
-    a = lin["anees"]
-    assert a["runs"] == 6 and a["dof"] == 9
-    assert np.isclose(a["final"], np.mean([r.nees[-1] for r in res if r.scenario.world == "linear"]))
+    np.testing.assert_allclose(p.ci_95, [d.mean() - half, d.mean() + half])
+    assert p.beats_uniform == bool(d.mean() < 0)
+    assert lin.covariance_vs_beta.betas == [0.0, 1.0]
+    a = lin.anees
+    assert a.runs == 6 and a.dof == 9
+    assert np.isclose(a.final, np.mean([r.nees[-1] for r in res if r.scenario.world == "linear"]))
+    from netfeat.experiments.verdicts import WorldClaims
+
+    for c in claims.values():  # read back from JSON, key for key
+        d = json.loads(json.dumps(c.to_dict()))
+        assert WorldClaims.from_dict(d) == c and WorldClaims.from_dict(d).to_dict() == d
+        assert d["vs_uniform"]["leverage"]["theta"]["beats_uniform"] == c.vs_uniform["leverage"]["theta"].beats_uniform
     lines = claims_markdown(claims)
     text = "\n".join(lines)
     assert "linear/filter" in text and "nonlinear/filter" in text and "ANEES" in text

@@ -80,9 +80,9 @@ def test_summary_worlds_key(studies):
     assert set(w) == {"linear/filter", "nonlinear/filter"}
     assert w == nonlinear_claims(both.results + both.world_results, beta=1.0, connectivity_method="leverage")
     for lab in w:  # the same seeds and trial set in every column
-        assert w[lab]["methods"]["uniform"]["seeds"] == [0, 1]
-        assert w[lab]["covariance_vs_beta"]["betas"] == [0.0, 1.0]
-        assert w[lab]["anees"]["runs"] == 6
+        assert w[lab].methods["uniform"].seeds == [0, 1]
+        assert w[lab].covariance_vs_beta.betas == [0.0, 1.0]
+        assert w[lab].anees.runs == 6
     assert {r.scenario.world for r in both.world_results} == {"nonlinear"}
     assert RunSummary.from_json(both.summary.to_json()) == both.summary
 

@@ -26,6 +26,7 @@ from scipy import stats
 from ..scenarios.paper import PaperScenario
 from ..stats import mean_interval, nees_interval
 from ..simulation.results import TrialResult
+from .verdicts import Anees, CovarianceVsBeta, MethodMeans, VsUniform, WorldClaims
 
 __all__ = ["nonlinear_claims", "claims_markdown", "anees_interval", "run_combinations"]
 
@@ -51,7 +52,7 @@ def _label(sc: PaperScenario) -> str:
 
 
 def nonlinear_claims(results: Iterable[TrialResult], beta: float | None = None,
-                     connectivity_method: str = "leverage") -> dict[str, Any]:
+                     connectivity_method: str = "leverage") -> dict[str, WorldClaims]:
     """The claims per ``"world/estimator"`` (see module docstring).
 
     Parameters
@@ -66,10 +67,10 @@ def nonlinear_claims(results: Iterable[TrialResult], beta: float | None = None,
 
     Returns
     -------
-    dict
-        ``{label: {"methods": {m: {"mean_theta", "mean_psi", "seeds"}},
-        "vs_uniform": {m: {"theta": {...}, "psi": {...}}}, "covariance_vs_beta": {...},
-        "anees": {...}}}``.  ``vs_uniform[m][q]`` has the per-seed paired difference
+    dict of str to WorldClaims
+        ``{label: WorldClaims}`` (:mod:`netfeat.experiments.verdicts`; as JSON ``{"methods": {m:
+        {"mean_theta", "mean_psi", "seeds"}}, "vs_uniform": {m: {"theta": {...}, "psi": {...}}},
+        "covariance_vs_beta": {...}, "anees": {...}}``).  ``vs_uniform[m][q]`` has the per-seed paired difference
         ``m - uniform`` (``mean``, ``ci_95``), the ratio of the means and the verdicts
         ``beats_uniform`` (mean difference < 0) and ``beats_uniform_95`` (the whole interval
         below 0).  ``anees`` pools the final-step NEES of every trial (independent runs):
@@ -84,17 +85,17 @@ def nonlinear_claims(results: Iterable[TrialResult], beta: float | None = None,
     if not results:
         return {}
     beta0 = float(results[0].scenario.beta if beta is None else beta)
-    out: dict[str, Any] = {}
+    out: dict[str, WorldClaims] = {}
     for label in sorted({_label(r.scenario) for r in results}):
         rs = [r for r in results if _label(r.scenario) == label]
         at = [r for r in rs if float(r.scenario.beta) == beta0]
-        methods: dict[str, dict[str, Any]] = {}
+        methods: dict[str, MethodMeans] = {}
         per_seed: dict[str, dict[int, tuple[float, float]]] = {}
         for r in at:
             per_seed.setdefault(r.scenario.method, {})[int(r.scenario.seed)] = (float(r.theta[1:].mean()), float(r.psi[1:].mean()))
         for m, d in per_seed.items():
             v = np.array(list(d.values()))
-            methods[m] = {"mean_theta": float(v[:, 0].mean()), "mean_psi": float(v[:, 1].mean()), "seeds": sorted(d)}
+            methods[m] = MethodMeans(float(v[:, 0].mean()), float(v[:, 1].mean()), sorted(d))
         vs = _vs_uniform(per_seed)
         conn: dict[float, list[float]] = {}
         for r in rs:
@@ -104,27 +105,17 @@ def nonlinear_claims(results: Iterable[TrialResult], beta: float | None = None,
         spec = [float(np.mean(conn[b])) for b in betas]
         final = np.array([r.nees[-1] for r in rs])
         dof = 3 * rs[0].scenario.robots
-        out[label] = {
-            "world": rs[0].scenario.world,
-            "estimator": rs[0].scenario.estimator,
-            "sigma_angle": float(rs[0].scenario.sigma_angle),
-            "comparison_beta": beta0,
-            "methods": methods,
-            "vs_uniform": vs,
-            "covariance_vs_beta": {
-                "method": connectivity_method,
-                "betas": betas,
-                "mean_spectral": spec,
-                "spectral_increases_with_beta": bool(len(spec) > 1 and all(a < b for a, b in zip(spec, spec[1:]))),
-            },
-            "anees": _anees(final, dof, [r.nees for r in rs]),
-        }
+        out[label] = WorldClaims(world=rs[0].scenario.world, estimator=rs[0].scenario.estimator,
+                                 sigma_angle=float(rs[0].scenario.sigma_angle), comparison_beta=beta0,
+                                 methods=methods, vs_uniform=vs,
+                                 covariance_vs_beta=CovarianceVsBeta(connectivity_method, betas, spec),
+                                 anees=_anees(final, dof, [r.nees for r in rs]))
     return out
 
 
-def _vs_uniform(per_seed: dict[str, dict[int, tuple[float, float]]]) -> dict[str, Any]:
-    """Each method against uniform on its paired seeds: ``{m: {"theta": {...}, "psi": {...}}}``."""
-    vs: dict[str, Any] = {}
+def _vs_uniform(per_seed: dict[str, dict[int, tuple[float, float]]]) -> dict[str, dict[str, VsUniform]]:
+    """Each method against uniform on its paired seeds: ``{m: {"theta": VsUniform, "psi": VsUniform}}``."""
+    vs: dict[str, dict[str, VsUniform]] = {}
     if "uniform" not in per_seed:
         return vs
     U = per_seed["uniform"]
@@ -137,38 +128,33 @@ def _vs_uniform(per_seed: dict[str, dict[int, tuple[float, float]]]) -> dict[str
             a = np.array([per_seed[m][s][q] for s in seeds])
             b = np.array([U[s][q] for s in seeds])
             p = _paired(a - b)
-            p["ratio"] = float(a.mean() / b.mean())
-            p["beats_uniform"] = bool(p["mean"] < 0)
-            p["beats_uniform_95"] = bool(p["ci_95"] is not None and p["ci_95"][1] < 0)
-            row[name] = p
+            ci = p["ci_95"]
+            row[name] = VsUniform(p["mean"], None if ci is None else (ci[0], ci[1]), p["seeds"], float(a.mean() / b.mean()))
         vs[m] = row
     return vs
 
 
-def _anees(final: np.ndarray, dof: int, nees: list[np.ndarray]) -> dict[str, Any]:
+def _anees(final: np.ndarray, dof: int, nees: list[np.ndarray]) -> Anees:
     """The pooled final-step NEES of independent runs against its chi-square interval."""
     lo, hi = anees_interval(dof, len(final))
-    return {
-        "runs": int(len(final)),
-        "dof": dof,
-        "final": float(final.mean()),
-        "final_median": float(np.median(final)),
-        "interval_95": [lo, hi],
-        "consistent": bool(lo <= final.mean() <= hi),
-        "final_over_dof": float(final.mean() / dof),
-        "final_median_over_dof": float(np.median(final) / dof),
-        "runs_above_97_5": int(np.sum(final > stats.chi2.ppf(0.5 + LEVEL / 2, dof))),
-        "mean_over_dof": float(np.mean([x[1:].mean() for x in nees]) / dof),
-    }
+    return Anees(runs=int(len(final)), dof=dof, final=float(final.mean()), interval_95=(lo, hi),
+                 consistent=bool(lo <= final.mean() <= hi), final_over_dof=float(final.mean() / dof),
+                 mean_over_dof=float(np.mean([x[1:].mean() for x in nees]) / dof),
+                 final_median=float(np.median(final)), final_median_over_dof=float(np.median(final) / dof),
+                 runs_above_97_5=int(np.sum(final > stats.chi2.ppf(0.5 + LEVEL / 2, dof))))
 
 
-def _ci(p: dict[str, Any]) -> str:
-    if p["ci_95"] is None:
-        return f"{p['mean']:+.3g}"
-    return f"{p['mean']:+.3g} [{p['ci_95'][0]:+.3g}, {p['ci_95'][1]:+.3g}]"
+def _ci(p: VsUniform) -> str:
+    if p.ci_95 is None:
+        return f"{p.mean:+.3g}"
+    return f"{p.mean:+.3g} [{p.ci_95[0]:+.3g}, {p.ci_95[1]:+.3g}]"
 
 
-def claims_markdown(claims: dict[str, Any]) -> list[str]:
+def _nan(v: float | None) -> float:
+    return float("nan") if v is None else v
+
+
+def claims_markdown(claims: dict[str, WorldClaims]) -> list[str]:
     """Markdown lines of the report section for :func:`nonlinear_claims` output (worlds side by side)."""
     if not claims:
         return []
@@ -177,7 +163,7 @@ def claims_markdown(claims: dict[str, Any]) -> list[str]:
     lines.append("Same seeds in every column. The difference to uniform is paired by seed, mean and 95% t interval "
                  "(negative: better than uniform).")
     lines.append("")
-    methods = sorted({m for c in claims.values() for m in c["methods"]}, key=lambda m: (m == "uniform", m))
+    methods = sorted({m for c in claims.values() for m in c.methods}, key=lambda m: (m == "uniform", m))
     for q, key in (("theta", "mean_theta"), ("psi", "mean_psi")):
         lines.append(f"| {q} (mean over steps) | " + " | ".join(labels) + " |")
         lines.append("|---|" + "---|" * len(labels))
@@ -185,43 +171,39 @@ def claims_markdown(claims: dict[str, Any]) -> list[str]:
             cells = []
             for lab in labels:
                 c = claims[lab]
-                if m not in c["methods"]:
+                if m not in c.methods:
                     cells.append("-")
                     continue
-                cell = f"{c['methods'][m][key]:.4g}"
-                if m in c["vs_uniform"]:
-                    cell += f"; vs uniform {_ci(c['vs_uniform'][m][q])}"
+                cell = f"{getattr(c.methods[m], key):.4g}"
+                if m in c.vs_uniform:
+                    cell += f"; vs uniform {_ci(c.vs_uniform[m][q])}"
                 cells.append(cell)
             lines.append(f"| {m} | " + " | ".join(cells) + " |")
         lines.append("")
+    a = {lab: claims[lab].anees for lab in labels}
     lines.append("| consistency | " + " | ".join(labels) + " |")
     lines.append("|---|" + "---|" * len(labels))
     lines.append("| final NEES, mean (95% interval); median | " + " | ".join(
-        f"{claims[l]['anees']['final']:.3g} ({claims[l]['anees']['interval_95'][0]:.3g}-{claims[l]['anees']['interval_95'][1]:.3g});"
-        f" {claims[l]['anees'].get('final_median', float('nan')):.3g}" for l in labels) + " |")
+        f"{a[l].final:.3g} ({a[l].interval_95[0]:.3g}-{a[l].interval_95[1]:.3g}); {_nan(a[l].final_median):.3g}"
+        for l in labels) + " |")
     lines.append("| NEES / dof, final mean; final median; mean over all steps | " + " | ".join(
-        f"{claims[l]['anees']['final_over_dof']:.2f}; {claims[l]['anees'].get('final_median_over_dof', float('nan')):.2f};"
-        f" {claims[l]['anees']['mean_over_dof']:.2f}" for l in labels) + " |")
+        f"{a[l].final_over_dof:.2f}; {_nan(a[l].final_median_over_dof):.2f}; {a[l].mean_over_dof:.2f}"
+        for l in labels) + " |")
     lines.append("| runs above a single run's 97.5% quantile | " + " | ".join(
-        f"{claims[l]['anees'].get('runs_above_97_5', 0)} of {claims[l]['anees']['runs']}" for l in labels) + " |")
+        f"{a[l].runs_above_97_5 or 0} of {a[l].runs}" for l in labels) + " |")
     lines.append("| covariance falls as connectivity rises | " + " | ".join(
-        ("yes" if claims[l]["covariance_vs_beta"]["spectral_increases_with_beta"] else
-         ("n/a" if len(claims[l]["covariance_vs_beta"]["betas"]) < 2 else "no")) for l in labels) + " |")
+        {"supported": "yes", "not tested": "n/a"}.get(claims[l].covariance_vs_beta.verdict, "no") for l in labels) + " |")
     lines.append("")
     for lab in labels:
         c = claims[lab]
-        verdicts = []
-        for m, row in c["vs_uniform"].items():
-            for q in ("theta", "psi"):
-                p = row[q]
-                word = "beats" if p["beats_uniform_95"] else ("is ahead of, within noise," if p["beats_uniform"] else "does not beat")
-                verdicts.append(f"{m} {word} uniform on {q} (ratio {p['ratio']:.2f})")
-        a = c["anees"]
-        cons = ("consistent" if a["consistent"] else
-                f"{'optimistic' if a['final_over_dof'] > 1 else 'pessimistic'} by a factor {a['final_over_dof']:.2f} at the final step")
-        lines.append(f"- **{lab}** (sigma_angle = {c['sigma_angle']:g} rad): " + "; ".join(verdicts)
-                     + f". ANEES over {a['runs']} runs: {cons} (median NEES / dof"
-                     f" {a.get('final_median_over_dof', float('nan')):.2f}).")
+        verdicts = [f"{m} {row[q].verdict} uniform on {q} (ratio {row[q].ratio:.2f})"
+                    for m, row in c.vs_uniform.items() for q in ("theta", "psi")]
+        an = c.anees
+        cons = ("consistent" if an.verdict == "consistent" else
+                f"{an.verdict} by a factor {an.final_over_dof:.2f} at the final step")
+        lines.append(f"- **{lab}** (sigma_angle = {c.sigma_angle:g} rad): " + "; ".join(verdicts)
+                     + f". ANEES over {an.runs} runs: {cons} (median NEES / dof"
+                     f" {_nan(an.final_median_over_dof):.2f}).")
     lines.append("")
     return lines
 
@@ -271,7 +253,7 @@ def _main(argv: list[str] | None = None) -> None:  # pragma: no cover - a measur
     res = run_combinations(base, a.seeds, methods=tuple(a.methods), combos=combos, betas=tuple(a.betas), workers=a.workers)
     claims = nonlinear_claims(res, beta=base.beta)
     print("\n".join(claims_markdown(claims)))
-    out = {"claims": claims, "elapsed_seconds": time.perf_counter() - t0, "scenario": base.to_dict()}
+    out = {"claims": {k: v.to_dict() for k, v in claims.items()}, "elapsed_seconds": time.perf_counter() - t0, "scenario": base.to_dict()}
     if a.time:
         from ..simulation.timing import time_estimators
 

@@ -57,7 +57,7 @@ from .._aggregate import messages_summary
 from ..stats import nees_interval
 from ..simulation.results import Snapshot, TrialResult
 from .config import RunConfig
-from .verdicts import Claims
+from .verdicts import Claims, WorldClaims
 
 __all__ = [
     "CaseStudy", "group_results", "reduce_trials", "trial_metrics", "nees_interval", "GroupSummary",
@@ -327,8 +327,9 @@ class RunSummary:
     """The deterministic summary of a case-study run: ``summary.json`` (see the module docstring).
 
     ``claims`` (:class:`~netfeat.experiments.verdicts.Claims`) holds one dataclass per claim, each
-    with its verdict; ``worlds`` (``run.worlds``) is the plain JSON object of
-    :func:`~netfeat.experiments.nonlinear.nonlinear_claims`.
+    with its verdict; ``worlds`` (``run.worlds``) holds a
+    :class:`~netfeat.experiments.verdicts.WorldClaims` per ``"world/estimator"``
+    (:func:`~netfeat.experiments.nonlinear.nonlinear_claims`).
     """
 
     netfeat_version: str
@@ -338,11 +339,11 @@ class RunSummary:
     by_beta: dict[str, GroupSummary]
     nees_pooled: PooledNees
     claims: Claims
-    worlds: dict[str, Any] | None = None
+    worlds: dict[str, WorldClaims] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON object of ``summary.json``."""
-        extra = {} if self.worlds is None else {"worlds": self.worlds}
+        extra = {} if self.worlds is None else {"worlds": {k: w.to_dict() for k, w in self.worlds.items()}}
         return {**extra,
             "schema_version": SCHEMA_VERSION,
             "nees_pooled": self.nees_pooled.to_dict(),
@@ -374,7 +375,8 @@ class RunSummary:
                    by_method={m: GroupSummary.from_dict(g) for m, g in d["by_method"].items()},
                    by_beta={b: GroupSummary.from_dict(g) for b, g in d["by_beta"].items()},
                    nees_pooled=PooledNees(**{**p, "interval_95": tuple(p["interval_95"])}),
-                   claims=Claims.from_dict(d["claims"]), worlds=d.get("worlds"))
+                   claims=Claims.from_dict(d["claims"]),
+                   worlds=None if d.get("worlds") is None else {k: WorldClaims.from_dict(w) for k, w in d["worlds"].items()})
 
     @classmethod
     def from_json(cls, text: str) -> "RunSummary":

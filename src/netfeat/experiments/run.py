@@ -42,6 +42,7 @@ from .config import RunConfig, dump_config
 from .executor import run_local
 from ..simulation.results import Snapshot, TrialResult
 from .results import CaseStudy, RunSummary, group_results, pooled_nees, summarize_groups
+from .verdicts import WorldClaims
 
 __all__ = ["run_trials", "summarize", "worlds_claims", "estimator_timing", "write_run", "run_case_study",
            "new_run_folder", "RunOutput", "check_budget_fits", "stale_partials", "scene_scenario"]
@@ -77,7 +78,8 @@ def run_trials(config: RunConfig, progress: Callable[[int, int], None] | None = 
     return results  # type: ignore[return-value]
 
 
-def worlds_claims(config: RunConfig, results: list[TrialResult], extra: list[TrialResult]) -> dict[str, Any] | None:
+def worlds_claims(config: RunConfig, results: list[TrialResult], extra: list[TrialResult]
+                  ) -> dict[str, WorldClaims] | None:
     """``summary.json``'s ``worlds``: :func:`~.nonlinear.nonlinear_claims` of the main world/estimator and of
     ``run.worlds`` on the same trial set (methods at the comparison beta, the connectivity method at the
     betas); None when ``run.worlds`` is empty."""

@@ -11,7 +11,10 @@ key).  Every claim has a ``verdict``:
 * :class:`HistogramClaim`: "supported in direction and magnitude", "supported in direction only",
   "supported" (no paper comparison) or "not supported";
 * :class:`CorollaryClaim`: "supported", "not supported" or "too few seeds to tell";
-* :class:`Claims` (the estimator's consistency): "supported" when the pooled NEES is inside its interval.
+* :class:`Claims` (the estimator's consistency): "supported" when the pooled NEES is inside its interval;
+* ``run.worlds`` (:class:`WorldClaims`, one per ``"world/estimator"``): :class:`VsUniform` "beats",
+  "is ahead of, within noise," or "does not beat" uniform; :class:`CovarianceVsBeta` as
+  :class:`ConnectivityClaim`; :class:`Anees` "consistent", "optimistic" or "pessimistic".
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ from typing import Any
 from ..stats import Interval, ratio_verdict
 
 __all__ = ["Claims", "PairedRatio", "MethodsClaim", "ConnectivityClaim", "HistogramClaim", "PaperStd",
-           "CorollaryClaim", "increasing"]
+           "CorollaryClaim", "WorldClaims", "MethodMeans", "VsUniform", "CovarianceVsBeta", "Anees", "increasing"]
 
 
 def increasing(values: list[float]) -> bool:
@@ -254,3 +257,141 @@ class Claims:
                    histogram_spread=opt("histogram_spread", HistogramClaim.from_dict),
                    paired_ratios=opt("paired_ratios", paired_from_dict),
                    uniform_corollary=opt("uniform_corollary", CorollaryClaim.from_dict))
+
+
+# --------------------------------------------------------------------------- the worlds (run.worlds)
+
+
+@dataclass(frozen=True)
+class MethodMeans:
+    """A method's mean theta and psi (each trial's mean over steps ``1..T``, averaged over the seeds)."""
+
+    mean_theta: float
+    mean_psi: float
+    seeds: list[int]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"mean_theta": self.mean_theta, "mean_psi": self.mean_psi, "seeds": list(self.seeds)}
+
+
+@dataclass(frozen=True)
+class VsUniform:
+    """A method against uniform on one metric: the per-seed paired difference ``m - uniform`` (its mean
+    and Student-t 95% interval, None with one seed) and the ratio of the means."""
+
+    mean: float
+    ci_95: tuple[float, float] | None
+    seeds: int
+    ratio: float
+
+    @property
+    def beats_uniform(self) -> bool:
+        return bool(self.mean < 0)
+
+    @property
+    def beats_uniform_95(self) -> bool:
+        return bool(self.ci_95 is not None and self.ci_95[1] < 0)
+
+    @property
+    def verdict(self) -> str:
+        """"beats" (the whole interval below 0), "is ahead of, within noise," or "does not beat"."""
+        return ("beats" if self.beats_uniform_95 else
+                "is ahead of, within noise," if self.beats_uniform else "does not beat")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"mean": self.mean, "ci_95": None if self.ci_95 is None else list(self.ci_95), "seeds": self.seeds,
+                "ratio": self.ratio, "beats_uniform": self.beats_uniform, "beats_uniform_95": self.beats_uniform_95}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "VsUniform":
+        ci = d["ci_95"]
+        return cls(d["mean"], None if ci is None else (ci[0], ci[1]), d["seeds"], d["ratio"])
+
+
+@dataclass(frozen=True)
+class CovarianceVsBeta:
+    """Theorem 1 in one world: the connectivity method's mean spectral measure per beta."""
+
+    method: str
+    betas: list[float]
+    mean_spectral: list[float]
+
+    @property
+    def spectral_increases_with_beta(self) -> bool:
+        return bool(len(self.mean_spectral) > 1 and increasing(self.mean_spectral))
+
+    @property
+    def verdict(self) -> str:
+        return "not tested" if len(self.betas) < 2 else _supported(self.spectral_increases_with_beta)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"method": self.method, "betas": list(self.betas), "mean_spectral": list(self.mean_spectral),
+                "spectral_increases_with_beta": self.spectral_increases_with_beta}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "CovarianceVsBeta":
+        return cls(d["method"], d["betas"], d["mean_spectral"])
+
+
+#: Keys of :class:`Anees` that summaries written before them lack (read back as None, written only when set).
+_ANEES_LATER = ("final_median", "final_median_over_dof", "runs_above_97_5")
+
+
+@dataclass(frozen=True)
+class Anees:
+    """The final-step NEES of R independent runs pooled, against chi2(R dof) / R (see
+    :func:`~netfeat.experiments.nonlinear.nonlinear_claims`)."""
+
+    runs: int
+    dof: int
+    final: float
+    interval_95: tuple[float, float]
+    consistent: bool
+    final_over_dof: float
+    mean_over_dof: float
+    final_median: float | None = None
+    final_median_over_dof: float | None = None
+    runs_above_97_5: int | None = None
+
+    @property
+    def verdict(self) -> str:
+        """"consistent", or "optimistic" (covariance too small) / "pessimistic" at the final step."""
+        if self.consistent:
+            return "consistent"
+        return "optimistic" if self.final_over_dof > 1 else "pessimistic"
+
+    def to_dict(self) -> dict[str, Any]:
+        out = {k: v for k, v in vars(self).items() if not (k in _ANEES_LATER and v is None)}
+        return {**out, "interval_95": list(self.interval_95)}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "Anees":
+        return cls(**{**d, "interval_95": (d["interval_95"][0], d["interval_95"][1])})
+
+
+@dataclass(frozen=True)
+class WorldClaims:
+    """The claims in one ``"world/estimator"`` (``summary.json``'s ``worlds.<label>``)."""
+
+    world: str
+    estimator: str
+    sigma_angle: float
+    comparison_beta: float
+    methods: dict[str, MethodMeans]
+    vs_uniform: dict[str, dict[str, VsUniform]]
+    covariance_vs_beta: CovarianceVsBeta
+    anees: Anees
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"world": self.world, "estimator": self.estimator, "sigma_angle": self.sigma_angle,
+                "comparison_beta": self.comparison_beta,
+                "methods": {m: v.to_dict() for m, v in self.methods.items()},
+                "vs_uniform": {m: {q: p.to_dict() for q, p in row.items()} for m, row in self.vs_uniform.items()},
+                "covariance_vs_beta": self.covariance_vs_beta.to_dict(), "anees": self.anees.to_dict()}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "WorldClaims":
+        return cls(d["world"], d["estimator"], d["sigma_angle"], d["comparison_beta"],
+                   {m: MethodMeans(**v) for m, v in d["methods"].items()},
+                   {m: {q: VsUniform.from_dict(p) for q, p in row.items()} for m, row in d["vs_uniform"].items()},
+                   CovarianceVsBeta.from_dict(d["covariance_vs_beta"]), Anees.from_dict(d["anees"]))
