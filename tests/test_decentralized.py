@@ -404,17 +404,6 @@ def test_case_study_runs_decentralized_with_finite_range():
 
 
 # -- figures-of-merit harness and its figure ----------------------------------------------------------
-def test_mean_ci_matches_the_t_interval():
-    import scipy.stats
-
-    from netfeat.experiments.decentral import mean_ci
-
-    v = np.array([1.0, 2.0, 4.0, 7.0])
-    ci = mean_ci(v)
-    lo, hi = scipy.stats.t.interval(0.95, 3, loc=v.mean(), scale=scipy.stats.sem(v))
-    assert ci["mean"] == pytest.approx(3.5) and ci["lo"] == pytest.approx(lo) and ci["hi"] == pytest.approx(hi)
-
-
 @pytest.mark.slow
 def test_score_errors_vanish_when_hops_cover_the_team():
     from netfeat.experiments.decentral import score_errors
@@ -428,19 +417,23 @@ def test_score_errors_vanish_when_hops_cover_the_team():
 
 
 def test_report_lines_and_figure_show_the_numbers():
-    from netfeat.experiments.decentral import messages_summary, report_lines
+    from netfeat._aggregate import messages_summary
+    from netfeat.experiments.decentral import report_lines
     from netfeat.plotting.decentral import decentral_figure
+    from netfeat.stats import Interval
 
     errors = {"hops": [1, 2, 3], "median": [0.03, 0.01, 0.005], "p90": [0.1, 0.05, 0.02],
               "median_t": [0.02, 0.004, 0.0001], "problems": 5, "rounds": 50, "outside": "condition"}
     costs = {"robots": [10, 30, 100], "decentralized": [1e5, 1.1e5, 1.15e5], "central": [1e5, 3e5, 1e6],
              "candidates_per_robot": [5.0, 5.0, 5.0], "degree": [3.0, 3.5, 3.5], "comm_range": 2.5, "hops": 2}
-    ci = {"mean": 1.0, "lo": 0.9, "hi": 1.1, "n": 10}
-    acc = {"decentralized-leverage": {"mean_theta": {**ci, "mean": 1.03}, "mean_psi": ci, "selected_per_step": 9.8,
+    ci = Interval(10, 1.0, 0.14, 0.9, 1.1)
+    acc = {"decentralized-leverage": {"mean_theta": Interval(10, 1.03, 0.14, 0.93, 1.13), "mean_psi": ci,
+                                      "selected_per_step": 9.8,
                                       "messages": {"bytes_per_robot": 1e5}},
            "leverage": {"mean_theta": ci, "mean_psi": ci, "selected_per_step": 10.0, "messages": None}}
     text = "\n".join(report_lines(errors, acc, costs))
     assert "| 2 | 0.0100 | 0.0500 | 0.0040 |" in text
+    assert "| decentralized-leverage | 1.0300 [0.9300, 1.1300] | 1.000 [0.900, 1.100] | 9.80 | 1e+05 |" in text
     assert "+3.0% (met)" in text and "decentralized +4.5% (met); central +233.3%" in text
     fig = decentral_figure(errors, costs)
     a, b = fig.axes
@@ -724,3 +717,20 @@ def test_prior_blocks_travel_as_kron_factors_when_isotropic_and_as_triplets_othe
         back[r, c] = v
         np.testing.assert_array_equal(back, blk)
     assert payload_bytes(encode_block(iso)) * 2.9 < payload_bytes(encode_block(other))
+
+
+@pytest.mark.slow
+def test_team_accuracy_and_paired_ratios_state_the_intervals_of_netfeat_stats():
+    from netfeat.experiments.decentral import paired_ratios, team_accuracy
+    from netfeat.simulation import simulate
+    from netfeat.stats import mean_interval, paired_ratio
+
+    sc = PaperScenario(robots=4, horizon=3, steps=4, landmarks=80, budget=4, comm_range=2.5, hops=1)
+    acc = team_accuracy(sc, ["leverage", "uniform"], [0, 1, 2])
+    theta = {m: [float(np.mean(simulate(sc.replace(method=m, seed=s)).theta)) for s in (0, 1, 2)]
+             for m in ("leverage", "uniform")}
+    assert acc["leverage"]["mean_theta"] == mean_interval(theta["leverage"])
+    pr = paired_ratios(sc, [0, 1, 2], hops=(1,), baselines=("uniform",), known=acc["uniform"]["trials"])
+    dec = [float(np.mean(simulate(sc.replace(method="decentralized-leverage", seed=s)).theta)) for s in (0, 1, 2)]
+    iv = paired_ratio(dec, theta["uniform"])
+    assert pr["ratios"]["h=1"]["uniform"]["theta"] == [iv.mean, iv.low, iv.high]

@@ -13,7 +13,8 @@ from scipy import stats
 from netfeat.data import paper_histograms
 from netfeat.errors import ConfigError
 from netfeat.experiments.config import RunConfig, config_from_dict, load_config
-from netfeat.experiments.claims import corollary_verdict, ratio_interval
+from netfeat.experiments.claims import corollary_verdict
+from netfeat.stats import paired_ratio
 from netfeat.experiments.sweep_report import regime_map
 from netfeat.scenarios.paper import PaperScenario
 
@@ -51,17 +52,17 @@ def test_shipped_histograms_match_the_paper_source():
     assert mod.parse(PAPER_TEX.read_text()) == shipped["by_beta"]
 
 
-def test_ratio_interval_against_scipy():
+def test_paired_ratio_against_scipy():
     rng = np.random.default_rng(4)
     num, den = rng.uniform(0.5, 1.0, 6), rng.uniform(0.8, 1.2, 6)
-    mean, lo, hi = ratio_interval(num, den)
+    iv = paired_ratio(num, den)
     r = num / den
     ref = stats.t.interval(0.95, len(r) - 1, loc=r.mean(), scale=stats.sem(r))
-    assert mean == pytest.approx(r.mean()) and (lo, hi) == pytest.approx(ref)
-    assert np.isnan(ratio_interval(num[:1], den[:1])[1])
+    assert iv.mean == pytest.approx(r.mean()) and (iv.low, iv.high) == pytest.approx(ref)
+    assert np.isnan(paired_ratio(num[:1], den[:1]).low)
 
 
-def test_ratio_interval_covers_at_its_level():
+def test_paired_ratio_covers_at_its_level():
     """Seeded Monte Carlo: the 95% interval of paired ratios covers the true mean ratio 95% of the time."""
     rng = np.random.default_rng(11)
     hits = 0
@@ -69,8 +70,8 @@ def test_ratio_interval_covers_at_its_level():
     for _ in range(trials):
         den = rng.uniform(1.0, 2.0, 5)
         num = den * rng.normal(0.9, 0.05, 5)  # true mean ratio 0.9
-        _, lo, hi = ratio_interval(num, den)
-        hits += lo <= 0.9 <= hi
+        iv = paired_ratio(num, den)
+        hits += iv.low <= 0.9 <= iv.high
     assert abs(hits / trials - 0.95) < 3 * np.sqrt(0.95 * 0.05 / trials)
 
 

@@ -137,12 +137,12 @@ def test_shipped_gtsam_defaults_do_not_reach_lm():
 @pytest.mark.slow
 def test_isam2_is_consistent_at_the_default_noise():
     """Final NEES over 12 seeds at the default noise (no shrinking) lies in its chi-square band."""
-    from netfeat.experiments.nonlinear import anees_interval
+    from netfeat.stats import nees_interval
 
     runs = [simulate(PaperScenario(robots=3, horizon=5, steps=10, landmarks=80, budget=5, world="nonlinear",
                                    estimator="isam2", method="uniform", seed=s)) for s in range(12)]
     final = np.array([r.nees[-1] for r in runs])
-    lo, hi = anees_interval(9, len(final))
+    lo, hi = nees_interval(9, len(final))
     assert lo <= final.mean() <= hi, final
 
 

@@ -22,7 +22,8 @@ from netfeat.estimation.measurements import (
     triangulate,
 )
 from netfeat.simulation import simulate
-from netfeat.experiments.nonlinear import anees_interval, claims_markdown, nonlinear_claims
+from netfeat.experiments.nonlinear import claims_markdown, nonlinear_claims
+from netfeat.stats import nees_interval
 from netfeat.simulation.world import nonlinear_bearings
 from netfeat.models.geometry import rotation_zyx
 from netfeat.scenarios.paper import PaperScenario
@@ -163,7 +164,7 @@ def test_extended_filter_is_consistent_in_the_small_noise_limit():
     """
     runs = [simulate(_small_noise(s)) for s in range(20)]
     final = np.array([r.nees[-1] for r in runs])
-    lo, hi = anees_interval(9, len(final))
+    lo, hi = nees_interval(9, len(final))
     assert lo <= final.mean() <= hi, (final.mean(), lo, hi)
     assert all(r.candidates.min() > 0 for r in runs)  # the runs did see landmarks
 
@@ -175,7 +176,7 @@ def test_extended_filter_is_optimistic_with_large_errors():
     runs = [simulate(_small_noise(s, eps=1.0, initial_std=0.5, process_std=0.3, sigma_angle=0.03, alpha=1.0,
                                   sigma_vision=0.1)) for s in range(10)]
     final = np.array([r.nees[-1] for r in runs])
-    assert final.mean() > anees_interval(9, len(final))[1]
+    assert final.mean() > nees_interval(9, len(final))[1]
 
 
 def test_filter_joint_mean_matches_dense_solve():
@@ -240,3 +241,16 @@ def test_example_config_runs_the_nonlinear_world():
     cfg = load_config(path, quick=True)
     assert cfg.scenario.world == "nonlinear" and cfg.scenario.estimator in ("filter", "isam2")
     assert {t.world for t in cfg.trials()} == {"nonlinear"}
+
+
+@pytest.mark.slow
+def test_run_combinations_runs_every_trial_in_order():
+    from netfeat.experiments.nonlinear import run_combinations
+
+    base = PaperScenario(robots=3, horizon=3, steps=3, landmarks=60, budget=3)
+    got = run_combinations(base, 2, methods=("uniform",), combos=(("linear", "filter"), ("nonlinear", "filter")),
+                           betas=(0.0,))
+    want = [base.replace(world=w, method=m, seed=s, beta=b) for w in ("linear", "nonlinear") for s in (0, 1)
+            for m, b in (("uniform", 1.0), ("leverage", 0.0))]
+    assert [r.scenario for r in got] == want
+    np.testing.assert_array_equal(got[2].theta, simulate(want[2]).theta)

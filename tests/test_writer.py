@@ -146,3 +146,19 @@ def test_a_run_without_that_trial_computes_the_scene_apart():
     assert got.scene is not None and got.decentral is None
     want = problem_at(sc.replace(method="leverage"), 2)
     np.testing.assert_array_equal(got.scene.pi, leverage_scores(want).pi)
+
+
+def _inverse(x: float) -> float:
+    if x == 0:
+        raise ZeroDivisionError("job 0")
+    return 1.0 / x
+
+
+@pytest.mark.parametrize("workers", [1, pytest.param(2, marks=pytest.mark.slow)])
+def test_every_pool_goes_through_the_executor_in_order_and_raises_the_first_failure(workers):
+    """run_all (used by run_combinations and team_accuracy) returns results in job order and raises a failure."""
+    from netfeat.experiments.executor import run_all
+
+    assert run_all(_inverse, [4.0, 2.0, 1.0, 0.5], workers) == [0.25, 0.5, 1.0, 2.0]
+    with pytest.raises(ZeroDivisionError, match="job 0"):
+        run_all(_inverse, [1.0, 0.0, 2.0], workers)

@@ -1,6 +1,6 @@
 """Small aggregation helpers shared by the run summary, the sweep report and its figures.
 
-Intervals come from :mod:`netfeat.stats` (``nees_interval`` is re-exported from there)."""
+Intervals come from :mod:`netfeat.stats`."""
 
 from __future__ import annotations
 
@@ -8,22 +8,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .stats import mean_interval, nees_interval
-
-__all__ = ["mean_ci", "sort_key", "group_rows", "nees_interval", "messages_summary"]
-
-
-def mean_ci(values: Sequence[float | None], level: float = 0.95) -> tuple[int, float, float, float, float]:
-    """``(n, mean, std, low, high)`` of :func:`netfeat.stats.mean_interval` (NaN interval for n < 2).
-
-    Examples
-    --------
-    >>> n, m, s, lo, hi = mean_ci([1.0, 2.0, 3.0])
-    >>> n, m, s, round(lo, 4), round(hi, 4)
-    (3, 2.0, 1.0, -0.4841, 4.4841)
-    """
-    iv = mean_interval(values, level)
-    return iv.n, iv.mean, iv.sd, iv.low, iv.high
+__all__ = ["sort_key", "group_rows", "messages_summary"]
 
 
 def sort_key(value: Any) -> tuple:

@@ -18,17 +18,15 @@ from __future__ import annotations
 
 from typing import Sequence
 
-import numpy as np
 
-from ..stats import paired_ratio
+from ..stats import Interval, paired_ratio
 from .config import RunConfig
 from ..simulation.results import TrialResult
-from .results import GroupSummary, PooledNees, group_results
+from .results import GroupSummary, PooledNees, group_results, per_seed
 from .verdicts import (Claims, ConnectivityClaim, CorollaryClaim, HistogramClaim, MethodsClaim, PairedRatio,
                        PairedRatios, PaperStd)
 
-__all__ = ["claims_of", "paired_ratios", "against_paper", "corollary", "corollary_verdict", "ratio_interval",
-           "PAIRS", "PAIRED_METRICS", "PAPER_STD_TOLERANCE"]
+__all__ = ["claims_of", "paired_ratios", "paired_interval", "against_paper", "corollary", "corollary_verdict", "PAIRS", "PAIRED_METRICS", "PAPER_STD_TOLERANCE"]
 
 
 #: The histogram claim holds in magnitude when every std is within this fraction of the paper's.
@@ -41,12 +39,12 @@ PAIRS = (("leverage", "uniform"), ("greedy", "uniform"), ("leverage", "greedy"))
 PAIRED_METRICS = ("mean_theta", "mean_psi")
 
 
-def paired_ratios(per_seed: dict[str, dict[str, list]], pairs=PAIRS, metrics=PAIRED_METRICS) -> PairedRatios:
+def paired_ratios(seed_values: dict[str, dict[str, list]], pairs=PAIRS, metrics=PAIRED_METRICS) -> PairedRatios:
     """``claims.paired_ratios``: per pair ``"a/b"`` and metric, the paired ratio with its interval and verdict.
 
     Parameters
     ----------
-    per_seed : dict of method to ``{"seeds": [...], metric: [...], ...}``
+    seed_values : dict of method to ``{"seeds": [...], metric: [...], ...}``
         Each method's per-trial values (``by_method.<method>.per_seed``).  Pairs with a method
         missing are left out.
 
@@ -67,17 +65,21 @@ def paired_ratios(per_seed: dict[str, dict[str, list]], pairs=PAIRS, metrics=PAI
     """
     out: PairedRatios = {}
     for a, b in pairs:
-        if a not in per_seed or b not in per_seed:
-            continue
-        ia = {s: k for k, s in enumerate(per_seed[a]["seeds"])}
-        ib = {s: k for k, s in enumerate(per_seed[b]["seeds"])}
-        seeds = sorted(set(ia) & set(ib))
-        row = {}
-        for m in metrics:
-            iv = paired_ratio([per_seed[a][m][ia[s]] for s in seeds], [per_seed[b][m][ib[s]] for s in seeds])
-            row[m] = PairedRatio.of(iv)
-        out[f"{a}/{b}"] = row
+        if a in seed_values and b in seed_values:
+            out[f"{a}/{b}"] = {m: PairedRatio.of(paired_interval(seed_values[a], seed_values[b], m)) for m in metrics}
     return out
+
+
+def paired_interval(a: dict[str, list], b: dict[str, list], metric: str) -> Interval:
+    """:func:`netfeat.stats.paired_ratio` of ``metric`` a / b over the seeds both ran (in seed order).
+
+    ``a`` and ``b`` are per-seed values ``{"seeds": [...], metric: [...]}``
+    (:func:`~netfeat.experiments.results.per_seed`).
+    """
+    ia = {s: k for k, s in enumerate(a["seeds"])}
+    ib = {s: k for k, s in enumerate(b["seeds"])}
+    seeds = sorted(set(ia) & set(ib))
+    return paired_ratio([a[metric][ia[s]] for s in seeds], [b[metric][ib[s]] for s in seeds])
 
 
 def against_paper(by_beta: dict[str, GroupSummary]) -> PaperStd | None:
@@ -93,13 +95,6 @@ def against_paper(by_beta: dict[str, GroupSummary]) -> PaperStd | None:
     theirs = [paper[float(b)].std for b in common]
     rel = [a / p - 1.0 for a, p in zip(ours, theirs)]
     return PaperStd([float(b) for b in common], theirs, rel, PAPER_STD_TOLERANCE)
-
-
-def ratio_interval(num: np.ndarray, den: np.ndarray, level: float = 0.95) -> tuple[float, float, float]:
-    """``(mean, low, high)`` of :func:`netfeat.stats.paired_ratio`: the mean of the per-seed ratios
-    ``num / den`` and its Student-t ``level`` interval (``(nan, nan)`` with one seed)."""
-    iv = paired_ratio(num, den, level)
-    return iv.mean, iv.low, iv.high
 
 
 def corollary_verdict(strong: tuple[float, float], weak: tuple[float, float], seeds: int) -> str:
@@ -131,11 +126,9 @@ def corollary(config: RunConfig, results: Sequence[TrialResult]) -> CorollaryCla
     """
     rows = {}
     for b in config.corollary_betas:
-        lev = {r.scenario.seed: r.theta[1:].mean() for r in group_results(results, "leverage", b)}
-        uni = {r.scenario.seed: r.theta[1:].mean() for r in group_results(results, "uniform", b)}
-        seeds = sorted(set(lev) & set(uni))
-        mean, lo, hi = ratio_interval(np.array([lev[s] for s in seeds]), np.array([uni[s] for s in seeds]))
-        rows[b] = (mean, lo, hi, len(seeds))
+        lev, uni = (per_seed(group_results(results, m, b)) for m in ("leverage", "uniform"))
+        iv = paired_interval(lev, uni, "mean_theta")
+        rows[b] = (iv.mean, iv.low, iv.high, iv.n)
     (b_lo, (m_lo, lo_lo, hi_lo, n)), (b_hi, (m_hi, lo_hi, hi_hi, _)) = rows.items()
     verdict = corollary_verdict((lo_lo, hi_lo), (lo_hi, hi_hi), n)
     # null with one seed: an interval needs two (JSON has no NaN)

@@ -6,7 +6,6 @@
 * :func:`paired_ratios`: theta and psi of decentralized-leverage per ``hops`` as paired ratios to
   central leverage and to uniform (per-seed ratio, Student-t 95% interval), with bytes and rounds;
 * :func:`message_costs`: bytes per robot per step against N on ``netfeat problem random`` scenes;
-* :func:`messages_summary`: a trial's per-step messages averaged (for ``by_method.<m>.messages``);
 * :func:`report_lines`: the report's markdown lines;
 * :func:`report_figures_of_merit`: the small figures of merit a run computes for its report;
 * :func:`report_section`: the run report's section and figure when ``decentralized-leverage`` ran
@@ -26,24 +25,17 @@ import numpy as np
 from ..scenarios.paper import PaperScenario
 from ..scores import leverage_scores
 from ..selection.decentralized import central_message_cost, knowledge_from_problem, run_team
-from ..stats import mean_interval
-from .results import messages_summary
+from .._aggregate import messages_summary
+from ..stats import Interval, mean_interval, paired_ratio
 
-__all__ = ["score_errors", "team_accuracy", "paired_ratios", "message_costs", "messages_summary", "report_lines",
-           "report_figures_of_merit", "report_section", "mean_ci", "DEFAULT_COMM_RANGE"]
+__all__ = ["score_errors", "team_accuracy", "paired_ratios", "message_costs", "report_lines",
+           "report_figures_of_merit", "report_section", "DEFAULT_COMM_RANGE"]
 
 #: The communication range of the figures of merit.  The paper's robots fly 1 apart in p (and up to
 #: about 2 apart in z): at d = 2.5 a link's weight is exp(-2.5) = 0.08 of a unit link (beta = 1), so the
 #: links cut away carry little information, yet each robot hears only its 2 to 4 nearest team mates
 #: and the link graph of N = 10 has a diameter of about 5: hops = 2 is a real neighbourhood.
 DEFAULT_COMM_RANGE = 2.5
-
-
-def mean_ci(values: Sequence[float], level: float = 0.95) -> dict[str, float]:
-    """Mean and the Student-t interval of the mean (:func:`netfeat.stats.mean_interval`),
-    ``{"mean", "lo", "hi", "n"}``; ``lo = hi = nan`` below two values (the one rule of ``netfeat.stats``)."""
-    iv = mean_interval(list(values), level)
-    return {"mean": iv.mean, "lo": iv.low, "hi": iv.high, "n": iv.n}
 
 
 def _problems(sc: PaperScenario, times: Sequence[int]):
@@ -109,24 +101,20 @@ def team_accuracy(scenario: PaperScenario, methods: Sequence[str], seeds: Sequen
     """Mean theta and psi (time-averaged per trial) per method with 95% CIs over seeds.
 
     Returns ``{method: {"mean_theta": ci, "mean_psi": ci, "final_theta": ci, "selected_per_step": mean,
-    "messages": {...} or None, "trials": [...]}}`` with ``ci`` from :func:`mean_ci`.
+    "messages": {...} or None, "trials": [...]}}`` with ``ci`` a :class:`netfeat.stats.Interval`
+    (:func:`~netfeat.stats.mean_interval`).
     """
-    trials = [scenario.replace(method=m, seed=int(s)) for m in methods for s in seeds]
-    if workers > 1:
-        from concurrent.futures import ProcessPoolExecutor
+    from .executor import run_all
 
-        with ProcessPoolExecutor(workers) as ex:
-            rows = list(ex.map(_trial, trials))
-    else:
-        rows = [_trial(t) for t in trials]
+    rows = run_all(_trial, [scenario.replace(method=m, seed=int(s)) for m in methods for s in seeds], workers)
     out: dict[str, Any] = {}
     for m in methods:
         mine = [r for r in rows if r["method"] == m]
         msgs = [r["messages"] for r in mine if r["messages"]]
         out[m] = {
-            "mean_theta": mean_ci([r["mean_theta"] for r in mine]),
-            "mean_psi": mean_ci([r["mean_psi"] for r in mine]),
-            "final_theta": mean_ci([r["final_theta"] for r in mine]),
+            "mean_theta": mean_interval([r["mean_theta"] for r in mine]),
+            "mean_psi": mean_interval([r["mean_psi"] for r in mine]),
+            "final_theta": mean_interval([r["final_theta"] for r in mine]),
             "selected_per_step": float(np.mean([r["selected_per_step"] for r in mine])),
             "messages": ({k: float(np.mean([x[k] for x in msgs])) for k in msgs[0]} if msgs else None),
             "trials": mine,
@@ -139,13 +127,11 @@ def paired_ratios(scenario: PaperScenario, seeds: Sequence[int], hops: Sequence[
     """Paired ratios of decentralized-leverage to each baseline, per ``hops``.
 
     Every trial of a seed sees the same landmarks and noise streams, so the ratio of the time-averaged
-    theta (and psi) is taken per seed and summarised by :func:`~netfeat.experiments.claims.ratio_interval`
+    theta (and psi) is taken per seed and summarised by :func:`netfeat.stats.paired_ratio`
     (mean and Student-t 95% interval).  ``known``: trials already run (rows of an earlier call's
     ``"trials"``, same scenario) that are reused instead of run again.  Returns ``{"trials": [...], "ratios": {"h=<h>": {baseline:
     {"theta": [mean, lo, hi], "psi": [...]}}}, "messages": {"h=<h>": {...}}, "seeds": [...]}``.
     """
-    from .claims import ratio_interval
-
     have = {(r["method"], r.get("hops"), r["seed"]): r for r in known}
     plan: list[tuple[str, int | None, int]] = [(m, None, int(s)) for s in seeds for m in baselines]
     plan += [("decentralized-leverage", int(h), int(s)) for h in hops for s in seeds]
@@ -164,8 +150,9 @@ def paired_ratios(scenario: PaperScenario, seeds: Sequence[int], hops: Sequence[
     for h in hops:
         name = f"h={int(h)}"
         out["ratios"][name] = {
-            b: {q: list(ratio_interval(per_seed("decentralized-leverage", f"mean_{q}", int(h)), per_seed(b, f"mean_{q}")))
-                for q in ("theta", "psi")} for b in baselines}
+            b: {q: _mean_low_high(paired_ratio(per_seed("decentralized-leverage", f"mean_{q}", int(h)),
+                                               per_seed(b, f"mean_{q}"))) for q in ("theta", "psi")}
+            for b in baselines}
         msgs = [r["messages"] for r in rows if r.get("hops") == int(h) and r["messages"]]
         summary = {k: float(np.mean([x[k] for x in msgs])) for k in msgs[0]} if msgs else {}
         summary["selected_per_step"] = float(np.mean([r["selected_per_step"] for r in rows if r.get("hops") == int(h)]))
@@ -224,11 +211,11 @@ def report_lines(errors: dict | None = None, accuracy: dict | None = None, costs
         for m, v in accuracy.items():
             th, ps = v["mean_theta"], v["mean_psi"]
             b = "" if not v.get("messages") else f"{v['messages']['bytes_per_robot']:.3g}"
-            lines.append(f"| {m} | {th['mean']:.4f} [{th['lo']:.4f}, {th['hi']:.4f}] | "
-                         f"{ps['mean']:.3f} [{ps['lo']:.3f}, {ps['hi']:.3f}] | {v['selected_per_step']:.2f} | {b} |")
+            lines.append(f"| {m} | {th.mean:.4f} [{th.low:.4f}, {th.high:.4f}] | "
+                         f"{ps.mean:.3f} [{ps.low:.3f}, {ps.high:.3f}] | {v['selected_per_step']:.2f} | {b} |")
         if "decentralized-leverage" in accuracy and "leverage" in accuracy:
-            d = accuracy["decentralized-leverage"]["mean_theta"]["mean"]
-            c = accuracy["leverage"]["mean_theta"]["mean"]
+            d = accuracy["decentralized-leverage"]["mean_theta"].mean
+            c = accuracy["leverage"]["mean_theta"].mean
             gap = d / c - 1.0
             lines += ["", f"Target: mean theta within 5% of central leverage: {100 * gap:+.1f}% "
                           f"({'met' if abs(gap) <= 0.05 else 'missed'})."]
@@ -288,6 +275,18 @@ def report_section(folder, scenario: PaperScenario, messages: dict[str, float] |
     return lines + ["![decentral](decentral.png)", "", "PDF: [decentral.pdf](decentral.pdf)", ""]
 
 
+def _mean_low_high(iv: Interval) -> list[float]:
+    """``[mean, low, high]`` of an interval, the JSON shape of ``paired_ratios``' ratios."""
+    return [iv.mean, iv.low, iv.high]
+
+
+def _json_value(v: Any) -> Any:
+    """decentral.json's values: an accuracy interval as ``{"mean", "lo", "hi", "n"}``, numpy numbers as floats."""
+    if isinstance(v, Interval):
+        return {"mean": v.mean, "lo": v.low, "hi": v.high, "n": v.n}
+    return float(v)
+
+
 def _main(argv: Sequence[str] | None = None) -> int:  # pragma: no cover - thin wrapper, run by hand
     import argparse
     import json
@@ -317,7 +316,7 @@ def _main(argv: Sequence[str] | None = None) -> int:  # pragma: no cover - thin 
         print(json.dumps(result["errors"]), flush=True)
     if "accuracy" not in skip:
         result["accuracy"] = team_accuracy(sc, ["decentralized-leverage", "leverage", "greedy", "uniform"], seeds, a.workers)
-    (out / "decentral.json").write_text(json.dumps(result, indent=1, default=float))
+    (out / "decentral.json").write_text(json.dumps(result, indent=1, default=_json_value))
     (out / "decentral.md").write_text("\n".join(report_lines(result.get("errors"), result.get("accuracy"), result.get("costs"))))
     if "errors" in result and "costs" in result:
         from ..plotting.decentral import decentral_figure

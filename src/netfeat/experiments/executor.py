@@ -10,7 +10,7 @@ One worker set-up for all of them (:func:`_in_one_blas_thread`, :func:`_worker_i
 
 :func:`run_local` and :func:`run_dask` yield ``(index, value, error)`` as jobs finish: ``error``
 is the exception a job or its worker raised (``value`` is then None).  In this process
-(``workers = 1``) a job's exception propagates.
+(``workers = 1``) a job's exception propagates.  :func:`run_all` collects every result in order.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from typing import Any, Callable, Iterator, Sequence
 from .._linalg import blas_threads
 from ..errors import InputError
 
-__all__ = ["run_local", "run_dask", "dask_client"]
+__all__ = ["run_local", "run_all", "run_dask", "dask_client"]
 
 Outcome = tuple[int, Any, "BaseException | None"]
 
@@ -77,6 +77,17 @@ def run_local(fn: Callable[[Any], Any], args: Sequence[Any], workers: int) -> It
         pool.shutdown(wait=False, cancel_futures=True)
         raise
     pool.shutdown(wait=True)
+
+
+def run_all(fn: Callable[[Any], Any], args: Sequence[Any], workers: int) -> list[Any]:
+    """``[fn(arg) for arg in args]`` through :func:`run_local`: results in the order of ``args``; the
+    first job that fails raises its exception (the jobs still queued are dropped)."""
+    out: list[Any] = [None] * len(args)
+    for i, value, error in run_local(fn, args, workers):
+        if error is not None:
+            raise error
+        out[i] = value
+    return out
 
 
 def _distributed():

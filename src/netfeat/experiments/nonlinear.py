@@ -24,27 +24,16 @@ import numpy as np
 from scipy import stats
 
 from ..scenarios.paper import PaperScenario
+from ..stats import LEVEL as STATS_LEVEL
 from ..stats import mean_interval, nees_interval
 from ..simulation.results import TrialResult
+from .results import per_seed
 from .verdicts import Anees, CovarianceVsBeta, MethodMeans, VsUniform, WorldClaims
 
-__all__ = ["nonlinear_claims", "claims_markdown", "anees_interval", "run_combinations"]
+__all__ = ["nonlinear_claims", "claims_markdown", "run_combinations"]
 
-#: Two-sided level of every interval in this section.
-LEVEL = 0.95
-
-
-def anees_interval(dof: int, runs: int, level: float = LEVEL) -> tuple[float, float]:
-    """``level`` interval of the average NEES of ``runs`` independent consistent runs: chi2(runs dof) / runs
-    (:func:`netfeat.stats.nees_interval`)."""
-    return nees_interval(dof, runs, level)
-
-
-def _paired(diff: np.ndarray) -> dict[str, Any]:
-    """Mean of per-seed differences with its two-sided t interval (:func:`netfeat.stats.mean_interval`;
-    None below two seeds)."""
-    iv = mean_interval(np.asarray(diff, dtype=float).tolist(), LEVEL)
-    return {"mean": iv.mean, "ci_95": iv.json_interval(), "seeds": iv.n}
+#: Two-sided level of every interval in this section (that of :mod:`netfeat.stats`).
+LEVEL = STATS_LEVEL
 
 
 def _label(sc: PaperScenario) -> str:
@@ -89,14 +78,11 @@ def nonlinear_claims(results: Iterable[TrialResult], beta: float | None = None,
     for label in sorted({_label(r.scenario) for r in results}):
         rs = [r for r in results if _label(r.scenario) == label]
         at = [r for r in rs if float(r.scenario.beta) == beta0]
-        methods: dict[str, MethodMeans] = {}
-        per_seed: dict[str, dict[int, tuple[float, float]]] = {}
-        for r in at:
-            per_seed.setdefault(r.scenario.method, {})[int(r.scenario.seed)] = (float(r.theta[1:].mean()), float(r.psi[1:].mean()))
-        for m, d in per_seed.items():
-            v = np.array(list(d.values()))
-            methods[m] = MethodMeans(float(v[:, 0].mean()), float(v[:, 1].mean()), sorted(d))
-        vs = _vs_uniform(per_seed)
+        order = list(dict.fromkeys(r.scenario.method for r in at))  # methods in trial order
+        values = {m: per_seed([r for r in at if r.scenario.method == m]) for m in order}
+        methods = {m: MethodMeans(float(np.mean(v["mean_theta"])), float(np.mean(v["mean_psi"])), v["seeds"])
+                   for m, v in values.items()}
+        vs = _vs_uniform(values)
         conn: dict[float, list[float]] = {}
         for r in rs:
             if r.scenario.method == connectivity_method:
@@ -113,30 +99,35 @@ def nonlinear_claims(results: Iterable[TrialResult], beta: float | None = None,
     return out
 
 
-def _vs_uniform(per_seed: dict[str, dict[int, tuple[float, float]]]) -> dict[str, dict[str, VsUniform]]:
-    """Each method against uniform on its paired seeds: ``{m: {"theta": VsUniform, "psi": VsUniform}}``."""
+def _vs_uniform(values: dict[str, dict[str, list]]) -> dict[str, dict[str, VsUniform]]:
+    """Each method against uniform on its paired seeds: ``{m: {"theta": VsUniform, "psi": VsUniform}}``.
+
+    ``values``: each method's :func:`~netfeat.experiments.results.per_seed`.
+    """
     vs: dict[str, dict[str, VsUniform]] = {}
-    if "uniform" not in per_seed:
+    if "uniform" not in values:
         return vs
-    U = per_seed["uniform"]
-    for m in (m for m in per_seed if m != "uniform"):
-        seeds = sorted(set(per_seed[m]) & set(U))
+    U = values["uniform"]
+    iu = {s: k for k, s in enumerate(U["seeds"])}
+    for m in (m for m in values if m != "uniform"):
+        im = {s: k for k, s in enumerate(values[m]["seeds"])}
+        seeds = sorted(set(im) & set(iu))
         if not seeds:
             continue
         row = {}
-        for q, name in ((0, "theta"), (1, "psi")):
-            a = np.array([per_seed[m][s][q] for s in seeds])
-            b = np.array([U[s][q] for s in seeds])
-            p = _paired(a - b)
-            ci = p["ci_95"]
-            row[name] = VsUniform(p["mean"], None if ci is None else (ci[0], ci[1]), p["seeds"], float(a.mean() / b.mean()))
+        for name in ("theta", "psi"):
+            a = np.array([values[m][f"mean_{name}"][im[s]] for s in seeds])
+            b = np.array([U[f"mean_{name}"][iu[s]] for s in seeds])
+            iv = mean_interval((a - b).tolist(), LEVEL)  # the per-seed paired difference m - uniform
+            ci = iv.json_interval()
+            row[name] = VsUniform(iv.mean, None if ci is None else (ci[0], ci[1]), iv.n, float(a.mean() / b.mean()))
         vs[m] = row
     return vs
 
 
 def _anees(final: np.ndarray, dof: int, nees: list[np.ndarray]) -> Anees:
     """The pooled final-step NEES of independent runs against its chi-square interval."""
-    lo, hi = anees_interval(dof, len(final))
+    lo, hi = nees_interval(dof, len(final), LEVEL)
     return Anees(runs=int(len(final)), dof=dof, final=float(final.mean()), interval_95=(lo, hi),
                  consistent=bool(lo <= final.mean() <= hi), final_over_dof=float(final.mean() / dof),
                  mean_over_dof=float(np.mean([x[1:].mean() for x in nees]) / dof),
@@ -211,10 +202,10 @@ def claims_markdown(claims: dict[str, WorldClaims]) -> list[str]:
 def run_combinations(base: PaperScenario, seeds: int, methods=("leverage", "greedy", "uniform"),
                      combos=(("linear", "filter"), ("nonlinear", "filter"), ("nonlinear", "isam2")),
                      betas: tuple[float, ...] = (), workers: int = 1) -> list[TrialResult]:
-    """Every method x seed (and the leverage trials at ``betas``) for each ``(world, estimator)``."""
-    from concurrent.futures import ProcessPoolExecutor
-
+    """Every method x seed (and the leverage trials at ``betas``) for each ``(world, estimator)``, in
+    ``workers`` processes (:func:`~netfeat.experiments.executor.run_all`)."""
     from ..simulation.trial import simulate
+    from .executor import run_all
 
     trials = []
     for w, e in combos:
@@ -224,12 +215,7 @@ def run_combinations(base: PaperScenario, seeds: int, methods=("leverage", "gree
             for b in betas:
                 if float(b) != float(base.beta):
                     trials.append(base.replace(world=w, estimator=e, method="leverage", beta=float(b), seed=base.seed + s))
-    if workers <= 1:
-        return [simulate(sc) for sc in trials]
-    import multiprocessing as mp
-
-    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-        return list(pool.map(simulate, trials))
+    return run_all(simulate, trials, workers)
 
 
 def _main(argv: list[str] | None = None) -> None:  # pragma: no cover - a measurement script

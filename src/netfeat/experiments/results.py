@@ -60,9 +60,9 @@ from .config import RunConfig
 from .verdicts import Claims, WorldClaims
 
 __all__ = [
-    "CaseStudy", "group_results", "reduce_trials", "trial_metrics", "nees_interval", "GroupSummary",
+    "CaseStudy", "group_results", "reduce_trials", "trial_metrics", "GroupSummary",
     "NeesSummary", "HistogramSummary", "PooledNees", "RunSummary", "summarize_groups", "pooled_nees",
-    "messages_summary", "mean_track_length", "per_seed", "PER_SEED_METRICS", "METRICS", "TIMING_METRICS",
+    "mean_track_length", "per_seed", "PER_SEED_METRICS", "METRICS", "TIMING_METRICS",
     "SCHEMA_VERSION",
 ]
 

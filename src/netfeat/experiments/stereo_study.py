@@ -23,7 +23,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .._aggregate import mean_ci
+from ..stats import mean_interval
 from ..errors import ConfigError
 from .stereo import METHODS, StreamPlanner, StreamRun, run_stream
 from .stereo_metrics import ate, rpe
@@ -121,9 +121,9 @@ def run_study(stream, budgets: Sequence[int], methods: Sequence[str] = METHODS, 
 
 
 def _interval(values: Sequence[float]) -> dict[str, Any]:
-    n, mean, sd, lo, hi = mean_ci(list(values))
+    iv = mean_interval(list(values))
     f = lambda v: None if not np.isfinite(v) else float(v)  # noqa: E731 - JSON has no NaN
-    return {"n": n, "mean": f(mean), "std": f(sd), "low": f(lo), "high": f(hi)}
+    return {"n": iv.n, "mean": f(iv.mean), "std": f(iv.sd), "low": f(iv.low), "high": f(iv.high)}
 
 
 def _verdict(iv: dict[str, Any]) -> str:

@@ -39,13 +39,14 @@ from typing import Any
 
 import numpy as np
 
-from .._aggregate import group_rows, mean_ci
+from .._aggregate import group_rows
+from ..stats import mean_interval
 from ..io import atomic_write
 from .results import METRICS, TIMING_METRICS
 from .sweep_claims import claims_json, claims_markdown, sweep_claims
 from .sweep_table import ResultsTable
 
-__all__ = ["sweep_report", "write_sweep_report", "write_report", "summarize_rows", "group_keys", "mean_ci",
+__all__ = ["sweep_report", "write_sweep_report", "write_report", "summarize_rows", "group_keys",
            "SweepReport", "RegimeMap", "regime_map"]
 
 #: Metrics shown in summary.md (summary.csv has all of METRICS and TIMING_METRICS).
@@ -61,11 +62,11 @@ def summarize_rows(rows: list[dict], keys: list[str]) -> list[dict[str, Any]]:
     out = []
     for g, members in group_rows(rows, keys).items():
         for metric in METRICS + TIMING_METRICS:
-            n, mean, sd, lo, hi = mean_ci([r[metric] for r in members])
-            if n == 0:
+            iv = mean_interval([r[metric] for r in members])
+            if iv.n == 0:
                 continue
-            out.append({**dict(zip(keys, g)), "metric": metric, "n": n, "mean": mean, "std": sd,
-                        "ci95_low": lo, "ci95_high": hi})
+            out.append({**dict(zip(keys, g)), "metric": metric, "n": iv.n, "mean": iv.mean, "std": iv.sd,
+                        "ci95_low": iv.low, "ci95_high": iv.high})
     return out
 
 

@@ -14,7 +14,8 @@ from typing import Sequence
 
 import numpy as np
 
-from .._aggregate import group_rows, mean_ci, sort_key
+from .._aggregate import group_rows, sort_key
+from ..stats import mean_interval
 from .figures import new_figure, plot_band_on_axes, plot_histogram_on_axes, save_figure, series_color
 
 __all__ = ["time_figure", "histogram_figure", "by_parameter_figure", "sweep_figures", "regime_figure", "selection_map_figure"]
@@ -82,9 +83,9 @@ def by_parameter_figure(rows: list[dict], keys: list[str], param: str):
     width = 0.8 / max(len(lines), 1)
     for ax, (metric, ylabel) in zip(axes, metrics):
         for k, (g, members) in enumerate(lines.items()):
-            cis = [mean_ci([r[metric] for r in members if r[param] == v]) for v in values]
-            mean = np.array([c[1] for c in cis])
-            err = np.array([[c[1] - c[3], c[4] - c[1]] for c in cis]).T
+            cis = [mean_interval([r[metric] for r in members if r[param] == v]) for v in values]
+            mean = np.array([c.mean for c in cis])
+            err = np.array([[c.mean - c.low, c.high - c.mean] for c in cis]).T
             err = np.nan_to_num(err)
             label = _label(others, g, []) if others else param
             color = series_color(k, g[0] if others == ["method"] else None)
