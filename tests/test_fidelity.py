@@ -132,7 +132,7 @@ def test_regime_map_from_rows():
 
 
 def test_regime_example_is_a_valid_sweep():
-    from netfeat.experiments.sweep import load_sweep
+    from netfeat.experiments.sweep_config import load_sweep
 
     cfg = load_sweep(Path(__file__).resolve().parents[1] / "examples" / "regime.toml")
     trials = cfg.trials()

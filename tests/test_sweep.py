@@ -21,9 +21,11 @@ import tomli_w
 
 from netfeat.errors import ConfigError, InputError
 from netfeat.simulation import simulate
-from netfeat.experiments.sweep import (
-    METRICS, PI_BINS, RESULTS_FILE, ResultsTable, sweep, sweep_from_dict, trial_id, trial_metrics,
-)
+from netfeat.experiments.results import METRICS, trial_metrics
+from netfeat.experiments.sweep import sweep
+from netfeat.experiments.sweep_config import sweep_from_dict, trial_id
+from netfeat.experiments.sweep_table import RESULTS_FILE, ResultsTable
+from netfeat.plotting.bins import HIST_BINS as PI_BINS
 from netfeat.plotting.figures import HIST_BINS
 from netfeat.scenarios.paper import PaperScenario
 

@@ -31,17 +31,13 @@ from typing import Any, Iterator
 
 from .._version import __version__
 from ..errors import InputError, ResultsTableError
-from ..plotting.bins import HIST_BINS as PI_BINS
 from ..scenarios.paper import PaperScenario
 from .executor import dask_client, run_dask, run_local
-from .results import METRICS, TIMING_METRICS, trial_metrics
-from .sweep_config import BASES, SweepConfig, as_sweep_config, load_sweep, sweep_from_dict, trial_id, trial_params
+from .results import trial_metrics
+from .sweep_config import SweepConfig, as_sweep_config, trial_id, trial_params
 from .sweep_table import RESULTS_FILE, ResultsTable, exclusive
 
-__all__ = [
-    "SweepConfig", "SweepOutcome", "ResultsTable", "load_sweep", "sweep_from_dict", "sweep", "trial_id",
-    "run_trial", "trial_metrics", "trial_params", "METRICS", "TIMING_METRICS", "PI_BINS", "BASES", "RESULTS_FILE",
-]
+__all__ = ["SweepOutcome", "sweep", "run_trial", "table_errors"]
 
 
 def run_trial(params: dict[str, Any] | PaperScenario) -> dict[str, Any]:

@@ -38,7 +38,8 @@ def run_command(a: argparse.Namespace) -> int:
     if a.report is not None:
         from pathlib import Path
 
-        from .sweep import RESULTS_FILE, table_errors
+        from .sweep import table_errors
+        from .sweep_table import RESULTS_FILE
         from .sweep_report import write_report
 
         with table_errors(Path(a.report) / RESULTS_FILE, reading=True):
@@ -53,7 +54,8 @@ def run_command(a: argparse.Namespace) -> int:
               + f" ({rep.ok} trials ok, {rep.failed} failed)")
         return 0
     from .._outputs import check_output_folder
-    from .sweep import ResultsTable, sweep
+    from .sweep import sweep
+    from .sweep_table import ResultsTable
 
     check_output_folder(a.out)
     out = sweep(a.config, out=a.out, workers=a.workers, scheduler=a.scheduler, progress=not a.no_progress)
