@@ -127,7 +127,7 @@ def test_cli_writes_summary_figure_and_trajectories_and_refuses_a_used_out(strea
     assert summary["budgets"] == [8] and summary["seeds"] == 2 and summary["frames"] == 16
     assert {row["method"] for row in summary["runs"]} == {"leverage", "uniform", "all"}
     assert summary["by_method"]["leverage"]["8"]["ate_m"]["n"] == 2
-    assert summary["comparisons"]["8"]["ate_m"]["verdict"].startswith(("supported", "not shown"))
+    assert summary["comparisons"]["8"]["ate_m"]["verdict"] in ("supported", "contradicted", "not shown")
     assert (out / "stereo_ate.png").stat().st_size > 10_000
     assert (out / "trajectories" / "leverage_k8_s1.tum").is_file() and (out / "trajectories" / "all.kitti").is_file()
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
@@ -145,7 +145,7 @@ def test_study_settings_are_checked_before_anything_runs(stream, tmp_path):
 
     from netfeat.errors import ConfigError
     from netfeat.experiments.stereo_cli import settings
-    from netfeat.experiments.stereo_study import _verdict, run_study
+    from netfeat.experiments.stereo_study import run_study
 
     for kwargs, match in (({"budgets": [0]}, "positive integers"), ({"budgets": [5], "methods": ["best"]}, "Unknown"),
                           ({"budgets": [], "methods": ["uniform"]}, "at least one --budget"),
@@ -159,6 +159,25 @@ def test_study_settings_are_checked_before_anything_runs(stream, tmp_path):
         settings(a)
     cfg.write_text("[stereo]\nbudgets = [3]\nseeds = 2\n")
     assert settings(a)["budgets"] == [3] and settings(argparse.Namespace(**{**vars(a), "budget": [7]}))["budgets"] == [7]
-    assert _verdict({"low": 0.9, "high": 0.99}) == "supported: leverage lower"
-    assert _verdict({"low": 1.01, "high": 1.2}) == "supported: leverage higher"
-    assert _verdict({"low": 0.9, "high": 1.01}) == "not shown"
+
+
+def test_comparisons_state_the_paired_ratio_and_the_verdict_of_netfeat_stats():
+    """A higher error of leverage on every seed is "contradicted", not "supported" (the rule of the run's claims)."""
+    from types import SimpleNamespace
+
+    from netfeat.experiments.stereo_study import ScoredRun, StereoStudy, _comparisons
+    from netfeat.stats import paired_ratio
+
+    keys = ("ate_m", "rpe_translation_percent", "rpe_rotation_deg_per_m")
+    lev = [1.10, 1.21, 1.15, 1.30]
+    uni = [1.00, 1.05, 1.01, 1.12]
+    runs = [ScoredRun(SimpleNamespace(method=m, budget=5, seed=s), {k: v[s] * (0.5 if k != "ate_m" else 1.0)
+                                                                  if m == "leverage" else uni[s] for k in keys})
+            for m, v in (("leverage", lev), ("uniform", uni)) for s in range(4)]
+    out = _comparisons(StereoStudy([5], ["leverage", "uniform"], 4, 3, runs))["5"]
+    iv = paired_ratio(lev, uni)
+    assert out["seeds"] == 4 and out["ate_m"]["verdict"] == "contradicted"
+    assert out["ate_m"]["ratio"] == {"n": 4, "mean": iv.mean, "std": iv.sd, "low": iv.low, "high": iv.high}
+    assert out["rpe_translation_percent"]["verdict"] == "supported"  # half of leverage's error: below 1
+    one = _comparisons(StereoStudy([5], ["leverage", "uniform"], 1, 3, [r for r in runs if r.run.seed == 0]))["5"]
+    assert one["ate_m"]["verdict"] == "not shown" and one["ate_m"]["ratio"]["low"] is None

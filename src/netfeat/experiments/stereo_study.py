@@ -11,8 +11,10 @@
   ``selection_ms_max``, ``selection_ms_median``, ``candidates_median``, the trajectory files);
 * ``by_method``: per method and budget, each metric's mean and Student-t 95% interval over seeds;
 * ``comparisons``: per budget the paired per-seed ratio leverage / uniform of ATE and of RPE
-  (both methods of one seed share the landmarks' race keys), its 95% interval and a verdict:
-  ``supported`` only when the interval excludes 1, else ``not shown``.
+  (both methods of one seed share the landmarks' race keys), its 95% interval and the verdict of
+  :func:`netfeat.stats.ratio_verdict`, the rule of a case-study run's paired claims: ``supported``
+  when the interval lies below 1 (leverage's error lower), ``contradicted`` when it lies above 1,
+  ``not shown`` otherwise and with one seed.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from ..stats import mean_interval
+from ..stats import Interval, mean_interval, paired_ratio, ratio_verdict
 from ..errors import ConfigError
 from .stereo import METHODS, StreamPlanner, StreamRun, run_stream
 from .stereo_metrics import ate, rpe
@@ -120,20 +122,14 @@ def run_study(stream, budgets: Sequence[int], methods: Sequence[str] = METHODS, 
     return study
 
 
-def _interval(values: Sequence[float]) -> dict[str, Any]:
-    iv = mean_interval(list(values))
+def _json(iv: Interval) -> dict[str, Any]:
+    """An interval as summary.json states it: ``{"n", "mean", "std", "low", "high"}``, null for NaN."""
     f = lambda v: None if not np.isfinite(v) else float(v)  # noqa: E731 - JSON has no NaN
     return {"n": iv.n, "mean": f(iv.mean), "std": f(iv.sd), "low": f(iv.low), "high": f(iv.high)}
 
 
-def _verdict(iv: dict[str, Any]) -> str:
-    if iv["low"] is None:
-        return "not shown (one seed)"
-    if iv["high"] < 1.0:
-        return "supported: leverage lower"
-    if iv["low"] > 1.0:
-        return "supported: leverage higher"
-    return "not shown"
+def _interval(values: Sequence[float]) -> dict[str, Any]:
+    return _json(mean_interval(list(values)))
 
 
 def _comparisons(study: StereoStudy) -> dict[str, Any]:
@@ -146,8 +142,8 @@ def _comparisons(study: StereoStudy) -> dict[str, Any]:
         seeds = sorted(set(lev) & set(uni))
         row: dict[str, Any] = {"seeds": len(seeds)}
         for key in ("ate_m", "rpe_translation_percent", "rpe_rotation_deg_per_m"):
-            iv = _interval([lev[s][key] / uni[s][key] for s in seeds])
-            row[key] = {"ratio": iv, "verdict": _verdict(iv)}
+            iv = paired_ratio([lev[s][key] for s in seeds], [uni[s][key] for s in seeds])
+            row[key] = {"ratio": _json(iv), "verdict": ratio_verdict(iv)}
         out[str(k)] = row
     return out
 
