@@ -734,3 +734,20 @@ def test_team_accuracy_and_paired_ratios_state_the_intervals_of_netfeat_stats():
     dec = [float(np.mean(simulate(sc.replace(method="decentralized-leverage", seed=s)).theta)) for s in (0, 1, 2)]
     iv = paired_ratio(dec, theta["uniform"])
     assert pr["ratios"]["h=1"]["uniform"]["theta"] == [iv.mean, iv.low, iv.high]
+
+
+def test_the_exact_shared_term_goes_in_proportion_to_the_survival_probabilities():
+    """With hops covering the team the local t_f are exact, so r_f - t_f is the shared term itself: in
+    proportion to p_f (1 / m of it only when every p_f is equal)."""
+    from netfeat.experiments.decentral import local_score_errors
+    from netfeat.scores import leverage_scores
+
+    p = _line_problem(2)
+    q = p.with_features(p.features.with_probability(np.linspace(0.2, 1.0, p.m)))
+    for prob in (p, q):
+        r = leverage_scores(prob).r
+        e, e_t = local_score_errors(prob, r, knowledge_from_problem(prob), hops=prob.m + 5)
+        assert e.max() < 1e-9 and e_t.max() < 1e-9
+    r = leverage_scores(q).r  # spread by 1 / m instead, the shared term is far off with unequal p_f
+    t = run_team(knowledge_from_problem(q), q.m, 1, hops=q.m + 5, rng=0).t
+    assert np.max(np.abs((q.n - t.sum()) / q.m + t - r) / r) > 1e-2

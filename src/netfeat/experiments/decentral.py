@@ -28,7 +28,7 @@ from ..selection.decentralized import central_message_cost, knowledge_from_probl
 from .._aggregate import messages_summary
 from ..stats import Interval, mean_interval, paired_ratio
 
-__all__ = ["score_errors", "team_accuracy", "paired_ratios", "message_costs", "report_lines",
+__all__ = ["score_errors", "local_score_errors", "team_accuracy", "paired_ratios", "message_costs", "report_lines",
            "report_figures_of_merit", "report_section", "DEFAULT_COMM_RANGE"]
 
 #: The communication range of the figures of merit.  The paper's robots fly 1 apart in p (and up to
@@ -59,7 +59,7 @@ def score_errors(scenario: PaperScenario, seeds: Sequence[int], times: Sequence[
     The problems are those the case study plans at ``times`` of each seed's trial (driven by
     ``scenario.method``).  Returns ``{"hops": [...], "median": [...], "p90": [...], "median_t": [...],
     "problems": count}``; ``median_t`` is the error of the neighbourhood term ``t_f`` alone (with
-    the exact shared term), separating truncation from consensus error.
+    the exact shared term, :func:`local_score_errors`), separating truncation from consensus error.
     """
     errs: dict[int, list] = {h: [] for h in hops}
     errs_t: dict[int, list] = {h: [] for h in hops}
@@ -72,11 +72,9 @@ def score_errors(scenario: PaperScenario, seeds: Sequence[int], times: Sequence[
             r = leverage_scores(p).r
             kn = knowledge_from_problem(p)
             for h in hops:
-                team = run_team(kn, p.m, 1, hops=h, rounds=rounds, outside=outside, rng=0)
-                errs[h].append(np.abs(team.scores - r) / r)
-                # exact shared term: (n - sum t) / m with the local t
-                t_exact_shared = (p.n - team.t.sum()) / p.m + team.t
-                errs_t[h].append(np.abs(t_exact_shared - r) / r)
+                e, e_t = local_score_errors(p, r, kn, h, rounds, outside)
+                errs[h].append(e)
+                errs_t[h].append(e_t)
     return {
         "hops": [int(h) for h in hops],
         "median": [float(np.median(np.concatenate(errs[h]))) for h in hops],
@@ -84,6 +82,22 @@ def score_errors(scenario: PaperScenario, seeds: Sequence[int], times: Sequence[
         "median_t": [float(np.median(np.concatenate(errs_t[h]))) for h in hops],
         "problems": count, "rounds": None if rounds is None else int(rounds), "outside": outside,
     }
+
+
+def local_score_errors(problem, r: np.ndarray, knowledge, hops: int, rounds: int | None = None,
+                       outside: str = "condition") -> tuple[np.ndarray, np.ndarray]:
+    """Relative errors ``|r_f^loc - r_f| / r_f`` of the robots' scores, and of their ``t_f`` with the
+    exact shared term, on one problem (``r``: its central leverage scores, (m,)).
+
+    The exact shared term is ``Tr(Sigma H_tilde) p_f / sum_g p_g`` with ``Tr(Sigma H_tilde) = n -
+    sum_g t_g`` from the local ``t``: the share :func:`~netfeat.scores.leverage_scores` and the
+    robots give each candidate (eq. lever_score; ``1 / m`` of it without survival probabilities).
+    Returns two (m,) float arrays.
+    """
+    team = run_team(knowledge, problem.m, 1, hops=hops, rounds=rounds, outside=outside, rng=0)
+    pw = problem.features.weights
+    shared = (problem.n - team.t.sum()) * pw / pw.sum() if pw.sum() > 0 else np.zeros(problem.m)
+    return np.abs(team.scores - r) / r, np.abs(shared + team.t - r) / r
 
 
 def _trial(sc: PaperScenario) -> dict[str, Any]:
