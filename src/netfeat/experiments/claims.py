@@ -24,7 +24,7 @@ from .config import RunConfig
 from ..simulation.results import TrialResult
 from .results import GroupSummary, PooledNees, group_results, per_seed
 from .verdicts import (Claims, ConnectivityClaim, CorollaryClaim, HistogramClaim, MethodsClaim, PairedRatio,
-                       PairedRatios, PaperStd)
+                       PaperStd)
 
 __all__ = ["claims_of", "paired_ratios", "paired_interval", "against_paper", "corollary", "corollary_verdict", "PAIRS", "PAIRED_METRICS", "PAPER_STD_TOLERANCE"]
 
@@ -39,7 +39,7 @@ PAIRS = (("leverage", "uniform"), ("greedy", "uniform"), ("leverage", "greedy"))
 PAIRED_METRICS = ("mean_theta", "mean_psi")
 
 
-def paired_ratios(seed_values: dict[str, dict[str, list]], pairs=PAIRS, metrics=PAIRED_METRICS) -> PairedRatios:
+def paired_ratios(seed_values: dict[str, dict[str, list]], pairs=PAIRS, metrics=PAIRED_METRICS) -> dict[str, dict[str, PairedRatio]]:
     """``claims.paired_ratios``: per pair ``"a/b"`` and metric, the paired ratio with its interval and verdict.
 
     Parameters
@@ -63,7 +63,7 @@ def paired_ratios(seed_values: dict[str, dict[str, list]], pairs=PAIRS, metrics=
     >>> paired_ratios(ps, metrics=("mean_theta",))["leverage/uniform"]["mean_theta"].verdict
     'supported'
     """
-    out: PairedRatios = {}
+    out: dict[str, dict[str, PairedRatio]] = {}
     for a, b in pairs:
         if a in seed_values and b in seed_values:
             out[f"{a}/{b}"] = {m: PairedRatio.of(paired_interval(seed_values[a], seed_values[b], m)) for m in metrics}

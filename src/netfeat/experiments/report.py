@@ -12,7 +12,7 @@ from ..plotting import figures as F
 from .config import RunConfig
 from ..simulation.results import TrialResult
 from .results import CaseStudy, RunSummary, group_results
-from .verdicts import ConnectivityClaim, CorollaryClaim, HistogramClaim, PairedRatio, PairedRatios, increasing
+from .verdicts import ConnectivityClaim, CorollaryClaim, HistogramClaim, PairedRatio, increasing
 
 __all__ = ["write_artifacts", "FIGURES"]
 
@@ -103,7 +103,7 @@ def _iv(c: PairedRatio) -> str:
     return "no interval (one seed)" if iv is None else f"[{iv[0]:.3f}, {iv[1]:.3f}]"
 
 
-def _paired_claims(pr: PairedRatios) -> list[str]:
+def _paired_claims(pr: dict[str, dict[str, PairedRatio]]) -> list[str]:
     """The method comparisons, with verdicts from the paired intervals only (``claims.paired_ratios``)."""
     names = {"mean_theta": "mean theta", "mean_psi": "mean psi"}
     lines = ["| ratio (per seed, then averaged) | metric | ratio | 95% interval | seeds | verdict |",

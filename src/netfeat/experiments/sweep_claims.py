@@ -25,7 +25,7 @@ from typing import Any
 
 from .._aggregate import group_rows
 from .claims import PAIRED_METRICS, PAIRS, paired_ratios
-from .verdicts import PairedRatios, paired_to_dict
+from .verdicts import PairedRatio, paired_to_dict
 
 __all__ = ["SweepClaims", "Cell", "sweep_claims", "claims_json", "claims_markdown", "RULE"]
 
@@ -40,7 +40,7 @@ class Cell:
     """One cell of a sweep: its parameters (every group key but ``method``) and its paired ratios."""
 
     params: dict[str, Any]
-    paired_ratios: PairedRatios
+    paired_ratios: dict[str, dict[str, PairedRatio]]
 
     def to_dict(self) -> dict[str, Any]:
         return {"params": dict(self.params), "paired_ratios": paired_to_dict(self.paired_ratios)}
@@ -48,7 +48,7 @@ class Cell:
 
 @dataclass(frozen=True)
 class SweepClaims:
-    """``claims.json`` of a sweep (see the module docstring); :meth:`to_dict` is its JSON object."""
+    """``claims.json`` of a sweep (see the module docstring); ``to_dict()`` is its JSON object."""
 
     cells: list[Cell]
     rule: str = RULE

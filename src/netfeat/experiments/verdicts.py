@@ -25,7 +25,8 @@ from typing import Any
 from ..stats import Interval, ratio_verdict
 
 __all__ = ["Claims", "PairedRatio", "MethodsClaim", "ConnectivityClaim", "HistogramClaim", "PaperStd",
-           "CorollaryClaim", "WorldClaims", "MethodMeans", "VsUniform", "CovarianceVsBeta", "Anees", "increasing"]
+           "CorollaryClaim", "WorldClaims", "MethodMeans", "VsUniform", "CovarianceVsBeta", "Anees", "increasing",
+           "paired_to_dict", "paired_from_dict"]
 
 
 def increasing(values: list[float]) -> bool:
@@ -62,15 +63,13 @@ class PairedRatio:
         return cls(d["ratio"], None if iv is None else (iv[0], iv[1]), d["seeds"], d["verdict"])
 
 
-#: ``{"a/b": {metric: PairedRatio}}``.
-PairedRatios = dict[str, dict[str, PairedRatio]]
-
-
-def paired_to_dict(pr: PairedRatios) -> dict[str, Any]:
+def paired_to_dict(pr: dict[str, dict[str, PairedRatio]]) -> dict[str, Any]:
+    """``{"a/b": {metric: PairedRatio}}`` as JSON: ``{"a/b": {metric: {"ratio", "interval_95", "seeds", "verdict"}}}``."""
     return {pair: {m: c.to_dict() for m, c in row.items()} for pair, row in pr.items()}
 
 
-def paired_from_dict(d: dict[str, Any]) -> PairedRatios:
+def paired_from_dict(d: dict[str, Any]) -> dict[str, dict[str, PairedRatio]]:
+    """The inverse of :func:`paired_to_dict`."""
     return {pair: {m: PairedRatio.from_dict(c) for m, c in row.items()} for pair, row in d.items()}
 
 
@@ -226,7 +225,7 @@ class Claims:
     estimation_error: MethodsClaim | None = None
     covariance_ratio: MethodsClaim | None = None
     histogram_spread: HistogramClaim | None = None
-    paired_ratios: PairedRatios | None = None
+    paired_ratios: dict[str, dict[str, PairedRatio]] | None = None
     uniform_corollary: CorollaryClaim | None = None
 
     @property
