@@ -151,10 +151,11 @@ class StreamPlanner:
         """Observation rows of frame ``t`` (sorted by landmark)."""
         return slice(self.frame_ptr[t], self.frame_ptr[t + 1])
 
-    def plan(self, t: int, R_est: np.ndarray, t_est: np.ndarray):
+    def plan(self, t: int, R_est: np.ndarray | _PoseColumn, t_est: np.ndarray | _PoseColumn):
         """``(factors, candidate ids, prior (6K, 6K), predicted poses, motion D)`` of frame ``t``.
 
-        ``R_est, t_est`` hold the estimated poses of frames ``0..t-1`` (later rows are ignored).
+        ``R_est, t_est`` hold the estimated poses of frames ``0..t-1`` (later rows are ignored): arrays,
+        or the live view of an estimator :func:`run_stream` passes.
         The factors' ``kept`` are positions in the candidate ids: the candidates with a non-zero
         ``H^f`` (:func:`~netfeat.models.stereo.stereo_factors`).
         """
@@ -245,6 +246,44 @@ def choose(method: str, factors, prior: np.ndarray, k: int, keys: np.ndarray) ->
     return _race(np.ones(m), keys, k)
 
 
+class _LivePoses:
+    """The estimator's current pose of each frame, read from it when first indexed after each update.
+
+    ``R[idx]`` and ``t[idx]`` (any numpy index) hold exactly what reading every frame ``0..t`` after
+    every update gives, but only the frames a step reads are read: about as many per frame as its
+    candidates' tracks span, instead of every earlier frame (K^2 / 2 reads over a stream of K frames).
+    Frames the estimator does not hold yet read as zeros.
+    """
+
+    def __init__(self, est, frames: int):
+        self._est = est
+        self._R, self._t = np.zeros((frames, 3, 3)), np.zeros((frames, 3))
+        self._seen = np.full(frames, -1, dtype=np.int64)  # the update after which each frame was read
+        self._update = 0
+        self.R, self.t = _PoseColumn(self, self._R), _PoseColumn(self, self._t)
+
+    def updated(self) -> None:
+        """The estimator changed: every frame is read again when next indexed."""
+        self._update += 1
+
+    def read(self, idx) -> None:
+        for k in np.unique(np.arange(len(self._seen))[idx]).tolist():
+            if self._seen[k] != self._update and k < self._est.frames:
+                self._R[k], self._t[k] = self._est.pose(k)
+                self._seen[k] = self._update
+
+
+class _PoseColumn:
+    """``R`` or ``t`` of :class:`_LivePoses`, indexed like the array it holds."""
+
+    def __init__(self, poses: _LivePoses, values: np.ndarray):
+        self._poses, self._values = poses, values
+
+    def __getitem__(self, idx) -> np.ndarray:
+        self._poses.read(idx)
+        return self._values[idx]
+
+
 def run_stream(stream, method: str, budget: int | None, seed: int = 0, horizon: int = 10, sigma: float = 1.0,
                planner: StreamPlanner | None = None) -> StreamRun:
     """Run selection and the estimator over the whole stream (steps 1-5 of the module docstring)."""
@@ -253,7 +292,8 @@ def run_stream(stream, method: str, budget: int | None, seed: int = 0, horizon: 
     est = StereoISAM2(stream.calibration, sigma)
     given = np.zeros(len(o), dtype=bool)  # observation rows handed to the estimator
     keys = selection_keys(seed, int(o.landmark.max()) + 1)
-    R_est, t_est = np.zeros((K, 3, 3)), np.zeros((K, 3))
+    poses = _LivePoses(est, K)  # the current estimate of every frame, read as the plan needs it
+    R_est, t_est = poses.R, poses.t
     sel_s, est_s, sel_cpu, est_cpu = np.zeros(K), np.zeros(K), np.zeros(K), np.zeros(K)
     cands, kept = np.zeros(K, np.int64), np.zeros(K, np.int64)
     for t in range(K):
@@ -272,8 +312,7 @@ def run_stream(stream, method: str, budget: int | None, seed: int = 0, horizon: 
         r = planner.unsent(chosen, t, given)
         given[r] = True
         est.add_frame(Rp[0], tp[0], None if t == 0 else D, o.landmark[r], o.uv[r], o.point[r], o.frame[r])
-        for k in range(t + 1):
-            R_est[k], t_est[k] = est.pose(k)
+        poses.updated()
         sel_s[t], est_s[t], kept[t] = b - a, time.perf_counter() - b, len(chosen)
         sel_cpu[t], est_cpu[t] = cb - ca, time.process_time() - cb
     R, tr = est.trajectory()
