@@ -221,6 +221,8 @@ def test_claims_and_markdown_from_trials():
     a = lin.anees
     assert a.runs == 6 and a.dof == 9
     assert np.isclose(a.final, np.mean([r.nees[-1] for r in res if r.scenario.world == "linear"]))
+    final = np.array([r.nees[-1] for r in res if r.scenario.world == "linear"])
+    assert a.runs_above_97_5 == int(np.sum(final > stats.chi2.ppf(0.975, 9)))
     from netfeat.experiments.verdicts import WorldClaims
 
     for c in claims.values():  # read back from JSON, key for key

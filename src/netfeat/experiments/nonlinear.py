@@ -21,7 +21,6 @@ import time
 from typing import Any, Iterable
 
 import numpy as np
-from scipy import stats
 
 from ..scenarios.paper import PaperScenario
 from ..stats import LEVEL as STATS_LEVEL
@@ -132,7 +131,7 @@ def _anees(final: np.ndarray, dof: int, nees: list[np.ndarray]) -> Anees:
                  consistent=bool(lo <= final.mean() <= hi), final_over_dof=float(final.mean() / dof),
                  mean_over_dof=float(np.mean([x[1:].mean() for x in nees]) / dof),
                  final_median=float(np.median(final)), final_median_over_dof=float(np.median(final) / dof),
-                 runs_above_97_5=int(np.sum(final > stats.chi2.ppf(0.5 + LEVEL / 2, dof))))
+                 runs_above_97_5=int(np.sum(final > nees_interval(dof, 1, LEVEL)[1])))  # one run's band
 
 
 def _ci(p: VsUniform) -> str:
