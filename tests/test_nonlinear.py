@@ -4,6 +4,8 @@ scenario fields and the claims/report helpers."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from scipy import stats
@@ -20,7 +22,8 @@ from netfeat.estimation.measurements import (
     triangulate,
 )
 from netfeat.simulation import simulate
-from netfeat.experiments.nonlinear import anees_interval, claims_markdown, nonlinear_claims
+from netfeat.experiments.nonlinear import claims_markdown, nonlinear_claims
+from netfeat.stats import nees_interval
 from netfeat.simulation.world import nonlinear_bearings
 from netfeat.models.geometry import rotation_zyx
 from netfeat.scenarios.paper import PaperScenario
@@ -161,7 +164,7 @@ def test_extended_filter_is_consistent_in_the_small_noise_limit():
     """
     runs = [simulate(_small_noise(s)) for s in range(20)]
     final = np.array([r.nees[-1] for r in runs])
-    lo, hi = anees_interval(9, len(final))
+    lo, hi = nees_interval(9, len(final))
     assert lo <= final.mean() <= hi, (final.mean(), lo, hi)
     assert all(r.candidates.min() > 0 for r in runs)  # the runs did see landmarks
 
@@ -173,7 +176,7 @@ def test_extended_filter_is_optimistic_with_large_errors():
     runs = [simulate(_small_noise(s, eps=1.0, initial_std=0.5, process_std=0.3, sigma_angle=0.03, alpha=1.0,
                                   sigma_vision=0.1)) for s in range(10)]
     final = np.array([r.nees[-1] for r in runs])
-    assert final.mean() > anees_interval(9, len(final))[1]
+    assert final.mean() > nees_interval(9, len(final))[1]
 
 
 def test_filter_joint_mean_matches_dense_solve():
@@ -209,15 +212,23 @@ def test_claims_and_markdown_from_trials():
     th = {(r.scenario.method, r.scenario.seed): r.theta[1:].mean() for r in res
           if r.scenario.world == "linear" and r.scenario.beta == 1.0}
     d = np.array([th[("leverage", s)] - th[("uniform", s)] for s in (0, 1)])
-    p = lin["vs_uniform"]["leverage"]["theta"]
-    assert np.isclose(p["mean"], d.mean())
+    p = lin.vs_uniform["leverage"]["theta"]
+    assert np.isclose(p.mean, d.mean())
     half = stats.t.ppf(0.975, 1) * d.std(ddof=1) / np.sqrt(2)
-    np.testing.assert_allclose(p["ci_95"], [d.mean() - half, d.mean() + half])
-    assert p["beats_uniform"] == bool(d.mean() < 0)
-    assert lin["covariance_vs_beta"]["betas"] == [0.0, 1.0]
-    a = lin["anees"]
-    assert a["runs"] == 6 and a["dof"] == 9
-    assert np.isclose(a["final"], np.mean([r.nees[-1] for r in res if r.scenario.world == "linear"]))
+    np.testing.assert_allclose(p.ci_95, [d.mean() - half, d.mean() + half])
+    assert p.beats_uniform == bool(d.mean() < 0)
+    assert lin.covariance_vs_beta.betas == [0.0, 1.0]
+    a = lin.anees
+    assert a.runs == 6 and a.dof == 9
+    assert np.isclose(a.final, np.mean([r.nees[-1] for r in res if r.scenario.world == "linear"]))
+    final = np.array([r.nees[-1] for r in res if r.scenario.world == "linear"])
+    assert a.runs_above_97_5 == int(np.sum(final > stats.chi2.ppf(0.975, 9)))
+    from netfeat.experiments.verdicts import WorldClaims
+
+    for c in claims.values():  # read back from JSON, key for key
+        d = json.loads(json.dumps(c.to_dict()))
+        assert WorldClaims.from_dict(d) == c and WorldClaims.from_dict(d).to_dict() == d
+        assert d["vs_uniform"]["leverage"]["theta"]["beats_uniform"] == c.vs_uniform["leverage"]["theta"].beats_uniform
     lines = claims_markdown(claims)
     text = "\n".join(lines)
     assert "linear/filter" in text and "nonlinear/filter" in text and "ANEES" in text
@@ -232,3 +243,16 @@ def test_example_config_runs_the_nonlinear_world():
     cfg = load_config(path, quick=True)
     assert cfg.scenario.world == "nonlinear" and cfg.scenario.estimator in ("filter", "isam2")
     assert {t.world for t in cfg.trials()} == {"nonlinear"}
+
+
+@pytest.mark.slow
+def test_run_combinations_runs_every_trial_in_order():
+    from netfeat.experiments.nonlinear import run_combinations
+
+    base = PaperScenario(robots=3, horizon=3, steps=3, landmarks=60, budget=3)
+    got = run_combinations(base, 2, methods=("uniform",), combos=(("linear", "filter"), ("nonlinear", "filter")),
+                           betas=(0.0,))
+    want = [base.replace(world=w, method=m, seed=s, beta=b) for w in ("linear", "nonlinear") for s in (0, 1)
+            for m, b in (("uniform", 1.0), ("leverage", 0.0))]
+    assert [r.scenario for r in got] == want
+    np.testing.assert_array_equal(got[2].theta, simulate(want[2]).theta)

@@ -21,7 +21,6 @@ PACKAGE = SRC / "netfeat"
 #: with today's length.  The list only shrinks: split a function and remove its entry (the test fails
 #: on an entry that is no longer long, so the list cannot go stale); the goal is an empty list.
 LONG_FUNCTIONS: dict[str, int] = {
-    "netfeat.experiments.report:_report": 100,
     "netfeat.models.vision:feature_information": 98,
 }
 MAX_FUNCTION_LINES = 80
@@ -39,23 +38,6 @@ PRIVATE_IMPORTS: frozenset[str] = frozenset({
 #: defining them, or imports without using them, as ``module: name``; they predate the rule.  Shrinking
 #: like :data:`LONG_FUNCTIONS`: import a name from the module that defines it.  The goal is an empty list.
 REEXPORTS: frozenset[str] = frozenset({
-    "netfeat.experiments.decentral: messages_summary",
-    "netfeat.experiments.results: messages_summary",
-    "netfeat.experiments.results: nees_interval",
-    "netfeat.experiments.run: CaseStudy",
-    "netfeat.experiments.sweep: BASES",
-    "netfeat.experiments.sweep: METRICS",
-    "netfeat.experiments.sweep: PI_BINS",
-    "netfeat.experiments.sweep: RESULTS_FILE",
-    "netfeat.experiments.sweep: ResultsTable",
-    "netfeat.experiments.sweep: SweepConfig",
-    "netfeat.experiments.sweep: TIMING_METRICS",
-    "netfeat.experiments.sweep: load_sweep",
-    "netfeat.experiments.sweep: sweep_from_dict",
-    "netfeat.experiments.sweep: trial_id",
-    "netfeat.experiments.sweep: trial_metrics",
-    "netfeat.experiments.sweep: trial_params",
-    "netfeat.experiments.sweep_report: mean_ci",
     "netfeat.measures: all_measures",
     "netfeat.measures: logdet",
     "netfeat.measures: spectral",

@@ -21,9 +21,10 @@ import tomli_w
 
 from netfeat.errors import ConfigError, InputError
 from netfeat.simulation import simulate
-from netfeat.experiments.sweep import (
-    METRICS, PI_BINS, RESULTS_FILE, ResultsTable, sweep, sweep_from_dict, trial_id, trial_metrics,
-)
+from netfeat.experiments.results import METRICS, trial_metrics
+from netfeat.experiments.sweep import sweep
+from netfeat.experiments.sweep_config import sweep_from_dict, trial_id
+from netfeat.experiments.sweep_table import RESULTS_FILE, ResultsTable
 from netfeat.plotting.bins import HIST_BINS
 from netfeat.scenarios.paper import PaperScenario
 
@@ -76,7 +77,6 @@ def test_grid_times_seeds_with_stable_ids():
     assert sweep_from_dict(config(seeds=2)).config_hash() != cfg.config_hash()
     assert trial_id(PaperScenario(**TINY, beta=1)) == trial_id(PaperScenario(**TINY, beta=1.0))
     assert sweep_from_dict({"seeds": 2, "scenario": {"seed": 5}}).seeds == (5, 6)
-    np.testing.assert_array_equal(PI_BINS, HIST_BINS)  # the stored pi counts use the paper's bins
 
 
 @pytest.mark.parametrize("data, match", [
@@ -293,6 +293,6 @@ def test_stored_pi_counts_keep_scores_beyond_the_last_bin():
     r = simulate(PaperScenario(**TINY, method="leverage"))
     pi = np.concatenate(r.pi)
     h = trial_metrics(r)["pi_hist"]
-    assert len(h) == len(PI_BINS) and sum(h) == pi.size
-    assert h[-1] == np.count_nonzero(pi > PI_BINS[-1]) > 0  # 11 to 21 candidates: many pi_f above 0.06
-    np.testing.assert_array_equal(h[:-1], np.histogram(pi[pi <= PI_BINS[-1]], bins=PI_BINS)[0])
+    assert len(h) == len(HIST_BINS) and sum(h) == pi.size
+    assert h[-1] == np.count_nonzero(pi > HIST_BINS[-1]) > 0  # 11 to 21 candidates: many pi_f above 0.06
+    np.testing.assert_array_equal(h[:-1], np.histogram(pi[pi <= HIST_BINS[-1]], bins=HIST_BINS)[0])

@@ -55,13 +55,14 @@ import numpy as np
 
 from .._aggregate import messages_summary
 from ..stats import nees_interval
-from ..simulation.results import TrialResult
+from ..simulation.results import Snapshot, TrialResult
 from .config import RunConfig
+from .verdicts import Claims, WorldClaims
 
 __all__ = [
-    "CaseStudy", "group_results", "reduce_trials", "trial_metrics", "nees_interval", "GroupSummary",
+    "CaseStudy", "group_results", "reduce_trials", "trial_metrics", "GroupSummary",
     "NeesSummary", "HistogramSummary", "PooledNees", "RunSummary", "summarize_groups", "pooled_nees",
-    "messages_summary", "mean_track_length", "per_seed", "PER_SEED_METRICS", "METRICS", "TIMING_METRICS",
+    "mean_track_length", "per_seed", "PER_SEED_METRICS", "METRICS", "TIMING_METRICS",
     "SCHEMA_VERSION",
 ]
 
@@ -325,7 +326,10 @@ def summarize_groups(results: Sequence[TrialResult], methods: Sequence[str], com
 class RunSummary:
     """The deterministic summary of a case-study run: ``summary.json`` (see the module docstring).
 
-    ``claims`` is a plain dict of JSON values so that new claims need no new field.
+    ``claims`` (:class:`~netfeat.experiments.verdicts.Claims`) holds one dataclass per claim, each
+    with its verdict; ``worlds`` (``run.worlds``) holds a
+    :class:`~netfeat.experiments.verdicts.WorldClaims` per ``"world/estimator"``
+    (:func:`~netfeat.experiments.nonlinear.nonlinear_claims`).
     """
 
     netfeat_version: str
@@ -334,12 +338,12 @@ class RunSummary:
     by_method: dict[str, GroupSummary]
     by_beta: dict[str, GroupSummary]
     nees_pooled: PooledNees
-    claims: dict[str, Any]
-    worlds: dict[str, Any] | None = None
+    claims: Claims
+    worlds: dict[str, WorldClaims] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON object of ``summary.json``."""
-        extra = {} if self.worlds is None else {"worlds": self.worlds}
+        extra = {} if self.worlds is None else {"worlds": {k: w.to_dict() for k, w in self.worlds.items()}}
         return {**extra,
             "schema_version": SCHEMA_VERSION,
             "nees_pooled": self.nees_pooled.to_dict(),
@@ -348,7 +352,7 @@ class RunSummary:
             "connectivity_method": self.connectivity_method,
             "by_method": {m: g.to_dict() for m, g in self.by_method.items()},
             "by_beta": {b: g.to_dict() for b, g in self.by_beta.items()},
-            "claims": self.claims,
+            "claims": self.claims.to_dict(),
         }
 
     def to_json(self) -> str:
@@ -371,7 +375,8 @@ class RunSummary:
                    by_method={m: GroupSummary.from_dict(g) for m, g in d["by_method"].items()},
                    by_beta={b: GroupSummary.from_dict(g) for b, g in d["by_beta"].items()},
                    nees_pooled=PooledNees(**{**p, "interval_95": tuple(p["interval_95"])}),
-                   claims=d["claims"], worlds=d.get("worlds"))
+                   claims=Claims.from_dict(d["claims"]),
+                   worlds=None if d.get("worlds") is None else {k: WorldClaims.from_dict(w) for k, w in d["worlds"].items()})
 
     @classmethod
     def from_json(cls, text: str) -> "RunSummary":
@@ -395,6 +400,13 @@ class CaseStudy:
         Milliseconds per step per method, and the elapsed seconds (``timing.json``).
     world_results : list of TrialResult
         The extra trials of ``run.worlds`` (empty without it).
+    scene : Snapshot or None
+        The planning step the report's scene view draws (the first seed's leverage trial at the
+        comparison beta, step ``steps // 2``); None when there is none to draw.
+    decentral : dict or None
+        With ``decentralized-leverage`` among the methods, the report's figures of merit:
+        ``{"errors": score_errors(...), "costs": message_costs(...)}``
+        (:func:`~netfeat.experiments.decentral.report_figures_of_merit`); else None.
     """
 
     config: RunConfig
@@ -402,3 +414,5 @@ class CaseStudy:
     summary: RunSummary
     timing: dict[str, Any]
     world_results: list[TrialResult] = field(default_factory=list)
+    scene: Snapshot | None = None
+    decentral: dict[str, Any] | None = None
