@@ -22,7 +22,6 @@ PACKAGE = SRC / "netfeat"
 LONG_FUNCTIONS: dict[str, int] = {
     "netfeat.bench.scaling:run_scaling": 100,
     "netfeat.experiments.report:_report": 100,
-    "netfeat.models.vision:feature_information": 98,
     "netfeat.scenarios.random:random_scene": 94,
 }
 MAX_FUNCTION_LINES = 80

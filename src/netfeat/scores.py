@@ -19,6 +19,7 @@ inverse is about 2 to 3 s on 2 cores, so no sparse or randomized estimate is nee
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import scipy.linalg
@@ -28,7 +29,7 @@ from ._linalg import flat_block_index, spd_inverse
 from ._memory import check_scores_memory
 from ._validation import RandomLike, check_float, check_int, check_random_state
 from .errors import InputError
-from .kernels import numba_kernels
+from .kernels import compiled, numba_kernels
 from .problem import Problem, check_problem
 
 __all__ = ["LeverageScores", "leverage_scores", "choose_solver", "SOLVERS", "DEFAULT_SKETCH_SIZE", "sample_count", "certificate"]
@@ -190,6 +191,8 @@ def _shared_term(tr: float, problem: Problem) -> np.ndarray:
 
 def _dense_scores(problem: Problem) -> np.ndarray:
     """Exact scores from one dense inverse (the reference; unchanged numbers)."""
+    if compiled("_scores") is not None:
+        return _dense_scores_fused(problem)
     m = problem.m
     fs = problem.features
     n = problem.n
@@ -202,25 +205,73 @@ def _dense_scores(problem: Problem) -> np.ndarray:
         chunks += [(g, slice(a, a + step)) for a in range(0, len(g.positions), step)]
     # H(Theta) = H_tilde + sum_f H^f (eq. max_info_mat), scattered into one dense copy of the prior.
     H = np.array(prior, dtype=np.float64, order="C", copy=True)
-    kern = numba_kernels()
-    if kern is not None:  # the compiled scatter and gather
-        for g in fs.groups:  # the lower triangle, all spd_inverse reads: bitwise np.add.at's sums there
-            kern.scatter_group(H, g.index, g.block, True)
-    else:
-        for g, rows in chunks:
-            np.add.at(H.reshape(-1), flat_block_index(g.index[rows], n).ravel(), g.block[rows].ravel())
+    for g, rows in chunks:
+        np.add.at(H.reshape(-1), flat_block_index(g.index[rows], n).ravel(), g.block[rows].ravel())
     sigma = spd_inverse(H, "full information matrix H(Theta)", overwrite=True)
     shared = _shared_term(float(np.vdot(sigma, prior)), problem)  # Tr(Sigma H_tilde), spread over Theta
     t = np.zeros(m)
     sigma_flat = sigma.reshape(-1)
     for g, rows in chunks:
         # Tr(Sigma_SS B_f) = sum_ab Sigma_SS[a, b] B_f[a, b]  (both symmetric)
-        if kern is not None:  # the same values as take's, without the flat positions
-            sig_SS = kern.gather_group(sigma, g.index[rows])
-        else:
-            sig_SS = sigma_flat.take(flat_block_index(g.index[rows], n))
+        sig_SS = sigma_flat.take(flat_block_index(g.index[rows], n))
         t[g.positions[rows]] = np.einsum("gab,gab->g", sig_SS, g.block[rows])
     return shared + t
+
+
+def _group_order(fs) -> np.ndarray:
+    """The features in the order of :attr:`FeatureSet.groups` (the numpy path's order of addition)."""
+    if "groups" in fs.__dict__:  # stacked already (maybe by FeatureSet.from_groups): their order
+        return np.concatenate([g.positions for g in fs.groups]) if fs.groups else np.zeros(0, dtype=np.int64)
+    return np.argsort(fs.sizes, kind="stable")  # groups by increasing size, positions increasing
+
+
+@lru_cache(maxsize=None)
+def _einsum_order_holds(bufsize: int) -> bool:
+    """Whether this numpy's ``einsum("gab,gab->g")`` sums as the compiled traces do (checked once).
+
+    The kernels follow numpy's SSE-baseline reduction loop; a numpy built for other SIMD (or a
+    changed loop) sums in another order, and the compiled path then keeps ``einsum``.
+    """
+    kern = compiled("_scores")
+    assert kern is not None
+    gen = np.random.default_rng(0)
+    for s in (*range(1, 13), 33, 91, 130):
+        for g in (1, 2):
+            X, Y = gen.standard_normal((2, g, s, s))
+            dot = kern.einsum_dot_single if g == 1 else (lambda x, y, _: kern.einsum_dot(x, y))
+            got = [dot(X[r].ravel(), Y[r].ravel(), bufsize) for r in range(g)]
+            if not np.array_equal(np.einsum("gab,gab->g", X, Y), got):
+                return False
+    return True
+
+
+def _dense_scores_fused(problem: Problem) -> np.ndarray:
+    """:func:`_dense_scores` with the compiled kernels over the whole feature set: bitwise its scores.
+
+    One scatter of every block into the lower triangle (all ``spd_inverse`` reads) in the numpy
+    path's order, and one pass of gathers and traces in ``einsum``'s order of summation
+    (:mod:`netfeat.kernels._scores`); where this numpy's ``einsum`` sums otherwise, the traces
+    stay ``einsum`` on the compiled gathers.
+    """
+    kern, per_size = compiled("_scores"), numba_kernels()
+    assert kern is not None and per_size is not None
+    fs, prior = problem.features, problem.dense_prior
+    order, w, scaled = _group_order(fs), fs.weights, fs.probability is not None
+    H = np.array(prior, dtype=np.float64, order="C", copy=True)  # H(Theta) (eq. max_info_mat)
+    kern.scatter_lower(H, order, fs.ptr, fs.index, fs.block_ptr, fs.block, w, scaled)
+    sigma = spd_inverse(H, "full information matrix H(Theta)", overwrite=True)
+    shared = _shared_term(float(np.vdot(sigma, prior)), problem)  # Tr(Sigma H_tilde), spread over Theta
+    bufsize = int(np.getbufsize())
+    if _einsum_order_holds(bufsize):  # Tr(Sigma_SS B_f) (eq. lever_score)
+        t = kern.traces(sigma, order, fs.ptr, fs.index, fs.block_ptr, fs.block, w, scaled, _CHUNK_ENTRIES, bufsize)
+    else:
+        t = np.zeros(problem.m)
+        for g in fs.groups:
+            step = max(1, _CHUNK_ENTRIES // (g.size * g.size))
+            for a in range(0, len(g.positions), step):
+                sig_SS = per_size.gather_group(sigma, g.index[a:a + step])
+                t[g.positions[a:a + step]] = np.einsum("gab,gab->g", sig_SS, g.block[a:a + step])
+    return shared + t.view(np.float64)
 
 
 def _sparse_scores(problem: Problem, order=None) -> np.ndarray:

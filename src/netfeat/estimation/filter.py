@@ -150,15 +150,26 @@ class TeamFilter:
         self.h = hrest - W.T @ np.linalg.solve(L, hx)
 
     def update_relative(self, weights: np.ndarray, measurements: dict[tuple[int, int], np.ndarray]) -> None:
-        """Fuse ``xi_ij = x_i - x_j + zeta`` with information ``w_ij I_3`` for each measured pair."""
-        for (i, j), xi in measurements.items():
-            w = float(weights[i, j])
-            a, b = 3 * i, 3 * j
-            for (r, sr) in ((a, 1.0), (b, -1.0)):
-                for (c, sc) in ((a, 1.0), (b, -1.0)):
-                    self.J[r:r + 3, c:c + 3] += sr * sc * w * np.eye(3)
-            self.h[a:a + 3] += w * xi
-            self.h[b:b + 3] -= w * xi
+        """Fuse ``xi_ij = x_i - x_j + zeta`` with information ``w_ij I_3`` for each measured pair.
+
+        Each pair adds ``w_ij [I, -I; -I, I]`` to the ``(i, j)`` blocks of ``J`` and ``w_ij [xi; -xi]``
+        to ``h``: one ``np.add.at`` each, entry by entry in the order of the pairs (the sums of a
+        loop over them, bitwise).
+        """
+        if not measurements:
+            return
+        ij = np.array(list(measurements), dtype=np.int64).reshape(-1, 2)
+        xi = np.array(list(measurements.values()), dtype=float).reshape(-1, 3)
+        w = np.asarray(weights, dtype=float)[ij[:, 0], ij[:, 1]]
+        e = np.arange(3)
+        first = 3 * ij  # (p, 2): first state index of robots i and j
+        # Blocks (i, i), (i, j), (j, i), (j, j) of each pair with signs +, -, -, +; 3 x 3 entries each.
+        r = first[:, [0, 0, 1, 1]][:, :, None, None] + e[:, None]
+        c = first[:, [0, 1, 0, 1]][:, :, None, None] + e[None, :]
+        vals = (np.array([1.0, -1.0, -1.0, 1.0])[None, :] * w[:, None])[:, :, None, None] * np.eye(3)
+        np.add.at(self.J, (np.broadcast_to(r, vals.shape).ravel(), np.broadcast_to(c, vals.shape).ravel()), vals.ravel())
+        wxi = w[:, None] * xi  # (p, 3)
+        np.add.at(self.h, (first[:, :, None] + e).ravel(), np.stack([wxi, -wxi], axis=1).ravel())
 
     def update_bearing(self, robot: int, landmark: int, jacobian: np.ndarray, z: np.ndarray, sigma: float) -> None:
         """Fuse ``z = J (x_robot - y_landmark) + eta``, ``eta ~ N(0, sigma^2 I_3)``."""

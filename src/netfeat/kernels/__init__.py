@@ -17,6 +17,7 @@ says how long that took, so benchmarks report it apart from the steady state.
 
 from __future__ import annotations
 
+import importlib
 import os
 import time
 from contextlib import contextmanager
@@ -26,7 +27,7 @@ from typing import Iterator
 
 from ..errors import InputError
 
-__all__ = ["backend", "numba_kernels", "warm_up", "using", "ENV", "BACKENDS"]
+__all__ = ["backend", "numba_kernels", "compiled", "warm_up", "using", "ENV", "BACKENDS", "MODULES"]
 
 #: The backends: the compiled kernels and the numpy path.
 BACKENDS = ("numba", "numpy")
@@ -48,6 +49,22 @@ def _load() -> ModuleType | None:
     except ImportError:  # numba missing or broken: the numpy path
         return None
     return _compiled
+
+
+#: The kernel modules beside ``_compiled`` (:func:`compiled`); :func:`warm_up` compiles them too.
+MODULES = ("_vision", "_scores")
+
+
+@lru_cache(maxsize=None)
+def _module(name: str) -> ModuleType:
+    if name not in MODULES:
+        raise InputError(f"Unknown kernel module {name!r}; choose one of: {', '.join(MODULES)}.")
+    return importlib.import_module(f"{__name__}.{name}")
+
+
+def compiled(name: str) -> ModuleType | None:
+    """The compiled kernel module ``name`` (one of :data:`MODULES`), or None on the numpy path."""
+    return None if numba_kernels() is None else _module(name)
 
 
 def backend() -> str:
@@ -95,5 +112,7 @@ def warm_up() -> dict[str, float | str | bool]:
     if mod is None:
         return {"backend": "numpy", "seconds": 0.0, "cached": False}
     t0 = time.perf_counter()
-    mod.warm_up()
-    return {"backend": "numba", "seconds": time.perf_counter() - t0, "cached": bool(mod.CACHED)}
+    mods = [mod] + [_module(name) for name in MODULES]
+    for m in mods:
+        m.warm_up()
+    return {"backend": "numba", "seconds": time.perf_counter() - t0, "cached": all(bool(m.CACHED) for m in mods)}

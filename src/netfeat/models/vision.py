@@ -33,7 +33,7 @@ from .._validation import check_array, check_float
 from .._linalg import blas_threads
 from ..errors import InputError
 from ..features import FeatureSet
-from ..kernels import numba_kernels
+from ..kernels import compiled
 from .geometry import skew
 
 __all__ = [
@@ -201,20 +201,9 @@ def feature_information(
         The triangulable landmarks' ``H^f`` and the reasons for the others.
     """
     K, N = positions.shape[:2]
-    n = 3 * N * K
     sig = _sigma_per_robot(sigma_vision, N)
     L = len(landmarks)
-    if isinstance(visible, tuple):
-        lm, kk, ii = (np.asarray(v, dtype=np.int64) for v in visible)
-        key = (lm * K + kk) * N + ii
-        if len(key) and (np.any(np.diff(key) <= 0) or lm.min() < 0 or lm.max() >= L or kk.min() < 0
-                         or kk.max() >= K or ii.min() < 0 or ii.max() >= N):
-            raise InputError("Observations must be unique (landmark, step, robot) triples in range, sorted in that order.")
-    else:
-        vis = np.asarray(visible, dtype=bool)
-        if vis.shape != (L, K, N):
-            raise InputError(f"'visible' must have shape (L, K, N) = ({L}, {K}, {N}); got {vis.shape} instead.")
-        lm, kk, ii = np.nonzero(vis)  # observations ordered by (landmark, step, robot): supports come out sorted
+    lm, kk, ii = _observation_triples(visible, L, K, N)
     c = camera_centres(positions, camera_rotation, camera_offset)
     d = landmarks[lm] - c[kk, ii]
     b = d / np.linalg.norm(d, axis=1, keepdims=True)
@@ -231,24 +220,51 @@ def feature_information(
     ok = (count >= 2) & (ev[:, 0] > triangulation_rtol * ev[:, 2])
     rejected = _rejection_reasons(count, ev, ok, triangulation_rtol)
     kept = np.flatnonzero(ok)
-    blk_state = 3 * (N * kk + ii)
-    pos_of = np.full(L, -1)
-    pos_of[kept] = np.arange(len(kept))
-    groups = []
-    kern = numba_kernels()
+    state = 3 * (N * kk + ii)  # first state index of each observation's (step, robot) pair
     with blas_threads(1):
         Sinv = np.linalg.inv(S[kept])
+    kern = compiled("_vision")
+    if kern is not None:  # every block and support in one compiled pass, straight into the flat layout
+        ptr, index, bptr, block = kern.window_blocks(G, start, count, kept, Sinv, state)
+        # Views with numpy's own dtypes: numba's equal but distinct dtype objects keep np.add.at
+        # (the numpy path's scatter) off its fast path, ten times slower.
+        fs = FeatureSet(3 * N * K, ptr.view(np.int64), index.view(np.int64), bptr.view(np.int64),
+                        block.view(np.float64), ids=kept.astype(np.int64), validate=False)
+    else:
+        fs = _grouped_features(3 * N * K, G, start, count, kept, Sinv, state)
+    return VisionTerms(fs, rejected)
+
+
+def _observation_triples(visible, L: int, K: int, N: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(landmark, step, robot)`` of every observation, sorted in that order (checked)."""
+    if isinstance(visible, tuple):
+        lm, kk, ii = (np.asarray(v, dtype=np.int64) for v in visible)
+        key = (lm * K + kk) * N + ii
+        if len(key) and (np.any(np.diff(key) <= 0) or lm.min() < 0 or lm.max() >= L or kk.min() < 0
+                         or kk.max() >= K or ii.min() < 0 or ii.max() >= N):
+            raise InputError("Observations must be unique (landmark, step, robot) triples in range, sorted in that order.")
+        return lm, kk, ii
+    vis = np.asarray(visible, dtype=bool)
+    if vis.shape != (L, K, N):
+        raise InputError(f"'visible' must have shape (L, K, N) = ({L}, {K}, {N}); got {vis.shape} instead.")
+    lm, kk, ii = np.nonzero(vis)  # observations ordered by (landmark, step, robot): supports come out sorted
+    return lm, kk, ii
+
+
+def _grouped_features(n: int, G: np.ndarray, start: np.ndarray, count: np.ndarray, kept: np.ndarray,
+                      Sinv: np.ndarray, state: np.ndarray) -> FeatureSet:
+    """The numpy path of :func:`feature_information`: the kept landmarks' blocks, stacked by size."""
+    pos_of = np.full(len(count), -1)
+    pos_of[kept] = np.arange(len(kept))
+    groups = []
+    with blas_threads(1):
         for no in np.unique(count[kept]):
             sel = kept[count[kept] == no]  # landmarks with `no` observations
             g, s = len(sel), 3 * no
             obs = start[sel][:, None] + np.arange(no)[None, :]  # (g, no)
-            idx = (blk_state[obs][:, :, None] + np.arange(3)[None, None, :]).reshape(g, s)
-            if kern is not None:  # the same blocks in one compiled pass (equal to 1e-12)
-                groups.append((pos_of[sel], idx, kern.vision_blocks(G, start[sel], int(no), Sinv[pos_of[sel]])))
-                continue
+            idx = (state[obs][:, :, None] + np.arange(3)[None, None, :]).reshape(g, s)
             groups.append((pos_of[sel], idx, _group_blocks(G[obs].reshape(g, s, 3), Sinv[pos_of[sel]], int(no))))
-    fs = FeatureSet.from_groups(n, len(kept), groups, ids=kept.astype(np.int64))
-    return VisionTerms(fs, rejected)
+    return FeatureSet.from_groups(n, len(kept), groups, ids=kept.astype(np.int64))
 
 
 def _rejection_reasons(count: np.ndarray, ev: np.ndarray, ok: np.ndarray, rtol: float) -> dict[int, str]:
