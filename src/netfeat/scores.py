@@ -29,7 +29,7 @@ from ._linalg import flat_block_index, spd_inverse
 from ._memory import check_scores_memory
 from ._validation import RandomLike, check_float, check_int, check_random_state
 from .errors import InputError
-from .kernels import compiled, numba_kernels
+from .kernels import STACKED_MIN_PER_SIZE, compiled, numba_kernels
 from .problem import Problem, check_problem
 
 __all__ = ["LeverageScores", "leverage_scores", "choose_solver", "SOLVERS", "DEFAULT_SKETCH_SIZE", "sample_count", "certificate"]
@@ -37,7 +37,6 @@ __all__ = ["LeverageScores", "leverage_scores", "choose_solver", "SOLVERS", "DEF
 #: Support-block entries scattered or gathered at once in :func:`leverage_scores`: 4M entries
 #: keep each temporary (flat positions, gathered values) at 32 MB at any problem size.
 _CHUNK_ENTRIES = 1 << 22
-
 
 #: Solvers of :func:`leverage_scores`.
 SOLVERS = ("auto", "dense", "sparse", "sketch")
@@ -191,10 +190,10 @@ def _shared_term(tr: float, problem: Problem) -> np.ndarray:
 
 def _dense_scores(problem: Problem) -> np.ndarray:
     """Exact scores from one dense inverse (the reference; unchanged numbers)."""
-    if compiled("_scores") is not None:
+    fs = problem.features
+    if compiled("_scores") is not None and not _stacked(fs):
         return _dense_scores_fused(problem)
     m = problem.m
-    fs = problem.features
     n = problem.n
     prior = problem.dense_prior
     # Chunks of at most _CHUNK_ENTRIES block entries; their flat positions are computed in the
@@ -205,17 +204,31 @@ def _dense_scores(problem: Problem) -> np.ndarray:
         chunks += [(g, slice(a, a + step)) for a in range(0, len(g.positions), step)]
     # H(Theta) = H_tilde + sum_f H^f (eq. max_info_mat), scattered into one dense copy of the prior.
     H = np.array(prior, dtype=np.float64, order="C", copy=True)
-    for g, rows in chunks:
-        np.add.at(H.reshape(-1), flat_block_index(g.index[rows], n).ravel(), g.block[rows].ravel())
+    kern = numba_kernels()
+    if kern is not None:  # the compiled scatter and gather, one call per size
+        for g in fs.groups:  # the lower triangle, all spd_inverse reads: bitwise np.add.at's sums there
+            kern.scatter_group(H, g.index, g.block, True)
+    else:
+        for g, rows in chunks:
+            np.add.at(H.reshape(-1), flat_block_index(g.index[rows], n).ravel(), g.block[rows].ravel())
     sigma = spd_inverse(H, "full information matrix H(Theta)", overwrite=True)
     shared = _shared_term(float(np.vdot(sigma, prior)), problem)  # Tr(Sigma H_tilde), spread over Theta
     t = np.zeros(m)
     sigma_flat = sigma.reshape(-1)
     for g, rows in chunks:
         # Tr(Sigma_SS B_f) = sum_ab Sigma_SS[a, b] B_f[a, b]  (both symmetric)
-        sig_SS = sigma_flat.take(flat_block_index(g.index[rows], n))
+        if kern is not None:  # the same values as take's, without the flat positions
+            sig_SS = kern.gather_group(sigma, g.index[rows])
+        else:
+            sig_SS = sigma_flat.take(flat_block_index(g.index[rows], n))
         t[g.positions[rows]] = np.einsum("gab,gab->g", sig_SS, g.block[rows])
     return shared + t
+
+
+def _stacked(fs) -> bool:
+    """Whether the per-size kernels beat the flat pass: the blocks are stacked by size already
+    (:attr:`FeatureSet.groups` built) with at least ``kernels.STACKED_MIN_PER_SIZE`` features a size."""
+    return "groups" in fs.__dict__ and len(fs) >= STACKED_MIN_PER_SIZE * max(1, len(fs.groups))
 
 
 def _group_order(fs) -> np.ndarray:

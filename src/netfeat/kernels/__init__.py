@@ -27,7 +27,7 @@ from typing import Iterator
 
 from ..errors import InputError
 
-__all__ = ["backend", "numba_kernels", "compiled", "warm_up", "using", "ENV", "BACKENDS", "MODULES"]
+__all__ = ["backend", "numba_kernels", "compiled", "warm_up", "using", "ENV", "BACKENDS", "MODULES", "STACKED_MIN_PER_SIZE"]
 
 #: The backends: the compiled kernels and the numpy path.
 BACKENDS = ("numba", "numpy")
@@ -53,6 +53,15 @@ def _load() -> ModuleType | None:
 
 #: The kernel modules beside ``_compiled`` (:func:`compiled`); :func:`warm_up` compiles them too.
 MODULES = ("_vision", "_scores")
+
+#: Feature sets with at least this many features per support size (on average) keep their blocks
+#: stacked by size, for the per-size kernels of ``_compiled``: they read each stack as one stream.
+#: Below, the vision blocks and the dense scores take one pass over the flat layout
+#: (``_vision``, ``_scores``), which reads the blocks out of storage order but saves a call per
+#: size.  Measured at n = 630: the flat pass was about 1.3x slower on the 2,500-candidate bench
+#: problem (69 features a size) and several times faster on a case-study window (62 features,
+#: 44 sizes).
+STACKED_MIN_PER_SIZE = 8
 
 
 @lru_cache(maxsize=None)

@@ -108,45 +108,49 @@ def traces(sigma, order, ptr, index, bptr, block, weight, scaled, chunk_entries,
     ``order`` lists the features group by group (runs of one support size, as
     :attr:`~netfeat.features.FeatureSet.groups`); the numpy path calls ``einsum`` on chunks of
     ``max(1, chunk_entries // s^2)`` rows of a group, and a chunk of one row sums as
-    :func:`einsum_dot_single`, the others as :func:`einsum_dot`.  ``Sigma_SS`` is gathered
-    row-major from ``sigma``; features of size 0 get 0.
+    :func:`einsum_dot_single`, the others as :func:`einsum_dot`.  The traces are then formed in
+    storage order (the blocks read as one stream), ``Sigma_SS`` gathered row-major from
+    ``sigma``; features of size 0 get 0.
     """
     m = ptr.shape[0] - 1
-    out = np.zeros(m)
-    smax = 0
-    for f in range(m):
-        smax = max(smax, ptr[f + 1] - ptr[f])
-    x = np.empty(smax * smax)
-    y = np.empty(smax * smax)
+    single = np.zeros(m, dtype=np.bool_)
     i = 0
-    while i < order.shape[0]:
+    while i < order.shape[0]:  # the numpy path's chunks: which features are alone in theirs
         s = ptr[order[i] + 1] - ptr[order[i]]
         j = i
         while j < order.shape[0] and ptr[order[j] + 1] - ptr[order[j]] == s:
             j += 1
         step = max(1, chunk_entries // max(1, s * s))
         for r in range(j - i):
-            f = order[i + r]
-            if s == 0:
-                continue
-            S = index[ptr[f]:ptr[f + 1]]
-            B = block[bptr[f]:bptr[f + 1]]
-            for a in range(s):
-                row = sigma[S[a]]
-                xa = x[a * s:(a + 1) * s]
-                for b in range(s):
-                    xa[b] = row[S[b]]
-            if scaled:
-                w = weight[f]
-                for k in range(s * s):
-                    y[k] = B[k] * w
-                B = y[:s * s]
             first = (r // step) * step
-            if min(step, j - i - first) == 1:
-                out[f] = einsum_dot_single(x[:s * s], B, bufsize)
-            else:
-                out[f] = einsum_dot(x[:s * s], B)
+            single[order[i + r]] = min(step, j - i - first) == 1
         i = j
+    out = np.zeros(m)
+    smax = 0
+    for f in range(m):
+        smax = max(smax, ptr[f + 1] - ptr[f])
+    x = np.empty(smax * smax)
+    y = np.empty(smax * smax)
+    for f in range(m):
+        S = index[ptr[f]:ptr[f + 1]]
+        s = S.shape[0]
+        if s == 0:
+            continue
+        B = block[bptr[f]:bptr[f + 1]]
+        for a in range(s):
+            row = sigma[S[a]]
+            xa = x[a * s:(a + 1) * s]
+            for b in range(s):
+                xa[b] = row[S[b]]
+        if scaled:
+            w = weight[f]
+            for k in range(s * s):
+                y[k] = B[k] * w
+            B = y[:s * s]
+        if single[f]:
+            out[f] = einsum_dot_single(x[:s * s], B, bufsize)
+        else:
+            out[f] = einsum_dot(x[:s * s], B)
     return out
 
 

@@ -19,6 +19,8 @@ density p(x_t) prod_k p(x_{t+k} | x_{t+k-1}).
 
 from __future__ import annotations
 
+from typing import Literal, overload
+
 import numpy as np
 import scipy.linalg
 import scipy.sparse as sp
@@ -54,13 +56,20 @@ def _checked(transition, initial_covariance, process_noise, robots, horizon):
     return robots, horizon, np.kron(np.eye(robots), A), check_symmetric(S0, "initial_covariance"), check_symmetric(Q, "process_noise")
 
 
+@overload
+def motion_information(transition: np.ndarray, initial_covariance: np.ndarray, process_noise: np.ndarray, robots: int,
+                       horizon: int, dense: Literal[False] = False) -> sp.csr_matrix: ...
+@overload
+def motion_information(transition: np.ndarray, initial_covariance: np.ndarray, process_noise: np.ndarray, robots: int,
+                       horizon: int, dense: Literal[True] = ...) -> np.ndarray: ...
 def motion_information(
     transition: np.ndarray,
     initial_covariance: np.ndarray,
     process_noise: np.ndarray,
     robots: int,
     horizon: int,
-) -> sp.csr_matrix:
+    dense: bool = False,
+) -> sp.csr_matrix | np.ndarray:
     """Information matrix ``H_bar`` of ``x_{t:t+M}`` under the motion model, sparse block tridiagonal.
 
     Parameters
@@ -73,10 +82,12 @@ def motion_information(
         Process covariance ``Lambda`` (per robot) or the full team process covariance.
     robots, horizon : int
         ``N`` and ``M``; the result is ``n x n`` with ``n = 3N(M+1)``.
+    dense : bool
+        Return a dense array with the same entries (no sparse assembly), for small teams.
 
     Returns
     -------
-    (n, n) scipy.sparse.csr_matrix
+    (n, n) scipy.sparse.csr_matrix, or (n, n) float array with ``dense``
 
     Examples
     --------
@@ -90,7 +101,8 @@ def motion_information(
     N, M, A, S0, Q = _checked(transition, initial_covariance, process_noise, robots, horizon)
     d = 3 * N
     if d >= SPARSE_MOTION_MIN_DIM:
-        return _motion_information_sparse(A, S0, Q, N, M)
+        H = _motion_information_sparse(A, S0, Q, N, M)
+        return H.toarray() if dense else H
     Qi = scipy.linalg.inv(Q)
     Qi = 0.5 * (Qi + Qi.T)
     S0i = scipy.linalg.inv(S0)
@@ -100,6 +112,8 @@ def motion_information(
     diag[0] = S0i
     diag[:M] += AtQiA
     off = np.broadcast_to(-A.T @ Qi, (M, d, d))  # block (k, k+1); its transpose is (k+1, k)
+    if dense:
+        return _block_tridiagonal(diag, off)
     # One COO assembly of the block tridiagonal pattern (much faster than sparse.bmat).
     r = np.arange(d)[:, None]
     c = np.arange(d)[None, :]
@@ -113,6 +127,23 @@ def motion_information(
     keep = vals != 0
     n = d * (M + 1)
     return sp.csr_matrix((vals[keep], (rows[keep], cols[keep])), shape=(n, n))
+
+
+def _block_tridiagonal(diag: np.ndarray, off: np.ndarray) -> np.ndarray:
+    """Dense ``[D_0 O_0; O_0^T D_1 O_1; ...]`` from (K, d, d) ``diag`` and (K - 1, d, d) ``off``.
+
+    The entries of the sparse assembly's ``toarray()``, bitwise: it drops zeros, so a ``-0.0``
+    becomes ``+0.0`` (``x + 0.0`` does that and changes nothing else).
+    """
+    K, d = diag.shape[0], diag.shape[1]
+    H = np.zeros((K * d, K * d))
+    for k in range(K):
+        H[k * d:(k + 1) * d, k * d:(k + 1) * d] = diag[k]
+    for k in range(K - 1):
+        H[k * d:(k + 1) * d, (k + 1) * d:(k + 2) * d] = off[k]
+        H[(k + 1) * d:(k + 2) * d, k * d:(k + 1) * d] = off[k].T
+    H += 0.0
+    return H
 
 
 #: From this team dimension 3N on, :func:`motion_information` is assembled with sparse

@@ -11,7 +11,7 @@ the term is ``blkdiag(L_t (x) I_3, ..., L_{t+M} (x) I_3)``
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal, overload
 
 import numpy as np
 import scipy.sparse as sp
@@ -153,17 +153,23 @@ def weights_from_graph(graph: Any, robots: int, weight: str = "weight") -> np.nd
     return W
 
 
-def network_information(weights: np.ndarray) -> sp.csr_matrix:
+@overload
+def network_information(weights: np.ndarray, dense: Literal[False] = False) -> sp.csr_matrix: ...
+@overload
+def network_information(weights: np.ndarray, dense: Literal[True] = ...) -> np.ndarray: ...
+def network_information(weights: np.ndarray, dense: bool = False) -> sp.csr_matrix | np.ndarray:
     """Horizon network term ``blkdiag(L_k (x) I_3)`` from per-step weight matrices.
 
     Parameters
     ----------
     weights : (K, N, N) float array
         Symmetric, non-negative weight matrix of each of the K = M + 1 horizon steps.
+    dense : bool
+        Return a dense array with the same entries (no sparse assembly), for small teams.
 
     Returns
     -------
-    (3NK, 3NK) scipy.sparse.csr_matrix
+    (3NK, 3NK) scipy.sparse.csr_matrix, or (3NK, 3NK) float array with ``dense``
     """
     W = check_array(weights, "weights", ndim=3)
     K, N, _ = W.shape
@@ -179,6 +185,13 @@ def network_information(weights: np.ndarray) -> sp.csr_matrix:
     Wz[:, idx, idx] = 0.0
     L = -Wz
     L[:, idx, idx] = Wz.sum(axis=2)
+    if dense:  # the sparse assembly's entries; it drops zeros, so -0.0 becomes +0.0 (x + 0.0)
+        H = np.zeros((K, 3 * N, K, 3 * N))
+        step = np.arange(K)
+        H[step, :, step, :] = (L[:, :, None, :, None] * np.eye(3)[:, None, :]).reshape(K, 3 * N, 3 * N)  # L_k (x) I_3
+        H = H.reshape(3 * N * K, 3 * N * K)
+        H += 0.0
+        return H
     # blkdiag_k(L_k (x) I_3): entry (k, i, j) of L gives the three entries (3(kN+i)+a, 3(kN+j)+a).
     k, i, j = np.nonzero(L)
     a = np.arange(3)

@@ -33,7 +33,7 @@ from .._validation import check_array, check_float
 from .._linalg import blas_threads
 from ..errors import InputError
 from ..features import FeatureSet
-from ..kernels import compiled
+from ..kernels import STACKED_MIN_PER_SIZE, compiled, numba_kernels
 from .geometry import skew
 
 __all__ = [
@@ -224,13 +224,15 @@ def feature_information(
     with blas_threads(1):
         Sinv = np.linalg.inv(S[kept])
     kern = compiled("_vision")
-    if kern is not None:  # every block and support in one compiled pass, straight into the flat layout
+    if kern is not None and len(kept) < STACKED_MIN_PER_SIZE * np.count_nonzero(np.bincount(count[kept])):
+        # Few landmarks a size (a case-study window): every block and support in one compiled pass,
+        # straight into the flat layout; the scores then take one pass over it too.
         ptr, index, bptr, block = kern.window_blocks(G, start, count, kept, Sinv, state)
         # Views with numpy's own dtypes: numba's equal but distinct dtype objects keep np.add.at
         # (the numpy path's scatter) off its fast path, ten times slower.
         fs = FeatureSet(3 * N * K, ptr.view(np.int64), index.view(np.int64), bptr.view(np.int64),
                         block.view(np.float64), ids=kept.astype(np.int64), validate=False)
-    else:
+    else:  # stacked by size, with the per-size kernel where compiled
         fs = _grouped_features(3 * N * K, G, start, count, kept, Sinv, state)
     return VisionTerms(fs, rejected)
 
@@ -253,17 +255,23 @@ def _observation_triples(visible, L: int, K: int, N: int) -> tuple[np.ndarray, n
 
 def _grouped_features(n: int, G: np.ndarray, start: np.ndarray, count: np.ndarray, kept: np.ndarray,
                       Sinv: np.ndarray, state: np.ndarray) -> FeatureSet:
-    """The numpy path of :func:`feature_information`: the kept landmarks' blocks, stacked by size."""
+    """The kept landmarks' blocks stacked by size (:meth:`FeatureSet.from_groups`), each stack by
+    the compiled per-size kernel or by the numpy path."""
     pos_of = np.full(len(count), -1)
     pos_of[kept] = np.arange(len(kept))
     groups = []
+    kern = numba_kernels()
     with blas_threads(1):
         for no in np.unique(count[kept]):
             sel = kept[count[kept] == no]  # landmarks with `no` observations
             g, s = len(sel), 3 * no
             obs = start[sel][:, None] + np.arange(no)[None, :]  # (g, no)
             idx = (state[obs][:, :, None] + np.arange(3)[None, None, :]).reshape(g, s)
-            groups.append((pos_of[sel], idx, _group_blocks(G[obs].reshape(g, s, 3), Sinv[pos_of[sel]], int(no))))
+            if kern is not None:  # the same blocks in one compiled pass (equal to 1e-12)
+                blocks = kern.vision_blocks(G, start[sel], int(no), Sinv[pos_of[sel]]).view(np.float64)
+            else:
+                blocks = _group_blocks(G[obs].reshape(g, s, 3), Sinv[pos_of[sel]], int(no))
+            groups.append((pos_of[sel], idx, blocks))
     return FeatureSet.from_groups(n, len(kept), groups, ids=kept.astype(np.int64))
 
 

@@ -175,18 +175,19 @@ class Scene:
         n = 3 * N * (M + 1)
         if sparse is None:
             sparse = n >= SPARSE_PRIOR_MIN_N
-        H_bar = motion_information(self.transition, self.initial_covariance, self.process_noise, N, M)
+        motion = (self.transition, self.initial_covariance, self.process_noise, N, M)
+        H_bar: sp.csr_matrix | np.ndarray
         if sparse:
+            H_bar = sp.csr_matrix(motion_information(*motion))
             if self.network_weights is not None:
                 H_net = network_information(self.weights())
             else:
                 H_net = sparse_network_information(self.positions, self.alpha, self.beta, self.radius,
                                                    self.min_link_weight, self.comm_range)
-            H_bar = sp.csr_matrix(H_bar)
             prior = (H_bar + H_net).tocsr()
-        else:
-            H_bar = H_bar.toarray()
-            H_net = network_information(self.weights()).toarray()
+        else:  # the same entries as the sparse assembly's, without it
+            H_bar = motion_information(*motion, dense=True)
+            H_net = network_information(self.weights(), dense=True)
             prior = H_bar + H_net
         vis = self.visible if self.visible is not None else self._observations
         assert vis is not None  # __post_init__ sets visible or _observations
