@@ -226,3 +226,18 @@ def test_dense_prior_parts_are_the_sparse_ones_bitwise(N, M, identity):
         ref = sparse.toarray()
         assert isinstance(dense, np.ndarray) and np.array_equal(dense, ref)
         assert np.array_equal(np.signbit(dense), np.signbit(ref))  # no -0.0 where the sparse one has none
+
+
+@pytest.mark.parametrize("n", [1, 2, 31, 32, 33, 100, 630])
+def test_mirror_lower_copies_the_lower_triangle(n):
+    A = np.random.default_rng(n).standard_normal((n, n))
+    ref = np.tril(A) + np.tril(A, -1).T
+    B = A.copy()
+    kernels.compiled("_scores").mirror_lower(B)
+    assert np.array_equal(B, ref)
+    with kernels.using("numpy"):  # the numpy path of spd_inverse's mirror: the same matrix
+        from netfeat._linalg import spd_inverse
+
+        H = A @ A.T + n * np.eye(n)
+        ref_inv = spd_inverse(H)
+    assert np.array_equal(spd_inverse(H), ref_inv)

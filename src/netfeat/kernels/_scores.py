@@ -12,7 +12,8 @@ one call per support size (a window of the case study has about one feature per 
   separate multiply and add: :func:`einsum_dot`; a single block in buffers:
   :func:`einsum_dot_single`), so bitwise the numpy path's traces on a numpy that sums so.
   :mod:`netfeat.scores` checks that once per process against ``einsum`` itself and keeps
-  ``einsum`` where it does not.
+  ``einsum`` where it does not;
+* :func:`mirror_lower` completes the inverse's triangle (for :func:`netfeat._linalg.spd_inverse`).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["CACHED", "scatter_lower", "traces", "einsum_dot", "einsum_dot_single", "warm_up"]
+__all__ = ["CACHED", "scatter_lower", "traces", "einsum_dot", "einsum_dot_single", "mirror_lower", "warm_up"]
 
 CACHED = True
 
@@ -154,6 +155,21 @@ def traces(sigma, order, ptr, index, bptr, block, weight, scaled, chunk_entries,
     return out
 
 
+#: Side of the square tiles of :func:`mirror_lower` (32 x 32 doubles: a tile and its mirror in L1).
+MIRROR_TILE = 32
+
+
+@_jit
+def mirror_lower(A):
+    """Copy the lower triangle of the square ``A`` onto its upper triangle, in place, tile by tile."""
+    n = A.shape[0]
+    for i0 in range(0, n, MIRROR_TILE):
+        for j0 in range(0, i0 + 1, MIRROR_TILE):
+            for i in range(i0, min(i0 + MIRROR_TILE, n)):
+                for j in range(j0, min(j0 + MIRROR_TILE, i)):
+                    A[j, i] = A[i, j]
+
+
 def warm_up() -> None:
     """Run every kernel once on a tiny instance (compiles, or loads the cache)."""
     H = np.eye(3)
@@ -163,4 +179,5 @@ def warm_up() -> None:
     blk = np.eye(3).ravel()
     w = np.ones(1)
     scatter_lower(H, np.zeros(1, dtype=np.int64), ptr, index, bptr, blk, w, False)
+    mirror_lower(H)
     traces(H, np.zeros(1, dtype=np.int64), ptr, index, bptr, blk, w, True, 1 << 22, 8192)
