@@ -108,7 +108,7 @@ def test_fused_scores_keep_einsum_where_its_order_differs(monkeypatch):
     p = nf.random_problem(robots=4, horizon=5, landmarks=80, rng=1)
     with kernels.using("numpy"):
         ref = nf.leverage_scores(p, solver="dense").r
-    monkeypatch.setattr(scores, "_einsum_order_holds", lambda bufsize: False)
+    monkeypatch.setattr(kernels.compiled("_scores"), "einsum_order_holds", lambda bufsize: False)
     assert np.array_equal(scores._dense_scores_fused(p.with_features(_flat(p.features))), ref)
 
 
@@ -142,7 +142,7 @@ def test_scores_of_a_case_study_window_equal_the_numpy_path():
 # ---------------------------------------------------------------------------- einsum's order of summation
 def test_einsum_order_matches_this_numpy():
     comp = kernels.compiled("_scores")
-    if not scores._einsum_order_holds(int(np.getbufsize())):
+    if not comp.einsum_order_holds(int(np.getbufsize())):
         pytest.skip("this numpy's einsum sums in another order; the compiled path keeps einsum (tested above)")
     gen = np.random.default_rng(7)
     for s in (1, 2, 3, 5, 8, 17, 45, 90, 91, 130, 200):

@@ -19,7 +19,6 @@ inverse is about 2 to 3 s on 2 cores, so no sparse or randomized estimate is nee
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 import scipy.linalg
@@ -238,26 +237,6 @@ def _group_order(fs) -> np.ndarray:
     return np.argsort(fs.sizes, kind="stable")  # groups by increasing size, positions increasing
 
 
-@lru_cache(maxsize=None)
-def _einsum_order_holds(bufsize: int) -> bool:
-    """Whether this numpy's ``einsum("gab,gab->g")`` sums as the compiled traces do (checked once).
-
-    The kernels follow numpy's SSE-baseline reduction loop; a numpy built for other SIMD (or a
-    changed loop) sums in another order, and the compiled path then keeps ``einsum``.
-    """
-    kern = compiled("_scores")
-    assert kern is not None
-    gen = np.random.default_rng(0)
-    for s in (*range(1, 13), 33, 91, 130):
-        for g in (1, 2):
-            X, Y = gen.standard_normal((2, g, s, s))
-            dot = kern.einsum_dot_single if g == 1 else (lambda x, y, _: kern.einsum_dot(x, y))
-            got = [dot(X[r].ravel(), Y[r].ravel(), bufsize) for r in range(g)]
-            if not np.array_equal(np.einsum("gab,gab->g", X, Y), got):
-                return False
-    return True
-
-
 def _dense_scores_fused(problem: Problem) -> np.ndarray:
     """:func:`_dense_scores` with the compiled kernels over the whole feature set: bitwise its scores.
 
@@ -275,7 +254,7 @@ def _dense_scores_fused(problem: Problem) -> np.ndarray:
     sigma = spd_inverse(H, "full information matrix H(Theta)", overwrite=True)
     shared = _shared_term(float(np.vdot(sigma, prior)), problem)  # Tr(Sigma H_tilde), spread over Theta
     bufsize = int(np.getbufsize())
-    if _einsum_order_holds(bufsize):  # Tr(Sigma_SS B_f) (eq. lever_score)
+    if kern.einsum_order_holds(bufsize):  # Tr(Sigma_SS B_f) (eq. lever_score)
         t = kern.traces(sigma, order, fs.ptr, fs.index, fs.block_ptr, fs.block, w, scaled, _CHUNK_ENTRIES, bufsize)
     else:
         t = np.zeros(problem.m)

@@ -18,10 +18,13 @@ one call per support size (a window of the case study has about one feature per 
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numba
 import numpy as np
 
-__all__ = ["CACHED", "scatter_lower", "traces", "einsum_dot", "einsum_dot_single", "mirror_lower", "warm_up"]
+__all__ = ["CACHED", "scatter_lower", "traces", "einsum_dot", "einsum_dot_single", "einsum_order_holds", "mirror_lower",
+           "warm_up"]
 
 CACHED = True
 
@@ -155,6 +158,26 @@ def traces(sigma, order, ptr, index, bptr, block, weight, scaled, chunk_entries,
     return out
 
 
+@lru_cache(maxsize=None)
+def einsum_order_holds(bufsize: int) -> bool:
+    """Whether this numpy's ``einsum("gab,gab->g")`` sums as :func:`traces` does (checked once per buffer size).
+
+    The kernels follow numpy's SSE-baseline reduction loop; a numpy built for other SIMD (or a
+    changed loop) sums in another order, and :mod:`netfeat.scores` then keeps ``einsum``.
+    """
+    gen = np.random.default_rng(0)
+    for s in (*range(1, 13), 33, 91, 130):
+        for g in (1, 2):
+            X, Y = gen.standard_normal((2, g, s, s))
+            if g == 1:
+                got = [einsum_dot_single(X[0].ravel(), Y[0].ravel(), bufsize)]
+            else:
+                got = [einsum_dot(X[r].ravel(), Y[r].ravel()) for r in range(g)]
+            if not np.array_equal(np.einsum("gab,gab->g", X, Y), got):
+                return False
+    return True
+
+
 #: Side of the square tiles of :func:`mirror_lower` (32 x 32 doubles: a tile and its mirror in L1).
 MIRROR_TILE = 32
 
@@ -180,4 +203,5 @@ def warm_up() -> None:
     w = np.ones(1)
     scatter_lower(H, np.zeros(1, dtype=np.int64), ptr, index, bptr, blk, w, False)
     mirror_lower(H)
+    einsum_order_holds(int(np.getbufsize()))
     traces(H, np.zeros(1, dtype=np.int64), ptr, index, bptr, blk, w, True, 1 << 22, 8192)
