@@ -241,3 +241,20 @@ def test_mirror_lower_copies_the_lower_triangle(n):
         H = A @ A.T + n * np.eye(n)
         ref_inv = spd_inverse(H)
     assert np.array_equal(spd_inverse(H), ref_inv)
+
+
+def test_window_poses_are_the_reference_with_the_current_estimate_first():
+    from netfeat.scenarios.paper import PaperScenario, camera_rotations, reference_positions, window_poses
+
+    sc = PaperScenario(robots=3, horizon=4, steps=10)
+    cur = np.arange(9.0).reshape(3, 3)
+    pos, rot = window_poses(sc, 2, cur)
+    tau = 2 + np.arange(5)
+    ref = reference_positions(sc, tau)
+    assert np.array_equal(pos[0], cur) and np.array_equal(pos[1:], ref[1:])
+    assert np.array_equal(rot, camera_rotations(sc, tau))
+    pos[1] += 1.0  # the caller's copies: a second call is unchanged
+    rot[0] = 0.0
+    again, rot2 = window_poses(sc, 2, cur + 1.0)
+    assert np.array_equal(again[1:], ref[1:]) and np.array_equal(again[0], cur + 1.0)
+    assert np.array_equal(rot2, camera_rotations(sc, tau))

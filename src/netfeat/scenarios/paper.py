@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -345,12 +346,25 @@ def window_scene(
     )
 
 
+@lru_cache(maxsize=4)
+def _reference_window(sc: PaperScenario, t: int) -> tuple[np.ndarray, np.ndarray]:
+    """Reference positions and camera rotations of the window ``[t : t+M]``, read-only.
+
+    Cached: the loop asks for each window twice (its visibility and its scene).
+    """
+    tau = t + np.arange(sc.horizon + 1)
+    pos, rot = reference_positions(sc, tau), camera_rotations(sc, tau)
+    pos.setflags(write=False)
+    rot.setflags(write=False)
+    return pos, rot
+
+
 def window_poses(sc: PaperScenario, t: int, current: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Planned positions (M + 1, N, 3) and camera rotations (M + 1, N, 3, 3) of the window ``[t : t+M]``."""
-    tau = t + np.arange(sc.horizon + 1)
-    pos = reference_positions(sc, tau)
+    ref, rot = _reference_window(sc, int(t))
+    pos = ref.copy()
     pos[0] = current
-    return pos, camera_rotations(sc, tau)
+    return pos, rot.copy()
 
 
 def window_visibility(sc: PaperScenario, t: int, current: np.ndarray, landmarks: np.ndarray,
