@@ -136,13 +136,13 @@ def _block_tridiagonal(diag: np.ndarray, off: np.ndarray) -> np.ndarray:
     becomes ``+0.0`` (``x + 0.0`` does that and changes nothing else).
     """
     K, d = diag.shape[0], diag.shape[1]
+    diag, off = diag + 0.0, off + 0.0
     H = np.zeros((K * d, K * d))
     for k in range(K):
         H[k * d:(k + 1) * d, k * d:(k + 1) * d] = diag[k]
     for k in range(K - 1):
         H[k * d:(k + 1) * d, (k + 1) * d:(k + 2) * d] = off[k]
         H[(k + 1) * d:(k + 2) * d, k * d:(k + 1) * d] = off[k].T
-    H += 0.0
     return H
 
 

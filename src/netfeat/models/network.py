@@ -188,10 +188,9 @@ def network_information(weights: np.ndarray, dense: bool = False) -> sp.csr_matr
     if dense:  # the sparse assembly's entries; it drops zeros, so -0.0 becomes +0.0 (x + 0.0)
         H = np.zeros((K, 3 * N, K, 3 * N))
         step = np.arange(K)
-        H[step, :, step, :] = (L[:, :, None, :, None] * np.eye(3)[:, None, :]).reshape(K, 3 * N, 3 * N)  # L_k (x) I_3
-        H = H.reshape(3 * N * K, 3 * N * K)
-        H += 0.0
-        return H
+        kron = (L[:, :, None, :, None] * np.eye(3)[:, None, :]).reshape(K, 3 * N, 3 * N)  # L_k (x) I_3
+        H[step, :, step, :] = kron + 0.0
+        return H.reshape(3 * N * K, 3 * N * K)
     # blkdiag_k(L_k (x) I_3): entry (k, i, j) of L gives the three entries (3(kN+i)+a, 3(kN+j)+a).
     k, i, j = np.nonzero(L)
     a = np.arange(3)
