@@ -220,7 +220,10 @@ class FeatureSet:
                 continue
             pos = np.flatnonzero(sizes == s)
             idx = self.index[self.ptr[pos][:, None] + np.arange(s)[None, :]]
-            blk = self.block[self.block_ptr[pos][:, None] + np.arange(s * s)[None, :]].reshape(-1, s, s)
+            blk = np.empty((len(pos), s, s))  # block by block: slices, no (g, s^2) index array
+            flat = blk.reshape(len(pos), s * s)
+            for r, b in enumerate(self.block_ptr[pos].tolist()):
+                flat[r] = self.block[b:b + s * s]
             if self.probability is not None:
                 blk = blk * self.probability[pos][:, None, None]
             out.append(FeatureGroup(pos, idx, blk))
