@@ -171,6 +171,8 @@ def test_compiled_modules_and_warm_up():
     assert kernels.compiled("_vision") is not None and kernels.compiled("_scores") is not None
     with kernels.using("numpy"):
         assert kernels.compiled("_vision") is None
+        with pytest.raises(InputError, match="Unknown kernel module '_nope'"):
+            kernels.compiled("_nope")
     with pytest.raises(InputError, match="Unknown kernel module '_nope'"):
         kernels.compiled("_nope")
     out = kernels.warm_up()

@@ -27,7 +27,8 @@ from typing import Iterator
 
 from ..errors import InputError
 
-__all__ = ["backend", "numba_kernels", "compiled", "warm_up", "using", "ENV", "BACKENDS", "MODULES", "STACKED_MIN_PER_SIZE"]
+__all__ = ["backend", "numba_kernels", "compiled", "warm_up", "using", "ENV", "BACKENDS", "MODULES",
+           "STACKED_MIN_PER_SIZE"]
 
 #: The backends: the compiled kernels and the numpy path.
 BACKENDS = ("numba", "numpy")
@@ -58,21 +59,21 @@ MODULES = ("_vision", "_scores")
 #: stacked by size, for the per-size kernels of ``_compiled``: they read each stack as one stream.
 #: Below, the vision blocks and the dense scores take one pass over the flat layout
 #: (``_vision``, ``_scores``), which reads the blocks out of storage order but saves a call per
-#: size.  Measured at n = 630: the flat pass was about 1.3x slower on the 2,500-candidate bench
-#: problem (69 features a size) and several times faster on a case-study window (62 features,
-#: 44 sizes).
+#: size.  Measured at n = 630: the flat pass made the scores of the 2,500-candidate bench problem
+#: (69 features a size) 1.1x to 1.4x slower, and the vision term of a case-study window
+#: (62 features, 44 sizes) about 2.5x faster.
 STACKED_MIN_PER_SIZE = 8
 
 
 @lru_cache(maxsize=None)
 def _module(name: str) -> ModuleType:
-    if name not in MODULES:
-        raise InputError(f"Unknown kernel module {name!r}; choose one of: {', '.join(MODULES)}.")
     return importlib.import_module(f"{__name__}.{name}")
 
 
 def compiled(name: str) -> ModuleType | None:
     """The compiled kernel module ``name`` (one of :data:`MODULES`), or None on the numpy path."""
+    if name not in MODULES:
+        raise InputError(f"Unknown kernel module {name!r}; choose one of: {', '.join(MODULES)}.")
     return None if numba_kernels() is None else _module(name)
 
 

@@ -361,7 +361,7 @@ def _reference_window(sc: PaperScenario, t: int) -> tuple[np.ndarray, np.ndarray
 
 def window_poses(sc: PaperScenario, t: int, current: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Planned positions (M + 1, N, 3) and camera rotations (M + 1, N, 3, 3) of the window ``[t : t+M]``."""
-    ref, rot = _reference_window(sc, int(t))
+    ref, rot = _reference_window(sc, t)
     pos = ref.copy()
     pos[0] = current
     return pos, rot.copy()
