@@ -28,7 +28,7 @@ from ._linalg import flat_block_index, spd_inverse
 from ._memory import check_scores_memory
 from ._validation import RandomLike, check_float, check_int, check_random_state
 from .errors import InputError
-from .kernels import numba_kernels
+from .kernels import STACKED_MIN_PER_SIZE, compiled, numba_kernels
 from .problem import Problem, check_problem
 
 __all__ = ["LeverageScores", "leverage_scores", "choose_solver", "SOLVERS", "DEFAULT_SKETCH_SIZE", "sample_count", "certificate"]
@@ -36,7 +36,6 @@ __all__ = ["LeverageScores", "leverage_scores", "choose_solver", "SOLVERS", "DEF
 #: Support-block entries scattered or gathered at once in :func:`leverage_scores`: 4M entries
 #: keep each temporary (flat positions, gathered values) at 32 MB at any problem size.
 _CHUNK_ENTRIES = 1 << 22
-
 
 #: Solvers of :func:`leverage_scores`.
 SOLVERS = ("auto", "dense", "sparse", "sketch")
@@ -174,8 +173,10 @@ def _shared_term(tr: float, problem: Problem) -> np.ndarray:
 
 def _dense_scores(problem: Problem) -> np.ndarray:
     """Exact scores from one dense inverse (the reference; unchanged numbers)."""
-    m = problem.m
     fs = problem.features
+    if compiled("_scores") is not None and not _stacked(fs):
+        return _dense_scores_fused(problem)
+    m = problem.m
     n = problem.n
     prior = problem.dense_prior
     # Chunks of at most _CHUNK_ENTRIES block entries; their flat positions are computed in the
@@ -187,7 +188,7 @@ def _dense_scores(problem: Problem) -> np.ndarray:
     # H(Theta) = H_tilde + sum_f H^f (eq. max_info_mat), scattered into one dense copy of the prior.
     H = np.array(prior, dtype=np.float64, order="C", copy=True)
     kern = numba_kernels()
-    if kern is not None:  # the compiled scatter and gather
+    if kern is not None:  # the compiled scatter and gather, one call per size
         for g in fs.groups:  # the lower triangle, all spd_inverse reads: bitwise np.add.at's sums there
             kern.scatter_group(H, g.index, g.block, True)
     else:
@@ -205,6 +206,48 @@ def _dense_scores(problem: Problem) -> np.ndarray:
             sig_SS = sigma_flat.take(flat_block_index(g.index[rows], n))
         t[g.positions[rows]] = np.einsum("gab,gab->g", sig_SS, g.block[rows])
     return shared + t
+
+
+def _stacked(fs) -> bool:
+    """Whether the per-size kernels beat the flat pass: the blocks are stacked by size already
+    (:attr:`FeatureSet.groups` built) with at least ``kernels.STACKED_MIN_PER_SIZE`` features a size."""
+    return "groups" in fs.__dict__ and len(fs) >= STACKED_MIN_PER_SIZE * max(1, len(fs.groups))
+
+
+def _group_order(fs) -> np.ndarray:
+    """The features in the order of :attr:`FeatureSet.groups` (the numpy path's order of addition)."""
+    if "groups" in fs.__dict__:  # stacked already (maybe by FeatureSet.from_groups): their order
+        return np.concatenate([g.positions for g in fs.groups]) if fs.groups else np.zeros(0, dtype=np.int64)
+    return np.argsort(fs.sizes, kind="stable")  # groups by increasing size, positions increasing
+
+
+def _dense_scores_fused(problem: Problem) -> np.ndarray:
+    """:func:`_dense_scores` with the compiled kernels over the whole feature set: bitwise its scores.
+
+    One scatter of every block into the lower triangle (all ``spd_inverse`` reads) in the numpy
+    path's order, and one pass of gathers and traces in ``einsum``'s order of summation
+    (:mod:`netfeat.kernels._scores`); where this numpy's ``einsum`` sums otherwise, the traces
+    stay ``einsum`` on the compiled gathers.
+    """
+    kern, per_size = compiled("_scores"), numba_kernels()
+    assert kern is not None and per_size is not None
+    fs, prior = problem.features, problem.dense_prior
+    order, w, scaled = _group_order(fs), fs.weights, fs.probability is not None
+    H = np.array(prior, dtype=np.float64, order="C", copy=True)  # H(Theta) (eq. max_info_mat)
+    kern.scatter_lower(H, order, fs.ptr, fs.index, fs.block_ptr, fs.block, w, scaled)
+    sigma = spd_inverse(H, "full information matrix H(Theta)", overwrite=True)
+    shared = _shared_term(float(np.vdot(sigma, prior)), problem)  # Tr(Sigma H_tilde), spread over Theta
+    bufsize = int(np.getbufsize())
+    if kern.einsum_order_holds(bufsize):  # Tr(Sigma_SS B_f) (eq. lever_score)
+        t = kern.traces(sigma, order, fs.ptr, fs.index, fs.block_ptr, fs.block, w, scaled, _CHUNK_ENTRIES, bufsize)
+    else:
+        t = np.zeros(problem.m)
+        for g in fs.groups:
+            step = max(1, _CHUNK_ENTRIES // (g.size * g.size))
+            for a in range(0, len(g.positions), step):
+                sig_SS = per_size.gather_group(sigma, g.index[a:a + step])
+                t[g.positions[a:a + step]] = np.einsum("gab,gab->g", sig_SS, g.block[a:a + step])
+    return shared + t.view(np.float64)
 
 
 def _sparse_scores(problem: Problem, order=None) -> np.ndarray:
