@@ -20,8 +20,9 @@ import numpy as np
 import pytest
 
 import netfeat as nf
-from netfeat import _greedy_kernels, bench, measures
+from netfeat import bench, measures
 from netfeat._linalg import flat_block_index, gather_blocks, spd_inverse, take_blocks
+from netfeat.measures import _greedy_kernels
 from netfeat.models.vision import TRIANGULATION_RTOL, feature_information
 from netfeat.selection import Greedy, LazyGreedy, get_selector
 
@@ -128,13 +129,13 @@ def test_structured_and_generic_gains_agree(scene_problem, monkeypatch):
 
 
 def _structures(p):
-    return [measures._Structure(g.block) for g in p.features.groups]
+    return [_greedy_kernels.Structure(g.block) for g in p.features.groups]
 
 
 def test_structure_reconstructs_the_blocks(scene_problem):
     p = scene_problem[1]
     for g in p.features.groups:
-        st = measures._Structure(g.block)
+        st = _greedy_kernels.Structure(g.block)
         assert st.all
         q = g.size // 3
         T = np.zeros((len(g.positions), g.size, 2 * q))

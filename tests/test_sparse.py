@@ -163,10 +163,10 @@ def test_sparse_measures_and_certificate_equal_dense():
 
 
 def test_greedy_is_refused_up_front_above_its_size(monkeypatch):
-    from netfeat import measures
+    from netfeat.measures import _covariance  # the module whose initialize() reads the limit
 
     _, ps = _pair(4, 3, 10, seed=0)
-    monkeypatch.setattr(measures, "GREEDY_MAX_N", ps.n - 1)
+    monkeypatch.setattr(_covariance, "GREEDY_MAX_N", ps.n - 1)
     for method in ("greedy", "lazy-greedy", "stochastic-greedy"):
         with pytest.raises(InputError, match="refused above n"):
             get_selector(method).select(ps, 3, rng=0)

@@ -163,7 +163,7 @@ def _gain_generic(X, B):
 
 @_jit
 def gain_one(sigma, f, kind, ptr, index, tptr, T, mptr, M):
-    """Log det gain of feature ``f`` from the packed layout of :class:`netfeat._greedy_kernels.Packed`."""
+    """Log det gain of feature ``f`` from the packed layout of :class:`netfeat.measures._greedy_kernels.Packed`."""
     k = kind[f]
     if k == 0:
         return 0.0

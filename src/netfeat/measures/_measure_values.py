@@ -9,9 +9,9 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
-from ._linalg import spd_inverse, spd_logdet
-from ._validation import check_array
-from .errors import InputError
+from .._linalg import spd_inverse, spd_logdet
+from .._validation import check_array
+from ..errors import InputError
 
 __all__ = ["logdet", "trace_inverse", "spectral", "all_measures"]
 

@@ -12,14 +12,14 @@ import numpy as np
 STRUCTURE_RTOL = 1e-12
 
 
-def _add_identity(A: np.ndarray) -> np.ndarray:
+def add_identity(A: np.ndarray) -> np.ndarray:
     """``A + I`` in place for a stack of square matrices (g, r, r)."""
     d = np.arange(A.shape[-1])
     A[:, d, d] += 1.0
     return A
 
 
-def _project(X: np.ndarray, T: np.ndarray) -> np.ndarray:
+def project(X: np.ndarray, T: np.ndarray) -> np.ndarray:
     """``T^T X T`` for ``X`` (g, 3q, 3q) and ``T = blkdiag(T_1, ..., T_q)`` given as (g, q, 3, 2): (g, 2q, 2q)."""
     g, q = T.shape[:2]
     Y = np.matmul(np.swapaxes(T, 2, 3), X.reshape(g, q, 3, 3 * q))  # rows: T_o^T X[o, :]
@@ -28,7 +28,7 @@ def _project(X: np.ndarray, T: np.ndarray) -> np.ndarray:
     return Z.transpose(0, 2, 1, 3).reshape(g, 2 * q, 2 * q)
 
 
-def _upper_flat_index(index: np.ndarray, n: int) -> np.ndarray:
+def upper_flat_index(index: np.ndarray, n: int) -> np.ndarray:
     """Like :func:`~netfeat._linalg.flat_block_index`, but every position in the upper triangle
     (row <= column) of the C-ordered ``(n, n)`` matrix: ``A[S, S]`` of a symmetric ``A`` of which
     only the upper triangle is kept; (g, s, s) int array."""
@@ -37,7 +37,7 @@ def _upper_flat_index(index: np.ndarray, n: int) -> np.ndarray:
     return np.minimum(a, b) * n + np.maximum(a, b)
 
 
-class _Structure:
+class Structure:
     """Bearing structure of a group's blocks: ``B_f = T_f Bt_f T_f^T`` (see :data:`STRUCTURE_RTOL`).
 
     ``T_f = blkdiag(T_o)`` spans, in each 3 x 3 diagonal block ``o`` of the support, the plane
@@ -67,7 +67,7 @@ class _Structure:
         rows = np.flatnonzero(ok)
         self.slot[rows] = np.arange(len(rows))
         self.T = np.ascontiguousarray(V[rows][..., 1:])
-        Bt = _project(block[rows], self.T)
+        Bt = project(block[rows], self.T)
         self.Bt = 0.5 * (Bt + Bt.transpose(0, 2, 1))
         self.all = len(rows) == G
 
@@ -94,7 +94,7 @@ class Packed:
     features : FeatureSet
     groups : sequence of FeatureGroup
         ``features.groups``.
-    structures : sequence of _Structure
+    structures : sequence of Structure
         The bearing structure of each group (as the objective found it).
     """
 
