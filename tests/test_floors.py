@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import netfeat as nf
-from netfeat import bench, measures
+from netfeat import bench, kernels, measures
 from netfeat._linalg import blas_threads
 from netfeat.selection import Greedy, LazyGreedy
 from netfeat.selection.base import TIE_RTOL
@@ -133,9 +133,10 @@ def test_lazy_greedy_leaves_uninformative_candidates():
 
 
 def test_gain_of_equals_gains_bitwise(problem):
-    """Lazy greedy's one-candidate path gives exactly the batched gains, before and after commits."""
+    """The numpy path: lazy greedy's one-candidate path gives exactly the batched gains, before and after commits."""
     obj = measures.LogDetObjective()
-    obj.initialize(problem)
+    with kernels.using("numpy"):  # the backend is the one initialize() finds
+        obj.initialize(problem)
     for f in (None, 0, problem.m // 2):
         if f is not None:
             obj.commit(f)

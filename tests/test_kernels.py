@@ -16,6 +16,7 @@ from netfeat.selection import LazyGreedy
 
 pytest.importorskip("numba")
 comp = kernels.numba_kernels()
+greedy = kernels.greedy_kernels()
 pytestmark = pytest.mark.skipif(comp is None, reason="the numpy path is selected (NETFEAT_KERNELS=numpy)")
 
 
@@ -55,7 +56,7 @@ def test_kernel_gains_equal_numpy_gains(seed, generic):
     assert (packed.kind == 2).sum() > p.m // 2 if generic else (packed.kind == 1).all()
     with blas_threads(1):
         ref = np.array([obj.gain_of(f) for f in range(p.m)])
-    got = np.array([comp.gain_one(obj.sigma, f, *packed.arrays()) for f in range(p.m)])
+    got = np.array([greedy.gain_one(obj.sigma, f, *packed.arrays()) for f in range(p.m)])
     assert np.all(ref > 0)
     np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-13)
 
@@ -68,7 +69,7 @@ def test_kernel_gains_are_logdet_differences(small_problem):
     base = np.linalg.slogdet(H)[1]
     for f in range(p.m):
         dense = np.linalg.slogdet(H + p.features.dense(f))[1] - base
-        assert comp.gain_one(obj.sigma, f, *obj._packed.arrays()) == pytest.approx(dense, rel=1e-9, abs=1e-11)
+        assert greedy.gain_one(obj.sigma, f, *obj._packed.arrays()) == pytest.approx(dense, rel=1e-9, abs=1e-11)
 
 
 @pytest.mark.parametrize("generic", [False, True])
@@ -84,7 +85,7 @@ def test_lazy_greedy_kernel_and_numpy_give_the_same_selection(seed, generic):
         assert name == "numba"
         got = LazyGreedy().select(p, k)
     assert got.selected.tolist() == ref.selected.tolist()
-    assert np.array_equal(got.gains, ref.gains)  # reported gains: the numpy formula, bitwise
+    np.testing.assert_allclose(got.gains, ref.gains, rtol=1e-12)  # the kernels' sums: not bitwise
     assert got.params == ref.params  # the same refresh sequence: as many evaluations
 
 
@@ -111,8 +112,14 @@ def test_refresh_tops_is_the_python_loop(small_problem):
 
 
 @given(hnp.arrays(np.float64, st.integers(1, 30), elements=st.sampled_from([0.0, 1.0, -2.0, 3.5, np.nan, np.inf])))
-def test_argmax_is_numpys(x):
-    assert comp._argmax_first(x) == int(np.argmax(x))
+def test_tournament_winner_is_numpys_argmax(x):
+    """The refresh loop's tournament tree keeps ``np.argmax`` (first maximum, first NaN) as its top."""
+    assert all(greedy._better(x, a, b) == a + int(np.argmax(x[[a, b]])) * (b - a) for a in range(len(x)) for b in range(a + 1, len(x)))
+    stamp = np.zeros(len(x), dtype=np.int64)  # every bound fresh: no refresh, the top is argmax
+    p = nf.random_problem(robots=2, horizon=2, landmarks=len(x) + 5, rng=0)
+    obj = _objective_after_picks(p, [])
+    cand = np.arange(len(x), dtype=np.int64)
+    assert greedy.refresh_tops(obj.sigma, x.copy(), stamp, 0, cand, *obj._layout()) == (int(np.argmax(x)), 0)
 
 
 @pytest.mark.parametrize("n", [1, 2, 5, 17, 40])
@@ -121,8 +128,8 @@ def test_lu_logabsdet_matches_slogdet(n):
     A = rng.standard_normal((n, n))
     A[0, 0] = 0.0  # needs a pivot
     ref = np.linalg.slogdet(A)[1]
-    assert comp._lu_logabsdet(A.copy()) == pytest.approx(ref, rel=1e-12, abs=1e-12)
-    assert comp._lu_logabsdet(np.zeros((n, n))) == -np.inf
+    assert greedy._lu_logabsdet(A.copy()) == pytest.approx(ref, rel=1e-12, abs=1e-12)
+    assert greedy._lu_logabsdet(np.zeros((n, n))) == -np.inf
 
 
 def test_backend_switch(monkeypatch):
@@ -232,14 +239,15 @@ def test_kernels_compile_without_a_cache_where_none_is_writable(monkeypatch):
 
 def test_large_supports_take_lapack_and_agree():
     p = nf.random_problem(robots=6, horizon=8, landmarks=30, rng=0)
-    assert (2 * p.features.sizes // 3 > comp.LU_MAX_N).any()  # some structured gains above the LU loop's size
+    assert (2 * p.features.sizes // 3 > greedy.LU_MAX_N).any()  # some structured gains above the LU loop's size
     obj = _objective_after_picks(p, [0])
     obj.refresh_tops(np.zeros(p.m), np.zeros(p.m, dtype=np.int64), 0, np.arange(p.m))
     with blas_threads(1):
         ref = np.array([obj.gain_of(f) for f in range(p.m)])
-    got = np.array([comp.gain_one(obj.sigma, f, *obj._packed.arrays()) for f in range(p.m)])
+    got = np.array([greedy.gain_one(obj.sigma, f, *obj._packed.arrays()) for f in range(p.m)])
     np.testing.assert_allclose(got, ref, rtol=1e-12)
     with kernels.using("numpy"):
         a = LazyGreedy().select(p, 6)
     b = LazyGreedy().select(p, 6)
-    assert a.selected.tolist() == b.selected.tolist() and np.array_equal(a.gains, b.gains)
+    assert a.selected.tolist() == b.selected.tolist()
+    np.testing.assert_allclose(b.gains, a.gains, rtol=1e-12)

@@ -26,7 +26,7 @@ from typing import Iterator
 
 from ..errors import InputError
 
-__all__ = ["backend", "numba_kernels", "warm_up", "using", "ENV", "BACKENDS"]
+__all__ = ["backend", "numba_kernels", "greedy_kernels", "warm_up", "using", "ENV", "BACKENDS"]
 
 #: The backends: the compiled kernels and the numpy path.
 BACKENDS = ("numba", "numpy")
@@ -48,6 +48,19 @@ def _load() -> ModuleType | None:
     except ImportError:  # numba missing or broken: the numpy path
         return None
     return _compiled
+
+
+@lru_cache(maxsize=None)
+def _load_greedy() -> ModuleType | None:
+    if _load() is None:
+        return None
+    from . import _greedy
+    return _greedy
+
+
+def greedy_kernels() -> ModuleType | None:
+    """The compiled kernels of greedy log det selection (``_greedy``), or None on the numpy path."""
+    return None if numba_kernels() is None else _load_greedy()
 
 
 def backend() -> str:
@@ -96,4 +109,8 @@ def warm_up() -> dict[str, float | str | bool]:
         return {"backend": "numpy", "seconds": 0.0, "cached": False}
     t0 = time.perf_counter()
     mod.warm_up()
-    return {"backend": "numba", "seconds": time.perf_counter() - t0, "cached": bool(mod.CACHED)}
+    greedy = _load_greedy()
+    if greedy is not None:
+        greedy.warm_up()
+    return {"backend": "numba", "seconds": time.perf_counter() - t0,
+            "cached": bool(mod.CACHED) and (greedy is None or bool(greedy.CACHED))}

@@ -42,7 +42,8 @@ import numpy as np
 
 from ..errors import InputError
 from ..problem import Problem
-from ._covariance import GREEDY_MAX_N, CovarianceObjective
+from . import _covariance
+from ._covariance import CovarianceObjective
 from ._measure_values import all_measures, logdet, spectral, trace_inverse
 from ._objectives import LogDetObjective, SpectralObjective, TraceInverseObjective
 
@@ -76,6 +77,12 @@ class Objective(Protocol):
     def commit(self, f: int) -> None:
         """Add feature ``f`` to the chosen set."""
 
+
+#: Greedy selectors keep the dense covariance ``Sigma`` (n x n) and downdate it at each pick
+#: (``O(n^2 s)`` flops); above this n they are refused up front (at n = 12,000 ``Sigma`` alone is
+#: 1.15 GB and a pick of a 135-state feature about 4e10 flops).  Defined, and read by
+#: :meth:`CovarianceObjective.initialize`, in the package's private ``_covariance`` module.
+GREEDY_MAX_N: int = _covariance.GREEDY_MAX_N
 
 #: Measure name -> objective class; the CLI's ``--measure`` choices.
 MEASURES: dict[str, type[CovarianceObjective]] = {

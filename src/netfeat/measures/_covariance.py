@@ -34,7 +34,7 @@ class CovarianceObjective:
 
     Candidates are scored per support-size group with one batched call: ``Sigma_SS`` of every
     candidate comes from one ``take`` on flat positions (computed once per group).  Blocks
-    with the bearing structure of vision features (:class:`Structure`, found once per group)
+    with the bearing structure of vision features (``_greedy_kernels.Structure``, found once per group)
     are scored in the ``2 s/3``-dimensional space ``T_f``: with ``St = T^T Sigma_SS T``,
     ``log det(I + Sigma_SS B) = log det(I + St Bt)`` (Sylvester), about a third of the flops
     of the ``s x s`` form, which is kept for other blocks.  Batched kernels run BLAS on one
@@ -45,7 +45,7 @@ class CovarianceObjective:
     submodular = False
     #: Keep only the upper triangle of ``Sigma`` (C order) up to date (below THREADED_MIN_N):
     #: the downdate is one in-place ``syrk`` on that triangle, with no ``n x n`` temporary and
-    #: no mirror, and ``Sigma_SS`` is gathered from it (:func:`upper_flat_index`).  Only for
+    #: no mirror, and ``Sigma_SS`` is gathered from it (``_greedy_kernels.upper_flat_index``).  Only for
     #: objectives that read ``Sigma`` through support blocks and columns (log det).
     upper_only = False
 

@@ -82,52 +82,30 @@ _SLOGDET = getattr(getattr(np.linalg, "_umath_linalg", None), "slogdet", None)
 
 
 class Packed:
-    """Every candidate's log det gain data in flat arrays, for the compiled refresh kernel.
+    """Every candidate's log det gain data in flat arrays, for the compiled kernels (``kernels._greedy``).
 
-    For feature ``f``: ``kind[f]`` is 0 (no information: gain 0), 1 (bearing structure) or 2
+    For feature ``f``: ``kind[f]`` is 0 (empty support: gain 0), 1 (bearing structure) or 2
     (generic); its support is ``index[ptr[f]:ptr[f+1]]`` (the feature set's own arrays);
     ``T[tptr[f]:tptr[f] + q]`` is its ``T_f`` (q, 3, 2) when structured; ``M[mptr[f]:]`` holds
-    ``Bt_f`` (2q x 2q, structured) or the block ``p_f H^f`` (s x s, generic), row-major.
+    ``Bt_f`` (2q x 2q, structured) or the block ``p_f H^f`` (s x s, generic), row-major.  The
+    structure is the one :class:`Structure` finds (:data:`STRUCTURE_RTOL`), from the kernels'
+    own 3 x 3 eigen-solve.
 
     Parameters
     ----------
+    kernels : module
+        The compiled greedy kernels (:func:`netfeat.kernels.greedy_kernels`).
     features : FeatureSet
-    groups : sequence of FeatureGroup
-        ``features.groups``.
-    structures : sequence of Structure
-        The bearing structure of each group (as the objective found it).
     """
 
-    def __init__(self, features, groups, structures):
-        m = len(features)
-        self.kind = np.zeros(m, dtype=np.int64)
+    def __init__(self, kernels, features):
         self.ptr = np.ascontiguousarray(features.ptr, dtype=np.int64)
         self.index = np.ascontiguousarray(features.index, dtype=np.int64)
-        self.tptr = np.zeros(m, dtype=np.int64)
-        self.mptr = np.zeros(m, dtype=np.int64)
-        Ts, Ms = [np.zeros((0, 3, 2))], [np.zeros(0)]
-        nT = nM = 0
-        for g, st in zip(groups, structures):
-            slot = st.slot
-            ok = slot >= 0
-            if np.any(ok):
-                pos = g.positions[ok]
-                T, Bt = st.T[slot[ok]], st.Bt[slot[ok]]
-                self.kind[pos] = 1
-                self.tptr[pos] = nT + T.shape[1] * np.arange(len(pos))
-                self.mptr[pos] = nM + Bt[0].size * np.arange(len(pos))
-                Ts.append(T.reshape(-1, 3, 2))
-                Ms.append(Bt.reshape(-1))
-                nT, nM = nT + T.shape[0] * T.shape[1], nM + Bt.size
-            if not np.all(ok):
-                pos, B = g.positions[~ok], g.block[~ok]
-                self.kind[pos] = 2
-                self.mptr[pos] = nM + B[0].size * np.arange(len(pos))
-                Ms.append(B.reshape(-1))
-                nM += B.size
-        self.T = np.ascontiguousarray(np.concatenate(Ts))
-        self.M = np.ascontiguousarray(np.concatenate(Ms))
+        self.kind, self.tptr, self.T, self.mptr, self.M = kernels.pack_features(
+            self.ptr, self.index, np.ascontiguousarray(features.block_ptr, dtype=np.int64),
+            np.ascontiguousarray(features.block, dtype=np.float64),
+            np.ascontiguousarray(features.weights, dtype=np.float64), STRUCTURE_RTOL)
 
     def arrays(self) -> tuple:
-        """``(kind, ptr, index, tptr, T, mptr, M)``: the kernel's trailing arguments."""
+        """``(kind, ptr, index, tptr, T, mptr, M)``: the kernels' trailing arguments."""
         return self.kind, self.ptr, self.index, self.tptr, self.T, self.mptr, self.M

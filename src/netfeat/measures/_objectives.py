@@ -9,7 +9,7 @@ import scipy.sparse.linalg as spla
 
 from .._linalg import THREADED_MIN_N, blas_threads, subtract_outer
 from ..problem import Problem
-from ._covariance import CovarianceObjective
+from ._covariance import COMMIT_RTOL, CovarianceObjective
 from ._greedy_kernels import Packed, add_identity, project, slogdet_stack
 from ._measure_values import logdet, spectral, trace_inverse
 
@@ -21,6 +21,10 @@ class LogDetObjective(CovarianceObjective):
 
     With the bearing structure ``B_f = T Bt T^T`` the gain is ``log det(I + St Bt)``,
     ``St = T^T Sigma_SS T`` (Sylvester's determinant identity).
+
+    On the compiled backend (:mod:`netfeat.kernels`, as chosen when :meth:`initialize` runs)
+    the gains, lazy greedy's refreshes and the pick's downdate factor run in its kernels from
+    one packed layout of every candidate; they equal the numpy path's to about 1e-15 relative.
     """
 
     name = "logdet"
@@ -28,23 +32,43 @@ class LogDetObjective(CovarianceObjective):
     upper_only = True
 
     def initialize(self, problem: Problem) -> None:
+        from ..kernels import greedy_kernels
+
         super().initialize(problem)
         self._one: dict[int, tuple] = {}  # position -> views of gain_of, made on first use
-        self._packed: Packed | None = None  # the compiled kernel's layout, made on first use
+        self._kern = greedy_kernels()  # the compiled kernels, or None (the numpy path)
+        self._packed: Packed | None = None  # their layout, made on first use
+
+    def _layout(self) -> tuple:
+        if self._packed is None:
+            self._packed = Packed(self._kern, self.problem.features)
+        return self._packed.arrays()
+
+    def gains(self, candidates: np.ndarray) -> np.ndarray:
+        if self._kern is None:
+            return super().gains(candidates)
+        cand = np.ascontiguousarray(candidates, dtype=np.int64).reshape(-1)
+        with blas_threads(1):  # the kernel's products call BLAS: one thread, as the numpy path's batches
+            return self._kern.gains_of(self.sigma, cand, *self._layout())
 
     def refresh_tops(self, bound: np.ndarray, stamp: np.ndarray, rnd: int, cand: np.ndarray) -> tuple[int, int] | None:
         """Lazy greedy's refreshes of stale tops in the compiled kernel: ``(top, refreshes)``, or
         None on the numpy path (:mod:`netfeat.kernels`); gains equal :meth:`gain_of`'s to ~1e-15."""
-        from ..kernels import numba_kernels
-        kern = numba_kernels()
-        if kern is None:
+        if self._kern is None:
             return None
-        if self._packed is None:
-            self._packed = Packed(self.problem.features, self._groups,
-                                  [self._group_state(gi)[1] for gi in range(len(self._groups))])
-        with blas_threads(1):  # the kernel's products call BLAS: one thread, as gains() runs
-            top, evals = kern.refresh_tops(self.sigma, bound, stamp, rnd, cand, *self._packed.arrays())
+        with blas_threads(1):
+            top, evals = self._kern.refresh_tops(self.sigma, bound, stamp, rnd, cand, *self._layout())
         return int(top), int(evals)
+
+    def commit(self, f: int) -> None:
+        if self._kern is None:
+            return super().commit(f)
+        with blas_threads(1 if self.problem.n < THREADED_MIN_N else None):
+            V = self._kern.commit_factor(self.sigma, int(f), COMMIT_RTOL, *self._layout())
+            if V.shape[1]:
+                self._downdate(V)
+        self.chosen.append(int(f))
+        self._version += 1
 
     def _gain_batch(self, flat, blk):
         sign, ld = np.linalg.slogdet(add_identity(self.sigma.reshape(-1).take(flat) @ blk))

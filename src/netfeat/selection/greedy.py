@@ -183,9 +183,6 @@ class LazyGreedy:
                 return chosen, gains, evaluations, f"after {len(chosen)} of {k} picks: no candidate adds information"
             j = int(np.flatnonzero((stamp == rnd) & (bound >= best - tol))[0])  # lowest position within the tie
             f, g = int(cand[j]), float(bound[j])
-            if compiled is not None and gain_of is not None:
-                with blas_threads(1):  # the gain reported as the numpy path computes it (bitwise)
-                    g = float(gain_of(f))
             cand, bound, stamp = np.delete(cand, j), np.delete(bound, j), np.delete(stamp, j)
             obj.commit(f)
             chosen.append(f)
