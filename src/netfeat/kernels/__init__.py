@@ -113,4 +113,4 @@ def warm_up() -> dict[str, float | str | bool]:
     if greedy is not None:
         greedy.warm_up()
     return {"backend": "numba", "seconds": time.perf_counter() - t0,
-            "cached": bool(mod.CACHED) and (greedy is None or bool(greedy.CACHED))}
+            "cached": bool(mod.CACHED) and (greedy is None or greedy.cached())}

@@ -4,11 +4,11 @@ They serve :class:`netfeat.measures.LogDetObjective` on the compiled backend, fr
 layout of every candidate (:func:`pack_features`):
 
 * the bearing structure ``B_f = T_f Bt_f T_f^T`` of each block, from a Jacobi eigen-solve of each
-  3 x 3 diagonal block (:func:`eigh3`: its eigenvalues equal LAPACK's to about 1e-15 of the
+  3 x 3 diagonal block (``_eigh3.eigh3``: its eigenvalues equal LAPACK's to about 1e-15 of the
   largest; its eigenvectors span the same lines and planes, with other signs and in-plane bases,
   which leave every gain unchanged in exact arithmetic);
-* the log det gain ``log det(I + Sigma_SS B_f)`` of a candidate (matrix determinant lemma; eq.
-  logdet_gain in the module docstring of :mod:`netfeat.measures`), as ``log det(I + St Bt)`` with
+* the log det gain ``log det(I + Sigma_SS B_f)`` of a candidate (matrix determinant lemma,
+  see :mod:`netfeat.measures`), as ``log det(I + St Bt)`` with
   ``St = T^T Sigma_SS T`` (Sylvester) where the block has the structure, read from the upper
   triangle of ``Sigma`` and finished by an LU factorization with partial pivoting, as ``slogdet``
   does (:func:`gain_one`, :func:`gains_of`, and lazy greedy's refresh loop :func:`refresh_tops`);
@@ -23,99 +23,19 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
-__all__ = ["CACHED", "eigh3", "pack_features", "gain_one", "gains_of", "refresh_tops", "commit_factor", "warm_up"]
+from . import _eigh3
+from ._eigh3 import cached_jit, eigh3_into
 
-CACHED = True
+__all__ = ["cached", "pack_features", "gain_one", "gains_of", "refresh_tops", "commit_factor", "warm_up"]
+
 #: Above this size the log det of ``I + St Bt`` comes from LAPACK (blocked ``getrf``, as numpy's
 #: ``slogdet``) instead of the unblocked LU loop, which runs at about 8 GFlop/s on one core.
 LU_MAX_N = 64
-#: Jacobi sweeps of :func:`eigh3` at most (a 3 x 3 matrix converges in 4 to 6).
-JACOBI_SWEEPS = 30
 
 
-def _jit(fn):
-    """``numba.njit(cache=True)``, or without the cache when no cache folder is writable."""
-    global CACHED
-    try:
-        return numba.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})(fn)
-    except RuntimeError:  # numba: "cannot cache function ...: no locator available"
-        CACHED = False
-        return numba.njit(cache=False, nogil=True, error_model="numpy", fastmath={"contract"})(fn)
-
-
-@_jit
-def _eigh3_into(a, V, w):
-    """Eigen-decomposition of the symmetric 3 x 3 ``a`` (overwritten) by cyclic Jacobi rotations.
-
-    ``w`` (3,) gets the eigenvalues in ascending order and the columns of ``V`` (3, 3) the
-    eigenvectors.  A rotation is skipped once its off-diagonal entry no longer changes the two
-    diagonal entries it would mix (the stopping rule of Numerical Recipes' ``jacobi``).
-    """
-    for i in range(3):
-        for j in range(3):
-            V[i, j] = 1.0 if i == j else 0.0
-    for _ in range(JACOBI_SWEEPS):
-        if a[0, 1] == 0.0 and a[0, 2] == 0.0 and a[1, 2] == 0.0:
-            break
-        for p, q, r in ((0, 1, 2), (0, 2, 1), (1, 2, 0)):
-            apq = a[p, q]
-            if apq == 0.0:
-                continue
-            app, aqq = a[p, p], a[q, q]
-            g = 100.0 * abs(apq)
-            if abs(app) + g == abs(app) and abs(aqq) + g == abs(aqq):
-                a[p, q] = a[q, p] = 0.0
-                continue
-            theta = (aqq - app) / (2.0 * apq)
-            if abs(theta) > 1e150:
-                t = 0.5 / theta
-            else:
-                t = 1.0 / (abs(theta) + math.sqrt(theta * theta + 1.0))
-                if theta < 0.0:
-                    t = -t
-            c = 1.0 / math.sqrt(t * t + 1.0)
-            s = t * c
-            a[p, p] = app - t * apq
-            a[q, q] = aqq + t * apq
-            a[p, q] = a[q, p] = 0.0
-            arp, arq = a[r, p], a[r, q]
-            a[r, p] = a[p, r] = c * arp - s * arq
-            a[r, q] = a[q, r] = s * arp + c * arq
-            for i in range(3):
-                vp, vq = V[i, p], V[i, q]
-                V[i, p] = c * vp - s * vq
-                V[i, q] = s * vp + c * vq
-    # ascending order (a 3-element insertion sort of the columns)
-    for i in range(3):
-        w[i] = a[i, i]
-    for i in range(1, 3):
-        j = i
-        while j > 0 and w[j - 1] > w[j]:
-            w[j - 1], w[j] = w[j], w[j - 1]
-            for k in range(3):
-                V[k, j - 1], V[k, j] = V[k, j], V[k, j - 1]
-            j -= 1
-
-
-@_jit
-def eigh3(A):
-    """``np.linalg.eigh`` of a stack of symmetric 3 x 3 matrices (g, 3, 3): ``(w (g, 3), V (g, 3, 3))``."""
-    g = A.shape[0]
-    w = np.empty((g, 3))
-    V = np.empty((g, 3, 3))
-    a = np.empty((3, 3))
-    for k in range(g):
-        for i in range(3):
-            for j in range(3):
-                a[i, j] = A[k, i, j]
-        _eigh3_into(a, V[k], w[k])
-    return w, V
-
-
-@_jit
+@cached_jit
 def _structure_of(B, rtol, Tout):
     """Whether the ``(3q, 3q)`` block ``B`` has the bearing structure; fills ``Tout`` (q, 3, 2) with ``T_o``.
 
@@ -136,7 +56,7 @@ def _structure_of(B, rtol, Tout):
         for i in range(3):
             for j in range(3):
                 a3[i, j] = B[3 * o + i, 3 * o + j]
-        _eigh3_into(a3, V, w)
+        eigh3_into(a3, V, w)
         u0, u1, u2 = V[0, 0], V[1, 0], V[2, 0]
         for a in range(s):
             resid = max(resid, abs(B[a, 3 * o] * u0 + B[a, 3 * o + 1] * u1 + B[a, 3 * o + 2] * u2))
@@ -146,7 +66,7 @@ def _structure_of(B, rtol, Tout):
     return resid <= rtol * scale
 
 
-@_jit
+@cached_jit
 def _project(X, T):
     """``T^T X T`` for ``X`` (3q, 3q) and ``T = blkdiag(T_o)`` given as (q, 3, 2): (2q, 2q)."""
     q = T.shape[0]
@@ -166,7 +86,7 @@ def _project(X, T):
     return St
 
 
-@_jit
+@cached_jit
 def pack_features(ptr, index, block_ptr, block, weight, rtol):
     """Every candidate's log det data in flat arrays: ``(kind, tptr, T, mptr, M)``.
 
@@ -215,7 +135,7 @@ def pack_features(ptr, index, block_ptr, block, weight, rtol):
     return kind, tptr, T, mptr[:m], M
 
 
-@_jit
+@cached_jit
 def _projected_block(sigma, sup, Tf):
     """``St = T^T Sigma_SS T`` (2q, 2q), exactly symmetric, from the upper triangle of ``sigma``.
 
@@ -243,7 +163,7 @@ def _projected_block(sigma, sup, Tf):
     return St
 
 
-@_jit
+@cached_jit
 def _better(x, a, b):
     """Of positions ``a < b`` (-1: none), the one ``np.argmax`` prefers: the first NaN, else the first maximum."""
     if a < 0:
@@ -258,7 +178,7 @@ def _better(x, a, b):
     return a
 
 
-@_jit
+@cached_jit
 def _lu_logabsdet(A):
     """``log |det A|`` of a square ``A`` (overwritten) by LU with partial pivoting (``dgetf2``'s steps)."""
     n = A.shape[0]
@@ -290,7 +210,7 @@ def _lu_logabsdet(A):
     return out
 
 
-@_jit
+@cached_jit
 def _support_block(sigma, sup):
     """``Sigma[S, S]`` (s, s) from the upper triangle of ``sigma`` (``S`` sorted increasing)."""
     s = sup.shape[0]
@@ -304,7 +224,7 @@ def _support_block(sigma, sup):
     return X
 
 
-@_jit
+@cached_jit
 def _gain_generic(X, B):
     """``log det(I + X B)`` for square ``X`` and ``B`` of one size (the product by BLAS ``dgemm``)."""
     A = np.dot(X, B)
@@ -315,7 +235,7 @@ def _gain_generic(X, B):
     return _lu_logabsdet(A)
 
 
-@_jit
+@cached_jit
 def gain_one(sigma, f, kind, ptr, index, tptr, T, mptr, M):
     """Log det gain of feature ``f`` from the packed layout of :func:`pack_features`."""
     k = kind[f]
@@ -330,7 +250,7 @@ def gain_one(sigma, f, kind, ptr, index, tptr, T, mptr, M):
     return _gain_generic(_support_block(sigma, sup), M[mptr[f]:mptr[f] + s * s].reshape(s, s))
 
 
-@_jit
+@cached_jit
 def gains_of(sigma, cand, kind, ptr, index, tptr, T, mptr, M):
     """:func:`gain_one` of every position in ``cand``: (len(cand),)."""
     out = np.empty(cand.shape[0])
@@ -339,7 +259,7 @@ def gains_of(sigma, cand, kind, ptr, index, tptr, T, mptr, M):
     return out
 
 
-@_jit
+@cached_jit
 def refresh_tops(sigma, bound, stamp, rnd, cand, kind, ptr, index, tptr, T, mptr, M):
     """Refresh stale tops until the top bound is fresh: ``(top, refreshes)``.
 
@@ -371,7 +291,7 @@ def refresh_tops(sigma, bound, stamp, rnd, cand, kind, ptr, index, tptr, T, mptr
     return top, evals
 
 
-@_jit
+@cached_jit
 def _columns(sigma, sup, Tf, structured):
     """``U = Sigma[:, S] T`` (n, 2q) when ``structured``, else ``Sigma[:, S]`` (n, s); from the upper triangle."""
     n, s = sigma.shape[0], sup.shape[0]
@@ -392,7 +312,7 @@ def _columns(sigma, sup, Tf, structured):
     return U
 
 
-@_jit
+@cached_jit
 def _psd_factor(A, rtol):
     """``X`` (r, d) with ``X^T X = A`` for a symmetric PSD ``A`` (d, d): Cholesky with diagonal pivoting.
 
@@ -439,7 +359,7 @@ def _psd_factor(A, rtol):
     return X[:r]
 
 
-@_jit
+@cached_jit
 def commit_factor(sigma, f, rtol, kind, ptr, index, tptr, T, mptr, M):
     """``V`` (n, r) of the Woodbury downdate ``Sigma <- Sigma - V V^T`` that adds feature ``f``.
 
@@ -490,6 +410,11 @@ def commit_factor(sigma, f, rtol, kind, ptr, index, tptr, T, mptr, M):
     return np.dot(U, X.T)
 
 
+def cached() -> bool:
+    """Whether the kernels have an on-disk cache (numba found a writable cache folder)."""
+    return bool(_eigh3.CACHED)
+
+
 def warm_up() -> None:
     """Run every kernel once on a tiny instance (compiles, or loads the cache)."""
     n = 9
@@ -507,4 +432,4 @@ def warm_up() -> None:
     gains_of(sigma, cand, packed[0], ptr, index, *packed[1:])
     for f in range(3):
         commit_factor(sigma, f, 1e-13, packed[0], ptr, index, *packed[1:])
-    eigh3(np.eye(3)[None])
+    _eigh3.eigh3(np.eye(3)[None])
