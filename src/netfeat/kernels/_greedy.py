@@ -149,9 +149,14 @@ def _projected_block(sigma, sup, Tf):
         for p in range(o, q):
             for c in range(3):
                 a = sup[3 * o + c]
-                for e in range(3):
-                    b = sup[3 * p + e]
-                    X[c, e] = sigma[a, b] if a <= b else sigma[b, a]
+                if o < p:  # S_o before S_p (sorted support): the upper triangle holds the block
+                    row = sigma[a]
+                    for e in range(3):
+                        X[c, e] = row[sup[3 * p + e]]
+                else:
+                    for e in range(3):
+                        b = sup[3 * p + e]
+                        X[c, e] = sigma[a, b] if a <= b else sigma[b, a]
             for i in range(2):
                 y0 = Tf[o, 0, i] * X[0, 0] + Tf[o, 1, i] * X[1, 0] + Tf[o, 2, i] * X[2, 0]
                 y1 = Tf[o, 0, i] * X[0, 1] + Tf[o, 1, i] * X[1, 1] + Tf[o, 2, i] * X[2, 1]
