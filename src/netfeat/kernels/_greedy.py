@@ -87,6 +87,16 @@ def _project(X, T):
 
 
 @cached_jit
+def _scaled_block(block, start, s, w):
+    """``w * block[start:start + s*s]`` as an (s, s) array (the products ``p_f H^f`` the numpy path forms)."""
+    B = np.empty((s, s))
+    for a in range(s):
+        for b in range(s):
+            B[a, b] = block[start + a * s + b] * w
+    return B
+
+
+@cached_jit
 def pack_features(ptr, index, block_ptr, block, weight, rtol):
     """Every candidate's log det data in flat arrays: ``(kind, tptr, T, mptr, M)``.
 
@@ -113,7 +123,7 @@ def pack_features(ptr, index, block_ptr, block, weight, rtol):
             continue
         kind[f] = 2
         if s % 3 == 0:
-            B = block[block_ptr[f]:block_ptr[f + 1]].reshape(s, s) * weight[f]
+            B = _scaled_block(block, block_ptr[f], s, weight[f])
             if _structure_of(B, rtol, T[tptr[f]:tptr[f] + s // 3]):
                 kind[f] = 1
         mptr[f + 1] += 4 * (s // 3) ** 2 if kind[f] == 1 else s * s
@@ -122,10 +132,12 @@ def pack_features(ptr, index, block_ptr, block, weight, rtol):
         s = ptr[f + 1] - ptr[f]
         if kind[f] == 0:
             continue
-        B = block[block_ptr[f]:block_ptr[f + 1]].reshape(s, s) * weight[f]
+        B = _scaled_block(block, block_ptr[f], s, weight[f])
         out = M[mptr[f]:mptr[f + 1]]
         if kind[f] == 2:
-            out[:] = B.ravel()
+            for a in range(s):
+                for b in range(s):
+                    out[a * s + b] = B[a, b]
             continue
         r = 2 * (s // 3)
         Bt = _project(B, T[tptr[f]:tptr[f] + s // 3])
