@@ -313,19 +313,23 @@ def _columns(sigma, sup, Tf, structured):
     """``U = Sigma[:, S] T`` (n, 2q) when ``structured``, else ``Sigma[:, S]`` (n, s); from the upper triangle."""
     n, s = sigma.shape[0], sup.shape[0]
     q = s // 3
-    U = np.empty((n, 2 * q if structured else s))
+    width = s
+    if structured:
+        width = 2 * q
+    U = np.empty((n, width))
     x = np.empty(s)
     for i in range(n):
         for a in range(s):
             c = sup[a]
             x[a] = sigma[i, c] if i <= c else sigma[c, i]
-        if not structured:
-            U[i] = x
-            continue
-        for o in range(q):
-            x0, x1, x2 = x[3 * o], x[3 * o + 1], x[3 * o + 2]
-            for j in range(2):
-                U[i, 2 * o + j] = x0 * Tf[o, 0, j] + x1 * Tf[o, 1, j] + x2 * Tf[o, 2, j]
+        if structured:
+            for o in range(q):
+                x0, x1, x2 = x[3 * o], x[3 * o + 1], x[3 * o + 2]
+                for j in range(2):
+                    U[i, 2 * o + j] = x0 * Tf[o, 0, j] + x1 * Tf[o, 1, j] + x2 * Tf[o, 2, j]
+        else:
+            for a in range(s):
+                U[i, a] = x[a]
     return U
 
 
@@ -402,7 +406,8 @@ def commit_factor(sigma, f, rtol, kind, ptr, index, tptr, T, mptr, M):
                                         + T[tptr[f] + p, 2, j] * U[sup[3 * p + 2], a])
     else:
         for a in range(d):
-            St[a] = U[sup[a]]
+            for b in range(d):
+                St[a, b] = U[sup[a], b]
     X = _psd_factor(M[mptr[f]:mptr[f] + d * d].reshape(d, d), rtol)  # (r, d): X^T X = B
     r = X.shape[0]
     if r == 0:
