@@ -4,9 +4,8 @@ They serve :class:`netfeat.measures.LogDetObjective` on the compiled backend, fr
 layout of every candidate (:func:`pack_features`):
 
 * the bearing structure ``B_f = T_f Bt_f T_f^T`` of each block, from a Jacobi eigen-solve of each
-  3 x 3 diagonal block (``_eigh3.eigh3``: its eigenvalues equal LAPACK's to about 1e-15 of the
-  largest; its eigenvectors span the same lines and planes, with other signs and in-plane bases,
-  which leave every gain unchanged in exact arithmetic);
+  3 x 3 diagonal block (``_eigh3``: LAPACK's eigenvalues to 1e-15, its eigenvectors up to sign and
+  in-plane basis, which leave every gain unchanged in exact arithmetic);
 * the log det gain ``log det(I + Sigma_SS B_f)`` of a candidate (matrix determinant lemma,
   see :mod:`netfeat.measures`), as ``log det(I + St Bt)`` with
   ``St = T^T Sigma_SS T`` (Sylvester) where the block has the structure, read from the upper
@@ -15,8 +14,8 @@ layout of every candidate (:func:`pack_features`):
 * the factor ``V`` of a pick's Woodbury downdate ``Sigma <- Sigma - V V^T`` (:func:`commit_factor`),
   ``V = Sigma_:S T C L^-T`` with ``C C^T = Bt`` and ``L L^T = I + C^T St C``.
 
-The order of summation is not numpy's, so gains and downdates equal the numpy path's to about
-1e-15 relative, not bitwise; the picks are the same (tested).
+Sums run in another order than numpy's: gains and downdates equal the numpy path's to about 1e-15
+relative, not bitwise; the picks are the same (tested).
 """
 
 from __future__ import annotations
@@ -235,9 +234,7 @@ def _support_block(sigma, sup):
     for a in range(s):
         ia = sup[a]
         for b in range(a, s):
-            v = sigma[ia, sup[b]]
-            X[a, b] = v
-            X[b, a] = v
+            X[a, b] = X[b, a] = sigma[ia, sup[b]]
     return X
 
 
@@ -313,10 +310,7 @@ def _columns(sigma, sup, Tf, structured):
     """``U = Sigma[:, S] T`` (n, 2q) when ``structured``, else ``Sigma[:, S]`` (n, s); from the upper triangle."""
     n, s = sigma.shape[0], sup.shape[0]
     q = s // 3
-    width = s
-    if structured:
-        width = 2 * q
-    U = np.empty((n, width))
+    U = np.empty((n, 2 * q if structured else s))
     x = np.empty(s)
     for i in range(n):
         for a in range(s):
@@ -439,18 +433,14 @@ def cached() -> bool:
 
 def warm_up() -> None:
     """Run every kernel once on a tiny instance (compiles, or loads the cache)."""
-    n = 9
-    sigma = np.eye(n)
-    ptr = np.array([0, 6, 9, 9], dtype=np.int64)
-    index = np.array([0, 1, 2, 3, 4, 5, 6, 7, 8], dtype=np.int64)
+    sigma, ptr, index = np.eye(9), np.array([0, 6, 9, 9], dtype=np.int64), np.arange(9, dtype=np.int64)
     b = np.zeros((6, 6))
     b[:3, :3] = b[3:, 3:] = np.diag([0.0, 1.0, 1.0])
     block = np.concatenate([b.ravel(), np.eye(3).ravel()])
     block_ptr = np.array([0, 36, 45, 45], dtype=np.int64)
     packed = pack_features(ptr, index, block_ptr, block, np.ones(3), 1e-12)
-    bound = np.array([1.0, 2.0, 0.5])
     cand = np.arange(3, dtype=np.int64)
-    refresh_tops(sigma, bound, np.zeros(3, dtype=np.int64), 1, cand, packed[0], ptr, index, *packed[1:])
+    refresh_tops(sigma, np.array([1.0, 2.0, 0.5]), np.zeros(3, dtype=np.int64), 1, cand, packed[0], ptr, index, *packed[1:])
     gains_of(sigma, cand, packed[0], ptr, index, *packed[1:])
     for f in range(3):
         commit_factor(sigma, f, 1e-13, packed[0], ptr, index, *packed[1:])
