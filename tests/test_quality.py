@@ -20,28 +20,17 @@ PACKAGE = SRC / "netfeat"
 #: Functions longer than :data:`MAX_FUNCTION_LINES` that predate the rule, as ``module:qualified name``
 #: with today's length.  The list only shrinks: split a function and remove its entry (the test fails
 #: on an entry that is no longer long, so the list cannot go stale); the goal is an empty list.
-LONG_FUNCTIONS: dict[str, int] = {
-}
+LONG_FUNCTIONS: dict[str, int] = {}
 MAX_FUNCTION_LINES = 80
 
 #: Private names (one leading underscore) imported from another file, as ``importer: module.name``,
-#: that predate the rule.  Shrinking like :data:`LONG_FUNCTIONS`; the goal is an empty list.
-PRIVATE_IMPORTS: frozenset[str] = frozenset({
-    "netfeat.measures: netfeat._greedy_kernels._Structure",
-    "netfeat.measures: netfeat._greedy_kernels._add_identity",
-    "netfeat.measures: netfeat._greedy_kernels._project",
-    "netfeat.measures: netfeat._greedy_kernels._upper_flat_index",
-})
+#: that predate the rule.  Shrinking like :data:`LONG_FUNCTIONS`; empty now, and to stay so.
+PRIVATE_IMPORTS: frozenset[str] = frozenset()
 
 #: Names that a plain module (not a package's ``__init__``) re-exports: lists in ``__all__`` without
-#: defining them, or imports without using them, as ``module: name``; they predate the rule.  Shrinking
-#: like :data:`LONG_FUNCTIONS`: import a name from the module that defines it.  The goal is an empty list.
-REEXPORTS: frozenset[str] = frozenset({
-    "netfeat.measures: all_measures",
-    "netfeat.measures: logdet",
-    "netfeat.measures: spectral",
-    "netfeat.measures: trace_inverse",
-})
+#: defining them, or imports without using them, as ``module: name``.  Shrinking like
+#: :data:`LONG_FUNCTIONS`: import a name from the module that defines it.  Empty now, and to stay so.
+REEXPORTS: frozenset[str] = frozenset()
 
 #: Source files whose mypy errors are tolerated for now (paths from the repository root, e.g.
 #: ``"src/netfeat/io.py"``); an error anywhere else fails the test.  Empty: ``mypy src`` is clean.

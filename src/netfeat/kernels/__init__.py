@@ -27,8 +27,8 @@ from typing import Iterator
 
 from ..errors import InputError
 
-__all__ = ["backend", "numba_kernels", "compiled", "warm_up", "using", "ENV", "BACKENDS", "MODULES",
-           "STACKED_MIN_PER_SIZE"]
+__all__ = ["backend", "numba_kernels", "greedy_kernels", "compiled", "warm_up", "using", "ENV", "BACKENDS",
+           "MODULES", "STACKED_MIN_PER_SIZE"]
 
 #: The backends: the compiled kernels and the numpy path.
 BACKENDS = ("numba", "numpy")
@@ -75,6 +75,19 @@ def compiled(name: str) -> ModuleType | None:
     if name not in MODULES:
         raise InputError(f"Unknown kernel module {name!r}; choose one of: {', '.join(MODULES)}.")
     return None if numba_kernels() is None else _module(name)
+
+
+@lru_cache(maxsize=None)
+def _load_greedy() -> ModuleType | None:
+    if _load() is None:
+        return None
+    from . import _greedy
+    return _greedy
+
+
+def greedy_kernels() -> ModuleType | None:
+    """The compiled kernels of greedy log det selection (``_greedy``), or None on the numpy path."""
+    return None if numba_kernels() is None else _load_greedy()
 
 
 def backend() -> str:
@@ -125,4 +138,8 @@ def warm_up() -> dict[str, float | str | bool]:
     mods = [mod] + [_module(name) for name in MODULES]
     for m in mods:
         m.warm_up()
-    return {"backend": "numba", "seconds": time.perf_counter() - t0, "cached": all(bool(m.CACHED) for m in mods)}
+    greedy = _load_greedy()
+    if greedy is not None:
+        greedy.warm_up()
+    return {"backend": "numba", "seconds": time.perf_counter() - t0,
+            "cached": all(bool(m.CACHED) for m in mods) and (greedy is None or greedy.cached())}
