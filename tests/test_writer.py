@@ -162,3 +162,19 @@ def test_every_pool_goes_through_the_executor_in_order_and_raises_the_first_fail
     assert run_all(_inverse, [4.0, 2.0, 1.0, 0.5], workers) == [0.25, 0.5, 1.0, 2.0]
     with pytest.raises(ZeroDivisionError, match="job 0"):
         run_all(_inverse, [1.0, 0.0, 2.0], workers)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mean, where, verdict", [(1.0, "inside", "**supported**"), (9.0, "above", "**not supported**"),
+                                                  (-1.0, "below", "**not supported**")])
+def test_the_pooled_nees_sentence_says_where_the_mean_lies(study, mean, where, verdict):
+    from netfeat.experiments.report import _claims_section
+    from netfeat.experiments.results import PooledNees
+
+    lo, hi = 0.5, 2.0
+    pooled = PooledNees(runs=8, dof=3, final_mean=mean, interval_95=(lo, hi), consistent=lo <= mean <= hi)
+    claims = dataclasses.replace(study.summary.claims, estimator_consistent=pooled.consistent)
+    summary = dataclasses.replace(study.summary, nees_pooled=pooled, claims=claims)
+    line = next(x for x in _claims_section(summary) if x.startswith("**The estimator is honest.**"))
+    assert f"{verdict}: over all 8 trials" in line
+    assert f"is {mean:.2f} for 3 degrees of freedom, {where} the two-sided 95% interval" in line

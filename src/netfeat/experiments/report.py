@@ -277,11 +277,13 @@ def _claims_section(summary: RunSummary) -> list[str]:
             lines += _histogram_claim(cl.histogram_spread, bb) + [""]
     if cl.uniform_corollary is not None:
         lines += _corollary_claim(cl.uniform_corollary) + [""]
+    lo, hi = pooled.interval_95
+    where = "inside" if lo <= pooled.final_mean <= hi else "above" if pooled.final_mean > hi else "below"
     return lines + [
         f"**The estimator is honest.** {_verdict(cl.estimator_consistent)}: over all {pooled.runs} "
         f"trials, the average NEES at the final step is {pooled.final_mean:.2f} for "
-        f"{pooled.dof} degrees of freedom, inside the two-sided 95% interval chi2(R dof) / R = "
-        f"({pooled.interval_95[0]:.2f}, {pooled.interval_95[1]:.2f}); "
+        f"{pooled.dof} degrees of freedom, {where} the two-sided 95% interval chi2(R dof) / R = "
+        f"({lo:.2f}, {hi:.2f}); "
         "per-group values are in the tables (few seeds each, so each group's own interval is wide).",
         "",
         *_nees_flags(summary),
