@@ -21,7 +21,7 @@ import netfeat as nf
 from netfeat.errors import InputError, NotPositiveDefiniteError, ProblemFileError
 from netfeat.io import load_problem, save_problem
 from netfeat.measures import all_measures
-from netfeat.spectra import sparse_measures
+from netfeat.sparse_measures import sparse_measures
 from netfeat.models import motion
 from netfeat.models.network import (DEFAULT_MIN_LINK_WEIGHT, exponential_weights, link_cutoff_distance,
                                     network_information, sparse_network_information)

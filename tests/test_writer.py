@@ -88,7 +88,7 @@ def study():
 
 @pytest.mark.slow
 def test_a_computed_run_is_written_with_the_trial_loop_out_of_reach(study, tmp_path, monkeypatch):
-    import netfeat.experiments.decentral as decentral
+    import netfeat.experiments.decentralized_study as decentral
     import netfeat.scores as scores
     import netfeat.selection.decentralized as team
     import netfeat.simulation as simulation

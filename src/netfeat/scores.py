@@ -330,8 +330,8 @@ def certificate(problem: Problem, selected, weights=None, full_information: np.n
 
 
 def _sparse_certificate(problem: Problem, selected, weights=None, selected_information=None) -> float:
-    """:func:`certificate` of a sparse problem (:func:`netfeat.spectra.sparse_certificate`), never a dense matrix."""
-    from .spectra import sparse_certificate
+    """:func:`certificate` of a sparse problem (:func:`netfeat.sparse_measures.sparse_certificate`), never a dense matrix."""
+    from .sparse_measures import sparse_certificate
 
     HP = problem.information_sparse(selected, weights) if selected_information is None else selected_information
     return sparse_certificate(problem.prior, problem.features, HP, problem.ordering)

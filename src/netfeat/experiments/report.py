@@ -323,7 +323,7 @@ def write_artifacts(folder: Path, study: CaseStudy) -> None:
     extras = {"trajectories": _trajectories(folder, config, results), "scene": _scene_view(folder, study)}
     text = _report(config, study.summary, study.timing, extras) + "\n"
     if study.decentral is not None:  # error against hops, bytes against N
-        from .decentral import report_section
+        from .decentralized_study import report_section
 
         bm = study.summary.by_method["decentralized-leverage"]
         text += "\n" + "\n".join(report_section(folder, config.scenario, bm.messages, study.decentral))

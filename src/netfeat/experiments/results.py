@@ -406,7 +406,7 @@ class CaseStudy:
     decentral : dict or None
         With ``decentralized-leverage`` among the methods, the report's figures of merit:
         ``{"errors": score_errors(...), "costs": message_costs(...)}``
-        (:func:`~netfeat.experiments.decentral.report_figures_of_merit`); else None.
+        (:func:`~netfeat.experiments.decentralized_study.report_figures_of_merit`); else None.
     """
 
     config: RunConfig

@@ -273,7 +273,7 @@ def run_case_study(config: RunConfig, progress: Callable[[int, int], None] | Non
         tim["estimators"] = estimator_timing(results + extra)
     decentral = None
     if "decentralized-leverage" in config.methods:  # error against hops, bytes against N, for the report
-        from .decentral import report_figures_of_merit
+        from .decentralized_study import report_figures_of_merit
 
         decentral = report_figures_of_merit(config.scenario)
     return CaseStudy(config, results, summary, tim, extra, scene=_scene_snapshot(config, results),

@@ -143,10 +143,10 @@ class Selection:
         """``{"logdet", "trace_inverse", "spectral"}`` of ``H(Phi)`` (computed on first access).
 
         A problem with a sparse prior is measured from a sparse factorization of ``H(Phi)``
-        (:func:`~netfeat.spectra.sparse_measures`), never a dense matrix.
+        (:func:`~netfeat.sparse_measures.sparse_measures`), never a dense matrix.
         """
         if self.problem.is_sparse:
-            from ..spectra import sparse_measures
+            from ..sparse_measures import sparse_measures
 
             return sparse_measures(self._sparse_information, self.problem.ordering)
         return all_measures(self.information())

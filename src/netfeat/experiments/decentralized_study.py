@@ -11,8 +11,8 @@
 * :func:`report_section`: the run report's section and figure when ``decentralized-leverage`` ran
   (it only formats and draws what the run computed).
 
-``python -m netfeat.experiments.decentral --out DIR`` runs all of them and writes
-``DIR/decentral.json`` and the figure ``DIR/decentral.png`` (:mod:`netfeat.plotting.decentral`).
+``python -m netfeat.experiments.decentralized_study --out DIR`` runs all of them and writes
+``DIR/decentral.json`` and the figure ``DIR/decentral.png`` (:mod:`netfeat.plotting.decentralized`).
 """
 
 from __future__ import annotations
@@ -273,7 +273,7 @@ def report_section(folder, scenario: PaperScenario, messages: dict[str, float] |
     """
     from pathlib import Path
 
-    from ..plotting.decentral import decentral_figure
+    from ..plotting.decentralized import decentral_figure
     from ..plotting.figures import save_figure
 
     errors, costs = merit["errors"], merit["costs"]
@@ -306,7 +306,7 @@ def _main(argv: Sequence[str] | None = None) -> int:  # pragma: no cover - thin 
     import json
     from pathlib import Path
 
-    ap = argparse.ArgumentParser(prog="python -m netfeat.experiments.decentral")
+    ap = argparse.ArgumentParser(prog="python -m netfeat.experiments.decentralized_study")
     ap.add_argument("--out", required=True)
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--steps", type=int, default=200)
@@ -333,7 +333,7 @@ def _main(argv: Sequence[str] | None = None) -> int:  # pragma: no cover - thin 
     (out / "decentral.json").write_text(json.dumps(result, indent=1, default=_json_value))
     (out / "decentral.md").write_text("\n".join(report_lines(result.get("errors"), result.get("accuracy"), result.get("costs"))))
     if "errors" in result and "costs" in result:
-        from ..plotting.decentral import decentral_figure
+        from ..plotting.decentralized import decentral_figure
 
         decentral_figure(result["errors"], result["costs"]).savefig(out / "decentral.png", dpi=120)
     print("\n".join(report_lines(result.get("errors"), result.get("accuracy"), result.get("costs"))))

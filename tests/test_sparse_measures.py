@@ -1,4 +1,4 @@
-"""Measures and the certificate of sparse problems from band factors (netfeat.spectra), against dense brute force."""
+"""Measures and the certificate of sparse problems from band factors (netfeat.sparse_measures), against dense brute force."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from reference import bf_certificate
 from netfeat.scenarios import random_scene
 from netfeat.scores import certificate
 from netfeat.sparse import assemble
-from netfeat.spectra import band_matmul, largest_eigenvalue, sparse_certificate, sparse_measures
+from netfeat.sparse_measures import band_matmul, largest_eigenvalue, sparse_certificate, sparse_measures
 
 
 def _sparse_problem(N, M, lpr, seed):
@@ -84,7 +84,7 @@ def test_sparse_measures_of_the_prior_equal_dense():
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_lambda_min_band_equals_dense_and_needs_a_proven_shift(seed, monkeypatch):
-    from netfeat import spectra
+    from netfeat import sparse_measures as spectra
 
     p = _sparse_problem(6, 3, 10, seed)
     H = p.information_sparse(np.arange(0, p.m, 3))
