@@ -168,6 +168,20 @@ def test_einsum_dot_is_a_dot_product(n, seed):
     assert abs(comp.einsum_dot_single(x, y, 16) - exact) <= bound
 
 
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 300), st.integers(0, 2**31 - 1))
+def test_einsum_dot4_is_four_einsum_dots_bitwise(n, seed):
+    """The interleaved reduction of the traces: each pair as its own einsum_dot and einsum, bitwise."""
+    comp = kernels.compiled("_scores")
+    X, Y = np.random.default_rng(seed).standard_normal((2, 4, n))
+    got = comp.einsum_dot4(X[0], Y[0], X[1], Y[1], X[2], Y[2], X[3], Y[3])
+    assert list(got) == [comp.einsum_dot(X[r], Y[r]) for r in range(4)]
+    if n > 1:
+        assert np.array_equal(np.einsum("gab,gab->g", X.reshape(4, 1, n), Y.reshape(4, 1, n)), got)
+    exact = np.sum(X.astype(np.longdouble) * Y.astype(np.longdouble), axis=1).astype(float)
+    assert np.all(np.abs(np.array(got) - exact) <= 4 * n * np.finfo(float).eps * np.abs(X * Y).sum(axis=1))
+
+
 def test_compiled_modules_and_warm_up():
     assert kernels.compiled("_vision") is not None and kernels.compiled("_scores") is not None
     with kernels.using("numpy"):

@@ -23,8 +23,8 @@ from functools import lru_cache
 import numba
 import numpy as np
 
-__all__ = ["CACHED", "scatter_lower", "traces", "einsum_dot", "einsum_dot_single", "einsum_order_holds", "mirror_lower",
-           "warm_up"]
+__all__ = ["CACHED", "scatter_lower", "traces", "einsum_dot", "einsum_dot4", "einsum_dot_single", "einsum_order_holds",
+           "mirror_lower", "warm_up"]
 
 CACHED = True
 
@@ -106,20 +106,55 @@ def einsum_dot_single(x, y, bufsize):
 
 
 @_jit
-def traces(sigma, order, ptr, index, bptr, block, weight, scaled, chunk_entries, bufsize):
-    """``Tr(Sigma_SS w_f B_f)`` of every feature, (m,), as the numpy path's ``einsum`` calls form them.
+def _lanes_tail(x, y, i, l0, l1):
+    """The end of :func:`einsum_dot` from entry ``i`` (fewer than eight left) with its two lanes."""
+    n = x.shape[0]
+    while i < n:
+        l0 = x[i] * y[i] + l0
+        if i + 1 < n:
+            l1 = x[i + 1] * y[i + 1] + l1
+        else:
+            l1 = 0.0 * 0.0 + l1
+        i += 2
+    return 0.0 + (l0 + l1)
 
-    ``order`` lists the features group by group (runs of one support size, as
-    :attr:`~netfeat.features.FeatureSet.groups`); the numpy path calls ``einsum`` on chunks of
-    ``max(1, chunk_entries // s^2)`` rows of a group, and a chunk of one row sums as
-    :func:`einsum_dot_single`, the others as :func:`einsum_dot`.  The traces are then formed in
-    storage order (the blocks read as one stream), ``Sigma_SS`` gathered row-major from
-    ``sigma``; features of size 0 get 0.
+
+@_jit
+def einsum_dot4(x0, y0, x1, y1, x2, y2, x3, y3):
+    """:func:`einsum_dot` of four pairs of equal length at once, each bitwise its own :func:`einsum_dot`.
+
+    The same additions in the same order per pair; the four pairs' eight lanes interleaved, so
+    the adds of one pair wait on the previous ones less (the reduction is latency bound).
+    """
+    n = x0.shape[0]
+    a0 = a1 = b0 = b1 = c0 = c1 = d0 = d1 = 0.0
+    i = 0
+    while n - i >= 8:
+        for j in (6, 4, 2, 0):
+            a0 = x0[i + j] * y0[i + j] + a0
+            a1 = x0[i + j + 1] * y0[i + j + 1] + a1
+            b0 = x1[i + j] * y1[i + j] + b0
+            b1 = x1[i + j + 1] * y1[i + j + 1] + b1
+            c0 = x2[i + j] * y2[i + j] + c0
+            c1 = x2[i + j + 1] * y2[i + j + 1] + c1
+            d0 = x3[i + j] * y3[i + j] + d0
+            d1 = x3[i + j + 1] * y3[i + j + 1] + d1
+        i += 8
+    return (_lanes_tail(x0, y0, i, a0, a1), _lanes_tail(x1, y1, i, b0, b1),
+            _lanes_tail(x2, y2, i, c0, c1), _lanes_tail(x3, y3, i, d0, d1))
+
+
+@_jit
+def _single_chunks(order, ptr, chunk_entries):
+    """Which features the numpy path's ``einsum`` calls see alone in their chunk, (m,) bool.
+
+    ``order`` lists the features group by group (runs of one support size); the numpy path calls
+    ``einsum`` on chunks of ``max(1, chunk_entries // s^2)`` rows of a group.
     """
     m = ptr.shape[0] - 1
     single = np.zeros(m, dtype=np.bool_)
     i = 0
-    while i < order.shape[0]:  # the numpy path's chunks: which features are alone in theirs
+    while i < order.shape[0]:
         s = ptr[order[i] + 1] - ptr[order[i]]
         j = i
         while j < order.shape[0] and ptr[order[j] + 1] - ptr[order[j]] == s:
@@ -129,32 +164,75 @@ def traces(sigma, order, ptr, index, bptr, block, weight, scaled, chunk_entries,
             first = (r // step) * step
             single[order[i + r]] = min(step, j - i - first) == 1
         i = j
+    return single
+
+
+@_jit
+def _gather_scaled(sigma, index, ptr, bptr, block, weight, scaled, f, x, y):
+    """``Sigma_SS`` of feature ``f`` row-major into ``x``; its ``w_f B_f`` (a view, or a copy in ``y``)."""
+    S = index[ptr[f]:ptr[f + 1]]
+    s = S.shape[0]
+    for a in range(s):
+        row = sigma[S[a]]
+        xa = x[a * s:(a + 1) * s]
+        for b in range(s):
+            xa[b] = row[S[b]]
+    B = block[bptr[f]:bptr[f + 1]]
+    if scaled:
+        w = weight[f]
+        for k in range(s * s):
+            y[k] = B[k] * w
+        return y[:s * s]
+    return B
+
+
+@_jit
+def traces(sigma, order, ptr, index, bptr, block, weight, scaled, chunk_entries, bufsize):
+    """``Tr(Sigma_SS w_f B_f)`` of every feature, (m,), as the numpy path's ``einsum`` calls form them.
+
+    ``order`` lists the features group by group (runs of one support size, as
+    :attr:`~netfeat.features.FeatureSet.groups`); a feature alone in the numpy path's chunk
+    (:func:`_single_chunks`) sums as :func:`einsum_dot_single`, the others as :func:`einsum_dot`,
+    four of one size at a time (:func:`einsum_dot4`, bitwise the same).  ``Sigma_SS`` is gathered
+    row-major from ``sigma``; features of size 0 get 0.
+    """
+    m = ptr.shape[0] - 1
+    single = _single_chunks(order, ptr, chunk_entries)
     out = np.zeros(m)
     smax = 0
     for f in range(m):
         smax = max(smax, ptr[f + 1] - ptr[f])
-    x = np.empty(smax * smax)
-    y = np.empty(smax * smax)
-    for f in range(m):
-        S = index[ptr[f]:ptr[f + 1]]
-        s = S.shape[0]
-        if s == 0:
+    X = np.empty((4, smax * smax))
+    Y = np.empty((4, smax * smax))
+    batch = np.empty(4, dtype=np.int64)
+    k = 0  # features in the batch, all of size s
+    s = -1
+    for i in range(order.shape[0] + 1):
+        f = order[i] if i < order.shape[0] else -1
+        sf = ptr[f + 1] - ptr[f] if f >= 0 else -1
+        if k > 0 and (sf != s or k == 4):  # flush the batch
+            L = s * s
+            if k == 4:
+                y0 = _gather_scaled(sigma, index, ptr, bptr, block, weight, scaled, batch[0], X[0], Y[0])
+                y1 = _gather_scaled(sigma, index, ptr, bptr, block, weight, scaled, batch[1], X[1], Y[1])
+                y2 = _gather_scaled(sigma, index, ptr, bptr, block, weight, scaled, batch[2], X[2], Y[2])
+                y3 = _gather_scaled(sigma, index, ptr, bptr, block, weight, scaled, batch[3], X[3], Y[3])
+                t0, t1, t2, t3 = einsum_dot4(X[0, :L], y0, X[1, :L], y1, X[2, :L], y2, X[3, :L], y3)
+                out[batch[0]], out[batch[1]], out[batch[2]], out[batch[3]] = t0, t1, t2, t3
+            else:
+                for r in range(k):
+                    y = _gather_scaled(sigma, index, ptr, bptr, block, weight, scaled, batch[r], X[0], Y[0])
+                    out[batch[r]] = einsum_dot(X[0, :L], y)
+            k = 0
+        if f < 0 or sf == 0:
             continue
-        B = block[bptr[f]:bptr[f + 1]]
-        for a in range(s):
-            row = sigma[S[a]]
-            xa = x[a * s:(a + 1) * s]
-            for b in range(s):
-                xa[b] = row[S[b]]
-        if scaled:
-            w = weight[f]
-            for k in range(s * s):
-                y[k] = B[k] * w
-            B = y[:s * s]
         if single[f]:
-            out[f] = einsum_dot_single(x[:s * s], B, bufsize)
-        else:
-            out[f] = einsum_dot(x[:s * s], B)
+            y = _gather_scaled(sigma, index, ptr, bptr, block, weight, scaled, f, X[0], Y[0])
+            out[f] = einsum_dot_single(X[0, :sf * sf], y, bufsize)
+            continue
+        batch[k] = f
+        k += 1
+        s = sf
     return out
 
 
