@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 
 import numpy as np
@@ -274,6 +275,18 @@ def test_dense_arrays_are_not_shared_either(base):
         p = Problem(H, base.features, network=H, validate=validate)
         assert not np.shares_memory(p.prior, H) and not np.shares_memory(p.network, H)
     assert base.with_features(base.features).prior is base.prior  # no copy among Problems
+
+
+@pytest.mark.parametrize("part", ["prior", "dynamics", "network"])
+def test_copy_false_keeps_the_arrays_and_still_checks_them(base, part):
+    """``copy=False`` (arrays made for the Problem) shares them, but refuses a NaN all the same."""
+    kw = {"prior": np.array(base.prior), "dynamics": np.array(base.dynamics), "network": np.array(base.network)}
+    p = Problem(features=base.features, validate=False, copy=False, **kw)
+    assert all(getattr(p, k) is kw[k] for k in kw)
+    assert dataclasses.replace(p, validate=False).prior is not kw["prior"]  # replace copies again
+    kw[part][0, 0] = np.nan
+    with pytest.raises(InputError, match=f"'{part}' contains 1 non-finite"):
+        Problem(features=base.features, validate=False, copy=False, **kw)
 
 
 @pytest.mark.parametrize("part", ["prior", "dynamics", "network"])

@@ -9,7 +9,7 @@ A :class:`Problem` is data.  Selectors act on it and return a
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, field, replace
+from dataclasses import InitVar, dataclass, field, replace
 from functools import cached_property
 from typing import Any, cast
 
@@ -29,10 +29,11 @@ def _dense(a):
     return a.toarray() if sp.issparse(a) else a
 
 
-def _own_dense(value, name: str, shape: tuple[int, ...] | None = None) -> np.ndarray:
-    """A checked float64 copy of a dense matrix: the Problem never shares an array with its caller."""
+def _own_dense(value, name: str, shape: tuple[int, ...] | None = None, copy: bool = True) -> np.ndarray:
+    """A checked float64 copy of a dense matrix: the Problem never shares an array with its caller
+    (unless ``copy`` is False: an array made for it)."""
     a = check_array(value, name, ndim=2, shape=shape)
-    return a.copy() if isinstance(value, np.ndarray) and np.may_share_memory(a, value) else a
+    return a.copy() if copy and isinstance(value, np.ndarray) and np.may_share_memory(a, value) else a
 
 
 def _check_sparse_prior(prior, name: str, validate: bool) -> sp.csr_matrix:
@@ -51,10 +52,10 @@ def _check_sparse_prior(prior, name: str, validate: bool) -> sp.csr_matrix:
     return A
 
 
-def _check_part(value, name: str, shape: tuple[int, int]):
+def _check_part(value, name: str, shape: tuple[int, int], copy: bool = True):
     """``dynamics`` or ``network``: a checked copy of the prior's shape, sparse kept sparse."""
     if not sp.issparse(value):
-        return _own_dense(_dense(value), name, shape=shape)
+        return _own_dense(_dense(value), name, shape=shape, copy=copy)
     if tuple(value.shape) != shape:
         raise InputError(f"'{name}' must have shape {shape}; got {tuple(value.shape)} instead.")
     return check_sparse_matrix(value, name)
@@ -80,6 +81,10 @@ class Problem:
         Landmarks left out of ``features`` and why.
     validate : bool
         Check symmetry and positive definiteness of ``prior`` (default True).
+    copy : bool
+        Copy dense matrices that share memory with the caller's (default True), so that changing
+        them later leaves the Problem as it was; False keeps them (for arrays made for it, as
+        :meth:`~netfeat.scenarios.Scene.build_problem` does).  They are checked either way.
 
     Examples
     --------
@@ -99,8 +104,9 @@ class Problem:
     scene: dict[str, Any] | None = None
     rejected: dict[int, str] = field(default_factory=dict)
     validate: bool = field(default=True, repr=False)
+    copy: InitVar[bool] = True
 
-    def __post_init__(self) -> None:
+    def __post_init__(self, copy: bool = True) -> None:
         if not isinstance(self.features, FeatureSet):
             raise InputError(f"'features' must be a FeatureSet; got {type(self.features).__name__}.")
         if sp.issparse(self.prior):
@@ -117,7 +123,7 @@ class Problem:
             if self.validate:
                 prior = check_symmetric(prior, "prior")  # a new array
                 check_positive_definite(prior, "prior")
-            elif isinstance(self.prior, np.ndarray) and np.may_share_memory(prior, self.prior):
+            elif copy and isinstance(self.prior, np.ndarray) and np.may_share_memory(prior, self.prior):
                 prior = prior.copy()  # never share the caller's array
         object.__setattr__(self, "prior", prior)
         if self.features.n != prior.shape[0]:
@@ -125,7 +131,7 @@ class Problem:
         for name in ("dynamics", "network"):
             v = getattr(self, name)
             if v is not None:
-                object.__setattr__(self, name, _check_part(v, name, prior.shape))
+                object.__setattr__(self, name, _check_part(v, name, prior.shape, copy))
 
     def _dimension_error(self, n: int):
         raise InputError(

@@ -231,7 +231,7 @@ def feature_information(
         # Views with numpy's own dtypes: numba's equal but distinct dtype objects keep np.add.at
         # (the numpy path's scatter) off its fast path, ten times slower.
         fs = FeatureSet(3 * N * K, ptr.view(np.int64), index.view(np.int64), bptr.view(np.int64),
-                        block.view(np.float64), ids=kept.astype(np.int64), validate=False)
+                        block.view(np.float64), ids=kept.astype(np.int64), validate=False, copy=False)
     else:  # stacked by size, with the per-size kernel where compiled
         fs = _grouped_features(3 * N * K, G, start, count, kept, Sinv, state)
     return VisionTerms(fs, rejected)

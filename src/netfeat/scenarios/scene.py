@@ -208,5 +208,6 @@ class Scene:
             "alpha": float(self.alpha),
             "beta": float(self.beta),
         }
+        # prior, H_bar and H_net are made here for the Problem: kept, not copied (still checked).
         return Problem(prior, terms.features, dynamics=H_bar, network=H_net, scene=scene,
-                       rejected=terms.rejected, validate=validate)
+                       rejected=terms.rejected, validate=validate, copy=False)
