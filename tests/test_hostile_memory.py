@@ -197,3 +197,30 @@ def test_deeply_nested_config_is_one_line(tmp_path, capsys):
     f.write_text("[run]\nmethods = [[1]]\n")
     assert main(["run", "--config", str(f), "--out", str(tmp_path / "r")]) == 2
     assert "Unknown method" in capsys.readouterr().err
+
+
+def test_check_fits_reuses_a_recent_reading_only_far_below_it(monkeypatch):
+    """A request under RECENT_READING_SHARE of a reading of a moment ago is not read again; a larger
+    one, a stale reading or another reader (as a monkeypatched one) reads afresh."""
+    reads = []
+
+    def reader():
+        reads.append(1)
+        return 1000
+
+    monkeypatch.setattr(memory, "available_bytes", reader)
+    memory.check_fits(10, "a")
+    memory.check_fits(memory.RECENT_READING_SHARE * 1000, "b")
+    assert len(reads) == 1
+    with pytest.raises(MemoryRequestError, match="c needs 1001 B; this machine has 1000 B"):
+        memory.check_fits(1001, "c")
+    assert len(reads) == 2
+    memory.check_fits(300, "d")  # above the share: read again
+    assert len(reads) == 3
+    monkeypatch.setattr(memory, "RECENT_READING_S", 0.0)
+    memory.check_fits(10, "e")
+    assert len(reads) == 4
+    monkeypatch.setattr(memory, "RECENT_READING_S", 1.0)
+    monkeypatch.setattr(memory, "available_bytes", lambda: 5)
+    with pytest.raises(MemoryRequestError):
+        memory.check_fits(10, "f")

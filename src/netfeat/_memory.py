@@ -9,12 +9,15 @@ A request past the machine's available memory is refused with both figures, e.g.
   ``os.sysconf`` physical pages (an over-estimate, so nothing valid is refused).
 * :func:`npz_array_bytes`: the size each array of an ``.npz`` declares in its ``.npy`` header,
   read with :mod:`numpy.lib.format` without loading the data.
-* :func:`check_fits`: the refusal.
+* :func:`check_fits`: the refusal.  A reading is reused for :data:`RECENT_READING_S` seconds by
+  requests under :data:`RECENT_READING_SHARE` of it (a loop scoring a small window per step
+  then reads ``/proc`` and the cgroup files about once a second, not once a call).
 """
 
 from __future__ import annotations
 
 import os
+import time
 import zipfile
 from pathlib import Path
 
@@ -69,6 +72,14 @@ def available_bytes() -> int:
     return min(avail, room) if room is not None else avail
 
 
+#: Seconds a reading of :func:`available_bytes` serves later requests in :func:`check_fits` ...
+RECENT_READING_S = 1.0
+#: ... that need at most this share of it (a larger one reads again).
+RECENT_READING_SHARE = 0.25
+
+_recent: list = [None]  # (the available_bytes function read, time.monotonic(), bytes), or None
+
+
 def check_fits(nbytes: float, what: str, hint: str = "") -> None:
     """Raise :class:`MemoryRequestError` when ``nbytes`` exceeds :func:`available_bytes`.
 
@@ -81,7 +92,12 @@ def check_fits(nbytes: float, what: str, hint: str = "") -> None:
     hint : str
         What to do instead, appended to the message.
     """
+    now, last = time.monotonic(), _recent[0]
+    if (last is not None and last[0] is available_bytes and now - last[1] < RECENT_READING_S
+            and nbytes <= RECENT_READING_SHARE * last[2]):
+        return  # far below a reading of a moment ago
     avail = available_bytes()
+    _recent[0] = (available_bytes, now, avail)
     if nbytes > avail:
         raise MemoryRequestError(f"{what} needs {format_bytes(nbytes)}; this machine has {format_bytes(avail)} "
                                  f"available. {hint}".rstrip())
