@@ -58,6 +58,13 @@ def _dot3(a0, a1, a2, b0, b1, b2):
 
 
 @_jit
+def _u(i):
+    """An index as ``uint64``: numba then skips the negative-index wraparound (supports are checked
+    to lie in ``[0, n)``), which about a quarter of the scatter's and gather's time went to."""
+    return np.uint64(i)
+
+
+@_jit
 def scatter_group(H, idx, blk, lower):
     """``H[S_f, S_f] += B_f`` for every row ``f`` of a group: ``idx`` (g, s), ``blk`` (g, s, s).
 
@@ -70,10 +77,10 @@ def scatter_group(H, idx, blk, lower):
         S = idx[r]
         B = blk[r]
         for a in range(S.shape[0]):
-            row = H[S[a]]
+            row = H[_u(S[a])]
             Ba = B[a]
             for b in range(a + 1 if lower else S.shape[0]):
-                row[S[b]] += Ba[b]
+                row[_u(S[b])] += Ba[b]
 
 
 @_jit
@@ -84,10 +91,10 @@ def gather_group(sigma, idx):
     for r in range(g):
         S = idx[r]
         for a in range(s):
-            row = sigma[S[a]]
+            row = sigma[_u(S[a])]
             o = out[r, a]
             for b in range(s):
-                o[b] = row[S[b]]
+                o[b] = row[_u(S[b])]
     return out
 
 

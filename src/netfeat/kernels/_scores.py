@@ -40,6 +40,13 @@ def _jit(fn):
 
 
 @_jit
+def _u(i):
+    """An index as ``uint64``: numba then skips the negative-index wraparound (supports are checked
+    to lie in ``[0, n)``), which about a quarter of the scatter's and gather's time went to."""
+    return np.uint64(i)
+
+
+@_jit
 def scatter_lower(H, order, ptr, index, bptr, block, weight, scaled):
     """``H[S_f, S_f] += w_f B_f`` on and below the diagonal, for ``f`` in ``order``.
 
@@ -52,14 +59,14 @@ def scatter_lower(H, order, ptr, index, bptr, block, weight, scaled):
         B = block[bptr[f]:bptr[f + 1]]
         w = weight[f]
         for a in range(s):
-            row = H[S[a]]
+            row = H[_u(S[a])]
             Ba = B[a * s:a * s + a + 1]
             if scaled:
                 for b in range(a + 1):
-                    row[S[b]] += Ba[b] * w
+                    row[_u(S[b])] += Ba[b] * w
             else:
                 for b in range(a + 1):
-                    row[S[b]] += Ba[b]
+                    row[_u(S[b])] += Ba[b]
 
 
 @_jit
@@ -131,14 +138,15 @@ def einsum_dot4(x0, y0, x1, y1, x2, y2, x3, y3):
     i = 0
     while n - i >= 8:
         for j in (6, 4, 2, 0):
-            a0 = x0[i + j] * y0[i + j] + a0
-            a1 = x0[i + j + 1] * y0[i + j + 1] + a1
-            b0 = x1[i + j] * y1[i + j] + b0
-            b1 = x1[i + j + 1] * y1[i + j + 1] + b1
-            c0 = x2[i + j] * y2[i + j] + c0
-            c1 = x2[i + j + 1] * y2[i + j + 1] + c1
-            d0 = x3[i + j] * y3[i + j] + d0
-            d1 = x3[i + j + 1] * y3[i + j + 1] + d1
+            e, o = _u(i + j), _u(i + j + 1)
+            a0 = x0[e] * y0[e] + a0
+            a1 = x0[o] * y0[o] + a1
+            b0 = x1[e] * y1[e] + b0
+            b1 = x1[o] * y1[o] + b1
+            c0 = x2[e] * y2[e] + c0
+            c1 = x2[o] * y2[o] + c1
+            d0 = x3[e] * y3[e] + d0
+            d1 = x3[o] * y3[o] + d1
         i += 8
     return (_lanes_tail(x0, y0, i, a0, a1), _lanes_tail(x1, y1, i, b0, b1),
             _lanes_tail(x2, y2, i, c0, c1), _lanes_tail(x3, y3, i, d0, d1))
@@ -173,10 +181,10 @@ def _gather_scaled(sigma, index, ptr, bptr, block, weight, scaled, f, x, y):
     S = index[ptr[f]:ptr[f + 1]]
     s = S.shape[0]
     for a in range(s):
-        row = sigma[S[a]]
+        row = sigma[_u(S[a])]
         xa = x[a * s:(a + 1) * s]
         for b in range(s):
-            xa[b] = row[S[b]]
+            xa[b] = row[_u(S[b])]
     B = block[bptr[f]:bptr[f + 1]]
     if scaled:
         w = weight[f]
