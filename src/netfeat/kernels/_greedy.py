@@ -6,16 +6,15 @@ layout of every candidate (:func:`pack_features`):
 * the bearing structure ``B_f = T_f Bt_f T_f^T`` of each block, from a Jacobi eigen-solve of each
   3 x 3 diagonal block (``_eigh3``: LAPACK's eigenvalues to 1e-15, its eigenvectors up to sign and
   in-plane basis, which leave every gain unchanged in exact arithmetic);
-* the log det gain ``log det(I + Sigma_SS B_f)`` of a candidate (matrix determinant lemma,
-  see :mod:`netfeat.measures`), as ``log det(I + St Bt)`` with
-  ``St = T^T Sigma_SS T`` (Sylvester) where the block has the structure, read from the upper
-  triangle of ``Sigma`` and finished by an LU factorization with partial pivoting, as ``slogdet``
-  does (:func:`gain_one`, :func:`gains_of`, and lazy greedy's refresh loop :func:`refresh_tops`);
+* the log det gain ``log det(I + Sigma_SS B_f)`` of a candidate (matrix determinant lemma, see
+  :mod:`netfeat.measures`), as ``log det(I + St Bt)`` with ``St = T^T Sigma_SS T`` (Sylvester) where the
+  block has the structure, read from the upper triangle of ``Sigma`` and finished by an LU factorization
+  with partial pivoting, as ``slogdet`` does (:func:`gain_one`, :func:`gains_of`, :func:`refresh_tops`);
 * the factor ``V`` of a pick's Woodbury downdate ``Sigma <- Sigma - V V^T`` (:func:`commit_factor`),
   ``V = Sigma_:S T C L^-T`` with ``C C^T = Bt`` and ``L L^T = I + C^T St C``.
 
-Sums run in another order than numpy's: gains and downdates equal the numpy path's to about 1e-15
-relative, not bitwise; the picks are the same (tested).
+Sums run in another order than numpy's: gains and downdates equal the numpy path's to about 1e-15 relative,
+not bitwise; the picks are the same (tested).  Support indices are read as ``uint64``.
 """
 
 from __future__ import annotations
@@ -29,9 +28,14 @@ from ._eigh3 import cached_jit, eigh3_into
 
 __all__ = ["cached", "pack_features", "gain_one", "gains_of", "refresh_tops", "commit_factor", "warm_up"]
 
-#: Above this size the log det of ``I + St Bt`` comes from LAPACK (blocked ``getrf``, as numpy's
-#: ``slogdet``) instead of the unblocked LU loop, which runs at about 8 GFlop/s on one core.
+#: Above this size log det(I + St Bt) comes from LAPACK (blocked getrf, as slogdet), not the LU loop (8 GFlop/s).
 LU_MAX_N = 64
+
+
+@cached_jit
+def _u(i):
+    """An index as ``uint64``: numba then skips the negative-index wraparound (supports lie in ``[0, n)``)."""
+    return np.uint64(i)
 
 
 @cached_jit
@@ -161,13 +165,13 @@ def _projected_block(sigma, sup, Tf):
             for c in range(3):
                 a = sup[3 * o + c]
                 if o < p:  # S_o before S_p (sorted support): the upper triangle holds the block
-                    row = sigma[a]
+                    row = sigma[_u(a)]
                     for e in range(3):
-                        X[c, e] = row[sup[3 * p + e]]
+                        X[c, e] = row[_u(sup[3 * p + e])]
                 else:
                     for e in range(3):
                         b = sup[3 * p + e]
-                        X[c, e] = sigma[a, b] if a <= b else sigma[b, a]
+                        X[c, e] = sigma[_u(a), _u(b)] if a <= b else sigma[_u(b), _u(a)]
             for i in range(2):
                 y0 = Tf[o, 0, i] * X[0, 0] + Tf[o, 1, i] * X[1, 0] + Tf[o, 2, i] * X[2, 0]
                 y1 = Tf[o, 0, i] * X[0, 1] + Tf[o, 1, i] * X[1, 1] + Tf[o, 2, i] * X[2, 1]
@@ -232,9 +236,9 @@ def _support_block(sigma, sup):
     s = sup.shape[0]
     X = np.empty((s, s))
     for a in range(s):
-        ia = sup[a]
+        ia = _u(sup[a])
         for b in range(a, s):
-            X[a, b] = X[b, a] = sigma[ia, sup[b]]
+            X[a, b] = X[b, a] = sigma[ia, _u(sup[b])]
     return X
 
 
@@ -315,7 +319,7 @@ def _columns(sigma, sup, Tf, structured):
     for i in range(n):
         for a in range(s):
             c = sup[a]
-            x[a] = sigma[i, c] if i <= c else sigma[c, i]
+            x[a] = sigma[i, _u(c)] if i <= c else sigma[_u(c), i]
         if structured:
             for o in range(q):
                 x0, x1, x2 = x[3 * o], x[3 * o + 1], x[3 * o + 2]
@@ -436,8 +440,7 @@ def warm_up() -> None:
     sigma, ptr, index = np.eye(9), np.array([0, 6, 9, 9], dtype=np.int64), np.arange(9, dtype=np.int64)
     b = np.zeros((6, 6))
     b[:3, :3] = b[3:, 3:] = np.diag([0.0, 1.0, 1.0])
-    block = np.concatenate([b.ravel(), np.eye(3).ravel()])
-    block_ptr = np.array([0, 36, 45, 45], dtype=np.int64)
+    block, block_ptr = np.concatenate([b.ravel(), np.eye(3).ravel()]), np.array([0, 36, 45, 45], dtype=np.int64)
     packed = pack_features(ptr, index, block_ptr, block, np.ones(3), 1e-12)
     cand = np.arange(3, dtype=np.int64)
     refresh_tops(sigma, np.array([1.0, 2.0, 0.5]), np.zeros(3, dtype=np.int64), 1, cand, packed[0], ptr, index, *packed[1:])
