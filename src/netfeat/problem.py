@@ -84,7 +84,7 @@ class Problem:
     copy : bool
         Copy dense matrices that share memory with the caller's (default True), so that changing
         them later leaves the Problem as it was; False keeps them (for arrays made for it, as
-        :meth:`~netfeat.scenarios.Scene.build_problem` does).  They are checked either way.
+        :meth:`~netfeat.Scene.build_problem` does).  They are checked either way.
 
     Examples
     --------
