@@ -232,9 +232,9 @@ def test_vision_blocks_equal_numpy_and_stacked_model(seed):
 def test_kernels_compile_without_a_cache_where_none_is_writable(monkeypatch):
     ns: dict = {}
     exec("def f(x):\n    return x + 1\n", ns)  # no source file: numba finds no cache folder for it
-    monkeypatch.setattr(comp, "CACHED", True)
-    g = comp._jit(ns["f"])
-    assert g(1) == 2 and comp.CACHED is False
+    monkeypatch.setattr(comp.JIT, "cached", True)
+    g = comp.JIT(ns["f"])
+    assert g(1) == 2 and comp.JIT.cached is False
 
 
 def test_large_supports_take_lapack_and_agree():

@@ -142,4 +142,4 @@ def warm_up() -> dict[str, float | str | bool]:
     if greedy is not None:
         greedy.warm_up()
     return {"backend": "numba", "seconds": time.perf_counter() - t0,
-            "cached": all(bool(m.CACHED) for m in mods) and (greedy is None or greedy.cached())}
+            "cached": all(m.JIT.cached for m in mods) and (greedy is None or greedy.cached())}

@@ -17,54 +17,16 @@ The greedy log det kernels live in ``_greedy`` (:func:`netfeat.kernels.greedy_ke
 
 from __future__ import annotations
 
-import llvmlite.ir as llvm_ir
-import numba
 import numpy as np
-from numba.core import cgutils, types
-from numba.extending import intrinsic
 
-__all__ = ["CACHED", "scatter_group", "gather_group", "vision_blocks", "warm_up"]
+from ._jit import Jit, as_index as _u, dot3 as _dot3
 
-CACHED = True
+__all__ = ["JIT", "scatter_group", "gather_group", "vision_blocks", "warm_up"]
 
-
-def _jit(fn):
-    """``numba.njit(cache=True)``, or without the cache when no cache folder is writable."""
-    global CACHED
-    try:
-        return numba.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})(fn)
-    except RuntimeError:  # numba: "cannot cache function ...: no locator available"
-        CACHED = False
-        return numba.njit(cache=False, nogil=True, error_model="numpy", fastmath={"contract"})(fn)
+JIT = Jit(contract=True)
 
 
-@intrinsic
-def _fma(typingctx, a, b, c):
-    """``a * b + c`` rounded once (LLVM's ``llvm.fma``): the step of BLAS's FMA micro-kernels."""
-    sig = types.float64(types.float64, types.float64, types.float64)
-
-    def codegen(context, builder, signature, args):
-        d = llvm_ir.DoubleType()
-        fn = cgutils.get_or_insert_function(builder.module, llvm_ir.FunctionType(d, [d, d, d]), "llvm.fma.f64")
-        return builder.call(fn, args)
-
-    return sig, codegen
-
-
-@_jit
-def _dot3(a0, a1, a2, b0, b1, b2):
-    """``a . b`` of 3-vectors as an FMA ``dgemm`` kernel forms it: ``fma(a2, b2, fma(a1, b1, a0 b0))``."""
-    return _fma(a2, b2, _fma(a1, b1, a0 * b0))
-
-
-@_jit
-def _u(i):
-    """An index as ``uint64``: numba then skips the negative-index wraparound (supports are checked
-    to lie in ``[0, n)``), which about a quarter of the scatter's and gather's time went to."""
-    return np.uint64(i)
-
-
-@_jit
+@JIT
 def scatter_group(H, idx, blk, lower):
     """``H[S_f, S_f] += B_f`` for every row ``f`` of a group: ``idx`` (g, s), ``blk`` (g, s, s).
 
@@ -83,7 +45,7 @@ def scatter_group(H, idx, blk, lower):
                 row[_u(S[b])] += Ba[b]
 
 
-@_jit
+@JIT
 def gather_group(sigma, idx):
     """``Sigma[S_f, S_f]`` for every row of ``idx`` (g, s): (g, s, s), the values ``take`` reads."""
     g, s = idx.shape
@@ -98,7 +60,7 @@ def gather_group(sigma, idx):
     return out
 
 
-@_jit
+@JIT
 def vision_blocks(G, start, no, Sinv):
     """``H^f`` (eq. Hf_mat) of landmarks seen ``no`` times: ``blkdiag(G_o) - C S^-1 C^T``, exactly symmetric.
 

@@ -1,4 +1,4 @@
-"""A 3 x 3 symmetric eigen-solver in numba (cyclic Jacobi), and the cached ``njit`` of the greedy kernels.
+"""A 3 x 3 symmetric eigen-solver in numba (cyclic Jacobi); its :data:`JIT` also compiles the greedy kernels.
 
 :func:`eigh3` is ``np.linalg.eigh`` of a stack of symmetric 3 x 3 matrices: its eigenvalues equal
 LAPACK's to about 1e-15 of the largest, in ascending order; its eigenvectors are orthonormal to
@@ -11,27 +11,18 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
-__all__ = ["CACHED", "cached_jit", "eigh3", "eigh3_into", "JACOBI_SWEEPS"]
+from ._jit import Jit
 
-CACHED = True
+__all__ = ["JIT", "eigh3", "eigh3_into", "JACOBI_SWEEPS"]
+
+JIT = Jit(contract=True)
 #: Jacobi sweeps of :func:`eigh3` at most (a 3 x 3 matrix converges in 4 to 6).
 JACOBI_SWEEPS = 30
 
 
-def cached_jit(fn):
-    """``numba.njit(cache=True)``, or without the cache when no cache folder is writable (then :data:`CACHED` is False)."""
-    global CACHED
-    try:
-        return numba.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})(fn)
-    except RuntimeError:  # numba: "cannot cache function ...: no locator available"
-        CACHED = False
-        return numba.njit(cache=False, nogil=True, error_model="numpy", fastmath={"contract"})(fn)
-
-
-@cached_jit
+@JIT
 def eigh3_into(a, V, w):
     """Eigen-decomposition of the symmetric 3 x 3 ``a`` (overwritten) by cyclic Jacobi rotations.
 
@@ -85,7 +76,7 @@ def eigh3_into(a, V, w):
             j -= 1
 
 
-@cached_jit
+@JIT
 def eigh3(A):
     """``np.linalg.eigh`` of a stack of symmetric 3 x 3 matrices (g, 3, 3): ``(w (g, 3), V (g, 3, 3))``."""
     g = A.shape[0]

@@ -24,7 +24,8 @@ import math
 import numpy as np
 
 from . import _eigh3
-from ._eigh3 import cached_jit, eigh3_into
+from ._eigh3 import JIT, eigh3_into
+from ._jit import as_index as _u
 
 __all__ = ["cached", "pack_features", "gain_one", "gains_of", "refresh_tops", "commit_factor", "warm_up"]
 
@@ -32,13 +33,7 @@ __all__ = ["cached", "pack_features", "gain_one", "gains_of", "refresh_tops", "c
 LU_MAX_N = 64
 
 
-@cached_jit
-def _u(i):
-    """An index as ``uint64``: numba then skips the negative-index wraparound (supports lie in ``[0, n)``)."""
-    return np.uint64(i)
-
-
-@cached_jit
+@JIT
 def _structure_of(B, rtol, Tout):
     """Whether the ``(3q, 3q)`` block ``B`` has the bearing structure; fills ``Tout`` (q, 3, 2) with ``T_o``.
 
@@ -69,7 +64,7 @@ def _structure_of(B, rtol, Tout):
     return resid <= rtol * scale
 
 
-@cached_jit
+@JIT
 def _project(X, T):
     """``T^T X T`` for ``X`` (3q, 3q) and ``T = blkdiag(T_o)`` given as (q, 3, 2): (2q, 2q)."""
     q = T.shape[0]
@@ -89,7 +84,7 @@ def _project(X, T):
     return St
 
 
-@cached_jit
+@JIT
 def _scaled_block(block, start, s, w):
     """``w * block[start:start + s*s]`` as an (s, s) array (the products ``p_f H^f`` the numpy path forms)."""
     B = np.empty((s, s))
@@ -99,7 +94,7 @@ def _scaled_block(block, start, s, w):
     return B
 
 
-@cached_jit
+@JIT
 def pack_features(ptr, index, block_ptr, block, weight, rtol):
     """Every candidate's log det data in flat arrays: ``(kind, tptr, T, mptr, M)``.
 
@@ -150,7 +145,7 @@ def pack_features(ptr, index, block_ptr, block, weight, rtol):
     return kind, tptr, T, mptr[:m], M
 
 
-@cached_jit
+@JIT
 def _projected_block(sigma, sup, Tf):
     """``St = T^T Sigma_SS T`` (2q, 2q), exactly symmetric, from the upper triangle of ``sigma``.
 
@@ -183,7 +178,7 @@ def _projected_block(sigma, sup, Tf):
     return St
 
 
-@cached_jit
+@JIT
 def _better(x, a, b):
     """Of positions ``a < b`` (-1: none), the one ``np.argmax`` prefers: the first NaN, else the first maximum."""
     if a < 0:
@@ -198,7 +193,7 @@ def _better(x, a, b):
     return a
 
 
-@cached_jit
+@JIT
 def _lu_logabsdet(A):
     """``log |det A|`` of a square ``A`` (overwritten) by LU with partial pivoting (``dgetf2``'s steps)."""
     n = A.shape[0]
@@ -230,7 +225,7 @@ def _lu_logabsdet(A):
     return out
 
 
-@cached_jit
+@JIT
 def _support_block(sigma, sup):
     """``Sigma[S, S]`` (s, s) from the upper triangle of ``sigma`` (``S`` sorted increasing)."""
     s = sup.shape[0]
@@ -242,7 +237,7 @@ def _support_block(sigma, sup):
     return X
 
 
-@cached_jit
+@JIT
 def _gain_generic(X, B):
     """``log det(I + X B)`` for square ``X`` and ``B`` of one size (the product by BLAS ``dgemm``)."""
     A = np.dot(X, B)
@@ -253,7 +248,7 @@ def _gain_generic(X, B):
     return _lu_logabsdet(A)
 
 
-@cached_jit
+@JIT
 def gain_one(sigma, f, kind, ptr, index, tptr, T, mptr, M):
     """Log det gain of feature ``f`` from the packed layout of :func:`pack_features`."""
     k = kind[f]
@@ -268,7 +263,7 @@ def gain_one(sigma, f, kind, ptr, index, tptr, T, mptr, M):
     return _gain_generic(_support_block(sigma, sup), M[mptr[f]:mptr[f] + s * s].reshape(s, s))
 
 
-@cached_jit
+@JIT
 def gains_of(sigma, cand, kind, ptr, index, tptr, T, mptr, M):
     """:func:`gain_one` of every position in ``cand``: (len(cand),)."""
     out = np.empty(cand.shape[0])
@@ -277,7 +272,7 @@ def gains_of(sigma, cand, kind, ptr, index, tptr, T, mptr, M):
     return out
 
 
-@cached_jit
+@JIT
 def refresh_tops(sigma, bound, stamp, rnd, cand, kind, ptr, index, tptr, T, mptr, M):
     """Refresh stale tops until the top bound is fresh: ``(top, refreshes)``.
 
@@ -309,7 +304,7 @@ def refresh_tops(sigma, bound, stamp, rnd, cand, kind, ptr, index, tptr, T, mptr
     return top, evals
 
 
-@cached_jit
+@JIT
 def _columns(sigma, sup, Tf, structured):
     """``U = Sigma[:, S] T`` (n, 2q) when ``structured``, else ``Sigma[:, S]`` (n, s); from the upper triangle."""
     n, s = sigma.shape[0], sup.shape[0]
@@ -331,7 +326,7 @@ def _columns(sigma, sup, Tf, structured):
     return U
 
 
-@cached_jit
+@JIT
 def _psd_factor(A, rtol):
     """``X`` (r, d) with ``X^T X = A`` for a symmetric PSD ``A`` (d, d): Cholesky with diagonal pivoting.
 
@@ -378,7 +373,7 @@ def _psd_factor(A, rtol):
     return X[:r]
 
 
-@cached_jit
+@JIT
 def commit_factor(sigma, f, rtol, kind, ptr, index, tptr, T, mptr, M):
     """``V`` (n, r) of the Woodbury downdate ``Sigma <- Sigma - V V^T`` that adds feature ``f``.
 
@@ -432,7 +427,7 @@ def commit_factor(sigma, f, rtol, kind, ptr, index, tptr, T, mptr, M):
 
 def cached() -> bool:
     """Whether the kernels have an on-disk cache (numba found a writable cache folder)."""
-    return bool(_eigh3.CACHED)
+    return bool(JIT.cached)
 
 
 def warm_up() -> None:

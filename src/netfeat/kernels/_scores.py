@@ -20,33 +20,18 @@ from __future__ import annotations
 
 from functools import lru_cache
 
-import numba
 import numpy as np
 
-__all__ = ["CACHED", "scatter_lower", "traces", "einsum_dot", "einsum_dot4", "einsum_dot_single", "einsum_order_holds",
+from ._jit import Jit, as_index as _u
+
+__all__ = ["JIT", "scatter_lower", "traces", "einsum_dot", "einsum_dot4", "einsum_dot_single", "einsum_order_holds",
            "mirror_lower", "warm_up"]
 
-CACHED = True
+#: No fastmath: a contracted multiply-add would change the sums.
+JIT = Jit()
 
 
-def _jit(fn):
-    """``numba.njit(cache=True)`` (no fastmath: a contracted multiply-add would change the sums)."""
-    global CACHED
-    try:
-        return numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
-    except RuntimeError:  # numba: "cannot cache function ...: no locator available"
-        CACHED = False
-        return numba.njit(cache=False, nogil=True, error_model="numpy")(fn)
-
-
-@_jit
-def _u(i):
-    """An index as ``uint64``: numba then skips the negative-index wraparound (supports are checked
-    to lie in ``[0, n)``), which about a quarter of the scatter's and gather's time went to."""
-    return np.uint64(i)
-
-
-@_jit
+@JIT
 def scatter_lower(H, order, ptr, index, bptr, block, weight, scaled):
     """``H[S_f, S_f] += w_f B_f`` on and below the diagonal, for ``f`` in ``order``.
 
@@ -69,7 +54,7 @@ def scatter_lower(H, order, ptr, index, bptr, block, weight, scaled):
                     row[_u(S[b])] += Ba[b]
 
 
-@_jit
+@JIT
 def einsum_dot(x, y):
     """``sum_i x_i y_i`` in the order of numpy's ``einsum`` contiguous two-operand reduction (SSE).
 
@@ -100,7 +85,7 @@ def einsum_dot(x, y):
     return 0.0 + (l0 + l1)
 
 
-@_jit
+@JIT
 def einsum_dot_single(x, y, bufsize):
     """:func:`einsum_dot` as ``einsum`` forms it for a single block (``g = 1``): the iterator
     then hands the reduction over in buffers of ``bufsize`` entries (``np.getbufsize()``),
@@ -112,7 +97,7 @@ def einsum_dot_single(x, y, bufsize):
     return out
 
 
-@_jit
+@JIT
 def _lanes_tail(x, y, i, l0, l1):
     """The end of :func:`einsum_dot` from entry ``i`` (fewer than eight left) with its two lanes."""
     n = x.shape[0]
@@ -126,7 +111,7 @@ def _lanes_tail(x, y, i, l0, l1):
     return 0.0 + (l0 + l1)
 
 
-@_jit
+@JIT
 def einsum_dot4(x0, y0, x1, y1, x2, y2, x3, y3):
     """:func:`einsum_dot` of four pairs of equal length at once, each bitwise its own :func:`einsum_dot`.
 
@@ -152,7 +137,7 @@ def einsum_dot4(x0, y0, x1, y1, x2, y2, x3, y3):
             _lanes_tail(x2, y2, i, c0, c1), _lanes_tail(x3, y3, i, d0, d1))
 
 
-@_jit
+@JIT
 def _single_chunks(order, ptr, chunk_entries):
     """Which features the numpy path's ``einsum`` calls see alone in their chunk, (m,) bool.
 
@@ -175,7 +160,7 @@ def _single_chunks(order, ptr, chunk_entries):
     return single
 
 
-@_jit
+@JIT
 def _gather_scaled(sigma, index, ptr, bptr, block, weight, scaled, f, x, y):
     """``Sigma_SS`` of feature ``f`` row-major into ``x``; its ``w_f B_f`` (a view, or a copy in ``y``)."""
     S = index[ptr[f]:ptr[f + 1]]
@@ -194,7 +179,7 @@ def _gather_scaled(sigma, index, ptr, bptr, block, weight, scaled, f, x, y):
     return B
 
 
-@_jit
+@JIT
 def traces(sigma, order, ptr, index, bptr, block, weight, scaled, chunk_entries, bufsize):
     """``Tr(Sigma_SS w_f B_f)`` of every feature, (m,), as the numpy path's ``einsum`` calls form them.
 
@@ -268,7 +253,7 @@ def einsum_order_holds(bufsize: int) -> bool:
 MIRROR_TILE = 32
 
 
-@_jit
+@JIT
 def mirror_lower(A):
     """Copy the lower triangle of the square ``A`` onto its upper triangle, in place, tile by tile."""
     n = A.shape[0]

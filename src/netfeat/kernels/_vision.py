@@ -14,47 +14,16 @@ path's where numpy's BLAS forms its products so (equal to 1e-12 elsewhere).
 
 from __future__ import annotations
 
-import llvmlite.ir as llvm_ir
-import numba
 import numpy as np
-from numba.core import cgutils, types
-from numba.extending import intrinsic
 
-__all__ = ["CACHED", "window_blocks", "dot3", "warm_up"]
+from ._jit import Jit, dot3
 
-CACHED = True
+__all__ = ["JIT", "window_blocks", "warm_up"]
 
-
-def _jit(fn):
-    """``numba.njit(cache=True)``, or without the cache when no cache folder is writable."""
-    global CACHED
-    try:
-        return numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
-    except RuntimeError:  # numba: "cannot cache function ...: no locator available"
-        CACHED = False
-        return numba.njit(cache=False, nogil=True, error_model="numpy")(fn)
+JIT = Jit()
 
 
-@intrinsic
-def _fma(typingctx, a, b, c):
-    """``a * b + c`` rounded once (LLVM's ``llvm.fma``): the step of BLAS's FMA micro-kernels."""
-    sig = types.float64(types.float64, types.float64, types.float64)
-
-    def codegen(context, builder, signature, args):
-        d = llvm_ir.DoubleType()
-        fn = cgutils.get_or_insert_function(builder.module, llvm_ir.FunctionType(d, [d, d, d]), "llvm.fma.f64")
-        return builder.call(fn, args)
-
-    return sig, codegen
-
-
-@_jit
-def dot3(a0, a1, a2, b0, b1, b2):
-    """``a . b`` of 3-vectors as an FMA ``dgemm`` kernel forms it: ``fma(a2, b2, fma(a1, b1, a0 b0))``."""
-    return _fma(a2, b2, _fma(a1, b1, a0 * b0))
-
-
-@_jit
+@JIT
 def _landmark_block(G, st, no, Si, Mt, CT, out):
     """``H^f`` of one landmark (observations ``st .. st + no - 1`` of ``G``), row-major into ``out`` (s^2,).
 
@@ -85,7 +54,7 @@ def _landmark_block(G, st, no, Si, Mt, CT, out):
             row[b] = xab + xba
 
 
-@_jit
+@JIT
 def window_blocks(G, start, count, kept, Sinv, state):
     """``(ptr, index, block_ptr, block)`` of the landmarks ``kept`` (m,), in that order.
 
