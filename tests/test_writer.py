@@ -178,3 +178,19 @@ def test_the_pooled_nees_sentence_says_where_the_mean_lies(study, mean, where, v
     line = next(x for x in _claims_section(summary) if x.startswith("**The estimator is honest.**"))
     assert f"{verdict}: over all 8 trials" in line
     assert f"is {mean:.2f} for 3 degrees of freedom, {where} the two-sided 95% interval" in line
+
+
+@pytest.mark.slow
+def test_the_pooled_nees_sentence_says_when_trials_share_seeds(study):
+    from netfeat.experiments.report import _pooled_nees_claim
+
+    line = _pooled_nees_claim(study.summary)  # 2 seeds, several trials each: not independent
+    seeds = {s for g in study.summary.by_method.values() for s in g.seeds}
+    assert study.summary.nees_pooled.runs > len(seeds) == 2
+    assert f"trials come from {len(seeds)} seeds" in line and "too narrow" in line
+    one = {m: dataclasses.replace(g, seeds=tuple(range(100 + 10 * k, 100 + 10 * k + 50)))
+           for k, (m, g) in enumerate(study.summary.by_method.items())}
+    more = {b: dataclasses.replace(g, seeds=tuple(range(1000 + 100 * k, 1000 + 100 * k + 50)))
+            for k, (b, g) in enumerate(study.summary.by_beta.items())}
+    independent = dataclasses.replace(study.summary, by_method=one, by_beta=more)
+    assert "too narrow" not in _pooled_nees_claim(independent)  # as many seeds as trials, or more

@@ -264,7 +264,7 @@ def _connectivity_claim(c: ConnectivityClaim, betas: list[str]) -> list[str]:
 
 def _claims_section(summary: RunSummary) -> list[str]:
     """"The paper's claims": one paragraph per claim with its verdict."""
-    cl, bb, pooled = summary.claims, list(summary.by_beta), summary.nees_pooled
+    cl, bb = summary.claims, list(summary.by_beta)
     lines = ["", "## The paper's claims", ""]
     if cl.paired_ratios is not None:
         lines += _paired_claims(cl.paired_ratios)
@@ -277,17 +277,24 @@ def _claims_section(summary: RunSummary) -> list[str]:
             lines += _histogram_claim(cl.histogram_spread, bb) + [""]
     if cl.uniform_corollary is not None:
         lines += _corollary_claim(cl.uniform_corollary) + [""]
+    return lines + [_pooled_nees_claim(summary), "", *_nees_flags(summary)]
+
+
+def _pooled_nees_claim(summary: RunSummary) -> str:
+    """The pooled NEES sentence; it says when the pooled trials share seeds (the interval assumes they do not)."""
+    cl, pooled = summary.claims, summary.nees_pooled
     lo, hi = pooled.interval_95
     where = "inside" if lo <= pooled.final_mean <= hi else "above" if pooled.final_mean > hi else "below"
-    return lines + [
-        f"**The estimator is honest.** {_verdict(cl.estimator_consistent)}: over all {pooled.runs} "
-        f"trials, the average NEES at the final step is {pooled.final_mean:.2f} for "
-        f"{pooled.dof} degrees of freedom, {where} the two-sided 95% interval chi2(R dof) / R = "
-        f"({lo:.2f}, {hi:.2f}); "
-        "per-group values are in the tables (few seeds each, so each group's own interval is wide).",
-        "",
-        *_nees_flags(summary),
-    ]
+    seeds = {s for g in (*summary.by_method.values(), *summary.by_beta.values()) for s in g.seeds}
+    shared = (f" The {pooled.runs} trials come from {len(seeds)} seeds: the trials of one seed share their "
+              "noise (common random numbers), so they are not independent, and this interval, which assumes "
+              "they are, is too narrow; each group's own interval, over independent seeds, is the one to read."
+              if 0 < len(seeds) < pooled.runs else "")
+    return (f"**The estimator is honest.** {_verdict(cl.estimator_consistent)}: over all {pooled.runs} "
+            f"trials, the average NEES at the final step is {pooled.final_mean:.2f} for "
+            f"{pooled.dof} degrees of freedom, {where} the two-sided 95% interval chi2(R dof) / R = "
+            f"({lo:.2f}, {hi:.2f}); "
+            "per-group values are in the tables (few seeds each, so each group's own interval is wide)." + shared)
 
 
 def _figures_section(seed: int, extras: dict) -> list[str]:
