@@ -92,6 +92,12 @@ def check_float(
     return value
 
 
+def _refuse_past_int64(a: np.ndarray, label: str, what: str) -> None:
+    """Refuse an unsigned array holding a value past 2**63 - 1, which a cast to int64 would wrap to a negative."""
+    if a.size and a.dtype.kind == "u" and int(a.max()) > _INT64_MAX:
+        raise InputError(f"'{label}' holds {int(a.max())}, beyond the int64 range{what}.")
+
+
 def check_array(
     value: Any,
     name: str,
@@ -112,8 +118,7 @@ def check_array(
     elif dtype is np.int64:
         if arr.size and arr.dtype.kind not in "iu":
             raise InputError(f"'{name}' must hold integers; got dtype {arr.dtype} instead.")
-        if arr.size and arr.dtype.kind == "u" and int(arr.max()) > _INT64_MAX:  # astype would wrap it to a negative
-            raise InputError(f"'{name}' holds {int(arr.max())}, beyond the int64 range (at most 2**63 - 1).")
+        _refuse_past_int64(arr, name, " (at most 2**63 - 1)")
         arr = arr.astype(np.int64, copy=False)
     elif dtype is bool:
         if arr.size and arr.dtype.kind != "b":
@@ -220,8 +225,7 @@ def _index_array(a: Any, label: str) -> np.ndarray:
         raise InputError(f"'{label}' must be a 1-D array; got shape {a.shape} instead.")
     if a.size and a.dtype.kind not in "iu":
         raise InputError(f"'{label}' must hold integers (int64 or int32); got dtype {a.dtype} instead.")
-    if a.dtype.kind == "u" and a.size and int(a.max()) > _INT64_MAX:
-        raise InputError(f"'{label}' holds {int(a.max())}, beyond the int64 range of an index.")
+    _refuse_past_int64(a, label, " of an index")
     return a.astype(np.int64, copy=True)
 
 
