@@ -53,7 +53,7 @@ def _load() -> ModuleType | None:
 
 
 #: The kernel modules beside ``_compiled`` (:func:`compiled`); :func:`warm_up` compiles them too.
-MODULES = ("_vision", "_scores")
+MODULES = ("_vision", "_scores", "_greedy")
 
 #: Feature sets with at least this many features per support size (on average) keep their blocks
 #: stacked by size, for the per-size kernels of ``_compiled``: they read each stack as one stream.
@@ -77,17 +77,9 @@ def compiled(name: str) -> ModuleType | None:
     return None if numba_kernels() is None else _module(name)
 
 
-@lru_cache(maxsize=None)
-def _load_greedy() -> ModuleType | None:
-    if _load() is None:
-        return None
-    from . import _greedy
-    return _greedy
-
-
 def greedy_kernels() -> ModuleType | None:
-    """The compiled kernels of greedy log det selection (``_greedy``), or None on the numpy path."""
-    return None if numba_kernels() is None else _load_greedy()
+    """The compiled kernels of greedy log det selection (``compiled("_greedy")``), or None on the numpy path."""
+    return compiled("_greedy")
 
 
 def backend() -> str:
@@ -138,8 +130,4 @@ def warm_up() -> dict[str, float | str | bool]:
     mods = [mod] + [_module(name) for name in MODULES]
     for m in mods:
         m.warm_up()
-    greedy = _load_greedy()
-    if greedy is not None:
-        greedy.warm_up()
-    return {"backend": "numba", "seconds": time.perf_counter() - t0,
-            "cached": all(m.JIT.cached for m in mods) and (greedy is None or greedy.cached())}
+    return {"backend": "numba", "seconds": time.perf_counter() - t0, "cached": all(m.JIT.cached for m in mods)}

@@ -27,7 +27,7 @@ from . import _eigh3
 from ._eigh3 import JIT, eigh3_into
 from ._jit import as_index as _u
 
-__all__ = ["cached", "pack_features", "gain_one", "gains_of", "refresh_tops", "commit_factor", "warm_up"]
+__all__ = ["pack_features", "gain_one", "gains_of", "refresh_tops", "commit_factor", "warm_up"]
 
 #: Above this size log det(I + St Bt) comes from LAPACK (blocked getrf, as slogdet), not the LU loop (8 GFlop/s).
 LU_MAX_N = 64
@@ -423,11 +423,6 @@ def commit_factor(sigma, f, rtol, kind, ptr, index, tptr, T, mptr, M):
             for a in range(d):
                 xi[a] -= lij * xj[a]
     return np.dot(U, X.T)
-
-
-def cached() -> bool:
-    """Whether the kernels have an on-disk cache (numba found a writable cache folder)."""
-    return bool(JIT.cached)
 
 
 def warm_up() -> None:

@@ -75,14 +75,7 @@ def einsum_dot(x, y):
         l0 = x[i] * y[i] + l0
         l1 = x[i + 1] * y[i + 1] + l1
         i += 8
-    while i < n:
-        l0 = x[i] * y[i] + l0
-        if i + 1 < n:
-            l1 = x[i + 1] * y[i + 1] + l1
-        else:
-            l1 = 0.0 * 0.0 + l1
-        i += 2
-    return 0.0 + (l0 + l1)
+    return _lanes_tail(x, y, i, l0, l1)
 
 
 @JIT
