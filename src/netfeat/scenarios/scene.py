@@ -13,7 +13,7 @@ import scipy.sparse as sp
 
 from ..models.network import (DEFAULT_MIN_LINK_WEIGHT, check_comm_range, exponential_weights, network_information,
                               sparse_network_information)
-from ..models.vision import TRIANGULATION_RTOL, feature_information, visibility, visible_observations
+from ..models.vision import TRIANGULATION_RTOL, VisionTerms, feature_information, visibility, visible_observations
 from ..problem import Problem
 
 __all__ = ["Scene", "camera_looking_along", "SPARSE_PRIOR_MIN_N", "DENSE_VISIBILITY_MAX"]
@@ -164,6 +164,15 @@ class Scene:
         return exponential_weights(self.positions, self.alpha, self.beta, self.radius, self.min_link_weight,
                                    comm_range=self.comm_range)
 
+    def feature_terms(self) -> VisionTerms:
+        """``H^f`` of every triangulable landmark (eq. Hf_mat) from the scene's visibility, and the
+        landmarks left out (:func:`~netfeat.models.vision.feature_information`); what
+        :meth:`build_problem` puts in its :class:`Problem`."""
+        vis = self.visible if self.visible is not None else self._observations
+        assert vis is not None  # __post_init__ sets visible or _observations
+        return feature_information(self.positions, self.camera_rotation, self.camera_offset, self.landmarks,
+                                   vis, self.sigma_vision, TRIANGULATION_RTOL)
+
     def build_problem(self, validate: bool = True, sparse: bool | None = None) -> Problem:
         """``H_bar`` (eq. team_initial_info_mat), the network term (eq. team_relative_meas_info_mat_t_M)
         and ``H^f`` of every triangulable landmark (eq. Hf_mat), as a :class:`Problem`.
@@ -189,10 +198,7 @@ class Scene:
             H_bar = motion_information(*motion, dense=True)
             H_net = network_information(self.weights(), dense=True)
             prior = H_bar + H_net
-        vis = self.visible if self.visible is not None else self._observations
-        assert vis is not None  # __post_init__ sets visible or _observations
-        terms = feature_information(self.positions, self.camera_rotation, self.camera_offset, self.landmarks,
-                                    vis, self.sigma_vision, TRIANGULATION_RTOL)
+        terms = self.feature_terms()
         kept = terms.features.ids
         assert kept is not None  # FeatureSet always sets ids
         scene = {

@@ -141,22 +141,17 @@ def first_step_candidates(sc: PaperScenario) -> int:
     At step 0 every estimator stands at its prior mean, the reference positions at ``tau = 0``:
     the window is planned from there (:func:`~netfeat.scenarios.paper.window_poses`), and its
     candidates are the landmarks that are triangulable from that window's visible bearings
-    (:func:`~netfeat.models.vision.feature_information`, the rule ``Scene.build_problem``
-    applies).  Neither the prior, nor the network, nor a filter is built.  Equals
+    (:meth:`~netfeat.scenarios.scene.Scene.feature_terms`, what ``Scene.build_problem`` keeps).
+    Neither the prior, nor the network, nor a filter is built.  Equals
     ``problem_at(sc, 0).m`` (tested).
     """
-    from ..models.vision import TRIANGULATION_RTOL, feature_information, visible_observations
-    from ..scenarios.paper import paper_landmarks, reference_positions, window_poses, window_visibility
+    from ..scenarios.paper import paper_landmarks, reference_positions, window_scene, window_visibility
     from ..scenarios.scene import DENSE_VISIBILITY_MAX
 
     landmarks = paper_landmarks(sc)
     mu0 = reference_positions(sc, [0])[0]
-    pos, rot = window_poses(sc, 0, mu0)
-    offset = np.zeros((sc.robots, 3))
-    vis: np.ndarray | tuple[np.ndarray, np.ndarray, np.ndarray]
-    if len(landmarks) * (sc.horizon + 1) * sc.robots > DENSE_VISIBILITY_MAX:
-        vis = visible_observations(pos, rot, offset, landmarks, sc.fov_deg, sc.max_range)
-    else:
-        vis = window_visibility(sc, 0, mu0, landmarks)
-    terms = feature_information(pos, rot, offset, landmarks, vis, sc.sigma_vision, TRIANGULATION_RTOL)
-    return len(terms.features)
+    # The window TrialLoop.plan builds at step 0: dense visibility where the loop uses it, else the scene's own.
+    dense = len(landmarks) * (sc.horizon + 1) * sc.robots <= DENSE_VISIBILITY_MAX
+    scene = window_scene(sc, 0, mu0, sc.initial_std**2 * np.eye(3 * sc.robots), landmarks,
+                         visible=window_visibility(sc, 0, mu0, landmarks) if dense else None)
+    return len(scene.feature_terms().features)
