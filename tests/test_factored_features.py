@@ -15,7 +15,7 @@ import scipy.sparse as sp
 
 import netfeat as nf
 import netfeat._validation as validation
-import netfeat.io as nio
+import netfeat.io.problem_files as nio
 from netfeat import InputError
 from netfeat._lowrank import BlockFactors, factor_blocks
 from netfeat.errors import ProblemFileError

@@ -8,7 +8,7 @@ import scipy.sparse as sp
 
 import netfeat as nf
 from netfeat import InputError
-from netfeat._problem_v3 import mapped_members
+from netfeat.io._v3 import mapped_members
 from netfeat.errors import ProblemFileError
 from netfeat.io import FACTOR_FORMAT_VERSION, load_problem, save_problem
 

@@ -17,9 +17,9 @@ from typing import Literal
 
 import numpy as np
 
-from ._lowrank import BlockFactors, factor_blocks
-from .errors import ProblemFileError
-from .features import FeatureSet
+from .._lowrank import BlockFactors, factor_blocks
+from ..errors import ProblemFileError
+from ..features import FeatureSet
 
 __all__ = ["V3_FEATURE_KEYS", "factor_arrays",
            "factors_from_arrays", "mapped_members"]

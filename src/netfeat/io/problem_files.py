@@ -5,7 +5,7 @@ which differs only in how the three matrices are stored: instead of ``prior`` (n
 ``prior_data`` (nnz,), ``prior_indices`` (nnz,), ``prior_indptr`` (n+1,) and ``prior_shape``
 (2,) hold it as CSR arrays (``format_version`` = 2), and likewise ``dynamics_*`` and
 ``network_*`` when present.  Both versions load, with the same validation.  Version 3
-(``save_problem(..., version=3)``, :mod:`netfeat._problem_v3`) stores each feature's block as a
+(``save_problem(..., version=3)``, :mod:`netfeat.io._v3`) stores each feature's block as a
 low-rank factor where that is smaller and exact, and is memory-mapped on load; docs/formats.md
 describes all three.
 
@@ -35,12 +35,12 @@ from typing import Any, cast
 import numpy as np
 import scipy.sparse as sp
 
-from ._outputs import OutputError, check_output_file, describe_os_error
-from ._validation import check_csr_arrays, mark_checked
-from .errors import InputError, ProblemFileError
-from .features import FeatureSet
-from ._problem_v3 import V3_FEATURE_KEYS, factor_arrays, factors_from_arrays, mapped_members
-from .problem import Problem, check_problem
+from .._outputs import OutputError, check_output_file, describe_os_error
+from .._validation import check_csr_arrays, mark_checked
+from ..errors import InputError, ProblemFileError
+from ..features import FeatureSet
+from ._v3 import V3_FEATURE_KEYS, factor_arrays, factors_from_arrays, mapped_members
+from ..problem import Problem, check_problem
 
 __all__ = ["save_problem", "load_problem", "FORMAT_VERSION", "SPARSE_FORMAT_VERSION", "FACTOR_FORMAT_VERSION",
            "READ_VERSIONS", "SCENE_KEYS", "atomic_write"]
@@ -109,7 +109,7 @@ def save_problem(path: str | os.PathLike, problem: Problem, version: int | None 
     """Write ``problem`` as a ``netfeat-problem-v1`` .npz file, or v2 when its prior is sparse (atomically).
 
     ``version=3`` writes ``netfeat-problem-v3``: the matrices as v1 or v2 do, each feature's
-    block as its low-rank factor where smaller and exact (:mod:`netfeat._problem_v3`).
+    block as its low-rank factor where smaller and exact (:mod:`netfeat.io._v3`).
     """
     check_problem(problem, "save_problem")
     if version not in (None, FORMAT_VERSION, SPARSE_FORMAT_VERSION, FACTOR_FORMAT_VERSION):
@@ -280,7 +280,7 @@ def _check_parts_sum(problem: Problem) -> None:
 
 def _check_declared_size(path: Path) -> None:
     """Refuse a file whose .npy headers declare more than this machine's memory (read without loading)."""
-    from ._memory import check_fits, npz_array_bytes
+    from .._memory import check_fits, npz_array_bytes
 
     try:
         sizes = npz_array_bytes(path)
