@@ -13,7 +13,9 @@ from .network import (
 from .vision import (
     TRIANGULATION_RTOL,
     VisionTerms,
+    bearing_information,
     camera_centres,
+    camera_information,
     feature_information,
     observation_jacobians,
     stacked_model,
@@ -26,6 +28,6 @@ __all__ = [
     "motion_information", "stacked_covariance", "team_process_noise",
     "edges_from_weights", "exponential_weights", "incidence_matrix", "laplacian",
     "network_information", "weights_from_graph",
-    "TRIANGULATION_RTOL", "VisionTerms", "camera_centres", "feature_information",
+    "TRIANGULATION_RTOL", "VisionTerms", "bearing_information", "camera_centres", "camera_information", "feature_information",
     "observation_jacobians", "stacked_model", "visibility", "world_bearings",
 ]

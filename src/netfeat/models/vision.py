@@ -21,6 +21,13 @@ weighted by ``w_o = sigma_i^-2``, and on the support of ``f``
 :func:`feature_information` evaluates this for all landmarks at once, batched by
 the number of observations; :func:`stacked_model` builds the literal ``F``, ``E``
 of the paper for brute-force checks.
+
+The camera's own model (the nonlinear world's sensor and estimators,
+:mod:`netfeat.estimation.measurements`) is the same sum with ``w_o = (sigma_angle d_o)^-2``, the
+linearized Fisher information of a unit bearing at distance ``d_o``, and with the landmark's
+current information ``Lambda_f`` added to ``S``: :func:`bearing_information` (any list of
+observations, e.g. one robot's predicted poses) and :func:`camera_information` (a window, as
+:func:`feature_information`).
 """
 
 from __future__ import annotations
@@ -43,6 +50,8 @@ __all__ = [
     "world_bearings",
     "observation_jacobians",
     "feature_information",
+    "bearing_information",
+    "camera_information",
     "stacked_model",
     "visible_observations",
     "TRIANGULATION_RTOL",
@@ -208,6 +217,19 @@ def feature_information(
     d = landmarks[lm] - c[kk, ii]
     b = d / np.linalg.norm(d, axis=1, keepdims=True)
     w = sig[ii] ** -2
+    state = 3 * (N * kk + ii)  # first state index of each observation's (step, robot) pair
+    return _information_blocks(3 * N * K, L, lm, state, b, w, None, triangulation_rtol)
+
+
+def _information_blocks(n: int, L: int, lm: np.ndarray, state: np.ndarray, b: np.ndarray, w: np.ndarray,
+                        prior: np.ndarray | None, triangulation_rtol: float) -> VisionTerms:
+    """``H^f`` of ``L`` landmarks from their observations (eq. Hf_mat generalized), the shared core of
+    :func:`feature_information` and :func:`bearing_information`.
+
+    ``lm`` (n_obs,) landmark of each observation (sorted, and by state within a landmark), ``state``
+    its first state index, ``b`` (n_obs, 3) its unit world bearing, ``w`` (n_obs,) its weight and
+    ``prior`` (L, 3, 3) each landmark's information ``Lambda_f`` or None (flat: the paper's model).
+    """
     G = w[:, None, None] * (np.eye(3) - b[:, :, None] * b[:, None, :])  # w_o P_o, (n_obs, 3, 3)
     count = np.bincount(lm, minlength=L)
     start = np.concatenate([[0], np.cumsum(count)])
@@ -215,12 +237,16 @@ def feature_information(
     seen = np.flatnonzero(count)
     if len(seen):
         S[seen] = np.add.reduceat(G, start[seen], axis=0)  # S = sum_o w_o P_o; observations are grouped by landmark
+    # A landmark with prior information needs one observation, a new one (flat prior) two.
+    need = np.full(L, 2)
+    if prior is not None:
+        S = S + prior  # S = Lambda_f + sum_o w_o P_o
+        need[np.any(prior != 0, axis=(1, 2))] = 1
     with blas_threads(1):
         ev = np.linalg.eigvalsh(S)
-    ok = (count >= 2) & (ev[:, 0] > triangulation_rtol * ev[:, 2])
-    rejected = _rejection_reasons(count, ev, ok, triangulation_rtol)
+    ok = (count >= need) & (ev[:, 0] > triangulation_rtol * ev[:, 2])
+    rejected = _rejection_reasons(count, ev, ok, triangulation_rtol, need)
     kept = np.flatnonzero(ok)
-    state = 3 * (N * kk + ii)  # first state index of each observation's (step, robot) pair
     with blas_threads(1):
         Sinv = np.linalg.inv(S[kept])
     kern = compiled("_vision")
@@ -230,11 +256,140 @@ def feature_information(
         ptr, index, bptr, block = kern.window_blocks(G, start, count, kept, Sinv, state)
         # Views with numpy's own dtypes: numba's equal but distinct dtype objects keep np.add.at
         # (the numpy path's scatter) off its fast path, ten times slower.
-        fs = FeatureSet(3 * N * K, ptr.view(np.int64), index.view(np.int64), bptr.view(np.int64),
+        fs = FeatureSet(n, ptr.view(np.int64), index.view(np.int64), bptr.view(np.int64),
                         block.view(np.float64), ids=kept.astype(np.int64), validate=False, copy=False)
     else:  # stacked by size, with the per-size kernel where compiled
-        fs = _grouped_features(3 * N * K, G, start, count, kept, Sinv, state)
+        fs = _grouped_features(n, G, start, count, kept, Sinv, state)
     return VisionTerms(fs, rejected)
+
+
+def bearing_information(
+    n: int,
+    landmark: np.ndarray,
+    state: np.ndarray,
+    bearings: np.ndarray,
+    distances: np.ndarray,
+    sigma_angle: float | np.ndarray,
+    landmarks: int | None = None,
+    landmark_information: np.ndarray | None = None,
+    triangulation_rtol: float = TRIANGULATION_RTOL,
+) -> VisionTerms:
+    """``H^f`` of each landmark as the camera measures it: the linearized Fisher information of its unit bearings.
+
+    A unit bearing ``h = (y - c) / d`` with angular noise ``sigma_angle`` per tangent-plane axis
+    (:mod:`netfeat.estimation.measurements`) has the Jacobian ``dh/dc = -(I - b b^T) / d = -dh/dy``, so
+    one observation carries ``w_o P_o`` with ``P_o = I - b_o b_o^T`` and ``w_o = (sigma_angle d_o)^-2``
+    (the paper's ``sigma_vision^-2`` with ``sigma_vision = sigma_angle d``).  Marginalizing the landmark
+    with its prior information ``Lambda_f`` (eq. Hf_mat generalized)::
+
+        H^f[o, p] = delta_op w_o P_o - w_o P_o S^-1 w_p P_p,     S = Lambda_f + sum_o w_o P_o,
+
+    which is ``F^T W F - F^T W E (Lambda_f + E^T W E)^-1 E^T W F`` of the stacked model.  A landmark
+    with ``Lambda_f = 0`` (not yet tracked) needs two observations with parallax, one with prior
+    information needs one.  This is what the trial loop's ``planner = "camera"`` uses, and what a
+    stream of one robot's predicted poses can call (``n = 3 K``, ``state = 3 k``).
+
+    Parameters
+    ----------
+    n : int
+        Dimension of the position state the blocks index (``3 x`` the number of (step, robot) poses).
+    landmark : (n_obs,) int array
+        Landmark of each observation, ``0 <= landmark < landmarks``, sorted; within one landmark
+        the observations are sorted by ``state``, each state at most once.
+    state : (n_obs,) int array
+        First index of the observing camera's position in the state (its 3 coordinates are
+        ``state .. state + 2``; the camera sits at that position, or at a fixed offset from it).
+    bearings : (n_obs, 3) float array
+        Unit world bearings ``b_o`` from the (predicted) camera centre to the landmark as known.
+    distances : (n_obs,) float array
+        Camera-landmark distances ``d_o`` (> 0) at the same points.
+    sigma_angle : float or (n_obs,) float array
+        Angular noise (radians) of each bearing, per tangent-plane axis.
+    landmarks : int, optional
+        Number of landmarks L (default ``landmark.max() + 1``).
+    landmark_information : (L, 3, 3) float array, optional
+        Each landmark's current information ``Lambda_f`` (symmetric PSD; zero or None: a flat prior).
+    triangulation_rtol : float
+        A landmark is kept when ``lambda_min(S) > triangulation_rtol * lambda_max(S)``.
+
+    Returns
+    -------
+    VisionTerms
+        ``H^f`` over the observed position states of each kept landmark (``ids`` = landmark
+        numbers), and why the others were left out.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> b = np.array([[0.0, 1.0, 0.0], [0.6, 0.8, 0.0]])  # one landmark seen from states 0 and 3
+    >>> terms = bearing_information(6, np.array([0, 0]), np.array([0, 3]), b, np.array([5.0, 5.0]), 0.01)
+    >>> terms.features.ids.tolist(), terms.features.sizes.tolist()
+    ([0], [6])
+    """
+    lm, st, b, d, w, L, prior = _check_bearing_inputs(n, landmark, state, bearings, distances, sigma_angle,
+                                                     landmarks, landmark_information)
+    del d
+    return _information_blocks(int(n), L, lm, st, b, w, prior, triangulation_rtol)
+
+
+def _check_bearing_inputs(n, landmark, state, bearings, distances, sigma_angle, landmarks, landmark_information):
+    """Validated arrays of :func:`bearing_information` and the weights ``w_o = (sigma_angle d_o)^-2``."""
+    lm = np.asarray(landmark, dtype=np.int64).ravel()
+    st = np.asarray(state, dtype=np.int64).ravel()
+    b = check_array(bearings, "bearings", shape=(len(lm), 3))
+    d = check_array(distances, "distances", shape=(len(lm),))
+    if len(st) != len(lm):
+        raise InputError(f"'state' must have one entry per observation ({len(lm)}); got {len(st)}.")
+    L = int(lm.max()) + 1 if landmarks is None and len(lm) else int(landmarks or 0)
+    if len(lm) and (lm.min() < 0 or lm.max() >= L or st.min() < 0 or st.max() + 3 > int(n)):
+        raise InputError(f"Every 'landmark' must be in [0, {L}) and every 'state' in [0, n - 3] = [0, {int(n) - 3}].")
+    key = lm * int(n) + st
+    if len(key) and np.any(np.diff(key) <= 0):
+        raise InputError("Observations must be sorted by (landmark, state), each state at most once per landmark.")
+    if np.any(d <= 0):
+        raise InputError("'distances' must be positive (camera-landmark distances).")
+    if np.any(np.abs(np.einsum("oa,oa->o", b, b) - 1.0) > 1e-6):
+        raise InputError("'bearings' must be unit vectors (normalize b = (y - c) / ||y - c||).")
+    sa = check_array(sigma_angle, "sigma_angle")
+    if np.any(sa <= 0) or sa.ndim > 1 or (sa.ndim == 1 and sa.shape != (len(lm),)):
+        raise InputError(f"'sigma_angle' must be positive, a scalar or one per observation ({len(lm)}).")
+    w = (sa * d) ** -2.0  # w_o = (sigma_angle d_o)^-2
+    prior = None
+    if landmark_information is not None:
+        prior = check_array(landmark_information, "landmark_information", shape=(L, 3, 3))
+        if not np.allclose(prior, np.swapaxes(prior, 1, 2), rtol=1e-10, atol=0.0):
+            raise InputError("'landmark_information' must be symmetric (a (L, 3, 3) stack of information matrices).")
+    return lm, st, b, d, w, L, prior
+
+
+def camera_information(
+    positions: np.ndarray,
+    camera_rotation: np.ndarray,
+    camera_offset: np.ndarray,
+    landmarks: np.ndarray,
+    visible: np.ndarray | tuple[np.ndarray, np.ndarray, np.ndarray],
+    sigma_angle: float | np.ndarray,
+    landmark_information: np.ndarray | None = None,
+    triangulation_rtol: float = TRIANGULATION_RTOL,
+) -> VisionTerms:
+    """:func:`bearing_information` of a window: the camera's ``H^f`` at the planned poses.
+
+    The same inputs as :func:`feature_information` with ``landmarks`` the points *as the robots
+    know them* (estimates, never the truth), ``sigma_angle`` the angular noise (scalar or (N,)
+    per robot) instead of ``sigma_vision``, and each landmark's ``landmark_information``
+    (L, 3, 3) or None (flat).  The bearings and distances are those from the planned camera
+    centres (``positions`` (K, N, 3) plus the offset) to ``landmarks``; the state of observation
+    (step k, robot i) is ``3 (N k + i)``, as in :func:`feature_information`.
+    """
+    K, N = positions.shape[:2]
+    sig = _sigma_per_robot(sigma_angle, N)
+    L = len(landmarks)
+    lm, kk, ii = _observation_triples(visible, L, K, N)
+    c = camera_centres(positions, camera_rotation, camera_offset)
+    v = landmarks[lm] - c[kk, ii]
+    d = np.linalg.norm(v, axis=1)
+    return bearing_information(3 * N * K, lm, 3 * (N * kk + ii), v / d[:, None], d, sig[ii], L,
+                               landmark_information, triangulation_rtol)
 
 
 def _observation_triples(visible, L: int, K: int, N: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -275,13 +430,15 @@ def _grouped_features(n: int, G: np.ndarray, start: np.ndarray, count: np.ndarra
     return FeatureSet.from_groups(n, len(kept), groups, ids=kept.astype(np.int64))
 
 
-def _rejection_reasons(count: np.ndarray, ev: np.ndarray, ok: np.ndarray, rtol: float) -> dict[int, str]:
-    """Why each landmark that is not ``ok`` has no ``H^f`` (keyed by landmark)."""
+def _rejection_reasons(count: np.ndarray, ev: np.ndarray, ok: np.ndarray, rtol: float,
+                       need: np.ndarray) -> dict[int, str]:
+    """Why each landmark that is not ``ok`` has no ``H^f`` (keyed by landmark); ``need`` is the number
+    of observations each needs (2 for a new landmark, 1 for one with prior information)."""
     rejected: dict[int, str] = {}
     for l in np.flatnonzero(~ok).tolist():
         if count[l] == 0:
             rejected[l] = "not visible from any camera over the horizon"
-        elif count[l] == 1:
+        elif count[l] < need[l]:
             rejected[l] = "seen in a single frame: a single bearing cannot triangulate it"
         else:
             rejected[l] = (
