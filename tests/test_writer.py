@@ -19,8 +19,11 @@ from netfeat.simulation.trial import first_step_candidates, problem_at
     {"robots": 6, "horizon": 10, "steps": 12, "landmarks": 160, "seed": 3, "fov_deg": 90.0},
     {"robots": 5, "horizon": 4, "steps": 6, "landmarks": 300, "seed": 7, "max_range": 3.0, "trajectory_scale": 2.0},
     {"robots": 3, "horizon": 2, "steps": 4, "landmarks": 30, "estimator": "isam2"},
-    {"robots": 3, "horizon": 2, "steps": 4, "landmarks": 30, "world": "nonlinear", "estimator": "isam2"},
-    {"robots": 3, "horizon": 2, "steps": 4, "landmarks": 40, "world": "nonlinear", "seed": 11},
+    {"robots": 3, "horizon": 2, "steps": 4, "landmarks": 30, "world": "nonlinear", "estimator": "isam2", "planner": "paper"},
+    {"robots": 3, "horizon": 2, "steps": 4, "landmarks": 40, "world": "nonlinear", "seed": 11, "planner": "paper"},
+    {"robots": 4, "horizon": 5, "steps": 6, "landmarks": 90, "world": "nonlinear", "estimator": "isam2", "planner": "camera"},
+    {"robots": 4, "horizon": 5, "steps": 6, "landmarks": 90, "world": "nonlinear", "seed": 11},  # camera: the default
+    {"robots": 4, "horizon": 5, "steps": 6, "landmarks": 90, "seed": 5, "planner": "camera"},  # linear world
 ])
 def test_first_step_candidates_equal_those_of_the_first_planned_problem(changes):
     sc = PaperScenario(**changes)

@@ -258,7 +258,8 @@ class TeamFilter:
            ``sigma_c`` the largest standard deviation of a camera centre when it saw the
            landmark and ``d`` the nearest camera's distance;
         3. before that (one view, or parallel rays), the point on its first ray at the
-           planner's distance (from the estimated camera centre to the planner's map point).
+           distance of the robots' own map point (from the estimated camera centre; the loop gives
+           a first bearing at the prior depth for a landmark it has no estimate of, never the truth).
         """
         if landmark in determined:
             return determined[landmark]
@@ -290,7 +291,8 @@ class TeamFilter:
         sigma_angle : float
             Angular noise (radians) per tangent-plane axis.
         map_points : dict[int, (3,) float array]
-            The planner's position of each observed landmark (only its distance is used, rule 3).
+            The robots' own point of each observed landmark (their estimate, or its first bearing at a
+            prior depth; never the truth): only its distance is used, rule 3.
         camera_offset : (N, 3) float array, optional
             Camera positions relative to the robots in the camera frame (zero by default).
         """
@@ -325,6 +327,29 @@ class TeamFilter:
                 self.h[r:r + 3] += w * Hr.T @ z
                 for (c_, Hc_) in ((a, Hc), (s, Hy)):
                     self.J[r:r + 3, c_:c_ + 3] += w * Hr.T @ Hc_
+
+    def landmark_estimates(self, sigma_angle: float = 0.0) -> dict[int, tuple[np.ndarray | None, np.ndarray]]:
+        """What the filter knows of each tracked landmark: ``{landmark: (point (3,) or None, Lambda_f (3, 3))}``.
+
+        ``Lambda_f`` is the landmark's marginal information, the Schur complement of its block of
+        ``J`` against everything else (team and other landmarks, pseudo-inverse: exact for a flat
+        prior), PSD and singular along a direction its bearings leave unknown (rank 2 after one
+        view).  The point is the filter's estimate where it determines the landmark, else where it
+        linearises its bearings (:meth:`linearization_point`), else None.
+        """
+        if not self.landmarks:
+            return {}
+        _, determined, _ = self._joint_solve()
+        out: dict[int, tuple[np.ndarray | None, np.ndarray]] = {}
+        every = np.arange(len(self.h))
+        for j, l in enumerate(self.landmarks):
+            idx = self.d + 3 * j + np.arange(3)
+            rest = np.setdiff1d(every, idx)
+            Jfr = self.J[np.ix_(idx, rest)]
+            info = self.J[np.ix_(idx, idx)] - Jfr @ _pinv_psd(self.J[np.ix_(rest, rest)]) @ Jfr.T
+            point = self.linearization_point(l, determined, sigma_angle)
+            out[l] = (None if point is None else np.array(point, dtype=float), 0.5 * (info + info.T))
+        return out
 
     def team_information(self) -> tuple[np.ndarray, np.ndarray]:
         """Marginal information ``(H_t, b_t)`` of the team state (landmarks marginalised)."""

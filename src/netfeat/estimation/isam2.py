@@ -274,7 +274,8 @@ class TeamISAM2:
         ``joint_mean``): the triangulation when the rays have parallax beyond the noise and
         (``landmark_init = "triangulate"``) the views' own information gives its depth from the
         last view to ``DEPTH_RTOL``, else (``landmark_init = "planner"``) the point on the first
-        ray at the planner's distance.
+        ray at the distance of the robots' own map point (never the truth: the loop's estimate, or
+        a first bearing at the prior depth).
         """
         if tr.rhs:
             ev = np.linalg.eigvalsh(tr.info)
@@ -396,6 +397,25 @@ class TeamISAM2:
         params.setAbsoluteErrorTol(1e-12)
         params.setMaxIterations(int(max_iterations))
         return float(graph.error(start)), float(graph.error(g.LevenbergMarquardtOptimizer(graph, start, params).optimize()))
+
+    def landmark_estimates(self, sigma_angle: float = 0.0) -> dict[int, tuple[np.ndarray | None, np.ndarray]]:
+        """What the smoother knows of each tracked landmark: ``{landmark: (point or None, Lambda_f (3, 3))}``.
+
+        A track in the graph: iSAM2's estimate and the inverse of its marginal covariance
+        (``ISAM2.marginalCovariance``); a pending track (its factors do not determine it yet): no
+        point and zero information (a flat prior, as the smoother has not used its factors).
+        """
+        del sigma_angle  # the filter's signature; the smoother's points are its own estimates
+        out: dict[int, tuple[np.ndarray | None, np.ndarray]] = {}
+        for l in self.landmarks:
+            key = self._track[l]
+            if key in self._in_graph and l not in self._pending:
+                cov = np.asarray(self.isam.marginalCovariance(key), dtype=float)
+                info = np.linalg.inv(0.5 * (cov + cov.T))
+                out[l] = (np.asarray(self.isam.calculateEstimatePoint3(key), dtype=float), 0.5 * (info + info.T))
+            else:
+                out[l] = (None, np.zeros((3, 3)))
+        return out
 
     def estimate(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(mu_t (N, 3), Sigma_t (3N, 3N), H_t (3N, 3N))``: the current team's iSAM2 marginal."""

@@ -42,12 +42,27 @@ from ..estimation.measurements import SIGMA_ANGLE_MIN
 from ..models.network import check_comm_range
 from .scene import Scene
 
-__all__ = ["PaperScenario", "WORLDS", "ESTIMATORS", "TYPICAL_DISTANCE", "reference_positions", "camera_rotations", "paper_landmarks", "window_scene", "stream"]
+__all__ = ["PaperScenario", "WORLDS", "ESTIMATORS", "PLANNERS", "DEFAULT_PLANNER", "PRIOR_DEPTH_FRACTION", "CameraScene",
+           "camera_window_scene", "TYPICAL_DISTANCE", "reference_positions", "camera_rotations", "paper_landmarks", "window_scene", "stream"]
 
 
 #: Values of ``PaperScenario.world`` and ``PaperScenario.estimator``.
 WORLDS = ("linear", "nonlinear")
 ESTIMATORS = ("filter", "isam2")
+
+#: Values of ``PaperScenario.planner``: how the planner values a feature.  ``"paper"``: the paper's
+#: model (every bearing ``sigma_vision^-2``, landmarks new every step, at their map positions);
+#: ``"camera"``: the world's own sensor model at the landmarks as the robots know them, with what the
+#: estimator knows of each tracked landmark (:func:`camera_window_scene`).
+PLANNERS = ("paper", "camera")
+#: The planner of each world when ``planner`` is not given (docs/nonlinear.md says why).
+DEFAULT_PLANNER = {"linear": "paper", "nonlinear": "camera"}
+
+#: Depth at which a landmark seen along one bearing only is first placed, as a fraction of the
+#: camera range: a landmark uniform in the visible cone (density ``r^2 dr``) has mean depth
+#: ``int r^3 / int r^2 = 3/4`` of the range (4.5 at range 6; the measured mean distance of an
+#: observation of the default scenario is 4.5, see TYPICAL_DISTANCE).
+PRIOR_DEPTH_FRACTION = 0.75
 
 #: ``D_TYP = mean(d^-2)^(-1/2)`` over the camera-landmark distances of every planned observation
 #: of the candidates of the default scenario (60 degree field of view, range 6; measured over
@@ -154,6 +169,13 @@ class PaperScenario:
     isam2_max_iterations : int
         Cap on ``ISAM2.update`` calls per time step (10); fewer are made once the update's change
         is below the threshold.
+    planner : str or None
+        How the planner values a feature (:data:`PLANNERS`): ``"paper"``, the paper's model, or
+        ``"camera"``, the world's sensor model at the landmarks as the robots know them (their
+        estimates, or a first bearing at ``PRIOR_DEPTH_FRACTION * max_range``) with each tracked
+        landmark's information from the estimator.  None (the default): the world's
+        (:data:`DEFAULT_PLANNER`: "paper" in the linear world, "camera" in the nonlinear one);
+        :attr:`planner_model` is the one used.
 """
 
     robots: int = 10
@@ -183,6 +205,7 @@ class PaperScenario:
     isam2_relinearize_threshold: float | None = None
     isam2_relinearize_skip: int = 1
     isam2_max_iterations: int = 10
+    planner: str | None = None
 
     def __post_init__(self) -> None:
         try:
@@ -215,6 +238,8 @@ class PaperScenario:
                 raise ConfigError(f"The '{name}' parameter must be true or false; got {getattr(self, name)!r}.")
         if self.world not in WORLDS:
             raise ConfigError(f"The 'world' parameter must be one of {', '.join(WORLDS)}; got {self.world!r}.")
+        if self.planner is not None and (not isinstance(self.planner, str) or self.planner not in PLANNERS):
+            raise ConfigError(f"The 'planner' parameter must be one of {', '.join(PLANNERS)}; got {self.planner!r}.")
         if self.estimator not in ESTIMATORS:
             raise ConfigError(f"The 'estimator' parameter must be one of {', '.join(ESTIMATORS)}; got {self.estimator!r}.")
         if self.estimator == "isam2":
@@ -247,6 +272,16 @@ class PaperScenario:
         return d
 
     @property
+    def planner_model(self) -> str:
+        """The planner used: ``planner``, or the world's default (:data:`DEFAULT_PLANNER`)."""
+        return self.planner if self.planner is not None else DEFAULT_PLANNER[self.world]
+
+    @property
+    def prior_depth(self) -> float:
+        """Depth of a landmark seen along one bearing only: ``PRIOR_DEPTH_FRACTION * max_range``."""
+        return PRIOR_DEPTH_FRACTION * float(self.max_range)
+
+    @property
     def relinearize_threshold(self) -> float:
         """iSAM2's relinearization threshold: ``isam2_relinearize_threshold``, or the noise-fitted default."""
         if self.isam2_relinearize_threshold is not None:
@@ -261,7 +296,7 @@ class PaperScenario:
 
 #: Parameters added after the first releases, left out of :meth:`PaperScenario.to_dict` at these values.
 _LATE_DEFAULTS = {"comm_range": float("inf"), "hops": 2, "isam2_relinearize_threshold": None,
-                  "isam2_relinearize_skip": 1, "isam2_max_iterations": 10}
+                  "isam2_relinearize_skip": 1, "isam2_max_iterations": 10, "planner": None}
 
 
 def stream(seed: int, name: str) -> np.random.Generator:
@@ -387,3 +422,75 @@ def window_visibility(sc: PaperScenario, t: int, current: np.ndarray, landmarks:
     ends = [0, M]
     vis[:, ends] = visibility(pos[ends], rot[ends], offset, landmarks, sc.fov_deg, sc.max_range)
     return vis
+
+
+@dataclass(eq=False)
+class CameraScene(Scene):
+    """A :class:`Scene` whose ``H^f`` is the world's sensor model (``planner = "camera"``).
+
+    ``landmarks`` are the points as the robots know them; ``visible`` must be given (rows of
+    landmarks the robots do not know are all False).  Each observation is weighted as the sensor
+    measures it: ``(sigma_angle d)^-2`` in the nonlinear world (unit bearings with angular noise),
+    ``sigma_vision^-2`` in the linear one (``sigma_angle`` None), and each landmark enters with
+    its ``landmark_information`` (L, 3, 3) (zero: new, flat prior)
+    (:func:`~netfeat.models.vision.bearing_information`).  With ``step0`` False the window's
+    observations at ``k = 0`` are left out: the loop fuses a chosen landmark's bearings from
+    ``k = 1`` on, and what the robots know of it already is its ``landmark_information``.
+    """
+
+    sigma_angle: float | None = None
+    landmark_information: np.ndarray | None = None
+    step0: bool = False
+
+    def feature_terms(self):
+        from ..models.vision import TRIANGULATION_RTOL, bearing_information, camera_centres
+
+        assert self.visible is not None  # camera scenes carry their visibility
+        vis = self.visible if self.step0 else np.concatenate(
+            [np.zeros_like(self.visible[:, :1]), self.visible[:, 1:]], axis=1)
+        lm, kk, ii = np.nonzero(vis)
+        N, K = self.robots, self.horizon + 1
+        c = camera_centres(self.positions, self.camera_rotation, self.camera_offset)
+        v = self.landmarks[lm] - c[kk, ii]
+        d = np.linalg.norm(v, axis=1)
+        # w_o = (sigma_angle d_o)^-2 (unit bearings), or sigma_vision^-2 (the linear world's sensor)
+        sigma = self.sigma_angle if self.sigma_angle is not None else float(np.asarray(self.sigma_vision)) / d
+        return bearing_information(3 * N * K, lm.astype(np.int64), (3 * (N * kk + ii)).astype(np.int64),
+                                   v / d[:, None], d, sigma, len(self.landmarks), self.landmark_information,
+                                   TRIANGULATION_RTOL)
+
+
+def camera_window_scene(sc: PaperScenario, t: int, current: np.ndarray, covariance: np.ndarray,
+                        known: np.ndarray, points: np.ndarray, information: np.ndarray,
+                        step0: bool = False) -> CameraScene:
+    """The window ``[t : t+M]`` as the camera planner sees it (``planner = "camera"``).
+
+    Parameters
+    ----------
+    sc, t, current, covariance
+        As :func:`window_scene`.
+    known : (L,) bool array
+        Landmarks the robots know of (seen at least once); the others are no candidates.
+    points : (L, 3) float array
+        The robots' point of each known landmark (its estimate, or a first bearing at the prior
+        depth); rows of unknown landmarks are ignored.
+    information : (L, 3, 3) float array
+        What the estimator knows of each landmark (zero for a landmark it does not track).
+    step0 : bool
+        Keep the observations at ``k = 0`` (see :class:`CameraScene`).
+    """
+    from ..models.vision import visibility
+
+    pos, rot = window_poses(sc, t, current)
+    pts = np.where(known[:, None], points, 0.0)
+    vis = np.zeros((len(pts), sc.horizon + 1, sc.robots), dtype=bool)
+    rows = np.flatnonzero(known)
+    if len(rows):
+        vis[rows] = visibility(pos, rot, np.zeros((sc.robots, 3)), pts[rows], sc.fov_deg, sc.max_range)
+    return CameraScene(
+        positions=pos, camera_rotation=rot, visible=vis, camera_offset=np.zeros((sc.robots, 3)), landmarks=pts,
+        sigma_vision=sc.sigma_vision, initial_covariance=covariance, process_noise=sc.process_noise,
+        transition=np.eye(3), alpha=sc.alpha, beta=sc.beta, fov_deg=sc.fov_deg, max_range=sc.max_range,
+        comm_range=sc.comm_range, min_link_weight=0.0,
+        sigma_angle=sc.sigma_angle if sc.world == "nonlinear" else None,
+        landmark_information=information, step0=step0)

@@ -9,6 +9,9 @@ process noise       (seed, step, robot)                       row ``robot`` of :
 link noise          (seed, step, i, j)                        entry ``[i, j]`` of :func:`link_noise`
 bearing noise       (seed, step, robot, landmark)             row ``robot`` of :func:`bearing_noise`
 selection draws     (seed, step)                              :func:`selection_rng`
+first detection     (seed, step, robot, landmark)             the tangent-plane noise of the bearing
+                                                              along which the camera planner first
+                                                              places a landmark (``TrialLoop``)
 ==================  ========================================  =========================================
 
 So two methods whose robots see the same landmark at the same step get the same noise on that
@@ -28,7 +31,7 @@ import numpy as np
 __all__ = ["keyed_rng", "process_noise", "link_noise", "bearing_noise", "selection_rng", "DOMAINS"]
 
 #: Domain of each kind of draw (the second word of every key), apart from the streams' 0..5.
-DOMAINS = {"process": 11, "link": 12, "bearing": 13, "selection": 14, "nonlinear_bearing": 15}
+DOMAINS = {"process": 11, "link": 12, "bearing": 13, "selection": 14, "nonlinear_bearing": 15, "detection": 16}
 
 
 def keyed_rng(seed: int, domain: str, *key: int) -> np.random.Generator:

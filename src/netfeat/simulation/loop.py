@@ -44,8 +44,9 @@ from ..estimation import Estimator
 from ..models.network import exponential_weights
 from ..models.vision import camera_centres, observation_jacobians
 from ..problem import Problem
-from ..scenarios.paper import (PaperScenario, paper_landmarks, reference_positions, stream, window_scene,
-                               window_visibility)
+from ..models.vision import visibility
+from ..scenarios.paper import (PaperScenario, camera_rotations, camera_window_scene, paper_landmarks,
+                               reference_positions, stream, window_scene, window_visibility)
 from ..scenarios.scene import DENSE_VISIBILITY_MAX
 from ..selection import SELECTORS, get_selector, select_accepts, selector_options
 
@@ -94,12 +95,65 @@ class TrialLoop:
         self.Q = np.kron(np.eye(self.N), sc.process_noise)
         self.t = 0
         self._last_visibility: tuple[int, np.ndarray] | None = None  # (t, visibility) of the last plan
+        # The robots' map: what they know of each landmark (never the truth, self.landmarks, which only
+        # the sensor methods _detections, _nonlinear_bearings and _linear_bearings read).
+        L = len(self.landmarks)
+        self.known = np.zeros(L, dtype=bool)
+        self.map_points = np.zeros((L, 3))
+        self.camera = sc.planner_model == "camera"
+        self.fused_distances: list[float] = []  # camera-landmark distance of every fused bearing (for scoring)
 
     def plan(self, validate: bool = False) -> Problem:
         mu, cov, _ = self.filter.estimate()
-        self.scene = window_scene(self.sc, self.t, mu, cov, self.landmarks, visible=self._visibility(mu))
         self.mu = mu
+        if self.camera:
+            self.scene = self.camera_scene(mu, cov)
+        else:  # the paper's model, at the landmarks' map (true) positions
+            self.scene = window_scene(self.sc, self.t, mu, cov, self.landmarks, visible=self._visibility(mu))
         return self.scene.build_problem(validate=validate)
+
+    def camera_scene(self, mu: np.ndarray, cov: np.ndarray):
+        """The window as the camera planner sees it (``planner = "camera"``), planned from ``mu`` (N, 3)
+        with covariance ``cov`` (3N, 3N): the landmarks the robots know (seen by a camera now or
+        before), at their own points (the estimator's, or a first bearing at the prior depth), each
+        tracked one with the estimator's information about it (``landmark_estimates``; a new one or an
+        estimator without that method: a flat prior).  Records this step's first detections."""
+        sc = self.sc
+        rot = camera_rotations(sc, [self.t])[0]
+        for r, l, b in self._detections():  # a landmark seen for the first time: its bearing at the prior depth
+            if not self.known[l]:
+                self.known[l] = True
+                self.map_points[l] = mu[r] + sc.prior_depth * (rot[r] @ b)
+        info = np.zeros((len(self.landmarks), 3, 3))
+        estimates = getattr(self.filter, "landmark_estimates", None)
+        if estimates is not None:
+            for l, (point, lam) in estimates(sc.sigma_angle).items():
+                if point is not None:
+                    self.map_points[l] = point
+                    self.known[l] = True
+                info[l] = lam
+        return camera_window_scene(sc, self.t, mu, cov, self.known, self.map_points, info, step0=self.step0)
+
+    #: ``planner = "camera"``: keep the window's observations at ``k = 0`` in ``H^f`` (see
+    #: :class:`~netfeat.scenarios.paper.CameraScene`; docs/nonlinear.md has the measurement).
+    step0 = False
+
+    def _detections(self) -> list[tuple[int, int, np.ndarray]]:
+        """Sensor: ``(robot, landmark, unit bearing (camera frame))`` of every landmark each camera sees now
+        (at the true positions; bearing noise ``sigma_angle`` in the nonlinear world, ``sigma_vision / d``
+        in the linear one, keyed by (seed, step, robot, landmark))."""
+        from ..estimation.measurements import bearing, perturb_bearing
+
+        sc, x = self.sc, self.x
+        rot = camera_rotations(sc, [self.t])[0]
+        off = np.zeros((self.N, 3))
+        vis = visibility(x[None], rot[None], off, self.landmarks, sc.fov_deg, sc.max_range)[:, 0]  # (L, N)
+        out = []
+        for l, r in zip(*np.nonzero(vis & ~self.known[:, None])):
+            u, d = bearing(x[r], rot[r], self.landmarks[l])
+            sigma = sc.sigma_angle if sc.world == "nonlinear" else sc.sigma_vision / d
+            out.append((int(r), int(l), perturb_bearing(u, sigma, keyed_rng(sc.seed, "detection", self.t, int(r), int(l)))))
+        return out
 
     def _visibility(self, mu: np.ndarray) -> np.ndarray | None:
         """The window's visibility, shifted from the last window's when that was the one before.
@@ -155,25 +209,53 @@ class TrialLoop:
         f.update_relative(W, meas)
         if sc.world == "nonlinear":  # unit bearings from the true positions (simulation.world)
             obs = self._nonlinear_bearings(chosen_ids)
-            f.update_unit_bearings(obs, sc.sigma_angle, {l: self.landmarks[l] for l in chosen_ids}, scene.camera_offset)
-        # Bearings of the selected landmarks seen at t+1, with J = U R^T at the planned pose.
-        elif len(chosen_ids):
-            R = scene.camera_rotation[1]
-            c = camera_centres(scene.positions[1:2], scene.camera_rotation[1:2], scene.camera_offset)[0]
-            assert scene.visible is not None  # a case-study window is far below DENSE_VISIBILITY_MAX
-            for l in chosen_ids:
-                seen = np.flatnonzero(scene.visible[l, 1])
-                if not len(seen):
-                    continue
-                d = self.landmarks[l] - c[seen]
-                b = d / np.linalg.norm(d, axis=1, keepdims=True)
-                J = observation_jacobians(b, R[seen])
-                z_bearing = bearing_noise(sc.seed, self.t, int(l), N)
-                for r, Ji in zip(seen, J):  # r: a robot that sees l
-                    z = Ji @ (self.x[r] - self.landmarks[l]) + sc.sigma_vision * z_bearing[r]
-                    f.update_bearing(int(r), int(l), Ji, z, sc.sigma_vision)
+            self.fused_distances += [float(np.linalg.norm(self.landmarks[l] - self.x[r] - R @ scene.camera_offset[r]))
+                                     for r, l, R, _ in obs]
+            f.update_unit_bearings(obs, sc.sigma_angle, self._map_points_of(obs, u), scene.camera_offset)
+        else:  # bearings of the selected landmarks seen at t+1, with J = U R^T at the planned pose
+            c1 = camera_centres(scene.positions[1:2], scene.camera_rotation[1:2], scene.camera_offset)[0]
+            for r, l, Ji, z in self._linear_bearings(chosen_ids):
+                self.fused_distances.append(float(np.linalg.norm(self.landmarks[l] - c1[r])))
+                f.update_bearing(r, l, Ji, z, sc.sigma_vision)
         f.commit()
         self.t += 1
+
+    def _map_points_of(self, observations: list, u: np.ndarray) -> dict[int, np.ndarray]:
+        """The robots' point of each observed landmark for the estimator (never the truth): the map's, or,
+        for a landmark first seen now, its bearing from the predicted camera ``mu + u`` at the prior depth."""
+        pred = self.mu + u  # the predicted mean mu_{t+1|t}
+        for r, l, R, m in observations:
+            if not self.known[l]:
+                self.known[l] = True
+                self.map_points[l] = pred[r] + self.sc.prior_depth * (R @ m)
+        return {int(l): self.map_points[l] for _, l, _, _ in observations}
+
+    def _linear_bearings(self, chosen_ids: np.ndarray) -> list:
+        """Sensor (linear world): ``(robot, landmark, J, z)`` of the selected landmarks seen at t+1, with
+        ``J = U R^T`` at the planned pose and the true landmark (the paper's linear model)."""
+        sc, scene, N = self.sc, self.scene, self.N
+        if not len(chosen_ids):
+            return []
+        R = scene.camera_rotation[1]
+        c = camera_centres(scene.positions[1:2], scene.camera_rotation[1:2], scene.camera_offset)[0]
+        if self.camera:  # the planner's visibility is at its own points: the sensor's is at the true ones
+            vis1 = visibility(scene.positions[1:2], scene.camera_rotation[1:2], scene.camera_offset,
+                              self.landmarks[chosen_ids], sc.fov_deg, sc.max_range)[:, 0]
+        else:
+            assert scene.visible is not None  # a case-study window is far below DENSE_VISIBILITY_MAX
+            vis1 = scene.visible[chosen_ids, 1]
+        out = []
+        for row, l in enumerate(chosen_ids):
+            seen = np.flatnonzero(vis1[row])
+            if not len(seen):
+                continue
+            d = self.landmarks[l] - c[seen]
+            b = d / np.linalg.norm(d, axis=1, keepdims=True)
+            J = observation_jacobians(b, R[seen])
+            z_bearing = bearing_noise(sc.seed, self.t, int(l), N)
+            for r, Ji in zip(seen, J):  # r: a robot that sees l
+                out.append((int(r), int(l), Ji, Ji @ (self.x[r] - self.landmarks[l]) + sc.sigma_vision * z_bearing[r]))
+        return out
 
     def _nonlinear_bearings(self, chosen_ids: np.ndarray) -> list:
         """Unit bearings of the chosen landmarks from the true positions, each (robot, landmark) pair's

@@ -70,6 +70,9 @@ class TrialResult:
         Per step, the message counts of selectors that report them (decentralized), else empty.
     snapshot : Snapshot or None
         The planning step asked for by ``simulate(..., snapshot_at=t)``, else None.
+    bearing_distances : (n_fused,) float array
+        Camera-landmark distance of every bearing the estimator fused, in order (for scoring:
+        from the true landmark; the sensor's camera centre).
     """
 
     scenario: PaperScenario
@@ -89,3 +92,4 @@ class TrialResult:
     planned: dict = field(default_factory=dict)
     messages: list = field(default_factory=list)
     snapshot: Snapshot | None = None
+    bearing_distances: np.ndarray = field(default_factory=lambda: np.zeros(0))

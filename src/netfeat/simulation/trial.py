@@ -98,6 +98,7 @@ def _simulate(sc: PaperScenario, planned_every: int, snapshot_at: int | None) ->
         selection_seconds=tsel, build_seconds=tbuild, filter_seconds=tfilt, candidates=cand,
         selected=chosen_all, pi=pis, planned_steps=np.array(planned_steps, dtype=np.int64),
         planned={k: np.array(v) for k, v in planned.items()}, messages=msgs, snapshot=shot,
+        bearing_distances=np.array(loop.fused_distances, dtype=float),
     )
 
 
@@ -142,14 +143,17 @@ def first_step_candidates(sc: PaperScenario) -> int:
     the window is planned from there (:func:`~netfeat.scenarios.paper.window_poses`), and its
     candidates are the landmarks that are triangulable from that window's visible bearings
     (:meth:`~netfeat.scenarios.scene.Scene.feature_terms`, what ``Scene.build_problem`` keeps).
-    Neither the prior, nor the network, nor a filter is built.  Equals
+    Neither the prior, nor the network, nor a filter is built (``planner = "camera"``: the loop's
+    camera scene at step 0, from the landmarks the cameras see at the start).  Equals
     ``problem_at(sc, 0).m`` (tested).
     """
     from ..scenarios.paper import paper_landmarks, reference_positions, window_scene, window_visibility
     from ..scenarios.scene import DENSE_VISIBILITY_MAX
 
-    landmarks = paper_landmarks(sc)
     mu0 = reference_positions(sc, [0])[0]
+    if sc.planner_model == "camera":  # what the cameras see at the start, at their own points
+        return len(TrialLoop(sc).camera_scene(mu0, sc.initial_std**2 * np.eye(3 * sc.robots)).feature_terms().features)
+    landmarks = paper_landmarks(sc)
     # The window TrialLoop.plan builds at step 0: dense visibility where the loop uses it, else the scene's own.
     dense = len(landmarks) * (sc.horizon + 1) * sc.robots <= DENSE_VISIBILITY_MAX
     scene = window_scene(sc, 0, mu0, sc.initial_std**2 * np.eye(3 * sc.robots), landmarks,
