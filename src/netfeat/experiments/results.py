@@ -44,6 +44,13 @@ and a *group* (:class:`GroupSummary`) is::
                                   the same metrics of every trial of the group, for paired comparisons
     mean_track_length     float   mean number of consecutive steps a selected landmark stays selected
                                   (every maximal run of every landmark of every trial; null if none selected)
+    mean_bearing_distance float   information-weighted camera-landmark distance of the bearings the
+                                  estimator fused, ``mean(d^-2)^(-1/2)`` pooled over every bearing of
+                                  every trial (a bearing's information is ``(sigma_angle d)^-2``;
+                                  null if none fused)
+
+and at the top level ``planner`` (str): the planner of the run's scenario, ``"paper"`` or
+``"camera"`` (``PaperScenario.planner_model``).
 """
 
 from __future__ import annotations
@@ -62,7 +69,7 @@ from .verdicts import Claims, WorldClaims
 __all__ = [
     "CaseStudy", "group_results", "reduce_trials", "trial_metrics", "GroupSummary",
     "NeesSummary", "HistogramSummary", "PooledNees", "RunSummary", "summarize_groups", "pooled_nees",
-    "mean_track_length", "per_seed", "PER_SEED_METRICS", "METRICS", "TIMING_METRICS",
+    "mean_track_length", "mean_bearing_distance", "per_seed", "PER_SEED_METRICS", "METRICS", "TIMING_METRICS",
     "SCHEMA_VERSION",
 ]
 
@@ -168,6 +175,22 @@ def mean_track_length(selected: Sequence[Sequence[np.ndarray]]) -> float | None:
     return steps / runs if runs else None
 
 
+def mean_bearing_distance(distances: Sequence[np.ndarray]) -> float | None:
+    """``mean(d^-2)^(-1/2)`` over every fused bearing of every trial (None when none was fused).
+
+    A bearing at distance ``d`` carries ``(sigma_angle d)^-2``: this is the distance at which the
+    same number of bearings would carry the same information.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> mean_bearing_distance([np.array([1.0, 1.0]), np.array([np.inf])])  # d^-2: 1, 1, 0
+    1.224744871391589
+    """
+    d = np.concatenate([np.asarray(x, dtype=float).ravel() for x in distances]) if len(distances) else np.zeros(0)
+    return float(np.mean(d ** -2.0) ** -0.5) if d.size else None
+
+
 def trial_metrics(result: TrialResult) -> dict[str, Any]:
     """The scalar metrics (:data:`METRICS`, :data:`TIMING_METRICS`) and series of one trial.
 
@@ -234,6 +257,7 @@ class GroupSummary:
     messages: dict[str, float] | None = None
     per_seed: dict[str, list] | None = None
     mean_track_length: float | None = None
+    mean_bearing_distance: float | None = None
 
     @classmethod
     def of(cls, group: Sequence[TrialResult]) -> "GroupSummary":
@@ -258,7 +282,8 @@ class GroupSummary:
                    nees=nees, planned_window=planned,
                    histogram=HistogramSummary(float(pi.mean()), float(pi.std()), int(pi.size)) if pi.size else None,
                    messages=messages_summary([s for r in group for s in r.messages]),
-                   per_seed=per_seed(group), mean_track_length=mean_track_length([r.selected for r in group]))
+                   per_seed=per_seed(group), mean_track_length=mean_track_length([r.selected for r in group]),
+                   mean_bearing_distance=mean_bearing_distance([r.bearing_distances for r in group]))
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {
@@ -276,6 +301,7 @@ class GroupSummary:
         if self.per_seed is not None:
             out["per_seed"] = {k: list(v) for k, v in self.per_seed.items()}
             out["mean_track_length"] = self.mean_track_length
+            out["mean_bearing_distance"] = self.mean_bearing_distance
         return out
 
     @classmethod
@@ -287,7 +313,8 @@ class GroupSummary:
                    nees=NeesSummary(**{**n, "interval_95": tuple(n["interval_95"])}),
                    planned_window=d.get("planned_window"),
                    histogram=None if h is None else HistogramSummary(**h), messages=d.get("messages"),
-                   per_seed=d.get("per_seed"), mean_track_length=d.get("mean_track_length"))
+                   per_seed=d.get("per_seed"), mean_track_length=d.get("mean_track_length"),
+                   mean_bearing_distance=d.get("mean_bearing_distance"))
 
 
 @dataclass(frozen=True)
@@ -340,10 +367,13 @@ class RunSummary:
     nees_pooled: PooledNees
     claims: Claims
     worlds: dict[str, WorldClaims] | None = None
+    planner: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON object of ``summary.json``."""
         extra = {} if self.worlds is None else {"worlds": {k: w.to_dict() for k, w in self.worlds.items()}}
+        if self.planner is not None:
+            extra["planner"] = self.planner
         return {**extra,
             "schema_version": SCHEMA_VERSION,
             "nees_pooled": self.nees_pooled.to_dict(),
@@ -376,7 +406,8 @@ class RunSummary:
                    by_beta={b: GroupSummary.from_dict(g) for b, g in d["by_beta"].items()},
                    nees_pooled=PooledNees(**{**p, "interval_95": tuple(p["interval_95"])}),
                    claims=Claims.from_dict(d["claims"]),
-                   worlds=None if d.get("worlds") is None else {k: WorldClaims.from_dict(w) for k, w in d["worlds"].items()})
+                   worlds=None if d.get("worlds") is None else {k: WorldClaims.from_dict(w) for k, w in d["worlds"].items()},
+                   planner=d.get("planner"))
 
     @classmethod
     def from_json(cls, text: str) -> "RunSummary":

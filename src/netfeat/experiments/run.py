@@ -102,7 +102,7 @@ def summarize(config: RunConfig, results: list[TrialResult], extra: list[TrialRe
                        corollary_claim=corollary(config, results) if config.corollary_betas else None)
     return RunSummary(netfeat_version=__version__, comparison_beta=beta0, connectivity_method=config.connectivity_method,
                       by_method=by_method, by_beta=by_beta, nees_pooled=pooled, claims=claims,
-                      worlds=worlds_claims(config, results, extra or []))
+                      worlds=worlds_claims(config, results, extra or []), planner=config.scenario.planner_model)
 
 
 def timing(config: RunConfig, results: list[TrialResult], elapsed: float) -> dict[str, Any]:
