@@ -261,7 +261,23 @@ def casestudy_section(rows: Rows, quick: bool, seed: int) -> dict[str, StepTimes
                              repeats=kw.get("repeats", 5), peak_bytes=None, note=note))
         step.wall_s = time.perf_counter() - t0
         out[method] = step
+    _planner_rows(rows, quick, seed)
     return out
+
+
+def _planner_rows(rows: Rows, quick: bool, seed: int) -> None:
+    """The planner's cost per step (building the step's problem) in the nonlinear world with each model:
+    rows ``p`` ``planner/paper`` and ``planner/camera``; the camera's note gives its ratio to the paper's."""
+    from ..simulation.timing import time_one_step
+
+    kw = {"repeats": 3, "warm_steps": 5} if quick else {}
+    build = {}
+    for planner in ("paper", "camera"):
+        parts = time_one_step("leverage", seed, world="nonlinear", planner=planner, **kw)
+        build[planner] = parts["build"]
+        note = "" if planner == "paper" else f"{build['camera'] / build['paper']:.2f}x the paper model's"
+        rows.rows.append(Row(op="p", size=f"planner/{planner}", k=None, median_s=float(parts["build"]), min_s=None,
+                             repeats=kw.get("repeats", 5), peak_bytes=None, note=note))
 
 
 def size_scans(quick: bool, seed: int, built: dict[tuple[int, int], tuple]) -> SizeScans:
