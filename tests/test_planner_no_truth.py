@@ -73,3 +73,36 @@ def test_the_filter_never_reads_the_true_landmarks_with_the_paper_planner_either
 def test_isam2_never_reads_the_true_landmarks():
     pytest.importorskip("gtsam")
     _check(PaperScenario(**SMALL, world="nonlinear", estimator="isam2", planner="camera", method="leverage"), 8)
+
+
+# -- the scenario key -----------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("value", ["cam", "Camera", "", 3, True, ["camera"]])
+def test_a_bad_planner_is_one_line_with_exit_status_2(tmp_path, capsys, value):
+    import tomli_w
+
+    from netfeat.cli import main
+
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(tomli_w.dumps({"scenario": {"planner": value}}))
+    assert main(["run", "--config", str(cfg), "--out", str(tmp_path / "runs")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "planner" in err and "Traceback" not in err
+    assert not (tmp_path / "runs").exists()  # nothing written
+
+
+def test_planner_defaults_and_config_round_trip():
+    import tomllib
+
+    from netfeat.experiments.config import config_from_dict, dump_config
+    from netfeat.errors import ConfigError
+
+    assert PaperScenario().planner_model == "paper"
+    assert PaperScenario(world="nonlinear").planner_model == "camera"
+    assert PaperScenario(world="nonlinear", planner="paper").planner_model == "paper"
+    assert "planner" not in PaperScenario().to_dict()  # configs and sweep ids of runs that do not set it are unchanged
+    cfg = config_from_dict({"scenario": {"planner": "camera"}})
+    assert cfg.scenario.planner == "camera"
+    assert tomllib.loads(dump_config(cfg))["scenario"]["planner"] == "camera"
+    with pytest.raises(ConfigError, match="'planner' parameter must be one of paper, camera"):
+        PaperScenario(planner="stereo")
