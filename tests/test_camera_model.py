@@ -190,3 +190,29 @@ def test_bad_inputs_are_input_errors():
         bearing_information(6, lm, st_, b, d, 0.0)
     with pytest.raises(InputError, match="symmetric"):
         bearing_information(6, lm, st_, b, d, 0.01, landmark_information=np.arange(9.0).reshape(1, 3, 3))
+
+
+def test_the_filters_landmark_information_is_its_marginal():
+    """``TeamFilter.landmark_estimates``: each tracked landmark's information is the inverse of its block of
+    ``J^-1`` (dense brute force) when the joint information is invertible; PSD of rank 2 after one view."""
+    from netfeat.scenarios.paper import PaperScenario
+    from netfeat.simulation.loop import TrialLoop
+
+    loop = TrialLoop(PaperScenario(robots=4, horizon=6, steps=12, landmarks=90, budget=4, seed=3, world="nonlinear"))
+    checked = 0
+    for _ in range(8):
+        _, ids = loop.select(loop.plan())
+        loop.advance(ids)
+        f = loop.filter
+        est = f.landmark_estimates(0.012)
+        assert sorted(est) == sorted(f.landmarks)
+        ev = np.linalg.eigvalsh(f.J)
+        for j, l in enumerate(f.landmarks):
+            info = est[l][1]
+            assert np.linalg.eigvalsh(info)[0] >= -1e-9 * np.abs(info).max()
+            if ev[0] > 1e-9 * ev[-1]:
+                idx = f.d + 3 * j + np.arange(3)
+                want = np.linalg.inv(np.linalg.inv(f.J)[np.ix_(idx, idx)])
+                _close(info, want, 1e-7)
+                checked += 1
+    assert checked > 0

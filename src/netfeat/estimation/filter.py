@@ -331,24 +331,35 @@ class TeamFilter:
     def landmark_estimates(self, sigma_angle: float = 0.0) -> dict[int, tuple[np.ndarray | None, np.ndarray]]:
         """What the filter knows of each tracked landmark: ``{landmark: (point (3,) or None, Lambda_f (3, 3))}``.
 
-        ``Lambda_f`` is the landmark's marginal information, the Schur complement of its block of
-        ``J`` against everything else (team and other landmarks, pseudo-inverse: exact for a flat
-        prior), PSD and singular along a direction its bearings leave unknown (rank 2 after one
-        view).  The point is the filter's estimate where it determines the landmark, else where it
+        ``Lambda_f`` is the landmark's marginal information, the inverse of its block of the joint
+        covariance (the Schur complement of its block of ``J`` against the team and the other
+        landmarks), PSD and (to 1e-10 relative) singular along a direction its bearings leave
+        unknown (rank 2 after one view).  The point is the filter's estimate where it determines the landmark, else where it
         linearises its bearings (:meth:`linearization_point`), else None.
         """
         if not self.landmarks:
             return {}
+        from scipy.linalg import solve_triangular
+
         _, determined, _ = self._joint_solve()
+        d = self.d
+        # The team first (its block is positive definite): A = J_LL - J_Lx J_xx^-1 J_xL over the landmarks.
+        W = solve_triangular(np.linalg.cholesky(self.J[:d, :d]), self.J[:d, d:], lower=True)
+        A = self.J[d:, d:] - W.T @ W
+        A = 0.5 * (A + A.T)
+        T = len(self.landmarks)
+        # Lambda_f = (C_ff)^-1 with C = A^-1, the marginal covariance.  A landmark seen along one ray has a
+        # null direction of A; the ridge PINV_RTOL * max diag(A) leaves about that much information there
+        # (the flat prior's zero to 1e-10 relative) and changes the others by as little.
+        ridge = PINV_RTOL * max(float(np.abs(np.diag(A)).max()), np.finfo(float).tiny)
+        C = np.linalg.inv(A + ridge * np.eye(3 * T)).reshape(T, 3, T, 3)
+        blocks = C[np.arange(T), :, np.arange(T), :]  # (T, 3, 3): C_ff
+        info = np.linalg.inv(0.5 * (blocks + np.swapaxes(blocks, 1, 2)))
+        info = 0.5 * (info + np.swapaxes(info, 1, 2))
         out: dict[int, tuple[np.ndarray | None, np.ndarray]] = {}
-        every = np.arange(len(self.h))
         for j, l in enumerate(self.landmarks):
-            idx = self.d + 3 * j + np.arange(3)
-            rest = np.setdiff1d(every, idx)
-            Jfr = self.J[np.ix_(idx, rest)]
-            info = self.J[np.ix_(idx, idx)] - Jfr @ _pinv_psd(self.J[np.ix_(rest, rest)]) @ Jfr.T
             point = self.linearization_point(l, determined, sigma_angle)
-            out[l] = (None if point is None else np.array(point, dtype=float), 0.5 * (info + info.T))
+            out[l] = (None if point is None else np.array(point, dtype=float), info[j])
         return out
 
     def team_information(self) -> tuple[np.ndarray, np.ndarray]:
