@@ -371,7 +371,7 @@ class RunSummary:
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON object of ``summary.json``."""
-        extra = {} if self.worlds is None else {"worlds": {k: w.to_dict() for k, w in self.worlds.items()}}
+        extra: dict[str, Any] = {} if self.worlds is None else {"worlds": {k: w.to_dict() for k, w in self.worlds.items()}}
         if self.planner is not None:
             extra["planner"] = self.planner
         return {**extra,

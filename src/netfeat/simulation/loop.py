@@ -45,8 +45,9 @@ from ..models.network import exponential_weights
 from ..models.vision import camera_centres, observation_jacobians
 from ..problem import Problem
 from ..models.vision import visibility
-from ..scenarios.paper import (PaperScenario, camera_rotations, camera_window_scene, paper_landmarks,
-                               reference_positions, stream, window_scene, window_visibility)
+from ..scenarios.camera_window import camera_window_scene
+from ..scenarios.paper import (PaperScenario, camera_rotations, paper_landmarks, reference_positions, stream,
+                               window_scene, window_visibility)
 from ..scenarios.scene import DENSE_VISIBILITY_MAX
 from ..selection import SELECTORS, get_selector, select_accepts, selector_options
 
@@ -135,7 +136,7 @@ class TrialLoop:
         return camera_window_scene(sc, self.t, mu, cov, self.known, self.map_points, info, step0=self.step0)
 
     #: ``planner = "camera"``: keep the window's observations at ``k = 0`` in ``H^f`` (see
-    #: :class:`~netfeat.scenarios.paper.CameraScene`; docs/nonlinear.md has the measurement).
+    #: :class:`~netfeat.scenarios.camera_window.CameraScene`; docs/nonlinear.md has the measurement).
     step0 = False
 
     def _detections(self) -> list[tuple[int, int, np.ndarray]]:
