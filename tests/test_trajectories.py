@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from netfeat.errors import InputError
+from netfeat.io.trajectories import write_tum
 from netfeat.simulation.trajectories import (
     position_rmse,
     trajectory_filename,
     write_team_trajectories,
-    write_tum,
 )
 
 
@@ -133,14 +133,14 @@ def test_position_rmse_closed_form():
 @pytest.mark.parametrize(
     "kwargs, match",
     [
-        (dict(timestamps=[0.0, 1.0]), "one per step"),
-        (dict(timestamps=[0.0, 2.0, 1.0]), "strictly increasing"),
-        (dict(positions=np.zeros((3, 2))), r"shape \(T, 3\)"),
-        (dict(positions=np.full((3, 3), np.nan)), "non-finite"),
+        (dict(times=[0.0, 1.0]), "one per step"),
+        (dict(times=[0.0, 2.0, 1.0]), "strictly increasing"),
+        (dict(t=np.zeros((3, 2))), r"shape \(K, 3\)"),
+        (dict(t=np.full((3, 3), np.nan)), "non-finite"),
     ],
 )
 def test_write_tum_rejects_bad_input(tmp_path, kwargs, match):
-    args = dict(timestamps=[0.0, 1.0, 2.0], positions=np.zeros((3, 3)))
+    args = dict(times=[0.0, 1.0, 2.0], R=None, t=np.zeros((3, 3)))
     args.update(kwargs)
     with pytest.raises(InputError, match=match):
         write_tum(tmp_path / "x.txt", **args)
@@ -149,7 +149,7 @@ def test_write_tum_rejects_bad_input(tmp_path, kwargs, match):
 
 def test_write_tum_needs_an_existing_folder(tmp_path):
     with pytest.raises(InputError, match="does not exist"):
-        write_tum(tmp_path / "missing" / "x.txt", [0.0], np.zeros((1, 3)))
+        write_tum(tmp_path / "missing" / "x.txt", [0.0], None, np.zeros((1, 3)))
 
 
 @pytest.mark.parametrize(

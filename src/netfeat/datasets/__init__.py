@@ -22,7 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .readers import (ROTATION_ATOL, DatasetFileError, StereoObservations, read_frame_poses, read_kitti_poses,
+from ..io.trajectories import ROTATION_ATOL
+from .readers import (DatasetFileError, StereoObservations, read_frame_poses, read_kitti_poses,
                       read_stereo_calibration, read_stereo_factors, read_times)
 
 __all__ = [

@@ -24,25 +24,18 @@ times (KITTI ``times.txt``)
 
 from __future__ import annotations
 
-import gzip
-import lzma
 import os
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
+from ..io.trajectories import ROTATION_ATOL, TrajectoryFileError, read_kitti, read_text
 
 __all__ = [
     "DatasetFileError", "StereoObservations", "read_stereo_factors", "read_stereo_calibration",
-    "read_kitti_poses", "read_times", "read_frame_poses", "ROTATION_ATOL",
+    "read_kitti_poses", "read_times", "read_frame_poses",
 ]
-
-#: KITTI pose files print 7 significant digits, so ``R^T R`` of a true rotation is the identity
-#: to about 1e-6; 1e-4 accepts every such file and refuses a matrix that is not a rotation.
-ROTATION_ATOL = 1e-4
-
 
 class DatasetFileError(InputError):
     """A dataset file (stereo factors, calibration, poses, times) is missing, truncated or inconsistent."""
@@ -76,17 +69,7 @@ class StereoObservations:
 
 
 def _read_text(path: str | os.PathLike) -> str:
-    p = Path(path)
-    opener = lzma.open if p.suffix == ".xz" else gzip.open if p.suffix == ".gz" else open
-    try:
-        with opener(p, "rt", encoding="utf-8") as fh:  # type: ignore[operator]
-            return fh.read()
-    except FileNotFoundError:
-        raise DatasetFileError(f"'{p}': no such file.") from None
-    except IsADirectoryError:
-        raise DatasetFileError(f"'{p}' is a folder, not a file.") from None
-    except (OSError, EOFError, lzma.LZMAError, UnicodeDecodeError) as exc:
-        raise DatasetFileError(f"'{p}' cannot be read ({type(exc).__name__}: {exc}); is it truncated or not text?") from None
+    return read_text(path, DatasetFileError)
 
 
 def _table(path: str | os.PathLike, width: int, what: str) -> tuple[np.ndarray, np.ndarray]:
@@ -177,11 +160,14 @@ def _check_rotations(path, nos: np.ndarray, R: np.ndarray) -> None:
 
 
 def read_kitti_poses(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
-    """Read a KITTI pose file: ``(R (K, 3, 3), t (K, 3))``, camera of frame k in the frame of frame 0."""
-    t, nos = _table(path, 12, "a 3x4 pose [R t] row by row")
-    P = t.reshape(-1, 3, 4)
-    _check_rotations(path, nos, P[:, :, :3])
-    return P[:, :, :3].copy(), P[:, :, 3].copy()
+    """Read a KITTI pose file: ``(R (K, 3, 3), t (K, 3))``, camera of frame k in the frame of frame 0.
+
+    :func:`netfeat.io.trajectories.read_kitti`, its errors as :class:`DatasetFileError`.
+    """
+    try:
+        return read_kitti(path)
+    except TrajectoryFileError as exc:
+        raise DatasetFileError(str(exc)) from None
 
 
 def read_frame_poses(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:

@@ -61,7 +61,7 @@ def settings(a: argparse.Namespace) -> dict[str, Any]:
 
 def _write(study, stream, folder: Path) -> dict:
     from ..plotting.stereo import stereo_figure
-    from .stereo_metrics import write_kitti, write_tum
+    from ..io.trajectories import write_kitti, write_tum
     from .stereo_study import summarize
 
     traj = folder / "trajectories"

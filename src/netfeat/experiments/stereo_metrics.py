@@ -1,4 +1,4 @@
-"""Trajectory metrics against ground truth and trajectory files (TUM, KITTI), as evo reads them.
+"""Trajectory metrics against ground truth, as evo computes them (the files: :mod:`netfeat.io.trajectories`).
 
 Poses are ``(R (K, 3, 3), t (K, 3))``, the camera of each frame in the world (frame 0's frame).
 
@@ -12,12 +12,11 @@ Poses are ``(R (K, 3, 3), t (K, 3))``, the camera of each frame in the world (fr
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["umeyama", "ate", "RelativeError", "rpe", "write_tum", "write_kitti", "relative_poses"]
+__all__ = ["umeyama", "ate", "RelativeError", "rpe", "relative_poses"]
 
 
 def umeyama(source: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -91,26 +90,3 @@ def rpe(R: np.ndarray, t: np.ndarray, truth_R: np.ndarray, truth_t: np.ndarray, 
     angle = np.degrees(Rotation.from_matrix(Rerr).magnitude())
     tn = np.linalg.norm(terr, axis=1)
     return RelativeError(float(np.mean(tn / length) * 100.0), float(np.mean(angle / length)), tn, length)
-
-
-def _quaternions_xyzw(R: np.ndarray) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-
-    return Rotation.from_matrix(R).as_quat()  # (x, y, z, w)
-
-
-def write_tum(path: str | os.PathLike, times: np.ndarray, R: np.ndarray, t: np.ndarray) -> None:
-    """Write ``timestamp tx ty tz qx qy qz qw`` a line (TUM RGB-D format; ``evo_ape tum`` reads it)."""
-    from ..io import atomic_write
-
-    q = _quaternions_xyzw(R)
-    rows = np.column_stack([times, t, q])
-    atomic_write(path, lambda fh: np.savetxt(fh, rows, fmt="%.9f"), mode="w")
-
-
-def write_kitti(path: str | os.PathLike, R: np.ndarray, t: np.ndarray) -> None:
-    """Write the 3x4 ``[R t]`` row by row, one frame a line (KITTI format; ``evo_ape kitti`` reads it)."""
-    from ..io import atomic_write
-
-    rows = np.concatenate([R, t[:, :, None]], axis=2).reshape(len(R), 12)
-    atomic_write(path, lambda fh: np.savetxt(fh, rows, fmt="%.9e"), mode="w")

@@ -1,7 +1,8 @@
-"""File formats: selection problems (``netfeat-problem-v1`` to ``-v3``) and atomic writes.
+"""File formats: selection problems (``netfeat-problem-v1`` to ``-v3``), trajectories, and atomic writes.
 
 * :mod:`netfeat.io.problem_files`: :func:`save_problem`, :func:`load_problem` and the format constants;
-* :mod:`netfeat.io._v3`: v3's low-rank factor members, memory-mapped on load.
+* :mod:`netfeat.io._v3`: v3's low-rank factor members, memory-mapped on load;
+* :mod:`netfeat.io.trajectories`: TUM, KITTI and EuRoC trajectory files (read and write, one error type).
 
 docs/formats.md describes every format.
 """

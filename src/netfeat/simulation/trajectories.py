@@ -8,7 +8,8 @@ with the orientation as a unit quaternion, scalar last.  netfeat's states are po
 only, so every pose gets the identity orientation ``0 0 0 1``; ``evo_ape tum truth.txt
 estimate.txt`` (translation part, the default) then reads the files unchanged and its APE
 RMSE is the RMS over the steps of ``||x_hat_k - x_k||`` for that robot
-(:func:`position_rmse`).
+(:func:`position_rmse`).  The files are written by :func:`netfeat.io.trajectories.write_tum`
+(with ``R=None``: positions only).
 
 Numbers are written in the shortest form that reads back as the same float64 (Python's
 ``repr``), so evo sees bit-for-bit the arrays netfeat had.
@@ -32,7 +33,6 @@ the truth of its own run.
 
 from __future__ import annotations
 
-from io import StringIO  # the standard library's, not netfeat.io
 import os
 import re
 from pathlib import Path
@@ -42,18 +42,15 @@ import numpy as np
 
 from .._validation import check_array
 from ..errors import InputError
-from ..io import atomic_write
+from ..io.trajectories import write_tum
 
-__all__ = ["write_tum", "write_team_trajectories", "position_rmse", "TRUTH", "trajectory_filename"]
+__all__ = ["write_team_trajectories", "position_rmse", "TRUTH", "trajectory_filename"]
 
 #: Suffix of the true trajectories: ``<method>_truth_robotNN.txt`` beside ``<method>_robotNN.txt``.
 TRUTH = "truth"
 
 #: Method names become file-name prefixes: letters, digits, ``-``, ``_`` and ``.`` only.
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
-
-#: Identity orientation ``qx qy qz qw`` (scalar last, as TUM files order it).
-_IDENTITY = "0 0 0 1"
 
 
 def _check_timestamps(timestamps, steps: int) -> np.ndarray:
@@ -63,35 +60,6 @@ def _check_timestamps(timestamps, steps: int) -> np.ndarray:
     if np.any(np.diff(t) <= 0):
         raise InputError("'timestamps' must be strictly increasing (evo associates poses by time stamp).")
     return t
-
-
-def write_tum(path: str | os.PathLike, timestamps, positions) -> Path:
-    """Write one trajectory as a TUM file ``timestamp x y z 0 0 0 1`` (atomically).
-
-    Parameters
-    ----------
-    path : str or path-like
-        Target file; its folder must exist.
-    timestamps : (T,) float array
-        Strictly increasing time stamps (e.g. the step index times the step length).
-    positions : (T, 3) float array
-        Positions at those times.
-
-    Returns
-    -------
-    pathlib.Path
-        ``path``.
-    """
-    x = check_array(positions, "positions", ndim=2)
-    if x.shape[1] != 3:
-        raise InputError(f"'positions' must have shape (T, 3); got {x.shape} instead.")
-    t = _check_timestamps(timestamps, len(x))
-    buf = StringIO()
-    buf.write("# timestamp x y z qx qy qz qw (netfeat; identity orientation: positions only)\n")
-    for tk, xk in zip(t, x):
-        buf.write(" ".join(repr(float(v)) for v in (tk, *xk)) + f" {_IDENTITY}\n")
-    data = buf.getvalue().encode("ascii")
-    return atomic_write(path, lambda fh: fh.write(data))
 
 
 def trajectory_filename(method: str, robot: int, robots: int) -> str:
@@ -158,9 +126,9 @@ def write_team_trajectories(
     out_dir.mkdir(parents=True, exist_ok=True)
     paths: dict[str, list[Path]] = {}
     for name, (x, xh) in est.items():
-        paths[name] = [write_tum(out_dir / trajectory_filename(name, i, N), t, xh[:, i]) for i in range(N)]
+        paths[name] = [write_tum(out_dir / trajectory_filename(name, i, N), t, None, xh[:, i]) for i in range(N)]
         tn = f"{name}_{TRUTH}"
-        paths[tn] = [write_tum(out_dir / trajectory_filename(tn, i, N), t, x[:, i]) for i in range(N)]
+        paths[tn] = [write_tum(out_dir / trajectory_filename(tn, i, N), t, None, x[:, i]) for i in range(N)]
     return paths
 
 
