@@ -1,8 +1,13 @@
 """Estimation: the case study's information filter (extended in the nonlinear world) and its
-iSAM2 back ends (GTSAM, imported only when a :class:`TeamISAM2` is made), each an :class:`Estimator`."""
+iSAM2 back ends (GTSAM, imported only when a :class:`TeamISAM2` is made), each an :class:`Estimator`;
+and the estimators of real streams (:mod:`.stream`: the :class:`StreamEstimator` contract and its registry,
+:mod:`.stereo`: :class:`StereoISAM2`)."""
 
 from .estimator import Estimator
 from .filter import TeamFilter
 from .isam2 import TeamISAM2
+from .stereo import StereoISAM2
+from .stream import STREAM_ESTIMATORS, StreamEstimator, make_stream_estimator
 
-__all__ = ["Estimator", "TeamFilter", "TeamISAM2"]
+__all__ = ["Estimator", "TeamFilter", "TeamISAM2", "StreamEstimator", "STREAM_ESTIMATORS", "make_stream_estimator",
+           "StereoISAM2"]

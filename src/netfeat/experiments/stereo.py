@@ -17,7 +17,7 @@ At each frame ``t`` (:func:`run_stream`):
    The samplers draw by the exponential race with one Exp(1) key per landmark held for the
    run, as the case study does, so picks stay coherent over frames while their probability
    stays high; leverage and uniform of one seed share the keys (common random numbers);
-5. the **estimator** (:class:`~netfeat.experiments.stereo_estimator.StereoISAM2`) receives the
+5. the **estimator** (:class:`~netfeat.estimation.stereo.StereoISAM2`) receives the
    real observations of the selected landmarks only: at ``t``, and those of their tracks before
    ``t`` that it does not hold yet (a tracker keeps them; the planner counted them as the point's
    prior information ``P_f``); ``all`` keeps every observation.
@@ -32,13 +32,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..estimation.stereo import MOTION_SIGMAS
+from ..estimation.stream import make_stream_estimator
 from ..models.geometry import skew
 from ..models.stereo import (POSE_DIM, stereo_blocks, stereo_factors, stereo_jacobians, stereo_leverage_scores,
                              stereo_visible, triangulate)
 from ..problem import Problem
 from ..selection import LazyGreedy
 from ..selection.sampling import race_keys
-from .stereo_estimator import MOTION_SIGMAS, StereoISAM2
 
 __all__ = ["METHODS", "IMAGE_SIZE", "MIN_DEPTH", "MIN_DISPARITY", "StreamRun", "StreamPlanner", "run_stream",
            "motion_prior", "max_depth", "selection_keys", "usable", "choose"]
@@ -268,8 +269,8 @@ class _LivePoses:
 
     def read(self, idx) -> None:
         for k in np.unique(np.arange(len(self._seen))[idx]).tolist():
-            if self._seen[k] != self._update and k < self._est.frames:
-                self._R[k], self._t[k] = self._est.pose(k)
+            if self._seen[k] != self._update and self._est.holds(k):
+                self._R[k], self._t[k] = self._est.estimate(k)
                 self._seen[k] = self._update
 
 
@@ -289,7 +290,7 @@ def run_stream(stream, method: str, budget: int | None, seed: int = 0, horizon: 
     """Run selection and the estimator over the whole stream (steps 1-5 of the module docstring)."""
     planner = planner or StreamPlanner(stream, horizon, sigma)
     o, K = planner.obs, stream.frames
-    est = StereoISAM2(stream.calibration, sigma)
+    est = make_stream_estimator("stereo-isam2", stream.calibration, sigma=sigma)
     given = np.zeros(len(o), dtype=bool)  # observation rows handed to the estimator
     keys = selection_keys(seed, int(o.landmark.max()) + 1)
     poses = _LivePoses(est, K)  # the current estimate of every frame, read as the plan needs it
@@ -311,7 +312,7 @@ def run_stream(stream, method: str, budget: int | None, seed: int = 0, horizon: 
         b, cb = time.perf_counter(), time.process_time()
         r = planner.unsent(chosen, t, given)
         given[r] = True
-        est.add_frame(Rp[0], tp[0], None if t == 0 else D, o.landmark[r], o.uv[r], o.point[r], o.frame[r])
+        est.add_frame(t, Rp[0], tp[0], None if t == 0 else D, o.landmark[r], o.uv[r], o.point[r], o.frame[r])
         poses.updated()
         sel_s[t], est_s[t], kept[t] = b - a, time.perf_counter() - b, len(chosen)
         sel_cpu[t], est_cpu[t] = cb - ca, time.process_time() - cb

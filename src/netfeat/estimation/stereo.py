@@ -1,6 +1,6 @@
 """The real estimator of the stereo stream: GTSAM iSAM2 with ``GenericStereoFactor3D`` and a Huber loss.
 
-Per frame it receives the stereo observations that selection kept (``uL, uR, v`` of each chosen
+:class:`StereoISAM2` is a :class:`~netfeat.estimation.stream.StreamEstimator`: per frame it receives the stereo observations that selection kept (``uL, uR, v`` of each chosen
 landmark), a guess of the new pose and the constant-velocity motion, and updates iSAM2.  The
 graph holds:
 
@@ -28,8 +28,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..estimation.gtsam_support import require_gtsam
+from ..errors import InputError
 from ..models.stereo import camera_points, stereo_jacobians
+from .gtsam_support import require_gtsam
 
 __all__ = ["StereoISAM2", "track_pose", "HUBER_K", "ORIGIN_SIGMA", "MOTION_SIGMAS", "RELINEARIZE_THRESHOLD",
            "TRACK_ITERATIONS"]
@@ -114,12 +115,30 @@ def _log_rotation(R: np.ndarray) -> np.ndarray:
 class StereoISAM2:
     """Incremental smoothing (iSAM2) of the stream's poses and the kept landmarks.
 
+    A :class:`~netfeat.estimation.stream.StreamEstimator`: :meth:`add_frame` takes the frame's
+    index and its inputs, :meth:`pose` the causal estimate of a frame, :meth:`trajectory` the
+    final one; :meth:`estimate` is the current estimate of a frame (what the planner reads).
+    Frames are added in increasing order and may skip indices (a frame without observations).
+
     Parameters
     ----------
     calibration : netfeat.models.stereo.StereoCalibration
     sigma : float
         Pixel noise of each of ``uL, uR, v``.
+
+    Attributes
+    ----------
+    frames : int
+        Frames added so far.
+    landmarks : int
+        Landmarks in the graph.
+    failed : bool
+        False: GTSAM's errors are raised (a frame that cannot be solved is not hidden).
+    factors, gated : int
+        Factors added, and observations left out by the gate (:data:`GATE_PX`).
     """
+
+    OPTIONS = {"sigma": "pixel noise of each of uL, uR, v (default 1)"}
 
     def __init__(self, calibration, sigma: float = 1.0):
         gtsam = require_gtsam()
@@ -136,35 +155,51 @@ class StereoISAM2:
         # linearized where they were; RELINEARIZE_THRESHOLD is a fraction of a pixel's angle.
         params.setRelinearizeThreshold(RELINEARIZE_THRESHOLD)
         self.isam = gtsam.ISAM2(params)
-        self.landmarks: set[int] = set()
-        self.frames = 0
+        self._landmarks: set[int] = set()
+        self.frame_ids: list[int] = []  # the frames added, increasing
+        self._causal: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self.factors = 0
         self.gated = 0  # observations left out by the gate
+        self.failed = False
         self.last: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+    @property
+    def frames(self) -> int:
+        """Frames added so far."""
+        return len(self.frame_ids)
+
+    @property
+    def landmarks(self) -> int:
+        """Landmarks in the graph."""
+        return len(self._landmarks)
+
+    def holds(self, k: int) -> bool:
+        """Whether frame ``k`` was added."""
+        return k in self._causal
 
     def _pose(self, R: np.ndarray, t: np.ndarray):
         # Rot3(matrix) keeps a matrix as it is: products of rotations drift off SO(3) in rounding,
         # and a non-orthonormal "rotation" compounds through the motion model (it diverged here).
         return self._g.Pose3(self._g.Rot3.ClosestTo(np.asarray(R, float)), np.asarray(t, float))
 
-    def _tracked(self, R_guess, t_guess, motion, landmark, uv, frame):
+    def _tracked(self, k, R_guess, t_guess, motion, landmark, uv, frame):
         """The pose guess refined by :func:`track_pose`, and which observations pass the gate.
 
-        Tracking uses the kept landmarks seen in both the new frame and the last one: each
+        Tracking uses the kept landmarks seen in both the new frame and the last one added: each
         one's own stereo point in the last frame, placed with that frame's current estimate.
         Those whose residual at the tracked pose exceeds :data:`GATE_PX` are outliers (the
         track disagrees with itself) and are left out of the graph.
         """
-        k = self.frames
         keep = np.ones(len(landmark), dtype=bool)
-        if motion is None or k - 1 not in self.last:
+        prev = self.frame_ids[-1] if self.frame_ids else None
+        if motion is None or prev is None or prev not in self.last:
             return (R_guess, t_guess), keep
-        last = self.last[k - 1]
+        last = self.last[prev]
         now = np.flatnonzero(frame == k)
         both = now[np.isin(landmark[now], last[0])]
         if len(both) < 3:
             return (R_guess, t_guess), keep
-        Rl, tl = self.pose(k - 1)
+        Rl, tl = self.estimate(prev)
         q = last[1][np.searchsorted(last[0], landmark[both])]
         pts = q @ Rl.T + tl
         info = np.diag(1.0 / MOTION_SIGMAS**2)
@@ -173,59 +208,76 @@ class StereoISAM2:
         keep[both[~(res <= GATE_PX)]] = False
         return (R, t), keep
 
-    def add_frame(self, R_guess: np.ndarray, t_guess: np.ndarray, motion: tuple[np.ndarray, np.ndarray] | None,
-                  landmark: np.ndarray, uv: np.ndarray, point: np.ndarray, frame: np.ndarray) -> None:
-        """Add the next frame and the kept observations (in it and in earlier frames), then update iSAM2.
+    def add_frame(self, frame: int, R_guess: np.ndarray, t_guess: np.ndarray,
+                  motion: tuple[np.ndarray, np.ndarray] | None, landmark: np.ndarray, uv: np.ndarray,
+                  point: np.ndarray, obs_frame: np.ndarray) -> None:
+        """Add frame ``frame`` and the kept observations (in it and in earlier frames), then update iSAM2.
 
         Parameters
         ----------
+        frame : int
+            The new frame's index, larger than every frame added before (indices may be skipped).
         R_guess, t_guess : (3, 3), (3,) float arrays
             The predicted pose of the new frame (constant velocity); refined by tracking.
         motion : (R, t) or None
-            The predicted relative motion from the last frame (None at frame 0).
+            The predicted relative motion from the last frame added (None for the first frame,
+            which fixes the world).
         landmark : (n,) int array
             Landmark ids of the kept observations.
         uv, point : (n, 3) float arrays
             Their ``uL, uR, v`` and their own stereo triangulation in the camera frame.
-        frame : (n,) int array
-            Frame of each observation, at most the new frame's index; a new landmark must have
-            an observation in the new frame (it is initialised from that one).
+        obs_frame : (n,) int array
+            Frame of each observation: ``frame`` or a frame added before; a new landmark must
+            have an observation in the new frame (it is initialised from that one).
         """
-        g, k = self._g, self.frames
-        landmark, frame = np.asarray(landmark, dtype=np.int64), np.asarray(frame, dtype=np.int64)
+        k = int(frame)
+        if self.frame_ids and k <= self.frame_ids[-1]:
+            raise InputError(f"Frame {k} added after frame {self.frame_ids[-1]}: frames must be added in increasing order.")
+        if (motion is None) != (not self.frame_ids):
+            raise InputError("The first frame added takes motion=None (it fixes the world); every later one a motion.")
+        g = self._g
+        landmark, frame_of = np.asarray(landmark, dtype=np.int64), np.asarray(obs_frame, dtype=np.int64)
         X = g.symbol("x", k)
         graph, values = g.NonlinearFactorGraph(), g.Values()
-        guess, keep = self._tracked(R_guess, t_guess, motion, landmark, uv, frame)
+        guess, keep = self._tracked(k, R_guess, t_guess, motion, landmark, uv, frame_of)
         pose = self._pose(*guess)
         self.gated += int(np.count_nonzero(~keep))
-        landmark, uv, point, frame = landmark[keep], uv[keep], point[keep], frame[keep]
-        now = np.flatnonzero(frame == k)
+        landmark, uv, point, frame_of = landmark[keep], uv[keep], point[keep], frame_of[keep]
+        now = np.flatnonzero(frame_of == k)
         order = now[np.argsort(landmark[now])]
         self.last = {k: (landmark[order], point[order])}  # this frame's kept points, for the next tracking
         values.insert(X, pose)
         if motion is None:
             graph.add(g.PriorFactorPose3(X, pose, g.noiseModel.Isotropic.Sigma(6, ORIGIN_SIGMA)))
         else:
-            graph.add(g.BetweenFactorPose3(g.symbol("x", k - 1), X, self._pose(*motion), self.motion_noise))
-        for lid, z, q, f in zip(landmark.tolist(), uv, point, frame.tolist()):
+            graph.add(g.BetweenFactorPose3(g.symbol("x", self.frame_ids[-1]), X, self._pose(*motion), self.motion_noise))
+        for lid, z, q, f in zip(landmark.tolist(), uv, point, frame_of.tolist()):
             Lk = g.symbol("l", lid)
-            if f == k and lid not in self.landmarks:
-                self.landmarks.add(lid)
+            if f == k and lid not in self._landmarks:
+                self._landmarks.add(lid)
                 values.insert(Lk, pose.transformFrom(np.asarray(q, float)))
             graph.add(g.GenericStereoFactor3D(g.StereoPoint2(*map(float, z)), self.noise, g.symbol("x", f), Lk, self.K))
         self.factors += graph.size()
         self.isam.update(graph, values)
-        self.frames += 1
+        self.frame_ids.append(k)
+        self._causal[k] = self.estimate(k)
 
-    def pose(self, k: int) -> tuple[np.ndarray, np.ndarray]:
-        """The current estimate of frame ``k``'s pose, ``(R (3, 3), t (3,))``."""
+    def estimate(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """The current estimate of frame ``k``'s pose, ``(R (3, 3), t (3,))`` (it changes as frames are added)."""
         p = self.isam.calculateEstimatePose3(self._g.symbol("x", k))
         return p.rotation().matrix(), np.asarray(p.translation())
 
+    def pose(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """Frame ``k``'s pose as estimated right after frame ``k`` was added (causal): ``(R (3, 3), t (3,))``."""
+        try:
+            return self._causal[k]
+        except KeyError:
+            raise InputError(f"Frame {k} was not added to the estimator.") from None
+
     def trajectory(self) -> tuple[np.ndarray, np.ndarray]:
-        """All poses after one more iSAM2 iteration: ``(R (K, 3, 3), t (K, 3))``."""
+        """Every added frame's pose after one more iSAM2 iteration: ``(R (K, 3, 3), t (K, 3))``, in frame order."""
         self.isam.update()
         est = self.isam.calculateEstimate()
-        poses = [est.atPose3(self._g.symbol("x", k)) for k in range(self.frames)]
+        poses = [est.atPose3(self._g.symbol("x", k)) for k in self.frame_ids]
         return (np.stack([p.rotation().matrix() for p in poses]),
                 np.stack([np.asarray(p.translation()) for p in poses]))
