@@ -67,8 +67,8 @@ def test_information_with_prior_point_information_equals_brute_force():
 
 def test_fast_leverage_scores_equal_the_generic_scores_of_the_problem():
     from netfeat import Problem
-    from netfeat.models.stereo import stereo_factors, stereo_leverage_scores
-    from netfeat.scores import leverage_scores
+    from netfeat.models.stereo import stereo_factors
+    from netfeat.scores import leverage_scores, schur_leverage_scores
 
     rng = np.random.default_rng(8)
     R, t, p = _scene(rng, K=4, L=12)
@@ -82,7 +82,7 @@ def test_fast_leverage_scores_equal_the_generic_scores_of_the_problem():
     terms = stereo_information(R, t, p, lm, kk, CAL, sigma=1.3, point_information=P)
     assert np.array_equal(fac.kept, terms.features.ids)
     ref = leverage_scores(Problem(prior, terms.features), solver="dense").r
-    np.testing.assert_allclose(stereo_leverage_scores(prior, fac), ref, rtol=1e-8)
+    np.testing.assert_allclose(schur_leverage_scores(prior, fac.schur()).r, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
 
 
 def test_jacobians_match_gtsam_generic_stereo_factor():

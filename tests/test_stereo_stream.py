@@ -74,18 +74,38 @@ def test_prediction_is_constant_velocity_from_the_last_two_estimates(stream):
     np.testing.assert_allclose(tp[2] - tp[1], Rp[1] @ D[1], atol=1e-12)
 
 
-def test_leverage_and_uniform_choices_are_the_registry_samplers_picks(stream):
+def test_stream_choices_go_through_the_registry_and_equal_the_factor_form_race(stream):
+    """The stream's leverage picks (the registry sampler on the frame's Problem) are the exponential race on the
+    factor-form scores (netfeat.scores.schur_leverage_scores, which forms no block); uniform's on equal weights."""
+    from netfeat.scores import schur_leverage_scores
+    from netfeat.selection import get_selector
+    from netfeat.selection.sampling import race_keys
+
     planner = S.StreamPlanner(stream, 10)
     R, t = stream.reference
     fac, cand, prior, _, _ = planner.plan(25, R, t)
     keys = S.selection_keys(3, int(stream.observations.landmark.max()) + 1)[cand[fac.kept]]
     problem = Problem(prior, stereo_blocks(fac))
+    r = schur_leverage_scores(prior, fac.schur()).r
+    np.testing.assert_allclose(r, nf_scores(problem), rtol=0, atol=1e-12 * np.abs(r).max())
+    rng = S.frame_rng(3, 25)
     for k in (10, 50):
-        lev = LeverageSampler().select(problem, k, keys=keys).selected
-        np.testing.assert_array_equal(S.choose("leverage", fac, prior, k, keys), lev)
-        uni = UniformSampler().select(problem, k, keys=keys).selected
-        np.testing.assert_array_equal(S.choose("uniform", fac, prior, k, keys), uni)
-    assert len(S.choose("leverage", fac, prior, 10**6, keys)) == len(fac.kept)
+        lev = S.choose(get_selector("leverage"), fac, prior, k, keys, rng)
+        np.testing.assert_array_equal(lev, np.argsort(race_keys(np.maximum(r, 0.0), keys), kind="stable")[:k])
+        np.testing.assert_array_equal(lev, LeverageSampler().select(problem, k, keys=keys).selected)
+        uni = S.choose(get_selector("uniform"), fac, prior, k, keys, rng)
+        np.testing.assert_array_equal(uni, np.argsort(keys, kind="stable")[:k])
+        np.testing.assert_array_equal(uni, UniformSampler().select(problem, k, keys=keys).selected)
+    assert len(S.choose(get_selector("leverage"), fac, prior, 10**6, keys, rng)) == len(fac.kept)
+    sg = [S.choose(get_selector("stochastic-greedy", epsilon=0.3), fac, prior, 8, None, S.frame_rng(s, 25)) for s in (0, 0, 1)]
+    assert len(set(sg[0].tolist())) == 8 and np.array_equal(sg[0], sg[1])  # keyed by (seed, frame)
+    assert not np.array_equal(sg[0], sg[2])
+
+
+def nf_scores(problem):
+    from netfeat.scores import leverage_scores
+
+    return leverage_scores(problem, solver="dense").r
 
 
 @pytest.mark.slow
@@ -154,7 +174,7 @@ def test_study_settings_are_checked_before_anything_runs(stream, tmp_path):
             run_study(stream, **kwargs)
     cfg = tmp_path / "s.toml"
     cfg.write_text("[stereo]\nbudgets = [3]\nsedes = 2\n")
-    a = argparse.Namespace(config=str(cfg), budget=None, method=None, seeds=None, horizon=None)
+    a = argparse.Namespace(config=str(cfg), budget=None, method=None, seeds=None, horizon=None, selector_option=None)
     with pytest.raises(ConfigError, match="unknown key 'sedes'"):
         settings(a)
     cfg.write_text("[stereo]\nbudgets = [3]\nseeds = 2\n")

@@ -14,6 +14,12 @@ prior (``np.add.at`` on flat positions), inverted in place by Cholesky, and the 
 ``Sigma_SS`` are gathered with one ``take`` per support-size group.  At n = 6,300 the one dense
 inverse is about 2 to 3 s on 2 cores, so no sparse or randomized estimate is needed there
 (``netfeat bench`` measures it).
+
+Features given in **factor form** (:class:`SchurFactors`: few states, many candidates, each
+``H^f = sum_o scatter(A_o) - U_f U_f^T``, the Schur complement of a landmark marginalised out of
+per-frame blocks, as a real stereo stream's are) are scored by :func:`schur_leverage_scores` from
+the factors alone, without forming any ``H^f``: the same numbers as :func:`leverage_scores` on
+:meth:`SchurFactors.feature_set`'s blocks (tested at 1e-12).
 """
 
 from __future__ import annotations
@@ -28,10 +34,12 @@ from ._linalg import flat_block_index, spd_inverse
 from ._memory import check_scores_memory
 from ._validation import RandomLike, check_float, check_int, check_random_state
 from .errors import InputError
+from .features import FeatureSet
 from .kernels import STACKED_MIN_PER_SIZE, compiled, numba_kernels
 from .problem import Problem, check_problem
 
-__all__ = ["LeverageScores", "leverage_scores", "choose_solver", "SOLVERS", "DEFAULT_SKETCH_SIZE", "sample_count", "certificate"]
+__all__ = ["LeverageScores", "leverage_scores", "choose_solver", "SOLVERS", "DEFAULT_SKETCH_SIZE", "sample_count", "certificate",
+           "SchurFactors", "schur_leverage_scores"]
 
 #: Support-block entries scattered or gathered at once in :func:`leverage_scores`: 4M entries
 #: keep each temporary (flat positions, gathered values) at 32 MB at any problem size.
@@ -297,6 +305,109 @@ def _sketch_scores(problem: Problem, k: int, gen: np.random.Generator, order=Non
     # Tr(Sigma H_tilde) ~ Tr(W H_tilde W^T), with the same probes.
     shared = _shared_term(float(np.sum(WT * (prior @ WT))), problem)
     return shared + sketch_traces(WT, problem.features)  # Tr(W_S B_f W_S^T), from factors where stored so
+
+
+@dataclass(frozen=True)
+class SchurFactors:
+    """Features in factor form on ``blocks`` state blocks of ``block_dim`` states each.
+
+    Feature ``f`` is observed ``o = 1..n_f`` times, each observation on one state block ``k_o``,
+    and ``H^f = blkdiag_o(A_o) - U_f U_f^T`` on its blocks, with ``U_f`` the ``U_o`` stacked: the
+    information of observations ``z_o = F_o x_{k_o} + E_o p + noise`` once the unknown ``p`` is
+    marginalised, ``A_o = F_o^T F_o / sigma^2``, ``U_o = F_o^T E_o L / sigma^2`` with
+    ``L L^T = S^-1`` (eq. Hf_mat; :func:`netfeat.models.stereo.stereo_factors` builds them).
+
+    Attributes
+    ----------
+    m : int
+        Number of features.
+    blocks, block_dim : int
+        ``K`` state blocks of ``d`` states: ``n = K d`` (state ``d k + j`` is component ``j`` of block ``k``).
+    obs_feature, obs_block : (n_obs,) int arrays
+        Feature (``0..m-1``) and state block of each observation, grouped by feature (a feature's
+        observations contiguous, on distinct blocks in increasing order), every feature observed.
+    A : (n_obs, d, d) float array
+    U : (n_obs, d, r) float array
+    """
+
+    m: int
+    blocks: int
+    block_dim: int
+    obs_feature: np.ndarray
+    obs_block: np.ndarray
+    A: np.ndarray
+    U: np.ndarray
+
+    @property
+    def n(self) -> int:
+        """The state dimension ``K d``."""
+        return self.blocks * self.block_dim
+
+    def feature_set(self, ids=None) -> FeatureSet:
+        """The ``H^f`` blocks as a FeatureSet, features batched by observation count (``ids``: default ``0..m-1``)."""
+        d = self.block_dim
+        count = np.bincount(self.obs_feature, minlength=self.m)
+        start = np.concatenate([[0], np.cumsum(count)])
+        groups = []
+        for no in np.unique(count):
+            sel = np.flatnonzero(count == no)
+            g, s = len(sel), d * no
+            obs = start[sel][:, None] + np.arange(no)[None, :]  # (g, no)
+            Uf = self.U[obs].reshape(g, s, self.U.shape[2])
+            H = -(Uf @ Uf.transpose(0, 2, 1))  # -U_o U_p^T, (g, s, s)
+            on = np.arange(no)
+            Hv = H.reshape(g, no, d, no, d)
+            Hv[:, on, :, on, :] += self.A[obs].transpose(1, 0, 2, 3)  # + delta_op A_o
+            H = 0.5 * (H + H.transpose(0, 2, 1))  # exactly symmetric
+            idx = (d * self.obs_block[obs][:, :, None] + np.arange(d)[None, None, :]).reshape(g, s)
+            groups.append((sel, idx, H))
+        return FeatureSet.from_groups(self.n, self.m, groups, ids=None if ids is None else np.asarray(ids, dtype=np.int64))
+
+
+def schur_leverage_scores(prior: np.ndarray, factors: SchurFactors) -> LeverageScores:
+    """Leverage scores ``r_f`` (eq. lever_score) of features in factor form, without forming any ``H^f``.
+
+    ``H(Theta) = H_tilde + sum_o scatter(A_o) - U U^T`` with ``U`` (n, r m) the features' ``U_f``
+    side by side, so one (n x r m) product builds it; then ``r_f = Tr(Sigma H_tilde) / m +
+    sum_o Tr(Sigma_{k_o k_o} A_o) - ||L_Sigma^T U_f||^2``: the numbers of :func:`leverage_scores`
+    on ``Problem(prior, factors.feature_set())``, at ``O(n^2 r m)`` instead of ``O(sum_f s_f^2)``
+    memory traffic for the blocks.
+
+    Parameters
+    ----------
+    prior : (n, n) float array
+        ``H_tilde``, positive definite.
+    factors : SchurFactors
+
+    Returns
+    -------
+    LeverageScores
+        ``solver`` is ``"factor"``.
+    """
+    K, d, m, n = factors.blocks, factors.block_dim, factors.m, factors.n
+    prior = np.asarray(prior, dtype=float)
+    if prior.shape != (n, n):
+        raise InputError(f"'prior' must have shape ({n}, {n}) (the factors' state dimension); got {prior.shape}.")
+    if m == 0:
+        raise InputError("The problem has no candidate features; there is nothing to score.")
+    r = factors.U.shape[2]
+    Ud = np.zeros((m, K, d, r))
+    Ud[factors.obs_feature, factors.obs_block] = factors.U
+    Uflat = Ud.reshape(m, n, r).transpose(1, 0, 2).reshape(n, r * m)
+    Ad = np.zeros((K, d, d))
+    np.add.at(Ad, factors.obs_block, factors.A)
+    H = np.array(prior, dtype=float)
+    for k in range(K):
+        H[d * k:d * (k + 1), d * k:d * (k + 1)] += Ad[k]
+    H -= Uflat @ Uflat.T  # H(Theta) (eq. max_info_mat)
+    Sigma = spd_inverse(H, "full information matrix H(Theta)", overwrite=True)
+    SU = (Sigma @ Uflat).reshape(n, m, r)
+    Sdiag = Sigma.reshape(K, d, K, d)[np.arange(K), :, np.arange(K), :]  # (K, d, d)
+    t = np.zeros(m)
+    np.add.at(t, factors.obs_feature, np.einsum("oab,oab->o", Sdiag[factors.obs_block], factors.A))
+    t -= np.einsum("nfi,nfi->f", SU, Uflat.reshape(n, m, r))  # Tr(Sigma_SS H^f) (eq. lever_score)
+    scores = t + float(np.vdot(Sigma, prior)) / m  # + Tr(Sigma H_tilde) / |Theta|
+    return LeverageScores(r=scores, pi=scores / n, n=n, solver="factor")
 
 
 def sample_count(n: int, epsilon: float, delta: float) -> int:

@@ -13,10 +13,13 @@ At each frame ``t`` (:func:`run_stream`):
    ``t`` by definition;
 4. **select** ``k`` of the landmarks with a non-zero ``H^f`` on the horizon's 6-DoF poses
    (:func:`~netfeat.models.stereo.stereo_information`) against the prior of the motion model
-   (:func:`motion_prior`): ``leverage`` (Algorithm 1), ``lazy-greedy`` (log det) or ``uniform``.
-   The samplers draw by the exponential race with one Exp(1) key per landmark held for the
-   run, as the case study does, so picks stay coherent over frames while their probability
-   stays high; leverage and uniform of one seed share the keys (common random numbers);
+   (:func:`motion_prior`): the frame is a :class:`~netfeat.problem.Problem` like any other, and
+   any selector of :data:`netfeat.selection.SELECTORS` chooses on it with its options
+   (``leverage``: Algorithm 1, ``lazy-greedy``: log det, ``stochastic-greedy``, ``uniform``, ...).
+   A selector that takes ``keys`` (the samplers) draws by the exponential race with one Exp(1)
+   key per landmark held for the run, as the case study does, so picks stay coherent over frames
+   while their probability stays high; the others get a generator keyed by (seed, frame).  Both
+   are keyed by the seed only, so the methods of one seed share them (common random numbers);
 5. the **estimator** (:class:`~netfeat.estimation.stereo.StereoISAM2`) receives the
    real observations of the selected landmarks only: at ``t``, and those of their tracks before
    ``t`` that it does not hold yet (a tracker keeps them; the planner counted them as the point's
@@ -35,17 +38,17 @@ import numpy as np
 from ..estimation.stereo import MOTION_SIGMAS
 from ..estimation.stream import make_stream_estimator
 from ..models.geometry import skew
-from ..models.stereo import (POSE_DIM, stereo_blocks, stereo_factors, stereo_jacobians, stereo_leverage_scores,
-                             stereo_visible, triangulate)
+from ..models.stereo import POSE_DIM, stereo_blocks, stereo_factors, stereo_jacobians, stereo_visible, triangulate
 from ..problem import Problem
-from ..selection import LazyGreedy
-from ..selection.sampling import race_keys
+from ..selection import SELECTORS, Selector, get_selector, select_accepts
 
-__all__ = ["METHODS", "IMAGE_SIZE", "MIN_DEPTH", "MIN_DISPARITY", "StreamRun", "StreamPlanner", "run_stream",
-           "motion_prior", "max_depth", "selection_keys", "usable", "choose"]
+__all__ = ["METHODS", "DEFAULT_METHODS", "IMAGE_SIZE", "MIN_DEPTH", "MIN_DISPARITY", "StreamRun", "StreamPlanner",
+           "run_stream", "motion_prior", "max_depth", "selection_keys", "frame_rng", "usable", "choose", "stream_selector"]
 
-#: Selection methods of the stream; ``all`` is the reference that keeps every observation.
-METHODS = ("leverage", "lazy-greedy", "uniform", "all")
+#: Methods of the stream: every registry selector, and ``all``, the reference that keeps every observation.
+METHODS = (*SELECTORS, "all")
+#: The methods a study runs when none are given.
+DEFAULT_METHODS = ("leverage", "lazy-greedy", "uniform", "all")
 #: KITTI odometry's rectified images are 1241 x 376 pixels (the stream's columns reach 1237, rows 372.7).
 IMAGE_SIZE = (1241.0, 376.0)
 #: Nearest predicted depth counted as visible (metres); the stream's nearest point is 4.1 m away.
@@ -74,6 +77,11 @@ def usable(observations):
 def selection_keys(seed: int, size: int) -> np.ndarray:
     """One Exp(1) key per landmark id for the samplers' exponential race, keyed by the seed only."""
     return np.random.default_rng(np.random.SeedSequence([int(seed), 0x57E2E0])).exponential(size=size)
+
+
+def frame_rng(seed: int, frame: int) -> np.random.Generator:
+    """The selector's generator at a frame, keyed by (seed, frame) only: methods of one seed share it."""
+    return np.random.default_rng(np.random.SeedSequence([int(seed), 0x57E2E0, 1, int(frame)]))
 
 
 def _adjoint(R: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -223,28 +231,28 @@ class StreamRun:
     estimator_cpu_s: np.ndarray
 
 
-def _race(p: np.ndarray, keys: np.ndarray, k: int) -> np.ndarray:
-    """The ``k`` smallest ``keys / p`` (p > 0): the samplers' exponential race (``LeverageSampler(keys=)``)."""
-    return np.argsort(race_keys(p, keys), kind="stable")[:k]
+def stream_selector(method: str, options: dict | None = None) -> Selector | None:
+    """The registry selector of ``method`` with its ``options`` (None for ``all``); bad names or options are InputErrors."""
+    if method == "all":
+        return None
+    return get_selector(method, **(options or {}))
 
 
-def choose(method: str, factors, prior: np.ndarray, k: int, keys: np.ndarray) -> np.ndarray:
+def choose(selector: Selector, factors, prior: np.ndarray, k: int, keys: np.ndarray | None,
+           rng: np.random.Generator) -> np.ndarray:
     """Positions (in ``factors.kept``) of the ``k`` chosen features; all of them when ``k >= m``.
 
-    ``leverage`` draws by the race on ``pi_f = r_f / n`` from
-    :func:`~netfeat.models.stereo.stereo_leverage_scores` (the picks of
-    :class:`~netfeat.selection.LeverageSampler` with the same keys, without forming the blocks);
-    ``uniform`` by the race on equal weights; ``lazy-greedy`` runs
-    :class:`~netfeat.selection.LazyGreedy` (log det) on the problem's blocks.
+    The frame's :class:`~netfeat.problem.Problem` (prior ``H_tilde``, the ``H^f`` of
+    :func:`~netfeat.models.stereo.stereo_blocks`) goes to ``selector.select``, with the
+    candidates' race ``keys`` (m,) when given (a selector that takes them) and ``rng``.
     """
     m = len(factors.kept)
     if k >= m:
         return np.arange(m)
-    if method == "lazy-greedy":
-        return LazyGreedy("logdet").select(Problem(prior, stereo_blocks(factors), validate=False), k).selected
-    if method == "leverage":
-        return _race(np.maximum(stereo_leverage_scores(prior, factors), 0.0), keys, k)
-    return _race(np.ones(m), keys, k)
+    problem = Problem(prior, stereo_blocks(factors), validate=False)
+    if keys is not None:
+        return selector.select(problem, k, rng=rng, keys=keys).selected  # type: ignore[call-arg]
+    return selector.select(problem, k, rng=rng).selected
 
 
 class _LivePoses:
@@ -286,13 +294,18 @@ class _PoseColumn:
 
 
 def run_stream(stream, method: str, budget: int | None, seed: int = 0, horizon: int = 10, sigma: float = 1.0,
-               planner: StreamPlanner | None = None) -> StreamRun:
-    """Run selection and the estimator over the whole stream (steps 1-5 of the module docstring)."""
+               planner: StreamPlanner | None = None, options: dict | None = None) -> StreamRun:
+    """Run selection and the estimator over the whole stream (steps 1-5 of the module docstring).
+
+    ``method`` is a registry selector's name (``options``: its keyword options) or ``all``.
+    """
+    selector = stream_selector(method, options)
     planner = planner or StreamPlanner(stream, horizon, sigma)
     o, K = planner.obs, stream.frames
     est = make_stream_estimator("stereo-isam2", stream.calibration, sigma=sigma)
     given = np.zeros(len(o), dtype=bool)  # observation rows handed to the estimator
     keys = selection_keys(seed, int(o.landmark.max()) + 1)
+    race = selector is not None and select_accepts(selector, "keys")
     poses = _LivePoses(est, K)  # the current estimate of every frame, read as the plan needs it
     R_est, t_est = poses.R, poses.t
     sel_s, est_s, sel_cpu, est_cpu = np.zeros(K), np.zeros(K), np.zeros(K), np.zeros(K)
@@ -300,14 +313,14 @@ def run_stream(stream, method: str, budget: int | None, seed: int = 0, horizon: 
     for t in range(K):
         rows = planner.rows(t)
         a, ca = time.perf_counter(), time.process_time()
-        if method == "all":
+        if selector is None:
             Rp, tp, D = _predict(R_est, t_est, t, 1)
             chosen = o.landmark[rows]
             cands[t] = len(chosen)
         else:
             fac, cand, prior, (Rp, tp), D = planner.plan(t, R_est, t_est)
             ids = cand[fac.kept]
-            chosen = ids[choose(method, fac, prior, int(budget or 0), keys[ids])]
+            chosen = ids[choose(selector, fac, prior, int(budget or 0), keys[ids] if race else None, frame_rng(seed, t))]
             cands[t] = len(ids)
         b, cb = time.perf_counter(), time.process_time()
         r = planner.unsent(chosen, t, given)

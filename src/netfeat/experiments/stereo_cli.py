@@ -18,12 +18,13 @@ from typing import Any
 
 from ..errors import ConfigError
 from .config import read_toml
-from .stereo import METHODS
+from .stereo import DEFAULT_METHODS, METHODS
 
 #: Outputs of a study inside ``--out``.
 OUTPUTS = ("summary.json", "stereo_ate.png", "trajectories")
 #: Settings a ``[stereo]`` table of ``--config`` may hold, with their defaults.
-DEFAULTS: dict[str, Any] = {"budgets": None, "methods": list(METHODS), "seeds": 10, "horizon": 10}
+DEFAULTS: dict[str, Any] = {"budgets": None, "methods": list(DEFAULT_METHODS), "seeds": 10, "horizon": 10,
+                            "selector_options": {}}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -34,7 +35,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                                                    "flags override it (examples/kitti.toml)")
     p.add_argument("--budget", type=int, nargs="+", default=None, metavar="K", help="landmarks selected a frame (one or more)")
     p.add_argument("--method", nargs="+", default=None, choices=list(METHODS), metavar="M",
-                   help=f"one or more of: {', '.join(METHODS)} (default: all four)")
+                   help=f"one or more of: {', '.join(METHODS)} (any registry selector, or all: every observation; "
+                        f"default: {' '.join(DEFAULT_METHODS)})")
+    p.add_argument("--selector-option", action="append", default=None, metavar="NAME=VALUE",
+                   help="a selector option (e.g. epsilon=0.2, measure=trace), given to each method whose selector "
+                        "takes it; repeat for more")
     p.add_argument("--horizon", type=int, default=None, metavar="M", help="frames planned ahead (default 10)")
     p.add_argument("--seeds", type=int, default=None, help="seeds of the random methods (default 10)")
     p.add_argument("--out", required=True, metavar="DIR", help="folder for summary.json, stereo_ate.png, trajectories/")
@@ -53,9 +58,30 @@ def settings(a: argparse.Namespace) -> dict[str, Any]:
     for key, flag in (("budgets", a.budget), ("methods", a.method), ("seeds", a.seeds), ("horizon", a.horizon)):
         if flag is not None:
             out[key] = flag
+    if not isinstance(out["selector_options"], dict):
+        raise ConfigError(f"[stereo] selector_options must be a table (name = value); got {out['selector_options']!r}.")
+    out["selector_options"] = {**out["selector_options"], **_options(a.selector_option or [])}
     if out["budgets"] is None and any(m != "all" for m in out["methods"]):
         raise ConfigError("Give --budget K [K ...] (landmarks a frame) or a --config with [stereo] budgets.")
     out["budgets"] = list(out["budgets"] or [])
+    return out
+
+
+def _options(items: list[str]) -> dict[str, Any]:
+    """``--selector-option NAME=VALUE`` items as a dict; a value is read as a TOML value where it is one
+    (``0.2``, ``true``), else as a string (``trace``)."""
+    import tomllib
+
+    out: dict[str, Any] = {}
+    for item in items:
+        name, eq, text = item.partition("=")
+        if not eq or not name.strip():
+            raise ConfigError(f"--selector-option takes NAME=VALUE (e.g. epsilon=0.2); got {item!r}.")
+        try:
+            value = tomllib.loads(f"v = {text.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text.strip()
+        out[name.strip().replace("-", "_")] = value
     return out
 
 
@@ -120,7 +146,8 @@ def run_command(a: argparse.Namespace) -> int:
             bar.update(done - bar.n)
 
     try:
-        study = run_study(stream, cfg["budgets"], cfg["methods"], cfg["seeds"], cfg["horizon"], progress)
+        study = run_study(stream, cfg["budgets"], cfg["methods"], cfg["seeds"], cfg["horizon"], progress,
+                          cfg["selector_options"])
     finally:
         if bar is not None:
             bar.close()

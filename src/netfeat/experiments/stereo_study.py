@@ -1,7 +1,7 @@
 """The stereo study: every (method, budget, seed) closed-loop run over a stream, scored and summarised.
 
 :func:`run_study` runs :func:`~netfeat.experiments.stereo.run_stream` for each method and budget
-(``leverage`` and ``uniform`` once per seed; ``lazy-greedy`` is deterministic and runs once;
+(a random selector once per seed; the deterministic ones, :data:`DETERMINISTIC_METHODS`, once;
 ``all`` once, without budget) and scores each trajectory against the ground truth
 (:mod:`~netfeat.experiments.stereo_metrics`).  :func:`summarize` builds ``summary.json``:
 
@@ -26,14 +26,23 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from ..stats import Interval, mean_interval, paired_ratio, ratio_verdict
-from ..errors import ConfigError
-from .stereo import METHODS, StreamPlanner, StreamRun, run_stream
+from ..errors import ConfigError, InputError
+from ..selection import SELECTORS, selector_options
+from .stereo import DEFAULT_METHODS, METHODS, StreamPlanner, StreamRun, run_stream, stream_selector
 from .stereo_metrics import ate, rpe
 
-__all__ = ["StereoStudy", "ScoredRun", "run_study", "summarize", "RANDOM_METHODS", "METRICS", "RPE_DELTA"]
+__all__ = ["StereoStudy", "ScoredRun", "run_study", "summarize", "DETERMINISTIC_METHODS", "is_random", "METRICS",
+           "RPE_DELTA", "method_options"]
 
-#: Methods whose picks depend on the seed; the others run once.
-RANDOM_METHODS = ("leverage", "uniform")
+#: Registry selectors whose picks take no random draw (the greedy family; stochastic greedy draws its
+#: subsets): they run once, at seed 0.  Every other selector runs once per seed, so a new registry entry
+#: is seeded unless it is named here (at worst repeated work, never a missing interval).
+DETERMINISTIC_METHODS = frozenset({"greedy", "lazy-greedy"})
+
+
+def is_random(method: str) -> bool:
+    """Whether ``method``'s picks depend on the seed (it then runs once per seed)."""
+    return method != "all" and method not in DETERMINISTIC_METHODS
 #: The metrics of every run, in summary order.
 METRICS = ("ate_m", "rpe_translation_percent", "rpe_rotation_deg_per_m", "selection_ms_per_frame",
            "estimator_ms_per_frame", "selection_cpu_ms_per_frame", "estimator_cpu_ms_per_frame")
@@ -66,7 +75,30 @@ class StereoStudy:
     wall_s: float = 0.0
 
 
+def method_options(methods: Sequence[str], options: dict[str, Any] | None) -> dict[str, dict[str, Any]]:
+    """Each method's share of the selector ``options``: those its selector takes (``selector_options``).
+
+    An option no given method takes is refused; every selector is built once here, so a bad value
+    is refused before any run.
+    """
+    options = dict(options or {})
+    takers = {m: selector_options(SELECTORS[m]) for m in methods if m in SELECTORS}
+    for name in options:
+        if not any(name in opts for opts in takers.values()):
+            who = ", ".join(m for m, cls in SELECTORS.items() if name in selector_options(cls)) or "no selector"
+            raise ConfigError(f"Selector option {name!r} applies to {who}, not to {', '.join(methods)}.")
+    out = {m: {k: v for k, v in options.items() if k in opts} for m, opts in takers.items()}
+    for m, opts in out.items():
+        try:
+            stream_selector(m, opts)
+        except InputError as exc:
+            raise ConfigError(f"--method {m}: {exc}") from None
+    return out
+
+
 def _check(budgets: Sequence[int], methods: Sequence[str], seeds: int, horizon: int) -> None:
+    if isinstance(methods, str) or not all(isinstance(m, str) for m in methods):
+        raise ConfigError(f"Methods must be a list of names; got {methods!r}.")
     bad = [m for m in methods if m not in METHODS]
     if bad:
         raise ConfigError(f"Unknown stereo method {bad[0]!r}; choose from {', '.join(METHODS)}.")
@@ -96,11 +128,18 @@ def score(run: StreamRun, stream) -> ScoredRun:
     })
 
 
-def run_study(stream, budgets: Sequence[int], methods: Sequence[str] = METHODS, seeds: int = 10, horizon: int = 10,
-              progress: Callable[[int, int], None] | None = None) -> StereoStudy:
-    """Run and score every (method, budget, seed); see the module docstring."""
+def run_study(stream, budgets: Sequence[int], methods: Sequence[str] = DEFAULT_METHODS, seeds: int = 10,
+              horizon: int = 10, progress: Callable[[int, int], None] | None = None,
+              options: dict[str, Any] | None = None) -> StereoStudy:
+    """Run and score every (method, budget, seed); see the module docstring.
+
+    ``options``: selector options (``{"epsilon": 0.2}``), each given to the methods whose selector takes it.
+    """
+    if isinstance(budgets, (str, bytes)) or not isinstance(budgets, Sequence):
+        raise ConfigError(f"Budgets must be a list of positive integers (landmarks a frame); got {budgets!r}.")
     budgets = list(budgets)
     _check(budgets, methods, seeds, horizon)
+    per_method = method_options(methods, options)
     budgets = [int(k) for k in budgets]
     if stream.frames <= RPE_DELTA:
         raise ConfigError(f"The stream has {stream.frames} frames; the relative pose error needs more than {RPE_DELTA}.")
@@ -110,12 +149,12 @@ def run_study(stream, budgets: Sequence[int], methods: Sequence[str] = METHODS, 
             jobs.append((m, None, 0))
             continue
         for b in budgets:
-            jobs += [(m, b, s) for s in (range(seeds) if m in RANDOM_METHODS else [0])]
+            jobs += [(m, b, s) for s in (range(seeds) if is_random(m) else [0])]
     study = StereoStudy(list(budgets), list(methods), int(seeds), int(horizon))
     planner = StreamPlanner(stream, horizon)
     t0 = time.perf_counter()
     for i, (m, k, s) in enumerate(jobs):
-        study.runs.append(score(run_stream(stream, m, k, s, horizon, planner=planner), stream))
+        study.runs.append(score(run_stream(stream, m, k, s, horizon, planner=planner, options=per_method.get(m)), stream))
         if progress is not None:
             progress(i + 1, len(jobs))
     study.wall_s = time.perf_counter() - t0

@@ -32,11 +32,12 @@ import numpy as np
 from .._linalg import blas_threads
 from ..errors import InputError
 from ..features import FeatureSet
+from ..scores import SchurFactors
 from .geometry import skew
 
 __all__ = [
     "StereoCalibration", "StereoTerms", "StereoFactors", "POSE_DIM", "camera_points", "stereo_jacobians",
-    "stereo_factors", "stereo_blocks", "stereo_information", "stereo_leverage_scores", "stacked_stereo_model", "stereo_visible", "triangulate",
+    "stereo_factors", "stereo_blocks", "stereo_information", "stacked_stereo_model", "stereo_visible", "triangulate",
 ]
 
 #: State dimension of one frame: a 6-DoF pose ``[omega, nu]``.
@@ -173,7 +174,8 @@ class StereoFactors:
         ``F_o^T F_o / sigma^2``.
     U : (n_obs, 6, 3) float array
         ``B_o L_f`` with ``B_o = F_o^T E_o / sigma^2`` and ``L_f L_f^T = S_f^-1``, so that
-        ``C S^-1 C^T = U_f U_f^T`` with ``U_f`` the stacked ``U_o`` of feature ``f``.
+        ``C S^-1 C^T = U_f U_f^T`` with ``U_f`` the stacked ``U_o`` of feature ``f``
+        (:meth:`schur` gives them to :mod:`netfeat.scores`).
     frames : int
         K, the number of horizon frames.
     """
@@ -185,6 +187,10 @@ class StereoFactors:
     A: np.ndarray
     U: np.ndarray
     frames: int
+
+    def schur(self) -> SchurFactors:
+        """The same factors as :class:`netfeat.scores.SchurFactors` on the ``frames`` 6-DoF pose blocks."""
+        return SchurFactors(len(self.kept), self.frames, POSE_DIM, self.obs_feature, self.obs_frame, self.A, self.U)
 
 
 def stereo_factors(R: np.ndarray, t: np.ndarray, landmarks: np.ndarray, landmark: np.ndarray, frame: np.ndarray,
@@ -257,51 +263,7 @@ def stereo_information(R: np.ndarray, t: np.ndarray, landmarks: np.ndarray, land
 
 def stereo_blocks(fac: StereoFactors) -> FeatureSet:
     """The ``H^f`` blocks of :func:`stereo_factors`' features as a FeatureSet (``ids`` = ``fac.kept``)."""
-    count = np.bincount(fac.obs_feature, minlength=len(fac.kept))
-    start = np.concatenate([[0], np.cumsum(count)])
-    groups = []
-    for no in np.unique(count):
-        sel = np.flatnonzero(count == no)
-        g, s = len(sel), POSE_DIM * no
-        obs = start[sel][:, None] + np.arange(no)[None, :]  # (g, no)
-        Uf = fac.U[obs].reshape(g, s, 3)
-        H = -(Uf @ Uf.transpose(0, 2, 1))  # -B_o S^-1 B_p^T, (g, s, s)
-        d = np.arange(no)
-        Hv = H.reshape(g, no, POSE_DIM, no, POSE_DIM)
-        Hv[:, d, :, d, :] += fac.A[obs].transpose(1, 0, 2, 3)  # + delta_op A_o
-        H = 0.5 * (H + H.transpose(0, 2, 1))  # exactly symmetric
-        idx = (POSE_DIM * fac.obs_frame[obs][:, :, None] + np.arange(POSE_DIM)[None, None, :]).reshape(g, s)
-        groups.append((sel, idx, H))
-    return FeatureSet.from_groups(POSE_DIM * fac.frames, len(fac.kept), groups, ids=fac.kept.astype(np.int64))
-
-
-def stereo_leverage_scores(prior: np.ndarray, factors: StereoFactors) -> np.ndarray:
-    """Leverage scores ``r_f`` (eq. lever_score) of the factors' features, without forming any ``H^f``.
-
-    ``H(Theta) = H_tilde + sum_o scatter(A_o) - U U^T`` with ``U`` (n, 3 m) the features' ``U_f``
-    side by side, so one (n x 3m) product builds it; then ``r_f = Tr(Sigma H_tilde) / m +
-    sum_o Tr(Sigma_oo A_o) - ||L_Sigma^T U_f||^2``, the same numbers as
-    :func:`netfeat.scores.leverage_scores` on the problem of :func:`stereo_information`.
-    """
-    K, m = factors.frames, len(factors.kept)
-    n = POSE_DIM * K
-    Ud = np.zeros((m, K, POSE_DIM, 3))
-    Ud[factors.obs_feature, factors.obs_frame] = factors.U
-    Uflat = Ud.reshape(m, n, 3).transpose(1, 0, 2).reshape(n, 3 * m)
-    Ad = np.zeros((K, POSE_DIM, POSE_DIM))
-    np.add.at(Ad, factors.obs_frame, factors.A)
-    H = np.array(prior, dtype=float)
-    for k in range(K):
-        H[POSE_DIM * k:POSE_DIM * (k + 1), POSE_DIM * k:POSE_DIM * (k + 1)] += Ad[k]
-    with blas_threads(1):
-        H -= Uflat @ Uflat.T
-        Sigma = np.linalg.inv(H)
-        SU = (Sigma @ Uflat).reshape(n, m, 3)
-    Sdiag = Sigma.reshape(K, POSE_DIM, K, POSE_DIM)[np.arange(K), :, np.arange(K), :]  # (K, 6, 6)
-    r = np.zeros(m)
-    np.add.at(r, factors.obs_feature, np.einsum("oab,oab->o", Sdiag[factors.obs_frame], factors.A))
-    r -= np.einsum("nfi,nfi->f", SU, Uflat.reshape(n, m, 3))
-    return r + float(np.vdot(Sigma, prior)) / max(m, 1)
+    return fac.schur().feature_set(ids=fac.kept)
 
 
 def stacked_stereo_model(R: np.ndarray, t: np.ndarray, point: np.ndarray, frames: np.ndarray,
