@@ -45,11 +45,11 @@ from . import text
 from .estimators import estimators_section
 from .harness import Plan, Rows, casestudy_section, naive_section, ops_on, problem_of, size_scans
 from .result import BenchResult, LargeRun, Machine
-from .scenes import bench_scene, scene_stats
+from .scenes import PAPER_SIZES, BenchSizes, bench_scene, scene_stats
 from .targets import targets_table
 
 __all__ = ["run_benchmark", "compute_benchmark", "print_summary", "write_plot", "write_json", "add_arguments",
-           "run_command", "main", "SECTIONS"]
+           "run_command", "main", "SECTIONS", "matrix_bytes"]
 
 #: The benchmark's sections, in the order they run (``--only`` picks some).
 SECTIONS = ("paper", "naive", "casestudy", "estimators", "large", "sizes", "floors")
@@ -73,14 +73,16 @@ def run_benchmark(quick: bool = False, seed: int = 0, json_path: str | None = No
 
 
 def compute_benchmark(quick: bool = False, seed: int = 0, large: bool | None = None, large_greedy_budget: int = 20,
-                      only: "set[str] | None" = None, say: Callable[[str], None] | None = None) -> BenchResult:
+                      only: "set[str] | None" = None, say: Callable[[str], None] | None = None,
+                      sizes: BenchSizes = PAPER_SIZES) -> BenchResult:
     """Measure the sections of :data:`SECTIONS`; returns what they measured.
 
     ``large`` (default: not ``quick``) runs the N = 100 size: (a), (b), (c) and (e) with budget
     200, (d) and (f) with ``large_greedy_budget`` (20 by default: with 200 they take about 4
     and 9 minutes).  ``only`` restricts the run to some of :data:`SECTIONS`.  ``say``, when given,
     receives the lines of :mod:`netfeat.bench.text` of each section as it ends (the text of
-    :func:`~netfeat.bench.text.result_lines`, less the summary).
+    :func:`~netfeat.bench.text.result_lines`, less the summary).  ``sizes`` (:class:`~.scenes.BenchSizes`):
+    the paper's by default; :data:`~.scenes.TEST_SIZES` runs every path small (the tests).
     """
     t_start = time.perf_counter()
     emit = (lambda lines: [say(line) for line in lines]) if say is not None else (lambda lines: None)
@@ -95,38 +97,44 @@ def compute_benchmark(quick: bool = False, seed: int = 0, large: bool | None = N
                                          load_average=(load[0], load[1], load[2]), arch=platform.machine()))
     emit(text.header_lines(result))
     scenes = {}
-    for label, m in (("paper-62", 62), ("paper-2500", 2500)):
-        sc = bench_scene(10, m, seed)
+    for label, m in (("paper-62", sizes.small_m), ("paper-2500", sizes.paper_m)):
+        sc = bench_scene(sizes.robots, m, seed)
         p = problem_of(sc)
         scenes[label] = (sc, p)
         result.scenes[label] = scene_stats(p)
-    failed = _paper_sections(result, rows, scenes, quick, seed, only, emit)
+    failed = _paper_sections(result, rows, scenes, quick, seed, only, emit, sizes)
     if "naive" in only:
-        result.naive = naive_section(rows, scenes["paper-62"], scenes["paper-2500"], k_logdet=5 if quick else 20,
-                                     k_trace=3 if quick else 10, seed=seed, repeats=5, k_big=0 if quick else 2)
+        k_logdet, k_trace, k_big = sizes.naive_k
+        result.naive = naive_section(rows, scenes["paper-62"], scenes["paper-2500"], k_logdet=5 if quick else k_logdet,
+                                     k_trace=3 if quick else k_trace, seed=seed, repeats=5, k_big=0 if quick else k_big)
         failed |= not result.naive.ok
         emit(text.naive_lines(result))
     if "casestudy" in only:
-        result.casestudy = casestudy_section(rows, quick, seed)
+        result.casestudy = casestudy_section(rows, quick, seed, sizes.scenario_kw, sizes.warm_steps)
         emit(text.casestudy_lines(result))
     if "estimators" in only:
-        result.estimators = estimators_section(quick, seed)
+        result.estimators = estimators_section(quick, seed, steps=None if quick else sizes.estimator_steps,
+                                               scenario=sizes.scenario_kw)
         emit(text.estimators_lines(result))
     large_pair = None
     if "large" in only:
-        large_pair, large_failed = _large_section(result, rows, seed, large_greedy_budget)
+        large_pair, large_failed = _large_section(result, rows, seed, large_greedy_budget, sizes)
         failed |= large_failed
         emit(text.large_lines(result))
     if "sizes" in only:
-        built = {(10, 62): scenes["paper-62"], (10, 2500): scenes["paper-2500"]}
+        built = {(sizes.robots, sizes.small_m): scenes["paper-62"], (sizes.robots, sizes.paper_m): scenes["paper-2500"]}
         if large_pair is not None:
-            built[(100, 25_000)] = large_pair
-        result.size_scans = size_scans(quick or not large, seed, built)
+            built[(sizes.large_robots, sizes.large_m)] = large_pair
+        quick_scan = quick or not large
+        result.size_scans = size_scans(seed, built, sizes.robots, sizes.scan_m[:4] if quick_scan else sizes.scan_m,
+                                       sizes.scan_N[:3] if quick_scan else sizes.scan_N, k=sizes.budgets[0],
+                                       per_robot=sizes.scan_per_robot)
         emit(text.sizes_lines(result))
     if "floors" in only:  # the paper size against its floor, each ratio beside its target
         from .floors import floor_ratios
 
-        result.floors = floor_ratios(seed, repeats=1 if quick else 7, warm_steps=3 if quick else 20)
+        result.floors = floor_ratios(seed, repeats=1 if quick else 7, warm_steps=min(3, sizes.warm_steps) if quick
+                                     else sizes.warm_steps, sizes=sizes)
         emit(text.floors_lines(result))
     result.targets = targets_table(rows.rows, result.naive, None if result.large is None else result.large.memory_bytes)
     result.max_rss_bytes = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # ru_maxrss is in KiB on Linux
@@ -136,48 +144,68 @@ def compute_benchmark(quick: bool = False, seed: int = 0, large: bool | None = N
 
 
 def _paper_sections(result: BenchResult, rows: Rows, scenes: dict[str, Any], quick: bool, seed: int,
-                    only: set[str], emit: Callable[[list[str]], Any]) -> bool:
+                    only: set[str], emit: Callable[[list[str]], Any], sizes: BenchSizes) -> bool:
     """The paper-size operations on ``scenes`` (and, in the full run, the wide-camera reference); True on a failed check."""
     failed = False
+    k1, k2 = sizes.budgets
     for label, (sc, p) in scenes.items():
         if label == "paper-62":
-            plan = Plan(repeats=5, leverage_k=(20,), greedy_k=(20,), lazy_k=(20,), trace_k=(20,), greedy_repeats=3)
+            plan = Plan(repeats=5, leverage_k=(k1,), greedy_k=(k1,), lazy_k=(k1,), trace_k=(k1,), greedy_repeats=3)
         elif quick:
-            plan = Plan(repeats=5, leverage_k=(20, 100), greedy_k=(100,), lazy_k=(100,), trace_k=(20,),
+            plan = Plan(repeats=5, leverage_k=(k1, k2), greedy_k=(k2,), lazy_k=(k2,), trace_k=(k1,),
                         greedy_repeats=1, lazy_repeats=3, greedy_memory=False)
         else:
-            plan = Plan(repeats=7, leverage_k=(20, 100), greedy_k=(20, 100), lazy_k=(20, 100), trace_k=(20, 100),
+            plan = Plan(repeats=7, leverage_k=(k1, k2), greedy_k=(k1, k2), lazy_k=(k1, k2), trace_k=(k1, k2),
                         greedy_repeats=3, lazy_repeats=5)
         if "paper" in only:
             failed |= ops_on(rows, label, sc, p, plan, seed)
         emit(text.paper_lines(result, label))
     if not quick and "paper" in only:
-        sc = bench_scene(10, 2500, seed, fov_deg=90.0, max_range=8.0)
+        sc = bench_scene(sizes.robots, sizes.paper_m, seed, fov_deg=90.0, max_range=8.0)
         p = problem_of(sc)
         result.scenes["paper-2500-wide"] = scene_stats(p)
-        ops_on(rows, "paper-2500-wide", sc, p, Plan(repeats=3, leverage_k=(100,), lazy_k=(100,), lazy_repeats=1,
+        ops_on(rows, "paper-2500-wide", sc, p, Plan(repeats=3, leverage_k=(k2,), lazy_k=(k2,), lazy_repeats=1,
                                                     greedy_memory=False), seed)
         emit(text.wide_lines(result))
     return failed
 
 
-def _large_section(result: BenchResult, rows: Rows, seed: int, large_greedy_budget: int) -> tuple[Any, bool]:
+def _large_section(result: BenchResult, rows: Rows, seed: int, large_greedy_budget: int,
+                   sizes: BenchSizes) -> tuple[Any, bool]:
     """The N = 100 size (its facts in ``result.large``); returns its (scene, problem) and whether a check failed."""
     t0 = time.perf_counter()
-    sc = bench_scene(100, 25_000, seed)
+    sc = bench_scene(sizes.large_robots, sizes.large_m, seed)
     p = problem_of(sc)
     result.scenes["large-25000"] = scene_stats(p)
     build_s = time.perf_counter() - t0
-    plan = Plan(repeats=3, build_repeats=5, leverage_k=(200,), greedy_k=(large_greedy_budget,), lazy_k=(200,),
+    plan = Plan(repeats=3, build_repeats=5, leverage_k=(sizes.large_k,), greedy_k=(large_greedy_budget,),
+                lazy_k=(sizes.large_k,),
                 trace_k=(large_greedy_budget,), greedy_repeats=1, lazy_repeats=1, greedy_memory=False)
     failed = ops_on(rows, "large-25000", sc, p, plan, seed)
     lev = rows.find("b", "large-25000")
     assert lev is not None and lev.peak_bytes is not None  # measured just above
-    problem_bytes = p.prior.nbytes + sum(a.nbytes for a in (p.dynamics, p.network) if a is not None) \
+    problem_bytes = sum(matrix_bytes(a) for a in (p.prior, p.dynamics, p.network) if a is not None) \
         + p.features.block.nbytes + sum(g.block.nbytes + g.index.nbytes for g in p.features.groups)
     # A Johnson-Lindenstrauss estimate is not needed: the exact dense path meets the target.
     result.large = LargeRun(build_s=build_s, problem_bytes=int(problem_bytes), memory_bytes=lev.peak_bytes + problem_bytes)
     return (sc, p), failed
+
+
+def matrix_bytes(a: Any) -> int:
+    """Bytes a dense array or a scipy.sparse matrix holds (a sparse one: its data and index arrays).
+
+    scipy's sparse matrices have no ``nbytes`` (scipy 1.17): a CSR/CSC/BSR matrix is counted as
+    ``data + indices + indptr``, a COO one as ``data + row + col``, any other format through its CSR form.
+    """
+    import scipy.sparse as sp
+
+    if not sp.issparse(a):
+        return int(np.asarray(a).nbytes)
+    if a.format in ("csr", "csc", "bsr"):
+        return int(a.data.nbytes + a.indices.nbytes + a.indptr.nbytes)
+    if a.format == "coo":
+        return int(a.data.nbytes + a.row.nbytes + a.col.nbytes)
+    return matrix_bytes(a.tocsr())
 
 
 def print_summary(result: BenchResult) -> None:
@@ -230,7 +258,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scaling", action="store_true",
                    help="time dense/sparse/sketch scores and lazy greedy for N in 10..1000 instead (writes --scaling-plot)")
     p.add_argument("--scaling-sizes", default="10,30,100,300,1000", metavar="N,N,...", help="team sizes of --scaling")
-    p.add_argument("--scaling-plot", default="netfeat-scaling.png", metavar="FILE", help="figure of --scaling")
+    p.add_argument("--scaling-plot", default=None, metavar="FILE",
+                   help="figure of --scaling (default: netfeat-scaling.png in the --out folder)")
+    p.add_argument("--out", default="netfeat-bench", metavar="DIR",
+                   help="output folder of --scaling: its figure goes there (default netfeat-bench)")
 
 
 def run_command(a: argparse.Namespace) -> int:
@@ -250,6 +281,12 @@ def run_command(a: argparse.Namespace) -> int:
         if path:
             check_output_file(path, flag)  # before the benchmark runs, not after
     if a.scaling:
+        if a.scaling_plot is None:
+            from .._outputs import check_output_folder
+
+            check_output_folder(a.out)
+        else:
+            check_output_file(a.scaling_plot, "--scaling-plot")
         return _run_scaling(a)
     return run_benchmark(quick=a.quick, seed=a.seed, json_path=a.json, plot_path=a.plot,
                          large=False if a.no_large else None, large_greedy_budget=a.large_greedy_budget, only=only)
@@ -273,11 +310,16 @@ def _run_scaling(a: argparse.Namespace) -> int:
     text.say("fitted log-log slopes against N:")
     for line in format_slopes(res):
         text.say(line)
-    path = save_scaling_figure(res, a.scaling_plot)
+    plot = a.scaling_plot
+    if plot is None:  # into the output folder, never the working directory
+        os.makedirs(a.out, exist_ok=True)
+        plot = os.path.join(a.out, "netfeat-scaling.png")
+    path = save_scaling_figure(res, plot)
     text.say(f"wrote {path}")
     if a.json:
-        with open(a.json, "w") as fh:
-            json.dump(_jsonable(res.to_dict()), fh, indent=1, allow_nan=True)
+        from ..io import atomic_write
+
+        atomic_write(a.json, lambda fh: json.dump(_jsonable(res.to_dict()), fh, indent=1, allow_nan=True), mode="w")
         text.say(f"wrote {a.json}")
     return 0
 

@@ -13,6 +13,7 @@ the same graph.  The first step is left out of the means (warm-up: imports, GTSA
 from __future__ import annotations
 
 import time
+from typing import Any
 
 from .result import EstimatorsSection, EstimatorWorld
 
@@ -24,18 +25,25 @@ ISAM2_AIM = 3.0
 ESTIMATOR_STEPS = (6, 40)
 
 
-def estimators_section(quick: bool, seed: int) -> EstimatorsSection:
-    """Both worlds' :func:`~netfeat.simulation.timing.time_estimators` beside the aim, or why it was skipped."""
+def estimators_section(quick: bool, seed: int, steps: int | None = None,
+                       scenario: dict[str, Any] | None = None) -> EstimatorsSection:
+    """Both worlds' :func:`~netfeat.simulation.timing.time_estimators` beside the aim, or why it was skipped.
+
+    ``steps``: steps timed (None: :data:`ESTIMATOR_STEPS` of the run); ``scenario``:
+    :class:`~netfeat.scenarios.PaperScenario` overrides (none: the paper's).
+    """
     from ..estimation.gtsam_support import gtsam_available
     from ..simulation.timing import time_estimators
 
     if not gtsam_available():
         return EstimatorsSection(skipped="gtsam is not installed")
-    steps = ESTIMATOR_STEPS[0] if quick else ESTIMATOR_STEPS[1]
+    if steps is None:
+        steps = ESTIMATOR_STEPS[0] if quick else ESTIMATOR_STEPS[1]
     out = EstimatorsSection(steps=steps, aim=ISAM2_AIM)
     for world in ("linear", "nonlinear"):
         t0 = time.perf_counter()
-        r = time_estimators(steps=steps, seed=seed, world=world, warm=1, check_lm=True)
+        overrides = {k: v for k, v in (scenario or {}).items() if k != "steps"}  # ``steps`` says how long
+        r = time_estimators(steps=steps, seed=seed, world=world, warm=1, check_lm=True, **overrides)
         timed = EstimatorWorld(**r, meets_aim=bool(r["ratio"] <= ISAM2_AIM))
         timed.wall_s = time.perf_counter() - t0
         setattr(out, world, timed)

@@ -76,28 +76,33 @@ def _timed(backends, repeats: int, jobs: dict[str, Callable[[], Any]]) -> dict[t
 
 
 def floor_ratios(seed: int = 0, repeats: int = 7, say: Callable[[str], None] | None = None,
-                 warm_steps: int = 20, backends: tuple[str, ...] = ("numba", "numpy")) -> FloorsSection:
+                 warm_steps: int = 20, backends: tuple[str, ...] = ("numba", "numpy"),
+                 sizes: Any = None) -> FloorsSection:
     """Time the paper-size operations and the floor in one run, on each backend; ratios beside targets.
 
     ``warm_steps``: loop steps run before the case-study steps are timed (fewer for a quick run);
-    ``say``, when given, receives the lines of :func:`~netfeat.bench.text.floors_body_lines` at the end.
+    ``say``, when given, receives the lines of :func:`~netfeat.bench.text.floors_body_lines` at the end;
+    ``sizes`` (a :class:`~netfeat.bench.scenes.BenchSizes`, the paper's by default): the scene, the budget
+    (its large one) and the scenario of the steps.
 
     Returns a :class:`~netfeat.bench.result.FloorsSection`; its ``kernels`` is the first call of the
     compiled kernels (compile or cache load), timed apart.
     """
     from .. import kernels
     from .._linalg import blas_threads
-    from .scenes import bench_scene
+    from .scenes import PAPER_SIZES, bench_scene
     from ..simulation.timing import time_one_step
     from ..scores import leverage_scores
     from ..selection import get_selector
 
+    sizes = PAPER_SIZES if sizes is None else sizes
+    k = sizes.budgets[1]
     first = kernels.warm_up()
-    problem = bench_scene(10, 2500, seed).build_problem(validate=False)
+    problem = bench_scene(sizes.robots, sizes.paper_m, seed).build_problem(validate=False)
     floors = [floor_seconds(problem.n, repeats=3 * repeats, seed=seed)]
     with blas_threads(1):
         leverage_scores(problem)
-        lazy = lambda: get_selector("lazy-greedy", measure="logdet").select(problem, 100, seed)  # noqa: E731
+        lazy = lambda: get_selector("lazy-greedy", measure="logdet").select(problem, k, seed)  # noqa: E731
         times = _timed(backends, repeats, {"leverage_scores_2500": lambda: leverage_scores(problem)})
         times.update(_timed(backends, max(1, repeats // 2), {"lazy_greedy_k100": lazy}))
     floors.append(floor_seconds(problem.n, repeats=3 * repeats, seed=seed))
@@ -105,7 +110,8 @@ def floor_ratios(seed: int = 0, repeats: int = 7, say: Callable[[str], None] | N
         for b in backends:
             with kernels.using(b):
                 for method in ("leverage", "greedy"):
-                    t = time_one_step(method, seed=seed, repeats=max(1, repeats // 2), warm_steps=warm_steps)["total"]
+                    t = time_one_step(method, seed=seed, repeats=max(1, repeats // 2), warm_steps=warm_steps,
+                                      **sizes.scenario_kw)["total"]
                     times.setdefault((f"casestudy_step_{method}", b), []).append(t)
     floors.append(floor_seconds(problem.n, repeats=3 * repeats, seed=seed))
     floor = min(floors)

@@ -246,15 +246,20 @@ def _fast_against_naive(rows: Rows, checks: dict[str, Any], small: tuple, big: A
     return t_fast
 
 
-def casestudy_section(rows: Rows, quick: bool, seed: int) -> dict[str, StepTimes]:
-    """One whole case-study step with each selection method (a row ``g`` each); the step's parts by method."""
+def casestudy_section(rows: Rows, quick: bool, seed: int, scenario: dict[str, Any] | None = None,
+                      warm_steps: int = 20) -> dict[str, StepTimes]:
+    """One whole case-study step with each selection method (a row ``g`` each); the step's parts by method.
+
+    ``scenario``: :class:`~netfeat.scenarios.PaperScenario` overrides (none: the paper's); ``warm_steps``: loop
+    steps before the timed ones (the quick run: at most 5).
+    """
     from ..simulation.timing import time_one_step
 
     out: dict[str, StepTimes] = {}
     for method in ("leverage", "uniform", "greedy"):
-        kw = {"repeats": 3, "warm_steps": 5} if quick else {}
+        kw: dict[str, Any] = {"repeats": 3, "warm_steps": min(5, warm_steps)} if quick else {"warm_steps": warm_steps}
         t0 = time.perf_counter()
-        parts = time_one_step(method, seed, **kw)
+        parts = time_one_step(method, seed, **kw, **(scenario or {}))
         step = StepTimes(build=parts["build"], select=parts["select"], filter=parts["filter"], total=parts["total"])
         note = f"build {step.build * 1e3:.1f} ms, select {step.select * 1e3:.1f} ms, filter {step.filter * 1e3:.1f} ms"
         rows.rows.append(Row(op="g", size=f"case-study/{method}", k=None, median_s=float(step.total), min_s=None,
@@ -264,8 +269,11 @@ def casestudy_section(rows: Rows, quick: bool, seed: int) -> dict[str, StepTimes
     return out
 
 
-def size_scans(quick: bool, seed: int, built: dict[tuple[int, int], tuple]) -> SizeScans:
-    """Size scans: times of (a), (b), (d) and (e) (k = 20) against m at N = 10 and against N at m = 250 N.
+def size_scans(seed: int, built: dict[tuple[int, int], tuple], robots: int = 10,
+               ms: tuple[int, ...] = (62, 250, 1000, 2500, 5000), Ns: tuple[int, ...] = (2, 5, 10, 20, 50, 100),
+               k: int = 20, per_robot: int = 250) -> SizeScans:
+    """Size scans: times of (a), (b), (d) and (e) (budget ``k``) against m (``ms``) at N = ``robots`` and against
+    N (``Ns``) at m = ``per_robot`` N.
 
     ``built`` maps (N, m) to scenes and problems already made (they are reused).
     """
@@ -280,13 +288,12 @@ def size_scans(quick: bool, seed: int, built: dict[tuple[int, int], tuple]) -> S
         scene, problem = built[(N, m)]
         args = (scene.positions, scene.camera_rotation, scene.camera_offset, scene.landmarks, scene.visible,
                 scene.sigma_vision, TRIANGULATION_RTOL)
-        k = min(20, problem.m)
+        kk = min(k, problem.m)
         return SizePoint(N=N, m=m, n=problem.n,
                          a=float(np.median(timed(lambda: feature_information(*args), reps)[0])),
                          b=float(np.median(timed(lambda: leverage_scores(problem), reps)[0])),
-                         d=float(np.median(timed(lambda: get_selector("greedy").select(problem, k, seed), 1)[0])),
-                         e=float(np.median(timed(lambda: get_selector("lazy-greedy").select(problem, k, seed), reps)[0])))
+                         d=float(np.median(timed(lambda: get_selector("greedy").select(problem, kk, seed), 1)[0])),
+                         e=float(np.median(timed(lambda: get_selector("lazy-greedy").select(problem, kk, seed), reps)[0])))
 
-    ms = [62, 250, 1000, 2500] if quick else [62, 250, 1000, 2500, 5000]
-    Ns = [2, 5, 10] if quick else [2, 5, 10, 20, 50, 100]
-    return SizeScans(k=20, vs_m=[point(10, m, 3) for m in ms], vs_N=[point(N, 250 * N, 1 if N >= 50 else 3) for N in Ns])
+    return SizeScans(k=k, vs_m=[point(robots, m, 3) for m in ms],
+                     vs_N=[point(N, per_robot * N, 1 if N >= 50 else 3) for N in Ns])

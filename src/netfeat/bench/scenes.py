@@ -10,15 +10,80 @@ horizontally and 2 vertically); the first ``m`` triangulable ones are kept.
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from .result import SceneStats
 
-__all__ = ["bench_scene", "scene_stats", "FOV_DEG", "MAX_RANGE"]
+__all__ = ["bench_scene", "scene_stats", "FOV_DEG", "MAX_RANGE", "BenchSizes", "PAPER_SIZES", "TEST_SIZES"]
 
 #: Camera of the benchmark scenes (see module docstring): full field of view, degrees, and range.
 FOV_DEG, MAX_RANGE = 60.0, 4.0
+
+
+@dataclass(frozen=True)
+class BenchSizes:
+    """The sizes ``netfeat bench`` runs at (:data:`PAPER_SIZES`); :data:`TEST_SIZES` runs every path small.
+
+    The scenes keep their labels (``paper-62``, ``paper-2500``, ``large-25000``: the JSON's keys name
+    the role of a scene) whatever their size; their ``scenes`` record gives the real ``n`` and ``m``.
+
+    Attributes
+    ----------
+    robots : int
+        N of the paper-size scenes (10).
+    small_m, paper_m : int
+        Candidates of the ``paper-62`` and ``paper-2500`` scenes (62, 2,500).
+    budgets : (int, int)
+        The small and the large budget of (c)-(f) (20, 100).
+    naive_k : (int, int, int)
+        Budgets of the naive reference: greedy log det, greedy trace, greedy log det on ``paper_m`` (20, 10, 2).
+    large_robots, large_m, large_k : int
+        The large size: N, candidates and budget (100, 25,000, 200).
+    scan_m, scan_N : tuple of int
+        The size scans: candidates at N = ``robots`` and teams at ``scan_per_robot N`` candidates (the quick run
+        keeps the first four and three).
+    scan_per_robot : int
+        Candidates per robot of the scan against N (250).
+    scenario : tuple of (str, value) pairs
+        :class:`~netfeat.scenarios.PaperScenario` overrides of the case-study, estimator and floor steps
+        (none: the paper's scenario).
+    warm_steps : int
+        Loop steps run before a case-study step is timed (20).
+    estimator_steps : int
+        Steps of the full run's ``estimators`` section (40).
+    """
+
+    robots: int = 10
+    small_m: int = 62
+    paper_m: int = 2500
+    budgets: tuple[int, int] = (20, 100)
+    naive_k: tuple[int, int, int] = (20, 10, 2)
+    large_robots: int = 100
+    large_m: int = 25_000
+    large_k: int = 200
+    scan_m: tuple[int, ...] = (62, 250, 1000, 2500, 5000)
+    scan_N: tuple[int, ...] = (2, 5, 10, 20, 50, 100)
+    scan_per_robot: int = 250
+    scenario: tuple[tuple[str, Any], ...] = ()
+    warm_steps: int = 20
+    estimator_steps: int = 40
+
+    @property
+    def scenario_kw(self) -> dict[str, Any]:
+        """:attr:`scenario` as keyword arguments of :class:`~netfeat.scenarios.PaperScenario`."""
+        return dict(self.scenario)
+
+
+#: The benchmark's sizes: the paper's (N = 10, M = 20) and the large one (N = 100).
+PAPER_SIZES = BenchSizes()
+#: Every path of the full benchmark at a size the test suite can afford (a few seconds a section).
+TEST_SIZES = BenchSizes(robots=3, small_m=12, paper_m=40, budgets=(3, 6), naive_k=(3, 2, 2), large_robots=4,
+                        large_m=60, large_k=8, scan_m=(12, 24), scan_N=(2, 3), scan_per_robot=10,
+                        scenario=(("robots", 3), ("landmarks", 60), ("steps", 12), ("horizon", 5)), warm_steps=2,
+                        estimator_steps=8)
 
 
 def bench_scene(robots: int, candidates: int, seed: int = 0, fov_deg: float = FOV_DEG, max_range: float = MAX_RANGE,
