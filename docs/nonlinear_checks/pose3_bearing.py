@@ -23,18 +23,18 @@ from netfeat.simulation import loop as casestudy
 from netfeat.scenarios.paper import PaperScenario
 
 def _run(sc: PaperScenario, steps: int, pose3: bool, dogleg: bool = False):
-    original = casestudy.make_estimator
+    original = casestudy.estimator_for
     if sc.estimator == "isam2":
         def make(s, mean, cov):
             cls = TeamISAM2Pose3 if pose3 else TeamISAM2
             return cls(mean, cov, relinearize_threshold=s.relinearize_threshold, relinearize_skip=s.isam2_relinearize_skip,
                        max_iterations=s.isam2_max_iterations, landmark_prior_std=s.max_range, landmark_init="planner",
                        dogleg=dogleg)
-        casestudy.make_estimator = make
+        casestudy.estimator_for = make
     try:
         lp = casestudy.TrialLoop(sc)
     finally:
-        casestudy.make_estimator = original
+        casestudy.estimator_for = original
     ms, nees = [], []
     for _ in range(steps):
         _, ids = lp.select(lp.plan())

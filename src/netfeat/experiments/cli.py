@@ -18,6 +18,11 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=int, default=None, help="processes (overrides run.workers)")
     p.add_argument("--quick", action="store_true", help="the reduced configuration (6 robots, 40 steps, 2 seeds)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    from ..estimation.registry import describe_estimators
+
+    p.formatter_class = argparse.RawDescriptionHelpFormatter  # the listing below keeps its lines
+    p.epilog = ("estimators ([scenario] estimator = NAME, estimator_options = {OPTION = VALUE, ...}):\n  "
+                + "\n  ".join(describe_estimators()))
 
 
 def run_command(a: argparse.Namespace) -> int:

@@ -147,7 +147,8 @@ class RunConfig:
 
 def _check_worlds(worlds: Any) -> None:
     """Refuse a ``run.worlds`` entry that is not ``"world/estimator"``, a repeat, or iSAM2 without gtsam."""
-    from ..scenarios.paper import ESTIMATORS, WORLDS
+    from ..estimation.registry import ESTIMATORS
+    from ..scenarios.paper import WORLDS
 
     for label in worlds:
         parts = label.split("/") if isinstance(label, str) else []
@@ -156,7 +157,7 @@ def _check_worlds(worlds: Any) -> None:
                               f"{', '.join(WORLDS)} and estimator one of {', '.join(ESTIMATORS)}; got {label!r}.")
     if len(set(worlds)) != len(worlds):
         raise ConfigError(f"'run.worlds' lists a combination twice: {list(worlds)!r}.")
-    if any(label.endswith("/isam2") for label in worlds):
+    if any(ESTIMATORS[label.split("/")[1]].needs_gtsam for label in worlds):
         from ..estimation.gtsam_support import require_gtsam
 
         require_gtsam()  # the one-line ConfigError naming the extra to install

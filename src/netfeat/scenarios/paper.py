@@ -32,6 +32,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -39,15 +40,16 @@ from .._validation import check_float, check_int
 from ..errors import ConfigError, InputError
 from ..models.geometry import rotation_zyx
 from ..estimation.measurements import SIGMA_ANGLE_MIN
+from ..estimation.registry import (ESTIMATORS, ISAM2_MAX_ITERATIONS_CAP, check_estimator_options,
+                                   estimator_option_defaults, fitted_relinearize_threshold)
 from ..models.network import check_comm_range
 from .scene import Scene
 
-__all__ = ["PaperScenario", "WORLDS", "ESTIMATORS", "TYPICAL_DISTANCE", "reference_positions", "camera_rotations", "paper_landmarks", "window_scene", "stream"]
+__all__ = ["PaperScenario", "WORLDS", "TYPICAL_DISTANCE", "reference_positions", "camera_rotations", "paper_landmarks", "window_scene", "stream"]
 
 
-#: Values of ``PaperScenario.world`` and ``PaperScenario.estimator``.
+#: Values of ``PaperScenario.world`` (those of ``PaperScenario.estimator``: :data:`netfeat.estimation.registry.ESTIMATORS`).
 WORLDS = ("linear", "nonlinear")
-ESTIMATORS = ("filter", "isam2")
 
 #: ``D_TYP = mean(d^-2)^(-1/2)`` over the camera-landmark distances of every planned observation
 #: of the candidates of the default scenario (60 degree field of view, range 6; measured over
@@ -55,14 +57,6 @@ ESTIMATORS = ("filter", "isam2")
 #: at which ``sigma_angle = sigma_vision / D_TYP`` gives the nonlinear world's bearings the same
 #: information, on average, as the linear world's.
 TYPICAL_DISTANCE = 3.4
-
-#: The noise-fitted iSAM2 relinearization threshold as a fraction of a bearing's standard deviation
-#: at the typical distance, ``sigma_angle * D_TYP`` (see ``PaperScenario.isam2_relinearize_threshold``).
-#: Measured (docs/nonlinear.md): at a quarter, iSAM2's graph error is within 2e-6 of batch
-#: Levenberg-Marquardt's on its own graph; a fortieth gives the same NEES at 1.7x the time.
-ISAM2_THRESHOLD_FRACTION = 0.25
-#: Upper bound of ``isam2_max_iterations`` (each iteration is a full ``ISAM2.update``).
-ISAM2_MAX_ITERATIONS_CAP = 1000
 
 
 @dataclass(frozen=True)
@@ -128,8 +122,13 @@ class PaperScenario:
         and a landmark behind the camera, outside the field of view or out of range at the
         true position is not seen (:mod:`netfeat.estimation.measurements`).  "linear".
     estimator : str
-        ``"filter"``: the team information filter (extended in the nonlinear world);
-        ``"isam2"``: GTSAM's iSAM2 smoother (needs ``pip install ".[gtsam]"``).  "filter".
+        A name of :data:`netfeat.estimation.registry.ESTIMATORS`: ``"filter"``, the team information
+        filter (extended in the nonlinear world); ``"isam2"``, GTSAM's iSAM2 smoother (needs
+        ``pip install ".[gtsam]"``).  "filter".
+    estimator_options : mapping
+        The estimator's declared options (:func:`netfeat.estimation.registry.check_estimator_options`;
+        TOML: ``estimator_options = {max_iterations = 5}``), kept as sorted ``(name, value)`` pairs.
+        iSAM2's options may also be given by the ``isam2_*`` keys below (not both).  Empty.
     sigma_angle : float
         Angular noise of the nonlinear world, radians, per tangent-plane axis.  The linear
         model's noise is a distance: ``z = U R^T (x - y)`` has magnitude ``d sin(angle)``, so
@@ -183,6 +182,7 @@ class PaperScenario:
     isam2_relinearize_threshold: float | None = None
     isam2_relinearize_skip: int = 1
     isam2_max_iterations: int = 10
+    estimator_options: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
         try:
@@ -215,9 +215,11 @@ class PaperScenario:
                 raise ConfigError(f"The '{name}' parameter must be true or false; got {getattr(self, name)!r}.")
         if self.world not in WORLDS:
             raise ConfigError(f"The 'world' parameter must be one of {', '.join(WORLDS)}; got {self.world!r}.")
-        if self.estimator not in ESTIMATORS:
+        if not isinstance(self.estimator, str) or self.estimator not in ESTIMATORS:
             raise ConfigError(f"The 'estimator' parameter must be one of {', '.join(ESTIMATORS)}; got {self.estimator!r}.")
-        if self.estimator == "isam2":
+        object.__setattr__(self, "estimator_options", _option_pairs(self.estimator_options))
+        self.estimator_settings  # noqa: B018 - validates the options (a one-line ConfigError)
+        if ESTIMATORS[self.estimator].needs_gtsam:
             from ..estimation.gtsam_support import require_gtsam
 
             require_gtsam()  # one-line ConfigError naming the extra to install
@@ -238,20 +240,37 @@ class PaperScenario:
 
     def to_dict(self) -> dict:
         """Every parameter; ``comm_range`` and ``hops`` only when changed from their defaults
-        (inf, 2), and the iSAM2 keys at theirs, so that configs, sweep ids and JSON of the
-        centralized setup stay as they were."""
+        (inf, 2), and the iSAM2 keys and ``estimator_options`` at theirs, so that configs, sweep ids
+        and JSON of the centralized setup stay as they were."""
         d = dataclasses.asdict(self)
         for name in _LATE_DEFAULTS:
             if d[name] == _LATE_DEFAULTS[name]:
                 del d[name]
+        if "estimator_options" in d:
+            d["estimator_options"] = dict(self.estimator_options)
         return d
+
+    @property
+    def estimator_settings(self) -> dict[str, Any]:
+        """Every option of ``estimator``, checked: ``estimator_options``, and iSAM2's from the ``isam2_*`` keys."""
+        options = dict(self.estimator_options)
+        declared = estimator_option_defaults(self.estimator)
+        for name in ("relinearize_threshold", "relinearize_skip", "max_iterations"):
+            legacy = getattr(self, "isam2_" + name)
+            if name not in declared or legacy == _LATE_DEFAULTS["isam2_" + name]:
+                continue
+            if name in options and options[name] != legacy:
+                raise ConfigError(f"Give iSAM2's '{name}' once: 'isam2_{name}' = {legacy!r} and "
+                                  f"'estimator_options.{name}' = {options[name]!r} disagree.")
+            options[name] = legacy
+        return check_estimator_options(self.estimator, options)
 
     @property
     def relinearize_threshold(self) -> float:
         """iSAM2's relinearization threshold: ``isam2_relinearize_threshold``, or the noise-fitted default."""
         if self.isam2_relinearize_threshold is not None:
             return float(self.isam2_relinearize_threshold)
-        return ISAM2_THRESHOLD_FRACTION * self.sigma_angle * TYPICAL_DISTANCE
+        return fitted_relinearize_threshold(self.sigma_angle, TYPICAL_DISTANCE)
 
     @property
     def process_noise(self) -> np.ndarray:
@@ -261,7 +280,20 @@ class PaperScenario:
 
 #: Parameters added after the first releases, left out of :meth:`PaperScenario.to_dict` at these values.
 _LATE_DEFAULTS = {"comm_range": float("inf"), "hops": 2, "isam2_relinearize_threshold": None,
-                  "isam2_relinearize_skip": 1, "isam2_max_iterations": 10}
+                  "isam2_relinearize_skip": 1, "isam2_max_iterations": 10, "estimator_options": ()}
+
+
+def _option_pairs(options: Any) -> tuple[tuple[str, Any], ...]:
+    """``estimator_options`` (a mapping, or ``(name, value)`` pairs) as sorted pairs: hashable, like the scenario."""
+    if isinstance(options, Mapping):
+        items = list(options.items())
+    elif isinstance(options, (tuple, list)) and all(isinstance(p, (tuple, list)) and len(p) == 2 for p in options):
+        items = [tuple(p) for p in options]
+    else:
+        raise ConfigError(f"'estimator_options' must be a table of option = value; got {options!r}.")
+    if not all(isinstance(k, str) for k, _ in items) or len({k for k, _ in items}) != len(items):
+        raise ConfigError(f"'estimator_options' must name each option once, by a string; got {options!r}.")
+    return tuple(sorted((k, v) for k, v in items))
 
 
 def stream(seed: int, name: str) -> np.random.Generator:

@@ -39,7 +39,7 @@ from __future__ import annotations
 import numpy as np
 
 from .draws import bearing_noise, keyed_rng, link_noise, process_noise, selection_rng
-from .world import make_estimator, nonlinear_bearings
+from .world import estimator_for, nonlinear_bearings
 from ..estimation import Estimator
 from ..models.network import exponential_weights
 from ..models.vision import camera_centres, observation_jacobians
@@ -90,7 +90,7 @@ class TrialLoop:
         S0 = sc.initial_std**2 * np.eye(3 * self.N)
         mu0 = reference_positions(sc, [0])[0]
         self.x = mu0 + stream(sc.seed, "initial").normal(0.0, sc.initial_std, size=mu0.shape)
-        self.filter: Estimator = make_estimator(sc, mu0, S0)  # TeamFilter, or TeamISAM2 (sc.estimator)
+        self.filter: Estimator = estimator_for(sc, mu0, S0)  # TeamFilter, or TeamISAM2 (sc.estimator)
         self.Q = np.kron(np.eye(self.N), sc.process_noise)
         self.t = 0
         self._last_visibility: tuple[int, np.ndarray] | None = None  # (t, visibility) of the last plan

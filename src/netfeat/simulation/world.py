@@ -14,31 +14,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..estimation import Estimator, TeamFilter
+from ..estimation import Estimator
+from ..estimation.registry import EstimatorSetting, make_estimator
 from ..estimation.measurements import bearing, perturb_bearing
 from ..models.vision import camera_centres, visibility
-from ..scenarios.paper import PaperScenario
+from ..scenarios.paper import TYPICAL_DISTANCE, PaperScenario
 
-__all__ = ["make_estimator", "nonlinear_bearings"]
+__all__ = ["estimator_for", "nonlinear_bearings"]
 
 
-def make_estimator(sc: PaperScenario, mean: np.ndarray, covariance: np.ndarray) -> Estimator:
-    """The estimator of ``sc.estimator`` started at ``N(mean (N, 3), covariance (3N, 3N))``."""
-    if sc.estimator == "isam2":
-        from ..estimation.isam2 import TeamISAM2
-
-        if sc.world == "linear":  # every factor is linear: nothing to relinearize
-            return TeamISAM2(mean, covariance, relinearize_threshold=None)
-        from ..estimation.isam2_pose3 import TeamISAM2Pose3
-
-        # The filter's landmark rule from a track's second view (triangulated, else at the planner's
-        # distance; held by a weak prior of the camera range), at the corrected estimate;
-        # relinearization fitted to the bearing noise; dogleg updates until converged; GTSAM's own
-        # bearing factors on Pose3 robots of known attitude (docs/nonlinear.md).
-        return TeamISAM2Pose3(mean, covariance, relinearize_threshold=sc.relinearize_threshold,
-                              relinearize_skip=sc.isam2_relinearize_skip, max_iterations=sc.isam2_max_iterations,
-                              landmark_prior_std=sc.max_range, landmark_init="planner", dogleg=True)
-    return TeamFilter(mean, covariance)
+def estimator_for(sc: PaperScenario, mean: np.ndarray, covariance: np.ndarray) -> Estimator:
+    """The estimator of ``sc.estimator`` with its options (:func:`netfeat.estimation.registry.make_estimator`),
+    started at ``N(mean (N, 3), covariance (3N, 3N))``."""
+    setting = EstimatorSetting(world=sc.world, sigma_angle=sc.sigma_angle, max_range=sc.max_range,
+                               typical_distance=TYPICAL_DISTANCE)
+    return make_estimator(sc.estimator, mean, covariance, setting, **sc.estimator_settings)
 
 
 def nonlinear_bearings(sc: PaperScenario, positions: np.ndarray, rotations: np.ndarray, camera_offset: np.ndarray,
