@@ -130,7 +130,7 @@ def test_a_whole_block_refused_on_loading_is_named_by_its_position(tmp_path):
         bad[a:b] = fix(bad[a:b].reshape(fs.sizes[f], -1)).ravel()
         q = p.with_features(nf.FeatureSet(fs.n, fs.ptr, fs.index, fs.block_ptr, bad, ids=fs.ids + 100, validate=False))
         path = save_problem(tmp_path / f"bad{f}.npz", q, version=3)
-        rows = nio.mapped_members(path)["feature_factor_rows"]
+        rows = nio.read_members(path)["feature_factor_rows"]
         assert rows[f] == -1 and (np.delete(rows, f) >= 0).all()  # only the bad block is stored whole
         with pytest.raises(ProblemFileError, match=message):
             load_problem(path)
@@ -142,7 +142,7 @@ def test_dense_v3_prior_stays_dense_and_parts_are_checked(tmp_path):
     q = load_problem(save_problem(tmp_path / "d.npz", p, version=3))
     assert isinstance(q.prior, np.ndarray) and isinstance(q.network, np.ndarray) and not q.is_sparse
     assert np.array_equal(q.prior, p.prior)
-    members = {k: np.array(v) for k, v in nio.mapped_members(tmp_path / "d.npz").items()}
+    members = {k: np.array(v) for k, v in nio.read_members(tmp_path / "d.npz").items()}
     members["network"] = members["network"] * 2.0
     np.savez(tmp_path / "e.npz", **members)
     with pytest.raises(ProblemFileError, match=r"'prior' must equal 'dynamics' \+ 'network'"):

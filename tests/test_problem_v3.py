@@ -1,4 +1,4 @@
-"""netfeat-problem-v3 files: low-rank factors of the blocks, memory-mapped members; v1 and v2 still load."""
+"""netfeat-problem-v3 files: low-rank factors of the blocks, members read (or mapped on request); v1 and v2 still load."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import scipy.sparse as sp
 
 import netfeat as nf
 from netfeat import InputError
-from netfeat.io._v3 import mapped_members
+from netfeat.io._v3 import read_members
 from netfeat.errors import ProblemFileError
 from netfeat.io import FACTOR_FORMAT_VERSION, load_problem, save_problem
 
@@ -28,7 +28,7 @@ def test_round_trip_equals_the_problem(scene_problem, sparse, tmp_path):
     save_problem(tmp_path / "v1.npz", p)
     path = save_problem(tmp_path / "v3.npz", p, version=3)
     assert path.stat().st_size < (tmp_path / "v1.npz").stat().st_size  # vision blocks have rank 2 n_f - 3 < 3 n_f
-    members = mapped_members(path)
+    members = read_members(path)
     assert int(members["format_version"]) == FACTOR_FORMAT_VERSION
     rows = members["feature_factor_rows"]
     assert np.all((rows >= 0) & (rows < p.features.sizes))  # every vision block factored
@@ -57,7 +57,7 @@ def test_full_rank_and_indefinite_blocks_are_stored_whole(tmp_path):
     full[:s0 * s0] += np.eye(s0).ravel()  # block 0 of full rank: no smaller factor
     p = p.with_features(nf.FeatureSet(fs.n, fs.ptr, fs.index, fs.block_ptr, full))
     q = load_problem(save_problem(tmp_path / "a.npz", p, version=3))
-    rows = mapped_members(tmp_path / "a.npz")["feature_factor_rows"]
+    rows = read_members(tmp_path / "a.npz")["feature_factor_rows"]
     assert rows[0] == -1 and (rows[1:] >= 0).all()
     assert np.abs(q.features.block - p.features.block).max() <= 1e-12 * np.abs(p.features.block).max()
     assert np.array_equal(q.features.block[:s0 * s0], full[:s0 * s0])  # stored whole: bitwise
@@ -65,7 +65,7 @@ def test_full_rank_and_indefinite_blocks_are_stored_whole(tmp_path):
     bad[:s0 * s0] = -np.eye(s0).ravel()  # an indefinite block
     badp = p.with_features(nf.FeatureSet(fs.n, fs.ptr, fs.index, fs.block_ptr, bad, validate=False))
     path = save_problem(tmp_path / "bad.npz", badp, version=3)
-    assert mapped_members(path)["feature_factor_rows"][0] == -1  # no factor reproduces it
+    assert read_members(path)["feature_factor_rows"][0] == -1  # no factor reproduces it
     with pytest.raises(ProblemFileError, match="Feature 0: its block is indefinite"):
         load_problem(path)
 
@@ -73,7 +73,7 @@ def test_full_rank_and_indefinite_blocks_are_stored_whole(tmp_path):
 def test_large_members_are_memory_mapped(tmp_path):
     p = nf.random_problem(robots=6, horizon=8, landmarks=400, rng=0)
     path = save_problem(tmp_path / "big.npz", p, version=3)
-    m = mapped_members(path)
+    m = read_members(path, mmap=True)
     big = [k for k, v in m.items() if v.nbytes >= 1 << 20]
     assert big and all(isinstance(m[k], np.memmap) for k in big)
     assert not isinstance(m["format_version"], np.memmap)
@@ -81,7 +81,7 @@ def test_large_members_are_memory_mapped(tmp_path):
 
 def test_corrupt_v3_files_are_refused(scene_problem, tmp_path):
     path = save_problem(tmp_path / "ok.npz", scene_problem, version=3)
-    arrays = {k: np.array(v) for k, v in mapped_members(path).items()}
+    arrays = {k: np.array(v) for k, v in read_members(path).items()}
     np.savez_compressed(tmp_path / "z.npz", **arrays)
     with pytest.raises(ProblemFileError, match="compressed"):
         load_problem(tmp_path / "z.npz")

@@ -194,7 +194,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="communication range: robots link only while closer than this (default inf)")
     r.add_argument("--format-version", type=int, choices=(1, 3), default=1,
                    help="1: netfeat-problem-v1 (v2 for a sparse prior; default); 3: netfeat-problem-v3, "
-                        "blocks as low-rank factors, members memory-mapped on load")
+                        "blocks as low-rank factors")
     r.add_argument("-o", "--output", required=True, help="output .npz file")
     r.set_defaults(func=_cmd_problem_random)
 

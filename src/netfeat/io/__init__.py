@@ -1,7 +1,7 @@
 """File formats: selection problems (``netfeat-problem-v1`` to ``-v3``) and atomic writes.
 
 * :mod:`netfeat.io.problem_files`: :func:`save_problem`, :func:`load_problem` and the format constants;
-* :mod:`netfeat.io._v3`: v3's low-rank factor members, memory-mapped on load.
+* :mod:`netfeat.io._v3`: v3's low-rank factor members and their one bounded reader (mapped only on request).
 
 docs/formats.md describes every format.
 """

@@ -6,7 +6,7 @@ which differs only in how the three matrices are stored: instead of ``prior`` (n
 (2,) hold it as CSR arrays (``format_version`` = 2), and likewise ``dynamics_*`` and
 ``network_*`` when present.  Both versions load, with the same validation.  Version 3
 (``save_problem(..., version=3)``, :mod:`netfeat.io._v3`) stores each feature's block as a
-low-rank factor where that is smaller and exact, and is memory-mapped on load; docs/formats.md
+low-rank factor where that is smaller and exact (members read by one bounded reader, mapped only on request); docs/formats.md
 describes all three.
 
 Keys of v1 (float64 / int64 / bool):
@@ -39,7 +39,7 @@ from .._outputs import OutputError, check_output_file, describe_os_error
 from .._validation import check_csr_arrays, mark_checked
 from ..errors import InputError, ProblemFileError
 from ..features import FeatureSet
-from ._v3 import V3_FEATURE_KEYS, factor_arrays, factors_from_arrays, mapped_members
+from ._v3 import V3_FEATURE_KEYS, factor_arrays, factors_from_arrays, read_members
 from ..problem import Problem, check_problem
 
 __all__ = ["save_problem", "load_problem", "FORMAT_VERSION", "SPARSE_FORMAT_VERSION", "FACTOR_FORMAT_VERSION",
@@ -49,7 +49,7 @@ FORMAT_VERSION = 1
 #: ``netfeat-problem-v2``: the prior (and dynamics, network) as CSR arrays.
 SPARSE_FORMAT_VERSION = 2
 #: ``netfeat-problem-v3``: each feature's block as a factor ``G_f`` (``H^f = G_f^T G_f``) where that
-#: is smaller and exact; members stored uncompressed and memory-mapped on load (docs/formats.md).
+#: is smaller and exact; members stored uncompressed, read (mapped on request) on load (docs/formats.md).
 FACTOR_FORMAT_VERSION = 3
 #: Versions :func:`load_problem` reads.
 READ_VERSIONS = (FORMAT_VERSION, SPARSE_FORMAT_VERSION, FACTOR_FORMAT_VERSION)
@@ -173,12 +173,15 @@ def _check_dtype(key: str, arr: np.ndarray, kind: str, path) -> np.ndarray:
     return arr
 
 
-def load_problem(path: str | os.PathLike, validate: bool = True) -> Problem:
+def load_problem(path: str | os.PathLike, validate: bool = True, mmap: bool = False) -> Problem:
     """Read and validate a ``netfeat-problem-v1``, ``-v2`` or ``-v3`` file.
 
-    A v3 file's members are memory-mapped and its factored blocks stay factors
-    (``FeatureSet.from_factors``): whole blocks are built
-    only when a consumer asks for them, and only blocks stored whole are PSD-checked.
+    A v3 file's factored blocks stay factors (``FeatureSet.from_factors``): whole blocks are built
+    only when a consumer asks for them, and only blocks stored whole are PSD-checked.  Its
+    members are read into memory, each bounded by the size the zip records for it
+    (:func:`netfeat.io._v3.read_members`); ``mmap=True`` maps those of 1 MiB or more instead,
+    which is lighter but makes the problem depend on the file: another program truncating it
+    while the problem lives kills the process (SIGBUS).  v1 and v2 files are always read.
 
     Raises
     ------
@@ -209,7 +212,7 @@ def load_problem(path: str | os.PathLike, validate: bool = True) -> Problem:
         if int(version) != FACTOR_FORMAT_VERSION:
             arr = _read_arrays(data, set(data.files), int(version), path)
     if int(version) == FACTOR_FORMAT_VERSION:  # members mapped, not read through the zip reader
-        members = mapped_members(path)
+        members = read_members(path, mmap=bool(mmap))
         arr = _read_arrays(members, set(members), FACTOR_FORMAT_VERSION, path)
     return _build_problem(arr, path, validate)
 
@@ -279,17 +282,24 @@ def _check_parts_sum(problem: Problem) -> None:
 
 
 def _check_declared_size(path: Path) -> None:
-    """Refuse a file whose .npy headers declare more than this machine's memory (read without loading)."""
+    """Refuse a file whose .npy headers declare more than this machine's memory, or more data than
+    their members hold (read without loading: the headers and the zip's directory only)."""
     from .._memory import check_fits, npz_array_bytes
 
     try:
         sizes = npz_array_bytes(path)
+        with zipfile.ZipFile(path) as z:
+            stored = {i.filename[:-4]: i.file_size for i in z.infolist() if i.filename.endswith(".npy")}
     except (zipfile.BadZipFile, OSError, EOFError, ValueError):
         return  # not a readable zip: np.load below says so
     if sizes:
         big = max(sizes, key=sizes.__getitem__)
         check_fits(sum(sizes.values()), f"Loading '{path}' (its headers declare {len(sizes)} arrays, '{big}' the largest)",
                    "The file is corrupt or was made for a larger machine.")
+    for name, nbytes in sizes.items():  # a member holds its header and its data: never fewer bytes than the data
+        if nbytes > stored.get(name, nbytes):
+            raise ProblemFileError(f"'{path}': array '{name}': its header declares {nbytes} bytes of data, but the "
+                                   f"member holds {stored[name]} bytes; the file is corrupt.")
 
 
 def _check_scene(scene: dict, n: int, m: int) -> None:
