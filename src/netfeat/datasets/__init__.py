@@ -11,6 +11,11 @@ compressed with a ``.xz`` or ``.gz`` suffix):
 
 :func:`load_kitti00` reads the copy shipped inside the package (KITTI odometry sequence 00,
 frames 0-76, from GTSAM's example data; licence and notice in ``netfeat/data/kitti00/NOTICE.md``).
+
+:func:`load_visual_inertial_stream` reads a folder holding GTSAM's EuRoC CSV
+``eqvio_processed_30s.csv`` and ``groundtruth_first31s.txt`` (:mod:`netfeat.datasets.euroc`), and
+:func:`load_euroc_v1_01` the copy shipped inside the package (EuRoC MAV V1_01_easy, the first 30 s;
+notice in ``netfeat/data/euroc_v1_01/NOTICE.md``).
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .euroc import EurocRecording, read_euroc_csv, read_euroc_groundtruth
 from .readers import (ROTATION_ATOL, DatasetFileError, StereoObservations, read_frame_poses, read_kitti_poses,
                       read_stereo_calibration, read_stereo_factors, read_times)
 
@@ -29,7 +35,22 @@ __all__ = [
     "DatasetFileError", "StereoObservations", "StereoStream", "load_stereo_stream", "load_kitti00",
     "read_stereo_factors", "read_stereo_calibration", "read_kitti_poses", "read_times", "read_frame_poses",
     "ROTATION_ATOL", "KITTI00_NOTICE",
+    "VisualInertialStream", "load_visual_inertial_stream", "load_euroc_v1_01", "EUROC_NOTICE", "EurocRecording",
+    "read_euroc_csv", "read_euroc_groundtruth", "EUROC_NOISE",
 ]
+
+#: The notice that must travel with the shipped EuRoC files and anything derived from them.
+EUROC_NOTICE = ("EuRoC MAV dataset V1_01_easy (Burri et al., IJRR 2016); features and IMU from GTSAM's example data "
+                "(BSD), ground truth from the DROID-SLAM repository (BSD-3-Clause).")
+
+#: EuRoC's ADIS16448 noise densities (EuRoC's sensor description, imu0/sensor.yaml): gyro (rad/s/sqrt(Hz)),
+#: accelerometer (m/s^2/sqrt(Hz)), gyro bias random walk (rad/s^2/sqrt(Hz)), accelerometer bias random walk
+#: (m/s^3/sqrt(Hz)).
+EUROC_NOISE = {"gyro": 1.6968e-4, "accel": 2.0e-3, "gyro_walk": 1.9393e-5, "accel_walk": 3.0e-3}
+
+#: A ground-truth row belongs to the frame whose time is within this (s) of its stamp (EuRoC's camera,
+#: IMU and ground-truth stamps agree to one IMU sample, 5 ms; a frame is 50 ms).
+TRUTH_MATCH_S = 0.005
 
 #: The notice that must travel with the shipped KITTI 00 files and anything derived from them.
 KITTI00_NOTICE = ("KITTI odometry sequence 00 (Geiger, Lenz and Urtasun, CVPR 2012), CC BY-NC-SA 3.0; "
@@ -68,13 +89,13 @@ class StereoStream:
         return len(self.times)
 
 
-def _find(folder: Path, name: str, required: bool = True) -> Path | None:
+def _find(folder: Path, name: str, required: bool = True, what: str = "stereo stream") -> Path | None:
     for suffix in ("", ".xz", ".gz"):
         p = folder / (name + suffix)
         if p.is_file():
             return p
     if required:
-        raise DatasetFileError(f"'{folder}' has no {name} (nor {name}.xz, {name}.gz): not a stereo stream folder.")
+        raise DatasetFileError(f"'{folder}' has no {name} (nor {name}.xz, {name}.gz): not a {what} folder.")
     return None
 
 
@@ -125,3 +146,94 @@ def load_kitti00() -> StereoStream:
         stream = load_stereo_stream(folder)
     return StereoStream(stream.observations, stream.calibration, stream.truth_rotation, stream.truth_translation,
                         stream.times, stream.reference, "netfeat/data/kitti00 (shipped)")
+
+
+@dataclass(frozen=True)
+class VisualInertialStream:
+    """A monocular visual-inertial stream with its ground-truth positions.
+
+    Attributes
+    ----------
+    times : (K,) float array
+        Frame stamps (s, the recording's clock).
+    frame, landmark : (n_obs,) int arrays
+        Observations sorted by (frame, landmark); a landmark id is a track.
+    uv : (n_obs, 2) float array
+        Undistorted normalized image coordinates (``x/z, y/z``: the camera model is the identity).
+    imu_time : (n_imu,) float array
+    gyro, accel : (n_imu, 3) float arrays
+        The IMU in the body frame (rad/s, m/s^2).
+    body_R_camera, body_t_camera : (3, 3), (3,) float arrays
+        The camera's pose in the body frame (GTSAM's ``body_P_sensor``).
+    noise : dict[str, float]
+        IMU noise densities (:data:`EUROC_NOISE`).
+    truth_frames : (n_truth,) int array
+        The frames that have ground truth (EuRoC V1_01's starts at frame 21, 1.05 s in).
+    truth_position : (n_truth, 3) float array
+        Body positions of those frames in the Vicon frame (m).  For scoring only.
+    source : str
+    """
+
+    times: np.ndarray
+    frame: np.ndarray
+    landmark: np.ndarray
+    uv: np.ndarray
+    imu_time: np.ndarray
+    gyro: np.ndarray
+    accel: np.ndarray
+    body_R_camera: np.ndarray
+    body_t_camera: np.ndarray
+    noise: dict
+    truth_frames: np.ndarray
+    truth_position: np.ndarray
+    source: str
+
+    @property
+    def frames(self) -> int:
+        return len(self.times)
+
+
+def load_visual_inertial_stream(folder: str | os.PathLike) -> VisualInertialStream:
+    """Read a folder holding ``eqvio_processed_30s.csv`` and ``groundtruth_first31s.txt`` (each plain, .xz or .gz).
+
+    Raises
+    ------
+    DatasetFileError
+        A file is missing or malformed, or a ground-truth stamp is no frame's time.
+    """
+    root = Path(folder)
+    if not root.is_dir():
+        raise DatasetFileError(f"'{root}' is not a folder (--data takes the folder holding eqvio_processed_30s.csv).")
+    csv = _find(root, "eqvio_processed_30s.csv", what="visual-inertial stream")
+    gt = _find(root, "groundtruth_first31s.txt", what="visual-inertial stream")
+    rec = read_euroc_csv(csv)  # type: ignore[arg-type]
+    gt_t, gt_p = read_euroc_groundtruth(gt)  # type: ignore[arg-type]
+    k = np.clip(np.searchsorted(rec.frame_time, gt_t), 1, len(rec.frame_time) - 1)
+    k = np.where(np.abs(rec.frame_time[k - 1] - gt_t) < np.abs(rec.frame_time[k] - gt_t), k - 1, k)
+    off = np.abs(rec.frame_time[k] - gt_t) > TRUTH_MATCH_S
+    inside = gt_t <= rec.frame_time[-1] + TRUTH_MATCH_S
+    if np.any(off & inside):
+        i = int(np.flatnonzero(off & inside)[0])
+        raise DatasetFileError(f"'{gt}': ground-truth row {i + 1} (t = {gt_t[i]:.6f} s) is no frame's time "
+                               f"(nearest frame {int(k[i])} is {abs(rec.frame_time[k[i]] - gt_t[i]) * 1e3:.1f} ms away).")
+    keep = ~off
+    return VisualInertialStream(rec.frame_time, rec.frame, rec.landmark, rec.uv, rec.imu_time, rec.gyro, rec.accel,
+                                rec.body_R_camera, rec.body_t_camera, dict(EUROC_NOISE), k[keep].astype(np.int64),
+                                gt_p[keep], str(root))
+
+
+def load_euroc_v1_01() -> VisualInertialStream:
+    """The shipped EuRoC MAV V1_01_easy, first 30 s (read from the package, offline).
+
+    Examples
+    --------
+    >>> s = load_euroc_v1_01()
+    >>> s.frames, len(s.frame), len(np.unique(s.landmark)), len(s.imu_time), int(s.truth_frames[0])
+    (601, 13316, 307, 6001, 21)
+    """
+    from .. import data
+
+    with resources.as_file(resources.files(data).joinpath("euroc_v1_01")) as folder:
+        s = load_visual_inertial_stream(folder)
+    return VisualInertialStream(*[getattr(s, f) for f in VisualInertialStream.__dataclass_fields__ if f != "source"],
+                                source="netfeat/data/euroc_v1_01 (shipped)")
