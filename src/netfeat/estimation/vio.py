@@ -140,6 +140,19 @@ def triangulate_rays(centres: np.ndarray, bearings: np.ndarray) -> np.ndarray:
     return np.linalg.solve(P.sum(0), np.einsum("nab,nb->a", P, centres))
 
 
+def _exp_so3(w: np.ndarray) -> np.ndarray:
+    """Rodrigues: ``Exp(w)`` of each rotation vector, (n, 3) -> (n, 3, 3)."""
+    th = np.linalg.norm(w, axis=1)
+    small = th < 1e-8
+    ths = np.where(small, 1.0, th)
+    K = np.zeros((len(w), 3, 3))
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -w[:, 2], w[:, 1], -w[:, 0]
+    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = w[:, 2], -w[:, 1], w[:, 0]
+    a = np.where(small, 1.0, np.sin(ths) / ths)
+    b = np.where(small, 0.5, (1 - np.cos(ths)) / ths**2)
+    return np.eye(3) + a[:, None, None] * K + b[:, None, None] * (K @ K)
+
+
 @dataclass
 class _Track:
     frames: list[int] = field(default_factory=list)  # frames of the observations received, in arrival order
@@ -290,6 +303,42 @@ class VisualInertialISAM2:
             R[k], t[k] = P.rotation().matrix(), P.translation()
         R[:self.init_frame], t[:self.init_frame] = R[self.init_frame], t[self.init_frame]
         return R, t
+
+    # -- what a planner may ask (the robot's own knowledge) ------------------------------------------
+    def point(self, j: int) -> np.ndarray | None:
+        """The current estimate of landmark ``j`` (3,), or None when it is not in the graph."""
+        tr = self.tracks.get(j)
+        return self._point(j) if tr is not None and tr.state == "mapped" and not self.failed else None
+
+    def predict(self, frames) -> tuple[np.ndarray, np.ndarray]:
+        """Body poses of later ``frames`` (increasing, after the last one added) predicted by integrating
+        the IMU from the last keyframe's estimate (the robot's commanded motion): ``(R (n,3,3), t (n,3))``.
+
+        Before the first keyframe the start is static: every pose is the identity at the origin.
+        """
+        frames = [int(f) for f in frames]
+        R, t = np.empty((len(frames), 3, 3)), np.empty((len(frames), 3))
+        if self._state is None:
+            R[:], t[:] = np.eye(3), 0.0
+            return R, t
+        nav, bias = self._state
+        i0 = int(self.frame_imu[self._state_frame])
+        stops = self.frame_imu[np.minimum(frames, len(self.frame_imu) - 1)]
+        i1 = int(stops.max()) if len(frames) else i0
+        dt = np.diff(self.imu_time[i0:i1 + 1])
+        w = (self.gyro[i0:i1] - bias.gyroscope()) * dt[:, None]  # rotation vectors of each sample
+        a = self.accel[i0:i1] - bias.accelerometer()
+        dR = _exp_so3(w)
+        Rk = np.empty((len(dt) + 1, 3, 3))
+        Rk[0] = nav.pose().rotation().matrix()
+        for i in range(len(dt)):
+            Rk[i + 1] = Rk[i] @ dR[i]
+        acc = np.einsum("nab,nb->na", Rk[:-1], a) + np.array([0.0, 0.0, -GRAVITY])  # world acceleration
+        v = np.concatenate([[nav.velocity()], nav.velocity() + np.cumsum(acc * dt[:, None], axis=0)])
+        p = np.concatenate([[nav.pose().translation()],
+                            nav.pose().translation() + np.cumsum(v[:-1] * dt[:, None] + 0.5 * acc * dt[:, None] ** 2, axis=0)])
+        idx = stops - i0
+        return Rk[idx], p[idx]
 
     # -- internals ----------------------------------------------------------------------------------
     def _preintegrate(self, k0: int, k1: int, bias):
