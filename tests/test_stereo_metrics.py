@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from netfeat.datasets import load_kitti00
-from netfeat.experiments.stereo_metrics import ate, rpe, umeyama
+from netfeat.estimation.metrics import ate, rpe, umeyama
 from netfeat.io.trajectories import write_kitti, write_tum
 from netfeat.models.geometry import skew
 

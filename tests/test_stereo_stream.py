@@ -13,7 +13,7 @@ import pytest
 
 from netfeat import Problem
 from netfeat.datasets import load_kitti00
-from netfeat.experiments import stereo as S
+from netfeat.experiments.stereo import loop as S
 from netfeat.models.stereo import stereo_blocks
 from netfeat.selection import LeverageSampler, UniformSampler
 
@@ -115,7 +115,7 @@ def test_closed_loop_keeps_only_selected_landmarks_and_tracks_the_truth(stream):
     planner = S.StreamPlanner(short, 5)
     run = S.run_stream(short, "leverage", 15, seed=1, horizon=5, planner=planner)
     assert np.all(run.kept == 15)
-    from netfeat.experiments.stereo_metrics import ate
+    from netfeat.estimation.metrics import ate
 
     all_run = S.run_stream(short, "all", None, planner=planner)
     # 20 frames, 17 m: both within a few decimetres of the truth after alignment.
@@ -164,8 +164,8 @@ def test_study_settings_are_checked_before_anything_runs(stream, tmp_path):
     import argparse
 
     from netfeat.errors import ConfigError
-    from netfeat.experiments.stereo_cli import settings
-    from netfeat.experiments.stereo_study import run_study
+    from netfeat.experiments.stereo.cli import settings
+    from netfeat.experiments.stereo.study import run_study
 
     for kwargs, match in (({"budgets": [0]}, "positive integers"), ({"budgets": [5], "methods": ["best"]}, "Unknown"),
                           ({"budgets": [], "methods": ["uniform"]}, "at least one --budget"),
@@ -185,7 +185,7 @@ def test_comparisons_state_the_paired_ratio_and_the_verdict_of_netfeat_stats():
     """A higher error of leverage on every seed is "contradicted", not "supported" (the rule of the run's claims)."""
     from types import SimpleNamespace
 
-    from netfeat.experiments.stereo_study import ScoredRun, StereoStudy, _comparisons
+    from netfeat.experiments.stereo.study import ScoredRun, StereoStudy, _comparisons
     from netfeat.stats import paired_ratio
 
     keys = ("ate_m", "rpe_translation_percent", "rpe_rotation_deg_per_m")

@@ -212,7 +212,8 @@ def build_parser() -> argparse.ArgumentParser:
     # The sub-commands of the layers above the core: one static list, no loading by name.
     from .bench import cli as bench_cli
     from .experiments import cli as experiments_cli
-    from .experiments import stereo_cli, sweep_cli
+    from .experiments import sweep_cli
+    from .experiments.stereo import cli as stereo_cli
 
     ex = prs.add_parser("export", help="write the case study's problem at one step as a problem file")
     experiments_cli.add_export_arguments(ex)

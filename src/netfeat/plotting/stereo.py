@@ -1,6 +1,6 @@
 """The stereo study's figure: aligned ATE and RPE against the budget, per method, intervals over seeds.
 
-Numbers come from ``summary.json`` (:func:`netfeat.experiments.stereo_study.summarize`);
+Numbers come from ``summary.json`` (:func:`netfeat.experiments.stereo.study.summarize`);
 nothing here computes results.
 """
 

@@ -35,12 +35,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..estimation.stereo import MOTION_SIGMAS
-from ..estimation.stream import make_stream_estimator
-from ..models.geometry import skew
-from ..models.stereo import POSE_DIM, stereo_blocks, stereo_factors, stereo_jacobians, stereo_visible, triangulate
-from ..problem import Problem
-from ..selection import SELECTORS, Selector, get_selector, select_accepts
+from ...estimation.stereo import MOTION_SIGMAS
+from ...estimation.stream import make_stream_estimator
+from ...models.geometry import skew
+from ...models.stereo import POSE_DIM, stereo_blocks, stereo_factors, stereo_jacobians, stereo_visible, triangulate
+from ...problem import Problem
+from ...selection import SELECTORS, Selector, get_selector, select_accepts
 
 __all__ = ["METHODS", "DEFAULT_METHODS", "IMAGE_SIZE", "MIN_DEPTH", "MIN_DISPARITY", "StreamRun", "StreamPlanner",
            "run_stream", "motion_prior", "max_depth", "selection_keys", "frame_rng", "usable", "choose", "stream_selector"]
@@ -67,7 +67,7 @@ def max_depth(calibration) -> float:
 
 def usable(observations):
     """The observations with disparity ``uL - uR >= MIN_DISPARITY`` (a new StereoObservations)."""
-    from ..datasets import StereoObservations
+    from ...datasets import StereoObservations
 
     ok = observations.uv[:, 0] - observations.uv[:, 1] >= MIN_DISPARITY
     o = observations

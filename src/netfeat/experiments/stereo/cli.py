@@ -16,9 +16,9 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from ..errors import ConfigError
-from .config import read_toml
-from .stereo import DEFAULT_METHODS, METHODS
+from ...errors import ConfigError
+from ..config import read_toml
+from .loop import DEFAULT_METHODS, METHODS
 
 #: Outputs of a study inside ``--out``.
 OUTPUTS = ("summary.json", "stereo_ate.png", "trajectories")
@@ -86,9 +86,9 @@ def _options(items: list[str]) -> dict[str, Any]:
 
 
 def _write(study, stream, folder: Path) -> dict:
-    from ..plotting.stereo import stereo_figure
-    from ..io.trajectories import write_kitti, write_tum
-    from .stereo_study import summarize
+    from ...plotting.stereo import stereo_figure
+    from ...io.trajectories import write_kitti, write_tum
+    from .study import summarize
 
     traj = folder / "trajectories"
     traj.mkdir()
@@ -124,9 +124,9 @@ def _table(summary: dict) -> str:
 
 
 def run_command(a: argparse.Namespace) -> int:
-    from .._outputs import check_output_folder
-    from ..datasets import load_kitti00, load_stereo_stream
-    from .stereo_study import run_study
+    from ..._outputs import check_output_folder
+    from ...datasets import load_kitti00, load_stereo_stream
+    from .study import run_study
 
     out = check_output_folder(a.out)
     taken = [name for name in OUTPUTS if (out / name).exists()]

@@ -3,7 +3,7 @@
 :func:`run_study` runs :func:`~netfeat.experiments.stereo.run_stream` for each method and budget
 (a random selector once per seed; the deterministic ones, :data:`DETERMINISTIC_METHODS`, once;
 ``all`` once, without budget) and scores each trajectory against the ground truth
-(:mod:`~netfeat.experiments.stereo_metrics`).  :func:`summarize` builds ``summary.json``:
+(:mod:`~netfeat.estimation.metrics`).  :func:`summarize` builds ``summary.json``:
 
 * ``runs``: one row per run (method, budget, seed, ``ate_m``, ``rpe_translation_percent``,
   ``rpe_rotation_deg_per_m``, ``selection_ms_per_frame``, ``estimator_ms_per_frame`` (wall) and
@@ -25,11 +25,11 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from ..stats import Interval, mean_interval, paired_ratio, ratio_verdict
-from ..errors import ConfigError, InputError
-from ..selection import SELECTORS, selector_options
-from .stereo import DEFAULT_METHODS, METHODS, StreamPlanner, StreamRun, run_stream, stream_selector
-from .stereo_metrics import ate, rpe
+from ...stats import Interval, mean_interval, paired_ratio, ratio_verdict
+from ...errors import ConfigError, InputError
+from ...selection import SELECTORS, selector_options
+from .loop import DEFAULT_METHODS, METHODS, StreamPlanner, StreamRun, run_stream, stream_selector
+from ...estimation.metrics import ate, rpe
 
 __all__ = ["StereoStudy", "ScoredRun", "run_study", "summarize", "DETERMINISTIC_METHODS", "is_random", "METRICS",
            "RPE_DELTA", "method_options"]
@@ -189,7 +189,7 @@ def _comparisons(study: StereoStudy) -> dict[str, Any]:
 
 def summarize(study: StereoStudy, stream, files: dict[str, dict[str, str]] | None = None) -> dict[str, Any]:
     """The ``summary.json`` object of a study (see the module docstring; ``files`` maps run names to paths)."""
-    from ..datasets import KITTI00_NOTICE
+    from ...datasets import KITTI00_NOTICE
 
     files = files or {}
     rows = [{"method": r.run.method, "budget": r.run.budget, "seed": r.run.seed, **r.metrics,
