@@ -121,3 +121,49 @@ def test_a_frame_without_observations_is_refused(folder):
     path.write_text("\n".join(lines) + "\n")
     with pytest.raises(DatasetFileError, match="frame 5 has no stereo observation"):
         load_stereo_stream(folder)
+
+
+def test_the_calibration_may_carry_its_image_size_and_the_shipped_stream_does(folder):
+    from netfeat.datasets import KITTI00_NOTICE, KITTI_IMAGE_SIZE
+    from netfeat.experiments.stereo.loop import StreamPlanner, image_size
+
+    s = load_kitti00()
+    assert s.calibration.image_size == KITTI_IMAGE_SIZE and s.notice == KITTI00_NOTICE
+    plain = load_stereo_stream(folder)
+    assert plain.calibration.image_size is None and plain.notice is None  # KITTI's notice only for KITTI data
+    # Without a size, the planner takes the smallest whole-pixel image that holds every observation.
+    assert image_size(plain.calibration, plain.observations) == (1238.0, 373.0)
+    assert StreamPlanner(s, 3).image_size == (1241.0, 376.0)
+    cal = folder / "calibration.txt"
+    cal.write_text(cal.read_text().split("\n")[0] + " 640 480\n")
+    assert read_stereo_calibration(cal).image_size == (640.0, 480.0)
+    (folder / "NOTICE.md").write_text("  My data, CC0.  \n")
+    assert load_stereo_stream(folder).notice == "My data, CC0."
+    for text, match in (("718 718 0 607 185 0.5 640\n", "expected 6 numbers"), ("718 718 0 607 185 0.5 0 480\n", "at least 1 x 1")):
+        cal.write_text(text)
+        with pytest.raises(DatasetFileError, match=match):
+            read_stereo_calibration(cal)
+
+
+@pytest.mark.parametrize("line", ["9223372036854775808 7 322.497 299.487 11.6692 -6.64609 -4.05136 16.7814",
+                                  "0 1e300 322.497 299.487 11.6692 -6.64609 -4.05136 16.7814",
+                                  "0 4611686018427387904 322.497 299.487 11.6692 -6.64609 -4.05136 16.7814"])
+def test_huge_ids_are_refused_not_wrapped(folder, line):
+    """Issue 29, cause 8: an id of 2^63 or 1e300 wrapped to -2^63, and 2^62 allocated arange(max id + 2)."""
+    _edit(folder / "stereo_factors.txt", 0, line)
+    with pytest.raises(DatasetFileError, match="line 1: frame and landmark ids must be at most 10,000,000"):
+        read_stereo_factors(folder / "stereo_factors.txt")
+
+
+def test_paths_of_the_wrong_type_and_corrupt_gz_are_one_line(folder, tmp_path):
+    """Issue 29, causes 12 and 14: a corrupt .gz was a zlib.error traceback; bytes, None, an int or an open file
+    as a path a bare TypeError."""
+    for path in (b"x.txt", None, 3, open(folder / "times.txt")):
+        with pytest.raises(DatasetFileError, match="str or os.PathLike"):
+            read_stereo_factors(path)  # type: ignore[arg-type]
+        with pytest.raises(DatasetFileError, match="str or os.PathLike"):
+            load_stereo_stream(path)  # type: ignore[arg-type]
+    bad = tmp_path / "stereo_factors.txt.gz"
+    bad.write_bytes(b"\x1f\x8b\x08\x00\x00\x00\x00\x00\x00\x03" + b"\xff" * 40)
+    with pytest.raises(DatasetFileError, match="cannot be read"):
+        read_stereo_factors(bad)

@@ -185,7 +185,8 @@ def test_comparisons_state_the_paired_ratio_and_the_verdict_of_netfeat_stats():
     """A higher error of leverage on every seed is "contradicted", not "supported" (the rule of the run's claims)."""
     from types import SimpleNamespace
 
-    from netfeat.experiments.stereo.study import ScoredRun, StereoStudy, _comparisons
+    from netfeat.experiments.stereo.study import ScoredRun, StereoStudy
+    from netfeat.experiments.stereo.summary import comparisons, interval_json
     from netfeat.stats import paired_ratio
 
     keys = ("ate_m", "rpe_translation_percent", "rpe_rotation_deg_per_m")
@@ -194,10 +195,56 @@ def test_comparisons_state_the_paired_ratio_and_the_verdict_of_netfeat_stats():
     runs = [ScoredRun(SimpleNamespace(method=m, budget=5, seed=s), {k: v[s] * (0.5 if k != "ate_m" else 1.0)
                                                                   if m == "leverage" else uni[s] for k in keys})
             for m, v in (("leverage", lev), ("uniform", uni)) for s in range(4)]
-    out = _comparisons(StereoStudy([5], ["leverage", "uniform"], 4, 3, runs))["5"]
+    out = comparisons(StereoStudy([5], ["leverage", "uniform"], 4, 3, runs))["5"].to_json()
     iv = paired_ratio(lev, uni)
     assert out["seeds"] == 4 and out["ate_m"]["verdict"] == "contradicted"
     assert out["ate_m"]["ratio"] == {"n": 4, "mean": iv.mean, "std": iv.sd, "low": iv.low, "high": iv.high}
+    assert out["ate_m"]["ratio"] == interval_json(iv)
     assert out["rpe_translation_percent"]["verdict"] == "supported"  # half of leverage's error: below 1
-    one = _comparisons(StereoStudy([5], ["leverage", "uniform"], 1, 3, [r for r in runs if r.run.seed == 0]))["5"]
-    assert one["ate_m"]["verdict"] == "not shown" and one["ate_m"]["ratio"]["low"] is None
+    one = comparisons(StereoStudy([5], ["leverage", "uniform"], 1, 3, [r for r in runs if r.run.seed == 0]))["5"]
+    assert one.to_json()["ate_m"]["verdict"] == "not shown" and one.to_json()["ate_m"]["ratio"]["low"] is None
+
+
+@pytest.mark.parametrize("line, match", [
+    ("budgets = 10", "budgets must be a list of integers"),
+    ('methods = "uniform"', "methods must be a list of method names"),
+    ("budgets = [3.5]", "budgets must be a list of integers"),
+    ("budgets = [true]", "budgets must be a list of integers"),
+    ('seeds = "2"', "seeds must be an integer"),
+    ("horizon = 2.0", "horizon must be an integer"),
+    ("selector_options = 3", "selector_options must be a table"),
+])
+def test_config_values_are_type_checked(tmp_path, line, match):
+    """Issue 29, cause 11: a TOML value of the wrong type is one ConfigError, never a TypeError or a string
+    iterated by character ("Unknown stereo method 'u'")."""
+    import argparse
+
+    from netfeat.errors import ConfigError
+    from netfeat.experiments.stereo.cli import settings
+
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(f"[stereo]\n{line}\n")
+    a = argparse.Namespace(config=str(cfg), budget=None, method=None, seeds=None, horizon=None, selector_option=None)
+    with pytest.raises(ConfigError, match=match):
+        settings(a)
+
+
+def test_selector_options_go_to_the_methods_that_take_them(tmp_path):
+    import argparse
+
+    from netfeat.errors import ConfigError
+    from netfeat.experiments.stereo.cli import settings
+    from netfeat.experiments.stereo.study import method_options
+
+    a = argparse.Namespace(config=None, budget=[5], method=["stochastic-greedy", "uniform"], seeds=None, horizon=None,
+                           selector_option=["epsilon=0.2", "measure=trace"])
+    cfg = settings(a)
+    assert cfg["selector_options"] == {"epsilon": 0.2, "measure": "trace"}
+    per = method_options(cfg["methods"], cfg["selector_options"])
+    assert per == {"stochastic-greedy": {"epsilon": 0.2, "measure": "trace"}, "uniform": {}}
+    with pytest.raises(ConfigError, match="'draws' applies to leverage, uniform"):
+        method_options(["lazy-greedy"], {"draws": 3})
+    with pytest.raises(ConfigError, match="--method stochastic-greedy"):
+        method_options(["stochastic-greedy"], {"epsilon": 2.0})
+    with pytest.raises(ConfigError, match="NAME=VALUE"):
+        settings(argparse.Namespace(**{**vars(a), "selector_option": ["epsilon"]}))

@@ -21,13 +21,13 @@ notice in ``netfeat/data/euroc_v1_01/NOTICE.md``).
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
-from ..io.trajectories import ROTATION_ATOL
+from ..io.trajectories import ROTATION_ATOL, read_text
 from .euroc import EurocRecording, read_euroc_csv, read_euroc_groundtruth
 from .readers import (DatasetFileError, StereoObservations, read_frame_poses, read_kitti_poses,
                       read_stereo_calibration, read_stereo_factors, read_times)
@@ -35,7 +35,7 @@ from .readers import (DatasetFileError, StereoObservations, read_frame_poses, re
 __all__ = [
     "DatasetFileError", "StereoObservations", "StereoStream", "load_stereo_stream", "load_kitti00",
     "read_stereo_factors", "read_stereo_calibration", "read_kitti_poses", "read_times", "read_frame_poses",
-    "ROTATION_ATOL", "KITTI00_NOTICE",
+    "ROTATION_ATOL", "KITTI00_NOTICE", "KITTI_IMAGE_SIZE",
     "VisualInertialStream", "load_visual_inertial_stream", "load_euroc_v1_01", "EUROC_NOTICE", "EurocRecording",
     "read_euroc_csv", "read_euroc_groundtruth", "EUROC_NOISE",
 ]
@@ -52,6 +52,10 @@ EUROC_NOISE = {"gyro": 1.6968e-4, "accel": 2.0e-3, "gyro_walk": 1.9393e-5, "acce
 #: A ground-truth row belongs to the frame whose time is within this (s) of its stamp (EuRoC's camera,
 #: IMU and ground-truth stamps agree to one IMU sample, 5 ms; a frame is 50 ms).
 TRUTH_MATCH_S = 0.005
+
+#: KITTI odometry's rectified images are 1241 x 376 pixels (width, height); the shipped frames' columns reach
+#: 1237 and rows 372.7, and their calibration file, GTSAM's, states no image size.
+KITTI_IMAGE_SIZE = (1241.0, 376.0)
 
 #: The notice that must travel with the shipped KITTI 00 files and anything derived from them.
 KITTI00_NOTICE = ("KITTI odometry sequence 00 (Geiger, Lenz and Urtasun, CVPR 2012), CC BY-NC-SA 3.0; "
@@ -75,6 +79,10 @@ class StereoStream:
         Another estimator's poses (GTSAM's visual odometry), when the folder has them.
     source : str
         Where the stream was read from.
+    notice : str or None
+        The licence notice that travels with the data and anything derived from it (a study's
+        summary states it): :data:`KITTI00_NOTICE` for the shipped frames, the text of a
+        ``NOTICE``, ``NOTICE.md`` or ``NOTICE.txt`` in a ``--data`` folder, else None.
     """
 
     observations: StereoObservations
@@ -84,6 +92,7 @@ class StereoStream:
     times: np.ndarray
     reference: tuple[np.ndarray, np.ndarray] | None
     source: str
+    notice: str | None = None
 
     @property
     def frames(self) -> int:
@@ -110,6 +119,8 @@ def load_stereo_stream(folder: str | os.PathLike) -> StereoStream:
         A file is missing or malformed, the files disagree on the number of frames, or a frame
         has no observation.
     """
+    if not isinstance(folder, (str, os.PathLike)):
+        raise DatasetFileError(f"A stream folder must be a str or os.PathLike; got {type(folder).__name__}.")
     root = Path(folder)
     if not root.is_dir():
         raise DatasetFileError(f"'{root}' is not a folder (--data takes the folder holding stereo_factors.txt).")
@@ -129,7 +140,15 @@ def load_stereo_stream(folder: str | os.PathLike) -> StereoStream:
     empty = np.setdiff1d(np.arange(K), obs.frame)
     if len(empty):
         raise DatasetFileError(f"'{root}': frame {int(empty[0])} has no stereo observation; a stream needs some in every frame.")
-    return StereoStream(obs, cal, R, t, times, ref, str(root))
+    return StereoStream(obs, cal, R, t, times, ref, str(root), _notice(root))
+
+
+def _notice(root: Path) -> str | None:
+    """The text of the folder's NOTICE file (``NOTICE``, ``NOTICE.md`` or ``NOTICE.txt``), or None."""
+    for name in ("NOTICE", "NOTICE.md", "NOTICE.txt"):
+        if (root / name).is_file():
+            return read_text(root / name, DatasetFileError).strip() or None
+    return None
 
 
 def load_kitti00() -> StereoStream:
@@ -145,8 +164,8 @@ def load_kitti00() -> StereoStream:
 
     with resources.as_file(resources.files(data).joinpath("kitti00")) as folder:
         stream = load_stereo_stream(folder)
-    return StereoStream(stream.observations, stream.calibration, stream.truth_rotation, stream.truth_translation,
-                        stream.times, stream.reference, "netfeat/data/kitti00 (shipped)")
+    cal = replace(stream.calibration, image_size=KITTI_IMAGE_SIZE)  # type: ignore[type-var]
+    return replace(stream, calibration=cal, source="netfeat/data/kitti00 (shipped)", notice=KITTI00_NOTICE)
 
 
 @dataclass(frozen=True)
@@ -202,6 +221,8 @@ def load_visual_inertial_stream(folder: str | os.PathLike) -> VisualInertialStre
     DatasetFileError
         A file is missing or malformed, or a ground-truth stamp is no frame's time.
     """
+    if not isinstance(folder, (str, os.PathLike)):
+        raise DatasetFileError(f"A stream folder must be a str or os.PathLike; got {type(folder).__name__}.")
     root = Path(folder)
     if not root.is_dir():
         raise DatasetFileError(f"'{root}' is not a folder (--data takes the folder holding eqvio_processed_30s.csv).")

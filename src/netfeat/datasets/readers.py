@@ -33,9 +33,15 @@ from ..errors import InputError
 from ..io.trajectories import ROTATION_ATOL, TrajectoryFileError, read_kitti, read_text
 
 __all__ = [
-    "DatasetFileError", "StereoObservations", "read_stereo_factors", "read_stereo_calibration",
+    "DatasetFileError", "MAX_ID", "StereoObservations", "read_stereo_factors", "read_stereo_calibration",
     "read_kitti_poses", "read_times", "read_frame_poses",
 ]
+
+#: Largest frame or landmark id a stereo factor file may hold: a planner keeps one race key and one
+#: pointer per landmark id (10 million ids: 160 MB), and an id parsed as a float beyond 2^53 is no
+#: longer an integer (2^63 would wrap to a negative int64).
+MAX_ID = 10_000_000
+
 
 class DatasetFileError(InputError):
     """A dataset file (stereo factors, calibration, poses, times) is missing, truncated or inconsistent."""
@@ -121,6 +127,9 @@ def read_stereo_factors(path: str | os.PathLike) -> StereoObservations:
     if np.any(ints != np.round(ints)) or np.any(ints < 0):
         bad = np.any((ints != np.round(ints)) | (ints < 0), axis=1)
         raise _line_of(path, nos, bad, "frame and landmark must be non-negative integers.")
+    if np.any(ints > MAX_ID):
+        raise _line_of(path, nos, np.any(ints > MAX_ID, axis=1), f"frame and landmark ids must be at most {MAX_ID:,} "
+                       "(a planner keeps one key per landmark id); renumber them from 0.")
     if np.any(t[:, 2] < t[:, 3]):
         raise _line_of(path, nos, t[:, 2] < t[:, 3], "uL < uR: a negative disparity (are the columns swapped?).")
     if np.any(t[:, 7] <= 0):
@@ -136,18 +145,33 @@ def read_stereo_factors(path: str | os.PathLike) -> StereoObservations:
 
 
 def read_stereo_calibration(path: str | os.PathLike):
-    """Read ``fx fy skew cx cy baseline`` (one line) as a :class:`~netfeat.models.stereo.StereoCalibration`."""
+    """Read ``fx fy skew cx cy baseline [width height]`` (one line) as a :class:`~netfeat.models.stereo.StereoCalibration`.
+
+    The image size (pixels) is optional: GTSAM's calibration files do not state it.
+    """
     from ..models.stereo import StereoCalibration
 
-    t, _ = _table(path, 6, "fx fy skew cx cy baseline")
-    if len(t) != 1:
-        raise DatasetFileError(f"'{path}': expected one line 'fx fy skew cx cy baseline', got {len(t)} lines.")
-    fx, fy, s, cx, cy, b = (float(v) for v in t[0])
+    what = "fx fy skew cx cy baseline [width height]"
+    lines = [line.split() for line in _read_text(path).splitlines() if line.strip()]
+    if not lines:
+        raise DatasetFileError(f"'{path}' holds no {what}: the file is empty.")
+    if len(lines) != 1:
+        raise DatasetFileError(f"'{path}': expected one line 'fx fy skew cx cy baseline', got {len(lines)} lines.")
+    if len(lines[0]) not in (6, 8):
+        raise DatasetFileError(f"'{path}' line 1: expected 6 numbers ({what}) or 8 with the image size, got {len(lines[0])}.")
+    t, _ = _table(path, len(lines[0]), what)
+    fx, fy, s, cx, cy, b = (float(v) for v in t[0, :6])
     if fx <= 0 or fy <= 0 or b <= 0:
         raise DatasetFileError(f"'{path}': fx, fy and baseline must be positive; got fx={fx:g}, fy={fy:g}, baseline={b:g}.")
     if s != 0:
         raise DatasetFileError(f"'{path}': skew {s:g} of a rectified stereo pair must be 0 (GTSAM's StereoCamera ignores it).")
-    return StereoCalibration(fx, fy, s, cx, cy, b)
+    size = None
+    if len(t[0]) == 8:
+        w, h = float(t[0, 6]), float(t[0, 7])
+        if not (w >= 1 and h >= 1):
+            raise DatasetFileError(f"'{path}': the image size must be at least 1 x 1 pixels; got {w:g} x {h:g}.")
+        size = (w, h)
+    return StereoCalibration(fx, fy, s, cx, cy, b, size)
 
 
 def _check_rotations(path, nos: np.ndarray, R: np.ndarray) -> None:

@@ -46,7 +46,11 @@ POSE_DIM = 6
 
 @dataclass(frozen=True)
 class StereoCalibration:
-    """A rectified stereo pair: ``fx fy skew cx cy`` (pixels) and the ``baseline`` (metres)."""
+    """A rectified stereo pair: ``fx fy skew cx cy`` (pixels), the ``baseline`` (metres) and the image size.
+
+    ``image_size`` is ``(width, height)`` in pixels, or None where the calibration does not state it
+    (a planner then takes the smallest image that holds the stream's observations).
+    """
 
     fx: float
     fy: float
@@ -54,6 +58,7 @@ class StereoCalibration:
     cx: float
     cy: float
     baseline: float
+    image_size: tuple[float, float] | None = None
 
     def project(self, q: np.ndarray) -> np.ndarray:
         """``(uL, uR, v)`` of camera-frame points ``q`` (..., 3); (..., 3) pixels."""

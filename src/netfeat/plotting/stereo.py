@@ -1,38 +1,38 @@
 """The stereo study's figure: aligned ATE and RPE against the budget, per method, intervals over seeds.
 
-Numbers come from ``summary.json`` (:func:`netfeat.experiments.stereo.study.summarize`);
-nothing here computes results.
+Numbers come from the study's typed summary (:class:`netfeat.experiments.stereo.summary.StereoSummary`,
+read by attribute: plotting never imports the experiments); nothing here computes results.
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 __all__ = ["plot_metric_vs_budget_on_axes", "stereo_figure"]
 
-_STYLE = {"leverage": ("C0", "o-"), "lazy-greedy": ("C2", "s-"), "uniform": ("C1", "^-")}
+_STYLE = {"leverage": ("C0", "o-"), "lazy-greedy": ("C2", "s-"), "uniform": ("C1", "^-"), "stochastic-greedy": ("C3", "v-")}
 
 
-def plot_metric_vs_budget_on_axes(ax, summary: Mapping[str, Any], key: str, label: str) -> None:
+def plot_metric_vs_budget_on_axes(ax, summary: Any, key: str, label: str) -> None:
     """Mean and 95% interval over seeds of metric ``key`` against the budget, one line per method.
 
+    ``summary`` is a StereoSummary (``budgets``, ``by_method[method][budget][key]`` an Interval);
     ``all`` (every observation) is drawn as a horizontal line.
     """
-    budgets = summary["budgets"]
-    for m, per_budget in summary["by_method"].items():
+    budgets = summary.budgets
+    for m, per_budget in summary.by_method.items():
         if m == "all":
-            v = per_budget["all"][key]["mean"]
+            v = per_budget["all"][key].mean
             ax.axhline(v, color="k", ls="--", lw=1, label=f"all features ({v:.3g})")
             continue
         color, style = _STYLE.get(m, ("C4", "d-"))
         ks = [k for k in budgets if str(k) in per_budget]
-        mean = [per_budget[str(k)][key]["mean"] for k in ks]
-        lo = [per_budget[str(k)][key]["low"] for k in ks]
-        hi = [per_budget[str(k)][key]["high"] for k in ks]
-        ax.plot(ks, mean, style, color=color, label=m)
-        if all(v is not None for v in lo + hi):
-            ax.fill_between(ks, lo, hi, color=color, alpha=0.2, lw=0)
+        ivs = [per_budget[str(k)][key] for k in ks]
+        ax.plot(ks, [iv.mean for iv in ivs], style, color=color, label=m)
+        if ivs and all(math.isfinite(iv.low) and math.isfinite(iv.high) for iv in ivs):
+            ax.fill_between(ks, [iv.low for iv in ivs], [iv.high for iv in ivs], color=color, alpha=0.2, lw=0)
     ax.set_xscale("log")
     ax.set_xticks(budgets)
     ax.set_xticklabels([str(k) for k in budgets])
@@ -41,8 +41,8 @@ def plot_metric_vs_budget_on_axes(ax, summary: Mapping[str, Any], key: str, labe
     ax.grid(alpha=0.3)
 
 
-def stereo_figure(summary: Mapping[str, Any], path: str | Path) -> Path:
-    """Write ``stereo_ate.png``: ATE, RPE translation and RPE rotation against the budget."""
+def stereo_figure(summary: Any, path: str | Path) -> Path:
+    """Write ``stereo_ate.png`` of a StereoSummary: ATE, RPE translation and RPE rotation against the budget."""
     from .figures import new_figure, save_figure
 
     fig, axes = new_figure(13.0, 4.0, ncols=3)
@@ -51,8 +51,7 @@ def stereo_figure(summary: Mapping[str, Any], path: str | Path) -> Path:
                                        ("rpe_rotation_deg_per_m", "RPE rotation (deg/m)"))):
         plot_metric_vs_budget_on_axes(ax, summary, key, label)
     axes[0].legend(fontsize="small")
-    seeds = summary["seeds"]
-    fig.suptitle(f"{summary['data']}: {summary['frames']} frames, horizon M = {summary['horizon']}; "
-                 f"bands: 95% intervals over {seeds} seeds (leverage, uniform)", fontsize="medium")
+    fig.suptitle(f"{summary.data}: {summary.frames} frames, horizon M = {summary.horizon}; "
+                 f"bands: 95% intervals over {summary.seeds} seeds (random methods)", fontsize="medium")
     p = Path(path)
     return save_figure(fig, p.with_suffix(""), formats=("png",))[0]

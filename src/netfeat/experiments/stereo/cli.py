@@ -8,7 +8,6 @@ interrupted run leaves nothing half-written; an ``--out`` that already holds a s
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import shutil
 import sys
@@ -19,9 +18,8 @@ from typing import Any
 from ...errors import ConfigError
 from ..config import read_toml
 from .loop import DEFAULT_METHODS, METHODS
+from .writer import OUTPUTS
 
-#: Outputs of a study inside ``--out``.
-OUTPUTS = ("summary.json", "stereo_ate.png", "trajectories")
 #: Settings a ``[stereo]`` table of ``--config`` may hold, with their defaults.
 DEFAULTS: dict[str, Any] = {"budgets": None, "methods": list(DEFAULT_METHODS), "seeds": 10, "horizon": 10,
                             "selector_options": {}}
@@ -54,6 +52,7 @@ def settings(a: argparse.Namespace) -> dict[str, Any]:
         unknown = sorted(set(table) - set(DEFAULTS))
         if unknown:
             raise ConfigError(f"'{a.config}' [stereo]: unknown key {unknown[0]!r}; known: {', '.join(DEFAULTS)}.")
+        _check_types(table, a.config)
         out.update(table)
     for key, flag in (("budgets", a.budget), ("methods", a.method), ("seeds", a.seeds), ("horizon", a.horizon)):
         if flag is not None:
@@ -65,6 +64,23 @@ def settings(a: argparse.Namespace) -> dict[str, Any]:
         raise ConfigError("Give --budget K [K ...] (landmarks a frame) or a --config with [stereo] budgets.")
     out["budgets"] = list(out["budgets"] or [])
     return out
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _check_types(table: dict[str, Any], path: str) -> None:
+    """Each ``[stereo]`` value of its type: lists of integers and names, integers, a table (TOML gives any type)."""
+    checks = {"budgets": (lambda v: isinstance(v, list) and all(_is_int(k) for k in v), "a list of integers, e.g. [10, 20]"),
+              "methods": (lambda v: isinstance(v, list) and all(isinstance(m, str) for m in v),
+                          'a list of method names, e.g. ["leverage", "uniform"]'),
+              "seeds": (_is_int, "an integer"), "horizon": (_is_int, "an integer"),
+              "selector_options": (lambda v: isinstance(v, dict), "a table, e.g. {epsilon = 0.2}")}
+    for key, value in table.items():
+        ok, what = checks[key]
+        if not ok(value):
+            raise ConfigError(f"'{path}' [stereo]: {key} must be {what}; got {value!r}.")
 
 
 def _options(items: list[str]) -> dict[str, Any]:
@@ -85,48 +101,13 @@ def _options(items: list[str]) -> dict[str, Any]:
     return out
 
 
-def _write(study, stream, folder: Path) -> dict:
-    from ...plotting.stereo import stereo_figure
-    from ...io.trajectories import write_kitti, write_tum
-    from .study import summarize
-
-    traj = folder / "trajectories"
-    traj.mkdir()
-    write_tum(traj / "groundtruth.tum", stream.times, stream.truth_rotation, stream.truth_translation)
-    write_kitti(traj / "groundtruth.kitti", stream.truth_rotation, stream.truth_translation)
-    files = {}
-    for r in study.runs:
-        write_tum(traj / f"{r.name}.tum", stream.times, r.run.rotation, r.run.translation)
-        write_kitti(traj / f"{r.name}.kitti", r.run.rotation, r.run.translation)
-        files[r.name] = {"tum": f"trajectories/{r.name}.tum", "kitti": f"trajectories/{r.name}.kitti"}
-    summary = summarize(study, stream, files)
-    (folder / "summary.json").write_text(json.dumps(summary, indent=1, allow_nan=False) + "\n")
-    stereo_figure(summary, folder / "stereo_ate.png")
-    return summary
-
-
-def _table(summary: dict) -> str:
-    lines = [f"{'method':<12} {'k':>4} {'ATE m':>16} {'RPE %':>16} {'RPE deg/m':>18} {'sel ms':>7} {'est ms':>7}"]
-    for m, per in summary["by_method"].items():
-        for k, row in per.items():
-            cells = []
-            for key, fmt in (("ate_m", "{:.3f}"), ("rpe_translation_percent", "{:.2f}"), ("rpe_rotation_deg_per_m", "{:.4f}")):
-                iv = row[key]
-                ci = f" [{fmt.format(iv['low'])},{fmt.format(iv['high'])}]" if iv["low"] is not None else ""
-                cells.append(fmt.format(iv["mean"]) + ci)
-            lines.append(f"{m:<12} {k:>4} {cells[0]:>16} {cells[1]:>16} {cells[2]:>18} "
-                         f"{row['selection_ms_per_frame']['mean']:7.1f} {row['estimator_ms_per_frame']['mean']:7.1f}")
-    for k, row in summary["comparisons"].items():
-        iv = row["ate_m"]["ratio"]
-        lines.append(f"leverage / uniform ATE at k = {k}: {iv['mean']:.3f} [{iv['low']:.3f}, {iv['high']:.3f}] "
-                     f"-> {row['ate_m']['verdict']}" if iv["low"] is not None else f"k = {k}: one seed")
-    return "\n".join(lines)
-
-
 def run_command(a: argparse.Namespace) -> int:
     from ..._outputs import check_output_folder
     from ...datasets import load_kitti00, load_stereo_stream
+    from .markdown import summary_markdown
     from .study import run_study
+    from .summary import summarize
+    from .writer import write_study
 
     out = check_output_folder(a.out)
     taken = [name for name in OUTPUTS if (out / name).exists()]
@@ -151,15 +132,16 @@ def run_command(a: argparse.Namespace) -> int:
     finally:
         if bar is not None:
             bar.close()
+    summary = summarize(study, stream)
     out.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=".stereo-", dir=out))
     try:
-        summary = _write(study, stream, tmp)
+        write_study(study, summary, stream, tmp)
         for name in OUTPUTS:
             os.replace(tmp / name, out / name)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    print(_table(summary))
+    print(summary_markdown(summary))
     print(f"wrote {out / 'summary.json'}, {out / 'stereo_ate.png'}, {out / 'trajectories'}/ "
           f"({len(study.runs)} runs in {study.wall_s:.0f} s)")
     return 0

@@ -9,7 +9,7 @@ At each frame ``t`` (:func:`run_stream`):
    each one's own stereo point placed with the estimated pose of its frame (the predicted pose
    at ``t``), fused by information (:func:`~netfeat.models.stereo.triangulate`);
 3. **predict visibility** in frames ``t+1..t+M`` by projecting that estimate into the predicted
-   poses (image bounds :data:`IMAGE_SIZE`, depth range up to :func:`max_depth`); it is seen at
+   poses (image bounds: the calibration's image size, :func:`image_size`; depth range up to :func:`max_depth`); it is seen at
    ``t`` by definition;
 4. **select** ``k`` of the landmarks with a non-zero ``H^f`` on the horizon's 6-DoF poses
    (:func:`~netfeat.models.stereo.stereo_information`) against the prior of the motion model
@@ -42,15 +42,13 @@ from ...models.stereo import POSE_DIM, stereo_blocks, stereo_factors, stereo_jac
 from ...problem import Problem
 from ...selection import SELECTORS, Selector, get_selector, select_accepts
 
-__all__ = ["METHODS", "DEFAULT_METHODS", "IMAGE_SIZE", "MIN_DEPTH", "MIN_DISPARITY", "StreamRun", "StreamPlanner",
+__all__ = ["METHODS", "DEFAULT_METHODS", "image_size", "MIN_DEPTH", "MIN_DISPARITY", "StreamRun", "StreamPlanner",
            "run_stream", "motion_prior", "max_depth", "selection_keys", "frame_rng", "usable", "choose", "stream_selector"]
 
 #: Methods of the stream: every registry selector, and ``all``, the reference that keeps every observation.
 METHODS = (*SELECTORS, "all")
 #: The methods a study runs when none are given.
 DEFAULT_METHODS = ("leverage", "lazy-greedy", "uniform", "all")
-#: KITTI odometry's rectified images are 1241 x 376 pixels (the stream's columns reach 1237, rows 372.7).
-IMAGE_SIZE = (1241.0, 376.0)
 #: Nearest predicted depth counted as visible (metres); the stream's nearest point is 4.1 m away.
 MIN_DEPTH = 1.0
 #: Observations with a smaller disparity (pixels) are left out of the stream, for selection and
@@ -63,6 +61,15 @@ MIN_DISPARITY = 2.0
 def max_depth(calibration) -> float:
     """Farthest visible depth, where the disparity ``fx b / Z`` falls to :data:`MIN_DISPARITY` (193 m here)."""
     return calibration.fx * calibration.baseline / MIN_DISPARITY
+
+
+def image_size(calibration, observations) -> tuple[float, float]:
+    """``(width, height)`` of the images: the calibration's, else the smallest whole-pixel image holding
+    every observation (``floor(max uL) + 1`` by ``floor(max v) + 1``)."""
+    if calibration.image_size is not None:
+        return calibration.image_size
+    uv = observations.uv
+    return float(np.floor(uv[:, 0].max()) + 1), float(np.floor(uv[:, 2].max()) + 1)
 
 
 def usable(observations):
@@ -137,6 +144,7 @@ class StreamPlanner:
         self.stream, self.M, self.sigma = stream, int(horizon), float(sigma)
         self.cal = stream.calibration
         self.depth = (MIN_DEPTH, max_depth(self.cal))
+        self.image_size = image_size(self.cal, stream.observations)
         self.frame_ptr = np.searchsorted(o.frame, np.arange(stream.frames + 1))
         self.by_lm = np.lexsort((o.frame, o.landmark))  # observation rows by (landmark, frame)
         lm_sorted = o.landmark[self.by_lm]
@@ -186,7 +194,7 @@ class StreamPlanner:
         P = np.zeros((len(cand), 3, 3))
         np.add.at(P, group[old], np.swapaxes(E, 1, 2) @ E / self.sigma**2)
         vis = np.ones((len(cand), K), dtype=bool)
-        vis[:, 1:] = stereo_visible(Rp[None, 1:], tp[None, 1:], points[:, None, :], self.cal, IMAGE_SIZE, self.depth)
+        vis[:, 1:] = stereo_visible(Rp[None, 1:], tp[None, 1:], points[:, None, :], self.cal, self.image_size, self.depth)
         lm, kk = np.nonzero(vis)
         fac = stereo_factors(Rp, tp, points, lm, kk, self.cal, self.sigma, point_information=P)
         return fac, cand, motion_prior(K, D), (Rp, tp), D

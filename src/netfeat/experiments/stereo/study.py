@@ -3,18 +3,8 @@
 :func:`run_study` runs :func:`~netfeat.experiments.stereo.run_stream` for each method and budget
 (a random selector once per seed; the deterministic ones, :data:`DETERMINISTIC_METHODS`, once;
 ``all`` once, without budget) and scores each trajectory against the ground truth
-(:mod:`~netfeat.estimation.metrics`).  :func:`summarize` builds ``summary.json``:
-
-* ``runs``: one row per run (method, budget, seed, ``ate_m``, ``rpe_translation_percent``,
-  ``rpe_rotation_deg_per_m``, ``selection_ms_per_frame``, ``estimator_ms_per_frame`` (wall) and
-  their CPU-time twins ``selection_cpu_ms_per_frame``, ``estimator_cpu_ms_per_frame``,
-  ``selection_ms_max``, ``selection_ms_median``, ``candidates_median``, the trajectory files);
-* ``by_method``: per method and budget, each metric's mean and Student-t 95% interval over seeds;
-* ``comparisons``: per budget the paired per-seed ratio leverage / uniform of ATE and of RPE
-  (both methods of one seed share the landmarks' race keys), its 95% interval and the verdict of
-  :func:`netfeat.stats.ratio_verdict`, the rule of a case-study run's paired claims: ``supported``
-  when the interval lies below 1 (leverage's error lower), ``contradicted`` when it lies above 1,
-  ``not shown`` otherwise and with one seed.
+(:mod:`~netfeat.estimation.metrics`); :func:`~netfeat.experiments.stereo.summary.summarize` turns
+the study into its typed summary.
 """
 
 from __future__ import annotations
@@ -25,13 +15,12 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from ...stats import Interval, mean_interval, paired_ratio, ratio_verdict
 from ...errors import ConfigError, InputError
+from ...estimation.metrics import ate, rpe
 from ...selection import SELECTORS, selector_options
 from .loop import DEFAULT_METHODS, METHODS, StreamPlanner, StreamRun, run_stream, stream_selector
-from ...estimation.metrics import ate, rpe
 
-__all__ = ["StereoStudy", "ScoredRun", "run_study", "summarize", "DETERMINISTIC_METHODS", "is_random", "METRICS",
+__all__ = ["StereoStudy", "ScoredRun", "run_study", "score", "DETERMINISTIC_METHODS", "is_random", "METRICS",
            "RPE_DELTA", "method_options"]
 
 #: Registry selectors whose picks take no random draw (the greedy family; stochastic greedy draws its
@@ -43,6 +32,8 @@ DETERMINISTIC_METHODS = frozenset({"greedy", "lazy-greedy"})
 def is_random(method: str) -> bool:
     """Whether ``method``'s picks depend on the seed (it then runs once per seed)."""
     return method != "all" and method not in DETERMINISTIC_METHODS
+
+
 #: The metrics of every run, in summary order.
 METRICS = ("ate_m", "rpe_translation_percent", "rpe_rotation_deg_per_m", "selection_ms_per_frame",
            "estimator_ms_per_frame", "selection_cpu_ms_per_frame", "estimator_cpu_ms_per_frame")
@@ -159,56 +150,3 @@ def run_study(stream, budgets: Sequence[int], methods: Sequence[str] = DEFAULT_M
             progress(i + 1, len(jobs))
     study.wall_s = time.perf_counter() - t0
     return study
-
-
-def _json(iv: Interval) -> dict[str, Any]:
-    """An interval as summary.json states it: ``{"n", "mean", "std", "low", "high"}``, null for NaN."""
-    f = lambda v: None if not np.isfinite(v) else float(v)  # noqa: E731 - JSON has no NaN
-    return {"n": iv.n, "mean": f(iv.mean), "std": f(iv.sd), "low": f(iv.low), "high": f(iv.high)}
-
-
-def _interval(values: Sequence[float]) -> dict[str, Any]:
-    return _json(mean_interval(list(values)))
-
-
-def _comparisons(study: StereoStudy) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    if not {"leverage", "uniform"} <= set(study.methods):
-        return out
-    for k in study.budgets:
-        lev = {r.run.seed: r.metrics for r in study.runs if r.run.method == "leverage" and r.run.budget == k}
-        uni = {r.run.seed: r.metrics for r in study.runs if r.run.method == "uniform" and r.run.budget == k}
-        seeds = sorted(set(lev) & set(uni))
-        row: dict[str, Any] = {"seeds": len(seeds)}
-        for key in ("ate_m", "rpe_translation_percent", "rpe_rotation_deg_per_m"):
-            iv = paired_ratio([lev[s][key] for s in seeds], [uni[s][key] for s in seeds])
-            row[key] = {"ratio": _json(iv), "verdict": ratio_verdict(iv)}
-        out[str(k)] = row
-    return out
-
-
-def summarize(study: StereoStudy, stream, files: dict[str, dict[str, str]] | None = None) -> dict[str, Any]:
-    """The ``summary.json`` object of a study (see the module docstring; ``files`` maps run names to paths)."""
-    from ...datasets import KITTI00_NOTICE
-
-    files = files or {}
-    rows = [{"method": r.run.method, "budget": r.run.budget, "seed": r.run.seed, **r.metrics,
-             "selection_ms_max": float(1e3 * r.run.selection_s.max()),
-             "selection_ms_median": float(1e3 * np.median(r.run.selection_s)),
-             "candidates_median": float(np.median(r.run.candidates)), "trajectory": files.get(r.name, {})}
-            for r in study.runs]
-    by_method: dict[str, Any] = {}
-    for m in study.methods:
-        budgets = [None] if m == "all" else study.budgets
-        by_method[m] = {}
-        for k in budgets:
-            group = [r for r in study.runs if r.run.method == m and r.run.budget == k]
-            by_method[m]["all" if k is None else str(k)] = {key: _interval([g.metrics[key] for g in group])
-                                                           for key in METRICS}
-    return {
-        "format": "netfeat-stereo-summary-v1",
-        "data": stream.source, "notice": KITTI00_NOTICE, "frames": stream.frames,
-        "observations": int(len(stream.observations)), "horizon": study.horizon, "budgets": study.budgets,
-        "methods": study.methods, "seeds": study.seeds, "rpe_delta_frames": RPE_DELTA,
-        "wall_s": study.wall_s, "by_method": by_method, "comparisons": _comparisons(study), "runs": rows,
-    }
