@@ -12,8 +12,9 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 
-pytestmark = pytest.mark.skipif(importlib.util.find_spec("sphinx") is None or importlib.util.find_spec("myst_parser") is None,
-                                reason="sphinx or myst-parser is not installed (the docs extra)")
+pytestmark = [pytest.mark.docs, pytest.mark.slow,
+              pytest.mark.skipif(importlib.util.find_spec("sphinx") is None or importlib.util.find_spec("myst_parser") is None,
+                                 reason="sphinx or myst-parser is not installed (the docs extra)")]
 
 
 @pytest.mark.slow

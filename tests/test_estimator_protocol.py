@@ -51,6 +51,8 @@ def test_an_object_without_commit_is_not_an_estimator():
     assert isinstance(Partial(), Estimator)
 
 
+@pytest.mark.slow
+@pytest.mark.typecheck
 @pytest.mark.skipif(importlib.util.find_spec("mypy") is None, reason="mypy is not installed")
 def test_mypy_accepts_every_estimator_and_refuses_a_wrong_signature(tmp_path):
     """Statically too: each class is assignable to ``Estimator``; a ``commit`` that takes an argument is not."""

@@ -276,6 +276,8 @@ def test_pyflakes_clean():
     assert r.returncode == 0 and not r.stdout.strip(), r.stdout + r.stderr
 
 
+@pytest.mark.slow
+@pytest.mark.typecheck
 @pytest.mark.skipif(importlib.util.find_spec("mypy") is None, reason="mypy is not installed")
 def test_mypy_clean():
     root = SRC.parent
