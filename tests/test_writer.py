@@ -55,7 +55,8 @@ def test_budget_above_the_first_step_candidates_is_refused():
 
 @pytest.mark.slow
 def test_snapshot_is_the_problem_the_loop_plans_at_that_step():
-    """simulate(snapshot_at=t) records the problem problem_at(sc, t) rebuilds, its leverage pi and a rng = 0 draw."""
+    """simulate(snapshot_at=t) records the problem problem_at(sc, t) rebuilds, its leverage pi and the trial's own
+    picks at t (the scene view's "leverage picks marked" are what the trial chose, not a fresh draw)."""
     from netfeat.scores import leverage_scores
     from netfeat.simulation import selector_for, simulate
 
@@ -68,8 +69,11 @@ def test_snapshot_is_the_problem_the_loop_plans_at_that_step():
     np.testing.assert_array_equal(shot.problem.features.ids, again.features.ids)
     np.testing.assert_array_equal(shot.problem.dense_prior, again.dense_prior)
     np.testing.assert_array_equal(shot.problem.scene["landmarks"], again.scene["landmarks"])
-    np.testing.assert_array_equal(shot.pi, leverage_scores(again).pi)
-    np.testing.assert_array_equal(shot.picks, selector_for(sc).select(again, 4, rng=0).selected)
+    np.testing.assert_allclose(shot.pi, leverage_scores(again).pi, rtol=1e-12, atol=1e-15)
+    ids = shot.problem.features.ids
+    np.testing.assert_array_equal(ids[shot.picks], res.selected[3])  # the trial's own choice at step 3
+    # ... which is not what a fresh rng = 0 draw picks on this seed (so the check above can fail).
+    assert not np.array_equal(np.sort(shot.picks), np.sort(selector_for(sc).select(again, 4, rng=0).selected))
     assert simulate(sc).snapshot is None
     np.testing.assert_array_equal(simulate(sc).theta, res.theta)  # recording changes nothing of the trial
 

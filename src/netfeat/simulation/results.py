@@ -29,8 +29,8 @@ class Snapshot:
     pi : (m,) float array
         ``pi_f = r_f / n`` of every candidate (leverage scores, eq. lever_score).
     picks : (k,) int array
-        Candidate indices of one leverage draw of ``min(budget, m)`` features on ``problem``
-        (``rng = 0``: a fixed draw for the figure, not the trial's own keyed draw).
+        Candidate indices the trial itself chose at ``step`` (its own keyed draw); a fixed leverage
+        draw (``rng = 0``) only for a snapshot of a trial that is not part of the run.
     """
 
     step: int

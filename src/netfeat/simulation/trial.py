@@ -12,6 +12,7 @@ import numpy as np
 
 from ..problem import Problem
 from ..scenarios.paper import PaperScenario
+from ..selection.base import Selection
 from .loop import TrialLoop
 from .results import Snapshot, TrialResult
 
@@ -73,9 +74,9 @@ def _simulate(sc: PaperScenario, planned_every: int, snapshot_at: int | None) ->
         t0 = time.perf_counter()
         problem = loop.plan()
         t1 = time.perf_counter()
-        if t == snapshot_at:
-            shot = snapshot(sc, t, problem)
         sel, ids = loop.select(problem)
+        if t == snapshot_at:
+            shot = snapshot(sc, t, problem, sel)
         tsel[t] = sel.seconds if sel is not None else 0.0
         tbuild[t] = t1 - t0
         cand[t] = problem.m
@@ -119,20 +120,26 @@ def problem_at(sc: PaperScenario, time_step: int) -> Problem:
         return loop.plan(validate=True)
 
 
-def snapshot(sc: PaperScenario, time_step: int, problem: Problem) -> Snapshot:
+def snapshot(sc: PaperScenario, time_step: int, problem: Problem, selection: Selection | None = None) -> Snapshot:
     """The :class:`~netfeat.simulation.results.Snapshot` of ``problem``, planned at ``time_step``.
 
-    ``pi`` are its leverage scores ``r_f / n`` (eq. lever_score) and ``picks`` one leverage draw of
-    ``min(sc.budget, m)`` candidates with ``rng = 0`` (empty when there are no candidates).
+    ``pi`` are its leverage scores ``r_f / n`` (eq. lever_score).  ``picks`` are the trial's own
+    picks at that step when ``selection`` (what the trial's selector chose on ``problem``) is given;
+    without it (a trial that is not part of the run), one leverage draw of ``min(sc.budget, m)``
+    candidates with ``rng = 0`` stands in for them.  Empty when there are no candidates.
     """
     from ..scores import leverage_scores
     from .loop import selector_for
 
     if problem.m == 0:
         return Snapshot(int(time_step), problem, np.zeros(0), np.zeros(0, dtype=np.int64))
-    pi = leverage_scores(problem).pi
-    sel = selector_for(sc.replace(method="leverage")).select(problem, min(sc.budget, problem.m), rng=0)
-    return Snapshot(int(time_step), problem, pi, np.asarray(sel.selected))
+    if selection is not None and selection.scores is not None:
+        pi = np.asarray(selection.scores) / problem.n
+    else:
+        pi = leverage_scores(problem).pi
+    if selection is None:
+        selection = selector_for(sc.replace(method="leverage")).select(problem, min(sc.budget, problem.m), rng=0)
+    return Snapshot(int(time_step), problem, pi, np.asarray(selection.selected, dtype=np.int64))
 
 
 def first_step_candidates(sc: PaperScenario) -> int:
