@@ -115,12 +115,26 @@ def test_folders_that_disagree_or_lack_files_are_refused(folder, tmp_path_factor
         read_stereo_factors(folder / "missing.txt")
 
 
-def test_a_frame_without_observations_is_refused(folder):
+def test_frames_without_observations_are_skipped_but_frame_0_is_needed(folder):
     path = folder / "stereo_factors.txt"
-    lines = [ln for ln in path.read_text().splitlines() if ln.split()[0] != "5"]
-    path.write_text("\n".join(lines) + "\n")
-    with pytest.raises(DatasetFileError, match="frame 5 has no stereo observation"):
+    text = path.read_text()
+    path.write_text("\n".join(ln for ln in text.splitlines() if ln.split()[0] != "5") + "\n")
+    s = load_stereo_stream(folder)
+    assert s.frames == 77 and 5 not in s.observed_frames and len(s.observed_frames) == 76
+    path.write_text("\n".join(ln for ln in text.splitlines() if ln.split()[0] != "0") + "\n")
+    with pytest.raises(DatasetFileError, match="frame 0 has no stereo observation"):
         load_stereo_stream(folder)
+
+
+def test_shipped_frames_0_to_153_skip_19_frames():
+    s = load_kitti00("0-153")
+    assert s.frames == 154 and len(s.observations) == 88781 and len(s.observed_frames) == 135
+    skipped = sorted(set(range(154)) - set(s.observed_frames.tolist()))
+    assert skipped == list(range(94, 131, 2))  # every second frame from 95 to 131 is kept
+    assert s.calibration.image_size == (1241.0, 376.0) and "KITTI" in s.notice
+    assert "Creative Commons" in (resources.files("netfeat.data") / "kitti00_0-153" / "NOTICE.md").read_text()
+    with pytest.raises(DatasetFileError, match="0-76 or 0-153"):
+        load_kitti00("0-100")
 
 
 def test_the_calibration_may_carry_its_image_size_and_the_shipped_stream_does(folder):
@@ -167,3 +181,26 @@ def test_paths_of_the_wrong_type_and_corrupt_gz_are_one_line(folder, tmp_path):
     bad.write_bytes(b"\x1f\x8b\x08\x00\x00\x00\x00\x00\x00\x03" + b"\xff" * 40)
     with pytest.raises(DatasetFileError, match="cannot be read"):
         read_stereo_factors(bad)
+
+
+def test_calibrations_out_of_range_or_disagreeing_with_the_data_are_refused(folder):
+    """Issue 29, cause 5: a tiny or huge fx or baseline, or a baseline x10 off the data, ended in LinAlgError or
+    GTSAM's IndeterminateSystemException tracebacks."""
+    cal = folder / "calibration.txt"
+    good = cal.read_text()
+    for text, match in (("0.001 0.001 0 607 185 0.537\n", "outside"), ("1e9 1e9 0 607 185 0.537\n", "outside"),
+                        ("718.856 718.856 0 607 185 1e-6\n", "baseline"), ("718.856 718.856 0 607 185 1e6\n", "baseline")):
+        cal.write_text(text)
+        with pytest.raises(DatasetFileError, match=match):
+            read_stereo_calibration(cal)
+    fx, fy, s, cx, cy, b = good.split()
+    cal.write_text(f"{fx} {fy} {s} {cx} {cy} {float(b) * 10}\n")
+    with pytest.raises(DatasetFileError, match="0.1 times the calibration"):
+        load_stereo_stream(folder)
+
+
+def test_a_ground_truth_beyond_the_earth_is_refused(folder):
+    """Issue 29, cause 6: a translation of 1e300 made every metric infinite after the whole run."""
+    _edit(folder / "groundtruth_poses.txt", 4, "1 0 0 1e300 0 1 0 0 0 0 1 0")
+    with pytest.raises(DatasetFileError, match="pose 5: a position beyond"):
+        load_stereo_stream(folder)

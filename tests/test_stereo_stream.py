@@ -68,7 +68,8 @@ def test_planning_never_reads_the_ground_truth(stream):
 
 def test_prediction_is_constant_velocity_from_the_last_two_estimates(stream):
     R, t = stream.truth_rotation.copy(), stream.truth_translation.copy()
-    Rp, tp, D = S._predict(R, t, 20, 3)
+    Rp, tp, D, step = S._predict(R, t, 20, 3)
+    assert step is D  # no frame skipped: the motion to frame 20 is one step
     np.testing.assert_allclose(D[0], R[18].T @ R[19], atol=1e-12)
     np.testing.assert_allclose(tp[0], t[19] + R[19] @ D[1], atol=1e-12)
     np.testing.assert_allclose(tp[2] - tp[1], Rp[1] @ D[1], atol=1e-12)
@@ -248,3 +249,75 @@ def test_selector_options_go_to_the_methods_that_take_them(tmp_path):
         method_options(["stochastic-greedy"], {"epsilon": 2.0})
     with pytest.raises(ConfigError, match="NAME=VALUE"):
         settings(argparse.Namespace(**{**vars(a), "selector_option": ["epsilon"]}))
+
+
+@pytest.mark.slow
+def test_skipped_frames_floor_and_excess(stream):
+    """A stream whose frames 6 and 9-10 carry no observation: runs plan and estimate the other frames only (the
+    motion spans the gap), the trajectory files and scores cover those frames; floor keeps all but one observation
+    a frame; excess_m is the distance from the all-features run (0 for itself)."""
+    pytest.importorskip("gtsam")
+    from netfeat.experiments.stereo.study import run_study
+    from netfeat.experiments.stereo.summary import summarize
+
+    short = _short(stream, 18)
+    o = short.observations
+    keep = ~np.isin(o.frame, [6, 9, 10])
+    obs = dataclasses.replace(o, frame=o.frame[keep], landmark=o.landmark[keep], uv=o.uv[keep], point=o.point[keep])
+    gappy = dataclasses.replace(short, observations=obs)
+    study = run_study(gappy, [10], ["leverage", "all", "floor"], seeds=2, horizon=3)
+    frames = [f for f in range(18) if f not in (6, 9, 10)]
+    runs = {r.name: r for r in study.runs}
+    assert set(runs) == {"leverage_k10_s0", "leverage_k10_s1", "all", "floor_s0", "floor_s1"}
+    for r in study.runs:
+        assert r.run.frames.tolist() == frames and len(r.run.translation) == len(frames)
+        assert r.metrics["ate_m"] < 0.5  # 15 m of driving: within decimetres of the truth across the gaps
+    assert runs["all"].metrics["excess_m"] < 1e-12 and 1e-6 < runs["floor_s0"].metrics["excess_m"] < 0.1
+    assert np.array_equal(runs["floor_s0"].run.kept, runs["all"].run.kept - 1)
+    assert not np.array_equal(runs["floor_s0"].run.translation, runs["floor_s1"].run.translation)
+    summary = summarize(study, gappy).to_json()
+    assert summary["estimated_frames"] == 15 and summary["frames"] == 18
+    assert summary["by_method"]["floor"]["all"]["ate_m"]["n"] == 2 and "excess_m" in summary["runs"][0]
+
+
+def test_a_ground_truth_that_never_moves_is_refused_before_any_run(stream):
+    """Issue 29, cause 6: ground truth that never moves divided the RPE by a zero path after the whole run."""
+    from netfeat.errors import ConfigError
+    from netfeat.experiments.stereo.study import run_study
+
+    still = dataclasses.replace(_short(stream, 20), truth_translation=np.zeros((20, 3)))
+    with pytest.raises(ConfigError, match="does not move from frame 0 to frame 10"):
+        run_study(still, [5], ["uniform"], seeds=1, horizon=2)
+
+
+def test_a_claimed_out_folder_is_refused_to_a_second_study(tmp_path):
+    """Issue 29, cause 4: two netfeat stereo runs into one new --out both passed the check and moved their
+    outputs in piece by piece."""
+    from netfeat.errors import ConfigError
+    from netfeat.experiments.stereo.writer import LOCK, claimed
+
+    with claimed(tmp_path):
+        assert (tmp_path / LOCK).exists()
+        with pytest.raises(ConfigError, match="Another netfeat stereo is writing into"):
+            with claimed(tmp_path):
+                pass
+    assert not (tmp_path / LOCK).exists()
+    with claimed(tmp_path):  # released: the next study may claim it
+        pass
+
+
+def test_estimator_failures_are_one_line(stream):
+    """Issue 29, cause 5: GTSAM's exceptions are an EstimatorError, and the estimator says it failed."""
+    gtsam = pytest.importorskip("gtsam")  # noqa: F841
+    from netfeat.errors import EstimatorError, InputError
+    from netfeat.estimation import make_stream_estimator
+
+    est = make_stream_estimator("stereo-isam2", stream.calibration)
+    o = stream.observations
+    rows = np.flatnonzero(o.frame == 0)[:1]
+    est.add_frame(0, np.eye(3), np.zeros(3), None, o.landmark[rows], o.uv[rows], o.point[rows], o.frame[rows])
+    # Frame 2 observes landmarks no frame before saw, in frame 1 only: nothing initialises them.
+    lm = np.array([10**6, 10**6 + 1])
+    with pytest.raises(EstimatorError, match="GTSAM iSAM2 failed at frame 2") as exc:
+        est.add_frame(2, np.eye(3), np.zeros(3), (np.eye(3), np.zeros(3)), lm, o.uv[:2], o.point[:2], np.array([1, 1]))
+    assert est.failed and isinstance(exc.value, InputError) and "\n" not in str(exc.value)

@@ -15,6 +15,7 @@ __all__ = [
     "ProblemFileError",
     "ConfigError",
     "ResultsTableError",
+    "EstimatorError",
 ]
 
 
@@ -40,3 +41,8 @@ class ConfigError(InputError):
 
 class ResultsTableError(InputError):
     """A sweep's SQLite results table cannot be written (a full disk) or read (a damaged page)."""
+
+
+class EstimatorError(InputError):
+    """A stream estimator cannot solve what it was given (GTSAM's indeterminate or ill-posed systems): the
+    calibration or the observations are inconsistent."""

@@ -29,13 +29,13 @@ import numpy as np
 
 from ..io.trajectories import ROTATION_ATOL, read_text
 from .euroc import EurocRecording, read_euroc_csv, read_euroc_groundtruth
-from .readers import (DatasetFileError, StereoObservations, read_frame_poses, read_kitti_poses,
+from .readers import (DatasetFileError, check_depths, StereoObservations, read_frame_poses, read_kitti_poses,
                       read_stereo_calibration, read_stereo_factors, read_times)
 
 __all__ = [
     "DatasetFileError", "StereoObservations", "StereoStream", "load_stereo_stream", "load_kitti00",
     "read_stereo_factors", "read_stereo_calibration", "read_kitti_poses", "read_times", "read_frame_poses",
-    "ROTATION_ATOL", "KITTI00_NOTICE", "KITTI_IMAGE_SIZE",
+    "ROTATION_ATOL", "KITTI00_NOTICE", "KITTI_IMAGE_SIZE", "KITTI00_FRAMES",
     "VisualInertialStream", "load_visual_inertial_stream", "load_euroc_v1_01", "EUROC_NOTICE", "EurocRecording",
     "read_euroc_csv", "read_euroc_groundtruth", "EUROC_NOISE",
 ]
@@ -56,6 +56,9 @@ TRUTH_MATCH_S = 0.005
 #: KITTI odometry's rectified images are 1241 x 376 pixels (width, height); the shipped frames' columns reach
 #: 1237 and rows 372.7, and their calibration file, GTSAM's, states no image size.
 KITTI_IMAGE_SIZE = (1241.0, 376.0)
+
+#: The shipped KITTI 00 copies: frames -> folder in netfeat/data.
+KITTI00_FRAMES = {"0-76": "kitti00", "0-153": "kitti00_0-153"}
 
 #: The notice that must travel with the shipped KITTI 00 files and anything derived from them.
 KITTI00_NOTICE = ("KITTI odometry sequence 00 (Geiger, Lenz and Urtasun, CVPR 2012), CC BY-NC-SA 3.0; "
@@ -96,7 +99,13 @@ class StereoStream:
 
     @property
     def frames(self) -> int:
+        """Frames of the stream (of the ground truth and the times), observed or not."""
         return len(self.times)
+
+    @property
+    def observed_frames(self) -> np.ndarray:
+        """The frames with at least one observation, increasing: those a study plans and estimates."""
+        return np.unique(self.observations.frame)
 
 
 def _find(folder: Path, name: str, required: bool = True, what: str = "stereo stream") -> Path | None:
@@ -137,9 +146,10 @@ def load_stereo_stream(folder: str | os.PathLike) -> StereoStream:
         raise DatasetFileError(f"'{root}': {len(ref[0])} reference poses but {K} frames.")
     if obs.frames > K:
         raise DatasetFileError(f"'{root}': observations in frame {obs.frames - 1}, but ground truth for {K} frames only.")
-    empty = np.setdiff1d(np.arange(K), obs.frame)
-    if len(empty):
-        raise DatasetFileError(f"'{root}': frame {int(empty[0])} has no stereo observation; a stream needs some in every frame.")
+    check_depths(obs, cal, f"'{root}'")
+    if len(obs) and obs.frame.min() > 0:
+        raise DatasetFileError(f"'{root}': frame 0 has no stereo observation; the stream's world is frame 0's camera, "
+                               "so it needs observations in frame 0 (frames after it may have none: they are skipped).")
     return StereoStream(obs, cal, R, t, times, ref, str(root), _notice(root))
 
 
@@ -151,21 +161,29 @@ def _notice(root: Path) -> str | None:
     return None
 
 
-def load_kitti00() -> StereoStream:
-    """The shipped KITTI odometry sequence 00, frames 0-76 (read from the package, offline).
+def load_kitti00(frames: str = "0-76") -> StereoStream:
+    """The shipped KITTI odometry sequence 00: frames 0-76, or 0-153 (the first turn), read from the package, offline.
+
+    Frames 0-153 skip 19 frames without observations (``netfeat/data/kitti00_0-153/NOTICE.md``).
 
     Examples
     --------
     >>> s = load_kitti00()
     >>> s.frames, len(s.observations), len(np.unique(s.observations.landmark))
     (77, 52544, 15638)
+    >>> t = load_kitti00("0-153")
+    >>> t.frames, len(t.observations), len(t.observed_frames)
+    (154, 88781, 135)
     """
     from .. import data
 
-    with resources.as_file(resources.files(data).joinpath("kitti00")) as folder:
+    if frames not in KITTI00_FRAMES:
+        raise DatasetFileError(f"The shipped KITTI 00 frames are {' or '.join(KITTI00_FRAMES)}; got {frames!r}.")
+    name = KITTI00_FRAMES[frames]
+    with resources.as_file(resources.files(data).joinpath(name)) as folder:
         stream = load_stereo_stream(folder)
     cal = replace(stream.calibration, image_size=KITTI_IMAGE_SIZE)  # type: ignore[type-var]
-    return replace(stream, calibration=cal, source="netfeat/data/kitti00 (shipped)", notice=KITTI00_NOTICE)
+    return replace(stream, calibration=cal, source=f"netfeat/data/{name} (shipped)", notice=KITTI00_NOTICE)
 
 
 @dataclass(frozen=True)
@@ -210,7 +228,13 @@ class VisualInertialStream:
 
     @property
     def frames(self) -> int:
+        """Frames of the stream (of the ground truth and the times), observed or not."""
         return len(self.times)
+
+    @property
+    def observed_frames(self) -> np.ndarray:
+        """The frames with at least one observation, increasing: those a study plans and estimates."""
+        return np.unique(self.observations.frame)
 
 
 def load_visual_inertial_stream(folder: str | os.PathLike) -> VisualInertialStream:

@@ -219,34 +219,16 @@ def read_euroc_csv(path: str | os.PathLike) -> EurocRecording:
 
 
 def read_euroc_groundtruth(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
-    """Read EuRoC ground truth: ``(times (n,) in seconds, body positions (n, 3))``; attitude is not read."""
-    lines = [(i + 1, line) for i, line in enumerate(_read_text(path).splitlines())
-             if line.strip() and not line.lstrip().startswith("#")]
-    if not lines:
-        raise DatasetFileError(f"'{path}' holds no ground truth: no line besides '#' comments.")
-    rows = []
-    for no, line in lines:
-        parts = line.replace(",", " ").split()
-        if len(parts) != 8:
-            raise DatasetFileError(f"'{path}' line {no}: expected 8 numbers (timestamp_ns x y z and 4 attitude), got {len(parts)}.")
-        try:
-            vals = [float(x) for x in parts]
-        except ValueError:
-            bad = next(x for x in parts if not _is_number(x))
-            raise DatasetFileError(f"'{path}' line {no}: '{bad}' is not a number.") from None
-        if not all(math.isfinite(v) for v in vals):
-            raise DatasetFileError(f"'{path}' line {no}: a value is NaN or infinite.")
-        rows.append(vals)
-    a = np.array(rows)
-    back = np.flatnonzero(np.diff(a[:, 0]) <= 0)
-    if len(back):
-        raise DatasetFileError(f"'{path}' line {lines[back[0] + 1][0]}: the timestamp does not increase.")
-    return a[:, 0] * 1e-9, a[:, 1:4].copy()
+    """Read EuRoC ground truth: ``(times (n,) in seconds, body positions (n, 3))``; attitude is not returned.
 
+    :func:`netfeat.io.trajectories.read_euroc_groundtruth` (the one trajectory-file module), its errors as
+    :class:`~netfeat.datasets.DatasetFileError`; the shipped file's attitude columns do not match their labels.
+    """
+    from ..io.trajectories import TrajectoryFileError
+    from ..io.trajectories import read_euroc_groundtruth as read
 
-def _is_number(x: str) -> bool:
     try:
-        float(x)
-    except ValueError:
-        return False
-    return True
+        times, _, t = read(path)
+    except TrajectoryFileError as exc:
+        raise DatasetFileError(str(exc)) from None
+    return times, t

@@ -33,7 +33,8 @@ from ..errors import InputError
 from ..io.trajectories import ROTATION_ATOL, TrajectoryFileError, read_kitti, read_text
 
 __all__ = [
-    "DatasetFileError", "MAX_ID", "StereoObservations", "read_stereo_factors", "read_stereo_calibration",
+    "DatasetFileError", "MAX_ID", "FOCAL_RANGE_PX", "BASELINE_RANGE_M", "DEPTH_AGREEMENT", "MAX_TRANSLATION_M",
+    "check_depths", "StereoObservations", "read_stereo_factors", "read_stereo_calibration",
     "read_kitti_poses", "read_times", "read_frame_poses",
 ]
 
@@ -41,6 +42,18 @@ __all__ = [
 #: pointer per landmark id (10 million ids: 160 MB), and an id parsed as a float beyond 2^53 is no
 #: longer an integer (2^63 would wrap to a negative int64).
 MAX_ID = 10_000_000
+
+
+#: Focal lengths a calibration may state (pixels): 1 px is a one-pixel-wide field of view of 53 degrees,
+#: 100,000 px a 0.6-degree telescope field on a 1000-pixel sensor; beyond, the numbers are in other units
+#: and the planner's and GTSAM's systems lose all precision (a tiny or huge fx ended in LinAlgError).
+FOCAL_RANGE_PX = (1.0, 1e5)
+#: Stereo baselines a calibration may state (metres): a 1 mm phone rig to a 100 m survey rig.
+BASELINE_RANGE_M = (1e-3, 1e2)
+#: The stereo factor file's points must agree with the calibration: the median over observations of
+#: ``Z / (fx b / (uL - uR))`` (its depth over the calibration's triangulation) within [1/2, 2]; the shipped
+#: frames give 1.000 (printing rounds to 2e-3), a baseline off by x10 gives 10.
+DEPTH_AGREEMENT = 2.0
 
 
 class DatasetFileError(InputError):
@@ -163,6 +176,13 @@ def read_stereo_calibration(path: str | os.PathLike):
     fx, fy, s, cx, cy, b = (float(v) for v in t[0, :6])
     if fx <= 0 or fy <= 0 or b <= 0:
         raise DatasetFileError(f"'{path}': fx, fy and baseline must be positive; got fx={fx:g}, fy={fy:g}, baseline={b:g}.")
+    lo, hi = FOCAL_RANGE_PX
+    if not (lo <= fx <= hi and lo <= fy <= hi):
+        raise DatasetFileError(f"'{path}': fx = {fx:g}, fy = {fy:g} px lie outside [{lo:g}, {hi:g}] px (a camera's focal "
+                               "length in pixels); is the file in other units?")
+    if not BASELINE_RANGE_M[0] <= b <= BASELINE_RANGE_M[1]:
+        raise DatasetFileError(f"'{path}': baseline {b:g} m lies outside [{BASELINE_RANGE_M[0]:g}, {BASELINE_RANGE_M[1]:g}] m "
+                               "(a stereo rig's); is it in other units?")
     if s != 0:
         raise DatasetFileError(f"'{path}': skew {s:g} of a rectified stereo pair must be 0 (GTSAM's StereoCamera ignores it).")
     size = None
@@ -183,15 +203,41 @@ def _check_rotations(path, nos: np.ndarray, R: np.ndarray) -> None:
         raise _line_of(path, nos, bad, f"the 3x3 part is not a rotation (max |R^T R - I| = {err[i]:.2g}, det {det[i]:.3g}).")
 
 
+#: Largest ground-truth position (metres) a pose file may hold: 10,000 km, beyond any sequence on Earth;
+#: a translation of 1e300 made every metric infinite, and the summary unwritable, after the whole run.
+MAX_TRANSLATION_M = 1e7
+
+
+def check_depths(observations: StereoObservations, calibration, where: str) -> None:
+    """Refuse a calibration that disagrees with the observations' own points (see :data:`DEPTH_AGREEMENT`)."""
+    if not len(observations):
+        return
+    uv = observations.uv
+    d = uv[:, 0] - uv[:, 1]
+    ok = d > 0
+    if not np.any(ok):
+        return
+    ratio = float(np.median(observations.point[ok, 2] * d[ok] / (calibration.fx * calibration.baseline)))
+    if not 1.0 / DEPTH_AGREEMENT <= ratio <= DEPTH_AGREEMENT:
+        raise DatasetFileError(f"{where}: the observations' depths are {ratio:.3g} times the calibration's fx * baseline "
+                               "/ disparity (median); the calibration does not belong to these observations (a baseline "
+                               "in other units?).")
+
+
 def read_kitti_poses(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
     """Read a KITTI pose file: ``(R (K, 3, 3), t (K, 3))``, camera of frame k in the frame of frame 0.
 
     :func:`netfeat.io.trajectories.read_kitti`, its errors as :class:`DatasetFileError`.
     """
     try:
-        return read_kitti(path)
+        R, t = read_kitti(path)
     except TrajectoryFileError as exc:
         raise DatasetFileError(str(exc)) from None
+    far = np.abs(t).max(axis=1) > MAX_TRANSLATION_M
+    if np.any(far):
+        raise DatasetFileError(f"'{path}' pose {int(np.argmax(far)) + 1}: a position beyond {MAX_TRANSLATION_M:g} m; "
+                               "a ground truth on Earth stays within it.")
+    return R, t
 
 
 def read_frame_poses(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import EstimatorError, InputError
 from ..models.stereo import camera_points, stereo_jacobians
 from .gtsam_support import require_gtsam
 
@@ -133,7 +133,8 @@ class StereoISAM2:
     landmarks : int
         Landmarks in the graph.
     failed : bool
-        False: GTSAM's errors are raised (a frame that cannot be solved is not hidden).
+        True once an update failed: :meth:`add_frame` then raised :class:`~netfeat.errors.EstimatorError`
+        (one line) instead of GTSAM's exception.
     factors, gated : int
         Factors added, and observations left out by the gate (:data:`GATE_PX`).
     """
@@ -221,7 +222,8 @@ class StereoISAM2:
             The predicted pose of the new frame (constant velocity); refined by tracking.
         motion : (R, t) or None
             The predicted relative motion from the last frame added (None for the first frame,
-            which fixes the world).
+            which fixes the world); over a gap of ``g`` frames its standard deviations are ``g``
+            times :data:`MOTION_SIGMAS`.
         landmark : (n,) int array
             Landmark ids of the kept observations.
         uv, point : (n, 3) float arrays
@@ -250,7 +252,9 @@ class StereoISAM2:
         if motion is None:
             graph.add(g.PriorFactorPose3(X, pose, g.noiseModel.Isotropic.Sigma(6, ORIGIN_SIGMA)))
         else:
-            graph.add(g.BetweenFactorPose3(g.symbol("x", self.frame_ids[-1]), X, self._pose(*motion), self.motion_noise))
+            gap = k - self.frame_ids[-1]  # frames skipped in between: the velocity may drift gap times as far
+            noise = self.motion_noise if gap == 1 else self._g.noiseModel.Diagonal.Sigmas(MOTION_SIGMAS * gap)
+            graph.add(g.BetweenFactorPose3(g.symbol("x", self.frame_ids[-1]), X, self._pose(*motion), noise))
         for lid, z, q, f in zip(landmark.tolist(), uv, point, frame_of.tolist()):
             Lk = g.symbol("l", lid)
             if f == k and lid not in self._landmarks:
@@ -258,7 +262,12 @@ class StereoISAM2:
                 values.insert(Lk, pose.transformFrom(np.asarray(q, float)))
             graph.add(g.GenericStereoFactor3D(g.StereoPoint2(*map(float, z)), self.noise, g.symbol("x", f), Lk, self.K))
         self.factors += graph.size()
-        self.isam.update(graph, values)
+        try:
+            self.isam.update(graph, values)
+        except RuntimeError as exc:  # GTSAM's IndeterminateSystemException and kin
+            self.failed = True
+            raise EstimatorError(f"GTSAM iSAM2 failed at frame {k} ({str(exc).splitlines()[0][:160]}); the calibration "
+                                 "or the observations are inconsistent.") from None
         self.frame_ids.append(k)
         self._causal[k] = self.estimate(k)
 

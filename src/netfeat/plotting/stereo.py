@@ -19,13 +19,19 @@ def plot_metric_vs_budget_on_axes(ax, summary: Any, key: str, label: str) -> Non
     """Mean and 95% interval over seeds of metric ``key`` against the budget, one line per method.
 
     ``summary`` is a StereoSummary (``budgets``, ``by_method[method][budget][key]`` an Interval);
-    ``all`` (every observation) is drawn as a horizontal line.
+    ``all`` (every observation) is drawn as a horizontal line, ``floor`` (all but one a frame) as a
+    dotted one with its band over seeds.
     """
     budgets = summary.budgets
     for m, per_budget in summary.by_method.items():
-        if m == "all":
-            v = per_budget["all"][key].mean
-            ax.axhline(v, color="k", ls="--", lw=1, label=f"all features ({v:.3g})")
+        if m in ("all", "floor"):
+            iv = per_budget["all"][key]
+            if not math.isfinite(iv.mean):
+                continue
+            ls, name = ("--", "all features") if m == "all" else (":", "floor: all but one")
+            ax.axhline(iv.mean, color="k", ls=ls, lw=1, label=f"{name} ({iv.mean:.3g})")
+            if math.isfinite(iv.low) and math.isfinite(iv.high):
+                ax.axhspan(iv.low, iv.high, color="k", alpha=0.08, lw=0)
             continue
         color, style = _STYLE.get(m, ("C4", "d-"))
         ks = [k for k in budgets if str(k) in per_budget]

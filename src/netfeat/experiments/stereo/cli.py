@@ -2,7 +2,8 @@
 
 A pair ``add_arguments(parser)`` / ``run_command(args) -> exit status`` listed by :mod:`netfeat.cli`.
 Everything is written into a temporary folder beside ``--out`` and moved in at the end, so an
-interrupted run leaves nothing half-written; an ``--out`` that already holds a study is refused.
+interrupted run leaves nothing half-written; an ``--out`` that already holds a study, or that another
+``netfeat stereo`` is writing into (:func:`~netfeat.experiments.stereo.writer.claimed`), is refused.
 """
 
 from __future__ import annotations
@@ -17,23 +18,27 @@ from typing import Any
 
 from ...errors import ConfigError
 from ..config import read_toml
-from .loop import DEFAULT_METHODS, METHODS
+from .loop import DEFAULT_METHODS, METHODS, REFERENCE_METHODS
 from .writer import OUTPUTS
 
 #: Settings a ``[stereo]`` table of ``--config`` may hold, with their defaults.
 DEFAULTS: dict[str, Any] = {"budgets": None, "methods": list(DEFAULT_METHODS), "seeds": 10, "horizon": 10,
-                            "selector_options": {}}
+                            "selector_options": {}, "frames": None}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--data", default=None, metavar="DIR",
                    help="stream folder (stereo_factors.txt, calibration.txt, groundtruth_poses.txt, times.txt); "
                         "default: the shipped KITTI 00 frames 0-76")
+    p.add_argument("--frames", default=None, choices=["0-76", "0-153"],
+                   help="which shipped KITTI 00 frames (default 0-76; 0-153 holds the first turn and skips 19 frames "
+                        "without observations); not with --data")
     p.add_argument("--config", default=None, help="TOML file with a [stereo] table (budgets, methods, seeds, horizon); "
                                                    "flags override it (examples/kitti.toml)")
     p.add_argument("--budget", type=int, nargs="+", default=None, metavar="K", help="landmarks selected a frame (one or more)")
     p.add_argument("--method", nargs="+", default=None, choices=list(METHODS), metavar="M",
-                   help=f"one or more of: {', '.join(METHODS)} (any registry selector, or all: every observation; "
+                   help=f"one or more of: {', '.join(METHODS)} (any registry selector, or all: every observation, "
+                        "floor: all but one random observation a frame, once per seed; "
                         f"default: {' '.join(DEFAULT_METHODS)})")
     p.add_argument("--selector-option", action="append", default=None, metavar="NAME=VALUE",
                    help="a selector option (e.g. epsilon=0.2, measure=trace), given to each method whose selector "
@@ -54,13 +59,14 @@ def settings(a: argparse.Namespace) -> dict[str, Any]:
             raise ConfigError(f"'{a.config}' [stereo]: unknown key {unknown[0]!r}; known: {', '.join(DEFAULTS)}.")
         _check_types(table, a.config)
         out.update(table)
-    for key, flag in (("budgets", a.budget), ("methods", a.method), ("seeds", a.seeds), ("horizon", a.horizon)):
+    for key, flag in (("budgets", a.budget), ("methods", a.method), ("seeds", a.seeds), ("horizon", a.horizon),
+                      ("frames", getattr(a, "frames", None))):
         if flag is not None:
             out[key] = flag
     if not isinstance(out["selector_options"], dict):
         raise ConfigError(f"[stereo] selector_options must be a table (name = value); got {out['selector_options']!r}.")
     out["selector_options"] = {**out["selector_options"], **_options(a.selector_option or [])}
-    if out["budgets"] is None and any(m != "all" for m in out["methods"]):
+    if out["budgets"] is None and any(m not in REFERENCE_METHODS for m in out["methods"]):
         raise ConfigError("Give --budget K [K ...] (landmarks a frame) or a --config with [stereo] budgets.")
     out["budgets"] = list(out["budgets"] or [])
     return out
@@ -76,7 +82,8 @@ def _check_types(table: dict[str, Any], path: str) -> None:
               "methods": (lambda v: isinstance(v, list) and all(isinstance(m, str) for m in v),
                           'a list of method names, e.g. ["leverage", "uniform"]'),
               "seeds": (_is_int, "an integer"), "horizon": (_is_int, "an integer"),
-              "selector_options": (lambda v: isinstance(v, dict), "a table, e.g. {epsilon = 0.2}")}
+              "selector_options": (lambda v: isinstance(v, dict), "a table, e.g. {epsilon = 0.2}"),
+              "frames": (lambda v: v in ("0-76", "0-153"), 'the shipped KITTI 00 frames, "0-76" or "0-153"')}
     for key, value in table.items():
         ok, what = checks[key]
         if not ok(value):
@@ -103,18 +110,33 @@ def _options(items: list[str]) -> dict[str, Any]:
 
 def run_command(a: argparse.Namespace) -> int:
     from ..._outputs import check_output_folder
+    from .writer import claimed
+
+    out = check_output_folder(a.out)
+    cfg = settings(a)  # bad settings are refused before the folder is touched
+    made = not out.exists()
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        with claimed(out):
+            return _run(a, cfg, out)
+    finally:
+        if made and not any(out.iterdir()):
+            out.rmdir()  # refused or interrupted: leave no empty folder behind
+
+
+def _run(a: argparse.Namespace, cfg: dict[str, Any], out: Path) -> int:
     from ...datasets import load_kitti00, load_stereo_stream
     from .markdown import summary_markdown
     from .study import run_study
     from .summary import summarize
     from .writer import write_study
 
-    out = check_output_folder(a.out)
     taken = [name for name in OUTPUTS if (out / name).exists()]
     if taken:
         raise ConfigError(f"'{out}' already holds {taken[0]}; choose a new --out (nothing is overwritten).")
-    cfg = settings(a)
-    stream = load_stereo_stream(a.data) if a.data is not None else load_kitti00()
+    if a.data is not None and cfg["frames"] is not None:
+        raise ConfigError("--frames picks the shipped KITTI 00 frames; give it or --data, not both.")
+    stream = load_stereo_stream(a.data) if a.data is not None else load_kitti00(cfg["frames"] or "0-76")
     bar = None
     if not a.no_progress:
         from tqdm import tqdm
@@ -133,7 +155,6 @@ def run_command(a: argparse.Namespace) -> int:
         if bar is not None:
             bar.close()
     summary = summarize(study, stream)
-    out.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=".stereo-", dir=out))
     try:
         write_study(study, summary, stream, tmp)

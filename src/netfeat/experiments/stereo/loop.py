@@ -36,17 +36,21 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...estimation.stereo import MOTION_SIGMAS
+from ...errors import EstimatorError
 from ...estimation.stream import make_stream_estimator
 from ...models.geometry import skew
 from ...models.stereo import POSE_DIM, stereo_blocks, stereo_factors, stereo_jacobians, stereo_visible, triangulate
 from ...problem import Problem
 from ...selection import SELECTORS, Selector, get_selector, select_accepts
 
-__all__ = ["METHODS", "DEFAULT_METHODS", "image_size", "MIN_DEPTH", "MIN_DISPARITY", "StreamRun", "StreamPlanner",
+__all__ = ["METHODS", "DEFAULT_METHODS", "REFERENCE_METHODS", "floor_drop", "image_size", "MIN_DEPTH", "MIN_DISPARITY", "StreamRun", "StreamPlanner",
            "run_stream", "motion_prior", "max_depth", "selection_keys", "frame_rng", "usable", "choose", "stream_selector"]
 
-#: Methods of the stream: every registry selector, and ``all``, the reference that keeps every observation.
-METHODS = (*SELECTORS, "all")
+#: The references without selection: ``all`` keeps every observation; ``floor`` every observation but one
+#: random one a frame (keyed by seed and frame): its spread over seeds is the seed-to-seed floor of ``all``.
+REFERENCE_METHODS = ("all", "floor")
+#: Methods of the stream: every registry selector, and the references.
+METHODS = (*SELECTORS, *REFERENCE_METHODS)
 #: The methods a study runs when none are given.
 DEFAULT_METHODS = ("leverage", "lazy-greedy", "uniform", "all")
 #: Nearest predicted depth counted as visible (metres); the stream's nearest point is 4.1 m away.
@@ -117,23 +121,49 @@ def motion_prior(K: int, motion: tuple[np.ndarray, np.ndarray], sigmas: np.ndarr
     return H
 
 
-def _predict(R_est, t_est, t: int, K: int):
-    """Constant-velocity poses of frames ``t..t+K-1`` and the motion ``D``: ``(R (K,3,3), t (K,3), D)``."""
-    if t == 0:
+def _per_frame(R: np.ndarray, t: np.ndarray, gap: int) -> tuple[np.ndarray, np.ndarray]:
+    """The constant motion ``D`` a frame whose ``gap``-fold composition is ``(R, t)``: ``D^gap = (R, t)``.
+
+    ``D``'s rotation is ``exp(log(R) / gap)``; its translation ``d`` solves ``sum_{j<gap} R_D^j d = t``.
+    """
+    from scipy.spatial.transform import Rotation
+
+    RD = Rotation.from_rotvec(Rotation.from_matrix(R).as_rotvec() / gap).as_matrix()
+    M = sum(np.linalg.matrix_power(RD, j) for j in range(gap))
+    return RD, np.linalg.solve(M, t)
+
+
+def _predict(R_est, t_est, t: int, K: int, previous: tuple[int, int] | None = None):
+    """Constant-velocity poses of frames ``t..t+K-1``, the motion ``D`` a frame, and the motion from the last
+    estimated frame to ``t``: ``(R (K,3,3), t (K,3), D, D^(t-b))``.
+
+    ``previous = (a, b)``: the last two estimated frames, ``a < b < t`` (default ``(t - 2, t - 1)``; ``a < 0``
+    when only ``b`` was estimated: zero motion; ``b < 0`` at the first frame, the origin).  Frames between
+    them were skipped (no observation).
+    """
+    a, b = previous if previous is not None else (t - 2, t - 1)
+    if t == 0 or b < 0:
         D = (np.eye(3), np.zeros(3))
-        return np.stack([np.eye(3)] * K), np.zeros((K, 3)), D
-    if t == 1:
+        return np.stack([np.eye(3)] * K), np.zeros((K, 3)), D, D
+    if a < 0:
         D = (np.eye(3), np.zeros(3))
     else:
-        R0, t0, R1, t1 = R_est[t - 2], t_est[t - 2], R_est[t - 1], t_est[t - 1]
+        R0, t0, R1, t1 = R_est[a], t_est[a], R_est[b], t_est[b]
         D = (R0.T @ R1, R0.T @ (t1 - t0))
+        if b - a > 1:
+            D = _per_frame(D[0], D[1], b - a)
     R, tr = np.empty((K, 3, 3)), np.empty((K, 3))
-    Rc, tc = R_est[t - 1], t_est[t - 1]
+    Rc, tc = R_est[b], t_est[b]
+    for _ in range(t - b - 1):  # the skipped frames before t
+        tc = tc + Rc @ D[1]
+        Rc = Rc @ D[0]
     for k in range(K):
         tc = tc + Rc @ D[1]
         Rc = Rc @ D[0]
         R[k], tr[k] = Rc, tc
-    return R, tr, D
+    Rb, tb = R_est[b], t_est[b]
+    step = D if t - b == 1 else (Rb.T @ R[0], Rb.T @ (tr[0] - tb))
+    return R, tr, D, step
 
 
 class StreamPlanner:
@@ -168,16 +198,22 @@ class StreamPlanner:
         """Observation rows of frame ``t`` (sorted by landmark)."""
         return slice(self.frame_ptr[t], self.frame_ptr[t + 1])
 
-    def plan(self, t: int, R_est: np.ndarray | _PoseColumn, t_est: np.ndarray | _PoseColumn):
-        """``(factors, candidate ids, prior (6K, 6K), predicted poses, motion D)`` of frame ``t``.
+    def frames(self) -> np.ndarray:
+        """The frames with (usable) observations, increasing: the frames a run plans and estimates; the others are skipped."""
+        return np.flatnonzero(np.diff(self.frame_ptr) > 0)
+
+    def plan(self, t: int, R_est: np.ndarray | _PoseColumn, t_est: np.ndarray | _PoseColumn,
+             previous: tuple[int, int] | None = None):
+        """``(factors, candidate ids, prior (6K, 6K), predicted poses, motion to t)`` of frame ``t``.
 
         ``R_est, t_est`` hold the estimated poses of frames ``0..t-1`` (later rows are ignored): arrays,
-        or the live view of an estimator :func:`run_stream` passes.
+        or the live view of an estimator :func:`run_stream` passes; ``previous`` the last two estimated
+        frames (see :func:`_predict`).
         The factors' ``kept`` are positions in the candidate ids: the candidates with a non-zero
         ``H^f`` (:func:`~netfeat.models.stereo.stereo_factors`).
         """
         o, K = self.obs, self.M + 1
-        Rp, tp, D = _predict(R_est, t_est, t, K)
+        Rp, tp, D, step = _predict(R_est, t_est, t, K, previous)
         cand = o.landmark[self.rows(t)]
         start, stop = self.lm_ptr[cand], self.lm_ptr[cand + 1]
         n = stop - start
@@ -197,7 +233,7 @@ class StreamPlanner:
         vis[:, 1:] = stereo_visible(Rp[None, 1:], tp[None, 1:], points[:, None, :], self.cal, self.image_size, self.depth)
         lm, kk = np.nonzero(vis)
         fac = stereo_factors(Rp, tp, points, lm, kk, self.cal, self.sigma, point_information=P)
-        return fac, cand, motion_prior(K, D), (Rp, tp), D
+        return fac, cand, motion_prior(K, D), (Rp, tp), step
 
     def problem(self, t: int, R_est: np.ndarray, t_est: np.ndarray) -> tuple[Problem, np.ndarray]:
         """The selection :class:`~netfeat.problem.Problem` of frame ``t`` and its candidates' landmark ids."""
@@ -213,10 +249,10 @@ class StreamRun:
     ----------
     method : str
     budget : int or None
-        Landmarks selected a frame (None for ``all``).
+        Landmarks selected a frame (None for ``all`` and ``floor``).
     seed : int
     rotation, translation : (K, 3, 3), (K, 3) float arrays
-        The estimator's final trajectory.
+        The estimator's final trajectory of the ``K`` frames it estimated (:attr:`frames`).
     selection_s, estimator_s : (K,) float arrays
         Wall time of planning + selection, and of the estimator's update, per frame.
     selection_cpu_s, estimator_cpu_s : (K,) float arrays
@@ -237,13 +273,20 @@ class StreamRun:
     kept: np.ndarray
     selection_cpu_s: np.ndarray
     estimator_cpu_s: np.ndarray
+    frames: np.ndarray
 
 
 def stream_selector(method: str, options: dict | None = None) -> Selector | None:
-    """The registry selector of ``method`` with its ``options`` (None for ``all``); bad names or options are InputErrors."""
-    if method == "all":
+    """The registry selector of ``method`` with its ``options`` (None for ``all`` and ``floor``); bad names or
+    options are InputErrors."""
+    if method in REFERENCE_METHODS:
         return None
     return get_selector(method, **(options or {}))
+
+
+def floor_drop(seed: int, frame: int, count: int) -> int:
+    """The position (of ``count``) of the one observation ``floor`` leaves out at a frame, keyed by (seed, frame)."""
+    return int(np.random.default_rng(np.random.SeedSequence([int(seed), 0x57E2E0, 2, int(frame)])).integers(count))
 
 
 def choose(selector: Selector, factors, prior: np.ndarray, k: int, keys: np.ndarray | None,
@@ -309,34 +352,47 @@ def run_stream(stream, method: str, budget: int | None, seed: int = 0, horizon: 
     """
     selector = stream_selector(method, options)
     planner = planner or StreamPlanner(stream, horizon, sigma)
-    o, K = planner.obs, stream.frames
+    try:
+        return _run(stream, method, budget, seed, selector, planner, sigma)
+    except np.linalg.LinAlgError as exc:
+        raise EstimatorError(f"{method}: the plan's numbers failed ({exc}); the calibration or the observations are "
+                             "inconsistent.") from None
+
+
+def _run(stream, method, budget, seed, selector, planner, sigma) -> StreamRun:
+    """:func:`run_stream`'s loop over the frames with observations."""
+    o, K, frames = planner.obs, stream.frames, planner.frames()
     est = make_stream_estimator("stereo-isam2", stream.calibration, sigma=sigma)
     given = np.zeros(len(o), dtype=bool)  # observation rows handed to the estimator
     keys = selection_keys(seed, int(o.landmark.max()) + 1)
     race = selector is not None and select_accepts(selector, "keys")
     poses = _LivePoses(est, K)  # the current estimate of every frame, read as the plan needs it
     R_est, t_est = poses.R, poses.t
-    sel_s, est_s, sel_cpu, est_cpu = np.zeros(K), np.zeros(K), np.zeros(K), np.zeros(K)
-    cands, kept = np.zeros(K, np.int64), np.zeros(K, np.int64)
-    for t in range(K):
+    n = len(frames)
+    sel_s, est_s, sel_cpu, est_cpu = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+    cands, kept = np.zeros(n, np.int64), np.zeros(n, np.int64)
+    for i, t in enumerate(frames.tolist()):
+        previous = (int(frames[i - 2]) if i >= 2 else -1, int(frames[i - 1]) if i >= 1 else -1)
         rows = planner.rows(t)
         a, ca = time.perf_counter(), time.process_time()
-        if selector is None:
-            Rp, tp, D = _predict(R_est, t_est, t, 1)
+        if selector is None:  # all, or floor: every observation of the frame but one
+            Rp, tp, _, step = _predict(R_est, t_est, t, 1, previous)
             chosen = o.landmark[rows]
-            cands[t] = len(chosen)
+            cands[i] = len(chosen)
+            if method == "floor" and len(chosen) > 1:
+                chosen = np.delete(chosen, floor_drop(seed, t, len(chosen)))
         else:
-            fac, cand, prior, (Rp, tp), D = planner.plan(t, R_est, t_est)
+            fac, cand, prior, (Rp, tp), step = planner.plan(t, R_est, t_est, previous)
             ids = cand[fac.kept]
             chosen = ids[choose(selector, fac, prior, int(budget or 0), keys[ids] if race else None, frame_rng(seed, t))]
-            cands[t] = len(ids)
+            cands[i] = len(ids)
         b, cb = time.perf_counter(), time.process_time()
         r = planner.unsent(chosen, t, given)
         given[r] = True
-        est.add_frame(t, Rp[0], tp[0], None if t == 0 else D, o.landmark[r], o.uv[r], o.point[r], o.frame[r])
+        est.add_frame(t, Rp[0], tp[0], None if i == 0 else step, o.landmark[r], o.uv[r], o.point[r], o.frame[r])
         poses.updated()
-        sel_s[t], est_s[t], kept[t] = b - a, time.perf_counter() - b, len(chosen)
-        sel_cpu[t], est_cpu[t] = cb - ca, time.process_time() - cb
+        sel_s[i], est_s[i], kept[i] = b - a, time.perf_counter() - b, len(chosen)
+        sel_cpu[i], est_cpu[i] = cb - ca, time.process_time() - cb
     R, tr = est.trajectory()
-    return StreamRun(method, None if method == "all" else budget, int(seed), R, tr, sel_s, est_s, cands, kept,
-                     sel_cpu, est_cpu)
+    return StreamRun(method, None if method in REFERENCE_METHODS else budget, int(seed), R, tr, sel_s, est_s, cands,
+                     kept, sel_cpu, est_cpu, frames)

@@ -12,6 +12,8 @@ __all__ = ["summary_markdown", "interval_text"]
 #: Metric, column title and number format of the table.
 _COLUMNS = (("ate_m", "ATE (m)", "{:.3f}"), ("rpe_translation_percent", "RPE translation (%)", "{:.2f}"),
             ("rpe_rotation_deg_per_m", "RPE rotation (deg/m)", "{:.4f}"))
+#: The extra column of the method table: the distance from the all-features run.
+_EXCESS = ("excess_m", "excess over all (m)", "{:.3f}")
 
 
 def interval_text(iv: Interval, fmt: str) -> str:
@@ -23,11 +25,12 @@ def interval_text(iv: Interval, fmt: str) -> str:
 def summary_markdown(summary: StereoSummary) -> str:
     """Two markdown tables: every method and budget (mean and 95% interval over seeds, times a frame), and the
     paired leverage / uniform ratios with their verdicts (when both ran)."""
-    lines = ["| method | k | runs | " + " | ".join(title for _, title, _ in _COLUMNS)
-             + " | selection ms/frame | estimator ms/frame |", "|---" * (len(_COLUMNS) + 5) + "|"]
+    lines = ["| method | k | runs | " + " | ".join(title for _, title, _ in (*_COLUMNS, _EXCESS))
+             + " | selection ms/frame | estimator ms/frame |", "|---" * (len(_COLUMNS) + 6) + "|"]
     for m, per in summary.by_method.items():
         for k, row in per.items():
-            cells = [interval_text(row[key], fmt) for key, _, fmt in _COLUMNS]
+            cells = [interval_text(row[key], fmt) if np.isfinite(row[key].mean) else "-"
+                     for key, _, fmt in (*_COLUMNS, _EXCESS)]
             lines.append(f"| {m} | {k} | {row['ate_m'].n} | " + " | ".join(cells)
                          + f" | {row['selection_ms_per_frame'].mean:.1f} | {row['estimator_ms_per_frame'].mean:.1f} |")
     if summary.comparisons:

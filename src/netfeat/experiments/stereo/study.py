@@ -18,10 +18,10 @@ import numpy as np
 from ...errors import ConfigError, InputError
 from ...estimation.metrics import ate, rpe
 from ...selection import SELECTORS, selector_options
-from .loop import DEFAULT_METHODS, METHODS, StreamPlanner, StreamRun, run_stream, stream_selector
+from .loop import DEFAULT_METHODS, METHODS, REFERENCE_METHODS, StreamPlanner, StreamRun, run_stream, stream_selector
 
 __all__ = ["StereoStudy", "ScoredRun", "run_study", "score", "DETERMINISTIC_METHODS", "is_random", "METRICS",
-           "RPE_DELTA", "method_options"]
+           "RPE_DELTA", "method_options", "with_excess"]
 
 #: Registry selectors whose picks take no random draw (the greedy family; stochastic greedy draws its
 #: subsets): they run once, at seed 0.  Every other selector runs once per seed, so a new registry entry
@@ -36,7 +36,7 @@ def is_random(method: str) -> bool:
 
 #: The metrics of every run, in summary order.
 METRICS = ("ate_m", "rpe_translation_percent", "rpe_rotation_deg_per_m", "selection_ms_per_frame",
-           "estimator_ms_per_frame", "selection_cpu_ms_per_frame", "estimator_cpu_ms_per_frame")
+           "estimator_ms_per_frame", "selection_cpu_ms_per_frame", "estimator_cpu_ms_per_frame", "excess_m")
 #: Segment length of the relative pose error, frames (1 s at 10 Hz).
 RPE_DELTA = 10
 
@@ -51,7 +51,9 @@ class ScoredRun:
     @property
     def name(self) -> str:
         r = self.run
-        return "all" if r.method == "all" else f"{r.method}_k{r.budget}_s{r.seed}"
+        if r.method == "all":
+            return "all"
+        return f"floor_s{r.seed}" if r.method == "floor" else f"{r.method}_k{r.budget}_s{r.seed}"
 
 
 @dataclass
@@ -97,7 +99,7 @@ def _check(budgets: Sequence[int], methods: Sequence[str], seeds: int, horizon: 
         raise ConfigError("Give at least one method.")
     if any(not isinstance(k, (int, np.integer)) or k < 1 for k in budgets):
         raise ConfigError(f"Budgets must be positive integers (landmarks a frame); got {list(budgets)}.")
-    if any(m != "all" for m in methods) and not budgets:
+    if any(m not in REFERENCE_METHODS for m in methods) and not budgets:
         raise ConfigError("Give at least one --budget for the selection methods.")
     if not isinstance(seeds, (int, np.integer)) or seeds < 1:
         raise ConfigError(f"--seeds must be a positive integer; got {seeds!r}.")
@@ -105,18 +107,40 @@ def _check(budgets: Sequence[int], methods: Sequence[str], seeds: int, horizon: 
         raise ConfigError(f"--horizon must be an integer in [1, 50] (frames ahead); got {horizon!r}.")
 
 
+def _check_truth_moves(truth_t: np.ndarray, frames: np.ndarray) -> None:
+    """Refuse a ground truth that does not move over some RPE segment: the RPE per metre would be infinite
+    (it was, after the whole run, and the summary could not be written)."""
+    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(truth_t, axis=0), axis=1))])
+    length = cum[RPE_DELTA:] - cum[:-RPE_DELTA]
+    if np.any(~(length > 0)):
+        i = int(np.flatnonzero(~(length > 0))[0])
+        raise ConfigError(f"The ground truth does not move from frame {int(frames[i])} to frame {int(frames[i + RPE_DELTA])}: "
+                          "the relative pose error per metre is undefined there.")
+
+
 def score(run: StreamRun, stream) -> ScoredRun:
     """The metrics of one run against the stream's ground truth."""
-    e = rpe(run.rotation, run.translation, stream.truth_rotation, stream.truth_translation, RPE_DELTA)
+    truth_R, truth_t = stream.truth_rotation[run.frames], stream.truth_translation[run.frames]
+    e = rpe(run.rotation, run.translation, truth_R, truth_t, RPE_DELTA)
     return ScoredRun(run, {
-        "ate_m": ate(run.translation, stream.truth_translation),
+        "ate_m": ate(run.translation, truth_t),
         "rpe_translation_percent": e.translation_percent,
         "rpe_rotation_deg_per_m": e.rotation_deg_per_m,
         "selection_ms_per_frame": float(1e3 * run.selection_s.mean()),
         "estimator_ms_per_frame": float(1e3 * run.estimator_s.mean()),
         "selection_cpu_ms_per_frame": float(1e3 * run.selection_cpu_s.mean()),
         "estimator_cpu_ms_per_frame": float(1e3 * run.estimator_cpu_s.mean()),
+        "excess_m": float("nan"),  # set by with_excess once the all-features run is known
     })
+
+
+def with_excess(runs: list[ScoredRun]) -> list[ScoredRun]:
+    """Each run's ``excess_m``: the aligned ATE of its trajectory against the all-features trajectory (what
+    selection changes, without the error every run shares); NaN (null in JSON) when ``all`` did not run."""
+    ref = next((r.run for r in runs if r.run.method == "all"), None)
+    if ref is None:
+        return runs
+    return [ScoredRun(r.run, {**r.metrics, "excess_m": ate(r.run.translation, ref.translation)}) for r in runs]
 
 
 def run_study(stream, budgets: Sequence[int], methods: Sequence[str] = DEFAULT_METHODS, seeds: int = 10,
@@ -132,12 +156,15 @@ def run_study(stream, budgets: Sequence[int], methods: Sequence[str] = DEFAULT_M
     _check(budgets, methods, seeds, horizon)
     per_method = method_options(methods, options)
     budgets = [int(k) for k in budgets]
-    if stream.frames <= RPE_DELTA:
-        raise ConfigError(f"The stream has {stream.frames} frames; the relative pose error needs more than {RPE_DELTA}.")
+    observed = StreamPlanner(stream, 1).frames()
+    if len(observed) <= RPE_DELTA:
+        raise ConfigError(f"The stream has {len(observed)} frames with observations; the relative pose error needs more "
+                          f"than {RPE_DELTA}.")
+    _check_truth_moves(stream.truth_translation[observed], observed)
     jobs: list[tuple[str, int | None, int]] = []
     for m in methods:
-        if m == "all":
-            jobs.append((m, None, 0))
+        if m in REFERENCE_METHODS:  # all once, floor once per seed
+            jobs += [(m, None, s) for s in (range(seeds) if is_random(m) else [0])]
             continue
         for b in budgets:
             jobs += [(m, b, s) for s in (range(seeds) if is_random(m) else [0])]
@@ -148,5 +175,6 @@ def run_study(stream, budgets: Sequence[int], methods: Sequence[str] = DEFAULT_M
         study.runs.append(score(run_stream(stream, m, k, s, horizon, planner=planner, options=per_method.get(m)), stream))
         if progress is not None:
             progress(i + 1, len(jobs))
+    study.runs = with_excess(study.runs)
     study.wall_s = time.perf_counter() - t0
     return study

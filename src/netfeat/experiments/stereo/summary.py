@@ -11,7 +11,9 @@
   ``rpe_rotation_deg_per_m``, ``selection_ms_per_frame``, ``estimator_ms_per_frame`` (wall) and
   their CPU-time twins ``selection_cpu_ms_per_frame``, ``estimator_cpu_ms_per_frame``,
   ``selection_ms_max``, ``selection_ms_median``, ``candidates_median``, the trajectory files);
-* ``by_method``: per method and budget, each metric's mean and Student-t 95% interval over seeds;
+  ``excess_m``, the aligned ATE of the run's trajectory against the all-features run's (null without one);
+* ``by_method``: per method and budget, each metric's mean and Student-t 95% interval over seeds
+  (``all`` and ``floor``, which select nothing, under the key ``"all"``);
 * ``comparisons``: per budget the paired per-seed ratio leverage / uniform of ATE and of RPE
   (both methods of one seed share the landmarks' race keys), its 95% interval and the verdict of
   :func:`netfeat.stats.ratio_verdict`, the rule of a case-study run's paired claims: ``supported``
@@ -27,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from ...stats import Interval, mean_interval, paired_ratio, ratio_verdict
+from .loop import REFERENCE_METHODS
 from .study import METRICS, RPE_DELTA, ScoredRun, StereoStudy
 
 __all__ = ["FORMAT", "RATIO_METRICS", "RunRow", "Comparison", "StereoSummary", "summarize", "interval_json",
@@ -63,7 +66,10 @@ class RunRow:
     trajectory: dict[str, str]
 
     def to_json(self) -> dict[str, Any]:
-        return {"method": self.method, "budget": self.budget, "seed": self.seed, **self.metrics,
+        """The row; a metric that is not finite (``excess_m`` without an ``all`` run, an RPE over a path
+        that does not move) is null: JSON has no NaN or infinity."""
+        metrics = {k: (float(v) if np.isfinite(v) else None) for k, v in self.metrics.items()}
+        return {"method": self.method, "budget": self.budget, "seed": self.seed, **metrics,
                 "selection_ms_max": self.selection_ms_max, "selection_ms_median": self.selection_ms_median,
                 "candidates_median": self.candidates_median, "trajectory": self.trajectory}
 
@@ -91,6 +97,8 @@ class StereoSummary:
         Where the stream came from, and the notice that travels with it (None when it has none).
     frames, observations : int
         Frames and stereo observations of the stream.
+    estimated_frames : int
+        Frames with observations, which every run plans and estimates (the others are skipped).
     horizon, budgets, methods, seeds, rpe_delta_frames
         The study's settings.
     wall_s : float
@@ -106,6 +114,7 @@ class StereoSummary:
     notice: str | None
     frames: int
     observations: int
+    estimated_frames: int
     horizon: int
     budgets: list[int]
     methods: list[str]
@@ -122,7 +131,7 @@ class StereoSummary:
             "format": FORMAT, "data": self.data, "notice": self.notice, "frames": self.frames,
             "observations": self.observations, "horizon": self.horizon, "budgets": self.budgets,
             "methods": self.methods, "seeds": self.seeds, "rpe_delta_frames": self.rpe_delta_frames,
-            "wall_s": self.wall_s,
+            "wall_s": self.wall_s, "estimated_frames": self.estimated_frames,
             "by_method": {m: {k: {key: interval_json(iv) for key, iv in row.items()} for k, row in per.items()}
                           for m, per in self.by_method.items()},
             "comparisons": {k: c.to_json() for k, c in self.comparisons.items()},
@@ -155,10 +164,12 @@ def summarize(study: StereoStudy, stream) -> StereoSummary:
     by_method: dict[str, dict[str, dict[str, Interval]]] = {}
     for m in study.methods:
         by_method[m] = {}
-        for k in ([None] if m == "all" else study.budgets):
+        for k in ([None] if m in REFERENCE_METHODS else study.budgets):
             group = [r for r in study.runs if r.run.method == m and r.run.budget == k]
             by_method[m]["all" if k is None else str(k)] = {key: mean_interval([g.metrics[key] for g in group])
                                                            for key in METRICS}
-    return StereoSummary(stream.source, stream.notice, stream.frames, int(len(stream.observations)), study.horizon,
+    estimated = len(study.runs[0].run.frames) if study.runs else 0
+    return StereoSummary(stream.source, stream.notice, stream.frames, int(len(stream.observations)), estimated,
+                         study.horizon,
                          list(study.budgets), list(study.methods), study.seeds, RPE_DELTA, study.wall_s, by_method,
                          comparisons(study), [_row(r) for r in study.runs])
