@@ -308,7 +308,7 @@ def test_a_claimed_out_folder_is_refused_to_a_second_study(tmp_path):
 
 def test_estimator_failures_are_one_line(stream):
     """Issue 29, cause 5: GTSAM's exceptions are an EstimatorError, and the estimator says it failed."""
-    gtsam = pytest.importorskip("gtsam")  # noqa: F841
+    pytest.importorskip("gtsam")
     from netfeat.errors import EstimatorError, InputError
     from netfeat.estimation import make_stream_estimator
 

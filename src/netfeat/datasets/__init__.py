@@ -228,13 +228,7 @@ class VisualInertialStream:
 
     @property
     def frames(self) -> int:
-        """Frames of the stream (of the ground truth and the times), observed or not."""
         return len(self.times)
-
-    @property
-    def observed_frames(self) -> np.ndarray:
-        """The frames with at least one observation, increasing: those a study plans and estimates."""
-        return np.unique(self.observations.frame)
 
 
 def load_visual_inertial_stream(folder: str | os.PathLike) -> VisualInertialStream:
