@@ -168,7 +168,8 @@ def test_study_settings_are_checked_before_anything_runs(stream, tmp_path):
     from netfeat.experiments.stereo.cli import settings
     from netfeat.experiments.stereo.study import run_study
 
-    for kwargs, match in (({"budgets": [0]}, "positive integers"), ({"budgets": [5], "methods": ["best"]}, "Unknown"),
+    for kwargs, match in (({"budgets": [0]}, r"integers in \[1, 100,000\]"), ({"budgets": [10**30]}, "100,000"),
+                          ({"budgets": [5], "seeds": 10**9}, r"\[1, 10,000\]"), ({"budgets": [5], "methods": ["best"]}, "Unknown"),
                           ({"budgets": [], "methods": ["uniform"]}, "at least one --budget"),
                           ({"budgets": [5], "seeds": 0}, "--seeds"), ({"budgets": [5], "horizon": 0}, "--horizon")):
         with pytest.raises(ConfigError, match=match):
@@ -321,3 +322,17 @@ def test_estimator_failures_are_one_line(stream):
     with pytest.raises(EstimatorError, match="GTSAM iSAM2 failed at frame 2") as exc:
         est.add_frame(2, np.eye(3), np.zeros(3), (np.eye(3), np.zeros(3)), lm, o.uv[:2], o.point[:2], np.array([1, 1]))
     assert est.failed and isinstance(exc.value, InputError) and "\n" not in str(exc.value)
+
+
+@pytest.mark.parametrize("args, match", [
+    (["--budget", "5", "--method", "stochastic-greedy", "--selector-option", "epsilon=2"], "epsilon"),
+    (["--budget", "5", "--seeds", "1000000000", "--method", "uniform"], "--seeds must be an integer in"),
+    (["--budget", "5", "--frames", "0-153", "--data", "."], "give it or --data, not both"),
+])
+def test_cli_refusals_are_one_line_and_leave_no_folder(tmp_path, args, match):
+    """Checked before the progress bar starts (its output on stderr made a refusal more than one line)."""
+    out = tmp_path / "new"
+    r = subprocess.run([sys.executable, "-m", "netfeat", "stereo", *args, "--out", str(out)], capture_output=True,
+                       text=True, timeout=300)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and match in r.stderr, r.stderr
+    assert not out.exists()

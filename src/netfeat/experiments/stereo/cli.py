@@ -127,7 +127,7 @@ def run_command(a: argparse.Namespace) -> int:
 def _run(a: argparse.Namespace, cfg: dict[str, Any], out: Path) -> int:
     from ...datasets import load_kitti00, load_stereo_stream
     from .markdown import summary_markdown
-    from .study import run_study
+    from .study import check_study, run_study
     from .summary import summarize
     from .writer import write_study
 
@@ -137,7 +137,8 @@ def _run(a: argparse.Namespace, cfg: dict[str, Any], out: Path) -> int:
     if a.data is not None and cfg["frames"] is not None:
         raise ConfigError("--frames picks the shipped KITTI 00 frames; give it or --data, not both.")
     stream = load_stereo_stream(a.data) if a.data is not None else load_kitti00(cfg["frames"] or "0-76")
-    bar = None
+    check_study(stream, cfg["budgets"], cfg["methods"], cfg["seeds"], cfg["horizon"], cfg["selector_options"])
+    bar = None  # only once everything is checked: a refusal is one line on stderr
     if not a.no_progress:
         from tqdm import tqdm
 

@@ -21,7 +21,7 @@ from ...selection import SELECTORS, selector_options
 from .loop import DEFAULT_METHODS, METHODS, REFERENCE_METHODS, StreamPlanner, StreamRun, run_stream, stream_selector
 
 __all__ = ["StereoStudy", "ScoredRun", "run_study", "score", "DETERMINISTIC_METHODS", "is_random", "METRICS",
-           "RPE_DELTA", "method_options", "with_excess"]
+           "RPE_DELTA", "method_options", "with_excess", "check_study", "MAX_BUDGET", "MAX_SEEDS"]
 
 #: Registry selectors whose picks take no random draw (the greedy family; stochastic greedy draws its
 #: subsets): they run once, at seed 0.  Every other selector runs once per seed, so a new registry entry
@@ -39,6 +39,11 @@ METRICS = ("ate_m", "rpe_translation_percent", "rpe_rotation_deg_per_m", "select
            "estimator_ms_per_frame", "selection_cpu_ms_per_frame", "estimator_cpu_ms_per_frame", "excess_m")
 #: Segment length of the relative pose error, frames (1 s at 10 Hz).
 RPE_DELTA = 10
+#: Largest budget: landmarks a frame (the shipped frames have at most 852 candidates; a budget beyond the
+#: candidates keeps them all, and 10**30 ran the whole study only to fail in the figure).
+MAX_BUDGET = 100_000
+#: Largest number of seeds: 10,000 runs of a method take days here (10**9 built its job list out of memory).
+MAX_SEEDS = 10_000
 
 
 @dataclass(frozen=True)
@@ -97,12 +102,12 @@ def _check(budgets: Sequence[int], methods: Sequence[str], seeds: int, horizon: 
         raise ConfigError(f"Unknown stereo method {bad[0]!r}; choose from {', '.join(METHODS)}.")
     if not methods:
         raise ConfigError("Give at least one method.")
-    if any(not isinstance(k, (int, np.integer)) or k < 1 for k in budgets):
-        raise ConfigError(f"Budgets must be positive integers (landmarks a frame); got {list(budgets)}.")
+    if any(not isinstance(k, (int, np.integer)) or isinstance(k, bool) or not 1 <= k <= MAX_BUDGET for k in budgets):
+        raise ConfigError(f"Budgets must be integers in [1, {MAX_BUDGET:,}] (landmarks a frame); got {list(budgets)}.")
     if any(m not in REFERENCE_METHODS for m in methods) and not budgets:
         raise ConfigError("Give at least one --budget for the selection methods.")
-    if not isinstance(seeds, (int, np.integer)) or seeds < 1:
-        raise ConfigError(f"--seeds must be a positive integer; got {seeds!r}.")
+    if not isinstance(seeds, (int, np.integer)) or isinstance(seeds, bool) or not 1 <= seeds <= MAX_SEEDS:
+        raise ConfigError(f"--seeds must be an integer in [1, {MAX_SEEDS:,}]; got {seeds!r}.")
     if not isinstance(horizon, (int, np.integer)) or not 1 <= horizon <= 50:
         raise ConfigError(f"--horizon must be an integer in [1, 50] (frames ahead); got {horizon!r}.")
 
@@ -116,6 +121,21 @@ def _check_truth_moves(truth_t: np.ndarray, frames: np.ndarray) -> None:
         i = int(np.flatnonzero(~(length > 0))[0])
         raise ConfigError(f"The ground truth does not move from frame {int(frames[i])} to frame {int(frames[i + RPE_DELTA])}: "
                           "the relative pose error per metre is undefined there.")
+
+
+def check_study(stream, budgets: Sequence[int], methods: Sequence[str], seeds: int, horizon: int,
+                options: dict[str, Any] | None = None) -> dict[str, dict[str, Any]]:
+    """Refuse bad settings, or a stream a study cannot score, before any run; returns each method's options."""
+    if isinstance(budgets, (str, bytes)) or not isinstance(budgets, Sequence):
+        raise ConfigError(f"Budgets must be a list of positive integers (landmarks a frame); got {budgets!r}.")
+    _check(list(budgets), methods, seeds, horizon)
+    per_method = method_options(methods, options)
+    observed = StreamPlanner(stream, 1).frames()
+    if len(observed) <= RPE_DELTA:
+        raise ConfigError(f"The stream has {len(observed)} frames with observations; the relative pose error needs more "
+                          f"than {RPE_DELTA}.")
+    _check_truth_moves(stream.truth_translation[observed], observed)
+    return per_method
 
 
 def score(run: StreamRun, stream) -> ScoredRun:
@@ -149,18 +169,10 @@ def run_study(stream, budgets: Sequence[int], methods: Sequence[str] = DEFAULT_M
     """Run and score every (method, budget, seed); see the module docstring.
 
     ``options``: selector options (``{"epsilon": 0.2}``), each given to the methods whose selector takes it.
+    Everything is checked first (:func:`check_study`).
     """
-    if isinstance(budgets, (str, bytes)) or not isinstance(budgets, Sequence):
-        raise ConfigError(f"Budgets must be a list of positive integers (landmarks a frame); got {budgets!r}.")
-    budgets = list(budgets)
-    _check(budgets, methods, seeds, horizon)
-    per_method = method_options(methods, options)
+    per_method = check_study(stream, budgets, methods, seeds, horizon, options)
     budgets = [int(k) for k in budgets]
-    observed = StreamPlanner(stream, 1).frames()
-    if len(observed) <= RPE_DELTA:
-        raise ConfigError(f"The stream has {len(observed)} frames with observations; the relative pose error needs more "
-                          f"than {RPE_DELTA}.")
-    _check_truth_moves(stream.truth_translation[observed], observed)
     jobs: list[tuple[str, int | None, int]] = []
     for m in methods:
         if m in REFERENCE_METHODS:  # all once, floor once per seed
