@@ -22,6 +22,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from ..problem import Problem
 from ..scenarios.paper import PaperScenario
 from ..scores import leverage_scores
 from ..selection.decentralized import central_message_cost, knowledge_from_problem, run_team
@@ -61,20 +62,26 @@ def score_errors(scenario: PaperScenario, seeds: Sequence[int], times: Sequence[
     "problems": count}``; ``median_t`` is the error of the neighbourhood term ``t_f`` alone (with
     the exact shared term, :func:`local_score_errors`), separating truncation from consensus error.
     """
+    problems = [p for seed in seeds for p in _problems(scenario.replace(seed=int(seed)), times)]
+    return problem_score_errors(problems, hops, rounds, outside)
+
+
+def problem_score_errors(problems: Sequence[Problem], hops: Sequence[int] = (1, 2, 3), rounds: int | None = None,
+                         outside: str = "condition") -> dict[str, Any]:
+    """:func:`score_errors` on given planning problems (those without candidates are skipped); the same dict."""
     errs: dict[int, list] = {h: [] for h in hops}
     errs_t: dict[int, list] = {h: [] for h in hops}
     count = 0
-    for seed in seeds:
-        for p in _problems(scenario.replace(seed=int(seed)), times):
-            if p.m == 0:
-                continue
-            count += 1
-            r = leverage_scores(p).r
-            kn = knowledge_from_problem(p)
-            for h in hops:
-                e, e_t = local_score_errors(p, r, kn, h, rounds, outside)
-                errs[h].append(e)
-                errs_t[h].append(e_t)
+    for p in problems:
+        if p.m == 0:
+            continue
+        count += 1
+        r = leverage_scores(p).r
+        kn = knowledge_from_problem(p)
+        for h in hops:
+            e, e_t = local_score_errors(p, r, kn, h, rounds, outside)
+            errs[h].append(e)
+            errs_t[h].append(e_t)
     return {
         "hops": [int(h) for h in hops],
         "median": [float(np.median(np.concatenate(errs[h]))) for h in hops],
@@ -250,15 +257,20 @@ def report_lines(errors: dict | None = None, accuracy: dict | None = None, costs
     return lines
 
 
-def report_figures_of_merit(scenario: PaperScenario, robots: Sequence[int] = (4, 8, 16)) -> dict[str, Any]:
+def report_figures_of_merit(scenario: PaperScenario, robots: Sequence[int] = (4, 8, 16),
+                            problems: Sequence[Problem] | None = None) -> dict[str, Any]:
     """The figures of merit of the run report's decentralized section: ``{"errors", "costs"}``.
 
     Kept small so the run stays fast: the score errors (:func:`score_errors`) on two planning
-    problems of the run's scenario (its first seed, steps 0 and T/2, hops 1, 2, 3) and the bytes
-    per robot (:func:`message_costs`) on one ``netfeat problem random`` scene per N in ``robots``
-    (horizon min(M, 5), the run's ``comm_range`` and ``hops``).
+    problems of the run's scenario (its first seed's leverage trial, steps 0 and T/2, hops 1, 2, 3)
+    and the bytes per robot (:func:`message_costs`) on one ``netfeat problem random`` scene per N in
+    ``robots`` (horizon min(M, 5), the run's ``comm_range`` and ``hops``).  ``problems``: those two
+    problems when the run already has them (its scene snapshot), so that no trial is run again.
     """
-    errors = score_errors(scenario.replace(method="leverage"), [scenario.seed], [0, scenario.steps // 2])
+    if problems is None:
+        errors = score_errors(scenario.replace(method="leverage"), [scenario.seed], [0, scenario.steps // 2])
+    else:
+        errors = problem_score_errors(problems)
     costs = message_costs(robots=robots, horizon=min(scenario.horizon, 5), seeds=(0,),
                           comm_range=scenario.comm_range, hops=scenario.hops)
     return {"errors": errors, "costs": costs}

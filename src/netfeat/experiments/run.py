@@ -271,13 +271,15 @@ def run_case_study(config: RunConfig, progress: Callable[[int, int], None] | Non
     tim = timing(config, results, time.perf_counter() - t0)
     if config.worlds:
         tim["estimators"] = estimator_timing(results + extra)
+    scene = _scene_snapshot(config, results)
     decentral = None
     if "decentralized-leverage" in config.methods:  # error against hops, bytes against N, for the report
         from .decentralized_study import report_figures_of_merit
 
-        decentral = report_figures_of_merit(config.scenario)
-    return CaseStudy(config, results, summary, tim, extra, scene=_scene_snapshot(config, results),
-                     decentral=decentral)
+        # The first seed's leverage trial at steps 0 and T/2: its snapshot is the second (no trial is run again).
+        problems = None if scene is None else [problem_at(scene_scenario(config), 0), scene.problem]
+        decentral = report_figures_of_merit(config.scenario, problems=problems)
+    return CaseStudy(config, results, summary, tim, extra, scene=scene, decentral=decentral)
 
 
 def write_run(study: CaseStudy, out: str | os.PathLike) -> RunOutput:
