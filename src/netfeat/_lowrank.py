@@ -18,8 +18,8 @@ import numpy as np
 from ._linalg import blas_threads
 from .errors import InputError
 
-__all__ = ["FACTOR_RTOL", "FACTOR_EXACT_RTOL", "BlockFactors", "FeatureGroup", "FactorGroup", "factor_blocks", "gram",
-           "block_chunks", "factor_chunks"]
+__all__ = ["FACTOR_RTOL", "FACTOR_EXACT_RTOL", "INFORMATION_MAX", "BlockFactors", "FeatureGroup", "FactorGroup",
+           "factor_blocks", "gram", "block_chunks", "factor_chunks", "information_diagonal", "check_information_diagonal"]
 
 #: Eigenvalues of a block at most this fraction of its largest are left out of its factor: the
 #: rounding of exact zeros (a vision block of ``n_f`` observations has rank ``2 n_f - 3``).
@@ -27,6 +27,13 @@ FACTOR_RTOL = 1e-13
 #: A factor is kept only when ``G_f^T G_f`` reproduces the block to this fraction of its largest
 #: entry; otherwise the block is kept whole (and PSD-checked on validation).
 FACTOR_EXACT_RTOL = 1e-12
+#: Largest diagonal entry the information matrices may reach: ``diag(sum_f p_f H^f)`` and
+#: ``diag(H(Theta))``.  For a PSD matrix ``|A_ab| <= sqrt(A_aa A_bb)``, so this bounds every
+#: entry, of ``G_f^T G_f`` too; it is float64's largest number over ``2**10``, which leaves room
+#: for the few such entries the kernels add at a time (``A + A^T`` when symmetrising, the band
+#: solver's doubled sub-diagonal blocks, the prior plus the features).  Factors of ``1e200``
+#: are finite but their products (``1e400``) are not: refused, as are sums that overflow.
+INFORMATION_MAX = float(np.finfo(np.float64).max) / 2**10
 
 
 @dataclass(frozen=True)
@@ -265,3 +272,31 @@ def factor_chunks(fs, chunk_entries: int, width: int) -> Iterator[FactorGroup | 
                     yield FeatureGroup(p, _support_index(fs, p, s), fac.whole_stack(p, s) * weights[p][:, None, None])
                 else:
                     yield FactorGroup(p, _support_index(fs, p, s), fac.stack(p, s, r), weights[p])
+
+
+def information_diagonal(fs, chunk_entries: int = 1 << 22) -> np.ndarray:
+    """``diag(sum_f p_f H^f)`` (n,) of a :class:`~netfeat.FeatureSet`, from its factors where stored so.
+
+    ``diag(G_f^T G_f)`` is the column sums of squares of ``G_f``; no block is built.  An entry
+    that overflows float64 is ``inf`` (no warning): :func:`check_information_diagonal` says so.
+    """
+    out = np.zeros(fs.n)
+    with np.errstate(over="ignore", invalid="ignore"):
+        for g in factor_chunks(fs, chunk_entries, 0):
+            if isinstance(g, FactorGroup):
+                d = np.einsum("grs,grs->gs", g.factor, g.factor) * g.weight[:, None]
+            else:
+                d = np.diagonal(g.block, axis1=1, axis2=2)
+            np.add.at(out, g.index.ravel(), d.ravel())
+    return out
+
+
+def check_information_diagonal(diagonal: np.ndarray, what: str) -> None:
+    """Refuse a diagonal of an information matrix that is not finite or exceeds :data:`INFORMATION_MAX`."""
+    bad = ~(np.abs(diagonal) <= INFORMATION_MAX)  # NaN and inf fail the comparison
+    if np.any(bad):
+        i = int(np.flatnonzero(bad)[0])
+        raise InputError(
+            f"{what} overflows float64: its diagonal entry {i} is {diagonal[i]:.3g} (at most {INFORMATION_MAX:.3g} "
+            "leaves room for the sums and products the scores form). Rescale the prior and the H^f (e.g. divide "
+            "by their largest entry).")

@@ -173,7 +173,7 @@ def _psd_by_cholesky(blk: np.ndarray) -> bool:
     -PSD_RTOL lambda_max``: the eigenvalue test of :func:`check_psd_blocks` passes, at about a
     tenth of its cost.  On failure the caller runs the eigenvalue test (and its message).
     """
-    sym = 0.5 * (blk + np.swapaxes(blk, 1, 2))
+    sym = 0.5 * blk + 0.5 * np.swapaxes(blk, 1, 2)  # 0.5 (B + B^T) without overflowing near float64's largest
     delta = PSD_RTOL * np.max(np.abs(sym), axis=(1, 2))
     i = np.arange(sym.shape[1])
     sym[:, i, i] += np.maximum(delta, np.finfo(float).tiny)[:, None]

@@ -26,7 +26,8 @@ from typing import Iterator
 import numpy as np
 
 from ._linalg import flat_block_index
-from ._lowrank import BlockFactors, FactorGroup, FeatureGroup, block_chunks, factor_chunks
+from ._lowrank import (BlockFactors, FactorGroup, FeatureGroup, block_chunks, check_information_diagonal, factor_chunks,
+                       information_diagonal)
 from ._validation import check_array, check_psd_blocks
 from .errors import InputError
 
@@ -201,8 +202,18 @@ class FeatureSet:
             k = int(np.flatnonzero(inside & (d <= 0))[0])
             f = int(np.searchsorted(self.ptr, k, side="right") - 1)
             raise InputError(f"Feature {f}: its support indices must be sorted and unique (check 'feature_index').")
+        check_information_diagonal(self.information_diagonal, "The sum of the features' H^f")  # before any sum of blocks
         for positions, blk in self._stored_blocks():
             check_psd_blocks(positions, blk, psd)
+
+    @cached_property
+    def information_diagonal(self) -> np.ndarray:
+        """``diag(sum_f p_f H^f)``, (n,) float array, from the factors where stored so (no block built).
+
+        Every entry of the sum and of each block is at most the diagonal's largest (PSD), so this
+        bounds what the scores form; ``inf`` where the sum overflows float64.
+        """
+        return information_diagonal(self, _CHUNK_ENTRIES)
 
     def _stored_blocks(self):
         """``(positions (g,), blocks (g, s, s))`` of every block stored whole, unscaled, by support size."""
