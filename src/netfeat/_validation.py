@@ -7,7 +7,9 @@ and how to fix it.
 from __future__ import annotations
 
 import numbers
+import os
 import weakref
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -47,6 +49,35 @@ def check_random_state(rng: RandomLike) -> np.random.Generator:
         "rng must be None, a non-negative int seed or a numpy.random.Generator; "
         f"got {type(rng).__name__} instead."
     )
+
+
+def check_path(value: Any, what: str = "path") -> Path:
+    """``value`` as a :class:`~pathlib.Path`: a ``str``, ``bytes`` (decoded as the file system does) or
+    ``os.PathLike``; anything else (an open file, an int, None, a generator) is one :class:`InputError`.
+
+    ``what`` names the argument in the message (``"problem file"``, ``"-o"``).
+    """
+    if isinstance(value, bytes):
+        value = os.fsdecode(value)
+    if isinstance(value, os.PathLike):
+        value = os.fspath(value)
+        if isinstance(value, bytes):
+            value = os.fsdecode(value)
+    if not isinstance(value, str):
+        hint = " (pass the file's path, not the open file)" if hasattr(value, "read") or hasattr(value, "write") else ""
+        raise InputError(f"The {what} must be a path (str or os.PathLike); got {type(value).__name__} instead{hint}.")
+    if value == "":
+        raise InputError(f"The {what} is empty; name a file.")
+    if "\0" in value:
+        raise InputError(f"The {what} {value!r} holds a NUL character; no file has such a name.")
+    return Path(value)
+
+
+def check_list(value: Any, name: str) -> list:
+    """``value`` as a list of its items: a list, tuple, array or other iterable (a generator), never text."""
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
+        raise InputError(f"'{name}' must be a list of arrays (one per feature); got {type(value).__name__} instead.")
+    return list(value)
 
 
 def check_int(value: Any, name: str, low: int | None = None, high: int | None = None) -> int:

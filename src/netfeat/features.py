@@ -28,7 +28,7 @@ import numpy as np
 from ._linalg import flat_block_index
 from ._lowrank import (BlockFactors, FactorGroup, FeatureGroup, block_chunks, check_information_diagonal, factor_chunks,
                        information_diagonal)
-from ._validation import check_array, check_psd_blocks
+from ._validation import check_array, check_int, check_list, check_psd_blocks
 from .errors import InputError
 
 __all__ = ["FeatureSet"]
@@ -86,7 +86,7 @@ class FeatureSet:
             a = check_array(value, name, **kw)
             return a.copy() if copy and isinstance(value, np.ndarray) and np.may_share_memory(a, value) else a
 
-        set_(self, "n", n)
+        set_(self, "n", check_int(n, "n", low=0))  # a float n is refused, never truncated
         set_(self, "validate", validate)
         set_(self, "ptr", own(ptr, "feature_ptr", ndim=1, dtype=np.int64))
         set_(self, "index", own(index, "feature_index", ndim=1, dtype=np.int64))
@@ -208,11 +208,7 @@ class FeatureSet:
 
     @cached_property
     def information_diagonal(self) -> np.ndarray:
-        """``diag(sum_f p_f H^f)``, (n,) float array, from the factors where stored so (no block built).
-
-        Every entry of the sum and of each block is at most the diagonal's largest (PSD), so this
-        bounds what the scores form; ``inf`` where the sum overflows float64.
-        """
+        """``diag(sum_f p_f H^f)`` (n,), from the factors where stored so: bounds every entry (PSD); inf on overflow."""
         return information_diagonal(self, _CHUNK_ENTRIES)
 
     def _stored_blocks(self):
@@ -434,17 +430,20 @@ class FeatureSet:
         return fs
 
     @classmethod
-    def from_blocks(cls, n: int, supports: list[np.ndarray], blocks: list[np.ndarray], ids=None, probability=None) -> "FeatureSet":
-        """Build from lists of supports and ``(s_f, s_f)`` blocks (validated)."""
+    def from_blocks(cls, n: int, supports, blocks, ids=None, probability=None) -> "FeatureSet":
+        """Build from lists (or any iterables) of supports and ``(s_f, s_f)`` blocks (validated).
+
+        Supports must hold integers and blocks real numbers: a float support or a complex block
+        is refused, never truncated or cut to its real part.
+        """
+        supports, blocks = check_list(supports, "supports"), check_list(blocks, "blocks")
         if len(supports) != len(blocks):
             raise InputError(f"{len(supports)} supports but {len(blocks)} blocks; give one block per support.")
-        sizes = np.array([len(s) for s in supports], dtype=np.int64)
-        for f, (s, b) in enumerate(zip(supports, blocks)):
-            b = np.asarray(b)
-            if b.shape != (len(s), len(s)):
-                raise InputError(f"Feature {f}: block of shape {b.shape} does not match its support of {len(s)} indices.")
-        ptr = np.concatenate([[0], np.cumsum(sizes)])
-        bptr = np.concatenate([[0], np.cumsum(sizes * sizes)])
-        index = np.concatenate([np.asarray(s, dtype=np.int64) for s in supports]) if supports else np.zeros(0, np.int64)
-        block = np.concatenate([np.asarray(b, dtype=float).ravel() for b in blocks]) if blocks else np.zeros(0)
-        return cls(int(n), ptr, index, bptr, block, ids=ids, probability=probability)
+        sup = [check_array(s, f"supports[{f}]", ndim=1, dtype=np.int64) for f, s in enumerate(supports)]
+        blk = [check_array(b, f"blocks[{f}]", shape=(len(s), len(s))) for f, (s, b) in enumerate(zip(sup, blocks))]
+        sizes = np.array([len(s) for s in sup], dtype=np.int64)
+        ptr = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        bptr = np.concatenate([[0], np.cumsum(sizes * sizes)]).astype(np.int64)
+        index = np.concatenate(sup) if sup else np.zeros(0, np.int64)
+        block = np.concatenate([b.ravel() for b in blk]) if blk else np.zeros(0)
+        return cls(n, ptr, index, bptr, block, ids=ids, probability=probability)
