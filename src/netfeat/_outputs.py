@@ -29,6 +29,16 @@ class OutputError(InputError):
     """An output path or stream netfeat must not or cannot write to."""
 
 
+def _as_path(path, what: str) -> Path:
+    """``path`` through :func:`netfeat._validation.check_path`, its refusal an :class:`OutputError`."""
+    from ._validation import check_path
+
+    try:
+        return check_path(path, what)
+    except InputError as exc:
+        raise OutputError(str(exc)) from None
+
+
 def _kind(mode: int) -> str:
     if stat.S_ISDIR(mode):
         return "a directory"
@@ -74,9 +84,9 @@ def check_output_file(path: str | os.PathLike, what: str = "output") -> Path:
         The path is empty, a symbolic link, a directory, device, FIFO or socket, or its folder is
         missing or not writable.
     """
-    if str(path) == "":
+    if isinstance(path, str) and path == "":
         raise OutputError(f"The {what} path is empty; name a file to write.")
-    p = Path(path)
+    p = _as_path(path, what)
     try:
         st = os.lstat(p)
     except FileNotFoundError:
@@ -102,9 +112,9 @@ def check_output_folder(path: str | os.PathLike, what: str = "--out") -> Path:
 
     Nothing is created: the nearest existing ancestor must be a writable folder.
     """
-    if str(path) == "":
+    if isinstance(path, str) and path == "":
         raise OutputError(f"The {what} folder is empty; name a folder.")
-    p = Path(path)
+    p = _as_path(path, what)
     probe = p
     while True:
         try:

@@ -36,7 +36,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .._outputs import OutputError, check_output_file, describe_os_error
-from .._validation import check_csr_arrays, mark_checked
+from .._validation import check_csr_arrays, check_path, mark_checked
 from ..errors import InputError, ProblemFileError
 from ..features import FeatureSet
 from ._v3 import V3_FEATURE_KEYS, factor_arrays, factors_from_arrays, read_members
@@ -189,7 +189,10 @@ def load_problem(path: str | os.PathLike, validate: bool = True, mmap: bool = Fa
         The file is missing, truncated, foreign, of another version or inconsistent; the
         message says which key is wrong.
     """
-    path = Path(path)
+    try:
+        path = check_path(path, "problem file")
+    except InputError as exc:
+        raise ProblemFileError(str(exc)) from None
     if not path.is_file():
         raise ProblemFileError(f"Problem file '{path}' does not exist.")
     _check_declared_size(path)
