@@ -50,7 +50,9 @@ def _kind(mode: int) -> str:
         return "a FIFO (named pipe)"
     if stat.S_ISSOCK(mode):
         return "a socket"
-    return "not a regular file"
+    if stat.S_ISREG(mode):
+        return "a regular file"
+    return "a file of unknown kind"
 
 
 def describe_os_error(exc: OSError) -> str:
