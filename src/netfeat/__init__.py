@@ -17,27 +17,56 @@ The public API:
   and its reports are in :mod:`netfeat.experiments`.
 """
 
-from typing import Any
+import importlib
+from typing import TYPE_CHECKING, Any
 
 from .errors import ConfigError, InputError, NetfeatError, NotPositiveDefiniteError, ProblemFileError
-from .features import FeatureSet
-from .io import load_problem, save_problem
-from .measures import MEASURES, Objective, all_measures, logdet, spectral, trace_inverse
-from .models import feature_information, motion_information, network_information
-from .problem import Problem
-from .scenarios import Scene, random_problem, random_scene
-from .scores import LeverageScores, certificate, leverage_scores, sample_count
-from .selection import SELECTORS, Selection, Selector, get_selector, select
 from ._version import __version__
+
+#: Each public name and the module that defines it, imported on first use: ``import netfeat``
+#: loads no numpy, so a Ctrl-C while the command line starts reaches its handler (exit 130, one
+#: line) instead of interrupting this import with a traceback.
+_LAZY = {
+    "FeatureSet": ".features", "load_problem": ".io", "save_problem": ".io",
+    "MEASURES": ".measures", "Objective": ".measures", "all_measures": ".measures", "logdet": ".measures",
+    "spectral": ".measures", "trace_inverse": ".measures",
+    "feature_information": ".models", "motion_information": ".models", "network_information": ".models",
+    "Problem": ".problem", "Scene": ".scenarios", "random_problem": ".scenarios", "random_scene": ".scenarios",
+    "LeverageScores": ".scores", "certificate": ".scores", "leverage_scores": ".scores", "sample_count": ".scores",
+    "SELECTORS": ".selection", "Selection": ".selection", "Selector": ".selection", "get_selector": ".selection",
+    "select": ".selection",
+    "sweep": ".experiments.sweep",  # the experiments layer (sqlite3, process pools) too
+}
+
+if TYPE_CHECKING:  # what the names are, for type checkers and readers; at run time they load on first use
+    from .features import FeatureSet
+    from .io import load_problem, save_problem
+    from .measures import MEASURES, Objective, all_measures, logdet, spectral, trace_inverse
+    from .models import feature_information, motion_information, network_information
+    from .problem import Problem
+    from .scenarios import Scene, random_problem, random_scene
+    from .scores import LeverageScores, certificate, leverage_scores, sample_count
+    from .selection import SELECTORS, Selection, Selector, get_selector, select
+    from .experiments.sweep import sweep
 
 
 def __getattr__(name: str) -> Any:
-    # The experiments layer (sqlite3, process pools, scenarios) loads only when asked for.
-    if name == "sweep":
-        from .experiments.sweep import sweep
-
-        return sweep
+    where = _LAZY.get(name)
+    if where is not None:
+        value = getattr(importlib.import_module(where, __name__), name)
+        globals()[name] = value  # later lookups skip this function
+        return value
+    if not name.startswith("_"):  # a submodule not imported yet (``netfeat.scores``)
+        try:
+            return importlib.import_module(f".{name}", __name__)
+        except ModuleNotFoundError as exc:
+            if exc.name != f"{__name__}.{name}":
+                raise
     raise AttributeError(f"module 'netfeat' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
 
 __all__ = [
     "__version__",

@@ -14,11 +14,9 @@ import signal
 import sys
 from typing import Any, Sequence
 
-import numpy as np
-
 from .errors import NetfeatError
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "interrupted"]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -63,7 +61,8 @@ def _cmd_scores(a: argparse.Namespace) -> int:
         print(f"n = {problem.n}, m = {problem.m}, sum r_f = {s.r.sum():.6f} (solver {s.solver}"
               + (f", sketch size {s.sketch_size})" if s.sketch_size else ")"))
         print(f"{'pos':>5} {'id':>6} {'r_f':>12} {'pi_f':>12}")
-        ids = np.asarray(problem.features.ids)  # always set (0..m-1 by default)
+        ids = problem.features.ids  # always set (0..m-1 by default)
+        assert ids is not None
         for f in range(problem.m):
             print(f"{f:5d} {int(ids[f]):6d} {s.r[f]:12.6f} {s.pi[f]:12.6f}")
     return 0
@@ -120,6 +119,8 @@ def _check_hops(hops: int, problem) -> None:
     from ._validation import check_int
 
     pos = (problem.scene or {}).get("positions")
+    import numpy as np
+
     robots = int(np.shape(pos)[1]) if pos is not None and np.ndim(pos) == 3 else max(1, problem.n // 3)
     try:
         check_int(hops, "hops", low=1, high=max(1, robots))
@@ -258,6 +259,15 @@ def _silence_stdout() -> None:
         pass
 
 
+def interrupted() -> int:
+    """Say ``netfeat: interrupted`` on stderr (if it is open) and return exit status 130 (Ctrl-C, SIGTERM)."""
+    try:
+        print("netfeat: interrupted", file=sys.stderr)
+    except (OSError, AttributeError, KeyboardInterrupt):
+        pass
+    return 130
+
+
 def _sigterm(signum, frame):  # SIGTERM is handled as Ctrl-C: partial outputs are removed
     raise KeyboardInterrupt
 
@@ -269,13 +279,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     (standard output closed or full, a refused path) and a request larger than the machine's
     memory; 130 for Ctrl-C or SIGTERM; quiet exit 0 when the reader of a pipe has gone (EPIPE).
     """
-    from ._outputs import describe_os_error, stdout_is_open
+    try:  # start-up: imports and the parser, before the SIGTERM handler; Ctrl-C here is one line too
+        from ._outputs import describe_os_error, stdout_is_open
 
-    if not stdout_is_open():
-        _say_error("standard output is closed; redirect it to a file or /dev/null instead of closing it (>&-).")
-        return 2
-    parser = build_parser()
-    args = parser.parse_args(argv)
+        if not stdout_is_open():
+            _say_error("standard output is closed; redirect it to a file or /dev/null instead of closing it (>&-).")
+            return 2
+        args = build_parser().parse_args(argv)
+    except KeyboardInterrupt:
+        return interrupted()
     try:
         previous = signal.signal(signal.SIGTERM, _sigterm)
     except ValueError:  # not the main thread (an embedding application): keep its handler
@@ -288,8 +300,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         _say_error(str(exc))
         return 2
     except KeyboardInterrupt:
-        print("netfeat: interrupted", file=sys.stderr)
-        return 130
+        return interrupted()
     except BrokenPipeError:
         _silence_stdout()  # the reader (head) has what it wanted
         return 0
