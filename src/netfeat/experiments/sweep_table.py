@@ -127,10 +127,11 @@ class ResultsTable:
             if not self.path.is_file():
                 raise InputError(f"'{self.folder}' holds no sweep results ({RESULTS_FILE} is missing).")
             self.conn = self._connect(f"file:{self.path}?mode=rw")
-            self.meta = self._read_meta()
-            if self.meta is None:
+            try:
+                self._check_readable()
+            except BaseException:
                 self.conn.close()
-                raise ConfigError(f"'{self.path}' is not a netfeat sweep table (no meta table).")
+                raise
             return
         if self.folder.exists() and not self.folder.is_dir():
             raise InputError(f"--out '{self.folder}' exists and is not a folder.")
@@ -187,9 +188,40 @@ class ResultsTable:
                 f"this config {h[:12]}); choose another --out folder or delete that one. Results are never mixed.")
         self.meta = meta
 
+    def _check_readable(self) -> None:
+        """Refuse a table whose meta or columns are not what a sweep writes, before any row is read:
+        ``meta`` with this schema version, a ``config_hash`` and a ``config`` that is a JSON object
+        (its ``grid`` an object too), and a ``trials`` table with every column of :data:`_COLUMNS`."""
+        meta = self._read_meta()
+        where = f"'{self.path}' is not a readable netfeat sweep table"
+        if meta is None:
+            raise ConfigError(f"{where} (no meta table).")
+        for key in ("schema_version", "config_hash", "config"):
+            if not isinstance(meta.get(key), str):
+                raise ConfigError(f"{where}: its meta table has no '{key}' entry.")
+        if meta["schema_version"] != str(SCHEMA_VERSION):
+            raise ConfigError(f"'{self.path}' has table schema {meta['schema_version']}; this netfeat reads "
+                              f"schema {SCHEMA_VERSION}.")
+        try:
+            config = json.loads(meta["config"])
+        except ValueError as exc:
+            raise ConfigError(f"{where}: its 'config' entry is not JSON ({exc}).") from None
+        if not isinstance(config, dict) or not isinstance(config.get("grid", {}), dict):
+            raise ConfigError(f"{where}: its 'config' entry must be a JSON object with an object 'grid'; got "
+                              f"{type(config).__name__}.")
+        try:
+            have = {r[1] for r in self.conn.execute("PRAGMA table_info(trials)")}
+        except sqlite3.DatabaseError:
+            have = set()
+        missing = [c for c in _COLUMN_NAMES if c not in have]
+        if missing:
+            raise ConfigError(f"{where}: its 'trials' table lacks the column(s) {', '.join(missing[:5])}"
+                              + (" ..." if len(missing) > 5 else "") + ".")
+        self.meta, self._config = meta, config
+
     def config(self) -> dict[str, Any]:
-        """The sweep config stored with the table (as :meth:`SweepConfig.to_dict`)."""
-        return json.loads((self.meta or {})["config"])
+        """The sweep config stored with the table (as :meth:`SweepConfig.to_dict`; checked on opening)."""
+        return getattr(self, "_config", None) or json.loads((self.meta or {})["config"])
 
     def status(self) -> dict[str, str]:
         """``{trial_id: status}`` of every recorded trial."""
