@@ -67,3 +67,65 @@ def test_undamaged_empty_table_reports(empty_table, tmp_path, capsys):  # the da
     d = _damaged(empty_table, tmp_path / "ok")
     assert main(["sweep", "--report", str(d), "--no-figures"]) == 0
     assert (d / "summary.md").is_file() and (d / "summary.csv").is_file()
+
+
+# --- 4: the report's files appear all at once ----------------------------------------------------
+
+import netfeat.experiments.sweep_report as sweep_report_module  # noqa: E402
+from netfeat._outputs import OutputError, folder_lock  # noqa: E402
+
+
+def _interrupt(*args, **kwargs):
+    raise KeyboardInterrupt
+
+
+def _listing(d):
+    return {str(p.relative_to(d)): (p.read_bytes() if p.is_file() else None) for p in sorted(d.rglob("*"))}
+
+
+def test_interrupted_report_leaves_the_folder_as_it_was(empty_table, tmp_path, monkeypatch, capsys):
+    d = _damaged(empty_table, tmp_path / "d")
+    before = _listing(d)
+    monkeypatch.setattr(sweep_report_module, "_md", _interrupt)  # after summary.csv is written
+    assert main(["sweep", "--report", str(d), "--no-figures"]) == 130
+    assert _listing(d) == before  # a fresh summary.csv and no summary.md before
+    monkeypatch.undo()
+    assert main(["sweep", "--report", str(d), "--no-figures"]) == 0
+    first = _listing(d)
+    assert {"summary.csv", "summary.md"} <= set(first)
+    monkeypatch.setattr(sweep_report_module, "_md", _interrupt)
+    assert main(["sweep", "--report", str(d), "--no-figures"]) == 130
+    assert _listing(d) == first  # the previous report whole, no staging folder left
+    capsys.readouterr()
+
+
+def test_a_second_report_into_the_folder_is_refused_while_one_writes(empty_table, tmp_path, capsys):
+    d = _damaged(empty_table, tmp_path / "d")
+    with folder_lock(d, ".report.lock"):
+        with pytest.raises(OutputError, match="Another netfeat process"):
+            sweep_report_module.write_report(d, figures=False)
+    assert sorted(p.name for p in d.iterdir()) == ["results.sqlite"]
+
+
+@pytest.mark.slow
+def test_report_interrupted_among_its_figures_keeps_the_previous_figures(tmp_path, monkeypatch, capsys):
+    from netfeat.experiments.sweep import sweep
+    import netfeat.plotting.sweep as figures_module  # sweep_figures' own name for save_figure
+
+    cfg = {"seeds": 2, "grid": {"method": ["leverage", "uniform"]}, "scenario": CFG["scenario"]}
+    assert sweep(cfg, out=tmp_path, workers=1, progress=False).failed == 0
+    assert main(["sweep", "--report", str(tmp_path)]) == 0
+    first = _listing(tmp_path)
+    assert sum(k.startswith("figures/") for k in first) >= 4
+    real, calls = figures_module.save_figure, []
+
+    def save_then_stop(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(figures_module, "save_figure", save_then_stop)
+    assert main(["sweep", "--report", str(tmp_path)]) == 130
+    assert len(calls) == 2 and _listing(tmp_path) == first
+    capsys.readouterr()

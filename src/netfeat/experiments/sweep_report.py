@@ -5,8 +5,9 @@ the seeds of a group are its samples.  For each group and metric the summary giv
 seeds ``n``, the mean, the sample standard deviation (ddof 1) and the 95% confidence interval of
 the mean, ``mean +- t_{0.975, n-1} s / sqrt(n)`` (Student t; empty for ``n = 1``).
 
-Written into ``DIR`` (each file atomically: a temporary file renamed over the target, so a
-report interrupted halfway leaves the previous files whole):
+Written into ``DIR`` all at once (into a staging folder ``DIR/.staging-*``, moved into place when
+complete with ``summary.md`` last, so a report interrupted halfway leaves the previous one whole;
+a second report into ``DIR`` at the same time is refused):
 
 * ``summary.csv``: one row per group and metric (group columns, ``metric``, ``n``, ``mean``,
   ``std``, ``ci95_low``, ``ci95_high``), in a fixed order;
@@ -234,10 +235,24 @@ def _regime_figure(folder: Path, rm: RegimeMap) -> str:
 
 
 def write_sweep_report(report: SweepReport, figures: bool = True) -> SweepReport:
-    """Write summary.csv, the figures (unless ``figures`` is false) and summary.md into ``report.folder``."""
+    """Write summary.csv, the figures (unless ``figures`` is false) and summary.md into ``report.folder``.
+
+    All at once: everything is written into a staging folder inside it and moved into place when
+    complete, ``summary.md`` last (:class:`netfeat._outputs.StagedOutputs`; ``figures/`` is
+    replaced whole), so an interrupted report leaves the previous one as it was.
+    """
+    from .._outputs import StagedOutputs
+
+    with StagedOutputs(report.folder, what="--report folder", lock_name=".report.lock") as out:
+        report = _write_into(out.stage, report, figures)
+        out.commit(last=["summary.md"])
+    return report
+
+
+def _write_into(folder: Path, report: SweepReport, figures: bool) -> SweepReport:
+    """The files of :func:`write_sweep_report`, written into ``folder`` (the stage)."""
     from ..plotting.sweep import sweep_figures
 
-    folder = report.folder
     atomic_write(folder / "summary.csv", lambda fh: fh.write(_csv(report.summary, report.keys)), mode="w")
     made: list[str] = []
     if figures and report.rows:

@@ -32,10 +32,9 @@ from __future__ import annotations
 import json
 import os
 import sqlite3
-from contextlib import contextmanager
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 from .._version import __version__
 from ..errors import ConfigError, InputError
@@ -285,39 +284,10 @@ def _now() -> str:
     return datetime.now(timezone.utc).isoformat(timespec="seconds")
 
 
-@contextmanager
-def exclusive(folder: Path) -> Iterator[None]:
-    """Refuse a second sweep writing to ``folder`` at the same time (flock; released on death).
+def exclusive(folder: Path):
+    """Refuse a second sweep writing to ``folder`` at the same time: :func:`netfeat._outputs.folder_lock`
+    on ``folder/.sweep.lock`` (flock; released on death; the file removed when the sweep ends)."""
+    from .._outputs import folder_lock
 
-    The lock file ``folder/.sweep.lock`` is removed when the sweep ends, while still locked; a sweep
-    that locked a file just removed (it opened it before the removal) sees that the path no longer
-    names its file and locks the new one, so two sweeps never both hold the lock.
-    """
-    try:
-        import fcntl
-    except ImportError:  # pragma: no cover - not POSIX: no lock
-        yield
-        return
-    path = folder / ".sweep.lock"
-    while True:
-        fh = open(path, "a")
-        try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            fh.close()
-            raise InputError(f"Another sweep is writing to '{folder}'; wait for it or choose another --out.") from None
-        try:
-            ours = os.path.samestat(os.fstat(fh.fileno()), os.stat(path))
-        except FileNotFoundError:
-            ours = False
-        if ours:
-            break
-        fh.close()  # the sweep before removed it as it ended: lock the file at the path now
-    try:
-        yield
-    finally:
-        try:
-            path.unlink()
-        except OSError:
-            pass  # already gone, or a read-only folder: the empty file stays
-        fh.close()
+    return folder_lock(folder, ".sweep.lock",
+                       busy=f"Another sweep is writing to '{folder}'; wait for it or choose another --out.")
