@@ -213,6 +213,7 @@ def build_parser() -> argparse.ArgumentParser:
     from .bench import cli as bench_cli
     from .experiments import cli as experiments_cli
     from .experiments import stereo_cli, sweep_cli
+    from .experiments.vio import cli as vio_cli
 
     ex = prs.add_parser("export", help="write the case study's problem at one step as a problem file")
     experiments_cli.add_export_arguments(ex)
@@ -226,6 +227,8 @@ def build_parser() -> argparse.ArgumentParser:
          sweep_cli.add_arguments, sweep_cli.run_command),
         ("stereo", "anticipatory selection on a real stereo stream (KITTI 00), scored against ground truth",
          stereo_cli.add_arguments, stereo_cli.run_command),
+        ("vio", "anticipatory selection on a real visual-inertial stream (EuRoC V1_01, monocular + IMU)",
+         vio_cli.add_arguments, vio_cli.run_command),
     ):
         q = sub.add_parser(name, help=help_, description=help_[0].upper() + help_[1:] + ".")
         add_arguments(q)

@@ -25,7 +25,8 @@ from ...estimation.vio import VIOSettings, VisualInertialISAM2
 from ..stereo_metrics import umeyama
 from .planner import VIOPlanner, choose, selection_keys
 
-__all__ = ["BASELINES", "STILL_FLOW", "RPE_FRAMES", "VIORun", "run_vio", "score_run", "align", "ate_sim3"]
+__all__ = ["BASELINES", "STILL_FLOW", "RPE_FRAMES", "VIORun", "run_vio", "score_run", "align", "ate_sim3",
+           "DETERMINISTIC", "VIOConfig", "RunResult", "load_stream", "run_job", "study_jobs", "compute_study"]
 
 #: Methods that are not registry selectors: ``all`` (every observation), ``floor`` (all but one random
 #: observation a keyframe: the seed-to-seed floor of ``all``) and ``longest-tracked``.
@@ -218,3 +219,116 @@ def score_run(run: VIORun, stream) -> dict:
         "ate_smoothed_m": _rmse(align(run.smoothed[1][f], truth), truth),
         "rpe_translation_m": _rmse(ca[d:] - ca[:-d], truth[d:] - truth[:-d]),
     }
+
+
+# -- the study ---------------------------------------------------------------------------------------
+
+#: Methods whose picks do not depend on the seed: each is run once per budget (seed 0) and that run
+#: stands for every seed (its per-seed rows share the trajectory).
+DETERMINISTIC = frozenset({"all", "longest-tracked", "greedy", "lazy-greedy"})
+
+
+@dataclass(frozen=True)
+class VIOConfig:
+    """What a study runs.
+
+    Attributes
+    ----------
+    budgets : tuple of int
+    methods : tuple of str
+    seeds : int
+        Seeds ``0..seeds-1`` of every method (paired: common random numbers).
+    horizon : int
+    floor_seeds : int
+        Seeds of the floor (all but one random observation a keyframe); 0 leaves it out.
+    workers : int
+        Processes (the project's pool, :mod:`netfeat.experiments.executor`).
+    data : str or None
+        The stream folder (None: the shipped EuRoC V1_01).
+    """
+
+    budgets: tuple
+    methods: tuple
+    seeds: int
+    horizon: int
+    floor_seeds: int = 10
+    workers: int = 1
+    data: str | None = None
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """A scored run: :class:`VIORun`'s numbers, without its per-frame arrays, and its two trajectories."""
+
+    method: str
+    budget: int | None
+    seed: int
+    scores: dict
+    selection_ms_per_frame: float
+    planning_ms_per_frame: float
+    estimator_ms_per_frame: float
+    landmarks: int
+    dropped: int
+    failed: bool
+    failure: str
+    chosen_tracks: int
+    keyframes_per_chosen_track: float
+    visibility: dict
+    causal: tuple
+    smoothed: tuple
+
+
+_STREAMS: dict = {}
+
+
+def load_stream(data: str | None):
+    if data not in _STREAMS:
+        from ...datasets import load_euroc_v1_01, load_visual_inertial_stream
+
+        _STREAMS[data] = load_euroc_v1_01() if data is None else load_visual_inertial_stream(data)
+    return _STREAMS[data]
+
+
+def run_job(job: tuple) -> RunResult:
+    """One ``(data, method, budget, seed, horizon)`` run, scored (a module-level function for the pool)."""
+    data, method, budget, seed, horizon = job
+    stream = load_stream(data)
+    r = run_vio(stream, method, budget, seed, horizon)
+    kf = r.keyframe
+    ms = (lambda a: float(1e3 * np.median(a[kf])) if kf.any() else 0.0)
+    n = max(len(r.chosen), 1)
+    return RunResult(method, budget, int(seed), score_run(r, stream), ms(r.selection_cpu_s), ms(r.planning_cpu_s),
+                     float(1e3 * np.median(r.estimator_cpu_s[kf])) if kf.any() else 0.0, r.landmarks, r.dropped,
+                     r.failed, r.failure, len(r.chosen), float(sum(r.chosen.values()) / n), dict(r.visibility),
+                     r.causal, r.smoothed)
+
+
+def study_jobs(config: VIOConfig) -> list[tuple]:
+    """Every run a study makes: ``(data, method, budget, seed, horizon)``; deterministic methods once a budget."""
+    jobs = []
+    for m in config.methods:
+        for k in ([None] if m == "all" else config.budgets):
+            for s in ([0] if m in DETERMINISTIC else range(config.seeds)):
+                jobs.append((config.data, m, k, s, config.horizon))
+    jobs += [(config.data, "floor", None, s, config.horizon) for s in range(config.floor_seeds)]
+    return jobs
+
+
+def compute_study(config: VIOConfig, progress=None) -> list[RunResult]:
+    """Run every job of :func:`study_jobs` in the project's pool; results in job order.
+
+    ``progress(done, total)`` is called as runs finish.
+    """
+    from ..executor import run_local
+
+    jobs = study_jobs(config)
+    out: list = [None] * len(jobs)
+    done = 0
+    for i, value, err in run_local(run_job, jobs, config.workers):
+        if err is not None:
+            raise err
+        out[i] = value
+        done += 1
+        if progress is not None:
+            progress(done, len(jobs))
+    return out
