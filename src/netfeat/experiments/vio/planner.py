@@ -34,9 +34,9 @@ from ...selection import get_selector, select_accepts, selector_options
 __all__ = ["PRIOR_DEPTH", "FLAT_PRIOR", "IMAGE_BOUNDS", "PROPAGATION_SIGMAS", "VIOPlanner", "propagation_prior",
            "bearing_information_blocks", "choose", "selection_keys"]
 
-#: Depth (m) at which a track not yet triangulated is placed along its bearing: the median depth of
+#: Depth (m) at which a track not yet triangulated is placed along its bearing: the median depth (2.61 m) of
 #: the landmarks the all-features run triangulates on V1_01 (docs/vio.md), a Vicon room a few metres wide.
-PRIOR_DEPTH = 3.0
+PRIOR_DEPTH = 2.6
 #: Information (m^-2) of the flat prior on every landmark: a standard deviation of 10 m, far wider than the room.
 FLAT_PRIOR = 1e-2
 #: EuRoC cam0's image (752 x 480 px) in normalized coordinates ``((u_min, u_max), (v_min, v_max))`` from
