@@ -28,7 +28,10 @@ def plot_vio_ate_on_axes(ax, summary: Mapping[str, Any]) -> None:
         ks = [k for k in budgets if str(k) in per and per[str(k)]["mean"] is not None]
         ax.plot(ks, [per[str(k)]["mean"] for k in ks], style, color=color, label=m)
         band = [k for k in ks if per[str(k)]["low"] is not None]
-        if band:
+        for k in band:  # the interval as a bar too, so that a single budget shows it
+            c = per[str(k)]
+            ax.plot([k, k], [c["low"], c["high"]], color=color, lw=1.5, alpha=0.6)
+        if len(band) > 1:
             ax.fill_between(band, [per[str(k)]["low"] for k in band], [per[str(k)]["high"] for k in band],
                             color=color, alpha=0.2, lw=0)
     fl = summary.get("floor")
