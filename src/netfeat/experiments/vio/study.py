@@ -26,7 +26,7 @@ from ..stereo_metrics import umeyama
 from .planner import VIOPlanner, choose, selection_keys
 
 __all__ = ["BASELINES", "STILL_FLOW", "RPE_FRAMES", "VIORun", "run_vio", "score_run", "align", "ate_sim3",
-           "DETERMINISTIC", "VIOConfig", "RunResult", "load_stream", "run_job", "study_jobs", "compute_study"]
+           "is_still", "DETERMINISTIC", "VIOConfig", "RunResult", "load_stream", "run_job", "study_jobs", "compute_study"]
 
 #: Methods that are not registry selectors: ``all`` (every observation), ``floor`` (all but one random
 #: observation a keyframe: the seed-to-seed floor of ``all``) and ``longest-tracked``.
@@ -91,7 +91,8 @@ class VIORun:
     visibility: dict = field(default_factory=dict)
 
 
-def _still(planner: VIOPlanner, t: int) -> bool:
+def is_still(planner: VIOPlanner, t: int) -> bool:
+    """Whether the image is still at frame ``t``: the median flow of the tracks seen at ``t - 1`` and ``t`` below :data:`STILL_FLOW`."""
     if t == 0:
         return True
     a, b = planner.rows(t - 1), planner.rows(t)
@@ -164,7 +165,7 @@ def run_vio(stream, method: str, budget: int | None, seed: int = 0, horizon: int
         else:
             pos = np.arange(rows.stop - rows.start) if t <= est.init_frame else np.zeros(0, np.int64)
         ids, uv = planner.landmark[rows][pos], planner.uv[rows][pos]
-        still = _still(planner, t)
+        still = is_still(planner, t)
         b, cb = time.perf_counter(), time.process_time()
         est.add_frame(t, ids, uv, None, still)
         es[t], es_cpu[t] = time.perf_counter() - b, time.process_time() - cb
