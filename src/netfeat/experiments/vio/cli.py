@@ -23,9 +23,10 @@ from .writer import OUTPUTS
 
 __all__ = ["METHODS", "DEFAULTS", "add_arguments", "settings", "run_command"]
 
-#: Methods of ``--method``: the baselines and every registry selector.
+#: Methods of ``--method``: the baselines and every registry selector that works on one robot
+#: (``decentralized-leverage`` needs a team's communication network, which a single stream has not).
 METHODS = ("leverage", "lazy-greedy", "uniform", "all", "longest-tracked") + tuple(
-    m for m in SELECTORS if m not in ("leverage", "lazy-greedy", "uniform"))
+    m for m in SELECTORS if m not in ("leverage", "lazy-greedy", "uniform", "decentralized-leverage"))
 #: Settings a ``[vio]`` table of ``--config`` may hold, with their defaults.
 DEFAULTS: dict[str, Any] = {"budgets": None, "methods": ["leverage", "lazy-greedy", "uniform", "all", "longest-tracked"],
                             "seeds": 10, "horizon": 10, "floor_seeds": 10, "workers": None}
