@@ -27,8 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..io.trajectories import ROTATION_ATOL
 from .euroc import EurocRecording, read_euroc_csv, read_euroc_groundtruth
-from .readers import (ROTATION_ATOL, DatasetFileError, StereoObservations, read_frame_poses, read_kitti_poses,
+from .readers import (DatasetFileError, StereoObservations, read_frame_poses, read_kitti_poses,
                       read_stereo_calibration, read_stereo_factors, read_times)
 
 __all__ = [
