@@ -136,4 +136,6 @@ def test_sigterm_while_writing_removes_the_partial_folder(tmp_path):
                        timeout=60)
     assert r.returncode == 130, r.stderr
     assert "netfeat: interrupted" in r.stderr and "Traceback" not in r.stderr
-    assert runs.is_dir() and not any(runs.iterdir())  # neither a partial nor a complete-looking folder
+    # neither a partial nor a complete-looking folder; the --out folder the run made, still empty, is
+    # removed too (issue 29: the run claims its folder before the trials run, and unclaims it)
+    assert not runs.exists()

@@ -7,8 +7,11 @@ Each is a pair ``add_*_arguments(parser)`` and ``*_command(args) -> exit status`
 from __future__ import annotations
 
 import argparse
+import os
+import shutil
 import sys
 import time
+from pathlib import Path
 
 
 def add_run_arguments(p: argparse.ArgumentParser) -> None:
@@ -30,7 +33,7 @@ def run_command(a: argparse.Namespace) -> int:
 
     from .._outputs import check_output_folder
     from .config import load_config
-    from .run import check_plan_fits, run_case_study, stale_partials, write_run
+    from .run import check_plan_fits, new_run_folder, stale_partials
 
     check_output_folder(a.out)  # before the trials run, not after
     for note in stale_partials(a.out):
@@ -44,6 +47,32 @@ def run_command(a: argparse.Namespace) -> int:
     if over:
         cfg = dataclasses.replace(cfg, **over)
     check_plan_fits(cfg)  # before the plan below is made
+    made = not os.path.lexists(a.out)
+    claimed = new_run_folder(a.out)  # claimed before the trials run: a hidden .run-NNN.partial, our pid in it
+    try:
+        out, n_trials, el = _run_into(a, cfg, claimed)
+    except BaseException:
+        shutil.rmtree(claimed[0], ignore_errors=True)
+        if made and not any(Path(a.out).iterdir()):
+            Path(a.out).rmdir()  # the folder this run made, still empty: nothing is left behind
+        raise
+    s = out.summary
+    print(f"wrote {out.folder} ({n_trials} trials) in {el:.1f} s")
+    for m, v in s.by_method.items():
+        print(f"  {m:<18} mean theta {v.mean_theta:.4f}  mean psi {v.mean_psi:.3f}  "
+              f"selection {out.timing['per_method'][m]['selection_ms_mean']:.2f} ms/step")
+    for b, v in s.by_beta.items():
+        std = v.histogram.std if v.histogram is not None else float("nan")
+        print(f"  beta = {b:<4} mean rho_lambda {v.mean_spectral:.5f}  pi std {std:.4f}")
+    print(f"report: {out.folder / 'report.md'}")
+    print(f"elapsed: {el:.1f} s")
+    return 0
+
+
+def _run_into(a: argparse.Namespace, cfg, claimed):
+    """The trials of ``cfg`` (with a progress bar) written into the claimed folder: (output, trials, seconds)."""
+    from .run import run_case_study, write_run
+
     t0 = time.perf_counter()
     n_trials = len(cfg.trials()) + len(cfg.world_trials())  # run.worlds adds trials
     bar = None
@@ -61,19 +90,8 @@ def run_command(a: argparse.Namespace) -> int:
     finally:
         if bar is not None:
             bar.close()
-    out = write_run(study, a.out)
-    el = time.perf_counter() - t0
-    s = out.summary
-    print(f"wrote {out.folder} ({n_trials} trials) in {el:.1f} s")
-    for m, v in s.by_method.items():
-        print(f"  {m:<18} mean theta {v.mean_theta:.4f}  mean psi {v.mean_psi:.3f}  "
-              f"selection {out.timing['per_method'][m]['selection_ms_mean']:.2f} ms/step")
-    for b, v in s.by_beta.items():
-        std = v.histogram.std if v.histogram is not None else float("nan")
-        print(f"  beta = {b:<4} mean rho_lambda {v.mean_spectral:.5f}  pi std {std:.4f}")
-    print(f"report: {out.folder / 'report.md'}")
-    print(f"elapsed: {el:.1f} s")
-    return 0
+    out = write_run(study, a.out, claimed=claimed)
+    return out, n_trials, time.perf_counter() - t0
 
 
 def add_export_arguments(p: argparse.ArgumentParser) -> None:

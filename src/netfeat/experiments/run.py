@@ -4,9 +4,9 @@
 :class:`~netfeat.experiments.results.RunSummary` and timings) and writes nothing;
 :func:`write_run` writes it.
 
-The output folder ``<out>/run-NNN`` is built as ``<out>/.run-NNN.partial`` and renamed
-when everything is written, so an interrupted run leaves nothing that looks complete and
-never touches an earlier run.  It holds:
+The output folder ``<out>/run-NNN`` is claimed before the trials run, as ``<out>/.run-NNN.partial``
+(an exclusive mkdir: two runs never take one number), and renamed when everything is written, so
+an interrupted run leaves nothing that looks complete and never touches an earlier run.  It holds:
 
 * ``summary.json`` (:class:`~netfeat.experiments.results.RunSummary`, with its ``schema_version``): per method (at the comparison beta) and per beta (connectivity
   method): mean and final theta, mean psi, spectral measure, histogram mean/std of pi,
@@ -280,13 +280,17 @@ def run_case_study(config: RunConfig, progress: Callable[[int, int], None] | Non
                      decentral=decentral)
 
 
-def write_run(study: CaseStudy, out: str | os.PathLike) -> RunOutput:
+def write_run(study: CaseStudy, out: str | os.PathLike, claimed: tuple[Path, Path] | None = None) -> RunOutput:
     """Write a computed run (:func:`run_case_study`) into a new ``run-NNN`` folder under ``out``,
-    atomically (see module docstring).  Only writes: nothing is simulated here."""
+    atomically (see module docstring).  Only writes: nothing is simulated here.
+
+    ``claimed``: the ``(partial, final)`` pair of :func:`new_run_folder`, claimed by the caller
+    before the trials ran (``netfeat run`` does); by default one is claimed here.
+    """
     from . import report
 
     t0 = time.perf_counter()
-    partial, final = new_run_folder(out)
+    partial, final = new_run_folder(out) if claimed is None else claimed
     try:
         (partial / "config.toml").write_text(dump_config(study.config))
         report.write_artifacts(partial, study)
