@@ -28,6 +28,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...features import FeatureSet
+from ...models.vision import bearing_information
 from ...problem import Problem
 from ...selection import get_selector, select_accepts, selector_options
 
@@ -74,20 +75,20 @@ def propagation_prior(dt: np.ndarray, sigmas: dict = PROPAGATION_SIGMAS) -> np.n
 def bearing_information_blocks(n: int, landmark: np.ndarray, state: np.ndarray, bearings: np.ndarray,
                                distances: np.ndarray, sigma_angle: float, landmarks: int,
                                landmark_information: np.ndarray) -> FeatureSet:
-    """``H^f`` of each landmark from its bearings, the landmark marginalized with its prior ``Lambda_f``.
+    """``H^f`` of each candidate from its (predicted) bearings, the landmark marginalized with its prior ``Lambda_f``.
 
     ``H^f[o, p] = delta_op w_o P_o - w_o P_o S^-1 w_p P_p``, ``S = Lambda_f + sum_o w_o P_o``,
-    ``P_o = I - b_o b_o^T``, ``w_o = (sigma d_o)^-2`` (eq. Hf_mat with a landmark prior).  The same
-    structure as :func:`netfeat.models.vision.feature_information` (the case study's H^f) with
-    per-observation weights and a prior; the camera-model function of ``models.vision`` replaces it
-    when it lands (the same arguments).
+    ``P_o = I - b_o b_o^T``, ``w_o = (sigma d_o)^-2`` (eq. Hf_mat with a landmark prior): the camera
+    model of the case study, :func:`netfeat.models.vision.bearing_information`, with every candidate
+    kept (``triangulation_rtol = 0``: each has a positive definite ``Lambda_f``, so ``S`` is invertible
+    even for a candidate seen once).
 
     Parameters
     ----------
     n : int
         State dimension (3 x horizon states).
     landmark : (n_obs,) int array
-        Landmark of each observation, sorted; within a landmark, states increasing.
+        Candidate of each observation, sorted; within a candidate, states increasing.
     state : (n_obs,) int array
         First state index of the observing position.
     bearings : (n_obs, 3) float array
@@ -96,33 +97,13 @@ def bearing_information_blocks(n: int, landmark: np.ndarray, state: np.ndarray, 
     sigma_angle : float
         Angular noise (rad).
     landmarks : int
-        L, the number of landmarks (each has at least one observation).
+        L, the number of candidates (each has at least one observation).
     landmark_information : (L, 3, 3) float array
-        ``Lambda_f`` of each landmark (positive definite).
+        ``Lambda_f`` of each candidate (positive definite).
     """
-    w = 1.0 / (sigma_angle * distances) ** 2
-    G = w[:, None, None] * (np.eye(3) - bearings[:, :, None] * bearings[:, None, :])  # w_o P_o
-    count = np.bincount(landmark, minlength=landmarks)
-    start = np.concatenate([[0], np.cumsum(count)])
-    S = landmark_information.copy()
-    np.add.at(S, landmark, G)
-    A = G @ np.linalg.inv(S)[landmark]  # w_o P_o S^-1, (n_obs, 3, 3)
-    # Every (o, p) pair of observations of one landmark, o and p its local positions.
-    c = count[landmark]
-    o = np.repeat(np.arange(len(landmark)), c)
-    p = start[landmark[o]] + (np.arange(len(o)) - np.repeat(np.cumsum(c) - c, c))
-    lo, lp = o - start[landmark[o]], p - start[landmark[p]]
-    B = -A[o] @ G[p]  # -w_o P_o S^-1 w_p P_p
-    B[o == p] += G[o[o == p]]  # + delta_op w_o P_o
-    bptr = np.concatenate([[0], np.cumsum(9 * count**2)])
-    cf = 3 * count[landmark[o]]  # the block's side 3 c
-    row = 3 * lo[:, None, None] + np.arange(3)[None, :, None]
-    col = 3 * lp[:, None, None] + np.arange(3)[None, None, :]
-    block = np.empty(int(bptr[-1]))
-    block[(bptr[landmark[o]][:, None, None] + row * cf[:, None, None] + col).ravel()] = B.ravel()
-    index = (state[:, None] + np.arange(3)).ravel()
-    ptr = 3 * start
-    return FeatureSet(n, ptr, index, bptr, block, ids=np.arange(landmarks), validate=False, copy=False)
+    terms = bearing_information(n, landmark, state, bearings, distances, sigma_angle, landmarks=landmarks,
+                                landmark_information=landmark_information, triangulation_rtol=0.0)
+    return terms.features
 
 
 def selection_keys(seed: int, size: int) -> np.ndarray:

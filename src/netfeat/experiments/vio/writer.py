@@ -24,9 +24,10 @@ __all__ = ["OUTPUTS", "write_study", "write_trajectory"]
 OUTPUTS = ("summary.json", "vio_ate.png", "trajectories")
 
 
-def write_trajectory(path: Path, times: np.ndarray, R: np.ndarray, t: np.ndarray) -> None:
-    """The one TUM writer call of the study (atomic)."""
-    from ..stereo_metrics import write_tum
+def write_trajectory(path: Path, times: np.ndarray, R: np.ndarray | None, t: np.ndarray) -> None:
+    """The one TUM writer call of the study (:func:`netfeat.io.trajectories.write_tum`, atomic; ``R`` None:
+    positions only, the identity orientation)."""
+    from ...io.trajectories import write_tum
 
     write_tum(path, times, R, t)
 
@@ -38,8 +39,7 @@ def write_study(folder: Path, summary: VIOSummary, results: list, stream) -> dic
     traj = folder / "trajectories"
     traj.mkdir()
     f = stream.truth_frames
-    write_trajectory(traj / "groundtruth.tum", stream.times[f], np.repeat(np.eye(3)[None], len(f), axis=0),
-                     stream.truth_position)
+    write_trajectory(traj / "groundtruth.tum", stream.times[f], None, stream.truth_position)
     for r in results:
         name = run_name(r.method, r.budget, r.seed)
         write_trajectory(traj / f"{name}.tum", stream.times, *r.causal)
