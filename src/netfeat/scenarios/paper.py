@@ -45,11 +45,25 @@ from ..estimation.registry import (ESTIMATORS, ISAM2_MAX_ITERATIONS_CAP, check_e
 from ..models.network import check_comm_range
 from .scene import Scene
 
-__all__ = ["PaperScenario", "WORLDS", "TYPICAL_DISTANCE", "reference_positions", "camera_rotations", "paper_landmarks", "window_scene", "stream"]
+__all__ = ["PaperScenario", "WORLDS", "PLANNERS", "DEFAULT_PLANNER", "PRIOR_DEPTH_FRACTION", "TYPICAL_DISTANCE", "reference_positions", "camera_rotations", "paper_landmarks", "window_scene", "stream"]
 
 
 #: Values of ``PaperScenario.world`` (those of ``PaperScenario.estimator``: :data:`netfeat.estimation.registry.ESTIMATORS`).
 WORLDS = ("linear", "nonlinear")
+
+#: Values of ``PaperScenario.planner``: how the planner values a feature.  ``"paper"``: the paper's
+#: model (every bearing ``sigma_vision^-2``, landmarks new every step, at their map positions);
+#: ``"camera"``: the world's own sensor model at the landmarks as the robots know them, with what the
+#: estimator knows of each tracked landmark (:func:`netfeat.scenarios.camera_window.camera_window_scene`).
+PLANNERS = ("paper", "camera")
+#: The planner of each world when ``planner`` is not given (docs/nonlinear.md says why).
+DEFAULT_PLANNER = {"linear": "paper", "nonlinear": "camera"}
+
+#: Depth at which a landmark seen along one bearing only is first placed, as a fraction of the
+#: camera range: a landmark uniform in the visible cone (density ``r^2 dr``) has mean depth
+#: ``int r^3 / int r^2 = 3/4`` of the range (4.5 at range 6; the measured mean distance of an
+#: observation of the default scenario is 4.5, see TYPICAL_DISTANCE).
+PRIOR_DEPTH_FRACTION = 0.75
 
 #: ``D_TYP = mean(d^-2)^(-1/2)`` over the camera-landmark distances of every planned observation
 #: of the candidates of the default scenario (60 degree field of view, range 6; measured over
@@ -153,6 +167,13 @@ class PaperScenario:
     isam2_max_iterations : int
         Cap on ``ISAM2.update`` calls per time step (10); fewer are made once the update's change
         is below the threshold.
+    planner : str or None
+        How the planner values a feature (:data:`PLANNERS`): ``"paper"``, the paper's model, or
+        ``"camera"``, the world's sensor model at the landmarks as the robots know them (their
+        estimates, or a first bearing at ``PRIOR_DEPTH_FRACTION * max_range``) with each tracked
+        landmark's information from the estimator.  None (the default): the world's
+        (:data:`DEFAULT_PLANNER`: "paper" in the linear world, "camera" in the nonlinear one);
+        :attr:`planner_model` is the one used.
 """
 
     robots: int = 10
@@ -183,6 +204,7 @@ class PaperScenario:
     isam2_relinearize_skip: int = 1
     isam2_max_iterations: int = 10
     estimator_options: tuple[tuple[str, Any], ...] = ()
+    planner: str | None = None
 
     def __post_init__(self) -> None:
         try:
@@ -215,6 +237,8 @@ class PaperScenario:
                 raise ConfigError(f"The '{name}' parameter must be true or false; got {getattr(self, name)!r}.")
         if self.world not in WORLDS:
             raise ConfigError(f"The 'world' parameter must be one of {', '.join(WORLDS)}; got {self.world!r}.")
+        if self.planner is not None and (not isinstance(self.planner, str) or self.planner not in PLANNERS):
+            raise ConfigError(f"The 'planner' parameter must be one of {', '.join(PLANNERS)}; got {self.planner!r}.")
         if not isinstance(self.estimator, str) or self.estimator not in ESTIMATORS:
             raise ConfigError(f"The 'estimator' parameter must be one of {', '.join(ESTIMATORS)}; got {self.estimator!r}.")
         object.__setattr__(self, "estimator_options", _option_pairs(self.estimator_options))
@@ -266,6 +290,16 @@ class PaperScenario:
         return check_estimator_options(self.estimator, options)
 
     @property
+    def planner_model(self) -> str:
+        """The planner used: ``planner``, or the world's default (:data:`DEFAULT_PLANNER`)."""
+        return self.planner if self.planner is not None else DEFAULT_PLANNER[self.world]
+
+    @property
+    def prior_depth(self) -> float:
+        """Depth of a landmark seen along one bearing only: ``PRIOR_DEPTH_FRACTION * max_range``."""
+        return PRIOR_DEPTH_FRACTION * float(self.max_range)
+
+    @property
     def relinearize_threshold(self) -> float:
         """iSAM2's relinearization threshold: ``isam2_relinearize_threshold``, or the noise-fitted default."""
         if self.isam2_relinearize_threshold is not None:
@@ -280,7 +314,7 @@ class PaperScenario:
 
 #: Parameters added after the first releases, left out of :meth:`PaperScenario.to_dict` at these values.
 _LATE_DEFAULTS = {"comm_range": float("inf"), "hops": 2, "isam2_relinearize_threshold": None,
-                  "isam2_relinearize_skip": 1, "isam2_max_iterations": 10, "estimator_options": ()}
+                  "isam2_relinearize_skip": 1, "isam2_max_iterations": 10, "estimator_options": (), "planner": None}
 
 
 def _option_pairs(options: Any) -> tuple[tuple[str, Any], ...]:
@@ -419,3 +453,4 @@ def window_visibility(sc: PaperScenario, t: int, current: np.ndarray, landmarks:
     ends = [0, M]
     vis[:, ends] = visibility(pos[ends], rot[ends], offset, landmarks, sc.fov_deg, sc.max_range)
     return vis
+
