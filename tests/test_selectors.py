@@ -320,7 +320,7 @@ def test_registry():
         get_selector(g, measure="trace")
     with pytest.raises(InputError, match="method must be a name"):
         get_selector(3.5)
-    with pytest.raises(InputError, match=r"'draws' parameter must be an int in the range \[1, inf\)"):
+    with pytest.raises(InputError, match=r"'draws' parameter must be an int in the range \[1, 100000000\]"):
         get_selector("leverage", draws=0)
 
 

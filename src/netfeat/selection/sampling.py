@@ -10,8 +10,12 @@ from ..problem import Problem
 from ..scores import SOLVERS, leverage_scores
 from .base import Selection, Timer, check_budget
 
-__all__ = ["race_keys", "LeverageSampler", "UniformSampler", "draw_distinct"]
+__all__ = ["race_keys", "LeverageSampler", "UniformSampler", "draw_distinct", "MAX_DRAWS"]
 
+#: At most this many draws (``draws=q``): Theorem 2's ``q = 2 n ln(n / delta) / epsilon^2`` at the
+#: largest problem netfeat handles (n = 33,000, N = 1,000 robots) is 7.3e7 for epsilon = 0.1 and
+#: delta = 0.5; 10**8 draws take about a minute, while 10**12 ran on for days.
+MAX_DRAWS = 10**8
 #: Draws made per vectorised batch in budget mode; any value gives the same picks
 #: for a given seed because batches are consumed in order.
 _CHUNK = 64
@@ -75,7 +79,7 @@ class _Sampler:
 
     def __init__(self, draws: int | None = None, reweight: bool = False, solver: str = "auto",
                  sketch_size: int | None = None):
-        self.draws = None if draws is None else check_int(draws, "draws", low=1)
+        self.draws = None if draws is None else check_int(draws, "draws", low=1, high=MAX_DRAWS)
         self.reweight = bool(reweight)
         if solver not in SOLVERS:
             raise InputError(f"Unknown solver {solver!r}; choose one of {', '.join(SOLVERS)}.")

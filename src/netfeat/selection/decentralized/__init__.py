@@ -70,6 +70,11 @@ from ...problem import Problem
 from ..base import Selection, Timer, check_budget
 from .knowledge import OUTSIDE, RobotKnowledge, knowledge_from_problem, payload_bytes, team_layout
 from .robot import Robot
+
+#: At most this many rounds of average consensus (``rounds``): Metropolis consensus on a path of
+#: 1,000 robots (spectral gap about pi^2 / N^2 = 1e-5) is within 1e-4 of the mean after about
+#: 1e6 rounds; a count beyond is a runaway loop, not a plan a team would follow.
+MAX_CONSENSUS_ROUNDS = 10**6
 from .team import BUDGET_RULES, MessageNetwork, TeamResult, central_message_cost, run_team
 
 __all__ = [
@@ -122,7 +127,7 @@ class DecentralizedLeverage:
     def __init__(self, hops: int = 2, rounds: int | None = None, outside: str = "condition",
                  budget_rule: str = "exact"):
         self.hops = check_int(hops, "hops", low=1)
-        self.rounds = None if rounds is None else check_int(rounds, "rounds", low=0)
+        self.rounds = None if rounds is None else check_int(rounds, "rounds", low=0, high=MAX_CONSENSUS_ROUNDS)
         if outside not in OUTSIDE:
             raise InputError(f"The 'outside' parameter must be one of {', '.join(OUTSIDE)}; got {outside!r}.")
         if budget_rule not in BUDGET_RULES:
@@ -138,6 +143,11 @@ class DecentralizedLeverage:
             keys = np.asarray(keys, dtype=float)
             if keys.shape != (problem.m,) or np.any(~(keys > 0)) or not np.all(np.isfinite(keys)):
                 raise InputError(f"keys must be {problem.m} positive finite numbers, one per candidate.")
+        robots = team_layout(problem)[0]
+        if self.hops > max(1, robots):  # the neighbourhood search is linear in hops: bounded where it is read
+            raise InputError(f"The 'hops' parameter must be an int in the range [1, {max(1, robots)}]; got {self.hops}. "
+                             f"A team of {robots} robots has a link graph of diameter at most {robots - 1}; more "
+                             "hops change nothing.")
         knowledge = knowledge_from_problem(problem)
         with Timer() as tm:
             team = run_team(knowledge, problem.m, budget, self.hops, self.rounds, self.outside, rng, keys,
