@@ -19,8 +19,11 @@ from netfeat.simulation.trial import first_step_candidates, problem_at
     {"robots": 6, "horizon": 10, "steps": 12, "landmarks": 160, "seed": 3, "fov_deg": 90.0},
     {"robots": 5, "horizon": 4, "steps": 6, "landmarks": 300, "seed": 7, "max_range": 3.0, "trajectory_scale": 2.0},
     {"robots": 3, "horizon": 2, "steps": 4, "landmarks": 30, "estimator": "isam2"},
-    {"robots": 3, "horizon": 2, "steps": 4, "landmarks": 30, "world": "nonlinear", "estimator": "isam2"},
-    {"robots": 3, "horizon": 2, "steps": 4, "landmarks": 40, "world": "nonlinear", "seed": 11},
+    {"robots": 3, "horizon": 2, "steps": 4, "landmarks": 30, "world": "nonlinear", "estimator": "isam2", "planner": "paper"},
+    {"robots": 3, "horizon": 2, "steps": 4, "landmarks": 40, "world": "nonlinear", "seed": 11, "planner": "paper"},
+    {"robots": 4, "horizon": 5, "steps": 6, "landmarks": 90, "world": "nonlinear", "estimator": "isam2", "planner": "camera"},
+    {"robots": 4, "horizon": 5, "steps": 6, "landmarks": 90, "world": "nonlinear", "seed": 11},  # camera: the default
+    {"robots": 4, "horizon": 5, "steps": 6, "landmarks": 90, "seed": 5, "planner": "camera"},  # linear world
 ])
 def test_first_step_candidates_equal_those_of_the_first_planned_problem(changes):
     sc = PaperScenario(**changes)
@@ -55,7 +58,8 @@ def test_budget_above_the_first_step_candidates_is_refused():
 
 @pytest.mark.slow
 def test_snapshot_is_the_problem_the_loop_plans_at_that_step():
-    """simulate(snapshot_at=t) records the problem problem_at(sc, t) rebuilds, its leverage pi and a rng = 0 draw."""
+    """simulate(snapshot_at=t) records the problem problem_at(sc, t) rebuilds, its leverage pi and the trial's own
+    picks at t (the scene view's "leverage picks marked" are what the trial chose, not a fresh draw)."""
     from netfeat.scores import leverage_scores
     from netfeat.simulation import selector_for, simulate
 
@@ -68,8 +72,11 @@ def test_snapshot_is_the_problem_the_loop_plans_at_that_step():
     np.testing.assert_array_equal(shot.problem.features.ids, again.features.ids)
     np.testing.assert_array_equal(shot.problem.dense_prior, again.dense_prior)
     np.testing.assert_array_equal(shot.problem.scene["landmarks"], again.scene["landmarks"])
-    np.testing.assert_array_equal(shot.pi, leverage_scores(again).pi)
-    np.testing.assert_array_equal(shot.picks, selector_for(sc).select(again, 4, rng=0).selected)
+    np.testing.assert_allclose(shot.pi, leverage_scores(again).pi, rtol=1e-12, atol=1e-15)
+    ids = shot.problem.features.ids
+    np.testing.assert_array_equal(ids[shot.picks], res.selected[3])  # the trial's own choice at step 3
+    # ... which is not what a fresh rng = 0 draw picks on this seed (so the check above can fail).
+    assert not np.array_equal(np.sort(shot.picks), np.sort(selector_for(sc).select(again, 4, rng=0).selected))
     assert simulate(sc).snapshot is None
     np.testing.assert_array_equal(simulate(sc).theta, res.theta)  # recording changes nothing of the trial
 

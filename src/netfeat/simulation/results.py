@@ -29,8 +29,8 @@ class Snapshot:
     pi : (m,) float array
         ``pi_f = r_f / n`` of every candidate (leverage scores, eq. lever_score).
     picks : (k,) int array
-        Candidate indices of one leverage draw of ``min(budget, m)`` features on ``problem``
-        (``rng = 0``: a fixed draw for the figure, not the trial's own keyed draw).
+        Candidate indices the trial itself chose at ``step`` (its own keyed draw); a fixed leverage
+        draw (``rng = 0``) only for a snapshot of a trial that is not part of the run.
     """
 
     step: int
@@ -70,6 +70,9 @@ class TrialResult:
         Per step, the message counts of selectors that report them (decentralized), else empty.
     snapshot : Snapshot or None
         The planning step asked for by ``simulate(..., snapshot_at=t)``, else None.
+    bearing_distances : (n_fused,) float array
+        Camera-landmark distance of every bearing the estimator fused, in order (for scoring:
+        from the true landmark; the sensor's camera centre).
     """
 
     scenario: PaperScenario
@@ -89,3 +92,4 @@ class TrialResult:
     planned: dict = field(default_factory=dict)
     messages: list = field(default_factory=list)
     snapshot: Snapshot | None = None
+    bearing_distances: np.ndarray = field(default_factory=lambda: np.zeros(0))

@@ -12,6 +12,7 @@ import numpy as np
 
 from ..problem import Problem
 from ..scenarios.paper import PaperScenario
+from ..selection.base import Selection
 from .loop import TrialLoop
 from .results import Snapshot, TrialResult
 
@@ -73,9 +74,9 @@ def _simulate(sc: PaperScenario, planned_every: int, snapshot_at: int | None) ->
         t0 = time.perf_counter()
         problem = loop.plan()
         t1 = time.perf_counter()
-        if t == snapshot_at:
-            shot = snapshot(sc, t, problem)
         sel, ids = loop.select(problem)
+        if t == snapshot_at:
+            shot = snapshot(sc, t, problem, sel)
         tsel[t] = sel.seconds if sel is not None else 0.0
         tbuild[t] = t1 - t0
         cand[t] = problem.m
@@ -98,6 +99,7 @@ def _simulate(sc: PaperScenario, planned_every: int, snapshot_at: int | None) ->
         selection_seconds=tsel, build_seconds=tbuild, filter_seconds=tfilt, candidates=cand,
         selected=chosen_all, pi=pis, planned_steps=np.array(planned_steps, dtype=np.int64),
         planned={k: np.array(v) for k, v in planned.items()}, messages=msgs, snapshot=shot,
+        bearing_distances=np.array(loop.fused_distances, dtype=float),
     )
 
 
@@ -119,20 +121,26 @@ def problem_at(sc: PaperScenario, time_step: int) -> Problem:
         return loop.plan(validate=True)
 
 
-def snapshot(sc: PaperScenario, time_step: int, problem: Problem) -> Snapshot:
+def snapshot(sc: PaperScenario, time_step: int, problem: Problem, selection: Selection | None = None) -> Snapshot:
     """The :class:`~netfeat.simulation.results.Snapshot` of ``problem``, planned at ``time_step``.
 
-    ``pi`` are its leverage scores ``r_f / n`` (eq. lever_score) and ``picks`` one leverage draw of
-    ``min(sc.budget, m)`` candidates with ``rng = 0`` (empty when there are no candidates).
+    ``pi`` are its leverage scores ``r_f / n`` (eq. lever_score).  ``picks`` are the trial's own
+    picks at that step when ``selection`` (what the trial's selector chose on ``problem``) is given;
+    without it (a trial that is not part of the run), one leverage draw of ``min(sc.budget, m)``
+    candidates with ``rng = 0`` stands in for them.  Empty when there are no candidates.
     """
     from ..scores import leverage_scores
     from .loop import selector_for
 
     if problem.m == 0:
         return Snapshot(int(time_step), problem, np.zeros(0), np.zeros(0, dtype=np.int64))
-    pi = leverage_scores(problem).pi
-    sel = selector_for(sc.replace(method="leverage")).select(problem, min(sc.budget, problem.m), rng=0)
-    return Snapshot(int(time_step), problem, pi, np.asarray(sel.selected))
+    if selection is not None and selection.scores is not None:
+        pi = np.asarray(selection.scores) / problem.n
+    else:
+        pi = leverage_scores(problem).pi
+    if selection is None:
+        selection = selector_for(sc.replace(method="leverage")).select(problem, min(sc.budget, problem.m), rng=0)
+    return Snapshot(int(time_step), problem, pi, np.asarray(selection.selected, dtype=np.int64))
 
 
 def first_step_candidates(sc: PaperScenario) -> int:
@@ -142,14 +150,17 @@ def first_step_candidates(sc: PaperScenario) -> int:
     the window is planned from there (:func:`~netfeat.scenarios.paper.window_poses`), and its
     candidates are the landmarks that are triangulable from that window's visible bearings
     (:meth:`~netfeat.scenarios.scene.Scene.feature_terms`, what ``Scene.build_problem`` keeps).
-    Neither the prior, nor the network, nor a filter is built.  Equals
+    Neither the prior, nor the network, nor a filter is built (``planner = "camera"``: the loop's
+    camera scene at step 0, from the landmarks the cameras see at the start).  Equals
     ``problem_at(sc, 0).m`` (tested).
     """
     from ..scenarios.paper import paper_landmarks, reference_positions, window_scene, window_visibility
     from ..scenarios.scene import DENSE_VISIBILITY_MAX
 
-    landmarks = paper_landmarks(sc)
     mu0 = reference_positions(sc, [0])[0]
+    if sc.planner_model == "camera":  # what the cameras see at the start, at their own points
+        return len(TrialLoop(sc).camera_scene(mu0, sc.initial_std**2 * np.eye(3 * sc.robots)).feature_terms().features)
+    landmarks = paper_landmarks(sc)
     # The window TrialLoop.plan builds at step 0: dense visibility where the loop uses it, else the scene's own.
     dense = len(landmarks) * (sc.horizon + 1) * sc.robots <= DENSE_VISIBILITY_MAX
     scene = window_scene(sc, 0, mu0, sc.initial_std**2 * np.eye(3 * sc.robots), landmarks,
