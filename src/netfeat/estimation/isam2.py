@@ -149,7 +149,7 @@ class TeamISAM2:
                 dl = gtsam.ISAM2DoglegParams()
                 dl.setWildfireThreshold(DOGLEG_WILDFIRE)
                 params.setOptimizationParams(dl)
-        self.isam = gtsam.ISAM2(params)
+        self.isam = self._solver(params)
         self.landmark_prior_std = landmark_prior_std
         if landmark_init not in ("triangulate", "planner") or (landmark_init == "planner" and landmark_prior_std is None):
             raise ConfigError("landmark_init must be 'triangulate', or 'planner' together with a landmark_prior_std.")
@@ -185,6 +185,10 @@ class TeamISAM2:
 
             self._graph.add(gtsam.CustomFactor(gtsam.noiseModel.Gaussian.Covariance(cov), keys, prior))
         self.commit()
+
+    def _solver(self, params):
+        """The incremental solver: ``gtsam.ISAM2(params)`` (a fixed-lag smoother puts its own here)."""
+        return self._g.ISAM2(params)
 
     # -- keys ------------------------------------------------------------------
     def _x(self, k: int, i: int) -> int:

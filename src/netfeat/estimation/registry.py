@@ -23,7 +23,8 @@ from .._validation import check_float, check_int
 from ..errors import ConfigError, InputError
 from .estimator import Estimator
 
-__all__ = ["EstimatorOption", "EstimatorSetting", "FilterEstimator", "ISAM2Estimator", "ESTIMATORS",
+__all__ = ["EstimatorOption", "EstimatorSetting", "FilterEstimator", "ISAM2Estimator", "FixedLagEstimator",
+           "FIXED_LAG_STEPS", "ESTIMATORS",
            "ISAM2_THRESHOLD_FRACTION", "ISAM2_MAX_ITERATIONS_CAP", "fitted_relinearize_threshold",
            "check_estimator_options", "estimator_option_defaults", "make_estimator", "describe_estimators"]
 
@@ -167,10 +168,60 @@ def _isam2_nonlinear_kwargs(setting: EstimatorSetting, options: Mapping[str, Any
                 landmark_init="planner", dogleg=True)
 
 
+#: Default lag of ``fixed-lag``, in steps (see :class:`FixedLagEstimator`).
+FIXED_LAG_STEPS = 10
+
+
+class FixedLagEstimator:
+    """GTSAM's IncrementalFixedLagSmoother: iSAM2 over the last steps, older ones marginalized
+    (:mod:`netfeat.estimation.fixed_lag`).
+
+    The same factors, landmark rule and iterations as ``isam2`` in each world, on a window that holds
+    the last ``lag + 1`` steps' robot states and the landmarks seen in them; the lag is given in steps
+    (``lag``) or in seconds (``lag_seconds``, with the setting's ``step_seconds``), not both.
+    """
+
+    name: ClassVar[str] = "fixed-lag"
+    needs_gtsam: ClassVar[bool] = True
+    options: ClassVar[tuple[EstimatorOption, ...]] = (
+        EstimatorOption("lag", "int", None, f"the window in steps: robot states older than this many steps (and "
+                        f"landmarks not seen since) are marginalized; none: {FIXED_LAG_STEPS}, or lag_seconds", low=0,
+                        none=True),
+        EstimatorOption("lag_seconds", "float", None, "the window in seconds (a step lasts step_seconds, 1 in the "
+                        "case study); none: lag", low=0.0, none=True),
+    ) + _ISAM2_OPTIONS
+
+    @staticmethod
+    def check_options(options: dict[str, Any]) -> None:
+        """The lag is given once: in steps or in seconds."""
+        if options["lag"] is not None and options["lag_seconds"] is not None:
+            raise ConfigError("Estimator 'fixed-lag': give its lag once, as 'lag' (steps) or 'lag_seconds'; got both.")
+
+    @staticmethod
+    def lag_seconds(options: Mapping[str, Any], setting: EstimatorSetting) -> float:
+        """The smoother's lag in seconds: ``lag_seconds``, or ``lag`` (default :data:`FIXED_LAG_STEPS`) steps."""
+        if options["lag_seconds"] is not None:
+            return float(options["lag_seconds"])
+        steps = FIXED_LAG_STEPS if options["lag"] is None else options["lag"]
+        return steps * setting.step_seconds
+
+    @classmethod
+    def build(cls, mean: np.ndarray, covariance: np.ndarray, setting: EstimatorSetting, **options: Any) -> Estimator:
+        """The fixed-lag smoother for ``setting.world`` at ``N(mean (N, 3), covariance (3N, 3N))``."""
+        from .fixed_lag import TeamFixedLag, TeamFixedLagPose3
+
+        lag = cls.lag_seconds(options, setting)
+        if setting.world == "linear":
+            return TeamFixedLag(mean, covariance, lag, setting.step_seconds, relinearize_threshold=None)
+        return TeamFixedLagPose3(mean, covariance, lag, setting.step_seconds,
+                                 **_isam2_nonlinear_kwargs(setting, options))
+
+
 #: Estimator name -> class (its ``options``, its ``build``).
 ESTIMATORS: dict[str, type] = {
     "filter": FilterEstimator,
     "isam2": ISAM2Estimator,
+    "fixed-lag": FixedLagEstimator,
 }
 
 

@@ -124,7 +124,8 @@ class PaperScenario:
     estimator : str
         A name of :data:`netfeat.estimation.registry.ESTIMATORS`: ``"filter"``, the team information
         filter (extended in the nonlinear world); ``"isam2"``, GTSAM's iSAM2 smoother (needs
-        ``pip install ".[gtsam]"``).  "filter".
+        ``pip install ".[gtsam]"``); ``"fixed-lag"``, iSAM2 on GTSAM's fixed-lag smoother (option
+        ``lag``, steps, or ``lag_seconds``).  "filter".
     estimator_options : mapping
         The estimator's declared options (:func:`netfeat.estimation.registry.check_estimator_options`;
         TOML: ``estimator_options = {max_iterations = 5}``), kept as sorted ``(name, value)`` pairs.
