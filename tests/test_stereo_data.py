@@ -115,9 +115,92 @@ def test_folders_that_disagree_or_lack_files_are_refused(folder, tmp_path_factor
         read_stereo_factors(folder / "missing.txt")
 
 
-def test_a_frame_without_observations_is_refused(folder):
+def test_frames_without_observations_are_skipped_but_frame_0_is_needed(folder):
     path = folder / "stereo_factors.txt"
-    lines = [ln for ln in path.read_text().splitlines() if ln.split()[0] != "5"]
-    path.write_text("\n".join(lines) + "\n")
-    with pytest.raises(DatasetFileError, match="frame 5 has no stereo observation"):
+    text = path.read_text()
+    path.write_text("\n".join(ln for ln in text.splitlines() if ln.split()[0] != "5") + "\n")
+    s = load_stereo_stream(folder)
+    assert s.frames == 77 and 5 not in s.observed_frames and len(s.observed_frames) == 76
+    path.write_text("\n".join(ln for ln in text.splitlines() if ln.split()[0] != "0") + "\n")
+    with pytest.raises(DatasetFileError, match="frame 0 has no stereo observation"):
+        load_stereo_stream(folder)
+
+
+def test_shipped_frames_0_to_153_skip_19_frames():
+    s = load_kitti00("0-153")
+    assert s.frames == 154 and len(s.observations) == 88781 and len(s.observed_frames) == 135
+    skipped = sorted(set(range(154)) - set(s.observed_frames.tolist()))
+    assert skipped == list(range(94, 131, 2))  # every second frame from 95 to 131 is kept
+    assert s.calibration.image_size == (1241.0, 376.0) and "KITTI" in s.notice
+    assert "Creative Commons" in (resources.files("netfeat.data") / "kitti00_0-153" / "NOTICE.md").read_text()
+    with pytest.raises(DatasetFileError, match="0-76 or 0-153"):
+        load_kitti00("0-100")
+
+
+def test_the_calibration_may_carry_its_image_size_and_the_shipped_stream_does(folder):
+    from netfeat.datasets import KITTI00_NOTICE, KITTI_IMAGE_SIZE
+    from netfeat.experiments.stereo.loop import StreamPlanner, image_size
+
+    s = load_kitti00()
+    assert s.calibration.image_size == KITTI_IMAGE_SIZE and s.notice == KITTI00_NOTICE
+    plain = load_stereo_stream(folder)
+    assert plain.calibration.image_size is None and plain.notice is None  # KITTI's notice only for KITTI data
+    # Without a size, the planner takes the smallest whole-pixel image that holds every observation.
+    assert image_size(plain.calibration, plain.observations) == (1238.0, 373.0)
+    assert StreamPlanner(s, 3).image_size == (1241.0, 376.0)
+    cal = folder / "calibration.txt"
+    cal.write_text(cal.read_text().split("\n")[0] + " 640 480\n")
+    assert read_stereo_calibration(cal).image_size == (640.0, 480.0)
+    (folder / "NOTICE.md").write_text("  My data, CC0.  \n")
+    assert load_stereo_stream(folder).notice == "My data, CC0."
+    for text, match in (("718 718 0 607 185 0.5 640\n", "expected 6 numbers"), ("718 718 0 607 185 0.5 0 480\n", "at least 1 x 1")):
+        cal.write_text(text)
+        with pytest.raises(DatasetFileError, match=match):
+            read_stereo_calibration(cal)
+
+
+@pytest.mark.parametrize("line", ["9223372036854775808 7 322.497 299.487 11.6692 -6.64609 -4.05136 16.7814",
+                                  "0 1e300 322.497 299.487 11.6692 -6.64609 -4.05136 16.7814",
+                                  "0 4611686018427387904 322.497 299.487 11.6692 -6.64609 -4.05136 16.7814"])
+def test_huge_ids_are_refused_not_wrapped(folder, line):
+    """Issue 29, cause 8: an id of 2^63 or 1e300 wrapped to -2^63, and 2^62 allocated arange(max id + 2)."""
+    _edit(folder / "stereo_factors.txt", 0, line)
+    with pytest.raises(DatasetFileError, match="line 1: frame and landmark ids must be at most 10,000,000"):
+        read_stereo_factors(folder / "stereo_factors.txt")
+
+
+def test_paths_of_the_wrong_type_and_corrupt_gz_are_one_line(folder, tmp_path):
+    """Issue 29, causes 12 and 14: a corrupt .gz was a zlib.error traceback; bytes, None, an int or an open file
+    as a path a bare TypeError."""
+    for path in (b"x.txt", None, 3, open(folder / "times.txt")):
+        with pytest.raises(DatasetFileError, match="str or os.PathLike"):
+            read_stereo_factors(path)  # type: ignore[arg-type]
+        with pytest.raises(DatasetFileError, match="str or os.PathLike"):
+            load_stereo_stream(path)  # type: ignore[arg-type]
+    bad = tmp_path / "stereo_factors.txt.gz"
+    bad.write_bytes(b"\x1f\x8b\x08\x00\x00\x00\x00\x00\x00\x03" + b"\xff" * 40)
+    with pytest.raises(DatasetFileError, match="cannot be read"):
+        read_stereo_factors(bad)
+
+
+def test_calibrations_out_of_range_or_disagreeing_with_the_data_are_refused(folder):
+    """Issue 29, cause 5: a tiny or huge fx or baseline, or a baseline x10 off the data, ended in LinAlgError or
+    GTSAM's IndeterminateSystemException tracebacks."""
+    cal = folder / "calibration.txt"
+    good = cal.read_text()
+    for text, match in (("0.001 0.001 0 607 185 0.537\n", "outside"), ("1e9 1e9 0 607 185 0.537\n", "outside"),
+                        ("718.856 718.856 0 607 185 1e-6\n", "baseline"), ("718.856 718.856 0 607 185 1e6\n", "baseline")):
+        cal.write_text(text)
+        with pytest.raises(DatasetFileError, match=match):
+            read_stereo_calibration(cal)
+    fx, fy, s, cx, cy, b = good.split()
+    cal.write_text(f"{fx} {fy} {s} {cx} {cy} {float(b) * 10}\n")
+    with pytest.raises(DatasetFileError, match="0.1 times the calibration"):
+        load_stereo_stream(folder)
+
+
+def test_a_ground_truth_beyond_the_earth_is_refused(folder):
+    """Issue 29, cause 6: a translation of 1e300 made every metric infinite after the whole run."""
+    _edit(folder / "groundtruth_poses.txt", 4, "1 0 0 1e300 0 1 0 0 0 0 1 0")
+    with pytest.raises(DatasetFileError, match="pose 5: a position beyond"):
         load_stereo_stream(folder)

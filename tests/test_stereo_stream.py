@@ -13,7 +13,7 @@ import pytest
 
 from netfeat import Problem
 from netfeat.datasets import load_kitti00
-from netfeat.experiments import stereo as S
+from netfeat.experiments.stereo import loop as S
 from netfeat.models.stereo import stereo_blocks
 from netfeat.selection import LeverageSampler, UniformSampler
 
@@ -68,24 +68,45 @@ def test_planning_never_reads_the_ground_truth(stream):
 
 def test_prediction_is_constant_velocity_from_the_last_two_estimates(stream):
     R, t = stream.truth_rotation.copy(), stream.truth_translation.copy()
-    Rp, tp, D = S._predict(R, t, 20, 3)
+    Rp, tp, D, step = S._predict(R, t, 20, 3)
+    assert step is D  # no frame skipped: the motion to frame 20 is one step
     np.testing.assert_allclose(D[0], R[18].T @ R[19], atol=1e-12)
     np.testing.assert_allclose(tp[0], t[19] + R[19] @ D[1], atol=1e-12)
     np.testing.assert_allclose(tp[2] - tp[1], Rp[1] @ D[1], atol=1e-12)
 
 
-def test_leverage_and_uniform_choices_are_the_registry_samplers_picks(stream):
+def test_stream_choices_go_through_the_registry_and_equal_the_factor_form_race(stream):
+    """The stream's leverage picks (the registry sampler on the frame's Problem) are the exponential race on the
+    factor-form scores (netfeat.scores.schur_leverage_scores, which forms no block); uniform's on equal weights."""
+    from netfeat.scores import schur_leverage_scores
+    from netfeat.selection import get_selector
+    from netfeat.selection.sampling import race_keys
+
     planner = S.StreamPlanner(stream, 10)
     R, t = stream.reference
     fac, cand, prior, _, _ = planner.plan(25, R, t)
     keys = S.selection_keys(3, int(stream.observations.landmark.max()) + 1)[cand[fac.kept]]
     problem = Problem(prior, stereo_blocks(fac))
+    r = schur_leverage_scores(prior, fac.schur()).r
+    np.testing.assert_allclose(r, nf_scores(problem), rtol=0, atol=1e-12 * np.abs(r).max())
+    rng = S.frame_rng(3, 25)
     for k in (10, 50):
-        lev = LeverageSampler().select(problem, k, keys=keys).selected
-        np.testing.assert_array_equal(S.choose("leverage", fac, prior, k, keys), lev)
-        uni = UniformSampler().select(problem, k, keys=keys).selected
-        np.testing.assert_array_equal(S.choose("uniform", fac, prior, k, keys), uni)
-    assert len(S.choose("leverage", fac, prior, 10**6, keys)) == len(fac.kept)
+        lev = S.choose(get_selector("leverage"), fac, prior, k, keys, rng)
+        np.testing.assert_array_equal(lev, np.argsort(race_keys(np.maximum(r, 0.0), keys), kind="stable")[:k])
+        np.testing.assert_array_equal(lev, LeverageSampler().select(problem, k, keys=keys).selected)
+        uni = S.choose(get_selector("uniform"), fac, prior, k, keys, rng)
+        np.testing.assert_array_equal(uni, np.argsort(keys, kind="stable")[:k])
+        np.testing.assert_array_equal(uni, UniformSampler().select(problem, k, keys=keys).selected)
+    assert len(S.choose(get_selector("leverage"), fac, prior, 10**6, keys, rng)) == len(fac.kept)
+    sg = [S.choose(get_selector("stochastic-greedy", epsilon=0.3), fac, prior, 8, None, S.frame_rng(s, 25)) for s in (0, 0, 1)]
+    assert len(set(sg[0].tolist())) == 8 and np.array_equal(sg[0], sg[1])  # keyed by (seed, frame)
+    assert not np.array_equal(sg[0], sg[2])
+
+
+def nf_scores(problem):
+    from netfeat.scores import leverage_scores
+
+    return leverage_scores(problem, solver="dense").r
 
 
 @pytest.mark.slow
@@ -95,7 +116,7 @@ def test_closed_loop_keeps_only_selected_landmarks_and_tracks_the_truth(stream):
     planner = S.StreamPlanner(short, 5)
     run = S.run_stream(short, "leverage", 15, seed=1, horizon=5, planner=planner)
     assert np.all(run.kept == 15)
-    from netfeat.experiments.stereo_metrics import ate
+    from netfeat.estimation.metrics import ate
 
     all_run = S.run_stream(short, "all", None, planner=planner)
     # 20 frames, 17 m: both within a few decimetres of the truth after alignment.
@@ -144,8 +165,8 @@ def test_study_settings_are_checked_before_anything_runs(stream, tmp_path):
     import argparse
 
     from netfeat.errors import ConfigError
-    from netfeat.experiments.stereo_cli import settings
-    from netfeat.experiments.stereo_study import run_study
+    from netfeat.experiments.stereo.cli import settings
+    from netfeat.experiments.stereo.study import run_study
 
     for kwargs, match in (({"budgets": [0]}, "positive integers"), ({"budgets": [5], "methods": ["best"]}, "Unknown"),
                           ({"budgets": [], "methods": ["uniform"]}, "at least one --budget"),
@@ -154,7 +175,7 @@ def test_study_settings_are_checked_before_anything_runs(stream, tmp_path):
             run_study(stream, **kwargs)
     cfg = tmp_path / "s.toml"
     cfg.write_text("[stereo]\nbudgets = [3]\nsedes = 2\n")
-    a = argparse.Namespace(config=str(cfg), budget=None, method=None, seeds=None, horizon=None)
+    a = argparse.Namespace(config=str(cfg), budget=None, method=None, seeds=None, horizon=None, selector_option=None)
     with pytest.raises(ConfigError, match="unknown key 'sedes'"):
         settings(a)
     cfg.write_text("[stereo]\nbudgets = [3]\nseeds = 2\n")
@@ -165,7 +186,8 @@ def test_comparisons_state_the_paired_ratio_and_the_verdict_of_netfeat_stats():
     """A higher error of leverage on every seed is "contradicted", not "supported" (the rule of the run's claims)."""
     from types import SimpleNamespace
 
-    from netfeat.experiments.stereo_study import ScoredRun, StereoStudy, _comparisons
+    from netfeat.experiments.stereo.study import ScoredRun, StereoStudy
+    from netfeat.experiments.stereo.summary import comparisons, interval_json
     from netfeat.stats import paired_ratio
 
     keys = ("ate_m", "rpe_translation_percent", "rpe_rotation_deg_per_m")
@@ -174,10 +196,128 @@ def test_comparisons_state_the_paired_ratio_and_the_verdict_of_netfeat_stats():
     runs = [ScoredRun(SimpleNamespace(method=m, budget=5, seed=s), {k: v[s] * (0.5 if k != "ate_m" else 1.0)
                                                                   if m == "leverage" else uni[s] for k in keys})
             for m, v in (("leverage", lev), ("uniform", uni)) for s in range(4)]
-    out = _comparisons(StereoStudy([5], ["leverage", "uniform"], 4, 3, runs))["5"]
+    out = comparisons(StereoStudy([5], ["leverage", "uniform"], 4, 3, runs))["5"].to_json()
     iv = paired_ratio(lev, uni)
     assert out["seeds"] == 4 and out["ate_m"]["verdict"] == "contradicted"
     assert out["ate_m"]["ratio"] == {"n": 4, "mean": iv.mean, "std": iv.sd, "low": iv.low, "high": iv.high}
+    assert out["ate_m"]["ratio"] == interval_json(iv)
     assert out["rpe_translation_percent"]["verdict"] == "supported"  # half of leverage's error: below 1
-    one = _comparisons(StereoStudy([5], ["leverage", "uniform"], 1, 3, [r for r in runs if r.run.seed == 0]))["5"]
-    assert one["ate_m"]["verdict"] == "not shown" and one["ate_m"]["ratio"]["low"] is None
+    one = comparisons(StereoStudy([5], ["leverage", "uniform"], 1, 3, [r for r in runs if r.run.seed == 0]))["5"]
+    assert one.to_json()["ate_m"]["verdict"] == "not shown" and one.to_json()["ate_m"]["ratio"]["low"] is None
+
+
+@pytest.mark.parametrize("line, match", [
+    ("budgets = 10", "budgets must be a list of integers"),
+    ('methods = "uniform"', "methods must be a list of method names"),
+    ("budgets = [3.5]", "budgets must be a list of integers"),
+    ("budgets = [true]", "budgets must be a list of integers"),
+    ('seeds = "2"', "seeds must be an integer"),
+    ("horizon = 2.0", "horizon must be an integer"),
+    ("selector_options = 3", "selector_options must be a table"),
+])
+def test_config_values_are_type_checked(tmp_path, line, match):
+    """Issue 29, cause 11: a TOML value of the wrong type is one ConfigError, never a TypeError or a string
+    iterated by character ("Unknown stereo method 'u'")."""
+    import argparse
+
+    from netfeat.errors import ConfigError
+    from netfeat.experiments.stereo.cli import settings
+
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(f"[stereo]\n{line}\n")
+    a = argparse.Namespace(config=str(cfg), budget=None, method=None, seeds=None, horizon=None, selector_option=None)
+    with pytest.raises(ConfigError, match=match):
+        settings(a)
+
+
+def test_selector_options_go_to_the_methods_that_take_them(tmp_path):
+    import argparse
+
+    from netfeat.errors import ConfigError
+    from netfeat.experiments.stereo.cli import settings
+    from netfeat.experiments.stereo.study import method_options
+
+    a = argparse.Namespace(config=None, budget=[5], method=["stochastic-greedy", "uniform"], seeds=None, horizon=None,
+                           selector_option=["epsilon=0.2", "measure=trace"])
+    cfg = settings(a)
+    assert cfg["selector_options"] == {"epsilon": 0.2, "measure": "trace"}
+    per = method_options(cfg["methods"], cfg["selector_options"])
+    assert per == {"stochastic-greedy": {"epsilon": 0.2, "measure": "trace"}, "uniform": {}}
+    with pytest.raises(ConfigError, match="'draws' applies to leverage, uniform"):
+        method_options(["lazy-greedy"], {"draws": 3})
+    with pytest.raises(ConfigError, match="--method stochastic-greedy"):
+        method_options(["stochastic-greedy"], {"epsilon": 2.0})
+    with pytest.raises(ConfigError, match="NAME=VALUE"):
+        settings(argparse.Namespace(**{**vars(a), "selector_option": ["epsilon"]}))
+
+
+@pytest.mark.slow
+def test_skipped_frames_floor_and_excess(stream):
+    """A stream whose frames 6 and 9-10 carry no observation: runs plan and estimate the other frames only (the
+    motion spans the gap), the trajectory files and scores cover those frames; floor keeps all but one observation
+    a frame; excess_m is the distance from the all-features run (0 for itself)."""
+    pytest.importorskip("gtsam")
+    from netfeat.experiments.stereo.study import run_study
+    from netfeat.experiments.stereo.summary import summarize
+
+    short = _short(stream, 18)
+    o = short.observations
+    keep = ~np.isin(o.frame, [6, 9, 10])
+    obs = dataclasses.replace(o, frame=o.frame[keep], landmark=o.landmark[keep], uv=o.uv[keep], point=o.point[keep])
+    gappy = dataclasses.replace(short, observations=obs)
+    study = run_study(gappy, [10], ["leverage", "all", "floor"], seeds=2, horizon=3)
+    frames = [f for f in range(18) if f not in (6, 9, 10)]
+    runs = {r.name: r for r in study.runs}
+    assert set(runs) == {"leverage_k10_s0", "leverage_k10_s1", "all", "floor_s0", "floor_s1"}
+    for r in study.runs:
+        assert r.run.frames.tolist() == frames and len(r.run.translation) == len(frames)
+        assert r.metrics["ate_m"] < 0.5  # 15 m of driving: within decimetres of the truth across the gaps
+    assert runs["all"].metrics["excess_m"] < 1e-12 and 1e-6 < runs["floor_s0"].metrics["excess_m"] < 0.1
+    assert np.array_equal(runs["floor_s0"].run.kept, runs["all"].run.kept - 1)
+    assert not np.array_equal(runs["floor_s0"].run.translation, runs["floor_s1"].run.translation)
+    summary = summarize(study, gappy).to_json()
+    assert summary["estimated_frames"] == 15 and summary["frames"] == 18
+    assert summary["by_method"]["floor"]["all"]["ate_m"]["n"] == 2 and "excess_m" in summary["runs"][0]
+
+
+def test_a_ground_truth_that_never_moves_is_refused_before_any_run(stream):
+    """Issue 29, cause 6: ground truth that never moves divided the RPE by a zero path after the whole run."""
+    from netfeat.errors import ConfigError
+    from netfeat.experiments.stereo.study import run_study
+
+    still = dataclasses.replace(_short(stream, 20), truth_translation=np.zeros((20, 3)))
+    with pytest.raises(ConfigError, match="does not move from frame 0 to frame 10"):
+        run_study(still, [5], ["uniform"], seeds=1, horizon=2)
+
+
+def test_a_claimed_out_folder_is_refused_to_a_second_study(tmp_path):
+    """Issue 29, cause 4: two netfeat stereo runs into one new --out both passed the check and moved their
+    outputs in piece by piece."""
+    from netfeat.errors import ConfigError
+    from netfeat.experiments.stereo.writer import LOCK, claimed
+
+    with claimed(tmp_path):
+        assert (tmp_path / LOCK).exists()
+        with pytest.raises(ConfigError, match="Another netfeat stereo is writing into"):
+            with claimed(tmp_path):
+                pass
+    assert not (tmp_path / LOCK).exists()
+    with claimed(tmp_path):  # released: the next study may claim it
+        pass
+
+
+def test_estimator_failures_are_one_line(stream):
+    """Issue 29, cause 5: GTSAM's exceptions are an EstimatorError, and the estimator says it failed."""
+    pytest.importorskip("gtsam")
+    from netfeat.errors import EstimatorError, InputError
+    from netfeat.estimation import make_stream_estimator
+
+    est = make_stream_estimator("stereo-isam2", stream.calibration)
+    o = stream.observations
+    rows = np.flatnonzero(o.frame == 0)[:1]
+    est.add_frame(0, np.eye(3), np.zeros(3), None, o.landmark[rows], o.uv[rows], o.point[rows], o.frame[rows])
+    # Frame 2 observes landmarks no frame before saw, in frame 1 only: nothing initialises them.
+    lm = np.array([10**6, 10**6 + 1])
+    with pytest.raises(EstimatorError, match="GTSAM iSAM2 failed at frame 2") as exc:
+        est.add_frame(2, np.eye(3), np.zeros(3), (np.eye(3), np.zeros(3)), lm, o.uv[:2], o.point[:2], np.array([1, 1]))
+    assert est.failed and isinstance(exc.value, InputError) and "\n" not in str(exc.value)
