@@ -191,13 +191,17 @@ def test_the_pooled_nees_sentence_says_where_the_mean_lies(study, mean, where, v
 def test_the_pooled_nees_sentence_says_when_trials_share_seeds(study):
     from netfeat.experiments.report import _pooled_nees_claim
 
-    line = _pooled_nees_claim(study.summary)  # 2 seeds, several trials each: not independent
+    line = _pooled_nees_claim(study.summary)  # 2 seeds, several trials each: pooled over the seeds
     seeds = {s for g in study.summary.by_method.values() for s in g.seeds}
-    assert study.summary.nees_pooled.runs > len(seeds) == 2
-    assert f"trials come from {len(seeds)} seeds" in line and "too narrow" in line
+    pooled = study.summary.nees_pooled
+    assert pooled.runs > len(seeds) == pooled.seeds == 2
+    assert f"trials from {len(seeds)} seeds" in line and "of 2 independent runs" in line and "too narrow" not in line
+    # A summary written before the seeds were counted pooled its trials: its sentence says that is too narrow.
+    old = dataclasses.replace(study.summary, nees_pooled=dataclasses.replace(pooled, seeds=None))
+    assert f"trials come from {len(seeds)} seeds" in _pooled_nees_claim(old) and "too narrow" in _pooled_nees_claim(old)
     one = {m: dataclasses.replace(g, seeds=tuple(range(100 + 10 * k, 100 + 10 * k + 50)))
            for k, (m, g) in enumerate(study.summary.by_method.items())}
     more = {b: dataclasses.replace(g, seeds=tuple(range(1000 + 100 * k, 1000 + 100 * k + 50)))
             for k, (b, g) in enumerate(study.summary.by_beta.items())}
-    independent = dataclasses.replace(study.summary, by_method=one, by_beta=more)
+    independent = dataclasses.replace(old, by_method=one, by_beta=more)
     assert "too narrow" not in _pooled_nees_claim(independent)  # as many seeds as trials, or more

@@ -281,19 +281,29 @@ def _claims_section(summary: RunSummary) -> list[str]:
 
 
 def _pooled_nees_claim(summary: RunSummary) -> str:
-    """The pooled NEES sentence; it says when the pooled trials share seeds (the interval assumes they do not)."""
+    """The pooled NEES sentence: pooled over the seeds (the independent units) when the summary says so.
+
+    A summary written before ``nees_pooled.seeds`` pooled its trials as if independent: its sentence
+    says so (the trials of one seed share their noise, and that interval is too narrow).
+    """
     cl, pooled = summary.claims, summary.nees_pooled
     lo, hi = pooled.interval_95
     where = "inside" if lo <= pooled.final_mean <= hi else "above" if pooled.final_mean > hi else "below"
+    head = (f"**The estimator is honest.** {_verdict(cl.estimator_consistent)}: over all {pooled.runs} trials")
+    value = (f"the average NEES at the final step is {pooled.final_mean:.2f} for {pooled.dof} degrees of freedom, "
+             f"{where} the two-sided 95% interval")
+    if pooled.seeds is not None:
+        return (f"{head} from {pooled.seeds} seeds, {value} of {pooled.seeds} independent runs, "
+                f"chi2(S dof) / S = ({lo:.2f}, {hi:.2f}). The trials of one seed share their noise (common random "
+                "numbers), so each seed's trials are averaged first and the seed means pooled; a seed's mean varies "
+                "at most as much as one run, so this interval is exact for one trial a seed and conservative for "
+                "more. Per-group values are in the tables.")
     seeds = {s for g in (*summary.by_method.values(), *summary.by_beta.values()) for s in g.seeds}
     shared = (f" The {pooled.runs} trials come from {len(seeds)} seeds: the trials of one seed share their "
               "noise (common random numbers), so they are not independent, and this interval, which assumes "
               "they are, is too narrow; each group's own interval, over independent seeds, is the one to read."
               if 0 < len(seeds) < pooled.runs else "")
-    return (f"**The estimator is honest.** {_verdict(cl.estimator_consistent)}: over all {pooled.runs} "
-            f"trials, the average NEES at the final step is {pooled.final_mean:.2f} for "
-            f"{pooled.dof} degrees of freedom, {where} the two-sided 95% interval chi2(R dof) / R = "
-            f"({lo:.2f}, {hi:.2f}); "
+    return (f"{head}, {value} chi2(R dof) / R = ({lo:.2f}, {hi:.2f}); "
             "per-group values are in the tables (few seeds each, so each group's own interval is wide)." + shared)
 
 

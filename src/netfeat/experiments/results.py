@@ -22,7 +22,7 @@ One JSON object, keys sorted, 2-space indent::
     connectivity_method   str     the method of the connectivity study
     by_method             {method: group}     each method at comparison_beta
     by_beta               {"%g" % beta: group} the connectivity method at each beta
-    nees_pooled           {runs, dof, final_mean, interval_95: [lo, hi], consistent}
+    nees_pooled           {runs, dof, final_mean, interval_95: [lo, hi], consistent, seeds}: pooled over seeds
     claims                {name: verdicts}    the paper's claims (see :func:`.claims.claims_of`)
     worlds                {"world/estimator": claims}  only with ``run.worlds``: the claims per world
                                   and estimator on the same seeds (``nonlinear.nonlinear_claims``)
@@ -319,25 +319,42 @@ class GroupSummary:
 
 @dataclass(frozen=True)
 class PooledNees:
-    """Final-step NEES of every trial of a run pooled: R independent runs give chi2(R dof) / R."""
+    """Final-step NEES of a run's trials pooled over its seeds, the independent units.
+
+    The trials of one seed share their noise (common random numbers), so they are not independent:
+    each seed's trials are averaged first, and the ``seeds`` seed means are pooled.  A seed's mean
+    of consistent runs has the mean ``dof`` and at most the variance of one run (an average of
+    correlated variables varies no more than one of them), so ``interval_95``, chi2(S dof) / S over
+    the S seeds, is the band of S independent runs: exact when a seed holds one trial, conservative
+    when it holds more.  ``runs`` counts the trials; ``seeds`` is None in summaries written before
+    (their interval was chi2(R dof) / R over the trials, too narrow).
+    """
 
     runs: int
     dof: int
     final_mean: float
     interval_95: tuple[float, float]
     consistent: bool
+    seeds: int | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        return {**vars(self), "interval_95": list(self.interval_95)}
+        out = {**vars(self), "interval_95": list(self.interval_95)}
+        if self.seeds is None:
+            del out["seeds"]
+        return out
 
 
 def pooled_nees(results: Sequence[TrialResult]) -> PooledNees:
-    """:class:`PooledNees` of all ``results``."""
-    final = np.array([r.nees[-1] for r in results])
+    """:class:`PooledNees` of all ``results``: their final NEES averaged per seed, the seed means pooled."""
+    by_seed: dict[int, list[float]] = {}
+    for r in results:
+        by_seed.setdefault(int(r.scenario.seed), []).append(float(r.nees[-1]))
+    seed_means = np.array([np.mean(v) for v in by_seed.values()])
     dof = 3 * results[0].scenario.robots
-    lo, hi = nees_interval(dof, len(final))
-    return PooledNees(runs=int(len(final)), dof=dof, final_mean=float(final.mean()), interval_95=(lo, hi),
-                      consistent=bool(lo <= final.mean() <= hi))
+    lo, hi = nees_interval(dof, len(seed_means))
+    mean = float(seed_means.mean())
+    return PooledNees(runs=len(results), dof=dof, final_mean=mean, interval_95=(lo, hi),
+                      consistent=bool(lo <= mean <= hi), seeds=len(seed_means))
 
 
 def summarize_groups(results: Sequence[TrialResult], methods: Sequence[str], comparison_beta: float,
