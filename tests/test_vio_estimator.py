@@ -12,7 +12,8 @@ gtsam = pytest.importorskip("gtsam")
 
 from netfeat.datasets import load_euroc_v1_01  # noqa: E402
 from netfeat.errors import ConfigError  # noqa: E402
-from netfeat.estimation.vio import VIOSettings, VisualInertialISAM2, gravity_rotation, triangulate_rays  # noqa: E402
+from netfeat.estimation.inertial import gravity_rotation, triangulate_rays  # noqa: E402
+from netfeat.estimation.vio import VIOSettings, VisualInertialISAM2  # noqa: E402
 from netfeat.experiments.vio.study import run_vio, score_run  # noqa: E402
 
 

@@ -20,6 +20,7 @@ notice in ``netfeat/data/euroc_v1_01/NOTICE.md``).
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from dataclasses import dataclass
 from importlib import resources
@@ -236,5 +237,4 @@ def load_euroc_v1_01() -> VisualInertialStream:
 
     with resources.as_file(resources.files(data).joinpath("euroc_v1_01")) as folder:
         s = load_visual_inertial_stream(folder)
-    return VisualInertialStream(*[getattr(s, f) for f in VisualInertialStream.__dataclass_fields__ if f != "source"],
-                                source="netfeat/data/euroc_v1_01 (shipped)")
+    return dataclasses.replace(s, source="netfeat/data/euroc_v1_01 (shipped)")

@@ -32,18 +32,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from ..errors import ConfigError
 from .gtsam_support import require_gtsam
+from .inertial import GRAVITY, exp_so3, gravity_rotation, triangulate_rays
 
-__all__ = ["VIOSettings", "VisualInertialISAM2", "gravity_rotation", "triangulate_rays"]
-
-#: Gravity's magnitude (m/s^2) in GTSAM's ``MakeSharedU`` (navigation z up).  The static start's mean
-#: specific force has norm 9.81 here too.
-GRAVITY = 9.81
-
+__all__ = ["VIOSettings", "VisualInertialISAM2"]
 
 @dataclass(frozen=True)
 class VIOSettings:
@@ -108,51 +105,6 @@ class VIOSettings:
                 raise ConfigError(f"VIO setting '{name}' must be a positive finite number; got {v!r}.")
 
 
-def gravity_rotation(accel_mean: np.ndarray) -> np.ndarray:
-    """World-from-body rotation, yaw zero, that turns the static specific force to ``+z``: ``R f / |f| = e_z``.
-
-    At rest the accelerometer reads ``f = R^T (0, 0, g)`` (specific force opposes gravity).
-    """
-    f = np.asarray(accel_mean, float) / np.linalg.norm(accel_mean)
-    z = np.array([0.0, 0.0, 1.0])
-    v, c = np.cross(f, z), float(f @ z)
-    s = np.linalg.norm(v)
-    if s < 1e-12:
-        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
-    V = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-    R = np.eye(3) + V + V @ V * ((1 - c) / s**2)  # Rodrigues: the shortest rotation taking f to z
-    # Remove the yaw (about world z) so that the body x axis projects on world +x: the gauge's choice.
-    x = R[:, 0]
-    yaw = math.atan2(x[1], x[0])
-    cz, sz = math.cos(-yaw), math.sin(-yaw)
-    return np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]]) @ R
-
-
-def triangulate_rays(centres: np.ndarray, bearings: np.ndarray) -> np.ndarray:
-    """Least-squares point nearest to rays ``c_o + s b_o``: ``sum_o (I - b_o b_o^T) (y - c_o) = 0``.
-
-    Parameters
-    ----------
-    centres, bearings : (n, 3) float arrays
-        Camera centres and unit world bearings.
-    """
-    P = np.eye(3) - bearings[:, :, None] * bearings[:, None, :]
-    return np.linalg.solve(P.sum(0), np.einsum("nab,nb->a", P, centres))
-
-
-def _exp_so3(w: np.ndarray) -> np.ndarray:
-    """Rodrigues: ``Exp(w)`` of each rotation vector, (n, 3) -> (n, 3, 3)."""
-    th = np.linalg.norm(w, axis=1)
-    small = th < 1e-8
-    ths = np.where(small, 1.0, th)
-    K = np.zeros((len(w), 3, 3))
-    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -w[:, 2], w[:, 1], -w[:, 0]
-    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = w[:, 2], -w[:, 1], w[:, 0]
-    a = np.where(small, 1.0, np.sin(ths) / ths)
-    b = np.where(small, 0.5, (1 - np.cos(ths)) / ths**2)
-    return np.eye(3) + a[:, None, None] * K + b[:, None, None] * (K @ K)
-
-
 @dataclass
 class _Track:
     frames: list[int] = field(default_factory=list)  # frames of the observations received, in arrival order
@@ -206,8 +158,10 @@ class VisualInertialISAM2:
         self.tracks: dict[int, _Track] = {}
         self.added = 0  # frames added
         self.failed, self.failure = False, ""
-        self._R, self._t = [], []  # causal pose of every frame added
-        self._state = None  # (NavState, bias) of the last keyframe
+        self._R: list[np.ndarray] = []  # causal pose of every frame added
+        self._t: list[np.ndarray] = []
+        self._state: tuple[Any, Any] | None = None  # (NavState, bias) of the last keyframe
+        self._state_frame = -1
         self.landmarks = 0  # landmarks ever put in the graph
         self.dropped = 0  # tracks refused by the gate
 
@@ -321,14 +275,14 @@ class VisualInertialISAM2:
         if self._state is None:
             R[:], t[:] = np.eye(3), 0.0
             return R, t
-        nav, bias = self._state
+        nav, bias = self._state  # type: ignore[misc]
         i0 = int(self.frame_imu[self._state_frame])
         stops = self.frame_imu[np.minimum(frames, len(self.frame_imu) - 1)]
         i1 = int(stops.max()) if len(frames) else i0
         dt = np.diff(self.imu_time[i0:i1 + 1])
         w = (self.gyro[i0:i1] - bias.gyroscope()) * dt[:, None]  # rotation vectors of each sample
         a = self.accel[i0:i1] - bias.accelerometer()
-        dR = _exp_so3(w)
+        dR = exp_so3(w)
         Rk = np.empty((len(dt) + 1, 3, 3))
         Rk[0] = nav.pose().rotation().matrix()
         for i in range(len(dt)):
@@ -373,7 +327,7 @@ class VisualInertialISAM2:
     def _keyframe(self, frame: int, lm: np.ndarray, still: bool) -> None:
         g = self._g
         X, V, B = g.symbol_shorthand.X, g.symbol_shorthand.V, g.symbol_shorthand.B
-        nav, bias = self._state
+        nav, bias = self._state  # type: ignore[misc]
         k0 = self._state_frame  # the previous keyframe
         pim = self._preintegrate(k0, frame, bias)
         pred = pim.predict(nav, bias)
@@ -476,7 +430,7 @@ class VisualInertialISAM2:
 
     def _propagate_only(self, frame: int) -> None:
         """After a failure: the IMU alone from the last good keyframe."""
-        nav, bias = self._state
+        nav, bias = self._state  # type: ignore[misc]
         pred = self._preintegrate(self._state_frame, frame, bias).predict(nav, bias)
         self._R.append(pred.pose().rotation().matrix())
         self._t.append(np.asarray(pred.pose().translation()))

@@ -25,6 +25,8 @@ numbers: leverage and uniform of one seed share them).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from ...features import FeatureSet
@@ -208,7 +210,7 @@ def choose(method: str, problem: Problem, budget: int, keys: np.ndarray, rng: np
     """
     if budget >= problem.m:
         return np.arange(problem.m)
-    sel = get_selector(method)
+    sel: Any = get_selector(method)
     if select_accepts(sel, "keys") and "draws" in selector_options(sel):
         return sel.select(problem, budget, rng, keys=keys).selected
     return sel.select(problem, budget, rng).selected

@@ -110,8 +110,11 @@ def _comparisons(rows: list[dict], budgets) -> dict:
         for a, b in PAIRS:
             kb = None if b == "all" else k
             seeds = sorted(s for (m, kk, s) in by if m == a and kk == k)
-            pairs = [(by[(a, k, s)], by.get((b, kb, s))) for s in seeds]
-            pairs = [(x, y) for x, y in pairs if x is not None and y is not None]
+            pairs: list[tuple[float, float]] = []
+            for s in seeds:
+                x, y = by[(a, k, s)], by.get((b, kb, s))
+                if x is not None and y is not None:
+                    pairs.append((x, y))
             if not seeds or not any((m == b and kk == kb) for (m, kk, _) in by):
                 continue
             iv = paired_ratio([x for x, _ in pairs], [y for _, y in pairs]) if pairs else mean_interval([])
