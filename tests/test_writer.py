@@ -58,7 +58,8 @@ def test_budget_above_the_first_step_candidates_is_refused():
 
 @pytest.mark.slow
 def test_snapshot_is_the_problem_the_loop_plans_at_that_step():
-    """simulate(snapshot_at=t) records the problem problem_at(sc, t) rebuilds, its leverage pi and a rng = 0 draw."""
+    """simulate(snapshot_at=t) records the problem problem_at(sc, t) rebuilds, its leverage pi and the trial's own
+    picks at t (the scene view's "leverage picks marked" are what the trial chose, not a fresh draw)."""
     from netfeat.scores import leverage_scores
     from netfeat.simulation import selector_for, simulate
 
@@ -71,8 +72,11 @@ def test_snapshot_is_the_problem_the_loop_plans_at_that_step():
     np.testing.assert_array_equal(shot.problem.features.ids, again.features.ids)
     np.testing.assert_array_equal(shot.problem.dense_prior, again.dense_prior)
     np.testing.assert_array_equal(shot.problem.scene["landmarks"], again.scene["landmarks"])
-    np.testing.assert_array_equal(shot.pi, leverage_scores(again).pi)
-    np.testing.assert_array_equal(shot.picks, selector_for(sc).select(again, 4, rng=0).selected)
+    np.testing.assert_allclose(shot.pi, leverage_scores(again).pi, rtol=1e-12, atol=1e-15)
+    ids = shot.problem.features.ids
+    np.testing.assert_array_equal(ids[shot.picks], res.selected[3])  # the trial's own choice at step 3
+    # ... which is not what a fresh rng = 0 draw picks on this seed (so the check above can fail).
+    assert not np.array_equal(np.sort(shot.picks), np.sort(selector_for(sc).select(again, 4, rng=0).selected))
     assert simulate(sc).snapshot is None
     np.testing.assert_array_equal(simulate(sc).theta, res.theta)  # recording changes nothing of the trial
 
@@ -187,13 +191,17 @@ def test_the_pooled_nees_sentence_says_where_the_mean_lies(study, mean, where, v
 def test_the_pooled_nees_sentence_says_when_trials_share_seeds(study):
     from netfeat.experiments.report import _pooled_nees_claim
 
-    line = _pooled_nees_claim(study.summary)  # 2 seeds, several trials each: not independent
+    line = _pooled_nees_claim(study.summary)  # 2 seeds, several trials each: pooled over the seeds
     seeds = {s for g in study.summary.by_method.values() for s in g.seeds}
-    assert study.summary.nees_pooled.runs > len(seeds) == 2
-    assert f"trials come from {len(seeds)} seeds" in line and "too narrow" in line
+    pooled = study.summary.nees_pooled
+    assert pooled.runs > len(seeds) == pooled.seeds == 2
+    assert f"trials from {len(seeds)} seeds" in line and "of 2 independent runs" in line and "too narrow" not in line
+    # A summary written before the seeds were counted pooled its trials: its sentence says that is too narrow.
+    old = dataclasses.replace(study.summary, nees_pooled=dataclasses.replace(pooled, seeds=None))
+    assert f"trials come from {len(seeds)} seeds" in _pooled_nees_claim(old) and "too narrow" in _pooled_nees_claim(old)
     one = {m: dataclasses.replace(g, seeds=tuple(range(100 + 10 * k, 100 + 10 * k + 50)))
            for k, (m, g) in enumerate(study.summary.by_method.items())}
     more = {b: dataclasses.replace(g, seeds=tuple(range(1000 + 100 * k, 1000 + 100 * k + 50)))
             for k, (b, g) in enumerate(study.summary.by_beta.items())}
-    independent = dataclasses.replace(study.summary, by_method=one, by_beta=more)
+    independent = dataclasses.replace(old, by_method=one, by_beta=more)
     assert "too narrow" not in _pooled_nees_claim(independent)  # as many seeds as trials, or more

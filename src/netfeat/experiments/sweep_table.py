@@ -32,10 +32,9 @@ from __future__ import annotations
 import json
 import os
 import sqlite3
-from contextlib import contextmanager
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 from .._version import __version__
 from ..errors import ConfigError, InputError
@@ -127,10 +126,11 @@ class ResultsTable:
             if not self.path.is_file():
                 raise InputError(f"'{self.folder}' holds no sweep results ({RESULTS_FILE} is missing).")
             self.conn = self._connect(f"file:{self.path}?mode=rw")
-            self.meta = self._read_meta()
-            if self.meta is None:
+            try:
+                self._check_readable()
+            except BaseException:
                 self.conn.close()
-                raise ConfigError(f"'{self.path}' is not a netfeat sweep table (no meta table).")
+                raise
             return
         if self.folder.exists() and not self.folder.is_dir():
             raise InputError(f"--out '{self.folder}' exists and is not a folder.")
@@ -187,9 +187,40 @@ class ResultsTable:
                 f"this config {h[:12]}); choose another --out folder or delete that one. Results are never mixed.")
         self.meta = meta
 
+    def _check_readable(self) -> None:
+        """Refuse a table whose meta or columns are not what a sweep writes, before any row is read:
+        ``meta`` with this schema version, a ``config_hash`` and a ``config`` that is a JSON object
+        (its ``grid`` an object too), and a ``trials`` table with every column of :data:`_COLUMNS`."""
+        meta = self._read_meta()
+        where = f"'{self.path}' is not a readable netfeat sweep table"
+        if meta is None:
+            raise ConfigError(f"{where} (no meta table).")
+        for key in ("schema_version", "config_hash", "config"):
+            if not isinstance(meta.get(key), str):
+                raise ConfigError(f"{where}: its meta table has no '{key}' entry.")
+        if meta["schema_version"] != str(SCHEMA_VERSION):
+            raise ConfigError(f"'{self.path}' has table schema {meta['schema_version']}; this netfeat reads "
+                              f"schema {SCHEMA_VERSION}.")
+        try:
+            config = json.loads(meta["config"])
+        except ValueError as exc:
+            raise ConfigError(f"{where}: its 'config' entry is not JSON ({exc}).") from None
+        if not isinstance(config, dict) or not isinstance(config.get("grid", {}), dict):
+            raise ConfigError(f"{where}: its 'config' entry must be a JSON object with an object 'grid'; got "
+                              f"{type(config).__name__}.")
+        try:
+            have = {r[1] for r in self.conn.execute("PRAGMA table_info(trials)")}
+        except sqlite3.DatabaseError:
+            have = set()
+        missing = [c for c in _COLUMN_NAMES if c not in have]
+        if missing:
+            raise ConfigError(f"{where}: its 'trials' table lacks the column(s) {', '.join(missing[:5])}"
+                              + (" ..." if len(missing) > 5 else "") + ".")
+        self.meta, self._config = meta, config
+
     def config(self) -> dict[str, Any]:
-        """The sweep config stored with the table (as :meth:`SweepConfig.to_dict`)."""
-        return json.loads((self.meta or {})["config"])
+        """The sweep config stored with the table (as :meth:`SweepConfig.to_dict`; checked on opening)."""
+        return getattr(self, "_config", None) or json.loads((self.meta or {})["config"])
 
     def status(self) -> dict[str, str]:
         """``{trial_id: status}`` of every recorded trial."""
@@ -253,39 +284,10 @@ def _now() -> str:
     return datetime.now(timezone.utc).isoformat(timespec="seconds")
 
 
-@contextmanager
-def exclusive(folder: Path) -> Iterator[None]:
-    """Refuse a second sweep writing to ``folder`` at the same time (flock; released on death).
+def exclusive(folder: Path):
+    """Refuse a second sweep writing to ``folder`` at the same time: :func:`netfeat._outputs.folder_lock`
+    on ``folder/.sweep.lock`` (flock; released on death; the file removed when the sweep ends)."""
+    from .._outputs import folder_lock
 
-    The lock file ``folder/.sweep.lock`` is removed when the sweep ends, while still locked; a sweep
-    that locked a file just removed (it opened it before the removal) sees that the path no longer
-    names its file and locks the new one, so two sweeps never both hold the lock.
-    """
-    try:
-        import fcntl
-    except ImportError:  # pragma: no cover - not POSIX: no lock
-        yield
-        return
-    path = folder / ".sweep.lock"
-    while True:
-        fh = open(path, "a")
-        try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            fh.close()
-            raise InputError(f"Another sweep is writing to '{folder}'; wait for it or choose another --out.") from None
-        try:
-            ours = os.path.samestat(os.fstat(fh.fileno()), os.stat(path))
-        except FileNotFoundError:
-            ours = False
-        if ours:
-            break
-        fh.close()  # the sweep before removed it as it ended: lock the file at the path now
-    try:
-        yield
-    finally:
-        try:
-            path.unlink()
-        except OSError:
-            pass  # already gone, or a read-only folder: the empty file stays
-        fh.close()
+    return folder_lock(folder, ".sweep.lock",
+                       busy=f"Another sweep is writing to '{folder}'; wait for it or choose another --out.")
