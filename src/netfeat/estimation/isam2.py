@@ -406,19 +406,22 @@ class TeamISAM2:
         """What the smoother knows of each tracked landmark: ``{landmark: (point or None, Lambda_f (3, 3))}``.
 
         A track in the graph: iSAM2's estimate and the inverse of its marginal covariance
-        (``ISAM2.marginalCovariance``); a pending track (its factors do not determine it yet): no
+        (``jointMarginalCovariance`` of its key; a fixed-lag window that no longer holds it: flat); a pending track (its factors do not determine it yet): no
         point and zero information (a flat prior, as the smoother has not used its factors).
         """
         del sigma_angle  # the filter's signature; the smoother's points are its own estimates
         out: dict[int, tuple[np.ndarray | None, np.ndarray]] = {}
         for l in self.landmarks:
             key = self._track[l]
+            out[l] = (None, np.zeros((3, 3)))
             if key in self._in_graph and l not in self._pending:
-                cov = np.asarray(self.isam.marginalCovariance(key), dtype=float)
+                try:  # jointMarginalCovariance: what ISAM2 and the fixed-lag smoother's window both answer
+                    cov = np.asarray(self.isam.jointMarginalCovariance([key]).at(key, key), dtype=float)
+                    point = np.asarray(self.isam.calculateEstimatePoint3(key), dtype=float)
+                except (RuntimeError, IndexError):  # a fixed-lag window that no longer holds the track: flat
+                    continue
                 info = np.linalg.inv(0.5 * (cov + cov.T))
-                out[l] = (np.asarray(self.isam.calculateEstimatePoint3(key), dtype=float), 0.5 * (info + info.T))
-            else:
-                out[l] = (None, np.zeros((3, 3)))
+                out[l] = (point, 0.5 * (info + info.T))
         return out
 
     def estimate(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
