@@ -133,7 +133,7 @@ BAD_TUM = [
     ("0 1 2 3 0 0 0\n", "line 1: expected 8 numbers"),
     ("0 1 2 3 0 0 0 1\n0 1 2 3 x 0 0 1\n", "line 2: 'x' is not a number"),
     ("0 1 2 nan 0 0 0 1\n", "line 1: a value is NaN"),
-    ("0 1 2 3 0 0 0 1\n0 1 2 3 0 0 0 1\n", "line 2: time stamps must increase"),
+    ("0 1 2 3 0 0 0 1\n0 1 2 3 0 0 0 1\n", "line 2: the timestamp does not increase"),
     ("0 1 2 3 0 0 0 2\n", "line 1: the quaternion has norm 2"),
 ]
 
@@ -159,8 +159,8 @@ def test_malformed_kitti_files_are_one_line_errors(tmp_path, text, match):
 @pytest.mark.parametrize("text, match", [
     ("1.5e18 0 0 0 1 0 0 0\n", "not a whole number of nanoseconds"),
     ("-5 0 0 0 1 0 0 0\n", "not a whole number of nanoseconds"),
-    ("5 0 0 0 1 0 0 0\n5 0 0 0 1 0 0 0\n", "line 2: time stamps must increase"),
-    ("5,0,0,0,1,0,0\n", "at least 8 numbers"),
+    ("5 0 0 0 1 0 0 0\n5 0 0 0 1 0 0 0\n", "line 2: the timestamp does not increase"),
+    ("5,0,0,0,1,0,0\n", "expected 8 numbers or more"),
 ])
 def test_malformed_euroc_files_are_one_line_errors(tmp_path, text, match):
     (tmp_path / "gt.csv").write_text(text)

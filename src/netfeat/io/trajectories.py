@@ -94,8 +94,8 @@ def _rows(path, min_width: int, max_width: int | None, what: str, delimiter: str
             continue
         parts = [x.strip() for x in s.split(delimiter)] if delimiter else s.split()
         if len(parts) < min_width or (max_width is not None and len(parts) > max_width):
-            want = str(min_width) if max_width == min_width else f"at least {min_width}"
-            raise TrajectoryFileError(f"'{path}' line {i + 1}: expected {want} numbers ({what}), got {len(parts)}.")
+            want = f"{min_width} numbers" if max_width == min_width else f"{min_width} numbers or more"
+            raise TrajectoryFileError(f"'{path}' line {i + 1}: expected {want} ({what}), got {len(parts)}.")
         fields.append(parts[:max_width or min_width])
         nos.append(i + 1)
     if not fields:
@@ -144,7 +144,8 @@ def _rotations_from_quaternions(path, nos, q_xyzw: np.ndarray) -> np.ndarray:
 def _check_increasing(path, nos, times: np.ndarray) -> None:
     bad = np.concatenate([[False], np.diff(times) <= 0])
     if np.any(bad):
-        raise TrajectoryFileError(f"'{path}' line {nos[int(np.flatnonzero(bad)[0])]}: time stamps must increase strictly.")
+        raise TrajectoryFileError(f"'{path}' line {nos[int(np.flatnonzero(bad)[0])]}: the timestamp does not increase "
+                                  "(time stamps must increase strictly).")
 
 
 def _check_poses(R: np.ndarray | None, t, times=None) -> tuple[np.ndarray | None, np.ndarray, np.ndarray | None]:
@@ -283,7 +284,7 @@ def read_euroc_groundtruth(path: str | os.PathLike, quaternion_order: str = "wxy
         raise TrajectoryFileError(f"'quaternion_order' must be a permutation of 'wxyz'; got {quaternion_order!r}.")
     text = read_text(path)
     comma = any("," in line for line in text.splitlines() if line.strip() and not line.lstrip().startswith("#"))
-    fields, nos = _rows(path, 8, None, "timestamp, position x y z, quaternion", "," if comma else None)
+    fields, nos = _rows(path, 8, None, "ground truth: timestamp, position x y z, quaternion", "," if comma else None)
     ns = _nanoseconds(path, fields, nos)
     a = _numbers(path, [f[1:8] for f in fields], nos)
     times = (ns // 10**9) + (ns % 10**9) / 1e9  # seconds, rounded once (ns / 1e9 rounds ns to 256 first)
