@@ -8,6 +8,7 @@ import pytest
 
 from netfeat import Problem
 from netfeat.errors import InputError
+from netfeat.models.stereo import schur_feature_set
 from netfeat.scores import SchurFactors, leverage_scores, schur_leverage_scores
 
 
@@ -41,7 +42,7 @@ def _dense_block(fac: SchurFactors, f: int) -> np.ndarray:
 @pytest.mark.parametrize("K, d, r, m", [(3, 2, 1, 5), (4, 6, 3, 12), (5, 3, 2, 30), (1, 6, 3, 4)])
 def test_feature_set_blocks_are_the_brute_force_blocks(K, d, r, m):
     fac = _factors(np.random.default_rng(K * 100 + m), K, d, r, m)
-    fs = fac.feature_set()
+    fs = schur_feature_set(fac)
     for f in range(m):
         ref = _dense_block(fac, f)
         np.testing.assert_allclose(fs.dense(f), ref, rtol=0, atol=1e-12 * np.abs(ref).max())
@@ -55,7 +56,7 @@ def test_factor_form_scores_equal_the_dense_scores(seed):
     fac = _factors(rng, K, d, r, m)
     X = rng.normal(size=(fac.n, fac.n))
     prior = X @ X.T + fac.n * np.eye(fac.n)
-    ref = leverage_scores(Problem(prior, fac.feature_set()), solver="dense")
+    ref = leverage_scores(Problem(prior, schur_feature_set(fac)), solver="dense")
     got = schur_leverage_scores(prior, fac)
     np.testing.assert_allclose(got.r, ref.r, rtol=0, atol=1e-12 * np.abs(ref.r).max())
     np.testing.assert_allclose(got.pi, ref.pi, rtol=0, atol=1e-12 * np.abs(ref.pi).max())

@@ -19,7 +19,7 @@ Features given in **factor form** (:class:`SchurFactors`: few states, many candi
 ``H^f = sum_o scatter(A_o) - U_f U_f^T``, the Schur complement of a landmark marginalised out of
 per-frame blocks, as a real stereo stream's are) are scored by :func:`schur_leverage_scores` from
 the factors alone, without forming any ``H^f``: the same numbers as :func:`leverage_scores` on
-:meth:`SchurFactors.feature_set`'s blocks (tested at 1e-12).
+:func:`netfeat.models.stereo.schur_feature_set`'s blocks (tested at 1e-12).
 """
 
 from __future__ import annotations
@@ -35,7 +35,6 @@ from ._lowrank import check_information_diagonal
 from ._memory import check_scores_memory
 from ._validation import RandomLike, check_float, check_int, check_random_state
 from .errors import InputError
-from .features import FeatureSet
 from .kernels import STACKED_MIN_PER_SIZE, compiled, numba_kernels
 from .problem import Problem, check_problem
 
@@ -359,26 +358,6 @@ class SchurFactors:
         """The state dimension ``K d``."""
         return self.blocks * self.block_dim
 
-    def feature_set(self, ids=None) -> FeatureSet:
-        """The ``H^f`` blocks as a FeatureSet, features batched by observation count (``ids``: default ``0..m-1``)."""
-        d = self.block_dim
-        count = np.bincount(self.obs_feature, minlength=self.m)
-        start = np.concatenate([[0], np.cumsum(count)])
-        groups = []
-        for no in np.unique(count):
-            sel = np.flatnonzero(count == no)
-            g, s = len(sel), d * no
-            obs = start[sel][:, None] + np.arange(no)[None, :]  # (g, no)
-            Uf = self.U[obs].reshape(g, s, self.U.shape[2])
-            H = -(Uf @ Uf.transpose(0, 2, 1))  # -U_o U_p^T, (g, s, s)
-            on = np.arange(no)
-            Hv = H.reshape(g, no, d, no, d)
-            Hv[:, on, :, on, :] += self.A[obs].transpose(1, 0, 2, 3)  # + delta_op A_o
-            H = 0.5 * (H + H.transpose(0, 2, 1))  # exactly symmetric
-            idx = (d * self.obs_block[obs][:, :, None] + np.arange(d)[None, None, :]).reshape(g, s)
-            groups.append((sel, idx, H))
-        return FeatureSet.from_groups(self.n, self.m, groups, ids=None if ids is None else np.asarray(ids, dtype=np.int64))
-
 
 def schur_leverage_scores(prior: np.ndarray, factors: SchurFactors) -> LeverageScores:
     """Leverage scores ``r_f`` (eq. lever_score) of features in factor form, without forming any ``H^f``.
@@ -386,7 +365,7 @@ def schur_leverage_scores(prior: np.ndarray, factors: SchurFactors) -> LeverageS
     ``H(Theta) = H_tilde + sum_o scatter(A_o) - U U^T`` with ``U`` (n, r m) the features' ``U_f``
     side by side, so one (n x r m) product builds it; then ``r_f = Tr(Sigma H_tilde) / m +
     sum_o Tr(Sigma_{k_o k_o} A_o) - ||L_Sigma^T U_f||^2``: the numbers of :func:`leverage_scores`
-    on ``Problem(prior, factors.feature_set())``, at ``O(n^2 r m)`` instead of ``O(sum_f s_f^2)``
+    on ``Problem(prior, schur_feature_set(factors))``, at ``O(n^2 r m)`` instead of ``O(sum_f s_f^2)``
     memory traffic for the blocks.
 
     Parameters

@@ -37,7 +37,7 @@ from .geometry import skew
 
 __all__ = [
     "StereoCalibration", "StereoTerms", "StereoFactors", "POSE_DIM", "camera_points", "stereo_jacobians",
-    "stereo_factors", "stereo_blocks", "stereo_information", "stacked_stereo_model", "stereo_visible", "triangulate",
+    "stereo_factors", "stereo_blocks", "schur_feature_set", "stereo_information", "stacked_stereo_model", "stereo_visible", "triangulate",
 ]
 
 #: State dimension of one frame: a 6-DoF pose ``[omega, nu]``.
@@ -268,7 +268,29 @@ def stereo_information(R: np.ndarray, t: np.ndarray, landmarks: np.ndarray, land
 
 def stereo_blocks(fac: StereoFactors) -> FeatureSet:
     """The ``H^f`` blocks of :func:`stereo_factors`' features as a FeatureSet (``ids`` = ``fac.kept``)."""
-    return fac.schur().feature_set(ids=fac.kept)
+    return schur_feature_set(fac.schur(), ids=fac.kept)
+
+
+def schur_feature_set(factors: SchurFactors, ids=None) -> FeatureSet:
+    """The ``H^f = blkdiag(A_o) - U_f U_f^T`` blocks of features in factor form as a FeatureSet, batched by
+    observation count (``ids``: default ``0..m-1``)."""
+    f, d = factors, factors.block_dim
+    count = np.bincount(f.obs_feature, minlength=f.m)
+    start = np.concatenate([[0], np.cumsum(count)])
+    groups = []
+    for no in np.unique(count):
+        sel = np.flatnonzero(count == no)
+        g, s = len(sel), d * no
+        obs = start[sel][:, None] + np.arange(no)[None, :]  # (g, no)
+        Uf = f.U[obs].reshape(g, s, f.U.shape[2])
+        H = -(Uf @ Uf.transpose(0, 2, 1))  # -U_o U_p^T, (g, s, s)
+        on = np.arange(no)
+        Hv = H.reshape(g, no, d, no, d)
+        Hv[:, on, :, on, :] += f.A[obs].transpose(1, 0, 2, 3)  # + delta_op A_o
+        H = 0.5 * (H + H.transpose(0, 2, 1))  # exactly symmetric
+        idx = (d * f.obs_block[obs][:, :, None] + np.arange(d)[None, None, :]).reshape(g, s)
+        groups.append((sel, idx, H))
+    return FeatureSet.from_groups(f.n, f.m, groups, ids=None if ids is None else np.asarray(ids, dtype=np.int64))
 
 
 def stacked_stereo_model(R: np.ndarray, t: np.ndarray, point: np.ndarray, frames: np.ndarray,
