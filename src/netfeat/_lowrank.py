@@ -19,7 +19,8 @@ from ._linalg import blas_threads
 from .errors import InputError
 
 __all__ = ["FACTOR_RTOL", "FACTOR_EXACT_RTOL", "INFORMATION_MAX", "BlockFactors", "FeatureGroup", "FactorGroup",
-           "factor_blocks", "gram", "block_chunks", "factor_chunks", "information_diagonal", "check_information_diagonal"]
+           "factor_blocks", "gram", "block_chunks", "factor_chunks", "information_diagonal", "check_information_diagonal",
+           "check_full_information"]
 
 #: Eigenvalues of a block at most this fraction of its largest are left out of its factor: the
 #: rounding of exact zeros (a vision block of ``n_f`` observations has rank ``2 n_f - 3``).
@@ -300,3 +301,16 @@ def check_information_diagonal(diagonal: np.ndarray, what: str) -> None:
             f"{what} overflows float64: its diagonal entry {i} is {diagonal[i]:.3g} (at most {INFORMATION_MAX:.3g} "
             "leaves room for the sums and products the scores form). Rescale the prior and the H^f (e.g. divide "
             "by their largest entry).")
+
+
+def check_full_information(prior, fs) -> None:
+    """Refuse a problem whose ``H(Theta) = H_tilde + sum_f p_f H^f`` (eq. max_info_mat) overflows float64.
+
+    ``prior`` (n, n), dense or sparse; ``fs`` its :class:`~netfeat.FeatureSet`.  The diagonal bounds
+    every entry (PSD), so checking ``diag(H_tilde) + diag(sum_f p_f H^f)`` covers every product the
+    solvers form: finite factors of 1e200 square to inf, and finite blocks can sum to inf.  The
+    scores check it even for a problem built with ``validate=False``.
+    """
+    with np.errstate(over="ignore", invalid="ignore"):
+        total = np.asarray(prior.diagonal(), dtype=np.float64).ravel() + fs.information_diagonal
+    check_information_diagonal(total, "The full information H(Theta)")

@@ -431,19 +431,18 @@ class FeatureSet:
 
     @classmethod
     def from_blocks(cls, n: int, supports, blocks, ids=None, probability=None) -> "FeatureSet":
-        """Build from lists (or any iterables) of supports and ``(s_f, s_f)`` blocks (validated).
-
-        Supports must hold integers and blocks real numbers: a float support or a complex block
-        is refused, never truncated or cut to its real part.
-        """
+        """Build from lists (or any iterables) of supports and ``(s_f, s_f)`` blocks (validated): integer
+        supports and real blocks only (a float support or a complex block is refused, never cut)."""
         supports, blocks = check_list(supports, "supports"), check_list(blocks, "blocks")
         if len(supports) != len(blocks):
             raise InputError(f"{len(supports)} supports but {len(blocks)} blocks; give one block per support.")
         sup = [check_array(s, f"supports[{f}]", ndim=1, dtype=np.int64) for f, s in enumerate(supports)]
-        blk = [check_array(b, f"blocks[{f}]", shape=(len(s), len(s))) for f, (s, b) in enumerate(zip(sup, blocks))]
+        blk = [check_array(b, f"blocks[{f}]") for f, b in enumerate(blocks)]
+        for f, (s, b) in enumerate(zip(sup, blk)):
+            if b.shape != (len(s), len(s)):
+                raise InputError(f"Feature {f}: block of shape {b.shape} does not match its support of {len(s)} indices.")
         sizes = np.array([len(s) for s in sup], dtype=np.int64)
-        ptr = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
-        bptr = np.concatenate([[0], np.cumsum(sizes * sizes)]).astype(np.int64)
+        ptr, bptr = (np.concatenate([[0], np.cumsum(c)]).astype(np.int64) for c in (sizes, sizes * sizes))
         index = np.concatenate(sup) if sup else np.zeros(0, np.int64)
         block = np.concatenate([b.ravel() for b in blk]) if blk else np.zeros(0)
         return cls(n, ptr, index, bptr, block, ids=ids, probability=probability)

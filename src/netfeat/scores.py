@@ -31,7 +31,7 @@ import scipy.linalg
 import scipy.sparse as sp
 
 from ._linalg import flat_block_index, spd_inverse
-from ._lowrank import check_information_diagonal
+from ._lowrank import check_full_information
 from ._memory import check_scores_memory
 from ._validation import RandomLike, check_float, check_int, check_random_state
 from .errors import InputError
@@ -150,7 +150,7 @@ def leverage_scores(problem: Problem, solver: str = "auto", sketch_size: int | N
             raise InputError(f"'sketch_size' applies to the sketch solver, not to solver={solver!r}.")
     if problem.m == 0:
         raise InputError("The problem has no candidate features; there is nothing to score.")
-    check_full_information(problem)
+    check_full_information(problem.prior, problem.features)  # H(Theta) overflowing float64 is refused
     order = None
     if solver == "auto":
         if problem.n >= AUTO_DENSE_MAX_N:
@@ -166,20 +166,6 @@ def leverage_scores(problem: Problem, solver: str = "auto", sketch_size: int | N
     k = DEFAULT_SKETCH_SIZE if sketch_size is None else sketch_size
     r = _sketch_scores(problem, k, check_random_state(rng), order)
     return LeverageScores(r=r, pi=r / problem.n, n=problem.n, solver="sketch", sketch_size=k)
-
-
-def check_full_information(problem: Problem) -> None:
-    """Refuse a problem whose ``H(Theta) = H_tilde + sum_f p_f H^f`` (eq. max_info_mat) overflows float64.
-
-    Its diagonal bounds every entry (PSD), so checking ``diag(H_tilde) + diag(sum_f p_f H^f)``
-    covers every product the solvers form: finite factors of 1e200 square to inf, and finite
-    blocks can sum to inf.  Checked here even for a problem built with ``validate=False``.
-    """
-    prior = problem.prior
-    d = prior.diagonal() if sp.issparse(prior) else np.diagonal(prior)
-    with np.errstate(over="ignore", invalid="ignore"):
-        total = np.asarray(d, dtype=np.float64) + problem.features.information_diagonal
-    check_information_diagonal(total, "The full information H(Theta)")
 
 
 def _shared_term(tr: float, problem: Problem) -> np.ndarray:
