@@ -176,7 +176,7 @@ def test_every_pool_goes_through_the_executor_in_order_and_raises_the_first_fail
                                                   (-1.0, "below", "**not supported**")])
 def test_the_pooled_nees_sentence_says_where_the_mean_lies(study, mean, where, verdict):
     from netfeat.experiments.report import _claims_section
-    from netfeat.experiments.results import PooledNees
+    from netfeat.experiments.verdicts import PooledNees
 
     lo, hi = 0.5, 2.0
     pooled = PooledNees(runs=8, dof=3, final_mean=mean, interval_95=(lo, hi), consistent=lo <= mean <= hi)

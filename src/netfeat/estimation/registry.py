@@ -26,7 +26,8 @@ from .estimator import Estimator
 __all__ = ["EstimatorOption", "EstimatorSetting", "FilterEstimator", "ISAM2Estimator", "FixedLagEstimator",
            "FIXED_LAG_STEPS", "ESTIMATORS",
            "ISAM2_THRESHOLD_FRACTION", "ISAM2_MAX_ITERATIONS_CAP", "fitted_relinearize_threshold",
-           "check_estimator_options", "estimator_option_defaults", "make_estimator", "describe_estimators"]
+           "check_estimator_options", "estimator_option_defaults", "estimator_option_pairs", "make_estimator",
+           "describe_estimators"]
 
 #: The noise-fitted iSAM2 relinearization threshold as a fraction of a bearing's standard deviation
 #: at the typical distance, ``sigma_angle * D_TYP``.  Measured (docs/nonlinear.md): at a quarter,
@@ -257,6 +258,19 @@ def check_estimator_options(name: str, options: Mapping[str, Any] | None = None)
     if check is not None:  # a rule between options (one of two alternatives, ...)
         check(out)
     return out
+
+
+def estimator_option_pairs(options: Any) -> tuple[tuple[str, Any], ...]:
+    """Options (a mapping, or ``(name, value)`` pairs) as sorted pairs: hashable, for a frozen scenario."""
+    if isinstance(options, Mapping):
+        items = list(options.items())
+    elif isinstance(options, (tuple, list)) and all(isinstance(p, (tuple, list)) and len(p) == 2 for p in options):
+        items = [tuple(p) for p in options]
+    else:
+        raise ConfigError(f"'estimator_options' must be a table of option = value; got {options!r}.")
+    if not all(isinstance(k, str) for k, _ in items) or len({k for k, _ in items}) != len(items):
+        raise ConfigError(f"'estimator_options' must name each option once, by a string; got {options!r}.")
+    return tuple(sorted((k, v) for k, v in items))
 
 
 def make_estimator(name: str, mean: np.ndarray, covariance: np.ndarray, setting: EstimatorSetting | None = None,

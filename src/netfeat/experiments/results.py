@@ -64,11 +64,11 @@ from .._aggregate import messages_summary
 from ..stats import nees_interval
 from ..simulation.results import Snapshot, TrialResult
 from .config import RunConfig
-from .verdicts import Claims, WorldClaims
+from .verdicts import Claims, PooledNees, WorldClaims
 
 __all__ = [
     "CaseStudy", "group_results", "reduce_trials", "trial_metrics", "GroupSummary",
-    "NeesSummary", "HistogramSummary", "PooledNees", "RunSummary", "summarize_groups", "pooled_nees",
+    "NeesSummary", "HistogramSummary", "RunSummary", "summarize_groups",
     "mean_track_length", "mean_bearing_distance", "per_seed", "PER_SEED_METRICS", "METRICS", "TIMING_METRICS",
     "SCHEMA_VERSION",
 ]
@@ -315,46 +315,6 @@ class GroupSummary:
                    histogram=None if h is None else HistogramSummary(**h), messages=d.get("messages"),
                    per_seed=d.get("per_seed"), mean_track_length=d.get("mean_track_length"),
                    mean_bearing_distance=d.get("mean_bearing_distance"))
-
-
-@dataclass(frozen=True)
-class PooledNees:
-    """Final-step NEES of a run's trials pooled over its seeds, the independent units.
-
-    The trials of one seed share their noise (common random numbers), so they are not independent:
-    each seed's trials are averaged first, and the ``seeds`` seed means are pooled.  A seed's mean
-    of consistent runs has the mean ``dof`` and at most the variance of one run (an average of
-    correlated variables varies no more than one of them), so ``interval_95``, chi2(S dof) / S over
-    the S seeds, is the band of S independent runs: exact when a seed holds one trial, conservative
-    when it holds more.  ``runs`` counts the trials; ``seeds`` is None in summaries written before
-    (their interval was chi2(R dof) / R over the trials, too narrow).
-    """
-
-    runs: int
-    dof: int
-    final_mean: float
-    interval_95: tuple[float, float]
-    consistent: bool
-    seeds: int | None = None
-
-    def to_dict(self) -> dict[str, Any]:
-        out = {**vars(self), "interval_95": list(self.interval_95)}
-        if self.seeds is None:
-            del out["seeds"]
-        return out
-
-
-def pooled_nees(results: Sequence[TrialResult]) -> PooledNees:
-    """:class:`PooledNees` of all ``results``: their final NEES averaged per seed, the seed means pooled."""
-    by_seed: dict[int, list[float]] = {}
-    for r in results:
-        by_seed.setdefault(int(r.scenario.seed), []).append(float(r.nees[-1]))
-    seed_means = np.array([np.mean(v) for v in by_seed.values()])
-    dof = 3 * results[0].scenario.robots
-    lo, hi = nees_interval(dof, len(seed_means))
-    mean = float(seed_means.mean())
-    return PooledNees(runs=len(results), dof=dof, final_mean=mean, interval_95=(lo, hi),
-                      consistent=bool(lo <= mean <= hi), seeds=len(seed_means))
 
 
 def summarize_groups(results: Sequence[TrialResult], methods: Sequence[str], comparison_beta: float,

@@ -41,8 +41,8 @@ from .claims import claims_of, corollary
 from .config import RunConfig, dump_config
 from .executor import run_local
 from ..simulation.results import Snapshot, TrialResult
-from .results import CaseStudy, RunSummary, group_results, pooled_nees, summarize_groups
-from .verdicts import WorldClaims
+from .results import CaseStudy, RunSummary, group_results, summarize_groups
+from .verdicts import WorldClaims, pooled_nees
 
 __all__ = ["run_trials", "summarize", "worlds_claims", "estimator_timing", "write_run", "run_case_study",
            "new_run_folder", "RunOutput", "check_budget_fits", "stale_partials", "scene_scenario"]

@@ -20,12 +20,15 @@ key).  Every claim has a ``verdict``:
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Sequence
 
-from ..stats import Interval, ratio_verdict
+import numpy as np
+
+from ..stats import Interval, nees_interval, ratio_verdict
 
 __all__ = ["Claims", "PairedRatio", "MethodsClaim", "ConnectivityClaim", "HistogramClaim", "PaperStd",
-           "CorollaryClaim", "WorldClaims", "MethodMeans", "VsUniform", "CovarianceVsBeta", "Anees", "increasing",
+           "CorollaryClaim", "WorldClaims", "PooledNees", "pooled_nees", "MethodMeans", "VsUniform", "CovarianceVsBeta",
+           "Anees", "increasing",
            "paired_to_dict", "paired_from_dict"]
 
 
@@ -394,3 +397,34 @@ class WorldClaims:
                    {m: MethodMeans(**v) for m, v in d["methods"].items()},
                    {m: {q: VsUniform.from_dict(p) for q, p in row.items()} for m, row in d["vs_uniform"].items()},
                    CovarianceVsBeta.from_dict(d["covariance_vs_beta"]), Anees.from_dict(d["anees"]))
+
+
+@dataclass(frozen=True)
+class PooledNees:
+    """Final-step NEES of a run's trials pooled over its ``seeds`` (independent; a seed's trials share their
+    noise): seed means against chi2(S dof) / S, exact for one trial a seed, conservative for more (a mean of
+    correlated runs varies at most as one run).  ``runs``: the trials; ``seeds`` None: an older summary."""
+
+    runs: int
+    dof: int
+    final_mean: float
+    interval_95: tuple[float, float]
+    consistent: bool
+    seeds: int | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        out = {**vars(self), "interval_95": list(self.interval_95)}
+        return {k: v for k, v in out.items() if k != "seeds" or v is not None}
+
+
+def pooled_nees(results: Sequence[Any]) -> PooledNees:
+    """:class:`PooledNees` of all ``results``: their final NEES averaged per seed, the seed means pooled."""
+    by_seed: dict[int, list[float]] = {}
+    for r in results:
+        by_seed.setdefault(int(r.scenario.seed), []).append(float(r.nees[-1]))
+    seed_means = np.array([np.mean(v) for v in by_seed.values()])
+    dof = 3 * results[0].scenario.robots
+    lo, hi = nees_interval(dof, len(seed_means))
+    mean = float(seed_means.mean())
+    return PooledNees(runs=len(results), dof=dof, final_mean=mean, interval_95=(lo, hi),
+                      consistent=bool(lo <= mean <= hi), seeds=len(seed_means))

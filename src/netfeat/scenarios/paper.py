@@ -32,7 +32,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -41,7 +41,7 @@ from ..errors import ConfigError, InputError
 from ..models.geometry import rotation_zyx
 from ..estimation.measurements import SIGMA_ANGLE_MIN
 from ..estimation.registry import (ESTIMATORS, ISAM2_MAX_ITERATIONS_CAP, check_estimator_options,
-                                   estimator_option_defaults, fitted_relinearize_threshold)
+                                   estimator_option_defaults, estimator_option_pairs, fitted_relinearize_threshold)
 from ..models.network import check_comm_range
 from .scene import Scene
 
@@ -242,7 +242,7 @@ class PaperScenario:
             raise ConfigError(f"The 'planner' parameter must be one of {', '.join(PLANNERS)}; got {self.planner!r}.")
         if not isinstance(self.estimator, str) or self.estimator not in ESTIMATORS:
             raise ConfigError(f"The 'estimator' parameter must be one of {', '.join(ESTIMATORS)}; got {self.estimator!r}.")
-        object.__setattr__(self, "estimator_options", _option_pairs(self.estimator_options))
+        object.__setattr__(self, "estimator_options", estimator_option_pairs(self.estimator_options))
         self.estimator_settings  # noqa: B018 - validates the options (a one-line ConfigError)
         if ESTIMATORS[self.estimator].needs_gtsam:
             from ..estimation.gtsam_support import require_gtsam
@@ -316,19 +316,6 @@ class PaperScenario:
 #: Parameters added after the first releases, left out of :meth:`PaperScenario.to_dict` at these values.
 _LATE_DEFAULTS = {"comm_range": float("inf"), "hops": 2, "isam2_relinearize_threshold": None,
                   "isam2_relinearize_skip": 1, "isam2_max_iterations": 10, "estimator_options": (), "planner": None}
-
-
-def _option_pairs(options: Any) -> tuple[tuple[str, Any], ...]:
-    """``estimator_options`` (a mapping, or ``(name, value)`` pairs) as sorted pairs: hashable, like the scenario."""
-    if isinstance(options, Mapping):
-        items = list(options.items())
-    elif isinstance(options, (tuple, list)) and all(isinstance(p, (tuple, list)) and len(p) == 2 for p in options):
-        items = [tuple(p) for p in options]
-    else:
-        raise ConfigError(f"'estimator_options' must be a table of option = value; got {options!r}.")
-    if not all(isinstance(k, str) for k, _ in items) or len({k for k, _ in items}) != len(items):
-        raise ConfigError(f"'estimator_options' must name each option once, by a string; got {options!r}.")
-    return tuple(sorted((k, v) for k, v in items))
 
 
 def stream(seed: int, name: str) -> np.random.Generator:
