@@ -117,3 +117,17 @@ def test_samplers_share_keys(planned):
     keys = selection_keys(3, int(s.landmark.max()) + 1)[ids]
     pos = choose("uniform", problem, 4, keys, np.random.default_rng(0))
     assert np.array_equal(np.sort(pos), np.sort(np.argsort(keys)[:4]))
+
+
+def test_the_distorted_image_holds_the_streams_observations():
+    """The CSV's coordinates are undistorted: cam0's 752 x 480 image, distorted, holds 96.9% of them
+    (the pinhole rectangle of the intrinsics alone only 72%)."""
+    from netfeat.datasets import load_euroc_v1_01
+    from netfeat.experiments.vio.planner import CAMERA, in_image
+
+    s = load_euroc_v1_01()
+    assert in_image(*s.uv.T).mean() > 0.96
+    fx, fy, cx, cy = CAMERA["intrinsics"]
+    u, v = fx * s.uv[:, 0] + cx, fy * s.uv[:, 1] + cy
+    assert ((u >= 0) & (u <= 752) & (v >= 0) & (v <= 480)).mean() < 0.75
+    assert in_image(np.array([0.0, 5.0]), np.array([0.0, 0.0])).tolist() == [True, False]

@@ -7,9 +7,9 @@ At a keyframe ``t`` with candidates ``C_t`` (the tracks seen at ``t``), :meth:`V
    stands for the robot's commanded motion, which a robot knows ahead);
 2. places each candidate: a landmark in the estimator's map at its current estimate; any other
    (not yet triangulated) at its bearing at ``t`` and the prior depth :data:`PRIOR_DEPTH`;
-3. **predicts visibility** by projecting that point into the predicted cameras (in front, inside
-   EuRoC cam0's 752 x 480 image, :data:`IMAGE_BOUNDS`), until the first keyframe that loses it
-   (a track does not come back); it is seen at ``t`` by definition;
+3. **predicts visibility** by projecting that point into the predicted cameras (in front, and inside
+   EuRoC cam0's 752 x 480 image once distorted by its lens, :data:`CAMERA`), until the first keyframe
+   that loses it (a track does not come back); it is seen at ``t`` by definition;
 4. builds each candidate's ``H^f`` on the horizon's body positions (``n = 3 x`` keyframes): the
    camera's bearing information, ``w_o (I - b_o b_o^T)`` with ``w_o = (sigma d_o)^-2``, the landmark
    marginalized with its information ``Lambda_f`` (:func:`bearing_information`): for a mapped landmark
@@ -34,7 +34,7 @@ from ...models.vision import bearing_information
 from ...problem import Problem
 from ...selection import get_selector, select_accepts, selector_options
 
-__all__ = ["PRIOR_DEPTH", "FLAT_PRIOR", "IMAGE_BOUNDS", "PROPAGATION_SIGMAS", "VIOPlanner", "propagation_prior",
+__all__ = ["PRIOR_DEPTH", "FLAT_PRIOR", "CAMERA", "in_image", "PROPAGATION_SIGMAS", "VIOPlanner", "propagation_prior",
            "bearing_information_blocks", "choose", "selection_keys"]
 
 #: Depth (m) at which a track not yet triangulated is placed along its bearing: the median depth (2.61 m) of
@@ -42,9 +42,12 @@ __all__ = ["PRIOR_DEPTH", "FLAT_PRIOR", "IMAGE_BOUNDS", "PROPAGATION_SIGMAS", "V
 PRIOR_DEPTH = 2.6
 #: Information (m^-2) of the flat prior on every landmark: a standard deviation of 10 m, far wider than the room.
 FLAT_PRIOR = 1e-2
-#: EuRoC cam0's image (752 x 480 px) in normalized coordinates ``((u_min, u_max), (v_min, v_max))`` from
-#: its intrinsics fx, fy, cx, cy = 458.654, 457.296, 367.215, 248.375 (the CSV's meta rows).
-IMAGE_BOUNDS = ((-367.215 / 458.654, (752 - 367.215) / 458.654), (-248.375 / 457.296, (480 - 248.375) / 457.296))
+#: EuRoC cam0: image size (px), intrinsics fx, fy, cx, cy (the CSV's meta rows) and its radial-tangential
+#: distortion k1, k2, p1, p2 (EuRoC's cam0/sensor.yaml).  The CSV's coordinates are undistorted, so a
+#: predicted point is inside the image when its *distorted* pixel is: the undistorted image reaches
+#: |x| = 1.2 at its edges, 28% of the stream's observations lie outside the pinhole rectangle.
+CAMERA = {"size": (752.0, 480.0), "intrinsics": (458.654, 457.296, 367.215, 248.375),
+          "distortion": (-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05)}
 #: Nearest predicted depth (m) that counts as visible.
 MIN_DEPTH = 0.1
 #: The IMU propagation's uncertainty over the horizon (:func:`propagation_prior`): position now (m),
@@ -113,104 +116,28 @@ def selection_keys(seed: int, size: int) -> np.ndarray:
     return np.random.default_rng(np.random.SeedSequence([int(seed), 0x7710])).exponential(size=size)
 
 
+def in_image(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Whether undistorted normalized coordinates ``(x, y)`` fall inside cam0's image once distorted.
+
+    Radial-tangential model: ``x_d = x (1 + k1 r^2 + k2 r^4) + 2 p1 x y + p2 (r^2 + 2 x^2)`` (and ``y_d``
+    likewise), then ``u = fx x_d + cx``; ``r (1 + k1 r^2 + k2 r^4)`` rises with ``r`` for cam0's
+    coefficients, so a point far off the axis maps far outside, never back in.
+    """
+    k1, k2, p1, p2 = CAMERA["distortion"]
+    fx, fy, cx, cy = CAMERA["intrinsics"]
+    W, H = CAMERA["size"]
+    r2 = x * x + y * y
+    radial = 1 + k1 * r2 + k2 * r2 * r2
+    xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
+    yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+    u, v = fx * xd + cx, fy * yd + cy
+    return (u >= 0) & (u <= W) & (v >= 0) & (v <= H)
+
+
 def _visible(R: np.ndarray, c: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Whether each camera ``(R (K,3,3) world-from-camera, c (K,3))`` sees each point ``y (L,3)``: (L, K)."""
     p = np.einsum("kba,lkb->lka", R, y[:, None, :] - c[None])
     z = p[..., 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        u, v = p[..., 0] / z, p[..., 1] / z
-    (u0, u1), (v0, v1) = IMAGE_BOUNDS
-    return (z > MIN_DEPTH) & (u >= u0) & (u <= u1) & (v >= v0) & (v <= v1)
-
-
-class VIOPlanner:
-    """Index of a stream's observations, what the estimator was handed, and the per-keyframe problem.
-
-    Parameters
-    ----------
-    stream : netfeat.datasets.VisualInertialStream
-        Only its observations, times and extrinsic are read (never its ground truth).
-    horizon : int
-        ``M``: frames ahead the plan looks.
-    sigma : float
-        Angular noise of a bearing (rad; the estimator's normalized pixel noise).
-    keyframe_every : int
-        The estimator's keyframe spacing (the horizon's states are its keyframes).
-    """
-
-    def __init__(self, stream, horizon: int, sigma: float, keyframe_every: int):
-        self.times, self.M, self.sigma, self.every = stream.times, int(horizon), float(sigma), int(keyframe_every)
-        self.frame, self.landmark, self.uv = stream.frame, stream.landmark, stream.uv
-        self.ptr = np.searchsorted(self.frame, np.arange(len(self.times) + 1))
-        self.Rbc, self.tbc = stream.body_R_camera, stream.body_t_camera
-        first = np.full(int(self.landmark.max()) + 1, len(self.times), dtype=np.int64)
-        np.minimum.at(first, self.landmark, self.frame)
-        self.first_seen = first  # the frame each track starts in
-        self._centres: dict[int, list[np.ndarray]] = {}  # camera centres of the observations handed, per track
-
-    def rows(self, t: int) -> slice:
-        """Observation rows of frame ``t`` (sorted by landmark)."""
-        return slice(int(self.ptr[t]), int(self.ptr[t + 1]))
-
-    def horizon_frames(self, t: int) -> np.ndarray:
-        """Keyframes ``t, t + e, ...`` up to ``t + M`` and the stream's end."""
-        return np.arange(t, min(t + self.M, len(self.times) - 1) + 1, self.every)
-
-    def handed(self, t: int, ids: np.ndarray, est) -> None:
-        """Record that the observations of ``ids`` at keyframe ``t`` went to the estimator (after its update)."""
-        R, tt = est.pose(t)
-        c = tt + R @ self.tbc
-        for j in ids.tolist():
-            self._centres.setdefault(j, []).append(c)
-
-    def problem(self, t: int, est) -> tuple[Problem, np.ndarray, np.ndarray]:
-        """``(problem, candidate landmark ids (m,), predicted visibility (m, states) bool)`` of keyframe ``t``.
-
-        ``est`` is the estimator after frame ``t - 1`` (its :meth:`predict`, :meth:`point`, :meth:`pose`).
-        """
-        rows = self.rows(t)
-        ids, uv = self.landmark[rows], self.uv[rows]
-        hf = self.horizon_frames(t)
-        Rb, tb = est.predict(hf)
-        Rc = Rb @ self.Rbc  # world-from-camera
-        c = tb + Rb @ self.tbc  # camera centres (K, 3)
-        m = len(ids)
-        y = np.empty((m, 3))
-        lam = np.repeat(FLAT_PRIOR * np.eye(3)[None], m, axis=0)
-        ray = np.einsum("ab,nb->na", Rc[0], np.c_[uv, np.ones(m)])
-        ray /= np.linalg.norm(ray, axis=1, keepdims=True)
-        for i, j in enumerate(ids.tolist()):
-            p = est.point(j)
-            if p is None:
-                y[i] = c[0] + PRIOR_DEPTH * ray[i]
-                continue
-            y[i] = p
-            held = self._centres.get(j)
-            if held:
-                d = p - np.array(held)
-                dist = np.linalg.norm(d, axis=1)
-                b = d / dist[:, None]
-                w = 1.0 / (self.sigma * dist) ** 2
-                lam[i] += np.einsum("o,oab->ab", w, np.eye(3) - b[:, :, None] * b[:, None, :])
-        vis = np.ones((m, len(hf)), dtype=bool)
-        vis[:, 1:] = np.cumprod(_visible(Rc[1:], c[1:], y), axis=1).astype(bool)  # a lost track does not come back
-        lm, st = np.nonzero(vis)
-        d = y[lm] - c[st]
-        dist = np.linalg.norm(d, axis=1)
-        fs = bearing_information_blocks(3 * len(hf), lm, 3 * st, d / dist[:, None], dist, self.sigma, m, lam)
-        dt = self.times[hf] - self.times[max(t - self.every, 0)]
-        return Problem(propagation_prior(np.maximum(dt, 1e-3)), fs, validate=False), ids, vis
-
-
-def choose(method: str, problem: Problem, budget: int, keys: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """Positions of the ``budget`` chosen candidates (all of them when ``budget >= m``), by a registry selector.
-
-    A selector that takes ``keys`` (the samplers) runs the exponential race on them (one key per
-    candidate, held per landmark for the run); the others get ``rng``.
-    """
-    if budget >= problem.m:
-        return np.arange(problem.m)
-    sel: Any = get_selector(method)
-    if select_accepts(sel, "keys") and "draws" in selector_options(sel):
-        return sel.select(problem, budget, rng, keys=keys).selected
-    return sel.select(problem, budget, rng).selected
+    front = z > MIN_DEPTH
+    zs = np.where(front, z, 1.0)
+    return front & in_image(p[..., 0] / zs, p[..., 1] / zs)
