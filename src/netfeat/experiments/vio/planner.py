@@ -141,3 +141,96 @@ def _visible(R: np.ndarray, c: np.ndarray, y: np.ndarray) -> np.ndarray:
     front = z > MIN_DEPTH
     zs = np.where(front, z, 1.0)
     return front & in_image(p[..., 0] / zs, p[..., 1] / zs)
+
+
+class VIOPlanner:
+    """Index of a stream's observations, what the estimator was handed, and the per-keyframe problem.
+
+    Parameters
+    ----------
+    stream : netfeat.datasets.VisualInertialStream
+        Only its observations, times and extrinsic are read (never its ground truth).
+    horizon : int
+        ``M``: frames ahead the plan looks.
+    sigma : float
+        Angular noise of a bearing (rad; the estimator's normalized pixel noise).
+    keyframe_every : int
+        The estimator's keyframe spacing (the horizon's states are its keyframes).
+    """
+
+    def __init__(self, stream, horizon: int, sigma: float, keyframe_every: int):
+        self.times, self.M, self.sigma, self.every = stream.times, int(horizon), float(sigma), int(keyframe_every)
+        self.frame, self.landmark, self.uv = stream.frame, stream.landmark, stream.uv
+        self.ptr = np.searchsorted(self.frame, np.arange(len(self.times) + 1))
+        self.Rbc, self.tbc = stream.body_R_camera, stream.body_t_camera
+        first = np.full(int(self.landmark.max()) + 1, len(self.times), dtype=np.int64)
+        np.minimum.at(first, self.landmark, self.frame)
+        self.first_seen = first  # the frame each track starts in
+        self._centres: dict[int, list[np.ndarray]] = {}  # camera centres of the observations handed, per track
+
+    def rows(self, t: int) -> slice:
+        """Observation rows of frame ``t`` (sorted by landmark)."""
+        return slice(int(self.ptr[t]), int(self.ptr[t + 1]))
+
+    def horizon_frames(self, t: int) -> np.ndarray:
+        """Keyframes ``t, t + e, ...`` up to ``t + M`` and the stream's end."""
+        return np.arange(t, min(t + self.M, len(self.times) - 1) + 1, self.every)
+
+    def handed(self, t: int, ids: np.ndarray, est) -> None:
+        """Record that the observations of ``ids`` at keyframe ``t`` went to the estimator (after its update)."""
+        R, tt = est.pose(t)
+        c = tt + R @ self.tbc
+        for j in ids.tolist():
+            self._centres.setdefault(j, []).append(c)
+
+    def problem(self, t: int, est) -> tuple[Problem, np.ndarray, np.ndarray]:
+        """``(problem, candidate landmark ids (m,), predicted visibility (m, states) bool)`` of keyframe ``t``.
+
+        ``est`` is the estimator after frame ``t - 1`` (its :meth:`predict`, :meth:`point`, :meth:`pose`).
+        """
+        rows = self.rows(t)
+        ids, uv = self.landmark[rows], self.uv[rows]
+        hf = self.horizon_frames(t)
+        Rb, tb = est.predict(hf)
+        Rc = Rb @ self.Rbc  # world-from-camera
+        c = tb + Rb @ self.tbc  # camera centres (K, 3)
+        m = len(ids)
+        y = np.empty((m, 3))
+        lam = np.repeat(FLAT_PRIOR * np.eye(3)[None], m, axis=0)
+        ray = np.einsum("ab,nb->na", Rc[0], np.c_[uv, np.ones(m)])
+        ray /= np.linalg.norm(ray, axis=1, keepdims=True)
+        for i, j in enumerate(ids.tolist()):
+            p = est.point(j)
+            if p is None:
+                y[i] = c[0] + PRIOR_DEPTH * ray[i]
+                continue
+            y[i] = p
+            held = self._centres.get(j)
+            if held:
+                d = p - np.array(held)
+                dist = np.linalg.norm(d, axis=1)
+                b = d / dist[:, None]
+                w = 1.0 / (self.sigma * dist) ** 2
+                lam[i] += np.einsum("o,oab->ab", w, np.eye(3) - b[:, :, None] * b[:, None, :])
+        vis = np.ones((m, len(hf)), dtype=bool)
+        vis[:, 1:] = np.cumprod(_visible(Rc[1:], c[1:], y), axis=1).astype(bool)  # a lost track does not come back
+        lm, st = np.nonzero(vis)
+        d = y[lm] - c[st]
+        dist = np.linalg.norm(d, axis=1)
+        fs = bearing_information_blocks(3 * len(hf), lm, 3 * st, d / dist[:, None], dist, self.sigma, m, lam)
+        dt = self.times[hf] - self.times[max(t - self.every, 0)]
+        return Problem(propagation_prior(np.maximum(dt, 1e-3)), fs, validate=False), ids, vis
+
+
+def choose(method: str, problem: Problem, budget: int, keys: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Positions of the ``budget`` chosen candidates (all of them when ``budget >= m``), by a registry selector.
+
+    A selector that takes ``keys`` (the samplers) runs the exponential race on them (one key per
+    candidate, held per landmark for the run); the others get ``rng``.
+    """
+    if budget >= problem.m:
+        return np.arange(problem.m)
+    sel: Any = get_selector(method)
+    if select_accepts(sel, "keys") and "draws" in selector_options(sel):
+        return sel.select(problem, budget, rng, keys=keys).selected
+    return sel.select(problem, budget, rng).selected
