@@ -293,7 +293,7 @@ def information_diagonal(fs, chunk_entries: int = 1 << 22) -> np.ndarray:
 
 
 def check_information_diagonal(diagonal: np.ndarray, what: str) -> None:
-    """Refuse a diagonal of an information matrix that is not finite or exceeds :data:`INFORMATION_MAX`."""
+    """Refuse a diagonal of an information matrix that is not finite or exceeds ``INFORMATION_MAX``."""
     bad = ~(np.abs(diagonal) <= INFORMATION_MAX)  # NaN and inf fail the comparison
     if np.any(bad):
         i = int(np.flatnonzero(bad)[0])

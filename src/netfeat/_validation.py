@@ -52,7 +52,7 @@ def check_random_state(rng: RandomLike) -> np.random.Generator:
 
 
 def check_path(value: Any, what: str = "path") -> Path:
-    """``value`` as a :class:`~pathlib.Path`: a ``str``, ``bytes`` (decoded as the file system does) or
+    """``value`` as a ``pathlib.Path``: a ``str``, ``bytes`` (decoded as the file system does) or
     ``os.PathLike``; anything else (an open file, an int, None, a generator) is one :class:`InputError`.
 
     ``what`` names the argument in the message (``"problem file"``, ``"-o"``).
