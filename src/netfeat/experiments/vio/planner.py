@@ -7,9 +7,9 @@ At a keyframe ``t`` with candidates ``C_t`` (the tracks seen at ``t``), :meth:`V
    stands for the robot's commanded motion, which a robot knows ahead);
 2. places each candidate: a landmark in the estimator's map at its current estimate; any other
    (not yet triangulated) at its bearing at ``t`` and the prior depth :data:`PRIOR_DEPTH`;
-3. **predicts visibility** by projecting that point into the predicted cameras (in front, inside
-   EuRoC cam0's 752 x 480 image, :data:`IMAGE_BOUNDS`), until the first keyframe that loses it
-   (a track does not come back); it is seen at ``t`` by definition;
+3. **predicts visibility** by projecting that point into the predicted cameras (in front, and inside
+   EuRoC cam0's 752 x 480 image once distorted by its lens, :data:`CAMERA`), until the first keyframe
+   that loses it (a track does not come back); it is seen at ``t`` by definition;
 4. builds each candidate's ``H^f`` on the horizon's body positions (``n = 3 x`` keyframes): the
    camera's bearing information, ``w_o (I - b_o b_o^T)`` with ``w_o = (sigma d_o)^-2``, the landmark
    marginalized with its information ``Lambda_f`` (:func:`bearing_information`): for a mapped landmark
@@ -34,7 +34,7 @@ from ...models.vision import bearing_information
 from ...problem import Problem
 from ...selection import get_selector, select_accepts, selector_options
 
-__all__ = ["PRIOR_DEPTH", "FLAT_PRIOR", "IMAGE_BOUNDS", "PROPAGATION_SIGMAS", "VIOPlanner", "propagation_prior",
+__all__ = ["PRIOR_DEPTH", "FLAT_PRIOR", "CAMERA", "in_image", "PROPAGATION_SIGMAS", "VIOPlanner", "propagation_prior",
            "bearing_information_blocks", "choose", "selection_keys"]
 
 #: Depth (m) at which a track not yet triangulated is placed along its bearing: the median depth (2.61 m) of
@@ -42,9 +42,12 @@ __all__ = ["PRIOR_DEPTH", "FLAT_PRIOR", "IMAGE_BOUNDS", "PROPAGATION_SIGMAS", "V
 PRIOR_DEPTH = 2.6
 #: Information (m^-2) of the flat prior on every landmark: a standard deviation of 10 m, far wider than the room.
 FLAT_PRIOR = 1e-2
-#: EuRoC cam0's image (752 x 480 px) in normalized coordinates ``((u_min, u_max), (v_min, v_max))`` from
-#: its intrinsics fx, fy, cx, cy = 458.654, 457.296, 367.215, 248.375 (the CSV's meta rows).
-IMAGE_BOUNDS = ((-367.215 / 458.654, (752 - 367.215) / 458.654), (-248.375 / 457.296, (480 - 248.375) / 457.296))
+#: EuRoC cam0: image size (px), intrinsics fx, fy, cx, cy (the CSV's meta rows) and its radial-tangential
+#: distortion k1, k2, p1, p2 (EuRoC's cam0/sensor.yaml).  The CSV's coordinates are undistorted, so a
+#: predicted point is inside the image when its *distorted* pixel is: the undistorted image reaches
+#: |x| = 1.2 at its edges, 28% of the stream's observations lie outside the pinhole rectangle.
+CAMERA = {"size": (752.0, 480.0), "intrinsics": (458.654, 457.296, 367.215, 248.375),
+          "distortion": (-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05)}
 #: Nearest predicted depth (m) that counts as visible.
 MIN_DEPTH = 0.1
 #: The IMU propagation's uncertainty over the horizon (:func:`propagation_prior`): position now (m),
@@ -113,14 +116,31 @@ def selection_keys(seed: int, size: int) -> np.ndarray:
     return np.random.default_rng(np.random.SeedSequence([int(seed), 0x7710])).exponential(size=size)
 
 
+def in_image(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Whether undistorted normalized coordinates ``(x, y)`` fall inside cam0's image once distorted.
+
+    Radial-tangential model: ``x_d = x (1 + k1 r^2 + k2 r^4) + 2 p1 x y + p2 (r^2 + 2 x^2)`` (and ``y_d``
+    likewise), then ``u = fx x_d + cx``; ``r (1 + k1 r^2 + k2 r^4)`` rises with ``r`` for cam0's
+    coefficients, so a point far off the axis maps far outside, never back in.
+    """
+    k1, k2, p1, p2 = CAMERA["distortion"]
+    fx, fy, cx, cy = CAMERA["intrinsics"]
+    W, H = CAMERA["size"]
+    r2 = x * x + y * y
+    radial = 1 + k1 * r2 + k2 * r2 * r2
+    xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
+    yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+    u, v = fx * xd + cx, fy * yd + cy
+    return (u >= 0) & (u <= W) & (v >= 0) & (v <= H)
+
+
 def _visible(R: np.ndarray, c: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Whether each camera ``(R (K,3,3) world-from-camera, c (K,3))`` sees each point ``y (L,3)``: (L, K)."""
     p = np.einsum("kba,lkb->lka", R, y[:, None, :] - c[None])
     z = p[..., 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        u, v = p[..., 0] / z, p[..., 1] / z
-    (u0, u1), (v0, v1) = IMAGE_BOUNDS
-    return (z > MIN_DEPTH) & (u >= u0) & (u <= u1) & (v >= v0) & (v <= v1)
+    front = z > MIN_DEPTH
+    zs = np.where(front, z, 1.0)
+    return front & in_image(p[..., 0] / zs, p[..., 1] / zs)
 
 
 class VIOPlanner:
