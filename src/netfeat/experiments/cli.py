@@ -36,6 +36,9 @@ def run_command(a: argparse.Namespace) -> int:
     from .run import check_plan_fits, new_run_folder, stale_partials
 
     check_output_folder(a.out)  # before the trials run, not after
+    from ..kernels import check_backend
+
+    check_backend()  # a bogus NETFEAT_KERNELS: one line before any trial
     for note in stale_partials(a.out):
         print(f"netfeat: {note}", file=sys.stderr)
     cfg = load_config(a.config, quick=a.quick)

@@ -58,6 +58,9 @@ def run_command(a: argparse.Namespace) -> int:
     from .sweep_table import ResultsTable
 
     check_output_folder(a.out)
+    from ..kernels import check_backend
+
+    check_backend()  # a bogus NETFEAT_KERNELS is refused here, not in every worker's trial
     out = sweep(a.config, out=a.out, workers=a.workers, scheduler=a.scheduler, progress=not a.no_progress)
     print(f"{out.folder / 'results.sqlite'}: {out.total} trials, {out.skipped} already done, ran {out.ran}, "
           f"{out.failed} failed, in {out.elapsed:.1f} s")

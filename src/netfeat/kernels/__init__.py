@@ -8,10 +8,13 @@ The backend is chosen once per process:
   falls back to numpy, silently, when it does not;
 * any other value is refused (:class:`~netfeat.errors.InputError`) on first use.
 
-Kernels are compiled on first call with ``@njit(cache=True)``: the machine code is cached
-beside the source (or, when that folder is read-only, in numba's user-wide cache directory,
-``NUMBA_CACHE_DIR``), so later processes load it instead of compiling.  When no cache folder is
-writable they compile without a cache.  :func:`warm_up` compiles (or loads) every kernel and
+Kernels are compiled on first call with ``@njit(cache=True)``, once per machine: the machine code
+is cached in a user cache folder (:func:`cache_folder`: ``NUMBA_CACHE_DIR`` when set, else
+``$XDG_CACHE_HOME/netfeat/numba``, by default ``~/.cache/netfeat/numba``), shared by every later
+process and worker, which load it instead of compiling.  When no cache folder is writable they
+compile without a cache; a damaged cache (an index that does not parse, empty or truncated data
+files) is emptied and the kernels compiled again, and a write that fails (a full disk) says once
+which file it could not write (:func:`netfeat.kernels._jit.guard_cache`); neither fails a call.  :func:`warm_up` compiles (or loads) every kernel and
 says how long that took, so benchmarks report it apart from the steady state.
 """
 
@@ -27,7 +30,8 @@ from typing import Iterator
 
 from ..errors import InputError
 
-__all__ = ["backend", "numba_kernels", "greedy_kernels", "compiled", "warm_up", "using", "ENV", "BACKENDS",
+__all__ = ["backend", "numba_kernels", "greedy_kernels", "compiled", "warm_up", "using", "cache_folder",
+           "check_backend", "ENV", "BACKENDS",
            "MODULES", "STACKED_MIN_PER_SIZE"]
 
 #: The backends: the compiled kernels and the numpy path.
@@ -38,13 +42,35 @@ _OVERRIDE: list[str] = []  # set by :func:`using`
 ENV = "NETFEAT_KERNELS"
 
 
-@lru_cache(maxsize=None)
-def _load() -> ModuleType | None:
+def cache_folder() -> str:
+    """The kernels' cache folder: ``NUMBA_CACHE_DIR`` when set, else ``$XDG_CACHE_HOME/netfeat/numba``
+    (``~/.cache/netfeat/numba`` when ``XDG_CACHE_HOME`` is unset or not absolute, as the XDG spec says)."""
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return os.environ["NUMBA_CACHE_DIR"]
+    xdg = os.environ.get("XDG_CACHE_HOME", "")
+    base = xdg if os.path.isabs(xdg) else os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(base, "netfeat", "numba")
+
+
+def check_backend() -> str:
+    """The backend :data:`ENV` names (``numba`` when unset), or an InputError, before any work starts."""
     choice = os.environ.get(ENV, "").strip().lower() or "numba"
     if choice not in BACKENDS:
         raise InputError(f"{ENV}={choice!r} is not a kernel backend; set it to one of: {', '.join(BACKENDS)} (or unset it).")
-    if choice == "numpy":
+    return choice
+
+
+@lru_cache(maxsize=None)
+def _load() -> ModuleType | None:
+    if check_backend() == "numpy":
         return None
+    # One cache per machine, in the user's cache folder; workers inherit the variable.  Set before
+    # numba reads it (at its import), and in numba's config where numba is already imported.
+    os.environ["NUMBA_CACHE_DIR"] = cache_folder()
+    import sys
+
+    if "numba" in sys.modules:
+        sys.modules["numba"].config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
     try:
         from . import _compiled
     except ImportError:  # numba missing or broken: the numpy path

@@ -11,7 +11,7 @@ import numpy as np
 from numba.core import cgutils, types
 from numba.extending import intrinsic
 
-__all__ = ["Jit", "fma", "dot3", "as_index"]
+__all__ = ["Jit", "guard_cache", "fma", "dot3", "as_index"]
 
 
 class Jit:
@@ -31,10 +31,55 @@ class Jit:
 
     def __call__(self, fn: Callable) -> Any:
         try:
-            return numba.njit(cache=True, **self.options)(fn)
+            dispatcher = numba.njit(cache=True, **self.options)(fn)
         except RuntimeError:  # numba: "cannot cache function ...: no locator available"
             self.cached = False
             return numba.njit(cache=False, **self.options)(fn)
+        guard_cache(dispatcher)
+        return dispatcher
+
+
+#: Cache folders whose write failed in this process (said once each on stderr).
+_UNWRITABLE: set[str] = set()
+
+
+def guard_cache(dispatcher: Any) -> None:
+    """Make a cached dispatcher's disk cache unable to fail a call.
+
+    A damaged cache (an index that does not parse, an empty or truncated data file, a file of
+    another numba) made every later call raise until the cache was deleted: a failed load now
+    empties that function's index and compiles.  A failed write (a full disk, a folder that went
+    read-only) says once on stderr which file could not be written, and the kernel runs compiled in
+    memory.
+    """
+    cache = getattr(dispatcher, "_cache", None)
+    if cache is None or not hasattr(cache, "load_overload") or not hasattr(cache, "save_overload"):
+        return
+    load, save = cache.load_overload, cache.save_overload
+
+    def safe_load(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return load(*args, **kwargs)
+        except Exception:  # noqa: BLE001 - any damage (ValueError, EOFError, UnpicklingError, ...) means: compile
+            try:
+                cache.flush()  # an empty index: the fresh compile is saved over the damage
+            except OSError:
+                pass
+            return None
+
+    def safe_save(*args: Any, **kwargs: Any) -> None:
+        try:
+            save(*args, **kwargs)
+        except OSError as exc:
+            where = exc.filename or getattr(cache, "_cache_path", "the numba cache folder")
+            if str(where) not in _UNWRITABLE:
+                _UNWRITABLE.add(str(where))
+                import sys
+
+                print(f"netfeat: cannot write the compiled-kernel cache file {where}: {exc.strerror or exc}; the "
+                      "kernels run compiled in memory (the next run compiles them again).", file=sys.stderr)
+
+    cache.load_overload, cache.save_overload = safe_load, safe_save
 
 
 _jit = Jit()
