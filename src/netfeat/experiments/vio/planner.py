@@ -45,7 +45,7 @@ FLAT_PRIOR = 1e-2
 #: EuRoC cam0: image size (px), intrinsics fx, fy, cx, cy (the CSV's meta rows) and its radial-tangential
 #: distortion k1, k2, p1, p2 (EuRoC's cam0/sensor.yaml).  The CSV's coordinates are undistorted, so a
 #: predicted point is inside the image when its *distorted* pixel is: the undistorted image reaches
-#: |x| = 1.2 at its edges, 28% of the stream's observations lie outside the pinhole rectangle.
+#: x = -1.2 and +1.28 at its edges, and 28% of the stream's observations lie outside the pinhole rectangle.
 CAMERA = {"size": (752.0, 480.0), "intrinsics": (458.654, 457.296, 367.215, 248.375),
           "distortion": (-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05)}
 #: Nearest predicted depth (m) that counts as visible.
