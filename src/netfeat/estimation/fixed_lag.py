@@ -77,6 +77,9 @@ class _SmootherAsISAM2:
     def getDelta(self):  # noqa: N802
         return self.smoother.getDelta()
 
+    def marginalCovariance(self, key: int):  # noqa: N802
+        return self.smoother.marginalCovariance(key)
+
     def jointMarginalCovariance(self, keys: list[int]):  # noqa: N802
         return self.smoother.getISAM2().jointMarginalCovariance(keys)
 

@@ -23,7 +23,7 @@ from .._validation import check_float, check_int
 from ..errors import ConfigError, InputError
 from .estimator import Estimator
 
-__all__ = ["EstimatorOption", "EstimatorSetting", "FilterEstimator", "ISAM2Estimator", "FixedLagEstimator",
+__all__ = ["EstimatorOption", "EstimatorSetting", "EstimatorEntry", "FilterEstimator", "ISAM2Estimator", "FixedLagEstimator",
            "FIXED_LAG_STEPS", "ESTIMATORS",
            "ISAM2_THRESHOLD_FRACTION", "ISAM2_MAX_ITERATIONS_CAP", "fitted_relinearize_threshold",
            "check_estimator_options", "estimator_option_defaults", "estimator_option_pairs", "make_estimator",
@@ -104,7 +104,21 @@ class EstimatorSetting:
     step_seconds: float = 1.0
 
 
-class FilterEstimator:
+class EstimatorEntry:
+    """What an entry of :data:`ESTIMATORS` declares: its name, whether it needs GTSAM, its options, and
+    ``build(mean, covariance, setting, **options)`` (the subclasses below)."""
+
+    name: ClassVar[str]
+    needs_gtsam: ClassVar[bool] = False
+    options: ClassVar[tuple[EstimatorOption, ...]] = ()
+
+    @classmethod
+    def build(cls, mean: np.ndarray, covariance: np.ndarray, setting: EstimatorSetting, **options: Any) -> Estimator:
+        """The estimator at ``N(mean (N, 3), covariance (3N, 3N))`` with the checked ``options``."""
+        raise NotImplementedError(f"{cls.__name__} does not say how to build its estimator")
+
+
+class FilterEstimator(EstimatorEntry):
     """The team information filter (:class:`~netfeat.estimation.TeamFilter`; extended in the nonlinear
     world).  No options."""
 
@@ -133,7 +147,7 @@ _ISAM2_OPTIONS = (
 )
 
 
-class ISAM2Estimator:
+class ISAM2Estimator(EstimatorEntry):
     """GTSAM's iSAM2 smoother over the whole history (:class:`~netfeat.estimation.TeamISAM2`).
 
     Linear world: ``Point3`` robots and linear factors, one update per step without
@@ -173,7 +187,7 @@ def _isam2_nonlinear_kwargs(setting: EstimatorSetting, options: Mapping[str, Any
 FIXED_LAG_STEPS = 10
 
 
-class FixedLagEstimator:
+class FixedLagEstimator(EstimatorEntry):
     """GTSAM's IncrementalFixedLagSmoother: iSAM2 over the last steps, older ones marginalized
     (:mod:`netfeat.estimation.fixed_lag`).
 
@@ -219,14 +233,14 @@ class FixedLagEstimator:
 
 
 #: Estimator name -> class (its ``options``, its ``build``).
-ESTIMATORS: dict[str, type] = {
+ESTIMATORS: dict[str, type[EstimatorEntry]] = {
     "filter": FilterEstimator,
     "isam2": ISAM2Estimator,
     "fixed-lag": FixedLagEstimator,
 }
 
 
-def _estimator_class(name: Any) -> type:
+def _estimator_class(name: Any) -> type[EstimatorEntry]:
     if not isinstance(name, str) or name not in ESTIMATORS:
         raise ConfigError(f"The 'estimator' parameter must be one of {', '.join(ESTIMATORS)}; got {name!r}.")
     return ESTIMATORS[name]
