@@ -128,7 +128,10 @@ def test_failure_is_counted_not_raised(stream, monkeypatch):
 
 
 def test_frames_in_order_and_settings_checked(stream):
+    from netfeat.estimation import STREAM_ESTIMATORS, StreamEstimator
+
     est = make(stream)
+    assert isinstance(est, StreamEstimator) and type(est) is STREAM_ESTIMATORS["vio-isam2"]
     with pytest.raises(ConfigError, match="expected frame 0, got 3"):
         est.add_frame(3)
     with pytest.raises(ConfigError, match="'gate_px' must be a positive finite number"):
