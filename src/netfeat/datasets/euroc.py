@@ -24,16 +24,13 @@ ground truth (EuRoC ``groundtruth`` / ``state_groundtruth_estimate0``)
 
 from __future__ import annotations
 
-import gzip
-import lzma
 import math
 import os
 from dataclasses import dataclass
 
 import numpy as np
 
-from pathlib import Path
-
+from ..io.trajectories import read_text
 from .readers import DatasetFileError
 
 __all__ = ["EUROC_HEADER", "EurocRecording", "read_euroc_csv", "read_euroc_groundtruth"]
@@ -83,20 +80,6 @@ class EurocRecording:
     meta: dict[str, str]
 
 
-def _read_text(path: str | os.PathLike) -> str:
-    p = Path(path)
-    opener = lzma.open if p.suffix == ".xz" else gzip.open if p.suffix == ".gz" else open
-    try:
-        with opener(p, "rt", encoding="utf-8") as fh:  # type: ignore[operator]
-            return fh.read()
-    except FileNotFoundError:
-        raise DatasetFileError(f"'{p}': no such file.") from None
-    except IsADirectoryError:
-        raise DatasetFileError(f"'{p}' is a folder, not a file.") from None
-    except (OSError, EOFError, lzma.LZMAError, UnicodeDecodeError) as exc:
-        raise DatasetFileError(f"'{p}' cannot be read ({type(exc).__name__}: {exc}); is it truncated or not text?") from None
-
-
 def _number(path, no: int, row: list[str], name: str) -> float:
     text = row[_COL[name]]
     try:
@@ -116,7 +99,7 @@ def _integer(path, no: int, row: list[str], name: str, low: int) -> int:
 
 
 def _rows(path) -> list[tuple[int, list[str]]]:
-    lines = _read_text(path).splitlines()
+    lines = read_text(path, DatasetFileError).splitlines()
     if not lines or lines[0].strip().split(",") != EUROC_HEADER:
         raise DatasetFileError(f"'{path}' line 1: not GTSAM's EuRoC CSV header (row_type,t_abs,...,key,value).")
     out = []
