@@ -30,7 +30,7 @@ def estimators_section(quick: bool, seed: int, steps: int | None = None,
     """Both worlds' :func:`~netfeat.simulation.timing.time_estimators` beside the aim, or why it was skipped.
 
     ``steps``: steps timed (None: :data:`ESTIMATOR_STEPS` of the run); ``scenario``:
-    :class:`~netfeat.scenarios.PaperScenario` overrides (none: the paper's).
+    :class:`~netfeat.scenarios.paper.PaperScenario` overrides (none: the paper's).
     """
     from ..estimation.gtsam_support import gtsam_available
     from ..simulation.timing import time_estimators

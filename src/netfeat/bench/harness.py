@@ -250,7 +250,7 @@ def casestudy_section(rows: Rows, quick: bool, seed: int, scenario: dict[str, An
                       warm_steps: int = 20) -> dict[str, StepTimes]:
     """One whole case-study step with each selection method (a row ``g`` each); the step's parts by method.
 
-    ``scenario``: :class:`~netfeat.scenarios.PaperScenario` overrides (none: the paper's); ``warm_steps``: loop
+    ``scenario``: :class:`~netfeat.scenarios.paper.PaperScenario` overrides (none: the paper's); ``warm_steps``: loop
     steps before the timed ones (the quick run: at most 5).
     """
     from ..simulation.timing import time_one_step

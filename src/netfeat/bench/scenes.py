@@ -48,7 +48,7 @@ class BenchSizes:
     scan_per_robot : int
         Candidates per robot of the scan against N (250).
     scenario : tuple of (str, value) pairs
-        :class:`~netfeat.scenarios.PaperScenario` overrides of the case-study, estimator and floor steps
+        :class:`~netfeat.scenarios.paper.PaperScenario` overrides of the case-study, estimator and floor steps
         (none: the paper's scenario).
     warm_steps : int
         Loop steps run before a case-study step is timed (20).
@@ -73,7 +73,7 @@ class BenchSizes:
 
     @property
     def scenario_kw(self) -> dict[str, Any]:
-        """:attr:`scenario` as keyword arguments of :class:`~netfeat.scenarios.PaperScenario`."""
+        """:attr:`scenario` as keyword arguments of :class:`~netfeat.scenarios.paper.PaperScenario`."""
         return dict(self.scenario)
 
 

@@ -1,7 +1,7 @@
 """Estimation: the case study's information filter (extended in the nonlinear world) and its
 iSAM2 back ends (GTSAM, imported only when a :class:`TeamISAM2` is made), each an :class:`Estimator`;
-and the estimators of real streams (:mod:`.stream`: the :class:`StreamEstimator` contract and its registry,
-:mod:`.stereo`: :class:`StereoISAM2`)."""
+and the estimators of real streams (:mod:`netfeat.estimation.stream`: the :class:`StreamEstimator` contract and its registry,
+:mod:`netfeat.estimation.stereo`: :class:`StereoISAM2`; :mod:`netfeat.estimation.vio`: the visual-inertial one)."""
 
 from .estimator import Estimator
 from .filter import TeamFilter

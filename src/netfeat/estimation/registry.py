@@ -80,7 +80,7 @@ class EstimatorOption:
 
 @dataclass(frozen=True)
 class EstimatorSetting:
-    """What the scenario tells every estimator (:class:`~netfeat.scenarios.PaperScenario`'s fields).
+    """What the scenario tells every estimator (:class:`~netfeat.scenarios.paper.PaperScenario`'s fields).
 
     Attributes
     ----------

@@ -23,7 +23,7 @@ frame (roll and pitch) and the gyro bias; the velocity starts at zero; position 
 gauge (fixed by the first pose's prior, removed by alignment when scoring).  While the caller says
 that the image is still (its tracker's flow), a zero-velocity prior holds each keyframe.
 
-A GTSAM failure (an indeterminate system, a cheirality exception) ends the estimate: :attr:`failed`
+A GTSAM failure (an indeterminate system, a cheirality exception) ends the estimate: ``failed``
 is set, the failing frame and the message are kept, and later frames are propagated by the IMU
 alone, so that the caller counts the run as failed instead of seeing a traceback.
 """

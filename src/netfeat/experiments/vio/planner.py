@@ -186,7 +186,7 @@ class VIOPlanner:
     def problem(self, t: int, est) -> tuple[Problem, np.ndarray, np.ndarray]:
         """``(problem, candidate landmark ids (m,), predicted visibility (m, states) bool)`` of keyframe ``t``.
 
-        ``est`` is the estimator after frame ``t - 1`` (its :meth:`predict`, :meth:`point`, :meth:`pose`).
+        ``est`` is the estimator after frame ``t - 1`` (its ``predict``, ``point`` and ``pose``).
         """
         rows = self.rows(t)
         ids, uv = self.landmark[rows], self.uv[rows]
