@@ -102,8 +102,12 @@ def test_fixed_lag_is_batch_lm_on_the_same_factors(seed, robots, sigma_angle):
 
 
 def _final_nees(sigma_angle: float, seeds, estimator: str = "fixed-lag") -> np.ndarray:
+    # planner = "paper": the planner these checks were measured with (docs/nonlinear.md, 60 seeds). With the
+    # camera planner, now the nonlinear world's default, fixed-lag at sigma_angle 0.003 is slightly optimistic on
+    # these seeds (1.256 per dof against the band's 1.244) and GTSAM finds one of seeds 100-159 indeterminate: an
+    # open finding recorded there, not hidden by this pin.
     return np.array([simulate(PaperScenario(robots=3, horizon=5, steps=30, landmarks=80, budget=5, world="nonlinear",
-                                            estimator=estimator, method="uniform", seed=s,
+                                            estimator=estimator, method="uniform", seed=s, planner="paper",
                                             sigma_angle=sigma_angle)).nees[-1] for s in seeds])
 
 

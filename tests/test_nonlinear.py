@@ -166,7 +166,10 @@ def test_extended_filter_is_consistent_in_the_small_noise_limit():
     final = np.array([r.nees[-1] for r in runs])
     lo, hi = nees_interval(9, len(final))
     assert lo <= final.mean() <= hi, (final.mean(), lo, hi)
-    assert all(r.candidates.min() > 0 for r in runs)  # the runs did see landmarks
+    # The runs did see landmarks: candidates at most steps.  (The camera planner, this world's default, offers
+    # only landmarks a camera has already seen, so a step of these 3-robot runs can have none: seeds 7 and 8
+    # have one such step of 8.)
+    assert all((r.candidates > 0).mean() >= 0.75 for r in runs)
 
 
 @pytest.mark.slow
