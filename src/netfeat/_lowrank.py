@@ -281,6 +281,8 @@ def information_diagonal(fs, chunk_entries: int = 1 << 22) -> np.ndarray:
     ``diag(G_f^T G_f)`` is the column sums of squares of ``G_f``; no block is built.  An entry
     that overflows float64 is ``inf`` (no warning): :func:`check_information_diagonal` says so.
     """
+    if fs.factors is None:  # blocks stored flat: read their diagonals in place (no stacks built for the check)
+        return _flat_block_diagonal(fs)
     out = np.zeros(fs.n)
     with np.errstate(over="ignore", invalid="ignore"):
         for g in factor_chunks(fs, chunk_entries, 0):
@@ -290,6 +292,19 @@ def information_diagonal(fs, chunk_entries: int = 1 << 22) -> np.ndarray:
                 d = np.diagonal(g.block, axis1=1, axis2=2)
             np.add.at(out, g.index.ravel(), d.ravel())
     return out
+
+
+def _flat_block_diagonal(fs) -> np.ndarray:
+    """``diag(sum_f p_f H^f)`` of a block-stored set: entry ``i`` of ``H^f``'s row-major ``s x s`` block sits at
+    ``block_ptr[f] + i (s + 1)``; inf on overflow (no warning)."""
+    sizes = np.diff(fs.ptr)
+    feature = np.repeat(np.arange(len(sizes)), sizes)
+    local = np.arange(len(fs.index)) - np.repeat(fs.ptr[:-1], sizes)
+    d = fs.block[fs.block_ptr[feature] + local * (sizes[feature] + 1)]
+    with np.errstate(over="ignore", invalid="ignore"):
+        if fs.probability is not None:
+            d = d * fs.probability[feature]
+        return np.bincount(fs.index, weights=d, minlength=fs.n).astype(np.float64, copy=False)
 
 
 def check_information_diagonal(diagonal: np.ndarray, what: str) -> None:
