@@ -184,8 +184,8 @@ def mean_bearing_distance(distances: Sequence[np.ndarray]) -> float | None:
     Examples
     --------
     >>> import numpy as np
-    >>> mean_bearing_distance([np.array([1.0, 1.0]), np.array([np.inf])])  # d^-2: 1, 1, 0
-    1.224744871391589
+    >>> round(mean_bearing_distance([np.array([1.0, 1.0]), np.array([np.inf])]), 12)  # d^-2: 1, 1, 0: sqrt(3/2)
+    1.224744871392
     """
     d = np.concatenate([np.asarray(x, dtype=float).ravel() for x in distances]) if len(distances) else np.zeros(0)
     return float(np.mean(d ** -2.0) ** -0.5) if d.size else None
