@@ -13,10 +13,10 @@ import pytest
 from netfeat.cli import main
 from netfeat.errors import ConfigError, InputError
 from netfeat.simulation import problem_at, simulate
-from netfeat.experiments.config import RunConfig, config_from_dict, dump_config, load_config
-from netfeat.experiments.results import SCHEMA_VERSION, RunSummary
+from netfeat.experiments.casestudy.config import RunConfig, config_from_dict, dump_config, load_config
+from netfeat.experiments.casestudy.results import SCHEMA_VERSION, RunSummary
 from netfeat.stats import nees_interval
-from netfeat.experiments.run import run_case_study, run_trials, summarize, write_run
+from netfeat.experiments.casestudy.run import run_case_study, run_trials, summarize, write_run
 from netfeat.io import SCENE_KEYS, load_problem
 from netfeat.scenarios.paper import PaperScenario, camera_rotations, reference_positions
 
@@ -138,7 +138,7 @@ def test_same_seed_identical_summary(tmp_path):
 
 @pytest.mark.slow
 def test_interrupted_run_leaves_nothing_complete(tmp_path, monkeypatch):
-    import netfeat.experiments.report as report
+    import netfeat.experiments.casestudy.report as report
 
     def boom(*a, **k):
         raise KeyboardInterrupt
@@ -250,7 +250,7 @@ def test_coherent_sampling_switch():
 
 def test_per_seed_values_and_paired_ratios_of_the_summary(quick):
     """per_seed holds each trial in seed order; claims.paired_ratios is recomputed from it independently."""
-    from netfeat.experiments.results import group_results
+    from netfeat.experiments.casestudy.results import group_results
     from netfeat.stats import paired_ratio
 
     cfg, results, s = quick
@@ -269,7 +269,7 @@ def test_per_seed_values_and_paired_ratios_of_the_summary(quick):
 
 
 def test_mean_track_length_against_a_scan_per_landmark():
-    from netfeat.experiments.results import mean_track_length
+    from netfeat.experiments.casestudy.results import mean_track_length
 
     rng = np.random.default_rng(5)
     trials = [[rng.choice(12, size=rng.integers(0, 5), replace=False) for _ in range(30)] for _ in range(3)]
@@ -291,7 +291,7 @@ def test_mean_track_length_against_a_scan_per_landmark():
 
 
 def test_report_flags_groups_outside_their_nees_interval_and_states_interval_verdicts(quick):
-    from netfeat.experiments.report import _nees_flags, _paired_claims
+    from netfeat.experiments.casestudy.report import _nees_flags, _paired_claims
 
     _, _, s = quick
     g = s.by_method["greedy"]
@@ -301,7 +301,7 @@ def test_report_flags_groups_outside_their_nees_interval_and_states_interval_ver
     text = "\n".join(_nees_flags(flagged))
     assert "**greedy (beta = 1)**" in text and "below" in text
     assert "greedy" not in "\n".join(_nees_flags(s)) or not lo <= g.nees.final <= hi
-    from netfeat.experiments.verdicts import PairedRatio
+    from netfeat.experiments.casestudy.verdicts import PairedRatio
 
     pr = {"leverage/uniform": {"mean_theta": PairedRatio(0.9, (0.85, 0.95), 12, "supported"),
                                "mean_psi": PairedRatio(1.0, (0.9, 1.1), 12, "not shown")}}

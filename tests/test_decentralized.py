@@ -406,7 +406,7 @@ def test_case_study_runs_decentralized_with_finite_range():
 # -- figures-of-merit harness and its figure ----------------------------------------------------------
 @pytest.mark.slow
 def test_score_errors_vanish_when_hops_cover_the_team():
-    from netfeat.experiments.decentralized_study import score_errors
+    from netfeat.experiments.casestudy.decentralized import score_errors
     from netfeat.scenarios.paper import PaperScenario
 
     sc = PaperScenario(robots=6, horizon=3, steps=3, landmarks=120, budget=3, comm_range=1.5, method="leverage")
@@ -418,7 +418,7 @@ def test_score_errors_vanish_when_hops_cover_the_team():
 
 def test_report_lines_and_figure_show_the_numbers():
     from netfeat._aggregate import messages_summary
-    from netfeat.experiments.decentralized_study import report_lines
+    from netfeat.experiments.casestudy.decentralized import report_lines
     from netfeat.plotting.decentralized import decentral_figure
     from netfeat.stats import Interval
 
@@ -450,9 +450,9 @@ def test_report_lines_and_figure_show_the_numbers():
 def test_run_summary_has_the_trials_messages_and_the_report_its_figure(tmp_path):
     import dataclasses
 
-    from netfeat.experiments.config import load_config
-    from netfeat.experiments.results import GroupSummary, RunSummary
-    from netfeat.experiments.run import run_case_study, write_run
+    from netfeat.experiments.casestudy.config import load_config
+    from netfeat.experiments.casestudy.results import GroupSummary, RunSummary
+    from netfeat.experiments.casestudy.run import run_case_study, write_run
 
     base = load_config(None, quick=True)
     sc = base.scenario.replace(robots=4, horizon=3, steps=4, landmarks=80, budget=4, comm_range=2.5, hops=1)
@@ -483,7 +483,7 @@ def test_run_summary_has_the_trials_messages_and_the_report_its_figure(tmp_path)
 def test_example_decentral_config_loads():
     from pathlib import Path
 
-    from netfeat.experiments.config import load_config
+    from netfeat.experiments.casestudy.config import load_config
 
     cfg = load_config(Path(__file__).parents[1] / "examples" / "decentral.toml")
     assert "decentralized-leverage" in cfg.methods and {"leverage", "greedy", "uniform"} <= set(cfg.methods)
@@ -730,7 +730,7 @@ def test_hop_distances_are_breadth_first_depths_up_to_the_limit():
 
 @pytest.mark.slow
 def test_team_accuracy_and_paired_ratios_state_the_intervals_of_netfeat_stats():
-    from netfeat.experiments.decentralized_study import paired_ratios, team_accuracy
+    from netfeat.experiments.casestudy.decentralized import paired_ratios, team_accuracy
     from netfeat.simulation import simulate
     from netfeat.stats import mean_interval, paired_ratio
 
@@ -748,7 +748,7 @@ def test_team_accuracy_and_paired_ratios_state_the_intervals_of_netfeat_stats():
 def test_the_exact_shared_term_goes_in_proportion_to_the_survival_probabilities():
     """With hops covering the team the local t_f are exact, so r_f - t_f is the shared term itself: in
     proportion to p_f (1 / m of it only when every p_f is equal)."""
-    from netfeat.experiments.decentralized_study import local_score_errors
+    from netfeat.experiments.casestudy.decentralized import local_score_errors
     from netfeat.scores import leverage_scores
 
     p = _line_problem(2)

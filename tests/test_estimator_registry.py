@@ -10,7 +10,7 @@ from netfeat.estimation import Estimator, TeamFilter
 from netfeat.estimation.gtsam_support import gtsam_available
 from netfeat.estimation.registry import (ESTIMATORS, EstimatorSetting, check_estimator_options, describe_estimators,
                                          fitted_relinearize_threshold, make_estimator)
-from netfeat.experiments.config import config_from_dict, dump_config, load_config
+from netfeat.experiments.casestudy.config import config_from_dict, dump_config, load_config
 from netfeat.scenarios.paper import PaperScenario
 from netfeat.simulation.world import estimator_for
 

@@ -12,10 +12,10 @@ from scipy import stats
 
 from netfeat.data import paper_histograms
 from netfeat.errors import ConfigError
-from netfeat.experiments.config import RunConfig, config_from_dict, load_config
-from netfeat.experiments.claims import corollary_verdict
+from netfeat.experiments.casestudy.config import RunConfig, config_from_dict, load_config
+from netfeat.experiments.casestudy.claims import corollary_verdict
 from netfeat.stats import paired_ratio
-from netfeat.experiments.sweep_report import regime_map
+from netfeat.experiments.sweep.report import regime_map
 from netfeat.scenarios.paper import PaperScenario
 
 PAPER_TEX = Path(__file__).resolve().parents[2] / "shared" / "paper" / "scalable-networked-feature-selection.tex"
@@ -132,7 +132,7 @@ def test_regime_map_from_rows():
 
 
 def test_regime_example_is_a_valid_sweep():
-    from netfeat.experiments.sweep_config import load_sweep
+    from netfeat.experiments.sweep.config import load_sweep
 
     cfg = load_sweep(Path(__file__).resolve().parents[1] / "examples" / "regime.toml")
     trials = cfg.trials()

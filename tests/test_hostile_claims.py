@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import os
 
-import netfeat.experiments.run as run_module
+import netfeat.experiments.casestudy.run as run_module
 from netfeat.cli import main
 from netfeat.errors import ConfigError
 

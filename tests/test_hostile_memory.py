@@ -12,7 +12,7 @@ import pytest
 from netfeat._memory import MemoryRequestError, available_bytes, format_bytes, npz_array_bytes
 from netfeat.cli import main
 from netfeat.errors import ConfigError, InputError
-from netfeat.experiments.sweep_config import sweep_from_dict
+from netfeat.experiments.sweep.config import sweep_from_dict
 from netfeat.io import load_problem
 from netfeat.scenarios import random_scene
 
@@ -172,8 +172,8 @@ def test_hops_beyond_the_team_are_refused(tmp_path, capsys):
 
 
 def test_run_with_1e8_seeds_or_1e6_betas_is_refused_before_planning(tmp_path, capsys):
-    from netfeat.experiments.config import config_from_dict
-    from netfeat.experiments.run import check_plan_fits, planned_trials_bound
+    from netfeat.experiments.casestudy.config import config_from_dict
+    from netfeat.experiments.casestudy.run import check_plan_fits, planned_trials_bound
 
     tracemalloc.start()
     with pytest.raises(MemoryRequestError, match=r"A run of up to \d+ trials"):

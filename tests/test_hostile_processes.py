@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from netfeat.experiments.run import OWNER_FILE, stale_partials
+from netfeat.experiments.casestudy.run import OWNER_FILE, stale_partials
 
 # Every test runs netfeat in a subprocess and signals it.
 pytestmark = [pytest.mark.slow,

@@ -16,9 +16,9 @@ import pytest
 
 from netfeat.cli import main
 from netfeat.errors import ConfigError
-from netfeat.experiments.sweep_config import as_sweep_config
-from netfeat.experiments.sweep_report import sweep_report
-from netfeat.experiments.sweep_table import ResultsTable
+from netfeat.experiments.sweep.config import as_sweep_config
+from netfeat.experiments.sweep.report import sweep_report
+from netfeat.experiments.sweep.table import ResultsTable
 
 CFG = {"seeds": 2, "scenario": {"robots": 4, "horizon": 4, "steps": 6, "landmarks": 60, "budget": 3}}
 
@@ -71,7 +71,7 @@ def test_undamaged_empty_table_reports(empty_table, tmp_path, capsys):  # the da
 
 # --- 4: the report's files appear all at once ----------------------------------------------------
 
-import netfeat.experiments.sweep_report as sweep_report_module  # noqa: E402
+import netfeat.experiments.sweep.report as sweep_report_module  # noqa: E402
 from netfeat._outputs import OutputError, folder_lock  # noqa: E402
 
 
@@ -109,7 +109,7 @@ def test_a_second_report_into_the_folder_is_refused_while_one_writes(empty_table
 
 @pytest.mark.slow
 def test_report_interrupted_among_its_figures_keeps_the_previous_figures(tmp_path, monkeypatch, capsys):
-    from netfeat.experiments.sweep import sweep
+    from netfeat.experiments.sweep.compute import sweep
     import netfeat.plotting.sweep as figures_module  # sweep_figures' own name for save_figure
 
     cfg = {"seeds": 2, "grid": {"method": ["leverage", "uniform"]}, "scenario": CFG["scenario"]}

@@ -8,9 +8,9 @@ import pytest
 
 from netfeat.cli import main
 from netfeat.errors import ConfigError
-from netfeat.experiments.sweep import sweep
-from netfeat.experiments.sweep_report import sweep_report
-from netfeat.experiments.sweep_table import UnreadableRowsError
+from netfeat.experiments.sweep.compute import sweep
+from netfeat.experiments.sweep.report import sweep_report
+from netfeat.experiments.sweep.table import UnreadableRowsError
 
 # Every test runs a sweep.
 pytestmark = pytest.mark.slow
@@ -61,8 +61,8 @@ def test_sweep_budget_above_candidates_is_refused(tmp_path):
 # --- comm_range = inf in a grid; SQLite errors are one line; a refused sweep leaves no table ----
 
 from netfeat.errors import InputError, ResultsTableError  # noqa: E402
-from netfeat.experiments.sweep_config import canonical_json  # noqa: E402
-from netfeat.experiments.sweep_table import ResultsTable, exclusive  # noqa: E402
+from netfeat.experiments.sweep.config import canonical_json  # noqa: E402
+from netfeat.experiments.sweep.table import ResultsTable, exclusive  # noqa: E402
 
 
 def test_canonical_json_writes_inf_and_leaves_finite_configs_as_they_were():

@@ -22,7 +22,7 @@ from netfeat.estimation.measurements import (
     triangulate,
 )
 from netfeat.simulation import simulate
-from netfeat.experiments.nonlinear import claims_markdown, nonlinear_claims
+from netfeat.experiments.casestudy.nonlinear import claims_markdown, nonlinear_claims
 from netfeat.stats import nees_interval
 from netfeat.simulation.world import nonlinear_bearings
 from netfeat.models.geometry import rotation_zyx
@@ -226,7 +226,7 @@ def test_claims_and_markdown_from_trials():
     assert np.isclose(a.final, np.mean([r.nees[-1] for r in res if r.scenario.world == "linear"]))
     final = np.array([r.nees[-1] for r in res if r.scenario.world == "linear"])
     assert a.runs_above_97_5 == int(np.sum(final > stats.chi2.ppf(0.975, 9)))
-    from netfeat.experiments.verdicts import WorldClaims
+    from netfeat.experiments.casestudy.verdicts import WorldClaims
 
     for c in claims.values():  # read back from JSON, key for key
         d = json.loads(json.dumps(c.to_dict()))
@@ -240,7 +240,7 @@ def test_claims_and_markdown_from_trials():
 def test_example_config_runs_the_nonlinear_world():
     from pathlib import Path
 
-    from netfeat.experiments.config import load_config
+    from netfeat.experiments.casestudy.config import load_config
 
     path = Path(__file__).resolve().parents[1] / "examples" / "nonlinear.toml"
     cfg = load_config(path, quick=True)
@@ -250,7 +250,7 @@ def test_example_config_runs_the_nonlinear_world():
 
 @pytest.mark.slow
 def test_run_combinations_runs_every_trial_in_order():
-    from netfeat.experiments.nonlinear import run_combinations
+    from netfeat.experiments.casestudy.nonlinear import run_combinations
 
     base = PaperScenario(robots=3, horizon=3, steps=3, landmarks=60, budget=3)
     got = run_combinations(base, 2, methods=("uniform",), combos=(("linear", "filter"), ("nonlinear", "filter")),

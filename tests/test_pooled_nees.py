@@ -8,7 +8,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from netfeat.experiments.verdicts import PooledNees, pooled_nees
+from netfeat.experiments.casestudy.verdicts import PooledNees, pooled_nees
 from netfeat.stats import nees_interval
 
 

@@ -21,10 +21,10 @@ import tomli_w
 
 from netfeat.errors import ConfigError, InputError
 from netfeat.simulation import simulate
-from netfeat.experiments.results import METRICS, trial_metrics
-from netfeat.experiments.sweep import sweep
-from netfeat.experiments.sweep_config import sweep_from_dict, trial_id
-from netfeat.experiments.sweep_table import RESULTS_FILE, ResultsTable
+from netfeat.experiments.casestudy.results import METRICS, trial_metrics
+from netfeat.experiments.sweep.compute import sweep
+from netfeat.experiments.sweep.config import sweep_from_dict, trial_id
+from netfeat.experiments.sweep.table import RESULTS_FILE, ResultsTable
 from netfeat.plotting.bins import HIST_BINS
 from netfeat.scenarios.paper import PaperScenario
 
@@ -209,7 +209,7 @@ def test_local_dask_and_lone_trials_give_identical_metrics(local_sweep, dask_cli
 def test_report_summary_and_figures(local_sweep):
     from scipy import stats
 
-    from netfeat.experiments.sweep_report import write_report
+    from netfeat.experiments.sweep.report import write_report
 
     rep = write_report(local_sweep)
     assert rep.ok == 12 and rep.failed == 0

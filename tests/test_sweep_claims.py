@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from netfeat.experiments.claims import paired_ratios
-from netfeat.experiments.sweep_claims import RULE, claims_json, claims_markdown, sweep_claims
+from netfeat.experiments.casestudy.claims import paired_ratios
+from netfeat.experiments.sweep.claims import RULE, claims_json, claims_markdown, sweep_claims
 from netfeat.stats import paired_ratio
 
 

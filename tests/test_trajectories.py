@@ -63,9 +63,9 @@ def test_each_method_is_written_beside_its_own_truth(tmp_path, rng):
 @pytest.mark.slow
 def test_run_writes_every_method_with_its_truth(tmp_path):
     """The case-study writer pairs every method's estimate with the truth of that method's trial."""
-    from netfeat.experiments.config import RunConfig
-    from netfeat.experiments.report import _trajectories
-    from netfeat.experiments.run import run_trials
+    from netfeat.experiments.casestudy.config import RunConfig
+    from netfeat.experiments.casestudy.report import _trajectories
+    from netfeat.experiments.casestudy.run import run_trials
     from netfeat.scenarios.paper import PaperScenario
 
     cfg = RunConfig(scenario=PaperScenario(robots=3, horizon=4, steps=6, landmarks=80, budget=2),

@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from netfeat.experiments.verdicts import (Claims, ConnectivityClaim, CorollaryClaim, HistogramClaim, MethodsClaim,
+from netfeat.experiments.casestudy.verdicts import (Claims, ConnectivityClaim, CorollaryClaim, HistogramClaim, MethodsClaim,
                                           PairedRatio, PaperStd)
 from netfeat.stats import Interval
 

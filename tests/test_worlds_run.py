@@ -6,10 +6,10 @@ from __future__ import annotations
 import pytest
 
 from netfeat.errors import ConfigError
-from netfeat.experiments.config import RunConfig, config_from_dict, dump_config
-from netfeat.experiments.nonlinear import nonlinear_claims
-from netfeat.experiments.results import RunSummary
-from netfeat.experiments.run import run_case_study
+from netfeat.experiments.casestudy.config import RunConfig, config_from_dict, dump_config
+from netfeat.experiments.casestudy.nonlinear import nonlinear_claims
+from netfeat.experiments.casestudy.results import RunSummary
+from netfeat.experiments.casestudy.run import run_case_study
 
 TINY = {"robots": 3, "horizon": 5, "steps": 6, "landmarks": 80, "budget": 4}
 
@@ -89,7 +89,7 @@ def test_summary_worlds_key(studies):
 
 @pytest.mark.slow
 def test_timing_and_report_section(studies):
-    from netfeat.experiments.report import _report
+    from netfeat.experiments.casestudy.report import _report
 
     plain, both = studies
     assert "estimators" not in plain.timing
@@ -138,7 +138,7 @@ def test_example_compares_both_estimators_with_the_linear_world():
     from pathlib import Path
 
     from netfeat.estimation.gtsam_support import gtsam_available
-    from netfeat.experiments.config import load_config
+    from netfeat.experiments.casestudy.config import load_config
 
     if not gtsam_available():
         pytest.skip("examples/nonlinear.toml needs gtsam")

@@ -45,7 +45,7 @@ def test_first_step_candidates_on_the_sparse_visibility_path(monkeypatch):
 
 
 def test_budget_above_the_first_step_candidates_is_refused():
-    from netfeat.experiments.run import check_budget_fits
+    from netfeat.experiments.casestudy.run import check_budget_fits
 
     sc = PaperScenario(robots=4, horizon=3, steps=5, landmarks=80)
     m = problem_at(sc, 0).m
@@ -83,8 +83,8 @@ def test_snapshot_is_the_problem_the_loop_plans_at_that_step():
 
 @pytest.fixture(scope="module")
 def study():
-    from netfeat.experiments.config import load_config
-    from netfeat.experiments.run import run_case_study
+    from netfeat.experiments.casestudy.config import load_config
+    from netfeat.experiments.casestudy.run import run_case_study
 
     base = load_config(None, quick=True)
     sc = base.scenario.replace(robots=4, horizon=3, steps=4, landmarks=80, budget=4, comm_range=2.5, hops=1)
@@ -95,13 +95,13 @@ def study():
 
 @pytest.mark.slow
 def test_a_computed_run_is_written_with_the_trial_loop_out_of_reach(study, tmp_path, monkeypatch):
-    import netfeat.experiments.decentralized_study as decentral
+    import netfeat.experiments.casestudy.decentralized as decentral
     import netfeat.scores as scores
     import netfeat.selection.decentralized as team
     import netfeat.simulation as simulation
     import netfeat.simulation.loop as loop
     import netfeat.simulation.trial as trial
-    from netfeat.experiments.run import write_run
+    from netfeat.experiments.casestudy.run import write_run
 
     def boom(*a, **k):
         raise AssertionError("the writer ran a simulation")
@@ -141,8 +141,8 @@ def test_the_run_records_the_scene_of_its_first_leverage_trial(study):
 @pytest.mark.slow
 def test_a_run_without_that_trial_computes_the_scene_apart():
     """With leverage run at no beta of the comparison the snapshot is computed by the run, not the writer."""
-    from netfeat.experiments.config import load_config
-    from netfeat.experiments.run import run_case_study
+    from netfeat.experiments.casestudy.config import load_config
+    from netfeat.experiments.casestudy.run import run_case_study
     from netfeat.scores import leverage_scores
 
     base = load_config(None, quick=True)
@@ -175,8 +175,8 @@ def test_every_pool_goes_through_the_executor_in_order_and_raises_the_first_fail
 @pytest.mark.parametrize("mean, where, verdict", [(1.0, "inside", "**supported**"), (9.0, "above", "**not supported**"),
                                                   (-1.0, "below", "**not supported**")])
 def test_the_pooled_nees_sentence_says_where_the_mean_lies(study, mean, where, verdict):
-    from netfeat.experiments.report import _claims_section
-    from netfeat.experiments.verdicts import PooledNees
+    from netfeat.experiments.casestudy.report import _claims_section
+    from netfeat.experiments.casestudy.verdicts import PooledNees
 
     lo, hi = 0.5, 2.0
     pooled = PooledNees(runs=8, dof=3, final_mean=mean, interval_95=(lo, hi), consistent=lo <= mean <= hi)
@@ -189,7 +189,7 @@ def test_the_pooled_nees_sentence_says_where_the_mean_lies(study, mean, where, v
 
 @pytest.mark.slow
 def test_the_pooled_nees_sentence_says_when_trials_share_seeds(study):
-    from netfeat.experiments.report import _pooled_nees_claim
+    from netfeat.experiments.casestudy.report import _pooled_nees_claim
 
     line = _pooled_nees_claim(study.summary)  # 2 seeds, several trials each: pooled over the seeds
     seeds = {s for g in study.summary.by_method.values() for s in g.seeds}

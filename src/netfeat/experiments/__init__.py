@@ -1,13 +1,12 @@
-"""Experiments: the paper's case study, its run folders and reports, and Monte Carlo sweeps.
+"""Experiments: one sub-package per study, each with its compute, typed summary, pure writer and markdown.
 
 Nothing here is loaded by ``import netfeat``.  Compute and write are separate steps:
 
-* :mod:`.results`: the one reducer of trials, :class:`~.results.RunSummary` (the ``summary.json``
-  schema) and :class:`~.results.CaseStudy`; the trials themselves come from :mod:`netfeat.simulation`
-  (:func:`~netfeat.simulation.trial.simulate`);
-* :mod:`.config`: run configs;
-* :mod:`.run`: :func:`~.run.run_case_study` computes, :func:`~.run.write_run` writes;
-  :mod:`.report` draws and writes the report of a computed run;
-* :mod:`.executor`: the local process pool and Dask;
-* :mod:`.sweep_config`, :mod:`.sweep_table`, :mod:`.sweep`, :mod:`.sweep_report`: sweeps.
+* :mod:`.casestudy`: the paper's case study (``netfeat run``): trials reduced to
+  :class:`~.casestudy.results.RunSummary` (the ``summary.json`` schema) and
+  :class:`~.casestudy.results.CaseStudy`, its claims, the worlds and the decentralized figures, the run
+  folder and its report; the trials themselves come from :mod:`netfeat.simulation`;
+* :mod:`.sweep`: Monte Carlo sweeps (``netfeat sweep``): configs, the results table, the runs, the report;
+* :mod:`.stereo` and :mod:`.vio`: the real-stream studies (``netfeat stereo``, ``netfeat vio``);
+* :mod:`.executor`: the local process pool and Dask, shared by the studies.
 """

@@ -1,6 +1,6 @@
 """The figure of decentralized selection: score error against hops, bytes against N.
 
-Numbers come from :mod:`netfeat.experiments.decentralized_study`; nothing here computes results.
+Numbers come from :mod:`netfeat.experiments.casestudy.decentralized`; nothing here computes results.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ __all__ = ["plot_error_vs_hops_on_axes", "plot_bytes_vs_robots_on_axes", "decent
 def plot_error_vs_hops_on_axes(ax, errors: Mapping) -> None:
     """Median (and 90th percentile) relative error of the local scores against ``hops``.
 
-    ``errors`` is :func:`netfeat.experiments.decentralized_study.score_errors`'s result.
+    ``errors`` is :func:`netfeat.experiments.casestudy.decentralized.score_errors`'s result.
     """
     h = list(errors["hops"])
     ax.semilogy(h, errors["median"], "o-", color="C0", label="median, the robots' shared term")
@@ -29,7 +29,7 @@ def plot_error_vs_hops_on_axes(ax, errors: Mapping) -> None:
 def plot_bytes_vs_robots_on_axes(ax, costs: Mapping) -> None:
     """Bytes per robot per step against N, decentralized and central (log-log).
 
-    ``costs`` is :func:`netfeat.experiments.decentralized_study.message_costs`'s result.
+    ``costs`` is :func:`netfeat.experiments.casestudy.decentralized.message_costs`'s result.
     """
     N = list(costs["robots"])
     ax.loglog(N, costs["decentralized"], "o-", color="C0", label=f"decentralized-leverage (h = {costs['hops']})")

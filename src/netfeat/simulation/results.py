@@ -1,7 +1,7 @@
 """What one trial of the case study records: :class:`TrialResult`.
 
 The reductions of trials to a run's numbers (and the ``summary.json`` schema) live above, in
-:mod:`netfeat.experiments.results`.
+:mod:`netfeat.experiments.casestudy.results`.
 """
 
 from __future__ import annotations

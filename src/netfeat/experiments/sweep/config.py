@@ -38,9 +38,9 @@ import os
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..errors import ConfigError, InputError
-from ..scenarios.paper import PaperScenario
-from .config import read_toml, typed_value
+from ...errors import ConfigError, InputError
+from ...scenarios.paper import PaperScenario
+from ..casestudy.config import read_toml, typed_value
 
 __all__ = ["SweepConfig", "load_sweep", "sweep_from_dict", "as_sweep_config", "trial_id", "trial_params", "BASES",
            "SCENARIO_FIELDS", "SCENARIO_DEFAULTS", "canonical_json"]
@@ -191,7 +191,7 @@ _TRIAL_BYTES = 4096
 
 
 def _seeds(value: Any, scenario: PaperScenario, seed_given: bool, combos: int = 1) -> tuple[int, ...]:
-    from .._memory import check_fits
+    from ..._memory import check_fits
 
     if isinstance(value, list):
         if not value:

@@ -11,7 +11,7 @@
 * :func:`report_section`: the run report's section and figure when ``decentralized-leverage`` ran
   (it only formats and draws what the run computed).
 
-``python -m netfeat.experiments.decentralized_study --out DIR`` runs all of them and writes
+``python -m netfeat.experiments.casestudy.decentralized --out DIR`` runs all of them and writes
 ``DIR/decentral.json`` and the figure ``DIR/decentral.png`` (:mod:`netfeat.plotting.decentralized`).
 """
 
@@ -22,12 +22,12 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..problem import Problem
-from ..scenarios.paper import PaperScenario
-from ..scores import leverage_scores
-from ..selection.decentralized import central_message_cost, knowledge_from_problem, run_team
-from .._aggregate import messages_summary
-from ..stats import Interval, mean_interval, paired_ratio
+from ...problem import Problem
+from ...scenarios.paper import PaperScenario
+from ...scores import leverage_scores
+from ...selection.decentralized import central_message_cost, knowledge_from_problem, run_team
+from ..._aggregate import messages_summary
+from ...stats import Interval, mean_interval, paired_ratio
 
 __all__ = ["score_errors", "local_score_errors", "team_accuracy", "paired_ratios", "message_costs", "report_lines",
            "report_figures_of_merit", "report_section", "DEFAULT_COMM_RANGE"]
@@ -41,8 +41,8 @@ DEFAULT_COMM_RANGE = 2.5
 
 def _problems(sc: PaperScenario, times: Sequence[int]):
     """Planning problems of one trial (driven by ``sc.method``) at the given steps."""
-    from .._linalg import blas_threads
-    from ..simulation.loop import TrialLoop
+    from ..._linalg import blas_threads
+    from ...simulation.loop import TrialLoop
 
     out = []
     with blas_threads(1):
@@ -108,7 +108,7 @@ def local_score_errors(problem, r: np.ndarray, knowledge, hops: int, rounds: int
 
 
 def _trial(sc: PaperScenario) -> dict[str, Any]:
-    from ..simulation.trial import simulate
+    from ...simulation.trial import simulate
 
     res = simulate(sc)
     return {"method": sc.method, "seed": sc.seed, "mean_theta": float(np.mean(res.theta)),
@@ -125,7 +125,7 @@ def team_accuracy(scenario: PaperScenario, methods: Sequence[str], seeds: Sequen
     "messages": {...} or None, "trials": [...]}}`` with ``ci`` a :class:`netfeat.stats.Interval`
     (:func:`~netfeat.stats.mean_interval`).
     """
-    from .executor import run_all
+    from ..executor import run_all
 
     rows = run_all(_trial, [scenario.replace(method=m, seed=int(s)) for m in methods for s in seeds], workers)
     out: dict[str, Any] = {}
@@ -192,7 +192,7 @@ def message_costs(robots: Sequence[int] = (10, 30, 100), horizon: int = 10, seed
     [...], "central": [...], "centre_in": [...], "candidates_per_robot": [...], "degree": [...]}``
     (means over seeds).
     """
-    from ..scenarios import random_problem
+    from ...scenarios import random_problem
 
     rows: dict[str, list] = {k: [] for k in ("decentralized", "central", "centre_in", "candidates_per_robot", "degree", "messages")}
     for N in robots:
@@ -285,8 +285,8 @@ def report_section(folder, scenario: PaperScenario, messages: dict[str, float] |
     """
     from pathlib import Path
 
-    from ..plotting.decentralized import decentral_figure
-    from ..plotting.figures import save_figure
+    from ...plotting.decentralized import decentral_figure
+    from ...plotting.figures import save_figure
 
     errors, costs = merit["errors"], merit["costs"]
     save_figure(decentral_figure(errors, costs), Path(folder) / "decentral")
@@ -318,7 +318,7 @@ def _main(argv: Sequence[str] | None = None) -> int:  # pragma: no cover - thin 
     import json
     from pathlib import Path
 
-    ap = argparse.ArgumentParser(prog="python -m netfeat.experiments.decentralized_study")
+    ap = argparse.ArgumentParser(prog="python -m netfeat.experiments.casestudy.decentralized")
     ap.add_argument("--out", required=True)
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--steps", type=int, default=200)
@@ -345,7 +345,7 @@ def _main(argv: Sequence[str] | None = None) -> int:  # pragma: no cover - thin 
     (out / "decentral.json").write_text(json.dumps(result, indent=1, default=_json_value))
     (out / "decentral.md").write_text("\n".join(report_lines(result.get("errors"), result.get("accuracy"), result.get("costs"))))
     if "errors" in result and "costs" in result:
-        from ..plotting.decentralized import decentral_figure
+        from ...plotting.decentralized import decentral_figure
 
         decentral_figure(result["errors"], result["costs"]).savefig(out / "decentral.png", dpi=120)
     print("\n".join(report_lines(result.get("errors"), result.get("accuracy"), result.get("costs"))))

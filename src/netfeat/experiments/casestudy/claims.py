@@ -9,8 +9,8 @@
 * :func:`corollary`: the corollary after Theorem 3 (on a strongly connected team uniform sampling does
   as well as leverage sampling), from paired seeds at the smallest and largest beta.
 
-Each returns the claim dataclasses of :mod:`netfeat.experiments.verdicts`, one verdict each, that
-:func:`netfeat.experiments.run.summarize` gathers into a :class:`~netfeat.experiments.verdicts.Claims`
+Each returns the claim dataclasses of :mod:`netfeat.experiments.casestudy.verdicts`, one verdict each, that
+:func:`netfeat.experiments.casestudy.run.summarize` gathers into a :class:`~netfeat.experiments.casestudy.verdicts.Claims`
 (``summary.json``'s ``claims``).
 """
 
@@ -19,9 +19,9 @@ from __future__ import annotations
 from typing import Sequence
 
 
-from ..stats import Interval, paired_ratio
+from ...stats import Interval, paired_ratio
 from .config import RunConfig
-from ..simulation.results import TrialResult
+from ...simulation.results import TrialResult
 from .results import GroupSummary, group_results, per_seed
 from .verdicts import (Claims, ConnectivityClaim, CorollaryClaim, HistogramClaim, MethodsClaim, PairedRatio,
                        PaperStd, PooledNees)
@@ -74,7 +74,7 @@ def paired_interval(a: dict[str, list], b: dict[str, list], metric: str) -> Inte
     """:func:`netfeat.stats.paired_ratio` of ``metric`` a / b over the seeds both ran (in seed order).
 
     ``a`` and ``b`` are per-seed values ``{"seeds": [...], metric: [...]}``
-    (:func:`~netfeat.experiments.results.per_seed`).
+    (:func:`~netfeat.experiments.casestudy.results.per_seed`).
     """
     ia = {s: k for k, s in enumerate(a["seeds"])}
     ib = {s: k for k, s in enumerate(b["seeds"])}
@@ -85,7 +85,7 @@ def paired_interval(a: dict[str, list], b: dict[str, list], metric: str) -> Inte
 def against_paper(by_beta: dict[str, GroupSummary]) -> PaperStd | None:
     """Our histogram stds against the paper's panels (netfeat.data) at the betas the paper shows (None: no
     beta in common)."""
-    from ..data import paper_histograms
+    from ...data import paper_histograms
 
     paper = paper_histograms()
     common = [b for b in by_beta if float(b) in paper and by_beta[b].histogram is not None]
@@ -139,7 +139,7 @@ def corollary(config: RunConfig, results: Sequence[TrialResult]) -> CorollaryCla
 
 def claims_of(by_method: dict[str, GroupSummary], by_beta: dict[str, GroupSummary], pooled: PooledNees,
               paper: bool = False, corollary_claim: CorollaryClaim | None = None) -> Claims:
-    """The verdicts on the paper's claims (section VI), as a :class:`~netfeat.experiments.verdicts.Claims`.
+    """The verdicts on the paper's claims (section VI), as a :class:`~netfeat.experiments.casestudy.verdicts.Claims`.
 
     ``estimation_error`` and ``covariance_ratio`` (when leverage, greedy and uniform ran): who beats
     uniform, and the ratios; ``connectivity_monotone`` (Theorem 1): the spectral measure per beta

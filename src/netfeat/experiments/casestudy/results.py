@@ -1,7 +1,7 @@
 """What the case study computes: per-trial results, the one reducer, and the run summary.
 
 Everything that turns simulated trials into numbers lives here, so that ``netfeat run``
-(:mod:`.run`, :mod:`.report`) and ``netfeat sweep`` (:mod:`~netfeat.experiments.sweep`, :mod:`.sweep_report`)
+(:mod:`.run`, :mod:`.report`) and ``netfeat sweep`` (:mod:`~netfeat.experiments.sweep.compute`, :mod:`~netfeat.experiments.sweep.report`)
 compute their metrics the same way:
 
 * :class:`~netfeat.simulation.results.TrialResult` (from :mod:`netfeat.simulation`): everything one
@@ -60,9 +60,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .._aggregate import messages_summary
-from ..stats import nees_interval
-from ..simulation.results import Snapshot, TrialResult
+from ..._aggregate import messages_summary
+from ...stats import nees_interval
+from ...simulation.results import Snapshot, TrialResult
 from .config import RunConfig
 from .verdicts import Claims, PooledNees, WorldClaims
 
@@ -206,7 +206,7 @@ def trial_metrics(result: TrialResult) -> dict[str, Any]:
         spectral and NEES) and ``pi_hist`` (counts of ``pi_f`` in the paper's histogram bins,
         :func:`netfeat.plotting.bins.pi_histogram`, or None without scores).
     """
-    from ..plotting.bins import pi_histogram
+    from ...plotting.bins import pi_histogram
 
     red = reduce_trials([result])
     out = {k: red[k] for k in METRICS + TIMING_METRICS}
@@ -330,10 +330,10 @@ def summarize_groups(results: Sequence[TrialResult], methods: Sequence[str], com
 class RunSummary:
     """The deterministic summary of a case-study run: ``summary.json`` (see the module docstring).
 
-    ``claims`` (:class:`~netfeat.experiments.verdicts.Claims`) holds one dataclass per claim, each
+    ``claims`` (:class:`~netfeat.experiments.casestudy.verdicts.Claims`) holds one dataclass per claim, each
     with its verdict; ``worlds`` (``run.worlds``) holds a
-    :class:`~netfeat.experiments.verdicts.WorldClaims` per ``"world/estimator"``
-    (:func:`~netfeat.experiments.nonlinear.nonlinear_claims`).
+    :class:`~netfeat.experiments.casestudy.verdicts.WorldClaims` per ``"world/estimator"``
+    (:func:`~netfeat.experiments.casestudy.nonlinear.nonlinear_claims`).
     """
 
     netfeat_version: str
@@ -371,7 +371,7 @@ class RunSummary:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "RunSummary":
         """Read a parsed ``summary.json`` (refuses another :data:`SCHEMA_VERSION`)."""
-        from ..errors import InputError
+        from ...errors import InputError
 
         version = d.get("schema_version")
         if version != SCHEMA_VERSION:
@@ -396,7 +396,7 @@ class RunSummary:
 
 @dataclass
 class CaseStudy:
-    """A computed run (:func:`netfeat.experiments.run.run_case_study`): nothing written yet.
+    """A computed run (:func:`netfeat.experiments.casestudy.run.run_case_study`): nothing written yet.
 
     Attributes
     ----------
@@ -414,7 +414,7 @@ class CaseStudy:
     decentral : dict or None
         With ``decentralized-leverage`` among the methods, the report's figures of merit:
         ``{"errors": score_errors(...), "costs": message_costs(...)}``
-        (:func:`~netfeat.experiments.decentralized_study.report_figures_of_merit`); else None.
+        (:func:`~netfeat.experiments.casestudy.decentralized.report_figures_of_merit`); else None.
     """
 
     config: RunConfig

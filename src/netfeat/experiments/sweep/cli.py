@@ -1,10 +1,10 @@
 """``netfeat sweep``: run or resume a Monte Carlo sweep, or report on one.
 
 ``netfeat sweep --config sweep.toml [--out DIR] [--workers K | --scheduler tcp://HOST:PORT]``
-runs every trial not yet finished in ``DIR/results.sqlite`` (see :mod:`netfeat.experiments.sweep`).
+runs every trial not yet finished in ``DIR/results.sqlite`` (see :mod:`netfeat.experiments.sweep.compute`).
 ``netfeat sweep --report DIR`` writes ``DIR/summary.csv``, ``DIR/summary.md``, ``DIR/figures/`` and,
 when the sweep compares methods, ``DIR/claims.md`` and ``DIR/claims.json``
-(see :mod:`netfeat.experiments.sweep_report`).
+(see :mod:`netfeat.experiments.sweep.report`).
 
 Exit status: 0 when every trial of the sweep finished, 1 when some trials failed (their rows hold
 the error; rerunning the command retries them), 2 for bad input (config, out folder, options),
@@ -38,9 +38,9 @@ def run_command(a: argparse.Namespace) -> int:
     if a.report is not None:
         from pathlib import Path
 
-        from .sweep import table_errors
-        from .sweep_table import RESULTS_FILE
-        from .sweep_report import write_report
+        from .compute import table_errors
+        from .table import RESULTS_FILE
+        from .report import write_report
 
         with table_errors(Path(a.report) / RESULTS_FILE, reading=True):
             rep = write_report(a.report, figures=not a.no_figures, skip_bad=a.skip_bad)
@@ -53,12 +53,12 @@ def run_command(a: argparse.Namespace) -> int:
               + (f" and {len(rep.figures)} figures in {rep.folder / 'figures'}" if rep.figures else "")
               + f" ({rep.ok} trials ok, {rep.failed} failed)")
         return 0
-    from .._outputs import check_output_folder
-    from .sweep import sweep
-    from .sweep_table import ResultsTable
+    from ..._outputs import check_output_folder
+    from .compute import sweep
+    from .table import ResultsTable
 
     check_output_folder(a.out)
-    from ..kernels import check_backend
+    from ...kernels import check_backend
 
     check_backend()  # a bogus NETFEAT_KERNELS is refused here, not in every worker's trial
     out = sweep(a.config, out=a.out, workers=a.workers, scheduler=a.scheduler, progress=not a.no_progress)

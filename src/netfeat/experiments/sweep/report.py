@@ -19,7 +19,7 @@ a second report into ``DIR`` at the same time is refused):
   trials (``examples/regime.toml``), the spread ratio of the scores per cell (:func:`regime_map`),
   the default scene outlined;
 * ``claims.json`` and ``claims.md``: the paired ratios of the methods per cell, with their 95%
-  intervals and verdicts (:mod:`netfeat.experiments.sweep_claims`; the rule of a run's
+  intervals and verdicts (:mod:`netfeat.experiments.sweep.claims`; the rule of a run's
   ``claims.paired_ratios``), when a cell holds two methods of a pair; ``figures/selection_map``
   when the grid varies ``budget`` and ``alpha`` (``examples/selection_map.toml``);
 * ``summary.md``: the tables, the failed trials and links to the figures (written last).
@@ -40,12 +40,12 @@ from typing import Any
 
 import numpy as np
 
-from .._aggregate import group_rows
-from ..stats import mean_interval
-from ..io import atomic_write
-from .results import METRICS, TIMING_METRICS
-from .sweep_claims import claims_json, claims_markdown, sweep_claims
-from .sweep_table import ResultsTable
+from ..._aggregate import group_rows
+from ...stats import mean_interval
+from ...io import atomic_write
+from ..casestudy.results import METRICS, TIMING_METRICS
+from .claims import claims_json, claims_markdown, sweep_claims
+from .table import ResultsTable
 
 __all__ = ["sweep_report", "write_sweep_report", "write_report", "summarize_rows", "group_keys",
            "SweepReport", "RegimeMap", "regime_map"]
@@ -169,7 +169,7 @@ class SweepReport:
 def sweep_report(folder: str | os.PathLike, skip_bad: bool = False) -> SweepReport:
     """Aggregate ``folder/results.sqlite`` across seeds (see module docstring); writes nothing.
 
-    Unreadable rows raise :class:`~netfeat.experiments.sweep_table.UnreadableRowsError`, or with
+    Unreadable rows raise :class:`~netfeat.experiments.sweep.table.UnreadableRowsError`, or with
     ``skip_bad`` are left out and listed in ``report.skipped``.
     """
     folder = Path(folder)
@@ -221,10 +221,10 @@ def regime_map(rows: list[dict]) -> RegimeMap | None:
 
 
 def _regime_figure(folder: Path, rm: RegimeMap) -> str:
-    from ..data import paper_histograms
-    from ..plotting.figures import save_figure
-    from ..plotting.sweep import regime_figure
-    from ..scenarios.paper import PaperScenario
+    from ...data import paper_histograms
+    from ...plotting.figures import save_figure
+    from ...plotting.sweep import regime_figure
+    from ...scenarios.paper import PaperScenario
 
     default = PaperScenario()
     paper = paper_histograms()
@@ -241,7 +241,7 @@ def write_sweep_report(report: SweepReport, figures: bool = True) -> SweepReport
     complete, ``summary.md`` last (:class:`netfeat._outputs.StagedOutputs`; ``figures/`` is
     replaced whole), so an interrupted report leaves the previous one as it was.
     """
-    from .._outputs import StagedOutputs
+    from ..._outputs import StagedOutputs
 
     with StagedOutputs(report.folder, what="--report folder", lock_name=".report.lock") as out:
         report = _write_into(out.stage, report, figures)
@@ -251,7 +251,7 @@ def write_sweep_report(report: SweepReport, figures: bool = True) -> SweepReport
 
 def _write_into(folder: Path, report: SweepReport, figures: bool) -> SweepReport:
     """The files of :func:`write_sweep_report`, written into ``folder`` (the stage)."""
-    from ..plotting.sweep import sweep_figures
+    from ...plotting.sweep import sweep_figures
 
     atomic_write(folder / "summary.csv", lambda fh: fh.write(_csv(report.summary, report.keys)), mode="w")
     made: list[str] = []
@@ -265,8 +265,8 @@ def _write_into(folder: Path, report: SweepReport, figures: bool) -> SweepReport
     if claims is not None:
         figure = None
         if figures and {"budget", "alpha"} <= set(report.varied):
-            from ..plotting.figures import save_figure
-            from ..plotting.sweep import selection_map_figure
+            from ...plotting.figures import save_figure
+            from ...plotting.sweep import selection_map_figure
 
             save_figure(selection_map_figure(claims.to_dict()["cells"]), folder / "figures" / "selection_map")
             made.append(figure := "selection_map")

@@ -9,7 +9,7 @@ Two pieces for the run report, ``summary.json`` and ``netfeat bench``:
 * :func:`claims_markdown`: the report section's markdown lines, the worlds and estimators side
   by side for the same seeds;
 
-``python -m netfeat.experiments.nonlinear --seeds 3 --json out.json`` runs every
+``python -m netfeat.experiments.casestudy.nonlinear --seeds 3 --json out.json`` runs every
 ``(world, estimator)`` combination and prints the section.
 """
 
@@ -22,10 +22,10 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from ..scenarios.paper import PaperScenario
-from ..stats import LEVEL as STATS_LEVEL
-from ..stats import mean_interval, nees_interval
-from ..simulation.results import TrialResult
+from ...scenarios.paper import PaperScenario
+from ...stats import LEVEL as STATS_LEVEL
+from ...stats import mean_interval, nees_interval
+from ...simulation.results import TrialResult
 from .results import per_seed
 from .verdicts import Anees, CovarianceVsBeta, MethodMeans, VsUniform, WorldClaims
 
@@ -56,7 +56,7 @@ def nonlinear_claims(results: Iterable[TrialResult], beta: float | None = None,
     Returns
     -------
     dict of str to WorldClaims
-        ``{label: WorldClaims}`` (:mod:`netfeat.experiments.verdicts`; as JSON ``{"methods": {m:
+        ``{label: WorldClaims}`` (:mod:`netfeat.experiments.casestudy.verdicts`; as JSON ``{"methods": {m:
         {"mean_theta", "mean_psi", "seeds"}}, "vs_uniform": {m: {"theta": {...}, "psi": {...}}},
         "covariance_vs_beta": {...}, "anees": {...}}``).  ``vs_uniform[m][q]`` has the per-seed paired difference
         ``m - uniform`` (``mean``, ``ci_95``), the ratio of the means and the verdicts
@@ -101,7 +101,7 @@ def nonlinear_claims(results: Iterable[TrialResult], beta: float | None = None,
 def _vs_uniform(values: dict[str, dict[str, list]]) -> dict[str, dict[str, VsUniform]]:
     """Each method against uniform on its paired seeds: ``{m: {"theta": VsUniform, "psi": VsUniform}}``.
 
-    ``values``: each method's :func:`~netfeat.experiments.results.per_seed`.
+    ``values``: each method's :func:`~netfeat.experiments.casestudy.results.per_seed`.
     """
     vs: dict[str, dict[str, VsUniform]] = {}
     if "uniform" not in values:
@@ -203,8 +203,8 @@ def run_combinations(base: PaperScenario, seeds: int, methods=("leverage", "gree
                      betas: tuple[float, ...] = (), workers: int = 1) -> list[TrialResult]:
     """Every method x seed (and the leverage trials at ``betas``) for each ``(world, estimator)``, in
     ``workers`` processes (:func:`~netfeat.experiments.executor.run_all`)."""
-    from ..simulation.trial import simulate
-    from .executor import run_all
+    from ...simulation.trial import simulate
+    from ..executor import run_all
 
     trials = []
     for w, e in combos:
@@ -218,7 +218,7 @@ def run_combinations(base: PaperScenario, seeds: int, methods=("leverage", "gree
 
 
 def _main(argv: list[str] | None = None) -> None:  # pragma: no cover - a measurement script
-    p = argparse.ArgumentParser(prog="python -m netfeat.experiments.nonlinear")
+    p = argparse.ArgumentParser(prog="python -m netfeat.experiments.casestudy.nonlinear")
     p.add_argument("--seeds", type=int, default=3)
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--betas", type=float, nargs="*", default=[])
@@ -240,7 +240,7 @@ def _main(argv: list[str] | None = None) -> None:  # pragma: no cover - a measur
     print("\n".join(claims_markdown(claims)))
     out = {"claims": {k: v.to_dict() for k, v in claims.items()}, "elapsed_seconds": time.perf_counter() - t0, "scenario": base.to_dict()}
     if a.time:
-        from ..simulation.timing import time_estimators
+        from ...simulation.timing import time_estimators
 
         out["time_estimators"] = {w: time_estimators(**{**kw, "world": w}) for w in ("linear", "nonlinear")}
         print(json.dumps(out["time_estimators"], indent=2))

@@ -1,14 +1,14 @@
 """``netfeat run``: all trials of the case study (:func:`run_case_study`), then its folder (:func:`write_run`).
 
 :func:`run_case_study` computes a :class:`CaseStudy` (the trials, their
-:class:`~netfeat.experiments.results.RunSummary` and timings) and writes nothing;
+:class:`~netfeat.experiments.casestudy.results.RunSummary` and timings) and writes nothing;
 :func:`write_run` writes it.
 
 The output folder ``<out>/run-NNN`` is claimed before the trials run, as ``<out>/.run-NNN.partial``
 (an exclusive mkdir: two runs never take one number), and renamed when everything is written, so
 an interrupted run leaves nothing that looks complete and never touches an earlier run.  It holds:
 
-* ``summary.json`` (:class:`~netfeat.experiments.results.RunSummary`, with its ``schema_version``): per method (at the comparison beta) and per beta (connectivity
+* ``summary.json`` (:class:`~netfeat.experiments.casestudy.results.RunSummary`, with its ``schema_version``): per method (at the comparison beta) and per beta (connectivity
   method): mean and final theta, mean psi, spectral measure, histogram mean/std of pi,
   NEES and its 95% interval, the claims' verdicts.  Deterministic: the same config gives
   byte-identical files.
@@ -33,14 +33,14 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .._version import __version__
-from ..errors import ConfigError, InputError
-from ..scenarios.paper import PaperScenario
-from ..simulation.trial import first_step_candidates, problem_at, simulate, snapshot
+from ..._version import __version__
+from ...errors import ConfigError, InputError
+from ...scenarios.paper import PaperScenario
+from ...simulation.trial import first_step_candidates, problem_at, simulate, snapshot
 from .claims import claims_of, corollary
 from .config import RunConfig, dump_config
-from .executor import run_local
-from ..simulation.results import Snapshot, TrialResult
+from ..executor import run_local
+from ...simulation.results import Snapshot, TrialResult
 from .results import CaseStudy, RunSummary, group_results, summarize_groups
 from .verdicts import WorldClaims, pooled_nees
 
@@ -219,7 +219,7 @@ def planned_trials_bound(config: RunConfig) -> int:
 
 def check_plan_fits(config: RunConfig) -> None:
     """Refuse a run whose planned trials and their results cannot be held in memory, before planning them."""
-    from .._memory import check_fits
+    from ..._memory import check_fits
 
     trials = planned_trials_bound(config)
     per = TRIAL_BYTES + TRIAL_BYTES_PER_STEP * config.scenario.steps
@@ -274,7 +274,7 @@ def run_case_study(config: RunConfig, progress: Callable[[int, int], None] | Non
     scene = _scene_snapshot(config, results)
     decentral = None
     if "decentralized-leverage" in config.methods:  # error against hops, bytes against N, for the report
-        from .decentralized_study import report_figures_of_merit
+        from .decentralized import report_figures_of_merit
 
         # The first seed's leverage trial at steps 0 and T/2: its snapshot is the second (no trial is run again).
         problems = None if scene is None else [problem_at(scene_scenario(config), 0), scene.problem]

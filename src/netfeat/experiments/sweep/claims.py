@@ -2,9 +2,9 @@
 
 The trials of a sweep are grouped into *cells* by every group key but ``method`` (``beta`` and the
 other parameters its grid varies); within a cell the methods are paired by seed, and each pair of
-:data:`~netfeat.experiments.claims.PAIRS` and metric of
-:data:`~netfeat.experiments.claims.PAIRED_METRICS` gets what a case-study run's
-``claims.paired_ratios`` gets (:func:`~netfeat.experiments.claims.paired_ratios`, the same rule):
+:data:`~netfeat.experiments.casestudy.claims.PAIRS` and metric of
+:data:`~netfeat.experiments.casestudy.claims.PAIRED_METRICS` gets what a case-study run's
+``claims.paired_ratios`` gets (:func:`~netfeat.experiments.casestudy.claims.paired_ratios`, the same rule):
 the mean over paired seeds of the per-seed ratio, its Student-t 95% interval, the number of seeds,
 and the verdict "supported" (interval below 1), "contradicted" (above 1) or "not shown".
 
@@ -23,9 +23,9 @@ import json
 from dataclasses import dataclass
 from typing import Any
 
-from .._aggregate import group_rows
-from .claims import PAIRED_METRICS, PAIRS, paired_ratios
-from .verdicts import PairedRatio, paired_to_dict
+from ..._aggregate import group_rows
+from ..casestudy.claims import PAIRED_METRICS, PAIRS, paired_ratios
+from ..casestudy.verdicts import PairedRatio, paired_to_dict
 
 __all__ = ["SweepClaims", "Cell", "sweep_claims", "claims_json", "claims_markdown", "RULE"]
 

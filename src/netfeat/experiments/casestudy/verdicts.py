@@ -1,6 +1,6 @@
 """The claims of a case-study run as dataclasses, one verdict each: ``summary.json``'s ``claims``.
 
-:mod:`netfeat.experiments.claims` computes them; :class:`Claims` holds them and reads and
+:mod:`netfeat.experiments.casestudy.claims` computes them; :class:`Claims` holds them and reads and
 writes ``summary.json``'s ``claims`` object (``to_dict`` / ``from_dict``: the same JSON, key for
 key).  Every claim has a ``verdict``:
 
@@ -24,7 +24,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..stats import Interval, nees_interval, ratio_verdict
+from ...stats import Interval, nees_interval, ratio_verdict
 
 __all__ = ["Claims", "PairedRatio", "MethodsClaim", "ConnectivityClaim", "HistogramClaim", "PaperStd",
            "CorollaryClaim", "WorldClaims", "PooledNees", "pooled_nees", "MethodMeans", "VsUniform", "CovarianceVsBeta",
@@ -186,7 +186,7 @@ class HistogramClaim:
 class CorollaryClaim:
     """The corollary of Theorem 3 (uniform as good as leverage on a strongly connected team): the mean
     theta leverage / uniform at the smallest and the largest beta, over paired seeds
-    (:func:`~netfeat.experiments.claims.corollary`)."""
+    (:func:`~netfeat.experiments.casestudy.claims.corollary`)."""
 
     betas: list[float]
     seeds: int
@@ -206,7 +206,7 @@ class CorollaryClaim:
 
 @dataclass(frozen=True)
 class Claims:
-    """``summary.json``'s ``claims`` (:func:`~netfeat.experiments.claims.claims_of`); absent claims are None.
+    """``summary.json``'s ``claims`` (:func:`~netfeat.experiments.casestudy.claims.claims_of`); absent claims are None.
 
     Attributes
     ----------
@@ -218,7 +218,7 @@ class Claims:
     histogram_spread : HistogramClaim or None
         When every beta's trials report ``pi_f``.
     paired_ratios : dict or None
-        ``{"a/b": {metric: PairedRatio}}`` (:data:`~netfeat.experiments.claims.PAIRS`).
+        ``{"a/b": {metric: PairedRatio}}`` (:data:`~netfeat.experiments.casestudy.claims.PAIRS`).
     uniform_corollary : CorollaryClaim or None
         With ``run.corollary`` and two betas.
     """
@@ -342,7 +342,7 @@ _ANEES_LATER = ("final_median", "final_median_over_dof", "runs_above_97_5")
 @dataclass(frozen=True)
 class Anees:
     """The final-step NEES of R independent runs pooled, against chi2(R dof) / R (see
-    :func:`~netfeat.experiments.nonlinear.nonlinear_claims`)."""
+    :func:`~netfeat.experiments.casestudy.nonlinear.nonlinear_claims`)."""
 
     runs: int
     dof: int

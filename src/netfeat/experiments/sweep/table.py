@@ -36,11 +36,11 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-from .._version import __version__
-from ..errors import ConfigError, InputError
-from ..scenarios.paper import PaperScenario
-from .results import METRICS, TIMING_METRICS
-from .sweep_config import SCENARIO_DEFAULTS, SCENARIO_FIELDS, SweepConfig, canonical_json, trial_id, trial_params
+from ..._version import __version__
+from ...errors import ConfigError, InputError
+from ...scenarios.paper import PaperScenario
+from ..casestudy.results import METRICS, TIMING_METRICS
+from .config import SCENARIO_DEFAULTS, SCENARIO_FIELDS, SweepConfig, canonical_json, trial_id, trial_params
 
 __all__ = ["ResultsTable", "RESULTS_FILE", "SCHEMA_VERSION", "exclusive", "UnreadableRowsError"]
 
@@ -287,7 +287,7 @@ def _now() -> str:
 def exclusive(folder: Path):
     """Refuse a second sweep writing to ``folder`` at the same time: :func:`netfeat._outputs.folder_lock`
     on ``folder/.sweep.lock`` (flock; released on death; the file removed when the sweep ends)."""
-    from .._outputs import folder_lock
+    from ..._outputs import folder_lock
 
     return folder_lock(folder, ".sweep.lock",
                        busy=f"Another sweep is writing to '{folder}'; wait for it or choose another --out.")

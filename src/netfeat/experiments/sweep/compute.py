@@ -1,12 +1,12 @@
 """Monte Carlo sweeps of the case study: a grid of scenarios x seeds, resumable, local or on Dask.
 
 A sweep file (TOML) names a base scenario, fixed overrides, lists of values and seeds; its
-format and checks are in :mod:`.sweep_config`, trials and their ids too.  See
-:mod:`.sweep_table` for the results table, :mod:`.executor` for the pools.
+format and checks are in :mod:`.config`, trials and their ids too.  See
+:mod:`.table` for the results table, :mod:`~netfeat.experiments.executor` for the pools.
 
 Execution
 ---------
-Through :mod:`.executor`: without a Dask client, trials run in a local process pool (spawn
+Through :mod:`~netfeat.experiments.executor`: without a Dask client, trials run in a local process pool (spawn
 context, ``workers`` processes, all cores by default); ``workers = 1`` runs them in this
 process.  With a ``client`` (a ``dask.distributed.Client``) or a ``scheduler`` address, the
 same trials go to that cluster through ``Client.submit`` and ``as_completed``; Dask is imported
@@ -29,13 +29,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator
 
-from .._version import __version__
-from ..errors import InputError, ResultsTableError
-from ..scenarios.paper import PaperScenario
-from .executor import dask_client, run_dask, run_local
-from .results import trial_metrics
-from .sweep_config import SweepConfig, as_sweep_config, trial_id, trial_params
-from .sweep_table import RESULTS_FILE, ResultsTable, exclusive
+from ..._version import __version__
+from ...errors import InputError, ResultsTableError
+from ...scenarios.paper import PaperScenario
+from ..executor import dask_client, run_dask, run_local
+from ..casestudy.results import trial_metrics
+from .config import SweepConfig, as_sweep_config, trial_id, trial_params
+from .table import RESULTS_FILE, ResultsTable, exclusive
 
 __all__ = ["SweepOutcome", "sweep", "run_trial", "table_errors"]
 
@@ -55,7 +55,7 @@ def run_trial(params: dict[str, Any] | PaperScenario) -> dict[str, Any]:
         metrics of :func:`trial_metrics` (absent when failed), ``netfeat_version`` of the process
         that ran it and ``elapsed_seconds``.
     """
-    from ..simulation.trial import simulate
+    from ...simulation.trial import simulate
 
     t0 = time.perf_counter()
     try:
@@ -264,12 +264,12 @@ def _remove_new_table(folder: Path, made_folder: bool) -> None:
 
 
 def _check_budgets(pending: list[PaperScenario]) -> None:
-    """Refuse, as ``netfeat run`` does (:func:`~netfeat.experiments.run.check_budget_fits`), a budget
+    """Refuse, as ``netfeat run`` does (:func:`~netfeat.experiments.casestudy.run.check_budget_fits`), a budget
     above the candidates of a trial's first planning step; counted once per grid point at the first
     pending seed, as ``run`` checks its first seed (method, beta and the sampling flags do not change
     the candidates)."""
-    from ..simulation.trial import first_step_candidates
-    from .run import check_budget_fits
+    from ...simulation.trial import first_step_candidates
+    from ..casestudy.run import check_budget_fits
 
     seen: dict[str, int] = {}
     for sc in pending:

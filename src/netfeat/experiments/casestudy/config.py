@@ -31,9 +31,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .._validation import check_int
-from ..errors import ConfigError, InputError
-from ..scenarios.paper import PaperScenario
+from ..._validation import check_int
+from ...errors import ConfigError, InputError
+from ...scenarios.paper import PaperScenario
 
 __all__ = ["RunConfig", "load_config", "dump_config", "config_from_dict", "read_toml", "typed_value", "QUICK_SCENARIO",
            "QUICK_RUN"]
@@ -65,7 +65,7 @@ class RunConfig:
     worlds: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
-        from ..selection import SELECTORS
+        from ...selection import SELECTORS
 
         if not self.methods:
             raise ConfigError("The 'run.methods' list must not be empty.")
@@ -147,8 +147,8 @@ class RunConfig:
 
 def _check_worlds(worlds: Any) -> None:
     """Refuse a ``run.worlds`` entry that is not ``"world/estimator"``, a repeat, or iSAM2 without gtsam."""
-    from ..estimation.registry import ESTIMATORS
-    from ..scenarios.paper import WORLDS
+    from ...estimation.registry import ESTIMATORS
+    from ...scenarios.paper import WORLDS
 
     for label in worlds:
         parts = label.split("/") if isinstance(label, str) else []
@@ -158,7 +158,7 @@ def _check_worlds(worlds: Any) -> None:
     if len(set(worlds)) != len(worlds):
         raise ConfigError(f"'run.worlds' lists a combination twice: {list(worlds)!r}.")
     if any(ESTIMATORS[label.split("/")[1]].needs_gtsam for label in worlds):
-        from ..estimation.gtsam_support import require_gtsam
+        from ...estimation.gtsam_support import require_gtsam
 
         require_gtsam()  # the one-line ConfigError naming the extra to install
 

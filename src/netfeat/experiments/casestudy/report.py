@@ -7,10 +7,10 @@ from typing import Any
 
 import numpy as np
 
-from ..data import paper_histograms
-from ..plotting import figures as F
+from ...data import paper_histograms
+from ...plotting import figures as F
 from .config import RunConfig
-from ..simulation.results import TrialResult
+from ...simulation.results import TrialResult
 from .results import CaseStudy, RunSummary, group_results
 from .verdicts import ConnectivityClaim, CorollaryClaim, HistogramClaim, PairedRatio, increasing
 
@@ -59,7 +59,7 @@ def _figures(folder: Path, config: RunConfig, results: list[TrialResult]) -> Non
 
 
 def _trajectories(folder: Path, config: RunConfig, results: list[TrialResult]) -> dict[str, Any]:
-    from ..simulation.trajectories import write_team_trajectories
+    from ...simulation.trajectories import write_team_trajectories
 
     beta0 = float(config.scenario.beta)
     seed = config.scenario.seed
@@ -74,7 +74,7 @@ def _trajectories(folder: Path, config: RunConfig, results: list[TrialResult]) -
 
 def _scene_view(folder: Path, study: CaseStudy) -> dict[str, Any]:
     """3-D view of the planning step in the middle of the first leverage trial (``study.scene``)."""
-    from ..plotting.scene3d import scene_html, scene_png
+    from ...plotting.scene3d import scene_html, scene_png
 
     shot = study.scene
     if shot is None or shot.problem.m == 0:
@@ -340,7 +340,7 @@ def write_artifacts(folder: Path, study: CaseStudy) -> None:
     extras = {"trajectories": _trajectories(folder, config, results), "scene": _scene_view(folder, study)}
     text = _report(config, study.summary, study.timing, extras) + "\n"
     if study.decentral is not None:  # error against hops, bytes against N
-        from .decentralized_study import report_section
+        from .decentralized import report_section
 
         bm = study.summary.by_method["decentralized-leverage"]
         text += "\n" + "\n".join(report_section(folder, config.scenario, bm.messages, study.decentral))

@@ -21,7 +21,7 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=int, default=None, help="processes (overrides run.workers)")
     p.add_argument("--quick", action="store_true", help="the reduced configuration (6 robots, 40 steps, 2 seeds)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    from ..estimation.registry import describe_estimators
+    from ...estimation.registry import describe_estimators
 
     p.formatter_class = argparse.RawDescriptionHelpFormatter  # the listing below keeps its lines
     p.epilog = ("estimators ([scenario] estimator = NAME, estimator_options = {OPTION = VALUE, ...}):\n  "
@@ -31,12 +31,12 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
 def run_command(a: argparse.Namespace) -> int:
     import dataclasses
 
-    from .._outputs import check_output_folder
+    from ..._outputs import check_output_folder
     from .config import load_config
     from .run import check_plan_fits, new_run_folder, stale_partials
 
     check_output_folder(a.out)  # before the trials run, not after
-    from ..kernels import check_backend
+    from ...kernels import check_backend
 
     check_backend()  # a bogus NETFEAT_KERNELS: one line before any trial
     for note in stale_partials(a.out):
@@ -108,9 +108,9 @@ def add_export_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def export_command(a: argparse.Namespace) -> int:
-    from .._outputs import check_output_file
-    from ..io import save_problem
-    from ..simulation.trial import problem_at
+    from ..._outputs import check_output_file
+    from ...io import save_problem
+    from ...simulation.trial import problem_at
     from .config import load_config
 
     check_output_file(a.output, "-o")
