@@ -291,7 +291,7 @@ def test_mean_track_length_against_a_scan_per_landmark():
 
 
 def test_report_flags_groups_outside_their_nees_interval_and_states_interval_verdicts(quick):
-    from netfeat.experiments.casestudy.report import _nees_flags, _paired_claims
+    from netfeat.experiments.casestudy.markdown import _nees_flags, _paired_claims
 
     _, _, s = quick
     g = s.by_method["greedy"]

@@ -418,7 +418,7 @@ def test_score_errors_vanish_when_hops_cover_the_team():
 
 def test_report_lines_and_figure_show_the_numbers():
     from netfeat._aggregate import messages_summary
-    from netfeat.experiments.casestudy.decentralized import report_lines
+    from netfeat.experiments.casestudy.markdown import decentral_markdown
     from netfeat.plotting.decentralized import decentral_figure
     from netfeat.stats import Interval
 
@@ -431,7 +431,7 @@ def test_report_lines_and_figure_show_the_numbers():
                                       "selected_per_step": 9.8,
                                       "messages": {"bytes_per_robot": 1e5}},
            "leverage": {"mean_theta": ci, "mean_psi": ci, "selected_per_step": 10.0, "messages": None}}
-    text = "\n".join(report_lines(errors, acc, costs))
+    text = "\n".join(decentral_markdown(errors, acc, costs))
     assert "| 2 | 0.0100 | 0.0500 | 0.0040 |" in text
     assert "| decentralized-leverage | 1.0300 [0.9300, 1.1300] | 1.000 [0.900, 1.100] | 9.80 | 1e+05 |" in text
     assert "+3.0% (met)" in text and "decentralized +4.5% (met); central +233.3%" in text

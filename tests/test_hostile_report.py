@@ -71,7 +71,7 @@ def test_undamaged_empty_table_reports(empty_table, tmp_path, capsys):  # the da
 
 # --- 4: the report's files appear all at once ----------------------------------------------------
 
-import netfeat.experiments.sweep.report as sweep_report_module  # noqa: E402
+import netfeat.experiments.sweep.writer as sweep_writer  # noqa: E402
 from netfeat._outputs import OutputError, folder_lock  # noqa: E402
 
 
@@ -86,14 +86,14 @@ def _listing(d):
 def test_interrupted_report_leaves_the_folder_as_it_was(empty_table, tmp_path, monkeypatch, capsys):
     d = _damaged(empty_table, tmp_path / "d")
     before = _listing(d)
-    monkeypatch.setattr(sweep_report_module, "_md", _interrupt)  # after summary.csv is written
+    monkeypatch.setattr(sweep_writer, "summary_markdown", _interrupt)  # after summary.csv is written
     assert main(["sweep", "--report", str(d), "--no-figures"]) == 130
     assert _listing(d) == before  # a fresh summary.csv and no summary.md before
     monkeypatch.undo()
     assert main(["sweep", "--report", str(d), "--no-figures"]) == 0
     first = _listing(d)
     assert {"summary.csv", "summary.md"} <= set(first)
-    monkeypatch.setattr(sweep_report_module, "_md", _interrupt)
+    monkeypatch.setattr(sweep_writer, "summary_markdown", _interrupt)
     assert main(["sweep", "--report", str(d), "--no-figures"]) == 130
     assert _listing(d) == first  # the previous report whole, no staging folder left
     capsys.readouterr()
@@ -103,7 +103,7 @@ def test_a_second_report_into_the_folder_is_refused_while_one_writes(empty_table
     d = _damaged(empty_table, tmp_path / "d")
     with folder_lock(d, ".report.lock"):
         with pytest.raises(OutputError, match="Another netfeat process"):
-            sweep_report_module.write_report(d, figures=False)
+            sweep_writer.write_report(d, figures=False)
     assert sorted(p.name for p in d.iterdir()) == ["results.sqlite"]
 
 

@@ -22,7 +22,8 @@ from netfeat.estimation.measurements import (
     triangulate,
 )
 from netfeat.simulation import simulate
-from netfeat.experiments.casestudy.nonlinear import claims_markdown, nonlinear_claims
+from netfeat.experiments.casestudy.markdown import worlds_markdown
+from netfeat.experiments.casestudy.nonlinear import nonlinear_claims
 from netfeat.stats import nees_interval
 from netfeat.simulation.world import nonlinear_bearings
 from netfeat.models.geometry import rotation_zyx
@@ -232,7 +233,7 @@ def test_claims_and_markdown_from_trials():
         d = json.loads(json.dumps(c.to_dict()))
         assert WorldClaims.from_dict(d) == c and WorldClaims.from_dict(d).to_dict() == d
         assert d["vs_uniform"]["leverage"]["theta"]["beats_uniform"] == c.vs_uniform["leverage"]["theta"].beats_uniform
-    lines = claims_markdown(claims)
+    lines = worlds_markdown(claims)
     text = "\n".join(lines)
     assert "linear/filter" in text and "nonlinear/filter" in text and "ANEES" in text
 

@@ -207,6 +207,30 @@ def test_layers_import_only_downwards():
         assert not bad, f"{_module_name(p)} imports {bad}"
 
 
+#: The studies of ``netfeat.experiments``: each is a sub-package, never a family of prefixed modules.
+STUDIES = ("casestudy", "sweep", "stereo", "vio")
+
+
+def _study_prefixed(names: list[str], studies: tuple[str, ...] = STUDIES) -> list[str]:
+    """The module names among ``names`` spelled with a study's prefix (``sweep_table``, ``stereo_metrics``)."""
+    return sorted(n for n in names if any(n.startswith(f"{s}_") for s in studies))
+
+
+def test_experiments_holds_studies_as_subpackages():
+    """experiments/ holds one sub-package per study (compute, summary, writer, markdown); no ``sweep_*`` or
+    ``stereo_*`` module at its top, and no study's markdown computed by another study's compute module."""
+    top = PACKAGE / "experiments"
+    modules = [p.stem for p in top.glob("*.py")]
+    assert not _study_prefixed(modules), f"study modules at experiments/'s top (move them into the study's package): {_study_prefixed(modules)}"
+    assert all((top / s / "__init__.py").is_file() for s in STUDIES)
+    # The run report renders from the case study's markdown module, never from compute modules.
+    compute = {f"netfeat.experiments.casestudy.{m}" for m in ("nonlinear", "decentralized", "claims", "run")}
+    assert not _imports(top / "casestudy" / "report.py") & compute
+    # The detector itself can fail: planted prefixed names are found, a shared module is not.
+    assert _study_prefixed(["sweep_table", "stereo_metrics", "executor", "vio_study"]) == [
+        "stereo_metrics", "sweep_table", "vio_study"]
+
+
 def test_import_netfeat_loads_the_core_only():
     code = ("import netfeat, sys; print([m for m in sys.modules "
             "if m.startswith(('netfeat.experiments', 'sqlite3', 'matplotlib'))])")

@@ -209,7 +209,7 @@ def test_local_dask_and_lone_trials_give_identical_metrics(local_sweep, dask_cli
 def test_report_summary_and_figures(local_sweep):
     from scipy import stats
 
-    from netfeat.experiments.sweep.report import write_report
+    from netfeat.experiments.sweep.writer import write_report
 
     rep = write_report(local_sweep)
     assert rep.ok == 12 and rep.failed == 0

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from netfeat.experiments.casestudy.claims import paired_ratios
-from netfeat.experiments.sweep.claims import RULE, claims_json, claims_markdown, sweep_claims
+from netfeat.experiments.sweep.claims import RULE, claims_json, sweep_claims
+from netfeat.experiments.sweep.markdown import claims_markdown
 from netfeat.stats import paired_ratio
 
 

@@ -89,7 +89,7 @@ def test_summary_worlds_key(studies):
 
 @pytest.mark.slow
 def test_timing_and_report_section(studies):
-    from netfeat.experiments.casestudy.report import _report
+    from netfeat.experiments.casestudy.markdown import report_markdown
 
     plain, both = studies
     assert "estimators" not in plain.timing
@@ -97,10 +97,10 @@ def test_timing_and_report_section(studies):
     assert set(est) == {"linear/filter", "nonlinear/filter"}
     assert est["nonlinear/filter"]["steps"] == 6 * 6  # six trials of six steps
     assert all(v["ms_mean"] > 0 for v in est.values())
-    text = _report(both.config, both.summary, both.timing, {})
+    text = report_markdown(both.config, both.summary, both.timing, {})
     assert "## Linear and nonlinear worlds, filter and iSAM2" in text
     assert "| nonlinear/filter |" in text and "ANEES" in text
-    assert "Linear and nonlinear worlds" not in _report(plain.config, plain.summary, plain.timing, {})
+    assert "Linear and nonlinear worlds" not in report_markdown(plain.config, plain.summary, plain.timing, {})
 
 
 @pytest.mark.slow

@@ -175,7 +175,7 @@ def test_every_pool_goes_through_the_executor_in_order_and_raises_the_first_fail
 @pytest.mark.parametrize("mean, where, verdict", [(1.0, "inside", "**supported**"), (9.0, "above", "**not supported**"),
                                                   (-1.0, "below", "**not supported**")])
 def test_the_pooled_nees_sentence_says_where_the_mean_lies(study, mean, where, verdict):
-    from netfeat.experiments.casestudy.report import _claims_section
+    from netfeat.experiments.casestudy.markdown import _claims_section
     from netfeat.experiments.casestudy.verdicts import PooledNees
 
     lo, hi = 0.5, 2.0
@@ -189,7 +189,7 @@ def test_the_pooled_nees_sentence_says_where_the_mean_lies(study, mean, where, v
 
 @pytest.mark.slow
 def test_the_pooled_nees_sentence_says_when_trials_share_seeds(study):
-    from netfeat.experiments.casestudy.report import _pooled_nees_claim
+    from netfeat.experiments.casestudy.markdown import _pooled_nees_claim
 
     line = _pooled_nees_claim(study.summary)  # 2 seeds, several trials each: pooled over the seeds
     seeds = {s for g in study.summary.by_method.values() for s in g.seeds}

@@ -26,16 +26,15 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import tomllib
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 from ..._validation import check_int
 from ...errors import ConfigError, InputError
 from ...scenarios.paper import PaperScenario
+from ..configfile import read_toml, typed_value
 
-__all__ = ["RunConfig", "load_config", "dump_config", "config_from_dict", "read_toml", "typed_value", "QUICK_SCENARIO",
+__all__ = ["RunConfig", "load_config", "dump_config", "config_from_dict", "QUICK_SCENARIO",
            "QUICK_RUN"]
 
 #: The reduced configuration of ``netfeat run --quick`` (and of the CI tests): 6 robots,
@@ -163,27 +162,6 @@ def _check_worlds(worlds: Any) -> None:
         require_gtsam()  # the one-line ConfigError naming the extra to install
 
 
-def typed_value(key: str, value: Any, default: Any) -> Any:
-    """Coerce ``value`` to the type of ``default`` where that is lossless, else refuse naming ``key``."""
-    if isinstance(default, bool):
-        if not isinstance(value, bool):
-            raise ConfigError(f"'{key}' must be true or false; got {value!r}.")
-        return value
-    if isinstance(default, int):
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"'{key}' must be an integer; got {value!r}.")
-        return value
-    if isinstance(default, float):
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"'{key}' must be a number; got {value!r}.")
-        return float(value)
-    if isinstance(default, str):
-        if not isinstance(value, str):
-            raise ConfigError(f"'{key}' must be a string; got {value!r}.")
-        return value
-    return value
-
-
 def config_from_dict(data: dict[str, Any], base: RunConfig | None = None) -> RunConfig:
     """A :class:`RunConfig` from a parsed TOML document (``{"scenario": {...}, "run": {...}}``)."""
     base = base or RunConfig()
@@ -224,22 +202,6 @@ def load_config(path: str | os.PathLike | None, quick: bool = False) -> RunConfi
     if path is None:
         return base
     return config_from_dict(read_toml(path, "Config file"), base)
-
-
-def read_toml(path: str | os.PathLike, what: str = "Config file") -> dict[str, Any]:
-    """Parse a TOML file, or raise :class:`ConfigError` saying that ``what`` is missing or invalid."""
-    p = Path(path)
-    if not p.is_file():
-        raise ConfigError(f"{what} '{p}' does not exist.")
-    try:
-        return tomllib.loads(p.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"'{p}' is not valid TOML: {exc}.") from None
-    except RecursionError:  # tomllib parses nested arrays recursively: a 3,000-line traceback before
-        raise ConfigError(f"'{p}' nests arrays or tables too deeply for a config (thousands of levels); "
-                          "netfeat configs hold flat lists of values.") from None
-    except OSError as exc:
-        raise ConfigError(f"{what} '{p}' cannot be read: {exc.strerror or exc}.") from None
 
 
 def dump_config(config: RunConfig) -> str:

@@ -6,10 +6,8 @@
 * :func:`paired_ratios`: theta and psi of decentralized-leverage per ``hops`` as paired ratios to
   central leverage and to uniform (per-seed ratio, Student-t 95% interval), with bytes and rounds;
 * :func:`message_costs`: bytes per robot per step against N on ``netfeat problem random`` scenes;
-* :func:`report_lines`: the report's markdown lines;
-* :func:`report_figures_of_merit`: the small figures of merit a run computes for its report;
-* :func:`report_section`: the run report's section and figure when ``decentralized-leverage`` ran
-  (it only formats and draws what the run computed).
+* :func:`report_figures_of_merit`: the small figures of merit a run computes for its report (its
+  markdown is :func:`~.markdown.decentral_markdown` and :func:`~.markdown.decentral_section`).
 
 ``python -m netfeat.experiments.casestudy.decentralized --out DIR`` runs all of them and writes
 ``DIR/decentral.json`` and the figure ``DIR/decentral.png`` (:mod:`netfeat.plotting.decentralized`).
@@ -29,8 +27,8 @@ from ...selection.decentralized import central_message_cost, knowledge_from_prob
 from ..._aggregate import messages_summary
 from ...stats import Interval, mean_interval, paired_ratio
 
-__all__ = ["score_errors", "local_score_errors", "team_accuracy", "paired_ratios", "message_costs", "report_lines",
-           "report_figures_of_merit", "report_section", "DEFAULT_COMM_RANGE"]
+__all__ = ["score_errors", "local_score_errors", "team_accuracy", "paired_ratios", "message_costs",
+           "report_figures_of_merit", "DEFAULT_COMM_RANGE"]
 
 #: The communication range of the figures of merit.  The paper's robots fly 1 apart in p (and up to
 #: about 2 apart in z): at d = 2.5 a link's weight is exp(-2.5) = 0.08 of a unit link (beta = 1), so the
@@ -214,49 +212,6 @@ def message_costs(robots: Sequence[int] = (10, 30, 100), horizon: int = 10, seed
     return {"robots": [int(n) for n in robots], "horizon": horizon, "comm_range": comm_range, "hops": hops, **rows}
 
 
-def report_lines(errors: dict | None = None, accuracy: dict | None = None, costs: dict | None = None) -> list[str]:
-    """Markdown lines for the run report: the three figures of merit and their targets."""
-    lines: list[str] = []
-    if errors:
-        lines += ["### Decentralized scores against central ones", "",
-                  f"{errors['problems']} planning problems, shared term from "
-                  f"{'the tree sums' if errors['rounds'] is None else str(errors['rounds']) + ' consensus rounds'}, "
-                  f"outside = {errors['outside']}.", "",
-                  "| hops | median rel. error of r_f | 90th percentile | median, exact shared term |", "|---|---|---|---|"]
-        for h, a, b, c in zip(errors["hops"], errors["median"], errors["p90"], errors["median_t"]):
-            lines.append(f"| {h} | {a:.4f} | {b:.4f} | {c:.4f} |")
-        lines.append("")
-    if accuracy:
-        lines += ["### Accuracy (95% CI over seeds)", "",
-                  "| method | mean theta | mean psi | features per step | bytes per robot per step |", "|---|---|---|---|---|"]
-        for m, v in accuracy.items():
-            th, ps = v["mean_theta"], v["mean_psi"]
-            b = "" if not v.get("messages") else f"{v['messages']['bytes_per_robot']:.3g}"
-            lines.append(f"| {m} | {th.mean:.4f} [{th.low:.4f}, {th.high:.4f}] | "
-                         f"{ps.mean:.3f} [{ps.low:.3f}, {ps.high:.3f}] | {v['selected_per_step']:.2f} | {b} |")
-        if "decentralized-leverage" in accuracy and "leverage" in accuracy:
-            d = accuracy["decentralized-leverage"]["mean_theta"].mean
-            c = accuracy["leverage"]["mean_theta"].mean
-            gap = d / c - 1.0
-            lines += ["", f"Target: mean theta within 5% of central leverage: {100 * gap:+.1f}% "
-                          f"({'met' if abs(gap) <= 0.05 else 'missed'})."]
-        lines.append("")
-    if costs:
-        lines += ["### Bytes per robot per step", "", "| N | decentralized | central (relayed to a centre) | candidates per robot | mean degree |",
-                  "|---|---|---|---|---|"]
-        for row in zip(costs["robots"], costs["decentralized"], costs["central"], costs["candidates_per_robot"], costs["degree"]):
-            lines.append(f"| {row[0]} | {row[1]:.4g} | {row[2]:.4g} | {row[3]:.2f} | {row[4]:.2f} |")
-        R = costs["robots"]
-        if 30 in R and 100 in R:
-            a, b = R.index(30), R.index(100)
-            g = costs["decentralized"][b] / costs["decentralized"][a] - 1.0
-            gc = costs["central"][b] / costs["central"][a] - 1.0
-            lines += ["", f"Target: flat within 20% from N = 30 to 100: decentralized {100 * g:+.1f}% "
-                          f"({'met' if abs(g) <= 0.2 else 'missed'}); central {100 * gc:+.1f}%."]
-        lines.append("")
-    return lines
-
-
 def report_figures_of_merit(scenario: PaperScenario, robots: Sequence[int] = (4, 8, 16),
                             problems: Sequence[Problem] | None = None) -> dict[str, Any]:
     """The figures of merit of the run report's decentralized section: ``{"errors", "costs"}``.
@@ -274,31 +229,6 @@ def report_figures_of_merit(scenario: PaperScenario, robots: Sequence[int] = (4,
     costs = message_costs(robots=robots, horizon=min(scenario.horizon, 5), seeds=(0,),
                           comm_range=scenario.comm_range, hops=scenario.hops)
     return {"errors": errors, "costs": costs}
-
-
-def report_section(folder, scenario: PaperScenario, messages: dict[str, float] | None,
-                   merit: dict[str, Any]) -> list[str]:
-    """The run report's decentralized section; writes ``folder/decentral.png`` and ``.pdf``.
-
-    ``merit`` is :func:`report_figures_of_merit` of the run's scenario (computed with the run);
-    ``messages`` is the run's own ``by_method.<m>.messages``.  Computes nothing.
-    """
-    from pathlib import Path
-
-    from ...plotting.decentralized import decentral_figure
-    from ...plotting.figures import save_figure
-
-    errors, costs = merit["errors"], merit["costs"]
-    save_figure(decentral_figure(errors, costs), Path(folder) / "decentral")
-    lines = ["## Decentralized selection (`decentralized-leverage`)", "",
-             f"comm_range = {scenario.comm_range:g}, hops = {scenario.hops}. "
-             "The figure's numbers are a small check made for this report (the README has the 10-seed ones).", ""]
-    if messages:
-        lines += [f"In this run each robot sent {messages['bytes_per_robot']:.4g} bytes in "
-                  f"{messages['messages_per_robot']:.4g} messages over {messages['rounds']:.4g} rounds per step "
-                  "(`summary.json`: `by_method.decentralized-leverage.messages`).", ""]
-    lines += report_lines(errors, None, costs)
-    return lines + ["![decentral](decentral.png)", "", "PDF: [decentral.pdf](decentral.pdf)", ""]
 
 
 def _mean_low_high(iv: Interval) -> list[float]:
@@ -342,13 +272,15 @@ def _main(argv: Sequence[str] | None = None) -> int:  # pragma: no cover - thin 
         print(json.dumps(result["errors"]), flush=True)
     if "accuracy" not in skip:
         result["accuracy"] = team_accuracy(sc, ["decentralized-leverage", "leverage", "greedy", "uniform"], seeds, a.workers)
+    from .markdown import decentral_markdown
+
     (out / "decentral.json").write_text(json.dumps(result, indent=1, default=_json_value))
-    (out / "decentral.md").write_text("\n".join(report_lines(result.get("errors"), result.get("accuracy"), result.get("costs"))))
+    (out / "decentral.md").write_text("\n".join(decentral_markdown(result.get("errors"), result.get("accuracy"), result.get("costs"))))
     if "errors" in result and "costs" in result:
         from ...plotting.decentralized import decentral_figure
 
         decentral_figure(result["errors"], result["costs"]).savefig(out / "decentral.png", dpi=120)
-    print("\n".join(report_lines(result.get("errors"), result.get("accuracy"), result.get("costs"))))
+    print("\n".join(decentral_markdown(result.get("errors"), result.get("accuracy"), result.get("costs"))))
     return 0
 
 

@@ -6,8 +6,8 @@ Two pieces for the run report, ``summary.json`` and ``netfeat bench``:
   list of one or more runs, per ``(world, estimator)``: leverage and greedy against uniform on
   theta and psi (paired by seed, 95% t intervals of the difference), covariance against beta,
   and consistency as ANEES with its chi-square interval (how optimistic the estimator is);
-* :func:`claims_markdown`: the report section's markdown lines, the worlds and estimators side
-  by side for the same seeds;
+* its markdown (the worlds and estimators side by side for the same seeds) is
+  :func:`~.markdown.worlds_markdown`;
 
 ``python -m netfeat.experiments.casestudy.nonlinear --seeds 3 --json out.json`` runs every
 ``(world, estimator)`` combination and prints the section.
@@ -29,7 +29,7 @@ from ...simulation.results import TrialResult
 from .results import per_seed
 from .verdicts import Anees, CovarianceVsBeta, MethodMeans, VsUniform, WorldClaims
 
-__all__ = ["nonlinear_claims", "claims_markdown", "run_combinations"]
+__all__ = ["nonlinear_claims", "run_combinations"]
 
 #: Two-sided level of every interval in this section (that of :mod:`netfeat.stats`).
 LEVEL = STATS_LEVEL
@@ -134,70 +134,6 @@ def _anees(final: np.ndarray, dof: int, nees: list[np.ndarray]) -> Anees:
                  runs_above_97_5=int(np.sum(final > nees_interval(dof, 1, LEVEL)[1])))  # one run's band
 
 
-def _ci(p: VsUniform) -> str:
-    if p.ci_95 is None:
-        return f"{p.mean:+.3g}"
-    return f"{p.mean:+.3g} [{p.ci_95[0]:+.3g}, {p.ci_95[1]:+.3g}]"
-
-
-def _nan(v: float | None) -> float:
-    return float("nan") if v is None else v
-
-
-def claims_markdown(claims: dict[str, WorldClaims]) -> list[str]:
-    """Markdown lines of the report section for :func:`nonlinear_claims` output (worlds side by side)."""
-    if not claims:
-        return []
-    labels = list(claims)
-    lines = ["## Linear and nonlinear worlds, filter and iSAM2", ""]
-    lines.append("Same seeds in every column. The difference to uniform is paired by seed, mean and 95% t interval "
-                 "(negative: better than uniform).")
-    lines.append("")
-    methods = sorted({m for c in claims.values() for m in c.methods}, key=lambda m: (m == "uniform", m))
-    for q, key in (("theta", "mean_theta"), ("psi", "mean_psi")):
-        lines.append(f"| {q} (mean over steps) | " + " | ".join(labels) + " |")
-        lines.append("|---|" + "---|" * len(labels))
-        for m in methods:
-            cells = []
-            for lab in labels:
-                c = claims[lab]
-                if m not in c.methods:
-                    cells.append("-")
-                    continue
-                cell = f"{getattr(c.methods[m], key):.4g}"
-                if m in c.vs_uniform:
-                    cell += f"; vs uniform {_ci(c.vs_uniform[m][q])}"
-                cells.append(cell)
-            lines.append(f"| {m} | " + " | ".join(cells) + " |")
-        lines.append("")
-    a = {lab: claims[lab].anees for lab in labels}
-    lines.append("| consistency | " + " | ".join(labels) + " |")
-    lines.append("|---|" + "---|" * len(labels))
-    lines.append("| final NEES, mean (95% interval); median | " + " | ".join(
-        f"{a[l].final:.3g} ({a[l].interval_95[0]:.3g}-{a[l].interval_95[1]:.3g}); {_nan(a[l].final_median):.3g}"
-        for l in labels) + " |")
-    lines.append("| NEES / dof, final mean; final median; mean over all steps | " + " | ".join(
-        f"{a[l].final_over_dof:.2f}; {_nan(a[l].final_median_over_dof):.2f}; {a[l].mean_over_dof:.2f}"
-        for l in labels) + " |")
-    lines.append("| runs above a single run's 97.5% quantile | " + " | ".join(
-        f"{a[l].runs_above_97_5 or 0} of {a[l].runs}" for l in labels) + " |")
-    lines.append("| covariance falls as connectivity rises | " + " | ".join(
-        {"supported": "yes", "not tested": "n/a"}.get(claims[l].covariance_vs_beta.verdict, "no") for l in labels) + " |")
-    lines.append("")
-    for lab in labels:
-        c = claims[lab]
-        verdicts = [f"{m} {row[q].verdict} uniform on {q} (ratio {row[q].ratio:.2f})"
-                    for m, row in c.vs_uniform.items() for q in ("theta", "psi")]
-        an = c.anees
-        cons = ("consistent" if an.verdict == "consistent" else
-                f"{an.verdict} by a factor {an.final_over_dof:.2f} at the final step")
-        lines.append(f"- **{lab}** (sigma_angle = {c.sigma_angle:g} rad): " + "; ".join(verdicts)
-                     + f". ANEES over {an.runs} runs: {cons} (median NEES / dof"
-                     f" {_nan(an.final_median_over_dof):.2f}).")
-    lines.append("")
-    return lines
-
-
 def run_combinations(base: PaperScenario, seeds: int, methods=("leverage", "greedy", "uniform"),
                      combos=(("linear", "filter"), ("nonlinear", "filter"), ("nonlinear", "isam2")),
                      betas: tuple[float, ...] = (), workers: int = 1) -> list[TrialResult]:
@@ -237,7 +173,9 @@ def _main(argv: list[str] | None = None) -> None:  # pragma: no cover - a measur
     combos = [tuple(c.split("/")) for c in a.combos]
     res = run_combinations(base, a.seeds, methods=tuple(a.methods), combos=combos, betas=tuple(a.betas), workers=a.workers)
     claims = nonlinear_claims(res, beta=base.beta)
-    print("\n".join(claims_markdown(claims)))
+    from .markdown import worlds_markdown
+
+    print("\n".join(worlds_markdown(claims)))
     out = {"claims": {k: v.to_dict() for k, v in claims.items()}, "elapsed_seconds": time.perf_counter() - t0, "scenario": base.to_dict()}
     if a.time:
         from ...simulation.timing import time_estimators

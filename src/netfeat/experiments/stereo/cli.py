@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from ...errors import ConfigError
-from ..casestudy.config import read_toml
+from ..configfile import read_toml
 from .loop import DEFAULT_METHODS, METHODS, REFERENCE_METHODS
 from .writer import OUTPUTS
 

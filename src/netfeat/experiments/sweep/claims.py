@@ -27,7 +27,7 @@ from ..._aggregate import group_rows
 from ..casestudy.claims import PAIRED_METRICS, PAIRS, paired_ratios
 from ..casestudy.verdicts import PairedRatio, paired_to_dict
 
-__all__ = ["SweepClaims", "Cell", "sweep_claims", "claims_json", "claims_markdown", "RULE"]
+__all__ = ["SweepClaims", "Cell", "sweep_claims", "claims_json", "RULE"]
 
 #: The verdict rule of every paired comparison.
 RULE = ("ratio = mean over paired seeds of the per-seed ratio a/b; interval_95 = its two-sided Student-t 95% "
@@ -87,27 +87,3 @@ def claims_json(claims: SweepClaims) -> str:
     return json.dumps(claims.to_dict(), indent=2, sort_keys=True) + "\n"
 
 
-def _value(v: Any) -> str:
-    return f"{v:g}" if isinstance(v, float) else str(v)
-
-
-def claims_markdown(claims: SweepClaims, figure: str | None = None) -> str:
-    """``claims.md``: one table row per cell, pair and metric, with the rule and (optionally) a figure."""
-    cells = claims.cells
-    keys = list(cells[0].params)
-    lines = ["# Paired claims of the sweep", "", f"Rule: {claims.rule}.", "",
-             "| " + " | ".join(keys) + " | pair | metric | ratio | 95% interval | seeds | verdict |",
-             "|" + "---|" * (len(keys) + 6)]
-    counts = {"supported": 0, "contradicted": 0, "not shown": 0}
-    for cell in cells:
-        head = "| " + " | ".join(_value(cell.params[k]) for k in keys)
-        for pair, row in cell.paired_ratios.items():
-            for metric, c in row.items():
-                iv = c.interval_95
-                ci = "-" if iv is None else f"[{iv[0]:.3f}, {iv[1]:.3f}]"
-                counts[c.verdict] += 1
-                lines.append(f"{head} | {pair} | {metric} | {c.ratio:.3f} | {ci} | {c.seeds} | {c.verdict} |")
-    lines += ["", "Verdicts: " + ", ".join(f"{n} {v}" for v, n in counts.items()) + ".", ""]
-    if figure:
-        lines += [f"![{figure}](figures/{figure}.png)", ""]
-    return "\n".join(lines)

@@ -40,7 +40,7 @@ def run_command(a: argparse.Namespace) -> int:
 
         from .compute import table_errors
         from .table import RESULTS_FILE
-        from .report import write_report
+        from .writer import write_report
 
         with table_errors(Path(a.report) / RESULTS_FILE, reading=True):
             rep = write_report(a.report, figures=not a.no_figures, skip_bad=a.skip_bad)

@@ -40,7 +40,7 @@ from typing import Any
 
 from ...errors import ConfigError, InputError
 from ...scenarios.paper import PaperScenario
-from ..casestudy.config import read_toml, typed_value
+from ..configfile import read_toml, typed_value
 
 __all__ = ["SweepConfig", "load_sweep", "sweep_from_dict", "as_sweep_config", "trial_id", "trial_params", "BASES",
            "SCENARIO_FIELDS", "SCENARIO_DEFAULTS", "canonical_json"]

@@ -1,4 +1,4 @@
-"""``netfeat sweep --report DIR``: a sweep's table aggregated across seeds, as tables and figures.
+"""``netfeat sweep --report DIR``: a sweep's table aggregated across seeds (computed here; written by :mod:`.writer`).
 
 Trials are grouped by ``method``, ``beta`` and every other parameter the sweep's grid varies;
 the seeds of a group are its samples.  For each group and metric the summary gives the number of
@@ -29,10 +29,6 @@ Only trials with status ``ok`` enter the aggregates; failed ones are listed.
 
 from __future__ import annotations
 
-import csv
-import dataclasses
-from io import StringIO  # the standard library's, not netfeat.io
-import math
 import os
 from pathlib import Path
 from dataclasses import dataclass, field
@@ -42,16 +38,11 @@ import numpy as np
 
 from ..._aggregate import group_rows
 from ...stats import mean_interval
-from ...io import atomic_write
 from ..casestudy.results import METRICS, TIMING_METRICS
-from .claims import claims_json, claims_markdown, sweep_claims
 from .table import ResultsTable
 
-__all__ = ["sweep_report", "write_sweep_report", "write_report", "summarize_rows", "group_keys",
-           "SweepReport", "RegimeMap", "regime_map"]
+__all__ = ["sweep_report", "summarize_rows", "group_keys", "SweepReport", "RegimeMap", "regime_map"]
 
-#: Metrics shown in summary.md (summary.csv has all of METRICS and TIMING_METRICS).
-MD_METRICS = ("mean_theta", "final_theta", "mean_psi", "mean_spectral", "nees_mean", "pi_std", "selection_ms")
 
 def group_keys(config: dict[str, Any]) -> list[str]:
     """``method``, ``beta`` and the other parameters the sweep's grid varies (seed excluded)."""
@@ -69,54 +60,6 @@ def summarize_rows(rows: list[dict], keys: list[str]) -> list[dict[str, Any]]:
             out.append({**dict(zip(keys, g)), "metric": metric, "n": iv.n, "mean": iv.mean, "std": iv.sd,
                         "ci95_low": iv.low, "ci95_high": iv.high})
     return out
-
-
-def _fmt(x: float) -> str:
-    return "" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.6g}"
-
-
-def _csv(summary: list[dict], keys: list[str]) -> str:
-    buf = StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    cols = keys + ["metric", "n", "mean", "std", "ci95_low", "ci95_high"]
-    w.writerow(cols)
-    for rec in summary:
-        w.writerow([rec[c] if c in keys or c in ("metric", "n") else repr(float(rec[c])) for c in cols])
-    return buf.getvalue()
-
-
-def _md(report: SweepReport) -> str:
-    meta, rows, failed, summary = report.meta, report.rows, report.failed_rows, report.summary
-    keys, figures = report.keys, report.figures
-    versions = sorted({r["netfeat_version"] for r in rows + failed})
-    lines = [
-        "# Sweep report", "",
-        f"Table `{report.table_path}`: {len(rows)} trials ok, {len(failed)} failed "
-        f"(config hash `{meta['config_hash'][:12]}`, netfeat {', '.join(versions) or '-'}).",
-        "Groups: " + ", ".join(f"`{k}`" for k in keys) + "; the seeds of a group are its samples. "
-        "95% CI: mean +- t(0.975, n-1) sd / sqrt(n).", "",
-    ]
-    for metric in MD_METRICS:
-        recs = [r for r in summary if r["metric"] == metric]
-        if not recs:
-            continue
-        lines += [f"## {metric}", "", "| " + " | ".join(keys) + " | n | mean | std | 95% CI |",
-                  "|" + "---|" * (len(keys) + 4)]
-        for r in recs:
-            ci = f"[{_fmt(r['ci95_low'])}, {_fmt(r['ci95_high'])}]" if r["n"] > 1 else ""
-            lines.append("| " + " | ".join(str(r[k]) for k in keys) + f" | {r['n']} | {_fmt(r['mean'])} | "
-                         f"{_fmt(r['std'])} | {ci} |")
-        lines.append("")
-    if failed:
-        lines += ["## Failed trials", "", "| trial | " + " | ".join(keys) + " | seed | error |",
-                  "|" + "---|" * (len(keys) + 3)]
-        for r in failed:
-            err = (r["error"] or "").replace("|", "\\|")
-            lines.append(f"| `{r['trial_id']}` | " + " | ".join(str(r[k]) for k in keys) + f" | {r['seed']} | {err} |")
-        lines.append("")
-    if figures:
-        lines += ["## Figures", ""] + [f"![{f}](figures/{f}.png)" for f in figures] + [""]
-    return "\n".join(lines)
 
 
 @dataclass
@@ -220,64 +163,3 @@ def regime_map(rows: list[dict]) -> RegimeMap | None:
     return RegimeMap(alphas, sigmas, (lo, hi), ratio)
 
 
-def _regime_figure(folder: Path, rm: RegimeMap) -> str:
-    from ...data import paper_histograms
-    from ...plotting.figures import save_figure
-    from ...plotting.sweep import regime_figure
-    from ...scenarios.paper import PaperScenario
-
-    default = PaperScenario()
-    paper = paper_histograms()
-    paper_ratio = paper[rm.betas[1]].std / paper[rm.betas[0]].std if set(rm.betas) <= set(paper) else None
-    save_figure(regime_figure(rm.alphas, rm.sigmas, rm.ratio, mark=(default.alpha, default.sigma_vision),
-                              betas=rm.betas, paper_ratio=paper_ratio), folder / "regime_map")
-    return "regime_map"
-
-
-def write_sweep_report(report: SweepReport, figures: bool = True) -> SweepReport:
-    """Write summary.csv, the figures (unless ``figures`` is false) and summary.md into ``report.folder``.
-
-    All at once: everything is written into a staging folder inside it and moved into place when
-    complete, ``summary.md`` last (:class:`netfeat._outputs.StagedOutputs`; ``figures/`` is
-    replaced whole), so an interrupted report leaves the previous one as it was.
-    """
-    from ..._outputs import StagedOutputs
-
-    with StagedOutputs(report.folder, what="--report folder", lock_name=".report.lock") as out:
-        report = _write_into(out.stage, report, figures)
-        out.commit(last=["summary.md"])
-    return report
-
-
-def _write_into(folder: Path, report: SweepReport, figures: bool) -> SweepReport:
-    """The files of :func:`write_sweep_report`, written into ``folder`` (the stage)."""
-    from ...plotting.sweep import sweep_figures
-
-    atomic_write(folder / "summary.csv", lambda fh: fh.write(_csv(report.summary, report.keys)), mode="w")
-    made: list[str] = []
-    if figures and report.rows:
-        fig_dir = folder / "figures"
-        fig_dir.mkdir(exist_ok=True)
-        made = sweep_figures(fig_dir, report.rows, report.keys, report.varied)
-        if report.regime is not None:
-            made.append(_regime_figure(fig_dir, report.regime))
-    claims = sweep_claims(report.rows, report.keys)
-    if claims is not None:
-        figure = None
-        if figures and {"budget", "alpha"} <= set(report.varied):
-            from ...plotting.figures import save_figure
-            from ...plotting.sweep import selection_map_figure
-
-            save_figure(selection_map_figure(claims.to_dict()["cells"]), folder / "figures" / "selection_map")
-            made.append(figure := "selection_map")
-        atomic_write(folder / "claims.json", lambda fh: fh.write(claims_json(claims)), mode="w")
-        atomic_write(folder / "claims.md", lambda fh: fh.write(claims_markdown(claims, figure)), mode="w")
-    report = dataclasses.replace(report, figures=made)
-    text = _md(report)
-    atomic_write(folder / "summary.md", lambda fh: fh.write(text), mode="w")
-    return report
-
-
-def write_report(folder: str | os.PathLike, figures: bool = True, skip_bad: bool = False) -> SweepReport:
-    """:func:`sweep_report` of ``folder``, then :func:`write_sweep_report`."""
-    return write_sweep_report(sweep_report(folder, skip_bad=skip_bad), figures)

@@ -17,7 +17,7 @@ from typing import Any
 
 from ...errors import ConfigError
 from ...selection import SELECTORS
-from ..casestudy.config import read_toml
+from ..configfile import read_toml
 from .study import VIOConfig
 from .writer import OUTPUTS
 
