@@ -294,12 +294,12 @@ def test_a_ground_truth_that_never_moves_is_refused_before_any_run(stream):
 def test_a_claimed_out_folder_is_refused_to_a_second_study(tmp_path):
     """Issue 29, cause 4: two netfeat stereo runs into one new --out both passed the check and moved their
     outputs in piece by piece."""
-    from netfeat.errors import ConfigError
+    from netfeat.errors import InputError
     from netfeat.experiments.stereo.writer import LOCK, claimed
 
     with claimed(tmp_path):
         assert (tmp_path / LOCK).exists()
-        with pytest.raises(ConfigError, match="Another netfeat stereo is writing into"):
+        with pytest.raises(InputError, match="Another netfeat stereo is writing into"):
             with claimed(tmp_path):
                 pass
     assert not (tmp_path / LOCK).exists()

@@ -9,12 +9,9 @@ the summary says (:func:`~netfeat.experiments.stereo.summary.trajectory_files`),
 from __future__ import annotations
 
 import json
-import os
-from contextlib import contextmanager
+from contextlib import AbstractContextManager
 from pathlib import Path
-from typing import Iterator
 
-from ...errors import ConfigError
 from ...io import atomic_write
 from ...io.trajectories import write_kitti, write_tum
 from .study import StereoStudy
@@ -28,42 +25,17 @@ OUTPUTS = ("summary.json", "stereo_ate.png", "trajectories")
 LOCK = ".netfeat-stereo.lock"
 
 
-@contextmanager
-def claimed(folder: Path) -> Iterator[None]:
+def claimed(folder: Path) -> AbstractContextManager[None]:
     """Hold ``folder`` for one study: a second ``netfeat stereo`` into it is refused at once, before any work
     (two studies moving their outputs into one folder left a summary naming files of the other).
 
-    ``folder`` must exist.  The lock file is removed when the study ends, while still locked; a study that
-    locked a file just removed sees that the path no longer names its file and locks the new one.
+    ``folder`` must exist.  :func:`netfeat._outputs.folder_lock` on :data:`LOCK` (flock; released if the
+    process dies); the refusal is an :class:`~netfeat._outputs.OutputError` naming the folder.
     """
-    try:
-        import fcntl
-    except ImportError:  # pragma: no cover - not POSIX: no lock
-        yield
-        return
-    path = folder / LOCK
-    while True:
-        fh = open(path, "a")
-        try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            fh.close()
-            raise ConfigError(f"Another netfeat stereo is writing into '{folder}'; wait for it or choose another --out.") from None
-        try:
-            ours = os.path.samestat(os.fstat(fh.fileno()), os.stat(path))
-        except FileNotFoundError:
-            ours = False
-        if ours:
-            break
-        fh.close()
-    try:
-        yield
-    finally:
-        try:
-            path.unlink()
-        except OSError:
-            pass
-        fh.close()
+    from ..._outputs import folder_lock
+
+    return folder_lock(folder, LOCK, busy=f"Another netfeat stereo is writing into '{folder}'; wait for it or choose "
+                                          "another --out.")
 
 
 def write_study(study: StereoStudy, summary: StereoSummary, stream, folder: str | Path) -> Path:
