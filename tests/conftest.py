@@ -23,9 +23,8 @@ from hypothesis import settings
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-import reference  # noqa: E402  (needs the path above)
-
 import netfeat as nf  # noqa: E402
+import reference  # noqa: E402  (needs the path above)
 
 # Property tests stay fast: a few dozen examples, no per-example deadline (first calls
 # pay for numpy/scipy warm-up).

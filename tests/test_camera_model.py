@@ -7,13 +7,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
-from reference import dense_blocks, random_small_scene
+from hypothesis import given, settings, strategies as st
 
 from netfeat import InputError
 from netfeat.estimation.measurements import bearing_residual, tangent_basis
 from netfeat.models.vision import bearing_information, camera_centres, camera_information, feature_information
+from reference import dense_blocks, random_small_scene
 
 
 def _unit_bearing(c, y):

@@ -12,13 +12,13 @@ import pytest
 
 from netfeat.cli import main
 from netfeat.errors import ConfigError, InputError
-from netfeat.simulation import problem_at, simulate
 from netfeat.experiments.casestudy.config import RunConfig, config_from_dict, dump_config, load_config
 from netfeat.experiments.casestudy.results import SCHEMA_VERSION, RunSummary
-from netfeat.stats import nees_interval
 from netfeat.experiments.casestudy.run import run_case_study, run_trials, summarize, write_run
 from netfeat.io import SCENE_KEYS, load_problem
 from netfeat.scenarios.paper import PaperScenario, camera_rotations, reference_positions
+from netfeat.simulation import problem_at, simulate
+from netfeat.stats import nees_interval
 
 
 @pytest.fixture(scope="module")

@@ -9,10 +9,10 @@ import sys
 
 import numpy as np
 import pytest
-from reference import bf_certificate, bf_logdet, bf_scores, bf_spectral, bf_trace_inverse, dense_blocks
 
 import netfeat as nf
 from netfeat.io import SCENE_KEYS
+from reference import bf_certificate, bf_logdet, bf_scores, bf_spectral, bf_trace_inverse, dense_blocks
 
 # Every test runs the netfeat command in a subprocess.
 pytestmark = pytest.mark.slow

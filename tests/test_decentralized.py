@@ -13,7 +13,12 @@ from netfeat.models.network import exponential_weights, link_mask
 from netfeat.scenarios import random_problem, random_scene
 from netfeat.scenarios.paper import PaperScenario
 from netfeat.selection.decentralized import (
-    DecentralizedLeverage, MessageNetwork, Robot, central_message_cost, knowledge_from_problem, run_team,
+    DecentralizedLeverage,
+    MessageNetwork,
+    Robot,
+    central_message_cost,
+    knowledge_from_problem,
+    run_team,
 )
 
 
@@ -393,8 +398,8 @@ def test_registry_and_cli_json_messages(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_case_study_runs_decentralized_with_finite_range():
-    from netfeat.simulation import simulate
     from netfeat.scenarios.paper import PaperScenario
+    from netfeat.simulation import simulate
 
     sc = PaperScenario(robots=4, horizon=4, steps=4, landmarks=80, budget=4, method="decentralized-leverage",
                        comm_range=2.5, hops=1)

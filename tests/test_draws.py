@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from netfeat.estimation import TeamFilter
+from netfeat.scenarios.paper import PaperScenario
 from netfeat.simulation import loop as casestudy
 from netfeat.simulation.draws import bearing_noise, keyed_rng, link_noise, process_noise, selection_rng
-from netfeat.scenarios.paper import PaperScenario
 
 
 def test_a_value_depends_on_its_key_only():

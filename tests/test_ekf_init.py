@@ -10,8 +10,8 @@ import pytest
 from netfeat.estimation import TeamFilter
 from netfeat.estimation.filter import DEPTH_RTOL
 from netfeat.estimation.measurements import PARALLAX_SIGMAS, bearing
-from netfeat.simulation import simulate
 from netfeat.scenarios.paper import PaperScenario
+from netfeat.simulation import simulate
 
 SIGMA = 0.01
 

@@ -8,8 +8,14 @@ import pytest
 from netfeat.errors import ConfigError
 from netfeat.estimation import Estimator, TeamFilter
 from netfeat.estimation.gtsam_support import gtsam_available
-from netfeat.estimation.registry import (ESTIMATORS, EstimatorSetting, check_estimator_options, describe_estimators,
-                                         fitted_relinearize_threshold, make_estimator)
+from netfeat.estimation.registry import (
+    ESTIMATORS,
+    EstimatorSetting,
+    check_estimator_options,
+    describe_estimators,
+    fitted_relinearize_threshold,
+    make_estimator,
+)
 from netfeat.experiments.casestudy.config import config_from_dict, dump_config, load_config
 from netfeat.scenarios.paper import PaperScenario
 from netfeat.simulation.world import estimator_for

@@ -8,21 +8,19 @@ import pickle
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 import scipy.linalg
 import scipy.sparse as sp
+from hypothesis import given, settings, strategies as st
 
 import netfeat as nf
 import netfeat._validation as validation
 import netfeat.io.problem_files as nio
+import reference
 from netfeat import InputError
 from netfeat._lowrank import BlockFactors, factor_blocks
 from netfeat.errors import ProblemFileError
 from netfeat.io import load_problem, save_problem
 from netfeat.sparse import sketch_traces
-
-import reference
 
 
 def _factored(p: nf.Problem, probability=None) -> nf.Problem:

@@ -12,11 +12,11 @@ from scipy import stats
 
 from netfeat.data import paper_histograms
 from netfeat.errors import ConfigError
-from netfeat.experiments.casestudy.config import RunConfig, config_from_dict, load_config
 from netfeat.experiments.casestudy.claims import corollary_verdict
-from netfeat.stats import paired_ratio
+from netfeat.experiments.casestudy.config import RunConfig, config_from_dict, load_config
 from netfeat.experiments.sweep.report import regime_map
 from netfeat.scenarios.paper import PaperScenario
+from netfeat.stats import paired_ratio
 
 PAPER_TEX = Path(__file__).resolve().parents[2] / "shared" / "paper" / "scalable-networked-feature-selection.tex"
 

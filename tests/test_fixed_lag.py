@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from netfeat.errors import ConfigError
-from netfeat.estimation.registry import EstimatorSetting, FIXED_LAG_STEPS, make_estimator
+from netfeat.estimation.registry import FIXED_LAG_STEPS, EstimatorSetting, make_estimator
 from netfeat.scenarios.paper import PaperScenario
 from netfeat.simulation import TrialLoop, simulate
 

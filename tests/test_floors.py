@@ -13,12 +13,11 @@ import numpy as np
 import pytest
 
 import netfeat as nf
+import reference
 from netfeat import bench, kernels, measures
 from netfeat._linalg import blas_threads
 from netfeat.selection import Greedy, LazyGreedy
 from netfeat.selection.base import TIE_RTOL
-
-import reference
 
 
 def _scene_problem(seed: int):
@@ -149,9 +148,9 @@ def test_gain_of_equals_gains_bitwise(problem):
 
 def test_shifted_window_visibility_equals_full():
     """The case study's visibility, shifted from the last window, is exactly the full computation."""
-    from netfeat.simulation import TrialLoop
     from netfeat.models.vision import visibility
     from netfeat.scenarios.paper import PaperScenario
+    from netfeat.simulation import TrialLoop
 
     sc = PaperScenario(robots=4, horizon=6, steps=14, landmarks=80, method="uniform", seed=3)
     loop = TrialLoop(sc)

@@ -4,16 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 
 import netfeat as nf
+import reference
 from netfeat import bench, kernels
 from netfeat.kernels import _eigh3
 from netfeat.measures import LogDetObjective, _greedy_kernels
 from netfeat.selection import Greedy, LazyGreedy
-
-import reference
 
 pytest.importorskip("numba")
 greedy = kernels.greedy_kernels()

@@ -13,8 +13,8 @@ import sys
 
 import pytest
 
-from netfeat.cli import main
 from netfeat._outputs import OutputError, check_output_file, check_output_folder
+from netfeat.cli import main
 from netfeat.errors import InputError
 
 PY = [sys.executable, "-m", "netfeat"]

@@ -109,8 +109,8 @@ def test_a_second_report_into_the_folder_is_refused_while_one_writes(empty_table
 
 @pytest.mark.slow
 def test_report_interrupted_among_its_figures_keeps_the_previous_figures(tmp_path, monkeypatch, capsys):
-    from netfeat.experiments.sweep.compute import sweep
     import netfeat.plotting.sweep as figures_module  # sweep_figures' own name for save_figure
+    from netfeat.experiments.sweep.compute import sweep
 
     cfg = {"seeds": 2, "grid": {"method": ["leverage", "uniform"]}, "scenario": CFG["scenario"]}
     assert sweep(cfg, out=tmp_path, workers=1, progress=False).failed == 0

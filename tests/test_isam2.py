@@ -7,9 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from netfeat.simulation import TrialLoop, simulate
-from netfeat.simulation import time_estimators
 from netfeat.scenarios.paper import PaperScenario
+from netfeat.simulation import TrialLoop, simulate, time_estimators
 
 gtsam = pytest.importorskip("gtsam")
 

@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given
-from hypothesis import strategies as st
+from hypothesis import given, strategies as st
+
+import netfeat as nf
+from netfeat import InputError, NotPositiveDefiniteError, Objective, all_measures, logdet, spectral, trace_inverse
+from netfeat.measures import MEASURES, get_objective
 from reference import (
     BF_MEASURES,
     bf_logdet,
@@ -15,10 +18,6 @@ from reference import (
     random_laplacian_term,
     random_spd,
 )
-
-import netfeat as nf
-from netfeat import InputError, NotPositiveDefiniteError, Objective, all_measures, logdet, spectral, trace_inverse
-from netfeat.measures import MEASURES, get_objective
 
 
 @pytest.mark.parametrize("d", [1, 3, 12, 40])

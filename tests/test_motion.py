@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.sparse as sp
-from reference import joint_covariance, random_spd
 
 from netfeat import InputError, NotPositiveDefiniteError, motion_information
 from netfeat.models import stacked_covariance, team_process_noise
+from reference import joint_covariance, random_spd
 
 
 def _case(seed: int, robots: int, horizon: int, full_noise: bool):

@@ -6,12 +6,11 @@ import networkx as nx
 import numpy as np
 import pytest
 import scipy.sparse as sp
-from hypothesis import given
-from hypothesis import strategies as st
-from reference import dense_network, incidence
+from hypothesis import given, strategies as st
 
 from netfeat import InputError, network_information
 from netfeat.models import edges_from_weights, exponential_weights, incidence_matrix, laplacian, weights_from_graph
+from reference import dense_network, incidence
 
 
 def _random_weights(seed: int, steps: int, robots: int) -> np.ndarray:

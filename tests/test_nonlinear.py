@@ -21,13 +21,13 @@ from netfeat.estimation.measurements import (
     tangent_basis,
     triangulate,
 )
-from netfeat.simulation import simulate
 from netfeat.experiments.casestudy.markdown import worlds_markdown
 from netfeat.experiments.casestudy.nonlinear import nonlinear_claims
-from netfeat.stats import nees_interval
-from netfeat.simulation.world import nonlinear_bearings
 from netfeat.models.geometry import rotation_zyx
 from netfeat.scenarios.paper import PaperScenario
+from netfeat.simulation import simulate
+from netfeat.simulation.world import nonlinear_bearings
+from netfeat.stats import nees_interval
 
 #: Jacobians against central differences (step 1e-6: truncation ~1e-12, rounding ~1e-10).
 JAC_ATOL = 1e-7

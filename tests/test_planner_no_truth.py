@@ -94,8 +94,8 @@ def test_a_bad_planner_is_one_line_with_exit_status_2(tmp_path, capsys, value):
 def test_planner_defaults_and_config_round_trip():
     import tomllib
 
-    from netfeat.experiments.casestudy.config import config_from_dict, dump_config
     from netfeat.errors import ConfigError
+    from netfeat.experiments.casestudy.config import config_from_dict, dump_config
 
     assert PaperScenario().planner_model == "paper"
     assert PaperScenario(world="nonlinear").planner_model == "camera"

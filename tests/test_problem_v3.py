@@ -7,12 +7,11 @@ import pytest
 import scipy.sparse as sp
 
 import netfeat as nf
+import reference
 from netfeat import InputError
-from netfeat.io._v3 import read_members
 from netfeat.errors import ProblemFileError
 from netfeat.io import FACTOR_FORMAT_VERSION, load_problem, save_problem
-
-import reference
+from netfeat.io._v3 import read_members
 
 
 @pytest.fixture(scope="module")

@@ -1,12 +1,13 @@
 """The tree's own rules: layering without import circles, a light ``import netfeat``, short
 modules and functions, no private name imported across files, no re-export from a plain module, and
-clean pyflakes / mypy runs
+clean pyflakes / ruff / mypy runs
 (skipped only where the tool is not installed)."""
 
 from __future__ import annotations
 
 import ast
 import importlib.util
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -298,6 +299,32 @@ def test_no_reexport_from_a_plain_module():
 def test_pyflakes_clean():
     r = subprocess.run([sys.executable, "-m", "pyflakes", str(SRC), str(TESTS)], capture_output=True, text=True)
     assert r.returncode == 0 and not r.stdout.strip(), r.stdout + r.stderr
+
+
+def _ruff() -> list[str] | None:
+    """How to run ruff here: the module, else the executable beside this Python (or on the PATH); None without one."""
+    if importlib.util.find_spec("ruff") is not None:
+        return [sys.executable, "-m", "ruff"]
+    exe = shutil.which("ruff", path=str(Path(sys.executable).parent)) or shutil.which("ruff")
+    return [exe] if exe else None
+
+
+@pytest.mark.skipif(_ruff() is None, reason="ruff is not installed")
+def test_ruff_clean():
+    """``ruff check`` with the pyflakes (F) and isort (I) rules of pyproject.toml's [tool.ruff] on src and tests
+    (fix with ``ruff check --fix src tests``)."""
+    cmd = _ruff()
+    assert cmd is not None
+    root = SRC.parent
+    r = subprocess.run([*cmd, "check", "--no-cache", "--output-format", "concise", "src", "tests"], capture_output=True,
+                       text=True, cwd=root, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    # The check itself can fail: an unsorted import block and an unused import are found, with the same settings.
+    planted = "import sys\nimport os\n\nfrom netfeat import errors\n\nprint(sys)\n"
+    r = subprocess.run([*cmd, "check", "--no-cache", "--output-format", "concise", "--stdin-filename",
+                        "src/netfeat/planted.py", "-"], input=planted, capture_output=True, text=True, cwd=root,
+                       timeout=120)
+    assert r.returncode == 1 and "I001" in r.stdout and "F401" in r.stdout, r.stdout + r.stderr
 
 
 @pytest.mark.slow

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from netfeat.errors import InputError
 from netfeat.bench.scaling import format_slopes, run_scaling
+from netfeat.errors import InputError
 
 # Every test measures in fresh subprocesses.
 pytestmark = pytest.mark.slow

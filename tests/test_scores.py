@@ -7,12 +7,11 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
-from hypothesis import strategies as st
-from reference import bf_certificate, bf_scores, dense_blocks, synthetic_problem
+from hypothesis import assume, given, settings, strategies as st
 
 import netfeat as nf
 from netfeat import FeatureSet, InputError, Problem, certificate, leverage_scores, sample_count
+from reference import bf_certificate, bf_scores, dense_blocks, synthetic_problem
 
 
 @pytest.mark.parametrize("which", ["tiny_problem", "small_problem", "synthetic_problem"])

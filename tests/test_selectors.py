@@ -6,7 +6,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.stats
-from reference import BF_MEASURES, bf_certificate, bf_logdet, bf_spectral, bf_trace_inverse, brute_greedy, dense_blocks
 
 import netfeat as nf
 from netfeat import InputError, Problem, get_selector, leverage_scores, select
@@ -22,6 +21,7 @@ from netfeat.selection import (
     UniformSampler,
     draw_distinct,
 )
+from reference import BF_MEASURES, bf_certificate, bf_logdet, bf_spectral, bf_trace_inverse, brute_greedy, dense_blocks
 
 MEASURE_NAMES = ["logdet", "trace", "spectral"]
 

@@ -13,23 +13,27 @@ import sys
 import numpy as np
 import pytest
 import scipy.sparse as sp
-from hypothesis import given
-from hypothesis import strategies as st
-from reference import bf_scores
+from hypothesis import given, strategies as st
 
 import netfeat as nf
 from netfeat.errors import InputError, NotPositiveDefiniteError, ProblemFileError
 from netfeat.io import load_problem, save_problem
 from netfeat.measures import all_measures
-from netfeat.sparse_measures import sparse_measures
 from netfeat.models import motion
-from netfeat.models.network import (DEFAULT_MIN_LINK_WEIGHT, exponential_weights, link_cutoff_distance,
-                                    network_information, sparse_network_information)
+from netfeat.models.network import (
+    DEFAULT_MIN_LINK_WEIGHT,
+    exponential_weights,
+    link_cutoff_distance,
+    network_information,
+    sparse_network_information,
+)
 from netfeat.models.vision import visibility, visible_observations
 from netfeat.scenarios import random_scene
 from netfeat.scores import certificate, choose_solver, leverage_scores
 from netfeat.selection import get_selector
 from netfeat.sparse import assemble, band_ordering
+from netfeat.sparse_measures import sparse_measures
+from reference import bf_scores
 
 
 def _pair(N=6, M=4, lpr=12, seed=0, **kw):

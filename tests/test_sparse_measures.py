@@ -5,14 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.sparse as sp
-from hypothesis import given, settings
-from hypothesis import strategies as st
-from reference import bf_certificate
+from hypothesis import given, settings, strategies as st
 
 from netfeat.scenarios import random_scene
 from netfeat.scores import certificate
 from netfeat.sparse import assemble
 from netfeat.sparse_measures import band_matmul, largest_eigenvalue, sparse_certificate, sparse_measures
+from reference import bf_certificate
 
 
 def _sparse_problem(N, M, lpr, seed):
@@ -100,12 +99,11 @@ def test_lambda_min_band_equals_dense_and_needs_a_proven_shift(seed, monkeypatch
 
 def test_sparse_scores_with_node_and_partial_supports_equal_dense():
     """Supports of whole nodes take the node-pair positions (sub-diagonal blocks doubled); others entry by entry."""
-    from reference import bf_scores
-
     from netfeat._bandindex import node_supports
     from netfeat.features import FeatureSet
     from netfeat.problem import Problem
     from netfeat.scores import leverage_scores
+    from reference import bf_scores
 
     N = 20
     base = _sparse_problem(N, 3, 10, 7)

@@ -6,8 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 
 from netfeat.errors import InputError
 from netfeat.stats import Interval, mean_interval, nees_interval, paired_ratio, ratio_verdict, t_half_width

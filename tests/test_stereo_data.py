@@ -9,8 +9,16 @@ from importlib import resources
 import numpy as np
 import pytest
 
-from netfeat.datasets import (DatasetFileError, load_kitti00, load_stereo_stream, read_frame_poses, read_kitti_poses,
-                              read_stereo_calibration, read_stereo_factors, read_times)
+from netfeat.datasets import (
+    DatasetFileError,
+    load_kitti00,
+    load_stereo_stream,
+    read_frame_poses,
+    read_kitti_poses,
+    read_stereo_calibration,
+    read_stereo_factors,
+    read_times,
+)
 from netfeat.errors import InputError
 
 

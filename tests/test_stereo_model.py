@@ -8,8 +8,16 @@ from hypothesis import given, settings, strategies as st
 
 from netfeat.errors import InputError
 from netfeat.models.geometry import skew
-from netfeat.models.stereo import (POSE_DIM, StereoCalibration, camera_points, stacked_stereo_model, stereo_information,
-                                   stereo_jacobians, stereo_visible, triangulate)
+from netfeat.models.stereo import (
+    POSE_DIM,
+    StereoCalibration,
+    camera_points,
+    stacked_stereo_model,
+    stereo_information,
+    stereo_jacobians,
+    stereo_visible,
+    triangulate,
+)
 
 CAL = StereoCalibration(718.856, 702.0, 3.5, 607.1928, 185.2157, 0.5371657189)
 

@@ -20,13 +20,13 @@ import pytest
 import tomli_w
 
 from netfeat.errors import ConfigError, InputError
-from netfeat.simulation import simulate
 from netfeat.experiments.casestudy.results import METRICS, trial_metrics
 from netfeat.experiments.sweep.compute import sweep
 from netfeat.experiments.sweep.config import sweep_from_dict, trial_id
 from netfeat.experiments.sweep.table import RESULTS_FILE, ResultsTable
 from netfeat.plotting.bins import HIST_BINS
 from netfeat.scenarios.paper import PaperScenario
+from netfeat.simulation import simulate
 
 TINY = {"robots": 4, "horizon": 4, "steps": 6, "landmarks": 60, "budget": 3}
 GRID = {"method": ["leverage", "greedy", "uniform"], "beta": [0.0, 1.0]}

@@ -13,8 +13,14 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from netfeat.errors import InputError
-from netfeat.io.trajectories import (TrajectoryFileError, read_euroc_groundtruth, read_kitti, read_tum, write_kitti,
-                                     write_tum)
+from netfeat.io.trajectories import (
+    TrajectoryFileError,
+    read_euroc_groundtruth,
+    read_kitti,
+    read_tum,
+    write_kitti,
+    write_tum,
+)
 
 EUROC = Path(__file__).resolve().parents[2] / "shared" / "data" / "euroc_v1_01" / "groundtruth_first31s.txt"
 

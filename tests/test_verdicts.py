@@ -6,8 +6,15 @@ import json
 
 import pytest
 
-from netfeat.experiments.casestudy.verdicts import (Claims, ConnectivityClaim, CorollaryClaim, HistogramClaim, MethodsClaim,
-                                          PairedRatio, PaperStd)
+from netfeat.experiments.casestudy.verdicts import (
+    Claims,
+    ConnectivityClaim,
+    CorollaryClaim,
+    HistogramClaim,
+    MethodsClaim,
+    PairedRatio,
+    PaperStd,
+)
 from netfeat.stats import Interval
 
 

@@ -81,8 +81,8 @@ def test_isam2_agrees_with_batch_lm_on_the_same_graph(stream):
     """
     s = short(stream, 200)
     run_est = make(s)
-    from netfeat.experiments.vio.planner import VIOPlanner
     from netfeat.experiments.vio import study
+    from netfeat.experiments.vio.planner import VIOPlanner
 
     planner = VIOPlanner(s, 10, run_est.s.pixel_sigma, 2)
     for k in range(s.frames):

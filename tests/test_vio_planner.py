@@ -6,8 +6,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from netfeat.experiments.vio.planner import (FLAT_PRIOR, VIOPlanner, bearing_information_blocks, choose,
-                                             propagation_prior, selection_keys)
+from netfeat.experiments.vio.planner import (
+    FLAT_PRIOR,
+    VIOPlanner,
+    bearing_information_blocks,
+    choose,
+    propagation_prior,
+    selection_keys,
+)
 from netfeat.selection import SELECTORS
 
 

@@ -9,8 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from netfeat.datasets import (DatasetFileError, load_euroc_v1_01, load_visual_inertial_stream, read_euroc_csv,
-                              read_euroc_groundtruth)
+from netfeat.datasets import (
+    DatasetFileError,
+    load_euroc_v1_01,
+    load_visual_inertial_stream,
+    read_euroc_csv,
+    read_euroc_groundtruth,
+)
 
 CSV = "eqvio_processed_30s.csv"
 GT = "groundtruth_first31s.txt"

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given
-from hypothesis import strategies as st
-from reference import dense_blocks, literal_F_E, random_rotation, random_small_scene, schur_information
+from hypothesis import given, strategies as st
 
 from netfeat import InputError, Scene, feature_information
 from netfeat.models import observation_jacobians, stacked_model, visibility, world_bearings
+from reference import dense_blocks, literal_F_E, random_rotation, random_small_scene, schur_information
 
 scene_args = dict(
     seed=st.integers(0, 2**32 - 1),

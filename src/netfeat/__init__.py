@@ -20,8 +20,8 @@ The public API:
 import importlib
 from typing import TYPE_CHECKING, Any
 
-from .errors import ConfigError, InputError, NetfeatError, NotPositiveDefiniteError, ProblemFileError
 from ._version import __version__
+from .errors import ConfigError, InputError, NetfeatError, NotPositiveDefiniteError, ProblemFileError
 
 #: Each public name and the module that defines it, imported on first use: ``import netfeat``
 #: loads no numpy, so a Ctrl-C while the command line starts reaches its handler (exit 130, one
@@ -39,6 +39,7 @@ _LAZY = {
 }
 
 if TYPE_CHECKING:  # what the names are, for type checkers and readers; at run time they load on first use
+    from .experiments.sweep import sweep
     from .features import FeatureSet
     from .io import load_problem, save_problem
     from .measures import MEASURES, Objective, all_measures, logdet, spectral, trace_inverse
@@ -47,7 +48,6 @@ if TYPE_CHECKING:  # what the names are, for type checkers and readers; at run t
     from .scenarios import Scene, random_problem, random_scene
     from .scores import LeverageScores, certificate, leverage_scores, sample_count
     from .selection import SELECTORS, Selection, Selector, get_selector, select
-    from .experiments.sweep import sweep
 
 
 def __getattr__(name: str) -> Any:

@@ -16,7 +16,6 @@ Speed notes (see :mod:`netfeat.bench` for the measurements):
 from __future__ import annotations
 
 import functools
-
 from contextlib import contextmanager
 from typing import Iterator
 

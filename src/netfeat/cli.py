@@ -213,8 +213,8 @@ def build_parser() -> argparse.ArgumentParser:
     # The sub-commands of the layers above the core: one static list, no loading by name.
     from .bench import cli as bench_cli
     from .experiments.casestudy import cli as experiments_cli
-    from .experiments.sweep import cli as sweep_cli
     from .experiments.stereo import cli as stereo_cli
+    from .experiments.sweep import cli as sweep_cli
     from .experiments.vio import cli as vio_cli
 
     ex = prs.add_parser("export", help="write the case study's problem at one step as a problem file")

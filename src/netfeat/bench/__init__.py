@@ -12,8 +12,8 @@
 """
 
 from .cli import SECTIONS, compute_benchmark, main, run_benchmark
-from .result import BenchResult
 from .naive import CHECK_RTOL, naive_feature_information, naive_greedy, naive_leverage_scores
+from .result import BenchResult
 from .scenes import bench_scene
 from .targets import TARGETS
 

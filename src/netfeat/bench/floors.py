@@ -90,10 +90,10 @@ def floor_ratios(seed: int = 0, repeats: int = 7, say: Callable[[str], None] | N
     """
     from .. import kernels
     from .._linalg import blas_threads
-    from .scenes import PAPER_SIZES, bench_scene
-    from ..simulation.timing import time_one_step
     from ..scores import leverage_scores
     from ..selection import get_selector
+    from ..simulation.timing import time_one_step
+    from .scenes import PAPER_SIZES, bench_scene
 
     sizes = PAPER_SIZES if sizes is None else sizes
     k = sizes.budgets[1]

@@ -93,10 +93,9 @@ def _child_build(path: str, N: int, horizon: int, lpr: float, seed: int, out) ->
 
 def _child_method(path: str, method: str, seed: int, budget: int, sketch_size: int | None, out) -> None:
     from ..io import load_problem
+    from ..kernels import warm_up
     from ..scores import leverage_scores
     from ..selection import get_selector
-
-    from ..kernels import warm_up
 
     p = load_problem(path, validate=False)
     first = warm_up()["seconds"]  # the kernels' compile or cache load: reported apart, not timed below

@@ -30,8 +30,16 @@ import numpy as np
 
 from ..io.trajectories import ROTATION_ATOL, read_text
 from .euroc import EurocRecording, read_euroc_csv, read_euroc_groundtruth
-from .readers import (DatasetFileError, check_depths, StereoObservations, read_frame_poses, read_kitti_poses,
-                      read_stereo_calibration, read_stereo_factors, read_times)
+from .readers import (
+    DatasetFileError,
+    StereoObservations,
+    check_depths,
+    read_frame_poses,
+    read_kitti_poses,
+    read_stereo_calibration,
+    read_stereo_factors,
+    read_times,
+)
 
 __all__ = [
     "DatasetFileError", "StereoObservations", "StereoStream", "load_stereo_stream", "load_kitti00",

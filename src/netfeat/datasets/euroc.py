@@ -207,8 +207,7 @@ def read_euroc_groundtruth(path: str | os.PathLike) -> tuple[np.ndarray, np.ndar
     :func:`netfeat.io.trajectories.read_euroc_groundtruth` (the one trajectory-file module), its errors as
     :class:`~netfeat.datasets.DatasetFileError`; the shipped file's attitude columns do not match their labels.
     """
-    from ..io.trajectories import TrajectoryFileError
-    from ..io.trajectories import read_euroc_groundtruth as read
+    from ..io.trajectories import TrajectoryFileError, read_euroc_groundtruth as read
 
     try:
         times, _, t = read(path)

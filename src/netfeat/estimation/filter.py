@@ -29,7 +29,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from .measurements import MIN_PARALLAX_RATIO, PARALLAX_SIGMAS, bearing_residual, bearing_weight, initial_point, parallax_ratio
+from .measurements import (
+    MIN_PARALLAX_RATIO,
+    PARALLAX_SIGMAS,
+    bearing_residual,
+    bearing_weight,
+    initial_point,
+    parallax_ratio,
+)
 
 __all__ = ["TeamFilter"]
 

@@ -36,13 +36,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import check_array, check_float
 from .._linalg import blas_threads
+from .._validation import check_array, check_float
 from ..errors import InputError
 from ..features import FeatureSet
 from ..kernels import STACKED_MIN_PER_SIZE, compiled
-from .geometry import skew
 from ._vision_blocks import grouped_features, rejection_reasons
+from .geometry import skew
 
 __all__ = [
     "VisionTerms",

@@ -32,8 +32,8 @@ True
 from __future__ import annotations
 
 import html as _html
-from io import BytesIO  # the standard library's, not netfeat.io
 import os
+from io import BytesIO  # the standard library's, not netfeat.io
 from pathlib import Path
 
 import numpy as np

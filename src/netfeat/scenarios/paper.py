@@ -38,10 +38,16 @@ import numpy as np
 
 from .._validation import check_float, check_int
 from ..errors import ConfigError, InputError
-from ..models.geometry import rotation_zyx
 from ..estimation.measurements import SIGMA_ANGLE_MIN
-from ..estimation.registry import (ESTIMATORS, ISAM2_MAX_ITERATIONS_CAP, check_estimator_options,
-                                   estimator_option_defaults, estimator_option_pairs, fitted_relinearize_threshold)
+from ..estimation.registry import (
+    ESTIMATORS,
+    ISAM2_MAX_ITERATIONS_CAP,
+    check_estimator_options,
+    estimator_option_defaults,
+    estimator_option_pairs,
+    fitted_relinearize_threshold,
+)
+from ..models.geometry import rotation_zyx
 from ..models.network import check_comm_range
 from .scene import Scene
 

@@ -5,14 +5,18 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.sparse as sp
 
 from .._validation import check_array, check_float
 from ..errors import InputError
 from ..models.motion import motion_information
-import scipy.sparse as sp
-
-from ..models.network import (DEFAULT_MIN_LINK_WEIGHT, check_comm_range, exponential_weights, network_information,
-                              sparse_network_information)
+from ..models.network import (
+    DEFAULT_MIN_LINK_WEIGHT,
+    check_comm_range,
+    exponential_weights,
+    network_information,
+    sparse_network_information,
+)
 from ..models.vision import TRIANGULATION_RTOL, VisionTerms, feature_information, visibility, visible_observations
 from ..problem import Problem
 

@@ -11,8 +11,8 @@ from typing import Any
 from ..errors import InputError
 from ..problem import Problem
 from .base import TIE_RTOL, Selection, Selector, check_budget, pick_best, select_accepts, selector_options
-from .greedy import Greedy, LazyGreedy, StochasticGreedy
 from .decentralized import DecentralizedLeverage, DecentralizedSelection
+from .greedy import Greedy, LazyGreedy, StochasticGreedy
 from .sampling import LeverageSampler, UniformSampler, draw_distinct
 
 __all__ = [

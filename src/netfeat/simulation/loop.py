@@ -38,18 +38,24 @@ from __future__ import annotations
 
 import numpy as np
 
-from .draws import bearing_noise, keyed_rng, link_noise, process_noise, selection_rng
-from .world import estimator_for, nonlinear_bearings
 from ..estimation import Estimator
 from ..models.network import exponential_weights
-from ..models.vision import camera_centres, observation_jacobians
+from ..models.vision import camera_centres, observation_jacobians, visibility
 from ..problem import Problem
-from ..models.vision import visibility
 from ..scenarios.camera_window import camera_window_scene
-from ..scenarios.paper import (PaperScenario, camera_rotations, paper_landmarks, reference_positions, stream,
-                               window_scene, window_visibility)
+from ..scenarios.paper import (
+    PaperScenario,
+    camera_rotations,
+    paper_landmarks,
+    reference_positions,
+    stream,
+    window_scene,
+    window_visibility,
+)
 from ..scenarios.scene import DENSE_VISIBILITY_MAX
 from ..selection import SELECTORS, get_selector, select_accepts, selector_options
+from .draws import bearing_noise, keyed_rng, link_noise, process_noise, selection_rng
+from .world import estimator_for, nonlinear_bearings
 
 __all__ = ["TrialLoop", "selector_for", "MIN_WEIGHT"]
 

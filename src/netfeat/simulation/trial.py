@@ -109,9 +109,8 @@ def problem_at(sc: PaperScenario, time_step: int) -> Problem:
     The trial runs with ``sc.method`` up to ``time_step`` so that the estimate, and with it the
     planned window, is the one the loop would see.
     """
-    from ..errors import ConfigError
-
     from .._linalg import blas_threads
+    from ..errors import ConfigError
 
     if not 0 <= int(time_step) < sc.steps:
         raise ConfigError(f"The time step must be in [0, {sc.steps - 1}] (the scenario has {sc.steps} steps); got {time_step}.")

@@ -15,8 +15,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..estimation import Estimator
-from ..estimation.registry import EstimatorSetting, make_estimator
 from ..estimation.measurements import bearing, perturb_bearing
+from ..estimation.registry import EstimatorSetting, make_estimator
 from ..models.vision import camera_centres, visibility
 from ..scenarios.paper import TYPICAL_DISTANCE, PaperScenario
 

@@ -18,13 +18,20 @@ from __future__ import annotations
 
 from typing import Sequence
 
-
+from ...simulation.results import TrialResult
 from ...stats import Interval, paired_ratio
 from .config import RunConfig
-from ...simulation.results import TrialResult
 from .results import GroupSummary, group_results, per_seed
-from .verdicts import (Claims, ConnectivityClaim, CorollaryClaim, HistogramClaim, MethodsClaim, PairedRatio,
-                       PaperStd, PooledNees)
+from .verdicts import (
+    Claims,
+    ConnectivityClaim,
+    CorollaryClaim,
+    HistogramClaim,
+    MethodsClaim,
+    PairedRatio,
+    PaperStd,
+    PooledNees,
+)
 
 __all__ = ["claims_of", "paired_ratios", "paired_interval", "against_paper", "corollary", "corollary_verdict", "PAIRS", "PAIRED_METRICS", "PAPER_STD_TOLERANCE"]
 

@@ -20,11 +20,11 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from ..._aggregate import messages_summary
 from ...problem import Problem
 from ...scenarios.paper import PaperScenario
 from ...scores import leverage_scores
 from ...selection.decentralized import central_message_cost, knowledge_from_problem, run_team
-from ..._aggregate import messages_summary
 from ...stats import Interval, mean_interval, paired_ratio
 
 __all__ = ["score_errors", "local_score_errors", "team_accuracy", "paired_ratios", "message_costs",

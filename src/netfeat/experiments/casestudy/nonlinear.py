@@ -23,9 +23,8 @@ from typing import Any, Iterable
 import numpy as np
 
 from ...scenarios.paper import PaperScenario
-from ...stats import LEVEL as STATS_LEVEL
-from ...stats import mean_interval, nees_interval
 from ...simulation.results import TrialResult
+from ...stats import LEVEL as STATS_LEVEL, mean_interval, nees_interval
 from .results import per_seed
 from .verdicts import Anees, CovarianceVsBeta, MethodMeans, VsUniform, WorldClaims
 

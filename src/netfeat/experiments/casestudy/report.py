@@ -9,8 +9,8 @@ import numpy as np
 
 from ...data import paper_histograms
 from ...plotting import figures as F
-from .config import RunConfig
 from ...simulation.results import TrialResult
+from .config import RunConfig
 from .markdown import decentral_section, report_markdown
 from .results import CaseStudy, group_results
 

@@ -61,8 +61,8 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..._aggregate import messages_summary
-from ...stats import nees_interval
 from ...simulation.results import Snapshot, TrialResult
+from ...stats import nees_interval
 from .config import RunConfig
 from .verdicts import Claims, PooledNees, WorldClaims
 

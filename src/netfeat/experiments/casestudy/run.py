@@ -36,11 +36,11 @@ import numpy as np
 from ..._version import __version__
 from ...errors import ConfigError, InputError
 from ...scenarios.paper import PaperScenario
+from ...simulation.results import Snapshot, TrialResult
 from ...simulation.trial import first_step_candidates, problem_at, simulate, snapshot
+from ..executor import run_local
 from .claims import claims_of, corollary
 from .config import RunConfig, dump_config
-from ..executor import run_local
-from ...simulation.results import Snapshot, TrialResult
 from .results import CaseStudy, RunSummary, group_results, summarize_groups
 from .verdicts import WorldClaims, pooled_nees
 

@@ -35,8 +35,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...estimation.stereo import MOTION_SIGMAS
 from ...errors import EstimatorError
+from ...estimation.stereo import MOTION_SIGMAS
 from ...estimation.stream import make_stream_estimator
 from ...models.geometry import skew
 from ...models.stereo import POSE_DIM, stereo_blocks, stereo_factors, stereo_jacobians, stereo_visible, triangulate

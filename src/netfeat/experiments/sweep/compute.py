@@ -32,8 +32,8 @@ from typing import Any, Iterator
 from ..._version import __version__
 from ...errors import InputError, ResultsTableError
 from ...scenarios.paper import PaperScenario
-from ..executor import dask_client, run_dask, run_local
 from ..casestudy.results import trial_metrics
+from ..executor import dask_client, run_dask, run_local
 from .config import SweepConfig, as_sweep_config, trial_id, trial_params
 from .table import RESULTS_FILE, ResultsTable, exclusive
 

@@ -30,8 +30,8 @@ Only trials with status ``ok`` enter the aggregates; failed ones are listed.
 from __future__ import annotations
 
 import os
-from pathlib import Path
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np

@@ -21,8 +21,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ...estimation.vio import VIOSettings, VisualInertialISAM2
 from ...estimation.metrics import umeyama
+from ...estimation.vio import VIOSettings, VisualInertialISAM2
 from .planner import VIOPlanner, choose, selection_keys
 
 __all__ = ["BASELINES", "STILL_FLOW", "RPE_FRAMES", "VIORun", "run_vio", "score_run", "align", "ate_sim3",

@@ -17,7 +17,6 @@ import scipy.sparse as sp
 from ...errors import InputError
 from ...problem import Problem
 
-
 #: Ways to treat the states outside a robot's neighbourhood (module docstring, step 4).
 OUTSIDE = ("condition", "marginal")
 

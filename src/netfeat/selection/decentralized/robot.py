@@ -15,8 +15,8 @@ import scipy.linalg
 from ...errors import InputError
 from ...models.motion import motion_information
 from ...models.network import network_information
-from .knowledge import RobotKnowledge, decode_feature, pack_upper, unpack_upper, decode_block, encode_block
 from ..sampling import race_keys
+from .knowledge import RobotKnowledge, decode_block, decode_feature, encode_block, pack_upper, unpack_upper
 from .tree import TreeMember, hop_distances
 
 
