@@ -747,7 +747,7 @@ def test_team_accuracy_and_paired_ratios_state_the_intervals_of_netfeat_stats():
     pr = paired_ratios(sc, [0, 1, 2], hops=(1,), baselines=("uniform",), known=acc["uniform"]["trials"])
     dec = [float(np.mean(simulate(sc.replace(method="decentralized-leverage", seed=s)).theta)) for s in (0, 1, 2)]
     iv = paired_ratio(dec, theta["uniform"])
-    assert pr["ratios"]["h=1"]["uniform"]["theta"] == [iv.mean, iv.low, iv.high]
+    assert pr["ratios"]["h=1"]["uniform"]["theta"] == iv
 
 
 def test_the_exact_shared_term_goes_in_proportion_to_the_survival_probabilities():

@@ -200,7 +200,7 @@ def test_comparisons_state_the_paired_ratio_and_the_verdict_of_netfeat_stats():
     out = comparisons(StereoStudy([5], ["leverage", "uniform"], 4, 3, runs))["5"].to_json()
     iv = paired_ratio(lev, uni)
     assert out["seeds"] == 4 and out["ate_m"]["verdict"] == "contradicted"
-    assert out["ate_m"]["ratio"] == {"n": 4, "mean": iv.mean, "std": iv.sd, "low": iv.low, "high": iv.high}
+    assert out["ate_m"]["ratio"] == {"n": 4, "mean": iv.mean, "sd": iv.sd, "low": iv.low, "high": iv.high}
     assert out["ate_m"]["ratio"] == interval_json(iv)
     assert out["rpe_translation_percent"]["verdict"] == "supported"  # half of leverage's error: below 1
     one = comparisons(StereoStudy([5], ["leverage", "uniform"], 1, 3, [r for r in runs if r.run.seed == 0]))["5"]

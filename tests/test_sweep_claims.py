@@ -51,7 +51,9 @@ def test_cells_pair_by_seed_with_the_runs_rule(rng):
     d = json.loads(claims_json(c))  # JSON-ready, and read back the same
     json.dumps(d, allow_nan=False)
     assert d["cells"][0]["paired_ratios"]["leverage/uniform"]["mean_theta"] == {
-        "ratio": got.ratio, "interval_95": list(got.interval_95), "seeds": 6, "verdict": "supported"}
+        "ratio": got.ratio, "interval_95": {"n": 6, "mean": got.ratio, "sd": got.sd, "low": got.interval_95[0],
+                                            "high": got.interval_95[1]}, "seeds": 6, "verdict": "supported"}
+    assert got.sd == pytest.approx(iv.sd, rel=1e-13) and d["format"] == "netfeat-sweep-claims-v2"
     assert d["pairs"] == list(c.pairs) and d["metrics"] == ["mean_theta", "mean_psi"] and d["rule"] == RULE
     md = claims_markdown(c, "selection_map")
     assert md.count("| leverage/uniform | mean_theta |") == 4 and "figures/selection_map.png" in md

@@ -41,8 +41,9 @@ def test_claims_read_back_from_their_json_key_for_key():
         "planned_spectral": [0.5, 0.4, 0.6], "planned_spectral_increases_with_beta": False,
         "planned_trace_inverse": [2.0, 3.0, 4.0], "planned_trace_inverse_increases_with_beta": True}
     assert d["histogram_spread"]["std_within_tolerance_of_paper"] is True and d["histogram_spread"]["tolerance"] == 0.2
-    assert d["paired_ratios"]["leverage/uniform"]["mean_psi"] == {"ratio": 1.0, "interval_95": None, "seeds": 1,
-                                                                  "verdict": "not shown"}
+    assert d["paired_ratios"]["leverage/uniform"]["mean_psi"] == {  # the one interval shape, null for NaN
+        "ratio": 1.0, "interval_95": {"n": 1, "mean": 1.0, "sd": None, "low": None, "high": None}, "seeds": 1,
+        "verdict": "not shown"}
     bare = _claims(estimation_error=None, covariance_ratio=None, histogram_spread=None, paired_ratios=None,
                    uniform_corollary=None)
     assert set(bare.to_dict()) == {"connectivity_monotone", "estimator_consistent"}

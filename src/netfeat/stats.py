@@ -12,8 +12,14 @@
 One rule for too few values
 ---------------------------
 An interval needs two values.  With ``n < 2`` (after leaving out ``None``) the interval is
-``(nan, nan)`` (:attr:`Interval.low`, :attr:`Interval.high`; ``None`` in JSON through
-:meth:`Interval.json_interval`), and the verdict is "not shown": nothing is claimed from one seed.
+``(nan, nan)`` (:attr:`Interval.low`, :attr:`Interval.high`; null in JSON), and the verdict is
+"not shown": nothing is claimed from one seed.
+
+One JSON shape
+--------------
+Every file netfeat writes states an interval as :meth:`Interval.to_json`'s object
+``{"n", "mean", "sd", "low", "high"}``, null for NaN (JSON has no NaN); :meth:`Interval.from_json`
+reads it back, and the older spellings (``std`` for ``sd``, ``lo``/``hi`` for ``low``/``high``).
 """
 
 from __future__ import annotations
@@ -25,7 +31,7 @@ from typing import Sequence
 import numpy as np
 from scipy import stats as _scipy_stats
 
-__all__ = ["Interval", "mean_interval", "paired_ratio", "nees_interval", "t_half_width", "ratio_verdict",
+__all__ = ["Interval", "read_interval", "mean_interval", "paired_ratio", "nees_interval", "t_half_width", "ratio_verdict",
            "LEVEL", "VERDICTS"]
 
 #: Two-sided level of every interval netfeat reports.
@@ -60,6 +66,54 @@ class Interval:
     def json_interval(self) -> list[float] | None:
         """``[low, high]``, or None when there is no interval (n < 2): JSON has no NaN."""
         return None if self.n < 2 else [self.low, self.high]
+
+    def to_json(self) -> dict[str, int | float | None]:
+        """The one JSON shape of an interval: ``{"n", "mean", "sd", "low", "high"}``, null where NaN.
+
+        Examples
+        --------
+        >>> Interval(1, 2.0, float("nan"), float("nan"), float("nan")).to_json()
+        {'n': 1, 'mean': 2.0, 'sd': None, 'low': None, 'high': None}
+        """
+        return {"n": int(self.n), "mean": _finite(self.mean), "sd": _finite(self.sd), "low": _finite(self.low),
+                "high": _finite(self.high)}
+
+    @classmethod
+    def from_json(cls, d: dict) -> "Interval":
+        """The inverse of :meth:`to_json` (null back to NaN); also reads ``std`` for ``sd`` and ``lo``/``hi``
+        for ``low``/``high``, the spellings of files written before the one shape.
+
+        Examples
+        --------
+        >>> Interval.from_json({"n": 3, "mean": 2.0, "std": 1.0, "lo": -0.5, "hi": 4.5}).high
+        4.5
+        """
+        def get(*keys: str) -> float:
+            v = next((d[k] for k in keys if k in d), None)
+            return math.nan if v is None else float(v)
+
+        return cls(int(d["n"]), get("mean"), get("sd", "std"), get("low", "lo"), get("high", "hi"))
+
+
+def read_interval(value: dict | Sequence[float | None] | None, n: int, mean: float,
+                  sd: float | None = None) -> Interval:
+    """An interval of ``n`` values with this ``mean`` as a file states it: the one shape
+    (:meth:`Interval.to_json`, which then gives every field) or the older ``[low, high]`` / null.
+
+    Examples
+    --------
+    >>> read_interval([0.8, 1.0], 3, 0.9).high, read_interval(None, 1, 0.9).to_json()["low"] is None
+    (1.0, True)
+    """
+    if isinstance(value, dict):
+        return Interval.from_json(value)
+    lo, hi = (None, None) if value is None else value
+    return Interval.from_json({"n": n, "mean": mean, "sd": sd, "low": lo, "high": hi})
+
+
+def _finite(v: float) -> float | None:
+    """``float(v)``, or None where ``v`` is NaN or infinite (JSON has neither)."""
+    return float(v) if math.isfinite(v) else None
 
 
 def t_half_width(sd, n: int, level: float = LEVEL):

@@ -135,13 +135,22 @@ def regime_figure(alphas: np.ndarray, sigmas: np.ndarray, ratio: np.ndarray, **k
     return fig
 
 
+def _bounds(iv) -> list[float]:
+    """``[low, high]`` of an interval as claims.json states it (the one shape, or ``[low, high]``/null of
+    older files), NaN where absent."""
+    if isinstance(iv, dict):
+        iv = [iv.get("low"), iv.get("high")]
+    return [np.nan if v is None else float(v) for v in (iv or [None, None])]
+
+
 def selection_map_figure(cells: list[dict], x: str = "budget", panel: str = "alpha",
                          pairs: Sequence[str] = ("leverage/uniform", "greedy/uniform"),
                          metrics: Sequence[str] = ("mean_theta", "mean_psi")):
     """Paired ratios per cell with their 95% intervals: one panel per (metric, ``panel`` value), ``x`` along.
 
     ``cells`` are ``claims.json``'s cells (``{"params": {...}, "paired_ratios": {pair: {metric: {ratio,
-    interval_95, ...}}}}``); the dashed line at 1 is no effect, below it the first method is better.
+    interval_95, ...}}}}``, ``interval_95`` the one interval shape ``{n, mean, sd, low, high}`` or, from an older file,
+    ``[low, high]`` or null); the dashed line at 1 is no effect, below it the first method is better.
     """
     panels = sorted({c["params"][panel] for c in cells}, key=sort_key)
     xs = sorted({c["params"][x] for c in cells}, key=sort_key)
@@ -160,7 +169,7 @@ def selection_map_figure(cells: list[dict], x: str = "budget", panel: str = "alp
                     continue
                 pos = np.array([p for p, _ in pts]) + (k - (len(pairs) - 1) / 2) * 0.15
                 r = np.array([c["ratio"] for _, c in pts])
-                iv = np.array([c["interval_95"] or [np.nan, np.nan] for _, c in pts], dtype=float)
+                iv = np.array([_bounds(c["interval_95"]) for _, c in pts], dtype=float)
                 ax.errorbar(pos, r, yerr=[r - iv[:, 0], iv[:, 1] - r], fmt="o", capsize=3, label=pair,
                             color=series_color(k, pair.split("/")[0]))
             ax.axhline(1.0, color="0.4", ls="--", lw=1)

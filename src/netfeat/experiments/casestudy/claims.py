@@ -135,13 +135,14 @@ def corollary(config: RunConfig, results: Sequence[TrialResult]) -> CorollaryCla
     for b in config.corollary_betas:
         lev, uni = (per_seed(group_results(results, m, b)) for m in ("leverage", "uniform"))
         iv = paired_interval(lev, uni, "mean_theta")
-        rows[b] = (iv.mean, iv.low, iv.high, iv.n)
-    (b_lo, (m_lo, lo_lo, hi_lo, n)), (b_hi, (m_hi, lo_hi, hi_hi, _)) = rows.items()
+        rows[b] = (iv.mean, iv.low, iv.high, iv.n, iv.sd)
+    (b_lo, (m_lo, lo_lo, hi_lo, n, sd_lo)), (b_hi, (m_hi, lo_hi, hi_hi, _, sd_hi)) = rows.items()
     verdict = corollary_verdict((lo_lo, hi_lo), (lo_hi, hi_hi), n)
     # null with one seed: an interval needs two (JSON has no NaN)
     intervals: list[list[float | None]] = [[None, None] if n < 2 else [a, b] for a, b in ((lo_lo, hi_lo), (lo_hi, hi_hi))]
+    sds: list[float | None] | None = None if n < 2 else [float(sd_lo), float(sd_hi)]
     return CorollaryClaim(betas=[b_lo, b_hi], seeds=n, leverage_over_uniform_theta=[m_lo, m_hi],
-                          interval_95=intervals, verdict=verdict)
+                          interval_95=intervals, verdict=verdict, sd=sds)
 
 
 def claims_of(by_method: dict[str, GroupSummary], by_beta: dict[str, GroupSummary], pooled: PooledNees,

@@ -149,7 +149,8 @@ def paired_ratios(scenario: PaperScenario, seeds: Sequence[int], hops: Sequence[
     theta (and psi) is taken per seed and summarised by :func:`netfeat.stats.paired_ratio`
     (mean and Student-t 95% interval).  ``known``: trials already run (rows of an earlier call's
     ``"trials"``, same scenario) that are reused instead of run again.  Returns ``{"trials": [...], "ratios": {"h=<h>": {baseline:
-    {"theta": [mean, lo, hi], "psi": [...]}}}, "messages": {"h=<h>": {...}}, "seeds": [...]}``.
+    {"theta": Interval, "psi": Interval}}}, "messages": {"h=<h>": {...}}, "seeds": [...]}`` (as JSON each
+    :class:`~netfeat.stats.Interval` in the one shape ``{"n", "mean", "sd", "low", "high"}``).
     """
     have = {(r["method"], r.get("hops"), r["seed"]): r for r in known}
     plan: list[tuple[str, int | None, int]] = [(m, None, int(s)) for s in seeds for m in baselines]
@@ -169,8 +170,8 @@ def paired_ratios(scenario: PaperScenario, seeds: Sequence[int], hops: Sequence[
     for h in hops:
         name = f"h={int(h)}"
         out["ratios"][name] = {
-            b: {q: _mean_low_high(paired_ratio(per_seed("decentralized-leverage", f"mean_{q}", int(h)),
-                                               per_seed(b, f"mean_{q}"))) for q in ("theta", "psi")}
+            b: {q: paired_ratio(per_seed("decentralized-leverage", f"mean_{q}", int(h)), per_seed(b, f"mean_{q}"))
+                for q in ("theta", "psi")}
             for b in baselines}
         msgs = [r["messages"] for r in rows if r.get("hops") == int(h) and r["messages"]]
         summary = {k: float(np.mean([x[k] for x in msgs])) for k in msgs[0]} if msgs else {}
@@ -231,15 +232,15 @@ def report_figures_of_merit(scenario: PaperScenario, robots: Sequence[int] = (4,
     return {"errors": errors, "costs": costs}
 
 
-def _mean_low_high(iv: Interval) -> list[float]:
-    """``[mean, low, high]`` of an interval, the JSON shape of ``paired_ratios``' ratios."""
-    return [iv.mean, iv.low, iv.high]
+
 
 
 def _json_value(v: Any) -> Any:
-    """decentral.json's values: an accuracy interval as ``{"mean", "lo", "hi", "n"}``, numpy numbers as floats."""
+    """decentral.json's values: an accuracy interval in the one shape ``{"n", "mean", "sd", "low", "high"}``
+    (:meth:`netfeat.stats.Interval.to_json`; files written before spelled it ``{"mean", "lo", "hi", "n"}``),
+    numpy numbers as floats."""
     if isinstance(v, Interval):
-        return {"mean": v.mean, "lo": v.low, "hi": v.high, "n": v.n}
+        return v.to_json()
     return float(v)
 
 

@@ -118,7 +118,8 @@ def _vs_uniform(values: dict[str, dict[str, list]]) -> dict[str, dict[str, VsUni
             b = np.array([U[f"mean_{name}"][iu[s]] for s in seeds])
             iv = mean_interval((a - b).tolist(), LEVEL)  # the per-seed paired difference m - uniform
             ci = iv.json_interval()
-            row[name] = VsUniform(iv.mean, None if ci is None else (ci[0], ci[1]), iv.n, float(a.mean() / b.mean()))
+            row[name] = VsUniform(iv.mean, None if ci is None else (ci[0], ci[1]), iv.n, float(a.mean() / b.mean()),
+                                  None if ci is None else float(iv.sd))
         vs[m] = row
     return vs
 

@@ -16,7 +16,8 @@ The ``summary.json`` schema (version :data:`SCHEMA_VERSION`)
 -------------------------------------------------------------
 One JSON object, keys sorted, 2-space indent::
 
-    schema_version        int     SCHEMA_VERSION (a reader refuses a version it does not know)
+    schema_version        int     SCHEMA_VERSION (a reader refuses a version it does not know; it reads
+                                  schema 1 too, whose claims wrote a mean's interval as [lo, hi] or null)
     netfeat_version       str     the netfeat that computed it
     comparison_beta       float   the beta at which the methods are compared
     connectivity_method   str     the method of the connectivity study
@@ -51,6 +52,11 @@ and a *group* (:class:`GroupSummary`) is::
 
 and at the top level ``planner`` (str): the planner of the run's scenario, ``"paper"`` or
 ``"camera"`` (``PaperScenario.planner_model``).
+
+Every Student-t interval of a mean (``claims.paired_ratios.*.*.interval_95``,
+``claims.uniform_corollary.interval_95``, ``worlds.*.vs_uniform.*.*.ci_95``) is the one interval shape
+``{"n", "mean", "sd", "low", "high"}``, null for NaN (:meth:`netfeat.stats.Interval.to_json`; schema 2).
+A NEES ``interval_95`` is a chi-square band ``[lo, hi]``, not an interval of a mean: it stays a pair.
 """
 
 from __future__ import annotations
@@ -71,10 +77,13 @@ __all__ = [
     "NeesSummary", "HistogramSummary", "RunSummary", "summarize_groups",
     "mean_track_length", "mean_bearing_distance", "per_seed", "PER_SEED_METRICS", "METRICS", "TIMING_METRICS",
     "SCHEMA_VERSION",
+    "READ_VERSIONS",
 ]
 
 #: Version of the ``summary.json`` schema above.  Bump it when a key changes meaning.
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+#: The versions :meth:`RunSummary.from_dict` reads (1: intervals of a mean as ``[lo, hi]`` or null).
+READ_VERSIONS = (1, 2)
 
 #: Scalar metrics of one trial that depend only on its parameters (identical wherever it runs).
 #: ``pi_mean`` and ``pi_std`` are None unless the method reports leverage scores.
@@ -370,12 +379,13 @@ class RunSummary:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "RunSummary":
-        """Read a parsed ``summary.json`` (refuses another :data:`SCHEMA_VERSION`)."""
+        """Read a parsed ``summary.json`` (one of :data:`READ_VERSIONS`; refuses another)."""
         from ...errors import InputError
 
         version = d.get("schema_version")
-        if version != SCHEMA_VERSION:
-            raise InputError(f"summary.json has schema_version {version!r}; this netfeat reads version {SCHEMA_VERSION}.")
+        if version not in READ_VERSIONS:
+            raise InputError(f"summary.json has schema_version {version!r}; this netfeat reads versions "
+                             f"{', '.join(map(str, READ_VERSIONS))}.")
         p = d["nees_pooled"]
         return cls(netfeat_version=d["netfeat_version"], comparison_beta=d["comparison_beta"],
                    connectivity_method=d["connectivity_method"],

@@ -24,7 +24,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ...stats import Interval, nees_interval, ratio_verdict
+from ...stats import Interval, nees_interval, ratio_verdict, read_interval
 
 __all__ = ["Claims", "PairedRatio", "MethodsClaim", "ConnectivityClaim", "HistogramClaim", "PaperStd",
            "CorollaryClaim", "WorldClaims", "PooledNees", "pooled_nees", "MethodMeans", "VsUniform", "CovarianceVsBeta",
@@ -43,27 +43,34 @@ def _supported(ok: bool) -> str:
 
 @dataclass(frozen=True)
 class PairedRatio:
-    """One paired comparison ``a / b`` of a metric: the mean of the per-seed ratios, its Student-t
-    95% interval (None with one seed), the seeds paired and the verdict (:func:`netfeat.stats.ratio_verdict`)."""
+    """One paired comparison ``a / b`` of a metric: the mean of the per-seed ratios, its Student-t 95% interval
+    (None with one seed), the seeds paired, the verdict (:func:`netfeat.stats.ratio_verdict`) and the ratios' sd
+    (None with one seed or from schema 1). JSON ``interval_95``: the one shape (schema 1: ``[low, high]``/null)."""
 
     ratio: float
     interval_95: tuple[float, float] | None
     seeds: int
     verdict: str
+    sd: float | None = None
 
     @classmethod
     def of(cls, iv: Interval) -> "PairedRatio":
         got = iv.json_interval()
-        return cls(iv.mean, None if got is None else (got[0], got[1]), iv.n, ratio_verdict(iv))
+        return cls(iv.mean, None if got is None else (got[0], got[1]), iv.n, ratio_verdict(iv), iv.to_json()["sd"])
 
     def to_dict(self) -> dict[str, Any]:
-        return {"ratio": self.ratio, "interval_95": None if self.interval_95 is None else list(self.interval_95),
-                "seeds": self.seeds, "verdict": self.verdict}
+        iv = read_interval(self.interval_95, self.seeds, self.ratio, self.sd)
+        return {"ratio": self.ratio, "interval_95": iv.to_json(), "seeds": self.seeds, "verdict": self.verdict}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "PairedRatio":
-        iv = d["interval_95"]
-        return cls(d["ratio"], None if iv is None else (iv[0], iv[1]), d["seeds"], d["verdict"])
+        iv = read_interval(d["interval_95"], d["seeds"], d["ratio"]).to_json()
+        return cls(d["ratio"], _bounds(iv), d["seeds"], d["verdict"], iv["sd"])
+
+
+def _bounds(iv: dict[str, Any]) -> tuple[float, float] | None:
+    """``(low, high)`` of an interval's JSON object, None where it has none."""
+    return None if iv["low"] is None else (iv["low"], iv["high"])
 
 
 def paired_to_dict(pr: dict[str, dict[str, PairedRatio]]) -> dict[str, Any]:
@@ -193,15 +200,23 @@ class CorollaryClaim:
     leverage_over_uniform_theta: list[float]
     interval_95: list[list[float | None]]  # [[None, None], [None, None]] with one seed (JSON has no NaN)
     verdict: str
+    sd: list[float | None] | None = None  # of the per-seed ratios at each beta (None with one seed or from schema 1)
 
     def to_dict(self) -> dict[str, Any]:
+        """As JSON (schema 2): ``interval_95`` one interval (the one shape) per beta; schema 1 wrote ``[low, high]``."""
+        sd = self.sd or [None] * len(self.betas)
+        ivs = [read_interval(b, self.seeds, m, s).to_json()
+               for m, s, b in zip(self.leverage_over_uniform_theta, sd, self.interval_95)]
         return {"betas": list(self.betas), "seeds": self.seeds,
                 "leverage_over_uniform_theta": list(self.leverage_over_uniform_theta),
-                "interval_95": [list(iv) for iv in self.interval_95], "verdict": self.verdict}
+                "interval_95": ivs, "verdict": self.verdict}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "CorollaryClaim":
-        return cls(**d)
+        read = [read_interval(v, d["seeds"], m).to_json() for v, m in zip(d["interval_95"], d["leverage_over_uniform_theta"])]
+        bounds: list[list[float | None]] = [[iv["low"], iv["high"]] for iv in read]
+        sd = [iv["sd"] for iv in read] if any(iv["sd"] is not None for iv in read) else None  # None: no sd known
+        return cls(**{**d, "interval_95": bounds, "sd": sd})
 
 
 @dataclass(frozen=True)
@@ -285,6 +300,7 @@ class VsUniform:
     ci_95: tuple[float, float] | None
     seeds: int
     ratio: float
+    sd: float | None = None  # of the per-seed differences (None with one seed, or from a schema-1 file)
 
     @property
     def beats_uniform(self) -> bool:
@@ -301,13 +317,14 @@ class VsUniform:
                 "is ahead of, within noise," if self.beats_uniform else "does not beat")
 
     def to_dict(self) -> dict[str, Any]:
-        return {"mean": self.mean, "ci_95": None if self.ci_95 is None else list(self.ci_95), "seeds": self.seeds,
-                "ratio": self.ratio, "beats_uniform": self.beats_uniform, "beats_uniform_95": self.beats_uniform_95}
+        ci = read_interval(self.ci_95, self.seeds, self.mean, self.sd).to_json()  # the one interval shape
+        return {"mean": self.mean, "ci_95": ci, "seeds": self.seeds, "ratio": self.ratio,
+                "beats_uniform": self.beats_uniform, "beats_uniform_95": self.beats_uniform_95}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "VsUniform":
-        ci = d["ci_95"]
-        return cls(d["mean"], None if ci is None else (ci[0], ci[1]), d["seeds"], d["ratio"])
+        ci = read_interval(d["ci_95"], d["seeds"], d["mean"]).to_json()
+        return cls(d["mean"], _bounds(ci), d["seeds"], d["ratio"], ci["sd"])
 
 
 @dataclass(frozen=True)

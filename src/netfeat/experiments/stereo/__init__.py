@@ -4,7 +4,7 @@
   frame's :class:`~netfeat.problem.Problem`), selection by any registry selector, and the closed
   loop with the stream estimator (:func:`run_stream`);
 * :mod:`.study`: every (method, budget, seed) run, scored against the ground truth (:func:`run_study`);
-* :mod:`.summary`: the typed summary (:class:`StereoSummary`, ``netfeat-stereo-summary-v1``), computed before writing;
+* :mod:`.summary`: the typed summary (:class:`StereoSummary`, ``netfeat-stereo-summary-v2``), computed before writing;
 * :mod:`.markdown`: its tables; :mod:`.writer`: the output folder (writes only);
 * :mod:`.cli`: the command.
 """

@@ -2,7 +2,7 @@
 
 :func:`summarize` turns a :class:`~netfeat.experiments.stereo.study.StereoStudy` into a
 :class:`StereoSummary`; the writer stores :meth:`StereoSummary.to_json` as ``summary.json``
-(``netfeat-stereo-summary-v1``), and the table (:mod:`.markdown`) and the figure
+(``netfeat-stereo-summary-v2``), and the table (:mod:`.markdown`) and the figure
 (:func:`netfeat.plotting.stereo.stereo_figure`) read the record itself, never a parsed file.
 
 ``summary.json`` holds:
@@ -36,15 +36,15 @@ __all__ = ["FORMAT", "RATIO_METRICS", "RunRow", "Comparison", "StereoSummary", "
            "trajectory_files"]
 
 #: ``format`` of summary.json.
-FORMAT = "netfeat-stereo-summary-v1"
+FORMAT = "netfeat-stereo-summary-v2"
 #: The metrics of the paired leverage / uniform comparison.
 RATIO_METRICS = ("ate_m", "rpe_translation_percent", "rpe_rotation_deg_per_m")
 
 
 def interval_json(iv: Interval) -> dict[str, Any]:
-    """An interval as summary.json states it: ``{"n", "mean", "std", "low", "high"}``, null for NaN."""
-    f = lambda v: None if not np.isfinite(v) else float(v)  # noqa: E731 - JSON has no NaN
-    return {"n": iv.n, "mean": f(iv.mean), "std": f(iv.sd), "low": f(iv.low), "high": f(iv.high)}
+    """An interval as summary.json states it: the one shape ``{"n", "mean", "sd", "low", "high"}``, null for NaN
+    (:meth:`netfeat.stats.Interval.to_json`; v1 files spelled ``sd`` as ``std``)."""
+    return iv.to_json()
 
 
 def trajectory_files(name: str) -> dict[str, str]:
@@ -126,7 +126,7 @@ class StereoSummary:
     runs: list[RunRow]
 
     def to_json(self) -> dict[str, Any]:
-        """The ``summary.json`` object (keys in the order of ``netfeat-stereo-summary-v1``)."""
+        """The ``summary.json`` object (keys in the order of ``netfeat-stereo-summary-v2``)."""
         return {
             "format": FORMAT, "data": self.data, "notice": self.notice, "frames": self.frames,
             "observations": self.observations, "horizon": self.horizon, "budgets": self.budgets,

@@ -10,11 +10,13 @@ and the verdict "supported" (interval below 1), "contradicted" (above 1) or "not
 
 ``claims.json``::
 
+    format    str     "netfeat-sweep-claims-v2" (absent from v1 files, whose interval_95 was [low, high] or null)
     rule      str     the verdict rule, in words
     pairs     [str]   "leverage/uniform", "greedy/uniform", "leverage/greedy"
     metrics   [str]   "mean_theta", "mean_psi"
     cells     [{"params": {key: value}, "paired_ratios": {pair: {metric: {ratio, interval_95, seeds,
-              verdict}}}}]   one per cell with at least one pair, in the report's group order
+              verdict}}}}]   one per cell with at least one pair, in the report's group order;
+              interval_95 is the one interval shape {"n", "mean", "sd", "low", "high"}, null for NaN
 """
 
 from __future__ import annotations
@@ -27,7 +29,10 @@ from ..._aggregate import group_rows
 from ..casestudy.claims import PAIRED_METRICS, PAIRS, paired_ratios
 from ..casestudy.verdicts import PairedRatio, paired_to_dict
 
-__all__ = ["SweepClaims", "Cell", "sweep_claims", "claims_json", "RULE"]
+__all__ = ["SweepClaims", "Cell", "sweep_claims", "claims_json", "RULE", "FORMAT"]
+
+#: ``format`` of claims.json.
+FORMAT = "netfeat-sweep-claims-v2"
 
 #: The verdict rule of every paired comparison.
 RULE = ("ratio = mean over paired seeds of the per-seed ratio a/b; interval_95 = its two-sided Student-t 95% "
@@ -56,7 +61,7 @@ class SweepClaims:
     metrics: tuple[str, ...] = PAIRED_METRICS
 
     def to_dict(self) -> dict[str, Any]:
-        return {"rule": self.rule, "pairs": list(self.pairs), "metrics": list(self.metrics),
+        return {"format": FORMAT, "rule": self.rule, "pairs": list(self.pairs), "metrics": list(self.metrics),
                 "cells": [c.to_dict() for c in self.cells]}
 
 

@@ -1,4 +1,4 @@
-"""The study's typed summary (``netfeat-vio-summary-v1``) and its markdown table.
+"""The study's typed summary (``netfeat-vio-summary-v2``) and its markdown table.
 
 :func:`summarize` turns the scored runs of :func:`~netfeat.experiments.vio.study.compute_study` into
 a :class:`VIOSummary`; ``to_dict()`` is ``summary.json``.  Keys (public: extend, never change):
@@ -9,6 +9,8 @@ a :class:`VIOSummary`; ``to_dict()`` is ``summary.json``.  Keys (public: extend,
   CPU ms a keyframe), ``landmarks``, ``dropped``, ``failed``, ``failure``, ``chosen_tracks``,
   ``keyframes_per_chosen_track``, ``visibility`` (predicted against realized), ``trajectory``,
   ``trajectory_smoothed``, ``seed_independent`` (a deterministic method's one run, repeated per seed);
+* every interval is the one shape ``n``, ``mean``, ``sd``, ``low``, ``high`` (null for NaN,
+  :meth:`netfeat.stats.Interval.to_json`) with ``std`` beside ``sd`` (the same number; v1 wrote ``std`` only);
 * ``by_method[method][budget]``: ``n``, ``mean``, ``std``, ``low``, ``high`` of ``ate_m`` over the
   seeds that did not fail, ``failed``, and the means of the other metrics (``all``'s budget is ``"all"``);
 * ``comparisons[budget]["a/b"]["ate_m"]``: the paired per-seed ratio (``n``, ``mean``, ``std``, ``low``,
@@ -24,12 +26,12 @@ from typing import Any
 
 import numpy as np
 
-from ...stats import mean_interval, paired_ratio, ratio_verdict
+from ...stats import Interval, mean_interval, paired_ratio, ratio_verdict
 from .study import DETERMINISTIC, RunResult, VIOConfig
 
-__all__ = ["FORMAT", "PAIRS", "VIOSummary", "summarize", "run_name", "markdown_table"]
+__all__ = ["FORMAT", "PAIRS", "VIOSummary", "summarize", "run_name", "markdown_table", "interval_json"]
 
-FORMAT = "netfeat-vio-summary-v1"
+FORMAT = "netfeat-vio-summary-v2"
 #: The paired comparisons, numerator / denominator.
 PAIRS = (("leverage", "uniform"), ("lazy-greedy", "uniform"), ("leverage", "lazy-greedy"), ("leverage", "all"))
 _OTHER = ("ate_sim3_m", "ate_smoothed_m", "rpe_translation_m")
@@ -40,10 +42,16 @@ def run_name(method: str, budget: int | None, seed: int) -> str:
     return f"{method}_k{'all' if budget is None else budget}_s{seed}"
 
 
+def interval_json(iv: Interval) -> dict[str, Any]:
+    """An interval as summary.json states it: the one shape ``{"n", "mean", "sd", "low", "high"}``, null for
+    NaN (:meth:`netfeat.stats.Interval.to_json`), with ``std`` beside ``sd`` (the same number: the key
+    issue 32 names for ``by_method``, kept in every interval of the file)."""
+    out = iv.to_json()
+    return {**out, "std": out["sd"]}
+
+
 def _interval(values: list) -> dict:
-    iv = mean_interval([v for v in values if v is not None])
-    fin = (lambda x: None if not np.isfinite(x) else float(x))
-    return {"n": iv.n, "mean": fin(iv.mean), "std": fin(iv.sd), "low": fin(iv.low), "high": fin(iv.high)}
+    return interval_json(mean_interval([v for v in values if v is not None]))
 
 
 @dataclass(frozen=True)
@@ -118,10 +126,7 @@ def _comparisons(rows: list[dict], budgets) -> dict:
             if not seeds or not any((m == b and kk == kb) for (m, kk, _) in by):
                 continue
             iv = paired_ratio([x for x, _ in pairs], [y for _, y in pairs]) if pairs else mean_interval([])
-            fin = (lambda x: None if not np.isfinite(x) else float(x))
-            out.setdefault(str(k), {})[f"{a}/{b}"] = {"ate_m": {
-                "n": iv.n, "mean": fin(iv.mean), "std": fin(iv.sd), "low": fin(iv.low), "high": fin(iv.high),
-                "verdict": ratio_verdict(iv)}}
+            out.setdefault(str(k), {})[f"{a}/{b}"] = {"ate_m": {**interval_json(iv), "verdict": ratio_verdict(iv)}}
     return out
 
 
