@@ -416,21 +416,25 @@ def test_score_errors_vanish_when_hops_cover_the_team():
 
     sc = PaperScenario(robots=6, horizon=3, steps=3, landmarks=120, budget=3, comm_range=1.5, method="leverage")
     e = score_errors(sc, seeds=[0], times=[0, 2], hops=(1, 5), rounds=1500)
-    assert e["hops"] == [1, 5] and e["problems"] == 2
-    assert e["median_t"][1] < 1e-8 and e["median"][1] < 1e-6
-    assert e["median_t"][0] > 1e-4  # one hop is a real truncation here
+    assert e.hops == [1, 5] and e.problems == 2
+    assert e.median_t[1] < 1e-8 and e.median[1] < 1e-6
+    assert e.median_t[0] > 1e-4  # one hop is a real truncation here
 
 
 def test_report_lines_and_figure_show_the_numbers():
     from netfeat._aggregate import messages_summary
     from netfeat.experiments.casestudy.markdown import decentral_markdown
+    from netfeat.experiments.casestudy.merit import MessageCosts, ScoreErrors
     from netfeat.plotting.decentralized import decentral_figure
     from netfeat.stats import Interval
 
-    errors = {"hops": [1, 2, 3], "median": [0.03, 0.01, 0.005], "p90": [0.1, 0.05, 0.02],
-              "median_t": [0.02, 0.004, 0.0001], "problems": 5, "rounds": 50, "outside": "condition"}
-    costs = {"robots": [10, 30, 100], "decentralized": [1e5, 1.1e5, 1.15e5], "central": [1e5, 3e5, 1e6],
-             "candidates_per_robot": [5.0, 5.0, 5.0], "degree": [3.0, 3.5, 3.5], "comm_range": 2.5, "hops": 2}
+    errors = ScoreErrors(hops=[1, 2, 3], median=[0.03, 0.01, 0.005], p90=[0.1, 0.05, 0.02],
+                         median_t=[0.02, 0.004, 0.0001], problems=5, rounds=50, outside="condition")
+    costs = MessageCosts(robots=[10, 30, 100], decentralized=[1e5, 1.1e5, 1.15e5], central=[1e5, 3e5, 1e6],
+                         candidates_per_robot=[5.0, 5.0, 5.0], degree=[3.0, 3.5, 3.5], comm_range=2.5, hops=2,
+                         horizon=5, centre_in=[1e6, 1e7, 1e8], messages=[4.0, 4.0, 4.0])
+    assert ScoreErrors.from_dict(errors.to_dict()) == errors and MessageCosts.from_dict(costs.to_dict()) == costs
+    assert list(errors.to_dict()) == ["hops", "median", "p90", "median_t", "problems", "rounds", "outside"]
     ci = Interval(10, 1.0, 0.14, 0.9, 1.1)
     acc = {"decentralized-leverage": {"mean_theta": Interval(10, 1.03, 0.14, 0.93, 1.13), "mean_psi": ci,
                                       "selected_per_step": 9.8,
@@ -442,8 +446,8 @@ def test_report_lines_and_figure_show_the_numbers():
     assert "+3.0% (met)" in text and "decentralized +4.5% (met); central +233.3%" in text
     fig = decentral_figure(errors, costs)
     a, b = fig.axes
-    np.testing.assert_allclose(a.lines[0].get_ydata(), errors["median"])
-    np.testing.assert_allclose(b.lines[1].get_ydata(), costs["central"])
+    np.testing.assert_allclose(a.lines[0].get_ydata(), errors.median)
+    np.testing.assert_allclose(b.lines[1].get_ydata(), costs.central)
     assert messages_summary([]) is None
     assert messages_summary([{"bytes_per_robot": 2.0, "messages_per_robot": 4.0, "rounds": 6},
                              {"bytes_per_robot": 4.0, "messages_per_robot": 6.0, "rounds": 6}]) == \

@@ -92,11 +92,12 @@ def test_timing_and_report_section(studies):
     from netfeat.experiments.casestudy.markdown import report_markdown
 
     plain, both = studies
-    assert "estimators" not in plain.timing
-    est = both.timing["estimators"]
+    assert plain.timing.estimators is None and "estimators" not in plain.timing.to_dict()
+    est = both.timing.estimators
     assert set(est) == {"linear/filter", "nonlinear/filter"}
-    assert est["nonlinear/filter"]["steps"] == 6 * 6  # six trials of six steps
-    assert all(v["ms_mean"] > 0 for v in est.values())
+    assert est["nonlinear/filter"].steps == 6 * 6  # six trials of six steps
+    assert all(v.ms_mean > 0 for v in est.values())
+    assert both.timing.to_dict()["estimators"]["nonlinear/filter"] == {**vars(est["nonlinear/filter"])}
     text = report_markdown(both.config, both.summary, both.timing, {})
     assert "## Linear and nonlinear worlds, filter and iSAM2" in text
     assert "| nonlinear/filter |" in text and "ANEES" in text

@@ -134,8 +134,8 @@ def test_the_run_records_the_scene_of_its_first_leverage_trial(study):
     first = next(r for r in study.results if r.scenario == sc.replace(method="leverage", beta=float(sc.beta)))
     assert first.snapshot is study.scene and study.scene.step == sc.steps // 2
     assert sum(r.snapshot is not None for r in study.results) == 1  # only the trial the report draws
-    assert study.decentral is not None and set(study.decentral) == {"errors", "costs"}
-    assert study.decentral["errors"]["hops"] == [1, 2, 3] and study.decentral["costs"]["robots"] == [4, 8, 16]
+    assert study.decentral is not None and set(study.decentral.to_dict()) == {"errors", "costs"}
+    assert study.decentral.errors.hops == [1, 2, 3] and study.decentral.costs.robots == [4, 8, 16]
 
 
 @pytest.mark.slow

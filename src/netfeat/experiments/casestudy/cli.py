@@ -63,7 +63,7 @@ def run_command(a: argparse.Namespace) -> int:
     print(f"wrote {out.folder} ({n_trials} trials) in {el:.1f} s")
     for m, v in s.by_method.items():
         print(f"  {m:<18} mean theta {v.mean_theta:.4f}  mean psi {v.mean_psi:.3f}  "
-              f"selection {out.timing['per_method'][m]['selection_ms_mean']:.2f} ms/step")
+              f"selection {out.timing.per_method[m].selection_ms_mean:.2f} ms/step")
     for b, v in s.by_beta.items():
         std = v.histogram.std if v.histogram is not None else float("nan")
         print(f"  beta = {b:<4} mean rho_lambda {v.mean_spectral:.5f}  pi std {std:.4f}")

@@ -26,6 +26,7 @@ from ...scenarios.paper import PaperScenario
 from ...scores import leverage_scores
 from ...selection.decentralized import central_message_cost, knowledge_from_problem, run_team
 from ...stats import Interval, mean_interval, paired_ratio
+from .merit import DecentralFigures, MessageCosts, ScoreErrors
 
 __all__ = ["score_errors", "local_score_errors", "team_accuracy", "paired_ratios", "message_costs",
            "report_figures_of_merit", "DEFAULT_COMM_RANGE"]
@@ -52,12 +53,12 @@ def _problems(sc: PaperScenario, times: Sequence[int]):
 
 
 def score_errors(scenario: PaperScenario, seeds: Sequence[int], times: Sequence[int],
-                 hops: Sequence[int] = (1, 2, 3), rounds: int | None = None, outside: str = "condition") -> dict[str, Any]:
+                 hops: Sequence[int] = (1, 2, 3), rounds: int | None = None, outside: str = "condition") -> ScoreErrors:
     """Median relative error ``|r_f^loc - r_f| / r_f`` of the local scores, per hops.
 
     The problems are those the case study plans at ``times`` of each seed's trial (driven by
-    ``scenario.method``).  Returns ``{"hops": [...], "median": [...], "p90": [...], "median_t": [...],
-    "problems": count}``; ``median_t`` is the error of the neighbourhood term ``t_f`` alone (with
+    ``scenario.method``).  Returns a :class:`~.merit.ScoreErrors` (``hops``, ``median``, ``p90``, ``median_t``,
+    ``problems``, ``rounds``, ``outside``); ``median_t`` is the error of the neighbourhood term ``t_f`` alone (with
     the exact shared term, :func:`local_score_errors`), separating truncation from consensus error.
     """
     problems = [p for seed in seeds for p in _problems(scenario.replace(seed=int(seed)), times)]
@@ -65,8 +66,8 @@ def score_errors(scenario: PaperScenario, seeds: Sequence[int], times: Sequence[
 
 
 def problem_score_errors(problems: Sequence[Problem], hops: Sequence[int] = (1, 2, 3), rounds: int | None = None,
-                         outside: str = "condition") -> dict[str, Any]:
-    """:func:`score_errors` on given planning problems (those without candidates are skipped); the same dict."""
+                         outside: str = "condition") -> ScoreErrors:
+    """:func:`score_errors` on given planning problems (those without candidates are skipped)."""
     errs: dict[int, list] = {h: [] for h in hops}
     errs_t: dict[int, list] = {h: [] for h in hops}
     count = 0
@@ -80,13 +81,13 @@ def problem_score_errors(problems: Sequence[Problem], hops: Sequence[int] = (1, 
             e, e_t = local_score_errors(p, r, kn, h, rounds, outside)
             errs[h].append(e)
             errs_t[h].append(e_t)
-    return {
-        "hops": [int(h) for h in hops],
-        "median": [float(np.median(np.concatenate(errs[h]))) for h in hops],
-        "p90": [float(np.quantile(np.concatenate(errs[h]), 0.9)) for h in hops],
-        "median_t": [float(np.median(np.concatenate(errs_t[h]))) for h in hops],
-        "problems": count, "rounds": None if rounds is None else int(rounds), "outside": outside,
-    }
+    return ScoreErrors(
+        hops=[int(h) for h in hops],
+        median=[float(np.median(np.concatenate(errs[h]))) for h in hops],
+        p90=[float(np.quantile(np.concatenate(errs[h]), 0.9)) for h in hops],
+        median_t=[float(np.median(np.concatenate(errs_t[h]))) for h in hops],
+        problems=count, rounds=None if rounds is None else int(rounds), outside=outside,
+    )
 
 
 def local_score_errors(problem, r: np.ndarray, knowledge, hops: int, rounds: int | None = None,
@@ -182,14 +183,13 @@ def paired_ratios(scenario: PaperScenario, seeds: Sequence[int], hops: Sequence[
 
 def message_costs(robots: Sequence[int] = (10, 30, 100), horizon: int = 10, seeds: Sequence[int] = (0, 1, 2),
                   comm_range: float = DEFAULT_COMM_RANGE, hops: int = 2, rounds: int | None = None, budget: int = 10,
-                  landmarks_per_robot: float = 20.0) -> dict[str, Any]:
+                  landmarks_per_robot: float = 20.0) -> MessageCosts:
     """Bytes per robot per step of decentralized-leverage and of the central method against N.
 
     Scenes are ``netfeat problem random --robots N --horizon M --comm-range R`` with
     ``landmarks_per_robot * N`` landmarks (the scene's box grows with the line of robots, so this
-    keeps the candidates per robot about constant).  Returns ``{"robots": [...], "decentralized":
-    [...], "central": [...], "centre_in": [...], "candidates_per_robot": [...], "degree": [...]}``
-    (means over seeds).
+    keeps the candidates per robot about constant).  Returns a :class:`~.merit.MessageCosts` (means
+    over seeds).
     """
     from ...scenarios import random_problem
 
@@ -210,12 +210,12 @@ def message_costs(robots: Sequence[int] = (10, 30, 100), horizon: int = 10, seed
             acc["degree"].append(float(np.mean([len(k.neighbours) for k in kn])))
         for k in rows:
             rows[k].append(float(np.mean(acc[k])))
-    return {"robots": [int(n) for n in robots], "horizon": horizon, "comm_range": comm_range, "hops": hops, **rows}
+    return MessageCosts(robots=[int(n) for n in robots], horizon=horizon, comm_range=comm_range, hops=hops, **rows)
 
 
 def report_figures_of_merit(scenario: PaperScenario, robots: Sequence[int] = (4, 8, 16),
-                            problems: Sequence[Problem] | None = None) -> dict[str, Any]:
-    """The figures of merit of the run report's decentralized section: ``{"errors", "costs"}``.
+                            problems: Sequence[Problem] | None = None) -> DecentralFigures:
+    """The figures of merit of the run report's decentralized section (``errors``, ``costs``).
 
     Kept small so the run stays fast: the score errors (:func:`score_errors`) on two planning
     problems of the run's scenario (its first seed's leverage trial, steps 0 and T/2, hops 1, 2, 3)
@@ -229,7 +229,7 @@ def report_figures_of_merit(scenario: PaperScenario, robots: Sequence[int] = (4,
         errors = problem_score_errors(problems)
     costs = message_costs(robots=robots, horizon=min(scenario.horizon, 5), seeds=(0,),
                           comm_range=scenario.comm_range, hops=scenario.hops)
-    return {"errors": errors, "costs": costs}
+    return DecentralFigures(errors, costs)
 
 
 
@@ -238,9 +238,9 @@ def report_figures_of_merit(scenario: PaperScenario, robots: Sequence[int] = (4,
 def _json_value(v: Any) -> Any:
     """decentral.json's values: an accuracy interval in the one shape ``{"n", "mean", "sd", "low", "high"}``
     (:meth:`netfeat.stats.Interval.to_json`; files written before spelled it ``{"mean", "lo", "hi", "n"}``),
-    numpy numbers as floats."""
-    if isinstance(v, Interval):
-        return v.to_json()
+    the figures of merit as their records' objects, numpy numbers as floats."""
+    if isinstance(v, (Interval, ScoreErrors, MessageCosts)):
+        return v.to_dict() if not isinstance(v, Interval) else v.to_json()
     return float(v)
 
 
@@ -266,11 +266,11 @@ def _main(argv: Sequence[str] | None = None) -> int:  # pragma: no cover - thin 
     seeds = list(range(a.seeds))
     if "costs" not in skip:
         result["costs"] = message_costs(comm_range=a.comm_range)
-        print(json.dumps(result["costs"]), flush=True)
+        print(json.dumps(result["costs"].to_dict()), flush=True)
     if "errors" not in skip:
         times = list(range(0, a.steps, max(1, a.steps // 4)))
         result["errors"] = score_errors(sc.replace(method="leverage"), seeds, times)
-        print(json.dumps(result["errors"]), flush=True)
+        print(json.dumps(result["errors"].to_dict()), flush=True)
     if "accuracy" not in skip:
         result["accuracy"] = team_accuracy(sc, ["decentralized-leverage", "leverage", "greedy", "uniform"], seeds, a.workers)
     from .markdown import decentral_markdown

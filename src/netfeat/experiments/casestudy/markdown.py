@@ -8,11 +8,11 @@ the decentralized figures of merit (:func:`decentral_markdown`, :func:`decentral
 
 from __future__ import annotations
 
-from typing import Any
-
 from ...scenarios.paper import PaperScenario
 from .config import RunConfig
+from .merit import DecentralFigures, MessageCosts, ScoreErrors
 from .results import RunSummary
+from .timing import RunTiming
 from .verdicts import ConnectivityClaim, CorollaryClaim, HistogramClaim, PairedRatio, VsUniform, WorldClaims, increasing
 
 __all__ = ["FIGURES", "report_markdown", "worlds_markdown", "decentral_markdown", "decentral_section"]
@@ -121,22 +121,22 @@ def _corollary_claim(c: CorollaryClaim) -> list[str]:
     ]
 
 
-def _worlds_section(summary: RunSummary, timing: dict) -> list[str]:
+def _worlds_section(summary: RunSummary, timing: RunTiming) -> list[str]:
     """``run.worlds``: the claims per world/estimator side by side, and the estimator's ms per step."""
     if not summary.worlds:
         return []
     lines = worlds_markdown(summary.worlds)
-    est = timing.get("estimators", {})
+    est = timing.estimators or {}
     if est:
         lines += ["Estimator time per step (bearing and link fusion, motion step, team marginal; every trial of "
                   "the combination, see timing.json `estimators`):", "",
                   "| world/estimator | ms per step, mean | median |", "|---|---|---|"]
-        lines += [f"| {k} | {v['ms_mean']:.1f} | {v['ms_median']:.1f} |" for k, v in est.items()]
+        lines += [f"| {k} | {v.ms_mean:.1f} | {v.ms_median:.1f} |" for k, v in est.items()]
         lines.append("")
     return lines
 
 
-def _numbers(config: RunConfig, summary: RunSummary, timing: dict) -> list[str]:
+def _numbers(config: RunConfig, summary: RunSummary, timing: RunTiming) -> list[str]:
     """The report's head and its two tables (per method, per beta)."""
     bm, bb = summary.by_method, summary.by_beta
     sc = config.scenario
@@ -147,7 +147,7 @@ def _numbers(config: RunConfig, summary: RunSummary, timing: dict) -> list[str]:
         f"{sc.steps} steps, budget {sc.budget} features per step, {config.seeds} seeds from seed {sc.seed}; "
         f"methods compared at beta = {summary.comparison_beta:g}; connectivity study with "
         f"{summary.connectivity_method} at beta in {{{', '.join(bb)}}}. Simulation took "
-        f"{timing['elapsed_seconds']:.1f} s (see timing.json). `config.toml` reproduces this run.",
+        f"{timing.elapsed_seconds:.1f} s (see timing.json). `config.toml` reproduces this run.",
         "",
         "## Numbers",
         "",
@@ -161,7 +161,7 @@ def _numbers(config: RunConfig, summary: RunSummary, timing: dict) -> list[str]:
         flag = "" if lo <= v.nees.final <= hi else " **outside**"
         lines.append(
             f"| {m} | {v.mean_theta:.4f} | {v.final_theta:.4f} | {v.mean_psi:.3f} | {track} | "
-            f"{timing['per_method'][m]['selection_ms_mean']:.2f} | {v.nees.final:.2f} ({lo:.2f}, {hi:.2f}){flag} |"
+            f"{timing.per_method[m].selection_ms_mean:.2f} | {v.nees.final:.2f} ({lo:.2f}, {hi:.2f}){flag} |"
         )
     lines += [
         "",
@@ -259,7 +259,7 @@ def _figures_section(seed: int, extras: dict) -> list[str]:
     return lines
 
 
-def report_markdown(config: RunConfig, summary: RunSummary, timing: dict, extras: dict) -> str:
+def report_markdown(config: RunConfig, summary: RunSummary, timing: RunTiming, extras: dict) -> str:
     """``report.md``'s text (without the decentralized section): numbers, claims, worlds, figures."""
     lines = _numbers(config, summary, timing) + _claims_section(summary) + _worlds_section(summary, timing)
     return "\n".join(lines + _figures_section(config.scenario.seed, extras))
@@ -329,16 +329,17 @@ def worlds_markdown(claims: dict[str, WorldClaims]) -> list[str]:
     return lines
 
 
-def decentral_markdown(errors: dict | None = None, accuracy: dict | None = None, costs: dict | None = None) -> list[str]:
+def decentral_markdown(errors: ScoreErrors | None = None, accuracy: dict | None = None,
+                       costs: MessageCosts | None = None) -> list[str]:
     """Markdown lines for the run report: the three figures of merit and their targets."""
     lines: list[str] = []
-    if errors:
+    if errors is not None:
         lines += ["### Decentralized scores against central ones", "",
-                  f"{errors['problems']} planning problems, shared term from "
-                  f"{'the tree sums' if errors['rounds'] is None else str(errors['rounds']) + ' consensus rounds'}, "
-                  f"outside = {errors['outside']}.", "",
+                  f"{errors.problems} planning problems, shared term from "
+                  f"{'the tree sums' if errors.rounds is None else str(errors.rounds) + ' consensus rounds'}, "
+                  f"outside = {errors.outside}.", "",
                   "| hops | median rel. error of r_f | 90th percentile | median, exact shared term |", "|---|---|---|---|"]
-        for h, a, b, c in zip(errors["hops"], errors["median"], errors["p90"], errors["median_t"]):
+        for h, a, b, c in zip(errors.hops, errors.median, errors.p90, errors.median_t):
             lines.append(f"| {h} | {a:.4f} | {b:.4f} | {c:.4f} |")
         lines.append("")
     if accuracy:
@@ -356,29 +357,29 @@ def decentral_markdown(errors: dict | None = None, accuracy: dict | None = None,
             lines += ["", f"Target: mean theta within 5% of central leverage: {100 * gap:+.1f}% "
                           f"({'met' if abs(gap) <= 0.05 else 'missed'})."]
         lines.append("")
-    if costs:
+    if costs is not None:
         lines += ["### Bytes per robot per step", "", "| N | decentralized | central (relayed to a centre) | candidates per robot | mean degree |",
                   "|---|---|---|---|---|"]
-        for row in zip(costs["robots"], costs["decentralized"], costs["central"], costs["candidates_per_robot"], costs["degree"]):
+        for row in zip(costs.robots, costs.decentralized, costs.central, costs.candidates_per_robot, costs.degree):
             lines.append(f"| {row[0]} | {row[1]:.4g} | {row[2]:.4g} | {row[3]:.2f} | {row[4]:.2f} |")
-        R = costs["robots"]
+        R = costs.robots
         if 30 in R and 100 in R:
             a, b = R.index(30), R.index(100)
-            g = costs["decentralized"][b] / costs["decentralized"][a] - 1.0
-            gc = costs["central"][b] / costs["central"][a] - 1.0
+            g = costs.decentralized[b] / costs.decentralized[a] - 1.0
+            gc = costs.central[b] / costs.central[a] - 1.0
             lines += ["", f"Target: flat within 20% from N = 30 to 100: decentralized {100 * g:+.1f}% "
                           f"({'met' if abs(g) <= 0.2 else 'missed'}); central {100 * gc:+.1f}%."]
         lines.append("")
     return lines
 
 
-def decentral_section(scenario: PaperScenario, messages: dict[str, float] | None, merit: dict[str, Any]) -> list[str]:
+def decentral_section(scenario: PaperScenario, messages: dict[str, float] | None, merit: DecentralFigures) -> list[str]:
     """The run report's decentralized section (its figure ``decentral.png`` is drawn by :mod:`.report`).
 
     ``merit`` is :func:`~.decentralized.report_figures_of_merit` of the run's scenario (computed with the
     run); ``messages`` is the run's own ``by_method.<m>.messages``.  Computes nothing.
     """
-    errors, costs = merit["errors"], merit["costs"]
+    errors, costs = merit.errors, merit.costs
     lines = ["## Decentralized selection (`decentralized-leverage`)", "",
              f"comm_range = {scenario.comm_range:g}, hops = {scenario.hops}. "
              "The figure's numbers are a small check made for this report (the README has the 10-seed ones).", ""]

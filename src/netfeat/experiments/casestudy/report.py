@@ -95,7 +95,7 @@ def write_artifacts(folder: Path, study: CaseStudy) -> None:
         from ...plotting.decentralized import decentral_figure
 
         merit = study.decentral
-        F.save_figure(decentral_figure(merit["errors"], merit["costs"]), folder / "decentral")
+        F.save_figure(decentral_figure(merit.errors, merit.costs), folder / "decentral")
         bm = study.summary.by_method["decentralized-leverage"]
         text += "\n" + "\n".join(decentral_section(config.scenario, bm.messages, merit))
     (folder / "report.md").write_text(text)

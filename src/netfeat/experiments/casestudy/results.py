@@ -67,9 +67,12 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..._aggregate import messages_summary
+from ..._records import OMIT_NONE, JsonRecord
 from ...simulation.results import Snapshot, TrialResult
 from ...stats import nees_interval
 from .config import RunConfig
+from .merit import DecentralFigures
+from .timing import RunTiming
 from .verdicts import Claims, PooledNees, WorldClaims
 
 __all__ = [
@@ -228,7 +231,7 @@ def trial_metrics(result: TrialResult) -> dict[str, Any]:
 
 
 @dataclass(frozen=True)
-class NeesSummary:
+class NeesSummary(JsonRecord):
     """NEES of a group: the average over its R runs is chi2(R dof) / R at each step."""
 
     dof: int
@@ -240,7 +243,7 @@ class NeesSummary:
 
 
 @dataclass(frozen=True)
-class HistogramSummary:
+class HistogramSummary(JsonRecord):
     """Mean, standard deviation and count of every candidate's ``pi_f`` in a group."""
 
     mean: float
@@ -249,8 +252,9 @@ class HistogramSummary:
 
 
 @dataclass(frozen=True)
-class GroupSummary:
-    """One method at one beta, over the seeds (see the module docstring)."""
+class GroupSummary(JsonRecord):
+    """One method at one beta, over the seeds (see the module docstring); its JSON by the one record walk
+    (:mod:`netfeat._records`: optional parts left out while None)."""
 
     seeds: tuple[int, ...]
     mean_theta: float
@@ -261,12 +265,12 @@ class GroupSummary:
     final_spectral: float
     mean_candidates: float
     nees: NeesSummary
-    planned_window: dict[str, float] | None = None
-    histogram: HistogramSummary | None = None
-    messages: dict[str, float] | None = None
-    per_seed: dict[str, list] | None = None
-    mean_track_length: float | None = None
-    mean_bearing_distance: float | None = None
+    planned_window: dict[str, float] | None = field(default=None, metadata=OMIT_NONE)
+    histogram: HistogramSummary | None = field(default=None, metadata=OMIT_NONE)
+    messages: dict[str, float] | None = field(default=None, metadata=OMIT_NONE)
+    per_seed: dict[str, list] | None = field(default=None, metadata=OMIT_NONE)
+    mean_track_length: float | None = None  # null when nothing was selected
+    mean_bearing_distance: float | None = None  # null when no bearing was fused
 
     @classmethod
     def of(cls, group: Sequence[TrialResult]) -> "GroupSummary":
@@ -293,37 +297,6 @@ class GroupSummary:
                    messages=messages_summary([s for r in group for s in r.messages]),
                    per_seed=per_seed(group), mean_track_length=mean_track_length([r.selected for r in group]),
                    mean_bearing_distance=mean_bearing_distance([r.bearing_distances for r in group]))
-
-    def to_dict(self) -> dict[str, Any]:
-        out: dict[str, Any] = {
-            "seeds": list(self.seeds), "mean_theta": self.mean_theta, "final_theta": self.final_theta,
-            "mean_psi": self.mean_psi, "final_psi": self.final_psi, "mean_spectral": self.mean_spectral,
-            "final_spectral": self.final_spectral, "mean_candidates": self.mean_candidates,
-            "nees": {**vars(self.nees), "interval_95": list(self.nees.interval_95)},
-        }
-        if self.planned_window is not None:
-            out["planned_window"] = dict(self.planned_window)
-        if self.histogram is not None:
-            out["histogram"] = dict(vars(self.histogram))
-        if self.messages is not None:
-            out["messages"] = dict(self.messages)
-        if self.per_seed is not None:
-            out["per_seed"] = {k: list(v) for k, v in self.per_seed.items()}
-            out["mean_track_length"] = self.mean_track_length
-            out["mean_bearing_distance"] = self.mean_bearing_distance
-        return out
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "GroupSummary":
-        n = d["nees"]
-        h = d.get("histogram")
-        return cls(seeds=tuple(d["seeds"]), **{k: d[k] for k in ("mean_theta", "final_theta", "mean_psi", "final_psi",
-                                                                  "mean_spectral", "final_spectral", "mean_candidates")},
-                   nees=NeesSummary(**{**n, "interval_95": tuple(n["interval_95"])}),
-                   planned_window=d.get("planned_window"),
-                   histogram=None if h is None else HistogramSummary(**h), messages=d.get("messages"),
-                   per_seed=d.get("per_seed"), mean_track_length=d.get("mean_track_length"),
-                   mean_bearing_distance=d.get("mean_bearing_distance"))
 
 
 def summarize_groups(results: Sequence[TrialResult], methods: Sequence[str], comparison_beta: float,
@@ -391,7 +364,7 @@ class RunSummary:
                    connectivity_method=d["connectivity_method"],
                    by_method={m: GroupSummary.from_dict(g) for m, g in d["by_method"].items()},
                    by_beta={b: GroupSummary.from_dict(g) for b, g in d["by_beta"].items()},
-                   nees_pooled=PooledNees(**{**p, "interval_95": tuple(p["interval_95"])}),
+                   nees_pooled=PooledNees.from_dict(p),
                    claims=Claims.from_dict(d["claims"]),
                    worlds=None if d.get("worlds") is None else {k: WorldClaims.from_dict(w) for k, w in d["worlds"].items()},
                    planner=d.get("planner"))
@@ -414,23 +387,24 @@ class CaseStudy:
     results : list of TrialResult
         Every trial, in trial order.
     summary : RunSummary
-    timing : dict
+    timing : RunTiming
         Milliseconds per step per method, and the elapsed seconds (``timing.json``).
     world_results : list of TrialResult
         The extra trials of ``run.worlds`` (empty without it).
     scene : Snapshot or None
         The planning step the report's scene view draws (the first seed's leverage trial at the
         comparison beta, step ``steps // 2``); None when there is none to draw.
-    decentral : dict or None
-        With ``decentralized-leverage`` among the methods, the report's figures of merit:
-        ``{"errors": score_errors(...), "costs": message_costs(...)}``
+    decentral : DecentralFigures or None
+        With ``decentralized-leverage`` among the methods, the report's figures of merit
+        (``errors``: :func:`~netfeat.experiments.casestudy.decentralized.score_errors`'s, ``costs``:
+        :func:`~netfeat.experiments.casestudy.decentralized.message_costs`'s)
         (:func:`~netfeat.experiments.casestudy.decentralized.report_figures_of_merit`); else None.
     """
 
     config: RunConfig
     results: list[TrialResult]
     summary: RunSummary
-    timing: dict[str, Any]
+    timing: RunTiming
     world_results: list[TrialResult] = field(default_factory=list)
     scene: Snapshot | None = None
-    decentral: dict[str, Any] | None = None
+    decentral: DecentralFigures | None = None

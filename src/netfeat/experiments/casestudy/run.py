@@ -29,7 +29,7 @@ import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Callable
 
 import numpy as np
 
@@ -42,9 +42,10 @@ from ..executor import run_local
 from .claims import claims_of, corollary
 from .config import RunConfig, dump_config
 from .results import CaseStudy, RunSummary, group_results, summarize_groups
+from .timing import EstimatorTiming, MethodTiming, RunTiming
 from .verdicts import WorldClaims, pooled_nees
 
-__all__ = ["run_trials", "summarize", "worlds_claims", "estimator_timing", "write_run", "run_case_study",
+__all__ = ["run_trials", "summarize", "worlds_claims", "run_timing", "estimator_timing", "write_run", "run_case_study",
            "new_run_folder", "RunOutput", "check_budget_fits", "stale_partials", "scene_scenario"]
 
 
@@ -105,29 +106,32 @@ def summarize(config: RunConfig, results: list[TrialResult], extra: list[TrialRe
                       worlds=worlds_claims(config, results, extra or []), planner=config.scenario.planner_model)
 
 
-def timing(config: RunConfig, results: list[TrialResult], elapsed: float) -> dict[str, Any]:
-    """Times per step (milliseconds) per method, and the elapsed wall time."""
+def run_timing(config: RunConfig, results: list[TrialResult], elapsed: float,
+               extra: list[TrialResult] | None = None) -> RunTiming:
+    """Times per step (milliseconds) per method, the elapsed wall time and, with ``run.worlds``, each
+    estimator's time over every trial (``extra``: the worlds' trials)."""
     beta0 = float(config.scenario.beta)
     per = {}
     for m in config.methods:
         g = group_results(results, m, beta0)
         sel = np.concatenate([r.selection_seconds for r in g]) * 1e3
-        per[m] = {
-            "selection_ms_mean": float(sel.mean()),
-            "selection_ms_median": float(np.median(sel)),
-            "build_ms_mean": float(np.concatenate([r.build_seconds for r in g]).mean() * 1e3),
-            "filter_ms_mean": float(np.concatenate([r.filter_seconds for r in g]).mean() * 1e3),
-        }
-    return {"elapsed_seconds": elapsed, "per_method": per, "workers": config.workers}
+        per[m] = MethodTiming(
+            selection_ms_mean=float(sel.mean()),
+            selection_ms_median=float(np.median(sel)),
+            build_ms_mean=float(np.concatenate([r.build_seconds for r in g]).mean() * 1e3),
+            filter_ms_mean=float(np.concatenate([r.filter_seconds for r in g]).mean() * 1e3),
+        )
+    estimators = estimator_timing(results + (extra or [])) if config.worlds else None
+    return RunTiming(elapsed, per, config.workers, estimators)
 
 
-def estimator_timing(results: list[TrialResult]) -> dict[str, Any]:
+def estimator_timing(results: list[TrialResult]) -> dict[str, EstimatorTiming]:
     """Estimator ms per step (fusion, motion step, team marginal) per ``"world/estimator"``, over all its trials."""
-    out: dict[str, Any] = {}
+    out: dict[str, EstimatorTiming] = {}
     for label in sorted({f"{r.scenario.world}/{r.scenario.estimator}" for r in results}):
         ms = np.concatenate([r.filter_seconds for r in results
                              if f"{r.scenario.world}/{r.scenario.estimator}" == label]) * 1e3
-        out[label] = {"ms_mean": float(ms.mean()), "ms_median": float(np.median(ms)), "steps": int(ms.size)}
+        out[label] = EstimatorTiming(ms_mean=float(ms.mean()), ms_median=float(np.median(ms)), steps=int(ms.size))
     return out
 
 
@@ -199,7 +203,7 @@ class RunOutput:
 
     folder: Path
     summary: RunSummary
-    timing: dict[str, Any]
+    timing: RunTiming
     results: list[TrialResult]
 
 
@@ -268,9 +272,7 @@ def run_case_study(config: RunConfig, progress: Callable[[int, int], None] | Non
     every = run_trials(config, progress, scenarios=main + config.world_trials())
     results, extra = every[:len(main)], every[len(main):]
     summary = summarize(config, results, extra)
-    tim = timing(config, results, time.perf_counter() - t0)
-    if config.worlds:
-        tim["estimators"] = estimator_timing(results + extra)
+    tim = run_timing(config, results, time.perf_counter() - t0, extra)
     scene = _scene_snapshot(config, results)
     decentral = None
     if "decentralized-leverage" in config.methods:  # error against hops, bytes against N, for the report
@@ -296,8 +298,8 @@ def write_run(study: CaseStudy, out: str | os.PathLike, claimed: tuple[Path, Pat
     try:
         (partial / "config.toml").write_text(dump_config(study.config))
         report.write_artifacts(partial, study)
-        tim = dict(study.timing, elapsed_seconds=study.timing["elapsed_seconds"] + time.perf_counter() - t0)
-        (partial / "timing.json").write_text(json.dumps(tim, indent=2) + "\n")
+        tim = study.timing.plus_seconds(time.perf_counter() - t0)
+        (partial / "timing.json").write_text(json.dumps(tim.to_dict(), indent=2) + "\n")
         # summary.json last: its presence marks a complete folder even before the rename.
         (partial / "summary.json").write_text(study.summary.to_json())
         (partial / OWNER_FILE).unlink(missing_ok=True)

@@ -19,17 +19,17 @@ key).  Every claim has a ``verdict``:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Sequence
 
 import numpy as np
 
+from ..._records import OMIT_NONE, JsonRecord
 from ...stats import Interval, nees_interval, ratio_verdict, read_interval
 
 __all__ = ["Claims", "PairedRatio", "MethodsClaim", "ConnectivityClaim", "HistogramClaim", "PaperStd",
            "CorollaryClaim", "WorldClaims", "PooledNees", "pooled_nees", "MethodMeans", "VsUniform", "CovarianceVsBeta",
-           "Anees", "increasing",
-           "paired_to_dict", "paired_from_dict"]
+           "Anees", "increasing"]
 
 
 def increasing(values: list[float]) -> bool:
@@ -73,18 +73,8 @@ def _bounds(iv: dict[str, Any]) -> tuple[float, float] | None:
     return None if iv["low"] is None else (iv["low"], iv["high"])
 
 
-def paired_to_dict(pr: dict[str, dict[str, PairedRatio]]) -> dict[str, Any]:
-    """``{"a/b": {metric: PairedRatio}}`` as JSON: ``{"a/b": {metric: {"ratio", "interval_95", "seeds", "verdict"}}}``."""
-    return {pair: {m: c.to_dict() for m, c in row.items()} for pair, row in pr.items()}
-
-
-def paired_from_dict(d: dict[str, Any]) -> dict[str, dict[str, PairedRatio]]:
-    """The inverse of :func:`paired_to_dict`."""
-    return {pair: {m: PairedRatio.from_dict(c) for m, c in row.items()} for pair, row in d.items()}
-
-
 @dataclass(frozen=True)
-class MethodsClaim:
+class MethodsClaim(JsonRecord):
     """Leverage and greedy against uniform on one metric's group means (``estimation_error``: mean
     theta, ``covariance_ratio``: mean psi)."""
 
@@ -96,13 +86,6 @@ class MethodsClaim:
     @property
     def verdict(self) -> str:
         return _supported(self.leverage_beats_uniform and self.greedy_beats_uniform)
-
-    def to_dict(self) -> dict[str, Any]:
-        return dict(vars(self))
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "MethodsClaim":
-        return cls(**d)
 
 
 @dataclass(frozen=True)
@@ -139,8 +122,10 @@ class ConnectivityClaim:
 
 
 @dataclass(frozen=True)
-class PaperStd:
+class PaperStd(JsonRecord):
     """The std of ``pi_f`` against the paper's histograms, at the betas both show."""
+
+    JSON_PROPERTIES = ("std_within_tolerance_of_paper",)
 
     paper_betas: list[float]
     paper_std: list[float]
@@ -150,11 +135,6 @@ class PaperStd:
     @property
     def std_within_tolerance_of_paper(self) -> bool:
         return bool(all(abs(r) <= self.tolerance for r in self.std_relative_to_paper))
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"paper_betas": list(self.paper_betas), "paper_std": list(self.paper_std),
-                "std_relative_to_paper": list(self.std_relative_to_paper),
-                "std_within_tolerance_of_paper": self.std_within_tolerance_of_paper, "tolerance": self.tolerance}
 
 
 @dataclass(frozen=True)
@@ -185,7 +165,7 @@ class HistogramClaim:
     def from_dict(cls, d: dict[str, Any]) -> "HistogramClaim":
         paper = None
         if "paper_std" in d:
-            paper = PaperStd(d["paper_betas"], d["paper_std"], d["std_relative_to_paper"], d["tolerance"])
+            paper = PaperStd.from_dict(d)
         return cls(d["std"], paper)
 
 
@@ -220,7 +200,7 @@ class CorollaryClaim:
 
 
 @dataclass(frozen=True)
-class Claims:
+class Claims(JsonRecord):
     """``summary.json``'s ``claims`` (:func:`~netfeat.experiments.casestudy.claims.claims_of`); absent claims are None.
 
     Attributes
@@ -240,55 +220,28 @@ class Claims:
 
     connectivity_monotone: ConnectivityClaim
     estimator_consistent: bool
-    estimation_error: MethodsClaim | None = None
-    covariance_ratio: MethodsClaim | None = None
-    histogram_spread: HistogramClaim | None = None
-    paired_ratios: dict[str, dict[str, PairedRatio]] | None = None
-    uniform_corollary: CorollaryClaim | None = None
+    estimation_error: MethodsClaim | None = field(default=None, metadata=OMIT_NONE)
+    covariance_ratio: MethodsClaim | None = field(default=None, metadata=OMIT_NONE)
+    histogram_spread: HistogramClaim | None = field(default=None, metadata=OMIT_NONE)
+    paired_ratios: dict[str, dict[str, PairedRatio]] | None = field(default=None, metadata=OMIT_NONE)
+    uniform_corollary: CorollaryClaim | None = field(default=None, metadata=OMIT_NONE)
 
     @property
     def verdict(self) -> str:
         """The estimator's own claim (the others carry theirs): "supported" when it is consistent."""
         return _supported(self.estimator_consistent)
 
-    def to_dict(self) -> dict[str, Any]:
-        out: dict[str, Any] = {"connectivity_monotone": self.connectivity_monotone.to_dict(),
-                               "estimator_consistent": self.estimator_consistent}
-        for key in ("estimation_error", "covariance_ratio", "histogram_spread", "uniform_corollary"):
-            claim = getattr(self, key)
-            if claim is not None:
-                out[key] = claim.to_dict()
-        if self.paired_ratios is not None:
-            out["paired_ratios"] = paired_to_dict(self.paired_ratios)
-        return out
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "Claims":
-        def opt(key, read):
-            return None if key not in d else read(d[key])
-
-        return cls(connectivity_monotone=ConnectivityClaim.from_dict(d["connectivity_monotone"]),
-                   estimator_consistent=d["estimator_consistent"],
-                   estimation_error=opt("estimation_error", MethodsClaim.from_dict),
-                   covariance_ratio=opt("covariance_ratio", MethodsClaim.from_dict),
-                   histogram_spread=opt("histogram_spread", HistogramClaim.from_dict),
-                   paired_ratios=opt("paired_ratios", paired_from_dict),
-                   uniform_corollary=opt("uniform_corollary", CorollaryClaim.from_dict))
-
 
 # --------------------------------------------------------------------------- the worlds (run.worlds)
 
 
 @dataclass(frozen=True)
-class MethodMeans:
+class MethodMeans(JsonRecord):
     """A method's mean theta and psi (each trial's mean over steps ``1..T``, averaged over the seeds)."""
 
     mean_theta: float
     mean_psi: float
     seeds: list[int]
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"mean_theta": self.mean_theta, "mean_psi": self.mean_psi, "seeds": list(self.seeds)}
 
 
 @dataclass(frozen=True)
@@ -328,8 +281,10 @@ class VsUniform:
 
 
 @dataclass(frozen=True)
-class CovarianceVsBeta:
+class CovarianceVsBeta(JsonRecord):
     """Theorem 1 in one world: the connectivity method's mean spectral measure per beta."""
+
+    JSON_PROPERTIES = ("spectral_increases_with_beta",)
 
     method: str
     betas: list[float]
@@ -343,21 +298,9 @@ class CovarianceVsBeta:
     def verdict(self) -> str:
         return "not tested" if len(self.betas) < 2 else _supported(self.spectral_increases_with_beta)
 
-    def to_dict(self) -> dict[str, Any]:
-        return {"method": self.method, "betas": list(self.betas), "mean_spectral": list(self.mean_spectral),
-                "spectral_increases_with_beta": self.spectral_increases_with_beta}
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "CovarianceVsBeta":
-        return cls(d["method"], d["betas"], d["mean_spectral"])
-
-
-#: Keys of :class:`Anees` that summaries written before them lack (read back as None, written only when set).
-_ANEES_LATER = ("final_median", "final_median_over_dof", "runs_above_97_5")
-
 
 @dataclass(frozen=True)
-class Anees:
+class Anees(JsonRecord):
     """The final-step NEES of R independent runs pooled, against chi2(R dof) / R (see
     :func:`~netfeat.experiments.casestudy.nonlinear.nonlinear_claims`)."""
 
@@ -368,9 +311,10 @@ class Anees:
     consistent: bool
     final_over_dof: float
     mean_over_dof: float
-    final_median: float | None = None
-    final_median_over_dof: float | None = None
-    runs_above_97_5: int | None = None
+    # keys that summaries written before them lack (read back as None, written only when set)
+    final_median: float | None = field(default=None, metadata=OMIT_NONE)
+    final_median_over_dof: float | None = field(default=None, metadata=OMIT_NONE)
+    runs_above_97_5: int | None = field(default=None, metadata=OMIT_NONE)
 
     @property
     def verdict(self) -> str:
@@ -379,17 +323,9 @@ class Anees:
             return "consistent"
         return "optimistic" if self.final_over_dof > 1 else "pessimistic"
 
-    def to_dict(self) -> dict[str, Any]:
-        out = {k: v for k, v in vars(self).items() if not (k in _ANEES_LATER and v is None)}
-        return {**out, "interval_95": list(self.interval_95)}
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "Anees":
-        return cls(**{**d, "interval_95": (d["interval_95"][0], d["interval_95"][1])})
-
 
 @dataclass(frozen=True)
-class WorldClaims:
+class WorldClaims(JsonRecord):
     """The claims in one ``"world/estimator"`` (``summary.json``'s ``worlds.<label>``)."""
 
     world: str
@@ -401,23 +337,9 @@ class WorldClaims:
     covariance_vs_beta: CovarianceVsBeta
     anees: Anees
 
-    def to_dict(self) -> dict[str, Any]:
-        return {"world": self.world, "estimator": self.estimator, "sigma_angle": self.sigma_angle,
-                "comparison_beta": self.comparison_beta,
-                "methods": {m: v.to_dict() for m, v in self.methods.items()},
-                "vs_uniform": {m: {q: p.to_dict() for q, p in row.items()} for m, row in self.vs_uniform.items()},
-                "covariance_vs_beta": self.covariance_vs_beta.to_dict(), "anees": self.anees.to_dict()}
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "WorldClaims":
-        return cls(d["world"], d["estimator"], d["sigma_angle"], d["comparison_beta"],
-                   {m: MethodMeans(**v) for m, v in d["methods"].items()},
-                   {m: {q: VsUniform.from_dict(p) for q, p in row.items()} for m, row in d["vs_uniform"].items()},
-                   CovarianceVsBeta.from_dict(d["covariance_vs_beta"]), Anees.from_dict(d["anees"]))
-
 
 @dataclass(frozen=True)
-class PooledNees:
+class PooledNees(JsonRecord):
     """Final-step NEES of a run's trials pooled over its ``seeds`` (independent; a seed's trials share their
     noise): seed means against chi2(S dof) / S, exact for one trial a seed, conservative for more (a mean of
     correlated runs varies at most as one run).  ``runs``: the trials; ``seeds`` None: an older summary."""
@@ -427,11 +349,7 @@ class PooledNees:
     final_mean: float
     interval_95: tuple[float, float]
     consistent: bool
-    seeds: int | None = None
-
-    def to_dict(self) -> dict[str, Any]:
-        out = {**vars(self), "interval_95": list(self.interval_95)}
-        return {k: v for k, v in out.items() if k != "seeds" or v is not None}
+    seeds: int | None = field(default=None, metadata=OMIT_NONE)
 
 
 def pooled_nees(results: Sequence[Any]) -> PooledNees:

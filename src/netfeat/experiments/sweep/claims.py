@@ -26,8 +26,9 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..._aggregate import group_rows
+from ..._records import JsonRecord
 from ..casestudy.claims import PAIRED_METRICS, PAIRS, paired_ratios
-from ..casestudy.verdicts import PairedRatio, paired_to_dict
+from ..casestudy.verdicts import PairedRatio
 
 __all__ = ["SweepClaims", "Cell", "sweep_claims", "claims_json", "RULE", "FORMAT"]
 
@@ -41,28 +42,28 @@ RULE = ("ratio = mean over paired seeds of the per-seed ratio a/b; interval_95 =
 
 
 @dataclass(frozen=True)
-class Cell:
+class Cell(JsonRecord):
     """One cell of a sweep: its parameters (every group key but ``method``) and its paired ratios."""
 
     params: dict[str, Any]
     paired_ratios: dict[str, dict[str, PairedRatio]]
 
-    def to_dict(self) -> dict[str, Any]:
-        return {"params": dict(self.params), "paired_ratios": paired_to_dict(self.paired_ratios)}
-
 
 @dataclass(frozen=True)
-class SweepClaims:
+class SweepClaims(JsonRecord):
     """``claims.json`` of a sweep (see the module docstring); ``to_dict()`` is its JSON object."""
+
+    JSON_PROPERTIES = ("format",)
 
     cells: list[Cell]
     rule: str = RULE
     pairs: tuple[str, ...] = tuple(f"{a}/{b}" for a, b in PAIRS)
     metrics: tuple[str, ...] = PAIRED_METRICS
 
-    def to_dict(self) -> dict[str, Any]:
-        return {"format": FORMAT, "rule": self.rule, "pairs": list(self.pairs), "metrics": list(self.metrics),
-                "cells": [c.to_dict() for c in self.cells]}
+    @property
+    def format(self) -> str:
+        """:data:`FORMAT`, the version of claims.json."""
+        return FORMAT
 
 
 def sweep_claims(rows: list[dict], keys: list[str]) -> SweepClaims | None:
