@@ -14,7 +14,14 @@ import netfeat  # noqa: E402  (installed, or on the path of an editable install)
 project = "netfeat"
 author = "the netfeat authors"
 copyright = "the netfeat authors, MIT licence"
+# The installed version; a source tree that was never installed (PYTHONPATH=src) reads pyproject.toml
+# instead of showing netfeat's "0+unknown" in every page's title.
 release = netfeat.__version__
+_PYPROJECT = Path(netfeat.__file__).resolve().parents[2] / "pyproject.toml"
+if release == "0+unknown" and _PYPROJECT.is_file():
+    import tomllib
+
+    release = tomllib.loads(_PYPROJECT.read_text())["project"]["version"]
 version = release
 
 extensions = [
@@ -54,6 +61,15 @@ autodoc_typehints = "none"
 numpydoc_show_class_members = False
 numpydoc_class_members_toctree = False
 numpydoc_xref_param_type = False
+# numpydoc validates the docstrings of the public faces (every name in netfeat.__all__ and in the
+# __all__ of each public package and top-level module, read from the code: docs/_ext/apifaces.py);
+# a missing Parameters or Returns entry is a warning, so the -W build fails on it.
+import apifaces  # noqa: E402  (docs/_ext)
+import reexports  # noqa: E402  (docs/_ext)
+
+reexports.adopt_private_definitions()  # the names the faces are documented under
+numpydoc_validation_checks = set(apifaces.CHECKS)
+numpydoc_validation_exclude = [apifaces.exclude_all_but(set(apifaces.face_objects()))]
 # Private names (a leading underscore) are not part of the API reference.
 nitpick_ignore_regex = [(r"py:.*", r"(.*\.)?_[A-Za-z]\w*(\..*)?")]
 # The standard library's modules (there is no intersphinx inventory offline).
@@ -62,8 +78,13 @@ nitpick_ignore_regex.append((r"py:.*", r"(numpy|scipy|matplotlib|gtsam|dask|plot
 
 html_theme = "pydata_sphinx_theme"
 html_title = f"netfeat {release}"
-html_static_path: list[str] = []
+html_static_path = ["_static"]
+# Autosummary tables that fit the page, navbar entries on one line (docs/_static/netfeat.css).
+html_css_files = ["netfeat.css"]
 html_theme_options = {
     "navigation_with_keys": False,
     "show_toc_level": 2,
+    # The page titles are short (one or two words) so that this many fit on one row at 1,100 px;
+    # the rest are under "More".
+    "header_links_before_dropdown": 4,
 }

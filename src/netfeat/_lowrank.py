@@ -319,7 +319,7 @@ def check_information_diagonal(diagonal: np.ndarray, what: str) -> None:
 
 
 def check_full_information(prior, fs) -> None:
-    """Refuse a problem whose ``H(Theta) = H_tilde + sum_f p_f H^f`` (eq. max_info_mat) overflows float64.
+    """Refuse a problem whose ``H(Theta) = H_tilde + sum_f p_f H^f`` (equation max_info_mat) overflows float64.
 
     ``prior`` (n, n), dense or sparse; ``fs`` its :class:`~netfeat.FeatureSet`.  The diagonal bounds
     every entry (PSD), so checking ``diag(H_tilde) + diag(sum_f p_f H^f)`` covers every product the

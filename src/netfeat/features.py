@@ -48,10 +48,12 @@ class FeatureSet:
     ptr : (m+1,) int array
         ``index[ptr[f]:ptr[f+1]]`` are the sorted state indices that ``H^f`` touches.
     index : (sum s_f,) int array
+        The supports, feature after feature.
     block_ptr : (m+1,) int array
         ``block[block_ptr[f]:block_ptr[f+1]]`` is ``H^f`` on its support, row-major ``s_f x s_f``.
         None with ``factors`` (the blocks are then built from them when first asked for).
     block : (sum s_f^2,) float array, or None with ``factors``
+        The blocks, feature after feature.
     ids : (m,) int array, optional
         User-facing feature ids (default ``0..m-1``), e.g. landmark numbers.
     probability : (m,) float array, optional

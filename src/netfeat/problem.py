@@ -1,4 +1,4 @@
-"""The selection problem: prior information plus candidate features (eq. infor_mat_update_feature).
+"""The selection problem: prior information plus candidate features (equation infor_mat_update_feature).
 
 A :class:`Problem` is data.  Selectors act on it and return a
 :class:`~netfeat.selection.Selection`.  ``prior`` is the information matrix
@@ -172,7 +172,7 @@ class Problem:
         return len(self.features)
 
     def information(self, selected=None, weights=None) -> np.ndarray:
-        """``H(Phi) = H_tilde + sum_{f in Phi} c_f H^f`` (eq. infor_mat_update_feature), dense (n, n).
+        """``H(Phi) = H_tilde + sum_{f in Phi} c_f H^f`` (equation infor_mat_update_feature), dense (n, n).
 
         ``selected=None`` means all candidates (``H(Theta)``, eq. max_info_mat).  ``weights``
         (one per selected entry) are optional multipliers, e.g. Spielman-Srivastava weights.
@@ -183,7 +183,7 @@ class Problem:
         return self.prior + self.features.sum(selected, weights)
 
     def information_sparse(self, selected=None, weights=None) -> sp.csr_matrix:
-        """``H(Phi)`` (eq. infor_mat_update_feature) as a sparse (n, n) CSR matrix, never dense."""
+        """``H(Phi)`` (equation infor_mat_update_feature) as a sparse (n, n) CSR matrix, never dense."""
         selected, weights = self._check_selection(selected, weights)
         return sp.csr_matrix(self.prior) + self.features.sum_sparse(selected, weights)
 
@@ -218,6 +218,23 @@ def check_problem(value: Any, where: str) -> Problem:
 
     Every public function that takes a problem starts here, so ``leverage_scores("abc")`` is an
     ``InputError``, not an ``AttributeError`` from deep inside.
+
+    Parameters
+    ----------
+    value : object
+        What the caller passed.
+    where : str
+        The caller's name, for the message.
+
+    Returns
+    -------
+    Problem
+        ``value``.
+
+    Raises
+    ------
+    InputError
+        When ``value`` is not a :class:`Problem`.
     """
     if not isinstance(value, Problem):
         raise InputError(f"{where} needs a netfeat.Problem; got {type(value).__name__} instead. Build one with "

@@ -91,6 +91,18 @@ def choose_solver(problem: Problem, order=None) -> str:
     * Otherwise the band of the reverse Cuthill-McKee order of ``H(Theta)`` decides: sparse when
       its block size is at most ``AUTO_SPARSE_MAX_BAND n`` and its blocks fit in
       ``AUTO_MEMORY_BYTES``; else dense when ``8 n^2`` bytes fit; else the sketch.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem whose ``H(Theta)`` the scores need.
+    order : BandOrdering, optional
+        Its band ordering, when the caller has computed it already.
+
+    Returns
+    -------
+    str
+        ``"dense"``, ``"sparse"`` or ``"sketch"``.
     """
     n = problem.n
     if n < AUTO_DENSE_MAX_N:
@@ -107,11 +119,12 @@ def choose_solver(problem: Problem, order=None) -> str:
 
 def leverage_scores(problem: Problem, solver: str = "auto", sketch_size: int | None = None,
                     rng: RandomLike = None) -> LeverageScores:
-    """Leverage score of every candidate (eq. lever_score) and ``pi_f = r_f / n`` (eq. ind_prob).
+    """Leverage score of every candidate (equation lever_score) and ``pi_f = r_f / n`` (equation ind_prob).
 
     Parameters
     ----------
     problem : Problem
+        The candidates and the prior ``H_tilde``; ``H(Theta)`` must be positive definite.
     solver : {"auto", "dense", "sparse", "sketch"}
         * ``"dense"``: one dense Cholesky inverse of ``H(Theta)``; exact.
         * ``"sparse"``: block-tridiagonal Cholesky of the banded ``H(Theta)`` and its selected
@@ -129,6 +142,14 @@ def leverage_scores(problem: Problem, solver: str = "auto", sketch_size: int | N
     Returns
     -------
     LeverageScores
+        ``r`` (m,) and ``pi`` (m,), with the solver that computed them.
+
+    Raises
+    ------
+    InputError
+        For a problem that is not a :class:`Problem`, an unknown solver or a bad sketch size.
+    NotPositiveDefiniteError
+        When ``H(Theta)`` is not positive definite.
 
     Examples
     --------
@@ -168,7 +189,7 @@ def leverage_scores(problem: Problem, solver: str = "auto", sketch_size: int | N
 
 
 def _shared_term(tr: float, problem: Problem) -> np.ndarray:
-    """Each candidate's share of ``Tr(Sigma H_tilde)`` (eq. indiv_info_mat), (m,).
+    """Each candidate's share of ``Tr(Sigma H_tilde)`` (equation indiv_info_mat), (m,).
 
     Definition 1 spreads it equally, ``1 / |Theta|`` to each candidate.  With survival probabilities
     it goes in proportion to ``p_f`` instead (``p_f / sum_g p_g``; the same when all ``p_f`` are equal),
@@ -291,7 +312,22 @@ def _sparse_scores(problem: Problem, order=None) -> np.ndarray:
 
 
 def _sketch_scores(problem: Problem, k: int, gen: np.random.Generator, order=None) -> np.ndarray:
-    """Sketched scores: ``Sigma ~ W^T W`` with ``W^T = L^-T Q^T`` and ``E[Q^T Q] = I``."""
+    """Sketched scores: ``Sigma ~ W^T W`` with ``W^T = L^-T Q^T`` and ``E[Q^T Q] = I``.
+
+    Parameters
+    ----------
+    m : int
+        Number of features.
+    blocks, block_dim : int
+        ``K`` state blocks of ``d`` states: ``n = K d`` (state ``d k + j`` is component ``j`` of block ``k``).
+    obs_feature, obs_block : (n_obs,) int arrays
+        Feature (``0..m-1``) and state block of each observation, grouped by feature (a feature's
+        observations contiguous, on distinct blocks in increasing order), every feature observed.
+    A : (n_obs, d, d) float array
+        ``A_o``, each observation's information on its block.
+    U : (n_obs, d, r) float array
+        ``U_o``, each observation's share of the low-rank correction ``U_f U_f^T``.
+    """
     from .sparse import assemble, sketch_traces
 
     prior = sp.csr_matrix(problem.prior)
@@ -318,7 +354,7 @@ class SchurFactors:
     marginalised, ``A_o = F_o^T F_o / sigma^2``, ``U_o = F_o^T E_o L / sigma^2`` with
     ``L L^T = S^-1`` (eq. Hf_mat; :func:`netfeat.models.stereo.stereo_factors` builds them).
 
-    Attributes
+    Parameters
     ----------
     m : int
         Number of features.
@@ -328,7 +364,9 @@ class SchurFactors:
         Feature (``0..m-1``) and state block of each observation, grouped by feature (a feature's
         observations contiguous, on distinct blocks in increasing order), every feature observed.
     A : (n_obs, d, d) float array
+        ``A_o``, each observation's information on its block.
     U : (n_obs, d, r) float array
+        ``U_o``, each observation's share of the low-rank correction ``U_f U_f^T``.
     """
 
     m: int
@@ -346,7 +384,7 @@ class SchurFactors:
 
 
 def schur_leverage_scores(prior: np.ndarray, factors: SchurFactors) -> LeverageScores:
-    """Leverage scores ``r_f`` (eq. lever_score) of features in factor form, without forming any ``H^f``.
+    """Leverage scores ``r_f`` (equation lever_score) of features in factor form, without forming any ``H^f``.
 
     ``H(Theta) = H_tilde + sum_o scatter(A_o) - U U^T`` with ``U`` (n, r m) the features' ``U_f``
     side by side, so one (n x r m) product builds it; then ``r_f = Tr(Sigma H_tilde) / m +
@@ -359,6 +397,7 @@ def schur_leverage_scores(prior: np.ndarray, factors: SchurFactors) -> LeverageS
     prior : (n, n) float array
         ``H_tilde``, positive definite.
     factors : SchurFactors
+        The features in factor form, on ``n = blocks * block_dim`` states.
 
     Returns
     -------
@@ -394,6 +433,20 @@ def schur_leverage_scores(prior: np.ndarray, factors: SchurFactors) -> LeverageS
 def sample_count(n: int, epsilon: float, delta: float) -> int:
     """Theorem 2's number of draws ``q = 2 n ln(n / delta) / epsilon^2``, rounded up.
 
+    Parameters
+    ----------
+    n : int
+        State dimension.
+    epsilon : float
+        Relative accuracy in (0, 1).
+    delta : float
+        Failure probability in (0, 1).
+
+    Returns
+    -------
+    int
+        ``q``.
+
     Examples
     --------
     >>> sample_count(630, 0.5, 0.5)
@@ -412,6 +465,24 @@ def certificate(problem: Problem, selected, weights=None, full_information: np.n
     It is the smallest generalized eigenvalue of the pencil ``(H(Phi), H(Theta))``; 1 means the
     selection keeps all the information of the candidates in every direction.
     ``selected_information``: ``H(Phi)`` of a sparse problem when the caller has built it already.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem whose candidates define ``H(Theta)``.
+    selected : (k,) int array
+        Positions of the chosen candidates.
+    weights : (k,) float array, optional
+        Multiplier of each chosen ``H^f`` (a sampler's reweighting); 1 when None.
+    full_information : (n, n) float array, optional
+        ``H(Theta)`` when the caller has built it already.
+    selected_information : (n, n) scipy.sparse matrix, optional
+        ``H(Phi)`` of a sparse problem when the caller has built it already.
+
+    Returns
+    -------
+    float
+        The certificate, in [0, 1] up to rounding.
     """
     check_problem(problem, "certificate")
     if problem.is_sparse and full_information is None:

@@ -61,7 +61,7 @@ _THREADS = 1
 class BandOrdering:
     """A symmetric permutation and a block size that make a matrix block tridiagonal.
 
-    Attributes
+    Parameters
     ----------
     perm : (n,) int array
         ``H[perm][:, perm]`` is banded; state ``perm[p]`` goes to position ``p``.
@@ -105,6 +105,20 @@ def node_graph_from_features(features, nodes: int, block: int = 3) -> sp.csr_mat
 
     The union of the supports' cliques is ``F F^T`` for the (nodes, features) incidence ``F``:
     one sparse product, never the list of every feature's pairs.
+
+    Parameters
+    ----------
+    features : FeatureSet
+        The candidates.
+    nodes : int
+        Number of nodes, ``n / block``.
+    block : int
+        States per node.
+
+    Returns
+    -------
+    (nodes, nodes) scipy.sparse.csr_matrix
+        The pattern (non-zero where two nodes share a feature).
     """
     rows, cols = [], []
     col0 = 0
@@ -140,10 +154,16 @@ def band_ordering(prior: sp.spmatrix, features, block: int = 3, robots: int | No
     prior : (n, n) sparse matrix
         ``H_tilde``.
     features : FeatureSet or None
+        The candidates whose supports join the pattern.
     block : int
         States per node (3 for a position); ``n`` must be a multiple of it, else 1 is used.
     robots : int, optional
         N, when the states are ordered by (step, robot, axis).
+
+    Returns
+    -------
+    BandOrdering
+        The node permutation and its block size ``b``.
     """
     n = prior.shape[0]
     if n % block:
@@ -183,6 +203,15 @@ class BlockTridiagonal:
     ``data[:nb]`` are the diagonal blocks ``A_k`` (full), ``data[nb:]`` the blocks ``H[k+1, k]``,
     in the positions of a :class:`BandOrdering`.  :meth:`factor` overwrites them with the
     Cholesky factor; :meth:`selected_inverse` then with ``Sigma`` on the same blocks.
+
+    Parameters
+    ----------
+    order : BandOrdering
+        The ordering of the blocks.
+    data : (2 nb - 1, b, b) float array
+        The diagonal blocks, then the sub-diagonal blocks.
+    buffer : (2 nb - 1, b, b) float array, optional
+        Storage to reuse for the factor (same shape as ``data``).
     """
 
     def __init__(self, order: BandOrdering, data: np.ndarray, buffer: np.ndarray | None = None):
@@ -333,9 +362,25 @@ class BlockTridiagonal:
 
 
 def assemble(prior: sp.spmatrix, features, order: BandOrdering | None = None, with_features: bool = True) -> BlockTridiagonal:
-    """``H(Theta) = H_tilde + sum_f p_f H^f`` (eq. max_info_mat) in block-tridiagonal storage.
+    """``H(Theta) = H_tilde + sum_f p_f H^f`` (equation max_info_mat) in block-tridiagonal storage.
 
     ``with_features=False`` stores ``H_tilde`` alone (in the same ordering).
+
+    Parameters
+    ----------
+    prior : (n, n) sparse matrix
+        ``H_tilde``.
+    features : FeatureSet
+        The candidates.
+    order : BandOrdering, optional
+        The ordering (found by :func:`band_ordering` when omitted).
+    with_features : bool
+        Add the candidates' ``p_f H^f`` (default); False stores ``H_tilde`` alone.
+
+    Returns
+    -------
+    BlockTridiagonal
+        The matrix, not factored.
     """
     if order is None:
         order = band_ordering(prior, features)
@@ -383,6 +428,18 @@ def sketch_traces(WT: np.ndarray, features) -> np.ndarray:
     From a factor, ``p_f ||G_f W_S^T||^2`` (``r_f s_f k`` flops, and no block is built); from a
     whole block, ``sum((B_f W_S^T) * W_S^T)``.  Batched products on one BLAS thread, which runs
     them at one core's peak (OpenBLAS's threads made them several times slower on a busy machine).
+
+    Parameters
+    ----------
+    WT : (n, k) float array
+        The sketch ``W_S^T`` in state order.
+    features : FeatureSet
+        The candidates.
+
+    Returns
+    -------
+    (m,) float array
+        The traces.
     """
     from ._lowrank import FactorGroup
 

@@ -43,6 +43,18 @@ def band_matmul(bt: BlockTridiagonal, X: np.ndarray) -> np.ndarray:
     """``H X`` for a matrix stored (not factored) in :class:`~netfeat.sparse.BlockTridiagonal`.
 
     ``X`` is ``(nb b, k)`` in block positions; padding rows multiply the identity.
+
+    Parameters
+    ----------
+    bt : BlockTridiagonal
+        ``H``, stored and not factored.
+    X : (nb b, k) float array
+        The right-hand side in block positions.
+
+    Returns
+    -------
+    (nb b, k) float array
+        ``H X``.
     """
     if bt.state != "matrix":
         raise RuntimeError("band_matmul needs the stored matrix, not its factor")  # pragma: no cover
@@ -71,6 +83,20 @@ def largest_eigenvalue(apply, size: int, tol: float = EIG_TOL) -> float:
     """Largest eigenvalue of the symmetric operator ``x -> apply(x)`` on ``R^size`` (``apply`` takes (size, k)).
 
     Lanczos (ARPACK) from a fixed generic start vector, relative tolerance ``tol``.
+
+    Parameters
+    ----------
+    apply : callable
+        ``x -> H x`` on (size, k) arrays.
+    size : int
+        The dimension.
+    tol : float
+        Relative tolerance of ARPACK.
+
+    Returns
+    -------
+    float
+        ``lambda_max``.
     """
     import scipy.sparse.linalg as spla
 
@@ -96,16 +122,15 @@ def lambda_min_band(stored: np.ndarray, factor: BlockTridiagonal) -> float:
 
     Parameters
     ----------
-    stored : (2 nb - 1, b, b) array
+    stored : (2 nb - 1, b, b) float array
         The blocks of ``H`` (a copy of ``BlockTridiagonal.data`` before factoring).
     factor : BlockTridiagonal
         ``H``'s Cholesky factor, in the same ordering.
 
-    1. A rough Lanczos run on ``H^-1`` (:data:`ROUGH_TOL`) gives a Ritz value ``theta <= 1 / lambda_min``,
-       so ``u = 1 / theta >= lambda_min``.
-    2. ``sigma = u (1 - eta)`` for ``eta`` in :data:`SHIFTS`: the first ``H - sigma I`` whose Cholesky
-       factorization succeeds proves ``sigma < lambda_min`` (``eta = 1`` is ``sigma = 0``).
-    3. ``lambda_min = sigma + 1 / lambda_max((H - sigma I)^-1)``, Lanczos at :data:`EIG_TOL`.
+    Returns
+    -------
+    float
+        ``lambda_min(H)``.
     """
     o = factor.order
     n = o.n
@@ -132,6 +157,18 @@ def sparse_measures(information, order: BandOrdering | None = None) -> dict[str,
     (:func:`lambda_min_band`; relative tolerance :data:`EIG_TOL`), ``trace_inverse``
     from the diagonal of the selected inverse.  ``order`` (a band ordering whose band holds the
     pattern of ``H``, e.g. that of ``H(Theta)``) is found by RCM when omitted.
+
+    Parameters
+    ----------
+    information : (n, n) scipy.sparse matrix
+        ``H``, symmetric positive definite.
+    order : BandOrdering, optional
+        A band ordering whose band holds the pattern of ``H``.
+
+    Returns
+    -------
+    dict of str to float
+        ``{"logdet", "trace_inverse", "spectral"}``.
     """
     H = sp.csr_matrix(information)
     bt = assemble(H, None, order)
@@ -158,6 +195,11 @@ def sparse_certificate(prior, features, selected_information, order: BandOrderin
         ``H(Phi)``.
     order : BandOrdering
         The band ordering of ``H(Theta)`` (it holds the pattern of ``H(Phi)`` too).
+
+    Returns
+    -------
+    float
+        The certificate, in [0, 1] up to the eigenvalue tolerance.
     """
     full = assemble(sp.csr_matrix(prior), features, order)  # H(Theta), stored for products
     part = assemble(sp.csr_matrix(selected_information), None, order).factor("information matrix of the selection")

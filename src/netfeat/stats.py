@@ -39,7 +39,7 @@ VERDICTS = ("supported", "contradicted", "not shown")
 class Interval:
     """A mean and its two-sided Student-t interval.
 
-    Attributes
+    Parameters
     ----------
     n : int
         Number of values used.
@@ -66,6 +66,20 @@ def t_half_width(sd, n: int, level: float = LEVEL):
     """Half width ``t_{(1 + level) / 2, n - 1} sd / sqrt(n)`` of the Student-t interval of a mean.
 
     ``sd`` may be an array (e.g. one standard deviation per time step); ``n >= 2``.
+
+    Parameters
+    ----------
+    sd : float or float array
+        Sample standard deviation(s) of the values.
+    n : int
+        Number of values, ``n >= 2``.
+    level : float
+        Two-sided confidence level in (0, 1).
+
+    Returns
+    -------
+    float or float array
+        The half width, shaped like ``sd``.
 
     Examples
     --------
@@ -117,6 +131,8 @@ def paired_ratio(num: Sequence[float] | np.ndarray, den: Sequence[float] | np.nd
     ----------
     num, den : (n,) float arrays
         The two methods' values on the same seeds, in the same order.
+    level : float
+        Two-sided confidence level in (0, 1).
 
     Returns
     -------
@@ -143,6 +159,20 @@ def nees_interval(dof: int, runs: int, level: float = LEVEL) -> tuple[float, flo
     Each run's NEES ``e^T Sigma^-1 e`` of a consistent estimator is chi-square with ``dof`` degrees of
     freedom; the sum over independent runs is chi-square with ``runs dof``.
 
+    Parameters
+    ----------
+    dof : int
+        Degrees of freedom of one run's NEES (the state dimension it is computed on).
+    runs : int
+        Number of independent runs averaged.
+    level : float
+        Two-sided probability in (0, 1).
+
+    Returns
+    -------
+    low, high : float
+        The ``(1 - level) / 2`` and ``(1 + level) / 2`` quantiles of the average NEES.
+
     Examples
     --------
     >>> lo, hi = nees_interval(3, 1)
@@ -156,6 +186,16 @@ def nees_interval(dof: int, runs: int, level: float = LEVEL) -> tuple[float, flo
 
 def ratio_verdict(interval: Interval) -> str:
     """"supported" when ``interval`` lies below 1, "contradicted" above 1, else (or for n < 2) "not shown".
+
+    Parameters
+    ----------
+    interval : Interval
+        A paired ratio (:func:`paired_ratio`) of a method against its comparison.
+
+    Returns
+    -------
+    str
+        One of :data:`VERDICTS`.
 
     Examples
     --------

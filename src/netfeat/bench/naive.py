@@ -29,7 +29,7 @@ CHECK_RTOL = 1e-9
 
 
 def naive_feature_information(scene) -> list[np.ndarray]:
-    """Every landmark's ``H^f`` as a dense ``(n, n)`` matrix from the stacked model (eq. Hf_mat).
+    """Every landmark's ``H^f`` as a dense ``(n, n)`` matrix from the stacked model (equation Hf_mat).
 
     ``H^f = F^T D F - F^T D E (E^T D E)^-1 E^T D F`` with ``D = diag(sigma^-2)`` and the
     literal ``F``, ``E`` of :func:`~netfeat.models.vision.stacked_model`.
@@ -49,7 +49,7 @@ def naive_feature_information(scene) -> list[np.ndarray]:
 
 def naive_leverage_scores(prior: np.ndarray, dense: "list[np.ndarray] | Callable[[int], np.ndarray]",
                           m: int | None = None, probability: np.ndarray | None = None) -> np.ndarray:
-    """``r_f = Tr(H(Theta)^-1 H~^f)`` with ``H~^f = H_tilde / m + H^f`` (eq. lever_score), all dense.
+    """``r_f = Tr(H(Theta)^-1 H~^f)`` with ``H~^f = H_tilde / m + H^f`` (equation lever_score), all dense.
 
     With survival ``probability`` p (the ``H^f`` given already scaled by ``p_f``), the shared term
     is ``H_tilde p_f / sum_g p_g`` instead of ``H_tilde / m``, as in :func:`netfeat.leverage_scores`.

@@ -70,7 +70,7 @@ KITTI00_NOTICE = ("KITTI odometry sequence 00 (Geiger, Lenz and Urtasun, CVPR 20
 class StereoStream:
     """A stereo stream with its ground truth.
 
-    Attributes
+    Parameters
     ----------
     observations : StereoObservations
         Every stereo observation, sorted by (frame, landmark).
@@ -191,7 +191,7 @@ def load_kitti00(frames: str = "0-76") -> StereoStream:
 class VisualInertialStream:
     """A monocular visual-inertial stream with its ground-truth positions.
 
-    Attributes
+    Parameters
     ----------
     times : (K,) float array
         Frame stamps (s, the recording's clock).

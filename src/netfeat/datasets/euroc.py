@@ -50,7 +50,7 @@ TIME_ATOL = 1e-6
 class EurocRecording:
     """What :func:`read_euroc_csv` reads.
 
-    Attributes
+    Parameters
     ----------
     imu_time : (n_imu,) float array
         IMU stamps (s, EuRoC's clock), increasing.

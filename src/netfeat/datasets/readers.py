@@ -64,7 +64,7 @@ class DatasetFileError(InputError):
 class StereoObservations:
     """Stereo observations sorted by (frame, landmark).
 
-    Attributes
+    Parameters
     ----------
     frame, landmark : (n_obs,) int arrays
     uv : (n_obs, 3) float array

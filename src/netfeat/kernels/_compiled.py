@@ -62,7 +62,7 @@ def gather_group(sigma, idx):
 
 @JIT
 def vision_blocks(G, start, no, Sinv):
-    """``H^f`` (eq. Hf_mat) of landmarks seen ``no`` times: ``blkdiag(G_o) - C S^-1 C^T``, exactly symmetric.
+    """``H^f`` (equation Hf_mat) of landmarks seen ``no`` times: ``blkdiag(G_o) - C S^-1 C^T``, exactly symmetric.
 
     ``G`` (n_obs, 3, 3) holds ``w_o P_o`` per observation, landmark ``r``'s at ``start[r] ..
     start[r] + no - 1``; ``Sinv`` (g, 3, 3) is ``S^-1``; ``C = [G_1; ...; G_no]``.  As the numpy

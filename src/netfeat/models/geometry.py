@@ -10,6 +10,16 @@ __all__ = ["skew", "rotation_zyx", "state_index", "n_states"]
 def skew(u: np.ndarray) -> np.ndarray:
     """Skew-symmetric matrix ``U`` with ``U v = u x v``; ``u`` of shape (..., 3) gives (..., 3, 3).
 
+    Parameters
+    ----------
+    u : (..., 3) float array
+        The vector(s) ``u``.
+
+    Returns
+    -------
+    (..., 3, 3) float array
+        ``U`` with ``U v = u x v``.
+
     Examples
     --------
     >>> import numpy as np
@@ -29,9 +39,19 @@ def skew(u: np.ndarray) -> np.ndarray:
 
 
 def rotation_zyx(alpha: np.ndarray, beta: np.ndarray, gamma: np.ndarray) -> np.ndarray:
-    """World-from-body rotation ``Rz(alpha) Ry(beta) Rx(gamma)`` (the z-y-x sequence of eq. Euler_angles).
+    """World-from-body rotation ``Rz(alpha) Ry(beta) Rx(gamma)`` (the z-y-x sequence of equation Euler_angles).
 
     Inputs broadcast together; the result has shape ``broadcast_shape + (3, 3)``.
+
+    Parameters
+    ----------
+    alpha, beta, gamma : float or float array
+        Yaw (about z), pitch (about y) and roll (about x) in radians; broadcast together.
+
+    Returns
+    -------
+    (..., 3, 3) float array
+        The world-from-body rotation of each broadcast entry.
 
     Examples
     --------
@@ -56,10 +76,40 @@ def rotation_zyx(alpha: np.ndarray, beta: np.ndarray, gamma: np.ndarray) -> np.n
 
 
 def n_states(robots: int, horizon: int) -> int:
-    """Dimension ``n = 3 N (M + 1)`` of the stacked team state over the horizon."""
+    """Dimension ``n = 3 N (M + 1)`` of the stacked team state over the horizon.
+
+    Parameters
+    ----------
+    robots : int
+        Number of robots ``N``.
+    horizon : int
+        Horizon length ``M`` (the window holds ``M + 1`` steps).
+
+    Returns
+    -------
+    int
+        ``3 N (M + 1)``.
+    """
     return 3 * robots * (horizon + 1)
 
 
 def state_index(robots: int, step: int | np.ndarray, robot: int | np.ndarray, coord: int | np.ndarray = 0):
-    """Index ``3 (N k + i) + c`` of robot ``i``, horizon step ``k``, coordinate ``c`` (time-major order)."""
+    """Index ``3 (N k + i) + c`` of robot ``i``, horizon step ``k``, coordinate ``c`` (time-major order).
+
+    Parameters
+    ----------
+    robots : int
+        Number of robots ``N``.
+    step : int or int array
+        Horizon step ``k``.
+    robot : int or int array
+        Robot ``i``.
+    coord : int or int array
+        Coordinate ``c`` in ``{0, 1, 2}``.
+
+    Returns
+    -------
+    int or int array
+        ``3 (N k + i) + c``, broadcast over the inputs.
+    """
     return 3 * (robots * np.asarray(step) + np.asarray(robot)) + np.asarray(coord)

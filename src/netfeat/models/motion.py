@@ -32,7 +32,20 @@ __all__ = ["team_process_noise", "motion_information", "stacked_covariance"]
 
 
 def team_process_noise(process_noise: np.ndarray, robots: int) -> np.ndarray:
-    """Team process covariance: ``I_N (x) Lambda`` for a (3, 3) Lambda, or a (3N, 3N) one as is."""
+    """Team process covariance: ``I_N (x) Lambda`` for a (3, 3) Lambda, or a (3N, 3N) one as is.
+
+    Parameters
+    ----------
+    process_noise : (3, 3) or (3N, 3N) float array
+        Per-robot process covariance ``Lambda``, or the team's.
+    robots : int
+        Number of robots ``N``.
+
+    Returns
+    -------
+    (3N, 3N) float array
+        The team process covariance.
+    """
     lam = check_array(process_noise, "process_noise", ndim=2)
     if lam.shape == (3, 3):
         return np.kron(np.eye(robots), lam)
@@ -88,6 +101,7 @@ def motion_information(
     Returns
     -------
     (n, n) scipy.sparse.csr_matrix, or (n, n) float array with ``dense``
+        ``H_bar``, the inverse of the stacked covariance of ``x_{t:t+M}``.
 
     Examples
     --------
@@ -198,11 +212,27 @@ def stacked_covariance(
     robots: int,
     horizon: int,
 ) -> np.ndarray:
-    """The paper's stacked covariance (eq. team_cov_mat_Sigma_tT), dense; a reference for tests.
+    """The paper's stacked covariance (equation team_cov_mat_Sigma_tT), dense; a reference for tests.
 
     ``Sigma_tau = A Sigma_{tau-1} A^T + Q`` on the diagonal and, for tau1 < tau2,
     ``Cov(x_tau1, x_tau2) = Sigma_tau1 (A^T)^(tau2 - tau1)`` (docs/paper-notes.md, note 5: the paper
     writes ``A^(tau2-tau1) Sigma_tau1``, equal only for symmetric A).
+
+    Parameters
+    ----------
+    transition : (3, 3) float array
+        Per-robot state transition ``A``.
+    initial_covariance : (3N, 3N) float array
+        Covariance ``Sigma_t`` of the team state at the first step.
+    process_noise : (3, 3) or (3N, 3N) float array
+        Process covariance ``Lambda`` per robot, or the team's.
+    robots, horizon : int
+        ``N`` and ``M``.
+
+    Returns
+    -------
+    (n, n) float array
+        The covariance of ``x_{t:t+M}``, ``n = 3 N (M + 1)``.
     """
     N, M, A, S0, Q = _checked(transition, initial_covariance, process_noise, robots, horizon)
     d = 3 * N

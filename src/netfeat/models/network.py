@@ -62,7 +62,7 @@ def exponential_weights(
     min_link_weight: float = 0.0,
     comm_range: float = np.inf,
 ) -> np.ndarray:
-    """Weights ``w_ij = alpha exp(-beta ||x_i - x_j||)`` (eq. exponential_weight_decay).
+    """Weights ``w_ij = alpha exp(-beta ||x_i - x_j||)`` (equation exponential_weight_decay).
 
     Parameters
     ----------
@@ -72,16 +72,17 @@ def exponential_weights(
         Link strength and decay rate, ``alpha >= 0``, ``beta >= 0``.
     radius : float, optional
         Cut-off distance: pairs farther apart than ``radius`` get weight 0.
-    comm_range : float
-        Communication range: a link exists only where ``d < comm_range`` (:func:`link_mask`);
-        ``inf`` (the default) keeps every pair.
     min_link_weight : float
         Relative to ``alpha``: weights below ``min_link_weight * alpha`` become 0 (default 0
         here; scenes use :data:`DEFAULT_MIN_LINK_WEIGHT`).
+    comm_range : float
+        Communication range: a link exists only where ``d < comm_range`` (:func:`link_mask`);
+        ``inf`` (the default) keeps every pair.
 
     Returns
     -------
-    (N, N) or (K, N, N) float array, symmetric with zero diagonal.
+    (N, N) or (K, N, N) float array
+        The weights, symmetric with zero diagonal.
 
     Examples
     --------
@@ -111,13 +112,39 @@ def exponential_weights(
 
 
 def edges_from_weights(weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Edge list ``(edges (E, 2) int array with i < j, w (E,))`` of the positive entries of a weight matrix."""
+    """Edge list ``(edges (E, 2) int array with i < j, w (E,))`` of the positive entries of a weight matrix.
+
+    Parameters
+    ----------
+    weights : (N, N) float array
+        Symmetric weight matrix.
+
+    Returns
+    -------
+    edges : (E, 2) int array
+        The pairs ``(i, j)`` with ``i < j`` and a positive weight.
+    w : (E,) float array
+        Their weights.
+    """
     i, j = np.nonzero(np.triu(weights, k=1) > 0)
     return np.stack([i, j], axis=1).astype(np.int64), weights[i, j]
 
 
 def incidence_matrix(edges: np.ndarray, robots: int) -> np.ndarray:
-    """Incidence matrix ``C`` (N x E): -1 where edge ``e = (i, j)`` leaves ``i``, +1 where it enters ``j``."""
+    """Incidence matrix ``C`` (N x E): -1 where edge ``e = (i, j)`` leaves ``i``, +1 where it enters ``j``.
+
+    Parameters
+    ----------
+    edges : (E, 2) int array
+        The edges ``(i, j)``.
+    robots : int
+        Number of robots ``N``.
+
+    Returns
+    -------
+    (N, E) float array
+        ``C``.
+    """
     edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
     C = np.zeros((robots, len(edges)))
     e = np.arange(len(edges))
@@ -127,7 +154,22 @@ def incidence_matrix(edges: np.ndarray, robots: int) -> np.ndarray:
 
 
 def laplacian(edges: np.ndarray, weights: np.ndarray, robots: int) -> np.ndarray:
-    """Graph Laplacian ``L = C W C^T`` of a weighted edge list."""
+    """Graph Laplacian ``L = C W C^T`` of a weighted edge list.
+
+    Parameters
+    ----------
+    edges : (E, 2) int array
+        The edges ``(i, j)``.
+    weights : (E,) float array
+        Non-negative edge weights (the diagonal of ``W``).
+    robots : int
+        Number of robots ``N``.
+
+    Returns
+    -------
+    (N, N) float array
+        ``L``, symmetric positive semi-definite with rows summing to zero.
+    """
     edges = check_array(edges, "edges", dtype=np.int64).reshape(-1, 2)
     w = check_array(weights, "edge weights", ndim=1)
     if len(w) != len(edges):
@@ -141,7 +183,22 @@ def laplacian(edges: np.ndarray, weights: np.ndarray, robots: int) -> np.ndarray
 
 
 def weights_from_graph(graph: Any, robots: int, weight: str = "weight") -> np.ndarray:
-    """Weight matrix (N, N) from a networkx graph whose nodes are ``0..N-1`` (edge attribute ``weight``)."""
+    """Weight matrix (N, N) from a networkx graph whose nodes are ``0..N-1`` (edge attribute ``weight``).
+
+    Parameters
+    ----------
+    graph : networkx.Graph
+        Undirected graph on the nodes ``0..N-1``.
+    robots : int
+        Number of robots ``N``.
+    weight : str
+        The edge attribute that holds the weight (1 where an edge lacks it).
+
+    Returns
+    -------
+    (N, N) float array
+        Symmetric weight matrix with zero diagonal.
+    """
     W = np.zeros((robots, robots))
     for i, j, data in graph.edges(data=True):
         if not (0 <= i < robots and 0 <= j < robots):
@@ -171,6 +228,7 @@ def network_information(weights: np.ndarray, dense: bool = False) -> sp.csr_matr
     Returns
     -------
     (3NK, 3NK) scipy.sparse.csr_matrix, or (3NK, 3NK) float array with ``dense``
+        The network term of the horizon's information matrix.
     """
     W = check_array(weights, "weights", ndim=3)
     K, N, _ = W.shape
@@ -242,7 +300,7 @@ def sparse_network_information(
     positions: np.ndarray, alpha: float = 1.0, beta: float = 1.0, radius: float | None = None,
     min_link_weight: float = DEFAULT_MIN_LINK_WEIGHT, comm_range: float = np.inf,
 ) -> sp.csr_matrix:
-    """``blkdiag(L_k (x) I_3)`` (eq. team_relative_meas_info_mat_t_M) for exponential weights, never dense.
+    """``blkdiag(L_k (x) I_3)`` (equation team_relative_meas_info_mat_t_M) for exponential weights, never dense.
 
     The same matrix as ``network_information(exponential_weights(positions, alpha, beta, radius,
     min_link_weight))`` up to rounding, with the pairs within :func:`link_cutoff_distance` found

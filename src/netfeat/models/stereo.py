@@ -237,7 +237,7 @@ def stereo_factors(R: np.ndarray, t: np.ndarray, landmarks: np.ndarray, landmark
 def stereo_information(R: np.ndarray, t: np.ndarray, landmarks: np.ndarray, landmark: np.ndarray,
                        frame: np.ndarray, calibration: StereoCalibration, sigma: float = 1.0,
                        point_information: np.ndarray | None = None) -> StereoTerms:
-    """``H^f`` (eq. Hf_mat) of every landmark on the horizon's poses, batched by observation count.
+    """``H^f`` (equation Hf_mat) of every landmark on the horizon's poses, batched by observation count.
 
     Parameters
     ----------
@@ -295,7 +295,7 @@ def schur_feature_set(factors: SchurFactors, ids=None) -> FeatureSet:
 
 def stacked_stereo_model(R: np.ndarray, t: np.ndarray, point: np.ndarray, frames: np.ndarray,
                          calibration: StereoCalibration) -> tuple[np.ndarray, np.ndarray]:
-    """The literal stacked model of one landmark seen in ``frames`` (eq. camera_model_forward), dense.
+    """The literal stacked model of one landmark seen in ``frames`` (equation camera_model_forward), dense.
 
     Returns ``F`` (3 n_f, 6 K) and ``E`` (3 n_f, 3), one observation at a time; for brute-force
     checks, ``H^f = (F^T F - F^T E (E^T E)^-1 E^T F) / sigma^2`` (with ``E^T E + sigma^2 P_f``

@@ -69,7 +69,7 @@ TRIANGULATION_RTOL = 1e-6
 class VisionTerms:
     """Result of :func:`feature_information`.
 
-    Attributes
+    Parameters
     ----------
     features : FeatureSet
         ``H^f`` of every triangulable landmark; ``features.ids`` are landmark numbers.
@@ -86,6 +86,20 @@ def camera_centres(positions: np.ndarray, camera_rotation: np.ndarray, camera_of
 
     ``camera_offset`` (N, 3) is the camera position relative to its robot expressed in the
     camera frame (``R_c^T x_c``), so the centre is ``x + camera_rotation @ camera_offset``.
+
+    Parameters
+    ----------
+    positions : (K, N, 3) float array
+        Robot positions.
+    camera_rotation : (K, N, 3, 3) float array
+        World-from-camera rotations.
+    camera_offset : (N, 3) float array
+        Camera position relative to its robot, in the camera frame.
+
+    Returns
+    -------
+    (K, N, 3) float array
+        The camera centres in the world frame.
     """
     return positions + np.einsum("knab,nb->kna", camera_rotation, camera_offset)
 
@@ -104,6 +118,26 @@ def visibility(
     A landmark is visible when it lies in front of the camera (the camera's optical axis is
     its z axis), within ``fov_deg / 2`` of that axis, and at a distance in
     ``[min_range, max_range]``.
+
+    Parameters
+    ----------
+    positions : (K, N, 3) float array
+        Robot positions.
+    camera_rotation : (K, N, 3, 3) float array
+        World-from-camera rotations.
+    camera_offset : (N, 3) float array
+        Camera position relative to its robot, in the camera frame.
+    landmarks : (L, 3) float array
+        Landmark positions.
+    fov_deg : float
+        Full field of view in degrees (a cone about the optical axis).
+    max_range, min_range : float
+        Distances outside ``[min_range, max_range]`` are not seen.
+
+    Returns
+    -------
+    (L, K, N) bool array
+        ``True`` where camera (k, i) sees landmark l.
     """
     fov = check_float(fov_deg, "fov_deg", low=0.0, high=180.0, low_open=True, high_open=True)
     c = camera_centres(positions, camera_rotation, camera_offset)
@@ -154,14 +188,44 @@ def visible_observations(
 
 
 def world_bearings(positions, camera_rotation, camera_offset, landmarks) -> np.ndarray:
-    """Unit world bearings ``b = R u`` from every camera to every landmark, (L, K, N, 3)."""
+    """Unit world bearings ``b = R u`` from every camera to every landmark, (L, K, N, 3).
+
+    Parameters
+    ----------
+    positions : (K, N, 3) float array
+        Robot positions.
+    camera_rotation : (K, N, 3, 3) float array
+        World-from-camera rotations.
+    camera_offset : (N, 3) float array
+        Camera position relative to its robot, in the camera frame.
+    landmarks : (L, 3) float array
+        Landmark positions.
+
+    Returns
+    -------
+    (L, K, N, 3) float array
+        Unit bearings in the world frame.
+    """
     c = camera_centres(positions, camera_rotation, camera_offset)
     d = landmarks[:, None, None, :] - c[None]
     return d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-300)
 
 
 def observation_jacobians(bearing_world: np.ndarray, camera_rotation: np.ndarray) -> np.ndarray:
-    """``J = U R^T`` with ``u = R^T b`` the camera-frame bearing (eq. noisy_vision_model_ith_alt); (..., 3, 3)."""
+    """``J = U R^T`` with ``u = R^T b`` the camera-frame bearing (equation noisy_vision_model_ith_alt); (..., 3, 3).
+
+    Parameters
+    ----------
+    bearing_world : (..., 3) float array
+        Unit world bearings ``b``.
+    camera_rotation : (..., 3, 3) float array
+        World-from-camera rotations ``R``, broadcast against ``bearing_world``.
+
+    Returns
+    -------
+    (..., 3, 3) float array
+        ``J = U R^T`` with ``U = skew(u)``.
+    """
     u = np.einsum("...ba,...b->...a", camera_rotation, bearing_world)
     return skew(u) @ np.swapaxes(camera_rotation, -1, -2)
 
@@ -186,7 +250,7 @@ def feature_information(
     sigma_vision: float | np.ndarray,
     triangulation_rtol: float = TRIANGULATION_RTOL,
 ) -> VisionTerms:
-    """``H^f`` (eq. Hf_mat) of every landmark over the horizon, batched.
+    """``H^f`` (equation Hf_mat) of every landmark over the horizon, batched.
 
     Parameters
     ----------
@@ -197,6 +261,7 @@ def feature_information(
     camera_offset : (N, 3) float array
         Camera position relative to the robot, in the camera frame.
     landmarks : (L, 3) float array
+        Landmark positions.
     visible : (L, K, N) bool array, or a tuple of (landmark, step, robot) int arrays
         Which camera sees which landmark: dense, or the observations of
         :func:`visible_observations` (sorted by landmark, step, robot).
@@ -224,7 +289,7 @@ def feature_information(
 
 def _information_blocks(n: int, L: int, lm: np.ndarray, state: np.ndarray, b: np.ndarray, w: np.ndarray,
                         prior: np.ndarray | None, triangulation_rtol: float) -> VisionTerms:
-    """``H^f`` of ``L`` landmarks from their observations (eq. Hf_mat generalized), the shared core of
+    """``H^f`` of ``L`` landmarks from their observations (equation Hf_mat generalized), the shared core of
     :func:`feature_information` and :func:`bearing_information`.
 
     ``lm`` (n_obs,) landmark of each observation (sorted, and by state within a landmark), ``state``
@@ -381,6 +446,30 @@ def camera_information(
     (L, 3, 3) or None (flat).  The bearings and distances are those from the planned camera
     centres (``positions`` (K, N, 3) plus the offset) to ``landmarks``; the state of observation
     (step k, robot i) is ``3 (N k + i)``, as in :func:`feature_information`.
+
+    Parameters
+    ----------
+    positions : (K, N, 3) float array
+        Planned robot positions over the horizon.
+    camera_rotation : (K, N, 3, 3) float array
+        World-from-camera rotations.
+    camera_offset : (N, 3) float array
+        Camera position relative to the robot, in the camera frame.
+    landmarks : (L, 3) float array
+        Landmark positions as the robots know them (estimates).
+    visible : (L, K, N) bool array, or a tuple of (landmark, step, robot) int arrays
+        Which camera sees which landmark.
+    sigma_angle : float or (N,) float array
+        Angular noise standard deviation of each robot's camera (radians).
+    landmark_information : (L, 3, 3) float array, optional
+        Each landmark's information; None for a flat prior.
+    triangulation_rtol : float
+        See :data:`TRIANGULATION_RTOL`.
+
+    Returns
+    -------
+    VisionTerms
+        The triangulable landmarks' ``H^f`` and the reasons for the others.
     """
     K, N = positions.shape[:2]
     sig = _sigma_per_robot(sigma_angle, N)
@@ -417,11 +506,35 @@ def stacked_model(
     visible: np.ndarray,
     sigma_vision: float | np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The paper's literal stacked model of one landmark (eq. camera_model_forward), dense.
+    """The paper's literal stacked model of one landmark (equation camera_model_forward), dense.
 
     Returns ``F`` (3 n_f, n), ``E`` (3 n_f, 3) and the per-row noise standard deviations
     (3 n_f,), built from ``U R^T`` for every observation.  A reference for tests: the
     brute-force ``H^f`` is ``F^T D F - F^T D E (E^T D E)^-1 E^T D F`` with ``D = diag(sigma^-2)``.
+
+    Parameters
+    ----------
+    positions : (K, N, 3) float array
+        Robot positions.
+    camera_rotation : (K, N, 3, 3) float array
+        World-from-camera rotations.
+    camera_offset : (N, 3) float array
+        Camera position relative to the robot, in the camera frame.
+    landmark : (3,) float array
+        The landmark's position.
+    visible : (K, N) bool array
+        Which cameras see it.
+    sigma_vision : float or (N,) float array
+        Bearing noise standard deviation of each robot's camera.
+
+    Returns
+    -------
+    F : (3 n_f, n) float array
+        Jacobian of the observations in the team state.
+    E : (3 n_f, 3) float array
+        Jacobian of the observations in the landmark.
+    sigma : (3 n_f,) float array
+        The noise standard deviation of each row.
     """
     K, N = positions.shape[:2]
     n = 3 * N * K

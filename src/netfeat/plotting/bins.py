@@ -1,4 +1,4 @@
-"""The one histogram-bin rule of ``pi_f = r_f / n`` (Fig. histogram_of_probability); no matplotlib.
+"""The one histogram-bin rule of ``pi_f = r_f / n`` (figure histogram_of_probability); no matplotlib.
 
 The paper's histograms have bins of width 0.001 on ``[0, 0.06]`` (docs/paper-notes.md, note 2).
 """

@@ -94,14 +94,14 @@ def _methods(ax, t, data: Mapping[str, np.ndarray]) -> None:
 
 
 def plot_estimation_error_on_axes(ax, t: np.ndarray, theta: Mapping[str, np.ndarray], beta: float) -> None:
-    """Fig. estimation_error: ``theta_t = ||x_t - mu_t||`` per method, mean over seeds with a +-1 sd band."""
+    """Figure estimation_error: ``theta_t = ||x_t - mu_t||`` per method, mean over seeds with a +-1 sd band."""
     _methods(ax, t, theta)
     ax.set_ylabel(r"localization error $\theta_t = \|x_t - \mu_t\|_2$")
     ax.set_title(rf"Multi-agent localization error ($\beta = {beta:g}$)")
 
 
 def plot_covariance_ratio_on_axes(ax, t: np.ndarray, psi: Mapping[str, np.ndarray], beta: float) -> None:
-    """Fig. covariance ratio: ``psi(H_t) = rho_lambda(H_t) / lambda_min(I_N (x) Lambda)`` per method."""
+    """Figure covariance ratio: ``psi(H_t) = rho_lambda(H_t) / lambda_min(I_N (x) Lambda)`` per method."""
     _methods(ax, t, psi)
     ax.set_ylabel(r"$\psi(H_t) = \rho_\lambda(H_t) / \lambda_{\min}(I_N \otimes \Lambda)$")
     ax.set_title(rf"Covariance ratio ($\beta = {beta:g}$)")
@@ -109,7 +109,7 @@ def plot_covariance_ratio_on_axes(ax, t: np.ndarray, psi: Mapping[str, np.ndarra
 
 def plot_connectivity_on_axes(ax, t: np.ndarray, spectral: Mapping[float, np.ndarray], method: str,
                               ylabel: str = r"$\rho_\lambda(H_t) = \lambda_{\max}(H_t^{-1})$") -> None:
-    """Fig. network_connectivity_vs covariance: the spectral measure over time for each beta."""
+    """Figure network_connectivity_vs covariance: the spectral measure over time for each beta."""
     for k, (beta, runs) in enumerate(sorted(spectral.items())):
         plot_band_on_axes(ax, t, runs, rf"$\beta = {beta:g}$", series_color(k))
     ax.legend(title=f"{method} selection")
@@ -121,7 +121,7 @@ def plot_connectivity_on_axes(ax, t: np.ndarray, spectral: Mapping[float, np.nda
 
 def plot_histogram_on_axes(ax, pi: np.ndarray | None, beta: float, counts: np.ndarray | None = None,
                            extra: Mapping[str, np.ndarray] | None = None, paper: Any = None) -> None:
-    """Fig. histogram_of_probability: frequencies (summing to 1) of ``pi_f = r_f / n``, bins of 0.001.
+    """Figure histogram_of_probability: frequencies (summing to 1) of ``pi_f = r_f / n``, bins of 0.001.
 
     Give the scores ``pi`` or their ``counts`` (:func:`~netfeat.plotting.bins.pi_histogram`,
     the count beyond the last bin last).  Scores beyond the last bin (0.06) count in the

@@ -59,7 +59,7 @@ def time_figure(groups, keys, panel_key: str, name: str, ylabel: str, title: str
 
 
 def histogram_figure(rows: list[dict]):
-    """Fig. histogram_of_probability per beta, from the trials' stored ``pi_hist`` counts."""
+    """Figure histogram_of_probability per beta, from the trials' stored ``pi_hist`` counts."""
     by_beta: dict[float, np.ndarray] = {}
     for r in rows:
         if r.get("pi_hist") is not None:

@@ -330,7 +330,7 @@ def _phase(sc: PaperScenario, tau):
 
 
 def reference_positions(sc: PaperScenario, tau) -> np.ndarray:
-    """Reference positions (eq. robot_trajectory_simulation) at times ``tau`` (T,): (T, N, 3)."""
+    """Reference positions (equation robot_trajectory_simulation) at times ``tau`` (T,): (T, N, 3)."""
     i, t = _phase(sc, tau)
     N, te, M = sc.robots, sc.steps, sc.horizon
     p = sc.trajectory_scale * ((i + 0.5) + 0.1 * np.sin(np.pi * t / 10.0))
@@ -346,7 +346,7 @@ CAMERA_MOUNT = np.diag([1.0, -1.0, -1.0])
 
 
 def camera_rotations(sc: PaperScenario, tau) -> np.ndarray:
-    """World-from-camera rotations ``R_tau^i R_c`` with ``R_tau^i`` from eq. Euler_angles (z-y-x), (T, N, 3, 3)."""
+    """World-from-camera rotations ``R_tau^i R_c`` with ``R_tau^i`` from equation Euler_angles (z-y-x), (T, N, 3, 3)."""
     i, t = _phase(sc, tau)
     N, te = sc.robots, sc.steps
     a = np.zeros(np.broadcast(i, t).shape)

@@ -68,8 +68,6 @@ class Scene:
         Network weights ``w_ij = alpha exp(-beta ||x_i - x_j||)``.
     radius : float, optional
         Cut-off distance of the network.
-    comm_range : float
-        Communication range: robots link only while ``d < comm_range`` at a step (inf: always).
     network_weights : (K, N, N) float array, optional
         User-given weights, used instead of the exponential law.
     fov_deg, max_range, min_range : float
@@ -77,6 +75,8 @@ class Scene:
     visible : (L, K, N) bool array, optional
         Given visibility; computed from the cameras when omitted.  Large scenes (more than
         :data:`DENSE_VISIBILITY_MAX` triples) keep only :attr:`observations` and leave it None.
+    comm_range : float
+        Communication range: robots link only while ``d < comm_range`` at a step (inf: always).
     min_link_weight : float
         Links with ``w_ij < min_link_weight * alpha`` are dropped from the network term
         (default :data:`~netfeat.models.network.DEFAULT_MIN_LINK_WEIGHT`, 1e-9; see there).
@@ -165,7 +165,7 @@ class Scene:
                                    comm_range=self.comm_range)
 
     def feature_terms(self) -> VisionTerms:
-        """``H^f`` of every triangulable landmark (eq. Hf_mat) from the scene's visibility, and the
+        """``H^f`` of every triangulable landmark (equation Hf_mat) from the scene's visibility, and the
         landmarks left out (:func:`~netfeat.models.vision.feature_information`); what
         :meth:`build_problem` puts in its :class:`Problem`."""
         vis = self.visible if self.visible is not None else self._observations
@@ -174,7 +174,7 @@ class Scene:
                                    vis, self.sigma_vision, TRIANGULATION_RTOL)
 
     def build_problem(self, validate: bool = True, sparse: bool | None = None) -> Problem:
-        """``H_bar`` (eq. team_initial_info_mat), the network term (eq. team_relative_meas_info_mat_t_M)
+        """``H_bar`` (equation team_initial_info_mat), the network term (equation team_relative_meas_info_mat_t_M)
         and ``H^f`` of every triangulable landmark (eq. Hf_mat), as a :class:`Problem`.
 
         ``sparse`` (default: from ``n >= SPARSE_PRIOR_MIN_N`` on) builds the prior, dynamics and

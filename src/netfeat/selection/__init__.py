@@ -36,6 +36,24 @@ SELECTORS: dict[str, type] = {
 def get_selector(method: "str | Selector", **params: Any) -> Selector:
     """A selector from a registry name and its parameters, or an object passed through.
 
+    Parameters
+    ----------
+    method : str or Selector
+        A name of :data:`SELECTORS`, or an object with a ``select(problem, budget, rng)`` method
+        (returned as is; ``params`` must then be empty).
+    **params
+        The selector's options (:func:`~netfeat.selection.base.selector_options`).
+
+    Returns
+    -------
+    Selector
+        The selector.
+
+    Raises
+    ------
+    InputError
+        For an unknown name, or an option the selector does not take.
+
     Examples
     --------
     >>> get_selector("greedy", measure="trace").objective.name
@@ -59,5 +77,29 @@ def get_selector(method: "str | Selector", **params: Any) -> Selector:
 
 def select(problem: Problem, method: "str | Selector" = "leverage", budget: int | None = None, rng=None,
            **params: Any) -> Selection:
-    """Select features: ``get_selector(method, **params).select(problem, budget, rng)``."""
+    """Select features: ``get_selector(method, **params).select(problem, budget, rng)``.
+
+    Parameters
+    ----------
+    problem : Problem
+        The candidates and the prior.
+    method : str or Selector
+        A name of :data:`SELECTORS` or a selector object.
+    budget : int, optional
+        ``k``, the number of features to choose (a sampler with ``draws`` may take None).
+    rng : None, int or numpy.random.Generator
+        Randomness of the samplers.
+    **params
+        The selector's options.
+
+    Returns
+    -------
+    Selection
+        The chosen features and what the selector recorded.
+
+    Raises
+    ------
+    InputError
+        For a bad method, option or budget.
+    """
     return get_selector(method, **params).select(problem, budget, rng)

@@ -28,6 +28,23 @@ def pick_best(gains: np.ndarray, positions: np.ndarray) -> int:
     """Index into ``positions`` of the best gain; ties (see :data:`TIE_RTOL`) go to the lowest position.
 
     Raises InputError when a gain is not finite (NaN or inf: the problem's scale overflows float64).
+
+    Parameters
+    ----------
+    gains : (c,) float array
+        Gains of the candidates at ``positions``.
+    positions : (c,) int array
+        Their positions in the problem's candidates.
+
+    Returns
+    -------
+    int
+        Index into ``positions`` (and ``gains``) of the pick.
+
+    Raises
+    ------
+    InputError
+        When a gain is not finite.
     """
     if not np.all(np.isfinite(gains)):
         bad = int(np.count_nonzero(~np.isfinite(gains)))
@@ -65,7 +82,27 @@ def check_budget(budget: int | None, problem: Problem, allow_none: Literal[False
 @overload
 def check_budget(budget: int | None, problem: Problem, allow_none: bool) -> int | None: ...
 def check_budget(budget: int | None, problem: Problem, allow_none: bool = False) -> int | None:
-    """Validate a budget ``k`` in ``[1, m]`` (and that ``problem`` is a :class:`Problem`: every selector starts here)."""
+    """Validate a budget ``k`` in ``[1, m]`` (and that ``problem`` is a :class:`Problem`: every selector starts here).
+
+    Parameters
+    ----------
+    budget : int or None
+        ``k``.
+    problem : Problem
+        The problem it is for (``m`` candidates).
+    allow_none : bool
+        Accept ``None`` (a sampler with a number of draws instead).
+
+    Returns
+    -------
+    int or None
+        ``budget`` as an int.
+
+    Raises
+    ------
+    InputError
+        When ``budget`` is not an integer in ``[1, m]`` or ``problem`` is not a :class:`Problem`.
+    """
     check_problem(problem, "select")
     if budget is None:
         if allow_none:
@@ -94,14 +131,14 @@ def check_budget(budget: int | None, problem: Problem, allow_none: bool = False)
 class Selection:
     """Result of a selector.
 
-    Attributes
+    Parameters
     ----------
     method : str
         Registry name of the selector.
     selected : (k,) int array
         Chosen positions in the problem's candidates, in pick order.
-    ids : (k,) int array
-        User-facing ids of the chosen features (``problem.features.ids[selected]``).
+    problem : Problem
+        The problem; used to evaluate :attr:`measures` and :attr:`certificate` on demand.
     gains : (k,) float array or None
         Gain of each pick under the greedy objective (None for samplers).
     seconds : float
@@ -114,8 +151,11 @@ class Selection:
         Parameters of the selector.
     scores : (m,) float array or None
         Leverage scores ``r_f`` of all candidates when the selector computed them.
-    problem : Problem
-        The problem; used to evaluate :attr:`measures` and :attr:`certificate` on demand.
+
+    Attributes
+    ----------
+    ids : (k,) int array
+        User-facing ids of the chosen features (``problem.features.ids[selected]``).
     """
 
     method: str
@@ -195,6 +235,16 @@ def selector_options(selector: "type | Selector") -> frozenset[str]:
     Callers ask this instead of branching on method names (the CLI passes ``--draws`` only to
     a selector that takes ``draws``).
 
+    Parameters
+    ----------
+    selector : type or Selector
+        A selector class or instance.
+
+    Returns
+    -------
+    frozenset of str
+        The names of its constructor's keyword parameters.
+
     Examples
     --------
     >>> from netfeat.selection import Greedy, LeverageSampler
@@ -209,7 +259,20 @@ def selector_options(selector: "type | Selector") -> frozenset[str]:
 
 
 def select_accepts(selector: "Selector", name: str) -> bool:
-    """Whether ``selector.select`` takes the keyword ``name`` (e.g. the samplers' ``keys``)."""
+    """Whether ``selector.select`` takes the keyword ``name`` (e.g. the samplers' ``keys``).
+
+    Parameters
+    ----------
+    selector : Selector
+        A selector object.
+    name : str
+        A keyword name.
+
+    Returns
+    -------
+    bool
+        True when ``selector.select`` takes ``name`` (or ``**kwargs``).
+    """
     import inspect
 
     return name in inspect.signature(selector.select).parameters

@@ -96,6 +96,11 @@ class LazyGreedy:
     Stale gains are upper bounds (diminishing returns), so a candidate whose fresh gain
     beats every other bound is the greedy choice; candidates within the tie tolerance are
     all refreshed so the lowest position wins ties exactly as in :class:`Greedy`.
+
+    Parameters
+    ----------
+    measure : str or Objective
+        Only ``"logdet"`` (or its objective), whose gains are submodular.
     """
 
     name = "lazy-greedy"

@@ -44,6 +44,26 @@ def draw_distinct(p: np.ndarray, rng: np.random.Generator, budget: int | None, d
     * ``draws=None``: draw until ``budget`` distinct features are held.
 
     Returns ``(chosen positions in first-draw order, number of draws, counts per chosen)``.
+
+    Parameters
+    ----------
+    p : (m,) float array
+        Sampling probabilities, summing to 1.
+    rng : numpy.random.Generator
+        The draws' randomness.
+    budget : int or None
+        Stop once this many distinct features are held.
+    draws : int or None
+        The number of draws ``q``; None draws until ``budget``.
+
+    Returns
+    -------
+    chosen : (k,) int array
+        Positions in first-draw order.
+    draws : int
+        Number of draws made.
+    counts : (k,) int array
+        How many times each chosen position was drawn.
     """
     p = np.asarray(p, dtype=float)
     support = int(np.count_nonzero(p > 0))
@@ -170,7 +190,19 @@ class LeverageSampler(_Sampler):
 
 
 class UniformSampler(_Sampler):
-    """Uniform sampling baseline with the same two modes as :class:`LeverageSampler`."""
+    """Uniform sampling baseline with the same two modes as :class:`LeverageSampler`.
+
+    Parameters
+    ----------
+    draws : int, optional
+        ``q`` draws (Algorithm 1's mode); None draws until the budget is met.
+    reweight : bool
+        Weight each pick by ``counts / (q p_f)`` (Spielman-Srivastava), as the leverage sampler.
+    solver : {"auto", "dense", "sparse", "sketch"}
+        How the leverage scores it records are computed (:func:`~netfeat.scores.leverage_scores`).
+    sketch_size : int, optional
+        Probes of the sketch solver.
+    """
 
     name = "uniform"
 

@@ -63,6 +63,16 @@ def selector_for(sc: PaperScenario):
 
     ``greedy`` with the log det measure runs as lazy greedy when ``sc.lazy_greedy``: the same
     picks (submodularity; tested), far fewer evaluations.
+
+    Parameters
+    ----------
+    sc : PaperScenario
+        The scenario.
+
+    Returns
+    -------
+    Selector
+        The selector the loop calls at every step.
     """
     options = selector_options(SELECTORS[sc.method])
     if "hops" in options:
@@ -76,7 +86,13 @@ def selector_for(sc: PaperScenario):
 class TrialLoop:
     """State of one running trial of section VI's receding-horizon loop: ``plan()``, ``select()`` and
     ``advance()`` make one time step, ``run_to(t)`` runs steps up to a time (:func:`~netfeat.simulation.trial.simulate` runs it to
-    the end; the benchmarks and the nonlinear checks drive it step by step)."""
+    the end; the benchmarks and the nonlinear checks drive it step by step).
+
+    Parameters
+    ----------
+    sc : PaperScenario
+        The trial's scenario (method, seed and every parameter).
+    """
 
     def __init__(self, sc: PaperScenario):
         self.sc = sc

@@ -43,9 +43,10 @@ class Snapshot:
 class TrialResult:
     """Everything one trial records, indexed by time step ``0..steps``.
 
-    Attributes
+    Parameters
     ----------
     scenario : PaperScenario
+        The trial's parameters.
     truth, estimate : (T+1, N, 3) float arrays
         True positions ``x_t`` and estimates ``mu_t``.
     theta : (T+1,) float array
@@ -64,7 +65,9 @@ class TrialResult:
         Landmark ids selected at each step.
     pi : list of (m,) float arrays
         ``pi_f = r_f / n`` of every candidate at each step (leverage runs only, else empty).
-    planned : dict[str, (T,) float array]
+    planned_steps : (P,) int array
+        The steps at which the planned window's measures were evaluated.
+    planned : dict[str, (P,) float array]
         Measures of the planned window ``H(Phi_t)`` at the steps listed in ``planned_steps``.
     messages : list of dict
         Per step, the message counts of selectors that report them (decentralized), else empty.

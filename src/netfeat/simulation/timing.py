@@ -20,6 +20,24 @@ def time_one_step(method: str = "leverage", seed: int = 0, repeats: int = 5, war
 
     Runs ``warm_steps`` steps first so the filter tracks landmarks as in a real run.
     Returns ``{"build", "select", "filter", "total"}`` medians over ``repeats`` further steps.
+
+    Parameters
+    ----------
+    method : str
+        The selector.
+    seed : int
+        The scenario's seed.
+    repeats : int
+        Steps timed after the warm-up.
+    warm_steps : int
+        Steps run before timing.
+    **scenario
+        Fields of :class:`~netfeat.scenarios.paper.PaperScenario` to override.
+
+    Returns
+    -------
+    dict of str to float
+        ``{"build", "select", "filter", "total"}``, seconds.
     """
     from .._linalg import blas_threads
 
@@ -55,6 +73,23 @@ def time_estimators(steps: int | None = None, seed: int = 0, method: str = "leve
     the scenario's by default), because iSAM2's graph grows with time; the first ``warm`` steps
     are left out of the statistics (warm-up).  iSAM2 runs with the scenario's iteration settings
     (converged by default, see :class:`~netfeat.estimation.isam2.TeamISAM2`).
+
+    Parameters
+    ----------
+    steps : int, optional
+        Trial length (the scenario's by default).
+    seed : int
+        The scenario's seed.
+    method : str
+        The selector.
+    world : str
+        ``"linear"`` or ``"nonlinear"``.
+    warm : int
+        Steps left out of the statistics.
+    check_lm : bool
+        Also compare iSAM2's graph error with batch Levenberg-Marquardt's at the last step.
+    **scenario
+        Fields of :class:`~netfeat.scenarios.paper.PaperScenario` to override.
 
     Returns
     -------

@@ -36,6 +36,11 @@ def simulate(sc: PaperScenario, planned_every: int = 0, snapshot_at: int | None 
         steps (0: never).  Costs a dense factorisation of ``n x n`` each time.
     snapshot_at : int or None
         Record the planning step ``snapshot_at`` in ``TrialResult.snapshot`` (:func:`snapshot`).
+
+    Returns
+    -------
+    TrialResult
+        Everything the trial recorded.
     """
     from .._linalg import blas_threads
 
@@ -108,6 +113,18 @@ def problem_at(sc: PaperScenario, time_step: int) -> Problem:
 
     The trial runs with ``sc.method`` up to ``time_step`` so that the estimate, and with it the
     planned window, is the one the loop would see.
+
+    Parameters
+    ----------
+    sc : PaperScenario
+        The trial's scenario.
+    time_step : int
+        The step ``t``, in ``[0, sc.steps)``.
+
+    Returns
+    -------
+    Problem
+        The planner's problem at ``t``, with the scene keys.
     """
     from ..errors import ConfigError
 

@@ -245,7 +245,7 @@ class StreamPlanner:
 class StreamRun:
     """One closed-loop run over the stream.
 
-    Attributes
+    Parameters
     ----------
     method : str
     budget : int or None

@@ -91,7 +91,7 @@ class Comparison:
 class StereoSummary:
     """Everything summary.json, the table and the figure state about a study.
 
-    Attributes
+    Parameters
     ----------
     data, notice : str, str or None
         Where the stream came from, and the notice that travels with it (None when it has none).

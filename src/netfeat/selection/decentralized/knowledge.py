@@ -26,7 +26,18 @@ FLOAT_BYTES, INT_BYTES = 8, 4
 
 
 def payload_bytes(obj: Any) -> int:
-    """Wire size of a message: 8 bytes per float, 4 per integer (ids, indices), summed over containers."""
+    """Wire size of a message: 8 bytes per float, 4 per integer (ids, indices), summed over containers.
+
+    Parameters
+    ----------
+    obj : object
+        A message: floats, integers, arrays, and lists, tuples or dicts of them.
+
+    Returns
+    -------
+    int
+        Its size in bytes.
+    """
     if isinstance(obj, np.ndarray):
         per = FLOAT_BYTES if obj.dtype.kind == "f" else INT_BYTES
         return int(obj.size) * per
@@ -50,7 +61,7 @@ def payload_bytes(obj: Any) -> int:
 class RobotKnowledge:
     """What robot ``robot`` knows before any message: its own rows, links and observations.
 
-    Attributes
+    Parameters
     ----------
     robot, robots, horizon : int
         Its id ``i``, the team size ``N`` and the horizon ``M`` (``K = M + 1`` steps); N and M
@@ -100,7 +111,7 @@ class RobotKnowledge:
 
 
 def _feature_from_bearings(pairs: np.ndarray, bearing: np.ndarray, weight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(support, H^f)`` from the observations (eq. Hf_mat, PAPER-NOTES 8):
+    """``(support, H^f)`` from the observations (equation Hf_mat, PAPER-NOTES 8):
     ``H^f[o, p] = delta_op w_o P_o - w_o P_o S^-1 w_p P_p`` with ``P_o = I - b_o b_o^T``, ``S = sum_o w_o P_o``
     (``S^+`` when the observations do not triangulate)."""
     o = len(pairs)
@@ -176,7 +187,23 @@ def _encodings(problem: Problem, N: int) -> list[dict]:
 
 
 def team_layout(problem: Problem) -> tuple[int, int]:
-    """``(N, M)`` of a problem built from a scene (its ``positions`` key); refuses problems without it."""
+    """``(N, M)`` of a problem built from a scene (its ``positions`` key); refuses problems without it.
+
+    Parameters
+    ----------
+    problem : Problem
+        A problem built from a scene.
+
+    Returns
+    -------
+    N, M : int
+        Number of robots and the horizon.
+
+    Raises
+    ------
+    InputError
+        When the problem carries no scene ``positions``.
+    """
     scene = problem.scene or {}
     pos = scene.get("positions")
     if pos is None or problem.network is None:
@@ -242,6 +269,16 @@ def knowledge_from_problem(problem: Problem) -> list[RobotKnowledge]:
     Works on dense and sparse (CSR) problems alike (the prior and the network term are read from
     their non-zeros).  Each robot gets its own observations of every candidate it sees; who owns a
     candidate is agreed later by messages (:meth:`Robot._claims`).
+
+    Parameters
+    ----------
+    problem : Problem
+        A problem built from a scene (:func:`team_layout`).
+
+    Returns
+    -------
+    list of RobotKnowledge
+        One per robot, in robot order.
     """
     N, M = team_layout(problem)
     K = M + 1

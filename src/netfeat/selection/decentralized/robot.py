@@ -40,6 +40,16 @@ class Robot(TreeMember):
 
     The phases are driven by :func:`run_team`; each ``send_*`` fills :attr:`outbox`
     (``{neighbour: payload}``) and each ``read_*`` consumes :attr:`inbox` (``[(sender, payload)]``).
+
+    Parameters
+    ----------
+    knowledge : RobotKnowledge
+        What the robot senses by itself.
+    hops : int
+        Radius ``h`` of the neighbourhood whose knowledge it gathers.
+    outside : str
+        How it treats the states beyond its neighbourhood (see
+        :class:`~netfeat.selection.decentralized.DecentralizedLeverage`).
     """
 
     def __init__(self, knowledge: RobotKnowledge, hops: int, outside: str):
@@ -280,7 +290,7 @@ class Robot(TreeMember):
 
     # -- phase 5: scores and the own picks --------------------------------------------------------
     def set_scores(self, consensus: bool) -> None:
-        """``r_f = p_f Tr(Sigma H_tilde) / sum_g p_g + t_f`` (eq. lever_score with the shared term in
+        """``r_f = p_f Tr(Sigma H_tilde) / sum_g p_g + t_f`` (equation lever_score with the shared term in
         proportion to ``p_f``, as :func:`~netfeat.scores.leverage_scores`), with
         ``Tr(Sigma H_tilde) = n - sum_f t_f``: from the tree's exact sums over the component, or from
         the consensus estimates of the means (``n = 3 K N`` over ``N``: N cancels)."""

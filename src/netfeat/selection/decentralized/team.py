@@ -26,6 +26,11 @@ class MessageNetwork:
     """Synchronous rounds: delivers each robot's outbox to its neighbours' inboxes, counting the cost.
 
     A message to a robot that is not a neighbour is refused: robots talk over links only.
+
+    Parameters
+    ----------
+    robots : list of Robot
+        The team, in robot order; the links are each robot's ``knowledge.neighbours``.
     """
 
     def __init__(self, robots: list[Robot]):
@@ -59,7 +64,7 @@ class MessageNetwork:
 class TeamResult:
     """Outcome of one decentralized step.
 
-    Attributes
+    Parameters
     ----------
     selected : (k',) int array
         Chosen candidate positions.  With the ``"exact"`` rule, in increasing ``key_f / p_f`` (the
@@ -80,6 +85,9 @@ class TeamResult:
         Communication rounds.
     neighbourhood_size : (N,) int array
         ``|N_h(i)|``.
+    component_budget : (N,) int array
+        The budget of each robot's connected component: ``k`` on a connected graph, else
+        ``floor(k N_c / N)`` (``"exact"`` rule; zeros otherwise).
     phase_bytes : dict[str, (N,) int array]
         Bytes per robot by phase: ``"discovery"``, ``"data"``, ``"tree"``, ``"sums"``, ``"consensus"``
         (with ``rounds``) and ``"threshold"`` (``"exact"`` rule); they add up to ``bytes_sent``.
@@ -87,9 +95,6 @@ class TeamResult:
         Rounds by phase.
     robot_picks : list of int arrays
         What each robot took (a candidate two robots claimed may appear twice; ``selected`` once).
-    component_budget : (N,) int array
-        The budget of each robot's connected component: ``k`` on a connected graph, else
-        ``floor(k N_c / N)`` (``"exact"`` rule; zeros otherwise).
     """
 
     selected: np.ndarray
@@ -185,13 +190,24 @@ def run_team(knowledge: list[RobotKnowledge], m: int, budget: int, hops: int = 2
         Number of candidates (only to lay out the returned arrays).
     budget : int
         ``k``, the team's budget.
-    hops, rounds, outside, budget_rule
+    hops : int
+        See :class:`~netfeat.selection.decentralized.DecentralizedLeverage`.
+    rounds : int or None
+        See :class:`~netfeat.selection.decentralized.DecentralizedLeverage`.
+    outside : str
         See :class:`~netfeat.selection.decentralized.DecentralizedLeverage`.
     rng : None, int or Generator
         Each robot gets its own stream spawned from it (its keys without coherent ones, its rounding
         draw and Algorithm 1's draws under the ``"share"`` rule).
     keys : (m,) float array, optional
         Coherent Exp(1) keys per candidate; robot ``i`` uses only those of its own candidates.
+    budget_rule : str
+        See :class:`~netfeat.selection.decentralized.DecentralizedLeverage`.
+
+    Returns
+    -------
+    TeamResult
+        The picks, the local scores and the communication cost.
     """
     gen = check_random_state(rng)
     base = int(gen.integers(0, 2**62))
@@ -275,6 +291,18 @@ def central_message_cost(knowledge: list[RobotKnowledge], budget: int) -> dict[s
     it floods back the ``budget`` chosen ids.  Returns ``{"bytes_per_robot"`` (all transmissions
     over N), ``"centre_bytes_in"``, ``"messages_per_robot"``, ``"rounds"`` (the eccentricity of the
     centre, twice)``}``; ``inf`` bytes when the graph is disconnected (no centre can hear everyone).
+
+    Parameters
+    ----------
+    knowledge : list of RobotKnowledge
+        One per robot.
+    budget : int
+        ``k``: the number of ids the centre floods back.
+
+    Returns
+    -------
+    dict of str to float
+        ``"bytes_per_robot"``, ``"centre_bytes_in"``, ``"messages_per_robot"`` and ``"rounds"``.
     """
     N = len(knowledge)
     adj = {i: tuple(int(b) for b in k.neighbours) for i, k in enumerate(knowledge)}
