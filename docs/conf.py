@@ -69,7 +69,7 @@ import reexports  # noqa: E402  (docs/_ext)
 
 reexports.adopt_private_definitions()  # the names the faces are documented under
 numpydoc_validation_checks = set(apifaces.CHECKS)
-numpydoc_validation_exclude = [apifaces.exclude_all_but(set(apifaces.face_objects()))]
+numpydoc_validation_exclude = {apifaces.exclude_all_but(set(apifaces.face_objects()))}
 # Private names (a leading underscore) are not part of the API reference.
 nitpick_ignore_regex = [(r"py:.*", r"(.*\.)?_[A-Za-z]\w*(\..*)?")]
 # The standard library's modules (there is no intersphinx inventory offline).

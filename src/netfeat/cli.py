@@ -163,7 +163,13 @@ def _add_select_parser(sub: Any) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The ``netfeat`` argument parser."""
+    """The ``netfeat`` argument parser.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The parser, with every sub-command.
+    """
     from ._version import __version__
 
     p = _Parser(prog="netfeat", description="Networked visual feature selection for robot teams.",
@@ -264,7 +270,13 @@ def _silence_stdout() -> None:
 
 
 def interrupted() -> int:
-    """Say ``netfeat: interrupted`` on stderr (if it is open) and return exit status 130 (Ctrl-C, SIGTERM)."""
+    """Say ``netfeat: interrupted`` on stderr (if it is open) and return exit status 130 (Ctrl-C, SIGTERM).
+
+    Returns
+    -------
+    int
+        130.
+    """
     try:
         print("netfeat: interrupted", file=sys.stderr)
     except (OSError, AttributeError, KeyboardInterrupt):
@@ -282,6 +294,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     Exit status 2 with one line on stderr for bad input, an output that cannot be written
     (standard output closed or full, a refused path) and a request larger than the machine's
     memory; 130 for Ctrl-C or SIGTERM; quiet exit 0 when the reader of a pipe has gone (EPIPE).
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments (``sys.argv[1:]`` by default).
+
+    Returns
+    -------
+    int
+        The exit status: 0, 1 (failed sweep trials), 2 (refused) or 130 (interrupted).
     """
     try:  # start-up: imports and the parser, before the SIGTERM handler; Ctrl-C here is one line too
         from ._outputs import describe_os_error, stdout_is_open

@@ -75,6 +75,19 @@ class LeverageScores:
 
     ``solver`` is the method that computed them ("dense", "sparse" or "sketch") and
     ``sketch_size`` the number of probes of the sketch (None otherwise).
+
+    Parameters
+    ----------
+    r : (m,) float array
+        Leverage scores ``r_f``.
+    pi : (m,) float array
+        Probabilities ``pi_f = r_f / n``.
+    n : int
+        State dimension (``sum_f r_f = n``).
+    solver : str
+        The method that computed them: ``"dense"``, ``"sparse"``, ``"sketch"`` or ``"factor"``.
+    sketch_size : int or None
+        The number of probes of the sketch (None otherwise).
     """
 
     r: np.ndarray

@@ -61,6 +61,26 @@ def run_benchmark(quick: bool = False, seed: int = 0, json_path: str | None = No
 
     :func:`compute_benchmark` measures (its ``say`` prints each section as it ends), :func:`print_summary`
     prints the targets table, :func:`write_plot` and :func:`write_json` write the files.
+
+    Parameters
+    ----------
+    quick : bool
+        The quick sizes (``--quick``).
+    seed : int
+        The scenes' seed.
+    json_path, plot_path : str, optional
+        Where to write the JSON record and the plot.
+    large : bool, optional
+        Run the N = 100 size (default: not ``quick``).
+    large_greedy_budget : int
+        Greedy's budget at the N = 100 size.
+    only : set of str, optional
+        Run only these of :data:`SECTIONS`.
+
+    Returns
+    -------
+    int
+        The exit status: 0, or 1 when a fast/naive check failed.
     """
     result = compute_benchmark(quick=quick, seed=seed, large=large, large_greedy_budget=large_greedy_budget, only=only,
                                say=text.say)
@@ -83,6 +103,28 @@ def compute_benchmark(quick: bool = False, seed: int = 0, large: bool | None = N
     receives the lines of :mod:`netfeat.bench.text` of each section as it ends (the text of
     :func:`~netfeat.bench.text.result_lines`, less the summary).  ``sizes`` (:class:`~.scenes.BenchSizes`):
     the paper's by default; :data:`~.scenes.TEST_SIZES` runs every path small (the tests).
+
+    Parameters
+    ----------
+    quick : bool
+        The quick sizes.
+    seed : int
+        The scenes' seed.
+    large : bool, optional
+        Run the N = 100 size (default: not ``quick``).
+    large_greedy_budget : int
+        Greedy's budget at the N = 100 size.
+    only : set of str, optional
+        Run only these of :data:`SECTIONS`.
+    say : callable, optional
+        Receives each section's lines as it ends.
+    sizes : BenchSizes
+        The sizes to run.
+
+    Returns
+    -------
+    BenchResult
+        What the run measured.
     """
     t_start = time.perf_counter()
     emit = (lambda lines: [say(line) for line in lines]) if say is not None else (lambda lines: None)
@@ -325,7 +367,18 @@ def _run_scaling(a: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m netfeat.bench [--quick] [--json FILE]``."""
+    """``python -m netfeat.bench [--quick] [--json FILE]``.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments (``sys.argv[1:]`` by default).
+
+    Returns
+    -------
+    int
+        The exit status.
+    """
     p = argparse.ArgumentParser(prog="python -m netfeat.bench", description="netfeat benchmark")
     add_arguments(p)
     return run_command(p.parse_args(argv))

@@ -33,6 +33,16 @@ def naive_feature_information(scene) -> list[np.ndarray]:
 
     ``H^f = F^T D F - F^T D E (E^T D E)^-1 E^T D F`` with ``D = diag(sigma^-2)`` and the
     literal ``F``, ``E`` of :func:`~netfeat.models.vision.stacked_model`.
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene.
+
+    Returns
+    -------
+    list of (n, n) float arrays
+        ``H^f`` of every landmark of the scene.
     """
     from ..models.vision import stacked_model
 
@@ -59,6 +69,22 @@ def naive_leverage_scores(prior: np.ndarray, dense: "list[np.ndarray] | Callable
     held at a time).  ``H(Theta)^-1`` by ``numpy.linalg.inv``; each trace as ``sum(Sigma * H~^f)``,
     the O(n^2) form of ``Tr(Sigma H~^f)`` for symmetric matrices (cheaper than the product, so
     the speed-ups reported against it are conservative).
+
+    Parameters
+    ----------
+    prior : (n, n) float array
+        ``H_tilde``.
+    dense : list of (n, n) float arrays, or callable
+        The dense ``H^f``, or ``f -> H^f``.
+    m : int, optional
+        Number of features (needed with a callable).
+    probability : (m,) float array, optional
+        Survival probabilities ``p_f``.
+
+    Returns
+    -------
+    (m,) float array
+        ``r_f``.
     """
     get = dense if callable(dense) else dense.__getitem__
     m = len(dense) if m is None and not callable(dense) else m
@@ -79,6 +105,26 @@ def naive_greedy(prior: np.ndarray, dense: "list[np.ndarray] | Callable[[int], n
     ``Tr(H^-1) - Tr((H + H^f)^-1)``), each by a dense Cholesky of ``H + H^f``.  ``dense`` is
     the list of dense ``H^f`` or a function ``f -> H^f`` (then ``m`` is needed).  Ties go to
     the lowest position, as in :func:`netfeat.selection.pick_best`.  Returns (picks, gains).
+
+    Parameters
+    ----------
+    prior : (n, n) float array
+        ``H_tilde``.
+    dense : list of (n, n) float arrays, or callable
+        The dense ``H^f``, or ``f -> H^f``.
+    budget : int
+        ``k``.
+    measure : {"logdet", "trace"}
+        The objective.
+    m : int, optional
+        Number of features (needed with a callable).
+
+    Returns
+    -------
+    picks : (k,) int array
+        The chosen positions, in pick order.
+    gains : (k,) float array
+        The gain of each pick.
     """
     from ..measures import logdet, trace_inverse
     from ..selection import pick_best

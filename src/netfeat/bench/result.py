@@ -257,6 +257,39 @@ class BenchResult:
 
     A section is None when it did not run; ``rows`` holds every timing row in the order measured,
     ``targets`` the rows of :func:`~netfeat.bench.targets.targets_table`.
+
+    Parameters
+    ----------
+    quick : bool
+        Whether the run was ``--quick``.
+    seed : int
+        The scenes' seed.
+    machine : Machine
+        What it ran on.
+    scenes : dict of str to SceneStats
+        The benchmark scenes by name.
+    naive : NaiveSection or None
+        The fast-versus-naive checks.
+    casestudy : dict of str to StepTimes, or None
+        One loop step's times per method.
+    estimators : EstimatorsSection or None
+        Each estimator's time per step.
+    size_scans : SizeScans or None
+        The size scans (``netfeat bench --scaling``).
+    floors : FloorsSection or None
+        The measured floors.
+    targets : list of TargetRow
+        The targets table.
+    max_rss_bytes : int
+        Peak resident memory of the process.
+    rows : list of Row
+        Every timing row, in the order measured.
+    seconds : float
+        Wall time of the run.
+    ok : bool
+        False when a fast/naive check failed.
+    large : LargeRun or None
+        The N = 100 run (printed only).
     """
 
     quick: bool

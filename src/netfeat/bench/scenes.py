@@ -94,6 +94,26 @@ def bench_scene(robots: int, candidates: int, seed: int = 0, fov_deg: float = FO
     are drawn uniformly from ``random_scene``'s landmark box in chunks (seeded by ``seed``),
     their visibility computed chunk by chunk (it is (L, K, N) per chunk), and the first
     ``candidates`` triangulable ones are kept in draw order.
+
+    Parameters
+    ----------
+    robots : int
+        ``N``.
+    candidates : int
+        Number of triangulable landmarks to keep.
+    seed : int
+        The scene's seed.
+    fov_deg : float
+        The cameras' field of view, degrees.
+    max_range : float
+        The cameras' range.
+    horizon : int
+        ``M``.
+
+    Returns
+    -------
+    Scene
+        The scene, with exactly ``candidates`` landmarks.
     """
     from ..models.vision import TRIANGULATION_RTOL, feature_information, visibility
     from ..scenarios import random_scene

@@ -20,7 +20,19 @@ __all__ = ["PaperHistogram", "paper_histograms"]
 
 @dataclass(frozen=True)
 class PaperHistogram:
-    """One panel of the paper's histogram: bin ``edges`` (B+1,), ``frequency`` (B,) summing to 1, mean, std."""
+    """One panel of the paper's histogram: bin ``edges`` (B+1,), ``frequency`` (B,) summing to 1, mean, std.
+
+    Parameters
+    ----------
+    beta : float
+        The panel's decay rate ``beta``.
+    edges : (B+1,) float array
+        Bin edges of ``pi_f``.
+    frequency : (B,) float array
+        Frequencies, summing to 1.
+    mean, std : float
+        The mean and standard deviation the paper states for the panel.
+    """
 
     beta: float
     edges: np.ndarray

@@ -75,6 +75,7 @@ class StereoStream:
     observations : StereoObservations
         Every stereo observation, sorted by (frame, landmark).
     calibration : netfeat.models.stereo.StereoCalibration
+        The stereo rig's calibration (with its image size when known).
     truth_rotation, truth_translation : (K, 3, 3), (K, 3) float arrays
         Ground-truth poses (left camera of frame k in the frame of frame 0).
     times : (K,) float array
@@ -123,6 +124,16 @@ def _find(folder: Path, name: str, required: bool = True, what: str = "stereo st
 def load_stereo_stream(folder: str | os.PathLike) -> StereoStream:
     """Read and cross-check a stereo stream folder (see the module docstring for its files).
 
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        The stream's folder.
+
+    Returns
+    -------
+    StereoStream
+        The stream, its ground truth and its notice.
+
     Raises
     ------
     DatasetFileError
@@ -167,6 +178,21 @@ def load_kitti00(frames: str = "0-76") -> StereoStream:
 
     Frames 0-153 skip 19 frames without observations (``netfeat/data/kitti00_0-153/NOTICE.md``).
 
+    Parameters
+    ----------
+    frames : {"0-76", "0-153"}
+        Which shipped frames.
+
+    Returns
+    -------
+    StereoStream
+        The stream, with :data:`KITTI00_NOTICE`.
+
+    Raises
+    ------
+    DatasetFileError
+        For another ``frames``.
+
     Examples
     --------
     >>> s = load_kitti00()
@@ -200,6 +226,7 @@ class VisualInertialStream:
     uv : (n_obs, 2) float array
         Undistorted normalized image coordinates (``x/z, y/z``: the camera model is the identity).
     imu_time : (n_imu,) float array
+        IMU stamps (s, the recording's clock).
     gyro, accel : (n_imu, 3) float arrays
         The IMU in the body frame (rad/s, m/s^2).
     body_R_camera, body_t_camera : (3, 3), (3,) float arrays
@@ -211,6 +238,7 @@ class VisualInertialStream:
     truth_position : (n_truth, 3) float array
         Body positions of those frames in the Vicon frame (m).  For scoring only.
     source : str
+        Where the stream was read from.
     """
 
     times: np.ndarray
@@ -234,6 +262,16 @@ class VisualInertialStream:
 
 def load_visual_inertial_stream(folder: str | os.PathLike) -> VisualInertialStream:
     """Read a folder holding ``eqvio_processed_30s.csv`` and ``groundtruth_first31s.txt`` (each plain, .xz or .gz).
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        The recording's folder.
+
+    Returns
+    -------
+    VisualInertialStream
+        The stream and its ground truth.
 
     Raises
     ------
@@ -265,6 +303,11 @@ def load_visual_inertial_stream(folder: str | os.PathLike) -> VisualInertialStre
 
 def load_euroc_v1_01() -> VisualInertialStream:
     """The shipped EuRoC MAV V1_01_easy, first 30 s (read from the package, offline).
+
+    Returns
+    -------
+    VisualInertialStream
+        The stream and its ground truth.
 
     Examples
     --------

@@ -188,7 +188,23 @@ def _features(path, rows, imu_time: np.ndarray):
 
 
 def read_euroc_csv(path: str | os.PathLike) -> EurocRecording:
-    """Read GTSAM's EuRoC CSV (features, IMU, extrinsic); see the module docstring for the checks."""
+    """Read GTSAM's EuRoC CSV (features, IMU, extrinsic); see the module docstring for the checks.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The CSV file (plain, .xz or .gz).
+
+    Returns
+    -------
+    EurocRecording
+        The recording.
+
+    Raises
+    ------
+    DatasetFileError
+        For a missing or malformed file.
+    """
     rows = _rows(path)
     meta, meta_line = {}, {}
     for no, r in rows:
@@ -206,6 +222,23 @@ def read_euroc_groundtruth(path: str | os.PathLike) -> tuple[np.ndarray, np.ndar
 
     :func:`netfeat.io.trajectories.read_euroc_groundtruth` (the one trajectory-file module), its errors as
     :class:`~netfeat.datasets.DatasetFileError`; the shipped file's attitude columns do not match their labels.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The ground-truth file.
+
+    Returns
+    -------
+    times : (n,) float array
+        Stamps in seconds.
+    positions : (n, 3) float array
+        Body positions (m).
+
+    Raises
+    ------
+    DatasetFileError
+        For a missing or malformed file.
     """
     from ..io.trajectories import TrajectoryFileError
     from ..io.trajectories import read_euroc_groundtruth as read

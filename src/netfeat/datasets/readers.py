@@ -67,6 +67,7 @@ class StereoObservations:
     Parameters
     ----------
     frame, landmark : (n_obs,) int arrays
+        The frame and the landmark (track id) of each observation.
     uv : (n_obs, 3) float array
         ``uL, uR, v`` in pixels.
     point : (n_obs, 3) float array
@@ -134,6 +135,21 @@ def read_stereo_factors(path: str | os.PathLike) -> StereoObservations:
     """Read a GTSAM stereo factor file (``frame landmark uL uR v X Y Z`` a line).
 
     Returns the observations sorted by (frame, landmark); see the module docstring for the checks.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The factor file.
+
+    Returns
+    -------
+    StereoObservations
+        The observations, sorted by (frame, landmark).
+
+    Raises
+    ------
+    DatasetFileError
+        For a missing or malformed file.
     """
     t, nos = _table(path, 8, "frame landmark uL uR v X Y Z")
     ints = t[:, :2]
@@ -161,6 +177,21 @@ def read_stereo_calibration(path: str | os.PathLike):
     """Read ``fx fy skew cx cy baseline [width height]`` (one line) as a :class:`~netfeat.models.stereo.StereoCalibration`.
 
     The image size (pixels) is optional: GTSAM's calibration files do not state it.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The calibration file.
+
+    Returns
+    -------
+    netfeat.models.stereo.StereoCalibration
+        The calibration.
+
+    Raises
+    ------
+    DatasetFileError
+        For a missing or malformed file.
     """
     from ..models.stereo import StereoCalibration
 
@@ -228,6 +259,23 @@ def read_kitti_poses(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
     """Read a KITTI pose file: ``(R (K, 3, 3), t (K, 3))``, camera of frame k in the frame of frame 0.
 
     :func:`netfeat.io.trajectories.read_kitti`, its errors as :class:`DatasetFileError`.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The pose file.
+
+    Returns
+    -------
+    R : (K, 3, 3) float array
+        Rotations.
+    t : (K, 3) float array
+        Translations.
+
+    Raises
+    ------
+    DatasetFileError
+        For a missing or malformed file.
     """
     try:
         R, t = read_kitti(path)
@@ -244,6 +292,23 @@ def read_frame_poses(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
     """Read GTSAM's ``frame`` + 4x4 pose lines (``VO_camera_poses*.txt``): ``(R (K, 3, 3), t (K, 3))``.
 
     Frames must be 0, 1, ..., K-1 in order and the last row of each matrix ``0 0 0 1``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The pose file.
+
+    Returns
+    -------
+    R : (K, 3, 3) float array
+        Rotations.
+    t : (K, 3) float array
+        Translations.
+
+    Raises
+    ------
+    DatasetFileError
+        For a missing or malformed file.
     """
     t, nos = _table(path, 17, "frame then a 4x4 pose row by row")
     if not np.array_equal(t[:, 0], np.arange(len(t))):
@@ -257,7 +322,23 @@ def read_frame_poses(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
 
 
 def read_times(path: str | os.PathLike) -> np.ndarray:
-    """Read one timestamp a line (seconds), strictly increasing; (K,) float array."""
+    """Read one timestamp a line (seconds), strictly increasing; (K,) float array.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The times file.
+
+    Returns
+    -------
+    (K,) float array
+        The stamps.
+
+    Raises
+    ------
+    DatasetFileError
+        For a missing or malformed file, or stamps that do not increase.
+    """
     tab, nos = _table(path, 1, "a timestamp in seconds")
     t = tab[:, 0]
     if np.any(np.diff(t) <= 0):

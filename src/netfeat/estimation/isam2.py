@@ -91,7 +91,7 @@ def check_transition(transition: np.ndarray | None) -> None:
 
 
 class TeamISAM2:
-    """iSAM2 over the team positions and the selected landmarks, with the filter's interface.
+    """The iSAM2 smoother over the team positions and the selected landmarks, with the filter's interface.
 
     Parameters
     ----------
@@ -107,16 +107,6 @@ class TeamISAM2:
     relinearize_skip : int
         ``ISAM2Params.relinearizeSkip``: check for relinearization every that many updates
         (GTSAM's default 10).
-    dogleg : bool
-        With relinearization on, each update takes a dogleg step (``ISAM2DoglegParams``, a trust
-        region) rather than GTSAM's Gauss-Newton step.  Robust where a variable is weakly held,
-        but at the paper's size about 9x the time per step (docs/nonlinear.md); the case study
-        keeps Gauss-Newton and admits only landmarks whose depth is known instead.
-    max_iterations : int
-        Cap on ``ISAM2.update`` calls per time step (:meth:`commit`).  With relinearization on,
-        a step iterates until no variable's update exceeds ``relinearize_threshold`` (after which
-        a further update would relinearize nothing) or the cap is reached; 1 is GTSAM's usual one
-        update (one Gauss-Newton iteration) per step.
     landmark_prior_std : float, optional
         Nonlinear world only: a ``PriorFactorPoint3`` of this standard deviation at the
         triangulated point of each landmark entering the graph.  The case study passes the
@@ -125,6 +115,20 @@ class TeamISAM2:
         estimates move (its depth is then unobservable and Gauss-Newton diverges; GTSAM reports
         an indeterminate system).  Its information, ``1 / max_range^2`` (0.03 for range 6), is
         small beside a bearing's ``1 / (sigma_angle d)^2`` (about 70).
+    landmark_init : {"triangulate", "planner"}
+        Nonlinear world: where a landmark enters the graph when its views do not fix its depth:
+        not yet (``"triangulate"``), or on its first ray at the depth of the robots' own map point
+        (``"planner"``, which needs ``landmark_prior_std``).
+    max_iterations : int
+        Cap on ``ISAM2.update`` calls per time step (:meth:`commit`).  With relinearization on,
+        a step iterates until no variable's update exceeds ``relinearize_threshold`` (after which
+        a further update would relinearize nothing) or the cap is reached; 1 is GTSAM's usual one
+        update (one Gauss-Newton iteration) per step.
+    dogleg : bool
+        With relinearization on, each update takes a dogleg step (``ISAM2DoglegParams``, a trust
+        region) rather than GTSAM's Gauss-Newton step.  Robust where a variable is weakly held,
+        but at the paper's size about 9x the time per step (docs/nonlinear.md); the case study
+        keeps Gauss-Newton and admits only landmarks whose depth is known instead.
     """
 
     def __init__(self, mean: np.ndarray, covariance: np.ndarray, relinearize_threshold: float | None = 0.1,

@@ -123,6 +123,7 @@ class StereoISAM2:
     Parameters
     ----------
     calibration : netfeat.models.stereo.StereoCalibration
+        The stereo rig.
     sigma : float
         Pixel noise of each of ``uL, uR, v``.
 

@@ -76,6 +76,25 @@ def make_stream_estimator(name: str, *args: Any, **options: Any) -> StreamEstima
     ``args`` are what the stream gives every estimator of its kind (a stereo calibration);
     ``options`` must be among the class's declared ``OPTIONS``.
 
+    Parameters
+    ----------
+    name : str
+        A name of :data:`STREAM_ESTIMATORS`.
+    *args
+        What the stream gives every estimator of its kind.
+    **options
+        The estimator's declared options.
+
+    Returns
+    -------
+    StreamEstimator
+        The estimator.
+
+    Raises
+    ------
+    InputError
+        For an unknown name or option.
+
     Examples
     --------
     >>> sorted(stream_estimator_options("stereo-isam2"))

@@ -67,6 +67,25 @@ def atomic_write(path: str | os.PathLike, write, mode: str = "wb") -> Path:
     An interrupted write leaves no partial file at ``path``.  Only a regular file or a new path is
     written (:func:`netfeat._outputs.check_output_file`); an operating-system error (a full disk)
     becomes an :class:`~netfeat._outputs.OutputError` naming the path.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to write: a regular file or a new path.
+    write : callable
+        ``write(fileobj)`` writes the contents.
+    mode : str
+        The temporary file's mode (``"wb"`` or ``"w"``).
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+
+    Raises
+    ------
+    OutputError
+        When ``path`` is not a regular file or a new path, or the write fails.
     """
     path = check_output_file(path)
     folder = path.parent if str(path.parent) else Path(".")
@@ -110,6 +129,25 @@ def save_problem(path: str | os.PathLike, problem: Problem, version: int | None 
 
     ``version=3`` writes ``netfeat-problem-v3``: the matrices as v1 or v2 do, each feature's
     block as its low-rank factor where smaller and exact (:mod:`netfeat.io._v3`).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The ``.npz`` file to write.
+    problem : Problem
+        The problem.
+    version : {1, 2, 3}, optional
+        The format; by default v1 for a dense prior and v2 for a sparse one.
+
+    Returns
+    -------
+    pathlib.Path
+        The path written.
+
+    Raises
+    ------
+    InputError
+        For a value that is not a :class:`Problem` or an unknown version.
     """
     check_problem(problem, "save_problem")
     if version not in (None, FORMAT_VERSION, SPARSE_FORMAT_VERSION, FACTOR_FORMAT_VERSION):
@@ -182,6 +220,20 @@ def load_problem(path: str | os.PathLike, validate: bool = True, mmap: bool = Fa
     (:func:`netfeat.io._v3.read_members`); ``mmap=True`` maps those of 1 MiB or more instead,
     which is lighter but makes the problem depend on the file: another program truncating it
     while the problem lives kills the process (SIGBUS).  v1 and v2 files are always read.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file.
+    validate : bool
+        Check the matrices (symmetry, positive semi-definiteness) as :class:`Problem` does.
+    mmap : bool
+        Map a v3 file's large members instead of reading them.
+
+    Returns
+    -------
+    Problem
+        The problem the file holds.
 
     Raises
     ------

@@ -44,7 +44,13 @@ ENV = "NETFEAT_KERNELS"
 
 def cache_folder() -> str:
     """The kernels' cache folder: ``NUMBA_CACHE_DIR`` when set, else ``$XDG_CACHE_HOME/netfeat/numba``
-    (``~/.cache/netfeat/numba`` when ``XDG_CACHE_HOME`` is unset or not absolute, as the XDG spec says)."""
+    (``~/.cache/netfeat/numba`` when ``XDG_CACHE_HOME`` is unset or not absolute, as the XDG spec says).
+
+    Returns
+    -------
+    str
+        The folder.
+    """
     if os.environ.get("NUMBA_CACHE_DIR"):
         return os.environ["NUMBA_CACHE_DIR"]
     xdg = os.environ.get("XDG_CACHE_HOME", "")
@@ -53,7 +59,18 @@ def cache_folder() -> str:
 
 
 def check_backend() -> str:
-    """The backend :data:`ENV` names (``numba`` when unset), or an InputError, before any work starts."""
+    """The backend :data:`ENV` names (``numba`` when unset), or an InputError, before any work starts.
+
+    Returns
+    -------
+    str
+        ``"numba"`` or ``"numpy"``.
+
+    Raises
+    ------
+    InputError
+        When :data:`ENV` names another backend.
+    """
     choice = os.environ.get(ENV, "").strip().lower() or "numba"
     if choice not in BACKENDS:
         raise InputError(f"{ENV}={choice!r} is not a kernel backend; set it to one of: {', '.join(BACKENDS)} (or unset it).")
@@ -97,24 +114,53 @@ def _module(name: str) -> ModuleType:
 
 
 def compiled(name: str) -> ModuleType | None:
-    """The compiled kernel module ``name`` (one of :data:`MODULES`), or None on the numpy path."""
+    """The compiled kernel module ``name`` (one of :data:`MODULES`), or None on the numpy path.
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`MODULES`.
+
+    Returns
+    -------
+    module or None
+        The compiled module.
+    """
     if name not in MODULES:
         raise InputError(f"Unknown kernel module {name!r}; choose one of: {', '.join(MODULES)}.")
     return None if numba_kernels() is None else _module(name)
 
 
 def greedy_kernels() -> ModuleType | None:
-    """The compiled kernels of greedy log det selection (``compiled("_greedy")``), or None on the numpy path."""
+    """The compiled kernels of greedy log det selection (``compiled("_greedy")``), or None on the numpy path.
+
+    Returns
+    -------
+    module or None
+        The compiled module.
+    """
     return compiled("_greedy")
 
 
 def backend() -> str:
-    """``"numba"`` or ``"numpy"``: the backend in use (from :data:`ENV`, read once, or :func:`using`)."""
+    """``"numba"`` or ``"numpy"``: the backend in use (from :data:`ENV`, read once, or :func:`using`).
+
+    Returns
+    -------
+    str
+        ``"numba"`` or ``"numpy"``.
+    """
     return "numpy" if numba_kernels() is None else "numba"
 
 
 def numba_kernels() -> ModuleType | None:
-    """The module of compiled kernels, or None on the numpy path."""
+    """The module of compiled kernels, or None on the numpy path.
+
+    Returns
+    -------
+    module or None
+        The compiled module.
+    """
     if _OVERRIDE and _OVERRIDE[-1] == "numpy":
         return None
     return _load()
@@ -126,6 +172,21 @@ def using(name: str) -> Iterator[str]:
 
     ``"numba"`` where numba is missing (or :data:`ENV` says ``numpy``) still runs the numpy
     path; the name it yields is the backend actually in use.
+
+    Parameters
+    ----------
+    name : {"numba", "numpy"}
+        The backend to run the block on.
+
+    Yields
+    ------
+    str
+        The backend actually in use.
+
+    Raises
+    ------
+    InputError
+        For an unknown backend name.
 
     Examples
     --------
@@ -148,6 +209,11 @@ def warm_up() -> dict[str, float | str | bool]:
 
     ``seconds`` is the first-call price, which a benchmark reports apart from its steady-state
     timings; ``cached`` says whether the kernels have an on-disk cache.
+
+    Returns
+    -------
+    dict
+        ``{"backend": str, "seconds": float, "cached": bool}``.
     """
     mod = _load()
     if mod is None:

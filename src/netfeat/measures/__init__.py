@@ -93,7 +93,23 @@ MEASURES: dict[str, type[CovarianceObjective]] = {
 
 
 def get_objective(measure: "str | Objective") -> Objective:
-    """An objective instance from a name in :data:`MEASURES` or an object following :class:`Objective`."""
+    """An objective instance from a name in :data:`MEASURES` or an object following :class:`Objective`.
+
+    Parameters
+    ----------
+    measure : str or Objective
+        ``"logdet"``, ``"trace"`` or ``"spectral"`` (:data:`MEASURES`), or an objective object.
+
+    Returns
+    -------
+    Objective
+        A fresh objective (or ``measure`` itself).
+
+    Raises
+    ------
+    InputError
+        For an unknown name.
+    """
     if isinstance(measure, str):
         try:
             return MEASURES[measure]()

@@ -25,12 +25,44 @@ def _matrix(information) -> np.ndarray:
 
 
 def logdet(information: np.ndarray) -> float:
-    """``log det H`` (higher is better; the paper's entropy measure is its negative)."""
+    """``log det H`` (higher is better; the paper's entropy measure is its negative).
+
+    Parameters
+    ----------
+    information : (n, n) float array
+        ``H``, symmetric positive definite.
+
+    Returns
+    -------
+    float
+        ``log det H``.
+
+    Raises
+    ------
+    NotPositiveDefiniteError
+        When ``H`` is not positive definite.
+    """
     return spd_logdet(_matrix(information))
 
 
 def trace_inverse(information: np.ndarray) -> float:
-    """``Tr(H^-1)``, the total error variance (lower is better)."""
+    """``Tr(H^-1)``, the total error variance (lower is better).
+
+    Parameters
+    ----------
+    information : (n, n) float array
+        ``H``, symmetric positive definite.
+
+    Returns
+    -------
+    float
+        ``Tr(H^-1)``.
+
+    Raises
+    ------
+    NotPositiveDefiniteError
+        When ``H`` is not positive definite.
+    """
     return float(np.trace(spd_inverse(_matrix(information))))
 
 
@@ -39,7 +71,23 @@ def _lambda_min(H: np.ndarray) -> float:
 
 
 def spectral(information: np.ndarray) -> float:
-    """``lambda_max(H^-1) = 1 / lambda_min(H)``, the spectral norm of the covariance (lower is better)."""
+    """``lambda_max(H^-1) = 1 / lambda_min(H)``, the spectral norm of the covariance (lower is better).
+
+    Parameters
+    ----------
+    information : (n, n) float array
+        ``H``, symmetric positive definite.
+
+    Returns
+    -------
+    float
+        ``1 / lambda_min(H)``.
+
+    Raises
+    ------
+    InputError
+        When ``H`` is not positive definite (or not square).
+    """
     lam = _lambda_min(_matrix(information))
     if lam <= 0:
         raise InputError("The information matrix is not positive definite; its spectral measure is undefined.")
@@ -47,6 +95,17 @@ def spectral(information: np.ndarray) -> float:
 
 
 def all_measures(information: np.ndarray) -> dict[str, float]:
-    """The three measures as ``{"logdet", "trace_inverse", "spectral"}``."""
+    """The three measures as ``{"logdet", "trace_inverse", "spectral"}``.
+
+    Parameters
+    ----------
+    information : (n, n) float array
+        ``H``, symmetric positive definite.
+
+    Returns
+    -------
+    dict of str to float
+        ``{"logdet", "trace_inverse", "spectral"}``.
+    """
     H = _matrix(information)
     return {"logdet": logdet(H), "trace_inverse": trace_inverse(H), "spectral": spectral(H)}

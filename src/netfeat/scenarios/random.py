@@ -51,6 +51,44 @@ def random_scene(
       ``round(landmarks_per_robot * N)``) keeps the landmarks per unit area, the neighbours of
       each robot and the observations per landmark constant as N grows.
     * ``min_link_weight``: see :class:`~netfeat.scenarios.Scene` (default there).
+
+    Parameters
+    ----------
+    robots : int
+        ``N``.
+    horizon : int
+        ``M``: the window holds ``M + 1`` steps.
+    landmarks : int
+        Number of landmarks (replaced by ``landmarks_per_robot`` when that is given).
+    rng : None, int or numpy.random.Generator
+        The scene's randomness.
+    speed : float
+        Distance travelled per step.
+    spacing : float
+        Distance between neighbouring robots of the formation.
+    fov_deg : float
+        The cameras' full field of view, degrees.
+    max_range : float
+        The cameras' range.
+    sigma_vision : float
+        Bearing noise standard deviation.
+    process_std : float
+        Process noise standard deviation per axis (``Lambda = process_std^2 I``).
+    initial_std : float
+        Standard deviation of the first step's state (``Sigma_t = initial_std^2 I``).
+    alpha, beta : float
+        Link strength and decay of the weights ``alpha exp(-beta d)``.
+    comm_range : float
+        Communication range (inf: every pair is linked).
+    landmarks_per_robot : float, optional
+        Landmarks per robot: ``round(landmarks_per_robot * N)`` in the formation's box.
+    min_link_weight : float, optional
+        Relative weight below which a link is dropped (the :class:`~netfeat.scenarios.Scene` default).
+
+    Returns
+    -------
+    Scene
+        The scene over the horizon.
     """
     N = check_int(robots, "robots", low=1)
     M = check_int(horizon, "horizon", low=1)
@@ -203,5 +241,20 @@ SPARSE_BYTES_PER_STATE = 140_000
 
 
 def random_problem(robots: int = 3, horizon: int = 5, landmarks: int = 50, rng: RandomLike = None, **kw) -> Problem:
-    """``random_scene(...).build_problem()``."""
+    """``random_scene(...).build_problem()``.
+
+    Parameters
+    ----------
+    robots, horizon, landmarks : int
+        As in :func:`random_scene`.
+    rng : None, int or numpy.random.Generator
+        The scene's randomness.
+    **kw
+        The other keywords of :func:`random_scene`.
+
+    Returns
+    -------
+    Problem
+        The scene's selection problem (with its scene keys).
+    """
     return random_scene(robots, horizon, landmarks, rng, **kw).build_problem()

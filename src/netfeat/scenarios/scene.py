@@ -29,7 +29,20 @@ DENSE_VISIBILITY_MAX = 20_000_000
 
 
 def camera_looking_along(forward: np.ndarray, up=(0.0, 0.0, 1.0)) -> np.ndarray:
-    """World-from-camera rotations whose optical (z) axis is ``forward`` (..., 3); x to the right, y down."""
+    """World-from-camera rotations whose optical (z) axis is ``forward`` (..., 3); x to the right, y down.
+
+    Parameters
+    ----------
+    forward : (..., 3) float array
+        The optical axis in the world frame (need not be unit).
+    up : (3,) float array
+        The world's up direction (the camera's y axis points away from it).
+
+    Returns
+    -------
+    (..., 3, 3) float array
+        World-from-camera rotations.
+    """
     f = np.asarray(forward, dtype=float)
     f = f / np.linalg.norm(f, axis=-1, keepdims=True)
     up = np.broadcast_to(np.asarray(up, dtype=float), f.shape)

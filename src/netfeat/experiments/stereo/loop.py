@@ -167,7 +167,17 @@ def _predict(R_est, t_est, t: int, K: int, previous: tuple[int, int] | None = No
 
 
 class StreamPlanner:
-    """Index of a stream's observations and the per-frame selection problem (steps 1-4)."""
+    """Index of a stream's observations and the per-frame selection problem (steps 1-4).
+
+    Parameters
+    ----------
+    stream : StereoStream
+        The stream.
+    horizon : int
+        Frames planned ahead.
+    sigma : float
+        Pixel noise of the planner's model.
+    """
 
     def __init__(self, stream, horizon: int = 10, sigma: float = 1.0):
         o = self.obs = usable(stream.observations)
@@ -248,18 +258,22 @@ class StreamRun:
     Parameters
     ----------
     method : str
+        The selector's name, or ``all`` / ``floor``.
     budget : int or None
         Landmarks selected a frame (None for ``all`` and ``floor``).
     seed : int
+        The run's seed.
     rotation, translation : (K, 3, 3), (K, 3) float arrays
         The estimator's final trajectory of the ``K`` frames it estimated (:attr:`frames`).
     selection_s, estimator_s : (K,) float arrays
         Wall time of planning + selection, and of the estimator's update, per frame.
+    candidates, kept : (K,) int arrays
+        Landmarks with a non-zero ``H^f`` per frame, and landmarks whose observations were kept.
     selection_cpu_s, estimator_cpu_s : (K,) float arrays
         The same as CPU time of the process (``time.process_time``): on a shared machine the
         wall time also counts the time other processes held the core.
-    candidates, kept : (K,) int arrays
-        Landmarks with a non-zero ``H^f`` per frame, and landmarks whose observations were kept.
+    frames : (K,) int array
+        The stream's frames that were estimated.
     """
 
     method: str
@@ -349,6 +363,30 @@ def run_stream(stream, method: str, budget: int | None, seed: int = 0, horizon: 
     """Run selection and the estimator over the whole stream (steps 1-5 of the module docstring).
 
     ``method`` is a registry selector's name (``options``: its keyword options) or ``all``.
+
+    Parameters
+    ----------
+    stream : StereoStream
+        The stream.
+    method : str
+        A registry selector's name, or ``all``.
+    budget : int or None
+        Landmarks selected a frame (None for ``all``).
+    seed : int
+        The selector's seed.
+    horizon : int
+        Frames planned ahead.
+    sigma : float
+        Pixel noise of the planner and the estimator.
+    planner : StreamPlanner, optional
+        A planner of this stream to reuse.
+    options : dict, optional
+        The selector's keyword options.
+
+    Returns
+    -------
+    StreamRun
+        The run's trajectory and timings.
     """
     selector = stream_selector(method, options)
     planner = planner or StreamPlanner(stream, horizon, sigma)

@@ -24,7 +24,18 @@ def interval_text(iv: Interval, fmt: str) -> str:
 
 def summary_markdown(summary: StereoSummary) -> str:
     """Two markdown tables: every method and budget (mean and 95% interval over seeds, times a frame), and the
-    paired leverage / uniform ratios with their verdicts (when both ran)."""
+    paired leverage / uniform ratios with their verdicts (when both ran).
+
+    Parameters
+    ----------
+    summary : StereoSummary
+        The study's summary.
+
+    Returns
+    -------
+    str
+        The markdown.
+    """
     lines = ["| method | k | runs | " + " | ".join(title for _, title, _ in (*_COLUMNS, _EXCESS))
              + " | selection ms/frame | estimator ms/frame |", "|---" * (len(_COLUMNS) + 6) + "|"]
     for m, per in summary.by_method.items():

@@ -48,7 +48,15 @@ MAX_SEEDS = 10_000
 
 @dataclass(frozen=True)
 class ScoredRun:
-    """A :class:`~netfeat.experiments.stereo.StreamRun` and its metrics (keys of :data:`METRICS`)."""
+    """A :class:`~netfeat.experiments.stereo.StreamRun` and its metrics (keys of :data:`METRICS`).
+
+    Parameters
+    ----------
+    run : StreamRun
+        The run.
+    metrics : dict of str to float
+        Its metrics.
+    """
 
     run: StreamRun
     metrics: dict[str, float]
@@ -63,7 +71,23 @@ class ScoredRun:
 
 @dataclass
 class StereoStudy:
-    """Settings and results of a study."""
+    """Settings and results of a study.
+
+    Parameters
+    ----------
+    budgets : list of int
+        The budgets run.
+    methods : list of str
+        The methods run.
+    seeds : int
+        Seeds per (method, budget).
+    horizon : int
+        Frames planned ahead.
+    runs : list of ScoredRun
+        Every run, scored.
+    wall_s : float
+        Wall time of all runs.
+    """
 
     budgets: list[int]
     methods: list[str]
@@ -170,6 +194,28 @@ def run_study(stream, budgets: Sequence[int], methods: Sequence[str] = DEFAULT_M
 
     ``options``: selector options (``{"epsilon": 0.2}``), each given to the methods whose selector takes it.
     Everything is checked first (:func:`check_study`).
+
+    Parameters
+    ----------
+    stream : StereoStream
+        The stream.
+    budgets : sequence of int
+        Landmarks selected a frame.
+    methods : sequence of str
+        Registry selectors' names, ``all`` and ``floor``.
+    seeds : int
+        Seeds per (method, budget).
+    horizon : int
+        Frames planned ahead.
+    progress : callable, optional
+        ``progress(done, total)`` after each run.
+    options : dict, optional
+        Selector options.
+
+    Returns
+    -------
+    StereoStudy
+        The settings and the scored runs.
     """
     per_method = check_study(stream, budgets, methods, seeds, horizon, options)
     budgets = [int(k) for k in budgets]

@@ -99,8 +99,16 @@ class StereoSummary:
         Frames and stereo observations of the stream.
     estimated_frames : int
         Frames with observations, which every run plans and estimates (the others are skipped).
-    horizon, budgets, methods, seeds, rpe_delta_frames
-        The study's settings.
+    horizon : int
+        Frames planned ahead.
+    budgets : list of int
+        The budgets run.
+    methods : list of str
+        The methods run.
+    seeds : int
+        Seeds per (method, budget).
+    rpe_delta_frames : int
+        The frame gap of the relative pose error.
     wall_s : float
         Wall time of all runs.
     by_method : dict
@@ -108,6 +116,7 @@ class StereoSummary:
     comparisons : dict
         ``{budget: Comparison}`` (empty unless both leverage and uniform ran).
     runs : list of RunRow
+        One row per run.
     """
 
     data: str
@@ -160,7 +169,20 @@ def comparisons(study: StereoStudy) -> dict[str, Comparison]:
 
 
 def summarize(study: StereoStudy, stream) -> StereoSummary:
-    """The summary of a study on ``stream`` (see the module docstring); computes, writes nothing."""
+    """The summary of a study on ``stream`` (see the module docstring); computes, writes nothing.
+
+    Parameters
+    ----------
+    study : StereoStudy
+        The study.
+    stream : StereoStream
+        Its stream.
+
+    Returns
+    -------
+    StereoSummary
+        The summary.
+    """
     by_method: dict[str, dict[str, dict[str, Interval]]] = {}
     for m in study.methods:
         by_method[m] = {}

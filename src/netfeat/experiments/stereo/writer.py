@@ -71,6 +71,22 @@ def write_study(study: StereoStudy, summary: StereoSummary, stream, folder: str 
 
     ``trajectories/`` holds ``groundtruth.tum`` and ``.kitti`` (of the estimated frames) and, per run, ``<name>.tum`` (stamped
     with the stream's times, seconds) and ``<name>.kitti``, as ``evo_ape tum`` / ``kitti`` read them.
+
+    Parameters
+    ----------
+    study : StereoStudy
+        The study.
+    summary : StereoSummary
+        Its summary.
+    stream : StereoStream
+        Its stream.
+    folder : str or pathlib.Path
+        An existing folder holding none of :data:`OUTPUTS`.
+
+    Returns
+    -------
+    pathlib.Path
+        ``folder``.
     """
     from ...plotting.stereo import stereo_figure
 

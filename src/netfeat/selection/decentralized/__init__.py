@@ -86,7 +86,17 @@ __all__ = [
 
 @dataclass(frozen=True, eq=False)
 class DecentralizedSelection(Selection):
-    """A :class:`Selection` with the communication cost (``messages``) and the team's outcome."""
+    """A :class:`Selection` with the communication cost (``messages``) and the team's outcome.
+
+    Parameters
+    ----------
+    method, selected, problem, gains, seconds, draws, weights, params, scores : as in Selection
+        See :class:`~netfeat.selection.Selection`.
+    messages : dict
+        The communication cost of the step (bytes, messages and rounds, per robot and in total).
+    team : TeamResult or None
+        The team's outcome (:func:`~netfeat.selection.decentralized.team.run_team`).
+    """
 
     messages: dict = field(default_factory=dict)
     team: TeamResult | None = field(default=None, repr=False)

@@ -75,6 +75,7 @@ class TeamResult:
     t : (m,) float array
         Their second term ``Tr(Sigma_i B_f)``.
     owner : (m,) int array
+        The robot that owns each candidate (agreed by messages).
     quota : (N,) float array
         Each robot's real budget share ``q_i = k R_i / n`` (``"share"`` rule; zeros otherwise).
     shared : (N,) float array
