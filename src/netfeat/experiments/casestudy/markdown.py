@@ -1,20 +1,21 @@
-"""Figures, trajectories, 3-D view and ``report.md`` of a case-study run."""
+"""The case study's markdown: ``report.md``'s text from a computed run, and its sections.
+
+Pure text from typed results (nothing here computes, draws or writes): the numbers and the paper's
+claims (:func:`report_markdown`), the worlds and estimators side by side (:func:`worlds_markdown`),
+the decentralized figures of merit (:func:`decentral_markdown`, :func:`decentral_section`).
+:mod:`.report` writes them with the figures.
+"""
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from ..data import paper_histograms
-from ..plotting import figures as F
+from ...scenarios.paper import PaperScenario
 from .config import RunConfig
-from ..simulation.results import TrialResult
-from .results import CaseStudy, RunSummary, group_results
-from .verdicts import ConnectivityClaim, CorollaryClaim, HistogramClaim, PairedRatio, increasing
+from .results import RunSummary
+from .verdicts import ConnectivityClaim, CorollaryClaim, HistogramClaim, PairedRatio, VsUniform, WorldClaims, increasing
 
-__all__ = ["write_artifacts", "FIGURES"]
+__all__ = ["FIGURES", "report_markdown", "worlds_markdown", "decentral_markdown", "decentral_section"]
 
 #: Figure file stem -> the paper's figure it reproduces.
 FIGURES = {
@@ -24,74 +25,6 @@ FIGURES = {
     "histogram_pi": "Fig. histogram_of_probability (pi_f = r_f / n per beta)",
     "selection_time": "selection time per step (the paper's complexity argument)",
 }
-
-
-def _runs(results: list[TrialResult], method: str, beta: float, attr: str) -> np.ndarray:
-    return np.array([getattr(r, attr) for r in group_results(results, method, beta)])
-
-
-def _figures(folder: Path, config: RunConfig, results: list[TrialResult]) -> None:
-    beta0 = float(config.scenario.beta)
-    t = np.arange(config.scenario.steps + 1)
-    theta = {m: _runs(results, m, beta0, "theta") for m in config.methods}
-    psi = {m: _runs(results, m, beta0, "psi") for m in config.methods}
-    fig, ax = F.new_figure()
-    F.plot_estimation_error_on_axes(ax, t, theta, beta0)
-    F.save_figure(fig, folder / "estimation_error")
-    fig, ax = F.new_figure()
-    F.plot_covariance_ratio_on_axes(ax, t, psi, beta0)
-    F.save_figure(fig, folder / "covariance_ratio")
-    cm = config.connectivity_method
-    betas = sorted(float(b) for b in config.betas)
-    fig, ax = F.new_figure()
-    F.plot_connectivity_on_axes(ax, t, {b: _runs(results, cm, b, "spectral") for b in betas}, cm)
-    F.save_figure(fig, folder / "connectivity_covariance")
-    paper = paper_histograms()
-    fig, axes = F.new_figure(width=3.2 * len(betas), height=3.4, ncols=len(betas))
-    axes = np.atleast_1d(axes)
-    for ax, b in zip(axes, betas):
-        pis = [np.concatenate(r.pi) for r in group_results(results, cm, b) if r.pi]
-        F.plot_histogram_on_axes(ax, np.concatenate(pis) if pis else np.zeros(0), b, paper=paper.get(b))
-    F.save_figure(fig, folder / "histogram_pi")
-    fig, ax = F.new_figure()
-    F.plot_selection_time_on_axes(ax, {m: _runs(results, m, beta0, "selection_seconds") for m in config.methods})
-    F.save_figure(fig, folder / "selection_time")
-
-
-def _trajectories(folder: Path, config: RunConfig, results: list[TrialResult]) -> dict[str, Any]:
-    from ..simulation.trajectories import write_team_trajectories
-
-    beta0 = float(config.scenario.beta)
-    seed = config.scenario.seed
-    first = [r for r in results if r.scenario.seed == seed and float(r.scenario.beta) == beta0 and r.scenario.method in config.methods]
-    if not first:
-        return {}
-    t = np.arange(config.scenario.steps + 1, dtype=float)
-    paths = write_team_trajectories(folder / "trajectories", t, {r.scenario.method: r.truth for r in first},
-                                    {r.scenario.method: r.estimate for r in first})
-    return {"seed": seed, "files": sum(len(v) for v in paths.values())}
-
-
-def _scene_view(folder: Path, study: CaseStudy) -> dict[str, Any]:
-    """3-D view of the planning step in the middle of the first leverage trial (``study.scene``)."""
-    from ..plotting.scene3d import scene_html, scene_png
-
-    shot = study.scene
-    if shot is None or shot.problem.m == 0:
-        return {}
-    beta0 = float(study.config.scenario.beta)
-    seed = study.config.scenario.seed
-    run = next((r for r in group_results(study.results, "leverage", beta0) if r.scenario.seed == seed), None)
-    scene = shot.problem.scene or {}
-    positions = run.truth if run is not None else scene["positions"]
-    estimated = run.estimate if run is not None else None
-    title = f"Step {shot.step}: candidates coloured by pi_f = r_f / n, {len(shot.picks)} leverage picks marked"
-    lm = scene["landmarks"]
-    scene_png(folder / "scene.png", positions, lm, shot.pi, shot.picks, estimated=estimated, title=title,
-              score_label="pi_f")
-    scene_html(folder / "scene.html", positions, lm, shot.pi, shot.picks, estimated=estimated, title=title,
-               score_label="pi_f")
-    return {"step": shot.step, "png": "scene.png", "html": "scene.html"}
 
 
 def _verdict(ok: bool) -> str:
@@ -192,9 +125,7 @@ def _worlds_section(summary: RunSummary, timing: dict) -> list[str]:
     """``run.worlds``: the claims per world/estimator side by side, and the estimator's ms per step."""
     if not summary.worlds:
         return []
-    from .nonlinear import claims_markdown
-
-    lines = claims_markdown(summary.worlds)
+    lines = worlds_markdown(summary.worlds)
     est = timing.get("estimators", {})
     if est:
         lines += ["Estimator time per step (bearing and link fusion, motion step, team marginal; every trial of "
@@ -328,20 +259,132 @@ def _figures_section(seed: int, extras: dict) -> list[str]:
     return lines
 
 
-def _report(config: RunConfig, summary: RunSummary, timing: dict, extras: dict) -> str:
+def report_markdown(config: RunConfig, summary: RunSummary, timing: dict, extras: dict) -> str:
+    """``report.md``'s text (without the decentralized section): numbers, claims, worlds, figures."""
     lines = _numbers(config, summary, timing) + _claims_section(summary) + _worlds_section(summary, timing)
     return "\n".join(lines + _figures_section(config.scenario.seed, extras))
 
 
-def write_artifacts(folder: Path, study: CaseStudy) -> None:
-    """Figures, trajectories, scene view and ``report.md`` of a computed run into ``folder``."""
-    config, results = study.config, study.results
-    _figures(folder, config, results)
-    extras = {"trajectories": _trajectories(folder, config, results), "scene": _scene_view(folder, study)}
-    text = _report(config, study.summary, study.timing, extras) + "\n"
-    if study.decentral is not None:  # error against hops, bytes against N
-        from .decentralized_study import report_section
+def _ci(p: VsUniform) -> str:
+    if p.ci_95 is None:
+        return f"{p.mean:+.3g}"
+    return f"{p.mean:+.3g} [{p.ci_95[0]:+.3g}, {p.ci_95[1]:+.3g}]"
 
-        bm = study.summary.by_method["decentralized-leverage"]
-        text += "\n" + "\n".join(report_section(folder, config.scenario, bm.messages, study.decentral))
-    (folder / "report.md").write_text(text)
+
+def _nan(v: float | None) -> float:
+    return float("nan") if v is None else v
+
+
+def worlds_markdown(claims: dict[str, WorldClaims]) -> list[str]:
+    """Markdown lines of the report section for :func:`~.nonlinear.nonlinear_claims` output (worlds side by side)."""
+    if not claims:
+        return []
+    labels = list(claims)
+    lines = ["## Linear and nonlinear worlds, filter and iSAM2", ""]
+    lines.append("Same seeds in every column. The difference to uniform is paired by seed, mean and 95% t interval "
+                 "(negative: better than uniform).")
+    lines.append("")
+    methods = sorted({m for c in claims.values() for m in c.methods}, key=lambda m: (m == "uniform", m))
+    for q, key in (("theta", "mean_theta"), ("psi", "mean_psi")):
+        lines.append(f"| {q} (mean over steps) | " + " | ".join(labels) + " |")
+        lines.append("|---|" + "---|" * len(labels))
+        for m in methods:
+            cells = []
+            for lab in labels:
+                c = claims[lab]
+                if m not in c.methods:
+                    cells.append("-")
+                    continue
+                cell = f"{getattr(c.methods[m], key):.4g}"
+                if m in c.vs_uniform:
+                    cell += f"; vs uniform {_ci(c.vs_uniform[m][q])}"
+                cells.append(cell)
+            lines.append(f"| {m} | " + " | ".join(cells) + " |")
+        lines.append("")
+    a = {lab: claims[lab].anees for lab in labels}
+    lines.append("| consistency | " + " | ".join(labels) + " |")
+    lines.append("|---|" + "---|" * len(labels))
+    lines.append("| final NEES, mean (95% interval); median | " + " | ".join(
+        f"{a[l].final:.3g} ({a[l].interval_95[0]:.3g}-{a[l].interval_95[1]:.3g}); {_nan(a[l].final_median):.3g}"
+        for l in labels) + " |")
+    lines.append("| NEES / dof, final mean; final median; mean over all steps | " + " | ".join(
+        f"{a[l].final_over_dof:.2f}; {_nan(a[l].final_median_over_dof):.2f}; {a[l].mean_over_dof:.2f}"
+        for l in labels) + " |")
+    lines.append("| runs above a single run's 97.5% quantile | " + " | ".join(
+        f"{a[l].runs_above_97_5 or 0} of {a[l].runs}" for l in labels) + " |")
+    lines.append("| covariance falls as connectivity rises | " + " | ".join(
+        {"supported": "yes", "not tested": "n/a"}.get(claims[l].covariance_vs_beta.verdict, "no") for l in labels) + " |")
+    lines.append("")
+    for lab in labels:
+        c = claims[lab]
+        verdicts = [f"{m} {row[q].verdict} uniform on {q} (ratio {row[q].ratio:.2f})"
+                    for m, row in c.vs_uniform.items() for q in ("theta", "psi")]
+        an = c.anees
+        cons = ("consistent" if an.verdict == "consistent" else
+                f"{an.verdict} by a factor {an.final_over_dof:.2f} at the final step")
+        lines.append(f"- **{lab}** (sigma_angle = {c.sigma_angle:g} rad): " + "; ".join(verdicts)
+                     + f". ANEES over {an.runs} runs: {cons} (median NEES / dof"
+                     f" {_nan(an.final_median_over_dof):.2f}).")
+    lines.append("")
+    return lines
+
+
+def decentral_markdown(errors: dict | None = None, accuracy: dict | None = None, costs: dict | None = None) -> list[str]:
+    """Markdown lines for the run report: the three figures of merit and their targets."""
+    lines: list[str] = []
+    if errors:
+        lines += ["### Decentralized scores against central ones", "",
+                  f"{errors['problems']} planning problems, shared term from "
+                  f"{'the tree sums' if errors['rounds'] is None else str(errors['rounds']) + ' consensus rounds'}, "
+                  f"outside = {errors['outside']}.", "",
+                  "| hops | median rel. error of r_f | 90th percentile | median, exact shared term |", "|---|---|---|---|"]
+        for h, a, b, c in zip(errors["hops"], errors["median"], errors["p90"], errors["median_t"]):
+            lines.append(f"| {h} | {a:.4f} | {b:.4f} | {c:.4f} |")
+        lines.append("")
+    if accuracy:
+        lines += ["### Accuracy (95% CI over seeds)", "",
+                  "| method | mean theta | mean psi | features per step | bytes per robot per step |", "|---|---|---|---|---|"]
+        for m, v in accuracy.items():
+            th, ps = v["mean_theta"], v["mean_psi"]
+            b = "" if not v.get("messages") else f"{v['messages']['bytes_per_robot']:.3g}"
+            lines.append(f"| {m} | {th.mean:.4f} [{th.low:.4f}, {th.high:.4f}] | "
+                         f"{ps.mean:.3f} [{ps.low:.3f}, {ps.high:.3f}] | {v['selected_per_step']:.2f} | {b} |")
+        if "decentralized-leverage" in accuracy and "leverage" in accuracy:
+            d = accuracy["decentralized-leverage"]["mean_theta"].mean
+            c = accuracy["leverage"]["mean_theta"].mean
+            gap = d / c - 1.0
+            lines += ["", f"Target: mean theta within 5% of central leverage: {100 * gap:+.1f}% "
+                          f"({'met' if abs(gap) <= 0.05 else 'missed'})."]
+        lines.append("")
+    if costs:
+        lines += ["### Bytes per robot per step", "", "| N | decentralized | central (relayed to a centre) | candidates per robot | mean degree |",
+                  "|---|---|---|---|---|"]
+        for row in zip(costs["robots"], costs["decentralized"], costs["central"], costs["candidates_per_robot"], costs["degree"]):
+            lines.append(f"| {row[0]} | {row[1]:.4g} | {row[2]:.4g} | {row[3]:.2f} | {row[4]:.2f} |")
+        R = costs["robots"]
+        if 30 in R and 100 in R:
+            a, b = R.index(30), R.index(100)
+            g = costs["decentralized"][b] / costs["decentralized"][a] - 1.0
+            gc = costs["central"][b] / costs["central"][a] - 1.0
+            lines += ["", f"Target: flat within 20% from N = 30 to 100: decentralized {100 * g:+.1f}% "
+                          f"({'met' if abs(g) <= 0.2 else 'missed'}); central {100 * gc:+.1f}%."]
+        lines.append("")
+    return lines
+
+
+def decentral_section(scenario: PaperScenario, messages: dict[str, float] | None, merit: dict[str, Any]) -> list[str]:
+    """The run report's decentralized section (its figure ``decentral.png`` is drawn by :mod:`.report`).
+
+    ``merit`` is :func:`~.decentralized.report_figures_of_merit` of the run's scenario (computed with the
+    run); ``messages`` is the run's own ``by_method.<m>.messages``.  Computes nothing.
+    """
+    errors, costs = merit["errors"], merit["costs"]
+    lines = ["## Decentralized selection (`decentralized-leverage`)", "",
+             f"comm_range = {scenario.comm_range:g}, hops = {scenario.hops}. "
+             "The figure's numbers are a small check made for this report (the README has the 10-seed ones).", ""]
+    if messages:
+        lines += [f"In this run each robot sent {messages['bytes_per_robot']:.4g} bytes in "
+                  f"{messages['messages_per_robot']:.4g} messages over {messages['rounds']:.4g} rounds per step "
+                  "(`summary.json`: `by_method.decentralized-leverage.messages`).", ""]
+    lines += decentral_markdown(errors, None, costs)
+    return lines + ["![decentral](decentral.png)", "", "PDF: [decentral.pdf](decentral.pdf)", ""]

@@ -2,9 +2,9 @@
 
 The trials of a sweep are grouped into *cells* by every group key but ``method`` (``beta`` and the
 other parameters its grid varies); within a cell the methods are paired by seed, and each pair of
-:data:`~netfeat.experiments.claims.PAIRS` and metric of
-:data:`~netfeat.experiments.claims.PAIRED_METRICS` gets what a case-study run's
-``claims.paired_ratios`` gets (:func:`~netfeat.experiments.claims.paired_ratios`, the same rule):
+:data:`~netfeat.experiments.casestudy.claims.PAIRS` and metric of
+:data:`~netfeat.experiments.casestudy.claims.PAIRED_METRICS` gets what a case-study run's
+``claims.paired_ratios`` gets (:func:`~netfeat.experiments.casestudy.claims.paired_ratios`, the same rule):
 the mean over paired seeds of the per-seed ratio, its Student-t 95% interval, the number of seeds,
 and the verdict "supported" (interval below 1), "contradicted" (above 1) or "not shown".
 
@@ -23,11 +23,11 @@ import json
 from dataclasses import dataclass
 from typing import Any
 
-from .._aggregate import group_rows
-from .claims import PAIRED_METRICS, PAIRS, paired_ratios
-from .verdicts import PairedRatio, paired_to_dict
+from ..._aggregate import group_rows
+from ..casestudy.claims import PAIRED_METRICS, PAIRS, paired_ratios
+from ..casestudy.verdicts import PairedRatio, paired_to_dict
 
-__all__ = ["SweepClaims", "Cell", "sweep_claims", "claims_json", "claims_markdown", "RULE"]
+__all__ = ["SweepClaims", "Cell", "sweep_claims", "claims_json", "RULE"]
 
 #: The verdict rule of every paired comparison.
 RULE = ("ratio = mean over paired seeds of the per-seed ratio a/b; interval_95 = its two-sided Student-t 95% "
@@ -87,27 +87,3 @@ def claims_json(claims: SweepClaims) -> str:
     return json.dumps(claims.to_dict(), indent=2, sort_keys=True) + "\n"
 
 
-def _value(v: Any) -> str:
-    return f"{v:g}" if isinstance(v, float) else str(v)
-
-
-def claims_markdown(claims: SweepClaims, figure: str | None = None) -> str:
-    """``claims.md``: one table row per cell, pair and metric, with the rule and (optionally) a figure."""
-    cells = claims.cells
-    keys = list(cells[0].params)
-    lines = ["# Paired claims of the sweep", "", f"Rule: {claims.rule}.", "",
-             "| " + " | ".join(keys) + " | pair | metric | ratio | 95% interval | seeds | verdict |",
-             "|" + "---|" * (len(keys) + 6)]
-    counts = {"supported": 0, "contradicted": 0, "not shown": 0}
-    for cell in cells:
-        head = "| " + " | ".join(_value(cell.params[k]) for k in keys)
-        for pair, row in cell.paired_ratios.items():
-            for metric, c in row.items():
-                iv = c.interval_95
-                ci = "-" if iv is None else f"[{iv[0]:.3f}, {iv[1]:.3f}]"
-                counts[c.verdict] += 1
-                lines.append(f"{head} | {pair} | {metric} | {c.ratio:.3f} | {ci} | {c.seeds} | {c.verdict} |")
-    lines += ["", "Verdicts: " + ", ".join(f"{n} {v}" for v, n in counts.items()) + ".", ""]
-    if figure:
-        lines += [f"![{figure}](figures/{figure}.png)", ""]
-    return "\n".join(lines)
