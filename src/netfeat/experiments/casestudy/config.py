@@ -45,7 +45,30 @@ QUICK_RUN = {"seeds": 2, "planned_every": 5}
 
 @dataclass(frozen=True)
 class RunConfig:
-    """What ``netfeat run`` does (see module docstring)."""
+    """What ``netfeat run`` does (see module docstring).
+
+    Parameters
+    ----------
+    scenario : PaperScenario
+        The scenario every trial starts from (``[scenario]`` of the TOML file).
+    methods : tuple of str
+        The selectors compared at the comparison beta.
+    betas : tuple of float
+        The connectivity decays run with ``connectivity_method``.
+    connectivity_method : str
+        The selector of the connectivity figure and the histogram.
+    corollary : bool
+        Also run leverage and uniform at the smallest and the largest of ``betas`` (the corollary
+        of Theorem 3; ``summary.json``'s ``claims.uniform_corollary``).
+    seeds : int
+        Seeds per (method, beta).
+    planned_every : int
+        Evaluate the planned window's measures every that many steps (0: never).
+    workers : int
+        Worker processes.
+    worlds : tuple of str
+        Extra ``"world/estimator"`` combinations run on the same seeds (empty: none).
+    """
 
     scenario: PaperScenario = field(default_factory=PaperScenario)
     methods: tuple[str, ...] = ("leverage", "greedy", "uniform")
@@ -194,7 +217,25 @@ def config_from_dict(data: dict[str, Any], base: RunConfig | None = None) -> Run
 
 
 def load_config(path: str | os.PathLike | None, quick: bool = False) -> RunConfig:
-    """Read a TOML config (or the defaults when ``path`` is None); ``quick`` starts from the quick preset."""
+    """Read a TOML config (or the defaults when ``path`` is None); ``quick`` starts from the quick preset.
+
+    Parameters
+    ----------
+    path : str or os.PathLike or None
+        The TOML file; None for the defaults.
+    quick : bool
+        Start from the quick preset (``netfeat run --quick``).
+
+    Returns
+    -------
+    RunConfig
+        The validated config.
+
+    Raises
+    ------
+    ConfigError
+        For an unknown key, a bad value or an unreadable file.
+    """
     base = RunConfig()
     if quick:
         base = dataclasses.replace(base, scenario=base.scenario.replace(**QUICK_SCENARIO),

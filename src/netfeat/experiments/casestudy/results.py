@@ -334,6 +334,27 @@ class RunSummary:
     with its verdict; ``worlds`` (``run.worlds``) holds a
     :class:`~netfeat.experiments.casestudy.verdicts.WorldClaims` per ``"world/estimator"``
     (:func:`~netfeat.experiments.casestudy.nonlinear.nonlinear_claims`).
+
+    Parameters
+    ----------
+    netfeat_version : str
+        The version that computed it.
+    comparison_beta : float
+        The beta at which the methods are compared.
+    connectivity_method : str
+        The selector run at every beta.
+    by_method : dict of str to GroupSummary
+        Each method's figures at the comparison beta.
+    by_beta : dict of str to GroupSummary
+        The connectivity method's figures at each beta.
+    nees_pooled : PooledNees
+        The NEES pooled over seeds, with its chi-square band.
+    claims : Claims
+        The claims and their verdicts.
+    worlds : dict of str to WorldClaims, optional
+        Per ``"world/estimator"`` of ``run.worlds``.
+    planner : str, optional
+        The planner of the nonlinear world (None in the linear world).
     """
 
     netfeat_version: str
@@ -398,12 +419,14 @@ class RunSummary:
 class CaseStudy:
     """A computed run (:func:`netfeat.experiments.casestudy.run.run_case_study`): nothing written yet.
 
-    Attributes
+    Parameters
     ----------
     config : RunConfig
+        What was run.
     results : list of TrialResult
         Every trial, in trial order.
     summary : RunSummary
+        The deterministic summary (``summary.json``).
     timing : dict
         Milliseconds per step per method, and the elapsed seconds (``timing.json``).
     world_results : list of TrialResult

@@ -260,6 +260,18 @@ def run_case_study(config: RunConfig, progress: Callable[[int, int], None] | Non
     """Simulate every trial of ``config`` and summarize them; writes nothing.
 
     ``progress(done, total)`` is called as trials finish.
+
+    Parameters
+    ----------
+    config : RunConfig
+        What to run.
+    progress : callable, optional
+        ``progress(done, total)``, called as trials finish.
+
+    Returns
+    -------
+    CaseStudy
+        The trials and their summary.
     """
     check_plan_fits(config)
     check_budget_fits(config.scenario)
@@ -288,6 +300,21 @@ def write_run(study: CaseStudy, out: str | os.PathLike, claimed: tuple[Path, Pat
 
     ``claimed``: the ``(partial, final)`` pair of :func:`new_run_folder`, claimed by the caller
     before the trials ran (``netfeat run`` does); by default one is claimed here.
+
+    Parameters
+    ----------
+    study : CaseStudy
+        A computed run.
+    out : str or os.PathLike
+        The folder that receives ``run-NNN``.
+    claimed : tuple of (Path, Path), optional
+        The ``(partial, final)`` pair of :func:`new_run_folder`, claimed by the caller before the
+        trials ran; by default one is claimed here.
+
+    Returns
+    -------
+    RunOutput
+        The run folder and the files written.
     """
     from . import report
 

@@ -90,7 +90,7 @@ def _dask(pending: list[PaperScenario], client) -> Iterator[tuple[PaperScenario,
 class SweepOutcome:
     """What :func:`sweep` did.
 
-    Attributes
+    Parameters
     ----------
     folder : Path
         The out folder (``folder / "results.sqlite"`` is the table).

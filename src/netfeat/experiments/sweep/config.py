@@ -92,14 +92,16 @@ def trial_id(sc: PaperScenario) -> str:
 class SweepConfig:
     """A sweep: the fixed scenario, the grid of values, and the seeds (see module docstring).
 
-    Attributes
+    Parameters
     ----------
     scenario : PaperScenario
         The base scenario with the ``[scenario]`` overrides.
     grid : tuple of (name, tuple of values)
         The varied parameters in file order, values coerced to the field's type.
     seeds : tuple of int
+        The seeds of every grid cell.
     base : str
+        The preset the scenario starts from (``"paper"``).
     """
 
     scenario: PaperScenario = field(default_factory=PaperScenario)
@@ -217,7 +219,23 @@ def _seeds(value: Any, scenario: PaperScenario, seed_given: bool, combos: int = 
 
 
 def load_sweep(path: str | os.PathLike) -> SweepConfig:
-    """Read and validate a sweep TOML file."""
+    """Read and validate a sweep TOML file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The TOML file.
+
+    Returns
+    -------
+    SweepConfig
+        The validated sweep.
+
+    Raises
+    ------
+    ConfigError
+        For an unknown key, a bad value or an unreadable file.
+    """
     return sweep_from_dict(read_toml(path, "Sweep config"))
 
 

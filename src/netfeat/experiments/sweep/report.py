@@ -66,11 +66,12 @@ def summarize_rows(rows: list[dict], keys: list[str]) -> list[dict[str, Any]]:
 class SweepReport:
     """A sweep's table aggregated (:func:`sweep_report`); ``figures`` lists what was drawn once written.
 
-    Attributes
+    Parameters
     ----------
     folder : Path
         The sweep's out folder.
     table_path : Path
+        Its ``results.sqlite``.
     meta : dict
         The table's meta entries (config hash, config, versions).
     keys, varied : list of str
@@ -81,6 +82,10 @@ class SweepReport:
         One record per group and metric (:func:`summarize_rows`).
     regime : RegimeMap or None
         The spread ratio over (alpha, sigma_vision) when the grid varies them (:func:`regime_map`).
+    figures : list of str
+        The figures drawn, once written.
+    skipped : list of (str, str, str)
+        Unreadable rows left out (``skip_bad``).
     """
 
     folder: Path
@@ -114,6 +119,23 @@ def sweep_report(folder: str | os.PathLike, skip_bad: bool = False) -> SweepRepo
 
     Unreadable rows raise :class:`~netfeat.experiments.sweep.table.UnreadableRowsError`, or with
     ``skip_bad`` are left out and listed in ``report.skipped``.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        The sweep's out folder.
+    skip_bad : bool
+        Leave unreadable rows out (listed in ``report.skipped``) instead of refusing.
+
+    Returns
+    -------
+    SweepReport
+        The aggregated table.
+
+    Raises
+    ------
+    UnreadableRowsError
+        For unreadable rows without ``skip_bad``.
     """
     folder = Path(folder)
     with ResultsTable(folder) as table:

@@ -114,6 +114,13 @@ class ResultsTable:
     ``ResultsTable(folder, config)`` opens or creates the table for ``config`` and refuses one
     of another sweep; ``ResultsTable(folder)`` opens an existing table read-only in spirit (for
     reports), whatever its config.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        The sweep's out folder.
+    config : SweepConfig, optional
+        The sweep the table is for; None opens an existing table whatever its config.
     """
 
     #: Rows the last :meth:`rows` call left out: ``(trial id, column, why)``.

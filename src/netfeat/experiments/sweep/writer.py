@@ -88,5 +88,20 @@ def _write_into(folder: Path, report: SweepReport, figures: bool) -> SweepReport
 
 
 def write_report(folder: str | os.PathLike, figures: bool = True, skip_bad: bool = False) -> SweepReport:
-    """:func:`sweep_report` of ``folder``, then :func:`write_sweep_report`."""
+    """:func:`sweep_report` of ``folder``, then :func:`write_sweep_report`.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        The sweep's out folder.
+    figures : bool
+        Draw the figures.
+    skip_bad : bool
+        Leave unreadable rows out instead of refusing.
+
+    Returns
+    -------
+    SweepReport
+        The report, with the figures drawn.
+    """
     return write_sweep_report(sweep_report(folder, skip_bad=skip_bad), figures)
