@@ -66,22 +66,43 @@ def _imports(path: Path) -> set[str]:
     return out
 
 
+def _docstring_lines(tree: ast.AST) -> set[int]:
+    """Line numbers of every docstring in ``tree`` (module, classes, functions): documentation,
+    which the numpydoc rule asks for, is not counted against a module's or a function's length."""
+    out: set[int] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and node.body:
+            first = node.body[0]
+            if (isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant)
+                    and isinstance(first.value.value, str)):
+                out.update(range(first.lineno, (first.end_lineno or first.lineno) + 1))
+    return out
+
+
+def _code_lines(source: str) -> int:
+    """Lines of ``source`` that are not docstrings (comments and blank lines count)."""
+    return len(source.splitlines()) - len(_docstring_lines(ast.parse(source)))
+
+
 def _function_lengths(source: str, module: str) -> dict[str, int]:
     """``{"module:Class.method": lines}`` of every function in ``source``, nested ones included
-    (a function's lines run from its ``def`` to its last line, docstring and comments included)."""
+    (a function's lines run from its ``def`` to its last line, comments included, its docstrings not)."""
     out: dict[str, int] = {}
+    tree = ast.parse(source)
+    docs = _docstring_lines(tree)
 
     def walk(node: ast.AST, prefix: str) -> None:
         for child in ast.iter_child_nodes(node):
             if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef)):
-                out[f"{module}:{prefix}{child.name}"] = (child.end_lineno or child.lineno) - child.lineno + 1
+                span = range(child.lineno, (child.end_lineno or child.lineno) + 1)
+                out[f"{module}:{prefix}{child.name}"] = len(span) - len(docs.intersection(span))
                 walk(child, f"{prefix}{child.name}.")
             elif isinstance(child, ast.ClassDef):
                 walk(child, f"{prefix}{child.name}.")
             else:
                 walk(child, prefix)
 
-    walk(ast.parse(source), "")
+    walk(tree, "")
     return out
 
 
@@ -239,8 +260,12 @@ def test_import_netfeat_loads_the_core_only():
 
 
 def test_no_module_over_450_lines():
-    long = {str(p.relative_to(SRC)): n for p in PACKAGE.rglob("*.py") if (n := len(p.read_text().splitlines())) > 450}
+    # Code lines: docstrings are documentation (numpydoc sections on every public name), not size.
+    long = {str(p.relative_to(SRC)): n for p in PACKAGE.rglob("*.py") if (n := _code_lines(p.read_text())) > 450}
     assert not long, long
+    # The measure can fail: 451 code lines are long whatever their docstring, 10 code lines are not.
+    assert _code_lines('"""Doc.\n\nMore."""\n' + "x = 1\n" * 451) == 451
+    assert _code_lines('"""Doc."""\n' + "def f():\n    \"\"\"A\n    b.\n    \"\"\"\n    return 1\n" * 2) == 4
 
 
 def test_no_function_over_80_lines():
@@ -259,6 +284,9 @@ def test_no_function_over_80_lines():
     planted = _function_lengths(f"class C:\n    def f(self):\n    {body.replace(chr(10), chr(10) + '    ')}\n"
                                 f"        return x\n", "m")
     assert planted == {"m:C.f": 81}
+    # A docstring is not counted: a def and a return under a 90-line docstring are 2 lines.
+    doc = "\n".join(["    text"] * 88)
+    assert _function_lengths(f'def g():\n    """Summary.\n{doc}\n    """\n    return 1\n', "m") == {"m:g": 2}
 
 
 def test_no_private_name_imported_across_files():
