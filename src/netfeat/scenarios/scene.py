@@ -33,7 +33,20 @@ DENSE_VISIBILITY_MAX = 20_000_000
 
 
 def camera_looking_along(forward: np.ndarray, up=(0.0, 0.0, 1.0)) -> np.ndarray:
-    """World-from-camera rotations whose optical (z) axis is ``forward`` (..., 3); x to the right, y down."""
+    """World-from-camera rotations whose optical (z) axis is ``forward`` (..., 3); x to the right, y down.
+
+    Parameters
+    ----------
+    forward : (..., 3) float array
+        The optical axis in the world frame (need not be unit).
+    up : (3,) float array
+        The world's up direction (the camera's y axis points away from it).
+
+    Returns
+    -------
+    (..., 3, 3) float array
+        World-from-camera rotations.
+    """
     f = np.asarray(forward, dtype=float)
     f = f / np.linalg.norm(f, axis=-1, keepdims=True)
     up = np.broadcast_to(np.asarray(up, dtype=float), f.shape)
@@ -72,8 +85,6 @@ class Scene:
         Network weights ``w_ij = alpha exp(-beta ||x_i - x_j||)``.
     radius : float, optional
         Cut-off distance of the network.
-    comm_range : float
-        Communication range: robots link only while ``d < comm_range`` at a step (inf: always).
     network_weights : (K, N, N) float array, optional
         User-given weights, used instead of the exponential law.
     fov_deg, max_range, min_range : float
@@ -81,6 +92,8 @@ class Scene:
     visible : (L, K, N) bool array, optional
         Given visibility; computed from the cameras when omitted.  Large scenes (more than
         :data:`DENSE_VISIBILITY_MAX` triples) keep only :attr:`observations` and leave it None.
+    comm_range : float
+        Communication range: robots link only while ``d < comm_range`` at a step (inf: always).
     min_link_weight : float
         Links with ``w_ij < min_link_weight * alpha`` are dropped from the network term
         (default :data:`~netfeat.models.network.DEFAULT_MIN_LINK_WEIGHT`, 1e-9; see there).
@@ -169,7 +182,7 @@ class Scene:
                                    comm_range=self.comm_range)
 
     def feature_terms(self) -> VisionTerms:
-        """``H^f`` of every triangulable landmark (eq. Hf_mat) from the scene's visibility, and the
+        """``H^f`` of every triangulable landmark (equation Hf_mat) from the scene's visibility, and the
         landmarks left out (:func:`~netfeat.models.vision.feature_information`); what
         :meth:`build_problem` puts in its :class:`Problem`."""
         vis = self.visible if self.visible is not None else self._observations
@@ -178,7 +191,7 @@ class Scene:
                                    vis, self.sigma_vision, TRIANGULATION_RTOL)
 
     def build_problem(self, validate: bool = True, sparse: bool | None = None) -> Problem:
-        """``H_bar`` (eq. team_initial_info_mat), the network term (eq. team_relative_meas_info_mat_t_M)
+        """``H_bar`` (equation team_initial_info_mat), the network term (equation team_relative_meas_info_mat_t_M)
         and ``H^f`` of every triangulable landmark (eq. Hf_mat), as a :class:`Problem`.
 
         ``sparse`` (default: from ``n >= SPARSE_PRIOR_MIN_N`` on) builds the prior, dynamics and
