@@ -122,7 +122,7 @@ def test_study_writes_everything_and_evo_agrees(tmp_path, capsys, short_data):
             "--seeds", "2", "--floor-seeds", "2", "--horizon", "6", "--workers", "1", "--out", str(out), "--no-progress"]
     assert main(args) == 0
     s = json.loads((out / "summary.json").read_text())
-    assert s["format"] == "netfeat-vio-summary-v2"
+    assert s["format"] == "netfeat-vio-summary-v1"
     assert {(r["method"], r["budget"], r["seed"]) for r in s["runs"]} == {
         ("leverage", 4, 0), ("leverage", 4, 1), ("uniform", 4, 0), ("uniform", 4, 1), ("all", None, 0),
         ("all", None, 1), ("floor", None, 0), ("floor", None, 1)}

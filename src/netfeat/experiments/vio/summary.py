@@ -1,4 +1,4 @@
-"""The study's typed summary (``netfeat-vio-summary-v2``) and its markdown table.
+"""The study's typed summary (``netfeat-vio-summary-v1``) and its markdown table.
 
 :func:`summarize` turns the scored runs of :func:`~netfeat.experiments.vio.study.compute_study` into
 a :class:`VIOSummary`; ``to_dict()`` is ``summary.json``.  Keys (public: extend, never change):
@@ -31,7 +31,7 @@ from .study import DETERMINISTIC, RunResult, VIOConfig
 
 __all__ = ["FORMAT", "PAIRS", "VIOSummary", "summarize", "run_name", "markdown_table", "interval_json"]
 
-FORMAT = "netfeat-vio-summary-v2"
+FORMAT = "netfeat-vio-summary-v1"
 #: The paired comparisons, numerator / denominator.
 PAIRS = (("leverage", "uniform"), ("lazy-greedy", "uniform"), ("leverage", "lazy-greedy"), ("leverage", "all"))
 _OTHER = ("ate_sim3_m", "ate_smoothed_m", "rpe_translation_m")
