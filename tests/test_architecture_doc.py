@@ -102,8 +102,13 @@ def test_an_estimator_with_one_option_is_a_class_and_a_registry_line(monkeypatch
 
     from netfeat.errors import ConfigError
     from netfeat.estimation import TeamFilter
-    from netfeat.estimation.registry import (ESTIMATORS, EstimatorEntry, EstimatorOption, describe_estimators,
-                                             make_estimator)
+    from netfeat.estimation.registry import (
+        ESTIMATORS,
+        EstimatorEntry,
+        EstimatorOption,
+        describe_estimators,
+        make_estimator,
+    )
     from netfeat.scenarios.paper import PaperScenario
     from netfeat.simulation.world import estimator_for
 
