@@ -13,8 +13,8 @@ import scipy.sparse as sp
 from hypothesis import given, settings, strategies as st
 
 import netfeat as nf
-import netfeat._validation as validation
 import netfeat.io.problem_files as nio
+import netfeat.validation as validation
 import reference
 from netfeat import InputError
 from netfeat._lowrank import BlockFactors, factor_blocks

@@ -122,9 +122,9 @@ import sys  # noqa: E402
 import scipy.sparse as sp  # noqa: E402
 from hypothesis import given, settings, strategies as st  # noqa: E402
 
-from netfeat._validation import check_csr_arrays, check_sparse_matrix  # noqa: E402
 from netfeat.errors import ProblemFileError  # noqa: E402
 from netfeat.io import load_problem, save_problem  # noqa: E402
+from netfeat.validation import check_csr_arrays, check_sparse_matrix  # noqa: E402
 
 
 @pytest.fixture(scope="module")

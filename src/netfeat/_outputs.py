@@ -38,8 +38,8 @@ class OutputError(InputError):
 
 
 def _as_path(path, what: str) -> Path:
-    """``path`` through :func:`netfeat._validation.check_path`, its refusal an :class:`OutputError`."""
-    from ._validation import check_path
+    """``path`` through :func:`netfeat.validation.check_path`, its refusal an :class:`OutputError`."""
+    from .validation import check_path
 
     try:
         return check_path(path, what)

@@ -116,7 +116,7 @@ def _cmd_select(a: argparse.Namespace) -> int:
 def _check_hops(hops: int, problem) -> None:
     """``--hops`` in [1, N]: more hops than the link graph's diameter (at most N - 1) change nothing,
     and the neighbourhood search is linear in hops."""
-    from ._validation import check_int
+    from .validation import check_int
 
     pos = (problem.scene or {}).get("positions")
     import numpy as np

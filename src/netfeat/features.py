@@ -28,7 +28,7 @@ import numpy as np
 from ._linalg import flat_block_index
 from ._lowrank import (BlockFactors, FactorGroup, FeatureGroup, block_chunks, check_information_diagonal, factor_chunks,
                        information_diagonal)
-from ._validation import check_array, check_int, check_list, check_psd_blocks
+from .validation import check_array, check_int, check_list, check_psd_blocks
 from .errors import InputError
 
 __all__ = ["FeatureSet"]

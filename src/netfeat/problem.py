@@ -16,9 +16,9 @@ from typing import Any, cast
 import numpy as np
 import scipy.sparse as sp
 
-from ._validation import SYM_RTOL, check_array, check_positive_definite, check_sparse_matrix, check_symmetric
 from .errors import InputError
 from .features import FeatureSet
+from .validation import SYM_RTOL, check_array, check_positive_definite, check_sparse_matrix, check_symmetric
 
 __all__ = ["Problem", "check_problem"]
 

@@ -33,10 +33,10 @@ import scipy.sparse as sp
 from ._linalg import flat_block_index, spd_inverse
 from ._lowrank import check_full_information
 from ._memory import check_scores_memory
-from ._validation import RandomLike, check_float, check_int, check_random_state
 from .errors import InputError
 from .kernels import STACKED_MIN_PER_SIZE, compiled, numba_kernels
 from .problem import Problem, check_problem
+from .validation import RandomLike, check_float, check_int, check_random_state
 
 __all__ = ["LeverageScores", "leverage_scores", "choose_solver", "SOLVERS", "DEFAULT_SKETCH_SIZE", "sample_count", "certificate",
            "SchurFactors", "schur_leverage_scores"]

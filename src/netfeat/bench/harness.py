@@ -171,8 +171,8 @@ def _naive_reference(scene: Any, problem: Any, big: Any, k_logdet: int, k_trace:
                      seed: int) -> _NaiveReference:
     """Every naive path, timed, with the scores, picks and gains the fast paths must match."""
     from .._linalg import blas_threads
-    from .._validation import check_random_state
     from ..selection import draw_distinct
+    from ..validation import check_random_state
 
     t: dict[str, float] = {}
     with blas_threads(1):

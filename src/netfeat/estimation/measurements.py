@@ -28,8 +28,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._validation import check_float
 from ..errors import InputError
+from ..validation import check_float
 
 __all__ = [
     "tangent_basis",

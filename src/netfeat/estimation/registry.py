@@ -19,8 +19,8 @@ from typing import Any, ClassVar, Mapping
 
 import numpy as np
 
-from .._validation import check_float, check_int
 from ..errors import ConfigError, InputError
+from ..validation import check_float, check_int
 from .estimator import Estimator
 
 __all__ = ["EstimatorOption", "EstimatorSetting", "EstimatorEntry", "FilterEstimator", "ISAM2Estimator", "FixedLagEstimator",

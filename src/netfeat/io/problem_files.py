@@ -36,10 +36,10 @@ import numpy as np
 import scipy.sparse as sp
 
 from .._outputs import OutputError, check_output_file, describe_os_error
-from .._validation import check_csr_arrays, check_path, mark_checked
 from ..errors import InputError, ProblemFileError
 from ..features import FeatureSet
 from ..problem import Problem, check_problem
+from ..validation import check_csr_arrays, check_path, mark_checked
 from ._v3 import V3_FEATURE_KEYS, factor_arrays, factors_from_arrays, read_members
 
 __all__ = ["save_problem", "load_problem", "FORMAT_VERSION", "SPARSE_FORMAT_VERSION", "FACTOR_FORMAT_VERSION",

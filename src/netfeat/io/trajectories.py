@@ -44,8 +44,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .._validation import check_array
 from ..errors import InputError
+from ..validation import check_array
 from .problem_files import atomic_write
 
 __all__ = ["TrajectoryFileError", "write_tum", "read_tum", "write_kitti", "read_kitti", "read_euroc_groundtruth",

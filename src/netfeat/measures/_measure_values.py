@@ -10,8 +10,8 @@ import numpy as np
 import scipy.linalg
 
 from .._linalg import spd_inverse, spd_logdet
-from .._validation import check_array
 from ..errors import InputError
+from ..validation import check_array
 
 __all__ = ["logdet", "trace_inverse", "spectral", "all_measures"]
 

@@ -25,8 +25,8 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse as sp
 
-from .._validation import check_array, check_int, check_positive_definite, check_symmetric
 from ..errors import InputError
+from ..validation import check_array, check_int, check_positive_definite, check_symmetric
 
 __all__ = ["team_process_noise", "motion_information", "stacked_covariance"]
 

@@ -16,8 +16,8 @@ from typing import Any, Literal, overload
 import numpy as np
 import scipy.sparse as sp
 
-from .._validation import check_array, check_float
 from ..errors import InputError
+from ..validation import check_array, check_float
 
 __all__ = [
     "exponential_weights",

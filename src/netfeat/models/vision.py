@@ -37,10 +37,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._linalg import blas_threads
-from .._validation import check_array, check_float
 from ..errors import InputError
 from ..features import FeatureSet
 from ..kernels import STACKED_MIN_PER_SIZE, compiled
+from ..validation import check_array, check_float
 from ._vision_blocks import grouped_features, rejection_reasons
 from .geometry import skew
 

@@ -38,9 +38,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .._validation import check_array
 from ..errors import InputError
 from ..io import atomic_write
+from ..validation import check_array
 
 __all__ = ["scene_figure", "scene_html", "plot_scene_on_axes", "scene_png", "ROBOT_COLOURS"]
 

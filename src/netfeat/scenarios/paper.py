@@ -36,7 +36,6 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import check_float, check_int
 from ..errors import ConfigError, InputError
 from ..estimation.measurements import SIGMA_ANGLE_MIN
 from ..estimation.registry import (
@@ -49,6 +48,7 @@ from ..estimation.registry import (
 )
 from ..models.geometry import rotation_zyx
 from ..models.network import check_comm_range
+from ..validation import check_float, check_int
 from .scene import Scene
 
 __all__ = ["PaperScenario", "WORLDS", "PLANNERS", "DEFAULT_PLANNER", "PRIOR_DEPTH_FRACTION", "TYPICAL_DISTANCE", "reference_positions", "camera_rotations", "paper_landmarks", "window_scene", "stream"]

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._validation import RandomLike, check_float, check_int, check_random_state
 from ..models.network import DEFAULT_MIN_LINK_WEIGHT
 from ..problem import Problem
+from ..validation import RandomLike, check_float, check_int, check_random_state
 from .scene import Scene, camera_looking_along
 
 __all__ = ["random_scene", "random_problem"]

@@ -7,7 +7,6 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
-from .._validation import check_array, check_float
 from ..errors import InputError
 from ..models.motion import motion_information
 from ..models.network import (
@@ -19,6 +18,7 @@ from ..models.network import (
 )
 from ..models.vision import TRIANGULATION_RTOL, VisionTerms, feature_information, visibility, visible_observations
 from ..problem import Problem
+from ..validation import check_array, check_float
 
 __all__ = ["Scene", "camera_looking_along", "SPARSE_PRIOR_MIN_N", "DENSE_VISIBILITY_MAX"]
 

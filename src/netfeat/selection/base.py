@@ -10,11 +10,11 @@ from typing import Any, Literal, Protocol, overload, runtime_checkable
 
 import numpy as np
 
-from .._validation import check_int
 from ..errors import InputError, NotPositiveDefiniteError
 from ..measures import all_measures
 from ..problem import Problem, check_problem
 from ..scores import certificate
+from ..validation import check_int
 
 __all__ = ["Selection", "Selector", "check_budget", "TIE_RTOL", "pick_best", "Timer"]
 

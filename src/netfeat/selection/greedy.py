@@ -7,10 +7,10 @@ import math
 import numpy as np
 
 from .._linalg import blas_threads
-from .._validation import check_float, check_random_state
 from ..errors import InputError
 from ..measures import Objective, get_objective
 from ..problem import Problem
+from ..validation import check_float, check_random_state
 from .base import TIE_RTOL, Selection, Timer, check_budget, linalg_refused, pick_best
 
 __all__ = ["Greedy", "LazyGreedy", "StochasticGreedy"]

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._validation import check_int, check_random_state
 from ..errors import InputError
 from ..problem import Problem
 from ..scores import SOLVERS, leverage_scores
+from ..validation import check_int, check_random_state
 from .base import Selection, Timer, check_budget
 
 __all__ = ["race_keys", "LeverageSampler", "UniformSampler", "draw_distinct", "MAX_DRAWS"]

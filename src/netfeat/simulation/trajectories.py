@@ -40,9 +40,9 @@ from typing import Mapping
 
 import numpy as np
 
-from .._validation import check_array
 from ..errors import InputError
 from ..io.trajectories import write_tum
+from ..validation import check_array
 
 __all__ = ["write_team_trajectories", "position_rmse", "TRUTH", "trajectory_filename"]
 

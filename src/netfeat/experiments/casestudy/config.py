@@ -29,9 +29,9 @@ import os
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..._validation import check_int
 from ...errors import ConfigError, InputError
 from ...scenarios.paper import PaperScenario
+from ...validation import check_int
 from ..configfile import read_toml, typed_value
 
 __all__ = ["RunConfig", "load_config", "dump_config", "config_from_dict", "QUICK_SCENARIO",

@@ -64,9 +64,9 @@ from typing import Any
 
 import numpy as np
 
-from ..._validation import check_int
 from ...errors import InputError
 from ...problem import Problem
+from ...validation import check_int
 from ..base import Selection, Timer, check_budget
 from .knowledge import OUTSIDE, RobotKnowledge, knowledge_from_problem, payload_bytes, team_layout
 from .robot import Robot

@@ -10,7 +10,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..._validation import check_random_state
+from ...validation import check_random_state
 from .knowledge import INT_BYTES, RobotKnowledge, encode_block, payload_bytes
 from .robot import Robot
 from .tree import hop_distances, merge_smallest
