@@ -347,9 +347,9 @@ def decentral_markdown(errors: ScoreErrors | None = None, accuracy: dict | None 
                   "| method | mean theta | mean psi | features per step | bytes per robot per step |", "|---|---|---|---|---|"]
         for m, v in accuracy.items():
             th, ps = v["mean_theta"], v["mean_psi"]
-            b = "" if not v.get("messages") else f"{v['messages']['bytes_per_robot']:.3g}"
+            sent = "" if not v.get("messages") else f"{v['messages']['bytes_per_robot']:.3g}"
             lines.append(f"| {m} | {th.mean:.4f} [{th.low:.4f}, {th.high:.4f}] | "
-                         f"{ps.mean:.3f} [{ps.low:.3f}, {ps.high:.3f}] | {v['selected_per_step']:.2f} | {b} |")
+                         f"{ps.mean:.3f} [{ps.low:.3f}, {ps.high:.3f}] | {v['selected_per_step']:.2f} | {sent} |")
         if "decentralized-leverage" in accuracy and "leverage" in accuracy:
             d = accuracy["decentralized-leverage"]["mean_theta"].mean
             c = accuracy["leverage"]["mean_theta"].mean
