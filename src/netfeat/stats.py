@@ -100,6 +100,23 @@ def read_interval(value: dict | Sequence[float | None] | None, n: int, mean: flo
     """An interval of ``n`` values with this ``mean`` as a file states it: the one shape
     (:meth:`Interval.to_json`, which then gives every field) or the older ``[low, high]`` / null.
 
+    Parameters
+    ----------
+    value : dict, sequence of two float or None, or None
+        The interval's JSON value: ``{"n", "mean", "sd", "low", "high"}``, or ``[low, high]`` (null
+        entries or a null value: no interval, as with one value).
+    n : int
+        Number of values (used unless ``value`` is the one shape).
+    mean : float
+        Their mean (likewise).
+    sd : float or None
+        Their sample standard deviation where known (older files did not state it: NaN).
+
+    Returns
+    -------
+    Interval
+        NaN where the file states null.
+
     Examples
     --------
     >>> read_interval([0.8, 1.0], 3, 0.9).high, read_interval(None, 1, 0.9).to_json()["low"] is None
