@@ -6,6 +6,7 @@ import dataclasses
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -248,6 +249,7 @@ def test_coherent_sampling_switch():
     assert kept(a) > kept(b)
 
 
+@pytest.mark.slow  # its fixture runs the quick case study (50 s here): the full suite runs it
 def test_per_seed_values_and_paired_ratios_of_the_summary(quick):
     """per_seed holds each trial in seed order; claims.paired_ratios is recomputed from it independently."""
     from netfeat.experiments.casestudy.results import group_results
@@ -290,10 +292,11 @@ def test_mean_track_length_against_a_scan_per_landmark():
     assert mean_track_length([[np.zeros(0, dtype=int)]]) is None
 
 
-def test_report_flags_groups_outside_their_nees_interval_and_states_interval_verdicts(quick):
+def test_report_flags_groups_outside_their_nees_interval_and_states_interval_verdicts():
+    """On the quick run's stored summary (tests/data; its NEES groups are the case study's), not a fresh run."""
     from netfeat.experiments.casestudy.markdown import _nees_flags, _paired_claims
 
-    _, _, s = quick
+    s = RunSummary.from_json((Path(__file__).parent / "data" / "summary-schema1-quick.json").read_text())
     g = s.by_method["greedy"]
     lo, hi = g.nees.interval_95
     bad = dataclasses.replace(g, nees=dataclasses.replace(g.nees, final=lo * 0.5))

@@ -265,6 +265,7 @@ def test_marginal_mode_is_conservative(seed):
     assert np.any(team.t > t * (1 + 1e-6))
 
 
+@pytest.mark.slow  # the fast tier's longest (issue 31: under 60 s idle); the full suite runs it
 @pytest.mark.parametrize("outside", ["condition", "marginal"])
 def test_error_falls_with_hops(outside):
     errs = {h: [] for h in (1, 2, 3)}
@@ -546,6 +547,7 @@ def test_exact_rule_picks_k_at_every_budget_the_teams_k_smallest_races(seed):
                 assert len(team.selected) <= k
 
 
+@pytest.mark.slow  # the fast tier's longest (issue 31: under 60 s idle); the full suite runs it
 def test_exact_rule_without_keys_picks_k_and_follows_algorithm_1_in_distribution():
     """Own Exp(1) keys per robot: the race is successive sampling, so the chance that f is the first
     pick is pi_f; checked against the scores over seeded repeats (binomial 4-sigma bands)."""
@@ -618,6 +620,7 @@ def test_sparse_problem_gives_the_same_knowledge_and_picks_as_the_dense_one():
                                   DecentralizedLeverage().select(sparse, 8, keys=keys).selected)
 
 
+@pytest.mark.slow  # the fast tier's longest (issue 31: under 60 s idle); the full suite runs it
 def test_sparse_problem_above_2000_states_matches_the_central_picks():
     from netfeat.selection import LeverageSampler
 
