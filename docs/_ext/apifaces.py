@@ -55,16 +55,38 @@ def _is_protocol(obj: Any) -> bool:
     return inspect.isclass(obj) and bool(obj.__dict__.get("_is_protocol", False))
 
 
-def face_objects(package: str = "netfeat") -> dict[str, Any]:
+#: Faces whose classes' public methods and properties are validated too: the root package's
+#: (``Problem``, ``FeatureSet``, ``Scene``, ``Selection``, ``LeverageScores``, the ``Objective`` and
+#: ``Selector`` contracts, ...), what ``import netfeat as nf`` gives.
+METHOD_FACES = ("netfeat",)
+
+
+def _members(cls: type) -> dict[str, Any]:
+    """The public methods (plain, class and static) and properties that ``cls`` itself defines."""
+    out: dict[str, Any] = {}
+    for name, member in vars(cls).items():
+        if name.startswith("_"):
+            continue
+        if isinstance(member, (classmethod, staticmethod)):
+            member = member.__func__
+        if inspect.isfunction(member) or isinstance(member, property):
+            out[name] = member
+    return out
+
+
+def face_objects(package: str = "netfeat", method_faces: tuple[str, ...] = METHOD_FACES) -> dict[str, Any]:
     """Every function and class named in a face, by the name the docs build documents it under.
 
     Protocol classes are left out: a contract has no constructor parameters to document (its
-    methods are documented with it). Constants (``SELECTORS``) have no numpydoc sections.
+    methods are). Constants (``SELECTORS``) have no numpydoc sections. The classes of the faces
+    in ``method_faces`` bring their public methods and properties.
 
     Parameters
     ----------
     package : str
         The root package.
+    method_faces : tuple of str
+        The faces whose classes' methods are included.
 
     Returns
     -------
@@ -79,9 +101,14 @@ def face_objects(package: str = "netfeat") -> dict[str, Any]:
             if name.startswith("__"):
                 continue
             obj = getattr(module, name)
-            if not (inspect.isclass(obj) or inspect.isfunction(obj)) or _is_protocol(obj):
+            if not (inspect.isclass(obj) or inspect.isfunction(obj)):
                 continue
-            objects[f"{obj.__module__}.{obj.__qualname__}"] = obj
+            qualified = f"{obj.__module__}.{obj.__qualname__}"
+            if not _is_protocol(obj):
+                objects[qualified] = obj
+            if inspect.isclass(obj) and modname in method_faces:
+                for attr, member in _members(obj).items():
+                    objects[f"{qualified}.{attr}"] = member
     return objects
 
 

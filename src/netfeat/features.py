@@ -128,6 +128,30 @@ class FeatureSet:
 
         Scores and assembly use the factors directly; :attr:`block`, :attr:`block_ptr` and
         :attr:`groups` are built from them only when first asked for.
+
+        Parameters
+        ----------
+        n : int
+            State dimension.
+        ptr : (m+1,) int array
+            ``index[ptr[f]:ptr[f+1]]`` is the support of feature ``f``.
+        index : (sum s_f,) int array
+            The supports, feature after feature.
+        factors : BlockFactors
+            Each feature's block as a factor ``G_f`` with ``H^f = G_f^T G_f``.
+        ids : (m,) int array, optional
+            User-facing feature ids (default ``0..m-1``).
+        probability : (m,) float array, optional
+            Survival probabilities ``p_f`` (None: 1).
+        validate : bool
+            Check the layout.
+        copy : bool
+            Copy the arrays (False shares them).
+
+        Returns
+        -------
+        FeatureSet
+            The features, blocks built on demand.
         """
         return cls(n, ptr, index, None, None, ids=ids, probability=probability, validate=validate, copy=copy,
                    factors=factors)
@@ -243,11 +267,33 @@ class FeatureSet:
         return np.ones(len(self)) if self.probability is None else self.probability
 
     def support(self, f: int) -> np.ndarray:
-        """Sorted state indices that ``H^f`` touches."""
+        """Sorted state indices that ``H^f`` touches.
+
+        Parameters
+        ----------
+        f : int
+            A feature position in ``0..m-1``.
+
+        Returns
+        -------
+        (s_f,) int array
+            The state indices.
+        """
         return self.index[self.ptr[f]:self.ptr[f + 1]]
 
     def block_of(self, f: int) -> np.ndarray:
-        """``p_f H^f`` on its support, an ``(s_f, s_f)`` array (from its factor when the blocks are not built)."""
+        """``p_f H^f`` on its support, an ``(s_f, s_f)`` array (from its factor when the blocks are not built).
+
+        Parameters
+        ----------
+        f : int
+            A feature position in ``0..m-1``.
+
+        Returns
+        -------
+        (s_f, s_f) float array
+            ``p_f H^f`` on the support.
+        """
         s = int(self.ptr[f + 1] - self.ptr[f])
         if self._block is None:
             assert self.factors is not None  # blocks are missing only with factors
@@ -256,7 +302,18 @@ class FeatureSet:
         return blk * self.weights[f]
 
     def dense(self, f: int) -> np.ndarray:
-        """``p_f H^f`` as a dense ``(n, n)`` array; for tests and small examples only."""
+        """``p_f H^f`` as a dense ``(n, n)`` array; for tests and small examples only.
+
+        Parameters
+        ----------
+        f : int
+            A feature position in ``0..m-1``.
+
+        Returns
+        -------
+        (n, n) float array
+            ``p_f H^f``.
+        """
         H = np.zeros((self.n, self.n))
         S = self.support(f)
         H[np.ix_(S, S)] = self.block_of(f)
@@ -304,6 +361,16 @@ class FeatureSet:
 
         The same blocks in the same order as slices of :attr:`groups`; for a factored set each
         chunk's blocks are built from the factors as it comes, never all at once.
+
+        Parameters
+        ----------
+        chunk_entries : int
+            Upper bound on the block entries of a chunk.
+
+        Returns
+        -------
+        iterator of FeatureGroup
+            Features of one support size ``s``: positions (g,), supports (g, s), blocks (g, s, s).
         """
         return block_chunks(self, chunk_entries, "groups" in self.__dict__)
 
@@ -312,11 +379,34 @@ class FeatureSet:
 
         A chunk holds at most ``chunk_entries // (s max(s, width))`` features (at least 1): room
         for an ``(s, width)`` product per feature.
+
+        Parameters
+        ----------
+        chunk_entries : int
+            Upper bound on the entries of a chunk's ``(s, width)`` products.
+        width : int
+            Columns of the product the caller forms per feature (0: the blocks alone).
+
+        Returns
+        -------
+        iterator of FactorGroup or FeatureGroup
+            Features of one support size, as factors where they are stored so, else as blocks.
         """
         return factor_chunks(self, chunk_entries, width)
 
     def subset(self, positions: np.ndarray) -> "FeatureSet":
-        """A new FeatureSet holding the features at ``positions`` (in that order); factored stays factored."""
+        """A new FeatureSet holding the features at ``positions`` (in that order); factored stays factored.
+
+        Parameters
+        ----------
+        positions : (k,) int array
+            Feature positions, in the order wanted.
+
+        Returns
+        -------
+        FeatureSet
+            The k features.
+        """
         positions = np.asarray(positions, dtype=np.int64)
         sizes = self.sizes[positions]
         ptr = np.concatenate([[0], np.cumsum(sizes)])
@@ -335,7 +425,18 @@ class FeatureSet:
                           copy=False)
 
     def with_probability(self, probability: np.ndarray | None) -> "FeatureSet":
-        """The same features with survival probabilities ``p_f`` (``None`` removes them); the arrays are shared."""
+        """The same features with survival probabilities ``p_f`` (``None`` removes them); the arrays are shared.
+
+        Parameters
+        ----------
+        probability : (m,) float array or None
+            Survival probabilities ``p_f`` in [0, 1]; None removes them.
+
+        Returns
+        -------
+        FeatureSet
+            The same features.
+        """
         prob = None if probability is None else np.array(probability)  # the caller's copy stays the caller's
         return FeatureSet(self.n, self.ptr, self.index, self._block_ptr, self._block, ids=self.ids, probability=prob,
                           validate=False, copy=False, factors=self.factors)
@@ -357,6 +458,20 @@ class FeatureSet:
         (default 1).  Each group is scattered with one ``np.add.at`` on flat positions, in
         chunks of at most :data:`_CHUNK_ENTRIES` entries: no per-feature dense matrix and no
         COO copy of the data.
+
+        Parameters
+        ----------
+        out : (n, n) float array
+            C-contiguous accumulator, changed in place.
+        positions : (k,) int array, optional
+            Feature positions (all by default); they may repeat.
+        weights : (k,) float array, optional
+            ``c_f`` of each entry of ``positions`` (default 1).
+
+        Returns
+        -------
+        (n, n) float array
+            ``out``.
         """
         if out.shape != (self.n, self.n) or not out.flags.c_contiguous or out.dtype != np.float64:
             raise InputError(f"'out' must be a C-contiguous float64 array of shape ({self.n}, {self.n}).")
@@ -381,11 +496,36 @@ class FeatureSet:
 
         Scattered straight into the dense result (:meth:`add_to`), never through per-feature
         dense matrices.
+
+        Parameters
+        ----------
+        positions : (k,) int array, optional
+            Feature positions (all by default); they may repeat.
+        weights : (k,) float array, optional
+            ``c_f`` of each entry of ``positions`` (default 1).
+
+        Returns
+        -------
+        (n, n) float array
+            The sum.
         """
         return self.add_to(np.zeros((self.n, self.n)), positions, weights)
 
     def sum_sparse(self, positions: np.ndarray | None = None, weights: np.ndarray | None = None):
-        """``sum_f c_f p_f H^f`` over ``positions`` (all by default) as a scipy.sparse CSR (n, n) matrix."""
+        """``sum_f c_f p_f H^f`` over ``positions`` (all by default) as a scipy.sparse CSR (n, n) matrix.
+
+        Parameters
+        ----------
+        positions : (k,) int array, optional
+            Feature positions (all by default); they may repeat.
+        weights : (k,) float array, optional
+            ``c_f`` of each entry of ``positions`` (default 1).
+
+        Returns
+        -------
+        (n, n) scipy.sparse.csr_matrix
+            The sum.
+        """
         import scipy.sparse as sp
 
         coef = self._coefficients(positions, weights)
@@ -411,6 +551,22 @@ class FeatureSet:
         ``groups`` holds ``(positions (g,), index (g, s), block (g, s, s))`` per support size;
         every position in ``0..m-1`` appears in exactly one group, with ``s > 0``.  The stacks
         become :attr:`groups` as they are (no second copy is gathered from the flat layout).
+
+        Parameters
+        ----------
+        n : int
+            State dimension.
+        m : int
+            Number of features.
+        groups : list of (positions (g,), index (g, s), block (g, s, s)) arrays
+            The features stacked by support size ``s``.
+        ids : (m,) int array, optional
+            User-facing feature ids (default ``0..m-1``).
+
+        Returns
+        -------
+        FeatureSet
+            The features.
         """
         groups = sorted(groups, key=lambda t: t[1].shape[1])
         sizes = np.zeros(m, dtype=np.int64)
@@ -434,7 +590,31 @@ class FeatureSet:
     @classmethod
     def from_blocks(cls, n: int, supports, blocks, ids=None, probability=None) -> "FeatureSet":
         """Build from lists (or any iterables) of supports and ``(s_f, s_f)`` blocks (validated): integer
-        supports and real blocks only (a float support or a complex block is refused, never cut)."""
+        supports and real blocks only (a float support or a complex block is refused, never cut).
+
+        Parameters
+        ----------
+        n : int
+            State dimension.
+        supports : iterable of (s_f,) int arrays
+            Each feature's sorted state indices.
+        blocks : iterable of (s_f, s_f) float arrays
+            Each feature's ``H^f`` on its support: symmetric positive semi-definite.
+        ids : (m,) int array, optional
+            User-facing feature ids (default ``0..m-1``).
+        probability : (m,) float array, optional
+            Survival probabilities ``p_f`` (None: 1).
+
+        Returns
+        -------
+        FeatureSet
+            The features.
+
+        Raises
+        ------
+        InputError
+            For a bad support, a block of the wrong shape, not symmetric or not PSD.
+        """
         supports, blocks = check_list(supports, "supports"), check_list(blocks, "blocks")
         if len(supports) != len(blocks):
             raise InputError(f"{len(supports)} supports but {len(blocks)} blocks; give one block per support.")

@@ -176,6 +176,18 @@ class Problem:
 
         ``selected=None`` means all candidates (``H(Theta)``, eq. max_info_mat).  ``weights``
         (one per selected entry) are optional multipliers, e.g. Spielman-Srivastava weights.
+
+        Parameters
+        ----------
+        selected : (k,) int array, optional
+            Positions of the chosen candidates; None for all of them.
+        weights : (k,) float array, optional
+            Multiplier ``c_f`` of each entry of ``selected`` (default 1).
+
+        Returns
+        -------
+        (n, n) float array
+            ``H(Phi)``.
         """
         selected, weights = self._check_selection(selected, weights)
         if sp.issparse(self.prior):
@@ -183,7 +195,20 @@ class Problem:
         return self.prior + self.features.sum(selected, weights)
 
     def information_sparse(self, selected=None, weights=None) -> sp.csr_matrix:
-        """``H(Phi)`` (equation infor_mat_update_feature) as a sparse (n, n) CSR matrix, never dense."""
+        """``H(Phi)`` (equation infor_mat_update_feature) as a sparse (n, n) CSR matrix, never dense.
+
+        Parameters
+        ----------
+        selected : (k,) int array, optional
+            Positions of the chosen candidates; None for all of them.
+        weights : (k,) float array, optional
+            Multiplier ``c_f`` of each entry of ``selected`` (default 1).
+
+        Returns
+        -------
+        (n, n) scipy.sparse.csr_matrix
+            ``H(Phi)``.
+        """
         selected, weights = self._check_selection(selected, weights)
         return sp.csr_matrix(self.prior) + self.features.sum_sparse(selected, weights)
 
@@ -199,7 +224,18 @@ class Problem:
         return selected, weights
 
     def with_features(self, features: FeatureSet) -> "Problem":
-        """The same prior with other candidates (the matrices are shared with ``self``, not copied)."""
+        """The same prior with other candidates (the matrices are shared with ``self``, not copied).
+
+        Parameters
+        ----------
+        features : FeatureSet
+            The new candidates, on the same ``n`` states.
+
+        Returns
+        -------
+        Problem
+            The new problem.
+        """
         if not isinstance(features, FeatureSet):
             raise InputError(f"'features' must be a FeatureSet; got {type(features).__name__}.")
         if features.n != self.n:
@@ -209,7 +245,20 @@ class Problem:
         return new
 
     def with_prior(self, prior, network=None) -> "Problem":
-        """The same candidates with another prior (e.g. another network term)."""
+        """The same candidates with another prior (e.g. another network term).
+
+        Parameters
+        ----------
+        prior : (n, n) float array or scipy.sparse matrix
+            The new ``H_tilde``.
+        network : (n, n) float array or scipy.sparse matrix, optional
+            Its network (Laplacian) part, when known; None forgets the old one.
+
+        Returns
+        -------
+        Problem
+            The new problem.
+        """
         return replace(self, prior=prior, network=network, validate=True)
 
 

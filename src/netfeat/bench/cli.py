@@ -5,7 +5,7 @@ It times, on seeded random scenes (median of several repeats, ``time.perf_counte
 building every ``H^f`` (a, :func:`~netfeat.models.vision.feature_information`), all leverage
 scores (b), leverage selection in budget mode (c), greedy log det (d), lazy greedy log det (e),
 greedy trace of the inverse (f), and one whole step of the case-study loop (g,
-``netfeat.simulation.timing.time_one_step``); the ``estimators`` section (:mod:`.estimators`)
+``netfeat.simulation.timing.time_one_step``); the ``estimators`` section (:mod:`~netfeat.bench.estimators`)
 times GTSAM's iSAM2 against the filter, ms per step, beside its 3x aim;
 
 at the sizes of :data:`netfeat.bench.targets.TARGETS`: *paper* (N = 10 robots, M = 20, n = 630) with 62 and 2,500 candidates,
@@ -101,8 +101,8 @@ def compute_benchmark(quick: bool = False, seed: int = 0, large: bool | None = N
     200, (d) and (f) with ``large_greedy_budget`` (20 by default: with 200 they take about 4
     and 9 minutes).  ``only`` restricts the run to some of :data:`SECTIONS`.  ``say``, when given,
     receives the lines of :mod:`netfeat.bench.text` of each section as it ends (the text of
-    :func:`~netfeat.bench.text.result_lines`, less the summary).  ``sizes`` (:class:`~.scenes.BenchSizes`):
-    the paper's by default; :data:`~.scenes.TEST_SIZES` runs every path small (the tests).
+    :func:`~netfeat.bench.text.result_lines`, less the summary).  ``sizes`` (:class:`~netfeat.bench.scenes.BenchSizes`):
+    the paper's by default; :data:`~netfeat.bench.scenes.TEST_SIZES` runs every path small (the tests).
 
     Parameters
     ----------

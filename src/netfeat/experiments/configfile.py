@@ -1,7 +1,7 @@
 """TOML config files of the studies: read one with one-line errors, coerce a value to its default's type.
 
-Shared by ``netfeat run`` (:mod:`.casestudy.config`), ``netfeat sweep`` (:mod:`.sweep.config`) and the
-stream studies' ``--config`` tables (:mod:`.stereo.cli`, :mod:`.vio.cli`).
+Shared by ``netfeat run`` (:mod:`~netfeat.experiments.casestudy.config`), ``netfeat sweep`` (:mod:`~netfeat.experiments.sweep.config`) and the
+stream studies' ``--config`` tables (:mod:`~netfeat.experiments.stereo.cli`, :mod:`~netfeat.experiments.vio.cli`).
 """
 
 from __future__ import annotations

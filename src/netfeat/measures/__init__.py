@@ -69,13 +69,36 @@ class Objective(Protocol):
     name: str
 
     def initialize(self, problem: Problem) -> None:
-        """Start from ``H = H_tilde`` (no feature chosen)."""
+        """Start from ``H = H_tilde`` (no feature chosen).
+
+        Parameters
+        ----------
+        problem : Problem
+            The problem whose candidates the gains are of.
+        """
 
     def gains(self, candidates: np.ndarray) -> np.ndarray:
-        """Improvement of the measure for each candidate position (higher is better)."""
+        """Improvement of the measure for each candidate position (higher is better).
+
+        Parameters
+        ----------
+        candidates : (c,) int array
+            Candidate positions.
+
+        Returns
+        -------
+        (c,) float array
+            The gain of adding each of them to the chosen set.
+        """
 
     def commit(self, f: int) -> None:
-        """Add feature ``f`` to the chosen set."""
+        """Add feature ``f`` to the chosen set.
+
+        Parameters
+        ----------
+        f : int
+            The position of the chosen candidate.
+        """
 
 
 #: Greedy selectors keep the dense covariance ``Sigma`` (n x n) and downdate it at each pick

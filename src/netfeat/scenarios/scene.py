@@ -149,7 +149,18 @@ class Scene:
         return self._observations
 
     def visible_of(self, landmarks: np.ndarray) -> np.ndarray:
-        """Dense visibility (len(landmarks), K, N) of some landmarks, from the observations if needed."""
+        """Dense visibility (len(landmarks), K, N) of some landmarks, from the observations if needed.
+
+        Parameters
+        ----------
+        landmarks : (l,) int array
+            Landmark indices.
+
+        Returns
+        -------
+        (l, K, N) bool array
+            Which camera sees each of them.
+        """
         landmarks = np.asarray(landmarks, dtype=np.int64)
         if self.visible is not None:
             return self.visible[landmarks]
@@ -164,14 +175,22 @@ class Scene:
 
     @property
     def robots(self) -> int:
+        """Number of robots ``N``."""
         return self.positions.shape[1]
 
     @property
     def horizon(self) -> int:
+        """Horizon ``M``: the scene's ``K = M + 1`` steps less one."""
         return self.positions.shape[0] - 1
 
     def weights(self) -> np.ndarray:
-        """Network weights (K, N, N) at the planned positions."""
+        """Network weights (K, N, N) at the planned positions.
+
+        Returns
+        -------
+        (K, N, N) float array
+            Symmetric weights with zero diagonal, one matrix per step.
+        """
         if self.network_weights is not None:
             return check_array(self.network_weights, "network_weights", shape=(self.horizon + 1, self.robots, self.robots))
         return exponential_weights(self.positions, self.alpha, self.beta, self.radius, self.min_link_weight,
@@ -180,7 +199,13 @@ class Scene:
     def feature_terms(self) -> VisionTerms:
         """``H^f`` of every triangulable landmark (equation Hf_mat) from the scene's visibility, and the
         landmarks left out (:func:`~netfeat.models.vision.feature_information`); what
-        :meth:`build_problem` puts in its :class:`Problem`."""
+        :meth:`build_problem` puts in its :class:`Problem`.
+
+        Returns
+        -------
+        VisionTerms
+            The landmarks' ``H^f`` and the reasons for those left out.
+        """
         vis = self.visible if self.visible is not None else self._observations
         assert vis is not None  # __post_init__ sets visible or _observations
         return feature_information(self.positions, self.camera_rotation, self.camera_offset, self.landmarks,
@@ -192,6 +217,18 @@ class Scene:
 
         ``sparse`` (default: from ``n >= SPARSE_PRIOR_MIN_N`` on) builds the prior, dynamics and
         network as scipy.sparse CSR matrices; the network pairs then come from a cKDTree.
+
+        Parameters
+        ----------
+        validate : bool
+            Check the matrices as :class:`Problem` does.
+        sparse : bool, optional
+            Build sparse matrices (default: from ``n >= SPARSE_PRIOR_MIN_N`` on).
+
+        Returns
+        -------
+        Problem
+            The problem, with the scene's keys (``positions``, ...).
         """
         N, M = self.robots, self.horizon
         n = 3 * N * (M + 1)

@@ -170,12 +170,19 @@ class Selection:
 
     @property
     def ids(self) -> np.ndarray:
+        """User-facing ids of the chosen features (``problem.features.ids[selected]``), (k,)."""
         ids = self.problem.features.ids
         assert ids is not None  # FeatureSet always sets ids
         return ids[self.selected]
 
     def information(self) -> np.ndarray:
-        """``H(Phi)`` of this selection, dense (n, n)."""
+        """``H(Phi)`` of this selection, dense (n, n).
+
+        Returns
+        -------
+        (n, n) float array
+            ``H(Phi)``, with the selection's weights.
+        """
         return self.problem.information(self.selected, self.weights)
 
     @cached_property
@@ -204,7 +211,13 @@ class Selection:
         return certificate(self.problem, self.selected, self.weights)
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready summary: ``selected``, ``ids``, ``gains``, ``measures``, ``certificate``, timing."""
+        """JSON-ready summary: ``selected``, ``ids``, ``gains``, ``measures``, ``certificate``, timing.
+
+        Returns
+        -------
+        dict
+            The summary, JSON types only.
+        """
         return {
             "method": self.method,
             "params": self.params,
@@ -226,6 +239,22 @@ class Selector(Protocol):
     name: str
 
     def select(self, problem: Problem, budget: int | None = None, rng=None) -> Selection:
+        """Choose at most ``budget`` candidates of ``problem``.
+
+        Parameters
+        ----------
+        problem : Problem
+            The candidates and the prior.
+        budget : int, optional
+            ``k``; a sampler given a number of draws may take None.
+        rng : None, int or numpy.random.Generator
+            The selector's randomness.
+
+        Returns
+        -------
+        Selection
+            The picks and what the selector recorded.
+        """
         ...
 
 

@@ -7,7 +7,7 @@
   central leverage and to uniform (per-seed ratio, Student-t 95% interval), with bytes and rounds;
 * :func:`message_costs`: bytes per robot per step against N on ``netfeat problem random`` scenes;
 * :func:`report_figures_of_merit`: the small figures of merit a run computes for its report (its
-  markdown is :func:`~.markdown.decentral_markdown` and :func:`~.markdown.decentral_section`).
+  markdown is :func:`~netfeat.experiments.casestudy.markdown.decentral_markdown` and :func:`~netfeat.experiments.casestudy.markdown.decentral_section`).
 
 ``python -m netfeat.experiments.casestudy.decentralized --out DIR`` runs all of them and writes
 ``DIR/decentral.json`` and the figure ``DIR/decentral.png`` (:mod:`netfeat.plotting.decentralized`).

@@ -3,7 +3,7 @@
 Pure text from typed results (nothing here computes, draws or writes): the numbers and the paper's
 claims (:func:`report_markdown`), the worlds and estimators side by side (:func:`worlds_markdown`),
 the decentralized figures of merit (:func:`decentral_markdown`, :func:`decentral_section`).
-:mod:`.report` writes them with the figures.
+:mod:`~netfeat.experiments.casestudy.report` writes them with the figures.
 """
 
 from __future__ import annotations
@@ -276,7 +276,7 @@ def _nan(v: float | None) -> float:
 
 
 def worlds_markdown(claims: dict[str, WorldClaims]) -> list[str]:
-    """Markdown lines of the report section for :func:`~.nonlinear.nonlinear_claims` output (worlds side by side)."""
+    """Markdown lines of the report section for :func:`~netfeat.experiments.casestudy.nonlinear.nonlinear_claims` output (worlds side by side)."""
     if not claims:
         return []
     labels = list(claims)
@@ -373,9 +373,9 @@ def decentral_markdown(errors: dict | None = None, accuracy: dict | None = None,
 
 
 def decentral_section(scenario: PaperScenario, messages: dict[str, float] | None, merit: dict[str, Any]) -> list[str]:
-    """The run report's decentralized section (its figure ``decentral.png`` is drawn by :mod:`.report`).
+    """The run report's decentralized section (its figure ``decentral.png`` is drawn by :mod:`~netfeat.experiments.casestudy.report`).
 
-    ``merit`` is :func:`~.decentralized.report_figures_of_merit` of the run's scenario (computed with the
+    ``merit`` is :func:`~netfeat.experiments.casestudy.decentralized.report_figures_of_merit` of the run's scenario (computed with the
     run); ``messages`` is the run's own ``by_method.<m>.messages``.  Computes nothing.
     """
     errors, costs = merit["errors"], merit["costs"]

@@ -7,7 +7,7 @@ Two pieces for the run report, ``summary.json`` and ``netfeat bench``:
   theta and psi (paired by seed, 95% t intervals of the difference), covariance against beta,
   and consistency as ANEES with its chi-square interval (how optimistic the estimator is);
 * its markdown (the worlds and estimators side by side for the same seeds) is
-  :func:`~.markdown.worlds_markdown`;
+  :func:`~netfeat.experiments.casestudy.markdown.worlds_markdown`;
 
 ``python -m netfeat.experiments.casestudy.nonlinear --seeds 3 --json out.json`` runs every
 ``(world, estimator)`` combination and prints the section.

@@ -1,4 +1,4 @@
-"""Figures, trajectories, 3-D view and ``report.md`` of a case-study run (writes only; the text is :mod:`.markdown`'s)."""
+"""Figures, trajectories, 3-D view and ``report.md`` of a case-study run (writes only; the text is :mod:`~netfeat.experiments.casestudy.markdown`'s)."""
 
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 """What the case study computes: per-trial results, the one reducer, and the run summary.
 
 Everything that turns simulated trials into numbers lives here, so that ``netfeat run``
-(:mod:`.run`, :mod:`.report`) and ``netfeat sweep`` (:mod:`~netfeat.experiments.sweep.compute`, :mod:`~netfeat.experiments.sweep.report`)
+(:mod:`~netfeat.experiments.casestudy.run`, :mod:`~netfeat.experiments.casestudy.report`) and ``netfeat sweep`` (:mod:`~netfeat.experiments.sweep.compute`, :mod:`~netfeat.experiments.sweep.report`)
 compute their metrics the same way:
 
 * :class:`~netfeat.simulation.results.TrialResult` (from :mod:`netfeat.simulation`): everything one
@@ -23,7 +23,7 @@ One JSON object, keys sorted, 2-space indent::
     by_method             {method: group}     each method at comparison_beta
     by_beta               {"%g" % beta: group} the connectivity method at each beta
     nees_pooled           {runs, dof, final_mean, interval_95: [lo, hi], consistent, seeds}: pooled over seeds
-    claims                {name: verdicts}    the paper's claims (see :func:`.claims.claims_of`)
+    claims                {name: verdicts}    the paper's claims (see :func:`~netfeat.experiments.casestudy.claims.claims_of`)
     worlds                {"world/estimator": claims}  only with ``run.worlds``: the claims per world
                                   and estimator on the same seeds (``nonlinear.nonlinear_claims``)
 

@@ -80,7 +80,7 @@ def run_trials(config: RunConfig, progress: Callable[[int, int], None] | None = 
 
 def worlds_claims(config: RunConfig, results: list[TrialResult], extra: list[TrialResult]
                   ) -> dict[str, WorldClaims] | None:
-    """``summary.json``'s ``worlds``: :func:`~.nonlinear.nonlinear_claims` of the main world/estimator and of
+    """``summary.json``'s ``worlds``: :func:`~netfeat.experiments.casestudy.nonlinear.nonlinear_claims` of the main world/estimator and of
     ``run.worlds`` on the same trial set (methods at the comparison beta, the connectivity method at the
     betas); None when ``run.worlds`` is empty."""
     if not config.worlds:

@@ -2,7 +2,7 @@
 
 :func:`summarize` turns a :class:`~netfeat.experiments.stereo.study.StereoStudy` into a
 :class:`StereoSummary`; the writer stores :meth:`StereoSummary.to_json` as ``summary.json``
-(``netfeat-stereo-summary-v1``), and the table (:mod:`.markdown`) and the figure
+(``netfeat-stereo-summary-v1``), and the table (:mod:`~netfeat.experiments.stereo.markdown`) and the figure
 (:func:`netfeat.plotting.stereo.stereo_figure`) read the record itself, never a parsed file.
 
 ``summary.json`` holds:
@@ -54,7 +54,7 @@ def trajectory_files(name: str) -> dict[str, str]:
 
 @dataclass(frozen=True)
 class RunRow:
-    """One run's row of ``runs``: its settings, its metrics (keys of :data:`~.study.METRICS`) and files."""
+    """One run's row of ``runs``: its settings, its metrics (keys of :data:`~netfeat.experiments.stereo.study.METRICS`) and files."""
 
     method: str
     budget: int | None

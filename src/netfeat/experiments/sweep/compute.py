@@ -1,8 +1,8 @@
 """Monte Carlo sweeps of the case study: a grid of scenarios x seeds, resumable, local or on Dask.
 
 A sweep file (TOML) names a base scenario, fixed overrides, lists of values and seeds; its
-format and checks are in :mod:`.config`, trials and their ids too.  See
-:mod:`.table` for the results table, :mod:`~netfeat.experiments.executor` for the pools.
+format and checks are in :mod:`~netfeat.experiments.sweep.config`, trials and their ids too.  See
+:mod:`~netfeat.experiments.sweep.table` for the results table, :mod:`~netfeat.experiments.executor` for the pools.
 
 Execution
 ---------

@@ -1,6 +1,6 @@
-"""The sweep's markdown: ``summary.md`` of a :class:`~.report.SweepReport` and ``claims.md`` of its claims.
+"""The sweep's markdown: ``summary.md`` of a :class:`~netfeat.experiments.sweep.report.SweepReport` and ``claims.md`` of its claims.
 
-Pure text from typed results; :mod:`.writer` writes it.
+Pure text from typed results; :mod:`~netfeat.experiments.sweep.writer` writes it.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""``netfeat sweep --report DIR``: a sweep's table aggregated across seeds (computed here; written by :mod:`.writer`).
+"""``netfeat sweep --report DIR``: a sweep's table aggregated across seeds (computed here; written by :mod:`~netfeat.experiments.sweep.writer`).
 
 Trials are grouped by ``method``, ``beta`` and every other parameter the sweep's grid varies;
 the seeds of a group are its samples.  For each group and metric the summary gives the number of

@@ -1,6 +1,6 @@
 """The sweep report's folder: ``summary.csv``, ``figures/``, ``claims.json``, ``claims.md`` and ``summary.md``.
 
-Writes what :func:`~.report.sweep_report` computed (the text is :mod:`.markdown`'s), all at once (see
+Writes what :func:`~netfeat.experiments.sweep.report.sweep_report` computed (the text is :mod:`~netfeat.experiments.sweep.markdown`'s), all at once (see
 :func:`write_sweep_report`).
 """
 

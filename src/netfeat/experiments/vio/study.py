@@ -6,7 +6,7 @@ At each frame ``t`` of the stream, :func:`run_vio`:
    ``t - 1``: the median displacement below :data:`STILL_FLOW`, half a pixel);
 2. at a keyframe of the estimator, chooses which observations of ``t`` it receives: ``all``;
    ``floor`` (all but one, drawn uniformly per frame); ``longest-tracked`` (the ``k`` tracks seen
-   longest); or a registry selector on the planner's problem (:mod:`.planner`); at other frames the
+   longest); or a registry selector on the planner's problem (:mod:`~netfeat.experiments.vio.planner`); at other frames the
    estimator takes no observation (it keeps keyframes only);
 3. adds the frame to the estimator (:class:`~netfeat.estimation.vio.VisualInertialISAM2`) and
    reads back its causal pose.
