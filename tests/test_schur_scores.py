@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from netfeat import Problem
+from netfeat import FeatureSet, Problem
 from netfeat.errors import InputError
 from netfeat.models.stereo import schur_feature_set
 from netfeat.scores import SchurFactors, leverage_scores, schur_leverage_scores
@@ -56,7 +56,8 @@ def test_factor_form_scores_equal_the_dense_scores(seed):
     fac = _factors(rng, K, d, r, m)
     X = rng.normal(size=(fac.n, fac.n))
     prior = X @ X.T + fac.n * np.eye(fac.n)
-    ref = leverage_scores(Problem(prior, schur_feature_set(fac)), solver="dense")
+    blocks = FeatureSet.from_groups(fac.n, fac.m, fac.block_groups())  # the block path: no form
+    ref = leverage_scores(Problem(prior, blocks), solver="dense")
     got = schur_leverage_scores(prior, fac)
     np.testing.assert_allclose(got.r, ref.r, rtol=0, atol=1e-12 * np.abs(ref.r).max())
     np.testing.assert_allclose(got.pi, ref.pi, rtol=0, atol=1e-12 * np.abs(ref.pi).max())

@@ -67,6 +67,7 @@ def test_information_with_prior_point_information_equals_brute_force():
 
 def test_fast_leverage_scores_equal_the_generic_scores_of_the_problem():
     from netfeat import Problem
+    from netfeat import FeatureSet
     from netfeat.models.stereo import stereo_factors
     from netfeat.scores import leverage_scores, schur_leverage_scores
 
@@ -81,8 +82,13 @@ def test_fast_leverage_scores_equal_the_generic_scores_of_the_problem():
     fac = stereo_factors(R, t, p, lm, kk, CAL, sigma=1.3, point_information=P)
     terms = stereo_information(R, t, p, lm, kk, CAL, sigma=1.3, point_information=P)
     assert np.array_equal(fac.kept, terms.features.ids)
-    ref = leverage_scores(Problem(prior, terms.features), solver="dense").r
-    np.testing.assert_allclose(schur_leverage_scores(prior, fac.schur()).r, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+    form = fac.schur()
+    blocks = FeatureSet.from_groups(form.n, form.m, form.block_groups())  # the block path (no form)
+    ref = leverage_scores(Problem(prior, blocks), solver="dense").r
+    np.testing.assert_allclose(schur_leverage_scores(prior, form).r, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+    got = leverage_scores(Problem(prior, terms.features)).r  # the set holds the form: scored on it, no block built
+    np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+    assert not terms.features.has_blocks
 
 
 def test_jacobians_match_gtsam_generic_stereo_factor():

@@ -11,7 +11,7 @@ import sys
 import numpy as np
 import pytest
 
-from netfeat import Problem
+from netfeat import FeatureSet, Problem
 from netfeat.datasets import load_kitti00
 from netfeat.experiments.stereo import loop as S
 from netfeat.models.stereo import stereo_blocks
@@ -88,7 +88,9 @@ def test_stream_choices_go_through_the_registry_and_equal_the_factor_form_race(s
     keys = S.selection_keys(3, int(stream.observations.landmark.max()) + 1)[cand[fac.kept]]
     problem = Problem(prior, stereo_blocks(fac))
     r = schur_leverage_scores(prior, fac.schur()).r
-    np.testing.assert_allclose(r, nf_scores(problem), rtol=0, atol=1e-12 * np.abs(r).max())
+    form = fac.schur()  # against the dense path on the blocks (a set without the form)
+    blocks = Problem(prior, FeatureSet.from_groups(form.n, form.m, form.block_groups()))
+    np.testing.assert_allclose(r, nf_scores(blocks), rtol=0, atol=1e-12 * np.abs(r).max())
     rng = S.frame_rng(3, 25)
     for k in (10, 50):
         lev = S.choose(get_selector("leverage"), fac, prior, k, keys, rng)

@@ -15,12 +15,12 @@ from typing import Iterator
 
 import numpy as np
 
-from ._linalg import blas_threads
+from ._linalg import blas_threads, flat_block_index
 from .errors import InputError
 
 __all__ = ["FACTOR_RTOL", "FACTOR_EXACT_RTOL", "INFORMATION_MAX", "BlockFactors", "FeatureGroup", "FactorGroup",
            "factor_blocks", "gram", "block_chunks", "factor_chunks", "information_diagonal", "check_information_diagonal",
-           "check_full_information"]
+           "check_full_information", "add_blocks", "sum_sparse", "flatten_groups"]
 
 #: Eigenvalues of a block at most this fraction of its largest are left out of its factor: the
 #: rounding of exact zeros (a vision block of ``n_f`` observations has rank ``2 n_f - 3``).
@@ -329,3 +329,57 @@ def check_full_information(prior, fs) -> None:
     with np.errstate(over="ignore", invalid="ignore"):
         total = np.asarray(prior.diagonal(), dtype=np.float64).ravel() + fs.information_diagonal
     check_information_diagonal(total, "The full information H(Theta)")
+
+
+def add_blocks(fs, out: np.ndarray, coef: np.ndarray, chunk_entries: int) -> np.ndarray:
+    """:meth:`FeatureSet.add_to <netfeat.FeatureSet.add_to>`: ``out += sum_f c_f p_f H^f`` (``coef`` the ``c_f``), in place."""
+    flat_out = out.reshape(-1)
+    for g in fs.groups:
+        c = coef[g.positions]
+        if np.all(c == 1.0):
+            idx, blk = g.index, g.block
+        else:
+            keep = np.flatnonzero(c)
+            if not len(keep):
+                continue
+            idx, blk = g.index[keep], g.block[keep] * c[keep][:, None, None]
+        step = max(1, chunk_entries // (g.size * g.size))
+        for a in range(0, len(idx), step):
+            np.add.at(flat_out, flat_block_index(idx[a:a + step], fs.n).ravel(), blk[a:a + step].ravel())
+    return out
+
+
+def sum_sparse(fs, coef: np.ndarray):
+    """:meth:`FeatureSet.sum_sparse <netfeat.FeatureSet.sum_sparse>`: ``sum_f c_f p_f H^f`` as a CSR (n, n) matrix."""
+    import scipy.sparse as sp
+
+    rows, cols, vals = [], [], []
+    for g in fs.groups:
+        c = coef[g.positions]
+        keep = np.flatnonzero(c)
+        if not len(keep):
+            continue
+        idx, blk = g.index[keep], g.block[keep] * c[keep][:, None, None]
+        s = g.size
+        rows.append(np.broadcast_to(idx[:, :, None], (len(idx), s, s)).ravel())
+        cols.append(np.broadcast_to(idx[:, None, :], (len(idx), s, s)).ravel())
+        vals.append(blk.ravel())
+    if not rows:
+        return sp.csr_matrix((fs.n, fs.n))
+    return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(fs.n, fs.n))
+
+
+def flatten_groups(m: int, groups) -> tuple[np.ndarray, np.ndarray]:
+    """``(block_ptr (m+1,), block)``: the stacked ``(positions, index, block)`` groups in the flat layout."""
+    sizes = np.zeros(m, dtype=np.int64)
+    for pos, idx, _ in groups:
+        sizes[pos] = idx.shape[1]
+    bptr = np.concatenate([[0], np.cumsum(sizes * sizes)]).astype(np.int64)
+    pieces: list = [None] * m
+    for pos, idx, blk in groups:
+        s = idx.shape[1]
+        flat = blk.reshape(len(pos), s * s)
+        for r, f in enumerate(pos.tolist()):
+            pieces[f] = flat[r]
+    block = np.concatenate(pieces) if m else np.zeros(0)
+    return bptr, block

@@ -21,13 +21,12 @@ from __future__ import annotations
 
 from dataclasses import FrozenInstanceError
 from functools import cached_property
-from typing import Iterator
+from typing import Any, Iterator
 
 import numpy as np
 
-from ._linalg import flat_block_index
-from ._lowrank import (BlockFactors, FactorGroup, FeatureGroup, block_chunks, check_information_diagonal, factor_chunks,
-                       information_diagonal)
+from ._lowrank import (BlockFactors, FactorGroup, FeatureGroup, add_blocks, block_chunks, check_information_diagonal,
+                       factor_chunks, flatten_groups, information_diagonal, sum_sparse)
 from ._validation import check_array, check_int, check_list, check_psd_blocks
 from .errors import InputError
 
@@ -66,6 +65,10 @@ class FeatureSet:
     factors : BlockFactors, optional
         The blocks as low-rank factors ``H^f = G_f^T G_f`` where smaller (:mod:`netfeat._lowrank`,
         the layout of ``netfeat-problem-v3``); see :meth:`from_factors`.
+    form : SchurFactors, optional
+        The blocks in factor form (:class:`netfeat.scores.SchurFactors`), kept as :attr:`form`
+        for the kernels that work on it; without ``block_ptr`` and ``block`` they are built from it
+        only when first asked for (see :meth:`from_form`).
     """
 
     n: int
@@ -75,12 +78,14 @@ class FeatureSet:
     probability: np.ndarray | None
     validate: bool
     factors: BlockFactors | None
+    form: Any  # a netfeat.scores.SchurFactors, or None (typed loosely: scores imports this module)
     _block_ptr: np.ndarray | None
     _block: np.ndarray | None
 
     def __init__(self, n: int, ptr, index, block_ptr, block, ids=None, probability=None, validate: bool = True,
-                 *, copy: bool = True, factors: BlockFactors | None = None) -> None:
+                 *, copy: bool = True, factors: BlockFactors | None = None, form: Any = None) -> None:
         set_ = object.__setattr__
+        set_(self, "form", form)
 
         def own(value, name: str, **kw) -> np.ndarray:
             a = check_array(value, name, **kw)
@@ -91,7 +96,10 @@ class FeatureSet:
         set_(self, "ptr", own(ptr, "feature_ptr", ndim=1, dtype=np.int64))
         set_(self, "index", own(index, "feature_index", ndim=1, dtype=np.int64))
         m = len(self.ptr) - 1
-        if factors is None:
+        if factors is None and form is not None and (block_ptr is None or block is None):
+            set_(self, "_block_ptr", None)  # built from the form on first use
+            set_(self, "_block", None)
+        elif factors is None:
             if block_ptr is None or block is None:
                 raise InputError("Give 'block_ptr' and 'block', or 'factors' (FeatureSet.from_factors).")
             set_(self, "_block_ptr", own(block_ptr, "feature_block_ptr", ndim=1, dtype=np.int64))
@@ -130,6 +138,14 @@ class FeatureSet:
         return cls(n, ptr, index, None, None, ids=ids, probability=probability, validate=validate, copy=copy,
                    factors=factors)
 
+    @classmethod
+    def from_form(cls, form: Any, ids=None) -> "FeatureSet":
+        """Features in factor form (:class:`netfeat.scores.SchurFactors`), not validated (PSD by construction):
+        the blocks are built (:meth:`~netfeat.scores.SchurFactors.block_groups`) only when asked for; the leverage
+        scores and the greedy log det work on the form itself."""
+        ptr, index = form.support()
+        return cls(form.n, ptr, index, None, None, ids=ids, validate=False, copy=False, form=form)
+
     def __setattr__(self, name: str, value) -> None:
         raise FrozenInstanceError(f"cannot assign to field {name!r}: a FeatureSet is immutable")
 
@@ -162,7 +178,14 @@ class FeatureSet:
         return self._block
 
     def _build_blocks(self) -> None:
-        assert self.factors is not None  # blocks are missing only with factors
+        if self.factors is None:  # blocks are missing only with factors or a form
+            assert self.form is not None
+            groups = self.form.block_groups()
+            bptr, block = flatten_groups(len(self), groups)
+            self.__dict__["groups"] = tuple(FeatureGroup(np.asarray(p, dtype=np.int64), i, b) for p, i, b in groups)
+            object.__setattr__(self, "_block_ptr", bptr)
+            object.__setattr__(self, "_block", block)
+            return
         bptr, block = self.factors.flat_blocks(self.sizes, _CHUNK_ENTRIES)
         object.__setattr__(self, "_block_ptr", bptr)
         object.__setattr__(self, "_block", block)
@@ -209,6 +232,8 @@ class FeatureSet:
     @cached_property
     def information_diagonal(self) -> np.ndarray:
         """``diag(sum_f p_f H^f)`` (n,), from the factors where stored so: bounds every entry (PSD); inf on overflow."""
+        if self.form is not None and self.probability is None:
+            return self.form.information_diagonal()
         return information_diagonal(self, _CHUNK_ENTRIES)
 
     def _stored_blocks(self):
@@ -247,6 +272,8 @@ class FeatureSet:
     def block_of(self, f: int) -> np.ndarray:
         """``p_f H^f`` on its support, an ``(s_f, s_f)`` array (from its factor when the blocks are not built)."""
         s = int(self.ptr[f + 1] - self.ptr[f])
+        if self._block is None and self.factors is None:
+            self._build_blocks()
         if self._block is None:
             assert self.factors is not None  # blocks are missing only with factors
             return self.factors.blocks(np.array([f]), s)[0] * self.weights[f]
@@ -263,6 +290,9 @@ class FeatureSet:
     @cached_property
     def groups(self) -> tuple[FeatureGroup, ...]:
         """Features grouped by support size, for batched kernels (empty supports are skipped)."""
+        if self._block is None and self.factors is None:  # a form: build its blocks (and groups) once
+            self._build_blocks()
+            return self.__dict__["groups"]
         sizes = self.sizes
         out = []
         for s in np.unique(sizes):
@@ -335,8 +365,10 @@ class FeatureSet:
     def with_probability(self, probability: np.ndarray | None) -> "FeatureSet":
         """The same features with survival probabilities ``p_f`` (``None`` removes them); the arrays are shared."""
         prob = None if probability is None else np.array(probability)  # the caller's copy stays the caller's
+        if self._block is None and self.factors is None and prob is not None:
+            self._build_blocks()  # the form's kernels take no probabilities: the new set holds the blocks
         return FeatureSet(self.n, self.ptr, self.index, self._block_ptr, self._block, ids=self.ids, probability=prob,
-                          validate=False, copy=False, factors=self.factors)
+                          validate=False, copy=False, factors=self.factors, form=self.form)
 
     def _coefficients(self, positions, weights) -> np.ndarray:
         """``c_f`` of each feature for :meth:`sum`: ones, or the (summed) weights at ``positions``."""
@@ -358,21 +390,7 @@ class FeatureSet:
         """
         if out.shape != (self.n, self.n) or not out.flags.c_contiguous or out.dtype != np.float64:
             raise InputError(f"'out' must be a C-contiguous float64 array of shape ({self.n}, {self.n}).")
-        coef = self._coefficients(positions, weights)
-        flat_out = out.reshape(-1)
-        for g in self.groups:
-            c = coef[g.positions]
-            if np.all(c == 1.0):
-                idx, blk = g.index, g.block
-            else:
-                keep = np.flatnonzero(c)
-                if not len(keep):
-                    continue
-                idx, blk = g.index[keep], g.block[keep] * c[keep][:, None, None]
-            step = max(1, _CHUNK_ENTRIES // (g.size * g.size))
-            for a in range(0, len(idx), step):
-                np.add.at(flat_out, flat_block_index(idx[a:a + step], self.n).ravel(), blk[a:a + step].ravel())
-        return out
+        return add_blocks(self, out, self._coefficients(positions, weights), _CHUNK_ENTRIES)
 
     def sum(self, positions: np.ndarray | None = None, weights: np.ndarray | None = None) -> np.ndarray:
         """Dense ``sum_f c_f p_f H^f`` over ``positions`` (all by default), an ``(n, n)`` array.
@@ -384,23 +402,7 @@ class FeatureSet:
 
     def sum_sparse(self, positions: np.ndarray | None = None, weights: np.ndarray | None = None):
         """``sum_f c_f p_f H^f`` over ``positions`` (all by default) as a scipy.sparse CSR (n, n) matrix."""
-        import scipy.sparse as sp
-
-        coef = self._coefficients(positions, weights)
-        rows, cols, vals = [], [], []
-        for g in self.groups:
-            c = coef[g.positions]
-            keep = np.flatnonzero(c)
-            if not len(keep):
-                continue
-            idx, blk = g.index[keep], g.block[keep] * c[keep][:, None, None]
-            s = g.size
-            rows.append(np.broadcast_to(idx[:, :, None], (len(idx), s, s)).ravel())
-            cols.append(np.broadcast_to(idx[:, None, :], (len(idx), s, s)).ravel())
-            vals.append(blk.ravel())
-        if not rows:
-            return sp.csr_matrix((self.n, self.n))
-        return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(self.n, self.n))
+        return sum_sparse(self, self._coefficients(positions, weights))
 
     @classmethod
     def from_groups(cls, n: int, m: int, groups: list[tuple[np.ndarray, np.ndarray, np.ndarray]], ids=None) -> "FeatureSet":
@@ -415,16 +417,10 @@ class FeatureSet:
         for pos, idx, _ in groups:
             sizes[pos] = idx.shape[1]
         ptr = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
-        bptr = np.concatenate([[0], np.cumsum(sizes * sizes)]).astype(np.int64)
         index = np.empty(ptr[-1], dtype=np.int64)
-        pieces: list = [None] * m
-        for pos, idx, blk in groups:
-            s = idx.shape[1]
-            index[ptr[pos][:, None] + np.arange(s)[None, :]] = idx
-            flat = blk.reshape(len(pos), s * s)
-            for r, f in enumerate(pos.tolist()):
-                pieces[f] = flat[r]
-        block = np.concatenate(pieces) if m else np.zeros(0)
+        for pos, idx, _ in groups:
+            index[ptr[pos][:, None] + np.arange(idx.shape[1])[None, :]] = idx
+        bptr, block = flatten_groups(m, groups)
         fs = cls(int(n), ptr, index, bptr, block, ids=ids, validate=False, copy=False)
         fs.__dict__["groups"] = tuple(FeatureGroup(np.asarray(p, dtype=np.int64), i, b) for p, i, b in groups)
         return fs
@@ -446,3 +442,4 @@ class FeatureSet:
         index = np.concatenate(sup) if sup else np.zeros(0, np.int64)
         block = np.concatenate([b.ravel() for b in blk]) if blk else np.zeros(0)
         return cls(n, ptr, index, bptr, block, ids=ids, probability=probability)
+

@@ -17,9 +17,9 @@ inverse is about 2 to 3 s on 2 cores, so no sparse or randomized estimate is nee
 
 Features given in **factor form** (:class:`SchurFactors`: few states, many candidates, each
 ``H^f = sum_o scatter(A_o) - U_f U_f^T``, the Schur complement of a landmark marginalised out of
-per-frame blocks, as a real stereo stream's are) are scored by :func:`schur_leverage_scores` from
-the factors alone, without forming any ``H^f``: the same numbers as :func:`leverage_scores` on
-:func:`netfeat.models.stereo.schur_feature_set`'s blocks (tested at 1e-12).
+per-frame blocks, as a real stereo stream's are) are scored by :func:`schur_leverage_scores` from the
+factors alone (also :func:`leverage_scores` of a set holding them, :attr:`netfeat.FeatureSet.form`), without
+forming any ``H^f``: the numbers of the dense path on the blocks to rounding (tested at 1e-12).
 """
 
 from __future__ import annotations
@@ -30,7 +30,8 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse as sp
 
-from ._linalg import flat_block_index, spd_inverse
+from ._factor_form import form_block_groups, form_information_diagonal, form_scores, form_support_index, scores_on_form
+from ._linalg import blas_threads, flat_block_index, spd_inverse
 from ._lowrank import check_full_information
 from ._memory import check_scores_memory
 from ._validation import RandomLike, check_float, check_int, check_random_state
@@ -150,6 +151,8 @@ def leverage_scores(problem: Problem, solver: str = "auto", sketch_size: int | N
     if problem.m == 0:
         raise InputError("The problem has no candidate features; there is nothing to score.")
     check_full_information(problem.prior, problem.features)  # H(Theta) overflowing float64 is refused
+    if scores_on_form(problem, solver, AUTO_DENSE_MAX_N):  # features in factor form: score the factors
+        return schur_leverage_scores(problem.dense_prior, problem.features.form)
     order = None
     if solver == "auto":
         if problem.n >= AUTO_DENSE_MAX_N:
@@ -318,6 +321,11 @@ class SchurFactors:
     marginalised, ``A_o = F_o^T F_o / sigma^2``, ``U_o = F_o^T E_o L / sigma^2`` with
     ``L L^T = S^-1`` (eq. Hf_mat; :func:`netfeat.models.stereo.stereo_factors` builds them).
 
+    With the observation factors (optional) ``A_o = G_o^T G_o``, ``U_o = G_o^T V_o``, ``Q_f = I - V_f^T V_f``
+    (``G_o = F_o / sigma``, ``V_o = E_o L / sigma``, ``Q_f = L^T P_f L``): ``H^f = G_f^T (I - V_f V_f^T) G_f``,
+    ``G_f = blkdiag_o(G_o)``, and the greedy log det works in the ``q n_f`` observation rows instead of the
+    ``d n_f`` states (:class:`netfeat.measures.LogDetObjective`).
+
     Attributes
     ----------
     m : int
@@ -329,6 +337,7 @@ class SchurFactors:
         observations contiguous, on distinct blocks in increasing order), every feature observed.
     A : (n_obs, d, d) float array
     U : (n_obs, d, r) float array
+    G, V, Q : (n_obs, q, d), (n_obs, q, r), (m, r, r) float arrays, optional
     """
 
     m: int
@@ -338,11 +347,37 @@ class SchurFactors:
     obs_block: np.ndarray
     A: np.ndarray
     U: np.ndarray
+    G: np.ndarray | None = None
+    V: np.ndarray | None = None
+    Q: np.ndarray | None = None
 
     @property
     def n(self) -> int:
         """The state dimension ``K d``."""
         return self.blocks * self.block_dim
+
+    @property
+    def has_observation_factors(self) -> bool:
+        """Whether ``G``, ``V`` and ``Q`` are given (the factor-form greedy needs them)."""
+        return all(x is not None for x in (self.G, self.V, self.Q))
+
+    def observation_ptr(self) -> np.ndarray:
+        """(m+1,) int64: the observations of feature ``f`` are rows ``ptr[f]:ptr[f+1]``."""
+        return np.searchsorted(self.obs_feature, np.arange(self.m + 1)).astype(np.int64)
+
+    def support(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(ptr (m+1,), index (sum s_f,))`` of the features' supports, in the layout of
+        :class:`~netfeat.FeatureSet`: ``s_f = d n_f`` states, sorted (the blocks increase)."""
+        return self.block_dim * self.observation_ptr(), form_support_index(self)
+
+    def block_groups(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """The blocks ``H^f = blkdiag(A_o) - U_f U_f^T`` by observation count, increasing: ``(positions (g,),
+        index (g, s), block (g, s, s))`` each (as :meth:`netfeat.FeatureSet.from_groups` takes them)."""
+        return form_block_groups(self)
+
+    def information_diagonal(self) -> np.ndarray:
+        """``diag(sum_f H^f)`` (n,) from the factors: ``diag(A_o) - rowsum(U_o^2)``, scattered; inf on overflow."""
+        return form_information_diagonal(self)
 
 
 def schur_leverage_scores(prior: np.ndarray, factors: SchurFactors) -> LeverageScores:
@@ -351,8 +386,9 @@ def schur_leverage_scores(prior: np.ndarray, factors: SchurFactors) -> LeverageS
     ``H(Theta) = H_tilde + sum_o scatter(A_o) - U U^T`` with ``U`` (n, r m) the features' ``U_f``
     side by side, so one (n x r m) product builds it; then ``r_f = Tr(Sigma H_tilde) / m +
     sum_o Tr(Sigma_{k_o k_o} A_o) - ||L_Sigma^T U_f||^2``: the numbers of :func:`leverage_scores`
-    on ``Problem(prior, schur_feature_set(factors))``, at ``O(n^2 r m)`` instead of ``O(sum_f s_f^2)``
-    memory traffic for the blocks.
+    on ``Problem(prior, schur_feature_set(factors))`` (to rounding), at ``O(n^2 r m)`` instead of
+    ``O(sum_f s_f^2)`` memory traffic for the blocks.  BLAS on one thread: at a stream frame's few states
+    (n = 66) switching threads on a busy machine cost more than the products.
 
     Parameters
     ----------
@@ -365,29 +401,13 @@ def schur_leverage_scores(prior: np.ndarray, factors: SchurFactors) -> LeverageS
     LeverageScores
         ``solver`` is ``"factor"``.
     """
-    K, d, m, n = factors.blocks, factors.block_dim, factors.m, factors.n
-    prior = np.asarray(prior, dtype=float)
+    n, m, prior = factors.n, factors.m, np.asarray(prior, dtype=float)
     if prior.shape != (n, n):
         raise InputError(f"'prior' must have shape ({n}, {n}) (the factors' state dimension); got {prior.shape}.")
     if m == 0:
         raise InputError("The problem has no candidate features; there is nothing to score.")
-    r = factors.U.shape[2]
-    Ud = np.zeros((m, K, d, r))
-    Ud[factors.obs_feature, factors.obs_block] = factors.U
-    Uflat = Ud.reshape(m, n, r).transpose(1, 0, 2).reshape(n, r * m)
-    Ad = np.zeros((K, d, d))
-    np.add.at(Ad, factors.obs_block, factors.A)
-    H = np.array(prior, dtype=float)
-    for k in range(K):
-        H[d * k:d * (k + 1), d * k:d * (k + 1)] += Ad[k]
-    H -= Uflat @ Uflat.T  # H(Theta) (eq. max_info_mat)
-    Sigma = spd_inverse(H, "full information matrix H(Theta)", overwrite=True)
-    SU = (Sigma @ Uflat).reshape(n, m, r)
-    Sdiag = Sigma.reshape(K, d, K, d)[np.arange(K), :, np.arange(K), :]  # (K, d, d)
-    t = np.zeros(m)
-    np.add.at(t, factors.obs_feature, np.einsum("oab,oab->o", Sdiag[factors.obs_block], factors.A))
-    t -= np.einsum("nfi,nfi->f", SU, Uflat.reshape(n, m, r))  # Tr(Sigma_SS H^f) (eq. lever_score)
-    scores = t + float(np.vdot(Sigma, prior)) / m  # + Tr(Sigma H_tilde) / |Theta|
+    with blas_threads(1):
+        scores = form_scores(prior, factors)
     return LeverageScores(r=scores, pi=scores / n, n=n, solver="factor")
 
 

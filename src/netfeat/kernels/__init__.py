@@ -79,7 +79,7 @@ def _load() -> ModuleType | None:
 
 
 #: The kernel modules beside ``_compiled`` (:func:`compiled`); :func:`warm_up` compiles them too.
-MODULES = ("_vision", "_scores", "_greedy")
+MODULES = ("_vision", "_scores", "_greedy", "_schur")
 
 #: Feature sets with at least this many features per support size (on average) keep their blocks
 #: stacked by size, for the per-size kernels of ``_compiled``: they read each stack as one stream.

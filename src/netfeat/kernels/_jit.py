@@ -18,15 +18,16 @@ class Jit:
     """A kernel module's decorator: ``numba.njit(cache=True, nogil=True, error_model="numpy")``.
 
     ``contract``: also ``fastmath={"contract"}`` (a multiply and an add may fuse into one FMA);
-    modules whose sums must follow numpy's roundings leave it off.  Where numba finds no writable
+    modules whose sums must follow numpy's roundings leave it off.  ``reassoc``: sums may also be
+    reordered (vectorised), for kernels whose results are only checked to a tolerance.  Where numba finds no writable
     cache folder the kernel compiles without a cache and :attr:`cached` turns False (then every
     process compiles it again).
     """
 
-    def __init__(self, contract: bool = False):
+    def __init__(self, contract: bool = False, reassoc: bool = False):
         self.options: dict[str, Any] = {"nogil": True, "error_model": "numpy"}
-        if contract:
-            self.options["fastmath"] = {"contract"}
+        if contract or reassoc:
+            self.options["fastmath"] = {"contract"} | ({"reassoc"} if reassoc else set())
         self.cached = True
 
     def __call__(self, fn: Callable) -> Any:

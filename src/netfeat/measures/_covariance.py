@@ -13,7 +13,7 @@ from ..errors import InputError
 from ..problem import Problem
 from ._greedy_kernels import Structure, add_identity, upper_flat_index
 
-__all__ = ["GREEDY_MAX_N", "COMMIT_RTOL", "CovarianceObjective"]
+__all__ = ["GREEDY_MAX_N", "COMMIT_RTOL", "CovarianceObjective", "check_greedy_size"]
 
 
 #: Greedy selectors keep the dense covariance ``Sigma`` (n x n) and downdate it at each pick
@@ -27,6 +27,16 @@ GREEDY_MAX_N = 12_000
 #: blocks have rank ``2 n_f - 3``), and leaving them out changes ``Sigma`` by about 1e-14
 #: relative while keeping the update's rank, and its cost ``n^2 r``, at the true rank.
 COMMIT_RTOL = 1e-13
+
+
+def check_greedy_size(problem: Problem) -> None:
+    """Refuse a problem above :data:`GREEDY_MAX_N` states (its dense covariance), with one InputError."""
+    if problem.n > GREEDY_MAX_N:
+        raise InputError(
+            f"Greedy selection keeps a dense {problem.n} x {problem.n} covariance ({8 * problem.n ** 2 / 2 ** 30:.1f} GiB) "
+            f"and downdates it at every pick; it is refused above n = {GREEDY_MAX_N} states. "
+            "Use --method leverage (or uniform) with --solver sparse or sketch."
+        )
 
 
 class CovarianceObjective:
@@ -50,12 +60,7 @@ class CovarianceObjective:
     upper_only = False
 
     def initialize(self, problem: Problem) -> None:
-        if problem.n > GREEDY_MAX_N:
-            raise InputError(
-                f"Greedy selection keeps a dense {problem.n} x {problem.n} covariance ({8 * problem.n ** 2 / 2 ** 30:.1f} GiB) "
-                f"and downdates it at every pick; it is refused above n = {GREEDY_MAX_N} states. "
-                "Use --method leverage (or uniform) with --solver sparse or sketch."
-            )
+        check_greedy_size(problem)
         self.problem = problem
         self.sigma = spd_inverse(problem.dense_prior, "prior")
         self._upper = self.upper_only and problem.n < THREADED_MIN_N

@@ -9,9 +9,10 @@ import scipy.sparse.linalg as spla
 
 from .._linalg import THREADED_MIN_N, blas_threads, subtract_outer
 from ..problem import Problem
-from ._covariance import COMMIT_RTOL, CovarianceObjective
+from ._covariance import COMMIT_RTOL, CovarianceObjective, check_greedy_size
 from ._greedy_kernels import Packed, add_identity, project, slogdet_stack
 from ._measure_values import logdet, spectral, trace_inverse
+from ._schur import FormLogDet, on_form
 
 __all__ = ["LogDetObjective", "TraceInverseObjective", "SpectralObjective"]
 
@@ -25,6 +26,11 @@ class LogDetObjective(CovarianceObjective):
     On the compiled backend (:mod:`netfeat.kernels`, as chosen when :meth:`initialize` runs)
     the gains, lazy greedy's refreshes and the pick's downdate factor run in its kernels from
     one packed layout of every candidate; they equal the numpy path's to about 1e-15 relative.
+
+    Features in factor form (:attr:`netfeat.FeatureSet.form` with its observation factors, as a
+    stream's frame holds them) are scored and committed on the form itself
+    (:class:`~netfeat.measures._schur.FormLogDet`): no block is built, and the gains work in the
+    ``q n_f`` observation rows instead of the ``d n_f`` states; the same numbers to rounding.
     """
 
     name = "logdet"
@@ -32,8 +38,15 @@ class LogDetObjective(CovarianceObjective):
     upper_only = True
 
     def initialize(self, problem: Problem) -> None:
-        from ..kernels import greedy_kernels
+        from ..kernels import compiled, greedy_kernels
 
+        self._form: FormLogDet | None = None
+        if on_form(problem):  # the factor form: Sigma and the gains without blocks
+            check_greedy_size(problem)
+            with blas_threads(1):
+                self._form = FormLogDet(problem, compiled("_schur"))
+            self.problem, self.sigma, self.chosen, self._version = problem, self._form.sigma, [], 0
+            return
         super().initialize(problem)
         self._one: dict[int, tuple] = {}  # position -> views of gain_of, made on first use
         self._kern = greedy_kernels()  # the compiled kernels, or None (the numpy path)
@@ -45,6 +58,9 @@ class LogDetObjective(CovarianceObjective):
         return self._packed.arrays()
 
     def gains(self, candidates: np.ndarray) -> np.ndarray:
+        if self._form is not None:
+            with blas_threads(1):
+                return self._form.gains(candidates)
         if self._kern is None:
             return super().gains(candidates)
         cand = np.ascontiguousarray(candidates, dtype=np.int64).reshape(-1)
@@ -54,6 +70,8 @@ class LogDetObjective(CovarianceObjective):
     def refresh_tops(self, bound: np.ndarray, stamp: np.ndarray, rnd: int, cand: np.ndarray) -> tuple[int, int] | None:
         """Lazy greedy's refreshes of stale tops in the compiled kernel: ``(top, refreshes)``, or
         None on the numpy path (:mod:`netfeat.kernels`); gains equal :meth:`gain_of`'s to ~1e-15."""
+        if self._form is not None:
+            return self._form.refresh_tops(bound, stamp, rnd, cand)
         if self._kern is None:
             return None
         with blas_threads(1):
@@ -61,6 +79,11 @@ class LogDetObjective(CovarianceObjective):
         return int(top), int(evals)
 
     def commit(self, f: int) -> None:
+        if self._form is not None:
+            self._form.commit(int(f))
+            self.chosen.append(int(f))
+            self._version += 1
+            return
         if self._kern is None:
             return super().commit(f)
         with blas_threads(1 if self.problem.n < THREADED_MIN_N else None):
@@ -87,6 +110,8 @@ class LogDetObjective(CovarianceObjective):
         use, and the steps of :meth:`_gain_structured` (the projection of :func:`project`,
         ``+ I``, slogdet) run on them with the same operands and strides, hence the same numbers.
         """
+        if self._form is not None:
+            return self._form.gain_of(f)
         v = self._one.get(f)
         if v is None:
             v = self._one[f] = self._views(f)

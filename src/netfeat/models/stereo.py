@@ -183,6 +183,12 @@ class StereoFactors:
         (:meth:`schur` gives them to :mod:`netfeat.scores`).
     frames : int
         K, the number of horizon frames.
+    G : (n_obs, 3, 6) float array, optional
+        ``F_o / sigma``: ``A_o = G_o^T G_o``.
+    V : (n_obs, 3, 3) float array, optional
+        ``E_o L_f / sigma``: ``U_o = G_o^T V_o``.
+    Q : (m, 3, 3) float array, optional
+        ``L_f^T P_f L_f = I - sum_o V_o^T V_o``, so ``H^f = G_f^T (I - V_f V_f^T) G_f``.
     """
 
     kept: np.ndarray
@@ -192,10 +198,14 @@ class StereoFactors:
     A: np.ndarray
     U: np.ndarray
     frames: int
+    G: np.ndarray | None = None
+    V: np.ndarray | None = None
+    Q: np.ndarray | None = None
 
     def schur(self) -> SchurFactors:
         """The same factors as :class:`netfeat.scores.SchurFactors` on the ``frames`` 6-DoF pose blocks."""
-        return SchurFactors(len(self.kept), self.frames, POSE_DIM, self.obs_feature, self.obs_frame, self.A, self.U)
+        return SchurFactors(len(self.kept), self.frames, POSE_DIM, self.obs_feature, self.obs_frame, self.A, self.U,
+                            self.G, self.V, self.Q)
 
 
 def stereo_factors(R: np.ndarray, t: np.ndarray, landmarks: np.ndarray, landmark: np.ndarray, frame: np.ndarray,
@@ -231,7 +241,13 @@ def stereo_factors(R: np.ndarray, t: np.ndarray, landmarks: np.ndarray, landmark
         S += np.add.reduceat(G, start, axis=0)  # S = P_f + sum_o E_o^T E_o / sigma^2; every kept feature has one
     with blas_threads(1):
         Lf = np.linalg.cholesky(np.linalg.inv(S)) if len(kept) else np.zeros((0, 3, 3))
-    return StereoFactors(kept, rejected, feat, kk, A, B @ Lf[feat], K)
+    U = B @ Lf[feat]
+    with blas_threads(1):  # the observation factors of the factor-form greedy (SchurFactors)
+        P = np.zeros((len(kept), 3, 3)) if point_information is None else np.array(point_information, dtype=float)[kept]
+        Q = np.swapaxes(Lf, 1, 2) @ P @ Lf  # L^T P_f L = I - sum_o V_o^T V_o
+        Q = 0.5 * (Q + np.swapaxes(Q, 1, 2))
+        V = E @ Lf[feat] / sigma
+    return StereoFactors(kept, rejected, feat, kk, A, U, K, F / sigma, V, Q)
 
 
 def stereo_information(R: np.ndarray, t: np.ndarray, landmarks: np.ndarray, landmark: np.ndarray,
@@ -272,25 +288,10 @@ def stereo_blocks(fac: StereoFactors) -> FeatureSet:
 
 
 def schur_feature_set(factors: SchurFactors, ids=None) -> FeatureSet:
-    """The ``H^f = blkdiag(A_o) - U_f U_f^T`` blocks of features in factor form as a FeatureSet, batched by
-    observation count (``ids``: default ``0..m-1``)."""
-    f, d = factors, factors.block_dim
-    count = np.bincount(f.obs_feature, minlength=f.m)
-    start = np.concatenate([[0], np.cumsum(count)])
-    groups = []
-    for no in np.unique(count):
-        sel = np.flatnonzero(count == no)
-        g, s = len(sel), d * no
-        obs = start[sel][:, None] + np.arange(no)[None, :]  # (g, no)
-        Uf = f.U[obs].reshape(g, s, f.U.shape[2])
-        H = -(Uf @ Uf.transpose(0, 2, 1))  # -U_o U_p^T, (g, s, s)
-        on = np.arange(no)
-        Hv = H.reshape(g, no, d, no, d)
-        Hv[:, on, :, on, :] += f.A[obs].transpose(1, 0, 2, 3)  # + delta_op A_o
-        H = 0.5 * (H + H.transpose(0, 2, 1))  # exactly symmetric
-        idx = (d * f.obs_block[obs][:, :, None] + np.arange(d)[None, None, :]).reshape(g, s)
-        groups.append((sel, idx, H))
-    return FeatureSet.from_groups(f.n, f.m, groups, ids=None if ids is None else np.asarray(ids, dtype=np.int64))
+    """The ``H^f = blkdiag(A_o) - U_f U_f^T`` blocks of features in factor form as a FeatureSet (``ids``: default
+    ``0..m-1``): it keeps the factors as its :attr:`~netfeat.FeatureSet.form` and builds the blocks, batched by
+    observation count (:meth:`~netfeat.scores.SchurFactors.block_groups`), only when first asked for."""
+    return FeatureSet.from_form(factors, ids=None if ids is None else np.asarray(ids, dtype=np.int64))
 
 
 def stacked_stereo_model(R: np.ndarray, t: np.ndarray, point: np.ndarray, frames: np.ndarray,
