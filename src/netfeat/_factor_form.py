@@ -4,8 +4,10 @@ leverage scores, without the class (which :mod:`netfeat.scores` holds)."""
 from __future__ import annotations
 
 import numpy as np
+from scipy.linalg import blas, lapack
 
 from ._linalg import spd_inverse
+from .errors import NotPositiveDefiniteError
 
 __all__ = ["form_block_groups", "form_information_diagonal", "form_scores", "form_support_index", "scores_on_form"]
 
@@ -54,13 +56,17 @@ def form_scores(prior: np.ndarray, factors) -> np.ndarray:
     kk = np.arange(K)
     Hv[kk, :, kk, :] += Ad  # + sum_o scatter(A_o)
     H -= Uflat @ Uflat.T  # - U U^T: H(Theta) (eq. max_info_mat)
+    C, info = lapack.dpotrf(H.T, lower=False, clean=True, overwrite_a=False)  # H = C^T C (C upper, F order)
+    if info != 0:
+        raise NotPositiveDefiniteError(f"The full information matrix H(Theta) is not positive definite (Cholesky failed "
+                                       f"at pivot {info}); every state needs prior information.")
+    X = blas.dtrsm(1.0, C, Uflat, lower=False, trans_a=1)  # C^-T U: U_f^T Sigma U_f = ||(C^-T U)_f||^2
     Sigma = spd_inverse(H, "full information matrix H(Theta)", overwrite=True)
-    SU = Sigma @ Uflat
     Sdiag = Sigma.reshape(K, d, K, d)[kk, :, kk, :]  # (K, d, d)
     # Tr(Sigma_SS H^f) = sum_o Tr(Sigma_{k_o k_o} A_o) - Tr(U_f^T Sigma U_f)  (eq. lever_score)
     tA = np.einsum("oab,oab->o", Sdiag[factors.obs_block], factors.A)
     t = np.bincount(factors.obs_feature, weights=tA, minlength=m)
-    t -= np.einsum("nfi,nfi->f", SU.reshape(n, m, r), Uflat.reshape(n, m, r))
+    t -= np.einsum("nfi,nfi->f", X.reshape(n, m, r), X.reshape(n, m, r))
     return t + float(np.vdot(Sigma, prior)) / m  # + Tr(Sigma H_tilde) / |Theta|
 
 
