@@ -72,7 +72,7 @@ def form_scores(prior: np.ndarray, factors) -> np.ndarray:
 
 def scores_on_form(problem, solver: str, dense_max_n: int) -> bool:
     """Whether :func:`netfeat.scores.leverage_scores` scores ``problem`` on its factor form: its features hold
-    one (:attr:`netfeat.FeatureSet.form`; blocks built or not, so the numbers never depend on what was asked
+    one (``FeatureSet.form``; blocks built or not, so the numbers never depend on what was asked
     before), without probabilities, on a dense prior, and the solver is the dense one (``"dense"``, or
     ``"auto"`` below ``dense_max_n``)."""
     fs = problem.features

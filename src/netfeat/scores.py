@@ -18,7 +18,7 @@ inverse is about 2 to 3 s on 2 cores, so no sparse or randomized estimate is nee
 Features given in **factor form** (:class:`SchurFactors`: few states, many candidates, each
 ``H^f = sum_o scatter(A_o) - U_f U_f^T``, the Schur complement of a landmark marginalised out of
 per-frame blocks, as a real stereo stream's are) are scored by :func:`schur_leverage_scores` from the
-factors alone (also :func:`leverage_scores` of a set holding them, :attr:`netfeat.FeatureSet.form`), without
+factors alone (also :func:`leverage_scores` of a set holding them, ``FeatureSet.form``), without
 forming any ``H^f``: the numbers of the dense path on the blocks to rounding (tested at 1e-12).
 """
 
@@ -114,7 +114,9 @@ def leverage_scores(problem: Problem, solver: str = "auto", sketch_size: int | N
     ----------
     problem : Problem
     solver : {"auto", "dense", "sparse", "sketch"}
-        * ``"dense"``: one dense Cholesky inverse of ``H(Theta)``; exact.
+        * ``"dense"``: one dense Cholesky inverse of ``H(Theta)``; exact.  Features holding a factor
+          form (``FeatureSet.form``, without probabilities) are scored on it
+          (:func:`schur_leverage_scores`, ``solver`` then ``"factor"``), also under ``"auto"``.
         * ``"sparse"``: block-tridiagonal Cholesky of the banded ``H(Theta)`` and its selected
           inverse (:mod:`netfeat.sparse`); exact, ``O(n b^2)``.
         * ``"sketch"``: ``Tr(Sigma B_f) ~ ||Q L^-1 G_f||^2`` with a ``k x n`` Gaussian ``Q``;
@@ -323,8 +325,7 @@ class SchurFactors:
 
     With the observation factors (optional) ``A_o = G_o^T G_o``, ``U_o = G_o^T V_o``, ``Q_f = I - V_f^T V_f``
     (``G_o = F_o / sigma``, ``V_o = E_o L / sigma``, ``Q_f = L^T P_f L``): ``H^f = G_f^T (I - V_f V_f^T) G_f``,
-    ``G_f = blkdiag_o(G_o)``, and the greedy log det works in the ``q n_f`` observation rows instead of the
-    ``d n_f`` states (:class:`netfeat.measures.LogDetObjective`).
+    ``G_f = blkdiag_o(G_o)``: the greedy log det works in ``q n_f`` rows, not ``d n_f`` states (``LogDetObjective``).
 
     Attributes
     ----------

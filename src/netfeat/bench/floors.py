@@ -5,9 +5,9 @@ M = 20, n = 630): ``dpotrf`` + ``dpotri`` of an SPD ``n x n`` matrix on one BLAS
 :func:`floor_ratios` times it and, in the same run and process, on each kernel backend
 (:mod:`netfeat.kernels`: the compiled kernels and the numpy path, alternated),
 
-* all leverage scores of the 2,500-candidate paper-size problem (target: 2.0 floors),
-* one whole case-study step with leverage (build, select, filter; target: 2.5 floors),
-* lazy greedy log det with k = 100 on the 2,500 candidates (target: 30 floors),
+* all leverage scores of the 2,500-candidate paper-size problem (target: 1.5 floors),
+* one whole case-study step with leverage (build, select, filter; target: 2.0 floors),
+* lazy greedy log det with k = 100 on the 2,500 candidates (target: 20 floors),
 * one whole case-study step with (lazy) greedy log det, the step of the default ``netfeat run``
   (no target),
 
@@ -29,9 +29,9 @@ from .text import floors_body_lines
 
 __all__ = ["FLOOR_TARGETS", "floor_seconds", "floor_ratios"]
 
-#: Targets in floors (None: reported without a target).
-FLOOR_TARGETS: dict[str, float | None] = {"leverage_scores_2500": 2.0, "casestudy_step_leverage": 2.5,
-                                          "lazy_greedy_k100": 30.0, "casestudy_step_greedy": None}
+#: Targets in floors (None: reported without a target): issue 30's (2.0 / 2.5 / 30 before 2026-12-22).
+FLOOR_TARGETS: dict[str, float | None] = {"leverage_scores_2500": 1.5, "casestudy_step_leverage": 2.0,
+                                          "lazy_greedy_k100": 20.0, "casestudy_step_greedy": None}
 
 
 def _median_time(fn: Callable[[], Any], repeats: int) -> float:

@@ -171,7 +171,7 @@ def commit(sigma, f, optr, obs_block, G, V, Q):
 
     Woodbury for ``G_f^T G_f``, then for ``-U_f U_f^T``: with ``Z = Sigma_:S G_f^T``, ``N = I + G_f Z_S
     = C C^T``, ``X = Z C^-T``, ``W = C^-1 V_f``, ``M = Q_f + W^T W = L L^T`` and ``Y = X W L^-T``,
-    ``Sigma <- Sigma - X X^T + Y Y^T`` (:mod:`netfeat.measures._schur`).
+    ``Sigma <- Sigma - X X^T + Y Y^T`` (``netfeat.measures._schur``).
     """
     n, q, d, r = sigma.shape[0], G.shape[1], G.shape[2], V.shape[2]
     a, no = optr[f], optr[f + 1] - optr[f]

@@ -27,9 +27,9 @@ class LogDetObjective(CovarianceObjective):
     the gains, lazy greedy's refreshes and the pick's downdate factor run in its kernels from
     one packed layout of every candidate; they equal the numpy path's to about 1e-15 relative.
 
-    Features in factor form (:attr:`netfeat.FeatureSet.form` with its observation factors, as a
+    Features in factor form (``FeatureSet.form`` with its observation factors, as a
     stream's frame holds them) are scored and committed on the form itself
-    (:class:`~netfeat.measures._schur.FormLogDet`): no block is built, and the gains work in the
+    (``netfeat.measures._schur.FormLogDet``): no block is built, and the gains work in the
     ``q n_f`` observation rows instead of the ``d n_f`` states; the same numbers to rounding.
     """
 

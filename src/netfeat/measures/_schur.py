@@ -3,7 +3,7 @@
 For ``H^f = G_f^T (I - V_f V_f^T) G_f`` (``G_f = blkdiag_o(G_o)``, (q n_f, d n_f); ``Q_f = I - V_f^T V_f``),
 with ``N = I + G_f Sigma_SS G_f^T = C C^T`` and ``W = C^-1 V_f``:
 
-* the gain is ``log det(I + Sigma_SS H^f) = log det N + log det(Q_f + W^T W)`` (:mod:`netfeat.kernels._schur`);
+* the gain is ``log det(I + Sigma_SS H^f) = log det N + log det(Q_f + W^T W)`` (``netfeat.kernels._schur``);
 * the pick's update ``Sigma <- (Sigma^-1 + H^f)^-1`` is, by Woodbury for ``G_f^T G_f`` (the point
   known) and then for ``-U_f U_f^T`` (``U_f = G_f^T V_f``: the point marginalised),
   ``Sigma - X X^T + Y Y^T`` with ``X = Sigma_:S G_f^T C^-T`` (n, q n_f) and ``Y = X W L^-T`` (n, r),
@@ -36,7 +36,7 @@ def on_form(problem: Problem) -> bool:
 class FormLogDet:
     """``Sigma = H(Phi)^-1`` (full, exactly symmetric) and the log det gains of a problem's factor form.
 
-    ``kernels`` is the compiled module :mod:`netfeat.kernels._schur`, or None for the numpy path
+    ``kernels`` is the compiled module ``netfeat.kernels._schur``, or None for the numpy path
     (the same formulas, batched by observation count).
     """
 

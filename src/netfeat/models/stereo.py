@@ -289,7 +289,7 @@ def stereo_blocks(fac: StereoFactors) -> FeatureSet:
 
 def schur_feature_set(factors: SchurFactors, ids=None) -> FeatureSet:
     """The ``H^f = blkdiag(A_o) - U_f U_f^T`` blocks of features in factor form as a FeatureSet (``ids``: default
-    ``0..m-1``): it keeps the factors as its :attr:`~netfeat.FeatureSet.form` and builds the blocks, batched by
+    ``0..m-1``): it keeps the factors as its ``form`` and builds the blocks, batched by
     observation count (:meth:`~netfeat.scores.SchurFactors.block_groups`), only when first asked for."""
     return FeatureSet.from_form(factors, ids=None if ids is None else np.asarray(ids, dtype=np.int64))
 
