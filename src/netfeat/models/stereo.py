@@ -235,19 +235,22 @@ def stereo_factors(R: np.ndarray, t: np.ndarray, landmarks: np.ndarray, landmark
     pos_of = np.full(L, -1)
     pos_of[kept] = np.arange(len(kept))
     feat = pos_of[lm]
-    S = np.zeros((len(kept), 3, 3)) if point_information is None else np.array(point_information, dtype=float)[kept]
+    P_kept = None if point_information is None else np.array(point_information, dtype=float)[kept]
+    S = np.zeros((len(kept), 3, 3)) if P_kept is None else P_kept.copy()
     if len(feat):
         start = np.flatnonzero(np.concatenate([[True], np.diff(feat) != 0]))
         S += np.add.reduceat(G, start, axis=0)  # S = P_f + sum_o E_o^T E_o / sigma^2; every kept feature has one
     with blas_threads(1):
         Lf = np.linalg.cholesky(np.linalg.inv(S)) if len(kept) else np.zeros((0, 3, 3))
-    U = B @ Lf[feat]
-    with blas_threads(1):  # the observation factors of the factor-form greedy (SchurFactors)
-        P = np.zeros((len(kept), 3, 3)) if point_information is None else np.array(point_information, dtype=float)[kept]
-        Q = np.swapaxes(Lf, 1, 2) @ P @ Lf  # L^T P_f L = I - sum_o V_o^T V_o
-        Q = 0.5 * (Q + np.swapaxes(Q, 1, 2))
-        V = E @ Lf[feat] / sigma
-    return StereoFactors(kept, rejected, feat, kk, A, U, K, F / sigma, V, Q)
+    Lo = Lf[feat]
+    U = B @ Lo
+    # The observation factors of the factor-form greedy (SchurFactors): G_o = F_o / sigma, V_o = E_o L_f / sigma,
+    # Q_f = L_f^T P_f L_f (= I - sum_o V_o^T V_o).
+    V = E @ Lo
+    if sigma != 1.0:
+        F, V = F / sigma, V / sigma
+    Q = np.zeros((len(kept), 3, 3)) if P_kept is None else np.swapaxes(Lf, 1, 2) @ P_kept @ Lf
+    return StereoFactors(kept, rejected, feat, kk, A, U, K, F, V, 0.5 * (Q + np.swapaxes(Q, 1, 2)))
 
 
 def stereo_information(R: np.ndarray, t: np.ndarray, landmarks: np.ndarray, landmark: np.ndarray,
