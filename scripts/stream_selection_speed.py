@@ -83,8 +83,7 @@ def time_kitti(frames, k: int, methods=METHODS) -> dict:
 
 def euroc_problems():
     """The keyframe problems of a uniform k = 10 ``netfeat vio`` run on the shipped EuRoC data, recorded."""
-    from netfeat.experiments.vio import planner as vp
-    from netfeat.experiments.vio import study
+    from netfeat.experiments.vio import planner as vp, study
 
     recorded, plan_ms = [], []
     original = vp.VIOPlanner.problem

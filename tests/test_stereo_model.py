@@ -8,8 +8,16 @@ from hypothesis import given, settings, strategies as st
 
 from netfeat.errors import InputError
 from netfeat.models.geometry import skew
-from netfeat.models.stereo import (POSE_DIM, StereoCalibration, camera_points, stacked_stereo_model, stereo_information,
-                                   stereo_jacobians, stereo_visible, triangulate)
+from netfeat.models.stereo import (
+    POSE_DIM,
+    StereoCalibration,
+    camera_points,
+    stacked_stereo_model,
+    stereo_information,
+    stereo_jacobians,
+    stereo_visible,
+    triangulate,
+)
 
 CAL = StereoCalibration(718.856, 702.0, 3.5, 607.1928, 185.2157, 0.5371657189)
 
@@ -66,8 +74,7 @@ def test_information_with_prior_point_information_equals_brute_force():
 
 
 def test_fast_leverage_scores_equal_the_generic_scores_of_the_problem():
-    from netfeat import Problem
-    from netfeat import FeatureSet
+    from netfeat import FeatureSet, Problem
     from netfeat.models.stereo import stereo_factors
     from netfeat.scores import leverage_scores, schur_leverage_scores
 

@@ -202,7 +202,7 @@ def test_comparisons_state_the_paired_ratio_and_the_verdict_of_netfeat_stats():
     out = comparisons(StereoStudy([5], ["leverage", "uniform"], 4, 3, runs))["5"].to_json()
     iv = paired_ratio(lev, uni)
     assert out["seeds"] == 4 and out["ate_m"]["verdict"] == "contradicted"
-    assert out["ate_m"]["ratio"] == {"n": 4, "mean": iv.mean, "std": iv.sd, "low": iv.low, "high": iv.high}
+    assert out["ate_m"]["ratio"] == {"n": 4, "mean": iv.mean, "sd": iv.sd, "low": iv.low, "high": iv.high}
     assert out["ate_m"]["ratio"] == interval_json(iv)
     assert out["rpe_translation_percent"]["verdict"] == "supported"  # half of leverage's error: below 1
     one = comparisons(StereoStudy([5], ["leverage", "uniform"], 1, 3, [r for r in runs if r.run.seed == 0]))["5"]
@@ -296,12 +296,12 @@ def test_a_ground_truth_that_never_moves_is_refused_before_any_run(stream):
 def test_a_claimed_out_folder_is_refused_to_a_second_study(tmp_path):
     """Issue 29, cause 4: two netfeat stereo runs into one new --out both passed the check and moved their
     outputs in piece by piece."""
-    from netfeat.errors import ConfigError
+    from netfeat.errors import InputError
     from netfeat.experiments.stereo.writer import LOCK, claimed
 
     with claimed(tmp_path):
         assert (tmp_path / LOCK).exists()
-        with pytest.raises(ConfigError, match="Another netfeat stereo is writing into"):
+        with pytest.raises(InputError, match="Another netfeat stereo is writing into"):
             with claimed(tmp_path):
                 pass
     assert not (tmp_path / LOCK).exists()

@@ -38,18 +38,24 @@ from __future__ import annotations
 
 import numpy as np
 
-from .draws import bearing_noise, keyed_rng, link_noise, process_noise, selection_rng
-from .world import estimator_for, nonlinear_bearings
 from ..estimation import Estimator
 from ..models.network import exponential_weights
-from ..models.vision import camera_centres, observation_jacobians
+from ..models.vision import camera_centres, observation_jacobians, visibility
 from ..problem import Problem
-from ..models.vision import visibility
 from ..scenarios.camera_window import camera_window_scene
-from ..scenarios.paper import (PaperScenario, camera_rotations, paper_landmarks, reference_positions, stream,
-                               window_scene, window_visibility)
+from ..scenarios.paper import (
+    PaperScenario,
+    camera_rotations,
+    paper_landmarks,
+    reference_positions,
+    stream,
+    window_scene,
+    window_visibility,
+)
 from ..scenarios.scene import DENSE_VISIBILITY_MAX
 from ..selection import SELECTORS, get_selector, select_accepts, selector_options
+from .draws import bearing_noise, keyed_rng, link_noise, process_noise, selection_rng
+from .world import estimator_for, nonlinear_bearings
 
 __all__ = ["TrialLoop", "selector_for", "MIN_WEIGHT"]
 
@@ -63,6 +69,16 @@ def selector_for(sc: PaperScenario):
 
     ``greedy`` with the log det measure runs as lazy greedy when ``sc.lazy_greedy``: the same
     picks (submodularity; tested), far fewer evaluations.
+
+    Parameters
+    ----------
+    sc : PaperScenario
+        The scenario.
+
+    Returns
+    -------
+    Selector
+        The selector the loop calls at every step.
     """
     options = selector_options(SELECTORS[sc.method])
     if "hops" in options:
@@ -76,7 +92,13 @@ def selector_for(sc: PaperScenario):
 class TrialLoop:
     """State of one running trial of section VI's receding-horizon loop: ``plan()``, ``select()`` and
     ``advance()`` make one time step, ``run_to(t)`` runs steps up to a time (:func:`~netfeat.simulation.trial.simulate` runs it to
-    the end; the benchmarks and the nonlinear checks drive it step by step)."""
+    the end; the benchmarks and the nonlinear checks drive it step by step).
+
+    Parameters
+    ----------
+    sc : PaperScenario
+        The trial's scenario (method, seed and every parameter).
+    """
 
     def __init__(self, sc: PaperScenario):
         self.sc = sc

@@ -36,11 +36,11 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-from .._version import __version__
-from ..errors import ConfigError, InputError
-from ..scenarios.paper import PaperScenario
-from .results import METRICS, TIMING_METRICS
-from .sweep_config import SCENARIO_DEFAULTS, SCENARIO_FIELDS, SweepConfig, canonical_json, trial_id, trial_params
+from ..._version import __version__
+from ...errors import ConfigError, InputError
+from ...scenarios.paper import PaperScenario
+from ..casestudy.results import METRICS, TIMING_METRICS
+from .config import SCENARIO_DEFAULTS, SCENARIO_FIELDS, SweepConfig, canonical_json, trial_id, trial_params
 
 __all__ = ["ResultsTable", "RESULTS_FILE", "SCHEMA_VERSION", "exclusive", "UnreadableRowsError"]
 
@@ -114,6 +114,13 @@ class ResultsTable:
     ``ResultsTable(folder, config)`` opens or creates the table for ``config`` and refuses one
     of another sweep; ``ResultsTable(folder)`` opens an existing table read-only in spirit (for
     reports), whatever its config.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        The sweep's out folder.
+    config : SweepConfig, optional
+        The sweep the table is for; None opens an existing table whatever its config.
     """
 
     #: Rows the last :meth:`rows` call left out: ``(trial id, column, why)``.
@@ -287,7 +294,7 @@ def _now() -> str:
 def exclusive(folder: Path):
     """Refuse a second sweep writing to ``folder`` at the same time: :func:`netfeat._outputs.folder_lock`
     on ``folder/.sweep.lock`` (flock; released on death; the file removed when the sweep ends)."""
-    from .._outputs import folder_lock
+    from ..._outputs import folder_lock
 
     return folder_lock(folder, ".sweep.lock",
                        busy=f"Another sweep is writing to '{folder}'; wait for it or choose another --out.")

@@ -26,16 +26,15 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import tomllib
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
-from .._validation import check_int
-from ..errors import ConfigError, InputError
-from ..scenarios.paper import PaperScenario
+from ..._validation import check_int
+from ...errors import ConfigError, InputError
+from ...scenarios.paper import PaperScenario
+from ..configfile import read_toml, typed_value
 
-__all__ = ["RunConfig", "load_config", "dump_config", "config_from_dict", "read_toml", "typed_value", "QUICK_SCENARIO",
+__all__ = ["RunConfig", "load_config", "dump_config", "config_from_dict", "QUICK_SCENARIO",
            "QUICK_RUN"]
 
 #: The reduced configuration of ``netfeat run --quick`` (and of the CI tests): 6 robots,
@@ -46,7 +45,30 @@ QUICK_RUN = {"seeds": 2, "planned_every": 5}
 
 @dataclass(frozen=True)
 class RunConfig:
-    """What ``netfeat run`` does (see module docstring)."""
+    """What ``netfeat run`` does (see module docstring).
+
+    Parameters
+    ----------
+    scenario : PaperScenario
+        The scenario every trial starts from (``[scenario]`` of the TOML file).
+    methods : tuple of str
+        The selectors compared at the comparison beta.
+    betas : tuple of float
+        The connectivity decays run with ``connectivity_method``.
+    connectivity_method : str
+        The selector of the connectivity figure and the histogram.
+    corollary : bool
+        Also run leverage and uniform at the smallest and the largest of ``betas`` (the corollary
+        of Theorem 3; ``summary.json``'s ``claims.uniform_corollary``).
+    seeds : int
+        Seeds per (method, beta).
+    planned_every : int
+        Evaluate the planned window's measures every that many steps (0: never).
+    workers : int
+        Worker processes.
+    worlds : tuple of str
+        Extra ``"world/estimator"`` combinations run on the same seeds (empty: none).
+    """
 
     scenario: PaperScenario = field(default_factory=PaperScenario)
     methods: tuple[str, ...] = ("leverage", "greedy", "uniform")
@@ -65,7 +87,7 @@ class RunConfig:
     worlds: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
-        from ..selection import SELECTORS
+        from ...selection import SELECTORS
 
         if not self.methods:
             raise ConfigError("The 'run.methods' list must not be empty.")
@@ -147,8 +169,8 @@ class RunConfig:
 
 def _check_worlds(worlds: Any) -> None:
     """Refuse a ``run.worlds`` entry that is not ``"world/estimator"``, a repeat, or iSAM2 without gtsam."""
-    from ..estimation.registry import ESTIMATORS
-    from ..scenarios.paper import WORLDS
+    from ...estimation.registry import ESTIMATORS
+    from ...scenarios.paper import WORLDS
 
     for label in worlds:
         parts = label.split("/") if isinstance(label, str) else []
@@ -158,30 +180,9 @@ def _check_worlds(worlds: Any) -> None:
     if len(set(worlds)) != len(worlds):
         raise ConfigError(f"'run.worlds' lists a combination twice: {list(worlds)!r}.")
     if any(ESTIMATORS[label.split("/")[1]].needs_gtsam for label in worlds):
-        from ..estimation.gtsam_support import require_gtsam
+        from ...estimation.gtsam_support import require_gtsam
 
         require_gtsam()  # the one-line ConfigError naming the extra to install
-
-
-def typed_value(key: str, value: Any, default: Any) -> Any:
-    """Coerce ``value`` to the type of ``default`` where that is lossless, else refuse naming ``key``."""
-    if isinstance(default, bool):
-        if not isinstance(value, bool):
-            raise ConfigError(f"'{key}' must be true or false; got {value!r}.")
-        return value
-    if isinstance(default, int):
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"'{key}' must be an integer; got {value!r}.")
-        return value
-    if isinstance(default, float):
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"'{key}' must be a number; got {value!r}.")
-        return float(value)
-    if isinstance(default, str):
-        if not isinstance(value, str):
-            raise ConfigError(f"'{key}' must be a string; got {value!r}.")
-        return value
-    return value
 
 
 def config_from_dict(data: dict[str, Any], base: RunConfig | None = None) -> RunConfig:
@@ -216,7 +217,25 @@ def config_from_dict(data: dict[str, Any], base: RunConfig | None = None) -> Run
 
 
 def load_config(path: str | os.PathLike | None, quick: bool = False) -> RunConfig:
-    """Read a TOML config (or the defaults when ``path`` is None); ``quick`` starts from the quick preset."""
+    """Read a TOML config (or the defaults when ``path`` is None); ``quick`` starts from the quick preset.
+
+    Parameters
+    ----------
+    path : str or os.PathLike or None
+        The TOML file; None for the defaults.
+    quick : bool
+        Start from the quick preset (``netfeat run --quick``).
+
+    Returns
+    -------
+    RunConfig
+        The validated config.
+
+    Raises
+    ------
+    ConfigError
+        For an unknown key, a bad value or an unreadable file.
+    """
     base = RunConfig()
     if quick:
         base = dataclasses.replace(base, scenario=base.scenario.replace(**QUICK_SCENARIO),
@@ -224,22 +243,6 @@ def load_config(path: str | os.PathLike | None, quick: bool = False) -> RunConfi
     if path is None:
         return base
     return config_from_dict(read_toml(path, "Config file"), base)
-
-
-def read_toml(path: str | os.PathLike, what: str = "Config file") -> dict[str, Any]:
-    """Parse a TOML file, or raise :class:`ConfigError` saying that ``what`` is missing or invalid."""
-    p = Path(path)
-    if not p.is_file():
-        raise ConfigError(f"{what} '{p}' does not exist.")
-    try:
-        return tomllib.loads(p.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"'{p}' is not valid TOML: {exc}.") from None
-    except RecursionError:  # tomllib parses nested arrays recursively: a 3,000-line traceback before
-        raise ConfigError(f"'{p}' nests arrays or tables too deeply for a config (thousands of levels); "
-                          "netfeat configs hold flat lists of values.") from None
-    except OSError as exc:
-        raise ConfigError(f"{what} '{p}' cannot be read: {exc.strerror or exc}.") from None
 
 
 def dump_config(config: RunConfig) -> str:

@@ -38,9 +38,9 @@ import os
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..errors import ConfigError, InputError
-from ..scenarios.paper import PaperScenario
-from .config import read_toml, typed_value
+from ...errors import ConfigError, InputError
+from ...scenarios.paper import PaperScenario
+from ..configfile import read_toml, typed_value
 
 __all__ = ["SweepConfig", "load_sweep", "sweep_from_dict", "as_sweep_config", "trial_id", "trial_params", "BASES",
            "SCENARIO_FIELDS", "SCENARIO_DEFAULTS", "canonical_json"]
@@ -92,14 +92,16 @@ def trial_id(sc: PaperScenario) -> str:
 class SweepConfig:
     """A sweep: the fixed scenario, the grid of values, and the seeds (see module docstring).
 
-    Attributes
+    Parameters
     ----------
     scenario : PaperScenario
         The base scenario with the ``[scenario]`` overrides.
     grid : tuple of (name, tuple of values)
         The varied parameters in file order, values coerced to the field's type.
     seeds : tuple of int
+        The seeds of every grid cell.
     base : str
+        The preset the scenario starts from (``"paper"``).
     """
 
     scenario: PaperScenario = field(default_factory=PaperScenario)
@@ -191,7 +193,7 @@ _TRIAL_BYTES = 4096
 
 
 def _seeds(value: Any, scenario: PaperScenario, seed_given: bool, combos: int = 1) -> tuple[int, ...]:
-    from .._memory import check_fits
+    from ..._memory import check_fits
 
     if isinstance(value, list):
         if not value:
@@ -217,7 +219,23 @@ def _seeds(value: Any, scenario: PaperScenario, seed_given: bool, combos: int = 
 
 
 def load_sweep(path: str | os.PathLike) -> SweepConfig:
-    """Read and validate a sweep TOML file."""
+    """Read and validate a sweep TOML file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The TOML file.
+
+    Returns
+    -------
+    SweepConfig
+        The validated sweep.
+
+    Raises
+    ------
+    ConfigError
+        For an unknown key, a bad value or an unreadable file.
+    """
     return sweep_from_dict(read_toml(path, "Sweep config"))
 
 
