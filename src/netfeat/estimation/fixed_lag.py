@@ -35,14 +35,23 @@ import numpy as np
 from .isam2 import TeamISAM2
 from .isam2_pose3 import TeamISAM2Pose3
 
-__all__ = ["TeamFixedLag", "TeamFixedLagPose3"]
+__all__ = ["TeamFixedLag", "TeamFixedLagPose3", "SmootherAsISAM2"]
 
 
-class _SmootherAsISAM2:
+class SmootherAsISAM2:
     """An ``IncrementalFixedLagSmoother`` behind the few ``ISAM2`` calls the iSAM2 back ends make.
 
     ``now`` is the time stamp of the next :meth:`update`: every new value's key gets it, and so does
-    every landmark (symbol ``l``) that a new factor touches.
+    every landmark (symbol ``l``) that a new factor touches.  The case study's back ends and the
+    stream smoothers (:mod:`netfeat.estimation.stream_fixed_lag`) share it.
+
+    Parameters
+    ----------
+    gtsam : module
+        The imported ``gtsam``.
+    lag_seconds : float
+        The smoother's lag, in the unit of the stamps.
+    params : gtsam.ISAM2Params
     """
 
     def __init__(self, gtsam: Any, lag_seconds: float, params: Any):
@@ -74,6 +83,15 @@ class _SmootherAsISAM2:
     def calculateEstimatePose3(self, key: int):  # noqa: N802
         return self.smoother.calculateEstimatePose3(key)
 
+    def calculateEstimateVector(self, key: int):  # noqa: N802
+        return self.smoother.calculateEstimateVector(key)
+
+    def calculateEstimateConstantBias(self, key: int):  # noqa: N802
+        return self.smoother.calculateEstimateConstantBias(key)
+
+    def calculateEstimate(self):  # noqa: N802
+        return self.smoother.calculateEstimate()
+
     def getDelta(self):  # noqa: N802
         return self.smoother.getDelta()
 
@@ -91,7 +109,7 @@ class _Window:
     """What a fixed lag changes in an iSAM2 back end (a mixin, first in the bases): the solver, the time
     stamps, and the tracks whose variables leave the window."""
 
-    isam: _SmootherAsISAM2
+    isam: SmootherAsISAM2
     _g: Any
     k: int
     landmarks: list[int]
@@ -109,7 +127,7 @@ class _Window:
         self._idle = False  # the last update had no new factor or value
 
     def _solver(self, params):
-        return _SmootherAsISAM2(self._g, self.lag_seconds, params)
+        return SmootherAsISAM2(self._g, self.lag_seconds, params)
 
     def _update(self) -> None:
         self.isam.now = self.k * self.step_seconds

@@ -155,7 +155,7 @@ class StereoISAM2:
         # GTSAM's default threshold 0.1 leaves rotation errors up to 0.1 rad (70 px at fx = 719)
         # linearized where they were; RELINEARIZE_THRESHOLD is a fraction of a pixel's angle.
         params.setRelinearizeThreshold(RELINEARIZE_THRESHOLD)
-        self.isam = gtsam.ISAM2(params)
+        self.isam = self._solver(params)
         self._landmarks: set[int] = set()
         self.frame_ids: list[int] = []  # the frames added, increasing
         self._causal: dict[int, tuple[np.ndarray, np.ndarray]] = {}
@@ -163,6 +163,22 @@ class StereoISAM2:
         self.gated = 0  # observations left out by the gate
         self.failed = False
         self.last: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+    def _solver(self, params):
+        """The incremental solver behind :meth:`add_frame` (iSAM2; a subclass may put another behind the same calls)."""
+        return self._g.ISAM2(params)
+
+    def _admit(self, k: int, landmark: np.ndarray, frame_of: np.ndarray) -> np.ndarray:
+        """Which gated observations enter the graph at frame ``k`` (all of them here), (n,) bool."""
+        return np.ones(len(landmark), dtype=bool)
+
+    def _landmark_key(self, lid: int) -> int:
+        """GTSAM key of landmark ``lid``."""
+        return self._g.symbol("l", lid)
+
+    def _update(self, k: int, graph, values) -> None:
+        """Hand frame ``k``'s new factors and values to the solver."""
+        self.isam.update(graph, values)
 
     @property
     def frames(self) -> int:
@@ -244,6 +260,7 @@ class StereoISAM2:
         guess, keep = self._tracked(k, R_guess, t_guess, motion, landmark, uv, frame_of)
         pose = self._pose(*guess)
         self.gated += int(np.count_nonzero(~keep))
+        keep[keep] = self._admit(k, landmark[keep], frame_of[keep])
         landmark, uv, point, frame_of = landmark[keep], uv[keep], point[keep], frame_of[keep]
         now = np.flatnonzero(frame_of == k)
         order = now[np.argsort(landmark[now])]
@@ -256,14 +273,14 @@ class StereoISAM2:
             noise = self.motion_noise if gap == 1 else self._g.noiseModel.Diagonal.Sigmas(MOTION_SIGMAS * gap)
             graph.add(g.BetweenFactorPose3(g.symbol("x", self.frame_ids[-1]), X, self._pose(*motion), noise))
         for lid, z, q, f in zip(landmark.tolist(), uv, point, frame_of.tolist()):
-            Lk = g.symbol("l", lid)
+            Lk = self._landmark_key(lid)
             if f == k and lid not in self._landmarks:
                 self._landmarks.add(lid)
                 values.insert(Lk, pose.transformFrom(np.asarray(q, float)))
             graph.add(g.GenericStereoFactor3D(g.StereoPoint2(*map(float, z)), self.noise, g.symbol("x", f), Lk, self.K))
         self.factors += graph.size()
         try:
-            self.isam.update(graph, values)
+            self._update(k, graph, values)
         except RuntimeError as exc:  # GTSAM's IndeterminateSystemException and kin
             self.failed = True
             raise EstimatorError(f"GTSAM iSAM2 failed at frame {k} ({str(exc).splitlines()[0][:160]}); the calibration "

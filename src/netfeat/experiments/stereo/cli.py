@@ -19,11 +19,12 @@ from typing import Any
 from ...errors import ConfigError
 from ..config import read_toml
 from .loop import DEFAULT_METHODS, METHODS, REFERENCE_METHODS
+from .study import ESTIMATORS
 from .writer import OUTPUTS
 
 #: Settings a ``[stereo]`` table of ``--config`` may hold, with their defaults.
 DEFAULTS: dict[str, Any] = {"budgets": None, "methods": list(DEFAULT_METHODS), "seeds": 10, "horizon": 10,
-                            "selector_options": {}, "frames": None}
+                            "selector_options": {}, "frames": None, "estimator": "isam2", "estimator_options": {}}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -43,6 +44,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--selector-option", action="append", default=None, metavar="NAME=VALUE",
                    help="a selector option (e.g. epsilon=0.2, measure=trace), given to each method whose selector "
                         "takes it; repeat for more")
+    p.add_argument("--estimator", default=None, choices=list(ESTIMATORS),
+                   help="the stream estimator: isam2 (full history, the default) or fixed-lag (GTSAM's "
+                        "IncrementalFixedLagSmoother over the newest frames)")
+    p.add_argument("--estimator-option", action="append", default=None, metavar="NAME=VALUE",
+                   help="an option of the estimator (fixed-lag: lag=10 frames, or lag_seconds=1.0); repeat for more")
     p.add_argument("--horizon", type=int, default=None, metavar="M", help="frames planned ahead (default 10)")
     p.add_argument("--seeds", type=int, default=None, help="seeds of the random methods (default 10)")
     p.add_argument("--out", required=True, metavar="DIR", help="folder for summary.json, stereo_ate.png, trajectories/")
@@ -60,12 +66,16 @@ def settings(a: argparse.Namespace) -> dict[str, Any]:
         _check_types(table, a.config)
         out.update(table)
     for key, flag in (("budgets", a.budget), ("methods", a.method), ("seeds", a.seeds), ("horizon", a.horizon),
-                      ("frames", getattr(a, "frames", None))):
+                      ("frames", getattr(a, "frames", None)), ("estimator", getattr(a, "estimator", None))):
         if flag is not None:
             out[key] = flag
     if not isinstance(out["selector_options"], dict):
         raise ConfigError(f"[stereo] selector_options must be a table (name = value); got {out['selector_options']!r}.")
     out["selector_options"] = {**out["selector_options"], **_options(a.selector_option or [])}
+    if not isinstance(out["estimator_options"], dict):
+        raise ConfigError(f"[stereo] estimator_options must be a table (name = value); got {out['estimator_options']!r}.")
+    out["estimator_options"] = {**out["estimator_options"], **_options(getattr(a, "estimator_option", None) or [],
+                                                                       "--estimator-option", "lag=10")}
     if out["budgets"] is None and any(m not in REFERENCE_METHODS for m in out["methods"]):
         raise ConfigError("Give --budget K [K ...] (landmarks a frame) or a --config with [stereo] budgets.")
     out["budgets"] = list(out["budgets"] or [])
@@ -83,23 +93,25 @@ def _check_types(table: dict[str, Any], path: str) -> None:
                           'a list of method names, e.g. ["leverage", "uniform"]'),
               "seeds": (_is_int, "an integer"), "horizon": (_is_int, "an integer"),
               "selector_options": (lambda v: isinstance(v, dict), "a table, e.g. {epsilon = 0.2}"),
-              "frames": (lambda v: v in ("0-76", "0-153"), 'the shipped KITTI 00 frames, "0-76" or "0-153"')}
+              "frames": (lambda v: v in ("0-76", "0-153"), 'the shipped KITTI 00 frames, "0-76" or "0-153"'),
+              "estimator": (lambda v: v in ESTIMATORS, f"one of {', '.join(ESTIMATORS)}"),
+              "estimator_options": (lambda v: isinstance(v, dict), "a table, e.g. {lag = 10}")}
     for key, value in table.items():
         ok, what = checks[key]
         if not ok(value):
             raise ConfigError(f"'{path}' [stereo]: {key} must be {what}; got {value!r}.")
 
 
-def _options(items: list[str]) -> dict[str, Any]:
-    """``--selector-option NAME=VALUE`` items as a dict; a value is read as a TOML value where it is one
-    (``0.2``, ``true``), else as a string (``trace``)."""
+def _options(items: list[str], flag: str = "--selector-option", example: str = "epsilon=0.2") -> dict[str, Any]:
+    """``--selector-option NAME=VALUE`` (or ``flag``) items as a dict; a value is read as a TOML value where it is
+    one (``0.2``, ``true``), else as a string (``trace``)."""
     import tomllib
 
     out: dict[str, Any] = {}
     for item in items:
         name, eq, text = item.partition("=")
         if not eq or not name.strip():
-            raise ConfigError(f"--selector-option takes NAME=VALUE (e.g. epsilon=0.2); got {item!r}.")
+            raise ConfigError(f"{flag} takes NAME=VALUE (e.g. {example}); got {item!r}.")
         try:
             value = tomllib.loads(f"v = {text.strip()}")["v"]
         except tomllib.TOMLDecodeError:
@@ -127,7 +139,7 @@ def run_command(a: argparse.Namespace) -> int:
 def _run(a: argparse.Namespace, cfg: dict[str, Any], out: Path) -> int:
     from ...datasets import load_kitti00, load_stereo_stream
     from .markdown import summary_markdown
-    from .study import check_study, run_study
+    from .study import check_estimator, check_study, run_study
     from .summary import summarize
     from .writer import write_study
 
@@ -138,6 +150,7 @@ def _run(a: argparse.Namespace, cfg: dict[str, Any], out: Path) -> int:
         raise ConfigError("--frames picks the shipped KITTI 00 frames; give it or --data, not both.")
     stream = load_stereo_stream(a.data) if a.data is not None else load_kitti00(cfg["frames"] or "0-76")
     check_study(stream, cfg["budgets"], cfg["methods"], cfg["seeds"], cfg["horizon"], cfg["selector_options"])
+    check_estimator(cfg["estimator"], cfg["estimator_options"])
     bar = None  # only once everything is checked: a refusal is one line on stderr
     if not a.no_progress:
         from tqdm import tqdm
@@ -151,7 +164,7 @@ def _run(a: argparse.Namespace, cfg: dict[str, Any], out: Path) -> int:
 
     try:
         study = run_study(stream, cfg["budgets"], cfg["methods"], cfg["seeds"], cfg["horizon"], progress,
-                          cfg["selector_options"])
+                          cfg["selector_options"], cfg["estimator"], cfg["estimator_options"])
     finally:
         if bar is not None:
             bar.close()

@@ -44,7 +44,7 @@ from ...problem import Problem
 from ...selection import SELECTORS, Selector, get_selector, select_accepts
 
 __all__ = ["METHODS", "DEFAULT_METHODS", "REFERENCE_METHODS", "floor_drop", "image_size", "MIN_DEPTH", "MIN_DISPARITY", "StreamRun", "StreamPlanner",
-           "run_stream", "motion_prior", "max_depth", "selection_keys", "frame_rng", "usable", "choose", "stream_selector"]
+           "run_stream", "stream_estimator", "motion_prior", "max_depth", "selection_keys", "frame_rng", "usable", "choose", "stream_selector"]
 
 #: The references without selection: ``all`` keeps every observation; ``floor`` every observation but one
 #: random one a frame (keyed by seed and frame): its spread over seeds is the seed-to-seed floor of ``all``.
@@ -344,25 +344,40 @@ class _PoseColumn:
         return self._values[idx]
 
 
+def stream_estimator(stream, estimator: str = "stereo-isam2", options: dict | None = None, sigma: float = 1.0):
+    """The stream's estimator: :data:`~netfeat.estimation.stream.STREAM_ESTIMATORS` ``[estimator]`` with ``options``.
+
+    A fixed-lag smoother (an estimator declaring ``times``) gets the stream's frame stamps, for a lag in seconds.
+    """
+    from ...estimation.stream import stream_estimator_options
+
+    opts = dict(options or {})
+    if "times" in stream_estimator_options(estimator) and opts.get("lag_seconds") is not None:
+        opts.setdefault("times", stream.times)
+    return make_stream_estimator(estimator, stream.calibration, sigma=sigma, **opts)
+
+
 def run_stream(stream, method: str, budget: int | None, seed: int = 0, horizon: int = 10, sigma: float = 1.0,
-               planner: StreamPlanner | None = None, options: dict | None = None) -> StreamRun:
+               planner: StreamPlanner | None = None, options: dict | None = None, estimator: str = "stereo-isam2",
+               estimator_options: dict | None = None) -> StreamRun:
     """Run selection and the estimator over the whole stream (steps 1-5 of the module docstring).
 
-    ``method`` is a registry selector's name (``options``: its keyword options) or ``all``.
+    ``method`` is a registry selector's name (``options``: its keyword options) or ``all``; ``estimator`` a
+    stream estimator's name (``stereo-isam2``, ``stereo-fixed-lag``; ``estimator_options``: its options).
     """
     selector = stream_selector(method, options)
     planner = planner or StreamPlanner(stream, horizon, sigma)
+    est = stream_estimator(stream, estimator, estimator_options, sigma)
     try:
-        return _run(stream, method, budget, seed, selector, planner, sigma)
+        return _run(stream, method, budget, seed, selector, planner, est)
     except np.linalg.LinAlgError as exc:
         raise EstimatorError(f"{method}: the plan's numbers failed ({exc}); the calibration or the observations are "
                              "inconsistent.") from None
 
 
-def _run(stream, method, budget, seed, selector, planner, sigma) -> StreamRun:
-    """:func:`run_stream`'s loop over the frames with observations."""
+def _run(stream, method, budget, seed, selector, planner, est) -> StreamRun:
+    """:func:`run_stream`'s loop over the frames with observations, feeding ``est``."""
     o, K, frames = planner.obs, stream.frames, planner.frames()
-    est = make_stream_estimator("stereo-isam2", stream.calibration, sigma=sigma)
     given = np.zeros(len(o), dtype=bool)  # observation rows handed to the estimator
     keys = selection_keys(seed, int(o.landmark.max()) + 1)
     race = selector is not None and select_accepts(selector, "keys")

@@ -21,7 +21,8 @@ from ...selection import SELECTORS, selector_options
 from .loop import DEFAULT_METHODS, METHODS, REFERENCE_METHODS, StreamPlanner, StreamRun, run_stream, stream_selector
 
 __all__ = ["StereoStudy", "ScoredRun", "run_study", "score", "DETERMINISTIC_METHODS", "is_random", "METRICS",
-           "RPE_DELTA", "method_options", "with_excess", "check_study", "MAX_BUDGET", "MAX_SEEDS"]
+           "RPE_DELTA", "method_options", "with_excess", "check_study", "check_estimator", "MAX_BUDGET", "MAX_SEEDS",
+           "ESTIMATORS"]
 
 #: Registry selectors whose picks take no random draw (the greedy family; stochastic greedy draws its
 #: subsets): they run once, at seed 0.  Every other selector runs once per seed, so a new registry entry
@@ -42,6 +43,8 @@ RPE_DELTA = 10
 #: Largest budget: landmarks a frame (the shipped frames have at most 852 candidates; a budget beyond the
 #: candidates keeps them all, and 10**30 ran the whole study only to fail in the figure).
 MAX_BUDGET = 100_000
+#: ``--estimator`` of ``netfeat stereo``: its name -> the stream estimator (:data:`~netfeat.estimation.stream.STREAM_ESTIMATORS`).
+ESTIMATORS = {"isam2": "stereo-isam2", "fixed-lag": "stereo-fixed-lag"}
 #: Largest number of seeds: 10,000 runs of a method take days here (10**9 built its job list out of memory).
 MAX_SEEDS = 10_000
 
@@ -71,6 +74,8 @@ class StereoStudy:
     horizon: int
     runs: list[ScoredRun] = field(default_factory=list)
     wall_s: float = 0.0
+    estimator: str = "stereo-isam2"
+    estimator_options: dict[str, Any] = field(default_factory=dict)
 
 
 def method_options(methods: Sequence[str], options: dict[str, Any] | None) -> dict[str, dict[str, Any]]:
@@ -110,6 +115,24 @@ def _check(budgets: Sequence[int], methods: Sequence[str], seeds: int, horizon: 
         raise ConfigError(f"--seeds must be an integer in [1, {MAX_SEEDS:,}]; got {seeds!r}.")
     if not isinstance(horizon, (int, np.integer)) or not 1 <= horizon <= 50:
         raise ConfigError(f"--horizon must be an integer in [1, 50] (frames ahead); got {horizon!r}.")
+
+
+def check_estimator(estimator: str, options: dict[str, Any] | None = None) -> tuple[str, dict[str, Any]]:
+    """The stream estimator of ``--estimator`` (``isam2``, ``fixed-lag``, or a registry name) and its options, checked
+    by building one (a bad name or option is a one-line ConfigError before any run)."""
+    from ...estimation.stream import STREAM_ESTIMATORS, make_stream_estimator
+    from ...models.stereo import StereoCalibration
+
+    name = ESTIMATORS.get(estimator, estimator)
+    if name not in STREAM_ESTIMATORS or not name.startswith("stereo-"):
+        raise ConfigError(f"Unknown stereo estimator {estimator!r}; choose from {', '.join(ESTIMATORS)}.")
+    opts = dict(options or {})
+    probe = {**opts, "times": [0.0, 1.0]} if opts.get("lag_seconds") is not None else opts  # the stream's stamps later
+    try:
+        make_stream_estimator(name, StereoCalibration(1.0, 1.0, 0.0, 0.0, 0.0, 1.0), **probe)
+    except InputError as exc:
+        raise ConfigError(f"--estimator {estimator}: {exc}") from None
+    return name, opts
 
 
 def _check_truth_moves(truth_t: np.ndarray, frames: np.ndarray) -> None:
@@ -165,13 +188,16 @@ def with_excess(runs: list[ScoredRun]) -> list[ScoredRun]:
 
 def run_study(stream, budgets: Sequence[int], methods: Sequence[str] = DEFAULT_METHODS, seeds: int = 10,
               horizon: int = 10, progress: Callable[[int, int], None] | None = None,
-              options: dict[str, Any] | None = None) -> StereoStudy:
+              options: dict[str, Any] | None = None, estimator: str = "isam2",
+              estimator_options: dict[str, Any] | None = None) -> StereoStudy:
     """Run and score every (method, budget, seed); see the module docstring.
 
-    ``options``: selector options (``{"epsilon": 0.2}``), each given to the methods whose selector takes it.
-    Everything is checked first (:func:`check_study`).
+    ``options``: selector options (``{"epsilon": 0.2}``), each given to the methods whose selector takes it;
+    ``estimator``: a key of :data:`ESTIMATORS` (or a stereo stream estimator's name) with its ``estimator_options``
+    (``{"lag": 10}``).  Everything is checked first (:func:`check_study`, :func:`check_estimator`).
     """
     per_method = check_study(stream, budgets, methods, seeds, horizon, options)
+    est_name, est_opts = check_estimator(estimator, estimator_options)
     budgets = [int(k) for k in budgets]
     jobs: list[tuple[str, int | None, int]] = []
     for m in methods:
@@ -180,11 +206,14 @@ def run_study(stream, budgets: Sequence[int], methods: Sequence[str] = DEFAULT_M
             continue
         for b in budgets:
             jobs += [(m, b, s) for s in (range(seeds) if is_random(m) else [0])]
-    study = StereoStudy(list(budgets), list(methods), int(seeds), int(horizon))
+    study = StereoStudy(list(budgets), list(methods), int(seeds), int(horizon), estimator=est_name,
+                        estimator_options=est_opts)
     planner = StreamPlanner(stream, horizon)
     t0 = time.perf_counter()
     for i, (m, k, s) in enumerate(jobs):
-        study.runs.append(score(run_stream(stream, m, k, s, horizon, planner=planner, options=per_method.get(m)), stream))
+        run = run_stream(stream, m, k, s, horizon, planner=planner, options=per_method.get(m), estimator=est_name,
+                         estimator_options=est_opts)
+        study.runs.append(score(run, stream))
         if progress is not None:
             progress(i + 1, len(jobs))
     study.runs = with_excess(study.runs)

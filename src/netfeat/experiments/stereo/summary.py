@@ -7,6 +7,8 @@
 
 ``summary.json`` holds:
 
+* ``estimator`` and ``estimator_options``: the stream estimator every run used (``stereo-isam2``, the default,
+  or ``stereo-fixed-lag`` with its ``lag``);
 * ``runs``: one row per run (method, budget, seed, ``ate_m``, ``rpe_translation_percent``,
   ``rpe_rotation_deg_per_m``, ``selection_ms_per_frame``, ``estimator_ms_per_frame`` (wall) and
   their CPU-time twins ``selection_cpu_ms_per_frame``, ``estimator_cpu_ms_per_frame``,
@@ -108,6 +110,8 @@ class StereoSummary:
     comparisons : dict
         ``{budget: Comparison}`` (empty unless both leverage and uniform ran).
     runs : list of RunRow
+    estimator, estimator_options : str, dict
+        The stream estimator of every run and its options.
     """
 
     data: str
@@ -124,6 +128,8 @@ class StereoSummary:
     by_method: dict[str, dict[str, dict[str, Interval]]]
     comparisons: dict[str, Comparison]
     runs: list[RunRow]
+    estimator: str = "stereo-isam2"
+    estimator_options: dict[str, Any] | None = None
 
     def to_json(self) -> dict[str, Any]:
         """The ``summary.json`` object (keys in the order of ``netfeat-stereo-summary-v1``)."""
@@ -132,6 +138,7 @@ class StereoSummary:
             "observations": self.observations, "horizon": self.horizon, "budgets": self.budgets,
             "methods": self.methods, "seeds": self.seeds, "rpe_delta_frames": self.rpe_delta_frames,
             "wall_s": self.wall_s, "estimated_frames": self.estimated_frames,
+            "estimator": self.estimator, "estimator_options": dict(self.estimator_options or {}),
             "by_method": {m: {k: {key: interval_json(iv) for key, iv in row.items()} for k, row in per.items()}
                           for m, per in self.by_method.items()},
             "comparisons": {k: c.to_json() for k, c in self.comparisons.items()},
@@ -172,4 +179,5 @@ def summarize(study: StereoStudy, stream) -> StereoSummary:
     return StereoSummary(stream.source, stream.notice, stream.frames, int(len(stream.observations)), estimated,
                          study.horizon,
                          list(study.budgets), list(study.methods), study.seeds, RPE_DELTA, study.wall_s, by_method,
-                         comparisons(study), [_row(r) for r in study.runs])
+                         comparisons(study), [_row(r) for r in study.runs], study.estimator,
+                         dict(study.estimator_options))
