@@ -6,10 +6,10 @@ from __future__ import annotations
 import pytest
 
 from netfeat.errors import ConfigError
-from netfeat.experiments.config import RunConfig, config_from_dict, dump_config
-from netfeat.experiments.nonlinear import nonlinear_claims
-from netfeat.experiments.results import RunSummary
-from netfeat.experiments.run import run_case_study
+from netfeat.experiments.casestudy.config import RunConfig, config_from_dict, dump_config
+from netfeat.experiments.casestudy.nonlinear import nonlinear_claims
+from netfeat.experiments.casestudy.results import RunSummary
+from netfeat.experiments.casestudy.run import run_case_study
 
 TINY = {"robots": 3, "horizon": 5, "steps": 6, "landmarks": 80, "budget": 4}
 
@@ -89,7 +89,7 @@ def test_summary_worlds_key(studies):
 
 @pytest.mark.slow
 def test_timing_and_report_section(studies):
-    from netfeat.experiments.report import _report
+    from netfeat.experiments.casestudy.markdown import report_markdown
 
     plain, both = studies
     assert "estimators" not in plain.timing
@@ -97,10 +97,10 @@ def test_timing_and_report_section(studies):
     assert set(est) == {"linear/filter", "nonlinear/filter"}
     assert est["nonlinear/filter"]["steps"] == 6 * 6  # six trials of six steps
     assert all(v["ms_mean"] > 0 for v in est.values())
-    text = _report(both.config, both.summary, both.timing, {})
+    text = report_markdown(both.config, both.summary, both.timing, {})
     assert "## Linear and nonlinear worlds, filter and iSAM2" in text
     assert "| nonlinear/filter |" in text and "ANEES" in text
-    assert "Linear and nonlinear worlds" not in _report(plain.config, plain.summary, plain.timing, {})
+    assert "Linear and nonlinear worlds" not in report_markdown(plain.config, plain.summary, plain.timing, {})
 
 
 @pytest.mark.slow
@@ -138,7 +138,7 @@ def test_example_compares_both_estimators_with_the_linear_world():
     from pathlib import Path
 
     from netfeat.estimation.gtsam_support import gtsam_available
-    from netfeat.experiments.config import load_config
+    from netfeat.experiments.casestudy.config import load_config
 
     if not gtsam_available():
         pytest.skip("examples/nonlinear.toml needs gtsam")
