@@ -8,6 +8,7 @@ reached.  These tests run the full run's code paths on :data:`netfeat.bench.scen
 from __future__ import annotations
 
 import json
+import math
 import os
 
 import numpy as np
@@ -45,6 +46,7 @@ def test_full_bench_runs_every_section(tmp_path):
     assert result.casestudy is not None and set(result.casestudy) == {"leverage", "uniform", "greedy"}
     assert result.estimators is not None and (result.estimators.skipped or result.estimators.steps
                                               == TEST_SIZES.estimator_steps)
+    assert result.streams is not None
     assert result.size_scans is not None and [p.m for p in result.size_scans.vs_m] == list(TEST_SIZES.scan_m)
     assert result.floors is not None and result.floors.rows
     from netfeat.bench import cli
@@ -54,7 +56,56 @@ def test_full_bench_runs_every_section(tmp_path):
     again = BenchResult.from_dict(json.loads(path.read_text()))
     assert [r.op for r in again.rows] == [r.op for r in result.rows]
     assert {t.target for t in again.targets if t.measured is not None} >= {"b@large", "b@large/mem"}
-    assert SECTIONS[-1] == "floors"
+    assert SECTIONS[-1] == "floors" and "streams" in SECTIONS
+    data = json.loads(path.read_text())
+    if "skipped" not in data["estimators"]:
+        _check_estimators_json(data["estimators"])
+        assert {t.target for t in again.targets if t.measured is not None} >= {"fixed-lag@100", "kitti/leverage",
+                                                                                  "kitti/fixed-lag", "euroc/vio-isam2"}
+    if "skipped" not in data["streams"]:
+        _check_streams_json(data["streams"])
+    assert again.streams == data["streams"] and again.estimators.by_steps == result.estimators.by_steps  # read back
+
+
+def _positive(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and x > 0
+
+
+def _check_estimators_json(est: dict) -> None:
+    """``estimators.by_steps.<steps>.<world>.<estimator>``: every estimator at both lengths, positive finite times;
+    the older flat rows are still there."""
+    assert est["steps"] == TEST_SIZES.estimator_steps and {"linear", "nonlinear"} <= set(est)
+    assert _positive(est["nonlinear"]["isam2_ms"]) and _positive(est["nonlinear"]["filter_ms"])
+    short, long = str(TEST_SIZES.estimator_steps), str(TEST_SIZES.estimator_long_steps)
+    assert set(est["by_steps"]) == {short, long} and set(est["by_steps"][long]) == {"nonlinear"}
+    for steps, worlds in est["by_steps"].items():
+        for world, per in worlds.items():
+            assert set(per) == {"filter", "isam2", "fixed-lag"}, (steps, world)
+            for name, t in per.items():
+                assert all(_positive(t[k]) for k in ("ms_mean", "ms_median", "ms_last_quarter", "step_ms", "ratio_to_filter"))
+                assert (t["meets_aim"] is None) == (name == "filter")
+                assert (t["iterations_mean"] is None) == (name == "filter")
+            assert per["filter"]["ratio_to_filter"] == 1.0
+
+
+def _check_streams_json(streams: dict) -> None:
+    """``streams.<stream>.<method>.selection_ms_per_frame`` and ``streams.<stream>.estimators.<estimator>.ms_per_frame``,
+    median and p95, positive and finite."""
+    assert set(streams) == {"kitti", "euroc"}
+    frames = dict(TEST_SIZES.stream_frames)
+    expected = {"kitti": {"stereo-isam2", "stereo-fixed-lag"}, "euroc": {"vio-isam2"}}
+    for name, s in streams.items():
+        assert s["frames"] == frames[name] and _positive(s["wall_s"])
+        for m in ("leverage", "lazy-greedy", "uniform"):
+            for key in ("selection_ms_per_frame", "planning_ms_per_frame", "selection_cpu_ms_per_frame"):
+                v = s[m][key]
+                assert _positive(v["median"]) and _positive(v["p95"]) and v["p95"] >= v["median"], (name, m, key)
+        assert set(s["estimators"]) == expected[name]
+        for e, v in s["estimators"].items():
+            for key in ("ms_per_frame", "cpu_ms_per_frame"):
+                assert _positive(v[key]["median"]) and v[key]["p95"] >= v[key]["median"], (name, e, key)
+    kitti = streams["kitti"]["estimators"]
+    assert all(_positive(v["ate_m"]) and v["ate_m"] < 1.0 for v in kitti.values())  # 4 frames, 3 m: well tracked
 
 
 @pytest.mark.slow

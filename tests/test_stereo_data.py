@@ -139,7 +139,7 @@ def test_shipped_frames_0_to_153_skip_19_frames():
 
 def test_the_calibration_may_carry_its_image_size_and_the_shipped_stream_does(folder):
     from netfeat.datasets import KITTI00_NOTICE, KITTI_IMAGE_SIZE
-    from netfeat.experiments.stereo.loop import StreamPlanner, image_size
+    from netfeat.streams.stereo import StreamPlanner, image_size
 
     s = load_kitti00()
     assert s.calibration.image_size == KITTI_IMAGE_SIZE and s.notice == KITTI00_NOTICE

@@ -13,7 +13,7 @@ import pytest
 
 from netfeat import Problem
 from netfeat.datasets import load_kitti00
-from netfeat.experiments.stereo import loop as S
+from netfeat.streams import stereo as S
 from netfeat.models.stereo import stereo_blocks
 from netfeat.selection import LeverageSampler, UniformSampler
 

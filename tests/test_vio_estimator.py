@@ -14,7 +14,8 @@ from netfeat.datasets import load_euroc_v1_01  # noqa: E402
 from netfeat.errors import ConfigError  # noqa: E402
 from netfeat.estimation.inertial import gravity_rotation, triangulate_rays  # noqa: E402
 from netfeat.estimation.vio import VIOSettings, VisualInertialISAM2  # noqa: E402
-from netfeat.experiments.vio.study import run_vio, score_run  # noqa: E402
+from netfeat.experiments.vio.study import score_run  # noqa: E402
+from netfeat.streams.vio import run_vio  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -81,13 +82,13 @@ def test_isam2_agrees_with_batch_lm_on_the_same_graph(stream):
     """
     s = short(stream, 200)
     run_est = make(s)
-    from netfeat.experiments.vio.planner import VIOPlanner
-    from netfeat.experiments.vio import study
+    from netfeat.streams.vio_planner import VIOPlanner
+    from netfeat.streams.vio import is_still
 
     planner = VIOPlanner(s, 10, run_est.s.pixel_sigma, 2)
     for k in range(s.frames):
         rows = planner.rows(k)
-        run_est.add_frame(k, s.landmark[rows], s.uv[rows], None, study.is_still(planner, k))
+        run_est.add_frame(k, s.landmark[rows], s.uv[rows], None, is_still(planner, k))
     assert not run_est.failed and run_est.landmarks > 20
     graph, est = run_est.isam.getFactorsUnsafe(), run_est.isam.calculateEstimate()
     params = gtsam.LevenbergMarquardtParams()

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from netfeat.experiments.vio.planner import (FLAT_PRIOR, VIOPlanner, bearing_information_blocks, choose,
+from netfeat.streams.vio_planner import (FLAT_PRIOR, VIOPlanner, bearing_information_blocks, choose,
                                              propagation_prior, selection_keys)
 from netfeat.selection import SELECTORS
 
@@ -70,7 +70,7 @@ def planned():
     pytest.importorskip("gtsam")
     from netfeat.datasets import load_euroc_v1_01
     from netfeat.estimation.vio import VisualInertialISAM2
-    from netfeat.experiments.vio.study import is_still
+    from netfeat.streams.vio import is_still
 
     s = load_euroc_v1_01()
     est = VisualInertialISAM2(s.times, s.imu_time, s.gyro, s.accel, s.body_R_camera, s.body_t_camera, s.noise)
@@ -123,7 +123,7 @@ def test_the_distorted_image_holds_the_streams_observations():
     """The CSV's coordinates are undistorted: cam0's 752 x 480 image, distorted, holds 96.9% of them
     (the pinhole rectangle of the intrinsics alone only 72%)."""
     from netfeat.datasets import load_euroc_v1_01
-    from netfeat.experiments.vio.planner import CAMERA, in_image
+    from netfeat.streams.vio_planner import CAMERA, in_image
 
     s = load_euroc_v1_01()
     assert in_image(*s.uv.T).mean() > 0.96

@@ -30,6 +30,8 @@ def _shown(row: dict[str, Any]) -> str:
         return "-"
     if unit == "x":
         return f"{value:.0f}x"
+    if unit == "ratio":
+        return f"{value:.2f}x"
     if unit == "B":
         return f"{value / 2**30:.2f} GiB"
     return f"{value * 1e3:.1f} ms" if value < 1 else f"{value:.2f} s"
@@ -39,6 +41,8 @@ def _limit(row: dict[str, Any]) -> str:
     limit, unit = row["limit"], row.get("unit")
     if unit == "x":
         return f">= {limit:.0f}x"
+    if unit == "ratio":
+        return f"<= {limit:g}x"
     if unit == "B":
         return f"<= {limit / 2**30:.0f} GiB"
     return f"<= {limit * 1e3:.0f} ms" if limit < 1 else f"<= {limit:g} s"

@@ -6,7 +6,9 @@ building every ``H^f`` (a, :func:`~netfeat.models.vision.feature_information`), 
 scores (b), leverage selection in budget mode (c), greedy log det (d), lazy greedy log det (e),
 greedy trace of the inverse (f), and one whole step of the case-study loop (g,
 ``netfeat.simulation.timing.time_one_step``); the ``estimators`` section (:mod:`.estimators`)
-times GTSAM's iSAM2 against the filter, ms per step, beside its 3x aim;
+times the filter, GTSAM's iSAM2 and the fixed-lag smoother, ms per step, beside the 3x aim (40 and
+100 steps in the full run); the ``streams`` section (:mod:`.streams`) times selection and the stream
+estimators per frame on the shipped KITTI and EuRoC frames;
 
 at the sizes of :data:`netfeat.bench.targets.TARGETS`: *paper* (N = 10 robots, M = 20, n = 630) with 62 and 2,500 candidates,
 budgets 20 and 100; *large* (N = 100, M = 20, n = 6,300) with 25,000 candidates, budget 200
@@ -52,7 +54,7 @@ __all__ = ["run_benchmark", "compute_benchmark", "print_summary", "write_plot", 
            "run_command", "main", "SECTIONS", "matrix_bytes"]
 
 #: The benchmark's sections, in the order they run (``--only`` picks some).
-SECTIONS = ("paper", "naive", "casestudy", "estimators", "large", "sizes", "floors")
+SECTIONS = ("paper", "naive", "casestudy", "estimators", "streams", "large", "sizes", "floors")
 
 
 def run_benchmark(quick: bool = False, seed: int = 0, json_path: str | None = None, plot_path: str | None = None,
@@ -114,8 +116,14 @@ def compute_benchmark(quick: bool = False, seed: int = 0, large: bool | None = N
         emit(text.casestudy_lines(result))
     if "estimators" in only:
         result.estimators = estimators_section(quick, seed, steps=None if quick else sizes.estimator_steps,
-                                               scenario=sizes.scenario_kw)
+                                               scenario=sizes.scenario_kw,
+                                               long_steps=0 if quick else sizes.estimator_long_steps)
         emit(text.estimators_lines(result))
+    if "streams" in only:
+        from .streams import streams_section
+
+        result.streams = streams_section(quick, seed, dict(sizes.stream_frames) or None)
+        emit(text.streams_lines(result))
     large_pair = None
     if "large" in only:
         large_pair, large_failed = _large_section(result, rows, seed, large_greedy_budget, sizes)
@@ -136,7 +144,8 @@ def compute_benchmark(quick: bool = False, seed: int = 0, large: bool | None = N
         result.floors = floor_ratios(seed, repeats=1 if quick else 7, warm_steps=min(3, sizes.warm_steps) if quick
                                      else sizes.warm_steps, sizes=sizes)
         emit(text.floors_lines(result))
-    result.targets = targets_table(rows.rows, result.naive, None if result.large is None else result.large.memory_bytes)
+    result.targets = targets_table(rows.rows, result.naive, None if result.large is None else result.large.memory_bytes,
+                                   result.estimators, result.streams)
     result.max_rss_bytes = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # ru_maxrss is in KiB on Linux
     result.seconds = time.perf_counter() - t_start
     result.ok = not failed

@@ -15,7 +15,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
-__all__ = ["Machine", "SceneStats", "Row", "NaiveSection", "StepTimes", "EstimatorWorld", "EstimatorsSection",
+__all__ = ["Machine", "SceneStats", "Row", "NaiveSection", "StepTimes", "EstimatorWorld", "EstimatorTiming", "EstimatorsSection",
            "SizePoint", "SizeScans", "KernelsWarmUp", "FloorRow", "FloorsSection", "TargetRow", "LargeRun",
            "BenchResult"]
 
@@ -156,19 +156,42 @@ class EstimatorWorld:
 
 
 @dataclass
+class EstimatorTiming:
+    """One estimator's ms per step (:func:`netfeat.simulation.timing.time_estimator_steps`) and its ratio to the
+    filter's mean; ``meets_aim`` (None for the filter): the ratio at most the section's ``aim``."""
+
+    ms_mean: float
+    ms_median: float
+    ms_last_quarter: float
+    step_ms: float
+    iterations_mean: float | None = None
+    ratio_to_filter: float = math.nan
+    meets_aim: bool | None = None
+
+
+@dataclass
 class EstimatorsSection:
-    """iSAM2 against the filter in the linear and nonlinear worlds, or why it was skipped."""
+    """The case-study estimators' ms per step, or why the section was skipped.
+
+    ``by_steps`` is ``{steps: {world: {estimator: EstimatorTiming}}}`` (steps as a string: a JSON key), every
+    estimator of :data:`netfeat.bench.estimators.ESTIMATOR_NAMES`; ``linear`` and ``nonlinear`` are the older
+    flat rows (filter against iSAM2 over ``steps``), kept as they were.
+    """
 
     steps: int | None = field(default=None, metadata=_OMIT_NONE)
     aim: float | None = field(default=None, metadata=_OMIT_NONE)
     linear: EstimatorWorld | None = field(default=None, metadata=_OMIT_NONE)
     nonlinear: EstimatorWorld | None = field(default=None, metadata=_OMIT_NONE)
     skipped: str | None = field(default=None, metadata=_OMIT_NONE)
+    by_steps: dict[str, dict[str, dict[str, EstimatorTiming]]] | None = field(default=None, metadata=_OMIT_NONE)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> EstimatorsSection:
-        worlds = {w: _record(EstimatorWorld, data[w]) for w in ("linear", "nonlinear") if w in data}
-        return _record(cls, data, **worlds)
+        nested: dict[str, Any] = {w: _record(EstimatorWorld, data[w]) for w in ("linear", "nonlinear") if w in data}
+        if "by_steps" in data:
+            nested["by_steps"] = {n: {w: {e: _record(EstimatorTiming, t) for e, t in per.items()}
+                                      for w, per in worlds.items()} for n, worlds in data["by_steps"].items()}
+        return _record(cls, data, **nested)
 
 
 @dataclass
@@ -255,7 +278,8 @@ class LargeRun:
 class BenchResult:
     """What one benchmark run measured; :meth:`BenchResult.to_dict` is the ``--json`` file.
 
-    A section is None when it did not run; ``rows`` holds every timing row in the order measured,
+    A section is None when it did not run (``streams``: the JSON object of
+    :func:`~netfeat.bench.streams.streams_section`, ``{stream: {method: ..., "estimators": ...}}``); ``rows`` holds every timing row in the order measured,
     ``targets`` the rows of :func:`~netfeat.bench.targets.targets_table`.
     """
 
@@ -268,6 +292,7 @@ class BenchResult:
     estimators: EstimatorsSection | None = field(default=None, metadata=_OMIT_NONE)
     size_scans: SizeScans | None = field(default=None, metadata=_OMIT_NONE)
     floors: FloorsSection | None = field(default=None, metadata=_OMIT_NONE)
+    streams: dict[str, Any] | None = field(default=None, metadata=_OMIT_NONE)
     targets: list[TargetRow] = field(default_factory=list)
     max_rss_bytes: int = 0
     rows: list[Row] = field(default_factory=list)
@@ -303,6 +328,8 @@ class BenchResult:
                                              vs_N=[_record(SizePoint, p) for p in s["vs_N"]])
         if "floors" in data:
             nested["floors"] = FloorsSection.from_dict(data["floors"])
+        if "streams" in data:
+            nested["streams"] = dict(data["streams"])
         return _record(cls, data, **nested)
 
     def find(self, op: str, size: str, k: int | None = None) -> Row | None:

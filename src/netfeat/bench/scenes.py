@@ -54,6 +54,10 @@ class BenchSizes:
         Loop steps run before a case-study step is timed (20).
     estimator_steps : int
         Steps of the full run's ``estimators`` section (40).
+    estimator_long_steps : int
+        Steps of the full run's longer nonlinear trial in the ``estimators`` section (100).
+    stream_frames : tuple of (str, int) pairs
+        Frames of each stream in the ``streams`` section (none: :data:`netfeat.bench.streams.STREAM_FRAMES`).
     """
 
     robots: int = 10
@@ -70,6 +74,8 @@ class BenchSizes:
     scenario: tuple[tuple[str, Any], ...] = ()
     warm_steps: int = 20
     estimator_steps: int = 40
+    estimator_long_steps: int = 100
+    stream_frames: tuple[tuple[str, int], ...] = ()
 
     @property
     def scenario_kw(self) -> dict[str, Any]:
@@ -83,7 +89,7 @@ PAPER_SIZES = BenchSizes()
 TEST_SIZES = BenchSizes(robots=3, small_m=12, paper_m=40, budgets=(3, 6), naive_k=(3, 2, 2), large_robots=4,
                         large_m=60, large_k=8, scan_m=(12, 24), scan_N=(2, 3), scan_per_robot=10,
                         scenario=(("robots", 3), ("landmarks", 60), ("steps", 12), ("horizon", 5)), warm_steps=2,
-                        estimator_steps=8)
+                        estimator_steps=8, estimator_long_steps=10, stream_frames=(("kitti", 4), ("euroc", 26)))
 
 
 def bench_scene(robots: int, candidates: int, seed: int = 0, fov_deg: float = FOV_DEG, max_range: float = MAX_RANGE,

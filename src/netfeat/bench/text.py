@@ -10,7 +10,7 @@ from __future__ import annotations
 from .result import BenchResult, FloorsSection, Row, SceneStats, TargetRow
 
 __all__ = ["say", "fmt_s", "status", "row_lines", "header_lines", "paper_lines", "wide_lines", "naive_lines",
-           "casestudy_lines", "estimators_lines", "large_lines", "sizes_lines", "floors_lines",
+           "casestudy_lines", "estimators_lines", "streams_lines", "large_lines", "sizes_lines", "floors_lines",
            "floors_body_lines", "targets_lines", "summary_lines", "result_lines", "print_result"]
 
 
@@ -31,11 +31,14 @@ def fmt_s(t: float | None) -> str:
 
 
 def status(value: float | None, limit: float, unit: str) -> tuple[str, str]:
-    """``(limit shown, verdict)`` of a measured ``value`` against ``limit`` (``unit``: "s", "x" or "B")."""
+    """``(limit shown, verdict)`` of a measured ``value`` against ``limit`` (``unit``: "s", "x" (at least), "ratio"
+    (at most) or "B")."""
     if value is None:
         return "-", "not run"
     if unit == "x":
         return f">= {limit:.0f}x", ("PASS" if value >= limit else f"MISS ({value / limit:.2f} of the target)")
+    if unit == "ratio":  # a ratio that must stay at most the limit (an estimator against the filter, an ATE ratio)
+        return f"<= {limit:g}x", ("PASS" if value <= limit else f"MISS ({value / limit:.2f}x the limit)")
     verdict = "PASS" if value <= limit else f"MISS ({value / limit:.2f}x the limit)"
     if unit == "B":
         return f"<= {limit / 2**30:.0f} GiB", verdict
@@ -152,6 +155,37 @@ def estimators_lines(result: BenchResult) -> list[str]:
         lines.append(f"  {r.world:<9}: filter {r.filter_ms:7.1f} ms, isam2 {r.isam2_ms:7.1f} ms (median "
                      f"{r.isam2_ms_median:.1f}), ratio {r.ratio:.2f}x, aim <= {est.aim:g}x: "
                      f"{'met' if r.meets_aim else 'MISSED'} ({est.steps} steps{wall}{conv})")
+    for steps, worlds in (est.by_steps or {}).items():
+        for world, per in worlds.items():
+            parts = [f"{name} {t.ms_mean:.1f} ms ({t.ratio_to_filter:.2f}x"
+                     + ("" if t.meets_aim is None else f", {'met' if t.meets_aim else 'MISSED'}") + ")"
+                     for name, t in per.items()]
+            lines.append(f"  {world:<9} {steps:>3} steps: " + ", ".join(parts))
+    return lines
+
+
+def _ms(d) -> str:
+    return "-" if d.get("median") is None else f"{d['median']:.1f} (p95 {d['p95']:.1f})"
+
+
+def streams_lines(result: BenchResult) -> list[str]:
+    """Per stream: each method's selection and planning ms per frame, each estimator's ms per frame."""
+    st = result.streams
+    if st is None:
+        return []
+    lines = ["", "streams (the shipped frames; ms per frame, median and p95, wall; first frame left out)"]
+    if "skipped" in st:
+        return lines + [f"  skipped: {st['skipped']}"]
+    for name, s in st.items():
+        lines.append(f"  {name}: first {s['frames']} frames, budget {s['budget']}, horizon {s['horizon']}")
+        for m, v in s.items():
+            if isinstance(v, dict) and "selection_ms_per_frame" in v:
+                lines.append(f"    {m:<12} selection {_ms(v['selection_ms_per_frame'])}, planning "
+                             f"{_ms(v['planning_ms_per_frame'])}, selection CPU {_ms(v['selection_cpu_ms_per_frame'])}")
+        for e, v in s.get("estimators", {}).items():
+            ate = "" if v.get("ate_m") is None else f", ATE {v['ate_m']:.4f} m"
+            lines.append(f"    {e:<17} {_ms(v['ms_per_frame'])} ms, CPU {_ms(v['cpu_ms_per_frame'])} "
+                         f"({v['method']}{'' if v['budget'] is None else ', k = %d' % v['budget']}{ate})")
     return lines
 
 
@@ -229,7 +263,7 @@ def result_lines(result: BenchResult) -> list[str]:
     for label in ("paper-62", "paper-2500"):
         if label in result.scenes:
             lines += paper_lines(result, label)
-    for part in (wide_lines, naive_lines, casestudy_lines, estimators_lines, large_lines, sizes_lines,
+    for part in (wide_lines, naive_lines, casestudy_lines, estimators_lines, streams_lines, large_lines, sizes_lines,
                  floors_lines, summary_lines):
         lines += part(result)
     return lines

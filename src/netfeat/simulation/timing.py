@@ -11,7 +11,7 @@ import numpy as np
 from ..scenarios.paper import PaperScenario
 from .loop import TrialLoop
 
-__all__ = ["time_one_step", "time_estimators"]
+__all__ = ["time_one_step", "time_estimators", "time_estimator_steps", "flat_estimator_timing"]
 
 
 def time_one_step(method: str = "leverage", seed: int = 0, repeats: int = 5, warm_steps: int = 20,
@@ -46,25 +46,23 @@ def _time_steps(sc: PaperScenario, repeats: int, warm_steps: int) -> dict[str, f
     return {"build": float(med[0]), "select": float(med[1]), "filter": float(med[2]), "total": float(med[3])}
 
 
-def time_estimators(steps: int | None = None, seed: int = 0, method: str = "leverage", world: str = "linear",
-                    warm: int = 0, check_lm: bool = False, **scenario) -> dict[str, Any]:
-    """Milliseconds per loop step of the filter and of iSAM2 in one trial each, same scenario.
+def time_estimator_steps(estimators=("filter", "isam2"), steps: int | None = None, seed: int = 0,
+                         method: str = "leverage", world: str = "linear", warm: int = 0, check_lm: bool = False,
+                         **scenario) -> dict[str, dict[str, Any]]:
+    """Milliseconds per loop step of each estimator of ``estimators`` (names of the ``ESTIMATORS`` registry), one
+    trial each, same scenario and seed, one after the other.
 
-    The estimator's share of a step is the bearing/relative fusion, the motion step and the
-    team marginal (what ``TrialResult.filter_seconds`` counts).  Runs the whole trial (``steps``,
-    the scenario's by default), because iSAM2's graph grows with time; the first ``warm`` steps
-    are left out of the statistics (warm-up).  iSAM2 runs with the scenario's iteration settings
-    (converged by default, see :class:`~netfeat.estimation.isam2.TeamISAM2`).
+    The estimator's share of a step is the bearing/relative fusion, the motion step and the team marginal (what
+    ``TrialResult.filter_seconds`` counts), timed over the whole trial (``steps``, the scenario's by default:
+    iSAM2's graph grows with time); the first ``warm`` steps are left out (warm-up).
 
     Returns
     -------
     dict
-        ``{"filter_ms", "isam2_ms"}`` (mean per step), ``"filter_ms_median"``,
-        ``"isam2_ms_median"``, ``"*_ms_last_quarter"``, ``"ratio"`` (isam2 / filter, means),
-        ``"step_ms"`` (the whole loop step of the filter run, for scale),
-        ``"isam2_iterations_mean"`` (``ISAM2.update`` calls per step) and the scenario size;
-        with ``check_lm``, ``"isam2_graph_error"`` and ``"lm_graph_error"`` at the last step
-        (:meth:`~netfeat.estimation.isam2.TeamISAM2.graph_errors`, nonlinear world).
+        ``{estimator: {"ms_mean", "ms_median", "ms_last_quarter", "step_ms"}}`` (``step_ms``: the whole loop
+        step, for scale); the GTSAM back ends add ``"iterations_mean"`` (``ISAM2.update`` calls per step) and,
+        with ``check_lm`` in the nonlinear world, ``"graph_error"`` and ``"lm_graph_error"`` at the last step
+        (:meth:`~netfeat.estimation.isam2.TeamISAM2.graph_errors`; full-history iSAM2 only).
     """
     from .._linalg import blas_threads
     from ..estimation import TeamISAM2
@@ -72,9 +70,9 @@ def time_estimators(steps: int | None = None, seed: int = 0, method: str = "leve
     base = PaperScenario(method=method, seed=seed, world=world, **scenario)
     if steps is not None:
         base = base.replace(steps=steps)
-    out: dict[str, Any] = {"robots": base.robots, "horizon": base.horizon, "steps": base.steps, "world": world}
+    out: dict[str, dict[str, Any]] = {}
     with blas_threads(1):
-        for est in ("filter", "isam2"):
+        for est in estimators:
             loop = TrialLoop(base.replace(estimator=est))
             fused, whole = np.zeros(base.steps), np.zeros(base.steps)
             for t in range(base.steps):
@@ -86,16 +84,49 @@ def time_estimators(steps: int | None = None, seed: int = 0, method: str = "leve
                 t2 = time.perf_counter()
                 fused[t], whole[t] = t2 - t1, t2 - t0
             ms = fused[warm:] * 1e3
-            out[f"{est}_ms"] = float(ms.mean())
-            out[f"{est}_ms_median"] = float(np.median(ms))
-            out[f"{est}_ms_last_quarter"] = float(ms[3 * len(ms) // 4:].mean())
-            if est == "filter":
-                out["step_ms"] = float(whole[warm:].mean() * 1e3)
-            else:
-                isam = loop.filter
-                assert isinstance(isam, TeamISAM2)  # estimator = "isam2" (its Pose3 form in the nonlinear world)
-                out["isam2_iterations_mean"] = float(np.mean(isam.iterations[1 + warm:]))
-                if check_lm and world == "nonlinear":
-                    out["isam2_graph_error"], out["lm_graph_error"] = isam.graph_errors()
+            row: dict[str, Any] = {"ms_mean": float(ms.mean()), "ms_median": float(np.median(ms)),
+                                   "ms_last_quarter": float(ms[3 * len(ms) // 4:].mean()),
+                                   "step_ms": float(whole[warm:].mean() * 1e3)}
+            if isinstance(loop.filter, TeamISAM2):  # isam2 and fixed-lag (their Pose3 forms in the nonlinear world)
+                row["iterations_mean"] = float(np.mean(loop.filter.iterations[1 + warm:]))
+                if check_lm and world == "nonlinear" and est == "isam2":
+                    row["graph_error"], row["lm_graph_error"] = loop.filter.graph_errors()
+            out[est] = row
+    return out
+
+
+def time_estimators(steps: int | None = None, seed: int = 0, method: str = "leverage", world: str = "linear",
+                    warm: int = 0, check_lm: bool = False, **scenario) -> dict[str, Any]:
+    """Milliseconds per loop step of the filter and of iSAM2 in one trial each, same scenario
+    (:func:`time_estimator_steps` of both, in this flat form).
+
+    Returns
+    -------
+    dict
+        ``{"filter_ms", "isam2_ms"}`` (mean per step), ``"filter_ms_median"``,
+        ``"isam2_ms_median"``, ``"*_ms_last_quarter"``, ``"ratio"`` (isam2 / filter, means),
+        ``"step_ms"`` (the whole loop step of the filter run, for scale),
+        ``"isam2_iterations_mean"`` (``ISAM2.update`` calls per step) and the scenario size;
+        with ``check_lm``, ``"isam2_graph_error"`` and ``"lm_graph_error"`` at the last step
+        (:meth:`~netfeat.estimation.isam2.TeamISAM2.graph_errors`, nonlinear world).
+    """
+    base = PaperScenario(method=method, seed=seed, world=world, **scenario)
+    if steps is not None:
+        base = base.replace(steps=steps)
+    timed = time_estimator_steps(("filter", "isam2"), base.steps, seed, method, world, warm, check_lm, **scenario)
+    return flat_estimator_timing(timed, base.robots, base.horizon, base.steps, world)
+
+
+def flat_estimator_timing(timed: dict[str, dict[str, Any]], robots: int, horizon: int, steps: int,
+                          world: str) -> dict[str, Any]:
+    """:func:`time_estimator_steps`' filter and isam2 rows in :func:`time_estimators`' flat form."""
+    f, i = timed["filter"], timed["isam2"]
+    out: dict[str, Any] = {"robots": robots, "horizon": horizon, "steps": steps, "world": world,
+                           "filter_ms": f["ms_mean"], "filter_ms_median": f["ms_median"],
+                           "filter_ms_last_quarter": f["ms_last_quarter"], "step_ms": f["step_ms"],
+                           "isam2_ms": i["ms_mean"], "isam2_ms_median": i["ms_median"],
+                           "isam2_ms_last_quarter": i["ms_last_quarter"], "isam2_iterations_mean": i["iterations_mean"]}
+    if "graph_error" in i:
+        out["isam2_graph_error"], out["lm_graph_error"] = i["graph_error"], i["lm_graph_error"]
     out["ratio"] = out["isam2_ms"] / out["filter_ms"]
     return out

@@ -9,7 +9,7 @@
 * :mod:`.cli`: the command.
 """
 
-from .loop import DEFAULT_METHODS, METHODS, StreamPlanner, StreamRun, run_stream
+from ...streams.stereo import DEFAULT_METHODS, METHODS, StreamPlanner, StreamRun, run_stream
 from .markdown import summary_markdown
 from .study import ScoredRun, StereoStudy, run_study
 from .summary import StereoSummary, summarize

@@ -18,7 +18,7 @@ from typing import Any
 
 from ...errors import ConfigError
 from ..configfile import read_toml
-from .loop import DEFAULT_METHODS, METHODS, REFERENCE_METHODS
+from ...streams.stereo import DEFAULT_METHODS, METHODS, REFERENCE_METHODS
 from .study import ESTIMATORS
 from .writer import OUTPUTS
 

@@ -18,7 +18,7 @@ import numpy as np
 from ...errors import ConfigError, InputError
 from ...estimation.metrics import ate, rpe
 from ...selection import SELECTORS, selector_options
-from .loop import DEFAULT_METHODS, METHODS, REFERENCE_METHODS, StreamPlanner, StreamRun, run_stream, stream_selector
+from ...streams.stereo import DEFAULT_METHODS, METHODS, REFERENCE_METHODS, StreamPlanner, StreamRun, run_stream, stream_selector
 
 __all__ = ["StereoStudy", "ScoredRun", "run_study", "score", "DETERMINISTIC_METHODS", "is_random", "METRICS",
            "RPE_DELTA", "method_options", "with_excess", "check_study", "check_estimator", "MAX_BUDGET", "MAX_SEEDS",

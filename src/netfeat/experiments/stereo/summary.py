@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from ...stats import Interval, mean_interval, paired_ratio, ratio_verdict
-from .loop import REFERENCE_METHODS
+from ...streams.stereo import REFERENCE_METHODS
 from .study import METRICS, RPE_DELTA, ScoredRun, StereoStudy
 
 __all__ = ["FORMAT", "RATIO_METRICS", "RunRow", "Comparison", "StereoSummary", "summarize", "interval_json",

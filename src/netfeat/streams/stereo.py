@@ -35,13 +35,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...estimation.stereo import MOTION_SIGMAS
-from ...errors import EstimatorError
-from ...estimation.stream import make_stream_estimator
-from ...models.geometry import skew
-from ...models.stereo import POSE_DIM, stereo_blocks, stereo_factors, stereo_jacobians, stereo_visible, triangulate
-from ...problem import Problem
-from ...selection import SELECTORS, Selector, get_selector, select_accepts
+from ..estimation.stereo import MOTION_SIGMAS
+from ..errors import EstimatorError
+from ..estimation.stream import make_stream_estimator
+from ..models.geometry import skew
+from ..models.stereo import POSE_DIM, stereo_blocks, stereo_factors, stereo_jacobians, stereo_visible, triangulate
+from ..problem import Problem
+from ..selection import SELECTORS, Selector, get_selector, select_accepts
 
 __all__ = ["METHODS", "DEFAULT_METHODS", "REFERENCE_METHODS", "floor_drop", "image_size", "MIN_DEPTH", "MIN_DISPARITY", "StreamRun", "StreamPlanner",
            "run_stream", "stream_estimator", "motion_prior", "max_depth", "selection_keys", "frame_rng", "usable", "choose", "stream_selector"]
@@ -78,7 +78,7 @@ def image_size(calibration, observations) -> tuple[float, float]:
 
 def usable(observations):
     """The observations with disparity ``uL - uR >= MIN_DISPARITY`` (a new StereoObservations)."""
-    from ...datasets import StereoObservations
+    from ..datasets import StereoObservations
 
     ok = observations.uv[:, 0] - observations.uv[:, 1] >= MIN_DISPARITY
     o = observations
@@ -260,6 +260,10 @@ class StreamRun:
         wall time also counts the time other processes held the core.
     candidates, kept : (K,) int arrays
         Landmarks with a non-zero ``H^f`` per frame, and landmarks whose observations were kept.
+    planning_s, planning_cpu_s : (K,) float arrays
+        The planning part of ``selection_s`` and ``selection_cpu_s`` (prediction, landmark estimates,
+        visibility, the ``H^f`` factors): ``selection_s - planning_s`` is the selector's own time (zero for
+        ``all`` and ``floor``).
     """
 
     method: str
@@ -274,6 +278,8 @@ class StreamRun:
     selection_cpu_s: np.ndarray
     estimator_cpu_s: np.ndarray
     frames: np.ndarray
+    planning_s: np.ndarray | None = None
+    planning_cpu_s: np.ndarray | None = None
 
 
 def stream_selector(method: str, options: dict | None = None) -> Selector | None:
@@ -349,7 +355,7 @@ def stream_estimator(stream, estimator: str = "stereo-isam2", options: dict | No
 
     A fixed-lag smoother (an estimator declaring ``times``) gets the stream's frame stamps, for a lag in seconds.
     """
-    from ...estimation.stream import stream_estimator_options
+    from ..estimation.stream import stream_estimator_options
 
     opts = dict(options or {})
     if "times" in stream_estimator_options(estimator) and opts.get("lag_seconds") is not None:
@@ -385,6 +391,7 @@ def _run(stream, method, budget, seed, selector, planner, est) -> StreamRun:
     R_est, t_est = poses.R, poses.t
     n = len(frames)
     sel_s, est_s, sel_cpu, est_cpu = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+    plan_s, plan_cpu = np.zeros(n), np.zeros(n)
     cands, kept = np.zeros(n, np.int64), np.zeros(n, np.int64)
     for i, t in enumerate(frames.tolist()):
         previous = (int(frames[i - 2]) if i >= 2 else -1, int(frames[i - 1]) if i >= 1 else -1)
@@ -398,6 +405,7 @@ def _run(stream, method, budget, seed, selector, planner, est) -> StreamRun:
                 chosen = np.delete(chosen, floor_drop(seed, t, len(chosen)))
         else:
             fac, cand, prior, (Rp, tp), step = planner.plan(t, R_est, t_est, previous)
+            plan_s[i], plan_cpu[i] = time.perf_counter() - a, time.process_time() - ca
             ids = cand[fac.kept]
             chosen = ids[choose(selector, fac, prior, int(budget or 0), keys[ids] if race else None, frame_rng(seed, t))]
             cands[i] = len(ids)
@@ -410,4 +418,4 @@ def _run(stream, method, budget, seed, selector, planner, est) -> StreamRun:
         sel_cpu[i], est_cpu[i] = cb - ca, time.process_time() - cb
     R, tr = est.trajectory()
     return StreamRun(method, None if method in REFERENCE_METHODS else budget, int(seed), R, tr, sel_s, est_s, cands,
-                     kept, sel_cpu, est_cpu, frames)
+                     kept, sel_cpu, est_cpu, frames, plan_s, plan_cpu)

@@ -29,10 +29,10 @@ from typing import Any
 
 import numpy as np
 
-from ...features import FeatureSet
-from ...models.vision import bearing_information
-from ...problem import Problem
-from ...selection import get_selector, select_accepts, selector_options
+from ..features import FeatureSet
+from ..models.vision import bearing_information
+from ..problem import Problem
+from ..selection import get_selector, select_accepts, selector_options
 
 __all__ = ["PRIOR_DEPTH", "FLAT_PRIOR", "CAMERA", "in_image", "PROPAGATION_SIGMAS", "VIOPlanner", "propagation_prior",
            "bearing_information_blocks", "choose", "selection_keys"]
