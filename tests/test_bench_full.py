@@ -93,7 +93,7 @@ def _check_streams_json(streams: dict) -> None:
     median and p95, positive and finite."""
     assert set(streams) == {"kitti", "euroc"}
     frames = dict(TEST_SIZES.stream_frames)
-    expected = {"kitti": {"stereo-isam2", "stereo-fixed-lag"}, "euroc": {"vio-isam2"}}
+    expected = {"kitti": {"stereo-isam2", "stereo-fixed-lag"}, "euroc": {"vio-isam2", "vio-fixed-lag"}}
     for name, s in streams.items():
         assert s["frames"] == frames[name] and _positive(s["wall_s"])
         for m in ("leverage", "lazy-greedy", "uniform"):
@@ -106,6 +106,7 @@ def _check_streams_json(streams: dict) -> None:
                 assert _positive(v[key]["median"]) and v[key]["p95"] >= v[key]["median"], (name, e, key)
     kitti = streams["kitti"]["estimators"]
     assert all(_positive(v["ate_m"]) and v["ate_m"] < 1.0 for v in kitti.values())  # 4 frames, 3 m: well tracked
+    assert all(not v["failed"] and _positive(v["ate_m"]) for v in streams["euroc"]["estimators"].values())
 
 
 @pytest.mark.slow

@@ -223,3 +223,116 @@ def test_netfeat_stereo_runs_the_fixed_lag_smoother(tmp_path, capsys):
     assert "'lag' must be a non-negative integer" in err and err.count("\n") == 1 and not (tmp_path / "b").exists()
     assert main([*common, "--estimator-option", "gain=2", "--out", str(tmp_path / "c")]) == 2
     assert "has no option 'gain'" in capsys.readouterr().err
+
+
+# -- the visual-inertial fixed-lag smoother -------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def euroc():
+    import dataclasses
+
+    from netfeat.datasets import load_euroc_v1_01
+
+    s = load_euroc_v1_01()
+    frames = 160  # the static second, then 3 s of flight
+    obs, imu, gt = s.frame < frames, s.imu_time <= s.times[frames - 1] + 1e-9, s.truth_frames < frames
+    return dataclasses.replace(s, times=s.times[:frames], frame=s.frame[obs], landmark=s.landmark[obs], uv=s.uv[obs],
+                               imu_time=s.imu_time[imu], gyro=s.gyro[imu], accel=s.accel[imu],
+                               truth_frames=s.truth_frames[gt], truth_position=s.truth_position[gt])
+
+
+def _vio(stream, name: str, **options):
+    return make_stream_estimator(name, stream.times, stream.imu_time, stream.gyro, stream.accel, stream.body_R_camera,
+                                 stream.body_t_camera, stream.noise, None, **options)
+
+
+def _feed_vio(est, stream):
+    from netfeat.streams.vio import is_still
+    from netfeat.streams.vio_planner import VIOPlanner
+
+    planner = VIOPlanner(stream, 10, est.s.pixel_sigma, 2)
+    for k in range(stream.frames):
+        rows = planner.rows(k)
+        est.add_frame(k, stream.landmark[rows], stream.uv[rows], None, is_still(planner, k))
+
+
+@pytest.mark.slow
+def test_vio_window_estimate_is_the_batch_solution_of_its_factors(euroc):
+    """EuRoC's first 160 frames, every feature, lag 1 s: once converged, the window's poses, velocities and biases
+    are the batch solution of the factors the smoother holds (linearized at its linearization point, solved at once;
+    equal to 1e-9), the window holds the keyframes of the last second, and the trajectory of the frames that left it
+    stays within 5 cm of full-history iSAM2's (measured 0.6 cm)."""
+    est = _vio(euroc, "vio-fixed-lag", lag_seconds=1.0)
+    assert type(est) is STREAM_ESTIMATORS["vio-fixed-lag"] and isinstance(est, StreamEstimator)
+    _feed_vio(est, euroc)
+    assert not est.failed and est.landmarks > 5
+    for _ in range(30):
+        est.isam.update(gtsam.NonlinearFactorGraph(), gtsam.Values())
+    window = est.isam.calculateBestEstimate()
+    X = gtsam.symbol_shorthand.X
+    kept = [k for k in range(euroc.frames) if window.exists(X(k))]
+    last = euroc.times[kept[-1]]
+    assert all(last - euroc.times[k] <= 1.0 + 1e-9 for k in kept) and len(kept) == 11  # 1 s of keyframes, 10 Hz
+    graph, lin = est.isam.smoother.getFactors(), est.isam.smoother.getLinearizationPoint()
+    batch = lin.retract(graph.linearize(lin).optimize())
+    dt, dr = _largest_gap([window.atPose3(X(k)) for k in kept], [batch.atPose3(X(k)) for k in kept])
+    assert dt <= 1e-9 and dr <= 1e-9, (dt, dr)
+    V = gtsam.symbol_shorthand.V
+    assert max(np.abs(window.atVector(V(k)) - batch.atVector(V(k))).max() for k in kept) <= 1e-9
+    full = _vio(euroc, "vio-isam2")
+    _feed_vio(full, euroc)
+    (_, t_fl), (_, t_full) = est.trajectory(), full.trajectory()
+    assert np.abs(t_fl - t_full).max() <= 0.05, np.abs(t_fl - t_full).max()
+
+
+@pytest.mark.parametrize("options, match", [
+    ({"lag_seconds": -1.0}, "non-negative number of seconds"),
+    ({"lag": 1.5}, "'lag' must be a non-negative integer"),
+    ({"lag": 3, "lag_seconds": 1.0}, "once"),
+    ({"gain": 2}, "has no option 'gain'"),
+])
+def test_vio_bad_options_are_one_line_errors(euroc, options, match):
+    with pytest.raises(InputError, match=match) as err:
+        _vio(euroc, "vio-fixed-lag", **options)
+    assert "\n" not in str(err.value)
+
+
+def test_vio_lag_in_frames_or_seconds(euroc):
+    from netfeat.estimation.stream_fixed_lag import VIO_LAG_SECONDS
+
+    assert _vio(euroc, "vio-fixed-lag").lag == VIO_LAG_SECONDS
+    est = _vio(euroc, "vio-fixed-lag", lag=20)
+    assert est.lag == 20.0 and est.stamp(7) == 7.0
+    assert _vio(euroc, "vio-fixed-lag", lag_seconds=2.0).stamp(7) == euroc.times[7]
+
+
+@pytest.mark.parametrize("args, match", [
+    (["--estimator", "fixed-lag", "--estimator-option", "lag_seconds=-2"], "non-negative number of seconds"),
+    (["--estimator", "fixed-lag", "--estimator-option", "gain=2"], "no option 'gain'"),
+    (["--estimator", "isam2", "--estimator-option", "lag=3"], "no option 'lag'"),
+    (["--estimator", "fixed-lag", "--estimator-option", "lag"], "takes NAME=VALUE"),
+])
+def test_netfeat_vio_refuses_bad_estimator_options(tmp_path, capsys, args, match):
+    from netfeat.cli import main
+
+    assert main(["vio", "--budget", "4", *args, "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert match in err and "\n" not in err and not (tmp_path / "o").exists(), err
+
+
+@pytest.mark.slow
+def test_netfeat_vio_runs_the_fixed_lag_smoother(tmp_path):
+    """``netfeat vio --estimator fixed-lag`` over the shipped 30 s, every feature: its summary names the estimator,
+    the run does not fail, and its ATE is within 20% of full-history iSAM2's (measured +4% at the default 3 s)."""
+    import json
+
+    from netfeat.cli import main
+
+    common = ["vio", "--method", "all", "--seeds", "1", "--floor-seeds", "0", "--workers", "1", "--no-progress"]
+    assert main([*common, "--estimator", "fixed-lag", "--out", str(tmp_path / "a")]) == 0
+    assert main([*common, "--out", str(tmp_path / "b")]) == 0
+    a, b = (json.loads((tmp_path / x / "summary.json").read_text()) for x in "ab")
+    assert a["config"]["estimator"] == "vio-fixed-lag" and b["config"]["estimator"] == "vio-isam2"
+    (ra,), (rb,) = a["runs"], b["runs"]
+    assert not ra["failed"] and ra["ate_m"] <= 1.2 * rb["ate_m"], (ra["ate_m"], rb["ate_m"])

@@ -10,7 +10,8 @@
   recorded beside its time, for the target "fixed-lag ATE within 5% of iSAM2's";
 * ``euroc``: the first frames of EuRoC V1_01 (its static second of initialisation, then keyframes every
   second frame), each method at budget :data:`EUROC_BUDGET` with ``vio-isam2``, and ``all`` (every feature)
-  for the estimator's time.
+  with ``vio-isam2`` and ``vio-fixed-lag`` (its default lag) for the estimators' time, each with its causal
+  ATE on those frames.
 
 Per method, ``selection_ms_per_frame`` is the selector's time on the frame's problem and
 ``planning_ms_per_frame`` the time to build that problem (prediction, visibility, the ``H^f``), each
@@ -39,8 +40,9 @@ STREAM_FRAMES = {"kitti": (8, 40), "euroc": (44, 120)}
 METHODS = ("leverage", "lazy-greedy", "uniform")
 #: Landmarks chosen a frame on KITTI: the largest budget of the fixed-lag target (k <= 50).
 KITTI_BUDGET = 50
-#: Observations chosen a keyframe on EuRoC (``netfeat vio``'s budgets are 10-40).
-EUROC_BUDGET = 20
+#: Observations chosen a keyframe on EuRoC: its tracker keeps 12-15 features a frame over the first 200
+#: frames (24 over the 30 s), so a larger budget would choose everything and time no selection.
+EUROC_BUDGET = 10
 
 
 def median_p95(seconds: np.ndarray) -> dict[str, float | None]:
@@ -116,22 +118,28 @@ def _kitti(frames: int, seed: int) -> dict[str, Any]:
 
 
 def _euroc(frames: int, seed: int) -> dict[str, Any]:
+    from ..estimation.metrics import ate
     from ..streams.vio import run_vio
 
     stream = _euroc_first(frames)
     out: dict[str, Any] = {"frames": frames, "budget": EUROC_BUDGET, "horizon": 10}
+    counts = np.bincount(stream.frame, minlength=stream.frames)[:stream.frames]
     for m in METHODS:
         r = run_vio(stream, m, EUROC_BUDGET, seed, 10)
-        kf = _after_first(r.keyframe)
+        kf = _after_first(r.keyframe & (counts > EUROC_BUDGET))  # keyframes where the selector chose
         out[m] = {"selection_ms_per_frame": median_p95(r.selection_s[kf]),
                   "planning_ms_per_frame": median_p95(r.planning_s[kf]),
                   "selection_cpu_ms_per_frame": median_p95(r.selection_cpu_s[kf]),
                   "frames_timed": int(kf.sum()), "failed": bool(r.failed)}
-    r = run_vio(stream, "all", None, seed, 10)
-    kf = _after_first(r.keyframe)
-    out["estimators"] = {"vio-isam2": {"method": "all", "budget": None, "ms_per_frame": median_p95(r.estimator_s[kf]),
-                                       "cpu_ms_per_frame": median_p95(r.estimator_cpu_s[kf]),
-                                       "frames_timed": int(kf.sum()), "failed": bool(r.failed)}}
+    out["estimators"] = {}
+    for name in ("vio-isam2", "vio-fixed-lag"):
+        r = run_vio(stream, "all", None, seed, 10, estimator=name)
+        kf = _after_first(r.keyframe)
+        out["estimators"][name] = {"method": "all", "budget": None, "ms_per_frame": median_p95(r.estimator_s[kf]),
+                                   "cpu_ms_per_frame": median_p95(r.estimator_cpu_s[kf]),
+                                   "frames_timed": int(kf.sum()), "failed": bool(r.failed),
+                                   "ate_m": None if r.failed else ate(r.causal[1][stream.truth_frames],
+                                                                      stream.truth_position)}
     return out
 
 

@@ -244,7 +244,8 @@ def targets_lines(table: list[TargetRow]) -> list[str]:
     for row in table:
         v, unit = row.measured, row.unit
         tgt, st = status(v, row.limit, unit)
-        shown = "-" if v is None else (f"{v:.0f}x" if unit == "x" else f"{v / 2**30:.2f} GiB" if unit == "B" else fmt_s(v))
+        shown = "-" if v is None else (f"{v:.0f}x" if unit == "x" else f"{v:.2f}x" if unit == "ratio"
+                                       else f"{v / 2**30:.2f} GiB" if unit == "B" else fmt_s(v))
         lines.append(f"{row.description:<66} {shown:>12} {tgt:>10}  {st}")
     return lines
 

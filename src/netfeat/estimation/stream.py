@@ -22,7 +22,7 @@ import numpy as np
 
 from ..errors import InputError
 from .stereo import StereoISAM2
-from .stream_fixed_lag import StereoFixedLag
+from .stream_fixed_lag import StereoFixedLag, VisualInertialFixedLag
 from .vio import VisualInertialISAM2
 
 __all__ = ["StreamEstimator", "STREAM_ESTIMATORS", "make_stream_estimator", "stream_estimator_options"]
@@ -62,6 +62,7 @@ STREAM_ESTIMATORS: dict[str, type] = {
     "stereo-isam2": StereoISAM2,
     "stereo-fixed-lag": StereoFixedLag,
     "vio-isam2": VisualInertialISAM2,
+    "vio-fixed-lag": VisualInertialFixedLag,
 }
 
 

@@ -1,4 +1,5 @@
-"""Fixed-lag smoothers of the real streams: :class:`StereoFixedLag` on GTSAM's ``IncrementalFixedLagSmoother``.
+"""Fixed-lag smoothers of the real streams on GTSAM's ``IncrementalFixedLagSmoother``: :class:`StereoFixedLag`
+(``stereo-fixed-lag``) and :class:`VisualInertialFixedLag` (``vio-fixed-lag``, described in its own docstring).
 
 :class:`StereoFixedLag` is :class:`~netfeat.estimation.stereo.StereoISAM2` (the same factors, noise,
 tracking, gate and motion model; the same iSAM2 parameters) with a smoother that marginalizes every
@@ -36,8 +37,9 @@ import numpy as np
 from ..errors import InputError
 from .fixed_lag import SmootherAsISAM2
 from .stereo import StereoISAM2
+from .vio import VIOSettings, VisualInertialISAM2
 
-__all__ = ["StereoFixedLag", "STREAM_LAG_FRAMES", "check_lag"]
+__all__ = ["StereoFixedLag", "VisualInertialFixedLag", "STREAM_LAG_FRAMES", "VIO_LAG_SECONDS", "check_lag"]
 
 #: Default lag of the stream smoothers, in frames: the window holds the newest 11 frames (1.1 s of
 #: KITTI at 10 Hz).  On the shipped KITTI frames 0-153 (leverage k = 20 and 50, uniform k = 50, seed 0)
@@ -188,3 +190,103 @@ class StereoFixedLag(StereoISAM2):
             R.append(Rk)
             t.append(tk)
         return np.stack(R), np.stack(t)
+
+
+#: Default lag of the visual-inertial smoother, in seconds (the stream's own stamps): 30 keyframes at
+#: EuRoC's 10 keyframes a second.  On the shipped 30 s with every feature (seed 0, 2026-12-22) its ATE
+#: was 0.0271 m against full-history iSAM2's 0.0260 (+4%), where 1 s gave 0.0406 (+56%: tracks must
+#: gather their parallax inside the window) and 6 s 0.0254 at 1.3x the cost a keyframe.
+VIO_LAG_SECONDS = 3.0
+
+
+class VisualInertialFixedLag(VisualInertialISAM2):
+    """:class:`~netfeat.estimation.vio.VisualInertialISAM2` on GTSAM's ``IncrementalFixedLagSmoother``.
+
+    The same graph (IMU factors between keyframes, projection factors, priors) and iSAM2 parameters; every
+    keyframe's pose, velocity and bias is stamped with its frame's time (``lag_seconds``, default
+    :data:`VIO_LAG_SECONDS`) or its frame index (``lag``, frames), a landmark anew at every keyframe that
+    adds a factor on it, and what is older than the lag is marginalized.  What the window changes: a
+    track's observations at keyframes that left the window are forgotten (they can no longer enter the
+    graph), so a track not yet triangulated must gather its parallax inside the window; a mapped landmark
+    that left the window (not observed for longer than the lag) is mapped again from its observations in
+    the window, under the same gate; a keyframe that left keeps the last estimate it had there
+    (:meth:`trajectory`).
+
+    Parameters
+    ----------
+    frame_time, imu_time, gyro, accel, body_R_camera, body_t_camera, noise, settings
+        As :class:`~netfeat.estimation.vio.VisualInertialISAM2`.
+    lag : int, optional
+        The lag in frames (keyframes come every ``settings.keyframe_every`` frames).
+    lag_seconds : float, optional
+        The lag in seconds (default :data:`VIO_LAG_SECONDS` when neither is given).
+    """
+
+    OPTIONS = {"lag": "the lag in frames", "lag_seconds": f"the lag in seconds (default {VIO_LAG_SECONDS:g})"}
+
+    def __init__(self, frame_time, imu_time, gyro, accel, body_R_camera, body_t_camera, noise: dict,
+                 settings: VIOSettings | None = None, lag: int | None = None, lag_seconds: float | None = None):
+        if lag is None and lag_seconds is None:
+            lag_seconds = VIO_LAG_SECONDS
+        self.lag, self._stamps = check_lag(lag, lag_seconds, frame_time if lag_seconds is not None else None)
+        self._final: dict[int, tuple] = {}  # keyframe -> (NavState, bias) when it left the window
+        self._keyframes: list[int] = []  # keyframes added, increasing
+        self._oldest = 0
+        self._alive: set[int] = set()
+        self.reentered = 0
+        super().__init__(frame_time, imu_time, gyro, accel, body_R_camera, body_t_camera, noise, settings)
+
+    def stamp(self, k: int) -> float:
+        """Frame ``k``'s stamp: its time (``lag_seconds``) or its index (``lag``)."""
+        return float(k) if self._stamps is None else float(self._stamps[k])
+
+    def _solver(self, params):
+        return SmootherAsISAM2(self._g, self.lag, params)
+
+    def _update(self, frame: int, graph, values) -> None:
+        """Keep the state of the keyframes this update marginalizes, then update the smoother at ``stamp(frame)``."""
+        g = self._g
+        X, V, B = g.symbol_shorthand.X, g.symbol_shorthand.V, g.symbol_shorthand.B
+        now = self.stamp(frame)
+        while self._oldest < len(self._keyframes) and self.stamp(self._keyframes[self._oldest]) < now - self.lag:
+            f = self._keyframes[self._oldest]
+            s = self.isam.smoother
+            self._final[f] = (g.NavState(s.calculateEstimatePose3(X(f)), s.calculateEstimateVector(V(f))),
+                              s.calculateEstimateConstantBias(B(f)))
+            self._oldest += 1
+        self.isam.now = now
+        self.isam.update(graph, values)
+        self._keyframes.append(frame)
+        self._alive = self.isam.alive()
+
+    def _keyframe_state(self, est, k0: int):
+        return self._final[k0] if k0 in self._final else super()._keyframe_state(est, k0)
+
+    def _pose_of(self, f: int, poses: dict):
+        if f not in poses and f in self._final:
+            P = self._final[f][0].pose()
+            poses[f] = (P.rotation().matrix(), P.translation())
+        return super()._pose_of(f, poses)
+
+    def _landmark(self, j: int, tr, graph, values, poses: dict) -> None:
+        """Forget the track's observations outside the window (a mapped landmark that left is mapped anew), then
+        the base class's gate and factors."""
+        X, L = self._g.symbol_shorthand.X, self._g.symbol_shorthand.L
+        if tr.state == "mapped" and L(j) not in self._alive:
+            tr.state = "new"
+            self.reentered += 1
+        inside = [i for i, f in enumerate(tr.frames) if X(f) in self._alive or values.exists(X(f))]
+        if len(inside) < len(tr.frames):
+            tr.pending = min(tr.pending, len(inside))
+            tr.frames, tr.uv = [tr.frames[i] for i in inside], [tr.uv[i] for i in inside]
+        super()._landmark(j, tr, graph, values, poses)
+
+    def point(self, j: int):
+        """The current estimate of landmark ``j`` (3,), or None when it is not in the window."""
+        if self._g.symbol_shorthand.L(j) not in self._alive:
+            return None
+        return super().point(j)
+
+    def window_keys(self) -> set[int]:
+        """The GTSAM keys in the window now."""
+        return self.isam.alive()

@@ -154,7 +154,7 @@ class VisualInertialISAM2:
         p = g.ISAM2Params()
         p.setRelinearizeThreshold(self.s.relinearize_threshold)
         p.relinearizeSkip = int(self.s.relinearize_skip)
-        self.isam = g.ISAM2(p)
+        self.isam = self._solver(p)
         self.tracks: dict[int, _Track] = {}
         self.added = 0  # frames added
         self.failed, self.failure = False, ""
@@ -164,6 +164,20 @@ class VisualInertialISAM2:
         self._state_frame = -1
         self.landmarks = 0  # landmarks ever put in the graph
         self.dropped = 0  # tracks refused by the gate
+
+    def _solver(self, params):
+        """The incremental solver (iSAM2; a subclass may put another behind the same calls)."""
+        return self._g.ISAM2(params)
+
+    def _update(self, frame: int, graph, values) -> None:
+        """Hand keyframe ``frame``'s new factors and values to the solver."""
+        self.isam.update(graph, values)
+
+    def _keyframe_state(self, est, k0: int):
+        """``(NavState, bias)`` of keyframe ``k0`` in the final estimate ``est`` (a ``gtsam.Values``)."""
+        g = self._g
+        X, V, B = g.symbol_shorthand.X, g.symbol_shorthand.V, g.symbol_shorthand.B
+        return g.NavState(est.atPose3(X(k0)), est.atVector(V(k0))), est.atConstantBias(B(k0))
 
     def _imu_params(self, noise: dict):
         g, s = self._g, self.s
@@ -247,12 +261,10 @@ class VisualInertialISAM2:
         R, t = np.array(self._R), np.array(self._t)
         if self.failed or self.added <= self.init_frame:
             return R, t
-        g = self._g
         est = self.isam.calculateEstimate()
-        X, V, B = g.symbol_shorthand.X, g.symbol_shorthand.V, g.symbol_shorthand.B
         for k in range(self.init_frame, self.added):
             k0 = k - (k - self.init_frame) % int(self.s.keyframe_every)  # the keyframe at or before k
-            nav, bias = g.NavState(est.atPose3(X(k0)), est.atVector(V(k0))), est.atConstantBias(B(k0))
+            nav, bias = self._keyframe_state(est, k0)
             P = nav.pose() if k == k0 else self._preintegrate(k0, k, bias).predict(nav, bias).pose()
             R[k], t[k] = P.rotation().matrix(), P.translation()
         R[:self.init_frame], t[:self.init_frame] = R[self.init_frame], t[self.init_frame]
@@ -320,7 +332,7 @@ class VisualInertialISAM2:
         values.insert(X(frame), pose)
         values.insert(V(frame), np.zeros(3))
         values.insert(B(frame), bias)
-        self.isam.update(graph, values)
+        self._update(frame, graph, values)
         for k in range(frame):  # the frames before: the static start, at the first pose
             self._R[k], self._t[k] = R0.copy(), np.zeros(3)
 
@@ -343,7 +355,7 @@ class VisualInertialISAM2:
             tr = self.tracks.get(j)
             if tr is not None and tr.pending:
                 self._landmark(j, tr, graph, values, poses)
-        self.isam.update(graph, values)
+        self._update(frame, graph, values)
 
     def _pose_of(self, f: int, poses: dict) -> tuple[np.ndarray, np.ndarray]:
         """The current estimate of frame ``f``'s body pose (cached in ``poses`` for this keyframe)."""

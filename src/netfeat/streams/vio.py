@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..estimation.stream import make_stream_estimator
 from ..estimation.vio import VIOSettings, VisualInertialISAM2
 from .vio_planner import VIOPlanner, choose, selection_keys
 
@@ -142,11 +143,16 @@ def _pick(method: str, budget: int | None, t: int, planner: VIOPlanner, est, key
 
 
 def run_vio(stream, method: str, budget: int | None, seed: int = 0, horizon: int = 10,
-            settings: VIOSettings | None = None) -> VIORun:
-    """Run selection and the estimator over the whole stream (see the module docstring)."""
+            settings: VIOSettings | None = None, estimator: str = "vio-isam2",
+            estimator_options: dict | None = None) -> VIORun:
+    """Run selection and the estimator over the whole stream (see the module docstring).
+
+    ``estimator``: a visual-inertial stream estimator (``vio-isam2``, ``vio-fixed-lag``) with its ``estimator_options``.
+    """
     s = settings or VIOSettings()
-    est = VisualInertialISAM2(stream.times, stream.imu_time, stream.gyro, stream.accel, stream.body_R_camera,
-                              stream.body_t_camera, stream.noise, s)
+    est = make_stream_estimator(estimator, stream.times, stream.imu_time, stream.gyro, stream.accel,
+                                stream.body_R_camera, stream.body_t_camera, stream.noise, s, **(estimator_options or {}))
+    assert isinstance(est, VisualInertialISAM2), estimator  # the loop reads its keyframes and map
     planner = VIOPlanner(stream, horizon, s.pixel_sigma, int(s.keyframe_every))
     keys = selection_keys(seed, int(planner.landmark.max()) + 1)
     K = len(stream.times)

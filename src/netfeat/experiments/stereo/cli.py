@@ -71,10 +71,10 @@ def settings(a: argparse.Namespace) -> dict[str, Any]:
             out[key] = flag
     if not isinstance(out["selector_options"], dict):
         raise ConfigError(f"[stereo] selector_options must be a table (name = value); got {out['selector_options']!r}.")
-    out["selector_options"] = {**out["selector_options"], **_options(a.selector_option or [])}
+    out["selector_options"] = {**out["selector_options"], **name_value_options(a.selector_option or [])}
     if not isinstance(out["estimator_options"], dict):
         raise ConfigError(f"[stereo] estimator_options must be a table (name = value); got {out['estimator_options']!r}.")
-    out["estimator_options"] = {**out["estimator_options"], **_options(getattr(a, "estimator_option", None) or [],
+    out["estimator_options"] = {**out["estimator_options"], **name_value_options(getattr(a, "estimator_option", None) or [],
                                                                        "--estimator-option", "lag=10")}
     if out["budgets"] is None and any(m not in REFERENCE_METHODS for m in out["methods"]):
         raise ConfigError("Give --budget K [K ...] (landmarks a frame) or a --config with [stereo] budgets.")
@@ -102,7 +102,7 @@ def _check_types(table: dict[str, Any], path: str) -> None:
             raise ConfigError(f"'{path}' [stereo]: {key} must be {what}; got {value!r}.")
 
 
-def _options(items: list[str], flag: str = "--selector-option", example: str = "epsilon=0.2") -> dict[str, Any]:
+def name_value_options(items: list[str], flag: str = "--selector-option", example: str = "epsilon=0.2") -> dict[str, Any]:
     """``--selector-option NAME=VALUE`` (or ``flag``) items as a dict; a value is read as a TOML value where it is
     one (``0.2``, ``true``), else as a string (``trace``)."""
     import tomllib

@@ -21,7 +21,7 @@ from ..configfile import read_toml
 from .study import VIOConfig
 from .writer import OUTPUTS
 
-__all__ = ["METHODS", "DEFAULTS", "add_arguments", "settings", "run_command"]
+__all__ = ["METHODS", "DEFAULTS", "ESTIMATORS", "add_arguments", "settings", "run_command", "check_estimator"]
 
 #: Methods of ``--method``: the baselines and every registry selector that works on one robot
 #: (``decentralized-leverage`` needs a team's communication network, which a single stream has not).
@@ -29,7 +29,10 @@ METHODS = ("leverage", "lazy-greedy", "uniform", "all", "longest-tracked") + tup
     m for m in SELECTORS if m not in ("leverage", "lazy-greedy", "uniform", "decentralized-leverage"))
 #: Settings a ``[vio]`` table of ``--config`` may hold, with their defaults.
 DEFAULTS: dict[str, Any] = {"budgets": None, "methods": ["leverage", "lazy-greedy", "uniform", "all", "longest-tracked"],
-                            "seeds": 10, "horizon": 10, "floor_seeds": 10, "workers": None}
+                            "seeds": 10, "horizon": 10, "floor_seeds": 10, "workers": None, "estimator": "isam2",
+                            "estimator_options": {}}
+#: ``--estimator``: its name -> the stream estimator (:data:`~netfeat.estimation.stream.STREAM_ESTIMATORS`).
+ESTIMATORS = {"isam2": "vio-isam2", "fixed-lag": "vio-fixed-lag"}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -44,6 +47,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seeds", type=int, default=None, help="paired seeds 0..S-1 (default 10)")
     p.add_argument("--floor-seeds", type=int, default=None, help="seeds of the floor, all but one (default 10; 0: none)")
     p.add_argument("--workers", type=int, default=None, help="processes (default: the CPU count)")
+    p.add_argument("--estimator", default=None, choices=list(ESTIMATORS),
+                   help="the stream estimator: isam2 (full history, the default) or fixed-lag (GTSAM's "
+                        "IncrementalFixedLagSmoother over the last seconds)")
+    p.add_argument("--estimator-option", action="append", default=None, metavar="NAME=VALUE",
+                   help="an option of the estimator (fixed-lag: lag_seconds=3.0, or lag=60 frames); repeat for more")
     p.add_argument("--out", required=True, metavar="DIR", help="folder for summary.json, vio_ate.png, trajectories/")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -66,9 +74,12 @@ def settings(a: argparse.Namespace) -> VIOConfig:
             raise ConfigError(f"'{a.config}' [vio]: unknown key {unknown[0]!r}; known: {', '.join(DEFAULTS)}.")
         out.update(table)
     for key, flag in (("budgets", a.budget), ("methods", a.method), ("seeds", a.seeds), ("horizon", a.horizon),
-                      ("floor_seeds", a.floor_seeds), ("workers", a.workers)):
+                      ("floor_seeds", a.floor_seeds), ("workers", a.workers),
+                      ("estimator", getattr(a, "estimator", None))):
         if flag is not None:
             out[key] = flag
+    estimator, options = check_estimator(out["estimator"], out["estimator_options"],
+                                         getattr(a, "estimator_option", None) or [])
     methods = out["methods"]
     if not isinstance(methods, list) or not methods or not all(isinstance(m, str) for m in methods):
         raise ConfigError(f"methods must be a non-empty list of names; got {methods!r}.")
@@ -86,7 +97,34 @@ def settings(a: argparse.Namespace) -> VIOConfig:
     workers = out["workers"] if out["workers"] is not None else (os.cpu_count() or 1)
     return VIOConfig(tuple(budgets), tuple(dict.fromkeys(methods)), _int(out["seeds"], "seeds", 1, 10_000),
                      _int(out["horizon"], "horizon", 1, 200), _int(out["floor_seeds"], "floor_seeds", 0, 10_000),
-                     _int(workers, "workers", 1, 256), None if a.data is None else str(a.data))
+                     _int(workers, "workers", 1, 256), None if a.data is None else str(a.data), estimator,
+                     tuple(sorted(options.items())))
+
+
+def check_estimator(estimator, table_options, flags: list[str]) -> tuple[str, dict[str, Any]]:
+    """The stream estimator of ``--estimator`` / ``[vio] estimator`` and its options (the table's, then the
+    ``--estimator-option`` flags), checked: a bad name or option is a one-line ConfigError before any run."""
+    from ...errors import InputError
+    from ...estimation.stream import stream_estimator_options
+    from ...estimation.stream_fixed_lag import check_lag
+    from ..stereo.cli import name_value_options
+
+    if estimator not in ESTIMATORS:
+        raise ConfigError(f"Unknown vio estimator {estimator!r}; choose from {', '.join(ESTIMATORS)}.")
+    if not isinstance(table_options, dict):
+        raise ConfigError(f"[vio] estimator_options must be a table (name = value); got {table_options!r}.")
+    options = {**table_options, **name_value_options(flags, "--estimator-option", "lag_seconds=3.0")}
+    name = ESTIMATORS[estimator]
+    declared = stream_estimator_options(name)
+    unknown = sorted(set(options) - set(declared))
+    if unknown:
+        raise ConfigError(f"--estimator {estimator}: no option {unknown[0]!r}; its options: {', '.join(declared) or 'none'}.")
+    if declared:
+        try:
+            check_lag(options.get("lag"), options.get("lag_seconds"), [0.0, 1.0])
+        except InputError as exc:
+            raise ConfigError(f"--estimator {estimator}: {exc}") from None
+    return name, options
 
 
 def run_command(a: argparse.Namespace) -> int:

@@ -88,6 +88,10 @@ class VIOConfig:
         Processes (the project's pool, :mod:`netfeat.experiments.executor`).
     data : str or None
         The stream folder (None: the shipped EuRoC V1_01).
+    estimator : str
+        The stream estimator of every run (``vio-isam2``, or ``vio-fixed-lag``).
+    estimator_options : tuple of (name, value) pairs
+        Its options (``(("lag_seconds", 3.0),)``).
     """
 
     budgets: tuple
@@ -97,6 +101,8 @@ class VIOConfig:
     floor_seeds: int = 10
     workers: int = 1
     data: str | None = None
+    estimator: str = "vio-isam2"
+    estimator_options: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -133,10 +139,11 @@ def load_stream(data: str | None):
 
 
 def run_job(job: tuple) -> RunResult:
-    """One ``(data, method, budget, seed, horizon)`` run, scored (a module-level function for the pool)."""
-    data, method, budget, seed, horizon = job
+    """One ``(data, method, budget, seed, horizon, estimator, estimator options)`` run, scored (a module-level
+    function for the pool)."""
+    data, method, budget, seed, horizon, estimator, options = job
     stream = load_stream(data)
-    r = run_vio(stream, method, budget, seed, horizon)
+    r = run_vio(stream, method, budget, seed, horizon, estimator=estimator, estimator_options=dict(options))
     kf = r.keyframe
     ms = (lambda a: float(1e3 * np.median(a[kf])) if kf.any() else 0.0)
     n = max(len(r.chosen), 1)
@@ -147,13 +154,15 @@ def run_job(job: tuple) -> RunResult:
 
 
 def study_jobs(config: VIOConfig) -> list[tuple]:
-    """Every run a study makes: ``(data, method, budget, seed, horizon)``; deterministic methods once a budget."""
+    """Every run a study makes: ``(data, method, budget, seed, horizon, estimator, estimator options)``;
+    deterministic methods once a budget."""
     jobs = []
+    est = (config.estimator, tuple(config.estimator_options))
     for m in config.methods:
         for k in ([None] if m == "all" else config.budgets):
             for s in ([0] if m in DETERMINISTIC else range(config.seeds)):
-                jobs.append((config.data, m, k, s, config.horizon))
-    jobs += [(config.data, "floor", None, s, config.horizon) for s in range(config.floor_seeds)]
+                jobs.append((config.data, m, k, s, config.horizon, *est))
+    jobs += [(config.data, "floor", None, s, config.horizon, *est) for s in range(config.floor_seeds)]
     return jobs
 
 

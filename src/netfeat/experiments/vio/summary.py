@@ -135,7 +135,8 @@ def summarize(config: VIOConfig, results: list[RunResult], data: str, frames: in
         floor["failed"] = int(sum(r["failed"] for r in fl))
         floor["seeds"] = len(fl)
     cfg = {"budgets": list(config.budgets), "methods": list(config.methods), "seeds": config.seeds,
-           "horizon": config.horizon, "floor_seeds": config.floor_seeds}
+           "horizon": config.horizon, "floor_seeds": config.floor_seeds, "estimator": config.estimator,
+           "estimator_options": dict(config.estimator_options)}
     return VIOSummary(cfg, data, frames, rows, _by_method(rows), _comparisons(rows, config.budgets), floor)
 
 
