@@ -1,12 +1,13 @@
 """The tree's own rules: layering without import circles, a light ``import netfeat``, short
 modules and functions, no private name imported across files, no re-export from a plain module, and
-clean pyflakes / mypy runs
+clean pyflakes / ruff / mypy runs
 (skipped only where the tool is not installed)."""
 
 from __future__ import annotations
 
 import ast
 import importlib.util
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -66,22 +67,43 @@ def _imports(path: Path) -> set[str]:
     return out
 
 
+def _docstring_lines(tree: ast.AST) -> set[int]:
+    """Line numbers of every docstring in ``tree`` (module, classes, functions): documentation,
+    which the numpydoc rule asks for, is not counted against a module's or a function's length."""
+    out: set[int] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and node.body:
+            first = node.body[0]
+            if (isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant)
+                    and isinstance(first.value.value, str)):
+                out.update(range(first.lineno, (first.end_lineno or first.lineno) + 1))
+    return out
+
+
+def _code_lines(source: str) -> int:
+    """Lines of ``source`` that are not docstrings (comments and blank lines count)."""
+    return len(source.splitlines()) - len(_docstring_lines(ast.parse(source)))
+
+
 def _function_lengths(source: str, module: str) -> dict[str, int]:
     """``{"module:Class.method": lines}`` of every function in ``source``, nested ones included
-    (a function's lines run from its ``def`` to its last line, docstring and comments included)."""
+    (a function's lines run from its ``def`` to its last line, comments included, its docstrings not)."""
     out: dict[str, int] = {}
+    tree = ast.parse(source)
+    docs = _docstring_lines(tree)
 
     def walk(node: ast.AST, prefix: str) -> None:
         for child in ast.iter_child_nodes(node):
             if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef)):
-                out[f"{module}:{prefix}{child.name}"] = (child.end_lineno or child.lineno) - child.lineno + 1
+                span = range(child.lineno, (child.end_lineno or child.lineno) + 1)
+                out[f"{module}:{prefix}{child.name}"] = len(span) - len(docs.intersection(span))
                 walk(child, f"{prefix}{child.name}.")
             elif isinstance(child, ast.ClassDef):
                 walk(child, f"{prefix}{child.name}.")
             else:
                 walk(child, prefix)
 
-    walk(ast.parse(source), "")
+    walk(tree, "")
     return out
 
 
@@ -239,8 +261,12 @@ def test_import_netfeat_loads_the_core_only():
 
 
 def test_no_module_over_450_lines():
-    long = {str(p.relative_to(SRC)): n for p in PACKAGE.rglob("*.py") if (n := len(p.read_text().splitlines())) > 450}
+    # Code lines: docstrings are documentation (numpydoc sections on every public name), not size.
+    long = {str(p.relative_to(SRC)): n for p in PACKAGE.rglob("*.py") if (n := _code_lines(p.read_text())) > 450}
     assert not long, long
+    # The measure can fail: 451 code lines are long whatever their docstring, 10 code lines are not.
+    assert _code_lines('"""Doc.\n\nMore."""\n' + "x = 1\n" * 451) == 451
+    assert _code_lines('"""Doc."""\n' + "def f():\n    \"\"\"A\n    b.\n    \"\"\"\n    return 1\n" * 2) == 4
 
 
 def test_no_function_over_80_lines():
@@ -259,6 +285,9 @@ def test_no_function_over_80_lines():
     planted = _function_lengths(f"class C:\n    def f(self):\n    {body.replace(chr(10), chr(10) + '    ')}\n"
                                 f"        return x\n", "m")
     assert planted == {"m:C.f": 81}
+    # A docstring is not counted: a def and a return under a 90-line docstring are 2 lines.
+    doc = "\n".join(["    text"] * 88)
+    assert _function_lengths(f'def g():\n    """Summary.\n{doc}\n    """\n    return 1\n', "m") == {"m:g": 2}
 
 
 def test_no_private_name_imported_across_files():
@@ -298,6 +327,32 @@ def test_no_reexport_from_a_plain_module():
 def test_pyflakes_clean():
     r = subprocess.run([sys.executable, "-m", "pyflakes", str(SRC), str(TESTS)], capture_output=True, text=True)
     assert r.returncode == 0 and not r.stdout.strip(), r.stdout + r.stderr
+
+
+def _ruff() -> list[str] | None:
+    """How to run ruff here: the module, else the executable beside this Python (or on the PATH); None without one."""
+    if importlib.util.find_spec("ruff") is not None:
+        return [sys.executable, "-m", "ruff"]
+    exe = shutil.which("ruff", path=str(Path(sys.executable).parent)) or shutil.which("ruff")
+    return [exe] if exe else None
+
+
+@pytest.mark.skipif(_ruff() is None, reason="ruff is not installed")
+def test_ruff_clean():
+    """``ruff check`` with the pyflakes (F) and isort (I) rules of pyproject.toml's [tool.ruff] on src and tests
+    (fix with ``ruff check --fix src tests``)."""
+    cmd = _ruff()
+    assert cmd is not None
+    root = SRC.parent
+    r = subprocess.run([*cmd, "check", "--no-cache", "--output-format", "concise", "src", "tests"], capture_output=True,
+                       text=True, cwd=root, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    # The check itself can fail: an unsorted import block and an unused import are found, with the same settings.
+    planted = "import sys\nimport os\n\nfrom netfeat import errors\n\nprint(sys)\n"
+    r = subprocess.run([*cmd, "check", "--no-cache", "--output-format", "concise", "--stdin-filename",
+                        "src/netfeat/planted.py", "-"], input=planted, capture_output=True, text=True, cwd=root,
+                       timeout=120)
+    assert r.returncode == 1 and "I001" in r.stdout and "F401" in r.stdout, r.stdout + r.stderr
 
 
 @pytest.mark.slow

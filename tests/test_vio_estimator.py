@@ -82,8 +82,8 @@ def test_isam2_agrees_with_batch_lm_on_the_same_graph(stream):
     """
     s = short(stream, 200)
     run_est = make(s)
-    from netfeat.streams.vio_planner import VIOPlanner
     from netfeat.streams.vio import is_still
+    from netfeat.streams.vio_planner import VIOPlanner
 
     planner = VIOPlanner(s, 10, run_est.s.pixel_sigma, 2)
     for k in range(s.frames):

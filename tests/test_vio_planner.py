@@ -6,9 +6,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from netfeat.streams.vio_planner import (FLAT_PRIOR, VIOPlanner, bearing_information_blocks, choose,
-                                             propagation_prior, selection_keys)
 from netfeat.selection import SELECTORS
+from netfeat.streams.vio_planner import (
+    FLAT_PRIOR,
+    VIOPlanner,
+    bearing_information_blocks,
+    choose,
+    propagation_prior,
+    selection_keys,
+)
 
 
 def dense_hf(n, lm, state, b, d, sigma, lam, f):

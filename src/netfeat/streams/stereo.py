@@ -35,8 +35,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..estimation.stereo import MOTION_SIGMAS
 from ..errors import EstimatorError
+from ..estimation.stereo import MOTION_SIGMAS
 from ..estimation.stream import make_stream_estimator
 from ..models.geometry import skew
 from ..models.stereo import POSE_DIM, stereo_blocks, stereo_factors, stereo_jacobians, stereo_visible, triangulate
@@ -167,7 +167,17 @@ def _predict(R_est, t_est, t: int, K: int, previous: tuple[int, int] | None = No
 
 
 class StreamPlanner:
-    """Index of a stream's observations and the per-frame selection problem (steps 1-4)."""
+    """Index of a stream's observations and the per-frame selection problem (steps 1-4).
+
+    Parameters
+    ----------
+    stream : StereoStream
+        The stream.
+    horizon : int
+        Frames planned ahead.
+    sigma : float
+        Pixel noise of the planner's model.
+    """
 
     def __init__(self, stream, horizon: int = 10, sigma: float = 1.0):
         o = self.obs = usable(stream.observations)
@@ -245,21 +255,25 @@ class StreamPlanner:
 class StreamRun:
     """One closed-loop run over the stream.
 
-    Attributes
+    Parameters
     ----------
     method : str
+        The selector's name, or ``all`` / ``floor``.
     budget : int or None
         Landmarks selected a frame (None for ``all`` and ``floor``).
     seed : int
+        The run's seed.
     rotation, translation : (K, 3, 3), (K, 3) float arrays
         The estimator's final trajectory of the ``K`` frames it estimated (:attr:`frames`).
     selection_s, estimator_s : (K,) float arrays
         Wall time of planning + selection, and of the estimator's update, per frame.
+    candidates, kept : (K,) int arrays
+        Landmarks with a non-zero ``H^f`` per frame, and landmarks whose observations were kept.
     selection_cpu_s, estimator_cpu_s : (K,) float arrays
         The same as CPU time of the process (``time.process_time``): on a shared machine the
         wall time also counts the time other processes held the core.
-    candidates, kept : (K,) int arrays
-        Landmarks with a non-zero ``H^f`` per frame, and landmarks whose observations were kept.
+    frames : (K,) int array
+        The stream's frames that were estimated.
     planning_s, planning_cpu_s : (K,) float arrays
         The planning part of ``selection_s`` and ``selection_cpu_s`` (prediction, landmark estimates,
         visibility, the ``H^f`` factors): ``selection_s - planning_s`` is the selector's own time (zero for
@@ -370,6 +384,34 @@ def run_stream(stream, method: str, budget: int | None, seed: int = 0, horizon: 
 
     ``method`` is a registry selector's name (``options``: its keyword options) or ``all``; ``estimator`` a
     stream estimator's name (``stereo-isam2``, ``stereo-fixed-lag``; ``estimator_options``: its options).
+
+    Parameters
+    ----------
+    stream : StereoStream
+        The stream.
+    method : str
+        A registry selector's name, or ``all``.
+    budget : int or None
+        Landmarks selected a frame (None for ``all``).
+    seed : int
+        The selector's seed.
+    horizon : int
+        Frames planned ahead.
+    sigma : float
+        Pixel noise of the planner and the estimator.
+    planner : StreamPlanner, optional
+        A planner of this stream to reuse.
+    options : dict, optional
+        The selector's keyword options.
+    estimator : str
+        A stereo stream estimator's name (``stereo-isam2``, ``stereo-fixed-lag``).
+    estimator_options : dict, optional
+        Its options.
+
+    Returns
+    -------
+    StreamRun
+        The run's trajectory and timings.
     """
     selector = stream_selector(method, options)
     planner = planner or StreamPlanner(stream, horizon, sigma)

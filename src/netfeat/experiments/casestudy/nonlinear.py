@@ -23,9 +23,8 @@ from typing import Any, Iterable
 import numpy as np
 
 from ...scenarios.paper import PaperScenario
-from ...stats import LEVEL as STATS_LEVEL
-from ...stats import mean_interval, nees_interval
 from ...simulation.results import TrialResult
+from ...stats import LEVEL as STATS_LEVEL, mean_interval, nees_interval
 from .results import per_seed
 from .verdicts import Anees, CovarianceVsBeta, MethodMeans, VsUniform, WorldClaims
 
@@ -119,7 +118,8 @@ def _vs_uniform(values: dict[str, dict[str, list]]) -> dict[str, dict[str, VsUni
             b = np.array([U[f"mean_{name}"][iu[s]] for s in seeds])
             iv = mean_interval((a - b).tolist(), LEVEL)  # the per-seed paired difference m - uniform
             ci = iv.json_interval()
-            row[name] = VsUniform(iv.mean, None if ci is None else (ci[0], ci[1]), iv.n, float(a.mean() / b.mean()))
+            row[name] = VsUniform(iv.mean, None if ci is None else (ci[0], ci[1]), iv.n, float(a.mean() / b.mean()),
+                                  None if ci is None else float(iv.sd))
         vs[m] = row
     return vs
 

@@ -16,7 +16,8 @@ The ``summary.json`` schema (version :data:`SCHEMA_VERSION`)
 -------------------------------------------------------------
 One JSON object, keys sorted, 2-space indent::
 
-    schema_version        int     SCHEMA_VERSION (a reader refuses a version it does not know)
+    schema_version        int     SCHEMA_VERSION (a reader refuses a version it does not know; it reads
+                                  schema 1 too, whose claims wrote a mean's interval as [lo, hi] or null)
     netfeat_version       str     the netfeat that computed it
     comparison_beta       float   the beta at which the methods are compared
     connectivity_method   str     the method of the connectivity study
@@ -51,6 +52,11 @@ and a *group* (:class:`GroupSummary`) is::
 
 and at the top level ``planner`` (str): the planner of the run's scenario, ``"paper"`` or
 ``"camera"`` (``PaperScenario.planner_model``).
+
+Every Student-t interval of a mean (``claims.paired_ratios.*.*.interval_95``,
+``claims.uniform_corollary.interval_95``, ``worlds.*.vs_uniform.*.*.ci_95``) is the one interval shape
+``{"n", "mean", "sd", "low", "high"}``, null for NaN (:meth:`netfeat.stats.Interval.to_json`; schema 2).
+A NEES ``interval_95`` is a chi-square band ``[lo, hi]``, not an interval of a mean: it stays a pair.
 """
 
 from __future__ import annotations
@@ -61,8 +67,8 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..._aggregate import messages_summary
-from ...stats import nees_interval
 from ...simulation.results import Snapshot, TrialResult
+from ...stats import nees_interval
 from .config import RunConfig
 from .verdicts import Claims, PooledNees, WorldClaims
 
@@ -71,10 +77,13 @@ __all__ = [
     "NeesSummary", "HistogramSummary", "RunSummary", "summarize_groups",
     "mean_track_length", "mean_bearing_distance", "per_seed", "PER_SEED_METRICS", "METRICS", "TIMING_METRICS",
     "SCHEMA_VERSION",
+    "READ_VERSIONS",
 ]
 
 #: Version of the ``summary.json`` schema above.  Bump it when a key changes meaning.
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+#: The versions :meth:`RunSummary.from_dict` reads (1: intervals of a mean as ``[lo, hi]`` or null).
+READ_VERSIONS = (1, 2)
 
 #: Scalar metrics of one trial that depend only on its parameters (identical wherever it runs).
 #: ``pi_mean`` and ``pi_std`` are None unless the method reports leverage scores.
@@ -334,6 +343,27 @@ class RunSummary:
     with its verdict; ``worlds`` (``run.worlds``) holds a
     :class:`~netfeat.experiments.casestudy.verdicts.WorldClaims` per ``"world/estimator"``
     (:func:`~netfeat.experiments.casestudy.nonlinear.nonlinear_claims`).
+
+    Parameters
+    ----------
+    netfeat_version : str
+        The version that computed it.
+    comparison_beta : float
+        The beta at which the methods are compared.
+    connectivity_method : str
+        The selector run at every beta.
+    by_method : dict of str to GroupSummary
+        Each method's figures at the comparison beta.
+    by_beta : dict of str to GroupSummary
+        The connectivity method's figures at each beta.
+    nees_pooled : PooledNees
+        The NEES pooled over seeds, with its chi-square band.
+    claims : Claims
+        The claims and their verdicts.
+    worlds : dict of str to WorldClaims, optional
+        Per ``"world/estimator"`` of ``run.worlds``.
+    planner : str, optional
+        The planner of the nonlinear world (None in the linear world).
     """
 
     netfeat_version: str
@@ -370,12 +400,13 @@ class RunSummary:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "RunSummary":
-        """Read a parsed ``summary.json`` (refuses another :data:`SCHEMA_VERSION`)."""
+        """Read a parsed ``summary.json`` (one of :data:`READ_VERSIONS`; refuses another)."""
         from ...errors import InputError
 
         version = d.get("schema_version")
-        if version != SCHEMA_VERSION:
-            raise InputError(f"summary.json has schema_version {version!r}; this netfeat reads version {SCHEMA_VERSION}.")
+        if version not in READ_VERSIONS:
+            raise InputError(f"summary.json has schema_version {version!r}; this netfeat reads versions "
+                             f"{', '.join(map(str, READ_VERSIONS))}.")
         p = d["nees_pooled"]
         return cls(netfeat_version=d["netfeat_version"], comparison_beta=d["comparison_beta"],
                    connectivity_method=d["connectivity_method"],
@@ -398,12 +429,14 @@ class RunSummary:
 class CaseStudy:
     """A computed run (:func:`netfeat.experiments.casestudy.run.run_case_study`): nothing written yet.
 
-    Attributes
+    Parameters
     ----------
     config : RunConfig
+        What was run.
     results : list of TrialResult
         Every trial, in trial order.
     summary : RunSummary
+        The deterministic summary (``summary.json``).
     timing : dict
         Milliseconds per step per method, and the elapsed seconds (``timing.json``).
     world_results : list of TrialResult

@@ -17,8 +17,8 @@ from pathlib import Path
 from typing import Any
 
 from ...errors import ConfigError
-from ..configfile import read_toml
 from ...streams.stereo import DEFAULT_METHODS, METHODS, REFERENCE_METHODS
+from ..configfile import read_toml
 from .study import ESTIMATORS
 from .writer import OUTPUTS
 

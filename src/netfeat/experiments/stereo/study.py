@@ -18,7 +18,15 @@ import numpy as np
 from ...errors import ConfigError, InputError
 from ...estimation.metrics import ate, rpe
 from ...selection import SELECTORS, selector_options
-from ...streams.stereo import DEFAULT_METHODS, METHODS, REFERENCE_METHODS, StreamPlanner, StreamRun, run_stream, stream_selector
+from ...streams.stereo import (
+    DEFAULT_METHODS,
+    METHODS,
+    REFERENCE_METHODS,
+    StreamPlanner,
+    StreamRun,
+    run_stream,
+    stream_selector,
+)
 
 __all__ = ["StereoStudy", "ScoredRun", "run_study", "score", "DETERMINISTIC_METHODS", "is_random", "METRICS",
            "RPE_DELTA", "method_options", "with_excess", "check_study", "check_estimator", "MAX_BUDGET", "MAX_SEEDS",
@@ -51,7 +59,15 @@ MAX_SEEDS = 10_000
 
 @dataclass(frozen=True)
 class ScoredRun:
-    """A :class:`~netfeat.experiments.stereo.StreamRun` and its metrics (keys of :data:`METRICS`)."""
+    """A :class:`~netfeat.experiments.stereo.StreamRun` and its metrics (keys of :data:`METRICS`).
+
+    Parameters
+    ----------
+    run : StreamRun
+        The run.
+    metrics : dict of str to float
+        Its metrics.
+    """
 
     run: StreamRun
     metrics: dict[str, float]
@@ -66,7 +82,23 @@ class ScoredRun:
 
 @dataclass
 class StereoStudy:
-    """Settings and results of a study."""
+    """Settings and results of a study.
+
+    Parameters
+    ----------
+    budgets : list of int
+        The budgets run.
+    methods : list of str
+        The methods run.
+    seeds : int
+        Seeds per (method, budget).
+    horizon : int
+        Frames planned ahead.
+    runs : list of ScoredRun
+        Every run, scored.
+    wall_s : float
+        Wall time of all runs.
+    """
 
     budgets: list[int]
     methods: list[str]
@@ -195,6 +227,32 @@ def run_study(stream, budgets: Sequence[int], methods: Sequence[str] = DEFAULT_M
     ``options``: selector options (``{"epsilon": 0.2}``), each given to the methods whose selector takes it;
     ``estimator``: a key of :data:`ESTIMATORS` (or a stereo stream estimator's name) with its ``estimator_options``
     (``{"lag": 10}``).  Everything is checked first (:func:`check_study`, :func:`check_estimator`).
+
+    Parameters
+    ----------
+    stream : StereoStream
+        The stream.
+    budgets : sequence of int
+        Landmarks selected a frame.
+    methods : sequence of str
+        Registry selectors' names, ``all`` and ``floor``.
+    seeds : int
+        Seeds per (method, budget).
+    horizon : int
+        Frames planned ahead.
+    progress : callable, optional
+        ``progress(done, total)`` after each run.
+    options : dict, optional
+        Selector options.
+    estimator : str
+        ``isam2`` or ``fixed-lag`` (a key of :data:`ESTIMATORS`), or a stereo stream estimator's name.
+    estimator_options : dict, optional
+        The estimator's options (``{"lag": 10}``).
+
+    Returns
+    -------
+    StereoStudy
+        The settings and the scored runs.
     """
     per_method = check_study(stream, budgets, methods, seeds, horizon, options)
     est_name, est_opts = check_estimator(estimator, estimator_options)

@@ -2,7 +2,7 @@
 
 :func:`summarize` turns a :class:`~netfeat.experiments.stereo.study.StereoStudy` into a
 :class:`StereoSummary`; the writer stores :meth:`StereoSummary.to_json` as ``summary.json``
-(``netfeat-stereo-summary-v1``), and the table (:mod:`.markdown`) and the figure
+(``netfeat-stereo-summary-v2``), and the table (:mod:`.markdown`) and the figure
 (:func:`netfeat.plotting.stereo.stereo_figure`) read the record itself, never a parsed file.
 
 ``summary.json`` holds:
@@ -38,15 +38,15 @@ __all__ = ["FORMAT", "RATIO_METRICS", "RunRow", "Comparison", "StereoSummary", "
            "trajectory_files"]
 
 #: ``format`` of summary.json.
-FORMAT = "netfeat-stereo-summary-v1"
+FORMAT = "netfeat-stereo-summary-v2"
 #: The metrics of the paired leverage / uniform comparison.
 RATIO_METRICS = ("ate_m", "rpe_translation_percent", "rpe_rotation_deg_per_m")
 
 
 def interval_json(iv: Interval) -> dict[str, Any]:
-    """An interval as summary.json states it: ``{"n", "mean", "std", "low", "high"}``, null for NaN."""
-    f = lambda v: None if not np.isfinite(v) else float(v)  # noqa: E731 - JSON has no NaN
-    return {"n": iv.n, "mean": f(iv.mean), "std": f(iv.sd), "low": f(iv.low), "high": f(iv.high)}
+    """An interval as summary.json states it: the one shape ``{"n", "mean", "sd", "low", "high"}``, null for NaN
+    (:meth:`netfeat.stats.Interval.to_json`; v1 files spelled ``sd`` as ``std``)."""
+    return iv.to_json()
 
 
 def trajectory_files(name: str) -> dict[str, str]:
@@ -93,7 +93,7 @@ class Comparison:
 class StereoSummary:
     """Everything summary.json, the table and the figure state about a study.
 
-    Attributes
+    Parameters
     ----------
     data, notice : str, str or None
         Where the stream came from, and the notice that travels with it (None when it has none).
@@ -101,8 +101,16 @@ class StereoSummary:
         Frames and stereo observations of the stream.
     estimated_frames : int
         Frames with observations, which every run plans and estimates (the others are skipped).
-    horizon, budgets, methods, seeds, rpe_delta_frames
-        The study's settings.
+    horizon : int
+        Frames planned ahead.
+    budgets : list of int
+        The budgets run.
+    methods : list of str
+        The methods run.
+    seeds : int
+        Seeds per (method, budget).
+    rpe_delta_frames : int
+        The frame gap of the relative pose error.
     wall_s : float
         Wall time of all runs.
     by_method : dict
@@ -110,6 +118,7 @@ class StereoSummary:
     comparisons : dict
         ``{budget: Comparison}`` (empty unless both leverage and uniform ran).
     runs : list of RunRow
+        One row per run.
     estimator, estimator_options : str, dict
         The stream estimator of every run and its options.
     """
@@ -132,7 +141,7 @@ class StereoSummary:
     estimator_options: dict[str, Any] | None = None
 
     def to_json(self) -> dict[str, Any]:
-        """The ``summary.json`` object (keys in the order of ``netfeat-stereo-summary-v1``)."""
+        """The ``summary.json`` object (keys in the order of ``netfeat-stereo-summary-v2``)."""
         return {
             "format": FORMAT, "data": self.data, "notice": self.notice, "frames": self.frames,
             "observations": self.observations, "horizon": self.horizon, "budgets": self.budgets,
@@ -167,7 +176,20 @@ def comparisons(study: StereoStudy) -> dict[str, Comparison]:
 
 
 def summarize(study: StereoStudy, stream) -> StereoSummary:
-    """The summary of a study on ``stream`` (see the module docstring); computes, writes nothing."""
+    """The summary of a study on ``stream`` (see the module docstring); computes, writes nothing.
+
+    Parameters
+    ----------
+    study : StereoStudy
+        The study.
+    stream : StereoStream
+        Its stream.
+
+    Returns
+    -------
+    StereoSummary
+        The summary.
+    """
     by_method: dict[str, dict[str, dict[str, Interval]]] = {}
     for m in study.methods:
         by_method[m] = {}
