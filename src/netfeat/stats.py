@@ -29,10 +29,19 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
-from scipy import stats as _scipy_stats
 
 __all__ = ["Interval", "read_interval", "mean_interval", "paired_ratio", "nees_interval", "t_half_width", "ratio_verdict",
            "LEVEL", "VERDICTS"]
+
+
+def _distributions():
+    """``scipy.stats``, imported on first use: it is half of the import time of ``netfeat run``'s modules
+    (about 1 s of CPU), paid before the first step by the command and by every worker, and only the report's
+    intervals need it."""
+    from scipy import stats
+
+    return stats
+
 
 #: Two-sided level of every interval netfeat reports.
 LEVEL = 0.95
@@ -140,7 +149,7 @@ def t_half_width(sd, n: int, level: float = LEVEL):
     >>> round(float(t_half_width(1.0, 3)), 4)
     2.4841
     """
-    return float(_scipy_stats.t.ppf(0.5 + level / 2, n - 1)) * sd / math.sqrt(n)
+    return float(_distributions().t.ppf(0.5 + level / 2, n - 1)) * sd / math.sqrt(n)
 
 
 def mean_interval(values: Sequence[float | None], level: float = LEVEL) -> Interval:
@@ -234,8 +243,8 @@ def nees_interval(dof: int, runs: int, level: float = LEVEL) -> tuple[float, flo
     (0.2158, 9.3484)
     """
     a = (1 - level) / 2
-    return (float(_scipy_stats.chi2.ppf(a, runs * dof) / runs),
-            float(_scipy_stats.chi2.ppf(1 - a, runs * dof) / runs))
+    return (float(_distributions().chi2.ppf(a, runs * dof) / runs),
+            float(_distributions().chi2.ppf(1 - a, runs * dof) / runs))
 
 
 def ratio_verdict(interval: Interval) -> str:
