@@ -13,9 +13,9 @@ import pytest
 
 from netfeat import FeatureSet, Problem
 from netfeat.datasets import load_kitti00
-from netfeat.experiments.stereo import loop as S
 from netfeat.models.stereo import stereo_blocks
 from netfeat.selection import LeverageSampler, UniformSampler
+from netfeat.streams import stereo as S
 
 
 @pytest.fixture(scope="module")

@@ -35,16 +35,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...errors import EstimatorError
-from ...estimation.stereo import MOTION_SIGMAS
-from ...estimation.stream import make_stream_estimator
-from ...models.geometry import skew
-from ...models.stereo import POSE_DIM, stereo_blocks, stereo_factors, stereo_jacobians, stereo_visible, triangulate
-from ...problem import Problem
-from ...selection import SELECTORS, Selector, get_selector, select_accepts
+from ..errors import EstimatorError
+from ..estimation.stereo import MOTION_SIGMAS
+from ..estimation.stream import make_stream_estimator
+from ..models.geometry import skew
+from ..models.stereo import POSE_DIM, stereo_blocks, stereo_factors, stereo_jacobians, stereo_visible, triangulate
+from ..problem import Problem
+from ..selection import SELECTORS, Selector, get_selector, select_accepts
 
 __all__ = ["METHODS", "DEFAULT_METHODS", "REFERENCE_METHODS", "floor_drop", "image_size", "MIN_DEPTH", "MIN_DISPARITY", "StreamRun", "StreamPlanner",
-           "run_stream", "motion_prior", "max_depth", "selection_keys", "frame_rng", "usable", "choose", "stream_selector"]
+           "run_stream", "stream_estimator", "motion_prior", "max_depth", "selection_keys", "frame_rng", "usable", "choose", "stream_selector"]
 
 #: The references without selection: ``all`` keeps every observation; ``floor`` every observation but one
 #: random one a frame (keyed by seed and frame): its spread over seeds is the seed-to-seed floor of ``all``.
@@ -78,7 +78,7 @@ def image_size(calibration, observations) -> tuple[float, float]:
 
 def usable(observations):
     """The observations with disparity ``uL - uR >= MIN_DISPARITY`` (a new StereoObservations)."""
-    from ...datasets import StereoObservations
+    from ..datasets import StereoObservations
 
     ok = observations.uv[:, 0] - observations.uv[:, 1] >= MIN_DISPARITY
     o = observations
@@ -274,6 +274,10 @@ class StreamRun:
         wall time also counts the time other processes held the core.
     frames : (K,) int array
         The stream's frames that were estimated.
+    planning_s, planning_cpu_s : (K,) float arrays
+        The planning part of ``selection_s`` and ``selection_cpu_s`` (prediction, landmark estimates,
+        visibility, the ``H^f`` factors): ``selection_s - planning_s`` is the selector's own time (zero for
+        ``all`` and ``floor``).
     """
 
     method: str
@@ -288,6 +292,8 @@ class StreamRun:
     selection_cpu_s: np.ndarray
     estimator_cpu_s: np.ndarray
     frames: np.ndarray
+    planning_s: np.ndarray | None = None
+    planning_cpu_s: np.ndarray | None = None
 
 
 def stream_selector(method: str, options: dict | None = None) -> Selector | None:
@@ -358,11 +364,26 @@ class _PoseColumn:
         return self._values[idx]
 
 
+def stream_estimator(stream, estimator: str = "stereo-isam2", options: dict | None = None, sigma: float = 1.0):
+    """The stream's estimator: :data:`~netfeat.estimation.stream.STREAM_ESTIMATORS` ``[estimator]`` with ``options``.
+
+    A fixed-lag smoother (an estimator declaring ``times``) gets the stream's frame stamps, for a lag in seconds.
+    """
+    from ..estimation.stream import stream_estimator_options
+
+    opts = dict(options or {})
+    if "times" in stream_estimator_options(estimator) and opts.get("lag_seconds") is not None:
+        opts.setdefault("times", stream.times)
+    return make_stream_estimator(estimator, stream.calibration, sigma=sigma, **opts)
+
+
 def run_stream(stream, method: str, budget: int | None, seed: int = 0, horizon: int = 10, sigma: float = 1.0,
-               planner: StreamPlanner | None = None, options: dict | None = None) -> StreamRun:
+               planner: StreamPlanner | None = None, options: dict | None = None, estimator: str = "stereo-isam2",
+               estimator_options: dict | None = None) -> StreamRun:
     """Run selection and the estimator over the whole stream (steps 1-5 of the module docstring).
 
-    ``method`` is a registry selector's name (``options``: its keyword options) or ``all``.
+    ``method`` is a registry selector's name (``options``: its keyword options) or ``all``; ``estimator`` a
+    stream estimator's name (``stereo-isam2``, ``stereo-fixed-lag``; ``estimator_options``: its options).
 
     Parameters
     ----------
@@ -382,6 +403,10 @@ def run_stream(stream, method: str, budget: int | None, seed: int = 0, horizon: 
         A planner of this stream to reuse.
     options : dict, optional
         The selector's keyword options.
+    estimator : str
+        A stereo stream estimator's name (``stereo-isam2``, ``stereo-fixed-lag``).
+    estimator_options : dict, optional
+        Its options.
 
     Returns
     -------
@@ -390,17 +415,17 @@ def run_stream(stream, method: str, budget: int | None, seed: int = 0, horizon: 
     """
     selector = stream_selector(method, options)
     planner = planner or StreamPlanner(stream, horizon, sigma)
+    est = stream_estimator(stream, estimator, estimator_options, sigma)
     try:
-        return _run(stream, method, budget, seed, selector, planner, sigma)
+        return _run(stream, method, budget, seed, selector, planner, est)
     except np.linalg.LinAlgError as exc:
         raise EstimatorError(f"{method}: the plan's numbers failed ({exc}); the calibration or the observations are "
                              "inconsistent.") from None
 
 
-def _run(stream, method, budget, seed, selector, planner, sigma) -> StreamRun:
-    """:func:`run_stream`'s loop over the frames with observations."""
+def _run(stream, method, budget, seed, selector, planner, est) -> StreamRun:
+    """:func:`run_stream`'s loop over the frames with observations, feeding ``est``."""
     o, K, frames = planner.obs, stream.frames, planner.frames()
-    est = make_stream_estimator("stereo-isam2", stream.calibration, sigma=sigma)
     given = np.zeros(len(o), dtype=bool)  # observation rows handed to the estimator
     keys = selection_keys(seed, int(o.landmark.max()) + 1)
     race = selector is not None and select_accepts(selector, "keys")
@@ -408,6 +433,7 @@ def _run(stream, method, budget, seed, selector, planner, sigma) -> StreamRun:
     R_est, t_est = poses.R, poses.t
     n = len(frames)
     sel_s, est_s, sel_cpu, est_cpu = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+    plan_s, plan_cpu = np.zeros(n), np.zeros(n)
     cands, kept = np.zeros(n, np.int64), np.zeros(n, np.int64)
     for i, t in enumerate(frames.tolist()):
         previous = (int(frames[i - 2]) if i >= 2 else -1, int(frames[i - 1]) if i >= 1 else -1)
@@ -421,6 +447,7 @@ def _run(stream, method, budget, seed, selector, planner, sigma) -> StreamRun:
                 chosen = np.delete(chosen, floor_drop(seed, t, len(chosen)))
         else:
             fac, cand, prior, (Rp, tp), step = planner.plan(t, R_est, t_est, previous)
+            plan_s[i], plan_cpu[i] = time.perf_counter() - a, time.process_time() - ca
             ids = cand[fac.kept]
             chosen = ids[choose(selector, fac, prior, int(budget or 0), keys[ids] if race else None, frame_rng(seed, t))]
             cands[i] = len(ids)
@@ -433,4 +460,4 @@ def _run(stream, method, budget, seed, selector, planner, sigma) -> StreamRun:
         sel_cpu[i], est_cpu[i] = cb - ca, time.process_time() - cb
     R, tr = est.trajectory()
     return StreamRun(method, None if method in REFERENCE_METHODS else budget, int(seed), R, tr, sel_s, est_s, cands,
-                     kept, sel_cpu, est_cpu, frames)
+                     kept, sel_cpu, est_cpu, frames, plan_s, plan_cpu)
