@@ -21,13 +21,12 @@ from __future__ import annotations
 
 from dataclasses import FrozenInstanceError
 from functools import cached_property
-from typing import Iterator
+from typing import Any, Iterator
 
 import numpy as np
 
-from ._linalg import flat_block_index
-from ._lowrank import (BlockFactors, FactorGroup, FeatureGroup, block_chunks, check_information_diagonal, factor_chunks,
-                       information_diagonal)
+from ._lowrank import (BlockFactors, FactorGroup, FeatureGroup, add_blocks, block_chunks, check_information_diagonal,
+                       factor_chunks, flatten_groups, information_diagonal, sum_sparse)
 from .validation import check_array, check_int, check_list, check_psd_blocks
 from .errors import InputError
 
@@ -68,6 +67,10 @@ class FeatureSet:
     factors : BlockFactors, optional
         The blocks as low-rank factors ``H^f = G_f^T G_f`` where smaller (:mod:`netfeat._lowrank`,
         the layout of ``netfeat-problem-v3``); see :meth:`from_factors`.
+    form : SchurFactors, optional
+        The blocks in factor form (:class:`netfeat.scores.SchurFactors`), kept as :attr:`form`
+        for the kernels that work on it; without ``block_ptr`` and ``block`` they are built from it
+        only when first asked for (see :meth:`from_form`).
     """
 
     n: int
@@ -77,12 +80,14 @@ class FeatureSet:
     probability: np.ndarray | None
     validate: bool
     factors: BlockFactors | None
+    form: Any  # a netfeat.scores.SchurFactors, or None (typed loosely: scores imports this module)
     _block_ptr: np.ndarray | None
     _block: np.ndarray | None
 
     def __init__(self, n: int, ptr, index, block_ptr, block, ids=None, probability=None, validate: bool = True,
-                 *, copy: bool = True, factors: BlockFactors | None = None) -> None:
+                 *, copy: bool = True, factors: BlockFactors | None = None, form: Any = None) -> None:
         set_ = object.__setattr__
+        set_(self, "form", form)
 
         def own(value, name: str, **kw) -> np.ndarray:
             a = check_array(value, name, **kw)
@@ -93,7 +98,10 @@ class FeatureSet:
         set_(self, "ptr", own(ptr, "feature_ptr", ndim=1, dtype=np.int64))
         set_(self, "index", own(index, "feature_index", ndim=1, dtype=np.int64))
         m = len(self.ptr) - 1
-        if factors is None:
+        if factors is None and form is not None and (block_ptr is None or block is None):
+            set_(self, "_block_ptr", None)  # built from the form on first use
+            set_(self, "_block", None)
+        elif factors is None:
             if block_ptr is None or block is None:
                 raise InputError("Give 'block_ptr' and 'block', or 'factors' (FeatureSet.from_factors).")
             set_(self, "_block_ptr", own(block_ptr, "feature_block_ptr", ndim=1, dtype=np.int64))
@@ -128,9 +136,41 @@ class FeatureSet:
 
         Scores and assembly use the factors directly; :attr:`block`, :attr:`block_ptr` and
         :attr:`groups` are built from them only when first asked for.
+
+        Parameters
+        ----------
+        n : int
+            State dimension.
+        ptr : (m+1,) int array
+            ``index[ptr[f]:ptr[f+1]]`` is the support of feature ``f``.
+        index : (sum s_f,) int array
+            The supports, feature after feature.
+        factors : BlockFactors
+            Each feature's block as a factor ``G_f`` with ``H^f = G_f^T G_f``.
+        ids : (m,) int array, optional
+            User-facing feature ids (default ``0..m-1``).
+        probability : (m,) float array, optional
+            Survival probabilities ``p_f`` (None: 1).
+        validate : bool
+            Check the layout.
+        copy : bool
+            Copy the arrays (False shares them).
+
+        Returns
+        -------
+        FeatureSet
+            The features, blocks built on demand.
         """
         return cls(n, ptr, index, None, None, ids=ids, probability=probability, validate=validate, copy=copy,
                    factors=factors)
+
+    @classmethod
+    def from_form(cls, form: Any, ids=None) -> "FeatureSet":
+        """Features in factor form (:class:`netfeat.scores.SchurFactors`), not validated (PSD by construction):
+        the blocks are built (:meth:`~netfeat.scores.SchurFactors.block_groups`) only when asked for; the leverage
+        scores and the greedy log det work on the form itself."""
+        ptr, index = form.support()
+        return cls(form.n, ptr, index, None, None, ids=ids, validate=False, copy=False, form=form)
 
     def __setattr__(self, name: str, value) -> None:
         raise FrozenInstanceError(f"cannot assign to field {name!r}: a FeatureSet is immutable")
@@ -164,7 +204,14 @@ class FeatureSet:
         return self._block
 
     def _build_blocks(self) -> None:
-        assert self.factors is not None  # blocks are missing only with factors
+        if self.factors is None:  # blocks are missing only with factors or a form
+            assert self.form is not None
+            groups = self.form.block_groups()
+            bptr, block = flatten_groups(len(self), groups)
+            self.__dict__["groups"] = tuple(FeatureGroup(np.asarray(p, dtype=np.int64), i, b) for p, i, b in groups)
+            object.__setattr__(self, "_block_ptr", bptr)
+            object.__setattr__(self, "_block", block)
+            return
         bptr, block = self.factors.flat_blocks(self.sizes, _CHUNK_ENTRIES)
         object.__setattr__(self, "_block_ptr", bptr)
         object.__setattr__(self, "_block", block)
@@ -211,6 +258,8 @@ class FeatureSet:
     @cached_property
     def information_diagonal(self) -> np.ndarray:
         """``diag(sum_f p_f H^f)`` (n,), from the factors where stored so: bounds every entry (PSD); inf on overflow."""
+        if self.form is not None and self.probability is None:
+            return self.form.information_diagonal()
         return information_diagonal(self, _CHUNK_ENTRIES)
 
     def _stored_blocks(self):
@@ -243,12 +292,36 @@ class FeatureSet:
         return np.ones(len(self)) if self.probability is None else self.probability
 
     def support(self, f: int) -> np.ndarray:
-        """Sorted state indices that ``H^f`` touches."""
+        """Sorted state indices that ``H^f`` touches.
+
+        Parameters
+        ----------
+        f : int
+            A feature position in ``0..m-1``.
+
+        Returns
+        -------
+        (s_f,) int array
+            The state indices.
+        """
         return self.index[self.ptr[f]:self.ptr[f + 1]]
 
     def block_of(self, f: int) -> np.ndarray:
-        """``p_f H^f`` on its support, an ``(s_f, s_f)`` array (from its factor when the blocks are not built)."""
+        """``p_f H^f`` on its support, an ``(s_f, s_f)`` array (from its factor when the blocks are not built).
+
+        Parameters
+        ----------
+        f : int
+            A feature position in ``0..m-1``.
+
+        Returns
+        -------
+        (s_f, s_f) float array
+            ``p_f H^f`` on the support.
+        """
         s = int(self.ptr[f + 1] - self.ptr[f])
+        if self._block is None and self.factors is None:
+            self._build_blocks()
         if self._block is None:
             assert self.factors is not None  # blocks are missing only with factors
             return self.factors.blocks(np.array([f]), s)[0] * self.weights[f]
@@ -256,7 +329,18 @@ class FeatureSet:
         return blk * self.weights[f]
 
     def dense(self, f: int) -> np.ndarray:
-        """``p_f H^f`` as a dense ``(n, n)`` array; for tests and small examples only."""
+        """``p_f H^f`` as a dense ``(n, n)`` array; for tests and small examples only.
+
+        Parameters
+        ----------
+        f : int
+            A feature position in ``0..m-1``.
+
+        Returns
+        -------
+        (n, n) float array
+            ``p_f H^f``.
+        """
         H = np.zeros((self.n, self.n))
         S = self.support(f)
         H[np.ix_(S, S)] = self.block_of(f)
@@ -265,6 +349,9 @@ class FeatureSet:
     @cached_property
     def groups(self) -> tuple[FeatureGroup, ...]:
         """Features grouped by support size, for batched kernels (empty supports are skipped)."""
+        if self._block is None and self.factors is None:  # a form: build its blocks (and groups) once
+            self._build_blocks()
+            return self.__dict__["groups"]
         sizes = self.sizes
         out = []
         for s in np.unique(sizes):
@@ -304,6 +391,16 @@ class FeatureSet:
 
         The same blocks in the same order as slices of :attr:`groups`; for a factored set each
         chunk's blocks are built from the factors as it comes, never all at once.
+
+        Parameters
+        ----------
+        chunk_entries : int
+            Upper bound on the block entries of a chunk.
+
+        Returns
+        -------
+        iterator of FeatureGroup
+            Features of one support size ``s``: positions (g,), supports (g, s), blocks (g, s, s).
         """
         return block_chunks(self, chunk_entries, "groups" in self.__dict__)
 
@@ -312,11 +409,34 @@ class FeatureSet:
 
         A chunk holds at most ``chunk_entries // (s max(s, width))`` features (at least 1): room
         for an ``(s, width)`` product per feature.
+
+        Parameters
+        ----------
+        chunk_entries : int
+            Upper bound on the entries of a chunk's ``(s, width)`` products.
+        width : int
+            Columns of the product the caller forms per feature (0: the blocks alone).
+
+        Returns
+        -------
+        iterator of FactorGroup or FeatureGroup
+            Features of one support size, as factors where they are stored so, else as blocks.
         """
         return factor_chunks(self, chunk_entries, width)
 
     def subset(self, positions: np.ndarray) -> "FeatureSet":
-        """A new FeatureSet holding the features at ``positions`` (in that order); factored stays factored."""
+        """A new FeatureSet holding the features at ``positions`` (in that order); factored stays factored.
+
+        Parameters
+        ----------
+        positions : (k,) int array
+            Feature positions, in the order wanted.
+
+        Returns
+        -------
+        FeatureSet
+            The k features.
+        """
         positions = np.asarray(positions, dtype=np.int64)
         sizes = self.sizes[positions]
         ptr = np.concatenate([[0], np.cumsum(sizes)])
@@ -335,10 +455,23 @@ class FeatureSet:
                           copy=False)
 
     def with_probability(self, probability: np.ndarray | None) -> "FeatureSet":
-        """The same features with survival probabilities ``p_f`` (``None`` removes them); the arrays are shared."""
+        """The same features with survival probabilities ``p_f`` (``None`` removes them); the arrays are shared.
+
+        Parameters
+        ----------
+        probability : (m,) float array or None
+            Survival probabilities ``p_f`` in [0, 1]; None removes them.
+
+        Returns
+        -------
+        FeatureSet
+            The same features.
+        """
         prob = None if probability is None else np.array(probability)  # the caller's copy stays the caller's
+        if self._block is None and self.factors is None and prob is not None:
+            self._build_blocks()  # the form's kernels take no probabilities: the new set holds the blocks
         return FeatureSet(self.n, self.ptr, self.index, self._block_ptr, self._block, ids=self.ids, probability=prob,
-                          validate=False, copy=False, factors=self.factors)
+                          validate=False, copy=False, factors=self.factors, form=self.form)
 
     def _coefficients(self, positions, weights) -> np.ndarray:
         """``c_f`` of each feature for :meth:`sum`: ones, or the (summed) weights at ``positions``."""
@@ -357,52 +490,61 @@ class FeatureSet:
         (default 1).  Each group is scattered with one ``np.add.at`` on flat positions, in
         chunks of at most :data:`_CHUNK_ENTRIES` entries: no per-feature dense matrix and no
         COO copy of the data.
+
+        Parameters
+        ----------
+        out : (n, n) float array
+            C-contiguous accumulator, changed in place.
+        positions : (k,) int array, optional
+            Feature positions (all by default); they may repeat.
+        weights : (k,) float array, optional
+            ``c_f`` of each entry of ``positions`` (default 1).
+
+        Returns
+        -------
+        (n, n) float array
+            ``out``.
         """
         if out.shape != (self.n, self.n) or not out.flags.c_contiguous or out.dtype != np.float64:
             raise InputError(f"'out' must be a C-contiguous float64 array of shape ({self.n}, {self.n}).")
-        coef = self._coefficients(positions, weights)
-        flat_out = out.reshape(-1)
-        for g in self.groups:
-            c = coef[g.positions]
-            if np.all(c == 1.0):
-                idx, blk = g.index, g.block
-            else:
-                keep = np.flatnonzero(c)
-                if not len(keep):
-                    continue
-                idx, blk = g.index[keep], g.block[keep] * c[keep][:, None, None]
-            step = max(1, _CHUNK_ENTRIES // (g.size * g.size))
-            for a in range(0, len(idx), step):
-                np.add.at(flat_out, flat_block_index(idx[a:a + step], self.n).ravel(), blk[a:a + step].ravel())
-        return out
+        return add_blocks(self, out, self._coefficients(positions, weights), _CHUNK_ENTRIES)
 
     def sum(self, positions: np.ndarray | None = None, weights: np.ndarray | None = None) -> np.ndarray:
         """Dense ``sum_f c_f p_f H^f`` over ``positions`` (all by default), an ``(n, n)`` array.
 
         Scattered straight into the dense result (:meth:`add_to`), never through per-feature
         dense matrices.
+
+        Parameters
+        ----------
+        positions : (k,) int array, optional
+            Feature positions (all by default); they may repeat.
+        weights : (k,) float array, optional
+            ``c_f`` of each entry of ``positions`` (default 1).
+
+        Returns
+        -------
+        (n, n) float array
+            The sum.
         """
         return self.add_to(np.zeros((self.n, self.n)), positions, weights)
 
     def sum_sparse(self, positions: np.ndarray | None = None, weights: np.ndarray | None = None):
-        """``sum_f c_f p_f H^f`` over ``positions`` (all by default) as a scipy.sparse CSR (n, n) matrix."""
-        import scipy.sparse as sp
+        """``sum_f c_f p_f H^f`` over ``positions`` (all by default) as a scipy.sparse CSR (n, n) matrix.
 
-        coef = self._coefficients(positions, weights)
-        rows, cols, vals = [], [], []
-        for g in self.groups:
-            c = coef[g.positions]
-            keep = np.flatnonzero(c)
-            if not len(keep):
-                continue
-            idx, blk = g.index[keep], g.block[keep] * c[keep][:, None, None]
-            s = g.size
-            rows.append(np.broadcast_to(idx[:, :, None], (len(idx), s, s)).ravel())
-            cols.append(np.broadcast_to(idx[:, None, :], (len(idx), s, s)).ravel())
-            vals.append(blk.ravel())
-        if not rows:
-            return sp.csr_matrix((self.n, self.n))
-        return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(self.n, self.n))
+        Parameters
+        ----------
+        positions : (k,) int array, optional
+            Feature positions (all by default); they may repeat.
+        weights : (k,) float array, optional
+            ``c_f`` of each entry of ``positions`` (default 1).
+
+        Returns
+        -------
+        (n, n) scipy.sparse.csr_matrix
+            The sum.
+        """
+        return sum_sparse(self, self._coefficients(positions, weights))
 
     @classmethod
     def from_groups(cls, n: int, m: int, groups: list[tuple[np.ndarray, np.ndarray, np.ndarray]], ids=None) -> "FeatureSet":
@@ -411,22 +553,32 @@ class FeatureSet:
         ``groups`` holds ``(positions (g,), index (g, s), block (g, s, s))`` per support size;
         every position in ``0..m-1`` appears in exactly one group, with ``s > 0``.  The stacks
         become :attr:`groups` as they are (no second copy is gathered from the flat layout).
+
+        Parameters
+        ----------
+        n : int
+            State dimension.
+        m : int
+            Number of features.
+        groups : list of (positions (g,), index (g, s), block (g, s, s)) arrays
+            The features stacked by support size ``s``.
+        ids : (m,) int array, optional
+            User-facing feature ids (default ``0..m-1``).
+
+        Returns
+        -------
+        FeatureSet
+            The features.
         """
         groups = sorted(groups, key=lambda t: t[1].shape[1])
         sizes = np.zeros(m, dtype=np.int64)
         for pos, idx, _ in groups:
             sizes[pos] = idx.shape[1]
         ptr = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
-        bptr = np.concatenate([[0], np.cumsum(sizes * sizes)]).astype(np.int64)
         index = np.empty(ptr[-1], dtype=np.int64)
-        pieces: list = [None] * m
-        for pos, idx, blk in groups:
-            s = idx.shape[1]
-            index[ptr[pos][:, None] + np.arange(s)[None, :]] = idx
-            flat = blk.reshape(len(pos), s * s)
-            for r, f in enumerate(pos.tolist()):
-                pieces[f] = flat[r]
-        block = np.concatenate(pieces) if m else np.zeros(0)
+        for pos, idx, _ in groups:
+            index[ptr[pos][:, None] + np.arange(idx.shape[1])[None, :]] = idx
+        bptr, block = flatten_groups(m, groups)
         fs = cls(int(n), ptr, index, bptr, block, ids=ids, validate=False, copy=False)
         fs.__dict__["groups"] = tuple(FeatureGroup(np.asarray(p, dtype=np.int64), i, b) for p, i, b in groups)
         return fs
@@ -434,7 +586,31 @@ class FeatureSet:
     @classmethod
     def from_blocks(cls, n: int, supports, blocks, ids=None, probability=None) -> "FeatureSet":
         """Build from lists (or any iterables) of supports and ``(s_f, s_f)`` blocks (validated): integer
-        supports and real blocks only (a float support or a complex block is refused, never cut)."""
+        supports and real blocks only (a float support or a complex block is refused, never cut).
+
+        Parameters
+        ----------
+        n : int
+            State dimension.
+        supports : iterable of (s_f,) int arrays
+            Each feature's sorted state indices.
+        blocks : iterable of (s_f, s_f) float arrays
+            Each feature's ``H^f`` on its support: symmetric positive semi-definite.
+        ids : (m,) int array, optional
+            User-facing feature ids (default ``0..m-1``).
+        probability : (m,) float array, optional
+            Survival probabilities ``p_f`` (None: 1).
+
+        Returns
+        -------
+        FeatureSet
+            The features.
+
+        Raises
+        ------
+        InputError
+            For a bad support, a block of the wrong shape, not symmetric or not PSD.
+        """
         supports, blocks = check_list(supports, "supports"), check_list(blocks, "blocks")
         if len(supports) != len(blocks):
             raise InputError(f"{len(supports)} supports but {len(blocks)} blocks; give one block per support.")
@@ -448,3 +624,4 @@ class FeatureSet:
         index = np.concatenate(sup) if sup else np.zeros(0, np.int64)
         block = np.concatenate([b.ravel() for b in blk]) if blk else np.zeros(0)
         return cls(n, ptr, index, bptr, block, ids=ids, probability=probability)
+

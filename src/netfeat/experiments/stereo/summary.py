@@ -2,11 +2,13 @@
 
 :func:`summarize` turns a :class:`~netfeat.experiments.stereo.study.StereoStudy` into a
 :class:`StereoSummary`; the writer stores :meth:`StereoSummary.to_json` as ``summary.json``
-(``netfeat-stereo-summary-v2``), and the table (:mod:`.markdown`) and the figure
+(``netfeat-stereo-summary-v2``), and the table (:mod:`~netfeat.experiments.stereo.markdown`) and the figure
 (:func:`netfeat.plotting.stereo.stereo_figure`) read the record itself, never a parsed file.
 
 ``summary.json`` holds:
 
+* ``estimator`` and ``estimator_options``: the stream estimator every run used (``stereo-isam2``, the default,
+  or ``stereo-fixed-lag`` with its ``lag``);
 * ``runs``: one row per run (method, budget, seed, ``ate_m``, ``rpe_translation_percent``,
   ``rpe_rotation_deg_per_m``, ``selection_ms_per_frame``, ``estimator_ms_per_frame`` (wall) and
   their CPU-time twins ``selection_cpu_ms_per_frame``, ``estimator_cpu_ms_per_frame``,
@@ -29,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from ...stats import Interval, mean_interval, paired_ratio, ratio_verdict
-from .loop import REFERENCE_METHODS
+from ...streams.stereo import REFERENCE_METHODS
 from .study import METRICS, RPE_DELTA, ScoredRun, StereoStudy
 
 __all__ = ["FORMAT", "RATIO_METRICS", "RunRow", "Comparison", "StereoSummary", "summarize", "interval_json",
@@ -54,7 +56,7 @@ def trajectory_files(name: str) -> dict[str, str]:
 
 @dataclass(frozen=True)
 class RunRow:
-    """One run's row of ``runs``: its settings, its metrics (keys of :data:`~.study.METRICS`) and files."""
+    """One run's row of ``runs``: its settings, its metrics (keys of :data:`~netfeat.experiments.stereo.study.METRICS`) and files."""
 
     method: str
     budget: int | None
@@ -117,6 +119,8 @@ class StereoSummary:
         ``{budget: Comparison}`` (empty unless both leverage and uniform ran).
     runs : list of RunRow
         One row per run.
+    estimator, estimator_options : str, dict
+        The stream estimator of every run and its options.
     """
 
     data: str
@@ -133,6 +137,8 @@ class StereoSummary:
     by_method: dict[str, dict[str, dict[str, Interval]]]
     comparisons: dict[str, Comparison]
     runs: list[RunRow]
+    estimator: str = "stereo-isam2"
+    estimator_options: dict[str, Any] | None = None
 
     def to_json(self) -> dict[str, Any]:
         """The ``summary.json`` object (keys in the order of ``netfeat-stereo-summary-v2``)."""
@@ -141,6 +147,7 @@ class StereoSummary:
             "observations": self.observations, "horizon": self.horizon, "budgets": self.budgets,
             "methods": self.methods, "seeds": self.seeds, "rpe_delta_frames": self.rpe_delta_frames,
             "wall_s": self.wall_s, "estimated_frames": self.estimated_frames,
+            "estimator": self.estimator, "estimator_options": dict(self.estimator_options or {}),
             "by_method": {m: {k: {key: interval_json(iv) for key, iv in row.items()} for k, row in per.items()}
                           for m, per in self.by_method.items()},
             "comparisons": {k: c.to_json() for k, c in self.comparisons.items()},
@@ -194,4 +201,5 @@ def summarize(study: StereoStudy, stream) -> StereoSummary:
     return StereoSummary(stream.source, stream.notice, stream.frames, int(len(stream.observations)), estimated,
                          study.horizon,
                          list(study.budgets), list(study.methods), study.seeds, RPE_DELTA, study.wall_s, by_method,
-                         comparisons(study), [_row(r) for r in study.runs])
+                         comparisons(study), [_row(r) for r in study.runs], study.estimator,
+                         dict(study.estimator_options))
