@@ -8,5 +8,6 @@ Nothing here is loaded by ``import netfeat``.  Compute and write are separate st
   folder and its report; the trials themselves come from :mod:`netfeat.simulation`;
 * :mod:`.sweep`: Monte Carlo sweeps (``netfeat sweep``): configs, the results table, the runs, the report;
 * :mod:`.stereo` and :mod:`.vio`: the real-stream studies (``netfeat stereo``, ``netfeat vio``);
-* :mod:`.executor`: the local process pool and Dask, shared by the studies.
+* :mod:`.executor`: the local process pool and Dask, shared by the studies;
+* :mod:`.configfile`: their TOML files, read with one-line errors.
 """
