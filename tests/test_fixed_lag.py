@@ -166,3 +166,26 @@ def test_tracks_leave_the_window_cleanly():
     assert all(f._track[l] in window for l in f.landmarks if f._track[l] in f._in_graph)
     mu, cov, _ = f.estimate()
     assert np.all(np.isfinite(mu)) and np.all(np.linalg.eigvalsh(cov) > 0)
+
+
+@pytest.mark.slow
+def test_netfeat_run_with_the_fixed_lag_smoother_in_the_nonlinear_world(tmp_path):
+    """Issue 30's done-when: ``netfeat run`` with ``[scenario] world = "nonlinear"``, ``estimator = "fixed-lag"``
+    runs to its folder; its config.toml says which estimator and lag ran, its summary which planner."""
+    import json
+    import tomllib
+
+    from netfeat.cli import main
+
+    cfg = tmp_path / "fl.toml"
+    cfg.write_text('[scenario]\nworld = "nonlinear"\nestimator = "fixed-lag"\nrobots = 3\nhorizon = 4\nsteps = 8\n'
+                   'landmarks = 80\nbudget = 4\n\n[scenario.estimator_options]\nlag = 3\n\n'
+                   '[run]\nmethods = ["leverage", "uniform"]\nbetas = [1.0]\nseeds = 2\ncorollary = false\n'
+                   'planned_every = 0\nworkers = 1\n')
+    assert main(["run", "--config", str(cfg), "--out", str(tmp_path / "out"), "--no-progress"]) == 0
+    (run,) = (tmp_path / "out").glob("run-*")
+    summary = json.loads((run / "summary.json").read_text())
+    scenario = tomllib.loads((run / "config.toml").read_text())["scenario"]
+    assert scenario["estimator"] == "fixed-lag" and scenario["estimator_options"] == {"lag": 3}
+    assert summary["planner"] == "camera" and set(summary["by_method"]) == {"leverage", "uniform"}
+    assert summary["nees_pooled"]["seeds"] == 2
