@@ -70,7 +70,7 @@ class FeatureSet:
     form : SchurFactors, optional
         The blocks in factor form (:class:`netfeat.scores.SchurFactors`), kept as :attr:`form`
         for the kernels that work on it; without ``block_ptr`` and ``block`` they are built from it
-        only when first asked for (see :meth:`from_form`).
+        only when first asked for (see ``from_form``).
     """
 
     n: int
