@@ -109,6 +109,22 @@ def read_interval(value: dict | Sequence[float | None] | None, n: int, mean: flo
     """An interval of ``n`` values with this ``mean`` as a file states it: the one shape
     (:meth:`Interval.to_json`, which then gives every field) or the older ``[low, high]`` / null.
 
+    Parameters
+    ----------
+    value : dict, sequence of two floats or None
+        The interval as the file states it.
+    n : int
+        Number of values (used with the older forms).
+    mean : float
+        Their mean (used with the older forms).
+    sd : float, optional
+        Their sample standard deviation, when the file states it (older forms).
+
+    Returns
+    -------
+    Interval
+        The interval.
+
     Examples
     --------
     >>> read_interval([0.8, 1.0], 3, 0.9).high, read_interval(None, 1, 0.9).to_json()["low"] is None

@@ -76,6 +76,13 @@ def time_estimator_steps(estimators=("filter", "isam2"), steps: int | None = Non
 
     Parameters
     ----------
+    estimators : sequence of str
+        Estimator names, timed in this order.
+    steps, seed, method, world, warm, check_lm, **scenario
+        As :func:`time_estimators`.
+
+    Parameters
+    ----------
     steps : int, optional
         Trial length (the scenario's by default).
     seed : int
@@ -134,6 +141,23 @@ def time_estimators(steps: int | None = None, seed: int = 0, method: str = "leve
                     warm: int = 0, check_lm: bool = False, **scenario) -> dict[str, Any]:
     """Milliseconds per loop step of the filter and of iSAM2 in one trial each, same scenario
     (:func:`time_estimator_steps` of both, in this flat form).
+
+    Parameters
+    ----------
+    steps : int, optional
+        Steps of each trial (None: the scenario's).
+    seed : int
+        The scenario's seed.
+    method : str
+        The selector of both trials.
+    world : str
+        ``"linear"`` or ``"nonlinear"``.
+    warm : int
+        First steps left out of the statistics (warm-up).
+    check_lm : bool
+        Also iSAM2's last graph error against batch Levenberg-Marquardt's (nonlinear world).
+    **scenario
+        Other :class:`~netfeat.scenarios.paper.PaperScenario` parameters.
 
     Returns
     -------

@@ -40,18 +40,22 @@ STILL_FLOW = 0.5 / 458.654
 class VIORun:
     """One run: the estimate and what the loop measured.
 
-    Attributes
+    Parameters
     ----------
     method : str
+        The method (a registry selector, ``all``, ``floor`` or ``longest-tracked``).
     budget : int or None
         Observations a keyframe (None for ``all`` and ``floor``).
     seed : int
+        The run's seed.
     causal : tuple of (K, 3, 3), (K, 3) arrays
         Each frame's pose as estimated right after it was added.
     smoothed : tuple of (K, 3, 3), (K, 3) arrays
         The final estimate.
     failed : bool
+        Whether the estimator gave up (GTSAM failed).
     failure : str
+        Its frame and message ("" when it did not fail).
     selection_s, estimator_s : (K,) float arrays
         Wall time of the selection (the selector on the planner's problem) and of the estimator's
         update, per frame.
@@ -147,7 +151,29 @@ def run_vio(stream, method: str, budget: int | None, seed: int = 0, horizon: int
             estimator_options: dict | None = None) -> VIORun:
     """Run selection and the estimator over the whole stream (see the module docstring).
 
-    ``estimator``: a visual-inertial stream estimator (``vio-isam2``, ``vio-fixed-lag``) with its ``estimator_options``.
+    Parameters
+    ----------
+    stream : VisualInertialStream
+        The stream (its frames, IMU, calibration; the ground truth is not read).
+    method : str
+        A registry selector's name, ``all``, ``floor`` or ``longest-tracked``.
+    budget : int or None
+        Observations handed to the estimator a keyframe (None for ``all`` and ``floor``).
+    seed : int
+        The run's seed (the selectors' keys and draws).
+    horizon : int
+        Frames planned ahead.
+    settings : VIOSettings, optional
+        The estimator's settings (default ``VIOSettings()``).
+    estimator : str
+        A visual-inertial stream estimator (``vio-isam2``, ``vio-fixed-lag``).
+    estimator_options : dict, optional
+        Its options (``{"lag_seconds": 3.0}``).
+
+    Returns
+    -------
+    VIORun
+        The run's causal and smoothed trajectories, timings and diagnostics.
     """
     s = settings or VIOSettings()
     est = make_stream_estimator(estimator, stream.times, stream.imu_time, stream.gyro, stream.accel,
