@@ -78,11 +78,6 @@ def time_estimator_steps(estimators=("filter", "isam2"), steps: int | None = Non
     ----------
     estimators : sequence of str
         Estimator names, timed in this order.
-    steps, seed, method, world, warm, check_lm, **scenario
-        As :func:`time_estimators`.
-
-    Parameters
-    ----------
     steps : int, optional
         Trial length (the scenario's by default).
     seed : int
