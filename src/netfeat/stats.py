@@ -111,19 +111,20 @@ def read_interval(value: dict | Sequence[float | None] | None, n: int, mean: flo
 
     Parameters
     ----------
-    value : dict, sequence of two floats or None
-        The interval as the file states it.
+    value : dict, sequence of two float or None, or None
+        The interval's JSON value: ``{"n", "mean", "sd", "low", "high"}``, or ``[low, high]`` (null
+        entries or a null value: no interval, as with one value).
     n : int
-        Number of values (used with the older forms).
+        Number of values (used unless ``value`` is the one shape).
     mean : float
-        Their mean (used with the older forms).
-    sd : float, optional
-        Their sample standard deviation, when the file states it (older forms).
+        Their mean (likewise).
+    sd : float or None
+        Their sample standard deviation where known (older files did not state it: NaN).
 
     Returns
     -------
     Interval
-        The interval.
+        NaN where the file states null.
 
     Examples
     --------
