@@ -166,9 +166,23 @@ class FeatureSet:
 
     @classmethod
     def from_form(cls, form: Any, ids=None) -> "FeatureSet":
-        """Features in factor form (:class:`netfeat.scores.SchurFactors`), not validated (PSD by construction):
-        the blocks are built (:meth:`~netfeat.scores.SchurFactors.block_groups`) only when asked for; the leverage
-        scores and the greedy log det work on the form itself."""
+        """Features in factor form (:class:`netfeat.scores.SchurFactors`), not validated (PSD by construction).
+
+        The blocks are built (:meth:`~netfeat.scores.SchurFactors.block_groups`) only when asked for; the
+        leverage scores and the greedy log det work on the form itself.
+
+        Parameters
+        ----------
+        form : netfeat.scores.SchurFactors
+            The features' factor form (its ``n``, supports and observation factors).
+        ids : (m,) int array, optional
+            Caller's identifiers of the features (default ``0..m-1``).
+
+        Returns
+        -------
+        FeatureSet
+            The features, holding ``form`` and no blocks yet.
+        """
         ptr, index = form.support()
         return cls(form.n, ptr, index, None, None, ids=ids, validate=False, copy=False, form=form)
 
