@@ -31,6 +31,7 @@ extensions = [
     "numpydoc",
     "benchtable",
     "reexports",
+    "autosummary_wrap",  # after sphinx.ext.autosummary: its signatures may wrap
 ]
 # Markdown pages are read by MyST (the ``docs`` extra).
 extensions.append("myst_parser")
