@@ -11,11 +11,11 @@ import sys
 import numpy as np
 import pytest
 
-from netfeat import Problem
+from netfeat import FeatureSet, Problem
 from netfeat.datasets import load_kitti00
-from netfeat.experiments.stereo import loop as S
 from netfeat.models.stereo import stereo_blocks
 from netfeat.selection import LeverageSampler, UniformSampler
+from netfeat.streams import stereo as S
 
 
 @pytest.fixture(scope="module")
@@ -88,7 +88,9 @@ def test_stream_choices_go_through_the_registry_and_equal_the_factor_form_race(s
     keys = S.selection_keys(3, int(stream.observations.landmark.max()) + 1)[cand[fac.kept]]
     problem = Problem(prior, stereo_blocks(fac))
     r = schur_leverage_scores(prior, fac.schur()).r
-    np.testing.assert_allclose(r, nf_scores(problem), rtol=0, atol=1e-12 * np.abs(r).max())
+    form = fac.schur()  # against the dense path on the blocks (a set without the form)
+    blocks = Problem(prior, FeatureSet.from_groups(form.n, form.m, form.block_groups()))
+    np.testing.assert_allclose(r, nf_scores(blocks), rtol=0, atol=1e-12 * np.abs(r).max())
     rng = S.frame_rng(3, 25)
     for k in (10, 50):
         lev = S.choose(get_selector("leverage"), fac, prior, k, keys, rng)
@@ -200,7 +202,7 @@ def test_comparisons_state_the_paired_ratio_and_the_verdict_of_netfeat_stats():
     out = comparisons(StereoStudy([5], ["leverage", "uniform"], 4, 3, runs))["5"].to_json()
     iv = paired_ratio(lev, uni)
     assert out["seeds"] == 4 and out["ate_m"]["verdict"] == "contradicted"
-    assert out["ate_m"]["ratio"] == {"n": 4, "mean": iv.mean, "std": iv.sd, "low": iv.low, "high": iv.high}
+    assert out["ate_m"]["ratio"] == {"n": 4, "mean": iv.mean, "sd": iv.sd, "low": iv.low, "high": iv.high}
     assert out["ate_m"]["ratio"] == interval_json(iv)
     assert out["rpe_translation_percent"]["verdict"] == "supported"  # half of leverage's error: below 1
     one = comparisons(StereoStudy([5], ["leverage", "uniform"], 1, 3, [r for r in runs if r.run.seed == 0]))["5"]

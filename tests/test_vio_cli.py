@@ -130,7 +130,7 @@ def test_study_writes_everything_and_evo_agrees(tmp_path, capsys, short_data):
                 "estimator_ms_per_frame", "landmarks", "failed"):
         assert all(key in r for r in s["runs"])
     cell = s["by_method"]["leverage"]["4"]
-    assert cell["n"] == 2 and set(cell) >= {"n", "mean", "std", "low", "high"}
+    assert cell["n"] == 2 and set(cell) >= {"n", "mean", "sd", "std", "low", "high"} and cell["std"] == cell["sd"]
     cmp = s["comparisons"]["4"]["leverage/uniform"]["ate_m"]
     assert cmp["verdict"] in ("supported", "not shown", "contradicted") and cmp["n"] == 2
     assert s["floor"]["n"] == 2

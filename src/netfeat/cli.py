@@ -116,7 +116,7 @@ def _cmd_select(a: argparse.Namespace) -> int:
 def _check_hops(hops: int, problem) -> None:
     """``--hops`` in [1, N]: more hops than the link graph's diameter (at most N - 1) change nothing,
     and the neighbourhood search is linear in hops."""
-    from ._validation import check_int
+    from .validation import check_int
 
     pos = (problem.scene or {}).get("positions")
     import numpy as np
@@ -219,8 +219,8 @@ def build_parser() -> argparse.ArgumentParser:
     # The sub-commands of the layers above the core: one static list, no loading by name.
     from .bench import cli as bench_cli
     from .experiments.casestudy import cli as experiments_cli
-    from .experiments.sweep import cli as sweep_cli
     from .experiments.stereo import cli as stereo_cli
+    from .experiments.sweep import cli as sweep_cli
     from .experiments.vio import cli as vio_cli
 
     ex = prs.add_parser("export", help="write the case study's problem at one step as a problem file")

@@ -21,14 +21,13 @@ from __future__ import annotations
 
 from dataclasses import FrozenInstanceError
 from functools import cached_property
-from typing import Iterator
+from typing import Any, Iterator
 
 import numpy as np
 
-from ._linalg import flat_block_index
-from ._lowrank import (BlockFactors, FactorGroup, FeatureGroup, block_chunks, check_information_diagonal, factor_chunks,
-                       information_diagonal)
-from ._validation import check_array, check_int, check_list, check_psd_blocks
+from ._lowrank import (BlockFactors, FactorGroup, FeatureGroup, add_blocks, block_chunks, check_information_diagonal,
+                       factor_chunks, flatten_groups, information_diagonal, sum_sparse)
+from .validation import check_array, check_int, check_list, check_psd_blocks
 from .errors import InputError
 
 __all__ = ["FeatureSet"]
@@ -68,6 +67,10 @@ class FeatureSet:
     factors : BlockFactors, optional
         The blocks as low-rank factors ``H^f = G_f^T G_f`` where smaller (:mod:`netfeat._lowrank`,
         the layout of ``netfeat-problem-v3``); see :meth:`from_factors`.
+    form : SchurFactors, optional
+        The blocks in factor form (:class:`netfeat.scores.SchurFactors`), kept as :attr:`form`
+        for the kernels that work on it; without ``block_ptr`` and ``block`` they are built from it
+        only when first asked for (see :meth:`from_form`).
     """
 
     n: int
@@ -77,12 +80,14 @@ class FeatureSet:
     probability: np.ndarray | None
     validate: bool
     factors: BlockFactors | None
+    form: Any  # a netfeat.scores.SchurFactors, or None (typed loosely: scores imports this module)
     _block_ptr: np.ndarray | None
     _block: np.ndarray | None
 
     def __init__(self, n: int, ptr, index, block_ptr, block, ids=None, probability=None, validate: bool = True,
-                 *, copy: bool = True, factors: BlockFactors | None = None) -> None:
+                 *, copy: bool = True, factors: BlockFactors | None = None, form: Any = None) -> None:
         set_ = object.__setattr__
+        set_(self, "form", form)
 
         def own(value, name: str, **kw) -> np.ndarray:
             a = check_array(value, name, **kw)
@@ -93,7 +98,10 @@ class FeatureSet:
         set_(self, "ptr", own(ptr, "feature_ptr", ndim=1, dtype=np.int64))
         set_(self, "index", own(index, "feature_index", ndim=1, dtype=np.int64))
         m = len(self.ptr) - 1
-        if factors is None:
+        if factors is None and form is not None and (block_ptr is None or block is None):
+            set_(self, "_block_ptr", None)  # built from the form on first use
+            set_(self, "_block", None)
+        elif factors is None:
             if block_ptr is None or block is None:
                 raise InputError("Give 'block_ptr' and 'block', or 'factors' (FeatureSet.from_factors).")
             set_(self, "_block_ptr", own(block_ptr, "feature_block_ptr", ndim=1, dtype=np.int64))
@@ -156,6 +164,14 @@ class FeatureSet:
         return cls(n, ptr, index, None, None, ids=ids, probability=probability, validate=validate, copy=copy,
                    factors=factors)
 
+    @classmethod
+    def from_form(cls, form: Any, ids=None) -> "FeatureSet":
+        """Features in factor form (:class:`netfeat.scores.SchurFactors`), not validated (PSD by construction):
+        the blocks are built (:meth:`~netfeat.scores.SchurFactors.block_groups`) only when asked for; the leverage
+        scores and the greedy log det work on the form itself."""
+        ptr, index = form.support()
+        return cls(form.n, ptr, index, None, None, ids=ids, validate=False, copy=False, form=form)
+
     def __setattr__(self, name: str, value) -> None:
         raise FrozenInstanceError(f"cannot assign to field {name!r}: a FeatureSet is immutable")
 
@@ -188,7 +204,14 @@ class FeatureSet:
         return self._block
 
     def _build_blocks(self) -> None:
-        assert self.factors is not None  # blocks are missing only with factors
+        if self.factors is None:  # blocks are missing only with factors or a form
+            assert self.form is not None
+            groups = self.form.block_groups()
+            bptr, block = flatten_groups(len(self), groups)
+            self.__dict__["groups"] = tuple(FeatureGroup(np.asarray(p, dtype=np.int64), i, b) for p, i, b in groups)
+            object.__setattr__(self, "_block_ptr", bptr)
+            object.__setattr__(self, "_block", block)
+            return
         bptr, block = self.factors.flat_blocks(self.sizes, _CHUNK_ENTRIES)
         object.__setattr__(self, "_block_ptr", bptr)
         object.__setattr__(self, "_block", block)
@@ -235,6 +258,8 @@ class FeatureSet:
     @cached_property
     def information_diagonal(self) -> np.ndarray:
         """``diag(sum_f p_f H^f)`` (n,), from the factors where stored so: bounds every entry (PSD); inf on overflow."""
+        if self.form is not None and self.probability is None:
+            return self.form.information_diagonal()
         return information_diagonal(self, _CHUNK_ENTRIES)
 
     def _stored_blocks(self):
@@ -295,6 +320,8 @@ class FeatureSet:
             ``p_f H^f`` on the support.
         """
         s = int(self.ptr[f + 1] - self.ptr[f])
+        if self._block is None and self.factors is None:
+            self._build_blocks()
         if self._block is None:
             assert self.factors is not None  # blocks are missing only with factors
             return self.factors.blocks(np.array([f]), s)[0] * self.weights[f]
@@ -322,6 +349,9 @@ class FeatureSet:
     @cached_property
     def groups(self) -> tuple[FeatureGroup, ...]:
         """Features grouped by support size, for batched kernels (empty supports are skipped)."""
+        if self._block is None and self.factors is None:  # a form: build its blocks (and groups) once
+            self._build_blocks()
+            return self.__dict__["groups"]
         sizes = self.sizes
         out = []
         for s in np.unique(sizes):
@@ -438,8 +468,10 @@ class FeatureSet:
             The same features.
         """
         prob = None if probability is None else np.array(probability)  # the caller's copy stays the caller's
+        if self._block is None and self.factors is None and prob is not None:
+            self._build_blocks()  # the form's kernels take no probabilities: the new set holds the blocks
         return FeatureSet(self.n, self.ptr, self.index, self._block_ptr, self._block, ids=self.ids, probability=prob,
-                          validate=False, copy=False, factors=self.factors)
+                          validate=False, copy=False, factors=self.factors, form=self.form)
 
     def _coefficients(self, positions, weights) -> np.ndarray:
         """``c_f`` of each feature for :meth:`sum`: ones, or the (summed) weights at ``positions``."""
@@ -475,21 +507,7 @@ class FeatureSet:
         """
         if out.shape != (self.n, self.n) or not out.flags.c_contiguous or out.dtype != np.float64:
             raise InputError(f"'out' must be a C-contiguous float64 array of shape ({self.n}, {self.n}).")
-        coef = self._coefficients(positions, weights)
-        flat_out = out.reshape(-1)
-        for g in self.groups:
-            c = coef[g.positions]
-            if np.all(c == 1.0):
-                idx, blk = g.index, g.block
-            else:
-                keep = np.flatnonzero(c)
-                if not len(keep):
-                    continue
-                idx, blk = g.index[keep], g.block[keep] * c[keep][:, None, None]
-            step = max(1, _CHUNK_ENTRIES // (g.size * g.size))
-            for a in range(0, len(idx), step):
-                np.add.at(flat_out, flat_block_index(idx[a:a + step], self.n).ravel(), blk[a:a + step].ravel())
-        return out
+        return add_blocks(self, out, self._coefficients(positions, weights), _CHUNK_ENTRIES)
 
     def sum(self, positions: np.ndarray | None = None, weights: np.ndarray | None = None) -> np.ndarray:
         """Dense ``sum_f c_f p_f H^f`` over ``positions`` (all by default), an ``(n, n)`` array.
@@ -526,23 +544,7 @@ class FeatureSet:
         (n, n) scipy.sparse.csr_matrix
             The sum.
         """
-        import scipy.sparse as sp
-
-        coef = self._coefficients(positions, weights)
-        rows, cols, vals = [], [], []
-        for g in self.groups:
-            c = coef[g.positions]
-            keep = np.flatnonzero(c)
-            if not len(keep):
-                continue
-            idx, blk = g.index[keep], g.block[keep] * c[keep][:, None, None]
-            s = g.size
-            rows.append(np.broadcast_to(idx[:, :, None], (len(idx), s, s)).ravel())
-            cols.append(np.broadcast_to(idx[:, None, :], (len(idx), s, s)).ravel())
-            vals.append(blk.ravel())
-        if not rows:
-            return sp.csr_matrix((self.n, self.n))
-        return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(self.n, self.n))
+        return sum_sparse(self, self._coefficients(positions, weights))
 
     @classmethod
     def from_groups(cls, n: int, m: int, groups: list[tuple[np.ndarray, np.ndarray, np.ndarray]], ids=None) -> "FeatureSet":
@@ -573,16 +575,10 @@ class FeatureSet:
         for pos, idx, _ in groups:
             sizes[pos] = idx.shape[1]
         ptr = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
-        bptr = np.concatenate([[0], np.cumsum(sizes * sizes)]).astype(np.int64)
         index = np.empty(ptr[-1], dtype=np.int64)
-        pieces: list = [None] * m
-        for pos, idx, blk in groups:
-            s = idx.shape[1]
-            index[ptr[pos][:, None] + np.arange(s)[None, :]] = idx
-            flat = blk.reshape(len(pos), s * s)
-            for r, f in enumerate(pos.tolist()):
-                pieces[f] = flat[r]
-        block = np.concatenate(pieces) if m else np.zeros(0)
+        for pos, idx, _ in groups:
+            index[ptr[pos][:, None] + np.arange(idx.shape[1])[None, :]] = idx
+        bptr, block = flatten_groups(m, groups)
         fs = cls(int(n), ptr, index, bptr, block, ids=ids, validate=False, copy=False)
         fs.__dict__["groups"] = tuple(FeatureGroup(np.asarray(p, dtype=np.int64), i, b) for p, i, b in groups)
         return fs
@@ -628,3 +624,4 @@ class FeatureSet:
         index = np.concatenate(sup) if sup else np.zeros(0, np.int64)
         block = np.concatenate([b.ravel() for b in blk]) if blk else np.zeros(0)
         return cls(n, ptr, index, bptr, block, ids=ids, probability=probability)
+

@@ -240,8 +240,7 @@ def read_euroc_groundtruth(path: str | os.PathLike) -> tuple[np.ndarray, np.ndar
     DatasetFileError
         For a missing or malformed file.
     """
-    from ..io.trajectories import TrajectoryFileError
-    from ..io.trajectories import read_euroc_groundtruth as read
+    from ..io.trajectories import TrajectoryFileError, read_euroc_groundtruth as read
 
     try:
         times, _, t = read(path)

@@ -32,15 +32,15 @@ True
 from __future__ import annotations
 
 import html as _html
-from io import BytesIO  # the standard library's, not netfeat.io
 import os
+from io import BytesIO  # the standard library's, not netfeat.io
 from pathlib import Path
 
 import numpy as np
 
-from .._validation import check_array
 from ..errors import InputError
 from ..io import atomic_write
+from ..validation import check_array
 
 __all__ = ["scene_figure", "scene_html", "plot_scene_on_axes", "scene_png", "ROBOT_COLOURS"]
 

@@ -9,8 +9,8 @@ import numpy as np
 
 from ...data import paper_histograms
 from ...plotting import figures as F
-from .config import RunConfig
 from ...simulation.results import TrialResult
+from .config import RunConfig
 from .markdown import decentral_section, report_markdown
 from .results import CaseStudy, group_results
 
@@ -95,7 +95,7 @@ def write_artifacts(folder: Path, study: CaseStudy) -> None:
         from ...plotting.decentralized import decentral_figure
 
         merit = study.decentral
-        F.save_figure(decentral_figure(merit["errors"], merit["costs"]), folder / "decentral")
+        F.save_figure(decentral_figure(merit.errors, merit.costs), folder / "decentral")
         bm = study.summary.by_method["decentralized-leverage"]
         text += "\n" + "\n".join(decentral_section(config.scenario, bm.messages, merit))
     (folder / "report.md").write_text(text)

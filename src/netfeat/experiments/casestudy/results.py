@@ -16,7 +16,8 @@ The ``summary.json`` schema (version :data:`SCHEMA_VERSION`)
 -------------------------------------------------------------
 One JSON object, keys sorted, 2-space indent::
 
-    schema_version        int     SCHEMA_VERSION (a reader refuses a version it does not know)
+    schema_version        int     SCHEMA_VERSION (a reader refuses a version it does not know; it reads
+                                  schema 1 too, whose claims wrote a mean's interval as [lo, hi] or null)
     netfeat_version       str     the netfeat that computed it
     comparison_beta       float   the beta at which the methods are compared
     connectivity_method   str     the method of the connectivity study
@@ -51,6 +52,11 @@ and a *group* (:class:`GroupSummary`) is::
 
 and at the top level ``planner`` (str): the planner of the run's scenario, ``"paper"`` or
 ``"camera"`` (``PaperScenario.planner_model``).
+
+Every Student-t interval of a mean (``claims.paired_ratios.*.*.interval_95``,
+``claims.uniform_corollary.interval_95``, ``worlds.*.vs_uniform.*.*.ci_95``) is the one interval shape
+``{"n", "mean", "sd", "low", "high"}``, null for NaN (:meth:`netfeat.stats.Interval.to_json`; schema 2).
+A NEES ``interval_95`` is a chi-square band ``[lo, hi]``, not an interval of a mean: it stays a pair.
 """
 
 from __future__ import annotations
@@ -61,9 +67,12 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..._aggregate import messages_summary
-from ...stats import nees_interval
+from ..._records import OMIT_NONE, JsonRecord
 from ...simulation.results import Snapshot, TrialResult
+from ...stats import nees_interval
 from .config import RunConfig
+from .merit import DecentralFigures
+from .timing import RunTiming
 from .verdicts import Claims, PooledNees, WorldClaims
 
 __all__ = [
@@ -71,10 +80,13 @@ __all__ = [
     "NeesSummary", "HistogramSummary", "RunSummary", "summarize_groups",
     "mean_track_length", "mean_bearing_distance", "per_seed", "PER_SEED_METRICS", "METRICS", "TIMING_METRICS",
     "SCHEMA_VERSION",
+    "READ_VERSIONS",
 ]
 
 #: Version of the ``summary.json`` schema above.  Bump it when a key changes meaning.
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+#: The versions :meth:`RunSummary.from_dict` reads (1: intervals of a mean as ``[lo, hi]`` or null).
+READ_VERSIONS = (1, 2)
 
 #: Scalar metrics of one trial that depend only on its parameters (identical wherever it runs).
 #: ``pi_mean`` and ``pi_std`` are None unless the method reports leverage scores.
@@ -219,7 +231,7 @@ def trial_metrics(result: TrialResult) -> dict[str, Any]:
 
 
 @dataclass(frozen=True)
-class NeesSummary:
+class NeesSummary(JsonRecord):
     """NEES of a group: the average over its R runs is chi2(R dof) / R at each step."""
 
     dof: int
@@ -231,7 +243,7 @@ class NeesSummary:
 
 
 @dataclass(frozen=True)
-class HistogramSummary:
+class HistogramSummary(JsonRecord):
     """Mean, standard deviation and count of every candidate's ``pi_f`` in a group."""
 
     mean: float
@@ -240,8 +252,9 @@ class HistogramSummary:
 
 
 @dataclass(frozen=True)
-class GroupSummary:
-    """One method at one beta, over the seeds (see the module docstring)."""
+class GroupSummary(JsonRecord):
+    """One method at one beta, over the seeds (see the module docstring); its JSON by the one record walk
+    (:mod:`netfeat._records`: optional parts left out while None)."""
 
     seeds: tuple[int, ...]
     mean_theta: float
@@ -252,12 +265,12 @@ class GroupSummary:
     final_spectral: float
     mean_candidates: float
     nees: NeesSummary
-    planned_window: dict[str, float] | None = None
-    histogram: HistogramSummary | None = None
-    messages: dict[str, float] | None = None
-    per_seed: dict[str, list] | None = None
-    mean_track_length: float | None = None
-    mean_bearing_distance: float | None = None
+    planned_window: dict[str, float] | None = field(default=None, metadata=OMIT_NONE)
+    histogram: HistogramSummary | None = field(default=None, metadata=OMIT_NONE)
+    messages: dict[str, float] | None = field(default=None, metadata=OMIT_NONE)
+    per_seed: dict[str, list] | None = field(default=None, metadata=OMIT_NONE)
+    mean_track_length: float | None = None  # null when nothing was selected
+    mean_bearing_distance: float | None = None  # null when no bearing was fused
 
     @classmethod
     def of(cls, group: Sequence[TrialResult]) -> "GroupSummary":
@@ -284,37 +297,6 @@ class GroupSummary:
                    messages=messages_summary([s for r in group for s in r.messages]),
                    per_seed=per_seed(group), mean_track_length=mean_track_length([r.selected for r in group]),
                    mean_bearing_distance=mean_bearing_distance([r.bearing_distances for r in group]))
-
-    def to_dict(self) -> dict[str, Any]:
-        out: dict[str, Any] = {
-            "seeds": list(self.seeds), "mean_theta": self.mean_theta, "final_theta": self.final_theta,
-            "mean_psi": self.mean_psi, "final_psi": self.final_psi, "mean_spectral": self.mean_spectral,
-            "final_spectral": self.final_spectral, "mean_candidates": self.mean_candidates,
-            "nees": {**vars(self.nees), "interval_95": list(self.nees.interval_95)},
-        }
-        if self.planned_window is not None:
-            out["planned_window"] = dict(self.planned_window)
-        if self.histogram is not None:
-            out["histogram"] = dict(vars(self.histogram))
-        if self.messages is not None:
-            out["messages"] = dict(self.messages)
-        if self.per_seed is not None:
-            out["per_seed"] = {k: list(v) for k, v in self.per_seed.items()}
-            out["mean_track_length"] = self.mean_track_length
-            out["mean_bearing_distance"] = self.mean_bearing_distance
-        return out
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "GroupSummary":
-        n = d["nees"]
-        h = d.get("histogram")
-        return cls(seeds=tuple(d["seeds"]), **{k: d[k] for k in ("mean_theta", "final_theta", "mean_psi", "final_psi",
-                                                                  "mean_spectral", "final_spectral", "mean_candidates")},
-                   nees=NeesSummary(**{**n, "interval_95": tuple(n["interval_95"])}),
-                   planned_window=d.get("planned_window"),
-                   histogram=None if h is None else HistogramSummary(**h), messages=d.get("messages"),
-                   per_seed=d.get("per_seed"), mean_track_length=d.get("mean_track_length"),
-                   mean_bearing_distance=d.get("mean_bearing_distance"))
 
 
 def summarize_groups(results: Sequence[TrialResult], methods: Sequence[str], comparison_beta: float,
@@ -391,18 +373,19 @@ class RunSummary:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "RunSummary":
-        """Read a parsed ``summary.json`` (refuses another :data:`SCHEMA_VERSION`)."""
+        """Read a parsed ``summary.json`` (one of :data:`READ_VERSIONS`; refuses another)."""
         from ...errors import InputError
 
         version = d.get("schema_version")
-        if version != SCHEMA_VERSION:
-            raise InputError(f"summary.json has schema_version {version!r}; this netfeat reads version {SCHEMA_VERSION}.")
+        if version not in READ_VERSIONS:
+            raise InputError(f"summary.json has schema_version {version!r}; this netfeat reads versions "
+                             f"{', '.join(map(str, READ_VERSIONS))}.")
         p = d["nees_pooled"]
         return cls(netfeat_version=d["netfeat_version"], comparison_beta=d["comparison_beta"],
                    connectivity_method=d["connectivity_method"],
                    by_method={m: GroupSummary.from_dict(g) for m, g in d["by_method"].items()},
                    by_beta={b: GroupSummary.from_dict(g) for b, g in d["by_beta"].items()},
-                   nees_pooled=PooledNees(**{**p, "interval_95": tuple(p["interval_95"])}),
+                   nees_pooled=PooledNees.from_dict(p),
                    claims=Claims.from_dict(d["claims"]),
                    worlds=None if d.get("worlds") is None else {k: WorldClaims.from_dict(w) for k, w in d["worlds"].items()},
                    planner=d.get("planner"))
@@ -427,23 +410,24 @@ class CaseStudy:
         Every trial, in trial order.
     summary : RunSummary
         The deterministic summary (``summary.json``).
-    timing : dict
+    timing : RunTiming
         Milliseconds per step per method, and the elapsed seconds (``timing.json``).
     world_results : list of TrialResult
         The extra trials of ``run.worlds`` (empty without it).
     scene : Snapshot or None
         The planning step the report's scene view draws (the first seed's leverage trial at the
         comparison beta, step ``steps // 2``); None when there is none to draw.
-    decentral : dict or None
-        With ``decentralized-leverage`` among the methods, the report's figures of merit:
-        ``{"errors": score_errors(...), "costs": message_costs(...)}``
+    decentral : DecentralFigures or None
+        With ``decentralized-leverage`` among the methods, the report's figures of merit
+        (``errors``: :func:`~netfeat.experiments.casestudy.decentralized.score_errors`'s, ``costs``:
+        :func:`~netfeat.experiments.casestudy.decentralized.message_costs`'s)
         (:func:`~netfeat.experiments.casestudy.decentralized.report_figures_of_merit`); else None.
     """
 
     config: RunConfig
     results: list[TrialResult]
     summary: RunSummary
-    timing: dict[str, Any]
+    timing: RunTiming
     world_results: list[TrialResult] = field(default_factory=list)
     scene: Snapshot | None = None
-    decentral: dict[str, Any] | None = None
+    decentral: DecentralFigures | None = None

@@ -19,17 +19,17 @@ key).  Every claim has a ``verdict``:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Sequence
 
 import numpy as np
 
-from ...stats import Interval, nees_interval, ratio_verdict
+from ..._records import OMIT_NONE, JsonRecord
+from ...stats import Interval, nees_interval, ratio_verdict, read_interval
 
 __all__ = ["Claims", "PairedRatio", "MethodsClaim", "ConnectivityClaim", "HistogramClaim", "PaperStd",
            "CorollaryClaim", "WorldClaims", "PooledNees", "pooled_nees", "MethodMeans", "VsUniform", "CovarianceVsBeta",
-           "Anees", "increasing",
-           "paired_to_dict", "paired_from_dict"]
+           "Anees", "increasing"]
 
 
 def increasing(values: list[float]) -> bool:
@@ -43,41 +43,38 @@ def _supported(ok: bool) -> str:
 
 @dataclass(frozen=True)
 class PairedRatio:
-    """One paired comparison ``a / b`` of a metric: the mean of the per-seed ratios, its Student-t
-    95% interval (None with one seed), the seeds paired and the verdict (:func:`netfeat.stats.ratio_verdict`)."""
+    """One paired comparison ``a / b`` of a metric: the mean of the per-seed ratios, its Student-t 95% interval
+    (None with one seed), the seeds paired, the verdict (:func:`netfeat.stats.ratio_verdict`) and the ratios' sd
+    (None with one seed or from schema 1). JSON ``interval_95``: the one shape (schema 1: ``[low, high]``/null)."""
 
     ratio: float
     interval_95: tuple[float, float] | None
     seeds: int
     verdict: str
+    sd: float | None = None
 
     @classmethod
     def of(cls, iv: Interval) -> "PairedRatio":
         got = iv.json_interval()
-        return cls(iv.mean, None if got is None else (got[0], got[1]), iv.n, ratio_verdict(iv))
+        return cls(iv.mean, None if got is None else (got[0], got[1]), iv.n, ratio_verdict(iv), iv.to_json()["sd"])
 
     def to_dict(self) -> dict[str, Any]:
-        return {"ratio": self.ratio, "interval_95": None if self.interval_95 is None else list(self.interval_95),
-                "seeds": self.seeds, "verdict": self.verdict}
+        iv = read_interval(self.interval_95, self.seeds, self.ratio, self.sd)
+        return {"ratio": self.ratio, "interval_95": iv.to_json(), "seeds": self.seeds, "verdict": self.verdict}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "PairedRatio":
-        iv = d["interval_95"]
-        return cls(d["ratio"], None if iv is None else (iv[0], iv[1]), d["seeds"], d["verdict"])
+        iv = read_interval(d["interval_95"], d["seeds"], d["ratio"]).to_json()
+        return cls(d["ratio"], _bounds(iv), d["seeds"], d["verdict"], iv["sd"])
 
 
-def paired_to_dict(pr: dict[str, dict[str, PairedRatio]]) -> dict[str, Any]:
-    """``{"a/b": {metric: PairedRatio}}`` as JSON: ``{"a/b": {metric: {"ratio", "interval_95", "seeds", "verdict"}}}``."""
-    return {pair: {m: c.to_dict() for m, c in row.items()} for pair, row in pr.items()}
-
-
-def paired_from_dict(d: dict[str, Any]) -> dict[str, dict[str, PairedRatio]]:
-    """The inverse of :func:`paired_to_dict`."""
-    return {pair: {m: PairedRatio.from_dict(c) for m, c in row.items()} for pair, row in d.items()}
+def _bounds(iv: dict[str, Any]) -> tuple[float, float] | None:
+    """``(low, high)`` of an interval's JSON object, None where it has none."""
+    return None if iv["low"] is None else (iv["low"], iv["high"])
 
 
 @dataclass(frozen=True)
-class MethodsClaim:
+class MethodsClaim(JsonRecord):
     """Leverage and greedy against uniform on one metric's group means (``estimation_error``: mean
     theta, ``covariance_ratio``: mean psi)."""
 
@@ -89,13 +86,6 @@ class MethodsClaim:
     @property
     def verdict(self) -> str:
         return _supported(self.leverage_beats_uniform and self.greedy_beats_uniform)
-
-    def to_dict(self) -> dict[str, Any]:
-        return dict(vars(self))
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "MethodsClaim":
-        return cls(**d)
 
 
 @dataclass(frozen=True)
@@ -132,8 +122,10 @@ class ConnectivityClaim:
 
 
 @dataclass(frozen=True)
-class PaperStd:
+class PaperStd(JsonRecord):
     """The std of ``pi_f`` against the paper's histograms, at the betas both show."""
+
+    JSON_PROPERTIES = ("std_within_tolerance_of_paper",)
 
     paper_betas: list[float]
     paper_std: list[float]
@@ -143,11 +135,6 @@ class PaperStd:
     @property
     def std_within_tolerance_of_paper(self) -> bool:
         return bool(all(abs(r) <= self.tolerance for r in self.std_relative_to_paper))
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"paper_betas": list(self.paper_betas), "paper_std": list(self.paper_std),
-                "std_relative_to_paper": list(self.std_relative_to_paper),
-                "std_within_tolerance_of_paper": self.std_within_tolerance_of_paper, "tolerance": self.tolerance}
 
 
 @dataclass(frozen=True)
@@ -178,7 +165,7 @@ class HistogramClaim:
     def from_dict(cls, d: dict[str, Any]) -> "HistogramClaim":
         paper = None
         if "paper_std" in d:
-            paper = PaperStd(d["paper_betas"], d["paper_std"], d["std_relative_to_paper"], d["tolerance"])
+            paper = PaperStd.from_dict(d)
         return cls(d["std"], paper)
 
 
@@ -193,19 +180,27 @@ class CorollaryClaim:
     leverage_over_uniform_theta: list[float]
     interval_95: list[list[float | None]]  # [[None, None], [None, None]] with one seed (JSON has no NaN)
     verdict: str
+    sd: list[float | None] | None = None  # of the per-seed ratios at each beta (None with one seed or from schema 1)
 
     def to_dict(self) -> dict[str, Any]:
+        """As JSON (schema 2): ``interval_95`` one interval (the one shape) per beta; schema 1 wrote ``[low, high]``."""
+        sd = self.sd or [None] * len(self.betas)
+        ivs = [read_interval(b, self.seeds, m, s).to_json()
+               for m, s, b in zip(self.leverage_over_uniform_theta, sd, self.interval_95)]
         return {"betas": list(self.betas), "seeds": self.seeds,
                 "leverage_over_uniform_theta": list(self.leverage_over_uniform_theta),
-                "interval_95": [list(iv) for iv in self.interval_95], "verdict": self.verdict}
+                "interval_95": ivs, "verdict": self.verdict}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "CorollaryClaim":
-        return cls(**d)
+        read = [read_interval(v, d["seeds"], m).to_json() for v, m in zip(d["interval_95"], d["leverage_over_uniform_theta"])]
+        bounds: list[list[float | None]] = [[iv["low"], iv["high"]] for iv in read]
+        sd = [iv["sd"] for iv in read] if any(iv["sd"] is not None for iv in read) else None  # None: no sd known
+        return cls(**{**d, "interval_95": bounds, "sd": sd})
 
 
 @dataclass(frozen=True)
-class Claims:
+class Claims(JsonRecord):
     """``summary.json``'s ``claims`` (:func:`~netfeat.experiments.casestudy.claims.claims_of`); absent claims are None.
 
     Attributes
@@ -225,55 +220,28 @@ class Claims:
 
     connectivity_monotone: ConnectivityClaim
     estimator_consistent: bool
-    estimation_error: MethodsClaim | None = None
-    covariance_ratio: MethodsClaim | None = None
-    histogram_spread: HistogramClaim | None = None
-    paired_ratios: dict[str, dict[str, PairedRatio]] | None = None
-    uniform_corollary: CorollaryClaim | None = None
+    estimation_error: MethodsClaim | None = field(default=None, metadata=OMIT_NONE)
+    covariance_ratio: MethodsClaim | None = field(default=None, metadata=OMIT_NONE)
+    histogram_spread: HistogramClaim | None = field(default=None, metadata=OMIT_NONE)
+    paired_ratios: dict[str, dict[str, PairedRatio]] | None = field(default=None, metadata=OMIT_NONE)
+    uniform_corollary: CorollaryClaim | None = field(default=None, metadata=OMIT_NONE)
 
     @property
     def verdict(self) -> str:
         """The estimator's own claim (the others carry theirs): "supported" when it is consistent."""
         return _supported(self.estimator_consistent)
 
-    def to_dict(self) -> dict[str, Any]:
-        out: dict[str, Any] = {"connectivity_monotone": self.connectivity_monotone.to_dict(),
-                               "estimator_consistent": self.estimator_consistent}
-        for key in ("estimation_error", "covariance_ratio", "histogram_spread", "uniform_corollary"):
-            claim = getattr(self, key)
-            if claim is not None:
-                out[key] = claim.to_dict()
-        if self.paired_ratios is not None:
-            out["paired_ratios"] = paired_to_dict(self.paired_ratios)
-        return out
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "Claims":
-        def opt(key, read):
-            return None if key not in d else read(d[key])
-
-        return cls(connectivity_monotone=ConnectivityClaim.from_dict(d["connectivity_monotone"]),
-                   estimator_consistent=d["estimator_consistent"],
-                   estimation_error=opt("estimation_error", MethodsClaim.from_dict),
-                   covariance_ratio=opt("covariance_ratio", MethodsClaim.from_dict),
-                   histogram_spread=opt("histogram_spread", HistogramClaim.from_dict),
-                   paired_ratios=opt("paired_ratios", paired_from_dict),
-                   uniform_corollary=opt("uniform_corollary", CorollaryClaim.from_dict))
-
 
 # --------------------------------------------------------------------------- the worlds (run.worlds)
 
 
 @dataclass(frozen=True)
-class MethodMeans:
+class MethodMeans(JsonRecord):
     """A method's mean theta and psi (each trial's mean over steps ``1..T``, averaged over the seeds)."""
 
     mean_theta: float
     mean_psi: float
     seeds: list[int]
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"mean_theta": self.mean_theta, "mean_psi": self.mean_psi, "seeds": list(self.seeds)}
 
 
 @dataclass(frozen=True)
@@ -285,6 +253,7 @@ class VsUniform:
     ci_95: tuple[float, float] | None
     seeds: int
     ratio: float
+    sd: float | None = None  # of the per-seed differences (None with one seed, or from a schema-1 file)
 
     @property
     def beats_uniform(self) -> bool:
@@ -301,18 +270,21 @@ class VsUniform:
                 "is ahead of, within noise," if self.beats_uniform else "does not beat")
 
     def to_dict(self) -> dict[str, Any]:
-        return {"mean": self.mean, "ci_95": None if self.ci_95 is None else list(self.ci_95), "seeds": self.seeds,
-                "ratio": self.ratio, "beats_uniform": self.beats_uniform, "beats_uniform_95": self.beats_uniform_95}
+        ci = read_interval(self.ci_95, self.seeds, self.mean, self.sd).to_json()  # the one interval shape
+        return {"mean": self.mean, "ci_95": ci, "seeds": self.seeds, "ratio": self.ratio,
+                "beats_uniform": self.beats_uniform, "beats_uniform_95": self.beats_uniform_95}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "VsUniform":
-        ci = d["ci_95"]
-        return cls(d["mean"], None if ci is None else (ci[0], ci[1]), d["seeds"], d["ratio"])
+        ci = read_interval(d["ci_95"], d["seeds"], d["mean"]).to_json()
+        return cls(d["mean"], _bounds(ci), d["seeds"], d["ratio"], ci["sd"])
 
 
 @dataclass(frozen=True)
-class CovarianceVsBeta:
+class CovarianceVsBeta(JsonRecord):
     """Theorem 1 in one world: the connectivity method's mean spectral measure per beta."""
+
+    JSON_PROPERTIES = ("spectral_increases_with_beta",)
 
     method: str
     betas: list[float]
@@ -326,21 +298,9 @@ class CovarianceVsBeta:
     def verdict(self) -> str:
         return "not tested" if len(self.betas) < 2 else _supported(self.spectral_increases_with_beta)
 
-    def to_dict(self) -> dict[str, Any]:
-        return {"method": self.method, "betas": list(self.betas), "mean_spectral": list(self.mean_spectral),
-                "spectral_increases_with_beta": self.spectral_increases_with_beta}
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "CovarianceVsBeta":
-        return cls(d["method"], d["betas"], d["mean_spectral"])
-
-
-#: Keys of :class:`Anees` that summaries written before them lack (read back as None, written only when set).
-_ANEES_LATER = ("final_median", "final_median_over_dof", "runs_above_97_5")
-
 
 @dataclass(frozen=True)
-class Anees:
+class Anees(JsonRecord):
     """The final-step NEES of R independent runs pooled, against chi2(R dof) / R (see
     :func:`~netfeat.experiments.casestudy.nonlinear.nonlinear_claims`)."""
 
@@ -351,9 +311,10 @@ class Anees:
     consistent: bool
     final_over_dof: float
     mean_over_dof: float
-    final_median: float | None = None
-    final_median_over_dof: float | None = None
-    runs_above_97_5: int | None = None
+    # keys that summaries written before them lack (read back as None, written only when set)
+    final_median: float | None = field(default=None, metadata=OMIT_NONE)
+    final_median_over_dof: float | None = field(default=None, metadata=OMIT_NONE)
+    runs_above_97_5: int | None = field(default=None, metadata=OMIT_NONE)
 
     @property
     def verdict(self) -> str:
@@ -362,17 +323,9 @@ class Anees:
             return "consistent"
         return "optimistic" if self.final_over_dof > 1 else "pessimistic"
 
-    def to_dict(self) -> dict[str, Any]:
-        out = {k: v for k, v in vars(self).items() if not (k in _ANEES_LATER and v is None)}
-        return {**out, "interval_95": list(self.interval_95)}
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "Anees":
-        return cls(**{**d, "interval_95": (d["interval_95"][0], d["interval_95"][1])})
-
 
 @dataclass(frozen=True)
-class WorldClaims:
+class WorldClaims(JsonRecord):
     """The claims in one ``"world/estimator"`` (``summary.json``'s ``worlds.<label>``)."""
 
     world: str
@@ -384,23 +337,9 @@ class WorldClaims:
     covariance_vs_beta: CovarianceVsBeta
     anees: Anees
 
-    def to_dict(self) -> dict[str, Any]:
-        return {"world": self.world, "estimator": self.estimator, "sigma_angle": self.sigma_angle,
-                "comparison_beta": self.comparison_beta,
-                "methods": {m: v.to_dict() for m, v in self.methods.items()},
-                "vs_uniform": {m: {q: p.to_dict() for q, p in row.items()} for m, row in self.vs_uniform.items()},
-                "covariance_vs_beta": self.covariance_vs_beta.to_dict(), "anees": self.anees.to_dict()}
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "WorldClaims":
-        return cls(d["world"], d["estimator"], d["sigma_angle"], d["comparison_beta"],
-                   {m: MethodMeans(**v) for m, v in d["methods"].items()},
-                   {m: {q: VsUniform.from_dict(p) for q, p in row.items()} for m, row in d["vs_uniform"].items()},
-                   CovarianceVsBeta.from_dict(d["covariance_vs_beta"]), Anees.from_dict(d["anees"]))
-
 
 @dataclass(frozen=True)
-class PooledNees:
+class PooledNees(JsonRecord):
     """Final-step NEES of a run's trials pooled over its ``seeds`` (independent; a seed's trials share their
     noise): seed means against chi2(S dof) / S, exact for one trial a seed, conservative for more (a mean of
     correlated runs varies at most as one run).  ``runs``: the trials; ``seeds`` None: an older summary."""
@@ -410,11 +349,7 @@ class PooledNees:
     final_mean: float
     interval_95: tuple[float, float]
     consistent: bool
-    seeds: int | None = None
-
-    def to_dict(self) -> dict[str, Any]:
-        out = {**vars(self), "interval_95": list(self.interval_95)}
-        return {k: v for k, v in out.items() if k != "seeds" or v is not None}
+    seeds: int | None = field(default=None, metadata=OMIT_NONE)
 
 
 def pooled_nees(results: Sequence[Any]) -> PooledNees:

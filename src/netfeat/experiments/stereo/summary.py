@@ -2,11 +2,13 @@
 
 :func:`summarize` turns a :class:`~netfeat.experiments.stereo.study.StereoStudy` into a
 :class:`StereoSummary`; the writer stores :meth:`StereoSummary.to_json` as ``summary.json``
-(``netfeat-stereo-summary-v1``), and the table (:mod:`~netfeat.experiments.stereo.markdown`) and the figure
+(``netfeat-stereo-summary-v2``), and the table (:mod:`~netfeat.experiments.stereo.markdown`) and the figure
 (:func:`netfeat.plotting.stereo.stereo_figure`) read the record itself, never a parsed file.
 
 ``summary.json`` holds:
 
+* ``estimator`` and ``estimator_options``: the stream estimator every run used (``stereo-isam2``, the default,
+  or ``stereo-fixed-lag`` with its ``lag``);
 * ``runs``: one row per run (method, budget, seed, ``ate_m``, ``rpe_translation_percent``,
   ``rpe_rotation_deg_per_m``, ``selection_ms_per_frame``, ``estimator_ms_per_frame`` (wall) and
   their CPU-time twins ``selection_cpu_ms_per_frame``, ``estimator_cpu_ms_per_frame``,
@@ -29,22 +31,22 @@ from typing import Any
 import numpy as np
 
 from ...stats import Interval, mean_interval, paired_ratio, ratio_verdict
-from .loop import REFERENCE_METHODS
+from ...streams.stereo import REFERENCE_METHODS
 from .study import METRICS, RPE_DELTA, ScoredRun, StereoStudy
 
 __all__ = ["FORMAT", "RATIO_METRICS", "RunRow", "Comparison", "StereoSummary", "summarize", "interval_json",
            "trajectory_files"]
 
 #: ``format`` of summary.json.
-FORMAT = "netfeat-stereo-summary-v1"
+FORMAT = "netfeat-stereo-summary-v2"
 #: The metrics of the paired leverage / uniform comparison.
 RATIO_METRICS = ("ate_m", "rpe_translation_percent", "rpe_rotation_deg_per_m")
 
 
 def interval_json(iv: Interval) -> dict[str, Any]:
-    """An interval as summary.json states it: ``{"n", "mean", "std", "low", "high"}``, null for NaN."""
-    f = lambda v: None if not np.isfinite(v) else float(v)  # noqa: E731 - JSON has no NaN
-    return {"n": iv.n, "mean": f(iv.mean), "std": f(iv.sd), "low": f(iv.low), "high": f(iv.high)}
+    """An interval as summary.json states it: the one shape ``{"n", "mean", "sd", "low", "high"}``, null for NaN
+    (:meth:`netfeat.stats.Interval.to_json`; v1 files spelled ``sd`` as ``std``)."""
+    return iv.to_json()
 
 
 def trajectory_files(name: str) -> dict[str, str]:
@@ -117,6 +119,8 @@ class StereoSummary:
         ``{budget: Comparison}`` (empty unless both leverage and uniform ran).
     runs : list of RunRow
         One row per run.
+    estimator, estimator_options : str, dict
+        The stream estimator of every run and its options.
     """
 
     data: str
@@ -133,14 +137,17 @@ class StereoSummary:
     by_method: dict[str, dict[str, dict[str, Interval]]]
     comparisons: dict[str, Comparison]
     runs: list[RunRow]
+    estimator: str = "stereo-isam2"
+    estimator_options: dict[str, Any] | None = None
 
     def to_json(self) -> dict[str, Any]:
-        """The ``summary.json`` object (keys in the order of ``netfeat-stereo-summary-v1``)."""
+        """The ``summary.json`` object (keys in the order of ``netfeat-stereo-summary-v2``)."""
         return {
             "format": FORMAT, "data": self.data, "notice": self.notice, "frames": self.frames,
             "observations": self.observations, "horizon": self.horizon, "budgets": self.budgets,
             "methods": self.methods, "seeds": self.seeds, "rpe_delta_frames": self.rpe_delta_frames,
             "wall_s": self.wall_s, "estimated_frames": self.estimated_frames,
+            "estimator": self.estimator, "estimator_options": dict(self.estimator_options or {}),
             "by_method": {m: {k: {key: interval_json(iv) for key, iv in row.items()} for k, row in per.items()}
                           for m, per in self.by_method.items()},
             "comparisons": {k: c.to_json() for k, c in self.comparisons.items()},
@@ -194,4 +201,5 @@ def summarize(study: StereoStudy, stream) -> StereoSummary:
     return StereoSummary(stream.source, stream.notice, stream.frames, int(len(stream.observations)), estimated,
                          study.horizon,
                          list(study.budgets), list(study.methods), study.seeds, RPE_DELTA, study.wall_s, by_method,
-                         comparisons(study), [_row(r) for r in study.runs])
+                         comparisons(study), [_row(r) for r in study.runs], study.estimator,
+                         dict(study.estimator_options))

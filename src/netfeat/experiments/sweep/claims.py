@@ -10,11 +10,13 @@ and the verdict "supported" (interval below 1), "contradicted" (above 1) or "not
 
 ``claims.json``::
 
+    format    str     "netfeat-sweep-claims-v2" (absent from v1 files, whose interval_95 was [low, high] or null)
     rule      str     the verdict rule, in words
     pairs     [str]   "leverage/uniform", "greedy/uniform", "leverage/greedy"
     metrics   [str]   "mean_theta", "mean_psi"
     cells     [{"params": {key: value}, "paired_ratios": {pair: {metric: {ratio, interval_95, seeds,
-              verdict}}}}]   one per cell with at least one pair, in the report's group order
+              verdict}}}}]   one per cell with at least one pair, in the report's group order;
+              interval_95 is the one interval shape {"n", "mean", "sd", "low", "high"}, null for NaN
 """
 
 from __future__ import annotations
@@ -24,10 +26,14 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..._aggregate import group_rows
+from ..._records import JsonRecord
 from ..casestudy.claims import PAIRED_METRICS, PAIRS, paired_ratios
-from ..casestudy.verdicts import PairedRatio, paired_to_dict
+from ..casestudy.verdicts import PairedRatio
 
-__all__ = ["SweepClaims", "Cell", "sweep_claims", "claims_json", "RULE"]
+__all__ = ["SweepClaims", "Cell", "sweep_claims", "claims_json", "RULE", "FORMAT"]
+
+#: ``format`` of claims.json.
+FORMAT = "netfeat-sweep-claims-v2"
 
 #: The verdict rule of every paired comparison.
 RULE = ("ratio = mean over paired seeds of the per-seed ratio a/b; interval_95 = its two-sided Student-t 95% "
@@ -36,28 +42,28 @@ RULE = ("ratio = mean over paired seeds of the per-seed ratio a/b; interval_95 =
 
 
 @dataclass(frozen=True)
-class Cell:
+class Cell(JsonRecord):
     """One cell of a sweep: its parameters (every group key but ``method``) and its paired ratios."""
 
     params: dict[str, Any]
     paired_ratios: dict[str, dict[str, PairedRatio]]
 
-    def to_dict(self) -> dict[str, Any]:
-        return {"params": dict(self.params), "paired_ratios": paired_to_dict(self.paired_ratios)}
-
 
 @dataclass(frozen=True)
-class SweepClaims:
+class SweepClaims(JsonRecord):
     """``claims.json`` of a sweep (see the module docstring); ``to_dict()`` is its JSON object."""
+
+    JSON_PROPERTIES = ("format",)
 
     cells: list[Cell]
     rule: str = RULE
     pairs: tuple[str, ...] = tuple(f"{a}/{b}" for a, b in PAIRS)
     metrics: tuple[str, ...] = PAIRED_METRICS
 
-    def to_dict(self) -> dict[str, Any]:
-        return {"rule": self.rule, "pairs": list(self.pairs), "metrics": list(self.metrics),
-                "cells": [c.to_dict() for c in self.cells]}
+    @property
+    def format(self) -> str:
+        """:data:`FORMAT`, the version of claims.json."""
+        return FORMAT
 
 
 def sweep_claims(rows: list[dict], keys: list[str]) -> SweepClaims | None:
