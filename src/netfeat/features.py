@@ -168,7 +168,20 @@ class FeatureSet:
     def from_form(cls, form: Any, ids=None) -> "FeatureSet":
         """Features in factor form (:class:`netfeat.scores.SchurFactors`), not validated (PSD by construction):
         the blocks are built (:meth:`~netfeat.scores.SchurFactors.block_groups`) only when asked for; the leverage
-        scores and the greedy log det work on the form itself."""
+        scores and the greedy log det work on the form itself.
+
+        Parameters
+        ----------
+        form : SchurFactors
+            The features in factor form.
+        ids : (m,) int array, optional
+            User-facing feature ids (default ``0..m-1``).
+
+        Returns
+        -------
+        FeatureSet
+            The features, blocks built on demand.
+        """
         ptr, index = form.support()
         return cls(form.n, ptr, index, None, None, ids=ids, validate=False, copy=False, form=form)
 

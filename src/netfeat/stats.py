@@ -109,6 +109,22 @@ def read_interval(value: dict | Sequence[float | None] | None, n: int, mean: flo
     """An interval of ``n`` values with this ``mean`` as a file states it: the one shape
     (:meth:`Interval.to_json`, which then gives every field) or the older ``[low, high]`` / null.
 
+    Parameters
+    ----------
+    value : dict, sequence of two floats or None, or None
+        The interval as the file states it: the one JSON shape, ``[low, high]`` or null.
+    n : int
+        Number of values (the file's, beside the interval).
+    mean : float
+        Their mean.
+    sd : float, optional
+        Their standard deviation, when the file gives it.
+
+    Returns
+    -------
+    Interval
+        The interval.
+
     Examples
     --------
     >>> read_interval([0.8, 1.0], 3, 0.9).high, read_interval(None, 1, 0.9).to_json()["low"] is None

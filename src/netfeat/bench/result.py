@@ -302,6 +302,8 @@ class BenchResult:
         The size scans (``netfeat bench --scaling``).
     floors : FloorsSection or None
         The measured floors.
+    streams : dict or None
+        The real streams' section (:func:`~netfeat.bench.streams.streams_section`).
     targets : list of TargetRow
         The targets table.
     max_rss_bytes : int

@@ -135,6 +135,23 @@ def time_estimators(steps: int | None = None, seed: int = 0, method: str = "leve
     """Milliseconds per loop step of the filter and of iSAM2 in one trial each, same scenario
     (:func:`time_estimator_steps` of both, in this flat form).
 
+    Parameters
+    ----------
+    steps : int, optional
+        Trial length (the scenario's by default).
+    seed : int
+        The scenario's seed.
+    method : str
+        The selector.
+    world : str
+        ``"linear"`` or ``"nonlinear"``.
+    warm : int
+        Steps left out of the statistics.
+    check_lm : bool
+        Also compare iSAM2's graph error with batch Levenberg-Marquardt's at the last step.
+    **scenario
+        Fields of :class:`~netfeat.scenarios.paper.PaperScenario` to override.
+
     Returns
     -------
     dict

@@ -40,18 +40,22 @@ STILL_FLOW = 0.5 / 458.654
 class VIORun:
     """One run: the estimate and what the loop measured.
 
-    Attributes
+    Parameters
     ----------
     method : str
+        The selector's name, or ``all`` / ``floor``.
     budget : int or None
         Observations a keyframe (None for ``all`` and ``floor``).
     seed : int
+        The run's seed.
     causal : tuple of (K, 3, 3), (K, 3) arrays
         Each frame's pose as estimated right after it was added.
     smoothed : tuple of (K, 3, 3), (K, 3) arrays
         The final estimate.
     failed : bool
+        Whether the estimator failed during the run.
     failure : str
+        The estimator's one-line error, or empty.
     selection_s, estimator_s : (K,) float arrays
         Wall time of the selection (the selector on the planner's problem) and of the estimator's
         update, per frame.
@@ -148,6 +152,30 @@ def run_vio(stream, method: str, budget: int | None, seed: int = 0, horizon: int
     """Run selection and the estimator over the whole stream (see the module docstring).
 
     ``estimator``: a visual-inertial stream estimator (``vio-isam2``, ``vio-fixed-lag``) with its ``estimator_options``.
+
+    Parameters
+    ----------
+    stream : VisualInertialStream
+        The stream.
+    method : str
+        A registry selector's name, ``all`` or ``floor``.
+    budget : int or None
+        Observations selected a keyframe (None for ``all`` and ``floor``).
+    seed : int
+        The selector's seed.
+    horizon : int
+        Frames planned ahead.
+    settings : VIOSettings, optional
+        The loop's settings (defaults when None).
+    estimator : str
+        A visual-inertial stream estimator: ``vio-isam2`` or ``vio-fixed-lag``.
+    estimator_options : dict, optional
+        Its options.
+
+    Returns
+    -------
+    VIORun
+        The run's estimate and what the loop measured.
     """
     s = settings or VIOSettings()
     est = make_stream_estimator(estimator, stream.times, stream.imu_time, stream.gyro, stream.accel,

@@ -98,6 +98,10 @@ class StereoStudy:
         Every run, scored.
     wall_s : float
         Wall time of all runs.
+    estimator : str
+        The stream estimator (a name of :data:`~netfeat.estimation.stream.STREAM_ESTIMATORS`).
+    estimator_options : dict
+        Its options.
     """
 
     budgets: list[int]
