@@ -140,3 +140,15 @@ def test_an_estimator_with_one_option_is_a_class_and_a_registry_line(monkeypatch
         PaperScenario(estimator="toy-filter", estimator_options={"inflate": -1.0})
     with pytest.raises(ConfigError, match="toy-filter"):
         PaperScenario(estimator="toy-filter", estimator_options={"deflate": 2.0})
+
+
+def test_the_api_page_lists_every_public_module():
+    # docs/api.rst's module table is hand-ordered; it must name every public module and package
+    # directly under netfeat (a new one would be missing from the API reference otherwise).
+    import re
+
+    text = (ROOT / "docs" / "api.rst").read_text()
+    listed = set(re.findall(r"^   ([a-z_]+)$", text.split("Modules\n-------", 1)[1], flags=re.M))
+    public = {p.stem for p in srctree.PACKAGE.glob("*.py") if not p.name.startswith("_")}
+    public |= {p.name for p in srctree.PACKAGE.iterdir() if (p / "__init__.py").is_file() and not p.name.startswith("_")}
+    assert listed == public, (sorted(public - listed), sorted(listed - public))

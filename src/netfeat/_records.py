@@ -95,7 +95,7 @@ def record_from_dict(cls: type[R], d: dict[str, Any]) -> R:
 
 
 class JsonRecord:
-    """A dataclass mixin: ``to_dict()`` is :func:`record_to_dict`, ``from_dict(d)`` :func:`record_from_dict`."""
+    """A dataclass mixin: ``to_dict()`` is ``record_to_dict``, ``from_dict(d)`` ``record_from_dict`` (the generic record walk)."""
 
     def to_dict(self) -> dict[str, Any]:
         """The record's JSON object (fields in order, then ``JSON_PROPERTIES``)."""

@@ -425,7 +425,7 @@ class SchurFactors:
 
     def block_groups(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
         """The blocks ``H^f = blkdiag(A_o) - U_f U_f^T`` by observation count, increasing: ``(positions (g,),
-        index (g, s), block (g, s, s))`` each (as :meth:`netfeat.FeatureSet.from_groups` takes them)."""
+        index (g, s), block (g, s, s))`` each (as :meth:`netfeat.features.FeatureSet.from_groups` takes them)."""
         return form_block_groups(self)
 
     def information_diagonal(self) -> np.ndarray:

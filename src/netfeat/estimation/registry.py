@@ -1,4 +1,4 @@
-"""The case study's estimators by name: :data:`ESTIMATORS` and :func:`make_estimator`.
+"""The case study's estimators by name: :data:`~netfeat.estimation.registry.ESTIMATORS` and :func:`~netfeat.estimation.registry.make_estimator`.
 
 Beside :data:`netfeat.selection.SELECTORS`: a name (``PaperScenario.estimator``, the TOML key
 ``[scenario] estimator``) maps to a class that declares its options (:class:`EstimatorOption`:

@@ -23,7 +23,7 @@ What the window changes for the stream:
 * a landmark that left the window (not observed for longer than the lag) and is observed again
   enters as a new variable, initialised from its observation in the new frame as any new landmark;
 * the estimate of a frame that left the window is the last one it had in the window (read just
-  before the update that marginalized it): :meth:`estimate` and :meth:`trajectory` return it.
+  before the update that marginalized it): ``estimate()`` and ``trajectory()`` return it.
 
 gtsam is imported when an estimator is made (:func:`~netfeat.estimation.gtsam_support.require_gtsam`).
 """

@@ -1,4 +1,4 @@
-"""The figures of merit of decentralized selection, typed (computed by :mod:`.decentralized`).
+"""The figures of merit of decentralized selection, typed (computed by :mod:`~netfeat.experiments.casestudy.decentralized`).
 
 :class:`ScoreErrors` (local scores against central ones, per hops), :class:`MessageCosts` (bytes per
 robot per step against N) and :class:`DecentralFigures`, the two a run computes for its report

@@ -2,7 +2,7 @@
 
 * :mod:`.loop`: the per-frame plan (predicted poses, landmark estimates, predicted visibility, the
   frame's :class:`~netfeat.problem.Problem`), selection by any registry selector, and the closed
-  loop with the stream estimator (:func:`run_stream`);
+  loop with the stream estimator (:func:`~netfeat.streams.run_stream`);
 * :mod:`.study`: every (method, budget, seed) run, scored against the ground truth (:func:`run_study`);
 * :mod:`.summary`: the typed summary (:class:`StereoSummary`, ``netfeat-stereo-summary-v2``), computed before writing;
 * :mod:`.markdown`: its tables; :mod:`.writer`: the output folder (writes only);

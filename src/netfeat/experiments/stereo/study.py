@@ -1,6 +1,6 @@
 """The stereo study: every (method, budget, seed) closed-loop run over a stream, scored and summarised.
 
-:func:`run_study` runs :func:`~netfeat.experiments.stereo.run_stream` for each method and budget
+:func:`run_study` runs :func:`~netfeat.streams.run_stream` for each method and budget
 (a random selector once per seed; the deterministic ones, :data:`DETERMINISTIC_METHODS`, once;
 ``all`` once, without budget) and scores each trajectory against the ground truth
 (:mod:`~netfeat.estimation.metrics`); :func:`~netfeat.experiments.stereo.summary.summarize` turns
@@ -59,7 +59,7 @@ MAX_SEEDS = 10_000
 
 @dataclass(frozen=True)
 class ScoredRun:
-    """A :class:`~netfeat.experiments.stereo.StreamRun` and its metrics (keys of :data:`METRICS`).
+    """A :class:`~netfeat.streams.StreamRun` and its metrics (keys of :data:`METRICS`).
 
     Parameters
     ----------

@@ -107,7 +107,7 @@ class VIOConfig:
 
 @dataclass(frozen=True)
 class RunResult:
-    """A scored run: :class:`VIORun`'s numbers, without its per-frame arrays, and its two trajectories."""
+    """A scored run: :class:`~netfeat.streams.vio.VIORun`'s numbers, without its per-frame arrays, and its two trajectories."""
 
     method: str
     budget: int | None
