@@ -19,8 +19,9 @@ PACKAGE = ROOT / "src" / "netfeat"
 DOC = ROOT / "docs" / "architecture.md"
 BEGIN = "<!-- tree: generated from src/netfeat by docs/_ext/srctree.py (python docs/_ext/srctree.py rewrites it) -->"
 END = "<!-- end of the generated tree -->"
-#: A summary longer than this many characters is cut at a word and ends in "...".
-WIDTH = 96
+#: A summary longer than this many characters is cut at a word and ends in "..." (the tree then
+#: fits a 1,100-pixel window without scrolling).
+WIDTH = 72
 
 
 def summary(path: Path) -> str:
@@ -38,6 +39,9 @@ def summary(path: Path) -> str:
     """
     doc = ast.get_docstring(ast.parse(path.read_text())) or ""
     first = " ".join(doc.split("\n\n", 1)[0].split())
+    # Plain text in a code block: :func:`~a.b` reads b, :mod:`a.b` reads a.b, ``x`` reads x.
+    first = re.sub(r":[a-z]+:`(~?)([^`]*)`", lambda m: m.group(2).rsplit(".", 1)[-1] if m.group(1) else m.group(2), first)
+    first = first.replace("``", "")
     sentence = re.split(r"(?<=\.)\s", first, maxsplit=1)[0] if first else ""
     if len(sentence) > WIDTH:
         sentence = sentence[:WIDTH].rsplit(" ", 1)[0] + " ..."
