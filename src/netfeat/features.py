@@ -70,7 +70,7 @@ class FeatureSet:
     form : SchurFactors, optional
         The blocks in factor form (:class:`netfeat.scores.SchurFactors`), kept as :attr:`form`
         for the kernels that work on it; without ``block_ptr`` and ``block`` they are built from it
-        only when first asked for (see :meth:`from_form`).
+        only when first asked for (see ``from_form``).
     """
 
     n: int
@@ -166,21 +166,22 @@ class FeatureSet:
 
     @classmethod
     def from_form(cls, form: Any, ids=None) -> "FeatureSet":
-        """Features in factor form (:class:`netfeat.scores.SchurFactors`), not validated (PSD by construction):
-        the blocks are built (:meth:`~netfeat.scores.SchurFactors.block_groups`) only when asked for; the leverage
-        scores and the greedy log det work on the form itself.
+        """Features in factor form (:class:`netfeat.scores.SchurFactors`), not validated (PSD by construction).
+
+        The blocks are built (:meth:`~netfeat.scores.SchurFactors.block_groups`) only when asked for; the
+        leverage scores and the greedy log det work on the form itself.
 
         Parameters
         ----------
-        form : SchurFactors
-            The features in factor form.
+        form : netfeat.scores.SchurFactors
+            The features' factor form (its ``n``, supports and observation factors).
         ids : (m,) int array, optional
-            User-facing feature ids (default ``0..m-1``).
+            Caller's identifiers of the features (default ``0..m-1``).
 
         Returns
         -------
         FeatureSet
-            The features, blocks built on demand.
+            The features, holding ``form`` and no blocks yet.
         """
         ptr, index = form.support()
         return cls(form.n, ptr, index, None, None, ids=ids, validate=False, copy=False, form=form)

@@ -111,19 +111,20 @@ def read_interval(value: dict | Sequence[float | None] | None, n: int, mean: flo
 
     Parameters
     ----------
-    value : dict, sequence of two floats or None, or None
-        The interval as the file states it: the one JSON shape, ``[low, high]`` or null.
+    value : dict, sequence of two float or None, or None
+        The interval's JSON value: ``{"n", "mean", "sd", "low", "high"}``, or ``[low, high]`` (null
+        entries or a null value: no interval, as with one value).
     n : int
-        Number of values (the file's, beside the interval).
+        Number of values (used unless ``value`` is the one shape).
     mean : float
-        Their mean.
-    sd : float, optional
-        Their standard deviation, when the file gives it.
+        Their mean (likewise).
+    sd : float or None
+        Their sample standard deviation where known (older files did not state it: NaN).
 
     Returns
     -------
     Interval
-        The interval.
+        NaN where the file states null.
 
     Examples
     --------

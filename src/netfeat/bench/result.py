@@ -303,7 +303,7 @@ class BenchResult:
     floors : FloorsSection or None
         The measured floors.
     streams : dict or None
-        The real streams' section (:func:`~netfeat.bench.streams.streams_section`).
+        The ``streams`` section (:func:`~netfeat.bench.streams.streams_section`'s JSON object).
     targets : list of TargetRow
         The targets table.
     max_rss_bytes : int

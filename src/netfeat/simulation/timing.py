@@ -76,6 +76,8 @@ def time_estimator_steps(estimators=("filter", "isam2"), steps: int | None = Non
 
     Parameters
     ----------
+    estimators : sequence of str
+        Estimator names, timed in this order.
     steps : int, optional
         Trial length (the scenario's by default).
     seed : int
@@ -138,19 +140,19 @@ def time_estimators(steps: int | None = None, seed: int = 0, method: str = "leve
     Parameters
     ----------
     steps : int, optional
-        Trial length (the scenario's by default).
+        Steps of each trial (None: the scenario's).
     seed : int
         The scenario's seed.
     method : str
-        The selector.
+        The selector of both trials.
     world : str
         ``"linear"`` or ``"nonlinear"``.
     warm : int
-        Steps left out of the statistics.
+        First steps left out of the statistics (warm-up).
     check_lm : bool
-        Also compare iSAM2's graph error with batch Levenberg-Marquardt's at the last step.
+        Also iSAM2's last graph error against batch Levenberg-Marquardt's (nonlinear world).
     **scenario
-        Fields of :class:`~netfeat.scenarios.paper.PaperScenario` to override.
+        Other :class:`~netfeat.scenarios.paper.PaperScenario` parameters.
 
     Returns
     -------

@@ -43,7 +43,7 @@ class VIORun:
     Parameters
     ----------
     method : str
-        The selector's name, or ``all`` / ``floor``.
+        The method (a registry selector, ``all``, ``floor`` or ``longest-tracked``).
     budget : int or None
         Observations a keyframe (None for ``all`` and ``floor``).
     seed : int
@@ -53,9 +53,9 @@ class VIORun:
     smoothed : tuple of (K, 3, 3), (K, 3) arrays
         The final estimate.
     failed : bool
-        Whether the estimator failed during the run.
+        Whether the estimator gave up (GTSAM failed).
     failure : str
-        The estimator's one-line error, or empty.
+        Its frame and message ("" when it did not fail).
     selection_s, estimator_s : (K,) float arrays
         Wall time of the selection (the selector on the planner's problem) and of the estimator's
         update, per frame.
@@ -151,31 +151,29 @@ def run_vio(stream, method: str, budget: int | None, seed: int = 0, horizon: int
             estimator_options: dict | None = None) -> VIORun:
     """Run selection and the estimator over the whole stream (see the module docstring).
 
-    ``estimator``: a visual-inertial stream estimator (``vio-isam2``, ``vio-fixed-lag``) with its ``estimator_options``.
-
     Parameters
     ----------
     stream : VisualInertialStream
-        The stream.
+        The stream (its frames, IMU, calibration; the ground truth is not read).
     method : str
-        A registry selector's name, ``all`` or ``floor``.
+        A registry selector's name, ``all``, ``floor`` or ``longest-tracked``.
     budget : int or None
-        Observations selected a keyframe (None for ``all`` and ``floor``).
+        Observations handed to the estimator a keyframe (None for ``all`` and ``floor``).
     seed : int
-        The selector's seed.
+        The run's seed (the selectors' keys and draws).
     horizon : int
         Frames planned ahead.
     settings : VIOSettings, optional
-        The loop's settings (defaults when None).
+        The estimator's settings (default ``VIOSettings()``).
     estimator : str
-        A visual-inertial stream estimator: ``vio-isam2`` or ``vio-fixed-lag``.
+        A visual-inertial stream estimator (``vio-isam2``, ``vio-fixed-lag``).
     estimator_options : dict, optional
-        Its options.
+        Its options (``{"lag_seconds": 3.0}``).
 
     Returns
     -------
     VIORun
-        The run's estimate and what the loop measured.
+        The run's causal and smoothed trajectories, timings and diagnostics.
     """
     s = settings or VIOSettings()
     est = make_stream_estimator(estimator, stream.times, stream.imu_time, stream.gyro, stream.accel,
