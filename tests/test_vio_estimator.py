@@ -158,3 +158,16 @@ def test_the_loop_never_reads_ground_truth(stream, method):
     again = run_vio(s, method, 4, seed=0, horizon=6)
     assert np.array_equal(run.causal[1], again.causal[1])
     assert score_run(run, s)["ate_m"] is not None  # scoring, afterwards, does read it
+
+
+def test_without_gtsam_the_stream_estimators_say_which_needs_it(stream, monkeypatch):
+    """The refusal names the estimator that needs GTSAM (it named the case study's "isam2" before)."""
+    import netfeat.estimation.gtsam_support as support
+    from netfeat.estimation.stereo import StereoISAM2
+
+    monkeypatch.setattr(support, "gtsam_available", lambda: False)
+    with pytest.raises(ConfigError, match=r"^The visual-inertial estimator \(netfeat vio\) needs GTSAM: pip install") as info:
+        make(stream)
+    assert "\n" not in str(info.value)
+    with pytest.raises(ConfigError, match=r"^The stereo estimator \(netfeat stereo\) needs GTSAM"):
+        StereoISAM2(None)  # refused before the calibration is read

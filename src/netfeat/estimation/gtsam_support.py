@@ -43,11 +43,27 @@ def gtsam_available() -> bool:
     return True
 
 
-def require_gtsam():
-    """Import and return ``gtsam``, or raise a one-line ConfigError saying what to install."""
+def require_gtsam(what: str = 'estimator = "isam2"'):
+    """Import and return ``gtsam``, or raise a one-line ConfigError saying what to install.
+
+    Parameters
+    ----------
+    what : str
+        What needs GTSAM, as the message names it (default: the case study's ``estimator = "isam2"``).
+
+    Returns
+    -------
+    module
+        ``gtsam``.
+
+    Raises
+    ------
+    ConfigError
+        When GTSAM is not installed or does not import.
+    """
     if not gtsam_available():
         broken = f" The installed gtsam does not import ({_GTSAM_ERROR}); reinstall it." if _GTSAM_ERROR else ""
-        raise ConfigError(f"estimator = \"isam2\" needs GTSAM: pip install \".[gtsam]\" (or pip install gtsam).{broken}")
+        raise ConfigError(f"{what} needs GTSAM: pip install \".[gtsam]\" (or pip install gtsam).{broken}")
     import gtsam
 
     return gtsam

@@ -143,7 +143,7 @@ class StereoISAM2:
     OPTIONS = {"sigma": "pixel noise of each of uL, uR, v (default 1)"}
 
     def __init__(self, calibration, sigma: float = 1.0):
-        gtsam = require_gtsam()
+        gtsam = require_gtsam("The stereo estimator (netfeat stereo)")
         self._g = gtsam
         self.calibration, self.sigma = calibration, float(sigma)
         c = calibration

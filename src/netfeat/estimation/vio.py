@@ -137,7 +137,7 @@ class VisualInertialISAM2:
 
     def __init__(self, frame_time, imu_time, gyro, accel, body_R_camera, body_t_camera, noise: dict,
                  settings: VIOSettings | None = None):
-        g = self._g = require_gtsam()
+        g = self._g = require_gtsam("The visual-inertial estimator (netfeat vio)")
         self.s = settings or VIOSettings()
         self.frame_time, self.imu_time = np.asarray(frame_time, float), np.asarray(imu_time, float)
         self.gyro, self.accel = np.asarray(gyro, float), np.asarray(accel, float)
