@@ -334,17 +334,19 @@ def _sketch_scores(problem: Problem, k: int, gen: np.random.Generator, order=Non
 
     Parameters
     ----------
-    m : int
-        Number of features.
-    blocks, block_dim : int
-        ``K`` state blocks of ``d`` states: ``n = K d`` (state ``d k + j`` is component ``j`` of block ``k``).
-    obs_feature, obs_block : (n_obs,) int arrays
-        Feature (``0..m-1``) and state block of each observation, grouped by feature (a feature's
-        observations contiguous, on distinct blocks in increasing order), every feature observed.
-    A : (n_obs, d, d) float array
-        ``A_o``, each observation's information on its block.
-    U : (n_obs, d, r) float array
-        ``U_o``, each observation's share of the low-rank correction ``U_f U_f^T``.
+    problem : Problem
+        The problem (its prior is made CSR; the banded Cholesky of ``H(1)`` gives ``L``).
+    k : int
+        Sketch size: the number of Gaussian probes (columns of ``Q^T``).
+    gen : numpy.random.Generator
+        Draws the probes.
+    order : optional
+        State ordering of the banded factor (default ``problem.ordering``).
+
+    Returns
+    -------
+    (m,) float array
+        ``r_f ~ Tr(W H^f W^T)`` plus the prior's share, the same probes for every feature.
     """
     from .sparse import assemble, sketch_traces
 
