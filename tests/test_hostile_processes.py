@@ -115,7 +115,7 @@ def test_stale_partial_is_removed_or_reported(tmp_path):
 
 _SMALL_RUN = """
 import os, signal, sys, time
-from netfeat.experiments import report
+from netfeat.experiments.casestudy import report
 from netfeat.cli import main
 
 def stall(folder, study):  # SIGTERM arrives while the run folder is being written
