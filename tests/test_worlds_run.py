@@ -117,20 +117,22 @@ def test_bench_estimators_section(monkeypatch):
     monkeypatch.setattr(isam2, "gtsam_available", lambda: True)
     calls = []
 
-    def fake(steps, seed, world, warm, check_lm=False):
-        calls.append((steps, seed, world, warm))
+    def fake(names, steps, seed, world, warm, check_lm=False, **scenario):
+        calls.append((steps, seed, world, warm, tuple(names)))
         f, i = 10.0, (20.0 if world == "linear" else 40.0)
-        out = {"robots": 10, "horizon": 20, "steps": steps, "world": world, "filter_ms": f, "filter_ms_median": f,
-               "filter_ms_last_quarter": f, "step_ms": 2 * f, "isam2_ms": i, "isam2_ms_median": i,
-               "isam2_ms_last_quarter": i, "isam2_iterations_mean": 3.0}
+        out = {name: {"ms_mean": ms, "ms_median": ms, "ms_last_quarter": ms, "step_ms": 2 * f}
+               for name, ms in (("filter", f), ("isam2", i), ("fixed-lag", 1.5 * f))}
+        out["isam2"]["iterations_mean"] = out["fixed-lag"]["iterations_mean"] = 3.0
         if check_lm and world == "nonlinear":
-            out.update(isam2_graph_error=100.0, lm_graph_error=100.0)
-        out["ratio"] = i / f
+            out["isam2"].update(graph_error=100.0, lm_graph_error=100.0)
         return out
 
-    monkeypatch.setattr(nl, "time_estimators", fake)
+    monkeypatch.setattr(nl, "time_estimator_steps", fake)
     out = estimators_section(True, 3)
     assert [c[2] for c in calls] == ["linear", "nonlinear"] and all(c[1] == 3 and c[3] == 1 for c in calls)
+    assert all({"filter", "isam2", "fixed-lag"} <= set(c[4]) for c in calls)
+    fl = out.by_steps["3"]["nonlinear"]["fixed-lag"]
+    assert fl.ratio_to_filter == 1.5 and fl.meets_aim is True and out.by_steps["3"]["linear"]["filter"].meets_aim is None
     assert out.linear is not None and out.nonlinear is not None
     assert out.linear.meets_aim is (2.0 <= ISAM2_AIM) and out.nonlinear.meets_aim is (4.0 <= ISAM2_AIM)
 
