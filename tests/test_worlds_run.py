@@ -131,8 +131,8 @@ def test_bench_estimators_section(monkeypatch):
     out = estimators_section(True, 3)
     assert [c[2] for c in calls] == ["linear", "nonlinear"] and all(c[1] == 3 and c[3] == 1 for c in calls)
     assert all({"filter", "isam2", "fixed-lag"} <= set(c[4]) for c in calls)
-    fl = out.by_steps["3"]["nonlinear"]["fixed-lag"]
-    assert fl.ratio_to_filter == 1.5 and fl.meets_aim is True and out.by_steps["3"]["linear"]["filter"].meets_aim is None
+    fl = out.by_steps[str(out.steps)]["nonlinear"]["fixed-lag"]
+    assert fl.ratio_to_filter == 1.5 and fl.meets_aim is True and out.by_steps[str(out.steps)]["linear"]["filter"].meets_aim is None
     assert out.linear is not None and out.nonlinear is not None
     assert out.linear.meets_aim is (2.0 <= ISAM2_AIM) and out.nonlinear.meets_aim is (4.0 <= ISAM2_AIM)
 
