@@ -229,3 +229,15 @@ def random_small_scene(rng: np.random.Generator, robots: int, steps: int, landma
             visible[l].flat[cells] = True
     sigma = rng.uniform(0.02, 0.2, robots)
     return positions, rotations, offsets, lms, visible, sigma
+
+
+def dense_schur_block(fac, f: int) -> np.ndarray:
+    """``H^f`` of a :class:`netfeat.scores.SchurFactors` feature by brute force on all ``n`` states:
+    ``sum_o scatter(A_o) - U_f U_f^T`` with ``U_f`` (n, r) scattered (eq. Hf_mat's factor form)."""
+    n, d = fac.n, fac.block_dim
+    H, Uf = np.zeros((n, n)), np.zeros((n, fac.U.shape[2]))
+    for o in np.flatnonzero(fac.obs_feature == f):
+        k = fac.obs_block[o]
+        H[d * k:d * k + d, d * k:d * k + d] += fac.A[o]
+        Uf[d * k:d * k + d] = fac.U[o]
+    return H - Uf @ Uf.T

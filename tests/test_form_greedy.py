@@ -16,6 +16,7 @@ from netfeat import FeatureSet, Problem, kernels
 from netfeat.measures import LogDetObjective
 from netfeat.scores import SchurFactors, leverage_scores
 from netfeat.selection import get_selector
+from reference import dense_schur_block
 
 
 def _factors(rng: np.random.Generator, K: int, d: int, r: int, m: int, prior_weight: float = 0.3) -> SchurFactors:
@@ -40,16 +41,6 @@ def _factors(rng: np.random.Generator, K: int, d: int, r: int, m: int, prior_wei
     return SchurFactors(m, K, d, np.array(feat), np.array(blocks), np.array(A), np.array(U), np.array(G), np.array(V),
                         np.array(Q))
 
-
-def _dense_block(fac: SchurFactors, f: int) -> np.ndarray:
-    """H^f on all n states: sum_o scatter(A_o) - U_f U_f^T (U_f scattered to (n, r))."""
-    n, d = fac.n, fac.block_dim
-    H, Uf = np.zeros((n, n)), np.zeros((n, fac.U.shape[2]))
-    for o in np.flatnonzero(fac.obs_feature == f):
-        k = fac.obs_block[o]
-        H[d * k:d * k + d, d * k:d * k + d] += fac.A[o]
-        Uf[d * k:d * k + d] = fac.U[o]
-    return H - Uf @ Uf.T
 
 
 def _instance(seed: int, prior_weight: float = 0.3):
@@ -77,7 +68,7 @@ def test_observation_factors_give_the_blocks(seed):
         for i, k in enumerate(fac.obs_block[o]):
             Gf[q * i:q * i + q, d * k:d * k + d] = fac.G[ptr[f] + i]
         Vf = fac.V[o].reshape(-1, fac.V.shape[2])
-        ref = _dense_block(fac, f)
+        ref = dense_schur_block(fac, f)
         got = Gf.T @ (np.eye(len(Vf)) - Vf @ Vf.T) @ Gf
         np.testing.assert_allclose(got, ref, rtol=0, atol=1e-10 * np.abs(ref).max())
         np.testing.assert_allclose(fac.Q[f], np.eye(len(fac.Q[f])) - Vf.T @ Vf, rtol=0, atol=1e-10)
@@ -94,13 +85,13 @@ def test_gains_and_update_equal_the_dense_brute_force(backend, seed, prior_weigh
         sigma = np.linalg.inv(prior)
         gains = obj.gains(np.arange(fac.m))
         for f in range(fac.m):
-            ref = np.linalg.slogdet(np.eye(fac.n) + sigma @ _dense_block(fac, f))[1]
+            ref = np.linalg.slogdet(np.eye(fac.n) + sigma @ dense_schur_block(fac, f))[1]
             assert abs(gains[f] - ref) <= 1e-10 * max(1.0, abs(ref))
             assert obj.gain_of(f) == pytest.approx(gains[f], rel=1e-12, abs=1e-14)
         H = prior.copy()
         for f in (fac.m - 1, 0):
             obj.commit(f)
-            H += _dense_block(fac, f)
+            H += dense_schur_block(fac, f)
             ref = np.linalg.inv(H)
             np.testing.assert_allclose(obj.sigma, ref, rtol=0, atol=1e-10 * np.abs(ref).max())
             assert np.array_equal(obj.sigma, obj.sigma.T)  # exactly symmetric
@@ -129,9 +120,9 @@ def test_form_leverage_scores_are_the_brute_force_and_sum_to_n(seed, prior_weigh
     problem = Problem(prior, FeatureSet.from_form(fac))
     got = leverage_scores(problem)
     assert got.solver == "factor" and not problem.features.has_blocks
-    H = prior + sum(_dense_block(fac, f) for f in range(fac.m))
+    H = prior + sum(dense_schur_block(fac, f) for f in range(fac.m))
     sigma = np.linalg.inv(H)
-    ref = np.array([np.trace(sigma @ (prior / fac.m + _dense_block(fac, f))) for f in range(fac.m)])
+    ref = np.array([np.trace(sigma @ (prior / fac.m + dense_schur_block(fac, f))) for f in range(fac.m)])
     np.testing.assert_allclose(got.r, ref, rtol=0, atol=1e-10 * max(1.0, np.abs(ref).max()))
     assert abs(got.r.sum() - fac.n) <= 1e-9 * fac.n  # sum_f r_f = Tr(I_n) = n
 
@@ -150,13 +141,13 @@ def test_form_set_builds_its_blocks_only_when_asked():
     fac, prior = _instance(3)
     fs = FeatureSet.from_form(fac)
     assert not fs.has_blocks and fs.form is fac
-    ref_diag = np.diag(sum(_dense_block(fac, f) for f in range(fac.m)))
+    ref_diag = np.diag(sum(dense_schur_block(fac, f) for f in range(fac.m)))
     np.testing.assert_allclose(fs.information_diagonal, ref_diag, rtol=0, atol=1e-12 * np.abs(ref_diag).max())
     assert not fs.has_blocks
     get_selector("uniform").select(Problem(prior, fs), 2, rng=0)
     assert not fs.has_blocks  # uniform needs no block
     for f in range(fac.m):  # asked for: the brute-force blocks
-        ref = _dense_block(fac, f)
+        ref = dense_schur_block(fac, f)
         np.testing.assert_allclose(fs.dense(f), ref, rtol=0, atol=1e-12 * np.abs(ref).max())
     assert fs.has_blocks
 

@@ -10,6 +10,7 @@ from netfeat import FeatureSet, Problem
 from netfeat.errors import InputError
 from netfeat.models.stereo import schur_feature_set
 from netfeat.scores import SchurFactors, leverage_scores, schur_leverage_scores
+from reference import dense_schur_block
 
 
 def _factors(rng: np.random.Generator, K: int, d: int, r: int, m: int) -> SchurFactors:
@@ -28,23 +29,13 @@ def _factors(rng: np.random.Generator, K: int, d: int, r: int, m: int) -> SchurF
     return SchurFactors(m, K, d, np.array(feat), np.array(blocks), np.array(A), np.array(U))
 
 
-def _dense_block(fac: SchurFactors, f: int) -> np.ndarray:
-    """H^f by brute force on all n states: sum_o scatter(A_o) - U_f U_f^T with U_f (n, r) scattered."""
-    n, d = fac.n, fac.block_dim
-    H, Uf = np.zeros((n, n)), np.zeros((n, fac.U.shape[2]))
-    for o in np.flatnonzero(fac.obs_feature == f):
-        k = fac.obs_block[o]
-        H[d * k:d * k + d, d * k:d * k + d] += fac.A[o]
-        Uf[d * k:d * k + d] = fac.U[o]
-    return H - Uf @ Uf.T
-
 
 @pytest.mark.parametrize("K, d, r, m", [(3, 2, 1, 5), (4, 6, 3, 12), (5, 3, 2, 30), (1, 6, 3, 4)])
 def test_feature_set_blocks_are_the_brute_force_blocks(K, d, r, m):
     fac = _factors(np.random.default_rng(K * 100 + m), K, d, r, m)
     fs = schur_feature_set(fac)
     for f in range(m):
-        ref = _dense_block(fac, f)
+        ref = dense_schur_block(fac, f)
         np.testing.assert_allclose(fs.dense(f), ref, rtol=0, atol=1e-12 * np.abs(ref).max())
         assert np.linalg.eigvalsh(ref).min() > -1e-9 * np.abs(ref).max()  # a marginal information: PSD
 
