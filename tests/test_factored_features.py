@@ -17,8 +17,8 @@ import netfeat.io.problem_files as nio
 import netfeat.validation as validation
 import reference
 from netfeat import InputError
-from netfeat._lowrank import BlockFactors, factor_blocks
 from netfeat.errors import ProblemFileError
+from netfeat.features import BlockFactors, factor_blocks
 from netfeat.io import load_problem, save_problem
 from netfeat.sparse import sketch_traces
 

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 import netfeat as nf
-from netfeat._lowrank import INFORMATION_MAX, BlockFactors
 from netfeat.cli import main
 from netfeat.errors import InputError
+from netfeat.features import INFORMATION_MAX, BlockFactors
 from netfeat.io import load_problem, save_problem
 from netfeat.scores import leverage_scores
 

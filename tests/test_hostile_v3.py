@@ -19,9 +19,9 @@ import numpy as np
 import pytest
 
 import netfeat as nf
-from netfeat._lowrank import BlockFactors
 from netfeat._memory import MemoryRequestError
 from netfeat.errors import ProblemFileError
+from netfeat.features import BlockFactors
 from netfeat.io import load_problem, save_problem
 from netfeat.io._v3 import MAP_MIN_BYTES, read_members
 

@@ -19,6 +19,7 @@ import netfeat as nf
 from netfeat.errors import InputError, NotPositiveDefiniteError, ProblemFileError
 from netfeat.io import load_problem, save_problem
 from netfeat.measures import all_measures
+from netfeat.measures.sparse import sparse_measures
 from netfeat.models import motion
 from netfeat.models.network import (
     DEFAULT_MIN_LINK_WEIGHT,
@@ -32,7 +33,6 @@ from netfeat.scenarios import random_scene
 from netfeat.scores import certificate, choose_solver, leverage_scores
 from netfeat.selection import get_selector
 from netfeat.sparse import assemble, band_ordering
-from netfeat.sparse_measures import sparse_measures
 from reference import bf_scores
 
 

@@ -1,4 +1,4 @@
-"""Measures and the certificate of sparse problems from band factors (netfeat.sparse_measures), against dense brute force."""
+"""Measures and the certificate of sparse problems from band factors (netfeat.measures.sparse), against dense brute force."""
 
 from __future__ import annotations
 
@@ -7,10 +7,10 @@ import pytest
 import scipy.sparse as sp
 from hypothesis import given, settings, strategies as st
 
+from netfeat.measures.sparse import band_matmul, largest_eigenvalue, sparse_certificate, sparse_measures
 from netfeat.scenarios import random_scene
 from netfeat.scores import certificate
 from netfeat.sparse import assemble
-from netfeat.sparse_measures import band_matmul, largest_eigenvalue, sparse_certificate, sparse_measures
 from reference import bf_certificate
 
 
@@ -83,7 +83,7 @@ def test_sparse_measures_of_the_prior_equal_dense():
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_lambda_min_band_equals_dense_and_needs_a_proven_shift(seed, monkeypatch):
-    from netfeat import sparse_measures as spectra
+    from netfeat.measures import sparse as spectra
 
     p = _sparse_problem(6, 3, 10, seed)
     H = p.information_sparse(np.arange(0, p.m, 3))
@@ -99,10 +99,10 @@ def test_lambda_min_band_equals_dense_and_needs_a_proven_shift(seed, monkeypatch
 
 def test_sparse_scores_with_node_and_partial_supports_equal_dense():
     """Supports of whole nodes take the node-pair positions (sub-diagonal blocks doubled); others entry by entry."""
-    from netfeat._bandindex import node_supports
     from netfeat.features import FeatureSet
     from netfeat.problem import Problem
     from netfeat.scores import leverage_scores
+    from netfeat.sparse._bandindex import node_supports
     from reference import bf_scores
 
     N = 20

@@ -94,7 +94,7 @@ def _cmd_select(a: argparse.Namespace) -> int:
     if a.draws is not None and a.budget is not None and len(sel.selected) < a.budget:
         _say_note(f"--draws {a.draws} gave {len(sel.selected)} distinct features, fewer than --budget {a.budget}.")
     if problem.is_sparse:
-        from .sparse_measures import sparse_measures
+        from .measures.sparse import sparse_measures
 
         before = sparse_measures(problem.prior, problem.ordering)
     else:

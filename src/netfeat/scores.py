@@ -30,11 +30,17 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse as sp
 
-from ._factor_form import form_block_groups, form_information_diagonal, form_scores, form_support_index, scores_on_form
 from ._linalg import blas_threads, flat_block_index, spd_inverse
-from ._lowrank import check_full_information
 from ._memory import check_scores_memory
 from .errors import InputError
+from .features._factor_form import (
+    form_block_groups,
+    form_information_diagonal,
+    form_scores,
+    form_support_index,
+    scores_on_form,
+)
+from .features._lowrank import check_full_information
 from .kernels import STACKED_MIN_PER_SIZE, compiled, numba_kernels
 from .problem import Problem, check_problem
 from .validation import RandomLike, check_float, check_int, check_random_state
@@ -300,8 +306,8 @@ def _dense_scores_fused(problem: Problem) -> np.ndarray:
 
 def _sparse_scores(problem: Problem, order=None) -> np.ndarray:
     """Exact scores from the selected inverse of the block-tridiagonal ``H(Theta)``."""
-    from ._bandindex import node_inverse, node_supports
     from .sparse import assemble
+    from .sparse._bandindex import node_inverse, node_supports
 
     prior = sp.csr_matrix(problem.prior)
     bt = assemble(prior, problem.features, order if order is not None else problem.ordering)
@@ -531,7 +537,7 @@ def certificate(problem: Problem, selected, weights=None, full_information: np.n
 
 def _sparse_certificate(problem: Problem, selected, weights=None, selected_information=None) -> float:
     """:func:`certificate` of a sparse problem (:func:`netfeat.sparse_measures.sparse_certificate`), never a dense matrix."""
-    from .sparse_measures import sparse_certificate
+    from .measures.sparse import sparse_certificate
 
     HP = problem.information_sparse(selected, weights) if selected_information is None else selected_information
     return sparse_certificate(problem.prior, problem.features, HP, problem.ordering)

@@ -19,9 +19,8 @@ from typing import Literal
 
 import numpy as np
 
-from .._lowrank import BlockFactors, factor_blocks
 from ..errors import ProblemFileError
-from ..features import FeatureSet
+from ..features import BlockFactors, FeatureSet, factor_blocks
 
 __all__ = ["V3_FEATURE_KEYS", "factor_arrays",
            "factors_from_arrays", "read_members", "MAP_MIN_BYTES"]

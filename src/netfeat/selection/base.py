@@ -193,7 +193,7 @@ class Selection:
         (:func:`~netfeat.sparse_measures.sparse_measures`), never a dense matrix.
         """
         if self.problem.is_sparse:
-            from ..sparse_measures import sparse_measures
+            from ..measures.sparse import sparse_measures
 
             return sparse_measures(self._sparse_information, self.problem.ordering)
         return all_measures(self.information())

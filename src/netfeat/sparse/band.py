@@ -42,9 +42,9 @@ import scipy.sparse as sp
 from scipy.linalg import lapack
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
+from .._linalg import blas_threads
+from ..errors import NotPositiveDefiniteError
 from ._bandindex import discard_slots, node_entry_positions, node_inverse, node_supports
-from ._linalg import blas_threads
-from .errors import NotPositiveDefiniteError
 
 __all__ = ["BandOrdering", "BlockTridiagonal", "band_ordering", "assemble", "node_graph_from_features", "sketch_traces"]
 
@@ -441,7 +441,7 @@ def sketch_traces(WT: np.ndarray, features) -> np.ndarray:
     (m,) float array
         The traces.
     """
-    from ._lowrank import FactorGroup
+    from ..features._lowrank import FactorGroup
 
     t = np.zeros(len(features))
     with blas_threads(1):

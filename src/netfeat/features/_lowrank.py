@@ -15,8 +15,8 @@ from typing import Iterator
 
 import numpy as np
 
-from ._linalg import blas_threads, flat_block_index
-from .errors import InputError
+from .._linalg import blas_threads, flat_block_index
+from ..errors import InputError
 
 __all__ = ["FACTOR_RTOL", "FACTOR_EXACT_RTOL", "INFORMATION_MAX", "BlockFactors", "FeatureGroup", "FactorGroup",
            "factor_blocks", "gram", "block_chunks", "factor_chunks", "information_diagonal", "check_information_diagonal",
@@ -117,17 +117,19 @@ def _ptr(counts: np.ndarray) -> np.ndarray:
 class BlockFactors:
     """The blocks of ``m`` features, each as a factor ``G_f`` or whole (``netfeat-problem-v3`` layout).
 
-    Attributes
+    Parameters
     ----------
     rows : (m,) int64 array
         ``r_f``, the rows of ``G_f``; -1 where the block is stored whole.
     ptr : (m+1,) int64 array
         ``data[ptr[f]:ptr[f+1]]`` is ``G_f``, row-major ``r_f x s_f`` (no entries for a whole block).
     data : (sum r_f s_f,) float64 array
+        The factors, feature after feature.
     whole_ptr : (m+1,) int64 array
         ``whole[whole_ptr[f]:whole_ptr[f+1]]`` is a whole block, row-major ``s_f x s_f``
         (no entries for a factored one).
     whole : (sum of s_f^2 over whole blocks,) float64 array
+        The whole blocks, feature after feature.
     """
 
     rows: np.ndarray
@@ -207,6 +209,20 @@ def factor_blocks(sizes: np.ndarray, block_ptr: np.ndarray, block: np.ndarray) -
 
     ``G_f = (Q_+ sqrt(Lambda_+))^T`` from the eigendecomposition, keeping eigenvalues above
     :data:`FACTOR_RTOL` of the largest; an indefinite or full-rank block stays whole.
+
+    Parameters
+    ----------
+    sizes : (m,) int array
+        ``s_f``, each feature's support size.
+    block_ptr : (m+1,) int array
+        ``block[block_ptr[f]:block_ptr[f+1]]`` is ``H^f`` on its support, row-major ``s_f x s_f``.
+    block : (sum s_f^2,) float array
+        The whole blocks, feature after feature.
+
+    Returns
+    -------
+    BlockFactors
+        Each block as its factor where that is smaller and exact, else whole.
     """
     m = len(sizes)
     rows = np.full(m, -1, dtype=np.int64)

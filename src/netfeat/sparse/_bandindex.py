@@ -1,4 +1,4 @@
-"""Flat positions of whole (robot, step) nodes in block-tridiagonal storage: the fast paths of :mod:`netfeat.sparse`.
+"""Flat positions of whole (robot, step) nodes in block-tridiagonal storage: the fast paths of :mod:`netfeat.sparse.band`.
 
 A support made of whole 3-state nodes, in an ordering that keeps each node's three states
 consecutive inside one block (:func:`node_inverse`), maps onto 3 x 3 tiles of the storage:

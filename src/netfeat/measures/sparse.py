@@ -30,8 +30,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .errors import NetfeatError, NotPositiveDefiniteError
-from .sparse import BandOrdering, BlockTridiagonal, assemble
+from ..errors import NetfeatError, NotPositiveDefiniteError
+from ..sparse.band import BandOrdering, BlockTridiagonal, assemble
 
 __all__ = ["sparse_measures", "sparse_certificate", "band_matmul", "largest_eigenvalue", "lambda_min_band"]
 

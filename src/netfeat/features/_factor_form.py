@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import blas, lapack
 
-from ._linalg import spd_inverse
-from .errors import NotPositiveDefiniteError
+from .._linalg import spd_inverse
+from ..errors import NotPositiveDefiniteError
 
 __all__ = ["form_block_groups", "form_information_diagonal", "form_scores", "form_support_index", "scores_on_form"]
 

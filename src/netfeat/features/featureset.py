@@ -1,4 +1,4 @@
-"""Sparse storage of the per-feature information matrices ``H^f``.
+"""The FeatureSet: sparse storage of the per-feature information matrices ``H^f``.
 
 Each ``H^f`` touches only the ``s_f = 3 n_f`` states of the (robot, step) pairs
 that see feature ``f``.  We store the sorted support indices CSR-style
@@ -25,10 +25,20 @@ from typing import Any, Iterator
 
 import numpy as np
 
-from ._lowrank import (BlockFactors, FactorGroup, FeatureGroup, add_blocks, block_chunks, check_information_diagonal,
-                       factor_chunks, flatten_groups, information_diagonal, sum_sparse)
-from .validation import check_array, check_int, check_list, check_psd_blocks
-from .errors import InputError
+from ..errors import InputError
+from ..validation import check_array, check_int, check_list, check_psd_blocks
+from ._lowrank import (
+    BlockFactors,
+    FactorGroup,
+    FeatureGroup,
+    add_blocks,
+    block_chunks,
+    check_information_diagonal,
+    factor_chunks,
+    flatten_groups,
+    information_diagonal,
+    sum_sparse,
+)
 
 __all__ = ["FeatureSet"]
 
