@@ -265,12 +265,12 @@ def _dense_scores(problem: Problem) -> np.ndarray:
 def _stacked(fs) -> bool:
     """Whether the per-size kernels beat the flat pass: the blocks are stacked by size already
     (:attr:`FeatureSet.groups` built) with at least ``kernels.STACKED_MIN_PER_SIZE`` features a size."""
-    return "groups" in fs.__dict__ and len(fs) >= STACKED_MIN_PER_SIZE * max(1, len(fs.groups))
+    return fs.stacked and len(fs) >= STACKED_MIN_PER_SIZE * max(1, len(fs.groups))
 
 
 def _group_order(fs) -> np.ndarray:
     """The features in the order of :attr:`FeatureSet.groups` (the numpy path's order of addition)."""
-    if "groups" in fs.__dict__:  # stacked already (maybe by FeatureSet.from_groups): their order
+    if fs.stacked:  # stacked already (maybe by FeatureSet.from_groups): their order
         return np.concatenate([g.positions for g in fs.groups]) if fs.groups else np.zeros(0, dtype=np.int64)
     return np.argsort(fs.sizes, kind="stable")  # groups by increasing size, positions increasing
 
@@ -307,7 +307,6 @@ def _dense_scores_fused(problem: Problem) -> np.ndarray:
 def _sparse_scores(problem: Problem, order=None) -> np.ndarray:
     """Exact scores from the selected inverse of the block-tridiagonal ``H(Theta)``."""
     from .sparse import assemble
-    from .sparse._bandindex import node_inverse, node_supports
 
     prior = sp.csr_matrix(problem.prior)
     bt = assemble(prior, problem.features, order if order is not None else problem.ordering)
@@ -315,23 +314,7 @@ def _sparse_scores(problem: Problem, order=None) -> np.ndarray:
     pc = prior.tocoo()
     # Tr(Sigma H_tilde) = sum over the prior's entries of Sigma_ij H_ij (all inside the band).
     shared = _shared_term(float(np.dot(bt.gather(pc.row, pc.col), pc.data)), problem)
-    t = np.zeros(problem.m)
-    node_inv = node_inverse(bt.order)
-    groups = [(g, node_supports(g, 3) if node_inv is not None else None) for g in problem.features.groups]
-    # Entry by entry first; then the node supports, which read the sub-diagonal blocks doubled.
-    for g, nd in sorted(groups, key=lambda gn: gn[1] is not None):
-        if nd is not None and not bt.doubled:
-            bt.double_subdiagonal()
-        s = g.size
-        step = max(1, _CHUNK_ENTRIES // (s * s))
-        for a in range(0, len(g.positions), step):
-            if nd is not None:  # Tr(Sigma_SS B_f) from positions per node pair (netfeat._bandindex)
-                assert node_inv is not None  # nd is only found with it
-                sig_SS = bt.node_blocks(node_inv, nd[a:a + step])
-            else:
-                idx = g.index[a:a + step]
-                sig_SS = bt.gather(idx[:, :, None], idx[:, None, :])  # (g, s, s)
-            t[g.positions[a:a + step]] = np.einsum("gab,gab->g", sig_SS, g.block[a:a + step])
+    t = bt.support_traces(problem.features)  # Tr(Sigma_SS B_f) (eq. lever_score)
     return shared + t
 
 

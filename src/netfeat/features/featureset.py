@@ -207,6 +207,11 @@ class FeatureSet:
         return f"FeatureSet(n={self.n}, m={len(self)}, {kind}, probability={self.probability is not None})"
 
     @property
+    def stacked(self) -> bool:
+        """Whether :attr:`groups` (the blocks stacked by support size) is built already: a cache, never built by asking this."""
+        return "groups" in self.__dict__
+
+    @property
     def has_blocks(self) -> bool:
         """Whether the whole blocks exist (always without factors; with them, once one was asked for)."""
         return self._block is not None or "groups" in self.__dict__

@@ -355,6 +355,42 @@ class BlockTridiagonal:
         self.data[self.order.nb:] *= 2.0
         self.doubled = True
 
+    def support_traces(self, features) -> np.ndarray:
+        """``Tr(M_SS B_f)`` for every feature of ``features`` (a :class:`~netfeat.FeatureSet`), (m,).
+
+        Entry by entry first; then the supports made of whole 3-state nodes (:mod:`._bandindex`),
+        which read the sub-diagonal blocks doubled (:meth:`double_subdiagonal`: after them,
+        :meth:`gather` is refused).  With ``M = Sigma`` (:meth:`selected_inverse`) these are the
+        leverage scores' feature terms (eq. lever_score), all inside the band.
+
+        Parameters
+        ----------
+        features : FeatureSet
+            The features; their blocks ``B_f = p_f H^f`` are read group by group.
+
+        Returns
+        -------
+        (m,) float array
+            ``Tr(M[S_f, S_f] B_f)`` per feature.
+        """
+        t = np.zeros(len(features))
+        node_inv = node_inverse(self.order)
+        groups = [(g, node_supports(g, 3) if node_inv is not None else None) for g in features.groups]
+        for g, nd in sorted(groups, key=lambda gn: gn[1] is not None):
+            if nd is not None and not self.doubled:
+                self.double_subdiagonal()
+            s = g.size
+            step = max(1, _CHUNK_ENTRIES // (s * s))
+            for a in range(0, len(g.positions), step):
+                if nd is not None:  # positions per node pair
+                    assert node_inv is not None  # nd is only found with it
+                    sig_SS = self.node_blocks(node_inv, nd[a:a + step])
+                else:
+                    idx = g.index[a:a + step]
+                    sig_SS = self.gather(idx[:, :, None], idx[:, None, :])  # (g, s, s)
+                t[g.positions[a:a + step]] = np.einsum("gab,gab->g", sig_SS, g.block[a:a + step])
+        return t
+
     def diagonal(self) -> np.ndarray:
         """The diagonal of the stored matrix, (n,) in the original order."""
         idx = np.arange(self.order.n)
