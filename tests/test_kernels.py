@@ -250,3 +250,28 @@ def test_large_supports_take_lapack_and_agree():
     b = LazyGreedy().select(p, 6)
     assert a.selected.tolist() == b.selected.tolist()
     np.testing.assert_allclose(b.gains, a.gains, rtol=1e-12)
+
+
+def test_typed_accessors_return_the_modules_their_protocols_describe():
+    """Each typed accessor gives the compiled module with every member its protocol declares, and None on numpy."""
+    import inspect
+
+    from netfeat.kernels import protocols
+
+    pairs = {kernels.vision_kernels: (protocols.VisionKernels, "_vision"),
+             kernels.score_kernels: (protocols.ScoreKernels, "_scores"),
+             kernels.stacked_kernels: (protocols.StackedKernels, None),
+             kernels.greedy_kernels: (protocols.GreedyKernels, "_greedy"),
+             kernels.schur_kernels: (protocols.SchurKernels, "_schur")}
+    for accessor, (proto, name) in pairs.items():
+        mod = accessor()
+        assert mod is (comp if name is None else kernels.compiled(name)), accessor.__name__
+        members = [m for m, v in vars(proto).items() if inspect.isfunction(v) and not m.startswith("_")]
+        assert members, proto
+        for m in members:  # every declared kernel exists and takes the declared parameters
+            declared = list(inspect.signature(getattr(proto, m)).parameters)[1:]  # without self
+            got = getattr(mod, m)
+            got = getattr(got, "py_func", got)  # a numba dispatcher: its Python function
+            assert list(inspect.signature(got).parameters) == declared, (proto.__name__, m)
+        with kernels.using("numpy"):
+            assert accessor() is None

@@ -24,7 +24,7 @@ import scipy.linalg
 from scipy.linalg import blas, lapack
 
 from .errors import NotPositiveDefiniteError
-from .kernels import compiled
+from .kernels import score_kernels
 
 __all__ = ["spd_inverse", "spd_logdet", "gather_blocks", "flat_block_index", "take_blocks", "blas_threads",
            "subtract_outer", "THREADED_MIN_N"]
@@ -55,7 +55,7 @@ def _strict_upper_mask(n: int) -> np.ndarray:
 def _mirror_lower(A: np.ndarray) -> None:
     """Copy the lower triangle of the square C-ordered ``A`` onto its upper triangle, in place."""
     n = A.shape[0]
-    kern = compiled("_scores")
+    kern = score_kernels()
     if kern is not None:  # tiles in L1: about 2.5x the masked copy at n = 630
         kern.mirror_lower(A)
         return

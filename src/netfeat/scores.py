@@ -41,7 +41,7 @@ from .features._factor_form import (
     scores_on_form,
 )
 from .features._lowrank import check_full_information
-from .kernels import STACKED_MIN_PER_SIZE, compiled, numba_kernels
+from .kernels import STACKED_MIN_PER_SIZE, score_kernels, stacked_kernels
 from .problem import Problem, check_problem
 from .validation import RandomLike, check_float, check_int, check_random_state
 
@@ -228,7 +228,7 @@ def _shared_term(tr: float, problem: Problem) -> np.ndarray:
 def _dense_scores(problem: Problem) -> np.ndarray:
     """Exact scores from one dense inverse (the reference; unchanged numbers)."""
     fs = problem.features
-    if compiled("_scores") is not None and not _stacked(fs):
+    if score_kernels() is not None and not _stacked(fs):
         return _dense_scores_fused(problem)
     m = problem.m
     n = problem.n
@@ -241,7 +241,7 @@ def _dense_scores(problem: Problem) -> np.ndarray:
         chunks += [(g, slice(a, a + step)) for a in range(0, len(g.positions), step)]
     # H(Theta) = H_tilde + sum_f H^f (eq. max_info_mat), scattered into one dense copy of the prior.
     H = np.array(prior, dtype=np.float64, order="C", copy=True)
-    kern = numba_kernels()
+    kern = stacked_kernels()
     if kern is not None:  # the compiled scatter and gather, one call per size
         for g in fs.groups:  # the lower triangle, all spd_inverse reads: bitwise np.add.at's sums there
             kern.scatter_group(H, g.index, g.block, True)
@@ -283,7 +283,7 @@ def _dense_scores_fused(problem: Problem) -> np.ndarray:
     (:mod:`netfeat.kernels._scores`); where this numpy's ``einsum`` sums otherwise, the traces
     stay ``einsum`` on the compiled gathers.
     """
-    kern, per_size = compiled("_scores"), numba_kernels()
+    kern, per_size = score_kernels(), stacked_kernels()
     assert kern is not None and per_size is not None
     fs, prior = problem.features, problem.dense_prior
     order, w, scaled = _group_order(fs), fs.weights, fs.probability is not None

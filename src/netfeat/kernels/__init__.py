@@ -29,8 +29,11 @@ from types import ModuleType
 from typing import Iterator
 
 from ..errors import InputError
+from .protocols import GreedyKernels, SchurKernels, ScoreKernels, StackedKernels, VisionKernels
 
-__all__ = ["backend", "numba_kernels", "greedy_kernels", "compiled", "warm_up", "using", "cache_folder",
+__all__ = ["backend", "numba_kernels", "stacked_kernels", "vision_kernels", "score_kernels", "greedy_kernels",
+           "schur_kernels", "VisionKernels", "ScoreKernels", "StackedKernels", "GreedyKernels", "SchurKernels",
+           "compiled", "warm_up", "using", "cache_folder",
            "check_backend", "ENV", "BACKENDS",
            "MODULES", "STACKED_MIN_PER_SIZE"]
 
@@ -116,6 +119,10 @@ def _module(name: str) -> ModuleType:
 def compiled(name: str) -> ModuleType | None:
     """The compiled kernel module ``name`` (one of :data:`MODULES`), or None on the numpy path.
 
+    For tests and :func:`warm_up`, which walk the modules by name; the library's callers use the
+    typed accessors (:func:`vision_kernels`, :func:`score_kernels`, :func:`stacked_kernels`,
+    :func:`greedy_kernels`, :func:`schur_kernels`), whose attributes mypy checks.
+
     Parameters
     ----------
     name : str
@@ -131,15 +138,79 @@ def compiled(name: str) -> ModuleType | None:
     return None if numba_kernels() is None else _module(name)
 
 
-def greedy_kernels() -> ModuleType | None:
-    """The compiled kernels of greedy log det selection (``compiled("_greedy")``), or None on the numpy path.
+def stacked_kernels() -> StackedKernels | None:
+    """The per-size kernels over blocks stacked by support size (``_compiled``), or None on the numpy path.
 
     Returns
     -------
-    module or None
+    StackedKernels or None
         The compiled module.
     """
-    return compiled("_greedy")
+    if numba_kernels() is None:
+        return None
+    from . import _compiled
+
+    return _compiled
+
+
+def vision_kernels() -> VisionKernels | None:
+    """A case-study window's vision blocks in one compiled pass (``_vision``), or None on the numpy path.
+
+    Returns
+    -------
+    VisionKernels or None
+        The compiled module.
+    """
+    if numba_kernels() is None:
+        return None
+    from . import _vision
+
+    return _vision
+
+
+def score_kernels() -> ScoreKernels | None:
+    """The dense scores' scatter and traces over the flat layout (``_scores``), or None on the numpy path.
+
+    Returns
+    -------
+    ScoreKernels or None
+        The compiled module.
+    """
+    if numba_kernels() is None:
+        return None
+    from . import _scores
+
+    return _scores
+
+
+def greedy_kernels() -> GreedyKernels | None:
+    """The compiled kernels of greedy log det selection (``_greedy``), or None on the numpy path.
+
+    Returns
+    -------
+    GreedyKernels or None
+        The compiled module.
+    """
+    if numba_kernels() is None:
+        return None
+    from . import _greedy
+
+    return _greedy
+
+
+def schur_kernels() -> SchurKernels | None:
+    """Greedy log det of features in factor form (``_schur``), or None on the numpy path.
+
+    Returns
+    -------
+    SchurKernels or None
+        The compiled module.
+    """
+    if numba_kernels() is None:
+        return None
+    from . import _schur
+
+    return _schur
 
 
 def backend() -> str:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..kernels.protocols import GreedyKernels
+
 #: A block ``B_f`` has the bearing structure when, for every 3 x 3 diagonal block ``o`` of its
 #: support, the null direction ``u_o`` of that block satisfies ``|B_f u_o| <= STRUCTURE_RTOL
 #: max|B_f|``.  Vision blocks satisfy it exactly in exact arithmetic (``u_o`` is the bearing
@@ -98,7 +100,7 @@ class Packed:
     features : FeatureSet
     """
 
-    def __init__(self, kernels, features):
+    def __init__(self, kernels: GreedyKernels, features):
         self.ptr = np.ascontiguousarray(features.ptr, dtype=np.int64)
         self.index = np.ascontiguousarray(features.index, dtype=np.int64)
         self.kind, self.tptr, self.T, self.mptr, self.M = kernels.pack_features(

@@ -38,13 +38,13 @@ class LogDetObjective(CovarianceObjective):
     upper_only = True
 
     def initialize(self, problem: Problem) -> None:
-        from ..kernels import compiled, greedy_kernels
+        from ..kernels import greedy_kernels, schur_kernels
 
         self._form: FormLogDet | None = None
         if on_form(problem):  # the factor form: Sigma and the gains without blocks
             check_greedy_size(problem)
             with blas_threads(1):
-                self._form = FormLogDet(problem, compiled("_schur"))
+                self._form = FormLogDet(problem, schur_kernels())
             self.problem, self.sigma, self.chosen, self._version = problem, self._form.sigma, [], 0
             return
         super().initialize(problem)
@@ -54,6 +54,7 @@ class LogDetObjective(CovarianceObjective):
 
     def _layout(self) -> tuple:
         if self._packed is None:
+            assert self._kern is not None  # the packed layout serves the compiled kernels only
             self._packed = Packed(self._kern, self.problem.features)
         return self._packed.arrays()
 

@@ -19,6 +19,7 @@ import scipy.linalg
 
 from .._linalg import blas_threads, spd_inverse, subtract_outer
 from ..errors import NotPositiveDefiniteError
+from ..kernels.protocols import SchurKernels
 from ..problem import Problem
 
 __all__ = ["on_form", "FormLogDet"]
@@ -40,7 +41,7 @@ class FormLogDet:
     (the same formulas, batched by observation count).
     """
 
-    def __init__(self, problem: Problem, kernels):
+    def __init__(self, problem: Problem, kernels: SchurKernels | None):
         form = problem.features.form
         assert form is not None and form.has_observation_factors  # on_form(problem)
         self.form, self.kern = form, kernels

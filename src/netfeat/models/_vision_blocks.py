@@ -7,7 +7,7 @@ import numpy as np
 
 from .._linalg import blas_threads
 from ..features import FeatureSet
-from ..kernels import numba_kernels
+from ..kernels import stacked_kernels
 
 __all__ = ["grouped_features", "rejection_reasons", "group_blocks"]
 
@@ -19,7 +19,7 @@ def grouped_features(n: int, G: np.ndarray, start: np.ndarray, count: np.ndarray
     pos_of = np.full(len(count), -1)
     pos_of[kept] = np.arange(len(kept))
     groups = []
-    kern = numba_kernels()
+    kern = stacked_kernels()
     with blas_threads(1):
         for no in np.unique(count[kept]):
             sel = kept[count[kept] == no]  # landmarks with `no` observations

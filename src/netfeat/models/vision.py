@@ -39,7 +39,7 @@ import numpy as np
 from .._linalg import blas_threads
 from ..errors import InputError
 from ..features import FeatureSet
-from ..kernels import STACKED_MIN_PER_SIZE, compiled
+from ..kernels import STACKED_MIN_PER_SIZE, vision_kernels
 from ..validation import check_array, check_float
 from ._vision_blocks import grouped_features, rejection_reasons
 from .geometry import skew
@@ -315,7 +315,7 @@ def _information_blocks(n: int, L: int, lm: np.ndarray, state: np.ndarray, b: np
     kept = np.flatnonzero(ok)
     with blas_threads(1):
         Sinv = np.linalg.inv(S[kept])
-    kern = compiled("_vision")
+    kern = vision_kernels()
     if kern is not None and len(kept) < STACKED_MIN_PER_SIZE * np.count_nonzero(np.bincount(count[kept])):
         # Few landmarks a size (a case-study window): every block and support in one compiled pass,
         # straight into the flat layout; the scores then take one pass over it too.
