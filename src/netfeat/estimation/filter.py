@@ -245,11 +245,11 @@ class TeamFilter:
         if view is None:
             return True
         i, shift = view
-        iy, ix = self.d + 3 * k + np.arange(3), 3 * i + np.arange(3)
-        w = s[iy] - s[ix] - shift
+        y, x = slice(self.d + 3 * k, self.d + 3 * k + 3), slice(3 * i, 3 * i + 3)
+        w = s[y] - s[x] - shift
         dist = float(np.linalg.norm(w))
         b = w / dist
-        C = S[np.ix_(iy, iy)] + S[np.ix_(ix, ix)] - S[np.ix_(iy, ix)] - S[np.ix_(ix, iy)]
+        C = S[y, y] + S[x, x] - S[y, x] - S[x, y]  # Cov(y - c): the same entries as np.ix_ reads, by slices
         return bool(b @ C @ b <= (DEPTH_RTOL * dist) ** 2)
 
     def linearization_point(self, landmark: int, determined: dict[int, np.ndarray],
