@@ -529,7 +529,7 @@ def _race_brute_force(scores, keys, k):
     return order[np.isfinite(race[order])]
 
 
-@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("seed", [0, 1, 2] + [pytest.param(s, marks=pytest.mark.slow) for s in (3, 4, 5)])
 def test_exact_rule_picks_k_at_every_budget_the_teams_k_smallest_races(seed):
     p = _line_problem(seed, robots=7, comm_range=2.5)
     kn = knowledge_from_problem(p)

@@ -171,6 +171,7 @@ def test_hops_beyond_the_team_are_refused(tmp_path, capsys):
     assert err.count("\n") == 1 and "[1, 3]" in err and "diameter" in err
 
 
+@pytest.mark.slow
 def test_run_with_1e8_seeds_or_1e6_betas_is_refused_before_planning(tmp_path, capsys):
     from netfeat.experiments.casestudy.config import config_from_dict
     from netfeat.experiments.casestudy.run import check_plan_fits, planned_trials_bound

@@ -30,6 +30,7 @@ def test_pooled_over_seeds():
     assert PooledNees(**old).seeds is None and "seeds" not in PooledNees(**old).to_dict()
 
 
+@pytest.mark.slow
 def test_seed_pooling_keeps_its_coverage_under_common_random_numbers():
     """Seeded Monte Carlo: 3 seeds of 8 trials, each seed's trials strongly correlated (one shared chi-square
     draw plus a little own noise), every run consistent (mean dof).  Pooled over seeds, the 95% band holds the

@@ -323,6 +323,7 @@ def test_no_reexport_from_a_plain_module():
     assert _reexports_in(planted, "netfeat.plotting.m") == {"netfeat.plotting.m: HIST_BINS", "netfeat.plotting.m: spare"}
 
 
+@pytest.mark.slow  # ruff's F rules (test_ruff_clean, fast tier) are pyflakes' checks; this runs pyflakes itself
 @pytest.mark.skipif(importlib.util.find_spec("pyflakes") is None, reason="pyflakes is not installed")
 def test_pyflakes_clean():
     r = subprocess.run([sys.executable, "-m", "pyflakes", str(SRC), str(TESTS)], capture_output=True, text=True)

@@ -30,6 +30,7 @@ def test_none_values_are_left_out_and_too_few_give_no_interval():
     assert none.n == 0 and math.isnan(none.mean)
 
 
+@pytest.mark.slow
 def test_mean_interval_covers_at_its_level():
     """Seeded Monte Carlo: 4,000 samples of 6 normals; coverage 0.95 +- 3.5 binomial sd (0.012)."""
     rng = np.random.default_rng(7)

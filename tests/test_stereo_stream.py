@@ -328,8 +328,9 @@ def test_estimator_failures_are_one_line(stream):
 
 @pytest.mark.parametrize("args, match", [
     (["--budget", "5", "--method", "stochastic-greedy", "--selector-option", "epsilon=2"], "epsilon"),
-    (["--budget", "5", "--seeds", "1000000000", "--method", "uniform"], "--seeds must be an integer in"),
-    (["--budget", "5", "--frames", "0-153", "--data", "."], "give it or --data, not both"),
+    pytest.param(["--budget", "5", "--seeds", "1000000000", "--method", "uniform"], "--seeds must be an integer in",
+                 marks=pytest.mark.slow),
+    pytest.param(["--budget", "5", "--frames", "0-153", "--data", "."], "give it or --data, not both", marks=pytest.mark.slow),
 ])
 def test_cli_refusals_are_one_line_and_leave_no_folder(tmp_path, args, match):
     """Checked before the progress bar starts (its output on stderr made a refusal more than one line)."""

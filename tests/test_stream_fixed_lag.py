@@ -83,6 +83,7 @@ def _largest_gap(a, b) -> tuple[float, float]:
     return dt, dr
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed, lag", [(0, 3), (1, 5), (2, 8), (3, 10)])
 def test_window_estimate_is_the_batch_solution_of_the_window_factors(seed, lag):
     """25 noisy frames, converged: the window's poses are the batch solution of the factors the smoother holds.
@@ -112,6 +113,7 @@ def test_window_estimate_is_the_batch_solution_of_the_window_factors(seed, lag):
     assert graph.error(v) <= graph.error(window)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed, lag", [(0, 3), (1, 5), (2, 8), (3, 10)])
 def test_fixed_lag_is_close_to_full_history_lm(seed, lag):
     """The window's poses against batch LM on every factor given (what full-history iSAM2 holds): the fixed-lag
@@ -131,6 +133,7 @@ def test_fixed_lag_is_close_to_full_history_lm(seed, lag):
     assert np.abs(tf - t).max() <= 0.2  # the frames that left the window too
 
 
+@pytest.mark.slow
 def test_lag_in_seconds_is_the_lag_in_frames_at_a_constant_rate():
     """Frames 0.5 s apart: lag_seconds = 2.5 keeps the same window as lag = 5, so the same estimate, bit for bit."""
     R, t, obs = _scene(15, np.random.default_rng(5))

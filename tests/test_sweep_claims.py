@@ -77,6 +77,7 @@ def test_no_claims_without_a_pair(rng):
     assert sweep_claims(rows, ["method", "beta", "budget", "alpha"]) is None
 
 
+@pytest.mark.slow
 def test_selection_map_figure_draws_every_cell(rng, tmp_path):
     pytest.importorskip("matplotlib")
     from netfeat.plotting.figures import save_figure
