@@ -71,28 +71,17 @@ def _cmd_scores(a: argparse.Namespace) -> int:
 def _cmd_select(a: argparse.Namespace) -> int:
     from .io import load_problem
     from .measures import all_measures
-    from .selection import SELECTORS, get_selector, selector_options
+    from .selection import get_selector
 
+    params = _select_params(a)
     problem = load_problem(a.file)
-    if a.hops is not None:
-        _check_hops(a.hops, problem)
-    options = selector_options(SELECTORS[a.method])
-    params: dict[str, Any] = {}
-    for name, value in (("measure", a.measure), ("draws", a.draws), ("reweight", a.reweight or None),
-                        ("epsilon", a.epsilon), ("hops", a.hops),
-                        ("solver", None if a.solver == "auto" else a.solver), ("sketch_size", a.sketch_size)):
-        if value is None:
-            continue
-        if name not in options:
-            takers = ", ".join(m for m, cls in SELECTORS.items() if name in selector_options(cls))
-            raise NetfeatError(f"--{name.replace('_', '-')} applies to {takers}, not to '{a.method}'.")
-        params[name] = value
-    if a.budget is None and a.draws is None:
+    draws = params.get("draws")
+    if a.budget is None and draws is None:
         raise NetfeatError("--budget is required (or --draws, the number of draws of leverage or uniform).")
     selector = get_selector(a.method, **params)
     sel = selector.select(problem, a.budget, rng=a.seed)
-    if a.draws is not None and a.budget is not None and len(sel.selected) < a.budget:
-        _say_note(f"--draws {a.draws} gave {len(sel.selected)} distinct features, fewer than --budget {a.budget}.")
+    if draws is not None and a.budget is not None and len(sel.selected) < a.budget:
+        _say_note(f"--draws {draws} gave {len(sel.selected)} distinct features, fewer than --budget {a.budget}.")
     if problem.is_sparse:
         from .sparse_measures import sparse_measures
 
@@ -113,20 +102,52 @@ def _cmd_select(a: argparse.Namespace) -> int:
     return 0
 
 
-def _check_hops(hops: int, problem) -> None:
-    """``--hops`` in [1, N]: more hops than the link graph's diameter (at most N - 1) change nothing,
-    and the neighbourhood search is linear in hops."""
-    from .validation import check_int
+#: ``netfeat select``'s own flags: a selector option of one of these names is given by ``--selector-option`` only.
+_SELECT_FLAGS = frozenset({"-h", "--help", "--method", "--budget", "--seed", "--json", "--selector-option"})
 
-    pos = (problem.scene or {}).get("positions")
-    import numpy as np
 
-    robots = int(np.shape(pos)[1]) if pos is not None and np.ndim(pos) == 3 else max(1, problem.n // 3)
-    try:
-        check_int(hops, "hops", low=1, high=max(1, robots))
-    except NetfeatError as exc:
-        raise NetfeatError(f"{exc} A team of {robots} robots has a link graph of diameter at most {robots - 1}; "
-                           "more hops change nothing.") from None
+def _option_flags() -> dict[str, list[tuple[str, Any]]]:
+    """Each selector option that has a flag of its own -> the ``(method, SelectorOption)`` of each selector taking it.
+
+    Read from the declarations (:data:`netfeat.selection.SELECTORS`' ``options``), in registry order.
+    """
+    from .selection import SELECTORS, declared_options
+
+    out: dict[str, list[tuple[str, Any]]] = {}
+    for method, cls in SELECTORS.items():
+        for option in declared_options(cls):
+            if option.flag not in _SELECT_FLAGS:
+                out.setdefault(option.name, []).append((method, option))
+    return out
+
+
+def _select_params(a: argparse.Namespace) -> dict[str, Any]:
+    """The options of ``--method``: its option flags, then ``--selector-option NAME=VALUE``.
+
+    An option the method does not take is refused ("--X applies to A, B, not to 'm'"), and so is one
+    given both ways with different values; the values themselves are checked by the selector.
+    """
+    from .selection import SELECTORS, selector_options, selectors_taking
+    from .validation import name_value_options
+
+    takes = selector_options(SELECTORS[a.method])
+    params: dict[str, Any] = {}
+    for name, takers in _option_flags().items():
+        value = getattr(a, "option_" + name)
+        if value is None or (takers[0][1].auto is not None and value == takers[0][1].auto):
+            continue  # not given, or given as the choice that lets the selector decide (--solver auto)
+        if name not in takes:
+            raise NetfeatError(f"{takers[0][1].flag} applies to {', '.join(m for m, _ in takers)}, not to '{a.method}'.")
+        params[name] = value
+    for name, value in name_value_options(a.selector_option or []).items():
+        if name not in takes:
+            who = ", ".join(selectors_taking(name)) or "no selector"
+            raise NetfeatError(f"--selector-option {name} applies to {who}, not to '{a.method}'.")
+        if name in params and params[name] != value:
+            raise NetfeatError(f"The option {name!r} is given twice with different values: {params[name]!r} by its "
+                               f"flag and {value!r} by --selector-option.")
+        params[name] = value
+    return params
 
 
 def _add_solver_arguments(p: argparse.ArgumentParser) -> None:
@@ -136,28 +157,44 @@ def _add_solver_arguments(p: argparse.ArgumentParser) -> None:
                    help="probes of the sketch solver (default 64)")
 
 
+def _add_option_flag(p: argparse.ArgumentParser, name: str, takers: list[tuple[str, Any]]) -> None:
+    """The flag of one selector option: its kind from the declaration, its help from every selector taking it."""
+    option = takers[0][1]
+    by_meaning: dict[str, list[str]] = {}
+    for method, o in takers:
+        by_meaning.setdefault(f"{o.doc} (default {o.default!r})", []).append(method)
+    text = "; ".join(f"{', '.join(methods)}: {meaning}" for meaning, methods in by_meaning.items())
+    kwargs: dict[str, Any] = {"dest": "option_" + name, "default": None, "help": text.replace("%", "%%")}
+    if option.kind == "bool":
+        kwargs["action"] = "store_true"
+    elif option.kind == "choice":
+        kwargs["choices"] = list(dict.fromkeys(c for _, o in takers for c in o.choices))
+    else:
+        kwargs.update(type=int if option.kind == "int" else float, metavar="N" if option.kind == "int" else "X")
+    p.add_argument(option.flag, **kwargs)
+
+
 def _add_select_parser(sub: Any) -> None:
-    """The ``select`` sub-command."""
-    from .measures import MEASURES
-    from .selection import SELECTORS
+    """The ``select`` sub-command; a flag for each declared selector option (:func:`_option_flags`)."""
+    from .selection import SELECTORS, describe_selectors
 
     se = sub.add_parser("select", help="select features from a problem file",
-                        description="Select features from a problem file with one method; print the picks, the "
-                                    "measures before and after, and the certificate.")
+                        formatter_class=argparse.RawDescriptionHelpFormatter,
+                        description="Select features from a problem file with one method; print the picks, the\n"
+                                    "measures before and after, and the certificate.",
+                        epilog="selectors and their options (a flag --NAME V, or --selector-option NAME=V):\n  "
+                               + "\n  ".join(describe_selectors()))
     se.add_argument("file", help="a problem file (netfeat-problem-v1, -v2 or -v3 .npz)")
     se.add_argument("--method", required=True, choices=list(SELECTORS), metavar="NAME",
                     help=f"one of: {', '.join(SELECTORS)}")
     se.add_argument("--budget", type=int, default=None,
                     help="number of features to select, 1..m (required unless --draws is given)")
-    se.add_argument("--draws", type=int, default=None,
-                    help="leverage, uniform: exactly q draws (Algorithm 1); with --budget, stop at budget distinct")
-    se.add_argument("--measure", default=None, choices=list(MEASURES),
-                    help="greedy, lazy-greedy, stochastic-greedy: objective (default logdet)")
-    se.add_argument("--epsilon", type=float, default=None, help="stochastic-greedy accuracy (default 0.1)")
-    se.add_argument("--reweight", action="store_true", help="samplers: Spielman-Srivastava weights 1/(q pi_f)")
-    se.add_argument("--hops", type=int, default=None, help="decentralized-leverage: neighbourhood radius in hops (default 2)")
     se.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    _add_solver_arguments(se)
+    for name, takers in _option_flags().items():
+        _add_option_flag(se, name, takers)
+    se.add_argument("--selector-option", action="append", default=None, metavar="NAME=VALUE",
+                    help="an option of --method by name (e.g. epsilon=0.2, measure=trace; listed below); "
+                         "repeat for more")
     se.add_argument("--json", action="store_true", help="print one JSON object")
     se.set_defaults(func=_cmd_select)
 

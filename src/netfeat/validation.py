@@ -16,7 +16,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ._linalg import blas_threads
-from .errors import InputError, NetfeatError, NotPositiveDefiniteError
+from .errors import ConfigError, InputError, NetfeatError, NotPositiveDefiniteError
 
 #: Relative tolerance for symmetry and positive semi-definiteness checks:
 #: ``|A - A^T| <= SYM_RTOL * max|A|`` and ``lambda_min >= -PSD_RTOL * lambda_max``.
@@ -121,6 +121,92 @@ def check_float(
             f"The '{name}' parameter must be in the range {lb}{lo}, {hi}{hb}. Got {value:g} instead."
         )
     return value
+
+
+
+def name_value_options(items: list[str], flag: str = "--selector-option", example: str = "epsilon=0.2") -> dict[str, Any]:
+    """``NAME=VALUE`` items of a repeated flag (``--selector-option``, ``--estimator-option``) as a dict.
+
+    A value is read as a TOML value where it is one (``0.2``, ``10``, ``true``), else as a string
+    (``trace``); a ``-`` in a name is read as ``_`` (``sketch-size=8`` is ``sketch_size``).
+
+    Parameters
+    ----------
+    items : list of str
+        The flag's values, in the order given (a later one wins).
+    flag : str
+        The flag, for the message.
+    example : str
+        An example item, for the message.
+
+    Returns
+    -------
+    dict
+        Name -> value.
+
+    Raises
+    ------
+    ConfigError
+        An item without ``=`` or without a name.
+
+    Examples
+    --------
+    >>> name_value_options(["epsilon=0.2", "measure=trace", "reweight=true"])
+    {'epsilon': 0.2, 'measure': 'trace', 'reweight': True}
+    """
+    import tomllib
+
+    out: dict[str, Any] = {}
+    for item in items:
+        name, eq, text = item.partition("=")
+        if not eq or not name.strip():
+            raise ConfigError(f"{flag} takes NAME=VALUE (e.g. {example}); got {item!r}.")
+        try:
+            value = tomllib.loads(f"v = {text.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text.strip()
+        out[name.strip().replace("-", "_")] = value
+    return out
+
+
+def option_pairs(options: Any, key: str, scalar: bool = False) -> tuple[tuple[str, Any], ...]:
+    """Options (a mapping, or ``(name, value)`` pairs) as sorted pairs: hashable, for a frozen record.
+
+    Parameters
+    ----------
+    options : mapping or sequence of pairs
+        ``{name: value}`` or ``[(name, value), ...]``.
+    key : str
+        The setting's name (``selector_options``), for the message.
+    scalar : bool
+        Refuse a value that is not a number, a bool or a string (a TOML array or table).
+
+    Returns
+    -------
+    tuple of (str, object) pairs
+        Sorted by name.
+
+    Raises
+    ------
+    ConfigError
+        Not a table of ``option = value``, a name given twice or not a string, or (``scalar``) a value
+        that is a list or a table.
+    """
+    from collections.abc import Mapping
+
+    if isinstance(options, Mapping):
+        items = list(options.items())
+    elif isinstance(options, (tuple, list)) and all(isinstance(p, (tuple, list)) and len(p) == 2 for p in options):
+        items = [tuple(p) for p in options]
+    else:
+        raise ConfigError(f"'{key}' must be a table of option = value; got {options!r}.")
+    if not all(isinstance(k, str) for k, _ in items) or len({k for k, _ in items}) != len(items):
+        raise ConfigError(f"'{key}' must name each option once, by a string; got {options!r}.")
+    if scalar:
+        for k, v in items:
+            if not isinstance(v, (str, numbers.Real, np.bool_)) or isinstance(v, np.ndarray):
+                raise ConfigError(f"'{key}.{k}' must be a number, true/false or a string; got {v!r}.")
+    return tuple(sorted((k, v) for k, v in items))
 
 
 def _refuse_past_int64(a: np.ndarray, label: str, what: str) -> None:

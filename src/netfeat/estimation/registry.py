@@ -20,7 +20,7 @@ from typing import Any, ClassVar, Mapping
 import numpy as np
 
 from ..errors import ConfigError, InputError
-from ..validation import check_float, check_int
+from ..validation import check_float, check_int, option_pairs
 from .estimator import Estimator
 
 __all__ = ["EstimatorOption", "EstimatorSetting", "EstimatorEntry", "FilterEstimator", "ISAM2Estimator", "FixedLagEstimator",
@@ -276,15 +276,7 @@ def check_estimator_options(name: str, options: Mapping[str, Any] | None = None)
 
 def estimator_option_pairs(options: Any) -> tuple[tuple[str, Any], ...]:
     """Options (a mapping, or ``(name, value)`` pairs) as sorted pairs: hashable, for a frozen scenario."""
-    if isinstance(options, Mapping):
-        items = list(options.items())
-    elif isinstance(options, (tuple, list)) and all(isinstance(p, (tuple, list)) and len(p) == 2 for p in options):
-        items = [tuple(p) for p in options]
-    else:
-        raise ConfigError(f"'estimator_options' must be a table of option = value; got {options!r}.")
-    if not all(isinstance(k, str) for k, _ in items) or len({k for k, _ in items}) != len(items):
-        raise ConfigError(f"'estimator_options' must name each option once, by a string; got {options!r}.")
-    return tuple(sorted((k, v) for k, v in items))
+    return option_pairs(options, "estimator_options")
 
 
 def make_estimator(name: str, mean: np.ndarray, covariance: np.ndarray, setting: EstimatorSetting | None = None,

@@ -1,7 +1,10 @@
 """Selectors (optimizers) and their name registry.
 
 ``SELECTORS`` maps the CLI's ``--method`` names to classes; Python users may pass
-any object with a ``select(problem, budget, rng)`` method instead.
+any object with a ``select(problem, budget, rng)`` method instead.  Each class declares its
+options (``options``, :class:`~netfeat.selection.base.SelectorOption`: name, kind, default,
+bounds, meaning); the command line, ``netfeat select --help`` and the case study read them there,
+so a new selector with one option is one class and one line of :data:`SELECTORS`.
 """
 
 from __future__ import annotations
@@ -10,7 +13,17 @@ from typing import Any
 
 from ..errors import InputError
 from ..problem import Problem
-from .base import TIE_RTOL, Selection, Selector, check_budget, pick_best, select_accepts, selector_options
+from .base import (
+    TIE_RTOL,
+    Selection,
+    Selector,
+    SelectorOption,
+    check_budget,
+    declared_options,
+    pick_best,
+    select_accepts,
+    selector_options,
+)
 from .decentralized import DecentralizedLeverage, DecentralizedSelection
 from .greedy import Greedy, LazyGreedy, StochasticGreedy
 from .sampling import LeverageSampler, UniformSampler, draw_distinct
@@ -20,6 +33,7 @@ __all__ = [
     "LeverageSampler", "UniformSampler", "Greedy", "LazyGreedy", "StochasticGreedy",
     "TIE_RTOL", "check_budget", "pick_best", "draw_distinct", "selector_options", "select_accepts",
     "DecentralizedLeverage", "DecentralizedSelection",
+    "SelectorOption", "declared_options", "selectors_taking", "describe_selectors",
 ]
 
 #: Method name -> selector class.
@@ -103,3 +117,42 @@ def select(problem: Problem, method: "str | Selector" = "leverage", budget: int 
         For a bad method, option or budget.
     """
     return get_selector(method, **params).select(problem, budget, rng)
+
+
+def selectors_taking(option: str) -> list[str]:
+    """The names of :data:`SELECTORS` whose selector takes ``option``, in registry order.
+
+    Parameters
+    ----------
+    option : str
+        An option name (``draws``).
+
+    Returns
+    -------
+    list of str
+        Method names (empty when none takes it).
+
+    Examples
+    --------
+    >>> selectors_taking("draws")
+    ['leverage', 'uniform']
+    """
+    return [m for m, cls in SELECTORS.items() if option in selector_options(cls)]
+
+
+def describe_selectors() -> list[str]:
+    """One line per selector of :data:`SELECTORS` (its summary) and one per declared option.
+
+    Returns
+    -------
+    list of str
+        The listing of ``netfeat select --help`` (``name: summary``, then ``    option (kind, default): meaning``).
+    """
+    lines = []
+    for name, cls in SELECTORS.items():
+        summary = " ".join((cls.__doc__ or "").strip().split("\n\n")[0].split())
+        for role in (":class:", ":data:", ":func:", ":mod:"):  # the listing is plain text
+            summary = summary.replace(role, "")
+        lines.append(f"{name}: {summary.replace('`~', '').replace('``', '').replace('`', '')}")
+        lines += [f"    {o.line()}" for o in declared_options(cls)] or ["    (no options)"]
+    return lines

@@ -14,9 +14,10 @@ from ..errors import InputError, NotPositiveDefiniteError
 from ..measures import all_measures
 from ..problem import Problem, check_problem
 from ..scores import certificate
-from ..validation import check_int
+from ..validation import check_float, check_int
 
-__all__ = ["Selection", "Selector", "check_budget", "TIE_RTOL", "pick_best", "Timer"]
+__all__ = ["Selection", "Selector", "SelectorOption", "check_budget", "TIE_RTOL", "pick_best", "Timer",
+           "declared_options"]
 
 #: Gains within ``TIE_RTOL * |best|`` of the best are ties, broken by the lowest position.
 #: Rounding of the low-rank updates is about 1e-13 relative, so true ties (duplicated
@@ -258,11 +259,147 @@ class Selector(Protocol):
         ...
 
 
+#: Kinds of a :class:`SelectorOption`'s value.
+OPTION_KINDS = ("int", "float", "bool", "choice")
+
+
+@dataclass(frozen=True)
+class SelectorOption:
+    """One declared option of a selector: its name, kind, default, meaning and bounds.
+
+    A selector class declares its options as ``options = (SelectorOption(...), ...)`` beside its
+    ``name``; its constructor takes each as a keyword parameter of the same name and default, and
+    validates it (a one-line :class:`~netfeat.errors.InputError`; :meth:`check` does that for a new
+    selector).  The declaration is what the command line (a flag ``--name`` and
+    ``--selector-option name=V``), ``netfeat select --help``, the case study's
+    ``[scenario] selector_options`` and :func:`selector_options` read.
+
+    Parameters
+    ----------
+    name : str
+        The constructor's keyword (``draws``); the flag is ``--draws`` (``_`` spelled ``-``).
+    kind : {"int", "float", "bool", "choice"}
+        The value's type; ``"choice"`` is one of ``choices``.
+    default : object
+        The constructor's default.
+    doc : str
+        The meaning, one line (listed by ``netfeat select --help``).
+    low, high : float, optional
+        Bounds of a number (inclusive unless ``low_open`` / ``high_open``).
+    low_open, high_open : bool
+        Strict bounds.
+    choices : tuple of str
+        The values of a ``"choice"``.
+    none : bool
+        None is allowed (``doc`` says what it stands for).
+    auto : str, optional
+        A choice that lets the selector decide (the solver's ``"auto"``): on the command line it is
+        the same as leaving the option out, for every method.
+    """
+
+    name: str
+    kind: str
+    default: Any
+    doc: str
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    high_open: bool = False
+    choices: tuple[str, ...] = ()
+    none: bool = False
+    auto: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind not in OPTION_KINDS:
+            raise ValueError(f"SelectorOption {self.name!r}: kind must be one of {', '.join(OPTION_KINDS)}; got {self.kind!r}")
+
+    @property
+    def flag(self) -> str:
+        """The command-line flag, ``--`` and the name with ``-`` for ``_`` (``--sketch-size``)."""
+        return "--" + self.name.replace("_", "-")
+
+    def check(self, value: Any) -> Any:
+        """``value`` validated against the declaration (a selector's constructor may call this).
+
+        Parameters
+        ----------
+        value : object
+            A value of the option.
+
+        Returns
+        -------
+        object
+            ``value`` as an int, float, bool or str (or None where allowed).
+
+        Raises
+        ------
+        InputError
+            One line naming the option: a wrong type, out of bounds, not one of the choices.
+        """
+        if value is None and self.none:
+            return None
+        if self.kind == "int":
+            return check_int(value, self.name, low=None if self.low is None else int(self.low),
+                             high=None if self.high is None else int(self.high))
+        if self.kind == "float":
+            return check_float(value, self.name, low=self.low, high=self.high, low_open=self.low_open,
+                               high_open=self.high_open)
+        if self.kind == "bool":
+            if not isinstance(value, (bool, np.bool_)):
+                raise InputError(f"The '{self.name}' parameter must be true or false; got {value!r} instead.")
+            return bool(value)
+        if not isinstance(value, str) or value not in self.choices:
+            raise InputError(f"The '{self.name}' parameter must be one of {', '.join(self.choices)}; got {value!r} instead.")
+        return value
+
+    def line(self) -> str:
+        """``name (kind, default V): meaning``, for listings.
+
+        Returns
+        -------
+        str
+            One line.
+        """
+        kind = "one of " + "|".join(self.choices) if self.kind == "choice" else self.kind
+        if self.low is not None or self.high is not None:
+            show = (lambda v: str(int(v))) if self.kind == "int" else (lambda v: f"{v:g}")
+            lo = "-inf" if self.low is None else show(self.low)
+            hi = "inf" if self.high is None else show(self.high)
+            kind += f" in {'(' if self.low_open else '['}{lo}, {hi}{')' if self.high_open or self.high is None else ']'}"
+        return f"{self.name} ({kind}{' or none' if self.none else ''}, default {self.default!r}): {self.doc}"
+
+
+def declared_options(selector: "type | Selector") -> tuple[SelectorOption, ...]:
+    """The options a selector class declares (its ``options``; none for an object that declares none).
+
+    Parameters
+    ----------
+    selector : type or Selector
+        A selector class or instance.
+
+    Returns
+    -------
+    tuple of SelectorOption
+        In declaration order.
+    """
+    return _declaration(selector) or ()
+
+
+def _declaration(selector: "type | Selector") -> tuple[SelectorOption, ...] | None:
+    """The class's ``options`` (its own or inherited) when each is a SelectorOption, else None."""
+    cls = selector if isinstance(selector, type) else type(selector)
+    options = getattr(cls, "options", None)
+    if isinstance(options, tuple) and all(isinstance(o, SelectorOption) for o in options):
+        return options
+    return None
+
+
 def selector_options(selector: "type | Selector") -> frozenset[str]:
-    """The options a selector takes: the keyword parameters of its class's constructor.
+    """The names of the options a selector takes: those its class declares (:class:`SelectorOption`).
 
     Callers ask this instead of branching on method names (the CLI passes ``--draws`` only to
-    a selector that takes ``draws``).
+    a selector that takes ``draws``).  A class that declares none (a Python user's own selector
+    object) is read from its constructor's keyword parameters.
 
     Parameters
     ----------
@@ -272,7 +409,7 @@ def selector_options(selector: "type | Selector") -> frozenset[str]:
     Returns
     -------
     frozenset of str
-        The names of its constructor's keyword parameters.
+        The option names.
 
     Examples
     --------
@@ -282,6 +419,9 @@ def selector_options(selector: "type | Selector") -> frozenset[str]:
     """
     import inspect
 
+    declared = _declaration(selector)
+    if declared is not None:
+        return frozenset(o.name for o in declared)
     cls = selector if isinstance(selector, type) else type(selector)
     params = inspect.signature(cls).parameters.values()  # the constructor's, without self
     return frozenset(p.name for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY))

@@ -8,12 +8,16 @@ import numpy as np
 
 from .._linalg import blas_threads
 from ..errors import InputError
-from ..measures import Objective, get_objective
+from ..measures import MEASURES, Objective, get_objective
 from ..problem import Problem
 from ..validation import check_float, check_random_state
-from .base import TIE_RTOL, Selection, Timer, check_budget, linalg_refused, pick_best
+from .base import TIE_RTOL, Selection, SelectorOption, Timer, check_budget, linalg_refused, pick_best
 
 __all__ = ["Greedy", "LazyGreedy", "StochasticGreedy"]
+
+#: The greedy selectors' objective (a name of :data:`netfeat.measures.MEASURES`; Table I).
+MEASURE = SelectorOption("measure", "choice", "logdet", "the objective: log det H(Phi), trace of H(Phi)^-1 or "
+                         "lambda_max(H(Phi)^-1) (Table I)", choices=tuple(MEASURES))
 
 
 def _measure_name(objective) -> str:
@@ -49,6 +53,7 @@ class Greedy:
     """
 
     name = "greedy"
+    options: tuple[SelectorOption, ...] = (MEASURE,)
 
     def __init__(self, measure: "str | Objective" = "logdet"):
         self.objective = get_objective(measure)
@@ -104,6 +109,9 @@ class LazyGreedy:
     """
 
     name = "lazy-greedy"
+    options: tuple[SelectorOption, ...] = (
+        SelectorOption("measure", "choice", "logdet", "the objective: logdet only (its gains are submodular)",
+                       choices=("logdet",)),)
 
     def __init__(self, measure: "str | Objective" = "logdet"):
         self.objective = get_objective(measure)
@@ -210,6 +218,11 @@ class StochasticGreedy(Greedy):
     """
 
     name = "stochastic-greedy"
+    options: tuple[SelectorOption, ...] = (
+        MEASURE,
+        SelectorOption("epsilon", "float", 0.1, "accuracy: each step evaluates ceil((m / k) ln(1 / epsilon)) random "
+                       "candidates", low=0.0, high=1.0, low_open=True, high_open=True),
+    )
 
     def __init__(self, measure: "str | Objective" = "logdet", epsilon: float = 0.1):
         super().__init__(measure)

@@ -8,7 +8,7 @@ from ..errors import InputError
 from ..problem import Problem
 from ..scores import SOLVERS, leverage_scores
 from ..validation import check_int, check_random_state
-from .base import Selection, Timer, check_budget
+from .base import Selection, SelectorOption, Timer, check_budget
 
 __all__ = ["race_keys", "LeverageSampler", "UniformSampler", "draw_distinct", "MAX_DRAWS"]
 
@@ -96,6 +96,16 @@ def draw_distinct(p: np.ndarray, rng: np.random.Generator, budget: int | None, d
 
 class _Sampler:
     name = "sampler"
+    options: tuple[SelectorOption, ...] = (
+        SelectorOption("draws", "int", None, "exactly q draws (Algorithm 1), stopping at the budget's distinct "
+                       "features when a budget is given too; none: draw until the budget", low=1, high=MAX_DRAWS,
+                       none=True),
+        SelectorOption("reweight", "bool", False, "Spielman-Srivastava weights: each pick's H^f counted "
+                       "count_f / (q pi_f) times"),
+        SelectorOption("solver", "choice", "auto", "how leverage scores are computed (auto: by size and sparsity)",
+                       choices=SOLVERS, auto="auto"),
+        SelectorOption("sketch_size", "int", None, "probes of the sketch solver; none: 64", low=1, none=True),
+    )
 
     def __init__(self, draws: int | None = None, reweight: bool = False, solver: str = "auto",
                  sketch_size: int | None = None):

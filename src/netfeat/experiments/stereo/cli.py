@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from ...errors import ConfigError
+from ...validation import name_value_options
 from ...streams.stereo import DEFAULT_METHODS, METHODS, REFERENCE_METHODS
 from ..configfile import read_toml
 from .study import ESTIMATORS
@@ -100,24 +101,6 @@ def _check_types(table: dict[str, Any], path: str) -> None:
         ok, what = checks[key]
         if not ok(value):
             raise ConfigError(f"'{path}' [stereo]: {key} must be {what}; got {value!r}.")
-
-
-def name_value_options(items: list[str], flag: str = "--selector-option", example: str = "epsilon=0.2") -> dict[str, Any]:
-    """``--selector-option NAME=VALUE`` (or ``flag``) items as a dict; a value is read as a TOML value where it is
-    one (``0.2``, ``true``), else as a string (``trace``)."""
-    import tomllib
-
-    out: dict[str, Any] = {}
-    for item in items:
-        name, eq, text = item.partition("=")
-        if not eq or not name.strip():
-            raise ConfigError(f"{flag} takes NAME=VALUE (e.g. {example}); got {item!r}.")
-        try:
-            value = tomllib.loads(f"v = {text.strip()}")["v"]
-        except tomllib.TOMLDecodeError:
-            value = text.strip()
-        out[name.strip().replace("-", "_")] = value
-    return out
 
 
 def run_command(a: argparse.Namespace) -> int:

@@ -107,7 +107,7 @@ def check_estimator(estimator, table_options, flags: list[str]) -> tuple[str, di
     from ...errors import InputError
     from ...estimation.stream import stream_estimator_options
     from ...estimation.stream_fixed_lag import check_lag
-    from ..stereo.cli import name_value_options
+    from ...validation import name_value_options
 
     if estimator not in ESTIMATORS:
         raise ConfigError(f"Unknown vio estimator {estimator!r}; choose from {', '.join(ESTIMATORS)}.")

@@ -67,7 +67,7 @@ import numpy as np
 from ...errors import InputError
 from ...problem import Problem
 from ...validation import check_int
-from ..base import Selection, Timer, check_budget
+from ..base import Selection, SelectorOption, Timer, check_budget
 from .knowledge import OUTSIDE, RobotKnowledge, knowledge_from_problem, payload_bytes, team_layout
 from .robot import Robot
 
@@ -129,6 +129,16 @@ class DecentralizedLeverage:
     """
 
     name = "decentralized-leverage"
+    options: tuple[SelectorOption, ...] = (
+        SelectorOption("hops", "int", 2, "neighbourhood radius in hops of the link graph (at most the team's size)",
+                       low=1),
+        SelectorOption("rounds", "int", None, "rounds of average consensus for the shared score term; none: exact "
+                       "sums over the spanning tree", low=0, high=MAX_CONSENSUS_ROUNDS, none=True),
+        SelectorOption("outside", "choice", "condition", "the states outside a robot's neighbourhood: conditioned "
+                       "on or marginalized", choices=OUTSIDE),
+        SelectorOption("budget_rule", "choice", "exact", "exact: the team's k smallest key_f / p_f; share: each "
+                       "robot floor(q_i + U_i) picks (k in expectation)", choices=BUDGET_RULES),
+    )
 
     #: The case study passes the trial seed (not a per-step stream) to a selector with this
     #: attribute, so each robot's own random draws are held for the whole run, like the keys.
