@@ -17,8 +17,8 @@ from pathlib import Path
 from typing import Any
 
 from ...errors import ConfigError
-from ...validation import name_value_options
 from ...streams.stereo import DEFAULT_METHODS, METHODS, REFERENCE_METHODS
+from ...validation import name_value_options
 from ..configfile import read_toml
 from .study import ESTIMATORS
 from .writer import OUTPUTS
