@@ -1,4 +1,4 @@
-"""Sparse storage of the per-feature information matrices ``H^f``.
+"""The FeatureSet: sparse storage of the per-feature information matrices ``H^f``.
 
 Each ``H^f`` touches only the ``s_f = 3 n_f`` states of the (robot, step) pairs
 that see feature ``f``.  We store the sorted support indices CSR-style
@@ -25,10 +25,20 @@ from typing import Any, Iterator
 
 import numpy as np
 
-from ._lowrank import (BlockFactors, FactorGroup, FeatureGroup, add_blocks, block_chunks, check_information_diagonal,
-                       factor_chunks, flatten_groups, information_diagonal, sum_sparse)
-from .validation import check_array, check_int, check_list, check_psd_blocks
-from .errors import InputError
+from ..errors import InputError
+from ..validation import check_array, check_int, check_list, check_psd_blocks
+from ._lowrank import (
+    BlockFactors,
+    FactorGroup,
+    FeatureGroup,
+    add_blocks,
+    block_chunks,
+    check_information_diagonal,
+    factor_chunks,
+    flatten_groups,
+    information_diagonal,
+    sum_sparse,
+)
 
 __all__ = ["FeatureSet"]
 
@@ -195,6 +205,11 @@ class FeatureSet:
     def __repr__(self) -> str:
         kind = "factored" if self.factors is not None else "blocks"
         return f"FeatureSet(n={self.n}, m={len(self)}, {kind}, probability={self.probability is not None})"
+
+    @property
+    def stacked(self) -> bool:
+        """Whether :attr:`groups` (the blocks stacked by support size) is built already: a cache, never built by asking this."""
+        return "groups" in self.__dict__
 
     @property
     def has_blocks(self) -> bool:
