@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import inspect
 import json
+import re
 
 import pytest
 
@@ -180,3 +181,76 @@ def test_option_pairs():
     with pytest.raises(ConfigError, match=r"'k\.a' must be a number"):
         option_pairs({"a": [1, 2]}, "k", scalar=True)
     assert option_pairs({"a": [1, 2]}, "k") == (("a", [1, 2]),)
+
+
+# --- the case study: [scenario] selector_options ------------------------------------------------
+
+
+def test_scenario_options_reach_the_selector():
+    from netfeat.scenarios.paper import PaperScenario
+    from netfeat.selection import Greedy, LazyGreedy, LeverageSampler, StochasticGreedy
+    from netfeat.simulation import selector_for
+
+    sc = PaperScenario(method="stochastic-greedy", selector_options={"epsilon": 0.3})
+    sel = selector_for(sc)
+    assert isinstance(sel, StochasticGreedy) and sel.epsilon == 0.3 and sel.objective.name == "logdet"
+    assert sc.selector_options == (("epsilon", 0.3),) and sc.to_dict()["selector_options"] == {"epsilon": 0.3}
+    assert "selector_options" not in PaperScenario().to_dict()  # left out when empty: ids unchanged
+    assert PaperScenario(selector_options={}) == PaperScenario()
+    # measure by the option, with greedy_measure at its default; logdet greedy still runs lazily.
+    assert selector_for(PaperScenario(method="greedy", selector_options={"measure": "trace"})).objective.name == "trace"
+    assert isinstance(selector_for(PaperScenario(method="greedy", selector_options={"measure": "logdet"})), LazyGreedy)
+    plain = selector_for(PaperScenario(method="greedy", lazy_greedy=False, selector_options={"measure": "logdet"}))
+    assert type(plain) is Greedy
+    # The old keys, alone or agreeing with the option.
+    assert selector_for(PaperScenario(method="greedy", greedy_measure="spectral")).objective.name == "spectral"
+    both = PaperScenario(method="greedy", greedy_measure="trace", selector_options={"measure": "trace"})
+    assert selector_for(both).objective.name == "trace"
+    assert selector_for(PaperScenario(method="decentralized-leverage", selector_options={"hops": 3,
+                                                                                          "budget_rule": "share"})).hops == 3
+    assert selector_for(PaperScenario(method="decentralized-leverage", hops=4)).hops == 4
+    # An option of another selector is carried (a run has several methods) and not given to this one.
+    lev = PaperScenario(method="leverage", selector_options={"epsilon": 0.3})
+    assert isinstance(selector_for(lev), LeverageSampler) and lev.selector_settings == {}
+    assert lev.replace(method="stochastic-greedy").selector_settings == {"measure": "logdet", "epsilon": 0.3}
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(selector_options={"stride": 2}), "Unknown selector option(s) 'stride' in 'selector_options'"),
+    (dict(method="stochastic-greedy", selector_options={"epsilon": 2.0}), "'epsilon' parameter must be in the range"),
+    (dict(method="greedy", selector_options={"measure": "det"}), "det"),
+    (dict(method="lazy-greedy", selector_options={"measure": "trace"}), "submodular"),
+    (dict(method="leverage", selector_options={"draws": [1, 2]}), "'selector_options.draws' must be a number"),
+    (dict(selector_options=3), "'selector_options' must be a table"),
+    (dict(method="greedy", greedy_measure="trace", selector_options={"measure": "spectral"}),
+     "Give the selector's 'measure' once: 'greedy_measure' = 'trace'"),
+    (dict(method="decentralized-leverage", hops=3, selector_options={"hops": 1}), "Give the selector's 'hops' once"),
+    (dict(method="decentralized-leverage", robots=4, selector_options={"hops": 5}), "selector_options.hops"),
+])
+def test_scenario_options_are_refused_in_one_line(kwargs, match):
+    from netfeat.scenarios.paper import PaperScenario
+
+    with pytest.raises(ConfigError, match=re.escape(match)) as info:
+        PaperScenario(**kwargs)
+    assert "\n" not in str(info.value)
+
+
+def test_a_run_refuses_an_option_none_of_its_methods_takes():
+    from netfeat.experiments.casestudy.config import config_from_dict
+
+    cfg = config_from_dict({"scenario": {"selector_options": {"epsilon": 0.2}},
+                            "run": {"methods": ["leverage", "stochastic-greedy"]}})
+    assert [sc.selector_settings.get("epsilon") for sc in cfg.trials()][:2] == [None, 0.2]
+    with pytest.raises(ConfigError, match=r"'scenario.selector_options.epsilon' applies to stochastic-greedy, not to "
+                                          r"the run's methods \(leverage, greedy, uniform\)"):
+        config_from_dict({"scenario": {"selector_options": {"epsilon": 0.2}}})
+    with pytest.raises(ConfigError, match="epsilon"):  # a method's value, checked before any trial
+        config_from_dict({"scenario": {"selector_options": {"epsilon": 1.5}}, "run": {"methods": ["stochastic-greedy"]}})
+
+
+def test_run_cli_refuses_a_bad_selector_option(tmp_path, capsys):
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text('[scenario]\nselector_options = {stride = 2}\n')
+    _one_line_error(capsys, ["run", "--config", str(cfg), "--out", str(tmp_path / "out")],
+                    "Unknown selector option(s) 'stride'")
+    assert not (tmp_path / "out").exists()

@@ -48,7 +48,7 @@ from ..estimation.registry import (
 )
 from ..models.geometry import rotation_zyx
 from ..models.network import check_comm_range
-from ..validation import check_float, check_int
+from ..validation import check_float, check_int, option_pairs
 from .scene import Scene
 
 __all__ = ["PaperScenario", "WORLDS", "PLANNERS", "DEFAULT_PLANNER", "PRIOR_DEPTH_FRACTION", "TYPICAL_DISTANCE", "reference_positions", "camera_rotations", "paper_landmarks", "window_scene", "stream"]
@@ -131,6 +131,13 @@ class PaperScenario:
         at each planned step (inf: every pair, the paper's setup).
     hops : int
         Neighbourhood radius of ``decentralized-leverage`` in hops of the link graph (2).
+    selector_options : mapping
+        Options of the selectors (:class:`netfeat.selection.SelectorOption`; TOML:
+        ``selector_options = {epsilon = 0.2}``), kept as sorted ``(name, value)`` pairs.  Each goes to
+        ``method``'s selector when it takes it (:attr:`selector_settings`), like ``greedy_measure`` and
+        ``hops``, which may give ``measure`` and ``hops`` instead (not both, with different values); a
+        name no selector of :data:`netfeat.selection.SELECTORS` takes is refused, and so is a value
+        ``method``'s selector refuses.  Empty.
     seed : int
         Seed of the trial: landmarks, process noise, measurement noise and sampling draw
         from separate streams of it, so that methods with the same seed share the landmarks.
@@ -212,6 +219,7 @@ class PaperScenario:
     isam2_max_iterations: int = 10
     estimator_options: tuple[tuple[str, Any], ...] = ()
     planner: str | None = None
+    selector_options: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
         try:
@@ -261,6 +269,8 @@ class PaperScenario:
             raise ConfigError(f"The 'method' parameter must be one of {', '.join(SELECTORS)}; got '{self.method}'.")
         if self.greedy_measure not in MEASURES:
             raise ConfigError(f"The 'greedy_measure' parameter must be one of {', '.join(MEASURES)}; got '{self.greedy_measure}'.")
+        object.__setattr__(self, "selector_options", option_pairs(self.selector_options, "selector_options", scalar=True))
+        self._check_selector_options()
 
     def replace(self, **changes) -> "PaperScenario":
         """A copy with some parameters changed (validated)."""
@@ -271,14 +281,15 @@ class PaperScenario:
 
     def to_dict(self) -> dict:
         """Every parameter; ``comm_range`` and ``hops`` only when changed from their defaults
-        (inf, 2), and the iSAM2 keys and ``estimator_options`` at theirs, so that configs, sweep ids
+        (inf, 2), and the iSAM2 keys, ``estimator_options`` and ``selector_options`` at theirs, so that configs, sweep ids
         and JSON of the centralized setup stay as they were."""
         d = dataclasses.asdict(self)
         for name in _LATE_DEFAULTS:
             if d[name] == _LATE_DEFAULTS[name]:
                 del d[name]
-        if "estimator_options" in d:
-            d["estimator_options"] = dict(self.estimator_options)
+        for name in ("estimator_options", "selector_options"):
+            if name in d:
+                d[name] = dict(getattr(self, name))
         return d
 
     @property
@@ -295,6 +306,59 @@ class PaperScenario:
                                   f"'estimator_options.{name}' = {options[name]!r} disagree.")
             options[name] = legacy
         return check_estimator_options(self.estimator, options)
+
+    def _check_selector_options(self) -> None:
+        """Refuse a ``selector_options`` name no selector takes, and a value ``method``'s selector refuses."""
+        from ..selection import SELECTORS, get_selector, selector_options as selector_options_of, selectors_taking
+
+        unknown = [name for name, _ in self.selector_options if not selectors_taking(name)]
+        if unknown:
+            known = sorted({o for cls in SELECTORS.values() for o in selector_options_of(cls)})
+            raise ConfigError(f"Unknown selector option(s) {', '.join(map(repr, unknown))} in 'selector_options'; "
+                              f"the selectors' options: {', '.join(known)}.")
+        settings = self.selector_settings
+        if "hops" in dict(self.selector_options):  # bounded by the team, as the 'hops' key
+            try:
+                check_int(dict(self.selector_options)["hops"], "selector_options.hops", low=1, high=max(1, int(self.robots)))
+            except InputError as exc:
+                raise ConfigError(str(exc)) from None
+        try:
+            get_selector(self.method, **settings)
+        except InputError as exc:
+            raise ConfigError(f"Method '{self.method}', 'selector_options': {exc}") from None
+
+    @property
+    def selector_settings(self) -> dict[str, Any]:
+        """The options the case study gives ``method``'s selector (:func:`netfeat.simulation.selector_for`).
+
+        Those of ``selector_options`` its selector takes, and ``measure`` from ``greedy_measure`` and
+        ``hops`` from ``hops`` where it takes them; a key changed from its default and an option of
+        the same name that disagree are refused (as iSAM2's ``isam2_*`` keys and ``estimator_options``).
+
+        Returns
+        -------
+        dict
+            Option name -> value, for :func:`netfeat.selection.get_selector`.
+
+        Raises
+        ------
+        ConfigError
+            ``greedy_measure`` or ``hops`` disagrees with ``selector_options``.
+        """
+        from ..selection import SELECTORS, selector_options as selector_options_of
+
+        takes = selector_options_of(SELECTORS[self.method])
+        options = {k: v for k, v in self.selector_options if k in takes}
+        for name, key in (("measure", "greedy_measure"), ("hops", "hops")):
+            legacy = getattr(self, key)
+            if name not in takes:
+                continue
+            if name not in options:
+                options[name] = legacy
+            elif legacy != _KEY_DEFAULTS[key] and options[name] != legacy:
+                raise ConfigError(f"Give the selector's '{name}' once: '{key}' = {legacy!r} and "
+                                  f"'selector_options.{name}' = {options[name]!r} disagree.")
+        return options
 
     @property
     def planner_model(self) -> str:
@@ -321,7 +385,10 @@ class PaperScenario:
 
 #: Parameters added after the first releases, left out of :meth:`PaperScenario.to_dict` at these values.
 _LATE_DEFAULTS = {"comm_range": float("inf"), "hops": 2, "isam2_relinearize_threshold": None,
-                  "isam2_relinearize_skip": 1, "isam2_max_iterations": 10, "estimator_options": (), "planner": None}
+                  "isam2_relinearize_skip": 1, "isam2_max_iterations": 10, "estimator_options": (), "planner": None,
+                  "selector_options": ()}
+#: The defaults of the keys that also give a selector option (``greedy_measure``: ``measure``; ``hops``).
+_KEY_DEFAULTS = {"greedy_measure": "logdet", "hops": 2}
 
 
 def stream(seed: int, name: str) -> np.random.Generator:

@@ -65,7 +65,8 @@ MIN_WEIGHT = 1e-12
 
 
 def selector_for(sc: PaperScenario):
-    """The selector object of a scenario's ``method`` (greedy ones use ``greedy_measure``).
+    """The selector object of a scenario's ``method`` with its options (:attr:`PaperScenario.selector_settings`:
+    ``selector_options``, ``greedy_measure``, ``hops``).
 
     ``greedy`` with the log det measure runs as lazy greedy when ``sc.lazy_greedy``: the same
     picks (submodularity; tested), far fewer evaluations.
@@ -80,13 +81,12 @@ def selector_for(sc: PaperScenario):
     Selector
         The selector the loop calls at every step.
     """
-    options = selector_options(SELECTORS[sc.method])
-    if "hops" in options:
-        return get_selector(sc.method, hops=sc.hops)
-    if sc.method == "greedy" and sc.lazy_greedy and sc.greedy_measure == "logdet":
-        return get_selector("lazy-greedy", measure="logdet")
-    takes_measure = "measure" in selector_options(SELECTORS[sc.method])
-    return get_selector(sc.method, **({"measure": sc.greedy_measure} if takes_measure else {}))
+    options = sc.selector_settings
+    lazy = SELECTORS["lazy-greedy"]
+    if (sc.method == "greedy" and sc.lazy_greedy and options.get("measure") == "logdet"
+            and set(options) <= selector_options(lazy)):
+        return get_selector("lazy-greedy", **options)
+    return get_selector(sc.method, **options)
 
 
 class TrialLoop:

@@ -107,6 +107,21 @@ class RunConfig:
             except InputError as exc:
                 raise ConfigError(str(exc)) from None
         _check_worlds(self.worlds)
+        self._check_selector_options()
+
+    def _check_selector_options(self) -> None:
+        """Each of ``scenario.selector_options`` applies to one of the run's methods, with a value it takes."""
+        from ...selection import SELECTORS, selector_options, selectors_taking
+
+        if not self.scenario.selector_options:
+            return
+        methods = list(dict.fromkeys([*self.methods, self.connectivity_method]))
+        for name, _ in self.scenario.selector_options:
+            if not any(name in selector_options(SELECTORS[m]) for m in methods):
+                raise ConfigError(f"'scenario.selector_options.{name}' applies to {', '.join(selectors_taking(name))}, "
+                                  f"not to the run's methods ({', '.join(methods)}).")
+        for m in methods:
+            self.scenario.replace(method=m)  # each method's values, checked by its selector (one-line ConfigError)
 
     def trials(self) -> list[PaperScenario]:
         """Every trial: each method at ``scenario.beta``, and the connectivity method at each beta, per seed."""
