@@ -1,13 +1,14 @@
 """The ``estimators`` section of ``netfeat bench``: each case-study estimator, ms per step at the paper's size.
 
 :func:`estimators_section` runs :func:`netfeat.simulation.timing.time_estimator_steps` (one leverage trial per
-estimator, same scenario and seed, N = 10, M = 20, the default 265 landmarks) for :data:`ESTIMATOR_NAMES`
-(``filter``, ``isam2``, ``fixed-lag``) in the linear and the nonlinear world over the run's steps (6 quick, 40
-full), and, in the full run, in the nonlinear world over :data:`LONG_STEPS` steps (iSAM2's graph grows with the
-history; fixed-lag's window does not).  It records ``{estimator: timing}`` per steps and world
-(``by_steps``), each GTSAM back end's ratio to the filter beside the aim of :data:`ISAM2_AIM` (3x, the aim
-of issue 30 for both), and keeps the older flat rows (``linear``, ``nonlinear``: filter against iSAM2 over
-the run's steps).  iSAM2 runs converged (the scenario's iteration settings: relinearization fitted to the
+estimator, same scenario and seed, N = 10, M = 20, the default 265 landmarks) for every estimator of the
+registry :data:`netfeat.estimation.registry.ESTIMATORS` (:func:`estimator_names`: ``filter``, ``isam2``,
+``fixed-lag``, and any added there, with no edit here) in the linear and the nonlinear world over the run's
+steps (6 quick, 40 full), and, in the full run, in the nonlinear world over :data:`LONG_STEPS` steps (iSAM2's
+graph grows with the history; fixed-lag's window does not).  It records ``{estimator: timing}`` per steps and
+world (``by_steps``), each estimator's ratio to the filter beside the aim of :data:`ISAM2_AIM` (3x, the aim
+of issue 30 for the GTSAM back ends), and keeps the older flat rows (``linear``, ``nonlinear``: ``filter_ms``,
+``isam2_ms``, ``ratio``, ...), aliases of ``by_steps``' filter and isam2 over the run's steps.  iSAM2 runs converged (the scenario's iteration settings: relinearization fitted to the
 noise, updates until no variable moves by more); in the nonlinear world the section also checks iSAM2's
 last graph error against batch Levenberg-Marquardt on the same graph.  The first step is left out of the
 means (warm-up: imports, GTSAM's first graph).
@@ -20,16 +21,28 @@ from typing import Any
 
 from .result import EstimatorsSection, EstimatorTiming, EstimatorWorld
 
-__all__ = ["estimators_section", "ISAM2_AIM", "ESTIMATOR_STEPS", "ESTIMATOR_NAMES", "LONG_STEPS"]
+__all__ = ["estimators_section", "ISAM2_AIM", "ESTIMATOR_STEPS", "estimator_names", "LONG_STEPS"]
 
 #: The aim: converged iSAM2 (and fixed-lag) at most this many times the filter's ms per step at the paper's size.
 ISAM2_AIM = 3.0
 #: Steps timed per trial: (quick, full).  iSAM2's graph grows with time: the full run times 40 steps.
 ESTIMATOR_STEPS = (6, 40)
-#: The estimators timed, names of :data:`netfeat.estimation.registry.ESTIMATORS`.
-ESTIMATOR_NAMES = ("filter", "isam2", "fixed-lag")
 #: The full run's longer trial (nonlinear world): issue 30's "fixed-lag at most 3x the filter at 100 steps".
 LONG_STEPS = 100
+
+
+def estimator_names() -> tuple[str, ...]:
+    """The estimators the section times: every name of :data:`netfeat.estimation.registry.ESTIMATORS`, read
+    when called, the filter (the reference of every ratio) first.
+
+    Returns
+    -------
+    tuple of str
+        ``("filter", "isam2", "fixed-lag", ...)``.
+    """
+    from ..estimation.registry import ESTIMATORS
+
+    return ("filter",) + tuple(name for name in ESTIMATORS if name != "filter")
 
 
 def _timings(timed: dict[str, dict[str, Any]]) -> dict[str, EstimatorTiming]:
@@ -67,11 +80,11 @@ def estimators_section(quick: bool, seed: int, steps: int | None = None, scenari
     runs = [(steps, "linear"), (steps, "nonlinear")] + ([(long_steps, "nonlinear")] if long_steps else [])
     for n, world in runs:
         t0 = time.perf_counter()
-        timed = time_estimator_steps(ESTIMATOR_NAMES, steps=n, seed=seed, world=world, warm=1, check_lm=True,
+        timed = time_estimator_steps(estimator_names(), steps=n, seed=seed, world=world, warm=1, check_lm=True,
                                      **overrides)
         assert out.by_steps is not None
         out.by_steps.setdefault(str(n), {})[world] = _timings(timed)
-        if n == steps:  # the flat rows of the run's steps, as before
+        if n == steps and "isam2" in timed:  # the flat rows of the run's steps, as before: aliases of by_steps
             sc = _size(overrides)
             r = flat_estimator_timing(timed, sc.robots, sc.horizon, n, world)
             row = EstimatorWorld(**r, meets_aim=bool(r["ratio"] <= ISAM2_AIM))

@@ -174,8 +174,9 @@ class EstimatorsSection:
     """The case-study estimators' ms per step, or why the section was skipped.
 
     ``by_steps`` is ``{steps: {world: {estimator: EstimatorTiming}}}`` (steps as a string: a JSON key), every
-    estimator of :data:`netfeat.bench.estimators.ESTIMATOR_NAMES`; ``linear`` and ``nonlinear`` are the older
-    flat rows (filter against iSAM2 over ``steps``), kept as they were.
+    estimator of the registry (:func:`netfeat.bench.estimators.estimator_names`); ``linear`` and ``nonlinear``
+    are the older flat rows (``filter_ms``, ``isam2_ms``, ...: filter against iSAM2 over ``steps``), kept as
+    they were, aliases of ``by_steps[str(steps)][world]``'s ``filter`` and ``isam2``.
     """
 
     steps: int | None = field(default=None, metadata=_OMIT_NONE)

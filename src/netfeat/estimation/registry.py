@@ -320,7 +320,7 @@ def describe_estimators() -> list[str]:
     lines = []
     for name, cls in ESTIMATORS.items():
         doc = " ".join((cls.__doc__ or "").strip().split("\n\n")[0].split())
-        for role in (":class:", ":data:", ":func:"):  # the listing is plain text
+        for role in (":class:", ":data:", ":func:", ":mod:"):  # the listing is plain text
             doc = doc.replace(role, "")
         lines.append(f"{name}: {doc.replace('`~', '').replace('``', '').replace('`', '')}")
         lines += [f"    {o.line()}" for o in cls.options]

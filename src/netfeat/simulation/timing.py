@@ -64,7 +64,7 @@ def _time_steps(sc: PaperScenario, repeats: int, warm_steps: int) -> dict[str, f
     return {"build": float(med[0]), "select": float(med[1]), "filter": float(med[2]), "total": float(med[3])}
 
 
-def time_estimator_steps(estimators=("filter", "isam2"), steps: int | None = None, seed: int = 0,
+def time_estimator_steps(estimators=None, steps: int | None = None, seed: int = 0,
                          method: str = "leverage", world: str = "linear", warm: int = 0, check_lm: bool = False,
                          **scenario) -> dict[str, dict[str, Any]]:
     """Milliseconds per loop step of each estimator of ``estimators`` (names of the ``ESTIMATORS`` registry), one
@@ -76,8 +76,8 @@ def time_estimator_steps(estimators=("filter", "isam2"), steps: int | None = Non
 
     Parameters
     ----------
-    estimators : sequence of str
-        Estimator names, timed in this order.
+    estimators : sequence of str, optional
+        Estimator names, timed in this order (None: every name of the registry, ``ESTIMATORS``).
     steps : int, optional
         Trial length (the scenario's by default).
     seed : int
@@ -104,10 +104,13 @@ def time_estimator_steps(estimators=("filter", "isam2"), steps: int | None = Non
     from .._linalg import blas_threads
     from ..estimation import TeamISAM2
 
+    from ..estimation.registry import ESTIMATORS
+
     base = PaperScenario(method=method, seed=seed, world=world, **scenario)
     if steps is not None:
         base = base.replace(steps=steps)
     out: dict[str, dict[str, Any]] = {}
+    estimators = tuple(ESTIMATORS) if estimators is None else estimators
     with blas_threads(1):
         for est in estimators:
             loop = TrialLoop(base.replace(estimator=est))
