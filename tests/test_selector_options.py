@@ -254,3 +254,22 @@ def test_run_cli_refuses_a_bad_selector_option(tmp_path, capsys):
     _one_line_error(capsys, ["run", "--config", str(cfg), "--out", str(tmp_path / "out")],
                     "Unknown selector option(s) 'stride'")
     assert not (tmp_path / "out").exists()
+
+
+def test_a_sweep_grid_over_selector_options():
+    from netfeat.experiments.sweep.config import sweep_from_dict, trial_id
+    from netfeat.scenarios.paper import PaperScenario
+
+    sweep = sweep_from_dict({"base": "paper", "seeds": [0], "scenario": {"method": "stochastic-greedy", "steps": 2},
+                             "grid": {"selector_options": [{"epsilon": 0.1}, {"epsilon": 0.3}]}})
+    trials = sweep.trials()
+    assert [sc.selector_settings["epsilon"] for sc in trials] == [0.1, 0.3]
+    # The id is the scenario's: the same trial spelled in [scenario] has the same id.
+    assert trial_id(trials[0]) == trial_id(PaperScenario(method="stochastic-greedy", steps=2,
+                                                         selector_options={"epsilon": 0.1}))
+    assert trial_id(PaperScenario(method="stochastic-greedy", steps=2)) != trial_id(trials[0])
+    with pytest.raises(ConfigError, match=r"grid.selector_options\[0\]"):
+        sweep_from_dict({"base": "paper", "seeds": [0], "grid": {"selector_options": [3]}})
+    with pytest.raises(ConfigError, match="once"):
+        sweep_from_dict({"base": "paper", "seeds": [0], "scenario": {"method": "stochastic-greedy"},
+                         "grid": {"selector_options": [{"epsilon": 0.1}, {"epsilon": 0.1}]}})

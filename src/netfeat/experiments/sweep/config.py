@@ -41,6 +41,7 @@ from typing import Any
 from ...errors import ConfigError, InputError
 from ...scenarios.paper import PaperScenario
 from ..configfile import read_toml, typed_value
+from ...validation import option_pairs
 
 __all__ = ["SweepConfig", "load_sweep", "sweep_from_dict", "as_sweep_config", "trial_id", "trial_params", "BASES",
            "SCENARIO_FIELDS", "SCENARIO_DEFAULTS", "canonical_json"]
@@ -168,6 +169,8 @@ def sweep_from_dict(data: dict[str, Any]) -> SweepConfig:
         if not values:
             raise ConfigError(f"'grid.{k}' is an empty list; give at least one value (or remove the key).")
         typed = tuple(typed_value(f"grid.{k}[{i}]", v, SCENARIO_DEFAULTS[k]) for i, v in enumerate(values))
+        if isinstance(SCENARIO_DEFAULTS[k], tuple):  # an options table (selector_options, ...): sorted pairs, hashable
+            typed = tuple(option_pairs(v, f"grid.{k}[{i}]", scalar=True) for i, v in enumerate(typed))
         if len(set(typed)) != len(typed):
             raise ConfigError(f"'grid.{k}' lists a value more than once: {list(typed)}.")
         grid.append((k, typed))
