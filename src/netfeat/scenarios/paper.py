@@ -134,7 +134,7 @@ class PaperScenario:
     selector_options : mapping
         Options of the selectors (:class:`netfeat.selection.SelectorOption`; TOML:
         ``selector_options = {epsilon = 0.2}``), kept as sorted ``(name, value)`` pairs.  Each goes to
-        ``method``'s selector when it takes it (:attr:`selector_settings`), like ``greedy_measure`` and
+        ``method``'s selector when it takes it (:attr:`~netfeat.scenarios.paper.PaperScenario.selector_settings`), like ``greedy_measure`` and
         ``hops``, which may give ``measure`` and ``hops`` instead (not both, with different values); a
         name no selector of :data:`netfeat.selection.SELECTORS` takes is refused, and so is a value
         ``method``'s selector refuses.  Empty.

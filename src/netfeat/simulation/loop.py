@@ -65,7 +65,7 @@ MIN_WEIGHT = 1e-12
 
 
 def selector_for(sc: PaperScenario):
-    """The selector object of a scenario's ``method`` with its options (:attr:`PaperScenario.selector_settings`:
+    """The selector object of a scenario's ``method`` with its options (:attr:`~netfeat.scenarios.paper.PaperScenario.selector_settings`:
     ``selector_options``, ``greedy_measure``, ``hops``).
 
     ``greedy`` with the log det measure runs as lazy greedy when ``sc.lazy_greedy``: the same

@@ -103,7 +103,6 @@ def time_estimator_steps(estimators=None, steps: int | None = None, seed: int = 
     """
     from .._linalg import blas_threads
     from ..estimation import TeamISAM2
-
     from ..estimation.registry import ESTIMATORS
 
     base = PaperScenario(method=method, seed=seed, world=world, **scenario)

@@ -40,8 +40,8 @@ from typing import Any
 
 from ...errors import ConfigError, InputError
 from ...scenarios.paper import PaperScenario
-from ..configfile import read_toml, typed_value
 from ...validation import option_pairs
+from ..configfile import read_toml, typed_value
 
 __all__ = ["SweepConfig", "load_sweep", "sweep_from_dict", "as_sweep_config", "trial_id", "trial_params", "BASES",
            "SCENARIO_FIELDS", "SCENARIO_DEFAULTS", "canonical_json"]
