@@ -45,25 +45,76 @@ class Estimator(Protocol):
         ...
 
     def predict(self, control: np.ndarray, process_noise: np.ndarray, transition: np.ndarray | None = None) -> None:
-        """Motion step ``x(t+1) = A x(t) + u + delta`` with ``u`` (N, 3) and ``delta ~ N(0, Q (3N, 3N))``."""
+        """Motion step ``x(t+1) = A x(t) + u + delta`` with ``u`` (N, 3) and ``delta ~ N(0, Q (3N, 3N))``.
+
+        Parameters
+        ----------
+        control : (N, 3) float array
+            ``u``: each robot's commanded displacement over the step (``B u`` of eq. robot_dynamics_team).
+        process_noise : (3N, 3N) float array
+            ``Q``: the team's process-noise covariance (a covariance, not an information matrix).
+        transition : (3, 3) float array, optional
+            ``A`` of one robot (the same for every robot); None for the identity.
+        """
         ...
 
     def update_relative(self, weights: np.ndarray, measurements: dict[tuple[int, int], np.ndarray]) -> None:
-        """Links ``x_i - x_j = xi_ij`` with information ``w_ij I_3`` (``weights`` (N, N))."""
+        """Links ``x_i - x_j = xi_ij`` with information ``w_ij I_3`` (``weights`` (N, N)).
+
+        Parameters
+        ----------
+        weights : (N, N) float array
+            ``w_ij``: the information weight of each pair's relative measurement (eq. relative_meas).
+        measurements : dict of (int, int) to (3,) float array
+            ``{(i, j): xi_ij}``: the measured ``x_i - x_j`` of each linked pair this step.
+        """
         ...
 
     def update_bearing(self, robot: int, landmark: int, jacobian: np.ndarray, z: np.ndarray, sigma: float) -> None:
-        """Linear world: ``z = J (x_robot - y_landmark) + eta``, ``J`` (3, 3) of rank 2, noise ``sigma``."""
+        """Linear world: ``z = J (x_robot - y_landmark) + eta``, ``J`` (3, 3) of rank 2, noise ``sigma``.
+
+        Parameters
+        ----------
+        robot : int
+            The observing robot, ``0 <= robot < N``.
+        landmark : int
+            The observed landmark's id (tracked from its first bearing on).
+        jacobian : (3, 3) float array
+            ``J``: the linear bearing model, of rank 2.
+        z : (3,) float array
+            The measured bearing.
+        sigma : float
+            Standard deviation of each component of ``eta`` (``eta ~ N(0, sigma^2 I_3)``).
+        """
         ...
 
     def update_unit_bearings(self, observations: Iterable[Any], sigma_angle: float,
                              map_points: dict[int, np.ndarray], camera_offset: np.ndarray | None = None) -> None:
-        """Nonlinear world: the step's unit bearings ``(robot, landmark, R (3, 3), m (3,))`` with angular noise
-        ``sigma_angle``; ``map_points`` holds the planner's point of each landmark."""
+        """Nonlinear world: fuse the step's unit bearings, each ``(robot, landmark, R (3, 3), m (3,))``.
+
+        Parameters
+        ----------
+        observations : iterable of (int, int, (3, 3) float array, (3,) float array)
+            ``(robot, landmark, R, m)``: the camera's world-from-camera rotation ``R`` and the
+            measured unit bearing ``m`` in the camera frame, one per observation of the step.
+        sigma_angle : float
+            Angular noise (radians) per tangent-plane axis.
+        map_points : dict of int to (3,) float array
+            The robots' own point of each observed landmark (the planner's; never the truth).
+        camera_offset : (N, 3) float array, optional
+            Each robot's camera position relative to the robot, in the camera frame; zero by default.
+        """
         ...
 
     def marginalize_landmarks(self, keep: Iterable[int]) -> None:
-        """Stop tracking every landmark not in ``keep``."""
+        """Stop tracking every landmark not in ``keep``.
+
+        Parameters
+        ----------
+        keep : iterable of int
+            Ids of the landmarks to go on tracking (the step's chosen ones); the others leave
+            ``landmarks``.
+        """
         ...
 
     def commit(self) -> None:

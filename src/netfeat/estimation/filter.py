@@ -104,7 +104,14 @@ class TeamFilter:
             return self.d + 3 * (len(self.landmarks) - 1)
 
     def marginalize_landmarks(self, keep) -> None:
-        """Marginalise every tracked landmark not in ``keep`` (flat-prior Schur complement)."""
+        """Marginalise every tracked landmark not in ``keep`` (flat-prior Schur complement).
+
+        Parameters
+        ----------
+        keep : iterable of int
+            Ids of the landmarks to go on tracking; the others are marginalised out of ``J`` and
+            ``h`` (a pseudo-inverse where their block is singular) and their rays are forgotten.
+        """
         keep = set(int(k) for k in keep)
         drop = [j for j, l in enumerate(self.landmarks) if l not in keep]
         if not drop:
@@ -131,7 +138,14 @@ class TeamFilter:
     def predict(self, control: np.ndarray, process_noise: np.ndarray, transition: np.ndarray | None = None) -> None:
         """Motion step ``x+ = A x + u + delta``: augment with ``x+`` and marginalise ``x``.
 
-        ``control`` (N, 3) is ``B u``; ``process_noise`` is the (3N, 3N) team covariance.
+        Parameters
+        ----------
+        control : (N, 3) float array
+            ``B u``: each robot's commanded displacement over the step.
+        process_noise : (3N, 3N) float array
+            The team's process-noise covariance ``Q`` (inverted here to the factor's information).
+        transition : (3, 3) float array, optional
+            ``A`` of one robot, applied to every robot (``kron(I_N, A)``); None for the identity.
         """
         d = self.d
         A = np.eye(d) if transition is None else np.kron(np.eye(self.N), transition)
@@ -162,6 +176,13 @@ class TeamFilter:
         Each pair adds ``w_ij [I, -I; -I, I]`` to the ``(i, j)`` blocks of ``J`` and ``w_ij [xi; -xi]``
         to ``h``: one ``np.add.at`` each, entry by entry in the order of the pairs (the sums of a
         loop over them, bitwise).
+
+        Parameters
+        ----------
+        weights : (N, N) float array
+            ``w_ij``: the information weight of each pair (only the measured pairs' entries are read).
+        measurements : dict of (int, int) to (3,) float array
+            ``{(i, j): xi_ij}``, the measured ``x_i - x_j`` of each linked pair; empty: nothing is fused.
         """
         if not measurements:
             return
@@ -179,7 +200,25 @@ class TeamFilter:
         np.add.at(self.h, (first[:, :, None] + e).ravel(), np.stack([wxi, -wxi], axis=1).ravel())
 
     def update_bearing(self, robot: int, landmark: int, jacobian: np.ndarray, z: np.ndarray, sigma: float) -> None:
-        """Fuse ``z = J (x_robot - y_landmark) + eta``, ``eta ~ N(0, sigma^2 I_3)``."""
+        """Fuse ``z = J (x_robot - y_landmark) + eta``, ``eta ~ N(0, sigma^2 I_3)``.
+
+        Adds ``G = J^T J / sigma^2`` with signs ``[+, -; -, +]`` to the robot's and the landmark's
+        blocks of ``J`` and ``g = J^T z / sigma^2`` (``+g``, ``-g``) to ``h``; a landmark seen for
+        the first time gets a slot with a flat prior.
+
+        Parameters
+        ----------
+        robot : int
+            The observing robot, ``0 <= robot < N``.
+        landmark : int
+            The observed landmark's id.
+        jacobian : (3, 3) float array
+            ``J``: the linear bearing model (rank 2).
+        z : (3,) float array
+            The measured bearing.
+        sigma : float
+            The noise's standard deviation per component.
+        """
         s = self._slot(landmark)
         a = 3 * robot
         G = jacobian.T @ jacobian / sigma**2
@@ -203,6 +242,13 @@ class TeamFilter:
         the standard deviation of its depth from its last camera is at most ``DEPTH_RTOL`` of that
         depth (from the joint covariance of ``y - c``, so the robots' uncertainty counts); the
         others are marginalised first (pseudo-inverse Schur complement), and the rest is solved jointly.
+
+        Returns
+        -------
+        mu : (N, 3) float array
+            The team's mean positions.
+        determined : dict of int to (3,) float array
+            ``{landmark: y_hat}`` for each tracked landmark the filter determines (the others are absent).
         """
         mu, det, _ = self._joint_solve()
         return mu, det
@@ -267,6 +313,20 @@ class TeamFilter:
         3. before that (one view, or parallel rays), the point on its first ray at the
            distance of the robots' own map point (from the estimated camera centre; the loop gives
            a first bearing at the prior depth for a landmark it has no estimate of, never the truth).
+
+        Parameters
+        ----------
+        landmark : int
+            The landmark's id.
+        determined : dict of int to (3,) float array
+            The determined landmarks' estimates, as :meth:`joint_mean` returns them (rule 1).
+        sigma_angle : float, optional
+            Angular noise (radians) of the bearings, used by the parallax tests of rule 2.
+
+        Returns
+        -------
+        (3,) float array or None
+            The point, by the first rule that applies; None for a landmark with no ray and no first guess.
         """
         if landmark in determined:
             return determined[landmark]
@@ -343,6 +403,16 @@ class TeamFilter:
         landmarks), PSD and (to 1e-10 relative) singular along a direction its bearings leave
         unknown (rank 2 after one view).  The point is the filter's estimate where it determines the landmark, else where it
         linearises its bearings (:meth:`linearization_point`), else None.
+
+        Parameters
+        ----------
+        sigma_angle : float, optional
+            Angular noise (radians), passed to :meth:`linearization_point`.
+
+        Returns
+        -------
+        dict of int to ((3,) float array or None, (3, 3) float array)
+            ``{landmark: (point, Lambda_f)}`` for every tracked landmark; empty when none is tracked.
         """
         if not self.landmarks:
             return {}
@@ -370,7 +440,16 @@ class TeamFilter:
         return out
 
     def team_information(self) -> tuple[np.ndarray, np.ndarray]:
-        """Marginal information ``(H_t, b_t)`` of the team state (landmarks marginalised)."""
+        """Marginal information ``(H_t, b_t)`` of the team state (landmarks marginalised).
+
+        Returns
+        -------
+        H_t : (3N, 3N) float array
+            The team's marginal information matrix (symmetric; a pseudo-inverse Schur complement
+            of the landmarks' block).
+        b_t : (3N,) float array
+            Its information vector, ``H_t mu_t``.
+        """
         d = self.d
         if len(self.h) == d:
             return self.J.copy(), self.h.copy()
@@ -380,7 +459,17 @@ class TeamFilter:
         return 0.5 * (H + H.T), self.h[:d] - Jxy @ (P @ self.h[d:])
 
     def estimate(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(mu_t (N, 3), Sigma_t (3N, 3N), H_t (3N, 3N))`` of the team."""
+        """``(mu_t (N, 3), Sigma_t (3N, 3N), H_t (3N, 3N))`` of the team.
+
+        Returns
+        -------
+        mu_t : (N, 3) float array
+            The team's mean positions, ``Sigma_t b_t``.
+        Sigma_t : (3N, 3N) float array
+            The team's marginal covariance, ``H_t^-1`` (symmetrised).
+        H_t : (3N, 3N) float array
+            The team's marginal information (:meth:`team_information`).
+        """
         H, b = self.team_information()
         cov = np.linalg.inv(H)
         cov = 0.5 * (cov + cov.T)

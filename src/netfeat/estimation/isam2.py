@@ -217,7 +217,14 @@ class TeamISAM2:
 
     # -- the filter's interface ------------------------------------------------
     def marginalize_landmarks(self, keep) -> None:
-        """End the track of every landmark not in ``keep`` (its variable stays in the smoother)."""
+        """End the track of every landmark not in ``keep`` (its variable stays in the smoother).
+
+        Parameters
+        ----------
+        keep : iterable of int
+            Ids of the landmarks to go on tracking; a later bearing of another landmark starts a
+            new track (a new key).
+        """
         keep = set(int(k) for k in keep)
         for l in [l for l in self.landmarks if l not in keep]:
             self._pending.pop(l, None)
@@ -225,7 +232,23 @@ class TeamISAM2:
         self.landmarks = [l for l in self.landmarks if l in keep]
 
     def predict(self, control: np.ndarray, process_noise: np.ndarray, transition: np.ndarray | None = None) -> None:
-        """Motion step: ``BetweenFactorPoint3`` ``x(k+1, i) - x(k, i) = u_i`` with covariance ``Lambda_i``."""
+        """Motion step: ``BetweenFactorPoint3`` ``x(k+1, i) - x(k, i) = u_i`` with covariance ``Lambda_i``.
+
+        Parameters
+        ----------
+        control : (N, 3) float array
+            ``u``: each robot's commanded displacement over the step.
+        process_noise : (3N, 3N) float array
+            The team's process-noise covariance; robot ``i``'s diagonal (3, 3) block is ``Lambda_i``
+            (blocks between robots are not read).
+        transition : (3, 3) float array, optional
+            Must be None or the identity.
+
+        Raises
+        ------
+        ConfigError
+            When ``transition`` is not the identity (this back end's motion factors have ``A = I``).
+        """
         check_transition(transition)
         g = self._g
         u = np.asarray(control, dtype=float)
@@ -237,14 +260,36 @@ class TeamISAM2:
         self.k += 1
 
     def update_relative(self, weights: np.ndarray, measurements: dict[tuple[int, int], np.ndarray]) -> None:
-        """``x_i - x_j = xi_ij`` with information ``w_ij I_3``: ``BetweenFactorPoint3(x_j, x_i, xi_ij)``."""
+        """``x_i - x_j = xi_ij`` with information ``w_ij I_3``: ``BetweenFactorPoint3(x_j, x_i, xi_ij)``.
+
+        Parameters
+        ----------
+        weights : (N, N) float array
+            ``w_ij``: each measured pair's information weight (noise sigma ``w_ij^-1/2``).
+        measurements : dict of (int, int) to (3,) float array
+            ``{(i, j): xi_ij}``, the measured ``x_i - x_j`` of each linked pair this step.
+        """
         g = self._g
         for (i, j), xi in measurements.items():
             noise = g.noiseModel.Isotropic.Sigma(3, float(weights[i, j]) ** -0.5)
             self._graph.add(g.BetweenFactorPoint3(self._x(self.k, j), self._x(self.k, i), np.asarray(xi, dtype=float), noise))
 
     def update_bearing(self, robot: int, landmark: int, jacobian: np.ndarray, z: np.ndarray, sigma: float) -> None:
-        """Linear bearing ``z = J (x - y) + eta``: the two rows of ``range(J)``, noise ``sigma I_2``."""
+        """Linear bearing ``z = J (x - y) + eta``: the two rows of ``range(J)``, noise ``sigma I_2``.
+
+        Parameters
+        ----------
+        robot : int
+            The observing robot, ``0 <= robot < N``.
+        landmark : int
+            The observed landmark's id (a new one starts a track).
+        jacobian : (3, 3) float array
+            ``J``, of rank 2; its range's orthonormal basis ``Q`` (3, 2) projects the factor to ``Q^T J``.
+        z : (3,) float array
+            The measured bearing (projected to ``Q^T z``).
+        sigma : float
+            The noise's standard deviation per component.
+        """
         U, sv, _ = np.linalg.svd(jacobian)
         Q = U[:, :2]  # range(J): J = U R^T has rank 2
         A, b = Q.T @ jacobian, Q.T @ z
@@ -257,7 +302,22 @@ class TeamISAM2:
 
     def update_unit_bearings(self, observations, sigma_angle: float, map_points: dict[int, np.ndarray],
                              camera_offset: np.ndarray | None = None) -> None:
-        """Nonlinear bearings: one factor (``_unit_bearing_factor``) per ``(robot, landmark, R, m)``."""
+        """Nonlinear bearings: one factor (``_unit_bearing_factor``) per ``(robot, landmark, R, m)``.
+
+        A new track's factors wait (pending) until its views determine the landmark; then they enter the graph.
+
+        Parameters
+        ----------
+        observations : iterable of (int, int, (3, 3) float array, (3,) float array)
+            ``(robot, landmark, R, m)``: world-from-camera rotation and measured unit bearing (camera frame).
+        sigma_angle : float
+            Angular noise (radians) per tangent-plane axis.
+        map_points : dict of int to (3,) float array
+            The robots' own point of each observed landmark (never the truth): its distance from the
+            first view places a new track's initial value when ``landmark_init`` is ``"planner"``.
+        camera_offset : (N, 3) float array, optional
+            Camera positions relative to the robots, in the camera frame; zero by default.
+        """
         off = np.zeros((self.N, 3)) if camera_offset is None else np.asarray(camera_offset, dtype=float)
         self.sigma_angle = float(sigma_angle)
         for i, l, R, m in observations:
@@ -396,6 +456,18 @@ class TeamISAM2:
         The first at iSAM2's estimate (``calculateBestEstimate``); the second after
         Levenberg-Marquardt on the same graph started there (tolerances 1e-12).  A converged
         iSAM2 has the two equal up to the optimiser's tolerance.
+
+        Parameters
+        ----------
+        max_iterations : int, optional
+            Levenberg-Marquardt's iteration limit.
+
+        Returns
+        -------
+        isam2_error : float
+            The graph's error (half the sum of squared whitened residuals) at iSAM2's estimate.
+        batch_error : float
+            The same after batch Levenberg-Marquardt.
         """
         g = self._g
         graph = self.isam.getFactorsUnsafe()
@@ -412,6 +484,16 @@ class TeamISAM2:
         A track in the graph: iSAM2's estimate and the inverse of its marginal covariance
         (``jointMarginalCovariance`` of its key; a fixed-lag window that no longer holds it: flat); a pending track (its factors do not determine it yet): no
         point and zero information (a flat prior, as the smoother has not used its factors).
+
+        Parameters
+        ----------
+        sigma_angle : float, optional
+            Not used (the filter's signature: the smoother's points are its own estimates).
+
+        Returns
+        -------
+        dict of int to ((3,) float array or None, (3, 3) float array)
+            ``{landmark: (point, Lambda_f)}`` for every tracked landmark.
         """
         del sigma_angle  # the filter's signature; the smoother's points are its own estimates
         out: dict[int, tuple[np.ndarray | None, np.ndarray]] = {}
@@ -429,7 +511,17 @@ class TeamISAM2:
         return out
 
     def estimate(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(mu_t (N, 3), Sigma_t (3N, 3N), H_t (3N, 3N))``: the current team's iSAM2 marginal."""
+        """``(mu_t (N, 3), Sigma_t (3N, 3N), H_t (3N, 3N))``: the current team's iSAM2 marginal.
+
+        Returns
+        -------
+        mu_t : (N, 3) float array
+            The team's current positions.
+        Sigma_t : (3N, 3N) float array
+            Their joint marginal covariance (``jointMarginalCovariance``, symmetrised).
+        H_t : (3N, 3N) float array
+            ``Sigma_t^-1``.  The three are copies, cached until the next update.
+        """
         if self._cache is None:
             keys = [self._x(self.k, i) for i in range(self.N)]
             cov = self._team_covariance(keys, self.isam.jointMarginalCovariance(keys))

@@ -192,7 +192,18 @@ class StereoISAM2:
         return len(self._landmarks)
 
     def holds(self, k: int) -> bool:
-        """Whether frame ``k`` was added."""
+        """Whether frame ``k`` was added.
+
+        Parameters
+        ----------
+        k : int
+            A frame index.
+
+        Returns
+        -------
+        bool
+            True when :meth:`add_frame` was given frame ``k``.
+        """
         return k in self._causal
 
     def _pose(self, R: np.ndarray, t: np.ndarray):
@@ -290,19 +301,58 @@ class StereoISAM2:
         self._causal[k] = self.estimate(k)
 
     def estimate(self, k: int) -> tuple[np.ndarray, np.ndarray]:
-        """The current estimate of frame ``k``'s pose, ``(R (3, 3), t (3,))`` (it changes as frames are added)."""
+        """The current estimate of frame ``k``'s pose, ``(R (3, 3), t (3,))`` (it changes as frames are added).
+
+        Parameters
+        ----------
+        k : int
+            A frame added before.
+
+        Returns
+        -------
+        R : (3, 3) float array
+            The camera's rotation in the world (frame 0's camera frame).
+        t : (3,) float array
+            The camera's position in the world.
+        """
         p = self.isam.calculateEstimatePose3(self._g.symbol("x", k))
         return p.rotation().matrix(), np.asarray(p.translation())
 
     def pose(self, k: int) -> tuple[np.ndarray, np.ndarray]:
-        """Frame ``k``'s pose as estimated right after frame ``k`` was added (causal): ``(R (3, 3), t (3,))``."""
+        """Frame ``k``'s pose as estimated right after frame ``k`` was added (causal): ``(R (3, 3), t (3,))``.
+
+        Parameters
+        ----------
+        k : int
+            A frame added before.
+
+        Returns
+        -------
+        R : (3, 3) float array
+            The camera's rotation in the world (frame 0's camera frame).
+        t : (3,) float array
+            The camera's position in the world.
+
+        Raises
+        ------
+        InputError
+            When frame ``k`` was not added.
+        """
         try:
             return self._causal[k]
         except KeyError:
             raise InputError(f"Frame {k} was not added to the estimator.") from None
 
     def trajectory(self) -> tuple[np.ndarray, np.ndarray]:
-        """Every added frame's pose after one more iSAM2 iteration: ``(R (K, 3, 3), t (K, 3))``, in frame order."""
+        """Every added frame's pose after one more iSAM2 iteration: ``(R (K, 3, 3), t (K, 3))``, in frame order.
+
+        Returns
+        -------
+        R : (K, 3, 3) float array
+            The ``K`` added frames' camera rotations in the world, in the order they were added.
+        t : (K, 3) float array
+            Their camera positions.
+        """
         self.isam.update()
         est = self.isam.calculateEstimate()
         poses = [est.atPose3(self._g.symbol("x", k)) for k in self.frame_ids]

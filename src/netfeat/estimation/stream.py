@@ -45,11 +45,35 @@ class StreamEstimator(Protocol):
     landmarks: int
 
     def add_frame(self, frame: int, *args, **kwargs) -> None:
-        """Add frame ``frame`` (larger than every frame added before) and its stream-specific inputs."""
+        """Add frame ``frame`` (larger than every frame added before) and its stream-specific inputs.
+
+        Parameters
+        ----------
+        frame : int
+            The new frame's index, larger than every frame added before (indices may be skipped).
+        *args
+            The stream's own inputs of the frame (a stereo stream: pose guess, motion and kept
+            observations; see :meth:`netfeat.estimation.stereo.StereoISAM2.add_frame`).
+        **kwargs
+            The same, by keyword.
+        """
         ...
 
     def pose(self, k: int) -> tuple[np.ndarray, np.ndarray]:
-        """``(R (3, 3), t (3,))`` of frame ``k`` as estimated right after frame ``k`` was added (causal)."""
+        """``(R (3, 3), t (3,))`` of frame ``k`` as estimated right after frame ``k`` was added (causal).
+
+        Parameters
+        ----------
+        k : int
+            A frame added before.
+
+        Returns
+        -------
+        R : (3, 3) float array
+            The camera's rotation in the world (world-from-camera).
+        t : (3,) float array
+            The camera's position in the world.
+        """
         ...
 
     def trajectory(self) -> tuple[np.ndarray, np.ndarray]:
