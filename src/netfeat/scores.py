@@ -417,21 +417,50 @@ class SchurFactors:
         return all(x is not None for x in (self.G, self.V, self.Q))
 
     def observation_ptr(self) -> np.ndarray:
-        """(m+1,) int64: the observations of feature ``f`` are rows ``ptr[f]:ptr[f+1]``."""
+        """(m+1,) int64: the observations of feature ``f`` are rows ``ptr[f]:ptr[f+1]``.
+
+        Returns
+        -------
+        (m+1,) int64 array
+            ``ptr``, with ``ptr[0] = 0`` and ``ptr[m] = n_obs`` (the rows of ``obs_feature``,
+            ``A``, ``U``, ...).
+        """
         return np.searchsorted(self.obs_feature, np.arange(self.m + 1)).astype(np.int64)
 
     def support(self) -> tuple[np.ndarray, np.ndarray]:
         """``(ptr (m+1,), index (sum s_f,))`` of the features' supports, in the layout of
-        :class:`~netfeat.FeatureSet`: ``s_f = d n_f`` states, sorted (the blocks increase)."""
+        :class:`~netfeat.FeatureSet`: ``s_f = d n_f`` states, sorted (the blocks increase).
+
+        Returns
+        -------
+        ptr : (m+1,) int64 array
+            Feature ``f``'s states are ``index[ptr[f]:ptr[f+1]]`` (``ptr = d`` times :meth:`observation_ptr`).
+        index : (sum s_f,) int array
+            The states of each observed block ``k_o``, ``d k_o .. d k_o + d - 1``, feature by feature.
+        """
         return self.block_dim * self.observation_ptr(), form_support_index(self)
 
     def block_groups(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
         """The blocks ``H^f = blkdiag(A_o) - U_f U_f^T`` by observation count, increasing: ``(positions (g,),
-        index (g, s), block (g, s, s))`` each (as ``FeatureSet.from_groups`` takes them)."""
+        index (g, s), block (g, s, s))`` each (as ``FeatureSet.from_groups`` takes them).
+
+        Returns
+        -------
+        list of ((g,) int array, (g, s) int array, (g, s, s) float array)
+            One group per observation count ``n_f`` (``s = d n_f``): the ``g`` features' positions,
+            their supports and their dense blocks ``H^f``.
+        """
         return form_block_groups(self)
 
     def information_diagonal(self) -> np.ndarray:
-        """``diag(sum_f H^f)`` (n,) from the factors: ``diag(A_o) - rowsum(U_o^2)``, scattered; inf on overflow."""
+        """``diag(sum_f H^f)`` (n,) from the factors: ``diag(A_o) - rowsum(U_o^2)``, scattered; inf on overflow.
+
+        Returns
+        -------
+        (n,) float array
+            The diagonal of the features' summed information, state by state (0 on a state no
+            feature observes).
+        """
         return form_information_diagonal(self)
 
 

@@ -60,6 +60,20 @@ class CovarianceObjective:
     upper_only = False
 
     def initialize(self, problem: Problem) -> None:
+        """Start from ``H = H_tilde``: ``Sigma = H_tilde^-1``, nothing chosen, the candidates grouped by support size.
+
+        Parameters
+        ----------
+        problem : Problem
+            The problem whose candidates the gains are of.
+
+        Raises
+        ------
+        InputError
+            When ``problem.n`` exceeds :data:`GREEDY_MAX_N`.
+        NotPositiveDefiniteError
+            When the prior is not positive definite.
+        """
         check_greedy_size(problem)
         self.problem = problem
         self.sigma = spd_inverse(problem.dense_prior, "prior")
@@ -78,6 +92,18 @@ class CovarianceObjective:
         self._version = 0
 
     def gains(self, candidates: np.ndarray) -> np.ndarray:
+        """The measure's improvement for each candidate, scored group by group (higher is better).
+
+        Parameters
+        ----------
+        candidates : (c,) int array
+            Candidate positions.
+
+        Returns
+        -------
+        (c,) float array
+            The gain of adding each of them to the chosen set (0 for an empty support).
+        """
         cand = np.asarray(candidates, dtype=np.int64).reshape(-1)
         out = np.zeros(len(cand))
         gid = self._group_of[cand]
@@ -158,6 +184,13 @@ class CovarianceObjective:
             return Q[:, keep] * np.sqrt(w[keep])
 
     def commit(self, f: int) -> None:
+        """Add feature ``f``: ``Sigma <- Sigma - V V^T``, ``V = Sigma_:S C L^-T`` (Woodbury, ``B_f = C C^T``).
+
+        Parameters
+        ----------
+        f : int
+            The position of the chosen candidate.
+        """
         fs = self.problem.features
         S = fs.support(f)
         n = self.problem.n

@@ -38,6 +38,21 @@ class LogDetObjective(CovarianceObjective):
     upper_only = True
 
     def initialize(self, problem: Problem) -> None:
+        """Start from ``H = H_tilde``: ``Sigma = H_tilde^-1``, or the factor form's own state.
+
+        The backend (compiled kernels or numpy, :mod:`netfeat.kernels`) is chosen here.
+
+        Parameters
+        ----------
+        problem : Problem
+            The problem whose candidates the gains are of; its dense prior is inverted to
+            ``Sigma``, so above :data:`~netfeat.measures.GREEDY_MAX_N` states it is refused.
+
+        Raises
+        ------
+        InputError
+            When ``problem.n`` exceeds :data:`~netfeat.measures.GREEDY_MAX_N`.
+        """
         from ..kernels import compiled, greedy_kernels
 
         self._form: FormLogDet | None = None
@@ -58,6 +73,18 @@ class LogDetObjective(CovarianceObjective):
         return self._packed.arrays()
 
     def gains(self, candidates: np.ndarray) -> np.ndarray:
+        """Log det gain ``log det(I + Sigma_SS B_f)`` of each candidate (the matrix determinant lemma).
+
+        Parameters
+        ----------
+        candidates : (c,) int array
+            Candidate positions.
+
+        Returns
+        -------
+        (c,) float array
+            ``log det H(Phi + f) - log det H(Phi)`` for each (0 for an empty support).
+        """
         if self._form is not None:
             with blas_threads(1):
                 return self._form.gains(candidates)
@@ -69,7 +96,28 @@ class LogDetObjective(CovarianceObjective):
 
     def refresh_tops(self, bound: np.ndarray, stamp: np.ndarray, rnd: int, cand: np.ndarray) -> tuple[int, int] | None:
         """Lazy greedy's refreshes of stale tops in the compiled kernel: ``(top, refreshes)``, or
-        None on the numpy path (:mod:`netfeat.kernels`); gains equal :meth:`gain_of`'s to ~1e-15."""
+        None on the numpy path (:mod:`netfeat.kernels`); gains equal :meth:`gain_of`'s to ~1e-15.
+
+        While the first maximum of ``bound`` was computed in an earlier round (``stamp != rnd``)
+        its gain is recomputed and stamped; ``bound`` and ``stamp`` are updated in place.
+
+        Parameters
+        ----------
+        bound : (c,) float array
+            The gain bound of each candidate of ``cand`` (its gain when last computed).
+        stamp : (c,) int array
+            The round each bound was computed in.
+        rnd : int
+            The current round (the number of picks so far in this pool).
+        cand : (c,) int array
+            The candidates' positions.
+
+        Returns
+        -------
+        (int, int) or None
+            ``(top, refreshes)``: the index in ``cand`` of the fresh top and how many gains were
+            recomputed; None on the numpy path (the selector refreshes itself).
+        """
         if self._form is not None:
             return self._form.refresh_tops(bound, stamp, rnd, cand)
         if self._kern is None:
@@ -79,6 +127,18 @@ class LogDetObjective(CovarianceObjective):
         return int(top), int(evals)
 
     def commit(self, f: int) -> None:
+        """Add feature ``f`` to the chosen set: ``Sigma <- Sigma - V V^T`` (Woodbury, rank of ``B_f``).
+
+        Parameters
+        ----------
+        f : int
+            The position of the chosen candidate.
+
+        Returns
+        -------
+        None
+            Nothing (the numpy path returns what :meth:`CovarianceObjective.commit` returns, None).
+        """
         if self._form is not None:
             self._form.commit(int(f))
             self.chosen.append(int(f))
@@ -109,6 +169,16 @@ class LogDetObjective(CovarianceObjective):
         ``gains`` runs.  The views ``(flat, T^T, T, Bt)`` of ``f`` are kept after first
         use, and the steps of :meth:`_gain_structured` (the projection of :func:`project`,
         ``+ I``, slogdet) run on them with the same operands and strides, hence the same numbers.
+
+        Parameters
+        ----------
+        f : int
+            A candidate's position.
+
+        Returns
+        -------
+        float
+            Its log det gain (0 for an empty support).
         """
         if self._form is not None:
             return self._form.gain_of(f)
@@ -140,6 +210,14 @@ class LogDetObjective(CovarianceObjective):
         return flat[r:r + 1], np.swapaxes(T, 2, 3), T, cast(np.ndarray, st.Bt)[k:k + 1]
 
     def value(self) -> float:
+        """``log det H(Phi)`` of the features chosen so far.
+
+        Returns
+        -------
+        float
+            The measure of ``H(Phi) = H_tilde + sum of H^f`` over the chosen features, from the
+            dense matrix (a check on the downdated state, not used by the selection).
+        """
         return logdet(self.problem.information(self.chosen))
 
 
@@ -155,6 +233,19 @@ class TraceInverseObjective(CovarianceObjective):
     name = "trace"
 
     def initialize(self, problem: Problem) -> None:
+        """Start from ``H = H_tilde``: ``Sigma = H_tilde^-1`` and ``Sigma^2``.
+
+        Parameters
+        ----------
+        problem : Problem
+            The problem whose candidates the gains are of; its dense prior is inverted to
+            ``Sigma``, so above :data:`~netfeat.measures.GREEDY_MAX_N` states it is refused.
+
+        Raises
+        ------
+        InputError
+            When ``problem.n`` exceeds :data:`~netfeat.measures.GREEDY_MAX_N`.
+        """
         super().initialize(problem)
         n = problem.n
         with blas_threads(1 if n < THREADED_MIN_N else None):
@@ -179,6 +270,14 @@ class TraceInverseObjective(CovarianceObjective):
         return np.einsum("gab,gba->g", K, St2)
 
     def value(self) -> float:
+        """``Tr(H(Phi)^-1)`` of the features chosen so far.
+
+        Returns
+        -------
+        float
+            The measure of ``H(Phi) = H_tilde + sum of H^f`` over the chosen features, from the
+            dense matrix (a check on the downdated state, not used by the selection).
+        """
         return trace_inverse(self.problem.information(self.chosen))
 
 
@@ -196,6 +295,19 @@ class SpectralObjective(CovarianceObjective):
     ARPACK_TOL = 1e-13
 
     def initialize(self, problem: Problem) -> None:
+        """Start from ``H = H_tilde``: ``Sigma = H_tilde^-1`` (its eigendecomposition made on first use).
+
+        Parameters
+        ----------
+        problem : Problem
+            The problem whose candidates the gains are of; its dense prior is inverted to
+            ``Sigma``, so above :data:`~netfeat.measures.GREEDY_MAX_N` states it is refused.
+
+        Raises
+        ------
+        InputError
+            When ``problem.n`` exceeds :data:`~netfeat.measures.GREEDY_MAX_N`.
+        """
         super().initialize(problem)
         self._eig_version = -1
 
@@ -232,4 +344,12 @@ class SpectralObjective(CovarianceObjective):
         return out
 
     def value(self) -> float:
+        """``lambda_max(H(Phi)^-1)`` of the features chosen so far.
+
+        Returns
+        -------
+        float
+            The measure of ``H(Phi) = H_tilde + sum of H^f`` over the chosen features, from the
+            dense matrix (a check on the downdated state, not used by the selection).
+        """
         return spectral(self.problem.information(self.chosen))

@@ -62,6 +62,33 @@ class Greedy:
 
     @linalg_refused
     def select(self, problem: Problem, budget: int | None = None, rng=None) -> Selection:
+        """Pick ``budget`` candidates one by one, each with the largest gain given those before it.
+
+        Stops early (and says so in ``params["stopped_early"]``) when no considered candidate
+        has a positive gain.
+
+        Parameters
+        ----------
+        problem : Problem
+            The candidates and the prior.
+        budget : int
+            ``k``, the number of picks.
+        rng : None, int or numpy.random.Generator
+            The randomness of the candidates considered (stochastic greedy's subsets; unused by
+            exact greedy).
+
+        Returns
+        -------
+        Selection
+            The picks in pick order, with their gains and ``params`` (measure, budget).
+
+        Raises
+        ------
+        InputError
+            On a bad budget, or non-finite gains.
+        NotPositiveDefiniteError
+            When a factorization of ``H(Phi)`` fails in float64 (:func:`~netfeat.selection.base.linalg_refused`).
+        """
         k = check_budget(budget, problem)
         gen = check_random_state(rng)
         obj = self.objective
@@ -115,6 +142,30 @@ class LazyGreedy:
 
     @linalg_refused
     def select(self, problem: Problem, budget: int | None = None, rng=None) -> Selection:
+        """Greedy's picks with lazy refreshes: the same set as :meth:`Greedy.select`, fewer gains computed.
+
+        Parameters
+        ----------
+        problem : Problem
+            The candidates and the prior.
+        budget : int
+            ``k``, the number of picks.
+        rng : None, int or numpy.random.Generator
+            Not used (lazy greedy is deterministic); the :class:`~netfeat.selection.Selector` signature.
+
+        Returns
+        -------
+        Selection
+            The picks in pick order, with their gains and ``params`` (measure, budget, and the
+            number of gain ``evaluations``).
+
+        Raises
+        ------
+        InputError
+            On a bad budget, or non-finite gains.
+        NotPositiveDefiniteError
+            When a factorization of ``H(Phi)`` fails in float64 (:func:`~netfeat.selection.base.linalg_refused`).
+        """
         k = check_budget(budget, problem)
         obj = self.objective
         with Timer() as t:
@@ -216,7 +267,20 @@ class StochasticGreedy(Greedy):
         self.epsilon = check_float(epsilon, "epsilon", low=0.0, high=1.0, low_open=True, high_open=True)
 
     def subset_size(self, m: int, k: int) -> int:
-        """``ceil((m / k) ln(1 / epsilon))``, at least 1."""
+        """``ceil((m / k) ln(1 / epsilon))``, at least 1.
+
+        Parameters
+        ----------
+        m : int
+            The number of candidates.
+        k : int
+            The budget.
+
+        Returns
+        -------
+        int
+            How many candidates each round draws at random and evaluates.
+        """
         return max(1, math.ceil(m / k * math.log(1.0 / self.epsilon)))
 
     def _params(self, problem: Problem, k: int) -> dict:

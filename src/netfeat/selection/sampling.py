@@ -114,12 +114,36 @@ class _Sampler:
     def select(self, problem: Problem, budget: int | None = None, rng=None, keys: np.ndarray | None = None) -> Selection:
         """Sample features; see the class docstring for the two modes.
 
-        ``keys`` (m,) positive floats, optional: budget mode by an exponential race instead of
-        draws.  With ``keys[f] ~ Exp(1)`` i.i.d., taking the ``budget`` smallest ``keys[f] / p_f``
-        is distributed exactly like drawing with replacement until ``budget`` distinct features
-        are held (both are successive sampling without replacement, in the same order).  Holding
-        the keys of the same landmarks fixed from one planning step to the next keeps the samples
-        coherent over time; the case study uses this (see :mod:`netfeat.simulation.loop`).
+        With ``keys``, budget mode runs an exponential race instead of draws.  With ``keys[f] ~ Exp(1)``
+        i.i.d., taking the ``budget`` smallest ``keys[f] / p_f`` is distributed exactly like drawing
+        with replacement until ``budget`` distinct features are held (both are successive sampling
+        without replacement, in the same order).  Holding the keys of the same landmarks fixed from
+        one planning step to the next keeps the samples coherent over time; the case study uses this
+        (see :mod:`netfeat.simulation.loop`).
+
+        Parameters
+        ----------
+        problem : Problem
+            The candidates and the prior.
+        budget : int, optional
+            ``k``, the distinct features to hold; None only with ``draws`` (then every draw is made).
+        rng : None, int or numpy.random.Generator
+            The draws' randomness (not used by a race on ``keys``).
+        keys : (m,) float array, optional
+            Positive finite race keys, one per candidate (budget mode only, without ``draws`` or
+            ``reweight``).
+
+        Returns
+        -------
+        Selection
+            The picks in first-draw (or race) order, with ``draws``, the ``weights`` of
+            ``reweight`` (``counts / (q pi_f)``) and the scores the probabilities came from.
+
+        Raises
+        ------
+        InputError
+            On a bad budget or bad keys, or when fewer than ``budget`` candidates have non-zero
+            probability.
         """
         budget = check_budget(budget, problem, allow_none=self.draws is not None)
         gen = check_random_state(rng)

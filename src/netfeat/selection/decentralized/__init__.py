@@ -102,6 +102,13 @@ class DecentralizedSelection(Selection):
     team: TeamResult | None = field(default=None, repr=False)
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary: :meth:`Selection.to_dict <netfeat.selection.Selection.to_dict>` and ``messages``.
+
+        Returns
+        -------
+        dict
+            The summary, JSON types only, with the step's communication cost under ``"messages"``.
+        """
         out = super().to_dict()
         out["messages"] = dict(self.messages)
         return out
@@ -147,7 +154,29 @@ class DecentralizedLeverage:
 
     def select(self, problem: Problem, budget: int | None = None, rng=None,
                keys: np.ndarray | None = None) -> DecentralizedSelection:
-        """Run one decentralized step; ``keys`` as in :class:`~netfeat.selection.sampling.LeverageSampler`'s ``select``."""
+        """Run one decentralized step; ``keys`` as in :class:`~netfeat.selection.sampling.LeverageSampler`'s ``select``.
+
+        Parameters
+        ----------
+        problem : Problem
+            The team's problem (its scene's team layout gives the robots and their links).
+        budget : int, optional
+            ``k``, the features the team picks (exactly ``k`` with ``budget_rule="exact"``).
+        rng : None, int or numpy.random.Generator
+            The robots' randomness (each robot draws from its own stream of it).
+        keys : (m,) float array, optional
+            Positive finite race keys, one per candidate, held fixed across steps for coherent picks.
+
+        Returns
+        -------
+        DecentralizedSelection
+            The team's picks, the robots' scores, and the step's communication cost.
+
+        Raises
+        ------
+        InputError
+            On a bad budget or bad keys, or ``hops`` above the team's size.
+        """
         budget = int(check_budget(budget, problem))  # type: ignore[arg-type]
         if keys is not None:
             keys = np.asarray(keys, dtype=float)

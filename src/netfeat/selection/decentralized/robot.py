@@ -79,10 +79,12 @@ class Robot(TreeMember):
 
     # -- phase 1: discovery of the link graph up to 2h hops --------------------------------------
     def send_discovery(self) -> None:
+        """Discovery round: send the neighbour lists learnt last round (its own first) to every neighbour."""
         payload = {int(a): np.array(nb, dtype=np.int32) for a, nb in self._new_records.items()}
         self.outbox = {b: payload for b in self.neighbours} if payload else {}
 
     def read_discovery(self) -> None:
+        """Discovery round: keep the neighbour lists of robots not known before (sent on next round)."""
         new = {}
         for _, payload in self.inbox:
             for a, nb in payload.items():
@@ -98,9 +100,22 @@ class Robot(TreeMember):
 
     @property
     def degree(self) -> int:
+        """The number of the robot's links (its neighbours)."""
         return len(self.neighbours)
 
     def neighbour_degree(self, b: int) -> int:
+        """The number of links of robot ``b``, from the discovered link graph.
+
+        Parameters
+        ----------
+        b : int
+            A robot whose neighbour list the discovery brought (a neighbour, for consensus).
+
+        Returns
+        -------
+        int
+            ``b``'s degree.
+        """
         return len(self._graph[b])
 
     # -- phase 2: each package to every robot within h hops, once ----------------------------------
@@ -150,6 +165,7 @@ class Robot(TreeMember):
         self.outbox = out
 
     def read_data(self) -> None:
+        """Data round: keep the packages of robots not received before (forwarded by :meth:`send_data`)."""
         new = {}
         for _, payload in self.inbox:
             for pkg in payload:
@@ -278,9 +294,11 @@ class Robot(TreeMember):
 
     # -- phase 4 (option): average consensus on (P_i, T_i) ----------------------------------------
     def send_consensus(self) -> None:
+        """Consensus round: send the current estimate ``x`` of the means ``(p, t)`` to every neighbour."""
         self.outbox = {b: self.x.copy() for b in self.neighbours}
 
     def read_consensus(self) -> None:
+        """Consensus round: ``x_i <- x_i + sum_b (x_b - x_i) / (1 + max(d_i, d_b))`` (Metropolis weights)."""
         # Metropolis weights 1 / (1 + max(d_i, d_j)): doubly stochastic, so the mean is kept.
         x = self.x.copy()
         for b, xb in self.inbox:
@@ -293,7 +311,13 @@ class Robot(TreeMember):
         """``r_f = p_f Tr(Sigma H_tilde) / sum_g p_g + t_f`` (equation lever_score with the shared term in
         proportion to ``p_f``, as :func:`~netfeat.scores.leverage_scores`), with
         ``Tr(Sigma H_tilde) = n - sum_f t_f``: from the tree's exact sums over the component, or from
-        the consensus estimates of the means (``n = 3 K N`` over ``N``: N cancels)."""
+        the consensus estimates of the means (``n = 3 K N`` over ``N``: N cancels).
+
+        Parameters
+        ----------
+        consensus : bool
+            Use the consensus estimates ``x`` of the means instead of the tree's exact sums.
+        """
         k = self._k
         K = k.horizon + 1
         if consensus:
@@ -307,7 +331,15 @@ class Robot(TreeMember):
     def set_race(self, keys: np.ndarray | None, rng: np.random.Generator) -> None:
         """``key_f / p_f`` of the own candidates (``inf`` where ``p_f = max(r_f, 0) = 0``); without
         coherent keys, fresh Exp(1) keys from the robot's own stream (an exponential race over the
-        team is distributed as Algorithm 1's draws until ``k`` distinct features are held)."""
+        team is distributed as Algorithm 1's draws until ``k`` distinct features are held).
+
+        Parameters
+        ----------
+        keys : (c,) float array or None
+            Coherent Exp(1) keys of the robot's own candidates; None draws fresh ones from ``rng``.
+        rng : numpy.random.Generator
+            The robot's own stream.
+        """
         p = np.maximum(self.r, 0.0)
         if keys is None:
             keys = rng.exponential(size=len(p))
@@ -323,7 +355,19 @@ class Robot(TreeMember):
 
     def pick_share(self, budget: int, u: float, rng: np.random.Generator, keys: np.ndarray | None) -> None:
         """The budget-share option: ``floor(q_i + U_i)`` picks, ``q_i = k R_i / n`` (the total is ``k``
-        only in expectation), by the race on ``keys`` or by Algorithm 1's draws."""
+        only in expectation), by the race on ``keys`` or by Algorithm 1's draws.
+
+        Parameters
+        ----------
+        budget : int
+            ``k``, the team's budget.
+        u : float
+            ``U_i``, the robot's uniform draw on [0, 1) that rounds its share.
+        rng : numpy.random.Generator
+            The robot's own stream (for the draws, without ``keys``).
+        keys : (c,) float array or None
+            Coherent race keys of the robot's own candidates; None: Algorithm 1's draws.
+        """
         k = self._k
         p = np.maximum(self.r, 0.0)
         self.quota = budget * float(p.sum()) / (3 * (k.horizon + 1) * k.robots)

@@ -43,6 +43,13 @@ class MessageNetwork:
         self.phase_rounds: dict[str, int] = {}
 
     def deliver(self) -> None:
+        """One synchronous round: every outbox to its receivers' inboxes, counting bytes and messages.
+
+        Raises
+        ------
+        RuntimeError
+            When a robot addresses a robot that is not its neighbour.
+        """
         sizes: dict[int, int] = {}  # the same payload sent to several neighbours is sized once
         for r in self._robots.values():
             for to, payload in r.outbox.items():
@@ -114,7 +121,13 @@ class TeamResult:
     robot_picks: list = field(default_factory=list)
 
     def messages(self) -> dict[str, float]:
-        """``{"bytes_per_robot", "messages_per_robot", "rounds"}``: means over robots, this step."""
+        """``{"bytes_per_robot", "messages_per_robot", "rounds"}``: means over robots, this step.
+
+        Returns
+        -------
+        dict of str to float
+            Mean bytes and mean messages a robot sent, and the rounds the step took.
+        """
         return {"bytes_per_robot": float(np.mean(self.bytes_sent)),
                 "messages_per_robot": float(np.mean(self.messages_sent)),
                 "rounds": int(self.rounds)}

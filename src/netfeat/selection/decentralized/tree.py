@@ -60,17 +60,20 @@ class TreeMember:
     outbox: dict
 
     def tree_start(self) -> None:
+        """Start the tree phase as its own root: leader itself, depth 0, no parent, no children."""
         self.leader, self.depth, self.parent = self.id, 0, -1
         self.children: tuple = ()
         self._tree_changed = True
 
     # -- the tree ------------------------------------------------------------------------------
     def send_tree(self) -> None:
+        """Tree round: send ``(leader, depth)`` to every neighbour, only if the pair changed."""
         msg = np.array([self.leader, self.depth], dtype=np.int32)
         self.outbox = {b: msg for b in self.neighbours} if self._tree_changed else {}
         self._tree_changed = False
 
     def read_tree(self) -> None:
+        """Tree round: adopt the smallest ``(leader, depth + 1, sender)`` heard, if its leader is below its own id."""
         best = (self.leader, self.depth, self.parent)
         for b, msg in self.inbox:
             cand = (int(msg[0]), int(msg[1]) + 1, int(b))
@@ -82,16 +85,29 @@ class TreeMember:
         self.inbox = []
 
     def send_parent(self) -> None:
+        """Tell the parent (if any) that this robot is its child."""
         self.outbox = {self.parent: "child"} if self.parent >= 0 else {}
 
     def read_parent(self) -> None:
+        """Record the robots that said they are children, sorted."""
         self.children = tuple(sorted(int(b) for b, _ in self.inbox))
         self.inbox = []
 
     # -- one convergecast and broadcast --------------------------------------------------------
     def wave_start(self, own: Any, combine: Callable[[list], Any], finish: Callable[[Any], Any]) -> None:
         """Start a wave: ``own`` is this robot's value, ``combine`` merges a list of values, and the
-        root applies ``finish`` to the component's value to get what it sends down."""
+        root applies ``finish`` to the component's value to get what it sends down.
+
+        Parameters
+        ----------
+        own : object
+            This robot's value.
+        combine : callable
+            Merges a list of values (its own and its children's subtree values) into one.
+        finish : callable
+            Applied by the root to the component's value; its result goes down the tree to
+            every robot's ``result``.
+        """
         self._parts = [own]
         self._pending = set(self.children)
         self._combine, self._finish = combine, finish
@@ -100,6 +116,8 @@ class TreeMember:
         self._send_down = False
 
     def send_wave(self) -> None:
+        """Wave round: once every child has reported, send the subtree's value up (the root finishes
+        it instead); a robot that received the result sends it on to its children."""
         self.outbox = {}
         if not self._sent_up and not self._pending:
             self._sent_up = True
@@ -114,6 +132,7 @@ class TreeMember:
             self.outbox.update({c: ("down", self.result) for c in self.children})
 
     def read_wave(self) -> None:
+        """Wave round: collect the children's subtree values, or the result coming down."""
         for b, (tag, value) in self.inbox:
             if tag == "up":
                 self._parts.append(value)
