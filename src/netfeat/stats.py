@@ -73,11 +73,22 @@ class Interval:
     high: float
 
     def json_interval(self) -> list[float] | None:
-        """``[low, high]``, or None when there is no interval (n < 2): JSON has no NaN."""
+        """``[low, high]``, or None when there is no interval (n < 2): JSON has no NaN.
+
+        Returns
+        -------
+        list of float or None
+            The interval's two ends, or None for fewer than two values.
+        """
         return None if self.n < 2 else [self.low, self.high]
 
     def to_json(self) -> dict[str, int | float | None]:
         """The one JSON shape of an interval: ``{"n", "mean", "sd", "low", "high"}``, null where NaN.
+
+        Returns
+        -------
+        dict of str to int, float or None
+            ``n`` as an int and the four numbers as floats, each None where it is NaN or infinite.
 
         Examples
         --------
@@ -91,6 +102,17 @@ class Interval:
     def from_json(cls, d: dict) -> "Interval":
         """The inverse of :meth:`to_json` (null back to NaN); also reads ``std`` for ``sd`` and ``lo``/``hi``
         for ``low``/``high``, the spellings of files written before the one shape.
+
+        Parameters
+        ----------
+        d : dict
+            A JSON object with ``n``, ``mean`` and the spread and ends under either spelling; a
+            missing or null number is NaN.
+
+        Returns
+        -------
+        Interval
+            The interval it holds.
 
         Examples
         --------

@@ -336,12 +336,31 @@ class BenchResult:
     large: LargeRun | None = field(default=None, metadata=_PRINTED_ONLY)
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON object of ``netfeat bench --json`` (keys in the order they have always had)."""
+        """The JSON object of ``netfeat bench --json`` (keys in the order they have always had).
+
+        Returns
+        -------
+        dict of str to object
+            Every field as a JSON value, sections that did not run left out; :meth:`from_dict`
+            reads it back.
+        """
         return _record_dict(self)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> BenchResult:
-        """A result from the JSON object of :meth:`to_dict` (fields marked ``json=False`` are None)."""
+        """A result from the JSON object of :meth:`to_dict` (fields marked ``json=False`` are None).
+
+        Parameters
+        ----------
+        data : dict of str to object
+            The parsed JSON of ``netfeat bench --json`` (or of a ``bench.json``); the sections that
+            did not run may be missing.
+
+        Returns
+        -------
+        BenchResult
+            The result, with its nested sections as records again.
+        """
         m = data["machine"]
         machine = Machine(cpus=m.get("cpus"), platform=m.get("platform", ""), numpy=m.get("numpy", ""),
                           load_average=tuple(_number(x) for x in m["load_average"]))  # type: ignore[arg-type]
@@ -368,5 +387,20 @@ class BenchResult:
         return _record(cls, data, **nested)
 
     def find(self, op: str, size: str, k: int | None = None) -> Row | None:
-        """The first row of ``op`` on ``size`` with budget ``k`` (None: not measured)."""
+        """The first row of ``op`` on ``size`` with budget ``k`` (None: not measured).
+
+        Parameters
+        ----------
+        op : str
+            The operation's letter (``"a"``-``"g"``, as in :class:`Row`).
+        size : str
+            The scene's label (a key of ``scenes``).
+        k : int or None, optional
+            The budget; None for an operation that has none.
+
+        Returns
+        -------
+        Row or None
+            The first matching row of ``rows``; None when that operation was not measured.
+        """
         return next((r for r in self.rows if r.op == op and r.size == size and r.k == k), None)

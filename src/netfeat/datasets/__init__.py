@@ -265,6 +265,7 @@ class VisualInertialStream:
 
     @property
     def frames(self) -> int:
+        """The number of camera frames, ``len(times)``."""
         return len(self.times)
 
 

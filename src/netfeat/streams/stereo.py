@@ -196,6 +196,20 @@ class StreamPlanner:
 
         A landmark chosen at ``t`` hands the estimator its observation at ``t`` and those of its
         track before ``t`` that it does not hold yet (the planner counted them as ``P_f``).
+
+        Parameters
+        ----------
+        chosen : (k,) int array
+            Landmark ids chosen at frame ``t``.
+        t : int
+            The frame.
+        given : (n_obs,) bool array
+            Which observation rows the estimator holds already.
+
+        Returns
+        -------
+        (r,) int array
+            Observation rows (of the usable observations), increasing.
         """
         chosen = np.asarray(chosen, dtype=np.int64)
         start, stop = self.lm_ptr[chosen], self.lm_ptr[chosen + 1]
@@ -205,11 +219,28 @@ class StreamPlanner:
         return np.sort(rows)
 
     def rows(self, t: int) -> slice:
-        """Observation rows of frame ``t`` (sorted by landmark)."""
+        """Observation rows of frame ``t`` (sorted by landmark).
+
+        Parameters
+        ----------
+        t : int
+            The frame.
+
+        Returns
+        -------
+        slice
+            Its rows of the usable observations (empty for a frame without any).
+        """
         return slice(self.frame_ptr[t], self.frame_ptr[t + 1])
 
     def frames(self) -> np.ndarray:
-        """The frames with (usable) observations, increasing: the frames a run plans and estimates; the others are skipped."""
+        """The frames with (usable) observations, increasing: the frames a run plans and estimates; the others are skipped.
+
+        Returns
+        -------
+        (F,) int array
+            Frame indices.
+        """
         return np.flatnonzero(np.diff(self.frame_ptr) > 0)
 
     def plan(self, t: int, R_est: np.ndarray | _PoseColumn, t_est: np.ndarray | _PoseColumn,
@@ -221,6 +252,28 @@ class StreamPlanner:
         frames (see :func:`_predict`).
         The factors' ``kept`` are positions in the candidate ids: the candidates with a non-zero
         ``H^f`` (:func:`~netfeat.models.stereo.stereo_factors`).
+
+        Parameters
+        ----------
+        t : int
+            The frame to plan.
+        R_est, t_est : (>= t, 3, 3), (>= t, 3) float arrays, or the estimator's live view
+            The estimated camera rotations and positions of frames ``0..t-1``.
+        previous : (int, int), optional
+            ``(a, b)``, the last two estimated frames (``a < b < t``); default ``(t - 2, t - 1)``.
+
+        Returns
+        -------
+        factors : StereoFactors
+            The candidates' observation factors over the horizon's ``K = M + 1`` poses.
+        candidates : (c,) int array
+            The landmark ids seen at frame ``t``.
+        prior : (6K, 6K) float array
+            ``H_tilde`` of the constant-velocity motion model (:func:`motion_prior`).
+        predicted : ((K, 3, 3) float array, (K, 3) float array)
+            The horizon's predicted camera rotations and positions.
+        motion : ((3, 3) float array, (3,) float array)
+            The predicted relative motion from the last estimated frame to ``t``.
         """
         o, K = self.obs, self.M + 1
         Rp, tp, D, step = _predict(R_est, t_est, t, K, previous)
@@ -246,7 +299,22 @@ class StreamPlanner:
         return fac, cand, motion_prior(K, D), (Rp, tp), step
 
     def problem(self, t: int, R_est: np.ndarray, t_est: np.ndarray) -> tuple[Problem, np.ndarray]:
-        """The selection :class:`~netfeat.problem.Problem` of frame ``t`` and its candidates' landmark ids."""
+        """The selection :class:`~netfeat.problem.Problem` of frame ``t`` and its candidates' landmark ids.
+
+        Parameters
+        ----------
+        t : int
+            The frame.
+        R_est, t_est : (>= t, 3, 3), (>= t, 3) float arrays
+            The estimated camera rotations and positions of frames ``0..t-1``.
+
+        Returns
+        -------
+        problem : Problem
+            The frame's problem: the motion prior and one ``H^f`` per candidate with non-zero information.
+        ids : (m,) int array
+            The landmark id of each of its candidates.
+        """
         fac, cand, prior, _, _ = self.plan(t, R_est, t_est)
         return Problem(prior, stereo_blocks(fac), validate=False), cand[fac.kept]
 

@@ -169,15 +169,50 @@ class VIOPlanner:
         self._centres: dict[int, list[np.ndarray]] = {}  # camera centres of the observations handed, per track
 
     def rows(self, t: int) -> slice:
-        """Observation rows of frame ``t`` (sorted by landmark)."""
+        """Observation rows of frame ``t`` (sorted by landmark).
+
+        Parameters
+        ----------
+        t : int
+            The frame.
+
+        Returns
+        -------
+        slice
+            Its rows of the stream's observations.
+        """
         return slice(int(self.ptr[t]), int(self.ptr[t + 1]))
 
     def horizon_frames(self, t: int) -> np.ndarray:
-        """Keyframes ``t, t + e, ...`` up to ``t + M`` and the stream's end."""
+        """Keyframes ``t, t + e, ...`` up to ``t + M`` and the stream's end.
+
+        Parameters
+        ----------
+        t : int
+            The current keyframe.
+
+        Returns
+        -------
+        (K,) int array
+            The horizon's frames, every ``keyframe_every`` from ``t``.
+        """
         return np.arange(t, min(t + self.M, len(self.times) - 1) + 1, self.every)
 
     def handed(self, t: int, ids: np.ndarray, est) -> None:
-        """Record that the observations of ``ids`` at keyframe ``t`` went to the estimator (after its update)."""
+        """Record that the observations of ``ids`` at keyframe ``t`` went to the estimator (after its update).
+
+        The camera centre of frame ``t`` (from the estimator's causal pose) joins each track's views,
+        from which :meth:`problem` builds the point's prior information.
+
+        Parameters
+        ----------
+        t : int
+            The keyframe.
+        ids : (k,) int array
+            The landmark ids handed.
+        est : StreamEstimator
+            The estimator, after its update with frame ``t`` (its ``pose(t)`` is read).
+        """
         R, tt = est.pose(t)
         c = tt + R @ self.tbc
         for j in ids.tolist():
@@ -187,6 +222,23 @@ class VIOPlanner:
         """``(problem, candidate landmark ids (m,), predicted visibility (m, states) bool)`` of keyframe ``t``.
 
         ``est`` is the estimator after frame ``t - 1`` (its ``predict``, ``point`` and ``pose``).
+
+        Parameters
+        ----------
+        t : int
+            The keyframe.
+        est : VisualInertialISAM2 or VisualInertialFixedLag
+            The estimator after frame ``t - 1``: its predicted body poses of the horizon and its
+            landmark points (never the truth).
+
+        Returns
+        -------
+        problem : Problem
+            The keyframe's problem on the horizon's ``K`` positions (``3 K`` states).
+        ids : (m,) int array
+            The landmark id of each candidate (those seen at ``t``).
+        visible : (m, K) bool array
+            Where each candidate is predicted visible (always at ``t``; a lost track does not return).
         """
         rows = self.rows(t)
         ids, uv = self.landmark[rows], self.uv[rows]

@@ -109,7 +109,16 @@ class RunConfig:
         _check_worlds(self.worlds)
 
     def trials(self) -> list[PaperScenario]:
-        """Every trial: each method at ``scenario.beta``, and the connectivity method at each beta, per seed."""
+        """Every trial: each method at ``scenario.beta``, and the connectivity method at each beta, per seed.
+
+        With ``corollary_betas``, leverage and uniform also run at each of those betas.  A trial
+        named twice (the same method, beta and seed) is kept once.
+
+        Returns
+        -------
+        list of PaperScenario
+            The trials of the comparison world (``world_label``), seed by seed, in that order.
+        """
         out, seen = [], set()
         for s in range(self.seeds):
             seed = self.scenario.seed + s
@@ -129,7 +138,14 @@ class RunConfig:
 
     def world_trials(self) -> list[PaperScenario]:
         """The extra trials of ``worlds`` (those other than ``world_label``): per seed, each method at
-        ``scenario.beta`` and the connectivity method at each beta."""
+        ``scenario.beta`` and the connectivity method at each beta.
+
+        Returns
+        -------
+        list of PaperScenario
+            World by world, then seed by seed, each with that world's ``world`` and ``estimator``;
+            empty when ``worlds`` names only the comparison world.
+        """
         out, seen = [], set()
         for label in self.worlds:
             if label == self.world_label:
@@ -152,6 +168,14 @@ class RunConfig:
         return (lo, hi) if self.corollary and lo < hi else ()
 
     def to_dict(self) -> dict[str, Any]:
+        """The configuration as the tables of a TOML file (what :func:`dump_config` writes).
+
+        Returns
+        -------
+        dict of str to dict
+            ``{"scenario": {...}, "run": {...}}``: every scenario field, and the run's own
+            parameters; :func:`load_config` reads that file back to an equal configuration.
+        """
         return {
             "scenario": self.scenario.to_dict(),
             "run": {

@@ -350,7 +350,13 @@ class RunSummary:
     planner: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON object of ``summary.json``."""
+        """The JSON object of ``summary.json``.
+
+        Returns
+        -------
+        dict of str to object
+            The keys of schema version :data:`SCHEMA_VERSION`; ``worlds`` and ``planner`` only when set.
+        """
         extra: dict[str, Any] = {} if self.worlds is None else {"worlds": {k: w.to_dict() for k, w in self.worlds.items()}}
         if self.planner is not None:
             extra["planner"] = self.planner
@@ -366,14 +372,36 @@ class RunSummary:
         }
 
     def to_json(self) -> str:
-        """``summary.json``'s text: sorted keys, 2-space indent, a final newline."""
+        """``summary.json``'s text: sorted keys, 2-space indent, a final newline.
+
+        Returns
+        -------
+        str
+            ``json.dumps`` of :meth:`to_dict`, byte for byte what the run folder holds.
+        """
         import json
 
         return json.dumps(self.to_dict(), indent=2, sort_keys=True) + "\n"
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "RunSummary":
-        """Read a parsed ``summary.json`` (one of :data:`READ_VERSIONS`; refuses another)."""
+        """Read a parsed ``summary.json`` (one of :data:`READ_VERSIONS`; refuses another).
+
+        Parameters
+        ----------
+        d : dict of str to object
+            The parsed JSON object.
+
+        Returns
+        -------
+        RunSummary
+            The summary it holds.
+
+        Raises
+        ------
+        InputError
+            When its ``schema_version`` is not one of :data:`READ_VERSIONS`.
+        """
         from ...errors import InputError
 
         version = d.get("schema_version")
@@ -392,7 +420,18 @@ class RunSummary:
 
     @classmethod
     def from_json(cls, text: str) -> "RunSummary":
-        """Read ``summary.json``'s text."""
+        """Read ``summary.json``'s text.
+
+        Parameters
+        ----------
+        text : str
+            The file's text.
+
+        Returns
+        -------
+        RunSummary
+            As :meth:`from_dict` reads it.
+        """
         import json
 
         return cls.from_dict(json.loads(text))

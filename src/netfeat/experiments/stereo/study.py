@@ -74,6 +74,7 @@ class ScoredRun:
 
     @property
     def name(self) -> str:
+        """The run's file stem: ``"all"``, ``"floor_s<seed>"`` or ``"<method>_k<budget>_s<seed>"``."""
         r = self.run
         if r.method == "all":
             return "all"

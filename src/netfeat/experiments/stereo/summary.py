@@ -141,7 +141,13 @@ class StereoSummary:
     estimator_options: dict[str, Any] | None = None
 
     def to_json(self) -> dict[str, Any]:
-        """The ``summary.json`` object (keys in the order of ``netfeat-stereo-summary-v2``)."""
+        """The ``summary.json`` object (keys in the order of ``netfeat-stereo-summary-v2``).
+
+        Returns
+        -------
+        dict of str to object
+            The JSON object, every interval in the one interval shape.
+        """
         return {
             "format": FORMAT, "data": self.data, "notice": self.notice, "frames": self.frames,
             "observations": self.observations, "horizon": self.horizon, "budgets": self.budgets,

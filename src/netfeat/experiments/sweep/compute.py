@@ -119,7 +119,13 @@ class SweepOutcome:
         return self.failed == 0
 
     def rows(self) -> list[dict[str, Any]]:
-        """The table's rows (see :meth:`ResultsTable.rows`)."""
+        """The table's rows (see :meth:`ResultsTable.rows`).
+
+        Returns
+        -------
+        list of dict of str to object
+            Every recorded trial's row, in trial-id order.
+        """
         with ResultsTable(self.folder) as t:
             return t.rows()
 

@@ -110,7 +110,13 @@ class SweepConfig:
     base: str = "paper"
 
     def trials(self) -> list[PaperScenario]:
-        """Every trial, seeds outermost (so a partial sweep covers the whole grid early)."""
+        """Every trial, seeds outermost (so a partial sweep covers the whole grid early).
+
+        Returns
+        -------
+        list of PaperScenario
+            For each seed, the scenario at each point of the grid's product (in the grid's order).
+        """
         names = [k for k, _ in self.grid]
         out = []
         for seed in self.seeds:
@@ -124,10 +130,24 @@ class SweepConfig:
         return tuple(k for k, _ in self.grid)
 
     def config_hash(self) -> str:
-        """sha256 of the sorted trial ids: the identity of the sweep's result table."""
+        """The sha256 of the sorted trial ids: the identity of the sweep's result table.
+
+        Returns
+        -------
+        str
+            64 hex digits.
+        """
         return hashlib.sha256("\n".join(sorted(trial_id(t) for t in self.trials())).encode()).hexdigest()
 
     def to_dict(self) -> dict[str, Any]:
+        """The configuration as the result table stores it (and checks on reopening).
+
+        Returns
+        -------
+        dict of str to object
+            ``{"base", "seeds", "scenario", "grid"}``: the base scenario's name, the seeds, every
+            scenario field and each grid axis's values.
+        """
         return {"base": self.base, "seeds": list(self.seeds), "scenario": self.scenario.to_dict(),
                 "grid": {k: list(v) for k, v in self.grid}}
 

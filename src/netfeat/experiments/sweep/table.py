@@ -226,15 +226,37 @@ class ResultsTable:
         self.meta, self._config = meta, config
 
     def config(self) -> dict[str, Any]:
-        """The sweep config stored with the table (as :meth:`SweepConfig.to_dict`; checked on opening)."""
+        """The sweep config stored with the table (as :meth:`SweepConfig.to_dict`; checked on opening).
+
+        Returns
+        -------
+        dict of str to object
+            The configuration the table was created with.
+        """
         return getattr(self, "_config", None) or json.loads((self.meta or {})["config"])
 
     def status(self) -> dict[str, str]:
-        """``{trial_id: status}`` of every recorded trial."""
+        """``{trial_id: status}`` of every recorded trial.
+
+        Returns
+        -------
+        dict of str to str
+            Each recorded trial's status, ``"ok"`` or ``"failed"``.
+        """
         return {r[0]: r[1] for r in self.conn.execute("SELECT trial_id, status FROM trials")}
 
     def record(self, sc: PaperScenario, rec: dict[str, Any]) -> None:
-        """Commit one trial's row at once (insert, or replace an earlier failed attempt)."""
+        """Commit one trial's row at once (insert, or replace an earlier failed attempt).
+
+        Parameters
+        ----------
+        sc : PaperScenario
+            The trial's scenario (its parameters and trial id fill the row's key columns).
+        rec : dict of str to object
+            What the trial produced: ``status``, ``error``, ``traceback``, ``netfeat_version``,
+            ``elapsed_seconds``, the metrics (:data:`METRICS`, :data:`TIMING_METRICS`), and
+            ``series`` and ``pi_hist`` (stored as JSON); a missing key is stored as NULL.
+        """
         row: dict[str, Any] = {c: None for c in _COLUMN_NAMES}
         params = trial_params(sc)
         row.update(params)
@@ -256,6 +278,24 @@ class ResultsTable:
         A row with an unreadable cell (invalid UTF-8, JSON cut short, text in a number column)
         raises :class:`UnreadableRowsError` naming the trial ids, or with ``skip_bad`` is left out
         and listed in :attr:`skipped` as ``(trial id, column, why)``.
+
+        Parameters
+        ----------
+        status : str, optional
+            Only the rows with this status (``"ok"``); None for every row.
+        skip_bad : bool, optional
+            Leave unreadable rows out instead of raising.
+
+        Returns
+        -------
+        list of dict of str to object
+            One dict per readable row, column name to value (``series`` and ``pi_hist`` decoded,
+            ``coherent_sampling`` a bool).
+
+        Raises
+        ------
+        UnreadableRowsError
+            When a row has an unreadable cell and ``skip_bad`` is False.
         """
         q = "SELECT rowid AS _rowid, * FROM trials" + (" WHERE status = ?" if status else "") + " ORDER BY trial_id"
         out, bad = [], []
@@ -278,6 +318,7 @@ class ResultsTable:
         return out
 
     def close(self) -> None:
+        """Close the table's database connection (leaving the context manager does it too)."""
         self.conn.close()
 
     def __enter__(self) -> "ResultsTable":
