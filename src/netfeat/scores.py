@@ -30,11 +30,17 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse as sp
 
-from ._factor_form import form_block_groups, form_information_diagonal, form_scores, form_support_index, scores_on_form
 from ._linalg import blas_threads, flat_block_index, spd_inverse
-from ._lowrank import check_full_information
 from ._memory import check_scores_memory
 from .errors import InputError
+from .features._factor_form import (
+    form_block_groups,
+    form_information_diagonal,
+    form_scores,
+    form_support_index,
+    scores_on_form,
+)
+from .features._lowrank import check_full_information
 from .kernels import STACKED_MIN_PER_SIZE, compiled, numba_kernels
 from .problem import Problem, check_problem
 from .validation import RandomLike, check_float, check_int, check_random_state
@@ -259,12 +265,12 @@ def _dense_scores(problem: Problem) -> np.ndarray:
 def _stacked(fs) -> bool:
     """Whether the per-size kernels beat the flat pass: the blocks are stacked by size already
     (:attr:`FeatureSet.groups` built) with at least ``kernels.STACKED_MIN_PER_SIZE`` features a size."""
-    return "groups" in fs.__dict__ and len(fs) >= STACKED_MIN_PER_SIZE * max(1, len(fs.groups))
+    return fs.stacked and len(fs) >= STACKED_MIN_PER_SIZE * max(1, len(fs.groups))
 
 
 def _group_order(fs) -> np.ndarray:
     """The features in the order of :attr:`FeatureSet.groups` (the numpy path's order of addition)."""
-    if "groups" in fs.__dict__:  # stacked already (maybe by FeatureSet.from_groups): their order
+    if fs.stacked:  # stacked already (maybe by FeatureSet.from_groups): their order
         return np.concatenate([g.positions for g in fs.groups]) if fs.groups else np.zeros(0, dtype=np.int64)
     return np.argsort(fs.sizes, kind="stable")  # groups by increasing size, positions increasing
 
@@ -300,7 +306,6 @@ def _dense_scores_fused(problem: Problem) -> np.ndarray:
 
 def _sparse_scores(problem: Problem, order=None) -> np.ndarray:
     """Exact scores from the selected inverse of the block-tridiagonal ``H(Theta)``."""
-    from ._bandindex import node_inverse, node_supports
     from .sparse import assemble
 
     prior = sp.csr_matrix(problem.prior)
@@ -309,23 +314,7 @@ def _sparse_scores(problem: Problem, order=None) -> np.ndarray:
     pc = prior.tocoo()
     # Tr(Sigma H_tilde) = sum over the prior's entries of Sigma_ij H_ij (all inside the band).
     shared = _shared_term(float(np.dot(bt.gather(pc.row, pc.col), pc.data)), problem)
-    t = np.zeros(problem.m)
-    node_inv = node_inverse(bt.order)
-    groups = [(g, node_supports(g, 3) if node_inv is not None else None) for g in problem.features.groups]
-    # Entry by entry first; then the node supports, which read the sub-diagonal blocks doubled.
-    for g, nd in sorted(groups, key=lambda gn: gn[1] is not None):
-        if nd is not None and not bt.doubled:
-            bt.double_subdiagonal()
-        s = g.size
-        step = max(1, _CHUNK_ENTRIES // (s * s))
-        for a in range(0, len(g.positions), step):
-            if nd is not None:  # Tr(Sigma_SS B_f) from positions per node pair (netfeat._bandindex)
-                assert node_inv is not None  # nd is only found with it
-                sig_SS = bt.node_blocks(node_inv, nd[a:a + step])
-            else:
-                idx = g.index[a:a + step]
-                sig_SS = bt.gather(idx[:, :, None], idx[:, None, :])  # (g, s, s)
-            t[g.positions[a:a + step]] = np.einsum("gab,gab->g", sig_SS, g.block[a:a + step])
+    t = bt.support_traces(problem.features)  # Tr(Sigma_SS B_f) (eq. lever_score)
     return shared + t
 
 
@@ -560,7 +549,7 @@ def certificate(problem: Problem, selected, weights=None, full_information: np.n
 
 def _sparse_certificate(problem: Problem, selected, weights=None, selected_information=None) -> float:
     """:func:`certificate` of a sparse problem (:func:`netfeat.sparse_measures.sparse_certificate`), never a dense matrix."""
-    from .sparse_measures import sparse_certificate
+    from .measures.sparse import sparse_certificate
 
     HP = problem.information_sparse(selected, weights) if selected_information is None else selected_information
     return sparse_certificate(problem.prior, problem.features, HP, problem.ordering)
