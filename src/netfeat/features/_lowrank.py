@@ -139,7 +139,19 @@ class BlockFactors:
     whole: np.ndarray
 
     def check(self, sizes: np.ndarray) -> None:
-        """Refuse a layout inconsistent with the support sizes ``sizes`` (m,) (one :class:`InputError`)."""
+        """Refuse a layout inconsistent with the support sizes ``sizes`` (m,) (one :class:`InputError`).
+
+        Parameters
+        ----------
+        sizes : (m,) int array
+            ``s_f``, each feature's support size.
+
+        Raises
+        ------
+        InputError
+            When ``rows``, ``ptr`` or ``whole_ptr`` do not match ``sizes`` (``r_f s_f`` entries a
+            factor, ``s_f^2`` a whole block, ``-1 <= r_f <= s_f``).
+        """
         m = len(sizes)
         if self.rows.shape != (m,):
             raise InputError(f"'feature_factor_rows' must have m = {m} entries; got shape {self.rows.shape}.")
@@ -159,17 +171,57 @@ class BlockFactors:
         return self.rows < 0
 
     def stack(self, positions: np.ndarray, s: int, r: int) -> np.ndarray:
-        """The factors (g, r, s) of the features at ``positions``, all of support ``s`` and rank ``r``."""
+        """The factors (g, r, s) of the features at ``positions``, all of support ``s`` and rank ``r``.
+
+        Parameters
+        ----------
+        positions : (g,) int array
+            Features stored as factors, each with ``r`` rows and support size ``s``.
+        s : int
+            Their support size.
+        r : int
+            Their factors' rows.
+
+        Returns
+        -------
+        (g, r, s) float array
+            The factors ``G_f`` (copies).
+        """
         return _slices(self.data, self.ptr[positions], r * s).reshape(len(positions), r, s)
 
     def whole_stack(self, positions: np.ndarray, s: int) -> np.ndarray:
-        """The whole blocks (g, s, s) of the features at ``positions``, all stored whole, of support ``s``."""
+        """The whole blocks (g, s, s) of the features at ``positions``, all stored whole, of support ``s``.
+
+        Parameters
+        ----------
+        positions : (g,) int array
+            Features stored whole, each of support size ``s``.
+        s : int
+            Their support size.
+
+        Returns
+        -------
+        (g, s, s) float array
+            Their blocks ``H^f`` (copies).
+        """
         return _slices(self.whole, self.whole_ptr[positions], s * s).reshape(len(positions), s, s)
 
     def blocks(self, positions: np.ndarray, s: int) -> np.ndarray:
         """The blocks ``H^f`` (g, s, s) of the features at ``positions``, all of support ``s``.
 
         A factored block is ``gram`` of its factor, so exactly symmetric; a whole one is copied.
+
+        Parameters
+        ----------
+        positions : (g,) int array
+            Features of support size ``s``, factored or whole.
+        s : int
+            Their support size.
+
+        Returns
+        -------
+        (g, s, s) float array
+            ``H^f = G_f^T G_f`` or the stored block, in the order of ``positions``.
         """
         rows = self.rows[positions]
         if len(rows) and np.all(rows == rows[0]):  # one kind: no copy into a shared stack
@@ -182,7 +234,22 @@ class BlockFactors:
         return out
 
     def flat_blocks(self, sizes: np.ndarray, chunk_entries: int) -> tuple[np.ndarray, np.ndarray]:
-        """Every block in the flat layout of :class:`~netfeat.FeatureSet`: ``(block_ptr (m+1,), block (sum s_f^2,))``."""
+        """Every block in the flat layout of :class:`~netfeat.FeatureSet`: ``(block_ptr (m+1,), block (sum s_f^2,))``.
+
+        Parameters
+        ----------
+        sizes : (m,) int array
+            ``s_f``, each feature's support size.
+        chunk_entries : int
+            The most block entries built at once (bounds the temporaries' memory).
+
+        Returns
+        -------
+        block_ptr : (m+1,) int64 array
+            Feature ``f``'s block is ``block[block_ptr[f]:block_ptr[f+1]]``, row-major ``s_f x s_f``.
+        block : (sum s_f^2,) float array
+            The dense blocks, feature after feature.
+        """
         bptr = _ptr(sizes * sizes)
         out = np.empty(int(bptr[-1]))
         for s in np.unique(sizes[sizes > 0]).tolist():
@@ -194,7 +261,20 @@ class BlockFactors:
         return bptr, out
 
     def subset(self, positions: np.ndarray, sizes: np.ndarray) -> "BlockFactors":
-        """The factors of the features at ``positions`` (``sizes`` their support sizes), in that order."""
+        """The factors of the features at ``positions`` (``sizes`` their support sizes), in that order.
+
+        Parameters
+        ----------
+        positions : (g,) int array
+            The features to keep.
+        sizes : (g,) int array
+            Their support sizes.
+
+        Returns
+        -------
+        BlockFactors
+            A layout of ``g`` features (copies of their factors and whole blocks).
+        """
         rows = self.rows[positions]
         whole = rows < 0
         take = [self.data[self.ptr[f]:self.ptr[f + 1]] for f in positions.tolist()]

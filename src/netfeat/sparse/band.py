@@ -80,12 +80,23 @@ class BandOrdering:
 
     @property
     def n(self) -> int:
+        """The number of states (positions ``n .. nb b - 1`` are padding)."""
         return len(self.perm)
 
     def positions(self, i: np.ndarray, j: np.ndarray) -> np.ndarray:
         """Flat positions of ``H[i, j]`` in the storage of :class:`BlockTridiagonal` (same shapes).
 
         Entries above the diagonal blocks map to their mirror below (the matrix is symmetric).
+
+        Parameters
+        ----------
+        i, j : int arrays of one shape
+            Row and column states, in the original order; each pair must lie in the band.
+
+        Returns
+        -------
+        int array of the same shape
+            Positions in ``BlockTridiagonal.flat`` (``data.reshape(-1)``).
         """
         b, bb = self.b, self.b * self.b
         p = self.inv[i]
@@ -224,10 +235,29 @@ class BlockTridiagonal:
 
     @property
     def flat(self) -> np.ndarray:
+        """The storage ``data`` as one flat view, ``((2 nb - 1) b b,)``, addressed by :meth:`BandOrdering.positions`."""
         return self.data.reshape(-1)
 
     def factor(self, name: str = "full information matrix H(Theta)") -> "BlockTridiagonal":
-        """``H = L L^T`` in place: diagonal blocks become ``L_k`` (lower), sub-diagonal ones ``C_k``."""
+        """``H = L L^T`` in place: diagonal blocks become ``L_k`` (lower), sub-diagonal ones ``C_k``.
+
+        Also sets :attr:`logdet` to ``log det H`` (``2 sum log diag L_k``).
+
+        Parameters
+        ----------
+        name : str, optional
+            What the matrix is, for the error message.
+
+        Returns
+        -------
+        BlockTridiagonal
+            ``self``, now holding the factor.
+
+        Raises
+        ------
+        NotPositiveDefiniteError
+            When a block's Cholesky fails (the matrix is not positive definite).
+        """
         nb = self.order.nb
         D, O = self.data[:nb], self.data[nb:]
         logdet = 0.0
@@ -257,7 +287,20 @@ class BlockTridiagonal:
         return logdet
 
     def selected_inverse(self) -> "BlockTridiagonal":
-        """``Sigma = H^-1`` on the stored blocks, from the factor, in place (Takahashi's recurrences)."""
+        """``Sigma = H^-1`` on the stored blocks, from the factor, in place (Takahashi's recurrences).
+
+        Factors first when the matrix is not factored yet.
+
+        Returns
+        -------
+        BlockTridiagonal
+            ``self``, now holding ``Sigma``'s diagonal and sub-diagonal blocks.
+
+        Raises
+        ------
+        NotPositiveDefiniteError
+            When the matrix is not positive definite.
+        """
         if self.state != "factor":
             self.factor()
         with blas_threads(_THREADS):
@@ -286,7 +329,18 @@ class BlockTridiagonal:
             S_next = D[k]
 
     def solve_transposed_factor(self, Z: np.ndarray) -> np.ndarray:
-        """``L^-T Z`` for ``Z`` (nb b, k) in block positions (block back substitution on the factor)."""
+        """``L^-T Z`` for ``Z`` (nb b, k) in block positions (block back substitution on the factor).
+
+        Parameters
+        ----------
+        Z : (nb b, k) float array
+            Right-hand sides, rows in block positions (padding rows included); not overwritten.
+
+        Returns
+        -------
+        (nb b, k) float array
+            ``L^-T Z``, in block positions.
+        """
         if self.state != "factor":
             raise RuntimeError("solve_transposed_factor needs the factor (call factor() first)")  # pragma: no cover
         nb, b = self.order.nb, self.order.b
@@ -300,7 +354,18 @@ class BlockTridiagonal:
         return X.reshape(nb * b, -1)
 
     def solve_factor(self, Y: np.ndarray) -> np.ndarray:
-        """``L^-1 Y`` for ``Y`` (nb b, k) in block positions (block forward substitution)."""
+        """``L^-1 Y`` for ``Y`` (nb b, k) in block positions (block forward substitution).
+
+        Parameters
+        ----------
+        Y : (nb b, k) float array
+            Right-hand sides, rows in block positions (padding rows included); not overwritten.
+
+        Returns
+        -------
+        (nb b, k) float array
+            ``L^-1 Y``, in block positions.
+        """
         nb, b = self.order.nb, self.order.b
         D, O = self.data[:nb], self.data[nb:]
         X = np.array(Y, dtype=float, copy=True).reshape(nb, b, -1)
@@ -312,7 +377,18 @@ class BlockTridiagonal:
         return X.reshape(nb * b, -1)
 
     def solve(self, y: np.ndarray) -> np.ndarray:
-        """``H^-1 y`` for ``y`` (n,) or (n, r) in the original state order, from the factor."""
+        """``H^-1 y`` for ``y`` (n,) or (n, r) in the original state order, from the factor.
+
+        Parameters
+        ----------
+        y : (n,) or (n, r) float array
+            Right-hand side(s), in the original state order.
+
+        Returns
+        -------
+        (n,) or (n, r) float array
+            ``H^-1 y``, of ``y``'s shape and order.
+        """
         if self.state != "factor":
             raise RuntimeError("solve needs the factor (call factor() first)")  # pragma: no cover
         o = self.order
@@ -332,7 +408,23 @@ class BlockTridiagonal:
         return out.reshape(y.shape)
 
     def gather(self, i: np.ndarray, j: np.ndarray) -> np.ndarray:
-        """Stored entries ``M[i, j]`` (any shapes, broadcast together)."""
+        """Stored entries ``M[i, j]`` (any shapes, broadcast together).
+
+        Parameters
+        ----------
+        i, j : int arrays
+            Row and column states in the original order, within the band; broadcast together.
+
+        Returns
+        -------
+        float array of the broadcast shape
+            The entries of the matrix as stored now (``H``, its factor or ``Sigma``).
+
+        Raises
+        ------
+        RuntimeError
+            After :meth:`double_subdiagonal` (the sub-diagonal blocks hold twice the entries).
+        """
         if self.doubled:  # the sub-diagonal blocks hold 2 M[i, j] now (see double_subdiagonal)
             raise RuntimeError("gather after double_subdiagonal() would read doubled entries")
         i, j = np.broadcast_arrays(np.asarray(i, dtype=np.int64), np.asarray(j, dtype=np.int64))
@@ -344,6 +436,23 @@ class BlockTridiagonal:
         With the sub-diagonal blocks doubled first (:meth:`double_subdiagonal`), ``sum(M_SS * B)``
         is the full ``Tr(M_SS B)`` of a symmetric ``B``.  Needs storage from :func:`assemble`
         (zeros past its end).
+
+        Parameters
+        ----------
+        node_inv : (n / 3,) int array
+            The node position of each 3-state node (``netfeat.sparse._bandindex.node_inverse``).
+        nd : (g, w) int array
+            The ``w`` nodes of each of ``g`` supports (support index ``3 I + a`` is state ``3 nd[I] + a``).
+
+        Returns
+        -------
+        (g, 3w, 3w) float array
+            Each support's block ``M_SS``, pairs above the diagonal blocks read as 0.
+
+        Raises
+        ------
+        ValueError
+            Without :func:`assemble`'s storage or before :meth:`double_subdiagonal`.
         """
         if not self.doubled or self._buffer is None:
             raise ValueError("node_blocks needs storage from assemble() with its sub-diagonal blocks doubled")
@@ -392,7 +501,13 @@ class BlockTridiagonal:
         return t
 
     def diagonal(self) -> np.ndarray:
-        """The diagonal of the stored matrix, (n,) in the original order."""
+        """The diagonal of the stored matrix, (n,) in the original order.
+
+        Returns
+        -------
+        (n,) float array
+            ``M[i, i]`` of each state (``diag(Sigma)`` after :meth:`selected_inverse`).
+        """
         idx = np.arange(self.order.n)
         return self.gather(idx, idx)
 
