@@ -27,8 +27,8 @@ def test_site_builds_without_warnings(tmp_path):
     )
     assert out.returncode == 0, out.stderr[-4000:]
     html = (tmp_path / "html" / "index.html").read_text()
-    for page in ("casestudy", "formats", "scale", "decentralized", "nonlinear", "refusals", "paper-notes",
-                 "benchmarks", "api"):
+    for page in ("usage", "results", "casestudy", "formats", "scale", "decentralized", "nonlinear", "refusals",
+                 "paper-notes", "benchmarks", "development", "api"):
         assert f'href="{page}.html"' in html, page
     bench = (tmp_path / "html" / "benchmarks.html").read_text()
     assert "lazy greedy log det, 2,500 candidates, k = 100" in bench  # rendered from docs/benchmarks.json
