@@ -102,7 +102,7 @@ def _histogram_claim(hs: HistogramClaim, betas: list[str]) -> list[str]:
         f"(Theorem 3, Fig. histogram_of_probability).** {word}{detail} std of pi = "
         + ", ".join(f"{v:.4f}" for v in stds) + f" for beta = {', '.join(betas)}. How much the network evens the "
         "scores out depends on how informative a link is next to a feature (alpha against sigma_vision); "
-        "the README's regime map shows where the effect lives."
+        "the regime map of docs/casestudy.md shows where the effect lives."
     ] + table
 
 
@@ -382,7 +382,7 @@ def decentral_section(scenario: PaperScenario, messages: dict[str, float] | None
     errors, costs = merit.errors, merit.costs
     lines = ["## Decentralized selection (`decentralized-leverage`)", "",
              f"comm_range = {scenario.comm_range:g}, hops = {scenario.hops}. "
-             "The figure's numbers are a small check made for this report (the README has the 10-seed ones).", ""]
+             "The figure's numbers are a small check made for this report (docs/decentralized.md has the 10-seed ones).", ""]
     if messages:
         lines += [f"In this run each robot sent {messages['bytes_per_robot']:.4g} bytes in "
                   f"{messages['messages_per_robot']:.4g} messages over {messages['rounds']:.4g} rounds per step "
