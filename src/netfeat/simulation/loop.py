@@ -127,6 +127,22 @@ class TrialLoop:
         self.fused_distances: list[float] = []  # camera-landmark distance of every fused bearing (for scoring)
 
     def plan(self, validate: bool = False) -> Problem:
+        """Plan the window ``[t : t+M]`` from the estimator's current marginal: this step's selection problem.
+
+        The paper's planner (``planner = "paper"``) builds the window at the landmarks' map positions;
+        the camera planner (``planner = "camera"``) at the landmarks as the robots know them
+        (:meth:`camera_scene`).  Sets ``mu`` and ``scene`` for :meth:`advance`.
+
+        Parameters
+        ----------
+        validate : bool, optional
+            Check the problem's inputs (``Scene.build_problem``).
+
+        Returns
+        -------
+        Problem
+            The window's prior and one candidate per planned-visible landmark.
+        """
         mu, cov, _ = self.filter.estimate()
         self.mu = mu
         if self.camera:
@@ -140,7 +156,20 @@ class TrialLoop:
         with covariance ``cov`` (3N, 3N): the landmarks the robots know (seen by a camera now or
         before), at their own points (the estimator's, or a first bearing at the prior depth), each
         tracked one with the estimator's information about it (``landmark_estimates``; a new one or an
-        estimator without that method: a flat prior).  Records this step's first detections."""
+        estimator without that method: a flat prior).  Records this step's first detections.
+
+        Parameters
+        ----------
+        mu : (N, 3) float array
+            The team's estimated positions.
+        cov : (3N, 3N) float array
+            Their covariance.
+
+        Returns
+        -------
+        Scene
+            The window's scene (``scenarios.camera_window.camera_window_scene``).
+        """
         sc = self.sc
         rot = camera_rotations(sc, [self.t])[0]
         for r, l, b in self._detections():  # a landmark seen for the first time: its bearing at the prior depth
@@ -193,12 +222,36 @@ class TrialLoop:
         return vis
 
     def run_to(self, t: int) -> None:
-        """Plan, select and advance until the loop stands at step ``t``."""
+        """Plan, select and advance until the loop stands at step ``t``.
+
+        Parameters
+        ----------
+        t : int
+            The step to stop at (nothing is done when the loop is there already).
+        """
         while self.t < t:
             _, ids = self.select(self.plan())
             self.advance(ids)
 
     def select(self, problem: Problem):
+        """Choose at most ``budget`` of the step's candidates with the trial's selector.
+
+        A selector that holds its random draws for the run gets the trial seed; the others get the
+        step's keyed generator (``draws.selection_rng``).  A selector that
+        takes ``keys`` races on the samplers' coherent Exp(1) keys of the candidates' landmarks.
+
+        Parameters
+        ----------
+        problem : Problem
+            The step's problem (:meth:`plan`).
+
+        Returns
+        -------
+        selection : Selection or None
+            The selector's result; None when the problem has no candidate.
+        ids : (k,) int array
+            The landmark ids of the chosen candidates, in pick order.
+        """
         if problem.m == 0:
             return None, np.zeros(0, dtype=np.int64)
         k = min(self.sc.budget, problem.m)
@@ -215,6 +268,18 @@ class TrialLoop:
         return sel, ids[sel.selected]
 
     def advance(self, chosen_ids: np.ndarray) -> None:
+        """Move the team one step and fuse what it measures: the loop then stands at ``t + 1``.
+
+        Marginalises the landmarks not chosen, moves the true robots by ``u = x_ref(t+1) - mu`` plus
+        process noise and predicts, fuses the relative measurements of every link (weights at the
+        planned positions), then the bearings of the chosen landmarks seen at ``t + 1`` (unit
+        bearings in the nonlinear world, linear bearings otherwise), and commits the step.
+
+        Parameters
+        ----------
+        chosen_ids : (k,) int array
+            The landmark ids chosen at this step (:meth:`select`).
+        """
         sc, N, scene, f = self.sc, self.N, self.scene, self.filter
         f.marginalize_landmarks(chosen_ids)
         ref_next = reference_positions(sc, [self.t + 1])[0]
