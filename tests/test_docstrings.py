@@ -54,6 +54,15 @@ def test_faces_are_read_from_the_code(apifaces):
         obj = getattr(netfeat, name)
         assert f"{obj.__module__}.{obj.__qualname__}" in objects, name
     assert not any(name.endswith((".Selector", ".Objective")) for name in objects)  # protocols: no constructor
+    # Every face's classes bring their methods, not only the root's: a sub-package's class, a
+    # protocol's methods, and a method inherited from a private netfeat base, under that base's name.
+    from netfeat.estimation import TeamFilter
+    from netfeat.measures import LogDetObjective, Objective
+    from netfeat.selection.decentralized import Robot
+    base = LogDetObjective.__mro__[1]
+    tree = next(c for c in Robot.__mro__[1:] if c.__module__.startswith("netfeat"))
+    for cls, attr in ((TeamFilter, "predict"), (Objective, "gains"), (base, "gains"), (tree, "send_tree")):
+        assert f"{cls.__module__}.{cls.__qualname__}.{attr}" in objects, (cls, attr)
 
 
 def test_every_face_passes_numpydoc_validation(apifaces):

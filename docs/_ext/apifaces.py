@@ -3,8 +3,9 @@
 A face is the ``__all__`` of ``netfeat`` itself, of every public package (``netfeat.selection``,
 ``netfeat.selection.decentralized``, ``netfeat.experiments.stereo``, ...) and of every public module
 directly under ``netfeat`` (``netfeat.stats``, ``netfeat.scores``, ...): the names a user imports.
-The list is read from the code on every build, so a new package or a new public name is checked
-without touching this file. ``tests/test_docstrings.py`` runs the same checks without Sphinx.
+Every class a face exports brings its public methods and properties, its own and those it inherits
+from netfeat classes.  The list is read from the code on every build, so a new package, a new public
+name or a new method is checked without touching this file. ``tests/test_docstrings.py`` runs the same checks without Sphinx.
 """
 
 from __future__ import annotations
@@ -55,38 +56,39 @@ def _is_protocol(obj: Any) -> bool:
     return inspect.isclass(obj) and bool(obj.__dict__.get("_is_protocol", False))
 
 
-#: Faces whose classes' public methods and properties are validated too: the root package's
-#: (``Problem``, ``FeatureSet``, ``Scene``, ``Selection``, ``LeverageScores``, the ``Objective`` and
-#: ``Selector`` contracts, ...), what ``import netfeat as nf`` gives.
-METHOD_FACES = ("netfeat",)
-
-
 def _members(cls: type) -> dict[str, Any]:
-    """The public methods (plain, class and static) and properties that ``cls`` itself defines."""
+    """The public methods (plain, class and static) and properties of ``cls``, by documented name.
+
+    A member ``cls`` itself defines is named under ``cls``; one it inherits from a netfeat class
+    is named under the class that defines it (``netfeat.measures.CovarianceObjective.gains``), so
+    a private base's public methods are checked too, once. Members of classes outside netfeat
+    (``object``, ``typing.Protocol``, ``enum.Enum``) are not checked.
+    """
     out: dict[str, Any] = {}
-    for name, member in vars(cls).items():
-        if name.startswith("_"):
+    for owner in cls.__mro__:
+        if not str(getattr(owner, "__module__", "")).startswith("netfeat"):
             continue
-        if isinstance(member, (classmethod, staticmethod)):
-            member = member.__func__
-        if inspect.isfunction(member) or isinstance(member, property):
-            out[name] = member
-    return out
+        for name, member in vars(owner).items():
+            if name.startswith("_"):
+                continue
+            if isinstance(member, (classmethod, staticmethod)):
+                member = member.__func__
+            if inspect.isfunction(member) or isinstance(member, property):
+                out.setdefault(name, (f"{owner.__module__}.{owner.__qualname__}.{name}", member))
+    return dict(out.values())
 
 
-def face_objects(package: str = "netfeat", method_faces: tuple[str, ...] = METHOD_FACES) -> dict[str, Any]:
-    """Every function and class named in a face, by the name the docs build documents it under.
+def face_objects(package: str = "netfeat") -> dict[str, Any]:
+    """Every function and class named in a face, and every public method of such a class.
 
     Protocol classes are left out: a contract has no constructor parameters to document (its
-    methods are). Constants (``SELECTORS``) have no numpydoc sections. The classes of the faces
-    in ``method_faces`` bring their public methods and properties.
+    methods are). Constants (``SELECTORS``) have no numpydoc sections. Each class of a face
+    brings its public methods and properties, its own and those it inherits from netfeat classes.
 
     Parameters
     ----------
     package : str
         The root package.
-    method_faces : tuple of str
-        The faces whose classes' methods are included.
 
     Returns
     -------
@@ -106,9 +108,8 @@ def face_objects(package: str = "netfeat", method_faces: tuple[str, ...] = METHO
             qualified = f"{obj.__module__}.{obj.__qualname__}"
             if not _is_protocol(obj):
                 objects[qualified] = obj
-            if inspect.isclass(obj) and modname in method_faces:
-                for attr, member in _members(obj).items():
-                    objects[f"{qualified}.{attr}"] = member
+            if inspect.isclass(obj):
+                objects.update(_members(obj))
     return objects
 
 
