@@ -548,7 +548,7 @@ def certificate(problem: Problem, selected, weights=None, full_information: np.n
 
 
 def _sparse_certificate(problem: Problem, selected, weights=None, selected_information=None) -> float:
-    """:func:`certificate` of a sparse problem (:func:`netfeat.sparse_measures.sparse_certificate`), never a dense matrix."""
+    """:func:`certificate` of a sparse problem (:func:`netfeat.measures.sparse.sparse_certificate`), never a dense matrix."""
     from .measures.sparse import sparse_certificate
 
     HP = problem.information_sparse(selected, weights) if selected_information is None else selected_information

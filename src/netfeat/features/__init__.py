@@ -4,7 +4,7 @@
   low-rank factors; the layout of the ``netfeat-problem-v1`` and ``-v3`` files.
 * ``_lowrank``: blocks as factors ``H^f = G_f^T G_f`` (:class:`BlockFactors`), the groups the
   solvers stream (``FeatureGroup``, ``FactorGroup``) and the overflow bound
-  (:data:`INFORMATION_MAX`).
+  (``INFORMATION_MAX``).
 * ``_factor_form``: the blocks, diagonal and leverage scores of features in factor form
   (:class:`netfeat.scores.SchurFactors`, a stream frame's three pixel rows an observation).
 

@@ -285,10 +285,10 @@ class BlockFactors:
 
 
 def factor_blocks(sizes: np.ndarray, block_ptr: np.ndarray, block: np.ndarray) -> BlockFactors:
-    """Factors of whole blocks: ``G_f`` where smaller and exact to :data:`FACTOR_EXACT_RTOL`, the block elsewhere.
+    """Factors of whole blocks: ``G_f`` where smaller and exact to ``FACTOR_EXACT_RTOL``, the block elsewhere.
 
     ``G_f = (Q_+ sqrt(Lambda_+))^T`` from the eigendecomposition, keeping eigenvalues above
-    :data:`FACTOR_RTOL` of the largest; an indefinite or full-rank block stays whole.
+    ``FACTOR_RTOL`` of the largest; an indefinite or full-rank block stays whole.
 
     Parameters
     ----------

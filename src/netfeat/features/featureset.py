@@ -75,7 +75,7 @@ class FeatureSet:
         Copy the arrays (default True), so that changing them later leaves the FeatureSet as it
         was; False shares them (for arrays made for it, or read-only ones).
     factors : BlockFactors, optional
-        The blocks as low-rank factors ``H^f = G_f^T G_f`` where smaller (:mod:`netfeat._lowrank`,
+        The blocks as low-rank factors ``H^f = G_f^T G_f`` where smaller (:mod:`netfeat.features._lowrank`,
         the layout of ``netfeat-problem-v3``); see :meth:`from_factors`.
     form : SchurFactors, optional
         The blocks in factor form (:class:`netfeat.scores.SchurFactors`), kept as :attr:`form`
@@ -142,7 +142,7 @@ class FeatureSet:
     @classmethod
     def from_factors(cls, n: int, ptr, index, factors: BlockFactors, ids=None, probability=None,
                      validate: bool = True, copy: bool = True) -> "FeatureSet":
-        """Features whose blocks are stored as factors (:class:`~netfeat._lowrank.BlockFactors`).
+        """Features whose blocks are stored as factors (:class:`~netfeat.features.BlockFactors`).
 
         Scores and assembly use the factors directly; :attr:`block`, :attr:`block_ptr` and
         :attr:`groups` are built from them only when first asked for.

@@ -2,10 +2,10 @@
 the one reader of the .npz members (:mod:`netfeat.io` writes and reads the files; docs/formats.md).
 
 A block ``H^f`` (``s_f x s_f``, PSD) is stored as ``G_f`` (``r_f x s_f``) with ``H^f = G_f^T G_f``
-when ``r_f < s_f`` and the factor reproduces the block to ``netfeat._lowrank.FACTOR_EXACT_RTOL``: vision
+when ``r_f < s_f`` and the factor reproduces the block to ``netfeat.features._lowrank.FACTOR_EXACT_RTOL``: vision
 blocks of ``n_f`` observations have rank ``2 n_f - 3`` against ``s_f = 3 n_f``.  Such blocks are
 PSD by construction, so the loader checks only the layout of them, and keeps them as factors
-(:class:`~netfeat._lowrank.BlockFactors`): whole blocks are built only when a consumer asks.
+(:class:`~netfeat.features._lowrank.BlockFactors`): whole blocks are built only when a consumer asks.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ __all__ = ["V3_FEATURE_KEYS", "factor_arrays",
 #: (1 MiB: below it a read costs less than the mapping's page faults).
 MAP_MIN_BYTES = 1 << 20
 
-#: The keys of :class:`~netfeat._lowrank.BlockFactors`' arrays, in its order.
+#: The keys of :class:`~netfeat.features._lowrank.BlockFactors`' arrays, in its order.
 V3_FEATURE_KEYS = ("feature_factor_rows", "feature_factor_ptr", "feature_factor", "feature_block_ptr", "feature_block")
 
 
@@ -40,7 +40,7 @@ def factor_arrays(fs: FeatureSet) -> dict[str, np.ndarray]:
 
 
 def factors_from_arrays(arrays: dict) -> BlockFactors:
-    """The :class:`~netfeat._lowrank.BlockFactors` of the v3 feature keys (arrays shared, not checked)."""
+    """The :class:`~netfeat.features._lowrank.BlockFactors` of the v3 feature keys (arrays shared, not checked)."""
     return BlockFactors(*(arrays[k] for k in V3_FEATURE_KEYS))
 
 

@@ -14,7 +14,7 @@ __all__ = ["grouped_features", "rejection_reasons", "group_blocks"]
 
 def grouped_features(n: int, G: np.ndarray, start: np.ndarray, count: np.ndarray, kept: np.ndarray,
                       Sinv: np.ndarray, state: np.ndarray) -> FeatureSet:
-    """The kept landmarks' blocks stacked by size (:meth:`~netfeat.features.FeatureSet.from_groups`), each stack by
+    """The kept landmarks' blocks stacked by size (:meth:`~netfeat.features.featureset.FeatureSet.from_groups`), each stack by
     the compiled per-size kernel or by the numpy path."""
     pos_of = np.full(len(count), -1)
     pos_of[kept] = np.arange(len(kept))

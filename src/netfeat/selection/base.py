@@ -190,7 +190,7 @@ class Selection:
         """``{"logdet", "trace_inverse", "spectral"}`` of ``H(Phi)`` (computed on first access).
 
         A problem with a sparse prior is measured from a sparse factorization of ``H(Phi)``
-        (:func:`~netfeat.sparse_measures.sparse_measures`), never a dense matrix.
+        (:func:`~netfeat.measures.sparse.sparse_measures`), never a dense matrix.
         """
         if self.problem.is_sparse:
             from ..measures.sparse import sparse_measures
