@@ -107,7 +107,7 @@ class PaperScenario:
         (1600, 1): ``alpha = 1 / s^2`` for a sensor of std ``s = 0.025`` at zero distance.  The paper's
         caption says ``alpha = 1`` in units it does not state; what matters is a link's information
         next to a bearing's (``alpha sigma_vision^2``), and with 1 the network is too weak for beta to
-        change the scores (see the README's regime map).
+        change the scores (see the regime map of docs/casestudy.md).
     fov_deg, max_range : float
         Camera field of view (full angle, degrees; 60) and range (6).
     landmarks, landmark_margin : int, float
