@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 
 from netfeat import InputError
 from netfeat.estimation.measurements import bearing_residual, tangent_basis
@@ -154,15 +154,19 @@ def test_a_tracked_landmark_seen_once_is_a_candidate_and_a_new_one_is_not():
 
 @settings(max_examples=40, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), poses=st.integers(2, 6), scale=st.floats(1e-3, 1e3))
+@example(seed=134931, poses=2, scale=1.0)  # landmark 0's two bearings are nearly parallel: refused flat, kept with a prior
 def test_properties_psd_shift_and_monotone_in_the_prior(seed, poses, scale):
     rng = np.random.default_rng(seed)
     centres, points, lm, pose = _random_observations(rng, poses, 3)
     sigma = 0.01
-    flat = dense_blocks(_terms(centres, points, lm, pose, sigma).features)
     prior = _random_prior(rng, 3, scale)
-    more = dense_blocks(_terms(centres, points, lm, pose, sigma, prior).features)
-    most = dense_blocks(_terms(centres, points, lm, pose, sigma, 2.0 * prior).features)
-    for a, b, c in zip(flat, more, most):
+    sets = [_terms(centres, points, lm, pose, sigma, p).features for p in (None, prior, 2.0 * prior)]
+    ids = [fs.ids.tolist() for fs in sets]
+    # A prior can only add candidates: a landmark whose bearings alone are (nearly) parallel is refused
+    # without one and kept with it; every landmark kept flat is kept with the prior.  Compare by id.
+    assert set(ids[0]) <= set(ids[1]) == set(ids[2])
+    blocks = [dict(zip(i, dense_blocks(fs))) for i, fs in zip(ids, sets)]
+    for a, b, c in ([blocks[0][f], blocks[1][f], blocks[2][f]] for f in ids[0]):
         top = max(1.0, np.abs(c).max())
         for H in (a, b, c):
             assert np.linalg.eigvalsh(H)[0] >= -1e-9 * top  # PSD
