@@ -107,7 +107,7 @@ def test_bad_hops_and_selector_parameters_are_refused():
 
 
 # -- ownership and locality ----------------------------------------------------------------------
-@pytest.mark.parametrize("hops", [1, 2, 9])
+@pytest.mark.parametrize("hops", [1, pytest.param(2, marks=pytest.mark.slow), 9])
 def test_ownership_agreed_among_the_observers_each_robot_hears_of(hops):
     """Robot c claims f when it has the most observations of f among the observers within h hops of
     it (ties to the lowest id); with h at least the diameter that is the global rule."""
@@ -200,7 +200,7 @@ def test_network_refuses_messages_out_of_range():
         net.deliver()
 
 
-@pytest.mark.parametrize("outside", ["condition", "marginal"])
+@pytest.mark.parametrize("outside", ["condition", pytest.param("marginal", marks=pytest.mark.slow)])
 def test_robot_scores_depend_only_on_its_h_hop_neighbourhood(outside):
     """Poisoning everything a robot beyond h hops knows leaves robot i's local scores unchanged."""
     p = _line_problem(4, robots=8)
@@ -230,7 +230,7 @@ def test_robot_scores_depend_only_on_its_h_hop_neighbourhood(outside):
 
 # -- accuracy of the approximations ----------------------------------------------------------------
 @pytest.mark.parametrize("outside", ["condition", "marginal"])
-@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("seed", [0] + [pytest.param(s, marks=pytest.mark.slow) for s in (1, 2)])
 def test_whole_graph_neighbourhood_gives_the_central_scores(outside, seed):
     p = _line_problem(seed, robots=5)
     kn = knowledge_from_problem(p)
@@ -281,6 +281,7 @@ def test_error_falls_with_hops(outside):
     assert med[3] < 0.5 * med[1]
 
 
+@pytest.mark.slow
 def test_consensus_error_falls_geometrically_with_rounds():
     p = _line_problem(5, robots=8)
     kn = knowledge_from_problem(p)
@@ -529,7 +530,7 @@ def _race_brute_force(scores, keys, k):
     return order[np.isfinite(race[order])]
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2] + [pytest.param(s, marks=pytest.mark.slow) for s in (3, 4, 5)])
+@pytest.mark.parametrize("seed", [0] + [pytest.param(s, marks=pytest.mark.slow) for s in (1, 2, 3, 4, 5)])
 def test_exact_rule_picks_k_at_every_budget_the_teams_k_smallest_races(seed):
     p = _line_problem(seed, robots=7, comm_range=2.5)
     kn = knowledge_from_problem(p)
@@ -565,7 +566,7 @@ def test_exact_rule_without_keys_picks_k_and_follows_algorithm_1_in_distribution
     assert np.corrcoef(first, pi)[0, 1] > 0.8
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+@pytest.mark.parametrize("seed", [0] + [pytest.param(s, marks=pytest.mark.slow) for s in (1, 2, 3)])
 def test_hops_at_least_diameter_give_exactly_the_central_picks(seed):
     from netfeat.selection import LeverageSampler
 

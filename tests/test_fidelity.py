@@ -62,6 +62,7 @@ def test_paired_ratio_against_scipy():
     assert np.isnan(paired_ratio(num[:1], den[:1]).low)
 
 
+@pytest.mark.slow  # Monte Carlo
 def test_paired_ratio_covers_at_its_level():
     """Seeded Monte Carlo: the 95% interval of paired ratios covers the true mean ratio 95% of the time."""
     rng = np.random.default_rng(11)

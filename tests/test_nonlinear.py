@@ -81,6 +81,7 @@ def test_tangent_basis_is_orthonormal_and_orthogonal():
         np.testing.assert_allclose(B @ u, 0.0, atol=1e-14)
 
 
+@pytest.mark.slow  # Monte Carlo
 def test_angular_noise_has_the_stated_law():
     """Angle between m and u is ||xi||, xi ~ N(0, s^2 I_2): E[angle^2] = 2 s^2, and isotropic on the tangent plane."""
     rng = np.random.default_rng(7)

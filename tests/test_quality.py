@@ -10,6 +10,7 @@ import importlib.util
 import shutil
 import subprocess
 import sys
+from functools import lru_cache
 from pathlib import Path
 
 import pytest
@@ -38,18 +39,31 @@ REEXPORTS: frozenset[str] = frozenset()
 MYPY_PENDING: tuple[str, ...] = ()
 
 
+@lru_cache(maxsize=None)
+def _parse(source: str, mode: str = "exec") -> ast.AST:
+    """``ast.parse(source)``, once per source text: every rule below walks the same files (the trees are only read)."""
+    return ast.parse(source, mode=mode)
+
+
+@lru_cache(maxsize=None)
+def _package_modules() -> frozenset[str]:
+    """The module names of every file under src/netfeat."""
+    return frozenset(_module_name(p) for p in PACKAGE.rglob("*.py"))
+
+
 def _module_name(path: Path) -> str:
     parts = path.relative_to(SRC).with_suffix("").parts
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
-def _imports(path: Path) -> set[str]:
+@lru_cache(maxsize=None)
+def _imports(path: Path) -> frozenset[str]:
     """Every netfeat module that ``path`` imports, at module level or inside functions."""
     name = _module_name(path)
     package = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
-    modules = {_module_name(p) for p in PACKAGE.rglob("*.py")}
+    modules = _package_modules()
     out = set()
-    for node in ast.walk(ast.parse(path.read_text())):
+    for node in ast.walk(_parse(path.read_text())):
         if isinstance(node, ast.Import):
             targets = [a.name for a in node.names]
         elif isinstance(node, ast.ImportFrom):
@@ -64,7 +78,7 @@ def _imports(path: Path) -> set[str]:
         else:
             continue
         out.update(t for t in targets if t in modules and t != name)
-    return out
+    return frozenset(out)
 
 
 def _docstring_lines(tree: ast.AST) -> set[int]:
@@ -82,14 +96,14 @@ def _docstring_lines(tree: ast.AST) -> set[int]:
 
 def _code_lines(source: str) -> int:
     """Lines of ``source`` that are not docstrings (comments and blank lines count)."""
-    return len(source.splitlines()) - len(_docstring_lines(ast.parse(source)))
+    return len(source.splitlines()) - len(_docstring_lines(_parse(source)))
 
 
 def _function_lengths(source: str, module: str) -> dict[str, int]:
     """``{"module:Class.method": lines}`` of every function in ``source``, nested ones included
     (a function's lines run from its ``def`` to its last line, comments included, its docstrings not)."""
     out: dict[str, int] = {}
-    tree = ast.parse(source)
+    tree = _parse(source)
     docs = _docstring_lines(tree)
 
     def walk(node: ast.AST, prefix: str) -> None:
@@ -118,7 +132,7 @@ def _private_imports(path: Path, modules: set[str]) -> set[str]:
 
 def _private_imports_in(source: str, name: str, package: str, modules: set[str]) -> set[str]:
     out = set()
-    for node in ast.walk(ast.parse(source)):
+    for node in ast.walk(_parse(source)):
         if not isinstance(node, ast.ImportFrom):
             continue
         if node.level:
@@ -152,7 +166,7 @@ def _reexports_in(source: str, module: str) -> set[str]:
     """``module: name`` for every name that ``source`` (a plain module) re-exports: a name in its
     ``__all__`` that it binds only by an import, or a name it imports at module level (``from x
     import name``) and never uses, in code or in a string annotation."""
-    tree = ast.parse(source)
+    tree = _parse(source)
     imported: dict[str, ast.stmt] = {}
     defined: set[str] = set()
     listed: list[str] = []
@@ -172,7 +186,7 @@ def _reexports_in(source: str, module: str) -> set[str]:
     for const in ast.walk(tree):  # "Problem" in a string annotation is a use
         if isinstance(const, ast.Constant) and isinstance(const.value, str):
             try:
-                used |= {n.id for n in ast.walk(ast.parse(const.value, mode="eval")) if isinstance(n, ast.Name)}
+                used |= {n.id for n in ast.walk(_parse(const.value, "eval")) if isinstance(n, ast.Name)}
             except SyntaxError:
                 pass
     out = {f"{module}: {name}" for name in listed if name in imported and name not in defined}
@@ -291,7 +305,7 @@ def test_no_function_over_80_lines():
 
 
 def test_no_private_name_imported_across_files():
-    modules = {_module_name(p) for p in PACKAGE.rglob("*.py")}
+    modules = set(_package_modules())
     found: set[str] = set()
     for p in PACKAGE.rglob("*.py"):
         found |= _private_imports(p, modules)

@@ -151,7 +151,7 @@ class _NoTruth:
         return getattr(self._s, name)
 
 
-@pytest.mark.parametrize("method", ["leverage", "all"])
+@pytest.mark.parametrize("method", ["leverage", pytest.param("all", marks=pytest.mark.slow)])
 def test_the_loop_never_reads_ground_truth(stream, method):
     s = short(stream, 140)
     run = run_vio(_NoTruth(s), method, 4, seed=0, horizon=6)
