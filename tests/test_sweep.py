@@ -296,3 +296,31 @@ def test_stored_pi_counts_keep_scores_beyond_the_last_bin():
     assert len(h) == len(HIST_BINS) and sum(h) == pi.size
     assert h[-1] == np.count_nonzero(pi > HIST_BINS[-1]) > 0  # 11 to 21 candidates: many pi_f above 0.06
     np.testing.assert_array_equal(h[:-1], np.histogram(pi[pi <= HIST_BINS[-1]], bins=HIST_BINS)[0])
+
+
+def test_a_table_made_before_a_scenario_field_existed_is_read_and_resumed(tmp_path):
+    """A table made before ``selector_options`` joined PaperScenario (its trials ran at the default) is still
+    reported, reads the column as None, and a resume adds it and runs only the new trials."""
+    out = tmp_path / "out"
+    first = sweep(config({"method": ["uniform"]}, seeds=1), out=out, workers=1, progress=False)
+    assert first.ran == 1
+    conn = sqlite3.connect(out / RESULTS_FILE)
+    conn.execute('ALTER TABLE trials DROP COLUMN "selector_options"')  # the table as an older netfeat made it
+    conn.commit()
+    conn.close()
+    with ResultsTable(out) as t:
+        (row,) = t.rows()
+    assert row["selector_options"] is None and row["status"] == "ok"
+    res = cli("--report", out, "--no-figures")
+    assert res.returncode == 0, res.stderr
+    resumed = sweep(config({"method": ["uniform"]}, seeds=1), out=out, workers=1, progress=False)
+    assert (resumed.skipped, resumed.ran) == (1, 0)
+    cols = {r[1] for r in sqlite3.connect(out / RESULTS_FILE).execute("PRAGMA table_info(trials)")}
+    assert "selector_options" in cols
+    # A column the sweep itself writes (not a scenario field) is still required.
+    conn = sqlite3.connect(out / RESULTS_FILE)
+    conn.execute('ALTER TABLE trials DROP COLUMN "mean_psi"')
+    conn.commit()
+    conn.close()
+    with pytest.raises(ConfigError, match="lacks the column"):
+        ResultsTable(out)

@@ -193,6 +193,26 @@ class ResultsTable:
                 f"'{self.folder}' holds the results of a different sweep (config hash {meta.get('config_hash', '?')[:12]}, "
                 f"this config {h[:12]}); choose another --out folder or delete that one. Results are never mixed.")
         self.meta = meta
+        added = self._later_columns()
+        if added:  # a scenario field that came after the table: its earlier rows hold the field's default (NULL)
+            with self.conn:
+                for c in added:
+                    self.conn.execute(f"ALTER TABLE trials ADD COLUMN {_q(c)} {_sql_type(c)}")
+            self._later = ()
+
+    def _later_columns(self) -> tuple[str, ...]:
+        """The scenario columns this table lacks: fields added to :class:`PaperScenario` after it was made.
+
+        A field joins the scenario with a default that leaves trial ids and the config hash as they
+        were (``to_dict`` leaves a default out), so every earlier row ran at that default; such a
+        column reads as NULL (the default) and a resumed sweep adds it.
+        """
+        try:
+            have = {r[1] for r in self.conn.execute("PRAGMA table_info(trials)")}
+        except sqlite3.DatabaseError:
+            have = set()
+        self._later = tuple(c for c in _PARAM_COLUMNS if c not in have)
+        return self._later
 
     def _check_readable(self) -> None:
         """Refuse a table whose meta or columns are not what a sweep writes, before any row is read:
@@ -219,7 +239,8 @@ class ResultsTable:
             have = {r[1] for r in self.conn.execute("PRAGMA table_info(trials)")}
         except sqlite3.DatabaseError:
             have = set()
-        missing = [c for c in _COLUMN_NAMES if c not in have]
+        later = self._later_columns() if have else ()
+        missing = [c for c in _COLUMN_NAMES if c not in have and c not in later]
         if missing:
             raise ConfigError(f"{where}: its 'trials' table lacks the column(s) {', '.join(missing[:5])}"
                               + (" ..." if len(missing) > 5 else "") + ".")
@@ -308,6 +329,7 @@ class ResultsTable:
                 bad.append((tid, *why))
                 continue
             d["coherent_sampling"] = bool(d["coherent_sampling"])
+            d.update((c, None) for c in getattr(self, "_later", ()))  # a later field: its default
             out.append(d)
         self.skipped = bad
         if bad and not skip_bad:
