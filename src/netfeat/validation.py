@@ -124,6 +124,53 @@ def check_float(
 
 
 
+def check_option_value(value: Any, label: str, kind: str, *, low: float | None = None, high: float | None = None,
+                       low_open: bool = False, high_open: bool = False, choices: tuple[str, ...] = (),
+                       none: bool = False) -> Any:
+    """``value`` of a declared option (a selector's or an estimator's), validated against its declaration.
+
+    Parameters
+    ----------
+    value : object
+        The option's value.
+    label : str
+        The name the error gives (``draws``, ``estimator_options.lag``).
+    kind : {"int", "float", "bool", "choice"}
+        The declared type; ``"choice"`` is one of ``choices``.
+    low, high : float, optional
+        Bounds of a number (inclusive unless ``low_open`` / ``high_open``).
+    low_open, high_open : bool
+        Strict bounds.
+    choices : tuple of str
+        The values of a ``"choice"``.
+    none : bool
+        None is allowed.
+
+    Returns
+    -------
+    object
+        ``value`` as an int, float, bool or str (or None where allowed).
+
+    Raises
+    ------
+    InputError
+        One line naming ``label``: a wrong type, out of bounds, not one of the choices.
+    """
+    if value is None and none:
+        return None
+    if kind == "int":
+        return check_int(value, label, low=None if low is None else int(low), high=None if high is None else int(high))
+    if kind == "float":
+        return check_float(value, label, low=low, high=high, low_open=low_open, high_open=high_open)
+    if kind == "bool":
+        if not isinstance(value, (bool, np.bool_)):
+            raise InputError(f"The '{label}' parameter must be true or false; got {value!r} instead.")
+        return bool(value)
+    if not isinstance(value, str) or value not in choices:
+        raise InputError(f"The '{label}' parameter must be one of {', '.join(choices)}; got {value!r} instead.")
+    return value
+
+
 def name_value_options(items: list[str], flag: str = "--selector-option", example: str = "epsilon=0.2") -> dict[str, Any]:
     """``NAME=VALUE`` items of a repeated flag (``--selector-option``, ``--estimator-option``) as a dict.
 

@@ -20,7 +20,7 @@ from typing import Any, ClassVar, Mapping
 import numpy as np
 
 from ..errors import ConfigError, InputError
-from ..validation import check_float, check_int, option_pairs
+from ..validation import check_option_value, option_pairs
 from .estimator import Estimator
 
 __all__ = ["EstimatorOption", "EstimatorSetting", "EstimatorEntry", "FilterEstimator", "ISAM2Estimator", "FixedLagEstimator",
@@ -62,14 +62,9 @@ class EstimatorOption:
 
     def check(self, value: Any, estimator: str) -> Any:
         """``value`` validated (an int or a float, or None where allowed); a ConfigError naming the option."""
-        if value is None and self.none:
-            return None
-        label = f"estimator_options.{self.name}"
         try:
-            if self.kind == "int":
-                return check_int(value, label, low=None if self.low is None else int(self.low),
-                                 high=None if self.high is None else int(self.high))
-            return check_float(value, label, low=self.low, high=self.high, low_open=self.low_open)
+            return check_option_value(value, f"estimator_options.{self.name}", self.kind, low=self.low, high=self.high,
+                                      low_open=self.low_open, none=self.none)
         except InputError as exc:
             raise ConfigError(f"Estimator '{estimator}': {exc}") from None
 

@@ -14,7 +14,7 @@ from ..errors import InputError, NotPositiveDefiniteError
 from ..measures import all_measures
 from ..problem import Problem, check_problem
 from ..scores import certificate
-from ..validation import check_float, check_int
+from ..validation import check_int, check_option_value
 
 __all__ = ["Selection", "Selector", "SelectorOption", "check_budget", "TIE_RTOL", "pick_best", "Timer",
            "declared_options"]
@@ -336,21 +336,8 @@ class SelectorOption:
         InputError
             One line naming the option: a wrong type, out of bounds, not one of the choices.
         """
-        if value is None and self.none:
-            return None
-        if self.kind == "int":
-            return check_int(value, self.name, low=None if self.low is None else int(self.low),
-                             high=None if self.high is None else int(self.high))
-        if self.kind == "float":
-            return check_float(value, self.name, low=self.low, high=self.high, low_open=self.low_open,
-                               high_open=self.high_open)
-        if self.kind == "bool":
-            if not isinstance(value, (bool, np.bool_)):
-                raise InputError(f"The '{self.name}' parameter must be true or false; got {value!r} instead.")
-            return bool(value)
-        if not isinstance(value, str) or value not in self.choices:
-            raise InputError(f"The '{self.name}' parameter must be one of {', '.join(self.choices)}; got {value!r} instead.")
-        return value
+        return check_option_value(value, self.name, self.kind, low=self.low, high=self.high, low_open=self.low_open,
+                                  high_open=self.high_open, choices=self.choices, none=self.none)
 
     def line(self) -> str:
         """``name (kind, default V): meaning``, for listings.
