@@ -125,6 +125,10 @@ class ResultsTable:
 
     #: Rows the last :meth:`rows` call left out: ``(trial id, column, why)``.
     skipped: list[tuple[str, str, str]] = []
+    #: The scenario columns the table lacks, read as None: fields added to :class:`PaperScenario` after the
+    #: table was made.  Such a field comes with a default that leaves trial ids and the config hash as they
+    #: were (``to_dict`` leaves a default out), so every earlier row ran at that default; a resume adds the column.
+    _later: tuple[str, ...] = ()
 
     def __init__(self, folder: str | os.PathLike, config: SweepConfig | None = None):
         self.folder = Path(folder)
@@ -193,26 +197,17 @@ class ResultsTable:
                 f"'{self.folder}' holds the results of a different sweep (config hash {meta.get('config_hash', '?')[:12]}, "
                 f"this config {h[:12]}); choose another --out folder or delete that one. Results are never mixed.")
         self.meta = meta
-        added = self._later_columns()
-        if added:  # a scenario field that came after the table: its earlier rows hold the field's default (NULL)
-            with self.conn:
-                for c in added:
-                    self.conn.execute(f"ALTER TABLE trials ADD COLUMN {_q(c)} {_sql_type(c)}")
-            self._later = ()
+        have = self._columns()
+        with self.conn:  # a scenario field that came after the table (see _later): its rows hold the default, NULL
+            for c in (c for c in _PARAM_COLUMNS if c not in have):
+                self.conn.execute(f"ALTER TABLE trials ADD COLUMN {_q(c)} {_sql_type(c)}")
 
-    def _later_columns(self) -> tuple[str, ...]:
-        """The scenario columns this table lacks: fields added to :class:`PaperScenario` after it was made.
-
-        A field joins the scenario with a default that leaves trial ids and the config hash as they
-        were (``to_dict`` leaves a default out), so every earlier row ran at that default; such a
-        column reads as NULL (the default) and a resumed sweep adds it.
-        """
+    def _columns(self) -> set[str]:
+        """The columns of the ``trials`` table (none where it is missing or unreadable)."""
         try:
-            have = {r[1] for r in self.conn.execute("PRAGMA table_info(trials)")}
+            return {r[1] for r in self.conn.execute("PRAGMA table_info(trials)")}
         except sqlite3.DatabaseError:
-            have = set()
-        self._later = tuple(c for c in _PARAM_COLUMNS if c not in have)
-        return self._later
+            return set()
 
     def _check_readable(self) -> None:
         """Refuse a table whose meta or columns are not what a sweep writes, before any row is read:
@@ -235,12 +230,10 @@ class ResultsTable:
         if not isinstance(config, dict) or not isinstance(config.get("grid", {}), dict):
             raise ConfigError(f"{where}: its 'config' entry must be a JSON object with an object 'grid'; got "
                               f"{type(config).__name__}.")
-        try:
-            have = {r[1] for r in self.conn.execute("PRAGMA table_info(trials)")}
-        except sqlite3.DatabaseError:
-            have = set()
-        later = self._later_columns() if have else ()
-        missing = [c for c in _COLUMN_NAMES if c not in have and c not in later]
+        have = self._columns()
+        if have:
+            self._later = tuple(c for c in _PARAM_COLUMNS if c not in have)
+        missing = [c for c in _COLUMN_NAMES if c not in have and c not in self._later]
         if missing:
             raise ConfigError(f"{where}: its 'trials' table lacks the column(s) {', '.join(missing[:5])}"
                               + (" ..." if len(missing) > 5 else "") + ".")
@@ -329,7 +322,7 @@ class ResultsTable:
                 bad.append((tid, *why))
                 continue
             d["coherent_sampling"] = bool(d["coherent_sampling"])
-            d.update((c, None) for c in getattr(self, "_later", ()))  # a later field: its default
+            d.update((c, None) for c in self._later)  # a later field: its default
             out.append(d)
         self.skipped = bad
         if bad and not skip_bad:
